@@ -1,0 +1,28 @@
+"""cobot_design: controller design for differential-gear (CVT) cobots.
+
+Layers, imports pointing down only: ``params`` -> ``symbolic`` -> ``codegen`` ->
+``model`` -> ``paths``/``control`` -> ``simulation`` -> ``analysis``/``tuning`` -> ``cli``.
+"""
+
+from ._version import __version__
+from .params import (
+    ChainParams,
+    CobotParams,
+    GearParams,
+    LinkParams,
+    load_params,
+    save_params,
+)
+from .symbolic import SymbolicModel, derive
+
+__all__ = [
+    "__version__",
+    "ChainParams",
+    "CobotParams",
+    "GearParams",
+    "LinkParams",
+    "load_params",
+    "save_params",
+    "SymbolicModel",
+    "derive",
+]

@@ -1,0 +1,50 @@
+"""``cobot-design derive``: write the symbolic derivation documents."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from ..params import load_params
+from ..symbolic.report import write_derivation
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``derive`` command to ``sub``."""
+    p = sub.add_parser(
+        "derive",
+        help="derive the equations symbolically and write Markdown/LaTeX documents",
+        description=(
+            "Derive M, C, J, det J, the gear constraint (Eq. 1) and the constrained "
+            "equations of motion with SymPy and write one Markdown file per robot."
+        ),
+    )
+    p.add_argument("--out", default="derivations", help="output folder (default: derivations)")
+    p.add_argument(
+        "--params",
+        default=None,
+        help="TOML parameter file ([cobot] or [chain]); default: the paper's robot",
+    )
+    p.add_argument(
+        "--links",
+        type=int,
+        nargs="*",
+        default=None,
+        metavar="N",
+        help="also derive generic N-link chains (e.g. --links 3 4)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``derive``."""
+    robots: list = [load_params(args.params) if args.params else None]
+    for n in args.links or []:
+        if n < 1:
+            raise ValueError(f"--links must be positive integers, got {n}")
+        robots.append(n)
+    for robot in robots:
+        t0 = time.perf_counter()
+        path = write_derivation(robot, args.out)
+        print(f"wrote {path} ({time.perf_counter() - t0:.2f} s)")
+    return 0

@@ -1,0 +1,143 @@
+import math
+
+import pytest
+
+from cobot_design import (
+    ChainParams,
+    CobotParams,
+    GearParams,
+    LinkParams,
+    load_params,
+    save_params,
+)
+from cobot_design.params import DEFAULT_FRICTION
+
+TABLE_1 = {
+    "L1": 0.3200, "L2": 0.2300, "d1": 0.1600, "d2": 0.1171, "m1": 0.6600,
+    "m2": 0.4520, "I1": 0.0130, "I2": 0.0050, "r_r": 0.0305, "r_s": 0.0075,
+}  # fmt: skip
+
+
+def test_defaults_are_table_1():
+    p = CobotParams()
+    for name, value in TABLE_1.items():
+        assert getattr(p, name) == value
+    assert p.b1 == p.b2 == DEFAULT_FRICTION
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("L1", 0.0, "L1 must be positive"),
+        ("L2", -0.1, "L2 must be positive"),
+        ("m1", 0.0, "m1 must be positive"),
+        ("m2", -1.0, "m2 must be positive"),
+        ("r_r", 0.0, "r_r must be positive"),
+        ("r_s", -0.01, "r_s must be positive"),
+        ("I1", -1e-3, "I1 must be non-negative"),
+        ("I2", -1.0, "I2 must be non-negative"),
+        ("b1", -1e-4, "b1 must be non-negative"),
+        ("b2", -1.0, "b2 must be non-negative"),
+        ("L1", math.nan, "L1 must be finite"),
+        ("m2", math.inf, "m2 must be finite"),
+        ("d1", math.nan, "d1 must be finite"),
+        ("d1", 0.5, r"d1 must lie in \[0, L1=0.32\], got 0.5"),
+        ("d2", -0.01, r"d2 must lie in \[0, L2=0.23\], got -0.01"),
+        ("r_s", "abc", "r_s must be a real number, got 'abc'"),
+    ],
+)
+def test_cobot_params_reject_bad_values(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        CobotParams(**{field: value})
+
+
+def test_cobot_params_frozen():
+    p = CobotParams()
+    with pytest.raises(AttributeError):
+        p.L1 = 1.0  # type: ignore[misc]
+
+
+def test_cobot_is_chain_n2():
+    chain = CobotParams().to_chain()
+    assert chain.n_links == 2
+    assert chain.symbol_values() == CobotParams().symbol_values()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"length": 0.0, "com": 0.0, "mass": 1.0, "inertia": 0.0}, "length must be positive"),
+        ({"length": 1.0, "com": 1.5, "mass": 1.0, "inertia": 0.0}, r"com must lie in \[0"),
+        ({"length": 1.0, "com": 0.5, "mass": 0.0, "inertia": 0.0}, "mass must be positive"),
+        ({"length": 1.0, "com": 0.5, "mass": 1.0, "inertia": -1.0}, "inertia must be non"),
+        (
+            {"length": 1.0, "com": 0.5, "mass": 1.0, "inertia": 0.0, "friction": math.nan},
+            "friction must be finite",
+        ),
+    ],
+)
+def test_link_params_reject_bad_values(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LinkParams(**kwargs)
+
+
+def test_gear_params_reject_bad_values():
+    with pytest.raises(ValueError, match="sun_radius must be positive, got 0.0"):
+        GearParams(0.03, 0.0)
+    with pytest.raises(ValueError, match="ring_radius must be finite"):
+        GearParams(math.inf, 0.01)
+
+
+def test_chain_needs_n_minus_1_gears():
+    link = LinkParams(0.3, 0.15, 1.0, 0.01)
+    with pytest.raises(ValueError, match="gears must hold N - 1 = 2"):
+        ChainParams((link, link, link), (GearParams(0.03, 0.01),))
+    with pytest.raises(ValueError, match="links must hold at least one link"):
+        ChainParams((), ())
+
+
+def test_chain_symbol_names_n3():
+    link = LinkParams(0.3, 0.15, 1.0, 0.01)
+    gear = GearParams(0.03, 0.01)
+    names = ChainParams((link,) * 3, (gear,) * 2).symbol_values()
+    assert {"L3", "d3", "m3", "I3", "b3", "r_r1", "r_s2"} <= set(names)
+
+
+def test_toml_round_trip_cobot(tmp_path):
+    p = CobotParams(L1=0.4, b2=0.01)
+    path = save_params(p, tmp_path / "robot.toml")
+    assert load_params(path) == p
+
+
+def test_toml_round_trip_chain(tmp_path):
+    chain = ChainParams(
+        (LinkParams(0.3, 0.1, 1.0, 0.01), LinkParams(0.2, 0.1, 0.5, 0.0, 0.002),
+         LinkParams(0.1, 0.05, 0.2, 0.001)),
+        (GearParams(0.03, 0.01), GearParams(0.02, 0.005)),
+        name="three",
+    )  # fmt: skip
+    path = save_params(chain, tmp_path / "chain.toml")
+    assert load_params(path) == chain
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("[cobot]\nL1 = 0.3\nL3 = 0.1\n", r"unknown field 'L3' in \[cobot\] \(value 0.1\)"),
+        ("[robot]\nL1 = 0.3\n", "unknown field 'robot'"),
+        ("[cobot]\nL1 = -0.3\n", "L1 must be positive, got -0.3"),
+        ("[cobot]\nL1 = nan\n", "L1 must be finite"),
+        ("[cobot\nL1 = 0.3\n", "not valid TOML"),
+        ("", "neither"),
+        (
+            "[chain]\n[[chain.links]]\nlength = 1.0\ncom = 0.5\nmass = 1.0\ninertia = 0.1\n"
+            "colour = 1\n",
+            r"unknown field 'colour' in \[\[chain.links\]\] #1",
+        ),
+    ],
+)
+def test_load_params_rejects_bad_files(tmp_path, text, match):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        load_params(path)
