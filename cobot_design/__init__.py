@@ -13,6 +13,8 @@ from .params import (
     load_params,
     save_params,
 )
+from .codegen import sympy_to_casadi
+from .model import NumericModel, numeric_model
 from .symbolic import SymbolicModel, derive
 
 __all__ = [
@@ -25,4 +27,7 @@ __all__ = [
     "save_params",
     "SymbolicModel",
     "derive",
+    "sympy_to_casadi",
+    "NumericModel",
+    "numeric_model",
 ]

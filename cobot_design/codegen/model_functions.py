@@ -1,0 +1,168 @@
+"""CasADi Functions of the cobot model, generated from the SymPy derivation.
+
+Every function takes the parameter vector ``p`` as its last input (ordered as
+:func:`parameter_names`), so the same graph serves fixed parameters (bound later by
+the numeric model) and sensitivities with respect to parameters. Inputs and outputs are
+named, as in CasADi's examples: ``M = f(q=q, p=p)["M"]``.
+
+The constrained dynamics solve the index-reduced form of Eq. (1) of [1]_ (see
+``derivations/paper_cobot.md``, "Constrained equations of motion"):
+
+.. math::
+
+    \\begin{bmatrix} M & -A^T \\\\ A & 0 \\end{bmatrix}
+    \\begin{bmatrix} \\ddot q \\\\ \\lambda \\end{bmatrix} =
+    \\begin{bmatrix} J^T F - C \\dot q - B \\dot q \\\\ S \\dot\\omega_s \\end{bmatrix}
+
+by eliminating ``ddq``: ``(A M^-1 A^T) lambda = S dw_s - A M^-1 h``,
+``ddq = M^-1 (h + A^T lambda)`` with ``h = J^T F - C dq - B dq``.
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+
+from ..symbolic.derive import SymbolicModel, derive
+from .sympy_to_casadi import sympy_to_casadi
+
+__all__ = [
+    "ModelFunctions",
+    "build_model_functions",
+    "model_functions_for",
+    "parameter_names",
+]
+
+
+def parameter_names(model: SymbolicModel) -> list[str]:
+    """Order of the entries of the parameter vector ``p``."""
+    return list(model.params)
+
+
+@dataclass(frozen=True)
+class ModelFunctions:
+    """The model's CasADi Functions, each with the parameter vector ``p`` as input.
+
+    Attributes
+    ----------
+    n_links, n_gears : int
+        N and N - 1.
+    param_names : list of str
+        Order of ``p``.
+    functions : dict of str to casadi.Function
+        ``mass_matrix(q, p) -> M``, ``coriolis_matrix(q, dq, p) -> C``,
+        ``friction_matrix(p) -> B``, ``forward_kinematics(q, p) -> X``,
+        ``jacobian(q, p) -> J``, ``jacobian_det(q, p) -> det_J`` (N = 2; for N > 2
+        ``manipulability_sq(q, p) -> w2``), ``gear_matrix(p) -> (A, S)``,
+        ``kinetic_energy(q, dq, p) -> T``,
+        ``constrained_dynamics(q, dq, w_s, dw_s, F, p) -> (ddq, lambda)``.
+    """
+
+    n_links: int
+    n_gears: int
+    param_names: list[str]
+    functions: dict[str, ca.Function]
+
+    def __getitem__(self, name: str) -> ca.Function:
+        return self.functions[name]
+
+
+def build_model_functions(model: SymbolicModel) -> ModelFunctions:
+    """Translate a :class:`~cobot_design.SymbolicModel` into CasADi Functions.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        Output of :func:`~cobot_design.derive`.
+
+    Returns
+    -------
+    ModelFunctions
+    """
+    n, g = model.n_links, model.n_links - 1
+    names = parameter_names(model)
+    q = ca.SX.sym("q", n)
+    dq = ca.SX.sym("dq", n)
+    w_s = ca.SX.sym("w_s", g)
+    dw_s = ca.SX.sym("dw_s", g)
+    F = ca.SX.sym("F", 2)
+    p = ca.SX.sym("p", len(names))
+
+    mapping = {model.params[name]: p[i] for i, name in enumerate(names)}
+    mapping.update({s: q[i] for i, s in enumerate(model.q)})
+    mapping.update({s: dq[i] for i, s in enumerate(model.dq)})
+    if g:
+        mapping.update({s: w_s[i] for i, s in enumerate(model.w_s)})
+
+    def tr(expr):
+        return sympy_to_casadi(expr, mapping)
+
+    M = tr(model.M)
+    C = tr(model.C)
+    B = tr(model.B)
+    X = tr(model.X)
+    J = tr(model.J)
+    A = tr(model.A) if g else ca.SX(0, n)
+    S = tr(model.S) if g else ca.SX(0, 0)
+    T = tr(model.kinetic_energy)
+
+    # Index-reduced constrained dynamics (module docstring; derivations/ "Constrained
+    # equations of motion"): A is constant, so A ddq = S dw_s keeps A dq = S w_s.
+    h = J.T @ F - C @ dq - B @ dq
+    Minv_h = ca.solve(M, h)
+    if g:
+        Minv_At = ca.solve(M, A.T)
+        lam = ca.solve(A @ Minv_At, S @ dw_s - A @ Minv_h)
+        ddq = Minv_h + Minv_At @ lam
+    else:
+        lam = ca.SX(0, 1)
+        ddq = Minv_h
+
+    fns = {
+        "mass_matrix": ca.Function("mass_matrix", [q, p], [M], ["q", "p"], ["M"]),
+        "coriolis_matrix": ca.Function(
+            "coriolis_matrix", [q, dq, p], [C], ["q", "dq", "p"], ["C"]
+        ),
+        "friction_matrix": ca.Function("friction_matrix", [p], [B], ["p"], ["B"]),
+        "forward_kinematics": ca.Function("forward_kinematics", [q, p], [X], ["q", "p"], ["X"]),
+        "jacobian": ca.Function("jacobian", [q, p], [J], ["q", "p"], ["J"]),
+        "gear_matrix": ca.Function("gear_matrix", [p], [A, S], ["p"], ["A", "S"]),
+        "kinetic_energy": ca.Function("kinetic_energy", [q, dq, p], [T], ["q", "dq", "p"], ["T"]),
+        "constrained_dynamics": ca.Function(
+            "constrained_dynamics",
+            [q, dq, w_s, dw_s, F, p],
+            [ddq, lam],
+            ["q", "dq", "w_s", "dw_s", "F", "p"],
+            ["ddq", "lambda"],
+        ),
+    }
+    if model.det_J is not None:
+        fns["jacobian_det"] = ca.Function(
+            "jacobian_det", [q, p], [tr(model.det_J)], ["q", "p"], ["det_J"]
+        )
+    fns["manipulability_sq"] = ca.Function(
+        "manipulability_sq", [q, p], [tr(model.manipulability_sq)], ["q", "p"], ["w2"]
+    )
+    return ModelFunctions(n_links=n, n_gears=g, param_names=names, functions=fns)
+
+
+@lru_cache(maxsize=8)
+def model_functions_for(n_links: int) -> ModelFunctions:
+    """Derive the N-link model and build its Functions (cached per N).
+
+    Parameters
+    ----------
+    n_links : int
+        Number of links N (2 is the paper's robot).
+
+    Returns
+    -------
+    ModelFunctions
+    """
+    return build_model_functions(derive(n_links))
