@@ -5,6 +5,8 @@ Layers, imports pointing down only: ``params`` -> ``symbolic`` -> ``codegen`` ->
 """
 
 from ._version import __version__
+from .codegen import sympy_to_casadi
+from .model import NumericModel, numeric_model
 from .params import (
     ChainParams,
     CobotParams,
@@ -13,8 +15,6 @@ from .params import (
     load_params,
     save_params,
 )
-from .codegen import sympy_to_casadi
-from .model import NumericModel, numeric_model
 from .symbolic import SymbolicModel, derive
 
 __all__ = [

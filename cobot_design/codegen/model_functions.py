@@ -1,4 +1,4 @@
-"""CasADi Functions of the cobot model, generated from the SymPy derivation.
+r"""CasADi Functions of the cobot model, generated from the SymPy derivation.
 
 Every function takes the parameter vector ``p`` as its last input (ordered as
 :func:`parameter_names`), so the same graph serves fixed parameters (bound later by
@@ -10,9 +10,9 @@ The constrained dynamics solve the index-reduced form of Eq. (1) of [1]_ (see
 
 .. math::
 
-    \\begin{bmatrix} M & -A^T \\\\ A & 0 \\end{bmatrix}
-    \\begin{bmatrix} \\ddot q \\\\ \\lambda \\end{bmatrix} =
-    \\begin{bmatrix} J^T F - C \\dot q - B \\dot q \\\\ S \\dot\\omega_s \\end{bmatrix}
+    \begin{bmatrix} M & -A^T \\ A & 0 \end{bmatrix}
+    \begin{bmatrix} \ddot q \\ \lambda \end{bmatrix} =
+    \begin{bmatrix} J^T F - C \dot q - B \dot q \\ S \dot\omega_s \end{bmatrix}
 
 by eliminating ``ddq``: ``(A M^-1 A^T) lambda = S dw_s - A M^-1 h``,
 ``ddq = M^-1 (h + A^T lambda)`` with ``h = J^T F - C dq - B dq``.

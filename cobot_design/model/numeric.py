@@ -121,7 +121,7 @@ class NumericModel:
         return np.array(self._fns["jacobian"](self._q(q), self.p))
 
     def jacobian_det(self, q: Any) -> float:
-        """det J(q) = L1 L2 sin(q2), m^2 (N = 2 only)."""
+        """Return det J(q) = L1 L2 sin(q2), m^2 (N = 2 only)."""
         if "jacobian_det" not in self._fns.functions:
             raise ValueError(
                 f"jacobian_det needs a square Jacobian (N = 2), this robot has N = "
