@@ -1,0 +1,163 @@
+"""The controller interface: a control law written once as a CasADi expression.
+
+A controller maps what the robot's board knows at sample k (measured joint angles and
+estimated velocities, the motor command it is holding, the reference) to a new sun-gear
+(motor) speed command ``w_s_cmd``, held until the next sample. Written as a CasADi
+expression, one definition serves the compiled simulation, gradient-based tuning through
+the rollout and C export.
+
+Units: rad, rad/s, m, m/s, s.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..model.numeric import NumericModel
+
+__all__ = ["ControllerIO", "Controller", "CONTROLLER_INPUTS"]
+
+#: Names (and order) of the inputs of :meth:`Controller.function`.
+CONTROLLER_INPUTS = ("q", "dq", "w_s", "q_d", "dq_d", "X_d", "dX_d", "t", "gains", "memory")
+
+
+@dataclass(frozen=True)
+class ControllerIO:
+    """Symbolic signals available to a control law at one sample (CasADi SX).
+
+    Attributes
+    ----------
+    q, dq : casadi.SX, (N,)
+        Measured joint angles, rad, and estimated joint velocities, rad/s.
+    w_s : casadi.SX, (N - 1,)
+        The motor command held since the previous sample, rad/s.
+    q_d, dq_d : casadi.SX, (N,)
+        Desired joint angles and velocities (inverse kinematics of the reference).
+    X_d, dX_d : casadi.SX, (2,)
+        Desired end-effector position, m, and velocity, m/s.
+    t : casadi.SX, scalar
+        Time, s.
+    """
+
+    q: ca.SX
+    dq: ca.SX
+    w_s: ca.SX
+    q_d: ca.SX
+    dq_d: ca.SX
+    X_d: ca.SX
+    dX_d: ca.SX
+    t: ca.SX
+
+    @classmethod
+    def symbols(cls, n_links: int) -> ControllerIO:
+        """Fresh symbols for an N-link robot."""
+        g = n_links - 1
+        return cls(
+            q=ca.SX.sym("q", n_links),
+            dq=ca.SX.sym("dq", n_links),
+            w_s=ca.SX.sym("w_s", g),
+            q_d=ca.SX.sym("q_d", n_links),
+            dq_d=ca.SX.sym("dq_d", n_links),
+            X_d=ca.SX.sym("X_d", 2),
+            dX_d=ca.SX.sym("dX_d", 2),
+            t=ca.SX.sym("t"),
+        )
+
+
+class Controller(ABC):
+    """Base class of every controller.
+
+    Subclasses set :attr:`name`, :attr:`gain_names`, default :attr:`gains` and
+    :attr:`n_memory`, and implement :meth:`law`. Everything else (the CasADi Function,
+    numeric evaluation) comes from here.
+
+    Attributes
+    ----------
+    name : str
+        Identifier used by the CLI and in results.
+    gain_names : tuple of str
+        Names of the tunable gains, in the order of the ``gains`` vector.
+    gains : numpy.ndarray
+        Gain values used when none are given.
+    n_memory : int
+        Size of the controller's own discrete state (filters, previous samples), zero
+        for a static law; initialised to zeros.
+    """
+
+    name: str = "controller"
+    gain_names: tuple[str, ...] = ()
+    gains: np.ndarray = np.zeros(0)
+    n_memory: int = 0
+
+    @abstractmethod
+    def law(
+        self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
+    ) -> tuple[ca.SX, ca.SX]:
+        """Return ``(w_s_cmd, memory_next)`` as CasADi expressions.
+
+        Parameters
+        ----------
+        model : NumericModel
+            The robot; use ``model.function(...)`` to call model Functions symbolically.
+        io : ControllerIO
+            Signals at this sample.
+        gains : casadi.SX, (len(gain_names),)
+            Gain symbols.
+        memory : casadi.SX, (n_memory,)
+            Controller state at this sample.
+        """
+
+    def function(self, model: NumericModel) -> ca.Function:
+        """The law as a ``casadi.Function`` with inputs :data:`CONTROLLER_INPUTS`.
+
+        Outputs are ``w_s_cmd`` (N - 1) and ``memory_next`` (n_memory).
+        """
+        io = ControllerIO.symbols(model.n_links)
+        gains = ca.SX.sym("gains", len(self.gain_names))
+        memory = ca.SX.sym("memory", self.n_memory)
+        u, mem_next = self.law(model, io, gains, memory)
+        u = ca.reshape(ca.SX(u), model.n_gears, 1)
+        mem_next = ca.reshape(ca.SX(mem_next), self.n_memory, 1)
+        return ca.Function(
+            f"controller_{self.name.replace('-', '_')}",
+            [io.q, io.dq, io.w_s, io.q_d, io.dq_d, io.X_d, io.dX_d, io.t, gains, memory],
+            [u, mem_next],
+            list(CONTROLLER_INPUTS),
+            ["w_s_cmd", "memory_next"],
+        )
+
+    def gain_vector(self, gains: dict[str, float] | np.ndarray | None = None) -> np.ndarray:
+        """Validate gains (a mapping by name, or a vector) into a finite vector.
+
+        Raises
+        ------
+        ValueError
+            Unknown gain name, wrong length or a non-finite value, naming it.
+        """
+        if gains is None:
+            vec = np.asarray(self.gains, dtype=float).copy()
+        elif isinstance(gains, dict):
+            unknown = sorted(set(gains) - set(self.gain_names))
+            if unknown:
+                raise ValueError(
+                    f"unknown gain {unknown[0]!r} for controller {self.name!r}; "
+                    f"gains are {list(self.gain_names)}"
+                )
+            vec = np.asarray(self.gains, dtype=float).copy()
+            for k, v in gains.items():
+                vec[self.gain_names.index(k)] = v
+        else:
+            vec = np.asarray(gains, dtype=float).ravel()
+            if vec.size != len(self.gain_names):
+                raise ValueError(
+                    f"gains for {self.name!r} must have {len(self.gain_names)} entries "
+                    f"{list(self.gain_names)}, got {vec.size}"
+                )
+        for k, v in zip(self.gain_names, vec, strict=True):
+            if not np.isfinite(v):
+                raise ValueError(f"gain {k} of {self.name!r} must be finite, got {v!r}")
+        return vec

@@ -1,0 +1,145 @@
+"""The paper's two reference paths and initial conditions, as presets.
+
+Each preset holds its parametric curve as a CasADi Function of time ``t`` (s) giving the
+desired end-effector position ``X_d(t)`` (m), from which velocity and acceleration are
+obtained by automatic differentiation: one definition serves numpy evaluation,
+simulation graphs and C export.
+
+- Circle, Eq. (11) of [1]_: ``t_n = 2 pi t / t_f - pi``, ``t_f = 30 s``,
+  ``x = 0.38 + 0.08 cos(t_n)``, ``y = -0.20 - 0.08 sin(t_n)``; initial pose Table 2.
+- Ellipse, Eq. (12) of [1]_: ``t_n = pi t / t_f - pi / 2``, ``t_f = 20 s``,
+  ``x = 0.45 + 0.10 cos(t_n)``, ``y = -0.04 sin(t_n)``; initial pose Table 3.
+
+The ellipse's printed initial pose (Table 3) maps by forward kinematics to
+(0.45, -0.04) m, while Eq. (12) gives (0.45, +0.04) m at t = 0 (DESIGN.md, section 4,
+item 5): :attr:`PaperExperiment.start_mismatch` reports the gap, and the simulation layer
+decides how to handle it. The ellipse's rightmost point (0.55, 0) m equals L1 + L2: the arm
+is fully stretched there (q2 = 0, det J = 0).
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["PaperExperiment", "circle", "ellipse", "PAPER_EXPERIMENTS", "get_experiment"]
+
+
+def _curve_functions(name: str, X: ca.SX, t: ca.SX) -> dict[str, ca.Function]:
+    dX = ca.jacobian(X, t)
+    ddX = ca.jacobian(dX, t)
+    return {
+        "X": ca.Function(f"{name}_X", [t], [X], ["t"], ["X"]),
+        "dX": ca.Function(f"{name}_dX", [t], [dX], ["t"], ["dX"]),
+        "ddX": ca.Function(f"{name}_ddX", [t], [ddX], ["t"], ["ddX"]),
+    }
+
+
+@dataclass(frozen=True)
+class PaperExperiment:
+    """One of the paper's experiments: a time-parametrised path and an initial state.
+
+    Attributes
+    ----------
+    name : str
+        ``"circle"`` or ``"ellipse"``.
+    t_f : float
+        Duration, s.
+    q0 : numpy.ndarray
+        Initial joint angles (Table 2 or 3), rad.
+    dq0 : numpy.ndarray
+        Initial joint velocities, rad/s (zero in the paper).
+    equation : str
+        The paper's equation number of the path.
+    functions : dict of str to casadi.Function
+        ``X(t)``, ``dX(t)``, ``ddX(t)`` of the desired end-effector path.
+    """
+
+    name: str
+    t_f: float
+    q0: np.ndarray
+    dq0: np.ndarray
+    equation: str
+    functions: dict[str, ca.Function] = field(repr=False)
+
+    def X_d(self, t: float | np.ndarray) -> np.ndarray:
+        """Desired position(s), m: shape (2,) for a scalar ``t``, (len(t), 2) otherwise."""
+        return self._eval("X", t)
+
+    def dX_d(self, t: float | np.ndarray) -> np.ndarray:
+        """Desired velocity(ies), m/s."""
+        return self._eval("dX", t)
+
+    def ddX_d(self, t: float | np.ndarray) -> np.ndarray:
+        """Desired acceleration(s), m/s^2."""
+        return self._eval("ddX", t)
+
+    def _eval(self, key: str, t: float | np.ndarray) -> np.ndarray:
+        arr = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"t must be finite, got {t!r}")
+        f = self.functions[key]
+        if arr.ndim == 0:
+            return np.array(f(float(arr))).ravel()
+        return np.array(f.map(arr.size)(arr.reshape(1, -1))).T
+
+    def start_mismatch(self, forward_kinematics) -> float:
+        """Distance, m, between FK of the initial pose and the path's start ``X_d(0)``.
+
+        Parameters
+        ----------
+        forward_kinematics : callable
+            ``q -> X`` (for example ``numeric_model().forward_kinematics``).
+        """
+        return float(np.linalg.norm(forward_kinematics(self.q0) - self.X_d(0.0)))
+
+
+def circle() -> PaperExperiment:
+    """The paper's circle, Eq. (11), with Table 2's initial conditions."""
+    t = ca.SX.sym("t")
+    t_f = 30.0
+    tn = 2 * np.pi * t / t_f - np.pi
+    X = ca.vertcat(0.38 + 0.08 * ca.cos(tn), -0.20 - 0.08 * ca.sin(tn))
+    return PaperExperiment(
+        name="circle",
+        t_f=t_f,
+        q0=np.array([-1.2675, -4.5396]),
+        dq0=np.zeros(2),
+        equation="Eq. (11), Table 2",
+        functions=_curve_functions("circle", X, t),
+    )
+
+
+def ellipse() -> PaperExperiment:
+    """The paper's ellipse, Eq. (12), with Table 3's initial conditions."""
+    t = ca.SX.sym("t")
+    t_f = 20.0
+    tn = np.pi * t / t_f - np.pi / 2
+    X = ca.vertcat(0.45 + 0.10 * ca.cos(tn), -0.04 * ca.sin(tn))
+    return PaperExperiment(
+        name="ellipse",
+        t_f=t_f,
+        q0=np.array([-0.5896, -5.0503]),
+        dq0=np.zeros(2),
+        equation="Eq. (12), Table 3",
+        functions=_curve_functions("ellipse", X, t),
+    )
+
+
+PAPER_EXPERIMENTS = {"circle": circle, "ellipse": ellipse}
+
+
+def get_experiment(name: str) -> PaperExperiment:
+    """Return the paper's experiment ``"circle"`` or ``"ellipse"``."""
+    try:
+        return PAPER_EXPERIMENTS[name]()
+    except KeyError:
+        raise ValueError(
+            f"unknown experiment {name!r}; choose one of {sorted(PAPER_EXPERIMENTS)}"
+        ) from None
