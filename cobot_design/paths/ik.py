@@ -1,0 +1,110 @@
+"""Closed-form inverse kinematics of the 2-link planar arm, pointwise and vectorised.
+
+For a target ``X = (x, y)`` (m) and link lengths ``L1, L2`` (m), with
+``c2 = (x^2 + y^2 - L1^2 - L2^2) / (2 L1 L2)`` (law of cosines, the inverse of the
+forward kinematics ``X = L1 e(q1) + L2 e(q1 + q2)`` in ``derivations/paper_cobot.md``):
+
+- reachable iff ``|c2| <= 1`` (``|L1 - L2| <= |X| <= L1 + L2``);
+- ``q2 = elbow * acos(c2)``, ``elbow = +1`` gives ``q2`` in ``[0, pi]`` (the branch of
+  the paper's Tables 2 and 3, written there shifted by ``-2 pi``), ``-1`` in ``[-pi, 0]``;
+- ``q1 = atan2(y, x) - atan2(L2 sin q2, L1 + L2 cos q2)``.
+
+Angles are returned in ``(-pi, pi]``; :func:`unwrap_to` shifts them by multiples of
+``2 pi`` next to a given pose (e.g. the paper's initial conditions). Path-level branch
+handling (keeping or flipping the elbow through the stretched pose) builds on this in
+the reference module.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from ..params import ChainParams, CobotParams
+
+__all__ = ["inverse_kinematics", "unwrap_to", "Elbow"]
+
+Elbow = Literal[1, -1]
+
+
+def _lengths(params: CobotParams | ChainParams | None) -> tuple[float, float]:
+    if params is None:
+        params = CobotParams()
+    if isinstance(params, ChainParams):
+        if params.n_links != 2:
+            raise ValueError(
+                f"closed-form inverse kinematics needs N = 2 links, got N = {params.n_links}"
+            )
+        return params.links[0].length, params.links[1].length
+    return params.L1, params.L2
+
+
+def inverse_kinematics(
+    X: np.ndarray,
+    params: CobotParams | ChainParams | None = None,
+    elbow: Elbow = 1,
+    *,
+    tol: float = 1e-12,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles reaching end-effector position(s) ``X``.
+
+    Parameters
+    ----------
+    X : array_like, shape (2,) or (..., 2)
+        Target position(s), m.
+    params : CobotParams or ChainParams (N = 2), optional
+        Robot; Table 1 by default.
+    elbow : {1, -1}
+        Branch: ``+1`` for ``q2 in [0, pi]``, ``-1`` for ``q2 in [-pi, 0]``.
+    tol : float
+        Points with ``|c2| <= 1 + tol`` count as reachable (``c2`` is then clipped to
+        ``[-1, 1]``: round-off at the workspace boundary, not a clamp of a real miss).
+
+    Returns
+    -------
+    q : numpy.ndarray, shape (..., 2)
+        Joint angles, rad; NaN where unreachable (see ``reachable``).
+    reachable : numpy.ndarray of bool, shape (...)
+        Whether each point is inside the annular workspace.
+
+    Raises
+    ------
+    ValueError
+        Non-finite ``X``, a wrong shape or an ``elbow`` other than +1 or -1.
+    """
+    if elbow not in (1, -1):
+        raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
+    X = np.asarray(X, dtype=float)
+    if X.shape[-1:] != (2,):
+        raise ValueError(f"X must have shape (2,) or (..., 2), got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("X must be finite")
+    L1, L2 = _lengths(params)
+    x, y = X[..., 0], X[..., 1]
+    c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
+    reachable = np.abs(c2) <= 1.0 + tol
+    c2 = np.clip(c2, -1.0, 1.0)
+    q2 = elbow * np.arccos(c2)
+    q1 = np.arctan2(y, x) - np.arctan2(L2 * np.sin(q2), L1 + L2 * np.cos(q2))
+    q1 = np.angle(np.exp(1j * q1))  # wrap to (-pi, pi]
+    q = np.stack([q1, q2], axis=-1)
+    q[~reachable] = np.nan
+    return q, reachable
+
+
+def unwrap_to(q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+    """Shift angles by multiples of 2 pi to lie within pi of ``q_ref``.
+
+    Parameters
+    ----------
+    q, q_ref : array_like, shape (..., N)
+        Angles and the reference pose, rad.
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    q = np.asarray(q, dtype=float)
+    q_ref = np.asarray(q_ref, dtype=float)
+    return q - 2 * np.pi * np.round((q - q_ref) / (2 * np.pi))
