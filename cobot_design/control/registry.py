@@ -1,0 +1,41 @@
+"""Controllers by name, for the command line and configuration files."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from .base import Controller
+from .hold_ratio import HoldRatio
+from .testing import PrescribedSpeed, ProportionalRatio
+
+__all__ = ["CONTROLLERS", "get_controller", "register_controller"]
+
+#: Factories of the registered controllers, by name.
+CONTROLLERS: dict[str, Callable[[], Controller]] = {
+    HoldRatio.name: HoldRatio,
+    PrescribedSpeed.name: PrescribedSpeed,
+    ProportionalRatio.name: ProportionalRatio,
+}
+
+
+def register_controller(name: str, factory: Callable[[], Controller]) -> None:
+    """Register a controller factory under ``name`` (replacing any previous one)."""
+    CONTROLLERS[name] = factory
+
+
+def get_controller(name: str | Controller) -> Controller:
+    """Return a controller instance by name (or pass an instance through).
+
+    Raises
+    ------
+    ValueError
+        Unknown name, listing the registered ones.
+    """
+    if isinstance(name, Controller):
+        return name
+    try:
+        return CONTROLLERS[name]()
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"unknown controller {name!r}; choose one of {sorted(CONTROLLERS)}"
+        ) from None

@@ -1,0 +1,361 @@
+r"""Parametric end-effector curves as CasADi Functions of a scalar parameter ``s``.
+
+A :class:`Curve` is a planar path ``P(s)`` (m) for ``s`` in ``[s0, s1]``, with its first
+and second derivatives obtained by automatic differentiation, so one definition serves
+numpy evaluation, simulation graphs (the human model, the nearest-point search, the
+path-indexed reference) and C export. For the paper's presets the parameter *is* time
+(``s = t``, Eqs. (11) and (12) of [1]_); a time-indexed reference of any other curve runs
+its parameter uniformly over the duration ``t_f``:
+``s(t) = s0 + (s1 - s0) t / t_f``.
+
+Curves come from
+
+- :func:`parametric_curve`: any expression builder ``s -> (x, y)`` or CasADi Function;
+- :func:`waypoint_spline`: a cubic spline through waypoints, parametrised by chord
+  length (m), natural or periodic;
+- :func:`from_experiment`: the paper's circle and ellipse
+  (:mod:`cobot_design.paths.presets`);
+- :func:`load_curve`: a CSV/text file of waypoints ``x, y`` (one per line, m).
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .presets import PaperExperiment, get_experiment
+
+__all__ = [
+    "Curve",
+    "parametric_curve",
+    "waypoint_spline",
+    "from_experiment",
+    "load_curve",
+    "get_curve",
+]
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A planar parametric path ``P(s)`` with derivatives, as CasADi Functions.
+
+    Attributes
+    ----------
+    name : str
+        Label used in results and file names.
+    s0, s1 : float
+        Parameter range, ``s0 < s1``.
+    closed : bool
+        Whether ``P(s + (s1 - s0)) = P(s)`` (the path is a loop, evaluated periodically).
+    t_f : float
+        Default duration of a time-indexed traversal, s.
+    functions : dict of str to casadi.Function
+        ``P(s) -> X`` (m), ``dP(s) -> dX`` (m per unit of s), ``ddP(s) -> ddX``.
+    q0 : numpy.ndarray or None
+        A suggested initial pose (the paper's Tables 2 and 3 for the presets), rad.
+    """
+
+    name: str
+    s0: float
+    s1: float
+    closed: bool
+    t_f: float
+    functions: dict[str, ca.Function] = field(repr=False)
+    q0: np.ndarray | None = field(default=None, repr=False)
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.s0) and np.isfinite(self.s1) and self.s0 < self.s1):
+            raise ValueError(f"curve parameter range must satisfy s0 < s1, got "
+                             f"s0={self.s0!r}, s1={self.s1!r}")  # fmt: skip
+        if not (np.isfinite(self.t_f) and self.t_f > 0):
+            raise ValueError(f"t_f must be positive, got {self.t_f!r}")
+
+    @property
+    def rate(self) -> float:
+        """Parameter speed ``ds/dt`` of the default time-indexed traversal."""
+        return (self.s1 - self.s0) / self.t_f
+
+    def s_of_t(self, t: float | np.ndarray) -> np.ndarray:
+        """Parameter of the default time-indexed traversal, ``s0 + rate t``."""
+        return self.s0 + self.rate * np.asarray(t, dtype=float)
+
+    def _eval(self, key: str, s: float | np.ndarray) -> np.ndarray:
+        arr = np.asarray(s, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"s must be finite, got {s!r}")
+        f = self.functions[key]
+        if arr.ndim == 0:
+            return np.array(f(float(arr))).ravel()
+        out = np.array(f.map(arr.size)(arr.reshape(1, -1)))
+        return out.T.reshape(*arr.shape, 2)
+
+    def P(self, s: float | np.ndarray) -> np.ndarray:
+        """Point(s) ``P(s)``, m: shape (2,) for scalar ``s``, ``(..., 2)`` otherwise."""
+        return self._eval("P", s)
+
+    def dP(self, s: float | np.ndarray) -> np.ndarray:
+        """Tangent(s) ``dP/ds``."""
+        return self._eval("dP", s)
+
+    def ddP(self, s: float | np.ndarray) -> np.ndarray:
+        """Second derivative(s) ``d^2P/ds^2``."""
+        return self._eval("ddP", s)
+
+    def dense(self, n: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+        """Sample ``n`` parameters uniformly over ``[s0, s1]``: returns ``(s, P(s))``."""
+        if n not in self._cache:
+            s = np.linspace(self.s0, self.s1, n)
+            P = self.P(s)
+            s.setflags(write=False)
+            P.setflags(write=False)
+            self._cache[n] = (s, P)
+        return self._cache[n]
+
+    def length(self, n: int = 4001) -> float:
+        """Arc length, m (trapezoidal rule over ``n`` samples of ``|dP/ds|``)."""
+        s = np.linspace(self.s0, self.s1, n)
+        return float(np.trapezoid(np.linalg.norm(self.dP(s), axis=-1), s))
+
+    def nearest(self, X: np.ndarray, n: int = 2001) -> float:
+        """Parameter of the point of the curve nearest to ``X`` (dense search + Newton)."""
+        X = np.asarray(X, dtype=float).reshape(2)
+        s, P = self.dense(n)
+        i = int(np.argmin(np.sum((P - X) ** 2, axis=1)))
+        si = float(s[i])
+        for _ in range(4):  # Newton on g(s) = |X - P(s)|^2 / 2
+            d = X - self.P(si)
+            dP, ddP = self.dP(si), self.ddP(si)
+            g1 = -d @ dP
+            g2 = max(dP @ dP - d @ ddP, 0.5 * (dP @ dP))
+            si = float(np.clip(si - g1 / g2, self.s0, self.s1))
+        return si
+
+
+def _functions(name: str, P: ca.SX, s: ca.SX) -> dict[str, ca.Function]:
+    dP = ca.jacobian(P, s)
+    ddP = ca.jacobian(dP, s)
+    return {
+        "P": ca.Function(f"{name}_P", [s], [P], ["s"], ["X"]),
+        "dP": ca.Function(f"{name}_dP", [s], [dP], ["s"], ["dX"]),
+        "ddP": ca.Function(f"{name}_ddP", [s], [ddP], ["s"], ["ddX"]),
+    }
+
+
+def _safe_name(name: str) -> str:
+    out = "".join(c if c.isalnum() else "_" for c in name)
+    return out if out and out[0].isalpha() else "c_" + out
+
+
+def parametric_curve(
+    expression: Callable[[ca.SX], object] | ca.Function,
+    s0: float,
+    s1: float,
+    *,
+    t_f: float | None = None,
+    closed: bool = False,
+    name: str = "curve",
+    q0: np.ndarray | None = None,
+) -> Curve:
+    """Build a :class:`Curve` from an expression of the parameter.
+
+    Parameters
+    ----------
+    expression : callable or casadi.Function
+        ``s -> (x, y)`` written with CasADi operations (``ca.cos`` etc.), or a Function
+        of one scalar input with a 2-vector output; m.
+    s0, s1 : float
+        Parameter range.
+    t_f : float, optional
+        Duration of the default time-indexed traversal, s; ``s1 - s0`` by default (the
+        parameter is then time).
+    closed : bool
+        Whether the curve is a loop of period ``s1 - s0``.
+    name : str
+        Label.
+    q0 : array_like, optional
+        Suggested initial pose, rad.
+
+    Returns
+    -------
+    Curve
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> c = parametric_curve(lambda s: ca.vertcat(0.4 + 0.05 * ca.cos(s), 0.05 * ca.sin(s)),
+    ...                      0.0, 2 * ca.pi, t_f=10.0, closed=True, name="small_circle")
+    >>> c.P(0.0).round(3)
+    array([0.45, 0.  ])
+    """
+    s = ca.SX.sym("s")
+    if isinstance(expression, ca.Function):
+        P = expression(s)
+    else:
+        P = expression(s)
+        if isinstance(P, (tuple, list)):
+            P = ca.vertcat(*P)
+    P = ca.reshape(ca.SX(P), -1, 1)
+    if P.shape != (2, 1):
+        raise ValueError(f"curve expression must give a 2-vector (x, y), got shape {P.shape}")
+    s0, s1 = float(s0), float(s1)
+    return Curve(
+        name=name,
+        s0=s0,
+        s1=s1,
+        closed=bool(closed),
+        t_f=float(t_f) if t_f is not None else s1 - s0,
+        functions=_functions(_safe_name(name), P, s),
+        q0=None if q0 is None else np.asarray(q0, dtype=float),
+    )
+
+
+def from_experiment(experiment: PaperExperiment | str) -> Curve:
+    """The path of one of the paper's experiments as a :class:`Curve` (``s = t``).
+
+    The circle (Eq. 11) is a closed loop over ``t in [0, 30] s``; the ellipse (Eq. 12)
+    is an open half-ellipse over ``t in [0, 20] s``. The suggested initial pose ``q0``
+    is the paper's (Tables 2 and 3).
+    """
+    if isinstance(experiment, str):
+        experiment = get_experiment(experiment)
+    f = experiment.functions["X"]
+    return parametric_curve(
+        f,
+        0.0,
+        experiment.t_f,
+        t_f=experiment.t_f,
+        closed=experiment.name == "circle",
+        name=experiment.name,
+        q0=experiment.q0,
+    )
+
+
+def get_curve(name: str) -> Curve:
+    """Return the paper's ``"circle"`` or ``"ellipse"`` as a :class:`Curve`."""
+    return from_experiment(name)
+
+
+def waypoint_spline(
+    points: np.ndarray,
+    *,
+    t_f: float,
+    closed: bool = False,
+    name: str = "spline",
+) -> Curve:
+    r"""A cubic spline through waypoints, parametrised by chord length (m).
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        Waypoints, m (``n >= 2``; for ``closed=True`` the first point is not repeated
+        at the end, or if it is, the duplicate is dropped).
+    t_f : float
+        Duration of the default time-indexed traversal, s.
+    closed : bool
+        Periodic spline (C2 through the first point) or natural spline (zero curvature
+        at the ends).
+    name : str
+        Label.
+
+    Returns
+    -------
+    Curve
+        ``s`` runs over the cumulative chord length ``[0, sum |p_{i+1} - p_i|]``.
+
+    Notes
+    -----
+    On segment ``i``, ``P(s) = c_3 (s - s_i)^3 + c_2 (s - s_i)^2 + c_1 (s - s_i) + c_0``
+    with SciPy's ``CubicSpline`` coefficients; the segment is selected with CasADi
+    ``if_else`` so the curve stays an expression graph (cost grows with the number of
+    waypoints).
+    """
+    from scipy.interpolate import CubicSpline
+
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
+        raise ValueError(f"points must have shape (n >= 2, 2), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("points must be finite")
+    if closed:
+        if np.allclose(pts[0], pts[-1]):
+            pts = pts[:-1]
+        if pts.shape[0] < 3:
+            raise ValueError("a closed spline needs at least 3 distinct waypoints")
+        pts = np.vstack([pts, pts[:1]])
+    chord = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    if np.any(chord <= 0):
+        i = int(np.argmin(chord))
+        raise ValueError(f"waypoints {i} and {i + 1} coincide at {pts[i].tolist()}")
+    knots = np.concatenate([[0.0], np.cumsum(chord)])
+    spline = CubicSpline(knots, pts, bc_type="periodic" if closed else "natural")
+    c = spline.c  # (4, n_seg, 2), highest power first
+    s = ca.SX.sym("s")
+    period = knots[-1]
+    u = ca.fmod(ca.fmod(s, period) + period, period) if closed else s
+    P = ca.SX.zeros(2, 1)
+    # Build from the last segment backwards so the first matching interval wins.
+    for i in reversed(range(c.shape[1])):
+        ds = u - knots[i]
+        seg = ca.vertcat(*[((c[0, i, k] * ds + c[1, i, k]) * ds + c[2, i, k]) * ds + c[3, i, k]
+                           for k in range(2)])  # fmt: skip
+        P = seg if i == c.shape[1] - 1 else ca.if_else(u < knots[i + 1], seg, P)
+    return Curve(
+        name=name,
+        s0=0.0,
+        s1=float(period),
+        closed=bool(closed),
+        t_f=float(t_f),
+        functions=_functions(_safe_name(name), P, s),
+    )
+
+
+def load_curve(
+    path: str | os.PathLike[str], *, t_f: float = 20.0, closed: bool | None = None
+) -> Curve:
+    """Load waypoints ``x, y`` (m, one pair per line, ``#`` comments) as a spline.
+
+    Parameters
+    ----------
+    path : path-like
+        Text or CSV file (comma or whitespace separated).
+    t_f : float
+        Duration of the traversal, s.
+    closed : bool, optional
+        Loop or open path; by default closed when the last waypoint equals the first.
+
+    Returns
+    -------
+    Curve
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"path file {str(path)!r} does not exist")
+    rows = []
+    for n, line in enumerate(path.read_text().splitlines(), start=1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.replace(",", " ").split()
+        try:
+            vals = [float(v) for v in parts]
+        except ValueError:
+            if not rows:  # a header line
+                continue
+            raise ValueError(f"{path}:{n}: not two numbers: {line!r}") from None
+        if len(vals) != 2:
+            raise ValueError(f"{path}:{n}: expected 2 columns x, y, got {len(vals)}")
+        rows.append(vals)
+    pts = np.array(rows, dtype=float).reshape(-1, 2)
+    if closed is None:
+        closed = pts.shape[0] >= 4 and bool(np.allclose(pts[0], pts[-1]))
+    return waypoint_spline(pts, t_f=t_f, closed=closed, name=path.stem)

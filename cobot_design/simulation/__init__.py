@@ -1,0 +1,27 @@
+"""Sampled-data simulation of the human-cobot system (DESIGN.md section 4).
+
+Plant (constrained dynamics of Eq. 1), motor servo, encoders and velocity filter, human
+operator models and the sampled controller loop, compiled once per structure.
+"""
+
+from .human import HUMANS, Human, get_human
+from .loop import Simulator, clear_cache, get_simulator
+from .motor import Motor, first_order_servo
+from .result import SimulationResult
+from .sensors import Sensors
+from .simulate import simulate, simulate_batch
+
+__all__ = [
+    "HUMANS",
+    "Human",
+    "get_human",
+    "Motor",
+    "first_order_servo",
+    "Sensors",
+    "SimulationResult",
+    "Simulator",
+    "get_simulator",
+    "clear_cache",
+    "simulate",
+    "simulate_batch",
+]

@@ -1,0 +1,168 @@
+r"""Human operator models (DESIGN.md section 5): leader, pusher, none, and variants.
+
+Every model is one parametrised force law on the end effector (N), evaluated
+continuously inside the integrator (Eq. (1) of [1]_: the force enters as ``J^T F``):
+
+.. math::
+
+    F = K (X_h(t) - X) + D (\dot X_h(t) - \dot X) - D_h \dot X
+        + f \, \hat T(s_h) + b + n_k
+
+- ``X_h(t) = P(s_0 + \mathrm{pace} \cdot \mathrm{rate} \cdot t)``: the point of the path
+  the human aims at, moving at ``pace`` times the reference's speed (held at the end of
+  an open path);
+- ``K, D``: impedance toward that point (the "leader", default 300 N/m, 30 N s/m);
+- ``D_h``: the hand's own damping on the absolute velocity;
+- ``f \hat T(s_h)``: a push of magnitude ``f`` along the unit tangent at the path point
+  nearest to the end effector (the "pusher"; ``s_h`` is tracked by Newton steps at each
+  sample and held in between);
+- ``b``: a constant bias force; ``n_k``: white force noise of standard deviation
+  ``noise_std`` per axis, drawn per sample from ``numpy.random.default_rng(seed)`` and
+  held over the sample.
+
+Because the human kind is only a parameter vector, batches can mix human models.
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Human", "HUMANS", "get_human", "N_HUMAN_PARAMS"]
+
+#: Length of :meth:`Human.vector`.
+N_HUMAN_PARAMS = 8
+
+
+def _finite(name: str, v: Any) -> float:
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"human {name} must be a real number, got {v!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"human {name} must be finite, got {v!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Human:
+    """A human operator model (module docstring for the force law).
+
+    Parameters
+    ----------
+    name : str
+        Label.
+    stiffness : float
+        ``K``, N/m (>= 0).
+    damping : float
+        ``D``, N s/m (>= 0), on the velocity relative to the aimed point.
+    hand_damping : float
+        ``D_h``, N s/m (>= 0), on the absolute velocity.
+    push_force : float
+        ``f``, N, along the path tangent at the nearest point (negative pushes backwards).
+    bias : tuple of float
+        ``b``, N.
+    noise_std : float
+        Standard deviation of the per-sample force noise, N (>= 0).
+    pace : float
+        Speed of the aimed point relative to the reference (> 0; 1 = the paper's clock).
+    seed : int
+        Seed of the noise sequence.
+    """
+
+    name: str = "leader"
+    stiffness: float = 300.0
+    damping: float = 30.0
+    hand_damping: float = 0.0
+    push_force: float = 0.0
+    bias: tuple[float, float] = (0.0, 0.0)
+    noise_std: float = 0.0
+    pace: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for k in ("stiffness", "damping", "hand_damping", "noise_std"):
+            v = _finite(k, getattr(self, k))
+            if v < 0:
+                raise ValueError(f"human {k} must be non-negative, got {v!r}")
+            set_(self, k, v)
+        set_(self, "push_force", _finite("push_force", self.push_force))
+        pace = _finite("pace", self.pace)
+        if pace <= 0:
+            raise ValueError(f"human pace must be positive, got {pace!r}")
+        set_(self, "pace", pace)
+        b = tuple(_finite("bias", x) for x in np.asarray(self.bias, dtype=float).ravel())
+        if len(b) != 2:
+            raise ValueError(f"human bias must have 2 entries (N), got {self.bias!r}")
+        set_(self, "bias", b)
+        if isinstance(self.seed, bool) or not float(self.seed).is_integer():
+            raise ValueError(f"human seed must be an integer, got {self.seed!r}")
+        set_(self, "seed", int(self.seed))
+
+    def vector(self) -> np.ndarray:
+        """Parameters in graph order ``[K, D, D_h, f, b_x, b_y, pace, noise_std]``."""
+        return np.array([self.stiffness, self.damping, self.hand_damping, self.push_force,
+                         *self.bias, self.pace, self.noise_std])  # fmt: skip
+
+    def noise(self, n_steps: int) -> np.ndarray:
+        """Per-sample force noise, N, shape (n_steps, 2) (zeros if ``noise_std = 0``)."""
+        if self.noise_std == 0:
+            return np.zeros((n_steps, 2))
+        return self.noise_std * np.random.default_rng(self.seed).standard_normal((n_steps, 2))
+
+    def with_(self, **changes: Any) -> Human:
+        """A copy with some fields changed (validated)."""
+        return replace(self, **changes)
+
+    def describe(self) -> dict[str, Any]:
+        """Plain description for result metadata."""
+        return asdict(self)
+
+
+#: Named presets: the leader of DESIGN.md section 4, a pusher whose 0.5 N push
+#: against a 30 N s/m hand damping settles near the circle's 16.8 mm/s, no force, and
+#: the robustness variants.
+HUMANS: dict[str, Human] = {
+    "leader": Human("leader"),
+    "pusher": Human("pusher", stiffness=0.0, damping=0.0, hand_damping=30.0, push_force=0.5),
+    "none": Human("none", stiffness=0.0, damping=0.0),
+    "noisy-leader": Human("noisy-leader", noise_std=1.0),
+    "biased-leader": Human("biased-leader", bias=(0.5, 0.0)),
+    "slow-leader": Human("slow-leader", pace=0.8),
+    "fast-leader": Human("fast-leader", pace=1.25),
+    "noisy-pusher": Human("noisy-pusher", stiffness=0.0, damping=0.0, hand_damping=30.0,
+                          push_force=0.5, noise_std=1.0),  # fmt: skip
+}
+
+
+def get_human(name: str | Human, **overrides: Any) -> Human:
+    """Return a preset human by name (see :data:`HUMANS`), optionally modified.
+
+    Parameters
+    ----------
+    name : str or Human
+    **overrides
+        Fields to change, e.g. ``seed=3`` or ``push_force=1.0``.
+
+    Raises
+    ------
+    ValueError
+        Unknown name (listing the choices) or invalid field.
+    """
+    if isinstance(name, Human):
+        human = name
+    else:
+        try:
+            human = HUMANS[name]
+        except (KeyError, TypeError):
+            raise ValueError(
+                f"unknown human model {name!r}; choose one of {sorted(HUMANS)}"
+            ) from None
+    return replace(human, **overrides) if overrides else human

@@ -1,0 +1,510 @@
+r"""The sampled-data loop: controller, zero-order hold, motor and plant as one Function.
+
+DESIGN.md section 4 explains why the simulation must be sampled: both paper controllers
+are incremental, and with a continuous ideal motor they cancel themselves. At every
+sample ``t_k = k T_s`` one step does, in this order:
+
+1. **sense** (:mod:`~cobot_design.simulation.sensors`): quantised angles, filtered
+   backward-difference velocities;
+2. **track the path**: Newton steps on ``|X - P(s)|^2 / 2`` update the progress ``s_h``
+   of the true end effector (for the pusher, the path error and the task completion)
+   and, for a path-indexed reference, ``s_r`` of the measured one:
+   ``s <- s - g'/g''`` with ``g' = -(X - P) . P'``,
+   ``g'' = max(|P'|^2 - (X - P) . P'', |P'|^2 / 2)``, two iterations per sample;
+3. **reference**: time-indexed (the paper's: ``X_d(t)``, ``q_d(t)`` tabulated on the
+   sample grid by :class:`~cobot_design.paths.reference.JointPath`) or path-indexed
+   (``X_d = P(s_r)``, ``dX_d = P'(s_r) ds_r/dt`` with
+   ``ds_r/dt = P' . (J \hat{\dot q}) / |P'|^2`` and ``q_d(s_r)``, ``dq_d/ds`` linearly
+   interpolated from the joint path's dense tables);
+4. **control**: the controller's CasADi law (:class:`~cobot_design.control.Controller`)
+   gives ``w_s_cmd``, clipped to the motor's speed limit and held over the sample;
+5. **integrate** the plant and the motor over ``[t_k, t_k + T_s]`` with ``substeps``
+   fixed steps of classical RK4: state ``(q, dq, x_m, E)``, constrained dynamics of
+   Eq. (1) of [1]_ (index-reduced, ``derivations/paper_cobot.md``) with the motor
+   acceleration ``dw_s = C_m dx_m`` (:mod:`~cobot_design.simulation.motor`) and the human
+   force ``F(t, X, dX)`` (:mod:`~cobot_design.simulation.human`) through ``J^T F``; the
+   energies ``E = (E_human, E_motor, E_friction)`` are integrated alongside:
+   ``dE_h = F . dX``, ``dE_m = lambda^T S w_s`` (power of the gear torque
+   ``A^T lambda``, since ``lambda^T A dq = lambda^T S w_s``), ``dE_f = dq^T B dq``, so
+   that ``T(t) - T(0) = E_h + E_m - E_f``.
+
+The gear residual ``A dq - S w_s`` is linear in the integrated state and its derivative
+is zero at every RK4 stage, so it stays at round-off without projection.
+
+A step is one SX ``casadi.Function``; a chunk of ``chunk`` steps is its ``mapaccum``,
+compiled to C once per structure (see :mod:`~cobot_design.simulation._compile`); a run
+is a few chunk calls (progress display, early stop on divergence). Gains, initial
+state, human parameters, model parameters, ``T_s`` and the encoder resolution are
+inputs, so one compiled chunk serves every run of the same structure, and
+:meth:`Simulator.rollout_function` gives the whole rollout as a differentiable CasADi
+Function of the gains.
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+import time
+import warnings
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+
+from ..control.base import Controller, ControllerIO
+from ..model.numeric import NumericModel
+from ..paths.curves import Curve
+from ..paths.reference import JointPath
+from ._compile import CompiledFunction, compile_function
+from .human import N_HUMAN_PARAMS
+from .motor import Motor
+from .sensors import Sensors
+
+__all__ = ["Simulator", "Layout", "ReferenceMode", "Backend"]
+
+ReferenceMode = Literal["time", "path"]
+Backend = Literal["auto", "compiled", "vm"]
+
+
+class Layout:
+    """Named slices of a flat vector (the step's state, constants and logs)."""
+
+    def __init__(self) -> None:
+        self.slices: dict[str, slice] = {}
+        self.size = 0
+
+    def add(self, name: str, n: int) -> None:
+        """Append a block ``name`` of length ``n``."""
+        self.slices[name] = slice(self.size, self.size + n)
+        self.size += n
+
+    def __getitem__(self, name: str) -> slice:
+        return self.slices[name]
+
+    def split(self, v: ca.SX) -> dict[str, ca.SX]:
+        """Split a symbol into named blocks."""
+        return {k: v[s] for k, s in self.slices.items()}
+
+    def pack(self, **blocks) -> np.ndarray:
+        """Assemble a numeric vector from named blocks (missing blocks are zero)."""
+        out = np.zeros(self.size)
+        for k, v in blocks.items():
+            out[self.slices[k]] = np.asarray(v, dtype=float).ravel()
+        return out
+
+
+def _curve_key(curve: Curve) -> str:
+    h = hashlib.sha256(curve.functions["P"].serialize().encode())
+    h.update(repr((curve.s0, curve.s1, curve.closed, curve.t_f)).encode())
+    return h.hexdigest()[:16]
+
+
+@dataclass
+class _Run:
+    """Raw outputs of one run: logs (n_samples x n_y) and why it stopped."""
+
+    logs: np.ndarray
+    n_valid: int
+    diverged: str | None
+    wall_time: float
+    backend: str
+
+
+@dataclass
+class Simulator:
+    """A compiled sampled-data loop for one structure.
+
+    Build through :func:`get_simulator` (cached); run through
+    :func:`cobot_design.simulate`. The structure is everything that changes the graph:
+    number of links, controller, curve (used by the human and the path tracking),
+    motor servo, sensor structure (ideal or difference velocities, filter order),
+    reference mode (and for ``"path"`` the joint path's tables), RK4 substeps and chunk
+    length.
+    """
+
+    model: NumericModel
+    controller: Controller
+    curve: Curve
+    motor: Motor
+    sensors: Sensors
+    reference: ReferenceMode = "time"
+    joint_path: JointPath | None = None
+    substeps: int = 1
+    chunk: int = 1000
+    backend: Backend = "auto"
+    z: Layout = field(init=False, repr=False)
+    c: Layout = field(init=False, repr=False)
+    seq: Layout = field(init=False, repr=False)
+    y: Layout = field(init=False, repr=False)
+    step: ca.Function = field(init=False, repr=False)
+    chunk_function: ca.Function = field(init=False, repr=False)
+    compiled: CompiledFunction | None = field(init=False, repr=False, default=None)
+    build_time: float = field(init=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        t0 = time.perf_counter()
+        if self.reference == "path" and self.joint_path is None:
+            raise ValueError("a path-indexed reference needs the joint path")
+        self._layouts()
+        self.step = self._build_step()
+        self.chunk_function = self._build_chunk(self.chunk)
+        if self.backend in ("auto", "compiled"):
+            self.compiled = compile_function(self.chunk_function)
+            if self.compiled is None:
+                msg = ("no working C compiler found: the simulation runs in CasADi's virtual "
+                       "machine, about 10-20 times slower")  # fmt: skip
+                if self.backend == "compiled":
+                    raise RuntimeError(msg)
+                warnings.warn(msg, RuntimeWarning, stacklevel=3)
+        self.build_time = time.perf_counter() - t0
+
+    # -- layouts -------------------------------------------------------------------
+    def _layouts(self) -> None:
+        n, g = self.model.n_links, self.model.n_gears
+        nm, nf = self.motor.n_states, self.sensors.n_filter_states
+        z = Layout()
+        for name, k in (("q", n), ("dq", n), ("xm", g * nm), ("u", g), ("q_prev", n),
+                        ("xf", n * nf), ("mem", self.controller.n_memory), ("s_r", 1),
+                        ("s_h", 1), ("E", 3)):  # fmt: skip
+            z.add(name, k)
+        c = Layout()
+        for name, k in (("p", self.model.p.size), ("gains", len(self.controller.gain_names)),
+                        ("human", N_HUMAN_PARAMS), ("T_s", 1), ("resolution", 1),
+                        ("Ad", nf * nf), ("Bd", nf), ("Cd", nf), ("w_max", 1),
+                        ("a_max", 1)):  # fmt: skip
+            c.add(name, k)
+        s = Layout()
+        s.add("t", 1)
+        s.add("noise", 2)
+        if self.reference == "time":
+            for name, k in (("q_d", n), ("dq_d", n), ("X_d", 2), ("dX_d", 2)):
+                s.add(name, k)
+        y = Layout()
+        for name, k in (("q", n), ("dq", n), ("q_meas", n), ("dq_meas", n), ("w_s", g),
+                        ("w_s_cmd", g), ("u", g), ("X", 2), ("X_d", 2), ("dX_d", 2),
+                        ("q_d", n), ("dq_d", n), ("F", 2), ("lam", g), ("residual", g),
+                        ("det_J", 1), ("path_error", 1), ("s_h", 1), ("s_r", 1),
+                        ("sat_speed", 1), ("sat_accel", 1), ("E", 3),
+                        ("kinetic_energy", 1)):  # fmt: skip
+            y.add(name, k)
+        self.z, self.c, self.seq, self.y = z, c, s, y
+
+    # -- the step --------------------------------------------------------------------
+    def _curve_eval(self, s: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        f = self.curve.functions
+        return f["P"](s), f["dP"](s), f["ddP"](s)
+
+    def _newton(self, s: ca.SX, X: ca.SX, iterations: int = 1) -> ca.SX:
+        curve = self.curve
+        span = curve.s1 - curve.s0
+        for _ in range(iterations):
+            P, dP, ddP = self._curve_eval(s)
+            d = X - P
+            g1 = -ca.dot(d, dP)
+            n2 = ca.dot(dP, dP)
+            g2 = ca.fmax(n2 - ca.dot(d, ddP), 0.5 * n2)
+            step = ca.fmin(ca.fmax(g1 / ca.fmax(g2, 1e-300), -0.05 * span), 0.05 * span)
+            s = s - step
+            if not curve.closed:
+                s = ca.fmin(ca.fmax(s, curve.s0), curve.s1)
+        return s
+
+    def _path_reference(self, s: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """``q_d(s)`` and ``dq_d/ds`` by linear interpolation of the joint path's tables."""
+        jp = self.joint_path
+        assert jp is not None
+        curve = self.curve
+        if curve.closed:
+            loops = ca.floor((s - curve.s0) / jp.period)
+            u = s - loops * jp.period
+        else:
+            loops = 0.0
+            u = ca.fmin(ca.fmax(s, curve.s0), curve.s1)
+        grid = [jp.s_grid.tolist()]
+        q_tab = ca.interpolant("q_d_table", "linear", grid, jp.q_grid.ravel().tolist())
+        dq_tab = ca.interpolant("dq_d_table", "linear", grid,
+                                jp.dq_grid.ravel().tolist())  # fmt: skip
+        lap = ca.DM(jp.q_grid[-1] - jp.q_grid[0])
+        return q_tab(u) + loops * lap, dq_tab(u)
+
+    def _build_step(self) -> ca.Function:
+        m = self.model
+        n, g = m.n_links, m.n_gears
+        nm, nf = self.motor.n_states, self.sensors.n_filter_states
+        fns = m.functions
+        zs, cs, ss = (ca.SX.sym("z", self.z.size), ca.SX.sym("c", self.c.size),
+                      ca.SX.sym("seq", self.seq.size))  # fmt: skip
+        z, c, sq = self.z.split(zs), self.c.split(cs), self.seq.split(ss)
+        p = c["p"]
+        T_s = c["T_s"]
+        t = sq["t"]
+        hp = c["human"]
+        K, D, Dh, f_push, bias, pace = hp[0], hp[1], hp[2], hp[3], hp[4:6], hp[6]
+        A, S = fns["gear_matrix"](p)
+        A = ca.reshape(A, g, n)
+        S = ca.reshape(S, g, g)
+        B = fns["friction_matrix"](p)
+        fk, jac, dyn = fns["forward_kinematics"], fns["jacobian"], fns["constrained_dynamics"]
+        curve = self.curve
+
+        q, dq = z["q"], z["dq"]
+        # 1. sensing
+        Ad = ca.reshape(c["Ad"], nf, nf)
+        Bd = ca.reshape(c["Bd"], nf, 1)
+        Cd = ca.reshape(c["Cd"], 1, nf)
+        q_meas, dq_meas, xf_next = self.sensors.measure(
+            q, dq, z["q_prev"], z["xf"], T_s, c["resolution"], Ad, Bd, Cd
+        )
+        # 2. path tracking of the true end effector
+        X = fk(q, p)
+        s_h = self._newton(z["s_h"], X)
+        P_h, dP_h, _ = self._curve_eval(s_h)
+        path_error = ca.norm_2(X - P_h)
+        tangent = dP_h / ca.fmax(ca.norm_2(dP_h), 1e-300)
+        # 3. reference
+        if self.reference == "time":
+            q_d, dq_d, X_d, dX_d = sq["q_d"], sq["dq_d"], sq["X_d"], sq["dX_d"]
+            s_r = z["s_r"]
+        else:
+            X_m = fk(q_meas, p)
+            s_r = self._newton(z["s_r"], X_m)
+            P_r, dP_r, _ = self._curve_eval(s_r)
+            V_m = jac(q_meas, p) @ dq_meas
+            sdot = ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300)
+            q_tab, dq_tab = self._path_reference(s_r)
+            X_d, dX_d, q_d, dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
+        # 4. control, speed limit, zero-order hold
+        io = ControllerIO(q=q_meas, dq=dq_meas, w_s=z["u"], q_d=q_d, dq_d=dq_d, X_d=X_d,
+                          dX_d=dX_d, t=t)  # fmt: skip
+        w_cmd, mem_next = self.controller.law(m, io, c["gains"], z["mem"])
+        w_cmd = ca.reshape(ca.SX(w_cmd), g, 1)
+        mem_next = ca.reshape(ca.SX(mem_next), self.controller.n_memory, 1)
+        w_max, a_max = c["w_max"], c["a_max"]
+        u = ca.fmin(ca.fmax(w_cmd, -w_max), w_max)
+        sat_speed = ca.mmax(ca.fabs(w_cmd)) > w_max
+
+        # 5. plant + motor + energies, RK4
+        rate = (curve.s1 - curve.s0) / curve.t_f
+        noise = sq["noise"]
+
+        # The aimed point X_h(t_k + tau) = P(sigma(t_k + tau)) is expanded to second order
+        # in tau within the sample (error <= tau^3/6 max|d^3 X_h/dt^3|, about 1e-13 m for
+        # the paper's paths at T_s = 1 ms), which saves the curve's trigonometry at
+        # every RK4 stage.
+        sig_rate = pace * rate
+        sig = curve.s0 + sig_rate * t
+        moving = 1.0
+        if not curve.closed:
+            moving = ca.if_else(sig < curve.s1, 1.0, 0.0)
+            sig = ca.fmin(sig, curve.s1)
+        P_k, dP_k, ddP_k = self._curve_eval(sig)
+        Xh0 = P_k
+        Vh0 = dP_k * (sig_rate * moving)
+        Ah0 = ddP_k * (sig_rate * moving) ** 2
+
+        def human_force(tau: ca.SX, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
+            X_h = Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0
+            dX_h = Vh0 + tau * Ah0
+            return K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * tangent + bias + noise
+
+        def rhs(x: ca.SX, tau: ca.SX):
+            qq, dqq = x[0:n], x[n:2 * n]
+            xm = x[2 * n:2 * n + g * nm]
+            w_s, dws, dxm, lim = [], [], [], []
+            for k in range(g):
+                xk = xm[k * nm:(k + 1) * nm]
+                dxk, dwk, lk = self.motor.derivative(xk, u[k], a_max)
+                w_s.append(self.motor.speed(xk))
+                dws.append(dwk)
+                dxm.append(dxk)
+                lim.append(lk)
+            w_s, dws = ca.vertcat(*w_s), ca.vertcat(*dws)
+            Xe = fk(qq, p)
+            Ve = jac(qq, p) @ dqq
+            F = human_force(tau, Xe, Ve)
+            ddq, lam = dyn(qq, dqq, w_s, dws, F, p)
+            dE = ca.vertcat(ca.dot(F, Ve), ca.dot(lam, S @ w_s), ca.dot(dqq, B @ dqq))
+            extra = {"F": F, "lam": lam, "w_s": w_s, "lim": ca.vertcat(*lim), "X": Xe}
+            return ca.vertcat(dqq, ddq, *dxm, dE), extra
+
+        x = ca.vertcat(q, dq, z["xm"], z["E"])
+        h = T_s / self.substeps
+        tau = 0.0
+        first = None
+        for _ in range(self.substeps):
+            k1, ex = rhs(x, tau)
+            if first is None:
+                first = ex
+            k2, _ = rhs(x + h / 2 * k1, tau + h / 2)
+            k3, _ = rhs(x + h / 2 * k2, tau + h / 2)
+            k4, _ = rhs(x + h * k3, tau + h)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            tau = tau + h
+        q_n, dq_n = x[0:n], x[n:2 * n]
+        xm_n, E_n = x[2 * n:2 * n + g * nm], x[2 * n + g * nm:]
+
+        z_next = ca.vertcat(q_n, dq_n, xm_n, u, q_meas, xf_next, mem_next, s_r, s_h, E_n)
+        w_s0 = first["w_s"]
+        if "jacobian_det" in fns:
+            det_J = fns["jacobian_det"](q, p)
+        else:
+            det_J = ca.sqrt(fns["manipulability_sq"](q, p))
+        y = ca.vertcat(
+            q, dq, q_meas, dq_meas, w_s0, w_cmd, u, X, X_d, dX_d, q_d, dq_d, first["F"],
+            first["lam"], A @ dq - S @ w_s0, det_J, path_error, s_h, s_r, sat_speed,
+            ca.mmax(first["lim"]), z["E"], fns["kinetic_energy"](q, dq, p),
+        )
+        assert z_next.numel() == self.z.size and y.numel() == self.y.size
+        outs = [z_next, y]
+        if hasattr(ca, "cse"):
+            outs = ca.cse(outs)
+        return ca.Function("cobot_step", [zs, cs, ss], outs, ["z", "c", "seq"],
+                           ["z_next", "y"])  # fmt: skip
+
+    def _build_chunk(self, n_steps: int) -> ca.Function:
+        acc = self.step.mapaccum("cobot_acc", n_steps)
+        z0 = ca.MX.sym("z0", self.z.size)
+        cc = ca.MX.sym("c", self.c.size)
+        sq = ca.MX.sym("seq", self.seq.size, n_steps)
+        zs, ys = acc(z0, ca.repmat(cc, 1, n_steps), sq)
+        tag = hashlib.sha256(self.step.serialize().encode()).hexdigest()[:10]
+        return ca.Function(f"cobot_chunk_{tag}_{n_steps}", [z0, cc, sq], [zs[:, -1], ys],
+                           ["z0", "c", "seq"], ["z_final", "y"])  # fmt: skip
+
+    # -- running ---------------------------------------------------------------------
+    def rollout_function(self, n_steps: int) -> ca.Function:
+        """The whole rollout as a CasADi Function ``(z0, c, seq) -> (z_final, y)``.
+
+        Differentiable (by CasADi's algorithmic differentiation) with respect to every
+        input, in particular the gains inside ``c``; evaluated in CasADi's virtual
+        machine. ``seq`` is ``(n_seq, n_steps)``, ``y`` is ``(n_y, n_steps)``.
+        """
+        return self._build_chunk(n_steps)
+
+    def run(
+        self,
+        z0: np.ndarray,
+        c: np.ndarray,
+        seq: np.ndarray,
+        n: int | None = None,
+        *,
+        max_joint_speed: float,
+        progress: bool = False,
+    ) -> _Run:
+        """Run ``seq.shape[0]`` samples from ``z0``; stop early on divergence.
+
+        Parameters
+        ----------
+        z0, c : numpy.ndarray
+            Initial state and constants (see :attr:`z`, :attr:`c`).
+        seq : numpy.ndarray, (n_rows, n_seq)
+            Per-sample inputs (see :attr:`seq`); rows beyond ``n`` pad the last chunk.
+        n : int, optional
+            Number of samples to keep (default: all rows of ``seq``).
+        max_joint_speed : float
+            Divergence bound on ``|dq|``, rad/s.
+        progress : bool
+            Print a progress bar on stderr.
+        """
+        t0 = time.perf_counter()
+        n = seq.shape[0] if n is None else int(n)
+        K = self.chunk
+        n_chunks = -(-n // K)
+        pad = n_chunks * K - seq.shape[0]
+        if pad > 0:
+            seq = np.vstack([seq, np.repeat(seq[-1:], pad, axis=0)])
+        logs = np.empty((n_chunks * K, self.y.size))
+        z = np.asarray(z0, dtype=float)
+        c = np.ascontiguousarray(c, dtype=float)
+        sl_dq = self.y["dq"]
+        diverged = None
+        n_valid = n
+        for i in range(n_chunks):
+            block = np.ascontiguousarray(seq[i * K:(i + 1) * K])
+            if self.compiled is not None:
+                z_f, y = self.compiled(z, c, block, out={1: logs[i * K:(i + 1) * K]})
+                z = z_f.ravel()
+            else:
+                z_f, y = self.chunk_function(z, c, block.T)
+                z = np.array(z_f).ravel()
+                y = np.array(y).T
+                logs[i * K:(i + 1) * K] = y
+            if np.isfinite(y).all() and np.abs(y[:, sl_dq]).max() <= max_joint_speed:
+                flag = None
+            else:
+                bad = ~np.all(np.isfinite(y), axis=1)
+                fast = np.max(np.abs(np.nan_to_num(y[:, sl_dq], nan=0.0)), axis=1)
+                fast = fast > max_joint_speed
+                flag = bad | fast
+            if flag is not None:
+                j = int(np.flatnonzero(flag)[0])
+                if i * K + j < n:
+                    diverged = ("non-finite state" if bad[j]
+                                else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
+                    n_valid = i * K + j
+                    break
+            if progress:
+                done = min((i + 1) * K, n)
+                bar = "#" * int(30 * done / n)
+                print(f"\r  simulating [{bar:<30}] {100 * done / n:5.1f}%", end="",
+                      file=sys.stderr, flush=True)  # fmt: skip
+        if progress:
+            print(file=sys.stderr)
+        backend = "compiled" if self.compiled is not None else "vm"
+        return _Run(logs[:n], n_valid, diverged, time.perf_counter() - t0, backend)
+
+
+_CACHE: OrderedDict[tuple, Simulator] = OrderedDict()
+_CACHE_SIZE = 16
+
+
+def get_simulator(
+    model: NumericModel,
+    controller: Controller,
+    curve: Curve,
+    motor: Motor,
+    sensors: Sensors,
+    *,
+    reference: ReferenceMode,
+    joint_path: JointPath | None,
+    substeps: int,
+    chunk: int,
+    backend: Backend,
+) -> Simulator:
+    """Return a cached :class:`Simulator` for this structure (built on first use)."""
+    ctrl_key = repr((type(controller).__module__, type(controller).__qualname__,
+                     controller.name, sorted((k, repr(v)) for k, v in vars(controller).items())))
+    jp_key = None
+    if reference == "path" and joint_path is not None:
+        jp_key = hashlib.sha256(joint_path.q_grid.tobytes() + joint_path.dq_grid.tobytes()
+                                ).hexdigest()  # fmt: skip
+    key = (
+        model.n_links,
+        hashlib.sha256(ctrl_key.encode()).hexdigest(),
+        _curve_key(curve),
+        motor.A.tobytes(), motor.B.tobytes(), motor.C.tobytes(),
+        sensors.velocity, sensors.n_filter_states,
+        reference, jp_key, int(substeps), int(chunk), backend,
+    )  # fmt: skip
+    sim = _CACHE.get(key)
+    if sim is None:
+        sim = Simulator(model, controller, curve, motor, sensors, reference=reference,
+                        joint_path=joint_path, substeps=int(substeps), chunk=int(chunk),
+                        backend=backend)  # fmt: skip
+        _CACHE[key] = sim
+        if len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    else:
+        _CACHE.move_to_end(key)
+    return sim
+
+
+def clear_cache() -> None:
+    """Forget the in-memory simulators (the on-disk compiled libraries stay)."""
+    _CACHE.clear()

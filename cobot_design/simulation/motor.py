@@ -1,0 +1,169 @@
+r"""The sun-gear motor: a velocity servo given as a python-control LTI object.
+
+The drive receives a speed command ``u`` (rad/s), held by the controller's zero-order
+hold, and its speed ``w_s`` (rad/s) follows a strictly proper, stable SISO servo
+``G(s) = w_s(s) / u(s)`` (default: first order with a 10 ms time constant,
+``G = 1 / (0.01 s + 1)``), realised in state space
+
+.. math::
+
+    \dot x_m = \sigma (A_m x_m + B_m u), \qquad \omega_s = C_m x_m,
+
+and embedded in the plant's continuous state, so that the motor acceleration
+``dw_s = C_m dx_m`` entering the index-reduced gear constraint ``A ddq = S dw_s``
+(Eq. (1) of [1]_, ``derivations/paper_cobot.md``, "Constrained equations of motion") is
+exactly the derivative of the integrated ``w_s``: the gear residual ``A dq - S w_s`` is
+a linear invariant, which an explicit Runge-Kutta method preserves to round-off.
+
+Limits (assumptions of this toolbox; the paper gives none):
+
+- speed: the command is clipped to ``|u| <= speed_limit`` (the board's output clamp);
+- acceleration: ``sigma = min(1, accel_limit / |C_m (A_m x_m + B_m u)|)`` slows the whole
+  servo state down when the requested acceleration exceeds the limit (for a first-order
+  servo this is exactly clipping ``dw_s``).
+
+Both are reported by the simulation (``status = "saturated"``).
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import control
+import numpy as np
+
+__all__ = ["Motor", "first_order_servo"]
+
+
+def first_order_servo(time_constant: float = 0.01) -> control.TransferFunction:
+    """Return the first-order velocity servo ``1 / (T s + 1)``, ``T`` in s."""
+    if not (np.isfinite(time_constant) and time_constant > 0):
+        raise ValueError(f"time_constant must be positive, got {time_constant!r}")
+    return control.tf([1.0], [time_constant, 1.0])
+
+
+@dataclass(frozen=True)
+class Motor:
+    """Velocity-servoed motor driving a sun gear.
+
+    Parameters
+    ----------
+    servo : control.LTI, optional
+        Continuous-time, SISO, strictly proper and stable transfer function or state
+        space from command to speed; default :func:`first_order_servo` (10 ms).
+    speed_limit : float
+        Largest commanded speed, rad/s (default 100; ``inf`` for none).
+    accel_limit : float
+        Largest motor acceleration, rad/s^2 (default 1e4; ``inf`` for none).
+
+    Attributes
+    ----------
+    A, B, C : numpy.ndarray
+        State-space realisation of ``servo`` (``D = 0``).
+    dc_gain : float
+        Static gain ``-C A^-1 B``.
+    """
+
+    servo: Any = None
+    speed_limit: float = 100.0
+    accel_limit: float = 1.0e4
+    A: np.ndarray = field(init=False, repr=False)
+    B: np.ndarray = field(init=False, repr=False)
+    C: np.ndarray = field(init=False, repr=False)
+    dc_gain: float = field(init=False, repr=False)
+    _description: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        servo = first_order_servo() if self.servo is None else self.servo
+        if not isinstance(servo, control.LTI):
+            raise ValueError(f"servo must be a python-control LTI object, got {servo!r}")
+        if not servo.isctime():
+            raise ValueError(f"servo must be continuous-time, got dt={servo.dt!r}")
+        if servo.ninputs != 1 or servo.noutputs != 1:
+            raise ValueError(
+                f"servo must be SISO, got {servo.ninputs} inputs, {servo.noutputs} outputs"
+            )
+        ss = control.ss(servo)
+        A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (ss.A, ss.B, ss.C, ss.D))
+        if A.size == 0:
+            raise ValueError("servo must have dynamics (a static gain would make w_s jump)")
+        if np.any(np.abs(D) > 0):
+            raise ValueError(
+                f"servo must be strictly proper (D = 0: the speed cannot jump), got D = {D}"
+            )
+        if np.any(np.linalg.eigvals(A).real >= 0):
+            raise ValueError(f"servo must be stable, poles {np.linalg.eigvals(A)}")
+        dc = float((-C @ np.linalg.solve(A, B)).item())
+        if abs(dc) < 1e-12:
+            raise ValueError("servo must have a non-zero static gain")
+        for name in ("speed_limit", "accel_limit"):
+            v = float(getattr(self, name))
+            if not v > 0 or np.isnan(v):
+                raise ValueError(f"{name} must be positive, got {v!r}")
+            object.__setattr__(self, name, v)
+        object.__setattr__(self, "servo", servo)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", B.reshape(-1, 1))
+        object.__setattr__(self, "C", C.reshape(1, -1))
+        object.__setattr__(self, "dc_gain", dc)
+        tf = control.ss2tf(ss)
+        object.__setattr__(self, "_description", {
+            "num": np.asarray(tf.num[0][0], dtype=float).tolist(),
+            "den": np.asarray(tf.den[0][0], dtype=float).tolist(),
+            "speed_limit": self.speed_limit, "accel_limit": self.accel_limit})  # fmt: skip
+
+    @property
+    def n_states(self) -> int:
+        """Order of the servo."""
+        return self.A.shape[0]
+
+    def steady_state(self, w_s: float) -> tuple[np.ndarray, float]:
+        """Servo state and command holding speed ``w_s`` (rad/s) constant.
+
+        Returns
+        -------
+        x : numpy.ndarray, (n_states,)
+        u : float
+            The command ``w_s / dc_gain``.
+        """
+        u = float(w_s) / self.dc_gain
+        x = -np.linalg.solve(self.A, self.B[:, 0] * u)
+        return x, u
+
+    def derivative(self, x: ca.SX, u: ca.SX, accel_limit: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """Servo state derivative with the acceleration limit (module docstring).
+
+        Parameters
+        ----------
+        x : casadi.SX, (n_states,)
+        u : casadi.SX, scalar
+            Held (already speed-clipped) command, rad/s.
+        accel_limit : casadi.SX, scalar
+            rad/s^2.
+
+        Returns
+        -------
+        dx : casadi.SX
+        dw_s : casadi.SX
+            Motor acceleration, rad/s^2.
+        limited : casadi.SX
+            1 where the acceleration limit is active, else 0.
+        """
+        v = ca.DM(self.A) @ x + ca.DM(self.B) * u
+        dw = (ca.DM(self.C) @ v)[0]
+        sigma = ca.fmin(1.0, accel_limit / ca.fmax(ca.fabs(dw), 1e-300))
+        return sigma * v, sigma * dw, ca.fabs(dw) > accel_limit
+
+    def speed(self, x: ca.SX) -> ca.SX:
+        """Motor speed ``w_s = C_m x``, rad/s."""
+        return (ca.DM(self.C) @ x)[0]
+
+    def describe(self) -> dict[str, Any]:
+        """Plain description for result metadata."""
+        return dict(self._description)

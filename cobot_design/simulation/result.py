@@ -1,0 +1,287 @@
+"""The result of a simulation: a frozen record of one run, its figures of merit, its origin.
+
+:class:`SimulationResult` holds the logs at the sample times, the figures of merit of
+DESIGN.md section 6 (:attr:`SimulationResult.metrics`), a ``status`` and everything that
+produced it (:attr:`SimulationResult.metadata`: parameters, controller and gains, human,
+sensors, motor, settings, seed). It saves to ``NAME.npz`` (arrays) plus ``NAME.json``
+(status, metrics, metadata), both written atomically, and loads back unchanged.
+
+Units: s, rad, rad/s, m, N, J; path errors in the metrics are in mm (named ``_mm``).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import threading
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from .._io import atomic_write, atomic_write_text
+
+__all__ = ["SimulationResult", "Status", "ARRAY_FIELDS", "compute_metrics"]
+
+Status = Literal["completed", "diverged", "saturated"]
+
+_OWNED = threading.local()
+
+#: Names of the per-sample arrays of :class:`SimulationResult`, in saving order.
+ARRAY_FIELDS = (
+    "t", "q", "dq", "q_meas", "dq_meas", "w_s", "w_s_cmd", "w_s_applied", "X", "X_d",
+    "dX_d", "q_d", "dq_d", "F", "lam", "gear_residual", "det_J", "path_error", "progress",
+    "s_ref", "speed_saturated", "accel_limited", "energy", "kinetic_energy",
+)  # fmt: skip
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    return str(obj)
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One simulated run of the human-cobot system (arrays have one row per sample).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, (n,)
+        Sample times ``k T_s``, s (up to the divergence time, if any).
+    q, dq : numpy.ndarray, (n, N)
+        True joint angles, rad, and velocities, rad/s.
+    q_meas, dq_meas : numpy.ndarray, (n, N)
+        What the controller saw: encoder angles and estimated velocities.
+    w_s : numpy.ndarray, (n, N - 1)
+        Motor (sun-gear) speed, rad/s.
+    w_s_cmd, w_s_applied : numpy.ndarray, (n, N - 1)
+        Controller output and the held command after the speed limit, rad/s.
+    X, X_d, dX_d : numpy.ndarray, (n, 2)
+        End-effector position, reference point (m) and reference velocity (m/s).
+    q_d, dq_d : numpy.ndarray, (n, N)
+        Joint reference given to the controller.
+    F : numpy.ndarray, (n, 2)
+        Human force, N.
+    lam : numpy.ndarray, (n, N - 1)
+        Gear constraint multiplier (the gear torque on the joints is ``A^T lam``).
+    gear_residual : numpy.ndarray, (n, N - 1)
+        ``A dq - S w_s`` (Eq. 1), m/s.
+    det_J : numpy.ndarray, (n,)
+        ``det J`` (N = 2) or ``sqrt(det J J^T)``, m^2.
+    path_error : numpy.ndarray, (n,)
+        Distance from the end effector to the path, m.
+    progress : numpy.ndarray, (n,)
+        Curve parameter of the path point nearest to the end effector.
+    s_ref : numpy.ndarray, (n,)
+        Progress of a path-indexed reference (constant for a time-indexed one).
+    speed_saturated, accel_limited : numpy.ndarray of bool, (n,)
+        Whether the speed limit clipped the command / the acceleration limit was active.
+    energy : numpy.ndarray, (n, 3)
+        Energy supplied by the human, by the motor, and dissipated by friction, J.
+    kinetic_energy : numpy.ndarray, (n,)
+        J.
+    status : {"completed", "diverged", "saturated"}
+        ``"diverged"``: non-finite state or joint speed beyond the bound (see
+        ``message``, ``t_diverged``); ``"saturated"``: ran to the end but a motor limit
+        was active; ``"completed"``: ran to the end within the limits.
+    message : str
+        Human-readable status.
+    t_diverged : float or None
+        Time of divergence, s.
+    metrics : dict
+        Figures of merit (:func:`compute_metrics`).
+    metadata : dict
+        What produced the run.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    q_meas: np.ndarray
+    dq_meas: np.ndarray
+    w_s: np.ndarray
+    w_s_cmd: np.ndarray
+    w_s_applied: np.ndarray
+    X: np.ndarray
+    X_d: np.ndarray
+    dX_d: np.ndarray
+    q_d: np.ndarray
+    dq_d: np.ndarray
+    F: np.ndarray
+    lam: np.ndarray
+    gear_residual: np.ndarray
+    det_J: np.ndarray
+    path_error: np.ndarray
+    progress: np.ndarray
+    s_ref: np.ndarray
+    speed_saturated: np.ndarray
+    accel_limited: np.ndarray
+    energy: np.ndarray
+    kinetic_energy: np.ndarray
+    status: Status = "completed"
+    message: str = ""
+    t_diverged: float | None = None
+    metrics: dict[str, Any] = field(default_factory=dict)
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        copy = not getattr(_OWNED, "active", False)
+        for name in ARRAY_FIELDS:
+            arr = np.array(getattr(self, name), copy=copy)  # private and read-only
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @classmethod
+    def _owned(cls, arrays: dict[str, np.ndarray], **rest: Any) -> SimulationResult:
+        """Build from freshly made arrays nobody else holds, without copying them."""
+        _OWNED.active = True
+        try:
+            return cls(**arrays, **rest)
+        finally:
+            _OWNED.active = False
+
+    @property
+    def success(self) -> bool:
+        """Whether the run reached its end without diverging (SciPy's word)."""
+        return self.status != "diverged"
+
+    def summary(self) -> str:
+        """A few lines with the status and the main figures of merit."""
+        m = self.metrics
+        return (
+            f"{self.metadata.get('controller', '?')} on {self.metadata.get('path', '?')} "
+            f"with {self.metadata.get('human', {}).get('name', '?')}: {self.status}"
+            f"{' (' + self.message + ')' if self.message else ''}\n"
+            f"  path error RMS {m.get('rms_path_error_mm', np.nan):.3f} mm, max "
+            f"{m.get('max_path_error_mm', np.nan):.3f} mm; progress "
+            f"{100 * m.get('progress', np.nan):.1f}% (task completed: {m.get('completed')})\n"
+            f"  motor speed peak {m.get('peak_motor_speed_rad_s', np.nan):.3f} rad/s, RMS "
+            f"{m.get('rms_motor_speed_rad_s', np.nan):.3f} rad/s; min |det J| "
+            f"{m.get('min_abs_det_J', np.nan):.3e} m^2; max gear residual "
+            f"{m.get('max_gear_residual', np.nan):.1e} m/s"
+        )
+
+    # -- saving ----------------------------------------------------------------------
+    def save(self, path: str | os.PathLike[str]) -> tuple[Path, Path]:
+        """Write ``path.npz`` (arrays) and ``path.json`` (the rest), atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            File name with or without the ``.npz`` suffix.
+
+        Returns
+        -------
+        (pathlib.Path, pathlib.Path)
+            The two files.
+        """
+        base = Path(path)
+        if base.suffix in (".npz", ".json"):
+            base = base.with_suffix("")
+        arrays = {name: getattr(self, name) for name in ARRAY_FIELDS}
+
+        def write_npz(fh):
+            buf = io.BytesIO()
+            np.savez_compressed(buf, **arrays)
+            fh.write(buf.getvalue())
+
+        npz = atomic_write(base.with_suffix(".npz"), write_npz)
+        meta = {
+            "format": "cobot_design.SimulationResult/1",
+            "status": self.status,
+            "message": self.message,
+            "t_diverged": self.t_diverged,
+            "metrics": self.metrics,
+            "metadata": self.metadata,
+        }
+        text = json.dumps(meta, indent=2, default=_json_default) + "\n"
+        js = atomic_write_text(base.with_suffix(".json"), text)
+        return npz, js
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
+        """Read a result written by :meth:`save`."""
+        base = Path(path)
+        if base.suffix in (".npz", ".json"):
+            base = base.with_suffix("")
+        npz, js = base.with_suffix(".npz"), base.with_suffix(".json")
+        for f in (npz, js):
+            if not f.is_file():
+                raise ValueError(f"result file {str(f)!r} does not exist")
+        meta = json.loads(js.read_text())
+        with np.load(npz) as data:
+            arrays = {name: data[name] for name in ARRAY_FIELDS}
+        known = {f.name for f in fields(cls)}
+        extra = {k: meta[k] for k in ("status", "message", "t_diverged", "metrics", "metadata")
+                 if k in known}  # fmt: skip
+        return cls(**arrays, **extra)
+
+
+def compute_metrics(
+    arrays: dict[str, np.ndarray],
+    *,
+    end_point: np.ndarray,
+    s_end: float,
+    tol_s: float,
+    tol_m: float,
+    s_start: float,
+    s_span: float,
+) -> dict[str, Any]:
+    """Figures of merit of DESIGN.md section 6 from the logged arrays.
+
+    Parameters
+    ----------
+    arrays : dict
+        The per-sample arrays (names of :data:`ARRAY_FIELDS`), up to the last valid one.
+    end_point : numpy.ndarray
+        The path's end ``P(s1)``, m.
+    s_end, tol_s : float
+        ``s1`` and the parameter distance equivalent to ``tol_m`` at the end.
+    tol_m : float
+        Completion tolerance, m.
+    s_start, s_span : float
+        Initial progress and the parameter length ``s1 - s0``.
+
+    Returns
+    -------
+    dict
+        ``rms_path_error_mm, max_path_error_mm`` (distance to the path),
+        ``progress`` (fraction of the path's parameter range covered),
+        ``completed`` (the end effector came within ``tol_m`` of the path's end with its
+        progress within ``tol_s`` of ``s1``), ``peak_motor_speed_rad_s``,
+        ``rms_motor_speed_rad_s``, ``peak_motor_command_rad_s``,
+        ``max_gear_residual`` (m/s), ``min_abs_det_J`` (m^2), ``human_energy_J``,
+        ``motor_energy_J``, ``friction_energy_J``, ``speed_saturated_fraction``,
+        ``accel_limited_fraction``, ``duration_s``.
+    """
+    e = arrays["path_error"]
+    w = arrays["w_s"]
+    prog = arrays["progress"]
+    n = e.size
+    if n == 0:
+        return {"completed": False, "progress": 0.0}
+    near_end = np.linalg.norm(arrays["X"] - end_point, axis=1) <= tol_m
+    reached = prog >= s_end - tol_s
+    energy = arrays["energy"][-1]
+    return {
+        "rms_path_error_mm": float(1e3 * np.sqrt(np.mean(e**2))),
+        "max_path_error_mm": float(1e3 * np.max(e)),
+        "progress": float((np.max(prog) - s_start) / s_span),
+        "completed": bool(np.any(near_end & reached)),
+        "peak_motor_speed_rad_s": float(np.max(np.abs(w))),
+        "rms_motor_speed_rad_s": float(np.sqrt(np.mean(w**2))),
+        "peak_motor_command_rad_s": float(np.max(np.abs(arrays["w_s_cmd"]))),
+        "max_gear_residual": float(np.max(np.abs(arrays["gear_residual"]))),
+        "min_abs_det_J": float(np.min(np.abs(arrays["det_J"]))),
+        "human_energy_J": float(energy[0]),
+        "motor_energy_J": float(energy[1]),
+        "friction_energy_J": float(energy[2]),
+        "speed_saturated_fraction": float(np.mean(arrays["speed_saturated"])),
+        "accel_limited_fraction": float(np.mean(arrays["accel_limited"])),
+        "duration_s": float(arrays["t"][-1] - arrays["t"][0]),
+    }

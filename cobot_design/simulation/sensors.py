@@ -1,0 +1,201 @@
+r"""Joint sensing: encoders that quantise, velocities by filtered backward differences.
+
+As on the paper's prototype (Sect. 3.1 of [1]_: optical encoders on the links,
+velocities "computed via numerical processing of the encoder measurements"), at each
+sample ``k`` (period ``T_s``, s):
+
+.. math::
+
+    \hat q_k = \Delta \,\mathrm{round}(q_k / \Delta), \qquad
+    \Delta = 2\pi / \mathrm{counts\_per\_rev}
+
+(ideal angles when ``counts_per_rev`` is ``None``), the raw velocity is the backward
+difference ``v_k = (\hat q_k - \hat q_{k-1}) / T_s`` and the estimate is ``v_k``
+passed through a low-pass filter discretised at ``T_s``:
+
+.. math::
+
+    x_k = A_d x_{k-1} + B_d v_k, \qquad \hat{\dot q}_k = C_d x_k
+
+with ``(A_d, B_d, C_d)`` the zero-order-hold discretisation of the continuous filter,
+updated *before* its output is read, so that the estimate uses the newest difference.
+For the default first-order filter at ``f_c`` (Hz) this is the familiar
+``y_k = a y_{k-1} + (1 - a) v_k`` with ``a = exp(-2 pi f_c T_s)``.
+``velocity="ideal"`` passes the true joint velocities instead.
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import casadi as ca
+import control
+import numpy as np
+
+__all__ = ["Sensors"]
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Encoder and velocity-estimation model.
+
+    Parameters
+    ----------
+    counts_per_rev : int, optional
+        Encoder resolution, counts per revolution; ``None`` for ideal angles.
+    velocity : {"ideal", "difference"}
+        True joint velocities, or backward differences of the measured angles.
+    filter : float or control.LTI or None
+        Low-pass filter of the difference: a cut-off frequency in Hz (first order), a
+        continuous SISO LTI object with unit static gain, or ``None`` (raw difference).
+
+    Examples
+    --------
+    >>> Sensors.encoder(16384, 30.0).resolution  # rad
+    0.00038349519697141027
+    """
+
+    counts_per_rev: int | None = None
+    velocity: Literal["ideal", "difference"] = "ideal"
+    filter: Any = None
+    _fsys: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.counts_per_rev is not None:
+            cpr = self.counts_per_rev
+            if isinstance(cpr, bool) or not float(cpr).is_integer() or cpr < 1:
+                raise ValueError(f"counts_per_rev must be a positive integer, got {cpr!r}")
+            object.__setattr__(self, "counts_per_rev", int(cpr))
+        if self.velocity not in ("ideal", "difference"):
+            raise ValueError(f"velocity must be 'ideal' or 'difference', got {self.velocity!r}")
+        f = self.filter
+        if f is not None and not isinstance(f, control.LTI):
+            f = float(f)
+            if not (np.isfinite(f) and f > 0):
+                raise ValueError(f"filter cut-off must be a positive frequency in Hz, got {f!r}")
+            object.__setattr__(self, "filter", f)
+        elif isinstance(f, control.LTI):
+            if not f.isctime() or f.ninputs != 1 or f.noutputs != 1:
+                raise ValueError("filter must be a continuous-time SISO LTI object")
+            if abs(float(np.real(control.dcgain(f))) - 1.0) > 1e-9:
+                raise ValueError(f"filter must have unit static gain, got {control.dcgain(f)}")
+        object.__setattr__(self, "_fsys", self._filter_system())
+
+    @classmethod
+    def ideal(cls) -> Sensors:
+        """Exact angles and velocities."""
+        return cls()
+
+    @classmethod
+    def encoder(cls, counts_per_rev: int = 16384, cutoff_hz: float | None = 30.0) -> Sensors:
+        """Quantised angles, velocities by backward difference through a first-order filter."""
+        return cls(counts_per_rev=counts_per_rev, velocity="difference", filter=cutoff_hz)
+
+    @property
+    def resolution(self) -> float:
+        """Angle quantum ``2 pi / counts_per_rev``, rad (0 for ideal angles)."""
+        return 0.0 if self.counts_per_rev is None else 2 * np.pi / self.counts_per_rev
+
+    def filter_system(self) -> control.StateSpace | None:
+        """The continuous filter as a state space (``None``: no filter)."""
+        return self._fsys
+
+    def _filter_system(self) -> control.StateSpace | None:
+        if self.velocity == "ideal" or self.filter is None:
+            return None
+        if isinstance(self.filter, control.LTI):
+            return control.ss(self.filter)
+        w = 2 * np.pi * self.filter
+        return control.ss(control.tf([w], [1.0, w]))
+
+    @property
+    def n_filter_states(self) -> int:
+        """Filter order per joint."""
+        sys = self.filter_system()
+        return 0 if sys is None else sys.nstates
+
+    def discrete_filter(self, T_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Zero-order-hold discretisation ``(A_d, B_d, C_d)`` of the filter at ``T_s``."""
+        sys = self.filter_system()
+        if sys is None:
+            return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))
+        if np.any(np.abs(np.asarray(sys.D)) > 0):
+            raise ValueError("velocity filter must be strictly proper")
+        d = control.c2d(sys, T_s, method="zoh")
+        return (np.atleast_2d(np.asarray(d.A, dtype=float)),
+                np.asarray(d.B, dtype=float).reshape(-1, 1),
+                np.asarray(d.C, dtype=float).reshape(1, -1))  # fmt: skip
+
+    def filter_steady_state(self, T_s: float, v: float) -> np.ndarray:
+        """Filter state whose output is the constant velocity ``v`` (rad/s)."""
+        Ad, Bd, Cd = self.discrete_filter(T_s)
+        if Ad.size == 0:
+            return np.zeros(0)
+        return np.linalg.solve(np.eye(Ad.shape[0]) - Ad, Bd[:, 0] * v)
+
+    # -- symbolic ------------------------------------------------------------------
+    @staticmethod
+    def quantise(q: ca.SX, resolution: ca.SX) -> ca.SX:
+        """Quantised angle (mid-tread rounding); ``resolution <= 0`` passes ``q``."""
+        r = ca.if_else(resolution > 0, resolution, 1.0)
+        return ca.if_else(resolution > 0, r * ca.floor(q / r + 0.5), q)
+
+    def measure(
+        self,
+        q: ca.SX,
+        dq: ca.SX,
+        q_prev: ca.SX,
+        xf: ca.SX,
+        T_s: ca.SX,
+        resolution: ca.SX,
+        Ad: ca.SX,
+        Bd: ca.SX,
+        Cd: ca.SX,
+    ) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """One sample of sensing (module docstring).
+
+        Parameters
+        ----------
+        q, dq : casadi.SX, (N,)
+            True angles, rad, and velocities, rad/s.
+        q_prev : casadi.SX, (N,)
+            Previous measured angles, rad.
+        xf : casadi.SX, (N n_f,)
+            Filter states, joint after joint.
+        T_s, resolution : casadi.SX
+            Sample period, s; angle quantum, rad.
+        Ad, Bd, Cd : casadi.SX
+            Discrete filter matrices (n_f x n_f, n_f x 1, 1 x n_f).
+
+        Returns
+        -------
+        q_meas, dq_meas, xf_next : casadi.SX
+        """
+        n = q.numel()
+        q_meas = self.quantise(q, resolution)
+        if self.velocity == "ideal":
+            return q_meas, dq, xf
+        v = (q_meas - q_prev) / T_s
+        nf = self.n_filter_states
+        if nf == 0:
+            return q_meas, v, xf
+        xs, ys = [], []
+        for j in range(n):
+            x_j = Ad @ xf[j * nf:(j + 1) * nf] + Bd * v[j]
+            xs.append(x_j)
+            ys.append((Cd @ x_j)[0])
+        return q_meas, ca.vertcat(*ys), ca.vertcat(*xs)
+
+    def describe(self) -> dict[str, Any]:
+        """Plain description for result metadata."""
+        f = self.filter
+        return {
+            "counts_per_rev": self.counts_per_rev,
+            "velocity": self.velocity,
+            "filter": f if f is None or isinstance(f, float) else str(f),
+        }

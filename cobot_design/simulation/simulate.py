@@ -1,0 +1,529 @@
+r"""``simulate`` and ``simulate_batch``: the public entry points of the simulation layer.
+
+A run is described by a path, a controller, a human, the robot and a few settings; the
+structure is compiled once (:mod:`~cobot_design.simulation.loop`) and reused by every
+later call with the same structure, so repeated runs (tuning, Monte Carlo) cost only the
+compiled rollout. Physical failure is reported in ``SimulationResult.status``; bad input
+raises ``ValueError`` naming the field and value.
+
+Initial state. ``q0`` is explicit, or chosen by ``start``:
+
+- ``"paper"``: the path's suggested pose (the paper's Tables 2 and 3 for the presets);
+- ``"path"``: the inverse kinematics of the path's start ``P(s0)`` on the reference's
+  elbow branch, unwrapped next to the paper's pose;
+- ``"auto"`` (default): ``"paper"`` when that pose lies within 1 mm of the path's start
+  (the circle: 0.02 mm), else ``"path"``. The ellipse's Table 3 pose maps to
+  (0.45, -0.04) m while Eq. (12) starts at (0.45, +0.04) m (DESIGN.md 4.5), so
+  ``"auto"`` starts the ellipse at the IK of (0.45, +0.04) m,
+  ``q0 = (-0.4124, -5.0503)`` rad: same ``q2`` as Table 3, ``q1`` differs by 0.177 rad.
+
+The initial velocity ``dq0`` (default zero) fixes the initial motor speed through the
+gear, ``w_s0 = S^-1 A dq0`` (Eq. (4) of [1]_), with the servo at its steady state.
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+from collections import OrderedDict
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from ..control.base import Controller
+from ..control.registry import get_controller
+from ..model.numeric import NumericModel, numeric_model
+from ..params import ChainParams, CobotParams
+from ..paths.curves import Curve, from_experiment, load_curve
+from ..paths.ik import inverse_kinematics, unwrap_to
+from ..paths.presets import PAPER_EXPERIMENTS
+from ..paths.reference import Boundary, JointPath, joint_path
+from .human import Human, get_human
+from .loop import Backend, ReferenceMode, Simulator, _curve_key, get_simulator
+from .motor import Motor
+from .result import ARRAY_FIELDS, SimulationResult, compute_metrics
+from .sensors import Sensors
+
+__all__ = ["simulate", "simulate_batch", "resolve_path", "Start", "prepare"]
+
+Start = Literal["auto", "paper", "path"]
+
+_MODELS: dict[tuple, NumericModel] = {}
+_PATHS: OrderedDict[tuple, JointPath] = OrderedDict()
+_REFS: OrderedDict[tuple, np.ndarray] = OrderedDict()
+_PRESETS: OrderedDict[tuple, Curve] = OrderedDict()
+_LOCK = threading.Lock()
+
+
+def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None) -> Curve:
+    """A :class:`Curve` from a preset name (``"circle"``, ``"ellipse"``), a file, or a Curve.
+
+    Raises
+    ------
+    ValueError
+        Neither a preset nor an existing file.
+    """
+    if isinstance(path, Curve):
+        return path
+    if isinstance(path, str) and path in PAPER_EXPERIMENTS:
+        return _cached(_PRESETS, (path,), lambda: from_experiment(path))
+    p = Path(path)
+    if p.is_file():
+        return load_curve(p, t_f=20.0 if t_f is None else t_f)
+    raise ValueError(
+        f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a waypoint file or a Curve, "
+        f"got {str(path)!r}"
+    )
+
+
+def _model(params: CobotParams | ChainParams | None) -> NumericModel:
+    params = CobotParams() if params is None else params
+    key = (type(params), repr(params))
+    with _LOCK:
+        if key not in _MODELS:
+            _MODELS[key] = numeric_model(params)
+        return _MODELS[key]
+
+
+def _cached(store: OrderedDict, key: tuple, make, size: int = 32):
+    with _LOCK:
+        if key in store:
+            store.move_to_end(key)
+            return store[key]
+    value = make()
+    with _LOCK:
+        store[key] = value
+        if len(store) > size:
+            store.popitem(last=False)
+    return value
+
+
+def _vector(name: str, value: Any, n: int) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric, got {value!r}") from None
+    if arr.size != n:
+        raise ValueError(f"{name} must have {n} entries, got {arr.size}: {arr.tolist()!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
+    return arr
+
+
+def _positive(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return v
+
+
+@dataclass
+class _Prepared:
+    """Everything a run needs, validated (internal)."""
+
+    sim: Simulator
+    model: NumericModel
+    controller: Controller
+    curve: Curve
+    jp: JointPath
+    sensors: Sensors
+    motor: Motor
+    T_s: float
+    n_samples: int
+    seq_ref: np.ndarray
+    q0: np.ndarray
+    dq0: np.ndarray
+    start_used: str
+    settings: dict[str, Any]
+
+
+def prepare(
+    path: str | os.PathLike[str] | Curve = "circle",
+    controller: str | Controller = "hold-ratio",
+    *,
+    params: CobotParams | ChainParams | None = None,
+    q0: Any = None,
+    dq0: Any = None,
+    start: Start = "auto",
+    t_f: float | None = None,
+    T_s: float = 1e-3,
+    substeps: int = 1,
+    motor: Motor | None = None,
+    sensors: Sensors | None = None,
+    reference: ReferenceMode = "time",
+    elbow: int | None = None,
+    through_boundary: Boundary = "flip",
+    max_joint_speed: float = 50.0,
+    completion_tol: float = 5e-3,
+    backend: Backend = "auto",
+    chunk: int = 1000,
+) -> _Prepared:
+    """Validate the settings shared by a run or a batch and build (or reuse) the loop.
+
+    Parameters are those of :func:`simulate` (except the per-run ones).
+    """
+    T_s = _positive("T_s", T_s)
+    if isinstance(substeps, bool) or not float(substeps).is_integer() or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+    if reference not in ("time", "path"):
+        raise ValueError(f"reference must be 'time' or 'path', got {reference!r}")
+    if start not in ("auto", "paper", "path"):
+        raise ValueError(f"start must be 'auto', 'paper' or 'path', got {start!r}")
+    if backend not in ("auto", "compiled", "vm"):
+        raise ValueError(f"backend must be 'auto', 'compiled' or 'vm', got {backend!r}")
+    max_joint_speed = _positive("max_joint_speed", max_joint_speed)
+    completion_tol = _positive("completion_tol", completion_tol)
+    chunk = int(chunk)
+    if chunk < 1:
+        raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
+    curve = resolve_path(path, t_f)
+    t_f = curve.t_f if t_f is None else _positive("t_f", t_f)
+    model = _model(params)
+    if model.n_links != 2:
+        raise ValueError(f"simulate supports the 2-link cobot (closed-form IK), got "
+                         f"N = {model.n_links}")  # fmt: skip
+    controller = get_controller(controller)
+    motor = Motor() if motor is None else motor
+    sensors = Sensors.ideal() if sensors is None else sensors
+    if not isinstance(motor, Motor):
+        raise ValueError(f"motor must be a Motor, got {motor!r}")
+    if not isinstance(sensors, Sensors):
+        raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
+
+    q_hint = None if q0 is None else _vector("q0", q0, model.n_links)
+    ck = _curve_key(curve)
+    jp_key = (ck, repr(model.params), elbow, through_boundary,
+              None if q_hint is None else tuple(q_hint))  # fmt: skip
+    jp = _cached(_PATHS, jp_key, lambda: joint_path(
+        curve, model.params, elbow=elbow, through_boundary=through_boundary, q_start=q_hint))
+
+    # initial pose
+    if q_hint is not None:
+        q_init, start_used = q_hint, "given"
+    else:
+        X_start = curve.P(curve.s0)
+        paper_ok = (curve.q0 is not None and np.linalg.norm(
+            model.forward_kinematics(curve.q0) - X_start) <= 1e-3)  # fmt: skip
+        if start == "paper" or (start == "auto" and paper_ok):
+            if curve.q0 is None:
+                raise ValueError(f"start='paper' needs a path with a suggested pose; "
+                                 f"{curve.name!r} has none")  # fmt: skip
+            q_init, start_used = np.asarray(curve.q0, dtype=float), "paper"
+        else:
+            q_ik, _ = inverse_kinematics(X_start, model.params, jp.elbow)
+            q_init = unwrap_to(q_ik, jp.q_grid[0])
+            start_used = "path"
+    dq_init = np.zeros(model.n_links) if dq0 is None else _vector("dq0", dq0, model.n_links)
+
+    n_samples = int(round(t_f / T_s)) + 1
+    if n_samples < 2:
+        raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
+    sim = get_simulator(model, controller, curve, motor, sensors, reference=reference,
+                        joint_path=jp, substeps=int(substeps), chunk=min(chunk, n_samples),
+                        backend=backend)  # fmt: skip
+
+    def make_ref() -> np.ndarray:
+        # padded to whole chunks (the padding's outputs are discarded)
+        n_pad = -(-n_samples // sim.chunk) * sim.chunk
+        t = np.arange(n_pad) * T_s
+        seq = np.zeros((n_pad, sim.seq.size))
+        seq[:, sim.seq["t"]] = t[:, None]
+        if reference == "time":
+            r = jp.time_indexed(t)
+            for k in ("q_d", "dq_d", "X_d", "dX_d"):
+                seq[:, sim.seq[k]] = r[k]
+        return seq
+
+    seq_ref = _cached(_REFS, (ck, repr(model.params), elbow, through_boundary,
+                              tuple(jp.q_grid[0]), T_s, n_samples, reference,
+                              sim.seq.size), make_ref, size=8)  # fmt: skip
+    settings = {
+        "T_s": T_s, "t_f": t_f, "substeps": int(substeps), "reference": reference,
+        "elbow": jp.elbow, "through_boundary": through_boundary,
+        "boundary_s": jp.boundary_s.tolist(), "max_joint_speed": max_joint_speed,
+        "completion_tol": completion_tol, "start": start,
+    }  # fmt: skip
+    return _Prepared(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
+                     seq_ref, q_init, dq_init, start_used, settings)  # fmt: skip
+
+
+def _run_one(
+    prep: _Prepared,
+    gains: Any,
+    human: str | Human,
+    q0: np.ndarray | None,
+    dq0: np.ndarray | None,
+    progress: bool,
+) -> SimulationResult:
+    sim, model = prep.sim, prep.model
+    human = get_human(human)
+    g_vec = prep.controller.gain_vector(gains)
+    q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links)
+    dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links)
+    A, S = model.gear_matrix()
+    w0 = np.linalg.solve(S, A @ dq_init)
+    xm, u0 = [], []
+    for k in range(model.n_gears):
+        x, u = prep.motor.steady_state(w0[k])
+        xm.append(x)
+        u0.append(u)
+    res = prep.sensors.resolution
+    q_meas0 = q_init if res == 0 else res * np.floor(q_init / res + 0.5)
+    xf = np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in dq_init]) \
+        if prep.sensors.n_filter_states else np.zeros(0)
+    X0 = model.forward_kinematics(q_init)
+    s_h0 = prep.curve.nearest(X0)
+    s_r0 = prep.curve.nearest(model.forward_kinematics(q_meas0)) \
+        if prep.settings["reference"] == "path" else prep.curve.s0
+    z0 = sim.z.pack(q=q_init, dq=dq_init, xm=np.concatenate(xm), u=w0, q_prev=q_meas0,
+                    xf=xf, s_r=s_r0, s_h=s_h0)  # fmt: skip
+    Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
+    c = sim.c.pack(p=model.p, gains=g_vec, human=human.vector(), T_s=prep.T_s,
+                   resolution=res, Ad=Ad.ravel(order="F"), Bd=Bd, Cd=Cd,
+                   w_max=prep.motor.speed_limit, a_max=prep.motor.accel_limit)  # fmt: skip
+    seq = prep.seq_ref
+    if human.noise_std > 0:
+        seq = seq.copy()
+        seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
+    run = sim.run(z0, c, seq, prep.n_samples, max_joint_speed=prep.settings["max_joint_speed"],
+                  progress=progress)  # fmt: skip
+    return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0)
+
+
+def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationResult:
+    sim = prep.sim
+    n = run.n_valid
+    L = run.logs[:n]
+    y = sim.y
+    t = np.arange(n) * prep.T_s
+    col = {k: L[:, y[k]] for k in y.slices}  # views of the run's private log buffer
+    arrays = {
+        "t": t, "q": col["q"], "dq": col["dq"], "q_meas": col["q_meas"],
+        "dq_meas": col["dq_meas"], "w_s": col["w_s"], "w_s_cmd": col["w_s_cmd"],
+        "w_s_applied": col["u"], "X": col["X"], "X_d": col["X_d"], "dX_d": col["dX_d"],
+        "q_d": col["q_d"], "dq_d": col["dq_d"], "F": col["F"], "lam": col["lam"],
+        "gear_residual": col["residual"], "det_J": col["det_J"][:, 0],
+        "path_error": col["path_error"][:, 0], "progress": col["s_h"][:, 0],
+        "s_ref": col["s_r"][:, 0], "speed_saturated": col["sat_speed"][:, 0] > 0.5,
+        "accel_limited": col["sat_accel"][:, 0] > 0.5, "energy": col["E"],
+        "kinetic_energy": col["kinetic_energy"][:, 0],
+    }  # fmt: skip
+    assert set(arrays) == set(ARRAY_FIELDS)
+    curve = prep.curve
+    end = curve.P(curve.s1)
+    speed_end = float(np.linalg.norm(curve.dP(curve.s1)))
+    tol = prep.settings["completion_tol"]
+    metrics = compute_metrics(
+        arrays, end_point=end, s_end=curve.s1, tol_s=tol / max(speed_end, 1e-12), tol_m=tol,
+        s_start=curve.s0, s_span=curve.s1 - curve.s0,
+    )
+    if run.diverged is not None:
+        status = "diverged"
+        t_div = float(n * prep.T_s)
+        message = f"diverged at t = {t_div:.4f} s: {run.diverged}"
+    elif metrics.get("speed_saturated_fraction", 0) > 0 or metrics.get(
+        "accel_limited_fraction", 0
+    ) > 0:
+        status, t_div = "saturated", None
+        parts = []
+        if metrics["speed_saturated_fraction"] > 0:
+            k = int(np.argmax(arrays["speed_saturated"]))
+            parts.append(f"speed limit {prep.motor.speed_limit:g} rad/s from t = {t[k]:.4f} s "
+                         f"({100 * metrics['speed_saturated_fraction']:.2f}% of samples)")
+        if metrics["accel_limited_fraction"] > 0:
+            k = int(np.argmax(arrays["accel_limited"]))
+            parts.append(f"acceleration limit {prep.motor.accel_limit:g} rad/s^2 from "
+                         f"t = {t[k]:.4f} s "
+                         f"({100 * metrics['accel_limited_fraction']:.2f}% of samples)")
+        message = "; ".join(parts)
+    else:
+        status, t_div, message = "completed", None, ""
+    metrics["status"] = status
+    metadata = {
+        "path": curve.name,
+        "controller": prep.controller.name,
+        "gain_names": list(prep.controller.gain_names),
+        "gains": g_vec.tolist(),
+        "human": human.describe(),
+        "params": {"type": type(prep.model.params).__name__,
+                   "values": prep.model.params.symbol_values()},
+        "sensors": prep.sensors.describe(),
+        "motor": prep.motor.describe(),
+        "q0": np.asarray(q_init).tolist(),
+        "dq0": np.asarray(dq_init).tolist(),
+        "start_used": prep.start_used,
+        "start_mismatch_m": float(np.linalg.norm(prep.model.forward_kinematics(q_init)
+                                                 - curve.P(curve.s0))),
+        "progress_start": s_h0,
+        "backend": run.backend,
+        "wall_time_s": run.wall_time,
+        "build_time_s": prep.sim.build_time,
+        **prep.settings,
+    }  # fmt: skip
+    return SimulationResult._owned(arrays, status=status, message=message, t_diverged=t_div,
+                                   metrics=metrics, metadata=metadata)  # fmt: skip
+
+
+def simulate(
+    path: str | os.PathLike[str] | Curve = "circle",
+    controller: str | Controller = "hold-ratio",
+    human: str | Human = "leader",
+    *,
+    gains: dict[str, float] | Sequence[float] | None = None,
+    params: CobotParams | ChainParams | None = None,
+    q0: Any = None,
+    dq0: Any = None,
+    start: Start = "auto",
+    t_f: float | None = None,
+    T_s: float = 1e-3,
+    substeps: int = 1,
+    motor: Motor | None = None,
+    sensors: Sensors | None = None,
+    reference: ReferenceMode = "time",
+    elbow: int | None = None,
+    through_boundary: Boundary = "flip",
+    max_joint_speed: float = 50.0,
+    completion_tol: float = 5e-3,
+    backend: Backend = "auto",
+    progress: bool = False,
+) -> SimulationResult:
+    """Simulate the sampled-data human-cobot system for one run.
+
+    Parameters
+    ----------
+    path : {"circle", "ellipse"} or path-like or Curve
+        The paper's presets (Eqs. 11, 12), a waypoint file (see
+        :func:`~cobot_design.paths.curves.load_curve`) or any :class:`Curve`.
+    controller : str or Controller
+        A registered name (``"hold-ratio"``, ``"proportional-ratio"``,
+        ``"prescribed-speed"``, ...) or an instance.
+    human : str or Human
+        A preset name (``"leader"``, ``"pusher"``, ``"none"``, variants) or a model.
+    gains : dict or sequence, optional
+        Controller gains by name or as a vector; the controller's defaults otherwise.
+    params : CobotParams, optional
+        The robot (Table 1 by default).
+    q0, dq0 : array_like, optional
+        Initial joint angles (rad) and velocities (rad/s); see the module docstring.
+    start : {"auto", "paper", "path"}
+        How ``q0`` is chosen when not given (module docstring).
+    t_f : float, optional
+        Duration, s (the path's, by default: 30 s circle, 20 s ellipse).
+    T_s : float
+        Controller sample period, s (1 ms).
+    substeps : int
+        RK4 steps per sample.
+    motor : Motor, optional
+        Servo and limits (first order 10 ms, 100 rad/s, 1e4 rad/s^2).
+    sensors : Sensors, optional
+        Ideal by default; ``Sensors.encoder(16384, 30)`` is prototype-like.
+    reference : {"time", "path"}
+        Time-indexed (the paper's) or path-indexed joint reference.
+    elbow : {1, -1}, optional
+        Elbow branch of the reference (default: that of the path's suggested pose,
+        else +1).
+    through_boundary : {"flip", "keep"}
+        Branch handling where the path touches the workspace boundary.
+    max_joint_speed : float
+        Joint speed beyond which the run counts as diverged, rad/s.
+    completion_tol : float
+        Distance to the path's end counted as reaching it, m.
+    backend : {"auto", "compiled", "vm"}
+        Compiled C (default when a compiler exists) or CasADi's virtual machine.
+    progress : bool
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ValueError
+        Bad input: non-finite initial state, ``T_s <= 0``, a path outside the workspace
+        (naming the first unreachable point), unknown controller or human, bad gains.
+
+    Examples
+    --------
+    >>> import cobot_design as cd
+    >>> r = cd.simulate("circle", "hold-ratio", "leader", t_f=1.0)
+    >>> r.status, r.t[-1]
+    ('completed', 1.0)
+    """
+    prep = prepare(path, controller, params=params, q0=q0, dq0=dq0, start=start, t_f=t_f,
+                   T_s=T_s, substeps=substeps, motor=motor, sensors=sensors,
+                   reference=reference, elbow=elbow, through_boundary=through_boundary,
+                   max_joint_speed=max_joint_speed, completion_tol=completion_tol,
+                   backend=backend)  # fmt: skip
+    return _run_one(prep, gains, human, None, None, progress)
+
+
+def simulate_batch(
+    path: str | os.PathLike[str] | Curve = "circle",
+    controller: str | Controller = "hold-ratio",
+    humans: str | Human | Sequence[str | Human] = "leader",
+    *,
+    gains: Sequence[Any] | np.ndarray | None = None,
+    q0s: Sequence[Any] | np.ndarray | None = None,
+    n_runs: int | None = None,
+    workers: int | None = None,
+    **settings: Any,
+) -> list[SimulationResult]:
+    """Simulate many runs of one structure, in parallel threads.
+
+    Runs differ by gains, human models (including noise seeds) and initial poses; every
+    other setting (``settings``: the keyword arguments of :func:`simulate`) is shared,
+    so all runs use the same compiled loop.
+
+    Parameters
+    ----------
+    path, controller
+        As in :func:`simulate`.
+    humans : str or Human or sequence
+        One model for all runs, or one per run.
+    gains : sequence, optional
+        One gain vector (or mapping) per run.
+    q0s : sequence, optional
+        One initial pose per run.
+    n_runs : int, optional
+        Number of runs when no per-run sequence fixes it.
+    workers : int, optional
+        Threads (default: the number of CPUs). The compiled loop releases the GIL.
+    **settings
+        Shared keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...).
+
+    Returns
+    -------
+    list of SimulationResult
+    """
+    settings.pop("progress", None)
+    prep = prepare(path, controller, **settings)
+    lengths = {name: len(v) for name, v in (("humans", humans), ("gains", gains),
+               ("q0s", q0s)) if v is not None and not isinstance(v, (str, Human))}  # fmt: skip
+    if n_runs is not None:
+        lengths["n_runs"] = int(n_runs)
+    if len(set(lengths.values())) > 1:
+        raise ValueError(f"batch sizes disagree: {lengths}")
+    n = next(iter(lengths.values()), 1)
+    hs = [humans] * n if isinstance(humans, (str, Human)) else list(humans)
+    gs = [None] * n if gains is None else list(gains)
+    qs = [None] * n if q0s is None else list(q0s)
+    workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
+    if prep.sim.compiled is None or workers == 1 or n == 1:
+        return [_run_one(prep, g, h, q, None, False) for g, h, q in zip(gs, hs, qs, strict=True)]
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        futures = [ex.submit(_run_one, prep, g, h, q, None, False)
+                   for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
+        return [f.result() for f in futures]
