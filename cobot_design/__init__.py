@@ -15,6 +15,7 @@ from .params import (
     load_params,
     save_params,
 )
+from .simulation import SimulationResult, simulate, simulate_batch
 from .symbolic import SymbolicModel, derive
 
 __all__ = [
@@ -30,4 +31,7 @@ __all__ = [
     "sympy_to_casadi",
     "NumericModel",
     "numeric_model",
+    "simulate",
+    "simulate_batch",
+    "SimulationResult",
 ]

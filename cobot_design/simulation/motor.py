@@ -157,7 +157,9 @@ class Motor:
         """
         v = ca.DM(self.A) @ x + ca.DM(self.B) * u
         dw = (ca.DM(self.C) @ v)[0]
-        sigma = ca.fmin(1.0, accel_limit / ca.fmax(ca.fabs(dw), 1e-300))
+        # min(1, a_max / |dw|), written without a vanishing denominator so that its
+        # derivative stays finite at dw = 0
+        sigma = accel_limit / ca.fmax(ca.fabs(dw), accel_limit)
         return sigma * v, sigma * dw, ca.fabs(dw) > accel_limit
 
     def speed(self, x: ca.SX) -> ca.SX:

@@ -1,0 +1,82 @@
+import casadi as ca
+import numpy as np
+import pytest
+
+from cobot_design.paths.curves import (
+    from_experiment,
+    load_curve,
+    parametric_curve,
+    waypoint_spline,
+)
+from cobot_design.paths.presets import get_experiment
+
+
+def test_presets_match_paper_equations():
+    # Eq. 11 at t = 0: t_n = -pi -> (0.38 - 0.08, -0.20) ; Eq. 12 at t = 10 s: (0.55, 0)
+    c = from_experiment("circle")
+    assert np.allclose(c.P(0.0), [0.30, -0.20], atol=1e-15)
+    assert c.closed and c.t_f == 30.0 and np.allclose(c.P(30.0), c.P(0.0), atol=1e-15)
+    e = from_experiment("ellipse")
+    assert np.allclose(e.P(10.0), [0.55, 0.0], atol=1e-15)
+    assert not e.closed and e.t_f == 20.0
+    exp = get_experiment("ellipse")
+    t = np.linspace(0, 20, 7)
+    assert np.allclose(e.P(t), exp.X_d(t), atol=1e-15)
+
+
+def test_derivatives_by_ad_match_finite_differences():
+    c = from_experiment("circle")
+    s, h = 7.3, 1e-6
+    fd = (c.P(s + h) - c.P(s - h)) / (2 * h)
+    assert np.allclose(c.dP(s), fd, atol=1e-9)
+    fd2 = (c.dP(s + h) - c.dP(s - h)) / (2 * h)
+    assert np.allclose(c.ddP(s), fd2, atol=1e-9)
+
+
+def test_parametric_curve_and_length():
+    c = parametric_curve(lambda s: (0.4 + 0.05 * ca.cos(s), 0.05 * ca.sin(s)), 0, 2 * np.pi,
+                         t_f=10, closed=True)
+    assert c.length() == pytest.approx(2 * np.pi * 0.05, rel=1e-6)
+    assert c.rate == pytest.approx(2 * np.pi / 10)
+    assert c.nearest([0.4, 0.2]) == pytest.approx(np.pi / 2, abs=1e-9)
+
+
+def test_parametric_curve_rejects_wrong_shape():
+    with pytest.raises(ValueError, match="2-vector"):
+        parametric_curve(lambda s: ca.vertcat(s, s, s), 0, 1)
+    with pytest.raises(ValueError, match="s0 < s1"):
+        parametric_curve(lambda s: ca.vertcat(s, s), 1, 1)
+
+
+def test_waypoint_spline_interpolates_and_is_periodic():
+    pts = np.array([[0.3, -0.2], [0.4, -0.25], [0.45, -0.1], [0.35, -0.05]])
+    sp = waypoint_spline(pts, t_f=10, closed=True)
+    knots = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]),
+                                                                   axis=0), axis=1))])
+    assert np.allclose(sp.P(knots[:-1]), pts, atol=1e-12)
+    # periodic: C1 across the closing point, and evaluation wraps
+    assert np.allclose(sp.dP(1e-9), sp.dP(sp.s1 - 1e-9), atol=1e-6)
+    assert np.allclose(sp.P(sp.s1 + 0.05), sp.P(0.05), atol=1e-12)
+    open_sp = waypoint_spline(pts, t_f=5)
+    assert np.allclose(open_sp.P(open_sp.s1), pts[-1], atol=1e-12)
+
+
+def test_waypoint_spline_bad_input():
+    with pytest.raises(ValueError, match="coincide"):
+        waypoint_spline([[0.3, 0.1], [0.3, 0.1], [0.4, 0.0]], t_f=1)
+    with pytest.raises(ValueError, match="shape"):
+        waypoint_spline([[0.3, 0.1]], t_f=1)
+
+
+def test_load_curve(tmp_path):
+    f = tmp_path / "square.csv"
+    f.write_text("x,y\n0.3,-0.1\n0.4,-0.1\n0.4,0.0\n0.3,0.0\n0.3,-0.1\n")
+    c = load_curve(f, t_f=8)
+    assert c.closed and c.name == "square" and c.t_f == 8
+    assert np.allclose(c.P(0.0), [0.3, -0.1])
+    bad = tmp_path / "bad.txt"
+    bad.write_text("0.3 0.1\n0.4 0.1 0.2\n")
+    with pytest.raises(ValueError, match="expected 2 columns"):
+        load_curve(bad)
+    with pytest.raises(ValueError, match="does not exist"):
+        load_curve(tmp_path / "missing.csv")

@@ -1,0 +1,82 @@
+import casadi as ca
+import numpy as np
+import pytest
+
+from cobot_design import numeric_model
+from cobot_design.paths.curves import from_experiment, parametric_curve
+from cobot_design.paths.reference import check_workspace, joint_path
+
+MODEL = numeric_model()
+
+
+def test_circle_reference_starts_at_table_2_and_is_consistent():
+    jp = joint_path(from_experiment("circle"))
+    # Table 2 (-1.2675, -4.5396) is given to 4 decimals
+    assert np.allclose(jp.q(0.0), [-1.2675, -4.5396], atol=1e-4)
+    s = np.linspace(0, 30, 301)
+    q = jp.q(s)
+    X = np.array([MODEL.forward_kinematics(qi) for qi in q])
+    assert np.max(np.abs(X - jp.curve.P(s))) < 1e-14
+    # dq/ds equals J^-1 dP/ds away from singular poses (Eq. 3), to the central difference
+    dP = jp.curve.dP(s)
+    dq = np.array([np.linalg.solve(MODEL.jacobian(qi), v) for qi, v in zip(q, dP, strict=True)])
+    assert np.max(np.abs(dq - jp.dq_ds(s))) < 1e-8
+
+
+def test_closed_reference_is_continuous_across_laps():
+    jp = joint_path(from_experiment("circle"))
+    s = np.linspace(-30, 60, 9001)
+    q = jp.q(s)
+    assert np.max(np.abs(np.diff(q, axis=0))) < 2e-3  # |dq/ds| <= 0.11, ds = 0.01: no 2 pi jumps
+    assert np.allclose(jp.q(35.0), jp.q(5.0), atol=1e-12)
+
+
+def test_ellipse_touches_the_boundary_at_its_rightmost_point():
+    jp = joint_path(from_experiment("ellipse"))
+    assert jp.boundary_s == pytest.approx([10.0], abs=1e-9)
+    # Table 3's q2 on the paper's branch (elbow +1 shifted by -2 pi)
+    assert jp.q(0.0) == pytest.approx([-0.41235536, -5.0503], abs=1e-4)
+    assert jp.q(10.0)[1] == pytest.approx(-2 * np.pi, abs=1e-6)  # stretched
+
+
+def test_flip_is_smooth_and_keep_has_a_kink():
+    e = from_experiment("ellipse")
+    flip = joint_path(e, through_boundary="flip")
+    keep = joint_path(e, through_boundary="keep")
+    t = np.array([10 - 1e-3, 10 + 1e-3])
+    d_flip = flip.dq_ds(t)
+    d_keep = keep.dq_ds(t)
+    # flip: dq2/ds continuous through the stretched pose; keep: it changes sign
+    assert abs(d_flip[0, 1] - d_flip[1, 1]) < 1e-3 * abs(d_flip[0, 1])
+    assert d_keep[0, 1] * d_keep[1, 1] < 0
+    assert abs(d_keep[0, 1] + d_keep[1, 1]) < 1e-3 * abs(d_keep[0, 1])
+    # both reach the path
+    for jp in (flip, keep):
+        X = MODEL.forward_kinematics(jp.q(15.0))
+        assert np.allclose(X, e.P(15.0), atol=1e-14)
+    assert np.all(np.isfinite(flip.time_indexed(np.linspace(0, 20, 20001))["dq_d"]))
+
+
+def test_time_indexed_reference_velocity_and_end_of_open_path():
+    jp = joint_path(from_experiment("ellipse"))
+    r = jp.time_indexed(np.array([5.0, 25.0]))
+    assert np.allclose(r["dX_d"][0], jp.curve.dP(5.0))
+    assert np.allclose(r["dX_d"][1], 0.0) and np.allclose(r["dq_d"][1], 0.0)
+    assert np.allclose(r["X_d"][1], jp.curve.P(20.0))
+
+
+def test_path_outside_workspace_is_rejected_naming_the_point():
+    c = parametric_curve(lambda s: ca.vertcat(0.45 + 0.2 * ca.cos(s), 0.2 * ca.sin(s)), 0.0,
+                         2 * np.pi, name="too_far")
+    with pytest.raises(ValueError, match=r"'too_far'.*first unreachable point at s = 0: "
+                       r"X = \(0.65, 0\) m"):
+        check_workspace(c)
+    with pytest.raises(ValueError, match="first unreachable point"):
+        joint_path(c)
+
+
+def test_bad_options():
+    with pytest.raises(ValueError, match="through_boundary"):
+        joint_path(from_experiment("circle"), through_boundary="jump")
+    with pytest.raises(ValueError, match="elbow"):
+        joint_path(from_experiment("circle"), elbow=2)

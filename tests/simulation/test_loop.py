@@ -1,0 +1,163 @@
+"""Physics of the sampled-data loop: invariants, and agreement with an independent solver."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from cobot_design import CobotParams, numeric_model
+from cobot_design.paths.curves import from_experiment
+from cobot_design.simulation import Sensors, get_human, simulate
+from cobot_design.simulation.simulate import prepare
+
+P0 = CobotParams(b1=0.0, b2=0.0)
+
+
+def _null_velocity(p: CobotParams, speed: float) -> np.ndarray:
+    """A joint velocity with A dq = 0 (the gear at w_s = 0), of norm ``speed``."""
+    v = np.array([p.r_r, p.r_r + p.r_s])
+    return speed * v / np.linalg.norm(v)
+
+
+def test_energy_is_conserved_without_friction_force_or_motor():
+    # w_s held at 0, b = 0, F = 0: nothing does work; RK4 at h = 1 ms over 10 s
+    r = simulate("circle", "hold-ratio", "none", params=P0, dq0=_null_velocity(P0, 1.0),
+                 t_f=10.0)
+    T = r.kinetic_energy
+    assert r.status == "completed" and T[0] > 0.01
+    assert np.max(np.abs(T / T[0] - 1)) < 1e-8
+    assert np.max(np.abs(r.w_s)) < 1e-15
+    assert np.ptp(r.q[:, 0]) > 1.0  # the arm really moved
+
+
+def test_energy_decreases_monotonically_with_friction():
+    p = CobotParams(b1=2e-3, b2=1e-3)
+    r = simulate("circle", "hold-ratio", "none", params=p, dq0=_null_velocity(p, 1.0), t_f=10.0)
+    T = r.kinetic_energy
+    assert np.all(np.diff(T) < 0)
+    assert T[-1] < 0.9 * T[0]
+    # energy balance: T - T0 = E_human + E_motor - E_friction
+    E = r.energy
+    assert np.max(np.abs(T - T[0] - (E[:, 0] + E[:, 1] - E[:, 2]))) < 1e-12 * T[0] + 1e-15
+
+
+def test_energy_balance_with_human_and_motor_converges_at_fourth_order():
+    def balance_error(substeps):
+        r = simulate("circle", "proportional-ratio", "leader", t_f=5.0, substeps=substeps)
+        T, E = r.kinetic_energy, r.energy
+        assert abs(E[-1, 0]) > 1e-4 and abs(E[-1, 1]) > 1e-4  # both do work
+        return np.max(np.abs(T - T[0] - (E[:, 0] + E[:, 1] - E[:, 2]))), np.max(np.abs(E))
+
+    e1, scale = balance_error(1)
+    e2, _ = balance_error(2)
+    # T is not linear in the state, so the balance holds to the RK4 truncation error
+    assert e1 < 1e-7 * scale
+    assert e2 < e1 / 8  # halving h divides a 4th-order error by ~16
+
+
+@pytest.mark.parametrize("controller, sensors", [
+    ("proportional-ratio", Sensors.encoder(16384, 30.0)),
+    ("prescribed-speed", Sensors.ideal()),
+])  # fmt: skip
+def test_gear_residual_stays_at_round_off(controller, sensors):
+    r = simulate("circle", controller, "leader", sensors=sensors)
+    assert np.max(np.abs(r.w_s)) > 0.1  # the motor really moves
+    assert r.metrics["max_gear_residual"] < 1e-8
+    assert r.metrics["max_gear_residual"] == np.max(np.abs(r.gear_residual))
+
+
+def test_motor_stopped_keeps_the_fixed_ratio():
+    p = CobotParams()
+    r = simulate("circle", "hold-ratio", "leader")
+    assert np.all(r.w_s == 0.0)
+    moving = np.abs(r.dq[:, 0]) > 1e-3
+    assert moving.sum() > 1000
+    ratio = r.dq[moving, 1] / r.dq[moving, 0]
+    assert np.allclose(ratio, (p.r_r + p.r_s) / p.r_r, rtol=1e-12)
+
+
+@pytest.mark.parametrize("controller", ["hold-ratio", "proportional-ratio"])
+@pytest.mark.parametrize("sensors", [Sensors.ideal(), Sensors.encoder(16384, 30.0)],
+                         ids=["ideal", "encoder"])
+def test_no_human_force_no_motion(controller, sensors):
+    r = simulate("circle", controller, "none", sensors=sensors, t_f=5.0)
+    assert np.all(r.q == r.q[0]) and np.all(r.dq == 0.0) and np.all(r.w_s == 0.0)
+
+
+def test_agreement_with_solve_ivp():
+    """Same plant, integrated independently: numpy model + scipy DOP853 per sample."""
+    t_f, T_s = 0.5, 1e-3
+    gains = np.array([0.5, 2.0, 3.0])  # smooth command w(t) = 0.5 + 2 sin(6 pi t)
+    r = simulate("circle", "prescribed-speed", "leader", gains=gains, t_f=t_f, T_s=T_s,
+                 substeps=2)
+    m = numeric_model()
+    c = from_experiment("circle")
+    A, S = m.gear_matrix()
+    h = get_human("leader")
+    tau = 0.01
+
+    def rhs(t, x, u):
+        q, dq, w = x[:2], x[2:4], x[4]
+        dw = (u - w) / tau  # 1 / (0.01 s + 1)
+        X = m.forward_kinematics(q)
+        V = m.jacobian(q) @ dq
+        F = h.stiffness * (c.P(t) - X) + h.damping * (c.dP(t) - V)  # exact aimed point
+        ddq, _ = m.constrained_dynamics(q, dq, [w], [dw], F)
+        return np.concatenate([dq, ddq, [dw]])
+
+    x = np.concatenate([r.q[0], r.dq[0], [0.0]])
+    X_ref = [m.forward_kinematics(x[:2])]
+    for k in range(r.t.size - 1):
+        t = k * T_s
+        u = gains[0] + gains[1] * np.sin(2 * np.pi * gains[2] * t)
+        sol = solve_ivp(rhs, (t, t + T_s), x, method="DOP853", rtol=1e-12, atol=1e-13,
+                        args=(u,))
+        x = sol.y[:, -1]
+        X_ref.append(m.forward_kinematics(x[:2]))
+    X_ref = np.array(X_ref)
+    assert np.max(np.abs(r.w_s)) > 1.0
+    err = np.max(np.linalg.norm(r.X - X_ref, axis=1))
+    assert err < 1e-6, err
+
+
+def test_compiled_and_vm_backends_agree():
+    kw = dict(path="ellipse", controller="proportional-ratio", human="noisy-leader", t_f=0.3,
+              sensors=Sensors.encoder(16384, 30.0))
+    a = simulate(**kw)
+    b = simulate(**kw, backend="vm")
+    assert a.metadata["backend"] == "compiled" and b.metadata["backend"] == "vm"
+    assert np.allclose(a.X, b.X, rtol=0, atol=1e-13)
+    assert np.allclose(a.w_s, b.w_s, rtol=0, atol=1e-12)
+
+
+def test_divergence_is_a_status_not_an_exception():
+    r = simulate("circle", "hold-ratio", "leader", max_joint_speed=0.01)
+    assert r.status == "diverged" and not r.success
+    assert "joint speed above 0.01 rad/s" in r.message
+    assert 0 < r.t_diverged < 30 and r.t[-1] < r.t_diverged
+    assert np.max(np.abs(r.dq)) <= 0.01
+
+
+def test_rollout_is_differentiable_with_respect_to_gains():
+    prep = prepare("circle", "proportional-ratio", t_f=0.2)
+    sim = prep.sim
+    n = 200
+    roll = sim.rollout_function(n)
+    z0 = ca.MX.sym("z0", sim.z.size)
+    gains = ca.MX.sym("g", 1)
+    c_num = sim.c.pack(p=prep.model.p, gains=[2.0], human=get_human("leader").vector(),
+                       T_s=1e-3, w_max=100.0, a_max=1e4)
+    c = ca.vertcat(ca.DM(c_num[:sim.c["gains"].start]), gains,
+                   ca.DM(c_num[sim.c["gains"].stop:]))
+    seq = prep.seq_ref[:n].T
+    zf, _ = roll(z0, c, ca.DM(seq))
+    X_f = zf[0:2]
+    obj = ca.sumsqr(X_f)
+    f = ca.Function("f", [z0, gains], [obj, ca.gradient(obj, gains)])
+    z_num = sim.z.pack(q=prep.q0, s_h=prep.curve.nearest(prep.model.forward_kinematics(prep.q0)),
+                       q_prev=prep.q0)
+    val, grad = f(z_num, 2.0)
+    eps = 1e-4
+    fd = (float(f(z_num, 2.0 + eps)[0]) - float(f(z_num, 2.0 - eps)[0])) / (2 * eps)
+    assert float(grad) != 0.0
+    assert float(grad) == pytest.approx(fd, rel=1e-5)

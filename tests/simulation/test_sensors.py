@@ -1,0 +1,101 @@
+import casadi as ca
+import control
+import numpy as np
+import pytest
+
+from cobot_design.simulation import Sensors, simulate
+
+T_S = 1e-3
+
+
+def _run_sensor(sensors: Sensors, q_seq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Feed a joint-angle sequence (n, 1) through the sensor model sample by sample."""
+    nf = sensors.n_filter_states
+    q, dq, qp = ca.SX.sym("q"), ca.SX.sym("dq"), ca.SX.sym("qp")
+    xf = ca.SX.sym("xf", nf)
+    Ad, Bd, Cd = sensors.discrete_filter(T_S)
+    qm, dqm, xn = sensors.measure(q, dq, qp, xf, T_S, sensors.resolution, ca.DM(Ad),
+                                  ca.DM(Bd), ca.DM(Cd))
+    f = ca.Function("f", [q, qp, xf], [qm, dqm, xn])
+    x = np.zeros(nf)
+    prev = float(f(q_seq[0], q_seq[0], x)[0])
+    out_q, out_v = [], []
+    for qk in q_seq:
+        qm_, v_, x = f(qk, prev, x)
+        prev = float(qm_)
+        out_q.append(prev)
+        out_v.append(float(v_))
+    return np.array(out_q), np.array(out_v)
+
+
+def test_quantisation_rounds_to_counts():
+    s = Sensors.encoder(2000, None)
+    q = np.linspace(-1, 1, 1001)
+    qm, _ = _run_sensor(s, q)
+    res = 2 * np.pi / 2000
+    assert np.max(np.abs(qm - q)) <= res / 2 + 1e-15
+    assert np.allclose(qm / res, np.round(qm / res), atol=1e-9)
+
+
+def test_first_order_filter_on_a_ramp():
+    v = 0.7
+    s = Sensors(counts_per_rev=None, velocity="difference", filter=30.0)
+    k = np.arange(200)
+    _, est = _run_sensor(s, v * k * T_S)
+    a = np.exp(-2 * np.pi * 30 * T_S)
+    assert np.allclose(est, v * (1 - a**k), atol=1e-12)
+
+
+def test_first_order_filter_on_a_step():
+    s = Sensors(counts_per_rev=None, velocity="difference", filter=30.0)
+    q = np.where(np.arange(100) >= 1, 0.01, 0.0)
+    _, est = _run_sensor(s, q)
+    a = np.exp(-2 * np.pi * 30 * T_S)
+    k = np.arange(100)
+    expected = np.where(k >= 1, (1 - a) * a ** np.maximum(k - 1, 0) * 0.01 / T_S, 0.0)
+    assert np.allclose(est, expected, atol=1e-12)
+
+
+def test_quantised_ramp_velocity_averages_to_the_slope():
+    v = 0.05  # rad/s: about 0.13 counts per sample at 16384 counts/rev
+    s = Sensors.encoder(16384, 30.0)
+    k = np.arange(3000)
+    _, est = _run_sensor(s, 0.1 + v * k * T_S)
+    assert np.mean(est[1000:]) == pytest.approx(v, rel=0.02)
+    raw = Sensors(16384, "difference", None)
+    _, est_raw = _run_sensor(raw, 0.1 + v * k * T_S)
+    # raw differences are 0 or one count per sample
+    assert set(np.round(est_raw * T_S / raw.resolution).astype(int)) <= {0, 1}
+
+
+def test_user_filter_second_order():
+    w = 2 * np.pi * 30
+    s = Sensors(velocity="difference", filter=control.tf([w * w], [1, 1.4 * w, w * w]))
+    assert s.n_filter_states == 2
+    _, est = _run_sensor(s, 0.3 * np.arange(400) * T_S)
+    assert est[-1] == pytest.approx(0.3, rel=1e-6)
+
+
+def test_bad_sensor_settings():
+    with pytest.raises(ValueError, match="counts_per_rev"):
+        Sensors(counts_per_rev=0)
+    with pytest.raises(ValueError, match="velocity"):
+        Sensors(velocity="magic")
+    with pytest.raises(ValueError, match="cut-off"):
+        Sensors(velocity="difference", filter=-3.0)
+    with pytest.raises(ValueError, match="unit static gain"):
+        Sensors(velocity="difference", filter=control.tf([2.0], [1.0, 1.0]))
+
+
+def test_encoder_in_the_loop():
+    r = simulate("circle", "hold-ratio", "leader", sensors=Sensors.encoder(2000, 30.0), t_f=2.0)
+    res = 2 * np.pi / 2000
+    assert np.allclose(r.q_meas / res, np.round(r.q_meas / res), atol=1e-9)
+    assert np.max(np.abs(r.q_meas - r.q)) <= res / 2 + 1e-12
+    # raw backward differences telescope: their sum is the measured displacement
+    raw = simulate("circle", "hold-ratio", "leader", sensors=Sensors(2000, "difference"),
+                   t_f=2.0)
+    assert np.allclose(np.sum(raw.dq_meas[1:], axis=0) * 1e-3, raw.q_meas[-1] - raw.q_meas[0],
+                       atol=1e-12)
+    # the same physical run: sensing does not act on the plant under hold-ratio
+    assert np.array_equal(raw.q, r.q)

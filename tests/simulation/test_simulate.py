@@ -1,0 +1,140 @@
+"""The public entry points: settings, bad input, batches, saving."""
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import cobot_design as cd
+from cobot_design.paths.curves import parametric_curve
+from cobot_design.simulation import SimulationResult, simulate, simulate_batch
+
+
+def test_defaults_run_the_circle_with_the_paper_pose():
+    r = cd.simulate(t_f=1.0)
+    assert r.metadata["path"] == "circle" and r.metadata["controller"] == "hold-ratio"
+    assert r.metadata["human"]["name"] == "leader" and r.metadata["start_used"] == "paper"
+    assert np.array_equal(r.q[0], [-1.2675, -4.5396])  # Table 2
+    assert r.t.shape == (1001,) and r.t[-1] == pytest.approx(1.0)
+    assert r.metadata["backend"] == "compiled"
+
+
+def test_ellipse_start_is_handled_deliberately():
+    auto = simulate("ellipse", t_f=0.1)
+    assert auto.metadata["start_used"] == "path"
+    assert auto.metadata["start_mismatch_m"] < 1e-12
+    assert auto.q[0] == pytest.approx([-0.41235536, -5.0503], abs=1e-4)
+    paper = simulate("ellipse", start="paper", t_f=0.1)
+    assert np.array_equal(paper.q[0], [-0.5896, -5.0503])  # Table 3
+    assert paper.metadata["start_mismatch_m"] == pytest.approx(0.08, abs=1e-4)
+    given = simulate("ellipse", q0=[-0.45, -5.0], t_f=0.1)
+    assert given.metadata["start_used"] == "given"
+
+
+def test_result_fields_are_read_only_and_consistent():
+    r = simulate("circle", "proportional-ratio", t_f=2.0)
+    with pytest.raises(ValueError):
+        r.q[0, 0] = 1.0
+    m = cd.numeric_model()
+    assert np.allclose(r.X[100], m.forward_kinematics(r.q[100]), atol=1e-15)
+    assert r.det_J[100] == pytest.approx(m.jacobian_det(r.q[100]), abs=1e-15)
+    assert r.metrics["min_abs_det_J"] == pytest.approx(np.min(np.abs(r.det_J)))
+    assert r.metrics["rms_path_error_mm"] == pytest.approx(
+        1e3 * np.sqrt(np.mean(r.path_error**2)))
+    assert set(r.metrics) >= {"rms_path_error_mm", "max_path_error_mm",
+                              "peak_motor_speed_rad_s", "completed", "min_abs_det_J",
+                              "status", "human_energy_J", "motor_energy_J"}
+
+
+def test_path_error_is_the_distance_to_the_path():
+    r = simulate("circle", "hold-ratio", "leader", t_f=5.0)
+    # the circle of Eq. 11: centre (0.38, -0.20), radius 0.08
+    d = np.abs(np.linalg.norm(r.X - [0.38, -0.20], axis=1) - 0.08)
+    assert np.allclose(r.path_error, d, atol=1e-9)
+
+
+def test_completion_with_a_good_controller_and_not_with_hold_ratio():
+    good = simulate("circle", "proportional-ratio", "leader")
+    assert good.metrics["completed"] and good.metrics["progress"] > 0.99
+    held = simulate("circle", "hold-ratio", "leader")
+    assert not held.metrics["completed"]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(q0=[np.nan, 0.0]), r"q0 must be finite, got \[nan, 0.0\]"),
+    (dict(dq0=[0.0]), "dq0 must have 2 entries"),
+    (dict(T_s=0.0), "T_s must be positive and finite, got 0.0"),
+    (dict(T_s=-1e-3), "T_s must be positive"),
+    (dict(human="robot"), "unknown human model 'robot'"),
+    (dict(controller="magic"), "unknown controller 'magic'"),
+    (dict(path="nowhere"), "path must be one of"),
+    (dict(substeps=0), "substeps must be a positive integer"),
+    (dict(reference="space"), "reference must be 'time' or 'path'"),
+    (dict(gains=[1.0, 2.0]), "must have 0 entries"),
+    (dict(t_f=float("inf")), "t_f must be positive and finite"),
+])  # fmt: skip
+def test_bad_input_is_a_value_error(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        simulate(**{"t_f": 0.1, **kwargs})
+
+
+def test_path_outside_the_workspace_is_rejected():
+    far = parametric_curve(lambda s: ca.vertcat(0.5 + 0.1 * ca.cos(s), 0.1 * ca.sin(s)), 0.0,
+                           2 * np.pi, t_f=5.0, closed=True, name="far")
+    with pytest.raises(ValueError, match=r"'far' leaves the reachable workspace: first "
+                       r"unreachable point at s = 0: X = \(0\.6, 0\) m"):
+        simulate(far)
+
+
+def test_waypoint_file_path(tmp_path):
+    f = tmp_path / "loop.csv"
+    f.write_text("0.30,-0.20\n0.40,-0.25\n0.45,-0.10\n0.35,-0.05\n0.30,-0.20\n")
+    r = simulate(f, "proportional-ratio", "pusher", t_f=3.0)
+    assert r.metadata["path"] == "loop" and r.metadata["start_used"] == "path"
+    assert r.path_error[0] < 1e-12 and r.status == "completed"
+
+
+def test_path_indexed_reference_follows_a_slow_human():
+    kw = dict(controller="proportional-ratio", human="slow-leader", t_f=30.0)
+    timed = simulate("circle", reference="time", **kw)
+    indexed = simulate("circle", reference="path", **kw)
+    # the reference point of the path-indexed run is the nearest path point
+    assert np.allclose(np.linalg.norm(indexed.X_d - [0.38, -0.20], axis=1), 0.08, atol=1e-12)
+    assert indexed.metrics["rms_path_error_mm"] < timed.metrics["rms_path_error_mm"]
+
+
+def test_batch_equals_single_runs():
+    gains = [[1.0], [2.0], [4.0]]
+    humans = ["leader", "pusher", cd.simulation.get_human("noisy-leader", seed=4)]
+    batch = simulate_batch("circle", "proportional-ratio", humans, gains=gains, t_f=2.0)
+    for g, h, b in zip(gains, humans, batch, strict=True):
+        single = simulate("circle", "proportional-ratio", h, gains=g, t_f=2.0)
+        assert np.array_equal(single.X, b.X) and b.metadata["gains"] == g
+    with pytest.raises(ValueError, match="batch sizes disagree"):
+        simulate_batch("circle", "proportional-ratio", humans, gains=gains[:2], t_f=0.1)
+
+
+def test_save_and_load_round_trip(tmp_path):
+    r = simulate("ellipse", "proportional-ratio", "leader", t_f=1.0,
+                 sensors=cd.simulation.Sensors.encoder())
+    npz, js = r.save(tmp_path / "run")
+    assert npz.name == "run.npz" and js.name == "run.json"
+    meta = json.loads(js.read_text())
+    assert meta["status"] == r.status and meta["metrics"]["status"] == r.status
+    assert meta["metrics"]["rms_path_error_mm"] == r.metrics["rms_path_error_mm"]
+    back = SimulationResult.load(tmp_path / "run.npz")
+    assert back.status == r.status and back.metrics == r.metrics
+    assert back.metadata["sensors"] == r.metadata["sensors"]
+    for name in ("t", "q", "w_s", "speed_saturated", "energy"):
+        assert np.array_equal(getattr(back, name), getattr(r, name))
+    assert not list(tmp_path.glob(".*tmp"))  # atomic writes leave no temporaries
+    with pytest.raises(ValueError, match="does not exist"):
+        SimulationResult.load(tmp_path / "missing")
+
+
+def test_structure_is_compiled_once_and_reused():
+    a = simulate("circle", "proportional-ratio", t_f=0.5)
+    b = simulate("circle", "proportional-ratio", t_f=0.5, gains=[3.0],
+                 params=cd.CobotParams(m2=0.5))
+    assert a.metadata["build_time_s"] == b.metadata["build_time_s"]  # same Simulator
