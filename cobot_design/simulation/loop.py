@@ -410,7 +410,7 @@ class Simulator:
         max_joint_speed : float
             Divergence bound on ``|dq|``, rad/s.
         progress : bool
-            Print a progress bar on stderr.
+            Print a progress bar on stderr (once the run has taken 0.3 s).
         """
         t0 = time.perf_counter()
         n = seq.shape[0] if n is None else int(n)
@@ -424,6 +424,7 @@ class Simulator:
         c = np.ascontiguousarray(c, dtype=float)
         sl_dq = self.y["dq"]
         diverged = None
+        shown = False
         n_valid = n
         for i in range(n_chunks):
             block = np.ascontiguousarray(seq[i * K:(i + 1) * K])
@@ -449,12 +450,13 @@ class Simulator:
                                 else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
                     n_valid = i * K + j
                     break
-            if progress:
+            if progress and time.perf_counter() - t0 > 0.3:  # only for long runs
+                shown = True
                 done = min((i + 1) * K, n)
                 bar = "#" * int(30 * done / n)
                 print(f"\r  simulating [{bar:<30}] {100 * done / n:5.1f}%", end="",
                       file=sys.stderr, flush=True)  # fmt: skip
-        if progress:
+        if shown:
             print(file=sys.stderr)
         backend = "compiled" if self.compiled is not None else "vm"
         return _Run(logs[:n], n_valid, diverged, time.perf_counter() - t0, backend)

@@ -1,0 +1,86 @@
+"""``cobot-design simulate``: one sampled-data run, written as a result and figures."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from ..control.registry import CONTROLLERS
+from ..simulation.human import HUMANS
+from ..simulation.plotting import save_figures
+from ..simulation.sensors import Sensors
+from ..simulation.simulate import simulate
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``simulate`` command to ``sub``."""
+    p = sub.add_parser(
+        "simulate",
+        help="simulate the human-cobot system and write the result and plots",
+        description=(
+            "Simulate the sampled-data human-cobot system (controller at T_s with "
+            "zero-order hold, motor servo, encoders, human model) and write "
+            "result.npz/result.json and PNG figures into --out."
+        ),
+    )
+    p.add_argument("--path", default="circle",
+                   help="circle (Eq. 11), ellipse (Eq. 12) or a waypoint file x,y per line "
+                        "(default: circle)")
+    p.add_argument("--controller", default="hold-ratio",
+                   help=f"one of {sorted(CONTROLLERS)} (default: hold-ratio)")
+    p.add_argument("--human", default="leader",
+                   help=f"one of {sorted(HUMANS)} (default: leader)")
+    p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
+    p.add_argument("--t-f", type=float, default=None, help="duration, s (default: the path's)")
+    p.add_argument("--T-s", type=float, default=1e-3, help="sample period, s (default: 1e-3)")
+    p.add_argument("--sensors", choices=["ideal", "encoder"], default="ideal",
+                   help="ideal sensing, or encoders with filtered differences (default: ideal)")
+    p.add_argument("--counts", type=int, default=16384,
+                   help="encoder counts per revolution (default: 16384)")
+    p.add_argument("--filter-hz", type=float, default=30.0,
+                   help="velocity filter cut-off, Hz (default: 30)")
+    p.add_argument("--reference", choices=["time", "path"], default="time",
+                   help="time-indexed (the paper's) or path-indexed reference (default: time)")
+    p.add_argument("--start", choices=["auto", "paper", "path"], default="auto",
+                   help="initial pose: paper's table, IK of the path start, or auto")
+    p.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a controller gain (repeatable)")
+    p.add_argument("--seed", type=int, default=None, help="noise seed of the human model")
+    p.add_argument("--no-plots", action="store_true", help="write the result only")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``simulate``."""
+    gains = {}
+    for item in args.gain:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--gain must be NAME=VALUE, got {item!r}")
+        try:
+            gains[name.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"--gain {name}: not a number: {value!r}") from None
+    sensors = (Sensors.encoder(args.counts, args.filter_hz) if args.sensors == "encoder"
+               else Sensors.ideal())  # fmt: skip
+    human = args.human
+    if args.seed is not None:
+        from ..simulation.human import get_human
+
+        human = get_human(args.human, seed=args.seed)
+    t0 = time.perf_counter()
+    result = simulate(args.path, args.controller, human, gains=gains or None, t_f=args.t_f,
+                      T_s=args.T_s, sensors=sensors, reference=args.reference,
+                      start=args.start, progress=True)  # fmt: skip
+    out = Path(args.out)
+    npz, js = result.save(out / "result")
+    print(result.summary())
+    print(f"wrote {npz} and {js} ({time.perf_counter() - t0:.2f} s)")
+    if not args.no_plots:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        for f in save_figures(result, out):
+            print(f"wrote {f}")
+    return 0

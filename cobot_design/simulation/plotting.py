@@ -1,0 +1,109 @@
+"""Figures of a :class:`~cobot_design.simulation.SimulationResult` (matplotlib).
+
+Plotting takes results and never recomputes them. Matplotlib is imported on first use.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write
+from .result import SimulationResult
+
+__all__ = ["plot_path", "plot_motor", "plot_joints", "plot_residual", "plot_result",
+           "save_figures"]  # fmt: skip
+
+
+def _axes(ax: Any):
+    if ax is not None:
+        return ax.figure, ax
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
+    return fig, ax
+
+
+def plot_path(result: SimulationResult, ax: Any = None):
+    """End-effector path X against the reference X_d, m."""
+    fig, ax = _axes(ax)
+    ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=1, label="reference $X_d$")
+    ax.plot(result.X[:, 0], result.X[:, 1], lw=1.5, label="end effector $X$")
+    ax.plot(*result.X[0], "o", ms=4, label="start")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{result.metadata.get('path', '')}: "
+                 f"RMS path error {result.metrics.get('rms_path_error_mm', np.nan):.2f} mm")
+    return fig
+
+
+def plot_motor(result: SimulationResult, ax: Any = None):
+    """Motor speed w_s and the controller's command, rad/s."""
+    fig, ax = _axes(ax)
+    ax.plot(result.t, result.w_s_cmd[:, 0], lw=0.8, alpha=0.7, label="command")
+    ax.plot(result.t, result.w_s[:, 0], lw=1.2, label="$\\omega_s$")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("motor speed (rad/s)")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_joints(result: SimulationResult, ax: Any = None):
+    """Joint angles and their references, rad."""
+    fig, ax = _axes(ax)
+    for j in range(result.q.shape[1]):
+        line, = ax.plot(result.t, result.q[:, j], label=f"$q_{j + 1}$")
+        ax.plot(result.t, result.q_d[:, j], "--", color=line.get_color(), lw=0.8,
+                label=f"$q_{{d{j + 1}}}$")  # fmt: skip
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("joint angle (rad)")
+    ax.legend(fontsize=8, ncol=2)
+    return fig
+
+
+def plot_residual(result: SimulationResult, ax: Any = None):
+    """Gear-constraint residual |A dq - S w_s| (Eq. 1), m/s, on a log scale."""
+    fig, ax = _axes(ax)
+    r = np.abs(result.gear_residual[:, 0])
+    ax.semilogy(result.t, np.maximum(r, 1e-20), lw=0.8)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("$|A\\dot q - S\\omega_s|$ (m/s)")
+    return fig
+
+
+def plot_result(result: SimulationResult):
+    """A 2 x 2 overview: path, joint angles, motor speed, gear residual."""
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(2, 2, figsize=(11, 8), layout="constrained")
+    plot_path(result, axs[0, 0])
+    plot_joints(result, axs[0, 1])
+    plot_motor(result, axs[1, 0])
+    plot_residual(result, axs[1, 1])
+    fig.suptitle(f"{result.metadata.get('controller', '')} / "
+                 f"{result.metadata.get('human', {}).get('name', '')}: {result.status}")
+    return fig
+
+
+def save_figures(result: SimulationResult, folder: str | os.PathLike[str]) -> list[Path]:
+    """Write the figures into ``folder`` atomically; return the files.
+
+    The files are ``path.png``, ``joints.png``, ``motor.png``, ``residual.png`` and
+    ``overview.png``.
+    """
+    import matplotlib.pyplot as plt
+
+    folder = Path(folder)
+    out = []
+    for name, make in (("path", plot_path), ("joints", plot_joints), ("motor", plot_motor),
+                       ("residual", plot_residual), ("overview", plot_result)):
+        fig = make(result)
+        out.append(atomic_write(folder / f"{name}.png", lambda fh, f=fig: f.savefig(
+            fh, format="png", dpi=120)))
+        plt.close(fig)
+    return out
