@@ -61,7 +61,7 @@ from ..control.base import Controller, ControllerIO
 from ..model.numeric import NumericModel
 from ..paths.curves import Curve
 from ..paths.reference import JointPath
-from ._compile import CompiledFunction, compile_function
+from ._compile import CompiledLoop, compile_loop
 from .human import N_HUMAN_PARAMS
 from .motor import Motor
 from .sensors import Sensors
@@ -107,7 +107,7 @@ def _curve_key(curve: Curve) -> str:
 
 @dataclass
 class _Run:
-    """Raw outputs of one run: logs (n_samples x n_y) and why it stopped."""
+    """Raw outputs of one run: logs (n_y x n_samples) and why it stopped."""
 
     logs: np.ndarray
     n_valid: int
@@ -144,7 +144,7 @@ class Simulator:
     y: Layout = field(init=False, repr=False)
     step: ca.Function = field(init=False, repr=False)
     chunk_function: ca.Function = field(init=False, repr=False)
-    compiled: CompiledFunction | None = field(init=False, repr=False, default=None)
+    compiled: CompiledLoop | None = field(init=False, repr=False, default=None)
     build_time: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
@@ -155,7 +155,7 @@ class Simulator:
         self.step = self._build_step()
         self.chunk_function = self._build_chunk(self.chunk)
         if self.backend in ("auto", "compiled"):
-            self.compiled = compile_function(self.chunk_function)
+            self.compiled = compile_loop(self.step, self.y["dq"])
             if self.compiled is None:
                 msg = ("no working C compiler found: the simulation runs in CasADi's virtual "
                        "machine, about 10-20 times slower")  # fmt: skip
@@ -416,50 +416,50 @@ class Simulator:
         n = seq.shape[0] if n is None else int(n)
         K = self.chunk
         n_chunks = -(-n // K)
-        pad = n_chunks * K - seq.shape[0]
-        if pad > 0:
-            seq = np.vstack([seq, np.repeat(seq[-1:], pad, axis=0)])
-        logs = np.empty((n_chunks * K, self.y.size))
+        if seq.shape[0] < n_chunks * K:
+            seq = np.vstack([seq, np.repeat(seq[-1:], n_chunks * K - seq.shape[0], axis=0)])
+        seq = np.ascontiguousarray(seq, dtype=float)
+        logs = np.empty((self.y.size, n_chunks * K))  # one row per logged signal
         z = np.asarray(z0, dtype=float)
         c = np.ascontiguousarray(c, dtype=float)
         sl_dq = self.y["dq"]
-        diverged = None
-        shown = False
         n_valid = n
-        for i in range(n_chunks):
-            block = np.ascontiguousarray(seq[i * K:(i + 1) * K])
-            if self.compiled is not None:
-                z_f, y = self.compiled(z, c, block, out={1: logs[i * K:(i + 1) * K]})
-                z = z_f.ravel()
-            else:
-                z_f, y = self.chunk_function(z, c, block.T)
-                z = np.array(z_f).ravel()
-                y = np.array(y).T
-                logs[i * K:(i + 1) * K] = y
-            if np.isfinite(y).all() and np.abs(y[:, sl_dq]).max() <= max_joint_speed:
-                flag = None
-            else:
-                bad = ~np.all(np.isfinite(y), axis=1)
-                fast = np.max(np.abs(np.nan_to_num(y[:, sl_dq], nan=0.0)), axis=1)
-                fast = fast > max_joint_speed
-                flag = bad | fast
-            if flag is not None:
-                j = int(np.flatnonzero(flag)[0])
-                if i * K + j < n:
-                    diverged = ("non-finite state" if bad[j]
-                                else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
-                    n_valid = i * K + j
+        shown = False
+        if self.compiled is not None and not progress:
+            z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed)
+        else:
+            for i in range(n_chunks):
+                lo, hi = i * K, min((i + 1) * K, n)
+                if self.compiled is not None:
+                    z, done = self.compiled.run(z, c, seq, logs, hi - lo, max_joint_speed,
+                                                start=lo)  # fmt: skip
+                    bad_at = lo + done if done < hi - lo else None
+                else:
+                    z_f, y = self.chunk_function(z, c, seq[lo:lo + K].T)
+                    z = np.array(z_f).ravel()
+                    logs[:, lo:lo + K] = np.array(y)
+                    y = logs[:, lo:hi]
+                    ok = np.isfinite(y).all(axis=0)
+                    ok &= np.abs(np.nan_to_num(y[sl_dq], nan=0.0)).max(axis=0) <= \
+                        max_joint_speed
+                    bad_at = lo + int(np.argmin(ok)) if not ok.all() else None
+                if bad_at is not None:
+                    n_valid = bad_at
                     break
-            if progress and time.perf_counter() - t0 > 0.3:  # only for long runs
-                shown = True
-                done = min((i + 1) * K, n)
-                bar = "#" * int(30 * done / n)
-                print(f"\r  simulating [{bar:<30}] {100 * done / n:5.1f}%", end="",
-                      file=sys.stderr, flush=True)  # fmt: skip
+                if progress and time.perf_counter() - t0 > 0.3:  # only for long runs
+                    shown = True
+                    bar = "#" * int(30 * hi / n)
+                    print(f"\r  simulating [{bar:<30}] {100 * hi / n:5.1f}%", end="",
+                          file=sys.stderr, flush=True)  # fmt: skip
         if shown:
             print(file=sys.stderr)
+        diverged = None
+        if n_valid < n:
+            row = logs[:, n_valid]
+            diverged = ("non-finite state" if not np.isfinite(row).all()
+                        else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
         backend = "compiled" if self.compiled is not None else "vm"
-        return _Run(logs[:n], n_valid, diverged, time.perf_counter() - t0, backend)
+        return _Run(logs[:, :n], n_valid, diverged, time.perf_counter() - t0, backend)
 
 
 _CACHE: OrderedDict[tuple, Simulator] = OrderedDict()

@@ -60,7 +60,8 @@ Start = Literal["auto", "paper", "path"]
 _MODELS: dict[tuple, NumericModel] = {}
 _PATHS: OrderedDict[tuple, JointPath] = OrderedDict()
 _REFS: OrderedDict[tuple, np.ndarray] = OrderedDict()
-_PRESETS: OrderedDict[tuple, Curve] = OrderedDict()
+_PRESETS: OrderedDict[tuple, Any] = OrderedDict()
+_NEAREST: OrderedDict[tuple, float] = OrderedDict()
 _LOCK = threading.Lock()
 
 
@@ -83,6 +84,15 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
         f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a waypoint file or a Curve, "
         f"got {str(path)!r}"
     )
+
+
+def _default_motor() -> Motor:
+    return _cached(_PRESETS, ("motor",), Motor)
+
+
+def _nearest(curve: Curve, X: np.ndarray) -> float:
+    return _cached(_NEAREST, (_curve_key(curve), *np.asarray(X, dtype=float).tolist()),
+                   lambda: curve.nearest(X), size=256)
 
 
 def _model(params: CobotParams | ChainParams | None) -> NumericModel:
@@ -195,7 +205,7 @@ def prepare(
         raise ValueError(f"simulate supports the 2-link cobot (closed-form IK), got "
                          f"N = {model.n_links}")  # fmt: skip
     controller = get_controller(controller)
-    motor = Motor() if motor is None else motor
+    motor = _default_motor() if motor is None else motor
     sensors = Sensors.ideal() if sensors is None else sensors
     if not isinstance(motor, Motor):
         raise ValueError(f"motor must be a Motor, got {motor!r}")
@@ -284,8 +294,8 @@ def _run_one(
     xf = np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in dq_init]) \
         if prep.sensors.n_filter_states else np.zeros(0)
     X0 = model.forward_kinematics(q_init)
-    s_h0 = prep.curve.nearest(X0)
-    s_r0 = prep.curve.nearest(model.forward_kinematics(q_meas0)) \
+    s_h0 = _nearest(prep.curve, X0)
+    s_r0 = _nearest(prep.curve, model.forward_kinematics(q_meas0)) \
         if prep.settings["reference"] == "path" else prep.curve.s0
     z0 = sim.z.pack(q=q_init, dq=dq_init, xm=np.concatenate(xm), u=w0, q_prev=q_meas0,
                     xf=xf, s_r=s_r0, s_h=s_h0)  # fmt: skip
@@ -305,10 +315,10 @@ def _run_one(
 def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationResult:
     sim = prep.sim
     n = run.n_valid
-    L = run.logs[:n]
+    L = run.logs[:, :n]
     y = sim.y
     t = np.arange(n) * prep.T_s
-    col = {k: L[:, y[k]] for k in y.slices}  # views of the run's private log buffer
+    col = {k: L[y[k]].T for k in y.slices}  # views of the run's private log buffer
     arrays = {
         "t": t, "q": col["q"], "dq": col["dq"], "q_meas": col["q_meas"],
         "dq_meas": col["dq_meas"], "w_s": col["w_s"], "w_s_cmd": col["w_s_cmd"],

@@ -1,0 +1,142 @@
+"""Benchmark of the sampled-data simulator (issue "Sampled-data simulation", Speed).
+
+Usage: ``python benchmarks/bench_simulation.py [--baseline-seconds 30] [--repeat 20]``
+
+Measures, in one process on this machine:
+
+1. ``cobot_design.simulate``: a 30 s, 1 kHz closed-loop circle (proportional-ratio
+   controller, leader human, ideal sensing), warm (structure already compiled) and cold
+   (first call: graph construction, C generation, compilation or cache hit);
+2. the baseline: a plain-Python loop over the same samples calling the same model's
+   numpy functions (``NumericModel.constrained_dynamics``, ``forward_kinematics``,
+   ``jacobian``) and the controller's CasADi Function, with the same RK4 substeps;
+3. a batch of 64 runs (64 different gains) through ``simulate_batch``;
+4. the CasADi virtual-machine fallback for one run.
+
+It prints the ratios against the targets: 1000x faster than real time (30 s in < 30 ms),
+100x faster than the plain-Python loop, 100 runs/s for the batch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+
+import cobot_design as cd
+from cobot_design.control.registry import get_controller
+from cobot_design.paths.curves import from_experiment
+from cobot_design.paths.reference import joint_path
+from cobot_design.simulation import get_human, simulate, simulate_batch
+
+PATH, CONTROLLER, HUMAN = "circle", "proportional-ratio", "leader"
+
+
+def python_loop(t_f: float, T_s: float = 1e-3, substeps: int = 1) -> tuple[float, np.ndarray]:
+    """The same sampled loop written plainly in Python over the numpy model."""
+    model = cd.numeric_model()
+    curve = from_experiment(PATH)
+    jp = joint_path(curve, model.params)
+    ctrl = get_controller(CONTROLLER)
+    law = ctrl.function(model)
+    human = get_human(HUMAN)
+    A, S = model.gear_matrix()
+    tau_m = 0.01
+    n = int(round(t_f / T_s)) + 1
+    t_grid = np.arange(n) * T_s
+    ref = jp.time_indexed(t_grid)
+    q = np.array(curve.q0, dtype=float)
+    dq = np.zeros(2)
+    w = 0.0
+    u_held = 0.0
+    X_log = np.empty((n, 2))
+    start = time.perf_counter()
+
+    def rhs(x, t, u):
+        qq, dqq, ww = x[:2], x[2:4], x[4]
+        dw = (u - ww) / tau_m
+        X = model.forward_kinematics(qq)
+        V = model.jacobian(qq) @ dqq
+        F = human.stiffness * (curve.P(t) - X) + human.damping * (curve.dP(t) - V)
+        ddq, _ = model.constrained_dynamics(qq, dqq, [ww], [dw], F)
+        return np.concatenate([dqq, ddq, [dw]])
+
+    for k in range(n):
+        t = t_grid[k]
+        X_log[k] = model.forward_kinematics(q)
+        u = float(law(q, dq, u_held, ref["q_d"][k], ref["dq_d"][k], ref["X_d"][k],
+                      ref["dX_d"][k], t, ctrl.gains, [])[0])
+        u = min(max(u, -100.0), 100.0)
+        u_held = u
+        x = np.concatenate([q, dq, [w]])
+        h = T_s / substeps
+        for i in range(substeps):
+            ti = t + i * h
+            k1 = rhs(x, ti, u)
+            k2 = rhs(x + h / 2 * k1, ti + h / 2, u)
+            k3 = rhs(x + h / 2 * k2, ti + h / 2, u)
+            k4 = rhs(x + h * k3, ti + h, u)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        q, dq, w = x[:2], x[2:4], x[4]
+    return time.perf_counter() - start, X_log
+
+
+def main() -> None:
+    """Run the benchmark and print the table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline-seconds", type=float, default=30.0,
+                    help="simulated seconds of the plain-Python baseline (extrapolated to 30)")
+    ap.add_argument("--repeat", type=int, default=20, help="repetitions of the warm run")
+    args = ap.parse_args()
+    print(f"cobot_design {cd.__version__}, {os.cpu_count()} CPUs")
+
+    t0 = time.perf_counter()
+    r = simulate(PATH, CONTROLLER, HUMAN)
+    cold = time.perf_counter() - t0
+    warm = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        r = simulate(PATH, CONTROLLER, HUMAN)
+        warm.append(time.perf_counter() - t0)
+    t_warm = statistics.median(warm)
+    print(f"\n1. simulate(): 30 s circle at 1 kHz, {r.t.size} samples, status {r.status}, "
+          f"RMS path error {r.metrics['rms_path_error_mm']:.3f} mm")
+    print(f"   cold (first call, build {r.metadata['build_time_s']:.2f} s): {cold:.3f} s")
+    print(f"   warm: median {1e3 * t_warm:.1f} ms, best {1e3 * min(warm):.1f} ms "
+          f"(compiled rollout alone {1e3 * r.metadata['wall_time_s']:.1f} ms)")
+    print(f"   -> {30.0 / t_warm:.0f}x real time (target >= 1000x, i.e. < 30 ms)")
+
+    t_py, X_py = python_loop(args.baseline_seconds)
+    t_py30 = t_py * 30.0 / args.baseline_seconds
+    n = X_py.shape[0]
+    agree = float(np.max(np.linalg.norm(X_py - r.X[:n], axis=1)))
+    print(f"\n2. plain-Python loop over the numpy model: {args.baseline_seconds:g} s simulated "
+          f"in {t_py:.2f} s ({t_py30:.1f} s per 30 s run); max |X - X_simulate| = {agree:.1e} m")
+    print(f"   -> simulate() is {t_py30 / t_warm:.0f}x faster (target >= 100x)")
+
+    gains = [[g] for g in np.linspace(0.5, 4.0, 64)]
+    simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains[:2])  # warm the threads' buffers
+    times = {}
+    for workers in (1, os.cpu_count() or 1):
+        t0 = time.perf_counter()
+        batch = simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains, workers=workers)
+        times[workers] = time.perf_counter() - t0
+    ok = sum(b.status != "diverged" for b in batch)
+    print(f"\n3. batch of 64 runs (64 gains), {ok}/64 not diverged:")
+    for w, t in times.items():
+        print(f"   {w} worker(s): {t:.2f} s -> {64 / t:.0f} runs/s (target >= 100 runs/s)")
+
+    t0 = time.perf_counter()
+    rv = simulate(PATH, CONTROLLER, HUMAN, backend="vm")
+    t_vm = time.perf_counter() - t0
+    print(f"\n4. CasADi VM fallback (no compiler): {t_vm:.2f} s per 30 s run "
+          f"(build included {rv.metadata['build_time_s']:.2f} s); "
+          f"{t_vm / t_warm:.0f}x slower than compiled; "
+          f"max |X_vm - X_compiled| = {np.max(np.abs(rv.X - r.X)):.1e} m")
+
+
+if __name__ == "__main__":
+    main()
