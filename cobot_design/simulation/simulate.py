@@ -53,7 +53,8 @@ from .motor import Motor
 from .result import ARRAY_FIELDS, SimulationResult, compute_metrics
 from .sensors import Sensors
 
-__all__ = ["simulate", "simulate_batch", "resolve_path", "Start", "prepare"]
+__all__ = ["simulate", "simulate_batch", "rollout_function", "resolve_path", "Start",
+           "prepare"]
 
 Start = Literal["auto", "paper", "path"]
 
@@ -269,36 +270,25 @@ def prepare(
                      seq_ref, q_init, dq_init, start_used, settings)  # fmt: skip
 
 
-def _run_one(
-    prep: _Prepared,
-    gains: Any,
-    human: str | Human,
-    q0: np.ndarray | None,
-    dq0: np.ndarray | None,
-    progress: bool,
-) -> SimulationResult:
+def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
+    """Numeric initial state, constants and per-sample inputs of one run."""
     sim, model = prep.sim, prep.model
     human = get_human(human)
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links)
     dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links)
     A, S = model.gear_matrix()
-    w0 = np.linalg.solve(S, A @ dq_init)
-    xm, u0 = [], []
-    for k in range(model.n_gears):
-        x, u = prep.motor.steady_state(w0[k])
-        xm.append(x)
-        u0.append(u)
+    w0 = np.linalg.solve(S, A @ dq_init)  # Eq. (4): the gear fixes the initial motor speed
+    xm = np.concatenate([prep.motor.steady_state(w)[0] for w in w0])
     res = prep.sensors.resolution
     q_meas0 = q_init if res == 0 else res * np.floor(q_init / res + 0.5)
     xf = np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in dq_init]) \
         if prep.sensors.n_filter_states else np.zeros(0)
-    X0 = model.forward_kinematics(q_init)
-    s_h0 = _nearest(prep.curve, X0)
+    s_h0 = _nearest(prep.curve, model.forward_kinematics(q_init))
     s_r0 = _nearest(prep.curve, model.forward_kinematics(q_meas0)) \
         if prep.settings["reference"] == "path" else prep.curve.s0
-    z0 = sim.z.pack(q=q_init, dq=dq_init, xm=np.concatenate(xm), u=w0, q_prev=q_meas0,
-                    xf=xf, s_r=s_r0, s_h=s_h0)  # fmt: skip
+    z0 = sim.z.pack(q=q_init, dq=dq_init, xm=xm, u=w0, q_prev=q_meas0, xf=xf, s_r=s_r0,
+                    s_h=s_h0)  # fmt: skip
     Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
     c = sim.c.pack(p=model.p, gains=g_vec, human=human.vector(), T_s=prep.T_s,
                    resolution=res, Ad=Ad.ravel(order="F"), Bd=Bd, Cd=Cd,
@@ -307,9 +297,67 @@ def _run_one(
     if human.noise_std > 0:
         seq = seq.copy()
         seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
-    run = sim.run(z0, c, seq, prep.n_samples, max_joint_speed=prep.settings["max_joint_speed"],
-                  progress=progress)  # fmt: skip
+    return z0, c, seq, g_vec, human, q_init, dq_init, s_h0
+
+
+def _run_one(
+    prep: _Prepared,
+    gains: Any,
+    human: str | Human,
+    q0: Any,
+    dq0: Any,
+    progress: bool,
+) -> SimulationResult:
+    z0, c, seq, g_vec, human, q_init, dq_init, s_h0 = _inputs(prep, gains, human, q0, dq0)
+    run = prep.sim.run(z0, c, seq, prep.n_samples,
+                       max_joint_speed=prep.settings["max_joint_speed"],
+                       progress=progress)  # fmt: skip
     return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0)
+
+
+def rollout_function(
+    path: str | os.PathLike[str] | Curve = "circle",
+    controller: str | Controller = "hold-ratio",
+    human: str | Human = "leader",
+    *,
+    q0: Any = None,
+    dq0: Any = None,
+    **settings: Any,
+) -> tuple[Any, dict[str, slice]]:
+    """The whole run as a differentiable CasADi Function of the controller gains.
+
+    Parameters
+    ----------
+    path, controller, human, q0, dq0, **settings
+        As in :func:`simulate` (everything but the gains is fixed).
+
+    Returns
+    -------
+    f : casadi.Function
+        ``f(gains) -> (y, z_final)``; ``y`` is ``(n_y, n_samples)`` with one row per
+        logged signal, at the rows given by ``rows``. Derivatives by CasADi's
+        algorithmic differentiation (``casadi.jacobian``, ``gradient``, ``forward``,
+        ``reverse``), evaluated in CasADi's virtual machine. The motor limits, the
+        encoder rounding and ``fmin``/``fmax`` make the rollout piecewise smooth.
+    rows : dict of str to slice
+        Rows of ``y``: ``q, dq, q_meas, dq_meas, w_s, w_s_cmd, u, X, X_d, dX_d, q_d,
+        dq_d, F, lam, residual, det_J, path_error, s_h, s_r, sat_speed, sat_accel, E,
+        kinetic_energy``.
+    """
+    import casadi as ca
+
+    settings.pop("progress", None)
+    settings.pop("backend", None)
+    prep = prepare(path, controller, backend="vm", **settings)
+    sim = prep.sim
+    z0, c, seq, *_ = _inputs(prep, None, human, q0, dq0)
+    n = prep.n_samples
+    g = ca.MX.sym("gains", len(prep.controller.gain_names))
+    sl = sim.c["gains"]
+    c_sym = ca.vertcat(ca.DM(c[:sl.start]), g, ca.DM(c[sl.stop:]))
+    z_f, y = sim.rollout_function(n)(ca.DM(z0), c_sym, ca.DM(seq[:n].T))
+    f = ca.Function("rollout", [g], [y, z_f], ["gains"], ["y", "z_final"])
+    return f, dict(sim.y.slices)
 
 
 def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationResult:

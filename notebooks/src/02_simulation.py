@@ -37,8 +37,9 @@ plotting.plot_path(result, ax[0])
 plotting.plot_joints(result, ax[1])
 p = cd.CobotParams()
 moving = np.abs(result.dq[:, 0]) > 1e-3
-print("dq2/dq1 =", np.unique(np.round(result.dq[moving, 1] / result.dq[moving, 0], 12)),
-      "expected", (p.r_r + p.r_s) / p.r_r)
+ratio = result.dq[moving, 1] / result.dq[moving, 0]
+print(f"dq2/dq1 = {ratio.mean():.12f} (spread {np.ptp(ratio):.1e}), "
+      f"expected (r_r + r_s) / r_r = {(p.r_r + p.r_s) / p.r_r:.12f}")
 
 # %% [markdown]
 # ## Motor speed and gear-constraint residual

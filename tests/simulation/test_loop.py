@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 from cobot_design import CobotParams, numeric_model
 from cobot_design.paths.curves import from_experiment
 from cobot_design.simulation import Sensors, get_human, simulate
-from cobot_design.simulation.simulate import prepare
+from cobot_design.simulation.simulate import rollout_function
 
 P0 = CobotParams(b1=0.0, b2=0.0)
 
@@ -139,25 +139,17 @@ def test_divergence_is_a_status_not_an_exception():
 
 
 def test_rollout_is_differentiable_with_respect_to_gains():
-    prep = prepare("circle", "proportional-ratio", t_f=0.2)
-    sim = prep.sim
-    n = 200
-    roll = sim.rollout_function(n)
-    z0 = ca.MX.sym("z0", sim.z.size)
-    gains = ca.MX.sym("g", 1)
-    c_num = sim.c.pack(p=prep.model.p, gains=[2.0], human=get_human("leader").vector(),
-                       T_s=1e-3, w_max=100.0, a_max=1e4)
-    c = ca.vertcat(ca.DM(c_num[:sim.c["gains"].start]), gains,
-                   ca.DM(c_num[sim.c["gains"].stop:]))
-    seq = prep.seq_ref[:n].T
-    zf, _ = roll(z0, c, ca.DM(seq))
-    X_f = zf[0:2]
-    obj = ca.sumsqr(X_f)
-    f = ca.Function("f", [z0, gains], [obj, ca.gradient(obj, gains)])
-    z_num = sim.z.pack(q=prep.q0, s_h=prep.curve.nearest(prep.model.forward_kinematics(prep.q0)),
-                       q_prev=prep.q0)
-    val, grad = f(z_num, 2.0)
+    f, rows = rollout_function("circle", "proportional-ratio", "leader", t_f=0.3)
+    g = ca.MX.sym("g", 1)
+    y, _ = f(g)
+    err = y[rows["path_error"], :]
+    obj = ca.sumsqr(err)
+    J = ca.Function("J", [g], [obj, ca.gradient(obj, g)])
+    val, grad = (float(v) for v in J(2.0))
     eps = 1e-4
-    fd = (float(f(z_num, 2.0 + eps)[0]) - float(f(z_num, 2.0 - eps)[0])) / (2 * eps)
-    assert float(grad) != 0.0
-    assert float(grad) == pytest.approx(fd, rel=1e-5)
+    fd = (float(J(2.0 + eps)[0]) - float(J(2.0 - eps)[0])) / (2 * eps)
+    assert grad != 0.0 and grad == pytest.approx(fd, rel=1e-5)
+    # the rollout is the simulation
+    r = simulate("circle", "proportional-ratio", "leader", t_f=0.3, gains=[2.0])
+    assert np.allclose(np.array(f(2.0)[0])[rows["path_error"], :].ravel(), r.path_error,
+                       atol=1e-14)
