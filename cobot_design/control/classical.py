@@ -1,0 +1,219 @@
+r"""Cartesian cobot controllers that need the Jacobian: the paper's and fair baselines.
+
+All three compute a Cartesian control velocity :math:`V_s`, map it to joint velocities
+through the Jacobian (Eq. 3 of [1]_), and to the motor through the gear row (Eq. 4):
+:math:`\omega_s = \alpha \dot\theta_c`, :math:`\alpha = A / r_s` (Eq. 5). With
+:math:`V = J\dot q` (measured), :math:`X` = forward kinematics of the measured
+:math:`q`, :math:`T = V/|V|`, :math:`T_d = \dot X_d / |\dot X_d|`,
+:math:`\Delta T = T_d - T`, :math:`\Delta R = X_d - X`:
+
+``ClassicalController`` (Eqs. 2-3 as printed)
+    :math:`V_s = V \circ (1 + G_V \tan(\Delta T) + G_R \Delta R)`, element by element
+    (DESIGN.md section 4 item 4: the gains then depend on the direction of travel),
+    :math:`\dot\theta_c = J^{-1} V_s`.
+``CartesianBaseline`` (well-posed)
+    :math:`V_s = |V| (T_d + k_R \Delta R)`: the human's speed along the desired
+    direction plus a position correction scaled by that speed (so nothing moves when the
+    human does not), :math:`\dot\theta_c = J^{-1} V_s`.
+``DampedLeastSquaresBaseline``
+    The same :math:`V_s` with :math:`J^{-1}` replaced by the damped least-squares
+    inverse :math:`J^T (J J^T + \mu^2 I)^{-1}`.
+
+None of them raises or returns NaN at a singular pose: unit vectors use
+:math:`v / \sqrt{|v|^2 + \epsilon_v^2}` and the inverse uses
+:math:`J^{-1} \approx \mathrm{adj}(J)\, \det J / (\det J^2 + \epsilon_J^2)`, which is
+the exact inverse wherever :math:`|\det J| \gg \epsilon_J` and finite at
+:math:`\det J = 0`. What happens near the singularity (huge motor commands, motor
+saturation) is the simulation's to report, as the paper's Fig. 11 does.
+
+Units: m, m/s, rad, rad/s. :math:`G_V` is dimensionless, :math:`G_R` in 1/m,
+:math:`k_R` in 1/m, :math:`\mu` in m.
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot",
+   Eqs. (2)-(5), gains of Sects. 3.1.1 and 3.1.2.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..model.numeric import NumericModel
+from .base import Controller, ControllerIO
+
+__all__ = [
+    "ClassicalController",
+    "CartesianBaseline",
+    "DampedLeastSquaresBaseline",
+    "PAPER_GAINS_CLASSICAL",
+]
+
+#: The paper's gains (G_V1, G_V2, G_R1, G_R2): Sect. 3.1.1 (circle), 3.1.2 (ellipse).
+PAPER_GAINS_CLASSICAL = {
+    "circle": np.array([-6.7523, 8.6286, 0.0630, -0.0843]),
+    "ellipse": np.array([-7.7523, 9.6286, 0.6063, -0.0843]),
+}
+
+
+def _unit(v: ca.SX, eps: float) -> ca.SX:
+    return v / ca.sqrt(ca.sumsqr(v) + eps**2)
+
+
+def _regularised_inverse(J: ca.SX, eps_J: float) -> ca.SX:
+    """Adjugate form of the 2 x 2 inverse with a regularised 1/det (module notes)."""
+    det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+    adj = ca.vertcat(ca.horzcat(J[1, 1], -J[0, 1]), ca.horzcat(-J[1, 0], J[0, 0]))
+    return adj * (det / (det * det + eps_J**2))
+
+
+class _CartesianBase(Controller):
+    """Shared plumbing: measured X, V, T, desired T_d, and the map to the motor."""
+
+    def __init__(self, eps_v: float, eps_J: float) -> None:
+        for field, value in (("eps_v", eps_v), ("eps_J", eps_J)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{field} must be positive and finite, got {value!r}")
+        self.eps_v = float(eps_v)
+        self.eps_J = float(eps_J)
+
+    @staticmethod
+    def _check_two_links(model: NumericModel, what: str) -> None:
+        if model.n_links != 2:
+            raise ValueError(f"{what} needs a square Jacobian (N = 2), got N = {model.n_links}")
+
+    def _signals(self, model: NumericModel, io: ControllerIO):
+        J = model.function("jacobian")(io.q)
+        X = model.function("forward_kinematics")(io.q)
+        V = ca.mtimes(J, io.dq)
+        return J, X, V, _unit(V, self.eps_v), _unit(io.dX_d, self.eps_v)
+
+    @staticmethod
+    def _to_motor(model: NumericModel, dtheta_c: ca.SX) -> ca.SX:
+        A, S = model.gear_matrix()
+        return ca.mtimes(ca.DM(np.linalg.solve(S, A)), dtheta_c)  # Eqs. (4)-(5)
+
+
+class ClassicalController(_CartesianBase):
+    """The paper's classical cobot controller, Eqs. (2)-(3) as printed.
+
+    Parameters
+    ----------
+    gains : array_like of 4 floats, optional
+        ``(G_V1, G_V2, G_R1, G_R2)``; default: the paper's circle gains (Sect. 3.1.1).
+    eps_v : float
+        Regularisation of unit vectors, m/s.
+    eps_J : float
+        Regularisation of 1/det J, m^2.
+    name : str
+        Identifier, default ``"classical"``.
+    """
+
+    def __init__(
+        self,
+        gains: np.ndarray | None = None,
+        *,
+        eps_v: float = 1e-6,
+        eps_J: float = 1e-9,
+        name: str = "classical",
+    ) -> None:
+        super().__init__(eps_v, eps_J)
+        self.name = name
+        self.gain_names = ("G_V1", "G_V2", "G_R1", "G_R2")
+        self.gains = PAPER_GAINS_CLASSICAL["circle"]
+        self.gains = self.gain_vector(gains)
+
+    def law(
+        self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
+    ) -> tuple[ca.SX, ca.SX]:
+        """Motor command of Eqs. (2)-(4)."""
+        self._check_two_links(model, "the classical controller (Eq. 3)")
+        J, X, V, T, T_d = self._signals(model, io)
+        G_V, G_R = gains[:2], gains[2:]
+        V_s = V * (1 + G_V * ca.tan(T_d - T) + G_R * (io.X_d - X))  # Eq. (2)
+        dtheta_c = ca.mtimes(_regularised_inverse(J, self.eps_J), V_s)  # Eq. (3)
+        return self._to_motor(model, dtheta_c), memory
+
+
+class CartesianBaseline(_CartesianBase):
+    """Well-posed Cartesian baseline with the Jacobian inverse (module notes).
+
+    Parameters
+    ----------
+    gains : array_like of 1 float, optional
+        ``(k_R,)``, position correction per unit speed, 1/m (default 20).
+    eps_v, eps_J : float
+        Regularisations, m/s and m^2.
+    name : str
+        Identifier, default ``"cartesian"``.
+    """
+
+    def __init__(
+        self,
+        gains: np.ndarray | None = None,
+        *,
+        eps_v: float = 1e-6,
+        eps_J: float = 1e-9,
+        name: str = "cartesian",
+    ) -> None:
+        super().__init__(eps_v, eps_J)
+        self.name = name
+        self.gain_names = ("k_R",)
+        self.gains = np.array([20.0])
+        self.gains = self.gain_vector(gains)
+
+    def cartesian_command(self, io: ControllerIO, X: ca.SX, V: ca.SX, gains: ca.SX) -> ca.SX:
+        """V_s = |V| (T_d + k_R (X_d - X))."""
+        v_sq = ca.sumsqr(V)
+        speed = v_sq / ca.sqrt(v_sq + self.eps_v**2)  # |V|, smooth and 0 at rest
+        return speed * (_unit(io.dX_d, self.eps_v) + gains[0] * (io.X_d - X))
+
+    def law(
+        self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
+    ) -> tuple[ca.SX, ca.SX]:
+        """Motor command through J^-1 (Eq. 3) and the gear row (Eq. 4)."""
+        self._check_two_links(model, "the Cartesian baseline (J^-1, Eq. 3)")
+        J, X, V, _, _ = self._signals(model, io)
+        V_s = self.cartesian_command(io, X, V, gains)
+        dtheta_c = ca.mtimes(_regularised_inverse(J, self.eps_J), V_s)
+        return self._to_motor(model, dtheta_c), memory
+
+
+class DampedLeastSquaresBaseline(CartesianBaseline):
+    """Cartesian baseline with the damped least-squares inverse (any N).
+
+    Parameters
+    ----------
+    gains : array_like of 1 float, optional
+        ``(k_R,)``, 1/m (default 20).
+    mu : float
+        Damping, m (> 0); ``J^T (J J^T + mu^2 I)^-1`` replaces ``J^-1``.
+    eps_v : float
+        Unit-vector regularisation, m/s.
+    name : str
+        Identifier, default ``"cartesian-dls"``.
+    """
+
+    def __init__(
+        self,
+        gains: np.ndarray | None = None,
+        *,
+        mu: float = 0.01,
+        eps_v: float = 1e-6,
+        name: str = "cartesian-dls",
+    ) -> None:
+        super().__init__(gains, eps_v=eps_v, name=name)
+        if not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"mu must be positive and finite, got {mu!r}")
+        self.mu = float(mu)
+
+    def law(
+        self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
+    ) -> tuple[ca.SX, ca.SX]:
+        """Motor command through the damped least-squares inverse."""
+        J, X, V, _, _ = self._signals(model, io)
+        V_s = self.cartesian_command(io, X, V, gains)
+        JJt = ca.mtimes(J, J.T) + self.mu**2 * ca.SX.eye(2)
+        dtheta_c = ca.mtimes(J.T, ca.solve(JJt, V_s))
+        return self._to_motor(model, dtheta_c), memory
