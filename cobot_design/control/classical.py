@@ -114,7 +114,7 @@ class ClassicalController(_CartesianBase):
         self,
         gains: np.ndarray | None = None,
         *,
-        eps_v: float = 1e-6,
+        eps_v: float = 1e-9,
         eps_J: float = 1e-9,
         name: str = "classical",
     ) -> None:
@@ -153,7 +153,7 @@ class CartesianBaseline(_CartesianBase):
         self,
         gains: np.ndarray | None = None,
         *,
-        eps_v: float = 1e-6,
+        eps_v: float = 1e-9,
         eps_J: float = 1e-9,
         name: str = "cartesian",
     ) -> None:
@@ -200,7 +200,7 @@ class DampedLeastSquaresBaseline(CartesianBaseline):
         gains: np.ndarray | None = None,
         *,
         mu: float = 0.01,
-        eps_v: float = 1e-6,
+        eps_v: float = 1e-9,
         name: str = "cartesian-dls",
     ) -> None:
         super().__init__(gains, eps_v=eps_v, name=name)

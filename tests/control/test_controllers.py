@@ -1,0 +1,133 @@
+"""Properties every controller must have: finite everywhere, incremental, off at rest."""
+
+import numpy as np
+import pytest
+
+from cobot_design.control import (
+    CartesianBaseline,
+    ClassicalController,
+    DampedLeastSquaresBaseline,
+    VelocityRatioController,
+)
+
+from .conftest import evaluate, random_states
+
+CONTROLLERS = [
+    VelocityRatioController(),
+    VelocityRatioController(form="as-printed"),
+    VelocityRatioController(use_omega=False),
+    ClassicalController(),
+    CartesianBaseline(),
+    DampedLeastSquaresBaseline(),
+]
+IDS = [c.name for c in CONTROLLERS]
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS, ids=IDS)
+def test_finite_for_10000_random_states_including_singular(controller, model):
+    inputs = random_states(model, 10_000, seed=42)
+    w = evaluate(controller, model, inputs)
+    assert w.shape == (10_000, 1)
+    assert np.all(np.isfinite(w)), f"{np.sum(~np.isfinite(w))} non-finite commands"
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS, ids=IDS)
+def test_switched_off_when_human_does_not_move(controller, model):
+    inputs = random_states(model, 2000, seed=3)
+    inputs["dq"][:] = 0.0  # nobody pushes: joints at rest, errors arbitrary
+    w = evaluate(controller, model, inputs)
+    np.testing.assert_allclose(w, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "controller",
+    [c for c in CONTROLLERS if not isinstance(c, DampedLeastSquaresBaseline)],
+    ids=[c.name for c in CONTROLLERS if not isinstance(c, DampedLeastSquaresBaseline)],
+)
+def test_zero_error_returns_current_gear_speed(controller, model):
+    """On the reference (q = q_d, dq = dq_d, V along T_d), the command is Eq. 4's alpha dq."""
+    rng = np.random.default_rng(11)
+    n = 500
+    q = rng.uniform(-np.pi, np.pi, (n, 2))
+    q[:, 1] = rng.uniform(0.3, 2.8, n)  # away from singular poses
+    dq = rng.normal(0, 1, (n, 2))
+    X = np.array([model.forward_kinematics(x) for x in q])
+    V = np.array([model.jacobian(x) @ v for x, v in zip(q, dq, strict=True)])
+    inputs = dict(q=q, dq=dq, w_s=rng.normal(0, 5, (n, 1)), q_d=q, dq_d=dq, X_d=X, dX_d=V,
+                  t=np.zeros((n, 1)))  # fmt: skip
+    w = evaluate(controller, model, inputs)
+    A, S = model.gear_matrix()
+    expected = dq @ (A / S[0, 0]).T
+    np.testing.assert_allclose(w, expected, rtol=1e-8, atol=1e-10)
+
+
+def test_dls_close_to_inverse_away_from_singularity(model):
+    rng = np.random.default_rng(5)
+    n = 200
+    q = np.c_[rng.uniform(-np.pi, np.pi, n), rng.uniform(1.0, 2.0, n)]
+    dq = rng.normal(0, 1, (n, 2))
+    X = np.array([model.forward_kinematics(x) for x in q])
+    V = np.array([model.jacobian(x) @ v for x, v in zip(q, dq, strict=True)])
+    inputs = dict(q=q, dq=dq, w_s=np.zeros((n, 1)), q_d=q, dq_d=dq, X_d=X, dX_d=V,
+                  t=np.zeros((n, 1)))  # fmt: skip
+    w_inv = evaluate(CartesianBaseline(), model, inputs)
+    w_dls = evaluate(DampedLeastSquaresBaseline(mu=1e-4), model, inputs)
+    np.testing.assert_allclose(w_dls, w_inv, rtol=1e-3, atol=1e-6)
+
+
+@pytest.mark.parametrize("cls", [ClassicalController, CartesianBaseline])
+def test_jacobian_controllers_blow_up_near_singularity_but_stay_finite(cls, model):
+    """Approaching q2 = 0 the J^-1 command grows like 1/det J; at q2 = 0 it is finite."""
+    ctrl = cls()
+    q2 = np.array([1e-2, 1e-4, 1e-6, 0.0])
+    n = q2.size
+    q = np.c_[np.full(n, 0.2), q2]
+    dq = np.tile([0.1, 0.05], (n, 1))
+    X = np.array([model.forward_kinematics(x) for x in q])
+    inputs = dict(q=q, dq=dq, w_s=np.zeros((n, 1)), q_d=q, dq_d=dq, X_d=X + [0.0, 0.01],
+                  dX_d=np.tile([0.0, 0.05], (n, 1)), t=np.zeros((n, 1)))  # fmt: skip
+    w = evaluate(ctrl, model, inputs).ravel()
+    assert np.all(np.isfinite(w))
+    assert abs(w[1]) > 10 * abs(w[0])
+
+
+def test_velocity_ratio_consistent_sign_reduces_error(model):
+    """The consistent form adds alpha K1 e_p: positive joint-1 error raises w_s."""
+    ctrl = VelocityRatioController(use_omega=False)
+    q = np.array([[0.2, 1.0]])
+    dq = np.array([[0.5, 0.5]])
+    base = dict(q=q, dq=dq, w_s=np.zeros((1, 1)), dq_d=dq, X_d=np.zeros((1, 2)),
+                dX_d=np.zeros((1, 2)), t=np.zeros((1, 1)))  # fmt: skip
+    w0 = evaluate(ctrl, model, {**base, "q_d": q})[0, 0]
+    w1 = evaluate(ctrl, model, {**base, "q_d": q + [0.1, 0.0]})[0, 0]
+    A, S = model.gear_matrix()
+    gate = 0.5 / (0.5 + ctrl.v_on**2)
+    assert w1 - w0 == pytest.approx(gate * A[0, 0] / S[0, 0] * ctrl.gains[0] * 0.1, rel=1e-9)
+
+
+def test_omega_is_paper_normalisation(model):
+    """Omega = 1 - C_n with C_i = |dq_d,i / dq_i| normalised by the max (Eq. 9, 10)."""
+    import casadi as ca
+
+    ctrl = VelocityRatioController(eps=1e-9)
+    dq, dq_d = np.array([0.4, -0.2]), np.array([0.2, 0.3])
+    om = np.array(ctrl.omega(ca.DM(dq), ca.DM(dq_d))).ravel()
+    C = np.abs(dq_d / dq)
+    np.testing.assert_allclose(om, 1 - C / C.max(), rtol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: VelocityRatioController(form="printed"), "form must be"),
+        (lambda: VelocityRatioController(eps=0.0), "eps must be positive"),
+        (lambda: VelocityRatioController(v_on=np.nan), "v_on must be positive"),
+        (lambda: VelocityRatioController(gains=[1, 2, 3]), "must have 4 entries"),
+        (lambda: VelocityRatioController(gains=[1, 2, np.inf, 3]), "gain K21 .* finite"),
+        (lambda: ClassicalController(gains={"G_X": 1.0}), "unknown gain 'G_X'"),
+        (lambda: DampedLeastSquaresBaseline(mu=-1.0), "mu must be positive"),
+    ],
+)
+def test_bad_settings_raise(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
