@@ -1,0 +1,63 @@
+import numpy as np
+import pytest
+
+from cobot_design.tuning import coordinate_search
+
+
+def _quadratic_log(X):
+    # minimum at (0.3, 20) on log scale, a linear coordinate with minimum at -2
+    X = np.atleast_2d(X)
+    return (np.log(X[:, 0] / 0.3)) ** 2 + (np.log(X[:, 1] / 20.0)) ** 2 + (X[:, 2] + 2) ** 2
+
+
+def test_finds_minimum_of_separable_cost():
+    res = coordinate_search(
+        _quadratic_log, [1.0, 1.0, 0.0], [(1e-3, 10), (1e-2, 1e3), (-5, 5)],
+        names=["a", "b", "c"], n_rounds=8, n_grid=9,
+    )  # fmt: skip
+    assert res.success
+    assert res.fun < res.fun0
+    np.testing.assert_allclose(res.x, [0.3, 20.0, -2.0], rtol=0.05, atol=0.05)
+    assert res.nfev > 1 and res.history[-1][3] == pytest.approx(res.fun)
+
+
+def test_inf_and_nan_costs_are_failures_not_crashes():
+    def cost(X):
+        c = _quadratic_log(X)
+        c[X[:, 0] > 0.5] = np.nan  # "diverged" runs
+        c[X[:, 1] > 100] = np.inf
+        return c
+
+    res = coordinate_search(cost, [0.4, 50.0, 0.0], [(1e-3, 10), (1e-2, 1e3), (-5, 5)])
+    assert np.isfinite(res.fun) and res.x[0] <= 0.5 and res.x[1] <= 100
+
+
+def test_never_worse_than_start():
+    res = coordinate_search(_quadratic_log, [0.3, 20.0, -2.0], [(1e-3, 10), (1e-2, 1e3), (-5, 5)])
+    assert res.fun == res.fun0 == pytest.approx(0.0)
+
+
+def test_all_infinite_reports_failure():
+    res = coordinate_search(lambda X: np.full(len(X), np.inf), [1.0], [(0.1, 10)])
+    assert not res.success and "no gain vector" in res.message
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"x0": [np.nan], "bounds": [(0.1, 1)]}, r"x0\[x0\] must be finite"),
+        ({"x0": [5.0], "bounds": [(0.1, 1)]}, "outside its bounds"),
+        ({"x0": [0.5], "bounds": [(1, 0.1)]}, "low < high"),
+        ({"x0": [0.5, 1], "bounds": [(0.1, 1)]}, "x0 has 2 gains"),
+        ({"x0": [0.5], "bounds": [(0.1, 1)], "n_grid": 2}, "n_grid must be >= 3"),
+        ({"x0": [0.5], "bounds": [(0.1, 1)], "shrink": 1.0}, "shrink must lie"),
+    ],
+)
+def test_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        coordinate_search(_quadratic_log, **kwargs)
+
+
+def test_cost_with_wrong_length_is_an_error():
+    with pytest.raises(ValueError, match="cost returned 1 values for 7"):
+        coordinate_search(lambda X: np.zeros(1), [0.5], [(0.1, 1)], n_grid=7)
