@@ -21,7 +21,13 @@ from .._io import atomic_write, atomic_write_text
 from .._version import __version__
 from ..params import ChainParams, CobotParams, params_from_dict, params_to_toml
 
-__all__ = ["result_paths", "save_result", "load_result_files", "params_to_text", "params_from_text"]
+__all__ = [
+    "result_paths",
+    "save_result",
+    "load_result_files",
+    "params_to_text",
+    "params_from_text",
+]
 
 FORMAT_VERSION = 1
 

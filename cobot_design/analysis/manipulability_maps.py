@@ -1,0 +1,773 @@
+r"""Manipulability maps over the workspace and joint space, and profiles along paths.
+
+The measures of :mod:`cobot_design.analysis.manipulability` (Yoshikawa [1]_, inverse
+condition number, minimum singular value, Yoshikawa's dynamic manipulability [2]_),
+evaluated for many configurations in one vectorised CasADi call (``Function.map``):
+
+- :func:`workspace_map`: an x-y grid of end-effector positions through the closed-form
+  inverse kinematics of :mod:`cobot_design.paths.ik` (one elbow branch; unreachable
+  points masked), with the symbolic singular loci;
+- :func:`joint_space_map`: a grid of two joint angles;
+- :func:`path_profile`: along a path (a paper preset of Eqs. (11), (12) of [3]_, any
+  object with ``X_d(t)``, or points), through the inverse kinematics;
+- :func:`trajectory_profile`: along joint angles (e.g. a simulation's), any N.
+
+Results are frozen dataclasses of numpy arrays and metadata, saved as ``.npz`` + ``.json``
+(atomically) and loaded back; plotting (:mod:`cobot_design.analysis.manipulability_plots`)
+takes them and never recomputes.
+
+References
+----------
+.. [1] T. Yoshikawa, "Manipulability of robotic mechanisms", The International Journal
+   of Robotics Research 4(2), 3-9, 1985.
+.. [2] T. Yoshikawa, "Dynamic manipulability of robot manipulators", Journal of Robotic
+   Systems 2(1), 113-124, 1985.
+.. [3] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+
+from ..model.numeric import numeric_model
+from ..params import ChainParams, CobotParams
+from ..paths.ik import inverse_kinematics, unwrap_to
+from ._results_io import load_result_files, params_from_text, params_to_text, save_result
+from .manipulability import (
+    DEFAULT_EPS,
+    MEASURE_UNITS,
+    MEASURES,
+    SingularLocus,
+    _as_params,
+    _as_q,
+    _check_eps,
+    _check_measure,
+    _check_values,
+    _evaluate,
+    _frozen,
+    _functions,
+    singular_loci,
+)
+
+__all__ = [
+    "WorkspaceMap",
+    "workspace_map",
+    "JointSpaceMap",
+    "joint_space_map",
+    "ProfileMinimum",
+    "ManipulabilityProfile",
+    "path_profile",
+    "trajectory_profile",
+]
+
+
+def _loci_meta(loci: tuple[SingularLocus, ...]) -> list[dict[str, Any]]:
+    return [
+        {"label": lc.label, "conditions": {str(k): v for k, v in lc.conditions.items()}}
+        for lc in loci
+    ]
+
+
+def _loci_arrays(loci: tuple[SingularLocus, ...]) -> dict[str, np.ndarray]:
+    return {f"locus{i}_X": lc.X for i, lc in enumerate(loci)}
+
+
+def _loci_from(meta: list[dict[str, Any]], arrays: dict[str, np.ndarray]) -> tuple:
+    return tuple(
+        SingularLocus(
+            label=m["label"],
+            conditions={int(k): float(v) for k, v in m["conditions"].items()},
+            X=_frozen(arrays[f"locus{i}_X"]),
+        )
+        for i, m in enumerate(meta)
+    )
+
+
+# -- workspace map ----------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class WorkspaceMap:
+    """Manipulability measures over an x-y grid of end-effector positions.
+
+    Attributes
+    ----------
+    x, y : numpy.ndarray, shapes (nx,), (ny,)
+        Grid coordinates, m.
+    q : numpy.ndarray, shape (ny, nx, N)
+        Joint angles of the chosen elbow branch, rad; NaN where unreachable.
+    reachable : numpy.ndarray of bool, shape (ny, nx)
+        Whether each grid point is in the workspace.
+    values : dict of str to numpy.ndarray, each (ny, nx)
+        Every output of :data:`OUTPUTS`; NaN where unreachable (see :meth:`masked`).
+    elbow : int
+        Branch of the inverse kinematics: +1 (q2 in [0, pi], the paper's) or -1.
+    eps : float
+        The guard used, m^2.
+    params : CobotParams or ChainParams
+        The robot.
+    singular_loci : tuple of SingularLocus
+        The symbolic singular loci in the workspace.
+    compute_time : float
+        Wall time of inverse kinematics and measures, s.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    q: np.ndarray
+    reachable: np.ndarray
+    values: dict[str, np.ndarray]
+    elbow: int
+    eps: float
+    params: CobotParams | ChainParams
+    singular_loci: tuple[SingularLocus, ...] = field(default=())
+    compute_time: float = 0.0
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)``, m."""
+        return float(self.x[0]), float(self.x[-1]), float(self.y[0]), float(self.y[-1])
+
+    def masked(self, measure: str = "yoshikawa") -> np.ma.MaskedArray:
+        """The values of ``measure`` as a masked array (unreachable points masked)."""
+        _check_measure(measure)
+        return np.ma.MaskedArray(self.values[measure], mask=~self.reachable)
+
+    def summary(self) -> dict[str, Any]:
+        """Minimum and maximum of each measure over the reachable points (JSON-able)."""
+        return {
+            "grid": [int(self.x.size), int(self.y.size)],
+            "extent_m": list(self.extent),
+            "elbow": self.elbow,
+            "reachable_points": int(self.reachable.sum()),
+            "compute_time_s": self.compute_time,
+            "measures": {
+                k: {
+                    "min": float(np.min(self.values[k][self.reachable])),
+                    "max": float(np.max(self.values[k][self.reachable])),
+                    "unit": MEASURE_UNITS[k],
+                }
+                for k in MEASURES
+            },
+        }
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+        arrays = {"x": self.x, "y": self.y, "q": self.q, "reachable": self.reachable}
+        arrays.update({f"value_{k}": v for k, v in self.values.items()})
+        arrays.update(_loci_arrays(self.singular_loci))
+        meta = {
+            "elbow": self.elbow,
+            "eps": self.eps,
+            "params_toml": params_to_text(self.params),
+            "outputs": list(self.values),
+            "singular_loci": _loci_meta(self.singular_loci),
+            "compute_time": self.compute_time,
+        }
+        return save_result(path, "WorkspaceMap", meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> WorkspaceMap:
+        """Load a map written by :meth:`save`."""
+        meta, arr = load_result_files(path, "WorkspaceMap")
+        return cls(
+            x=_frozen(arr["x"]),
+            y=_frozen(arr["y"]),
+            q=_frozen(arr["q"]),
+            reachable=_frozen(arr["reachable"]),
+            values={k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
+            elbow=int(meta["elbow"]),
+            eps=float(meta["eps"]),
+            params=params_from_text(meta["params_toml"]),
+            singular_loci=_loci_from(meta["singular_loci"], arr),
+            compute_time=float(meta["compute_time"]),
+        )
+
+
+def _resolution(resolution: int | tuple[int, int]) -> tuple[int, int]:
+    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+        pair = (int(resolution), int(resolution))
+    else:
+        try:
+            pair = tuple(int(r) for r in resolution)  # type: ignore[union-attr]
+        except TypeError:
+            raise ValueError(f"resolution must be an int or a pair, got {resolution!r}") from None
+    if len(pair) != 2 or min(pair) < 2:
+        raise ValueError(f"resolution must be >= 2 points per axis, got {resolution!r}")
+    return pair  # type: ignore[return-value]
+
+
+def _lengths(params: CobotParams | ChainParams) -> tuple[float, float]:
+    if params.n_links != 2:
+        raise ValueError(
+            f"workspace maps and path profiles need the closed-form inverse kinematics of "
+            f"N = 2 links, got N = {params.n_links}; use joint_space_map or "
+            f"trajectory_profile"
+        )
+    if isinstance(params, CobotParams):
+        return params.L1, params.L2
+    return params.links[0].length, params.links[1].length
+
+
+def workspace_map(
+    params: CobotParams | ChainParams | None = None,
+    *,
+    resolution: int | tuple[int, int] = 200,
+    extent: tuple[float, float, float, float] | None = None,
+    elbow: Literal[1, -1] = 1,
+    eps: float = DEFAULT_EPS,
+) -> WorkspaceMap:
+    """Every measure over an x-y grid, for one elbow branch, in one CasADi call.
+
+    Parameters
+    ----------
+    params : CobotParams or ChainParams (N = 2), optional
+        Robot; Table 1 of [1]_ by default.
+    resolution : int or (int, int)
+        Grid points along x and y (``(nx, ny)``).
+    extent : (xmin, xmax, ymin, ymax), optional
+        Grid bounds, m; default the square of half-width 1.05 (L1 + L2).
+    elbow : {1, -1}
+        Branch of the inverse kinematics (+1, q2 in [0, pi], is the paper's).
+    eps : float
+        See :func:`manipulability_function`.
+
+    Returns
+    -------
+    WorkspaceMap
+
+    Raises
+    ------
+    ValueError
+        N != 2, a bad extent or resolution, a grid with no reachable point, or a
+        non-finite measure (naming the point).
+
+    Notes
+    -----
+    On the planar arm every measure depends on q2 alone, so the two elbow branches give
+    the same values; the branch matters for the joint angles ``q`` of the map.
+    """
+    params = _as_params(params)
+    eps = _check_eps(eps)
+    L1, L2 = _lengths(params)
+    nx, ny = _resolution(resolution)
+    if extent is None:
+        r = 1.05 * (L1 + L2)
+        extent = (-r, r, -r, r)
+    try:
+        xmin, xmax, ymin, ymax = (float(e) for e in extent)
+    except (TypeError, ValueError):
+        raise ValueError(f"extent must be (xmin, xmax, ymin, ymax) in m, got {extent!r}") from None
+    if not all(math.isfinite(e) for e in (xmin, xmax, ymin, ymax)) or xmin >= xmax or ymin >= ymax:
+        raise ValueError(
+            f"extent must be finite with xmin < xmax and ymin < ymax, got {tuple(extent)!r}"
+        )
+    t0 = time.perf_counter()
+    x = np.linspace(xmin, xmax, nx)
+    y = np.linspace(ymin, ymax, ny)
+    XY = np.stack(np.meshgrid(x, y), axis=-1)  # (ny, nx, 2)
+    q, reachable = inverse_kinematics(XY, params, elbow)
+    if not reachable.any():
+        raise ValueError(
+            f"the grid x in [{xmin:g}, {xmax:g}] m, y in [{ymin:g}, {ymax:g}] m has no "
+            f"reachable point: the workspace is the annulus |L1 - L2| = {abs(L1 - L2):g} m "
+            f"<= |X| <= L1 + L2 = {L1 + L2:g} m"
+        )
+    _, _, _, f_stacked = _functions(params, eps)
+    q_in = q[reachable]
+    vals = _evaluate(f_stacked, q_in)
+    _check_values(vals, q_in, "reachable grid point")
+    values = {}
+    for k, v in vals.items():
+        full = np.full((ny, nx), np.nan)
+        full[reachable] = v
+        values[k] = _frozen(full)
+    elapsed = time.perf_counter() - t0
+    return WorkspaceMap(
+        x=_frozen(x),
+        y=_frozen(y),
+        q=_frozen(q),
+        reachable=_frozen(reachable),
+        values=values,
+        elbow=int(elbow),
+        eps=eps,
+        params=params,
+        singular_loci=singular_loci(params),
+        compute_time=elapsed,
+    )
+
+
+# -- joint-space map --------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class JointSpaceMap:
+    """Manipulability measures over a grid of two joint angles.
+
+    Attributes
+    ----------
+    joints : (int, int)
+        0-based indices of the joints along the horizontal and vertical axes.
+    a, b : numpy.ndarray, shapes (na,), (nb,)
+        Their values, rad.
+    q_fixed : numpy.ndarray, shape (N,)
+        Values of the other joints, rad (entries at ``joints`` are ignored).
+    values : dict of str to numpy.ndarray, each (nb, na)
+        Every output of :data:`OUTPUTS`.
+    eps : float
+        The guard used, m^2.
+    params : CobotParams or ChainParams
+        The robot.
+    singular_loci : tuple of SingularLocus
+        The symbolic singular configurations (their ``conditions`` are lines or points
+        of this map).
+    compute_time : float
+        Wall time of the measures, s.
+    """
+
+    joints: tuple[int, int]
+    a: np.ndarray
+    b: np.ndarray
+    q_fixed: np.ndarray
+    values: dict[str, np.ndarray]
+    eps: float
+    params: CobotParams | ChainParams
+    singular_loci: tuple[SingularLocus, ...] = field(default=())
+    compute_time: float = 0.0
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+        arrays = {"a": self.a, "b": self.b, "q_fixed": self.q_fixed}
+        arrays.update({f"value_{k}": v for k, v in self.values.items()})
+        arrays.update(_loci_arrays(self.singular_loci))
+        meta = {
+            "joints": list(self.joints),
+            "eps": self.eps,
+            "params_toml": params_to_text(self.params),
+            "outputs": list(self.values),
+            "singular_loci": _loci_meta(self.singular_loci),
+            "compute_time": self.compute_time,
+        }
+        return save_result(path, "JointSpaceMap", meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> JointSpaceMap:
+        """Load a map written by :meth:`save`."""
+        meta, arr = load_result_files(path, "JointSpaceMap")
+        return cls(
+            joints=(int(meta["joints"][0]), int(meta["joints"][1])),
+            a=_frozen(arr["a"]),
+            b=_frozen(arr["b"]),
+            q_fixed=_frozen(arr["q_fixed"]),
+            values={k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
+            eps=float(meta["eps"]),
+            params=params_from_text(meta["params_toml"]),
+            singular_loci=_loci_from(meta["singular_loci"], arr),
+            compute_time=float(meta["compute_time"]),
+        )
+
+
+def joint_space_map(
+    params: CobotParams | ChainParams | None = None,
+    *,
+    resolution: int | tuple[int, int] = 181,
+    ranges: tuple[tuple[float, float], tuple[float, float]] = ((-np.pi, np.pi), (-np.pi, np.pi)),
+    joints: tuple[int, int] = (0, 1),
+    q_fixed: Any = None,
+    eps: float = DEFAULT_EPS,
+) -> JointSpaceMap:
+    """Every measure over a grid of two joint angles, in one CasADi call.
+
+    Parameters
+    ----------
+    params : CobotParams or ChainParams, optional
+        Robot (any N >= 2); Table 1 of [1]_ by default.
+    resolution : int or (int, int)
+        Grid points along each axis; the default 181 over [-pi, pi] hits 0 and +-pi.
+    ranges : ((float, float), (float, float))
+        Bounds of the two joints, rad.
+    joints : (int, int)
+        0-based indices of the joints on the axes (default q1, q2).
+    q_fixed : array_like, shape (N,), optional
+        Values of the other joints, rad (default zeros).
+    eps : float
+        See :func:`manipulability_function`.
+
+    Returns
+    -------
+    JointSpaceMap
+
+    Raises
+    ------
+    ValueError
+        Bad joints, ranges, resolution or ``q_fixed``, or a non-finite measure.
+    """
+    params = _as_params(params)
+    eps = _check_eps(eps)
+    n = params.n_links
+    try:
+        i, j = (int(k) for k in joints)
+    except (TypeError, ValueError):
+        raise ValueError(f"joints must be two joint indices, got {joints!r}") from None
+    if i == j or not (0 <= i < n and 0 <= j < n):
+        raise ValueError(f"joints must be two different indices in [0, {n - 1}], got {joints!r}")
+    na, nb = _resolution(resolution)
+    try:
+        (a0, a1), (b0, b1) = ((float(r[0]), float(r[1])) for r in ranges)
+    except (TypeError, ValueError, IndexError):
+        raise ValueError(
+            f"ranges must be ((min, max), (min, max)) in rad, got {ranges!r}"
+        ) from None
+    if not all(math.isfinite(v) for v in (a0, a1, b0, b1)) or a0 >= a1 or b0 >= b1:
+        raise ValueError(f"ranges must be finite with min < max, got {ranges!r}")
+    qf = np.zeros(n) if q_fixed is None else _as_q(q_fixed, n, "q_fixed")[0][0]
+    t0 = time.perf_counter()
+    a = np.linspace(a0, a1, na)
+    b = np.linspace(b0, b1, nb)
+    A, B = np.meshgrid(a, b)  # (nb, na)
+    q = np.tile(qf, (A.size, 1))
+    q[:, i] = A.ravel()
+    q[:, j] = B.ravel()
+    _, _, _, f_stacked = _functions(params, eps)
+    vals = _evaluate(f_stacked, q)
+    _check_values(vals, q, "grid point")
+    values = {k: _frozen(v.reshape(nb, na)) for k, v in vals.items()}
+    elapsed = time.perf_counter() - t0
+    return JointSpaceMap(
+        joints=(i, j),
+        a=_frozen(a),
+        b=_frozen(b),
+        q_fixed=_frozen(qf),
+        values=values,
+        eps=eps,
+        params=params,
+        singular_loci=singular_loci(params),
+        compute_time=elapsed,
+    )
+
+
+# -- profiles along a path or a trajectory ----------------------------------------------
+@dataclass(frozen=True)
+class ProfileMinimum:
+    """Where a measure is smallest along a profile.
+
+    Attributes
+    ----------
+    measure : str
+        The measure's name.
+    value : float
+        Its minimum, in :data:`MEASURE_UNITS`.
+    index : int
+        Sample index of the (first) minimum.
+    t : float or None
+        Time there, s (None if the profile has no time).
+    s : float
+        Arc length of the end-effector path there, m.
+    X : tuple of float
+        End-effector position there, m.
+    q : tuple of float
+        Joint angles there, rad.
+    """
+
+    measure: str
+    value: float
+    index: int
+    t: float | None
+    s: float
+    X: tuple[float, ...]
+    q: tuple[float, ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        """A JSON-able dict."""
+        return {
+            "measure": self.measure,
+            "value": self.value,
+            "unit": MEASURE_UNITS[self.measure],
+            "index": self.index,
+            "t_s": self.t,
+            "s_m": self.s,
+            "X_m": list(self.X),
+            "q_rad": list(self.q),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class ManipulabilityProfile:
+    """Every measure along a path (via inverse kinematics) or a joint trajectory.
+
+    Attributes
+    ----------
+    q : numpy.ndarray, shape (n, N)
+        Joint angles, rad (continuous: unwrapped along the samples).
+    X : numpy.ndarray, shape (n, 2)
+        End-effector positions, m.
+    t : numpy.ndarray or None, shape (n,)
+        Times, s, if known.
+    s : numpy.ndarray, shape (n,)
+        Arc length of the end-effector path from the first sample, m.
+    values : dict of str to numpy.ndarray, each (n,)
+        Every output of :data:`OUTPUTS`.
+    source : str
+        What was profiled (``"ellipse"``, ``"points"``, ``"trajectory"``...).
+    elbow : int or None
+        Inverse-kinematics branch for a path; None for a joint trajectory.
+    eps : float
+        The guard used, m^2.
+    params : CobotParams or ChainParams
+        The robot.
+    """
+
+    q: np.ndarray
+    X: np.ndarray
+    t: np.ndarray | None
+    s: np.ndarray
+    values: dict[str, np.ndarray]
+    source: str
+    elbow: int | None
+    eps: float
+    params: CobotParams | ChainParams
+
+    def minimum(self, measure: str = "yoshikawa") -> ProfileMinimum:
+        """The smallest value of ``measure`` and where it occurs (first if tied)."""
+        _check_measure(measure)
+        v = self.values[measure]
+        i = int(np.argmin(v))
+        return ProfileMinimum(
+            measure=measure,
+            value=float(v[i]),
+            index=i,
+            t=None if self.t is None else float(self.t[i]),
+            s=float(self.s[i]),
+            X=tuple(float(c) for c in self.X[i]),
+            q=tuple(float(c) for c in self.q[i]),
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """The minimum of each measure and where it occurs (JSON-able)."""
+        return {
+            "source": self.source,
+            "n_points": int(self.q.shape[0]),
+            "elbow": self.elbow,
+            "length_m": float(self.s[-1]),
+            "minima": {k: self.minimum(k).as_dict() for k in MEASURES},
+        }
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+        arrays = {"q": self.q, "X": self.X, "s": self.s}
+        if self.t is not None:
+            arrays["t"] = self.t
+        arrays.update({f"value_{k}": v for k, v in self.values.items()})
+        meta = {
+            "source": self.source,
+            "elbow": self.elbow,
+            "eps": self.eps,
+            "params_toml": params_to_text(self.params),
+            "outputs": list(self.values),
+            "has_time": self.t is not None,
+        }
+        return save_result(path, "ManipulabilityProfile", meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> ManipulabilityProfile:
+        """Load a profile written by :meth:`save`."""
+        meta, arr = load_result_files(path, "ManipulabilityProfile")
+        return cls(
+            q=_frozen(arr["q"]),
+            X=_frozen(arr["X"]),
+            t=_frozen(arr["t"]) if meta["has_time"] else None,
+            s=_frozen(arr["s"]),
+            values={k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
+            source=str(meta["source"]),
+            elbow=None if meta["elbow"] is None else int(meta["elbow"]),
+            eps=float(meta["eps"]),
+            params=params_from_text(meta["params_toml"]),
+        )
+
+
+def _as_times(t: Any, n: int) -> np.ndarray:
+    try:
+        arr = np.asarray(t, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"t must be numeric, got {t!r}") from None
+    if arr.size != n:
+        raise ValueError(f"t must hold one time per point ({n}), got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        i = int(np.argmax(~np.isfinite(arr)))
+        raise ValueError(f"t[{i}] = {arr[i]!r} s is not finite")
+    return arr
+
+
+def _profile(
+    params: CobotParams | ChainParams,
+    q: np.ndarray,
+    X: np.ndarray,
+    t: np.ndarray | None,
+    source: str,
+    elbow: int | None,
+    eps: float,
+    q_eval: np.ndarray | None = None,
+) -> ManipulabilityProfile:
+    # q_eval: the same poses with angles in (-pi, pi], where sin(q2) of a stretched arm
+    # is exactly 0 (q2 = -2 pi in floats gives 2.4e-16)
+    _, _, _, f_stacked = _functions(params, eps)
+    vals = _evaluate(f_stacked, q if q_eval is None else q_eval)
+    _check_values(vals, q, "sample")
+    ds = np.linalg.norm(np.diff(X, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(ds)])
+    return ManipulabilityProfile(
+        q=_frozen(q),
+        X=_frozen(X),
+        t=None if t is None else _frozen(t),
+        s=_frozen(s),
+        values={k: _frozen(v) for k, v in vals.items()},
+        source=source,
+        elbow=elbow,
+        eps=eps,
+        params=params,
+    )
+
+
+def path_profile(
+    path: Any,
+    params: CobotParams | ChainParams | None = None,
+    *,
+    t: Any = None,
+    n_points: int = 1001,
+    elbow: Literal[1, -1] = 1,
+    eps: float = DEFAULT_EPS,
+) -> ManipulabilityProfile:
+    """Every measure along an end-effector path, through the inverse kinematics.
+
+    Parameters
+    ----------
+    path : PaperExperiment, object with ``X_d(t)``, or array_like of shape (n, 2)
+        The path: a preset (:func:`~cobot_design.paths.get_experiment`), any object
+        with a vectorised ``X_d(t)`` (m) and, unless ``t`` is given, a duration
+        ``t_f`` (s), or points in m.
+    params : CobotParams or ChainParams (N = 2), optional
+        Robot; Table 1 of [1]_ by default.
+    t : array_like, optional
+        Sample times, s. Default for an ``X_d`` path: ``n_points`` evenly over
+        ``[0, t_f]`` (an odd count puts a sample at ``t_f / 2``, the ellipse's rightmost
+        point); for points: none (profiles are then over arc length).
+    n_points : int
+        Samples when ``t`` is not given (>= 2).
+    elbow : {1, -1}
+        Inverse-kinematics branch, kept along the whole path (+1 is the paper's).
+    eps : float
+        See :func:`manipulability_function`.
+
+    Returns
+    -------
+    ManipulabilityProfile
+        With ``q`` unwrapped along the path and, if the path has an initial pose
+        ``q0`` (the paper's Tables 2 and 3), shifted by multiples of 2 pi next to it.
+
+    Raises
+    ------
+    ValueError
+        N != 2, a bad shape, a non-finite point, or a point outside the workspace (the
+        first one is named).
+    """
+    params = _as_params(params)
+    eps = _check_eps(eps)
+    L1, L2 = _lengths(params)
+    if isinstance(path, (np.ndarray, list, tuple)):
+        try:
+            X = np.array(path, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("path points must be numeric, shape (n, 2), in m") from None
+        source = "points"
+        times = None if t is None else _as_times(t, X.shape[0] if X.ndim == 2 else -1)
+    elif callable(getattr(path, "X_d", None)):
+        source = str(getattr(path, "name", type(path).__name__))
+        if t is None:
+            n_points = int(n_points)
+            if n_points < 2:
+                raise ValueError(f"n_points must be at least 2, got {n_points}")
+            t_f = getattr(path, "t_f", None)
+            if t_f is None:
+                raise ValueError(f"path {source!r} has no duration t_f: pass the times t")
+            times = np.linspace(0.0, float(t_f), n_points)
+        else:
+            times = np.asarray(t, dtype=float).ravel()
+            if times.size == 0 or not np.all(np.isfinite(times)):
+                raise ValueError("t must be a non-empty array of finite times, s")
+        X = np.asarray(path.X_d(times), dtype=float).reshape(times.size, -1)
+    else:
+        raise ValueError(
+            f"path must be an (n, 2) array of points or have a method X_d(t), got {path!r}"
+        )
+    if X.ndim != 2 or X.shape[1] != 2 or X.shape[0] == 0:
+        raise ValueError(f"path points must have shape (n, 2), got {X.shape}")
+    bad = ~np.all(np.isfinite(X), axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"path point {i} = {X[i].tolist()} m is not finite")
+    q, reachable = inverse_kinematics(X, params, elbow)
+    if not reachable.all():
+        i = int(np.argmax(~reachable))
+        r = float(np.hypot(*X[i]))
+        where = f"t = {times[i]:g} s, " if times is not None else ""
+        raise ValueError(
+            f"path point {i} ({where}X = ({X[i, 0]:.6g}, {X[i, 1]:.6g}) m, |X| = {r:.6g} m) "
+            f"is outside the workspace |L1 - L2| = {abs(L1 - L2):g} m <= |X| <= "
+            f"L1 + L2 = {L1 + L2:g} m"
+        )
+    q_cont = np.unwrap(q, axis=0)
+    q0 = getattr(path, "q0", None)
+    if q0 is not None and np.shape(q0) == (2,):
+        q_cont = q_cont + (unwrap_to(q_cont[0], q0) - q_cont[0])
+    return _profile(params, q_cont, X, times, source, int(elbow), eps, q_eval=q)
+
+
+def trajectory_profile(
+    q: Any,
+    params: CobotParams | ChainParams | None = None,
+    *,
+    t: Any = None,
+    source: str = "trajectory",
+    eps: float = DEFAULT_EPS,
+) -> ManipulabilityProfile:
+    """Every measure along a joint trajectory (e.g. a simulation's joint angles).
+
+    Parameters
+    ----------
+    q : array_like, shape (n, N), or an object with attributes ``q`` (and ``t``)
+        Joint angles, rad, one row per sample. A simulation result can be passed as
+        its ``q`` array (or itself, if it has ``q`` of shape (n, N) and ``t``).
+    params : CobotParams or ChainParams, optional
+        Robot (any N); Table 1 of [1]_ by default.
+    t : array_like, shape (n,), optional
+        Sample times, s.
+    source : str
+        A label for plots and summaries.
+    eps : float
+        See :func:`manipulability_function`.
+
+    Returns
+    -------
+    ManipulabilityProfile
+        With ``X`` from the forward kinematics and ``elbow`` None.
+
+    Raises
+    ------
+    ValueError
+        A wrong shape or a non-finite angle or time (naming the first bad sample).
+    """
+    params = _as_params(params)
+    eps = _check_eps(eps)
+    if not isinstance(q, (np.ndarray, list, tuple)) and hasattr(q, "q"):
+        if t is None:
+            t = getattr(q, "t", None)
+        q = q.q
+    qq, _ = _as_q(q, params.n_links)
+    times = None if t is None else _as_times(t, qq.shape[0])
+    fk = numeric_model(params).function("forward_kinematics")
+    X = np.array(fk.map(qq.shape[0])(ca.DM(np.ascontiguousarray(qq.T)))).T
+    return _profile(params, qq, X, times, str(source), None, eps)
