@@ -253,9 +253,16 @@ def _as_q(q: Any, n_links: int, name: str = "q") -> tuple[np.ndarray, bool]:
 
 
 def _evaluate(f_stacked: ca.Function, q: np.ndarray) -> dict[str, np.ndarray]:
-    """All outputs at the rows of ``q`` (n, N) in one mapped CasADi call."""
+    """All outputs at the rows of ``q`` (n, N) in one mapped CasADi call.
+
+    The measures are 2 pi-periodic in every joint (J and M hold only sines and cosines
+    of sums of joint angles), so they are evaluated at angles wrapped to [-pi, pi): a
+    stretched arm given as q2 = -2 pi then gets the derivation's exact zero instead of
+    L1 L2 sin(-2 pi) = 1.8e-17 of round-off.
+    """
     n = q.shape[0]
-    out = f_stacked.map(n)(ca.DM(np.ascontiguousarray(q.T))).full()
+    wrapped = np.remainder(q + np.pi, 2.0 * np.pi) - np.pi
+    out = f_stacked.map(n)(ca.DM(np.ascontiguousarray(wrapped.T))).full()
     return {name: out[i] for i, name in enumerate(OUTPUTS)}
 
 

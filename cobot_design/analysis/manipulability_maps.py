@@ -610,12 +610,9 @@ def _profile(
     source: str,
     elbow: int | None,
     eps: float,
-    q_eval: np.ndarray | None = None,
 ) -> ManipulabilityProfile:
-    # q_eval: the same poses with angles in (-pi, pi], where sin(q2) of a stretched arm
-    # is exactly 0 (q2 = -2 pi in floats gives 2.4e-16)
     _, _, _, f_stacked = _functions(params, eps)
-    vals = _evaluate(f_stacked, q if q_eval is None else q_eval)
+    vals = _evaluate(f_stacked, q)
     _check_values(vals, q, "sample")
     ds = np.linalg.norm(np.diff(X, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(ds)])
@@ -723,7 +720,7 @@ def path_profile(
     q0 = getattr(path, "q0", None)
     if q0 is not None and np.shape(q0) == (2,):
         q_cont = q_cont + (unwrap_to(q_cont[0], q0) - q_cont[0])
-    return _profile(params, q_cont, X, times, source, int(elbow), eps, q_eval=q)
+    return _profile(params, q_cont, X, times, source, int(elbow), eps)
 
 
 def trajectory_profile(
