@@ -23,6 +23,13 @@ from .manipulability_maps import (
     trajectory_profile,
     workspace_map,
 )
+from .manipulability_plots import (
+    plot_joint_space_map,
+    plot_manipulability_ellipses,
+    plot_profile,
+    plot_workspace_map,
+    plot_workspace_maps,
+)
 
 __all__ = [
     "DEFAULT_EPS",
@@ -44,4 +51,9 @@ __all__ = [
     "singular_loci",
     "trajectory_profile",
     "workspace_map",
+    "plot_joint_space_map",
+    "plot_manipulability_ellipses",
+    "plot_profile",
+    "plot_workspace_map",
+    "plot_workspace_maps",
 ]

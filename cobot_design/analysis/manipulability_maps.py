@@ -706,6 +706,7 @@ def path_profile(
     if bad.any():
         i = int(np.argmax(bad))
         raise ValueError(f"path point {i} = {X[i].tolist()} m is not finite")
+    X = X + 0.0  # no negative zeros in reports: -0.04 sin(0) is -0.0
     q, reachable = inverse_kinematics(X, params, elbow)
     if not reachable.all():
         i = int(np.argmax(~reachable))
