@@ -236,7 +236,7 @@ def workspace_map(
     elbow : {1, -1}
         Branch of the inverse kinematics (+1, q2 in [0, pi], is the paper's).
     eps : float
-        See :func:`manipulability_function`.
+        See :func:`~cobot_design.analysis.manipulability_function`.
 
     Returns
     -------
@@ -395,7 +395,7 @@ def joint_space_map(
     q_fixed : array_like, shape (N,), optional
         Values of the other joints, rad (default zeros).
     eps : float
-        See :func:`manipulability_function`.
+        See :func:`~cobot_design.analysis.manipulability_function`.
 
     Returns
     -------
@@ -637,6 +637,7 @@ def path_profile(
     n_points: int = 1001,
     elbow: Literal[1, -1] = 1,
     eps: float = DEFAULT_EPS,
+    source: str | None = None,
 ) -> ManipulabilityProfile:
     """Every measure along an end-effector path, through the inverse kinematics.
 
@@ -657,7 +658,9 @@ def path_profile(
     elbow : {1, -1}
         Inverse-kinematics branch, kept along the whole path (+1 is the paper's).
     eps : float
-        See :func:`manipulability_function`.
+        See :func:`~cobot_design.analysis.manipulability_function`.
+    source : str, optional
+        Label for plots and summaries (default: the path's ``name``, or ``"points"``).
 
     Returns
     -------
@@ -679,17 +682,17 @@ def path_profile(
             X = np.array(path, dtype=float)
         except (TypeError, ValueError):
             raise ValueError("path points must be numeric, shape (n, 2), in m") from None
-        source = "points"
+        source_default = "points"
         times = None if t is None else _as_times(t, X.shape[0] if X.ndim == 2 else -1)
     elif callable(getattr(path, "X_d", None)):
-        source = str(getattr(path, "name", type(path).__name__))
+        source_default = str(getattr(path, "name", type(path).__name__))
         if t is None:
             n_points = int(n_points)
             if n_points < 2:
                 raise ValueError(f"n_points must be at least 2, got {n_points}")
             t_f = getattr(path, "t_f", None)
             if t_f is None:
-                raise ValueError(f"path {source!r} has no duration t_f: pass the times t")
+                raise ValueError(f"path {source_default!r} has no duration t_f: pass the times t")
             times = np.linspace(0.0, float(t_f), n_points)
         else:
             times = np.asarray(t, dtype=float).ravel()
@@ -721,7 +724,8 @@ def path_profile(
     q0 = getattr(path, "q0", None)
     if q0 is not None and np.shape(q0) == (2,):
         q_cont = q_cont + (unwrap_to(q_cont[0], q0) - q_cont[0])
-    return _profile(params, q_cont, X, times, source, int(elbow), eps)
+    label = source if source is not None else source_default
+    return _profile(params, q_cont, X, times, str(label), int(elbow), eps)
 
 
 def trajectory_profile(
@@ -746,7 +750,7 @@ def trajectory_profile(
     source : str
         A label for plots and summaries.
     eps : float
-        See :func:`manipulability_function`.
+        See :func:`~cobot_design.analysis.manipulability_function`.
 
     Returns
     -------

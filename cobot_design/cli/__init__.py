@@ -16,6 +16,7 @@ from .._version import __version__
 __all__ = ["main", "build_parser"]
 
 _COMMANDS = ["derive"]
+_COMMANDS += ["manipulability"]  # issue 6
 
 
 def build_parser() -> argparse.ArgumentParser:

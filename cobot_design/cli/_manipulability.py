@@ -1,0 +1,158 @@
+"""``cobot-design manipulability``: maps, profiles and a summary for a path."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write_text
+from ..params import load_params
+
+_PRESETS = ("circle", "ellipse")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``manipulability`` command to ``sub``."""
+    p = sub.add_parser(
+        "manipulability",
+        help="manipulability maps and the profile of a path (circle, ellipse or a CSV file)",
+        description=(
+            "Map the Yoshikawa, inverse-condition, minimum-singular-value and dynamic "
+            "manipulability over the workspace and joint space, profile them along a path "
+            "and write PNG figures, the results (.npz + .json) and summary.json."
+        ),
+    )
+    p.add_argument(
+        "--path",
+        required=True,
+        help="'circle' (Eq. 11), 'ellipse' (Eq. 12) or a CSV file of x,y points in m",
+    )
+    p.add_argument("--out", default="manipulability", help="output folder")
+    p.add_argument("--params", default=None, help="TOML parameter file (default: Table 1)")
+    p.add_argument("--resolution", type=int, default=300, help="workspace grid points per axis")
+    p.add_argument("--points", type=int, default=1001, help="samples along a preset path")
+    p.add_argument("--elbow", type=int, choices=(1, -1), default=1, help="IK branch (+1: paper)")
+    p.add_argument(
+        "--extent",
+        type=float,
+        nargs=4,
+        default=None,
+        metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+        help="workspace grid bounds in m (default: the whole workspace)",
+    )
+    p.add_argument(
+        "--singular-tol",
+        type=float,
+        default=1e-6,
+        help="call the path singular where sigma_min/sigma_max falls below this",
+    )
+    p.set_defaults(func=run)
+
+
+def read_points(path: str | Path) -> np.ndarray:
+    """Read a CSV of ``x,y`` points in m (optional header line, ``#`` comments).
+
+    Raises
+    ------
+    ValueError
+        A missing file, a row without two numbers, or no point at all (naming the line).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(
+            f"--path must be one of {', '.join(_PRESETS)} or a CSV file of x,y points in m; "
+            f"{str(path)!r} is neither"
+        )
+    rows = []
+    for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        cells = [c.strip() for c in text.split(",")]
+        try:
+            values = [float(c) for c in cells]
+        except ValueError:
+            if not rows and lineno == 1:
+                continue  # a header line
+            raise ValueError(
+                f"{path}:{lineno}: expected two numbers x,y in m, got {line!r}"
+            ) from None
+        if len(values) != 2:
+            raise ValueError(f"{path}:{lineno}: expected two columns x,y, got {len(values)}")
+        rows.append(values)
+    if not rows:
+        raise ValueError(f"{path}: no points (expected lines of x,y in m)")
+    return np.array(rows, dtype=float)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``manipulability``."""
+    from ..analysis import (
+        joint_space_map,
+        path_profile,
+        plot_joint_space_map,
+        plot_manipulability_ellipses,
+        plot_profile,
+        plot_workspace_maps,
+        workspace_map,
+    )
+    from ..paths import get_experiment
+
+    if not (math.isfinite(args.singular_tol) and args.singular_tol > 0):
+        raise ValueError(f"--singular-tol must be positive, got {args.singular_tol}")
+    params = load_params(args.params) if args.params else None
+    if args.path in _PRESETS:
+        source = get_experiment(args.path)
+        profile = path_profile(source, params, n_points=args.points, elbow=args.elbow)
+    else:
+        points = read_points(args.path)
+        profile = path_profile(points, params, elbow=args.elbow, source=Path(args.path).stem)
+    wmap = workspace_map(params, resolution=args.resolution, extent=args.extent, elbow=args.elbow)
+    jmap = joint_space_map(params)
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+
+    def save_fig(fig, name: str) -> None:
+        fig.savefig(out / name, dpi=110)
+        files.append(name)
+
+    save_fig(plot_workspace_maps(wmap, paths=profile), "workspace_maps.png")
+    save_fig(plot_joint_space_map(jmap, trajectories=profile).figure, "joint_space_map.png")
+    save_fig(plot_profile(profile), "profile.png")
+    ellipses = plot_manipulability_ellipses(profile, loci=wmap.singular_loci)
+    save_fig(ellipses.figure, "ellipses.png")
+    for obj, name in ((wmap, "workspace_map"), (profile, "profile")):
+        obj.save(out / name)
+        files += [f"{name}.npz", f"{name}.json"]
+
+    prof = profile.summary()
+    inv = profile.minimum("invcondition")
+    singular = inv.value < args.singular_tol
+    summary = {
+        "path": args.path,
+        "params": (params or wmap.params).symbol_values(),
+        "singular": singular,
+        "singular_tol": args.singular_tol,
+        "profile": prof,
+        "workspace_map": wmap.summary(),
+        "files": files + ["summary.json"],
+    }
+    try:
+        text = json.dumps(summary, indent=2, allow_nan=False, ensure_ascii=False)
+    except ValueError:  # pragma: no cover - the analysis already rejects non-finite values
+        raise ValueError("the summary holds a non-finite value") from None
+    atomic_write_text(out / "summary.json", text + "\n")
+    w = profile.minimum("yoshikawa")
+    at = f"t = {w.t:g} s, " if w.t is not None else f"s = {w.s:.4g} m, "
+    print(
+        f"{profile.source}: min w = {w.value:.3g} m² at {at}X = ({w.X[0]:.4f}, {w.X[1]:.4f}) m; "
+        f"min sigma_min/sigma_max = {inv.value:.3g} -> {'SINGULAR' if singular else 'regular'}"
+    )
+    print(f"wrote {len(summary['files'])} files to {out}")
+    return 0

@@ -1,0 +1,60 @@
+import json
+
+import numpy as np
+
+from cobot_design.analysis import ManipulabilityProfile, WorkspaceMap
+from cobot_design.cli import main
+
+
+def test_ellipse_rightmost_point_shows_as_singular(tmp_path, capsys):
+    out = tmp_path / "ellipse"
+    args = ["manipulability", "--path", "ellipse", "--out", str(out), "--resolution", "40"]
+    assert main([*args, "--points", "201"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["singular"] is True
+    w = summary["profile"]["minima"]["yoshikawa"]
+    assert w["value"] < 1e-12 and w["t_s"] == 10.0 and w["X_m"] == [0.55, 0.0]
+    for name in summary["files"]:
+        assert (out / name).is_file(), name
+    assert {"workspace_maps.png", "ellipses.png", "profile.png", "joint_space_map.png"} <= set(
+        summary["files"]
+    )
+    assert WorkspaceMap.load(out / "workspace_map").x.size == 40
+    assert ManipulabilityProfile.load(out / "profile").minimum().index == 100
+    assert "SINGULAR" in capsys.readouterr().out
+
+
+def test_csv_path_and_circle_regular(tmp_path, capsys):
+    X = 0.38 + 0.08 * np.cos(np.linspace(0, 2 * np.pi, 25))
+    Y = -0.20 - 0.08 * np.sin(np.linspace(0, 2 * np.pi, 25))
+    csv = tmp_path / "my_path.csv"
+    csv.write_text("x,y  # metres\n" + "\n".join(f"{x},{y}" for x, y in zip(X, Y, strict=True)))
+    out = tmp_path / "csv"
+    assert (
+        main(["manipulability", "--path", str(csv), "--out", str(out), "--resolution", "20"]) == 0
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["singular"] is False and summary["profile"]["source"] == "my_path"
+    assert summary["profile"]["minima"]["yoshikawa"]["t_s"] is None
+    assert "regular" in capsys.readouterr().out
+
+
+def test_bad_input_errors(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("0.3,0.0\n0.4,0.1\n0.6,0.0\n")
+    base = ["manipulability", "--out", str(tmp_path / "o"), "--resolution", "10"]
+    assert main([*base, "--path", str(bad)]) == 2
+    assert "path point 2 (X = (0.6, 0) m, |X| = 0.6 m) is outside" in capsys.readouterr().err
+    bad.write_text("0.3,0.0\n0.4,abc\n")
+    assert main([*base, "--path", str(bad)]) == 2
+    assert "bad.csv:2: expected two numbers" in capsys.readouterr().err
+    bad.write_text("0.3,0.0,1.0\n")
+    assert main([*base, "--path", str(bad)]) == 2
+    assert "expected two columns" in capsys.readouterr().err
+    bad.write_text("x,y\n")
+    assert main([*base, "--path", str(bad)]) == 2
+    assert "no points" in capsys.readouterr().err
+    assert main([*base, "--path", "nope.csv"]) == 2
+    assert "'nope.csv' is neither" in capsys.readouterr().err
+    assert main([*base, "--path", "circle", "--extent", "0", "0.01", "0", "0.01"]) == 2
+    assert "has no reachable point" in capsys.readouterr().err
