@@ -50,6 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=1e-6,
         help="call the path singular where sigma_min/sigma_max falls below this",
     )
+    p.add_argument("--dpi", type=int, default=110, help="resolution of the PNG figures")
     p.set_defaults(func=run)
 
 
@@ -104,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.singular_tol) and args.singular_tol > 0):
         raise ValueError(f"--singular-tol must be positive, got {args.singular_tol}")
+    if args.dpi < 10:
+        raise ValueError(f"--dpi must be at least 10, got {args.dpi}")
     params = load_params(args.params) if args.params else None
     if args.path in _PRESETS:
         source = get_experiment(args.path)
@@ -119,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     files = []
 
     def save_fig(fig, name: str) -> None:
-        fig.savefig(out / name, dpi=110)
+        fig.savefig(out / name, dpi=args.dpi)
         files.append(name)
 
     save_fig(plot_workspace_maps(wmap, paths=profile), "workspace_maps.png")

@@ -8,7 +8,17 @@ from cobot_design.cli import main
 
 def test_ellipse_rightmost_point_shows_as_singular(tmp_path, capsys):
     out = tmp_path / "ellipse"
-    args = ["manipulability", "--path", "ellipse", "--out", str(out), "--resolution", "40"]
+    args = [
+        "manipulability",
+        "--path",
+        "ellipse",
+        "--out",
+        str(out),
+        "--resolution",
+        "40",
+        "--dpi",
+        "30",
+    ]
     assert main([*args, "--points", "201"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["singular"] is True
@@ -31,7 +41,20 @@ def test_csv_path_and_circle_regular(tmp_path, capsys):
     csv.write_text("x,y  # metres\n" + "\n".join(f"{x},{y}" for x, y in zip(X, Y, strict=True)))
     out = tmp_path / "csv"
     assert (
-        main(["manipulability", "--path", str(csv), "--out", str(out), "--resolution", "20"]) == 0
+        main(
+            [
+                "manipulability",
+                "--path",
+                str(csv),
+                "--out",
+                str(out),
+                "--resolution",
+                "20",
+                "--dpi",
+                "30",
+            ]
+        )
+        == 0
     )
     summary = json.loads((out / "summary.json").read_text())
     assert summary["singular"] is False and summary["profile"]["source"] == "my_path"
