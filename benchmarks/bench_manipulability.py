@@ -1,0 +1,154 @@
+"""A 400 x 400 workspace map of all manipulability measures, against numpy baselines.
+
+Run: ``python benchmarks/bench_manipulability.py [--n 400] [--quick]``. A script, not a
+test: timings depend on the machine. Measured in one run, on the paper's robot (Table 1),
+elbow +1, the default extent (square of half-width 1.05 (L1 + L2)):
+
+- ``workspace_map``: :func:`cobot_design.analysis.workspace_map`, all measures (w,
+  sigma_min/sigma_max, sigma_min, w_d, sigma_max, ellipse angle): vectorised inverse
+  kinematics and one ``Function.map`` call; cold (first call in the process: derivation,
+  Function build) and warm (best of 5).
+- ``numpy loop``: the same grid point by point in Python: closed-form inverse
+  kinematics, textbook J and M of the 2-link arm as numpy arrays, ``np.linalg.svd`` of
+  J, ``det`` and ``inv`` of M. ``--quick`` times a 20,000-point subset and scales it.
+- ``numpy batched``: the same with stacked (n, 2, 2) arrays (``np.linalg.svd`` and
+  ``inv`` broadcast over points): a stronger baseline than the loop, shown for honesty.
+
+Target (issue 6): the map in under 1 s; the ratio to the loop is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import numpy as np
+
+from cobot_design import CobotParams
+from cobot_design.analysis import workspace_map
+
+P = CobotParams()
+
+
+def _grid(n: int) -> np.ndarray:
+    r = 1.05 * (P.L1 + P.L2)
+    x = np.linspace(-r, r, n)
+    return np.stack(np.meshgrid(x, x), axis=-1).reshape(-1, 2)
+
+
+def _jm(q1: float, q2: float) -> tuple[np.ndarray, np.ndarray]:
+    """Textbook J and M of the 2-link arm (inertias about the centres of mass)."""
+    s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q1 + q2), np.cos(q1 + q2)
+    J = np.array([[-P.L1 * s1 - P.L2 * s12, -P.L2 * s12], [P.L1 * c1 + P.L2 * c12, P.L2 * c12]])
+    c2 = np.cos(q2)
+    m11 = P.I1 + P.I2 + P.m1 * P.d1**2 + P.m2 * (P.L1**2 + P.d2**2 + 2 * P.L1 * P.d2 * c2)
+    m12 = P.I2 + P.m2 * (P.d2**2 + P.L1 * P.d2 * c2)
+    m22 = P.I2 + P.m2 * P.d2**2
+    return J, np.array([[m11, m12], [m12, m22]])
+
+
+def numpy_loop(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Per-point Python loop; returns (values (n, 4) with NaN unreachable, seconds)."""
+    out = np.full((len(points), 4), np.nan)
+    t0 = time.perf_counter()
+    for k, (x, y) in enumerate(points):
+        c2 = (x * x + y * y - P.L1**2 - P.L2**2) / (2 * P.L1 * P.L2)
+        if abs(c2) > 1.0 + 1e-12:
+            continue
+        q2 = np.arccos(min(max(c2, -1.0), 1.0))
+        q1 = np.arctan2(y, x) - np.arctan2(P.L2 * np.sin(q2), P.L1 + P.L2 * np.cos(q2))
+        J, M = _jm(q1, q2)
+        s = np.linalg.svd(J, compute_uv=False)
+        K = J @ np.linalg.inv(M)
+        wd = np.sqrt(max(np.linalg.det(K @ K.T), 0.0))
+        out[k] = (s[0] * s[1], s[1] / s[0], s[1], wd)
+    return out, time.perf_counter() - t0
+
+
+def numpy_batched(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """The same, vectorised over points with stacked arrays."""
+    t0 = time.perf_counter()
+    x, y = points[:, 0], points[:, 1]
+    c2 = (x * x + y * y - P.L1**2 - P.L2**2) / (2 * P.L1 * P.L2)
+    ok = np.abs(c2) <= 1.0 + 1e-12
+    q2 = np.arccos(np.clip(c2[ok], -1.0, 1.0))
+    q1 = np.arctan2(y[ok], x[ok]) - np.arctan2(P.L2 * np.sin(q2), P.L1 + P.L2 * np.cos(q2))
+    s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q1 + q2), np.cos(q1 + q2)
+    J = np.empty((q1.size, 2, 2))
+    J[:, 0, 0], J[:, 0, 1] = -P.L1 * s1 - P.L2 * s12, -P.L2 * s12
+    J[:, 1, 0], J[:, 1, 1] = P.L1 * c1 + P.L2 * c12, P.L2 * c12
+    cq = np.cos(q2)
+    M = np.empty_like(J)
+    M[:, 0, 0] = P.I1 + P.I2 + P.m1 * P.d1**2 + P.m2 * (P.L1**2 + P.d2**2 + 2 * P.L1 * P.d2 * cq)
+    M[:, 0, 1] = M[:, 1, 0] = P.I2 + P.m2 * (P.d2**2 + P.L1 * P.d2 * cq)
+    M[:, 1, 1] = P.I2 + P.m2 * P.d2**2
+    s = np.linalg.svd(J, compute_uv=False)
+    K = J @ np.linalg.inv(M)
+    wd = np.sqrt(np.maximum(np.linalg.det(K @ np.swapaxes(K, 1, 2)), 0.0))
+    out = np.full((len(points), 4), np.nan)
+    out[ok] = np.column_stack([s[:, 0] * s[:, 1], s[:, 1] / s[:, 0], s[:, 1], wd])
+    return out, time.perf_counter() - t0
+
+
+def main() -> None:
+    """Run the benchmark and print the timings and ratios."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=400, help="grid points per axis")
+    ap.add_argument("--quick", action="store_true", help="time the loop on a subset")
+    args = ap.parse_args()
+    n = args.n
+    pts = _grid(n)
+    print(f"{platform.processor() or platform.machine()}, Python {platform.python_version()}")
+    print(f"grid {n} x {n} = {n * n} points")
+
+    t0 = time.perf_counter()
+    wmap = workspace_map(resolution=n)
+    cold = time.perf_counter() - t0
+    warm = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        wmap = workspace_map(resolution=n)
+        warm.append(time.perf_counter() - t0)
+    best = min(warm)
+    inner = wmap.compute_time
+    print(f"workspace_map   cold {cold:7.3f} s (derivation, Function build, evaluation)")
+    print(
+        f"workspace_map   warm {best:7.3f} s best of 5 (IK + map call {inner:.3f} s; "
+        f"the rest is the singular loci and bookkeeping)"
+    )
+    print(
+        f"  target < 1 s: {'met' if best < 1.0 else 'MISSED'} "
+        f"({int(wmap.reachable.sum())} reachable points)"
+    )
+
+    if args.quick:
+        sub = pts[:: max(1, len(pts) // 20000)]
+        _, t_sub = numpy_loop(sub)
+        t_loop = t_sub * len(pts) / len(sub)
+        loop_vals = None
+        print(f"numpy loop      {t_loop:7.3f} s (timed on {len(sub)} points, scaled)")
+    else:
+        loop_vals, t_loop = numpy_loop(pts)
+        print(f"numpy loop      {t_loop:7.3f} s")
+    batch_vals, t_batch = numpy_batched(pts)
+    print(f"numpy batched   {t_batch:7.3f} s")
+    print(f"ratio numpy loop / workspace_map warm:    {t_loop / best:7.1f} x")
+    print(f"ratio numpy batched / workspace_map warm: {t_batch / best:7.2f} x")
+
+    names = ("yoshikawa", "invcondition", "minsingular", "dynamic")
+    ours = np.column_stack([wmap.values[k].ravel() for k in names])
+    for label, ref in (("loop", loop_vals), ("batched", batch_vals)):
+        if ref is None:
+            continue
+        same_mask = np.array_equal(np.isnan(ref[:, 0]), np.isnan(ours[:, 0]))
+        ok = ~np.isnan(ours[:, 0])
+        rel = np.max(np.abs(ref[ok] - ours[ok]) / np.max(np.abs(ours[ok]), axis=0), axis=0)
+        print(
+            f"agreement with numpy {label}: same mask {same_mask}; max |diff| / max per measure "
+            + ", ".join(f"{k} {r:.1e}" for k, r in zip(names, rel, strict=True))
+        )
+
+
+if __name__ == "__main__":
+    main()
