@@ -227,7 +227,7 @@ def manipulability_function(
     --------
     >>> f = manipulability_function()
     >>> round(float(f(q=[0.3, 1.2])["yoshikawa"]), 6)  # L1 L2 sin(1.2)
-    0.068601
+    0.068598
     """
     _, f_p, f, _ = _functions(_as_params(params), _check_eps(eps))
     return f_p if parametric else f

@@ -157,3 +157,12 @@ def test_singular_loci_come_from_the_derivation():
 def test_bad_inputs(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_docstring_examples_hold():
+    import doctest
+
+    from cobot_design.analysis import manipulability as module
+
+    result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted >= 3 and result.failed == 0
