@@ -161,8 +161,9 @@ def test_bad_inputs(call, match):
 
 def test_docstring_examples_hold():
     import doctest
+    import importlib
 
-    from cobot_design.analysis import manipulability as module
-
+    # the package exports the function manipulability, which shadows the module name
+    module = importlib.import_module("cobot_design.analysis.manipulability")
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted >= 3 and result.failed == 0
