@@ -5,6 +5,18 @@ Layers, imports pointing down only: ``params`` -> ``symbolic`` -> ``codegen`` ->
 """
 
 from ._version import __version__
+from .analysis import (
+    JointSpaceMap,
+    ManipulabilityProfile,
+    WorkspaceMap,
+    joint_space_map,
+    manipulability,
+    manipulability_function,
+    manipulability_measures,
+    path_profile,
+    trajectory_profile,
+    workspace_map,
+)
 from .codegen import sympy_to_casadi
 from .model import NumericModel, numeric_model
 from .params import (
@@ -30,4 +42,14 @@ __all__ = [
     "sympy_to_casadi",
     "NumericModel",
     "numeric_model",
+    "JointSpaceMap",
+    "ManipulabilityProfile",
+    "WorkspaceMap",
+    "joint_space_map",
+    "manipulability",
+    "manipulability_function",
+    "manipulability_measures",
+    "path_profile",
+    "trajectory_profile",
+    "workspace_map",
 ]

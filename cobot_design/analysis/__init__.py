@@ -23,13 +23,25 @@ from .manipulability_maps import (
     trajectory_profile,
     workspace_map,
 )
-from .manipulability_plots import (
-    plot_joint_space_map,
-    plot_manipulability_ellipses,
-    plot_profile,
-    plot_workspace_map,
-    plot_workspace_maps,
+
+# The plots import matplotlib, so they load on first use (PEP 562): ``import
+# cobot_design`` stays light for scripts and the CLI that never plot.
+_PLOTS = (
+    "plot_joint_space_map",
+    "plot_manipulability_ellipses",
+    "plot_profile",
+    "plot_workspace_map",
+    "plot_workspace_maps",
 )
+
+
+def __getattr__(name: str):
+    """Load the plotting functions of :mod:`.manipulability_plots` on first access."""
+    if name in _PLOTS:
+        from . import manipulability_plots
+
+        return getattr(manipulability_plots, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "DEFAULT_EPS",
