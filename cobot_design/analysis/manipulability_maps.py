@@ -683,7 +683,9 @@ def path_profile(
         except (TypeError, ValueError):
             raise ValueError("path points must be numeric, shape (n, 2), in m") from None
         source_default = "points"
-        times = None if t is None else _as_times(t, X.shape[0] if X.ndim == 2 else -1)
+        if X.ndim != 2 or X.shape[-1:] != (2,):
+            raise ValueError(f"path points must have shape (n, 2), got {X.shape}")
+        times = None if t is None else _as_times(t, X.shape[0])
     elif callable(getattr(path, "X_d", None)):
         source_default = str(getattr(path, "name", type(path).__name__))
         if t is None:

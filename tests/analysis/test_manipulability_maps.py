@@ -156,6 +156,10 @@ def test_path_profile_names_the_first_point_outside_the_workspace():
         path_profile([[0.3, 0.0], [np.nan, 0.0]])
     with pytest.raises(ValueError, match=r"shape \(n, 2\)"):
         path_profile(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"shape \(n, 2\)"):
+        path_profile([0.3, 0.0], t=[0.0])
+    with pytest.raises(ValueError, match="one time per point"):
+        path_profile([[0.3, 0.0], [0.31, 0.0]], t=[0.0])
     with pytest.raises(ValueError, match="X_d"):
         path_profile(42)
     with pytest.raises(ValueError, match="N = 2"):

@@ -81,3 +81,11 @@ def test_bad_input_errors(tmp_path, capsys):
     assert "'nope.csv' is neither" in capsys.readouterr().err
     assert main([*base, "--path", "circle", "--extent", "0", "0.01", "0", "0.01"]) == 2
     assert "has no reachable point" in capsys.readouterr().err
+    three = tmp_path / "chain3.toml"
+    three.write_text(
+        "[chain]\n"
+        + "[[chain.links]]\nlength = 0.3\ncom = 0.1\nmass = 1.0\ninertia = 0.01\n" * 3
+        + "[[chain.gears]]\nring_radius = 0.03\nsun_radius = 0.0075\n" * 2
+    )
+    assert main([*base, "--path", "circle", "--params", str(three)]) == 2
+    assert "closed-form inverse kinematics of N = 2 links, got N = 3" in capsys.readouterr().err
