@@ -43,6 +43,7 @@ def __getattr__(name: str):
         return getattr(manipulability_plots, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+
 __all__ = [
     "DEFAULT_EPS",
     "MEASURE_LABELS",
