@@ -98,7 +98,7 @@ class _Translator:
             return None  # consumed by its Piecewise
         if e.is_Symbol:
             raise ValueError(f"symbol {e} has no CasADi value in the mapping")
-        if e.is_Number or e in (sp.pi, sp.E) or e.is_NumberSymbol:
+        if e.is_Number or e.is_NumberSymbol or e is sp.I:
             if not e.is_real:
                 raise UnsupportedSymPyError(f"non-real number {e} is not supported")
             return float(e)
