@@ -21,9 +21,14 @@ __all__ = ["NumericModel", "numeric_model"]
 def _as_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     """Validate a numeric argument: numeric, finite, of the given shape."""
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested sequences
         raise ValueError(f"{name} must be numeric, got {value!r}") from None
+    # only booleans, integers and reals: numpy would turn None into NaN and the string
+    # "1.5" into 1.5 silently, and drop the imaginary part of complex numbers
+    if raw.dtype.kind not in "biuf":
+        raise ValueError(f"{name} must be numeric (real numbers), got {value!r}")
+    arr = raw.astype(float)
     if arr.shape != shape:
         if arr.size == int(np.prod(shape)) and arr.ndim <= 2 and len(shape) == 1:
             arr = arr.reshape(shape)  # accept column or row vectors
