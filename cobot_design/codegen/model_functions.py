@@ -24,6 +24,7 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -34,6 +35,7 @@ from .sympy_to_casadi import sympy_to_casadi
 
 __all__ = [
     "ModelFunctions",
+    "bind_parameters",
     "build_model_functions",
     "model_functions_for",
     "parameter_names",
@@ -150,6 +152,41 @@ def build_model_functions(model: SymbolicModel) -> ModelFunctions:
         "manipulability_sq", [q, p], [tr(model.manipulability_sq)], ["q", "p"], ["w2"]
     )
     return ModelFunctions(n_links=n, n_gears=g, param_names=names, functions=fns)
+
+
+def bind_parameters(f: ca.Function, p: Sequence[float]) -> ca.Function:
+    """Return ``f`` with its last input, the parameter vector ``p``, fixed to numbers.
+
+    The result has the same name, the other inputs (same names and shapes) and the same
+    outputs; an SX Function stays SX, so the constants fold into the expression graph
+    and into exported C code.
+
+    Parameters
+    ----------
+    f : casadi.Function
+        A model Function whose last input is ``p`` (see :class:`ModelFunctions`).
+    p : sequence of float
+        Parameter values, ordered as :func:`parameter_names`.
+
+    Returns
+    -------
+    casadi.Function
+
+    Raises
+    ------
+    ValueError
+        If ``f``'s last input is not ``p`` or ``p`` has the wrong length.
+    """
+    if f.n_in() == 0 or f.name_in(f.n_in() - 1) != "p":
+        raise ValueError(f"function {f.name()!r} has no parameter input 'p' to bind")
+    n_p = f.numel_in(f.n_in() - 1)
+    values = ca.DM([float(v) for v in p])
+    if values.numel() != n_p:
+        raise ValueError(f"p must have {n_p} entries for {f.name()!r}, got {values.numel()}")
+    sym = ca.SX if f.is_a("SXFunction") else ca.MX
+    ins = [sym.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in() - 1)]
+    outs = f.call([*ins, values])
+    return ca.Function(f.name(), ins, outs, f.name_in()[:-1], f.name_out())
 
 
 @lru_cache(maxsize=8)

@@ -12,7 +12,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..codegen.model_functions import model_functions_for
+from ..codegen.model_functions import bind_parameters, model_functions_for
 from ..params import ChainParams, CobotParams
 
 __all__ = ["NumericModel", "numeric_model"]
@@ -95,10 +95,7 @@ class NumericModel:
                 f"unknown model function {name!r}; available: {sorted(self._fns.functions)}"
             )
         if name not in self._bound:
-            f = self._fns[name]
-            ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in() - 1)]
-            outs = f.call([*ins, ca.DM(self.p)])
-            self._bound[name] = ca.Function(name, ins, outs, f.name_in()[:-1], f.name_out())
+            self._bound[name] = bind_parameters(self._fns[name], self.p)
         return self._bound[name]
 
     # -- numpy API ---------------------------------------------------------------------

@@ -1,11 +1,10 @@
 """NumericModel (CasADi) vs SymPy lambdify, invariants, input validation, sensitivities.
 
-Tolerances. Matrices and kinematics: ``|a - b| <= 1e-12 * max(1, |b|)`` elementwise (a
-few dozen double operations on values of order 1; observed differences ~1e-16).
-Constrained dynamics: the same criterion after scaling by the largest entry of the
-reference vector, i.e. ``|a - b| <= 1e-12 * max(1, max|b|)``: ddq is a solution of a
-linear system, so its error is relative to the solution's norm, not to each entry
-(an entry near zero inherits the error of the others). Points: fixed seeds.
+Tolerance: ``|a - b| <= 1e-12 * max(1, |b|)`` elementwise, ``b`` the SymPy value (a few
+dozen double operations on values of order 1; observed differences ~1e-16, and for the
+constrained dynamics, referenced by a LAPACK solve of the saddle-point system, at most
+7e-14 over 2000 points). Invariant residuals are scaled by their largest term (below).
+Points: fixed seeds.
 """
 
 import casadi as ca
@@ -36,11 +35,10 @@ CHAIN3 = ChainParams(
 ROBOTS = {"paper": CobotParams(), "chain3": CHAIN3}
 
 
-def _close(a, b, scale=None):
+def _close(a, b):
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     assert a.shape == b.shape, (a.shape, b.shape)
-    s = np.maximum(1.0, np.abs(b)) if scale is None else max(1.0, scale)
-    return bool(np.all(np.abs(a - b) <= RTOL * s))
+    return bool(np.all(np.abs(a - b) <= RTOL * np.maximum(1.0, np.abs(b))))
 
 
 @pytest.fixture(scope="module", params=list(ROBOTS), ids=list(ROBOTS))
@@ -67,8 +65,7 @@ def test_every_method_matches_sympy(robot):
             want = ref(*args)
             assert len(got) == len(want)
             for a, b in zip(got, want, strict=True):
-                scale = float(np.max(np.abs(b))) if name == "constrained_dynamics" else None
-                assert _close(a, b, scale), f"{name} at {args}: {a} vs {b}"
+                assert _close(a, b), f"{name} at {args}: {a} vs {b}"
 
 
 def test_constrained_dynamics_satisfy_gear_and_eom(robot):
@@ -86,7 +83,7 @@ def test_constrained_dynamics_satisfy_gear_and_eom(robot):
         F = rng.uniform(-30, 30, 2)
         ddq, lam = model.constrained_dynamics(q, dq, w_s, dw_s, F)
         # index-reduced gear constraint A ddq = S dw_s (derivations/ "Constrained
-        # equations of motion"); the terms are of size |S dw_s| ~ 4 N m... scale by it
+        # equations of motion"), relative to the size of S dw_s
         scale = max(1.0, float(np.max(np.abs(S @ dw_s))))
         assert np.all(np.abs(A @ ddq - S @ dw_s) <= RTOL * scale)
         # EOM residual M ddq + C dq + B dq - A^T lam - J^T F = 0 (Eq. 1); its terms are
