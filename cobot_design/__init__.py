@@ -5,7 +5,7 @@ Layers, imports pointing down only: ``params`` -> ``symbolic`` -> ``codegen`` ->
 """
 
 from ._version import __version__
-from .codegen import sympy_to_casadi
+from .codegen import CExport, export_c, sympy_to_casadi
 from .model import NumericModel, numeric_model
 from .params import (
     ChainParams,
@@ -28,6 +28,8 @@ __all__ = [
     "SymbolicModel",
     "derive",
     "sympy_to_casadi",
+    "CExport",
+    "export_c",
     "NumericModel",
     "numeric_model",
 ]
