@@ -37,3 +37,46 @@ def test_derive_bad_params_file(tmp_path, capsys):
 def test_derive_bad_links(tmp_path, capsys):
     assert main(["derive", "--links", "0", "--out", str(tmp_path)]) == 2
     assert "--links must be positive" in capsys.readouterr().err
+
+
+def test_export_c_defaults(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["export-c", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert f"wrote {out / 'cobot_model.c'}" in text
+    assert "constrained_dynamics: arg[5] res[2] iw[0] w[0]" in text
+    assert {p.name for p in out.iterdir()} == {
+        "cobot_model.c", "cobot_model.h", "main.c", "Makefile", "README.md"
+    }  # fmt: skip
+
+
+def test_export_c_options(tmp_path, capsys):
+    params = tmp_path / "robot.toml"
+    params.write_text("[cobot]\nL1 = 0.4\n")
+    args = ["export-c", "--out", str(tmp_path / "c"), "--functions", "mass_matrix",
+            "jacobian", "--params", str(params), "--name", "arm", "--prefix", "arm_",
+            "--params-as-input", "--int-type", "int", "--no-example"]  # fmt: skip
+    assert main(args) == 0
+    assert {p.name for p in (tmp_path / "c").iterdir()} == {"arm.c", "arm.h"}
+    hdr = (tmp_path / "c" / "arm.h").read_text()
+    assert "int arm_mass_matrix(" in hdr and "int arm_jacobian(" in hdr
+    assert "L1 = 0.4" in hdr and "#define casadi_int int" in hdr
+
+
+def test_export_c_list(capsys):
+    assert main(["export-c", "--list"]) == 0
+    names = capsys.readouterr().out.split()
+    assert "constrained_dynamics" in names and "jacobian_det" in names
+
+
+def test_export_c_bad_function(tmp_path, capsys):
+    assert main(["export-c", "--out", str(tmp_path), "--functions", "inverse"]) == 2
+    err = capsys.readouterr().err
+    assert "export-c: error: unknown model function 'inverse'; available" in err
+
+
+def test_export_c_out_is_a_file(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("")
+    assert main(["export-c", "--out", str(f)]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
