@@ -116,15 +116,17 @@ def build_model_functions(model: SymbolicModel) -> ModelFunctions:
 
     # Index-reduced constrained dynamics (module docstring; derivations/ "Constrained
     # equations of motion"): A is constant, so A ddq = S dw_s keeps A dq = S w_s.
+    # One elimination of M serves both right-hand sides [h, A^T] (for N = 2 this saves
+    # building det M twice: 99 -> 92 instructions).
     h = J.T @ F - C @ dq - B @ dq
-    Minv_h = ca.solve(M, h)
     if g:
-        Minv_At = ca.solve(M, A.T)
+        X_sol = ca.solve(M, ca.horzcat(h, A.T))
+        Minv_h, Minv_At = X_sol[:, 0], X_sol[:, 1:]
         lam = ca.solve(A @ Minv_At, S @ dw_s - A @ Minv_h)
         ddq = Minv_h + Minv_At @ lam
     else:
         lam = ca.SX(0, 1)
-        ddq = Minv_h
+        ddq = ca.solve(M, h)
 
     fns = {
         "mass_matrix": ca.Function("mass_matrix", [q, p], [M], ["q", "p"], ["M"]),

@@ -255,3 +255,15 @@ def test_three_link_chain():
     ddq, lam = m.constrained_dynamics([0.1, 0.2, 0.3], [0.1, 0.0, -0.1], [0, 0], [1, 2], [0, 0])
     assert ddq.shape == (3,) and lam.shape == (2,)
     np.testing.assert_allclose(A @ ddq, S @ [1, 2], rtol=0, atol=1e-14)
+
+
+def test_single_link_without_gear():
+    # N = 1: no gear, ddq = (J^T F - b dq) / (m d^2 + I)
+    link = LinkParams(0.5, 0.2, 2.0, 0.01, 0.003)
+    m = numeric_model(ChainParams((link,), ()))
+    q, dq, F = 0.4, -1.5, np.array([3.0, -2.0])
+    ddq, lam = m.constrained_dynamics([q], [dq], [], [], F)
+    JtF = 0.5 * (-np.sin(q) * F[0] + np.cos(q) * F[1])
+    expected = (JtF - 0.003 * dq) / (2.0 * 0.2**2 + 0.01)
+    assert lam.shape == (0,)
+    assert abs(ddq[0] - expected) <= RTOL * max(1.0, abs(expected))
