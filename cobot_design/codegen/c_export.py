@@ -225,12 +225,16 @@ def _check_dense(f: ca.Function) -> None:
 
 
 def _example_inputs(f: ca.Function) -> list[list[float]]:
-    """Deterministic example inputs, exact in binary: ``((5 k + 3) mod 17 - 8) / 8``."""
+    """Deterministic example inputs, exact in binary and never 0: ``((7 k + 5) mod 13 - 6.5) / 4``.
+
+    For the paper's robot this gives q = (-0.375, 1.375) rad: away from the singular
+    configurations q2 = 0, pi, so every model output is non-trivial.
+    """
     out, k = [], 0
     for i in range(f.n_in()):
         vals = []
         for _ in range(f.numel_in(i)):
-            vals.append(((5 * k + 3) % 17 - 8) / 8)
+            vals.append(((7 * k + 5) % 13 - 6.5) / 4)
             k += 1
         out.append(vals)
     return out
@@ -435,9 +439,9 @@ def _parameter_note(params: CobotParams | ChainParams, bound: bool) -> str:
     order = model_functions_for(params.n_links).param_names
     robot = "the paper's robot (Table 1)" if isinstance(params, CobotParams) else params.name
     if bound:
-        items = ", ".join(f"{k} = {values[k]!r}" for k in order)
+        items = ", ".join(f"{k}={values[k]!r}" for k in order)
         return f"Model of {robot}; parameters compiled in as constants: {items}."
-    defaults = ", ".join(f"{k} = {values[k]!r}" for k in order)
+    defaults = ", ".join(f"{k}={values[k]!r}" for k in order)
     return (
         f"Model of {robot}; model functions take the parameter vector p as their last "
         f"input, ordered {', '.join(order)} (values of this robot: {defaults})."

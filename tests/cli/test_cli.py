@@ -60,7 +60,7 @@ def test_export_c_options(tmp_path, capsys):
     assert {p.name for p in (tmp_path / "c").iterdir()} == {"arm.c", "arm.h"}
     hdr = (tmp_path / "c" / "arm.h").read_text()
     assert "int arm_mass_matrix(" in hdr and "int arm_jacobian(" in hdr
-    assert "L1 = 0.4" in hdr and "#define casadi_int int" in hdr
+    assert "L1=0.4" in hdr and "#define casadi_int int" in hdr
 
 
 def test_export_c_list(capsys):

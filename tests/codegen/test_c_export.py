@@ -99,7 +99,7 @@ def test_files_and_header(exported):
     for f in exported.functions:
         assert f"| `{f.name}` |" in readme
         assert f"int {f.name}(const casadi_real** arg" in hdr
-    assert "r_s = 0.0075" in hdr and "r_s = 0.0075" in readme  # the compiled-in values
+    assert "r_s=0.0075" in hdr and "r_s=0.0075" in readme  # the compiled-in values
 
 
 def test_work_sizes_documented_and_true(exported, clib):
