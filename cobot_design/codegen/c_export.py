@@ -318,6 +318,8 @@ def _main_c(
         f = info.name
         lines.append(f"static int run_{f}(void) {{")
         for i, (iname, r, c) in enumerate(info.inputs):
+            if r * c == 0:  # an empty input (e.g. no gear): its pointer stays null
+                continue
             vals = ", ".join(repr(v) for v in inputs[f][i])
             lines.append(f"  static const casadi_real in{i}[{r * c}] = {{{vals}}}; /* {iname} */")
         for j, (oname, r, c) in enumerate(info.outputs):
@@ -328,7 +330,7 @@ def _main_c(
             f"  static casadi_int iw[AT_LEAST_1({f}_SZ_IW)];",
             f"  static casadi_real w[AT_LEAST_1({f}_SZ_W)];",
         ]
-        lines += [f"  arg[{i}] = in{i};" for i in range(len(info.inputs))]
+        lines += [f"  arg[{i}] = in{i};" for i, (_, r, c) in enumerate(info.inputs) if r * c]
         lines += [f"  res[{j}] = out{j};" for j in range(len(info.outputs))]
         lines.append(f"  if ({f}(arg, res, iw, w, 0) != 0) return 1;")
         for j, (oname, r, c) in enumerate(info.outputs):

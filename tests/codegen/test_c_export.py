@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cobot_design import CobotParams, export_c, numeric_model
+from cobot_design import ChainParams, CobotParams, GearParams, LinkParams, export_c, numeric_model
 from cobot_design.codegen import model_function_names
 from tests._sympy_reference import random_inputs, sympy_reference
 
@@ -154,33 +154,52 @@ def test_c_matches_casadi_and_sympy_at_1000_points(clib):
             _assert_close(c_all[j], sp_all[j], f"{name}.{oname} C vs SymPy")
 
 
-@needs_cc
-@pytest.mark.skipif(shutil.which("make") is None, reason="`make` is not on PATH")
-def test_example_builds_with_makefile_and_runs(exported, tmp_path):
-    work = tmp_path / "example"
-    shutil.copytree(exported.out_dir, work)
+def _build_and_run_example(out, model, work):
+    """Copy the export to ``work``, ``make`` it, run ./example, compare with ``model``."""
+    shutil.copytree(out.out_dir, work)
     build = subprocess.run(
         ["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)}"], cwd=work, capture_output=True,
         text=True,
     )  # fmt: skip
     assert build.returncode == 0, build.stdout + build.stderr
-    assert (work / "libcobot_model.a").is_file() and (work / "libcobot_model.so").is_file()
+    assert (work / f"lib{out.name}.a").is_file() and (work / f"lib{out.name}.so").is_file()
     run = subprocess.run(["./example"], cwd=work, capture_output=True, text=True, check=True)
     printed = {}
     for line in run.stdout.splitlines():
-        fn, out, *vals = line.split()
-        printed[(fn, out)] = np.array([float(v) for v in vals])
-    model = numeric_model()
-    for info in exported.functions:
+        fn, oname, *vals = line.split()
+        printed[(fn, oname)] = np.array([float(v) for v in vals])
+    for info in out.functions:
         f = model.function(info.name)
-        outs = _eval(f, exported.example_inputs[info.name])
+        outs = _eval(f, [np.reshape(x, -1) for x in out.example_inputs[info.name]])
         for (oname, _, _), want in zip(info.outputs, outs, strict=True):
             got = printed.pop((info.name, oname))
-            _assert_close(got, np.array(want).ravel(order="F"), f"example {info.name}")
+            _assert_close(got, want.ravel(order="F"), f"example {info.name}.{oname}")
     assert not printed
     # clean removes everything the build made
     subprocess.run(["make", "clean"], cwd=work, check=True, capture_output=True)
-    assert {p.name for p in work.iterdir()} == {p.name for p in exported.files}
+    assert {p.name for p in work.iterdir()} == {p.name for p in out.files}
+
+
+needs_make = pytest.mark.skipif(shutil.which("make") is None, reason="`make` is not on PATH")
+
+
+@needs_cc
+@needs_make
+def test_example_builds_with_makefile_and_runs(exported, tmp_path):
+    _build_and_run_example(exported, numeric_model(), tmp_path / "example")
+
+
+@needs_cc
+@needs_make
+@pytest.mark.parametrize("n_links", [1, 3])
+def test_other_chains_export_and_run(n_links, tmp_path):
+    # N = 1 has empty gear inputs/outputs (w_s, dw_s, lambda, A, S): must stay valid C99
+    links = tuple(LinkParams(0.3 - 0.05 * i, 0.1, 1.0, 0.01) for i in range(n_links))
+    gears = tuple(GearParams(0.03, 0.01) for _ in range(n_links - 1))
+    params = ChainParams(links, gears, name=f"chain{n_links}")
+    out = export_c(out_dir=tmp_path / "out", params=params)
+    assert [f.name for f in out.functions] == model_function_names(params)
+    _build_and_run_example(out, numeric_model(params), tmp_path / "example")
 
 
 @needs_cc
@@ -272,3 +291,14 @@ def test_export_is_deterministic(tmp_path):
     b = export_c(out_dir=tmp_path / "b")
     for fa, fb in zip(a.files, b.files, strict=True):
         assert fa.read_bytes() == fb.read_bytes(), fa.name
+
+
+def test_heap_allocating_code_is_refused(tmp_path, monkeypatch):
+    # No model function allocates; pretend the generated function body casadi_f0
+    # were an allocator, to check that the refusal names it and writes nothing.
+    from cobot_design.codegen import c_export
+
+    monkeypatch.setattr(c_export, "_HEAP", re.compile(r"\b(casadi_f0)\s*\("))
+    with pytest.raises(ValueError, match="calls casadi_f0: it would allocate heap memory"):
+        export_c("mass_matrix", tmp_path / "h")
+    assert not (tmp_path / "h").exists()
