@@ -17,7 +17,7 @@ from .analysis import (
     trajectory_profile,
     workspace_map,
 )
-from .codegen import sympy_to_casadi
+from .codegen import CExport, export_c, sympy_to_casadi
 from .model import NumericModel, numeric_model
 from .params import (
     ChainParams,
@@ -40,6 +40,8 @@ __all__ = [
     "SymbolicModel",
     "derive",
     "sympy_to_casadi",
+    "CExport",
+    "export_c",
     "NumericModel",
     "numeric_model",
     "JointSpaceMap",
