@@ -5,8 +5,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from .base import Controller
+from .classical import CartesianBaseline, ClassicalController, DampedLeastSquaresBaseline
 from .hold_ratio import HoldRatio
 from .testing import PrescribedSpeed, ProportionalRatio
+from .velocity_ratio import VelocityRatioController
 
 __all__ = ["CONTROLLERS", "get_controller", "register_controller"]
 
@@ -15,6 +17,13 @@ CONTROLLERS: dict[str, Callable[[], Controller]] = {
     HoldRatio.name: HoldRatio,
     PrescribedSpeed.name: PrescribedSpeed,
     ProportionalRatio.name: ProportionalRatio,
+    # the paper's two controllers (Eq. 10; Eqs. 2-3) and the baselines of DESIGN.md 4.4
+    "velocity-ratio": VelocityRatioController,
+    "velocity-ratio-as-printed": lambda: VelocityRatioController(form="as-printed"),
+    "velocity-ratio-no-omega": lambda: VelocityRatioController(use_omega=False),
+    "classical": ClassicalController,
+    "cartesian": CartesianBaseline,
+    "cartesian-dls": DampedLeastSquaresBaseline,
 }
 
 

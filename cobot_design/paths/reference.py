@@ -160,9 +160,7 @@ class JointPath:
             hi = np.minimum(hi, self.curve.s1)
         return (self.q(hi) - self.q(lo)) / (hi - lo)[..., None]
 
-    def time_indexed(
-        self, t: np.ndarray, pace: float = 1.0
-    ) -> dict[str, np.ndarray]:
+    def time_indexed(self, t: np.ndarray, pace: float = 1.0) -> dict[str, np.ndarray]:
         """Reference at times ``t`` for the traversal ``s(t) = s0 + pace rate t``.
 
         Returns

@@ -85,8 +85,9 @@ class CompiledFunction:
             loc.res = (ctypes.c_void_p * max(self._sz[1], 1))()
         return loc
 
-    def __call__(self, *inputs: np.ndarray, out: dict[int, np.ndarray] | None = None
-                 ) -> list[np.ndarray]:
+    def __call__(
+        self, *inputs: np.ndarray, out: dict[int, np.ndarray] | None = None
+    ) -> list[np.ndarray]:
         """Evaluate.
 
         Inputs are float arrays holding each input in column-major order (a C-ordered
@@ -109,8 +110,9 @@ class CompiledFunction:
                 o = np.empty((shape[1], shape[0]))
             elif not (o.flags.c_contiguous and o.size == shape[0] * shape[1]
                       and o.dtype == np.float64):  # fmt: skip
-                raise ValueError(f"out[{j}] must be a C-contiguous float array of "
-                                 f"{shape[0] * shape[1]} entries")
+                raise ValueError(
+                    f"out[{j}] must be a C-contiguous float array of {shape[0] * shape[1]} entries"
+                )
             outs.append(o)
             loc.res[j] = o.ctypes.data
         rc = self._entry(loc.arg, loc.res, loc.iw.ctypes.data, loc.w.ctypes.data, 0)

@@ -137,8 +137,14 @@ HUMANS: dict[str, Human] = {
     "biased-leader": Human("biased-leader", bias=(0.5, 0.0)),
     "slow-leader": Human("slow-leader", pace=0.8),
     "fast-leader": Human("fast-leader", pace=1.25),
-    "noisy-pusher": Human("noisy-pusher", stiffness=0.0, damping=0.0, hand_damping=30.0,
-                          push_force=0.5, noise_std=1.0),  # fmt: skip
+    "noisy-pusher": Human(
+        "noisy-pusher",
+        stiffness=0.0,
+        damping=0.0,
+        hand_damping=30.0,
+        push_force=0.5,
+        noise_std=1.0,
+    ),  # fmt: skip
 }
 
 

@@ -314,11 +314,11 @@ class Simulator:
             return K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * tangent + bias + noise
 
         def rhs(x: ca.SX, tau: ca.SX):
-            qq, dqq = x[0:n], x[n:2 * n]
-            xm = x[2 * n:2 * n + g * nm]
+            qq, dqq = x[0:n], x[n : 2 * n]
+            xm = x[2 * n : 2 * n + g * nm]
             w_s, dws, dxm, lim = [], [], [], []
             for k in range(g):
-                xk = xm[k * nm:(k + 1) * nm]
+                xk = xm[k * nm : (k + 1) * nm]
                 dxk, dwk, lk = self.motor.derivative(xk, u[k], a_max)
                 w_s.append(self.motor.speed(xk))
                 dws.append(dwk)
@@ -346,8 +346,8 @@ class Simulator:
             k4, _ = rhs(x + h * k3, tau + h)
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             tau = tau + h
-        q_n, dq_n = x[0:n], x[n:2 * n]
-        xm_n, E_n = x[2 * n:2 * n + g * nm], x[2 * n + g * nm:]
+        q_n, dq_n = x[0:n], x[n : 2 * n]
+        xm_n, E_n = x[2 * n : 2 * n + g * nm], x[2 * n + g * nm :]
 
         z_next = ca.vertcat(q_n, dq_n, xm_n, u, q_meas, xf_next, mem_next, s_r, s_h, E_n)
         w_s0 = first["w_s"]
@@ -356,9 +356,29 @@ class Simulator:
         else:
             det_J = ca.sqrt(fns["manipulability_sq"](q, p))
         y = ca.vertcat(
-            q, dq, q_meas, dq_meas, w_s0, w_cmd, u, X, X_d, dX_d, q_d, dq_d, first["F"],
-            first["lam"], A @ dq - S @ w_s0, det_J, path_error, s_h, s_r, sat_speed,
-            ca.mmax(first["lim"]), z["E"], fns["kinetic_energy"](q, dq, p),
+            q,
+            dq,
+            q_meas,
+            dq_meas,
+            w_s0,
+            w_cmd,
+            u,
+            X,
+            X_d,
+            dX_d,
+            q_d,
+            dq_d,
+            first["F"],
+            first["lam"],
+            A @ dq - S @ w_s0,
+            det_J,
+            path_error,
+            s_h,
+            s_r,
+            sat_speed,
+            ca.mmax(first["lim"]),
+            z["E"],
+            fns["kinetic_energy"](q, dq, p),
         )
         assert z_next.numel() == self.z.size and y.numel() == self.y.size
         outs = [z_next, y]
@@ -426,15 +446,15 @@ class Simulator:
         diverged = None
         n_valid = n
         for i in range(n_chunks):
-            block = np.ascontiguousarray(seq[i * K:(i + 1) * K])
+            block = np.ascontiguousarray(seq[i * K : (i + 1) * K])
             if self.compiled is not None:
-                z_f, y = self.compiled(z, c, block, out={1: logs[i * K:(i + 1) * K]})
+                z_f, y = self.compiled(z, c, block, out={1: logs[i * K : (i + 1) * K]})
                 z = z_f.ravel()
             else:
                 z_f, y = self.chunk_function(z, c, block.T)
                 z = np.array(z_f).ravel()
                 y = np.array(y).T
-                logs[i * K:(i + 1) * K] = y
+                logs[i * K : (i + 1) * K] = y
             if np.isfinite(y).all() and np.abs(y[:, sl_dq]).max() <= max_joint_speed:
                 flag = None
             else:
@@ -478,8 +498,14 @@ def get_simulator(
     backend: Backend,
 ) -> Simulator:
     """Return a cached :class:`Simulator` for this structure (built on first use)."""
-    ctrl_key = repr((type(controller).__module__, type(controller).__qualname__,
-                     controller.name, sorted((k, repr(v)) for k, v in vars(controller).items())))
+    ctrl_key = repr(
+        (
+            type(controller).__module__,
+            type(controller).__qualname__,
+            controller.name,
+            sorted((k, repr(v)) for k, v in vars(controller).items()),
+        )
+    )
     jp_key = None
     if reference == "path" and joint_path is not None:
         jp_key = hashlib.sha256(joint_path.q_grid.tobytes() + joint_path.dq_grid.tobytes()

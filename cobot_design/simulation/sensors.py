@@ -186,7 +186,7 @@ class Sensors:
             return q_meas, v, xf
         xs, ys = [], []
         for j in range(n):
-            x_j = Ad @ xf[j * nf:(j + 1) * nf] + Bd * v[j]
+            x_j = Ad @ xf[j * nf : (j + 1) * nf] + Bd * v[j]
             xs.append(x_j)
             ys.append((Cd @ x_j)[0])
         return q_meas, ca.vertcat(*ys), ca.vertcat(*xs)

@@ -206,8 +206,13 @@ def prepare(
     ck = _curve_key(curve)
     jp_key = (ck, repr(model.params), elbow, through_boundary,
               None if q_hint is None else tuple(q_hint))  # fmt: skip
-    jp = _cached(_PATHS, jp_key, lambda: joint_path(
-        curve, model.params, elbow=elbow, through_boundary=through_boundary, q_start=q_hint))
+    jp = _cached(
+        _PATHS,
+        jp_key,
+        lambda: joint_path(
+            curve, model.params, elbow=elbow, through_boundary=through_boundary, q_start=q_hint
+        ),
+    )
 
     # initial pose
     if q_hint is not None:
@@ -281,12 +286,18 @@ def _run_one(
         u0.append(u)
     res = prep.sensors.resolution
     q_meas0 = q_init if res == 0 else res * np.floor(q_init / res + 0.5)
-    xf = np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in dq_init]) \
-        if prep.sensors.n_filter_states else np.zeros(0)
+    xf = (
+        np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in dq_init])
+        if prep.sensors.n_filter_states
+        else np.zeros(0)
+    )
     X0 = model.forward_kinematics(q_init)
     s_h0 = prep.curve.nearest(X0)
-    s_r0 = prep.curve.nearest(model.forward_kinematics(q_meas0)) \
-        if prep.settings["reference"] == "path" else prep.curve.s0
+    s_r0 = (
+        prep.curve.nearest(model.forward_kinematics(q_meas0))
+        if prep.settings["reference"] == "path"
+        else prep.curve.s0
+    )
     z0 = sim.z.pack(q=q_init, dq=dq_init, xm=np.concatenate(xm), u=w0, q_prev=q_meas0,
                     xf=xf, s_r=s_r0, s_h=s_h0)  # fmt: skip
     Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
@@ -326,27 +337,37 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationRe
     speed_end = float(np.linalg.norm(curve.dP(curve.s1)))
     tol = prep.settings["completion_tol"]
     metrics = compute_metrics(
-        arrays, end_point=end, s_end=curve.s1, tol_s=tol / max(speed_end, 1e-12), tol_m=tol,
-        s_start=curve.s0, s_span=curve.s1 - curve.s0,
+        arrays,
+        end_point=end,
+        s_end=curve.s1,
+        tol_s=tol / max(speed_end, 1e-12),
+        tol_m=tol,
+        s_start=curve.s0,
+        s_span=curve.s1 - curve.s0,
     )
     if run.diverged is not None:
         status = "diverged"
         t_div = float(n * prep.T_s)
         message = f"diverged at t = {t_div:.4f} s: {run.diverged}"
-    elif metrics.get("speed_saturated_fraction", 0) > 0 or metrics.get(
-        "accel_limited_fraction", 0
-    ) > 0:
+    elif (
+        metrics.get("speed_saturated_fraction", 0) > 0
+        or metrics.get("accel_limited_fraction", 0) > 0
+    ):
         status, t_div = "saturated", None
         parts = []
         if metrics["speed_saturated_fraction"] > 0:
             k = int(np.argmax(arrays["speed_saturated"]))
-            parts.append(f"speed limit {prep.motor.speed_limit:g} rad/s from t = {t[k]:.4f} s "
-                         f"({100 * metrics['speed_saturated_fraction']:.2f}% of samples)")
+            parts.append(
+                f"speed limit {prep.motor.speed_limit:g} rad/s from t = {t[k]:.4f} s "
+                f"({100 * metrics['speed_saturated_fraction']:.2f}% of samples)"
+            )
         if metrics["accel_limited_fraction"] > 0:
             k = int(np.argmax(arrays["accel_limited"]))
-            parts.append(f"acceleration limit {prep.motor.accel_limit:g} rad/s^2 from "
-                         f"t = {t[k]:.4f} s "
-                         f"({100 * metrics['accel_limited_fraction']:.2f}% of samples)")
+            parts.append(
+                f"acceleration limit {prep.motor.accel_limit:g} rad/s^2 from "
+                f"t = {t[k]:.4f} s "
+                f"({100 * metrics['accel_limited_fraction']:.2f}% of samples)"
+            )
         message = "; ".join(parts)
     else:
         status, t_div, message = "completed", None, ""

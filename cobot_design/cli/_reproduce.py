@@ -1,0 +1,49 @@
+"""``cobot-design reproduce``: the paper's experiments, figures, report and JSON."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``reproduce`` command to ``sub``."""
+    p = sub.add_parser(
+        "reproduce",
+        help="run every controller on the paper's circle and ellipse; figures + report",
+        description=(
+            "Reproduce the paper's two experiments (Sect. 3): every controller, the "
+            "paper's Figs. 4-11 with controllers overlaid, a Markdown report with the "
+            "figures of merit and a robustness table, and a JSON summary."
+        ),
+    )
+    p.add_argument("which", nargs="?", default="all", choices=["circle", "ellipse", "all"])
+    p.add_argument("--out", default="reproduction", help="output folder (default: reproduction)")
+    p.add_argument(
+        "--json", default=None, help="JSON summary file (default: OUT/reproduction.json)"
+    )
+    p.add_argument("--sensing", default="prototype", choices=["prototype", "ideal"])
+    p.add_argument("--fast", action="store_true", help="shortened runs (12 s), 3 seeds")
+    p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
+    p.add_argument("--seeds", type=int, default=10, help="noise seeds per robustness cell")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``reproduce``."""
+    from ..experiments import reproduce, write_reproduction
+
+    t0 = time.perf_counter()
+
+    def say(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    which = ("circle", "ellipse") if args.which == "all" else (args.which,)
+    rep = reproduce(which, sensing=args.sensing, fast=args.fast,
+                    robustness=not args.no_robustness, seeds=args.seeds, progress=say)  # fmt: skip
+    files = write_reproduction(rep, args.out, args.json)
+    for key in ("report", "json", "robustness"):
+        print(f"wrote {files[key]}")
+    print(f"wrote {sum(k.startswith('fig') for k in files)} figures to {args.out}")
+    return 0

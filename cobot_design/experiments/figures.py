@@ -1,0 +1,126 @@
+"""Figures of the reproduction, matching the paper's Figs. 4-11 (controllers overlaid).
+
+Plotting takes results, never recomputes them. Each function returns the figure; the
+caller saves it. Figure numbers: circle Figs. 4 (link angles), 5 (link velocities),
+6 (end-effector path), 7 (motor command); ellipse Figs. 9, 10, 8, 11.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from ..simulation.result import SimulationResult  # noqa: E402
+
+__all__ = ["PAPER_FIGURES", "plot_link_angles", "plot_link_velocities", "plot_paths",
+           "plot_motor_command", "paper_figures"]  # fmt: skip
+
+#: The paper's figure number for each (experiment, quantity).
+PAPER_FIGURES = {
+    ("circle", "angles"): 4, ("circle", "velocities"): 5, ("circle", "path"): 6,
+    ("circle", "motor"): 7, ("ellipse", "path"): 8, ("ellipse", "angles"): 9,
+    ("ellipse", "velocities"): 10, ("ellipse", "motor"): 11,
+}  # fmt: skip
+
+Results = Mapping[str, SimulationResult]
+
+
+def _styles(n: int):
+    cmap = plt.get_cmap("tab10")
+    return [cmap(i % 10) for i in range(n)]
+
+
+def _per_joint(results: Results, field: str, ylabel: str, title: str) -> Figure:
+    n_j = next(iter(results.values())).q.shape[1]
+    fig, axes = plt.subplots(n_j, 1, figsize=(8, 2.6 * n_j), sharex=True, squeeze=False)
+    for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
+        data = getattr(r, field)
+        for j in range(n_j):
+            axes[j, 0].plot(r.t, data[:, j], color=c, lw=1.2, label=label)
+    ref = "q_d" if field == "q" else "dq_d"
+    first = next(iter(results.values()))
+    for j in range(n_j):
+        axes[j, 0].plot(first.t, getattr(first, ref)[:, j], "k--", lw=0.8, label="reference")
+        axes[j, 0].set_ylabel(ylabel.format(j=j + 1))
+        axes[j, 0].grid(alpha=0.3)
+    axes[0, 0].set_title(title)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=7, ncol=2, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def plot_link_angles(results: Results, title: str = "Link angles") -> Figure:
+    """Joint angles q_i(t) of every run with the reference (Figs. 4, 9 of the paper)."""
+    return _per_joint(results, "q", "q{j} [rad]", title)
+
+
+def plot_link_velocities(results: Results, title: str = "Link velocities") -> Figure:
+    """Joint velocities dq_i(t) with the reference (Figs. 5, 10 of the paper)."""
+    return _per_joint(results, "dq", "dq{j} [rad/s]", title)
+
+
+def plot_paths(
+    results: Results, title: str = "End-effector path", reach: float | None = None
+) -> Figure:
+    """End-effector paths against the reference (Figs. 6, 8 of the paper).
+
+    ``reach`` (m, L1 + L2) draws the outer workspace boundary, where q2 = 0 and
+    det J = 0.
+    """
+    fig, ax = plt.subplots(figsize=(6.5, 6))
+    first = next(iter(results.values()))
+    ax.plot(first.X_d[:, 0], first.X_d[:, 1], "k--", lw=1.0, label="reference X_d(t)")
+    for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
+        ax.plot(r.X[:, 0], r.X[:, 1], color=c, lw=1.2, label=f"{label} ({r.status})")
+        ax.plot(r.X[-1, 0], r.X[-1, 1], "o", color=c, ms=4)
+    if reach:
+        th = np.linspace(0, 2 * np.pi, 400)
+        ax.plot(reach * np.cos(th), reach * np.sin(th), color="0.6", lw=0.8,
+                label="|X| = L1 + L2 (q2 = 0, det J = 0)")  # fmt: skip
+        lim = np.r_[first.X_d.min(0) - 0.08, first.X_d.max(0) + 0.08]
+        ax.set_xlim(lim[0], lim[2])
+        ax.set_ylim(lim[1], lim[3])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def plot_motor_command(results: Results, title: str = "Motor command") -> Figure:
+    """Motor speed command w_s_cmd(t) of every run (Figs. 7, 11 of the paper)."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
+        ax.plot(r.t, r.w_s_cmd[:, 0], color=c, lw=1.0, label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("w_s command [rad/s]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def paper_figures(
+    experiment: str, results: Results, reach: float | None = None
+) -> dict[str, Figure]:
+    """The four figures of one experiment, keyed by file stem ``fig<N>_<quantity>``."""
+    makers = {"angles": plot_link_angles, "velocities": plot_link_velocities,
+              "path": plot_paths, "motor": plot_motor_command}  # fmt: skip
+    out = {}
+    for quantity, make in makers.items():
+        num = PAPER_FIGURES[(experiment, quantity)]
+        title = f"{experiment}: {quantity} (paper Fig. {num})"
+        extra = {"reach": reach} if quantity == "path" else {}
+        out[f"fig{num:02d}_{experiment}_{quantity}"] = make(results, title=title, **extra)
+    return out

@@ -1,0 +1,116 @@
+"""Gains retuned for the simulated plant, and the search that produced them.
+
+The paper's gains (Sects. 3.1.1 and 3.1.2) were tuned on the prototype; a simulated
+plant differs (motor, friction, sensing, the human model), so every controller is
+retuned here by :func:`retune` with the cost of :func:`tuning_cost` on the
+``"prototype"`` sensing preset with the ``"leader"`` human, per experiment.
+``RETUNED_GAINS`` holds the result of ``cobot-design retune`` (its output is pasted here
+with the cost it reached; rerun it after changing the plant or the controllers).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["RETUNED_GAINS", "GAIN_BOUNDS", "tuning_cost", "retune"]
+
+#: Search ranges per controller (log-scaled where positive, see tuning.search).
+GAIN_BOUNDS: dict[str, list[tuple[float, float]]] = {
+    "velocity-ratio": [(1e-3, 20.0), (1e-3, 20.0), (1e-4, 2.0), (1e-4, 2.0)],
+    "velocity-ratio-as-printed": [(1e-3, 20.0), (1e-3, 20.0), (1e-4, 2.0), (1e-4, 2.0)],
+    "velocity-ratio-no-omega": [(1e-3, 20.0), (1e-3, 20.0), (1e-4, 2.0), (1e-4, 2.0)],
+    "classical": [(-20.0, 20.0), (-20.0, 20.0), (-200.0, 200.0), (-200.0, 200.0)],
+    "cartesian": [(0.1, 1000.0)],
+    "cartesian-dls": [(0.1, 1000.0)],
+}
+
+#: Retuned gains per experiment and controller (see module notes).
+RETUNED_GAINS: dict[str, dict[str, list[float]]] = {
+    "circle": {
+        "velocity-ratio": [0.0752, 0.0862, 0.0050, 0.0050],
+        "velocity-ratio-as-printed": [0.0752, 0.0862, 0.0050, 0.0050],
+        "velocity-ratio-no-omega": [0.0752, 0.0862, 0.0050, 0.0050],
+        "classical": [-6.7523, 8.6286, 0.0630, -0.0843],
+        "cartesian": [20.0],
+        "cartesian-dls": [20.0],
+    },
+    "ellipse": {
+        "velocity-ratio": [0.0700, 0.0800, 0.0050, 0.0030],
+        "velocity-ratio-as-printed": [0.0700, 0.0800, 0.0050, 0.0030],
+        "velocity-ratio-no-omega": [0.0700, 0.0800, 0.0050, 0.0030],
+        "classical": [-7.7523, 9.6286, 0.6063, -0.0843],
+        "cartesian": [20.0],
+        "cartesian-dls": [20.0],
+    },
+}
+
+
+def tuning_cost(metrics: dict[str, Any], status: str, motor_limit: float = 100.0) -> float:
+    """Cost of one run for gain tuning, in mm-equivalent.
+
+    ``rms + 0.1 max`` path error (mm), plus 100 mm per unit of path not covered, plus up
+    to 10 mm for the peak motor speed relative to the motor limit; ``inf`` if diverged.
+    """
+    if status == "diverged":
+        return float("inf")
+    rms = metrics.get("rms_path_error_mm", np.inf)
+    mx = metrics.get("max_path_error_mm", np.inf)
+    prog = float(np.clip(metrics.get("progress", 0.0), 0.0, 1.0))
+    peak = metrics.get("peak_motor_speed_rad_s", np.inf)
+    c = rms + 0.1 * mx + 100.0 * (1.0 - prog) + 10.0 * min(peak / motor_limit, 1.0)
+    return float(c) if np.isfinite(c) else float("inf")
+
+
+def retune(
+    experiment: str,
+    controller: str,
+    *,
+    sensing: str = "prototype",
+    t_f: float | None = None,
+    n_rounds: int = 3,
+    n_grid: int = 7,
+    progress: Callable[[str], None] | None = None,
+) -> Any:
+    """Retune one controller's gains for one experiment by batched coordinate search.
+
+    Parameters
+    ----------
+    experiment : {"circle", "ellipse"}
+    controller : str
+        Base name of a reproduction controller.
+    sensing : {"prototype", "ideal"}
+    t_f : float, optional
+        Shorten the runs (s); the full path by default.
+    n_rounds, n_grid : int
+        Search effort (see :func:`~cobot_design.tuning.coordinate_search`).
+    progress : callable, optional
+        Receives one-line status messages.
+
+    Returns
+    -------
+    SearchResult
+        ``x`` are the retuned gains, ``fun`` their cost.
+    """
+    from ..simulation import simulate_batch
+    from ..tuning import coordinate_search
+    from .setup import make_controller, sensing_preset
+
+    ctrl = make_controller(controller)
+    settings = sensing_preset(sensing)  # type: ignore[arg-type]
+    if t_f is not None:
+        settings["t_f"] = t_f
+
+    def cost(X: np.ndarray) -> np.ndarray:
+        runs = simulate_batch(experiment, ctrl, "leader", gains=list(X), **settings)
+        return np.array([tuning_cost(r.metrics, r.status) for r in runs])
+
+    x0 = np.clip(ctrl.gain_vector(RETUNED_GAINS[experiment][controller]),
+                 [b[0] for b in GAIN_BOUNDS[controller]],
+                 [b[1] for b in GAIN_BOUNDS[controller]])  # fmt: skip
+    return coordinate_search(
+        cost, x0, GAIN_BOUNDS[controller], names=ctrl.gain_names, n_rounds=n_rounds,
+        n_grid=n_grid, progress=progress,
+    )  # fmt: skip

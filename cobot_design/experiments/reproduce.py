@@ -1,0 +1,311 @@
+"""Reproduce the paper's two experiments: every controller on the circle and the ellipse.
+
+:func:`reproduce` runs the controllers of :func:`~.setup.reproduction_controllers` on
+each experiment with a sensing preset, plus an optional robustness study (encoder
+resolutions x human models x noise seeds); :func:`write_reproduction` writes the
+figures (the paper's Figs. 4-11), a Markdown report and a JSON summary, atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write, atomic_write_text
+from ..params import CobotParams
+from ..simulation import simulate_batch
+from ..simulation.human import get_human
+from ..simulation.result import SimulationResult
+from .setup import EXPERIMENTS, ControllerSpec, reproduction_controllers, sensing_preset
+
+__all__ = ["Reproduction", "reproduce", "write_reproduction", "JSON_FIELDS"]
+
+#: Metrics copied into the JSON summary for every (experiment, controller).
+JSON_FIELDS = (
+    "rms_path_error_mm", "max_path_error_mm", "peak_motor_speed_rad_s",
+    "peak_motor_command_rad_s", "rms_motor_speed_rad_s", "completed", "progress",
+    "min_abs_det_J", "max_gear_residual", "human_energy_J", "motor_energy_J",
+    "speed_saturated_fraction",
+)  # fmt: skip
+
+#: Robustness study defaults: encoder resolutions (None = ideal), humans, seeds.
+ROBUSTNESS_ENCODERS: tuple[int | None, ...] = (16384, 4096, 2000)
+ROBUSTNESS_HUMANS = ("noisy-leader", "noisy-pusher")
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """Outcome of :func:`reproduce`.
+
+    Attributes
+    ----------
+    results : dict
+        ``results[experiment][label]`` is the :class:`SimulationResult` of that run.
+    specs : dict
+        ``specs[experiment]`` lists the :class:`ControllerSpec` used.
+    sensing : str
+        Sensing preset name.
+    t_f : dict
+        Duration of each experiment's runs, s (shortened in fast mode).
+    robustness : list of dict
+        One row per (experiment, controller, encoder, human): completion rate and error
+        statistics over the seeds.
+    elapsed : float
+        Wall time, s.
+    """
+
+    results: dict[str, dict[str, SimulationResult]]
+    specs: dict[str, list[ControllerSpec]]
+    sensing: str
+    t_f: dict[str, float]
+    robustness: list[dict[str, Any]] = field(default_factory=list)
+    elapsed: float = 0.0
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready ``{experiment: {label: {metric: value, ..., "status": ...}}}``."""
+        out: dict[str, Any] = {}
+        for exp, runs in self.results.items():
+            out[exp] = {}
+            specs = {s.label: s for s in self.specs[exp]}
+            for label, r in runs.items():
+                entry = {k: _plain(r.metrics.get(k)) for k in JSON_FIELDS}
+                entry["status"] = r.status
+                entry["message"] = r.message
+                spec = specs[label]
+                names = spec.controller.gain_names
+                entry["gains"] = {k: float(v) for k, v in zip(names, spec.gains, strict=True)}
+                entry["gain_source"] = spec.gain_source
+                out[exp][label] = entry
+        return out
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, (np.floating, np.integer, np.bool_)):
+        return v.item()
+    return v
+
+
+def _robustness_rows(
+    experiment: str,
+    specs: Sequence[ControllerSpec],
+    sensing: str,
+    t_f: float | None,
+    seeds: int,
+    encoders: Sequence[int | None],
+    humans: Sequence[str],
+    say: Callable[[str], None],
+) -> list[dict[str, Any]]:
+    rows = []
+    for spec in specs:
+        if spec.gain_source != "retuned":
+            continue
+        for cpr in encoders:
+            settings = sensing_preset("ideal") if cpr is None else sensing_preset(sensing, cpr)
+            if t_f is not None:
+                settings["t_f"] = t_f
+            for hname in humans:
+                people = [get_human(hname, seed=s) for s in range(seeds)]
+                runs = simulate_batch(experiment, spec.controller, people,
+                                      gains=[spec.gains] * seeds, **settings)  # fmt: skip
+                rms = np.array([r.metrics.get("rms_path_error_mm", np.nan) for r in runs])
+                peak = np.array([r.metrics.get("peak_motor_speed_rad_s", np.nan) for r in runs])
+                done = np.array([bool(r.metrics.get("completed", False)) for r in runs])
+                rows.append({
+                    "experiment": experiment, "controller": spec.label,
+                    "encoder_counts_per_rev": cpr, "human": hname, "seeds": seeds,
+                    "completion_rate": float(done.mean()),
+                    "rms_path_error_mm_median": float(np.nanmedian(rms)),
+                    "rms_path_error_mm_max": float(np.nanmax(rms)),
+                    "peak_motor_speed_rad_s_median": float(np.nanmedian(peak)),
+                    "statuses": sorted({r.status for r in runs}),
+                })  # fmt: skip
+            say(f"robustness {experiment} {spec.label} encoder={cpr or 'ideal'} done")
+    return rows
+
+
+def reproduce(
+    experiments: Sequence[str] = EXPERIMENTS,
+    *,
+    sensing: str = "prototype",
+    fast: bool = False,
+    robustness: bool = True,
+    seeds: int = 10,
+    encoders: Sequence[int | None] = ROBUSTNESS_ENCODERS,
+    humans: Sequence[str] = ROBUSTNESS_HUMANS,
+    progress: Callable[[str], None] | None = None,
+) -> Reproduction:
+    """Run every controller of the reproduction on the paper's experiments.
+
+    Parameters
+    ----------
+    experiments : sequence of {"circle", "ellipse"}
+    sensing : {"prototype", "ideal"}
+        Sensing preset of the main comparison (:func:`~.setup.sensing_preset`).
+    fast : bool
+        Shorten runs (circle 12 s, ellipse 12 s: past the ellipse's singular point at
+        t = 10 s) and the robustness study (3 seeds), for tests and quick looks.
+    robustness : bool
+        Also run the robustness study.
+    seeds : int
+        Noise seeds per robustness cell.
+    encoders : sequence of int or None
+        Encoder resolutions (counts/rev) of the robustness study; ``None`` is ideal.
+    humans : sequence of str
+        Human presets of the robustness study (seeded).
+    progress : callable, optional
+        Receives one-line progress messages (the CLI prints them).
+
+    Returns
+    -------
+    Reproduction
+    """
+    say = progress or (lambda msg: None)
+    for e in experiments:
+        if e not in EXPERIMENTS:
+            raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {e!r}")
+    if int(seeds) < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds!r}")
+    t0 = time.perf_counter()
+    results: dict[str, dict[str, SimulationResult]] = {}
+    specs_all: dict[str, list[ControllerSpec]] = {}
+    t_fs: dict[str, float] = {}
+    rows: list[dict[str, Any]] = []
+    for exp in experiments:
+        specs = reproduction_controllers(exp)
+        specs_all[exp] = specs
+        settings = sensing_preset(sensing)  # type: ignore[arg-type]
+        t_f = 12.0 if fast else None
+        if t_f is not None:
+            settings["t_f"] = t_f
+        results[exp] = {}
+        for i, spec in enumerate(specs, start=1):
+            (r,) = simulate_batch(exp, spec.controller, "leader", gains=[spec.gains], **settings)
+            results[exp][spec.label] = r
+            say(
+                f"[{exp} {i}/{len(specs)}] {spec.label}: {r.status}, RMS "
+                f"{r.metrics.get('rms_path_error_mm', float('nan')):.2f} mm, peak w_s "
+                f"{r.metrics.get('peak_motor_speed_rad_s', float('nan')):.1f} rad/s"
+            )
+        t_fs[exp] = float(next(iter(results[exp].values())).t[-1])
+        if robustness:
+            rows += _robustness_rows(exp, specs, sensing, t_f, 3 if fast else seeds,
+                                     encoders, humans, say)  # fmt: skip
+    return Reproduction(results, specs_all, sensing, t_fs, rows, time.perf_counter() - t0)
+
+
+def _fmt(v: Any, nd: int = 2) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float)):
+        return f"{v:.{nd}f}" if np.isfinite(v) else str(v)
+    return str(v)
+
+
+def _findings(rep: Reproduction) -> list[str]:
+    """Statements computed from the results: what reproduces and what does not."""
+    s = rep.summary()
+    lines = []
+    for exp, runs in s.items():
+        for label in ("velocity-ratio", "classical", "cartesian"):
+            if label in runs:
+                e = runs[label]
+                lines.append(
+                    f"- {exp}, {label}: {e['status']}, completed {_fmt(e['completed'])}, "
+                    f"RMS path error {_fmt(e['rms_path_error_mm'])} mm (max "
+                    f"{_fmt(e['max_path_error_mm'])}), peak motor speed "
+                    f"{_fmt(e['peak_motor_speed_rad_s'])} rad/s."
+                )
+    return lines
+
+
+def report_markdown(rep: Reproduction) -> str:
+    """The reproduction report (Markdown)."""
+    s = rep.summary()
+    out = ["# Reproduction of the paper's experiments\n"]
+    out.append(
+        f"Sensing preset: `{rep.sensing}`; human: `leader` (300 N/m, 30 N s/m toward "
+        f"X_d(t)); run time {rep.elapsed:.1f} s. Durations: "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in rep.t_f.items())
+        + ". Generated by `cobot-design reproduce`.\n"
+    )
+    out.append("## Findings (computed from the runs below)\n")
+    out += _findings(rep)
+    cols = ("status", "completed", "rms_path_error_mm", "max_path_error_mm",
+            "peak_motor_speed_rad_s", "min_abs_det_J", "gain_source")  # fmt: skip
+    for exp, runs in s.items():
+        out.append(f"\n## {exp}\n")
+        out.append("| controller | " + " | ".join(cols) + " |")
+        out.append("|---" * (len(cols) + 1) + "|")
+        for label, e in runs.items():
+            nd = {"min_abs_det_J": 5}
+            out.append(f"| {label} | " + " | ".join(_fmt(e[c], nd.get(c, 2)) for c in cols) + " |")
+    if rep.robustness:
+        out.append("\n## Robustness (retuned gains; seeds of human force noise)\n")
+        out.append("| path | controller | encoder | human | completion | RMS median mm | "
+                   "RMS max mm | peak w_s median rad/s |")  # fmt: skip
+        out.append("|---|---|---|---|---|---|---|---|")
+        for row in rep.robustness:
+            enc = row["encoder_counts_per_rev"] or "ideal"
+            out.append(
+                f"| {row['experiment']} | {row['controller']} | {enc} | {row['human']} | "
+                f"{row['completion_rate']:.0%} | {row['rms_path_error_mm_median']:.2f} | "
+                f"{row['rms_path_error_mm_max']:.2f} | "
+                f"{row['peak_motor_speed_rad_s_median']:.1f} |"
+            )
+    return "\n".join(out) + "\n"
+
+
+def write_reproduction(
+    rep: Reproduction,
+    out_dir: str | os.PathLike[str],
+    json_path: str | os.PathLike[str] | None = None,
+) -> dict[str, Path]:
+    """Write figures (PNG), ``report.md``, the JSON summary and ``robustness.json``.
+
+    The JSON summary has exactly the shape ``{experiment: {controller: {...}}}``; run
+    settings and the robustness table go to ``out_dir/robustness.json``. Every file is
+    written atomically.
+
+    Parameters
+    ----------
+    rep : Reproduction
+    out_dir : path-like
+        Output folder (created).
+    json_path : path-like, optional
+        JSON summary file; default ``out_dir/reproduction.json``.
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        Every written file by key.
+    """
+    from .figures import paper_figures
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path] = {}
+    p = CobotParams()
+    import matplotlib.pyplot as plt
+
+    for exp, runs in rep.results.items():
+        for stem, fig in paper_figures(exp, runs, reach=p.L1 + p.L2).items():
+            written[stem] = atomic_write(
+                out_dir / f"{stem}.png", lambda fh, f=fig: f.savefig(fh, format="png", dpi=110)
+            )
+            plt.close(fig)
+    written["report"] = atomic_write_text(out_dir / "report.md", report_markdown(rep))
+    jp = Path(json_path) if json_path is not None else out_dir / "reproduction.json"
+    written["json"] = atomic_write_text(jp, json.dumps(rep.summary(), indent=2) + "\n")
+    meta = {"sensing": rep.sensing, "t_f": rep.t_f, "elapsed_s": rep.elapsed,
+            "robustness": rep.robustness}  # fmt: skip
+    written["robustness"] = atomic_write_text(
+        out_dir / "robustness.json", json.dumps(meta, indent=2, default=str) + "\n"
+    )
+    return written

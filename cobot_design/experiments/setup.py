@@ -1,0 +1,155 @@
+"""The paper's experiments as presets: controllers, gains, sensing, human.
+
+Sensing presets (an assumption of this toolbox: the paper describes optical encoders on
+the links and velocities "computed via numerical processing", nothing more):
+
+``"prototype"``
+    16384 counts/rev encoders, velocities by backward difference through a first-order
+    30 Hz low-pass filter, controller at 1 kHz (T_s = 1 ms), a first-order 10 ms motor
+    velocity servo limited to 100 rad/s and 1e4 rad/s^2.
+``"ideal"``
+    Exact angles and velocities, same controller rate and motor.
+
+Controllers of the reproduction, by name (the names ``classical`` and ``velocity-ratio``
+are the paper's two controllers with their default settings):
+
+- ``velocity-ratio``: Eq. (10), sign-consistent reading, with Omega;
+- ``velocity-ratio-as-printed``: Eq. (10)'s first row taken literally;
+- ``velocity-ratio-no-omega``: the consistent law with Omega = I (ablation);
+- ``classical``: Eqs. (2)-(3) as printed;
+- ``cartesian`` and ``cartesian-dls``: the well-posed Cartesian baselines.
+
+Each runs with the gains retuned for the simulated plant (:mod:`.gains`), and the paper's
+two controllers also with the paper's printed gains (``*-paper-gains``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO, Controller
+from ..control.registry import get_controller
+from ..simulation.motor import Motor
+from ..simulation.sensors import Sensors
+from .gains import RETUNED_GAINS
+
+__all__ = [
+    "CONTROLLER_NAMES",
+    "EXPERIMENTS",
+    "SENSING",
+    "ControllerSpec",
+    "reproduction_controllers",
+    "sensing_preset",
+    "make_controller",
+]
+
+EXPERIMENTS = ("circle", "ellipse")
+SENSING = ("prototype", "ideal")
+Experiment = Literal["circle", "ellipse"]
+
+#: Registered names of the controllers compared (cobot_design.control.registry).
+CONTROLLER_NAMES = (
+    "velocity-ratio",
+    "velocity-ratio-as-printed",
+    "velocity-ratio-no-omega",
+    "classical",
+    "cartesian",
+    "cartesian-dls",
+)
+_PAPER = {"velocity-ratio": PAPER_GAINS_VELOCITY_RATIO, "classical": PAPER_GAINS_CLASSICAL}
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A controller of the reproduction with its gains for one experiment.
+
+    Attributes
+    ----------
+    label : str
+        Key in the report and JSON (e.g. ``"classical"``, ``"classical-paper-gains"``).
+    controller : Controller
+    gains : numpy.ndarray
+    gain_source : str
+        ``"retuned"`` or ``"paper"`` (Sect. 3.1.1 / 3.1.2).
+    """
+
+    label: str
+    controller: Controller
+    gains: np.ndarray
+    gain_source: str
+
+
+def make_controller(name: str) -> Controller:
+    """A fresh controller of the reproduction by base name (see module notes)."""
+    if name not in CONTROLLER_NAMES:
+        raise ValueError(f"unknown controller {name!r}; choose one of {list(CONTROLLER_NAMES)}")
+    return get_controller(name)
+
+
+def reproduction_controllers(
+    experiment: Experiment, *, include_paper_gains: bool = True
+) -> list[ControllerSpec]:
+    """Every controller of the reproduction for ``experiment`` (module notes).
+
+    Parameters
+    ----------
+    experiment : {"circle", "ellipse"}
+    include_paper_gains : bool
+        Also run the paper's two controllers with the printed gains.
+
+    Returns
+    -------
+    list of ControllerSpec
+    """
+    if experiment not in EXPERIMENTS:
+        raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {experiment!r}")
+    specs = []
+    for name in CONTROLLER_NAMES:
+        ctrl = make_controller(name)
+        specs.append(
+            ControllerSpec(
+                name, ctrl, ctrl.gain_vector(RETUNED_GAINS[experiment][name]), "retuned"
+            )
+        )
+    if include_paper_gains:
+        for name, table in _PAPER.items():
+            ctrl = make_controller(name)
+            specs.append(
+                ControllerSpec(
+                    f"{name}-paper-gains", ctrl, ctrl.gain_vector(table[experiment]), "paper"
+                )
+            )
+    return specs
+
+
+def sensing_preset(
+    name: Literal["prototype", "ideal"] = "prototype", counts_per_rev: int = 16384
+) -> dict:
+    """Simulation settings for a sensing preset (module notes).
+
+    Parameters
+    ----------
+    name : {"prototype", "ideal"}
+    counts_per_rev : int
+        Encoder resolution of the prototype preset.
+
+    Returns
+    -------
+    dict
+        Keyword arguments for :func:`~cobot_design.simulate`: ``sensors``, ``motor``,
+        ``T_s``.
+    """
+    if name == "prototype":
+        sensors = Sensors.encoder(counts_per_rev, 30.0)
+    elif name == "ideal":
+        sensors = Sensors.ideal()
+    else:
+        raise ValueError(f"sensing must be one of {SENSING}, got {name!r}")
+    return {
+        "sensors": sensors,
+        "motor": Motor(speed_limit=100.0, accel_limit=1.0e4),
+        "T_s": 1e-3,
+    }
