@@ -5,7 +5,19 @@ Layers, imports pointing down only: ``params`` -> ``symbolic`` -> ``codegen`` ->
 """
 
 from ._version import __version__
-from .codegen import sympy_to_casadi
+from .analysis import (
+    JointSpaceMap,
+    ManipulabilityProfile,
+    WorkspaceMap,
+    joint_space_map,
+    manipulability,
+    manipulability_function,
+    manipulability_measures,
+    path_profile,
+    trajectory_profile,
+    workspace_map,
+)
+from .codegen import CExport, export_c, sympy_to_casadi
 from .model import NumericModel, numeric_model
 from .params import (
     ChainParams,
@@ -29,9 +41,21 @@ __all__ = [
     "SymbolicModel",
     "derive",
     "sympy_to_casadi",
+    "CExport",
+    "export_c",
     "NumericModel",
     "numeric_model",
     "simulate",
     "simulate_batch",
     "SimulationResult",
+    "JointSpaceMap",
+    "ManipulabilityProfile",
+    "WorkspaceMap",
+    "joint_space_map",
+    "manipulability",
+    "manipulability_function",
+    "manipulability_measures",
+    "path_profile",
+    "trajectory_profile",
+    "workspace_map",
 ]

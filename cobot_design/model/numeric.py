@@ -12,7 +12,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..codegen.model_functions import model_functions_for
+from ..codegen.model_functions import bind_parameters, model_functions_for
 from ..params import ChainParams, CobotParams
 
 __all__ = ["NumericModel", "numeric_model"]
@@ -21,9 +21,14 @@ __all__ = ["NumericModel", "numeric_model"]
 def _as_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     """Validate a numeric argument: numeric, finite, of the given shape."""
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested sequences
         raise ValueError(f"{name} must be numeric, got {value!r}") from None
+    # only booleans, integers and reals: numpy would turn None into NaN and the string
+    # "1.5" into 1.5 silently, and drop the imaginary part of complex numbers
+    if raw.dtype.kind not in "biuf":
+        raise ValueError(f"{name} must be numeric (real numbers), got {value!r}")
+    arr = raw.astype(float)
     if arr.shape != shape:
         if arr.size == int(np.prod(shape)) and arr.ndim <= 2 and len(shape) == 1:
             arr = arr.reshape(shape)  # accept column or row vectors
@@ -90,10 +95,7 @@ class NumericModel:
                 f"unknown model function {name!r}; available: {sorted(self._fns.functions)}"
             )
         if name not in self._bound:
-            f = self._fns[name]
-            ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in() - 1)]
-            outs = f.call([*ins, ca.DM(self.p)])
-            self._bound[name] = ca.Function(name, ins, outs, f.name_in()[:-1], f.name_out())
+            self._bound[name] = bind_parameters(self._fns[name], self.p)
         return self._bound[name]
 
     # -- numpy API ---------------------------------------------------------------------
