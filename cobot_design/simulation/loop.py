@@ -31,13 +31,17 @@ sample ``t_k = k T_s`` one step does, in this order:
 The gear residual ``A dq - S w_s`` is linear in the integrated state and its derivative
 is zero at every RK4 stage, so it stays at round-off without projection.
 
-A step is one SX ``casadi.Function``; a chunk of ``chunk`` steps is its ``mapaccum``,
-compiled to C once per structure (see :mod:`~cobot_design.simulation._compile`); a run
-is a few chunk calls (progress display, early stop on divergence). Gains, initial
-state, human parameters, model parameters, ``T_s`` and the encoder resolution are
-inputs, so one compiled chunk serves every run of the same structure, and
-:meth:`Simulator.rollout_function` gives the whole rollout as a differentiable CasADi
-Function of the gains.
+A step is one SX ``casadi.Function``. Compiled runs generate C for it plus a small
+sample-loop driver (:mod:`~cobot_design.simulation._compile`), compiled once per
+structure: a run is one call (or one per chunk of ``chunk`` samples when a progress bar
+is shown). The same step ``mapaccum``-ed over a chunk is the CasADi virtual machine's
+fallback when no C compiler exists, and over a whole run it is
+:meth:`Simulator.rollout_function`, differentiable with respect to the gains. (The
+compiled ``mapaccum`` was measured at ~25 ms per 30 s run against ~18.5 ms for the
+driver, which keeps the state local, checks divergence in C and writes each logged
+signal contiguously.) Gains, initial state, human parameters, model parameters,
+``T_s`` and the encoder resolution are inputs, so one compiled loop serves every run of
+the same structure.
 
 References
 ----------

@@ -266,16 +266,17 @@ def compute_metrics(
     if n == 0:
         return {"completed": False, "progress": 0.0}
     X = arrays["X"]
-    near_end = np.hypot(X[:, 0] - end_point[0], X[:, 1] - end_point[1]) <= tol_m
+    dx, dy = X[:, 0] - end_point[0], X[:, 1] - end_point[1]
+    near_end = dx * dx + dy * dy <= tol_m * tol_m
     reached = prog >= s_end - tol_s
     energy = arrays["energy"][-1]
     return {
-        "rms_path_error_mm": float(1e3 * np.sqrt(np.dot(e, e) / n)),
+        "rms_path_error_mm": float(1e3 * np.sqrt(np.sum(e * e) / n)),
         "max_path_error_mm": float(1e3 * np.max(e)),
         "progress": float((np.max(prog) - s_start) / s_span),
         "completed": bool(np.any(near_end & reached)),
         "peak_motor_speed_rad_s": float(np.max(np.abs(w))),
-        "rms_motor_speed_rad_s": float(np.sqrt(np.sum(w * w) / w.size)),
+        "rms_motor_speed_rad_s": float(np.sqrt(np.sum(np.square(w)) / w.size)),
         "peak_motor_command_rad_s": float(np.max(np.abs(arrays["w_s_cmd"]))),
         "max_gear_residual": float(np.max(np.abs(arrays["gear_residual"]))),
         "min_abs_det_J": float(np.min(np.abs(arrays["det_J"]))),

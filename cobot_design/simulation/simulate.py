@@ -96,6 +96,14 @@ def _nearest(curve: Curve, X: np.ndarray) -> float:
                    lambda: curve.nearest(X), size=256)
 
 
+def _ends(curve: Curve) -> tuple[np.ndarray, np.ndarray, float]:
+    """``P(s0)``, ``P(s1)`` and ``|dP/ds(s1)|``, cached on the curve."""
+    if "ends" not in curve._cache:
+        curve._cache["ends"] = (curve.P(curve.s0), curve.P(curve.s1),
+                                float(np.linalg.norm(curve.dP(curve.s1))))  # fmt: skip
+    return curve._cache["ends"]
+
+
 def _model(params: CobotParams | ChainParams | None) -> NumericModel:
     params = CobotParams() if params is None else params
     key = (type(params), repr(params))
@@ -224,7 +232,7 @@ def prepare(
     if q_hint is not None:
         q_init, start_used = q_hint, "given"
     else:
-        X_start = curve.P(curve.s0)
+        X_start = _ends(curve)[0]
         paper_ok = (curve.q0 is not None and np.linalg.norm(
             model.forward_kinematics(curve.q0) - X_start) <= 1e-3)  # fmt: skip
         if start == "paper" or (start == "auto" and paper_ok):
@@ -284,8 +292,9 @@ def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
     q_meas0 = q_init if res == 0 else res * np.floor(q_init / res + 0.5)
     xf = np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in dq_init]) \
         if prep.sensors.n_filter_states else np.zeros(0)
-    s_h0 = _nearest(prep.curve, model.forward_kinematics(q_init))
-    s_r0 = _nearest(prep.curve, model.forward_kinematics(q_meas0)) \
+    X0 = model.forward_kinematics(q_init)
+    s_h0 = _nearest(prep.curve, X0)
+    s_r0 = _nearest(prep.curve, X0 if res == 0 else model.forward_kinematics(q_meas0)) \
         if prep.settings["reference"] == "path" else prep.curve.s0
     z0 = sim.z.pack(q=q_init, dq=dq_init, xm=xm, u=w0, q_prev=q_meas0, xf=xf, s_r=s_r0,
                     s_h=s_h0)  # fmt: skip
@@ -297,7 +306,7 @@ def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
     if human.noise_std > 0:
         seq = seq.copy()
         seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
-    return z0, c, seq, g_vec, human, q_init, dq_init, s_h0
+    return z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0
 
 
 def _run_one(
@@ -308,11 +317,11 @@ def _run_one(
     dq0: Any,
     progress: bool,
 ) -> SimulationResult:
-    z0, c, seq, g_vec, human, q_init, dq_init, s_h0 = _inputs(prep, gains, human, q0, dq0)
+    z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0)
     run = prep.sim.run(z0, c, seq, prep.n_samples,
                        max_joint_speed=prep.settings["max_joint_speed"],
                        progress=progress)  # fmt: skip
-    return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0)
+    return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0)
 
 
 def rollout_function(
@@ -360,7 +369,7 @@ def rollout_function(
     return f, dict(sim.y.slices)
 
 
-def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationResult:
+def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0) -> SimulationResult:
     sim = prep.sim
     n = run.n_valid
     L = run.logs[:, :n]
@@ -380,8 +389,7 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationRe
     }  # fmt: skip
     assert set(arrays) == set(ARRAY_FIELDS)
     curve = prep.curve
-    end = curve.P(curve.s1)
-    speed_end = float(np.linalg.norm(curve.dP(curve.s1)))
+    start, end, speed_end = _ends(curve)
     tol = prep.settings["completion_tol"]
     metrics = compute_metrics(
         arrays, end_point=end, s_end=curve.s1, tol_s=tol / max(speed_end, 1e-12), tol_m=tol,
@@ -422,8 +430,7 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationRe
         "q0": np.asarray(q_init).tolist(),
         "dq0": np.asarray(dq_init).tolist(),
         "start_used": prep.start_used,
-        "start_mismatch_m": float(np.linalg.norm(prep.model.forward_kinematics(q_init)
-                                                 - curve.P(curve.s0))),
+        "start_mismatch_m": float(np.linalg.norm(X0 - start)),
         "progress_start": s_h0,
         "backend": run.backend,
         "wall_time_s": run.wall_time,

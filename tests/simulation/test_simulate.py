@@ -138,3 +138,37 @@ def test_structure_is_compiled_once_and_reused():
     b = simulate("circle", "proportional-ratio", t_f=0.5, gains=[3.0],
                  params=cd.CobotParams(m2=0.5))
     assert a.metadata["build_time_s"] == b.metadata["build_time_s"]  # same Simulator
+
+
+def test_without_a_compiler_the_vm_runs_with_a_warning(monkeypatch):
+    import cobot_design.simulation._compile as comp
+    from cobot_design.simulation import clear_cache
+
+    monkeypatch.setattr(comp, "find_compiler", lambda: None)
+    clear_cache()
+    try:
+        with pytest.warns(RuntimeWarning, match="no working C compiler"):
+            r = simulate("circle", "hold-ratio", t_f=0.2)
+        assert r.metadata["backend"] == "vm" and r.status == "completed"
+        clear_cache()
+        with pytest.raises(RuntimeError, match="no working C compiler"):
+            simulate("circle", "hold-ratio", t_f=0.2, backend="compiled")
+    finally:
+        clear_cache()
+
+
+def test_compiled_library_is_cached_on_disk(tmp_path, monkeypatch):
+    from cobot_design.simulation import clear_cache
+
+    monkeypatch.setenv("COBOT_DESIGN_CACHE", str(tmp_path))
+    clear_cache()
+    try:
+        simulate("circle", "hold-ratio", t_f=0.1)
+        libs = list(tmp_path.glob("*.so"))
+        assert len(libs) == 1
+        stamp = libs[0].stat().st_mtime_ns
+        clear_cache()
+        simulate("circle", "hold-ratio", t_f=0.1)
+        assert list(tmp_path.glob("*.so")) == libs and libs[0].stat().st_mtime_ns == stamp
+    finally:
+        clear_cache()
