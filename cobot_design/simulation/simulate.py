@@ -250,7 +250,7 @@ def prepare(
     if n_samples < 2:
         raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
     sim = get_simulator(model, controller, curve, motor, sensors, reference=reference,
-                        joint_path=jp, substeps=int(substeps), chunk=min(chunk, n_samples),
+                        joint_path=jp, substeps=int(substeps), chunk=chunk,
                         backend=backend)  # fmt: skip
 
     def make_ref() -> np.ndarray:
