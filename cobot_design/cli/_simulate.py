@@ -9,8 +9,8 @@ from pathlib import Path
 from ..control.registry import CONTROLLERS
 from ..simulation.human import HUMANS
 from ..simulation.plotting import save_figures
+from ..simulation.runs import simulate
 from ..simulation.sensors import Sensors
-from ..simulation.simulate import simulate
 
 
 def register(sub: argparse._SubParsersAction) -> None:

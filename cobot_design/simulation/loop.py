@@ -400,6 +400,7 @@ class Simulator:
         *,
         max_joint_speed: float,
         progress: bool = False,
+        out: np.ndarray | None = None,
     ) -> _Run:
         """Run ``seq.shape[0]`` samples from ``z0``; stop early on divergence.
 
@@ -415,6 +416,9 @@ class Simulator:
             Divergence bound on ``|dq|``, rad/s.
         progress : bool
             Print a progress bar on stderr (once the run has taken 0.3 s).
+        out : numpy.ndarray, optional
+            A C-contiguous ``(n_y, >= rows)`` buffer to log into (reused by batches that
+            keep decimated logs only); a fresh one by default.
         """
         t0 = time.perf_counter()
         n = seq.shape[0] if n is None else int(n)
@@ -423,7 +427,11 @@ class Simulator:
         if seq.shape[0] < n_chunks * K:
             seq = np.vstack([seq, np.repeat(seq[-1:], n_chunks * K - seq.shape[0], axis=0)])
         seq = np.ascontiguousarray(seq, dtype=float)
-        logs = np.empty((self.y.size, n_chunks * K))  # one row per logged signal
+        shape = (self.y.size, n_chunks * K)  # one row per logged signal
+        if out is not None and out.shape == shape and out.flags.c_contiguous:
+            logs = out
+        else:
+            logs = np.empty(shape)
         z = np.asarray(z0, dtype=float)
         c = np.ascontiguousarray(c, dtype=float)
         sl_dq = self.y["dq"]

@@ -7,8 +7,7 @@ from scipy.integrate import solve_ivp
 
 from cobot_design import CobotParams, numeric_model
 from cobot_design.paths.curves import from_experiment
-from cobot_design.simulation import Sensors, get_human, simulate
-from cobot_design.simulation.simulate import rollout_function
+from cobot_design.simulation import Sensors, get_human, rollout_function, simulate
 
 P0 = CobotParams(b1=0.0, b2=0.0)
 

@@ -172,3 +172,29 @@ def test_compiled_library_is_cached_on_disk(tmp_path, monkeypatch):
         assert list(tmp_path.glob("*.so")) == libs and libs[0].stat().st_mtime_ns == stamp
     finally:
         clear_cache()
+
+
+def test_batch_with_one_worker_runs_in_the_calling_thread(monkeypatch):
+    import cobot_design.simulation.runs as S
+
+    def no_threads(*a, **k):
+        raise AssertionError("a thread pool was started")
+
+    monkeypatch.setattr(S, "ThreadPoolExecutor", no_threads)
+    runs = simulate_batch("circle", "hold-ratio", ["leader", "none"], workers=1, t_f=0.2)
+    assert [r.metadata["human"]["name"] for r in runs] == ["leader", "none"]
+    with pytest.raises(AssertionError, match="thread pool"):
+        simulate_batch("circle", "hold-ratio", ["leader", "none"], workers=2, t_f=0.2)
+
+
+def test_decimated_logs_keep_full_resolution_metrics():
+    full = simulate("circle", "proportional-ratio", "noisy-leader", t_f=3.0)
+    dec = simulate("circle", "proportional-ratio", "noisy-leader", t_f=3.0, log_every=10)
+    assert dec.metrics == full.metrics and dec.metadata["log_every"] == 10
+    assert np.array_equal(dec.t, full.t[::10]) and np.array_equal(dec.X, full.X[::10])
+    batch = simulate_batch("circle", "proportional-ratio", ["noisy-leader"] * 3, t_f=3.0,
+                           log_every=10)
+    for b in batch:  # the reused per-thread buffer does not leak between runs
+        assert b.metrics == full.metrics and np.array_equal(b.X, dec.X)
+    with pytest.raises(ValueError, match="log_every must be a positive integer"):
+        simulate(t_f=0.1, log_every=0)

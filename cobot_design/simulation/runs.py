@@ -309,6 +309,23 @@ def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
     return z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0
 
 
+_BUFFERS = threading.local()
+
+
+def _buffer(sim: Simulator, rows: int) -> np.ndarray:
+    """A per-thread log buffer, reused by runs that keep decimated logs only."""
+    key = (id(sim), sim.y.size, rows)
+    if getattr(_BUFFERS, "key", None) != key:
+        _BUFFERS.key, _BUFFERS.buf = key, np.empty((sim.y.size, rows))
+    return _BUFFERS.buf
+
+
+def _check_log_every(log_every: Any) -> int:
+    if isinstance(log_every, bool) or not float(log_every).is_integer() or log_every < 1:
+        raise ValueError(f"log_every must be a positive integer, got {log_every!r}")
+    return int(log_every)
+
+
 def _run_one(
     prep: _Prepared,
     gains: Any,
@@ -316,12 +333,14 @@ def _run_one(
     q0: Any,
     dq0: Any,
     progress: bool,
+    log_every: int = 1,
 ) -> SimulationResult:
     z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0)
+    out = _buffer(prep.sim, seq.shape[0]) if log_every > 1 else None
     run = prep.sim.run(z0, c, seq, prep.n_samples,
                        max_joint_speed=prep.settings["max_joint_speed"],
-                       progress=progress)  # fmt: skip
-    return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0)
+                       progress=progress, out=out)  # fmt: skip
+    return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
 
 
 def rollout_function(
@@ -369,7 +388,8 @@ def rollout_function(
     return f, dict(sim.y.slices)
 
 
-def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0) -> SimulationResult:
+def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
+                 ) -> SimulationResult:
     sim = prep.sim
     n = run.n_valid
     L = run.logs[:, :n]
@@ -417,6 +437,8 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0) -> Simulati
     else:
         status, t_div, message = "completed", None, ""
     metrics["status"] = status
+    if log_every > 1:  # metrics above used every sample; keep every log_every-th one
+        arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
     metadata = {
         "path": curve.name,
         "controller": prep.controller.name,
@@ -433,6 +455,7 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0) -> Simulati
         "start_mismatch_m": float(np.linalg.norm(X0 - start)),
         "progress_start": s_h0,
         "backend": run.backend,
+        "log_every": log_every,
         "wall_time_s": run.wall_time,
         "build_time_s": prep.sim.build_time,
         **prep.settings,
@@ -463,6 +486,7 @@ def simulate(
     completion_tol: float = 5e-3,
     backend: Backend = "auto",
     progress: bool = False,
+    log_every: int = 1,
 ) -> SimulationResult:
     """Simulate the sampled-data human-cobot system for one run.
 
@@ -509,6 +533,10 @@ def simulate(
         Compiled C (default when a compiler exists) or CasADi's virtual machine.
     progress : bool
         Show a progress bar on stderr.
+    log_every : int
+        Keep every ``log_every``-th sample in the result's arrays (1: all). The figures
+        of merit and the status always use every sample; decimation only saves memory
+        (a 30 s run at 1 kHz logs about 8 MB).
 
     Returns
     -------
@@ -532,7 +560,8 @@ def simulate(
                    reference=reference, elbow=elbow, through_boundary=through_boundary,
                    max_joint_speed=max_joint_speed, completion_tol=completion_tol,
                    backend=backend)  # fmt: skip
-    return _run_one(prep, gains, human, None, None, progress)
+    log_every = _check_log_every(log_every)
+    return _run_one(prep, gains, human, None, None, progress, log_every)
 
 
 def simulate_batch(
@@ -544,6 +573,7 @@ def simulate_batch(
     q0s: Sequence[Any] | np.ndarray | None = None,
     n_runs: int | None = None,
     workers: int | None = None,
+    log_every: int = 1,
     **settings: Any,
 ) -> list[SimulationResult]:
     """Simulate many runs of one structure, in parallel threads.
@@ -566,6 +596,10 @@ def simulate_batch(
         Number of runs when no per-run sequence fixes it.
     workers : int, optional
         Threads (default: the number of CPUs). The compiled loop releases the GIL.
+    log_every : int
+        Keep every ``log_every``-th sample in each result (see :func:`simulate`); with
+        ``log_every > 1`` each thread logs into one reused buffer, which saves the page
+        faults of a fresh 8 MB buffer per run.
     **settings
         Shared keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...).
 
@@ -574,6 +608,7 @@ def simulate_batch(
     list of SimulationResult
     """
     settings.pop("progress", None)
+    log_every = _check_log_every(log_every)
     prep = prepare(path, controller, **settings)
     lengths = {name: len(v) for name, v in (("humans", humans), ("gains", gains),
                ("q0s", q0s)) if v is not None and not isinstance(v, (str, Human))}  # fmt: skip
@@ -585,10 +620,11 @@ def simulate_batch(
     hs = [humans] * n if isinstance(humans, (str, Human)) else list(humans)
     gs = [None] * n if gains is None else list(gains)
     qs = [None] * n if q0s is None else list(q0s)
-    workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
+    workers = (os.cpu_count() or 1) if workers is None else max(1, int(workers))
     if prep.sim.compiled is None or workers == 1 or n == 1:
-        return [_run_one(prep, g, h, q, None, False) for g, h, q in zip(gs, hs, qs, strict=True)]
+        return [_run_one(prep, g, h, q, None, False, log_every)
+                for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
     with ThreadPoolExecutor(max_workers=workers) as ex:
-        futures = [ex.submit(_run_one, prep, g, h, q, None, False)
+        futures = [ex.submit(_run_one, prep, g, h, q, None, False, log_every)
                    for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
         return [f.result() for f in futures]
