@@ -10,7 +10,8 @@ Measures, in one process on this machine:
 2. the baseline: a plain-Python loop over the same samples calling the same model's
    numpy functions (``NumericModel.constrained_dynamics``, ``forward_kinematics``,
    ``jacobian``) and the controller's CasADi Function, with the same RK4 substeps;
-3. a batch of 64 runs (64 different gains) through ``simulate_batch``;
+3. a batch of 64 runs (64 different gains) through ``simulate_batch``, keeping full
+   logs (8 MB per run) or every 10th sample (``log_every=10``, metrics still at 1 kHz);
 4. the CasADi virtual-machine fallback for one run.
 
 It prints the ratios against the targets: 1000x faster than real time (30 s in < 30 ms),
@@ -91,7 +92,9 @@ def main() -> None:
                     help="simulated seconds of the plain-Python baseline (extrapolated to 30)")
     ap.add_argument("--repeat", type=int, default=20, help="repetitions of the warm run")
     args = ap.parse_args()
-    print(f"cobot_design {cd.__version__}, {os.cpu_count()} CPUs")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"cobot_design {cd.__version__}, {os.cpu_count()} CPUs, load average {load:.2f} "
+          "(other processes share the CPUs: compare ratios measured in the same run)")
 
     t0 = time.perf_counter()
     r = simulate(PATH, CONTROLLER, HUMAN)
@@ -119,15 +122,18 @@ def main() -> None:
 
     gains = [[g] for g in np.linspace(0.5, 4.0, 64)]
     simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains[:2])  # warm the threads' buffers
-    times = {}
-    for workers in (1, os.cpu_count() or 1):
-        t0 = time.perf_counter()
-        batch = simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains, workers=workers)
-        times[workers] = time.perf_counter() - t0
-    ok = sum(b.status != "diverged" for b in batch)
-    print(f"\n3. batch of 64 runs (64 gains), {ok}/64 not diverged:")
-    for w, t in times.items():
-        print(f"   {w} worker(s): {t:.2f} s -> {64 / t:.0f} runs/s (target >= 100 runs/s)")
+    simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains[:2], log_every=10)
+    print("\n3. batch of 64 runs (64 gains) through simulate_batch:")
+    for log_every in (1, 10):
+        for workers in (1, os.cpu_count() or 1):
+            t0 = time.perf_counter()
+            batch = simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains, workers=workers,
+                                   log_every=log_every)
+            t = time.perf_counter() - t0
+            ok = sum(b.status != "diverged" for b in batch)
+            print(f"   log_every={log_every:2d}, {workers} worker(s): {t:.2f} s -> "
+                  f"{64 / t:.0f} runs/s ({ok}/64 not diverged; target >= 100 runs/s)")
+            del batch
 
     t0 = time.perf_counter()
     rv = simulate(PATH, CONTROLLER, HUMAN, backend="vm")
