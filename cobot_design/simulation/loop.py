@@ -191,12 +191,14 @@ class Simulator:
                 s.add(name, k)
         y = Layout()
         for name, k in (("q", n), ("dq", n), ("q_meas", n), ("dq_meas", n), ("w_s", g),
-                        ("w_s_cmd", g), ("u", g), ("X", 2), ("X_d", 2), ("dX_d", 2),
-                        ("q_d", n), ("dq_d", n), ("F", 2), ("lam", g), ("residual", g),
-                        ("det_J", 1), ("path_error", 1), ("s_h", 1), ("s_r", 1),
+                        ("w_s_cmd", g), ("u", g), ("X", 2), ("F", 2), ("lam", g),
+                        ("residual", g), ("det_J", 1), ("path_error", 1), ("s_h", 1),
                         ("sat_speed", 1), ("sat_accel", 1), ("E", 3),
                         ("kinetic_energy", 1)):  # fmt: skip
             y.add(name, k)
+        if self.reference == "path":  # a time-indexed reference is an input: not logged
+            for name, k in (("X_d", 2), ("dX_d", 2), ("q_d", n), ("dq_d", n), ("s_r", 1)):
+                y.add(name, k)
         self.z, self.c, self.seq, self.y = z, c, s, y
 
     # -- the step --------------------------------------------------------------------
@@ -359,11 +361,15 @@ class Simulator:
             det_J = fns["jacobian_det"](q, p)
         else:
             det_J = ca.sqrt(fns["manipulability_sq"](q, p))
-        y = ca.vertcat(
-            q, dq, q_meas, dq_meas, w_s0, w_cmd, u, X, X_d, dX_d, q_d, dq_d, first["F"],
-            first["lam"], A @ dq - S @ w_s0, det_J, path_error, s_h, s_r, sat_speed,
-            ca.mmax(first["lim"]), z["E"], fns["kinetic_energy"](q, dq, p),
-        )
+        values = {
+            "q": q, "dq": dq, "q_meas": q_meas, "dq_meas": dq_meas, "w_s": w_s0,
+            "w_s_cmd": w_cmd, "u": u, "X": X, "F": first["F"], "lam": first["lam"],
+            "residual": A @ dq - S @ w_s0, "det_J": det_J, "path_error": path_error,
+            "s_h": s_h, "sat_speed": sat_speed, "sat_accel": ca.mmax(first["lim"]),
+            "E": z["E"], "kinetic_energy": fns["kinetic_energy"](q, dq, p),
+            "X_d": X_d, "dX_d": dX_d, "q_d": q_d, "dq_d": dq_d, "s_r": s_r,
+        }  # fmt: skip
+        y = ca.vertcat(*[values[name] for name in self.y.slices])
         assert z_next.numel() == self.z.size and y.numel() == self.y.size
         outs = [z_next, y]
         if hasattr(ca, "cse"):

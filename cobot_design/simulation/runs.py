@@ -396,6 +396,11 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
     y = sim.y
     t = np.arange(n) * prep.T_s
     col = {k: L[y[k]].T for k in y.slices}  # views of the run's private log buffer
+    if "q_d" not in col:  # time-indexed: the reference is the (shared, read-only) input
+        ref = prep.seq_ref[:n]
+        sq = sim.seq
+        col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
+        col["s_r"] = np.full((n, 1), prep.curve.s0)
     arrays = {
         "t": t, "q": col["q"], "dq": col["dq"], "q_meas": col["q_meas"],
         "dq_meas": col["dq_meas"], "w_s": col["w_s"], "w_s_cmd": col["w_s_cmd"],
