@@ -126,13 +126,15 @@ def main() -> None:
     print("\n3. batch of 64 runs (64 gains) through simulate_batch:")
     for log_every in (1, 10):
         for workers in (1, os.cpu_count() or 1):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             batch = simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains, workers=workers,
                                    log_every=log_every)
-            t = time.perf_counter() - t0
+            t, cpu = time.perf_counter() - t0, time.process_time() - c0
             ok = sum(b.status != "diverged" for b in batch)
             print(f"   log_every={log_every:2d}, {workers} worker(s): {t:.2f} s -> "
-                  f"{64 / t:.0f} runs/s ({ok}/64 not diverged; target >= 100 runs/s)")
+                  f"{64 / t:.0f} runs/s ({ok}/64 not diverged; target >= 100 runs/s); "
+                  f"CPU {1e3 * cpu / 64:.1f} ms per run, i.e. "
+                  f"{64 * (os.cpu_count() or 1) / cpu:.0f} runs/s if every core were free")
             del batch
 
     t0 = time.perf_counter()
