@@ -166,6 +166,7 @@ class _Prepared:
     dq0: np.ndarray
     start_used: str
     settings: dict[str, Any]
+    gear: tuple[np.ndarray, np.ndarray]
 
 
 def prepare(
@@ -275,7 +276,8 @@ def prepare(
         "completion_tol": completion_tol, "start": start,
     }  # fmt: skip
     return _Prepared(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
-                     seq_ref, q_init, dq_init, start_used, settings)  # fmt: skip
+                     seq_ref, q_init, dq_init, start_used, settings,
+                     model.gear_matrix())  # fmt: skip
 
 
 def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
@@ -285,7 +287,7 @@ def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links)
     dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links)
-    A, S = model.gear_matrix()
+    A, S = prep.gear
     w0 = np.linalg.solve(S, A @ dq_init)  # Eq. (4): the gear fixes the initial motor speed
     xm = np.concatenate([prep.motor.steady_state(w)[0] for w in w0])
     res = prep.sensors.resolution
