@@ -3,7 +3,8 @@
 :func:`compile_loop` generates C for the step Function with CasADi's code generator,
 appends a small sample-loop driver (the step called ``n`` times with the state carried,
 divergence checked, logs written column-major) and compiles it. The generated source is
-hashed (SHA-256 together with the compiler command); the shared
+hashed (SHA-256 together with the compiler command; ``-O2`` by default,
+``$COBOT_DESIGN_CFLAGS`` replaces it, e.g. ``"-O3 -march=native"``); the shared
 library lives in the user cache folder (``$COBOT_DESIGN_CACHE``, else
 ``$XDG_CACHE_HOME/cobot_design``, else ``~/.cache/cobot_design``), so each structure is
 compiled once per machine. Calls go straight to the driver through ``ctypes`` with numpy
@@ -27,6 +28,12 @@ import numpy as np
 __all__ = ["CompiledLoop", "compile_loop", "cache_dir", "find_compiler"]
 
 _CFLAGS = ["-O2", "-shared", "-fPIC"]
+
+
+def _cflags() -> list[str]:
+    """Compiler flags: ``-O2`` unless ``$COBOT_DESIGN_CFLAGS`` says otherwise."""
+    extra = os.environ.get("COBOT_DESIGN_CFLAGS")
+    return [*(extra.split() if extra else _CFLAGS[:1]), *_CFLAGS[1:]]
 
 
 def cache_dir() -> Path:
@@ -192,7 +199,8 @@ def compile_loop(step: ca.Function, dq_slice: slice, *, verbose: bool = False
     marker = "#ifdef __cplusplus\n} /* extern \"C\" */"
     code = code.replace(marker, driver + "\n" + marker) if marker in code else code + driver
     src = code.encode()
-    digest = hashlib.sha256(src + " ".join([cc, *_CFLAGS]).encode()).hexdigest()[:20]
+    flags = _cflags()
+    digest = hashlib.sha256(src + " ".join([cc, *flags]).encode()).hexdigest()[:20]
     folder = cache_dir()
     lib = folder / f"{name}_{digest}.so"
     if not lib.is_file():
@@ -202,8 +210,8 @@ def compile_loop(step: ca.Function, dq_slice: slice, *, verbose: bool = False
             c_file.write_bytes(src)
             out = Path(tmp) / lib.name
             if verbose:
-                print(f"compiling {name} ({len(src) / 1e3:.0f} kB of C) with {cc} -O2 ...")
-            proc = subprocess.run([cc, *_CFLAGS, str(c_file), "-o", str(out), "-lm"],
+                print(f"compiling {name} ({len(src) / 1e3:.0f} kB of C) with {cc} {flags[0]} ...")
+            proc = subprocess.run([cc, *flags, str(c_file), "-o", str(out), "-lm"],
                                   capture_output=True, text=True)  # fmt: skip
             if proc.returncode != 0:
                 return None
