@@ -10,14 +10,17 @@ sample ``t_k = k T_s`` one step does, in this order:
    of the true end effector (for the pusher, the path error and the task completion)
    and, for a path-indexed reference, ``s_r`` of the measured one:
    ``s <- s - g'/g''`` with ``g' = -(X - P) . P'``,
-   ``g'' = max(|P'|^2 - (X - P) . P'', |P'|^2 / 2)``, two iterations per sample;
+   ``g'' = max(|P'|^2 - (X - P) . P'', |P'|^2 / 2)``, one iteration per sample from the
+   previous sample's value (the point moves by ``T_s |dX|``, so Newton's quadratic
+   convergence keeps it at the nearest point);
 3. **reference**: time-indexed (the paper's: ``X_d(t)``, ``q_d(t)`` tabulated on the
    sample grid by :class:`~cobot_design.paths.reference.JointPath`) or path-indexed
    (``X_d = P(s_r)``, ``dX_d = P'(s_r) ds_r/dt`` with
    ``ds_r/dt = P' . (J \hat{\dot q}) / |P'|^2`` and ``q_d(s_r)``, ``dq_d/ds`` linearly
    interpolated from the joint path's dense tables);
 4. **control**: the controller's CasADi law (:class:`~cobot_design.control.Controller`)
-   gives ``w_s_cmd``, clipped to the motor's speed limit and held over the sample;
+   gives ``w_s_cmd``, clipped to the motor's speed limit and held over the sample (no
+   computation delay: the command computed from the sample at ``t_k`` acts from ``t_k``);
 5. **integrate** the plant and the motor over ``[t_k, t_k + T_s]`` with ``substeps``
    fixed steps of classical RK4: state ``(q, dq, x_m, E)``, constrained dynamics of
    Eq. (1) of [1]_ (index-reduced, ``derivations/paper_cobot.md``) with the motor
