@@ -20,7 +20,9 @@ continuously inside the integrator (Eq. (1) of [1]_: the force enters as ``J^T F
   ``noise_std`` per axis, drawn per sample from ``numpy.random.default_rng(seed)`` and
   held over the sample.
 
-Because the human kind is only a parameter vector, batches can mix human models.
+Because the human kind is only a parameter vector, batches can mix human models. Inside
+each sample the loop expands ``X_h`` to second order in time around the sample
+(:mod:`~cobot_design.simulation.loop`; error about 1e-13 m at 1 kHz on the paper's paths).
 
 References
 ----------
