@@ -45,5 +45,6 @@ def run(args: argparse.Namespace) -> int:
     files = write_reproduction(rep, args.out, args.json)
     for key in ("report", "json", "robustness"):
         print(f"wrote {files[key]}")
-    print(f"wrote {sum(k.startswith('fig') for k in files)} figures to {args.out}")
+    n_png = sum(p.suffix == ".png" for p in files.values())
+    print(f"wrote {n_png} figures to {args.out}")
     return 0

@@ -18,8 +18,15 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from ..simulation.result import SimulationResult  # noqa: E402
 
-__all__ = ["PAPER_FIGURES", "plot_link_angles", "plot_link_velocities", "plot_paths",
-           "plot_motor_command", "paper_figures"]  # fmt: skip
+__all__ = [
+    "FIGURE_CONTROLLERS",
+    "PAPER_FIGURES",
+    "plot_link_angles",
+    "plot_link_velocities",
+    "plot_paths",
+    "plot_motor_command",
+    "paper_figures",
+]
 
 #: The paper's figure number for each (experiment, quantity).
 PAPER_FIGURES = {
@@ -98,10 +105,19 @@ def plot_paths(
 
 
 def plot_motor_command(results: Results, title: str = "Motor command") -> Figure:
-    """Motor speed command w_s_cmd(t) of every run (Figs. 7, 11 of the paper)."""
+    """Motor command after the speed limit, w_s_applied(t) (Figs. 7, 11 of the paper).
+
+    A symmetric-log axis (linear within +-1 rad/s) shows a 1 rad/s command and a
+    saturated 100 rad/s one on the same figure.
+    """
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
-        ax.plot(r.t, r.w_s_cmd[:, 0], color=c, lw=1.0, label=label)
+        ax.plot(r.t, r.w_s_applied[:, 0], color=c, lw=1.0, label=label)
+    limit = next(iter(results.values())).metadata.get("motor", {}).get("speed_limit")
+    if limit and np.isfinite(limit):
+        for sgn in (-1, 1):
+            ax.axhline(sgn * limit, color="0.5", ls=":", lw=0.8)
+    ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("w_s command [rad/s]")
     ax.set_title(title)
@@ -111,16 +127,30 @@ def plot_motor_command(results: Results, title: str = "Motor command") -> Figure
     return fig
 
 
+#: Controllers drawn in the paper-style figures (the paper's two and the fair baseline);
+#: every controller appears in the ``all_paths`` figure.
+FIGURE_CONTROLLERS = ("velocity-ratio", "classical", "cartesian")
+
+
 def paper_figures(
     experiment: str, results: Results, reach: float | None = None
 ) -> dict[str, Figure]:
-    """The four figures of one experiment, keyed by file stem ``fig<N>_<quantity>``."""
+    """The figures of one experiment, keyed by file stem.
+
+    ``fig<N>_<experiment>_<quantity>`` for the paper's four quantities with the
+    controllers of :data:`FIGURE_CONTROLLERS`, and ``<experiment>_all_paths`` with every
+    controller's path.
+    """
     makers = {"angles": plot_link_angles, "velocities": plot_link_velocities,
               "path": plot_paths, "motor": plot_motor_command}  # fmt: skip
+    main = {k: v for k, v in results.items() if k in FIGURE_CONTROLLERS} or dict(results)
     out = {}
     for quantity, make in makers.items():
         num = PAPER_FIGURES[(experiment, quantity)]
         title = f"{experiment}: {quantity} (paper Fig. {num})"
         extra = {"reach": reach} if quantity == "path" else {}
-        out[f"fig{num:02d}_{experiment}_{quantity}"] = make(results, title=title, **extra)
+        out[f"fig{num:02d}_{experiment}_{quantity}"] = make(main, title=title, **extra)
+    out[f"{experiment}_all_paths"] = plot_paths(
+        results, title=f"{experiment}: every controller", reach=reach
+    )
     return out

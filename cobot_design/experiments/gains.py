@@ -4,18 +4,21 @@ The paper's gains (Sects. 3.1.1 and 3.1.2) were tuned on the prototype; a simula
 plant differs (motor, friction, sensing, the human model), so every controller is
 retuned here by :func:`retune` with the cost of :func:`tuning_cost` on the
 ``"prototype"`` sensing preset with the ``"leader"`` human, per experiment.
-``RETUNED_GAINS`` holds the result of ``cobot-design retune`` (its output is pasted here
-with the cost it reached; rerun it after changing the plant or the controllers).
+``RETUNED_GAINS`` is read from ``retuned_gains.json`` beside this module, written by
+``cobot-design retune --write`` with the cost each search reached and its settings;
+rerun it after changing the plant, the sensing presets or the controllers.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["RETUNED_GAINS", "GAIN_BOUNDS", "tuning_cost", "retune"]
+__all__ = ["RETUNED_GAINS", "GAIN_BOUNDS", "GAINS_FILE", "tuning_cost", "retune", "write_gains"]
 
 #: Search ranges per controller (log-scaled where positive, see tuning.search).
 GAIN_BOUNDS: dict[str, list[tuple[float, float]]] = {
@@ -27,25 +30,18 @@ GAIN_BOUNDS: dict[str, list[tuple[float, float]]] = {
     "cartesian-dls": [(0.1, 1000.0)],
 }
 
+#: File holding the retuned gains, written by ``cobot-design retune --write``.
+GAINS_FILE = Path(__file__).with_name("retuned_gains.json")
+
+
+def _load_retuned() -> dict[str, dict[str, list[float]]]:
+    data = json.loads(GAINS_FILE.read_text(encoding="utf-8"))
+    return {exp: {name: list(map(float, e["gains"])) for name, e in ctrls.items()}
+            for exp, ctrls in data["gains"].items()}  # fmt: skip
+
+
 #: Retuned gains per experiment and controller (see module notes).
-RETUNED_GAINS: dict[str, dict[str, list[float]]] = {
-    "circle": {
-        "velocity-ratio": [0.0752, 0.0862, 0.0050, 0.0050],
-        "velocity-ratio-as-printed": [0.0752, 0.0862, 0.0050, 0.0050],
-        "velocity-ratio-no-omega": [0.0752, 0.0862, 0.0050, 0.0050],
-        "classical": [-6.7523, 8.6286, 0.0630, -0.0843],
-        "cartesian": [20.0],
-        "cartesian-dls": [20.0],
-    },
-    "ellipse": {
-        "velocity-ratio": [0.0700, 0.0800, 0.0050, 0.0030],
-        "velocity-ratio-as-printed": [0.0700, 0.0800, 0.0050, 0.0030],
-        "velocity-ratio-no-omega": [0.0700, 0.0800, 0.0050, 0.0030],
-        "classical": [-7.7523, 9.6286, 0.6063, -0.0843],
-        "cartesian": [20.0],
-        "cartesian-dls": [20.0],
-    },
-}
+RETUNED_GAINS: dict[str, dict[str, list[float]]] = _load_retuned()
 
 
 def tuning_cost(metrics: dict[str, Any], status: str, motor_limit: float = 100.0) -> float:
@@ -114,3 +110,22 @@ def retune(
         cost, x0, GAIN_BOUNDS[controller], names=ctrl.gain_names, n_rounds=n_rounds,
         n_grid=n_grid, progress=progress,
     )  # fmt: skip
+
+
+def write_gains(entries: dict[str, dict[str, dict[str, Any]]], settings: dict[str, Any]) -> Path:
+    """Merge retuned entries into :data:`GAINS_FILE` (atomically) and return its path.
+
+    Parameters
+    ----------
+    entries : dict
+        ``entries[experiment][controller] = {"gains": [...], "cost": c, "cost0": c0, ...}``.
+    settings : dict
+        How the search was run (recorded in the file).
+    """
+    from .._io import atomic_write_text
+
+    data = json.loads(GAINS_FILE.read_text(encoding="utf-8"))
+    for exp, ctrls in entries.items():
+        data["gains"].setdefault(exp, {}).update(ctrls)
+    data["settings"] = settings
+    return atomic_write_text(GAINS_FILE, json.dumps(data, indent=2, sort_keys=True) + "\n")

@@ -35,9 +35,14 @@ JSON_FIELDS = (
     "speed_saturated_fraction",
 )  # fmt: skip
 
-#: Robustness study defaults: encoder resolutions (None = ideal), humans, seeds.
+#: Robustness study defaults: encoder resolutions (None = ideal) and (human, reference)
+#: pairs: the leader follows the clock (time-indexed reference, as the paper), the pusher
+#: sets its own pace, so it is paired with the path-indexed reference (DESIGN.md 4.8).
 ROBUSTNESS_ENCODERS: tuple[int | None, ...] = (16384, 4096, 2000)
-ROBUSTNESS_HUMANS = ("noisy-leader", "noisy-pusher")
+ROBUSTNESS_HUMANS: tuple[tuple[str, str], ...] = (
+    ("noisy-leader", "time"),
+    ("noisy-pusher", "path"),
+)
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,10 @@ class Reproduction:
         statistics over the seeds.
     elapsed : float
         Wall time, s.
+    fast : bool
+        Shortened runs: ``completed`` then means the end effector is within the
+        completion tolerance (5 mm) of the reference point at the end of the shortened
+        run, without divergence (the full path cannot be finished in 12 s).
     """
 
     results: dict[str, dict[str, SimulationResult]]
@@ -67,6 +76,7 @@ class Reproduction:
     t_f: dict[str, float]
     robustness: list[dict[str, Any]] = field(default_factory=list)
     elapsed: float = 0.0
+    fast: bool = False
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready ``{experiment: {label: {metric: value, ..., "status": ...}}}``."""
@@ -76,6 +86,12 @@ class Reproduction:
             specs = {s.label: s for s in self.specs[exp]}
             for label, r in runs.items():
                 entry = {k: _plain(r.metrics.get(k)) for k in JSON_FIELDS}
+                if self.fast:
+                    entry["completed"] = _reached_run_end(r)
+                entry["completion_basis"] = (
+                    f"end of the shortened run ({self.t_f[exp]:.1f} s)" if self.fast
+                    else "end of the path"
+                )  # fmt: skip
                 entry["status"] = r.status
                 entry["message"] = r.message
                 spec = specs[label]
@@ -84,6 +100,13 @@ class Reproduction:
                 entry["gain_source"] = spec.gain_source
                 out[exp][label] = entry
         return out
+
+
+def _reached_run_end(r: SimulationResult, tol_m: float = 5e-3) -> bool:
+    """Whether a run ended within ``tol_m`` of its reference point without diverging."""
+    if r.status == "diverged" or r.t.size == 0:
+        return False
+    return bool(np.linalg.norm(r.X[-1] - r.X_d[-1]) <= tol_m)
 
 
 def _plain(v: Any) -> Any:
@@ -99,7 +122,7 @@ def _robustness_rows(
     t_f: float | None,
     seeds: int,
     encoders: Sequence[int | None],
-    humans: Sequence[str],
+    humans: Sequence[tuple[str, str]],
     say: Callable[[str], None],
 ) -> list[dict[str, Any]]:
     rows = []
@@ -110,16 +133,17 @@ def _robustness_rows(
             settings = sensing_preset("ideal") if cpr is None else sensing_preset(sensing, cpr)
             if t_f is not None:
                 settings["t_f"] = t_f
-            for hname in humans:
+            for hname, reference in humans:
                 people = [get_human(hname, seed=s) for s in range(seeds)]
-                runs = simulate_batch(experiment, spec.controller, people,
+                runs = simulate_batch(experiment, spec.controller, people, reference=reference,
                                       gains=[spec.gains] * seeds, **settings)  # fmt: skip
                 rms = np.array([r.metrics.get("rms_path_error_mm", np.nan) for r in runs])
                 peak = np.array([r.metrics.get("peak_motor_speed_rad_s", np.nan) for r in runs])
                 done = np.array([bool(r.metrics.get("completed", False)) for r in runs])
                 rows.append({
                     "experiment": experiment, "controller": spec.label,
-                    "encoder_counts_per_rev": cpr, "human": hname, "seeds": seeds,
+                    "encoder_counts_per_rev": cpr, "human": hname, "reference": reference,
+                    "seeds": seeds,
                     "completion_rate": float(done.mean()),
                     "rms_path_error_mm_median": float(np.nanmedian(rms)),
                     "rms_path_error_mm_max": float(np.nanmax(rms)),
@@ -138,7 +162,7 @@ def reproduce(
     robustness: bool = True,
     seeds: int = 10,
     encoders: Sequence[int | None] = ROBUSTNESS_ENCODERS,
-    humans: Sequence[str] = ROBUSTNESS_HUMANS,
+    humans: Sequence[tuple[str, str]] = ROBUSTNESS_HUMANS,
     progress: Callable[[str], None] | None = None,
 ) -> Reproduction:
     """Run every controller of the reproduction on the paper's experiments.
@@ -157,8 +181,8 @@ def reproduce(
         Noise seeds per robustness cell.
     encoders : sequence of int or None
         Encoder resolutions (counts/rev) of the robustness study; ``None`` is ideal.
-    humans : sequence of str
-        Human presets of the robustness study (seeded).
+    humans : sequence of (str, str)
+        ``(human preset, reference mode)`` pairs of the robustness study (seeded).
     progress : callable, optional
         Receives one-line progress messages (the CLI prints them).
 
@@ -197,7 +221,7 @@ def reproduce(
         if robustness:
             rows += _robustness_rows(exp, specs, sensing, t_f, 3 if fast else seeds,
                                      encoders, humans, say)  # fmt: skip
-    return Reproduction(results, specs_all, sensing, t_fs, rows, time.perf_counter() - t0)
+    return Reproduction(results, specs_all, sensing, t_fs, rows, time.perf_counter() - t0, fast)
 
 
 def _fmt(v: Any, nd: int = 2) -> str:
@@ -217,7 +241,8 @@ def _findings(rep: Reproduction) -> list[str]:
             if label in runs:
                 e = runs[label]
                 lines.append(
-                    f"- {exp}, {label}: {e['status']}, completed {_fmt(e['completed'])}, "
+                    f"- {exp}, {label}: status {e['status']}, reached the end "
+                    f"{_fmt(e['completed'])}, "
                     f"RMS path error {_fmt(e['rms_path_error_mm'])} mm (max "
                     f"{_fmt(e['max_path_error_mm'])}), peak motor speed "
                     f"{_fmt(e['peak_motor_speed_rad_s'])} rad/s."
@@ -248,13 +273,14 @@ def report_markdown(rep: Reproduction) -> str:
             out.append(f"| {label} | " + " | ".join(_fmt(e[c], nd.get(c, 2)) for c in cols) + " |")
     if rep.robustness:
         out.append("\n## Robustness (retuned gains; seeds of human force noise)\n")
-        out.append("| path | controller | encoder | human | completion | RMS median mm | "
-                   "RMS max mm | peak w_s median rad/s |")  # fmt: skip
-        out.append("|---|---|---|---|---|---|---|---|")
+        out.append("| path | controller | encoder | human | reference | completion | "
+                   "RMS median mm | RMS max mm | peak w_s median rad/s |")  # fmt: skip
+        out.append("|---|---|---|---|---|---|---|---|---|")
         for row in rep.robustness:
             enc = row["encoder_counts_per_rev"] or "ideal"
             out.append(
                 f"| {row['experiment']} | {row['controller']} | {enc} | {row['human']} | "
+                f"{row['reference']} | "
                 f"{row['completion_rate']:.0%} | {row['rms_path_error_mm_median']:.2f} | "
                 f"{row['rms_path_error_mm_max']:.2f} | "
                 f"{row['peak_motor_speed_rad_s_median']:.1f} |"
@@ -304,7 +330,7 @@ def write_reproduction(
     jp = Path(json_path) if json_path is not None else out_dir / "reproduction.json"
     written["json"] = atomic_write_text(jp, json.dumps(rep.summary(), indent=2) + "\n")
     meta = {"sensing": rep.sensing, "t_f": rep.t_f, "elapsed_s": rep.elapsed,
-            "robustness": rep.robustness}  # fmt: skip
+            "fast": rep.fast, "robustness": rep.robustness}  # fmt: skip
     written["robustness"] = atomic_write_text(
         out_dir / "robustness.json", json.dumps(meta, indent=2, default=str) + "\n"
     )

@@ -80,3 +80,13 @@ def test_export_c_out_is_a_file(tmp_path, capsys):
     f.write_text("")
     assert main(["export-c", "--out", str(f)]) == 2
     assert "exists and is not a folder" in capsys.readouterr().err
+
+
+def test_reproduce_cli_fast(tmp_path, capsys):
+    out = tmp_path / "rep"
+    assert main(["reproduce", "circle", "--fast", "--no-robustness", "--out", str(out),
+                 "--json", str(tmp_path / "r.json")]) == 0  # fmt: skip
+    assert (tmp_path / "r.json").is_file() and (out / "report.md").is_file()
+    assert (out / "fig06_circle_path.png").is_file()
+    err = capsys.readouterr().err
+    assert "[circle 1/8] velocity-ratio" in err  # progress display

@@ -1,0 +1,118 @@
+"""The reproduction, shortened (12 s runs): the issue's thresholds and the documented findings.
+
+The full-length run is executed by notebooks/03_reproduce_paper.ipynb (and by
+`cobot-design reproduce`), whose numbers are in README.md.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from cobot_design.experiments import reproduce, reproduction_controllers, write_reproduction
+from cobot_design.experiments.setup import CONTROLLER_NAMES
+
+
+@pytest.fixture(scope="module")
+def rep():
+    return reproduce(fast=True, robustness=False)
+
+
+@pytest.fixture(scope="module")
+def summary(rep):
+    return rep.summary()
+
+
+def test_json_shape_and_fields(summary, rep, tmp_path):
+    files = write_reproduction(rep, tmp_path)
+    data = json.loads(files["json"].read_text())
+    assert set(data) == {"circle", "ellipse"}
+    for exp in data:
+        assert {"classical", "velocity-ratio"} <= set(data[exp])
+        for entry in data[exp].values():
+            for key in ("rms_path_error_mm", "max_path_error_mm", "peak_motor_speed_rad_s",
+                        "completed", "min_abs_det_J", "status"):  # fmt: skip
+                assert key in entry
+            assert isinstance(entry["completed"], bool)
+    assert (tmp_path / "report.md").read_text().startswith("# Reproduction")
+    assert sum(p.suffix == ".png" for p in files.values()) == 10
+    assert data == summary
+
+
+def test_circle_velocity_ratio_meets_threshold(summary):
+    e = summary["circle"]["velocity-ratio"]
+    assert e["completed"] and e["status"] == "completed"
+    assert e["rms_path_error_mm"] <= 5.0
+
+
+def test_ellipse_velocity_ratio_meets_threshold(summary):
+    e = summary["ellipse"]["velocity-ratio"]
+    assert e["completed"] and e["status"] == "completed"
+    assert e["rms_path_error_mm"] <= 10.0
+    assert e["peak_motor_speed_rad_s"] <= 0.1 * 100.0  # well inside the 100 rad/s limit
+    assert e["min_abs_det_J"] < 1e-4  # it did pass the stretched pose (t = 10 s < 12 s)
+
+
+def test_circle_well_posed_controllers_complete_with_same_motor_magnitude(summary):
+    """The paper's Fig. 7 claim holds for the well-posed Cartesian baseline."""
+    c = summary["circle"]
+    for name in ("velocity-ratio", "velocity-ratio-no-omega", "cartesian", "cartesian-dls"):
+        assert c[name]["completed"], name
+    ratio = (
+        c["cartesian"]["peak_motor_speed_rad_s"] / c["velocity-ratio"]["peak_motor_speed_rad_s"]
+    )
+    assert 0.5 < ratio < 2.0
+
+
+def test_documented_non_reproduction_classical_as_printed(summary):
+    """Eqs. 2-3 as printed saturate the motor even on the circle (README, 'Reproduction').
+
+    If this starts failing, the classical controller has changed behaviour: update the
+    README's findings, not this test's expectation.
+    """
+    e = summary["circle"]["classical"]
+    assert e["status"] == "saturated"
+    assert e["peak_motor_speed_rad_s"] >= 99.0
+    assert not e["completed"]
+
+
+def test_cartesian_inverse_peaks_at_the_singularity(summary):
+    """J^-1 drives the motor far harder on the ellipse (singular pose) than on the circle."""
+    circle = summary["circle"]["cartesian"]["peak_motor_speed_rad_s"]
+    ellipse = summary["ellipse"]["cartesian"]["peak_motor_speed_rad_s"]
+    vr = summary["ellipse"]["velocity-ratio"]["peak_motor_speed_rad_s"]
+    assert ellipse > 5 * circle
+    assert ellipse > 5 * vr
+
+
+def test_every_controller_runs_and_reports(summary):
+    for exp in ("circle", "ellipse"):
+        labels = set(summary[exp])
+        assert set(CONTROLLER_NAMES) <= labels
+        for entry in summary[exp].values():
+            assert entry["status"] in ("completed", "saturated", "diverged")
+            assert np.isfinite(entry["rms_path_error_mm"]) or entry["status"] == "diverged"
+
+
+def test_paper_gain_variants_present():
+    labels = [s.label for s in reproduction_controllers("ellipse")]
+    assert "velocity-ratio-paper-gains" in labels and "classical-paper-gains" in labels
+    with pytest.raises(ValueError, match="experiment must be one of"):
+        reproduction_controllers("square")
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="experiment must be one of"):
+        reproduce(["square"], robustness=False)
+    with pytest.raises(ValueError, match="seeds must be >= 1"):
+        reproduce(seeds=0)
+
+
+def test_robustness_rows_small():
+    rep = reproduce(["circle"], fast=True, seeds=1, encoders=(2000,),
+                    humans=(("noisy-pusher", "path"),))  # fmt: skip
+    rows = rep.robustness
+    assert len(rows) == len(CONTROLLER_NAMES)
+    for row in rows:
+        assert row["encoder_counts_per_rev"] == 2000 and row["reference"] == "path"
+        assert 0.0 <= row["completion_rate"] <= 1.0
