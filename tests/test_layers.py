@@ -17,6 +17,7 @@ RANK = {
     "control": 5,
     "simulation": 6,
     "analysis": 7,
+    "deploy": 7,
     "tuning": 8,
     "experiments": 9,
     "cli": 10, "__init__": 11, "__main__": 11,

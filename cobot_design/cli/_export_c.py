@@ -1,22 +1,28 @@
-"""``cobot-design export-c``: write C99 code of the model functions."""
+"""``cobot-design export-c``: write C99 code of the model functions or of a controller."""
 
 from __future__ import annotations
 
 import argparse
 
 from ..codegen.c_export import export_c, model_function_names
+from ..control.registry import CONTROLLERS
+from ..deploy.controller_c import DEFAULT_T_S, export_controller_c
 from ..params import load_params
+from ..simulation.sensors import Sensors
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``export-c`` command to ``sub``."""
     p = sub.add_parser(
         "export-c",
-        help="export the model functions as self-contained C99 code",
+        help="export the model functions or a controller as self-contained C99 code",
         description=(
             "Generate C99 source, header, an example main.c, a Makefile and a README for "
             "the model functions (CasADi code generation; no heap allocation). By "
-            "default every model function of the paper's robot, parameters compiled in."
+            "default every model function of the paper's robot, parameters compiled in. "
+            "With --controller NAME: the controller's step function and the velocity "
+            "estimator of the sensing model, an example board loop (main.c) and a README "
+            "documenting each argument."
         ),
     )
     p.add_argument("--out", default="cobot_c", help="output folder (default: cobot_c)")
@@ -32,7 +38,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="TOML parameter file ([cobot] or [chain]); default: the paper's robot",
     )
-    p.add_argument("--name", default="cobot_model", help="base name of NAME.c/NAME.h")
+    p.add_argument(
+        "--name",
+        default=None,
+        help="base name of NAME.c/NAME.h (default: cobot_model, or the controller's name)",
+    )
     p.add_argument("--prefix", default="", help="prefix for the C function names")
     p.add_argument(
         "--params-as-input",
@@ -46,6 +56,45 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--no-example", action="store_true", help="write only the .c and .h files")
     p.add_argument("--list", action="store_true", help="list the model functions and exit")
+    c = p.add_argument_group("controller export (--controller)")
+    c.add_argument(
+        "--controller",
+        default=None,
+        metavar="NAME",
+        help=f"export this controller instead of the model: {', '.join(sorted(CONTROLLERS))}",
+    )
+    c.add_argument(
+        "--gains",
+        nargs="+",
+        default=None,
+        metavar="G",
+        help="gain values in the controller's order, or one preset paper:circle, "
+        "paper:ellipse, retuned:circle, retuned:ellipse (default: the controller's)",
+    )
+    c.add_argument(
+        "--gains-as-input",
+        action="store_true",
+        help="keep the gains a runtime input of NAME_controller instead of compiling them in",
+    )
+    c.add_argument(
+        "--no-estimator", action="store_true", help="do not export the velocity estimator"
+    )
+    c.add_argument(
+        "--counts-per-rev", type=int, default=16384, help="encoder resolution (default 16384)"
+    )
+    c.add_argument(
+        "--cutoff-hz",
+        type=float,
+        default=30.0,
+        help="velocity filter cut-off, Hz, first order (default 30; 0: raw difference)",
+    )
+    c.add_argument(
+        "--sample-period",
+        type=float,
+        default=DEFAULT_T_S,
+        metavar="T_S",
+        help=f"controller sample period, s (default {DEFAULT_T_S})",
+    )
     p.set_defaults(func=run)
 
 
@@ -56,10 +105,12 @@ def run(args: argparse.Namespace) -> int:
         for name in model_function_names(params):
             print(name)
         return 0
+    if args.controller is not None:
+        return _run_controller(args)
     out = export_c(
         args.functions,
         args.out,
-        name=args.name,
+        name=args.name or "cobot_model",
         params=params,
         bind_params=not args.params_as_input,
         prefix=args.prefix,
@@ -72,4 +123,66 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
     for f in out.functions:
         print(f"  {f.name}: arg[{f.sz_arg}] res[{f.sz_res}] iw[{f.sz_iw}] w[{f.sz_w}]")
+    return 0
+
+
+def _gains(controller: str, values: list[str] | None) -> list[float] | None:
+    """Parse ``--gains``: numbers, or one ``paper:EXP`` / ``retuned:EXP`` preset."""
+    if values is None:
+        return None
+    if len(values) == 1 and ":" in values[0]:
+        from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
+        from ..experiments.gains import RETUNED_GAINS
+
+        kind, _, exp = values[0].partition(":")
+        if exp not in ("circle", "ellipse") or kind not in ("paper", "retuned"):
+            raise ValueError(
+                f"unknown gain preset {values[0]!r}; use paper|retuned:circle|ellipse"
+            )
+        if kind == "retuned":
+            if controller not in RETUNED_GAINS[exp]:
+                raise ValueError(f"no retuned gains for {controller!r} on the {exp}")
+            return list(RETUNED_GAINS[exp][controller])
+        if controller.startswith("velocity-ratio"):
+            return list(PAPER_GAINS_VELOCITY_RATIO[exp])
+        if controller == "classical":
+            return list(PAPER_GAINS_CLASSICAL[exp])
+        raise ValueError(f"the paper gives no gains for {controller!r}")
+    try:
+        return [float(v) for v in values]
+    except ValueError:
+        raise ValueError(f"--gains must be numbers or one preset, got {values}") from None
+
+
+def _run_controller(args: argparse.Namespace) -> int:
+    """``export-c --controller NAME``."""
+    if args.functions or args.params or args.params_as_input or args.prefix:
+        raise ValueError(
+            "--functions, --params, --params-as-input and --prefix apply to the model "
+            "export, not to --controller (use --name for the base name)"
+        )
+    sensors = None
+    if not args.no_estimator:
+        cutoff = args.cutoff_hz if args.cutoff_hz > 0 else None
+        sensors = Sensors.encoder(args.counts_per_rev, cutoff)
+    out = export_controller_c(
+        args.controller,
+        args.out,
+        gains=_gains(args.controller, args.gains),
+        gains_as_input=args.gains_as_input,
+        sensors=sensors,
+        T_s=args.sample_period,
+        name=args.name,
+        real_type=args.real_type,
+        int_type=args.int_type,
+        avoid_stack=args.avoid_stack,
+        example=not args.no_example,
+    )
+    for path in out.files:
+        print(f"wrote {path}")
+    for f in out.functions:
+        print(f"  {f.name}: arg[{f.sz_arg}] res[{f.sz_res}] iw[{f.sz_iw}] w[{f.sz_w}]")
+    gains = ", ".join(f"{k}={v:g}" for k, v in zip(out.gain_names, out.gains, strict=True))
+    where = "runtime input" if out.gains_as_input else "compiled in"
+    print(f"  gains ({where}): {gains or 'none'}")
     return 0

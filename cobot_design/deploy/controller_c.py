@@ -1,0 +1,634 @@
+r"""Put a controller on the robot: C99 code for the controller and its velocity estimator.
+
+:func:`export_controller_c` writes, into one folder, through
+:func:`~cobot_design.codegen.export_c` (CasADi code generation; ``#include <math.h>``
+only; no heap: every array is the caller's):
+
+- ``NAME.c``, ``NAME.h`` with, for ``NAME`` = the controller's name (``-`` -> ``_``):
+
+  ``NAME_controller``
+      the control law of :meth:`~cobot_design.control.Controller.function`,
+      ``(q, dq, w_s, q_d, dq_d, X_d, dX_d, t[, gains], memory) -> (w_s_cmd,
+      memory_next)``; the gains compiled in as constants (default) or a runtime input;
+  ``NAME_estimator``
+      the velocity estimator of the sensing model
+      (:func:`~cobot_design.deploy.velocity_estimator_function`): backward difference
+      and the discretised low-pass filter, ``(q_meas, state) -> (dq_hat, state_next)``;
+  ``NAME_estimator_init``
+      its initial state, ``(q_meas, dq0) -> state``;
+
+- ``main.c``: the board's loop over a few recorded samples (encoder counts and
+  reference): read encoders -> estimator -> controller -> clip -> motor command,
+  printing ``dq_hat`` and ``w_s_cmd`` per sample (``%.17g``);
+- ``Makefile`` and ``README.md`` (the arguments with units and order, work-array sizes,
+  the loop, the compiled-in constants).
+
+The loop each sample ``k`` (period ``T_s``), as the simulation runs it
+(:mod:`cobot_design.simulation.loop`)::
+
+    q        = resolution * counts            (+ calibration offset), rad
+    dq_hat   = NAME_estimator(q, est)          est <- state_next
+    w_s_cmd  = NAME_controller(q, dq_hat, w_s, q_d, dq_d, X_d, dX_d, t, [gains,] mem)
+    w_s      = clip(w_s_cmd, -w_max, w_max)    mem <- memory_next
+    send w_s to the motor, hold it until k + 1
+
+where ``w_s`` passed in is the command held since the previous sample (both paper
+controllers are incremental, DESIGN.md section 4 item 1) and the reference
+``q_d, dq_d, X_d, dX_d`` comes from the board's own path (the paper's Eqs. 11, 12 and
+inverse kinematics).
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot",
+   Eqs. (2)-(5) (classical controller) and (4)-(10) (velocity-ratio controller).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+
+from .._io import atomic_write_text
+from .._version import __version__
+from ..codegen.c_export import CFunctionInfo, _makefile, export_c
+from ..control.base import CONTROLLER_INPUTS, Controller
+from ..control.registry import get_controller
+from ..model.numeric import NumericModel, numeric_model
+from ..simulation.sensors import Sensors
+from .estimator import velocity_estimator_function, velocity_estimator_init
+
+__all__ = [
+    "ControllerCExport",
+    "DEFAULT_T_S",
+    "DEFAULT_MOTOR_SPEED_LIMIT",
+    "default_sensors",
+    "export_controller_c",
+]
+
+#: Sample period of the "prototype" sensing preset, s (1 kHz controller).
+DEFAULT_T_S = 1e-3
+#: Motor speed limit of the "prototype" preset, rad/s (``main.c`` clips to it).
+DEFAULT_MOTOR_SPEED_LIMIT = 100.0
+
+#: Units of the gains of the registered controllers, by gain name.
+_GAIN_UNITS = {
+    "K11": "1/s", "K12": "1/s", "K21": "-", "K22": "-",
+    "G_V1": "-", "G_V2": "-", "G_R1": "1/m", "G_R2": "1/m",
+    "k_R": "1/m", "k_p": "1/rad",
+    "offset": "rad/s", "amplitude": "rad/s", "frequency": "Hz",
+}  # fmt: skip
+
+_N_EXAMPLE = 20
+
+
+def default_sensors() -> Sensors:
+    """The "prototype" sensing preset: 16384 counts/rev, 30 Hz first-order filter."""
+    return Sensors.encoder(16384, 30.0)
+
+
+@dataclass(frozen=True)
+class ControllerCExport:
+    """What :func:`export_controller_c` wrote, and the Functions it generated from.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        The folder.
+    name : str
+        Base name: ``NAME.c``, ``NAME.h``, functions ``NAME_controller``,
+        ``NAME_estimator``, ``NAME_estimator_init``.
+    source, header : pathlib.Path
+        The generated C file and header.
+    files : tuple of pathlib.Path
+        Every file written.
+    functions : tuple of CFunctionInfo
+        Signatures and work-array sizes, controller first.
+    casadi_functions : dict of str to casadi.Function
+        The exported Functions by C name (exactly what the C code computes).
+    controller : str
+        Name of the controller (``Controller.name``).
+    gain_names : tuple of str
+        Names of the gains, in the order of the ``gains`` input.
+    gains : numpy.ndarray
+        The compiled-in gains, or (with ``gains_as_input``) the values ``main.c``
+        passes.
+    gains_as_input : bool
+        Whether the gains are a runtime input of ``NAME_controller``.
+    T_s : float
+        Sample period the estimator is discretised at, s.
+    sensors : dict
+        The sensing model (``Sensors.describe()``), empty without estimator.
+    example : dict of str to numpy.ndarray
+        The samples ``main.c`` runs: ``counts`` (or ``q_meas``), ``q_d``, ``dq_d``,
+        ``X_d``, ``dX_d``, ``t``, ``dq0`` (estimator initialisation), ``w_max``.
+    """
+
+    out_dir: Path
+    name: str
+    source: Path
+    header: Path
+    files: tuple[Path, ...]
+    functions: tuple[CFunctionInfo, ...]
+    casadi_functions: dict[str, ca.Function]
+    controller: str
+    gain_names: tuple[str, ...]
+    gains: np.ndarray
+    gains_as_input: bool
+    T_s: float
+    sensors: dict[str, Any]
+    example: dict[str, np.ndarray]
+
+
+def _bind_gains(f: ca.Function, gains: np.ndarray, name: str) -> ca.Function:
+    """``f`` with its ``gains`` input replaced by constants (the other inputs kept)."""
+    k = f.index_in("gains")
+    ins = f.sx_in()
+    args = list(ins)
+    args[k] = ca.SX(ca.DM(gains.reshape(-1, 1)))
+    outs = f.call(args)
+    keep = [i for i in range(f.n_in()) if i != k]
+    return ca.Function(
+        name,
+        [ins[i] for i in keep],
+        outs,
+        [f.name_in(i) for i in keep],
+        f.name_out(),
+    )
+
+
+def _signal_docs(model: NumericModel, controller: Controller) -> list[tuple[str, str, str]]:
+    """(name, length, meaning with units) of each controller input and output."""
+    n, g = model.n_links, model.n_gears
+    qs = ", ".join(f"q{i}" for i in range(1, n + 1))
+    return [
+        ("q", str(n), f"measured joint angles ({qs}), rad; q2 relative to link 1"),
+        ("dq", str(n), "estimated joint velocities, rad/s (NAME_estimator's dq_hat)"),
+        ("w_s", str(g), "motor (sun gear) speed command held since the last sample, rad/s"),
+        ("q_d", str(n), "desired joint angles (inverse kinematics of X_d), rad"),
+        ("dq_d", str(n), "desired joint velocities, rad/s"),
+        ("X_d", "2", "desired end-effector position (x, y), m"),
+        ("dX_d", "2", "desired end-effector velocity, m/s"),
+        ("t", "1", "time since the start of the task, s"),
+        ("gains", str(len(controller.gain_names)),
+         ", ".join(f"{k} [{_GAIN_UNITS.get(k, 'see docs')}]" for k in controller.gain_names)
+         or "(none)"),
+        ("memory", str(controller.n_memory),
+         "controller state from the last sample's memory_next (zeros at start)"),
+        ("w_s_cmd", str(g), "OUT: new motor speed command, rad/s (clip, send, hold)"),
+        ("memory_next", str(controller.n_memory), "OUT: controller state for the next sample"),
+    ]  # fmt: skip
+
+
+def _header_doc(
+    name: str,
+    model: NumericModel,
+    controller: Controller,
+    gains: np.ndarray,
+    gains_as_input: bool,
+    T_s: float,
+    sensors: Sensors | None,
+) -> str:
+    ins = [s for s in CONTROLLER_INPUTS if s != "gains" or gains_as_input]
+    lines = [
+        f"Controller {controller.name!r} ({type(controller).__name__}), for the paper's",
+        "robot unless stated otherwise; SI units, angles in rad.",
+        "",
+        f"{name}_controller: arg[i] in this order:",
+        f"  {', '.join(ins)}  ->  w_s_cmd, memory_next",
+    ]
+    for sig, length, text in _signal_docs(model, controller):
+        if sig == "gains" and not gains_as_input:
+            continue
+        lines.append(f"  {sig:<11} [{length}] {text.replace('NAME', name)}")
+    gtxt = ", ".join(f"{k}={v!r}" for k, v in zip(controller.gain_names, gains, strict=True))
+    if not gains_as_input:
+        lines.append(f"  gains compiled in: {gtxt or '(none)'}")
+    if sensors is not None:
+        n, nf = model.n_links, sensors.n_filter_states
+        lines += [
+            "",
+            f"{name}_estimator: (q_meas[{n}], state[{n * (1 + nf)}]) -> (dq_hat[{n}], "
+            f"state_next[{n * (1 + nf)}])",
+            f"  backward difference over T_s = {T_s!r} s, then the low-pass filter "
+            f"({sensors.filter!r} Hz) discretised at T_s;",
+            f"  state = [q_prev ({n}); filter states ({n} x {nf})]; copy state_next to",
+            "  state after each call.",
+            f"{name}_estimator_init: (q_meas[{n}], dq0[{n}]) -> state: first reading,",
+            "  dq0 = 0 at rest.",
+            "",
+            "Each sample: q = resolution * counts; estimator; controller (w_s = command held",
+            "since the last sample); clip w_s_cmd to the motor limit; send; hold.",
+        ]
+    return "\n".join(lines)
+
+
+def _example(
+    model: NumericModel, sensors: Sensors | None, T_s: float, n_samples: int = _N_EXAMPLE
+) -> dict[str, np.ndarray]:
+    """Samples for ``main.c``: the arm moving at constant joint speed from Table 2's pose.
+
+    The true angles ``q(t) = q0 + v t`` (``q0`` of the paper's circle, Table 2,
+    ``v = (0.3, -0.5)`` rad/s) are read by the encoders; the reference runs 0.01 rad
+    ahead on joint 1 and behind on joint 2, ``X_d``, ``dX_d`` by forward kinematics.
+    """
+    n = model.n_links
+    q0 = np.resize(np.array([-1.2675, -4.5396]), n)
+    v = np.resize(np.array([0.3, -0.5]), n)
+    t = T_s * np.arange(n_samples)
+    q_true = q0 + np.outer(t, v)
+    offset = np.resize(np.array([0.01, -0.01]), n)
+    q_d = q_true + offset
+    dq_d = np.tile(v, (n_samples, 1))
+    X_d = np.array([model.forward_kinematics(qk) for qk in q_d])
+    dX_d = np.array([model.jacobian(qk) @ v for qk in q_d])
+    ex: dict[str, np.ndarray] = {"t": t, "q_d": q_d, "dq_d": dq_d, "X_d": X_d, "dX_d": dX_d}
+    if sensors is not None and sensors.counts_per_rev is not None:
+        ex["counts"] = np.floor(q_true / sensors.resolution + 0.5).astype(np.int64)
+        ex["resolution"] = np.array(sensors.resolution)
+    else:
+        ex["q_meas"] = q_true
+    ex["dq_true"] = np.tile(v, (n_samples, 1))
+    ex["dq0"] = v.copy()
+    ex["w_max"] = np.array(DEFAULT_MOTOR_SPEED_LIMIT)
+    return ex
+
+
+def _c_table(ctype: str, cname: str, rows: np.ndarray, comment: str) -> str:
+    rows = np.atleast_2d(rows)
+    fmt = (lambda x: f"{int(x)}LL") if ctype == "long long" else (lambda x: repr(float(x)))
+    body = ",\n".join("  {" + ", ".join(fmt(x) for x in r) + "}" for r in rows)
+    decl = f"static const {ctype} {cname}[N_SAMPLES][{rows.shape[1]}]"
+    return f"/* {comment} */\n{decl} = {{\n{body}\n}};\n"
+
+
+def _main_c(
+    name: str,
+    model: NumericModel,
+    controller: Controller,
+    infos: dict[str, CFunctionInfo],
+    ex: dict[str, np.ndarray],
+    gains: np.ndarray,
+    gains_as_input: bool,
+    has_estimator: bool,
+) -> str:
+    n, g, nm = model.n_links, model.n_gears, controller.n_memory
+    ctl = f"{name}_controller"
+    est, ini = f"{name}_estimator", f"{name}_estimator_init"
+    L = [
+        f"/* Example: the board's loop for {name}.h over N_SAMPLES recorded samples.",
+        f" * Generated by cobot_design {__version__} (cobot_design.export_controller_c).",
+        " * Build and run: make run. Prints, per sample: k, dq_hat, w_s_cmd (%.17g).",
+        " * The samples: the arm moving at constant joint speed from the paper's Table 2",
+        " * pose, read by the encoders; the reference slightly off it. */",
+        "#include <stdio.h>",
+        f'#include "{name}.h"',
+        "",
+        "#define AT_LEAST_1(n) ((n) > 0 ? (n) : 1) /* zero-length arrays are not C99 */",
+        f"#define N_SAMPLES {len(ex['t'])}",
+        f"#define N_JOINTS {n}",
+        f"#define N_GEARS {g}",
+        f"#define N_MEMORY {nm}",
+        f"#define W_MAX {float(ex['w_max'])!r} /* motor speed limit, rad/s */",
+        "",
+    ]
+    if "counts" in ex:
+        res = float(ex["resolution"])
+        L.append(f"static const casadi_real ENCODER_RESOLUTION = {res!r}; /* rad/count */")
+        L.append(_c_table("long long", "counts", ex["counts"], "encoder counts per sample"))
+    else:
+        L.append(_c_table("casadi_real", "q_meas_table", ex["q_meas"], "measured angles, rad"))
+    if not has_estimator:
+        L.append(_c_table("casadi_real", "dq_table", ex["dq_true"], "measured velocities, rad/s"))
+    for key, what in (("q_d", "rad"), ("dq_d", "rad/s"), ("X_d", "m"), ("dX_d", "m/s")):
+        L.append(_c_table("casadi_real", f"{key}_table", ex[key], f"reference {key}, {what}"))
+    L.append(_c_table("casadi_real", "t_table", ex["t"].reshape(-1, 1), "time, s"))
+    if gains_as_input:
+        vals = ", ".join(repr(float(x)) for x in gains) or "0"
+        L.append(f"static const casadi_real gains[AT_LEAST_1({len(gains)})] = {{{vals}}};")
+    if has_estimator:
+        dq0 = ", ".join(repr(float(x)) for x in ex["dq0"])
+        L.append(f"static const casadi_real dq0[N_JOINTS] = {{{dq0}}};")
+    L.append("")
+    L.append("int main(void) {")
+    for fn in [ctl] + ([est, ini] if has_estimator else []):
+        L += [
+            f"  static const casadi_real* arg_{fn}[AT_LEAST_1({fn}_SZ_ARG)];",
+            f"  static casadi_real* res_{fn}[AT_LEAST_1({fn}_SZ_RES)];",
+            f"  static casadi_int iw_{fn}[AT_LEAST_1({fn}_SZ_IW)];",
+            f"  static casadi_real w_{fn}[AT_LEAST_1({fn}_SZ_W)];",
+        ]
+    L += [
+        "  casadi_real q[N_JOINTS], dq[N_JOINTS];",
+        "  casadi_real w_s[N_GEARS] = {0}, w_s_cmd[N_GEARS];",
+        "  casadi_real memory[AT_LEAST_1(N_MEMORY)] = {0}, memory_next[AT_LEAST_1(N_MEMORY)];",
+    ]
+    if has_estimator:
+        ns = infos[est].inputs[1][1]
+        L += [
+            f"  casadi_real est_state[{ns}], est_next[{ns}];",
+        ]
+    L += ["  int k, i;", ""]
+    read = (
+        "q[i] = ENCODER_RESOLUTION * (casadi_real)counts[k][i];"
+        if "counts" in ex
+        else "q[i] = q_meas_table[k][i];"
+    )
+    if has_estimator:
+        first = read.replace("[k]", "[0]")
+        L += [
+            "  /* start: estimator state from the first reading, moving at dq0 */",
+            f"  for (i = 0; i < N_JOINTS; ++i) {first}",
+            f"  arg_{ini}[0] = q; arg_{ini}[1] = dq0; res_{ini}[0] = est_state;",
+            f"  if ({ini}(arg_{ini}, res_{ini}, iw_{ini}, w_{ini}, 0)) return 1;",
+            "  /* the motor already turns with the gear: w_s = alpha dq0 (Eq. 4) */",
+        ]
+    A, S = model.gear_matrix()
+    w0 = np.linalg.solve(S, A @ ex["dq0"])
+    L += [f"  w_s[{j}] = {float(w0[j])!r};" for j in range(g)]
+    L += [
+        "",
+        "  for (k = 0; k < N_SAMPLES; ++k) {",
+        "    /* 1. read the encoders */",
+        f"    for (i = 0; i < N_JOINTS; ++i) {read}",
+    ]
+    if has_estimator:
+        L += [
+            "    /* 2. velocity estimate: backward difference + low-pass filter */",
+            f"    arg_{est}[0] = q; arg_{est}[1] = est_state;",
+            f"    res_{est}[0] = dq; res_{est}[1] = est_next;",
+            f"    if ({est}(arg_{est}, res_{est}, iw_{est}, w_{est}, 0)) return 1;",
+            "    for (i = 0; i < (int)(sizeof est_state / sizeof est_state[0]); ++i)"
+            " est_state[i] = est_next[i];",
+        ]
+    else:
+        L += ["    /* 2. velocities measured directly */",
+              "    for (i = 0; i < N_JOINTS; ++i) dq[i] = dq_table[k][i];"]  # fmt: skip
+    ins = ["q", "dq", "w_s", "q_d_table[k]", "dq_d_table[k]", "X_d_table[k]",
+           "dX_d_table[k]", "t_table[k]"]  # fmt: skip
+    ins += (["gains"] if gains_as_input else []) + ["memory"]
+    L.append("    /* 3. control law */")
+    L.append("    " + " ".join(f"arg_{ctl}[{i}] = {v};" for i, v in enumerate(ins)))
+    L.append(f"    res_{ctl}[0] = w_s_cmd; res_{ctl}[1] = memory_next;")
+    L.append(f"    if ({ctl}(arg_{ctl}, res_{ctl}, iw_{ctl}, w_{ctl}, 0)) return 1;")
+    L += [
+        "    /* 4. clip to the motor limit, send, hold until the next sample */",
+        "    for (i = 0; i < N_GEARS; ++i)",
+        "      w_s[i] = w_s_cmd[i] > W_MAX ? W_MAX : (w_s_cmd[i] < -W_MAX ? -W_MAX : w_s_cmd[i]);",
+        "    for (i = 0; i < N_MEMORY; ++i) memory[i] = memory_next[i];",
+        '    printf("%d", k);',
+        '    for (i = 0; i < N_JOINTS; ++i) printf(" %.17g", (double)dq[i]);',
+        '    for (i = 0; i < N_GEARS; ++i) printf(" %.17g", (double)w_s_cmd[i]);',
+        '    printf("\\n");',
+        "  }",
+        "  return 0;",
+        "}",
+        "",
+    ]
+    return "\n".join(L)
+
+
+def _readme(
+    name: str,
+    model: NumericModel,
+    controller: Controller,
+    infos: tuple[CFunctionInfo, ...],
+    gains: np.ndarray,
+    gains_as_input: bool,
+    T_s: float,
+    sensors: Sensors | None,
+    real_type: str,
+    int_type: str,
+) -> str:
+    rows = "\n".join(
+        f"| {i} | `{sig}` | {length} | {text.replace('NAME', name)} |"
+        for i, (sig, length, text) in enumerate(
+            s for s in _signal_docs(model, controller)
+            if (s[0] != "gains" or gains_as_input) and not s[2].startswith("OUT")
+        )
+    )  # fmt: skip
+    outs = "\n".join(
+        f"| {j} | `{sig}` | {length} | {text[5:]} |"
+        for j, (sig, length, text) in enumerate(
+            s for s in _signal_docs(model, controller) if s[2].startswith("OUT")
+        )
+    )
+    sizes = "\n".join(
+        f"| `{f.name}` | {f.sz_arg} | {f.sz_res} | {f.sz_iw} | {f.sz_w} |" for f in infos
+    )
+    gtxt = ", ".join(f"{k} = {v!r}" for k, v in zip(controller.gain_names, gains, strict=True))
+    gains_line = (
+        f"Gains are the runtime input `gains` (`main.c` passes {gtxt or 'none'})."
+        if gains_as_input
+        else f"Gains compiled in as constants: {gtxt or 'none'}."
+    )
+    flag = " --gains-as-input" if gains_as_input else ""
+    if sensors is not None:
+        Ad, Bd, Cd = sensors.discrete_filter(T_s)
+        n, nf = model.n_links, sensors.n_filter_states
+        est = f"""
+## `{name}_estimator`: velocities from the encoders
+
+`(q_meas[{n}], state[{n * (1 + nf)}]) -> (dq_hat[{n}], state_next[{n * (1 + nf)}])`: per joint
+`v = (q_meas - q_prev) / T_s`, then the low-pass filter `x <- A_d x + B_d v`,
+`dq_hat = C_d x` (the simulation's sensing model, `cobot_design.simulation.Sensors`),
+with T_s = {T_s!r} s, filter {sensors.filter!r} Hz discretised by zero-order hold:
+A_d = {Ad.ravel().tolist()}, B_d = {Bd.ravel().tolist()}, C_d = {Cd.ravel().tolist()}.
+`state` = `[q_prev ({n}); filter states ({n} x {nf})]`; copy `state_next` into `state`
+after each call. `{name}_estimator_init(q_meas, dq0) -> state` starts it from the first
+reading with the filter in steady state at `dq0` (0 at rest). The encoder model assumed
+in simulation: {sensors.counts_per_rev} counts/rev, `q = 2 pi counts / counts_per_rev`
+plus the board's calibration offset.
+"""
+    else:
+        est = "\nNo estimator exported: pass measured velocities as `dq`.\n"
+    return f"""# {name}: controller `{controller.name}` as C99 code
+
+Generated by cobot_design {__version__} (`cobot_design.export_controller_c`) with
+CasADi {ca.__version__}. Do not edit: regenerate with
+`cobot-design export-c --controller {controller.name}{flag}`.
+
+- `{name}.c`, `{name}.h`: the functions, C99, `#include <math.h>` only, no heap.
+- `main.c`: the board's loop over {_N_EXAMPLE} recorded samples; `make run`.
+- `Makefile`: `make` builds `example`, `lib{name}.a`, `lib{name}.so`.
+
+Types: `casadi_real` is `{real_type}`, `casadi_int` is `{int_type}`.
+Calling convention (CasADi's): `int f(const casadi_real** arg, casadi_real** res,
+casadi_int* iw, casadi_real* w, int mem)`: `arg[i]` points at input `i`, `res[j]` at
+output `j`, `mem` = 0, returns 0. A null `arg[i]` reads as zeros (e.g. an empty
+`memory`). The functions keep no state: the caller keeps it (estimator state, held
+command, memory).
+
+## Each sample (period T_s), on the board
+
+```c
+for (i = 0; i < N; ++i) q[i] = resolution * counts[i] + offset[i];   /* 1. encoders  */
+{name}_estimator(arg_e, res_e, iw_e, w_e, 0);    /* 2. dq_hat, state <- state_next */
+{name}_controller(arg_c, res_c, iw_c, w_c, 0);   /* 3. w_s_cmd (w_s = held command) */
+w_s = clip(w_s_cmd, -w_max, w_max);                    /* 4. send to the motor, hold */
+```
+
+## `{name}_controller`: the control law
+
+{gains_line}
+
+| arg | input | length | meaning, units |
+|---|---|---|---|
+{rows}
+
+| res | output | length | meaning, units |
+|---|---|---|---|
+{outs}
+
+`w_s` is the command sent at the previous sample (after clipping): both paper
+controllers are incremental, they add a correction to the gear speed of Eq. (4).
+{est}
+## Work arrays (the header's `f_SZ_ARG`, `f_SZ_RES`, `f_SZ_IW`, `f_SZ_W`)
+
+| function | arg | res | iw | w |
+|---|---|---|---|---|
+{sizes}
+
+A length of 0 means the array may be null (`main.c` allocates at least 1 element).
+"""
+
+
+def export_controller_c(
+    controller: str | Controller,
+    out_dir: str | os.PathLike[str] = "cobot_controller_c",
+    *,
+    model: NumericModel | None = None,
+    gains: dict[str, float] | np.ndarray | None = None,
+    gains_as_input: bool = False,
+    sensors: Sensors | None | Literal["default"] = "default",
+    T_s: float = DEFAULT_T_S,
+    name: str | None = None,
+    real_type: Literal["double", "float"] = "double",
+    int_type: str = "long long int",
+    avoid_stack: bool = False,
+    example: bool = True,
+) -> ControllerCExport:
+    """Write C99 code of a controller and its velocity estimator for the robot's board.
+
+    Parameters
+    ----------
+    controller : str or Controller
+        A registered name (``"velocity-ratio"``, ``"classical"``, ... see
+        :func:`~cobot_design.control.registry.get_controller`) or an instance.
+    out_dir : path-like
+        Output folder, created if needed; files of the same names are replaced.
+    model : NumericModel, optional
+        The robot (its parameters are compiled in); the paper's (Table 1) by default.
+    gains : dict or array_like, optional
+        Gains (by name or as a vector in ``controller.gain_names`` order); default the
+        controller's (the paper's circle gains, Sect. 3.1.1, for both paper
+        controllers). Compiled in as constants unless ``gains_as_input``, in which case
+        they are only the values ``main.c`` passes.
+    gains_as_input : bool
+        Keep ``gains`` as a runtime input of ``NAME_controller`` (between ``t`` and
+        ``memory``), for tuning on the robot.
+    sensors : Sensors or None or "default"
+        Sensing model whose velocity estimator is exported (``velocity="difference"``);
+        ``"default"`` is the prototype preset (16384 counts/rev, 30 Hz); ``None``
+        exports no estimator.
+    T_s : float
+        Sample period, s (estimator discretisation; the controllers themselves do not
+        depend on it).
+    name : str, optional
+        Base name of the files and functions; default the controller's name with ``-``
+        replaced by ``_``.
+    real_type, int_type, avoid_stack, example
+        As for :func:`~cobot_design.codegen.export_c`.
+
+    Returns
+    -------
+    ControllerCExport
+
+    Raises
+    ------
+    ValueError
+        Unknown controller, bad gains, ideal-velocity sensors, or what
+        :func:`~cobot_design.codegen.export_c` rejects.
+
+    Notes
+    -----
+    The exported law is exactly :meth:`Controller.function` (the simulation evaluates
+    the same expressions); the velocity-ratio controller's Eqs. (9)-(10) and the
+    classical controller's Eqs. (2)-(3) are regularised there, so the C code is finite
+    at singular poses (q2 = 0, pi) and at zero velocities.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> out = export_controller_c("velocity-ratio", tempfile.mkdtemp())
+    >>> [f.name for f in out.functions]
+    ['velocity_ratio_controller', 'velocity_ratio_estimator', 'velocity_ratio_estimator_init']
+    >>> out.functions[0].inputs[0], out.functions[0].outputs[0]
+    (('q', 2, 1), ('w_s_cmd', 1, 1))
+    """
+    ctrl = get_controller(controller)
+    model = numeric_model() if model is None else model
+    if not isinstance(model, NumericModel):
+        raise ValueError(f"model must be a NumericModel, got {model!r}")
+    g_vec = ctrl.gain_vector(gains)
+    if isinstance(sensors, str):
+        if sensors != "default":
+            raise ValueError(
+                f"sensors must be a Sensors object, None or 'default', got {sensors!r}"
+            )
+        sensors = default_sensors()
+    base = ctrl.name.replace("-", "_") if name is None else name
+    f_full = ctrl.function(model)
+    cname = f"{base}_controller"
+    if gains_as_input:
+        f_ctl = ca.Function(cname, f_full.sx_in(), f_full.call(f_full.sx_in()),
+                            f_full.name_in(), f_full.name_out())  # fmt: skip
+    else:
+        f_ctl = _bind_gains(f_full, g_vec, cname)
+    fns = [f_ctl]
+    if sensors is not None:
+        fns.append(velocity_estimator_function(sensors, T_s, model.n_links,
+                                               name=f"{base}_estimator"))  # fmt: skip
+        fns.append(velocity_estimator_init(sensors, T_s, model.n_links,
+                                           name=f"{base}_estimator_init"))  # fmt: skip
+    doc = _header_doc(base, model, ctrl, g_vec, gains_as_input, T_s, sensors)
+    out = export_c(
+        fns,
+        out_dir,
+        name=base,
+        real_type=real_type,
+        int_type=int_type,
+        avoid_stack=avoid_stack,
+        example=False,
+        header_doc=doc,
+    )
+    files = list(out.files)
+    ex = _example(model, sensors, T_s)
+    infos = {f.name: f for f in out.functions}
+    if example:
+        main = _main_c(base, model, ctrl, infos, ex, g_vec, gains_as_input, sensors is not None)
+        readme = _readme(base, model, ctrl, out.functions, g_vec, gains_as_input, T_s,
+                         sensors, real_type, int_type)  # fmt: skip
+        files.append(atomic_write_text(Path(out_dir) / "main.c", main))
+        files.append(atomic_write_text(Path(out_dir) / "Makefile", _makefile(base)))
+        files.append(atomic_write_text(Path(out_dir) / "README.md", readme))
+    return ControllerCExport(
+        out_dir=Path(out_dir),
+        name=base,
+        source=out.source,
+        header=out.header,
+        files=tuple(files),
+        functions=out.functions,
+        casadi_functions={f.name(): f for f in fns},
+        controller=ctrl.name,
+        gain_names=tuple(ctrl.gain_names),
+        gains=g_vec,
+        gains_as_input=bool(gains_as_input),
+        T_s=float(T_s),
+        sensors={} if sensors is None else sensors.describe(),
+        example=ex,
+    )
