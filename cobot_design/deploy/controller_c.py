@@ -46,6 +46,7 @@ References
 from __future__ import annotations
 
 import os
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -55,7 +56,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from .._version import __version__
-from ..codegen.c_export import CFunctionInfo, _makefile, export_c
+from ..codegen.c_export import CFunctionInfo, _makefile, _parameter_note, export_c
 from ..control.base import CONTROLLER_INPUTS, Controller
 from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
@@ -161,6 +162,20 @@ def _bind_gains(f: ca.Function, gains: np.ndarray, name: str) -> ca.Function:
     )
 
 
+def _gain_text(controller: Controller, gains: np.ndarray, sep: str) -> str:
+    pairs = zip(controller.gain_names, gains, strict=True)
+    return ", ".join(f"{k}{sep}{float(v)!r}" for k, v in pairs)
+
+
+def _filter_text(sensors: Sensors) -> str:
+    f = sensors.filter
+    if f is None:
+        return "none: raw difference"
+    if isinstance(f, float):
+        return f"first order, cut-off {f!r} Hz"
+    return f"continuous transfer function {str(f).strip()!r}"
+
+
 def _signal_docs(model: NumericModel, controller: Controller) -> list[tuple[str, str, str]]:
     """(name, length, meaning with units) of each controller input and output."""
     n, g = model.n_links, model.n_gears
@@ -195,8 +210,8 @@ def _header_doc(
 ) -> str:
     ins = [s for s in CONTROLLER_INPUTS if s != "gains" or gains_as_input]
     lines = [
-        f"Controller {controller.name!r} ({type(controller).__name__}), for the paper's",
-        "robot unless stated otherwise; SI units, angles in rad.",
+        f"Controller {controller.name!r} ({type(controller).__name__}); SI units, angles in rad.",
+        *textwrap.wrap(_parameter_note(model.params, True), 84),
         "",
         f"{name}_controller: arg[i] in this order:",
         f"  {', '.join(ins)}  ->  w_s_cmd, memory_next",
@@ -205,7 +220,7 @@ def _header_doc(
         if sig == "gains" and not gains_as_input:
             continue
         lines.append(f"  {sig:<11} [{length}] {text.replace('NAME', name)}")
-    gtxt = ", ".join(f"{k}={v!r}" for k, v in zip(controller.gain_names, gains, strict=True))
+    gtxt = _gain_text(controller, gains, "=")
     if not gains_as_input:
         lines.append(f"  gains compiled in: {gtxt or '(none)'}")
     if sensors is not None:
@@ -214,8 +229,8 @@ def _header_doc(
             "",
             f"{name}_estimator: (q_meas[{n}], state[{n * (1 + nf)}]) -> (dq_hat[{n}], "
             f"state_next[{n * (1 + nf)}])",
-            f"  backward difference over T_s = {T_s!r} s, then the low-pass filter "
-            f"({sensors.filter!r} Hz) discretised at T_s;",
+            f"  backward difference over T_s = {float(T_s)!r} s, then the low-pass filter",
+            f"  ({_filter_text(sensors)}) discretised at T_s;",
             f"  state = [q_prev ({n}); filter states ({n} x {nf})]; copy state_next to",
             "  state after each call.",
             f"{name}_estimator_init: (q_meas[{n}], dq0[{n}]) -> state: first reading,",
@@ -420,7 +435,7 @@ def _readme(
     sizes = "\n".join(
         f"| `{f.name}` | {f.sz_arg} | {f.sz_res} | {f.sz_iw} | {f.sz_w} |" for f in infos
     )
-    gtxt = ", ".join(f"{k} = {v!r}" for k, v in zip(controller.gain_names, gains, strict=True))
+    gtxt = _gain_text(controller, gains, " = ")
     gains_line = (
         f"Gains are the runtime input `gains` (`main.c` passes {gtxt or 'none'})."
         if gains_as_input
@@ -436,7 +451,7 @@ def _readme(
 `(q_meas[{n}], state[{n * (1 + nf)}]) -> (dq_hat[{n}], state_next[{n * (1 + nf)}])`: per joint
 `v = (q_meas - q_prev) / T_s`, then the low-pass filter `x <- A_d x + B_d v`,
 `dq_hat = C_d x` (the simulation's sensing model, `cobot_design.simulation.Sensors`),
-with T_s = {T_s!r} s, filter {sensors.filter!r} Hz discretised by zero-order hold:
+with T_s = {float(T_s)!r} s, filter {_filter_text(sensors)}, discretised by zero-order hold:
 A_d = {Ad.ravel().tolist()}, B_d = {Bd.ravel().tolist()}, C_d = {Cd.ravel().tolist()}.
 `state` = `[q_prev ({n}); filter states ({n} x {nf})]`; copy `state_next` into `state`
 after each call. `{name}_estimator_init(q_meas, dq0) -> state` starts it from the first
