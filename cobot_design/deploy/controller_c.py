@@ -176,13 +176,16 @@ def _filter_text(sensors: Sensors) -> str:
     return f"continuous transfer function {str(f).strip()!r}"
 
 
-def _signal_docs(model: NumericModel, controller: Controller) -> list[tuple[str, str, str]]:
+def _signal_docs(
+    model: NumericModel, controller: Controller, has_estimator: bool = True
+) -> list[tuple[str, str, str]]:
     """(name, length, meaning with units) of each controller input and output."""
     n, g = model.n_links, model.n_gears
     qs = ", ".join(f"q{i}" for i in range(1, n + 1))
     return [
         ("q", str(n), f"measured joint angles ({qs}), rad; q2 relative to link 1"),
-        ("dq", str(n), "estimated joint velocities, rad/s (NAME_estimator's dq_hat)"),
+        ("dq", str(n), "estimated joint velocities, rad/s (NAME_estimator's dq_hat)"
+         if has_estimator else "joint velocities measured on the board, rad/s"),
         ("w_s", str(g), "motor (sun gear) speed command held since the last sample, rad/s"),
         ("q_d", str(n), "desired joint angles (inverse kinematics of X_d), rad"),
         ("dq_d", str(n), "desired joint velocities, rad/s"),
@@ -216,7 +219,7 @@ def _header_doc(
         f"{name}_controller: arg[i] in this order:",
         f"  {', '.join(ins)}  ->  w_s_cmd, memory_next",
     ]
-    for sig, length, text in _signal_docs(model, controller):
+    for sig, length, text in _signal_docs(model, controller, sensors is not None):
         if sig == "gains" and not gains_as_input:
             continue
         lines.append(f"  {sig:<11} [{length}] {text.replace('NAME', name)}")
@@ -422,7 +425,7 @@ def _readme(
     rows = "\n".join(
         f"| {i} | `{sig}` | {length} | {text.replace('NAME', name)} |"
         for i, (sig, length, text) in enumerate(
-            s for s in _signal_docs(model, controller)
+            s for s in _signal_docs(model, controller, sensors is not None)
             if (s[0] != "gains" or gains_as_input) and not s[2].startswith("OUT")
         )
     )  # fmt: skip

@@ -1,0 +1,69 @@
+"""``cobot-design export-c --controller``: the controller's C for a board."""
+
+import pytest
+
+from cobot_design.cli import main
+from cobot_design.control import PAPER_GAINS_VELOCITY_RATIO
+from cobot_design.experiments.gains import RETUNED_GAINS
+
+
+def test_controller_export_writes_the_board_files(tmp_path, capsys):
+    out = tmp_path / "vr"
+    assert main(["export-c", "--controller", "velocity-ratio", "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == {
+        "velocity_ratio.c", "velocity_ratio.h", "main.c", "Makefile", "README.md",
+    }  # fmt: skip
+    text = capsys.readouterr().out
+    assert "velocity_ratio_controller: arg[9]" in text
+    assert "velocity_ratio_estimator: arg[2]" in text
+    assert "gains (compiled in): K11=0.0752, K12=0.0862, K21=0.005, K22=0.005" in text
+
+
+@pytest.mark.parametrize(
+    ("preset", "want"),
+    [("paper:ellipse", PAPER_GAINS_VELOCITY_RATIO["ellipse"]),
+     ("retuned:circle", RETUNED_GAINS["circle"]["velocity-ratio"])],
+)  # fmt: skip
+def test_gain_presets(tmp_path, capsys, preset, want):
+    args = ["export-c", "--controller", "velocity-ratio", "--gains", preset,
+            "--out", str(tmp_path)]  # fmt: skip
+    assert main(args) == 0
+    hdr = (tmp_path / "velocity_ratio.h").read_text()
+    names = ("K11", "K12", "K21", "K22")
+    assert (
+        "gains compiled in: "
+        + ", ".join(f"{k}={float(v)!r}" for k, v in zip(names, want, strict=True))
+        in hdr
+    )
+
+
+def test_gains_as_input_name_and_sensing_options(tmp_path, capsys):
+    args = ["export-c", "--controller", "classical", "--gains-as-input", "--name", "cls",
+            "--cutoff-hz", "0", "--sample-period", "0.002", "--no-example",
+            "--out", str(tmp_path)]  # fmt: skip
+    assert main(args) == 0
+    assert {p.name for p in tmp_path.iterdir()} == {"cls.c", "cls.h"}
+    hdr = (tmp_path / "cls.h").read_text()
+    assert (
+        "cls_controller: in q[2], dq[2], w_s[1], q_d[2], dq_d[2], X_d[2], dX_d[2], t[1], gains[4]"
+        in hdr
+    )
+    assert "T_s = 0.002 s" in hdr and "none: raw difference" in hdr
+    assert main(["export-c", "--controller", "cartesian", "--no-estimator",
+                 "--out", str(tmp_path / "n")]) == 0  # fmt: skip
+    hdr = (tmp_path / "n" / "cartesian.h").read_text()
+    assert "int cartesian_estimator(" not in hdr and "measured on the board" in hdr
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [(["--controller", "nope"], "unknown controller 'nope'"),
+     (["--controller", "classical", "--gains", "1", "2"], "must have 4 entries"),
+     (["--controller", "classical", "--gains", "x"], "--gains must be numbers"),
+     (["--controller", "cartesian", "--gains", "paper:circle"], "the paper gives no gains"),
+     (["--controller", "classical", "--gains", "paper:square"], "unknown gain preset"),
+     (["--controller", "classical", "--functions", "mass_matrix"], "apply to the model")],
+)  # fmt: skip
+def test_bad_controller_arguments(tmp_path, capsys, extra, message):
+    assert main(["export-c", "--out", str(tmp_path), *extra]) == 2
+    assert message in capsys.readouterr().err
