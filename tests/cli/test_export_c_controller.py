@@ -1,9 +1,12 @@
 """``cobot-design export-c --controller``: the controller's C for a board."""
 
+import re
+
 import pytest
 
 from cobot_design.cli import main
 from cobot_design.control import PAPER_GAINS_VELOCITY_RATIO
+from cobot_design.deploy import export_controller_c
 from cobot_design.experiments.gains import RETUNED_GAINS
 
 
@@ -67,3 +70,20 @@ def test_gains_as_input_name_and_sensing_options(tmp_path, capsys):
 def test_bad_controller_arguments(tmp_path, capsys, extra, message):
     assert main(["export-c", "--out", str(tmp_path), *extra]) == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"gains_as_input": True}, {"gains": [0.1, 0.2, 0.01, 0.02], "name": "vr"},
+     {"sensors": None}, {"T_s": 2e-3}],
+)  # fmt: skip
+def test_readme_command_regenerates_the_same_files(tmp_path, capsys, kwargs):
+    """The command the README names writes byte-identical files (export is deterministic)."""
+    api = export_controller_c("velocity-ratio", tmp_path / "api", **kwargs)
+    export_controller_c("velocity-ratio", tmp_path / "again", **kwargs)
+    cmd = re.search(r"`cobot-design (export-c [^`]*)`", (api.out_dir / "README.md").read_text())
+    assert cmd, "README names no command"
+    assert main([*cmd.group(1).split(), "--out", str(tmp_path / "cli")]) == 0
+    for f in api.files:
+        assert f.read_bytes() == (tmp_path / "again" / f.name).read_bytes(), f.name
+        assert f.read_bytes() == (tmp_path / "cli" / f.name).read_bytes(), f.name
