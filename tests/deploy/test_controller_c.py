@@ -76,20 +76,21 @@ def _reference(controller, model, states, gains):
     return np.array(out["w_s_cmd"]).T
 
 
-def _c_eval(lib, name, states, gains, gains_as_input, n_memory):
+def _c_eval(lib, name, states, gains, gains_as_input, n_memory, real=ctypes.c_double):
     """Call ``NAME_controller`` once per state through the C ABI (buffers set up once)."""
     fname = f"{name}_controller"
     keys = ["q", "dq", "w_s", "q_d", "dq_d", "X_d", "dX_d", "t"]
     cols = [states[k] for k in keys] + ([gains] if gains_as_input else [])
     cols.append(np.zeros((states["q"].shape[0], n_memory)))
-    bufs = [np.zeros(max(1, c.shape[1])) for c in cols]
-    out = np.zeros(1)
+    dtype = np.float64 if real is ctypes.c_double else np.float32
+    bufs = [np.zeros(max(1, c.shape[1]), dtype=dtype) for c in cols]
+    out = np.zeros(1, dtype=dtype)
     info = lib.info[fname]
-    preal = ctypes.POINTER(ctypes.c_double)
+    preal = ctypes.POINTER(real)
     arg = (preal * max(1, info.sz_arg))(*[b.ctypes.data_as(preal) for b in bufs])
     res = (preal * max(1, info.sz_res))(out.ctypes.data_as(preal))
     iw = (lib.int * max(1, info.sz_iw))()
-    w = (ctypes.c_double * max(1, info.sz_w))()
+    w = (real * max(1, info.sz_w))()
     fn = getattr(lib.lib, fname)
     rows = np.empty((states["q"].shape[0], 1))
     for i in range(rows.shape[0]):
@@ -240,3 +241,32 @@ def test_example_board_loop_runs_and_matches_python(tmp_path, name, gains_as_inp
     assert got.shape == want.shape == (20, 4)
     _assert_close(got, want, f"{name} main.c vs CasADi")
     assert np.ptp(got[:, 3]) > 0 or name == "hold-ratio"  # the command reacts to the samples
+
+
+@needs_cc
+def test_float_export_velocity_ratio_everywhere_jacobian_laws_only_off_singularity(
+    model, states, tmp_path
+):
+    """``real_type="float"`` (a single-precision FPU): what precision the board keeps.
+
+    Observed over these 1000 states: velocity ratio within 1e-6 (scaled) everywhere,
+    singular poses included; classical within 1e-4 where |sin q2| > 0.01, but wrong by
+    up to 1e11 at the exact singular poses: in float, q2 = pi is not representable, so
+    det J = L1 L2 sin q2 is about 6e-9 m^2, above the regularisation eps_J = 1e-9 m^2
+    that double precision relies on there. A float board needs eps_J >~ 1e-6 for the
+    Jacobian-inverse laws; the velocity-ratio law needs no such care.
+    """
+    away = np.abs(np.sin(states["q"][:, 1])) > 0.01
+    for name, tol, where in (("velocity-ratio", 1e-5, np.ones_like(away)),
+                             ("classical", 1e-3, away)):  # fmt: skip
+        ctrl = get_controller(name)
+        out = export_controller_c(ctrl, tmp_path / name, model=model, sensors=None,
+                                  example=False, real_type="float")  # fmt: skip
+        lib = CLib(_compile(out, tmp_path / name), out, real=ctypes.c_float)
+        gains = np.tile(ctrl.gains, (N_POINTS, 1))
+        want = _reference(ctrl, model, states, gains)
+        got = _c_eval(lib, out.name, states, gains, False, 0, real=ctypes.c_float)
+        assert np.all(np.isfinite(got))
+        err = np.abs(got - want) / np.maximum(1.0, np.abs(want))
+        assert err[where].max() <= tol, f"{name} float: {err[where].max():.3g}"
+    assert err[~away].max() > 1.0  # classical at the singular poses: documented above
