@@ -7,7 +7,7 @@
 # caller passes every array. Here we export the model functions of the paper's robot
 # (Table 1, parameters compiled in), compile them with the system compiler, call them
 # from Python through the raw C ABI (`ctypes`) and compare with the Python model and
-# with SymPy. The same exporter will take the controllers.
+# with SymPy. At the end, the same for a controller and its velocity estimator.
 #
 # With `COBOT_FAST=1` (as in the test suite) fewer random points are checked.
 
@@ -134,9 +134,65 @@ if CC and shutil.which("make"):
     assert rel_err(ddq_example, ddq_py) <= 1e-12
 
 # %% [markdown]
+# ## The controller on the robot
+# `cobot_design.deploy.export_controller_c` writes a controller exactly as the
+# simulation evaluates it, here the velocity-ratio controller (Eq. 10, the paper's
+# circle gains compiled in), together with the velocity estimator of the sensing model
+# (backward difference and the 30 Hz filter discretised at T_s = 1 ms) and its
+# initialisation. The board's loop, each sample: read the encoders, call
+# `velocity_ratio_estimator`, call `velocity_ratio_controller` with the command held
+# since the last sample, clip, send to the motor.
+
+# %%
+from cobot_design.deploy import export_controller_c
+
+ctrl_dir = out_dir / "velocity_ratio"
+ctrl = export_controller_c("velocity-ratio", ctrl_dir)
+for f in ctrl.functions:
+    ins = ", ".join(f"{n}[{r}]" for n, r, _ in f.inputs)
+    outs = ", ".join(f"{n}[{r}]" for n, r, _ in f.outputs)
+    print(f"{f.name:30s} ({ins}) -> ({outs})  arg {f.sz_arg} res {f.sz_res} w {f.sz_w}")
+
+# %% [markdown]
+# Its `main.c` runs that loop over 20 recorded samples (the arm moving from Table 2's
+# pose, read by 16384 counts/rev encoders) and prints `k, dq_hat, w_s_cmd`. The same
+# loop evaluated by CasADi in Python must print the same numbers.
+
+# %%
+def replay(export):
+    """The loop of main.c, in Python, through the exported CasADi Functions."""
+    f, ex, name = export.casadi_functions, export.example, export.name
+    q_all = float(ex["resolution"]) * ex["counts"]
+    state = f[f"{name}_estimator_init"](q_all[0], ex["dq0"])
+    A, S = model.gear_matrix()
+    w_s = np.linalg.solve(S, A @ ex["dq0"])
+    rows = []
+    for k in range(len(ex["t"])):
+        dq, state = f[f"{name}_estimator"](q_all[k], state)
+        w_cmd, _ = f[f"{name}_controller"](q_all[k], dq, w_s, ex["q_d"][k], ex["dq_d"][k],
+                                           ex["X_d"][k], ex["dX_d"][k], ex["t"][k], [])
+        w_s = np.clip(np.array(w_cmd).ravel(), -ex["w_max"], ex["w_max"])
+        rows.append(np.r_[k, np.array(dq).ravel(), np.array(w_cmd).ravel()])
+    return np.array(rows)
+
+
+want = replay(ctrl)
+if CC and shutil.which("make"):
+    run = subprocess.run(["make", "-s", "run"], cwd=ctrl_dir, capture_output=True, text=True)
+    got = np.array([[float(v) for v in ln.split()] for ln in run.stdout.splitlines()])
+    print(" k   dq_hat_1   dq_hat_2   w_s_cmd (C)")
+    for row in got[::4]:
+        print(f"{row[0]:2.0f} {row[1]:10.5f} {row[2]:10.5f} {row[3]:10.5f}")
+    print("max relative difference C vs Python:", rel_err(got, want))
+    assert rel_err(got, want) <= 1e-12
+
+# %% [markdown]
 # ## From the command line
 # `cobot-design export-c --out DIR` does the same (`--functions`, `--params robot.toml`,
-# `--prefix`, `--params-as-input`, `--int-type int`, `--avoid-stack`, `--list`).
+# `--prefix`, `--params-as-input`, `--int-type int`, `--avoid-stack`, `--list`);
+# `cobot-design export-c --controller velocity-ratio --out DIR` the controller
+# (`--gains paper:ellipse`, `--gains-as-input`, `--no-estimator`, `--cutoff-hz`).
+# The committed C of the model and of both paper controllers is in `generated/c/`.
 # Timings (Python API vs CasADi batch vs compiled C vs lambdify) are measured by
 # `python benchmarks/bench_model.py`.
 
