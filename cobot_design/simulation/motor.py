@@ -157,7 +157,10 @@ class Motor:
         """
         v = ca.DM(self.A) @ x + ca.DM(self.B) * u
         dw = (ca.DM(self.C) @ v)[0]
-        sigma = ca.fmin(1.0, accel_limit / ca.fmax(ca.fabs(dw), 1e-300))
+        # min(1, a / |dw|), written so that its derivative is finite everywhere, also
+        # for a = inf (the former fmin(1, a / fmax(|dw|, 1e-300)) had a NaN derivative
+        # where |dw| is 0 or tiny, which made Jacobians of the step NaN)
+        sigma = 1.0 / ca.fmax(1.0, ca.fabs(dw) / accel_limit)
         return sigma * v, sigma * dw, ca.fabs(dw) > accel_limit
 
     def speed(self, x: ca.SX) -> ca.SX:
