@@ -7,13 +7,19 @@ Layers, imports pointing down only: ``params`` -> ``symbolic`` -> ``codegen`` ->
 from ._version import __version__
 from .analysis import (
     JointSpaceMap,
+    LinearisedLoop,
     ManipulabilityProfile,
+    StabilityMap,
+    TimingSweep,
     WorkspaceMap,
     joint_space_map,
+    linearise_loop,
     manipulability,
     manipulability_function,
     manipulability_measures,
     path_profile,
+    stability_map,
+    timing_sweep,
     trajectory_profile,
     workspace_map,
 )
@@ -54,4 +60,10 @@ __all__ = [
     "path_profile",
     "trajectory_profile",
     "workspace_map",
+    "LinearisedLoop",
+    "StabilityMap",
+    "TimingSweep",
+    "linearise_loop",
+    "stability_map",
+    "timing_sweep",
 ]

@@ -1,5 +1,15 @@
-"""Analysis: manipulability and singularity maps (linear analysis to follow)."""
+"""Analysis: manipulability and singularity maps, linear analysis of the closed loop."""
 
+from .linear import (
+    INPUTS,
+    OUTPUTS_LINEAR,
+    STABILITY_TOL,
+    LinearisedLoop,
+    continuous_poles,
+    damping_ratio,
+    linearise_loop,
+)
+from .linear_maps import GROWTH_TOL, StabilityMap, TimingSweep, stability_map, timing_sweep
 from .manipulability import (
     DEFAULT_EPS,
     MEASURE_LABELS,
@@ -33,6 +43,12 @@ _PLOTS = (
     "plot_workspace_map",
     "plot_workspace_maps",
 )
+_LINEAR_PLOTS = (
+    "plot_eigenvalues",
+    "plot_path_stability",
+    "plot_stability_map",
+    "plot_timing_sweep",
+)
 
 
 def __getattr__(name: str):
@@ -41,6 +57,10 @@ def __getattr__(name: str):
         from . import manipulability_plots
 
         return getattr(manipulability_plots, name)
+    if name in _LINEAR_PLOTS:
+        from . import linear_plots
+
+        return getattr(linear_plots, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -69,4 +89,20 @@ __all__ = [
     "plot_profile",
     "plot_workspace_map",
     "plot_workspace_maps",
+    "GROWTH_TOL",
+    "INPUTS",
+    "OUTPUTS_LINEAR",
+    "STABILITY_TOL",
+    "LinearisedLoop",
+    "StabilityMap",
+    "TimingSweep",
+    "continuous_poles",
+    "damping_ratio",
+    "linearise_loop",
+    "stability_map",
+    "timing_sweep",
+    "plot_eigenvalues",
+    "plot_path_stability",
+    "plot_stability_map",
+    "plot_timing_sweep",
 ]

@@ -1,0 +1,552 @@
+r"""Stability maps over two gains, and the effect of the sample period and the motor.
+
+Built on :mod:`cobot_design.analysis.linear`: at one time ``t`` of the run the sampled
+closed loop is linearised for every point of a gain grid, and the spectral radius
+``rho`` of the reduced model (structural modes masked) is mapped.
+
+Operating point (``operating_point``)
+    ``"per-gain"`` (default): every gain set gets its own nominal run up to ``t`` (the
+    compiled simulator, a few ms per run), then its Jacobian. ``"frozen"``: the state
+    of the base gains' run, with only the gains changed in the Jacobian. The frozen
+    shortcut is cheap but can mislead far from the base gains: the velocity-ratio law
+    multiplies the errors by Omega(dq), so the Jacobian holds a term
+    ``K1 e_p dOmega/ddq`` that scales with the gain times the *base* run's error
+    (notebook 04 shows both).
+Batch
+    The Jacobians of all grid points are evaluated in one ``casadi.Function.map`` call
+    over the grid (states and constants as columns); the eigenvalues in one batched
+    ``numpy.linalg.eigvals``.
+
+:func:`timing_sweep` varies the controller's sample period ``T_s`` (s) or the time
+constant ``tau`` (s) of a first-order motor servo ``1 / (tau s + 1)``, each value with
+its own nominal run, and reports ``rho`` and the growth rate ``ln(rho) / T_s`` (1/s),
+comparable across sample periods.
+
+References
+----------
+.. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot",
+   Eq. (10) and the gains of Sect. 3.1.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from ..control.base import Controller
+from ..paths.curves import Curve
+from ..simulation.human import Human
+from ..simulation.motor import Motor, first_order_servo
+from ._results_io import load_result_files, save_result
+from .linear import (
+    STABILITY_TOL,
+    _finite_time,
+    _linearise,
+    _meta,
+    _plain,
+    _prepare_loop,
+    _sample_indices,
+    _saturated,
+    _window_exponents,
+    continuous_poles,
+    damping_ratio,
+)
+from .manipulability import _frozen
+
+__all__ = ["GROWTH_TOL", "StabilityMap", "stability_map", "TimingSweep", "timing_sweep"]
+
+OperatingPoint = Literal["per-gain", "frozen"]
+Metric = Literal["window", "frozen"]
+#: Growth rate, 1/s, above which a map point is called unstable (module notes).
+GROWTH_TOL = 5.0
+
+
+def _grid(name: str, values: Any, base: float) -> np.ndarray:
+    if values is None:
+        b = abs(base) if base != 0 else 1.0
+        return b * np.geomspace(1e-2, 1e4, 13)
+    try:
+        arr = np.asarray(values, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, got {values!r}") from None
+    if arr.size == 0:
+        raise ValueError(f"{name} must hold at least one value")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"gain values {name} must be finite, got {arr.tolist()!r}")
+    return arr
+
+
+def _eig_summary(ev: np.ndarray, T_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``rho``, growth rate ``ln(rho)/T_s`` (1/s) and damping of the dominant mode."""
+    rho = np.abs(ev).max(axis=-1)
+    with np.errstate(divide="ignore"):
+        growth = np.log(rho) / T_s
+    dom = ev[..., 0]
+    zeta = damping_ratio(continuous_poles(dom, T_s))
+    return rho, growth, zeta
+
+
+def _states_batch(loop, k: int, cs: np.ndarray, workers: int | None) -> np.ndarray:
+    """State at sample ``k`` of one run per row of constants ``cs`` (threads)."""
+    workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
+
+    def one(c):
+        return loop.states([k], c=c)[0]
+
+    if workers == 1 or len(cs) == 1:
+        return np.stack([one(c) for c in cs])
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        return np.stack(list(ex.map(one, cs)))
+
+
+# -- stability map -----------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class StabilityMap:
+    r"""Spectral radius of the linearised loop over a grid of two gains at one time.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The two gains varied, ``(x, y)`` (e.g. ``("K11", "K21")``).
+    x, y : numpy.ndarray
+        Their values (units of the gains: ``K1`` in 1/s, ``K2`` dimensionless).
+    growth_rate : numpy.ndarray, (len(y), len(x))
+        The metric, 1/s: the largest finite-time Lyapunov exponent over the window, or
+        ``ln(rho) / T_s`` of the frozen eigenvalues (NaN where the run did not reach
+        ``t``).
+    spectral_radius : numpy.ndarray, (len(y), len(x))
+        The per-sample equivalent ``exp(growth_rate T_s)`` (for ``"frozen"``, exactly
+        ``rho = max |z|``).
+    damping : numpy.ndarray, (len(y), len(x))
+        Damping ratio of the dominant frozen-time mode at ``t``.
+    reached : numpy.ndarray of bool
+        The nominal run reached ``t`` with a finite state.
+    saturated : numpy.ndarray of bool
+        The motor's limit is active at the operating point.
+    t : float
+        Time of the operating point, s.
+    T_s : float
+    base_gains : numpy.ndarray
+        The other gains (and the base values), in the controller's order.
+    gain_names : tuple of str
+    operating_point : str
+        ``"per-gain"`` or ``"frozen"`` (module notes).
+    metric : str
+        ``"window"`` or ``"frozen"``.
+    growth_tol : float
+        Growth rate, 1/s, above which a point is unstable.
+    metadata : dict
+    """
+
+    names: tuple
+    x: np.ndarray
+    y: np.ndarray
+    spectral_radius: np.ndarray
+    growth_rate: np.ndarray
+    damping: np.ndarray
+    reached: np.ndarray
+    saturated: np.ndarray
+    t: float
+    T_s: float
+    base_gains: np.ndarray
+    gain_names: tuple
+    operating_point: str
+    metric: str = "window"
+    growth_tol: float = 5.0
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def unstable(self) -> np.ndarray:
+        """A mode grows faster than ``growth_tol`` (or the run did not reach ``t``)."""
+        with np.errstate(invalid="ignore"):
+            return ~self.reached | (self.growth_rate > self.growth_tol)
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Not :attr:`unstable`: no mode grows faster than ``growth_tol`` (module notes)."""
+        return ~self.unstable
+
+    def boundary(self) -> np.ndarray:
+        """For each ``y``, the first ``x`` (scanning up from the smallest) that is unstable.
+
+        Returns
+        -------
+        numpy.ndarray, (len(y),)
+            NaN where every ``x`` of the row is stable.
+        """
+        order = np.argsort(self.x)
+        out = np.full(self.y.size, np.nan)
+        for i in range(self.y.size):
+            row = self.stable[i, order]
+            bad = np.flatnonzero(~row)
+            if bad.size:
+                out[i] = self.x[order][bad[0]]
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """Plain numbers: stable fraction, the spectral radius range, the boundary."""
+        rho = self.spectral_radius
+        return {
+            "names": list(self.names),
+            "t": self.t,
+            "operating_point": self.operating_point,
+            "metric": self.metric,
+            "growth_tol_1_s": self.growth_tol,
+            "growth_rate_max_1_s": (float(np.nanmax(self.growth_rate))
+                                    if np.isfinite(self.growth_rate).any() else None),
+            "stable_fraction": float(self.stable.mean()),
+            "rho_min": float(np.nanmin(rho)) if np.isfinite(rho).any() else None,
+            "rho_max": float(np.nanmax(rho)) if np.isfinite(rho).any() else None,
+            "not_reached": int((~self.reached).sum()),
+            "first_unstable_x_per_y": dict(zip(map(float, self.y),
+                                               map(float, self.boundary()), strict=True)),
+        }  # fmt: skip
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``path.npz`` + ``path.json``."""
+        arrays = {k: getattr(self, k) for k in ("x", "y", "spectral_radius", "growth_rate",
+                                               "damping", "reached", "saturated",
+                                               "base_gains")}  # fmt: skip
+        meta = {"names": list(self.names), "t": self.t, "T_s": self.T_s,
+                "gain_names": list(self.gain_names), "operating_point": self.operating_point,
+                "metric": self.metric, "growth_tol": self.growth_tol,
+                "metadata": self.metadata}  # fmt: skip
+        return save_result(path, "StabilityMap", meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> StabilityMap:
+        """Load a map written by :meth:`save`."""
+        meta, arr = load_result_files(path, "StabilityMap")
+        return cls(**{k: _frozen(v) for k, v in arr.items()}, names=tuple(meta["names"]),
+                   t=float(meta["t"]), T_s=float(meta["T_s"]),
+                   gain_names=tuple(meta["gain_names"]),
+                   operating_point=meta["operating_point"], metric=meta["metric"],
+                   growth_tol=float(meta["growth_tol"]), metadata=meta["metadata"])  # fmt: skip
+
+
+def stability_map(
+    path: str | os.PathLike[str] | Curve = "circle",
+    controller: str | Controller = "velocity-ratio",
+    *,
+    names: Sequence[str] = ("K11", "K21"),
+    x_values: Sequence[float] | np.ndarray | None = None,
+    y_values: Sequence[float] | np.ndarray | None = None,
+    t: float = 15.0,
+    gains: dict[str, float] | Sequence[float] | None = None,
+    human: str | Human = "leader",
+    operating_point: OperatingPoint = "per-gain",
+    metric: Metric = "window",
+    window: float = 0.5,
+    growth_tol: float = GROWTH_TOL,
+    workers: int | None = None,
+    **settings: Any,
+) -> StabilityMap:
+    r"""Map the spectral radius of the linearised loop over two gains at time ``t``.
+
+    Parameters
+    ----------
+    path, controller
+        As in :func:`cobot_design.simulate`.
+    names : pair of str
+        The gains on the x and y axes (e.g. ``("K11", "K21")`` of Eq. (10)).
+    x_values, y_values : sequence of float, optional
+        Grid values (default: 13 values from 1e-2 to 1e4 times the base gain,
+        logarithmically spaced).
+    t : float
+        Time of the operating point, s, within the run.
+    gains : dict or sequence, optional
+        The other gains (the controller's defaults otherwise).
+    human : str or Human
+        The human in the loop.
+    operating_point : {"per-gain", "frozen"}
+        See the module notes.
+    metric : {"window", "frozen"}
+        ``"window"``: the largest finite-time Lyapunov exponent of the linearised loop
+        over ``[t, t + window]`` (1/s, the time variation and Omega's switching
+        included); ``"frozen"``: ``ln(rho) / T_s`` of the frozen-time eigenvalues at
+        ``t``.
+    window : float
+        Window of the ``"window"`` metric, s.
+    growth_tol : float
+        Growth rate, 1/s, above which a point is unstable (module notes).
+    workers : int, optional
+        Threads for the per-gain runs (default: the number of CPUs).
+    **settings
+        Keyword arguments of :func:`cobot_design.simulate` (``t_f``, ``T_s``, ``motor``,
+        ``sensors``, ...); ``t_f`` defaults to just past ``t``.
+
+    Returns
+    -------
+    StabilityMap
+
+    Raises
+    ------
+    ValueError
+        An unknown gain name, a non-finite gain value, ``t`` outside the run, an unknown
+        controller, human or operating point.
+    """
+    if operating_point not in ("per-gain", "frozen"):
+        raise ValueError(f"operating_point must be 'per-gain' or 'frozen', got "
+                         f"{operating_point!r}")  # fmt: skip
+    if metric not in ("window", "frozen"):
+        raise ValueError(f"metric must be 'window' or 'frozen', got {metric!r}")
+    t_arr = _finite_time("t", t)
+    if t_arr.size != 1:
+        raise ValueError(f"t must be one time in s, got {t!r}")
+    t = float(t_arr[0])
+    window = float(_finite_time("window", window)[0])
+    growth_tol = float(_finite_time("growth_tol", growth_tol)[0])
+    if window <= 0 or growth_tol < 0:
+        raise ValueError(f"window must be > 0 and growth_tol >= 0, got {window!r}, "
+                         f"{growth_tol!r}")  # fmt: skip
+    if isinstance(names, str) or len(names) != 2 or names[0] == names[1]:
+        raise ValueError(f"names must be two different gain names, got {names!r}")
+    settings.setdefault("t_f", max(t, 0.0) + (window if metric == "window" else 0.0) + 0.01)
+    loop = _prepare_loop(path, controller, gains, human, ("force",), ("X", "e_n", "w_s"),
+                         settings)  # fmt: skip
+    prep = loop.prep
+    gnames = prep.controller.gain_names
+    for nm in names:
+        if nm not in gnames:
+            raise ValueError(f"unknown gain {nm!r} for controller {prep.controller.name!r}; "
+                             f"gains are {list(gnames)}")  # fmt: skip
+    ix, iy = gnames.index(names[0]), gnames.index(names[1])
+    xv = _grid("x_values", x_values, loop.gains[ix])
+    yv = _grid("y_values", y_values, loop.gains[iy])
+    (k,) = _sample_indices(prep, np.array([t]), "t")
+    k = int(k)
+    XX, YY = np.meshgrid(xv, yv)
+    G = np.repeat(loop.gains[None, :], XX.size, axis=0)
+    G[:, ix], G[:, iy] = XX.ravel(), YY.ravel()
+    c_sim = np.repeat(loop.c[None, :], XX.size, axis=0)
+    c_sim[:, prep.sim.c["gains"]] = G
+    if operating_point == "per-gain":
+        Z = _states_batch(loop, k, c_sim, workers)
+    else:
+        Z = np.repeat(loop.states([k])[:1], XX.size, axis=0)
+    reached = np.all(np.isfinite(Z), axis=1)
+    if not reached.any():
+        raise ValueError(f"no run of the grid reaches t = {t:g} s with a finite state")
+    idx = np.flatnonzero(reached)
+    growth = np.full(XX.size, np.nan)
+    zeta = np.full(XX.size, np.nan)
+    c_lin = c_sim.copy()
+    c_lin[:, prep.sim.c["resolution"]] = 0.0
+    res = _linearise(loop, Z[idx], c_lin[idx], np.full(idx.size, k))
+    rho_f, growth_f, zeta_f = _eig_summary(res["eigenvalues"], prep.T_s)
+    zeta[idx] = zeta_f
+    structural = res["structural"]
+    if metric == "frozen":
+        growth[idx] = growth_f
+    else:
+        n_win = max(1, int(round(window / prep.T_s)))
+        lam = np.full((idx.size,), np.nan)
+        step = max(1, 4000 // n_win)  # bound the memory of one batched Jacobian call
+        for a in range(0, idx.size, step):
+            sel = idx[a : a + step]
+            # frozen: every gain set's Jacobians along the base run's trajectory
+            c_traj = loop.c if operating_point == "frozen" else None
+            ex, structural = _window_exponents(loop, Z[sel], c_sim[sel], k, n_win,
+                                               c_traj=c_traj)  # fmt: skip
+            lam[a : a + sel.size] = ex[:, 0]
+        growth[idx] = lam
+    sat = np.zeros(XX.size, dtype=bool)
+    sat[idx] = _saturated(loop, Z[idx], np.full(idx.size, k), c_sim[idx])
+    meta = _meta(loop)
+    meta["structural"] = structural
+    meta.update(metric=metric, window=window if metric == "window" else None,
+                growth_tol=growth_tol)  # fmt: skip
+    with np.errstate(over="ignore"):
+        rho = np.exp(growth * prep.T_s)
+    shape = XX.shape
+    return StabilityMap(
+        names=tuple(names), x=_frozen(xv), y=_frozen(yv),
+        spectral_radius=_frozen(rho.reshape(shape)), growth_rate=_frozen(growth.reshape(shape)),
+        damping=_frozen(zeta.reshape(shape)), reached=_frozen(reached.reshape(shape)),
+        saturated=_frozen(sat.reshape(shape)), t=k * prep.T_s, T_s=prep.T_s,
+        base_gains=_frozen(loop.gains), gain_names=tuple(gnames),
+        operating_point=operating_point, metric=metric, growth_tol=growth_tol,
+        metadata=_plain(meta),
+    )  # fmt: skip
+
+
+# -- T_s and motor sweeps ------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class TimingSweep:
+    r"""The linearised loop at one time for several sample periods or motor time constants.
+
+    Attributes
+    ----------
+    parameter : str
+        ``"T_s"`` (controller sample period, s) or ``"motor_tau"`` (first-order servo
+        time constant, s).
+    values : numpy.ndarray
+        The values swept, s.
+    T_s : numpy.ndarray
+        Sample period of each case, s.
+    spectral_radius : numpy.ndarray
+        ``rho`` per value (NaN where the run did not reach ``t``).
+    growth_rate : numpy.ndarray
+        ``ln(rho) / T_s``, 1/s (comparable across sample periods).
+    poles : numpy.ndarray of complex, (n, nr)
+        Equivalent continuous poles ``ln(z) / T_s``, 1/s, by decreasing ``|z|``.
+    damping : numpy.ndarray
+        Damping ratio of the dominant mode.
+    exponent : numpy.ndarray
+        Largest finite-time Lyapunov exponent over ``[t, t + window]``, 1/s (NaN when
+        no window was asked for).
+    t : float
+        Time of the operating point, s.
+    metadata : dict
+    """
+
+    parameter: str
+    values: np.ndarray
+    T_s: np.ndarray
+    spectral_radius: np.ndarray
+    growth_rate: np.ndarray
+    poles: np.ndarray
+    damping: np.ndarray
+    exponent: np.ndarray
+    t: float
+    metadata: dict = field(default_factory=dict)
+
+    @property
+    def stable(self) -> np.ndarray:
+        """``rho < 1 - STABILITY_TOL`` per value."""
+        with np.errstate(invalid="ignore"):
+            return self.spectral_radius < 1 - STABILITY_TOL
+
+    def summary(self) -> dict[str, Any]:
+        """Plain numbers per value."""
+        return {
+            "parameter": self.parameter,
+            "t": self.t,
+            "values": self.values.tolist(),
+            "spectral_radius": self.spectral_radius.tolist(),
+            "growth_rate_1_s": self.growth_rate.tolist(),
+            "exponent_1_s": self.exponent.tolist(),
+            "stable": self.stable.tolist(),
+        }
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``path.npz`` + ``path.json``."""
+        arrays = {k: getattr(self, k) for k in ("values", "T_s", "spectral_radius",
+                                               "growth_rate", "poles", "damping",
+                                               "exponent")}  # fmt: skip
+        meta = {"parameter": self.parameter, "t": self.t, "metadata": self.metadata}
+        return save_result(path, "TimingSweep", meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> TimingSweep:
+        """Load a sweep written by :meth:`save`."""
+        meta, arr = load_result_files(path, "TimingSweep")
+        return cls(**{k: _frozen(v) for k, v in arr.items()}, parameter=meta["parameter"],
+                   t=float(meta["t"]), metadata=meta["metadata"])  # fmt: skip
+
+
+def timing_sweep(
+    path: str | os.PathLike[str] | Curve = "circle",
+    controller: str | Controller = "velocity-ratio",
+    *,
+    parameter: Literal["T_s", "motor_tau"] = "T_s",
+    values: Sequence[float] | np.ndarray = (2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2),
+    t: float = 15.0,
+    window: float | None = 0.5,
+    gains: dict[str, float] | Sequence[float] | None = None,
+    human: str | Human = "leader",
+    **settings: Any,
+) -> TimingSweep:
+    r"""Linearise the loop at time ``t`` for several ``T_s`` or motor time constants.
+
+    Parameters
+    ----------
+    path, controller, gains, human
+        As in :func:`~cobot_design.analysis.linear_maps.stability_map`.
+    parameter : {"T_s", "motor_tau"}
+        What to vary: the controller's sample period, s, or the time constant, s, of a
+        first-order motor servo ``1 / (tau s + 1)`` (limits of ``settings["motor"]`` or
+        the defaults).
+    values : sequence of float
+        Positive values, s.
+    t : float
+        Time of the operating point, s.
+    window : float, optional
+        Window of the finite-time Lyapunov exponent, s (``None``: frozen-time only).
+    **settings
+        Keyword arguments of :func:`cobot_design.simulate`; ``t_f`` defaults to just
+        past ``t`` (and the window).
+
+    Returns
+    -------
+    TimingSweep
+
+    Raises
+    ------
+    ValueError
+        An unknown parameter, a non-positive or non-finite value, ``t`` outside the run.
+    """
+    if parameter not in ("T_s", "motor_tau"):
+        raise ValueError(f"parameter must be 'T_s' or 'motor_tau', got {parameter!r}")
+    vals = _finite_time("values", values)
+    if np.any(vals <= 0):
+        raise ValueError(f"values of {parameter} must be positive, got {vals.tolist()!r}")
+    if parameter in settings:
+        raise ValueError(f"{parameter} is swept: do not also pass it in settings")
+    t = float(_finite_time("t", t)[0])
+    if window is not None:
+        window = float(_finite_time("window", window)[0])
+        if window <= 0:
+            raise ValueError(f"window must be positive, got {window!r}")
+    base_motor = settings.pop("motor", None) or Motor()
+    rows = []
+    meta: dict[str, Any] = {}
+    for v in vals:
+        s = dict(settings)
+        s.setdefault("t_f", t + (window or 0.0)
+                     + max(0.01, 2 * (v if parameter == "T_s" else 1e-3)))  # fmt: skip
+        if parameter == "T_s":
+            s["T_s"] = float(v)
+            s["motor"] = base_motor
+        else:
+            s["motor"] = Motor(first_order_servo(float(v)), base_motor.speed_limit,
+                               base_motor.accel_limit)  # fmt: skip
+            s.setdefault("backend", "vm")  # a new servo is a new structure: skip the compile
+        loop = _prepare_loop(path, controller, gains, human, ("force",), ("X",), s)
+        (k,) = _sample_indices(loop.prep, np.array([t]), "t")
+        Z = loop.states([int(k)])
+        T_s = loop.prep.T_s
+        if not np.all(np.isfinite(Z)):
+            rows.append((T_s, None, np.nan))
+            continue
+        res = _linearise(loop, Z, loop.c_lin[None, :], np.array([int(k)]))
+        lam = np.nan
+        if window is not None:
+            n_win = max(1, int(round(window / T_s)))
+            lam = float(_window_exponents(loop, Z, loop.c[None, :], int(k), n_win)[0][0, 0])
+        rows.append((T_s, res["eigenvalues"][0], lam))
+        meta = _meta(loop)
+    nr = max((len(e) for _, e, _ in rows if e is not None), default=0)
+    poles = np.full((len(rows), nr), np.nan + 0j)
+    rho = np.full(len(rows), np.nan)
+    growth = np.full(len(rows), np.nan)
+    zeta = np.full(len(rows), np.nan)
+    for i, (T_s, ev, _) in enumerate(rows):
+        if ev is None:
+            continue
+        poles[i, : len(ev)] = continuous_poles(ev, T_s)
+        r, g, z = _eig_summary(ev[None, :], T_s)
+        rho[i], growth[i], zeta[i] = r[0], g[0], z[0]
+    meta.pop(parameter if parameter == "T_s" else "motor", None)
+    return TimingSweep(parameter=parameter, values=_frozen(vals),
+                       T_s=_frozen(np.array([r[0] for r in rows])),
+                       spectral_radius=_frozen(rho), growth_rate=_frozen(growth),
+                       poles=_frozen(poles), damping=_frozen(zeta),
+                       exponent=_frozen(np.array([r[2] for r in rows])), t=t,
+                       metadata=_plain({**meta, "window": window}))  # fmt: skip

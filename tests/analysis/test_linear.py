@@ -1,0 +1,263 @@
+"""Linear analysis of the sampled closed loop: Jacobians, structural modes, maps, bad input.
+
+Tolerances:
+
+- the Jacobians equal central finite differences of the nonlinear step to
+  ``atol = 1e-6 + rtol = 1e-6`` (relative to each entry): central differences with
+  ``h = 1e-6`` have a truncation error ``h^2 |f'''| / 6`` (about 1e-11 here) and a
+  round-off error ``eps |f| / h`` (about 1e-10 for ``|f|`` of order 1-30); the margin
+  covers the stiffer entries (joint accelerations, ~30 per rad);
+- the gear invariant holds as ``|G A - G| <= 1e-12`` (RK4 preserves it to round-off);
+- the reduced eigenvalues are those of the full Jacobian minus the structural ones,
+  to 1e-9.
+
+Every run is short (t_f <= 1 s) and uses CasADi's virtual machine (no compilation).
+"""
+
+import dataclasses
+
+import casadi as ca
+import control
+import numpy as np
+import pytest
+
+from cobot_design.analysis.linear import (
+    LinearisedLoop,
+    _initial_vectors,
+    continuous_poles,
+    damping_ratio,
+    linearise_loop,
+)
+from cobot_design.analysis.linear_maps import (
+    StabilityMap,
+    TimingSweep,
+    stability_map,
+    timing_sweep,
+)
+from cobot_design.simulation import simulate
+from cobot_design.simulation.human import get_human
+from cobot_design.simulation.motor import Motor
+from cobot_design.simulation.sensors import Sensors
+from cobot_design.simulation.simulate import prepare
+
+SHORT = {"t_f": 1.0, "backend": "vm"}
+#: Gains whose joint-2 position gain K12 drives the loop unstable early on the circle.
+HIGH = (1000.0, 1000.0, 0.001, 0.001)
+LOW = (1000.0, 10.0, 0.001, 0.001)
+
+
+@pytest.fixture(scope="module")
+def lin():
+    return linearise_loop("circle", "velocity-ratio", times=[0.0, 0.3, 0.6], **SHORT)
+
+
+@pytest.fixture(scope="module")
+def lin_encoder():
+    return linearise_loop("circle", "velocity-ratio", times=[0.4],
+                          sensors=Sensors.encoder(16384, 30.0), **SHORT)  # fmt: skip
+
+
+def _fd_jacobian(fun, x0, h=1e-6):
+    cols = []
+    for i in range(x0.size):
+        e = np.zeros_like(x0)
+        e[i] = h
+        cols.append((fun(x0 + e) - fun(x0 - e)) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize("which", ["ideal", "encoder"])
+def test_jacobians_match_finite_differences_of_the_step(which, lin, lin_encoder):
+    res = lin if which == "ideal" else lin_encoder
+    sensors = None if which == "ideal" else Sensors.encoder(16384, 30.0)
+    prep = prepare("circle", "velocity-ratio", sensors=sensors, **SHORT)
+    sim = prep.sim
+    z0, c_run = _initial_vectors(prep, prep.controller.gain_vector(None), get_human("leader"))
+    i = res.t.size - 1
+    k = int(res.k[i])
+    acc = sim.step.mapaccum(k)  # the nominal run, quantised encoders included
+    zs, _ = acc(z0, ca.repmat(ca.DM(c_run), 1, k), prep.seq_ref[:k].T)
+    zk = np.asarray(zs[:, -1]).ravel()
+    c = c_run.copy()
+    c[sim.c["resolution"]] = 0.0  # the linearisation's ideal angles (module notes)
+    seq = prep.seq_ref[k].copy()
+
+    def f_z(z):
+        return np.asarray(sim.step(z, c, seq)[0]).ravel()
+
+    def f_u(u):
+        s = seq.copy()
+        s[sim.seq["noise"]] = u
+        return np.asarray(sim.step(zk, c, s)[0]).ravel()
+
+    A_fd = _fd_jacobian(f_z, zk)
+    B_fd = _fd_jacobian(f_u, seq[sim.seq["noise"]])
+    np.testing.assert_allclose(res.A[i], A_fd, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(res.B[i], B_fd, rtol=1e-6, atol=1e-6)
+    assert np.isfinite(res.A).all() and np.isfinite(res.C).all()
+
+
+def test_operating_point_is_the_simulators_own_state(lin):
+    # the packed z0/c and the step reproduce simulate()'s logs (same Function)
+    r = simulate("circle", "velocity-ratio", "leader", **SHORT)
+    np.testing.assert_allclose(lin.X, r.X[lin.k], rtol=0, atol=1e-12)
+
+
+def test_structural_modes_are_masked_and_exact(lin):
+    names = {s["state"] for s in lin.structural}
+    assert {"E[0]", "E[1]", "E[2]", "s_r", "A dq - S w_s"} <= names
+    inv = next(s for s in lin.structural if s["state"] == "A dq - S w_s")
+    assert inv["eigenvalue"] == 1.0
+    # the reduced spectrum is the full one without the structural eigenvalues (t > 0: at
+    # rest, t = 0, the full matrix has a defective eigenvalue 1 of high multiplicity,
+    # which the eigensolver resolves only to eps^(1/3): one more reason to mask)
+    for i in range(1, lin.t.size):
+        full = np.sort_complex(np.round(np.linalg.eigvals(lin.A[i]), 9))
+        dropped = np.setdiff1d(np.arange(len(lin.state_names)), lin.keep)
+        removed = [lin.A[i][j, j] for j in dropped] + [1.0]
+        both = np.sort_complex(np.round(np.r_[lin.eigenvalues[i], removed], 9))
+        np.testing.assert_allclose(both, full, atol=1e-8)
+    # reduced model: orthonormal basis of the constraint-consistent subspace
+    assert np.allclose(lin.V.T @ lin.V, np.eye(lin.V.shape[1]), atol=1e-12)
+    assert lin.A_r.shape[1] == lin.keep.size - 1
+
+
+def test_statespace_objects(lin):
+    sys = lin.statespace(1)
+    assert isinstance(sys, control.StateSpace)
+    assert sys.dt == pytest.approx(1e-3)
+    assert sys.ninputs == 2 and sys.noutputs == 4 and sys.nstates == lin.A_r.shape[1]
+    assert sys.input_labels == ["F_x", "F_y"]
+    full = lin.statespace(1, reduced=False)
+    assert full.nstates == len(lin.state_names)
+    # same input-output behaviour: the masked modes are unobservable or uncontrollable
+    w = np.exp(1j * np.array([0.01, 0.3]))
+    np.testing.assert_allclose(sys(w), full(w), rtol=1e-7, atol=1e-12)
+    with pytest.raises(ValueError, match="point index"):
+        lin.statespace(5)
+
+
+def test_poles_damping_and_summary(lin):
+    s = lin.continuous_poles
+    assert np.all(np.isfinite(s.real) | (s.real == -np.inf))
+    z = np.array([0.9, 0.95 * np.exp(0.1j), 0.0])
+    sc = continuous_poles(z, 1e-3)
+    np.testing.assert_allclose(np.exp(sc[:2] * 1e-3), z[:2])
+    assert sc[2] == -np.inf
+    np.testing.assert_allclose(damping_ratio(np.array([-1.0, 1j, -1 + 1j])),
+                               [1.0, 0.0, 1 / np.sqrt(2)])  # fmt: skip
+    summ = lin.summary()
+    assert summ["points"] == 3 and np.isfinite(summ["rho_max"])
+    # at rest (t = 0) the controller is gated off: the steering direction is neutral
+    assert lin.spectral_radius[0] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_save_load_roundtrip(lin, tmp_path):
+    lin.save(tmp_path / "lin")
+    back = LinearisedLoop.load(tmp_path / "lin")
+    for f in dataclasses.fields(LinearisedLoop):
+        a, b = getattr(lin, f.name), getattr(back, f.name)
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+    assert back.structural == lin.structural and back.metadata == lin.metadata
+
+
+@pytest.fixture(scope="module")
+def small_map():
+    return stability_map("circle", "velocity-ratio", names=("K12", "K22"),
+                         x_values=[LOW[1], HIGH[1]], y_values=[0.001], t=0.2, window=0.2,
+                         gains=HIGH, **SHORT)  # fmt: skip
+
+
+def test_map_unstable_grows_in_simulation_and_stable_does_not(small_map):
+    # the map: K12 = 10 stable, K12 = 1000 unstable (tens of 1/s)
+    assert small_map.stable[0, 0] and small_map.unstable[0, 1]
+    assert small_map.growth_rate[0, 1] > 20.0
+    motor = Motor(speed_limit=np.inf)  # let an instability show as growth
+    bad = simulate("circle", "velocity-ratio", "leader", gains=HIGH, motor=motor, **SHORT)
+    good = simulate("circle", "velocity-ratio", "leader", gains=LOW, motor=motor, **SHORT)
+    assert np.abs(bad.w_s).max() > 100.0  # grows until the acceleration limit
+    assert good.status == "completed" and np.abs(good.w_s).max() < 2.0
+    assert good.metrics["max_path_error_mm"] < 5.0
+
+
+def test_map_batch_equals_single_points(small_map):
+    one = stability_map("circle", "velocity-ratio", names=("K12", "K22"), x_values=[HIGH[1]],
+                        y_values=[0.001], t=0.2, window=0.2, gains=HIGH, **SHORT)  # fmt: skip
+    np.testing.assert_allclose(one.growth_rate[0, 0], small_map.growth_rate[0, 1], rtol=1e-9)
+
+
+def test_map_frozen_metric_and_save(small_map, tmp_path):
+    fr = stability_map("circle", "velocity-ratio", names=("K12", "K22"),
+                       x_values=[LOW[1], HIGH[1]], y_values=[0.001], t=0.2, metric="frozen",
+                       gains=HIGH, **SHORT)  # fmt: skip
+    assert fr.metric == "frozen"
+    np.testing.assert_allclose(fr.spectral_radius, np.exp(fr.growth_rate * fr.T_s))
+    small_map.save(tmp_path / "m")
+    back = StabilityMap.load(tmp_path / "m")
+    np.testing.assert_array_equal(back.growth_rate, small_map.growth_rate)
+    assert back.names == ("K12", "K22") and back.metric == "window"
+    assert back.summary()["stable_fraction"] == 0.5
+    np.testing.assert_array_equal(back.boundary(), [HIGH[1]])
+
+
+def test_timing_sweeps(tmp_path):
+    ts = timing_sweep("circle", "velocity-ratio", parameter="T_s", values=[5e-4, 2e-3],
+                      t=0.3, window=0.05, t_f=0.5, backend="vm")  # fmt: skip
+    assert np.all(np.isfinite(ts.spectral_radius)) and np.all(np.isfinite(ts.exponent))
+    np.testing.assert_allclose(ts.T_s, [5e-4, 2e-3])
+    mt = timing_sweep("circle", "velocity-ratio", parameter="motor_tau", values=[5e-3, 2e-2],
+                      t=0.3, window=None, t_f=0.5)  # fmt: skip
+    assert np.all(np.isnan(mt.exponent)) and np.all(np.isfinite(mt.growth_rate))
+    mt.save(tmp_path / "sw")
+    back = TimingSweep.load(tmp_path / "sw")
+    np.testing.assert_array_equal(back.poles, mt.poles)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"gains": (np.nan, 0.1, 0.005, 0.005)}, "K11"),
+        ({"gains": {"K99": 1.0}}, "K99"),
+        ({"times": [5.0]}, "t = 5.0"),
+        ({"times": [-1.0]}, "within the run"),
+        ({"times": [np.inf]}, "finite"),
+        ({"controller": "no-such"}, "no-such"),
+        ({"inputs": ("torque",)}, "torque"),
+        ({"outputs": ("Z",)}, "'Z'"),
+        ({"human": "nobody"}, "nobody"),
+    ],
+)
+def test_linearise_bad_input(kwargs, match):
+    args = {"controller": "velocity-ratio", **SHORT, **kwargs}
+    if "times" not in args:
+        args["times"] = [0.1]
+    ctrl = args.pop("controller")
+    with pytest.raises(ValueError, match=match):
+        linearise_loop("circle", ctrl, **args)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"x_values": [0.1, np.inf]}, "finite"),
+        ({"names": ("K11", "K99")}, "K99"),
+        ({"names": ("K11", "K11")}, "two different"),
+        ({"t": 50.0}, "within the run"),
+        ({"operating_point": "guess"}, "operating_point"),
+        ({"metric": "vibes"}, "metric"),
+        ({"gains": (1.0, np.inf, 0.1, 0.1)}, "K12"),
+    ],
+)
+def test_map_bad_input(kwargs, match):
+    args = {"x_values": [0.1], "y_values": [0.01], "t": 0.1, "window": 0.05, "t_f": 0.3,
+            "backend": "vm", **kwargs}  # fmt: skip
+    with pytest.raises(ValueError, match=match):
+        stability_map("circle", "velocity-ratio", **args)
+
+
+def test_sweep_bad_input():
+    with pytest.raises(ValueError, match="parameter"):
+        timing_sweep(parameter="mass", values=[1.0], t=0.1, t_f=0.3, backend="vm")
+    with pytest.raises(ValueError, match="positive"):
+        timing_sweep(parameter="T_s", values=[-1e-3], t=0.1, t_f=0.3, backend="vm")
