@@ -1,0 +1,47 @@
+"""The linear-analysis plots draw results headless (no pyplot) and never recompute."""
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from cobot_design.analysis import (
+    linearise_loop,
+    plot_eigenvalues,
+    plot_path_stability,
+    plot_stability_map,
+    plot_timing_sweep,
+    stability_map,
+    timing_sweep,
+)
+
+SHORT = {"t_f": 0.6, "backend": "vm"}
+
+
+@pytest.fixture(scope="module")
+def results():
+    lin = linearise_loop("circle", "velocity-ratio", n_points=4, **SHORT)
+    smap = stability_map("circle", "velocity-ratio", names=("K12", "K22"),
+                         x_values=[1.0, 10.0, 1000.0], y_values=[1e-3, 1e-1], t=0.2,
+                         window=0.1, gains=(1000.0, 1000.0, 1e-3, 1e-3), **SHORT)  # fmt: skip
+    sweep = timing_sweep("circle", "velocity-ratio", values=[5e-4, 1e-3], t=0.2, window=0.05,
+                         **SHORT)  # fmt: skip
+    return lin, smap, sweep
+
+
+def test_plots_draw(results, tmp_path):
+    lin, smap, sweep = results
+    ax = plot_eigenvalues(lin)
+    assert ax.get_xlabel() == "Re z" and len(ax.collections) == 1
+    ax = plot_eigenvalues(lin, plane="s", zoom=5.0)
+    assert ax.get_xlim() == (-5.0, 5.0)
+    fig = plot_path_stability(lin)
+    assert isinstance(fig, Figure) and len(fig.axes) == 4  # three panels and a colour bar
+    ax = plot_stability_map(smap, mark=(10.0, 1e-3))
+    assert ax.get_xscale() == "log" and ax.get_xlabel() == "K12"
+    ax = plot_timing_sweep(sweep)
+    assert "T_s" in ax.get_xlabel()
+    ax.figure.savefig(tmp_path / "sweep.png")
+    assert (tmp_path / "sweep.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="plane"):
+        plot_eigenvalues(lin, plane="w")
+    assert np.isfinite(smap.growth_rate).all()
