@@ -15,7 +15,7 @@ from .._version import __version__
 
 __all__ = ["main", "build_parser"]
 
-_COMMANDS = ["derive", "export-c", "manipulability", "reproduce"]
+_COMMANDS = ["derive", "export-c", "manipulability", "reproduce", "stability"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,153 @@
+"""``cobot-design stability``: linear analysis of the closed loop along a path, a gain map."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write_text
+from ..params import load_params
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``stability`` command to ``sub``."""
+    p = sub.add_parser(
+        "stability",
+        help="eigenvalues of the linearised closed loop along a path and a stability map",
+        description=(
+            "Linearise the sampled closed loop (plant, motor, controller, velocity filter, "
+            "human) about a nominal run, report the eigenvalues along the path, map the "
+            "growth rate over two gains at one time, sweep T_s and the motor time "
+            "constant, and write PNG figures, the results (.npz + .json) and summary.json."
+        ),
+    )
+    p.add_argument("--path", default="circle", help="'circle', 'ellipse' or a waypoint file")
+    p.add_argument("--controller", default="velocity-ratio", help="registered controller name")
+    p.add_argument("--gains", nargs=2, default=["K11", "K21"], metavar=("X", "Y"),
+                   help="the two gains of the map")  # fmt: skip
+    p.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
+                   help="other gains (default: the controller's)")  # fmt: skip
+    p.add_argument("--range", nargs=4, type=float, default=None,
+                   metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+                   help="gain ranges (logarithmic grid; default 1e-2 to 1e4 times the gain)")
+    p.add_argument("--grid", type=int, default=11, help="grid points per gain")
+    p.add_argument("--t", type=float, default=None,
+                   help="time of the map's operating point, s (default: half the run)")
+    p.add_argument("--window", type=float, default=0.5, help="exponent window, s")
+    p.add_argument("--points", type=int, default=61, help="operating points along the path")
+    p.add_argument("--human", default="leader", help="human model")
+    p.add_argument("--sensing", choices=("ideal", "prototype"), default="ideal",
+                   help="sensor and motor preset (cobot_design.experiments)")  # fmt: skip
+    p.add_argument("--params", default=None, help="TOML parameter file (default: Table 1)")
+    p.add_argument("--t-f", type=float, default=None, help="duration of the run, s")
+    p.add_argument("--backend", choices=("auto", "vm"), default="auto",
+                   help="compiled simulator (auto) or CasADi's virtual machine")  # fmt: skip
+    p.add_argument("--out", default="stability", help="output folder")
+    p.add_argument("--no-sweeps", action="store_true", help="skip the T_s and motor sweeps")
+    p.add_argument("--dpi", type=int, default=110, help="resolution of the PNG figures")
+    p.set_defaults(func=run)
+
+
+def _gains(pairs: list[str]) -> dict[str, float]:
+    out = {}
+    for item in pairs:
+        name, sep, value = item.partition("=")
+        try:
+            v = float(value)
+        except ValueError:
+            v = math.nan
+        if not sep or not name or not math.isfinite(v):
+            raise ValueError(f"--set expects NAME=VALUE with a finite value, got {item!r}")
+        out[name] = v
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``stability``."""
+    from ..analysis import (
+        linearise_loop,
+        plot_eigenvalues,
+        plot_path_stability,
+        plot_stability_map,
+        plot_timing_sweep,
+        stability_map,
+        timing_sweep,
+    )
+    from ..experiments.setup import sensing_preset
+
+    if args.grid < 1 or args.points < 2 or args.dpi < 10:
+        raise ValueError("--grid >= 1, --points >= 2 and --dpi >= 10 are required")
+    settings = dict(sensing_preset(args.sensing), backend=args.backend)
+    if args.params:
+        settings["params"] = load_params(args.params)
+    if args.t_f is not None:
+        settings["t_f"] = args.t_f
+    gains = _gains(args.set) or None
+    lin = linearise_loop(args.path, args.controller, gains=gains, human=args.human,
+                         n_points=args.points, **settings)  # fmt: skip
+    t_map = float(lin.metadata["t_f"]) / 2 if args.t is None else args.t
+    if args.range is None:
+        xv = yv = None
+    else:
+        x0, x1, y0, y1 = args.range
+        if min(x0, x1, y0, y1) <= 0:
+            raise ValueError(f"--range must be positive (logarithmic grid), got {args.range}")
+        xv, yv = np.geomspace(x0, x1, args.grid), np.geomspace(y0, y1, args.grid)
+    smap = stability_map(args.path, args.controller, names=tuple(args.gains), x_values=xv,
+                         y_values=yv, t=t_map, gains=gains, human=args.human,
+                         window=args.window, **settings)  # fmt: skip
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    files: list[str] = []
+
+    def save_fig(fig, name: str) -> None:
+        fig.savefig(out / name, dpi=args.dpi)
+        files.append(name)
+
+    save_fig(plot_eigenvalues(lin).figure, "eigenvalues.png")
+    save_fig(plot_path_stability(lin), "path_stability.png")
+    base = smap.base_gains
+    mark = (base[smap.gain_names.index(smap.names[0])],
+            base[smap.gain_names.index(smap.names[1])])  # fmt: skip
+    save_fig(plot_stability_map(smap, mark=mark).figure, "stability_map.png")
+    results = [(lin, "linearised"), (smap, "stability_map")]
+    summary = {"path": args.path, "controller": args.controller, "sensing": args.sensing,
+               "along_path": lin.summary(), "stability_map": smap.summary()}  # fmt: skip
+    if not args.no_sweeps:
+        for par, vals in (("T_s", (2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)),
+                          ("motor_tau", (2e-3, 5e-3, 1e-2, 2e-2, 5e-2))):  # fmt: skip
+            s = dict(settings)
+            s.pop("t_f", None)  # just past t and the window
+            s.pop("motor" if par == "motor_tau" else "T_s", None)
+            sw = timing_sweep(args.path, args.controller, parameter=par, values=vals, t=t_map,
+                              gains=gains, human=args.human, window=args.window,
+                              **s)  # fmt: skip
+            save_fig(plot_timing_sweep(sw).figure, f"sweep_{par}.png")
+            results.append((sw, f"sweep_{par}"))
+            summary[f"sweep_{par}"] = sw.summary()
+    for obj, name in results:
+        obj.save(out / name)
+        files += [f"{name}.npz", f"{name}.json"]
+    summary["files"] = files + ["summary.json"]
+    text = json.dumps(summary, indent=2, default=_json_default, ensure_ascii=False)
+    atomic_write_text(out / "summary.json", text + "\n")
+    along = lin.summary()
+    print(f"{args.controller} on {args.path}: frozen-time growth rate along the path "
+          f"{np.min(lin.growth_rate):.3g} .. {along['growth_rate_max_1_s']:.3g} 1/s; "
+          f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
+          f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
+          f"{smap.growth_tol:g} 1/s; wrote {len(summary['files'])} files to {out}")  # fmt: skip
+    return 0
+
+
+def _json_default(obj):
+    if isinstance(obj, complex):
+        return [obj.real, obj.imag]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"not JSON serialisable: {obj!r}")

@@ -1,0 +1,38 @@
+import json
+
+import numpy as np
+
+from cobot_design.analysis import LinearisedLoop, StabilityMap, TimingSweep
+from cobot_design.cli import main
+
+FAST = ["--t-f", "0.6", "--t", "0.2", "--window", "0.2", "--points", "3", "--backend", "vm",
+        "--dpi", "30"]  # fmt: skip
+
+
+def test_stability_writes_results_and_a_map(tmp_path, capsys):
+    out = tmp_path / "st"
+    args = ["stability", "--gains", "K12", "K22", "--set", "K11=1000", "K21=0.001",
+            "K22=0.001", "--range", "10", "1000", "0.001", "0.001", "--grid", "2",
+            "--out", str(out), *FAST]  # fmt: skip
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for name in summary["files"]:
+        assert (out / name).is_file(), name
+    smap = StabilityMap.load(out / "stability_map")
+    np.testing.assert_allclose(smap.x, [10.0, 1000.0])
+    assert smap.stable[0].tolist() == [True, False]  # K12 = 1000 grows (test_linear.py)
+    assert LinearisedLoop.load(out / "linearised").t.size == 3
+    assert TimingSweep.load(out / "sweep_motor_tau").parameter == "motor_tau"
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_stability_bad_input(tmp_path, capsys):
+    base = ["stability", "--out", str(tmp_path / "x"), *FAST, "--no-sweeps"]
+    assert main([*base, "--controller", "no-such"]) == 2
+    assert "no-such" in capsys.readouterr().err
+    assert main([*base, "--set", "K11=nan"]) == 2
+    assert "K11=nan" in capsys.readouterr().err
+    assert main([*base, "--gains", "K11", "K99"]) == 2
+    assert "K99" in capsys.readouterr().err
+    assert main([*base, "--t", "9"]) == 2
+    assert "within the run" in capsys.readouterr().err
