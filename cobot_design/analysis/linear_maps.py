@@ -1,26 +1,43 @@
 r"""Stability maps over two gains, and the effect of the sample period and the motor.
 
 Built on :mod:`cobot_design.analysis.linear`: at one time ``t`` of the run the sampled
-closed loop is linearised for every point of a gain grid, and the spectral radius
-``rho`` of the reduced model (structural modes masked) is mapped.
+closed loop is linearised for every point of a gain grid and a growth rate (1/s) is
+mapped.
 
+Metric (``metric``)
+    ``"window"`` (default): the largest finite-time Lyapunov exponent of the linear
+    time-varying loop over ``[t, t + window]``: the reduced Jacobians along the run are
+    multiplied with QR re-orthonormalisation, :math:`\lambda_1 = \sum_j \ln|R_{j,11}| /
+    (n T_s)`. ``"frozen"``: ``ln(rho) / T_s`` of the frozen-time eigenvalues at ``t``.
+    The loop varies along the path and the velocity-ratio law switches its active
+    joint (Omega of Eq. (9) puts 0 on the joint with the larger ratio), so frozen-time
+    eigenvalues wander across the unit circle: with the paper's gains on the circle
+    they reach ``+8.3 1/s`` (``rho = 1.0083``) at t = 16.7 s although the run converges.
+    The window metric averages that variation; a window shorter than about 0.5 s is
+    biased upward by transient (non-normal) growth.
+Threshold (``growth_tol``, default :data:`GROWTH_TOL` = 5 1/s)
+    The slow "steering" modes of the cobot (transverse error and heading, rates of
+    0.05-3 1/s, set by the speed along the path and its curvature as much as by the
+    gains) straddle zero along the path for every gain set whose run stays bounded; the
+    gain-driven instabilities grow at 14-60 1/s. A point is *unstable* when a mode grows
+    faster than ``growth_tol``; the slow modes (``|rate| < growth_tol``) are not decided
+    by a linear test at one point and are left to simulation.
 Operating point (``operating_point``)
     ``"per-gain"`` (default): every gain set gets its own nominal run up to ``t`` (the
-    compiled simulator, a few ms per run), then its Jacobian. ``"frozen"``: the state
-    of the base gains' run, with only the gains changed in the Jacobian. The frozen
-    shortcut is cheap but can mislead far from the base gains: the velocity-ratio law
-    multiplies the errors by Omega(dq), so the Jacobian holds a term
-    ``K1 e_p dOmega/ddq`` that scales with the gain times the *base* run's error
-    (notebook 04 shows both).
+    compiled simulator, a few ms per run) and along the window. ``"frozen"``: the base
+    gains' run, with only the gains changed in the Jacobians. The shortcut misleads
+    away from the base gains: the law multiplies the errors by Omega(dq), so its
+    Jacobian holds ``K1 e_p dOmega/ddq``, which scales with the gain times the *base*
+    run's error (at t = 15 s on the circle it calls K11 >= 10 1/s unstable; those runs
+    converge).
 Batch
-    The Jacobians of all grid points are evaluated in one ``casadi.Function.map`` call
-    over the grid (states and constants as columns); the eigenvalues in one batched
-    ``numpy.linalg.eigvals``.
+    The Jacobians of all grid points (and window samples) are evaluated in one
+    ``casadi.Function.map`` call per block of the grid; the exponents by batched QR.
 
 :func:`timing_sweep` varies the controller's sample period ``T_s`` (s) or the time
 constant ``tau`` (s) of a first-order motor servo ``1 / (tau s + 1)``, each value with
-its own nominal run, and reports ``rho`` and the growth rate ``ln(rho) / T_s`` (1/s),
-comparable across sample periods.
+its own nominal run, and reports the frozen ``rho``, ``ln(rho) / T_s`` (comparable
+across sample periods) and the window exponent.
 
 References
 ----------
@@ -401,6 +418,9 @@ class TimingSweep:
     exponent : numpy.ndarray
         Largest finite-time Lyapunov exponent over ``[t, t + window]``, 1/s (NaN when
         no window was asked for).
+    saturated : numpy.ndarray of bool
+        The motor's limit is active at the operating point (the run has left the
+        linear region: its frozen eigenvalues miss the saturated channel).
     t : float
         Time of the operating point, s.
     metadata : dict
@@ -414,6 +434,7 @@ class TimingSweep:
     poles: np.ndarray
     damping: np.ndarray
     exponent: np.ndarray
+    saturated: np.ndarray
     t: float
     metadata: dict = field(default_factory=dict)
 
@@ -432,6 +453,7 @@ class TimingSweep:
             "spectral_radius": self.spectral_radius.tolist(),
             "growth_rate_1_s": self.growth_rate.tolist(),
             "exponent_1_s": self.exponent.tolist(),
+            "saturated": self.saturated.tolist(),
             "stable": self.stable.tolist(),
         }
 
@@ -439,7 +461,7 @@ class TimingSweep:
         """Write ``path.npz`` + ``path.json``."""
         arrays = {k: getattr(self, k) for k in ("values", "T_s", "spectral_radius",
                                                "growth_rate", "poles", "damping",
-                                               "exponent")}  # fmt: skip
+                                               "exponent", "saturated")}  # fmt: skip
         meta = {"parameter": self.parameter, "t": self.t, "metadata": self.metadata}
         return save_result(path, "TimingSweep", meta, arrays)
 
@@ -523,21 +545,22 @@ def timing_sweep(
         Z = loop.states([int(k)])
         T_s = loop.prep.T_s
         if not np.all(np.isfinite(Z)):
-            rows.append((T_s, None, np.nan))
+            rows.append((T_s, None, np.nan, False))
             continue
         res = _linearise(loop, Z, loop.c_lin[None, :], np.array([int(k)]))
         lam = np.nan
         if window is not None:
             n_win = max(1, int(round(window / T_s)))
             lam = float(_window_exponents(loop, Z, loop.c[None, :], int(k), n_win)[0][0, 0])
-        rows.append((T_s, res["eigenvalues"][0], lam))
+        sat = bool(_saturated(loop, Z, np.array([int(k)]), loop.c[None, :])[0])
+        rows.append((T_s, res["eigenvalues"][0], lam, sat))
         meta = _meta(loop)
-    nr = max((len(e) for _, e, _ in rows if e is not None), default=0)
+    nr = max((len(r[1]) for r in rows if r[1] is not None), default=0)
     poles = np.full((len(rows), nr), np.nan + 0j)
     rho = np.full(len(rows), np.nan)
     growth = np.full(len(rows), np.nan)
     zeta = np.full(len(rows), np.nan)
-    for i, (T_s, ev, _) in enumerate(rows):
+    for i, (T_s, ev, _, _) in enumerate(rows):
         if ev is None:
             continue
         poles[i, : len(ev)] = continuous_poles(ev, T_s)
@@ -548,5 +571,6 @@ def timing_sweep(
                        T_s=_frozen(np.array([r[0] for r in rows])),
                        spectral_radius=_frozen(rho), growth_rate=_frozen(growth),
                        poles=_frozen(poles), damping=_frozen(zeta),
-                       exponent=_frozen(np.array([r[2] for r in rows])), t=t,
+                       exponent=_frozen(np.array([r[2] for r in rows])),
+                       saturated=_frozen(np.array([r[3] for r in rows], dtype=bool)), t=t,
                        metadata=_plain({**meta, "window": window}))  # fmt: skip
