@@ -184,8 +184,86 @@ an.plot_joint_space_map(jm3, "yoshikawa", ax=axes[0])
 an.plot_joint_space_map(jm3, "dynamic", ax=axes[1])
 
 # %% [markdown]
-# ## Stability map of the velocity-ratio gains: pending
-# The second half of this notebook (eigenvalues of the sampled closed loop along the
-# paths, and a stability map over the gains of Eq. 10) needs the linear analysis of the
-# closed loop, which builds on the controllers and the sampled-data simulation; it will
-# be added here when they exist.
+# ## Linear analysis of the closed loop: along the circle
+# `linearise_loop` linearises the *sampled* closed loop (plant of Eq. 1, first-order
+# 10 ms motor, the velocity-ratio controller of Eq. 10 with the paper's circle gains,
+# zero-order hold at $T_s = 1$ ms, the 300 N/m leader human) with CasADi Jacobians of the
+# simulator's own step, about the states of a nominal run. Each point is a discrete
+# `control.StateSpace` from the human-force perturbation (N) to $X$, the signed normal path
+# error and $\omega_s$. Structural modes are masked, not called marginal: the energy
+# integrals and other unread states, and the gear invariant $A\dot q - S\omega_s$, which
+# the integrator conserves exactly (eigenvalue 1).
+
+# %%
+N_PTS = 13 if FAST else 121
+lin = an.linearise_loop("circle", "velocity-ratio", n_points=N_PTS)
+print(lin.statespace(N_PTS // 2))
+print("masked:", [(m["state"], m["eigenvalue"]) for m in lin.structural])
+s = lin.continuous_poles
+print(f"spectral radius {lin.spectral_radius.min():.5f} .. {lin.spectral_radius.max():.5f}; "
+      f"median poles {np.round(np.median(s.real[1:], axis=0), 2)} 1/s")  # fmt: skip
+
+# %%
+fig = plt.figure(figsize=(11, 3.8), layout="constrained")
+an.plot_path_stability(lin, fig=fig)
+an.plot_eigenvalues(lin, plane="s", zoom=15, ax=plt.subplots(figsize=(5, 4))[1])
+
+# %% [markdown]
+# Four modes remain: the human's damping on the free direction of the gear (about
+# $-80$ 1/s), the human's spring (about $-11$ 1/s), and two slow "steering" modes
+# (transverse error and heading) whose frozen-time rates wander across zero along the
+# path (up to $+8$ 1/s at $t \approx 17$ s with the paper's gains), although the run
+# converges. The motor pole $-1/\tau$ does not appear: the law is incremental
+# (DESIGN.md 4.1), its command is the gear's own speed plus a correction, so the motor's
+# tracking error *is* the gear invariant. Frozen-time eigenvalues decide the fast modes;
+# the slow ones vary with the path as fast as they evolve, so the stability map below
+# uses finite-time Lyapunov exponents over a window instead.
+
+# %% [markdown]
+# ## Stability map of the velocity-ratio gains (K11, K21)
+# At $t = 15$ s on the circle (joint 1 is the corrected joint there, $\Omega_1 \approx 1$),
+# every gain pair gets its own nominal run and the largest growth rate of the linearised
+# loop over the next 0.5 s; crosses mark growth faster than 5 1/s, the star the paper's
+# gains. The map is batched: one CasADi `map` call for the Jacobians of each block of the
+# grid.
+
+# %%
+GRID = 3 if FAST else 11
+smap = an.stability_map(
+    "circle", "velocity-ratio", names=("K11", "K21"),
+    x_values=np.geomspace(1e-2, 1e3, GRID), y_values=np.geomspace(1e-3, 1e2, GRID),
+    t=15.0, window=0.3 if FAST else 0.5,
+)  # fmt: skip
+print(smap.summary()["first_unstable_x_per_y"])
+an.plot_stability_map(smap, mark=(0.0752, 0.0050), ax=plt.subplots(figsize=(6, 4.6))[1])
+
+# %% [markdown]
+# Check against simulation (30 s circle): a pair the map calls unstable saturates the
+# motor at 100 rad/s and leaves the path; the paper's gains stay on it.
+
+# %%
+from cobot_design.simulation import simulate  # noqa: E402
+
+for label, g in (("paper", (0.0752, 0.0862, 0.005, 0.005)),
+                 ("K11 = 1000, K21 = 1e-3", (1000.0, 0.0862, 0.001, 0.005))):  # fmt: skip
+    r = simulate("circle", "velocity-ratio", "leader", gains=g)
+    print(f"{label:24s} {r.status:10s} max path error {r.metrics['max_path_error_mm']:6.1f} mm, "
+          f"peak |w_s| {np.abs(r.w_s).max():6.1f} rad/s")  # fmt: skip
+
+# %% [markdown]
+# ## Effect of the sample period and of the motor time constant
+# The same point, the paper's gains: each $T_s$ (and each first-order motor $\tau$) gets
+# its own run. With these small gains the correction is slow and the loop hardly notices
+# either: the growth rates stay within a few tenths of 1/s from 0.2 to 20 ms.
+
+# %%
+sw_T = an.timing_sweep("circle", "velocity-ratio", parameter="T_s",
+                       values=[1e-3, 5e-3] if FAST else [2e-4, 5e-4, 1e-3, 2e-3, 5e-3,
+                                                              1e-2, 2e-2],
+                       t=15.0, window=0.2 if FAST else 0.5)  # fmt: skip
+sw_m = an.timing_sweep("circle", "velocity-ratio", parameter="motor_tau",
+                       values=[1e-2, 3e-2] if FAST else [1e-3, 3e-3, 1e-2, 3e-2, 0.1],
+                       t=15.0, window=0.2 if FAST else 0.5)  # fmt: skip
+fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
+an.plot_timing_sweep(sw_T, ax=axes[0])
+an.plot_timing_sweep(sw_m, ax=axes[1])
