@@ -70,6 +70,15 @@ Structural modes
     position along the path with the ``"none"`` human) is *not* masked: it is an
     eigenvalue near 1 of the reduced model.
 
+Frozen-time eigenvalues and the time-varying loop
+    Along the paper's circle with its gains, the frozen-time spectral radius ranges
+    over 0.99836-1.00833 (growth rates -1.6 to +8.3 1/s) although the run converges:
+    two slow "steering" modes vary with the path as fast as they evolve, and Omega
+    (Eq. (9)) switches the corrected joint. Finite-time Lyapunov exponents over a
+    window (the reduced Jacobians along the run multiplied with QR
+    re-orthonormalisation, :func:`_window_exponents`) describe the time-varying loop;
+    :mod:`cobot_design.analysis.linear_maps` uses them for the gain maps.
+
 Eigenvalues ``z`` are reported with the equivalent continuous poles
 ``s = ln(z) / T_s`` (1/s), damping ratios ``zeta = -Re(s) / |s|`` and the spectral
 radius ``rho = max |z|``; a point is stable when ``rho < 1 - tol``.
@@ -129,6 +138,11 @@ def continuous_poles(z: np.ndarray, T_s: float) -> np.ndarray:
     r"""Equivalent continuous poles ``s = ln(z) / T_s``, 1/s (principal branch).
 
     A zero eigenvalue (a pure delay) maps to ``-inf``.
+
+    Examples
+    --------
+    >>> continuous_poles(np.array([np.exp(-0.01), 0.0]), 1e-3).real.round(6).tolist()
+    [-10.0, -inf]
     """
     z = np.asarray(z, dtype=complex)
     zero = z == 0
@@ -138,12 +152,18 @@ def continuous_poles(z: np.ndarray, T_s: float) -> np.ndarray:
 
 
 def damping_ratio(s: np.ndarray) -> np.ndarray:
-    r"""Damping ratio ``zeta = -Re(s) / |s|`` of continuous poles (1 for ``s = -inf``)."""
+    r"""Damping ratio ``zeta = -Re(s) / |s|`` of continuous poles (1 at ``-inf``, 0 at 0).
+
+    Examples
+    --------
+    >>> damping_ratio(np.array([-2.0, 1j, -1 + 1j])).round(4).tolist()
+    [1.0, -0.0, 0.7071]
+    """
     s = np.asarray(s, dtype=complex)
     with np.errstate(invalid="ignore", divide="ignore"):
         zeta = -s.real / np.abs(s)
     zeta = np.where(np.isinf(s.real) & (s.real < 0), 1.0, zeta)
-    return np.where(np.abs(s) == 0, -1.0 * 0.0, zeta)
+    return np.where(np.abs(s) == 0, 0.0, zeta)
 
 
 def _finite_time(name: str, t: Any) -> np.ndarray:
@@ -726,7 +746,7 @@ def linearise_loop(
 
     Examples
     --------
-    >>> lin = linearise_loop("circle", "velocity-ratio", times=[1.0], t_f=1.5)
+    >>> lin = linearise_loop("circle", "velocity-ratio", times=[1.0], t_f=2.0)
     >>> sys = lin.statespace(0)
     >>> sys.dt, sys.ninputs, sys.noutputs
     (0.001, 2, 4)

@@ -261,3 +261,12 @@ def test_sweep_bad_input():
         timing_sweep(parameter="mass", values=[1.0], t=0.1, t_f=0.3, backend="vm")
     with pytest.raises(ValueError, match="positive"):
         timing_sweep(parameter="T_s", values=[-1e-3], t=0.1, t_f=0.3, backend="vm")
+
+
+def test_docstring_examples_hold():
+    import doctest
+    import importlib
+
+    module = importlib.import_module("cobot_design.analysis.linear")
+    result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted >= 3 and result.failed == 0
