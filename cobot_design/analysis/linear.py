@@ -203,17 +203,11 @@ class _Loop:
     out_jac: ca.Function = field(repr=False)
     input_names: list[str] = field(default_factory=list)
     output_names: list[str] = field(default_factory=list)
+    input_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def sim(self):
         return self.prep.sim
-
-    def constants(self, gains: np.ndarray | None = None, *, ideal: bool = False) -> np.ndarray:
-        """The constant vector ``c`` (optionally other gains; ``ideal``: resolution 0)."""
-        c = (self.c_lin if ideal else self.c).copy()
-        if gains is not None:
-            c[self.sim.c["gains"]] = gains
-        return c
 
     def states(self, ks: Sequence[int], c: np.ndarray | None = None) -> np.ndarray:
         """The nominal state ``z_k`` (before step ``k``) at each sample index of ``ks``.
@@ -311,10 +305,8 @@ def _prepare_loop(
     for name in inputs:
         sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
         idx += list(range(sl.start, sl.stop))
-    loop = _Loop(prep, human, g_vec, z0, c, c_lin, tuple(inputs), tuple(outputs), jac, out_jac,
-                 input_names, output_names)  # fmt: skip
-    loop._input_idx = np.array(idx, dtype=int)  # type: ignore[attr-defined]
-    return loop
+    return _Loop(prep, human, g_vec, z0, c, c_lin, tuple(inputs), tuple(outputs), jac, out_jac,
+                 input_names, output_names, np.array(idx, dtype=int))  # fmt: skip
 
 
 def _initial_vectors(prep: _Prepared, g_vec: np.ndarray, human: Human) -> tuple:
@@ -381,7 +373,7 @@ def _jacobians(
     nz = sim.z.size
     A = np.asarray(A_all).reshape(nz, n, nz).transpose(1, 0, 2)
     Bs = np.asarray(Bs_all).reshape(nz, n, sim.seq.size).transpose(1, 0, 2)
-    B = Bs[:, :, loop._input_idx]  # type: ignore[attr-defined]
+    B = Bs[:, :, loop.input_idx]
     s_h = Z[:, sim.z["s_h"]][:, 0]
     om = loop.out_jac.map(n)
     Cm = np.asarray(om(Z.T, C_const.T, s_h[None, :]))
