@@ -460,7 +460,7 @@ def _window_exponents(
     Jacobians use ``Cs``.
     """
     sim, seq = loop.sim, loop.prep.seq_ref
-    if k + n > seq.shape[0] - 1:
+    if k + n > loop.prep.n_samples:
         raise ValueError(f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
                          f"past the end of the run ({loop.prep.settings['t_f']:g} s)")  # fmt: skip
     acc = sim.step.mapaccum("lin_window", n - 1) if n > 1 else None
@@ -561,6 +561,9 @@ class LinearisedLoop:
         The motor's speed or acceleration limit is active at the point.
     X : numpy.ndarray, (n, 2)
         End-effector position at the points, m.
+    exponents : numpy.ndarray, (n, nr)
+        Finite-time Lyapunov exponents over ``[t, t + window]`` from each point, 1/s,
+        decreasing (NaN when no window was asked for; module notes).
     state_names, input_names, output_names : tuple of str
     metadata : dict
         What produced it (path, controller, gains, human, sensors, motor, settings).
@@ -583,6 +586,7 @@ class LinearisedLoop:
     structural: tuple
     saturated: np.ndarray
     X: np.ndarray
+    exponents: np.ndarray
     state_names: tuple
     input_names: tuple
     output_names: tuple
@@ -651,13 +655,17 @@ class LinearisedLoop:
             "dominant_poles_at_worst_1_s": [complex(v) for v in s[i][:2]],
             "structural": list(self.structural),
             "saturated_points": int(self.saturated.sum()),
-        }
+            "window_exponent_max_1_s": (float(np.nanmax(self.exponents[:, 0]))
+                                        if np.isfinite(self.exponents).any() else None),
+            "window_exponent_min_1_s": (float(np.nanmin(self.exponents[:, 0]))
+                                        if np.isfinite(self.exponents).any() else None),
+        }  # fmt: skip
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write ``path.npz`` + ``path.json`` (see :mod:`._results_io`)."""
         arrays = {k: getattr(self, k) for k in ("t", "k", "A", "B", "C", "D", "keep", "V",
                                                "A_r", "B_r", "C_r", "D_r", "eigenvalues",
-                                               "saturated", "X")}  # fmt: skip
+                                               "saturated", "X", "exponents")}  # fmt: skip
         meta = {"T_s": self.T_s, "structural": list(self.structural),
                 "state_names": list(self.state_names), "input_names": list(self.input_names),
                 "output_names": list(self.output_names), "metadata": self.metadata}  # fmt: skip
@@ -700,6 +708,7 @@ def linearise_loop(
     n_points: int = 61,
     inputs: Sequence[Input] = ("force",),
     outputs: Sequence[Output] = ("X", "e_n", "w_s"),
+    window: float | None = None,
     **settings: Any,
 ) -> LinearisedLoop:
     r"""Linearise the sampled closed loop at points of a nominal run (module notes).
@@ -722,6 +731,9 @@ def linearise_loop(
         Input channels (module notes).
     outputs : sequence of {"X", "e_n", "w_s"}
         Output channels (module notes).
+    window : float, optional
+        Also compute the finite-time Lyapunov exponents over ``[t, t + window]`` (s)
+        from every point (``t + window`` must lie within the run).
     **settings
         Keyword arguments of :func:`cobot_design.simulate` (``t_f``, ``T_s``,
         ``motor``, ``sensors``, ``params``, ``reference``, ...).
@@ -762,7 +774,17 @@ def linearise_loop(
     res = _linearise(loop, Z, Cc, ks)
     sat = _saturated(loop, Z, ks, np.repeat(loop.c[None, :], len(ks), axis=0))
     X = np.stack([prep.model.forward_kinematics(z[prep.sim.z["q"]]) for z in Z])
+    exps = np.full(res["eigenvalues"].shape, np.nan)
+    if window is not None:
+        window = float(_finite_time("window", window)[0])
+        if window <= 0:
+            raise ValueError(f"window must be positive, got {window!r}")
+        n_win = max(1, int(round(window / prep.T_s)))
+        for i, k in enumerate(ks):
+            exps[i] = _window_exponents(loop, Z[i : i + 1], loop.c[None, :], int(k),
+                                        n_win)[0][0]  # fmt: skip
     meta = _meta(loop)
+    meta["window"] = window
     if res["note"]:
         meta["note"] = res["note"]
     return LinearisedLoop(
@@ -770,6 +792,7 @@ def linearise_loop(
         **{k: _frozen(res[k]) for k in ("A", "B", "C", "D", "keep", "V", "A_r", "B_r",
                                          "C_r", "D_r", "eigenvalues")},
         structural=tuple(_plain(res["structural"])), saturated=_frozen(sat), X=_frozen(X),
+        exponents=_frozen(exps),
         state_names=tuple(_state_names(prep.sim.z)), input_names=tuple(loop.input_names),
         output_names=tuple(loop.output_names), metadata=_plain(meta),
     )  # fmt: skip

@@ -103,15 +103,20 @@ def plot_path_stability(lin: LinearisedLoop, *, fig: Figure | None = None) -> Fi
     fig = fig or Figure(figsize=(10, 3.8), layout="constrained")
     a1, a2, a3 = fig.subplots(1, 3)
     g = lin.growth_rate
-    a1.plot(lin.t, g, ".-", lw=1)
+    a1.plot(lin.t, g, ".-", lw=1, label="frozen ln(rho)/T_s")
+    if np.isfinite(lin.exponents).any():
+        win = lin.metadata.get("window")
+        a1.plot(lin.t, lin.exponents[:, 0], "s--", ms=3, lw=1,
+                label=f"finite-time exponent ({win:g} s window)")  # fmt: skip
+        a1.legend(fontsize=7)
     a1.axhline(0.0, color="0.4", lw=0.8)
     sat = lin.saturated
     if sat.any():
         a1.plot(lin.t[sat], g[sat], "x", color="crimson", label="saturated")
-        a1.legend(fontsize=8)
+        a1.legend(fontsize=7)
     a1.set_xlabel("t (s)")
-    a1.set_ylabel("largest Re s = ln(rho)/T_s (1/s)")
-    a1.set_title("frozen-time growth rate", fontsize=10)
+    a1.set_ylabel("growth rate (1/s)")
+    a1.set_title("largest growth rate along the path", fontsize=10)
     s = lin.continuous_poles
     for j in range(s.shape[1]):
         a2.semilogy(lin.t, np.abs(s[:, j]), ".", ms=3, label=f"mode {j + 1}")

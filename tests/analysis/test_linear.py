@@ -152,6 +152,20 @@ def test_poles_damping_and_summary(lin):
     assert lin.spectral_radius[0] == pytest.approx(1.0, abs=1e-9)
 
 
+def test_window_exponents_along_the_path():
+    w = linearise_loop("circle", "velocity-ratio", times=[0.3, 0.5], window=0.2, **SHORT)
+    assert np.isfinite(w.exponents).all() and w.metadata["window"] == 0.2
+    assert np.all(np.diff(w.exponents, axis=1) <= 0)  # sorted decreasingly
+    # the sum of the exponents is the mean log-determinant of the Jacobians
+    k0, n = int(w.k[0]), 200
+    inner = linearise_loop("circle", "velocity-ratio", times=(k0 + np.arange(n)) * 1e-3,
+                           **SHORT)  # fmt: skip
+    logdet = np.log(np.abs(np.linalg.det(inner.A_r))).sum() / (n * 1e-3)
+    assert w.exponents[0].sum() == pytest.approx(logdet, rel=1e-9, abs=1e-9)
+    with pytest.raises(ValueError, match="past the end"):
+        linearise_loop("circle", "velocity-ratio", times=[0.9], window=0.5, **SHORT)
+
+
 def test_save_load_roundtrip(lin, tmp_path):
     lin.save(tmp_path / "lin")
     back = LinearisedLoop.load(tmp_path / "lin")
@@ -179,6 +193,42 @@ def test_map_unstable_grows_in_simulation_and_stable_does_not(small_map):
     assert np.abs(bad.w_s).max() > 100.0  # grows until the acceleration limit
     assert good.status == "completed" and np.abs(good.w_s).max() < 2.0
     assert good.metrics["max_path_error_mm"] < 5.0
+
+
+def test_linear_growth_predicts_the_nonlinear_step():
+    # a small perturbation along the most amplified direction of the window's transition
+    # matrix grows in the nonlinear loop as the product of Jacobians predicts, to 1%
+    # (eps = 1e-9: second-order terms and round-off are far below that; the window,
+    # 0.15-0.2 s, ends before the motor's acceleration limit engages at 0.29 s, whose
+    # kink would make the growth depend on eps)
+    from cobot_design.analysis import linear as L
+
+    loop = L._prepare_loop("circle", "velocity-ratio", HIGH, "leader", ("force",), ("X",),
+                           dict(SHORT))  # fmt: skip
+    sim, k, n = loop.sim, 150, 50
+    z = loop.states([k])[0]
+    acc = sim.step.mapaccum(n)
+    cs = ca.repmat(ca.DM(loop.c), 1, n)
+
+    def run(z0):
+        return np.asarray(acc(z0, cs, loop.prep.seq_ref[k : k + n].T)[0])
+
+    Z0 = run(z)
+    Zw = np.vstack([z[None], Z0.T[:-1]])
+    A, _, C = L._jacobians(loop, Zw, np.repeat(loop.c_lin[None], n, 0), np.arange(k, k + n))
+    keep, V, _, _ = L._structure(loop, A, C)
+    Phi = np.eye(V.shape[1])
+    for Ar in V.T @ A[:, keep][:, :, keep] @ V:
+        Phi = Ar @ Phi
+    _, sv, Wt = np.linalg.svd(Phi)
+    assert sv[0] > 100.0  # the map's unstable pair: strong growth over 0.1 s
+    dz = np.zeros(sim.z.size)
+    dz[keep] = V @ Wt[0]
+    eps = 1e-9
+    for sign in (1.0, -1.0):
+        Z1 = run(z + sign * eps * dz)
+        growth = np.linalg.norm(V.T @ (Z1 - Z0)[keep][:, -1]) / eps
+        assert growth == pytest.approx(sv[0], rel=0.01)
 
 
 def test_map_batch_equals_single_points(small_map):
