@@ -196,12 +196,15 @@ an.plot_joint_space_map(jm3, "dynamic", ax=axes[1])
 
 # %%
 N_PTS = 13 if FAST else 121
-lin = an.linearise_loop("circle", "velocity-ratio", n_points=N_PTS)
+lin = an.linearise_loop("circle", "velocity-ratio",
+                        times=np.linspace(0.0, 28.9, N_PTS), window=1.0)  # fmt: skip
 print(lin.statespace(N_PTS // 2))
 print("masked:", [(m["state"], m["eigenvalue"]) for m in lin.structural])
 s = lin.continuous_poles
 print(f"spectral radius {lin.spectral_radius.min():.5f} .. {lin.spectral_radius.max():.5f}; "
       f"median poles {np.round(np.median(s.real[1:], axis=0), 2)} 1/s")  # fmt: skip
+print(f"largest 1 s finite-time exponent {lin.exponents[:, 0].min():.2f} .. "
+      f"{lin.exponents[:, 0].max():.2f} 1/s")  # fmt: skip
 
 # %%
 fig = plt.figure(figsize=(11, 3.8), layout="constrained")
@@ -215,9 +218,11 @@ an.plot_eigenvalues(lin, plane="s", zoom=15, ax=plt.subplots(figsize=(5, 4))[1])
 # path (up to $+8$ 1/s at $t \approx 17$ s with the paper's gains), although the run
 # converges. The motor pole $-1/\tau$ does not appear: the law is incremental
 # (DESIGN.md 4.1), its command is the gear's own speed plus a correction, so the motor's
-# tracking error *is* the gear invariant. Frozen-time eigenvalues decide the fast modes;
-# the slow ones vary with the path as fast as they evolve, so the stability map below
-# uses finite-time Lyapunov exponents over a window instead.
+# tracking error *is* the gear invariant and the motor speed integrates the correction
+# (the steering modes). Frozen-time eigenvalues decide the fast modes; the slow ones vary
+# with the path as fast as they evolve, so the finite-time Lyapunov exponents over 1 s
+# (dashed) describe the time-varying loop better: they stay within a few 1/s of zero,
+# and the stability map below uses them.
 
 # %% [markdown]
 # ## Stability map of the velocity-ratio gains (K11, K21)
