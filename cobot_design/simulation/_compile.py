@@ -156,6 +156,24 @@ class CompiledLoop:
         return z_out, int(done)
 
 
+    def __call__(self, z0: np.ndarray, c: np.ndarray, seq: np.ndarray) -> tuple[np.ndarray,
+                                                                                   np.ndarray]:
+        """Run the rows of ``seq`` (C-ordered ``(K, nseq)``) from ``z0``, no speed bound.
+
+        Stops early only at a non-finite sample (the rest of ``y`` is then undefined).
+
+        Returns
+        -------
+        z_final : numpy.ndarray, (1, nz)
+        y : numpy.ndarray, (K, ny)
+            The log, one row per sample.
+        """
+        seq = np.ascontiguousarray(seq, dtype=float)
+        y = np.empty((self.ny, seq.shape[0]))
+        z_f, _ = self.run(z0, c, seq, y, seq.shape[0], np.inf)
+        return z_f.reshape(1, -1), y.T
+
+
 def compile_loop(step: ca.Function, dq_slice: slice, *, verbose: bool = False
                  ) -> CompiledLoop | None:
     """Generate C for ``step`` plus a sample-loop driver, compile (cached) and load it.
