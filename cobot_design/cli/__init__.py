@@ -15,8 +15,15 @@ from .._version import __version__
 
 __all__ = ["main", "build_parser"]
 
-_COMMANDS = ["derive", "export-c", "manipulability", "simulate", "reproduce", "retune",
-             "stability"]
+_COMMANDS = [
+    "derive",
+    "export-c",
+    "manipulability",
+    "simulate",
+    "reproduce",
+    "retune",
+    "stability",
+]
 
 
 def build_parser() -> argparse.ArgumentParser:

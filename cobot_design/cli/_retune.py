@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controller", nargs="*", default=list(CONTROLLER_NAMES), choices=CONTROLLER_NAMES
     )
-    p.add_argument("--rounds", type=int, default=3, help="coordinate sweeps (default 3)")
+    p.add_argument("--rounds", type=int, default=4, help="coordinate sweeps (default 4)")
     p.add_argument("--grid", type=int, default=7, help="values per coordinate sweep (default 7)")
     p.add_argument("--t-f", type=float, default=None, help="shorten runs to T_F seconds")
     p.add_argument("--write", action="store_true", help="store the gains in retuned_gains.json")

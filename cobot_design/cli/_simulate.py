@@ -24,28 +24,51 @@ def register(sub: argparse._SubParsersAction) -> None:
             "result.npz/result.json and PNG figures into --out."
         ),
     )
-    p.add_argument("--path", default="circle",
-                   help="circle (Eq. 11), ellipse (Eq. 12) or a waypoint file x,y per line "
-                        "(default: circle)")
-    p.add_argument("--controller", default="hold-ratio",
-                   help=f"one of {sorted(CONTROLLERS)} (default: hold-ratio)")
-    p.add_argument("--human", default="leader",
-                   help=f"one of {sorted(HUMANS)} (default: leader)")
+    p.add_argument(
+        "--path",
+        default="circle",
+        help="circle (Eq. 11), ellipse (Eq. 12) or a waypoint file x,y per line (default: circle)",
+    )
+    p.add_argument(
+        "--controller",
+        default="hold-ratio",
+        help=f"one of {sorted(CONTROLLERS)} (default: hold-ratio)",
+    )
+    p.add_argument("--human", default="leader", help=f"one of {sorted(HUMANS)} (default: leader)")
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
     p.add_argument("--t-f", type=float, default=None, help="duration, s (default: the path's)")
     p.add_argument("--T-s", type=float, default=1e-3, help="sample period, s (default: 1e-3)")
-    p.add_argument("--sensors", choices=["ideal", "encoder"], default="ideal",
-                   help="ideal sensing, or encoders with filtered differences (default: ideal)")
-    p.add_argument("--counts", type=int, default=16384,
-                   help="encoder counts per revolution (default: 16384)")
-    p.add_argument("--filter-hz", type=float, default=30.0,
-                   help="velocity filter cut-off, Hz (default: 30)")
-    p.add_argument("--reference", choices=["time", "path"], default="time",
-                   help="time-indexed (the paper's) or path-indexed reference (default: time)")
-    p.add_argument("--start", choices=["auto", "paper", "path"], default="auto",
-                   help="initial pose: paper's table, IK of the path start, or auto")
-    p.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a controller gain (repeatable)")
+    p.add_argument(
+        "--sensors",
+        choices=["ideal", "encoder"],
+        default="ideal",
+        help="ideal sensing, or encoders with filtered differences (default: ideal)",
+    )
+    p.add_argument(
+        "--counts", type=int, default=16384, help="encoder counts per revolution (default: 16384)"
+    )
+    p.add_argument(
+        "--filter-hz", type=float, default=30.0, help="velocity filter cut-off, Hz (default: 30)"
+    )
+    p.add_argument(
+        "--reference",
+        choices=["time", "path"],
+        default="time",
+        help="time-indexed (the paper's) or path-indexed reference (default: time)",
+    )
+    p.add_argument(
+        "--start",
+        choices=["auto", "paper", "path"],
+        default="auto",
+        help="initial pose: paper's table, IK of the path start, or auto",
+    )
+    p.add_argument(
+        "--gain",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a controller gain (repeatable)",
+    )
     p.add_argument("--seed", type=int, default=None, help="noise seed of the human model")
     p.add_argument("--no-plots", action="store_true", help="write the result only")
     p.set_defaults(func=run)

@@ -31,12 +31,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the two gains of the map")  # fmt: skip
     p.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
                    help="other gains (default: the controller's)")  # fmt: skip
-    p.add_argument("--range", nargs=4, type=float, default=None,
-                   metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
-                   help="gain ranges (logarithmic grid; default 1e-2 to 1e4 times the gain)")
+    p.add_argument(
+        "--range",
+        nargs=4,
+        type=float,
+        default=None,
+        metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+        help="gain ranges (logarithmic grid; default 1e-2 to 1e4 times the gain)",
+    )
     p.add_argument("--grid", type=int, default=11, help="grid points per gain")
-    p.add_argument("--t", type=float, default=None,
-                   help="time of the map's operating point, s (default: half the run)")
+    p.add_argument(
+        "--t",
+        type=float,
+        default=None,
+        help="time of the map's operating point, s (default: half the run)",
+    )
     p.add_argument("--window", type=float, default=0.5, help="exponent window, s")
     p.add_argument("--points", type=int, default=61, help="operating points along the path")
     p.add_argument("--human", default="leader", help="human model")

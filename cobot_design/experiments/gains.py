@@ -18,7 +18,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RETUNED_GAINS", "GAIN_BOUNDS", "GAINS_FILE", "tuning_cost", "retune", "write_gains"]
+__all__ = [
+    "RETUNED_GAINS",
+    "GAIN_BOUNDS",
+    "GAINS_FILE",
+    "start_gains",
+    "tuning_cost",
+    "retune",
+    "write_gains",
+]
 
 #: Search ranges per controller (log-scaled where positive, see tuning.search).
 GAIN_BOUNDS: dict[str, list[tuple[float, float]]] = {
@@ -42,6 +50,21 @@ def _load_retuned() -> dict[str, dict[str, list[float]]]:
 
 #: Retuned gains per experiment and controller (see module notes).
 RETUNED_GAINS: dict[str, dict[str, list[float]]] = _load_retuned()
+
+
+def start_gains(experiment: str, controller: str) -> np.ndarray:
+    """Fixed starting point of :func:`retune`, so that a rerun gives the same gains.
+
+    The paper's gains (Sect. 3.1.1 circle, 3.1.2 ellipse) for the velocity-ratio family
+    and the classical controller; ``k_R = 20 1/m`` for the Cartesian baselines.
+    """
+    from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
+
+    if controller.startswith("velocity-ratio"):
+        return np.array(PAPER_GAINS_VELOCITY_RATIO[experiment], dtype=float)
+    if controller == "classical":
+        return np.array(PAPER_GAINS_CLASSICAL[experiment], dtype=float)
+    return np.array([20.0])
 
 
 def tuning_cost(metrics: dict[str, Any], status: str, motor_limit: float = 100.0) -> float:
@@ -103,7 +126,7 @@ def retune(
         runs = simulate_batch(experiment, ctrl, "leader", gains=list(X), **settings)
         return np.array([tuning_cost(r.metrics, r.status) for r in runs])
 
-    x0 = np.clip(ctrl.gain_vector(RETUNED_GAINS[experiment][controller]),
+    x0 = np.clip(start_gains(experiment, controller),
                  [b[0] for b in GAIN_BOUNDS[controller]],
                  [b[1] for b in GAIN_BOUNDS[controller]])  # fmt: skip
     return coordinate_search(

@@ -20,6 +20,7 @@ import numpy as np
 
 from .._io import atomic_write, atomic_write_text
 from ..params import CobotParams
+from ..paths.presets import get_experiment
 from ..simulation import simulate_batch
 from ..simulation.human import get_human
 from ..simulation.result import SimulationResult
@@ -39,6 +40,8 @@ JSON_FIELDS = (
 #: pairs: the leader follows the clock (time-indexed reference, as the paper), the pusher
 #: sets its own pace, so it is paired with the path-indexed reference (DESIGN.md 4.8).
 ROBUSTNESS_ENCODERS: tuple[int | None, ...] = (16384, 4096, 2000)
+#: Time allowance of path-indexed robustness runs, relative to the path's nominal duration.
+PATH_INDEXED_SLACK = 1.25
 ROBUSTNESS_HUMANS: tuple[tuple[str, str], ...] = (
     ("noisy-leader", "time"),
     ("noisy-pusher", "path"),
@@ -131,12 +134,16 @@ def _robustness_rows(
             continue
         for cpr in encoders:
             settings = sensing_preset("ideal") if cpr is None else sensing_preset(sensing, cpr)
-            if t_f is not None:
-                settings["t_f"] = t_f
             for hname, reference in humans:
+                # A human on its own pace gets PATH_INDEXED_SLACK x the nominal time to finish
+                # (the pusher's speed is close to the reference's: no slack, no completion).
+                duration = get_experiment(experiment).t_f if t_f is None else t_f
+                if reference == "path" and t_f is None:
+                    duration *= PATH_INDEXED_SLACK
                 people = [get_human(hname, seed=s) for s in range(seeds)]
                 runs = simulate_batch(experiment, spec.controller, people, reference=reference,
-                                      gains=[spec.gains] * seeds, **settings)  # fmt: skip
+                                      gains=[spec.gains] * seeds, t_f=duration,
+                                      **settings)  # fmt: skip
                 rms = np.array([r.metrics.get("rms_path_error_mm", np.nan) for r in runs])
                 peak = np.array([r.metrics.get("peak_motor_speed_rad_s", np.nan) for r in runs])
                 done = np.array([bool(r.metrics.get("completed", False)) for r in runs])

@@ -104,16 +104,25 @@ class CompiledLoop:
         self._lib = ctypes.CDLL(str(library))
         self._run = getattr(self._lib, entry)
         self._run.restype = ctypes.c_longlong
-        self._run.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_longlong, ctypes.c_double,
-                                                       ctypes.c_longlong]
+        self._run.argtypes = [ctypes.c_void_p] * 5 + [
+            ctypes.c_longlong,
+            ctypes.c_double,
+            ctypes.c_longlong,
+        ]
         self.nz = step.nnz_in(0)
         self.nc = step.nnz_in(1)
         self.nseq = step.nnz_in(2)
         self.ny = step.nnz_out(1)
 
     def run(
-        self, z0: np.ndarray, c: np.ndarray, seq: np.ndarray, y: np.ndarray, n: int,
-        max_speed: float, start: int = 0,
+        self,
+        z0: np.ndarray,
+        c: np.ndarray,
+        seq: np.ndarray,
+        y: np.ndarray,
+        n: int,
+        max_speed: float,
+        start: int = 0,
     ) -> tuple[np.ndarray, int]:
         """Run ``n`` samples from row ``start`` of ``seq`` into column ``start`` of ``y``.
 
@@ -155,9 +164,9 @@ class CompiledLoop:
                          int(y.shape[1]))  # fmt: skip
         return z_out, int(done)
 
-
-    def __call__(self, z0: np.ndarray, c: np.ndarray, seq: np.ndarray) -> tuple[np.ndarray,
-                                                                                   np.ndarray]:
+    def __call__(
+        self, z0: np.ndarray, c: np.ndarray, seq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Run the rows of ``seq`` (C-ordered ``(K, nseq)``) from ``z0``, no speed bound.
 
         Stops early only at a non-finite sample (the rest of ``y`` is then undefined).
@@ -174,8 +183,9 @@ class CompiledLoop:
         return z_f.reshape(1, -1), y.T
 
 
-def compile_loop(step: ca.Function, dq_slice: slice, *, verbose: bool = False
-                 ) -> CompiledLoop | None:
+def compile_loop(
+    step: ca.Function, dq_slice: slice, *, verbose: bool = False
+) -> CompiledLoop | None:
     """Generate C for ``step`` plus a sample-loop driver, compile (cached) and load it.
 
     Parameters
@@ -214,7 +224,7 @@ def compile_loop(step: ca.Function, dq_slice: slice, *, verbose: bool = False
                      ("NY", step.nnz_out(1)), ("NSEQ", step.nnz_in(2)),
                      ("DQ0", dq_slice.start), ("DQ1", dq_slice.stop)):  # fmt: skip
         driver = driver.replace(key, str(val))
-    marker = "#ifdef __cplusplus\n} /* extern \"C\" */"
+    marker = '#ifdef __cplusplus\n} /* extern "C" */'
     code = code.replace(marker, driver + "\n" + marker) if marker in code else code + driver
     src = code.encode()
     flags = _cflags()

@@ -325,11 +325,11 @@ class Simulator:
             return K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * tangent + bias + noise
 
         def rhs(x: ca.SX, tau: ca.SX):
-            qq, dqq = x[0:n], x[n:2 * n]
-            xm = x[2 * n:2 * n + g * nm]
+            qq, dqq = x[0:n], x[n : 2 * n]
+            xm = x[2 * n : 2 * n + g * nm]
             w_s, dws, dxm, lim = [], [], [], []
             for k in range(g):
-                xk = xm[k * nm:(k + 1) * nm]
+                xk = xm[k * nm : (k + 1) * nm]
                 dxk, dwk, lk = self.motor.derivative(xk, u[k], a_max)
                 w_s.append(self.motor.speed(xk))
                 dws.append(dwk)
@@ -357,8 +357,8 @@ class Simulator:
             k4, _ = rhs(x + h * k3, tau + h)
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             tau = tau + h
-        q_n, dq_n = x[0:n], x[n:2 * n]
-        xm_n, E_n = x[2 * n:2 * n + g * nm], x[2 * n + g * nm:]
+        q_n, dq_n = x[0:n], x[n : 2 * n]
+        xm_n, E_n = x[2 * n : 2 * n + g * nm], x[2 * n + g * nm :]
 
         z_next = ca.vertcat(q_n, dq_n, xm_n, u, q_meas, xf_next, mem_next, s_r, s_h, E_n)
         w_s0 = first["w_s"]
@@ -458,13 +458,12 @@ class Simulator:
                                                 start=lo)  # fmt: skip
                     bad_at = lo + done if done < hi - lo else None
                 else:
-                    z_f, y = self.chunk_function(z, c, seq[lo:lo + K].T)
+                    z_f, y = self.chunk_function(z, c, seq[lo : lo + K].T)
                     z = np.array(z_f).ravel()
-                    logs[:, lo:lo + K] = np.array(y)
+                    logs[:, lo : lo + K] = np.array(y)
                     y = logs[:, lo:hi]
                     ok = np.isfinite(y).all(axis=0)
-                    ok &= np.abs(np.nan_to_num(y[sl_dq], nan=0.0)).max(axis=0) <= \
-                        max_joint_speed
+                    ok &= np.abs(np.nan_to_num(y[sl_dq], nan=0.0)).max(axis=0) <= max_joint_speed
                     bad_at = lo + int(np.argmin(ok)) if not ok.all() else None
                 if bad_at is not None:
                     n_valid = bad_at
@@ -503,8 +502,14 @@ def get_simulator(
     backend: Backend,
 ) -> Simulator:
     """Return a cached :class:`Simulator` for this structure (built on first use)."""
-    ctrl_key = repr((type(controller).__module__, type(controller).__qualname__,
-                     controller.name, sorted((k, repr(v)) for k, v in vars(controller).items())))
+    ctrl_key = repr(
+        (
+            type(controller).__module__,
+            type(controller).__qualname__,
+            controller.name,
+            sorted((k, repr(v)) for k, v in vars(controller).items()),
+        )
+    )
     jp_key = None
     if reference == "path" and joint_path is not None:
         jp_key = hashlib.sha256(joint_path.q_grid.tobytes() + joint_path.dq_grid.tobytes()

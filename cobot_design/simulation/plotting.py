@@ -37,8 +37,10 @@ def plot_path(result: SimulationResult, ax: Any = None):
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=8)
-    ax.set_title(f"{result.metadata.get('path', '')}: "
-                 f"RMS path error {result.metrics.get('rms_path_error_mm', np.nan):.2f} mm")
+    ax.set_title(
+        f"{result.metadata.get('path', '')}: "
+        f"RMS path error {result.metrics.get('rms_path_error_mm', np.nan):.2f} mm"
+    )
     return fig
 
 
@@ -57,7 +59,7 @@ def plot_joints(result: SimulationResult, ax: Any = None):
     """Joint angles and their references, rad."""
     fig, ax = _axes(ax)
     for j in range(result.q.shape[1]):
-        line, = ax.plot(result.t, result.q[:, j], label=f"$q_{j + 1}$")
+        (line,) = ax.plot(result.t, result.q[:, j], label=f"$q_{j + 1}$")
         ax.plot(result.t, result.q_d[:, j], "--", color=line.get_color(), lw=0.8,
                 label=f"$q_{{d{j + 1}}}$")  # fmt: skip
     ax.set_xlabel("t (s)")
@@ -85,8 +87,10 @@ def plot_result(result: SimulationResult):
     plot_joints(result, axs[0, 1])
     plot_motor(result, axs[1, 0])
     plot_residual(result, axs[1, 1])
-    fig.suptitle(f"{result.metadata.get('controller', '')} / "
-                 f"{result.metadata.get('human', {}).get('name', '')}: {result.status}")
+    fig.suptitle(
+        f"{result.metadata.get('controller', '')} / "
+        f"{result.metadata.get('human', {}).get('name', '')}: {result.status}"
+    )
     return fig
 
 
@@ -100,10 +104,18 @@ def save_figures(result: SimulationResult, folder: str | os.PathLike[str]) -> li
 
     folder = Path(folder)
     out = []
-    for name, make in (("path", plot_path), ("joints", plot_joints), ("motor", plot_motor),
-                       ("residual", plot_residual), ("overview", plot_result)):
+    for name, make in (
+        ("path", plot_path),
+        ("joints", plot_joints),
+        ("motor", plot_motor),
+        ("residual", plot_residual),
+        ("overview", plot_result),
+    ):
         fig = make(result)
-        out.append(atomic_write(folder / f"{name}.png", lambda fh, f=fig: f.savefig(
-            fh, format="png", dpi=120)))
+        out.append(
+            atomic_write(
+                folder / f"{name}.png", lambda fh, f=fig: f.savefig(fh, format="png", dpi=120)
+            )
+        )
         plt.close(fig)
     return out

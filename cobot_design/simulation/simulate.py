@@ -53,8 +53,7 @@ from .motor import Motor
 from .result import ARRAY_FIELDS, SimulationResult, compute_metrics
 from .sensors import Sensors
 
-__all__ = ["simulate", "simulate_batch", "rollout_function", "resolve_path", "Start",
-           "prepare"]
+__all__ = ["simulate", "simulate_batch", "rollout_function", "resolve_path", "Start", "prepare"]
 
 Start = Literal["auto", "paper", "path"]
 
@@ -92,8 +91,12 @@ def _default_motor() -> Motor:
 
 
 def _nearest(curve: Curve, X: np.ndarray) -> float:
-    return _cached(_NEAREST, (_curve_key(curve), *np.asarray(X, dtype=float).tolist()),
-                   lambda: curve.nearest(X), size=256)
+    return _cached(
+        _NEAREST,
+        (_curve_key(curve), *np.asarray(X, dtype=float).tolist()),
+        lambda: curve.nearest(X),
+        size=256,
+    )
 
 
 def _ends(curve: Curve) -> tuple[np.ndarray, np.ndarray, float]:
@@ -226,8 +229,13 @@ def prepare(
     ck = _curve_key(curve)
     jp_key = (ck, repr(model.params), elbow, through_boundary,
               None if q_hint is None else tuple(q_hint))  # fmt: skip
-    jp = _cached(_PATHS, jp_key, lambda: joint_path(
-        curve, model.params, elbow=elbow, through_boundary=through_boundary, q_start=q_hint))
+    jp = _cached(
+        _PATHS,
+        jp_key,
+        lambda: joint_path(
+            curve, model.params, elbow=elbow, through_boundary=through_boundary, q_start=q_hint
+        ),
+    )
 
     # initial pose
     if q_hint is not None:
@@ -292,12 +300,18 @@ def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
     xm = np.concatenate([prep.motor.steady_state(w)[0] for w in w0])
     res = prep.sensors.resolution
     q_meas0 = q_init if res == 0 else res * np.floor(q_init / res + 0.5)
-    xf = np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in dq_init]) \
-        if prep.sensors.n_filter_states else np.zeros(0)
+    xf = (
+        np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in dq_init])
+        if prep.sensors.n_filter_states
+        else np.zeros(0)
+    )
     X0 = model.forward_kinematics(q_init)
     s_h0 = _nearest(prep.curve, X0)
-    s_r0 = _nearest(prep.curve, X0 if res == 0 else model.forward_kinematics(q_meas0)) \
-        if prep.settings["reference"] == "path" else prep.curve.s0
+    s_r0 = (
+        _nearest(prep.curve, X0 if res == 0 else model.forward_kinematics(q_meas0))
+        if prep.settings["reference"] == "path"
+        else prep.curve.s0
+    )
     z0 = sim.z.pack(q=q_init, dq=dq_init, xm=xm, u=w0, q_prev=q_meas0, xf=xf, s_r=s_r0,
                     s_h=s_h0)  # fmt: skip
     Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
@@ -384,14 +398,15 @@ def rollout_function(
     n = prep.n_samples
     g = ca.MX.sym("gains", len(prep.controller.gain_names))
     sl = sim.c["gains"]
-    c_sym = ca.vertcat(ca.DM(c[:sl.start]), g, ca.DM(c[sl.stop:]))
+    c_sym = ca.vertcat(ca.DM(c[: sl.start]), g, ca.DM(c[sl.stop :]))
     z_f, y = sim.rollout_function(n)(ca.DM(z0), c_sym, ca.DM(seq[:n].T))
     f = ca.Function("rollout", [g], [y, z_f], ["gains"], ["y", "z_final"])
     return f, dict(sim.y.slices)
 
 
-def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
-                 ) -> SimulationResult:
+def _make_result(
+    prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
+) -> SimulationResult:
     sim = prep.sim
     n = run.n_valid
     L = run.logs[:, :n]
@@ -419,27 +434,37 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
     start, end, speed_end = _ends(curve)
     tol = prep.settings["completion_tol"]
     metrics = compute_metrics(
-        arrays, end_point=end, s_end=curve.s1, tol_s=tol / max(speed_end, 1e-12), tol_m=tol,
-        s_start=curve.s0, s_span=curve.s1 - curve.s0,
+        arrays,
+        end_point=end,
+        s_end=curve.s1,
+        tol_s=tol / max(speed_end, 1e-12),
+        tol_m=tol,
+        s_start=curve.s0,
+        s_span=curve.s1 - curve.s0,
     )
     if run.diverged is not None:
         status = "diverged"
         t_div = float(n * prep.T_s)
         message = f"diverged at t = {t_div:.4f} s: {run.diverged}"
-    elif metrics.get("speed_saturated_fraction", 0) > 0 or metrics.get(
-        "accel_limited_fraction", 0
-    ) > 0:
+    elif (
+        metrics.get("speed_saturated_fraction", 0) > 0
+        or metrics.get("accel_limited_fraction", 0) > 0
+    ):
         status, t_div = "saturated", None
         parts = []
         if metrics["speed_saturated_fraction"] > 0:
             k = int(np.argmax(arrays["speed_saturated"]))
-            parts.append(f"speed limit {prep.motor.speed_limit:g} rad/s from t = {t[k]:.4f} s "
-                         f"({100 * metrics['speed_saturated_fraction']:.2f}% of samples)")
+            parts.append(
+                f"speed limit {prep.motor.speed_limit:g} rad/s from t = {t[k]:.4f} s "
+                f"({100 * metrics['speed_saturated_fraction']:.2f}% of samples)"
+            )
         if metrics["accel_limited_fraction"] > 0:
             k = int(np.argmax(arrays["accel_limited"]))
-            parts.append(f"acceleration limit {prep.motor.accel_limit:g} rad/s^2 from "
-                         f"t = {t[k]:.4f} s "
-                         f"({100 * metrics['accel_limited_fraction']:.2f}% of samples)")
+            parts.append(
+                f"acceleration limit {prep.motor.accel_limit:g} rad/s^2 from "
+                f"t = {t[k]:.4f} s "
+                f"({100 * metrics['accel_limited_fraction']:.2f}% of samples)"
+            )
         message = "; ".join(parts)
     else:
         status, t_div, message = "completed", None, ""

@@ -72,8 +72,9 @@ def test_documented_non_reproduction_classical_as_printed(summary):
     """
     e = summary["circle"]["classical"]
     assert e["status"] == "saturated"
-    assert e["peak_motor_speed_rad_s"] >= 99.0
+    assert e["peak_motor_command_rad_s"] >= 99.0  # the command hits the 100 rad/s limit
     assert not e["completed"]
+    assert e["rms_path_error_mm"] > 10 * summary["circle"]["velocity-ratio"]["rms_path_error_mm"]
 
 
 def test_cartesian_inverse_peaks_at_the_singularity(summary):
