@@ -44,6 +44,19 @@ def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], Non
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write UTF-8 ``text`` to ``path`` atomically (see :func:`atomic_write`)."""
+    """Write UTF-8 ``text`` to ``path`` atomically (see :func:`atomic_write`).
+
+    Parameters
+    ----------
+    path : path-like
+        Destination file; its folder is created if needed.
+    text : str
+        The file's content.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
     data = text.encode("utf-8")
     return atomic_write(path, lambda fh: fh.write(data))

@@ -176,6 +176,11 @@ class ChainParams:
         Names are ``L{i}, d{i}, m{i}, I{i}, b{i}`` for link i (1-based) and
         ``r_r{k}, r_s{k}`` for gear k; with a single gear (N = 2) the gear names are
         ``r_r, r_s`` as in the paper and in :class:`CobotParams`.
+
+        Returns
+        -------
+        dict of str to float
+            Values by symbol name.
         """
         out: dict[str, float] = {}
         for i, link in enumerate(self.links, start=1):
@@ -192,7 +197,13 @@ class ChainParams:
         return out
 
     def to_chain(self) -> ChainParams:
-        """Return the chain description (itself)."""
+        """Return the chain description (itself).
+
+        Returns
+        -------
+        ChainParams
+            ``self``.
+        """
         return self
 
 
@@ -263,7 +274,13 @@ class CobotParams:
         return 2
 
     def to_chain(self) -> ChainParams:
-        """Return the equivalent :class:`ChainParams` (N = 2)."""
+        """Return the equivalent :class:`ChainParams` (N = 2).
+
+        Returns
+        -------
+        ChainParams
+            Two links and one gear, named ``"paper_cobot"``.
+        """
         return ChainParams(
             links=(
                 LinkParams(self.L1, self.d1, self.m1, self.I1, self.b1),
@@ -274,7 +291,13 @@ class CobotParams:
         )
 
     def symbol_values(self) -> dict[str, float]:
-        """Map parameter symbol names (the field names) to values."""
+        """Map parameter symbol names (the field names) to values.
+
+        Returns
+        -------
+        dict of str to float
+            Values by symbol name, as :meth:`ChainParams.symbol_values` gives for N = 2.
+        """
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}
 
 

@@ -33,7 +33,18 @@ FORMAT_VERSION = 1
 
 
 def result_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
-    """Return the ``(.npz, .json)`` pair for ``path`` (with or without a suffix)."""
+    """Return the ``(.npz, .json)`` pair for ``path`` (with or without a suffix).
+
+    Parameters
+    ----------
+    path : path-like
+        The result's base name, optionally ending in ``.npz`` or ``.json``.
+
+    Returns
+    -------
+    tuple of pathlib.Path
+        The arrays file and the metadata file.
+    """
     path = Path(path)
     if path.suffix in (".npz", ".json"):
         path = path.with_suffix("")
@@ -41,12 +52,34 @@ def result_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
 
 
 def params_to_text(params: CobotParams | ChainParams) -> str:
-    """Parameters as TOML text (exact round trip through :func:`params_from_text`)."""
+    """Parameters as TOML text (exact round trip through :func:`params_from_text`).
+
+    Parameters
+    ----------
+    params : CobotParams or ChainParams
+        The robot.
+
+    Returns
+    -------
+    str
+        TOML text.
+    """
     return params_to_toml(params)
 
 
 def params_from_text(text: str) -> CobotParams | ChainParams:
-    """Inverse of :func:`params_to_text`."""
+    """Inverse of :func:`params_to_text`.
+
+    Parameters
+    ----------
+    text : str
+        TOML text with a ``[cobot]`` or ``[chain]`` table.
+
+    Returns
+    -------
+    CobotParams or ChainParams
+        The robot.
+    """
     return params_from_dict(tomllib.loads(text))
 
 
@@ -54,6 +87,17 @@ def save_result(
     path: str | os.PathLike[str], kind: str, meta: dict[str, Any], arrays: dict[str, np.ndarray]
 ) -> Path:
     """Write ``arrays`` to ``path.npz`` and ``meta`` to ``path.json``, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Base name of the two files (see :func:`result_paths`).
+    kind : str
+        The result type's name, stored so :func:`load_result_files` can check it.
+    meta : dict of str to Any
+        JSON-serialisable metadata.
+    arrays : dict of str to numpy.ndarray
+        The numeric data.
 
     Returns
     -------
@@ -74,6 +118,20 @@ def load_result_files(
     path: str | os.PathLike[str], kind: str
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Read a result written by :func:`save_result` and check its kind.
+
+    Parameters
+    ----------
+    path : path-like
+        Base name of the two files (see :func:`result_paths`).
+    kind : str
+        The result type expected.
+
+    Returns
+    -------
+    meta : dict of str to Any
+        The metadata.
+    arrays : dict of str to numpy.ndarray
+        The numeric data.
 
     Raises
     ------

@@ -139,6 +139,18 @@ def continuous_poles(z: np.ndarray, T_s: float) -> np.ndarray:
 
     A zero eigenvalue (a pure delay) maps to ``-inf``.
 
+    Parameters
+    ----------
+    z : numpy.ndarray
+        Discrete-time eigenvalues.
+    T_s : float
+        Sample period, s.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex continuous poles, 1/s, of the shape of ``z``.
+
     Examples
     --------
     >>> continuous_poles(np.array([np.exp(-0.01), 0.0]), 1e-3).real.round(6).tolist()
@@ -153,6 +165,16 @@ def continuous_poles(z: np.ndarray, T_s: float) -> np.ndarray:
 
 def damping_ratio(s: np.ndarray) -> np.ndarray:
     r"""Damping ratio ``zeta = -Re(s) / |s|`` of continuous poles (1 at ``-inf``, 0 at 0).
+
+    Parameters
+    ----------
+    s : numpy.ndarray
+        Continuous poles, 1/s.
+
+    Returns
+    -------
+    numpy.ndarray
+        Damping ratios, of the shape of ``s``.
 
     Examples
     --------
@@ -627,6 +649,11 @@ class LinearisedLoop:
             Index of the operating point.
         reduced : bool
             The reduced model (structural modes masked) or the full one in ``z``.
+
+        Returns
+        -------
+        control.StateSpace
+            Discrete-time model with the loop's input, output and state names.
         """
         n = self.t.size
         if not isinstance(i, (int, np.integer)) or not -n <= i < n:
@@ -641,7 +668,13 @@ class LinearisedLoop:
                           outputs=list(self.output_names), states=states)  # fmt: skip
 
     def summary(self) -> dict[str, Any]:
-        """Plain numbers: spectral radius range, worst point, slowest damping."""
+        """Plain numbers: spectral radius range, worst point, slowest damping.
+
+        Returns
+        -------
+        dict of str to Any
+            JSON-able numbers.
+        """
         rho = self.spectral_radius
         i = int(np.argmax(rho))
         s = self.continuous_poles
@@ -662,7 +695,18 @@ class LinearisedLoop:
         }  # fmt: skip
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json`` (see :mod:`._results_io`)."""
+        """Write ``path.npz`` + ``path.json`` (see :mod:`._results_io`).
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
+
+        Returns
+        -------
+        pathlib.Path
+            The ``.npz`` file.
+        """
         arrays = {k: getattr(self, k) for k in ("t", "k", "A", "B", "C", "D", "keep", "V",
                                                "A_r", "B_r", "C_r", "D_r", "eigenvalues",
                                                "saturated", "X", "exponents")}  # fmt: skip
@@ -673,7 +717,18 @@ class LinearisedLoop:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> LinearisedLoop:
-        """Load a result written by :meth:`save`."""
+        """Load a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files, as given to :meth:`save`.
+
+        Returns
+        -------
+        LinearisedLoop
+            The saved result.
+        """
         meta, arr = load_result_files(path, "LinearisedLoop")
         return cls(**{k: _frozen(v) for k, v in arr.items()}, T_s=float(meta["T_s"]),
                    structural=tuple(meta["structural"]),

@@ -207,7 +207,13 @@ class StabilityMap:
         return out
 
     def summary(self) -> dict[str, Any]:
-        """Plain numbers: stable fraction, the spectral radius range, the boundary."""
+        """Plain numbers: stable fraction, the spectral radius range, the boundary.
+
+        Returns
+        -------
+        dict of str to Any
+            JSON-able numbers.
+        """
         rho = self.spectral_radius
         return {
             "names": list(self.names),
@@ -226,7 +232,18 @@ class StabilityMap:
         }  # fmt: skip
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json``."""
+        """Write ``path.npz`` + ``path.json``.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
+
+        Returns
+        -------
+        pathlib.Path
+            The ``.npz`` file.
+        """
         arrays = {k: getattr(self, k) for k in ("x", "y", "spectral_radius", "growth_rate",
                                                "damping", "reached", "saturated",
                                                "base_gains")}  # fmt: skip
@@ -238,7 +255,18 @@ class StabilityMap:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> StabilityMap:
-        """Load a map written by :meth:`save`."""
+        """Load a map written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files, as given to :meth:`save`.
+
+        Returns
+        -------
+        StabilityMap
+            The saved result.
+        """
         meta, arr = load_result_files(path, "StabilityMap")
         return cls(**{k: _frozen(v) for k, v in arr.items()}, names=tuple(meta["names"]),
                    t=float(meta["t"]), T_s=float(meta["T_s"]),
@@ -445,7 +473,13 @@ class TimingSweep:
             return self.spectral_radius < 1 - STABILITY_TOL
 
     def summary(self) -> dict[str, Any]:
-        """Plain numbers per value."""
+        """Plain numbers per value.
+
+        Returns
+        -------
+        dict of str to Any
+            JSON-able numbers.
+        """
         return {
             "parameter": self.parameter,
             "t": self.t,
@@ -458,7 +492,18 @@ class TimingSweep:
         }
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json``."""
+        """Write ``path.npz`` + ``path.json``.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
+
+        Returns
+        -------
+        pathlib.Path
+            The ``.npz`` file.
+        """
         arrays = {k: getattr(self, k) for k in ("values", "T_s", "spectral_radius",
                                                "growth_rate", "poles", "damping",
                                                "exponent", "saturated")}  # fmt: skip
@@ -467,7 +512,18 @@ class TimingSweep:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> TimingSweep:
-        """Load a sweep written by :meth:`save`."""
+        """Load a sweep written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files, as given to :meth:`save`.
+
+        Returns
+        -------
+        TimingSweep
+            The saved result.
+        """
         meta, arr = load_result_files(path, "TimingSweep")
         return cls(**{k: _frozen(v) for k, v in arr.items()}, parameter=meta["parameter"],
                    t=float(meta["t"]), metadata=meta["metadata"])  # fmt: skip

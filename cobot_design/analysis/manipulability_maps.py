@@ -45,6 +45,7 @@ from .manipulability import (
     DEFAULT_EPS,
     MEASURE_UNITS,
     MEASURES,
+    Measure,
     SingularLocus,
     _as_params,
     _as_q,
@@ -134,13 +135,30 @@ class WorkspaceMap:
         """``(xmin, xmax, ymin, ymax)``, m."""
         return float(self.x[0]), float(self.x[-1]), float(self.y[0]), float(self.y[-1])
 
-    def masked(self, measure: str = "yoshikawa") -> np.ma.MaskedArray:
-        """The values of ``measure`` as a masked array (unreachable points masked)."""
+    def masked(self, measure: Measure = "yoshikawa") -> np.ma.MaskedArray:
+        """The values of ``measure`` as a masked array (unreachable points masked).
+
+        Parameters
+        ----------
+        measure : str
+            One of :data:`MEASURES`.
+
+        Returns
+        -------
+        numpy.ma.MaskedArray
+            Shape (ny, nx).
+        """
         _check_measure(measure)
         return np.ma.MaskedArray(self.values[measure], mask=~self.reachable)
 
     def summary(self) -> dict[str, Any]:
-        """Minimum and maximum of each measure over the reachable points (JSON-able)."""
+        """Minimum and maximum of each measure over the reachable points (JSON-able).
+
+        Returns
+        -------
+        dict of str to Any
+            Grid size, extent, elbow, reachable points, compute time and per-measure range.
+        """
         return {
             "grid": [int(self.x.size), int(self.y.size)],
             "extent_m": list(self.extent),
@@ -158,7 +176,18 @@ class WorkspaceMap:
         }
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+        """Save as ``path.npz`` + ``path.json``, atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
+
+        Returns
+        -------
+        pathlib.Path
+            The ``.npz`` file.
+        """
         arrays = {"x": self.x, "y": self.y, "q": self.q, "reachable": self.reachable}
         arrays.update({f"value_{k}": v for k, v in self.values.items()})
         arrays.update(_loci_arrays(self.singular_loci))
@@ -174,7 +203,18 @@ class WorkspaceMap:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> WorkspaceMap:
-        """Load a map written by :meth:`save`."""
+        """Load a map written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files, as given to :meth:`save`.
+
+        Returns
+        -------
+        WorkspaceMap
+            The saved result.
+        """
         meta, arr = load_result_files(path, "WorkspaceMap")
         return cls(
             x=_frozen(arr["x"]),
@@ -340,7 +380,18 @@ class JointSpaceMap:
     compute_time: float = 0.0
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+        """Save as ``path.npz`` + ``path.json``, atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
+
+        Returns
+        -------
+        pathlib.Path
+            The ``.npz`` file.
+        """
         arrays = {"a": self.a, "b": self.b, "q_fixed": self.q_fixed}
         arrays.update({f"value_{k}": v for k, v in self.values.items()})
         arrays.update(_loci_arrays(self.singular_loci))
@@ -356,7 +407,18 @@ class JointSpaceMap:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> JointSpaceMap:
-        """Load a map written by :meth:`save`."""
+        """Load a map written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files, as given to :meth:`save`.
+
+        Returns
+        -------
+        JointSpaceMap
+            The saved result.
+        """
         meta, arr = load_result_files(path, "JointSpaceMap")
         return cls(
             joints=(int(meta["joints"][0]), int(meta["joints"][1])),
@@ -482,7 +544,13 @@ class ProfileMinimum:
     q: tuple[float, ...]
 
     def as_dict(self) -> dict[str, Any]:
-        """A JSON-able dict."""
+        """A JSON-able dict.
+
+        Returns
+        -------
+        dict of str to Any
+            The fields, with their units in the keys.
+        """
         return {
             "measure": self.measure,
             "value": self.value,
@@ -531,8 +599,19 @@ class ManipulabilityProfile:
     eps: float
     params: CobotParams | ChainParams
 
-    def minimum(self, measure: str = "yoshikawa") -> ProfileMinimum:
-        """The smallest value of ``measure`` and where it occurs (first if tied)."""
+    def minimum(self, measure: Measure = "yoshikawa") -> ProfileMinimum:
+        """The smallest value of ``measure`` and where it occurs (first if tied).
+
+        Parameters
+        ----------
+        measure : str
+            One of :data:`MEASURES`.
+
+        Returns
+        -------
+        ProfileMinimum
+            Value, index, time, arc length, point and configuration.
+        """
         _check_measure(measure)
         v = self.values[measure]
         i = int(np.argmin(v))
@@ -547,7 +626,13 @@ class ManipulabilityProfile:
         )
 
     def summary(self) -> dict[str, Any]:
-        """The minimum of each measure and where it occurs (JSON-able)."""
+        """The minimum of each measure and where it occurs (JSON-able).
+
+        Returns
+        -------
+        dict of str to Any
+            Source, number of points, elbow, path length and the minima.
+        """
         return {
             "source": self.source,
             "n_points": int(self.q.shape[0]),
@@ -557,7 +642,18 @@ class ManipulabilityProfile:
         }
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+        """Save as ``path.npz`` + ``path.json``, atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
+
+        Returns
+        -------
+        pathlib.Path
+            The ``.npz`` file.
+        """
         arrays = {"q": self.q, "X": self.X, "s": self.s}
         if self.t is not None:
             arrays["t"] = self.t
@@ -574,7 +670,18 @@ class ManipulabilityProfile:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> ManipulabilityProfile:
-        """Load a profile written by :meth:`save`."""
+        """Load a profile written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files, as given to :meth:`save`.
+
+        Returns
+        -------
+        ManipulabilityProfile
+            The saved result.
+        """
         meta, arr = load_result_files(path, "ManipulabilityProfile")
         return cls(
             q=_frozen(arr["q"]),

@@ -27,7 +27,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
-from .manipulability import MEASURE_LABELS, MEASURE_UNITS, MEASURES, SingularLocus
+from .manipulability import MEASURE_LABELS, MEASURE_UNITS, MEASURES, Measure, SingularLocus
 from .manipulability_maps import JointSpaceMap, ManipulabilityProfile, WorkspaceMap
 
 __all__ = [
@@ -90,7 +90,7 @@ def _draw_paths(ax: Axes, paths: Any) -> None:
 
 def plot_workspace_map(
     wmap: WorkspaceMap,
-    measure: str = "yoshikawa",
+    measure: Measure = "yoshikawa",
     *,
     ax: Axes | None = None,
     paths: Any = (),
@@ -178,7 +178,7 @@ def plot_workspace_maps(
 
 def plot_joint_space_map(
     jmap: JointSpaceMap,
-    measure: str = "yoshikawa",
+    measure: Measure = "yoshikawa",
     *,
     ax: Axes | None = None,
     trajectories: Any = (),

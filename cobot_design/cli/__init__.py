@@ -19,7 +19,13 @@ _COMMANDS = ["derive", "export-c", "manipulability", "reproduce", "retune", "sta
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser with every registered command."""
+    """Build the argument parser with every registered command.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The ``cobot-design`` parser, one sub-command per module of this package.
+    """
     parser = argparse.ArgumentParser(
         prog="cobot-design",
         description="Design controllers for differential-gear (CVT) cobots.",

@@ -43,7 +43,18 @@ __all__ = [
 
 
 def parameter_names(model: SymbolicModel) -> list[str]:
-    """Order of the entries of the parameter vector ``p``."""
+    """Order of the entries of the parameter vector ``p``.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        The derivation.
+
+    Returns
+    -------
+    list of str
+        Parameter symbol names, in the order of ``p``.
+    """
     return list(model.params)
 
 

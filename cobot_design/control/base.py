@@ -54,7 +54,18 @@ class ControllerIO:
 
     @classmethod
     def symbols(cls, n_links: int) -> ControllerIO:
-        """Fresh symbols for an N-link robot."""
+        """Fresh symbols for an N-link robot.
+
+        Parameters
+        ----------
+        n_links : int
+            Number of links N.
+
+        Returns
+        -------
+        ControllerIO
+            Named ``casadi.SX`` symbols of the sizes listed above.
+        """
         g = n_links - 1
         return cls(
             q=ca.SX.sym("q", n_links),
@@ -109,12 +120,27 @@ class Controller(ABC):
             Gain symbols.
         memory : casadi.SX, (n_memory,)
             Controller state at this sample.
+
+        Returns
+        -------
+        w_s_cmd : casadi.SX, (N - 1,)
+            Motor speed command, rad/s, held until the next sample.
+        memory_next : casadi.SX, (n_memory,)
+            Controller state at the next sample.
         """
 
     def function(self, model: NumericModel) -> ca.Function:
         """The law as a ``casadi.Function`` with inputs :data:`CONTROLLER_INPUTS`.
 
-        Outputs are ``w_s_cmd`` (N - 1) and ``memory_next`` (n_memory).
+        Parameters
+        ----------
+        model : NumericModel
+            The robot the law is built for.
+
+        Returns
+        -------
+        casadi.Function
+            Outputs ``w_s_cmd`` (N - 1) and ``memory_next`` (n_memory).
         """
         io = ControllerIO.symbols(model.n_links)
         gains = ca.SX.sym("gains", len(self.gain_names))
@@ -132,6 +158,17 @@ class Controller(ABC):
 
     def gain_vector(self, gains: dict[str, float] | np.ndarray | None = None) -> np.ndarray:
         """Validate gains (a mapping by name, or a vector) into a finite vector.
+
+        Parameters
+        ----------
+        gains : dict of str to float or array_like, optional
+            Gains by name (the others keep their defaults), or every gain in the order of
+            :attr:`gain_names`; the defaults :attr:`gains` if None.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(len(gain_names),)``.
 
         Raises
         ------

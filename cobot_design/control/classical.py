@@ -164,7 +164,22 @@ class CartesianBaseline(_CartesianBase):
         self.gains = self.gain_vector(gains)
 
     def cartesian_command(self, io: ControllerIO, X: ca.SX, V: ca.SX, gains: ca.SX) -> ca.SX:
-        """V_s = |V| (T_d + k_R (X_d - X))."""
+        """V_s = |V| (T_d + k_R (X_d - X)).
+
+        Parameters
+        ----------
+        io : ControllerIO
+            Signals at this sample (``X_d``, ``dX_d`` are used).
+        X, V : casadi.SX, (2,)
+            Measured end-effector position, m, and velocity, m/s.
+        gains : casadi.SX, (1,)
+            ``k_R``, 1/m.
+
+        Returns
+        -------
+        casadi.SX, (2,)
+            The commanded Cartesian velocity ``V_s``, m/s; zero when the human does not move.
+        """
         v_sq = ca.sumsqr(V)
         speed = v_sq / ca.sqrt(v_sq + self.eps_v**2)  # |V|, smooth and 0 at rest
         return speed * (_unit(io.dX_d, self.eps_v) + gains[0] * (io.X_d - X))

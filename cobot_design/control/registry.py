@@ -28,12 +28,30 @@ CONTROLLERS: dict[str, Callable[[], Controller]] = {
 
 
 def register_controller(name: str, factory: Callable[[], Controller]) -> None:
-    """Register a controller factory under ``name`` (replacing any previous one)."""
+    """Register a controller factory under ``name`` (replacing any previous one).
+
+    Parameters
+    ----------
+    name : str
+        The name :func:`get_controller` will know it by.
+    factory : callable
+        Called with no arguments; returns a new :class:`Controller`.
+    """
     CONTROLLERS[name] = factory
 
 
 def get_controller(name: str | Controller) -> Controller:
     """Return a controller instance by name (or pass an instance through).
+
+    Parameters
+    ----------
+    name : str or Controller
+        A registered name (see :data:`CONTROLLERS`) or a controller.
+
+    Returns
+    -------
+    Controller
+        A new instance for a name; ``name`` itself for a controller.
 
     Raises
     ------

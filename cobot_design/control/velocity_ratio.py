@@ -138,7 +138,18 @@ class VelocityRatioController(Controller):
         self.name = name
 
     def omega(self, dq: ca.SX, dq_d: ca.SX) -> ca.SX:
-        """Diagonal of Omega (Eq. 9 and the definition above Eq. 10), regularised."""
+        """Diagonal of Omega (Eq. 9 and the definition above Eq. 10), regularised.
+
+        Parameters
+        ----------
+        dq, dq_d : casadi.SX, (N,)
+            Measured and desired joint velocities, rad/s.
+
+        Returns
+        -------
+        casadi.SX, (N,)
+            ``1 - C_i / max_j C_j`` with ``C_i = |dq_d,i| / sqrt(dq_i^2 + eps^2)``.
+        """
         n = dq.numel()
         C = ca.fabs(dq_d) / ca.sqrt(dq * dq + self.eps**2)
         c_max_sq = C[0] * C[0]

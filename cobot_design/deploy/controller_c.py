@@ -89,7 +89,13 @@ _N_EXAMPLE = 20
 
 
 def default_sensors() -> Sensors:
-    """The "prototype" sensing preset: 16384 counts/rev, 30 Hz first-order filter."""
+    """The "prototype" sensing preset: 16384 counts/rev, 30 Hz first-order filter.
+
+    Returns
+    -------
+    Sensors
+        Encoders with finite-difference velocities through the filter.
+    """
     return Sensors.encoder(16384, 30.0)
 
 

@@ -17,6 +17,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ..simulation.result import SimulationResult  # noqa: E402
+from .setup import Experiment  # noqa: E402
 
 __all__ = [
     "FIGURE_CONTROLLERS",
@@ -64,12 +65,38 @@ def _per_joint(results: Results, field: str, ylabel: str, title: str) -> Figure:
 
 
 def plot_link_angles(results: Results, title: str = "Link angles") -> Figure:
-    """Joint angles q_i(t) of every run with the reference (Figs. 4, 9 of the paper)."""
+    """Joint angles q_i(t) of every run with the reference (Figs. 4, 9 of the paper).
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Runs by label, as in :attr:`Reproduction.results`.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure; close it when done.
+    """
     return _per_joint(results, "q", "q{j} [rad]", title)
 
 
 def plot_link_velocities(results: Results, title: str = "Link velocities") -> Figure:
-    """Joint velocities dq_i(t) with the reference (Figs. 5, 10 of the paper)."""
+    """Joint velocities dq_i(t) with the reference (Figs. 5, 10 of the paper).
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Runs by label, as in :attr:`Reproduction.results`.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure; close it when done.
+    """
     return _per_joint(results, "dq", "dq{j} [rad/s]", title)
 
 
@@ -78,8 +105,19 @@ def plot_paths(
 ) -> Figure:
     """End-effector paths against the reference (Figs. 6, 8 of the paper).
 
-    ``reach`` (m, L1 + L2) draws the outer workspace boundary, where q2 = 0 and
-    det J = 0.
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Runs by label, as in :attr:`Reproduction.results`.
+    title : str
+        Figure title.
+    reach : float, optional
+        L1 + L2, m: draws the outer workspace boundary, where q2 = 0 and det J = 0.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure; close it when done.
     """
     fig, ax = plt.subplots(figsize=(6.5, 6))
     first = next(iter(results.values()))
@@ -109,6 +147,18 @@ def plot_motor_command(results: Results, title: str = "Motor command") -> Figure
 
     A symmetric-log axis (linear within +-1 rad/s) shows a 1 rad/s command and a
     saturated 100 rad/s one on the same figure.
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Runs by label, as in :attr:`Reproduction.results`.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure; close it when done.
     """
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
@@ -133,13 +183,27 @@ FIGURE_CONTROLLERS = ("velocity-ratio", "classical", "cartesian")
 
 
 def paper_figures(
-    experiment: str, results: Results, reach: float | None = None
+    experiment: Experiment, results: Results, reach: float | None = None
 ) -> dict[str, Figure]:
     """The figures of one experiment, keyed by file stem.
 
     ``fig<N>_<experiment>_<quantity>`` for the paper's four quantities with the
     controllers of :data:`FIGURE_CONTROLLERS`, and ``<experiment>_all_paths`` with every
     controller's path.
+
+    Parameters
+    ----------
+    experiment : {"circle", "ellipse"}
+        Which of the paper's experiments the runs belong to.
+    results : dict of str to SimulationResult
+        Runs by label, as in :attr:`Reproduction.results`.
+    reach : float, optional
+        L1 + L2, m: draws the outer workspace boundary, where q2 = 0 and det J = 0.
+
+    Returns
+    -------
+    dict of str to matplotlib.figure.Figure
+        Figures by file stem.
     """
     makers = {"angles": plot_link_angles, "velocities": plot_link_velocities,
               "path": plot_paths, "motor": plot_motor_command}  # fmt: skip

@@ -49,6 +49,21 @@ def tuning_cost(metrics: dict[str, Any], status: str, motor_limit: float = 100.0
 
     ``rms + 0.1 max`` path error (mm), plus 100 mm per unit of path not covered, plus up
     to 10 mm for the peak motor speed relative to the motor limit; ``inf`` if diverged.
+
+    Parameters
+    ----------
+    metrics : dict of str to Any
+        The run's metrics (``rms_path_error_mm``, ``max_path_error_mm``, ``progress``,
+        ``peak_motor_speed_rad_s``).
+    status : str
+        The run's status; ``"diverged"`` costs ``inf``.
+    motor_limit : float
+        Motor speed limit, rad/s.
+
+    Returns
+    -------
+    float
+        The cost, mm-equivalent (``inf`` for a diverged or non-finite run).
     """
     if status == "diverged":
         return float("inf")
@@ -121,6 +136,11 @@ def write_gains(entries: dict[str, dict[str, dict[str, Any]]], settings: dict[st
         ``entries[experiment][controller] = {"gains": [...], "cost": c, "cost0": c0, ...}``.
     settings : dict
         How the search was run (recorded in the file).
+
+    Returns
+    -------
+    pathlib.Path
+        :data:`GAINS_FILE`.
     """
     from .._io import atomic_write_text
 

@@ -79,7 +79,13 @@ class Reproduction:
     fast: bool = False
 
     def summary(self) -> dict[str, Any]:
-        """JSON-ready ``{experiment: {label: {metric: value, ..., "status": ...}}}``."""
+        """JSON-ready ``{experiment: {label: {metric: value, ..., "status": ...}}}``.
+
+        Returns
+        -------
+        dict of str to Any
+            Per experiment and controller label, the metrics, status and message.
+        """
         out: dict[str, Any] = {}
         for exp, runs in self.results.items():
             out[exp] = {}

@@ -83,7 +83,18 @@ class ControllerSpec:
 
 
 def make_controller(name: str) -> Controller:
-    """A fresh controller of the reproduction by base name (see module notes)."""
+    """A fresh controller of the reproduction by base name (see module notes).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`CONTROLLER_NAMES`.
+
+    Returns
+    -------
+    Controller
+        A new instance with its default gains.
+    """
     if name not in CONTROLLER_NAMES:
         raise ValueError(f"unknown controller {name!r}; choose one of {list(CONTROLLER_NAMES)}")
     return get_controller(name)

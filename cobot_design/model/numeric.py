@@ -103,27 +103,90 @@ class NumericModel:
         return _as_array(name, q, (self.n_links,))
 
     def mass_matrix(self, q: Any) -> np.ndarray:
-        """Mass matrix M(q), kg m^2, N x N (Eq. 1)."""
+        """Mass matrix M(q), kg m^2, N x N (Eq. 1).
+
+        Parameters
+        ----------
+        q : array_like, shape (N,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        numpy.ndarray
+            M, symmetric positive definite, shape (N, N).
+        """
         return np.array(self._fns["mass_matrix"](self._q(q), self.p))
 
     def coriolis_matrix(self, q: Any, dq: Any) -> np.ndarray:
-        """Coriolis matrix C(q, dq) from Christoffel symbols, N x N (Eq. 1)."""
+        """Coriolis matrix C(q, dq) from Christoffel symbols, N x N (Eq. 1).
+
+        Parameters
+        ----------
+        q : array_like, shape (N,)
+            Joint angles, rad.
+        dq : array_like, shape (N,)
+            Joint velocities, rad/s.
+
+        Returns
+        -------
+        numpy.ndarray
+            C, shape (N, N), with dM/dt - 2 C skew-symmetric.
+        """
         return np.array(self._fns["coriolis_matrix"](self._q(q), self._q(dq, "dq"), self.p))
 
     def friction_matrix(self) -> np.ndarray:
-        """Viscous friction matrix B, N m s/rad, N x N."""
+        """Viscous friction matrix B, N m s/rad, N x N.
+
+        Returns
+        -------
+        numpy.ndarray
+            Diagonal B, shape (N, N).
+        """
         return np.array(self._fns["friction_matrix"](self.p))
 
     def forward_kinematics(self, q: Any) -> np.ndarray:
-        """End-effector position X(q), m, shape (2,)."""
+        """End-effector position X(q), m, shape (2,).
+
+        Parameters
+        ----------
+        q : array_like, shape (N,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        numpy.ndarray
+            X, m, shape (2,).
+        """
         return np.array(self._fns["forward_kinematics"](self._q(q), self.p)).ravel()
 
     def jacobian(self, q: Any) -> np.ndarray:
-        """End-effector Jacobian J(q) = dX/dq, 2 x N (Eq. 3)."""
+        """End-effector Jacobian J(q) = dX/dq, 2 x N (Eq. 3).
+
+        Parameters
+        ----------
+        q : array_like, shape (N,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        numpy.ndarray
+            J, m/rad, shape (2, N).
+        """
         return np.array(self._fns["jacobian"](self._q(q), self.p))
 
     def jacobian_det(self, q: Any) -> float:
-        """Return det J(q) = L1 L2 sin(q2), m^2 (N = 2 only)."""
+        """Return det J(q) = L1 L2 sin(q2), m^2 (N = 2 only).
+
+        Parameters
+        ----------
+        q : array_like, shape (N,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        float
+            det J, m^2.
+        """
         if "jacobian_det" not in self._fns.functions:
             raise ValueError(
                 f"jacobian_det needs a square Jacobian (N = 2), this robot has N = "
@@ -132,18 +195,50 @@ class NumericModel:
         return float(self._fns["jacobian_det"](self._q(q), self.p))
 
     def manipulability_sq(self, q: Any) -> float:
-        """Squared Yoshikawa manipulability det(J J^T), m^4."""
+        """Squared Yoshikawa manipulability det(J J^T), m^4.
+
+        Parameters
+        ----------
+        q : array_like, shape (N,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        float
+            det(J J^T), m^4.
+        """
         return float(self._fns["manipulability_sq"](self._q(q), self.p))
 
     def gear_matrix(self) -> tuple[np.ndarray, np.ndarray]:
-        """Gear constraint ``A dq = S w_s`` of Eq. 1: returns (A, S)."""
+        """Gear constraint ``A dq = S w_s`` of Eq. 1: returns (A, S).
+
+        Returns
+        -------
+        A : numpy.ndarray
+            Shape (N - 1, N); for N = 2, ``[[r_r + r_s, -r_r]]``.
+        S : numpy.ndarray
+            Shape (N - 1, N - 1), diagonal of the sun radii ``r_s``.
+        """
         A, S = self._fns["gear_matrix"](self.p)
         return np.array(A).reshape(self.n_gears, self.n_links), np.array(S).reshape(
             self.n_gears, self.n_gears
         )
 
     def kinetic_energy(self, q: Any, dq: Any) -> float:
-        """Kinetic energy T(q, dq), J."""
+        """Kinetic energy T(q, dq), J.
+
+        Parameters
+        ----------
+        q : array_like, shape (N,)
+            Joint angles, rad.
+        dq : array_like, shape (N,)
+            Joint velocities, rad/s.
+
+        Returns
+        -------
+        float
+            T = dq^T M(q) dq / 2, J.
+        """
         return float(self._fns["kinetic_energy"](self._q(q), self._q(dq, "dq"), self.p))
 
     def constrained_dynamics(

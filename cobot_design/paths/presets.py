@@ -23,7 +23,9 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import casadi as ca
 import numpy as np
@@ -69,15 +71,48 @@ class PaperExperiment:
     functions: dict[str, ca.Function] = field(repr=False)
 
     def X_d(self, t: float | np.ndarray) -> np.ndarray:
-        """Desired position(s), m: shape (2,) for a scalar ``t``, (len(t), 2) otherwise."""
+        """Desired position(s), m.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s), s, in [0, t_f].
+
+        Returns
+        -------
+        numpy.ndarray
+            Position(s), m: shape (2,) for a scalar ``t``, (len(t), 2) otherwise.
+        """
         return self._eval("X", t)
 
     def dX_d(self, t: float | np.ndarray) -> np.ndarray:
-        """Desired velocity(ies), m/s."""
+        """Desired velocity(ies), m/s.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s), s, in [0, t_f].
+
+        Returns
+        -------
+        numpy.ndarray
+            Velocity(ies), m/s: shape (2,) for a scalar ``t``, (len(t), 2) otherwise.
+        """
         return self._eval("dX", t)
 
     def ddX_d(self, t: float | np.ndarray) -> np.ndarray:
-        """Desired acceleration(s), m/s^2."""
+        """Desired acceleration(s), m/s^2.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s), s, in [0, t_f].
+
+        Returns
+        -------
+        numpy.ndarray
+            Acceleration(s), m/s^2: shape (2,) for a scalar ``t``, (len(t), 2) otherwise.
+        """
         return self._eval("ddX", t)
 
     def _eval(self, key: str, t: float | np.ndarray) -> np.ndarray:
@@ -89,19 +124,30 @@ class PaperExperiment:
             return np.array(f(float(arr))).ravel()
         return np.array(f.map(arr.size)(arr.reshape(1, -1))).T
 
-    def start_mismatch(self, forward_kinematics) -> float:
+    def start_mismatch(self, forward_kinematics: Callable[[np.ndarray], np.ndarray]) -> float:
         """Distance, m, between FK of the initial pose and the path's start ``X_d(0)``.
 
         Parameters
         ----------
         forward_kinematics : callable
             ``q -> X`` (for example ``numeric_model().forward_kinematics``).
+
+        Returns
+        -------
+        float
+            The distance, m (about 0.08 m for the ellipse: DESIGN.md section 4.5).
         """
         return float(np.linalg.norm(forward_kinematics(self.q0) - self.X_d(0.0)))
 
 
 def circle() -> PaperExperiment:
-    """The paper's circle, Eq. (11), with Table 2's initial conditions."""
+    """The paper's circle, Eq. (11), with Table 2's initial conditions.
+
+    Returns
+    -------
+    PaperExperiment
+        The 30 s circle of radius 0.08 m about (0.38, -0.20) m.
+    """
     t = ca.SX.sym("t")
     t_f = 30.0
     tn = 2 * np.pi * t / t_f - np.pi
@@ -117,7 +163,13 @@ def circle() -> PaperExperiment:
 
 
 def ellipse() -> PaperExperiment:
-    """The paper's ellipse, Eq. (12), with Table 3's initial conditions."""
+    """The paper's ellipse, Eq. (12), with Table 3's initial conditions.
+
+    Returns
+    -------
+    PaperExperiment
+        The 20 s half ellipse with semi-axes 0.10 m and 0.04 m about (0.45, 0) m.
+    """
     t = ca.SX.sym("t")
     t_f = 20.0
     tn = np.pi * t / t_f - np.pi / 2
@@ -135,8 +187,24 @@ def ellipse() -> PaperExperiment:
 PAPER_EXPERIMENTS = {"circle": circle, "ellipse": ellipse}
 
 
-def get_experiment(name: str) -> PaperExperiment:
-    """Return the paper's experiment ``"circle"`` or ``"ellipse"``."""
+def get_experiment(name: Literal["circle", "ellipse"]) -> PaperExperiment:
+    """Return the paper's experiment ``"circle"`` or ``"ellipse"``.
+
+    Parameters
+    ----------
+    name : {"circle", "ellipse"}
+        Eq. (11) with Table 2, or Eq. (12) with Table 3.
+
+    Returns
+    -------
+    PaperExperiment
+        A new instance.
+
+    Raises
+    ------
+    ValueError
+        For another name.
+    """
     try:
         return PAPER_EXPERIMENTS[name]()
     except KeyError:

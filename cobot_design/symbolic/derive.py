@@ -123,7 +123,23 @@ class SymbolicModel:
     derivation_time: float = field(default=0.0, compare=False)
 
     def subs_params(self, values: dict[str, float]) -> dict[sp.Symbol, float]:
-        """Turn a ``{name: value}`` mapping into a SymPy substitution dict."""
+        """Turn a ``{name: value}`` mapping into a SymPy substitution dict.
+
+        Parameters
+        ----------
+        values : dict of str to float
+            Parameter values by symbol name (see :attr:`params`).
+
+        Returns
+        -------
+        dict of sympy.Symbol to float
+            Ready for ``expr.subs``.
+
+        Raises
+        ------
+        ValueError
+            For a name that is not a parameter of the model, naming it and its value.
+        """
         unknown = sorted(set(values) - set(self.params))
         if unknown:
             raise ValueError(f"unknown parameter {unknown[0]!r} = {values[unknown[0]]!r}")
