@@ -15,7 +15,6 @@ References
 
 from __future__ import annotations
 
-import math
 import os
 import tomllib
 from dataclasses import asdict, dataclass, fields
@@ -23,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ._io import atomic_write_text
+from ._validate import nonnegative, positive, real
 
 __all__ = [
     "LinkParams",
@@ -37,32 +37,6 @@ __all__ = [
 #: Default viscous joint friction, N m s/rad. The paper gives no value for B (Eq. 1);
 #: this small value is an assumption of this toolbox, exposed so users can change it.
 DEFAULT_FRICTION = 1.0e-3
-
-
-def _check_finite(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return value
-
-
-def _check_positive(name: str, value: Any) -> float:
-    value = _check_finite(name, value)
-    if value <= 0.0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return value
-
-
-def _check_nonnegative(name: str, value: Any) -> float:
-    value = _check_finite(name, value)
-    if value < 0.0:
-        raise ValueError(f"{name} must be non-negative, got {value!r}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -94,15 +68,15 @@ class LinkParams:
 
     def _validate(self, prefix: str) -> None:
         set_ = object.__setattr__
-        set_(self, "length", _check_positive(prefix + "length", self.length))
-        set_(self, "com", _check_finite(prefix + "com", self.com))
+        set_(self, "length", positive(prefix + "length", self.length))
+        set_(self, "com", real(prefix + "com", self.com))
         if not 0.0 <= self.com <= self.length:
             raise ValueError(
                 f"{prefix}com must lie in [0, length={self.length!r}], got {self.com!r}"
             )
-        set_(self, "mass", _check_positive(prefix + "mass", self.mass))
-        set_(self, "inertia", _check_nonnegative(prefix + "inertia", self.inertia))
-        set_(self, "friction", _check_nonnegative(prefix + "friction", self.friction))
+        set_(self, "mass", positive(prefix + "mass", self.mass))
+        set_(self, "inertia", nonnegative(prefix + "inertia", self.inertia))
+        set_(self, "friction", nonnegative(prefix + "friction", self.friction))
 
 
 @dataclass(frozen=True)
@@ -121,8 +95,8 @@ class GearParams:
     sun_radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "ring_radius", _check_positive("ring_radius", self.ring_radius))
-        object.__setattr__(self, "sun_radius", _check_positive("sun_radius", self.sun_radius))
+        object.__setattr__(self, "ring_radius", positive("ring_radius", self.ring_radius))
+        object.__setattr__(self, "sun_radius", positive("sun_radius", self.sun_radius))
 
 
 @dataclass(frozen=True)
@@ -257,11 +231,11 @@ class CobotParams:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name in ("L1", "L2", "m1", "m2", "r_r", "r_s"):
-            set_(self, name, _check_positive(name, getattr(self, name)))
+            set_(self, name, positive(name, getattr(self, name)))
         for name in ("I1", "I2", "b1", "b2"):
-            set_(self, name, _check_nonnegative(name, getattr(self, name)))
+            set_(self, name, nonnegative(name, getattr(self, name)))
         for d, length in (("d1", "L1"), ("d2", "L2")):
-            value = _check_finite(d, getattr(self, d))
+            value = real(d, getattr(self, d))
             set_(self, d, value)
             if not 0.0 <= value <= getattr(self, length):
                 raise ValueError(

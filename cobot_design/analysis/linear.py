@@ -102,6 +102,7 @@ import control
 import numpy as np
 import scipy.linalg
 
+from .._validate import positive, real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
@@ -189,14 +190,10 @@ def damping_ratio(s: np.ndarray) -> np.ndarray:
 
 
 def _finite_time(name: str, t: Any) -> np.ndarray:
-    try:
-        arr = np.atleast_1d(np.asarray(t, dtype=float))
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numbers in s, got {t!r}") from None
+    """One or more finite times, s, as a 1-d array."""
+    arr = np.atleast_1d(real_array(name, t, unit="s"))
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a non-empty sequence of times in s, got {t!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
     return arr
 
 
@@ -831,9 +828,7 @@ def linearise_loop(
     X = np.stack([prep.model.forward_kinematics(z[prep.sim.z["q"]]) for z in Z])
     exps = np.full(res["eigenvalues"].shape, np.nan)
     if window is not None:
-        window = float(_finite_time("window", window)[0])
-        if window <= 0:
-            raise ValueError(f"window must be positive, got {window!r}")
+        window = positive("window", window)
         n_win = max(1, int(round(window / prep.T_s)))
         for i, k in enumerate(ks):
             exps[i] = _window_exponents(loop, Z[i : i + 1], loop.c[None, :], int(k),

@@ -56,6 +56,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._validate import nonnegative, positive, real, real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human
@@ -88,14 +89,9 @@ def _grid(name: str, values: Any, base: float) -> np.ndarray:
     if values is None:
         b = abs(base) if base != 0 else 1.0
         return b * np.geomspace(1e-2, 1e4, 13)
-    try:
-        arr = np.asarray(values, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numbers, got {values!r}") from None
+    arr = real_array(name, values).ravel()
     if arr.size == 0:
         raise ValueError(f"{name} must hold at least one value")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"gain values {name} must be finite, got {arr.tolist()!r}")
     return arr
 
 
@@ -341,15 +337,9 @@ def stability_map(
                          f"{operating_point!r}")  # fmt: skip
     if metric not in ("window", "frozen"):
         raise ValueError(f"metric must be 'window' or 'frozen', got {metric!r}")
-    t_arr = _finite_time("t", t)
-    if t_arr.size != 1:
-        raise ValueError(f"t must be one time in s, got {t!r}")
-    t = float(t_arr[0])
-    window = float(_finite_time("window", window)[0])
-    growth_tol = float(_finite_time("growth_tol", growth_tol)[0])
-    if window <= 0 or growth_tol < 0:
-        raise ValueError(f"window must be > 0 and growth_tol >= 0, got {window!r}, "
-                         f"{growth_tol!r}")  # fmt: skip
+    t = real("t", t)
+    window = positive("window", window)
+    growth_tol = nonnegative("growth_tol", growth_tol)
     if isinstance(names, str) or len(names) != 2 or names[0] == names[1]:
         raise ValueError(f"names must be two different gain names, got {names!r}")
     settings.setdefault("t_f", max(t, 0.0) + (window if metric == "window" else 0.0) + 0.01)
@@ -577,11 +567,9 @@ def timing_sweep(
         raise ValueError(f"values of {parameter} must be positive, got {vals.tolist()!r}")
     if parameter in settings:
         raise ValueError(f"{parameter} is swept: do not also pass it in settings")
-    t = float(_finite_time("t", t)[0])
+    t = real("t", t)
     if window is not None:
-        window = float(_finite_time("window", window)[0])
-        if window <= 0:
-            raise ValueError(f"window must be positive, got {window!r}")
+        window = positive("window", window)
     base_motor = settings.pop("motor", None) or Motor()
     rows = []
     meta: dict[str, Any] = {}

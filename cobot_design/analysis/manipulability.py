@@ -63,7 +63,6 @@ References
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations
@@ -72,6 +71,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
+from .._validate import finite_array, positive, real_array
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..symbolic import derive
@@ -126,16 +126,6 @@ def _as_params(params: CobotParams | ChainParams | None) -> CobotParams | ChainP
     if not isinstance(params, (CobotParams, ChainParams)):
         raise ValueError(f"params must be CobotParams or ChainParams, got {params!r}")
     return params
-
-
-def _check_eps(eps: float) -> float:
-    try:
-        eps = float(eps)
-    except (TypeError, ValueError):
-        raise ValueError(f"eps must be a positive real number, got {eps!r}") from None
-    if not (math.isfinite(eps) and eps > 0.0):
-        raise ValueError(f"eps must be positive and finite, got {eps!r}")
-    return eps
 
 
 def _measure_expressions(model: NumericModel, q: ca.SX, p: ca.SX, eps: float) -> dict[str, ca.SX]:
@@ -229,26 +219,20 @@ def manipulability_function(
     >>> round(float(f(q=[0.3, 1.2])["yoshikawa"]), 6)  # L1 L2 sin(1.2)
     0.068598
     """
-    _, f_p, f, _ = _functions(_as_params(params), _check_eps(eps))
+    _, f_p, f, _ = _functions(_as_params(params), positive("eps", eps))
     return f_p if parametric else f
 
 
 def _as_q(q: Any, n_links: int, name: str = "q") -> tuple[np.ndarray, bool]:
     """Validate joint angles: (N,) or (n, N), finite. Returns (n, N) and whether 1-d."""
-    try:
-        arr = np.asarray(q, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric, got {q!r}") from None
+    arr = real_array(name, q, finite=False)
     single = arr.ndim == 1
     arr2 = arr.reshape(1, -1) if single else arr
     if arr2.ndim != 2 or arr2.shape[1] != n_links:
         raise ValueError(f"{name} must have shape ({n_links},) or (n, {n_links}), got {arr.shape}")
     if arr2.shape[0] == 0:
         raise ValueError(f"{name} holds no configuration")
-    bad = ~np.all(np.isfinite(arr2), axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise ValueError(f"{name}[{i}] = {arr2[i].tolist()} rad is not finite")
+    finite_array(name, arr, unit="rad")
     return arr2, single
 
 
@@ -303,7 +287,7 @@ def manipulability_measures(
         A wrong shape or a non-finite angle (naming the first bad row).
     """
     params = _as_params(params)
-    _, _, _, f_stacked = _functions(params, _check_eps(eps))
+    _, _, _, f_stacked = _functions(params, positive("eps", eps))
     qq, single = _as_q(q, params.n_links)
     values = _evaluate(f_stacked, qq)
     _check_values(values, qq, "configuration")

@@ -27,7 +27,6 @@ References
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -37,6 +36,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
+from .._validate import finite_array, positive, real_array
 from ..model.numeric import numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.ik import inverse_kinematics, unwrap_to
@@ -49,7 +49,6 @@ from .manipulability import (
     SingularLocus,
     _as_params,
     _as_q,
-    _check_eps,
     _check_measure,
     _check_values,
     _evaluate,
@@ -294,20 +293,15 @@ def workspace_map(
     the same values; the branch matters for the joint angles ``q`` of the map.
     """
     params = _as_params(params)
-    eps = _check_eps(eps)
+    eps = positive("eps", eps)
     L1, L2 = _lengths(params)
     nx, ny = _resolution(resolution)
     if extent is None:
         r = 1.05 * (L1 + L2)
         extent = (-r, r, -r, r)
-    try:
-        xmin, xmax, ymin, ymax = (float(e) for e in extent)
-    except (TypeError, ValueError):
-        raise ValueError(f"extent must be (xmin, xmax, ymin, ymax) in m, got {extent!r}") from None
-    if not all(math.isfinite(e) for e in (xmin, xmax, ymin, ymax)) or xmin >= xmax or ymin >= ymax:
-        raise ValueError(
-            f"extent must be finite with xmin < xmax and ymin < ymax, got {tuple(extent)!r}"
-        )
+    (xmin, xmax), (ymin, ymax) = _intervals(
+        "extent", extent, (4,), "(xmin, xmax, ymin, ymax) in m", "xmin < xmax and ymin < ymax"
+    )
     t0 = time.perf_counter()
     x = np.linspace(xmin, xmax, nx)
     y = np.linspace(ymin, ymax, ny)
@@ -469,7 +463,7 @@ def joint_space_map(
         Bad joints, ranges, resolution or ``q_fixed``, or a non-finite measure.
     """
     params = _as_params(params)
-    eps = _check_eps(eps)
+    eps = positive("eps", eps)
     n = params.n_links
     try:
         i, j = (int(k) for k in joints)
@@ -478,14 +472,9 @@ def joint_space_map(
     if i == j or not (0 <= i < n and 0 <= j < n):
         raise ValueError(f"joints must be two different indices in [0, {n - 1}], got {joints!r}")
     na, nb = _resolution(resolution)
-    try:
-        (a0, a1), (b0, b1) = ((float(r[0]), float(r[1])) for r in ranges)
-    except (TypeError, ValueError, IndexError):
-        raise ValueError(
-            f"ranges must be ((min, max), (min, max)) in rad, got {ranges!r}"
-        ) from None
-    if not all(math.isfinite(v) for v in (a0, a1, b0, b1)) or a0 >= a1 or b0 >= b1:
-        raise ValueError(f"ranges must be finite with min < max, got {ranges!r}")
+    (a0, a1), (b0, b1) = _intervals(
+        "ranges", ranges, (2, 2), "((min, max), (min, max)) in rad", "min < max"
+    )
     qf = np.zeros(n) if q_fixed is None else _as_q(q_fixed, n, "q_fixed")[0][0]
     t0 = time.perf_counter()
     a = np.linspace(a0, a1, na)
@@ -696,17 +685,27 @@ class ManipulabilityProfile:
         )
 
 
-def _as_times(t: Any, n: int) -> np.ndarray:
+def _intervals(
+    name: str, value: Any, shape: tuple[int, ...], form: str, order: str
+) -> list[list[float]]:
+    """Two ``(low, high)`` intervals written as ``form``: finite, with low < high."""
     try:
-        arr = np.asarray(t, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ValueError(f"t must be numeric, got {t!r}") from None
-    if arr.size != n:
+        arr = real_array(name, value, shape, finite=False).reshape(2, 2)
+    except ValueError:
+        raise ValueError(f"{name} must be {form}, got {value!r}") from None
+    if not np.all(np.isfinite(arr)) or np.any(arr[:, 0] >= arr[:, 1]):
+        raise ValueError(f"{name} must be finite with {order}, got {value!r}")
+    return arr.tolist()
+
+
+def _as_times(t: Any, n: int | None) -> np.ndarray:
+    """Finite times, s, one per point (``n``), or at least one if ``n`` is None."""
+    arr = real_array("t", t, finite=False).ravel()
+    if n is not None and arr.size != n:
         raise ValueError(f"t must hold one time per point ({n}), got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        i = int(np.argmax(~np.isfinite(arr)))
-        raise ValueError(f"t[{i}] = {arr[i]!r} s is not finite")
-    return arr
+    if arr.size == 0:
+        raise ValueError("t must hold at least one time, s")
+    return finite_array("t", arr, unit="s")
 
 
 def _profile(
@@ -782,16 +781,11 @@ def path_profile(
         first one is named).
     """
     params = _as_params(params)
-    eps = _check_eps(eps)
+    eps = positive("eps", eps)
     L1, L2 = _lengths(params)
     if isinstance(path, (np.ndarray, list, tuple)):
-        try:
-            X = np.array(path, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError("path points must be numeric, shape (n, 2), in m") from None
+        X = real_array("path points", path, (None, 2), finite=False)
         source_default = "points"
-        if X.ndim != 2 or X.shape[-1:] != (2,):
-            raise ValueError(f"path points must have shape (n, 2), got {X.shape}")
         times = None if t is None else _as_times(t, X.shape[0])
     elif callable(getattr(path, "X_d", None)):
         source_default = str(getattr(path, "name", type(path).__name__))
@@ -804,9 +798,7 @@ def path_profile(
                 raise ValueError(f"path {source_default!r} has no duration t_f: pass the times t")
             times = np.linspace(0.0, float(t_f), n_points)
         else:
-            times = np.asarray(t, dtype=float).ravel()
-            if times.size == 0 or not np.all(np.isfinite(times)):
-                raise ValueError("t must be a non-empty array of finite times, s")
+            times = _as_times(t, None)
         X = np.asarray(path.X_d(times), dtype=float).reshape(times.size, -1)
     else:
         raise ValueError(
@@ -872,7 +864,7 @@ def trajectory_profile(
         A wrong shape or a non-finite angle or time (naming the first bad sample).
     """
     params = _as_params(params)
-    eps = _check_eps(eps)
+    eps = positive("eps", eps)
     if not isinstance(q, (np.ndarray, list, tuple)) and hasattr(q, "q"):
         if t is None:
             t = getattr(q, "t", None)

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from .._io import atomic_write_text
+from .._validate import positive
 from ..params import load_params
 
 _PRESETS = ("circle", "ellipse")
@@ -103,8 +103,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from ..paths import get_experiment
 
-    if not (math.isfinite(args.singular_tol) and args.singular_tol > 0):
-        raise ValueError(f"--singular-tol must be positive, got {args.singular_tol}")
+    positive("--singular-tol", args.singular_tol)
     if args.dpi < 10:
         raise ValueError(f"--dpi must be at least 10, got {args.dpi}")
     params = load_params(args.params) if args.params else None

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .._validate import real
 from ..model.numeric import NumericModel
 
 __all__ = ["ControllerIO", "Controller", "CONTROLLER_INPUTS"]
@@ -195,6 +196,5 @@ class Controller(ABC):
                     f"{list(self.gain_names)}, got {vec.size}"
                 )
         for k, v in zip(self.gain_names, vec, strict=True):
-            if not np.isfinite(v):
-                raise ValueError(f"gain {k} of {self.name!r} must be finite, got {v!r}")
+            real(f"gain {k} of {self.name!r}", v)
         return vec

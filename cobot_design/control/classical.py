@@ -40,6 +40,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .._validate import positive
 from ..model.numeric import NumericModel
 from .base import Controller, ControllerIO
 
@@ -72,11 +73,8 @@ class _CartesianBase(Controller):
     """Shared plumbing: measured X, V, T, desired T_d, and the map to the motor."""
 
     def __init__(self, eps_v: float, eps_J: float) -> None:
-        for field, value in (("eps_v", eps_v), ("eps_J", eps_J)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{field} must be positive and finite, got {value!r}")
-        self.eps_v = float(eps_v)
-        self.eps_J = float(eps_J)
+        self.eps_v = positive("eps_v", eps_v)
+        self.eps_J = positive("eps_J", eps_J)
 
     @staticmethod
     def _check_two_links(model: NumericModel, what: str) -> None:
@@ -219,9 +217,7 @@ class DampedLeastSquaresBaseline(CartesianBaseline):
         name: str = "cartesian-dls",
     ) -> None:
         super().__init__(gains, eps_v=eps_v, name=name)
-        if not (np.isfinite(mu) and mu > 0):
-            raise ValueError(f"mu must be positive and finite, got {mu!r}")
-        self.mu = float(mu)
+        self.mu = positive("mu", mu)
 
     def law(
         self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX

@@ -58,6 +58,7 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
+from .._validate import positive
 from ..model.numeric import NumericModel
 from .base import Controller, ControllerIO
 
@@ -109,15 +110,12 @@ class VelocityRatioController(Controller):
     ) -> None:
         if form not in ("consistent", "as-printed"):
             raise ValueError(f"form must be 'consistent' or 'as-printed', got {form!r}")
-        for field, value in (("eps", eps), ("v_on", v_on)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{field} must be positive and finite, got {value!r}")
         if not isinstance(n_links, int) or n_links < 2:
             raise ValueError(f"n_links must be an integer >= 2, got {n_links!r}")
         self.form = form
         self.use_omega = bool(use_omega)
-        self.eps = float(eps)
-        self.v_on = float(v_on)
+        self.eps = positive("eps", eps)
+        self.v_on = positive("v_on", v_on)
         self.n_links = n_links
         self.gain_names = tuple(f"K1{i}" for i in range(1, n_links + 1)) + tuple(
             f"K2{i}" for i in range(1, n_links + 1)
@@ -127,15 +125,15 @@ class VelocityRatioController(Controller):
             if n_links == 2
             else np.r_[np.full(n_links, 0.08), np.full(n_links, 0.005)]
         )
-        self.gains = default
-        self.gains = self.gain_vector(default if gains is None else gains)
         if name is None:
             name = "velocity-ratio"
             if form == "as-printed":
                 name += "-as-printed"
             if not use_omega:
                 name += "-no-omega"
-        self.name = name
+        self.name = name  # before the gains, so that their errors name this controller
+        self.gains = default
+        self.gains = self.gain_vector(default if gains is None else gains)
 
     def omega(self, dq: ca.SX, dq_d: ca.SX) -> ca.SX:
         """Diagonal of Omega (Eq. 9 and the definition above Eq. 10), regularised.

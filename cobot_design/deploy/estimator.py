@@ -38,6 +38,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .._validate import positive
 from ..simulation.sensors import Sensors
 
 __all__ = [
@@ -55,8 +56,7 @@ def _check(sensors: Sensors, T_s: float, n_links: int) -> None:
             "sensors with velocity='ideal' have no velocity estimator: on a board the "
             "velocities come from the encoders (use Sensors.encoder(...))"
         )
-    if not (isinstance(T_s, (int, float)) and np.isfinite(T_s) and T_s > 0):
-        raise ValueError(f"T_s must be a positive sample period in s, got {T_s!r}")
+    positive("T_s", T_s)
     if not isinstance(n_links, int) or n_links < 1:
         raise ValueError(f"n_links must be a positive integer, got {n_links!r}")
 

@@ -12,31 +12,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._validate import real_array
 from ..codegen.model_functions import bind_parameters, model_functions_for
 from ..params import ChainParams, CobotParams
 
 __all__ = ["NumericModel", "numeric_model"]
-
-
-def _as_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """Validate a numeric argument: numeric, finite, of the given shape."""
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError):  # ragged nested sequences
-        raise ValueError(f"{name} must be numeric, got {value!r}") from None
-    # only booleans, integers and reals: numpy would turn None into NaN and the string
-    # "1.5" into 1.5 silently, and drop the imaginary part of complex numbers
-    if raw.dtype.kind not in "biuf":
-        raise ValueError(f"{name} must be numeric (real numbers), got {value!r}")
-    arr = raw.astype(float)
-    if arr.shape != shape:
-        if arr.size == int(np.prod(shape)) and arr.ndim <= 2 and len(shape) == 1:
-            arr = arr.reshape(shape)  # accept column or row vectors
-        else:
-            raise ValueError(f"{name} must have shape {shape}, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
-    return arr
 
 
 class NumericModel:
@@ -100,7 +80,7 @@ class NumericModel:
 
     # -- numpy API ---------------------------------------------------------------------
     def _q(self, q: Any, name: str = "q") -> np.ndarray:
-        return _as_array(name, q, (self.n_links,))
+        return real_array(name, q, (self.n_links,))
 
     def mass_matrix(self, q: Any) -> np.ndarray:
         """Mass matrix M(q), kg m^2, N x N (Eq. 1).
@@ -271,9 +251,9 @@ class NumericModel:
         ddq, lam = self._fns["constrained_dynamics"](
             self._q(q),
             self._q(dq, "dq"),
-            _as_array("w_s", w_s, (g,)),
-            _as_array("dw_s", dw_s, (g,)),
-            _as_array("F", F, (2,)),
+            real_array("w_s", w_s, (g,)),
+            real_array("dw_s", dw_s, (g,)),
+            real_array("F", F, (2,)),
             self.p,
         )
         return np.array(ddq).ravel(), np.array(lam).ravel()

@@ -21,6 +21,7 @@ from typing import Literal
 
 import numpy as np
 
+from .._validate import real_array
 from ..params import ChainParams, CobotParams
 
 __all__ = ["inverse_kinematics", "unwrap_to", "Elbow"]
@@ -75,11 +76,9 @@ def inverse_kinematics(
     """
     if elbow not in (1, -1):
         raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
-    X = np.asarray(X, dtype=float)
+    X = real_array("X", X, unit="m")
     if X.shape[-1:] != (2,):
         raise ValueError(f"X must have shape (2,) or (..., 2), got {X.shape}")
-    if not np.all(np.isfinite(X)):
-        raise ValueError("X must be finite")
     L1, L2 = _lengths(params)
     x, y = X[..., 0], X[..., 1]
     c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)

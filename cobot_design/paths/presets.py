@@ -30,6 +30,8 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
+from .._validate import real_array
+
 __all__ = ["PaperExperiment", "circle", "ellipse", "PAPER_EXPERIMENTS", "get_experiment"]
 
 
@@ -116,9 +118,7 @@ class PaperExperiment:
         return self._eval("ddX", t)
 
     def _eval(self, key: str, t: float | np.ndarray) -> np.ndarray:
-        arr = np.asarray(t, dtype=float)
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"t must be finite, got {t!r}")
+        arr = real_array("t", t, unit="s")
         f = self.functions[key]
         if arr.ndim == 0:
             return np.array(f(float(arr))).ravel()

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validate import real
+
 __all__ = ["SearchResult", "coordinate_search"]
 
 
@@ -123,8 +125,7 @@ def coordinate_search(
     if len(bounds) != n or len(names) != n:
         raise ValueError(f"x0 has {n} gains but bounds has {len(bounds)}, names {len(names)}")
     for name, v, (lo, hi) in zip(names, x, bounds, strict=True):
-        if not np.isfinite(v):
-            raise ValueError(f"x0[{name}] must be finite, got {v!r}")
+        real(f"x0[{name}]", v)
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise ValueError(f"bounds for {name} must be finite with low < high, got {(lo, hi)}")
         if not lo <= v <= hi:
