@@ -33,10 +33,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="other gains (default: the controller's)")  # fmt: skip
     p.add_argument("--range", nargs=4, type=float, default=None,
                    metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
-                   help="gain ranges (logarithmic grid; default 1e-2 to 1e4 times the gain)")
+                   help="gain ranges, log grid (default: 1e-2 to 1e4 times the gain)")  # fmt: skip
     p.add_argument("--grid", type=int, default=11, help="grid points per gain")
     p.add_argument("--t", type=float, default=None,
-                   help="time of the map's operating point, s (default: half the run)")
+                   help="time of the map's operating point, s (default: mid-run)")  # fmt: skip
     p.add_argument("--window", type=float, default=0.5, help="exponent window, s")
     p.add_argument("--points", type=int, default=61, help="operating points along the path")
     p.add_argument("--human", default="leader", help="human model")
