@@ -13,7 +13,7 @@ import json
 import os
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from .._version import __version__
 from ..params import ChainParams, CobotParams, params_from_dict, params_to_toml
 
 __all__ = [
+    "SavedResult",
     "result_paths",
     "save_result",
     "load_result_files",
@@ -155,3 +156,57 @@ def load_result_files(
     with np.load(npz, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     return meta, arrays
+
+
+class SavedResult:
+    """Mixin giving a result type :meth:`save` and :meth:`load` (see the module notes).
+
+    A subclass says what to store with ``_files() -> (meta, arrays)`` and how to rebuild
+    itself with the class method ``_from_files(meta, arrays)``; the kind written to the
+    ``.json`` and checked on loading is the class name.
+    """
+
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        raise NotImplementedError
+
+    @classmethod
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> Self:
+        raise NotImplementedError
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Save as ``path.npz`` (arrays) + ``path.json`` (metadata), atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
+
+        Returns
+        -------
+        pathlib.Path
+            The ``.npz`` file.
+        """
+        meta, arrays = self._files()
+        return save_result(path, type(self).__name__, meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Self:
+        """Load a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files, as given to :meth:`save`.
+
+        Returns
+        -------
+        Self
+            The saved result, its arrays read-only.
+
+        Raises
+        ------
+        ValueError
+            Missing file, another kind of result or an unknown format version.
+        """
+        meta, arrays = load_result_files(path, cls.__name__)
+        return cls._from_files(meta, arrays)

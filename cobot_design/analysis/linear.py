@@ -94,7 +94,6 @@ import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import casadi as ca
@@ -107,7 +106,7 @@ from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
 from ..simulation.simulate import _Prepared, prepare
-from ._results_io import load_result_files, save_result
+from ._results_io import SavedResult
 from .manipulability import _frozen
 
 __all__ = [
@@ -553,7 +552,7 @@ def _meta(loop: _Loop) -> dict[str, Any]:
 
 # -- result ------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class LinearisedLoop:
+class LinearisedLoop(SavedResult):
     r"""The sampled closed loop linearised at points of a nominal run.
 
     Attributes
@@ -691,42 +690,17 @@ class LinearisedLoop:
                                         if np.isfinite(self.exponents).any() else None),
         }  # fmt: skip
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json`` (see :mod:`._results_io`).
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
-
-        Returns
-        -------
-        pathlib.Path
-            The ``.npz`` file.
-        """
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {k: getattr(self, k) for k in ("t", "k", "A", "B", "C", "D", "keep", "V",
                                                "A_r", "B_r", "C_r", "D_r", "eigenvalues",
                                                "saturated", "X", "exponents")}  # fmt: skip
         meta = {"T_s": self.T_s, "structural": list(self.structural),
                 "state_names": list(self.state_names), "input_names": list(self.input_names),
                 "output_names": list(self.output_names), "metadata": self.metadata}  # fmt: skip
-        return save_result(path, "LinearisedLoop", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> LinearisedLoop:
-        """Load a result written by :meth:`save`.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files, as given to :meth:`save`.
-
-        Returns
-        -------
-        LinearisedLoop
-            The saved result.
-        """
-        meta, arr = load_result_files(path, "LinearisedLoop")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> LinearisedLoop:
         return cls(**{k: _frozen(v) for k, v in arr.items()}, T_s=float(meta["T_s"]),
                    structural=tuple(meta["structural"]),
                    state_names=tuple(meta["state_names"]),

@@ -51,7 +51,6 @@ import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -61,7 +60,7 @@ from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human
 from ..simulation.motor import Motor, first_order_servo
-from ._results_io import load_result_files, save_result
+from ._results_io import SavedResult
 from .linear import (
     STABILITY_TOL,
     _finite_time,
@@ -120,7 +119,7 @@ def _states_batch(loop, k: int, cs: np.ndarray, workers: int | None) -> np.ndarr
 
 # -- stability map -----------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class StabilityMap:
+class StabilityMap(SavedResult):
     r"""Spectral radius of the linearised loop over a grid of two gains at one time.
 
     Attributes
@@ -227,19 +226,7 @@ class StabilityMap:
                                                map(float, self.boundary()), strict=True)),
         }  # fmt: skip
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json``.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
-
-        Returns
-        -------
-        pathlib.Path
-            The ``.npz`` file.
-        """
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {k: getattr(self, k) for k in ("x", "y", "spectral_radius", "growth_rate",
                                                "damping", "reached", "saturated",
                                                "base_gains")}  # fmt: skip
@@ -247,23 +234,10 @@ class StabilityMap:
                 "gain_names": list(self.gain_names), "operating_point": self.operating_point,
                 "metric": self.metric, "growth_tol": self.growth_tol,
                 "metadata": self.metadata}  # fmt: skip
-        return save_result(path, "StabilityMap", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> StabilityMap:
-        """Load a map written by :meth:`save`.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files, as given to :meth:`save`.
-
-        Returns
-        -------
-        StabilityMap
-            The saved result.
-        """
-        meta, arr = load_result_files(path, "StabilityMap")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> StabilityMap:
         return cls(**{k: _frozen(v) for k, v in arr.items()}, names=tuple(meta["names"]),
                    t=float(meta["t"]), T_s=float(meta["T_s"]),
                    gain_names=tuple(meta["gain_names"]),
@@ -413,7 +387,7 @@ def stability_map(
 
 # -- T_s and motor sweeps ------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class TimingSweep:
+class TimingSweep(SavedResult):
     r"""The linearised loop at one time for several sample periods or motor time constants.
 
     Attributes
@@ -481,40 +455,15 @@ class TimingSweep:
             "stable": self.stable.tolist(),
         }
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json``.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
-
-        Returns
-        -------
-        pathlib.Path
-            The ``.npz`` file.
-        """
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {k: getattr(self, k) for k in ("values", "T_s", "spectral_radius",
                                                "growth_rate", "poles", "damping",
                                                "exponent", "saturated")}  # fmt: skip
         meta = {"parameter": self.parameter, "t": self.t, "metadata": self.metadata}
-        return save_result(path, "TimingSweep", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> TimingSweep:
-        """Load a sweep written by :meth:`save`.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files, as given to :meth:`save`.
-
-        Returns
-        -------
-        TimingSweep
-            The saved result.
-        """
-        meta, arr = load_result_files(path, "TimingSweep")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> TimingSweep:
         return cls(**{k: _frozen(v) for k, v in arr.items()}, parameter=meta["parameter"],
                    t=float(meta["t"]), metadata=meta["metadata"])  # fmt: skip
 

@@ -27,10 +27,8 @@ References
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import casadi as ca
@@ -40,7 +38,7 @@ from .._validate import finite_array, positive, real_array
 from ..model.numeric import numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.ik import inverse_kinematics, unwrap_to
-from ._results_io import load_result_files, params_from_text, params_to_text, save_result
+from ._results_io import SavedResult, params_from_text, params_to_text
 from .manipulability import (
     DEFAULT_EPS,
     MEASURE_UNITS,
@@ -93,7 +91,7 @@ def _loci_from(meta: list[dict[str, Any]], arrays: dict[str, np.ndarray]) -> tup
 
 # -- workspace map ----------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class WorkspaceMap:
+class WorkspaceMap(SavedResult):
     """Manipulability measures over an x-y grid of end-effector positions.
 
     Attributes
@@ -174,19 +172,7 @@ class WorkspaceMap:
             },
         }
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
-
-        Returns
-        -------
-        pathlib.Path
-            The ``.npz`` file.
-        """
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"x": self.x, "y": self.y, "q": self.q, "reachable": self.reachable}
         arrays.update({f"value_{k}": v for k, v in self.values.items()})
         arrays.update(_loci_arrays(self.singular_loci))
@@ -198,23 +184,10 @@ class WorkspaceMap:
             "singular_loci": _loci_meta(self.singular_loci),
             "compute_time": self.compute_time,
         }
-        return save_result(path, "WorkspaceMap", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> WorkspaceMap:
-        """Load a map written by :meth:`save`.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files, as given to :meth:`save`.
-
-        Returns
-        -------
-        WorkspaceMap
-            The saved result.
-        """
-        meta, arr = load_result_files(path, "WorkspaceMap")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> WorkspaceMap:
         return cls(
             x=_frozen(arr["x"]),
             y=_frozen(arr["y"]),
@@ -339,7 +312,7 @@ def workspace_map(
 
 # -- joint-space map --------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class JointSpaceMap:
+class JointSpaceMap(SavedResult):
     """Manipulability measures over a grid of two joint angles.
 
     Attributes
@@ -373,19 +346,7 @@ class JointSpaceMap:
     singular_loci: tuple[SingularLocus, ...] = field(default=())
     compute_time: float = 0.0
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
-
-        Returns
-        -------
-        pathlib.Path
-            The ``.npz`` file.
-        """
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"a": self.a, "b": self.b, "q_fixed": self.q_fixed}
         arrays.update({f"value_{k}": v for k, v in self.values.items()})
         arrays.update(_loci_arrays(self.singular_loci))
@@ -397,23 +358,10 @@ class JointSpaceMap:
             "singular_loci": _loci_meta(self.singular_loci),
             "compute_time": self.compute_time,
         }
-        return save_result(path, "JointSpaceMap", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> JointSpaceMap:
-        """Load a map written by :meth:`save`.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files, as given to :meth:`save`.
-
-        Returns
-        -------
-        JointSpaceMap
-            The saved result.
-        """
-        meta, arr = load_result_files(path, "JointSpaceMap")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> JointSpaceMap:
         return cls(
             joints=(int(meta["joints"][0]), int(meta["joints"][1])),
             a=_frozen(arr["a"]),
@@ -553,7 +501,7 @@ class ProfileMinimum:
 
 
 @dataclass(frozen=True, eq=False)
-class ManipulabilityProfile:
+class ManipulabilityProfile(SavedResult):
     """Every measure along a path (via inverse kinematics) or a joint trajectory.
 
     Attributes
@@ -630,19 +578,7 @@ class ManipulabilityProfile:
             "minima": {k: self.minimum(k).as_dict() for k in MEASURES},
         }
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
-
-        Returns
-        -------
-        pathlib.Path
-            The ``.npz`` file.
-        """
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"q": self.q, "X": self.X, "s": self.s}
         if self.t is not None:
             arrays["t"] = self.t
@@ -655,23 +591,12 @@ class ManipulabilityProfile:
             "outputs": list(self.values),
             "has_time": self.t is not None,
         }
-        return save_result(path, "ManipulabilityProfile", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> ManipulabilityProfile:
-        """Load a profile written by :meth:`save`.
-
-        Parameters
-        ----------
-        path : path-like
-            Base name of the two files, as given to :meth:`save`.
-
-        Returns
-        -------
-        ManipulabilityProfile
-            The saved result.
-        """
-        meta, arr = load_result_files(path, "ManipulabilityProfile")
+    def _from_files(
+        cls, meta: dict[str, Any], arr: dict[str, np.ndarray]
+    ) -> ManipulabilityProfile:
         return cls(
             q=_frozen(arr["q"]),
             X=_frozen(arr["X"]),
