@@ -78,6 +78,37 @@ def _loci_arrays(loci: tuple[SingularLocus, ...]) -> dict[str, np.ndarray]:
     return {f"locus{i}_X": lc.X for i, lc in enumerate(loci)}
 
 
+def _map_files(
+    res: WorkspaceMap | JointSpaceMap, meta: dict[str, Any], arrays: dict[str, np.ndarray]
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Add what both maps store to their own ``meta`` and ``arrays``.
+
+    That is the measures, the singular loci, ``eps``, the robot and the compute time.
+    """
+    arrays = {**arrays, **{f"value_{k}": v for k, v in res.values.items()}}
+    arrays.update(_loci_arrays(res.singular_loci))
+    meta = {
+        **meta,
+        "eps": res.eps,
+        "params_toml": params_to_text(res.params),
+        "outputs": list(res.values),
+        "singular_loci": _loci_meta(res.singular_loci),
+        "compute_time": res.compute_time,
+    }
+    return meta, arrays
+
+
+def _map_fields(meta: dict[str, Any], arr: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The fields :func:`_map_files` added, read back (constructor keywords)."""
+    return {
+        "values": {k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
+        "eps": float(meta["eps"]),
+        "params": params_from_text(meta["params_toml"]),
+        "singular_loci": _loci_from(meta["singular_loci"], arr),
+        "compute_time": float(meta["compute_time"]),
+    }
+
+
 def _loci_from(meta: list[dict[str, Any]], arrays: dict[str, np.ndarray]) -> tuple:
     return tuple(
         SingularLocus(
@@ -174,17 +205,7 @@ class WorkspaceMap(SavedResult):
 
     def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"x": self.x, "y": self.y, "q": self.q, "reachable": self.reachable}
-        arrays.update({f"value_{k}": v for k, v in self.values.items()})
-        arrays.update(_loci_arrays(self.singular_loci))
-        meta = {
-            "elbow": self.elbow,
-            "eps": self.eps,
-            "params_toml": params_to_text(self.params),
-            "outputs": list(self.values),
-            "singular_loci": _loci_meta(self.singular_loci),
-            "compute_time": self.compute_time,
-        }
-        return meta, arrays
+        return _map_files(self, {"elbow": self.elbow}, arrays)
 
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> WorkspaceMap:
@@ -193,12 +214,8 @@ class WorkspaceMap(SavedResult):
             y=_frozen(arr["y"]),
             q=_frozen(arr["q"]),
             reachable=_frozen(arr["reachable"]),
-            values={k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
             elbow=int(meta["elbow"]),
-            eps=float(meta["eps"]),
-            params=params_from_text(meta["params_toml"]),
-            singular_loci=_loci_from(meta["singular_loci"], arr),
-            compute_time=float(meta["compute_time"]),
+            **_map_fields(meta, arr),
         )
 
 
@@ -348,17 +365,7 @@ class JointSpaceMap(SavedResult):
 
     def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"a": self.a, "b": self.b, "q_fixed": self.q_fixed}
-        arrays.update({f"value_{k}": v for k, v in self.values.items()})
-        arrays.update(_loci_arrays(self.singular_loci))
-        meta = {
-            "joints": list(self.joints),
-            "eps": self.eps,
-            "params_toml": params_to_text(self.params),
-            "outputs": list(self.values),
-            "singular_loci": _loci_meta(self.singular_loci),
-            "compute_time": self.compute_time,
-        }
-        return meta, arrays
+        return _map_files(self, {"joints": list(self.joints)}, arrays)
 
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> JointSpaceMap:
@@ -367,11 +374,7 @@ class JointSpaceMap(SavedResult):
             a=_frozen(arr["a"]),
             b=_frozen(arr["b"]),
             q_fixed=_frozen(arr["q_fixed"]),
-            values={k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
-            eps=float(meta["eps"]),
-            params=params_from_text(meta["params_toml"]),
-            singular_loci=_loci_from(meta["singular_loci"], arr),
-            compute_time=float(meta["compute_time"]),
+            **_map_fields(meta, arr),
         )
 
 

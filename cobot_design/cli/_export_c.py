@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ..codegen.c_export import export_c, model_function_names
+from ..codegen.c_export import CExport, export_c, model_function_names
 from ..control.registry import CONTROLLERS
-from ..deploy.controller_c import DEFAULT_T_S, export_controller_c
+from ..deploy.controller_c import DEFAULT_T_S, ControllerCExport, export_controller_c
 from ..params import load_params
 from ..simulation.sensors import Sensors
 
@@ -119,11 +119,16 @@ def run(args: argparse.Namespace) -> int:
         avoid_stack=args.avoid_stack,
         example=not args.no_example,
     )
+    _print_written(out)
+    return 0
+
+
+def _print_written(out: CExport | ControllerCExport) -> None:
+    """List the files written and each generated function's work-vector sizes."""
     for path in out.files:
         print(f"wrote {path}")
     for f in out.functions:
         print(f"  {f.name}: arg[{f.sz_arg}] res[{f.sz_res}] iw[{f.sz_iw}] w[{f.sz_w}]")
-    return 0
 
 
 def _gains(controller: str, values: list[str] | None) -> list[float] | None:
@@ -178,10 +183,7 @@ def _run_controller(args: argparse.Namespace) -> int:
         avoid_stack=args.avoid_stack,
         example=not args.no_example,
     )
-    for path in out.files:
-        print(f"wrote {path}")
-    for f in out.functions:
-        print(f"  {f.name}: arg[{f.sz_arg}] res[{f.sz_res}] iw[{f.sz_iw}] w[{f.sz_w}]")
+    _print_written(out)
     gains = ", ".join(f"{k}={v:g}" for k, v in zip(out.gain_names, out.gains, strict=True))
     where = "runtime input" if out.gains_as_input else "compiled in"
     print(f"  gains ({where}): {gains or 'none'}")
