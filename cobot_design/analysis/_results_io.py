@@ -13,7 +13,7 @@ import json
 import os
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from .._version import __version__
 from ..params import ChainParams, CobotParams, params_from_dict, params_to_toml
 
 __all__ = [
+    "SavedResult",
     "result_paths",
     "save_result",
     "load_result_files",
@@ -33,7 +34,18 @@ FORMAT_VERSION = 1
 
 
 def result_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
-    """Return the ``(.npz, .json)`` pair for ``path`` (with or without a suffix)."""
+    """Return the ``(.npz, .json)`` pair for ``path`` (with or without a suffix).
+
+    Parameters
+    ----------
+    path : path-like
+        The result's base name, optionally ending in ``.npz`` or ``.json``.
+
+    Returns
+    -------
+    tuple of pathlib.Path
+        The arrays file and the metadata file.
+    """
     path = Path(path)
     if path.suffix in (".npz", ".json"):
         path = path.with_suffix("")
@@ -41,12 +53,34 @@ def result_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
 
 
 def params_to_text(params: CobotParams | ChainParams) -> str:
-    """Parameters as TOML text (exact round trip through :func:`params_from_text`)."""
+    """Parameters as TOML text (exact round trip through :func:`params_from_text`).
+
+    Parameters
+    ----------
+    params : CobotParams or ChainParams
+        The robot.
+
+    Returns
+    -------
+    str
+        TOML text.
+    """
     return params_to_toml(params)
 
 
 def params_from_text(text: str) -> CobotParams | ChainParams:
-    """Inverse of :func:`params_to_text`."""
+    """Inverse of :func:`params_to_text`.
+
+    Parameters
+    ----------
+    text : str
+        TOML text with a ``[cobot]`` or ``[chain]`` table.
+
+    Returns
+    -------
+    CobotParams or ChainParams
+        The robot.
+    """
     return params_from_dict(tomllib.loads(text))
 
 
@@ -54,6 +88,17 @@ def save_result(
     path: str | os.PathLike[str], kind: str, meta: dict[str, Any], arrays: dict[str, np.ndarray]
 ) -> Path:
     """Write ``arrays`` to ``path.npz`` and ``meta`` to ``path.json``, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Base name of the two files (see :func:`result_paths`).
+    kind : str
+        The result type's name, stored so :func:`load_result_files` can check it.
+    meta : dict of str to Any
+        JSON-serialisable metadata.
+    arrays : dict of str to numpy.ndarray
+        The numeric data.
 
     Returns
     -------
@@ -74,6 +119,20 @@ def load_result_files(
     path: str | os.PathLike[str], kind: str
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Read a result written by :func:`save_result` and check its kind.
+
+    Parameters
+    ----------
+    path : path-like
+        Base name of the two files (see :func:`result_paths`).
+    kind : str
+        The result type expected.
+
+    Returns
+    -------
+    meta : dict of str to Any
+        The metadata.
+    arrays : dict of str to numpy.ndarray
+        The numeric data.
 
     Raises
     ------
@@ -97,3 +156,57 @@ def load_result_files(
     with np.load(npz, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     return meta, arrays
+
+
+class SavedResult:
+    """Mixin giving a result type :meth:`save` and :meth:`load` (see the module notes).
+
+    A subclass says what to store with ``_files() -> (meta, arrays)`` and how to rebuild
+    itself with the class method ``_from_files(meta, arrays)``; the kind written to the
+    ``.json`` and checked on loading is the class name.
+    """
+
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        raise NotImplementedError
+
+    @classmethod
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> Self:
+        raise NotImplementedError
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Save as ``path.npz`` (arrays) + ``path.json`` (metadata), atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files; a ``.npz`` or ``.json`` suffix is dropped.
+
+        Returns
+        -------
+        pathlib.Path
+            The ``.npz`` file.
+        """
+        meta, arrays = self._files()
+        return save_result(path, type(self).__name__, meta, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Self:
+        """Load a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            Base name of the two files, as given to :meth:`save`.
+
+        Returns
+        -------
+        Self
+            The saved result, its arrays read-only.
+
+        Raises
+        ------
+        ValueError
+            Missing file, another kind of result or an unknown format version.
+        """
+        meta, arrays = load_result_files(path, cls.__name__)
+        return cls._from_files(meta, arrays)

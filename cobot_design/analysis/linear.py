@@ -94,7 +94,6 @@ import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import casadi as ca
@@ -102,11 +101,12 @@ import control
 import numpy as np
 import scipy.linalg
 
+from .._validate import positive, real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
 from ..simulation.simulate import _Prepared, prepare
-from ._results_io import load_result_files, save_result
+from ._results_io import SavedResult
 from .manipulability import _frozen
 
 __all__ = [
@@ -139,6 +139,18 @@ def continuous_poles(z: np.ndarray, T_s: float) -> np.ndarray:
 
     A zero eigenvalue (a pure delay) maps to ``-inf``.
 
+    Parameters
+    ----------
+    z : numpy.ndarray
+        Discrete-time eigenvalues.
+    T_s : float
+        Sample period, s.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex continuous poles, 1/s, of the shape of ``z``.
+
     Examples
     --------
     >>> continuous_poles(np.array([np.exp(-0.01), 0.0]), 1e-3).real.round(6).tolist()
@@ -154,6 +166,16 @@ def continuous_poles(z: np.ndarray, T_s: float) -> np.ndarray:
 def damping_ratio(s: np.ndarray) -> np.ndarray:
     r"""Damping ratio ``zeta = -Re(s) / |s|`` of continuous poles (1 at ``-inf``, 0 at 0).
 
+    Parameters
+    ----------
+    s : numpy.ndarray
+        Continuous poles, 1/s.
+
+    Returns
+    -------
+    numpy.ndarray
+        Damping ratios, of the shape of ``s``.
+
     Examples
     --------
     >>> damping_ratio(np.array([-2.0, 1j, -1 + 1j])).round(4).tolist()
@@ -167,14 +189,10 @@ def damping_ratio(s: np.ndarray) -> np.ndarray:
 
 
 def _finite_time(name: str, t: Any) -> np.ndarray:
-    try:
-        arr = np.atleast_1d(np.asarray(t, dtype=float))
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numbers in s, got {t!r}") from None
+    """One or more finite times, s, as a 1-d array."""
+    arr = np.atleast_1d(real_array(name, t, unit="s"))
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a non-empty sequence of times in s, got {t!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
     return arr
 
 
@@ -534,7 +552,7 @@ def _meta(loop: _Loop) -> dict[str, Any]:
 
 # -- result ------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class LinearisedLoop:
+class LinearisedLoop(SavedResult):
     r"""The sampled closed loop linearised at points of a nominal run.
 
     Attributes
@@ -627,6 +645,11 @@ class LinearisedLoop:
             Index of the operating point.
         reduced : bool
             The reduced model (structural modes masked) or the full one in ``z``.
+
+        Returns
+        -------
+        control.StateSpace
+            Discrete-time model with the loop's input, output and state names.
         """
         n = self.t.size
         if not isinstance(i, (int, np.integer)) or not -n <= i < n:
@@ -641,7 +664,13 @@ class LinearisedLoop:
                           outputs=list(self.output_names), states=states)  # fmt: skip
 
     def summary(self) -> dict[str, Any]:
-        """Plain numbers: spectral radius range, worst point, slowest damping."""
+        """Plain numbers: spectral radius range, worst point, slowest damping.
+
+        Returns
+        -------
+        dict of str to Any
+            JSON-able numbers.
+        """
         rho = self.spectral_radius
         i = int(np.argmax(rho))
         s = self.continuous_poles
@@ -661,20 +690,17 @@ class LinearisedLoop:
                                         if np.isfinite(self.exponents).any() else None),
         }  # fmt: skip
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json`` (see :mod:`._results_io`)."""
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {k: getattr(self, k) for k in ("t", "k", "A", "B", "C", "D", "keep", "V",
                                                "A_r", "B_r", "C_r", "D_r", "eigenvalues",
                                                "saturated", "X", "exponents")}  # fmt: skip
         meta = {"T_s": self.T_s, "structural": list(self.structural),
                 "state_names": list(self.state_names), "input_names": list(self.input_names),
                 "output_names": list(self.output_names), "metadata": self.metadata}  # fmt: skip
-        return save_result(path, "LinearisedLoop", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> LinearisedLoop:
-        """Load a result written by :meth:`save`."""
-        meta, arr = load_result_files(path, "LinearisedLoop")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> LinearisedLoop:
         return cls(**{k: _frozen(v) for k, v in arr.items()}, T_s=float(meta["T_s"]),
                    structural=tuple(meta["structural"]),
                    state_names=tuple(meta["state_names"]),
@@ -776,9 +802,7 @@ def linearise_loop(
     X = np.stack([prep.model.forward_kinematics(z[prep.sim.z["q"]]) for z in Z])
     exps = np.full(res["eigenvalues"].shape, np.nan)
     if window is not None:
-        window = float(_finite_time("window", window)[0])
-        if window <= 0:
-            raise ValueError(f"window must be positive, got {window!r}")
+        window = positive("window", window)
         n_win = max(1, int(round(window / prep.T_s)))
         for i, k in enumerate(ks):
             exps[i] = _window_exponents(loop, Z[i : i + 1], loop.c[None, :], int(k),

@@ -51,16 +51,16 @@ import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
+from .._validate import nonnegative, positive, real, real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human
 from ..simulation.motor import Motor, first_order_servo
-from ._results_io import load_result_files, save_result
+from ._results_io import SavedResult
 from .linear import (
     STABILITY_TOL,
     _finite_time,
@@ -88,14 +88,9 @@ def _grid(name: str, values: Any, base: float) -> np.ndarray:
     if values is None:
         b = abs(base) if base != 0 else 1.0
         return b * np.geomspace(1e-2, 1e4, 13)
-    try:
-        arr = np.asarray(values, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numbers, got {values!r}") from None
+    arr = real_array(name, values).ravel()
     if arr.size == 0:
         raise ValueError(f"{name} must hold at least one value")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"gain values {name} must be finite, got {arr.tolist()!r}")
     return arr
 
 
@@ -124,7 +119,7 @@ def _states_batch(loop, k: int, cs: np.ndarray, workers: int | None) -> np.ndarr
 
 # -- stability map -----------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class StabilityMap:
+class StabilityMap(SavedResult):
     r"""Spectral radius of the linearised loop over a grid of two gains at one time.
 
     Attributes
@@ -207,7 +202,13 @@ class StabilityMap:
         return out
 
     def summary(self) -> dict[str, Any]:
-        """Plain numbers: stable fraction, the spectral radius range, the boundary."""
+        """Plain numbers: stable fraction, the spectral radius range, the boundary.
+
+        Returns
+        -------
+        dict of str to Any
+            JSON-able numbers.
+        """
         rho = self.spectral_radius
         return {
             "names": list(self.names),
@@ -225,8 +226,7 @@ class StabilityMap:
                                                map(float, self.boundary()), strict=True)),
         }  # fmt: skip
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json``."""
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {k: getattr(self, k) for k in ("x", "y", "spectral_radius", "growth_rate",
                                                "damping", "reached", "saturated",
                                                "base_gains")}  # fmt: skip
@@ -234,12 +234,10 @@ class StabilityMap:
                 "gain_names": list(self.gain_names), "operating_point": self.operating_point,
                 "metric": self.metric, "growth_tol": self.growth_tol,
                 "metadata": self.metadata}  # fmt: skip
-        return save_result(path, "StabilityMap", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> StabilityMap:
-        """Load a map written by :meth:`save`."""
-        meta, arr = load_result_files(path, "StabilityMap")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> StabilityMap:
         return cls(**{k: _frozen(v) for k, v in arr.items()}, names=tuple(meta["names"]),
                    t=float(meta["t"]), T_s=float(meta["T_s"]),
                    gain_names=tuple(meta["gain_names"]),
@@ -313,15 +311,9 @@ def stability_map(
                          f"{operating_point!r}")  # fmt: skip
     if metric not in ("window", "frozen"):
         raise ValueError(f"metric must be 'window' or 'frozen', got {metric!r}")
-    t_arr = _finite_time("t", t)
-    if t_arr.size != 1:
-        raise ValueError(f"t must be one time in s, got {t!r}")
-    t = float(t_arr[0])
-    window = float(_finite_time("window", window)[0])
-    growth_tol = float(_finite_time("growth_tol", growth_tol)[0])
-    if window <= 0 or growth_tol < 0:
-        raise ValueError(f"window must be > 0 and growth_tol >= 0, got {window!r}, "
-                         f"{growth_tol!r}")  # fmt: skip
+    t = real("t", t)
+    window = positive("window", window)
+    growth_tol = nonnegative("growth_tol", growth_tol)
     if isinstance(names, str) or len(names) != 2 or names[0] == names[1]:
         raise ValueError(f"names must be two different gain names, got {names!r}")
     settings.setdefault("t_f", max(t, 0.0) + (window if metric == "window" else 0.0) + 0.01)
@@ -395,7 +387,7 @@ def stability_map(
 
 # -- T_s and motor sweeps ------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class TimingSweep:
+class TimingSweep(SavedResult):
     r"""The linearised loop at one time for several sample periods or motor time constants.
 
     Attributes
@@ -445,7 +437,13 @@ class TimingSweep:
             return self.spectral_radius < 1 - STABILITY_TOL
 
     def summary(self) -> dict[str, Any]:
-        """Plain numbers per value."""
+        """Plain numbers per value.
+
+        Returns
+        -------
+        dict of str to Any
+            JSON-able numbers.
+        """
         return {
             "parameter": self.parameter,
             "t": self.t,
@@ -457,18 +455,15 @@ class TimingSweep:
             "stable": self.stable.tolist(),
         }
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path.npz`` + ``path.json``."""
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {k: getattr(self, k) for k in ("values", "T_s", "spectral_radius",
                                                "growth_rate", "poles", "damping",
                                                "exponent", "saturated")}  # fmt: skip
         meta = {"parameter": self.parameter, "t": self.t, "metadata": self.metadata}
-        return save_result(path, "TimingSweep", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> TimingSweep:
-        """Load a sweep written by :meth:`save`."""
-        meta, arr = load_result_files(path, "TimingSweep")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> TimingSweep:
         return cls(**{k: _frozen(v) for k, v in arr.items()}, parameter=meta["parameter"],
                    t=float(meta["t"]), metadata=meta["metadata"])  # fmt: skip
 
@@ -521,11 +516,9 @@ def timing_sweep(
         raise ValueError(f"values of {parameter} must be positive, got {vals.tolist()!r}")
     if parameter in settings:
         raise ValueError(f"{parameter} is swept: do not also pass it in settings")
-    t = float(_finite_time("t", t)[0])
+    t = real("t", t)
     if window is not None:
-        window = float(_finite_time("window", window)[0])
-        if window <= 0:
-            raise ValueError(f"window must be positive, got {window!r}")
+        window = positive("window", window)
     base_motor = settings.pop("motor", None) or Motor()
     rows = []
     meta: dict[str, Any] = {}

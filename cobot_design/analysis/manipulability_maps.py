@@ -27,28 +27,26 @@ References
 
 from __future__ import annotations
 
-import math
-import os
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
 
+from .._validate import finite_array, positive, real_array
 from ..model.numeric import numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.ik import inverse_kinematics, unwrap_to
-from ._results_io import load_result_files, params_from_text, params_to_text, save_result
+from ._results_io import SavedResult, params_from_text, params_to_text
 from .manipulability import (
     DEFAULT_EPS,
     MEASURE_UNITS,
     MEASURES,
+    Measure,
     SingularLocus,
     _as_params,
     _as_q,
-    _check_eps,
     _check_measure,
     _check_values,
     _evaluate,
@@ -80,6 +78,37 @@ def _loci_arrays(loci: tuple[SingularLocus, ...]) -> dict[str, np.ndarray]:
     return {f"locus{i}_X": lc.X for i, lc in enumerate(loci)}
 
 
+def _map_files(
+    res: WorkspaceMap | JointSpaceMap, meta: dict[str, Any], arrays: dict[str, np.ndarray]
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Add what both maps store to their own ``meta`` and ``arrays``.
+
+    That is the measures, the singular loci, ``eps``, the robot and the compute time.
+    """
+    arrays = {**arrays, **{f"value_{k}": v for k, v in res.values.items()}}
+    arrays.update(_loci_arrays(res.singular_loci))
+    meta = {
+        **meta,
+        "eps": res.eps,
+        "params_toml": params_to_text(res.params),
+        "outputs": list(res.values),
+        "singular_loci": _loci_meta(res.singular_loci),
+        "compute_time": res.compute_time,
+    }
+    return meta, arrays
+
+
+def _map_fields(meta: dict[str, Any], arr: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The fields :func:`_map_files` added, read back (constructor keywords)."""
+    return {
+        "values": {k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
+        "eps": float(meta["eps"]),
+        "params": params_from_text(meta["params_toml"]),
+        "singular_loci": _loci_from(meta["singular_loci"], arr),
+        "compute_time": float(meta["compute_time"]),
+    }
+
+
 def _loci_from(meta: list[dict[str, Any]], arrays: dict[str, np.ndarray]) -> tuple:
     return tuple(
         SingularLocus(
@@ -93,7 +122,7 @@ def _loci_from(meta: list[dict[str, Any]], arrays: dict[str, np.ndarray]) -> tup
 
 # -- workspace map ----------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class WorkspaceMap:
+class WorkspaceMap(SavedResult):
     """Manipulability measures over an x-y grid of end-effector positions.
 
     Attributes
@@ -134,13 +163,30 @@ class WorkspaceMap:
         """``(xmin, xmax, ymin, ymax)``, m."""
         return float(self.x[0]), float(self.x[-1]), float(self.y[0]), float(self.y[-1])
 
-    def masked(self, measure: str = "yoshikawa") -> np.ma.MaskedArray:
-        """The values of ``measure`` as a masked array (unreachable points masked)."""
+    def masked(self, measure: Measure = "yoshikawa") -> np.ma.MaskedArray:
+        """The values of ``measure`` as a masked array (unreachable points masked).
+
+        Parameters
+        ----------
+        measure : str
+            One of :data:`MEASURES`.
+
+        Returns
+        -------
+        numpy.ma.MaskedArray
+            Shape (ny, nx).
+        """
         _check_measure(measure)
         return np.ma.MaskedArray(self.values[measure], mask=~self.reachable)
 
     def summary(self) -> dict[str, Any]:
-        """Minimum and maximum of each measure over the reachable points (JSON-able)."""
+        """Minimum and maximum of each measure over the reachable points (JSON-able).
+
+        Returns
+        -------
+        dict of str to Any
+            Grid size, extent, elbow, reachable points, compute time and per-measure range.
+        """
         return {
             "grid": [int(self.x.size), int(self.y.size)],
             "extent_m": list(self.extent),
@@ -157,36 +203,19 @@ class WorkspaceMap:
             },
         }
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"x": self.x, "y": self.y, "q": self.q, "reachable": self.reachable}
-        arrays.update({f"value_{k}": v for k, v in self.values.items()})
-        arrays.update(_loci_arrays(self.singular_loci))
-        meta = {
-            "elbow": self.elbow,
-            "eps": self.eps,
-            "params_toml": params_to_text(self.params),
-            "outputs": list(self.values),
-            "singular_loci": _loci_meta(self.singular_loci),
-            "compute_time": self.compute_time,
-        }
-        return save_result(path, "WorkspaceMap", meta, arrays)
+        return _map_files(self, {"elbow": self.elbow}, arrays)
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> WorkspaceMap:
-        """Load a map written by :meth:`save`."""
-        meta, arr = load_result_files(path, "WorkspaceMap")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> WorkspaceMap:
         return cls(
             x=_frozen(arr["x"]),
             y=_frozen(arr["y"]),
             q=_frozen(arr["q"]),
             reachable=_frozen(arr["reachable"]),
-            values={k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
             elbow=int(meta["elbow"]),
-            eps=float(meta["eps"]),
-            params=params_from_text(meta["params_toml"]),
-            singular_loci=_loci_from(meta["singular_loci"], arr),
-            compute_time=float(meta["compute_time"]),
+            **_map_fields(meta, arr),
         )
 
 
@@ -254,20 +283,15 @@ def workspace_map(
     the same values; the branch matters for the joint angles ``q`` of the map.
     """
     params = _as_params(params)
-    eps = _check_eps(eps)
+    eps = positive("eps", eps)
     L1, L2 = _lengths(params)
     nx, ny = _resolution(resolution)
     if extent is None:
         r = 1.05 * (L1 + L2)
         extent = (-r, r, -r, r)
-    try:
-        xmin, xmax, ymin, ymax = (float(e) for e in extent)
-    except (TypeError, ValueError):
-        raise ValueError(f"extent must be (xmin, xmax, ymin, ymax) in m, got {extent!r}") from None
-    if not all(math.isfinite(e) for e in (xmin, xmax, ymin, ymax)) or xmin >= xmax or ymin >= ymax:
-        raise ValueError(
-            f"extent must be finite with xmin < xmax and ymin < ymax, got {tuple(extent)!r}"
-        )
+    (xmin, xmax), (ymin, ymax) = _intervals(
+        "extent", extent, (4,), "(xmin, xmax, ymin, ymax) in m", "xmin < xmax and ymin < ymax"
+    )
     t0 = time.perf_counter()
     x = np.linspace(xmin, xmax, nx)
     y = np.linspace(ymin, ymax, ny)
@@ -305,7 +329,7 @@ def workspace_map(
 
 # -- joint-space map --------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class JointSpaceMap:
+class JointSpaceMap(SavedResult):
     """Manipulability measures over a grid of two joint angles.
 
     Attributes
@@ -339,35 +363,18 @@ class JointSpaceMap:
     singular_loci: tuple[SingularLocus, ...] = field(default=())
     compute_time: float = 0.0
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"a": self.a, "b": self.b, "q_fixed": self.q_fixed}
-        arrays.update({f"value_{k}": v for k, v in self.values.items()})
-        arrays.update(_loci_arrays(self.singular_loci))
-        meta = {
-            "joints": list(self.joints),
-            "eps": self.eps,
-            "params_toml": params_to_text(self.params),
-            "outputs": list(self.values),
-            "singular_loci": _loci_meta(self.singular_loci),
-            "compute_time": self.compute_time,
-        }
-        return save_result(path, "JointSpaceMap", meta, arrays)
+        return _map_files(self, {"joints": list(self.joints)}, arrays)
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> JointSpaceMap:
-        """Load a map written by :meth:`save`."""
-        meta, arr = load_result_files(path, "JointSpaceMap")
+    def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> JointSpaceMap:
         return cls(
             joints=(int(meta["joints"][0]), int(meta["joints"][1])),
             a=_frozen(arr["a"]),
             b=_frozen(arr["b"]),
             q_fixed=_frozen(arr["q_fixed"]),
-            values={k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
-            eps=float(meta["eps"]),
-            params=params_from_text(meta["params_toml"]),
-            singular_loci=_loci_from(meta["singular_loci"], arr),
-            compute_time=float(meta["compute_time"]),
+            **_map_fields(meta, arr),
         )
 
 
@@ -407,7 +414,7 @@ def joint_space_map(
         Bad joints, ranges, resolution or ``q_fixed``, or a non-finite measure.
     """
     params = _as_params(params)
-    eps = _check_eps(eps)
+    eps = positive("eps", eps)
     n = params.n_links
     try:
         i, j = (int(k) for k in joints)
@@ -416,14 +423,9 @@ def joint_space_map(
     if i == j or not (0 <= i < n and 0 <= j < n):
         raise ValueError(f"joints must be two different indices in [0, {n - 1}], got {joints!r}")
     na, nb = _resolution(resolution)
-    try:
-        (a0, a1), (b0, b1) = ((float(r[0]), float(r[1])) for r in ranges)
-    except (TypeError, ValueError, IndexError):
-        raise ValueError(
-            f"ranges must be ((min, max), (min, max)) in rad, got {ranges!r}"
-        ) from None
-    if not all(math.isfinite(v) for v in (a0, a1, b0, b1)) or a0 >= a1 or b0 >= b1:
-        raise ValueError(f"ranges must be finite with min < max, got {ranges!r}")
+    (a0, a1), (b0, b1) = _intervals(
+        "ranges", ranges, (2, 2), "((min, max), (min, max)) in rad", "min < max"
+    )
     qf = np.zeros(n) if q_fixed is None else _as_q(q_fixed, n, "q_fixed")[0][0]
     t0 = time.perf_counter()
     a = np.linspace(a0, a1, na)
@@ -482,7 +484,13 @@ class ProfileMinimum:
     q: tuple[float, ...]
 
     def as_dict(self) -> dict[str, Any]:
-        """A JSON-able dict."""
+        """A JSON-able dict.
+
+        Returns
+        -------
+        dict of str to Any
+            The fields, with their units in the keys.
+        """
         return {
             "measure": self.measure,
             "value": self.value,
@@ -496,7 +504,7 @@ class ProfileMinimum:
 
 
 @dataclass(frozen=True, eq=False)
-class ManipulabilityProfile:
+class ManipulabilityProfile(SavedResult):
     """Every measure along a path (via inverse kinematics) or a joint trajectory.
 
     Attributes
@@ -531,8 +539,19 @@ class ManipulabilityProfile:
     eps: float
     params: CobotParams | ChainParams
 
-    def minimum(self, measure: str = "yoshikawa") -> ProfileMinimum:
-        """The smallest value of ``measure`` and where it occurs (first if tied)."""
+    def minimum(self, measure: Measure = "yoshikawa") -> ProfileMinimum:
+        """The smallest value of ``measure`` and where it occurs (first if tied).
+
+        Parameters
+        ----------
+        measure : str
+            One of :data:`MEASURES`.
+
+        Returns
+        -------
+        ProfileMinimum
+            Value, index, time, arc length, point and configuration.
+        """
         _check_measure(measure)
         v = self.values[measure]
         i = int(np.argmin(v))
@@ -547,7 +566,13 @@ class ManipulabilityProfile:
         )
 
     def summary(self) -> dict[str, Any]:
-        """The minimum of each measure and where it occurs (JSON-able)."""
+        """The minimum of each measure and where it occurs (JSON-able).
+
+        Returns
+        -------
+        dict of str to Any
+            Source, number of points, elbow, path length and the minima.
+        """
         return {
             "source": self.source,
             "n_points": int(self.q.shape[0]),
@@ -556,8 +581,7 @@ class ManipulabilityProfile:
             "minima": {k: self.minimum(k).as_dict() for k in MEASURES},
         }
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Save as ``path.npz`` + ``path.json``, atomically; returns the ``.npz``."""
+    def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"q": self.q, "X": self.X, "s": self.s}
         if self.t is not None:
             arrays["t"] = self.t
@@ -570,12 +594,12 @@ class ManipulabilityProfile:
             "outputs": list(self.values),
             "has_time": self.t is not None,
         }
-        return save_result(path, "ManipulabilityProfile", meta, arrays)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> ManipulabilityProfile:
-        """Load a profile written by :meth:`save`."""
-        meta, arr = load_result_files(path, "ManipulabilityProfile")
+    def _from_files(
+        cls, meta: dict[str, Any], arr: dict[str, np.ndarray]
+    ) -> ManipulabilityProfile:
         return cls(
             q=_frozen(arr["q"]),
             X=_frozen(arr["X"]),
@@ -589,17 +613,27 @@ class ManipulabilityProfile:
         )
 
 
-def _as_times(t: Any, n: int) -> np.ndarray:
+def _intervals(
+    name: str, value: Any, shape: tuple[int, ...], form: str, order: str
+) -> list[list[float]]:
+    """Two ``(low, high)`` intervals written as ``form``: finite, with low < high."""
     try:
-        arr = np.asarray(t, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ValueError(f"t must be numeric, got {t!r}") from None
-    if arr.size != n:
+        arr = real_array(name, value, shape, finite=False).reshape(2, 2)
+    except ValueError:
+        raise ValueError(f"{name} must be {form}, got {value!r}") from None
+    if not np.all(np.isfinite(arr)) or np.any(arr[:, 0] >= arr[:, 1]):
+        raise ValueError(f"{name} must be finite with {order}, got {value!r}")
+    return arr.tolist()
+
+
+def _as_times(t: Any, n: int | None) -> np.ndarray:
+    """Finite times, s, one per point (``n``), or at least one if ``n`` is None."""
+    arr = real_array("t", t, finite=False).ravel()
+    if n is not None and arr.size != n:
         raise ValueError(f"t must hold one time per point ({n}), got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        i = int(np.argmax(~np.isfinite(arr)))
-        raise ValueError(f"t[{i}] = {arr[i]!r} s is not finite")
-    return arr
+    if arr.size == 0:
+        raise ValueError("t must hold at least one time, s")
+    return finite_array("t", arr, unit="s")
 
 
 def _profile(
@@ -675,16 +709,11 @@ def path_profile(
         first one is named).
     """
     params = _as_params(params)
-    eps = _check_eps(eps)
+    eps = positive("eps", eps)
     L1, L2 = _lengths(params)
     if isinstance(path, (np.ndarray, list, tuple)):
-        try:
-            X = np.array(path, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError("path points must be numeric, shape (n, 2), in m") from None
+        X = real_array("path points", path, (None, 2), finite=False)
         source_default = "points"
-        if X.ndim != 2 or X.shape[-1:] != (2,):
-            raise ValueError(f"path points must have shape (n, 2), got {X.shape}")
         times = None if t is None else _as_times(t, X.shape[0])
     elif callable(getattr(path, "X_d", None)):
         source_default = str(getattr(path, "name", type(path).__name__))
@@ -697,9 +726,7 @@ def path_profile(
                 raise ValueError(f"path {source_default!r} has no duration t_f: pass the times t")
             times = np.linspace(0.0, float(t_f), n_points)
         else:
-            times = np.asarray(t, dtype=float).ravel()
-            if times.size == 0 or not np.all(np.isfinite(times)):
-                raise ValueError("t must be a non-empty array of finite times, s")
+            times = _as_times(t, None)
         X = np.asarray(path.X_d(times), dtype=float).reshape(times.size, -1)
     else:
         raise ValueError(
@@ -765,7 +792,7 @@ def trajectory_profile(
         A wrong shape or a non-finite angle or time (naming the first bad sample).
     """
     params = _as_params(params)
-    eps = _check_eps(eps)
+    eps = positive("eps", eps)
     if not isinstance(q, (np.ndarray, list, tuple)) and hasattr(q, "q"):
         if t is None:
             t = getattr(q, "t", None)
