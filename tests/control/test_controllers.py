@@ -39,11 +39,16 @@ def test_switched_off_when_human_does_not_move(controller, model):
     np.testing.assert_allclose(w, 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize(
-    "controller",
-    [c for c in CONTROLLERS if not isinstance(c, DampedLeastSquaresBaseline)],
-    ids=[c.name for c in CONTROLLERS if not isinstance(c, DampedLeastSquaresBaseline)],
-)
+def _on_reference(model, q, dq):
+    """Controller inputs with zero error: q = q_d, dq = dq_d, X = X_d, V = dX_d."""
+    n = q.shape[0]
+    X = np.array([model.forward_kinematics(x) for x in q])
+    V = np.array([model.jacobian(x) @ v for x, v in zip(q, dq, strict=True)])
+    w_s = np.random.default_rng(0).normal(0, 5, (n, 1))
+    return dict(q=q, dq=dq, w_s=w_s, q_d=q, dq_d=dq, X_d=X, dX_d=V, t=np.zeros((n, 1)))
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS, ids=IDS)
 def test_zero_error_returns_current_gear_speed(controller, model):
     """On the reference (q = q_d, dq = dq_d, V along T_d), the command is Eq. 4's alpha dq."""
     rng = np.random.default_rng(11)
@@ -51,14 +56,29 @@ def test_zero_error_returns_current_gear_speed(controller, model):
     q = rng.uniform(-np.pi, np.pi, (n, 2))
     q[:, 1] = rng.uniform(0.3, 2.8, n)  # away from singular poses
     dq = rng.normal(0, 1, (n, 2))
-    X = np.array([model.forward_kinematics(x) for x in q])
-    V = np.array([model.jacobian(x) @ v for x, v in zip(q, dq, strict=True)])
-    inputs = dict(q=q, dq=dq, w_s=rng.normal(0, 5, (n, 1)), q_d=q, dq_d=dq, X_d=X, dX_d=V,
-                  t=np.zeros((n, 1)))  # fmt: skip
-    w = evaluate(controller, model, inputs)
+    w = evaluate(controller, model, _on_reference(model, q, dq))
     A, S = model.gear_matrix()
     expected = dq @ (A / S[0, 0]).T
     np.testing.assert_allclose(w, expected, rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS, ids=IDS)
+def test_zero_error_returns_current_gear_speed_at_and_near_singular_poses(controller, model):
+    """No correction, no change: also where J is (nearly) singular (velocity form, DESIGN 4.1).
+
+    The Jacobian controllers apply their (regularised) inverse to the correction only,
+    dtheta_c = dq + J^-1 (V_s - V), which is Eq. 3 wherever J is invertible; applied to
+    the whole V_s the regularisation would scale the gear's own speed by
+    det^2 / (det^2 + eps_J^2) (0 at det J = 0), and DLS would shrink it everywhere.
+    """
+    rng = np.random.default_rng(12)
+    q2 = np.array([0.0, np.pi, -np.pi, 2 * np.pi, 1e-12, 1e-9, 1e-6, 1e-3, np.pi - 1e-7])
+    n = q2.size * 20
+    q = np.c_[rng.uniform(-np.pi, np.pi, n), np.repeat(q2, 20)]
+    dq = rng.normal(0, 1, (n, 2))
+    w = evaluate(controller, model, _on_reference(model, q, dq))
+    A, S = model.gear_matrix()
+    np.testing.assert_allclose(w, dq @ (A / S[0, 0]).T, rtol=1e-8, atol=1e-10)
 
 
 def test_dls_close_to_inverse_away_from_singularity(model):
