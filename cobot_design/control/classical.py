@@ -19,6 +19,15 @@ through the Jacobian (Eq. 3 of [1]_), and to the motor through the gear row (Eq.
     The same :math:`V_s` with :math:`J^{-1}` replaced by the damped least-squares
     inverse :math:`J^T (J J^T + \mu^2 I)^{-1}`.
 
+All three are evaluated in velocity form (DESIGN.md section 4 item 1): with the measured
+:math:`V = J\dot q`, :math:`\dot\theta_c = \dot q + J^{-1}(V_s - V)`, which is Eq. 3
+exactly wherever :math:`J` is invertible, and returns the gear's own speed
+:math:`\alpha\dot q` (Eq. 4) whenever the correction :math:`V_s - V` vanishes, also at a
+singular pose. (Applied to the whole :math:`V_s`, the regularised inverse below would
+scale the gear's own speed by :math:`\det J^2/(\det J^2 + \epsilon_J^2)`, i.e. command
+0 at :math:`\det J = 0`, and the damped least-squares inverse would shrink it
+everywhere.)
+
 None of them raises or returns NaN at a singular pose: unit vectors use
 :math:`v / \sqrt{|v|^2 + \epsilon_v^2}` and the inverse uses
 :math:`J^{-1} \approx \mathrm{adj}(J)\, \det J / (\det J^2 + \epsilon_J^2)`, which is
@@ -131,8 +140,10 @@ class ClassicalController(_CartesianBase):
         self._check_two_links(model, "the classical controller (Eq. 3)")
         J, X, V, T, T_d = self._signals(model, io)
         G_V, G_R = gains[:2], gains[2:]
-        V_s = V * (1 + G_V * ca.tan(T_d - T) + G_R * (io.X_d - X))  # Eq. (2)
-        dtheta_c = ca.mtimes(_regularised_inverse(J, self.eps_J), V_s)  # Eq. (3)
+        # Eq. (2): V_s = V (1 + G_V tan(dT) + G_R dR), written as V + (V_s - V)
+        dV = V * (G_V * ca.tan(T_d - T) + G_R * (io.X_d - X))
+        # Eq. (3) in velocity form: J^-1 V_s = dq + J^-1 (V_s - V) (module notes)
+        dtheta_c = io.dq + ca.mtimes(_regularised_inverse(J, self.eps_J), dV)
         return self._to_motor(model, dtheta_c), memory
 
 
@@ -175,8 +186,8 @@ class CartesianBaseline(_CartesianBase):
         """Motor command through J^-1 (Eq. 3) and the gear row (Eq. 4)."""
         self._check_two_links(model, "the Cartesian baseline (J^-1, Eq. 3)")
         J, X, V, _, _ = self._signals(model, io)
-        V_s = self.cartesian_command(io, X, V, gains)
-        dtheta_c = ca.mtimes(_regularised_inverse(J, self.eps_J), V_s)
+        dV = self.cartesian_command(io, X, V, gains) - V
+        dtheta_c = io.dq + ca.mtimes(_regularised_inverse(J, self.eps_J), dV)
         return self._to_motor(model, dtheta_c), memory
 
 
@@ -213,7 +224,7 @@ class DampedLeastSquaresBaseline(CartesianBaseline):
     ) -> tuple[ca.SX, ca.SX]:
         """Motor command through the damped least-squares inverse."""
         J, X, V, _, _ = self._signals(model, io)
-        V_s = self.cartesian_command(io, X, V, gains)
+        dV = self.cartesian_command(io, X, V, gains) - V
         JJt = ca.mtimes(J, J.T) + self.mu**2 * ca.SX.eye(2)
-        dtheta_c = ca.mtimes(J.T, ca.solve(JJt, V_s))
+        dtheta_c = io.dq + ca.mtimes(J.T, ca.solve(JJt, dV))  # velocity form
         return self._to_motor(model, dtheta_c), memory

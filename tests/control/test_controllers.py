@@ -78,7 +78,9 @@ def test_zero_error_returns_current_gear_speed_at_and_near_singular_poses(contro
     dq = rng.normal(0, 1, (n, 2))
     w = evaluate(controller, model, _on_reference(model, q, dq))
     A, S = model.gear_matrix()
-    np.testing.assert_allclose(w, dq @ (A / S[0, 0]).T, rtol=1e-8, atol=1e-10)
+    # tolerance: the inputs' rounding (~1e-16) is amplified by at most 1 / (2 eps_J) =
+    # 5e8 where |det J| ~ eps_J; before the velocity form the error was O(1) rad/s
+    np.testing.assert_allclose(w, dq @ (A / S[0, 0]).T, rtol=1e-8, atol=1e-6)
 
 
 def test_dls_close_to_inverse_away_from_singularity(model):
