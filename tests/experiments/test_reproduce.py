@@ -116,3 +116,23 @@ def test_robustness_rows_small():
     for row in rows:
         assert row["encoder_counts_per_rev"] == 2000 and row["reference"] == "path"
         assert 0.0 <= row["completion_rate"] <= 1.0
+
+
+@pytest.fixture(scope="module")
+def full_ellipse():
+    return reproduce(["ellipse"], robustness=False).summary()["ellipse"]
+
+
+def test_completed_means_the_path_was_followed_not_only_its_end_reached(full_ellipse):
+    """The leader drags the end effector to X_d(t_f) whatever the controller does, so
+    reaching the end point alone would call a 580 mm excursion "completed" (the paper's
+    ellipse claim is that the classical controller does *not* achieve the task)."""
+    from cobot_design.experiments.reproduce import COMPLETION_MAX_PATH_ERROR_MM
+
+    e = full_ellipse["classical-paper-gains"]
+    assert e["reached_end"] and e["max_path_error_mm"] > 100.0
+    assert not e["completed"]
+    for label, entry in full_ellipse.items():
+        on_path = entry["max_path_error_mm"] <= COMPLETION_MAX_PATH_ERROR_MM
+        assert entry["completed"] == (entry["reached_end"] and on_path), label
+    assert full_ellipse["velocity-ratio"]["completed"]
