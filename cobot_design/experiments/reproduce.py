@@ -25,7 +25,17 @@ from ..simulation.human import get_human
 from ..simulation.result import SimulationResult
 from .setup import EXPERIMENTS, ControllerSpec, reproduction_controllers, sensing_preset
 
-__all__ = ["Reproduction", "reproduce", "write_reproduction", "JSON_FIELDS"]
+__all__ = [
+    "Reproduction", "reproduce", "write_reproduction", "JSON_FIELDS",
+    "COMPLETION_MAX_PATH_ERROR_MM",
+]  # fmt: skip
+
+#: A run completes the task only if it reached the end *and* its distance to the path
+#: stayed within this bound, mm (half the ellipse's 40 mm semi-minor axis, a quarter of
+#: the circle's radius). The leader pulls the end effector toward X_d(t) whatever the
+#: controller does, so reaching the end point alone says little: without this bound a
+#: run that left the path by 580 mm counted as completed.
+COMPLETION_MAX_PATH_ERROR_MM = 20.0
 
 #: Metrics copied into the JSON summary for every (experiment, controller).
 JSON_FIELDS = (
@@ -65,9 +75,16 @@ class Reproduction:
     elapsed : float
         Wall time, s.
     fast : bool
-        Shortened runs: ``completed`` then means the end effector is within the
+        Shortened runs: ``reached_end`` then means the end effector is within the
         completion tolerance (5 mm) of the reference point at the end of the shortened
         run, without divergence (the full path cannot be finished in 12 s).
+
+    Notes
+    -----
+    In the summary, ``reached_end`` is the simulation's ``completed`` metric (end of the
+    path reached within 5 mm), or the shortened-run check above, and ``completed`` is
+    ``reached_end`` with the maximum path error within
+    :data:`COMPLETION_MAX_PATH_ERROR_MM`: the task, not only its end point.
     """
 
     results: dict[str, dict[str, SimulationResult]]
@@ -86,12 +103,13 @@ class Reproduction:
             specs = {s.label: s for s in self.specs[exp]}
             for label, r in runs.items():
                 entry = {k: _plain(r.metrics.get(k)) for k in JSON_FIELDS}
-                if self.fast:
-                    entry["completed"] = _reached_run_end(r)
+                reached = _reached_run_end(r) if self.fast else bool(entry["completed"])
+                entry["reached_end"] = reached
+                entry["completed"] = _task_completed(reached, r.metrics)
                 entry["completion_basis"] = (
                     f"end of the shortened run ({self.t_f[exp]:.1f} s)" if self.fast
                     else "end of the path"
-                )  # fmt: skip
+                ) + f", path error <= {COMPLETION_MAX_PATH_ERROR_MM:g} mm throughout"
                 entry["status"] = r.status
                 entry["message"] = r.message
                 spec = specs[label]
@@ -107,6 +125,12 @@ def _reached_run_end(r: SimulationResult, tol_m: float = 5e-3) -> bool:
     if r.status == "diverged" or r.t.size == 0:
         return False
     return bool(np.linalg.norm(r.X[-1] - r.X_d[-1]) <= tol_m)
+
+
+def _task_completed(reached_end: bool, metrics: dict[str, Any]) -> bool:
+    """Reached the end and stayed within COMPLETION_MAX_PATH_ERROR_MM of the path."""
+    err = metrics.get("max_path_error_mm", np.inf)
+    return bool(reached_end and np.isfinite(err) and err <= COMPLETION_MAX_PATH_ERROR_MM)
 
 
 def _plain(v: Any) -> Any:
@@ -139,7 +163,8 @@ def _robustness_rows(
                                       gains=[spec.gains] * seeds, **settings)  # fmt: skip
                 rms = np.array([r.metrics.get("rms_path_error_mm", np.nan) for r in runs])
                 peak = np.array([r.metrics.get("peak_motor_speed_rad_s", np.nan) for r in runs])
-                done = np.array([bool(r.metrics.get("completed", False)) for r in runs])
+                done = np.array([_task_completed(bool(r.metrics.get("completed", False)),
+                                                 r.metrics) for r in runs])  # fmt: skip
                 rows.append({
                     "experiment": experiment, "controller": spec.label,
                     "encoder_counts_per_rev": cpr, "human": hname, "reference": reference,
