@@ -136,3 +136,21 @@ def test_completed_means_the_path_was_followed_not_only_its_end_reached(full_ell
         on_path = entry["max_path_error_mm"] <= COMPLETION_MAX_PATH_ERROR_MM
         assert entry["completed"] == (entry["reached_end"] and on_path), label
     assert full_ellipse["velocity-ratio"]["completed"]
+
+
+def test_findings_give_verdicts_on_the_papers_claims(rep, summary):
+    """The Findings section says, with numbers, which claims reproduce and which do not."""
+    from cobot_design.experiments.reproduce import report_markdown
+
+    text = report_markdown(rep)
+    findings = text.split("## Findings")[1].split("\n## ")[0]
+    c = summary["circle"]
+    # Eqs. 2-3 as printed saturate on the circle: Fig. 7's "same magnitude" fails
+    assert "Fig. 7" in findings and "does not reproduce" in findings
+    assert f"{c['classical']['peak_motor_speed_rad_s']:.2f} rad/s" in findings
+    # the issue's thresholds for the velocity-ratio controller, each with a verdict
+    assert "RMS path error <= 5 mm" in findings and "RMS path error <= 10 mm" in findings
+    # every controller that did not complete the circle is named
+    for label, e in c.items():
+        if not e["completed"]:
+            assert label in findings.split("Every controller completes the circle")[1]
