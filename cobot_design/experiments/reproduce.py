@@ -257,20 +257,101 @@ def _fmt(v: Any, nd: int = 2) -> str:
     return str(v)
 
 
+def _verdict(ok: bool) -> str:
+    return "reproduces" if ok else "does not reproduce"
+
+
 def _findings(rep: Reproduction) -> list[str]:
-    """Statements computed from the results: what reproduces and what does not."""
+    """Verdicts on the paper's claims and the issue's thresholds, then the numbers."""
     s = rep.summary()
+    limit = 100.0
+    for runs in rep.results.values():
+        for r in runs.values():
+            limit = float(r.metadata.get("motor", {}).get("speed_limit", limit))
+            break
+        break
+    basis = " (shortened runs: 'completed' judged at the end of the run)" if rep.fast else ""
     lines = []
+    c, e = s.get("circle", {}), s.get("ellipse", {})
+
+    def peak(entry: dict[str, Any]) -> str:
+        return f"{_fmt(entry['peak_motor_speed_rad_s'])} rad/s"
+
+    def rms(entry: dict[str, Any]) -> str:
+        return f"{_fmt(entry['rms_path_error_mm'])} mm"
+
+    if c:
+        missed = [k for k, v in c.items() if not v["completed"]]
+        lines.append(
+            f"- Every controller completes the circle{basis}: "
+            + ("yes." if not missed else "no; not completed: " + ", ".join(
+                f"{k} (status {c[k]['status']}, RMS {rms(c[k])}, max "
+                f"{_fmt(c[k]['max_path_error_mm'])} mm)" for k in missed) + ".")
+        )  # fmt: skip
+        if "velocity-ratio" in c:
+            v = c["velocity-ratio"]
+            ok = v["completed"] and v["rms_path_error_mm"] <= 5.0
+            lines.append(f"- Circle, velocity-ratio completes with RMS path error <= 5 mm: "
+                         f"{_verdict(ok)} (completed {_fmt(v['completed'])}, RMS {rms(v)}).")
+        if "velocity-ratio" in c and "classical" in c:
+            v, k = c["velocity-ratio"], c["classical"]
+            ratio = k["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)
+            lines.append(
+                f"- Circle, the paper's two controllers' motor commands of the same magnitude "
+                f"(Fig. 7; within a factor 2): {_verdict(0.5 <= ratio <= 2.0)}: classical "
+                f"(Eqs. 2-3 as printed) peaks at {peak(k)} ({k['status']}), velocity-ratio "
+                f"at {peak(v)}."
+            )
+            if "cartesian" in c:
+                b = c["cartesian"]
+                rb = b["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)
+                lines.append(
+                    f"  With the well-posed Cartesian baseline (J^-1) instead: "
+                    f"{'same magnitude' if 0.5 <= rb <= 2.0 else 'not the same magnitude'} "
+                    f"({peak(b)}, completed {_fmt(b['completed'])})."
+                )
+    if e:
+        if "velocity-ratio" in e:
+            v = e["velocity-ratio"]
+            ok = (v["completed"] and v["rms_path_error_mm"] <= 10.0
+                  and v["peak_motor_speed_rad_s"] <= 0.1 * limit)  # fmt: skip
+            lines.append(
+                f"- Ellipse, velocity-ratio completes with RMS path error <= 10 mm and peak "
+                f"motor speed well inside the {limit:g} rad/s limit (<= 10%): {_verdict(ok)} "
+                f"(completed {_fmt(v['completed'])}, RMS {rms(v)}, peak {peak(v)})."
+            )
+        if "classical" in e:
+            k = e["classical"]
+            on_circle = c.get("classical", {}).get("completed")
+            lines.append(
+                f"- Ellipse, the classical controller does not achieve the task: "
+                f"{_verdict(not k['completed'])} (completed {_fmt(k['completed'])}, "
+                f"{k['status']}, RMS {rms(k)}, peak {peak(k)})"
+                + ("; but Eqs. 2-3 as printed fail on the singularity-free circle too, so "
+                   "this is no evidence about the singularity." if on_circle is False
+                   else ".")
+            )  # fmt: skip
+        if "cartesian" in e:
+            b = e["cartesian"]
+            bc = c.get("cartesian")
+            lines.append(
+                f"- Ellipse, the well-posed Cartesian baseline through J^-1 at the singular "
+                f"pose: completed {_fmt(b['completed'])}, {b['status']}, peak motor speed "
+                f"{peak(b)}" + (f" ({peak(bc)} on the circle)" if bc else "")
+                + (f" vs velocity-ratio {peak(e['velocity-ratio'])}"
+                   if "velocity-ratio" in e else "") + "."
+            )  # fmt: skip
+    lines.append("\nPer controller:\n")
     for exp, runs in s.items():
         for label in ("velocity-ratio", "classical", "cartesian"):
             if label in runs:
-                e = runs[label]
+                en = runs[label]
                 lines.append(
-                    f"- {exp}, {label}: status {e['status']}, reached the end "
-                    f"{_fmt(e['completed'])}, "
-                    f"RMS path error {_fmt(e['rms_path_error_mm'])} mm (max "
-                    f"{_fmt(e['max_path_error_mm'])}), peak motor speed "
-                    f"{_fmt(e['peak_motor_speed_rad_s'])} rad/s."
+                    f"- {exp}, {label}: status {en['status']}, completed "
+                    f"{_fmt(en['completed'])} (end reached {_fmt(en['reached_end'])}), "
+                    f"RMS path error {_fmt(en['rms_path_error_mm'])} mm (max "
+                    f"{_fmt(en['max_path_error_mm'])}), peak motor speed "
+                    f"{_fmt(en['peak_motor_speed_rad_s'])} rad/s."
                 )
     return lines
 
