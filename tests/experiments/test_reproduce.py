@@ -154,3 +154,15 @@ def test_findings_give_verdicts_on_the_papers_claims(rep, summary):
     for label, e in c.items():
         if not e["completed"]:
             assert label in findings.split("Every controller completes the circle")[1]
+
+
+def test_path_figure_legend_does_not_call_a_run_completed(rep):
+    """The simulation's status "completed" means "ran within the motor limits", not that
+    the task was done (the as-printed law ran 'completed' 18 mm RMS off the circle)."""
+    from cobot_design.experiments.figures import STATUS_WORDS, plot_paths
+
+    fig = plot_paths(rep.results["circle"])
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert not any("(completed)" in t for t in labels)
+    r = rep.results["circle"]["velocity-ratio"]
+    assert f"velocity-ratio ({STATUS_WORDS[r.status]})" in labels
