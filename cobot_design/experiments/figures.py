@@ -20,6 +20,7 @@ from ..simulation.result import SimulationResult  # noqa: E402
 
 __all__ = [
     "FIGURE_CONTROLLERS",
+    "STATUS_WORDS",
     "PAPER_FIGURES",
     "plot_link_angles",
     "plot_link_velocities",
@@ -36,6 +37,15 @@ PAPER_FIGURES = {
 }  # fmt: skip
 
 Results = Mapping[str, SimulationResult]
+
+#: Legend wording of the simulation's ``status``: "completed" there means the run went to
+#: its end within the motor limits, not that the task was done (that is the report's
+#: ``completed``, which also bounds the path error).
+STATUS_WORDS = {
+    "completed": "within motor limits",
+    "saturated": "motor limit hit",
+    "diverged": "diverged",
+}
 
 
 def _styles(n: int):
@@ -85,7 +95,8 @@ def plot_paths(
     first = next(iter(results.values()))
     ax.plot(first.X_d[:, 0], first.X_d[:, 1], "k--", lw=1.0, label="reference X_d(t)")
     for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
-        ax.plot(r.X[:, 0], r.X[:, 1], color=c, lw=1.2, label=f"{label} ({r.status})")
+        status = STATUS_WORDS.get(r.status, r.status)
+        ax.plot(r.X[:, 0], r.X[:, 1], color=c, lw=1.2, label=f"{label} ({status})")
         ax.plot(r.X[-1, 0], r.X[-1, 1], "o", color=c, ms=4)
     if reach:
         th = np.linspace(0, 2 * np.pi, 400)
