@@ -33,6 +33,7 @@ from .params import (
     load_params,
     save_params,
 )
+from .simulation import SimulationResult, simulate, simulate_batch
 from .symbolic import SymbolicModel, derive
 
 __all__ = [
@@ -50,6 +51,9 @@ __all__ = [
     "export_c",
     "NumericModel",
     "numeric_model",
+    "simulate",
+    "simulate_batch",
+    "SimulationResult",
     "JointSpaceMap",
     "ManipulabilityProfile",
     "WorkspaceMap",

@@ -10,14 +10,17 @@ sample ``t_k = k T_s`` one step does, in this order:
    of the true end effector (for the pusher, the path error and the task completion)
    and, for a path-indexed reference, ``s_r`` of the measured one:
    ``s <- s - g'/g''`` with ``g' = -(X - P) . P'``,
-   ``g'' = max(|P'|^2 - (X - P) . P'', |P'|^2 / 2)``, two iterations per sample;
+   ``g'' = max(|P'|^2 - (X - P) . P'', |P'|^2 / 2)``, one iteration per sample from the
+   previous sample's value (the point moves by ``T_s |dX|``, so Newton's quadratic
+   convergence keeps it at the nearest point);
 3. **reference**: time-indexed (the paper's: ``X_d(t)``, ``q_d(t)`` tabulated on the
    sample grid by :class:`~cobot_design.paths.reference.JointPath`) or path-indexed
    (``X_d = P(s_r)``, ``dX_d = P'(s_r) ds_r/dt`` with
    ``ds_r/dt = P' . (J \hat{\dot q}) / |P'|^2`` and ``q_d(s_r)``, ``dq_d/ds`` linearly
    interpolated from the joint path's dense tables);
 4. **control**: the controller's CasADi law (:class:`~cobot_design.control.Controller`)
-   gives ``w_s_cmd``, clipped to the motor's speed limit and held over the sample;
+   gives ``w_s_cmd``, clipped to the motor's speed limit and held over the sample (no
+   computation delay: the command computed from the sample at ``t_k`` acts from ``t_k``);
 5. **integrate** the plant and the motor over ``[t_k, t_k + T_s]`` with ``substeps``
    fixed steps of classical RK4: state ``(q, dq, x_m, E)``, constrained dynamics of
    Eq. (1) of [1]_ (index-reduced, ``derivations/paper_cobot.md``) with the motor
@@ -31,13 +34,17 @@ sample ``t_k = k T_s`` one step does, in this order:
 The gear residual ``A dq - S w_s`` is linear in the integrated state and its derivative
 is zero at every RK4 stage, so it stays at round-off without projection.
 
-A step is one SX ``casadi.Function``; a chunk of ``chunk`` steps is its ``mapaccum``,
-compiled to C once per structure (see :mod:`~cobot_design.simulation._compile`); a run
-is a few chunk calls (progress display, early stop on divergence). Gains, initial
-state, human parameters, model parameters, ``T_s`` and the encoder resolution are
-inputs, so one compiled chunk serves every run of the same structure, and
-:meth:`Simulator.rollout_function` gives the whole rollout as a differentiable CasADi
-Function of the gains.
+A step is one SX ``casadi.Function``. Compiled runs generate C for it plus a small
+sample-loop driver (:mod:`~cobot_design.simulation._compile`), compiled once per
+structure: a run is one call (or one per chunk of ``chunk`` samples when a progress bar
+is shown). The same step ``mapaccum``-ed over a chunk is the CasADi virtual machine's
+fallback when no C compiler exists, and over a whole run it is
+:meth:`Simulator.rollout_function`, differentiable with respect to the gains. (The
+compiled ``mapaccum`` was measured at ~25 ms per 30 s run against ~18.5 ms for the
+driver, which keeps the state local, checks divergence in C and writes each logged
+signal contiguously.) Gains, initial state, human parameters, model parameters,
+``T_s`` and the encoder resolution are inputs, so one compiled loop serves every run of
+the same structure.
 
 References
 ----------
@@ -61,7 +68,7 @@ from ..control.base import Controller, ControllerIO
 from ..model.numeric import NumericModel
 from ..paths.curves import Curve
 from ..paths.reference import JointPath
-from ._compile import CompiledFunction, compile_function
+from ._compile import CompiledLoop, compile_loop
 from .human import N_HUMAN_PARAMS
 from .motor import Motor
 from .sensors import Sensors
@@ -100,14 +107,16 @@ class Layout:
 
 
 def _curve_key(curve: Curve) -> str:
-    h = hashlib.sha256(curve.functions["P"].serialize().encode())
-    h.update(repr((curve.s0, curve.s1, curve.closed, curve.t_f)).encode())
-    return h.hexdigest()[:16]
+    if "key" not in curve._cache:
+        h = hashlib.sha256(curve.functions["P"].serialize().encode())
+        h.update(repr((curve.s0, curve.s1, curve.closed, curve.t_f)).encode())
+        curve._cache["key"] = h.hexdigest()[:16]
+    return curve._cache["key"]
 
 
 @dataclass
 class _Run:
-    """Raw outputs of one run: logs (n_samples x n_y) and why it stopped."""
+    """Raw outputs of one run: logs (n_y x n_samples) and why it stopped."""
 
     logs: np.ndarray
     n_valid: int
@@ -144,7 +153,7 @@ class Simulator:
     y: Layout = field(init=False, repr=False)
     step: ca.Function = field(init=False, repr=False)
     chunk_function: ca.Function = field(init=False, repr=False)
-    compiled: CompiledFunction | None = field(init=False, repr=False, default=None)
+    compiled: CompiledLoop | None = field(init=False, repr=False, default=None)
     build_time: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
@@ -155,7 +164,7 @@ class Simulator:
         self.step = self._build_step()
         self.chunk_function = self._build_chunk(self.chunk)
         if self.backend in ("auto", "compiled"):
-            self.compiled = compile_function(self.chunk_function)
+            self.compiled = compile_loop(self.step, self.y["dq"])
             if self.compiled is None:
                 msg = ("no working C compiler found: the simulation runs in CasADi's virtual "
                        "machine, about 10-20 times slower")  # fmt: skip
@@ -187,12 +196,14 @@ class Simulator:
                 s.add(name, k)
         y = Layout()
         for name, k in (("q", n), ("dq", n), ("q_meas", n), ("dq_meas", n), ("w_s", g),
-                        ("w_s_cmd", g), ("u", g), ("X", 2), ("X_d", 2), ("dX_d", 2),
-                        ("q_d", n), ("dq_d", n), ("F", 2), ("lam", g), ("residual", g),
-                        ("det_J", 1), ("path_error", 1), ("s_h", 1), ("s_r", 1),
+                        ("w_s_cmd", g), ("u", g), ("X", 2), ("F", 2), ("lam", g),
+                        ("residual", g), ("det_J", 1), ("path_error", 1), ("s_h", 1),
                         ("sat_speed", 1), ("sat_accel", 1), ("E", 3),
                         ("kinetic_energy", 1)):  # fmt: skip
             y.add(name, k)
+        if self.reference == "path":  # a time-indexed reference is an input: not logged
+            for name, k in (("X_d", 2), ("dX_d", 2), ("q_d", n), ("dq_d", n), ("s_r", 1)):
+                y.add(name, k)
         self.z, self.c, self.seq, self.y = z, c, s, y
 
     # -- the step --------------------------------------------------------------------
@@ -355,31 +366,15 @@ class Simulator:
             det_J = fns["jacobian_det"](q, p)
         else:
             det_J = ca.sqrt(fns["manipulability_sq"](q, p))
-        y = ca.vertcat(
-            q,
-            dq,
-            q_meas,
-            dq_meas,
-            w_s0,
-            w_cmd,
-            u,
-            X,
-            X_d,
-            dX_d,
-            q_d,
-            dq_d,
-            first["F"],
-            first["lam"],
-            A @ dq - S @ w_s0,
-            det_J,
-            path_error,
-            s_h,
-            s_r,
-            sat_speed,
-            ca.mmax(first["lim"]),
-            z["E"],
-            fns["kinetic_energy"](q, dq, p),
-        )
+        values = {
+            "q": q, "dq": dq, "q_meas": q_meas, "dq_meas": dq_meas, "w_s": w_s0,
+            "w_s_cmd": w_cmd, "u": u, "X": X, "F": first["F"], "lam": first["lam"],
+            "residual": A @ dq - S @ w_s0, "det_J": det_J, "path_error": path_error,
+            "s_h": s_h, "sat_speed": sat_speed, "sat_accel": ca.mmax(first["lim"]),
+            "E": z["E"], "kinetic_energy": fns["kinetic_energy"](q, dq, p),
+            "X_d": X_d, "dX_d": dX_d, "q_d": q_d, "dq_d": dq_d, "s_r": s_r,
+        }  # fmt: skip
+        y = ca.vertcat(*[values[name] for name in self.y.slices])
         assert z_next.numel() == self.z.size and y.numel() == self.y.size
         outs = [z_next, y]
         if hasattr(ca, "cse"):
@@ -416,6 +411,7 @@ class Simulator:
         *,
         max_joint_speed: float,
         progress: bool = False,
+        out: np.ndarray | None = None,
     ) -> _Run:
         """Run ``seq.shape[0]`` samples from ``z0``; stop early on divergence.
 
@@ -430,54 +426,62 @@ class Simulator:
         max_joint_speed : float
             Divergence bound on ``|dq|``, rad/s.
         progress : bool
-            Print a progress bar on stderr.
+            Print a progress bar on stderr (once the run has taken 0.3 s).
+        out : numpy.ndarray, optional
+            A C-contiguous ``(n_y, >= rows)`` buffer to log into (reused by batches that
+            keep decimated logs only); a fresh one by default.
         """
         t0 = time.perf_counter()
         n = seq.shape[0] if n is None else int(n)
         K = self.chunk
         n_chunks = -(-n // K)
-        pad = n_chunks * K - seq.shape[0]
-        if pad > 0:
-            seq = np.vstack([seq, np.repeat(seq[-1:], pad, axis=0)])
-        logs = np.empty((n_chunks * K, self.y.size))
+        if seq.shape[0] < n_chunks * K:
+            seq = np.vstack([seq, np.repeat(seq[-1:], n_chunks * K - seq.shape[0], axis=0)])
+        seq = np.ascontiguousarray(seq, dtype=float)
+        shape = (self.y.size, n_chunks * K)  # one row per logged signal
+        if out is not None and out.shape == shape and out.flags.c_contiguous:
+            logs = out
+        else:
+            logs = np.empty(shape)
         z = np.asarray(z0, dtype=float)
         c = np.ascontiguousarray(c, dtype=float)
         sl_dq = self.y["dq"]
-        diverged = None
         n_valid = n
-        for i in range(n_chunks):
-            block = np.ascontiguousarray(seq[i * K : (i + 1) * K])
-            if self.compiled is not None:
-                z_f, y = self.compiled(z, c, block, out={1: logs[i * K : (i + 1) * K]})
-                z = z_f.ravel()
-            else:
-                z_f, y = self.chunk_function(z, c, block.T)
-                z = np.array(z_f).ravel()
-                y = np.array(y).T
-                logs[i * K : (i + 1) * K] = y
-            if np.isfinite(y).all() and np.abs(y[:, sl_dq]).max() <= max_joint_speed:
-                flag = None
-            else:
-                bad = ~np.all(np.isfinite(y), axis=1)
-                fast = np.max(np.abs(np.nan_to_num(y[:, sl_dq], nan=0.0)), axis=1)
-                fast = fast > max_joint_speed
-                flag = bad | fast
-            if flag is not None:
-                j = int(np.flatnonzero(flag)[0])
-                if i * K + j < n:
-                    diverged = ("non-finite state" if bad[j]
-                                else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
-                    n_valid = i * K + j
+        shown = False
+        if self.compiled is not None and not progress:
+            z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed)
+        else:
+            for i in range(n_chunks):
+                lo, hi = i * K, min((i + 1) * K, n)
+                if self.compiled is not None:
+                    z, done = self.compiled.run(z, c, seq, logs, hi - lo, max_joint_speed,
+                                                start=lo)  # fmt: skip
+                    bad_at = lo + done if done < hi - lo else None
+                else:
+                    z_f, y = self.chunk_function(z, c, seq[lo : lo + K].T)
+                    z = np.array(z_f).ravel()
+                    logs[:, lo : lo + K] = np.array(y)
+                    y = logs[:, lo:hi]
+                    ok = np.isfinite(y).all(axis=0)
+                    ok &= np.abs(np.nan_to_num(y[sl_dq], nan=0.0)).max(axis=0) <= max_joint_speed
+                    bad_at = lo + int(np.argmin(ok)) if not ok.all() else None
+                if bad_at is not None:
+                    n_valid = bad_at
                     break
-            if progress:
-                done = min((i + 1) * K, n)
-                bar = "#" * int(30 * done / n)
-                print(f"\r  simulating [{bar:<30}] {100 * done / n:5.1f}%", end="",
-                      file=sys.stderr, flush=True)  # fmt: skip
-        if progress:
+                if progress and time.perf_counter() - t0 > 0.3:  # only for long runs
+                    shown = True
+                    bar = "#" * int(30 * hi / n)
+                    print(f"\r  simulating [{bar:<30}] {100 * hi / n:5.1f}%", end="",
+                          file=sys.stderr, flush=True)  # fmt: skip
+        if shown:
             print(file=sys.stderr)
+        diverged = None
+        if n_valid < n:
+            row = logs[:, n_valid]
+            diverged = ("non-finite state" if not np.isfinite(row).all()
+                        else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
         backend = "compiled" if self.compiled is not None else "vm"
-        return _Run(logs[:n], n_valid, diverged, time.perf_counter() - t0, backend)
+        return _Run(logs[:, :n], n_valid, diverged, time.perf_counter() - t0, backend)
 
 
 _CACHE: OrderedDict[tuple, Simulator] = OrderedDict()

@@ -53,14 +53,15 @@ from .motor import Motor
 from .result import ARRAY_FIELDS, SimulationResult, compute_metrics
 from .sensors import Sensors
 
-__all__ = ["simulate", "simulate_batch", "resolve_path", "Start", "prepare"]
+__all__ = ["simulate", "simulate_batch", "rollout_function", "resolve_path", "Start", "prepare"]
 
 Start = Literal["auto", "paper", "path"]
 
 _MODELS: dict[tuple, NumericModel] = {}
 _PATHS: OrderedDict[tuple, JointPath] = OrderedDict()
 _REFS: OrderedDict[tuple, np.ndarray] = OrderedDict()
-_PRESETS: OrderedDict[tuple, Curve] = OrderedDict()
+_PRESETS: OrderedDict[tuple, Any] = OrderedDict()
+_NEAREST: OrderedDict[tuple, float] = OrderedDict()
 _LOCK = threading.Lock()
 
 
@@ -83,6 +84,27 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
         f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a waypoint file or a Curve, "
         f"got {str(path)!r}"
     )
+
+
+def _default_motor() -> Motor:
+    return _cached(_PRESETS, ("motor",), Motor)
+
+
+def _nearest(curve: Curve, X: np.ndarray) -> float:
+    return _cached(
+        _NEAREST,
+        (_curve_key(curve), *np.asarray(X, dtype=float).tolist()),
+        lambda: curve.nearest(X),
+        size=256,
+    )
+
+
+def _ends(curve: Curve) -> tuple[np.ndarray, np.ndarray, float]:
+    """``P(s0)``, ``P(s1)`` and ``|dP/ds(s1)|``, cached on the curve."""
+    if "ends" not in curve._cache:
+        curve._cache["ends"] = (curve.P(curve.s0), curve.P(curve.s1),
+                                float(np.linalg.norm(curve.dP(curve.s1))))  # fmt: skip
+    return curve._cache["ends"]
 
 
 def _model(params: CobotParams | ChainParams | None) -> NumericModel:
@@ -147,6 +169,7 @@ class _Prepared:
     dq0: np.ndarray
     start_used: str
     settings: dict[str, Any]
+    gear: tuple[np.ndarray, np.ndarray]
 
 
 def prepare(
@@ -195,7 +218,7 @@ def prepare(
         raise ValueError(f"simulate supports the 2-link cobot (closed-form IK), got "
                          f"N = {model.n_links}")  # fmt: skip
     controller = get_controller(controller)
-    motor = Motor() if motor is None else motor
+    motor = _default_motor() if motor is None else motor
     sensors = Sensors.ideal() if sensors is None else sensors
     if not isinstance(motor, Motor):
         raise ValueError(f"motor must be a Motor, got {motor!r}")
@@ -218,7 +241,7 @@ def prepare(
     if q_hint is not None:
         q_init, start_used = q_hint, "given"
     else:
-        X_start = curve.P(curve.s0)
+        X_start = _ends(curve)[0]
         paper_ok = (curve.q0 is not None and np.linalg.norm(
             model.forward_kinematics(curve.q0) - X_start) <= 1e-3)  # fmt: skip
         if start == "paper" or (start == "auto" and paper_ok):
@@ -236,7 +259,7 @@ def prepare(
     if n_samples < 2:
         raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
     sim = get_simulator(model, controller, curve, motor, sensors, reference=reference,
-                        joint_path=jp, substeps=int(substeps), chunk=min(chunk, n_samples),
+                        joint_path=jp, substeps=int(substeps), chunk=chunk,
                         backend=backend)  # fmt: skip
 
     def make_ref() -> np.ndarray:
@@ -261,29 +284,20 @@ def prepare(
         "completion_tol": completion_tol, "start": start,
     }  # fmt: skip
     return _Prepared(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
-                     seq_ref, q_init, dq_init, start_used, settings)  # fmt: skip
+                     seq_ref, q_init, dq_init, start_used, settings,
+                     model.gear_matrix())  # fmt: skip
 
 
-def _run_one(
-    prep: _Prepared,
-    gains: Any,
-    human: str | Human,
-    q0: np.ndarray | None,
-    dq0: np.ndarray | None,
-    progress: bool,
-) -> SimulationResult:
+def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
+    """Numeric initial state, constants and per-sample inputs of one run."""
     sim, model = prep.sim, prep.model
     human = get_human(human)
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links)
     dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links)
-    A, S = model.gear_matrix()
-    w0 = np.linalg.solve(S, A @ dq_init)
-    xm, u0 = [], []
-    for k in range(model.n_gears):
-        x, u = prep.motor.steady_state(w0[k])
-        xm.append(x)
-        u0.append(u)
+    A, S = prep.gear
+    w0 = np.linalg.solve(S, A @ dq_init)  # Eq. (4): the gear fixes the initial motor speed
+    xm = np.concatenate([prep.motor.steady_state(w)[0] for w in w0])
     res = prep.sensors.resolution
     q_meas0 = q_init if res == 0 else res * np.floor(q_init / res + 0.5)
     xf = (
@@ -292,14 +306,14 @@ def _run_one(
         else np.zeros(0)
     )
     X0 = model.forward_kinematics(q_init)
-    s_h0 = prep.curve.nearest(X0)
+    s_h0 = _nearest(prep.curve, X0)
     s_r0 = (
-        prep.curve.nearest(model.forward_kinematics(q_meas0))
+        _nearest(prep.curve, X0 if res == 0 else model.forward_kinematics(q_meas0))
         if prep.settings["reference"] == "path"
         else prep.curve.s0
     )
-    z0 = sim.z.pack(q=q_init, dq=dq_init, xm=np.concatenate(xm), u=w0, q_prev=q_meas0,
-                    xf=xf, s_r=s_r0, s_h=s_h0)  # fmt: skip
+    z0 = sim.z.pack(q=q_init, dq=dq_init, xm=xm, u=w0, q_prev=q_meas0, xf=xf, s_r=s_r0,
+                    s_h=s_h0)  # fmt: skip
     Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
     c = sim.c.pack(p=model.p, gains=g_vec, human=human.vector(), T_s=prep.T_s,
                    resolution=res, Ad=Ad.ravel(order="F"), Bd=Bd, Cd=Cd,
@@ -308,18 +322,102 @@ def _run_one(
     if human.noise_std > 0:
         seq = seq.copy()
         seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
-    run = sim.run(z0, c, seq, prep.n_samples, max_joint_speed=prep.settings["max_joint_speed"],
-                  progress=progress)  # fmt: skip
-    return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0)
+    return z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0
 
 
-def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationResult:
+_BUFFERS = threading.local()
+
+
+def _buffer(sim: Simulator, rows: int) -> np.ndarray:
+    """A per-thread log buffer, reused by runs that keep decimated logs only."""
+    key = (id(sim), sim.y.size, rows)
+    if getattr(_BUFFERS, "key", None) != key:
+        _BUFFERS.key, _BUFFERS.buf = key, np.empty((sim.y.size, rows))
+    return _BUFFERS.buf
+
+
+def _check_log_every(log_every: Any) -> int:
+    if isinstance(log_every, bool) or not float(log_every).is_integer() or log_every < 1:
+        raise ValueError(f"log_every must be a positive integer, got {log_every!r}")
+    return int(log_every)
+
+
+def _run_one(
+    prep: _Prepared,
+    gains: Any,
+    human: str | Human,
+    q0: Any,
+    dq0: Any,
+    progress: bool,
+    log_every: int = 1,
+) -> SimulationResult:
+    z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0)
+    out = _buffer(prep.sim, seq.shape[0]) if log_every > 1 else None
+    run = prep.sim.run(z0, c, seq, prep.n_samples,
+                       max_joint_speed=prep.settings["max_joint_speed"],
+                       progress=progress, out=out)  # fmt: skip
+    return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
+
+
+def rollout_function(
+    path: str | os.PathLike[str] | Curve = "circle",
+    controller: str | Controller = "hold-ratio",
+    human: str | Human = "leader",
+    *,
+    q0: Any = None,
+    dq0: Any = None,
+    **settings: Any,
+) -> tuple[Any, dict[str, slice]]:
+    """The whole run as a differentiable CasADi Function of the controller gains.
+
+    Parameters
+    ----------
+    path, controller, human, q0, dq0, **settings
+        As in :func:`simulate` (everything but the gains is fixed).
+
+    Returns
+    -------
+    f : casadi.Function
+        ``f(gains) -> (y, z_final)``; ``y`` is ``(n_y, n_samples)`` with one row per
+        logged signal, at the rows given by ``rows``. Derivatives by CasADi's
+        algorithmic differentiation (``casadi.jacobian``, ``gradient``, ``forward``,
+        ``reverse``), evaluated in CasADi's virtual machine. The motor limits, the
+        encoder rounding and ``fmin``/``fmax`` make the rollout piecewise smooth.
+    rows : dict of str to slice
+        Rows of ``y``: ``q, dq, q_meas, dq_meas, w_s, w_s_cmd, u, X, X_d, dX_d, q_d,
+        dq_d, F, lam, residual, det_J, path_error, s_h, s_r, sat_speed, sat_accel, E,
+        kinetic_energy``.
+    """
+    import casadi as ca
+
+    settings.pop("progress", None)
+    settings.pop("backend", None)
+    prep = prepare(path, controller, backend="vm", **settings)
+    sim = prep.sim
+    z0, c, seq, *_ = _inputs(prep, None, human, q0, dq0)
+    n = prep.n_samples
+    g = ca.MX.sym("gains", len(prep.controller.gain_names))
+    sl = sim.c["gains"]
+    c_sym = ca.vertcat(ca.DM(c[: sl.start]), g, ca.DM(c[sl.stop :]))
+    z_f, y = sim.rollout_function(n)(ca.DM(z0), c_sym, ca.DM(seq[:n].T))
+    f = ca.Function("rollout", [g], [y, z_f], ["gains"], ["y", "z_final"])
+    return f, dict(sim.y.slices)
+
+
+def _make_result(
+    prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
+) -> SimulationResult:
     sim = prep.sim
     n = run.n_valid
-    L = run.logs[:n]
+    L = run.logs[:, :n]
     y = sim.y
     t = np.arange(n) * prep.T_s
-    col = {k: L[:, y[k]] for k in y.slices}  # views of the run's private log buffer
+    col = {k: L[y[k]].T for k in y.slices}  # views of the run's private log buffer
+    if "q_d" not in col:  # time-indexed: the reference is the (shared, read-only) input
+        ref = prep.seq_ref[:n]
+        sq = sim.seq
+        col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
+        col["s_r"] = np.full((n, 1), prep.curve.s0)
     arrays = {
         "t": t, "q": col["q"], "dq": col["dq"], "q_meas": col["q_meas"],
         "dq_meas": col["dq_meas"], "w_s": col["w_s"], "w_s_cmd": col["w_s_cmd"],
@@ -333,8 +431,7 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationRe
     }  # fmt: skip
     assert set(arrays) == set(ARRAY_FIELDS)
     curve = prep.curve
-    end = curve.P(curve.s1)
-    speed_end = float(np.linalg.norm(curve.dP(curve.s1)))
+    start, end, speed_end = _ends(curve)
     tol = prep.settings["completion_tol"]
     metrics = compute_metrics(
         arrays,
@@ -372,6 +469,8 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationRe
     else:
         status, t_div, message = "completed", None, ""
     metrics["status"] = status
+    if log_every > 1:  # metrics above used every sample; keep every log_every-th one
+        arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
     metadata = {
         "path": curve.name,
         "controller": prep.controller.name,
@@ -385,10 +484,10 @@ def _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0) -> SimulationRe
         "q0": np.asarray(q_init).tolist(),
         "dq0": np.asarray(dq_init).tolist(),
         "start_used": prep.start_used,
-        "start_mismatch_m": float(np.linalg.norm(prep.model.forward_kinematics(q_init)
-                                                 - curve.P(curve.s0))),
+        "start_mismatch_m": float(np.linalg.norm(X0 - start)),
         "progress_start": s_h0,
         "backend": run.backend,
+        "log_every": log_every,
         "wall_time_s": run.wall_time,
         "build_time_s": prep.sim.build_time,
         **prep.settings,
@@ -419,6 +518,7 @@ def simulate(
     completion_tol: float = 5e-3,
     backend: Backend = "auto",
     progress: bool = False,
+    log_every: int = 1,
 ) -> SimulationResult:
     """Simulate the sampled-data human-cobot system for one run.
 
@@ -465,6 +565,10 @@ def simulate(
         Compiled C (default when a compiler exists) or CasADi's virtual machine.
     progress : bool
         Show a progress bar on stderr.
+    log_every : int
+        Keep every ``log_every``-th sample in the result's arrays (1: all). The figures
+        of merit and the status always use every sample; decimation only saves memory
+        (a 30 s run at 1 kHz logs about 8 MB).
 
     Returns
     -------
@@ -488,7 +592,8 @@ def simulate(
                    reference=reference, elbow=elbow, through_boundary=through_boundary,
                    max_joint_speed=max_joint_speed, completion_tol=completion_tol,
                    backend=backend)  # fmt: skip
-    return _run_one(prep, gains, human, None, None, progress)
+    log_every = _check_log_every(log_every)
+    return _run_one(prep, gains, human, None, None, progress, log_every)
 
 
 def simulate_batch(
@@ -500,6 +605,7 @@ def simulate_batch(
     q0s: Sequence[Any] | np.ndarray | None = None,
     n_runs: int | None = None,
     workers: int | None = None,
+    log_every: int = 1,
     **settings: Any,
 ) -> list[SimulationResult]:
     """Simulate many runs of one structure, in parallel threads.
@@ -522,6 +628,10 @@ def simulate_batch(
         Number of runs when no per-run sequence fixes it.
     workers : int, optional
         Threads (default: the number of CPUs). The compiled loop releases the GIL.
+    log_every : int
+        Keep every ``log_every``-th sample in each result (see :func:`simulate`); with
+        ``log_every > 1`` each thread logs into one reused buffer, which saves the page
+        faults of a fresh 8 MB buffer per run.
     **settings
         Shared keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...).
 
@@ -530,6 +640,7 @@ def simulate_batch(
     list of SimulationResult
     """
     settings.pop("progress", None)
+    log_every = _check_log_every(log_every)
     prep = prepare(path, controller, **settings)
     lengths = {name: len(v) for name, v in (("humans", humans), ("gains", gains),
                ("q0s", q0s)) if v is not None and not isinstance(v, (str, Human))}  # fmt: skip
@@ -541,10 +652,11 @@ def simulate_batch(
     hs = [humans] * n if isinstance(humans, (str, Human)) else list(humans)
     gs = [None] * n if gains is None else list(gains)
     qs = [None] * n if q0s is None else list(q0s)
-    workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
+    workers = (os.cpu_count() or 1) if workers is None else max(1, int(workers))
     if prep.sim.compiled is None or workers == 1 or n == 1:
-        return [_run_one(prep, g, h, q, None, False) for g, h, q in zip(gs, hs, qs, strict=True)]
+        return [_run_one(prep, g, h, q, None, False, log_every)
+                for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
     with ThreadPoolExecutor(max_workers=workers) as ex:
-        futures = [ex.submit(_run_one, prep, g, h, q, None, False)
+        futures = [ex.submit(_run_one, prep, g, h, q, None, False, log_every)
                    for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
         return [f.result() for f in futures]
