@@ -153,3 +153,21 @@ def test_omega_is_paper_normalisation(model):
 def test_bad_settings_raise(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_velocity_ratio_as_printed_is_eq10_first_row(model):
+    """form="as-printed": w_s = alpha dq - g [Omega (K1 e_p + K2 e_v)]_1, Eq. 10 literally
+    (the printed A's first row gives Eq. 4's alpha dq; the correction enters unscaled)."""
+    ctrl = VelocityRatioController(form="as-printed", use_omega=False)
+    q = np.array([[0.2, 1.0]])
+    dq = np.array([[0.5, 0.5]])
+    base = dict(q=q, dq=dq, w_s=np.zeros((1, 1)), dq_d=dq, X_d=np.zeros((1, 2)),
+                dX_d=np.zeros((1, 2)), t=np.zeros((1, 1)))  # fmt: skip
+    w0 = evaluate(ctrl, model, {**base, "q_d": q})[0, 0]
+    w1 = evaluate(ctrl, model, {**base, "q_d": q + [0.1, 0.0]})[0, 0]
+    w2 = evaluate(ctrl, model, {**base, "q_d": q + [0.0, 0.1]})[0, 0]
+    gate = 0.5 / (0.5 + ctrl.v_on**2)
+    A, S = model.gear_matrix()
+    assert w0 == pytest.approx((dq @ (A / S[0, 0]).T).item(), rel=1e-12)
+    assert w1 - w0 == pytest.approx(-gate * ctrl.gains[0] * 0.1, rel=1e-9)
+    assert w2 == pytest.approx(w0, abs=1e-15)  # the second row has no actuator
