@@ -26,7 +26,17 @@ from ..simulation.human import get_human
 from ..simulation.result import SimulationResult
 from .setup import EXPERIMENTS, ControllerSpec, reproduction_controllers, sensing_preset
 
-__all__ = ["Reproduction", "reproduce", "write_reproduction", "JSON_FIELDS"]
+__all__ = [
+    "Reproduction", "reproduce", "write_reproduction", "JSON_FIELDS",
+    "COMPLETION_MAX_PATH_ERROR_MM",
+]  # fmt: skip
+
+#: A run completes the task only if it reached the end *and* its distance to the path
+#: stayed within this bound, mm (half the ellipse's 40 mm semi-minor axis, a quarter of
+#: the circle's radius). The leader pulls the end effector toward X_d(t) whatever the
+#: controller does, so reaching the end point alone says little: without this bound a
+#: run that left the path by 580 mm counted as completed.
+COMPLETION_MAX_PATH_ERROR_MM = 20.0
 
 #: Metrics copied into the JSON summary for every (experiment, controller).
 JSON_FIELDS = (
@@ -68,9 +78,16 @@ class Reproduction:
     elapsed : float
         Wall time, s.
     fast : bool
-        Shortened runs: ``completed`` then means the end effector is within the
+        Shortened runs: ``reached_end`` then means the end effector is within the
         completion tolerance (5 mm) of the reference point at the end of the shortened
         run, without divergence (the full path cannot be finished in 12 s).
+
+    Notes
+    -----
+    In the summary, ``reached_end`` is the simulation's ``completed`` metric (end of the
+    path reached within 5 mm), or the shortened-run check above, and ``completed`` is
+    ``reached_end`` with the maximum path error within
+    :data:`COMPLETION_MAX_PATH_ERROR_MM`: the task, not only its end point.
     """
 
     results: dict[str, dict[str, SimulationResult]]
@@ -95,12 +112,13 @@ class Reproduction:
             specs = {s.label: s for s in self.specs[exp]}
             for label, r in runs.items():
                 entry = {k: _plain(r.metrics.get(k)) for k in JSON_FIELDS}
-                if self.fast:
-                    entry["completed"] = _reached_run_end(r)
+                reached = _reached_run_end(r) if self.fast else bool(entry["completed"])
+                entry["reached_end"] = reached
+                entry["completed"] = _task_completed(reached, r.metrics)
                 entry["completion_basis"] = (
                     f"end of the shortened run ({self.t_f[exp]:.1f} s)" if self.fast
                     else "end of the path"
-                )  # fmt: skip
+                ) + f", path error <= {COMPLETION_MAX_PATH_ERROR_MM:g} mm throughout"
                 entry["status"] = r.status
                 entry["message"] = r.message
                 spec = specs[label]
@@ -116,6 +134,12 @@ def _reached_run_end(r: SimulationResult, tol_m: float = 5e-3) -> bool:
     if r.status == "diverged" or r.t.size == 0:
         return False
     return bool(np.linalg.norm(r.X[-1] - r.X_d[-1]) <= tol_m)
+
+
+def _task_completed(reached_end: bool, metrics: dict[str, Any]) -> bool:
+    """Reached the end and stayed within COMPLETION_MAX_PATH_ERROR_MM of the path."""
+    err = metrics.get("max_path_error_mm", np.inf)
+    return bool(reached_end and np.isfinite(err) and err <= COMPLETION_MAX_PATH_ERROR_MM)
 
 
 def _plain(v: Any) -> Any:
@@ -152,7 +176,8 @@ def _robustness_rows(
                                       **settings)  # fmt: skip
                 rms = np.array([r.metrics.get("rms_path_error_mm", np.nan) for r in runs])
                 peak = np.array([r.metrics.get("peak_motor_speed_rad_s", np.nan) for r in runs])
-                done = np.array([bool(r.metrics.get("completed", False)) for r in runs])
+                done = np.array([_task_completed(bool(r.metrics.get("completed", False)),
+                                                 r.metrics) for r in runs])  # fmt: skip
                 rows.append({
                     "experiment": experiment, "controller": spec.label,
                     "encoder_counts_per_rev": cpr, "human": hname, "reference": reference,
@@ -245,20 +270,101 @@ def _fmt(v: Any, nd: int = 2) -> str:
     return str(v)
 
 
+def _verdict(ok: bool) -> str:
+    return "reproduces" if ok else "does not reproduce"
+
+
 def _findings(rep: Reproduction) -> list[str]:
-    """Statements computed from the results: what reproduces and what does not."""
+    """Verdicts on the paper's claims and the issue's thresholds, then the numbers."""
     s = rep.summary()
+    limit = 100.0
+    for runs in rep.results.values():
+        for r in runs.values():
+            limit = float(r.metadata.get("motor", {}).get("speed_limit", limit))
+            break
+        break
+    basis = " (shortened runs: 'completed' judged at the end of the run)" if rep.fast else ""
     lines = []
+    c, e = s.get("circle", {}), s.get("ellipse", {})
+
+    def peak(entry: dict[str, Any]) -> str:
+        return f"{_fmt(entry['peak_motor_speed_rad_s'])} rad/s"
+
+    def rms(entry: dict[str, Any]) -> str:
+        return f"{_fmt(entry['rms_path_error_mm'])} mm"
+
+    if c:
+        missed = [k for k, v in c.items() if not v["completed"]]
+        lines.append(
+            f"- Every controller completes the circle{basis}: "
+            + ("yes." if not missed else "no; not completed: " + ", ".join(
+                f"{k} (status {c[k]['status']}, RMS {rms(c[k])}, max "
+                f"{_fmt(c[k]['max_path_error_mm'])} mm)" for k in missed) + ".")
+        )  # fmt: skip
+        if "velocity-ratio" in c:
+            v = c["velocity-ratio"]
+            ok = v["completed"] and v["rms_path_error_mm"] <= 5.0
+            lines.append(f"- Circle, velocity-ratio completes with RMS path error <= 5 mm: "
+                         f"{_verdict(ok)} (completed {_fmt(v['completed'])}, RMS {rms(v)}).")
+        if "velocity-ratio" in c and "classical" in c:
+            v, k = c["velocity-ratio"], c["classical"]
+            ratio = k["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)
+            lines.append(
+                f"- Circle, the paper's two controllers' motor commands of the same magnitude "
+                f"(Fig. 7; within a factor 2): {_verdict(0.5 <= ratio <= 2.0)}: classical "
+                f"(Eqs. 2-3 as printed) peaks at {peak(k)} ({k['status']}), velocity-ratio "
+                f"at {peak(v)}."
+            )
+            if "cartesian" in c:
+                b = c["cartesian"]
+                rb = b["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)
+                lines.append(
+                    f"  With the well-posed Cartesian baseline (J^-1) instead: "
+                    f"{'same magnitude' if 0.5 <= rb <= 2.0 else 'not the same magnitude'} "
+                    f"({peak(b)}, completed {_fmt(b['completed'])})."
+                )
+    if e:
+        if "velocity-ratio" in e:
+            v = e["velocity-ratio"]
+            ok = (v["completed"] and v["rms_path_error_mm"] <= 10.0
+                  and v["peak_motor_speed_rad_s"] <= 0.1 * limit)  # fmt: skip
+            lines.append(
+                f"- Ellipse, velocity-ratio completes with RMS path error <= 10 mm and peak "
+                f"motor speed well inside the {limit:g} rad/s limit (<= 10%): {_verdict(ok)} "
+                f"(completed {_fmt(v['completed'])}, RMS {rms(v)}, peak {peak(v)})."
+            )
+        if "classical" in e:
+            k = e["classical"]
+            on_circle = c.get("classical", {}).get("completed")
+            lines.append(
+                f"- Ellipse, the classical controller does not achieve the task: "
+                f"{_verdict(not k['completed'])} (completed {_fmt(k['completed'])}, "
+                f"{k['status']}, RMS {rms(k)}, peak {peak(k)})"
+                + ("; but Eqs. 2-3 as printed fail on the singularity-free circle too, so "
+                   "this is no evidence about the singularity." if on_circle is False
+                   else ".")
+            )  # fmt: skip
+        if "cartesian" in e:
+            b = e["cartesian"]
+            bc = c.get("cartesian")
+            lines.append(
+                f"- Ellipse, the well-posed Cartesian baseline through J^-1 at the singular "
+                f"pose: completed {_fmt(b['completed'])}, {b['status']}, peak motor speed "
+                f"{peak(b)}" + (f" ({peak(bc)} on the circle)" if bc else "")
+                + (f" vs velocity-ratio {peak(e['velocity-ratio'])}"
+                   if "velocity-ratio" in e else "") + "."
+            )  # fmt: skip
+    lines.append("\nPer controller:\n")
     for exp, runs in s.items():
         for label in ("velocity-ratio", "classical", "cartesian"):
             if label in runs:
-                e = runs[label]
+                en = runs[label]
                 lines.append(
-                    f"- {exp}, {label}: status {e['status']}, reached the end "
-                    f"{_fmt(e['completed'])}, "
-                    f"RMS path error {_fmt(e['rms_path_error_mm'])} mm (max "
-                    f"{_fmt(e['max_path_error_mm'])}), peak motor speed "
-                    f"{_fmt(e['peak_motor_speed_rad_s'])} rad/s."
+                    f"- {exp}, {label}: status {en['status']}, completed "
+                    f"{_fmt(en['completed'])} (end reached {_fmt(en['reached_end'])}), "
+                    f"RMS path error {_fmt(en['rms_path_error_mm'])} mm (max "
+                    f"{_fmt(en['max_path_error_mm'])}), peak motor speed "
+                    f"{_fmt(en['peak_motor_speed_rad_s'])} rad/s."
                 )
     return lines
 

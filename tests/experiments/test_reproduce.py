@@ -117,3 +117,53 @@ def test_robustness_rows_small():
     for row in rows:
         assert row["encoder_counts_per_rev"] == 2000 and row["reference"] == "path"
         assert 0.0 <= row["completion_rate"] <= 1.0
+
+
+@pytest.fixture(scope="module")
+def full_ellipse():
+    return reproduce(["ellipse"], robustness=False).summary()["ellipse"]
+
+
+def test_completed_means_the_path_was_followed_not_only_its_end_reached(full_ellipse):
+    """The leader drags the end effector to X_d(t_f) whatever the controller does, so
+    reaching the end point alone would call a 580 mm excursion "completed" (the paper's
+    ellipse claim is that the classical controller does *not* achieve the task)."""
+    from cobot_design.experiments.reproduce import COMPLETION_MAX_PATH_ERROR_MM
+
+    e = full_ellipse["classical-paper-gains"]
+    assert e["reached_end"] and e["max_path_error_mm"] > 100.0
+    assert not e["completed"]
+    for label, entry in full_ellipse.items():
+        on_path = entry["max_path_error_mm"] <= COMPLETION_MAX_PATH_ERROR_MM
+        assert entry["completed"] == (entry["reached_end"] and on_path), label
+    assert full_ellipse["velocity-ratio"]["completed"]
+
+
+def test_findings_give_verdicts_on_the_papers_claims(rep, summary):
+    """The Findings section says, with numbers, which claims reproduce and which do not."""
+    from cobot_design.experiments.reproduce import report_markdown
+
+    text = report_markdown(rep)
+    findings = text.split("## Findings")[1].split("\n## ")[0]
+    c = summary["circle"]
+    # Eqs. 2-3 as printed saturate on the circle: Fig. 7's "same magnitude" fails
+    assert "Fig. 7" in findings and "does not reproduce" in findings
+    assert f"{c['classical']['peak_motor_speed_rad_s']:.2f} rad/s" in findings
+    # the issue's thresholds for the velocity-ratio controller, each with a verdict
+    assert "RMS path error <= 5 mm" in findings and "RMS path error <= 10 mm" in findings
+    # every controller that did not complete the circle is named
+    for label, e in c.items():
+        if not e["completed"]:
+            assert label in findings.split("Every controller completes the circle")[1]
+
+
+def test_path_figure_legend_does_not_call_a_run_completed(rep):
+    """The simulation's status "completed" means "ran within the motor limits", not that
+    the task was done (the as-printed law ran 'completed' 18 mm RMS off the circle)."""
+    from cobot_design.experiments.figures import STATUS_WORDS, plot_paths
+
+    fig = plot_paths(rep.results["circle"])
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert not any("(completed)" in t for t in labels)
+    r = rep.results["circle"]["velocity-ratio"]
+    assert f"velocity-ratio ({STATUS_WORDS[r.status]})" in labels
