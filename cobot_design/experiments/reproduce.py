@@ -116,7 +116,8 @@ class Reproduction:
                 entry["reached_end"] = reached
                 entry["completed"] = _task_completed(reached, r.metrics)
                 entry["completion_basis"] = (
-                    f"end of the shortened run ({self.t_f[exp]:.1f} s)" if self.fast
+                    f"end of the shortened run ({self.t_f[exp]:.1f} s)"
+                    if self.fast
                     else "end of the path"
                 ) + f", path error <= {COMPLETION_MAX_PATH_ERROR_MM:g} mm throughout"
                 entry["status"] = r.status
@@ -251,11 +252,11 @@ def reproduce(
             (r,) = simulate_batch(exp, spec.controller, "leader", gains=[spec.gains], **settings)
             results[exp][spec.label] = r
             say(
-                f"[{exp} {i}/{len(specs)}] {spec.label}: {r.status}, RMS "
+                f"[{exp} {i}/{len(specs)}] {spec.label}: simulation status {r.status}, RMS "
                 f"{r.metrics.get('rms_path_error_mm', float('nan')):.2f} mm, peak w_s "
                 f"{r.metrics.get('peak_motor_speed_rad_s', float('nan')):.1f} rad/s"
             )
-        t_fs[exp] = float(next(iter(results[exp].values())).t[-1])
+        t_fs[exp] = float(get_experiment(exp).t_f if t_f is None else t_f)
         if robustness:
             rows += _robustness_rows(exp, specs, sensing, t_f, 3 if fast else seeds,
                                      encoders, humans, say)  # fmt: skip
@@ -304,8 +305,10 @@ def _findings(rep: Reproduction) -> list[str]:
         if "velocity-ratio" in c:
             v = c["velocity-ratio"]
             ok = v["completed"] and v["rms_path_error_mm"] <= 5.0
-            lines.append(f"- Circle, velocity-ratio completes with RMS path error <= 5 mm: "
-                         f"{_verdict(ok)} (completed {_fmt(v['completed'])}, RMS {rms(v)}).")
+            lines.append(
+                f"- Circle, velocity-ratio completes with RMS path error <= 5 mm: "
+                f"{_verdict(ok)} (completed {_fmt(v['completed'])}, RMS {rms(v)})."
+            )
         if "velocity-ratio" in c and "classical" in c:
             v, k = c["velocity-ratio"], c["classical"]
             ratio = k["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)

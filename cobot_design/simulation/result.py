@@ -250,10 +250,12 @@ def compute_metrics(
     Returns
     -------
     dict
+        Over the samples up to completion (the whole run if it does not complete):
         ``rms_path_error_mm, max_path_error_mm`` (distance to the path),
         ``progress`` (fraction of the path's parameter range covered),
         ``completed`` (the end effector came within ``tol_m`` of the path's end with its
-        progress within ``tol_s`` of ``s1``), ``peak_motor_speed_rad_s``,
+        progress within ``tol_s`` of ``s1``), ``completion_time_s`` (when, s, or None),
+        ``peak_motor_speed_rad_s``,
         ``rms_motor_speed_rad_s``, ``peak_motor_command_rad_s``,
         ``max_gear_residual`` (m/s), ``min_abs_det_J`` (m^2), ``human_energy_J``,
         ``motor_energy_J``, ``friction_energy_J``, ``speed_saturated_fraction``,
@@ -269,12 +271,23 @@ def compute_metrics(
     dx, dy = X[:, 0] - end_point[0], X[:, 1] - end_point[1]
     near_end = dx * dx + dy * dy <= tol_m * tol_m
     reached = prog >= s_end - tol_s
+    done = np.flatnonzero(near_end & reached)
+    completion_time = None
+    if done.size:
+        # The task ends when the path's end is reached: a human who keeps pushing past
+        # it (a path-indexed run given slack) is no longer doing the task, so every
+        # figure of merit covers the samples up to completion only.
+        k = int(done[0]) + 1
+        completion_time = float(arrays["t"][k - 1] - arrays["t"][0])
+        arrays = {name: a[:k] for name, a in arrays.items()}
+        e, w, prog, n = arrays["path_error"], arrays["w_s"], arrays["progress"], k
     energy = arrays["energy"][-1]
     return {
         "rms_path_error_mm": float(1e3 * np.sqrt(np.sum(e * e) / n)),
         "max_path_error_mm": float(1e3 * np.max(e)),
         "progress": float((np.max(prog) - s_start) / s_span),
-        "completed": bool(np.any(near_end & reached)),
+        "completed": bool(done.size),
+        "completion_time_s": completion_time,
         "peak_motor_speed_rad_s": float(np.max(np.abs(w))),
         "rms_motor_speed_rad_s": float(np.sqrt(np.sum(np.square(w)) / w.size)),
         "peak_motor_command_rad_s": float(np.max(np.abs(arrays["w_s_cmd"]))),
