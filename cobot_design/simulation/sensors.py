@@ -64,6 +64,7 @@ class Sensors:
     velocity: Literal["ideal", "difference"] = "ideal"
     filter: Any = None
     _fsys: Any = field(default=None, init=False, repr=False, compare=False)
+    _zoh: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.counts_per_rev is not None:
@@ -120,16 +121,23 @@ class Sensors:
         return 0 if sys is None else sys.nstates
 
     def discrete_filter(self, T_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Zero-order-hold discretisation ``(A_d, B_d, C_d)`` of the filter at ``T_s``."""
+        """Zero-order-hold discretisation ``(A_d, B_d, C_d)`` of the filter at ``T_s``.
+
+        Computed once per ``T_s`` (a matrix exponential costs milliseconds, more than a
+        short run) and returned as fresh copies.
+        """
         sys = self.filter_system()
         if sys is None:
             return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))
-        if np.any(np.abs(np.asarray(sys.D)) > 0):
-            raise ValueError("velocity filter must be strictly proper")
-        d = control.c2d(sys, T_s, method="zoh")
-        return (np.atleast_2d(np.asarray(d.A, dtype=float)),
-                np.asarray(d.B, dtype=float).reshape(-1, 1),
-                np.asarray(d.C, dtype=float).reshape(1, -1))  # fmt: skip
+        key = float(T_s)
+        if key not in self._zoh:
+            if np.any(np.abs(np.asarray(sys.D)) > 0):
+                raise ValueError("velocity filter must be strictly proper")
+            d = control.c2d(sys, key, method="zoh")
+            self._zoh[key] = (np.atleast_2d(np.asarray(d.A, dtype=float)),
+                              np.asarray(d.B, dtype=float).reshape(-1, 1),
+                              np.asarray(d.C, dtype=float).reshape(1, -1))  # fmt: skip
+        return tuple(m.copy() for m in self._zoh[key])  # type: ignore[return-value]
 
     def filter_steady_state(self, T_s: float, v: float) -> np.ndarray:
         """Filter state whose output is the constant velocity ``v`` (rad/s)."""

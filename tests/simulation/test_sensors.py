@@ -99,3 +99,14 @@ def test_encoder_in_the_loop():
                        atol=1e-12)
     # the same physical run: sensing does not act on the plant under hold-ratio
     assert np.array_equal(raw.q, r.q)
+
+
+def test_discrete_filter_is_computed_once_per_period_and_returned_as_copies():
+    s = Sensors.encoder(16384, 30.0)
+    Ad, Bd, Cd = s.discrete_filter(1e-3)
+    Ad[:] = 0.0  # mutating a result does not reach the cache
+    Ad2, Bd2, Cd2 = s.discrete_filter(1e-3)
+    np.testing.assert_allclose(Ad2, [[np.exp(-2 * np.pi * 30.0 * 1e-3)]], rtol=1e-14)
+    assert list(s._zoh) == [1e-3]
+    assert s.discrete_filter(2e-3)[0][0, 0] < Ad2[0, 0] and len(s._zoh) == 2
+    assert s == Sensors.encoder(16384, 30.0)  # the cache is not part of the value
