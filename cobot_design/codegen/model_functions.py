@@ -17,6 +17,19 @@ The constrained dynamics solve the index-reduced form of Eq. (1) of [1]_ (see
 by eliminating ``ddq``: ``(A M^-1 A^T) lambda = S dw_s - A M^-1 h``,
 ``ddq = M^-1 (h + A^T lambda)`` with ``h = J^T F - C dq - B dq``.
 
+Trigonometry of joint-angle sums (the absolute link angles ``q1 + q2 + ...`` of the
+derivation) is evaluated by angle addition from the sines and cosines of the joint
+angles, each computed once:
+
+.. math::
+
+    \sin(\alpha + q_j) = \sin\alpha \cos q_j + \cos\alpha \sin q_j, \qquad
+    \cos(\alpha + q_j) = \cos\alpha \cos q_j - \sin\alpha \sin q_j,
+
+so the N = 2 model costs two sine-cosine pairs instead of three (the simulator calls it
+at every RK4 stage). The SymPy expressions keep their readable form; the two
+evaluations agree to a few units in the last place.
+
 References
 ----------
 .. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
@@ -29,6 +42,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
+import sympy as sp
 
 from ..symbolic.derive import SymbolicModel, derive
 from .sympy_to_casadi import sympy_to_casadi
@@ -75,6 +89,43 @@ class ModelFunctions:
         return self.functions[name]
 
 
+def _joint_trig(
+    exprs: Sequence[sp.Basic], q_syms: Sequence[sp.Symbol], q: ca.SX
+) -> tuple[dict[sp.Basic, sp.Symbol], dict[sp.Symbol, ca.SX]]:
+    """Placeholders for ``sin``/``cos`` of unit sums of joint angles, by angle addition.
+
+    Returns the SymPy replacement (``sin(q1 + q2) -> _sin_0_1``...) and the CasADi
+    value of every placeholder, built from ``sin q_j, cos q_j`` (one node each) and the
+    shorter sums: ``(i, ..., k, j)`` from ``(i, ..., k)`` and ``j``.
+    """
+    index = {s: i for i, s in enumerate(q_syms)}
+    pairs: dict[tuple[int, ...], tuple[ca.SX, ca.SX]] = {}
+
+    def pair(key: tuple[int, ...]) -> tuple[ca.SX, ca.SX]:
+        if key not in pairs:
+            if len(key) == 1:
+                pairs[key] = (ca.sin(q[key[0]]), ca.cos(q[key[0]]))
+            else:
+                (s_a, c_a), (s_j, c_j) = pair(key[:-1]), pair(key[-1:])
+                pairs[key] = (s_a * c_j + c_a * s_j, c_a * c_j - s_a * s_j)
+        return pairs[key]
+
+    replace: dict[sp.Basic, sp.Symbol] = {}
+    values: dict[sp.Symbol, ca.SX] = {}
+    for expr in exprs:
+        for atom in expr.atoms(sp.sin, sp.cos):
+            terms = sp.Add.make_args(atom.args[0])
+            if atom in replace or not all(t in index for t in terms):
+                continue
+            key = tuple(sorted(index[t] for t in terms))
+            if len(set(key)) != len(key):
+                continue
+            sym = sp.Dummy(f"{atom.func.__name__}_{'_'.join(map(str, key))}")
+            replace[atom] = sym
+            values[sym] = pair(key)[0 if atom.func is sp.sin else 1]
+    return replace, values
+
+
 def build_model_functions(model: SymbolicModel) -> ModelFunctions:
     """Translate a :class:`~cobot_design.SymbolicModel` into CasADi Functions.
 
@@ -102,8 +153,15 @@ def build_model_functions(model: SymbolicModel) -> ModelFunctions:
     if g:
         mapping.update({s: w_s[i] for i, s in enumerate(model.w_s)})
 
+    exprs = [model.M, model.C, model.X, model.J, model.kinetic_energy,
+             model.manipulability_sq]  # fmt: skip
+    if model.det_J is not None:
+        exprs.append(model.det_J)
+    trig, trig_values = _joint_trig(exprs, list(model.q), q)
+    mapping.update(trig_values)
+
     def tr(expr):
-        return sympy_to_casadi(expr, mapping)
+        return sympy_to_casadi(expr.xreplace(trig), mapping)
 
     M = tr(model.M)
     C = tr(model.C)

@@ -36,3 +36,14 @@ def test_bind_parameters_errors():
     x = ca.SX.sym("x")
     with pytest.raises(ValueError, match="function 'f' has no parameter input 'p'"):
         bind_parameters(ca.Function("f", [x], [x]), [1.0])
+
+
+
+@pytest.mark.parametrize("n_links", [2, 3])
+def test_link_angle_trigonometry_by_angle_addition(n_links):
+    # one sine and one cosine per joint angle in every Function, the sums q1 + q2 + ...
+    # by angle addition (the values are checked against SymPy in tests/model and
+    # tests/codegen/test_c_export.py)
+    for name, f in model_functions_for(n_links).functions.items():
+        ops = [f.instruction_id(i) for i in range(f.n_instructions())]
+        assert ops.count(ca.OP_SIN) <= n_links and ops.count(ca.OP_COS) <= n_links, name
