@@ -237,12 +237,18 @@ class Simulator:
         else:
             loops = 0.0
             u = ca.fmin(ca.fmax(s, curve.s0), curve.s1)
-        grid = [jp.s_grid.tolist()]
-        q_tab = ca.interpolant("q_d_table", "linear", grid, jp.q_grid.ravel().tolist())
-        dq_tab = ca.interpolant("dq_d_table", "linear", grid,
-                                jp.dq_grid.ravel().tolist())  # fmt: skip
+        n = jp.q_grid.shape[1]
+        s_grid = np.asarray(jp.s_grid, dtype=float)
+        ds = np.diff(s_grid)
+        # one table for q_d and dq_d (one lookup); on an equidistant grid (joint_path's)
+        # the cell is computed, not searched (a bisection of 4000 points cost ~0.1 us)
+        uniform = ds.size > 0 and np.allclose(ds, ds.mean(), rtol=1e-9, atol=0.0)
+        table = ca.interpolant("q_dq_d_table", "linear", [s_grid.tolist()],
+                               np.hstack([jp.q_grid, jp.dq_grid]).ravel().tolist(),
+                               {"lookup_mode": ["exact" if uniform else "binary"]})  # fmt: skip
+        qdq = table(u)
         lap = ca.DM(jp.q_grid[-1] - jp.q_grid[0])
-        return q_tab(u) + loops * lap, dq_tab(u)
+        return qdq[:n] + loops * lap, qdq[n:]
 
     def _build_step(self) -> ca.Function:
         m = self.model
