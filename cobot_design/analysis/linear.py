@@ -105,7 +105,7 @@ import scipy.linalg
 from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
-from ..simulation.simulate import _Prepared, prepare
+from ..simulation.simulate import PreparedRun, prepare
 from ._results_io import load_result_files, save_result
 from .manipulability import _frozen
 
@@ -191,7 +191,7 @@ def _state_names(layout) -> list[str]:
 class _Loop:
     """A prepared closed loop with its nominal vectors and Jacobian Functions (internal)."""
 
-    prep: _Prepared
+    prep: PreparedRun
     human: Human
     gains: np.ndarray
     z0: np.ndarray
@@ -212,24 +212,18 @@ class _Loop:
     def states(self, ks: Sequence[int], c: np.ndarray | None = None) -> np.ndarray:
         """The nominal state ``z_k`` (before step ``k``) at each sample index of ``ks``.
 
-        Uses the compiled chunk for whole chunks and the CasADi VM for the rest; the
-        result is exactly the state the simulator holds (same Function, same order).
+        Advanced by :meth:`~cobot_design.simulation.simulate.PreparedRun.advance`: exactly
+        the state the simulator holds (same Function, same order).
         """
-        sim, seq = self.sim, self.prep.seq_ref
+        seq = self.prep.seq_ref
         c = self.c if c is None else c
         order = np.argsort(ks)
-        out = np.empty((len(ks), sim.z.size))
+        out = np.empty((len(ks), self.sim.z.size))
         z, pos = self.z0.copy(), 0
-        K = sim.chunk
         for j in order:
             k = int(ks[j])
-            while sim.compiled is not None and k - pos >= K:
-                z_f, _ = sim.compiled(z, c, np.ascontiguousarray(seq[pos : pos + K]))
-                z, pos = np.asarray(z_f, dtype=float).ravel(), pos + K
             if k > pos:
-                acc = sim.step.mapaccum("lin_acc", k - pos)
-                zs, _ = acc(z, ca.repmat(ca.DM(c), 1, k - pos), seq[pos:k].T)
-                z, pos = np.asarray(zs[:, -1], dtype=float).ravel(), k
+                z, pos = self.prep.advance(z, c, seq[pos:k]), k
             out[j] = z
         return out
 
@@ -255,7 +249,7 @@ def _prepare_loop(
         raise ValueError("input 'q_d' needs the time-indexed reference (reference='time')")
     human = get_human(human)
     g_vec = prep.controller.gain_vector(gains)
-    z0, c = _initial_vectors(prep, g_vec, human)
+    z0, c, _ = prep.initial_vectors(g_vec, human)
     sim = prep.sim
     c_lin = c.copy()
     c_lin[sim.c["resolution"]] = 0.0  # ideal angles for the Jacobians (module notes)
@@ -263,7 +257,7 @@ def _prepare_loop(
     zs = ca.SX.sym("z", sim.z.size)
     cs = ca.SX.sym("c", sim.c.size)
     ss = ca.SX.sym("seq", sim.seq.size)
-    z_next, _ = sim.step(zs, cs, ss)
+    z_next, _ = prep.step_function()(zs, cs, ss)
     input_names: list[str] = []
     for name in inputs:
         sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
@@ -309,43 +303,7 @@ def _prepare_loop(
                  input_names, output_names, np.array(idx, dtype=int))  # fmt: skip
 
 
-def _initial_vectors(prep: _Prepared, g_vec: np.ndarray, human: Human) -> tuple:
-    """``(z0, c)`` of a run exactly as :func:`cobot_design.simulate` packs them.
-
-    Mirrors ``cobot_design.simulation.simulate._run_one`` (checked by the tests against
-    the simulator's own logs).
-    """
-    sim, model = prep.sim, prep.model
-    A, S = model.gear_matrix()
-    w0 = np.linalg.solve(S, A @ prep.dq0)
-    xm, u0 = [], []
-    for k in range(model.n_gears):
-        x, u = prep.motor.steady_state(w0[k])
-        xm.append(x)
-        u0.append(u)
-    res = prep.sensors.resolution
-    q_meas0 = prep.q0 if res == 0 else res * np.floor(prep.q0 / res + 0.5)
-    xf = (
-        np.concatenate([prep.sensors.filter_steady_state(prep.T_s, v) for v in prep.dq0])
-        if prep.sensors.n_filter_states
-        else np.zeros(0)
-    )
-    s_h0 = prep.curve.nearest(model.forward_kinematics(prep.q0))
-    s_r0 = (
-        prep.curve.nearest(model.forward_kinematics(q_meas0))
-        if prep.settings["reference"] == "path"
-        else prep.curve.s0
-    )
-    z0 = sim.z.pack(q=prep.q0, dq=prep.dq0, xm=np.concatenate(xm), u=w0, q_prev=q_meas0,
-                    xf=xf, s_r=s_r0, s_h=s_h0)  # fmt: skip
-    Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
-    c = sim.c.pack(p=model.p, gains=g_vec, human=human.vector(), T_s=prep.T_s,
-                   resolution=res, Ad=Ad.ravel(order="F"), Bd=Bd, Cd=Cd,
-                   w_max=prep.motor.speed_limit, a_max=prep.motor.accel_limit)  # fmt: skip
-    return z0, c
-
-
-def _sample_indices(prep: _Prepared, times: np.ndarray, name: str = "times") -> np.ndarray:
+def _sample_indices(prep: PreparedRun, times: np.ndarray, name: str = "times") -> np.ndarray:
     """Sample indices of ``times`` (s), rounded to the grid; ValueError outside the run."""
     t_last = (prep.n_samples - 2) * prep.T_s
     bad = times[(times < -0.5 * prep.T_s) | (times > t_last + 0.5 * prep.T_s)]
@@ -463,7 +421,7 @@ def _window_exponents(
     if k + n > loop.prep.n_samples:
         raise ValueError(f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
                          f"past the end of the run ({loop.prep.settings['t_f']:g} s)")  # fmt: skip
-    acc = sim.step.mapaccum("lin_window", n - 1) if n > 1 else None
+    acc = loop.prep.step_function().mapaccum("lin_window", n - 1) if n > 1 else None
     trajs = []
     for g in range(len(Z0)):
         if c_traj is not None and g > 0:
@@ -500,7 +458,7 @@ def _window_exponents(
 def _saturated(loop: _Loop, Z: np.ndarray, ks: np.ndarray, c: np.ndarray) -> np.ndarray:
     sim = loop.sim
     n = len(ks)
-    fm = sim.step.map(n)
+    fm = loop.prep.step_function().map(n)
     _, Y = fm(Z.T, c.T, loop.prep.seq_ref[ks].T)
     Y = np.asarray(Y)
     return (Y[sim.y["sat_speed"]][0] > 0.5) | (Y[sim.y["sat_accel"]][0] > 0.5)

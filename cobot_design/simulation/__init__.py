@@ -9,7 +9,7 @@ from .loop import Simulator, clear_cache, get_simulator
 from .motor import Motor, first_order_servo
 from .result import SimulationResult
 from .sensors import Sensors
-from .simulate import rollout_function, simulate, simulate_batch
+from .simulate import PreparedRun, prepare, rollout_function, simulate, simulate_batch
 
 __all__ = [
     "HUMANS",
@@ -24,5 +24,7 @@ __all__ = [
     "clear_cache",
     "simulate",
     "simulate_batch",
+    "prepare",
+    "PreparedRun",
     "rollout_function",
 ]

@@ -53,7 +53,15 @@ from .motor import Motor
 from .result import ARRAY_FIELDS, SimulationResult, compute_metrics
 from .sensors import Sensors
 
-__all__ = ["simulate", "simulate_batch", "rollout_function", "resolve_path", "Start", "prepare"]
+__all__ = [
+    "simulate",
+    "simulate_batch",
+    "rollout_function",
+    "resolve_path",
+    "Start",
+    "prepare",
+    "PreparedRun",
+]
 
 Start = Literal["auto", "paper", "path"]
 
@@ -152,8 +160,45 @@ def _positive(name: str, value: Any) -> float:
 
 
 @dataclass
-class _Prepared:
-    """Everything a run needs, validated (internal)."""
+class PreparedRun:
+    """A validated run structure: the compiled loop and what its runs share.
+
+    Returned by :func:`prepare`. :func:`simulate` and :func:`simulate_batch` run it;
+    analyses of the loop (:mod:`cobot_design.analysis.linear`) use its step Function and
+    the numeric vectors of a run (:meth:`initial_vectors`), so they see exactly what the
+    simulator integrates. Runs of one structure differ only by gains, human and initial
+    state.
+
+    Attributes
+    ----------
+    sim : Simulator
+        The sampled-data loop. Its layouts ``sim.z``, ``sim.c``, ``sim.seq``, ``sim.y``
+        name the entries of the state, the constants, the per-sample inputs and the
+        logged signals.
+    model : NumericModel
+    controller : Controller
+    curve : Curve
+    jp : JointPath
+        The joint reference of the path.
+    sensors : Sensors
+    motor : Motor
+    T_s : float
+        Sample period, s.
+    n_samples : int
+        Samples of a run, ``round(t_f / T_s) + 1``.
+    seq_ref : numpy.ndarray, (n_rows, sim.seq.size)
+        Per-sample inputs shared by the runs (time; the reference when time-indexed),
+        at least ``n_samples`` rows (padded to whole chunks; zero force noise). Shared
+        between runs and threads: do not modify.
+    q0, dq0 : numpy.ndarray
+        Default initial joint angles, rad, and velocities, rad/s.
+    start_used : str
+        How ``q0`` was chosen (``"given"``, ``"paper"``, ``"path"``).
+    settings : dict
+        Run settings recorded in every result's metadata.
+    gear : tuple of numpy.ndarray
+        ``(A, S)`` of the gear constraint ``A dq = S w_s``.
+    """
 
     sim: Simulator
     model: NumericModel
@@ -170,6 +215,83 @@ class _Prepared:
     start_used: str
     settings: dict[str, Any]
     gear: tuple[np.ndarray, np.ndarray]
+
+    def initial_vectors(
+        self,
+        gains: dict[str, float] | Sequence[float] | None = None,
+        human: str | Human = "leader",
+        q0: Any = None,
+        dq0: Any = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The numeric vectors of one run, exactly as :func:`simulate` packs them.
+
+        Parameters
+        ----------
+        gains : dict or sequence, optional
+            Controller gains (the controller's defaults otherwise).
+        human : str or Human
+            Human model (its noise seed fills the ``noise`` columns of ``seq``).
+        q0, dq0 : array_like, optional
+            Initial joint angles, rad, and velocities, rad/s (default :attr:`q0`,
+            :attr:`dq0`).
+
+        Returns
+        -------
+        z0 : numpy.ndarray, (sim.z.size,)
+            Initial state: the motor at the speed the gear fixes
+            (``w_s0 = S^-1 A dq0``, Eq. (4) of [1]_) and at its servo's steady state,
+            the velocity filter at steady state, the progress at the nearest path point.
+        c : numpy.ndarray, (sim.c.size,)
+            Constants of the run (model parameters, gains, human, sensing, limits).
+        seq : numpy.ndarray, (n_rows, sim.seq.size)
+            Per-sample inputs: :attr:`seq_ref` itself (shared: do not modify) unless the
+            human's force noise is on, then a copy holding it.
+
+        References
+        ----------
+        .. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+        """
+        return _inputs(self, gains, human, q0, dq0)[:3]
+
+    def step_function(self) -> Any:
+        """One sample of the loop, ``casadi.Function`` ``(z, c, seq) -> (z_next, y)``.
+
+        ``seq`` is one row of the per-sample inputs; ``y`` is the logged signals
+        (:attr:`sim`'s ``y`` layout). SX, so Jacobians and ``mapaccum`` apply.
+        """
+        return self.sim.step
+
+    def advance(self, z: np.ndarray, c: np.ndarray, seq: np.ndarray) -> np.ndarray:
+        """The state after the rows of ``seq`` from state ``z`` (no divergence check).
+
+        Runs the compiled loop when there is one, else the step in CasADi's virtual
+        machine: the same state the simulator holds after those samples.
+
+        Parameters
+        ----------
+        z, c : numpy.ndarray
+            State and constants (see :meth:`initial_vectors`).
+        seq : numpy.ndarray, (k, sim.seq.size)
+            Per-sample inputs of the ``k`` samples to run (``k = 0`` returns ``z``).
+
+        Returns
+        -------
+        numpy.ndarray, (sim.z.size,)
+        """
+        z = np.asarray(z, dtype=float).ravel()
+        seq = np.ascontiguousarray(seq, dtype=float)
+        k = seq.shape[0]
+        if k == 0:
+            return z.copy()
+        if self.sim.compiled is not None:
+            z_f, _ = self.sim.compiled(z, c, seq)
+        else:
+            import casadi as ca
+
+            acc = self.sim.step.mapaccum("advance", k)
+            zs, _ = acc(z, ca.repmat(ca.DM(np.asarray(c, dtype=float)), 1, k), seq.T)
+            z_f = zs[:, -1]
+        return np.asarray(z_f, dtype=float).ravel()
 
 
 def prepare(
@@ -192,10 +314,36 @@ def prepare(
     completion_tol: float = 5e-3,
     backend: Backend = "auto",
     chunk: int = 1000,
-) -> _Prepared:
+) -> PreparedRun:
     """Validate the settings shared by a run or a batch and build (or reuse) the loop.
 
-    Parameters are those of :func:`simulate` (except the per-run ones).
+    Parameters
+    ----------
+    path, controller, params, q0, dq0, start, t_f, T_s, substeps, motor, sensors,
+    reference, elbow, through_boundary, max_joint_speed, completion_tol, backend
+        As in :func:`simulate`; ``q0`` and ``dq0`` become the defaults of
+        :meth:`PreparedRun.initial_vectors`.
+    chunk : int
+        Samples per call of the loop when a progress bar is shown (and per chunk of the
+        virtual-machine fallback).
+
+    Returns
+    -------
+    PreparedRun
+
+    Raises
+    ------
+    ValueError
+        As :func:`simulate`.
+
+    Examples
+    --------
+    >>> import cobot_design.simulation.simulate as S
+    >>> prep = S.prepare("circle", "hold-ratio", t_f=0.1)
+    >>> z0, c, seq = prep.initial_vectors(human="leader")
+    >>> z1 = prep.advance(z0, c, seq[:10])  # the state after 10 samples
+    >>> z1.shape == z0.shape
+    True
     """
     T_s = _positive("T_s", T_s)
     if isinstance(substeps, bool) or not float(substeps).is_integer() or substeps < 1:
@@ -283,12 +431,12 @@ def prepare(
         "boundary_s": jp.boundary_s.tolist(), "max_joint_speed": max_joint_speed,
         "completion_tol": completion_tol, "start": start,
     }  # fmt: skip
-    return _Prepared(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
+    return PreparedRun(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
                      seq_ref, q_init, dq_init, start_used, settings,
                      model.gear_matrix())  # fmt: skip
 
 
-def _inputs(prep: _Prepared, gains: Any, human: str | Human, q0: Any, dq0: Any):
+def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any):
     """Numeric initial state, constants and per-sample inputs of one run."""
     sim, model = prep.sim, prep.model
     human = get_human(human)
@@ -343,7 +491,7 @@ def _check_log_every(log_every: Any) -> int:
 
 
 def _run_one(
-    prep: _Prepared,
+    prep: PreparedRun,
     gains: Any,
     human: str | Human,
     q0: Any,

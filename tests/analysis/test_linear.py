@@ -23,7 +23,6 @@ import pytest
 
 from cobot_design.analysis.linear import (
     LinearisedLoop,
-    _initial_vectors,
     continuous_poles,
     damping_ratio,
     linearise_loop,
@@ -72,7 +71,7 @@ def test_jacobians_match_finite_differences_of_the_step(which, lin, lin_encoder)
     sensors = None if which == "ideal" else Sensors.encoder(16384, 30.0)
     prep = prepare("circle", "velocity-ratio", sensors=sensors, **SHORT)
     sim = prep.sim
-    z0, c_run = _initial_vectors(prep, prep.controller.gain_vector(None), get_human("leader"))
+    z0, c_run, _ = prep.initial_vectors(None, get_human("leader"))
     i = res.t.size - 1
     k = int(res.k[i])
     acc = sim.step.mapaccum(k)  # the nominal run, quantised encoders included

@@ -200,3 +200,25 @@ def test_decimated_logs_keep_full_resolution_metrics():
         assert b.metrics == full.metrics and np.array_equal(b.X, dec.X)
     with pytest.raises(ValueError, match="log_every must be a positive integer"):
         simulate(t_f=0.1, log_every=0)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "vm"])
+def test_prepared_run_vectors_and_step_reproduce_simulate(backend):
+    # the public accessor the linear analysis uses: same vectors, same state, same logs
+    # (compiled and VM evaluate the same operations; 1e-12 leaves room for libm)
+    from cobot_design.simulation import PreparedRun, Sensors, prepare
+
+    kw = {"t_f": 0.3, "sensors": Sensors.encoder(4096, 30.0), "backend": backend}
+    prep = prepare("circle", "velocity-ratio", **kw)
+    assert isinstance(prep, PreparedRun)
+    r = simulate("circle", "velocity-ratio", "noisy-leader", **kw)
+    z0, c, seq = prep.initial_vectors(human="noisy-leader")
+    assert seq is not prep.seq_ref and np.array_equal(seq[:, :1], prep.seq_ref[:, :1])
+    assert prep.initial_vectors()[2] is prep.seq_ref  # no noise: the shared inputs
+    k = 150
+    z = prep.advance(z0, c, seq[:k])
+    np.testing.assert_allclose(z[prep.sim.z["q"]], r.q[k], rtol=0, atol=1e-12)
+    _, y = prep.step_function()(z, c, seq[k])
+    y = np.asarray(y).ravel()
+    np.testing.assert_allclose(y[prep.sim.y["dq_meas"]], r.dq_meas[k], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(prep.advance(z, c, seq[:0]), z)
