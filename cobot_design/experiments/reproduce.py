@@ -142,7 +142,7 @@ def _robustness_rows(
                     duration *= PATH_INDEXED_SLACK
                 people = [get_human(hname, seed=s) for s in range(seeds)]
                 runs = simulate_batch(experiment, spec.controller, people, reference=reference,
-                                      gains=[spec.gains] * seeds, t_f=duration,
+                                      gains=[spec.gains] * seeds, t_f=duration, log_every=100,
                                       **settings)  # fmt: skip
                 rms = np.array([r.metrics.get("rms_path_error_mm", np.nan) for r in runs])
                 peak = np.array([r.metrics.get("peak_motor_speed_rad_s", np.nan) for r in runs])
