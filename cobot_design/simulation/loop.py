@@ -152,7 +152,7 @@ class Simulator:
     seq: Layout = field(init=False, repr=False)
     y: Layout = field(init=False, repr=False)
     step: ca.Function = field(init=False, repr=False)
-    chunk_function: ca.Function = field(init=False, repr=False)
+    _chunk_fn: ca.Function | None = field(init=False, repr=False, default=None)
     compiled: CompiledLoop | None = field(init=False, repr=False, default=None)
     build_time: float = field(init=False, default=0.0)
 
@@ -162,7 +162,6 @@ class Simulator:
             raise ValueError("a path-indexed reference needs the joint path")
         self._layouts()
         self.step = self._build_step()
-        self.chunk_function = self._build_chunk(self.chunk)
         if self.backend in ("auto", "compiled"):
             self.compiled = compile_loop(self.step, self.y["dq"])
             if self.compiled is None:
@@ -172,6 +171,17 @@ class Simulator:
                     raise RuntimeError(msg)
                 warnings.warn(msg, RuntimeWarning, stacklevel=3)
         self.build_time = time.perf_counter() - t0
+
+    @property
+    def chunk_function(self) -> ca.Function:
+        """The step ``mapaccum``-ed over :attr:`chunk` samples (the VM's loop).
+
+        Built on first use: compiled runs without a progress bar never need it, and
+        building it costs ~40 ms per structure.
+        """
+        if self._chunk_fn is None:
+            self._chunk_fn = self._build_chunk(self.chunk)
+        return self._chunk_fn
 
     # -- layouts -------------------------------------------------------------------
     def _layouts(self) -> None:
