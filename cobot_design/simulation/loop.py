@@ -152,7 +152,7 @@ class Simulator:
     seq: Layout = field(init=False, repr=False)
     y: Layout = field(init=False, repr=False)
     step: ca.Function = field(init=False, repr=False)
-    chunk_function: ca.Function = field(init=False, repr=False)
+    _chunk_fn: ca.Function | None = field(init=False, repr=False, default=None)
     compiled: CompiledLoop | None = field(init=False, repr=False, default=None)
     build_time: float = field(init=False, default=0.0)
 
@@ -162,7 +162,6 @@ class Simulator:
             raise ValueError("a path-indexed reference needs the joint path")
         self._layouts()
         self.step = self._build_step()
-        self.chunk_function = self._build_chunk(self.chunk)
         if self.backend in ("auto", "compiled"):
             self.compiled = compile_loop(self.step, self.y["dq"])
             if self.compiled is None:
@@ -172,6 +171,17 @@ class Simulator:
                     raise RuntimeError(msg)
                 warnings.warn(msg, RuntimeWarning, stacklevel=3)
         self.build_time = time.perf_counter() - t0
+
+    @property
+    def chunk_function(self) -> ca.Function:
+        """The step ``mapaccum``-ed over :attr:`chunk` samples (the VM's loop).
+
+        Built on first use: compiled runs without a progress bar never need it, and
+        building it costs ~40 ms per structure.
+        """
+        if self._chunk_fn is None:
+            self._chunk_fn = self._build_chunk(self.chunk)
+        return self._chunk_fn
 
     # -- layouts -------------------------------------------------------------------
     def _layouts(self) -> None:
@@ -237,12 +247,18 @@ class Simulator:
         else:
             loops = 0.0
             u = ca.fmin(ca.fmax(s, curve.s0), curve.s1)
-        grid = [jp.s_grid.tolist()]
-        q_tab = ca.interpolant("q_d_table", "linear", grid, jp.q_grid.ravel().tolist())
-        dq_tab = ca.interpolant("dq_d_table", "linear", grid,
-                                jp.dq_grid.ravel().tolist())  # fmt: skip
+        n = jp.q_grid.shape[1]
+        s_grid = np.asarray(jp.s_grid, dtype=float)
+        ds = np.diff(s_grid)
+        # one table for q_d and dq_d (one lookup); on an equidistant grid (joint_path's)
+        # the cell is computed, not searched (a bisection of 4000 points cost ~0.1 us)
+        uniform = ds.size > 0 and np.allclose(ds, ds.mean(), rtol=1e-9, atol=0.0)
+        table = ca.interpolant("q_dq_d_table", "linear", [s_grid.tolist()],
+                               np.hstack([jp.q_grid, jp.dq_grid]).ravel().tolist(),
+                               {"lookup_mode": ["exact" if uniform else "binary"]})  # fmt: skip
+        qdq = table(u)
         lap = ca.DM(jp.q_grid[-1] - jp.q_grid[0])
-        return q_tab(u) + loops * lap, dq_tab(u)
+        return qdq[:n] + loops * lap, qdq[n:]
 
     def _build_step(self) -> ca.Function:
         m = self.model
