@@ -154,10 +154,13 @@ def plot_paths(
 
 
 def plot_motor_command(results: Results, title: str = "Motor command") -> Figure:
-    """Motor command after the speed limit, w_s_applied(t) (Figs. 7, 11 of the paper).
+    """Motor command and motor speed of every run (Figs. 7, 11 of the paper).
 
-    A symmetric-log axis (linear within +-1 rad/s) shows a 1 rad/s command and a
-    saturated 100 rad/s one on the same figure.
+    Top: the held command after the speed limit, ``w_s_applied``, which chatters from
+    sample to sample with quantised encoders (differentiated angles); bottom: the motor's
+    speed ``w_s``, what the 10 ms servo makes of it. Symmetric-log axes (linear within
+    +-1 rad/s) show a 1 rad/s command and a saturated 100 rad/s one together; the first
+    run (the velocity-ratio law) is drawn on top.
 
     Parameters
     ----------
@@ -171,19 +174,23 @@ def plot_motor_command(results: Results, title: str = "Motor command") -> Figure
     matplotlib.figure.Figure
         The figure; close it when done.
     """
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
-        ax.plot(r.t, r.w_s_applied[:, 0], color=c, lw=1.0, label=label)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    runs = list(zip(results.items(), _styles(len(results)), strict=True))
     limit = next(iter(results.values())).metadata.get("motor", {}).get("speed_limit")
-    if limit and np.isfinite(limit):
-        for sgn in (-1, 1):
-            ax.axhline(sgn * limit, color="0.5", ls=":", lw=0.8)
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("w_s command [rad/s]")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2, loc="best")
+    for ax, field, ylabel in ((axes[0], "w_s_applied", "command [rad/s]"),
+                              (axes[1], "w_s", "motor speed w_s [rad/s]")):  # fmt: skip
+        for z, ((label, r), c) in enumerate(reversed(runs)):
+            ax.plot(r.t, getattr(r, field)[:, 0], color=c, lw=0.8, label=label, zorder=z)
+        if limit and np.isfinite(limit):
+            for sgn in (-1, 1):
+                ax.axhline(sgn * limit, color="0.5", ls=":", lw=0.8)
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(title)
+    axes[1].set_xlabel("t [s]")
+    handles, labels = axes[0].get_legend_handles_labels()
+    axes[0].legend(handles[::-1], labels[::-1], fontsize=7, ncol=3, loc="best")
     fig.tight_layout()
     return fig
 
