@@ -25,23 +25,9 @@ from numpydoc.docscrape import NumpyDocString
 
 import cobot_design
 
-# Modules still being rewritten on another branch (simulation rework, path-indexed
-# references, hold-ratio controller). They get only the basic checks (docstring present)
-# until that work lands; the lead will then remove them from this list.
-STILL_MOVING = {
-    "cobot_design.simulation",
-    "cobot_design.simulation._compile",
-    "cobot_design.simulation.human",
-    "cobot_design.simulation.loop",
-    "cobot_design.simulation.motor",
-    "cobot_design.simulation.result",
-    "cobot_design.simulation.sensors",
-    "cobot_design.simulation.simulate",
-    "cobot_design.paths.curves",
-    "cobot_design.paths.reference",
-    "cobot_design.control.hold_ratio",
-    "cobot_design.control.testing",
-}
+# Modules exempt from the numpydoc and type checks (docstring present only). Empty:
+# the simulator, path-indexed references and hold-ratio controller have landed.
+STILL_MOVING: set[str] = set()
 
 _EMPTY = inspect.Parameter.empty
 _SELF = {"self", "cls"}

@@ -32,6 +32,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .._validate import positive, real, real_array
 from .presets import PaperExperiment, get_experiment
 
 __all__ = [
@@ -74,11 +75,13 @@ class Curve:
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.s0) and np.isfinite(self.s1) and self.s0 < self.s1):
+        s0, s1 = real("curve s0", self.s0), real("curve s1", self.s1)
+        if not s0 < s1:
             raise ValueError(f"curve parameter range must satisfy s0 < s1, got "
                              f"s0={self.s0!r}, s1={self.s1!r}")  # fmt: skip
-        if not (np.isfinite(self.t_f) and self.t_f > 0):
-            raise ValueError(f"t_f must be positive, got {self.t_f!r}")
+        object.__setattr__(self, "s0", s0)
+        object.__setattr__(self, "s1", s1)
+        object.__setattr__(self, "t_f", positive("t_f", self.t_f))
 
     @property
     def rate(self) -> float:
@@ -86,13 +89,23 @@ class Curve:
         return (self.s1 - self.s0) / self.t_f
 
     def s_of_t(self, t: float | np.ndarray) -> np.ndarray:
-        """Parameter of the default time-indexed traversal, ``s0 + rate t``."""
+        """Parameter of the default time-indexed traversal, ``s0 + rate t``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s), s, any shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            Parameter(s), same shape as ``t`` (0-d for a scalar); not clipped to
+            ``[s0, s1]``.
+        """
         return self.s0 + self.rate * np.asarray(t, dtype=float)
 
     def _eval(self, key: str, s: float | np.ndarray) -> np.ndarray:
-        arr = np.asarray(s, dtype=float)
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"s must be finite, got {s!r}")
+        arr = real_array("s", s)
         f = self.functions[key]
         if arr.ndim == 0:
             return np.array(f(float(arr))).ravel()
@@ -100,19 +113,67 @@ class Curve:
         return out.T.reshape(*arr.shape, 2)
 
     def P(self, s: float | np.ndarray) -> np.ndarray:
-        """Point(s) ``P(s)``, m: shape (2,) for scalar ``s``, ``(..., 2)`` otherwise."""
+        """Point(s) ``P(s)`` of the curve.
+
+        Parameters
+        ----------
+        s : float or array_like
+            Curve parameter(s), any shape; must be finite.
+
+        Returns
+        -------
+        numpy.ndarray
+            Points, m: shape (2,) for a scalar ``s``, ``s.shape + (2,)`` otherwise.
+        """
         return self._eval("P", s)
 
     def dP(self, s: float | np.ndarray) -> np.ndarray:
-        """Tangent(s) ``dP/ds``."""
+        """Tangent(s) ``dP/ds``.
+
+        Parameters
+        ----------
+        s : float or array_like
+            Curve parameter(s), any shape; must be finite.
+
+        Returns
+        -------
+        numpy.ndarray
+            Tangents, m per unit of ``s``: shape (2,) for a scalar ``s``,
+            ``s.shape + (2,)`` otherwise.
+        """
         return self._eval("dP", s)
 
     def ddP(self, s: float | np.ndarray) -> np.ndarray:
-        """Second derivative(s) ``d^2P/ds^2``."""
+        """Second derivative(s) ``d^2P/ds^2``.
+
+        Parameters
+        ----------
+        s : float or array_like
+            Curve parameter(s), any shape; must be finite.
+
+        Returns
+        -------
+        numpy.ndarray
+            Second derivatives, m per unit of ``s`` squared: shape (2,) for a scalar
+            ``s``, ``s.shape + (2,)`` otherwise.
+        """
         return self._eval("ddP", s)
 
     def dense(self, n: int = 2001) -> tuple[np.ndarray, np.ndarray]:
-        """Sample ``n`` parameters uniformly over ``[s0, s1]``: returns ``(s, P(s))``."""
+        """Sample ``n`` parameters uniformly over ``[s0, s1]`` (cached per ``n``).
+
+        Parameters
+        ----------
+        n : int
+            Number of samples, ends included.
+
+        Returns
+        -------
+        s : numpy.ndarray, shape (n,)
+            The parameters (read-only).
+        P : numpy.ndarray, shape (n, 2)
+            The points ``P(s)``, m (read-only).
+        """
         if n not in self._cache:
             s = np.linspace(self.s0, self.s1, n)
             P = self.P(s)
@@ -122,12 +183,37 @@ class Curve:
         return self._cache[n]
 
     def length(self, n: int = 4001) -> float:
-        """Arc length, m (trapezoidal rule over ``n`` samples of ``|dP/ds|``)."""
+        """Arc length of the curve over ``[s0, s1]``.
+
+        Parameters
+        ----------
+        n : int
+            Number of samples of ``|dP/ds|`` for the trapezoidal rule.
+
+        Returns
+        -------
+        float
+            Arc length, m.
+        """
         s = np.linspace(self.s0, self.s1, n)
         return float(np.trapezoid(np.linalg.norm(self.dP(s), axis=-1), s))
 
     def nearest(self, X: np.ndarray, n: int = 2001) -> float:
-        """Parameter of the point of the curve nearest to ``X`` (dense search + Newton)."""
+        """Parameter of the point of the curve nearest to ``X`` (dense search + Newton).
+
+        Parameters
+        ----------
+        X : array_like, shape (2,)
+            End-effector point, m.
+        n : int
+            Number of samples for the initial dense search (see :meth:`dense`).
+
+        Returns
+        -------
+        float
+            Parameter ``s`` in ``[s0, s1]`` after four Newton steps on
+            ``|X - P(s)|^2 / 2``.
+        """
         X = np.asarray(X, dtype=float).reshape(2)
         s, P = self.dense(n)
         i = int(np.argmin(np.sum((P - X) ** 2, axis=1)))
@@ -225,6 +311,16 @@ def from_experiment(experiment: PaperExperiment | str) -> Curve:
     The circle (Eq. 11) is a closed loop over ``t in [0, 30] s``; the ellipse (Eq. 12)
     is an open half-ellipse over ``t in [0, 20] s``. The suggested initial pose ``q0``
     is the paper's (Tables 2 and 3).
+
+    Parameters
+    ----------
+    experiment : PaperExperiment or str
+        The experiment, or its name (``"circle"`` or ``"ellipse"``).
+
+    Returns
+    -------
+    Curve
+        Parameter ``s`` equal to time, s, over ``[0, t_f]``; points in m.
     """
     if isinstance(experiment, str):
         experiment = get_experiment(experiment)
@@ -241,7 +337,18 @@ def from_experiment(experiment: PaperExperiment | str) -> Curve:
 
 
 def get_curve(name: str) -> Curve:
-    """Return the paper's ``"circle"`` or ``"ellipse"`` as a :class:`Curve`."""
+    """Return the paper's ``"circle"`` or ``"ellipse"`` as a :class:`Curve`.
+
+    Parameters
+    ----------
+    name : str
+        ``"circle"`` or ``"ellipse"``.
+
+    Returns
+    -------
+    Curve
+        See :func:`from_experiment`.
+    """
     return from_experiment(name)
 
 
@@ -281,11 +388,9 @@ def waypoint_spline(
     """
     from scipy.interpolate import CubicSpline
 
-    pts = np.asarray(points, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 2:
+    pts = real_array("points", points, (None, 2), unit="m")
+    if pts.shape[0] < 2:
         raise ValueError(f"points must have shape (n >= 2, 2), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError("points must be finite")
     if closed:
         if np.allclose(pts[0], pts[-1]):
             pts = pts[:-1]

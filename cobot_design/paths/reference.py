@@ -35,6 +35,7 @@ from typing import Literal
 
 import numpy as np
 
+from .._validate import real_array
 from ..params import ChainParams, CobotParams
 from .curves import Curve
 from .ik import Elbow, _lengths, inverse_kinematics, unwrap_to
@@ -117,7 +118,19 @@ class JointPath:
         return self.curve.s1 - self.curve.s0
 
     def branch(self, s: np.ndarray) -> np.ndarray:
-        """Elbow sign at parameter(s) ``s`` (+1 or -1)."""
+        """Elbow sign at parameter(s) ``s``.
+
+        Parameters
+        ----------
+        s : array_like
+            Curve parameter(s), any shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``+1.0`` or ``-1.0`` per parameter, same shape as ``s``: ``elbow``, flipped
+            at every boundary touch passed when ``through_boundary="flip"``.
+        """
         s = np.asarray(s, dtype=float)
         if self.through_boundary == "keep" or self.boundary_s.size == 0:
             return np.full(s.shape, self.elbow, dtype=float)
@@ -140,7 +153,19 @@ class JointPath:
         return s - n * self.period, n
 
     def q(self, s: float | np.ndarray) -> np.ndarray:
-        """Joint reference ``q_d(s)``, rad, continuous along the curve."""
+        """Joint reference ``q_d(s)``, continuous along the curve.
+
+        Parameters
+        ----------
+        s : float or array_like
+            Curve parameter(s), any shape; closed curves wrap (whole loops add the
+            per-loop joint increment), open ones clip to ``[s0, s1]``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Joint angles, rad: shape ``s.shape + (n_joints,)``.
+        """
         s_in = np.asarray(s, dtype=float)
         u, loops = self._fold(s_in)
         raw = self._raw(u)
@@ -151,7 +176,18 @@ class JointPath:
         return out + loops[..., None] * lap
 
     def dq_ds(self, s: float | np.ndarray) -> np.ndarray:
-        """Parameter derivative ``dq_d/ds`` (central difference, module docstring)."""
+        """Parameter derivative ``dq_d/ds`` (central difference, module docstring).
+
+        Parameters
+        ----------
+        s : float or array_like
+            Curve parameter(s), any shape (one-sided at the ends of an open curve).
+
+        Returns
+        -------
+        numpy.ndarray
+            Derivatives, rad per unit of ``s``: shape ``s.shape + (n_joints,)``.
+        """
         s = np.asarray(s, dtype=float)
         h = 1e-6 * self.period
         lo, hi = s - h, s + h
@@ -162,6 +198,14 @@ class JointPath:
 
     def time_indexed(self, t: np.ndarray, pace: float = 1.0) -> dict[str, np.ndarray]:
         """Reference at times ``t`` for the traversal ``s(t) = s0 + pace rate t``.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Times, s.
+        pace : float
+            Multiplier of the curve's default parameter speed :attr:`Curve.rate`
+            (1 traverses the curve in ``t_f``).
 
         Returns
         -------
@@ -259,9 +303,7 @@ def joint_path(
     if q_start is None and curve.q0 is not None:
         q_start = curve.q0
     if q_start is not None:
-        q_start = np.asarray(q_start, dtype=float).reshape(2)
-        if not np.all(np.isfinite(q_start)):
-            raise ValueError(f"q_start must be finite, got {q_start.tolist()!r}")
+        q_start = real_array("q_start", q_start, (2,), unit="rad")
     if elbow is None:
         elbow = 1 if q_start is None or np.sin(q_start[1]) >= 0 else -1
     if elbow not in (1, -1):

@@ -37,7 +37,14 @@ def _cflags() -> list[str]:
 
 
 def cache_dir() -> Path:
-    """Folder of the compiled-function cache (created on demand)."""
+    """Folder of the compiled-function cache (created on demand).
+
+    Returns
+    -------
+    pathlib.Path
+        ``$COBOT_DESIGN_CACHE`` if set, else ``$XDG_CACHE_HOME/cobot_design`` (default
+        ``~/.cache/cobot_design``); it may not exist yet.
+    """
     env = os.environ.get("COBOT_DESIGN_CACHE")
     if env:
         return Path(env)
@@ -46,7 +53,14 @@ def cache_dir() -> Path:
 
 
 def find_compiler() -> str | None:
-    """The C compiler command (``$CC``, else ``cc``, ``gcc``, ``clang``), or ``None``."""
+    """The C compiler command to build compiled loops with.
+
+    Returns
+    -------
+    str or None
+        The first of ``$CC``, ``cc``, ``gcc``, ``clang`` found on ``PATH``, or ``None``
+        when there is none (the loop then falls back to the CasADi virtual machine).
+    """
     for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cand and shutil.which(cand):
             return cand

@@ -36,20 +36,12 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import nonnegative, positive, real, real_array
+
 __all__ = ["Human", "HUMANS", "get_human", "N_HUMAN_PARAMS"]
 
 #: Length of :meth:`Human.vector`.
 N_HUMAN_PARAMS = 8
-
-
-def _finite(name: str, v: Any) -> float:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"human {name} must be a real number, got {v!r}") from None
-    if not np.isfinite(v):
-        raise ValueError(f"human {name} must be finite, got {v!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -91,40 +83,68 @@ class Human:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for k in ("stiffness", "damping", "hand_damping", "noise_std"):
-            v = _finite(k, getattr(self, k))
-            if v < 0:
-                raise ValueError(f"human {k} must be non-negative, got {v!r}")
-            set_(self, k, v)
-        set_(self, "push_force", _finite("push_force", self.push_force))
-        pace = _finite("pace", self.pace)
-        if pace <= 0:
-            raise ValueError(f"human pace must be positive, got {pace!r}")
-        set_(self, "pace", pace)
-        b = tuple(_finite("bias", x) for x in np.asarray(self.bias, dtype=float).ravel())
-        if len(b) != 2:
-            raise ValueError(f"human bias must have 2 entries (N), got {self.bias!r}")
-        set_(self, "bias", b)
+            set_(self, k, nonnegative(f"human {k}", getattr(self, k)))
+        set_(self, "push_force", real("human push_force", self.push_force))
+        set_(self, "pace", positive("human pace", self.pace))
+        bias = real_array("human bias", self.bias, (2,), unit="N")
+        set_(self, "bias", (float(bias[0]), float(bias[1])))
         if isinstance(self.seed, bool) or not float(self.seed).is_integer():
             raise ValueError(f"human seed must be an integer, got {self.seed!r}")
         set_(self, "seed", int(self.seed))
 
     def vector(self) -> np.ndarray:
-        """Parameters in graph order ``[K, D, D_h, f, b_x, b_y, pace, noise_std]``."""
+        """Parameters in graph order, as the simulation graph takes them.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N_HUMAN_PARAMS,)
+            ``[K (N/m), D (N s/m), D_h (N s/m), f (N), b_x (N), b_y (N), pace (-),
+            noise_std (N)]``.
+        """
         return np.array([self.stiffness, self.damping, self.hand_damping, self.push_force,
                          *self.bias, self.pace, self.noise_std])  # fmt: skip
 
     def noise(self, n_steps: int) -> np.ndarray:
-        """Per-sample force noise, N, shape (n_steps, 2) (zeros if ``noise_std = 0``)."""
+        """Per-sample force noise, held over each sample.
+
+        Parameters
+        ----------
+        n_steps : int
+            Number of samples.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_steps, 2)
+            Force noise, N, drawn from ``numpy.random.default_rng(seed)`` (zeros if
+            ``noise_std = 0``); the same for the same seed.
+        """
         if self.noise_std == 0:
             return np.zeros((n_steps, 2))
         return self.noise_std * np.random.default_rng(self.seed).standard_normal((n_steps, 2))
 
     def with_(self, **changes: Any) -> Human:
-        """A copy with some fields changed (validated)."""
+        """A copy with some fields changed (validated).
+
+        Parameters
+        ----------
+        **changes
+            Field values, e.g. ``pace=1.25`` or ``seed=3``.
+
+        Returns
+        -------
+        Human
+            The modified copy.
+        """
         return replace(self, **changes)
 
     def describe(self) -> dict[str, Any]:
-        """Plain description for result metadata."""
+        """Plain description for result metadata.
+
+        Returns
+        -------
+        dict of str to Any
+            Every field by name (``bias`` as a tuple, N), JSON-serialisable.
+        """
         return asdict(self)
 
 
@@ -156,8 +176,14 @@ def get_human(name: str | Human, **overrides: Any) -> Human:
     Parameters
     ----------
     name : str or Human
+        A key of :data:`HUMANS`, or a model (returned as is unless overridden).
     **overrides
         Fields to change, e.g. ``seed=3`` or ``push_force=1.0``.
+
+    Returns
+    -------
+    Human
+        The preset, or a validated copy with the overrides.
 
     Raises
     ------

@@ -59,7 +59,7 @@ import time
 import warnings
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -73,7 +73,7 @@ from .human import N_HUMAN_PARAMS
 from .motor import Motor
 from .sensors import Sensors
 
-__all__ = ["Simulator", "Layout", "ReferenceMode", "Backend"]
+__all__ = ["Simulator", "SimulatorRun", "Layout", "ReferenceMode", "Backend"]
 
 ReferenceMode = Literal["time", "path"]
 Backend = Literal["auto", "compiled", "vm"]
@@ -87,7 +87,15 @@ class Layout:
         self.size = 0
 
     def add(self, name: str, n: int) -> None:
-        """Append a block ``name`` of length ``n``."""
+        """Append a block ``name`` of length ``n``.
+
+        Parameters
+        ----------
+        name : str
+            Block name (a later :meth:`add` of the same name replaces the slice).
+        n : int
+            Number of entries.
+        """
         self.slices[name] = slice(self.size, self.size + n)
         self.size += n
 
@@ -95,11 +103,34 @@ class Layout:
         return self.slices[name]
 
     def split(self, v: ca.SX) -> dict[str, ca.SX]:
-        """Split a symbol into named blocks."""
+        """Split a symbol into named blocks.
+
+        Parameters
+        ----------
+        v : casadi.SX
+            Column symbol of length :attr:`size`.
+
+        Returns
+        -------
+        dict of str to casadi.SX
+            ``v[slice]`` per block, in the order added.
+        """
         return {k: v[s] for k, s in self.slices.items()}
 
-    def pack(self, **blocks) -> np.ndarray:
-        """Assemble a numeric vector from named blocks (missing blocks are zero)."""
+    def pack(self, **blocks: Any) -> np.ndarray:
+        """Assemble a numeric vector from named blocks.
+
+        Parameters
+        ----------
+        **blocks : array_like
+            Values per block name, flattened into the block's slice (their sizes must
+            match).
+
+        Returns
+        -------
+        numpy.ndarray, shape (size,)
+            The vector; missing blocks are zero.
+        """
         out = np.zeros(self.size)
         for k, v in blocks.items():
             out[self.slices[k]] = np.asarray(v, dtype=float).ravel()
@@ -115,8 +146,26 @@ def _curve_key(curve: Curve) -> str:
 
 
 @dataclass
-class _Run:
-    """Raw outputs of one run: logs (n_y x n_samples) and why it stopped."""
+class SimulatorRun:
+    """Raw outputs of one :meth:`Simulator.run`: the logs and why it stopped.
+
+    :func:`cobot_design.simulate` turns it into a :class:`SimulationResult`.
+
+    Attributes
+    ----------
+    logs : numpy.ndarray, shape (n_y, n)
+        One row per logged signal (see :attr:`Simulator.y` for the layout), one column
+        per sample; columns from ``n_valid`` on are not meaningful.
+    n_valid : int
+        Number of samples before the first divergent one (``n`` if none).
+    diverged : str or None
+        Why the run stopped early (``"non-finite state"`` or
+        ``"joint speed above ... rad/s"``), ``None`` if it did not.
+    wall_time : float
+        Time the run took, s.
+    backend : {"compiled", "vm"}
+        Where it ran.
+    """
 
     logs: np.ndarray
     n_valid: int
@@ -135,6 +184,41 @@ class Simulator:
     motor servo, sensor structure (ideal or difference velocities, filter order),
     reference mode (and for ``"path"`` the joint path's tables), RK4 substeps and chunk
     length.
+
+    Parameters
+    ----------
+    model : NumericModel
+        The cobot (number of links and parameters).
+    controller : Controller
+        The control law compiled into the step.
+    curve : Curve
+        The path the human follows and the path tracking projects onto.
+    motor : Motor
+        Sun-gear servo model.
+    sensors : Sensors
+        Sensor structure (velocity estimate, filter order).
+    reference : {"time", "path"}
+        Time-indexed reference, or path-indexed (tracked along ``joint_path``).
+    joint_path : JointPath or None
+        Joint references along ``curve``; required for ``reference="path"``.
+    substeps : int
+        RK4 substeps per sample.
+    chunk : int
+        Samples per chunk (the VM's ``mapaccum`` length and the progress-bar step).
+    backend : {"auto", "compiled", "vm"}
+        Compile the loop in C (``"compiled"`` fails without a compiler, ``"auto"``
+        warns and falls back), or run it in CasADi's virtual machine.
+
+    Attributes
+    ----------
+    z, c, seq, y : Layout
+        Layouts of the step's state, constants, per-sample inputs and logs.
+    step : casadi.Function
+        One sample ``(z, c, seq_k) -> (z_next, y_k)``.
+    compiled : CompiledLoop or None
+        The C loop, if built.
+    build_time : float
+        Time to build the step (and compile it), s.
     """
 
     model: NumericModel
@@ -414,7 +498,18 @@ class Simulator:
 
         Differentiable (by CasADi's algorithmic differentiation) with respect to every
         input, in particular the gains inside ``c``; evaluated in CasADi's virtual
-        machine. ``seq`` is ``(n_seq, n_steps)``, ``y`` is ``(n_y, n_steps)``.
+        machine.
+
+        Parameters
+        ----------
+        n_steps : int
+            Number of samples.
+
+        Returns
+        -------
+        casadi.Function
+            ``z0`` (``(n_z, 1)``), ``c`` (``(n_c, 1)``), ``seq`` (``(n_seq, n_steps)``) to
+            ``z_final`` (``(n_z, 1)``) and ``y`` (``(n_y, n_steps)``).
         """
         return self._build_chunk(n_steps)
 
@@ -428,7 +523,7 @@ class Simulator:
         max_joint_speed: float,
         progress: bool = False,
         out: np.ndarray | None = None,
-    ) -> _Run:
+    ) -> SimulatorRun:
         """Run ``seq.shape[0]`` samples from ``z0``; stop early on divergence.
 
         Parameters
@@ -446,6 +541,11 @@ class Simulator:
         out : numpy.ndarray, optional
             A C-contiguous ``(n_y, >= rows)`` buffer to log into (reused by batches that
             keep decimated logs only); a fresh one by default.
+
+        Returns
+        -------
+        SimulatorRun
+            Logs of the first ``n`` samples, ``(n_y, n)``, and the divergence report.
         """
         t0 = time.perf_counter()
         n = seq.shape[0] if n is None else int(n)
@@ -497,7 +597,7 @@ class Simulator:
             diverged = ("non-finite state" if not np.isfinite(row).all()
                         else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
         backend = "compiled" if self.compiled is not None else "vm"
-        return _Run(logs[:, :n], n_valid, diverged, time.perf_counter() - t0, backend)
+        return SimulatorRun(logs[:, :n], n_valid, diverged, time.perf_counter() - t0, backend)
 
 
 _CACHE: OrderedDict[tuple, Simulator] = OrderedDict()
@@ -517,7 +617,39 @@ def get_simulator(
     chunk: int,
     backend: Backend,
 ) -> Simulator:
-    """Return a cached :class:`Simulator` for this structure (built on first use)."""
+    """Return a cached :class:`Simulator` for this structure (built on first use).
+
+    The 16 most recently used simulators are kept in memory.
+
+    Parameters
+    ----------
+    model : NumericModel
+        The cobot (number of links and parameters).
+    controller : Controller
+        The control law compiled into the step.
+    curve : Curve
+        The path the human follows and the path tracking projects onto.
+    motor : Motor
+        Sun-gear servo model.
+    sensors : Sensors
+        Sensor structure (velocity estimate, filter order).
+    reference : {"time", "path"}
+        Time-indexed reference, or path-indexed (tracked along ``joint_path``).
+    joint_path : JointPath or None
+        Joint references along ``curve``; required for ``reference="path"``.
+    substeps : int
+        RK4 substeps per sample.
+    chunk : int
+        Samples per chunk (the VM's ``mapaccum`` length and the progress-bar step).
+    backend : {"auto", "compiled", "vm"}
+        Compile the loop in C (``"compiled"`` fails without a compiler, ``"auto"``
+        warns and falls back), or run it in CasADi's virtual machine.
+
+    Returns
+    -------
+    Simulator
+        The cached simulator, or a new one.
+    """
     ctrl_key = repr(
         (
             type(controller).__module__,

@@ -38,14 +38,26 @@ import casadi as ca
 import control
 import numpy as np
 
+from .._validate import positive
+
 __all__ = ["Motor", "first_order_servo"]
 
 
 def first_order_servo(time_constant: float = 0.01) -> control.TransferFunction:
-    """Return the first-order velocity servo ``1 / (T s + 1)``, ``T`` in s."""
-    if not (np.isfinite(time_constant) and time_constant > 0):
-        raise ValueError(f"time_constant must be positive, got {time_constant!r}")
-    return control.tf([1.0], [time_constant, 1.0])
+    """Return the first-order velocity servo ``1 / (T s + 1)``.
+
+    Parameters
+    ----------
+    time_constant : float
+        ``T``, s (> 0).
+
+    Returns
+    -------
+    control.TransferFunction
+        Continuous-time, unit static gain, from commanded to actual speed (rad/s).
+    """
+    T = positive("time_constant", time_constant)
+    return control.tf([1.0], [T, 1.0])
 
 
 @dataclass(frozen=True)
@@ -124,11 +136,17 @@ class Motor:
         return self.A.shape[0]
 
     def steady_state(self, w_s: float) -> tuple[np.ndarray, float]:
-        """Servo state and command holding speed ``w_s`` (rad/s) constant.
+        """Servo state and command holding a speed constant.
+
+        Parameters
+        ----------
+        w_s : float
+            Motor speed to hold, rad/s.
 
         Returns
         -------
         x : numpy.ndarray, (n_states,)
+            Servo state at rest with ``C x = w_s``.
         u : float
             The command ``w_s / dc_gain``.
         """
@@ -164,9 +182,27 @@ class Motor:
         return sigma * v, sigma * dw, ca.fabs(dw) > accel_limit
 
     def speed(self, x: ca.SX) -> ca.SX:
-        """Motor speed ``w_s = C_m x``, rad/s."""
+        """Motor speed ``w_s = C_m x``.
+
+        Parameters
+        ----------
+        x : casadi.SX, (n_states,)
+            Servo state.
+
+        Returns
+        -------
+        casadi.SX
+            Scalar speed, rad/s.
+        """
         return (ca.DM(self.C) @ x)[0]
 
     def describe(self) -> dict[str, Any]:
-        """Plain description for result metadata."""
+        """Plain description for result metadata.
+
+        Returns
+        -------
+        dict of str to Any
+            ``num`` and ``den`` (the servo's transfer-function coefficients, highest
+            power of ``s`` first), ``speed_limit`` (rad/s), ``accel_limit`` (rad/s^2).
+        """
         return dict(self._description)

@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._io import atomic_write
 from .result import SimulationResult
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["plot_path", "plot_motor", "plot_joints", "plot_residual", "plot_result",
            "save_figures"]  # fmt: skip
@@ -27,8 +30,21 @@ def _axes(ax: Any):
     return fig, ax
 
 
-def plot_path(result: SimulationResult, ax: Any = None):
-    """End-effector path X against the reference X_d, m."""
+def plot_path(result: SimulationResult, ax: Any = None) -> Figure:
+    """End-effector path X against the reference X_d, m (equal axes).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run to plot.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure by default.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure holding the axes.
+    """
     fig, ax = _axes(ax)
     ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=1, label="reference $X_d$")
     ax.plot(result.X[:, 0], result.X[:, 1], lw=1.5, label="end effector $X$")
@@ -44,8 +60,21 @@ def plot_path(result: SimulationResult, ax: Any = None):
     return fig
 
 
-def plot_motor(result: SimulationResult, ax: Any = None):
-    """Motor speed w_s and the controller's command, rad/s."""
+def plot_motor(result: SimulationResult, ax: Any = None) -> Figure:
+    """Motor speed w_s and the controller's command, rad/s, against time, s.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run to plot.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure by default.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure holding the axes.
+    """
     fig, ax = _axes(ax)
     ax.plot(result.t, result.w_s_cmd[:, 0], lw=0.8, alpha=0.7, label="command")
     ax.plot(result.t, result.w_s[:, 0], lw=1.2, label="$\\omega_s$")
@@ -55,8 +84,21 @@ def plot_motor(result: SimulationResult, ax: Any = None):
     return fig
 
 
-def plot_joints(result: SimulationResult, ax: Any = None):
-    """Joint angles and their references, rad."""
+def plot_joints(result: SimulationResult, ax: Any = None) -> Figure:
+    """Joint angles and their references, rad, against time, s.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run to plot.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure by default.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure holding the axes.
+    """
     fig, ax = _axes(ax)
     for j in range(result.q.shape[1]):
         (line,) = ax.plot(result.t, result.q[:, j], label=f"$q_{j + 1}$")
@@ -68,8 +110,21 @@ def plot_joints(result: SimulationResult, ax: Any = None):
     return fig
 
 
-def plot_residual(result: SimulationResult, ax: Any = None):
-    """Gear-constraint residual |A dq - S w_s| (Eq. 1), m/s, on a log scale."""
+def plot_residual(result: SimulationResult, ax: Any = None) -> Figure:
+    """Gear-constraint residual |A dq - S w_s| (Eq. 1), m/s, on a log scale.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run to plot.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure by default.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure holding the axes.
+    """
     fig, ax = _axes(ax)
     r = np.abs(result.gear_residual[:, 0])
     ax.semilogy(result.t, np.maximum(r, 1e-20), lw=0.8)
@@ -78,8 +133,19 @@ def plot_residual(result: SimulationResult, ax: Any = None):
     return fig
 
 
-def plot_result(result: SimulationResult):
-    """A 2 x 2 overview: path, joint angles, motor speed, gear residual."""
+def plot_result(result: SimulationResult) -> Figure:
+    """A 2 x 2 overview: path, joint angles, motor speed, gear residual.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run to plot.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        A new 11 x 8 inch figure.
+    """
     import matplotlib.pyplot as plt
 
     fig, axs = plt.subplots(2, 2, figsize=(11, 8), layout="constrained")
@@ -99,6 +165,18 @@ def save_figures(result: SimulationResult, folder: str | os.PathLike[str]) -> li
 
     The files are ``path.png``, ``joints.png``, ``motor.png``, ``residual.png`` and
     ``overview.png``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run to plot.
+    folder : path-like
+        Output folder (created if needed); existing files are replaced.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The five files written, in the order above.
     """
     import matplotlib.pyplot as plt
 

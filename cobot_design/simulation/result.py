@@ -151,7 +151,15 @@ class SimulationResult:
         return self.status != "diverged"
 
     def summary(self) -> str:
-        """A few lines with the status and the main figures of merit."""
+        """A few lines with the status and the main figures of merit.
+
+        Returns
+        -------
+        str
+            Three lines: controller, path, human and status; path error (mm) and
+            progress; motor speed (rad/s), smallest ``|det J|`` (m^2) and largest gear
+            residual (m/s). Missing metrics show as ``nan``.
+        """
         m = self.metrics
         return (
             f"{self.metadata.get('controller', '?')} on {self.metadata.get('path', '?')} "
@@ -205,7 +213,19 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
-        """Read a result written by :meth:`save`."""
+        """Read a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : path-like
+            File name with or without the ``.npz`` or ``.json`` suffix; both files must
+            exist.
+
+        Returns
+        -------
+        SimulationResult
+            The saved arrays, status, metrics and metadata.
+        """
         base = Path(path)
         if base.suffix in (".npz", ".json"):
             base = base.with_suffix("")

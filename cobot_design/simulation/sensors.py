@@ -37,6 +37,8 @@ import casadi as ca
 import control
 import numpy as np
 
+from .._validate import positive
+
 __all__ = ["Sensors"]
 
 
@@ -76,10 +78,7 @@ class Sensors:
             raise ValueError(f"velocity must be 'ideal' or 'difference', got {self.velocity!r}")
         f = self.filter
         if f is not None and not isinstance(f, control.LTI):
-            f = float(f)
-            if not (np.isfinite(f) and f > 0):
-                raise ValueError(f"filter cut-off must be a positive frequency in Hz, got {f!r}")
-            object.__setattr__(self, "filter", f)
+            object.__setattr__(self, "filter", positive("filter cut-off frequency (Hz)", f))
         elif isinstance(f, control.LTI):
             if not f.isctime() or f.ninputs != 1 or f.noutputs != 1:
                 raise ValueError("filter must be a continuous-time SISO LTI object")
@@ -89,12 +88,32 @@ class Sensors:
 
     @classmethod
     def ideal(cls) -> Sensors:
-        """Exact angles and velocities."""
+        """Exact angles and velocities.
+
+        Returns
+        -------
+        Sensors
+            ``Sensors()``: no quantisation, ``velocity="ideal"``.
+        """
         return cls()
 
     @classmethod
     def encoder(cls, counts_per_rev: int = 16384, cutoff_hz: float | None = 30.0) -> Sensors:
-        """Quantised angles, velocities by backward difference through a first-order filter."""
+        """Quantised angles, velocities by backward difference through a first-order filter.
+
+        Parameters
+        ----------
+        counts_per_rev : int
+            Encoder resolution, counts per revolution (>= 1).
+        cutoff_hz : float or None
+            Cut-off frequency of the first-order velocity filter, Hz; ``None`` for the
+            raw difference.
+
+        Returns
+        -------
+        Sensors
+            With ``velocity="difference"``.
+        """
         return cls(counts_per_rev=counts_per_rev, velocity="difference", filter=cutoff_hz)
 
     @property
@@ -103,7 +122,14 @@ class Sensors:
         return 0.0 if self.counts_per_rev is None else 2 * np.pi / self.counts_per_rev
 
     def filter_system(self) -> control.StateSpace | None:
-        """The continuous filter as a state space (``None``: no filter)."""
+        """The continuous velocity filter.
+
+        Returns
+        -------
+        control.StateSpace or None
+            SISO, unit static gain, from raw to filtered velocity (rad/s); ``None`` for
+            ideal velocities or the raw difference.
+        """
         return self._fsys
 
     def _filter_system(self) -> control.StateSpace | None:
@@ -125,6 +151,18 @@ class Sensors:
 
         Computed once per ``T_s`` (a matrix exponential costs milliseconds, more than a
         short run) and returned as fresh copies.
+
+        Parameters
+        ----------
+        T_s : float
+            Sample period, s (> 0).
+
+        Returns
+        -------
+        A_d : numpy.ndarray, shape (n_f, n_f)
+        B_d : numpy.ndarray, shape (n_f, 1)
+        C_d : numpy.ndarray, shape (1, n_f)
+            ``n_f`` is :attr:`n_filter_states` (0 without a filter: empty matrices).
         """
         sys = self.filter_system()
         if sys is None:
@@ -140,7 +178,21 @@ class Sensors:
         return tuple(m.copy() for m in self._zoh[key])  # type: ignore[return-value]
 
     def filter_steady_state(self, T_s: float, v: float) -> np.ndarray:
-        """Filter state whose output is the constant velocity ``v`` (rad/s)."""
+        """Filter state of one joint at rest at a constant velocity.
+
+        Parameters
+        ----------
+        T_s : float
+            Sample period, s (> 0).
+        v : float
+            Velocity, rad/s.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_f,)
+            The fixed point of the discrete filter driven by ``v`` (its output is ``v``,
+            unit static gain); empty without a filter.
+        """
         Ad, Bd, Cd = self.discrete_filter(T_s)
         if Ad.size == 0:
             return np.zeros(0)
@@ -149,7 +201,20 @@ class Sensors:
     # -- symbolic ------------------------------------------------------------------
     @staticmethod
     def quantise(q: ca.SX, resolution: ca.SX) -> ca.SX:
-        """Quantised angle (mid-tread rounding); ``resolution <= 0`` passes ``q``."""
+        """Quantised angle (mid-tread rounding).
+
+        Parameters
+        ----------
+        q : casadi.SX
+            Angles, rad, any shape.
+        resolution : casadi.SX
+            Angle quantum, rad (scalar); ``<= 0`` passes ``q`` unchanged.
+
+        Returns
+        -------
+        casadi.SX
+            ``resolution * floor(q / resolution + 1/2)``, rad, shape of ``q``.
+        """
         r = ca.if_else(resolution > 0, resolution, 1.0)
         return ca.if_else(resolution > 0, r * ca.floor(q / r + 0.5), q)
 
@@ -200,7 +265,14 @@ class Sensors:
         return q_meas, ca.vertcat(*ys), ca.vertcat(*xs)
 
     def describe(self) -> dict[str, Any]:
-        """Plain description for result metadata."""
+        """Plain description for result metadata.
+
+        Returns
+        -------
+        dict of str to Any
+            ``counts_per_rev``, ``velocity`` and ``filter`` (cut-off in Hz, ``None``, or
+            the LTI object as text).
+        """
         f = self.filter
         return {
             "counts_per_rev": self.counts_per_rev,

@@ -27,7 +27,6 @@ References
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 from collections import OrderedDict
@@ -39,6 +38,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._validate import finite_array, positive, real_array
 from ..control.base import Controller
 from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
@@ -75,6 +75,19 @@ _LOCK = threading.Lock()
 
 def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None) -> Curve:
     """A :class:`Curve` from a preset name (``"circle"``, ``"ellipse"``), a file, or a Curve.
+
+    Parameters
+    ----------
+    path : str, path-like or Curve
+        A key of :data:`~cobot_design.paths.PAPER_EXPERIMENTS`, a waypoint file (see
+        :func:`~cobot_design.paths.curves.load_curve`), or a curve (returned as is).
+    t_f : float, optional
+        Traversal duration for a waypoint file, s (default 20); ignored otherwise.
+
+    Returns
+    -------
+    Curve
+        Presets are cached and shared.
 
     Raises
     ------
@@ -137,26 +150,24 @@ def _cached(store: OrderedDict, key: tuple, make, size: int = 32):
     return value
 
 
-def _vector(name: str, value: Any, n: int) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric, got {value!r}") from None
+def _vector(name: str, value: Any, n: int, unit: str) -> np.ndarray:
+    """A real vector of ``n`` entries (any shape with ``n`` entries), finite."""
+    arr = real_array(name, value, finite=False).ravel()
     if arr.size != n:
         raise ValueError(f"{name} must have {n} entries, got {arr.size}: {arr.tolist()!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()!r}")
-    return arr
+    return finite_array(name, arr, unit=unit)
 
 
 def _positive(name: str, value: Any) -> float:
+    """:func:`~cobot_design._validate.positive`, reported as "positive and finite".
+
+    Durations and bounds of a run are rejected alike whether zero, negative, infinite
+    or not a number, so one message covers them.
+    """
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return v
+        return positive(name, value)
+    except ValueError:
+        raise ValueError(f"{name} must be positive and finite, got {value!r}") from None
 
 
 @dataclass
@@ -258,6 +269,12 @@ class PreparedRun:
 
         ``seq`` is one row of the per-sample inputs; ``y`` is the logged signals
         (:attr:`sim`'s ``y`` layout). SX, so Jacobians and ``mapaccum`` apply.
+
+        Returns
+        -------
+        casadi.Function
+            ``z`` (``(sim.z.size, 1)``), ``c`` (``(sim.c.size, 1)``), ``seq``
+            (``(sim.seq.size, 1)``) to ``z_next`` and ``y`` (``(sim.y.size, 1)``).
         """
         return self.sim.step
 
@@ -373,7 +390,7 @@ def prepare(
     if not isinstance(sensors, Sensors):
         raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
 
-    q_hint = None if q0 is None else _vector("q0", q0, model.n_links)
+    q_hint = None if q0 is None else _vector("q0", q0, model.n_links, "rad")
     ck = _curve_key(curve)
     jp_key = (ck, repr(model.params), elbow, through_boundary,
               None if q_hint is None else tuple(q_hint))  # fmt: skip
@@ -401,7 +418,8 @@ def prepare(
             q_ik, _ = inverse_kinematics(X_start, model.params, jp.elbow)
             q_init = unwrap_to(q_ik, jp.q_grid[0])
             start_used = "path"
-    dq_init = np.zeros(model.n_links) if dq0 is None else _vector("dq0", dq0, model.n_links)
+    dq_init = (np.zeros(model.n_links) if dq0 is None
+               else _vector("dq0", dq0, model.n_links, "rad/s"))  # fmt: skip
 
     n_samples = int(round(t_f / T_s)) + 1
     if n_samples < 2:
@@ -441,8 +459,8 @@ def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any
     sim, model = prep.sim, prep.model
     human = get_human(human)
     g_vec = prep.controller.gain_vector(gains)
-    q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links)
-    dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links)
+    q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links, "rad")
+    dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links, "rad/s")
     A, S = prep.gear
     w0 = np.linalg.solve(S, A @ dq_init)  # Eq. (4): the gear fixes the initial motor speed
     xm = np.concatenate([prep.motor.steady_state(w)[0] for w in w0])
