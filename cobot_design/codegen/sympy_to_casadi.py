@@ -200,7 +200,7 @@ def sympy_to_casadi(
     >>> x = sp.Symbol("x")
     >>> X = ca.SX.sym("x")
     >>> sympy_to_casadi(sp.sin(x) ** 2 + sp.sqrt(x), {x: X})
-    SX((sq(sin(x))+sqrt(x)))
+    SX((sqrt(x)+sq(sin(x))))
     """
     if kind not in (ca.SX, ca.MX):
         raise ValueError(f"kind must be casadi.SX or casadi.MX, got {kind!r}")

@@ -58,8 +58,8 @@ class Sensors:
 
     Examples
     --------
-    >>> Sensors.encoder(16384, 30.0).resolution  # rad
-    0.00038349519697141027
+    >>> round(Sensors.encoder(16384, 30.0).resolution, 9)  # rad
+    0.000383495
     """
 
     counts_per_rev: int | None = None

@@ -355,8 +355,8 @@ def prepare(
 
     Examples
     --------
-    >>> import cobot_design.simulation.simulate as S
-    >>> prep = S.prepare("circle", "hold-ratio", t_f=0.1)
+    >>> from cobot_design.simulation import prepare
+    >>> prep = prepare("circle", "hold-ratio", t_f=0.1)
     >>> z0, c, seq = prep.initial_vectors(human="leader")
     >>> z1 = prep.advance(z0, c, seq[:10])  # the state after 10 samples
     >>> z1.shape == z0.shape
@@ -750,7 +750,7 @@ def simulate(
     --------
     >>> import cobot_design as cd
     >>> r = cd.simulate("circle", "hold-ratio", "leader", t_f=1.0)
-    >>> r.status, r.t[-1]
+    >>> r.status, float(r.t[-1])
     ('completed', 1.0)
     """
     prep = prepare(path, controller, params=params, q0=q0, dq0=dq0, start=start, t_f=t_f,
