@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
-import time
+
+from ._progress import stderr_progress
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,10 +34,7 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``reproduce``."""
     from ..experiments import reproduce, write_reproduction
 
-    t0 = time.perf_counter()
-
-    def say(msg: str) -> None:
-        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+    say = stderr_progress()
 
     which = ("circle", "ellipse") if args.which == "all" else (args.which,)
     rep = reproduce(which, sensing=args.sensing, fast=args.fast,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import sys
-import time
+
+from ._progress import stderr_progress
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,10 +37,7 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``retune``."""
     from ..experiments.gains import retune, write_gains
 
-    t0 = time.perf_counter()
-
-    def say(msg: str) -> None:
-        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+    say = stderr_progress()
 
     entries: dict = {}
     for exp in args.experiment:
