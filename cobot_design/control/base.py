@@ -6,6 +6,16 @@ estimated velocities, the motor command it is holding, the reference) to a new s
 expression, one definition serves the compiled simulation, gradient-based tuning through
 the rollout and C export.
 
+Robot parameters. A law reads the robot through :meth:`Controller.model_function` and
+:meth:`Controller.gear_ratio`, which evaluate the model's CasADi Functions at
+:attr:`ControllerIO.p`: the symbolic parameter vector when the simulator builds the law
+(so one compiled loop serves every robot of the same number of links, and gear radii can
+be tuned), or the model's own numbers when ``p`` is ``None`` (C export of a controller for
+one robot). A law that reads ``model.gear_matrix()`` or ``model.function(...)`` directly
+bakes the numbers of the model it was built with into the graph; such a controller must
+leave :attr:`Controller.runtime_params` ``False`` (the default), and the simulator then
+keys its compiled loops by the robot's parameters as well.
+
 Units: rad, rad/s, m, m/s, s.
 """
 
@@ -13,6 +23,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -42,6 +53,9 @@ class ControllerIO:
         Desired end-effector position, m, and velocity, m/s.
     t : casadi.SX, scalar
         Time, s.
+    p : casadi.SX or None
+        The model's parameter vector (``NumericModel.param_names`` order, SI units) as a
+        symbol, or ``None`` to use the model's numbers (see the module notes).
     """
 
     q: ca.SX
@@ -52,6 +66,7 @@ class ControllerIO:
     X_d: ca.SX
     dX_d: ca.SX
     t: ca.SX
+    p: ca.SX | None = None
 
     @classmethod
     def symbols(cls, n_links: int) -> ControllerIO:
@@ -98,12 +113,74 @@ class Controller(ABC):
     n_memory : int
         Size of the controller's own discrete state (filters, previous samples), zero
         for a static law; initialised to zeros.
+    runtime_params : bool
+        ``True`` if :meth:`law` reads the robot only through :meth:`model_function` and
+        :meth:`gear_ratio` (so the robot's parameters are runtime inputs of a compiled
+        loop); ``False`` (the safe default for a new controller) makes the simulator
+        compile one loop per robot.
     """
 
     name: str = "controller"
     gain_names: tuple[str, ...] = ()
     gains: np.ndarray = np.zeros(0)
     n_memory: int = 0
+    runtime_params: bool = False
+
+    @staticmethod
+    def model_function(model: NumericModel, io: ControllerIO, name: str) -> Any:
+        """A model Function of the signals only, evaluated at the parameters of ``io``.
+
+        Parameters
+        ----------
+        model : NumericModel
+            The robot.
+        io : ControllerIO
+            Signals at this sample; ``io.p`` selects symbolic or numeric parameters.
+        name : str
+            A key of ``model.functions`` whose last input is ``p`` (e.g.
+            ``"jacobian"``, ``"forward_kinematics"``).
+
+        Returns
+        -------
+        callable
+            ``f(*signals)``: ``model.functions[name](*signals, io.p)``, or the Function
+            with the model's numbers bound when ``io.p`` is ``None``.
+        """
+        if io.p is None:
+            return model.function(name)
+        fn = model.functions[name]
+        p = io.p
+        return lambda *args: fn(*args, p)
+
+    @staticmethod
+    def gear_ratio(model: NumericModel, io: ControllerIO) -> ca.SX | ca.DM:
+        """``alpha = S^-1 A`` (Eq. (5) of [1]_, one row per gear) at the parameters of ``io``.
+
+        The gear constraint of Eq. (1) is ``A dq = S w_s`` (``derivations/paper_cobot.md``);
+        ``alpha dq`` is the motor speed the gear has at joint velocities ``dq`` (Eq. (4)).
+
+        Parameters
+        ----------
+        model : NumericModel
+            The robot.
+        io : ControllerIO
+            Signals at this sample; ``io.p`` selects symbolic or numeric parameters.
+
+        Returns
+        -------
+        casadi.SX or casadi.DM, (N - 1, N)
+            Symbolic in ``io.p``, or numeric when ``io.p`` is ``None``.
+
+        References
+        ----------
+        .. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
+        """
+        g, n = model.n_gears, model.n_links
+        if io.p is None:
+            A, S = model.gear_matrix()
+            return ca.DM(np.linalg.solve(S, A))
+        A, S = model.functions["gear_matrix"](io.p)
+        return ca.solve(ca.reshape(S, g, g), ca.reshape(A, g, n))
 
     @abstractmethod
     def law(

@@ -90,16 +90,16 @@ class _CartesianBase(Controller):
         if model.n_links != 2:
             raise ValueError(f"{what} needs a square Jacobian (N = 2), got N = {model.n_links}")
 
+    runtime_params = True
+
     def _signals(self, model: NumericModel, io: ControllerIO):
-        J = model.function("jacobian")(io.q)
-        X = model.function("forward_kinematics")(io.q)
+        J = self.model_function(model, io, "jacobian")(io.q)
+        X = self.model_function(model, io, "forward_kinematics")(io.q)
         V = ca.mtimes(J, io.dq)
         return J, X, V, _unit(V, self.eps_v), _unit(io.dX_d, self.eps_v)
 
-    @staticmethod
-    def _to_motor(model: NumericModel, dtheta_c: ca.SX) -> ca.SX:
-        A, S = model.gear_matrix()
-        return ca.mtimes(ca.DM(np.linalg.solve(S, A)), dtheta_c)  # Eqs. (4)-(5)
+    def _to_motor(self, model: NumericModel, io: ControllerIO, dtheta_c: ca.SX) -> ca.SX:
+        return ca.mtimes(self.gear_ratio(model, io), dtheta_c)  # Eqs. (4)-(5)
 
 
 class ClassicalController(_CartesianBase):
@@ -142,7 +142,7 @@ class ClassicalController(_CartesianBase):
         dV = V * (G_V * ca.tan(T_d - T) + G_R * (io.X_d - X))
         # Eq. (3) in velocity form: J^-1 V_s = dq + J^-1 (V_s - V) (module notes)
         dtheta_c = io.dq + ca.mtimes(_regularised_inverse(J, self.eps_J), dV)
-        return self._to_motor(model, dtheta_c), memory
+        return self._to_motor(model, io, dtheta_c), memory
 
 
 class CartesianBaseline(_CartesianBase):
@@ -201,7 +201,7 @@ class CartesianBaseline(_CartesianBase):
         J, X, V, _, _ = self._signals(model, io)
         dV = self.cartesian_command(io, X, V, gains) - V
         dtheta_c = io.dq + ca.mtimes(_regularised_inverse(J, self.eps_J), dV)
-        return self._to_motor(model, dtheta_c), memory
+        return self._to_motor(model, io, dtheta_c), memory
 
 
 class DampedLeastSquaresBaseline(CartesianBaseline):
@@ -238,4 +238,4 @@ class DampedLeastSquaresBaseline(CartesianBaseline):
         dV = self.cartesian_command(io, X, V, gains) - V
         JJt = ca.mtimes(J, J.T) + self.mu**2 * ca.SX.eye(2)
         dtheta_c = io.dq + ca.mtimes(J.T, ca.solve(JJt, dV))  # velocity form
-        return self._to_motor(model, dtheta_c), memory
+        return self._to_motor(model, io, dtheta_c), memory

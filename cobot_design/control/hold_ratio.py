@@ -39,6 +39,7 @@ class HoldRatio(Controller):
     gain_names = ()
     gains = np.zeros(0)
     n_memory = 0
+    runtime_params = True  # reads no robot parameter
 
     def law(
         self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX

@@ -34,6 +34,7 @@ class PrescribedSpeed(Controller):
     gain_names = ("offset", "amplitude", "frequency")
     gains = np.array([0.0, 1.0, 0.5])
     n_memory = 0
+    runtime_params = True  # reads no robot parameter
 
     def law(
         self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
@@ -61,13 +62,13 @@ class ProportionalRatio(Controller):
     gain_names = ("k_p",)
     gains = np.array([2.0])
     n_memory = 0
+    runtime_params = True
     epsilon = 1e-6
 
     def law(
         self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
     ) -> tuple[ca.SX, ca.SX]:
         """Return the command of the class docstring."""
-        A, S = model.gear_matrix()
         speed = ca.sqrt(ca.dot(io.dq, io.dq) + self.epsilon**2) - self.epsilon
         dq_c = io.dq + gains[0] * speed * (io.q_d - io.q)
-        return ca.solve(ca.DM(S), ca.DM(A) @ dq_c), memory
+        return ca.mtimes(self.gear_ratio(model, io), dq_c), memory

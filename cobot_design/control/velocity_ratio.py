@@ -97,6 +97,8 @@ class VelocityRatioController(Controller):
         Identifier; default ``"velocity-ratio"`` (consistent form with Omega).
     """
 
+    runtime_params = True
+
     def __init__(
         self,
         gains: np.ndarray | None = None,
@@ -166,8 +168,7 @@ class VelocityRatioController(Controller):
                 f"controller gains are laid out for N = {self.n_links} links, the model "
                 f"has N = {n}"
             )
-        A, S = model.gear_matrix()
-        alpha = np.linalg.solve(S, A)  # Eq. (5): alpha = A / r_s
+        alpha = self.gear_ratio(model, io)  # Eq. (5): alpha = A / r_s
         K1, K2 = gains[:n], gains[n:]
         e_p = io.q_d - io.q  # Eq. (6)
         e_v = io.dq_d - io.dq  # Eq. (7)
@@ -176,9 +177,9 @@ class VelocityRatioController(Controller):
             correction = self.omega(io.dq, io.dq_d) * correction
         speed_sq = ca.sumsqr(io.dq)
         gate = speed_sq / (speed_sq + self.v_on**2)
-        w_gear = ca.mtimes(ca.DM(alpha), io.dq)  # Eq. (4): the gear's current speed
+        w_gear = ca.mtimes(alpha, io.dq)  # Eq. (4): the gear's current speed
         if self.form == "consistent":
-            w_cmd = w_gear + gate * ca.mtimes(ca.DM(alpha), correction)
+            w_cmd = w_gear + gate * ca.mtimes(alpha, correction)
         else:
             w_cmd = w_gear - gate * correction[: model.n_gears]
         return w_cmd, memory

@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import hashlib
 import sys
+import threading
 import time
 import warnings
 from collections import OrderedDict
@@ -392,7 +393,7 @@ class Simulator:
             X_d, dX_d, q_d, dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
         # 4. control, speed limit, zero-order hold
         io = ControllerIO(q=q_meas, dq=dq_meas, w_s=z["u"], q_d=q_d, dq_d=dq_d, X_d=X_d,
-                          dX_d=dX_d, t=t)  # fmt: skip
+                          dX_d=dX_d, t=t, p=p)  # fmt: skip
         w_cmd, mem_next = self.controller.law(m, io, c["gains"], z["mem"])
         w_cmd = ca.reshape(ca.SX(w_cmd), g, 1)
         mem_next = ca.reshape(ca.SX(mem_next), self.controller.n_memory, 1)
@@ -602,6 +603,8 @@ class Simulator:
 
 _CACHE: OrderedDict[tuple, Simulator] = OrderedDict()
 _CACHE_SIZE = 16
+_CACHE_LOCK = threading.Lock()
+_BUILDING: dict[tuple, threading.Lock] = {}
 
 
 def get_simulator(
@@ -619,7 +622,11 @@ def get_simulator(
 ) -> Simulator:
     """Return a cached :class:`Simulator` for this structure (built on first use).
 
-    The 16 most recently used simulators are kept in memory.
+    The 16 most recently used simulators are kept in memory. The key holds everything
+    the compiled step bakes in; the robot's parameters are runtime inputs (the step's
+    constants), so robots with the same number of links share a loop, unless the
+    controller bakes them into its law (:attr:`Controller.runtime_params` ``False``),
+    when the parameters join the key.
 
     Parameters
     ----------
@@ -662,27 +669,43 @@ def get_simulator(
     if reference == "path" and joint_path is not None:
         jp_key = hashlib.sha256(joint_path.q_grid.tobytes() + joint_path.dq_grid.tobytes()
                                 ).hexdigest()  # fmt: skip
+    # The step reads the robot's parameters from its constants ``c["p"]`` (a runtime
+    # input), and so do controllers with ``runtime_params``; a controller that bakes the
+    # model's numbers into its law gets one loop per robot.
+    params_key = None if controller.runtime_params else repr(model.params)
     key = (
         model.n_links,
+        model.p.size,
+        params_key,
         hashlib.sha256(ctrl_key.encode()).hexdigest(),
         _curve_key(curve),
         motor.A.tobytes(), motor.B.tobytes(), motor.C.tobytes(),
         sensors.velocity, sensors.n_filter_states,
         reference, jp_key, int(substeps), int(chunk), backend,
     )  # fmt: skip
-    sim = _CACHE.get(key)
-    if sim is None:
-        sim = Simulator(model, controller, curve, motor, sensors, reference=reference,
-                        joint_path=joint_path, substeps=int(substeps), chunk=int(chunk),
-                        backend=backend)  # fmt: skip
-        _CACHE[key] = sim
-        if len(_CACHE) > _CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    else:
-        _CACHE.move_to_end(key)
+    with _CACHE_LOCK:
+        sim = _CACHE.get(key)
+        if sim is not None:
+            _CACHE.move_to_end(key)
+            return sim
+        build_lock = _BUILDING.setdefault(key, threading.Lock())
+    with build_lock:  # threads asking for one structure build it once
+        with _CACHE_LOCK:
+            sim = _CACHE.get(key)
+        if sim is None:
+            sim = Simulator(model, controller, curve, motor, sensors, reference=reference,
+                            joint_path=joint_path, substeps=int(substeps), chunk=int(chunk),
+                            backend=backend)  # fmt: skip
+            with _CACHE_LOCK:
+                _CACHE[key] = sim
+                if len(_CACHE) > _CACHE_SIZE:
+                    _CACHE.popitem(last=False)
+    with _CACHE_LOCK:
+        _BUILDING.pop(key, None)
     return sim
 
 
 def clear_cache() -> None:
     """Forget the in-memory simulators (the on-disk compiled libraries stay)."""
-    _CACHE.clear()
+    with _CACHE_LOCK:
+        _CACHE.clear()
