@@ -34,6 +34,7 @@ import numpy as np
 
 from .._validate import positive, real, real_array
 from .presets import PaperExperiment, get_experiment
+from .spline_table import SplineTable
 
 __all__ = [
     "Curve",
@@ -63,6 +64,10 @@ class Curve:
         ``P(s) -> X`` (m), ``dP(s) -> dX`` (m per unit of s), ``ddP(s) -> ddX``.
     q0 : numpy.ndarray or None
         A suggested initial pose (the paper's Tables 2 and 3 for the presets), rad.
+    table : SplineTable or None
+        For a piecewise-cubic path (a waypoint spline), its cells as data: the compiled
+        simulation loop then reads them at run time instead of compiling them in
+        (:mod:`~cobot_design.paths.spline_table`); ``None`` for a closed-form curve.
     """
 
     name: str
@@ -72,6 +77,7 @@ class Curve:
     t_f: float
     functions: dict[str, ca.Function] = field(repr=False)
     q0: np.ndarray | None = field(default=None, repr=False)
+    table: SplineTable | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -382,9 +388,10 @@ def waypoint_spline(
     Notes
     -----
     On segment ``i``, ``P(s) = c_3 (s - s_i)^3 + c_2 (s - s_i)^2 + c_1 (s - s_i) + c_0``
-    with SciPy's ``CubicSpline`` coefficients; the segment is selected with CasADi
-    ``if_else`` so the curve stays an expression graph (cost grows with the number of
-    waypoints).
+    with SciPy's ``CubicSpline`` coefficients, kept as a :class:`SplineTable` (data,
+    :attr:`Curve.table`): the curve's Functions read it through a table lookup whose
+    graph does not depend on the number of waypoints, and the simulation loop takes it
+    as a runtime input, so one compiled loop serves every waypoint file.
     """
     from scipy.interpolate import CubicSpline
 
@@ -403,24 +410,16 @@ def waypoint_spline(
         raise ValueError(f"waypoints {i} and {i + 1} coincide at {pts[i].tolist()}")
     knots = np.concatenate([[0.0], np.cumsum(chord)])
     spline = CubicSpline(knots, pts, bc_type="periodic" if closed else "natural")
-    c = spline.c  # (4, n_seg, 2), highest power first
-    s = ca.SX.sym("s")
-    period = knots[-1]
-    u = ca.fmod(ca.fmod(s, period) + period, period) if closed else s
-    P = ca.SX.zeros(2, 1)
-    # Build from the last segment backwards so the first matching interval wins.
-    for i in reversed(range(c.shape[1])):
-        ds = u - knots[i]
-        seg = ca.vertcat(*[((c[0, i, k] * ds + c[1, i, k]) * ds + c[2, i, k]) * ds + c[3, i, k]
-                           for k in range(2)])  # fmt: skip
-        P = seg if i == c.shape[1] - 1 else ca.if_else(u < knots[i + 1], seg, P)
+    table = SplineTable(knots, spline.c, closed=bool(closed))  # c: (4, n_seg, 2)
+    functions = table.functions(_safe_name(name))
     return Curve(
         name=name,
         s0=0.0,
-        s1=float(period),
+        s1=float(knots[-1]),
         closed=bool(closed),
         t_f=float(t_f),
-        functions=_functions(_safe_name(name), P, s),
+        functions=functions,
+        table=table,
     )
 
 

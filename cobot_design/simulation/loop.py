@@ -43,8 +43,11 @@ fallback when no C compiler exists, and over a whole run it is
 compiled ``mapaccum`` was measured at ~25 ms per 30 s run against ~18.5 ms for the
 driver, which keeps the state local, checks divergence in C and writes each logged
 signal contiguously.) Gains, initial state, human parameters, model parameters,
-``T_s`` and the encoder resolution are inputs, so one compiled loop serves every run of
-the same structure.
+``T_s``, the encoder resolution, a waypoint spline's cells
+(:mod:`~cobot_design.paths.spline_table`: the table's capacity, not the number of
+waypoints, is structure) and a path-indexed reference's joint tables are inputs, so one
+compiled loop serves every run of the same structure: every robot with the same number
+of links, every waypoint file of a table capacity.
 
 References
 ----------
@@ -69,6 +72,7 @@ from ..control.base import Controller, ControllerIO
 from ..model.numeric import NumericModel
 from ..paths.curves import Curve
 from ..paths.reference import JointPath
+from ..paths.spline_table import SplineTable
 from ._compile import CompiledLoop, compile_loop
 from .human import N_HUMAN_PARAMS
 from .motor import Motor
@@ -138,6 +142,19 @@ class Layout:
         return out
 
 
+def _uniform(jp: JointPath) -> bool:
+    """Whether the joint path's table grid is equidistant (cell computed, not searched)."""
+    ds = np.diff(np.asarray(jp.s_grid, dtype=float))
+    return bool(ds.size > 0 and np.allclose(ds, ds.mean(), rtol=1e-9, atol=0.0))
+
+
+def _structure_key(curve: Curve) -> tuple:
+    """What a curve fixes in the step: its table's shape, or its closed-form graph."""
+    if curve.table is not None:
+        return ("spline-table", curve.table.capacity, curve.table.closed)
+    return ("closed-form", _curve_key(curve))
+
+
 def _curve_key(curve: Curve) -> str:
     if "key" not in curve._cache:
         h = hashlib.sha256(curve.functions["P"].serialize().encode())
@@ -181,10 +198,10 @@ class Simulator:
 
     Build through :func:`get_simulator` (cached); run through
     :func:`cobot_design.simulate`. The structure is everything that changes the graph:
-    number of links, controller, curve (used by the human and the path tracking),
-    motor servo, sensor structure (ideal or difference velocities, filter order),
-    reference mode (and for ``"path"`` the joint path's tables), RK4 substeps and chunk
-    length.
+    number of links, controller, curve (a closed-form curve's expression, or a spline
+    table's capacity and closedness), motor servo, sensor structure (ideal or
+    difference velocities, filter order), reference mode (and for ``"path"`` the size of
+    the joint path's tables), RK4 substeps and chunk length.
 
     Parameters
     ----------
@@ -238,6 +255,8 @@ class Simulator:
     y: Layout = field(init=False, repr=False)
     step: ca.Function = field(init=False, repr=False)
     _chunk_fn: ca.Function | None = field(init=False, repr=False, default=None)
+    _path_data: ca.SX | None = field(init=False, repr=False, default=None)
+    _scalars: tuple = field(init=False, repr=False, default=())
     compiled: CompiledLoop | None = field(init=False, repr=False, default=None)
     build_time: float = field(init=False, default=0.0)
 
@@ -269,6 +288,46 @@ class Simulator:
         return self._chunk_fn
 
     # -- layouts -------------------------------------------------------------------
+    def path_constants(self, curve: Curve, joint_path: JointPath) -> dict[str, np.ndarray]:
+        """The constants blocks that describe the run's path to this loop.
+
+        Parameters
+        ----------
+        curve : Curve
+            The run's path; for a spline-table loop, a spline of the same capacity and
+            closedness as the one the loop was built for.
+        joint_path : JointPath
+            Its joint reference (its tables are read by a path-indexed loop).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            For ``c.pack``: ``path`` (the spline table's data) and ``curve``
+            (``s0, s1, t_f``) for a spline-table loop; ``jp_grid``, ``jp_table``,
+            ``jp_lap`` for a path-indexed loop; nothing for what is compiled in.
+
+        Raises
+        ------
+        ValueError
+            The curve or joint path does not fit the loop's structure.
+        """
+        out: dict[str, np.ndarray] = {}
+        if "path" in self.c.slices:
+            t, mine = curve.table, self.curve.table
+            if t is None or mine is None or (t.capacity, t.closed) != (mine.capacity,
+                                                                        mine.closed):
+                raise ValueError(f"curve {curve.name!r} does not fit this loop's spline table")
+            out["path"] = t.data
+            out["curve"] = np.array([curve.s0, curve.s1, curve.t_f])
+        if "jp_grid" in self.c.slices:
+            jp = joint_path
+            if jp.s_grid.size != self.c["jp_grid"].stop - self.c["jp_grid"].start:
+                raise ValueError("the joint path's table does not fit this loop")
+            out["jp_grid"] = jp.s_grid
+            out["jp_table"] = np.hstack([jp.q_grid, jp.dq_grid]).ravel()
+            out["jp_lap"] = jp.q_grid[-1] - jp.q_grid[0]
+        return out
+
     def _layouts(self) -> None:
         n, g = self.model.n_links, self.model.n_gears
         nm, nf = self.motor.n_states, self.sensors.n_filter_states
@@ -283,6 +342,16 @@ class Simulator:
                         ("Ad", nf * nf), ("Bd", nf), ("Cd", nf), ("w_max", 1),
                         ("a_max", 1)):  # fmt: skip
             c.add(name, k)
+        table = self.curve.table
+        if table is not None:  # a spline's cells and (s0, s1, t_f): runtime inputs
+            c.add("path", SplineTable.data_size(table.capacity))
+            c.add("curve", 3)
+        if self.reference == "path":  # the joint path's tables: runtime inputs
+            assert self.joint_path is not None
+            d = self.joint_path.s_grid.size
+            c.add("jp_grid", d)
+            c.add("jp_table", d * 2 * n)
+            c.add("jp_lap", n)
         s = Layout()
         s.add("t", 1)
         s.add("noise", 2)
@@ -303,12 +372,22 @@ class Simulator:
 
     # -- the step --------------------------------------------------------------------
     def _curve_eval(self, s: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        table = self.curve.table
+        if table is not None:
+            return SplineTable.evaluate(s, self._path_data, table.capacity, table.closed)
         f = self.curve.functions
         return f["P"](s), f["dP"](s), f["ddP"](s)
 
+    def _curve_scalars(self, c: dict[str, ca.SX]) -> tuple[Any, Any, Any]:
+        """``(s0, s1, t_f)``: numbers compiled in, or runtime inputs for a spline table."""
+        if self.curve.table is not None:
+            v = c["curve"]
+            return v[0], v[1], v[2]
+        return self.curve.s0, self.curve.s1, self.curve.t_f
+
     def _newton(self, s: ca.SX, X: ca.SX, iterations: int = 1) -> ca.SX:
-        curve = self.curve
-        span = curve.s1 - curve.s0
+        s0, s1, _ = self._scalars
+        span = s1 - s0
         for _ in range(iterations):
             P, dP, ddP = self._curve_eval(s)
             d = X - P
@@ -317,33 +396,34 @@ class Simulator:
             g2 = ca.fmax(n2 - ca.dot(d, ddP), 0.5 * n2)
             step = ca.fmin(ca.fmax(g1 / ca.fmax(g2, 1e-300), -0.05 * span), 0.05 * span)
             s = s - step
-            if not curve.closed:
-                s = ca.fmin(ca.fmax(s, curve.s0), curve.s1)
+            if not self.curve.closed:
+                s = ca.fmin(ca.fmax(s, s0), s1)
         return s
 
-    def _path_reference(self, s: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """``q_d(s)`` and ``dq_d/ds`` by linear interpolation of the joint path's tables."""
+    def _path_reference(self, s: ca.SX, c: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+        """``q_d(s)`` and ``dq_d/ds`` by linear interpolation of the joint path's tables.
+
+        The tables are runtime inputs (constants ``jp_grid``, ``jp_table``, ``jp_lap``),
+        so one loop serves every path of the same table size.
+        """
         jp = self.joint_path
         assert jp is not None
-        curve = self.curve
-        if curve.closed:
-            loops = ca.floor((s - curve.s0) / jp.period)
-            u = s - loops * jp.period
+        s0, s1, _ = self._scalars
+        if self.curve.closed:
+            period = s1 - s0
+            loops = ca.floor((s - s0) / period)
+            u = s - loops * period
         else:
             loops = 0.0
-            u = ca.fmin(ca.fmax(s, curve.s0), curve.s1)
+            u = ca.fmin(ca.fmax(s, s0), s1)
         n = jp.q_grid.shape[1]
-        s_grid = np.asarray(jp.s_grid, dtype=float)
-        ds = np.diff(s_grid)
         # one table for q_d and dq_d (one lookup); on an equidistant grid (joint_path's)
         # the cell is computed, not searched (a bisection of 4000 points cost ~0.1 us)
-        uniform = ds.size > 0 and np.allclose(ds, ds.mean(), rtol=1e-9, atol=0.0)
-        table = ca.interpolant("q_dq_d_table", "linear", [s_grid.tolist()],
-                               np.hstack([jp.q_grid, jp.dq_grid]).ravel().tolist(),
-                               {"lookup_mode": ["exact" if uniform else "binary"]})  # fmt: skip
-        qdq = table(u)
-        lap = ca.DM(jp.q_grid[-1] - jp.q_grid[0])
-        return qdq[:n] + loops * lap, qdq[n:]
+        mode = "exact" if _uniform(jp) else "binary"
+        table = ca.interpolant("q_dq_d_table", "linear", [jp.s_grid.size], 2 * n,
+                               {"lookup_mode": [mode]})  # fmt: skip
+        qdq = table(u, c["jp_grid"], c["jp_table"])
+        return qdq[:n] + loops * c["jp_lap"], qdq[n:]
 
     def _build_step(self) -> ca.Function:
         m = self.model
@@ -354,6 +434,8 @@ class Simulator:
                       ca.SX.sym("seq", self.seq.size))  # fmt: skip
         z, c, sq = self.z.split(zs), self.c.split(cs), self.seq.split(ss)
         p = c["p"]
+        self._path_data = c.get("path")
+        self._scalars = self._curve_scalars(c)
         T_s = c["T_s"]
         t = sq["t"]
         hp = c["human"]
@@ -389,7 +471,7 @@ class Simulator:
             P_r, dP_r, _ = self._curve_eval(s_r)
             V_m = jac(q_meas, p) @ dq_meas
             sdot = ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300)
-            q_tab, dq_tab = self._path_reference(s_r)
+            q_tab, dq_tab = self._path_reference(s_r, c)
             X_d, dX_d, q_d, dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
         # 4. control, speed limit, zero-order hold
         io = ControllerIO(q=q_meas, dq=dq_meas, w_s=z["u"], q_d=q_d, dq_d=dq_d, X_d=X_d,
@@ -402,7 +484,8 @@ class Simulator:
         sat_speed = ca.mmax(ca.fabs(w_cmd)) > w_max
 
         # 5. plant + motor + energies, RK4
-        rate = (curve.s1 - curve.s0) / curve.t_f
+        c_s0, c_s1, c_t_f = self._scalars
+        rate = (c_s1 - c_s0) / c_t_f
         noise = sq["noise"]
 
         # The aimed point X_h(t_k + tau) = P(sigma(t_k + tau)) is expanded to second order
@@ -410,11 +493,11 @@ class Simulator:
         # the paper's paths at T_s = 1 ms), which saves the curve's trigonometry at
         # every RK4 stage.
         sig_rate = pace * rate
-        sig = curve.s0 + sig_rate * t
+        sig = c_s0 + sig_rate * t
         moving = 1.0
         if not curve.closed:
-            moving = ca.if_else(sig < curve.s1, 1.0, 0.0)
-            sig = ca.fmin(sig, curve.s1)
+            moving = ca.if_else(sig < c_s1, 1.0, 0.0)
+            sig = ca.fmin(sig, c_s1)
         P_k, dP_k, ddP_k = self._curve_eval(sig)
         Xh0 = P_k
         Vh0 = dP_k * (sig_rate * moving)
@@ -665,10 +748,9 @@ def get_simulator(
             sorted((k, repr(v)) for k, v in vars(controller).items()),
         )
     )
-    jp_key = None
+    jp_key = None  # a path-indexed loop reads the joint path's tables at run time
     if reference == "path" and joint_path is not None:
-        jp_key = hashlib.sha256(joint_path.q_grid.tobytes() + joint_path.dq_grid.tobytes()
-                                ).hexdigest()  # fmt: skip
+        jp_key = (joint_path.s_grid.size, _uniform(joint_path))
     # The step reads the robot's parameters from its constants ``c["p"]`` (a runtime
     # input), and so do controllers with ``runtime_params``; a controller that bakes the
     # model's numbers into its law gets one loop per robot.
@@ -678,7 +760,7 @@ def get_simulator(
         model.p.size,
         params_key,
         hashlib.sha256(ctrl_key.encode()).hexdigest(),
-        _curve_key(curve),
+        _structure_key(curve),
         motor.A.tobytes(), motor.B.tobytes(), motor.C.tobytes(),
         sensors.velocity, sensors.n_filter_states,
         reference, jp_key, int(substeps), int(chunk), backend,

@@ -483,7 +483,8 @@ def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any
     Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
     c = sim.c.pack(p=model.p, gains=g_vec, human=human.vector(), T_s=prep.T_s,
                    resolution=res, Ad=Ad.ravel(order="F"), Bd=Bd, Cd=Cd,
-                   w_max=prep.motor.speed_limit, a_max=prep.motor.accel_limit)  # fmt: skip
+                   w_max=prep.motor.speed_limit, a_max=prep.motor.accel_limit,
+                   **sim.path_constants(prep.curve, prep.jp))  # fmt: skip
     seq = prep.seq_ref
     if human.noise_std > 0:
         seq = seq.copy()
