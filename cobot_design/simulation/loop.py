@@ -73,7 +73,7 @@ from ..model.numeric import NumericModel
 from ..paths.curves import Curve
 from ..paths.reference import JointPath
 from ..paths.spline_table import SplineTable
-from ._compile import CompiledLoop, compile_loop
+from ._compile import ACC_FIELDS, CompiledLoop, compile_loop, new_accumulator
 from .human import N_HUMAN_PARAMS
 from .motor import Motor
 from .sensors import Sensors
@@ -183,6 +183,12 @@ class SimulatorRun:
         Time the run took, s.
     backend : {"compiled", "vm"}
         Where it ran.
+    every : int
+        Column ``j`` of ``logs`` is sample ``j * every``.
+    accumulator : numpy.ndarray or None
+        The compiled loop's figures of merit over every valid sample (fields
+        :data:`~cobot_design.simulation._compile.ACC_FIELDS`); ``None`` from the
+        virtual machine, whose ``logs`` then hold every sample.
     """
 
     logs: np.ndarray
@@ -190,6 +196,8 @@ class SimulatorRun:
     diverged: str | None
     wall_time: float
     backend: str
+    every: int = 1
+    accumulator: np.ndarray | None = None
 
 
 @dataclass
@@ -267,7 +275,7 @@ class Simulator:
         self._layouts()
         self.step = self._build_step()
         if self.backend in ("auto", "compiled"):
-            self.compiled = compile_loop(self.step, self.y["dq"])
+            self.compiled = compile_loop(self.step, self.y.slices)
             if self.compiled is None:
                 msg = ("no working C compiler found: the simulation runs in CasADi's virtual "
                        "machine, about 10-20 times slower")  # fmt: skip
@@ -607,6 +615,8 @@ class Simulator:
         max_joint_speed: float,
         progress: bool = False,
         out: np.ndarray | None = None,
+        log_every: int = 1,
+        targets: np.ndarray | None = None,
     ) -> SimulatorRun:
         """Run ``seq.shape[0]`` samples from ``z0``; stop early on divergence.
 
@@ -617,19 +627,29 @@ class Simulator:
         seq : numpy.ndarray, (n_rows, n_seq)
             Per-sample inputs (see :attr:`seq`); rows beyond ``n`` pad the last chunk.
         n : int, optional
-            Number of samples to keep (default: all rows of ``seq``).
+            Number of samples to run (default: all rows of ``seq``).
         max_joint_speed : float
             Divergence bound on ``|dq|``, rad/s.
         progress : bool
             Print a progress bar on stderr (once the run has taken 0.3 s).
         out : numpy.ndarray, optional
-            A C-contiguous ``(n_y, >= rows)`` buffer to log into (reused by batches that
-            keep decimated logs only); a fresh one by default.
+            A C-contiguous buffer of the log's shape to log into (reused by batches);
+            a fresh one by default.
+        log_every : int
+            Keep every ``log_every``-th sample in the log. The compiled loop decimates
+            as it runs (the log holds ``ceil(rows / log_every)`` columns) and
+            accumulates the figures of merit over every sample
+            (:attr:`SimulatorRun.accumulator`); the virtual machine logs every sample.
+        targets : numpy.ndarray, optional
+            ``(end_x, end_y, tol_m**2, s_end - tol_s)``: the task-completion test at
+            which the accumulated figures of merit stop (see
+            :func:`~cobot_design.simulation.result.compute_metrics`).
 
         Returns
         -------
         SimulatorRun
-            Logs of the first ``n`` samples, ``(n_y, n)``, and the divergence report.
+            Logs of the first ``n`` samples (decimated by :attr:`SimulatorRun.every`),
+            the accumulated figures of merit and the divergence report.
         """
         t0 = time.perf_counter()
         n = seq.shape[0] if n is None else int(n)
@@ -638,7 +658,8 @@ class Simulator:
         if seq.shape[0] < n_chunks * K:
             seq = np.vstack([seq, np.repeat(seq[-1:], n_chunks * K - seq.shape[0], axis=0)])
         seq = np.ascontiguousarray(seq, dtype=float)
-        shape = (self.y.size, n_chunks * K)  # one row per logged signal
+        every = int(log_every) if self.compiled is not None else 1
+        shape = self.log_shape(n_chunks * K, every)
         if out is not None and out.shape == shape and out.flags.c_contiguous:
             logs = out
         else:
@@ -646,16 +667,18 @@ class Simulator:
         z = np.asarray(z0, dtype=float)
         c = np.ascontiguousarray(c, dtype=float)
         sl_dq = self.y["dq"]
+        acc = new_accumulator() if self.compiled is not None else None
+        opts = {"every": every, "targets": targets, "acc": acc}
         n_valid = n
         shown = False
         if self.compiled is not None and not progress:
-            z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed)
+            z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed, **opts)
         else:
             for i in range(n_chunks):
                 lo, hi = i * K, min((i + 1) * K, n)
                 if self.compiled is not None:
                     z, done = self.compiled.run(z, c, seq, logs, hi - lo, max_joint_speed,
-                                                start=lo)  # fmt: skip
+                                                start=lo, **opts)  # fmt: skip
                     bad_at = lo + done if done < hi - lo else None
                 else:
                     z_f, y = self.chunk_function(z, c, seq[lo : lo + K].T)
@@ -677,11 +700,34 @@ class Simulator:
             print(file=sys.stderr)
         diverged = None
         if n_valid < n:
-            row = logs[:, n_valid]
-            diverged = ("non-finite state" if not np.isfinite(row).all()
+            if acc is not None:
+                nonfinite = acc[ACC_FIELDS.index("bad")] == 1
+            else:
+                nonfinite = not np.isfinite(logs[:, n_valid]).all()
+            diverged = ("non-finite state" if nonfinite
                         else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
         backend = "compiled" if self.compiled is not None else "vm"
-        return SimulatorRun(logs[:, :n], n_valid, diverged, time.perf_counter() - t0, backend)
+        cols = -(-n // every)
+        return SimulatorRun(logs[:, :cols], n_valid, diverged, time.perf_counter() - t0,
+                            backend, every, acc)  # fmt: skip
+
+    def log_shape(self, rows: int, log_every: int = 1) -> tuple[int, int]:
+        """Shape of the log of a run of ``rows`` samples kept every ``log_every``-th.
+
+        Parameters
+        ----------
+        rows : int
+            Samples run (whole chunks).
+        log_every : int
+            Decimation (the compiled loop's; the virtual machine keeps every sample).
+
+        Returns
+        -------
+        tuple of int
+            ``(n_y, ceil(rows / log_every))``.
+        """
+        every = int(log_every) if self.compiled is not None else 1
+        return (self.y.size, -(-int(rows) // every))
 
 
 _CACHE: OrderedDict[tuple, Simulator] = OrderedDict()

@@ -23,7 +23,13 @@ import numpy as np
 
 from .._io import atomic_write, atomic_write_text
 
-__all__ = ["SimulationResult", "Status", "ARRAY_FIELDS", "compute_metrics"]
+__all__ = [
+    "SimulationResult",
+    "Status",
+    "ARRAY_FIELDS",
+    "compute_metrics",
+    "metrics_from_accumulator",
+]
 
 Status = Literal["completed", "diverged", "saturated"]
 
@@ -319,4 +325,55 @@ def compute_metrics(
         "speed_saturated_fraction": float(np.mean(arrays["speed_saturated"])),
         "accel_limited_fraction": float(np.mean(arrays["accel_limited"])),
         "duration_s": float(arrays["t"][-1] - arrays["t"][0]),
+    }
+
+
+def metrics_from_accumulator(
+    acc: dict[str, float], *, T_s: float, s_start: float, s_span: float, n_gears: int
+) -> dict[str, Any]:
+    """The figures of :func:`compute_metrics` from the compiled loop's accumulator.
+
+    The compiled loop accumulates, sample by sample and up to the sample that completes
+    the task (the same test as :func:`compute_metrics`), the sums, extrema and counts
+    these figures need, so a run's metrics do not need its full log. They equal
+    :func:`compute_metrics` on the full log to round-off (sums are accumulated in
+    order, numpy's are pairwise).
+
+    Parameters
+    ----------
+    acc : dict of str to float
+        The accumulator by field name (``cobot_design.simulation._compile.ACC_FIELDS``).
+    T_s : float
+        Sample period, s.
+    s_start, s_span : float
+        Initial progress and the parameter length ``s1 - s0``.
+    n_gears : int
+        Number of motors (entries of ``w_s`` per sample).
+
+    Returns
+    -------
+    dict
+        As :func:`compute_metrics`.
+    """
+    n = int(acc["n"])
+    if n == 0:
+        return {"completed": False, "progress": 0.0}
+    done = bool(acc["done"])
+    return {
+        "rms_path_error_mm": float(1e3 * np.sqrt(acc["sum_e2"] / n)),
+        "max_path_error_mm": float(1e3 * acc["max_e"]),
+        "progress": float((acc["max_prog"] - s_start) / s_span),
+        "completed": done,
+        "completion_time_s": float(int(acc["k_done"]) * T_s) if done else None,
+        "peak_motor_speed_rad_s": float(acc["max_w"]),
+        "rms_motor_speed_rad_s": float(np.sqrt(acc["sum_w2"] / (n * n_gears))),
+        "peak_motor_command_rad_s": float(acc["max_wcmd"]),
+        "max_gear_residual": float(acc["max_res"]),
+        "min_abs_det_J": float(acc["min_det"]),
+        "human_energy_J": float(acc["E_h"]),
+        "motor_energy_J": float(acc["E_m"]),
+        "friction_energy_J": float(acc["E_f"]),
+        "speed_saturated_fraction": float(acc["n_sat_s"] / n),
+        "accel_limited_fraction": float(acc["n_sat_a"] / n),
+        "duration_s": float((n - 1) * T_s),
     }

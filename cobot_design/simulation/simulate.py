@@ -47,10 +47,11 @@ from ..paths.curves import Curve, from_experiment, load_curve
 from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.presets import PAPER_EXPERIMENTS
 from ..paths.reference import Boundary, JointPath, joint_path
+from ._compile import ACC_FIELDS
 from .human import Human, get_human
 from .loop import Backend, ReferenceMode, Simulator, _curve_key, get_simulator
 from .motor import Motor
-from .result import ARRAY_FIELDS, SimulationResult, compute_metrics
+from .result import ARRAY_FIELDS, SimulationResult, compute_metrics, metrics_from_accumulator
 from .sensors import Sensors
 
 __all__ = [
@@ -495,12 +496,20 @@ def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any
 _BUFFERS = threading.local()
 
 
-def _buffer(sim: Simulator, rows: int) -> np.ndarray:
+def _buffer(sim: Simulator, rows: int, log_every: int) -> np.ndarray:
     """A per-thread log buffer, reused by runs that keep decimated logs only."""
-    key = (id(sim), sim.y.size, rows)
+    shape = sim.log_shape(rows, log_every)
+    key = (id(sim), shape)
     if getattr(_BUFFERS, "key", None) != key:
-        _BUFFERS.key, _BUFFERS.buf = key, np.empty((sim.y.size, rows))
+        _BUFFERS.key, _BUFFERS.buf = key, np.empty(shape)
     return _BUFFERS.buf
+
+
+def _targets(prep: PreparedRun) -> np.ndarray:
+    """The task-completion test of the figures of merit, for the compiled loop."""
+    _, end, speed_end = _ends(prep.curve)
+    tol = prep.settings["completion_tol"]
+    return np.array([end[0], end[1], tol * tol, prep.curve.s1 - tol / max(speed_end, 1e-12)])
 
 
 def _check_log_every(log_every: Any) -> int:
@@ -519,10 +528,11 @@ def _run_one(
     log_every: int = 1,
 ) -> SimulationResult:
     z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0)
-    out = _buffer(prep.sim, seq.shape[0]) if log_every > 1 else None
+    out = _buffer(prep.sim, seq.shape[0], log_every) if log_every > 1 else None
     run = prep.sim.run(z0, c, seq, prep.n_samples,
                        max_joint_speed=prep.settings["max_joint_speed"],
-                       progress=progress, out=out)  # fmt: skip
+                       progress=progress, out=out, log_every=log_every,
+                       targets=_targets(prep))  # fmt: skip
     return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
 
 
@@ -576,15 +586,16 @@ def _make_result(
 ) -> SimulationResult:
     sim = prep.sim
     n = run.n_valid
-    L = run.logs[:, :n]
+    every = run.every  # the compiled loop decimated its log as it ran
+    L = run.logs[:, : -(-n // every)]
     y = sim.y
-    t = np.arange(n) * prep.T_s
+    t = np.arange(0, n, every) * prep.T_s
     col = {k: L[y[k]].T for k in y.slices}  # views of the run's private log buffer
     if "q_d" not in col:  # time-indexed: the reference is the (shared, read-only) input
-        ref = prep.seq_ref[:n]
+        ref = prep.seq_ref[:n:every]
         sq = sim.seq
         col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
-        col["s_r"] = np.full((n, 1), prep.curve.s0)
+        col["s_r"] = np.full((t.size, 1), prep.curve.s0)
     arrays = {
         "t": t, "q": col["q"], "dq": col["dq"], "q_meas": col["q_meas"],
         "dq_meas": col["dq_meas"], "w_s": col["w_s"], "w_s_cmd": col["w_s_cmd"],
@@ -600,15 +611,26 @@ def _make_result(
     curve = prep.curve
     start, end, speed_end = _ends(curve)
     tol = prep.settings["completion_tol"]
-    metrics = compute_metrics(
-        arrays,
-        end_point=end,
-        s_end=curve.s1,
-        tol_s=tol / max(speed_end, 1e-12),
-        tol_m=tol,
-        s_start=curve.s0,
-        s_span=curve.s1 - curve.s0,
-    )
+    first_sat: dict[str, float] = {}
+    if run.accumulator is not None:  # figures of merit accumulated over every sample
+        acc = dict(zip(ACC_FIELDS, run.accumulator.tolist(), strict=True))
+        metrics = metrics_from_accumulator(acc, T_s=prep.T_s, s_start=curve.s0,
+                                           s_span=curve.s1 - curve.s0,
+                                           n_gears=prep.model.n_gears)  # fmt: skip
+        first_sat = {"speed": acc["first_sat_s"] * prep.T_s,
+                     "accel": acc["first_sat_a"] * prep.T_s}  # fmt: skip
+    else:
+        metrics = compute_metrics(
+            arrays,
+            end_point=end,
+            s_end=curve.s1,
+            tol_s=tol / max(speed_end, 1e-12),
+            tol_m=tol,
+            s_start=curve.s0,
+            s_span=curve.s1 - curve.s0,
+        )
+        for kind, key in (("speed", "speed_saturated"), ("accel", "accel_limited")):
+            first_sat[kind] = float(t[int(np.argmax(arrays[key]))])
     if run.diverged is not None:
         status = "diverged"
         t_div = float(n * prep.T_s)
@@ -620,24 +642,25 @@ def _make_result(
         status, t_div = "saturated", None
         parts = []
         if metrics["speed_saturated_fraction"] > 0:
-            k = int(np.argmax(arrays["speed_saturated"]))
             parts.append(
-                f"speed limit {prep.motor.speed_limit:g} rad/s from t = {t[k]:.4f} s "
+                f"speed limit {prep.motor.speed_limit:g} rad/s from "
+                f"t = {first_sat['speed']:.4f} s "
                 f"({100 * metrics['speed_saturated_fraction']:.2f}% of samples)"
             )
         if metrics["accel_limited_fraction"] > 0:
-            k = int(np.argmax(arrays["accel_limited"]))
             parts.append(
                 f"acceleration limit {prep.motor.accel_limit:g} rad/s^2 from "
-                f"t = {t[k]:.4f} s "
+                f"t = {first_sat['accel']:.4f} s "
                 f"({100 * metrics['accel_limited_fraction']:.2f}% of samples)"
             )
         message = "; ".join(parts)
     else:
         status, t_div, message = "completed", None, ""
     metrics["status"] = status
-    if log_every > 1:  # metrics above used every sample; keep every log_every-th one
+    if log_every > every:  # the VM logged every sample: keep every log_every-th one
         arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
+    elif every > 1:  # decimated views of a reused buffer: copy
+        arrays = {k: np.array(v) for k, v in arrays.items()}
     metadata = {
         "path": curve.name,
         "controller": prep.controller.name,
