@@ -2,14 +2,26 @@
 
 :func:`compile_loop` generates C for the step Function with CasADi's code generator,
 appends a small sample-loop driver (the step called ``n`` times with the state carried,
-divergence checked, logs written column-major) and compiles it. The generated source is
-hashed (SHA-256 together with the compiler command; ``-O2`` by default,
-``$COBOT_DESIGN_CFLAGS`` replaces it, e.g. ``"-O3 -march=native"``); the shared
-library lives in the user cache folder (``$COBOT_DESIGN_CACHE``, else
-``$XDG_CACHE_HOME/cobot_design``, else ``~/.cache/cobot_design``), so each structure is
-compiled once per machine. Calls go straight to the driver through ``ctypes`` with numpy
-buffers: no CasADi conversion per call, and the GIL is released during the call, so
-threads run batches in parallel.
+divergence checked, logs written column-major) and compiles it. The cache key is the
+SHA-256 of the generated source, the compiler command (``-O2`` by default,
+``$COBOT_DESIGN_CFLAGS`` replaces it, e.g. ``"-O3 -march=native"``) and the CasADi
+version, so each structure is compiled once per machine. Calls go straight to the
+driver through ``ctypes`` with numpy buffers: no CasADi conversion per call, and the
+GIL is released during the call, so threads run batches in parallel.
+
+Cache policy (details in :mod:`~cobot_design.simulation._cache`): the folder
+(``$COBOT_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/cobot_design``, else
+``~/.cache/cobot_design``) must be absolute, owned by the user and not writable by
+others, and is created with mode 0700; a library is loaded only after its SHA-256
+matches the digest recorded when this user built it, and is rebuilt (with a
+:class:`RuntimeWarning`) otherwise; when the folder is refused or cannot be written,
+the library is built in a private temporary folder for the process (with a warning),
+and only when nothing can be written does :func:`compile_loop` return ``None`` (the
+caller then runs the CasADi virtual machine). The C is generated into a temporary
+folder by path (the process's working directory is never changed), the compiler runs
+in its own process group and is killed with all its children when Python is
+interrupted, and a build's ``tmp*`` folder is removed on any exception (abandoned ones
+after an hour).
 """
 
 from __future__ import annotations
@@ -18,12 +30,17 @@ import ctypes
 import hashlib
 import os
 import shutil
+import signal
 import subprocess
 import tempfile
+import warnings
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+from . import _cache
+from ._cache import CacheRefused, cache_dir
 
 __all__ = ["CompiledLoop", "compile_loop", "cache_dir", "find_compiler"]
 
@@ -34,22 +51,6 @@ def _cflags() -> list[str]:
     """Compiler flags: ``-O2`` unless ``$COBOT_DESIGN_CFLAGS`` says otherwise."""
     extra = os.environ.get("COBOT_DESIGN_CFLAGS")
     return [*(extra.split() if extra else _CFLAGS[:1]), *_CFLAGS[1:]]
-
-
-def cache_dir() -> Path:
-    """Folder of the compiled-function cache (created on demand).
-
-    Returns
-    -------
-    pathlib.Path
-        ``$COBOT_DESIGN_CACHE`` if set, else ``$XDG_CACHE_HOME/cobot_design`` (default
-        ``~/.cache/cobot_design``); it may not exist yet.
-    """
-    env = os.environ.get("COBOT_DESIGN_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "cobot_design"
 
 
 def find_compiler() -> str | None:
@@ -197,10 +198,117 @@ class CompiledLoop:
         return z_f.reshape(1, -1), y.T
 
 
+def _source(step: ca.Function, dq_slice: slice) -> str:
+    """The generated C of ``step`` with the driver inserted (no change of directory)."""
+    name = step.name()
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        gen.add(step)
+        c_file = gen.generate(tmp + os.sep)  # a directory prefix, not os.chdir
+        code = Path(c_file).read_text()
+    sz_arg, sz_res, sz_iw, sz_w = step.sz_arg(), step.sz_res(), step.sz_iw(), step.sz_w()
+    driver = _DRIVER
+    for key, val in (("NAME", f"{name}_run"), ("STEP", name), ("SZ_W", sz_w),
+                     ("SZ_IW", sz_iw), ("SZ_ARG", sz_arg), ("SZ_RES", sz_res),
+                     ("NZ", step.nnz_in(0)), ("NY", step.nnz_out(1)), ("NSEQ", step.nnz_in(2)),
+                     ("DQ0", dq_slice.start), ("DQ1", dq_slice.stop)):  # fmt: skip
+        driver = driver.replace(key, str(val))
+    marker = '#ifdef __cplusplus\n} /* extern "C" */'
+    return code.replace(marker, driver + "\n" + marker) if marker in code else code + driver
+
+
+def cache_key(src: bytes, command: list[str]) -> str:
+    """The cache key of a library: everything that determines its bytes.
+
+    Parameters
+    ----------
+    src : bytes
+        The C source.
+    command : list of str
+        Compiler and flags.
+
+    Returns
+    -------
+    str
+        20 hex digits of the SHA-256 of the source, the command and the CasADi version.
+    """
+    meta = "\0".join([" ".join(command), f"casadi {ca.__version__}"]).encode()
+    return hashlib.sha256(src + b"\0" + meta).hexdigest()[:20]
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    """Kill the compiler and everything it started (``cc1``, ``as``), then reap it."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError, AttributeError):
+        proc.kill()
+    proc.wait()
+
+
+def _run_compiler(cmd: list[str], cwd: Path) -> tuple[int, str]:
+    """Run the compiler in its own process group; kill the group on any interruption."""
+    proc = subprocess.Popen(cmd, cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)  # fmt: skip
+    try:
+        out, _ = proc.communicate()
+    except BaseException:  # KeyboardInterrupt included: leave no cc1 behind
+        _kill_group(proc)
+        raise
+    return proc.returncode, out
+
+
+def _build(src: bytes, cc: str, flags: list[str], folder: Path, lib: Path,
+           verbose: bool) -> bool:  # fmt: skip
+    """Compile ``src`` into ``lib`` through a ``tmp*`` folder; False if the compiler fails."""
+    _cache.remove_stale_builds(folder)
+    with _cache.build_folder(folder) as tmp:
+        c_name = f"{lib.stem}.c"
+        (tmp / c_name).write_bytes(src)
+        if verbose:
+            print(f"compiling {lib.name} ({len(src) / 1e3:.0f} kB of C) with {cc} {flags[0]} ...")
+        # relative names in the build folder: the bytes do not depend on the folder
+        rc, out = _run_compiler([cc, *flags, c_name, "-o", lib.name, "-lm"], tmp)
+        if rc != 0:
+            last = out.strip().splitlines()[-1:] or [""]
+            warnings.warn(f"compiling {lib.name} with {cc} failed (exit {rc}): {last[0]}",
+                          RuntimeWarning, stacklevel=4)  # fmt: skip
+            return False
+        _cache.publish(tmp / lib.name, lib)
+    return True
+
+
+def _load_or_build(step: ca.Function, src: bytes, cc: str, flags: list[str], folder: Path,
+                   lib_name: str, verbose: bool) -> CompiledLoop | None:  # fmt: skip
+    """Load the verified library from ``folder``, (re)building it first if needed."""
+    lib = folder / lib_name
+    entry = f"{step.name()}_run"
+    with _cache.build_lock(lib):
+        try:
+            _cache.verify(lib)
+        except CacheRefused as why:
+            if os.path.lexists(lib) or os.path.lexists(_cache.record_path(lib)):
+                warnings.warn(f"refused cached library {lib}: {why}; rebuilding",
+                              RuntimeWarning, stacklevel=3)  # fmt: skip
+        else:
+            try:
+                return CompiledLoop(step, lib, entry)
+            except (OSError, AttributeError) as exc:  # verified, yet not loadable
+                warnings.warn(f"refused cached library {lib}: cannot be loaded ({exc}); "
+                              "rebuilding", RuntimeWarning, stacklevel=3)  # fmt: skip
+        if not _build(src, cc, flags, folder, lib, verbose):
+            return None
+        _cache.verify(lib)  # what we load is what we just built
+        return CompiledLoop(step, lib, entry)
+
+
 def compile_loop(
     step: ca.Function, dq_slice: slice, *, verbose: bool = False
 ) -> CompiledLoop | None:
     """Generate C for ``step`` plus a sample-loop driver, compile (cached) and load it.
+
+    The library is taken from the cache only after it passes verification, and is
+    rebuilt otherwise; the module docstring gives the cache policy and its fallbacks.
 
     Parameters
     ----------
@@ -214,48 +322,34 @@ def compile_loop(
     Returns
     -------
     CompiledLoop or None
-        ``None`` when no C compiler is available or compilation fails.
+        ``None`` when no C compiler is available, compilation fails, or no folder can
+        be written (a :class:`RuntimeWarning` says which, except for a missing
+        compiler, which the caller reports).
+
+    Warns
+    -----
+    RuntimeWarning
+        A cached library was refused and rebuilt, the cache folder was refused or
+        not writable (the library is then built in a private temporary folder), or the
+        compiler failed.
     """
     cc = find_compiler()
     if cc is None:
         return None
-    name = step.name()
-    with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        gen.add(step)
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            gen.generate()
-        finally:
-            os.chdir(cwd)
-        code = (Path(tmp) / f"{name}.c").read_text()
-    sz_arg, sz_res, sz_iw, sz_w = step.sz_arg(), step.sz_res(), step.sz_iw(), step.sz_w()
-    entry = f"{name}_run"
-    driver = _DRIVER
-    for key, val in (("NAME", entry), ("STEP", name), ("SZ_W", sz_w), ("SZ_IW", sz_iw),
-                     ("SZ_ARG", sz_arg), ("SZ_RES", sz_res), ("NZ", step.nnz_in(0)),
-                     ("NY", step.nnz_out(1)), ("NSEQ", step.nnz_in(2)),
-                     ("DQ0", dq_slice.start), ("DQ1", dq_slice.stop)):  # fmt: skip
-        driver = driver.replace(key, str(val))
-    marker = '#ifdef __cplusplus\n} /* extern "C" */'
-    code = code.replace(marker, driver + "\n" + marker) if marker in code else code + driver
-    src = code.encode()
+    src = _source(step, dq_slice).encode()
     flags = _cflags()
-    digest = hashlib.sha256(src + " ".join([cc, *flags]).encode()).hexdigest()[:20]
-    folder = cache_dir()
-    lib = folder / f"{name}_{digest}.so"
-    if not lib.is_file():
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            c_file = Path(tmp) / f"{name}.c"
-            c_file.write_bytes(src)
-            out = Path(tmp) / lib.name
-            if verbose:
-                print(f"compiling {name} ({len(src) / 1e3:.0f} kB of C) with {cc} {flags[0]} ...")
-            proc = subprocess.run([cc, *flags, str(c_file), "-o", str(out), "-lm"],
-                                  capture_output=True, text=True)  # fmt: skip
-            if proc.returncode != 0:
-                return None
-            os.replace(out, lib)
-    return CompiledLoop(step, lib, entry)
+    lib_name = f"{step.name()}_{cache_key(src, [cc, *flags])}.so"
+    try:
+        folder = _cache.open_cache_dir()
+        return _load_or_build(step, src, cc, flags, folder, lib_name, verbose)
+    except (CacheRefused, OSError) as exc:
+        why = f"{exc}" if isinstance(exc, CacheRefused) else f"cannot be written ({exc})"
+        warnings.warn(f"compiled-loop cache folder {cache_dir()} refused: {why}; building "
+                      "in a private temporary folder for this process",
+                      RuntimeWarning, stacklevel=2)  # fmt: skip
+    try:
+        return _load_or_build(step, src, cc, flags, _cache.private_dir(), lib_name, verbose)
+    except (CacheRefused, OSError) as exc:
+        warnings.warn(f"no folder can hold the compiled loop ({exc}): falling back to "
+                      "CasADi's virtual machine", RuntimeWarning, stacklevel=2)  # fmt: skip
+        return None
