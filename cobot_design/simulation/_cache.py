@@ -220,8 +220,7 @@ def _read_private(path: Path, limit: int, what: str) -> bytes:
             raise CacheRefused(f"the {what} is owned by uid {st.st_uid}, not {uid}")
         if st.st_mode & 0o022:
             raise CacheRefused(
-                f"the {what} is writable by group or others "
-                f"(mode {stat.S_IMODE(st.st_mode):04o})"
+                f"the {what} is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o})"
             )
         if not 0 < st.st_size <= limit:
             raise CacheRefused(f"the {what} is {st.st_size} bytes (expected 1 to {limit})")

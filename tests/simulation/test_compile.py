@@ -1,0 +1,104 @@
+"""compile_loop on a tiny step: no change of directory, threads, the cache key."""
+
+import os
+import threading
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from cobot_design.simulation import _compile
+from cobot_design.simulation._compile import cache_key, compile_loop
+from tests.codegen._clib import needs_cc
+
+pytestmark = needs_cc
+
+
+def tiny_step(k: float = 2.0, name: str = "tiny_step") -> ca.Function:
+    """(z, c, seq) -> (z + c seq, [z; k z]): the compiled-loop signature, a few SX ops."""
+    z, c, s = ca.SX.sym("z", 2), ca.SX.sym("c", 1), ca.SX.sym("s", 1)
+    return ca.Function(name, [z, c, s], [z + c * s, ca.vertcat(z, k * z)])
+
+
+def _check(loop, k: float = 2.0):
+    z_f, y = loop(np.array([1.0, -1.0]), np.array([0.5]), np.ones((4, 1)))
+    assert np.allclose(z_f, [[3.0, 1.0]])
+    z = np.array([1.0, -1.0]) + 0.5 * np.arange(4)[:, None]
+    assert np.allclose(y, np.hstack([z, k * z]))
+
+
+@pytest.fixture(autouse=True)
+def _own_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("COBOT_DESIGN_CACHE", str(tmp_path / "cache"))
+
+
+def test_compile_never_changes_the_working_directory(monkeypatch, tmp_path):
+    def no_chdir(path):
+        raise AssertionError(f"os.chdir({path!r}) called: process-wide, unsafe beside threads")
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(os, "chdir", no_chdir)
+    loop = compile_loop(tiny_step(), slice(2, 4))
+    assert os.getcwd() == str(tmp_path)
+    _check(loop)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]  # no stray C files
+
+
+def test_threads_compile_different_structures_at_once(tmp_path):
+    steps = [tiny_step(k, f"tiny_step_{i}") for i, k in enumerate((2.0, 3.0, 4.0, 5.0))]
+    cwd = os.getcwd()
+    out, errors = {}, []
+    seen_cwd = set()
+    stop = threading.Event()
+
+    def watch():  # the cwd seen by another thread during the builds
+        while not stop.is_set():
+            seen_cwd.add(os.getcwd())
+
+    def build(i):
+        try:
+            out[i] = compile_loop(steps[i], slice(2, 4))
+        except Exception as exc:  # noqa: BLE001
+            errors.append(exc)
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    threads = [threading.Thread(target=build, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    stop.set()
+    watcher.join()
+    assert not errors and seen_cwd == {cwd}
+    for i, k in enumerate((2.0, 3.0, 4.0, 5.0)):
+        _check(out[i], k)
+    assert len(list((tmp_path / "cache").glob("*.so"))) == 4
+
+
+def test_the_key_covers_source_command_and_casadi_version(monkeypatch):
+    src = b"int x;"
+    base = cache_key(src, ["cc", "-O2"])
+    assert len(base) == 20 and base == cache_key(src, ["cc", "-O2"])
+    assert cache_key(b"int y;", ["cc", "-O2"]) != base
+    assert cache_key(src, ["cc", "-O3"]) != base
+    assert cache_key(src, ["clang", "-O2"]) != base
+    monkeypatch.setattr(ca, "__version__", "0.0.0")
+    assert cache_key(src, ["cc", "-O2"]) != base
+
+
+def test_the_library_name_carries_the_key(tmp_path):
+    loop = compile_loop(tiny_step(), slice(2, 4))
+    src = _compile._source(tiny_step(), slice(2, 4)).encode()
+    key = cache_key(src, [_compile.find_compiler(), *_compile._cflags()])
+    assert loop.library == tmp_path / "cache" / f"tiny_step_{key}.so"
+
+
+def test_a_failing_compiler_warns_and_returns_none(tmp_path, monkeypatch):
+    cc = tmp_path / "badcc"
+    cc.write_text("#!/bin/sh\necho 'badcc: error: no such thing' >&2\nexit 3\n")
+    cc.chmod(0o700)
+    monkeypatch.setenv("CC", str(cc))
+    with pytest.warns(RuntimeWarning, match=r"failed \(exit 3\): badcc: error: no such thing"):
+        assert compile_loop(tiny_step(), slice(2, 4)) is None
+    assert [p.suffix for p in (tmp_path / "cache").iterdir()] == [".lock"]  # no tmp* left
