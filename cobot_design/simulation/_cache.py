@@ -55,6 +55,21 @@ try:  # POSIX; elsewhere builders are not serialised (the verification still hol
 except ImportError:  # pragma: no cover
     fcntl = None  # type: ignore[assignment]
 
+__all__ = [
+    "CacheRefused",
+    "MAX_LIBRARY_BYTES",
+    "STALE_BUILD_S",
+    "build_folder",
+    "build_lock",
+    "cache_dir",
+    "open_cache_dir",
+    "private_dir",
+    "publish",
+    "record_path",
+    "remove_stale_builds",
+    "verify",
+]
+
 #: Largest library accepted from the cache, bytes.
 MAX_LIBRARY_BYTES = 1 << 30
 #: Age after which a ``tmp*`` build folder in the cache is removed as abandoned, s.

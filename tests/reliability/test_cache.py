@@ -144,9 +144,11 @@ def _plant(folder: Path, name: str, data: bytes, record: str | None, mode=0o700)
 def test_a_planted_library_without_record_is_never_loaded(cache, genuine, planted):
     data, marker = planted
     _plant(_private(cache), genuine[2], data, None)
-    with pytest.warns(RuntimeWarning, match=r"refused cached library .*no digest record.*rebuil"):
-        loop = compile_loop(STEP, DQ)
-    assert not marker.exists(), "the planted constructor ran"
+    try:
+        with pytest.warns(RuntimeWarning, match=r"refused cached library .*no digest record"):
+            loop = compile_loop(STEP, DQ)
+    finally:
+        assert not marker.exists(), "the planted constructor ran"
     _works(loop)
     _assert_verified(loop.library)
     assert loop.library.read_bytes() != data
@@ -158,13 +160,12 @@ def test_a_planted_library_with_a_forged_record_in_a_shared_folder_is_never_load
     data, marker = planted
     _private(cache).chmod(0o1777)  # a shared /tmp-like folder: anyone could plant both
     _plant(cache, genuine[2], data, f"{hashlib.sha256(data).hexdigest()}  {genuine[2]}\n")
-    with pytest.warns(
-        RuntimeWarning,
-        match=r"cache folder .* refused: .*writable by group or"
-        r" others \(mode 1777\); building in a private temporary folder",
-    ):
-        loop = compile_loop(STEP, DQ)
-    assert not marker.exists(), "the planted constructor ran"
+    expected = r"folder .* refused: .*others \(mode 1777\); building in a private temporary"
+    try:
+        with pytest.warns(RuntimeWarning, match=expected):
+            loop = compile_loop(STEP, DQ)
+    finally:
+        assert not marker.exists(), "the planted constructor ran"
     _works(loop)
     _assert_verified(loop.library)
     assert loop.library.parent != cache and (cache / genuine[2]).read_bytes() == data
@@ -258,10 +259,10 @@ def test_a_cache_folder_that_cannot_be_written_falls_back(cache, monkeypatch):
 
     real = tempfile.mkdtemp
 
-    def mkdtemp(*a, dir=None, **k):
+    def mkdtemp(suffix=None, prefix=None, dir=None):
         if dir is not None and Path(dir) == cache:
             raise PermissionError(13, "Permission denied", str(dir))
-        return real(*a, dir=dir, **k)
+        return real(suffix, prefix, dir)
 
     _private(cache)
     monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)

@@ -2,6 +2,7 @@
 
 import os
 import threading
+import time
 
 import casadi as ca
 import numpy as np
@@ -44,7 +45,14 @@ def test_compile_never_changes_the_working_directory(monkeypatch, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]  # no stray C files
 
 
-def test_threads_compile_different_structures_at_once(tmp_path):
+def test_threads_compile_different_structures_at_once(tmp_path, monkeypatch):
+    real_chdir = os.chdir
+
+    def slow_chdir(path):  # widens the window in which another thread sees a wrong cwd
+        real_chdir(path)
+        time.sleep(0.05)
+
+    monkeypatch.setattr(os, "chdir", slow_chdir)
     steps = [tiny_step(k, f"tiny_step_{i}") for i, k in enumerate((2.0, 3.0, 4.0, 5.0))]
     cwd = os.getcwd()
     out, errors = {}, []
