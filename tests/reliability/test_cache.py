@@ -171,6 +171,36 @@ def test_a_planted_library_with_a_forged_record_in_a_shared_folder_is_never_load
     assert loop.library.parent != cache and (cache / genuine[2]).read_bytes() == data
 
 
+def test_xdg_cache_home_in_a_shared_folder(tmp_path, monkeypatch, genuine, planted):
+    data, marker = planted
+    shared = _private(tmp_path / "shared")
+    shared.chmod(0o1777)
+    monkeypatch.delenv("COBOT_DESIGN_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(shared))
+    loop = compile_loop(STEP, DQ)  # a private subfolder of a sticky /tmp: fine, no warning
+    assert loop.library.parent == shared / "cobot_design"
+    assert stat.S_IMODE(loop.library.parent.stat().st_mode) == 0o700
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "other"))
+    _private(tmp_path / "other" / "cobot_design").chmod(0o777)  # made by someone else
+    _plant(tmp_path / "other" / "cobot_design", genuine[2], data,
+           f"{hashlib.sha256(data).hexdigest()}  {genuine[2]}\n")  # fmt: skip
+    try:
+        with pytest.warns(RuntimeWarning, match=r"other/cobot_design is writable by group"):
+            loop = compile_loop(STEP, DQ)
+    finally:
+        assert not marker.exists(), "the planted constructor ran"
+    _works(loop)
+
+
+def test_a_relative_cache_folder_is_refused(cache, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("COBOT_DESIGN_CACHE", "cache")
+    with pytest.warns(RuntimeWarning, match="'cache' is a relative path; building in a private"):
+        loop = compile_loop(STEP, DQ)
+    _works(loop)
+    assert not cache.exists()  # nothing written where the working directory happens to be
+
+
 def test_a_genuine_library_writable_by_others_is_refused_and_rebuilt(cache, genuine):
     _plant(_private(cache), genuine[2], genuine[0], genuine[1], mode=0o777)
     with pytest.warns(RuntimeWarning, match=r"library is writable by group or others"):
