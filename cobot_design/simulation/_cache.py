@@ -10,9 +10,10 @@ Folder
     the working directory) is refused; a relative ``$XDG_CACHE_HOME`` is ignored, as
     the XDG specification asks. The folder must be a directory owned by the user and
     not writable by group or others (a shared ``/tmp`` itself is refused), and its
-    parent must be owned by the user or by root and not writable by others unless
-    sticky (``/tmp/<private folder>`` is fine). Missing folders are created one level
-    at a time with mode 0700 whatever the umask, and checked again after creation.
+    parent must be owned by the user or by root and not writable by group or others
+    unless sticky (``/tmp/<private folder>`` is fine). Missing folders are created one
+    level at a time with mode 0700 whatever the umask, and checked again after
+    creation; a folder that fails is not used (see Fallback).
 Libraries
     Built in a ``tmp*`` folder inside the cache folder (mode 0700), then renamed into
     place with :func:`os.replace`: first the digest record ``<library>.sha256``

@@ -39,8 +39,12 @@ STEP: ca.Function = _ns["STEP"]
 
 # compile_loop on STEP in a child process; prints a JSON line
 CHILD = STEP_SRC + textwrap.dedent("""
-    import json, sys, warnings
+    import json, sys, types, warnings
     import numpy as np
+    # the two modules of this tree without the package __init__ (SymPy: 7 s a child)
+    for pkg in ("cobot_design", "cobot_design.simulation"):
+        sys.modules[pkg] = mod = types.ModuleType(pkg)
+        mod.__path__ = [sys.argv[1] + "/" + pkg.replace(".", "/")]
     from cobot_design.simulation._compile import compile_loop
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
@@ -54,7 +58,7 @@ CHILD = STEP_SRC + textwrap.dedent("""
 def _child(cache: Path, **popen):
     env = {**os.environ, "COBOT_DESIGN_CACHE": str(cache), "PYTHONPATH": str(REPO)}
     return subprocess.Popen(
-        [sys.executable, "-c", CHILD],
+        [sys.executable, "-c", CHILD, str(REPO)],
         cwd=REPO,
         env=env,
         text=True,
