@@ -2,14 +2,27 @@
 
 :func:`compile_loop` generates C for the step Function with CasADi's code generator,
 appends a small sample-loop driver (the step called ``n`` times with the state carried,
-divergence checked, logs written column-major) and compiles it. The generated source is
-hashed (SHA-256 together with the compiler command; ``-O2`` by default,
-``$COBOT_DESIGN_CFLAGS`` replaces it, e.g. ``"-O3 -march=native"``); the shared
-library lives in the user cache folder (``$COBOT_DESIGN_CACHE``, else
-``$XDG_CACHE_HOME/cobot_design``, else ``~/.cache/cobot_design``), so each structure is
-compiled once per machine. Calls go straight to the driver through ``ctypes`` with numpy
-buffers: no CasADi conversion per call, and the GIL is released during the call, so
-threads run batches in parallel.
+divergence checked, logs written column-major) and compiles it. The cache key is the
+SHA-256 of the generated source, the compiler command (``-O2`` by default,
+``$COBOT_DESIGN_CFLAGS`` replaces it, e.g. ``"-O3 -march=native"``) and the CasADi
+version, so each structure is compiled once per machine. Calls go straight to the
+driver through ``ctypes`` with numpy buffers: no CasADi conversion per call, and the
+GIL is released during the call, so threads run batches in parallel.
+
+Cache policy (details in :mod:`~cobot_design.simulation._cache`): the folder
+(``$COBOT_DESIGN_CACHE``, else ``$XDG_CACHE_HOME/cobot_design``, else
+``~/.cache/cobot_design``) must be absolute, owned by the user and not writable by
+others, and is created with mode 0700; a library is loaded only after its SHA-256
+matches the digest recorded when this user built it, and is rebuilt (with a
+:class:`RuntimeWarning`) otherwise; when the folder is refused or cannot be written,
+the library is built in a private temporary folder for the process (with a warning),
+and only when nothing can be written does :func:`compile_loop` return ``None`` (the
+caller then runs the CasADi virtual machine). The C is generated in memory
+(:meth:`casadi.CodeGenerator.dump`: no file, and the working directory is never
+changed); the compiler runs in its own process group and is killed with all its
+children when Python is interrupted; a build's ``tmp*`` folder is removed on any
+exception, and abandoned ones (a process killed outright) by a later build after an
+hour.
 """
 
 from __future__ import annotations
@@ -18,12 +31,16 @@ import ctypes
 import hashlib
 import os
 import shutil
+import signal
 import subprocess
-import tempfile
+import warnings
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+from . import _cache
+from ._cache import CacheRefused, cache_dir
 
 __all__ = [
     "CompiledLoop",
@@ -41,22 +58,6 @@ def _cflags() -> list[str]:
     """Compiler flags: ``-O2`` unless ``$COBOT_DESIGN_CFLAGS`` says otherwise."""
     extra = os.environ.get("COBOT_DESIGN_CFLAGS")
     return [*(extra.split() if extra else _CFLAGS[:1]), *_CFLAGS[1:]]
-
-
-def cache_dir() -> Path:
-    """Folder of the compiled-function cache (created on demand).
-
-    Returns
-    -------
-    pathlib.Path
-        ``$COBOT_DESIGN_CACHE`` if set, else ``$XDG_CACHE_HOME/cobot_design`` (default
-        ``~/.cache/cobot_design``); it may not exist yet.
-    """
-    env = os.environ.get("COBOT_DESIGN_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "cobot_design"
 
 
 def find_compiler() -> str | None:
@@ -132,6 +133,7 @@ CASADI_SYMBOL_EXPORT casadi_int NAME(const casadi_real* z0, const casadi_real* c
       for (i = 0; i < NZ; ++i) z_out[i] = z[i];
       return k;
     }
+#if COBOT_METRICS
     if (acc[ACC_DONE] == 0) {
       casadi_real e = yk[Y_PE], dx = yk[Y_X] - mp[0], dy = yk[Y_X + 1] - mp[1], v;
       acc[ACC_N] += 1;
@@ -167,6 +169,7 @@ CASADI_SYMBOL_EXPORT casadi_int NAME(const casadi_real* z0, const casadi_real* c
         acc[ACC_K_DONE] = g;
       }
     }
+#endif
     for (i = 0; i < NZ; ++i) z[i] = zn[i];
   }
   for (i = 0; i < NZ; ++i) z_out[i] = z[i];
@@ -325,73 +328,174 @@ class CompiledLoop:
         return z_f.reshape(1, -1), y.T
 
 
+def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
+    """The generated C of ``step`` with the driver, built in memory (no file, no chdir)."""
+    name = step.name()
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    gen.add(step)
+    sz_arg, sz_res, sz_iw, sz_w = step.sz_arg(), step.sz_res(), step.sz_iw(), step.sz_w()
+    metrics = isinstance(y_slices, dict)  # a bare slice: the dq rows only, no metrics
+    dq = y_slices["dq"] if isinstance(y_slices, dict) else y_slices
+    driver = _DRIVER
+    for key, val in (("NAME", f"{name}_run"), ("STEP", name), ("SZ_W", sz_w),
+                     ("SZ_IW", sz_iw), ("SZ_ARG", sz_arg), ("SZ_RES", sz_res),
+                     ("NZ", step.nnz_in(0)), ("NY", step.nnz_out(1)), ("NSEQ", step.nnz_in(2)),
+                     ("DQ0", dq.start), ("DQ1", dq.stop)):  # fmt: skip
+        driver = driver.replace(key, str(val))
+    # where the figures of merit read the log (see the driver's comment)
+    index = {"Y_PE": "path_error", "Y_SH": "s_h", "Y_X": "X", "Y_DET": "det_J",
+             "Y_SATS": "sat_speed", "Y_SATA": "sat_accel", "Y_E": "E"}  # fmt: skip
+    def at(v: str, end: str = "start") -> int:
+        return getattr(y_slices[v], end) if isinstance(y_slices, dict) else 0
+
+    defines = [f"#define COBOT_METRICS {int(metrics)}"]
+    defines += [f"#define {k} {at(v)}" for k, v in index.items()]
+    for k, v in (("W", "w_s"), ("WC", "w_s_cmd"), ("R", "residual")):
+        defines += [f"#define Y_{k}0 {at(v)}", f"#define Y_{k}1 {at(v, 'stop')}"]
+    driver = "\n" + "\n".join(defines) + driver
+    # gen.dump() is what gen.generate() writes, without its banner and extern "C" guard
+    return (f"/* Generated by CasADi {ca.__version__} for cobot_design. */\n"
+            '#ifdef __cplusplus\nextern "C" {\n#endif\n\n'
+            f"{gen.dump()}{driver}\n"
+            '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n')  # fmt: skip
+
+
+def cache_key(src: bytes, command: list[str]) -> str:
+    """The cache key of a library: everything that determines its bytes.
+
+    Parameters
+    ----------
+    src : bytes
+        The C source.
+    command : list of str
+        Compiler and flags.
+
+    Returns
+    -------
+    str
+        20 hex digits of the SHA-256 of the source, the command and the CasADi version.
+    """
+    meta = "\0".join([" ".join(command), f"casadi {ca.__version__}"]).encode()
+    return hashlib.sha256(src + b"\0" + meta).hexdigest()[:20]
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    """Kill the compiler and everything it started (``cc1``, ``as``), then reap it."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError, AttributeError):
+        proc.kill()
+    proc.wait()
+
+
+def _run_compiler(cmd: list[str], cwd: Path) -> tuple[int, str]:
+    """Run the compiler in its own process group; kill the group on any interruption."""
+    with subprocess.Popen(cmd, cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True,
+                          start_new_session=True) as proc:  # fmt: skip
+        try:
+            out, _ = proc.communicate()
+        except BaseException:  # KeyboardInterrupt included: leave no cc1 behind
+            _kill_group(proc)
+            raise
+    return proc.returncode, out
+
+
+def _build(src: bytes, cc: str, flags: list[str], folder: Path, lib: Path,
+           verbose: bool) -> bool:  # fmt: skip
+    """Compile ``src`` into ``lib`` through a ``tmp*`` folder; False if the compiler fails."""
+    _cache.remove_stale_builds(folder)
+    with _cache.build_folder(folder) as tmp:
+        c_name = f"{lib.stem}.c"
+        (tmp / c_name).write_bytes(src)
+        if verbose:
+            print(f"compiling {lib.name} ({len(src) / 1e3:.0f} kB of C) with {cc} {flags[0]} ...")
+        # relative names in the build folder: the bytes do not depend on the folder
+        rc, out = _run_compiler([cc, *flags, c_name, "-o", lib.name, "-lm"], tmp)
+        if rc != 0:
+            last = out.strip().splitlines()[-1:] or [""]
+            warnings.warn(f"compiling {lib.name} with {cc} failed (exit {rc}): {last[0]}",
+                          RuntimeWarning, stacklevel=4)  # fmt: skip
+            return False
+        _cache.publish(tmp / lib.name, lib)
+    return True
+
+
+def _load_or_build(step: ca.Function, src: bytes, cc: str, flags: list[str], folder: Path,
+                   lib_name: str, verbose: bool) -> CompiledLoop | None:  # fmt: skip
+    """Load the verified library from ``folder``, (re)building it first if needed."""
+    lib = folder / lib_name
+    entry = f"{step.name()}_run"
+    with _cache.build_lock(lib):
+        try:
+            _cache.verify(lib)
+        except CacheRefused as why:
+            if os.path.lexists(lib) or os.path.lexists(_cache.record_path(lib)):
+                warnings.warn(f"refused cached library {lib}: {why}; rebuilding",
+                              RuntimeWarning, stacklevel=3)  # fmt: skip
+        else:
+            try:
+                return CompiledLoop(step, lib, entry)
+            except (OSError, AttributeError) as exc:  # verified, yet not loadable
+                warnings.warn(f"refused cached library {lib}: cannot be loaded ({exc}); "
+                              "rebuilding", RuntimeWarning, stacklevel=3)  # fmt: skip
+        if not _build(src, cc, flags, folder, lib, verbose):
+            return None
+        _cache.verify(lib)  # what we load is what we just built
+        return CompiledLoop(step, lib, entry)
+
+
 def compile_loop(
-    step: ca.Function, y_slices: dict[str, slice], *, verbose: bool = False
+    step: ca.Function, y_slices: dict[str, slice] | slice, *, verbose: bool = False
 ) -> CompiledLoop | None:
     """Generate C for ``step`` plus a sample-loop driver, compile (cached) and load it.
+
+    The library is taken from the cache only after it passes verification, and is
+    rebuilt otherwise; the module docstring gives the cache policy and its fallbacks.
 
     Parameters
     ----------
     step : casadi.Function
         ``(z, c, seq) -> (z_next, y)`` with dense inputs and outputs.
-    y_slices : dict of str to slice
+    y_slices : dict of str to slice, or slice
         Where the logged signals sit in ``y``: ``dq`` (divergence check) and those the
         figures of merit read (``path_error, s_h, X, w_s, w_s_cmd, residual, det_J,
-        sat_speed, sat_accel, E``).
+        sat_speed, sat_accel, E``); a bare slice gives the ``dq`` rows of a loop that
+        accumulates no figures of merit.
     verbose : bool
         Print when a compilation happens.
 
     Returns
     -------
     CompiledLoop or None
-        ``None`` when no C compiler is available or compilation fails.
+        ``None`` when no C compiler is available, compilation fails, or no folder can
+        be written (a :class:`RuntimeWarning` says which, except for a missing
+        compiler, which the caller reports).
+
+    Warns
+    -----
+    RuntimeWarning
+        A cached library was refused and rebuilt, the cache folder was refused or
+        not writable (the library is then built in a private temporary folder), or the
+        compiler failed.
     """
     cc = find_compiler()
     if cc is None:
         return None
-    name = step.name()
-    with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        gen.add(step)
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            gen.generate()
-        finally:
-            os.chdir(cwd)
-        code = (Path(tmp) / f"{name}.c").read_text()
-    sz_arg, sz_res, sz_iw, sz_w = step.sz_arg(), step.sz_res(), step.sz_iw(), step.sz_w()
-    entry = f"{name}_run"
-    driver = _DRIVER
-    for key, val in (("NAME", entry), ("STEP", name), ("SZ_W", sz_w), ("SZ_IW", sz_iw),
-                     ("SZ_ARG", sz_arg), ("SZ_RES", sz_res), ("NZ", step.nnz_in(0)),
-                     ("NY", step.nnz_out(1)), ("NSEQ", step.nnz_in(2)),
-                     ("DQ0", y_slices["dq"].start), ("DQ1", y_slices["dq"].stop)):  # fmt: skip
-        driver = driver.replace(key, str(val))
-    index = {"Y_PE": "path_error", "Y_SH": "s_h", "Y_X": "X", "Y_DET": "det_J",
-             "Y_SATS": "sat_speed", "Y_SATA": "sat_accel", "Y_E": "E"}  # fmt: skip
-    defines = [f"#define {k} {y_slices[v].start}" for k, v in index.items()]
-    for k, v in (("W", "w_s"), ("WC", "w_s_cmd"), ("R", "residual")):
-        defines += [f"#define Y_{k}0 {y_slices[v].start}", f"#define Y_{k}1 {y_slices[v].stop}"]
-    driver = "\n" + "\n".join(defines) + driver
-    marker = '#ifdef __cplusplus\n} /* extern "C" */'
-    code = code.replace(marker, driver + "\n" + marker) if marker in code else code + driver
-    src = code.encode()
+    src = _source(step, y_slices).encode()
     flags = _cflags()
-    digest = hashlib.sha256(src + " ".join([cc, *flags]).encode()).hexdigest()[:20]
-    folder = cache_dir()
-    lib = folder / f"{name}_{digest}.so"
-    if not lib.is_file():
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            c_file = Path(tmp) / f"{name}.c"
-            c_file.write_bytes(src)
-            out = Path(tmp) / lib.name
-            if verbose:
-                print(f"compiling {name} ({len(src) / 1e3:.0f} kB of C) with {cc} {flags[0]} ...")
-            proc = subprocess.run([cc, *flags, str(c_file), "-o", str(out), "-lm"],
-                                  capture_output=True, text=True)  # fmt: skip
-            if proc.returncode != 0:
-                return None
-            os.replace(out, lib)
-    return CompiledLoop(step, lib, entry)
+    lib_name = f"{step.name()}_{cache_key(src, [cc, *flags])}.so"
+    try:
+        folder = _cache.open_cache_dir()
+        return _load_or_build(step, src, cc, flags, folder, lib_name, verbose)
+    except (CacheRefused, OSError) as exc:
+        why = f"{exc}" if isinstance(exc, CacheRefused) else f"cannot be written ({exc})"
+        warnings.warn(f"compiled-loop cache folder {cache_dir()} refused: {why}; building "
+                      "in a private temporary folder for this process",
+                      RuntimeWarning, stacklevel=2)  # fmt: skip
+    try:
+        return _load_or_build(step, src, cc, flags, _cache.private_dir(), lib_name, verbose)
+    except (CacheRefused, OSError) as exc:
+        warnings.warn(f"no folder can hold the compiled loop ({exc}): falling back to "
+                      "CasADi's virtual machine", RuntimeWarning, stacklevel=2)  # fmt: skip
+        return None
