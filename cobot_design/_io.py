@@ -1,14 +1,15 @@
-"""Atomic file writing shared by every layer that saves results."""
+"""Atomic file writing, and guarded reading of small input files, shared by every layer."""
 
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_write", "atomic_write_text"]
+__all__ = ["atomic_write", "atomic_write_text", "read_text_file"]
 
 
 def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], None]) -> Path:
@@ -60,3 +61,59 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     """
     data = text.encode("utf-8")
     return atomic_write(path, lambda fh: fh.write(data))
+
+
+def read_text_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> str:
+    """Read a small regular UTF-8 text file, refusing anything else before reading it.
+
+    The file is opened without blocking and checked with ``fstat`` on the open
+    descriptor (no race with a file swapped in between): a FIFO, a device such as
+    ``/dev/zero``, a socket or a folder is refused, and at most ``max_bytes + 1`` bytes
+    are read.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    what : str
+        What the file is, for the messages (``"parameter file"``).
+    max_bytes : int
+        Largest accepted size, bytes.
+
+    Returns
+    -------
+    str
+        The decoded text.
+
+    Raises
+    ------
+    ValueError
+        Missing, not a regular file, larger than ``max_bytes``, unreadable or not UTF-8,
+        naming the file.
+    """
+    path = Path(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise ValueError(f"{what} {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise ValueError(f"{what} {str(path)!r} cannot be opened: {exc.strerror}") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file"
+        raise ValueError(f"{what} {str(path)!r} is {kind}")
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            data = fh.read(max_bytes + 1)
+        except OSError as exc:
+            raise ValueError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
+    if len(data) > max_bytes:
+        raise ValueError(f"{what} {str(path)!r} is larger than {max_bytes} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+            f"{data[exc.start : exc.start + 1]!r})"
+        ) from None

@@ -1,21 +1,45 @@
 """Input validation shared by every layer: real numbers and arrays, else ``ValueError``.
 
 Each check names the field and shows the offending value, so a user can tell which
-argument (or parameter-file entry) to fix. Numbers must be real: booleans, integers and
-floats (numpy's included) pass; strings, complex numbers and ``None`` do not, even where
-numpy or ``float`` would convert them silently ("1.5" to 1.5, ``None`` to NaN, 1 + 2j
-to 1 with a warning).
+argument (or parameter-file entry) to fix. Numbers must be real: integers and floats
+(numpy's included) pass; strings, complex numbers, booleans and ``None`` do not, even
+where numpy or ``float`` would convert them silently ("1.5" to 1.5, ``None`` to NaN,
+1 + 2j to 1 with a warning, ``True`` to 1.0: ``L1 = true`` in a parameter file is a
+mistake, not a length of 1 m). :func:`real_array` still accepts boolean arrays (flags
+logged by a simulation).
+
+Names that become file names or C identifiers are checked by :func:`identifier`
+against :data:`IDENTIFIER_PATTERN`.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["real", "positive", "nonnegative", "real_array", "finite_array"]
+__all__ = [
+    "real",
+    "positive",
+    "nonnegative",
+    "at_most",
+    "real_array",
+    "finite_array",
+    "identifier",
+    "IDENTIFIER_PATTERN",
+]
+
+#: Names that become a file name or a C identifier (a chain's name, the base name of
+#: exported C): an ASCII letter, then up to 63 letters, digits or underscores. This is a
+#: C identifier that no C compiler truncates (C99 guarantees 63 significant characters),
+#: a file stem on every file system, and it cannot hold a path separator, ``..``, a
+#: space, a quote or a comment delimiter (``*/``), so it is safe to paste into C source,
+#: Markdown and file names unescaped.
+IDENTIFIER_PATTERN = r"[A-Za-z][A-Za-z0-9_]{0,63}"
+_IDENTIFIER = re.compile(IDENTIFIER_PATTERN)
 
 #: Vectors up to this length are shown whole in a "must be finite" message; longer
 #: arrays (and any 2-d array) show the first non-finite entry or row with its index.
@@ -24,7 +48,7 @@ _SHOW_WHOLE = 8
 
 def _scalar_like(value: Any) -> bool:
     """Not a string, a complex number or a sequence (objects are left to ``float``)."""
-    if isinstance(value, (str, bytes)):
+    if isinstance(value, (str, bytes, bool, np.bool_)):
         return False
     try:
         arr = np.asarray(value)
@@ -61,6 +85,10 @@ def real(name: str, value: Any) -> float:
     Traceback (most recent call last):
     ...
     ValueError: L1 must be a real number, got '0.32'
+    >>> real("L1", True)
+    Traceback (most recent call last):
+    ...
+    ValueError: L1 must be a real number, got True
     """
     try:
         v = float(value) if _scalar_like(value) else None
@@ -151,6 +179,83 @@ def nonnegative(name: str, value: Any) -> float:
     if v < 0.0:
         raise ValueError(f"{name} must be non-negative, got {v!r}")
     return v
+
+
+def at_most(name: str, value: float, bound: float, unit: str = "", why: str = "") -> float:
+    """Refuse a (checked, real) value above a documented sanity bound.
+
+    Parameters
+    ----------
+    name : str
+        The field (used in the message).
+    value : float
+        The value, already checked by :func:`real` or :func:`positive`.
+    bound : float
+        The largest accepted value.
+    unit : str
+        Unit shown after the numbers in the message, e.g. ``"m"``.
+    why : str
+        Where the bound comes from, appended to the message.
+
+    Returns
+    -------
+    float
+        ``value``.
+
+    Raises
+    ------
+    ValueError
+        ``"{name} = {value} {unit} exceeds the bound {bound} {unit} ({why})"``.
+
+    Examples
+    --------
+    >>> at_most("L1", 1e308, 100.0, "m")
+    Traceback (most recent call last):
+    ...
+    ValueError: L1 = 1e+308 m exceeds the bound 100.0 m
+    """
+    if value > bound:
+        u = f" {unit}" if unit else ""
+        reason = f" ({why})" if why else ""
+        raise ValueError(f"{name} = {value!r}{u} exceeds the bound {bound!r}{u}{reason}")
+    return value
+
+
+def identifier(name: str, value: Any) -> str:
+    """A name safe as a file stem and a C identifier (:data:`IDENTIFIER_PATTERN`).
+
+    Parameters
+    ----------
+    name : str
+        The field (used in the message).
+    value : Any
+        The value to check.
+
+    Returns
+    -------
+    str
+        ``value``.
+
+    Raises
+    ------
+    ValueError
+        When ``value`` is not a string matching :data:`IDENTIFIER_PATTERN`.
+
+    Examples
+    --------
+    >>> identifier("name", "chain3")
+    'chain3'
+    >>> identifier("name", "../../x")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: name must match [A-Za-z][A-Za-z0-9_]{0,63} (...), got '../../x'
+    """
+    if not isinstance(value, str) or not _IDENTIFIER.fullmatch(value):
+        raise ValueError(
+            f"{name} must match {IDENTIFIER_PATTERN} (a letter, then letters, digits or "
+            f"underscores, 64 characters at most), got {value!r}"
+        )
+    return value
 
 
 def _shape_text(shape: Sequence[int | None]) -> str:

@@ -7,6 +7,21 @@ The paper's robot (Table 1 of [1]_) is :class:`CobotParams`; it is the N = 2 cas
 :class:`ChainParams`, a planar serial chain whose neighbouring joints are coupled by a
 differential (planetary) gear train with ring radius ``r_r`` and sun radius ``r_s``.
 
+Sanity bounds (a value beyond them is a typo, not a robot; :data:`BOUNDS`): lengths
+and centre-of-mass distances <= 100 m, masses <= 1e4 kg, inertias <= 1e7 kg m^2 (a
+1e4 kg rod 100 m long has ``m L^2 / 12 = 8.3e6``), viscous friction <= 1e4 N m s/rad,
+gear radii <= 10 m. A gear's sun must fit inside its ring, ``r_s < r_r``: in a planetary
+differential the planets between them have radius ``(r_r - r_s) / 2 > 0``. Booleans
+are not numbers here (``L1 = true`` is refused).
+
+A chain's ``name`` becomes the file name of its derivation (``derive``) and appears in
+generated C; it must match :data:`cobot_design._validate.IDENTIFIER_PATTERN` (a
+letter, then letters, digits or underscores, 64 characters at most: no spaces, no path
+separators, nothing that could close a C comment).
+
+A parameter file must be a regular file of at most :data:`MAX_PARAMS_BYTES` bytes of
+UTF-8 TOML; a FIFO, a device (``/dev/zero``) or a folder is refused before reading.
+
 References
 ----------
 .. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot",
@@ -17,12 +32,12 @@ from __future__ import annotations
 
 import os
 import tomllib
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from ._io import atomic_write_text
-from ._validate import nonnegative, positive, real
+from ._io import atomic_write_text, read_text_file
+from ._validate import at_most, identifier, nonnegative, positive, real
 
 __all__ = [
     "LinkParams",
@@ -30,13 +45,44 @@ __all__ = [
     "ChainParams",
     "CobotParams",
     "DEFAULT_FRICTION",
+    "BOUNDS",
+    "MAX_PARAMS_BYTES",
     "load_params",
+    "params_from_toml",
     "save_params",
 ]
 
 #: Default viscous joint friction, N m s/rad. The paper gives no value for B (Eq. 1);
 #: this small value is an assumption of this toolbox, exposed so users can change it.
 DEFAULT_FRICTION = 1.0e-3
+
+#: Largest accepted value of each kind of parameter, SI units (module notes): a value
+#: beyond is a typo (``1e308``), refused naming the field.
+BOUNDS = {
+    "length": 100.0,  # m, link lengths and centre-of-mass distances
+    "mass": 1.0e4,  # kg
+    "inertia": 1.0e7,  # kg m^2, >= (1e4 kg) (100 m)^2 / 12
+    "friction": 1.0e4,  # N m s/rad
+    "radius": 10.0,  # m, gear radii
+}
+_UNITS = {"length": "m", "mass": "kg", "inertia": "kg m^2", "friction": "N m s/rad",
+          "radius": "m"}  # fmt: skip
+
+#: Largest parameter file read, bytes (a robot's TOML is a few kB).
+MAX_PARAMS_BYTES = 1 << 20
+
+
+def _bounded(kind: str, name: str, value: float) -> float:
+    return at_most(name, value, BOUNDS[kind], _UNITS[kind], "cobot_design.params.BOUNDS")
+
+
+def _check_gear(ring: str, sun: str, r_r: float, r_s: float) -> None:
+    if not r_s < r_r:
+        raise ValueError(
+            f"{sun} = {r_s!r} m must be smaller than {ring} = {r_r!r} m: in a planetary "
+            f"differential the sun sits inside the ring and the planets between them have "
+            f"radius ({ring} - {sun}) / 2, which must be positive"
+        )
 
 
 @dataclass(frozen=True)
@@ -68,15 +114,17 @@ class LinkParams:
 
     def _validate(self, prefix: str) -> None:
         set_ = object.__setattr__
-        set_(self, "length", positive(prefix + "length", self.length))
+        length = positive(prefix + "length", self.length)
+        set_(self, "length", _bounded("length", prefix + "length", length))
         set_(self, "com", real(prefix + "com", self.com))
         if not 0.0 <= self.com <= self.length:
             raise ValueError(
                 f"{prefix}com must lie in [0, length={self.length!r}], got {self.com!r}"
             )
-        set_(self, "mass", positive(prefix + "mass", self.mass))
-        set_(self, "inertia", nonnegative(prefix + "inertia", self.inertia))
-        set_(self, "friction", nonnegative(prefix + "friction", self.friction))
+        set_(self, "mass", _bounded("mass", prefix + "mass", positive(prefix + "mass", self.mass)))
+        for kind in ("inertia", "friction"):
+            value = nonnegative(prefix + kind, getattr(self, kind))
+            set_(self, kind, _bounded(kind, prefix + kind, value))
 
 
 @dataclass(frozen=True)
@@ -88,15 +136,18 @@ class GearParams:
     ring_radius : float
         Ring gear radius r_r, m (> 0).
     sun_radius : float
-        Sun gear radius r_s, m (> 0); the sun is driven by the CVT motor at w_s.
+        Sun gear radius r_s, m (0 < r_s < r_r: the sun fits inside the ring); the sun is
+        driven by the CVT motor at w_s.
     """
 
     ring_radius: float
     sun_radius: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "ring_radius", positive("ring_radius", self.ring_radius))
-        object.__setattr__(self, "sun_radius", positive("sun_radius", self.sun_radius))
+        for name in ("ring_radius", "sun_radius"):
+            value = _bounded("radius", name, positive(name, getattr(self, name)))
+            object.__setattr__(self, name, value)
+        _check_gear("ring_radius", "sun_radius", self.ring_radius, self.sun_radius)
 
 
 @dataclass(frozen=True)
@@ -113,7 +164,8 @@ class ChainParams:
     gears : tuple of GearParams
         The N - 1 gear trains, gear k between joints k and k + 1.
     name : str
-        A label used in reports and file names.
+        Used in reports, generated C and as a file name: must match
+        :data:`cobot_design._validate.IDENTIFIER_PATTERN` (module notes).
     """
 
     links: tuple[LinkParams, ...]
@@ -138,6 +190,7 @@ class ChainParams:
                 raise ValueError(f"gears[{i}] must be a GearParams, got {gear!r}")
         object.__setattr__(self, "links", links)
         object.__setattr__(self, "gears", gears)
+        identifier("chain name", self.name)
 
     @property
     def n_links(self) -> int:
@@ -230,10 +283,13 @@ class CobotParams:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        kinds = {"L": "length", "m": "mass", "r": "radius", "I": "inertia", "b": "friction"}
         for name in ("L1", "L2", "m1", "m2", "r_r", "r_s"):
-            set_(self, name, positive(name, getattr(self, name)))
+            set_(self, name, _bounded(kinds[name[0]], name, positive(name, getattr(self, name))))
         for name in ("I1", "I2", "b1", "b2"):
-            set_(self, name, nonnegative(name, getattr(self, name)))
+            value = nonnegative(name, getattr(self, name))
+            set_(self, name, _bounded(kinds[name[0]], name, value))
+        _check_gear("r_r", "r_s", self.r_r, self.r_s)
         for d, length in (("d1", "L1"), ("d2", "L2")):
             value = real(d, getattr(self, d))
             set_(self, d, value)
@@ -289,6 +345,25 @@ def _reject_unknown(where: str, given: dict[str, Any], allowed: set[str]) -> Non
         )
 
 
+def _table(where: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ValueError(f"{where} must be a table, got {value!r}")
+    return value
+
+
+def _tables(where: str, value: Any) -> list[dict[str, Any]]:
+    if not isinstance(value, list):
+        raise ValueError(f"{where} must be an array of tables ([[{where[1:-1]}]]), got {value!r}")
+    return [_table(f"{where} #{i + 1}", item) for i, item in enumerate(value)]
+
+
+def _require(where: str, given: dict[str, Any], cls: type) -> None:
+    required = [f.name for f in fields(cls) if f.default is MISSING]
+    missing = [name for name in required if name not in given]
+    if missing:
+        raise ValueError(f"missing field {missing[0]!r} in {where}; required: {required}")
+
+
 def params_from_dict(data: dict[str, Any]) -> CobotParams | ChainParams:
     """Build parameters from a plain mapping, as read from TOML.
 
@@ -298,28 +373,69 @@ def params_from_dict(data: dict[str, Any]) -> CobotParams | ChainParams:
     Raises
     ------
     ValueError
-        On unknown fields or invalid values, naming the field and the value.
+        On unknown or missing fields, a value of the wrong kind (a number where a table
+        is expected) or invalid values, naming the field and the value.
     """
+    _table("parameter file", data)
     _reject_unknown("parameter file", data, {"cobot", "chain"})
     if "cobot" in data and "chain" in data:
         raise ValueError("parameter file must hold either [cobot] or [chain], not both")
     if "cobot" in data:
-        table = data["cobot"]
+        table = _table("[cobot]", data["cobot"])
         _reject_unknown("[cobot]", table, _COBOT_FIELDS)
         return CobotParams(**table)
     if "chain" in data:
-        table = data["chain"]
+        table = _table("[chain]", data["chain"])
         _reject_unknown("[chain]", table, {"name", "links", "gears"})
         links = []
-        for i, link in enumerate(table.get("links", [])):
-            _reject_unknown(f"[[chain.links]] #{i + 1}", link, _LINK_FIELDS)
+        for i, link in enumerate(_tables("[chain.links]", table.get("links", []))):
+            where = f"[[chain.links]] #{i + 1}"
+            _reject_unknown(where, link, _LINK_FIELDS)
+            _require(where, link, LinkParams)
             links.append(LinkParams(**link))
         gears = []
-        for i, gear in enumerate(table.get("gears", [])):
-            _reject_unknown(f"[[chain.gears]] #{i + 1}", gear, _GEAR_FIELDS)
+        for i, gear in enumerate(_tables("[chain.gears]", table.get("gears", []))):
+            where = f"[[chain.gears]] #{i + 1}"
+            _reject_unknown(where, gear, _GEAR_FIELDS)
+            _require(where, gear, GearParams)
             gears.append(GearParams(**gear))
-        return ChainParams(tuple(links), tuple(gears), name=str(table.get("name", "chain")))
+        name = table.get("name", "chain")
+        return ChainParams(tuple(links), tuple(gears), name=identifier("[chain] name", name))
     raise ValueError("parameter file must hold a [cobot] or a [chain] table, found neither")
+
+
+def params_from_toml(text: str, source: str = "parameter text") -> CobotParams | ChainParams:
+    """Parse TOML text into parameters (see :func:`params_from_dict`).
+
+    Parameters
+    ----------
+    text : str
+        TOML with a ``[cobot]`` or a ``[chain]`` table.
+    source : str
+        Where the text comes from (a file name), prefixed to every message.
+
+    Returns
+    -------
+    CobotParams or ChainParams
+
+    Raises
+    ------
+    ValueError
+        Malformed or too deeply nested TOML, or any error of :func:`params_from_dict`,
+        prefixed with ``source``.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"{source}: not valid TOML: nested too deeply") from None
+    try:
+        return params_from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+    except TypeError as exc:  # pragma: no cover - every TypeError path is checked above
+        raise ValueError(f"{source}: {exc}") from None
 
 
 def load_params(path: str | os.PathLike[str]) -> CobotParams | ChainParams:
@@ -329,7 +445,8 @@ def load_params(path: str | os.PathLike[str]) -> CobotParams | ChainParams:
     ----------
     path : path-like
         A TOML file with either a ``[cobot]`` table (fields of :class:`CobotParams`) or
-        a ``[chain]`` table with ``[[chain.links]]`` and ``[[chain.gears]]`` arrays.
+        a ``[chain]`` table with ``[[chain.links]]`` and ``[[chain.gears]]`` arrays: a
+        regular UTF-8 file of at most :data:`MAX_PARAMS_BYTES` bytes.
 
     Returns
     -------
@@ -338,14 +455,12 @@ def load_params(path: str | os.PathLike[str]) -> CobotParams | ChainParams:
     Raises
     ------
     ValueError
-        Unknown field, invalid value or malformed TOML, naming the offending item.
+        Missing, not a regular file, too large, not UTF-8, malformed TOML, unknown or
+        missing field, invalid value: the message starts with the file name and names
+        the offending item.
     """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: {exc}") from None
-    return params_from_dict(data)
+    text = read_text_file(path, "parameter file", MAX_PARAMS_BYTES)
+    return params_from_toml(text, str(path))
 
 
 def _fmt(value: Any) -> str:

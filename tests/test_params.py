@@ -1,4 +1,5 @@
 import math
+import os
 
 import pytest
 
@@ -10,7 +11,7 @@ from cobot_design import (
     load_params,
     save_params,
 )
-from cobot_design.params import DEFAULT_FRICTION
+from cobot_design.params import BOUNDS, DEFAULT_FRICTION, MAX_PARAMS_BYTES
 
 TABLE_1 = {
     "L1": 0.3200, "L2": 0.2300, "d1": 0.1600, "d2": 0.1171, "m1": 0.6600,
@@ -141,3 +142,85 @@ def test_load_params_rejects_bad_files(tmp_path, text, match):
     path.write_text(text)
     with pytest.raises(ValueError, match=match):
         load_params(path)
+
+
+LINK = "[[chain.links]]\nlength = 0.3\ncom = 0.1\nmass = 1.0\ninertia = 0.01\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        # issue 9 item 12: nonsense that used to be accepted or crash with a TypeError
+        ("[cobot]\nL1 = true\n", r"L1 must be a real number, got True"),
+        ("[cobot]\nL1 = 1e308\n", r"L1 = 1e\+308 m exceeds the bound 100.0 m"),
+        ("[cobot]\nm1 = 1e5\n", r"m1 = 100000.0 kg exceeds the bound 10000.0 kg"),
+        ("[cobot]\nI2 = 1e9\n", r"I2 = 1000000000.0 kg m\^2 exceeds"),
+        ("[cobot]\nb1 = 1e6\n", r"b1 = 1000000.0 N m s/rad exceeds"),
+        ("[cobot]\nr_r = 50.0\n", r"r_r = 50.0 m exceeds the bound 10.0 m"),
+        ("[cobot]\nr_s = 0.05\n", r"r_s = 0.05 m must be smaller than r_r = 0.0305 m: .*planets"),
+        ("[cobot]\nr_s = 0.0305\n", r"r_s = 0.0305 m must be smaller than r_r"),
+        ("cobot = 5\n", r"\[cobot\] must be a table, got 5"),
+        ("chain = 5\n", r"\[chain\] must be a table, got 5"),
+        ("[chain]\nlinks = 5\n", r"\[chain.links\] must be an array of tables"),
+        ("[chain]\nlinks = [1]\n", r"\[chain.links\] #1 must be a table, got 1"),
+        ("[chain]\n" + LINK.replace("inertia = 0.01\n", ""),
+         r"missing field 'inertia' in \[\[chain.links\]\] #1"),
+        ("[chain]\n" + LINK + LINK + "[[chain.gears]]\nring_radius = 0.03\n",
+         r"missing field 'sun_radius' in \[\[chain.gears\]\] #1"),
+        ("[chain]\nname = 5\n" + LINK, r"\[chain\] name must match .*got 5"),
+        ("a = " + "[" * 3000 + "]" * 3000 + "\n", "not valid TOML: nested too deeply"),
+    ],
+)  # fmt: skip
+def test_load_params_rejects_nonsense(tmp_path, text, match):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match) as info:
+        load_params(path)
+    assert str(info.value).startswith(f"{path}: ")  # the message names the file
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["int injected_symbol = 42;", "x */ int injected_symbol = 42; /*", "../../x", "/tmp/x",
+     "a b", "", "1abc", "x" * 65, "naïve"],
+)  # fmt: skip
+def test_chain_name_must_be_an_identifier(tmp_path, name):
+    escaped = name.replace("\\", "\\\\").replace('"', '\\"')
+    path = tmp_path / "evil.toml"
+    path.write_text(f'[chain]\nname = "{escaped}"\n{LINK}')
+    with pytest.raises(ValueError, match=r"\[chain\] name must match \[A-Za-z\]"):
+        load_params(path)
+    with pytest.raises(ValueError, match="chain name must match"):
+        ChainParams((LinkParams(0.3, 0.1, 1.0, 0.01),), (), name=name)
+
+
+def test_chain_name_accepted():
+    assert ChainParams((LinkParams(0.3, 0.1, 1.0, 0.01),), (), name="arm_2b").name == "arm_2b"
+    assert ChainParams((LinkParams(0.3, 0.1, 1.0, 0.01),), (), name="x" * 64).name == "x" * 64
+
+
+def test_load_params_refuses_special_files_before_reading(tmp_path):
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)  # reading would block forever (no writer)
+    for path, match in ((fifo, "is not a regular file"), ("/dev/zero", "is not a regular file"),
+                        (tmp_path, "is a folder"), (tmp_path / "none.toml", "does not exist")):
+        with pytest.raises(ValueError, match=match):
+            load_params(path)  # fmt: skip
+
+
+def test_load_params_caps_size_and_names_undecodable_file(tmp_path):
+    big = tmp_path / "big.toml"
+    big.write_text("[cobot]\n" + "# padding\n" * (MAX_PARAMS_BYTES // 10 + 1))
+    with pytest.raises(ValueError, match=rf"larger than {MAX_PARAMS_BYTES} bytes"):
+        load_params(big)
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe[cobot]\n\x00")
+    with pytest.raises(ValueError, match=rf"^parameter file '{binary}' is not UTF-8"):
+        load_params(binary)
+
+
+def test_bounds_accept_large_but_plausible_robots():
+    p = CobotParams(L1=99.0, L2=1.0, d1=50.0, m1=9e3, I1=9e6, b1=9e3, r_r=9.0, r_s=8.9)
+    assert p.L1 == 99.0 and p.r_s == 8.9
+    assert BOUNDS == {"length": 100.0, "mass": 1e4, "inertia": 1e7, "friction": 1e4,
+                      "radius": 10.0}  # fmt: skip

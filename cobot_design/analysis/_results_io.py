@@ -11,7 +11,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import tomllib
 from pathlib import Path
 from typing import Any, Self
 
@@ -19,7 +18,7 @@ import numpy as np
 
 from .._io import atomic_write, atomic_write_text
 from .._version import __version__
-from ..params import ChainParams, CobotParams, params_from_dict, params_to_toml
+from ..params import ChainParams, CobotParams, params_from_toml, params_to_toml
 
 __all__ = [
     "SavedResult",
@@ -81,7 +80,7 @@ def params_from_text(text: str) -> CobotParams | ChainParams:
     CobotParams or ChainParams
         The robot.
     """
-    return params_from_dict(tomllib.loads(text))
+    return params_from_toml(text, "saved parameters")
 
 
 def save_result(
