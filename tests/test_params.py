@@ -202,8 +202,12 @@ def test_chain_name_accepted():
 def test_load_params_refuses_special_files_before_reading(tmp_path):
     fifo = tmp_path / "fifo.toml"
     os.mkfifo(fifo)  # reading would block forever (no writer)
-    for path, match in ((fifo, "is not a regular file"), ("/dev/zero", "is not a regular file"),
-                        (tmp_path, "is a folder"), (tmp_path / "none.toml", "does not exist")):
+    for path, match in (
+        (fifo, "is not a regular file"),
+        ("/dev/zero", "is not a regular file"),
+        (tmp_path, "is a folder"),
+        (tmp_path / "none.toml", "does not exist"),
+    ):
         with pytest.raises(ValueError, match=match):
             load_params(path)  # fmt: skip
 
