@@ -25,6 +25,7 @@ References
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +33,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .._io import read_text_file
 from .._validate import positive, real, real_array
 from .presets import PaperExperiment, get_experiment
 
@@ -424,10 +426,43 @@ def waypoint_spline(
     )
 
 
+#: A number in a waypoint file: optional sign, digits with an optional decimal point,
+#: optional exponent (``0.3``, ``-.5``, ``3e-2``). Stricter than ``float``, which also
+#: takes ``nan``, ``inf``, ``1_0`` and surrounding spaces.
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+#: A header field: a name, optionally with a unit in brackets (``x``, ``y_m``, ``x[m]``).
+_LABEL = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\[[A-Za-z0-9_/^.]*\]|\([A-Za-z0-9_/^.]*\))?")
+#: Letters typed for digits: a "label" that is a number once O/o read as 0 and l/I as 1
+#: (``O.1``, ``1O``) is a mistyped number, not a header.
+_TYPO = str.maketrans("OoIl", "0011")
+#: Largest waypoint file read, bytes.
+MAX_PATH_FILE_BYTES = 16 << 20
+
+
+def _is_label(field: str) -> bool:
+    return bool(_LABEL.fullmatch(field)) and not _NUMBER.fullmatch(field.translate(_TYPO))
+
+
 def load_curve(
     path: str | os.PathLike[str], *, t_f: float = 20.0, closed: bool | None = None
 ) -> Curve:
-    """Load waypoints ``x, y`` (m, one pair per line, ``#`` comments) as a spline.
+    r"""Load waypoints ``x, y`` (m, one pair per line, ``#`` comments) as a spline.
+
+    The file format, exactly:
+
+    - UTF-8 text, a regular file of at most 16 MiB;
+    - ``#`` starts a comment to the end of the line; blank lines are skipped;
+    - fields are separated by commas and/or whitespace; every data line has exactly two
+      numbers ``x y`` (m), written as ``[+-]digits[.digits][e[+-]digits]`` (no
+      ``nan``, ``inf`` or ``1_0``);
+    - the first line that is not blank or a comment may instead be a header: it is one
+      only if it has two fields, *neither* is a number and *both* look like labels, a
+      name with an optional unit in brackets (``x,y``, ``x, y``, ``x_m y_m``,
+      ``x[m],y[m]``); a field that reads as a number once the letters O and l are read
+      as 0 and 1 (``O.1``) is a mistyped number, not a label.
+
+    Anything else is an error naming the file, the line and the offending field, so
+    ``0.3,O.1`` as the first line is refused, not dropped as a header.
 
     Parameters
     ----------
@@ -441,26 +476,53 @@ def load_curve(
     Returns
     -------
     Curve
+
+    Raises
+    ------
+    ValueError
+        Missing or not a regular file, too large, not UTF-8, a malformed line (see
+        above), fewer than two waypoints, or coinciding waypoints.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "bad.csv"
+    >>> _ = f.write_text("0.3,O.1\n0.4,0.1\n0.5,0.0\n")
+    >>> load_curve(f)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: ...bad.csv:1: field 2 'O.1' is not a number (a mistyped 0?)...
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"path file {str(path)!r} does not exist")
+    text = read_text_file(path, "path file", MAX_PATH_FILE_BYTES)
     rows = []
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
+    seen_data = False
+    for n, line in enumerate(text.splitlines(), start=1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
         parts = line.replace(",", " ").split()
-        try:
-            vals = [float(v) for v in parts]
-        except ValueError:
-            if not rows:  # a header line
-                continue
-            raise ValueError(f"{path}:{n}: not two numbers: {line!r}") from None
-        if len(vals) != 2:
-            raise ValueError(f"{path}:{n}: expected 2 columns x, y, got {len(vals)}")
-        rows.append(vals)
+        first = not seen_data
+        seen_data = True
+        if first and len(parts) == 2 and all(_is_label(v) for v in parts):
+            continue  # the header
+        if len(parts) != 2:
+            raise ValueError(f"{path}:{n}: expected 2 columns x, y, got {len(parts)}: {line!r}")
+        for k, v in enumerate(parts, start=1):
+            if not _NUMBER.fullmatch(v):
+                hint = " (a mistyped 0?)" if _NUMBER.fullmatch(v.translate(_TYPO)) else ""
+                raise ValueError(f"{path}:{n}: field {k} {v!r} is not a number{hint}: {line!r}")
+        rows.append([float(v) for v in parts])
+    if len(rows) < 2:
+        raise ValueError(f"{path}: needs at least 2 waypoints, got {len(rows)}")
     pts = np.array(rows, dtype=float).reshape(-1, 2)
+    bad = ~np.isfinite(pts).all(axis=1)  # digits beyond the float range: 1e999
+    if bad.any():
+        raise ValueError(f"{path}: waypoint {int(np.argmax(bad)) + 1} is not finite: "
+                         f"{pts[int(np.argmax(bad))].tolist()}")  # fmt: skip
     if closed is None:
         closed = pts.shape[0] >= 4 and bool(np.allclose(pts[0], pts[-1]))
-    return waypoint_spline(pts, t_f=t_f, closed=closed, name=path.stem)
+    try:
+        return waypoint_spline(pts, t_f=t_f, closed=closed, name=path.stem)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None

@@ -1,3 +1,5 @@
+import os
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -34,8 +36,9 @@ def test_derivatives_by_ad_match_finite_differences():
 
 
 def test_parametric_curve_and_length():
-    c = parametric_curve(lambda s: (0.4 + 0.05 * ca.cos(s), 0.05 * ca.sin(s)), 0, 2 * np.pi,
-                         t_f=10, closed=True)
+    c = parametric_curve(
+        lambda s: (0.4 + 0.05 * ca.cos(s), 0.05 * ca.sin(s)), 0, 2 * np.pi, t_f=10, closed=True
+    )
     assert c.length() == pytest.approx(2 * np.pi * 0.05, rel=1e-6)
     assert c.rate == pytest.approx(2 * np.pi / 10)
     assert c.nearest([0.4, 0.2]) == pytest.approx(np.pi / 2, abs=1e-9)
@@ -51,8 +54,9 @@ def test_parametric_curve_rejects_wrong_shape():
 def test_waypoint_spline_interpolates_and_is_periodic():
     pts = np.array([[0.3, -0.2], [0.4, -0.25], [0.45, -0.1], [0.35, -0.05]])
     sp = waypoint_spline(pts, t_f=10, closed=True)
-    knots = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]),
-                                                                   axis=0), axis=1))])
+    knots = np.concatenate(
+        [[0], np.cumsum(np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1))]
+    )
     assert np.allclose(sp.P(knots[:-1]), pts, atol=1e-12)
     # periodic: C1 across the closing point, and evaluation wraps
     assert np.allclose(sp.dP(1e-9), sp.dP(sp.s1 - 1e-9), atol=1e-6)
@@ -80,3 +84,64 @@ def test_load_curve(tmp_path):
         load_curve(bad)
     with pytest.raises(ValueError, match="does not exist"):
         load_curve(tmp_path / "missing.csv")
+
+
+SQUARE = "0.3,-0.1\n0.4,-0.1\n0.4,0.0\n0.3,0.0\n"
+
+
+@pytest.mark.parametrize(
+    "header",
+    ["x,y\n", "x, y\n", "x y\n", "x_m,y_m\n", "x[m],y[m]\n", "X(m)\tY(m)\n",
+     "# exported by a CAD tool\n\nx,y  # metres\n", "# only a comment\n", ""],
+)  # fmt: skip
+def test_load_curve_accepts_headers_and_comments(tmp_path, header):
+    f = tmp_path / "sq.csv"
+    f.write_text(header + SQUARE + "# trailing comment\n")
+    c = load_curve(f, t_f=4)
+    assert np.allclose(c.P(0.0), [0.3, -0.1])
+    # four waypoints, three segments of 0.1 m: no row was dropped as a header
+    assert c.s1 == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        # issue 9 item 2: a mistyped first row was dropped as a "header", silently
+        ("0.3,O.1\n" + SQUARE, r":1: field 2 'O\.1' is not a number \(a mistyped 0\?\)"),
+        ("O.3,0.1\n" + SQUARE, r":1: field 1 'O\.3' is not a number"),
+        ("O1,O2\n" + SQUARE, r":1: field 1 'O1' is not a number \(a mistyped 0\?\)"),
+        ("x,0.1\n" + SQUARE, r":1: field 1 'x' is not a number"),
+        ("x,y,z\n" + SQUARE, r":1: expected 2 columns x, y, got 3"),
+        ("x,y\nx,y\n" + SQUARE, r":2: field 1 'x' is not a number"),
+        (SQUARE + "0.5,abc\n", r":5: field 2 'abc' is not a number"),
+        (SQUARE + "0.5\n", r":5: expected 2 columns x, y, got 1"),
+        (SQUARE + "nan,0.1\n", r":5: field 1 'nan' is not a number"),
+        (SQUARE + "inf,0.1\n", r":5: field 1 'inf' is not a number"),
+        (SQUARE + "1_0,0.1\n", r":5: field 1 '1_0' is not a number"),
+        (SQUARE + "1e999,0.1\n", r"waypoint 5 is not finite"),
+        ("x,y\n0.3,0.1\n", r"needs at least 2 waypoints, got 1"),
+        ("0.3,0.1\n0.3,0.1\n", r"waypoints 0 and 1 coincide"),
+    ],
+)
+def test_load_curve_refuses_malformed_rows(tmp_path, text, match):
+    f = tmp_path / "bad.csv"
+    f.write_text(text)
+    with pytest.raises(ValueError, match=match) as info:
+        load_curve(f)
+    assert str(f) in str(info.value)
+
+
+def test_load_curve_refuses_special_and_binary_files(tmp_path):
+    fifo = tmp_path / "fifo.csv"
+    os.mkfifo(fifo)
+    for path, match in (
+        (fifo, "not a regular file"),
+        (tmp_path, "is a folder"),
+        ("/dev/zero", "not a regular file"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            load_curve(path)  # fmt: skip
+    binary = tmp_path / "bin.csv"
+    binary.write_bytes(b"0.3,0.1\n\xff\xfe\n")
+    with pytest.raises(ValueError, match=rf"path file '{binary}' is not UTF-8"):
+        load_curve(binary)
