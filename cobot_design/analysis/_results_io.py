@@ -1,22 +1,23 @@
 """Saving and loading analysis results: arrays in ``.npz``, metadata in ``.json``.
 
-A result saved as ``name`` is two files written atomically side by side:
-``name.npz`` (numpy arrays, loaded with ``allow_pickle=False``) and ``name.json``
-(human-readable metadata: the result kind, a format version, the parameters as TOML
-text, settings).
+A result saved as ``name`` is two files side by side: ``name.npz`` (numpy arrays) and
+``name.json`` (human-readable metadata: the result kind, a format version, the
+parameters as TOML text, settings), replaced together and sharing a run id; loading
+checks the pair, sizes and dtypes before reading an array (:mod:`cobot_design._pairs`),
+then each result type checks its arrays' shapes against each other and the metadata,
+and that the entries its physics needs are finite (``_check_files``). Format version 2
+(this one) added the run id; version 1 files are refused (save them again).
 """
 
 from __future__ import annotations
 
-import io
-import json
 import os
 from pathlib import Path
 from typing import Any, Self
 
 import numpy as np
 
-from .._io import atomic_write, atomic_write_text
+from .._pairs import load_pair, save_pair
 from .._version import __version__
 from ..params import ChainParams, CobotParams, params_from_toml, params_to_toml
 
@@ -29,7 +30,7 @@ __all__ = [
     "params_from_text",
 ]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 def result_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
@@ -86,7 +87,7 @@ def params_from_text(text: str) -> CobotParams | ChainParams:
 def save_result(
     path: str | os.PathLike[str], kind: str, meta: dict[str, Any], arrays: dict[str, np.ndarray]
 ) -> Path:
-    """Write ``arrays`` to ``path.npz`` and ``meta`` to ``path.json``, atomically.
+    """Write ``arrays`` to ``path.npz`` and ``meta`` to ``path.json``, replaced together.
 
     Parameters
     ----------
@@ -105,17 +106,13 @@ def save_result(
         The ``.npz`` file.
     """
     npz, js = result_paths(path)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
-    data = buf.getvalue()
-    atomic_write(npz, lambda fh: fh.write(data))
     doc = {"kind": kind, "format_version": FORMAT_VERSION, "cobot_design": __version__, **meta}
-    atomic_write_text(js, json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    save_pair(npz, js, doc, arrays)
     return npz
 
 
 def load_result_files(
-    path: str | os.PathLike[str], kind: str
+    path: str | os.PathLike[str], kind: str, *, max_bytes: int | None = None
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Read a result written by :func:`save_result` and check its kind.
 
@@ -125,6 +122,8 @@ def load_result_files(
         Base name of the two files (see :func:`result_paths`).
     kind : str
         The result type expected.
+    max_bytes : int, optional
+        Largest total size of the arrays (:data:`cobot_design._pairs.MAX_RESULT_BYTES`).
 
     Returns
     -------
@@ -136,36 +135,37 @@ def load_result_files(
     Raises
     ------
     ValueError
-        Missing file, another kind of result or an unknown format version.
+        Missing file, another kind of result, an unknown format version, or a pair
+        :func:`cobot_design._pairs.load_pair` refuses.
     """
     npz, js = result_paths(path)
-    for f in (npz, js):
-        if not f.is_file():
-            raise ValueError(f"{f}: no such file (a saved result is a .npz and a .json pair)")
-    try:
-        meta = json.loads(js.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{js}: not valid JSON: {exc}") from None
-    if meta.get("kind") != kind:
-        raise ValueError(f"{js}: holds a {meta.get('kind')!r}, expected a {kind!r}")
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise ValueError(
-            f"{js}: format version {meta.get('format_version')!r} is not {FORMAT_VERSION}"
-        )
-    with np.load(npz, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    return meta, arrays
+
+    def check(meta: dict[str, Any]) -> None:
+        if meta.get("kind") != kind:
+            raise ValueError(f"{js}: holds a {meta.get('kind')!r}, expected a {kind!r}")
+        if meta.get("format_version") != FORMAT_VERSION:
+            raise ValueError(
+                f"{js}: format version {meta.get('format_version')!r} is not {FORMAT_VERSION}"
+                " (save the result again with this version)"
+            )
+
+    return load_pair(npz, js, max_bytes=max_bytes, check_meta=check)
 
 
 class SavedResult:
     """Mixin giving a result type :meth:`save` and :meth:`load` (see the module notes).
 
     A subclass says what to store with ``_files() -> (meta, arrays)`` and how to rebuild
-    itself with the class method ``_from_files(meta, arrays)``; the kind written to the
-    ``.json`` and checked on loading is the class name.
+    itself with the class method ``_from_files(meta, arrays)``, and checks what it
+    loads with ``_check_files(meta, arrays)`` (shapes, finiteness; raise ``ValueError``);
+    the kind written to the ``.json`` and checked on loading is the class name.
     """
 
     def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        raise NotImplementedError
+
+    @classmethod
+    def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
         raise NotImplementedError
 
     @classmethod
@@ -189,13 +189,16 @@ class SavedResult:
         return save_result(path, type(self).__name__, meta, arrays)
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> Self:
+    def load(cls, path: str | os.PathLike[str], *, max_bytes: int | None = None) -> Self:
         """Load a result written by :meth:`save`.
 
         Parameters
         ----------
         path : path-like
             Base name of the two files, as given to :meth:`save`.
+        max_bytes : int, optional
+            Largest total size of the arrays, bytes
+            (:data:`cobot_design._pairs.MAX_RESULT_BYTES` by default).
 
         Returns
         -------
@@ -205,7 +208,19 @@ class SavedResult:
         Raises
         ------
         ValueError
-            Missing file, another kind of result or an unknown format version.
+            Missing file, another kind of result, an unknown format version, files of
+            two different saves, a truncated archive, arrays too large, not numeric, of
+            inconsistent shapes or non-finite where they must be finite, or malformed
+            metadata: naming the file.
         """
-        meta, arrays = load_result_files(path, cls.__name__)
-        return cls._from_files(meta, arrays)
+        meta, arrays = load_result_files(path, cls.__name__, max_bytes=max_bytes)
+        js = result_paths(path)[1]
+        try:
+            cls._check_files(meta, arrays)
+            return cls._from_files(meta, arrays)
+        except ValueError as exc:
+            raise ValueError(f"{js}: {exc}") from None
+        except (KeyError, TypeError, IndexError, AttributeError) as exc:
+            raise ValueError(
+                f"{js}: malformed {cls.__name__} ({type(exc).__name__}: {exc})"
+            ) from None

@@ -101,6 +101,7 @@ import control
 import numpy as np
 import scipy.linalg
 
+from .._pairs import check_arrays
 from .._validate import positive, real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
@@ -665,6 +666,20 @@ class LinearisedLoop(SavedResult):
                    input_names=tuple(meta["input_names"]),
                    output_names=tuple(meta["output_names"]),
                    metadata=meta["metadata"])  # fmt: skip
+
+    @classmethod
+    def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
+        positive("T_s", meta["T_s"])
+        dims = {"nz": len(meta["state_names"]), "nu": len(meta["input_names"]),
+                "ny": len(meta["output_names"])}  # fmt: skip
+        shapes = {"t": ("n",), "k": ("n",), "A": ("n", "nz", "nz"), "B": ("n", "nz", "nu"),
+                  "C": ("n", "ny", "nz"), "D": ("n", "ny", "nu"), "keep": ("nk",),
+                  "V": ("nk", "nr"), "A_r": ("n", "nr", "nr"), "B_r": ("n", "nr", "nu"),
+                  "C_r": ("n", "ny", "nr"), "eigenvalues": ("n", "nr"), "saturated": ("n",),
+                  "X": ("n", 2)}  # fmt: skip
+        # the times, sample indices and the models at them are what the analysis is of
+        check_arrays(arr, shapes, dims=dims, finite=("t", "k", "keep", "A", "B", "C"),
+                     bools=("saturated",), complex_ok=("eigenvalues",))  # fmt: skip
 
 
 def _linearise(loop: _Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray) -> dict[str, Any]:

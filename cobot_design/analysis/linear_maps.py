@@ -55,6 +55,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._pairs import check_arrays
 from .._validate import nonnegative, positive, real, real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
@@ -243,6 +244,18 @@ class StabilityMap(SavedResult):
                    gain_names=tuple(meta["gain_names"]),
                    operating_point=meta["operating_point"], metric=meta["metric"],
                    growth_tol=float(meta["growth_tol"]), metadata=meta["metadata"])  # fmt: skip
+
+    @classmethod
+    def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
+        real("t", meta["t"])
+        positive("T_s", meta["T_s"])
+        real("growth_tol", meta["growth_tol"])
+        grid = ("ny", "nx")
+        shapes = {"x": ("nx",), "y": ("ny",), "spectral_radius": grid, "growth_rate": grid,
+                  "damping": grid, "reached": grid, "saturated": grid, "base_gains": ("ng",)}
+        # the grid and the gains are inputs: finite; the metrics are NaN where not reached
+        check_arrays(arr, shapes, dims={"ng": len(meta["gain_names"])},
+                     finite=("x", "y", "base_gains"), bools=("reached", "saturated"))  # fmt: skip
 
 
 def stability_map(
@@ -466,6 +479,18 @@ class TimingSweep(SavedResult):
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> TimingSweep:
         return cls(**{k: _frozen(v) for k, v in arr.items()}, parameter=meta["parameter"],
                    t=float(meta["t"]), metadata=meta["metadata"])  # fmt: skip
+
+    @classmethod
+    def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
+        real("t", meta["t"])
+        one = ("n",)
+        shapes = {"values": one, "T_s": one, "spectral_radius": one, "growth_rate": one,
+                  "poles": ("n", "nr"), "damping": one, "exponent": one, "saturated": one}
+        # the values swept and the sample periods are inputs; NaN marks unreached runs
+        check_arrays(arr, shapes, finite=("values", "T_s"), bools=("saturated",),
+                     complex_ok=("poles",))  # fmt: skip
+        if not (arr["T_s"] > 0).all():
+            raise ValueError("array 'T_s' must be positive")
 
 
 def timing_sweep(

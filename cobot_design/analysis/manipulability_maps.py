@@ -34,6 +34,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
+from .._pairs import check_arrays
 from .._validate import finite_array, positive, real_array
 from ..model.numeric import numeric_model
 from ..params import ChainParams, CobotParams
@@ -107,6 +108,17 @@ def _map_fields(meta: dict[str, Any], arr: dict[str, np.ndarray]) -> dict[str, A
         "singular_loci": _loci_from(meta["singular_loci"], arr),
         "compute_time": float(meta["compute_time"]),
     }
+
+
+def _check_map(meta: dict[str, Any], arr: dict[str, np.ndarray], shapes: dict,
+               grid: tuple[str, str], finite: tuple[str, ...]) -> None:  # fmt: skip
+    """Shapes of a map's arrays: the grid axes, ``N`` from the robot, one locus per entry."""
+    n = params_from_text(meta["params_toml"]).n_links
+    positive("eps", meta["eps"])
+    shapes = {**shapes, **{f"value_{k}": grid for k in meta["outputs"]}}
+    shapes.update({f"locus{i}_X": (f"m{i}", 2) for i in range(len(meta["singular_loci"]))})
+    # grid axes and fixed joints are inputs (finite); measures are NaN where unreachable
+    check_arrays(arr, shapes, dims={"N": n}, finite=finite, bools=("reachable",))
 
 
 def _loci_from(meta: list[dict[str, Any]], arrays: dict[str, np.ndarray]) -> tuple:
@@ -217,6 +229,11 @@ class WorkspaceMap(SavedResult):
             elbow=int(meta["elbow"]),
             **_map_fields(meta, arr),
         )
+
+    @classmethod
+    def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
+        shapes = {"x": ("nx",), "y": ("ny",), "q": ("ny", "nx", "N"), "reachable": ("ny", "nx")}
+        _check_map(meta, arr, shapes, ("ny", "nx"), ("x", "y"))
 
 
 def _resolution(resolution: int | tuple[int, int]) -> tuple[int, int]:
@@ -376,6 +393,11 @@ class JointSpaceMap(SavedResult):
             q_fixed=_frozen(arr["q_fixed"]),
             **_map_fields(meta, arr),
         )
+
+    @classmethod
+    def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
+        shapes = {"a": ("na",), "b": ("nb",), "q_fixed": ("N",)}
+        _check_map(meta, arr, shapes, ("nb", "na"), ("a", "b", "q_fixed"))
 
 
 def joint_space_map(
@@ -611,6 +633,18 @@ class ManipulabilityProfile(SavedResult):
             eps=float(meta["eps"]),
             params=params_from_text(meta["params_toml"]),
         )
+
+    @classmethod
+    def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
+        n_links = params_from_text(meta["params_toml"]).n_links
+        positive("eps", meta["eps"])
+        shapes = {"q": ("n", "N"), "X": ("n", 2), "s": ("n",)}
+        shapes.update({f"value_{k}": ("n",) for k in meta["outputs"]})
+        if meta["has_time"]:
+            shapes["t"] = ("n",)
+        # a profile is of a path the robot follows: its samples are finite
+        check_arrays(arr, shapes, dims={"N": n_links}, finite=tuple(k for k in shapes if k in
+                     ("q", "X", "s", "t")))  # fmt: skip
 
 
 def _intervals(

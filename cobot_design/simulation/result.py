@@ -4,26 +4,27 @@
 DESIGN.md section 6 (:attr:`SimulationResult.metrics`), a ``status`` and everything that
 produced it (:attr:`SimulationResult.metadata`: parameters, controller and gains, human,
 sensors, motor, settings, seed). It saves to ``NAME.npz`` (arrays) plus ``NAME.json``
-(status, metrics, metadata), both written atomically, and loads back unchanged.
+(status, metrics, metadata), replaced together with a shared run id, and loads back
+unchanged; loading refuses a pair of two saves, a truncated or oversized archive, and a
+result that is not one run (:func:`check_result_files`).
 
 Units: s, rad, rad/s, m, N, J; path errors in the metrics are in mm (named ``_mm``).
 """
 
 from __future__ import annotations
 
-import io
-import json
+import math
 import os
 import threading
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
-from .._io import atomic_write, atomic_write_text
+from .._pairs import check_arrays, load_pair, save_pair
 
-__all__ = ["SimulationResult", "Status", "ARRAY_FIELDS", "compute_metrics"]
+__all__ = ["SimulationResult", "Status", "ARRAY_FIELDS", "compute_metrics", "check_result_files"]
 
 Status = Literal["completed", "diverged", "saturated"]
 
@@ -176,7 +177,11 @@ class SimulationResult:
 
     # -- saving ----------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str]) -> tuple[Path, Path]:
-        """Write ``path.npz`` (arrays) and ``path.json`` (the rest), atomically.
+        """Write ``path.npz`` (arrays) and ``path.json`` (the rest), replaced together.
+
+        Both files are written to temporary names, then renamed; they share a random run
+        id, so a pair left mixed by a crash between the renames is refused by
+        :meth:`load` (:mod:`cobot_design._pairs`).
 
         Parameters
         ----------
@@ -188,58 +193,167 @@ class SimulationResult:
         (pathlib.Path, pathlib.Path)
             The two files.
         """
-        base = Path(path)
-        if base.suffix in (".npz", ".json"):
-            base = base.with_suffix("")
+        npz, js = _paths(path)
         arrays = {name: getattr(self, name) for name in ARRAY_FIELDS}
-
-        def write_npz(fh):
-            buf = io.BytesIO()
-            np.savez_compressed(buf, **arrays)
-            fh.write(buf.getvalue())
-
-        npz = atomic_write(base.with_suffix(".npz"), write_npz)
         meta = {
-            "format": "cobot_design.SimulationResult/1",
+            "format": FORMAT,
             "status": self.status,
             "message": self.message,
             "t_diverged": self.t_diverged,
             "metrics": self.metrics,
             "metadata": self.metadata,
         }
-        text = json.dumps(meta, indent=2, default=_json_default) + "\n"
-        js = atomic_write_text(base.with_suffix(".json"), text)
+        save_pair(npz, js, meta, arrays, json_default=_json_default)
         return npz, js
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
-        """Read a result written by :meth:`save`.
+    def load(
+        cls, path: str | os.PathLike[str], *, max_bytes: int | None = None
+    ) -> SimulationResult:
+        """Read a result written by :meth:`save`, refusing anything inconsistent.
+
+        Besides the checks of :func:`cobot_design._pairs.load_pair` (one save, numeric
+        arrays of the listed shapes, sizes capped before reading), the result must make
+        sense as a run (:func:`check_result_files`).
 
         Parameters
         ----------
         path : path-like
             File name with or without the ``.npz`` or ``.json`` suffix; both files must
             exist.
+        max_bytes : int, optional
+            Largest total size of the arrays, bytes
+            (:data:`cobot_design._pairs.MAX_RESULT_BYTES` by default).
 
         Returns
         -------
         SimulationResult
             The saved arrays, status, metrics and metadata.
+
+        Raises
+        ------
+        ValueError
+            Naming the file: see :func:`check_result_files` and
+            :func:`cobot_design._pairs.load_pair`.
         """
-        base = Path(path)
-        if base.suffix in (".npz", ".json"):
-            base = base.with_suffix("")
-        npz, js = base.with_suffix(".npz"), base.with_suffix(".json")
-        for f in (npz, js):
-            if not f.is_file():
-                raise ValueError(f"result file {str(f)!r} does not exist")
-        meta = json.loads(js.read_text())
-        with np.load(npz) as data:
-            arrays = {name: data[name] for name in ARRAY_FIELDS}
-        known = {f.name for f in fields(cls)}
-        extra = {k: meta[k] for k in ("status", "message", "t_diverged", "metrics", "metadata")
-                 if k in known}  # fmt: skip
-        return cls(**arrays, **extra)
+        npz, js = _paths(path)
+
+        def check_format(meta: dict[str, Any]) -> None:
+            if meta.get("format") != FORMAT:
+                raise ValueError(f"{js}: format {meta.get('format')!r} is not {FORMAT!r} "
+                                 "(save the result again with this version)")  # fmt: skip
+
+        meta, arrays = load_pair(npz, js, max_bytes=max_bytes, check_meta=check_format)
+        try:
+            check_result_files(meta, arrays)
+        except ValueError as exc:
+            raise ValueError(f"{js}: {exc}") from None
+        extra = {k: meta[k] for k in ("status", "message", "t_diverged", "metrics", "metadata")}
+        return cls(**{name: arrays[name] for name in ARRAY_FIELDS}, **extra)
+
+
+#: What :meth:`SimulationResult.save` writes in the ``.json`` (version 2: with a run id).
+FORMAT = "cobot_design.SimulationResult/2"
+_STATUSES = ("completed", "diverged", "saturated")
+_BOOL_FIELDS = ("speed_saturated", "accel_limited")
+_SHAPES: dict[str, tuple[str | int, ...]] = {
+    "t": ("n",), "q": ("n", "N"), "dq": ("n", "N"), "q_meas": ("n", "N"),
+    "dq_meas": ("n", "N"), "w_s": ("n", "G"), "w_s_cmd": ("n", "G"),
+    "w_s_applied": ("n", "G"), "X": ("n", 2), "X_d": ("n", 2), "dX_d": ("n", 2),
+    "q_d": ("n", "N"), "dq_d": ("n", "N"), "F": ("n", 2), "lam": ("n", "G"),
+    "gear_residual": ("n", "G"), "det_J": ("n",), "path_error": ("n",), "progress": ("n",),
+    "s_ref": ("n",), "speed_saturated": ("n",), "accel_limited": ("n",), "energy": ("n", 3),
+    "kinetic_energy": ("n",),
+}  # fmt: skip
+
+
+def _paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
+    base = Path(path)
+    if base.suffix in (".npz", ".json"):
+        base = base.with_suffix("")
+    return base.with_suffix(".npz"), base.with_suffix(".json")
+
+
+def _number(meta: dict[str, Any], key: str) -> float | None:
+    v = meta.get(key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return None
+    return float(v)
+
+
+def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+    """Check that a loaded result is one run: what :meth:`SimulationResult.load` refuses.
+
+    - ``status`` is one of ``completed``, ``diverged``, ``saturated``; ``message`` a
+      string; ``metrics`` and ``metadata`` objects; ``t_diverged`` a finite number for
+      a diverged run and null otherwise;
+    - the arrays are exactly :data:`ARRAY_FIELDS`, each with ``n`` rows, ``N`` joint
+      columns, ``N - 1`` gear columns, 2 for planar vectors, 3 energies (the shapes of
+      the attributes of :class:`SimulationResult`); ``N`` agrees with the parameters in
+      the metadata when they are given; the two limit flags are boolean, the rest real;
+    - every real array is finite: a run is logged up to its last finite sample (a
+      diverged run stops there), so a NaN or inf in a saved result means corruption;
+    - the times are strictly increasing, and when the metadata gives ``T_s``, ``t_f``
+      and ``log_every``: ``t = k T_s log_every`` and a run that did not diverge holds
+      every sample to ``t_f`` (``round(t_f / T_s) + 1`` samples, decimated by
+      ``log_every``), a diverged one no more.
+
+    Parameters
+    ----------
+    meta : dict of str to Any
+        The ``.json`` content.
+    arrays : dict of str to numpy.ndarray
+        The ``.npz`` content.
+
+    Raises
+    ------
+    ValueError
+        Naming the field and what is wrong with it.
+    """
+    status = meta.get("status")
+    if status not in _STATUSES:
+        raise ValueError(f"status must be one of {list(_STATUSES)}, got {status!r}")
+    if not isinstance(meta.get("message"), str):
+        raise ValueError(f"message must be a string, got {meta.get('message')!r}")
+    for key in ("metrics", "metadata"):
+        if not isinstance(meta.get(key), dict):
+            raise ValueError(f"{key} must be an object, got {meta.get(key)!r}")
+    t_div = meta.get("t_diverged")
+    if status == "diverged" and _number(meta, "t_diverged") is None:
+        raise ValueError(f"t_diverged of a diverged run must be a finite number, got {t_div!r}")
+    if status != "diverged" and t_div is not None:
+        raise ValueError(f"t_diverged must be null for a {status} run, got {t_div!r}")
+    if sorted(arrays) != sorted(ARRAY_FIELDS):
+        missing = sorted(set(ARRAY_FIELDS) - set(arrays))
+        extra = sorted(set(arrays) - set(ARRAY_FIELDS))
+        raise ValueError(f"arrays must be {list(ARRAY_FIELDS)}: missing {missing}, extra {extra}")
+    real_fields = tuple(k for k in ARRAY_FIELDS if k not in _BOOL_FIELDS)
+    dims = check_arrays(arrays, _SHAPES, finite=real_fields, bools=_BOOL_FIELDS)
+    if dims["G"] != dims["N"] - 1:
+        raise ValueError(f"{dims['N']} joints need {dims['N'] - 1} gear columns, got {dims['G']}")
+    md = meta["metadata"]
+    values = md.get("params", {}).get("values") if isinstance(md.get("params"), dict) else None
+    if isinstance(values, dict):
+        n_links = sum(1 for k in values if k[:1] == "L" and k[1:].isdigit())
+        if n_links and n_links != dims["N"]:
+            raise ValueError(f"metadata params describe {n_links} links, arrays have {dims['N']}")
+    t, n = arrays["t"], dims["n"]
+    if n > 1 and not (np.diff(t) > 0).all():
+        raise ValueError("array 't' must be strictly increasing")
+    T_s, t_f, every = _number(md, "T_s"), _number(md, "t_f"), _number(md, "log_every")
+    if T_s is None or t_f is None or T_s <= 0 or t_f < 0:
+        return
+    every = int(every) if every is not None and every >= 1 else 1
+    n_samples = int(round(t_f / T_s)) + 1
+    expected = -(-n_samples // every)
+    if n > expected or (status != "diverged" and n != expected):
+        raise ValueError(
+            f"arrays hold {n} samples, metadata t_f = {t_f!r} s, T_s = {T_s!r} s, "
+            f"log_every = {every} mean {expected if status != 'diverged' else f'<= {expected}'}"
+        )
+    step = T_s * every
+    if n and not np.allclose(t, np.arange(n) * step, rtol=1e-9, atol=1e-12 * max(1.0, t_f)):
+        raise ValueError(f"array 't' is not k * T_s * log_every = k * {step!r} s")
 
 
 def compute_metrics(
