@@ -103,9 +103,10 @@ def read_text_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> s
         os.close(fd)
         kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file"
         raise ValueError(f"{what} {str(path)!r} is {kind}")
+    size = os.fstat(fd).st_size
     with os.fdopen(fd, "rb") as fh:
-        try:
-            data = fh.read(max_bytes + 1)
+        try:  # read() preallocates its argument: ask for no more than the file holds
+            data = fh.read(min(size, max_bytes) + 1)
         except OSError as exc:
             raise ValueError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
     if len(data) > max_bytes:

@@ -10,11 +10,13 @@ Writing (:func:`save_pair`)
     (``"run_id"``) and as the zip archive's comment of the ``.npz``. A crash between
     the two renames leaves a new ``.npz`` beside the old ``.json``: their run ids
     differ, and loading refuses the pair. The JSON also lists every array's shape and
-    dtype (``"arrays"``).
+    dtype (``"arrays"``) and ends with a SHA-256 ``"checksum"`` of its own content (the
+    canonical JSON of everything else), so an edited or corrupted ``.json`` is refused
+    as the ``.npz`` is by its CRCs.
 
 Loading (:func:`load_pair`), before any array is read
     - both files are regular files; the JSON is UTF-8, at most :data:`MAX_META_BYTES`,
-      and its top level is an object;
+      its top level is an object and its checksum matches;
     - the run ids agree;
     - the archive holds exactly the arrays the JSON lists, each member's ``.npy``
       header (read from the zip stream, a few hundred bytes) declares the listed shape
@@ -33,6 +35,7 @@ result type.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -129,7 +132,9 @@ def save_pair(
         "run_id": run_id,
         "arrays": {k: {"shape": list(a.shape), "dtype": a.dtype.str} for k, a in arrays.items()},
     }
-    text = json.dumps(doc, indent=2, sort_keys=True, default=json_default) + "\n"
+    plain = json.loads(json.dumps(doc, default=json_default))  # as a loader will see it
+    plain["checksum"] = _checksum(plain)
+    text = json.dumps(plain, indent=2, sort_keys=True) + "\n"
     npz.parent.mkdir(parents=True, exist_ok=True)
     js.parent.mkdir(parents=True, exist_ok=True)
     tmps: list[Path] = []
@@ -147,6 +152,12 @@ def save_pair(
             t.unlink(missing_ok=True)
         raise
     return run_id
+
+
+def _checksum(doc: dict[str, Any]) -> str:
+    rest = {k: v for k, v in doc.items() if k != "checksum"}
+    canonical = json.dumps(rest, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return "sha256:" + hashlib.sha256(canonical.encode("ascii")).hexdigest()
 
 
 def _read_meta(js: Path) -> dict[str, Any]:
@@ -263,6 +274,8 @@ def load_pair(
     meta = _read_meta(js)
     if check_meta is not None:
         check_meta(meta)
+    if meta.get("checksum") != _checksum(meta):
+        raise ValueError(f"{js}: checksum mismatch: the file was edited or corrupted")
     run_id = meta.get("run_id")
     if not isinstance(run_id, str) or not run_id:
         raise ValueError(f"{js}: no run id (written by an older cobot_design? save it again)")
@@ -275,6 +288,12 @@ def load_pair(
     try:
         with zipfile.ZipFile(npz) as zf:
             comment = zf.comment.decode("ascii", "replace")
+            if (
+                comment
+                and comment != _COMMENT + run_id
+                and (_COMMENT + run_id).startswith(comment)
+            ):
+                raise ValueError(f"{npz}: not a valid .npz (truncated: its run id is cut short)")
             if comment != _COMMENT + run_id:
                 other = comment.removeprefix(_COMMENT) if comment.startswith(_COMMENT) else None
                 raise ValueError(
