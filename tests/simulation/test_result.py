@@ -1,0 +1,153 @@
+"""SimulationResult files: one save, one run; anything else is a ValueError naming the file."""
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from cobot_design import _pairs
+from cobot_design.simulation import simulate
+from cobot_design.simulation.result import ARRAY_FIELDS, SimulationResult, check_result_files
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """Two short runs saved side by side: ``a`` (t_f = 0.05 s) and ``b`` (t_f = 0.1 s)."""
+    d = tmp_path_factory.mktemp("results")
+    a = simulate("circle", "velocity-ratio", "leader", t_f=0.05, backend="vm")
+    b = simulate("circle", "velocity-ratio", "leader", t_f=0.1, backend="vm")
+    a.save(d / "a")
+    b.save(d / "b")
+    return d, a, b
+
+
+def _copy(saved, tmp_path, name="a"):
+    d = saved[0]
+    for ext in (".npz", ".json"):
+        shutil.copy(d / f"{name}{ext}", tmp_path / f"r{ext}")
+    return tmp_path / "r.npz", tmp_path / "r.json"
+
+
+def _edit(js, edit):
+    meta = json.loads(js.read_text())
+    edit(meta)
+    meta["checksum"] = _pairs._checksum(meta)  # consistent, as a careful hand edit would be
+    js.write_text(json.dumps(meta))
+
+
+def test_round_trip_is_exact(saved, tmp_path):
+    npz, js = _copy(saved, tmp_path)
+    back = SimulationResult.load(npz)
+    a = saved[1]
+    assert back.status == a.status and back.metrics == a.metrics
+    assert back.metadata == json.loads(json.dumps(a.metadata))
+    for name in ARRAY_FIELDS:
+        assert np.array_equal(getattr(back, name), getattr(a, name)), name
+
+
+def test_arrays_of_one_run_with_metadata_of_another_are_refused(saved, tmp_path):
+    """Issue 9 item 3: a crash between the writes left t_f = 1 s metadata on 2 s arrays."""
+    npz, js = _copy(saved, tmp_path, "a")
+    shutil.copy(saved[0] / "b.npz", npz)
+    with pytest.raises(ValueError, match="are not one saved result") as info:
+        SimulationResult.load(npz)
+    assert str(npz) in str(info.value) and str(js) in str(info.value)
+
+
+def test_interrupted_save_leaves_a_detectable_mismatch(saved, tmp_path, monkeypatch):
+    npz, js = _copy(saved, tmp_path, "a")
+    real_replace, calls = os.replace, []
+
+    def die_after_first(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    monkeypatch.setattr(_pairs.os, "replace", die_after_first)
+    with pytest.raises(KeyboardInterrupt):
+        saved[2].save(tmp_path / "r")
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="not one saved result"):
+        SimulationResult.load(npz)
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda m: m.update(status="nonsense"), r"status must be one of .*got 'nonsense'"),
+        (lambda m: m.update(status="diverged"), "t_diverged of a diverged run must be a finite"),
+        (lambda m: m.update(t_diverged=0.01), "t_diverged must be null for a completed run"),
+        (lambda m: m.update(message=5), "message must be a string"),
+        (lambda m: m.update(metrics=[1]), "metrics must be an object"),
+        (lambda m: m["metadata"].update(t_f=1.0), r"arrays hold 51 samples, metadata t_f = 1.0"),
+        (lambda m: m["metadata"].update(T_s=2e-3), "arrays hold 51 samples"),
+        (lambda m: m["metadata"]["params"]["values"].update(L3=0.1),
+         "metadata params describe 3 links, arrays have 2"),
+        (lambda m: m.update(format="cobot_design.SimulationResult/1"), "format .* is not"),
+    ],
+)  # fmt: skip
+def test_metadata_that_does_not_describe_the_arrays_is_refused(saved, tmp_path, edit, match):
+    npz, js = _copy(saved, tmp_path)
+    _edit(js, edit)
+    with pytest.raises(ValueError, match=match) as info:
+        SimulationResult.load(npz)
+    assert str(js) in str(info.value)
+
+
+def _arrays(a):
+    return {k: np.array(getattr(a, k)) for k in ARRAY_FIELDS}
+
+
+def _meta(a):
+    return json.loads(json.dumps({"status": a.status, "message": a.message, "t_diverged": None,
+                                  "metrics": a.metrics, "metadata": a.metadata}))  # fmt: skip
+
+
+def test_check_result_files_refuses_arrays_that_are_not_one_run(saved):
+    a = saved[1]
+    check_result_files(_meta(a), _arrays(a))  # the real one passes
+    cases = [
+        ("q", lambda x: x[:-1], r"array 'q' has shape \(50, 2\): axis 0 must be n = 51"),
+        ("w_s", lambda x: np.zeros((x.shape[0], 2)), r"'w_s_cmd' .* axis 1 must be G = 2"),
+        ("X", lambda x: x[:, :1], r"array 'X' has shape \(51, 1\): axis 1 must be 2"),
+        ("dq", lambda x: np.where(np.arange(x.shape[0])[:, None] == 7, np.nan, x),
+         "array 'dq' must be finite"),
+        ("energy", lambda x: np.full_like(x, np.inf), "array 'energy' must be finite"),
+        ("t", lambda x: x[::-1].copy(), "array 't' must be strictly increasing"),
+        ("t", lambda x: x * 1.5, "array 't' is not k"),
+        ("speed_saturated", lambda x: x.astype(float), "array 'speed_saturated' must have kind"),
+        ("det_J", lambda x: x.astype(complex), "array 'det_J' must have kind 'iuf'"),
+    ]  # fmt: skip
+    for name, change, match in cases:
+        arrays = _arrays(a)
+        arrays[name] = change(arrays[name])
+        with pytest.raises(ValueError, match=match):
+            check_result_files(_meta(a), arrays)
+    arrays = _arrays(a)
+    for k in ("w_s", "w_s_cmd", "w_s_applied", "lam", "gear_residual"):
+        arrays[k] = np.zeros((arrays[k].shape[0], 2))
+    with pytest.raises(ValueError, match="2 joints need 1 gear columns, got 2"):
+        check_result_files(_meta(a), arrays)
+    arrays = _arrays(a)
+    del arrays["lam"]
+    with pytest.raises(ValueError, match=r"missing \['lam'\]"):
+        check_result_files(_meta(a), arrays)
+
+
+def test_string_arrays_are_refused(saved, tmp_path):
+    npz, js = _copy(saved, tmp_path)
+    run_id = json.loads(js.read_text())["run_id"]
+    arrays = _arrays(saved[1])
+    arrays["t"] = np.array([str(v) for v in arrays["t"]])
+    import zipfile
+
+    with zipfile.ZipFile(npz, "w") as zf:
+        for k, v in arrays.items():
+            with zf.open(k + ".npy", "w") as fh:
+                np.lib.format.write_array(fh, v)
+        zf.comment = f"cobot_design run_id={run_id}".encode()
+    with pytest.raises(ValueError, match=r"'t.npy' holds shape \(51,\) <U"):
+        SimulationResult.load(npz)
