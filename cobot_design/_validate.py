@@ -248,12 +248,12 @@ def identifier(name: str, value: Any) -> str:
     >>> identifier("name", "../../x")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: name must match [A-Za-z][A-Za-z0-9_]{0,63} (...), got '../../x'
+    ValueError: name must be a C identifier and file stem, ..., got '../../x'
     """
     if not isinstance(value, str) or not _IDENTIFIER.fullmatch(value):
         raise ValueError(
-            f"{name} must match {IDENTIFIER_PATTERN} (a letter, then letters, digits or "
-            f"underscores, 64 characters at most), got {value!r}"
+            f"{name} must be a C identifier and file stem, {IDENTIFIER_PATTERN} (a letter, "
+            f"then letters, digits or underscores, 64 characters at most), got {value!r}"
         )
     return value
 

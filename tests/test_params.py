@@ -167,7 +167,7 @@ LINK = "[[chain.links]]\nlength = 0.3\ncom = 0.1\nmass = 1.0\ninertia = 0.01\n"
          r"missing field 'inertia' in \[\[chain.links\]\] #1"),
         ("[chain]\n" + LINK + LINK + "[[chain.gears]]\nring_radius = 0.03\n",
          r"missing field 'sun_radius' in \[\[chain.gears\]\] #1"),
-        ("[chain]\nname = 5\n" + LINK, r"\[chain\] name must match .*got 5"),
+        ("[chain]\nname = 5\n" + LINK, r"\[chain\] name must be a C identifier.*got 5"),
         ("a = " + "[" * 3000 + "]" * 3000 + "\n", "not valid TOML: nested too deeply"),
     ],
 )  # fmt: skip
@@ -188,9 +188,9 @@ def test_chain_name_must_be_an_identifier(tmp_path, name):
     escaped = name.replace("\\", "\\\\").replace('"', '\\"')
     path = tmp_path / "evil.toml"
     path.write_text(f'[chain]\nname = "{escaped}"\n{LINK}')
-    with pytest.raises(ValueError, match=r"\[chain\] name must match \[A-Za-z\]"):
+    with pytest.raises(ValueError, match=r"\[chain\] name must be a C identifier and file stem"):
         load_params(path)
-    with pytest.raises(ValueError, match="chain name must match"):
+    with pytest.raises(ValueError, match="chain name must be a C identifier"):
         ChainParams((LinkParams(0.3, 0.1, 1.0, 0.01),), (), name=name)
 
 

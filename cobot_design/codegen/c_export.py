@@ -46,6 +46,7 @@ from typing import Literal
 import casadi as ca
 
 from .._io import atomic_write_text
+from .._validate import identifier
 from .._version import __version__
 from ..params import ChainParams, CobotParams
 from .model_functions import bind_parameters, model_functions_for
@@ -244,6 +245,11 @@ def _shape(rows: int, cols: int) -> str:
     return f"{rows}x{cols}" if cols != 1 else f"{rows}"
 
 
+def _comment_safe(text: str) -> str:
+    """Text that cannot end (or nest) the C block comment it is pasted into."""
+    return text.replace("*/", "* /").replace("/*", "/ *")
+
+
 def _header_block(
     name: str, infos: Sequence[CFunctionInfo], note: str, header_doc: str = ""
 ) -> str:
@@ -266,10 +272,10 @@ def _header_block(
         )
     if note:
         lines.append(" *")
-        lines.extend(f" * {ln}" for ln in textwrap.wrap(note, 84))
+        lines.extend(f" * {ln}" for ln in textwrap.wrap(_comment_safe(note), 84))
     if header_doc:
         lines.append(" *")
-        lines.extend(f" * {ln}".rstrip() for ln in header_doc.replace("*/", "* /").splitlines())
+        lines.extend(f" * {ln}".rstrip() for ln in _comment_safe(header_doc).splitlines())
     lines.append(" */")
     return "\n".join(lines) + "\n"
 
@@ -484,7 +490,9 @@ def export_c(
         Output folder, created if needed. Existing files of the same names are replaced
         (each atomically); other files are left alone.
     name : str
-        Base name of the C source and header, a C identifier.
+        Base name of the C source and header: must match
+        :data:`cobot_design._validate.IDENTIFIER_PATTERN` (a C identifier and a file
+        stem, so every file lands directly in ``out_dir``).
     params : CobotParams or ChainParams, optional
         The robot whose model functions are meant by names; Table 1 by default.
     bind_params : bool
@@ -532,8 +540,7 @@ def export_c(
     [('mass_matrix', 1, 1), ('constrained_dynamics', 5, 2)]
     """
     params = _check_params(params)
-    if not isinstance(name, str) or not _IDENT.match(name):
-        raise ValueError(f"name must be a C identifier, got {name!r}")
+    identifier("name", name)  # a C identifier and a file stem: nothing outside out_dir
     if not isinstance(prefix, str) or (prefix and not _IDENT.match(prefix)):
         raise ValueError(f"prefix must be empty or a C identifier, got {prefix!r}")
     if real_type not in ("double", "float"):

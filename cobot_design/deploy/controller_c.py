@@ -55,6 +55,7 @@ import casadi as ca
 import numpy as np
 
 from .._io import atomic_write_text
+from .._validate import identifier
 from .._version import __version__
 from ..codegen.c_export import CFunctionInfo, _makefile, _parameter_note, export_c
 from ..control.base import CONTROLLER_INPUTS, Controller
@@ -642,7 +643,7 @@ def export_controller_c(
                 f"sensors must be a Sensors object, None or 'default', got {sensors!r}"
             )
         sensors = default_sensors()
-    base = ctrl.name.replace("-", "_") if name is None else name
+    base = ctrl.name.replace("-", "_") if name is None else identifier("name", name)
     f_full = ctrl.function(model)
     cname = f"{base}_controller"
     if gains_as_input:

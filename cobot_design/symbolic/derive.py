@@ -40,7 +40,12 @@ import sympy as sp
 
 from ..params import ChainParams, CobotParams
 
-__all__ = ["SymbolicModel", "derive"]
+__all__ = ["SymbolicModel", "derive", "MAX_DERIVE_LINKS"]
+
+#: Largest number of links :func:`derive` accepts. Symbolic derivation time grows about
+#: 2.3 times per link (N = 6 took 9 s on the reference machine, so N = 8 takes about a
+#: minute, N = 12 would take hours); beyond 8 links derive numerically instead.
+MAX_DERIVE_LINKS = 8
 
 
 @dataclass(frozen=True)
@@ -167,7 +172,7 @@ def derive(chain: CobotParams | ChainParams | int | None = None) -> SymbolicMode
     Raises
     ------
     ValueError
-        If N is not a positive integer.
+        If N is not a positive integer or exceeds :data:`MAX_DERIVE_LINKS`.
 
     Notes
     -----
@@ -191,6 +196,12 @@ def derive(chain: CobotParams | ChainParams | int | None = None) -> SymbolicMode
         raise ValueError(f"chain must be CobotParams, ChainParams, int or None, got {chain!r}")
     if n < 1:
         raise ValueError(f"chain must have at least one link, got N = {n}")
+    if n > MAX_DERIVE_LINKS:
+        raise ValueError(
+            f"N = {n} links exceeds the limit of {MAX_DERIVE_LINKS} for symbolic derivation "
+            f"(its time grows about 2.3x per link: N = 6 takes about 9 s, N = {n} about "
+            f"{9 * 2.3 ** (n - 6):.0f} s)"
+        )
     model = _derive(n)
     if name != model.name:
         object.__setattr__(model, "name", name)  # cached core shared; name is a label

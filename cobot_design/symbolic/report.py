@@ -12,6 +12,7 @@ from pathlib import Path
 import sympy as sp
 
 from .._io import atomic_write_text
+from .._validate import identifier
 from ..params import ChainParams, CobotParams
 from .derive import SymbolicModel, derive
 
@@ -165,6 +166,10 @@ def write_derivation(
 ) -> Path:
     """Derive a robot and write its document to ``out_dir/<name>.md`` atomically.
 
+    The name (``paper_cobot``, ``chain<N>`` or a chain's validated name) must match
+    :data:`cobot_design._validate.IDENTIFIER_PATTERN`, so the file is always directly
+    inside ``out_dir``: never ``../x`` or an absolute path.
+
     Parameters
     ----------
     chain : CobotParams, ChainParams, int or None
@@ -176,6 +181,18 @@ def write_derivation(
     -------
     pathlib.Path
         The written file.
+
+    Raises
+    ------
+    ValueError
+        An invalid robot (see :func:`~cobot_design.derive`), a name that is not an
+        identifier, or ``out_dir`` an existing file.
     """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir {str(out)!r} exists and is not a folder")
+    if isinstance(chain, ChainParams):
+        identifier("chain name", chain.name)  # before deriving: it names the file
     model = derive(chain)
-    return atomic_write_text(Path(out_dir) / f"{model.name}.md", derivation_markdown(model))
+    target = out / f"{identifier('derivation name', model.name)}.md"
+    return atomic_write_text(target, derivation_markdown(model))

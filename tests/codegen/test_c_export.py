@@ -258,3 +258,37 @@ def test_heap_allocating_code_is_refused(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="calls casadi_f0: it would allocate heap memory"):
         export_c("mass_matrix", tmp_path / "h")
     assert not (tmp_path / "h").exists()
+
+
+EVIL_NAMES = ["../../evil", "/tmp/evil", "a b", "x */ int injected_symbol = 42; /*", "_x", ""]
+
+
+@pytest.mark.parametrize("name", EVIL_NAMES)
+def test_name_that_is_no_identifier_writes_nothing(tmp_path, name):
+    out = tmp_path / "a" / "b"
+    with pytest.raises(ValueError, match="name must be a C identifier and file stem"):
+        export_c(["mass_matrix"], out, name=name)
+    assert not any(tmp_path.rglob("*"))  # nothing inside, nothing outside --out
+
+
+@needs_cc
+def test_chain_name_cannot_inject_c(tmp_path):
+    """Issue 9 item 5: the name reached the header's comment unescaped and became live C.
+
+    The name is validated when the chain is built; here validation is bypassed to check
+    the header escapes it anyway (defence in depth).
+    """
+    link = LinkParams(0.3, 0.1, 1.0, 0.01)
+    chain = ChainParams((link, link), (GearParams(0.03, 0.01),), name="ok")
+    object.__setattr__(chain, "name", "x */ int injected_symbol = 42; /*")
+    out = export_c(["mass_matrix"], tmp_path, params=chain)
+    header = out.header.read_text()
+    assert "int injected_symbol" in header and "*/ int injected_symbol" not in header
+    probe = tmp_path / "probe.c"
+    probe.write_text(f'#include "{out.header.name}"\nint probe(void) {{ return 0; }}\n')
+    obj = tmp_path / "probe.o"
+    subprocess.run([CC, *CFLAGS, "-c", "-o", str(obj), str(probe)], check=True, cwd=tmp_path)
+    nm = shutil.which("nm")
+    if nm is not None:
+        symbols = subprocess.run([nm, str(obj)], capture_output=True, text=True, check=True)
+        assert "injected_symbol" not in symbols.stdout

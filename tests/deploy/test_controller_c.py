@@ -185,6 +185,24 @@ def test_rejects_bad_arguments(tmp_path):
         export_controller_c("velocity-ratio", tmp_path, T_s=0.0)
 
 
+@pytest.mark.parametrize("name", ["../../evil", "/tmp/evil", "x */ int injected_symbol = 42;"])
+def test_name_that_is_no_identifier_writes_nothing(tmp_path, name):
+    """Issue 9 items 5, 6: ``export-c --name ../../evil`` reached CasADi and file names."""
+    out = tmp_path / "a" / "b"
+    with pytest.raises(ValueError, match="name must be a C identifier and file stem"):
+        export_controller_c("velocity-ratio", out, name=name)
+    assert not any(tmp_path.rglob("*"))
+
+
+@pytest.mark.parametrize("cutoff", [float("nan"), -5.0, float("inf"), 0.0])
+def test_estimator_cutoff_must_be_positive_and_finite(tmp_path, cutoff):
+    """Issue 9 item 12: ``--cutoff-hz nan`` or ``-5`` silently exported no filter."""
+    from cobot_design.simulation import Sensors
+
+    with pytest.raises(ValueError, match=r"filter cut-off frequency \(Hz\) must be"):
+        export_controller_c("velocity-ratio", tmp_path, sensors=Sensors.encoder(16384, cutoff))
+
+
 def _replay_example(out, w_max):
     """The loop of main.c, evaluated by CasADi: per sample dq_hat and w_s_cmd."""
     f = out.casadi_functions

@@ -178,3 +178,14 @@ def test_subs_params_rejects_unknown(model):
 def test_derive_rejects_bad_chain(bad):
     with pytest.raises(ValueError, match="chain must"):
         derive(bad)
+
+
+def test_derive_caps_the_number_of_links():
+    """Issue 9 item 12: ``derive --links 12`` ran unbounded (about 2.3x per link)."""
+    from cobot_design.symbolic.derive import MAX_DERIVE_LINKS
+
+    assert MAX_DERIVE_LINKS == 8
+    with pytest.raises(ValueError, match="N = 12 links exceeds the limit of 8"):
+        derive(12)
+    with pytest.raises(ValueError, match="N = 9 links exceeds"):
+        derive(9)
