@@ -168,7 +168,7 @@ def _run_controller(args: argparse.Namespace) -> int:
         )
     sensors = None
     if not args.no_estimator:
-        cutoff = args.cutoff_hz if args.cutoff_hz > 0 else None
+        cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz  # nan, -5: refused by Sensors
         sensors = Sensors.encoder(args.counts_per_rev, cutoff)
     out = export_controller_c(
         args.controller,

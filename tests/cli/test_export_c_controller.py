@@ -65,7 +65,10 @@ def test_gains_as_input_name_and_sensing_options(tmp_path, capsys):
      (["--controller", "classical", "--gains", "x"], "--gains must be numbers"),
      (["--controller", "cartesian", "--gains", "paper:circle"], "the paper gives no gains"),
      (["--controller", "classical", "--gains", "paper:square"], "unknown gain preset"),
-     (["--controller", "classical", "--functions", "mass_matrix"], "apply to the model")],
+     (["--controller", "classical", "--functions", "mass_matrix"], "apply to the model"),
+     # issue 9 item 12: these used to export without a filter, silently
+     (["--controller", "classical", "--cutoff-hz", "nan"], "cut-off frequency (Hz) must be"),
+     (["--controller", "classical", "--cutoff-hz", "-5"], "cut-off frequency (Hz) must be")],
 )  # fmt: skip
 def test_bad_controller_arguments(tmp_path, capsys, extra, message):
     assert main(["export-c", "--out", str(tmp_path), *extra]) == 2
