@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .._validate import real
+from .._validate import real, real_array
 from ..model.numeric import NumericModel
 
 __all__ = ["ControllerIO", "Controller", "CONTROLLER_INPUTS"]
@@ -186,10 +186,10 @@ class Controller(ABC):
                     f"gains are {list(self.gain_names)}"
                 )
             vec = np.asarray(self.gains, dtype=float).copy()
-            for k, v in gains.items():
-                vec[self.gain_names.index(k)] = v
+            for k, v in gains.items():  # checked first: numpy would turn "1" into 1.0
+                vec[self.gain_names.index(k)] = real(f"gain {k} of {self.name!r}", v)
         else:
-            vec = np.asarray(gains, dtype=float).ravel()
+            vec = real_array(f"gains of {self.name!r}", gains, finite=False).ravel()
             if vec.size != len(self.gain_names):
                 raise ValueError(
                     f"gains for {self.name!r} must have {len(self.gain_names)} entries "

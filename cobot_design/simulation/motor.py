@@ -135,6 +135,52 @@ class Motor:
         """Order of the servo."""
         return self.A.shape[0]
 
+    @property
+    def time_constant(self) -> float:
+        """Time constant of the servo's fastest mode, ``1 / max |eig(A_m)|``, s.
+
+        For the default first-order servo ``1 / (T s + 1)`` this is ``T`` (10 ms).
+        """
+        return float(1.0 / np.max(np.abs(np.linalg.eigvals(self.A))))
+
+    def check_step(self, T_s: float, substeps: int) -> None:
+        r"""Refuse an integration step that cannot represent the motor.
+
+        The plant and the motor are integrated with ``substeps`` classical RK4 steps of
+        ``h = T_s / substeps`` per sample (:mod:`cobot_design.simulation.loop`). The
+        bound is ``h <= tau`` (:attr:`time_constant`): on the motor's mode
+        ``dx = -x / tau`` one RK4 step multiplies ``x`` by
+        ``R(-h/tau) = 1 - z + z^2/2 - z^3/6 + z^4/24`` at ``z = h / tau``; at ``z = 1`` that
+        is 0.375 against the exact ``exp(-1) = 0.368`` (2 % per step, a mode that has
+        decayed by 63 % within the step anyway), well inside RK4's stability limit
+        ``z < 2.785`` (beyond it the integrated motor grows without bound: ``T_s = 10``
+        with the 10 ms servo "diverged"). The bound keeps every documented study
+        valid (the T_s sweep of ``stability`` goes up to ``T_s = tau = 10 ms``).
+
+        Parameters
+        ----------
+        T_s : float
+            Controller sample period, s.
+        substeps : int
+            RK4 steps per sample.
+
+        Raises
+        ------
+        ValueError
+            Naming ``T_s``, ``substeps``, the motor's time constant and the bound, with
+            the smallest ``substeps`` that would do.
+        """
+        tau = self.time_constant
+        h = T_s / substeps
+        if h > tau * (1 + 1e-12):
+            need = int(np.ceil(T_s / tau * (1 - 1e-12)))
+            raise ValueError(
+                f"T_s = {T_s!r} s with substeps = {substeps} integrates in steps of {h:.3g} s, "
+                f"longer than the motor's time constant {tau:.3g} s: RK4 cannot represent the "
+                f"motor (bound T_s / substeps <= time constant); use substeps >= {need} or "
+                f"T_s <= {tau * substeps:.3g} s"
+            )
+
     def steady_state(self, w_s: float) -> tuple[np.ndarray, float]:
         """Servo state and command holding a speed constant.
 

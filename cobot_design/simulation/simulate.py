@@ -387,6 +387,7 @@ def prepare(
     sensors = Sensors.ideal() if sensors is None else sensors
     if not isinstance(motor, Motor):
         raise ValueError(f"motor must be a Motor, got {motor!r}")
+    motor.check_step(T_s, int(substeps))  # issue 9: a step the RK4 motor cannot follow
     if not isinstance(sensors, Sensors):
         raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
 

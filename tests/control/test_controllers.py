@@ -148,6 +148,12 @@ def test_omega_is_paper_normalisation(model):
         (lambda: VelocityRatioController(gains=[1, 2, np.inf, 3]), "gain K21 .* finite"),
         (lambda: ClassicalController(gains={"G_X": 1.0}), "unknown gain 'G_X'"),
         (lambda: DampedLeastSquaresBaseline(mu=-1.0), "mu must be positive"),
+        # issue 9 item 12: numpy turned the string "1" into the gain 1.0, silently
+        (lambda: VelocityRatioController().gain_vector({"K11": "1"}),
+         r"gain K11 of 'velocity-ratio' must be a real number, got '1'"),
+        (lambda: VelocityRatioController().gain_vector({"K12": True}), "gain K12 .* got True"),
+        (lambda: VelocityRatioController().gain_vector(["1", "2", "3", "4"]), "must be numeric"),
+        (lambda: VelocityRatioController(gains={"K21": None}), "gain K21 .* got None"),
     ],
 )
 def test_bad_settings_raise(make, match):
