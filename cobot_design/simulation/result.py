@@ -296,7 +296,10 @@ def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> N
     - the times are strictly increasing, and when the metadata gives ``T_s``, ``t_f``
       and ``log_every``: ``t = k T_s log_every`` and a run that did not diverge holds
       every sample to ``t_f`` (``round(t_f / T_s) + 1`` samples, decimated by
-      ``log_every``), a diverged one no more.
+      ``log_every``), a diverged one no more;
+    - with every sample kept (``log_every = 1``), the status agrees with the arrays: a
+      motor limit flag set if and only if ``saturated`` (for runs that did not
+      diverge), and ``t_diverged = n T_s`` for a diverged run.
 
     Parameters
     ----------
@@ -354,6 +357,15 @@ def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> N
     step = T_s * every
     if n and not np.allclose(t, np.arange(n) * step, rtol=1e-9, atol=1e-12 * max(1.0, t_f)):
         raise ValueError(f"array 't' is not k * T_s * log_every = k * {step!r} s")
+    if every == 1:  # every sample kept: the status follows from the arrays
+        limited = bool(arrays["speed_saturated"].any() or arrays["accel_limited"].any())
+        if status == "completed" and limited:
+            raise ValueError("status 'completed' but a motor limit is active in the arrays")
+        if status == "saturated" and not limited:
+            raise ValueError("status 'saturated' but no motor limit is active in the arrays")
+        if status == "diverged" and not math.isclose(t_div, n * T_s, rel_tol=1e-9):
+            raise ValueError(f"t_diverged = {t_div!r} s but the arrays end at sample {n} "
+                             f"(t = {n * T_s!r} s)")  # fmt: skip
 
 
 def compute_metrics(

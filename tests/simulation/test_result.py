@@ -79,6 +79,8 @@ def test_interrupted_save_leaves_a_detectable_mismatch(saved, tmp_path, monkeypa
     [
         (lambda m: m.update(status="nonsense"), r"status must be one of .*got 'nonsense'"),
         (lambda m: m.update(status="diverged"), "t_diverged of a diverged run must be a finite"),
+        (lambda m: m.update(status="saturated"), "status 'saturated' but no motor limit"),
+        (lambda m: m.update(status="diverged", t_diverged=0.02), "t_diverged = 0.02 s but"),
         (lambda m: m.update(t_diverged=0.01), "t_diverged must be null for a completed run"),
         (lambda m: m.update(message=5), "message must be a string"),
         (lambda m: m.update(metrics=[1]), "metrics must be an object"),
