@@ -42,6 +42,7 @@ import os
 import secrets
 import tempfile
 import zipfile
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -308,7 +309,7 @@ def load_pair(
             arrays = {
                 k: _read_member(zf, k + ".npy", s, d, str(npz)) for k, (s, d) in expected.items()
             }
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError) as exc:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError) as exc:
         raise ValueError(f"{npz}: not a valid .npz (truncated or corrupt?): {exc}") from None
     except (NotImplementedError, RuntimeError) as exc:  # compression method, encryption
         raise ValueError(f"{npz}: unsupported archive: {exc}") from None

@@ -213,3 +213,27 @@ def test_check_arrays_names_the_array():
     arrays["t"] = np.array([0.0, np.nan, 1.0])
     with pytest.raises(ValueError, match="array 't' must be finite"):
         check_arrays(arrays, {"t": ("n",)}, finite=("t",))
+
+
+def test_every_single_byte_corruption_is_refused_or_harmless(tmp_path):
+    """Each byte of the archive flipped (two ways): a ValueError, or the same arrays.
+
+    Found by tests/reliability: a flipped bit in deflated data raised ``zlib.error``.
+    """
+    arrays = {"q": np.arange(40.0).reshape(20, 2)}
+    npz, js = _save(tmp_path, arrays=arrays)
+    data = npz.read_bytes()
+    outcomes = {"refused": 0, "intact": 0}
+    for at in range(len(data)):
+        for x in (0x01, 0xFF):
+            bad = bytearray(data)
+            bad[at] ^= x
+            npz.write_bytes(bytes(bad))
+            try:
+                _, back = load_pair(npz, js)
+            except ValueError:
+                outcomes["refused"] += 1
+                continue
+            assert np.array_equal(back["q"], arrays["q"])  # e.g. a timestamp byte
+            outcomes["intact"] += 1
+    assert outcomes["refused"] > outcomes["intact"] > 0
