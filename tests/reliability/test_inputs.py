@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from cobot_design import _pairs
@@ -53,9 +53,11 @@ def _load_toml(text, tmp_path):
     try:
         p = load_params(path)
     except ValueError as exc:
-        assert str(exc).startswith(str(path)) or str(path) in str(exc)
+        assert str(path) in str(exc)
+        event("refused: ValueError naming the file")
         return None
     _sane(p)
+    event("loaded: a sane robot")
     return p
 
 
@@ -95,13 +97,45 @@ def test_cobot_tables_are_a_sane_robot_or_a_value_error(tmp_path, table):
     _load_toml(text, tmp_path)
 
 
-@FAST
-@given(
-    st.lists(st.dictionaries(st.sampled_from(LINK_KEYS), VALUES, max_size=6), max_size=3),
-    st.lists(st.dictionaries(st.sampled_from(["ring_radius", "sun_radius"]), VALUES), max_size=3),
-    st.one_of(st.none(), st.text(max_size=12), st.just("arm_2"), st.just("../../x")),
+def _mostly(good):
+    """A good value three times in four, anything (``VALUES``) otherwise."""
+    return st.one_of(good, good, good, VALUES)
+
+
+LINK = st.fixed_dictionaries(
+    {"length": _mostly(st.sampled_from([0.3, 0.2, 1.0])),
+     "com": _mostly(st.sampled_from([0.1, 0.0, 0.15])),
+     "mass": _mostly(st.sampled_from([1.0, 0.5])),
+     "inertia": _mostly(st.sampled_from([0.01, 0.0]))},
+    optional={"friction": _mostly(st.just(1e-3)), "colour": VALUES},
+)  # fmt: skip
+GEAR = st.fixed_dictionaries(
+    {"ring_radius": _mostly(st.sampled_from([0.03, 0.02])),
+     "sun_radius": _mostly(st.sampled_from([0.01, 0.005, 0.025]))},
+    optional={"teeth": VALUES},
+)  # fmt: skip
+
+
+def _chain(n):
+    right = st.lists(GEAR, min_size=max(n - 1, 0), max_size=max(n - 1, 0))
+    return st.tuples(
+        st.lists(LINK, min_size=n, max_size=n), st.one_of(right, right, st.lists(GEAR))
+    )
+
+
+NAMES = st.one_of(
+    st.sampled_from([None, "arm_2", "chain3"]),
+    st.sampled_from([None, "a1"]),
+    st.text(max_size=12),
+    st.just("../../x"),
+    st.just("x */ int y = 1; /*"),
 )
-def test_chain_tables_are_a_sane_robot_or_a_value_error(tmp_path, links, gears, name):
+
+
+@FAST
+@given(st.integers(0, 3).flatmap(_chain), NAMES)
+def test_chain_tables_are_a_sane_robot_or_a_value_error(tmp_path, links_gears, name):
+    links, gears = links_gears
     text = "[chain]\n" + ("" if name is None else f"name = {json.dumps(name)}\n")
     for link in links:
         text += "[[chain.links]]\n" + "".join(f"{k} = {_toml_value(v)}\n" for k, v in link.items())
@@ -136,7 +170,13 @@ def test_random_bytes_and_nesting():
 TOKENS = st.sampled_from(["0.3", "-0.1", "0.35", ".2", "1e-2", "0.4", "0.25", "x", "y", "O.1",
                           "nan", "inf", "1_0", "", "abc", "1e999", "0x1", "+0.1", "0.3.4",
                           "x[m]", "# c"])  # fmt: skip
-LINES = st.lists(st.lists(TOKENS, min_size=0, max_size=3), min_size=0, max_size=7)
+NUMBERS = st.sampled_from(["0.3", "-0.1", "0.35", ".2", "1e-2", "0.4", "0.25", "+0.1", "0"])
+ROW = st.one_of(
+    st.tuples(NUMBERS, NUMBERS).map(list),
+    st.tuples(NUMBERS, NUMBERS).map(list),
+    st.lists(TOKENS, min_size=0, max_size=3),
+)
+LINES = st.lists(ROW, min_size=0, max_size=7)
 SEPS = st.sampled_from([",", ", ", " ", "\t", " , "])
 
 
@@ -174,12 +214,14 @@ def test_random_waypoint_files_load_every_row_or_refuse(tmp_path, lines, sep):
         curve = load_curve(path, t_f=5.0, closed=False)
     except ValueError as exc:
         assert str(path) in str(exc)
+        event("refused: ValueError naming the file")
         return
     # loaded: the format admitted it, and no row was dropped (the chord length says so)
     assert expected is not None and len(expected) >= 2
     pts = np.array(expected)
     assert curve.s1 == pytest.approx(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
     assert np.allclose(curve.P(0.0), pts[0])
+    event("loaded: every row kept")
 
 
 @FAST
@@ -189,8 +231,10 @@ def test_random_bytes_as_a_waypoint_file(tmp_path, data):
     path.write_bytes(data)
     try:
         load_curve(path, t_f=5.0)
+        event("loaded")
     except ValueError as exc:
         assert str(path) in str(exc)
+        event("refused: ValueError naming the file")
 
 
 # -- saved results --------------------------------------------------------------------
@@ -267,8 +311,10 @@ def test_corrupted_simulation_results_are_refused_or_intact(runs, tmp_path, how)
         back = SimulationResult.load(tmp_path / "a")
     except ValueError as exc:
         assert str(tmp_path / "a") in str(exc)
+        event("refused: ValueError naming the file")
         return
     _same(back, a)  # loaded: then it is exactly what was saved
+    event("loaded: identical to what was saved")
 
 
 @FAST
@@ -282,10 +328,12 @@ def test_corrupted_analysis_results_are_refused_or_intact(runs, tmp_path, how):
         back = WorkspaceMap.load(tmp_path / "w")
     except ValueError as exc:
         assert str(tmp_path / "w") in str(exc)
+        event("refused: ValueError naming the file")
         return
     for name in ("x", "y", "q", "reachable"):
         assert np.array_equal(getattr(back, name), getattr(w, name), equal_nan=True)
     assert back.params == w.params and back.elbow == w.elbow
+    event("loaded: identical to what was saved")
 
 
 def test_loading_never_leaves_or_damages_files(runs, tmp_path):
