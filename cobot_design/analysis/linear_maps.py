@@ -85,6 +85,11 @@ Metric = Literal["window", "frozen"]
 GROWTH_TOL = 5.0
 
 
+def _known(name: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")
+
+
 def _grid(name: str, values: Any, base: float) -> np.ndarray:
     if values is None:
         b = abs(base) if base != 0 else 1.0
@@ -250,6 +255,8 @@ class StabilityMap(SavedResult):
         real("t", meta["t"])
         positive("T_s", meta["T_s"])
         real("growth_tol", meta["growth_tol"])
+        _known("operating_point", meta["operating_point"], ("per-gain", "frozen"))
+        _known("metric", meta["metric"], ("window", "frozen"))
         grid = ("ny", "nx")
         shapes = {"x": ("nx",), "y": ("ny",), "spectral_radius": grid, "growth_rate": grid,
                   "damping": grid, "reached": grid, "saturated": grid, "base_gains": ("ng",)}
@@ -483,6 +490,7 @@ class TimingSweep(SavedResult):
     @classmethod
     def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
         real("t", meta["t"])
+        _known("parameter", meta["parameter"], ("T_s", "motor_tau"))
         one = ("n",)
         shapes = {"values": one, "T_s": one, "spectral_radius": one, "growth_rate": one,
                   "poles": ("n", "nr"), "damping": one, "exponent": one, "saturated": one}

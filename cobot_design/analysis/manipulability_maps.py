@@ -232,6 +232,8 @@ class WorkspaceMap(SavedResult):
 
     @classmethod
     def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
+        if meta["elbow"] not in (1, -1) or isinstance(meta["elbow"], bool):
+            raise ValueError(f"elbow must be 1 or -1, got {meta['elbow']!r}")
         shapes = {"x": ("nx",), "y": ("ny",), "q": ("ny", "nx", "N"), "reachable": ("ny", "nx")}
         _check_map(meta, arr, shapes, ("ny", "nx"), ("x", "y"))
 

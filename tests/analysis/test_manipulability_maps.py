@@ -220,3 +220,36 @@ def test_results_are_frozen(wmap):
         wmap.elbow = -1
     with pytest.raises(ValueError, match="read-only"):
         wmap.values["yoshikawa"][0, 0] = 1.0
+
+
+def test_load_refuses_a_result_that_is_not_one_intact_save(wmap, tmp_path):
+    """Issue 9 item 3: shapes, dtypes and values are checked against the metadata."""
+    import json
+
+    from cobot_design import _pairs
+
+    wmap.save(tmp_path / "w")
+    js = tmp_path / "w.json"
+    good = js.read_text()
+
+    def edit(change):
+        meta = json.loads(good)
+        change(meta)
+        meta["checksum"] = _pairs._checksum(meta)
+        js.write_text(json.dumps(meta))
+
+    cases = [
+        (lambda m: m.update(elbow=2), "elbow must be 1 or -1, got 2"),
+        (lambda m: m.update(params_toml=m["params_toml"].replace("[cobot]", "[robot]")),
+         "unknown field 'robot'"),
+        (lambda m: m.update(outputs=["yoshikawa", "nope"]), "array 'value_nope' is missing"),
+        (lambda m: m.update(eps="1e-9"), "eps must be a real number"),
+        (lambda m: m.pop("eps"), r"malformed WorkspaceMap \(KeyError"),
+    ]  # fmt: skip
+    for change, match in cases:
+        edit(change)
+        with pytest.raises(ValueError, match=match) as info:
+            WorkspaceMap.load(tmp_path / "w")
+        assert str(js) in str(info.value)
+    js.write_text(good)
+    assert WorkspaceMap.load(tmp_path / "w").elbow == wmap.elbow
