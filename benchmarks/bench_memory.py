@@ -1,0 +1,86 @@
+"""Memory of batches and long runs: metrics accumulated in the loop vs full logs.
+
+Usage: ``python benchmarks/bench_memory.py [--runs 256] [--t-f 30] [--long 3600]``
+
+Measures, in one process, the peak memory that numpy allocates (``tracemalloc``, which
+numpy reports to; deterministic, unlike RSS on a busy machine) during:
+
+1. a batch of ``--runs`` runs of ``--t-f`` s (circle, velocity-ratio, leader, 1 kHz),
+   keeping full logs (``log_every=1``: the baseline, as every run kept before the
+   figures of merit were accumulated in the compiled loop) and metrics only
+   (``log_every`` = the run's length: one logged sample per run);
+2. one long path-indexed run of ``--long`` s with ``log_every=100``.
+
+It prints each peak in MB, the ratio to the baseline, and the issue's targets (a
+metrics-only batch of 256 x 30 s under 100 MB above the import; a one-hour run with
+``log_every=100`` under 50 MB). The per-sample inputs (time, and for a time-indexed
+reference the tabulated reference, 11 numbers per sample) are still allocated per run
+length: they are shared by a batch, but a one-hour run holds them whole.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import tracemalloc
+
+import numpy as np
+
+from cobot_design.simulation import prepare, simulate, simulate_batch
+from cobot_design.simulation.simulate import _REFS
+
+
+def peak_mb(fn) -> tuple[float, float, object]:
+    """Peak traced allocation (MB) and wall time (s) of ``fn()``."""
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    t0 = time.perf_counter()
+    out = fn()
+    wall = time.perf_counter() - t0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak / 1e6, wall, out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=256)
+    ap.add_argument("--t-f", type=float, default=30.0)
+    ap.add_argument("--long", type=float, default=3600.0)
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    base = np.array([0.0752, 0.0862, 0.0050, 0.0050])
+    gains = [base * rng.uniform(0.8, 1.25, 4) for _ in range(args.runs)]
+    kw = {"t_f": args.t_f}
+    prep = prepare("circle", "velocity-ratio", **kw)  # build and compile outside the timing
+    simulate("circle", "velocity-ratio", "leader", **kw)
+
+    full, t_full, r_full = peak_mb(
+        lambda: simulate_batch("circle", "velocity-ratio", "leader", gains=gains, **kw))
+    every = prep.n_samples
+    thin, t_thin, r_thin = peak_mb(lambda: simulate_batch(
+        "circle", "velocity-ratio", "leader", gains=gains, log_every=every, **kw))
+    worst = max(abs(a.metrics["rms_path_error_mm"] - b.metrics["rms_path_error_mm"])
+                / a.metrics["rms_path_error_mm"] for a, b in zip(r_full, r_thin, strict=True))
+    del r_full, r_thin
+    print(f"batch of {args.runs} x {args.t_f:g} s runs:")
+    print(f"  full logs     peak {full:8.1f} MB  wall {t_full:6.2f} s")
+    print(f"  metrics only  peak {thin:8.1f} MB  wall {t_thin:6.2f} s   "
+          f"ratio {thin / full:.4f} of the baseline  (target < 100 MB: "
+          f"{'met' if thin < 100 else 'NOT met'})")
+    print(f"  largest relative difference of the RMS path error: {worst:.1e}")
+
+    def long_run():
+        return simulate("circle", "velocity-ratio", "leader", t_f=args.long, reference="path",
+                        log_every=100)
+
+    prepare("circle", "velocity-ratio", t_f=args.long, reference="path")  # compile
+    _REFS.clear()  # the run's per-sample inputs count: allocate them inside the measure
+    peak, wall, r = peak_mb(long_run)
+    print(f"one {args.long:g} s path-indexed run, log_every=100: peak {peak:.1f} MB, "
+          f"wall {wall:.2f} s, {r.t.size} logged samples, status {r.status} "
+          f"(target < 50 MB: {'met' if peak < 50 else 'NOT met'})")
+
+
+if __name__ == "__main__":
+    main()
