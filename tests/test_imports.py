@@ -1,0 +1,37 @@
+"""``import cobot_design`` costs what it uses: heavy dependencies load on first use."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+import cobot_design as cd
+
+
+def test_import_loads_no_heavy_dependency():
+    code = ("import sys, cobot_design; "
+            "print(sorted(m for m in ('sympy', 'casadi', 'control', 'matplotlib', 'scipy') "
+            "if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()  # fmt: skip
+    assert out == "[]"
+
+
+def test_every_public_name_resolves():
+    for name in cd.__all__:
+        assert getattr(cd, name) is not None, name
+    assert set(cd.__all__) <= set(dir(cd))
+
+
+def test_unknown_name_is_an_attribute_error():
+    with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
+        cd.nonexistent  # noqa: B018
+
+
+def test_subpackages_are_attributes_on_first_use():
+    code = "import cobot_design as cd; print(cd.simulation.rollout_function.__name__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()  # fmt: skip
+    assert out == "rollout_function"
