@@ -41,6 +41,7 @@ import math
 import os
 import secrets
 import tempfile
+import tokenize
 import zipfile
 import zlib
 from collections.abc import Callable
@@ -213,7 +214,8 @@ def _read_member(zf: zipfile.ZipFile, member: str, shape: tuple[int, ...], dtype
                 got_shape, fortran, got_dtype = np.lib.format.read_array_header_2_0(fh)
             else:
                 raise ValueError(f"unknown .npy version {version}")
-        except (ValueError, TypeError, SyntaxError) as exc:
+        # numpy parses the header with ast and tokenize: a damaged one raises either
+        except (ValueError, TypeError, SyntaxError, tokenize.TokenError) as exc:
             raise ValueError(f"{where}: member {member!r}: not a .npy array: {exc}") from None
         if tuple(got_shape) != shape or got_dtype != dtype:
             raise ValueError(

@@ -237,3 +237,20 @@ def test_every_single_byte_corruption_is_refused_or_harmless(tmp_path):
             assert np.array_equal(back["q"], arrays["q"])  # e.g. a timestamp byte
             outcomes["intact"] += 1
     assert outcomes["refused"] > outcomes["intact"] > 0
+
+
+def test_damaged_npy_header_is_refused_naming_the_file(tmp_path):
+    """A header numpy's tokenizer cannot close (TokenError) is refused, not raised."""
+    npz, js = _save(tmp_path)
+    with zipfile.ZipFile(npz) as zf:
+        members = {i.filename: zf.read(i) for i in zf.infolist()}
+        comment = zf.comment
+    header = b"{'descr': '<f8', 'fortran_order': False, 'shape': (11, 2"
+    header += b" " * (64 - 10 - len(header) - 1) + b"\n"
+    members["q.npy"] = b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header
+    with zipfile.ZipFile(npz, "w") as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+        zf.comment = comment
+    with pytest.raises(ValueError, match=rf"^{npz}"):
+        load_pair(npz, js)
