@@ -1,7 +1,8 @@
-"""``python -m cobot_design`` runs the command line."""
+"""``python -m cobot_design`` runs the command line (importing this module does not)."""
 
 import sys
 
 from .cli import main
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(main())

@@ -2,14 +2,30 @@
 
 Each command lives in its own module of this package with a ``register(subparsers)``
 function; :data:`_COMMANDS` lists them in the order ``--help`` shows them.
+
+Failures end with one line on stderr and an exit code:
+
+- 2, ``cobot-design <command>: error: ...``: bad input, naming the option, file or value
+  (a bad option, a missing, unreadable or malformed input file, an output that cannot be
+  written, a run too large for the memory limit, any ``ValueError`` of the library);
+- 130, ``cobot-design <command>: interrupted``: Ctrl-C (``SIGINT``); 143 for ``SIGTERM``;
+- 1, ``cobot-design <command>: internal error: ...``: an unexpected exception, which is a
+  bug: rerun with ``--debug`` (or ``COBOT_DESIGN_DEBUG=1``) to see its traceback.
+
+Output folders are checked before the work starts and filled only when it succeeds
+(:mod:`cobot_design.cli._output`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 
 from .._version import __version__
 
@@ -25,6 +41,25 @@ _COMMANDS = [
     "stability",
 ]
 
+#: Environment variable that, set to a non-empty value other than ``0``, shows the
+#: traceback of unexpected exceptions (same as ``--debug``).
+DEBUG_ENV = "COBOT_DESIGN_DEBUG"
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (no usage block) and exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+
+
+class _Terminated(BaseException):
+    """Raised in the main thread by ``SIGTERM``, so outputs are cleaned up as on Ctrl-C."""
+
+
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every registered command.
@@ -34,15 +69,37 @@ def build_parser() -> argparse.ArgumentParser:
     argparse.ArgumentParser
         The ``cobot-design`` parser, one sub-command per module of this package.
     """
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="cobot-design",
         description="Design controllers for differential-gear (CVT) cobots.",
     )
     parser.add_argument("--version", action="version", version=f"cobot-design {__version__}")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help=f"show the traceback of an unexpected error (also: {DEBUG_ENV}=1)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMANDS:
         importlib.import_module(f"{__name__}._{name.replace('-', '_')}").register(sub)
     return parser
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """While the command runs, ``SIGTERM`` raises :class:`_Terminated` (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise _Terminated()
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -56,18 +113,44 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 on bad input (with the message on stderr).
+        0 on success, 2 on bad input, 130 on Ctrl-C, 143 on ``SIGTERM``, 1 on an
+        unexpected error (a bug); every failure prints one line on stderr.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a bad option (one line, code 2)
+        return exc.code if isinstance(exc.code, int) else 2
     if args.command is None:
         parser.print_help()
         return 0
+    debug = args.debug or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    head = f"cobot-design {args.command}"
+
+    def fail(code: int, text: str) -> int:
+        print(f"{head}: {_one_line(text)}", file=sys.stderr, flush=True)
+        return code
+
     try:
-        return int(args.func(args) or 0)
+        with _sigterm_raises():
+            return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return fail(130, "interrupted")
+    except _Terminated:
+        return fail(143, "terminated")
     except ValueError as exc:
-        print(f"cobot-design {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return fail(2, f"error: {exc}")
+    except OSError as exc:  # an input or output the checks could not foresee (disk full)
+        where = f"{exc.filename!r}: " if exc.filename else ""
+        return fail(2, f"error: {where}{exc.strerror or exc}")
+    except MemoryError:
+        return fail(2, "error: out of memory (the COBOT_DESIGN_MAX_MEMORY limit of the "
+                       "simulator refuses such runs up front)")  # fmt: skip
+    except Exception as exc:
+        if debug:
+            raise
+        return fail(1, f"internal error: {type(exc).__name__}: {exc} (this is a bug, please "
+                       f"report it; rerun with --debug or {DEBUG_ENV}=1 for the traceback)")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from ..params import load_params
 from ..symbolic.report import write_derivation
+from ._inputs import read_params
+from ._output import CLIError, OutputDir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,13 +39,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``derive``."""
-    robots: list = [load_params(args.params) if args.params else None]
+    robots: list = [read_params(args.params)]
     for n in args.links or []:
         if n < 1:
-            raise ValueError(f"--links must be positive integers, got {n}")
+            raise CLIError(f"--links must be positive integers, got {n}")
         robots.append(n)
-    for robot in robots:
-        t0 = time.perf_counter()
-        path = write_derivation(robot, args.out)
-        print(f"wrote {path} ({time.perf_counter() - t0:.2f} s)")
+    done = []
+    with OutputDir(args.out, "derive") as out:
+        for robot in robots:
+            t0 = time.perf_counter()
+            path = write_derivation(robot, out.stage)
+            done.append((path, time.perf_counter() - t0))
+    for path, dt in done:
+        print(f"wrote {out.final(path)} ({dt:.2f} s)")
     return 0

@@ -7,8 +7,17 @@ import argparse
 from ..codegen.c_export import CExport, export_c, model_function_names
 from ..control.registry import CONTROLLERS
 from ..deploy.controller_c import DEFAULT_T_S, ControllerCExport, export_controller_c
-from ..params import load_params
 from ..simulation.sensors import Sensors
+from ._inputs import read_params
+from ._output import CLIError, OutputDir
+from ._types import (
+    c_identifier,
+    c_prefix,
+    c_type,
+    non_negative_float,
+    positive_float,
+    positive_int,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,17 +49,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--name",
+        type=c_identifier,
         default=None,
-        help="base name of NAME.c/NAME.h (default: cobot_model, or the controller's name)",
+        help="base name of NAME.c/NAME.h, a C identifier (default: cobot_model, or the "
+        "controller's name)",
     )
-    p.add_argument("--prefix", default="", help="prefix for the C function names")
+    p.add_argument("--prefix", type=c_prefix, default="",
+                   help="prefix for the C function names")  # fmt: skip
     p.add_argument(
         "--params-as-input",
         action="store_true",
         help="keep the parameter vector p as last input instead of compiling it in",
     )
     p.add_argument("--real-type", choices=["double", "float"], default="double")
-    p.add_argument("--int-type", default="long long int", help="C type of casadi_int")
+    p.add_argument("--int-type", type=c_type, default="long long int",
+                   help="C type of casadi_int (words only, e.g. 'int')")  # fmt: skip
     p.add_argument(
         "--avoid-stack", action="store_true", help="keep intermediates in w, not the stack"
     )
@@ -80,17 +93,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--no-estimator", action="store_true", help="do not export the velocity estimator"
     )
     c.add_argument(
-        "--counts-per-rev", type=int, default=16384, help="encoder resolution (default 16384)"
+        "--counts-per-rev", type=positive_int, default=16384,
+        help="encoder resolution (default 16384)",
     )
     c.add_argument(
         "--cutoff-hz",
-        type=float,
+        type=non_negative_float,
         default=30.0,
         help="velocity filter cut-off, Hz, first order (default 30; 0: raw difference)",
     )
     c.add_argument(
         "--sample-period",
-        type=float,
+        type=positive_float,
         default=DEFAULT_T_S,
         metavar="T_S",
         help=f"controller sample period, s (default {DEFAULT_T_S})",
@@ -100,33 +114,34 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``export-c``."""
-    params = load_params(args.params) if args.params else None
+    params = read_params(args.params)
     if args.list:
         for name in model_function_names(params):
             print(name)
         return 0
     if args.controller is not None:
         return _run_controller(args)
-    out = export_c(
-        args.functions,
-        args.out,
-        name=args.name or "cobot_model",
-        params=params,
-        bind_params=not args.params_as_input,
-        prefix=args.prefix,
-        real_type=args.real_type,
-        int_type=args.int_type,
-        avoid_stack=args.avoid_stack,
-        example=not args.no_example,
-    )
-    _print_written(out)
+    with OutputDir(args.out, "export-c") as stage:
+        out = export_c(
+            args.functions,
+            stage.stage,
+            name=args.name or "cobot_model",
+            params=params,
+            bind_params=not args.params_as_input,
+            prefix=args.prefix,
+            real_type=args.real_type,
+            int_type=args.int_type,
+            avoid_stack=args.avoid_stack,
+            example=not args.no_example,
+        )
+    _print_written(out, stage)
     return 0
 
 
-def _print_written(out: CExport | ControllerCExport) -> None:
+def _print_written(out: CExport | ControllerCExport, stage: OutputDir) -> None:
     """List the files written and each generated function's work-vector sizes."""
     for path in out.files:
-        print(f"wrote {path}")
+        print(f"wrote {stage.final(path)}")
     for f in out.functions:
         print(f"  {f.name}: arg[{f.sz_arg}] res[{f.sz_res}] iw[{f.sz_iw}] w[{f.sz_w}]")
 
@@ -141,28 +156,28 @@ def _gains(controller: str, values: list[str] | None) -> list[float] | None:
 
         kind, _, exp = values[0].partition(":")
         if exp not in ("circle", "ellipse") or kind not in ("paper", "retuned"):
-            raise ValueError(
-                f"unknown gain preset {values[0]!r}; use paper|retuned:circle|ellipse"
+            raise CLIError(
+                f"--gains: unknown gain preset {values[0]!r}; use paper|retuned:circle|ellipse"
             )
         if kind == "retuned":
             if controller not in RETUNED_GAINS[exp]:
-                raise ValueError(f"no retuned gains for {controller!r} on the {exp}")
+                raise CLIError(f"--gains: no retuned gains for {controller!r} on the {exp}")
             return list(RETUNED_GAINS[exp][controller])
         if controller.startswith("velocity-ratio"):
             return list(PAPER_GAINS_VELOCITY_RATIO[exp])
         if controller == "classical":
             return list(PAPER_GAINS_CLASSICAL[exp])
-        raise ValueError(f"the paper gives no gains for {controller!r}")
+        raise CLIError(f"--gains: the paper gives no gains for {controller!r}")
     try:
         return [float(v) for v in values]
     except ValueError:
-        raise ValueError(f"--gains must be numbers or one preset, got {values}") from None
+        raise CLIError(f"--gains must be numbers or one preset, got {values}") from None
 
 
 def _run_controller(args: argparse.Namespace) -> int:
     """``export-c --controller NAME``."""
     if args.functions or args.params or args.params_as_input or args.prefix:
-        raise ValueError(
+        raise CLIError(
             "--functions, --params, --params-as-input and --prefix apply to the model "
             "export, not to --controller (use --name for the base name)"
         )
@@ -170,21 +185,23 @@ def _run_controller(args: argparse.Namespace) -> int:
     if not args.no_estimator:
         cutoff = args.cutoff_hz if args.cutoff_hz > 0 else None
         sensors = Sensors.encoder(args.counts_per_rev, cutoff)
-    out = export_controller_c(
-        args.controller,
-        args.out,
-        gains=_gains(args.controller, args.gains),
-        gains_as_input=args.gains_as_input,
-        sensors=sensors,
-        T_s=args.sample_period,
-        name=args.name,
-        real_type=args.real_type,
-        int_type=args.int_type,
-        avoid_stack=args.avoid_stack,
-        example=not args.no_example,
-    )
-    _print_written(out)
-    gains = ", ".join(f"{k}={v:g}" for k, v in zip(out.gain_names, out.gains, strict=True))
+    gains = _gains(args.controller, args.gains)
+    with OutputDir(args.out, "export-c") as stage:
+        out = export_controller_c(
+            args.controller,
+            stage.stage,
+            gains=gains,
+            gains_as_input=args.gains_as_input,
+            sensors=sensors,
+            T_s=args.sample_period,
+            name=args.name,
+            real_type=args.real_type,
+            int_type=args.int_type,
+            avoid_stack=args.avoid_stack,
+            example=not args.no_example,
+        )
+    _print_written(out, stage)
+    shown = ", ".join(f"{k}={v:g}" for k, v in zip(out.gain_names, out.gains, strict=True))
     where = "runtime input" if out.gains_as_input else "compiled in"
-    print(f"  gains ({where}): {gains or 'none'}")
+    print(f"  gains ({where}): {shown or 'none'}")
     return 0

@@ -10,7 +10,9 @@ import numpy as np
 
 from .._io import atomic_write_text
 from .._validate import positive
-from ..params import load_params
+from ._inputs import _check_file, read_params, reading
+from ._output import CLIError, OutputDir
+from ._types import positive_int
 
 _PRESETS = ("circle", "ellipse")
 
@@ -33,8 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default="manipulability", help="output folder")
     p.add_argument("--params", default=None, help="TOML parameter file (default: Table 1)")
-    p.add_argument("--resolution", type=int, default=300, help="workspace grid points per axis")
-    p.add_argument("--points", type=int, default=1001, help="samples along a preset path")
+    p.add_argument("--resolution", type=positive_int, default=300,
+                   help="workspace grid points per axis")  # fmt: skip
+    p.add_argument("--points", type=positive_int, default=1001, help="samples along a preset path")
     p.add_argument("--elbow", type=int, choices=(1, -1), default=1, help="IK branch (+1: paper)")
     p.add_argument(
         "--extent",
@@ -57,19 +60,25 @@ def register(sub: argparse._SubParsersAction) -> None:
 def read_points(path: str | Path) -> np.ndarray:
     """Read a CSV of ``x,y`` points in m (optional header line, ``#`` comments).
 
+    A first line counts as a header only if none of its cells is a number, so a
+    malformed first data row (``0.3,O.1``) is an error, not a dropped header.
+
     Raises
     ------
     ValueError
         A missing file, a row without two numbers, or no point at all (naming the line).
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(
+    if not path.exists():
+        raise CLIError(
             f"--path must be one of {', '.join(_PRESETS)} or a CSV file of x,y points in m; "
             f"{str(path)!r} is neither"
         )
+    _check_file("--path", path, "CSV file of x,y points")
     rows = []
-    for lineno, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+    with reading("--path", path):
+        text_lines = path.read_text(encoding="utf-8").splitlines()
+    for lineno, line in enumerate(text_lines, start=1):
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
@@ -77,7 +86,7 @@ def read_points(path: str | Path) -> np.ndarray:
         try:
             values = [float(c) for c in cells]
         except ValueError:
-            if not rows and lineno == 1:
+            if not rows and not any(_is_number(c) for c in cells):
                 continue  # a header line
             raise ValueError(
                 f"{path}:{lineno}: expected two numbers x,y in m, got {line!r}"
@@ -90,8 +99,30 @@ def read_points(path: str | Path) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute ``manipulability``."""
+    positive("--singular-tol", args.singular_tol)
+    if args.dpi < 10:
+        raise CLIError(f"--dpi must be at least 10, got {args.dpi}")
+    params = read_params(args.params)
+    points = None if args.path in _PRESETS else read_points(args.path)
+    with OutputDir(args.out, "manipulability") as stage:
+        files = _work(args, params, points, stage.stage)
+    print(files.pop())
+    print(f"wrote {len(files)} files to {stage.path}")
+    return 0
+
+
+def _work(args: argparse.Namespace, params, points, out: Path) -> list[str]:
+    """Compute and write everything into ``out``; the file names, then the summary line."""
     from ..analysis import (
         joint_space_map,
         path_profile,
@@ -103,21 +134,13 @@ def run(args: argparse.Namespace) -> int:
     )
     from ..paths import get_experiment
 
-    positive("--singular-tol", args.singular_tol)
-    if args.dpi < 10:
-        raise ValueError(f"--dpi must be at least 10, got {args.dpi}")
-    params = load_params(args.params) if args.params else None
-    if args.path in _PRESETS:
+    if points is None:
         source = get_experiment(args.path)
         profile = path_profile(source, params, n_points=args.points, elbow=args.elbow)
     else:
-        points = read_points(args.path)
         profile = path_profile(points, params, elbow=args.elbow, source=Path(args.path).stem)
     wmap = workspace_map(params, resolution=args.resolution, extent=args.extent, elbow=args.elbow)
     jmap = joint_space_map(params)
-
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     files = []
 
     def save_fig(fig, name: str) -> None:
@@ -152,9 +175,7 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(out / "summary.json", text + "\n")
     w = profile.minimum("yoshikawa")
     at = f"t = {w.t:g} s, " if w.t is not None else f"s = {w.s:.4g} m, "
-    print(
+    return summary["files"] + [
         f"{profile.source}: min w = {w.value:.3g} m² at {at}X = ({w.X[0]:.4f}, {w.X[1]:.4f}) m; "
         f"min sigma_min/sigma_max = {inv.value:.3g} -> {'SINGULAR' if singular else 'regular'}"
-    )
-    print(f"wrote {len(summary['files'])} files to {out}")
-    return 0
+    ]

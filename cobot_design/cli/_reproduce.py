@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from ._output import OutputDir, check_output_file
 from ._progress import stderr_progress
+from ._types import positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensing", default="prototype", choices=["prototype", "ideal"])
     p.add_argument("--fast", action="store_true", help="shortened runs (12 s), 3 seeds")
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
-    p.add_argument("--seeds", type=int, default=10, help="noise seeds per robustness cell")
+    p.add_argument("--seeds", type=positive_int, default=10,
+                   help="noise seeds per robustness cell")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -34,14 +37,18 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``reproduce``."""
     from ..experiments import reproduce, write_reproduction
 
-    say = stderr_progress()
-
-    which = ("circle", "ellipse") if args.which == "all" else (args.which,)
-    rep = reproduce(which, sensing=args.sensing, fast=args.fast,
-                    robustness=not args.no_robustness, seeds=args.seeds, progress=say)  # fmt: skip
-    files = write_reproduction(rep, args.out, args.json)
+    if args.json is not None:
+        check_output_file(args.json, "--json")
+    with OutputDir(args.out, "reproduce") as out:
+        say = stderr_progress()
+        which = ("circle", "ellipse") if args.which == "all" else (args.which,)
+        rep = reproduce(which, sensing=args.sensing, fast=args.fast,
+                        robustness=not args.no_robustness, seeds=args.seeds,
+                        progress=say)  # fmt: skip
+        json_path = None if args.json is None else out.file(args.json)
+        files = write_reproduction(rep, out.stage, json_path)
     for key in ("report", "json", "robustness"):
-        print(f"wrote {files[key]}")
+        print(f"wrote {out.final(files[key])}")
     n_png = sum(p.suffix == ".png" for p in files.values())
-    print(f"wrote {n_png} figures to {args.out}")
+    print(f"wrote {n_png} figures to {out.path}")
     return 0

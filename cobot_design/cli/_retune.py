@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 
+from ._output import check_output_file
 from ._progress import stderr_progress
+from ._types import positive_float, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,17 +28,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controller", nargs="*", default=list(CONTROLLER_NAMES), choices=CONTROLLER_NAMES
     )
-    p.add_argument("--rounds", type=int, default=4, help="coordinate sweeps (default 4)")
-    p.add_argument("--grid", type=int, default=7, help="values per coordinate sweep (default 7)")
-    p.add_argument("--t-f", type=float, default=None, help="shorten runs to T_F seconds")
+    p.add_argument("--rounds", type=positive_int, default=4, help="coordinate sweeps (default 4)")
+    p.add_argument("--grid", type=positive_int, default=7,
+                   help="values per coordinate sweep (default 7)")  # fmt: skip
+    p.add_argument("--t-f", type=positive_float, default=None, help="shorten runs to T_F seconds")
     p.add_argument("--write", action="store_true", help="store the gains in retuned_gains.json")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``retune``."""
-    from ..experiments.gains import retune, write_gains
+    from ..experiments.gains import GAINS_FILE, retune, write_gains
 
+    if args.write:  # before the search, not after it
+        check_output_file(GAINS_FILE, "--write")
     say = stderr_progress()
 
     entries: dict = {}

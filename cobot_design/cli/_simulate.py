@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from ..control.registry import CONTROLLERS
 from ..simulation.human import HUMANS
 from ..simulation.plotting import save_figures
 from ..simulation.sensors import Sensors
 from ..simulation.simulate import simulate
+from ._inputs import read_path
+from ._output import CLIError, OutputDir
+from ._types import non_negative_int, positive_float, positive_int
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,8 +38,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--human", default="leader", help=f"one of {sorted(HUMANS)} (default: leader)")
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
-    p.add_argument("--t-f", type=float, default=None, help="duration, s (default: the path's)")
-    p.add_argument("--T-s", type=float, default=1e-3, help="sample period, s (default: 1e-3)")
+    p.add_argument("--t-f", type=positive_float, default=None,
+                   help="duration, s (default: the path's)")  # fmt: skip
+    p.add_argument("--T-s", type=positive_float, default=1e-3,
+                   help="sample period, s (default: 1e-3)")  # fmt: skip
     p.add_argument(
         "--sensors",
         choices=["ideal", "encoder"],
@@ -45,7 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="ideal sensing, or encoders with filtered differences (default: ideal)",
     )
     p.add_argument(
-        "--counts", type=int, default=16384, help="encoder counts per revolution (default: 16384)"
+        "--counts", type=positive_int, default=16384,
+        help="encoder counts per revolution (default: 16384)",
     )
     p.add_argument(
         "--filter-hz", type=float, default=30.0, help="velocity filter cut-off, Hz (default: 30)"
@@ -69,7 +74,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAME=VALUE",
         help="set a controller gain (repeatable)",
     )
-    p.add_argument("--seed", type=int, default=None, help="noise seed of the human model")
+    p.add_argument("--seed", type=non_negative_int, default=None,
+                   help="noise seed of the human model")  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="write the result only")
     p.set_defaults(func=run)
 
@@ -80,11 +86,11 @@ def run(args: argparse.Namespace) -> int:
     for item in args.gain:
         name, sep, value = item.partition("=")
         if not sep:
-            raise ValueError(f"--gain must be NAME=VALUE, got {item!r}")
+            raise CLIError(f"--gain must be NAME=VALUE, got {item!r}")
         try:
             gains[name.strip()] = float(value)
         except ValueError:
-            raise ValueError(f"--gain {name}: not a number: {value!r}") from None
+            raise CLIError(f"--gain {name}: not a number: {value!r}") from None
     sensors = (Sensors.encoder(args.counts, args.filter_hz) if args.sensors == "encoder"
                else Sensors.ideal())  # fmt: skip
     human = args.human
@@ -92,18 +98,22 @@ def run(args: argparse.Namespace) -> int:
         from ..simulation.human import get_human
 
         human = get_human(args.human, seed=args.seed)
-    t0 = time.perf_counter()
-    result = simulate(args.path, args.controller, human, gains=gains or None, t_f=args.t_f,
-                      T_s=args.T_s, sensors=sensors, reference=args.reference,
-                      start=args.start, progress=True)  # fmt: skip
-    out = Path(args.out)
-    npz, js = result.save(out / "result")
-    print(result.summary())
-    print(f"wrote {npz} and {js} ({time.perf_counter() - t0:.2f} s)")
-    if not args.no_plots:
-        import matplotlib
+    path = read_path(args.path, args.t_f)
+    with OutputDir(args.out, "simulate") as out:
+        t0 = time.perf_counter()
+        result = simulate(path, args.controller, human, gains=gains or None, t_f=args.t_f,
+                          T_s=args.T_s, sensors=sensors, reference=args.reference,
+                          start=args.start, progress=True)  # fmt: skip
+        files = list(result.save(out.stage / "result"))
+        elapsed = time.perf_counter() - t0
+        if not args.no_plots:
+            import matplotlib
 
-        matplotlib.use("Agg")
-        for f in save_figures(result, out):
-            print(f"wrote {f}")
+            matplotlib.use("Agg")
+            files += save_figures(result, out.stage)
+    print(result.summary())
+    npz, js, *figures = (out.final(f) for f in files)
+    print(f"wrote {npz} and {js} ({elapsed:.2f} s)")
+    for f in figures:
+        print(f"wrote {f}")
     return 0

@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_text
-from ..params import load_params
+from ._inputs import read_params, read_path
+from ._output import CLIError, OutputDir
+from ._types import positive_float
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,7 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensing", choices=("ideal", "prototype"), default="ideal",
                    help="sensor and motor preset (cobot_design.experiments)")  # fmt: skip
     p.add_argument("--params", default=None, help="TOML parameter file (default: Table 1)")
-    p.add_argument("--t-f", type=float, default=None, help="duration of the run, s")
+    p.add_argument("--t-f", type=positive_float, default=None,
+                   help="duration of the run, s")  # fmt: skip
     p.add_argument("--backend", choices=("auto", "vm"), default="auto",
                    help="compiled simulator (auto) or CasADi's virtual machine")  # fmt: skip
     p.add_argument("--out", default="stability", help="output folder")
@@ -61,13 +64,41 @@ def _gains(pairs: list[str]) -> dict[str, float]:
         except ValueError:
             v = math.nan
         if not sep or not name or not math.isfinite(v):
-            raise ValueError(f"--set expects NAME=VALUE with a finite value, got {item!r}")
+            raise CLIError(f"--set expects NAME=VALUE with a finite value, got {item!r}")
         out[name] = v
     return out
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``stability``."""
+    from ..experiments.setup import sensing_preset
+
+    if args.grid < 1 or args.points < 2 or args.dpi < 10:
+        raise CLIError("--grid >= 1, --points >= 2 and --dpi >= 10 are required")
+    settings = dict(sensing_preset(args.sensing), backend=args.backend)
+    params = read_params(args.params)
+    if params is not None:
+        settings["params"] = params
+    if args.t_f is not None:
+        settings["t_f"] = args.t_f
+    gains = _gains(args.set) or None
+    if args.range is None:
+        xv = yv = None
+    else:
+        x0, x1, y0, y1 = args.range
+        if not min(x0, x1, y0, y1) > 0 or not np.all(np.isfinite(args.range)):
+            raise CLIError(f"--range must be positive and finite (logarithmic grid), "
+                           f"got {args.range}")  # fmt: skip
+        xv, yv = np.geomspace(x0, x1, args.grid), np.geomspace(y0, y1, args.grid)
+    path = read_path(args.path, args.t_f)
+    with OutputDir(args.out, "stability") as stage:
+        line, files = _work(args, path, settings, gains, xv, yv, stage.stage)
+    print(f"{line}; wrote {len(files)} files to {stage.path}")
+    return 0
+
+
+def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str]]:
+    """Analyse and write everything into ``out``; the summary line and the file names."""
     from ..analysis import (
         linearise_loop,
         plot_eigenvalues,
@@ -77,32 +108,13 @@ def run(args: argparse.Namespace) -> int:
         stability_map,
         timing_sweep,
     )
-    from ..experiments.setup import sensing_preset
 
-    if args.grid < 1 or args.points < 2 or args.dpi < 10:
-        raise ValueError("--grid >= 1, --points >= 2 and --dpi >= 10 are required")
-    settings = dict(sensing_preset(args.sensing), backend=args.backend)
-    if args.params:
-        settings["params"] = load_params(args.params)
-    if args.t_f is not None:
-        settings["t_f"] = args.t_f
-    gains = _gains(args.set) or None
-    lin = linearise_loop(args.path, args.controller, gains=gains, human=args.human,
+    lin = linearise_loop(path, args.controller, gains=gains, human=args.human,
                          n_points=args.points, **settings)  # fmt: skip
     t_map = float(lin.metadata["t_f"]) / 2 if args.t is None else args.t
-    if args.range is None:
-        xv = yv = None
-    else:
-        x0, x1, y0, y1 = args.range
-        if min(x0, x1, y0, y1) <= 0:
-            raise ValueError(f"--range must be positive (logarithmic grid), got {args.range}")
-        xv, yv = np.geomspace(x0, x1, args.grid), np.geomspace(y0, y1, args.grid)
-    smap = stability_map(args.path, args.controller, names=tuple(args.gains), x_values=xv,
+    smap = stability_map(path, args.controller, names=tuple(args.gains), x_values=xv,
                          y_values=yv, t=t_map, gains=gains, human=args.human,
                          window=args.window, **settings)  # fmt: skip
-
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     files: list[str] = []
 
     def save_fig(fig, name: str) -> None:
@@ -124,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
             s = dict(settings)
             s.pop("t_f", None)  # just past t and the window
             s.pop("motor" if par == "motor_tau" else "T_s", None)
-            sw = timing_sweep(args.path, args.controller, parameter=par, values=vals, t=t_map,
+            sw = timing_sweep(path, args.controller, parameter=par, values=vals, t=t_map,
                               gains=gains, human=args.human, window=args.window,
                               **s)  # fmt: skip
             save_fig(plot_timing_sweep(sw).figure, f"sweep_{par}.png")
@@ -137,12 +149,12 @@ def run(args: argparse.Namespace) -> int:
     text = json.dumps(summary, indent=2, default=_json_default, ensure_ascii=False)
     atomic_write_text(out / "summary.json", text + "\n")
     along = lin.summary()
-    print(f"{args.controller} on {args.path}: frozen-time growth rate along the path "
-          f"{np.min(lin.growth_rate):.3g} .. {along['growth_rate_max_1_s']:.3g} 1/s; "
-          f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
-          f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
-          f"{smap.growth_tol:g} 1/s; wrote {len(summary['files'])} files to {out}")  # fmt: skip
-    return 0
+    line = (f"{args.controller} on {args.path}: frozen-time growth rate along the path "
+            f"{np.min(lin.growth_rate):.3g} .. {along['growth_rate_max_1_s']:.3g} 1/s; "
+            f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
+            f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
+            f"{smap.growth_tol:g} 1/s")  # fmt: skip
+    return line, summary["files"]
 
 
 def _json_default(obj):

@@ -30,6 +30,6 @@ def test_simulate_bad_input(tmp_path, capsys):
     assert main(["simulate", "--human", "robot", "--out", str(tmp_path)]) == 2
     assert "unknown human model 'robot'" in capsys.readouterr().err
     assert main(["simulate", "--T-s", "0", "--out", str(tmp_path)]) == 2
-    assert "T_s must be positive" in capsys.readouterr().err
+    assert "argument --T-s: must be positive" in capsys.readouterr().err
     assert main(["simulate", "--gain", "k_p", "--out", str(tmp_path)]) == 2
     assert "--gain must be NAME=VALUE" in capsys.readouterr().err

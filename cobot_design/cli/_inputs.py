@@ -1,0 +1,136 @@
+"""Input files of the commands, read at one boundary that names the file in every error.
+
+Whatever goes wrong while one input file is read (it does not exist, is a folder, cannot
+be read, is not UTF-8, not TOML, nested too deeply, or has the wrong structure so that
+the loader trips over a ``KeyError`` or ``TypeError``) becomes one :class:`CLIError`
+naming the option and the file. Only the reading of that file is guarded, so the same
+exceptions elsewhere still surface as bugs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from ._output import CLIError
+
+__all__ = ["reading", "read_params", "read_path"]
+
+#: The presets accepted by ``--path`` besides a waypoint file.
+PRESET_PATHS = ("circle", "ellipse")
+
+
+def _check_file(option: str, path: str | os.PathLike[str], what: str) -> Path:
+    p = Path(path)
+    if str(path) == "":
+        raise CLIError(f"{option} must name a {what}, got an empty string")
+    if not p.exists():
+        raise CLIError(f"{option} {str(path)!r}: no such file")
+    if p.is_dir():
+        raise CLIError(f"{option} {str(path)!r} is a folder, not a {what}")
+    return p
+
+
+@contextlib.contextmanager
+def reading(option: str, path: str | os.PathLike[str]) -> Iterator[None]:
+    """Turn any failure to read input file ``path`` (given by ``option``) into a CLIError.
+
+    Parameters
+    ----------
+    option : str
+        The option naming the file (``"--params"``).
+    path : path-like
+        The file.
+
+    Yields
+    ------
+    None
+
+    Raises
+    ------
+    CLIError
+        One line naming ``option`` and ``path``.
+    """
+    where = f"{option} {str(path)!r}"
+    try:
+        yield
+    except CLIError:
+        raise
+    except UnicodeDecodeError as exc:
+        raise CLIError(f"{where}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    except ValueError as exc:
+        msg = str(exc)
+        raise CLIError(msg if str(path) in msg else f"{where}: {msg}") from None
+    except OSError as exc:
+        raise CLIError(f"{where}: cannot read: {exc.strerror or exc}") from None
+    except RecursionError:
+        raise CLIError(f"{where}: nested too deeply to be read") from None
+    except MemoryError:
+        raise CLIError(f"{where}: too large to be read into memory") from None
+    except (KeyError, TypeError, AttributeError, IndexError) as exc:
+        raise CLIError(f"{where}: malformed content ({type(exc).__name__}: {exc})") from None
+
+
+def read_params(path: str | None, option: str = "--params") -> Any:
+    """Load a TOML parameter file for the CLI, or ``None`` when no file was given.
+
+    Parameters
+    ----------
+    path : str or None
+        The file (``--params``).
+    option : str
+        Option name for messages.
+
+    Returns
+    -------
+    CobotParams or ChainParams or None
+
+    Raises
+    ------
+    CLIError
+        Naming the option and the file.
+    """
+    if path is None:
+        return None
+    from ..params import load_params
+
+    p = _check_file(option, path, "TOML parameter file")
+    with reading(option, p):
+        return load_params(p)
+
+
+def read_path(path: str, t_f: float | None = None, option: str = "--path") -> Any:
+    """A preset name as is, or the waypoint file loaded as a Curve.
+
+    Parameters
+    ----------
+    path : str
+        ``"circle"``, ``"ellipse"`` or a waypoint file.
+    t_f : float, optional
+        Traversal duration of a waypoint file, s (default 20).
+    option : str
+        Option name for messages.
+
+    Returns
+    -------
+    str or Curve
+
+    Raises
+    ------
+    CLIError
+        Naming the option and the file.
+    """
+    if path in PRESET_PATHS:
+        return path
+    from ..paths.curves import load_curve
+
+    p = Path(path)
+    if not p.exists():
+        raise CLIError(f"{option} must be one of {', '.join(PRESET_PATHS)} or a waypoint "
+                       f"file of x,y points in m; {path!r} is neither")  # fmt: skip
+    p = _check_file(option, path, "waypoint file")
+    with reading(option, p):
+        return load_curve(p, t_f=20.0 if t_f is None else t_f)

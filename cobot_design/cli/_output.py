@@ -1,0 +1,247 @@
+"""Output folders of the commands: checked before the work, filled all at once at the end.
+
+A command that writes several files does its work into a staging folder
+``OUT/INCOMPLETE-<command>-XXXXXXXX`` (visible, named so nobody mistakes it for a result)
+created before the work starts, which also proves that ``OUT`` is writable. On success
+the files are moved into ``OUT`` one ``os.replace`` each (with ``SIGINT`` held back and a
+marker file ``OUT/INCOMPLETE`` present while they move) and the staging folder is
+removed; on an error or an interrupt the staging folder is removed and ``OUT`` keeps its
+previous content untouched. Only a hard kill (``SIGKILL``, power loss) can leave a
+staging folder behind, and its name says what it is.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import shutil
+import signal
+import tempfile
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+from .._io import atomic_write
+
+__all__ = ["CLIError", "OutputDir", "check_output_file", "MARKER"]
+
+#: Name of the marker file present in an output folder while files move into it.
+MARKER = "INCOMPLETE"
+
+
+class CLIError(ValueError):
+    """Bad command-line input: the CLI prints the message as one line and exits 2."""
+
+
+def _describe(exc: OSError) -> str:
+    return exc.strerror or str(exc)
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _probe_writable(folder: Path, option: str, target: Path) -> None:
+    """Create and remove a file in ``folder`` (``os.access`` is wrong for root, NFS, ACLs)."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix="cobot-design-probe-", dir=folder)
+    except OSError as exc:
+        raise CLIError(f"{option} {str(target)!r}: cannot write into {str(folder)!r}: "
+                       f"{_describe(exc)}") from None  # fmt: skip
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def check_output_file(path: str | os.PathLike[str], option: str) -> Path:
+    """Check that ``path`` can be written as a file, before any work is done.
+
+    Parameters
+    ----------
+    path : path-like
+        The file a command will write (its folders may not exist yet).
+    option : str
+        The option that named it, for the message (e.g. ``"--json"``).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    CLIError
+        ``path`` is an existing folder, one of its parents is a file, or the nearest
+        existing folder is not writable.
+    """
+    p = Path(path)
+    if str(path) == "" or p.is_dir():
+        raise CLIError(f"{option} {str(path)!r} is a folder; give a file name")
+    if p.exists() and not p.is_file():
+        raise CLIError(f"{option} {str(path)!r} exists and is not a regular file")
+    base = _nearest_existing(p.parent if p.parent != Path("") else Path("."))
+    if not base.is_dir():
+        raise CLIError(f"{option} {str(path)!r}: {str(base)!r} is a file, not a folder")
+    _probe_writable(base, option, p)
+    return p
+
+
+def _move(src: Path, dst: Path) -> None:
+    """Move one file into place atomically (a copy and a rename across file systems)."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.replace(src, dst)
+    except OSError as exc:
+        if exc.errno != errno.EXDEV:
+            raise
+        with open(src, "rb") as fh:
+            atomic_write(dst, lambda out: shutil.copyfileobj(fh, out))
+        src.unlink()
+
+
+@contextlib.contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Hold ``SIGINT`` back (delivered after the block) while the files move."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(
+        signal, "pthread_sigmask"
+    ):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+class OutputDir:
+    """The output folder of one command, staged (see the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        The folder the user asked for (``--out``).
+    command : str
+        The command's name (part of the staging folder's name).
+    option : str
+        The option naming the folder, for messages.
+
+    Examples
+    --------
+    ``with OutputDir(args.out, "simulate") as out: write(out.stage / "a.txt")``; after
+    the block ``out.final(path)`` maps a staged path to where it ended up.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], command: str, option: str = "--out"):
+        self.path = Path(path)
+        self.command = command
+        self.option = option
+        self.stage: Path = Path()
+        self._created: list[Path] = []
+        self._external: dict[Path, Path] = {}
+        self.moved: list[Path] = []
+        self._check()
+
+    def _check(self) -> None:
+        p, opt = self.path, self.option
+        if str(p) == "":
+            raise CLIError(f"{opt} must not be empty")
+        if p.exists() and not p.is_dir():
+            raise CLIError(f"{opt} {str(p)!r} exists and is not a folder")
+        base = _nearest_existing(p)
+        if not base.is_dir():
+            raise CLIError(f"{opt} {str(p)!r} cannot be created: {str(base)!r} is a file")
+        _probe_writable(base, opt, p)
+
+    def __enter__(self) -> OutputDir:
+        missing = []
+        p = self.path
+        while not p.exists() and p != p.parent:
+            missing.append(p)
+            p = p.parent
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            self._created = missing  # deepest first: removed in this order if left empty
+            self.stage = Path(tempfile.mkdtemp(prefix=f"INCOMPLETE-{self.command}-",
+                                               dir=self.path))  # fmt: skip
+        except OSError as exc:
+            self._remove_created()
+            raise CLIError(f"{self.option} {str(self.path)!r}: cannot write: "
+                           f"{_describe(exc)}") from None  # fmt: skip
+        return self
+
+    def file(self, path: str | os.PathLike[str]) -> Path:
+        """Where to write the final file ``path`` during the work (inside the stage).
+
+        Parameters
+        ----------
+        path : path-like
+            A final file, inside or outside the output folder (e.g. ``--json``).
+
+        Returns
+        -------
+        pathlib.Path
+            Its staging location, moved to ``path`` on success.
+        """
+        p = Path(path)
+        try:
+            rel = p.resolve().relative_to(self.path.resolve())
+        except ValueError:
+            staged = self.stage / f"EXTERNAL-{len(self._external)}-{p.name}"
+            self._external[staged] = p
+            return staged
+        return self.stage / rel
+
+    def final(self, staged: str | os.PathLike[str]) -> Path:
+        """The final location of a staged file.
+
+        Parameters
+        ----------
+        staged : path-like
+            A path inside :attr:`stage`.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        staged = Path(staged)
+        if staged in self._external:
+            return self._external[staged]
+        return self.path / staged.relative_to(self.stage)
+
+    def _commit(self) -> None:
+        files = sorted(f for f in self.stage.rglob("*") if f.is_file() or f.is_symlink())
+        files = [f for f in files if not (f.name.startswith(".") and f.name.endswith(".tmp"))]
+        marker = self.path / MARKER
+        with _sigint_held():
+            marker.write_text(
+                f"cobot-design {self.command} stopped while moving its files into this "
+                "folder: they may mix two runs. Run the command again.\n",
+                encoding="utf-8",
+            )
+            for f in files:
+                dst = self.final(f)
+                _move(f, dst)
+                self.moved.append(dst)
+            marker.unlink()
+            shutil.rmtree(self.stage, ignore_errors=True)
+
+    def _remove_created(self) -> None:
+        for d in self._created:
+            with contextlib.suppress(OSError):
+                d.rmdir()  # only if empty
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            try:
+                self._commit()
+            except OSError as err:
+                shutil.rmtree(self.stage, ignore_errors=True)
+                name = err.filename or self.path
+                raise CLIError(f"{self.option} {str(self.path)!r}: cannot write "
+                               f"{str(name)!r}: {_describe(err)}") from None  # fmt: skip
+            return
+        shutil.rmtree(self.stage, ignore_errors=True)
+        self._remove_created()

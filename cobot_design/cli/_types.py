@@ -1,0 +1,101 @@
+"""``argparse`` types that refuse bad option values with one line naming the option.
+
+argparse reports a ``ValueError`` / ``ArgumentTypeError`` from a type function as
+``argument --seed: invalid ... value`` or with our message; both name the option.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+
+__all__ = [
+    "positive_float",
+    "non_negative_float",
+    "non_negative_int",
+    "positive_int",
+    "c_identifier",
+    "c_prefix",
+    "c_type",
+]
+
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
+_PREFIX = re.compile(r"(?:[A-Za-z_][A-Za-z0-9_]{0,63})?")
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be positive and finite, got {text!r}")
+    return v
+
+
+def non_negative_float(text: str) -> float:
+    """A finite number >= 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"must be zero or positive and finite, got {text!r}")
+    return v
+
+
+def non_negative_int(text: str) -> int:
+    """An integer >= 0 (e.g. a noise seed)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {v}")
+    return v
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {v}")
+    return v
+
+
+def c_identifier(text: str) -> str:
+    """A C identifier of at most 64 characters (it names files and C symbols)."""
+    if not _IDENT.fullmatch(text):
+        raise argparse.ArgumentTypeError(
+            f"must be a C identifier (letters, digits, '_', not starting with a digit, at "
+            f"most 64 characters), got {text!r}"
+        )
+    return text
+
+
+def c_prefix(text: str) -> str:
+    """Empty, or the start of a C identifier (prefixed to the C function names)."""
+    if not _PREFIX.fullmatch(text):
+        raise argparse.ArgumentTypeError(
+            f"must be empty or a C identifier (letters, digits, '_', not starting with a "
+            f"digit), got {text!r}"
+        )
+    return text
+
+
+_C_TYPE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?: [A-Za-z_][A-Za-z0-9_]*){0,3}")
+
+
+def c_type(text: str) -> str:
+    """A C type name of one to four words (``int``, ``long long int``, ``int64_t``)."""
+    if not _C_TYPE.fullmatch(text):
+        raise argparse.ArgumentTypeError(
+            f"must be a C type name of one to four words (e.g. 'int', 'long long int'), "
+            f"got {text!r}"
+        )
+    return text
