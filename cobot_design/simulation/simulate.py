@@ -34,6 +34,7 @@ from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, Literal
 
 import numpy as np
@@ -47,6 +48,7 @@ from ..paths.curves import Curve, from_experiment, load_curve
 from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.presets import PAPER_EXPERIMENTS
 from ..paths.reference import Boundary, JointPath, joint_path
+from . import budget
 from .human import Human, get_human
 from .loop import Backend, ReferenceMode, Simulator, _curve_key, get_simulator
 from .motor import Motor
@@ -378,6 +380,10 @@ def prepare(
         raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
     curve = resolve_path(path, t_f)
     t_f = curve.t_f if t_f is None else _positive("t_f", t_f)
+    n_samples = int(round(t_f / T_s)) + 1
+    if n_samples < 2:
+        raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
+    budget.check_samples(n_samples, t_f, T_s)  # before anything is built or allocated
     model = _model(params)
     if model.n_links != 2:
         raise ValueError(f"simulate supports the 2-link cobot (closed-form IK), got "
@@ -389,6 +395,9 @@ def prepare(
         raise ValueError(f"motor must be a Motor, got {motor!r}")
     if not isinstance(sensors, Sensors):
         raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
+    n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, reference)
+    budget.check_run(n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=reference == "time",
+                     chunk=chunk)  # fmt: skip
 
     q_hint = None if q0 is None else _vector("q0", q0, model.n_links, "rad")
     ck = _curve_key(curve)
@@ -421,9 +430,6 @@ def prepare(
     dq_init = (np.zeros(model.n_links) if dq0 is None
                else _vector("dq0", dq0, model.n_links, "rad/s"))  # fmt: skip
 
-    n_samples = int(round(t_f / T_s)) + 1
-    if n_samples < 2:
-        raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
     sim = get_simulator(model, controller, curve, motor, sensors, reference=reference,
                         joint_path=jp, substeps=int(substeps), chunk=chunk,
                         backend=backend)  # fmt: skip
@@ -452,6 +458,28 @@ def prepare(
     return PreparedRun(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
                      seq_ref, q_init, dq_init, start_used, settings,
                      model.gear_matrix())  # fmt: skip
+
+
+def _log_sizes(model, controller, curve, motor, sensors, reference) -> tuple[int, int]:
+    """Logged values and per-sample inputs of one sample, without building the loop.
+
+    :meth:`Simulator._layouts` computes the layouts from the structure's fields alone;
+    it runs here on a stand-in holding those fields, so the memory of a run is known
+    before its loop is built or compiled.
+    """
+    stand_in = SimpleNamespace(model=model, controller=controller, curve=curve, motor=motor,
+                               sensors=sensors, reference=reference, joint_path=None,
+                               substeps=1, chunk=1, backend="vm")  # fmt: skip
+    Simulator._layouts(stand_in)  # type: ignore[arg-type]
+    return stand_in.y.size, stand_in.seq.size
+
+
+def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) -> None:
+    """Refuse a run or batch of ``prep`` beyond the memory limit (:mod:`.budget`)."""
+    budget.check_run(prep.n_samples, prep.sim.y.size, prep.sim.seq.size,
+                     t_f=prep.settings["t_f"], T_s=prep.T_s,
+                     time_indexed=prep.settings["reference"] == "time", n_runs=n_runs,
+                     workers=workers, log_every=log_every, chunk=prep.sim.chunk)  # fmt: skip
 
 
 def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any):
@@ -759,6 +787,8 @@ def simulate(
                    max_joint_speed=max_joint_speed, completion_tol=completion_tol,
                    backend=backend)  # fmt: skip
     log_every = _check_log_every(log_every)
+    if log_every > 1:
+        _check_budget(prep, 1, 1, log_every)
     return _run_one(prep, gains, human, None, None, progress, log_every)
 
 
@@ -819,10 +849,15 @@ def simulate_batch(
     gs = [None] * n if gains is None else list(gains)
     qs = [None] * n if q0s is None else list(q0s)
     workers = (os.cpu_count() or 1) if workers is None else max(1, int(workers))
-    if prep.sim.compiled is None or workers == 1 or n == 1:
+    threaded = prep.sim.compiled is not None and workers > 1 and n > 1
+    _check_budget(prep, n, workers if threaded else 1, log_every)
+    if not threaded:
         return [_run_one(prep, g, h, q, None, False, log_every)
                 for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
-    with ThreadPoolExecutor(max_workers=workers) as ex:
+    ex = ThreadPoolExecutor(max_workers=workers)
+    try:
         futures = [ex.submit(_run_one, prep, g, h, q, None, False, log_every)
                    for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
         return [f.result() for f in futures]
+    finally:  # on Ctrl-C or an error, do not run the queued rest before returning
+        ex.shutdown(wait=True, cancel_futures=True)
