@@ -476,7 +476,7 @@ class Simulator:
         }  # fmt: skip
         y = ca.vertcat(*[values[name] for name in self.y.slices])
         assert z_next.numel() == self.z.size and y.numel() == self.y.size
-        outs = [z_next, y]
+        outs = [ca.densify(z_next), ca.densify(y)]  # the C loop indexes every entry
         if hasattr(ca, "cse"):
             outs = ca.cse(outs)
         return ca.Function("cobot_step", [zs, cs, ss], outs, ["z", "c", "seq"],

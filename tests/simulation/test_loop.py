@@ -152,3 +152,25 @@ def test_rollout_is_differentiable_with_respect_to_gains():
     r = simulate("circle", "proportional-ratio", "leader", t_f=0.3, gains=[2.0])
     assert np.allclose(np.array(f(2.0)[0])[rows["path_error"], :].ravel(), r.path_error,
                        atol=1e-14)
+
+
+@pytest.mark.parametrize("points", [[(0.30, -0.10), (0.40, -0.10)],  # y constant
+                                    [(0.35, -0.20), (0.35, -0.05)]])  # x constant
+def test_path_indexed_run_on_a_line_with_a_constant_coordinate(points):
+    """A constant coordinate makes dP/ds structurally zero there; the log stays dense.
+
+    The compiled loop sized its log by the step's structural non-zeros and Python by the
+    full size, so this run failed with "y must be C-contiguous float (34, >= N)".
+    """
+    from cobot_design.paths.curves import waypoint_spline
+
+    line = waypoint_spline(np.array(points), t_f=4.0, name="line")
+    runs = {b: simulate(line, "proportional-ratio", "pusher", reference="path", t_f=0.3,
+                        backend=b) for b in ("compiled", "vm")}  # fmt: skip
+    assert runs["compiled"].metadata["backend"] == "compiled"
+    for r in runs.values():
+        assert r.status != "diverged" and r.t.size == 301
+        const = 1 if points[0][1] == points[1][1] else 0
+        assert np.all(r.dX_d[:, const] == 0.0)
+        assert np.ptp(r.dX_d[:, 1 - const]) > 0 or np.any(r.dX_d[:, 1 - const] != 0)
+    assert np.allclose(runs["compiled"].q, runs["vm"].q, atol=1e-12, rtol=0)
