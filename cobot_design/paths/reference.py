@@ -52,30 +52,98 @@ def check_workspace(
 ) -> None:
     """Raise ``ValueError`` naming the first point of ``curve`` outside the workspace.
 
+    The radius ``|P(s)|`` is sampled at ``n`` parameters, then its extremes are located
+    exactly: in the cells of the grid that may hold the largest (or smallest) radius
+    (:func:`_radius_extremes`), a zero of the radial rate ``P . dP/ds`` is bisected to
+    round-off. So a smooth excursion narrower than the grid (an 18 um overshoot of a
+    sharp bend between two samples) is found; only a spike that leaves no trace in the
+    samples at all (narrower than a sixteenth of a cell, or between two cells whose
+    radius and radial rate both look ordinary) can escape, and a finer ``n`` resolves it.
+
     Parameters
     ----------
     curve : Curve
     params : CobotParams or ChainParams (N = 2), optional
     n : int
-        Number of parameter samples checked, uniformly over ``[s0, s1]``.
+        Number of parameter samples, uniformly over ``[s0, s1]``, before refinement.
 
     Raises
     ------
     ValueError
-        With the parameter ``s``, the point ``X`` (m), its radius and the reachable
-        radii ``|L1 - L2|`` and ``L1 + L2``.
+        Naming the first excursion out of the workspace by its farthest point: the
+        parameter ``s``, the point ``X`` (m), its radius (9 digits), how far it
+        lies beyond the workspace (um or mm) and the reachable radii ``|L1 - L2|`` and
+        ``L1 + L2``.
     """
     L1, L2 = _lengths(params)
-    s, X = curve.dense(n)
+    s, X = _radius_extremes(curve, (L1 - L2) ** 2, (L1 + L2) ** 2, n)
     _, ok = inverse_kinematics(X, params)
     if not np.all(ok):
-        i = int(np.argmin(ok))
+        i0 = int(np.argmin(ok))  # the first excursion, reported at its farthest point
+        n_bad = int(np.argmax(ok[i0:])) if ok[i0:].any() else ok.size - i0
+        radius = np.hypot(X[i0 : i0 + n_bad, 0], X[i0 : i0 + n_bad, 1])
+        out = radius[0] > L1 + L2
+        i = i0 + int(np.argmax(radius) if out else np.argmin(radius))
         r = float(np.hypot(*X[i]))
+        excess = r - (L1 + L2) if out else abs(L1 - L2) - r
+        beyond = f"{excess * 1e6:.3g} um" if excess < 1e-3 else f"{excess * 1e3:.4g} mm"
+        side = "outside" if out else "inside"
         raise ValueError(
             f"path {curve.name!r} leaves the reachable workspace: first unreachable point "
-            f"at s = {s[i]:.6g}: X = ({X[i, 0]:.6g}, {X[i, 1]:.6g}) m, |X| = {r:.6g} m, "
-            f"reachable {abs(L1 - L2):.6g} m <= |X| <= {L1 + L2:.6g} m"
+            f"at s = {s[i0]:.9g}, farthest at s = {s[i]:.9g}: X = ({X[i, 0]:.9g}, "
+            f"{X[i, 1]:.9g}) m, |X| = {r:.9g} m, {beyond} {side} the reachable "
+            f"{abs(L1 - L2):.6g} m <= |X| <= {L1 + L2:.6g} m"
         )
+
+
+def _radius_extremes(
+    curve: Curve, r2_in: float, r2_out: float, n: int, top: int = 32, sub: int = 16
+) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters and points of ``curve`` that include its extreme radii, sorted by ``s``.
+
+    The grid of :meth:`Curve.dense` is complemented, in the cells that may reach
+    ``|P|^2 >= r2_out`` or ``<= r2_in`` (and the ``top`` cells of largest and of smallest
+    estimated extreme), by ``sub`` sub-samples and by the local extremes of ``|P|^2``
+    between them: the zeros of the radial rate ``g = P . dP/ds`` (``d|P|^2/ds = 2 g``)
+    bisected to round-off. A cell's extreme is estimated from its ends by the tangent
+    bound ``max(f0, f1) + h max(|f0'|, |f1'|)`` (exact for a concave peak, doubled).
+    """
+    s, X = curve.dense(n)
+    if s.size < 2:
+        return s, X
+    h = float(s[1] - s[0])
+    f = np.sum(X**2, axis=1)
+    df = 2.0 * np.sum(X * curve.dP(s), axis=1)
+    slope = h * np.maximum(np.abs(df[:-1]), np.abs(df[1:]))
+    hi = np.maximum(f[:-1], f[1:]) + slope
+    lo = np.minimum(f[:-1], f[1:]) - slope
+    k = min(top, hi.size)
+    cells = np.unique(np.concatenate([
+        np.flatnonzero(hi >= r2_out), np.flatnonzero(lo <= r2_in),
+        np.argpartition(-hi, k - 1)[:k], np.argpartition(lo, k - 1)[:k],
+    ]))  # fmt: skip
+    u = s[cells][:, None] + h * np.linspace(0.0, 1.0, sub + 1)[None, :]
+    U = u.ravel()
+    P = curve.P(U)
+    g = np.sum(P * curve.dP(U), axis=1).reshape(u.shape)
+    # sign changes of the radial rate between sub-samples: + to - is a local maximum
+    # of the radius, - to + a minimum; bisect each to round-off
+    a_idx = np.nonzero(((g[:, :-1] > 0) & (g[:, 1:] <= 0)) | ((g[:, :-1] < 0) & (g[:, 1:] >= 0)))
+    a, b = u[:, :-1][a_idx], u[:, 1:][a_idx]
+    ga = g[:, :-1][a_idx]
+    for _ in range(60):
+        if a.size == 0:
+            break
+        m = 0.5 * (a + b)
+        gm = np.sum(curve.P(m) * curve.dP(m), axis=1)
+        same = np.sign(gm) == np.sign(ga)
+        a, ga = np.where(same, m, a), np.where(same, gm, ga)
+        b = np.where(same, b, m)
+    roots = 0.5 * (a + b)
+    s_all = np.concatenate([s, U, roots])
+    X_all = np.concatenate([X, P, curve.P(roots) if roots.size else np.zeros((0, 2))])
+    order = np.argsort(s_all, kind="stable")
+    return s_all[order], X_all[order]
 
 
 def _c2(X: np.ndarray, L1: float, L2: float) -> np.ndarray:
@@ -231,20 +299,38 @@ class JointPath:
 
 
 def _boundary_touches(curve: Curve, params, s: np.ndarray, c2: np.ndarray) -> np.ndarray:
-    """Parameters where ``|c2(s)|`` reaches 1 (the curve touches the boundary).
+    """Parameters where ``|c2(s)|`` reaches 1 (the curve touches the boundary), one per contact.
 
     Candidates are local maxima of ``|c2|`` on the dense grid within 1e-4 of 1; each is
     refined as the zero of the radial rate ``P . dP/ds`` (``d|P|^2/ds = 0`` at a touch)
-    and kept if ``1 - |c2| <= 1e-9`` there.
+    and kept if ``1 - |c2| <= 1e-9`` there. Where the curve runs *along* the boundary
+    (two or more neighbouring samples with ``1 - |c2| <= 1e-9``: an arc of the outer or
+    inner circle), round-off makes ``|c2|`` wiggle and every wiggle would count as a
+    touch (about 600 on a 0.6 rad arc of the outer circle, which made the branch after
+    the arc depend on their parity); such a contact interval counts as one touch, at its
+    middle, and the candidates inside it are dropped. Touches closer than 1e-9 of the
+    parameter span are merged.
     """
     from scipy.optimize import brentq
 
     L1, L2 = _lengths(params)
     a = np.abs(c2)
+    on = 1 - a <= 1e-9
     touches = []
+    # contact intervals: runs of >= 2 neighbouring samples on the boundary
+    edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # [start, stop)
+    runs = [(i, j) for i, j in zip(starts, stops, strict=True) if j - i >= 2]
+    if curve.closed and len(runs) > 1 and runs[0][0] == 0 and runs[-1][1] == a.size:
+        runs = runs[1:]  # one contact across the closing point: counted once
+    in_run = np.zeros(a.size, dtype=bool)
+    for i, j in runs:
+        in_run[max(i - 1, 0) : j + 1] = True
+        if i > 0 or j < a.size:  # a curve entirely on the boundary is never left
+            touches.append(0.5 * float(s[i] + s[j - 1]))
     idx = np.where((a[1:-1] >= a[:-2]) & (a[1:-1] > a[2:]))[0] + 1
     for i in idx:
-        if a[i] < 1 - 1e-4:
+        if a[i] < 1 - 1e-4 or in_run[i]:
             continue
         lo, hi = float(s[i - 1]), float(s[i + 1])
 
@@ -257,7 +343,12 @@ def _boundary_touches(curve: Curve, params, s: np.ndarray, c2: np.ndarray) -> np
             x = float(s[i])
         if 1 - abs(_c2(curve.P(x), L1, L2)) <= 1e-9:
             touches.append(float(x))
-    return np.array(touches)
+    touches.sort()
+    merged: list[float] = []
+    for x in touches:
+        if not merged or x - merged[-1] > 1e-9 * (curve.s1 - curve.s0):
+            merged.append(x)
+    return np.array(merged)
 
 
 def joint_path(

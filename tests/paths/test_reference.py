@@ -68,8 +68,8 @@ def test_time_indexed_reference_velocity_and_end_of_open_path():
 def test_path_outside_workspace_is_rejected_naming_the_point():
     c = parametric_curve(lambda s: ca.vertcat(0.45 + 0.2 * ca.cos(s), 0.2 * ca.sin(s)), 0.0,
                          2 * np.pi, name="too_far")
-    with pytest.raises(ValueError, match=r"'too_far'.*first unreachable point at s = 0: "
-                       r"X = \(0.65, 0\) m"):
+    with pytest.raises(ValueError, match=r"'too_far'.*first unreachable point at s = 0, "
+                       r"farthest at s = 0: X = \(0.65, 0\) m, \|X\| = 0.65 m, 100 mm outside"):
         check_workspace(c)
     with pytest.raises(ValueError, match="first unreachable point"):
         joint_path(c)
@@ -80,3 +80,60 @@ def test_bad_options():
         joint_path(from_experiment("circle"), through_boundary="jump")
     with pytest.raises(ValueError, match="elbow"):
         joint_path(from_experiment("circle"), elbow=2)
+
+
+def _polar(r, th):
+    return ca.vertcat(r * ca.cos(th), r * ca.sin(th))
+
+
+# s in [0, 2] on a 4001-point grid (h = 5e-4); a peak of the radius half-way between two
+# samples, 1/k = 5e-3 wide: the samples reach 0.549956 m, the curve 0.550018 m
+_H = 2.0 / 4000
+_C = 1.0 + _H / 2
+
+
+def test_excursion_between_samples_is_found_and_reported_in_um():
+    bump = parametric_curve(
+        lambda s: _polar(0.5 + 0.050018 * ca.exp(-((200 * (s - _C)) ** 2) / 2), 0.2 * (s - 1)),
+        0.0, 2.0, name="bump",
+    )  # fmt: skip
+    s, X = bump.dense(4001)
+    assert np.hypot(*X.T).max() < 0.55  # the grid alone accepts it
+    with pytest.raises(ValueError, match=r"'bump'.*farthest at s = 1.00025: .*"
+                       r"\|X\| = 0.550018 m, 18 um outside the reachable 0.09 m <= \|X\| "
+                       r"<= 0.55 m"):  # fmt: skip
+        check_workspace(bump)
+
+
+def test_dip_inside_the_inner_radius_between_samples_is_found():
+    dip = parametric_curve(
+        lambda s: _polar(0.2 - (0.11 + 18e-6) * ca.exp(-((200 * (s - _C)) ** 2) / 2),
+                         0.2 * (s - 1)),
+        0.0, 2.0, name="dip",
+    )  # fmt: skip
+    with pytest.raises(ValueError, match=r"\|X\| = 0.089982 m, 18 um inside"):
+        check_workspace(dip)
+
+
+def test_curves_touching_the_boundary_exactly_are_accepted():
+    check_workspace(from_experiment("ellipse"))  # rightmost point exactly at 0.55 m
+    exact = parametric_curve(
+        lambda s: _polar(0.5 + 0.05 * ca.exp(-((200 * (s - _C)) ** 2) / 2), 0.2 * (s - 1)),
+        0.0, 2.0, name="exact",
+    )  # fmt: skip
+    check_workspace(exact)
+
+
+def test_an_arc_along_the_boundary_is_one_touch_not_hundreds():
+    # radius 0.55 m for |s| <= 0.3 rad (round-off makes |c2| wiggle about 1), inside else
+    def arc(s):
+        return _polar(0.55 - 0.05 * ca.fmax(ca.fabs(s) - 0.3, 0) ** 2, s)
+
+    jp = joint_path(parametric_curve(arc, -0.6, 0.6, name="arc"))
+    assert jp.boundary_s == pytest.approx([0.0], abs=1e-12)
+    # the branch flips once: symmetric poses either side of the arc
+    q = jp.q(np.array([-0.5, 0.5]))
+    assert q[0] == pytest.approx(-q[1], abs=1e-9) and q[0, 1] > 0.1
+    # a closed curve on the boundary all along never leaves it: no touch
+    ring = parametric_curve(lambda s: _polar(0.55, s), 0.0, 2 * np.pi, closed=True)
+    assert joint_path(ring).boundary_s.size == 0
