@@ -118,7 +118,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # reported by the command's parser, so the line names the command
+            commands = next(a for a in parser._actions
+                            if isinstance(a, argparse._SubParsersAction))  # fmt: skip
+            owner = commands.choices.get(args.command, parser) if args.command else parser
+            owner.error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help, --version, or a bad option (one line, code 2)
         return exc.code if isinstance(exc.code, int) else 2
     if args.command is None:

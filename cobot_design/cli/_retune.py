@@ -47,7 +47,6 @@ def run(args: argparse.Namespace) -> int:
     entries: dict = {}
     for exp in args.experiment:
         for name in args.controller:
-            say(f"{exp} / {name}: searching")
             res = retune(exp, name, t_f=args.t_f, n_rounds=args.rounds, n_grid=args.grid,
                          progress=lambda m, e=exp, n=name: say(f"{e} / {n}: {m}"))  # fmt: skip
             entries.setdefault(exp, {})[name] = {

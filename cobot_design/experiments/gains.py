@@ -141,7 +141,7 @@ def retune(
     SearchResult
         ``x`` are the retuned gains, ``fun`` their cost.
     """
-    from ..simulation import simulate_batch
+    from ..simulation import prepare, simulate_batch
     from ..tuning import coordinate_search
     from .setup import make_controller, sensing_preset
 
@@ -149,6 +149,9 @@ def retune(
     settings = sensing_preset(sensing)  # type: ignore[arg-type]
     if t_f is not None:
         settings["t_f"] = t_f
+    prepare(experiment, ctrl, **settings)  # bad settings, too long a run: refused up front
+    if progress is not None:
+        progress("searching")
 
     def cost(X: np.ndarray) -> np.ndarray:
         runs = simulate_batch(experiment, ctrl, "leader", gains=list(X), **settings)
