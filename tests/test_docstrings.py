@@ -36,9 +36,7 @@ _SELF = {"self", "cls"}
 def _modules() -> list[ModuleType]:
     mods = [cobot_design]
     for info in pkgutil.walk_packages(cobot_design.__path__, prefix="cobot_design."):
-        if info.name.endswith("__main__"):
-            continue  # running it would start the command line
-        mods.append(importlib.import_module(info.name))
+        mods.append(importlib.import_module(info.name))  # __main__ too: guarded, not run
     return mods
 
 

@@ -25,7 +25,22 @@ _PREFIX = re.compile(r"(?:[A-Za-z_][A-Za-z0-9_]{0,63})?")
 
 
 def positive_float(text: str) -> float:
-    """A finite number > 0."""
+    """A finite number > 0.
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Reported by argparse as one line naming the option.
+    """
     try:
         v = float(text)
     except ValueError:
@@ -36,7 +51,22 @@ def positive_float(text: str) -> float:
 
 
 def non_negative_float(text: str) -> float:
-    """A finite number >= 0."""
+    """A finite number >= 0.
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Reported by argparse as one line naming the option.
+    """
     try:
         v = float(text)
     except ValueError:
@@ -47,7 +77,22 @@ def non_negative_float(text: str) -> float:
 
 
 def non_negative_int(text: str) -> int:
-    """An integer >= 0 (e.g. a noise seed)."""
+    """An integer >= 0 (e.g. a noise seed).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Reported by argparse as one line naming the option.
+    """
     try:
         v = int(text)
     except ValueError:
@@ -58,7 +103,22 @@ def non_negative_int(text: str) -> int:
 
 
 def positive_int(text: str) -> int:
-    """An integer >= 1."""
+    """An integer >= 1.
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Reported by argparse as one line naming the option.
+    """
     try:
         v = int(text)
     except ValueError:
@@ -69,7 +129,22 @@ def positive_int(text: str) -> int:
 
 
 def c_identifier(text: str) -> str:
-    """A C identifier of at most 64 characters (it names files and C symbols)."""
+    """A C identifier of at most 64 characters (it names files and C symbols).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Reported by argparse as one line naming the option.
+    """
     if not _IDENT.fullmatch(text):
         raise argparse.ArgumentTypeError(
             f"must be a C identifier (letters, digits, '_', not starting with a digit, at "
@@ -79,7 +154,22 @@ def c_identifier(text: str) -> str:
 
 
 def c_prefix(text: str) -> str:
-    """Empty, or the start of a C identifier (prefixed to the C function names)."""
+    """Empty, or the start of a C identifier (prefixed to the C function names).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Reported by argparse as one line naming the option.
+    """
     if not _PREFIX.fullmatch(text):
         raise argparse.ArgumentTypeError(
             f"must be empty or a C identifier (letters, digits, '_', not starting with a "
@@ -92,7 +182,22 @@ _C_TYPE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?: [A-Za-z_][A-Za-z0-9_]*){0,3}")
 
 
 def c_type(text: str) -> str:
-    """A C type name of one to four words (``int``, ``long long int``, ``int64_t``)."""
+    """A C type name of one to four words (``int``, ``long long int``, ``int64_t``).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Reported by argparse as one line naming the option.
+    """
     if not _C_TYPE.fullmatch(text):
         raise argparse.ArgumentTypeError(
             f"must be a C type name of one to four words (e.g. 'int', 'long long int'), "
