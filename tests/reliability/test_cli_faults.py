@@ -211,6 +211,39 @@ def test_failure_mid_write_keeps_the_previous_output(
     assert sorted(p.name for p in previous.iterdir()) == ["notes.txt", "result.json"]
 
 
+def test_sigterm_mid_write_keeps_the_previous_output(monkeypatch, previous, capsys):
+    import cobot_design.cli._simulate as cmd
+
+    def save_figures(result, folder):
+        (Path(folder) / "path.png").write_bytes(b"half a figure")
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler raises at the next bytecode
+        time.sleep(5)
+        raise AssertionError("SIGTERM did not stop the command")
+
+    monkeypatch.setattr(cmd, "save_figures", save_figures)
+    before = _snapshot(previous)
+    code, err, _ = _run(["simulate", "--t-f", "0.05", "--out", str(previous)], capsys)
+    assert code == 143 and err == ["cobot-design simulate: terminated"]
+    assert _snapshot(previous) == before
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored after the command
+
+
+def test_unreadable_input_file_is_named(monkeypatch, tmp_path, capsys):
+    import cobot_design.params as params
+
+    f = tmp_path / "robot.toml"
+    f.write_text("[cobot]\n")
+
+    def load_params(path):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(params, "load_params", load_params)
+    code, err, _ = _run(["derive", "--params", str(f), "--out", str(tmp_path / "d")], capsys)
+    assert code == 2
+    _assert_one_line(err, "derive", "error:", f"--params {str(f)!r}: cannot read: Permission denied")
+    assert not (tmp_path / "d").exists()
+
+
 def test_debug_shows_the_traceback_of_a_bug(monkeypatch, previous):
     import cobot_design.cli._simulate as cmd
 
