@@ -7,7 +7,7 @@ the files are moved into ``OUT`` one ``os.replace`` each (with ``SIGINT`` held b
 marker file ``OUT/INCOMPLETE`` present while they move) and the staging folder is
 removed; on an error or an interrupt the staging folder is removed and ``OUT`` keeps its
 previous content untouched. Only a hard kill (``SIGKILL``, power loss) can leave a
-staging folder behind, and its name says what it is.
+staging folder behind (or, during the moves, the marker), and its name says what it is.
 """
 
 from __future__ import annotations
@@ -103,17 +103,22 @@ def _move(src: Path, dst: Path) -> None:
 
 @contextlib.contextmanager
 def _sigint_held() -> Iterator[None]:
-    """Hold ``SIGINT`` back (delivered after the block) while the files move."""
-    if threading.current_thread() is not threading.main_thread() or not hasattr(
-        signal, "pthread_sigmask"
-    ):
+    """Defer ``SIGINT`` (re-raised after the block) while the files move.
+
+    A Python-level handler, not a signal mask: Python runs handlers in the main thread
+    whichever thread the kernel delivers the signal to.
+    """
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    pending: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, old)
+        if pending:
+            signal.raise_signal(signal.SIGINT)
 
 
 class OutputDir:

@@ -1,0 +1,64 @@
+"""Staged output folders: checked first, filled at the end, Ctrl-C deferred while moving."""
+
+import os
+import signal
+
+import pytest
+
+import cobot_design.cli._output as output
+from cobot_design.cli._output import MARKER, CLIError, OutputDir, check_output_file
+
+
+def test_files_appear_only_on_success(tmp_path):
+    out = tmp_path / "a" / "b"
+    with OutputDir(out, "test") as o:
+        assert o.stage.parent == out and o.stage.name.startswith("INCOMPLETE-test-")
+        (o.stage / "sub").mkdir()
+        (o.stage / "sub" / "x.txt").write_text("x")
+        ext = o.file(tmp_path / "elsewhere" / "j.json")
+        ext.write_text("{}")
+        assert not (out / "sub").exists()
+    assert (out / "sub" / "x.txt").read_text() == "x"
+    assert (tmp_path / "elsewhere" / "j.json").read_text() == "{}"
+    assert o.final(o.stage / "sub" / "x.txt") == out / "sub" / "x.txt"
+    assert sorted(p.name for p in out.iterdir()) == ["sub"]
+
+
+def test_failure_removes_the_stage_and_the_folders_it_created(tmp_path):
+    with pytest.raises(RuntimeError), OutputDir(tmp_path / "new" / "deep", "test") as o:
+        (o.stage / "x.txt").write_text("x")
+        raise RuntimeError("fail")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_while_moving_is_deferred_until_the_files_are_in(tmp_path, monkeypatch):
+    moved = []
+    real_move = output._move
+
+    def move(src, dst):
+        if not moved:
+            os.kill(os.getpid(), signal.SIGINT)
+            assert (dst.parent / MARKER).is_file()  # marked while files move
+        real_move(src, dst)
+        moved.append(dst.name)
+
+    monkeypatch.setattr(output, "_move", move)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt), OutputDir(out, "test") as o:  # noqa: PT012
+        for name in ("a", "b", "c"):
+            (o.stage / name).write_text(name)
+    assert moved == ["a", "b", "c"]  # all moved before the interrupt was raised
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b", "c"]  # no marker, no stage
+
+
+def test_bad_outputs_refused_before_the_work(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("")
+    with pytest.raises(CLIError, match="--out .* exists and is not a folder"):
+        OutputDir(f, "test")
+    with pytest.raises(CLIError, match=r"--json .* is a folder; give a file name"):
+        check_output_file(tmp_path, "--json")
+    with pytest.raises(CLIError, match=r"--json .*f/x.json.*is a file, not a folder"):
+        check_output_file(f / "x.json", "--json")
+    assert check_output_file(tmp_path / "new" / "x.json", "--json").name == "x.json"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]  # the probes left nothing
