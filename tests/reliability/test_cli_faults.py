@@ -308,26 +308,45 @@ def test_importing_main_does_not_run_the_cli():
 
 
 # -- a real Ctrl-C ---------------------------------------------------------------------
+# The child is the real command line, held at its worst moment: every file of the new
+# run written into the staging folder, none moved in yet. SIGINT arrives there, so the
+# test does not depend on how fast the machine is.
+_HOLD = """
+import sys, time
+import cobot_design.experiments as exps
+real = exps.write_reproduction
+def held(*args, **kwargs):
+    files = real(*args, **kwargs)
+    print("READY: files staged", file=sys.stderr, flush=True)
+    time.sleep(600)
+    return files
+exps.write_reproduction = held
+from cobot_design.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def test_sigint_during_reproduce_keeps_the_previous_output(previous):
-    """SIGINT once the runs have started: exit 130, one 'interrupted' line, old files."""
+    """SIGINT with the new files staged: exit 130, one 'interrupted' line, old files."""
     before = _snapshot(previous)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "cobot_design", "reproduce", "circle", "--fast",
-         "--no-robustness", "--out", str(previous)],
+        [sys.executable, "-c", _HOLD, "reproduce", "circle", "--fast", "--no-robustness",
+         "--out", str(previous)],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
         lines = []
-        for line in proc.stderr:  # progress lines: wait until the work has started
+        for line in proc.stderr:
             lines.append(line)
-            if "circle" in line:
+            if line.startswith("READY"):
                 break
         staged = list(previous.glob("INCOMPLETE-reproduce-*"))
-        assert len(staged) == 1  # the work goes into a staging folder, marked as such
+        assert len(staged) == 1, lines  # the new run sits in a folder marked as such
+        assert (staged[0] / "report.md").is_file()
         proc.send_signal(signal.SIGINT)
-        _, err_rest = proc.communicate(timeout=300)
+        _, err_rest = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -336,6 +355,5 @@ def test_sigint_during_reproduce_keeps_the_previous_output(previous):
     tail = [ln.rstrip("\n") for ln in lines if ln.strip()][-1]
     assert tail == "cobot-design reproduce: interrupted"
     assert not any("Traceback" in ln for ln in lines)
-    time.sleep(0.1)
     assert _snapshot(previous) == before  # the previous output, complete and untouched
     assert sorted(p.name for p in previous.iterdir()) == ["notes.txt", "result.json"]

@@ -83,7 +83,8 @@ def test_path_outside_the_workspace_is_rejected():
     far = parametric_curve(lambda s: ca.vertcat(0.5 + 0.1 * ca.cos(s), 0.1 * ca.sin(s)), 0.0,
                            2 * np.pi, t_f=5.0, closed=True, name="far")
     with pytest.raises(ValueError, match=r"'far' leaves the reachable workspace: first "
-                       r"unreachable point at s = 0: X = \(0\.6, 0\) m"):
+                       r"unreachable point at s = 0, farthest at s = 0: X = \(0\.6, 0\) m, "
+                       r"\|X\| = 0.6 m, 50 mm outside"):
         simulate(far)
 
 
