@@ -1,8 +1,9 @@
 r"""How much a run may cost: a bound on the samples and an estimate of the memory.
 
 A run of ``n = round(t_f / T_s) + 1`` samples keeps every logged signal of every sample
-(``log_every`` thins the result only after the run), so its memory grows linearly with
-``t_f / T_s``; a batch multiplies it by the number of runs. :func:`check_run` refuses,
+(the compiled loop keeps every ``log_every``-th one as it runs; the virtual machine logs
+all and thins afterwards), so its memory grows linearly with ``t_f / T_s``; a batch
+multiplies it by the number of runs. :func:`check_run` refuses,
 before anything is allocated, a run
 
 - of more than :data:`MAX_SAMPLES` samples (``1e8``: 28 h at 1 kHz, about a minute of
@@ -22,13 +23,17 @@ The estimate counts 8-byte values per sample (padded to whole chunks of the loop
   reference columns;
 - in flight per worker thread: the per-sample inputs again and 2 noise values when the
   human's force noise is on, 6 for the figures of merit, and with ``log_every > 1`` the
-  full log buffer the thread reuses.
+  log buffer the thread reuses (``n_y / log_every`` values compiled, ``n_y`` in the
+  virtual machine).
 
 So ``values = n_seq + max(temporaries, workers * in_flight + n_runs * kept)``. Measured
 with ``tracemalloc`` on the 2-link cobot (velocity-ratio controller, encoder sensing,
-noisy leader, time-indexed, 18182 samples): peak 55.5 values per sample, estimate 59;
-at 100001 samples the preparation peaks at 41.8 (estimate 43). Saving the result and
-plotting it (the CLI) are not counted: they add up to about one more copy of the arrays.
+noisy leader, 18183 samples): peak 50.9 values per sample time-indexed (estimate 59),
+44.6 path-indexed (estimate 52); at 100001 samples the time-indexed preparation alone
+peaks at 41.8 (estimate 43). The 6 values for the figures of merit are spent only by
+the virtual machine (the compiled loop accumulates them), so the estimate errs ~16% on
+the safe side. Saving and plotting a result (the CLI) are not counted: they add up to
+about one more copy of its arrays.
 ``tests/simulation/test_budget.py`` checks the estimate against the measurement.
 """
 
@@ -132,6 +137,7 @@ def run_memory(
     noise: bool = True,
     chunk: int = 1000,
     n_reference: int = 8,
+    decimating: bool = True,
 ) -> int:
     """Estimated peak memory of ``n_runs`` runs of ``n_samples`` samples, bytes.
 
@@ -156,6 +162,9 @@ def run_memory(
         Samples per chunk; logs are padded to whole chunks.
     n_reference : int
         Reference values per sample copied into a decimated result (time-indexed).
+    decimating : bool
+        Whether the loop keeps only every ``log_every``-th sample as it runs (the
+        compiled loop); the virtual machine logs every sample and thins afterwards.
 
     Returns
     -------
@@ -163,7 +172,8 @@ def run_memory(
         Bytes (module docstring: what is counted).
     """
     rows = -(-int(n_samples) // int(chunk)) * int(chunk)
-    flight = (n_seq + 2 if noise else 0) + 6 + (n_y if log_every > 1 else 0)
+    buffer = n_y / (log_every if decimating else 1) if log_every > 1 else 0
+    flight = (n_seq + 2 if noise else 0) + 6 + buffer
     if log_every > 1:
         kept = (n_y + 3 + (n_reference if time_indexed else 0)) / log_every
     else:
@@ -209,12 +219,13 @@ def check_run(
     workers: int = 1,
     log_every: int = 1,
     chunk: int = 1000,
+    decimating: bool = True,
 ) -> int:
     """Refuse a run or batch whose estimated memory exceeds :func:`max_memory`.
 
     Parameters
     ----------
-    n_samples, n_y, n_seq, time_indexed, n_runs, workers, log_every, chunk
+    n_samples, n_y, n_seq, time_indexed, n_runs, workers, log_every, chunk, decimating
         As :func:`run_memory`.
     t_f, T_s : float
         Duration and sample period, s (for the message).
@@ -232,7 +243,8 @@ def check_run(
     """
     check_samples(n_samples, t_f, T_s)
     need = run_memory(n_samples, n_y, n_seq, time_indexed=time_indexed, n_runs=n_runs,
-                      workers=workers, log_every=log_every, chunk=chunk)  # fmt: skip
+                      workers=workers, log_every=log_every, chunk=chunk,
+                      decimating=decimating)  # fmt: skip
     limit = max_memory()
     if need > limit:
         batch = f" x {n_runs} runs (log_every = {log_every})" if n_runs > 1 else ""

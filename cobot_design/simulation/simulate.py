@@ -49,10 +49,11 @@ from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.presets import PAPER_EXPERIMENTS
 from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
+from ._compile import ACC_FIELDS
 from .human import Human, get_human
 from .loop import Backend, ReferenceMode, Simulator, _curve_key, get_simulator
 from .motor import Motor
-from .result import ARRAY_FIELDS, SimulationResult, compute_metrics
+from .result import ARRAY_FIELDS, SimulationResult, compute_metrics, metrics_from_accumulator
 from .sensors import Sensors
 
 __all__ = [
@@ -395,9 +396,6 @@ def prepare(
         raise ValueError(f"motor must be a Motor, got {motor!r}")
     if not isinstance(sensors, Sensors):
         raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
-    n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, reference)
-    budget.check_run(n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=reference == "time",
-                     chunk=chunk)  # fmt: skip
 
     q_hint = None if q0 is None else _vector("q0", q0, model.n_links, "rad")
     ck = _curve_key(curve)
@@ -430,6 +428,10 @@ def prepare(
     dq_init = (np.zeros(model.n_links) if dq0 is None
                else _vector("dq0", dq0, model.n_links, "rad/s"))  # fmt: skip
 
+    # the memory of a run, before its loop is built and its inputs are made
+    n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, reference, jp)
+    budget.check_run(n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=reference == "time",
+                     chunk=chunk)  # fmt: skip
     sim = get_simulator(model, controller, curve, motor, sensors, reference=reference,
                         joint_path=jp, substeps=int(substeps), chunk=chunk,
                         backend=backend)  # fmt: skip
@@ -460,7 +462,7 @@ def prepare(
                      model.gear_matrix())  # fmt: skip
 
 
-def _log_sizes(model, controller, curve, motor, sensors, reference) -> tuple[int, int]:
+def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple[int, int]:
     """Logged values and per-sample inputs of one sample, without building the loop.
 
     :meth:`Simulator._layouts` computes the layouts from the structure's fields alone;
@@ -468,7 +470,7 @@ def _log_sizes(model, controller, curve, motor, sensors, reference) -> tuple[int
     before its loop is built or compiled.
     """
     stand_in = SimpleNamespace(model=model, controller=controller, curve=curve, motor=motor,
-                               sensors=sensors, reference=reference, joint_path=None,
+                               sensors=sensors, reference=reference, joint_path=jp,
                                substeps=1, chunk=1, backend="vm")  # fmt: skip
     Simulator._layouts(stand_in)  # type: ignore[arg-type]
     return stand_in.y.size, stand_in.seq.size
@@ -479,7 +481,8 @@ def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) 
     budget.check_run(prep.n_samples, prep.sim.y.size, prep.sim.seq.size,
                      t_f=prep.settings["t_f"], T_s=prep.T_s,
                      time_indexed=prep.settings["reference"] == "time", n_runs=n_runs,
-                     workers=workers, log_every=log_every, chunk=prep.sim.chunk)  # fmt: skip
+                     workers=workers, log_every=log_every, chunk=prep.sim.chunk,
+                     decimating=prep.sim.compiled is not None)  # fmt: skip
 
 
 def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any):
@@ -511,7 +514,8 @@ def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any
     Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
     c = sim.c.pack(p=model.p, gains=g_vec, human=human.vector(), T_s=prep.T_s,
                    resolution=res, Ad=Ad.ravel(order="F"), Bd=Bd, Cd=Cd,
-                   w_max=prep.motor.speed_limit, a_max=prep.motor.accel_limit)  # fmt: skip
+                   w_max=prep.motor.speed_limit, a_max=prep.motor.accel_limit,
+                   **sim.path_constants(prep.curve, prep.jp))  # fmt: skip
     seq = prep.seq_ref
     if human.noise_std > 0:
         seq = seq.copy()
@@ -522,12 +526,20 @@ def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any
 _BUFFERS = threading.local()
 
 
-def _buffer(sim: Simulator, rows: int) -> np.ndarray:
+def _buffer(sim: Simulator, rows: int, log_every: int) -> np.ndarray:
     """A per-thread log buffer, reused by runs that keep decimated logs only."""
-    key = (id(sim), sim.y.size, rows)
+    shape = sim.log_shape(rows, log_every)
+    key = (id(sim), shape)
     if getattr(_BUFFERS, "key", None) != key:
-        _BUFFERS.key, _BUFFERS.buf = key, np.empty((sim.y.size, rows))
+        _BUFFERS.key, _BUFFERS.buf = key, np.empty(shape)
     return _BUFFERS.buf
+
+
+def _targets(prep: PreparedRun) -> np.ndarray:
+    """The task-completion test of the figures of merit, for the compiled loop."""
+    _, end, speed_end = _ends(prep.curve)
+    tol = prep.settings["completion_tol"]
+    return np.array([end[0], end[1], tol * tol, prep.curve.s1 - tol / max(speed_end, 1e-12)])
 
 
 def _check_log_every(log_every: Any) -> int:
@@ -546,10 +558,11 @@ def _run_one(
     log_every: int = 1,
 ) -> SimulationResult:
     z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0)
-    out = _buffer(prep.sim, seq.shape[0]) if log_every > 1 else None
+    out = _buffer(prep.sim, seq.shape[0], log_every) if log_every > 1 else None
     run = prep.sim.run(z0, c, seq, prep.n_samples,
                        max_joint_speed=prep.settings["max_joint_speed"],
-                       progress=progress, out=out)  # fmt: skip
+                       progress=progress, out=out, log_every=log_every,
+                       targets=_targets(prep))  # fmt: skip
     return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
 
 
@@ -603,15 +616,16 @@ def _make_result(
 ) -> SimulationResult:
     sim = prep.sim
     n = run.n_valid
-    L = run.logs[:, :n]
+    every = run.every  # the compiled loop decimated its log as it ran
+    L = run.logs[:, : -(-n // every)]
     y = sim.y
-    t = np.arange(n) * prep.T_s
+    t = np.arange(0, n, every) * prep.T_s
     col = {k: L[y[k]].T for k in y.slices}  # views of the run's private log buffer
     if "q_d" not in col:  # time-indexed: the reference is the (shared, read-only) input
-        ref = prep.seq_ref[:n]
+        ref = prep.seq_ref[:n:every]
         sq = sim.seq
         col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
-        col["s_r"] = np.full((n, 1), prep.curve.s0)
+        col["s_r"] = np.full((t.size, 1), prep.curve.s0)
     arrays = {
         "t": t, "q": col["q"], "dq": col["dq"], "q_meas": col["q_meas"],
         "dq_meas": col["dq_meas"], "w_s": col["w_s"], "w_s_cmd": col["w_s_cmd"],
@@ -627,15 +641,26 @@ def _make_result(
     curve = prep.curve
     start, end, speed_end = _ends(curve)
     tol = prep.settings["completion_tol"]
-    metrics = compute_metrics(
-        arrays,
-        end_point=end,
-        s_end=curve.s1,
-        tol_s=tol / max(speed_end, 1e-12),
-        tol_m=tol,
-        s_start=curve.s0,
-        s_span=curve.s1 - curve.s0,
-    )
+    first_sat: dict[str, float] = {}
+    if run.accumulator is not None:  # figures of merit accumulated over every sample
+        acc = dict(zip(ACC_FIELDS, run.accumulator.tolist(), strict=True))
+        metrics = metrics_from_accumulator(acc, T_s=prep.T_s, s_start=curve.s0,
+                                           s_span=curve.s1 - curve.s0,
+                                           n_gears=prep.model.n_gears)  # fmt: skip
+        first_sat = {"speed": acc["first_sat_s"] * prep.T_s,
+                     "accel": acc["first_sat_a"] * prep.T_s}  # fmt: skip
+    else:
+        metrics = compute_metrics(
+            arrays,
+            end_point=end,
+            s_end=curve.s1,
+            tol_s=tol / max(speed_end, 1e-12),
+            tol_m=tol,
+            s_start=curve.s0,
+            s_span=curve.s1 - curve.s0,
+        )
+        for kind, key in (("speed", "speed_saturated"), ("accel", "accel_limited")):
+            first_sat[kind] = float(t[int(np.argmax(arrays[key]))])
     if run.diverged is not None:
         status = "diverged"
         t_div = float(n * prep.T_s)
@@ -647,24 +672,25 @@ def _make_result(
         status, t_div = "saturated", None
         parts = []
         if metrics["speed_saturated_fraction"] > 0:
-            k = int(np.argmax(arrays["speed_saturated"]))
             parts.append(
-                f"speed limit {prep.motor.speed_limit:g} rad/s from t = {t[k]:.4f} s "
+                f"speed limit {prep.motor.speed_limit:g} rad/s from "
+                f"t = {first_sat['speed']:.4f} s "
                 f"({100 * metrics['speed_saturated_fraction']:.2f}% of samples)"
             )
         if metrics["accel_limited_fraction"] > 0:
-            k = int(np.argmax(arrays["accel_limited"]))
             parts.append(
                 f"acceleration limit {prep.motor.accel_limit:g} rad/s^2 from "
-                f"t = {t[k]:.4f} s "
+                f"t = {first_sat['accel']:.4f} s "
                 f"({100 * metrics['accel_limited_fraction']:.2f}% of samples)"
             )
         message = "; ".join(parts)
     else:
         status, t_div, message = "completed", None, ""
     metrics["status"] = status
-    if log_every > 1:  # metrics above used every sample; keep every log_every-th one
+    if log_every > every:  # the VM logged every sample: keep every log_every-th one
         arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
+    elif every > 1:  # decimated views of a reused buffer: copy
+        arrays = {k: np.array(v) for k, v in arrays.items()}
     metadata = {
         "path": curve.name,
         "controller": prep.controller.name,

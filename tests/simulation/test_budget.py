@@ -57,10 +57,13 @@ def test_estimate_counts_values_per_sample():
     assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2) == (
         8 * 1000 * (11 + 2 * 19 + 10 * 29)
     )
-    # log_every > 1: a full buffer per worker, 1/k of the logs (and reference) per run
+    # log_every > 1: a buffer per worker (decimated by the compiled loop, full in the
+    # virtual machine), 1/k of the logs (and reference) per run
     assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10) == (
-        8 * 1000 * (11 + 2 * (19 + 26) + 10 * (26 + 3 + 8) / 10)
+        8 * 1000 * (11 + 2 * (19 + 2.6) + 10 * (26 + 3 + 8) / 10)
     )
+    assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10,
+                      decimating=False) == 8 * 1000 * (11 + 2 * (19 + 26) + 37)  # fmt: skip
     assert format_bytes(36.5 * 2**30) == "36.5 GiB" and format_bytes(1536) == "1.5 KiB"
 
 
