@@ -201,8 +201,8 @@ def check_samples(n_samples: int, t_f: float, T_s: float) -> None:
     """
     if n_samples > MAX_SAMPLES:
         raise ValueError(
-            f"t_f = {t_f:g} s at T_s = {T_s:g} s is {n_samples:.4g} samples, more than "
-            f"the {MAX_SAMPLES:.0e} a run may have (cobot_design.simulation.budget."
+            f"t_f = {t_f:g} s at T_s = {T_s:g} s is {n_samples} samples, more than "
+            f"the {MAX_SAMPLES} a run may have (cobot_design.simulation.budget."
             f"MAX_SAMPLES); shorten t_f or lengthen T_s"
         )
 
@@ -250,7 +250,7 @@ def check_run(
         batch = f" x {n_runs} runs (log_every = {log_every})" if n_runs > 1 else ""
         hint = ", use fewer runs or log_every > 1" if n_runs > 1 else ""
         raise ValueError(
-            f"t_f = {t_f:g} s at T_s = {T_s:g} s ({n_samples:.4g} samples{batch}) needs "
+            f"t_f = {t_f:g} s at T_s = {T_s:g} s ({n_samples} samples{batch}) needs "
             f"about {format_bytes(need)} of memory ({n_y} logged values per sample), "
             f"more than the limit of {format_bytes(limit)}; shorten t_f, lengthen T_s"
             f"{hint}, or raise the limit with {MAX_MEMORY_ENV} (e.g. 16GiB)"

@@ -136,9 +136,9 @@ CASES = [
     ("retune-grid", "retune --grid 0", "retune", ["--grid"]),
     ("stability-range", "stability --range 1 nan 1 2", "stability", ["--range"]),
     # limits: refused before anything is allocated
-    ("limit-t-f-1e5", "simulate --t-f 1e5", "simulate", ["t_f = 100000 s", "samples"]),
-    ("limit-T-s-1e-9", "simulate --t-f 0.2 --T-s 1e-9", "simulate", ["T_s = 1e-09 s", "2e+08"]),
-    ("limit-t-f-1e7", "simulate --t-f 1e7", "simulate", ["t_f = 1e+07 s", "1e+10 samples"]),
+    ("limit-t-f-1e5", "simulate --t-f 1e5", "simulate", ["t_f = 100000 s", "100000001 samples", "100000000"]),
+    ("limit-T-s-1e-9", "simulate --t-f 0.2 --T-s 1e-9", "simulate", ["T_s = 1e-09 s", "200000001 samples"]),
+    ("limit-t-f-1e7", "simulate --t-f 1e7", "simulate", ["t_f = 1e+07 s", "10000000001 samples"]),
     ("limit-memory", "simulate --t-f 2e4", "simulate", ["GiB of memory", "COBOT_DESIGN_MAX_MEMORY"]),
     ("limit-retune", "retune --experiment circle --controller classical --t-f 1e7", "retune", ["t_f = 1e+07 s"]),
     ("limit-stability", "stability --t-f 1e7 --no-sweeps", "stability", ["t_f = 1e+07 s"]),

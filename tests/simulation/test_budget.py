@@ -88,10 +88,10 @@ def test_estimate_bounds_the_measured_peak():
 def test_too_many_samples_refused_before_any_allocation():
     tracemalloc.start()
     try:
-        with pytest.raises(ValueError, match=r"t_f = 1e\+07 s at T_s = 0.001 s is 1e\+10 "
-                           r"samples, more than the 1e\+08"):  # fmt: skip
+        with pytest.raises(ValueError, match=r"t_f = 1e\+07 s at T_s = 0.001 s is 10000000001 "
+                           r"samples, more than the 100000000 "):  # fmt: skip
             prepare("circle", "hold-ratio", t_f=1e7)
-        with pytest.raises(ValueError, match=r"T_s = 1e-09 s is 2e\+08 samples"):
+        with pytest.raises(ValueError, match=r"T_s = 1e-09 s is 200000001 samples"):
             simulate("circle", t_f=0.2, T_s=1e-9)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
@@ -101,7 +101,7 @@ def test_too_many_samples_refused_before_any_allocation():
 
 
 def test_memory_limit_names_options_and_estimate(monkeypatch):
-    with pytest.raises(ValueError, match=r"t_f = 20000 s at T_s = 0.001 s \(2e\+07 samples\) "
+    with pytest.raises(ValueError, match=r"t_f = 20000 s at T_s = 0.001 s \(20000001 samples\) "
                        r"needs about \d.\d\d GiB of memory.*limit of 4 GiB.*"
                        "COBOT_DESIGN_MAX_MEMORY"):  # fmt: skip
         simulate("circle", t_f=2e4)
