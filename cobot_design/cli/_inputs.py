@@ -62,8 +62,8 @@ def reading(option: str, path: str | os.PathLike[str]) -> Iterator[None]:
     except UnicodeDecodeError as exc:
         raise CLIError(f"{where}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     except ValueError as exc:
-        msg = str(exc)
-        raise CLIError(msg if str(path) in msg else f"{where}: {msg}") from None
+        msg = str(exc)  # the library's message may name the file already
+        raise CLIError(f"{option}: {msg}" if str(path) in msg else f"{where}: {msg}") from None
     except OSError as exc:
         raise CLIError(f"{where}: cannot read: {exc.strerror or exc}") from None
     except RecursionError:

@@ -382,8 +382,6 @@ def prepare(
     curve = resolve_path(path, t_f)
     t_f = curve.t_f if t_f is None else _positive("t_f", t_f)
     n_samples = int(round(t_f / T_s)) + 1
-    if n_samples < 2:
-        raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
     budget.check_samples(n_samples, t_f, T_s)  # before anything is built or allocated
     model = _model(params)
     if model.n_links != 2:
@@ -429,6 +427,8 @@ def prepare(
     dq_init = (np.zeros(model.n_links) if dq0 is None
                else _vector("dq0", dq0, model.n_links, "rad/s"))  # fmt: skip
 
+    if n_samples < 2:
+        raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
     # the memory of a run, before its loop is built and its inputs are made
     n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, reference, jp)
     budget.check_run(n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=reference == "time",

@@ -67,8 +67,8 @@ def test_gains_as_input_name_and_sensing_options(tmp_path, capsys):
      (["--controller", "classical", "--gains", "paper:square"], "unknown gain preset"),
      (["--controller", "classical", "--functions", "mass_matrix"], "apply to the model"),
      # issue 9 item 12: these used to export without a filter, silently
-     (["--controller", "classical", "--cutoff-hz", "nan"], "cut-off frequency (Hz) must be"),
-     (["--controller", "classical", "--cutoff-hz", "-5"], "cut-off frequency (Hz) must be")],
+     (["--controller", "classical", "--cutoff-hz", "nan"], "argument --cutoff-hz: must be zero"),
+     (["--controller", "classical", "--cutoff-hz", "-5"], "argument --cutoff-hz: must be zero")],
 )  # fmt: skip
 def test_bad_controller_arguments(tmp_path, capsys, extra, message):
     assert main(["export-c", "--out", str(tmp_path), *extra]) == 2
