@@ -1,0 +1,412 @@
+"""Tuning methods behind one call, :func:`tune`, with a common result and resume state.
+
+Methods (each minimises the training objective of a :class:`TuningProblem`: the
+aggregate of the penalised run costs, :attr:`Evaluation.objective`):
+
+``"coordinate"``
+    The deterministic baseline, :func:`~cobot_design.tuning.search.coordinate_search`
+    (batched coordinate sweeps narrowing each round, log-spaced grids for positive
+    bounds); each grid batch is one :meth:`TuningProblem.evaluate` call and one
+    iteration. Options: ``n_grid`` (7), ``width`` (1.5), ``shrink`` (0.5); the number of
+    rounds is the largest the budget allows (at least one).
+``"cma"``
+    CMA-ES of the ``cma`` package, ask-tell, in the unit cube of the design variables
+    (:func:`~cobot_design.tuning.variables.to_unit`, bounds ``[0, 1]``); each generation
+    is one :meth:`TuningProblem.evaluate` call and one iteration. The motor constraint
+    enters as the requirements' penalty. Options: ``popsize`` (cma's default,
+    ``4 + 3 ln n``), ``sigma0`` (0.2 of the unit range). The samples come from a
+    ``numpy.random.default_rng(seed)`` generator private to the run.
+``"gradient"``
+    ``cobot_design.tuning.gradient.gradient_method(problem, budget, engine=...,
+    seed=..., callback=..., state=..., **options)``, exact derivatives through the
+    rollout.
+
+``budget`` counts simulated runs: a design vector evaluated on the ``n`` training
+scenarios costs ``n``. ``nfev`` counts design vectors (objective evaluations, SciPy's
+meaning), the start included; a method never exceeds ``budget`` runs.
+
+Resume. ``state`` is a dict that :func:`tune` fills after every iteration with
+JSON-serialisable progress: the design vectors of every iteration and their objective
+values (plus, for CMA-ES, the mean, step size and covariance matrix reached, for
+inspection). Passing a dict that holds a previous run's progress (the same problem,
+method, seed, options) resumes it: the recorded iterations are replayed without
+simulating (the coordinate search is deterministic; CMA-ES is re-created with the same
+seed and told the recorded values, after checking that it asks the recorded points bit
+for bit), so a resumed run ends exactly where an uninterrupted one would.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from .engines import Engine, get_engine
+from .problem import TuningProblem
+from .search import coordinate_search
+from .variables import from_unit, to_unit
+
+__all__ = ["tune", "TuningResult", "METHODS"]
+
+METHODS = ("cma", "coordinate", "gradient")
+_OPTIONS = {"cma": {"popsize", "sigma0"}, "coordinate": {"n_grid", "width", "shrink"}}
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """Outcome of :func:`tune` (SciPy's ``OptimizeResult`` vocabulary).
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        Best design vector found.
+    fun : float
+        Training objective at ``x``.
+    x0 : numpy.ndarray
+        Starting design vector; ``fun0`` its objective.
+    fun0 : float
+    nfev : int
+        Design vectors evaluated (objective evaluations), the start included.
+    nit : int
+        Iterations (coordinate grid batches, CMA-ES generations, solver iterations).
+    success : bool
+        Whether the method ran to its end and found a finite objective.
+    message : str
+    names : tuple of str
+        Design variable names.
+    method : str
+    history : list of dict
+        Per iteration: ``iteration``, ``nfev``, ``n_simulations``, ``best_fun``,
+        ``best_x``, ``batch_best``, ``elapsed_s``.
+    wall_time_s : float
+        Wall time, s (over every resumed part).
+    n_simulations : int
+        Simulated runs used (the budget's unit).
+    """
+
+    x: np.ndarray
+    fun: float
+    x0: np.ndarray
+    fun0: float
+    nfev: int
+    nit: int
+    success: bool
+    message: str
+    names: tuple[str, ...]
+    method: str
+    history: list[dict[str, Any]] = field(default_factory=list)
+    wall_time_s: float = 0.0
+    n_simulations: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict (arrays as lists).
+
+        Returns
+        -------
+        dict
+        """
+        d = asdict(self)
+        d["x"], d["x0"] = self.x.tolist(), self.x0.tolist()
+        d["names"] = list(self.names)
+        return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TuningResult:
+        """Build from :meth:`to_dict`'s form.
+
+        Parameters
+        ----------
+        data : mapping
+
+        Returns
+        -------
+        TuningResult
+        """
+        d = dict(data)
+        d["x"], d["x0"] = np.asarray(d["x"], dtype=float), np.asarray(d["x0"], dtype=float)
+        d["names"] = tuple(d["names"])
+        return cls(**d)
+
+
+def _fingerprint(problem: TuningProblem, method: str, seed: int, options: Mapping) -> str:
+    text = json.dumps(
+        [problem.to_dict(), method, seed, dict(options)], sort_keys=True, default=str
+    )
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+class _Run:
+    """Bookkeeping shared by the methods: evaluation, budget, best, history, state."""
+
+    def __init__(self, problem, method, budget, engine, seed, callback, state, options):
+        self.problem = problem
+        self.n_train = len(problem.train)
+        self.budget = budget
+        self.engine = engine
+        self.callback = callback
+        self.state = state if state is not None else {}
+        fp = _fingerprint(problem, method, seed, options)
+        if self.state.get("fingerprint") not in (None, fp):
+            raise ValueError(
+                "the resume state belongs to a different problem, method, seed "
+                "or options; start afresh (empty state)"
+            )
+        self.replay: list[dict] = list(self.state.get("iterations", []))
+        self.state.update(fingerprint=fp, method=method, version=1)
+        self.state.setdefault("iterations", [])
+        self.state.setdefault("elapsed_s", 0.0)
+        self.elapsed0 = float(self.state["elapsed_s"]) if self.replay else 0.0
+        if not self.replay:
+            self.state["iterations"] = []
+        self.t0 = time.perf_counter()
+        self.nfev = 0
+        self.best_fun = math.inf
+        self.best_x: np.ndarray | None = None
+        self.history: list[dict[str, Any]] = []
+        self.fun0 = math.nan
+
+    @property
+    def left(self) -> int:
+        """Design vectors the budget still allows."""
+        return self.budget // self.n_train - self.nfev
+
+    def elapsed(self) -> float:
+        return self.elapsed0 + time.perf_counter() - self.t0
+
+    def evaluate(self, X: np.ndarray, extra: Mapping[str, Any] | None = None) -> np.ndarray:
+        """Objective values of a batch (replayed if recorded); one iteration."""
+        X = np.array(X, dtype=float, ndmin=2)
+        if X.shape[0] > self.left:
+            raise RuntimeError("internal: batch exceeds the budget")
+        it = len(self.history)
+        if it < len(self.replay):
+            rec = self.replay[it]
+            if np.array(rec["X"], dtype=float).tolist() != X.tolist():
+                raise ValueError(
+                    f"resume state does not match iteration {it + 1}: the method "
+                    f"asked other points than recorded; start afresh"
+                )
+            f = np.array([math.inf if v is None else v for v in rec["f"]], dtype=float)
+        else:
+            f = self.problem.evaluate(X, engine=self.engine).objective
+            self.state["iterations"].append({"X": X.tolist(), "f": [float(v) for v in f]})
+        self.nfev += X.shape[0]
+        j = int(np.argmin(f))
+        if it == 0:
+            self.fun0 = float(f[0])
+        if f[j] < self.best_fun:
+            self.best_fun, self.best_x = float(f[j]), X[j].copy()
+        info = {
+            "iteration": it + 1,
+            "nfev": self.nfev,
+            "n_simulations": self.nfev * self.n_train,
+            "best_fun": self.best_fun,
+            "best_x": self.best_x.tolist(),
+            "batch_best": float(f[j]),
+            "elapsed_s": self.elapsed(),
+        }
+        self.history.append(info)
+        self.state["elapsed_s"] = info["elapsed_s"]
+        if extra:
+            self.state.update(extra)
+        if self.callback is not None:
+            self.callback({**info, "state": self.state, "budget": self.budget})
+        return f
+
+    def result(self, method: str, success: bool, message: str) -> TuningResult:
+        p = self.problem
+        return TuningResult(
+            x=self.best_x if self.best_x is not None else p.x0,
+            fun=self.best_fun,
+            x0=p.x0,
+            fun0=self.fun0,
+            nfev=self.nfev,
+            nit=len(self.history),
+            success=bool(success and math.isfinite(self.best_fun)),
+            message=message,
+            names=p.names,
+            method=method,
+            history=self.history,
+            wall_time_s=self.elapsed(),
+            n_simulations=self.nfev * self.n_train,
+        )
+
+
+def _coordinate(run: _Run, options: Mapping[str, Any]) -> TuningResult:
+    p = run.problem
+    n = len(p.variables)
+    n_grid = int(options.get("n_grid", 7))
+    per_round = n * (n_grid + 1)
+    evals = run.budget // run.n_train
+    n_rounds = (evals - 1) // per_round
+    if n_rounds < 1:
+        raise ValueError(
+            f"budget {run.budget} is too small for the coordinate search: one "
+            f"round of {n} variables x {n_grid + 1} values on {run.n_train} "
+            f"scenarios needs {(1 + per_round) * run.n_train} simulations"
+        )
+
+    def cost(X: np.ndarray) -> np.ndarray:
+        return run.evaluate(X)
+
+    res = coordinate_search(
+        cost,
+        p.x0,
+        p.bounds,
+        names=p.names,
+        n_rounds=n_rounds,
+        n_grid=n_grid,
+        width=float(options.get("width", 1.5)),
+        shrink=float(options.get("shrink", 0.5)),
+    )
+    return run.result(
+        "coordinate", res.success, f"coordinate search, {n_rounds} rounds: " + res.message
+    )
+
+
+def _cma(run: _Run, seed: int, options: Mapping[str, Any]) -> TuningResult:
+    import cma
+
+    p = run.problem
+    variables = p.variables
+    rng = np.random.default_rng(seed)
+
+    def randn(*shape: int) -> np.ndarray:
+        return rng.standard_normal(shape)
+
+    u0 = to_unit(variables, p.x0)
+    sigma0 = float(options.get("sigma0", 0.2))
+    opts = {
+        "bounds": [0.0, 1.0],
+        "seed": np.nan,
+        "randn": randn,
+        "verbose": -9,
+        "verb_disp": 0,
+        "verb_log": 0,
+        "tolfun": 0.0,
+        "tolx": 1e-12,
+        "tolflatfitness": 10**6,
+        "maxiter": 10**9,
+    }
+    if "popsize" in options:
+        opts["popsize"] = int(options["popsize"])
+    es = cma.CMAEvolutionStrategy(u0.tolist(), sigma0, opts)
+    lam = es.popsize
+    run.evaluate(p.x0[None, :])  # the start, for fun0 and a best that is never worse
+    message = "budget used"
+    while run.left >= lam:
+        U = np.array(es.ask())
+        X = from_unit(variables, U)
+        f = run.evaluate(X, extra={"cma": _cma_snapshot(es)})
+        es.tell(list(U), f.tolist())
+        run.state["cma"] = _cma_snapshot(es)
+        if es.stop():
+            message = f"cma stopped: {dict(es.stop())}"
+            break
+    return run.result("cma", True, f"CMA-ES, population {lam}: {message}")
+
+
+def _cma_snapshot(es: Any) -> dict[str, Any]:
+    return {
+        "mean": np.asarray(es.mean).tolist(),
+        "sigma": float(es.sigma),
+        "C": np.asarray(es.C).tolist(),
+        "countiter": int(es.countiter),
+    }
+
+
+def tune(
+    problem: TuningProblem,
+    method: Literal["cma", "coordinate", "gradient"] = "cma",
+    *,
+    budget: int,
+    engine: Engine | str | None = None,
+    seed: int = 0,
+    callback: Callable[[dict[str, Any]], None] | None = None,
+    state: dict[str, Any] | None = None,
+    options: Mapping[str, Any] | None = None,
+) -> TuningResult:
+    """Tune the design variables of ``problem`` by one method (module notes).
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    method : {"cma", "coordinate", "gradient"}
+    budget : int
+        Simulated runs allowed (a design vector on ``n`` training scenarios costs ``n``).
+    engine : Engine or str, optional
+        Where the runs go (default threads; a spec string starts an engine that is closed
+        at the end).
+    seed : int
+        Seed of the method's randomness (CMA-ES samples).
+    callback : callable, optional
+        Called after every iteration with a dict: ``iteration``, ``nfev``,
+        ``n_simulations``, ``best_fun``, ``best_x`` (list), ``batch_best``,
+        ``elapsed_s``, ``budget`` and ``state`` (the resume state, to checkpoint).
+    state : dict, optional
+        Resume state, filled in place after every iteration; a dict holding a previous
+        run's progress resumes it (module notes).
+    options : mapping, optional
+        Method settings (module notes).
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    ValueError
+        Unknown method, bad budget or options, a resume state of another run.
+    NotImplementedError
+        ``"gradient"`` when :mod:`cobot_design.tuning.gradient` does not provide it.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
+    if not isinstance(problem, TuningProblem):
+        raise ValueError(f"problem must be a TuningProblem, got {problem!r}")
+    if isinstance(budget, bool) or not float(budget).is_integer() or budget < 1:
+        raise ValueError(f"budget must be a positive integer (simulations), got {budget!r}")
+    budget = int(budget)
+    if isinstance(seed, bool) or not float(seed).is_integer() or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    seed = int(seed)
+    options = dict(options or {})
+    allowed = _OPTIONS.get(method)
+    if allowed is not None:
+        unknown = sorted(set(options) - allowed)
+        if unknown:
+            raise ValueError(
+                f"unknown option(s) {unknown} for method {method!r}; allowed: {sorted(allowed)}"
+            )
+    if budget < len(problem.train):
+        raise ValueError(
+            f"budget {budget} is below one evaluation on the "
+            f"{len(problem.train)} training scenarios"
+        )
+    if method == "gradient":
+        try:
+            from .gradient import gradient_method  # type: ignore[attr-defined]
+        except ImportError:
+            raise NotImplementedError(
+                "method 'gradient' needs cobot_design.tuning.gradient.gradient_method, "
+                "which this installation does not provide"
+            ) from None
+        return gradient_method(
+            problem, budget, engine=engine, seed=seed, callback=callback, state=state, **options
+        )
+    own = engine is None or isinstance(engine, str)
+    eng = get_engine(engine)
+    try:
+        run = _Run(problem, method, budget, eng, seed, callback, state, options)
+        if method == "coordinate":
+            return _coordinate(run, options)
+        return _cma(run, seed, options)
+    finally:
+        if own:
+            eng.close()

@@ -1,0 +1,331 @@
+r"""Requirements on simulated runs: the cost of one run, its constraint, the aggregate.
+
+The cost of a run, in mm-equivalent (metrics of
+:func:`~cobot_design.simulation.result.compute_metrics`):
+
+.. math::
+
+    c = w_\mathrm{rms}\, e_\mathrm{rms} + w_\mathrm{max}\, e_\mathrm{max}
+        + w_\mathrm{completion} (1 - p) + w_\mathrm{incomplete}\,[\text{not completed}]
+        + w_\mathrm{effort}\, \frac{\omega_\mathrm{rms}}{\omega_\mathrm{limit}}
+
+with the RMS and maximum path errors ``e`` in mm (each capped at ``error_cap_mm``), the
+progress ``p`` (fraction of the path covered, 1 for a completed run) and the RMS motor
+speed ``omega_rms``. A run *completes the task* when it reached the path's end and its
+path error stayed within ``completion_max_path_error_mm`` (20 mm, the reproduction's
+rule, :data:`cobot_design.experiments.reproduce.COMPLETION_MAX_PATH_ERROR_MM`).
+
+The constraint of a run is ``g = peak |w_s| / limit - max_motor_fraction`` (``<= 0``
+feasible). Methods that handle constraints use it directly; the others (CMA-ES, the
+coordinate search) minimise the penalised cost ``c + constraint_penalty * max(0, g)``
+(:meth:`Requirements.penalised`), a finite, documented penalty: with the defaults a run
+whose motor reaches its limit (``g = 0.05``) pays 5 mm-equivalent.
+
+A run that diverged costs ``divergence_penalty + w_completion (1 - p)`` (``p`` up to
+the divergence) and has ``g = 1``; any metric that is not finite is replaced by its cap,
+so every cost is finite.
+
+The aggregate over scenarios (:meth:`Requirements.aggregate_costs`) is the mean, the
+worst case, or the conditional value at risk: the mean of the ``ceil(cvar_alpha n)``
+largest costs (``cvar_alpha = 1`` is the mean, ``1/n`` the worst case).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Literal
+
+import numpy as np
+
+from .._validate import nonnegative, real
+from .scenarios import MOTOR_SPEED_LIMIT
+
+__all__ = ["Requirements", "task_completed"]
+
+
+def task_completed(metrics: Mapping[str, Any], max_path_error_mm: float = 20.0) -> bool:
+    """Whether a run completed the task: end reached and path error within the bound.
+
+    Parameters
+    ----------
+    metrics : mapping
+        The run's metrics (``completed``, ``max_path_error_mm``, ``status``).
+    max_path_error_mm : float
+        Largest path error allowed over the run, mm.
+
+    Returns
+    -------
+    bool
+    """
+    if metrics.get("status") == "diverged":
+        return False
+    err = metrics.get("max_path_error_mm", math.inf)
+    err = math.inf if err is None else float(err)
+    return (
+        bool(metrics.get("completed", False)) and math.isfinite(err) and (err <= max_path_error_mm)
+    )
+
+
+def _metrics_status(result_or_metrics: Any, status: str | None) -> tuple[Mapping, str]:
+    if isinstance(result_or_metrics, Mapping):
+        m = result_or_metrics
+    else:  # a SimulationResult
+        m = result_or_metrics.metrics
+        status = result_or_metrics.status if status is None else status
+    if status is None:
+        status = m.get("status", "completed")
+    return m, str(status)
+
+
+def _num(m: Mapping, key: str, default: float) -> float:
+    v = m.get(key)
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return default
+    return v if math.isfinite(v) else default
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """Weights, constraint and aggregate of the tuning cost (module notes).
+
+    Parameters
+    ----------
+    w_rms : float
+        Weight of the RMS path error, per mm.
+    w_max : float
+        Weight of the maximum path error, per mm.
+    w_completion : float
+        Penalty per unit of path not covered (mm-equivalent for the whole path).
+    w_incomplete : float
+        Penalty of a run that does not complete the task (mm-equivalent).
+    w_effort : float
+        Weight of the RMS motor speed relative to the limit.
+    max_motor_fraction : float
+        Constraint: peak ``|w_s|`` over the limit must not exceed this, in (0, 1].
+    constraint_penalty : float
+        Penalty per unit of constraint violation for methods without constraints.
+    aggregate : {"mean", "worst", "cvar"}
+        Aggregate over scenarios.
+    cvar_alpha : float
+        Fraction of the worst runs averaged by ``"cvar"``, in (0, 1].
+    divergence_penalty : float
+        Cost of a diverged run on top of its uncovered path, mm-equivalent.
+    completion_max_path_error_mm : float
+        Path error bound of task completion, mm.
+    motor_limit : float
+        Motor speed limit, rad/s (the scenarios').
+    error_cap_mm : float
+        Cap of each path-error term, mm (keeps a run that left the path finite).
+
+    Examples
+    --------
+    >>> r = Requirements()
+    >>> r.run_cost({"status": "diverged", "progress": 0.5}) == 1000.0 + 50.0
+    True
+    >>> r.aggregate_costs([1.0, 2.0, 6.0])
+    3.0
+    """
+
+    w_rms: float = 1.0
+    w_max: float = 0.1
+    w_completion: float = 100.0
+    w_incomplete: float = 20.0
+    w_effort: float = 1.0
+    max_motor_fraction: float = 0.95
+    constraint_penalty: float = 100.0
+    aggregate: Literal["mean", "worst", "cvar"] = "mean"
+    cvar_alpha: float = 0.2
+    divergence_penalty: float = 1000.0
+    completion_max_path_error_mm: float = 20.0
+    motor_limit: float = MOTOR_SPEED_LIMIT
+    error_cap_mm: float = 1000.0
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for f in fields(self):
+            if f.name == "aggregate":
+                continue
+            v = getattr(self, f.name)
+            if isinstance(v, bool):
+                raise ValueError(f"requirements {f.name} must be a real number, got {v!r}")
+            set_(self, f.name, nonnegative(f"requirements {f.name}", v))
+        for k in ("max_motor_fraction", "cvar_alpha"):
+            v = getattr(self, k)
+            if not 0 < v <= 1:
+                raise ValueError(f"requirements {k} must lie in (0, 1], got {v!r}")
+        for k in ("motor_limit", "error_cap_mm", "completion_max_path_error_mm"):
+            if getattr(self, k) <= 0:
+                raise ValueError(f"requirements {k} must be positive, got {getattr(self, k)!r}")
+        if self.aggregate not in ("mean", "worst", "cvar"):
+            raise ValueError(
+                f"requirements aggregate must be 'mean', 'worst' or 'cvar', got {self.aggregate!r}"
+            )
+
+    # -- one run ----------------------------------------------------------------------
+    def completed(self, result_or_metrics: Any, status: str | None = None) -> bool:
+        """Whether the run completed the task (module notes).
+
+        Parameters
+        ----------
+        result_or_metrics : SimulationResult or mapping
+            A result or its metrics.
+        status : str, optional
+            The run's status (default: the result's, or ``metrics["status"]``).
+
+        Returns
+        -------
+        bool
+        """
+        m, status = _metrics_status(result_or_metrics, status)
+        return task_completed({**m, "status": status}, self.completion_max_path_error_mm)
+
+    def run_cost(self, result_or_metrics: Any, status: str | None = None) -> float:
+        """Cost of one run, mm-equivalent, always finite (module notes; no constraint).
+
+        Parameters
+        ----------
+        result_or_metrics : SimulationResult or mapping
+            A result or its metrics.
+        status : str, optional
+            The run's status (default: the result's, or ``metrics["status"]``).
+
+        Returns
+        -------
+        float
+        """
+        m, status = _metrics_status(result_or_metrics, status)
+        done = task_completed({**m, "status": status}, self.completion_max_path_error_mm)
+        prog = (
+            1.0
+            if (done or (m.get("completed") and status != "diverged"))
+            else float(np.clip(_num(m, "progress", 0.0), 0.0, 1.0))
+        )
+        uncovered = self.w_completion * (1.0 - prog)
+        if status == "diverged":
+            return float(self.divergence_penalty + uncovered)
+        cap = self.error_cap_mm
+        rms = min(_num(m, "rms_path_error_mm", cap), cap)
+        mx = min(_num(m, "max_path_error_mm", cap), cap)
+        effort = _num(m, "rms_motor_speed_rad_s", self.motor_limit) / self.motor_limit
+        c = (
+            self.w_rms * rms
+            + self.w_max * mx
+            + uncovered
+            + (0.0 if done else self.w_incomplete)
+            + self.w_effort * min(effort, 1.0)
+        )
+        return float(c)
+
+    def constraint(self, result_or_metrics: Any, status: str | None = None) -> float:
+        """``peak |w_s| / limit - max_motor_fraction`` (``<= 0`` feasible; 1 if diverged).
+
+        Parameters
+        ----------
+        result_or_metrics : SimulationResult or mapping
+            A result or its metrics.
+        status : str, optional
+            The run's status.
+
+        Returns
+        -------
+        float
+            Finite.
+        """
+        m, status = _metrics_status(result_or_metrics, status)
+        if status == "diverged":
+            return 1.0
+        peak = _num(m, "peak_motor_speed_rad_s", math.inf)
+        frac = min(peak / self.motor_limit, 2.0) if math.isfinite(peak) else 2.0
+        return float(frac - self.max_motor_fraction)
+
+    def penalised(self, cost: Any, constraint: Any) -> np.ndarray:
+        """``cost + constraint_penalty * max(0, constraint)``, elementwise.
+
+        Parameters
+        ----------
+        cost, constraint : array_like
+            Run costs and constraints of the same shape.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        c = np.asarray(cost, dtype=float)
+        g = np.asarray(constraint, dtype=float)
+        return c + self.constraint_penalty * np.maximum(g, 0.0)
+
+    # -- over scenarios ---------------------------------------------------------------
+    def aggregate_costs(self, costs: Any) -> Any:
+        """Aggregate run costs over scenarios (the last axis): mean, worst or CVaR.
+
+        Parameters
+        ----------
+        costs : array_like, (n,) or (k, n)
+            Finite run costs.
+
+        Returns
+        -------
+        float or numpy.ndarray (k,)
+        """
+        c = np.asarray(costs, dtype=float)
+        if c.shape[-1] == 0:
+            raise ValueError("cannot aggregate costs over zero scenarios")
+        if self.aggregate == "mean":
+            out = c.mean(axis=-1)
+        elif self.aggregate == "worst":
+            out = c.max(axis=-1)
+        else:
+            m = max(1, math.ceil(self.cvar_alpha * c.shape[-1] - 1e-9))
+            out = np.sort(c, axis=-1)[..., -m:].mean(axis=-1)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def aggregate_constraints(self, constraints: Any) -> Any:
+        """The worst constraint over scenarios (the last axis).
+
+        Parameters
+        ----------
+        constraints : array_like, (n,) or (k, n)
+
+        Returns
+        -------
+        float or numpy.ndarray (k,)
+        """
+        out = np.asarray(constraints, dtype=float).max(axis=-1)
+        return float(out) if np.ndim(out) == 0 else out
+
+    # -- plain data -------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Every field by name (JSON/TOML-safe).
+
+        Returns
+        -------
+        dict
+        """
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Requirements:
+        """Build from a mapping of field values (unknown keys are errors, naming them).
+
+        Parameters
+        ----------
+        data : mapping
+
+        Returns
+        -------
+        Requirements
+        """
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise ValueError(f"unknown requirements key(s) {unknown}; allowed: {allowed}")
+        return cls(
+            **{
+                k: (v if k == "aggregate" else real(f"requirements {k}", v))
+                for k, v in data.items()
+            }
+        )

@@ -1,0 +1,765 @@
+"""Scenarios: everything a simulated run takes except the gains, and sets of them.
+
+A :class:`Scenario` fixes the path, the human (preset, parameter overrides, noise seed),
+the sensing, the reference mode, the duration and the robot parameters of one run; a
+tuner evaluates each candidate gain vector on every scenario of a :class:`ScenarioSet`.
+Scenarios are plain data (JSON/TOML-safe through :meth:`Scenario.to_dict`), so they can
+be sent to worker processes and written into configuration files.
+
+Sensing (:data:`SENSING_PRESETS`) is given by explicit numbers: an encoder resolution in
+counts per revolution and the cut-off frequency of the first-order low-pass filter of the
+velocity difference, Hz. ``"prototype"`` is 16384 counts/rev and 30 Hz, ``"ideal"`` exact
+angles and velocities; every scenario runs the controller at ``T_s = 1 ms`` with a 10 ms
+first-order motor servo limited to 100 rad/s and 1e4 rad/s^2 (the experiments' presets,
+:func:`cobot_design.experiments.setup.sensing_preset`; a test checks they agree).
+
+Axes of :meth:`ScenarioSet.grid` and ranges of :meth:`ScenarioSet.sample` are named by
+
+- a scenario field: ``path``, ``human``, ``seed``, ``sensing``, ``reference``, ``t_f``;
+- ``resolution``: the encoder's counts per revolution (the filter stays the base's,
+  30 Hz when the base is ideal);
+- a human parameter (:class:`~cobot_design.simulation.human.Human` fields ``stiffness``,
+  ``damping``, ``hand_damping``, ``push_force``, ``noise_std``, ``pace``), set in
+  ``human_params``;
+- a robot parameter symbol (:class:`~cobot_design.params.CobotParams` fields ``m1``,
+  ``I2``, ``b1``, ``r_r``, ...), set in ``params`` (absolute SI values);
+- any other name, if every value is a mapping of the above: such an axis sets several
+  fields together, e.g. ``operator=[{"human": "leader", "reference": "time"},
+  {"human": "pusher", "reference": "path"}]``.
+
+Range spellings of :meth:`ScenarioSet.sample` (Python / TOML):
+
+- ``(lo, hi)`` or ``{"uniform": [lo, hi]}``: uniform in ``[lo, hi]`` (integers for
+  ``seed`` and ``resolution``, both ends included);
+- ``[a, b, c]`` or ``{"choice": [a, b, c]}``: one of the values, equally likely (in TOML
+  a two-number array is a choice: write ``{"uniform": [lo, hi]}`` for a range);
+- ``("rel", tol)`` or ``{"rel": tol}``: the base's value (Table 1 for robot parameters,
+  the preset's for human parameters) times ``1 + u``, ``u`` uniform in ``[-tol, tol]``;
+  e.g. ``{"m1": ("rel", 0.1)}`` is the mass of link 1 within +-10%.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from ..params import CobotParams
+from ..paths.presets import PAPER_EXPERIMENTS, get_experiment
+from ..simulation.human import HUMANS, Human, get_human
+from ..simulation.motor import Motor
+from ..simulation.sensors import Sensors
+
+__all__ = [
+    "Scenario",
+    "ScenarioSet",
+    "SENSING_PRESETS",
+    "T_S",
+    "MOTOR_SPEED_LIMIT",
+    "MOTOR_ACCEL_LIMIT",
+    "PATH_INDEXED_SLACK",
+    "HUMAN_PARAMS",
+    "ROBOT_PARAMS",
+]
+
+#: Sensing presets by explicit numbers (module notes); ``None`` is exact sensing.
+SENSING_PRESETS: dict[str, dict[str, float] | None] = {
+    "prototype": {"resolution": 16384, "cutoff_hz": 30.0},
+    "ideal": None,
+}
+#: Controller sample period of every scenario, s.
+T_S = 1e-3
+#: Motor speed limit, rad/s, and acceleration limit, rad/s^2 (the servo is 10 ms).
+MOTOR_SPEED_LIMIT = 100.0
+MOTOR_ACCEL_LIMIT = 1.0e4
+#: Duration of a path-indexed run relative to the path's nominal one when ``t_f`` is not
+#: given: a human on its own pace needs slack to finish (as the reproduction's robustness
+#: study, :data:`cobot_design.experiments.reproduce.PATH_INDEXED_SLACK`).
+PATH_INDEXED_SLACK = 1.25
+#: Human parameters a scenario may override (the noise seed is the ``seed`` field).
+HUMAN_PARAMS = ("stiffness", "damping", "hand_damping", "push_force", "noise_std", "pace")
+#: Robot parameter symbols a scenario may override (Table 1 names).
+ROBOT_PARAMS = tuple(f.name for f in fields(CobotParams))
+_FIELDS = (
+    "name",
+    "path",
+    "human",
+    "human_params",
+    "seed",
+    "sensing",
+    "reference",
+    "t_f",
+    "params",
+)
+_INT_KEYS = ("seed", "resolution")
+
+
+class FrozenMap(Mapping):
+    """A read-only, hashable, picklable mapping of names to values (sorted by name).
+
+    Parameters
+    ----------
+    data : mapping, optional
+        The entries.
+    """
+
+    __slots__ = ("_items",)
+
+    def __init__(self, data: Mapping[str, Any] | None = None) -> None:
+        self._items = tuple(sorted(dict(data or {}).items()))
+
+    def __getitem__(self, key: str) -> Any:
+        for k, v in self._items:
+            if k == key:
+                return v
+        raise KeyError(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return (k for k, _ in self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(self._items)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Mapping) and dict(self) == dict(other)
+
+    def __repr__(self) -> str:
+        return repr(dict(self._items))
+
+    def __reduce__(self):
+        return (FrozenMap, (dict(self._items),))
+
+
+def _int(name: str, value: Any, minimum: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if not float(value).is_integer():
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    v = int(value)
+    if minimum is not None and v < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+    return v
+
+
+def _real(name: str, value: Any) -> float:
+    from .._validate import real
+
+    return real(name, value)
+
+
+def _sensing(name: str, value: Any) -> str | FrozenMap:
+    if isinstance(value, str):
+        if value not in SENSING_PRESETS:
+            raise ValueError(
+                f"{name} must be one of {sorted(SENSING_PRESETS)} or "
+                f"{{'resolution': int, 'cutoff_hz': float}}, got {value!r}"
+            )
+        return value
+    if not isinstance(value, Mapping):
+        raise ValueError(f"{name} must be a preset name or a mapping, got {value!r}")
+    unknown = sorted(set(value) - {"resolution", "cutoff_hz"})
+    if unknown:
+        raise ValueError(
+            f"unknown key {unknown[0]!r} in {name} (value {value[unknown[0]]!r}); "
+            f"allowed: ['cutoff_hz', 'resolution']"
+        )
+    for k in ("resolution", "cutoff_hz"):
+        if k not in value:
+            raise ValueError(f"{name} needs {k!r}, got {dict(value)!r}")
+    res = _int(f"{name}.resolution", value["resolution"], minimum=1)
+    cut = _real(f"{name}.cutoff_hz", value["cutoff_hz"])
+    if cut <= 0:
+        raise ValueError(f"{name}.cutoff_hz must be positive, got {value['cutoff_hz']!r}")
+    return FrozenMap({"resolution": res, "cutoff_hz": cut})
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one simulated run takes except the controller gains (module notes).
+
+    Parameters
+    ----------
+    name : str
+        Label (non-empty), used in reports.
+    path : str
+        A preset (``"circle"``, ``"ellipse"``) or a waypoint file.
+    human : str
+        A preset of :func:`~cobot_design.simulation.human.get_human`.
+    human_params : mapping of str to float
+        Overrides of that human's parameters (:data:`HUMAN_PARAMS`: ``stiffness`` N/m,
+        ``damping`` and ``hand_damping`` N s/m, ``push_force`` N, ``noise_std`` N,
+        ``pace``).
+    seed : int or None
+        Seed of the human's force noise (``None``: the preset's, 0). Only matters when
+        the human's ``noise_std > 0``; training and held-out sets never share one.
+    sensing : str or mapping
+        ``"ideal"``, ``"prototype"`` or ``{"resolution": counts/rev, "cutoff_hz": Hz}``.
+    reference : {"time", "path"}
+        Time-indexed (the paper's) or path-indexed joint reference.
+    t_f : float or None
+        Duration, s; by default the path's (30 s circle, 20 s ellipse), times
+        :data:`PATH_INDEXED_SLACK` for a path-indexed reference.
+    params : mapping of str to float
+        Robot parameter overrides by symbol name (:data:`ROBOT_PARAMS`), absolute SI
+        values, on top of Table 1 (:class:`~cobot_design.params.CobotParams`).
+
+    Raises
+    ------
+    ValueError
+        Naming the field and value (unknown human, parameter, sensing key, bad value).
+
+    Examples
+    --------
+    >>> s = Scenario("c", "circle", human="pusher", reference="path", params={"m1": 0.7})
+    >>> s.duration
+    37.5
+    >>> Scenario.from_dict(s.to_dict()) == s
+    True
+    """
+
+    name: str
+    path: str
+    human: str = "leader"
+    human_params: Mapping[str, float] = field(default_factory=dict)
+    seed: int | None = None
+    sensing: str | Mapping[str, float] = "prototype"
+    reference: Literal["time", "path"] = "time"
+    t_f: float | None = None
+    params: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"scenario name must be a non-empty string, got {self.name!r}")
+        where = f"scenario {self.name!r}"
+        if not isinstance(self.path, (str, Path)):
+            raise ValueError(f"{where}: path must be a preset name or a file, got {self.path!r}")
+        set_(self, "path", str(self.path))
+        if self.path not in PAPER_EXPERIMENTS and not Path(self.path).is_file():
+            raise ValueError(
+                f"{where}: path must be one of {sorted(PAPER_EXPERIMENTS)} or an "
+                f"existing waypoint file, got {self.path!r}"
+            )
+        if not isinstance(self.human, str) or self.human not in HUMANS:
+            raise ValueError(
+                f"{where}: unknown human {self.human!r}; choose one of {sorted(HUMANS)}"
+            )
+        if not isinstance(self.human_params, Mapping):
+            raise ValueError(f"{where}: human_params must be a mapping, got {self.human_params!r}")
+        unknown = sorted(set(self.human_params) - set(HUMAN_PARAMS))
+        if unknown:
+            raise ValueError(
+                f"{where}: unknown human parameter {unknown[0]!r} (value "
+                f"{self.human_params[unknown[0]]!r}); allowed: "
+                f"{list(HUMAN_PARAMS)}"
+            )
+        hp = {k: _real(f"{where}: human_params.{k}", v) for k, v in self.human_params.items()}
+        set_(self, "human_params", FrozenMap(hp))
+        if self.seed is not None:
+            set_(self, "seed", _int(f"{where}: seed", self.seed, minimum=0))
+        set_(self, "sensing", _sensing(f"{where}: sensing", self.sensing))
+        if self.reference not in ("time", "path"):
+            raise ValueError(
+                f"{where}: reference must be 'time' or 'path', got {self.reference!r}"
+            )
+        if self.t_f is not None:
+            t_f = _real(f"{where}: t_f", self.t_f)
+            if t_f <= 0:
+                raise ValueError(f"{where}: t_f must be positive, got {self.t_f!r}")
+            set_(self, "t_f", t_f)
+        if not isinstance(self.params, Mapping):
+            raise ValueError(f"{where}: params must be a mapping, got {self.params!r}")
+        unknown = sorted(set(self.params) - set(ROBOT_PARAMS))
+        if unknown:
+            raise ValueError(
+                f"{where}: unknown robot parameter {unknown[0]!r} (value "
+                f"{self.params[unknown[0]]!r}); allowed: {list(ROBOT_PARAMS)}"
+            )
+        pp = {k: _real(f"{where}: params.{k}", v) for k, v in self.params.items()}
+        set_(self, "params", FrozenMap(pp))
+        try:  # validate the values by building the objects
+            self.make_human()
+            self.robot()
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+
+    # -- what a run takes -------------------------------------------------------------
+    @property
+    def resolution(self) -> int | None:
+        """Encoder resolution, counts per revolution (``None``: exact angles)."""
+        spec = self._sensing_numbers()
+        return None if spec is None else int(spec["resolution"])
+
+    def _sensing_numbers(self) -> Mapping[str, float] | None:
+        return SENSING_PRESETS[self.sensing] if isinstance(self.sensing, str) else self.sensing
+
+    @property
+    def duration(self) -> float:
+        """The run's duration, s (``t_f``, or the path's nominal one; class notes)."""
+        if self.t_f is not None:
+            return self.t_f
+        if self.path in PAPER_EXPERIMENTS:
+            base = get_experiment(self.path).t_f
+        else:
+            base = 20.0  # a waypoint file's default traversal time (simulate.resolve_path)
+        return base * (PATH_INDEXED_SLACK if self.reference == "path" else 1.0)
+
+    def make_human(self) -> Human:
+        """The human model of the run (preset, overrides, noise seed).
+
+        Returns
+        -------
+        Human
+        """
+        extra = dict(self.human_params)
+        if self.seed is not None:
+            extra["seed"] = self.seed
+        return get_human(self.human, **extra)
+
+    def robot(self) -> CobotParams:
+        """Robot parameters: Table 1 with :attr:`params` applied.
+
+        Returns
+        -------
+        CobotParams
+        """
+        return CobotParams(**dict(self.params))
+
+    def sensors(self) -> Sensors:
+        """The sensor model of :attr:`sensing`.
+
+        Returns
+        -------
+        Sensors
+        """
+        spec = self._sensing_numbers()
+        if spec is None:
+            return Sensors.ideal()
+        return Sensors.encoder(int(spec["resolution"]), float(spec["cutoff_hz"]))
+
+    def simulate_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`~cobot_design.simulation.simulate` for this run.
+
+        Returns
+        -------
+        dict
+            ``path``, ``human`` (a :class:`Human`), ``params``, ``sensors``, ``motor``,
+            ``T_s``, ``reference``, ``t_f``. For
+            :func:`~cobot_design.simulation.simulate_batch` pass the human as
+            ``humans=kw.pop("human")``.
+        """
+        return {
+            "path": self.path,
+            "human": self.make_human(),
+            "params": self.robot(),
+            "sensors": self.sensors(),
+            "motor": Motor(speed_limit=MOTOR_SPEED_LIMIT, accel_limit=MOTOR_ACCEL_LIMIT),
+            "T_s": T_S,
+            "reference": self.reference,
+            "t_f": self.duration,
+        }
+
+    # -- plain data ---------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """JSON/TOML-safe description (``None`` entries are left out, as TOML has none).
+
+        Returns
+        -------
+        dict
+        """
+        out: dict[str, Any] = {
+            "name": self.name,
+            "path": self.path,
+            "human": self.human,
+            "human_params": dict(self.human_params),
+            "sensing": self.sensing if isinstance(self.sensing, str) else dict(self.sensing),
+            "reference": self.reference,
+            "params": dict(self.params),
+        }
+        if self.seed is not None:
+            out["seed"] = self.seed
+        if self.t_f is not None:
+            out["t_f"] = self.t_f
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
+        """Build from :meth:`to_dict`'s form, validated.
+
+        Parameters
+        ----------
+        data : mapping
+            Keys among the fields; ``name`` and ``path`` are required.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        ValueError
+            Unknown keys (naming them), missing ``name``/``path``, bad values.
+        """
+        if not isinstance(data, Mapping):
+            raise ValueError(f"a scenario must be a mapping, got {data!r}")
+        unknown = sorted(set(data) - set(_FIELDS))
+        if unknown:
+            raise ValueError(
+                f"unknown scenario key(s) {unknown} in {dict(data)!r}; allowed: {list(_FIELDS)}"
+            )
+        for k in ("name", "path"):
+            if k not in data:
+                raise ValueError(f"scenario needs {k!r}, got {dict(data)!r}")
+        return cls(**dict(data))
+
+    def with_(self, key: str, value: Any) -> Scenario:
+        """A copy with one axis set (a field, ``resolution``, a human or robot parameter).
+
+        Parameters
+        ----------
+        key : str
+            An axis name (module notes).
+        value : Any
+            Its value; a mapping sets several axes at once.
+
+        Returns
+        -------
+        Scenario
+        """
+        if isinstance(value, Mapping) and key not in ("sensing", "human_params", "params"):
+            s = self
+            for k, v in value.items():
+                s = s.with_(k, v)
+            return s
+        if key == "name":
+            return replace(self, name=str(value))
+        if key in _FIELDS:
+            return replace(self, **{key: value})
+        if key == "resolution":
+            spec = self._sensing_numbers()
+            cut = 30.0 if spec is None else float(spec["cutoff_hz"])
+            return replace(self, sensing={"resolution": value, "cutoff_hz": cut})
+        if key in HUMAN_PARAMS:
+            return replace(self, human_params={**self.human_params, key: value})
+        if key in ROBOT_PARAMS:
+            return replace(self, params={**self.params, key: value})
+        raise ValueError(
+            f"unknown scenario axis {key!r} (value {value!r}); use a scenario field "
+            f"{list(_FIELDS[1:])}, 'resolution', a human parameter "
+            f"{list(HUMAN_PARAMS)} or a robot parameter {list(ROBOT_PARAMS)}"
+        )
+
+    def value_of(self, key: str) -> Any:
+        """The current value of an axis (the preset's / Table 1's when not overridden).
+
+        Parameters
+        ----------
+        key : str
+            An axis name (module notes).
+
+        Returns
+        -------
+        Any
+        """
+        if key in _FIELDS:
+            return getattr(self, key)
+        if key == "resolution":
+            return self.resolution
+        if key in HUMAN_PARAMS:
+            return getattr(self.make_human(), key)
+        if key in ROBOT_PARAMS:
+            return getattr(self.robot(), key)
+        raise ValueError(f"unknown scenario axis {key!r}")
+
+
+def _label(value: Any) -> str:
+    if isinstance(value, Mapping):
+        return ",".join(f"{k}={_label(v)}" for k, v in value.items())
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def _parse_range(key: str, spec: Any) -> tuple[str, Any]:
+    """Normalise a range spelling (module notes) to ("uniform"|"choice"|"rel", data)."""
+    if isinstance(spec, Mapping):
+        if len(spec) != 1 or next(iter(spec)) not in ("uniform", "choice", "rel"):
+            raise ValueError(
+                f"range of {key!r} must be {{'uniform': [lo, hi]}}, "
+                f"{{'choice': [...]}} or {{'rel': tol}}, got {dict(spec)!r}"
+            )
+        kind, data = next(iter(spec.items()))
+    elif isinstance(spec, tuple) and len(spec) == 2 and spec[0] == "rel":
+        kind, data = "rel", spec[1]
+    elif isinstance(spec, list) and len(spec) == 2 and spec[0] == "rel":
+        kind, data = "rel", spec[1]
+    elif isinstance(spec, tuple):
+        kind, data = "uniform", spec
+    elif isinstance(spec, list):
+        kind, data = "choice", spec
+    else:
+        raise ValueError(
+            f"range of {key!r} must be (lo, hi), a list of choices or ('rel', tol), got {spec!r}"
+        )
+    if kind == "uniform":
+        if not isinstance(data, (list, tuple)) or len(data) != 2:
+            raise ValueError(f"uniform range of {key!r} must be [lo, hi], got {data!r}")
+        lo, hi = (_real(f"range of {key!r}", v) for v in data)
+        if not lo <= hi:
+            raise ValueError(f"range of {key!r} must have lo <= hi, got {list(data)!r}")
+        if key in _INT_KEYS:
+            lo, hi = _int(f"range of {key!r}", lo), _int(f"range of {key!r}", hi)
+        return kind, (lo, hi)
+    if kind == "choice":
+        if not isinstance(data, (list, tuple)) or not data:
+            raise ValueError(f"choices of {key!r} must be a non-empty list, got {data!r}")
+        return kind, list(data)
+    tol = _real(f"relative tolerance of {key!r}", data)
+    if not 0 <= tol < 1:
+        raise ValueError(f"relative tolerance of {key!r} must lie in [0, 1), got {data!r}")
+    if key not in HUMAN_PARAMS and key not in ROBOT_PARAMS and key != "t_f":
+        raise ValueError(f"a relative range needs a numeric parameter, not {key!r}")
+    return kind, tol
+
+
+class ScenarioSet(Sequence):
+    """An immutable sequence of :class:`Scenario` (unique names).
+
+    Parameters
+    ----------
+    scenarios : iterable of Scenario
+        The scenarios, in order.
+
+    Raises
+    ------
+    ValueError
+        Not scenarios, or two with the same name.
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario] = ()) -> None:
+        items = tuple(scenarios)
+        for i, s in enumerate(items):
+            if not isinstance(s, Scenario):
+                raise ValueError(f"scenarios[{i}] must be a Scenario, got {s!r}")
+        names = [s.name for s in items]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"scenario names must be unique; repeated: {dup}")
+        self._items = items
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return ScenarioSet(self._items[i])
+        return self._items[i]
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __add__(self, other: ScenarioSet) -> ScenarioSet:
+        return ScenarioSet((*self._items, *tuple(other)))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ScenarioSet) and self._items == other._items
+
+    def __hash__(self) -> int:
+        return hash(self._items)
+
+    def __repr__(self) -> str:
+        return f"ScenarioSet({len(self)} scenarios)"
+
+    @property
+    def seeds(self) -> set[int | None]:
+        """The noise seeds used (``None`` for scenarios without one)."""
+        return {s.seed for s in self._items}
+
+    @classmethod
+    def grid(cls, base: Scenario, **axes: Sequence[Any]) -> ScenarioSet:
+        """The cartesian product of axes applied to ``base`` (axis names: module notes).
+
+        Parameters
+        ----------
+        base : Scenario
+            Values of every field not on an axis; its name prefixes the names.
+        **axes : sequence
+            Values per axis, e.g. ``path=["circle", "ellipse"], seed=range(4),
+            resolution=[16384, 4096], m1=[0.6, 0.72]``.
+
+        Returns
+        -------
+        ScenarioSet
+            Named ``"{base.name}[axis=value,...]"``, the last axis varying fastest.
+
+        Examples
+        --------
+        >>> s = ScenarioSet.grid(Scenario("g", "circle"), path=["circle", "ellipse"],
+        ...                      seed=[0, 1])
+        >>> len(s), s[1].name
+        (4, 'g[path=circle,seed=1]')
+        """
+        if not isinstance(base, Scenario):
+            raise ValueError(f"base must be a Scenario, got {base!r}")
+        keys = list(axes)
+        values = []
+        for k in keys:
+            v = axes[k]
+            if isinstance(v, (str, bytes, Mapping)) or not isinstance(v, (Sequence, range)):
+                raise ValueError(f"grid axis {k!r} must be a list of values, got {v!r}")
+            if len(v) == 0:
+                raise ValueError(f"grid axis {k!r} is empty")
+            values.append(list(v))
+        out = []
+        for combo in itertools.product(*values):
+            s = base
+            for k, v in zip(keys, combo, strict=True):
+                s = s.with_(k, v)
+            label = ",".join(f"{k}={_label(v)}" for k, v in zip(keys, combo, strict=True))
+            out.append(replace(s, name=f"{base.name}[{label}]" if keys else base.name))
+        return cls(out)
+
+    @classmethod
+    def sample(cls, base: Scenario, ranges: Mapping[str, Any], n: int, seed: int) -> ScenarioSet:
+        """``n`` scenarios drawn at random from ``ranges`` around ``base`` (module notes).
+
+        Parameters
+        ----------
+        base : Scenario
+            Values of every field without a range.
+        ranges : mapping
+            Range per axis: ``(lo, hi)``, a list of choices, ``("rel", tol)``, or the
+            mapping forms ``{"uniform": [lo, hi]}``, ``{"choice": [...]}``,
+            ``{"rel": tol}``.
+        n : int
+            Number of scenarios (>= 1).
+        seed : int
+            Seed of the draw (``numpy.random.default_rng``): the same seed, the same set.
+
+        Returns
+        -------
+        ScenarioSet
+            Named ``"{base.name}#{i}"``.
+
+        Examples
+        --------
+        >>> s = ScenarioSet.sample(Scenario("r", "circle"),
+        ...                        {"seed": (0, 99), "m1": ("rel", 0.1)}, n=3, seed=1)
+        >>> s == ScenarioSet.sample(Scenario("r", "circle"),
+        ...                         {"seed": (0, 99), "m1": ("rel", 0.1)}, n=3, seed=1)
+        True
+        """
+        if not isinstance(base, Scenario):
+            raise ValueError(f"base must be a Scenario, got {base!r}")
+        n = _int("n", n, minimum=1)
+        seed = _int("seed", seed, minimum=0)
+        if not isinstance(ranges, Mapping):
+            raise ValueError(f"ranges must be a mapping of axis to range, got {ranges!r}")
+        parsed = {k: _parse_range(k, ranges[k]) for k in sorted(ranges)}
+        for k in parsed:  # unknown axes fail before drawing
+            if k not in _FIELDS[1:] and k not in ("resolution", *HUMAN_PARAMS, *ROBOT_PARAMS):
+                if not (
+                    parsed[k][0] == "choice" and all(isinstance(v, Mapping) for v in parsed[k][1])
+                ):
+                    base.with_(k, None)  # raises the "unknown axis" error
+        rng = np.random.default_rng(seed)
+        out = []
+        for i in range(n):
+            s = base
+            for k, (kind, data) in parsed.items():
+                if kind == "choice":
+                    v = data[int(rng.integers(len(data)))]
+                elif kind == "uniform":
+                    lo, hi = data
+                    v = (
+                        int(rng.integers(lo, hi + 1))
+                        if k in _INT_KEYS
+                        else float(rng.uniform(lo, hi))
+                    )
+                else:
+                    v = float(base.value_of(k)) * (1.0 + float(rng.uniform(-data, data)))
+                s = s.with_(k, v)
+            out.append(replace(s, name=f"{base.name}#{i}"))
+        return cls(out)
+
+    def split(self, held_out_fraction: float, seed: int) -> tuple[ScenarioSet, ScenarioSet]:
+        """Split into training and held-out sets that never share a noise seed.
+
+        Scenarios are grouped by :attr:`Scenario.seed` (``None`` is one group); whole
+        groups, in an order shuffled with ``seed``, go to the held-out set until it holds
+        at least ``held_out_fraction`` of the scenarios, leaving at least one group for
+        training.
+
+        Parameters
+        ----------
+        held_out_fraction : float
+            In (0, 1).
+        seed : int
+            Seed of the shuffle.
+
+        Returns
+        -------
+        (ScenarioSet, ScenarioSet)
+            Training and held-out, each in this set's order.
+
+        Raises
+        ------
+        ValueError
+            Fraction out of range, or fewer than two distinct seeds.
+        """
+        f = _real("held_out_fraction", held_out_fraction)
+        if not 0 < f < 1:
+            raise ValueError(f"held_out_fraction must lie in (0, 1), got {held_out_fraction!r}")
+        seed = _int("seed", seed, minimum=0)
+        groups: dict[int | None, list[int]] = {}
+        for i, s in enumerate(self._items):
+            groups.setdefault(s.seed, []).append(i)
+        if len(groups) < 2:
+            raise ValueError(
+                f"split needs scenarios with at least 2 distinct noise seeds, got "
+                f"{sorted(groups, key=str)}"
+            )
+        keys = sorted(groups, key=lambda k: (k is None, k if k is not None else 0))
+        order = np.random.default_rng(seed).permutation(len(keys))
+        target = math.ceil(f * len(self._items))
+        held: set[int] = set()
+        taken = 0
+        for j in order[:-1]:  # the last group always trains
+            if len(held) >= target:
+                break
+            held.update(groups[keys[int(j)]])
+            taken += 1
+        train = ScenarioSet(s for i, s in enumerate(self._items) if i not in held)
+        test = ScenarioSet(s for i, s in enumerate(self._items) if i in held)
+        assert not (train.seeds & test.seeds), "training and held-out share a noise seed"
+        return train, test
+
+    def to_list(self) -> list[dict[str, Any]]:
+        """The scenarios as plain dicts (:meth:`Scenario.to_dict`).
+
+        Returns
+        -------
+        list of dict
+        """
+        return [s.to_dict() for s in self._items]
+
+    @classmethod
+    def from_list(cls, data: Sequence[Mapping[str, Any]]) -> ScenarioSet:
+        """Build from :meth:`to_list`'s form (validated).
+
+        Parameters
+        ----------
+        data : sequence of mapping
+
+        Returns
+        -------
+        ScenarioSet
+        """
+        if isinstance(data, (str, bytes, Mapping)) or not isinstance(data, Sequence):
+            raise ValueError(f"a scenario set must be a list of scenarios, got {data!r}")
+        return cls(Scenario.from_dict(d) for d in data)
