@@ -1,0 +1,558 @@
+r"""Gradient-based tuning with exact derivatives through the rollout (issue 10, method 1).
+
+The method minimises the smooth surrogate of the requirements
+(:mod:`~cobot_design.tuning.smooth_cost`) over the unit cube of the design variables
+with SciPy's SLSQP, and reports the *true* objective (the one every method is compared
+on, :meth:`TuningProblem.evaluate`) at each iterate.
+
+Derivatives. For each training scenario, one compiled call
+(:mod:`~cobot_design.tuning._sensitivity`) runs the whole rollout and returns the
+surrogate's components and their exact derivatives (CasADi algorithmic differentiation
+of the sampled-data step, accumulated over every sample) with respect to the design
+entries of the constants vector: gains (its ``gains`` block) and robot parameters (its
+``p`` block). Forward mode propagates ``n`` tangents; reverse mode stores the run and
+sweeps two adjoints back (a run's cost and its constraint), whatever ``n``. Measured on
+this machine for a 30 s run (benchmarks/bench_gradient.py, 16.6 ms per simulation):
+forward 47 ms for 4 variables and 244 ms for 12; reverse ~90 ms for any number; central
+finite differences through the compiled loop 104 ms (4) and 688 ms (12); CasADi's
+virtual machine 15 s (4) and 26 s (12). ``mode="auto"`` therefore takes forward mode
+up to :data:`FORWARD_MAX_VARIABLES` variables and reverse mode beyond. The
+chain rule to the unit cube: ``dx/du = x ln(upper/lower)`` on a log scale,
+``upper - lower`` on a linear one. The rollout is the full run (no shortened horizon).
+
+Aggregates (:attr:`Requirements.aggregate`), all exact smooth reformulations for SLSQP:
+
+- ``"mean"``: minimise the mean surrogate cost;
+- ``"worst"``: the epigraph ``min t`` s.t. ``c_i(u) <= t`` for every scenario;
+- ``"cvar"``: Rockafellar-Uryasev, ``min eta + (1/k) sum s_i`` s.t. ``s_i >= c_i(u) -
+  eta``, ``s_i >= 0``, with ``k = ceil(alpha n)`` (the mean of the ``k`` largest costs,
+  as :meth:`Requirements.aggregate_costs`).
+
+The motor constraint is one inequality per training scenario, ``g_i(u) <= 0`` (the
+smooth upper bound of :meth:`Requirements.constraint`), not a penalty.
+
+Budget. A simulation of one scenario counts 1; a surrogate value-and-gradient
+evaluation of one scenario counts ``1 + n`` (what a one-sided finite-difference
+gradient costs; the measured cost is 2.8 simulations for forward mode with 4 variables,
+~5.4 for reverse mode, so the count is on the expensive side). Every iterate is then
+simulated on every training scenario for the true objective (``n_train`` more). The
+method stops before an evaluation that would exceed ``budget``.
+
+Why SLSQP: the problem is small and dense (4-12 variables plus the epigraph variables,
+one constraint per scenario), has bounds and inequality constraints, and every
+evaluation is expensive and gives the gradient: SLSQP uses each gradient once per
+iteration and handles the constraints directly; L-BFGS-B has no general constraints,
+and IPOPT (``nlpsol``) would need the same black-box callbacks with no gain at this size.
+
+Resume. ``state`` (JSON-serialisable) holds the best design vector, the iteration and
+simulation counts, the best true objective and the starting one; a call with such a
+state restarts SLSQP from the best design vector with the remaining budget. SLSQP's
+quasi-Newton (BFGS) matrix and its multipliers are not restored, so a resumed run may
+take a different path than an uninterrupted one.
+
+Refused, with a ValueError: robot parameters that move the kinematics (``L1``, ``L2``:
+the joint reference and the initial pose are computed numerically outside the
+rollout, so their derivative would be incomplete), unknown options; without a C
+compiler the method raises RuntimeError.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..simulation import prepare
+from ._sensitivity import initial_accumulators, sensitivity
+from .engines import Engine, get_engine
+from .methods import TuningResult, _fingerprint
+from .problem import TuningProblem
+from .requirements import Requirements
+from .scenarios import Scenario
+from .smooth_cost import SmoothCost, components
+from .variables import DesignVariable, from_unit, to_unit
+
+__all__ = [
+    "gradient_method",
+    "gradient_task",
+    "ScenarioGradient",
+    "scenario_gradient",
+    "check_param_variables",
+    "unit_jacobian",
+    "FORWARD_MAX_VARIABLES",
+    "KINEMATIC_PARAMS",
+]
+
+#: ``mode="auto"`` uses forward mode up to this many design variables, reverse beyond
+#: (measured crossover between 4 and 12, see the module notes).
+FORWARD_MAX_VARIABLES = 5
+
+#: Robot parameters refused as design variables (they move the kinematics).
+KINEMATIC_PARAMS = ("L1", "L2")
+
+_OPTIONS = {"mode", "tau_e_mm", "tau_r", "delta_p", "delta_e_mm", "maxiter", "ftol"}
+
+
+def check_param_variables(variables: Sequence[DesignVariable]) -> None:
+    """Refuse design variables whose derivative the rollout cannot give (module notes).
+
+    Parameters
+    ----------
+    variables : sequence of DesignVariable
+
+    Raises
+    ------
+    ValueError
+        For a robot parameter in :data:`KINEMATIC_PARAMS`.
+    """
+    for v in variables:
+        if v.kind == "param" and v.name in KINEMATIC_PARAMS:
+            raise ValueError(
+                f"design variable {v.name!r}: the gradient method cannot tune link "
+                f"lengths {list(KINEMATIC_PARAMS)} (the joint reference and the initial "
+                f"pose depend on them outside the differentiated rollout); use method "
+                f"'cma' or 'coordinate'"
+            )
+
+
+def unit_jacobian(variables: Sequence[DesignVariable], x: np.ndarray) -> np.ndarray:
+    """``dx_i / du_i`` of :func:`~cobot_design.tuning.variables.from_unit` at ``x``.
+
+    Parameters
+    ----------
+    variables : sequence of DesignVariable
+    x : numpy.ndarray, (n,)
+        Design values.
+
+    Returns
+    -------
+    numpy.ndarray, (n,)
+        ``x ln(upper / lower)`` (log scale) or ``upper - lower`` (linear).
+    """
+    return np.array([
+        xi * math.log(v.upper / v.lower) if v.scale == "log" else v.upper - v.lower
+        for v, xi in zip(variables, x, strict=True)
+    ])  # fmt: skip
+
+
+# -- one scenario ---------------------------------------------------------------------
+_PREPARED: OrderedDict[str, tuple] = OrderedDict()
+_PREP_LOCK = threading.Lock()
+_PREP_SIZE = 128
+
+
+def _prepared(scenario: Scenario, controller: str) -> tuple:
+    """The run's structure and numeric vectors (base gains and parameters), cached."""
+    key = json.dumps([scenario.to_dict(), controller], sort_keys=True)
+    with _PREP_LOCK:
+        if key in _PREPARED:
+            _PREPARED.move_to_end(key)
+            return _PREPARED[key]
+    kw = scenario.simulate_kwargs()
+    human = kw.pop("human")
+    path = kw.pop("path")
+    prep = prepare(path, controller, **kw)
+    z0, c, seq = prep.initial_vectors(None, human)
+    value = (prep, z0, c, seq)
+    with _PREP_LOCK:
+        _PREPARED[key] = value
+        if len(_PREPARED) > _PREP_SIZE:
+            _PREPARED.popitem(last=False)
+    return value
+
+
+class ScenarioGradient(dict):
+    """Surrogate components of one run and their derivatives (a plain dict).
+
+    Keys: ``values`` (the :data:`~cobot_design.tuning.smooth_cost.COMPONENTS`),
+    ``jacobian`` (``(6, n)`` w.r.t. the design values, forward mode) or ``cost`` /
+    ``constraint`` and their gradients ``dcost``, ``dconstraint`` (reverse mode, and
+    also filled in forward mode), ``w_max`` (the motor limit, rad/s), ``n_done`` and
+    ``n`` (samples good / run: a diverged run has ``n_done < n``), ``mode``.
+    """
+
+
+def scenario_gradient(
+    scenario: Scenario,
+    controller: str,
+    gains: Sequence[float],
+    variables: Sequence[DesignVariable],
+    x: Sequence[float],
+    cost: SmoothCost,
+    mode: str = "forward",
+) -> ScenarioGradient:
+    """Surrogate cost, constraint and their exact gradients for one scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller : str
+        Registered controller name.
+    gains : sequence of float
+        Every gain of the controller (the design ones are overwritten by ``x``).
+    variables : sequence of DesignVariable
+    x : sequence of float
+        Design values (gains and robot parameters), SI.
+    cost : SmoothCost
+    mode : {"forward", "reverse"}
+
+    Returns
+    -------
+    ScenarioGradient
+        Gradients with respect to the design values ``x`` (not the unit cube).
+    """
+    check_param_variables(variables)
+    prep, z0, c0, seq = _prepared(scenario, controller)
+    sim = prep.sim
+    c = c0.copy()
+    gnames = list(prep.controller.gain_names)
+    pnames = list(prep.model.param_names)
+    c[sim.c["gains"]] = np.asarray(gains, dtype=float)
+    idx = []
+    for v, xv in zip(variables, x, strict=True):
+        if v.kind == "gain":
+            i = sim.c["gains"].start + gnames.index(v.name)
+        else:
+            i = sim.c["p"].start + pnames.index(v.name)
+        c[i] = float(xv)
+        idx.append(i)
+    n = prep.n_samples
+    za0 = np.r_[z0, initial_accumulators()]
+    h = cost.temperatures
+    curve = prep.curve
+    w_max = float(c[sim.c["w_max"].start])
+    max_speed = prep.settings["max_joint_speed"]
+    kw = dict(nz=sim.z.size, s_h=sim.z["s_h"].start, e_motor=sim.z["E"].start + 1, n=n,
+              n_motors=prep.model.n_gears, s0=curve.s0, span=curve.s1 - curve.s0,
+              tau_e=cost.tau_e_mm, tau_r=cost.tau_r)  # fmt: skip
+    out = ScenarioGradient(w_max=w_max, n=n, mode=mode)
+    if mode == "forward":
+        F = sensitivity(sim, "forward", tuple(idx), 0)
+        za, dza, done = F(za0, c, seq, h, n, max_speed)
+        out["n_done"], out["progress"] = done, (za[kw["s_h"]] - curve.s0) / kw["span"]
+        if done < n:
+            return out
+        vals, G = components(za, **kw)
+        J = G @ dza
+        out["values"], out["jacobian"] = vals, J
+        cv, dc = cost.run_cost(vals, w_max)
+        gv, dg = cost.constraint(vals, w_max)
+        out.update(cost=cv, dcost=dc @ J, constraint=gv, dconstraint=dg @ J)
+    elif mode == "reverse":
+        R = sensitivity(sim, "reverse", (), 2)
+        za, done, tape = R.record(za0, c, seq, h, n, max_speed)
+        out["n_done"], out["progress"] = done, (za[kw["s_h"]] - curve.s0) / kw["span"]
+        if done < n:
+            return out
+        vals, G = components(za, **kw)
+        cv, dc = cost.run_cost(vals, w_max)
+        gv, dg = cost.constraint(vals, w_max)
+        adj_c = R.backward(tape, np.column_stack([G.T @ dc, G.T @ dg]))
+        out["values"] = vals
+        out.update(cost=cv, dcost=adj_c[idx, 0], constraint=gv, dconstraint=adj_c[idx, 1])
+    else:
+        raise ValueError(f"mode must be 'forward' or 'reverse', got {mode!r}")
+    return out
+
+
+def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
+    """One scenario's surrogate and gradients from plain data (an engine worker's job).
+
+    Parameters
+    ----------
+    task : mapping
+        ``scenario`` (:meth:`Scenario.to_dict`), ``controller``, ``gains`` (every gain),
+        ``variables`` (:meth:`DesignVariable.to_dict` each), ``x`` (design values),
+        ``requirements`` (:meth:`Requirements.to_dict`), ``surrogate`` (the
+        :class:`SmoothCost` settings), ``mode``.
+
+    Returns
+    -------
+    dict
+        ``cost``, ``dcost``, ``constraint``, ``dconstraint`` (lists), ``values``,
+        ``n_done``, ``n``, ``w_max``; a diverged run has no cost (``n_done < n``).
+    """
+    variables = [DesignVariable.from_dict(v) for v in task["variables"]]
+    cost = SmoothCost(Requirements.from_dict(task["requirements"]), **task["surrogate"])
+    r = scenario_gradient(Scenario.from_dict(task["scenario"]), task["controller"],
+                          task["gains"], variables, task["x"], cost, task["mode"])  # fmt: skip
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
+
+
+# -- the method -----------------------------------------------------------------------
+class _Stop(Exception):
+    """The budget does not allow the next evaluation."""
+
+
+def gradient_method(
+    problem: TuningProblem,
+    budget: int,
+    *,
+    engine: Engine | str | None = None,
+    seed: int = 0,
+    callback: Callable[[dict[str, Any]], None] | None = None,
+    state: dict[str, Any] | None = None,
+    **options: Any,
+) -> TuningResult:
+    """Tune ``problem`` with SLSQP on the smooth surrogate and exact gradients (module notes).
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    budget : int
+        Simulations allowed (module notes for how gradients count).
+    engine : Engine or str, optional
+        Where the scenario evaluations go (default: threads).
+    seed : int
+        Unused (the method is deterministic); part of the resume fingerprint.
+    callback : callable, optional
+        Called after each iteration with ``iteration``, ``nfev``, ``n_simulations``,
+        ``best_fun``, ``best_x``, ``batch_best``, ``surrogate``, ``elapsed_s``,
+        ``budget``, ``state``.
+    state : dict, optional
+        Resume state, filled in place after each iteration (module notes).
+    **options
+        ``mode`` (``"auto"``, ``"forward"``, ``"reverse"``), ``tau_e_mm``, ``tau_r``,
+        ``delta_p``, ``delta_e_mm`` (:class:`SmoothCost`), ``maxiter`` (SLSQP
+        iterations, default 100), ``ftol`` (SLSQP, default 1e-6).
+
+    Returns
+    -------
+    TuningResult
+        ``fun`` is the true training objective at ``x``.
+
+    Raises
+    ------
+    ValueError
+        Unknown options, kinematic robot parameters as variables, a resume state of
+        another run.
+    """
+    from scipy.optimize import minimize
+
+    unknown = sorted(set(options) - _OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown option(s) {unknown} for method 'gradient'; allowed: "
+                         f"{sorted(_OPTIONS)}")  # fmt: skip
+    variables = problem.variables
+    check_param_variables(variables)
+    nv = len(variables)
+    mode = options.get("mode", "auto")
+    if mode not in ("auto", "forward", "reverse"):
+        raise ValueError(f"option mode must be 'auto', 'forward' or 'reverse', got {mode!r}")
+    if mode == "auto":
+        mode = "forward" if nv <= FORWARD_MAX_VARIABLES else "reverse"
+    surrogate = {k: float(options[k]) for k in ("tau_e_mm", "tau_r", "delta_p", "delta_e_mm")
+                 if k in options}  # fmt: skip
+    req = problem.requirements
+    smooth = SmoothCost(req, **surrogate)
+    maxiter = int(options.get("maxiter", 100))
+    ftol = float(options.get("ftol", 1e-6))
+    if maxiter < 1:
+        raise ValueError(f"option maxiter must be >= 1, got {maxiter}")
+
+    n_train = len(problem.train)
+    per_grad = n_train * (1 + nv)
+    state = state if state is not None else {}
+    fp = _fingerprint(problem, "gradient", seed, options)
+    if state.get("fingerprint") not in (None, fp):
+        raise ValueError("the resume state belongs to a different problem, method, seed or "
+                         "options; start afresh (empty state)")  # fmt: skip
+    resumed = "x" in state
+    book = {
+        "n_simulations": int(state.get("n_simulations", 0)),
+        "nfev": int(state.get("nfev", 0)),
+        "iteration": int(state.get("iteration", 0)),
+        "best_fun": float(state.get("best_fun", math.inf)),
+        "best_x": np.asarray(state["x"], dtype=float) if resumed else problem.x0.copy(),
+        "fun0": float(state.get("fun0", math.nan)),
+    }
+    elapsed0 = float(state.get("elapsed_s", 0.0))
+    t0 = time.perf_counter()
+    history: list[dict[str, Any]] = []
+    own = engine is None or isinstance(engine, str)
+    eng = get_engine(engine)
+    G_full, _ = problem.expand(problem.x0[None, :])
+    base_gains = G_full[0].tolist()
+    var_dicts = [v.to_dict() for v in variables]
+    scen_dicts = [s.to_dict() for s in problem.train]
+    cache: dict[bytes, tuple] = {}
+    last_surrogate = [math.nan]
+
+    def elapsed() -> float:
+        return elapsed0 + time.perf_counter() - t0
+
+    def true_objective(x: np.ndarray) -> float:
+        if book["n_simulations"] + n_train > budget:
+            raise _Stop
+        ev = problem.evaluate(x[None, :], engine=eng)
+        book["n_simulations"] += n_train
+        book["nfev"] += 1
+        f = float(ev.objective[0])
+        if f < book["best_fun"]:
+            book["best_fun"], book["best_x"] = f, x.copy()
+        return f
+
+    def surrogate_eval(u: np.ndarray) -> tuple:
+        key = np.asarray(u, dtype=float).tobytes()
+        if key in cache:
+            return cache[key]
+        if book["n_simulations"] + per_grad + n_train > budget:
+            raise _Stop  # keep room to score the iterate
+        x = from_unit(variables, np.clip(u, 0.0, 1.0))
+        G, _ = problem.expand(x[None, :])
+        tasks = [{"scenario": s, "controller": problem.controller, "gains": G[0].tolist(),
+                  "variables": var_dicts, "x": x.tolist(), "requirements": req.to_dict(),
+                  "surrogate": surrogate, "mode": mode} for s in scen_dicts]  # fmt: skip
+        res = eng.map(gradient_task, tasks)
+        book["n_simulations"] += per_grad
+        book["nfev"] += 1
+        dxdu = unit_jacobian(variables, x)
+        c = np.empty(n_train)
+        g = np.empty(n_train)
+        dc = np.zeros((n_train, nv))
+        dg = np.zeros((n_train, nv))
+        for i, r in enumerate(res):
+            if r["n_done"] < r["n"]:  # diverged: the requirements' finite penalty, flat
+                prog = min(max(float(r["progress"]), 0.0), 1.0)
+                c[i] = req.divergence_penalty + req.w_completion * (1.0 - prog)
+                g[i] = 1.0
+                continue
+            c[i], g[i] = r["cost"], r["constraint"]
+            dc[i], dg[i] = np.asarray(r["dcost"]) * dxdu, np.asarray(r["dconstraint"]) * dxdu
+        out = (c, dc, g, dg)
+        if len(cache) > 64:
+            cache.clear()
+        cache[key] = out
+        return out
+
+    agg = req.aggregate
+    k_cvar = max(1, math.ceil(req.cvar_alpha * n_train - 1e-9))
+    n_extra = {"mean": 0, "worst": 1, "cvar": 1 + n_train}[agg]
+
+    def objective(v: np.ndarray) -> tuple[float, np.ndarray]:
+        u = v[:nv]
+        grad = np.zeros(v.size)
+        if agg == "mean":
+            c, dc, _, _ = surrogate_eval(u)
+            grad[:nv] = dc.mean(axis=0)
+            return float(c.mean()), grad
+        if agg == "worst":
+            grad[nv] = 1.0
+            return float(v[nv]), grad
+        grad[nv] = 1.0
+        grad[nv + 1 :] = 1.0 / k_cvar
+        return float(v[nv] + v[nv + 1 :].sum() / k_cvar), grad
+
+    def cons_fun(v: np.ndarray) -> np.ndarray:
+        c, _, g, _ = surrogate_eval(v[:nv])
+        parts = [-g]
+        if agg == "worst":
+            parts.append(v[nv] - c)
+        elif agg == "cvar":
+            parts.append(v[nv + 1 :] - c + v[nv])
+        return np.concatenate(parts)
+
+    def cons_jac(v: np.ndarray) -> np.ndarray:
+        _, dc, _, dg = surrogate_eval(v[:nv])
+        J = np.zeros((n_train * (1 if agg == "mean" else 2), v.size))
+        J[:n_train, :nv] = -dg
+        if agg == "worst":
+            J[n_train:, :nv] = -dc
+            J[n_train:, nv] = 1.0
+        elif agg == "cvar":
+            J[n_train:, :nv] = -dc
+            J[n_train:, nv] = 1.0
+            J[n_train:, nv + 1 :] = np.eye(n_train)
+        return J
+
+    def record(x: np.ndarray, f: float) -> None:
+        book["iteration"] += 1
+        info = {
+            "iteration": book["iteration"],
+            "nfev": book["nfev"],
+            "n_simulations": book["n_simulations"],
+            "best_fun": book["best_fun"],
+            "best_x": np.asarray(book["best_x"]).tolist(),
+            "batch_best": f,
+            "surrogate": last_surrogate[0],
+            "elapsed_s": elapsed(),
+        }
+        history.append(info)
+        state.update(fingerprint=fp, method="gradient", version=1,
+                     x=info["best_x"], iteration=info["iteration"],
+                     n_simulations=info["n_simulations"], nfev=info["nfev"],
+                     best_fun=info["best_fun"], fun0=book["fun0"],
+                     elapsed_s=info["elapsed_s"])  # fmt: skip
+        if callback is not None:
+            callback({**info, "state": state, "budget": budget})
+
+    scored: list[bytes] = []
+
+    def iterate(v: np.ndarray) -> None:
+        u = np.clip(v[:nv], 0.0, 1.0)
+        scored.append(u.tobytes())
+        c, _, _, _ = surrogate_eval(u)
+        last_surrogate[0] = float(req.aggregate_costs(c))
+        x = from_unit(variables, u)
+        record(x, true_objective(x))
+
+    message = ""
+    success = True
+    try:
+        try:
+            x_start = book["best_x"]
+            if not resumed:
+                f0 = true_objective(x_start)
+                book["fun0"] = f0
+                record(x_start, f0)
+            u0 = np.clip(to_unit(variables, x_start), 0.0, 1.0)
+            c0, _, _, _ = surrogate_eval(u0)
+            v0 = np.zeros(nv + n_extra)
+            v0[:nv] = u0
+            bounds = [(0.0, 1.0)] * nv
+            if agg == "worst":
+                v0[nv] = c0.max()
+                bounds.append((None, None))
+            elif agg == "cvar":
+                eta = np.sort(c0)[-k_cvar]
+                v0[nv] = eta
+                v0[nv + 1 :] = np.maximum(c0 - eta, 0.0)
+                bounds += [(None, None)] + [(0.0, None)] * n_train
+            res = minimize(objective, v0, jac=True, method="SLSQP", bounds=bounds,
+                           constraints=[{"type": "ineq", "fun": cons_fun, "jac": cons_jac}],
+                           callback=iterate,
+                           options={"maxiter": maxiter, "ftol": ftol})  # fmt: skip
+            message = f"SLSQP ({mode} mode): {res.message}"
+            u_end = np.clip(res.x[:nv], 0.0, 1.0)
+            if u_end.tobytes() not in scored and not np.array_equal(u_end, u0):
+                iterate(res.x)  # SLSQP's answer when it was not reported as an iterate
+        except _Stop:
+            message = f"budget of {budget} simulations used ({mode} mode)"
+    finally:
+        if own:
+            eng.close()
+    if not history and not resumed:
+        success = False
+        message = message or "no evaluation fitted in the budget"
+    return TuningResult(
+        x=np.asarray(book["best_x"], dtype=float),
+        fun=book["best_fun"],
+        x0=problem.x0,
+        fun0=book["fun0"],
+        nfev=book["nfev"],
+        nit=book["iteration"],
+        success=bool(success and math.isfinite(book["best_fun"])),
+        message=message,
+        names=problem.names,
+        method="gradient",
+        history=history,
+        wall_time_s=elapsed(),
+        n_simulations=book["n_simulations"],
+    )
+
