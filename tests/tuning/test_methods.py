@@ -1,0 +1,105 @@
+import copy
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+
+from cobot_design.tuning import (
+    Requirements,
+    Scenario,
+    ScenarioSet,
+    TuningProblem,
+    TuningResult,
+    gain_variables,
+    tune,
+)
+from cobot_design.tuning.problem import TuningProblem as _TP
+
+NAMES = ("K11", "K12", "K21", "K22")
+BOUNDS = [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2
+START = [0.0752, 0.0862, 0.0050, 0.0050]  # the paper's circle gains
+
+
+@pytest.fixture(scope="module")
+def problem():
+    train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=1.5),
+                             seed=[0, 1])  # fmt: skip
+    # short runs cannot finish the path: judge the path error and effort only
+    req = Requirements(w_completion=0.0, w_incomplete=0.0)
+    return TuningProblem("velocity-ratio", gain_variables(NAMES, START, BOUNDS), train,
+                         requirements=req)  # fmt: skip
+
+
+@pytest.mark.parametrize(("method", "options"), [("cma", {"popsize": 4}),
+                                                 ("coordinate", {"n_grid": 3})])
+def test_methods_improve_on_the_start_within_budget(problem, method, options):
+    infos = []
+    res = tune(problem, method, budget=40, seed=0, options=options, callback=infos.append)
+    assert isinstance(res, TuningResult) and res.method == method
+    assert res.n_simulations <= 40 and res.n_simulations == 2 * res.nfev
+    assert res.fun0 == problem.evaluate(problem.x0).objective[0]
+    assert res.fun < res.fun0, (res.fun0, res.fun)
+    assert res.fun == pytest.approx(problem.evaluate(res.x).objective[0], rel=0, abs=0)
+    assert res.nit == len(res.history) == len(infos) >= 2
+    assert [i["nfev"] for i in infos] == sorted(i["nfev"] for i in infos)
+    assert {"nfev", "best_fun", "best_x", "iteration", "elapsed_s", "state"} <= set(infos[0])
+    assert all(lo <= v <= hi for v, (lo, hi) in zip(res.x, BOUNDS, strict=True))
+    back = TuningResult.from_dict(json.loads(json.dumps(res.to_dict())))
+    assert np.array_equal(back.x, res.x) and back.history == res.history
+
+
+@pytest.mark.parametrize(("method", "options"), [("cma", {"popsize": 4}),
+                                                 ("coordinate", {"n_grid": 3})])
+def test_resume_after_an_interruption_ends_where_an_uninterrupted_run_does(
+    problem, method, options, monkeypatch
+):
+    full = tune(problem, method, budget=40, seed=5, options=options)
+
+    class Stop(Exception):
+        pass
+
+    state: dict = {}
+
+    def interrupt(info):
+        if info["iteration"] == 3:
+            raise Stop
+
+    with pytest.raises(Stop):
+        tune(problem, method, budget=40, seed=5, options=options, state=state,
+             callback=interrupt)  # fmt: skip
+    saved = json.loads(json.dumps(state))  # what a checkpoint file holds
+    assert len(saved["iterations"]) == 3
+    calls = []
+    real = _TP.evaluate
+    monkeypatch.setattr(_TP, "evaluate", lambda self, X, *a, **k: (calls.append(len(X)),
+                                                                  real(self, X, *a, **k))[1])
+    resumed = tune(problem, method, budget=40, seed=5, options=options, state=saved)
+    assert np.array_equal(resumed.x, full.x) and resumed.fun == full.fun
+    assert resumed.nfev == full.nfev and resumed.nit == full.nit
+    assert [h["best_fun"] for h in resumed.history] == [h["best_fun"] for h in full.history]
+    assert sum(calls) == full.nfev - sum(len(it["X"]) for it in state["iterations"][:3])
+    if method == "cma":
+        assert set(saved["cma"]) >= {"mean", "sigma", "C"}
+    with pytest.raises(ValueError, match="different problem, method, seed"):
+        tune(problem, method, budget=40, seed=6, options=options, state=copy.deepcopy(saved))
+
+
+def test_bad_calls(problem):
+    with pytest.raises(ValueError, match="method"):
+        tune(problem, "nelder-mead", budget=10)
+    with pytest.raises(ValueError, match="budget"):
+        tune(problem, "cma", budget=0)
+    with pytest.raises(ValueError, match="below one evaluation"):
+        tune(problem, "cma", budget=1)
+    with pytest.raises(ValueError, match="too small for the coordinate"):
+        tune(problem, "coordinate", budget=10)
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['pop'\]"):
+        tune(problem, "cma", budget=10, options={"pop": 3})
+
+
+@pytest.mark.skipif(importlib.util.find_spec("cobot_design.tuning.gradient") is not None,
+                    reason="the gradient method exists; tested in test_gradient.py")
+def test_gradient_without_its_module_is_not_implemented(problem):
+    with pytest.raises(NotImplementedError, match="gradient"):
+        tune(problem, "gradient", budget=10)

@@ -1,0 +1,88 @@
+import math
+
+import numpy as np
+import pytest
+
+from cobot_design.tuning import Requirements, task_completed
+
+GOOD = {"status": "completed", "rms_path_error_mm": 2.0, "max_path_error_mm": 6.0,
+        "progress": 1.0, "completed": True, "peak_motor_speed_rad_s": 40.0,
+        "rms_motor_speed_rad_s": 20.0}
+
+
+def test_cost_of_a_completed_run():
+    r = Requirements()
+    assert r.run_cost(GOOD) == pytest.approx(2.0 + 0.1 * 6.0 + 1.0 * 20.0 / 100.0)
+    assert r.completed(GOOD)
+    assert r.constraint(GOOD) == pytest.approx(0.4 - 0.95)
+
+
+def test_incomplete_and_off_path_runs_pay():
+    r = Requirements()
+    half = {**GOOD, "completed": False, "progress": 0.5}
+    assert r.run_cost(half) == pytest.approx(r.run_cost(GOOD) + 100.0 * 0.5 + 20.0)
+    off = {**GOOD, "max_path_error_mm": 25.0}  # end reached but left the path: not the task
+    assert not r.completed(off) and not task_completed(off)
+    assert r.run_cost(off) == pytest.approx(2.0 + 2.5 + 0.2 + 20.0)
+    assert Requirements(completion_max_path_error_mm=30.0).completed(off)
+
+
+@pytest.mark.parametrize("bad", [math.inf, math.nan, None])
+def test_diverged_and_non_finite_runs_are_finite(bad):
+    r = Requirements()
+    div = {"status": "diverged", "progress": 0.25, "rms_path_error_mm": bad,
+           "max_path_error_mm": bad, "peak_motor_speed_rad_s": bad}
+    assert r.run_cost(div) == pytest.approx(1000.0 + 75.0)
+    assert r.constraint(div) == 1.0
+    weird = {"status": "completed", "rms_path_error_mm": bad, "max_path_error_mm": bad,
+             "progress": bad, "peak_motor_speed_rad_s": bad, "rms_motor_speed_rad_s": bad}
+    c = r.run_cost(weird)
+    assert math.isfinite(c) and c >= 1000.0  # capped errors + uncovered path
+    assert math.isfinite(r.constraint(weird)) and r.constraint(weird) > 0
+
+
+def test_saturated_run_violates_the_constraint_and_pays_a_finite_penalty():
+    r = Requirements(max_motor_fraction=0.9, constraint_penalty=50.0)
+    sat = {**GOOD, "status": "saturated", "peak_motor_speed_rad_s": 100.0}
+    g = r.constraint(sat)
+    assert g == pytest.approx(0.1)
+    assert r.penalised(r.run_cost(sat), g) == pytest.approx(r.run_cost(sat) + 5.0)
+    assert r.penalised(1.0, -0.3) == 1.0
+
+
+def test_aggregates_on_known_arrays():
+    c = np.array([[1.0, 2.0, 3.0, 10.0], [4.0, 4.0, 4.0, 4.0]])
+    assert Requirements(aggregate="mean").aggregate_costs(c).tolist() == [4.0, 4.0]
+    assert Requirements(aggregate="worst").aggregate_costs(c).tolist() == [10.0, 4.0]
+    cv = Requirements(aggregate="cvar", cvar_alpha=0.5).aggregate_costs(c)
+    assert cv.tolist() == [6.5, 4.0]
+    assert Requirements(aggregate="cvar", cvar_alpha=0.25).aggregate_costs(c[0]) == 10.0
+    assert Requirements(aggregate="cvar", cvar_alpha=1.0).aggregate_costs(c[0]) == 4.0
+    assert Requirements().aggregate_constraints([[-1.0, 0.2], [-0.5, -0.1]]).tolist() == [
+        0.2, -0.1]
+
+
+def test_result_objects_are_accepted():
+    from cobot_design.simulation import simulate
+
+    res = simulate("circle", "hold-ratio", t_f=0.2)
+    r = Requirements()
+    assert r.run_cost(res) == r.run_cost(res.metrics, res.status)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [({"w_rms": -1.0}, "w_rms"), ({"aggregate": "median"}, "aggregate"),
+     ({"cvar_alpha": 0.0}, "cvar_alpha"), ({"max_motor_fraction": 1.5}, "max_motor_fraction"),
+     ({"divergence_penalty": math.inf}, "divergence_penalty"), ({"w_max": True}, "w_max")],
+)
+def test_bad_requirements(kw, match):
+    with pytest.raises(ValueError, match=match):
+        Requirements(**kw)
+
+
+def test_dict_round_trip():
+    r = Requirements(aggregate="cvar", cvar_alpha=0.3, w_effort=2.0)
+    assert Requirements.from_dict(r.to_dict()) == r
+    with pytest.raises(ValueError, match="'w_speed'"):
+        Requirements.from_dict({"w_speed": 1.0})

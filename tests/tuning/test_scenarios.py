@@ -1,0 +1,161 @@
+import json
+import pickle
+import tomllib
+
+import numpy as np
+import pytest
+
+from cobot_design.tuning.scenarios import (
+    MOTOR_ACCEL_LIMIT,
+    MOTOR_SPEED_LIMIT,
+    PATH_INDEXED_SLACK,
+    T_S,
+    Scenario,
+    ScenarioSet,
+)
+
+
+def test_defaults_and_simulate_kwargs():
+    s = Scenario("s", "circle")
+    kw = s.simulate_kwargs()
+    assert set(kw) == {"path", "human", "params", "sensors", "motor", "T_s", "reference", "t_f"}
+    assert kw["t_f"] == 30.0 and kw["sensors"].counts_per_rev == 16384
+    assert kw["human"].name == "leader" and kw["params"].m1 == 0.66
+    p = Scenario("p", "ellipse", human="pusher", reference="path", seed=4,
+                 human_params={"push_force": 0.7}, params={"m1": 0.7}, sensing="ideal")
+    kw = p.simulate_kwargs()
+    assert kw["t_f"] == pytest.approx(20.0 * PATH_INDEXED_SLACK)
+    assert kw["human"].push_force == 0.7 and kw["human"].seed == 4
+    assert kw["params"].m1 == 0.7 and kw["params"].m2 == 0.452
+    assert kw["sensors"].counts_per_rev is None
+
+
+def test_sensing_matches_the_experiments_presets():
+    import importlib
+
+    from cobot_design.experiments.setup import sensing_preset
+    from cobot_design.tuning import Requirements
+
+    reproduce = importlib.import_module("cobot_design.experiments.reproduce")
+
+    for name in ("prototype", "ideal"):
+        ours = Scenario("s", "circle", sensing=name).simulate_kwargs()
+        theirs = sensing_preset(name)
+        assert ours["sensors"] == theirs["sensors"]
+        assert ours["motor"].describe() == theirs["motor"].describe()
+        for m in ("A", "B", "C"):
+            assert np.array_equal(getattr(ours["motor"], m), getattr(theirs["motor"], m))
+        assert ours["T_s"] == theirs["T_s"] == T_S
+    assert theirs["motor"].speed_limit == MOTOR_SPEED_LIMIT
+    assert theirs["motor"].accel_limit == MOTOR_ACCEL_LIMIT
+    explicit = Scenario("s", "circle", sensing={"resolution": 4096, "cutoff_hz": 30.0})
+    assert explicit.sensors() == sensing_preset("prototype", 4096)["sensors"]
+    assert PATH_INDEXED_SLACK == reproduce.PATH_INDEXED_SLACK
+    assert Requirements().completion_max_path_error_mm == reproduce.COMPLETION_MAX_PATH_ERROR_MM
+
+
+def test_dict_round_trip_json_toml_pickle():
+    s = Scenario("x", "ellipse", human="noisy-pusher", human_params={"noise_std": 0.5}, seed=3,
+                 sensing={"resolution": 2000, "cutoff_hz": 20.0}, reference="path", t_f=2.0,
+                 params={"b1": 2e-3})
+    d = s.to_dict()
+    assert Scenario.from_dict(json.loads(json.dumps(d))) == s
+    toml = "\n".join(f"{k} = {json.dumps(v)}" for k, v in d.items() if not isinstance(v, dict))
+    toml += "".join(f"\n[{k}]\n" + "\n".join(f"{a} = {json.dumps(b)}" for a, b in v.items())
+                    for k, v in d.items() if isinstance(v, dict))
+    assert Scenario.from_dict(tomllib.loads(toml)) == s
+    assert pickle.loads(pickle.dumps(s)) == s
+    assert hash(s) == hash(Scenario.from_dict(d))
+    assert Scenario.from_dict({"name": "n", "path": "circle"}).seed is None
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"name": "a", "path": "circle", "colour": 1, "spin": 2}, r"\['colour', 'spin'\]"),
+        ({"name": "a"}, "'path'"),
+        ({"name": "a", "path": "square"}, "'square'"),
+        ({"name": "a", "path": "circle", "human": "robot"}, "'robot'"),
+        ({"name": "a", "path": "circle", "human_params": {"stiff": 1.0}}, "'stiff'"),
+        ({"name": "a", "path": "circle", "human_params": {"stiffness": -1.0}}, "stiffness"),
+        ({"name": "a", "path": "circle", "params": {"m3": 1.0}}, "'m3'"),
+        ({"name": "a", "path": "circle", "params": {"m1": -1.0}}, "m1"),
+        ({"name": "a", "path": "circle", "sensing": "fancy"}, "'fancy'"),
+        ({"name": "a", "path": "circle", "sensing": {"resolution": 0, "cutoff_hz": 30}},
+         "resolution"),
+        ({"name": "a", "path": "circle", "sensing": {"resolution": 10, "cut": 30}}, "'cut'"),
+        ({"name": "a", "path": "circle", "reference": "space"}, "reference"),
+        ({"name": "a", "path": "circle", "t_f": 0.0}, "t_f"),
+        ({"name": "a", "path": "circle", "seed": 1.5}, "seed"),
+        ({"name": "", "path": "circle"}, "name"),
+    ],
+)
+def test_bad_scenarios_name_the_field(data, match):
+    with pytest.raises(ValueError, match=match):
+        Scenario.from_dict(data)
+
+
+def test_grid_is_the_cartesian_product():
+    base = Scenario("g", "circle", human="noisy-leader")
+    s = ScenarioSet.grid(base, path=["circle", "ellipse"], resolution=[16384, 2000],
+                         seed=range(3), m1=[0.6, 0.72])
+    assert len(s) == 2 * 2 * 3 * 2
+    combos = {(x.path, x.resolution, x.seed, x.params["m1"]) for x in s}
+    assert len(combos) == 24
+    assert s[0].name == "g[path=circle,resolution=16384,seed=0,m1=0.6]"
+    assert all(x.sensing["cutoff_hz"] == 30.0 for x in s)
+    op = ScenarioSet.grid(base, operator=[{"human": "leader", "reference": "time"},
+                                          {"human": "pusher", "reference": "path"}])
+    assert [(x.human, x.reference) for x in op] == [("leader", "time"), ("pusher", "path")]
+    with pytest.raises(ValueError, match="'colour'"):
+        ScenarioSet.grid(base, colour=[1, 2])
+    with pytest.raises(ValueError, match="'seed' is empty"):
+        ScenarioSet.grid(base, seed=[])
+
+
+def test_sample_is_reproducible_and_within_ranges():
+    base = Scenario("r", "circle", human="noisy-leader")
+    ranges = {"seed": (0, 999), "resolution": [16384, 4096, 2000], "m1": ("rel", 0.1),
+              "b2": {"rel": 0.1}, "stiffness": {"uniform": [200.0, 400.0]},
+              "path": {"choice": ["circle", "ellipse"]}}
+    a = ScenarioSet.sample(base, ranges, n=40, seed=7)
+    assert a == ScenarioSet.sample(base, ranges, n=40, seed=7)
+    assert a != ScenarioSet.sample(base, ranges, n=40, seed=8)
+    m1 = np.array([x.params["m1"] for x in a])
+    assert np.all(np.abs(m1 / 0.66 - 1) <= 0.1) and np.std(m1) > 0.01
+    b2 = np.array([x.params["b2"] for x in a])
+    assert np.all(np.abs(b2 / 1e-3 - 1) <= 0.1)
+    assert {x.resolution for x in a} == {16384, 4096, 2000}
+    assert {x.path for x in a} == {"circle", "ellipse"}
+    assert all(200 <= x.human_params["stiffness"] <= 400 for x in a)
+    assert all(isinstance(x.seed, int) and 0 <= x.seed <= 999 for x in a)
+    for bad, match in [({"m9": ("rel", 0.1)}, "'m9'"), ({"m1": ("rel", 1.5)}, "m1"),
+                       ({"seed": (5, 1)}, "lo <= hi"), ({"m1": {"normal": 1}}, "uniform")]:
+        with pytest.raises(ValueError, match=match):
+            ScenarioSet.sample(base, bad, n=2, seed=0)
+
+
+def test_split_never_shares_a_seed():
+    base = Scenario("s", "circle", human="noisy-leader")
+    full = ScenarioSet.grid(base, seed=range(10), path=["circle", "ellipse"])
+    train, held = full.split(0.3, seed=1)
+    assert len(train) + len(held) == len(full)
+    assert not (train.seeds & held.seeds)
+    assert 6 <= len(held) <= 8
+    assert (train, held) == full.split(0.3, seed=1)
+    assert full.split(0.3, seed=2) != (train, held)
+    sampled = ScenarioSet.sample(base, {"seed": (0, 5), "m1": ("rel", 0.1)}, n=30, seed=0)
+    tr, ho = sampled.split(0.25, seed=0)
+    assert not (tr.seeds & ho.seeds) and len(tr) and len(ho)
+    with pytest.raises(ValueError, match="2 distinct noise seeds"):
+        ScenarioSet.grid(base, path=["circle", "ellipse"]).split(0.5, seed=0)
+    with pytest.raises(ValueError, match="held_out_fraction"):
+        full.split(1.0, seed=0)
+
+
+def test_set_list_round_trip_and_unique_names():
+    s = ScenarioSet.grid(Scenario("g", "circle"), seed=[1, 2])
+    assert ScenarioSet.from_list(json.loads(json.dumps(s.to_list()))) == s
+    with pytest.raises(ValueError, match="unique"):
+        ScenarioSet([s[0], s[0]])
+    assert len(s + ScenarioSet.grid(Scenario("h", "ellipse"), seed=[3])) == 3
