@@ -98,7 +98,7 @@ def main() -> None:
         seeds[sim.z.size + np.arange(6), 0] = 1.0
         seeds[sim.z.size + 5, 1] = 1.0
 
-        def rev(R=R):
+        def rev(R=R, seeds=seeds):
             _, _, tape = R.record(za0, c, seq, h, n)
             R.backward(tape, seeds)
 

@@ -242,7 +242,7 @@ def _functions(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> list[ca.Func
     return fns
 
 
-def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, list[ca.Function]]:
+def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, str]:
     """Generate, compile (or find cached) and return the library and its functions."""
     global _COMPILES
     cc = find_compiler()
@@ -424,8 +424,9 @@ class ReverseSensitivity(_Compiled):
         h = np.ascontiguousarray(h, dtype=float)
         traj = np.empty((int(n), self.nza))
         za = np.empty(self.nza)
-        done = self._record(za0.ctypes.data, c.ctypes.data, seq.ctypes.data, h.ctypes.data,
-                            traj.ctypes.data, za.ctypes.data, int(n), float(max_speed))  # fmt: skip
+        done = self._record(za0.ctypes.data, c.ctypes.data, seq.ctypes.data,
+                            h.ctypes.data, traj.ctypes.data, za.ctypes.data, int(n),
+                            float(max_speed))  # fmt: skip
         return za, int(done), (c, seq, h, traj, int(n))
 
     def backward(self, tape: tuple, adj_n: np.ndarray) -> np.ndarray:

@@ -350,7 +350,7 @@ def gradient_method(
     surrogate = {k: float(options[k]) for k in ("tau_e_mm", "tau_r", "delta_p", "delta_e_mm")
                  if k in options}  # fmt: skip
     req = problem.requirements
-    smooth = SmoothCost(req, **surrogate)
+    SmoothCost(req, **surrogate)  # validates the surrogate options here, not in a worker
     maxiter = int(options.get("maxiter", 100))
     ftol = float(options.get("ftol", 1e-6))
     if maxiter < 1:
@@ -377,8 +377,6 @@ def gradient_method(
     history: list[dict[str, Any]] = []
     own = engine is None or isinstance(engine, str)
     eng = get_engine(engine)
-    G_full, _ = problem.expand(problem.x0[None, :])
-    base_gains = G_full[0].tolist()
     var_dicts = [v.to_dict() for v in variables]
     scen_dicts = [s.to_dict() for s in problem.train]
     cache: dict[bytes, tuple] = {}
@@ -555,4 +553,3 @@ def gradient_method(
         wall_time_s=elapsed(),
         n_simulations=book["n_simulations"],
     )
-
