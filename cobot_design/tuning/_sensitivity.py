@@ -54,7 +54,9 @@ import os
 import subprocess
 import tempfile
 import threading
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -65,6 +67,7 @@ from ..simulation.loop import Simulator
 __all__ = [
     "N_ACC",
     "augmented_step",
+    "initial_accumulators",
     "ForwardSensitivity",
     "ReverseSensitivity",
     "sensitivity",
@@ -77,6 +80,8 @@ N_ACC = 6
 
 _COMPILES = 0  # C compilations done by this process (the disk cache test reads it)
 _LOCK = threading.Lock()
+# CasADi's symbolic construction is not thread-safe (reference counts): one build at a time
+_BUILD_LOCK = threading.Lock()
 _LOADED: dict[tuple, object] = {}
 
 
@@ -253,12 +258,7 @@ def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, st
         gen = ca.CodeGenerator("sens.c", {"with_header": False})
         for f in fns:
             gen.add(f)
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            gen.generate()
-        finally:
-            os.chdir(cwd)
+        gen.generate(tmp + os.sep)  # a folder prefix: no chdir, which threads would race
         code = (Path(tmp) / "sens.c").read_text()
     sz = {k: max(getattr(f, k)() for f in fns) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
     step = fns[0]
@@ -290,20 +290,20 @@ def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, st
     digest = hashlib.sha256(key).hexdigest()[:20]
     folder = cache_dir()
     lib = folder / f"sens_{digest}.so"
-    with _LOCK:
-        if not lib.is_file():
-            folder.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=folder) as tmp:
-                c_file = Path(tmp) / "sens.c"
-                c_file.write_bytes(src)
-                out = Path(tmp) / lib.name
-                proc = subprocess.run([cc, *flags, str(c_file), "-o", str(out), "-lm"],
-                                      capture_output=True, text=True)  # fmt: skip
-                if proc.returncode != 0:
-                    raise RuntimeError(f"compiling the sensitivities failed: "
-                                       f"{proc.stderr.strip()[:500]}")  # fmt: skip
-                os.replace(out, lib)
-                _COMPILES += 1
+    # concurrent builders race benignly: each compiles in its own folder, then renames
+    if not lib.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=folder) as tmp:
+            c_file = Path(tmp) / "sens.c"
+            c_file.write_bytes(src)
+            out = Path(tmp) / lib.name
+            proc = subprocess.run([cc, *flags, str(c_file), "-o", str(out), "-lm"],
+                                  capture_output=True, text=True)  # fmt: skip
+            if proc.returncode != 0:
+                raise RuntimeError(f"compiling the sensitivities failed: "
+                                   f"{proc.stderr.strip()[:500]}")  # fmt: skip
+            os.replace(out, lib)
+            _COMPILES += 1
     return lib, pfx
 
 
@@ -354,7 +354,15 @@ class ForwardSensitivity(_Compiled):
         self._fwd = self._entry("forward", 6, [ctypes.c_longlong, ctypes.c_double])
         self._fwd.restype = ctypes.c_longlong
 
-    def __call__(self, za0, c, seq, h, n, max_speed=np.inf):
+    def __call__(
+        self,
+        za0: np.ndarray,
+        c: np.ndarray,
+        seq: np.ndarray,
+        h: Any,
+        n: int,
+        max_speed: float = np.inf,
+    ) -> tuple[np.ndarray, np.ndarray, int]:
         """Run ``n`` samples; the final augmented state and its derivatives.
 
         Parameters
@@ -405,7 +413,15 @@ class ReverseSensitivity(_Compiled):
         self._backward = self._entry("backward", 6, [ctypes.c_longlong])
         self._backward.restype = None
 
-    def record(self, za0, c, seq, h, n, max_speed=np.inf):
+    def record(
+        self,
+        za0: np.ndarray,
+        c: np.ndarray,
+        seq: np.ndarray,
+        h: Any,
+        n: int,
+        max_speed: float = np.inf,
+    ) -> tuple[np.ndarray, int, tuple]:
         """Pass 1: run ``n`` samples storing the trajectory.
 
         Parameters
@@ -473,18 +489,30 @@ def sensitivity(sim: Simulator, mode: str, idx: tuple[int, ...], n_adj: int) -> 
     with _LOCK:
         obj = _LOADED.get(key)
     if obj is None:
-        if mode == "forward":
-            obj = ForwardSensitivity(sim, tuple(idx))
-        elif mode == "reverse":
-            obj = ReverseSensitivity(sim, n_adj)
-        else:
+        if mode not in ("forward", "reverse"):
             raise ValueError(f"mode must be 'forward' or 'reverse', got {mode!r}")
-        with _LOCK:
-            _LOADED[key] = obj
+        with _BUILD_LOCK:
+            with _LOCK:
+                obj = _LOADED.get(key)
+            if obj is None:
+                if mode == "forward":
+                    obj = ForwardSensitivity(sim, tuple(idx))
+                else:
+                    obj = ReverseSensitivity(sim, n_adj)
+                with _LOCK:
+                    _LOADED[key] = obj
     return obj
 
 
-def vm_value_and_jacobian(sim: Simulator, idx, za0, c, seq, h, n):
+def vm_value_and_jacobian(
+    sim: Simulator,
+    idx: Sequence[int],
+    za0: np.ndarray,
+    c: np.ndarray,
+    seq: np.ndarray,
+    h: Any,
+    n: int,
+) -> tuple[np.ndarray, np.ndarray]:
     """``za_N`` and ``dza_N / dc[idx]`` through CasADi's virtual machine (for checks).
 
     Parameters

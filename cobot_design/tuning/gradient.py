@@ -11,14 +11,18 @@ surrogate's components and their exact derivatives (CasADi algorithmic different
 of the sampled-data step, accumulated over every sample) with respect to the design
 entries of the constants vector: gains (its ``gains`` block) and robot parameters (its
 ``p`` block). Forward mode propagates ``n`` tangents; reverse mode stores the run and
-sweeps two adjoints back (a run's cost and its constraint), whatever ``n``. Measured on
-this machine for a 30 s run (benchmarks/bench_gradient.py, 16.6 ms per simulation):
-forward 47 ms for 4 variables and 244 ms for 12; reverse ~90 ms for any number; central
-finite differences through the compiled loop 104 ms (4) and 688 ms (12); CasADi's
-virtual machine 15 s (4) and 26 s (12). ``mode="auto"`` therefore takes forward mode
-up to :data:`FORWARD_MAX_VARIABLES` variables and reverse mode beyond. The
-chain rule to the unit cube: ``dx/du = x ln(upper/lower)`` on a log scale,
-``upper - lower`` on a linear one. The rollout is the full run (no shortened horizon).
+sweeps two adjoints back (a run's cost and its constraint), whatever ``n``. Measured for
+a 30 s run (benchmarks/bench_gradient.py, two runs on this shared 2-core machine, in
+units of one compiled simulation, 17-38 ms): forward mode 2.3-2.8 for 4 variables and
+9-15 for 12; reverse mode 3.1-3.7 for any number; central finite differences through
+the compiled loop 5.5-6.3 (4) and 23-41 (12); CasADi's virtual machine (``mapaccum``
+and a ``factory`` Jacobian) ~900 (4) and ~1500 (12), 15-26 s and 1.2 GB. Building a
+library (generating and compiling C) takes 3-13 s once; it is then cached on disk.
+``mode="auto"`` therefore takes forward mode up to :data:`FORWARD_MAX_VARIABLES`
+variables and reverse mode beyond. The chain rule to the unit cube:
+``dx/du = x ln(upper/lower)`` on a log scale, ``upper - lower`` on a linear one
+(derivations/smooth_run_cost.md, section 7). The rollout is the full run (no shortened
+horizon).
 
 Aggregates (:attr:`Requirements.aggregate`), all exact smooth reformulations for SLSQP:
 
@@ -33,10 +37,11 @@ smooth upper bound of :meth:`Requirements.constraint`), not a penalty.
 
 Budget. A simulation of one scenario counts 1; a surrogate value-and-gradient
 evaluation of one scenario counts ``1 + n`` (what a one-sided finite-difference
-gradient costs; the measured cost is 2.8 simulations for forward mode with 4 variables,
-~5.4 for reverse mode, so the count is on the expensive side). Every iterate is then
-simulated on every training scenario for the true objective (``n_train`` more). The
-method stops before an evaluation that would exceed ``budget``.
+gradient costs; the measured cost is 2.3-2.8 simulations in forward mode with 4
+variables and 3.1-3.7 in reverse mode, so the count errs on the expensive side). Every
+iterate is then simulated on every training scenario for the true objective
+(``n_train`` more). The method stops before an evaluation that would exceed ``budget``.
+``nfev`` counts design vectors evaluated either way (surrogate or true).
 
 Why SLSQP: the problem is small and dense (4-12 variables plus the epigraph variables,
 one constraint per scenario), has bounds and inequality constraints, and every
@@ -69,7 +74,7 @@ from typing import Any
 import numpy as np
 
 from ..simulation import prepare
-from ._sensitivity import initial_accumulators, sensitivity
+from ._sensitivity import _BUILD_LOCK, initial_accumulators, sensitivity
 from .engines import Engine, get_engine
 from .methods import TuningResult, _fingerprint
 from .problem import TuningProblem
@@ -157,8 +162,9 @@ def _prepared(scenario: Scenario, controller: str) -> tuple:
     kw = scenario.simulate_kwargs()
     human = kw.pop("human")
     path = kw.pop("path")
-    prep = prepare(path, controller, **kw)
-    z0, c, seq = prep.initial_vectors(None, human)
+    with _BUILD_LOCK:  # building a step is CasADi symbolics: not thread-safe
+        prep = prepare(path, controller, **kw)
+        z0, c, seq = prep.initial_vectors(None, human)
     value = (prep, z0, c, seq)
     with _PREP_LOCK:
         _PREPARED[key] = value

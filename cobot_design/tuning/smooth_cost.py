@@ -37,13 +37,15 @@ The surrogate run cost mirrors :meth:`Requirements.run_cost` term by term
 
 with the Huber-smoothed hinge ``h_delta`` (Eq. (3): 0 for a covered path, C^1) in place
 of ``max(0, .)``, and the indicator "not completed" replaced by
-``I~ = 1 - (1 - ramp(shortfall / delta_p)) (1 - ramp((max_mm - (bound - delta_e)) /
-delta_e))`` with the C^1 smoothstep ``ramp`` (Eq. (4)): 0 when the path is covered and
-the smooth max error is ``delta_e`` below the completion bound, 1 when either fails
-clearly. The caps (``error_cap_mm``, effort at 1) are left out (they act only on runs far
-from any optimum). The surrogate constraint is ``peak_ratio * w_max / limit -
-max_motor_fraction``, an upper bound of the true one (satisfying it implies the true
-constraint).
+``I~ = 1 - (1 - ramp(shortfall / delta_p)) (1 - ramp((max_mm - bound) / delta_e +
+1/2))`` with the C^1 smoothstep ``ramp`` (Eq. (4)): 0 when the path is covered and the smooth
+max error is ``delta_e / 2`` below the completion bound, 1 when either fails clearly.
+The other half of the completion rule, passing within ``completion_tol`` of the path's
+end, is not in the surrogate: a run that overshoots the end off the path (a pusher on
+the circle) pays ``w_incomplete`` in the true cost only. The caps (``error_cap_mm``,
+effort at 1) are left out (they act only on runs far from any optimum). The surrogate
+constraint is ``peak_ratio * w_max / limit - max_motor_fraction``, an upper bound of
+the true one (satisfying it implies the true constraint).
 
 Not smooth in the rollout itself: the speed limit (``fmin/fmax``), the acceleration
 limit, the encoder rounding (``floor``: its derivative is zero, so with encoders the
@@ -167,14 +169,14 @@ class SmoothCost:
     delta_p : float
         Width of the smoothed hinge and of the completion ramp, a fraction of the path.
     delta_e_mm : float
-        Width of the ramp of the completion's path-error bound, mm.
+        Width of the ramp of the completion's path-error bound, mm (centred on it).
     """
 
     requirements: Requirements
     tau_e_mm: float = 0.05
     tau_r: float = 0.005
     delta_p: float = 0.02
-    delta_e_mm: float = 2.0
+    delta_e_mm: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.requirements, Requirements):
@@ -209,7 +211,7 @@ class SmoothCost:
         h, dh = hinge(short, self.delta_p)
         rp, drp = ramp(short / self.delta_p)
         bound = r.completion_max_path_error_mm
-        re_, dre = ramp((mx - (bound - self.delta_e_mm)) / self.delta_e_mm)
+        re_, dre = ramp((mx - bound) / self.delta_e_mm + 0.5)
         inc = 1.0 - (1.0 - rp) * (1.0 - re_)
         c = (r.w_rms * rms + r.w_max * mx + r.w_completion * h + r.w_incomplete * inc
              + r.w_effort * eff / r.motor_limit)  # fmt: skip
