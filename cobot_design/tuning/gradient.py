@@ -33,7 +33,10 @@ Aggregates (:attr:`Requirements.aggregate`), all exact smooth reformulations for
   as :meth:`Requirements.aggregate_costs`).
 
 The motor constraint is one inequality per training scenario, ``g_i(u) <= 0`` (the
-smooth upper bound of :meth:`Requirements.constraint`), not a penalty.
+smooth upper bound of :meth:`Requirements.constraint`), not a penalty. The costs are
+divided by ``10 |grad mean c(u0)|_inf`` for the solver: SLSQP's first step is the
+gradient itself (identity Hessian), which unscaled (mm per unit range) jumps to the
+bounds.
 
 Budget. A simulation of one scenario counts 1; a surrogate value-and-gradient
 evaluation of one scenario counts ``1 + n`` (what a one-sided finite-difference
@@ -435,6 +438,14 @@ def gradient_method(
         cache[key] = out
         return out
 
+    # SLSQP's first step is the gradient itself (identity Hessian): costs are divided by
+    # 10 |grad mean c(u0)|_inf so that step moves at most ~0.1 of the unit range
+    scale = [1.0]
+
+    def scaled(u: np.ndarray) -> tuple:
+        c, dc, g, dg = surrogate_eval(u)
+        return c / scale[0], dc / scale[0], g, dg
+
     agg = req.aggregate
     k_cvar = max(1, math.ceil(req.cvar_alpha * n_train - 1e-9))
     n_extra = {"mean": 0, "worst": 1, "cvar": 1 + n_train}[agg]
@@ -443,7 +454,7 @@ def gradient_method(
         u = v[:nv]
         grad = np.zeros(v.size)
         if agg == "mean":
-            c, dc, _, _ = surrogate_eval(u)
+            c, dc, _, _ = scaled(u)
             grad[:nv] = dc.mean(axis=0)
             return float(c.mean()), grad
         if agg == "worst":
@@ -454,7 +465,7 @@ def gradient_method(
         return float(v[nv] + v[nv + 1 :].sum() / k_cvar), grad
 
     def cons_fun(v: np.ndarray) -> np.ndarray:
-        c, _, g, _ = surrogate_eval(v[:nv])
+        c, _, g, _ = scaled(v[:nv])
         parts = [-g]
         if agg == "worst":
             parts.append(v[nv] - c)
@@ -463,7 +474,7 @@ def gradient_method(
         return np.concatenate(parts)
 
     def cons_jac(v: np.ndarray) -> np.ndarray:
-        _, dc, _, dg = surrogate_eval(v[:nv])
+        _, dc, _, dg = scaled(v[:nv])
         J = np.zeros((n_train * (1 if agg == "mean" else 2), v.size))
         J[:n_train, :nv] = -dg
         if agg == "worst":
@@ -516,7 +527,9 @@ def gradient_method(
                 book["fun0"] = f0
                 record(x_start, f0)
             u0 = np.clip(to_unit(variables, x_start), 0.0, 1.0)
-            c0, _, _, _ = surrogate_eval(u0)
+            _, dc0, _, _ = surrogate_eval(u0)
+            scale[0] = max(10.0 * float(np.abs(dc0.mean(axis=0)).max()), 1e-12)
+            c0, _, _, _ = scaled(u0)
             v0 = np.zeros(nv + n_extra)
             v0[:nv] = u0
             bounds = [(0.0, 1.0)] * nv
