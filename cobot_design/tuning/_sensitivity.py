@@ -158,11 +158,13 @@ static int PFX_ok(const casadi_real* z, casadi_real max_speed) {
 }
 
 /* Forward mode: za and dza = dza/dd (NZA x ND, column-major) carried over n samples.
-   Returns the number of good samples (n if none diverged). */
+   The run uses the constants c; the tangents are those of the step with the constants
+   c_d (c itself, or c with exact angles: the straight-through quantiser), taken along
+   the run. Returns the number of good samples (n if none diverged). */
 CASADI_SYMBOL_EXPORT casadi_int PFX_forward(const casadi_real* za0, const casadi_real* c,
-    const casadi_real* seq, const casadi_real* h, casadi_real* za_out, casadi_real* dza_out,
-    casadi_int n, casadi_real max_speed) {
-  casadi_real w[SZ_W + 1], za[NZA], zn[NZA], dza[NZA * ND], dzn[NZA * ND];
+    const casadi_real* c_d, const casadi_real* seq, const casadi_real* h,
+    casadi_real* za_out, casadi_real* dza_out, casadi_int n, casadi_real max_speed) {
+  casadi_real w[SZ_W + 1], za[NZA], zn[NZA], zs[NZA], dza[NZA * ND], dzn[NZA * ND];
   casadi_int iw[SZ_IW + 1];
   const casadi_real* arg[SZ_ARG + 1];
   casadi_real* res[SZ_RES + 1];
@@ -170,9 +172,14 @@ CASADI_SYMBOL_EXPORT casadi_int PFX_forward(const casadi_real* za0, const casadi
   for (i = 0; i < NZA; ++i) za[i] = za0[i];
   for (i = 0; i < NZA * ND; ++i) dza[i] = 0;
   for (k = 0; k < n; ++k) {
-    arg[0] = za; arg[1] = dza; arg[2] = c; arg[3] = seq + k * NSEQ; arg[4] = h;
-    res[0] = zn; res[1] = dzn;
+    arg[0] = za; arg[1] = dza; arg[2] = c_d; arg[3] = seq + k * NSEQ; arg[4] = h;
+    res[0] = c_d == c ? zn : zs; res[1] = dzn;
     FWD(arg, res, iw, w, 0);
+    if (c_d != c) {
+      arg[0] = za; arg[1] = c; arg[2] = seq + k * NSEQ; arg[3] = h;
+      res[0] = zn;
+      STEP(arg, res, iw, w, 0);
+    }
     if (!PFX_ok(zn, max_speed)) { done = k; break; }
     for (i = 0; i < NZA; ++i) za[i] = zn[i];
     for (i = 0; i < NZA * ND; ++i) dza[i] = dzn[i];
@@ -205,7 +212,8 @@ CASADI_SYMBOL_EXPORT casadi_int PFX_record(const casadi_real* za0, const casadi_
 }
 
 /* Reverse mode, pass 2: NM adjoints (NZA x NM, column-major) of za_n swept back to
-   za_0; the adjoints of c accumulated in adj_c (NC x NM). */
+   za_0 through the step with constants c (c_d of the forward mode) along the recorded
+   run; the adjoints of c accumulated in adj_c (NC x NM). */
 CASADI_SYMBOL_EXPORT void PFX_backward(const casadi_real* c, const casadi_real* seq,
     const casadi_real* h, const casadi_real* traj, const casadi_real* adj_n,
     casadi_real* adj_c, casadi_int n) {
@@ -351,7 +359,7 @@ class ForwardSensitivity(_Compiled):
         if not idx:
             raise ValueError("idx must name at least one entry of c")
         super().__init__(sim, idx, 0)
-        self._fwd = self._entry("forward", 6, [ctypes.c_longlong, ctypes.c_double])
+        self._fwd = self._entry("forward", 7, [ctypes.c_longlong, ctypes.c_double])
         self._fwd.restype = ctypes.c_longlong
 
     def __call__(
@@ -362,6 +370,7 @@ class ForwardSensitivity(_Compiled):
         h: Any,
         n: int,
         max_speed: float = np.inf,
+        c_deriv: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, int]:
         """Run ``n`` samples; the final augmented state and its derivatives.
 
@@ -377,6 +386,9 @@ class ForwardSensitivity(_Compiled):
             Samples.
         max_speed : float
             Divergence bound on ``|dq|``, rad/s.
+        c_deriv : numpy.ndarray, optional
+            Constants of the step whose tangents are propagated along the run (default
+            ``c``); ``c`` with ``resolution = 0`` is the straight-through quantiser.
 
         Returns
         -------
@@ -386,11 +398,13 @@ class ForwardSensitivity(_Compiled):
             Good samples (``< n`` when the run diverged).
         """
         za0, c, seq = self._check(za0, c, seq, n)
+        cd = c if c_deriv is None else self._check(za0, c_deriv, seq, n)[1]
         h = np.ascontiguousarray(h, dtype=float)
         za = np.empty(self.nza)
         dza = np.empty((len(self.idx), self.nza))  # column-major (nza, nd)
-        done = self._fwd(za0.ctypes.data, c.ctypes.data, seq.ctypes.data, h.ctypes.data,
-                         za.ctypes.data, dza.ctypes.data, int(n), float(max_speed))  # fmt: skip
+        done = self._fwd(za0.ctypes.data, c.ctypes.data, cd.ctypes.data, seq.ctypes.data,
+                         h.ctypes.data, za.ctypes.data, dza.ctypes.data, int(n),
+                         float(max_speed))  # fmt: skip
         return za, dza.T.copy(), int(done)
 
 
@@ -445,7 +459,9 @@ class ReverseSensitivity(_Compiled):
                             float(max_speed))  # fmt: skip
         return za, int(done), (c, seq, h, traj, int(n))
 
-    def backward(self, tape: tuple, adj_n: np.ndarray) -> np.ndarray:
+    def backward(
+        self, tape: tuple, adj_n: np.ndarray, c_deriv: np.ndarray | None = None
+    ) -> np.ndarray:
         """Pass 2: the adjoints of ``c`` for the seeds ``adj_n`` on ``za_N``.
 
         Parameters
@@ -454,6 +470,9 @@ class ReverseSensitivity(_Compiled):
             From :meth:`record`.
         adj_n : numpy.ndarray, (nza, n_adj)
             Seeds: column ``j`` is the gradient of functional ``j`` w.r.t. ``za_N``.
+        c_deriv : numpy.ndarray, optional
+            Constants of the step differentiated along the recorded run (default: the
+            run's; see :meth:`ForwardSensitivity.__call__`).
 
         Returns
         -------
@@ -461,6 +480,10 @@ class ReverseSensitivity(_Compiled):
             Column ``j``: the gradient of functional ``j`` with respect to ``c``.
         """
         c, seq, h, traj, n = tape
+        if c_deriv is not None:
+            c = np.ascontiguousarray(c_deriv, dtype=float)
+            if c.size != self.nc:
+                raise ValueError(f"c_deriv needs {self.nc} entries")
         adj = np.ascontiguousarray(np.asarray(adj_n, dtype=float).reshape(self.nza, self.n_adj).T)
         out = np.empty((self.n_adj, self.nc))
         self._backward(c.ctypes.data, seq.ctypes.data, h.ctypes.data, traj.ctypes.data,

@@ -11,18 +11,28 @@ surrogate's components and their exact derivatives (CasADi algorithmic different
 of the sampled-data step, accumulated over every sample) with respect to the design
 entries of the constants vector: gains (its ``gains`` block) and robot parameters (its
 ``p`` block). Forward mode propagates ``n`` tangents; reverse mode stores the run and
-sweeps two adjoints back (a run's cost and its constraint), whatever ``n``. Measured for
-a 30 s run (benchmarks/bench_gradient.py, two runs on this shared 2-core machine, in
-units of one compiled simulation, 17-38 ms): forward mode 2.3-2.8 for 4 variables and
-9-15 for 12; reverse mode 3.1-3.7 for any number; central finite differences through
-the compiled loop 5.5-6.3 (4) and 23-41 (12); CasADi's virtual machine (``mapaccum``
-and a ``factory`` Jacobian) ~900 (4) and ~1500 (12), 15-26 s and 1.2 GB. Building a
-library (generating and compiling C) takes 3-13 s once; it is then cached on disk.
-``mode="auto"`` therefore takes forward mode up to :data:`FORWARD_MAX_VARIABLES`
-variables and reverse mode beyond. The chain rule to the unit cube:
+sweeps two adjoints back (a run's cost and its constraint), whatever ``n``. The rollout
+is the full run (no shortened horizon). The chain rule to the unit cube:
 ``dx/du = x ln(upper/lower)`` on a log scale, ``upper - lower`` on a linear one
-(derivations/smooth_run_cost.md, section 7). The rollout is the full run (no shortened
-horizon).
+(derivations/smooth_run_cost.md, section 7).
+
+Encoders. The rounding ``floor`` has a zero derivative, which cuts the feedback through
+the measured angles out of the derivative (measured on a 30 s circle run with 16384
+counts: the plain AD gradient is ~100 times smaller than with exact angles and
+unrelated to the cost's trend). The derivatives are therefore those of the
+*straight-through* quantiser: the tangents (or adjoints) of the step with exact angles
+(``resolution = 0``), taken along the quantised run, whose values are untouched
+(derivations/smooth_run_cost.md, section 6).
+
+Speed, measured for a 30 s run (benchmarks/bench_gradient.py, two runs on this shared
+2-core machine, in units of one compiled simulation, 17-38 ms): forward mode 2.3-2.8
+for 4 variables and 9-15 for 12; reverse mode 3.1-3.7 for any number; central finite
+differences through the compiled loop 5.5-6.3 (4) and 23-41 (12); CasADi's virtual
+machine (``mapaccum`` and a ``factory`` Jacobian) ~900 (4) and ~1500 (12), 15-26 s and
+1.2 GB. With encoders the straight-through forward mode also runs the quantised step
+(about one simulation more). Building a library (generating and compiling C) takes
+3-13 s once; it is then cached on disk. ``mode="auto"`` therefore takes forward mode up
+to :data:`FORWARD_MAX_VARIABLES` variables and reverse mode beyond.
 
 Aggregates (:attr:`Requirements.aggregate`), all exact smooth reformulations for SLSQP:
 
@@ -241,9 +251,16 @@ def scenario_gradient(
               n_motors=prep.model.n_gears, s0=curve.s0, span=curve.s1 - curve.s0,
               tau_e=cost.tau_e_mm, tau_r=cost.tau_r)  # fmt: skip
     out = ScenarioGradient(w_max=w_max, n=n, mode=mode)
+    # straight-through quantiser: the tangents are those of the step with exact angles,
+    # taken along the quantised run (module notes)
+    res_i = sim.c["resolution"].start
+    c_d = c
+    if c[res_i] != 0.0:
+        c_d = c.copy()
+        c_d[res_i] = 0.0
     if mode == "forward":
         F = sensitivity(sim, "forward", tuple(idx), 0)
-        za, dza, done = F(za0, c, seq, h, n, max_speed)
+        za, dza, done = F(za0, c, seq, h, n, max_speed, c_deriv=c_d)
         out["n_done"], out["progress"] = done, (za[kw["s_h"]] - curve.s0) / kw["span"]
         if done < n:
             return out
@@ -262,7 +279,7 @@ def scenario_gradient(
         vals, G = components(za, **kw)
         cv, dc = cost.run_cost(vals, w_max)
         gv, dg = cost.constraint(vals, w_max)
-        adj_c = R.backward(tape, np.column_stack([G.T @ dc, G.T @ dg]))
+        adj_c = R.backward(tape, np.column_stack([G.T @ dc, G.T @ dg]), c_deriv=c_d)
         out["values"] = vals
         out.update(cost=cv, dcost=adj_c[idx, 0], constraint=gv, dconstraint=adj_c[idx, 1])
     else:

@@ -48,11 +48,12 @@ constraint is ``peak_ratio * w_max / limit - max_motor_fraction``, an upper boun
 the true one (satisfying it implies the true constraint).
 
 Not smooth in the rollout itself: the speed limit (``fmin/fmax``), the acceleration
-limit, the encoder rounding (``floor``: its derivative is zero, so with encoders the
-gradient sees the plant and the controller but not the quantisation jumps), and the
-Newton step limits of the path tracking. The rollout is piecewise smooth; the AD
-derivative is exact on each piece, and a finite difference across a kink or a
-quantisation jump differs from it (derivations/smooth_run_cost.md, section 4).
+limit, the encoder rounding (``floor``: its derivative is zero, which opens the loop in
+the derivative; :mod:`~cobot_design.tuning.gradient` differentiates it as a
+straight-through quantiser), and the Newton step limits of the path tracking. The
+rollout is piecewise smooth; the AD derivative is exact on each piece, and a finite
+difference across a kink or a quantisation jump differs from it
+(derivations/smooth_run_cost.md, section 6).
 """
 
 from __future__ import annotations

@@ -84,6 +84,29 @@ def test_reverse_mode_equals_forward_mode_and_the_virtual_machine():
     np.testing.assert_allclose(dza_c, dza_v, rtol=1e-9, atol=1e-12 * np.abs(dza_v).max())
 
 
+def test_straight_through_quantiser_is_the_exact_angle_derivative():
+    from cobot_design.tuning.gradient import _prepared
+
+    # 2^30 counts/rev (6e-9 rad): the quantised run is the exact-angle run to ~1e-8
+    scen = Scenario("q", "circle", sensing={"resolution": 2**30, "cutoff_hz": 30.0}, t_f=0.5)
+    prep, z0, c, seq = _prepared(scen, "velocity-ratio")
+    sim = prep.sim
+    idx = tuple(range(sim.c["gains"].start, sim.c["gains"].stop))
+    exact = c.copy()
+    exact[sim.c["resolution"]] = 0.0
+    F = sens.sensitivity(sim, "forward", idx, 0)
+    za0 = np.r_[z0, sens.initial_accumulators()]
+    args = (seq, COST.temperatures, prep.n_samples)
+    acc = slice(sim.z.size, None)
+    _, d_exact, _ = F(za0, exact, *args)
+    za_st, d_st, _ = F(za0, c, *args, c_deriv=exact)
+    _, d_floor, _ = F(za0, c, *args)
+    scale = np.abs(d_exact[acc]).max()
+    np.testing.assert_allclose(d_st[acc], d_exact[acc], rtol=1e-4, atol=1e-4 * scale)
+    # differentiating floor itself opens the loop: a different, wrong derivative
+    assert np.abs(d_floor[acc] - d_exact[acc]).max() > 0.1 * scale
+
+
 def test_surrogate_components_match_the_simulation_and_bound_its_maxima():
     x = X0.copy()
     x[-1] = 0.0080  # a gear radius other than Table 1's reaches the rollout
