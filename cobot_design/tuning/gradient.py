@@ -68,6 +68,22 @@ state restarts SLSQP from the best design vector with the remaining budget. SLSQ
 quasi-Newton (BFGS) matrix and its multipliers are not restored, so a resumed run may
 take a different path than an uninterrupted one.
 
+Limits, measured (benchmarks/bench_gradient_tuning.py: 4 gains, 64 training
+scenarios of full length, circle and ellipse, noisy leader and pusher, 16384/4096/2000
+counts, masses and frictions +-10%). The method is sound where the cost is smooth in
+the gains (the tests: ideal sensing, fine encoders, runs below the limits). On this
+robust set it is not: the costs of several scenarios are close to discontinuous in the
+gains (coarse encoders, pushers far off the path), their exact sensitivities reach
+1e3-4e4 mm per unit of the range against 5-400 for the others, and they dominate the
+mean gradient; along the steepest-descent direction the mean surrogate changed by
+0.15 mm where the gradient predicted 1.8 mm (step 0.001), and by +0.5 mm where it
+predicted -53 (step 0.03). SLSQP then made no progress: 43.11 at the start and at the
+end, 3 iterations and 3712 simulations in 164 s (an earlier run, before the
+straight-through quantiser and the cost scaling, reached 26.5 in 5 iterations and
+194 s). A scored iterate costs ~11 s of the ~30 s per iteration: every true evaluation
+re-prepares the 64 scenarios (their robot parameters differ, and ``prepare`` keys its
+joint-path and reference caches, of 32 and 8 entries, on all the parameters).
+
 Refused, with a ValueError: robot parameters that move the kinematics (``L1``, ``L2``:
 the joint reference and the initial pose are computed numerically outside the
 rollout, so their derivative would be incomplete), unknown options; without a C
