@@ -74,7 +74,7 @@ counts, masses and frictions +-10%). The method is sound where the cost is smoot
 the gains (the tests: ideal sensing, fine encoders, runs below the limits). On this
 robust set it is not: the costs of several scenarios are close to discontinuous in the
 gains (coarse encoders, pushers far off the path), their exact sensitivities reach
-1e3-4e4 mm per unit of the range against 5-400 for the others, and they dominate the
+3e3-4e4 mm per unit of the range against 5-570 for the others, and they dominate the
 mean gradient; along the steepest-descent direction the mean surrogate changed by
 0.15 mm where the gradient predicted 1.8 mm (step 0.001), and by +0.5 mm where it
 predicted -53 (step 0.03). SLSQP then made no progress: 43.11 at the start and at the
