@@ -137,6 +137,11 @@ def _model(params: CobotParams | ChainParams | None) -> NumericModel:
         return _MODELS[key]
 
 
+def _kinematic_key(params: CobotParams | ChainParams) -> tuple:
+    """What the joint reference of a path depends on: the link lengths (:mod:`..paths.ik`)."""
+    return tuple(link.length for link in params.to_chain().links)
+
+
 def _cached(store: OrderedDict, key: tuple, make, size: int = 32):
     with _LOCK:
         if key in store:
@@ -190,7 +195,9 @@ class PreparedRun:
     controller : Controller
     curve : Curve
     jp : JointPath
-        The joint reference of the path.
+        The joint reference of the path. It depends on the link lengths only, so robots
+        that differ in masses, inertias, friction or gear radii share one (its
+        ``params`` are then those of the first such robot prepared).
     sensors : Sensors
     motor : Motor
     T_s : float
@@ -392,7 +399,10 @@ def prepare(
 
     q_hint = None if q0 is None else _vector("q0", q0, model.n_links, "rad")
     ck = _curve_key(curve)
-    jp_key = (ck, repr(model.params), elbow, through_boundary,
+    # the joint reference is kinematic: robots that differ only in masses, inertias,
+    # friction or gear radii share it (and the reference table below)
+    kin = _kinematic_key(model.params)
+    jp_key = (ck, kin, elbow, through_boundary,
               None if q_hint is None else tuple(q_hint))  # fmt: skip
     jp = _cached(
         _PATHS,
@@ -440,7 +450,7 @@ def prepare(
                 seq[:, sim.seq[k]] = r[k]
         return seq
 
-    seq_ref = _cached(_REFS, (ck, repr(model.params), elbow, through_boundary,
+    seq_ref = _cached(_REFS, (ck, kin, elbow, through_boundary,
                               tuple(jp.q_grid[0]), T_s, n_samples, reference,
                               sim.seq.size), make_ref, size=8)  # fmt: skip
     settings = {

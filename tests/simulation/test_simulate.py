@@ -222,3 +222,21 @@ def test_prepared_run_vectors_and_step_reproduce_simulate(backend):
     y = np.asarray(y).ravel()
     np.testing.assert_allclose(y[prep.sim.y["dq_meas"]], r.dq_meas[k], rtol=0, atol=1e-12)
     np.testing.assert_array_equal(prep.advance(z, c, seq[:0]), z)
+
+
+def test_joint_reference_is_shared_by_robots_with_the_same_link_lengths():
+    # tuning over robots with uncertain masses/friction must not rebuild the (kinematic)
+    # joint reference and its 30 s reference table for every robot
+    from cobot_design.params import CobotParams
+    from cobot_design.simulation import prepare
+
+    a = prepare("circle", "velocity-ratio", params=CobotParams(m1=0.61, b2=2e-3), t_f=0.5)
+    b = prepare("circle", "velocity-ratio", params=CobotParams(m1=0.71, I2=6e-3), t_f=0.5)
+    c = prepare("circle", "velocity-ratio", params=CobotParams(L1=0.33), t_f=0.5)
+    assert b.jp is a.jp and b.seq_ref is a.seq_ref
+    assert c.jp is not a.jp and not np.array_equal(c.seq_ref, a.seq_ref)
+    # the runs still use each robot's own dynamics
+    rb = simulate("circle", "velocity-ratio", params=CobotParams(m1=0.71, I2=6e-3), t_f=0.5)
+    assert rb.metadata["params"]["values"]["m1"] == 0.71
+    assert not np.array_equal(rb.q, simulate("circle", "velocity-ratio",
+                                             params=CobotParams(m1=0.61, b2=2e-3), t_f=0.5).q)
