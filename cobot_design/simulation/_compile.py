@@ -223,13 +223,9 @@ def compile_loop(
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
         gen.add(step)
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            gen.generate()
-        finally:
-            os.chdir(cwd)
-        code = (Path(tmp) / f"{name}.c").read_text()
+        # into tmp by prefix, not by chdir: the working directory is the process's, and
+        # threads build loops of different structures concurrently
+        code = Path(gen.generate(tmp + os.sep)).read_text()
     sz_arg, sz_res, sz_iw, sz_w = step.sz_arg(), step.sz_res(), step.sz_iw(), step.sz_w()
     entry = f"{name}_run"
     driver = _DRIVER

@@ -240,3 +240,24 @@ def test_joint_reference_is_shared_by_robots_with_the_same_link_lengths():
     assert rb.metadata["params"]["values"]["m1"] == 0.71
     assert not np.array_equal(rb.q, simulate("circle", "velocity-ratio",
                                              params=CobotParams(m1=0.61, b2=2e-3), t_f=0.5).q)
+
+
+def test_compiling_never_changes_the_working_directory(tmp_path, monkeypatch):
+    # os.chdir is process-wide: a thread compiling one structure must not move the
+    # working directory under threads compiling others (tuning builds them in threads)
+    import os
+
+    from cobot_design.simulation._compile import compile_loop
+
+    monkeypatch.setenv("COBOT_DESIGN_CACHE", str(tmp_path))
+
+    def no_chdir(path):
+        raise AssertionError(f"os.chdir({path!r}) called while compiling")
+
+    monkeypatch.setattr(os, "chdir", no_chdir)
+    z, c, u = ca.SX.sym("z", 2), ca.SX.sym("c"), ca.SX.sym("u")
+    step = ca.Function("tiny_step", [z, c, u], [c * z + u, z])
+    loop = compile_loop(step, slice(0, 2))
+    assert loop is not None and list(tmp_path.glob("tiny_step_*.so"))
+    z_f, y = loop(np.array([1.0, 2.0]), np.array([0.5]), np.zeros((3, 1)))
+    np.testing.assert_allclose(z_f.ravel(), [0.125, 0.25])
