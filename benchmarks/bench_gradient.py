@@ -10,7 +10,9 @@ prototype sensing (16384 counts, 30 Hz filter), the leader human, ``t_f`` = 30 s
 - ``sim``: one run of the compiled simulation loop (no derivatives);
 - ``FD loop``: ``2n + 1`` runs of the compiled loop (central differences), one thread;
 - ``FD batch``: the same through ``simulate_batch`` (gains only), 2 threads;
-- ``AD fwd C``: compiled forward-mode sensitivities, ``n`` directions, one call;
+- ``AD fwd C``: compiled forward-mode sensitivities, ``n`` directions, one call; and
+  with the straight-through quantiser the gradient method uses (the quantised step
+  runs too);
 - ``AD rev C``: compiled reverse mode, 2 adjoints (the gradients of a run's cost and
   of its constraint, what the method needs), record + backward sweep;
 - ``AD VM``: the same Jacobian through CasADi's virtual machine (``mapaccum`` and a
@@ -58,6 +60,8 @@ def main() -> None:
     z0, c, seq = prep.initial_vectors(None, "leader")
     n = prep.n_samples
     za0 = np.r_[z0, S.initial_accumulators()]
+    c_st = c.copy()
+    c_st[sim.c["resolution"]] = 0.0  # tangents of the exact-angle step along the run
     h = np.array([0.05, 0.005])
     gs = sim.c["gains"]
     p_names = list(prep.model.param_names)
@@ -89,6 +93,8 @@ def main() -> None:
         rows.append(("build: forward library (generate + compile)", nvar,
                      time.perf_counter() - t0))  # fmt: skip
         rows.append(("AD fwd C", nvar, best(lambda F=F: F(za0, c, seq, h, n), args.repeat)))
+        t_st = best(lambda F=F: F(za0, c, seq, h, n, c_deriv=c_st), args.repeat)
+        rows.append(("AD fwd C, straight-through quantiser (the method's)", nvar, t_st))
         if nvar == 4:
             t0 = time.perf_counter()
             R = S.sensitivity(sim, "reverse", (), 2)
