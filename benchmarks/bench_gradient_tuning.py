@@ -1,6 +1,7 @@
 """Wall time of a full robust tuning with the gradient method (issue 10's 64-scenario case).
 
-Run: ``python benchmarks/bench_gradient_tuning.py [--quick] [--budget N] [--mode M]``.
+Run: ``python benchmarks/bench_gradient_tuning.py [--quick] [--budget N] [--mode M]
+[--solver slsqp|descent] [--aggregate mean|worst|cvar]``.
 A script, not a test. The velocity-ratio controller's 4 gains (the paper's circle gains
 to start, bounds as the tuning tests'), 64 training scenarios sampled with seed 1: the
 circle and the ellipse, the noisy leader (time-indexed reference) or the noisy pusher
@@ -26,6 +27,7 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=None)
     ap.add_argument("--mode", default="auto")
     ap.add_argument("--aggregate", default="mean")
+    ap.add_argument("--solver", default="slsqp", choices=["slsqp", "descent"])
     args = ap.parse_args()
 
     from cobot_design.control import PAPER_GAINS_VELOCITY_RATIO as PAPER
@@ -78,7 +80,8 @@ def main() -> None:
               f"{info['elapsed_s']:6.1f} s", flush=True)  # fmt: skip
 
     t0 = time.perf_counter()
-    r = tune(problem, "gradient", budget=budget, callback=show, options={"mode": args.mode})
+    opts = {"mode": args.mode, "solver": args.solver}
+    r = tune(problem, "gradient", budget=budget, callback=show, options=opts)
     wall = time.perf_counter() - t0
     print(f"{r.message}\nwall {wall:.1f} s, {r.n_simulations} simulations, {r.nit} iterations")
     print("gains", dict(zip(names, np.round(r.x, 6).tolist(), strict=True)))

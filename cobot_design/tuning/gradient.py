@@ -62,6 +62,16 @@ evaluation is expensive and gives the gradient: SLSQP uses each gradient once pe
 iteration and handles the constraints directly; L-BFGS-B has no general constraints,
 and IPOPT (``nlpsol``) would need the same black-box callbacks with no gain at this size.
 
+Solver ``"descent"`` (option ``solver``): a monotone projected steepest descent on the
+aggregate of the *penalised* surrogate costs (``c_i + constraint_penalty max(0, g_i)``,
+the aggregate of the requirements, its gradient that of the scenarios that define it):
+a step of length ``step`` (max-norm in the unit cube) along the normalised gradient is
+accepted only if the aggregate decreases, then doubled (at most 0.2); a rejected one is
+divided by 3, down to 1e-4. It uses the gradient's direction only, not its size, so it
+survives costs whose exact gradient is dominated by near-discontinuous scenarios,
+where SLSQP's quadratic model fails (Limits, below); the motor constraint is then a
+penalty.
+
 Resume. ``state`` (JSON-serialisable) holds the best design vector, the iteration and
 simulation counts, the best true objective and the starting one; a call with such a
 state restarts SLSQP from the best design vector with the remaining budget. SLSQP's
@@ -130,7 +140,8 @@ FORWARD_MAX_VARIABLES = 5
 #: Robot parameters refused as design variables (they move the kinematics).
 KINEMATIC_PARAMS = ("L1", "L2")
 
-_OPTIONS = {"mode", "tau_e_mm", "tau_r", "delta_p", "delta_e_mm", "maxiter", "ftol"}
+_OPTIONS = {"mode", "solver", "tau_e_mm", "tau_r", "delta_p", "delta_e_mm", "maxiter", "ftol",
+            "step"}
 
 
 def check_param_variables(variables: Sequence[DesignVariable]) -> None:
@@ -332,6 +343,56 @@ class _Stop(Exception):
     """The budget does not allow the next evaluation."""
 
 
+def _descent(
+    u0: np.ndarray,
+    surrogate_eval: Callable,
+    iterate: Callable,
+    req: Requirements,
+    step0: float,
+    maxiter: int,
+) -> str:
+    """Monotone projected steepest descent on the penalised surrogate aggregate.
+
+    The step, in the max-norm of the unit cube, doubles after an accepted step (at most
+    0.2) and is divided by 3 after a rejected one; a step is accepted when the
+    aggregate decreases. Stops below a step of 1e-4 or after ``maxiter`` accepted steps.
+    """
+
+    def value(u: np.ndarray) -> tuple[float, np.ndarray]:
+        c, dc, g, dg = surrogate_eval(u)
+        viol = g > 0
+        pen = c + req.constraint_penalty * np.maximum(g, 0.0)
+        dpen = dc + req.constraint_penalty * viol[:, None] * dg
+        if req.aggregate == "mean":
+            return float(pen.mean()), dpen.mean(axis=0)
+        k = 1 if req.aggregate == "worst" else max(1, math.ceil(req.cvar_alpha * pen.size - 1e-9))
+        top = np.argsort(pen)[-k:]
+        return float(pen[top].mean()), dpen[top].mean(axis=0)
+
+    u = u0.copy()
+    f, grad = value(u)
+    t = step0
+    accepted = 0
+    while accepted < maxiter:
+        norm = float(np.abs(grad).max())
+        if norm == 0.0:
+            return "descent: zero gradient"
+        u_new = np.clip(u - t * grad / norm, 0.0, 1.0)
+        if np.array_equal(u_new, u):
+            return "descent: the gradient points out of the bounds"
+        f_new, g_new = value(u_new)
+        if f_new < f:
+            u, f, grad = u_new, f_new, g_new
+            accepted += 1
+            iterate(u)
+            t = min(2.0 * t, 0.2)
+        else:
+            t /= 3.0
+            if t < 1e-4:
+                return f"descent: no decrease for steps down to 1e-4 ({accepted} steps)"
+    return f"descent: {maxiter} steps"
+
+
 def gradient_method(
     problem: TuningProblem,
     budget: int,
@@ -361,8 +422,10 @@ def gradient_method(
         Resume state, filled in place after each iteration (module notes).
     **options
         ``mode`` (``"auto"``, ``"forward"``, ``"reverse"``), ``tau_e_mm``, ``tau_r``,
-        ``delta_p``, ``delta_e_mm`` (:class:`SmoothCost`), ``maxiter`` (SLSQP
-        iterations, default 100), ``ftol`` (SLSQP, default 1e-6).
+        ``delta_p``, ``delta_e_mm`` (:class:`SmoothCost`), ``solver`` (``"slsqp"``,
+        the default, or ``"descent"``, module notes), ``maxiter`` (iterations, default
+        100), ``ftol`` (SLSQP, default 1e-6), ``step`` (first step of ``"descent"`` in
+        the unit cube's max-norm, default 0.02).
 
     Returns
     -------
@@ -393,6 +456,12 @@ def gradient_method(
                  if k in options}  # fmt: skip
     req = problem.requirements
     SmoothCost(req, **surrogate)  # validates the surrogate options here, not in a worker
+    solver = options.get("solver", "slsqp")
+    if solver not in ("slsqp", "descent"):
+        raise ValueError(f"option solver must be 'slsqp' or 'descent', got {solver!r}")
+    step0 = float(options.get("step", 0.02))
+    if not 0 < step0 <= 1:
+        raise ValueError(f"option step must lie in (0, 1], got {step0!r}")
     maxiter = int(options.get("maxiter", 100))
     ftol = float(options.get("ftol", 1e-6))
     if maxiter < 1:
@@ -550,6 +619,31 @@ def gradient_method(
         x = from_unit(variables, u)
         record(x, true_objective(x))
 
+    def _slsqp(u0: np.ndarray) -> str:
+        _, dc0, _, _ = surrogate_eval(u0)
+        scale[0] = max(10.0 * float(np.abs(dc0.mean(axis=0)).max()), 1e-12)
+        c0, _, _, _ = scaled(u0)
+        v0 = np.zeros(nv + n_extra)
+        v0[:nv] = u0
+        bounds = [(0.0, 1.0)] * nv
+        if agg == "worst":
+            v0[nv] = c0.max()
+            bounds.append((None, None))
+        elif agg == "cvar":
+            eta = np.sort(c0)[-k_cvar]
+            v0[nv] = eta
+            v0[nv + 1 :] = np.maximum(c0 - eta, 0.0)
+            bounds += [(None, None)] + [(0.0, None)] * n_train
+        res = minimize(objective, v0, jac=True, method="SLSQP", bounds=bounds,
+                       constraints=[{"type": "ineq", "fun": cons_fun, "jac": cons_jac}],
+                       callback=iterate,
+                       options={"maxiter": maxiter, "ftol": ftol})  # fmt: skip
+        message = f"SLSQP ({mode} mode): {res.message}"
+        u_end = np.clip(res.x[:nv], 0.0, 1.0)
+        if u_end.tobytes() not in scored and not np.array_equal(u_end, u0):
+            iterate(res.x)  # SLSQP's answer when it was not reported as an iterate
+        return message
+
     message = ""
     success = True
     try:
@@ -560,30 +654,12 @@ def gradient_method(
                 book["fun0"] = f0
                 record(x_start, f0)
             u0 = np.clip(to_unit(variables, x_start), 0.0, 1.0)
-            _, dc0, _, _ = surrogate_eval(u0)
-            scale[0] = max(10.0 * float(np.abs(dc0.mean(axis=0)).max()), 1e-12)
-            c0, _, _, _ = scaled(u0)
-            v0 = np.zeros(nv + n_extra)
-            v0[:nv] = u0
-            bounds = [(0.0, 1.0)] * nv
-            if agg == "worst":
-                v0[nv] = c0.max()
-                bounds.append((None, None))
-            elif agg == "cvar":
-                eta = np.sort(c0)[-k_cvar]
-                v0[nv] = eta
-                v0[nv + 1 :] = np.maximum(c0 - eta, 0.0)
-                bounds += [(None, None)] + [(0.0, None)] * n_train
-            res = minimize(objective, v0, jac=True, method="SLSQP", bounds=bounds,
-                           constraints=[{"type": "ineq", "fun": cons_fun, "jac": cons_jac}],
-                           callback=iterate,
-                           options={"maxiter": maxiter, "ftol": ftol})  # fmt: skip
-            message = f"SLSQP ({mode} mode): {res.message}"
-            u_end = np.clip(res.x[:nv], 0.0, 1.0)
-            if u_end.tobytes() not in scored and not np.array_equal(u_end, u0):
-                iterate(res.x)  # SLSQP's answer when it was not reported as an iterate
+            if solver == "descent":
+                message = _descent(u0, surrogate_eval, iterate, req, step0, maxiter)
+            else:
+                message = _slsqp(u0)
         except _Stop:
-            message = f"budget of {budget} simulations used ({mode} mode)"
+            message = f"{solver}: budget of {budget} simulations used ({mode} mode)"
     finally:
         if own:
             eng.close()

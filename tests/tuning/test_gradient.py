@@ -180,10 +180,22 @@ def test_epigraph_aggregates_do_not_get_worse(aggregate):
     assert r.n_simulations <= 40 and r.fun <= r.fun0 and r.nit >= 2
 
 
+@pytest.mark.parametrize("aggregate", ["mean", "worst"])
+def test_descent_solver_improves_monotonically(aggregate):
+    p = _problem(aggregate)
+    seen = []
+    r = tune(p, "gradient", budget=60, callback=seen.append, options={"solver": "descent"})
+    assert r.n_simulations <= 60 and r.fun < r.fun0 and r.message.startswith("descent")
+    sur = [s["surrogate"] for s in seen[1:]]  # accepted steps only: strictly decreasing
+    assert len(sur) >= 2 and all(b < a for a, b in zip(sur, sur[1:], strict=False))
+
+
 def test_refusals_name_the_problem():
     p = _problem()
     with pytest.raises(ValueError, match="unknown option.*'speed'"):
         gradient_method(p, 10, speed=2)
+    with pytest.raises(ValueError, match="solver must be 'slsqp' or 'descent'"):
+        gradient_method(p, 10, solver="newton")
     bad = TuningProblem("velocity-ratio", (DesignVariable("L1", 0.3, 0.34, 0.32,
                         scale="linear", kind="param"),), p.train)  # fmt: skip
     with pytest.raises(ValueError, match="'L1'.*link lengths"):
