@@ -140,8 +140,17 @@ FORWARD_MAX_VARIABLES = 5
 #: Robot parameters refused as design variables (they move the kinematics).
 KINEMATIC_PARAMS = ("L1", "L2")
 
-_OPTIONS = {"mode", "solver", "tau_e_mm", "tau_r", "delta_p", "delta_e_mm", "maxiter", "ftol",
-            "step"}
+_OPTIONS = {
+    "mode",
+    "solver",
+    "tau_e_mm",
+    "tau_r",
+    "delta_p",
+    "delta_e_mm",
+    "maxiter",
+    "ftol",
+    "step",
+}
 
 
 def check_param_variables(variables: Sequence[DesignVariable]) -> None:
