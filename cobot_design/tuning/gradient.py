@@ -88,11 +88,13 @@ gains (coarse encoders, pushers far off the path), their exact sensitivities rea
 mean gradient; along the steepest-descent direction the mean surrogate changed by
 0.15 mm where the gradient predicted 1.8 mm (step 0.001), and by +0.5 mm where it
 predicted -53 (step 0.03). SLSQP then made no progress: 43.11 at the start and at the
-end, 3 iterations and 3712 simulations in 164 s (an earlier run, before the
-straight-through quantiser and the cost scaling, reached 26.5 in 5 iterations and
-194 s). A scored iterate costs ~11 s of the ~30 s per iteration: every true evaluation
-re-prepares the 64 scenarios (their robot parameters differ, and ``prepare`` keys its
-joint-path and reference caches, of 32 and 8 entries, on all the parameters).
+end, 3 iterations and 3712 simulations in 121 s (its steps raised the surrogate to 48
+and 85). The ``"descent"`` solver, on the same budget (4000): 43.11 -> 39.02 in 5
+iterations, 3840 simulations, 117 s, training completion 30% -> 36%; but on the 16
+held-out scenarios the objective rose from 45.30 to 49.72 (completion 44% -> 25%): no
+robust improvement. Each iteration costs ~20 s: ~2 s per surrogate-and-gradient
+evaluation of the 64 scenarios, one or more per iteration, and ~5 s to score the
+iterate.
 
 Refused, with a ValueError: robot parameters that move the kinematics (``L1``, ``L2``:
 the joint reference and the initial pose are computed numerically outside the
