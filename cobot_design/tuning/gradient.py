@@ -92,9 +92,10 @@ end, 3 iterations and 3712 simulations in 121 s (its steps raised the surrogate 
 and 85). The ``"descent"`` solver, on the same budget (4000): 43.11 -> 39.02 in 5
 iterations, 3840 simulations, 117 s, training completion 30% -> 36%; but on the 16
 held-out scenarios the objective rose from 45.30 to 49.72 (completion 44% -> 25%): no
-robust improvement. Each iteration costs ~20 s: ~2 s per surrogate-and-gradient
-evaluation of the 64 scenarios, one or more per iteration, and ~5 s to score the
-iterate.
+robust improvement. Each iteration costs 12-40 s: 5.4 s per surrogate-and-gradient
+evaluation of the 64 scenarios (one or more per iteration; 12.6 s for the first, which
+prepares the scenarios) and 2.8-3.2 s to score the iterate (measured at a load average
+of 8.6 on the 2 cores).
 
 Refused, with a ValueError: robot parameters that move the kinematics (``L1``, ``L2``:
 the joint reference and the initial pose are computed numerically outside the
