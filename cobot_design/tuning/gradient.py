@@ -24,15 +24,15 @@ unrelated to the cost's trend). The derivatives are therefore those of the
 (``resolution = 0``), taken along the quantised run, whose values are untouched
 (derivations/smooth_run_cost.md, section 6).
 
-Speed, measured for a 30 s run (benchmarks/bench_gradient.py, two runs on this shared
-2-core machine, in units of one compiled simulation, 17-38 ms): forward mode 2.3-2.8
-for 4 variables and 9-15 for 12; reverse mode 3.1-3.7 for any number; central finite
-differences through the compiled loop 5.5-6.3 (4) and 23-41 (12); CasADi's virtual
+Speed, measured for a 30 s run (benchmarks/bench_gradient.py, three runs on this shared
+2-core machine, in units of one compiled simulation, 11-38 ms): forward mode 2.3-2.8
+for 4 variables and 9-15 for 12 (the straight-through variant, which also runs the
+quantised step: 3.7 and 10.4); reverse mode 3.1-3.7 for any number; central finite
+differences through the compiled loop 5.5-9.1 (4) and 23-41 (12); CasADi's virtual
 machine (``mapaccum`` and a ``factory`` Jacobian) ~900 (4) and ~1500 (12), 15-26 s and
-1.2 GB. With encoders the straight-through forward mode also runs the quantised step
-(about one simulation more). Building a library (generating and compiling C) takes
-3-13 s once; it is then cached on disk. ``mode="auto"`` therefore takes forward mode up
-to :data:`FORWARD_MAX_VARIABLES` variables and reverse mode beyond.
+1.2 GB. Building a library (generating and compiling C) takes 1-13 s once; it is then
+cached on disk. ``mode="auto"`` therefore takes forward mode up to
+:data:`FORWARD_MAX_VARIABLES` variables and reverse mode beyond.
 
 Aggregates (:attr:`Requirements.aggregate`), all exact smooth reformulations for SLSQP:
 
@@ -50,7 +50,7 @@ bounds.
 
 Budget. A simulation of one scenario counts 1; a surrogate value-and-gradient
 evaluation of one scenario counts ``1 + n`` (what a one-sided finite-difference
-gradient costs; the measured cost is 2.3-2.8 simulations in forward mode with 4
+gradient costs; the measured cost is 2.3-3.7 simulations in forward mode with 4
 variables and 3.1-3.7 in reverse mode, so the count errs on the expensive side). Every
 iterate is then simulated on every training scenario for the true objective
 (``n_train`` more). The method stops before an evaluation that would exceed ``budget``.
