@@ -25,6 +25,7 @@ References
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,8 +33,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .._io import read_text_file
 from .._validate import positive, real, real_array
 from .presets import PaperExperiment, get_experiment
+from .spline_table import SplineTable
 
 __all__ = [
     "Curve",
@@ -63,6 +66,10 @@ class Curve:
         ``P(s) -> X`` (m), ``dP(s) -> dX`` (m per unit of s), ``ddP(s) -> ddX``.
     q0 : numpy.ndarray or None
         A suggested initial pose (the paper's Tables 2 and 3 for the presets), rad.
+    table : SplineTable or None
+        For a piecewise-cubic path (a waypoint spline), its cells as data: the compiled
+        simulation loop then reads them at run time instead of compiling them in
+        (:mod:`~cobot_design.paths.spline_table`); ``None`` for a closed-form curve.
     """
 
     name: str
@@ -72,6 +79,7 @@ class Curve:
     t_f: float
     functions: dict[str, ca.Function] = field(repr=False)
     q0: np.ndarray | None = field(default=None, repr=False)
+    table: SplineTable | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -382,9 +390,10 @@ def waypoint_spline(
     Notes
     -----
     On segment ``i``, ``P(s) = c_3 (s - s_i)^3 + c_2 (s - s_i)^2 + c_1 (s - s_i) + c_0``
-    with SciPy's ``CubicSpline`` coefficients; the segment is selected with CasADi
-    ``if_else`` so the curve stays an expression graph (cost grows with the number of
-    waypoints).
+    with SciPy's ``CubicSpline`` coefficients, kept as a :class:`SplineTable` (data,
+    :attr:`Curve.table`): the curve's Functions read it through a table lookup whose
+    graph does not depend on the number of waypoints, and the simulation loop takes it
+    as a runtime input, so one compiled loop serves every waypoint file.
     """
     from scipy.interpolate import CubicSpline
 
@@ -403,31 +412,56 @@ def waypoint_spline(
         raise ValueError(f"waypoints {i} and {i + 1} coincide at {pts[i].tolist()}")
     knots = np.concatenate([[0.0], np.cumsum(chord)])
     spline = CubicSpline(knots, pts, bc_type="periodic" if closed else "natural")
-    c = spline.c  # (4, n_seg, 2), highest power first
-    s = ca.SX.sym("s")
-    period = knots[-1]
-    u = ca.fmod(ca.fmod(s, period) + period, period) if closed else s
-    P = ca.SX.zeros(2, 1)
-    # Build from the last segment backwards so the first matching interval wins.
-    for i in reversed(range(c.shape[1])):
-        ds = u - knots[i]
-        seg = ca.vertcat(*[((c[0, i, k] * ds + c[1, i, k]) * ds + c[2, i, k]) * ds + c[3, i, k]
-                           for k in range(2)])  # fmt: skip
-        P = seg if i == c.shape[1] - 1 else ca.if_else(u < knots[i + 1], seg, P)
+    table = SplineTable(knots, spline.c, closed=bool(closed))  # c: (4, n_seg, 2)
+    functions = table.functions(_safe_name(name))
     return Curve(
         name=name,
         s0=0.0,
-        s1=float(period),
+        s1=float(knots[-1]),
         closed=bool(closed),
         t_f=float(t_f),
-        functions=_functions(_safe_name(name), P, s),
+        functions=functions,
+        table=table,
     )
+
+
+#: A number in a waypoint file: optional sign, digits with an optional decimal point,
+#: optional exponent (``0.3``, ``-.5``, ``3e-2``). Stricter than ``float``, which also
+#: takes ``nan``, ``inf``, ``1_0`` and surrounding spaces.
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+#: A header field: a name, optionally with a unit in brackets (``x``, ``y_m``, ``x[m]``).
+_LABEL = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\[[A-Za-z0-9_/^.]*\]|\([A-Za-z0-9_/^.]*\))?")
+#: Letters typed for digits: a "label" that is a number once O/o read as 0 and l/I as 1
+#: (``O.1``, ``1O``) is a mistyped number, not a header.
+_TYPO = str.maketrans("OoIl", "0011")
+#: Largest waypoint file read, bytes.
+MAX_PATH_FILE_BYTES = 16 << 20
+
+
+def _is_label(field: str) -> bool:
+    return bool(_LABEL.fullmatch(field)) and not _NUMBER.fullmatch(field.translate(_TYPO))
 
 
 def load_curve(
     path: str | os.PathLike[str], *, t_f: float = 20.0, closed: bool | None = None
 ) -> Curve:
-    """Load waypoints ``x, y`` (m, one pair per line, ``#`` comments) as a spline.
+    r"""Load waypoints ``x, y`` (m, one pair per line, ``#`` comments) as a spline.
+
+    The file format, exactly:
+
+    - UTF-8 text, a regular file of at most 16 MiB;
+    - ``#`` starts a comment to the end of the line; blank lines are skipped;
+    - fields are separated by commas and/or whitespace; every data line has exactly two
+      numbers ``x y`` (m), written as ``[+-]digits[.digits][e[+-]digits]`` (no
+      ``nan``, ``inf`` or ``1_0``);
+    - the first line that is not blank or a comment may instead be a header: it is one
+      only if it has two fields, *neither* is a number and *both* look like labels, a
+      name with an optional unit in brackets (``x,y``, ``x, y``, ``x_m y_m``,
+      ``x[m],y[m]``); a field that reads as a number once the letters O and l are read
+      as 0 and 1 (``O.1``) is a mistyped number, not a label.
+
+    Anything else is an error naming the file, the line and the offending field, so
+    ``0.3,O.1`` as the first line is refused, not dropped as a header.
 
     Parameters
     ----------
@@ -441,26 +475,53 @@ def load_curve(
     Returns
     -------
     Curve
+
+    Raises
+    ------
+    ValueError
+        Missing or not a regular file, too large, not UTF-8, a malformed line (see
+        above), fewer than two waypoints, or coinciding waypoints.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "bad.csv"
+    >>> _ = f.write_text("0.3,O.1\n0.4,0.1\n0.5,0.0\n")
+    >>> load_curve(f)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: ...bad.csv:1: field 2 'O.1' is not a number (a mistyped 0?)...
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"path file {str(path)!r} does not exist")
+    text = read_text_file(path, "path file", MAX_PATH_FILE_BYTES)
     rows = []
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
+    seen_data = False
+    for n, line in enumerate(text.splitlines(), start=1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
         parts = line.replace(",", " ").split()
-        try:
-            vals = [float(v) for v in parts]
-        except ValueError:
-            if not rows:  # a header line
-                continue
-            raise ValueError(f"{path}:{n}: not two numbers: {line!r}") from None
-        if len(vals) != 2:
-            raise ValueError(f"{path}:{n}: expected 2 columns x, y, got {len(vals)}")
-        rows.append(vals)
+        first = not seen_data
+        seen_data = True
+        if first and len(parts) == 2 and all(_is_label(v) for v in parts):
+            continue  # the header
+        if len(parts) != 2:
+            raise ValueError(f"{path}:{n}: expected 2 columns x, y, got {len(parts)}: {line!r}")
+        for k, v in enumerate(parts, start=1):
+            if not _NUMBER.fullmatch(v):
+                hint = " (a mistyped 0?)" if _NUMBER.fullmatch(v.translate(_TYPO)) else ""
+                raise ValueError(f"{path}:{n}: field {k} {v!r} is not a number{hint}: {line!r}")
+        rows.append([float(v) for v in parts])
+    if len(rows) < 2:
+        raise ValueError(f"{path}: needs at least 2 waypoints, got {len(rows)}")
     pts = np.array(rows, dtype=float).reshape(-1, 2)
+    bad = ~np.isfinite(pts).all(axis=1)  # digits beyond the float range: 1e999
+    if bad.any():
+        raise ValueError(f"{path}: waypoint {int(np.argmax(bad)) + 1} is not finite: "
+                         f"{pts[int(np.argmax(bad))].tolist()}")  # fmt: skip
     if closed is None:
         closed = pts.shape[0] >= 4 and bool(np.allclose(pts[0], pts[-1]))
-    return waypoint_spline(pts, t_f=t_f, closed=closed, name=path.stem)
+    try:
+        return waypoint_spline(pts, t_f=t_f, closed=closed, name=path.stem)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
