@@ -32,11 +32,13 @@ entries ``c[idx]`` (gains and model parameters of the constants vector) come fro
   gradients of ``m`` given linear functionals of ``za_N``, whatever ``n``.
 
 Both are C: CasADi's code generator writes the step functions, a small driver (below)
-runs the sample loop, the library is compiled once and cached on disk in
-:func:`~cobot_design.simulation._compile.cache_dir`, keyed by a SHA-256 of the
-generated source, the compiler command and flags and the CasADi version (all of which
-determine the binary). Calls go through ``ctypes`` and release the GIL, so threads
-evaluate scenarios in parallel. :func:`vm_value_and_jacobian` is the same quantity
+runs the sample loop, the library is compiled once and cached on disk in the compiled
+loop's cache (:mod:`~cobot_design.simulation._cache`: private folder, SHA-256 verified
+before loading, atomic publish under a per-library lock), named by
+:func:`~cobot_design.simulation._compile.cache_key` of the generated source, the
+compiler command and flags and the CasADi version (all of which determine the
+binary). Calls go through ``ctypes`` and release the GIL, so threads evaluate scenarios
+in parallel. :func:`vm_value_and_jacobian` is the same quantity
 through CasADi's virtual machine (``mapaccum`` + ``factory`` Jacobian), for checks and
 measurements.
 
@@ -51,9 +53,9 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import subprocess
 import tempfile
 import threading
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -61,7 +63,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..simulation._compile import _cflags, cache_dir, find_compiler
+from ..simulation import _cache
+from ..simulation._cache import CacheRefused
+from ..simulation._compile import _build, _cflags, cache_key, find_compiler
 from ..simulation.loop import Simulator
 
 __all__ = [
@@ -257,7 +261,6 @@ def _functions(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> list[ca.Func
 
 def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, str]:
     """Generate, compile (or find cached) and return the library and its functions."""
-    global _COMPILES
     cc = find_compiler()
     if cc is None:
         raise RuntimeError("no C compiler found: compiled sensitivities are unavailable")
@@ -294,25 +297,31 @@ def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, st
     code = code.replace(marker, driver + "\n" + marker) if marker in code else code + driver
     src = code.encode()
     flags = _cflags()
-    key = src + " ".join([cc, *flags, "casadi", ca.__version__]).encode()
-    digest = hashlib.sha256(key).hexdigest()[:20]
-    folder = cache_dir()
-    lib = folder / f"sens_{digest}.so"
-    # concurrent builders race benignly: each compiles in its own folder, then renames
-    if not lib.is_file():
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=folder) as tmp:
-            c_file = Path(tmp) / "sens.c"
-            c_file.write_bytes(src)
-            out = Path(tmp) / lib.name
-            proc = subprocess.run([cc, *flags, str(c_file), "-o", str(out), "-lm"],
-                                  capture_output=True, text=True)  # fmt: skip
-            if proc.returncode != 0:
-                raise RuntimeError(f"compiling the sensitivities failed: "
-                                   f"{proc.stderr.strip()[:500]}")  # fmt: skip
-            os.replace(out, lib)
-            _COMPILES += 1
-    return lib, pfx
+    name = f"sens_{cache_key(src, [cc, *flags])}.so"
+    try:
+        return _verified(src, cc, flags, _cache.open_cache_dir(), name), pfx
+    except (CacheRefused, OSError) as exc:
+        warnings.warn(f"compiled-loop cache folder {_cache.cache_dir()} refused ({exc}): "
+                      "building the sensitivities in a private temporary folder",
+                      RuntimeWarning, stacklevel=3)  # fmt: skip
+    return _verified(src, cc, flags, _cache.private_dir(), name), pfx
+
+
+def _verified(src: bytes, cc: str, flags: list[str], folder: Path, name: str) -> Path:
+    """The library ``folder/name``, verified by the simulation cache, built if needed."""
+    global _COMPILES
+    lib = folder / name
+    with _cache.build_lock(lib):  # serialises builders in threads and processes
+        try:
+            _cache.verify(lib)
+            return lib
+        except CacheRefused:
+            pass  # missing, or not what was recorded: (re)build it
+        if not _build(src, cc, flags, folder, lib, False):
+            raise RuntimeError(f"compiling the sensitivities {name} with {cc} failed")
+        _COMPILES += 1
+        _cache.verify(lib)  # what is loaded is what was just built
+        return lib
 
 
 class _Compiled:
