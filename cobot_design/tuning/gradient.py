@@ -1,0 +1,695 @@
+r"""Gradient-based tuning with exact derivatives through the rollout (issue 10, method 1).
+
+The method minimises the smooth surrogate of the requirements
+(:mod:`~cobot_design.tuning.smooth_cost`) over the unit cube of the design variables
+with SciPy's SLSQP, and reports the *true* objective (the one every method is compared
+on, :meth:`TuningProblem.evaluate`) at each iterate.
+
+Derivatives. For each training scenario, one compiled call
+(:mod:`~cobot_design.tuning._sensitivity`) runs the whole rollout and returns the
+surrogate's components and their exact derivatives (CasADi algorithmic differentiation
+of the sampled-data step, accumulated over every sample) with respect to the design
+entries of the constants vector: gains (its ``gains`` block) and robot parameters (its
+``p`` block). Forward mode propagates ``n`` tangents; reverse mode stores the run and
+sweeps two adjoints back (a run's cost and its constraint), whatever ``n``. The rollout
+is the full run (no shortened horizon). The chain rule to the unit cube:
+``dx/du = x ln(upper/lower)`` on a log scale, ``upper - lower`` on a linear one
+(derivations/smooth_run_cost.md, section 7).
+
+Encoders. The rounding ``floor`` has a zero derivative, which cuts the feedback through
+the measured angles out of the derivative (measured on a 30 s circle run with 16384
+counts: the plain AD gradient is ~100 times smaller than with exact angles and
+unrelated to the cost's trend). The derivatives are therefore those of the
+*straight-through* quantiser: the tangents (or adjoints) of the step with exact angles
+(``resolution = 0``), taken along the quantised run, whose values are untouched
+(derivations/smooth_run_cost.md, section 6).
+
+Speed, measured for a 30 s run (benchmarks/bench_gradient.py, three runs on this shared
+2-core machine, in units of one compiled simulation, 11-38 ms): forward mode 2.3-2.8
+for 4 variables and 9-15 for 12 (the straight-through variant, which also runs the
+quantised step: 3.7 and 10.4); reverse mode 3.1-3.7 for any number; central finite
+differences through the compiled loop 5.5-9.1 (4) and 23-41 (12); CasADi's virtual
+machine (``mapaccum`` and a ``factory`` Jacobian) ~900 (4) and ~1500 (12), 15-26 s and
+1.2 GB. Building a library (generating and compiling C) takes 1-13 s once; it is then
+cached on disk. ``mode="auto"`` therefore takes forward mode up to
+:data:`FORWARD_MAX_VARIABLES` variables and reverse mode beyond.
+
+Aggregates (:attr:`Requirements.aggregate`), all exact smooth reformulations for SLSQP:
+
+- ``"mean"``: minimise the mean surrogate cost;
+- ``"worst"``: the epigraph ``min t`` s.t. ``c_i(u) <= t`` for every scenario;
+- ``"cvar"``: Rockafellar-Uryasev, ``min eta + (1/k) sum s_i`` s.t. ``s_i >= c_i(u) -
+  eta``, ``s_i >= 0``, with ``k = ceil(alpha n)`` (the mean of the ``k`` largest costs,
+  as :meth:`Requirements.aggregate_costs`).
+
+The motor constraint is one inequality per training scenario, ``g_i(u) <= 0`` (the
+smooth upper bound of :meth:`Requirements.constraint`), not a penalty. The costs are
+divided by ``10 |grad mean c(u0)|_inf`` for the solver: SLSQP's first step is the
+gradient itself (identity Hessian), which unscaled (mm per unit range) jumps to the
+bounds.
+
+Budget. A simulation of one scenario counts 1; a surrogate value-and-gradient
+evaluation of one scenario counts ``1 + n`` (what a one-sided finite-difference
+gradient costs; the measured cost is 2.3-3.7 simulations in forward mode with 4
+variables and 3.1-3.7 in reverse mode, so the count errs on the expensive side). Every
+iterate is then simulated on every training scenario for the true objective
+(``n_train`` more). The method stops before an evaluation that would exceed ``budget``.
+``nfev`` counts design vectors evaluated either way (surrogate or true).
+
+Why SLSQP: the problem is small and dense (4-12 variables plus the epigraph variables,
+one constraint per scenario), has bounds and inequality constraints, and every
+evaluation is expensive and gives the gradient: SLSQP uses each gradient once per
+iteration and handles the constraints directly; L-BFGS-B has no general constraints,
+and IPOPT (``nlpsol``) would need the same black-box callbacks with no gain at this size.
+
+Solver ``"descent"`` (option ``solver``): a monotone projected steepest descent on the
+aggregate of the *penalised* surrogate costs (``c_i + constraint_penalty max(0, g_i)``,
+the aggregate of the requirements, its gradient that of the scenarios that define it):
+a step of length ``step`` (max-norm in the unit cube) along the normalised gradient is
+accepted only if the aggregate decreases, then doubled (at most 0.2); a rejected one is
+divided by 3, down to 1e-4. It uses the gradient's direction only, not its size, so it
+survives costs whose exact gradient is dominated by near-discontinuous scenarios,
+where SLSQP's quadratic model fails (Limits, below); the motor constraint is then a
+penalty.
+
+Resume. ``state`` (JSON-serialisable) holds the best design vector, the iteration and
+simulation counts, the best true objective and the starting one; a call with such a
+state restarts SLSQP from the best design vector with the remaining budget. SLSQP's
+quasi-Newton (BFGS) matrix and its multipliers are not restored, so a resumed run may
+take a different path than an uninterrupted one.
+
+Limits, measured (benchmarks/bench_gradient_tuning.py: 4 gains, 64 training
+scenarios of full length, circle and ellipse, noisy leader and pusher, 16384/4096/2000
+counts, masses and frictions +-10%). The method is sound where the cost is smooth in
+the gains (the tests: ideal sensing, fine encoders, runs below the limits). On this
+robust set it is not: the costs of several scenarios are close to discontinuous in the
+gains (coarse encoders, pushers far off the path), their exact sensitivities reach
+3e3-4e4 mm per unit of the range against 5-570 for the others, and they dominate the
+mean gradient; along the steepest-descent direction the mean surrogate changed by
+0.15 mm where the gradient predicted 1.8 mm (step 0.001), and by +0.5 mm where it
+predicted -53 (step 0.03). SLSQP then made no progress: 43.11 at the start and at the
+end, 3 iterations and 3712 simulations in 121 s (its steps raised the surrogate to 48
+and 85). The ``"descent"`` solver, on the same budget (4000): 43.11 -> 39.02 in 5
+iterations, 3840 simulations, 117 s, training completion 30% -> 36%; but on the 16
+held-out scenarios the objective rose from 45.30 to 49.72 (completion 44% -> 25%): no
+robust improvement. Each iteration costs 12-40 s: 5.4 s per surrogate-and-gradient
+evaluation of the 64 scenarios (one or more per iteration; 12.6 s for the first, which
+prepares the scenarios) and 2.8-3.2 s to score the iterate (measured at a load average
+of 8.6 on the 2 cores).
+
+Refused, with a ValueError: robot parameters that move the kinematics (``L1``, ``L2``:
+the joint reference and the initial pose are computed numerically outside the
+rollout, so their derivative would be incomplete), unknown options; without a C
+compiler the method raises RuntimeError.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..simulation import prepare
+from ._sensitivity import _BUILD_LOCK, initial_accumulators, sensitivity
+from .engines import Engine, get_engine
+from .methods import TuningResult, _fingerprint
+from .problem import TuningProblem
+from .requirements import Requirements
+from .scenarios import Scenario
+from .smooth_cost import SmoothCost, components
+from .variables import DesignVariable, from_unit, to_unit
+
+__all__ = [
+    "gradient_method",
+    "gradient_task",
+    "ScenarioGradient",
+    "scenario_gradient",
+    "check_param_variables",
+    "unit_jacobian",
+    "FORWARD_MAX_VARIABLES",
+    "KINEMATIC_PARAMS",
+]
+
+#: ``mode="auto"`` uses forward mode up to this many design variables, reverse beyond
+#: (measured crossover between 4 and 12, see the module notes).
+FORWARD_MAX_VARIABLES = 5
+
+#: Robot parameters refused as design variables (they move the kinematics).
+KINEMATIC_PARAMS = ("L1", "L2")
+
+_OPTIONS = {
+    "mode",
+    "solver",
+    "tau_e_mm",
+    "tau_r",
+    "delta_p",
+    "delta_e_mm",
+    "maxiter",
+    "ftol",
+    "step",
+}
+
+
+def check_param_variables(variables: Sequence[DesignVariable]) -> None:
+    """Refuse design variables whose derivative the rollout cannot give (module notes).
+
+    Parameters
+    ----------
+    variables : sequence of DesignVariable
+
+    Raises
+    ------
+    ValueError
+        For a robot parameter in :data:`KINEMATIC_PARAMS`.
+    """
+    for v in variables:
+        if v.kind == "param" and v.name in KINEMATIC_PARAMS:
+            raise ValueError(
+                f"design variable {v.name!r}: the gradient method cannot tune link "
+                f"lengths {list(KINEMATIC_PARAMS)} (the joint reference and the initial "
+                f"pose depend on them outside the differentiated rollout); use method "
+                f"'cma' or 'coordinate'"
+            )
+
+
+def unit_jacobian(variables: Sequence[DesignVariable], x: np.ndarray) -> np.ndarray:
+    """``dx_i / du_i`` of :func:`~cobot_design.tuning.variables.from_unit` at ``x``.
+
+    Parameters
+    ----------
+    variables : sequence of DesignVariable
+    x : numpy.ndarray, (n,)
+        Design values.
+
+    Returns
+    -------
+    numpy.ndarray, (n,)
+        ``x ln(upper / lower)`` (log scale) or ``upper - lower`` (linear).
+    """
+    return np.array([
+        xi * math.log(v.upper / v.lower) if v.scale == "log" else v.upper - v.lower
+        for v, xi in zip(variables, x, strict=True)
+    ])  # fmt: skip
+
+
+# -- one scenario ---------------------------------------------------------------------
+_PREPARED: OrderedDict[str, tuple] = OrderedDict()
+_PREP_LOCK = threading.Lock()
+_PREP_SIZE = 128
+
+
+def _prepared(scenario: Scenario, controller: str) -> tuple:
+    """The run's structure and numeric vectors (base gains and parameters), cached."""
+    key = json.dumps([scenario.to_dict(), controller], sort_keys=True)
+    with _PREP_LOCK:
+        if key in _PREPARED:
+            _PREPARED.move_to_end(key)
+            return _PREPARED[key]
+    kw = scenario.simulate_kwargs()
+    human = kw.pop("human")
+    path = kw.pop("path")
+    with _BUILD_LOCK:  # building a step is CasADi symbolics: not thread-safe
+        prep = prepare(path, controller, **kw)
+        z0, c, seq = prep.initial_vectors(None, human)
+    value = (prep, z0, c, seq)
+    with _PREP_LOCK:
+        _PREPARED[key] = value
+        if len(_PREPARED) > _PREP_SIZE:
+            _PREPARED.popitem(last=False)
+    return value
+
+
+class ScenarioGradient(dict):
+    """Surrogate components of one run and their derivatives (a plain dict).
+
+    Keys: ``values`` (the :data:`~cobot_design.tuning.smooth_cost.COMPONENTS`),
+    ``jacobian`` (``(6, n)`` w.r.t. the design values, forward mode) or ``cost`` /
+    ``constraint`` and their gradients ``dcost``, ``dconstraint`` (reverse mode, and
+    also filled in forward mode), ``w_max`` (the motor limit, rad/s), ``n_done`` and
+    ``n`` (samples good / run: a diverged run has ``n_done < n``), ``mode``.
+    """
+
+
+def scenario_gradient(
+    scenario: Scenario,
+    controller: str,
+    gains: Sequence[float],
+    variables: Sequence[DesignVariable],
+    x: Sequence[float],
+    cost: SmoothCost,
+    mode: str = "forward",
+) -> ScenarioGradient:
+    """Surrogate cost, constraint and their exact gradients for one scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller : str
+        Registered controller name.
+    gains : sequence of float
+        Every gain of the controller (the design ones are overwritten by ``x``).
+    variables : sequence of DesignVariable
+    x : sequence of float
+        Design values (gains and robot parameters), SI.
+    cost : SmoothCost
+    mode : {"forward", "reverse"}
+
+    Returns
+    -------
+    ScenarioGradient
+        Gradients with respect to the design values ``x`` (not the unit cube).
+    """
+    check_param_variables(variables)
+    prep, z0, c0, seq = _prepared(scenario, controller)
+    sim = prep.sim
+    c = c0.copy()
+    gnames = list(prep.controller.gain_names)
+    pnames = list(prep.model.param_names)
+    c[sim.c["gains"]] = np.asarray(gains, dtype=float)
+    idx = []
+    for v, xv in zip(variables, x, strict=True):
+        if v.kind == "gain":
+            i = sim.c["gains"].start + gnames.index(v.name)
+        else:
+            i = sim.c["p"].start + pnames.index(v.name)
+        c[i] = float(xv)
+        idx.append(i)
+    n = prep.n_samples
+    za0 = np.r_[z0, initial_accumulators()]
+    h = cost.temperatures
+    curve = prep.curve
+    w_max = float(c[sim.c["w_max"].start])
+    max_speed = prep.settings["max_joint_speed"]
+    kw = dict(nz=sim.z.size, s_h=sim.z["s_h"].start, e_motor=sim.z["E"].start + 1, n=n,
+              n_motors=prep.model.n_gears, s0=curve.s0, span=curve.s1 - curve.s0,
+              tau_e=cost.tau_e_mm, tau_r=cost.tau_r)  # fmt: skip
+    out = ScenarioGradient(w_max=w_max, n=n, mode=mode)
+    # straight-through quantiser: the tangents are those of the step with exact angles,
+    # taken along the quantised run (module notes)
+    res_i = sim.c["resolution"].start
+    c_d = c
+    if c[res_i] != 0.0:
+        c_d = c.copy()
+        c_d[res_i] = 0.0
+    if mode == "forward":
+        F = sensitivity(sim, "forward", tuple(idx), 0)
+        za, dza, done = F(za0, c, seq, h, n, max_speed, c_deriv=c_d)
+        out["n_done"], out["progress"] = done, (za[kw["s_h"]] - curve.s0) / kw["span"]
+        if done < n:
+            return out
+        vals, G = components(za, **kw)
+        J = G @ dza
+        out["values"], out["jacobian"] = vals, J
+        cv, dc = cost.run_cost(vals, w_max)
+        gv, dg = cost.constraint(vals, w_max)
+        out.update(cost=cv, dcost=dc @ J, constraint=gv, dconstraint=dg @ J)
+    elif mode == "reverse":
+        R = sensitivity(sim, "reverse", (), 2)
+        za, done, tape = R.record(za0, c, seq, h, n, max_speed)
+        out["n_done"], out["progress"] = done, (za[kw["s_h"]] - curve.s0) / kw["span"]
+        if done < n:
+            return out
+        vals, G = components(za, **kw)
+        cv, dc = cost.run_cost(vals, w_max)
+        gv, dg = cost.constraint(vals, w_max)
+        adj_c = R.backward(tape, np.column_stack([G.T @ dc, G.T @ dg]), c_deriv=c_d)
+        out["values"] = vals
+        out.update(cost=cv, dcost=adj_c[idx, 0], constraint=gv, dconstraint=adj_c[idx, 1])
+    else:
+        raise ValueError(f"mode must be 'forward' or 'reverse', got {mode!r}")
+    return out
+
+
+def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
+    """One scenario's surrogate and gradients from plain data (an engine worker's job).
+
+    Parameters
+    ----------
+    task : mapping
+        ``scenario`` (:meth:`Scenario.to_dict`), ``controller``, ``gains`` (every gain),
+        ``variables`` (:meth:`DesignVariable.to_dict` each), ``x`` (design values),
+        ``requirements`` (:meth:`Requirements.to_dict`), ``surrogate`` (the
+        :class:`SmoothCost` settings), ``mode``.
+
+    Returns
+    -------
+    dict
+        ``cost``, ``dcost``, ``constraint``, ``dconstraint`` (lists), ``values``,
+        ``n_done``, ``n``, ``w_max``; a diverged run has no cost (``n_done < n``).
+    """
+    variables = [DesignVariable.from_dict(v) for v in task["variables"]]
+    cost = SmoothCost(Requirements.from_dict(task["requirements"]), **task["surrogate"])
+    r = scenario_gradient(Scenario.from_dict(task["scenario"]), task["controller"],
+                          task["gains"], variables, task["x"], cost, task["mode"])  # fmt: skip
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
+
+
+# -- the method -----------------------------------------------------------------------
+class _Stop(Exception):
+    """The budget does not allow the next evaluation."""
+
+
+def _descent(
+    u0: np.ndarray,
+    surrogate_eval: Callable,
+    iterate: Callable,
+    req: Requirements,
+    step0: float,
+    maxiter: int,
+) -> str:
+    """Monotone projected steepest descent on the penalised surrogate aggregate.
+
+    The step, in the max-norm of the unit cube, doubles after an accepted step (at most
+    0.2) and is divided by 3 after a rejected one; a step is accepted when the
+    aggregate decreases. Stops below a step of 1e-4 or after ``maxiter`` accepted steps.
+    """
+
+    def value(u: np.ndarray) -> tuple[float, np.ndarray]:
+        c, dc, g, dg = surrogate_eval(u)
+        viol = g > 0
+        pen = c + req.constraint_penalty * np.maximum(g, 0.0)
+        dpen = dc + req.constraint_penalty * viol[:, None] * dg
+        if req.aggregate == "mean":
+            return float(pen.mean()), dpen.mean(axis=0)
+        k = 1 if req.aggregate == "worst" else max(1, math.ceil(req.cvar_alpha * pen.size - 1e-9))
+        top = np.argsort(pen)[-k:]
+        return float(pen[top].mean()), dpen[top].mean(axis=0)
+
+    u = u0.copy()
+    f, grad = value(u)
+    t = step0
+    accepted = 0
+    while accepted < maxiter:
+        norm = float(np.abs(grad).max())
+        if norm == 0.0:
+            return "descent: zero gradient"
+        u_new = np.clip(u - t * grad / norm, 0.0, 1.0)
+        if np.array_equal(u_new, u):
+            return "descent: the gradient points out of the bounds"
+        f_new, g_new = value(u_new)
+        if f_new < f:
+            u, f, grad = u_new, f_new, g_new
+            accepted += 1
+            iterate(u)
+            t = min(2.0 * t, 0.2)
+        else:
+            t /= 3.0
+            if t < 1e-4:
+                return f"descent: no decrease for steps down to 1e-4 ({accepted} steps)"
+    return f"descent: {maxiter} steps"
+
+
+def gradient_method(
+    problem: TuningProblem,
+    budget: int,
+    *,
+    engine: Engine | str | None = None,
+    seed: int = 0,
+    callback: Callable[[dict[str, Any]], None] | None = None,
+    state: dict[str, Any] | None = None,
+    **options: Any,
+) -> TuningResult:
+    """Tune ``problem`` with SLSQP on the smooth surrogate and exact gradients (module notes).
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    budget : int
+        Simulations allowed (module notes for how gradients count).
+    engine : Engine or str, optional
+        Where the scenario evaluations go (default: threads).
+    seed : int
+        Unused (the method is deterministic); part of the resume fingerprint.
+    callback : callable, optional
+        Called after each iteration with ``iteration``, ``nfev``, ``n_simulations``,
+        ``best_fun``, ``best_x``, ``batch_best``, ``surrogate``, ``elapsed_s``,
+        ``budget``, ``state``.
+    state : dict, optional
+        Resume state, filled in place after each iteration (module notes).
+    **options
+        ``mode`` (``"auto"``, ``"forward"``, ``"reverse"``), ``tau_e_mm``, ``tau_r``,
+        ``delta_p``, ``delta_e_mm`` (:class:`SmoothCost`), ``solver`` (``"slsqp"``,
+        the default, or ``"descent"``, module notes), ``maxiter`` (iterations, default
+        100), ``ftol`` (SLSQP, default 1e-6), ``step`` (first step of ``"descent"`` in
+        the unit cube's max-norm, default 0.02).
+
+    Returns
+    -------
+    TuningResult
+        ``fun`` is the true training objective at ``x``.
+
+    Raises
+    ------
+    ValueError
+        Unknown options, kinematic robot parameters as variables, a resume state of
+        another run.
+    """
+    from scipy.optimize import minimize
+
+    unknown = sorted(set(options) - _OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown option(s) {unknown} for method 'gradient'; allowed: "
+                         f"{sorted(_OPTIONS)}")  # fmt: skip
+    variables = problem.variables
+    check_param_variables(variables)
+    nv = len(variables)
+    mode = options.get("mode", "auto")
+    if mode not in ("auto", "forward", "reverse"):
+        raise ValueError(f"option mode must be 'auto', 'forward' or 'reverse', got {mode!r}")
+    if mode == "auto":
+        mode = "forward" if nv <= FORWARD_MAX_VARIABLES else "reverse"
+    surrogate = {k: float(options[k]) for k in ("tau_e_mm", "tau_r", "delta_p", "delta_e_mm")
+                 if k in options}  # fmt: skip
+    req = problem.requirements
+    SmoothCost(req, **surrogate)  # validates the surrogate options here, not in a worker
+    solver = options.get("solver", "slsqp")
+    if solver not in ("slsqp", "descent"):
+        raise ValueError(f"option solver must be 'slsqp' or 'descent', got {solver!r}")
+    step0 = float(options.get("step", 0.02))
+    if not 0 < step0 <= 1:
+        raise ValueError(f"option step must lie in (0, 1], got {step0!r}")
+    maxiter = int(options.get("maxiter", 100))
+    ftol = float(options.get("ftol", 1e-6))
+    if maxiter < 1:
+        raise ValueError(f"option maxiter must be >= 1, got {maxiter}")
+
+    n_train = len(problem.train)
+    per_grad = n_train * (1 + nv)
+    state = state if state is not None else {}
+    fp = _fingerprint(problem, "gradient", seed, options)
+    if state.get("fingerprint") not in (None, fp):
+        raise ValueError("the resume state belongs to a different problem, method, seed or "
+                         "options; start afresh (empty state)")  # fmt: skip
+    resumed = "x" in state
+    book = {
+        "n_simulations": int(state.get("n_simulations", 0)),
+        "nfev": int(state.get("nfev", 0)),
+        "iteration": int(state.get("iteration", 0)),
+        "best_fun": float(state.get("best_fun", math.inf)),
+        "best_x": np.asarray(state["x"], dtype=float) if resumed else problem.x0.copy(),
+        "fun0": float(state.get("fun0", math.nan)),
+    }
+    elapsed0 = float(state.get("elapsed_s", 0.0))
+    t0 = time.perf_counter()
+    history: list[dict[str, Any]] = []
+    own = engine is None or isinstance(engine, str)
+    eng = get_engine(engine)
+    var_dicts = [v.to_dict() for v in variables]
+    scen_dicts = [s.to_dict() for s in problem.train]
+    cache: dict[bytes, tuple] = {}
+    last_surrogate = [math.nan]
+
+    def elapsed() -> float:
+        return elapsed0 + time.perf_counter() - t0
+
+    def true_objective(x: np.ndarray) -> float:
+        if book["n_simulations"] + n_train > budget:
+            raise _Stop
+        ev = problem.evaluate(x[None, :], engine=eng)
+        book["n_simulations"] += n_train
+        book["nfev"] += 1
+        f = float(ev.objective[0])
+        if f < book["best_fun"]:
+            book["best_fun"], book["best_x"] = f, x.copy()
+        return f
+
+    def surrogate_eval(u: np.ndarray) -> tuple:
+        key = np.asarray(u, dtype=float).tobytes()
+        if key in cache:
+            return cache[key]
+        if book["n_simulations"] + per_grad + n_train > budget:
+            raise _Stop  # keep room to score the iterate
+        x = from_unit(variables, np.clip(u, 0.0, 1.0))
+        G, _ = problem.expand(x[None, :])
+        tasks = [{"scenario": s, "controller": problem.controller, "gains": G[0].tolist(),
+                  "variables": var_dicts, "x": x.tolist(), "requirements": req.to_dict(),
+                  "surrogate": surrogate, "mode": mode} for s in scen_dicts]  # fmt: skip
+        res = eng.map(gradient_task, tasks)
+        book["n_simulations"] += per_grad
+        book["nfev"] += 1
+        dxdu = unit_jacobian(variables, x)
+        c = np.empty(n_train)
+        g = np.empty(n_train)
+        dc = np.zeros((n_train, nv))
+        dg = np.zeros((n_train, nv))
+        for i, r in enumerate(res):
+            if r["n_done"] < r["n"]:  # diverged: the requirements' finite penalty, flat
+                prog = min(max(float(r["progress"]), 0.0), 1.0)
+                c[i] = req.divergence_penalty + req.w_completion * (1.0 - prog)
+                g[i] = 1.0
+                continue
+            c[i], g[i] = r["cost"], r["constraint"]
+            dc[i], dg[i] = np.asarray(r["dcost"]) * dxdu, np.asarray(r["dconstraint"]) * dxdu
+        out = (c, dc, g, dg)
+        if len(cache) > 64:
+            cache.clear()
+        cache[key] = out
+        return out
+
+    # SLSQP's first step is the gradient itself (identity Hessian): costs are divided by
+    # 10 |grad mean c(u0)|_inf so that step moves at most ~0.1 of the unit range
+    scale = [1.0]
+
+    def scaled(u: np.ndarray) -> tuple:
+        c, dc, g, dg = surrogate_eval(u)
+        return c / scale[0], dc / scale[0], g, dg
+
+    agg = req.aggregate
+    k_cvar = max(1, math.ceil(req.cvar_alpha * n_train - 1e-9))
+    n_extra = {"mean": 0, "worst": 1, "cvar": 1 + n_train}[agg]
+
+    def objective(v: np.ndarray) -> tuple[float, np.ndarray]:
+        u = v[:nv]
+        grad = np.zeros(v.size)
+        if agg == "mean":
+            c, dc, _, _ = scaled(u)
+            grad[:nv] = dc.mean(axis=0)
+            return float(c.mean()), grad
+        if agg == "worst":
+            grad[nv] = 1.0
+            return float(v[nv]), grad
+        grad[nv] = 1.0
+        grad[nv + 1 :] = 1.0 / k_cvar
+        return float(v[nv] + v[nv + 1 :].sum() / k_cvar), grad
+
+    def cons_fun(v: np.ndarray) -> np.ndarray:
+        c, _, g, _ = scaled(v[:nv])
+        parts = [-g]
+        if agg == "worst":
+            parts.append(v[nv] - c)
+        elif agg == "cvar":
+            parts.append(v[nv + 1 :] - c + v[nv])
+        return np.concatenate(parts)
+
+    def cons_jac(v: np.ndarray) -> np.ndarray:
+        _, dc, _, dg = scaled(v[:nv])
+        J = np.zeros((n_train * (1 if agg == "mean" else 2), v.size))
+        J[:n_train, :nv] = -dg
+        if agg == "worst":
+            J[n_train:, :nv] = -dc
+            J[n_train:, nv] = 1.0
+        elif agg == "cvar":
+            J[n_train:, :nv] = -dc
+            J[n_train:, nv] = 1.0
+            J[n_train:, nv + 1 :] = np.eye(n_train)
+        return J
+
+    def record(x: np.ndarray, f: float) -> None:
+        book["iteration"] += 1
+        info = {
+            "iteration": book["iteration"],
+            "nfev": book["nfev"],
+            "n_simulations": book["n_simulations"],
+            "best_fun": book["best_fun"],
+            "best_x": np.asarray(book["best_x"]).tolist(),
+            "batch_best": f,
+            "surrogate": last_surrogate[0],
+            "elapsed_s": elapsed(),
+        }
+        history.append(info)
+        state.update(fingerprint=fp, method="gradient", version=1,
+                     x=info["best_x"], iteration=info["iteration"],
+                     n_simulations=info["n_simulations"], nfev=info["nfev"],
+                     best_fun=info["best_fun"], fun0=book["fun0"],
+                     elapsed_s=info["elapsed_s"])  # fmt: skip
+        if callback is not None:
+            callback({**info, "state": state, "budget": budget})
+
+    scored: list[bytes] = []
+
+    def iterate(v: np.ndarray) -> None:
+        u = np.clip(v[:nv], 0.0, 1.0)
+        scored.append(u.tobytes())
+        c, _, _, _ = surrogate_eval(u)
+        last_surrogate[0] = float(req.aggregate_costs(c))
+        x = from_unit(variables, u)
+        record(x, true_objective(x))
+
+    def _slsqp(u0: np.ndarray) -> str:
+        _, dc0, _, _ = surrogate_eval(u0)
+        scale[0] = max(10.0 * float(np.abs(dc0.mean(axis=0)).max()), 1e-12)
+        c0, _, _, _ = scaled(u0)
+        v0 = np.zeros(nv + n_extra)
+        v0[:nv] = u0
+        bounds = [(0.0, 1.0)] * nv
+        if agg == "worst":
+            v0[nv] = c0.max()
+            bounds.append((None, None))
+        elif agg == "cvar":
+            eta = np.sort(c0)[-k_cvar]
+            v0[nv] = eta
+            v0[nv + 1 :] = np.maximum(c0 - eta, 0.0)
+            bounds += [(None, None)] + [(0.0, None)] * n_train
+        res = minimize(objective, v0, jac=True, method="SLSQP", bounds=bounds,
+                       constraints=[{"type": "ineq", "fun": cons_fun, "jac": cons_jac}],
+                       callback=iterate,
+                       options={"maxiter": maxiter, "ftol": ftol})  # fmt: skip
+        message = f"SLSQP ({mode} mode): {res.message}"
+        u_end = np.clip(res.x[:nv], 0.0, 1.0)
+        if u_end.tobytes() not in scored and not np.array_equal(u_end, u0):
+            iterate(res.x)  # SLSQP's answer when it was not reported as an iterate
+        return message
+
+    message = ""
+    success = True
+    try:
+        try:
+            x_start = book["best_x"]
+            if not resumed:
+                f0 = true_objective(x_start)
+                book["fun0"] = f0
+                record(x_start, f0)
+            u0 = np.clip(to_unit(variables, x_start), 0.0, 1.0)
+            if solver == "descent":
+                message = _descent(u0, surrogate_eval, iterate, req, step0, maxiter)
+            else:
+                message = _slsqp(u0)
+        except _Stop:
+            message = f"{solver}: budget of {budget} simulations used ({mode} mode)"
+    finally:
+        if own:
+            eng.close()
+    if not history and not resumed:
+        success = False
+        message = message or "no evaluation fitted in the budget"
+    return TuningResult(
+        x=np.asarray(book["best_x"], dtype=float),
+        fun=book["best_fun"],
+        x0=problem.x0,
+        fun0=book["fun0"],
+        nfev=book["nfev"],
+        nit=book["iteration"],
+        success=bool(success and math.isfinite(book["best_fun"])),
+        message=message,
+        names=problem.names,
+        method="gradient",
+        history=history,
+        wall_time_s=elapsed(),
+        n_simulations=book["n_simulations"],
+    )
