@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 
 from ..codegen.c_export import CExport, export_c, model_function_names
-from ..control.registry import CONTROLLERS
+from ..control.registry import CONTROLLERS, get_controller
 from ..deploy.controller_c import DEFAULT_T_S, ControllerCExport, export_controller_c
 from ..params import load_params
 from ..simulation.sensors import Sensors
+from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -71,6 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="gain values in the controller's order, or one preset paper:circle, "
         "paper:ellipse, retuned:circle, retuned:ellipse (default: the controller's)",
     )
+    add_gains_file_argument(c, HELP + "; sets --controller, excludes --gains")
     c.add_argument(
         "--gains-as-input",
         action="store_true",
@@ -105,6 +107,11 @@ def run(args: argparse.Namespace) -> int:
         for name in model_function_names(params):
             print(name)
         return 0
+    if args.gains_file is not None:
+        if args.gains is not None:
+            raise ValueError("give --gains or --gains-file, not both")
+        args.controller, file_gains = gains_from_file(args.gains_file, args.controller, "")
+        args.gains = file_gains
     if args.controller is not None:
         return _run_controller(args)
     out = export_c(
@@ -131,10 +138,12 @@ def _print_written(out: CExport | ControllerCExport) -> None:
         print(f"  {f.name}: arg[{f.sz_arg}] res[{f.sz_res}] iw[{f.sz_iw}] w[{f.sz_w}]")
 
 
-def _gains(controller: str, values: list[str] | None) -> list[float] | None:
+def _gains(controller: str, values: list[str] | dict[str, float] | None) -> list[float] | None:
     """Parse ``--gains``: numbers, or one ``paper:EXP`` / ``retuned:EXP`` preset."""
     if values is None:
         return None
+    if isinstance(values, dict):  # from --gains-file: by name, the others the defaults
+        return list(get_controller(controller).gain_vector(values))
     if len(values) == 1 and ":" in values[0]:
         from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
         from ..experiments.gains import RETUNED_GAINS

@@ -27,6 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fast", action="store_true", help="shortened runs (12 s), 3 seeds")
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
     p.add_argument("--seeds", type=int, default=10, help="noise seeds per robustness cell")
+    p.add_argument(
+        "--gains-file", action="append", default=[], metavar="PATH",
+        help="gains.json of one compared controller (repeatable, one per controller): its "
+        "gains replace the retuned ones in both experiments, or per experiment where the "
+        "file has an 'experiments' table",
+    )  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -37,11 +43,33 @@ def run(args: argparse.Namespace) -> int:
     say = stderr_progress()
 
     which = ("circle", "ellipse") if args.which == "all" else (args.which,)
+    gains = _gains_files(args.gains_file, which)
     rep = reproduce(which, sensing=args.sensing, fast=args.fast,
-                    robustness=not args.no_robustness, seeds=args.seeds, progress=say)  # fmt: skip
+                    robustness=not args.no_robustness, seeds=args.seeds, progress=say,
+                    gains=gains)  # fmt: skip
     files = write_reproduction(rep, args.out, args.json)
     for key in ("report", "json", "robustness"):
         print(f"wrote {files[key]}")
     n_png = sum(p.suffix == ".png" for p in files.values())
     print(f"wrote {n_png} figures to {args.out}")
     return 0
+
+
+def _gains_files(paths: list[str], which: tuple[str, ...]) -> dict:
+    """``{experiment: {controller: gains}}`` from the ``--gains-file`` options."""
+    from ..experiments.setup import CONTROLLER_NAMES
+    from ..tuning.gains_file import load_gains_file
+
+    out: dict[str, dict[str, dict[str, float]]] = {exp: {} for exp in which}
+    seen: dict[str, str] = {}
+    for path in paths:
+        for exp in which:
+            ctrl, gains = load_gains_file(path, exp)
+            if ctrl not in CONTROLLER_NAMES:
+                raise ValueError(f"--gains-file {path}: controller {ctrl!r} is not compared "
+                                 f"in reproduce; those are {list(CONTROLLER_NAMES)}")  # fmt: skip
+            if seen.setdefault(ctrl, path) != path:
+                raise ValueError(f"--gains-file {path} and {seen[ctrl]} both hold gains of "
+                                 f"{ctrl!r}")  # fmt: skip
+            out[exp][ctrl] = gains
+    return out

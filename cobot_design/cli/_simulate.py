@@ -11,6 +11,7 @@ from ..simulation.human import HUMANS
 from ..simulation.plotting import save_figures
 from ..simulation.sensors import Sensors
 from ..simulation.simulate import simulate
+from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,8 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--controller",
-        default="hold-ratio",
-        help=f"one of {sorted(CONTROLLERS)} (default: hold-ratio)",
+        default=None,
+        help=f"one of {sorted(CONTROLLERS)} (default: the --gains-file's, else hold-ratio)",
     )
     p.add_argument("--human", default="leader", help=f"one of {sorted(HUMANS)} (default: leader)")
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
@@ -69,6 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAME=VALUE",
         help="set a controller gain (repeatable)",
     )
+    add_gains_file_argument(p, HELP + "; --gain overrides single gains")
     p.add_argument("--seed", type=int, default=None, help="noise seed of the human model")
     p.add_argument("--no-plots", action="store_true", help="write the result only")
     p.set_defaults(func=run)
@@ -76,7 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``simulate``."""
-    gains = {}
+    args.controller, gains = gains_from_file(args.gains_file, args.controller, "hold-ratio")
     for item in args.gain:
         name, sep, value = item.partition("=")
         if not sep:

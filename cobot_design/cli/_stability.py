@@ -11,6 +11,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ..params import load_params
+from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,7 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--path", default="circle", help="'circle', 'ellipse' or a waypoint file")
-    p.add_argument("--controller", default="velocity-ratio", help="registered controller name")
+    p.add_argument("--controller", default=None,
+                   help="registered controller name (default: the --gains-file's, "
+                   "else velocity-ratio)")  # fmt: skip
+    add_gains_file_argument(p, HELP + "; --set overrides single gains")
     p.add_argument("--gains", nargs=2, default=["K11", "K21"], metavar=("X", "Y"),
                    help="the two gains of the map")  # fmt: skip
     p.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
@@ -86,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
         settings["params"] = load_params(args.params)
     if args.t_f is not None:
         settings["t_f"] = args.t_f
-    gains = _gains(args.set) or None
+    args.controller, gains = gains_from_file(args.gains_file, args.controller, "velocity-ratio")
+    gains = {**gains, **_gains(args.set)} or None
     lin = linearise_loop(args.path, args.controller, gains=gains, human=args.human,
                          n_points=args.points, **settings)  # fmt: skip
     t_map = float(lin.metadata["t_f"]) / 2 if args.t is None else args.t

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -161,7 +161,7 @@ def _robustness_rows(
 ) -> list[dict[str, Any]]:
     rows = []
     for spec in specs:
-        if spec.gain_source != "retuned":
+        if spec.gain_source == "paper":
             continue
         for cpr in encoders:
             settings = sensing_preset("ideal") if cpr is None else sensing_preset(sensing, cpr)
@@ -203,6 +203,7 @@ def reproduce(
     encoders: Sequence[int | None] = ROBUSTNESS_ENCODERS,
     humans: Sequence[tuple[str, str]] = ROBUSTNESS_HUMANS,
     progress: Callable[[str], None] | None = None,
+    gains: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
 ) -> Reproduction:
     """Run every controller of the reproduction on the paper's experiments.
 
@@ -224,6 +225,11 @@ def reproduce(
         ``(human preset, reference mode)`` pairs of the robustness study (seeded).
     progress : callable, optional
         Receives one-line progress messages (the CLI prints them).
+    gains : mapping, optional
+        ``gains[experiment][controller] = {gain name: value}``: gains replacing the
+        retuned ones of those controllers in that experiment (e.g. read from
+        ``cobot-design tune``'s ``gains.json``); see
+        :func:`~.setup.reproduction_controllers`.
 
     Returns
     -------
@@ -241,7 +247,7 @@ def reproduce(
     t_fs: dict[str, float] = {}
     rows: list[dict[str, Any]] = []
     for exp in experiments:
-        specs = reproduction_controllers(exp)
+        specs = reproduction_controllers(exp, gains=(gains or {}).get(exp))
         specs_all[exp] = specs
         settings = sensing_preset(sensing)  # type: ignore[arg-type]
         t_f = 12.0 if fast else None
@@ -394,7 +400,7 @@ def report_markdown(rep: Reproduction) -> str:
             nd = {"min_abs_det_J": 5}
             out.append(f"| {label} | " + " | ".join(_fmt(e[c], nd.get(c, 2)) for c in cols) + " |")
     if rep.robustness:
-        out.append("\n## Robustness (retuned gains; seeds of human force noise)\n")
+        out.append("\n## Robustness (retuned or gains-file gains; seeds of human force noise)\n")
         out.append("| path | controller | encoder | human | reference | completion | "
                    "RMS median mm | RMS max mm | peak w_s median rad/s |")  # fmt: skip
         out.append("|---|---|---|---|---|---|---|---|---|")

@@ -25,6 +25,7 @@ two controllers also with the paper's printed gains (``*-paper-gains``).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -73,7 +74,8 @@ class ControllerSpec:
     controller : Controller
     gains : numpy.ndarray
     gain_source : str
-        ``"retuned"`` or ``"paper"`` (Sect. 3.1.1 / 3.1.2).
+        ``"retuned"``, ``"paper"`` (Sect. 3.1.1 / 3.1.2) or ``"gains-file"`` (given by
+        the user, see :func:`reproduction_controllers`).
     """
 
     label: str
@@ -101,7 +103,10 @@ def make_controller(name: str) -> Controller:
 
 
 def reproduction_controllers(
-    experiment: Experiment, *, include_paper_gains: bool = True
+    experiment: Experiment,
+    *,
+    include_paper_gains: bool = True,
+    gains: Mapping[str, Mapping[str, float]] | None = None,
 ) -> list[ControllerSpec]:
     """Every controller of the reproduction for ``experiment`` (module notes).
 
@@ -110,6 +115,10 @@ def reproduction_controllers(
     experiment : {"circle", "ellipse"}
     include_paper_gains : bool
         Also run the paper's two controllers with the printed gains.
+    gains : mapping, optional
+        ``gains[controller] = {gain name: value}`` replace the retuned gains of those
+        controllers (the gains not named keep their retuned values); their specs get
+        ``gain_source = "gains-file"``.
 
     Returns
     -------
@@ -117,14 +126,19 @@ def reproduction_controllers(
     """
     if experiment not in EXPERIMENTS:
         raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {experiment!r}")
+    gains = dict(gains or {})
+    for name in gains:
+        make_controller(name)  # a controller of the reproduction, else ValueError
     specs = []
     for name in CONTROLLER_NAMES:
         ctrl = make_controller(name)
-        specs.append(
-            ControllerSpec(
-                name, ctrl, ctrl.gain_vector(RETUNED_GAINS[experiment][name]), "retuned"
-            )
-        )
+        vec = ctrl.gain_vector(RETUNED_GAINS[experiment][name])
+        source = "retuned"
+        if name in gains:
+            vec = ctrl.gain_vector({**dict(zip(ctrl.gain_names, vec, strict=True)),
+                                    **gains[name]})  # fmt: skip
+            source = "gains-file"
+        specs.append(ControllerSpec(name, ctrl, vec, source))
     if include_paper_gains:
         for name, table in _PAPER.items():
             ctrl = make_controller(name)
