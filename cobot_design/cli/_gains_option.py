@@ -19,7 +19,8 @@ def gains_from_file(
     """The controller to run and the gains of ``--gains-file`` (empty without a file).
 
     The file's controller is used when ``--controller`` is not given (``None``); a
-    different one given explicitly is an error naming both.
+    different one given explicitly is an error naming both. ``experiment`` (the path,
+    e.g. ``"circle"``) selects the file's gains for that experiment where it has them.
     """
     if path is None:
         return controller or default, {}

@@ -78,7 +78,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``simulate``."""
-    args.controller, gains = gains_from_file(args.gains_file, args.controller, "hold-ratio")
+    args.controller, gains = gains_from_file(
+        args.gains_file, args.controller, "hold-ratio", args.path
+    )
     for item in args.gain:
         name, sep, value = item.partition("=")
         if not sep:

@@ -90,7 +90,9 @@ def run(args: argparse.Namespace) -> int:
         settings["params"] = load_params(args.params)
     if args.t_f is not None:
         settings["t_f"] = args.t_f
-    args.controller, gains = gains_from_file(args.gains_file, args.controller, "velocity-ratio")
+    args.controller, gains = gains_from_file(
+        args.gains_file, args.controller, "velocity-ratio", args.path
+    )
     gains = {**gains, **_gains(args.set)} or None
     lin = linearise_loop(args.path, args.controller, gains=gains, human=args.human,
                          n_points=args.points, **settings)  # fmt: skip

@@ -5,13 +5,17 @@ plant differs (motor, friction, sensing, the human model), so every controller i
 retuned here by :func:`retune` with the cost of :func:`tuning_cost` on the
 ``"prototype"`` sensing preset with the ``"leader"`` human, per experiment.
 ``RETUNED_GAINS`` is read from ``retuned_gains.json`` beside this module, written by
-``cobot-design retune --write`` with the cost each search reached and its settings;
-rerun it after changing the plant, the sensing presets or the controllers.
+``tools/retune_shipped_gains.py`` (every controller by the same search with the same
+budget of simulations, so the comparison in ``reproduce`` stays fair) with the cost each
+search reached and its settings; rerun it after changing the plant, the sensing presets
+or the controllers. ``cobot-design retune --write FILE`` writes to a file the user
+names, never into the package.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -38,7 +42,7 @@ GAIN_BOUNDS: dict[str, list[tuple[float, float]]] = {
     "cartesian-dls": [(0.1, 1000.0)],
 }
 
-#: File holding the retuned gains, written by ``cobot-design retune --write``.
+#: File holding the retuned gains, written by ``tools/retune_shipped_gains.py``.
 GAINS_FILE = Path(__file__).with_name("retuned_gains.json")
 
 
@@ -163,8 +167,12 @@ def retune(
     )  # fmt: skip
 
 
-def write_gains(entries: dict[str, dict[str, dict[str, Any]]], settings: dict[str, Any]) -> Path:
-    """Merge retuned entries into :data:`GAINS_FILE` (atomically) and return its path.
+def write_gains(
+    entries: dict[str, dict[str, dict[str, Any]]],
+    settings: dict[str, Any],
+    path: str | os.PathLike[str] = GAINS_FILE,
+) -> Path:
+    """Merge retuned entries into a gains table (atomically) and return its path.
 
     Parameters
     ----------
@@ -172,16 +180,20 @@ def write_gains(entries: dict[str, dict[str, dict[str, Any]]], settings: dict[st
         ``entries[experiment][controller] = {"gains": [...], "cost": c, "cost0": c0, ...}``.
     settings : dict
         How the search was run (recorded in the file).
+    path : path-like
+        The table, :data:`GAINS_FILE` by default; entries already there for other
+        experiments or controllers are kept.
 
     Returns
     -------
     pathlib.Path
-        :data:`GAINS_FILE`.
+        The written file.
     """
     from .._io import atomic_write_text
 
-    data = json.loads(GAINS_FILE.read_text(encoding="utf-8"))
+    path = Path(path)
+    data = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {"gains": {}}
     for exp, ctrls in entries.items():
         data["gains"].setdefault(exp, {}).update(ctrls)
     data["settings"] = settings
-    return atomic_write_text(GAINS_FILE, json.dumps(data, indent=2, sort_keys=True) + "\n")
+    return atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")

@@ -126,7 +126,7 @@ def load_gains_file(
 def save_gains_file(
     path: str | os.PathLike[str],
     controller: str,
-    gains: Mapping[str, float],
+    gains: Mapping[str, float] | None,
     **extra: Any,
 ) -> Path:
     """Write a gains file atomically (module notes).
@@ -137,8 +137,9 @@ def save_gains_file(
         Destination; its folder is created if needed.
     controller : str
         Registered controller name.
-    gains : mapping of str to float
-        Gain values by name (checked against the controller).
+    gains : mapping of str to float, or None
+        Gain values by name (checked against the controller); None writes no ``gains``
+        entry, then ``extra`` must hold ``experiments``.
     **extra
         Other JSON-ready entries (``cost``, ``method``, ``experiments``, ...).
 
@@ -150,10 +151,16 @@ def save_gains_file(
     Raises
     ------
     ValueError
-        Unknown controller or gain names, or non-finite values.
+        Unknown controller or gain names, non-finite values, or no gains at all.
     """
-    data: dict[str, Any] = {"controller": controller, "gains": check_gains(controller, gains)}
-    for exp, g in dict(extra.get("experiments") or {}).items():
-        check_gains(controller, g, f"experiments.{exp}")
+    data: dict[str, Any] = {"controller": controller}
+    if gains is not None:
+        data["gains"] = check_gains(controller, gains)
+    per_exp = dict(extra.pop("experiments", None) or {})
+    if gains is None and not per_exp:
+        raise ValueError("a gains file needs gains, or gains per experiment")
+    if per_exp:
+        data["experiments"] = {exp: check_gains(controller, g, f"experiments.{exp}")
+                               for exp, g in per_exp.items()}  # fmt: skip
     data.update(extra)
     return atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n")

@@ -102,6 +102,23 @@ def test_paper_gain_variants_present():
         reproduction_controllers("square")
 
 
+def test_given_gains_replace_the_retuned_ones_of_that_controller_only():
+    from cobot_design.experiments import RETUNED_GAINS
+
+    specs = {s.label: s for s in reproduction_controllers(
+        "circle", gains={"velocity-ratio": {"K11": 2.5}, "cartesian": {"k_R": 7.0}})}  # fmt: skip
+    vr = specs["velocity-ratio"]
+    assert vr.gain_source == "gains-file"
+    np.testing.assert_array_equal(vr.gains, [2.5, *RETUNED_GAINS["circle"]["velocity-ratio"][1:]])
+    assert specs["cartesian"].gains.tolist() == [7.0]
+    assert specs["classical"].gain_source == "retuned"
+    assert specs["velocity-ratio-paper-gains"].gain_source == "paper"
+    with pytest.raises(ValueError, match="unknown controller 'hold-ratio'"):
+        reproduction_controllers("circle", gains={"hold-ratio": {}})
+    with pytest.raises(ValueError, match="unknown gain 'k_R'"):
+        reproduction_controllers("circle", gains={"velocity-ratio": {"k_R": 1.0}})
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="experiment must be one of"):
         reproduce(["square"], robustness=False)
