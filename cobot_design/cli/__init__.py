@@ -23,6 +23,7 @@ _COMMANDS = [
     "reproduce",
     "retune",
     "stability",
+    "tune",
 ]
 
 

@@ -1,0 +1,279 @@
+"""``cobot-design tune``: robust tuning of a controller from a TOML configuration.
+
+The run writes, into ``--out`` and atomically each: ``checkpoint.json`` after every
+iteration (the resume state of :func:`~cobot_design.tuning.tune` with a digest of the
+configuration), then ``gains.json`` (a gains file for ``--gains-file``),
+``history.json``, ``validation.json`` (training and held-out, per scenario and
+aggregated, for the tuned, start, paper and shipped retuned gains), ``convergence.png``
+and ``sensitivity.png``. Ctrl-C leaves the last checkpoint and exits with 130;
+``--resume`` continues from it (refused if the configuration changed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from .._io import atomic_write, atomic_write_text
+
+#: Files a finished run leaves in ``--out``.
+OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png",
+           "sensitivity.png")  # fmt: skip
+CHECKPOINT = "checkpoint.json"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``tune`` command to ``sub``."""
+    p = sub.add_parser(
+        "tune",
+        help="robust tuning of controller gains over training scenarios, validated on "
+        "held-out ones",
+        description=(
+            "Tune a controller's design variables (gains, robot parameters) against "
+            "requirements on simulated runs over a training scenario set, validate on a "
+            "held-out set, and write gains.json, history.json, validation.json, "
+            "convergence.png and sensitivity.png into --out. The TOML configuration "
+            "names the controller, variables and bounds, scenario sets and requirements; "
+            "--print-example prints the shipped example for the paper's robot."
+        ),
+    )
+    p.add_argument("--config", default=None, metavar="TOML", help="tuning configuration")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder")
+    p.add_argument("--method", default=None, choices=["gradient", "cma", "coordinate"],
+                   help="tuning method (default: the config's)")  # fmt: skip
+    p.add_argument("--budget", type=int, default=None, metavar="N",
+                   help="simulated runs allowed (default: the config's)")  # fmt: skip
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="threads, threads:N, local:N (Dask LocalCluster of N processes) or "
+                   "tcp://host:port (default: the config's)")  # fmt: skip
+    p.add_argument("--resume", action="store_true",
+                   help="continue from --out/checkpoint.json (same configuration)")  # fmt: skip
+    p.add_argument("--print-example", action="store_true",
+                   help="print the example configuration and exit")  # fmt: skip
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=run)
+
+
+def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
+    """Check the output folder before any work; return the checkpoint when resuming."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a folder")
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"--out {out}: {probe} is not a folder")
+    import os
+
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out}: {probe} is not writable")
+    ck = out / CHECKPOINT
+    if resume:
+        if not ck.is_file():
+            raise ValueError(f"--resume: no checkpoint {ck}")
+        try:
+            data = json.loads(ck.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"--resume: cannot read checkpoint {ck}: {exc}") from None
+        if not isinstance(data, dict) or not isinstance(data.get("state"), dict):
+            raise ValueError(f"--resume: {ck} is not a tune checkpoint")
+        return data
+    found = [f for f in (CHECKPOINT, *OUTPUTS) if (out / f).exists()]
+    if found:
+        raise ValueError(f"--out {out} already holds a tuning run ({', '.join(found)}); "
+                         f"use --resume to continue it or choose another folder")  # fmt: skip
+    return None
+
+
+def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
+    """The paper's and the shipped retuned gains as design vectors, where they exist."""
+    from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
+    from ..control.registry import get_controller
+    from ..experiments.gains import RETUNED_GAINS
+
+    names = get_controller(cfg.controller).gain_names
+    paths = sorted({s.path for s in (*cfg.train, *cfg.held_out)} & {"circle", "ellipse"})
+    paper_table = None
+    if cfg.controller in ("velocity-ratio", "velocity-ratio-no-omega"):
+        paper_table = PAPER_GAINS_VELOCITY_RATIO
+    elif cfg.controller == "classical":
+        paper_table = PAPER_GAINS_CLASSICAL
+    out: dict[str, list[float]] = {}
+    for source, table in (("paper", paper_table), ("retuned", RETUNED_GAINS)):
+        if table is None:
+            continue
+        for exp in paths:
+            if source == "retuned":
+                vec = table.get(exp, {}).get(cfg.controller)
+            else:
+                vec = table.get(exp)
+            if vec is None:
+                continue
+            by_name = dict(zip(names, [float(v) for v in vec], strict=True))
+            x = [by_name[v.name] if v.kind == "gain" else v.start for v in cfg.variables]
+            out[f"{source}:{exp}" if len(paths) > 1 else source] = x
+    return out
+
+
+def _bar(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="sim", desc="tune", file=sys.stderr,
+                disable=not enabled, dynamic_ncols=True, smoothing=0.1)  # fmt: skip
+
+
+def _save_png(fig: Any, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    try:
+        return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
+    finally:
+        plt.close(fig)
+
+
+def _json(obj: Any) -> str:
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if hasattr(v, "tolist"):
+            return clean(v.tolist())
+        return v
+
+    return json.dumps(clean(obj), indent=2, allow_nan=False) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``tune``."""
+    from ..tuning.config import EXAMPLE_CONFIG, load_config
+
+    if args.print_example:
+        sys.stdout.write(EXAMPLE_CONFIG.read_text(encoding="utf-8"))
+        return 0
+    if args.config is None or args.out is None:
+        raise ValueError("--config TOML and --out DIR are required (or --print-example)")
+    cfg = load_config(args.config).with_overrides(args.method, args.budget, args.scheduler)
+    out = Path(args.out)
+    checkpoint = _check_out(out, args.resume)
+    digest = cfg.digest()
+    state: dict[str, Any] = {}
+    if checkpoint is not None:
+        if checkpoint.get("config_digest") != digest:
+            raise ValueError(
+                f"--resume: the configuration (or --method) differs from the one of "
+                f"{out / CHECKPOINT} (method {checkpoint.get('method')!r}); start afresh "
+                f"in another folder"
+            )
+        state = checkpoint["state"]
+    problem = cfg.to_problem()
+    from ..tuning import get_engine, tune, validate
+
+    engine = get_engine(cfg.scheduler)  # an unreachable scheduler: ValueError, nothing written
+    try:
+        return _run(args, cfg, problem, engine, out, digest, state, tune, validate)
+    finally:
+        engine.close()
+
+
+def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
+    from ..tuning.convergence import plot_convergence
+    from ..tuning.cost_profile import cost_profiles, plot_cost_profiles
+    from ..tuning.gains_file import save_gains_file
+
+    t0 = time.perf_counter()
+    replayed = len(state.get("iterations", []))
+    bar = _bar(cfg.budget, 0, not args.no_progress)
+    ck_path = out / CHECKPOINT
+
+    def callback(info: dict[str, Any]) -> None:
+        bar.update(info["n_simulations"] - bar.n)
+        bar.set_postfix(evals=info["nfev"], best=f"{info['best_fun']:.4g}", refresh=False)
+        ck = {
+            "version": 1, "config": str(args.config), "config_digest": digest,
+            "controller": cfg.controller, "method": cfg.method, "seed": cfg.seed,
+            "budget": cfg.budget, "names": list(problem.names),
+            "iteration": info["iteration"], "nfev": info["nfev"],
+            "n_simulations": info["n_simulations"], "best_fun": info["best_fun"],
+            "best_x": info["best_x"], "elapsed_s": info["elapsed_s"],
+            "state": info["state"],
+        }  # fmt: skip
+        atomic_write_text(ck_path, _json(ck))
+
+    try:
+        res = tune(problem, cfg.method, budget=cfg.budget, engine=engine, seed=cfg.seed,
+                   callback=callback, state=state)  # fmt: skip
+    except KeyboardInterrupt:
+        bar.close()
+        where = ck_path if ck_path.is_file() else "none (no iteration finished)"
+        print(f"cobot-design tune: interrupted; checkpoint: {where}; continue with --resume",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    finally:
+        bar.close()
+    if replayed:
+        print(f"resumed: {replayed} recorded iterations replayed", file=sys.stderr)
+    say = _say(args.no_progress)
+    say(f"{res.message}; best objective {res.fun0:.4g} -> {res.fun:.4g} in "
+        f"{res.n_simulations} runs ({res.wall_time_s:.1f} s); validating")  # fmt: skip
+    try:
+        candidates = {"tuned": res.x.tolist(), "start": res.x0.tolist(),
+                      **_reference_candidates(cfg)}  # fmt: skip
+        report = validate(problem, candidates, engine=engine)
+        say("validation done; cost profiles around the tuned design")
+        prof = cost_profiles(problem, res.x, engine=engine)
+    except KeyboardInterrupt:
+        print(f"cobot-design tune: interrupted after the search; checkpoint: {ck_path}; "
+              f"--resume redoes the validation", file=sys.stderr)  # fmt: skip
+        return 130
+    val = report.to_dict()
+    held = val["sets"]["tuned"]["held_out"]
+    gains_by_name = dict(zip(problem.names, res.x.tolist(), strict=True))
+    gains = {k: v for k, v in gains_by_name.items()
+             if any(d.name == k and d.kind == "gain" for d in problem.variables)}  # fmt: skip
+    gains.update(cfg.fixed_gains)
+    params = {d.name: gains_by_name[d.name] for d in problem.variables if d.kind == "param"}
+    extra: dict[str, Any] = {
+        "cost": res.fun, "cost0": res.fun0, "held_out_cost": held["aggregate"],
+        "held_out_completion_rate": held["completion_rate"], "method": res.method,
+        "nfev": res.nfev, "n_simulations": res.n_simulations, "config": str(args.config),
+        "config_digest": digest, "description": cfg.description,
+    }  # fmt: skip
+    if params:
+        extra["params"] = params
+    files = [save_gains_file(out / "gains.json", cfg.controller, gains, **extra)]
+    history = {"method": res.method, "controller": cfg.controller, "result": res.to_dict(),
+               "problem": problem.to_dict(), "config_digest": digest}  # fmt: skip
+    files.append(atomic_write_text(out / "history.json", _json(history)))
+    val["sensitivity"] = prof.to_dict()
+    files.append(atomic_write_text(out / "validation.json", _json(val)))
+    files.append(_save_png(plot_convergence({res.method: res.history},
+                                            title=f"{cfg.controller}: convergence",
+                                            wall_time=True),
+                           out / "convergence.png"))  # fmt: skip
+    kind = "AD gradient" if prof.gradient_kind == "ad" else "finite differences"
+    files.append(_save_png(plot_cost_profiles(
+        prof, title=f"{cfg.controller}: objective around the tuned design ({kind})"),
+        out / "sensitivity.png"))  # fmt: skip
+    print(report.table())
+    g = " ".join(f"{k}={v:.5g}" for k, v in gains.items())
+    print(f"{cfg.controller} ({res.method}): {g}; training objective {res.fun0:.4g} -> "
+          f"{res.fun:.4g}; held-out cost {held['aggregate']:.4g}, completed "
+          f"{held['completion_rate']:.0%} ({time.perf_counter() - t0:.1f} s)")  # fmt: skip
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _say(quiet: bool):
+    from ._progress import stderr_progress
+
+    say = stderr_progress()
+    return (lambda msg: None) if quiet else say

@@ -1,0 +1,243 @@
+"""Cost profiles: the training objective along each design variable around a design.
+
+:func:`cost_profiles` sweeps each design variable in turn over a window around ``x``
+(the others held at ``x``), in the unit coordinates of
+:func:`~cobot_design.tuning.variables.to_unit` (so a log-scaled gain is swept by equal
+factors), and gives the slope of the objective at ``x`` along each variable: the exact
+derivative of the smooth surrogate from :mod:`cobot_design.tuning.gradient` when that
+module offers one (``gradient="ad"``), else central finite differences of the objective
+itself with step ``fd_step`` in unit coordinates (``gradient="fd"``); the result says
+which (:attr:`CostProfiles.gradient_kind`). All runs of a profile are one batched
+evaluation per variable.
+
+Slopes are reported per unit of the variable's *plot coordinate*: ``d f / d ln x`` for a
+log-scaled variable, ``d f / d x`` for a linear one, so that a tangent drawn on the
+profile's axes (log axis for log variables) is a straight line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .engines import Engine, get_engine
+from .problem import TuningProblem
+from .variables import from_unit, to_unit
+
+__all__ = ["CostProfiles", "cost_profiles", "plot_cost_profiles"]
+
+
+@dataclass(frozen=True)
+class CostProfiles:
+    """Outcome of :func:`cost_profiles`.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Design variable names.
+    scales : tuple of str
+        ``"log"`` or ``"linear"`` per variable.
+    x : numpy.ndarray, (n,)
+        The design the profiles pass through.
+    fun : float
+        Objective at ``x``.
+    values : list of numpy.ndarray
+        Per variable, the values swept (sorted, ``x_i`` included).
+    costs : list of numpy.ndarray
+        Per variable, the objective at each value.
+    slopes : numpy.ndarray, (n,)
+        Slope of the objective at ``x`` per plot coordinate (module notes); NaN where
+        unavailable.
+    gradient_kind : str
+        ``"ad"`` (algorithmic differentiation of the smooth surrogate) or ``"fd"``
+        (central finite differences of the objective).
+    n_simulations : int
+        Runs simulated for the profiles and the slopes.
+    """
+
+    names: tuple[str, ...]
+    scales: tuple[str, ...]
+    x: np.ndarray
+    fun: float
+    values: list[np.ndarray]
+    costs: list[np.ndarray]
+    slopes: np.ndarray
+    gradient_kind: str
+    n_simulations: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict.
+
+        Returns
+        -------
+        dict
+        """
+        return {
+            "names": list(self.names), "scales": list(self.scales), "x": self.x.tolist(),
+            "fun": self.fun, "values": [v.tolist() for v in self.values],
+            "costs": [c.tolist() for c in self.costs],
+            "slopes": [None if not np.isfinite(s) else float(s) for s in self.slopes],
+            "gradient_kind": self.gradient_kind, "n_simulations": self.n_simulations,
+        }  # fmt: skip
+
+
+def _ad_gradient() -> Callable[..., Any] | None:
+    """``tuning.gradient``'s objective gradient, if that module offers one."""
+    try:
+        from . import gradient  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    return getattr(gradient, "objective_gradient", None)
+
+
+def cost_profiles(
+    problem: TuningProblem,
+    x: Any,
+    *,
+    n_points: int = 9,
+    half_width: float = 0.15,
+    fd_step: float = 0.02,
+    gradient: str = "auto",
+    engine: Engine | str | None = None,
+) -> CostProfiles:
+    """Sweep the training objective along each design variable around ``x``.
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    x : array_like, (n_vars,)
+        The design (e.g. the tuned one).
+    n_points : int
+        Values per variable (>= 3), evenly spaced in unit coordinates over
+        ``u_i +- half_width`` (clipped to the bounds), ``x_i`` added.
+    half_width : float
+        Half-width of the window in unit coordinates, in (0, 1].
+    fd_step : float
+        Finite-difference step in unit coordinates, in (0, 0.5).
+    gradient : {"auto", "ad", "fd"}
+        Slope source: ``"auto"`` uses AD where :mod:`cobot_design.tuning.gradient`
+        offers ``objective_gradient``, else finite differences.
+    engine : Engine or str, optional
+        Where the runs go.
+
+    Returns
+    -------
+    CostProfiles
+
+    Raises
+    ------
+    ValueError
+        Bad settings, or ``gradient="ad"`` when no AD gradient is available.
+    """
+    x = problem.check_X(x)[0]
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 3:
+        raise ValueError(f"n_points must be an integer >= 3, got {n_points!r}")
+    if not 0 < half_width <= 1:
+        raise ValueError(f"half_width must lie in (0, 1], got {half_width!r}")
+    if not 0 < fd_step < 0.5:
+        raise ValueError(f"fd_step must lie in (0, 0.5), got {fd_step!r}")
+    if gradient not in ("auto", "ad", "fd"):
+        raise ValueError(f"gradient must be 'auto', 'ad' or 'fd', got {gradient!r}")
+    ad = _ad_gradient() if gradient in ("auto", "ad") else None
+    if gradient == "ad" and ad is None:
+        raise ValueError("no AD gradient: cobot_design.tuning.gradient offers no "
+                         "objective_gradient")  # fmt: skip
+    variables = problem.variables
+    u = to_unit(variables, x)
+    own = engine is None or isinstance(engine, str)
+    eng = get_engine(engine)
+    n_sim = 0
+    values, costs = [], []
+    try:
+        fun = float(problem.evaluate(x[None, :], engine=eng).objective[0])
+        n_sim += len(problem.train)
+        slopes = np.full(len(variables), np.nan)
+        for i, v in enumerate(variables):
+            grid = np.clip(np.linspace(u[i] - half_width, u[i] + half_width, n_points), 0, 1)
+            grid = np.unique(grid)
+            grid = grid[~np.isclose(grid, u[i], rtol=0, atol=1e-12)]
+            extra = []
+            if ad is None:
+                lo, hi = max(u[i] - fd_step, 0.0), min(u[i] + fd_step, 1.0)
+                extra = [lo, hi]
+            U = np.tile(u, (grid.size + len(extra), 1))
+            U[:, i] = np.r_[grid, extra]
+            X = from_unit(variables, U)
+            f = problem.evaluate(X, engine=eng).objective
+            n_sim += X.shape[0] * len(problem.train)
+            vals = np.r_[X[: grid.size, i], x[i]]
+            cs = np.r_[f[: grid.size], fun]
+            order = np.argsort(vals)
+            values.append(vals[order])
+            costs.append(cs[order])
+            if ad is None:
+                a, b = X[grid.size, i], X[grid.size + 1, i]
+                da = np.log(b) - np.log(a) if v.scale == "log" else b - a
+                slopes[i] = (f[grid.size + 1] - f[grid.size]) / da if da > 0 else np.nan
+        if ad is not None:
+            g = np.asarray(ad(problem, x, engine=eng), dtype=float).ravel()  # df/dx
+            n_sim += len(problem.train)
+            slopes = np.array([g[i] * (x[i] if v.scale == "log" else 1.0)
+                               for i, v in enumerate(variables)])  # fmt: skip
+    finally:
+        if own:
+            eng.close()
+    return CostProfiles(
+        names=problem.names, scales=tuple(v.scale for v in variables), x=x, fun=fun,
+        values=values, costs=costs, slopes=slopes,
+        gradient_kind="ad" if ad is not None else "fd", n_simulations=n_sim,
+    )  # fmt: skip
+
+
+def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
+    """One panel per design variable: the objective along it and the slope at ``x``.
+
+    Parameters
+    ----------
+    profiles : CostProfiles
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    n = len(profiles.names)
+    cols = min(n, 2)
+    rows = -(-n // cols)
+    fig, axs = plt.subplots(rows, cols, figsize=(5.5 * cols, 3.6 * rows), squeeze=False,
+                            layout="constrained")  # fmt: skip
+    label = ("AD gradient (smooth surrogate)" if profiles.gradient_kind == "ad"
+             else "finite-difference slope")  # fmt: skip
+    for i, name in enumerate(profiles.names):
+        ax = axs[i // cols][i % cols]
+        vals, cs = profiles.values[i], profiles.costs[i]
+        ax.plot(vals, cs, "o-", ms=4, label="objective")
+        xi = profiles.x[i]
+        ax.plot([xi], [profiles.fun], "r*", ms=12, label="design")
+        s = profiles.slopes[i]
+        if np.isfinite(s):
+            log = profiles.scales[i] == "log"
+            t = np.linspace(np.log(vals[0]), np.log(vals[-1]), 2) if log else vals[[0, -1]]
+            x_line = np.exp(t) if log else t
+            dt = t - (np.log(xi) if log else xi)
+            ax.plot(x_line, profiles.fun + s * dt, "--", color="C3", label=label)
+        if profiles.scales[i] == "log":
+            from matplotlib.ticker import NullFormatter
+
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(name)
+        ax.set_ylabel("training objective")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    for j in range(n, rows * cols):
+        axs[j // cols][j % cols].set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig
