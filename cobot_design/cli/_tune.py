@@ -190,6 +190,9 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
 
     t0 = time.perf_counter()
     replayed = len(state.get("iterations", []))
+    if replayed:
+        print(f"resuming: {replayed} recorded iterations are replayed without simulating",
+              file=sys.stderr)  # fmt: skip
     bar = _bar(cfg.budget, 0, not args.no_progress)
     ck_path = out / CHECKPOINT
 
@@ -218,8 +221,6 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
         return 130
     finally:
         bar.close()
-    if replayed:
-        print(f"resumed: {replayed} recorded iterations replayed", file=sys.stderr)
     say = _say(args.no_progress)
     say(f"{res.message}; best objective {res.fun0:.4g} -> {res.fun:.4g} in "
         f"{res.n_simulations} runs ({res.wall_time_s:.1f} s); validating")  # fmt: skip

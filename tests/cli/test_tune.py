@@ -70,3 +70,161 @@ def test_reproduce_refuses_a_controller_it_does_not_compare(tmp_path, capsys):
     f.write_text(json.dumps({"controller": "hold-ratio", "gains": {}}))
     rc = main(["reproduce", "--gains-file", str(f), "--out", str(tmp_path / "r")])
     assert rc == 2 and "not compared in reproduce" in capsys.readouterr().err
+
+
+# -- cobot-design tune ----------------------------------------------------------------
+
+TINY = """
+controller = "velocity-ratio"
+method = "cma"
+budget = 13
+[variables.K11]
+lower = 1e-3
+upper = 20.0
+start = 0.0752
+[variables.K21]
+lower = 1e-4
+upper = 2.0
+start = 0.005
+[train]
+base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 1 }
+[held_out]
+base = { path = "circle", t_f = 1.0, human = "noisy-pusher", reference = "path", seed = 2 }
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tune")
+    config = root / "tune.toml"
+    config.write_text(TINY)
+    out = root / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
+    return config, out
+
+
+def test_tune_writes_every_output(tiny_run, tmp_path, capsys):
+    from cobot_design.cli._tune import OUTPUTS
+    from cobot_design.tuning.gains_file import load_gains_file
+
+    config, out = tiny_run
+    for name in (*OUTPUTS, "checkpoint.json"):
+        assert (out / name).stat().st_size > 0, name
+    assert not list(out.glob(".*.tmp"))
+    ctrl, gains = load_gains_file(out / "gains.json")
+    data = json.loads((out / "gains.json").read_text())
+    assert ctrl == "velocity-ratio" and set(gains) == {"K11", "K21"}
+    assert data["method"] == "cma" and data["cost"] <= data["cost0"]
+    assert data["n_simulations"] <= 13
+    hist = json.loads((out / "history.json").read_text())["result"]["history"]
+    assert hist and hist[-1]["best_fun"] == pytest.approx(data["cost"])
+    val = json.loads((out / "validation.json").read_text())
+    assert set(val["sets"]) == {"tuned", "start", "paper", "retuned"}
+    for label, sets in val["sets"].items():
+        assert set(sets) == {"train", "held_out"}, label
+        assert [r["scenario"] for r in sets["held_out"]["scenarios"]] == ["held_out"]
+    assert val["sets"]["start"]["train"]["objective"] == pytest.approx(data["cost0"])
+    assert val["sensitivity"]["gradient_kind"] in ("ad", "fd")
+    assert (out / "convergence.png").read_bytes()[:4] == b"\x89PNG"
+    # the tuned gains run through simulate --gains-file
+    rc = main(["simulate", "--gains-file", str(out / "gains.json"), "--t-f", "0.2",
+               "--no-plots", "--out", str(tmp_path / "sim")])  # fmt: skip
+    assert rc == 0
+
+
+def test_tune_refuses_an_output_folder_that_holds_a_run(tiny_run, capsys):
+    config, out = tiny_run
+    before = (out / "gains.json").read_bytes()
+    assert main(["tune", "--config", str(config), "--out", str(out)]) == 2
+    assert "already holds a tuning run" in capsys.readouterr().err
+    assert (out / "gains.json").read_bytes() == before
+
+
+def test_interrupt_leaves_a_checkpoint_and_resume_ends_where_a_full_run_does(
+    tiny_run, tmp_path, monkeypatch, capsys
+):
+    from cobot_design.tuning.problem import TuningProblem
+
+    config, full = tiny_run
+    real = TuningProblem.evaluate
+    calls = []
+
+    def interrupted(self, *a, **k):
+        calls.append(1)
+        if len(calls) == 2:  # during the second iteration
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    out = tmp_path / "out"
+    monkeypatch.setattr(TuningProblem, "evaluate", interrupted)
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 130
+    assert "--resume" in capsys.readouterr().err
+    ck = json.loads((out / "checkpoint.json").read_text())
+    assert ck["iteration"] == 1 and len(ck["state"]["iterations"]) == 1
+    assert not (out / "gains.json").exists()
+    monkeypatch.setattr(TuningProblem, "evaluate", real)
+    rc = main(["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"])
+    assert rc == 0
+    assert "1 recorded iterations are replayed" in capsys.readouterr().err
+    resumed = json.loads((out / "gains.json").read_text())
+    assert resumed["gains"] == json.loads((full / "gains.json").read_text())["gains"]
+
+
+def test_resume_refuses_a_changed_config_or_a_missing_checkpoint(tiny_run, tmp_path, capsys):
+    config, out = tiny_run
+    changed = tmp_path / "changed.toml"
+    changed.write_text(TINY.replace("start = 0.0752", "start = 0.08"))
+    before = (out / "checkpoint.json").read_bytes()
+    assert main(["tune", "--config", str(changed), "--out", str(out), "--resume"]) == 2
+    assert "differs from the one of" in capsys.readouterr().err
+    assert (out / "checkpoint.json").read_bytes() == before
+    assert main(["tune", "--config", str(config), "--out", str(out), "--resume",
+                 "--method", "coordinate"]) == 2  # fmt: skip
+    capsys.readouterr()
+    assert main(["tune", "--config", str(config), "--out", str(tmp_path / "new"),
+                 "--resume"]) == 2  # fmt: skip
+    assert "no checkpoint" in capsys.readouterr().err
+
+
+def test_print_example_round_trips_through_load_config(tmp_path, capsys):
+    from cobot_design.tuning.config import EXAMPLE_CONFIG, load_config
+
+    assert main(["tune", "--print-example"]) == 0
+    text = capsys.readouterr().out
+    path = tmp_path / "tune.toml"
+    path.write_text(text)
+    assert load_config(path).digest() == load_config(EXAMPLE_CONFIG).digest()
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda t: "colour = 'red'\n" + t, "unknown key(s) ['colour']"),
+        (lambda t: t.replace("seed = 1 }", "seed = 1 }\nscenarios = []"), "non-empty array"),
+        (lambda t: t.replace("start = 0.0752", "start = 30.0"), "outside its bounds"),
+    ],
+)  # fmt: skip
+def test_bad_configs_exit_2_and_write_nothing(tmp_path, capsys, edit, match):
+    config = tmp_path / "bad.toml"
+    config.write_text(edit(TINY))
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path, capsys):
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY)
+    out = tmp_path / "out"
+    rc = main(["tune", "--config", str(config), "--out", str(out), "--scheduler",
+               "tcp://127.0.0.1:9"])  # fmt: skip
+    assert rc == 2
+    assert "'tcp://127.0.0.1:9' cannot be reached" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_tune_needs_config_and_out(capsys):
+    assert main(["tune"]) == 2
+    assert "--config TOML and --out DIR are required" in capsys.readouterr().err
