@@ -53,7 +53,9 @@ def test_a_small_config_and_its_digest(tmp_path):
 
 def test_grid_ranges_and_explicit_scenarios_combine(tmp_path):
     old = '[held_out]\nbase = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 2 }'
-    text = BASE.replace(old, """
+    text = BASE.replace(
+        old,
+        """
 [held_out]
 n = 2
 seed = 5
@@ -61,7 +63,8 @@ base = { path = "circle", t_f = 1.0, human = "noisy-leader" }
 grid = { resolution = [4096, 2000] }
 ranges = { seed = { uniform = [100, 199] }, m1 = { rel = 0.1 } }
 scenarios = [{ name = "extra", path = "ellipse", t_f = 1.0, seed = 300 }]
-""")
+""",
+    )
     cfg = load_config(_write(tmp_path, text))
     names = [s.name for s in cfg.held_out]
     assert len(names) == 5 and names[-1] == "extra"
@@ -72,11 +75,14 @@ scenarios = [{ name = "extra", path = "ellipse", t_f = 1.0, seed = 300 }]
 
 
 def test_split_gives_seed_disjoint_sets(tmp_path):
-    text = BASE.split("[held_out]")[0].replace(
-        'base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 1 }',
-        'base = { path = "circle", t_f = 1.0, human = "noisy-leader" }\n'
-        "grid = { seed = [0, 1, 2, 3] }",
-    ) + "[split]\nheld_out_fraction = 0.25\nseed = 3\n"
+    text = (
+        BASE.split("[held_out]")[0].replace(
+            'base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 1 }',
+            'base = { path = "circle", t_f = 1.0, human = "noisy-leader" }\n'
+            "grid = { seed = [0, 1, 2, 3] }",
+        )
+        + "[split]\nheld_out_fraction = 0.25\nseed = 3\n"
+    )
     cfg = load_config(_write(tmp_path, text))
     assert len(cfg.train) == 3 and len(cfg.held_out) == 1
     assert not (cfg.train.seeds & cfg.held_out.seeds)

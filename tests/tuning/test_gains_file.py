@@ -40,8 +40,10 @@ def test_only_per_experiment_gains_need_that_experiment(tmp_path):
         ("[1, 2]", "JSON object"),
         ('{"gains": {"K11": 1}}', "'controller' must be a controller name"),
         ('{"controller": "nope", "gains": {}}', "unknown controller 'nope'"),
-        ('{"controller": "velocity-ratio", "gains": {"K11": 1, "Kx": 2}}',
-         r"unknown gain name\(s\) \['Kx'\] for controller 'velocity-ratio'"),
+        (
+            '{"controller": "velocity-ratio", "gains": {"K11": 1, "Kx": 2}}',
+            r"unknown gain name\(s\) \['Kx'\] for controller 'velocity-ratio'",
+        ),
         ('{"controller": "velocity-ratio", "gains": {"K11": "fast"}}', "gains.K11"),
         ('{"controller": "velocity-ratio", "gains": [1, 2, 3, 4]}', "table of gain values"),
         ('{"controller": "velocity-ratio", "gains": {"K11": NaN}}', "K11 must be finite"),
