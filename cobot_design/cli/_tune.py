@@ -229,7 +229,7 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
                       **_reference_candidates(cfg)}  # fmt: skip
         report = validate(problem, candidates, engine=engine)
         say("validation done; cost profiles around the tuned design")
-        prof = cost_profiles(problem, res.x, engine=engine)
+        prof = cost_profiles(problem, res.x, n_points=7, engine=engine)
     except KeyboardInterrupt:
         print(f"cobot-design tune: interrupted after the search; checkpoint: {ck_path}; "
               f"--resume redoes the validation", file=sys.stderr)  # fmt: skip
