@@ -227,6 +227,9 @@ def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
             x_line = np.exp(t) if log else t
             dt = t - (np.log(xi) if log else xi)
             ax.plot(x_line, profiles.fun + s * dt, "--", color="C3", label=label)
+            lo, hi = float(np.min(cs)), float(np.max(cs))
+            pad = 0.15 * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1.0)
+            ax.set_ylim(lo - pad, hi + pad)  # the tangent must not hide the profile
         if profiles.scales[i] == "log":
             from matplotlib.ticker import NullFormatter
 
