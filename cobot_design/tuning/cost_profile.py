@@ -7,7 +7,10 @@ factors), and gives the slope of the objective at ``x`` along each variable: the
 derivative of the smooth surrogate from :mod:`cobot_design.tuning.gradient` when that
 module offers one (``gradient="ad"``), else central finite differences of the objective
 itself with step ``fd_step`` in unit coordinates (``gradient="fd"``); the result says
-which (:attr:`CostProfiles.gradient_kind`). All runs of a profile are one batched
+which (:attr:`CostProfiles.gradient_kind`). The AD slope is that of the surrogate the
+gradient method minimises (a smooth upper bound of the run cost: log-sum-exp for the
+maximum, a smooth completion term), not of the objective itself, whose completion and
+saturation terms jump; where they jump the two slopes differ. All runs of a profile are one batched
 evaluation per variable.
 
 Slopes are reported per unit of the variable's *plot coordinate*: ``d f / d ln x`` for a
@@ -19,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import math
 from typing import Any
 
 import numpy as np
@@ -85,12 +89,56 @@ class CostProfiles:
 
 
 def _ad_gradient() -> Callable[..., Any] | None:
-    """``tuning.gradient``'s objective gradient, if that module offers one."""
+    """An AD gradient of the objective's smooth surrogate, if :mod:`.gradient` has one.
+
+    ``gradient.objective_gradient(problem, x, engine=...)`` if that module defines it,
+    else one built on ``gradient.gradient_task`` (one compiled rollout with exact
+    derivatives per training scenario): the per-run surrogate cost plus the constraint
+    penalty where the surrogate constraint is positive, aggregated as the requirements
+    say (the mean; the worst run's; the mean of the ``ceil(alpha n)`` worst runs'),
+    differentiated with respect to the design values ``x``.
+    """
     try:
         from . import gradient  # type: ignore[attr-defined]
     except ImportError:
         return None
-    return getattr(gradient, "objective_gradient", None)
+    direct = getattr(gradient, "objective_gradient", None)
+    if direct is not None:
+        return direct
+    task_fn = getattr(gradient, "gradient_task", None)
+    if task_fn is None:
+        return None
+
+    def objective_gradient(problem: TuningProblem, x: Any, engine: Any = None) -> np.ndarray:
+        req = problem.requirements
+        x = problem.check_X(x)[0]
+        G, _ = problem.expand(x[None, :])
+        variables = [v.to_dict() for v in problem.variables]
+        tasks = [{"scenario": s.to_dict(), "controller": problem.controller,
+                  "gains": G[0].tolist(), "variables": variables, "x": x.tolist(),
+                  "requirements": req.to_dict(), "surrogate": {}, "mode": "forward"}
+                 for s in problem.train]  # fmt: skip
+        eng = get_engine(engine)
+        res = eng.map(task_fn, tasks)
+        n = len(res)
+        c = np.zeros(n)
+        dc = np.zeros((n, x.size))
+        for i, r in enumerate(res):
+            if r["n_done"] < r["n"]:  # diverged: the finite penalty, flat in x
+                c[i] = req.divergence_penalty
+                continue
+            pen = req.constraint_penalty * max(float(r["constraint"]), 0.0)
+            c[i] = float(r["cost"]) + pen
+            dc[i] = np.asarray(r["dcost"], dtype=float)
+            if pen > 0:
+                dc[i] += req.constraint_penalty * np.asarray(r["dconstraint"], dtype=float)
+        if req.aggregate == "mean":
+            return dc.mean(axis=0)
+        k = 1 if req.aggregate == "worst" else max(1, math.ceil(req.cvar_alpha * n - 1e-9))
+        worst = np.argsort(c)[::-1][:k]
+        return dc[worst].mean(axis=0)
+
+    return objective_gradient
 
 
 def cost_profiles(
