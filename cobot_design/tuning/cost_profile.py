@@ -20,9 +20,9 @@ profile's axes (log axis for log variables) is a straight line.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
-import math
 from typing import Any
 
 import numpy as np
@@ -118,8 +118,13 @@ def _ad_gradient() -> Callable[..., Any] | None:
                   "gains": G[0].tolist(), "variables": variables, "x": x.tolist(),
                   "requirements": req.to_dict(), "surrogate": {}, "mode": "forward"}
                  for s in problem.train]  # fmt: skip
+        own = engine is None or isinstance(engine, str)
         eng = get_engine(engine)
-        res = eng.map(task_fn, tasks)
+        try:
+            res = eng.map(task_fn, tasks)
+        finally:
+            if own:
+                eng.close()
         n = len(res)
         c = np.zeros(n)
         dc = np.zeros((n, x.size))
