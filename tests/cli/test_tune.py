@@ -228,3 +228,12 @@ def test_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path, capsys):
 def test_tune_needs_config_and_out(capsys):
     assert main(["tune"]) == 2
     assert "--config TOML and --out DIR are required" in capsys.readouterr().err
+
+
+def test_a_budget_below_one_evaluation_exits_2_and_writes_nothing(tmp_path, capsys):
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY.replace("[held_out]", "[train.grid]\nseed = [1, 3]\n[held_out]"))
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out), "--budget", "1"]) == 2
+    assert "below one evaluation" in capsys.readouterr().err
+    assert not out.exists()
