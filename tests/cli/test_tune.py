@@ -237,3 +237,20 @@ def test_a_budget_below_one_evaluation_exits_2_and_writes_nothing(tmp_path, caps
     assert main(["tune", "--config", str(config), "--out", str(out), "--budget", "1"]) == 2
     assert "below one evaluation" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_reproduce_gains_files_apply_to_both_experiments_or_per_experiment(tmp_path):
+    from cobot_design.cli._reproduce import _gains_files
+
+    plain = tmp_path / "vr.json"
+    plain.write_text(json.dumps({"controller": "velocity-ratio", "gains": VR}))
+    per = tmp_path / "cart.json"
+    per.write_text(json.dumps({"controller": "cartesian", "gains": {"k_R": 30.0},
+                               "experiments": {"ellipse": {"k_R": 40.0}}}))  # fmt: skip
+    out = _gains_files([str(plain), str(per)], ("circle", "ellipse"))
+    assert out["circle"] == {"velocity-ratio": VR, "cartesian": {"k_R": 30.0}}
+    assert out["ellipse"] == {"velocity-ratio": VR, "cartesian": {"k_R": 40.0}}
+    again = tmp_path / "vr2.json"
+    again.write_text(plain.read_text())
+    with pytest.raises(ValueError, match="both hold gains of 'velocity-ratio'"):
+        _gains_files([str(plain), str(again)], ("circle",))
