@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -68,8 +69,6 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
         probe = probe.parent
     if not probe.is_dir():
         raise ValueError(f"--out {out}: {probe} is not a folder")
-    import os
-
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ValueError(f"--out {out}: {probe} is not writable")
     ck = out / CHECKPOINT
@@ -99,7 +98,7 @@ def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
     names = get_controller(cfg.controller).gain_names
     paths = sorted({s.path for s in (*cfg.train, *cfg.held_out)} & {"circle", "ellipse"})
     paper_table = None
-    if cfg.controller in ("velocity-ratio", "velocity-ratio-no-omega"):
+    if cfg.controller.startswith("velocity-ratio"):  # Eq. 10 and its variants
         paper_table = PAPER_GAINS_VELOCITY_RATIO
     elif cfg.controller == "classical":
         paper_table = PAPER_GAINS_CLASSICAL
