@@ -39,6 +39,7 @@ _COMMANDS = [
     "reproduce",
     "retune",
     "stability",
+    "tune",
 ]
 
 #: Environment variable that, set to a non-empty value other than ``0``, shows the

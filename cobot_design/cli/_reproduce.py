@@ -30,6 +30,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
     p.add_argument("--seeds", type=positive_int, default=10,
                    help="noise seeds per robustness cell")  # fmt: skip
+    p.add_argument(
+        "--gains-file", action="append", default=[], metavar="PATH",
+        help="gains.json of one compared controller (repeatable, one per controller): its "
+        "gains replace the retuned ones in both experiments, or per experiment where the "
+        "file has an 'experiments' table",
+    )  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -39,12 +45,13 @@ def run(args: argparse.Namespace) -> int:
 
     if args.json is not None:
         check_output_file(args.json, "--json")
+    which = ("circle", "ellipse") if args.which == "all" else (args.which,)
+    gains = _gains_files(args.gains_file, which)  # read and checked before the work
     with OutputDir(args.out, "reproduce") as out:
         say = stderr_progress()
-        which = ("circle", "ellipse") if args.which == "all" else (args.which,)
         rep = reproduce(which, sensing=args.sensing, fast=args.fast,
                         robustness=not args.no_robustness, seeds=args.seeds,
-                        progress=say)  # fmt: skip
+                        progress=say, gains=gains)  # fmt: skip
         json_path = None if args.json is None else out.file(args.json)
         files = write_reproduction(rep, out.stage, json_path)
     for key in ("report", "json", "robustness"):
@@ -52,3 +59,23 @@ def run(args: argparse.Namespace) -> int:
     n_png = sum(p.suffix == ".png" for p in files.values())
     print(f"wrote {n_png} figures to {out.path}")
     return 0
+
+
+def _gains_files(paths: list[str], which: tuple[str, ...]) -> dict:
+    """``{experiment: {controller: gains}}`` from the ``--gains-file`` options."""
+    from ..experiments.setup import CONTROLLER_NAMES
+    from ..tuning.gains_file import load_gains_file
+
+    out: dict[str, dict[str, dict[str, float]]] = {exp: {} for exp in which}
+    seen: dict[str, str] = {}
+    for path in paths:
+        for exp in which:
+            ctrl, gains = load_gains_file(path, exp)
+            if ctrl not in CONTROLLER_NAMES:
+                raise ValueError(f"--gains-file {path}: controller {ctrl!r} is not compared "
+                                 f"in reproduce; those are {list(CONTROLLER_NAMES)}")  # fmt: skip
+            if seen.setdefault(ctrl, path) != path:
+                raise ValueError(f"--gains-file {path} and {seen[ctrl]} both hold gains of "
+                                 f"{ctrl!r}")  # fmt: skip
+            out[exp][ctrl] = gains
+    return out

@@ -10,6 +10,7 @@ from ..simulation.human import HUMANS
 from ..simulation.plotting import save_figures
 from ..simulation.sensors import Sensors
 from ..simulation.simulate import simulate
+from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 from ._inputs import read_path
 from ._output import CLIError, OutputDir
 from ._types import non_negative_int, positive_float, positive_int
@@ -33,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--controller",
-        default="hold-ratio",
-        help=f"one of {sorted(CONTROLLERS)} (default: hold-ratio)",
+        default=None,
+        help=f"one of {sorted(CONTROLLERS)} (default: the --gains-file's, else hold-ratio)",
     )
     p.add_argument("--human", default="leader", help=f"one of {sorted(HUMANS)} (default: leader)")
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
@@ -74,6 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAME=VALUE",
         help="set a controller gain (repeatable)",
     )
+    add_gains_file_argument(p, HELP + "; --gain overrides single gains")
     p.add_argument("--seed", type=non_negative_int, default=None,
                    help="noise seed of the human model")  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="write the result only")
@@ -82,7 +84,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``simulate``."""
-    gains = {}
+    args.controller, gains = gains_from_file(
+        args.gains_file, args.controller, "hold-ratio", args.path
+    )
     for item in args.gain:
         name, sep, value = item.partition("=")
         if not sep:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_text
+from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 from ._inputs import read_params, read_path
 from ._output import CLIError, OutputDir
 from ._types import positive_float
@@ -28,7 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--path", default="circle", help="'circle', 'ellipse' or a waypoint file")
-    p.add_argument("--controller", default="velocity-ratio", help="registered controller name")
+    p.add_argument("--controller", default=None,
+                   help="registered controller name (default: the --gains-file's, "
+                   "else velocity-ratio)")  # fmt: skip
+    add_gains_file_argument(p, HELP + "; --set overrides single gains")
     p.add_argument("--gains", nargs=2, default=["K11", "K21"], metavar=("X", "Y"),
                    help="the two gains of the map")  # fmt: skip
     p.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
@@ -81,7 +85,10 @@ def run(args: argparse.Namespace) -> int:
         settings["params"] = params
     if args.t_f is not None:
         settings["t_f"] = args.t_f
-    gains = _gains(args.set) or None
+    args.controller, gains = gains_from_file(
+        args.gains_file, args.controller, "velocity-ratio", args.path
+    )
+    gains = {**gains, **_gains(args.set)} or None
     if args.range is None:
         xv = yv = None
     else:

@@ -1,0 +1,299 @@
+"""Cost profiles: the training objective along each design variable around a design.
+
+:func:`cost_profiles` sweeps each design variable in turn over a window around ``x``
+(the others held at ``x``), in the unit coordinates of
+:func:`~cobot_design.tuning.variables.to_unit` (so a log-scaled gain is swept by equal
+factors), and gives the slope of the objective at ``x`` along each variable: the exact
+derivative of the smooth surrogate from :mod:`cobot_design.tuning.gradient` when that
+module offers one (``gradient="ad"``), else central finite differences of the objective
+itself with step ``fd_step`` in unit coordinates (``gradient="fd"``); the result says
+which (:attr:`CostProfiles.gradient_kind`). The AD slope is that of the surrogate the
+gradient method minimises (a smooth upper bound of the run cost: log-sum-exp for the
+maximum, a smooth completion term), not of the objective itself, whose completion and
+saturation terms jump; where they jump the two slopes differ. All runs of a profile are one batched
+evaluation per variable.
+
+Slopes are reported per unit of the variable's *plot coordinate*: ``d f / d ln x`` for a
+log-scaled variable, ``d f / d x`` for a linear one, so that a tangent drawn on the
+profile's axes (log axis for log variables) is a straight line.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .engines import Engine, get_engine
+from .problem import TuningProblem
+from .variables import from_unit, to_unit
+
+__all__ = ["CostProfiles", "cost_profiles", "plot_cost_profiles"]
+
+
+@dataclass(frozen=True)
+class CostProfiles:
+    """Outcome of :func:`cost_profiles`.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Design variable names.
+    scales : tuple of str
+        ``"log"`` or ``"linear"`` per variable.
+    x : numpy.ndarray, (n,)
+        The design the profiles pass through.
+    fun : float
+        Objective at ``x``.
+    values : list of numpy.ndarray
+        Per variable, the values swept (sorted, ``x_i`` included).
+    costs : list of numpy.ndarray
+        Per variable, the objective at each value.
+    slopes : numpy.ndarray, (n,)
+        Slope of the objective at ``x`` per plot coordinate (module notes); NaN where
+        unavailable.
+    gradient_kind : str
+        ``"ad"`` (algorithmic differentiation of the smooth surrogate) or ``"fd"``
+        (central finite differences of the objective).
+    n_simulations : int
+        Runs simulated for the profiles and the slopes.
+    """
+
+    names: tuple[str, ...]
+    scales: tuple[str, ...]
+    x: np.ndarray
+    fun: float
+    values: list[np.ndarray]
+    costs: list[np.ndarray]
+    slopes: np.ndarray
+    gradient_kind: str
+    n_simulations: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict.
+
+        Returns
+        -------
+        dict
+        """
+        return {
+            "names": list(self.names), "scales": list(self.scales), "x": self.x.tolist(),
+            "fun": self.fun, "values": [v.tolist() for v in self.values],
+            "costs": [c.tolist() for c in self.costs],
+            "slopes": [None if not np.isfinite(s) else float(s) for s in self.slopes],
+            "gradient_kind": self.gradient_kind, "n_simulations": self.n_simulations,
+        }  # fmt: skip
+
+
+def _ad_gradient() -> Callable[..., Any] | None:
+    """An AD gradient of the objective's smooth surrogate, if :mod:`.gradient` has one.
+
+    ``gradient.objective_gradient(problem, x, engine=...)`` if that module defines it,
+    else one built on ``gradient.gradient_task`` (one compiled rollout with exact
+    derivatives per training scenario): the per-run surrogate cost plus the constraint
+    penalty where the surrogate constraint is positive, aggregated as the requirements
+    say (the mean; the worst run's; the mean of the ``ceil(alpha n)`` worst runs'),
+    differentiated with respect to the design values ``x``.
+    """
+    try:
+        from . import gradient  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    direct = getattr(gradient, "objective_gradient", None)
+    if direct is not None:
+        return direct
+    task_fn = getattr(gradient, "gradient_task", None)
+    if task_fn is None:
+        return None
+
+    def objective_gradient(problem: TuningProblem, x: Any, engine: Any = None) -> np.ndarray:
+        req = problem.requirements
+        x = problem.check_X(x)[0]
+        G, _ = problem.expand(x[None, :])
+        variables = [v.to_dict() for v in problem.variables]
+        tasks = [{"scenario": s.to_dict(), "controller": problem.controller,
+                  "gains": G[0].tolist(), "variables": variables, "x": x.tolist(),
+                  "requirements": req.to_dict(), "surrogate": {}, "mode": "forward"}
+                 for s in problem.train]  # fmt: skip
+        own = engine is None or isinstance(engine, str)
+        eng = get_engine(engine)
+        try:
+            res = eng.map(task_fn, tasks)
+        finally:
+            if own:
+                eng.close()
+        n = len(res)
+        c = np.zeros(n)
+        dc = np.zeros((n, x.size))
+        for i, r in enumerate(res):
+            if r["n_done"] < r["n"]:  # diverged: the finite penalty, flat in x
+                c[i] = req.divergence_penalty
+                continue
+            pen = req.constraint_penalty * max(float(r["constraint"]), 0.0)
+            c[i] = float(r["cost"]) + pen
+            dc[i] = np.asarray(r["dcost"], dtype=float)
+            if pen > 0:
+                dc[i] += req.constraint_penalty * np.asarray(r["dconstraint"], dtype=float)
+        if req.aggregate == "mean":
+            return dc.mean(axis=0)
+        k = 1 if req.aggregate == "worst" else max(1, math.ceil(req.cvar_alpha * n - 1e-9))
+        worst = np.argsort(c)[::-1][:k]
+        return dc[worst].mean(axis=0)
+
+    return objective_gradient
+
+
+def cost_profiles(
+    problem: TuningProblem,
+    x: Any,
+    *,
+    n_points: int = 9,
+    half_width: float = 0.15,
+    fd_step: float = 0.02,
+    gradient: str = "auto",
+    engine: Engine | str | None = None,
+) -> CostProfiles:
+    """Sweep the training objective along each design variable around ``x``.
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    x : array_like, (n_vars,)
+        The design (e.g. the tuned one).
+    n_points : int
+        Values per variable (>= 3), evenly spaced in unit coordinates over
+        ``u_i +- half_width`` (clipped to the bounds), ``x_i`` added.
+    half_width : float
+        Half-width of the window in unit coordinates, in (0, 1].
+    fd_step : float
+        Finite-difference step in unit coordinates, in (0, 0.5).
+    gradient : {"auto", "ad", "fd"}
+        Slope source: ``"auto"`` uses AD where :mod:`cobot_design.tuning.gradient`
+        offers ``objective_gradient``, else finite differences.
+    engine : Engine or str, optional
+        Where the runs go.
+
+    Returns
+    -------
+    CostProfiles
+
+    Raises
+    ------
+    ValueError
+        Bad settings, or ``gradient="ad"`` when no AD gradient is available.
+    """
+    x = problem.check_X(x)[0]
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 3:
+        raise ValueError(f"n_points must be an integer >= 3, got {n_points!r}")
+    if not 0 < half_width <= 1:
+        raise ValueError(f"half_width must lie in (0, 1], got {half_width!r}")
+    if not 0 < fd_step < 0.5:
+        raise ValueError(f"fd_step must lie in (0, 0.5), got {fd_step!r}")
+    if gradient not in ("auto", "ad", "fd"):
+        raise ValueError(f"gradient must be 'auto', 'ad' or 'fd', got {gradient!r}")
+    ad = _ad_gradient() if gradient in ("auto", "ad") else None
+    if gradient == "ad" and ad is None:
+        raise ValueError("no AD gradient: cobot_design.tuning.gradient offers no "
+                         "objective_gradient")  # fmt: skip
+    variables = problem.variables
+    u = to_unit(variables, x)
+    own = engine is None or isinstance(engine, str)
+    eng = get_engine(engine)
+    n_sim = 0
+    values, costs = [], []
+    try:
+        fun = float(problem.evaluate(x[None, :], engine=eng).objective[0])
+        n_sim += len(problem.train)
+        slopes = np.full(len(variables), np.nan)
+        for i, v in enumerate(variables):
+            grid = np.clip(np.linspace(u[i] - half_width, u[i] + half_width, n_points), 0, 1)
+            grid = np.unique(grid)
+            grid = grid[~np.isclose(grid, u[i], rtol=0, atol=1e-12)]
+            extra = []
+            if ad is None:
+                lo, hi = max(u[i] - fd_step, 0.0), min(u[i] + fd_step, 1.0)
+                extra = [lo, hi]
+            U = np.tile(u, (grid.size + len(extra), 1))
+            U[:, i] = np.r_[grid, extra]
+            X = from_unit(variables, U)
+            f = problem.evaluate(X, engine=eng).objective
+            n_sim += X.shape[0] * len(problem.train)
+            vals = np.r_[X[: grid.size, i], x[i]]
+            cs = np.r_[f[: grid.size], fun]
+            order = np.argsort(vals)
+            values.append(vals[order])
+            costs.append(cs[order])
+            if ad is None:
+                a, b = X[grid.size, i], X[grid.size + 1, i]
+                da = np.log(b) - np.log(a) if v.scale == "log" else b - a
+                slopes[i] = (f[grid.size + 1] - f[grid.size]) / da if da > 0 else np.nan
+        if ad is not None:
+            g = np.asarray(ad(problem, x, engine=eng), dtype=float).ravel()  # df/dx
+            n_sim += len(problem.train)
+            slopes = np.array([g[i] * (x[i] if v.scale == "log" else 1.0)
+                               for i, v in enumerate(variables)])  # fmt: skip
+    finally:
+        if own:
+            eng.close()
+    return CostProfiles(
+        names=problem.names, scales=tuple(v.scale for v in variables), x=x, fun=fun,
+        values=values, costs=costs, slopes=slopes,
+        gradient_kind="ad" if ad is not None else "fd", n_simulations=n_sim,
+    )  # fmt: skip
+
+
+def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
+    """One panel per design variable: the objective along it and the slope at ``x``.
+
+    Parameters
+    ----------
+    profiles : CostProfiles
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    n = len(profiles.names)
+    cols = min(n, 2)
+    rows = -(-n // cols)
+    fig, axs = plt.subplots(rows, cols, figsize=(5.5 * cols, 3.6 * rows), squeeze=False,
+                            layout="constrained")  # fmt: skip
+    label = ("AD gradient (smooth surrogate)" if profiles.gradient_kind == "ad"
+             else "finite-difference slope")  # fmt: skip
+    for i, name in enumerate(profiles.names):
+        ax = axs[i // cols][i % cols]
+        vals, cs = profiles.values[i], profiles.costs[i]
+        ax.plot(vals, cs, "o-", ms=4, label="objective")
+        xi = profiles.x[i]
+        ax.plot([xi], [profiles.fun], "r*", ms=12, label="design")
+        s = profiles.slopes[i]
+        if np.isfinite(s):
+            log = profiles.scales[i] == "log"
+            t = np.linspace(np.log(vals[0]), np.log(vals[-1]), 2) if log else vals[[0, -1]]
+            x_line = np.exp(t) if log else t
+            dt = t - (np.log(xi) if log else xi)
+            ax.plot(x_line, profiles.fun + s * dt, "--", color="C3", label=label)
+            lo, hi = float(np.min(cs)), float(np.max(cs))
+            pad = 0.15 * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1.0)
+            ax.set_ylim(lo - pad, hi + pad)  # the tangent must not hide the profile
+        if profiles.scales[i] == "log":
+            from matplotlib.ticker import NullFormatter
+
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(name)
+        ax.set_ylabel("training objective")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    for j in range(n, rows * cols):
+        axs[j // cols][j % cols].set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig
