@@ -66,7 +66,7 @@ def main() -> int:
             t0 = time.perf_counter()
             try:
                 res = tune(problem, method, budget=budget, engine=engine, seed=0)
-            except NotImplementedError as exc:
+            except RuntimeError as exc:  # the gradient method without a C compiler
                 print(f"{method}: not available ({exc})")
                 continue
             wall = time.perf_counter() - t0

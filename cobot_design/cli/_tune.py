@@ -212,8 +212,8 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
     try:
         res = tune(problem, cfg.method, budget=cfg.budget, engine=engine, seed=cfg.seed,
                    callback=callback, state=state)  # fmt: skip
-    except NotImplementedError as exc:  # e.g. no gradient method in this installation
-        raise ValueError(str(exc)) from None
+    except RuntimeError as exc:  # e.g. the gradient method without a C compiler
+        raise ValueError(f"method {cfg.method!r}: {exc}") from None
     except KeyboardInterrupt:
         bar.close()
         where = ck_path if ck_path.is_file() else "none (no iteration finished)"

@@ -363,8 +363,6 @@ def tune(
     ------
     ValueError
         Unknown method, bad budget or options, a resume state of another run.
-    NotImplementedError
-        ``"gradient"`` when :mod:`cobot_design.tuning.gradient` does not provide it.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
@@ -390,13 +388,8 @@ def tune(
             f"{len(problem.train)} training scenarios"
         )
     if method == "gradient":
-        try:
-            from .gradient import gradient_method  # type: ignore[attr-defined]
-        except ImportError:
-            raise NotImplementedError(
-                "method 'gradient' needs cobot_design.tuning.gradient.gradient_method, "
-                "which this installation does not provide"
-            ) from None
+        from .gradient import gradient_method
+
         return gradient_method(
             problem, budget, engine=engine, seed=seed, callback=callback, state=state, **options
         )

@@ -1,5 +1,4 @@
 import copy
-import importlib.util
 import json
 
 import numpy as np
@@ -96,10 +95,3 @@ def test_bad_calls(problem):
         tune(problem, "coordinate", budget=10)
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['pop'\]"):
         tune(problem, "cma", budget=10, options={"pop": 3})
-
-
-@pytest.mark.skipif(importlib.util.find_spec("cobot_design.tuning.gradient") is not None,
-                    reason="the gradient method exists; tested in test_gradient.py")
-def test_gradient_without_its_module_is_not_implemented(problem):
-    with pytest.raises(NotImplementedError, match="gradient"):
-        tune(problem, "gradient", budget=10)
