@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import time
 
-from ..symbolic.report import write_derivation
 from ._inputs import read_params
 from ._output import CLIError, OutputDir
 
@@ -39,6 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``derive``."""
+    from ..symbolic.report import write_derivation
+
     robots: list = [read_params(args.params)]
     for n in args.links or []:
         if n < 1:

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
-from ..codegen.c_export import CExport, export_c, model_function_names
-from ..control.registry import CONTROLLERS, get_controller
-from ..deploy.controller_c import DEFAULT_T_S, ControllerCExport, export_controller_c
-from ..simulation.sensors import Sensors
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 from ._inputs import read_params
+from ._names import CONTROLLER_NAMES, DEFAULT_CONTROLLER_T_S
 from ._output import CLIError, OutputDir
 from ._types import (
     c_identifier,
@@ -19,6 +17,10 @@ from ._types import (
     positive_float,
     positive_int,
 )
+
+if TYPE_CHECKING:
+    from ..codegen.c_export import CExport
+    from ..deploy.controller_c import ControllerCExport
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -75,7 +77,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--controller",
         default=None,
         metavar="NAME",
-        help=f"export this controller instead of the model: {', '.join(sorted(CONTROLLERS))}",
+        help=f"export this controller instead of the model: {', '.join(CONTROLLER_NAMES)}",
     )
     c.add_argument(
         "--gains",
@@ -107,15 +109,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument(
         "--sample-period",
         type=positive_float,
-        default=DEFAULT_T_S,
+        default=DEFAULT_CONTROLLER_T_S,
         metavar="T_S",
-        help=f"controller sample period, s (default {DEFAULT_T_S})",
+        help=f"controller sample period, s (default {DEFAULT_CONTROLLER_T_S})",
     )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``export-c``."""
+    from ..codegen.c_export import export_c, model_function_names
+
     params = read_params(args.params)
     if args.list:
         for name in model_function_names(params):
@@ -157,6 +161,8 @@ def _gains(controller: str, values: list[str] | dict[str, float] | None) -> list
     """Parse ``--gains``: numbers, or one ``paper:EXP`` / ``retuned:EXP`` preset."""
     if values is None:
         return None
+    from ..control.registry import get_controller
+
     if isinstance(values, dict):  # from --gains-file: by name, the others the defaults
         return list(get_controller(controller).gain_vector(values))
     if len(values) == 1 and ":" in values[0]:
@@ -185,6 +191,9 @@ def _gains(controller: str, values: list[str] | dict[str, float] | None) -> list
 
 def _run_controller(args: argparse.Namespace) -> int:
     """``export-c --controller NAME``."""
+    from ..deploy.controller_c import export_controller_c
+    from ..simulation.sensors import Sensors
+
     if args.functions or args.params or args.params_as_input or args.prefix:
         raise CLIError(
             "--functions, --params, --params-as-input and --prefix apply to the model "

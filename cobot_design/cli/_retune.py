@@ -16,7 +16,8 @@ COST_DEFINITION = "rms + 0.1 max path error (mm) + 100 (1 - progress) + 10 min(p
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``retune`` command to ``sub``."""
-    from ..experiments.setup import CONTROLLER_NAMES, EXPERIMENTS
+    from ._names import EXPERIMENTS
+    from ._names import REPRODUCTION_CONTROLLERS as CONTROLLER_NAMES
 
     p = sub.add_parser(
         "retune",

@@ -5,13 +5,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from ..control.registry import CONTROLLERS
-from ..simulation.human import HUMANS
-from ..simulation.plotting import save_figures
-from ..simulation.sensors import Sensors
-from ..simulation.simulate import simulate
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 from ._inputs import read_path
+from ._names import CONTROLLER_NAMES, HUMAN_NAMES
 from ._output import CLIError, OutputDir
 from ._types import non_negative_int, positive_float, positive_int
 
@@ -35,9 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controller",
         default=None,
-        help=f"one of {sorted(CONTROLLERS)} (default: the --gains-file's, else hold-ratio)",
+        help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else hold-ratio)",
     )
-    p.add_argument("--human", default="leader", help=f"one of {sorted(HUMANS)} (default: leader)")
+    p.add_argument("--human", default="leader",
+                   help=f"one of {list(HUMAN_NAMES)} (default: leader)")  # fmt: skip
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
     p.add_argument("--t-f", type=positive_float, default=None,
                    help="duration, s (default: the path's)")  # fmt: skip
@@ -84,6 +81,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``simulate``."""
+    from ..simulation.plotting import save_figures
+    from ..simulation.sensors import Sensors
+    from ..simulation.simulate import simulate
+
     args.controller, gains = gains_from_file(
         args.gains_file, args.controller, "hold-ratio", args.path
     )

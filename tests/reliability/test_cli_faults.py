@@ -200,7 +200,7 @@ def _fail_figures(exc: BaseException):
 def test_failure_mid_write_keeps_the_previous_output(
     monkeypatch, previous, capsys, exc, code, line
 ):
-    import cobot_design.cli._simulate as cmd
+    import cobot_design.simulation.plotting as cmd  # where simulate takes its figures from
 
     monkeypatch.setattr(cmd, "save_figures", _fail_figures(exc))
     before = _snapshot(previous)
@@ -212,7 +212,7 @@ def test_failure_mid_write_keeps_the_previous_output(
 
 
 def test_sigterm_mid_write_keeps_the_previous_output(monkeypatch, previous, capsys):
-    import cobot_design.cli._simulate as cmd
+    import cobot_design.simulation.plotting as cmd  # where simulate takes its figures from
 
     def save_figures(result, folder):
         (Path(folder) / "path.png").write_bytes(b"half a figure")
@@ -245,7 +245,7 @@ def test_unreadable_input_file_is_named(monkeypatch, tmp_path, capsys):
 
 
 def test_debug_shows_the_traceback_of_a_bug(monkeypatch, previous):
-    import cobot_design.cli._simulate as cmd
+    import cobot_design.simulation.plotting as cmd  # where simulate takes its figures from
 
     monkeypatch.setattr(cmd, "save_figures", _fail_figures(RuntimeError("boom")))
     with pytest.raises(RuntimeError, match="boom"):

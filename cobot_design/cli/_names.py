@@ -1,0 +1,49 @@
+"""Names the command line shows before it loads any layer, so ``--help`` is instant.
+
+Each constant equals what its layer registers (``tests/cli/test_names.py`` checks that
+they agree); the commands still validate their inputs through the layers themselves.
+"""
+
+from __future__ import annotations
+
+#: The built-in controllers of ``cobot_design.control.registry.CONTROLLERS``, sorted.
+CONTROLLER_NAMES = (
+    "cartesian",
+    "cartesian-dls",
+    "classical",
+    "hold-ratio",
+    "prescribed-speed",
+    "proportional-ratio",
+    "velocity-ratio",
+    "velocity-ratio-as-printed",
+    "velocity-ratio-no-omega",
+)
+
+#: The human presets of ``cobot_design.simulation.human.HUMANS``, sorted.
+HUMAN_NAMES = (
+    "biased-leader",
+    "fast-leader",
+    "leader",
+    "noisy-leader",
+    "noisy-pusher",
+    "none",
+    "pusher",
+    "slow-leader",
+)
+
+#: ``cobot_design.deploy.controller_c.DEFAULT_T_S``: exported controllers' period, s.
+DEFAULT_CONTROLLER_T_S = 1e-3
+
+#: ``cobot_design.experiments.setup.CONTROLLER_NAMES``: the controllers ``reproduce``
+#: compares, in its order.
+REPRODUCTION_CONTROLLERS = (
+    "velocity-ratio",
+    "velocity-ratio-as-printed",
+    "velocity-ratio-no-omega",
+    "classical",
+    "cartesian",
+    "cartesian-dls",
+)
+
+#: ``cobot_design.experiments.setup.EXPERIMENTS``: the paper's two experiments.
+EXPERIMENTS = ("circle", "ellipse")

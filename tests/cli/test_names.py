@@ -1,0 +1,32 @@
+"""The command line's static names agree with what the layers register."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from cobot_design.cli import _names
+from cobot_design.control.registry import CONTROLLERS
+from cobot_design.deploy.controller_c import DEFAULT_T_S
+from cobot_design.experiments.setup import CONTROLLER_NAMES, EXPERIMENTS
+from cobot_design.simulation.human import HUMANS
+
+
+def test_names_equal_the_registries():
+    assert _names.CONTROLLER_NAMES == tuple(sorted(CONTROLLERS))
+    assert _names.HUMAN_NAMES == tuple(sorted(HUMANS))
+    assert _names.DEFAULT_CONTROLLER_T_S == DEFAULT_T_S
+    assert _names.REPRODUCTION_CONTROLLERS == tuple(CONTROLLER_NAMES)
+    assert _names.EXPERIMENTS == tuple(EXPERIMENTS)
+
+
+def test_help_loads_no_heavy_dependency():
+    code = ("import sys, contextlib, io\n"
+            "from cobot_design.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    main([])\n"
+            "print(sorted(m for m in ('sympy', 'casadi', 'control', 'matplotlib', 'scipy')"
+            " if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()  # fmt: skip
+    assert out.splitlines()[-1] == "[]"
