@@ -238,6 +238,10 @@ class WorkspaceMap(SavedResult):
         _check_map(meta, arr, shapes, ("ny", "nx"), ("x", "y"))
 
 
+#: Largest map, in grid points (a 4096 x 4096 map holds ~1.6 GB of measures and poses).
+MAX_MAP_POINTS = 4096 * 4096
+
+
 def _resolution(resolution: int | tuple[int, int]) -> tuple[int, int]:
     if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
         pair = (int(resolution), int(resolution))
@@ -248,6 +252,11 @@ def _resolution(resolution: int | tuple[int, int]) -> tuple[int, int]:
             raise ValueError(f"resolution must be an int or a pair, got {resolution!r}") from None
     if len(pair) != 2 or min(pair) < 2:
         raise ValueError(f"resolution must be >= 2 points per axis, got {resolution!r}")
+    if pair[0] * pair[1] > MAX_MAP_POINTS:
+        raise ValueError(
+            f"resolution {resolution!r} asks for {pair[0] * pair[1]:.3g} grid points, more "
+            f"than the limit of {MAX_MAP_POINTS} (4096 x 4096)"
+        )
     return pair  # type: ignore[return-value]
 
 

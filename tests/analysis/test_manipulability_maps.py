@@ -253,3 +253,12 @@ def test_load_refuses_a_result_that_is_not_one_intact_save(wmap, tmp_path):
         assert str(js) in str(info.value)
     js.write_text(good)
     assert WorkspaceMap.load(tmp_path / "w").elbow == wmap.elbow
+
+
+def test_maps_beyond_the_size_limit_are_refused_before_allocating():
+    from cobot_design.analysis import joint_space_map, workspace_map
+
+    with pytest.raises(ValueError, match=r"resolution 100000 asks for 1e\+10 grid points"):
+        workspace_map(resolution=100000)
+    with pytest.raises(ValueError, match="more than the limit"):
+        joint_space_map(resolution=(5000, 5000))
