@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 
 from .._io import read_text_file
+from .._threads import CASADI_LOCK
 from .._validate import positive, real, real_array
 from .presets import PaperExperiment, get_experiment
 from .spline_table import SplineTable
@@ -117,7 +118,9 @@ class Curve:
         f = self.functions[key]
         if arr.ndim == 0:
             return np.array(f(float(arr))).ravel()
-        out = np.array(f.map(arr.size)(arr.reshape(1, -1)))
+        with CASADI_LOCK:  # builds a mapped Function: CasADi construction, one thread
+            fm = f.map(arr.size)
+        out = np.array(fm(arr.reshape(1, -1)))
         return out.T.reshape(*arr.shape, 2)
 
     def P(self, s: float | np.ndarray) -> np.ndarray:

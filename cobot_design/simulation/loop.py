@@ -68,6 +68,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
+from .._threads import CASADI_LOCK
 from ..control.base import Controller, ControllerIO
 from ..model.numeric import NumericModel
 from ..paths.curves import Curve
@@ -292,7 +293,9 @@ class Simulator:
         building it costs ~40 ms per structure.
         """
         if self._chunk_fn is None:
-            self._chunk_fn = self._build_chunk(self.chunk)
+            with CASADI_LOCK:
+                if self._chunk_fn is None:
+                    self._chunk_fn = self._build_chunk(self.chunk)
         return self._chunk_fn
 
     # -- layouts -------------------------------------------------------------------
@@ -733,7 +736,6 @@ class Simulator:
 _CACHE: OrderedDict[tuple, Simulator] = OrderedDict()
 _CACHE_SIZE = 16
 _CACHE_LOCK = threading.Lock()
-_BUILDING: dict[tuple, threading.Lock] = {}
 
 
 def get_simulator(
@@ -816,8 +818,9 @@ def get_simulator(
         if sim is not None:
             _CACHE.move_to_end(key)
             return sim
-        build_lock = _BUILDING.setdefault(key, threading.Lock())
-    with build_lock:  # threads asking for one structure build it once
+    # CasADi graph construction is not thread-safe: one build at a time, and threads
+    # asking for one structure build it once
+    with CASADI_LOCK:
         with _CACHE_LOCK:
             sim = _CACHE.get(key)
         if sim is None:
@@ -828,8 +831,6 @@ def get_simulator(
                 _CACHE[key] = sim
                 if len(_CACHE) > _CACHE_SIZE:
                     _CACHE.popitem(last=False)
-    with _CACHE_LOCK:
-        _BUILDING.pop(key, None)
     return sim
 
 

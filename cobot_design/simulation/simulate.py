@@ -27,10 +27,11 @@ References
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +40,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._threads import CASADI_LOCK
 from .._validate import finite_array, positive, real_array
 from ..control.base import Controller
 from ..control.registry import get_controller
@@ -321,6 +323,18 @@ class PreparedRun:
         return np.asarray(z_f, dtype=float).ravel()
 
 
+def _holding_casadi_lock(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Run ``fn`` holding :data:`~cobot_design._threads.CASADI_LOCK` (it builds graphs)."""
+
+    @functools.wraps(fn)
+    def locked(*args: Any, **kwargs: Any) -> Any:
+        with CASADI_LOCK:
+            return fn(*args, **kwargs)
+
+    return locked
+
+
+@_holding_casadi_lock
 def prepare(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = "hold-ratio",

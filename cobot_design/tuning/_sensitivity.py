@@ -63,6 +63,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._threads import CASADI_LOCK
 from ..simulation import _cache
 from ..simulation._cache import CacheRefused
 from ..simulation._compile import _build, _cflags, cache_key, find_compiler
@@ -85,7 +86,7 @@ N_ACC = 6
 _COMPILES = 0  # C compilations done by this process (the disk cache test reads it)
 _LOCK = threading.Lock()
 # CasADi's symbolic construction is not thread-safe (reference counts): one build at a time
-_BUILD_LOCK = threading.Lock()
+_BUILD_LOCK = CASADI_LOCK  # CasADi construction is not thread-safe (cobot_design._threads)
 _LOADED: dict[tuple, object] = {}
 
 

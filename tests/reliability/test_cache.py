@@ -179,7 +179,7 @@ def test_xdg_cache_home_in_a_shared_folder(tmp_path, monkeypatch, genuine, plant
     data, marker = planted
     shared = _private(tmp_path / "shared")
     shared.chmod(0o1777)
-    monkeypatch.delenv("COBOT_DESIGN_CACHE")
+    monkeypatch.delenv("COBOT_DESIGN_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(shared))
     loop = compile_loop(STEP, DQ)  # a private subfolder of a sticky /tmp: fine, no warning
     assert loop.library.parent == shared / "cobot_design"

@@ -32,7 +32,7 @@ def umask0():
 def test_cache_dir_resolution(monkeypatch, tmp_path):
     monkeypatch.setenv("COBOT_DESIGN_CACHE", str(tmp_path / "c"))
     assert _cache.cache_dir() == tmp_path / "c"
-    monkeypatch.delenv("COBOT_DESIGN_CACHE")
+    monkeypatch.delenv("COBOT_DESIGN_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "x"))
     assert _cache.cache_dir() == tmp_path / "x" / "cobot_design"
     monkeypatch.setenv("XDG_CACHE_HOME", "relative/xdg")  # ignored, as XDG says

@@ -138,3 +138,28 @@ def test_controller_function_with_and_without_symbolic_parameters_agree():
             a = np.array(f_num(*args)[0]).ravel()
             b = np.array(f_sym(*args, model.p)).ravel()
             np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_different_structures_built_from_threads_equal_sequential_runs():
+    """CasADi graph construction is serialised (cobot_design._threads.CASADI_LOCK).
+
+    Threads building loops of different structures at once corrupted CasADi's state
+    (a crashed tuning run, a dead notebook kernel); each run here must equal the same
+    run built alone.
+    """
+    cases = [("circle", "velocity-ratio", "time"), ("ellipse", "cartesian", "path"),
+             ("circle", "classical", "path"), ("ellipse", "velocity-ratio-no-omega", "time"),
+             ("circle", "cartesian-dls", "time"), ("ellipse", "proportional-ratio", "path")]
+
+    def run(case):
+        path, name, ref = case
+        return simulate(path, _controller(name), "leader", t_f=0.3, reference=ref)
+
+    clear_cache()
+    alone = [run(c) for c in cases]
+    for _ in range(2):
+        clear_cache()
+        with ThreadPoolExecutor(max_workers=len(cases)) as ex:
+            together = list(ex.map(run, cases))
+        for a, b in zip(alone, together, strict=True):
+            _same(a, b)
