@@ -1,4 +1,4 @@
-"""Imports point down the layers of DESIGN.md section 2; numeric layers never use SymPy."""
+"""Imports point down the layers (docs/design-notes.md section 2); numerics never use SymPy."""
 
 import ast
 from pathlib import Path

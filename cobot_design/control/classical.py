@@ -9,7 +9,7 @@ through the Jacobian (Eq. 3 of [1]_), and to the motor through the gear row (Eq.
 
 ``ClassicalController`` (Eqs. 2-3 as printed)
     :math:`V_s = V \circ (1 + G_V \tan(\Delta T) + G_R \Delta R)`, element by element
-    (DESIGN.md section 4 item 4: the gains then depend on the direction of travel),
+    (docs/design-notes.md 4.4: the gains then depend on the direction of travel),
     :math:`\dot\theta_c = J^{-1} V_s`.
 ``CartesianBaseline`` (well-posed)
     :math:`V_s = |V| (T_d + k_R \Delta R)`: the human's speed along the desired
@@ -19,7 +19,7 @@ through the Jacobian (Eq. 3 of [1]_), and to the motor through the gear row (Eq.
     The same :math:`V_s` with :math:`J^{-1}` replaced by the damped least-squares
     inverse :math:`J^T (J J^T + \mu^2 I)^{-1}`.
 
-All three are evaluated in velocity form (DESIGN.md section 4 item 1): with the measured
+All three are evaluated in velocity form (docs/design-notes.md 4.1): with the measured
 :math:`V = J\dot q`, :math:`\dot\theta_c = \dot q + J^{-1}(V_s - V)`, which is Eq. 3
 exactly wherever :math:`J` is invertible, and returns the gear's own speed
 :math:`\alpha\dot q` (Eq. 4) whenever the correction :math:`V_s - V` vanishes, also at a

@@ -17,7 +17,7 @@ CONTROLLERS: dict[str, Callable[[], Controller]] = {
     HoldRatio.name: HoldRatio,
     PrescribedSpeed.name: PrescribedSpeed,
     ProportionalRatio.name: ProportionalRatio,
-    # the paper's two controllers (Eq. 10; Eqs. 2-3) and the baselines of DESIGN.md 4.4
+    # the paper's two controllers (Eq. 10; Eqs. 2-3) and the baselines of docs/design-notes.md 4.4
     "velocity-ratio": VelocityRatioController,
     "velocity-ratio-as-printed": lambda: VelocityRatioController(form="as-printed"),
     "velocity-ratio-no-omega": lambda: VelocityRatioController(use_omega=False),

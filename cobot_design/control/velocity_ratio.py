@@ -21,10 +21,10 @@ whose second row has no actuator. This module offers two readings:
     :math:`\omega_s = \alpha\dot q - g(\dot q)\,[\Omega (K_1 e_p + K_2 e_v)]_1`: the
     first row of Eq. 10 taken literally as the motor command.
 
-Both are incremental (velocity form, DESIGN.md section 4 item 1): with zero error they
+Both are incremental (velocity form, docs/design-notes.md 4.1): with zero error they
 return the motor speed the gear already has, :math:`\alpha\dot q` (Eq. 4).
 
-Regularisation (DESIGN.md section 4 item 3). :math:`C_i` is undefined where
+Regularisation (docs/design-notes.md 4.3). :math:`C_i` is undefined where
 :math:`\dot q_i = 0` and :math:`\Omega` is 0/0 when both are; here
 
 .. math:: C_i = |\dot q_{d,i}| / \sqrt{\dot q_i^2 + \epsilon^2}, \qquad
@@ -38,7 +38,7 @@ ratio alone does not achieve it (with :math:`\dot q = 0`, :math:`\Omega` keeps t
 :math:`1 - C_{in}` of the slower joint), so the correction is gated by
 :math:`g(\dot q) = |\dot q|^2 / (|\dot q|^2 + v_{on}^2)`, which is 0 at rest and
 approaches 1 once the human moves faster than ``v_on``. With ``use_omega=False``,
-:math:`\Omega = I` (the ablation of DESIGN.md section 4 item 7).
+:math:`\Omega = I` (the ablation of docs/design-notes.md 4.7).
 
 The law is written for N links and N - 1 gears (:math:`\omega_s = S^{-1}A(\dots)`),
 which for the paper's N = 2 is exactly the above.

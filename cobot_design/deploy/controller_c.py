@@ -33,7 +33,7 @@ The loop each sample ``k`` (period ``T_s``), as the simulation runs it
     send w_s to the motor, hold it until k + 1
 
 where ``w_s`` passed in is the command held since the previous sample (both paper
-controllers are incremental, DESIGN.md section 4 item 1) and the reference
+controllers are incremental, docs/design-notes.md 4.1) and the reference
 ``q_d, dq_d, X_d, dX_d`` comes from the board's own path (the paper's Eqs. 11, 12 and
 inverse kinematics).
 

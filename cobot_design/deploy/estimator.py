@@ -26,7 +26,7 @@ simulation initialises it.
 
 The paper's prototype computes velocities "via numerical processing of the encoder
 measurements" (Sect. 3.1 of [1]_) without saying how; this filter is the toolbox's
-assumption (DESIGN.md section 4 item 6).
+assumption (docs/design-notes.md 4.6).
 
 References
 ----------

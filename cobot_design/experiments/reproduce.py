@@ -48,7 +48,7 @@ JSON_FIELDS = (
 
 #: Robustness study defaults: encoder resolutions (None = ideal) and (human, reference)
 #: pairs: the leader follows the clock (time-indexed reference, as the paper), the pusher
-#: sets its own pace, so it is paired with the path-indexed reference (DESIGN.md 4.8).
+#: sets its own pace, so it is paired with the path-indexed reference (docs/design-notes.md 4.8).
 ROBUSTNESS_ENCODERS: tuple[int | None, ...] = (16384, 4096, 2000)
 #: Time allowance of path-indexed robustness runs, relative to the path's nominal duration.
 PATH_INDEXED_SLACK = 1.25

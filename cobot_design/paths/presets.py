@@ -11,7 +11,7 @@ simulation graphs and C export.
   ``x = 0.45 + 0.10 cos(t_n)``, ``y = -0.04 sin(t_n)``; initial pose Table 3.
 
 The ellipse's printed initial pose (Table 3) maps by forward kinematics to
-(0.45, -0.04) m, while Eq. (12) gives (0.45, +0.04) m at t = 0 (DESIGN.md, section 4,
+(0.45, -0.04) m, while Eq. (12) gives (0.45, +0.04) m at t = 0 (docs/design-notes.md, section 4,
 item 5): :attr:`PaperExperiment.start_mismatch` reports the gap, and the simulation layer
 decides how to handle it. The ellipse's rightmost point (0.55, 0) m equals L1 + L2: the arm
 is fully stretched there (q2 = 0, det J = 0).
@@ -135,7 +135,7 @@ class PaperExperiment:
         Returns
         -------
         float
-            The distance, m (about 0.08 m for the ellipse: DESIGN.md section 4.5).
+            The distance, m (about 0.08 m for the ellipse: docs/design-notes.md 4.5).
         """
         return float(np.linalg.norm(forward_kinematics(self.q0) - self.X_d(0.0)))
 

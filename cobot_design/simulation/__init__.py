@@ -1,4 +1,4 @@
-"""Sampled-data simulation of the human-cobot system (DESIGN.md section 4).
+"""Sampled-data simulation of the human-cobot system (docs/design-notes.md section 4).
 
 Plant (constrained dynamics of Eq. 1), motor servo, encoders and velocity filter, human
 operator models and the sampled controller loop, compiled once per structure.

@@ -1,4 +1,4 @@
-r"""Human operator models (DESIGN.md section 5): leader, pusher, none, and variants.
+r"""Human operator models (docs/design-notes.md section 5): leader, pusher, none, and variants.
 
 Every model is one parametrised force law on the end effector (N), evaluated
 continuously inside the integrator (Eq. (1) of [1]_: the force enters as ``J^T F``):
@@ -148,7 +148,7 @@ class Human:
         return asdict(self)
 
 
-#: Named presets: the leader of DESIGN.md section 4, a pusher whose 0.5 N push
+#: Named presets: the leader of docs/design-notes.md section 5, a pusher whose 0.5 N push
 #: against a 30 N s/m hand damping settles near the circle's 16.8 mm/s, no force, and
 #: the robustness variants.
 HUMANS: dict[str, Human] = {

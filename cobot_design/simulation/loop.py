@@ -1,6 +1,6 @@
 r"""The sampled-data loop: controller, zero-order hold, motor and plant as one Function.
 
-DESIGN.md section 4 explains why the simulation must be sampled: both paper controllers
+docs/design-notes.md section 4 explains why the simulation must be sampled: both paper controllers
 are incremental, and with a continuous ideal motor they cancel themselves. At every
 sample ``t_k = k T_s`` one step does, in this order:
 

@@ -1,7 +1,7 @@
 """The result of a simulation: a frozen record of one run, its figures of merit, its origin.
 
 :class:`SimulationResult` holds the logs at the sample times, the figures of merit of
-DESIGN.md section 6 (:attr:`SimulationResult.metrics`), a ``status`` and everything that
+docs/design-notes.md section 6 (:attr:`SimulationResult.metrics`), a ``status`` and everything that
 produced it (:attr:`SimulationResult.metadata`: parameters, controller and gains, human,
 sensors, motor, settings, seed). It saves to ``NAME.npz`` (arrays) plus ``NAME.json``
 (status, metrics, metadata), replaced together with a shared run id, and loads back
@@ -385,7 +385,7 @@ def compute_metrics(
     s_start: float,
     s_span: float,
 ) -> dict[str, Any]:
-    """Figures of merit of DESIGN.md section 6 from the logged arrays.
+    """Figures of merit of docs/design-notes.md section 6 from the logged arrays.
 
     Parameters
     ----------

@@ -13,7 +13,7 @@ Initial state. ``q0`` is explicit, or chosen by ``start``:
   elbow branch, unwrapped next to the paper's pose;
 - ``"auto"`` (default): ``"paper"`` when that pose lies within 1 mm of the path's start
   (the circle: 0.02 mm), else ``"path"``. The ellipse's Table 3 pose maps to
-  (0.45, -0.04) m while Eq. (12) starts at (0.45, +0.04) m (DESIGN.md 4.5), so
+  (0.45, -0.04) m while Eq. (12) starts at (0.45, +0.04) m (docs/design-notes.md 4.5), so
   ``"auto"`` starts the ellipse at the IK of (0.45, +0.04) m,
   ``q0 = (-0.4124, -5.0503)`` rad: same ``q2`` as Table 3, ``q1`` differs by 0.177 rad.
 

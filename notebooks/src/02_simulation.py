@@ -1,8 +1,9 @@
 # %% [markdown]
 # # 02: Sampled-data simulation of the human-cobot system
 #
-# The paper's controllers are incremental (DESIGN.md section 4): only a sampled controller
-# with a zero-order hold and a motor with its own dynamics make them meaningful. Here the
+# The paper's controllers are incremental (docs/design-notes.md 4.1): only a sampled
+# controller with a zero-order hold and a motor with its own dynamics make them
+# meaningful. Here the
 # circle of Eq. (11) is simulated with the "hold ratio" controller (the motor keeps its
 # speed, so the gear ratio is fixed) and a human who pulls the end effector toward the
 # reference point with a 300 N/m, 30 N s/m impedance. Units are SI, angles in rad.

@@ -134,7 +134,7 @@ a2.set_xlabel("t [s]")
 a2.set_ylabel("w [m²]")
 
 # %% [markdown]
-# The joint-space reference through that point depends on the branch (DESIGN.md, section
+# The joint-space reference through that point depends on the branch (docs/design-notes.md, section
 # 4, item 5). Keeping the elbow (+1 throughout) makes $q_2$ bounce off zero: the desired
 # joint velocities jump at $t = 10$ s. Flipping the branch there (+1 then -1) gives a
 # smooth reference. Both stay bounded, at about 0.13 rad/s, because the path's tangent
@@ -217,7 +217,7 @@ an.plot_eigenvalues(lin, plane="s", zoom=15, ax=plt.subplots(figsize=(5, 4))[1])
 # (transverse error and heading) whose frozen-time rates wander across zero along the
 # path (up to $+8$ 1/s at $t \approx 17$ s with the paper's gains), although the run
 # converges. The motor pole $-1/\tau$ does not appear: the law is incremental
-# (DESIGN.md 4.1), its command is the gear's own speed plus a correction, so the motor's
+# (docs/design-notes.md 4.1), its command is the gear's own speed plus a correction, so the motor's
 # tracking error *is* the gear invariant and the motor speed integrates the correction
 # (the steering modes). Frozen-time eigenvalues decide the fast modes; the slow ones vary
 # with the path as fast as they evolve, so the finite-time Lyapunov exponents over 1 s

@@ -105,7 +105,7 @@ def test_w_s_does_not_change_the_index_reduced_dynamics():
 
 
 def test_golden_value_table_2_pose():
-    # Table 2 pose -> the circle's start point (0.30, -0.20) m (DESIGN.md section 3)
+    # Table 2 pose -> the circle's start point (0.30, -0.20) m (docs/design-notes.md section 3)
     x = numeric_model().forward_kinematics([-1.2675, -4.5396])
     np.testing.assert_allclose(x, [0.30, -0.20], rtol=0, atol=2e-5)
 
