@@ -116,7 +116,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         0 on success, 2 on bad input, 130 on Ctrl-C, 143 on ``SIGTERM``, 1 on an
         unexpected error (a bug); every failure prints one line on stderr.
+
+    Notes
+    -----
+    The commands render figures to files: Matplotlib's backend is Agg for this process
+    (set before Matplotlib is imported, unless it already was); the library itself
+    never selects a backend.
     """
+    if "matplotlib" not in sys.modules:
+        os.environ["MPLBACKEND"] = "Agg"
     parser = build_parser()
     try:
         args, extra = parser.parse_known_args(argv)

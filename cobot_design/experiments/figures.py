@@ -1,23 +1,22 @@
 """Figures of the reproduction, matching the paper's Figs. 4-11 (controllers overlaid).
 
 Plotting takes results, never recomputes them. Each function returns the figure; the
-caller saves it. Figure numbers: circle Figs. 4 (link angles), 5 (link velocities),
-6 (end-effector path), 7 (motor command); ellipse Figs. 9, 10, 8, 11.
+caller saves or shows it. The library never selects a Matplotlib backend (a notebook
+shows the figures inline; the command line renders to files with Agg). Figure
+numbers: circle Figs. 4 (link angles), 5 (link velocities), 6 (end-effector path),
+7 (motor command); ellipse Figs. 9, 10, 8, 11.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg", force=False)
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from ..simulation.result import SimulationResult  # noqa: E402
-from .setup import Experiment  # noqa: E402
+from ..simulation.result import SimulationResult
+from .setup import Experiment
 
 __all__ = [
     "FIGURE_CONTROLLERS",
