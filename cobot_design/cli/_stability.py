@@ -44,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--t", type=float, default=None,
                    help="time of the map's operating point, s (default: mid-run)")  # fmt: skip
     p.add_argument("--window", type=float, default=0.5, help="exponent window, s")
-    p.add_argument("--points", type=int, default=61, help="operating points along the path")
+    p.add_argument("--points", type=int, default=61,
+                   help="operating points along the path (default 61)")  # fmt: skip
     p.add_argument("--human", default="leader", help="human model")
     p.add_argument("--sensing", choices=("ideal", "prototype"), default="ideal",
                    help="sensor and motor preset (cobot_design.experiments)")  # fmt: skip
