@@ -40,12 +40,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import casadi as ca
-import sympy as sp
 
-from ..symbolic.derive import SymbolicModel, derive
-from .sympy_to_casadi import sympy_to_casadi
+if TYPE_CHECKING:  # SymPy and the derivation load only where the model is derived
+    import sympy as sp
+
+    from ..symbolic.derive import SymbolicModel
 
 __all__ = [
     "ModelFunctions",
@@ -109,6 +111,8 @@ def _joint_trig(
     value of every placeholder, built from ``sin q_j, cos q_j`` (one node each) and the
     shorter sums: ``(i, ..., k, j)`` from ``(i, ..., k)`` and ``j``.
     """
+    import sympy as sp
+
     index = {s: i for i, s in enumerate(q_syms)}
     pairs: dict[tuple[int, ...], tuple[ca.SX, ca.SX]] = {}
 
@@ -149,6 +153,8 @@ def build_model_functions(model: SymbolicModel) -> ModelFunctions:
     -------
     ModelFunctions
     """
+    from .sympy_to_casadi import sympy_to_casadi
+
     n, g = model.n_links, model.n_links - 1
     names = parameter_names(model)
     q = ca.SX.sym("q", n)
@@ -260,9 +266,19 @@ def bind_parameters(f: ca.Function, p: Sequence[float]) -> ca.Function:
     return ca.Function(f.name(), ins, outs, f.name_in()[:-1], f.name_out())
 
 
+def _derive_and_build(n_links: int) -> ModelFunctions:
+    from ..symbolic.derive import derive
+
+    return build_model_functions(derive(n_links))
+
+
 @lru_cache(maxsize=8)
 def model_functions_for(n_links: int) -> ModelFunctions:
-    """Derive the N-link model and build its Functions (cached per N).
+    """Derive the N-link model and build its Functions (cached per N, and on disk).
+
+    A process that finds the Functions in the on-disk cache (the compiled-loop cache
+    folder, keyed by N, the versions and the derivation's sources; see
+    :mod:`cobot_design.codegen._function_cache`) neither imports SymPy nor derives.
 
     Parameters
     ----------
@@ -272,5 +288,12 @@ def model_functions_for(n_links: int) -> ModelFunctions:
     Returns
     -------
     ModelFunctions
+
+    Warns
+    -----
+    RuntimeWarning
+        A cached file was refused (planted or corrupt) and the model derived again.
     """
-    return build_model_functions(derive(n_links))
+    from ._function_cache import cached_model_functions
+
+    return cached_model_functions(n_links, lambda: _derive_and_build(n_links))
