@@ -70,7 +70,8 @@ __all__ = [
 
 Start = Literal["auto", "paper", "path"]
 
-_MODELS: dict[tuple, NumericModel] = {}
+_MODELS: OrderedDict[tuple, NumericModel] = OrderedDict()  # most recently used last
+_MODELS_SIZE = 64
 _PATHS: OrderedDict[tuple, JointPath] = OrderedDict()
 _REFS: OrderedDict[tuple, np.ndarray] = OrderedDict()
 _PRESETS: OrderedDict[tuple, Any] = OrderedDict()
@@ -136,9 +137,13 @@ def _ends(curve: Curve) -> tuple[np.ndarray, np.ndarray, float]:
 def _model(params: CobotParams | ChainParams | None) -> NumericModel:
     params = CobotParams() if params is None else params
     key = (type(params), repr(params))
-    with _LOCK:
-        if key not in _MODELS:
+    with _LOCK:  # bounded: tuning over robot parameters makes a new robot per sample
+        if key in _MODELS:
+            _MODELS.move_to_end(key)
+        else:
             _MODELS[key] = numeric_model(params)
+            if len(_MODELS) > _MODELS_SIZE:
+                _MODELS.popitem(last=False)
         return _MODELS[key]
 
 

@@ -163,3 +163,13 @@ def test_different_structures_built_from_threads_equal_sequential_runs():
             together = list(ex.map(run, cases))
         for a, b in zip(alone, together, strict=True):
             _same(a, b)
+
+
+def test_the_model_cache_is_bounded():
+    import importlib
+
+    sim_module = importlib.import_module("cobot_design.simulation.simulate")  # the module
+
+    for k in range(sim_module._MODELS_SIZE + 5):
+        sim_module._model(cd.CobotParams(m1=1.0 + 0.01 * k))
+    assert len(sim_module._MODELS) == sim_module._MODELS_SIZE
