@@ -198,7 +198,7 @@ class Requirements:
         float
         """
         m, status = _metrics_status(result_or_metrics, status)
-        done = task_completed({**m, "status": status}, self.completion_max_path_error_mm)
+        done = self.completed(m, status)
         prog = (
             1.0
             if (done or (m.get("completed") and status != "diverged"))
