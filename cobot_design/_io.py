@@ -9,13 +9,42 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_write", "atomic_write_text", "read_text_file"]
+__all__ = ["atomic_write", "atomic_write_text", "read_text_file", "new_file_mode"]
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where the OS allows (Linux)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: set and restore (not thread-safe, but brief)
+    os.umask(mask)
+    return mask
+
+
+def new_file_mode() -> int:
+    """Permissions of a newly created ordinary file: ``0o666 & ~umask``.
+
+    :func:`tempfile.mkstemp` creates its file 0600 whatever the umask; files the user
+    asked for get the mode ``open()`` would have given them.
+
+    Returns
+    -------
+    int
+        The mode bits, e.g. ``0o644`` under the usual umask ``022``.
+    """
+    return 0o666 & ~_umask()
 
 
 def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], None]) -> Path:
     """Write a file atomically: ``writer`` fills a temporary file, then it is renamed.
 
     A crash or an exception part-way leaves any previous file at ``path`` untouched.
+    The file gets ordinary permissions, ``0o666 & ~umask`` (:func:`new_file_mode`).
 
     Parameters
     ----------
@@ -33,6 +62,7 @@ def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], Non
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, new_file_mode())
         with os.fdopen(fd, "wb") as fh:
             writer(fh)
             fh.flush()

@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from ._io import read_text_file
+from ._io import new_file_mode, read_text_file
 
 __all__ = ["MAX_RESULT_BYTES", "MAX_META_BYTES", "save_pair", "load_pair", "check_arrays"]
 
@@ -68,7 +68,10 @@ _NUMERIC = "biufc"
 
 def _tmp(path: Path) -> Path:
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    try:
+        os.fchmod(fd, new_file_mode())  # an ordinary file's mode, not mkstemp's 0600
+    finally:
+        os.close(fd)
     return Path(name)
 
 

@@ -55,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
         json_path = None if args.json is None else out.file(args.json)
         files = write_reproduction(rep, out.stage, json_path)
     for key in ("report", "json", "robustness"):
-        print(f"wrote {out.final(files[key])}")
+        if key in files:
+            print(f"wrote {out.final(files[key])}")
     n_png = sum(p.suffix == ".png" for p in files.values())
     print(f"wrote {n_png} figures to {out.path}")
     return 0

@@ -267,7 +267,7 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
     print(report.table())
     g = " ".join(f"{k}={v:.5g}" for k, v in gains.items())
     print(f"{cfg.controller} ({res.method}): {g}; training objective {res.fun0:.4g} -> "
-          f"{res.fun:.4g}; held-out cost {held['aggregate']:.4g}, completed "
+          f"{res.fun:.4g}; held-out cost {held['aggregate']:.4g}, task completed "
           f"{held['completion_rate']:.0%} ({time.perf_counter() - t0:.1f} s)")  # fmt: skip
     for f in files:
         print(f"wrote {f}")

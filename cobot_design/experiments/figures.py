@@ -5,23 +5,49 @@ caller saves or shows it. The library never selects a Matplotlib backend (a note
 shows the figures inline; the command line renders to files with Agg). Figure
 numbers: circle Figs. 4 (link angles), 5 (link velocities), 6 (end-effector path),
 7 (motor command); ellipse Figs. 9, 10, 8, 11.
+
+How the comparison stays readable:
+
+- runs that stayed on the path (:func:`stayed_on_path`: did not diverge, path error
+  within :data:`~cobot_design.simulation.result.TASK_MAX_PATH_ERROR_MM` throughout)
+  share the left-hand axes, whose limits are set from them alone; runs that left the
+  path or diverged (with the paper's gains, or Eqs. 2-3 as printed, the classical law
+  saturates and leaves the path) get their own right-hand panels, on their own scale;
+- the motor speed and command are drawn on linear axes; the command's limits come
+  from the on-path runs' commands away from (more than :data:`LIMIT_EPISODE_PAD_S`
+  from) any sample where that run hit a motor limit, and a command that goes beyond
+  them (the Cartesian baseline's J^-1 at the ellipse's singular pose reaches the
+  100 rad/s limit) is clipped, marked at the edge, and how far it went is written above
+  the axes;
+- one colour per controller in every figure (:data:`CONTROLLER_COLOURS`, Okabe-Ito,
+  colour-blind safe); a run with the paper's gains is dash-dotted in its controller's
+  colour; the reference is black dashed, the motor limit black dotted, the workspace
+  boundary the only grey;
+- legends sit below the axes, outside the data; every title names the gains of each run
+  and where they come from (retuned, paper, gains file).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from ..simulation.result import SimulationResult
+from ..simulation.result import TASK_MAX_PATH_ERROR_MM, SimulationResult
 from .setup import Experiment
 
 __all__ = [
+    "CONTROLLER_COLOURS",
     "FIGURE_CONTROLLERS",
     "STATUS_WORDS",
     "PAPER_FIGURES",
+    "controller_colour",
+    "stayed_on_path",
+    "gains_caption",
     "plot_link_angles",
     "plot_link_velocities",
     "plot_paths",
@@ -38,42 +64,225 @@ PAPER_FIGURES = {
 
 Results = Mapping[str, SimulationResult]
 
-#: Legend wording of the simulation's ``status``: "completed" there means the run went to
-#: its end within the motor limits, not that the task was done (that is the report's
-#: ``completed``, which also bounds the path error).
+#: Legend wording of the run's ``status`` (its physical outcome; the task is a
+#: different question, :func:`~cobot_design.simulation.result.task_completed`).
 STATUS_WORDS = {
-    "completed": "within motor limits",
+    "ok": "within motor limits",
     "saturated": "motor limit hit",
     "diverged": "diverged",
 }
 
+#: One colour per controller in every figure: the Okabe-Ito palette (Okabe and Ito,
+#: "Color Universal Design", 2008), distinguishable with the common colour-vision
+#: deficiencies. Variants with the paper's gains share their controller's colour.
+CONTROLLER_COLOURS: dict[str, str] = {
+    "velocity-ratio": "#0072B2",  # blue
+    "classical": "#D55E00",  # vermillion
+    "cartesian": "#009E73",  # bluish green
+    "velocity-ratio-as-printed": "#CC79A7",  # reddish purple
+    "velocity-ratio-no-omega": "#56B4E9",  # sky blue
+    "cartesian-dls": "#E69F00",  # orange
+}
+#: Colours of controllers not listed above (cycled), none of them grey or black.
+_OTHER_COLOURS = ("#8C564B", "#BCBD22", "#17BECF", "#9467BD")
+_PAPER_SUFFIX = "-paper-gains"
+_REFERENCE = {"color": "black", "ls": "--", "lw": 0.9}
+_LIMIT = {"color": "black", "ls": ":", "lw": 0.9}
+_BOUNDARY = "0.6"  # the only grey: the workspace boundary |X| = L1 + L2
+_ON_TITLE = f"on the path (error <= {TASK_MAX_PATH_ERROR_MM:g} mm): shared scale"
+_OFF_TITLE = "left the path or diverged: own scale"
 
-def _styles(n: int):
-    cmap = plt.get_cmap("tab10")
-    return [cmap(i % 10) for i in range(n)]
+
+def controller_colour(label: str) -> str:
+    """The colour of a run's controller (:data:`CONTROLLER_COLOURS`).
+
+    Parameters
+    ----------
+    label : str
+        Run label, e.g. ``"classical"`` or ``"classical-paper-gains"``.
+
+    Returns
+    -------
+    str
+        A hex colour; the same for a controller and its paper-gains variant.
+    """
+    base = label.removesuffix(_PAPER_SUFFIX)
+    if base in CONTROLLER_COLOURS:
+        return CONTROLLER_COLOURS[base]
+    return _OTHER_COLOURS[sum(map(ord, base)) % len(_OTHER_COLOURS)]
 
 
-def _per_joint(results: Results, field: str, ylabel: str, title: str) -> Figure:
-    n_j = next(iter(results.values())).q.shape[1]
-    fig, axes = plt.subplots(n_j, 1, figsize=(8, 2.6 * n_j), sharex=True, squeeze=False)
-    for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
-        data = getattr(r, field)
-        for j in range(n_j):
-            axes[j, 0].plot(r.t, data[:, j], color=c, lw=1.2, label=label)
-    ref = "q_d" if field == "q" else "dq_d"
+def _linestyle(label: str, source: str | None) -> str:
+    return "-." if (source == "paper" or label.endswith(_PAPER_SUFFIX)) else "-"
+
+
+def stayed_on_path(r: SimulationResult, max_path_error_mm: float = TASK_MAX_PATH_ERROR_MM) -> bool:
+    """Whether a run belongs on the comparison axes: not diverged, and on the path.
+
+    The path-error half of the task (:func:`~cobot_design.simulation.result.task_completed`)
+    without the end-reached half, so that a shortened run is judged the same way.
+
+    Parameters
+    ----------
+    r : SimulationResult
+        The run.
+    max_path_error_mm : float
+        Largest path error allowed over the run, mm.
+
+    Returns
+    -------
+    bool
+    """
+    err = r.metrics.get("max_path_error_mm")
+    if r.status == "diverged" or not isinstance(err, (int, float)):
+        return False
+    return bool(np.isfinite(err) and err <= max_path_error_mm)
+
+
+def _split(results: Results) -> tuple[dict[str, SimulationResult], dict[str, SimulationResult]]:
+    on = {k: r for k, r in results.items() if stayed_on_path(r)}
+    off = {k: r for k, r in results.items() if k not in on}
+    return on, off
+
+
+def gains_caption(results: Results, gain_sources: Mapping[str, str] | None = None) -> str:
+    """One line per run: its label, where its gains come from, and their values.
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        Runs by label (the gains are read from each run's metadata).
+    gain_sources : mapping of str to str, optional
+        Where each run's gains come from (``"retuned"``, ``"paper"``, ``"gains-file"``,
+        as :attr:`~.setup.ControllerSpec.gain_source`); a run without an entry is
+        marked ``"given"``.
+
+    Returns
+    -------
+    str
+        E.g. ``"classical (retuned gains): G_V1=-0.5023, ..."``.
+    """
+    lines = []
+    for label, r in results.items():
+        names = r.metadata.get("gain_names", [])
+        values = r.metadata.get("gains", [])
+        src = (gain_sources or {}).get(label, "given")
+        vals = ", ".join(f"{n}={float(v):.4g}" for n, v in zip(names, values, strict=False))
+        lines.append(f"{label} ({src} gains): {vals or 'none'}")
+    return "\n".join(lines)
+
+
+def _title(fig: Figure, title: str, results: Results, gain_sources: Mapping[str, str] | None):
+    fig.suptitle(f"{title}\n{gains_caption(results, gain_sources)}", fontsize=8.5)
+
+
+def _label(label: str, r: SimulationResult) -> str:
+    status = STATUS_WORDS.get(r.status, r.status)
+    err = r.metrics.get("max_path_error_mm", np.nan)
+    return f"{label} ({status}; max path error {err:.3g} mm)"
+
+
+def _draw_order(runs: Mapping[str, SimulationResult]) -> list[tuple[int, str, SimulationResult]]:
+    """(zorder, label, run): the first run (the velocity-ratio law) is drawn on top."""
+    n = len(runs)
+    return [(n - i + 2, k, r) for i, (k, r) in enumerate(runs.items())]
+
+
+def _span(arrays: Sequence[np.ndarray], margin: float = 0.06) -> tuple[float, float]:
+    """Limits holding every value of ``arrays``, with a relative margin."""
+    lo = min(float(np.min(a)) for a in arrays if a.size)
+    hi = max(float(np.max(a)) for a in arrays if a.size)
+    pad = margin * max(hi - lo, 1e-9)
+    return lo - pad, hi + pad
+
+
+def _clip(ax: Axes, runs: Mapping[str, SimulationResult], field: str, lim: tuple[float, float],
+          unit: str) -> list[str]:  # fmt: skip
+    """Mark the runs that go beyond ``lim`` at the edge; say how far, above ``ax``."""
+    notes = []
+    for label, r in runs.items():
+        y = getattr(r, field)[:, 0]
+        out = np.flatnonzero((y < lim[0]) | (y > lim[1]))
+        if not out.size:
+            continue
+        k = int(np.argmax(np.abs(y)))
+        shown = out[:: max(1, out.size // 150)]  # a marker per stretch, not per sample
+        for sign, marker in ((1, "^"), (-1, "v")):
+            pick = shown[np.sign(y[shown]) == sign]
+            ax.plot(r.t[pick], np.clip(y[pick], *lim), ls="none", marker=marker, ms=3.5,
+                    color=controller_colour(label), clip_on=False, zorder=10)  # fmt: skip
+        notes.append(
+            f"{label}: beyond this scale for {100 * out.size / y.size:.2g}% of samples "
+            f"(t = {r.t[out[0]]:.2f}-{r.t[out[-1]]:.2f} s), reaching {y[k]:.3g} {unit} "
+            f"at t = {r.t[k]:.2f} s (markers at the edge)"
+        )
+    if notes:
+        ax.set_title("\n".join(notes), fontsize=7, loc="right")
+    return notes
+
+
+#: A command sample within this time of a sample where a motor limit was active does
+#: not set the command axis' scale, s (25 servo time constants of 10 ms).
+LIMIT_EPISODE_PAD_S = 0.25
+
+
+def _away_from_limits(r: SimulationResult, pad_s: float = LIMIT_EPISODE_PAD_S) -> np.ndarray:
+    """Samples further than ``pad_s`` from any sample where a motor limit was active."""
+    limited = np.asarray(r.speed_saturated | r.accel_limited, dtype=float)
+    if r.t.size < 2 or not limited.any():
+        return np.ones(r.t.size, dtype=bool)
+    w = int(round(pad_s / float(r.t[1] - r.t[0])))
+    near = np.convolve(limited, np.ones(2 * w + 1), mode="same") > 0
+    return ~near
+
+
+def _finish(fig: Figure, axes: Sequence[Axes]) -> None:
+    """One legend for the figure, below the axes (outside the data)."""
+    seen: dict[str, Any] = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    fig.legend(list(seen.values()), list(seen), loc="outside lower center", fontsize=7.5,
+               ncol=2 if len(seen) > 3 else len(seen), frameon=False)  # fmt: skip
+
+
+def _columns(off: Mapping[str, SimulationResult]) -> int:
+    return 2 if off else 1
+
+
+def _per_joint(results: Results, field: str, ylabel: str, title: str,
+               gain_sources: Mapping[str, str] | None) -> Figure:  # fmt: skip
     first = next(iter(results.values()))
-    for j in range(n_j):
-        axes[j, 0].plot(first.t, getattr(first, ref)[:, j], "k--", lw=0.8, label="reference")
-        axes[j, 0].set_ylabel(ylabel.format(j=j + 1))
-        axes[j, 0].grid(alpha=0.3)
-    axes[0, 0].set_title(title)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[0, 0].legend(fontsize=7, ncol=2, loc="best")
-    fig.tight_layout()
+    n_j = first.q.shape[1]
+    on, off = _split(results)
+    ncol = _columns(off)
+    fig, axes = plt.subplots(n_j, ncol, figsize=(6.0 * ncol + 1.0, 2.4 * n_j + 2.4),
+                             sharex=True, squeeze=False, layout="constrained")  # fmt: skip
+    ref = "q_d" if field == "q" else "dq_d"
+    for col, runs in enumerate((on, off)[:ncol]):
+        for j in range(n_j):
+            ax = axes[j, col]
+            for z, label, r in _draw_order(runs):
+                ax.plot(r.t, getattr(r, field)[:, j], color=controller_colour(label), lw=1.2,
+                        ls=_linestyle(label, (gain_sources or {}).get(label)), zorder=z,
+                        label=_label(label, r))  # fmt: skip
+            ax.plot(first.t, getattr(first, ref)[:, j], **_REFERENCE, zorder=100,
+                    label="reference")  # fmt: skip
+            data = [getattr(r, field)[:, j] for r in runs.values()]
+            ax.set_ylim(*_span([*data, getattr(first, ref)[:, j]]))
+            ax.set_ylabel(ylabel.format(j=j + 1))
+            ax.grid(alpha=0.3)
+        axes[0, col].set_title(_ON_TITLE if col == 0 and on else _OFF_TITLE, fontsize=8,
+                               loc="left")  # fmt: skip
+        axes[-1, col].set_xlabel("t [s]")
+    _title(fig, title, results, gain_sources)
+    _finish(fig, axes.ravel())
     return fig
 
 
-def plot_link_angles(results: Results, title: str = "Link angles") -> Figure:
+def plot_link_angles(
+    results: Results, title: str = "Link angles", gain_sources: Mapping[str, str] | None = None
+) -> Figure:
     """Joint angles q_i(t) of every run with the reference (Figs. 4, 9 of the paper).
 
     Parameters
@@ -81,17 +290,23 @@ def plot_link_angles(results: Results, title: str = "Link angles") -> Figure:
     results : dict of str to SimulationResult
         Runs by label, as in :attr:`Reproduction.results`.
     title : str
-        Figure title.
+        Figure title (the gains of every run are added below it).
+    gain_sources : mapping of str to str, optional
+        Where each run's gains come from (:func:`gains_caption`).
 
     Returns
     -------
     matplotlib.figure.Figure
         The figure; close it when done.
     """
-    return _per_joint(results, "q", "q{j} [rad]", title)
+    return _per_joint(results, "q", "q{j} [rad]", title, gain_sources)
 
 
-def plot_link_velocities(results: Results, title: str = "Link velocities") -> Figure:
+def plot_link_velocities(
+    results: Results,
+    title: str = "Link velocities",
+    gain_sources: Mapping[str, str] | None = None,
+) -> Figure:
     """Joint velocities dq_i(t) with the reference (Figs. 5, 10 of the paper).
 
     Parameters
@@ -99,18 +314,23 @@ def plot_link_velocities(results: Results, title: str = "Link velocities") -> Fi
     results : dict of str to SimulationResult
         Runs by label, as in :attr:`Reproduction.results`.
     title : str
-        Figure title.
+        Figure title (the gains of every run are added below it).
+    gain_sources : mapping of str to str, optional
+        Where each run's gains come from (:func:`gains_caption`).
 
     Returns
     -------
     matplotlib.figure.Figure
         The figure; close it when done.
     """
-    return _per_joint(results, "dq", "dq{j} [rad/s]", title)
+    return _per_joint(results, "dq", "dq{j} [rad/s]", title, gain_sources)
 
 
 def plot_paths(
-    results: Results, title: str = "End-effector path", reach: float | None = None
+    results: Results,
+    title: str = "End-effector path",
+    reach: float | None = None,
+    gain_sources: Mapping[str, str] | None = None,
 ) -> Figure:
     """End-effector paths against the reference (Figs. 6, 8 of the paper).
 
@@ -119,46 +339,62 @@ def plot_paths(
     results : dict of str to SimulationResult
         Runs by label, as in :attr:`Reproduction.results`.
     title : str
-        Figure title.
+        Figure title (the gains of every run are added below it).
     reach : float, optional
         L1 + L2, m: draws the outer workspace boundary, where q2 = 0 and det J = 0.
+    gain_sources : mapping of str to str, optional
+        Where each run's gains come from (:func:`gains_caption`).
 
     Returns
     -------
     matplotlib.figure.Figure
         The figure; close it when done.
     """
-    fig, ax = plt.subplots(figsize=(6.5, 6))
     first = next(iter(results.values()))
-    ax.plot(first.X_d[:, 0], first.X_d[:, 1], "k--", lw=1.0, label="reference X_d(t)")
-    for (label, r), c in zip(results.items(), _styles(len(results)), strict=True):
-        status = STATUS_WORDS.get(r.status, r.status)
-        ax.plot(r.X[:, 0], r.X[:, 1], color=c, lw=1.2, label=f"{label} ({status})")
-        ax.plot(r.X[-1, 0], r.X[-1, 1], "o", color=c, ms=4)
-    if reach:
-        th = np.linspace(0, 2 * np.pi, 400)
-        ax.plot(reach * np.cos(th), reach * np.sin(th), color="0.6", lw=0.8,
-                label="|X| = L1 + L2 (q2 = 0, det J = 0)")  # fmt: skip
-        lim = np.r_[first.X_d.min(0) - 0.08, first.X_d.max(0) + 0.08]
-        ax.set_xlim(lim[0], lim[2])
-        ax.set_ylim(lim[1], lim[3])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
+    on, off = _split(results)
+    ncol = _columns(off)
+    fig, axes = plt.subplots(1, ncol, figsize=(5.6 * ncol + 0.8, 7.2), squeeze=False,
+                             layout="constrained")  # fmt: skip
+    for col, runs in enumerate((on, off)[:ncol]):
+        ax = axes[0, col]
+        ax.plot(first.X_d[:, 0], first.X_d[:, 1], **_REFERENCE, zorder=100,
+                label="reference X_d(t)")  # fmt: skip
+        for z, label, r in _draw_order(runs):
+            c = controller_colour(label)
+            ax.plot(r.X[:, 0], r.X[:, 1], color=c, lw=1.2, zorder=z, label=_label(label, r),
+                    ls=_linestyle(label, (gain_sources or {}).get(label)))  # fmt: skip
+            ax.plot(r.X[-1, 0], r.X[-1, 1], "o", color=c, ms=4, zorder=z)
+        pts = [first.X_d, *(r.X for r in runs.values())]
+        lo = np.min([p.min(0) for p in pts], axis=0)
+        hi = np.max([p.max(0) for p in pts], axis=0)
+        centre, half = (lo + hi) / 2, 0.58 * float(np.max(hi - lo)) + 0.01  # square view
+        if reach:
+            th = np.linspace(0, 2 * np.pi, 400)
+            ax.plot(reach * np.cos(th), reach * np.sin(th), color=_BOUNDARY, lw=0.8,
+                    label="|X| = L1 + L2 (q2 = 0, det J = 0)")  # fmt: skip
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_aspect("equal")  # square views: every panel the same size
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title(_ON_TITLE if col == 0 and on else _OFF_TITLE, fontsize=8, loc="left")
+        ax.grid(alpha=0.3)
+    _title(fig, title, results, gain_sources)
+    _finish(fig, axes.ravel())
     return fig
 
 
-def plot_motor_command(results: Results, title: str = "Motor command") -> Figure:
-    """Motor command and motor speed of every run (Figs. 7, 11 of the paper).
+def plot_motor_command(
+    results: Results, title: str = "Motor command", gain_sources: Mapping[str, str] | None = None
+) -> Figure:
+    """Motor speed and motor command of every run (Figs. 7, 11 of the paper).
 
-    Top: the held command after the speed limit, ``w_s_applied``, which chatters from
-    sample to sample with quantised encoders (differentiated angles); bottom: the motor's
-    speed ``w_s``, what the 10 ms servo makes of it. Symmetric-log axes (linear within
-    +-1 rad/s) show a 1 rad/s command and a saturated 100 rad/s one together; the first
+    Top: the motor's speed ``w_s``, what the 10 ms servo makes of the command; bottom:
+    the held command after the speed limit, ``w_s_applied``, which chatters from sample
+    to sample with quantised encoders (differentiated angles). Linear axes. On the
+    left (runs on the path) the speed's limits come from those runs, the command's from
+    their samples away from motor-limit episodes (module notes); a command beyond them
+    is clipped, marked at the edge, and how far it went is written above the axes. On the right (runs off the path), the motor limit is dotted. The first
     run (the velocity-ratio law) is drawn on top.
 
     Parameters
@@ -166,41 +402,62 @@ def plot_motor_command(results: Results, title: str = "Motor command") -> Figure
     results : dict of str to SimulationResult
         Runs by label, as in :attr:`Reproduction.results`.
     title : str
-        Figure title.
+        Figure title (the gains of every run are added below it).
+    gain_sources : mapping of str to str, optional
+        Where each run's gains come from (:func:`gains_caption`).
 
     Returns
     -------
     matplotlib.figure.Figure
         The figure; close it when done.
     """
-    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
-    runs = list(zip(results.items(), _styles(len(results)), strict=True))
+    on, off = _split(results)
+    ncol = _columns(off)
+    fig, axes = plt.subplots(2, ncol, figsize=(6.0 * ncol + 1.0, 7.6), sharex=True,
+                             squeeze=False, layout="constrained")  # fmt: skip
     limit = next(iter(results.values())).metadata.get("motor", {}).get("speed_limit")
-    for ax, field, ylabel in ((axes[0], "w_s_applied", "command [rad/s]"),
-                              (axes[1], "w_s", "motor speed w_s [rad/s]")):  # fmt: skip
-        for z, ((label, r), c) in enumerate(reversed(runs)):
-            ax.plot(r.t, getattr(r, field)[:, 0], color=c, lw=0.8, label=label, zorder=z)
-        if limit and np.isfinite(limit):
-            for sgn in (-1, 1):
-                ax.axhline(sgn * limit, color="0.5", ls=":", lw=0.8)
-        ax.set_yscale("symlog", linthresh=1.0)
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-    axes[0].set_title(title)
-    axes[1].set_xlabel("t [s]")
-    handles, labels = axes[0].get_legend_handles_labels()
-    axes[0].legend(handles[::-1], labels[::-1], fontsize=7, ncol=3, loc="best")
-    fig.tight_layout()
+    rows = (("w_s", "motor speed w_s [rad/s]"), ("w_s_applied", "command [rad/s]"))
+    for col, runs in enumerate((on, off)[:ncol]):
+        for row, (field, ylabel) in enumerate(rows):
+            ax = axes[row, col]
+            for z, label, r in _draw_order(runs):
+                ax.plot(r.t, getattr(r, field)[:, 0], color=controller_colour(label), lw=0.8,
+                        ls=_linestyle(label, (gain_sources or {}).get(label)), zorder=z,
+                        label=_label(label, r))  # fmt: skip
+            if col == 0 and on:
+                data = [getattr(r, field)[:, 0] for r in runs.values()]
+                if field == "w_s_applied":  # a command at its limit sets no scale
+                    data = [d[_away_from_limits(r)] for d, r in zip(data, runs.values(),
+                                                                     strict=True)]  # fmt: skip
+                lim = _span(data)
+                ax.set_ylim(*lim)
+                _clip(ax, runs, field, lim, "rad/s")
+            elif limit and np.isfinite(limit):
+                for sgn in (-1, 1):
+                    ax.axhline(sgn * limit, **_LIMIT, label="motor speed limit")
+                ax.set_ylim(-1.1 * limit, 1.1 * limit)
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+        head = _ON_TITLE if col == 0 and on else _OFF_TITLE
+        axes[0, col].set_title(head, fontsize=8, loc="left")
+        axes[-1, col].set_xlabel("t [s]")
+    _title(fig, title, results, gain_sources)
+    _finish(fig, axes.ravel())
     return fig
 
 
 #: Controllers drawn in the paper-style figures (the paper's two and the fair baseline);
 #: every controller appears in the ``all_paths`` figure.
 FIGURE_CONTROLLERS = ("velocity-ratio", "classical", "cartesian")
+_QUANTITY_WORDS = {"angles": "link angles", "velocities": "link velocities",
+                   "path": "end-effector path", "motor": "motor speed and command"}  # fmt: skip
 
 
 def paper_figures(
-    experiment: Experiment, results: Results, reach: float | None = None
+    experiment: Experiment,
+    results: Results,
+    reach: float | None = None,
+    gain_sources: Mapping[str, str] | None = None,
 ) -> dict[str, Figure]:
     """The figures of one experiment, keyed by file stem.
 
@@ -216,6 +473,9 @@ def paper_figures(
         Runs by label, as in :attr:`Reproduction.results`.
     reach : float, optional
         L1 + L2, m: draws the outer workspace boundary, where q2 = 0 and det J = 0.
+    gain_sources : mapping of str to str, optional
+        Where each run's gains come from, by label (``{s.label: s.gain_source}`` of
+        :attr:`Reproduction.specs`); named in every title.
 
     Returns
     -------
@@ -228,10 +488,12 @@ def paper_figures(
     out = {}
     for quantity, make in makers.items():
         num = PAPER_FIGURES[(experiment, quantity)]
-        title = f"{experiment}: {quantity} (paper Fig. {num})"
-        extra = {"reach": reach} if quantity == "path" else {}
-        out[f"fig{num:02d}_{experiment}_{quantity}"] = make(main, title=title, **extra)
+        title = f"{experiment}: {_QUANTITY_WORDS[quantity]} (paper Fig. {num})"
+        extra: dict[str, Any] = {"reach": reach} if quantity == "path" else {}
+        out[f"fig{num:02d}_{experiment}_{quantity}"] = make(
+            main, title=title, gain_sources=gain_sources, **extra
+        )
     out[f"{experiment}_all_paths"] = plot_paths(
-        results, title=f"{experiment}: every controller", reach=reach
+        results, title=f"{experiment}: every controller", reach=reach, gain_sources=gain_sources
     )
     return out

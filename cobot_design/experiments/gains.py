@@ -108,8 +108,9 @@ def tuning_cost(metrics: dict[str, Any], status: str, motor_limit: float = 100.0
         return float("inf")
     rms = metrics.get("rms_path_error_mm", np.inf)
     mx = metrics.get("max_path_error_mm", np.inf)
-    # a completed run covered the path (its progress stops within tolerance of the end)
-    prog = 1.0 if metrics.get("completed") else float(np.clip(metrics.get("progress", 0.0), 0, 1))
+    # a run that reached the end covered the path (its progress stops within tolerance)
+    prog = (1.0 if metrics.get("end_reached")
+            else float(np.clip(metrics.get("progress", 0.0), 0, 1)))  # fmt: skip
     peak = metrics.get("peak_motor_speed_rad_s", np.inf)
     c = rms + 0.1 * mx + 100.0 * (1.0 - prog) + 10.0 * min(peak / motor_limit, 1.0)
     return float(c) if np.isfinite(c) else float("inf")

@@ -23,7 +23,7 @@ from ..params import CobotParams
 from ..paths.presets import get_experiment
 from ..simulation import simulate_batch
 from ..simulation.human import get_human
-from ..simulation.result import SimulationResult
+from ..simulation.result import TASK_MAX_PATH_ERROR_MM, SimulationResult, task_completed
 from .setup import EXPERIMENTS, ControllerSpec, reproduction_controllers, sensing_preset
 
 __all__ = [
@@ -31,17 +31,14 @@ __all__ = [
     "COMPLETION_MAX_PATH_ERROR_MM",
 ]  # fmt: skip
 
-#: A run completes the task only if it reached the end *and* its distance to the path
-#: stayed within this bound, mm (half the ellipse's 40 mm semi-minor axis, a quarter of
-#: the circle's radius). The leader pulls the end effector toward X_d(t) whatever the
-#: controller does, so reaching the end point alone says little: without this bound a
-#: run that left the path by 580 mm counted as completed.
-COMPLETION_MAX_PATH_ERROR_MM = 20.0
+#: The task's path-error bound, mm: :data:`cobot_design.simulation.result.TASK_MAX_PATH_ERROR_MM`
+#: (the one used by :func:`~cobot_design.simulation.result.task_completed` everywhere).
+COMPLETION_MAX_PATH_ERROR_MM = TASK_MAX_PATH_ERROR_MM
 
 #: Metrics copied into the JSON summary for every (experiment, controller).
 JSON_FIELDS = (
     "rms_path_error_mm", "max_path_error_mm", "peak_motor_speed_rad_s",
-    "peak_motor_command_rad_s", "rms_motor_speed_rad_s", "completed", "progress",
+    "peak_motor_command_rad_s", "rms_motor_speed_rad_s", "end_reached", "progress",
     "min_abs_det_J", "max_gear_residual", "human_energy_J", "motor_energy_J",
     "speed_saturated_fraction",
 )  # fmt: skip
@@ -78,16 +75,18 @@ class Reproduction:
     elapsed : float
         Wall time, s.
     fast : bool
-        Shortened runs: ``reached_end`` then means the end effector is within the
+        Shortened runs: ``end_reached`` then means the end effector is within the
         completion tolerance (5 mm) of the reference point at the end of the shortened
         run, without divergence (the full path cannot be finished in 12 s).
 
     Notes
     -----
-    In the summary, ``reached_end`` is the simulation's ``completed`` metric (end of the
-    path reached within 5 mm), or the shortened-run check above, and ``completed`` is
-    ``reached_end`` with the maximum path error within
-    :data:`COMPLETION_MAX_PATH_ERROR_MM`: the task, not only its end point.
+    In the summary, ``status`` is the run's physical outcome (``"ok"``, ``"saturated"``,
+    ``"diverged"``), ``end_reached`` the simulation's metric of that name (end of the
+    path reached within 5 mm) or the shortened-run check above, and ``task_completed``
+    :func:`~cobot_design.simulation.result.task_completed`: ``end_reached`` with the
+    maximum path error within :data:`COMPLETION_MAX_PATH_ERROR_MM`, the task, not only
+    its end point.
     """
 
     results: dict[str, dict[str, SimulationResult]]
@@ -112,10 +111,12 @@ class Reproduction:
             specs = {s.label: s for s in self.specs[exp]}
             for label, r in runs.items():
                 entry = {k: _plain(r.metrics.get(k)) for k in JSON_FIELDS}
-                reached = _reached_run_end(r) if self.fast else bool(entry["completed"])
-                entry["reached_end"] = reached
-                entry["completed"] = _task_completed(reached, r.metrics)
-                entry["completion_basis"] = (
+                reached = _reached_run_end(r) if self.fast else bool(entry["end_reached"])
+                entry["end_reached"] = reached
+                entry["task_completed"] = task_completed(
+                    {**r.metrics, "end_reached": reached}, r.status
+                )
+                entry["task_basis"] = (
                     f"end of the shortened run ({self.t_f[exp]:.1f} s)"
                     if self.fast
                     else "end of the path"
@@ -135,12 +136,6 @@ def _reached_run_end(r: SimulationResult, tol_m: float = 5e-3) -> bool:
     if r.status == "diverged" or r.t.size == 0:
         return False
     return bool(np.linalg.norm(r.X[-1] - r.X_d[-1]) <= tol_m)
-
-
-def _task_completed(reached_end: bool, metrics: dict[str, Any]) -> bool:
-    """Reached the end and stayed within COMPLETION_MAX_PATH_ERROR_MM of the path."""
-    err = metrics.get("max_path_error_mm", np.inf)
-    return bool(reached_end and np.isfinite(err) and err <= COMPLETION_MAX_PATH_ERROR_MM)
 
 
 def _plain(v: Any) -> Any:
@@ -177,8 +172,7 @@ def _robustness_rows(
                                       **settings)  # fmt: skip
                 rms = np.array([r.metrics.get("rms_path_error_mm", np.nan) for r in runs])
                 peak = np.array([r.metrics.get("peak_motor_speed_rad_s", np.nan) for r in runs])
-                done = np.array([_task_completed(bool(r.metrics.get("completed", False)),
-                                                 r.metrics) for r in runs])  # fmt: skip
+                done = np.array([r.task_completed() for r in runs])
                 rows.append({
                     "experiment": experiment, "controller": spec.label,
                     "encoder_counts_per_rev": cpr, "human": hname, "reference": reference,
@@ -290,7 +284,7 @@ def _findings(rep: Reproduction) -> list[str]:
             limit = float(r.metadata.get("motor", {}).get("speed_limit", limit))
             break
         break
-    basis = " (shortened runs: 'completed' judged at the end of the run)" if rep.fast else ""
+    basis = " (shortened runs: the task judged at the end of the run)" if rep.fast else ""
     lines = []
     c, e = s.get("circle", {}), s.get("ellipse", {})
 
@@ -301,19 +295,19 @@ def _findings(rep: Reproduction) -> list[str]:
         return f"{_fmt(entry['rms_path_error_mm'])} mm"
 
     if c:
-        missed = [k for k, v in c.items() if not v["completed"]]
+        missed = [k for k, v in c.items() if not v["task_completed"]]
         lines.append(
-            f"- Every controller completes the circle{basis}: "
-            + ("yes." if not missed else "no; not completed: " + ", ".join(
+            f"- Every controller completes the task on the circle{basis}: "
+            + ("yes." if not missed else "no; task not completed: " + ", ".join(
                 f"{k} (status {c[k]['status']}, RMS {rms(c[k])}, max "
                 f"{_fmt(c[k]['max_path_error_mm'])} mm)" for k in missed) + ".")
         )  # fmt: skip
         if "velocity-ratio" in c:
             v = c["velocity-ratio"]
-            ok = v["completed"] and v["rms_path_error_mm"] <= 5.0
+            ok = v["task_completed"] and v["rms_path_error_mm"] <= 5.0
             lines.append(
-                f"- Circle, velocity-ratio completes with RMS path error <= 5 mm: "
-                f"{_verdict(ok)} (completed {_fmt(v['completed'])}, RMS {rms(v)})."
+                f"- Circle, velocity-ratio completes the task with RMS path error <= 5 mm: "
+                f"{_verdict(ok)} (task completed {_fmt(v['task_completed'])}, RMS {rms(v)})."
             )
         if "velocity-ratio" in c and "classical" in c:
             v, k = c["velocity-ratio"], c["classical"]
@@ -322,7 +316,7 @@ def _findings(rep: Reproduction) -> list[str]:
                 f"- Circle, the paper's two controllers' motor commands of the same magnitude "
                 f"(Fig. 7; within a factor 2): {_verdict(0.5 <= ratio <= 2.0)}: classical "
                 f"(Eqs. 2-3 as printed) peaks at {peak(k)} ({k['status']}), velocity-ratio "
-                f"at {peak(v)}."
+                f"at {peak(v)} ({v['status']})."
             )
             if "cartesian" in c:
                 b = c["cartesian"]
@@ -330,25 +324,25 @@ def _findings(rep: Reproduction) -> list[str]:
                 lines.append(
                     f"  With the well-posed Cartesian baseline (J^-1) instead: "
                     f"{'same magnitude' if 0.5 <= rb <= 2.0 else 'not the same magnitude'} "
-                    f"({peak(b)}, completed {_fmt(b['completed'])})."
+                    f"({peak(b)}, task completed {_fmt(b['task_completed'])})."
                 )
     if e:
         if "velocity-ratio" in e:
             v = e["velocity-ratio"]
-            ok = (v["completed"] and v["rms_path_error_mm"] <= 10.0
+            ok = (v["task_completed"] and v["rms_path_error_mm"] <= 10.0
                   and v["peak_motor_speed_rad_s"] <= 0.1 * limit)  # fmt: skip
             lines.append(
-                f"- Ellipse, velocity-ratio completes with RMS path error <= 10 mm and peak "
-                f"motor speed well inside the {limit:g} rad/s limit (<= 10%): {_verdict(ok)} "
-                f"(completed {_fmt(v['completed'])}, RMS {rms(v)}, peak {peak(v)})."
+                f"- Ellipse, velocity-ratio completes the task with RMS path error <= 10 mm and "
+                f"peak motor speed well inside the {limit:g} rad/s limit (<= 10%): {_verdict(ok)} "
+                f"(task completed {_fmt(v['task_completed'])}, RMS {rms(v)}, peak {peak(v)})."
             )
         if "classical" in e:
             k = e["classical"]
-            on_circle = c.get("classical", {}).get("completed")
+            on_circle = c.get("classical", {}).get("task_completed")
             lines.append(
                 f"- Ellipse, the classical controller does not achieve the task: "
-                f"{_verdict(not k['completed'])} (completed {_fmt(k['completed'])}, "
-                f"{k['status']}, RMS {rms(k)}, peak {peak(k)})"
+                f"{_verdict(not k['task_completed'])} (task completed "
+                f"{_fmt(k['task_completed'])}, status {k['status']}, RMS {rms(k)}, peak {peak(k)})"
                 + ("; but Eqs. 2-3 as printed fail on the singularity-free circle too, so "
                    "this is no evidence about the singularity." if on_circle is False
                    else ".")
@@ -358,7 +352,8 @@ def _findings(rep: Reproduction) -> list[str]:
             bc = c.get("cartesian")
             lines.append(
                 f"- Ellipse, the well-posed Cartesian baseline through J^-1 at the singular "
-                f"pose: completed {_fmt(b['completed'])}, {b['status']}, peak motor speed "
+                f"pose: task completed {_fmt(b['task_completed'])}, status {b['status']}, "
+                f"peak motor speed "
                 f"{peak(b)}" + (f" ({peak(bc)} on the circle)" if bc else "")
                 + (f" vs velocity-ratio {peak(e['velocity-ratio'])}"
                    if "velocity-ratio" in e else "") + "."
@@ -369,8 +364,8 @@ def _findings(rep: Reproduction) -> list[str]:
             if label in runs:
                 en = runs[label]
                 lines.append(
-                    f"- {exp}, {label}: status {en['status']}, completed "
-                    f"{_fmt(en['completed'])} (end reached {_fmt(en['reached_end'])}), "
+                    f"- {exp}, {label}: status {en['status']}, task completed "
+                    f"{_fmt(en['task_completed'])} (end reached {_fmt(en['end_reached'])}), "
                     f"RMS path error {_fmt(en['rms_path_error_mm'])} mm (max "
                     f"{_fmt(en['max_path_error_mm'])}), peak motor speed "
                     f"{_fmt(en['peak_motor_speed_rad_s'])} rad/s."
@@ -388,9 +383,17 @@ def report_markdown(rep: Reproduction) -> str:
         + ", ".join(f"{k} {v:.1f} s" for k, v in rep.t_f.items())
         + ". Generated by `cobot-design reproduce`.\n"
     )
+    out.append(
+        "`status` is the run's physical outcome (`ok`: within the motor limits, "
+        "`saturated`: a motor limit was hit, `diverged`: stopped early); `task_completed` "
+        f"is the task: the end of the path reached and the path error <= "
+        f"{COMPLETION_MAX_PATH_ERROR_MM:g} mm throughout.\n"
+    )
+    if not rep.robustness:
+        out.append("Robustness study: not run.\n")
     out.append("## Findings (computed from the runs below)\n")
     out += _findings(rep)
-    cols = ("status", "completed", "rms_path_error_mm", "max_path_error_mm",
+    cols = ("status", "task_completed", "rms_path_error_mm", "max_path_error_mm",
             "peak_motor_speed_rad_s", "min_abs_det_J", "gain_source")  # fmt: skip
     for exp, runs in s.items():
         out.append(f"\n## {exp}\n")
@@ -424,7 +427,8 @@ def write_reproduction(
     """Write figures (PNG), ``report.md``, the JSON summary and ``robustness.json``.
 
     The JSON summary has exactly the shape ``{experiment: {controller: {...}}}``; run
-    settings and the robustness table go to ``out_dir/robustness.json``. Every file is
+    settings and the robustness table go to ``out_dir/robustness.json``, written only
+    when the robustness study ran (an existing one is left as it is). Every file is
     written atomically.
 
     Parameters
@@ -449,7 +453,9 @@ def write_reproduction(
     import matplotlib.pyplot as plt
 
     for exp, runs in rep.results.items():
-        for stem, fig in paper_figures(exp, runs, reach=p.L1 + p.L2).items():
+        sources = {s.label: s.gain_source for s in rep.specs[exp]}
+        figs = paper_figures(exp, runs, reach=p.L1 + p.L2, gain_sources=sources)
+        for stem, fig in figs.items():
             written[stem] = atomic_write(
                 out_dir / f"{stem}.png", lambda fh, f=fig: f.savefig(fh, format="png", dpi=110)
             )
@@ -457,9 +463,10 @@ def write_reproduction(
     written["report"] = atomic_write_text(out_dir / "report.md", report_markdown(rep))
     jp = Path(json_path) if json_path is not None else out_dir / "reproduction.json"
     written["json"] = atomic_write_text(jp, json.dumps(rep.summary(), indent=2) + "\n")
-    meta = {"sensing": rep.sensing, "t_f": rep.t_f, "elapsed_s": rep.elapsed,
-            "fast": rep.fast, "robustness": rep.robustness}  # fmt: skip
-    written["robustness"] = atomic_write_text(
-        out_dir / "robustness.json", json.dumps(meta, indent=2, default=str) + "\n"
-    )
+    if rep.robustness:  # no study (``robustness=False``): no empty robustness.json
+        meta = {"sensing": rep.sensing, "t_f": rep.t_f, "elapsed_s": rep.elapsed,
+                "fast": rep.fast, "robustness": rep.robustness}  # fmt: skip
+        written["robustness"] = atomic_write_text(
+            out_dir / "robustness.json", json.dumps(meta, indent=2, default=str) + "\n"
+        )
     return written

@@ -7,7 +7,7 @@ operator models and the sampled controller loop, compiled once per structure.
 from .human import HUMANS, Human, get_human
 from .loop import Simulator, clear_cache, get_simulator
 from .motor import Motor, first_order_servo
-from .result import SimulationResult
+from .result import STATUSES, TASK_MAX_PATH_ERROR_MM, SimulationResult, task_completed
 from .sensors import Sensors
 from .simulate import PreparedRun, prepare, rollout_function, simulate, simulate_batch
 
@@ -19,6 +19,9 @@ __all__ = [
     "first_order_servo",
     "Sensors",
     "SimulationResult",
+    "STATUSES",
+    "TASK_MAX_PATH_ERROR_MM",
+    "task_completed",
     "Simulator",
     "get_simulator",
     "clear_cache",

@@ -8,6 +8,18 @@ sensors, motor, settings, seed). It saves to ``NAME.npz`` (arrays) plus ``NAME.j
 unchanged; loading refuses a pair of two saves, a truncated or oversized archive, and a
 result that is not one run (:func:`check_result_files`).
 
+Two different words (never "completed" alone):
+
+- the run's physical **status** (:data:`STATUSES`): ``"ok"`` (ran to its end within the
+  motor limits), ``"saturated"`` (ran to its end, a motor limit was active) or
+  ``"diverged"`` (stopped early), decided by :func:`run_status`;
+- the **task**: :func:`task_completed`, the end of the path reached (the metric
+  ``end_reached``) *and* the path error within :data:`TASK_MAX_PATH_ERROR_MM`
+  throughout. The command line, the reproduction and the tuning all use this one test.
+
+Results saved before these names (status ``"completed"``, metric ``completed``) load
+with the new names (:func:`upgrade_saved_names`).
+
 Units: s, rad, rad/s, m, N, J; path errors in the metrics are in mm (named ``_mm``).
 """
 
@@ -16,6 +28,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -27,13 +40,31 @@ from .._pairs import check_arrays, load_pair, save_pair
 __all__ = [
     "SimulationResult",
     "Status",
+    "STATUSES",
+    "TASK_MAX_PATH_ERROR_MM",
+    "run_status",
+    "task_completed",
+    "upgrade_saved_names",
     "ARRAY_FIELDS",
     "compute_metrics",
     "metrics_from_accumulator",
     "check_result_files",
 ]
 
-Status = Literal["completed", "diverged", "saturated"]
+Status = Literal["ok", "saturated", "diverged"]
+#: The values of :attr:`SimulationResult.status`: the run's physical outcome, not the task's.
+STATUSES: tuple[str, ...] = ("ok", "saturated", "diverged")
+
+#: A run completes the task only if it reached the end of the path *and* its distance to
+#: the path stayed within this bound, mm (half the ellipse's 40 mm semi-minor axis, a
+#: quarter of the circle's radius). The leader pulls the end effector toward X_d(t)
+#: whatever the controller does, so reaching the end point alone says little: without
+#: this bound a run that left the path by 580 mm counted as done.
+TASK_MAX_PATH_ERROR_MM = 20.0
+
+#: Names used by results saved before the status/task vocabulary was split.
+_OLD_STATUS = {"completed": "ok"}
+_OLD_METRICS = {"completed": "end_reached", "completion_time_s": "end_reached_time_s"}
 
 _OWNED = threading.local()
 
@@ -93,10 +124,11 @@ class SimulationResult:
         Energy supplied by the human, by the motor, and dissipated by friction, J.
     kinetic_energy : numpy.ndarray, (n,)
         J.
-    status : {"completed", "diverged", "saturated"}
-        ``"diverged"``: non-finite state or joint speed beyond the bound (see
-        ``message``, ``t_diverged``); ``"saturated"``: ran to the end but a motor limit
-        was active; ``"completed"``: ran to the end within the limits.
+    status : {"ok", "saturated", "diverged"}
+        The run's physical outcome (:func:`run_status`), not the task's
+        (:meth:`task_completed`): ``"diverged"``: non-finite state or joint speed beyond
+        the bound (see ``message``, ``t_diverged``); ``"saturated"``: ran to the end but
+        a motor limit was active; ``"ok"``: ran to the end within the limits.
     message : str
         Human-readable status.
     t_diverged : float or None
@@ -131,7 +163,7 @@ class SimulationResult:
     accel_limited: np.ndarray
     energy: np.ndarray
     kinetic_energy: np.ndarray
-    status: Status = "completed"
+    status: Status = "ok"
     message: str = ""
     t_diverged: float | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
@@ -158,15 +190,30 @@ class SimulationResult:
         """Whether the run reached its end without diverging (SciPy's word)."""
         return self.status != "diverged"
 
+    def task_completed(self, max_path_error_mm: float = TASK_MAX_PATH_ERROR_MM) -> bool:
+        """Whether the run completed the task (:func:`task_completed`).
+
+        Parameters
+        ----------
+        max_path_error_mm : float
+            Largest path error allowed over the run, mm.
+
+        Returns
+        -------
+        bool
+        """
+        return task_completed(self.metrics, self.status, max_path_error_mm)
+
     def summary(self) -> str:
         """A few lines with the status and the main figures of merit.
 
         Returns
         -------
         str
-            Three lines: controller, path, human and status; path error (mm) and
-            progress; motor speed (rad/s), smallest ``|det J|`` (m^2) and largest gear
-            residual (m/s). Missing metrics show as ``nan``.
+            Three lines: controller, path, human and status; path error (mm),
+            progress and the task (:meth:`task_completed`); motor speed (rad/s),
+            smallest ``|det J|`` (m^2) and largest gear residual (m/s). Missing metrics
+            show as ``nan``.
         """
         m = self.metrics
         return (
@@ -175,7 +222,11 @@ class SimulationResult:
             f"{' (' + self.message + ')' if self.message else ''}\n"
             f"  path error RMS {m.get('rms_path_error_mm', np.nan):.3f} mm, max "
             f"{m.get('max_path_error_mm', np.nan):.3f} mm; progress "
-            f"{100 * m.get('progress', np.nan):.1f}% (task completed: {m.get('completed')})\n"
+            f"{100 * m.get('progress', np.nan):.1f}%; task completed: "
+            f"{'yes' if self.task_completed() else 'no'} (end reached: "
+            f"{'yes' if m.get('end_reached') else 'no'}, max path error <= "
+            f"{TASK_MAX_PATH_ERROR_MM:g} mm: "
+            f"{'yes' if m.get('max_path_error_mm', np.inf) <= TASK_MAX_PATH_ERROR_MM else 'no'})\n"
             f"  motor speed peak {m.get('peak_motor_speed_rad_s', np.nan):.3f} rad/s, RMS "
             f"{m.get('rms_motor_speed_rad_s', np.nan):.3f} rad/s; min |det J| "
             f"{m.get('min_abs_det_J', np.nan):.3e} m^2; max gear residual "
@@ -251,6 +302,7 @@ class SimulationResult:
                                  "(save the result again with this version)")  # fmt: skip
 
         meta, arrays = load_pair(npz, js, max_bytes=max_bytes, check_meta=check_format)
+        meta = upgrade_saved_names(meta)
         try:
             check_result_files(meta, arrays)
         except ValueError as exc:
@@ -261,7 +313,6 @@ class SimulationResult:
 
 #: What :meth:`SimulationResult.save` writes in the ``.json`` (version 2: with a run id).
 FORMAT = "cobot_design.SimulationResult/2"
-_STATUSES = ("completed", "diverged", "saturated")
 _BOOL_FIELDS = ("speed_saturated", "accel_limited")
 _SHAPES: dict[str, tuple[str | int, ...]] = {
     "t": ("n",), "q": ("n", "N"), "dq": ("n", "N"), "q_meas": ("n", "N"),
@@ -291,7 +342,7 @@ def _number(meta: dict[str, Any], key: str) -> float | None:
 def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
     """Check that a loaded result is one run: what :meth:`SimulationResult.load` refuses.
 
-    - ``status`` is one of ``completed``, ``diverged``, ``saturated``; ``message`` a
+    - ``status`` is one of :data:`STATUSES`; ``message`` a
       string; ``metrics`` and ``metadata`` objects; ``t_diverged`` a finite number for
       a diverged run and null otherwise;
     - the arrays are exactly :data:`ARRAY_FIELDS`, each with ``n`` rows, ``N`` joint
@@ -321,8 +372,8 @@ def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> N
         Naming the field and what is wrong with it.
     """
     status = meta.get("status")
-    if status not in _STATUSES:
-        raise ValueError(f"status must be one of {list(_STATUSES)}, got {status!r}")
+    if status not in STATUSES:
+        raise ValueError(f"status must be one of {list(STATUSES)}, got {status!r}")
     if not isinstance(meta.get("message"), str):
         raise ValueError(f"message must be a string, got {meta.get('message')!r}")
     for key in ("metrics", "metadata"):
@@ -332,7 +383,9 @@ def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> N
     if status == "diverged" and _number(meta, "t_diverged") is None:
         raise ValueError(f"t_diverged of a diverged run must be a finite number, got {t_div!r}")
     if status != "diverged" and t_div is not None:
-        raise ValueError(f"t_diverged must be null for a {status} run, got {t_div!r}")
+        raise ValueError(
+            f"t_diverged must be null for a run with status {status!r}, got {t_div!r}"
+        )
     if sorted(arrays) != sorted(ARRAY_FIELDS):
         missing = sorted(set(ARRAY_FIELDS) - set(arrays))
         extra = sorted(set(arrays) - set(ARRAY_FIELDS))
@@ -366,8 +419,8 @@ def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> N
         raise ValueError(f"array 't' is not k * T_s * log_every = k * {step!r} s")
     if every == 1:  # every sample kept: the status follows from the arrays
         limited = bool(arrays["speed_saturated"].any() or arrays["accel_limited"].any())
-        if status == "completed" and limited:
-            raise ValueError("status 'completed' but a motor limit is active in the arrays")
+        if status == "ok" and limited:
+            raise ValueError("status 'ok' but a motor limit is active in the arrays")
         if status == "saturated" and not limited:
             raise ValueError("status 'saturated' but no motor limit is active in the arrays")
         if status == "diverged" and not math.isclose(t_div, n * T_s, rel_tol=1e-9):
@@ -406,8 +459,9 @@ def compute_metrics(
         Over the samples up to completion (the whole run if it does not complete):
         ``rms_path_error_mm, max_path_error_mm`` (distance to the path),
         ``progress`` (fraction of the path's parameter range covered),
-        ``completed`` (the end effector came within ``tol_m`` of the path's end with its
-        progress within ``tol_s`` of ``s1``), ``completion_time_s`` (when, s, or None),
+        ``end_reached`` (the end effector came within ``tol_m`` of the path's end with its
+        progress within ``tol_s`` of ``s1``; not the task, :func:`task_completed`),
+        ``end_reached_time_s`` (when, s, or None),
         ``peak_motor_speed_rad_s``,
         ``rms_motor_speed_rad_s``, ``peak_motor_command_rad_s``,
         ``max_gear_residual`` (m/s), ``min_abs_det_J`` (m^2), ``human_energy_J``,
@@ -419,7 +473,7 @@ def compute_metrics(
     prog = arrays["progress"]
     n = e.size
     if n == 0:
-        return {"completed": False, "progress": 0.0}
+        return {"end_reached": False, "progress": 0.0}
     X = arrays["X"]
     dx, dy = X[:, 0] - end_point[0], X[:, 1] - end_point[1]
     near_end = dx * dx + dy * dy <= tol_m * tol_m
@@ -439,8 +493,8 @@ def compute_metrics(
         "rms_path_error_mm": float(1e3 * np.sqrt(np.sum(e * e) / n)),
         "max_path_error_mm": float(1e3 * np.max(e)),
         "progress": float((np.max(prog) - s_start) / s_span),
-        "completed": bool(done.size),
-        "completion_time_s": completion_time,
+        "end_reached": bool(done.size),
+        "end_reached_time_s": completion_time,
         "peak_motor_speed_rad_s": float(np.max(np.abs(w))),
         "rms_motor_speed_rad_s": float(np.sqrt(np.sum(np.square(w)) / w.size)),
         "peak_motor_command_rad_s": float(np.max(np.abs(arrays["w_s_cmd"]))),
@@ -484,14 +538,14 @@ def metrics_from_accumulator(
     """
     n = int(acc["n"])
     if n == 0:
-        return {"completed": False, "progress": 0.0}
+        return {"end_reached": False, "progress": 0.0}
     done = bool(acc["done"])
     return {
         "rms_path_error_mm": float(1e3 * np.sqrt(acc["sum_e2"] / n)),
         "max_path_error_mm": float(1e3 * acc["max_e"]),
         "progress": float((acc["max_prog"] - s_start) / s_span),
-        "completed": done,
-        "completion_time_s": float(int(acc["k_done"]) * T_s) if done else None,
+        "end_reached": done,
+        "end_reached_time_s": float(int(acc["k_done"]) * T_s) if done else None,
         "peak_motor_speed_rad_s": float(acc["max_w"]),
         "rms_motor_speed_rad_s": float(np.sqrt(acc["sum_w2"] / (n * n_gears))),
         "peak_motor_command_rad_s": float(acc["max_wcmd"]),
@@ -504,3 +558,131 @@ def metrics_from_accumulator(
         "accel_limited_fraction": float(acc["n_sat_a"] / n),
         "duration_s": float((n - 1) * T_s),
     }
+
+
+def upgrade_saved_names(meta: dict[str, Any]) -> dict[str, Any]:
+    """The ``.json`` of a saved result with the current status and metric names.
+
+    Results saved before the status/task vocabulary was split called a run within the
+    motor limits ``"completed"`` and the end-reached metric ``completed``; they read as
+    ``"ok"`` and ``end_reached`` (and ``completion_time_s`` as ``end_reached_time_s``).
+    Current files pass unchanged.
+
+    Parameters
+    ----------
+    meta : dict of str to Any
+        The ``.json`` content of a saved result.
+
+    Returns
+    -------
+    dict of str to Any
+        A new dict (the input is not modified).
+    """
+    out = dict(meta)
+    status = out.get("status")
+    if isinstance(status, str):
+        out["status"] = _OLD_STATUS.get(status, status)
+    metrics = out.get("metrics")
+    if isinstance(metrics, dict):
+        m = dict(metrics)
+        for old, new in _OLD_METRICS.items():
+            if old in m and new not in m:
+                m[new] = m.pop(old)
+        if isinstance(m.get("status"), str):
+            m["status"] = _OLD_STATUS.get(m["status"], m["status"])
+        out["metrics"] = m
+    return out
+
+
+def task_completed(
+    metrics: Mapping[str, Any],
+    status: str | None = None,
+    max_path_error_mm: float = TASK_MAX_PATH_ERROR_MM,
+) -> bool:
+    """Whether a run completed the task: end of the path reached, path error within bound.
+
+    The one definition of the task used by :meth:`SimulationResult.summary` (the command
+    line), the reproduction and the tuning's requirements. A diverged run never
+    completes it.
+
+    Parameters
+    ----------
+    metrics : mapping
+        The run's metrics (``end_reached``, ``max_path_error_mm``; ``status`` when
+        ``status`` is not given).
+    status : str, optional
+        The run's status (:data:`STATUSES`); default ``metrics["status"]``.
+    max_path_error_mm : float
+        Largest path error allowed over the run, mm.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> task_completed({"end_reached": True, "max_path_error_mm": 80.0}, "ok")
+    False
+    >>> task_completed({"end_reached": True, "max_path_error_mm": 3.0}, "saturated")
+    True
+    """
+    if (metrics.get("status") if status is None else status) == "diverged":
+        return False
+    err = metrics.get("max_path_error_mm", math.inf)
+    try:
+        err = math.inf if err is None or isinstance(err, bool) else float(err)
+    except (TypeError, ValueError):
+        err = math.inf
+    return bool(metrics.get("end_reached", False)) and math.isfinite(err) and (
+        err <= max_path_error_mm
+    )
+
+
+def run_status(
+    diverged: str | None,
+    metrics: Mapping[str, Any],
+    *,
+    n_samples: int,
+    T_s: float,
+    first_limited: Mapping[str, float],
+    speed_limit: float,
+    accel_limit: float,
+) -> tuple[Status, float | None, str]:
+    """The run's physical status, its divergence time and the message explaining it.
+
+    Parameters
+    ----------
+    diverged : str or None
+        Why the loop stopped early (None if it ran to its end).
+    metrics : mapping
+        The run's metrics (``speed_saturated_fraction``, ``accel_limited_fraction``).
+    n_samples : int
+        Samples simulated (up to the divergence).
+    T_s : float
+        Sample period, s.
+    first_limited : mapping
+        ``{"speed": t, "accel": t}``: when each limit was first active, s.
+    speed_limit, accel_limit : float
+        The motor's limits, rad/s and rad/s^2 (for the message).
+
+    Returns
+    -------
+    (str, float or None, str)
+        ``status`` (:data:`STATUSES`), ``t_diverged`` (s, None unless diverged) and
+        ``message`` (empty for ``"ok"``).
+    """
+    if diverged is not None:
+        t_div = float(n_samples * T_s)
+        return "diverged", t_div, f"diverged at t = {t_div:.4f} s: {diverged}"
+    speed = float(metrics.get("speed_saturated_fraction", 0) or 0)
+    accel = float(metrics.get("accel_limited_fraction", 0) or 0)
+    if speed <= 0 and accel <= 0:
+        return "ok", None, ""
+    parts = []
+    if speed > 0:
+        parts.append(f"speed limit {speed_limit:g} rad/s from t = {first_limited['speed']:.4f}"
+                     f" s ({100 * speed:.2f}% of samples)")  # fmt: skip
+    if accel > 0:
+        parts.append(f"acceleration limit {accel_limit:g} rad/s^2 from t = "
+                     f"{first_limited['accel']:.4f} s ({100 * accel:.2f}% of samples)")
+    return "saturated", None, "; ".join(parts)

@@ -55,7 +55,13 @@ from ._compile import ACC_FIELDS
 from .human import Human, get_human
 from .loop import Backend, ReferenceMode, Simulator, _curve_key, get_simulator
 from .motor import Motor
-from .result import ARRAY_FIELDS, SimulationResult, compute_metrics, metrics_from_accumulator
+from .result import (
+    ARRAY_FIELDS,
+    SimulationResult,
+    compute_metrics,
+    metrics_from_accumulator,
+    run_status,
+)
 from .sensors import Sensors
 
 __all__ = [
@@ -691,31 +697,10 @@ def _make_result(
         )
         for kind, key in (("speed", "speed_saturated"), ("accel", "accel_limited")):
             first_sat[kind] = float(t[int(np.argmax(arrays[key]))])
-    if run.diverged is not None:
-        status = "diverged"
-        t_div = float(n * prep.T_s)
-        message = f"diverged at t = {t_div:.4f} s: {run.diverged}"
-    elif (
-        metrics.get("speed_saturated_fraction", 0) > 0
-        or metrics.get("accel_limited_fraction", 0) > 0
-    ):
-        status, t_div = "saturated", None
-        parts = []
-        if metrics["speed_saturated_fraction"] > 0:
-            parts.append(
-                f"speed limit {prep.motor.speed_limit:g} rad/s from "
-                f"t = {first_sat['speed']:.4f} s "
-                f"({100 * metrics['speed_saturated_fraction']:.2f}% of samples)"
-            )
-        if metrics["accel_limited_fraction"] > 0:
-            parts.append(
-                f"acceleration limit {prep.motor.accel_limit:g} rad/s^2 from "
-                f"t = {first_sat['accel']:.4f} s "
-                f"({100 * metrics['accel_limited_fraction']:.2f}% of samples)"
-            )
-        message = "; ".join(parts)
-    else:
-        status, t_div, message = "completed", None, ""
+    status, t_div, message = run_status(
+        run.diverged, metrics, n_samples=n, T_s=prep.T_s, first_limited=first_sat,
+        speed_limit=prep.motor.speed_limit, accel_limit=prep.motor.accel_limit,
+    )  # fmt: skip
     metrics["status"] = status
     if log_every > every:  # the VM logged every sample: keep every log_every-th one
         arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
@@ -835,7 +820,7 @@ def simulate(
     >>> import cobot_design as cd
     >>> r = cd.simulate("circle", "hold-ratio", "leader", t_f=1.0)
     >>> r.status, float(r.t[-1])
-    ('completed', 1.0)
+    ('ok', 1.0)
     """
     prep = prepare(path, controller, params=params, q0=q0, dq0=dq0, start=start, t_f=t_f,
                    T_s=T_s, substeps=substeps, motor=motor, sensors=sensors,

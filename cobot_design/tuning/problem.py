@@ -102,7 +102,7 @@ class Evaluation:
     constraints : numpy.ndarray, (k, n)
         Run constraints (:meth:`Requirements.constraint`), ``<= 0`` feasible.
     completed : numpy.ndarray of bool, (k, n)
-        Task completion (:meth:`Requirements.completed`).
+        Task completion (:meth:`Requirements.task_completed`).
     metrics : list of list of dict
         ``metrics[i][j]``: metrics of design vector ``i`` on scenario ``j``.
     aggregate : numpy.ndarray, (k,)
@@ -363,9 +363,9 @@ class TuningProblem:
         metrics = [[per_scenario[j][i] for j in range(n)] for i in range(k)]
         costs = np.array([[req.run_cost(m) for m in row] for row in metrics]).reshape(k, n)
         cons = np.array([[req.constraint(m) for m in row] for row in metrics]).reshape(k, n)
-        done = np.array([[req.completed(m) for m in row] for row in metrics], dtype=bool).reshape(
-            k, n
-        )
+        done = np.array(
+            [[req.task_completed(m) for m in row] for row in metrics], dtype=bool
+        ).reshape(k, n)
         return Evaluation(
             X=X,
             scenarios=tuple(s.name for s in scenarios),

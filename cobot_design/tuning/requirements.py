@@ -13,7 +13,8 @@ with the RMS and maximum path errors ``e`` in mm (each capped at ``error_cap_mm`
 progress ``p`` (fraction of the path covered, 1 for a completed run) and the RMS motor
 speed ``omega_rms``. A run *completes the task* when it reached the path's end and its
 path error stayed within ``completion_max_path_error_mm`` (20 mm, the reproduction's
-rule, :data:`cobot_design.experiments.reproduce.COMPLETION_MAX_PATH_ERROR_MM`).
+rule, :data:`cobot_design.simulation.result.TASK_MAX_PATH_ERROR_MM`; the function is
+:func:`cobot_design.simulation.result.task_completed`).
 
 The constraint of a run is ``g = peak |w_s| / limit - max_motor_fraction`` (``<= 0``
 feasible). Methods that handle constraints use it directly; the others (CMA-ES, the
@@ -40,32 +41,10 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validate import nonnegative, real
+from ..simulation.result import TASK_MAX_PATH_ERROR_MM, task_completed
 from .scenarios import MOTOR_SPEED_LIMIT
 
 __all__ = ["Requirements", "task_completed"]
-
-
-def task_completed(metrics: Mapping[str, Any], max_path_error_mm: float = 20.0) -> bool:
-    """Whether a run completed the task: end reached and path error within the bound.
-
-    Parameters
-    ----------
-    metrics : mapping
-        The run's metrics (``completed``, ``max_path_error_mm``, ``status``).
-    max_path_error_mm : float
-        Largest path error allowed over the run, mm.
-
-    Returns
-    -------
-    bool
-    """
-    if metrics.get("status") == "diverged":
-        return False
-    err = metrics.get("max_path_error_mm", math.inf)
-    err = math.inf if err is None else float(err)
-    return (
-        bool(metrics.get("completed", False)) and math.isfinite(err) and (err <= max_path_error_mm)
-    )
 
 
 def _metrics_status(result_or_metrics: Any, status: str | None) -> tuple[Mapping, str]:
@@ -75,7 +54,7 @@ def _metrics_status(result_or_metrics: Any, status: str | None) -> tuple[Mapping
         m = result_or_metrics.metrics
         status = result_or_metrics.status if status is None else status
     if status is None:
-        status = m.get("status", "completed")
+        status = m.get("status", "ok")
     return m, str(status)
 
 
@@ -140,7 +119,7 @@ class Requirements:
     aggregate: Literal["mean", "worst", "cvar"] = "mean"
     cvar_alpha: float = 0.2
     divergence_penalty: float = 1000.0
-    completion_max_path_error_mm: float = 20.0
+    completion_max_path_error_mm: float = TASK_MAX_PATH_ERROR_MM
     motor_limit: float = MOTOR_SPEED_LIMIT
     error_cap_mm: float = 1000.0
 
@@ -166,8 +145,12 @@ class Requirements:
             )
 
     # -- one run ----------------------------------------------------------------------
-    def completed(self, result_or_metrics: Any, status: str | None = None) -> bool:
+    def task_completed(self, result_or_metrics: Any, status: str | None = None) -> bool:
         """Whether the run completed the task (module notes).
+
+        :func:`cobot_design.simulation.result.task_completed` with this bound
+        (``completion_max_path_error_mm``): the test of the command line and the
+        reproduction.
 
         Parameters
         ----------
@@ -181,7 +164,7 @@ class Requirements:
         bool
         """
         m, status = _metrics_status(result_or_metrics, status)
-        return task_completed({**m, "status": status}, self.completion_max_path_error_mm)
+        return task_completed(m, status, self.completion_max_path_error_mm)
 
     def run_cost(self, result_or_metrics: Any, status: str | None = None) -> float:
         """Cost of one run, mm-equivalent, always finite (module notes; no constraint).
@@ -198,10 +181,10 @@ class Requirements:
         float
         """
         m, status = _metrics_status(result_or_metrics, status)
-        done = self.completed(m, status)
+        done = self.task_completed(m, status)
         prog = (
             1.0
-            if (done or (m.get("completed") and status != "diverged"))
+            if (done or (m.get("end_reached") and status != "diverged"))
             else float(np.clip(_num(m, "progress", 0.0), 0.0, 1.0))
         )
         uncovered = self.w_completion * (1.0 - prog)

@@ -121,7 +121,7 @@ class ValidationReport:
                 )
                 lines.append(
                     f"{label:>12} {name:>8}: cost {s['aggregate']:.4g} "
-                    f"(objective {s['objective']:.4g}), completed "
+                    f"(objective {s['objective']:.4g}), task completed "
                     f"{s['completion_rate']:.0%} ({by_path})"
                 )
         return "\n".join(lines)

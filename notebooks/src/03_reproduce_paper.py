@@ -35,7 +35,7 @@ summary = rep.summary()
 # %%
 cols = [
     "status",
-    "completed",
+    "task_completed",
     "rms_path_error_mm",
     "max_path_error_mm",
     "peak_motor_speed_rad_s",
@@ -71,10 +71,10 @@ for exp, runs in rep.results.items():
 
 # %%
 c, e = summary["circle"], summary["ellipse"]
-assert c["velocity-ratio"]["completed"] and c["velocity-ratio"]["rms_path_error_mm"] <= 5
-assert e["velocity-ratio"]["completed"] and e["velocity-ratio"]["rms_path_error_mm"] <= 10
+assert c["velocity-ratio"]["task_completed"] and c["velocity-ratio"]["rms_path_error_mm"] <= 5
+assert e["velocity-ratio"]["task_completed"] and e["velocity-ratio"]["rms_path_error_mm"] <= 10
 assert e["velocity-ratio"]["peak_motor_speed_rad_s"] <= 10  # limit: 100 rad/s
-assert c["cartesian"]["completed"]
+assert c["cartesian"]["task_completed"]
 # Eqs. 2-3 as printed saturate the motor even on the circle: the paper's "both
 # controllers showed very similar behavior" on the circle does not reproduce.
 assert c["classical"]["status"] == "saturated"

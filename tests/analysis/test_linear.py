@@ -190,7 +190,7 @@ def test_map_unstable_grows_in_simulation_and_stable_does_not(small_map):
     bad = simulate("circle", "velocity-ratio", "leader", gains=HIGH, motor=motor, **SHORT)
     good = simulate("circle", "velocity-ratio", "leader", gains=LOW, motor=motor, **SHORT)
     assert np.abs(bad.w_s).max() > 100.0  # grows until the acceleration limit
-    assert good.status == "completed" and np.abs(good.w_s).max() < 2.0
+    assert good.status == "ok" and np.abs(good.w_s).max() < 2.0
     assert good.metrics["max_path_error_mm"] < 5.0
 
 

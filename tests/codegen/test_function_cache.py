@@ -232,7 +232,7 @@ def _simulate_in_a_fresh_process(cache: Path) -> dict:
 @needs_cc
 def test_a_warm_simulation_imports_no_sympy_and_derives_nothing(cache):
     first = _simulate_in_a_fresh_process(cache)  # derives, compiles, fills the cache
-    assert first["derived"] and first["status"] == "completed"
+    assert first["derived"] and first["status"] == "ok"
     files = sorted(p.name for p in cache.iterdir())
     assert any(f.startswith("model_functions_N2_") for f in files)
     assert any(f.endswith(".so") for f in files)

@@ -31,9 +31,12 @@ def test_json_shape_and_fields(summary, rep, tmp_path):
         assert {"classical", "velocity-ratio"} <= set(data[exp])
         for entry in data[exp].values():
             for key in ("rms_path_error_mm", "max_path_error_mm", "peak_motor_speed_rad_s",
-                        "completed", "min_abs_det_J", "status"):  # fmt: skip
+                        "task_completed", "end_reached", "min_abs_det_J",
+                        "status"):  # fmt: skip
                 assert key in entry
-            assert isinstance(entry["completed"], bool)
+            assert isinstance(entry["task_completed"], bool)
+            assert "completed" not in entry  # one word per meaning (issue 11)
+            assert entry["status"] in ("ok", "saturated", "diverged")
     assert (tmp_path / "report.md").read_text().startswith("# Reproduction")
     assert sum(p.suffix == ".png" for p in files.values()) == 10
     assert data == summary
@@ -41,13 +44,13 @@ def test_json_shape_and_fields(summary, rep, tmp_path):
 
 def test_circle_velocity_ratio_meets_threshold(summary):
     e = summary["circle"]["velocity-ratio"]
-    assert e["completed"] and e["status"] == "completed"
+    assert e["task_completed"] and e["status"] == "ok"
     assert e["rms_path_error_mm"] <= 5.0
 
 
 def test_ellipse_velocity_ratio_meets_threshold(summary):
     e = summary["ellipse"]["velocity-ratio"]
-    assert e["completed"] and e["status"] == "completed"
+    assert e["task_completed"] and e["status"] == "ok"
     assert e["rms_path_error_mm"] <= 10.0
     assert e["peak_motor_speed_rad_s"] <= 0.1 * 100.0  # well inside the 100 rad/s limit
     assert e["min_abs_det_J"] < 1e-4  # it did pass the stretched pose (t = 10 s < 12 s)
@@ -57,7 +60,7 @@ def test_circle_well_posed_controllers_complete_with_same_motor_magnitude(summar
     """The paper's Fig. 7 claim holds for the well-posed Cartesian baseline."""
     c = summary["circle"]
     for name in ("velocity-ratio", "velocity-ratio-no-omega", "cartesian", "cartesian-dls"):
-        assert c[name]["completed"], name
+        assert c[name]["task_completed"], name
     ratio = (
         c["cartesian"]["peak_motor_speed_rad_s"] / c["velocity-ratio"]["peak_motor_speed_rad_s"]
     )
@@ -73,7 +76,7 @@ def test_documented_non_reproduction_classical_as_printed(summary):
     e = summary["circle"]["classical"]
     assert e["status"] == "saturated"
     assert e["peak_motor_command_rad_s"] >= 99.0  # the command hits the 100 rad/s limit
-    assert not e["completed"]
+    assert not e["task_completed"]
     assert e["rms_path_error_mm"] > 10 * summary["circle"]["velocity-ratio"]["rms_path_error_mm"]
 
 
@@ -91,7 +94,7 @@ def test_every_controller_runs_and_reports(summary):
         labels = set(summary[exp])
         assert set(CONTROLLER_NAMES) <= labels
         for entry in summary[exp].values():
-            assert entry["status"] in ("completed", "saturated", "diverged")
+            assert entry["status"] in ("ok", "saturated", "diverged")
             assert np.isfinite(entry["rms_path_error_mm"]) or entry["status"] == "diverged"
 
 
@@ -148,12 +151,12 @@ def test_completed_means_the_path_was_followed_not_only_its_end_reached(full_ell
     from cobot_design.experiments.reproduce import COMPLETION_MAX_PATH_ERROR_MM
 
     e = full_ellipse["classical-paper-gains"]
-    assert e["reached_end"] and e["max_path_error_mm"] > 100.0
-    assert not e["completed"]
+    assert e["end_reached"] and e["max_path_error_mm"] > 100.0
+    assert not e["task_completed"]
     for label, entry in full_ellipse.items():
         on_path = entry["max_path_error_mm"] <= COMPLETION_MAX_PATH_ERROR_MM
-        assert entry["completed"] == (entry["reached_end"] and on_path), label
-    assert full_ellipse["velocity-ratio"]["completed"]
+        assert entry["task_completed"] == (entry["end_reached"] and on_path), label
+    assert full_ellipse["velocity-ratio"]["task_completed"]
 
 
 def test_findings_give_verdicts_on_the_papers_claims(rep, summary):
@@ -170,8 +173,8 @@ def test_findings_give_verdicts_on_the_papers_claims(rep, summary):
     assert "RMS path error <= 5 mm" in findings and "RMS path error <= 10 mm" in findings
     # every controller that did not complete the circle is named
     for label, e in c.items():
-        if not e["completed"]:
-            assert label in findings.split("Every controller completes the circle")[1]
+        if not e["task_completed"]:
+            assert label in findings.split("Every controller completes the task on the circle")[1]
 
 
 def test_path_figure_legend_does_not_call_a_run_completed(rep):

@@ -329,7 +329,7 @@ def test_nothing_writable_falls_back_to_the_vm_end_to_end(tmp_path, monkeypatch)
     messages = [str(w.message) for w in record]
     assert any("building in a private temporary folder" in m for m in messages), messages
     assert any("falling back to CasADi's virtual machine" in m for m in messages), messages
-    assert r.status == "completed" and r.metadata["backend"] == "vm"
+    assert r.status == "ok" and r.metadata["backend"] == "vm"
     assert (tmp_path / "file").read_text() == "x"
 
 

@@ -267,7 +267,7 @@ CORRUPTION = st.one_of(
     st.tuples(st.just("flip"), st.sampled_from(["npz", "json"]), st.floats(0, 1),
               st.integers(1, 255)),
     st.tuples(st.just("swap"), st.sampled_from(["npz", "json"])),
-    st.tuples(st.just("status"), st.sampled_from(["completed", "diverged", "saturated",
+    st.tuples(st.just("status"), st.sampled_from(["ok", "diverged", "saturated",
                                                    "nonsense", "", None, 1, [1]]),
               st.booleans()),
     st.tuples(st.just("json"), st.sampled_from(["[]", "[1, 2]", "null", "1", '"x"', "{}"])),

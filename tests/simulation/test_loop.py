@@ -23,7 +23,7 @@ def test_energy_is_conserved_without_friction_force_or_motor():
     r = simulate("circle", "hold-ratio", "none", params=P0, dq0=_null_velocity(P0, 1.0),
                  t_f=10.0)
     T = r.kinetic_energy
-    assert r.status == "completed" and T[0] > 0.01
+    assert r.status == "ok" and T[0] > 0.01
     assert np.max(np.abs(T / T[0] - 1)) < 1e-8
     assert np.max(np.abs(r.w_s)) < 1e-15
     assert np.ptp(r.q[:, 0]) > 1.0  # the arm really moved

@@ -55,7 +55,7 @@ def test_motor_in_the_loop_follows_first_order_step():
     )
     expected = 1 - np.exp(-r.t / 0.01)
     assert np.max(np.abs(r.w_s[:, 0] - expected)) < 1e-10
-    assert r.status == "completed"
+    assert r.status == "ok"
 
 
 def test_acceleration_limit_in_the_loop_ramps_and_is_reported():

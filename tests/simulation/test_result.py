@@ -81,7 +81,7 @@ def test_interrupted_save_leaves_a_detectable_mismatch(saved, tmp_path, monkeypa
         (lambda m: m.update(status="diverged"), "t_diverged of a diverged run must be a finite"),
         (lambda m: m.update(status="saturated"), "status 'saturated' but no motor limit"),
         (lambda m: m.update(status="diverged", t_diverged=0.02), "t_diverged = 0.02 s but"),
-        (lambda m: m.update(t_diverged=0.01), "t_diverged must be null for a completed run"),
+        (lambda m: m.update(t_diverged=0.01), "t_diverged must be null .* status 'ok'"),
         (lambda m: m.update(message=5), "message must be a string"),
         (lambda m: m.update(metrics=[1]), "metrics must be an object"),
         (lambda m: m["metadata"].update(t_f=1.0), r"arrays hold 51 samples, metadata t_f = 1.0"),
@@ -153,3 +153,69 @@ def test_string_arrays_are_refused(saved, tmp_path):
         zf.comment = f"cobot_design run_id={run_id}".encode()
     with pytest.raises(ValueError, match=r"'t.npy' holds shape \(51,\) <U"):
         SimulationResult.load(npz)
+
+
+DATA = os.path.join(os.path.dirname(__file__), "data")
+
+
+def test_result_saved_with_the_old_status_names_loads_and_equals_a_new_run():
+    """A file written before the status/task split (status "completed", metric
+    "completed") loads with the new names and equals the same run simulated now."""
+    old = os.path.join(DATA, "saved_before_status_names")
+    with open(old + ".json", encoding="utf-8") as fh:
+        raw = json.load(fh)
+    assert raw["status"] == "completed" and "completed" in raw["metrics"]  # the old names
+    back = SimulationResult.load(old)
+    new = simulate("circle", "velocity-ratio", "leader", t_f=0.05, backend="vm")
+    assert back.status == new.status == "ok"
+    assert set(back.metrics) == set(new.metrics) and "completed" not in back.metrics
+    assert back.metrics["end_reached"] is new.metrics["end_reached"] is False
+    for k, v in new.metrics.items():
+        assert back.metrics[k] == (pytest.approx(v, rel=1e-9, abs=1e-15)
+                                   if isinstance(v, float) else v), k  # fmt: skip
+    for name in ARRAY_FIELDS:
+        np.testing.assert_allclose(getattr(back, name), getattr(new, name), rtol=1e-9,
+                                   atol=1e-15, err_msg=name)  # fmt: skip
+    assert back.task_completed() == new.task_completed() is False
+
+
+def test_upgrade_keeps_current_names_and_maps_only_the_old_ones():
+    from cobot_design.simulation.result import upgrade_saved_names
+
+    current = {"status": "saturated", "metrics": {"end_reached": True, "status": "saturated"}}
+    assert upgrade_saved_names(current) == current
+    old = {"status": "completed", "metrics": {"completed": True, "completion_time_s": 2.0,
+                                              "status": "completed"}}  # fmt: skip
+    assert upgrade_saved_names(old) == {
+        "status": "ok",
+        "metrics": {"end_reached": True, "end_reached_time_s": 2.0, "status": "ok"},
+    }
+    assert old["status"] == "completed"  # the input is not modified
+
+
+def test_task_and_status_are_different_words():
+    """Status "ok" with 80 mm of path error is not a completed task; a saturated run
+    that stayed on the path is (issue 11: "task completed: True" at 80 mm)."""
+    from cobot_design.simulation.result import STATUSES, task_completed
+
+    assert "completed" not in STATUSES
+    far = {"end_reached": True, "max_path_error_mm": 80.0}
+    assert not task_completed(far, "ok")
+    assert task_completed({**far, "max_path_error_mm": 20.0}, "saturated")
+    assert not task_completed({**far, "max_path_error_mm": 1.0}, "diverged")
+    assert not task_completed({"end_reached": False, "max_path_error_mm": 1.0}, "ok")
+    assert not task_completed({"end_reached": True, "max_path_error_mm": None}, "ok")
+
+
+def test_summary_line_uses_the_task_definition(saved):
+    a = saved[1]
+    far = SimulationResult(**{n: getattr(a, n) for n in ARRAY_FIELDS}, status="ok",
+                           metrics={**a.metrics, "end_reached": True,
+                                    "max_path_error_mm": 80.0})  # fmt: skip
+    text = far.summary()
+    assert ": ok" in text.splitlines()[0]
+    assert "task completed: no (end reached: yes, max path error <= 20 mm: no)" in text
+    near = SimulationResult(**{n: getattr(a, n) for n in ARRAY_FIELDS}, status="ok",
+                            metrics={**a.metrics, "end_reached": True,
+                                     "max_path_error_mm": 3.0})  # fmt: skip
+    assert "task completed: yes" in near.summary()

@@ -43,7 +43,7 @@ def test_result_fields_are_read_only_and_consistent():
     assert r.metrics["rms_path_error_mm"] == pytest.approx(
         1e3 * np.sqrt(np.mean(r.path_error**2)))
     assert set(r.metrics) >= {"rms_path_error_mm", "max_path_error_mm",
-                              "peak_motor_speed_rad_s", "completed", "min_abs_det_J",
+                              "peak_motor_speed_rad_s", "end_reached", "min_abs_det_J",
                               "status", "human_energy_J", "motor_energy_J"}
 
 
@@ -56,9 +56,9 @@ def test_path_error_is_the_distance_to_the_path():
 
 def test_completion_with_a_good_controller_and_not_with_hold_ratio():
     good = simulate("circle", "proportional-ratio", "leader")
-    assert good.metrics["completed"] and good.metrics["progress"] > 0.99
+    assert good.metrics["end_reached"] and good.metrics["progress"] > 0.99
     held = simulate("circle", "hold-ratio", "leader")
-    assert not held.metrics["completed"]
+    assert not held.metrics["end_reached"]
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -93,7 +93,7 @@ def test_waypoint_file_path(tmp_path):
     f.write_text("0.30,-0.20\n0.40,-0.25\n0.45,-0.10\n0.35,-0.05\n0.30,-0.20\n")
     r = simulate(f, "proportional-ratio", "pusher", t_f=3.0)
     assert r.metadata["path"] == "loop" and r.metadata["start_used"] == "path"
-    assert r.path_error[0] < 1e-12 and r.status == "completed"
+    assert r.path_error[0] < 1e-12 and r.status == "ok"
 
 
 def test_path_indexed_reference_follows_a_slow_human():
@@ -150,7 +150,7 @@ def test_without_a_compiler_the_vm_runs_with_a_warning(monkeypatch):
     try:
         with pytest.warns(RuntimeWarning, match="no working C compiler"):
             r = simulate("circle", "hold-ratio", t_f=0.2)
-        assert r.metadata["backend"] == "vm" and r.status == "completed"
+        assert r.metadata["backend"] == "vm" and r.status == "ok"
         clear_cache()
         with pytest.raises(RuntimeError, match="no working C compiler"):
             simulate("circle", "hold-ratio", t_f=0.2, backend="compiled")

@@ -114,7 +114,7 @@ def test_surrogate_components_match_the_simulation_and_bound_its_maxima():
     run = simulate(controller="velocity-ratio", gains=G0, **{
         **SCEN.simulate_kwargs(), "params": SCEN.robot().__class__(r_s=0.0080)})  # fmt: skip
     m = run.metrics
-    assert not m["completed"]  # the metrics cover every sample, as the surrogate does
+    assert not m["end_reached"]  # the metrics cover every sample, as the surrogate does
     v = r["values"]
     assert v[0] == pytest.approx(m["rms_path_error_mm"], rel=1e-10)
     assert v[3] == pytest.approx(m["rms_motor_speed_rad_s"], rel=1e-10)

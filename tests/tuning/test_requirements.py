@@ -5,26 +5,26 @@ import pytest
 
 from cobot_design.tuning import Requirements, task_completed
 
-GOOD = {"status": "completed", "rms_path_error_mm": 2.0, "max_path_error_mm": 6.0,
-        "progress": 1.0, "completed": True, "peak_motor_speed_rad_s": 40.0,
+GOOD = {"status": "ok", "rms_path_error_mm": 2.0, "max_path_error_mm": 6.0,
+        "progress": 1.0, "end_reached": True, "peak_motor_speed_rad_s": 40.0,
         "rms_motor_speed_rad_s": 20.0}
 
 
 def test_cost_of_a_completed_run():
     r = Requirements()
     assert r.run_cost(GOOD) == pytest.approx(2.0 + 0.1 * 6.0 + 1.0 * 20.0 / 100.0)
-    assert r.completed(GOOD)
+    assert r.task_completed(GOOD)
     assert r.constraint(GOOD) == pytest.approx(0.4 - 0.95)
 
 
 def test_incomplete_and_off_path_runs_pay():
     r = Requirements()
-    half = {**GOOD, "completed": False, "progress": 0.5}
+    half = {**GOOD, "end_reached": False, "progress": 0.5}
     assert r.run_cost(half) == pytest.approx(r.run_cost(GOOD) + 100.0 * 0.5 + 20.0)
     off = {**GOOD, "max_path_error_mm": 25.0}  # end reached but left the path: not the task
-    assert not r.completed(off) and not task_completed(off)
+    assert not r.task_completed(off) and not task_completed(off)
     assert r.run_cost(off) == pytest.approx(2.0 + 2.5 + 0.2 + 20.0)
-    assert Requirements(completion_max_path_error_mm=30.0).completed(off)
+    assert Requirements(completion_max_path_error_mm=30.0).task_completed(off)
 
 
 @pytest.mark.parametrize("bad", [math.inf, math.nan, None])
@@ -34,7 +34,7 @@ def test_diverged_and_non_finite_runs_are_finite(bad):
            "max_path_error_mm": bad, "peak_motor_speed_rad_s": bad}
     assert r.run_cost(div) == pytest.approx(1000.0 + 75.0)
     assert r.constraint(div) == 1.0
-    weird = {"status": "completed", "rms_path_error_mm": bad, "max_path_error_mm": bad,
+    weird = {"status": "ok", "rms_path_error_mm": bad, "max_path_error_mm": bad,
              "progress": bad, "peak_motor_speed_rad_s": bad, "rms_motor_speed_rad_s": bad}
     c = r.run_cost(weird)
     assert math.isfinite(c) and c >= 1000.0  # capped errors + uncovered path
