@@ -231,8 +231,10 @@ def _away_from_limits(r: SimulationResult, pad_s: float = LIMIT_EPISODE_PAD_S) -
     limited = np.asarray(r.speed_saturated | r.accel_limited, dtype=float)
     if r.t.size < 2 or not limited.any():
         return np.ones(r.t.size, dtype=bool)
-    w = int(round(pad_s / float(r.t[1] - r.t[0])))
-    near = np.convolve(limited, np.ones(2 * w + 1), mode="same") > 0
+    n, w = r.t.size, int(round(pad_s / float(r.t[1] - r.t[0])))
+    count = np.concatenate(([0.0], np.cumsum(limited)))  # limited samples before each index
+    i = np.arange(n)
+    near = count[np.minimum(n, i + w + 1)] - count[np.maximum(0, i - w)] > 0
     return ~near
 
 
@@ -394,7 +396,8 @@ def plot_motor_command(
     to sample with quantised encoders (differentiated angles). Linear axes. On the
     left (runs on the path) the speed's limits come from those runs, the command's from
     their samples away from motor-limit episodes (module notes); a command beyond them
-    is clipped, marked at the edge, and how far it went is written above the axes. On the right (runs off the path), the motor limit is dotted. The first
+    is clipped, marked at the edge, and how far it went is written above the axes. On
+    the right (runs off the path), the motor limit is dotted. The first
     run (the velocity-ratio law) is drawn on top.
 
     Parameters

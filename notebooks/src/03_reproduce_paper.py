@@ -58,7 +58,8 @@ for exp, runs in summary.items():
 
 # %%
 for exp, runs in rep.results.items():
-    for stem, fig in paper_figures(exp, runs, reach=0.55).items():
+    sources = {s.label: s.gain_source for s in rep.specs[exp]}
+    for stem, fig in paper_figures(exp, runs, reach=0.55, gain_sources=sources).items():
         if "all_paths" in stem:
             plt.close(fig)
             continue

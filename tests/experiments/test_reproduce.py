@@ -129,7 +129,7 @@ def test_bad_arguments():
         reproduce(seeds=0)
 
 
-def test_robustness_rows_small():
+def test_robustness_rows_small(tmp_path):
     rep = reproduce(["circle"], fast=True, seeds=1, encoders=(2000,),
                     humans=(("noisy-pusher", "path"),))  # fmt: skip
     rows = rep.robustness
@@ -137,6 +137,9 @@ def test_robustness_rows_small():
     for row in rows:
         assert row["encoder_counts_per_rev"] == 2000 and row["reference"] == "path"
         assert 0.0 <= row["completion_rate"] <= 1.0
+    files = write_reproduction(rep, tmp_path)  # the study ran: its file is written
+    assert json.loads(files["robustness"].read_text())["robustness"] == json.loads(
+        json.dumps(rows, default=str))
 
 
 @pytest.fixture(scope="module")
@@ -178,12 +181,17 @@ def test_findings_give_verdicts_on_the_papers_claims(rep, summary):
 
 
 def test_path_figure_legend_does_not_call_a_run_completed(rep):
-    """The simulation's status "completed" means "ran within the motor limits", not that
-    the task was done (the as-printed law ran 'completed' 18 mm RMS off the circle)."""
+    """The run's status words ("within motor limits", ...) are not the task's."""
     from cobot_design.experiments.figures import STATUS_WORDS, plot_paths
 
     fig = plot_paths(rep.results["circle"])
-    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-    assert not any("(completed)" in t for t in labels)
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert not any("completed" in t for t in labels)
     r = rep.results["circle"]["velocity-ratio"]
-    assert f"velocity-ratio ({STATUS_WORDS[r.status]})" in labels
+    assert any(t.startswith(f"velocity-ratio ({STATUS_WORDS[r.status]};") for t in labels)
+
+
+def test_no_robustness_study_writes_no_robustness_file(rep, tmp_path):
+    files = write_reproduction(rep, tmp_path)
+    assert "robustness" not in files and not (tmp_path / "robustness.json").exists()
+    assert "Robustness study: not run." in files["report"].read_text()
