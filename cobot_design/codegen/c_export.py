@@ -225,14 +225,22 @@ def _check_dense(f: ca.Function) -> None:
                 )
 
 
-def _example_inputs(f: ca.Function) -> list[list[float]]:
+def _example_inputs(f: ca.Function, p: Sequence[float] | None = None) -> list[list[float]]:
     """Deterministic example inputs, exact in binary and never 0: ``((7 k + 5) mod 13 - 6.5) / 4``.
 
     For the paper's robot this gives q = (-0.375, 1.375) rad: away from the singular
-    configurations q2 = 0, pi, so every model output is non-trivial.
+    configurations q2 = 0, pi, so every model output is non-trivial. A model function
+    that takes the parameters as input gets the robot's own ``p`` (the pattern would
+    give negative lengths and masses: a mass matrix with M11 < 0).
     """
     out, k = [], 0
     for i in range(f.n_in()):
+        if p is not None and i == f.n_in() - 1 and f.name_in(i) == "p":
+            if f.numel_in(i) != len(p):
+                raise ValueError(f"{f.name()}: input p has {f.numel_in(i)} entries, the "
+                                 f"robot's parameter vector {len(p)}")  # fmt: skip
+            out.append([float(v) for v in p])
+            continue
         vals = []
         for _ in range(f.numel_in(i)):
             vals.append(((7 * k + 5) % 13 - 6.5) / 4)
@@ -595,7 +603,13 @@ def export_c(
         atomic_write_text(out_dir / f"{name}.c", source),
         atomic_write_text(out_dir / f"{name}.h", header),
     ]
-    inputs = {f.name(): _example_inputs(f) for f in fns}
+    model_named = {prefix + it for it in _as_list(functions) if isinstance(it, str)}
+    if functions is None:
+        model_named = {prefix + n for n in model_functions_for(params.n_links).functions}
+    values = params.symbol_values()
+    p_vec = [values[k] for k in model_functions_for(params.n_links).param_names]
+    inputs = {f.name(): _example_inputs(f, None if bind_params or f.name() not in model_named
+                                        else p_vec) for f in fns}  # fmt: skip
     if example:
         written.append(atomic_write_text(out_dir / "main.c", _main_c(name, infos, inputs)))
         written.append(atomic_write_text(out_dir / "Makefile", _makefile(name)))

@@ -187,6 +187,30 @@ def test_parameters_as_input_prefix_int_and_avoid_stack(tmp_path):
 
 
 @needs_cc
+@needs_make
+def test_parameters_as_input_example_feeds_the_robots_parameters(tmp_path):
+    """Issue 11: main.c fed the pattern values as p (negative lengths): M11 < 0."""
+    out = export_c(["mass_matrix", "forward_kinematics"], tmp_path / "p", bind_params=False)
+    model = numeric_model()
+    for name in ("mass_matrix", "forward_kinematics"):
+        np.testing.assert_array_equal(out.example_inputs[name][-1], model.p)
+    work = tmp_path / "build"
+    shutil.copytree(out.out_dir, work)
+    subprocess.run(["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)}"], cwd=work,
+                   capture_output=True, check=True)  # fmt: skip
+    run = subprocess.run(["make", "-s", "run"], cwd=work, capture_output=True, text=True,
+                         check=True)  # fmt: skip
+    printed = {tuple(ln.split()[:2]): np.array([float(v) for v in ln.split()[2:]])
+               for ln in run.stdout.splitlines() if ln.startswith(("mass", "forward"))}  # fmt: skip
+    q = np.array(out.example_inputs["mass_matrix"][0])
+    M = printed[("mass_matrix", "M")].reshape(2, 2, order="F")
+    assert M[0, 0] > 0 and np.all(np.linalg.eigvalsh(M) > 0)  # a mass matrix
+    _assert_close(M.ravel(order="F"), model.mass_matrix(q).ravel(order="F"), "M with p = robot")
+    X = printed[("forward_kinematics", next(k for f, k in printed if f == "forward_kinematics"))]
+    _assert_close(X, np.ravel(model.forward_kinematics(q), order="F"), "X with p = robot")
+
+
+@needs_cc
 def test_any_casadi_function_and_float(tmp_path):
     # a generic MX Function with a linear solve (as controllers may have) exports too
     A = ca.MX.sym("A", 3, 3)
