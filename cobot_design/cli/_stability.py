@@ -28,35 +28,42 @@ def register(sub: argparse._SubParsersAction) -> None:
             "constant, and write PNG figures, the results (.npz + .json) and summary.json."
         ),
     )
-    p.add_argument("--path", default="circle", help="'circle', 'ellipse' or a waypoint file")
+    p.add_argument("--path", default="circle",
+                   help="'circle', 'ellipse' or a waypoint file (default: %(default)s)")  # fmt: skip
     p.add_argument("--controller", default=None,
                    help="registered controller name (default: the --gains-file's, "
                    "else velocity-ratio)")  # fmt: skip
     add_gains_file_argument(p, HELP + "; --set overrides single gains")
     p.add_argument("--gains", nargs=2, default=["K11", "K21"], metavar=("X", "Y"),
-                   help="the two gains of the map")  # fmt: skip
+                   help="the two gains of the map (default: K11 K21)")  # fmt: skip
     p.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
                    help="other gains (default: the controller's)")  # fmt: skip
     p.add_argument("--range", nargs=4, type=float, default=None,
                    metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
                    help="gain ranges, log grid (default: 1e-2 to 1e4 times the gain)")  # fmt: skip
-    p.add_argument("--grid", type=int, default=11, help="grid points per gain")
+    p.add_argument("--grid", type=int, default=11,
+                   help="grid points per gain (default: %(default)s)")  # fmt: skip
     p.add_argument("--t", type=float, default=None,
                    help="time of the map's operating point, s (default: mid-run)")  # fmt: skip
-    p.add_argument("--window", type=float, default=0.5, help="exponent window, s")
+    p.add_argument("--window", type=float, default=0.5,
+                   help="exponent window, s (default: %(default)s)")  # fmt: skip
     p.add_argument("--points", type=int, default=61,
-                   help="operating points along the path (default 61)")  # fmt: skip
-    p.add_argument("--human", default="leader", help="human model")
+                   help="operating points along the path; the eigenvalue range printed "
+                   "depends on it (default: %(default)s)")  # fmt: skip
+    p.add_argument("--human", default="leader", help="human model (default: %(default)s)")
     p.add_argument("--sensing", choices=("ideal", "prototype"), default="ideal",
-                   help="sensor and motor preset (cobot_design.experiments)")  # fmt: skip
+                   help="sensor and motor preset (cobot_design.experiments; default: "
+                   "%(default)s)")  # fmt: skip
     p.add_argument("--params", default=None, help="TOML parameter file (default: Table 1)")
     p.add_argument("--t-f", type=positive_float, default=None,
                    help="duration of the run, s")  # fmt: skip
     p.add_argument("--backend", choices=("auto", "vm"), default="auto",
-                   help="compiled simulator (auto) or CasADi's virtual machine")  # fmt: skip
-    p.add_argument("--out", default="stability", help="output folder")
+                   help="compiled simulator (auto, the default) or CasADi's virtual "
+                   "machine")  # fmt: skip
+    p.add_argument("--out", default="stability", help="output folder (default: %(default)s)")
     p.add_argument("--no-sweeps", action="store_true", help="skip the T_s and motor sweeps")
-    p.add_argument("--dpi", type=int, default=110, help="resolution of the PNG figures")
+    p.add_argument("--dpi", type=int, default=110,
+                   help="resolution of the PNG figures (default: %(default)s)")  # fmt: skip
     p.set_defaults(func=run)
 
 

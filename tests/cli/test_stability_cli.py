@@ -36,3 +36,20 @@ def test_stability_bad_input(tmp_path, capsys):
     assert "K99" in capsys.readouterr().err
     assert main([*base, "--t", "9"]) == 2
     assert "within the run" in capsys.readouterr().err
+
+
+def test_help_shows_every_default():
+    """Issue 11: the README's eigenvalue range came from another --points than the default."""
+    import argparse
+    import re
+
+    from cobot_design.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    stability = sub.choices["stability"]
+    for action in stability._actions:
+        if action.default in (None, False, [], argparse.SUPPRESS) or action.help is None:
+            continue
+        text = action.help % {"default": action.default}
+        assert "default" in text, (action.option_strings, text)
+    assert "(default: 61)" in re.sub(r"\s+", " ", stability.format_help())
