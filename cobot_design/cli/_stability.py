@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--path", default="circle",
-                   help="'circle', 'ellipse' or a waypoint file (default: %(default)s)")  # fmt: skip
+                   help="'circle', 'ellipse' or a waypoint file (default: %(default)s)")
     p.add_argument("--controller", default=None,
                    help="registered controller name (default: the --gains-file's, "
                    "else velocity-ratio)")  # fmt: skip

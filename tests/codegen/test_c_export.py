@@ -201,7 +201,8 @@ def test_parameters_as_input_example_feeds_the_robots_parameters(tmp_path):
     run = subprocess.run(["make", "-s", "run"], cwd=work, capture_output=True, text=True,
                          check=True)  # fmt: skip
     printed = {tuple(ln.split()[:2]): np.array([float(v) for v in ln.split()[2:]])
-               for ln in run.stdout.splitlines() if ln.startswith(("mass", "forward"))}  # fmt: skip
+               for ln in run.stdout.splitlines()
+               if ln.startswith(("mass", "forward"))}  # fmt: skip
     q = np.array(out.example_inputs["mass_matrix"][0])
     M = printed[("mass_matrix", "M")].reshape(2, 2, order="F")
     assert M[0, 0] > 0 and np.all(np.linalg.eigvalsh(M) > 0)  # a mass matrix
