@@ -723,7 +723,8 @@ def linearise_loop(
         The human in the loop (default the ``"leader"`` impedance, 300 N/m, 30 N s/m).
     times : sequence of float, optional
         Times of the operating points, s, within ``[0, t_f - T_s]`` (rounded to the
-        sample grid). Default: ``n_points`` evenly spaced over the run.
+        sample grid). Default: ``n_points`` evenly spaced over the run (over
+        ``[0, t_f - window]`` when a ``window`` is asked for, so that every window fits).
     n_points : int
         Number of points when ``times`` is not given.
     inputs : sequence of {"force", "q_d"}
@@ -757,13 +758,25 @@ def linearise_loop(
     if times is None:
         if isinstance(n_points, bool) or not float(n_points).is_integer() or n_points < 1:
             raise ValueError(f"n_points must be a positive integer, got {n_points!r}")
+    if window is not None:
+        window = positive("window", window)
     loop = _prepare_loop(path, controller, gains, human, inputs, outputs, settings)
     prep = loop.prep
+    n_win = 0 if window is None else max(1, int(round(window / prep.T_s)))
     if times is None:
-        t_last = (prep.n_samples - 2) * prep.T_s
+        t_last = (prep.n_samples - 2 - n_win) * prep.T_s
+        if t_last < 0:
+            raise ValueError(f"window = {window!r} s is longer than the run "
+                             f"(t_f = {prep.settings['t_f']:g} s)")  # fmt: skip
         times = np.linspace(0.0, t_last, int(n_points))
     times = _finite_time("times", times)
     ks = _sample_indices(prep, times)
+    if window is not None and np.any(ks + n_win > prep.n_samples):
+        late = float(ks[np.argmax(ks + n_win > prep.n_samples)] * prep.T_s)
+        latest = (prep.n_samples - n_win) * prep.T_s
+        raise ValueError(f"times: the window of {window!r} s from t = {late:g} s runs past "
+                         f"the end of the run (t_f = {prep.settings['t_f']:g} s); the latest "
+                         f"time with a window is {latest:g} s")  # fmt: skip
     Z = loop.states(ks)
     if not np.all(np.isfinite(Z)):
         bad = int(ks[np.flatnonzero(~np.all(np.isfinite(Z), axis=1))[0]])
@@ -775,8 +788,6 @@ def linearise_loop(
     X = np.stack([prep.model.forward_kinematics(z[prep.sim.z["q"]]) for z in Z])
     exps = np.full(res["eigenvalues"].shape, np.nan)
     if window is not None:
-        window = positive("window", window)
-        n_win = max(1, int(round(window / prep.T_s)))
         for i, k in enumerate(ks):
             exps[i] = _window_exponents(loop, Z[i : i + 1], loop.c[None, :], int(k),
                                         n_win)[0][0]  # fmt: skip

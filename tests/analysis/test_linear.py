@@ -161,8 +161,17 @@ def test_window_exponents_along_the_path():
                            **SHORT)  # fmt: skip
     logdet = np.log(np.abs(np.linalg.det(inner.A_r))).sum() / (n * 1e-3)
     assert w.exponents[0].sum() == pytest.approx(logdet, rel=1e-9, abs=1e-9)
-    with pytest.raises(ValueError, match="past the end"):
+    with pytest.raises(ValueError, match=r"past the end .* latest time with a window is 0.5"):
         linearise_loop("circle", "velocity-ratio", times=[0.9], window=0.5, **SHORT)
+
+
+def test_default_points_leave_room_for_the_window():
+    """Issue 11: ``linearise_loop(..., window=1.0, n_points=30)`` failed on its own points."""
+    w = linearise_loop("circle", "velocity-ratio", window=0.4, n_points=3, **SHORT)
+    assert w.t[0] == 0.0 and w.t[-1] + 0.4 <= SHORT["t_f"] + 1e-12
+    assert np.isfinite(w.exponents).all()
+    with pytest.raises(ValueError, match="window = 2.0 s is longer than the run"):
+        linearise_loop("circle", "velocity-ratio", window=2.0, n_points=3, **SHORT)
 
 
 def test_save_load_roundtrip(lin, tmp_path):
