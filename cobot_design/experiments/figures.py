@@ -29,7 +29,7 @@ How the comparison stays readable:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import matplotlib.pyplot as plt
@@ -172,7 +172,9 @@ def gains_caption(results: Results, gain_sources: Mapping[str, str] | None = Non
     return "\n".join(lines)
 
 
-def _title(fig: Figure, title: str, results: Results, gain_sources: Mapping[str, str] | None):
+def _title(
+    fig: Figure, title: str, results: Results, gain_sources: Mapping[str, str] | None
+) -> None:
     fig.suptitle(f"{title}\n{gains_caption(results, gain_sources)}", fontsize=8.5)
 
 
@@ -278,7 +280,7 @@ def _per_joint(results: Results, field: str, ylabel: str, title: str,
                                loc="left")  # fmt: skip
         axes[-1, col].set_xlabel("t [s]")
     _title(fig, title, results, gain_sources)
-    _finish(fig, axes.ravel())
+    _finish(fig, list(axes.ravel()))
     return fig
 
 
@@ -382,7 +384,7 @@ def plot_paths(
         ax.set_title(_ON_TITLE if col == 0 and on else _OFF_TITLE, fontsize=8, loc="left")
         ax.grid(alpha=0.3)
     _title(fig, title, results, gain_sources)
-    _finish(fig, axes.ravel())
+    _finish(fig, list(axes.ravel()))
     return fig
 
 
@@ -445,7 +447,7 @@ def plot_motor_command(
         axes[0, col].set_title(head, fontsize=8, loc="left")
         axes[-1, col].set_xlabel("t [s]")
     _title(fig, title, results, gain_sources)
-    _finish(fig, axes.ravel())
+    _finish(fig, list(axes.ravel()))
     return fig
 
 
@@ -485,8 +487,10 @@ def paper_figures(
     dict of str to matplotlib.figure.Figure
         Figures by file stem.
     """
-    makers = {"angles": plot_link_angles, "velocities": plot_link_velocities,
-              "path": plot_paths, "motor": plot_motor_command}  # fmt: skip
+    makers: dict[str, Callable[..., Figure]] = {
+        "angles": plot_link_angles, "velocities": plot_link_velocities,
+        "path": plot_paths, "motor": plot_motor_command,
+    }  # fmt: skip
     main = {k: v for k, v in results.items() if k in FIGURE_CONTROLLERS} or dict(results)
     out = {}
     for quantity, make in makers.items():

@@ -219,3 +219,17 @@ def test_summary_line_uses_the_task_definition(saved):
                             metrics={**a.metrics, "end_reached": True,
                                      "max_path_error_mm": 3.0})  # fmt: skip
     assert "task completed: yes" in near.summary()
+
+
+def test_run_status_is_decided_in_one_place():
+    from cobot_design.simulation.result import run_status
+
+    kw = {"n_samples": 1500, "T_s": 1e-3, "first_limited": {"speed": 0.2, "accel": 0.3},
+          "speed_limit": 100.0, "accel_limit": 1e4}  # fmt: skip
+    assert run_status(None, {"speed_saturated_fraction": 0.0}, **kw) == ("ok", None, "")
+    status, t_div, msg = run_status(None, {"speed_saturated_fraction": 0.5,
+                                           "accel_limited_fraction": 0.0}, **kw)  # fmt: skip
+    assert (status, t_div) == ("saturated", None)
+    assert msg == "speed limit 100 rad/s from t = 0.2000 s (50.00% of samples)"
+    status, t_div, msg = run_status("non-finite state", {"speed_saturated_fraction": 1}, **kw)
+    assert (status, t_div) == ("diverged", 1.5) and msg.endswith("non-finite state")
