@@ -6,15 +6,22 @@ elbow +1, the default extent (square of half-width 1.05 (L1 + L2)):
 
 - ``workspace_map``: :func:`cobot_design.analysis.workspace_map`, all measures (w,
   sigma_min/sigma_max, sigma_min, w_d, sigma_max, ellipse angle): vectorised inverse
-  kinematics and one ``Function.map`` call; cold (first call in the process: derivation,
-  Function build) and warm (best of 5).
+  kinematics and the measures' instructions replayed by numpy; cold (first call in the
+  process: derivation, Function build) and warm (best of 7, interleaved with ``numpy
+  closed``).
 - ``numpy loop``: the same grid point by point in Python: closed-form inverse
   kinematics, textbook J and M of the 2-link arm as numpy arrays, ``np.linalg.svd`` of
   J, ``det`` and ``inv`` of M. ``--quick`` times a 20,000-point subset and scales it.
 - ``numpy batched``: the same with stacked (n, 2, 2) arrays (``np.linalg.svd`` and
   ``inv`` broadcast over points): a stronger baseline than the loop, shown for honesty.
+- ``numpy closed``: the closed forms ``workspace_map`` evaluates (no SVD, no inverse),
+  vectorised in numpy, with the same inverse kinematics: the fastest honest baseline,
+  best of 7.
+- ``Function.map``: the measures alone through ``Function.map(n)`` built per call and
+  numpy <-> ``DM`` conversions, the evaluation ``workspace_map`` used before issue 13.
 
-Target (issue 6): the map in under 1 s; the ratio to the loop is printed.
+Targets: the map in under 1 s (issue 6); warm ``workspace_map`` within 1.5x of
+``numpy closed`` (issue 13). Ratios are of times measured in this run.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ import time
 import numpy as np
 
 from cobot_design import CobotParams
-from cobot_design.analysis import workspace_map
+from cobot_design.analysis import OUTPUTS, workspace_map
 
 P = CobotParams()
 
@@ -91,6 +98,61 @@ def numpy_batched(points: np.ndarray) -> tuple[np.ndarray, float]:
     return out, time.perf_counter() - t0
 
 
+def numpy_closed_form(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """The closed forms workspace_map evaluates, written directly in vectorised numpy.
+
+    The same inverse kinematics (elbow +1) and the same formulas as
+    ``cobot_design.analysis.manipulability`` (its module docstring): w = L1 L2 |sin q2|,
+    G = J J^T, lambda_1 = (a + c)/2 + sqrt(((a - c)/2)^2 + b^2), sigma_min = w /
+    sqrt(lambda_1), sigma_min / sigma_max = w / lambda_1, w_d = w / det M, the ellipse
+    angle atan2(2 b, a - c) / 2. No SVD: this is the baseline issue 13 names. Returns
+    (values (n, 6) in OUTPUTS order, NaN unreachable; seconds).
+    """
+    t0 = time.perf_counter()
+    x, y = points[:, 0], points[:, 1]
+    c2 = (x * x + y * y - P.L1**2 - P.L2**2) / (2 * P.L1 * P.L2)
+    ok = np.abs(c2) <= 1.0 + 1e-12
+    q2 = np.arccos(np.clip(c2[ok], -1.0, 1.0))
+    s2, cq = np.sin(q2), np.cos(q2)
+    q1 = np.arctan2(y[ok], x[ok]) - np.arctan2(P.L2 * s2, P.L1 + P.L2 * cq)
+    s1, c1, s12, c12 = np.sin(q1), np.cos(q1), np.sin(q1 + q2), np.cos(q1 + q2)
+    j11, j12 = -P.L1 * s1 - P.L2 * s12, -P.L2 * s12
+    j21, j22 = P.L1 * c1 + P.L2 * c12, P.L2 * c12
+    a, b, c = j11 * j11 + j12 * j12, j11 * j21 + j12 * j22, j21 * j21 + j22 * j22
+    lam = 0.5 * (a + c) + np.sqrt(0.25 * (a - c) ** 2 + b * b)
+    den = np.maximum(lam, 1e-12)
+    w = np.abs(P.L1 * P.L2 * s2)
+    m11 = P.I1 + P.I2 + P.m1 * P.d1**2 + P.m2 * (P.L1**2 + P.d2**2 + 2 * P.L1 * P.d2 * cq)
+    m12 = P.I2 + P.m2 * (P.d2**2 + P.L1 * P.d2 * cq)
+    m22 = P.I2 + P.m2 * P.d2**2
+    out = np.full((len(points), 6), np.nan)
+    out[ok, 0] = w
+    out[ok, 1] = w / den
+    out[ok, 2] = w / np.sqrt(den)
+    out[ok, 3] = w / (m11 * m22 - m12 * m12)
+    out[ok, 4] = np.sqrt(lam)
+    out[ok, 5] = 0.5 * np.arctan2(2.0 * b, a - c)
+    return out, time.perf_counter() - t0
+
+
+def function_map(points: np.ndarray) -> float:
+    """Seconds of the evaluation workspace_map used before issue 13, on the same points.
+
+    ``Function.map(n)`` of the bound stacked Function built for the call, the joint
+    angles converted to a ``DM`` and the result back with ``.full()``.
+    """
+    import casadi as ca
+
+    from cobot_design.analysis.manipulability import _functions
+    from cobot_design.paths.ik import inverse_kinematics
+
+    q, ok = inverse_kinematics(points, P, 1)
+    f_stacked = _functions(P, 1e-12)[3]
+    t0 = time.perf_counter()
+    f_stacked.map(int(ok.sum()))(ca.DM(np.ascontiguousarray(q[ok].T))).full()
+    return time.perf_counter() - t0
+
+
 def main() -> None:
     """Run the benchmark and print the timings and ratios."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -105,16 +167,21 @@ def main() -> None:
     t0 = time.perf_counter()
     wmap = workspace_map(resolution=n)
     cold = time.perf_counter() - t0
-    warm = []
-    for _ in range(5):
+    # warm calls interleaved with the numpy closed-form baseline, best of 7 each, so
+    # that the load of a shared machine falls on both alike
+    warm, closed, inners = [], [], []
+    for _ in range(7):
         t0 = time.perf_counter()
         wmap = workspace_map(resolution=n)
         warm.append(time.perf_counter() - t0)
+        inners.append(wmap.compute_time)
+        closed.append(numpy_closed_form(pts))
     best = min(warm)
-    inner = wmap.compute_time
+    closed_vals, t_closed = closed[0][0], min(t for _, t in closed)
+    inner = min(inners)
     print(f"workspace_map   cold {cold:7.3f} s (derivation, Function build, evaluation)")
     print(
-        f"workspace_map   warm {best:7.3f} s best of 5 (IK + map call {inner:.3f} s; "
+        f"workspace_map   warm {best:7.3f} s best of 7 (IK + measures {inner:.3f} s; "
         f"the rest is the singular loci and bookkeeping)"
     )
     print(
@@ -132,12 +199,31 @@ def main() -> None:
         loop_vals, t_loop = numpy_loop(pts)
         print(f"numpy loop      {t_loop:7.3f} s")
     batch_vals, t_batch = numpy_batched(pts)
-    print(f"numpy batched   {t_batch:7.3f} s")
+    print(f"numpy batched   {t_batch:7.3f} s (SVD of stacked J, inv of stacked M)")
+    print(f"numpy closed    {t_closed:7.3f} s best of 7 (the same closed forms, vectorised)")
+    t_fmap = min(function_map(pts) for _ in range(3))
+    print(
+        f"Function.map    {t_fmap:7.3f} s best of 3 (measures only: the evaluation used "
+        f"before issue 13, map built per call, numpy <-> DM)"
+    )
+    ratio = best / t_closed
+    print(
+        f"ratio workspace_map warm / numpy closed form: {ratio:7.2f} x "
+        f"(target <= 1.5: {'met' if ratio <= 1.5 else 'MISSED'})"
+    )
     print(f"ratio numpy loop / workspace_map warm:    {t_loop / best:7.1f} x")
     print(f"ratio numpy batched / workspace_map warm: {t_batch / best:7.2f} x")
 
     names = ("yoshikawa", "invcondition", "minsingular", "dynamic")
     ours = np.column_stack([wmap.values[k].ravel() for k in names])
+    every = np.column_stack([wmap.values[k].ravel() for k in OUTPUTS])
+    same_mask = np.array_equal(np.isnan(closed_vals), np.isnan(every))
+    ok = ~np.isnan(every[:, 0])
+    diff = np.max(np.abs(closed_vals[ok] - every[ok]) / np.max(np.abs(every[ok]), axis=0), axis=0)
+    print(
+        f"agreement with numpy closed form: same mask {same_mask}; max |diff| / max per "
+        "output " + ", ".join(f"{k} {r:.1e}" for k, r in zip(OUTPUTS, diff, strict=True))
+    )
     for label, ref in (("loop", loop_vals), ("batched", batch_vals)):
         if ref is None:
             continue

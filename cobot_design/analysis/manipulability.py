@@ -41,7 +41,8 @@ angle :math:`\tfrac12 \operatorname{atan2}(2b, a - c)` (outputs ``"maxsingular"`
 ``"ellipse_angle"``).
 
 Maps over the workspace and joint space and profiles along paths, which evaluate all
-measures in one vectorised CasADi call, are in
+measures vectorised over all points (the parametric CasADi Function's instructions
+replayed by numpy, :mod:`cobot_design.codegen._sx_numpy`), are in
 :mod:`cobot_design.analysis.manipulability_maps`. The symbolic singular configurations
 of ``derive().singular_configurations`` mapped through the forward kinematics give the
 singular loci (:func:`singular_loci`; for N = 2, q2 = 0 is the circle
@@ -63,6 +64,7 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations
@@ -72,6 +74,7 @@ import casadi as ca
 import numpy as np
 
 from .._validate import finite_array, positive, real_array
+from ..codegen._sx_numpy import NumpyEvaluator
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..symbolic import derive
@@ -236,17 +239,39 @@ def _as_q(q: Any, n_links: int, name: str = "q") -> tuple[np.ndarray, bool]:
     return arr2, single
 
 
-def _evaluate(f_stacked: ca.Function, q: np.ndarray) -> dict[str, np.ndarray]:
-    """All outputs at the rows of ``q`` (n, N) in one mapped CasADi call.
+@lru_cache(maxsize=32)
+def _evaluator(
+    params: CobotParams | ChainParams, eps: float
+) -> Callable[[np.ndarray], np.ndarray]:
+    """All outputs at the columns of ``q`` (N, n) as an (len(OUTPUTS), n) array, cached.
+
+    The parametric Function (``q``, ``p``) replayed by numpy over whole columns
+    (:class:`~cobot_design.codegen._sx_numpy.NumpyEvaluator`: the same instructions, no
+    ``DM`` conversion, no ``Function.map`` to build), with this robot's parameter vector
+    passed at every call. A Function with an operation the replay lacks falls back to
+    ``Function.map`` of the bound Function.
+    """
+    model, f_p, _, f_stacked = _functions(params, eps)
+    p = np.asarray(model.p, dtype=float).ravel()
+    try:
+        replay = NumpyEvaluator(f_p)
+    except NotImplementedError:
+        return lambda q: np.asarray(f_stacked.map(q.shape[1])(ca.DM(q)).full())
+    return lambda q: np.vstack(replay(q, p))
+
+
+def _evaluate(
+    params: CobotParams | ChainParams, eps: float, q: np.ndarray
+) -> dict[str, np.ndarray]:
+    """All outputs at the rows of ``q`` (n, N), vectorised over the rows.
 
     The measures are 2 pi-periodic in every joint (J and M hold only sines and cosines
     of sums of joint angles), so they are evaluated at angles wrapped to [-pi, pi): a
     stretched arm given as q2 = -2 pi then gets the derivation's exact zero instead of
     L1 L2 sin(-2 pi) = 1.8e-17 of round-off.
     """
-    n = q.shape[0]
-    wrapped = np.remainder(q + np.pi, 2.0 * np.pi) - np.pi
-    out = f_stacked.map(n)(ca.DM(np.ascontiguousarray(wrapped.T))).full()
+    wrapped = np.remainder(q.T + np.pi, 2.0 * np.pi) - np.pi
+    out = _evaluator(params, eps)(wrapped)
     return {name: out[i] for i, name in enumerate(OUTPUTS)}
 
 
@@ -287,9 +312,9 @@ def manipulability_measures(
         A wrong shape or a non-finite angle (naming the first bad row).
     """
     params = _as_params(params)
-    _, _, _, f_stacked = _functions(params, positive("eps", eps))
+    eps = positive("eps", eps)
     qq, single = _as_q(q, params.n_links)
-    values = _evaluate(f_stacked, qq)
+    values = _evaluate(params, eps, qq)
     _check_values(values, qq, "configuration")
     if single:
         return {k: np.asarray(v[0]) for k, v in values.items()}

@@ -2,7 +2,9 @@ r"""Manipulability maps over the workspace and joint space, and profiles along p
 
 The measures of :mod:`cobot_design.analysis.manipulability` (Yoshikawa [1]_, inverse
 condition number, minimum singular value, Yoshikawa's dynamic manipulability [2]_),
-evaluated for many configurations in one vectorised CasADi call (``Function.map``):
+evaluated for many configurations at once: the parametric CasADi Function's
+instructions replayed by numpy over whole arrays (``_evaluate`` in that module; no
+``Function.map`` is built and no ``DM`` converted per call):
 
 - :func:`workspace_map`: an x-y grid of end-effector positions through the closed-form
   inverse kinematics of :mod:`cobot_design.paths.ik` (one elbow branch; unreachable
@@ -52,7 +54,6 @@ from .manipulability import (
     _check_values,
     _evaluate,
     _frozen,
-    _functions,
     singular_loci,
 )
 
@@ -280,7 +281,7 @@ def workspace_map(
     elbow: Literal[1, -1] = 1,
     eps: float = DEFAULT_EPS,
 ) -> WorkspaceMap:
-    """Every measure over an x-y grid, for one elbow branch, in one CasADi call.
+    """Every measure over an x-y grid, for one elbow branch, vectorised over the grid.
 
     Parameters
     ----------
@@ -331,9 +332,8 @@ def workspace_map(
             f"reachable point: the workspace is the annulus |L1 - L2| = {abs(L1 - L2):g} m "
             f"<= |X| <= L1 + L2 = {L1 + L2:g} m"
         )
-    _, _, _, f_stacked = _functions(params, eps)
     q_in = q[reachable]
-    vals = _evaluate(f_stacked, q_in)
+    vals = _evaluate(params, eps, q_in)
     _check_values(vals, q_in, "reachable grid point")
     values = {}
     for k, v in vals.items():
@@ -420,7 +420,7 @@ def joint_space_map(
     q_fixed: Any = None,
     eps: float = DEFAULT_EPS,
 ) -> JointSpaceMap:
-    """Every measure over a grid of two joint angles, in one CasADi call.
+    """Every measure over a grid of two joint angles, vectorised over the grid.
 
     Parameters
     ----------
@@ -467,8 +467,7 @@ def joint_space_map(
     q = np.tile(qf, (A.size, 1))
     q[:, i] = A.ravel()
     q[:, j] = B.ravel()
-    _, _, _, f_stacked = _functions(params, eps)
-    vals = _evaluate(f_stacked, q)
+    vals = _evaluate(params, eps, q)
     _check_values(vals, q, "grid point")
     values = {k: _frozen(v.reshape(nb, na)) for k, v in vals.items()}
     elapsed = time.perf_counter() - t0
@@ -690,8 +689,7 @@ def _profile(
     elbow: int | None,
     eps: float,
 ) -> ManipulabilityProfile:
-    _, _, _, f_stacked = _functions(params, eps)
-    vals = _evaluate(f_stacked, q)
+    vals = _evaluate(params, eps, q)
     _check_values(vals, q, "sample")
     ds = np.linalg.norm(np.diff(X, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(ds)])

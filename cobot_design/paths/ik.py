@@ -83,12 +83,15 @@ def inverse_kinematics(
     x, y = X[..., 0], X[..., 1]
     c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
     reachable = np.abs(c2) <= 1.0 + tol
-    c2 = np.clip(c2, -1.0, 1.0)
+    q = np.full((*reachable.shape, 2), np.nan)
+    # only the reachable points: atan2 is most of the cost of a workspace map
+    x, y, c2 = x[reachable], y[reachable], np.clip(c2[reachable], -1.0, 1.0)
     q2 = elbow * np.arccos(c2)
     q1 = np.arctan2(y, x) - np.arctan2(L2 * np.sin(q2), L1 + L2 * np.cos(q2))
-    q1 = np.angle(np.exp(1j * q1))  # wrap to (-pi, pi]
-    q = np.stack([q1, q2], axis=-1)
-    q[~reachable] = np.nan
+    # q1 is in (-2 pi, 2 pi): wrap to (-pi, pi] by one shift of 2 pi where needed
+    q1 = q1 - 2.0 * np.pi * (q1 > np.pi) + 2.0 * np.pi * (q1 <= -np.pi)
+    q[reachable, 0] = q1
+    q[reachable, 1] = q2
     return q, reachable
 
 

@@ -167,3 +167,31 @@ def test_docstring_examples_hold():
     module = importlib.import_module("cobot_design.analysis.manipulability")
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted >= 3 and result.failed == 0
+
+
+def test_many_points_equal_casadi_for_two_robots_in_turn(monkeypatch):
+    """The vectorised evaluation gives each robot its own parameters, equal to CasADi.
+
+    Robots of the same structure share one replayed Function and pass their parameter
+    vector at the call, so alternating them must not leak one's values into the other's;
+    and no ``Function.map`` is built per call (issue 13: that cost 45 ms at 400 x 400).
+    """
+    robots = (CobotParams(), CobotParams(L1=0.4, L2=0.1, d2=0.05, m2=1.0), chain3())
+    rng = np.random.default_rng(3)
+    qs = [rng.uniform(-4.0, 4.0, (300, p.n_links)) for p in robots]
+    # the reference: the bound Function of each robot, point by point in CasADi's VM
+    refs = []
+    for p, q in zip(robots, qs, strict=True):
+        f = manipulability_function(p)
+        wrapped = np.remainder(q + np.pi, 2 * np.pi) - np.pi
+        refs.append({k: np.array([float(f(q=w)[k]) for w in wrapped]) for k in OUTPUTS})
+
+    def no_map(self, *args, **kwargs):
+        raise AssertionError("Function.map built per call")
+
+    monkeypatch.setattr(ca.Function, "map", no_map)
+    for _ in range(2):
+        for p, q, r in zip(robots, qs, refs, strict=True):
+            got = manipulability_measures(q, p)
+            for k in OUTPUTS:
+                np.testing.assert_allclose(got[k], r[k], rtol=1e-14, atol=1e-16, err_msg=k)
