@@ -39,7 +39,7 @@ def main() -> None:
         gain_variables,
         tune,
     )
-    from cobot_design.tuning.gradient import scenario_gradient
+    from cobot_design.tuning.gradient import auto_mode, scenario_gradient
     from cobot_design.tuning.smooth_cost import SmoothCost
 
     n_train, t_f = (8, 2.0) if args.quick else (64, None)
@@ -61,7 +61,7 @@ def main() -> None:
                             requirements=Requirements(aggregate=args.aggregate))  # fmt: skip
     n = len(problem.variables)
     budget = args.budget or len(train) * ((1 + n) + 1) * 30
-    mode = args.mode if args.mode != "auto" else ("forward" if n <= 5 else "reverse")
+    mode = args.mode if args.mode != "auto" else auto_mode(n)
     t0 = time.perf_counter()  # build (or load) every structure's library, untimed
     cost = SmoothCost(problem.requirements)
     seen = set()

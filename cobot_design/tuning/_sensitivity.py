@@ -39,8 +39,9 @@ before loading, atomic publish under a per-library lock), named by
 compiler command and flags and the CasADi version (all of which determine the
 binary). Calls go through ``ctypes`` and release the GIL, so threads evaluate scenarios
 in parallel. :func:`vm_value_and_jacobian` is the same quantity
-through CasADi's virtual machine (``mapaccum`` + ``factory`` Jacobian), for checks and
-measurements.
+through CasADi's virtual machine (``mapaccum`` + ``factory`` Jacobian), and
+:func:`vm_gradient` the reverse-mode gradients of given functionals through it (optionally
+JIT-compiled by CasADi, not cached), for checks and measurements.
 
 Only entries of ``c`` are design entries: the initial state ``z0`` and the per-sample
 inputs ``seq`` are held fixed, so a parameter that also moves the initial state or the
@@ -77,6 +78,7 @@ __all__ = [
     "ReverseSensitivity",
     "sensitivity",
     "vm_value_and_jacobian",
+    "vm_gradient",
     "compile_count",
 ]
 
@@ -577,3 +579,63 @@ def vm_value_and_jacobian(
     c = np.asarray(c, dtype=float)
     out = G(c[list(idx)], za0, c, np.asarray(seq, dtype=float)[: int(n)].T, h)
     return np.array(out[0]).ravel(), np.array(out[1])
+
+
+def vm_gradient(
+    sim: Simulator,
+    idx: Sequence[int],
+    za0: np.ndarray,
+    c: np.ndarray,
+    seq: np.ndarray,
+    h: Any,
+    n: int,
+    seeds: np.ndarray,
+    jit: bool = False,
+) -> tuple[ca.Function, np.ndarray]:
+    """Gradients of ``seeds^T za_N`` w.r.t. ``c[idx]`` by reverse mode in CasADi (checks).
+
+    The uncompiled counterpart of :meth:`ReverseSensitivity.backward`: the augmented
+    step ``mapaccum``-ed over ``n`` samples, ``casadi.jacobian`` of the ``m`` functionals
+    (reverse mode, ``m`` adjoints), in CasADi's virtual machine or, with ``jit``, compiled
+    by CasADi's own JIT (``compiler="shell"``, ``-O1``; rebuilt by every call: the cost
+    issue 13 measured, for comparison with the cached libraries).
+
+    Parameters
+    ----------
+    sim : Simulator
+    idx : sequence of int
+        Design entries of ``c``.
+    za0, c, seq, h, n
+        As :meth:`ForwardSensitivity.__call__`.
+    seeds : numpy.ndarray, (nza, m)
+        Column ``j``: the gradient of functional ``j`` with respect to ``za_N``.
+    jit : bool
+        Compile the gradient Function with CasADi's JIT.
+
+    Returns
+    -------
+    f : casadi.Function
+        ``f(d, z0, c, seq, h) -> (m, len(idx))`` Jacobian (reusable for timing).
+    grad : numpy.ndarray, (len(idx), m)
+        Column ``j``: the gradient of functional ``j``.
+    """
+    za, cs, sk, hs, za_next = augmented_step(sim)
+    step = ca.Function("astep", [za, cs, sk, hs], [za_next])
+    acc = step.mapaccum("acc", int(n), [0], [0])
+    d = ca.MX.sym("d", len(idx))
+    cm = ca.MX.sym("c", sim.c.size)
+    parts = [cm[i] for i in range(sim.c.size)]
+    for j, i in enumerate(idx):
+        parts[i] = d[j]
+    z0 = ca.MX.sym("z0", za.numel())
+    sq = ca.MX.sym("seq", sim.seq.size, int(n))
+    hm = ca.MX.sym("h", 2)
+    seeds = np.asarray(seeds, dtype=float).reshape(za.numel(), -1)
+    L = ca.mtimes(ca.DM(seeds).T, acc(z0, ca.vertcat(*parts), sq, hm)[:, -1])
+    opts: dict[str, Any] = {}
+    if jit:
+        opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"]}}
+    f = ca.Function("vm_grad", [d, z0, cm, sq, hm], [ca.jacobian(L, d)], opts)
+    c = np.asarray(c, dtype=float)
+    out = f(c[list(idx)], za0, c, np.asarray(seq, dtype=float)[: int(n)].T, h)
+    return f, np.array(out).T

@@ -24,15 +24,27 @@ unrelated to the cost's trend). The derivatives are therefore those of the
 (``resolution = 0``), taken along the quantised run, whose values are untouched
 (derivations/smooth_run_cost.md, section 6).
 
-Speed, measured for a 30 s run (benchmarks/bench_gradient.py, three runs on this shared
-2-core machine, in units of one compiled simulation, 11-38 ms): forward mode 2.3-2.8
-for 4 variables and 9-15 for 12 (the straight-through variant, which also runs the
-quantised step: 3.7 and 10.4); reverse mode 3.1-3.7 for any number; central finite
-differences through the compiled loop 5.5-9.1 (4) and 23-41 (12); CasADi's virtual
-machine (``mapaccum`` and a ``factory`` Jacobian) ~900 (4) and ~1500 (12), 15-26 s and
-1.2 GB. Building a library (generating and compiling C) takes 1-13 s once; it is then
-cached on disk. ``mode="auto"`` therefore takes forward mode up to
-:data:`FORWARD_MAX_VARIABLES` variables and reverse mode beyond.
+Speed, measured for a 30 s run (benchmarks/bench_gradient.py, in units of one compiled
+simulation measured in the same run; this shared 2-core machine at a load average of
+5-6, so the spread between runs is ~30%). The derivative libraries are C, compiled once
+(2.5-11 s, "cold") and then found in the verified disk cache by any later process in
+0.07-0.13 s (generation of the source that names them, SHA-256 check, ``dlopen``; no
+compilation). Per gradient of one scenario, with the straight-through quantiser the
+method uses: forward mode 2.7 (4 variables) and 11.3 (12); reverse mode 2.1 (4) and
+3.1 (12); one-sided finite differences through the compiled loop (``n + 1`` runs) 5.1
+(4) and 10.2 (12), central ones 8.0 and 22.7. CasADi's virtual machine takes ~280 (4)
+and ~140 (12) with 50-250 MB more resident memory for the same two reverse-mode
+gradients, and CasADi's ``jit`` of that Function 20-26 per call after an 8.7-20.6 s
+compile that no process reuses; all agree with the compiled gradient to 1.4e-13
+relative. A second run of 10 interleaved repeats (medians, straight-through): forward
+2.1 (1 variable), 2.5 (2), 3.6 (4), 4.8 (6); reverse 3.2 for any number.
+
+The rule (``mode="auto"``, :func:`auto_mode`): the compiled AD gradient, never finite
+differences, since it costs 0.3-0.55 of one-sided differences at 4 and 12 variables
+(and at 1 variable ties with them, 2.1 against 2 runs, while its straight-through
+derivative through the encoders is not what differences of the rounded run give);
+forward mode up to :data:`FORWARD_MAX_VARIABLES` = 3 variables (measured cheaper than
+reverse at 1 and 2, dearer at 4), reverse mode beyond.
 
 Aggregates (:attr:`Requirements.aggregate`), all exact smooth reformulations for SLSQP:
 
@@ -50,10 +62,10 @@ bounds.
 
 Budget. A simulation of one scenario counts 1; a surrogate value-and-gradient
 evaluation of one scenario counts ``1 + n`` (what a one-sided finite-difference
-gradient costs; the measured cost is 2.3-3.7 simulations in forward mode with 4
-variables and 3.1-3.7 in reverse mode, so the count errs on the expensive side). Every
-iterate is then simulated on every training scenario for the true objective
-(``n_train`` more). The method stops before an evaluation that would exceed ``budget``.
+gradient costs; the measured cost is 2.1-3.6 simulations in either mode with 4
+variables and 3.1 in reverse mode with 12 (Speed, above), so the count errs on the
+expensive side). Every iterate is then simulated on every training scenario for the
+true objective (``n_train`` more). The method stops before an evaluation that would exceed ``budget``.
 ``nfev`` counts design vectors evaluated either way (surrogate or true).
 
 Why SLSQP: the problem is small and dense (4-12 variables plus the epigraph variables,
@@ -133,12 +145,40 @@ __all__ = [
     "check_param_variables",
     "unit_jacobian",
     "FORWARD_MAX_VARIABLES",
+    "auto_mode",
     "KINEMATIC_PARAMS",
 ]
 
 #: ``mode="auto"`` uses forward mode up to this many design variables, reverse beyond
-#: (measured crossover between 4 and 12, see the module notes).
-FORWARD_MAX_VARIABLES = 5
+#: (measured crossover between 2 and 4, see the module notes).
+FORWARD_MAX_VARIABLES = 3
+
+
+def auto_mode(n_variables: int) -> str:
+    """The derivative mode ``mode="auto"`` takes for ``n_variables`` design variables.
+
+    The measured rule of the module notes: compiled AD, forward mode up to
+    :data:`FORWARD_MAX_VARIABLES`, reverse mode beyond (finite differences through the
+    compiled loop were slower at 4 and 12 variables, so they are never chosen).
+
+    Parameters
+    ----------
+    n_variables : int
+        Number of design variables (>= 1).
+
+    Returns
+    -------
+    str
+        ``"forward"`` or ``"reverse"``.
+
+    Raises
+    ------
+    ValueError
+        ``n_variables < 1``.
+    """
+    if n_variables < 1:
+        raise ValueError(f"n_variables must be >= 1, got {n_variables}")
+    return "forward" if n_variables <= FORWARD_MAX_VARIABLES else "reverse"
 
 #: Robot parameters refused as design variables (they move the kinematics).
 KINEMATIC_PARAMS = ("L1", "L2")
@@ -463,7 +503,7 @@ def gradient_method(
     if mode not in ("auto", "forward", "reverse"):
         raise ValueError(f"option mode must be 'auto', 'forward' or 'reverse', got {mode!r}")
     if mode == "auto":
-        mode = "forward" if nv <= FORWARD_MAX_VARIABLES else "reverse"
+        mode = auto_mode(nv)
     surrogate = {k: float(options[k]) for k in ("tau_e_mm", "tau_r", "delta_p", "delta_e_mm")
                  if k in options}  # fmt: skip
     req = problem.requirements

@@ -84,6 +84,31 @@ def test_reverse_mode_equals_forward_mode_and_the_virtual_machine():
     np.testing.assert_allclose(dza_c, dza_v, rtol=1e-9, atol=1e-12 * np.abs(dza_v).max())
 
 
+def test_compiled_reverse_gradient_equals_casadi_reverse_mode_in_the_vm():
+    """The cached C library's adjoint sweep is CasADi's reverse-mode AD, to round-off.
+
+    Gains and a parameter (12 would be the same code), two functionals as the method
+    seeds them (the cost's accumulators, the constraint's).
+    """
+    from cobot_design.tuning.gradient import _prepared
+
+    prep, z0, c, seq = _prepared(SCEN, "velocity-ratio")
+    sim = prep.sim
+    idx = (*range(sim.c["gains"].start, sim.c["gains"].stop),
+           sim.c["p"].start + list(prep.model.param_names).index("r_s"))  # fmt: skip
+    za0 = np.r_[z0, sens.initial_accumulators()]
+    n = 200
+    seeds = np.zeros((za0.size, 2))
+    seeds[sim.z.size + np.arange(sens.N_ACC), 0] = 1.0
+    seeds[sim.z.size + 5, 1] = 1.0
+    R = sens.sensitivity(sim, "reverse", (), 2)
+    _, done, tape = R.record(za0, c, seq, COST.temperatures, n)
+    got = R.backward(tape, seeds)[list(idx)]
+    _, ref = sens.vm_gradient(sim, idx, za0, c, seq, COST.temperatures, n, seeds)
+    assert done == n and np.abs(ref).max() > 0
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+
+
 def test_straight_through_quantiser_is_the_exact_angle_derivative():
     from cobot_design.tuning.gradient import _prepared
 
@@ -216,3 +241,14 @@ def test_compiled_sensitivities_are_cached_on_disk(tmp_path, monkeypatch):
     b = sens.sensitivity(sim, "forward", idx, 0)
     assert b is not a and b.library == a.library
     assert sens.compile_count() == n0 + 1  # loaded, not compiled
+
+
+def test_auto_mode_follows_the_measured_rule():
+    from cobot_design.tuning.gradient import FORWARD_MAX_VARIABLES, auto_mode
+
+    # bench_gradient.py: forward mode cheaper than reverse at 1 and 2 variables, dearer
+    # at 4 and 12; both cheaper than finite differences at 4 and 12
+    assert FORWARD_MAX_VARIABLES == 3
+    assert [auto_mode(n) for n in (1, 2, 3, 4, 12)] == ["forward"] * 3 + ["reverse"] * 2
+    with pytest.raises(ValueError, match="n_variables must be >= 1"):
+        auto_mode(0)
