@@ -242,8 +242,8 @@ def _as_q(q: Any, n_links: int, name: str = "q") -> tuple[np.ndarray, bool]:
 @lru_cache(maxsize=32)
 def _evaluator(
     params: CobotParams | ChainParams, eps: float
-) -> Callable[[np.ndarray], np.ndarray]:
-    """All outputs at the columns of ``q`` (N, n) as an (len(OUTPUTS), n) array, cached.
+) -> Callable[[np.ndarray], list[np.ndarray]]:
+    """All outputs at the columns of ``q`` (N, n), one (n,) array per output, cached.
 
     The parametric Function (``q``, ``p``) replayed by numpy over whole columns
     (:class:`~cobot_design.codegen._sx_numpy.NumpyEvaluator`: the same instructions, no
@@ -256,8 +256,8 @@ def _evaluator(
     try:
         replay = NumpyEvaluator(f_p)
     except NotImplementedError:
-        return lambda q: np.asarray(f_stacked.map(q.shape[1])(ca.DM(q)).full())
-    return lambda q: np.vstack(replay(q, p))
+        return lambda q: list(np.asarray(f_stacked.map(q.shape[1])(ca.DM(q)).full()))
+    return lambda q: [r[0] for r in replay(q, p)]
 
 
 def _evaluate(
@@ -266,12 +266,15 @@ def _evaluate(
     """All outputs at the rows of ``q`` (n, N), vectorised over the rows.
 
     The measures are 2 pi-periodic in every joint (J and M hold only sines and cosines
-    of sums of joint angles), so they are evaluated at angles wrapped to [-pi, pi): a
-    stretched arm given as q2 = -2 pi then gets the derivation's exact zero instead of
-    L1 L2 sin(-2 pi) = 1.8e-17 of round-off.
+    of sums of joint angles), so angles outside [-pi, pi] are evaluated wrapped to
+    [-pi, pi): a stretched arm given as q2 = -2 pi then gets the derivation's exact zero
+    instead of L1 L2 sin(-2 pi) = 1.8e-17 of round-off. Angles already in [-pi, pi]
+    (e.g. from the inverse kinematics) are used as they are.
     """
-    wrapped = np.remainder(q.T + np.pi, 2.0 * np.pi) - np.pi
-    out = _evaluator(params, eps)(wrapped)
+    qt = q.T
+    if qt.size and (qt.max() > np.pi or qt.min() < -np.pi):
+        qt = np.remainder(qt + np.pi, 2.0 * np.pi) - np.pi
+    out = _evaluator(params, eps)(qt)
     return {name: out[i] for i, name in enumerate(OUTPUTS)}
 
 

@@ -69,6 +69,12 @@ __all__ = [
 ]
 
 
+def _sealed(a: np.ndarray) -> np.ndarray:
+    """``a`` made read-only in place: for arrays this module just created (no copy)."""
+    a.setflags(write=False)
+    return a
+
+
 def _loci_meta(loci: tuple[SingularLocus, ...]) -> list[dict[str, Any]]:
     return [
         {"label": lc.label, "conditions": {str(k): v for k, v in lc.conditions.items()}}
@@ -339,13 +345,13 @@ def workspace_map(
     for k, v in vals.items():
         full = np.full((ny, nx), np.nan)
         full[reachable] = v
-        values[k] = _frozen(full)
+        values[k] = _sealed(full)
     elapsed = time.perf_counter() - t0
     return WorkspaceMap(
-        x=_frozen(x),
-        y=_frozen(y),
-        q=_frozen(q),
-        reachable=_frozen(reachable),
+        x=_sealed(x),
+        y=_sealed(y),
+        q=_sealed(q),
+        reachable=_sealed(reachable),
         values=values,
         elbow=int(elbow),
         eps=eps,

@@ -65,8 +65,9 @@ evaluation of one scenario counts ``1 + n`` (what a one-sided finite-difference
 gradient costs; the measured cost is 2.1-3.6 simulations in either mode with 4
 variables and 3.1 in reverse mode with 12 (Speed, above), so the count errs on the
 expensive side). Every iterate is then simulated on every training scenario for the
-true objective (``n_train`` more). The method stops before an evaluation that would exceed ``budget``.
-``nfev`` counts design vectors evaluated either way (surrogate or true).
+true objective (``n_train`` more). The method stops before an evaluation that would
+exceed ``budget``. ``nfev`` counts design vectors evaluated either way (surrogate or
+true).
 
 Why SLSQP: the problem is small and dense (4-12 variables plus the epigraph variables,
 one constraint per scenario), has bounds and inequality constraints, and every
