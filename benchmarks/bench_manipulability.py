@@ -7,7 +7,7 @@ elbow +1, the default extent (square of half-width 1.05 (L1 + L2)):
 - ``workspace_map``: :func:`cobot_design.analysis.workspace_map`, all measures (w,
   sigma_min/sigma_max, sigma_min, w_d, sigma_max, ellipse angle): vectorised inverse
   kinematics and the measures' instructions replayed by numpy; cold (first call in the
-  process: derivation, Function build) and warm (best of 7, interleaved with ``numpy
+  process: derivation, Function build) and warm (best of 15, interleaved with ``numpy
   closed``).
 - ``numpy loop``: the same grid point by point in Python: closed-form inverse
   kinematics, textbook J and M of the 2-link arm as numpy arrays, ``np.linalg.svd`` of
@@ -16,7 +16,7 @@ elbow +1, the default extent (square of half-width 1.05 (L1 + L2)):
   ``inv`` broadcast over points): a stronger baseline than the loop, shown for honesty.
 - ``numpy closed``: the closed forms ``workspace_map`` evaluates (no SVD, no inverse),
   vectorised in numpy, with the same inverse kinematics: the fastest honest baseline,
-  best of 7.
+  best of 15.
 - ``Function.map``: the measures alone through ``Function.map(n)`` built per call and
   numpy <-> ``DM`` conversions, the evaluation ``workspace_map`` used before issue 13.
 
@@ -98,17 +98,19 @@ def numpy_batched(points: np.ndarray) -> tuple[np.ndarray, float]:
     return out, time.perf_counter() - t0
 
 
-def numpy_closed_form(points: np.ndarray) -> tuple[np.ndarray, float]:
+def numpy_closed_form(n: int) -> tuple[np.ndarray, float]:
     """The closed forms workspace_map evaluates, written directly in vectorised numpy.
 
     The same inverse kinematics (elbow +1) and the same formulas as
     ``cobot_design.analysis.manipulability`` (its module docstring): w = L1 L2 |sin q2|,
     G = J J^T, lambda_1 = (a + c)/2 + sqrt(((a - c)/2)^2 + b^2), sigma_min = w /
     sqrt(lambda_1), sigma_min / sigma_max = w / lambda_1, w_d = w / det M, the ellipse
-    angle atan2(2 b, a - c) / 2. No SVD: this is the baseline issue 13 names. Returns
-    (values (n, 6) in OUTPUTS order, NaN unreachable; seconds).
+    angle atan2(2 b, a - c) / 2. No SVD: this is the baseline issue 13 names. Timed from
+    the resolution, as workspace_map is (the grid is built inside). Returns (values
+    (n * n, 6) in OUTPUTS order, NaN unreachable; seconds).
     """
     t0 = time.perf_counter()
+    points = _grid(n)
     x, y = points[:, 0], points[:, 1]
     c2 = (x * x + y * y - P.L1**2 - P.L2**2) / (2 * P.L1 * P.L2)
     ok = np.abs(c2) <= 1.0 + 1e-12
@@ -167,21 +169,21 @@ def main() -> None:
     t0 = time.perf_counter()
     wmap = workspace_map(resolution=n)
     cold = time.perf_counter() - t0
-    # warm calls interleaved with the numpy closed-form baseline, best of 7 each, so
+    # warm calls interleaved with the numpy closed-form baseline, best of 15 each, so
     # that the load of a shared machine falls on both alike
     warm, closed, inners = [], [], []
-    for _ in range(7):
+    for _ in range(15):
         t0 = time.perf_counter()
         wmap = workspace_map(resolution=n)
         warm.append(time.perf_counter() - t0)
         inners.append(wmap.compute_time)
-        closed.append(numpy_closed_form(pts))
+        closed.append(numpy_closed_form(n))
     best = min(warm)
     closed_vals, t_closed = closed[0][0], min(t for _, t in closed)
     inner = min(inners)
     print(f"workspace_map   cold {cold:7.3f} s (derivation, Function build, evaluation)")
     print(
-        f"workspace_map   warm {best:7.3f} s best of 7 (IK + measures {inner:.3f} s; "
+        f"workspace_map   warm {best:7.3f} s best of 15 (IK + measures {inner:.3f} s; "
         f"the rest is the singular loci and bookkeeping)"
     )
     print(
@@ -200,7 +202,7 @@ def main() -> None:
         print(f"numpy loop      {t_loop:7.3f} s")
     batch_vals, t_batch = numpy_batched(pts)
     print(f"numpy batched   {t_batch:7.3f} s (SVD of stacked J, inv of stacked M)")
-    print(f"numpy closed    {t_closed:7.3f} s best of 7 (the same closed forms, vectorised)")
+    print(f"numpy closed    {t_closed:7.3f} s best of 15 (the same closed forms, vectorised)")
     t_fmap = min(function_map(pts) for _ in range(3))
     print(
         f"Function.map    {t_fmap:7.3f} s best of 3 (measures only: the evaluation used "
