@@ -170,16 +170,27 @@ def main() -> None:
     wmap = workspace_map(resolution=n)
     cold = time.perf_counter() - t0
     # warm calls interleaved with the numpy closed-form baseline, best of 15 each, so
-    # that the load of a shared machine falls on both alike
-    warm, closed, inners = [], [], []
+    # that the load of a shared machine falls on both alike; CPU time of this process
+    # (time.process_time) beside the wall time, as other processes' load inflates the
+    # latter by 1.5-4x on a busy 2-core machine
+    warm, closed, inners, cpu_map, cpu_closed = [], [], [], [], []
+    closed_vals = None
     for _ in range(15):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         wmap = workspace_map(resolution=n)
         warm.append(time.perf_counter() - t0)
+        cpu_map.append(time.process_time() - c0)
         inners.append(wmap.compute_time)
-        closed.append(numpy_closed_form(n))
+        del wmap  # as the baseline's result: no more memory held than one map
+        c0 = time.process_time()
+        vals, t = numpy_closed_form(n)
+        cpu_closed.append(time.process_time() - c0)
+        closed.append(t)
+        closed_vals = vals if closed_vals is None else closed_vals
+        del vals
+    wmap = workspace_map(resolution=n)
     best = min(warm)
-    closed_vals, t_closed = closed[0][0], min(t for _, t in closed)
+    t_closed = min(closed)
     inner = min(inners)
     print(f"workspace_map   cold {cold:7.3f} s (derivation, Function build, evaluation)")
     print(
@@ -209,9 +220,12 @@ def main() -> None:
         f"before issue 13, map built per call, numpy <-> DM)"
     )
     ratio = best / t_closed
+    ratio_cpu = min(cpu_map) / min(cpu_closed)
     print(
-        f"ratio workspace_map warm / numpy closed form: {ratio:7.2f} x "
-        f"(target <= 1.5: {'met' if ratio <= 1.5 else 'MISSED'})"
+        f"ratio workspace_map warm / numpy closed form: {ratio:7.2f} x wall, "
+        f"{ratio_cpu:.2f} x CPU ({min(cpu_map) * 1e3:.1f} / {min(cpu_closed) * 1e3:.1f} ms "
+        f"CPU, best of 15) (target <= 1.5: wall {'met' if ratio <= 1.5 else 'MISSED'}, "
+        f"CPU {'met' if ratio_cpu <= 1.5 else 'MISSED'})"
     )
     print(f"ratio numpy loop / workspace_map warm:    {t_loop / best:7.1f} x")
     print(f"ratio numpy batched / workspace_map warm: {t_batch / best:7.2f} x")
