@@ -24,27 +24,28 @@ unrelated to the cost's trend). The derivatives are therefore those of the
 (``resolution = 0``), taken along the quantised run, whose values are untouched
 (derivations/smooth_run_cost.md, section 6).
 
-Speed, measured for a 30 s run (benchmarks/bench_gradient.py, in units of one compiled
-simulation measured in the same run; this shared 2-core machine at a load average of
-5-6, so the spread between runs is ~30%). The derivative libraries are C, compiled once
-(2.5-11 s, "cold") and then found in the verified disk cache by any later process in
-0.07-0.13 s (generation of the source that names them, SHA-256 check, ``dlopen``; no
-compilation). Per gradient of one scenario, with the straight-through quantiser the
-method uses: forward mode 2.7 (4 variables) and 11.3 (12); reverse mode 2.1 (4) and
-3.1 (12); one-sided finite differences through the compiled loop (``n + 1`` runs) 5.1
-(4) and 10.2 (12), central ones 8.0 and 22.7. CasADi's virtual machine takes ~280 (4)
-and ~140 (12) with 50-250 MB more resident memory for the same two reverse-mode
-gradients, and CasADi's ``jit`` of that Function 20-26 per call after an 8.7-20.6 s
-compile that no process reuses; all agree with the compiled gradient to 1.4e-13
-relative. A second run of 10 interleaved repeats (medians, straight-through): forward
-2.1 (1 variable), 2.5 (2), 3.6 (4), 4.8 (6); reverse 3.2 for any number.
+Speed, measured for a 30 s run (benchmarks/bench_gradient.py, two runs, in units of one
+compiled simulation measured in the same run; this shared 2-core machine at a load
+average of 5-9, so single figures scatter by ~30%). The derivative libraries are C,
+compiled once (2.5-16 s, "cold") and then found in the verified disk cache by any later
+process in 0.07-0.27 s (generation of the source that names them, SHA-256 check,
+``dlopen``; no compilation). Per gradient of one scenario, with the straight-through
+quantiser the method uses: forward mode 2.7-3.1 (4 variables) and 11-14 (12); reverse
+mode 2.1-4.0 (4) and 3.1-3.4 (12); one-sided finite differences through the compiled
+loop (``n + 1`` runs) 5.0-5.1 (4) and 10-16 (12), central ones 8-9 and 23-34. CasADi's
+virtual machine takes 280-440 (4) and 140-220 (12), with 250 and 50 MB more resident
+memory, for the same two reverse-mode gradients; CasADi's ``jit`` of that Function
+11-26 per call after a 9-27 s compile that no process reuses. All agree with the
+compiled gradient to 1.4e-13 relative. Ten interleaved repeats (medians,
+straight-through): forward 2.1 (1 variable), 2.5 (2), 3.6 (4), 4.8 (6); reverse 3.2.
 
 The rule (``mode="auto"``, :func:`auto_mode`): the compiled AD gradient, never finite
-differences, since it costs 0.3-0.55 of one-sided differences at 4 and 12 variables
+differences, since it costs 0.2-0.8 of one-sided differences at 4 and 12 variables
 (and at 1 variable ties with them, 2.1 against 2 runs, while its straight-through
 derivative through the encoders is not what differences of the rounded run give);
-forward mode up to :data:`FORWARD_MAX_VARIABLES` = 3 variables (measured cheaper than
-reverse at 1 and 2, dearer at 4), reverse mode beyond.
+forward mode up to :data:`FORWARD_MAX_VARIABLES` = 5 variables, reverse mode beyond
+(forward is cheaper at 1-2 variables and far dearer at 12; at 4 the two modes were
+within the measurements' scatter, faster one way in two runs and the other in two).
 
 Aggregates (:attr:`Requirements.aggregate`), all exact smooth reformulations for SLSQP:
 
@@ -63,7 +64,7 @@ bounds.
 Budget. A simulation of one scenario counts 1; a surrogate value-and-gradient
 evaluation of one scenario counts ``1 + n`` (what a one-sided finite-difference
 gradient costs; the measured cost is 2.1-3.6 simulations in either mode with 4
-variables and 3.1 in reverse mode with 12 (Speed, above), so the count errs on the
+variables and 3.1-3.4 in reverse mode with 12 (Speed, above), so the count errs on the
 expensive side). Every iterate is then simulated on every training scenario for the
 true objective (``n_train`` more). The method stops before an evaluation that would
 exceed ``budget``. ``nfev`` counts design vectors evaluated either way (surrogate or
@@ -151,8 +152,8 @@ __all__ = [
 ]
 
 #: ``mode="auto"`` uses forward mode up to this many design variables, reverse beyond
-#: (measured crossover between 2 and 4, see the module notes).
-FORWARD_MAX_VARIABLES = 3
+#: (measured: cheaper at 1-2, a tie at 4, far dearer at 12; see the module notes).
+FORWARD_MAX_VARIABLES = 5
 
 
 def auto_mode(n_variables: int) -> str:

@@ -246,9 +246,9 @@ def test_compiled_sensitivities_are_cached_on_disk(tmp_path, monkeypatch):
 def test_auto_mode_follows_the_measured_rule():
     from cobot_design.tuning.gradient import FORWARD_MAX_VARIABLES, auto_mode
 
-    # bench_gradient.py: forward mode cheaper than reverse at 1 and 2 variables, dearer
-    # at 4 and 12; both cheaper than finite differences at 4 and 12
-    assert FORWARD_MAX_VARIABLES == 3
-    assert [auto_mode(n) for n in (1, 2, 3, 4, 12)] == ["forward"] * 3 + ["reverse"] * 2
+    # bench_gradient.py: forward mode cheaper than reverse at 1-2 variables, a tie at 4,
+    # far dearer at 12; both cheaper than finite differences at 4 and 12
+    assert FORWARD_MAX_VARIABLES == 5
+    assert [auto_mode(n) for n in (1, 4, 5, 6, 12)] == ["forward"] * 3 + ["reverse"] * 2
     with pytest.raises(ValueError, match="n_variables must be >= 1"):
         auto_mode(0)
