@@ -1,6 +1,5 @@
 """Staged output folders: checked first, filled at the end, Ctrl-C deferred while moving."""
 
-import os
 import signal
 
 import pytest
@@ -37,7 +36,7 @@ def test_ctrl_c_while_moving_is_deferred_until_the_files_are_in(tmp_path, monkey
 
     def move(src, dst):
         if not moved:
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)  # to this thread: os.kill may land on another
             assert (dst.parent / MARKER).is_file()  # marked while files move
         real_move(src, dst)
         moved.append(dst.name)

@@ -216,7 +216,7 @@ def test_sigterm_mid_write_keeps_the_previous_output(monkeypatch, previous, caps
 
     def save_figures(result, folder):
         (Path(folder) / "path.png").write_bytes(b"half a figure")
-        os.kill(os.getpid(), signal.SIGTERM)  # the handler raises at the next bytecode
+        signal.raise_signal(signal.SIGTERM)  # in this thread; the handler raises at the next bytecode
         time.sleep(5)
         raise AssertionError("SIGTERM did not stop the command")
 
