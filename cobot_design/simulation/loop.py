@@ -63,6 +63,7 @@ import time
 import warnings
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any, Literal
 
 import casadi as ca
@@ -436,111 +437,143 @@ class Simulator:
         qdq = table(u, c["jp_grid"], c["jp_table"])
         return qdq[:n] + loops * c["jp_lap"], qdq[n:]
 
+    # The step is built in the stages of the module docstring, each a method that reads
+    # and extends ``v``, the symbols of the sample built so far (one namespace, so each
+    # stage names what it uses). Stage order is graph order: the SX graph, and so the
+    # generated C, are those of the single function this replaced.
     def _build_step(self) -> ca.Function:
-        m = self.model
-        n, g = m.n_links, m.n_gears
-        nm, nf = self.motor.n_states, self.sensors.n_filter_states
-        fns = m.functions
         zs, cs, ss = (ca.SX.sym("z", self.z.size), ca.SX.sym("c", self.c.size),
                       ca.SX.sym("seq", self.seq.size))  # fmt: skip
+        v = self._symbols(zs, cs, ss)
+        for stage in (self._sense, self._estimate, self._reference, self._control,
+                      self._hold, self._integrate):  # fmt: skip
+            stage(v)
+        z_next, y = self._log(v)
+        outs = [ca.densify(z_next), ca.densify(y)]  # the C loop indexes every entry
+        if hasattr(ca, "cse"):
+            outs = ca.cse(outs)
+        return ca.Function("cobot_step", [zs, cs, ss], outs, ["z", "c", "seq"],
+                           ["z_next", "y"])  # fmt: skip
+
+    def _symbols(self, zs: ca.SX, cs: ca.SX, ss: ca.SX) -> SimpleNamespace:
+        """The step's inputs by name and the robot's matrices and Functions."""
+        m = self.model
+        n, g = m.n_links, m.n_gears
+        fns = m.functions
         z, c, sq = self.z.split(zs), self.c.split(cs), self.seq.split(ss)
         p = c["p"]
         self._path_data = c.get("path")
         self._scalars = self._curve_scalars(c)
-        T_s = c["T_s"]
-        t = sq["t"]
-        hp = c["human"]
-        K, D, Dh, f_push, bias, pace = hp[0], hp[1], hp[2], hp[3], hp[4:6], hp[6]
         A, S = fns["gear_matrix"](p)
-        A = ca.reshape(A, g, n)
-        S = ca.reshape(S, g, g)
-        B = fns["friction_matrix"](p)
-        fk, jac, dyn = fns["forward_kinematics"], fns["jacobian"], fns["constrained_dynamics"]
-        curve = self.curve
+        return SimpleNamespace(
+            n=n, g=g, fns=fns, z=z, c=c, sq=sq, p=p, T_s=c["T_s"], t=sq["t"],
+            A=ca.reshape(A, g, n), S=ca.reshape(S, g, g), B=fns["friction_matrix"](p),
+            fk=fns["forward_kinematics"], jac=fns["jacobian"],
+            dyn=fns["constrained_dynamics"], q=z["q"], dq=z["dq"],
+        )  # fmt: skip
 
-        q, dq = z["q"], z["dq"]
-        # 1. sensing
+    def _sense(self, v: SimpleNamespace) -> None:
+        """1. Quantised angles and filtered velocities (:mod:`.sensors`)."""
+        nf, c = self.sensors.n_filter_states, v.c
         Ad = ca.reshape(c["Ad"], nf, nf)
         Bd = ca.reshape(c["Bd"], nf, 1)
         Cd = ca.reshape(c["Cd"], 1, nf)
-        q_meas, dq_meas, xf_next = self.sensors.measure(
-            q, dq, z["q_prev"], z["xf"], T_s, c["resolution"], Ad, Bd, Cd
+        v.q_meas, v.dq_meas, v.xf_next = self.sensors.measure(
+            v.q, v.dq, v.z["q_prev"], v.z["xf"], v.T_s, c["resolution"], Ad, Bd, Cd
         )
-        # 2. path tracking of the true end effector
-        X = fk(q, p)
-        s_h = self._newton(z["s_h"], X)
-        P_h, dP_h, _ = self._curve_eval(s_h)
-        path_error = ca.norm_2(X - P_h)
-        tangent = dP_h / ca.fmax(ca.norm_2(dP_h), 1e-300)
-        # 3. reference
-        if self.reference == "time":
-            q_d, dq_d, X_d, dX_d = sq["q_d"], sq["dq_d"], sq["X_d"], sq["dX_d"]
-            s_r = z["s_r"]
-        else:
-            X_m = fk(q_meas, p)
-            s_r = self._newton(z["s_r"], X_m)
-            P_r, dP_r, _ = self._curve_eval(s_r)
-            V_m = jac(q_meas, p) @ dq_meas
-            sdot = ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300)
-            q_tab, dq_tab = self._path_reference(s_r, c)
-            X_d, dX_d, q_d, dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
-        # 4. control, speed limit, zero-order hold
-        io = ControllerIO(q=q_meas, dq=dq_meas, w_s=z["u"], q_d=q_d, dq_d=dq_d, X_d=X_d,
-                          dX_d=dX_d, t=t, p=p)  # fmt: skip
-        w_cmd, mem_next = self.controller.law(m, io, c["gains"], z["mem"])
-        w_cmd = ca.reshape(ca.SX(w_cmd), g, 1)
-        mem_next = ca.reshape(ca.SX(mem_next), self.controller.n_memory, 1)
-        w_max, a_max = c["w_max"], c["a_max"]
-        u = ca.fmin(ca.fmax(w_cmd, -w_max), w_max)
-        sat_speed = ca.mmax(ca.fabs(w_cmd)) > w_max
 
-        # 5. plant + motor + energies, RK4
+    def _estimate(self, v: SimpleNamespace) -> None:
+        """2. Progress ``s_h`` of the true end effector (Newton), path error, tangent."""
+        v.X = v.fk(v.q, v.p)
+        v.s_h = self._newton(v.z["s_h"], v.X)
+        P_h, dP_h, _ = self._curve_eval(v.s_h)
+        v.path_error = ca.norm_2(v.X - P_h)
+        v.tangent = dP_h / ca.fmax(ca.norm_2(dP_h), 1e-300)
+
+    def _reference(self, v: SimpleNamespace) -> None:
+        """3. Time-indexed reference (inputs) or path-indexed along ``s_r`` (Newton)."""
+        if self.reference == "time":
+            sq = v.sq
+            v.q_d, v.dq_d, v.X_d, v.dX_d = sq["q_d"], sq["dq_d"], sq["X_d"], sq["dX_d"]
+            v.s_r = v.z["s_r"]
+            return
+        X_m = v.fk(v.q_meas, v.p)
+        v.s_r = self._newton(v.z["s_r"], X_m)
+        P_r, dP_r, _ = self._curve_eval(v.s_r)
+        V_m = v.jac(v.q_meas, v.p) @ v.dq_meas
+        sdot = ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300)
+        q_tab, dq_tab = self._path_reference(v.s_r, v.c)
+        v.X_d, v.dX_d, v.q_d, v.dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
+
+    def _control(self, v: SimpleNamespace) -> None:
+        """4. The controller's law: the command ``w_s_cmd`` and its next memory."""
+        io = ControllerIO(q=v.q_meas, dq=v.dq_meas, w_s=v.z["u"], q_d=v.q_d, dq_d=v.dq_d,
+                          X_d=v.X_d, dX_d=v.dX_d, t=v.t, p=v.p)  # fmt: skip
+        w_cmd, mem_next = self.controller.law(self.model, io, v.c["gains"], v.z["mem"])
+        v.w_cmd = ca.reshape(ca.SX(w_cmd), v.g, 1)
+        v.mem_next = ca.reshape(ca.SX(mem_next), self.controller.n_memory, 1)
+
+    def _hold(self, v: SimpleNamespace) -> None:
+        """The command clipped to the motor's speed limit, held over the sample."""
+        w_max = v.c["w_max"]
+        v.u = ca.fmin(ca.fmax(v.w_cmd, -w_max), w_max)
+        v.sat_speed = ca.mmax(ca.fabs(v.w_cmd)) > w_max
+
+    def _aimed_point(self, v: SimpleNamespace) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """The human's aimed point ``X_h``, its velocity and acceleration at ``t_k``.
+
+        ``X_h(t_k + tau) = P(sigma(t_k + tau))`` is expanded to second order in ``tau``
+        within the sample (error <= tau^3/6 max|d^3 X_h/dt^3|, about 1e-13 m for the
+        paper's paths at T_s = 1 ms), which saves the curve's trigonometry at every RK4
+        stage.
+        """
         c_s0, c_s1, c_t_f = self._scalars
         rate = (c_s1 - c_s0) / c_t_f
-        noise = sq["noise"]
-
-        # The aimed point X_h(t_k + tau) = P(sigma(t_k + tau)) is expanded to second order
-        # in tau within the sample (error <= tau^3/6 max|d^3 X_h/dt^3|, about 1e-13 m for
-        # the paper's paths at T_s = 1 ms), which saves the curve's trigonometry at
-        # every RK4 stage.
-        sig_rate = pace * rate
-        sig = c_s0 + sig_rate * t
+        sig_rate = v.c["human"][6] * rate  # pace
+        sig = c_s0 + sig_rate * v.t
         moving = 1.0
-        if not curve.closed:
+        if not self.curve.closed:
             moving = ca.if_else(sig < c_s1, 1.0, 0.0)
             sig = ca.fmin(sig, c_s1)
         P_k, dP_k, ddP_k = self._curve_eval(sig)
-        Xh0 = P_k
-        Vh0 = dP_k * (sig_rate * moving)
-        Ah0 = ddP_k * (sig_rate * moving) ** 2
+        return P_k, dP_k * (sig_rate * moving), ddP_k * (sig_rate * moving) ** 2
+
+    def _integrate(self, v: SimpleNamespace) -> None:
+        """5. Plant, motor and energies over the sample: ``substeps`` RK4 steps."""
+        n, g, nm, p = v.n, v.g, self.motor.n_states, v.p
+        hp = v.c["human"]
+        K, D, Dh, f_push, bias = hp[0], hp[1], hp[2], hp[3], hp[4:6]
+        a_max, noise = v.c["a_max"], v.sq["noise"]
+        Xh0, Vh0, Ah0 = self._aimed_point(v)
 
         def human_force(tau: ca.SX, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
             X_h = Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0
             dX_h = Vh0 + tau * Ah0
-            return K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * tangent + bias + noise
+            return (K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * v.tangent + bias
+                    + noise)  # fmt: skip
 
-        def rhs(x: ca.SX, tau: ca.SX):
+        def rhs(x: ca.SX, tau: ca.SX) -> tuple[ca.SX, dict[str, ca.SX]]:
             qq, dqq = x[0:n], x[n : 2 * n]
             xm = x[2 * n : 2 * n + g * nm]
             w_s, dws, dxm, lim = [], [], [], []
             for k in range(g):
                 xk = xm[k * nm : (k + 1) * nm]
-                dxk, dwk, lk = self.motor.derivative(xk, u[k], a_max)
+                dxk, dwk, lk = self.motor.derivative(xk, v.u[k], a_max)
                 w_s.append(self.motor.speed(xk))
                 dws.append(dwk)
                 dxm.append(dxk)
                 lim.append(lk)
             w_s, dws = ca.vertcat(*w_s), ca.vertcat(*dws)
-            Xe = fk(qq, p)
-            Ve = jac(qq, p) @ dqq
+            Xe = v.fk(qq, p)
+            Ve = v.jac(qq, p) @ dqq
             F = human_force(tau, Xe, Ve)
-            ddq, lam = dyn(qq, dqq, w_s, dws, F, p)
-            dE = ca.vertcat(ca.dot(F, Ve), ca.dot(lam, S @ w_s), ca.dot(dqq, B @ dqq))
+            ddq, lam = v.dyn(qq, dqq, w_s, dws, F, p)
+            dE = ca.vertcat(ca.dot(F, Ve), ca.dot(lam, v.S @ w_s), ca.dot(dqq, v.B @ dqq))
             extra = {"F": F, "lam": lam, "w_s": w_s, "lim": ca.vertcat(*lim), "X": Xe}
             return ca.vertcat(dqq, ddq, *dxm, dE), extra
 
-        x = ca.vertcat(q, dq, z["xm"], z["E"])
-        h = T_s / self.substeps
+        x = ca.vertcat(v.q, v.dq, v.z["xm"], v.z["E"])
+        h = v.T_s / self.substeps
         tau = 0.0
         first = None
         for _ in range(self.substeps):
@@ -552,30 +585,32 @@ class Simulator:
             k4, _ = rhs(x + h * k3, tau + h)
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             tau = tau + h
+        v.x_next, v.first = x, first
+
+    def _log(self, v: SimpleNamespace) -> tuple[ca.SX, ca.SX]:
+        """The next state and the logged signals of the sample (layouts ``z``, ``y``)."""
+        n, g, nm, x, fns = v.n, v.g, self.motor.n_states, v.x_next, v.fns
         q_n, dq_n = x[0:n], x[n : 2 * n]
         xm_n, E_n = x[2 * n : 2 * n + g * nm], x[2 * n + g * nm :]
-
-        z_next = ca.vertcat(q_n, dq_n, xm_n, u, q_meas, xf_next, mem_next, s_r, s_h, E_n)
-        w_s0 = first["w_s"]
+        z_next = ca.vertcat(q_n, dq_n, xm_n, v.u, v.q_meas, v.xf_next, v.mem_next, v.s_r,
+                            v.s_h, E_n)  # fmt: skip
+        w_s0 = v.first["w_s"]
         if "jacobian_det" in fns:
-            det_J = fns["jacobian_det"](q, p)
+            det_J = fns["jacobian_det"](v.q, v.p)
         else:
-            det_J = ca.sqrt(fns["manipulability_sq"](q, p))
+            det_J = ca.sqrt(fns["manipulability_sq"](v.q, v.p))
         values = {
-            "q": q, "dq": dq, "q_meas": q_meas, "dq_meas": dq_meas, "w_s": w_s0,
-            "w_s_cmd": w_cmd, "u": u, "X": X, "F": first["F"], "lam": first["lam"],
-            "residual": A @ dq - S @ w_s0, "det_J": det_J, "path_error": path_error,
-            "s_h": s_h, "sat_speed": sat_speed, "sat_accel": ca.mmax(first["lim"]),
-            "E": z["E"], "kinetic_energy": fns["kinetic_energy"](q, dq, p),
-            "X_d": X_d, "dX_d": dX_d, "q_d": q_d, "dq_d": dq_d, "s_r": s_r,
+            "q": v.q, "dq": v.dq, "q_meas": v.q_meas, "dq_meas": v.dq_meas, "w_s": w_s0,
+            "w_s_cmd": v.w_cmd, "u": v.u, "X": v.X, "F": v.first["F"],
+            "lam": v.first["lam"], "residual": v.A @ v.dq - v.S @ w_s0, "det_J": det_J,
+            "path_error": v.path_error, "s_h": v.s_h, "sat_speed": v.sat_speed,
+            "sat_accel": ca.mmax(v.first["lim"]), "E": v.z["E"],
+            "kinetic_energy": fns["kinetic_energy"](v.q, v.dq, v.p), "X_d": v.X_d,
+            "dX_d": v.dX_d, "q_d": v.q_d, "dq_d": v.dq_d, "s_r": v.s_r,
         }  # fmt: skip
         y = ca.vertcat(*[values[name] for name in self.y.slices])
         assert z_next.numel() == self.z.size and y.numel() == self.y.size
-        outs = [ca.densify(z_next), ca.densify(y)]  # the C loop indexes every entry
-        if hasattr(ca, "cse"):
-            outs = ca.cse(outs)
-        return ca.Function("cobot_step", [zs, cs, ss], outs, ["z", "c", "seq"],
-                           ["z_next", "y"])  # fmt: skip
+        return z_next, y
 
     def _build_chunk(self, n_steps: int) -> ca.Function:
         acc = self.step.mapaccum("cobot_acc", n_steps)
