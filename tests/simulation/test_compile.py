@@ -110,3 +110,54 @@ def test_a_failing_compiler_warns_and_returns_none(tmp_path, monkeypatch):
     with pytest.warns(RuntimeWarning, match=r"failed \(exit 3\): badcc: error: no such thing"):
         assert compile_loop(tiny_step(), slice(2, 4)) is None
     assert [p.suffix for p in (tmp_path / "cache").iterdir()] == [".lock"]  # no tmp* left
+
+
+def _minmax_step(name: str) -> ca.Function:
+    z, c, s = ca.SX.sym("z", 2), ca.SX.sym("c", 2), ca.SX.sym("s", 1)
+    out = ca.vertcat(ca.fmax(z[0], c[0]), ca.fmin(z[1], c[1]), ca.fabs(z[0]) + z[1] ** 2)
+    return ca.Function(name, [z, c, s], [z, out])
+
+
+def test_helpers_are_local_and_keep_c99_fmax_fmin_semantics(tmp_path):
+    # the helpers are not exported (so they are inlined, not called through the PLT) ...
+    loop = compile_loop(_minmax_step("minmax_step"), slice(0, 2))
+    import ctypes
+
+    lib = ctypes.CDLL(str(loop.library))
+    assert hasattr(lib, "minmax_step_run")
+    for helper in ("sq", "fmax", "fmin", "fabs"):
+        assert not hasattr(lib, f"minmax_step_{helper}"), helper
+    # ... and fmax/fmin still return the other argument when one is NaN (C99, numpy's fmax)
+    nan = np.nan
+    for z, c in (([1.0, 2.0], [3.0, -4.0]), ([nan, 2.0], [3.0, nan]), ([1.0, nan], [nan, 5.0]),
+                 ([nan, nan], [nan, nan]), ([-0.0, 0.0], [0.0, -0.0])):  # fmt: skip
+        y = np.empty((3, 1))
+        loop.run(np.array(z), np.array(c), np.zeros((1, 1)), y, 1, np.inf)
+        expect = [np.fmax(z[0], c[0]), np.fmin(z[1], c[1]), abs(z[0]) + z[1] ** 2]
+        np.testing.assert_array_equal(y[:, 0], expect)
+
+
+def test_inlined_helpers_give_the_same_bits_as_exported_ones(monkeypatch):
+    # an open spline, encoder sensing and a motor that saturates in speed and acceleration:
+    # every fmin/fmax/fabs/floor of the step is exercised
+    from cobot_design.paths.curves import waypoint_spline
+    from cobot_design.simulation import Motor, Sensors, prepare
+    from cobot_design.simulation.simulate import _inputs
+
+    th = np.linspace(-0.5, 2.5, 7)
+    arc = waypoint_spline(np.c_[0.3 + 0.1 * np.cos(th), -0.1 + 0.1 * np.sin(th)], t_f=1.0,
+                          name="arc")  # fmt: skip
+    prep = prepare(arc, "velocity-ratio", sensors=Sensors.encoder(4096, 30),
+                   motor=Motor(speed_limit=1.0, accel_limit=50.0))  # fmt: skip
+    z0, c, seq, *_ = _inputs(prep, None, "pusher", None, None)
+    monkeypatch.setattr(_compile, "_INLINE_HELPERS", False)
+    exported = compile_loop(prep.sim.step, prep.sim.y.slices)
+    monkeypatch.setattr(_compile, "_INLINE_HELPERS", True)
+    inlined = compile_loop(prep.sim.step, prep.sim.y.slices)
+    assert exported.library != inlined.library
+    z_a, y_a = exported(z0, c, seq[: prep.n_samples])
+    z_b, y_b = inlined(z0, c, seq[: prep.n_samples])
+    sat = prep.sim.y["sat_speed"].start, prep.sim.y["sat_accel"].start
+    assert y_a[:, sat[0]].any() and y_a[:, sat[1]].any()  # both limits were hit
+    np.testing.assert_array_equal(y_a, y_b)
+    np.testing.assert_array_equal(z_a, z_b)

@@ -1,0 +1,157 @@
+"""The compiled sample loop against the minimal loop of the same plant (issue 13).
+
+Usage: ``python benchmarks/bench_loop_floor.py [--t-f 30] [--repeat 7] [--controller C]``
+
+Builds, in one process:
+
+- the **floor**: the same plant (the model's ``forward_kinematics``, ``jacobian`` and
+  ``constrained_dynamics``, the same motor servo) integrated by one RK4 step per
+  sample, driven by the same human spring-damper pulling towards the aimed point of the
+  circle (expanded to second order within the sample, as the loop does), with a
+  trivial controller (the held command is a constant) and ``dq`` as its only log, in
+  the same C driver;
+- the **loop** of :func:`cobot_design.simulate` for the circle (velocity-ratio by
+  default, leader human, ideal sensing, time-indexed reference).
+
+For each it prints the SX instruction count of one step, the number of ``sin``/``cos``,
+and the measured time per sample (median of ``--repeat`` alternated runs of ``--t-f``
+seconds), and the ratios loop / floor. The loop is timed twice: compiled with the
+historical flags (``-O2 -shared -fPIC``, where CasADi's helpers ``casadi_sq``,
+``casadi_fmax``, ``casadi_fabs`` are exported and called through the PLT) and with the
+current build (helpers local to the library, so the compiler inlines them). Both
+libraries hold the same step, so the two loop rows differ only by the build.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import statistics
+import time
+
+import casadi as ca
+import numpy as np
+
+from cobot_design.simulation import _compile, prepare
+from cobot_design.simulation._compile import compile_loop, new_accumulator
+
+
+def op_counts(f: ca.Function) -> tuple[int, int]:
+    """SX instructions of ``f`` and how many of them are ``sin`` or ``cos``."""
+    trig = sum(f.instruction_id(k) in (ca.OP_SIN, ca.OP_COS) for k in range(f.n_instructions()))
+    return f.n_instructions(), trig
+
+
+def floor_step(prep) -> ca.Function:
+    """The minimal sampled loop of the same plant: RK4, a constant command, log ``dq``."""
+    sim, m = prep.sim, prep.model
+    n, g = m.n_links, m.n_gears
+    nm = prep.motor.n_states
+    fns = m.functions
+    z = ca.SX.sym("z", 2 * n + g * nm)
+    c = ca.SX.sym("c", m.p.size + 6)
+    seq = ca.SX.sym("seq", 1)
+    p = c[: m.p.size]
+    K, D, Dh, u, a_max, T_s = (c[m.p.size + i] for i in range(6))
+    curve = prep.curve
+    rate = (curve.s1 - curve.s0) / curve.t_f
+    sig = curve.s0 + rate * seq[0]
+    f = curve.functions
+    Xh0, Vh0, Ah0 = f["P"](sig), f["dP"](sig) * rate, f["ddP"](sig) * rate**2
+    fk, jac, dyn = fns["forward_kinematics"], fns["jacobian"], fns["constrained_dynamics"]
+
+    def rhs(x: ca.SX, tau: ca.SX) -> ca.SX:
+        q, dq, xm = x[:n], x[n : 2 * n], x[2 * n :]
+        dxm, dws, w_s = [], [], []
+        for k in range(g):
+            xk = xm[k * nm : (k + 1) * nm]
+            dxk, dwk, _ = prep.motor.derivative(xk, u, a_max)
+            dxm.append(dxk)
+            dws.append(dwk)
+            w_s.append(prep.motor.speed(xk))
+        Xe, Ve = fk(q, p), jac(q, p) @ dq
+        F = K * (Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0 - Xe) + D * (Vh0 + tau * Ah0 - Ve) - Dh * Ve
+        ddq, _ = dyn(q, dq, ca.vertcat(*w_s), ca.vertcat(*dws), F, p)
+        return ca.vertcat(dq, ddq, *dxm)
+
+    h = T_s
+    k1 = rhs(z, 0.0)
+    k2 = rhs(z + h / 2 * k1, h / 2)
+    k3 = rhs(z + h / 2 * k2, h / 2)
+    k4 = rhs(z + h * k3, h)
+    zn = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    outs = [ca.densify(zn), ca.densify(z[n : 2 * n])]
+    if hasattr(ca, "cse"):
+        outs = ca.cse(outs)
+    del sim
+    return ca.Function("cobot_floor", [z, c, seq], outs, ["z", "c", "seq"], ["z_next", "y"])
+
+
+def per_sample(loop, z0, c, seq, n, every=None, targets=None) -> float:
+    """CPU seconds per sample of one run of ``n`` samples through a compiled loop.
+
+    The calling thread's CPU time (the loop runs in it): less sensitive than wall time
+    to the other processes sharing the cores.
+    """
+    every = n if every is None else every
+    y = np.empty((loop.ny, -(-n // every)))
+    acc = new_accumulator()
+    t0 = time.thread_time()
+    loop.run(z0, c, seq, y, n, np.inf, every=every, targets=targets, acc=acc)
+    return (time.thread_time() - t0) / n
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-f", type=float, default=30.0)
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--controller", default="velocity-ratio")
+    args = ap.parse_args()
+    from cobot_design.simulation.simulate import _inputs, _targets
+
+    prep = prepare("circle", args.controller, t_f=args.t_f)
+    sim = prep.sim
+    z0, c, seq, *_ = _inputs(prep, None, "leader", None, None)
+    n = prep.n_samples
+    targets = _targets(prep)
+
+    fstep = floor_step(prep)
+    floor = compile_loop(fstep, slice(0, prep.model.n_links))
+    human = c[sim.c["human"]]
+    w0 = float(np.asarray(z0)[sim.z["u"]][0])
+    fc = np.concatenate([prep.model.p, [human[0], human[1], human[2], w0,
+                                        prep.motor.accel_limit, prep.T_s]])  # fmt: skip
+    fz0 = np.concatenate([z0[sim.z["q"]], z0[sim.z["dq"]], z0[sim.z["xm"]]])
+    fseq = np.ascontiguousarray(seq[:, sim.seq["t"]])
+
+    # the same step built as before this change: exported helpers, called through the PLT
+    saved = _compile._INLINE_HELPERS
+    _compile._INLINE_HELPERS = False
+    try:
+        plt_loop = compile_loop(sim.step, sim.y.slices)
+    finally:
+        _compile._INLINE_HELPERS = saved
+    loops = {"floor": (floor, fz0, fc, fseq, None),
+             "loop (helpers via PLT)": (plt_loop, z0, c, seq, targets),
+             "loop (helpers inlined)": (sim.compiled, z0, c, seq, targets)}  # fmt: skip
+    times: dict[str, list[float]] = collections.defaultdict(list)
+    for _ in range(args.repeat):
+        for name, (lp, zz, cc, ss, tg) in loops.items():
+            times[name].append(per_sample(lp, zz, cc, ss, n, targets=tg))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    counts = {"floor": op_counts(fstep), "loop (helpers via PLT)": op_counts(sim.step),
+              "loop (helpers inlined)": op_counts(sim.step)}  # fmt: skip
+    print(f"circle, {args.controller}, leader, ideal sensing, {args.t_f:g} s at 1 kHz "
+          f"({n} samples), median of {args.repeat}, load {os.getloadavg()[0]:.1f}")
+    print(f"{'':26s}{'SX instr':>9s}{'ratio':>7s}{'sin+cos':>8s}{'us/sample':>11s}{'ratio':>7s}")
+    fi, ft = counts["floor"][0], med["floor"]
+    for name in loops:
+        ni, trig = counts[name]
+        print(f"{name:26s}{ni:9d}{ni / fi:7.2f}{trig:8d}{1e6 * med[name]:11.3f}"
+              f"{med[name] / ft:7.2f}")  # fmt: skip
+    print("target: loop within 1.25x of the floor")
+
+
+if __name__ == "__main__":
+    main()
