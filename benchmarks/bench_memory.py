@@ -9,18 +9,23 @@ numpy reports to; deterministic, unlike RSS on a busy machine) during:
    keeping full logs (``log_every=1``: the baseline, as every run kept before the
    figures of merit were accumulated in the compiled loop) and metrics only
    (``log_every`` = the run's length: one logged sample per run);
-2. one long path-indexed run of ``--long`` s with ``log_every=100``.
+2. one long run of ``--long`` s with ``log_every=100`` (path- and time-indexed, noisy
+   leader), with its per-sample inputs tabulated for the whole run (as before issue
+   13's streaming; forced here through ``simulate.STREAM_SAMPLES``) and streamed
+   block by block (runs of more than ``STREAM_SAMPLES`` samples, now).
 
 It prints each peak in MB, the ratio to the baseline, and the issue's targets (a
 metrics-only batch of 256 x 30 s under 100 MB above the import; a one-hour run with
-``log_every=100`` under 50 MB). The per-sample inputs (time, and for a time-indexed
-reference the tabulated reference, 11 numbers per sample) are still allocated per run
-length: they are shared by a batch, but a one-hour run holds them whole.
+``log_every=100`` under 50 MB). The per-sample inputs (time, force noise, and for a
+time-indexed reference the reference: 11 numbers per sample) of runs up to
+``STREAM_SAMPLES`` samples are tabulated once and shared by a batch; longer runs compute
+them block by block as they run.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import time
 import tracemalloc
 
@@ -70,16 +75,30 @@ def main() -> None:
           f"{'met' if thin < 100 else 'NOT met'})")
     print(f"  largest relative difference of the RMS path error: {worst:.1e}")
 
-    def long_run():
-        return simulate("circle", "velocity-ratio", "leader", t_f=args.long, reference="path",
-                        log_every=100)
+    sim_mod = importlib.import_module("cobot_design.simulation.simulate")
+    streamed = sim_mod.STREAM_SAMPLES
+    for reference in ("path", "time"):
+        def long_run(reference=reference):
+            return simulate("circle", "velocity-ratio", "noisy-leader", t_f=args.long,
+                            reference=reference, log_every=100)
 
-    prepare("circle", "velocity-ratio", t_f=args.long, reference="path")  # compile
-    _REFS.clear()  # the run's per-sample inputs count: allocate them inside the measure
-    peak, wall, r = peak_mb(long_run)
-    print(f"one {args.long:g} s path-indexed run, log_every=100: peak {peak:.1f} MB, "
-          f"wall {wall:.2f} s, {r.t.size} logged samples, status {r.status} "
-          f"(target < 50 MB: {'met' if peak < 50 else 'NOT met'})")
+        prepare("circle", "velocity-ratio", t_f=args.long, reference=reference)  # compile
+        rows = {}
+        for label, limit in (("tabulated inputs (before)", 10**12),
+                             ("streamed inputs (now)", streamed)):
+            sim_mod.STREAM_SAMPLES = limit
+            _REFS.clear()  # the run's per-sample inputs count: allocate them inside the measure
+            rows[label] = peak_mb(long_run)
+        sim_mod.STREAM_SAMPLES = streamed
+        (before, _, r0), (after, wall, r) = rows.values()
+        same = r0.metrics == r.metrics and np.array_equal(r0.X, r.X)
+        print(f"one {args.long:g} s {reference}-indexed run (noisy leader), log_every=100, "
+              f"{r.t.size} logged samples, status {r.status}:")
+        for label, (peak, w, _) in rows.items():
+            print(f"  {label:26s} peak {peak:7.1f} MB  wall {w:6.2f} s")
+        print(f"  ratio {after / before:.3f}; metrics and logs identical: {same}  "
+              f"(target < 50 MB: {'met' if after < 50 else 'NOT met'})")
+        del r0, r, rows
 
 
 if __name__ == "__main__":

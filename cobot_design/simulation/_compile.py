@@ -96,7 +96,8 @@ _DRIVER = r"""
 
 /* ---- cobot_design: the sampled-data loop around the generated step ------------- */
 /* Runs n samples (global indices start .. start + n - 1) of
-   STEP(z, c, seq_k) -> (z_next, y_k), z carried in place. Stops at the first sample
+   STEP(z, c, seq_k) -> (z_next, y_k), z carried in place; seq holds the rows of those
+   n samples (row k for sample start + k). Stops at the first sample
    whose log is not finite or whose |dq| exceeds max_speed; returns the number of samples
    run before it (n if none) and records why in acc[ACC_BAD] (1 non-finite, 2 speed).
    Sample g is logged when g % every == 0, in column g / every of the column-major log
@@ -139,7 +140,7 @@ CASADI_SYMBOL_EXPORT casadi_int NAME(const casadi_real* z0, const casadi_real* c
   for (k = 0; k < n; ++k) {
     casadi_int g = start + k;
     int bad = 0;
-    arg[0] = z; arg[1] = c; arg[2] = seq + g * NSEQ;
+    arg[0] = z; arg[1] = c; arg[2] = seq + k * NSEQ;
     res[0] = zn; res[1] = yk;
     STEP(arg, res, iw, w, 0);
     for (i = 0; i < NY; ++i) if (!(yk[i] - yk[i] == 0)) { bad = 1; break; }
@@ -264,6 +265,7 @@ class CompiledLoop:
         every: int = 1,
         targets: np.ndarray | None = None,
         acc: np.ndarray | None = None,
+        seq_start: int = 0,
     ) -> tuple[np.ndarray, int]:
         """Run samples ``start .. start + n - 1``, logging every ``every``-th one.
 
@@ -272,7 +274,8 @@ class CompiledLoop:
         z0, c : numpy.ndarray
             State at sample ``start`` and constants.
         seq : numpy.ndarray
-            C-ordered ``(rows, nseq)`` per-sample inputs (row ``g`` for sample ``g``).
+            C-ordered ``(rows, nseq)`` per-sample inputs: row ``g - seq_start`` for sample
+            ``g`` (by default the whole run's table, row ``g`` for sample ``g``).
         y : numpy.ndarray
             C-ordered ``(ny, cols)`` log, written column-major (one row per signal):
             sample ``g`` goes to column ``g // every`` when ``g % every == 0``.
@@ -290,6 +293,9 @@ class CompiledLoop:
         acc : numpy.ndarray, optional
             Figures-of-merit accumulator (:func:`new_accumulator`), updated in place
             and carried between calls of one run.
+        seq_start : int
+            Sample of ``seq``'s first row: a run driven chunk by chunk passes each chunk
+            of inputs with its first sample, so no table of the whole run is needed.
 
         Returns
         -------
@@ -303,9 +309,12 @@ class CompiledLoop:
         every = int(every)
         if every < 1:
             raise ValueError(f"every must be a positive integer, got {every!r}")
+        first = int(start) - int(seq_start)  # seq's row of sample ``start``
+        if first < 0:
+            raise ValueError(f"seq starts at sample {seq_start}, after start = {start}")
         if not (seq.flags.c_contiguous and seq.dtype == np.float64 and seq.ndim == 2
-                and seq.shape[1] == self.nseq and seq.shape[0] >= start + n):  # fmt: skip
-            raise ValueError(f"seq must be C-contiguous float (>= {start + n}, {self.nseq})")
+                and seq.shape[1] == self.nseq and seq.shape[0] >= first + n):  # fmt: skip
+            raise ValueError(f"seq must be C-contiguous float (>= {first + n}, {self.nseq})")
         cols = -(-(start + n) // every)
         if not (y.flags.c_contiguous and y.dtype == np.float64 and y.ndim == 2
                 and y.shape[0] == self.ny and y.shape[1] >= cols):  # fmt: skip
@@ -321,7 +330,8 @@ class CompiledLoop:
                 and acc.shape == (len(ACC_FIELDS),)) or targets.shape != (4,):  # fmt: skip
             raise ValueError("acc must be a new_accumulator() array and targets 4 floats")
         z_out = np.empty(self.nz)
-        done = self._run(z0.ctypes.data, c.ctypes.data, seq.ctypes.data, y.ctypes.data,
+        rows = seq.ctypes.data + first * self.nseq * seq.itemsize
+        done = self._run(z0.ctypes.data, c.ctypes.data, rows, y.ctypes.data,
                          z_out.ctypes.data, int(n), float(max_speed), int(y.shape[1]),
                          int(start), every, targets.ctypes.data, acc.ctypes.data)  # fmt: skip
         return z_out, int(done)

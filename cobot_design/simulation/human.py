@@ -31,6 +31,7 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -118,9 +119,29 @@ class Human:
             Force noise, N, drawn from ``numpy.random.default_rng(seed)`` (zeros if
             ``noise_std = 0``); the same for the same seed.
         """
-        if self.noise_std == 0:
-            return np.zeros((n_steps, 2))
-        return self.noise_std * np.random.default_rng(self.seed).standard_normal((n_steps, 2))
+        return self.noise_blocks()(n_steps)
+
+    def noise_blocks(self) -> Callable[[int], np.ndarray]:
+        """The same noise sequence as :meth:`noise`, drawn block by block.
+
+        A long run draws its noise as it goes instead of tabulating it whole; the
+        blocks, concatenated, are :meth:`noise` of their total length (one generator
+        seeded with :attr:`seed`, read in order).
+
+        Returns
+        -------
+        callable
+            ``next_block(m)``: the next ``m`` samples' noise, ``(m, 2)``, N.
+        """
+        rng = np.random.default_rng(self.seed)
+        std = self.noise_std
+
+        def next_block(m: int) -> np.ndarray:
+            if std == 0:
+                return np.zeros((m, 2))
+            return std * rng.standard_normal((m, 2))
+
+        return next_block
 
     def with_(self, **changes: Any) -> Human:
         """A copy with some fields changed (validated).

@@ -62,6 +62,7 @@ import threading
 import time
 import warnings
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any, Literal
@@ -84,6 +85,10 @@ __all__ = ["Simulator", "SimulatorRun", "Layout", "ReferenceMode", "Backend"]
 
 ReferenceMode = Literal["time", "path"]
 Backend = Literal["auto", "compiled", "vm"]
+
+#: Samples per block of a run driven block by block (callable inputs, no progress bar):
+#: 65536 rows of inputs (1.5 MB for a path-indexed reference) at a time.
+_STREAM_BLOCK = 1 << 16
 
 
 class Layout:
@@ -647,7 +652,7 @@ class Simulator:
         self,
         z0: np.ndarray,
         c: np.ndarray,
-        seq: np.ndarray,
+        seq: np.ndarray | Callable[[int, int], np.ndarray],
         n: int | None = None,
         *,
         max_joint_speed: float,
@@ -662,10 +667,14 @@ class Simulator:
         ----------
         z0, c : numpy.ndarray
             Initial state and constants (see :attr:`z`, :attr:`c`).
-        seq : numpy.ndarray, (n_rows, n_seq)
+        seq : numpy.ndarray, (n_rows, n_seq), or callable
             Per-sample inputs (see :attr:`seq`); rows beyond ``n`` pad the last chunk.
+            Or ``seq(lo, hi)``, returning the rows of samples ``lo .. hi - 1`` (``hi``
+            may pass ``n``: padding), called with consecutive blocks in order: the run
+            is then driven block by block and no table of the whole run is held.
         n : int, optional
-            Number of samples to run (default: all rows of ``seq``).
+            Number of samples to run (default: all rows of ``seq``; required when
+            ``seq`` is callable).
         max_joint_speed : float
             Divergence bound on ``|dq|``, rad/s.
         progress : bool
@@ -690,12 +699,19 @@ class Simulator:
             the accumulated figures of merit and the divergence report.
         """
         t0 = time.perf_counter()
-        n = seq.shape[0] if n is None else int(n)
+        rows = seq if callable(seq) else None
+        if rows is not None and n is None:
+            raise ValueError("n (the number of samples) is required with callable inputs")
+        if not isinstance(seq, np.ndarray):
+            n = int(n)  # type: ignore[arg-type]
+        else:
+            n = seq.shape[0] if n is None else int(n)
         K = self.chunk
         n_chunks = -(-n // K)
-        if seq.shape[0] < n_chunks * K:
-            seq = np.vstack([seq, np.repeat(seq[-1:], n_chunks * K - seq.shape[0], axis=0)])
-        seq = np.ascontiguousarray(seq, dtype=float)
+        if isinstance(seq, np.ndarray):
+            if seq.shape[0] < n_chunks * K:
+                seq = np.vstack([seq, np.repeat(seq[-1:], n_chunks * K - seq.shape[0], axis=0)])
+            seq = np.ascontiguousarray(seq, dtype=float)
         every = int(log_every) if self.compiled is not None else 1
         shape = self.log_shape(n_chunks * K, every)
         if out is not None and out.shape == shape and out.flags.c_contiguous:
@@ -709,17 +725,25 @@ class Simulator:
         opts = {"every": every, "targets": targets, "acc": acc}
         n_valid = n
         shown = False
-        if self.compiled is not None and not progress:
+        if self.compiled is not None and not progress and isinstance(seq, np.ndarray):
             z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed, **opts)
         else:
-            for i in range(n_chunks):
-                lo, hi = i * K, min((i + 1) * K, n)
+            # blocks: chunks for a progress bar or the VM, else _STREAM_BLOCK samples
+            B = K if progress or self.compiled is None else K * -(-_STREAM_BLOCK // K)
+            for i in range(-(-n // B)):
+                lo, hi = i * B, min((i + 1) * B, n)
+                if rows is not None:
+                    end = hi if self.compiled is not None else lo + K  # the VM runs whole chunks
+                    block, first = np.ascontiguousarray(rows(lo, end), dtype=float), lo
+                else:
+                    assert isinstance(seq, np.ndarray)
+                    block, first = seq, 0
                 if self.compiled is not None:
-                    z, done = self.compiled.run(z, c, seq, logs, hi - lo, max_joint_speed,
-                                                start=lo, **opts)  # fmt: skip
+                    z, done = self.compiled.run(z, c, block, logs, hi - lo, max_joint_speed,
+                                                start=lo, seq_start=first, **opts)  # fmt: skip
                     bad_at = lo + done if done < hi - lo else None
                 else:
-                    z_f, y = self.chunk_function(z, c, seq[lo : lo + K].T)
+                    z_f, y = self.chunk_function(z, c, block[lo - first : lo - first + K].T)
                     z = np.array(z_f).ravel()
                     logs[:, lo : lo + K] = np.array(y)
                     y = logs[:, lo:hi]

@@ -214,10 +214,10 @@ class PreparedRun:
         Sample period, s.
     n_samples : int
         Samples of a run, ``round(t_f / T_s) + 1``.
-    seq_ref : numpy.ndarray, (n_rows, sim.seq.size)
-        Per-sample inputs shared by the runs (time; the reference when time-indexed),
-        at least ``n_samples`` rows (padded to whole chunks; zero force noise). Shared
-        between runs and threads: do not modify.
+    seq_rows : callable
+        ``seq_rows(lo, hi, step=1)``: the per-sample inputs shared by the runs (time;
+        the reference when time-indexed; zero force noise) of samples
+        ``range(lo, hi, step)``, computed on demand (:attr:`seq_ref` is their table).
     q0, dq0 : numpy.ndarray
         Default initial joint angles, rad, and velocities, rad/s.
     start_used : str
@@ -226,6 +226,8 @@ class PreparedRun:
         Run settings recorded in every result's metadata.
     gear : tuple of numpy.ndarray
         ``(A, S)`` of the gear constraint ``A dq = S w_s``.
+    ref_key : tuple
+        What :attr:`seq_ref` depends on (its key in the in-memory cache).
     """
 
     sim: Simulator
@@ -237,12 +239,25 @@ class PreparedRun:
     motor: Motor
     T_s: float
     n_samples: int
-    seq_ref: np.ndarray
+    seq_rows: Callable[..., np.ndarray]
     q0: np.ndarray
     dq0: np.ndarray
     start_used: str
     settings: dict[str, Any]
     gear: tuple[np.ndarray, np.ndarray]
+    ref_key: tuple
+
+    @property
+    def seq_ref(self) -> np.ndarray:
+        """The per-sample inputs shared by the runs, tabulated (on first use, cached).
+
+        ``(n_rows, sim.seq.size)``: :attr:`seq_rows` of at least ``n_samples`` rows
+        (padded to whole chunks). Shared between runs and threads: do not modify. Runs
+        longer than :data:`STREAM_SAMPLES` samples never tabulate it: they compute their
+        inputs block by block.
+        """
+        n_pad = -(-self.n_samples // self.sim.chunk) * self.sim.chunk
+        return _cached(_REFS, self.ref_key, lambda: self.seq_rows(0, n_pad), size=8)
 
     def initial_vectors(
         self,
@@ -466,11 +481,10 @@ def prepare(
                         joint_path=jp, substeps=int(substeps), chunk=chunk,
                         backend=backend)  # fmt: skip
 
-    def make_ref() -> np.ndarray:
-        # padded to whole chunks (the padding's outputs are discarded)
-        n_pad = -(-n_samples // sim.chunk) * sim.chunk
-        t = np.arange(n_pad) * T_s
-        seq = np.zeros((n_pad, sim.seq.size))
+    def seq_rows(lo: int, hi: int, step: int = 1) -> np.ndarray:
+        # rows beyond n_samples pad the last chunk (their outputs are discarded)
+        t = np.arange(lo, hi, step) * T_s
+        seq = np.zeros((t.size, sim.seq.size))
         seq[:, sim.seq["t"]] = t[:, None]
         if reference == "time":
             r = jp.time_indexed(t)
@@ -478,9 +492,8 @@ def prepare(
                 seq[:, sim.seq[k]] = r[k]
         return seq
 
-    seq_ref = _cached(_REFS, (ck, kin, elbow, through_boundary,
-                              tuple(jp.q_grid[0]), T_s, n_samples, reference,
-                              sim.seq.size), make_ref, size=8)  # fmt: skip
+    ref_key = (ck, kin, elbow, through_boundary, tuple(jp.q_grid[0]), T_s, n_samples,
+               reference, sim.seq.size)  # fmt: skip
     settings = {
         "T_s": T_s, "t_f": t_f, "substeps": int(substeps), "reference": reference,
         "elbow": jp.elbow, "through_boundary": through_boundary,
@@ -488,8 +501,8 @@ def prepare(
         "completion_tol": completion_tol, "start": start,
     }  # fmt: skip
     return PreparedRun(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
-                     seq_ref, q_init, dq_init, start_used, settings,
-                     model.gear_matrix())  # fmt: skip
+                     seq_rows, q_init, dq_init, start_used, settings,
+                     model.gear_matrix(), ref_key)  # fmt: skip
 
 
 def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple[int, int]:
@@ -515,8 +528,13 @@ def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) 
                      decimating=prep.sim.compiled is not None)  # fmt: skip
 
 
-def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any):
-    """Numeric initial state, constants and per-sample inputs of one run."""
+def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any,
+            stream: bool = False):  # fmt: skip
+    """Numeric initial state, constants and per-sample inputs of one run.
+
+    With ``stream``, the per-sample inputs are a function ``rows(lo, hi)`` of
+    consecutive blocks (for :meth:`Simulator.run`) instead of a table: the same numbers.
+    """
     sim, model = prep.sim, prep.model
     human = get_human(human)
     g_vec = prep.controller.gain_vector(gains)
@@ -546,11 +564,42 @@ def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any
                    resolution=res, Ad=Ad.ravel(order="F"), Bd=Bd, Cd=Cd,
                    w_max=prep.motor.speed_limit, a_max=prep.motor.accel_limit,
                    **sim.path_constants(prep.curve, prep.jp))  # fmt: skip
-    seq = prep.seq_ref
-    if human.noise_std > 0:
-        seq = seq.copy()
-        seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
+    if stream:
+        seq: Any = _streamed_inputs(prep, human)
+    else:
+        seq = prep.seq_ref
+        if human.noise_std > 0:
+            seq = seq.copy()
+            seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
     return z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0
+
+
+#: Runs of more samples than this (262 s at 1 kHz) compute their per-sample inputs
+#: block by block as they run instead of tabulating them whole (a time-indexed table
+#: takes 88 bytes per sample: 23 MB here, 317 MB for an hour).
+STREAM_SAMPLES = 1 << 18
+
+
+def _streamed_inputs(prep: PreparedRun, human: Human) -> Callable[[int, int], np.ndarray]:
+    """``rows(lo, hi)`` of consecutive blocks: :attr:`PreparedRun.seq_rows` with the noise.
+
+    The human's noise is drawn block by block from its one seeded generator
+    (:meth:`Human.noise_blocks`), so the rows equal those of the tabulated inputs.
+    """
+    noise = human.noise_blocks() if human.noise_std > 0 else None
+    col = prep.sim.seq["noise"]
+    at = [0]
+
+    def rows(lo: int, hi: int) -> np.ndarray:
+        if lo != at[0]:
+            raise ValueError(f"streamed inputs are read in order: block at {lo}, not {at[0]}")
+        at[0] = hi
+        block = prep.seq_rows(lo, hi)
+        if noise is not None:
+            block[:, col] = noise(hi - lo)
+        return block
+
+    return rows
 
 
 _BUFFERS = threading.local()
@@ -587,8 +636,11 @@ def _run_one(
     progress: bool,
     log_every: int = 1,
 ) -> SimulationResult:
-    z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0)
-    out = _buffer(prep.sim, seq.shape[0], log_every) if log_every > 1 else None
+    stream = prep.n_samples > STREAM_SAMPLES
+    z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0,
+                                                                  stream)  # fmt: skip
+    rows = -(-prep.n_samples // prep.sim.chunk) * prep.sim.chunk
+    out = _buffer(prep.sim, rows, log_every) if log_every > 1 else None
     run = prep.sim.run(z0, c, seq, prep.n_samples,
                        max_joint_speed=prep.settings["max_joint_speed"],
                        progress=progress, out=out, log_every=log_every,
@@ -641,6 +693,19 @@ def rollout_function(
     return f, dict(sim.y.slices)
 
 
+def _logged_inputs(prep: PreparedRun, n: int, every: int) -> np.ndarray:
+    """The shared inputs of the logged samples ``0, every, ...`` below ``n``.
+
+    A view of :attr:`PreparedRun.seq_ref`, or for a streamed run (no table) the same
+    rows computed at the logged samples only.
+    """
+    if prep.n_samples <= STREAM_SAMPLES:
+        return prep.seq_ref[:n:every]
+    B = every * (1 << 16)  # blocks of 65536 logged samples
+    blocks = [prep.seq_rows(lo, min(lo + B, n), every) for lo in range(0, n, B)]
+    return np.concatenate(blocks) if blocks else prep.seq_rows(0, 0)
+
+
 def _make_result(
     prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
 ) -> SimulationResult:
@@ -652,7 +717,7 @@ def _make_result(
     t = np.arange(0, n, every) * prep.T_s
     col = {k: L[y[k]].T for k in y.slices}  # views of the run's private log buffer
     if "q_d" not in col:  # time-indexed: the reference is the (shared, read-only) input
-        ref = prep.seq_ref[:n:every]
+        ref = _logged_inputs(prep, n, every)
         sq = sim.seq
         col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
         col["s_r"] = np.full((t.size, 1), prep.curve.s0)
