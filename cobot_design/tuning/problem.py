@@ -37,6 +37,18 @@ def _plain(v: Any) -> Any:
     return v
 
 
+def _split_tasks(tasks: Sequence[Mapping[str, Any]], parts: int) -> list[dict[str, Any]]:
+    """Each task cut into ``parts`` tasks of consecutive gain vectors (in order)."""
+    out = []
+    for task in tasks:
+        k = len(task["gains"])
+        cuts = [round(i * k / parts) for i in range(parts + 1)]
+        params = task.get("params") or [{}] * k
+        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+            out.append({**task, "gains": task["gains"][lo:hi], "params": params[lo:hi]})
+    return out
+
+
 def run_scenario(task: Mapping[str, Any]) -> list[dict[str, Any]]:
     """Simulate one scenario for ``k`` gain vectors and return their metrics (a worker's job).
 
@@ -335,7 +347,14 @@ class TuningProblem:
         own = not isinstance(engine, Engine) or isinstance(engine, str)
         eng = get_engine(engine)
         try:
-            per_scenario = eng.map(run_scenario, self.tasks(X, scenarios))
+            tasks = self.tasks(X, scenarios)
+            # fewer scenarios than workers: split each one's gain vectors, so that a
+            # generation keeps every worker busy (a run's result does not depend on its
+            # batch)
+            parts = min(X.shape[0], -(-int(getattr(eng, "workers", 1)) // len(tasks)))
+            pieces = eng.map(run_scenario, _split_tasks(tasks, parts))
+            per_scenario = [sum(pieces[j * parts : (j + 1) * parts], [])
+                            for j in range(len(tasks))]  # fmt: skip
         finally:
             if own:
                 eng.close()

@@ -90,3 +90,28 @@ def test_problem_dict_round_trip():
     assert q.to_dict() == p.to_dict()
     with pytest.raises(ValueError, match="'method'"):
         TuningProblem.from_dict({**p.to_dict(), "method": "cma"})
+
+
+def test_a_generation_on_one_scenario_keeps_every_worker_busy():
+    # one scenario, three design vectors, two workers: two tasks (2 + 1 gain vectors),
+    # and the same evaluation as one task on one worker
+    from cobot_design.tuning import ThreadEngine
+
+    p = _problem()
+    one = ScenarioSet([p.train[0]])
+    X = np.array([PAPER["circle"], [0.3, 0.3, 0.02, 0.02], [0.1, 0.1, 0.01, 0.01]])
+    seen = []
+
+    class Recording(ThreadEngine):
+        def map(self, fn, items):
+            seen.append([len(t["gains"]) for t in items])
+            return super().map(fn, items)
+
+    both = p.evaluate(X, one, Recording(workers=2))
+    alone = p.evaluate(X, one, Recording(workers=1))
+    assert seen == [[2, 1], [3]]
+    assert both.metrics == alone.metrics
+    np.testing.assert_array_equal(both.costs, alone.costs)
+    # as many scenarios as workers: one task each, as before
+    p.evaluate(X[:1], p.train, Recording(workers=2))
+    assert seen[-1] == [1, 1]
