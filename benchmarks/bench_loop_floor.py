@@ -19,7 +19,9 @@ seconds), and the ratios loop / floor. The loop is timed twice: compiled with th
 historical flags (``-O2 -shared -fPIC``, where CasADi's helpers ``casadi_sq``,
 ``casadi_fmax``, ``casadi_fabs`` are exported and called through the PLT) and with the
 current build (helpers local to the library, so the compiler inlines them). Both
-libraries hold the same step, so the two loop rows differ only by the build.
+libraries hold the same step, so the two loop rows differ only by the build. A last row
+measures the same step logging only the signals the in-loop figures of merit read
+(what a metrics-only structure would compute; not a mode of the simulator).
 """
 
 from __future__ import annotations
@@ -88,6 +90,32 @@ def floor_step(prep) -> ca.Function:
     return ca.Function("cobot_floor", [z, c, seq], outs, ["z", "c", "seq"], ["z_next", "y"])
 
 
+#: The logged signals the figures of merit accumulated in the loop read.
+METRIC_SIGNALS = ("dq", "path_error", "s_h", "X", "w_s", "w_s_cmd", "residual", "det_J",
+                  "sat_speed", "sat_accel", "E")  # fmt: skip
+
+
+def metrics_only_step(sim) -> tuple[ca.Function, dict[str, slice]]:
+    """The loop's step logging only :data:`METRIC_SIGNALS` (what a metrics-only run needs).
+
+    A measurement of what dropping the other logged signals would save (the kinetic
+    energy, the measured angles, the force...), not a mode of the simulator.
+    """
+    f = sim.step
+    zs, cs, ss = (ca.SX.sym(k, f.size1_in(i)) for i, k in enumerate(("z", "c", "seq")))
+    zn, y = f(zs, cs, ss)
+    slices, off = {}, 0
+    for k in METRIC_SIGNALS:
+        m = sim.y[k].stop - sim.y[k].start
+        slices[k], off = slice(off, off + m), off + m
+    ym = ca.vertcat(*[y[sim.y[k]] for k in METRIC_SIGNALS])
+    outs = [ca.densify(zn), ca.densify(ym)]
+    if hasattr(ca, "cse"):
+        outs = ca.cse(outs)
+    return ca.Function("cobot_metrics_step", [zs, cs, ss], outs, ["z", "c", "seq"],
+                       ["z_next", "y"]), slices  # fmt: skip
+
+
 def per_sample(loop, z0, c, seq, n, every=None, targets=None) -> float:
     """CPU seconds per sample of one run of ``n`` samples through a compiled loop.
 
@@ -132,23 +160,27 @@ def main() -> None:
         plt_loop = compile_loop(sim.step, sim.y.slices)
     finally:
         _compile._INLINE_HELPERS = saved
+    mstep, mslices = metrics_only_step(sim)
     loops = {"floor": (floor, fz0, fc, fseq, None),
              "loop (helpers via PLT)": (plt_loop, z0, c, seq, targets),
-             "loop (helpers inlined)": (sim.compiled, z0, c, seq, targets)}  # fmt: skip
+             "loop (helpers inlined)": (sim.compiled, z0, c, seq, targets),
+             "  logging the metrics' signals": (compile_loop(mstep, mslices), z0, c, seq,
+                                                targets)}  # fmt: skip
     times: dict[str, list[float]] = collections.defaultdict(list)
     for _ in range(args.repeat):
         for name, (lp, zz, cc, ss, tg) in loops.items():
             times[name].append(per_sample(lp, zz, cc, ss, n, targets=tg))
     med = {k: statistics.median(v) for k, v in times.items()}
     counts = {"floor": op_counts(fstep), "loop (helpers via PLT)": op_counts(sim.step),
-              "loop (helpers inlined)": op_counts(sim.step)}  # fmt: skip
+              "loop (helpers inlined)": op_counts(sim.step),
+              "  logging the metrics' signals": op_counts(mstep)}  # fmt: skip
     print(f"circle, {args.controller}, leader, ideal sensing, {args.t_f:g} s at 1 kHz "
           f"({n} samples), median of {args.repeat}, load {os.getloadavg()[0]:.1f}")
-    print(f"{'':26s}{'SX instr':>9s}{'ratio':>7s}{'sin+cos':>8s}{'us/sample':>11s}{'ratio':>7s}")
+    print(f"{'':32s}{'SX instr':>9s}{'ratio':>7s}{'sin+cos':>8s}{'us/sample':>11s}{'ratio':>7s}")
     fi, ft = counts["floor"][0], med["floor"]
     for name in loops:
         ni, trig = counts[name]
-        print(f"{name:26s}{ni:9d}{ni / fi:7.2f}{trig:8d}{1e6 * med[name]:11.3f}"
+        print(f"{name:32s}{ni:9d}{ni / fi:7.2f}{trig:8d}{1e6 * med[name]:11.3f}"
               f"{med[name] / ft:7.2f}")  # fmt: skip
     print("target: loop within 1.25x of the floor")
 

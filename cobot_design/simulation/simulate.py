@@ -257,7 +257,10 @@ class PreparedRun:
         inputs block by block.
         """
         n_pad = -(-self.n_samples // self.sim.chunk) * self.sim.chunk
-        return _cached(_REFS, self.ref_key, lambda: self.seq_rows(0, n_pad), size=8)
+        # the threads of a batch build it once (CasADi's lock: the reference evaluation
+        # builds mapped Functions and takes it anyway, so no second lock to order)
+        with CASADI_LOCK:
+            return _cached(_REFS, self.ref_key, lambda: self.seq_rows(0, n_pad), size=8)
 
     def initial_vectors(
         self,
