@@ -33,7 +33,7 @@ import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any, Literal
@@ -57,6 +57,7 @@ from .loop import Backend, ReferenceMode, Simulator, _curve_key, get_simulator
 from .motor import Motor
 from .result import ARRAY_FIELDS, SimulationResult, compute_metrics, metrics_from_accumulator
 from .sensors import Sensors
+from .settings import FLAT_NAMES, PRESETS, ReferenceSettings, RunSettings, preset
 
 __all__ = [
     "simulate",
@@ -66,6 +67,7 @@ __all__ = [
     "Start",
     "prepare",
     "PreparedRun",
+    "resolve_settings",
 ]
 
 Start = Literal["auto", "paper", "path"]
@@ -223,9 +225,13 @@ class PreparedRun:
     start_used : str
         How ``q0`` was chosen (``"given"``, ``"paper"``, ``"path"``).
     settings : dict
-        Run settings recorded in every result's metadata.
+        Run settings recorded in every result's metadata (resolved: the duration, the
+        elbow branch, the boundary crossings).
     gear : tuple of numpy.ndarray
         ``(A, S)`` of the gear constraint ``A dq = S w_s``.
+    run_settings : RunSettings
+        The settings object of the run (:mod:`.settings`), with the overrides applied;
+        its ``human`` and ``logging`` are the defaults of the runs.
     """
 
     sim: Simulator
@@ -243,11 +249,12 @@ class PreparedRun:
     start_used: str
     settings: dict[str, Any]
     gear: tuple[np.ndarray, np.ndarray]
+    run_settings: RunSettings = field(default_factory=RunSettings)
 
     def initial_vectors(
         self,
         gains: dict[str, float] | Sequence[float] | None = None,
-        human: str | Human = "leader",
+        human: str | Human | None = None,
         q0: Any = None,
         dq0: Any = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -257,8 +264,9 @@ class PreparedRun:
         ----------
         gains : dict or sequence, optional
             Controller gains (the controller's defaults otherwise).
-        human : str or Human
-            Human model (its noise seed fills the ``noise`` columns of ``seq``).
+        human : str or Human, optional
+            Human model (its noise seed fills the ``noise`` columns of ``seq``); default
+            that of :attr:`run_settings` (the ``"leader"``).
         q0, dq0 : array_like, optional
             Initial joint angles, rad, and velocities, rad/s (default :attr:`q0`,
             :attr:`dq0`).
@@ -344,31 +352,34 @@ def prepare(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = "hold-ratio",
     *,
+    settings: RunSettings | str | None = None,
     params: CobotParams | ChainParams | None = None,
     q0: Any = None,
     dq0: Any = None,
-    start: Start = "auto",
+    start: Start | None = None,
     t_f: float | None = None,
-    T_s: float = 1e-3,
-    substeps: int = 1,
+    T_s: float | None = None,
+    substeps: int | None = None,
     motor: Motor | None = None,
     sensors: Sensors | None = None,
-    reference: ReferenceMode = "time",
+    reference: ReferenceMode | None = None,
     elbow: int | None = None,
-    through_boundary: Boundary = "flip",
-    max_joint_speed: float = 50.0,
-    completion_tol: float = 5e-3,
-    backend: Backend = "auto",
+    through_boundary: Boundary | None = None,
+    max_joint_speed: float | None = None,
+    completion_tol: float | None = None,
+    backend: Backend | None = None,
     chunk: int = 1000,
 ) -> PreparedRun:
     """Validate the settings shared by a run or a batch and build (or reuse) the loop.
 
     Parameters
     ----------
-    path, controller, params, q0, dq0, start, t_f, T_s, substeps, motor, sensors,
-    reference, elbow, through_boundary, max_joint_speed, completion_tol, backend
+    path, controller, settings, params, q0, dq0
         As in :func:`simulate`; ``q0`` and ``dq0`` become the defaults of
         :meth:`PreparedRun.initial_vectors`.
+    start, t_f, T_s, substeps, motor, sensors, reference, elbow, through_boundary,
+    max_joint_speed, completion_tol, backend
+        Overrides of ``settings``, as in :func:`simulate`.
     chunk : int
         Samples per call of the loop when a progress bar is shown (and per chunk of the
         virtual-machine fallback).
@@ -391,80 +402,147 @@ def prepare(
     >>> z1.shape == z0.shape
     True
     """
-    T_s = _positive("T_s", T_s)
-    if isinstance(substeps, bool) or not float(substeps).is_integer() or substeps < 1:
-        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-    if reference not in ("time", "path"):
-        raise ValueError(f"reference must be 'time' or 'path', got {reference!r}")
-    if start not in ("auto", "paper", "path"):
-        raise ValueError(f"start must be 'auto', 'paper' or 'path', got {start!r}")
-    if backend not in ("auto", "compiled", "vm"):
-        raise ValueError(f"backend must be 'auto', 'compiled' or 'vm', got {backend!r}")
-    max_joint_speed = _positive("max_joint_speed", max_joint_speed)
-    completion_tol = _positive("completion_tol", completion_tol)
-    chunk = int(chunk)
-    if chunk < 1:
-        raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
-    curve = resolve_path(path, t_f)
-    t_f = curve.t_f if t_f is None else _positive("t_f", t_f)
+    run = resolve_settings(settings, start=start, t_f=t_f, T_s=T_s, substeps=substeps,
+                           motor=motor, sensors=sensors, reference=reference, elbow=elbow,
+                           through_boundary=through_boundary,
+                           max_joint_speed=max_joint_speed, completion_tol=completion_tol,
+                           backend=backend)  # fmt: skip
+    chunk = _check_chunk(chunk)
+    T_s, substeps, ref = run.timing.T_s, run.timing.substeps, run.reference
+    curve = resolve_path(path, run.timing.t_f)
+    t_f = curve.t_f if run.timing.t_f is None else run.timing.t_f
     n_samples = int(round(t_f / T_s)) + 1
     budget.check_samples(n_samples, t_f, T_s)  # before anything is built or allocated
-    model = _model(params)
-    if model.n_links != 2:
-        raise ValueError(f"simulate supports the 2-link cobot (closed-form IK), got "
-                         f"N = {model.n_links}")  # fmt: skip
+    model = _two_link_model(params)
     controller = get_controller(controller)
-    motor = _default_motor() if motor is None else motor
-    sensors = Sensors.ideal() if sensors is None else sensors
-    if not isinstance(motor, Motor):
-        raise ValueError(f"motor must be a Motor, got {motor!r}")
-    motor.check_step(T_s, int(substeps))  # issue 9: a step the RK4 motor cannot follow
-    if not isinstance(sensors, Sensors):
-        raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
+    # model objects given as arguments run as they are (their settings are recorded)
+    motor = run.motor.motor() if motor is None else motor
+    sensors = run.sensing.sensors() if sensors is None else sensors
+    motor.check_step(T_s, substeps)  # issue 9: a step the RK4 motor cannot follow
 
     q_hint = None if q0 is None else _vector("q0", q0, model.n_links, "rad")
-    ck = _curve_key(curve)
-    # the joint reference is kinematic: robots that differ only in masses, inertias,
-    # friction or gear radii share it (and the reference table below)
-    kin = _kinematic_key(model.params)
-    jp_key = (ck, kin, elbow, through_boundary,
-              None if q_hint is None else tuple(q_hint))  # fmt: skip
-    jp = _cached(
-        _PATHS,
-        jp_key,
-        lambda: joint_path(
-            curve, model.params, elbow=elbow, through_boundary=through_boundary, q_start=q_hint
-        ),
-    )
-
-    # initial pose
-    if q_hint is not None:
-        q_init, start_used = q_hint, "given"
-    else:
-        X_start = _ends(curve)[0]
-        paper_ok = (curve.q0 is not None and np.linalg.norm(
-            model.forward_kinematics(curve.q0) - X_start) <= 1e-3)  # fmt: skip
-        if start == "paper" or (start == "auto" and paper_ok):
-            if curve.q0 is None:
-                raise ValueError(f"start='paper' needs a path with a suggested pose; "
-                                 f"{curve.name!r} has none")  # fmt: skip
-            q_init, start_used = np.asarray(curve.q0, dtype=float), "paper"
-        else:
-            q_ik, _ = inverse_kinematics(X_start, model.params, jp.elbow)
-            q_init = unwrap_to(q_ik, jp.q_grid[0])
-            start_used = "path"
+    jp = _joint_reference(curve, model, ref, q_hint)
+    q_init, start_used = _initial_pose(curve, model, jp, q_hint, ref.start)
     dq_init = (np.zeros(model.n_links) if dq0 is None
                else _vector("dq0", dq0, model.n_links, "rad/s"))  # fmt: skip
 
     if n_samples < 2:
         raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
     # the memory of a run, before its loop is built and its inputs are made
-    n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, reference, jp)
-    budget.check_run(n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=reference == "time",
+    n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
+    budget.check_run(n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=ref.mode == "time",
                      chunk=chunk)  # fmt: skip
-    sim = get_simulator(model, controller, curve, motor, sensors, reference=reference,
-                        joint_path=jp, substeps=int(substeps), chunk=chunk,
-                        backend=backend)  # fmt: skip
+    sim = get_simulator(model, controller, curve, motor, sensors, reference=ref.mode,
+                        joint_path=jp, substeps=substeps, chunk=chunk,
+                        backend=run.backend)  # fmt: skip
+    seq_ref = _reference_inputs(sim, curve, model, jp, ref, T_s, n_samples)
+    recorded = {
+        "T_s": T_s, "t_f": t_f, "substeps": substeps, "reference": ref.mode,
+        "elbow": jp.elbow, "through_boundary": ref.through_boundary,
+        "boundary_s": jp.boundary_s.tolist(), "max_joint_speed": run.limits.max_joint_speed,
+        "completion_tol": run.limits.completion_tol, "start": ref.start,
+    }  # fmt: skip
+    return PreparedRun(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
+                       seq_ref, q_init, dq_init, start_used, recorded,
+                       model.gear_matrix(), run)  # fmt: skip
+
+
+def resolve_settings(
+    settings: RunSettings | str | None = None, **overrides: Any
+) -> RunSettings:
+    """The settings of a run: ``settings`` (or a preset name) with keyword overrides.
+
+    Parameters
+    ----------
+    settings : RunSettings or str, optional
+        The base: a :class:`~cobot_design.simulation.settings.RunSettings`, a name of
+        :data:`~cobot_design.simulation.settings.PRESETS`, or ``None`` (``"ideal"``:
+        every default of :func:`simulate`).
+    **overrides
+        The flat keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...);
+        ``None`` keeps the base's value.
+
+    Returns
+    -------
+    RunSettings
+        Validated.
+
+    Raises
+    ------
+    ValueError
+        Unknown preset or setting, or an invalid value, naming it.
+    """
+    if settings is None:
+        base = PRESETS["ideal"]
+    elif isinstance(settings, str):
+        base = preset(settings)
+    elif isinstance(settings, RunSettings):
+        base = settings
+    else:
+        raise ValueError(f"settings must be a RunSettings or a preset name, got {settings!r}")
+    return base.with_(**overrides)
+
+
+def _check_chunk(chunk: Any) -> int:
+    chunk = int(chunk)
+    if chunk < 1:
+        raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
+    return chunk
+
+
+def _two_link_model(params: CobotParams | ChainParams | None) -> NumericModel:
+    """The robot's numeric model; ``simulate`` needs the closed-form IK of 2 links."""
+    model = _model(params)
+    if model.n_links != 2:
+        raise ValueError(f"simulate supports the 2-link cobot (closed-form IK), got "
+                         f"N = {model.n_links}")  # fmt: skip
+    return model
+
+
+def _joint_reference(
+    curve: Curve, model: NumericModel, ref: ReferenceSettings, q_hint: np.ndarray | None
+) -> JointPath:
+    """The joint reference of the path (cached: it depends on the link lengths only)."""
+    # robots that differ only in masses, inertias, friction or gear radii share it (and
+    # the reference table of :func:`_reference_inputs`)
+    key = (_curve_key(curve), _kinematic_key(model.params), ref.elbow, ref.through_boundary,
+           None if q_hint is None else tuple(q_hint))  # fmt: skip
+    return _cached(
+        _PATHS,
+        key,
+        lambda: joint_path(curve, model.params, elbow=ref.elbow,
+                           through_boundary=ref.through_boundary, q_start=q_hint),  # fmt: skip
+    )
+
+
+def _initial_pose(
+    curve: Curve, model: NumericModel, jp: JointPath, q_hint: np.ndarray | None, start: str
+) -> tuple[np.ndarray, str]:
+    """``q0`` and how it was chosen (module docstring: ``"given"``, ``"paper"``, ``"path"``)."""
+    if q_hint is not None:
+        return q_hint, "given"
+    X_start = _ends(curve)[0]
+    paper_ok = (curve.q0 is not None and np.linalg.norm(
+        model.forward_kinematics(curve.q0) - X_start) <= 1e-3)  # fmt: skip
+    if start == "paper" or (start == "auto" and paper_ok):
+        if curve.q0 is None:
+            raise ValueError(f"start='paper' needs a path with a suggested pose; "
+                             f"{curve.name!r} has none")  # fmt: skip
+        return np.asarray(curve.q0, dtype=float), "paper"
+    q_ik, _ = inverse_kinematics(X_start, model.params, jp.elbow)
+    return unwrap_to(q_ik, jp.q_grid[0]), "path"
+
+
+def _reference_inputs(
+    sim: Simulator,
+    curve: Curve,
+    model: NumericModel,
+    jp: JointPath,
+    ref: ReferenceSettings,
+    T_s: float,
+    n_samples: int,
+) -> np.ndarray:
+    """The per-sample inputs shared by the runs (cached; see :attr:`PreparedRun.seq_ref`)."""
 
     def make_ref() -> np.ndarray:
         # padded to whole chunks (the padding's outputs are discarded)
@@ -472,24 +550,15 @@ def prepare(
         t = np.arange(n_pad) * T_s
         seq = np.zeros((n_pad, sim.seq.size))
         seq[:, sim.seq["t"]] = t[:, None]
-        if reference == "time":
+        if ref.mode == "time":
             r = jp.time_indexed(t)
             for k in ("q_d", "dq_d", "X_d", "dX_d"):
                 seq[:, sim.seq[k]] = r[k]
         return seq
 
-    seq_ref = _cached(_REFS, (ck, kin, elbow, through_boundary,
-                              tuple(jp.q_grid[0]), T_s, n_samples, reference,
-                              sim.seq.size), make_ref, size=8)  # fmt: skip
-    settings = {
-        "T_s": T_s, "t_f": t_f, "substeps": int(substeps), "reference": reference,
-        "elbow": jp.elbow, "through_boundary": through_boundary,
-        "boundary_s": jp.boundary_s.tolist(), "max_joint_speed": max_joint_speed,
-        "completion_tol": completion_tol, "start": start,
-    }  # fmt: skip
-    return PreparedRun(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
-                     seq_ref, q_init, dq_init, start_used, settings,
-                     model.gear_matrix())  # fmt: skip
+    key = (_curve_key(curve), _kinematic_key(model.params), ref.elbow, ref.through_boundary,
+           tuple(jp.q_grid[0]), T_s, n_samples, ref.mode, sim.seq.size)  # fmt: skip
+    return _cached(_REFS, key, make_ref, size=8)
 
 
 def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple[int, int]:
@@ -515,10 +584,10 @@ def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) 
                      decimating=prep.sim.compiled is not None)  # fmt: skip
 
 
-def _inputs(prep: PreparedRun, gains: Any, human: str | Human, q0: Any, dq0: Any):
+def _inputs(prep: PreparedRun, gains: Any, human: str | Human | None, q0: Any, dq0: Any):
     """Numeric initial state, constants and per-sample inputs of one run."""
     sim, model = prep.sim, prep.model
-    human = get_human(human)
+    human = get_human(prep.run_settings.human if human is None else human)
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links, "rad")
     dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links, "rad/s")
@@ -581,36 +650,44 @@ def _check_log_every(log_every: Any) -> int:
 def _run_one(
     prep: PreparedRun,
     gains: Any,
-    human: str | Human,
+    human: str | Human | None,
     q0: Any,
     dq0: Any,
     progress: bool,
     log_every: int = 1,
 ) -> SimulationResult:
+    human = get_human(prep.run_settings.human if human is None else human)
     z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0)
     out = _buffer(prep.sim, seq.shape[0], log_every) if log_every > 1 else None
     run = prep.sim.run(z0, c, seq, prep.n_samples,
                        max_joint_speed=prep.settings["max_joint_speed"],
                        progress=progress, out=out, log_every=log_every,
                        targets=_targets(prep))  # fmt: skip
-    return _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
+    result = _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
+    # the settings object of this run (its human, its logging), for settings_of(result)
+    result.metadata["run_settings"] = prep.run_settings.with_(
+        human=human, log_every=log_every, progress=bool(progress)
+    ).to_dict()
+    return result
 
 
 def rollout_function(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = "hold-ratio",
-    human: str | Human = "leader",
+    human: str | Human | None = None,
     *,
     q0: Any = None,
     dq0: Any = None,
-    **settings: Any,
+    settings: RunSettings | str | None = None,
+    **overrides: Any,
 ) -> tuple[Any, dict[str, slice]]:
     """The whole run as a differentiable CasADi Function of the controller gains.
 
     Parameters
     ----------
-    path, controller, human, q0, dq0, **settings
-        As in :func:`simulate` (everything but the gains is fixed).
+    path, controller, human, q0, dq0, settings, **overrides
+        As in :func:`simulate` (everything but the gains is fixed; the rollout always
+        runs in CasADi's virtual machine, ``backend`` and ``progress`` are ignored).
 
     Returns
     -------
@@ -627,9 +704,9 @@ def rollout_function(
     """
     import casadi as ca
 
-    settings.pop("progress", None)
-    settings.pop("backend", None)
-    prep = prepare(path, controller, backend="vm", **settings)
+    overrides.pop("progress", None)
+    overrides.pop("backend", None)
+    prep = prepare(path, controller, settings=settings, backend="vm", **overrides)
     sim = prep.sim
     z0, c, seq, *_ = _inputs(prep, None, human, q0, dq0)
     n = prep.n_samples
@@ -749,28 +826,35 @@ def _make_result(
 def simulate(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = "hold-ratio",
-    human: str | Human = "leader",
+    human: str | Human | None = None,
     *,
+    settings: RunSettings | str | None = None,
     gains: dict[str, float] | Sequence[float] | None = None,
     params: CobotParams | ChainParams | None = None,
     q0: Any = None,
     dq0: Any = None,
-    start: Start = "auto",
+    start: Start | None = None,
     t_f: float | None = None,
-    T_s: float = 1e-3,
-    substeps: int = 1,
+    T_s: float | None = None,
+    substeps: int | None = None,
     motor: Motor | None = None,
     sensors: Sensors | None = None,
-    reference: ReferenceMode = "time",
+    reference: ReferenceMode | None = None,
     elbow: int | None = None,
-    through_boundary: Boundary = "flip",
-    max_joint_speed: float = 50.0,
-    completion_tol: float = 5e-3,
-    backend: Backend = "auto",
-    progress: bool = False,
-    log_every: int = 1,
+    through_boundary: Boundary | None = None,
+    max_joint_speed: float | None = None,
+    completion_tol: float | None = None,
+    backend: Backend | None = None,
+    progress: bool | None = None,
+    log_every: int | None = None,
 ) -> SimulationResult:
     """Simulate the sampled-data human-cobot system for one run.
+
+    Every setting of the run comes from ``settings``
+    (:class:`~cobot_design.simulation.settings.RunSettings`, where each is documented);
+    the keyword arguments after ``q0, dq0`` override single settings (``None``: the
+    settings' value). The defaults below are those of ``RunSettings()``, the
+    ``"ideal"`` preset.
 
     Parameters
     ----------
@@ -780,42 +864,46 @@ def simulate(
     controller : str or Controller
         A registered name (``"hold-ratio"``, ``"proportional-ratio"``,
         ``"prescribed-speed"``, ...) or an instance.
-    human : str or Human
-        A preset name (``"leader"``, ``"pusher"``, ``"none"``, variants) or a model.
+    human : str or Human, optional
+        A preset name (``"leader"``, ``"pusher"``, ``"none"``, variants) or a model
+        (default: the settings', the ``"leader"``).
+    settings : RunSettings or str, optional
+        The run's settings, or a preset name (``"ideal"``, ``"prototype"``; see
+        :data:`~cobot_design.simulation.settings.PRESETS`).
     gains : dict or sequence, optional
         Controller gains by name or as a vector; the controller's defaults otherwise.
     params : CobotParams, optional
         The robot (Table 1 by default).
     q0, dq0 : array_like, optional
         Initial joint angles (rad) and velocities (rad/s); see the module docstring.
-    start : {"auto", "paper", "path"}
-        How ``q0`` is chosen when not given (module docstring).
+    start : {"auto", "paper", "path"}, optional
+        How ``q0`` is chosen when not given (module docstring; default ``"auto"``).
     t_f : float, optional
         Duration, s (the path's, by default: 30 s circle, 20 s ellipse).
-    T_s : float
+    T_s : float, optional
         Controller sample period, s (1 ms).
-    substeps : int
-        RK4 steps per sample.
+    substeps : int, optional
+        RK4 steps per sample (1).
     motor : Motor, optional
         Servo and limits (first order 10 ms, 100 rad/s, 1e4 rad/s^2).
     sensors : Sensors, optional
-        Ideal by default; ``Sensors.encoder(16384, 30)`` is prototype-like.
-    reference : {"time", "path"}
-        Time-indexed (the paper's) or path-indexed joint reference.
+        Ideal by default; the ``"prototype"`` preset has ``Sensors.encoder(16384, 30)``.
+    reference : {"time", "path"}, optional
+        Time-indexed (the paper's, default) or path-indexed joint reference.
     elbow : {1, -1}, optional
         Elbow branch of the reference (default: that of the path's suggested pose,
         else +1).
-    through_boundary : {"flip", "keep"}
-        Branch handling where the path touches the workspace boundary.
-    max_joint_speed : float
-        Joint speed beyond which the run counts as diverged, rad/s.
-    completion_tol : float
-        Distance to the path's end counted as reaching it, m.
-    backend : {"auto", "compiled", "vm"}
+    through_boundary : {"flip", "keep"}, optional
+        Branch handling where the path touches the workspace boundary (``"flip"``).
+    max_joint_speed : float, optional
+        Joint speed beyond which the run counts as diverged, rad/s (50).
+    completion_tol : float, optional
+        Distance to the path's end counted as reaching it, m (5 mm).
+    backend : {"auto", "compiled", "vm"}, optional
         Compiled C (default when a compiler exists) or CasADi's virtual machine.
-    progress : bool
-        Show a progress bar on stderr.
-    log_every : int
+    progress : bool, optional
+        Show a progress bar on stderr (no).
+    log_every : int, optional
         Keep every ``log_every``-th sample in the result's arrays (1: all). The figures
         of merit and the status always use every sample; decimation only saves memory
         (a 30 s run at 1 kHz logs about 8 MB).
@@ -823,6 +911,8 @@ def simulate(
     Returns
     -------
     SimulationResult
+        Its ``metadata["run_settings"]`` records the settings
+        (:func:`~cobot_design.simulation.settings.settings_of` reads them back).
 
     Raises
     ------
@@ -837,41 +927,47 @@ def simulate(
     >>> r.status, float(r.t[-1])
     ('completed', 1.0)
     """
-    prep = prepare(path, controller, params=params, q0=q0, dq0=dq0, start=start, t_f=t_f,
-                   T_s=T_s, substeps=substeps, motor=motor, sensors=sensors,
-                   reference=reference, elbow=elbow, through_boundary=through_boundary,
-                   max_joint_speed=max_joint_speed, completion_tol=completion_tol,
-                   backend=backend)  # fmt: skip
-    log_every = _check_log_every(log_every)
+    if log_every is not None:
+        _check_log_every(log_every)
+    run = resolve_settings(settings, start=start, t_f=t_f, T_s=T_s, substeps=substeps,
+                           motor=motor, sensors=sensors, reference=reference, elbow=elbow,
+                           through_boundary=through_boundary,
+                           max_joint_speed=max_joint_speed, completion_tol=completion_tol,
+                           backend=backend, progress=progress,
+                           log_every=log_every)  # fmt: skip
+    prep = prepare(path, controller, settings=run, params=params, q0=q0, dq0=dq0,
+                   motor=motor, sensors=sensors)  # fmt: skip
+    log_every = run.logging.log_every
     if log_every > 1:
         _check_budget(prep, 1, 1, log_every)
-    return _run_one(prep, gains, human, None, None, progress, log_every)
+    return _run_one(prep, gains, human, None, None, run.logging.progress, log_every)
 
 
 def simulate_batch(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = "hold-ratio",
-    humans: str | Human | Sequence[str | Human] = "leader",
+    humans: str | Human | Sequence[str | Human] | None = None,
     *,
     gains: Sequence[Any] | np.ndarray | None = None,
     q0s: Sequence[Any] | np.ndarray | None = None,
     n_runs: int | None = None,
     workers: int | None = None,
-    log_every: int = 1,
-    **settings: Any,
+    log_every: int | None = None,
+    settings: RunSettings | str | None = None,
+    **overrides: Any,
 ) -> list[SimulationResult]:
     """Simulate many runs of one structure, in parallel threads.
 
     Runs differ by gains, human models (including noise seeds) and initial poses; every
-    other setting (``settings``: the keyword arguments of :func:`simulate`) is shared,
-    so all runs use the same compiled loop.
+    other setting (``settings`` and the ``overrides``, as in :func:`simulate`) is
+    shared, so all runs use the same compiled loop.
 
     Parameters
     ----------
     path, controller
         As in :func:`simulate`.
-    humans : str or Human or sequence
-        One model for all runs, or one per run.
+    humans : str or Human or sequence, optional
+        One model for all runs, or one per run (default: the settings' human).
     gains : sequence, optional
         One gain vector (or mapping) per run.
     q0s : sequence, optional
@@ -880,20 +976,31 @@ def simulate_batch(
         Number of runs when no per-run sequence fixes it.
     workers : int, optional
         Threads (default: the number of CPUs). The compiled loop releases the GIL.
-    log_every : int
+    log_every : int, optional
         Keep every ``log_every``-th sample in each result (see :func:`simulate`); with
         ``log_every > 1`` each thread logs into one reused buffer, which saves the page
         faults of a fresh 8 MB buffer per run.
-    **settings
-        Shared keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...).
+    settings : RunSettings or str, optional
+        As in :func:`simulate`.
+    **overrides
+        Shared keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...); a
+        progress bar is never shown.
 
     Returns
     -------
     list of SimulationResult
     """
-    settings.pop("progress", None)
-    log_every = _check_log_every(log_every)
-    prep = prepare(path, controller, **settings)
+    overrides.pop("progress", None)
+    if log_every is not None:
+        _check_log_every(log_every)
+    run = resolve_settings(settings, log_every=log_every, progress=False,
+                           **{k: v for k, v in overrides.items() if k in FLAT_NAMES})  # fmt: skip
+    log_every = run.logging.log_every
+    prep = prepare(path, controller, settings=run,
+                   **{k: v for k, v in overrides.items() if k not in FLAT_NAMES
+                      or k in ("motor", "sensors")})  # fmt: skip
+    if humans is None:
+        humans = prep.run_settings.human
     lengths = {name: len(v) for name, v in (("humans", humans), ("gains", gains),
                ("q0s", q0s)) if v is not None and not isinstance(v, (str, Human))}  # fmt: skip
     if n_runs is not None:

@@ -1,0 +1,794 @@
+"""The settings of a run, in one frozen, validated object, and the named presets.
+
+A run of :func:`~cobot_design.simulate` is a path, a controller, gains, a robot, an
+initial state and its *settings*: everything else that fixes what the simulator
+integrates and records. They are grouped in small frozen dataclasses,
+
+- :class:`TimingSettings`: sample period ``T_s``, duration ``t_f``, RK4 ``substeps``;
+- :class:`SensingSettings`: encoders and the velocity estimate (:class:`.Sensors`);
+- :class:`MotorSettings`: the sun-gear servo and its limits (:class:`.Motor`);
+- ``human``: the operator model, a :class:`.Human` (itself frozen and validated);
+- :class:`ReferenceSettings`: reference indexing, elbow branch, boundary handling,
+  choice of the initial pose;
+- :class:`LimitSettings`: divergence speed and completion tolerance;
+- :class:`LoggingSettings`: log decimation and the progress bar;
+
+held by one :class:`RunSettings`, with the loop ``backend``. Each is checked when it is
+made (a ``ValueError`` naming the field and the value), derived with
+:meth:`RunSettings.with_` (the flat keyword names of :func:`~cobot_design.simulate`) or
+:func:`dataclasses.replace`, written to TOML (:meth:`RunSettings.to_toml`,
+:func:`save_settings`) and read back (:func:`load_settings`), equal after the round trip.
+
+The named presets (:data:`PRESETS`, :func:`preset`) are defined here and only here:
+
+``"ideal"``
+    Exact angles and velocities, controller at 1 kHz, the default first-order 10 ms
+    motor servo limited to 100 rad/s and 1e4 rad/s^2: ``RunSettings()``.
+``"prototype"``
+    As ``"ideal"`` with 16384 counts/rev encoders and velocities by backward
+    difference through a first-order 30 Hz low-pass filter (an assumption of this
+    toolbox: the paper describes optical encoders on the links and velocities
+    "computed via numerical processing", nothing more).
+
+Every simulated result records the settings it ran with (``metadata["run_settings"]``,
+:func:`settings_of` reads them back, also from a result saved before they were
+recorded).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Literal
+
+import control
+import numpy as np
+
+from .._io import atomic_write_text, read_text_file
+from .._validate import positive, real_array
+from .human import HUMANS, Human, get_human
+from .motor import Motor, first_order_servo
+from .sensors import Sensors
+
+__all__ = [
+    "TimingSettings",
+    "SensingSettings",
+    "MotorSettings",
+    "ReferenceSettings",
+    "LimitSettings",
+    "LoggingSettings",
+    "RunSettings",
+    "PRESETS",
+    "PRESET_NAMES",
+    "preset",
+    "load_settings",
+    "save_settings",
+    "settings_of",
+    "FLAT_NAMES",
+]
+
+#: Largest settings file read, bytes.
+MAX_SETTINGS_BYTES = 1 << 16
+
+
+def _positive(name: str, value: Any) -> float:
+    """A finite real number > 0, reported as "positive and finite" for every failure."""
+    try:
+        return positive(name, value)
+    except ValueError:
+        raise ValueError(f"{name} must be positive and finite, got {value!r}") from None
+
+
+def _positive_int(name: str, value: Any) -> int:
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+    if not ok or not math.isfinite(float(value)) or not float(value).is_integer() or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        shown = " or ".join(repr(c) for c in choices) if len(choices) == 2 else (
+            ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}")  # fmt: skip
+        raise ValueError(f"{name} must be {shown}, got {value!r}")
+    return value
+
+
+def _coefficients(name: str, value: Any) -> tuple[float, ...]:
+    arr = real_array(name, value, (None,))
+    if arr.size == 0:
+        raise ValueError(f"{name} must have at least one coefficient, got {value!r}")
+    return tuple(float(v) for v in arr)
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)
+
+
+@dataclass(frozen=True)
+class TimingSettings:
+    """Sample period, duration and integration steps of a run.
+
+    Parameters
+    ----------
+    T_s : float
+        Controller sample period, s (> 0; default 1 ms).
+    t_f : float, optional
+        Duration, s (> 0); ``None``: the path's (30 s circle, 20 s ellipse).
+    substeps : int
+        RK4 steps per sample (>= 1).
+    """
+
+    T_s: float = 1e-3
+    t_f: float | None = None
+    substeps: int = 1
+
+    def __post_init__(self) -> None:
+        _set(self, "T_s", _positive("T_s", self.T_s))
+        if self.t_f is not None:
+            _set(self, "t_f", _positive("t_f", self.t_f))
+        _set(self, "substeps", _positive_int("substeps", self.substeps))
+
+
+@dataclass(frozen=True)
+class SensingSettings:
+    """Joint sensing: encoder resolution and velocity estimate (:class:`.Sensors`).
+
+    Parameters
+    ----------
+    counts_per_rev : int, optional
+        Encoder resolution, counts per revolution; ``None`` for exact angles.
+    velocity : {"ideal", "difference"}
+        True joint velocities, or backward differences of the measured angles.
+    cutoff_hz : float, optional
+        Cut-off of the first-order velocity filter, Hz; ``None`` for none (or for the
+        transfer function below).
+    filter_num, filter_den : tuple of float, optional
+        A general velocity filter as transfer-function coefficients (highest power of
+        ``s`` first, unit static gain); not together with ``cutoff_hz``.
+    """
+
+    counts_per_rev: int | None = None
+    velocity: Literal["ideal", "difference"] = "ideal"
+    cutoff_hz: float | None = None
+    filter_num: tuple[float, ...] | None = None
+    filter_den: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.counts_per_rev is not None:
+            _set(self, "counts_per_rev", _positive_int("counts_per_rev", self.counts_per_rev))
+        _choice("velocity", self.velocity, ("ideal", "difference"))
+        if self.cutoff_hz is not None:
+            _set(self, "cutoff_hz", positive("filter cut-off frequency (Hz)", self.cutoff_hz))
+        if (self.filter_num is None) != (self.filter_den is None):
+            raise ValueError("filter_num and filter_den must be given together, got "
+                             f"{self.filter_num!r} and {self.filter_den!r}")  # fmt: skip
+        if self.filter_num is not None:
+            if self.cutoff_hz is not None:
+                raise ValueError(f"give cutoff_hz or filter_num/filter_den, not both "
+                                 f"(cutoff_hz = {self.cutoff_hz!r})")  # fmt: skip
+            _set(self, "filter_num", _coefficients("filter_num", self.filter_num))
+            _set(self, "filter_den", _coefficients("filter_den", self.filter_den))
+        self.sensors()  # the Sensors model checks the rest (e.g. the filter's static gain)
+
+    def sensors(self) -> Sensors:
+        """The sensing model these settings describe (one shared instance per value).
+
+        Returns
+        -------
+        Sensors
+        """
+        return _sensors(self)
+
+    @classmethod
+    def from_sensors(cls, sensors: Sensors) -> SensingSettings:
+        """The settings of a sensing model (an LTI filter as its transfer function).
+
+        Parameters
+        ----------
+        sensors : Sensors
+
+        Returns
+        -------
+        SensingSettings
+        """
+        if not isinstance(sensors, Sensors):
+            raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
+        f = sensors.filter
+        if isinstance(f, control.LTI):
+            tf = control.ss2tf(control.ss(f))
+            return cls(sensors.counts_per_rev, sensors.velocity, None,
+                       tuple(np.asarray(tf.num[0][0], dtype=float).tolist()),
+                       tuple(np.asarray(tf.den[0][0], dtype=float).tolist()))  # fmt: skip
+        return cls(sensors.counts_per_rev, sensors.velocity, f)
+
+
+@functools.lru_cache(maxsize=64)
+def _sensors(s: SensingSettings) -> Sensors:
+    filt: Any = s.cutoff_hz
+    if s.filter_num is not None:
+        filt = control.tf(list(s.filter_num), list(s.filter_den or ()))
+    return Sensors(counts_per_rev=s.counts_per_rev, velocity=s.velocity, filter=filt)
+
+
+@dataclass(frozen=True)
+class MotorSettings:
+    """The sun-gear velocity servo and its limits (:class:`.Motor`).
+
+    Parameters
+    ----------
+    time_constant : float
+        Time constant of the first-order servo ``1 / (T s + 1)``, s (default 10 ms).
+    speed_limit : float
+        Largest commanded speed, rad/s (``inf`` for none).
+    accel_limit : float
+        Largest motor acceleration, rad/s^2 (``inf`` for none).
+    servo_num, servo_den : tuple of float, optional
+        A general servo as transfer-function coefficients (highest power of ``s``
+        first); replaces the first-order servo (``time_constant`` is then ignored).
+    """
+
+    time_constant: float = 0.01
+    speed_limit: float = 100.0
+    accel_limit: float = 1.0e4
+    servo_num: tuple[float, ...] | None = None
+    servo_den: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        _set(self, "time_constant", positive("time_constant", self.time_constant))
+        for name in ("speed_limit", "accel_limit"):
+            v = getattr(self, name)
+            if isinstance(v, (str, bool)) or not isinstance(v, (int, float, np.number)) \
+                    or not v > 0:  # fmt: skip
+                raise ValueError(f"{name} must be positive, got {v!r}")
+            _set(self, name, float(v))
+        if (self.servo_num is None) != (self.servo_den is None):
+            raise ValueError("servo_num and servo_den must be given together, got "
+                             f"{self.servo_num!r} and {self.servo_den!r}")  # fmt: skip
+        if self.servo_num is not None:
+            _set(self, "servo_num", _coefficients("servo_num", self.servo_num))
+            _set(self, "servo_den", _coefficients("servo_den", self.servo_den))
+        self.motor()  # the Motor model checks the servo (stable, strictly proper, ...)
+
+    def motor(self) -> Motor:
+        """The motor these settings describe (one shared instance per value).
+
+        Returns
+        -------
+        Motor
+        """
+        return _motor(self)
+
+    @classmethod
+    def from_motor(cls, motor: Motor) -> MotorSettings:
+        """The settings of a motor (a servo other than ``1 / (T s + 1)`` by coefficients).
+
+        Parameters
+        ----------
+        motor : Motor
+
+        Returns
+        -------
+        MotorSettings
+        """
+        if not isinstance(motor, Motor):
+            raise ValueError(f"motor must be a Motor, got {motor!r}")
+        d = motor.describe()
+        num, den = d["num"], d["den"]
+        if len(num) == 1 and len(den) == 2 and num[0] == den[1] and den[0] == 1.0:
+            return cls(1.0 / den[1], motor.speed_limit, motor.accel_limit)
+        return cls(0.01, motor.speed_limit, motor.accel_limit, tuple(num), tuple(den))
+
+
+@functools.lru_cache(maxsize=64)
+def _motor(m: MotorSettings) -> Motor:
+    if m.servo_num is not None:
+        servo = control.tf(list(m.servo_num), list(m.servo_den or ()))
+    else:
+        servo = first_order_servo(m.time_constant)
+    return Motor(servo=servo, speed_limit=m.speed_limit, accel_limit=m.accel_limit)
+
+
+@dataclass(frozen=True)
+class ReferenceSettings:
+    """How the joint reference is indexed and on which branch, and where a run starts.
+
+    Parameters
+    ----------
+    mode : {"time", "path"}
+        Time-indexed (the paper's) or path-indexed joint reference (the ``reference``
+        keyword of :func:`~cobot_design.simulate`).
+    elbow : {1, -1}, optional
+        Elbow branch (default: that of the path's suggested pose, else +1).
+    through_boundary : {"flip", "keep"}
+        Branch handling where the path touches the workspace boundary.
+    start : {"auto", "paper", "path"}
+        How ``q0`` is chosen when not given (:mod:`.simulate`).
+    """
+
+    mode: Literal["time", "path"] = "time"
+    elbow: int | None = None
+    through_boundary: Literal["flip", "keep"] = "flip"
+    start: Literal["auto", "paper", "path"] = "auto"
+
+    def __post_init__(self) -> None:
+        _choice("reference", self.mode, ("time", "path"))
+        if self.elbow is not None and (isinstance(self.elbow, bool)
+                                       or self.elbow not in (1, -1)):  # fmt: skip
+            raise ValueError(f"elbow must be 1 or -1, got {self.elbow!r}")
+        if self.elbow is not None:
+            _set(self, "elbow", int(self.elbow))
+        _choice("through_boundary", self.through_boundary, ("flip", "keep"))
+        _choice("start", self.start, ("auto", "paper", "path"))
+
+
+@dataclass(frozen=True)
+class LimitSettings:
+    """When a run counts as diverged and as completed.
+
+    Parameters
+    ----------
+    max_joint_speed : float
+        Joint speed beyond which the run counts as diverged, rad/s.
+    completion_tol : float
+        Distance to the path's end counted as reaching it, m.
+    """
+
+    max_joint_speed: float = 50.0
+    completion_tol: float = 5e-3
+
+    def __post_init__(self) -> None:
+        _set(self, "max_joint_speed", _positive("max_joint_speed", self.max_joint_speed))
+        _set(self, "completion_tol", _positive("completion_tol", self.completion_tol))
+
+
+@dataclass(frozen=True)
+class LoggingSettings:
+    """What a run keeps and shows.
+
+    Parameters
+    ----------
+    log_every : int
+        Keep every ``log_every``-th sample in the result's arrays (1: all).
+    progress : bool
+        Show a progress bar on stderr.
+    """
+
+    log_every: int = 1
+    progress: bool = False
+
+    def __post_init__(self) -> None:
+        _set(self, "log_every", _positive_int("log_every", self.log_every))
+        if not isinstance(self.progress, (bool, np.bool_)):
+            raise ValueError(f"progress must be true or false, got {self.progress!r}")
+        _set(self, "progress", bool(self.progress))
+
+
+#: Flat keyword names of :func:`~cobot_design.simulate` and where they live in a
+#: :class:`RunSettings` (``(group, field)``; ``group`` ``None`` for a top-level field).
+FLAT_NAMES: dict[str, tuple[str | None, str]] = {
+    "T_s": ("timing", "T_s"),
+    "t_f": ("timing", "t_f"),
+    "substeps": ("timing", "substeps"),
+    "sensors": ("sensing", ""),
+    "motor": ("motor", ""),
+    "human": ("human", ""),
+    "reference": ("reference", "mode"),
+    "elbow": ("reference", "elbow"),
+    "through_boundary": ("reference", "through_boundary"),
+    "start": ("reference", "start"),
+    "max_joint_speed": ("limits", "max_joint_speed"),
+    "completion_tol": ("limits", "completion_tol"),
+    "log_every": ("logging", "log_every"),
+    "progress": ("logging", "progress"),
+    "backend": (None, "backend"),
+}
+
+_GROUPS: dict[str, type] = {
+    "timing": TimingSettings,
+    "sensing": SensingSettings,
+    "motor": MotorSettings,
+    "human": Human,
+    "reference": ReferenceSettings,
+    "limits": LimitSettings,
+    "logging": LoggingSettings,
+}
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """Every setting of a run but the path, controller, gains, robot and initial state.
+
+    Parameters
+    ----------
+    timing : TimingSettings
+    sensing : SensingSettings
+    motor : MotorSettings
+    human : Human
+        The operator model (default the ``"leader"`` preset).
+    reference : ReferenceSettings
+    limits : LimitSettings
+    logging : LoggingSettings
+    backend : {"auto", "compiled", "vm"}
+        Compiled C (default when a compiler exists) or CasADi's virtual machine.
+
+    Examples
+    --------
+    >>> s = preset("prototype").with_(t_f=2.0)
+    >>> s.sensing.counts_per_rev, s.timing.t_f
+    (16384, 2.0)
+    >>> RunSettings.from_toml(s.to_toml()) == s
+    True
+    """
+
+    timing: TimingSettings = field(default_factory=TimingSettings)
+    sensing: SensingSettings = field(default_factory=SensingSettings)
+    motor: MotorSettings = field(default_factory=MotorSettings)
+    human: Human = field(default_factory=Human)
+    reference: ReferenceSettings = field(default_factory=ReferenceSettings)
+    limits: LimitSettings = field(default_factory=LimitSettings)
+    logging: LoggingSettings = field(default_factory=LoggingSettings)
+    backend: Literal["auto", "compiled", "vm"] = "auto"
+
+    def __post_init__(self) -> None:
+        for name, cls in _GROUPS.items():
+            value = getattr(self, name)
+            if not isinstance(value, cls):
+                raise ValueError(f"{name} must be a {cls.__name__}, got {value!r}")
+        _choice("backend", self.backend, ("auto", "compiled", "vm"))
+
+    def with_(self, **changes: Any) -> RunSettings:
+        """A copy with some settings changed, by the keyword names of ``simulate``.
+
+        Parameters
+        ----------
+        **changes
+            Any of :data:`FLAT_NAMES` (``T_s``, ``t_f``, ``sensors``, ``motor``,
+            ``human``, ``reference``, ...); ``None`` leaves a setting as it is.
+            ``sensors``, ``motor`` and ``human`` take the model objects
+            (:class:`.Sensors`, :class:`.Motor`, :class:`.Human` or a human preset name)
+            or their settings; the groups themselves (``timing=...``) are accepted too.
+
+        Returns
+        -------
+        RunSettings
+
+        Raises
+        ------
+        ValueError
+            An unknown name (listing the known ones) or an invalid value.
+        """
+        groups: dict[str, Any] = {}
+        top: dict[str, Any] = {}
+        for name, value in changes.items():
+            if value is None:
+                continue
+            if name in _GROUPS and (isinstance(value, _GROUPS[name]) or name not in FLAT_NAMES):
+                groups[name] = _as_group(name, value) if name in _OBJECTS else value
+                continue
+            if name not in FLAT_NAMES:
+                raise ValueError(f"unknown run setting {name!r}; known: "
+                                 f"{sorted(FLAT_NAMES) + sorted(_GROUPS)}")  # fmt: skip
+            group, key = FLAT_NAMES[name]
+            if group is None:
+                top[key] = value
+            elif key == "":
+                groups[group] = _as_group(group, value)
+            else:
+                base = groups.get(group, getattr(self, group))
+                groups[group] = dataclasses.replace(base, **{key: value})
+        return dataclasses.replace(self, **groups, **top)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as plain data (tables of numbers, strings, booleans, lists).
+
+        ``None`` entries are left out (TOML has no null; absent means the default).
+
+        Returns
+        -------
+        dict
+            ``{"backend": ..., "timing": {...}, "sensing": {...}, ...}``, readable by
+            :meth:`from_dict`, JSON- and TOML-serialisable.
+        """
+        out: dict[str, Any] = {"backend": self.backend}
+        for name in _GROUPS:
+            group = getattr(self, name)
+            table = {}
+            for f in fields(group):
+                v = getattr(group, f.name)
+                if v is None:
+                    continue
+                table[f.name] = list(v) if isinstance(v, tuple) else v
+            out[name] = table
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "settings") -> RunSettings:
+        """Settings from plain data (:meth:`to_dict`, a parsed TOML file).
+
+        Parameters
+        ----------
+        data : mapping
+            Optional ``preset`` (a name of :data:`PRESETS`, the base; default
+            ``"ideal"``), ``backend`` and tables ``timing``, ``sensing``, ``motor``,
+            ``human``, ``reference``, ``limits``, ``logging`` of the fields of each
+            group; missing fields keep the base's values. A ``human`` table whose
+            ``name`` is a preset of :data:`~cobot_design.simulation.HUMANS` starts from
+            that preset.
+        source : str
+            Where the data came from, for the messages (a file name).
+
+        Returns
+        -------
+        RunSettings
+
+        Raises
+        ------
+        ValueError
+            ``"{source}: ..."`` naming the unknown key, the key of the wrong type or the
+            invalid value (``[timing] T_s must be positive and finite, got 0``).
+        """
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{source}: settings must be a table, got {data!r}")
+        known = {"preset", "backend", *_GROUPS}
+        for key in data:
+            if key not in known:
+                raise ValueError(f"{source}: unknown key {key!r}; known keys: {sorted(known)}")
+        name = data.get("preset", "ideal")
+        if name not in PRESETS:
+            raise ValueError(f"{source}: preset must be one of {list(PRESETS)}, got {name!r}")
+        base = PRESETS[name]
+        changes: dict[str, Any] = {}
+        for group, kind in _GROUPS.items():
+            if group not in data:
+                continue
+            table = data[group]
+            if not isinstance(table, Mapping):
+                raise ValueError(f"{source}: [{group}] must be a table, got {table!r}")
+            allowed = [f.name for f in fields(kind)]
+            for key in table:
+                if key not in allowed:
+                    raise ValueError(f"{source}: unknown key {key!r} in [{group}] (value "
+                                     f"{table[key]!r}); known keys: {allowed}")  # fmt: skip
+            values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
+            try:
+                if group == "human":
+                    hname = values.get("name", base.human.name)
+                    start = HUMANS[hname] if hname in HUMANS else base.human
+                    changes[group] = dataclasses.replace(start, **values)
+                else:
+                    changes[group] = dataclasses.replace(getattr(base, group), **values)
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"{source}: [{group}] {exc}") from None
+        try:
+            return dataclasses.replace(base, **changes, backend=data.get("backend", base.backend))
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
+
+    def to_toml(self) -> str:
+        """The settings as TOML text (:func:`load_settings` reads it back equal).
+
+        Returns
+        -------
+        str
+        """
+        d = self.to_dict()
+        lines = ["# cobot_design run settings (SI units; see cobot_design/simulation/settings.py)",
+                 f"backend = {_toml_value(d.pop('backend'))}"]  # fmt: skip
+        for group, table in d.items():
+            lines.append(f"\n[{group}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def from_toml(cls, text: str, source: str = "settings text") -> RunSettings:
+        """Settings from TOML text (:meth:`from_dict` for the keys).
+
+        Parameters
+        ----------
+        text : str
+        source : str
+            For the messages.
+
+        Returns
+        -------
+        RunSettings
+
+        Raises
+        ------
+        ValueError
+            Malformed TOML, unknown key, wrong type or invalid value, naming it.
+        """
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{source}: not valid TOML: {exc}") from None
+        return cls.from_dict(data, source)
+
+    def simulate_kwargs(self) -> dict[str, Any]:
+        """The settings as the flat keyword arguments of ``simulate`` (objects built).
+
+        Returns
+        -------
+        dict
+            ``T_s``, ``t_f``, ``substeps``, ``sensors`` (:class:`.Sensors`), ``motor``
+            (:class:`.Motor`), ``human`` (:class:`.Human`), ``reference``, ``elbow``,
+            ``through_boundary``, ``start``, ``max_joint_speed``, ``completion_tol``,
+            ``log_every``, ``progress``, ``backend``.
+        """
+        out: dict[str, Any] = {}
+        for name, (group, key) in FLAT_NAMES.items():
+            if group is None:
+                out[name] = getattr(self, key)
+            elif key == "":
+                g = getattr(self, group)
+                out[name] = g.sensors() if group == "sensing" else (
+                    g.motor() if group == "motor" else g)  # fmt: skip
+            else:
+                out[name] = getattr(getattr(self, group), key)
+        return out
+
+
+_OBJECTS = ("sensing", "motor", "human")
+
+
+def _as_group(group: str, value: Any) -> Any:
+    """A ``sensors``/``motor``/``human`` override as its settings group."""
+    if group == "sensing":
+        return value if isinstance(value, SensingSettings) else SensingSettings.from_sensors(value)
+    if group == "motor":
+        return value if isinstance(value, MotorSettings) else MotorSettings.from_motor(value)
+    return get_human(value)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        escaped = value.replace("\\", "\\\\").replace('"', '\\"')
+        return f'"{escaped}"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    v = float(value)
+    if math.isnan(v):
+        return "nan"
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return repr(v)
+
+
+#: The named presets, defined here only (module notes).
+PRESETS: dict[str, RunSettings] = {
+    "ideal": RunSettings(),
+    "prototype": RunSettings(
+        sensing=SensingSettings(counts_per_rev=16384, velocity="difference", cutoff_hz=30.0)
+    ),
+}
+PRESET_NAMES = tuple(PRESETS)
+
+
+def preset(name: str, **changes: Any) -> RunSettings:
+    """A named preset of :data:`PRESETS`, optionally changed (:meth:`RunSettings.with_`).
+
+    Parameters
+    ----------
+    name : {"ideal", "prototype"}
+    **changes
+        Flat keyword names of ``simulate`` (``t_f=2.0``, ``sensors=...``).
+
+    Returns
+    -------
+    RunSettings
+
+    Raises
+    ------
+    ValueError
+        Unknown preset (listing them) or an invalid change.
+    """
+    if name not in PRESETS:
+        raise ValueError(f"settings preset must be one of {list(PRESETS)}, got {name!r}")
+    return PRESETS[name].with_(**changes) if changes else PRESETS[name]
+
+
+def load_settings(path: str | os.PathLike[str]) -> RunSettings:
+    """Read run settings from a TOML file (:meth:`RunSettings.from_dict` for the keys).
+
+    Parameters
+    ----------
+    path : path-like
+        A regular UTF-8 file of at most 64 KiB.
+
+    Returns
+    -------
+    RunSettings
+
+    Raises
+    ------
+    ValueError
+        Missing or unreadable file, malformed TOML, unknown key, wrong type, invalid
+        value: the message starts with the file name and names the key.
+    """
+    text = read_text_file(path, "settings file", MAX_SETTINGS_BYTES)
+    return RunSettings.from_toml(text, str(path))
+
+
+def save_settings(settings: RunSettings, path: str | os.PathLike[str]) -> Path:
+    """Write run settings to a TOML file, atomically.
+
+    Parameters
+    ----------
+    settings : RunSettings
+    path : path-like
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
+    if not isinstance(settings, RunSettings):
+        raise ValueError(f"settings must be a RunSettings, got {settings!r}")
+    return atomic_write_text(path, settings.to_toml())
+
+
+def settings_of(result: Any) -> RunSettings:
+    """The settings a simulation result ran with.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A result of :func:`~cobot_design.simulate` (or loaded). Results saved before
+        settings were recorded (no ``metadata["run_settings"]``) are reconstructed from
+        the metadata they do hold (timing, sensors, motor, human, reference, limits,
+        ``log_every``); their ``backend`` is the one that ran, ``progress`` false.
+
+    Returns
+    -------
+    RunSettings
+
+    Raises
+    ------
+    ValueError
+        The metadata holds neither (not a simulation result).
+    """
+    md = getattr(result, "metadata", None)
+    if not isinstance(md, Mapping):
+        raise ValueError(f"result must be a SimulationResult, got {result!r}")
+    if "run_settings" in md:
+        return RunSettings.from_dict(md["run_settings"], "result metadata run_settings")
+    try:
+        sens = md["sensors"]
+        filt = sens.get("filter")
+        if filt is not None and not isinstance(filt, (int, float)):
+            raise ValueError(f"the saved sensors have a filter given as text ({filt!r})")
+        mot = md["motor"]
+        num, den = list(mot["num"]), list(mot["den"])
+        first_order = len(num) == 1 and len(den) == 2 and num[0] == den[1] and den[0] == 1.0
+        motor = (MotorSettings(1.0 / den[1], mot["speed_limit"], mot["accel_limit"])
+                 if first_order else
+                 MotorSettings(0.01, mot["speed_limit"], mot["accel_limit"],
+                               tuple(num), tuple(den)))  # fmt: skip
+        human = {k: tuple(v) if isinstance(v, list) else v for k, v in md["human"].items()}
+        return RunSettings(
+            timing=TimingSettings(md["T_s"], md["t_f"], md["substeps"]),
+            sensing=SensingSettings(sens["counts_per_rev"], sens["velocity"], filt),
+            motor=motor,
+            human=Human(**human),
+            reference=ReferenceSettings(md["reference"], md["elbow"],
+                                        md["through_boundary"], md["start"]),  # fmt: skip
+            limits=LimitSettings(md["max_joint_speed"], md["completion_tol"]),
+            logging=LoggingSettings(md.get("log_every", 1)),
+            backend=md.get("backend", "auto"),
+        )
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"result metadata holds no run settings (missing {exc})") from None
+
