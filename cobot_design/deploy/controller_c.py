@@ -63,6 +63,7 @@ from ..control.registry import CONTROLLERS, get_controller
 from ..model.numeric import NumericModel, numeric_model
 from ..params import CobotParams
 from ..simulation.sensors import Sensors
+from ..simulation.settings import PRESETS
 from .estimator import velocity_estimator_function, velocity_estimator_init
 
 __all__ = [
@@ -73,10 +74,10 @@ __all__ = [
     "export_controller_c",
 ]
 
-#: Sample period of the "prototype" sensing preset, s (1 kHz controller).
-DEFAULT_T_S = 1e-3
+#: Sample period of the "prototype" run-settings preset, s (1 kHz controller).
+DEFAULT_T_S = PRESETS["prototype"].timing.T_s
 #: Motor speed limit of the "prototype" preset, rad/s (``main.c`` clips to it).
-DEFAULT_MOTOR_SPEED_LIMIT = 100.0
+DEFAULT_MOTOR_SPEED_LIMIT = PRESETS["prototype"].motor.speed_limit
 
 #: Units of the gains of the registered controllers, by gain name.
 _GAIN_UNITS = {
@@ -90,14 +91,15 @@ _N_EXAMPLE = 20
 
 
 def default_sensors() -> Sensors:
-    """The "prototype" sensing preset: 16384 counts/rev, 30 Hz first-order filter.
+    """The sensing of the "prototype" preset: 16384 counts/rev, 30 Hz first-order filter.
 
     Returns
     -------
     Sensors
-        Encoders with finite-difference velocities through the filter.
+        Encoders with finite-difference velocities through the filter
+        (:data:`cobot_design.simulation.settings.PRESETS`).
     """
-    return Sensors.encoder(16384, 30.0)
+    return PRESETS["prototype"].sensing.sensors()
 
 
 @dataclass(frozen=True)
@@ -211,9 +213,10 @@ def _cli_flags(
     elif not isinstance(sensors.filter, (float, type(None))) or sensors.counts_per_rev is None:
         return api
     else:
-        if sensors.counts_per_rev != 16384:
+        proto = default_sensors()  # the command line's defaults
+        if sensors.counts_per_rev != proto.counts_per_rev:
             cmd += f" --counts-per-rev {sensors.counts_per_rev}"
-        if sensors.filter != 30.0:
+        if sensors.filter != proto.filter:
             cmd += f" --cutoff-hz {sensors.filter or 0}"
     if float(T_s) != DEFAULT_T_S:
         cmd += f" --sample-period {float(T_s)!r}"

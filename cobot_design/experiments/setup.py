@@ -1,14 +1,9 @@
 """The paper's experiments as presets: controllers, gains, sensing, human.
 
-Sensing presets (an assumption of this toolbox: the paper describes optical encoders on
-the links and velocities "computed via numerical processing", nothing more):
-
-``"prototype"``
-    16384 counts/rev encoders, velocities by backward difference through a first-order
-    30 Hz low-pass filter, controller at 1 kHz (T_s = 1 ms), a first-order 10 ms motor
-    velocity servo limited to 100 rad/s and 1e4 rad/s^2.
-``"ideal"``
-    Exact angles and velocities, same controller rate and motor.
+Sensing presets: the run-settings presets ``"prototype"`` and ``"ideal"`` of
+:data:`cobot_design.simulation.settings.PRESETS`, where they are defined (16384
+counts/rev encoders with a first-order 30 Hz velocity filter, or exact sensing; both at
+1 kHz with the 10 ms motor servo limited to 100 rad/s and 1e4 rad/s^2).
 
 Controllers of the reproduction, by name (the names ``classical`` and ``velocity-ratio``
 are the paper's two controllers with their default settings):
@@ -26,15 +21,14 @@ two controllers also with the paper's printed gains (``*-paper-gains``).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 
 from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO, Controller
 from ..control.registry import get_controller
-from ..simulation.motor import Motor
-from ..simulation.sensors import Sensors
+from ..simulation.settings import PRESET_NAMES, preset
 from .gains import RETUNED_GAINS
 
 __all__ = [
@@ -48,7 +42,7 @@ __all__ = [
 ]
 
 EXPERIMENTS = ("circle", "ellipse")
-SENSING = ("prototype", "ideal")
+SENSING = PRESET_NAMES  # ("prototype", "ideal")
 Experiment = Literal["circle", "ellipse"]
 
 #: Registered names of the controllers compared (cobot_design.control.registry).
@@ -151,30 +145,31 @@ def reproduction_controllers(
 
 
 def sensing_preset(
-    name: Literal["prototype", "ideal"] = "prototype", counts_per_rev: int = 16384
+    name: Literal["prototype", "ideal"] = "prototype", counts_per_rev: int | None = None
 ) -> dict:
     """Simulation settings for a sensing preset (module notes).
 
     Parameters
     ----------
     name : {"prototype", "ideal"}
-    counts_per_rev : int
-        Encoder resolution of the prototype preset.
+    counts_per_rev : int, optional
+        Encoder resolution of the prototype preset (default the preset's, 16384).
 
     Returns
     -------
     dict
         Keyword arguments for :func:`~cobot_design.simulate`: ``sensors``, ``motor``,
-        ``T_s``.
+        ``T_s`` (of :func:`cobot_design.simulation.settings.preset`).
     """
-    if name == "prototype":
-        sensors = Sensors.encoder(counts_per_rev, 30.0)
-    elif name == "ideal":
-        sensors = Sensors.ideal()
-    else:
+    if name not in SENSING:
         raise ValueError(f"sensing must be one of {SENSING}, got {name!r}")
+    settings = preset(name)
+    if name == "prototype" and counts_per_rev not in (None, settings.sensing.counts_per_rev):
+        settings = settings.with_(
+            sensing=replace(settings.sensing, counts_per_rev=counts_per_rev)
+        )
     return {
-        "sensors": sensors,
-        "motor": Motor(speed_limit=100.0, accel_limit=1.0e4),
-        "T_s": 1e-3,
+        "sensors": settings.sensing.sensors(),
+        "motor": settings.motor.motor(),
+        "T_s": settings.timing.T_s,
     }

@@ -669,10 +669,10 @@ def _toml_value(value: Any) -> str:
 
 #: The named presets, defined here only (module notes).
 PRESETS: dict[str, RunSettings] = {
-    "ideal": RunSettings(),
     "prototype": RunSettings(
         sensing=SensingSettings(counts_per_rev=16384, velocity="difference", cutoff_hz=30.0)
     ),
+    "ideal": RunSettings(),
 }
 PRESET_NAMES = tuple(PRESETS)
 
@@ -682,7 +682,7 @@ def preset(name: str, **changes: Any) -> RunSettings:
 
     Parameters
     ----------
-    name : {"ideal", "prototype"}
+    name : {"prototype", "ideal"}
     **changes
         Flat keyword names of ``simulate`` (``t_f=2.0``, ``sensors=...``).
 

@@ -62,22 +62,21 @@ def run_scenario(task: Mapping[str, Any]) -> list[dict[str, Any]]:
     params = task.get("params") or [{}] * len(gains)
     if len(params) != len(gains):
         raise ValueError(f"task has {len(gains)} gain vectors but {len(params)} params")
-    kw = scenario.simulate_kwargs()
-    human = kw.pop("human")
+    settings = scenario.run_settings()  # its human is every run's
     base = dict(scenario.params)
     groups: dict[tuple, list[int]] = {}
     for i, p in enumerate(params):
         groups.setdefault(tuple(sorted(p.items())), []).append(i)
     out: list[dict[str, Any] | None] = [None] * len(gains)
     for key, rows in groups.items():
-        kw["params"] = CobotParams(**{**base, **dict(key)})
         runs = simulate_batch(
-            controller=task["controller"],
-            humans=human,
+            scenario.path,
+            task["controller"],
+            settings=settings,
+            params=CobotParams(**{**base, **dict(key)}),
             gains=[gains[i] for i in rows],
             log_every=int(task["log_every"]),
             workers=1,
-            **kw,
         )
         for i, r in zip(rows, runs, strict=True):
             m = {k: _plain(v) for k, v in r.metrics.items()}

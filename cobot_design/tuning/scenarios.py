@@ -52,8 +52,8 @@ import numpy as np
 from ..params import CobotParams
 from ..paths.presets import PAPER_EXPERIMENTS, get_experiment
 from ..simulation.human import HUMANS, Human, get_human
-from ..simulation.motor import Motor
 from ..simulation.sensors import Sensors
+from ..simulation.settings import PRESETS, RunSettings, SensingSettings
 
 __all__ = [
     "Scenario",
@@ -67,16 +67,24 @@ __all__ = [
     "ROBOT_PARAMS",
 ]
 
-#: Sensing presets by explicit numbers (module notes); ``None`` is exact sensing.
+def _prototype_numbers() -> dict[str, float]:
+    """The encoder and filter of the "prototype" run-settings preset, as numbers."""
+    sensing = PRESETS["prototype"].sensing
+    assert sensing.counts_per_rev is not None and sensing.cutoff_hz is not None
+    return {"resolution": sensing.counts_per_rev, "cutoff_hz": sensing.cutoff_hz}
+
+
+#: Sensing presets by explicit numbers (module notes); ``None`` is exact sensing. Taken
+#: from the run-settings presets (:data:`cobot_design.simulation.settings.PRESETS`).
 SENSING_PRESETS: dict[str, dict[str, float] | None] = {
-    "prototype": {"resolution": 16384, "cutoff_hz": 30.0},
+    "prototype": _prototype_numbers(),
     "ideal": None,
 }
-#: Controller sample period of every scenario, s.
-T_S = 1e-3
+#: Controller sample period of every scenario, s (the presets').
+T_S = PRESETS["prototype"].timing.T_s
 #: Motor speed limit, rad/s, and acceleration limit, rad/s^2 (the servo is 10 ms).
-MOTOR_SPEED_LIMIT = 100.0
-MOTOR_ACCEL_LIMIT = 1.0e4
+MOTOR_SPEED_LIMIT = PRESETS["prototype"].motor.speed_limit
+MOTOR_ACCEL_LIMIT = PRESETS["prototype"].motor.accel_limit
 #: Duration of a path-indexed run relative to the path's nominal one when ``t_f`` is not
 #: given: a human on its own pace needs slack to finish (as the reproduction's robustness
 #: study, :data:`cobot_design.experiments.reproduce.PATH_INDEXED_SLACK`).
@@ -340,10 +348,28 @@ class Scenario:
         -------
         Sensors
         """
+        return self._sensing_settings().sensors()
+
+    def _sensing_settings(self) -> SensingSettings:
         spec = self._sensing_numbers()
         if spec is None:
-            return Sensors.ideal()
-        return Sensors.encoder(int(spec["resolution"]), float(spec["cutoff_hz"]))
+            return PRESETS["ideal"].sensing
+        return SensingSettings(int(spec["resolution"]), "difference", float(spec["cutoff_hz"]))
+
+    def run_settings(self) -> RunSettings:
+        """The run settings of this scenario.
+
+        The presets' timing and motor with the scenario's sensing, human, reference mode
+        and duration.
+
+        Returns
+        -------
+        RunSettings
+            For :func:`~cobot_design.simulation.simulate` ``(settings=...)``.
+        """
+        return PRESETS["prototype"].with_(sensing=self._sensing_settings(),
+                                          human=self.make_human(), reference=self.reference,
+                                          t_f=self.duration)  # fmt: skip
 
     def simulate_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`~cobot_design.simulation.simulate` for this run.
@@ -352,19 +378,20 @@ class Scenario:
         -------
         dict
             ``path``, ``human`` (a :class:`Human`), ``params``, ``sensors``, ``motor``,
-            ``T_s``, ``reference``, ``t_f``. For
+            ``T_s``, ``reference``, ``t_f`` (those of :meth:`run_settings`). For
             :func:`~cobot_design.simulation.simulate_batch` pass the human as
             ``humans=kw.pop("human")``.
         """
+        run = self.run_settings()
         return {
             "path": self.path,
-            "human": self.make_human(),
+            "human": run.human,
             "params": self.robot(),
-            "sensors": self.sensors(),
-            "motor": Motor(speed_limit=MOTOR_SPEED_LIMIT, accel_limit=MOTOR_ACCEL_LIMIT),
-            "T_s": T_S,
-            "reference": self.reference,
-            "t_f": self.duration,
+            "sensors": run.sensing.sensors(),
+            "motor": run.motor.motor(),
+            "T_s": run.timing.T_s,
+            "reference": run.reference.mode,
+            "t_f": run.timing.t_f,
         }
 
     # -- plain data ---------------------------------------------------------------------
@@ -445,7 +472,8 @@ class Scenario:
             return replace(self, **{key: value})
         if key == "resolution":
             spec = self._sensing_numbers()
-            cut = 30.0 if spec is None else float(spec["cutoff_hz"])
+            proto = SENSING_PRESETS["prototype"] or {}
+            cut = float((proto if spec is None else spec)["cutoff_hz"])
             return replace(self, sensing={"resolution": value, "cutoff_hz": cut})
         if key in HUMAN_PARAMS:
             return replace(self, human_params={**self.human_params, key: value})
