@@ -44,6 +44,7 @@ _LAZY = {
     "LinkParams": "params",
     "load_params": "params",
     "save_params": "params",
+    "RunSettings": "simulation",
     "SimulationResult": "simulation",
     "simulate": "simulation",
     "simulate_batch": "simulation",
@@ -73,7 +74,7 @@ if TYPE_CHECKING:  # for type checkers and editors: the eager imports
     from .codegen import CExport, export_c, sympy_to_casadi
     from .model import NumericModel, numeric_model
     from .params import ChainParams, CobotParams, GearParams, LinkParams, load_params, save_params
-    from .simulation import SimulationResult, simulate, simulate_batch
+    from .simulation import RunSettings, SimulationResult, simulate, simulate_batch
     from .symbolic import SymbolicModel, derive
 
 
@@ -117,6 +118,7 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "SimulationResult",
+    "RunSettings",
     "JointSpaceMap",
     "ManipulabilityProfile",
     "WorkspaceMap",

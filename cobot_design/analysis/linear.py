@@ -251,7 +251,7 @@ def _prepare_loop(
     path: str | os.PathLike[str] | Curve,
     controller: str | Controller,
     gains: Any,
-    human: str | Human,
+    human: str | Human | None,
     inputs: Sequence[str],
     outputs: Sequence[str],
     settings: dict[str, Any],
@@ -266,7 +266,7 @@ def _prepare_loop(
     prep = prepare(path, controller, **settings)
     if "q_d" in inputs and prep.settings["reference"] != "time":
         raise ValueError("input 'q_d' needs the time-indexed reference (reference='time')")
-    human = get_human(human)
+    human = get_human(prep.run_settings.human if human is None else human)
     g_vec = prep.controller.gain_vector(gains)
     z0, c, _ = prep.initial_vectors(g_vec, human)
     sim = prep.sim
@@ -702,7 +702,7 @@ def linearise_loop(
     controller: str | Controller = "velocity-ratio",
     *,
     gains: dict[str, float] | Sequence[float] | None = None,
-    human: str | Human = "leader",
+    human: str | Human | None = None,
     times: Sequence[float] | np.ndarray | None = None,
     n_points: int = 61,
     inputs: Sequence[Input] = ("force",),
@@ -719,8 +719,9 @@ def linearise_loop(
         registered controller name or an instance).
     gains : dict or sequence, optional
         Controller gains (the controller's defaults otherwise).
-    human : str or Human
-        The human in the loop (default the ``"leader"`` impedance, 300 N/m, 30 N s/m).
+    human : str or Human, optional
+        The human in the loop (default the settings', the ``"leader"`` impedance,
+        300 N/m, 30 N s/m).
     times : sequence of float, optional
         Times of the operating points, s, within ``[0, t_f - T_s]`` (rounded to the
         sample grid). Default: ``n_points`` evenly spaced over the run.
@@ -734,8 +735,9 @@ def linearise_loop(
         Also compute the finite-time Lyapunov exponents over ``[t, t + window]`` (s)
         from every point (``t + window`` must lie within the run).
     **settings
-        Keyword arguments of :func:`cobot_design.simulate` (``t_f``, ``T_s``,
-        ``motor``, ``sensors``, ``params``, ``reference``, ...).
+        The run: ``settings`` (a :class:`~cobot_design.simulation.settings.RunSettings`
+        or a preset name), ``params`` and single overrides (``t_f``, ``T_s``, ``motor``,
+        ``sensors``, ``reference``, ...), as in :func:`cobot_design.simulate`.
 
     Returns
     -------

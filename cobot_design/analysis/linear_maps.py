@@ -61,6 +61,7 @@ from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human
 from ..simulation.motor import Motor, first_order_servo
+from ..simulation.simulate import resolve_settings
 from ._results_io import SavedResult
 from .linear import (
     STABILITY_TOL,
@@ -83,6 +84,13 @@ OperatingPoint = Literal["per-gain", "frozen"]
 Metric = Literal["window", "frozen"]
 #: Growth rate, 1/s, above which a map point is called unstable (module notes).
 GROWTH_TOL = 5.0
+
+
+def _given_t_f(settings: dict[str, Any]) -> float | None:
+    """The duration the caller gave: ``t_f=``, else that of ``settings=``, else ``None``."""
+    if settings.get("t_f") is not None:
+        return settings["t_f"]
+    return resolve_settings(settings.get("settings")).timing.t_f
 
 
 def _known(name: str, value: Any, allowed: tuple[str, ...]) -> None:
@@ -274,7 +282,7 @@ def stability_map(
     y_values: Sequence[float] | np.ndarray | None = None,
     t: float = 15.0,
     gains: dict[str, float] | Sequence[float] | None = None,
-    human: str | Human = "leader",
+    human: str | Human | None = None,
     operating_point: OperatingPoint = "per-gain",
     metric: Metric = "window",
     window: float = 0.5,
@@ -297,8 +305,8 @@ def stability_map(
         Time of the operating point, s, within the run.
     gains : dict or sequence, optional
         The other gains (the controller's defaults otherwise).
-    human : str or Human
-        The human in the loop.
+    human : str or Human, optional
+        The human in the loop (default the settings', the ``"leader"``).
     operating_point : {"per-gain", "frozen"}
         See the module notes.
     metric : {"window", "frozen"}
@@ -313,8 +321,9 @@ def stability_map(
     workers : int, optional
         Threads for the per-gain runs (default: the number of CPUs).
     **settings
-        Keyword arguments of :func:`cobot_design.simulate` (``t_f``, ``T_s``, ``motor``,
-        ``sensors``, ...); ``t_f`` defaults to just past ``t``.
+        The run, as in :func:`~cobot_design.analysis.linear.linearise_loop`
+        (``settings=`` a RunSettings or preset name, ``params``, overrides such as
+        ``T_s``, ``motor``); ``t_f`` defaults to just past ``t`` unless given.
 
     Returns
     -------
@@ -336,7 +345,8 @@ def stability_map(
     growth_tol = nonnegative("growth_tol", growth_tol)
     if isinstance(names, str) or len(names) != 2 or names[0] == names[1]:
         raise ValueError(f"names must be two different gain names, got {names!r}")
-    settings.setdefault("t_f", max(t, 0.0) + (window if metric == "window" else 0.0) + 0.01)
+    if _given_t_f(settings) is None:
+        settings["t_f"] = max(t, 0.0) + (window if metric == "window" else 0.0) + 0.01
     loop = _prepare_loop(path, controller, gains, human, ("force",), ("X", "e_n", "w_s"),
                          settings)  # fmt: skip
     prep = loop.prep
@@ -510,7 +520,7 @@ def timing_sweep(
     t: float = 15.0,
     window: float | None = 0.5,
     gains: dict[str, float] | Sequence[float] | None = None,
-    human: str | Human = "leader",
+    human: str | Human | None = None,
     **settings: Any,
 ) -> TimingSweep:
     r"""Linearise the loop at time ``t`` for several ``T_s`` or motor time constants.
@@ -521,8 +531,7 @@ def timing_sweep(
         As in :func:`~cobot_design.analysis.linear_maps.stability_map`.
     parameter : {"T_s", "motor_tau"}
         What to vary: the controller's sample period, s, or the time constant, s, of a
-        first-order motor servo ``1 / (tau s + 1)`` (limits of ``settings["motor"]`` or
-        the defaults).
+        first-order motor servo ``1 / (tau s + 1)`` (limits of the run's motor).
     values : sequence of float
         Positive values, s.
     t : float
@@ -530,8 +539,8 @@ def timing_sweep(
     window : float, optional
         Window of the finite-time Lyapunov exponent, s (``None``: frozen-time only).
     **settings
-        Keyword arguments of :func:`cobot_design.simulate`; ``t_f`` defaults to just
-        past ``t`` (and the window).
+        The run, as in :func:`stability_map`; ``t_f`` defaults to just past ``t`` (and
+        the window) unless given.
 
     Returns
     -------
@@ -552,13 +561,15 @@ def timing_sweep(
     t = real("t", t)
     if window is not None:
         window = positive("window", window)
-    base_motor = settings.pop("motor", None) or Motor()
+    base_motor = settings.pop("motor", None) or resolve_settings(
+        settings.get("settings")).motor.motor()  # fmt: skip
+    given_t_f = _given_t_f(settings)
     rows = []
     meta: dict[str, Any] = {}
     for v in vals:
         s = dict(settings)
-        s.setdefault("t_f", t + (window or 0.0)
-                     + max(0.01, 2 * (v if parameter == "T_s" else 1e-3)))  # fmt: skip
+        if given_t_f is None:
+            s["t_f"] = t + (window or 0.0) + max(0.01, 2 * (v if parameter == "T_s" else 1e-3))
         if parameter == "T_s":
             s["T_s"] = float(v)
             s["motor"] = base_motor

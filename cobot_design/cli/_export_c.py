@@ -7,7 +7,12 @@ from typing import TYPE_CHECKING
 
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 from ._inputs import read_params
-from ._names import CONTROLLER_NAMES, DEFAULT_CONTROLLER_T_S
+from ._names import (
+    CONTROLLER_NAMES,
+    DEFAULT_CONTROLLER_T_S,
+    PROTOTYPE_COUNTS_PER_REV,
+    PROTOTYPE_CUTOFF_HZ,
+)
 from ._output import CLIError, OutputDir
 from ._types import (
     c_identifier,
@@ -97,14 +102,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--no-estimator", action="store_true", help="do not export the velocity estimator"
     )
     c.add_argument(
-        "--counts-per-rev", type=positive_int, default=16384,
-        help="encoder resolution (default 16384)",
+        "--counts-per-rev", type=positive_int, default=PROTOTYPE_COUNTS_PER_REV,
+        help=f"encoder resolution (default {PROTOTYPE_COUNTS_PER_REV}, the prototype preset's)",
     )
     c.add_argument(
         "--cutoff-hz",
         type=non_negative_float,
-        default=30.0,
-        help="velocity filter cut-off, Hz, first order (default 30; 0: raw difference)",
+        default=PROTOTYPE_CUTOFF_HZ,
+        help=f"velocity filter cut-off, Hz, first order (default {PROTOTYPE_CUTOFF_HZ:g}; "
+        "0: raw difference)",
     )
     c.add_argument(
         "--sample-period",

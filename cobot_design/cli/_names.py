@@ -34,6 +34,13 @@ HUMAN_NAMES = (
 #: ``cobot_design.deploy.controller_c.DEFAULT_T_S``: exported controllers' period, s.
 DEFAULT_CONTROLLER_T_S = 1e-3
 
+#: ``cobot_design.simulation.settings.PRESETS``: the run-settings presets, in order.
+SETTINGS_PRESETS = ("prototype", "ideal")
+#: The encoder resolution (counts/rev) and velocity-filter cut-off (Hz) of the
+#: ``"prototype"`` preset (``cobot_design.simulation.settings.PRESETS``).
+PROTOTYPE_COUNTS_PER_REV = 16384
+PROTOTYPE_CUTOFF_HZ = 30.0
+
 #: ``cobot_design.experiments.setup.CONTROLLER_NAMES``: the controllers ``reproduce``
 #: compares, in its order.
 REPRODUCTION_CONTROLLERS = (

@@ -4,12 +4,22 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import TYPE_CHECKING
 
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 from ._inputs import read_path
-from ._names import CONTROLLER_NAMES, HUMAN_NAMES
+from ._names import (
+    CONTROLLER_NAMES,
+    HUMAN_NAMES,
+    PROTOTYPE_COUNTS_PER_REV,
+    PROTOTYPE_CUTOFF_HZ,
+    SETTINGS_PRESETS,
+)
 from ._output import CLIError, OutputDir
 from ._types import non_negative_int, positive_float, positive_int
+
+if TYPE_CHECKING:
+    from ..simulation.settings import RunSettings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,37 +43,50 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else hold-ratio)",
     )
-    p.add_argument("--human", default="leader",
-                   help=f"one of {list(HUMAN_NAMES)} (default: leader)")  # fmt: skip
+    p.add_argument("--human", default=None,
+                   help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader)")
+    p.add_argument(
+        "--settings",
+        default=None,
+        metavar="FILE.toml|PRESET",
+        help="run settings: a TOML file (as the settings.toml a run writes) or a preset "
+        f"{list(SETTINGS_PRESETS)}; the options below override it (default: ideal)",
+    )
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
     p.add_argument("--t-f", type=positive_float, default=None,
                    help="duration, s (default: the path's)")  # fmt: skip
-    p.add_argument("--T-s", type=positive_float, default=1e-3,
-                   help="sample period, s (default: 1e-3)")  # fmt: skip
+    p.add_argument("--T-s", type=positive_float, default=None,
+                   help="sample period, s (default: the settings', 1e-3)")  # fmt: skip
     p.add_argument(
         "--sensors",
         choices=["ideal", "encoder"],
-        default="ideal",
-        help="ideal sensing, or encoders with filtered differences (default: ideal)",
+        default=None,
+        help="ideal sensing, or encoders with filtered differences (default: the "
+        "settings', ideal)",
     )
     p.add_argument(
-        "--counts", type=positive_int, default=16384,
-        help="encoder counts per revolution (default: 16384)",
+        "--counts", type=positive_int, default=PROTOTYPE_COUNTS_PER_REV,
+        help=f"encoder counts per revolution, with --sensors encoder (default: "
+        f"{PROTOTYPE_COUNTS_PER_REV})",
     )
     p.add_argument(
-        "--filter-hz", type=float, default=30.0, help="velocity filter cut-off, Hz (default: 30)"
+        "--filter-hz", type=float, default=PROTOTYPE_CUTOFF_HZ,
+        help=f"velocity filter cut-off, Hz, with --sensors encoder (default: "
+        f"{PROTOTYPE_CUTOFF_HZ:g})",
     )
     p.add_argument(
         "--reference",
         choices=["time", "path"],
-        default="time",
-        help="time-indexed (the paper's) or path-indexed reference (default: time)",
+        default=None,
+        help="time-indexed (the paper's) or path-indexed reference (default: the "
+        "settings', time)",
     )
     p.add_argument(
         "--start",
         choices=["auto", "paper", "path"],
-        default="auto",
-        help="initial pose: paper's table, IK of the path start, or auto",
+        default=None,
+        help="initial pose: paper's table, IK of the path start, or auto (default: the "
+        "settings', auto)",
     )
     p.add_argument(
         "--gain",
@@ -83,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``simulate``."""
     from ..simulation.plotting import save_figures
     from ..simulation.sensors import Sensors
+    from ..simulation.settings import save_settings, settings_of
     from ..simulation.simulate import simulate
 
     args.controller, gains = gains_from_file(
@@ -96,20 +120,27 @@ def run(args: argparse.Namespace) -> int:
             gains[name.strip()] = float(value)
         except ValueError:
             raise CLIError(f"--gain {name}: not a number: {value!r}") from None
-    sensors = (Sensors.encoder(args.counts, args.filter_hz) if args.sensors == "encoder"
-               else Sensors.ideal())  # fmt: skip
+    settings = _settings(args.settings)
+    sensors = None  # the settings'
+    if args.sensors == "encoder":
+        sensors = Sensors.encoder(args.counts, args.filter_hz)
+    elif args.sensors == "ideal":
+        sensors = Sensors.ideal()
     human = args.human
     if args.seed is not None:
         from ..simulation.human import get_human
 
-        human = get_human(args.human, seed=args.seed)
-    path = read_path(args.path, args.t_f)
+        human = get_human(settings.human if human is None else human, seed=args.seed)
+    t_f = settings.timing.t_f if args.t_f is None else args.t_f
+    path = read_path(args.path, t_f)
     with OutputDir(args.out, "simulate") as out:
         t0 = time.perf_counter()
-        result = simulate(path, args.controller, human, gains=gains or None, t_f=args.t_f,
-                          T_s=args.T_s, sensors=sensors, reference=args.reference,
-                          start=args.start, progress=True)  # fmt: skip
+        result = simulate(path, args.controller, human, settings=settings, gains=gains or None,
+                          t_f=args.t_f, T_s=args.T_s, sensors=sensors,
+                          reference=args.reference, start=args.start,
+                          progress=True)  # fmt: skip
         files = list(result.save(out.stage / "result"))
+        files.append(save_settings(settings_of(result), out.stage / "settings.toml"))
         elapsed = time.perf_counter() - t0
         if not args.no_plots:
             import matplotlib
@@ -117,8 +148,17 @@ def run(args: argparse.Namespace) -> int:
             matplotlib.use("Agg")
             files += save_figures(result, out.stage)
     print(result.summary())
-    npz, js, *figures = (out.final(f) for f in files)
-    print(f"wrote {npz} and {js} ({elapsed:.2f} s)")
+    npz, js, toml, *figures = (out.final(f) for f in files)
+    print(f"wrote {npz} and {js} ({elapsed:.2f} s), settings in {toml}")
     for f in figures:
         print(f"wrote {f}")
     return 0
+
+
+def _settings(value: str | None) -> RunSettings:
+    """``--settings``: a preset name or a TOML file (``ideal`` when not given)."""
+    from ..simulation.settings import load_settings, preset
+
+    if value is None or value in SETTINGS_PRESETS:
+        return preset(value or "ideal")
+    return load_settings(value)

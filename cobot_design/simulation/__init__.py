@@ -1,7 +1,8 @@
 """Sampled-data simulation of the human-cobot system (docs/design-notes.md section 4).
 
 Plant (constrained dynamics of Eq. 1), motor servo, encoders and velocity filter, human
-operator models and the sampled controller loop, compiled once per structure.
+operator models and the sampled controller loop, compiled once per structure; the
+settings of a run in one object (:mod:`.settings`).
 """
 
 from .human import HUMANS, Human, get_human
@@ -9,7 +10,22 @@ from .loop import Simulator, clear_cache, get_simulator
 from .motor import Motor, first_order_servo
 from .result import SimulationResult
 from .sensors import Sensors
-from .simulate import PreparedRun, prepare, rollout_function, simulate, simulate_batch
+from .settings import (
+    PRESETS,
+    RunSettings,
+    load_settings,
+    preset,
+    save_settings,
+    settings_of,
+)
+from .simulate import (
+    PreparedRun,
+    prepare,
+    resolve_settings,
+    rollout_function,
+    simulate,
+    simulate_batch,
+)
 
 __all__ = [
     "HUMANS",
@@ -27,4 +43,11 @@ __all__ = [
     "prepare",
     "PreparedRun",
     "rollout_function",
+    "RunSettings",
+    "PRESETS",
+    "preset",
+    "resolve_settings",
+    "load_settings",
+    "save_settings",
+    "settings_of",
 ]
