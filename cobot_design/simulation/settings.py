@@ -204,10 +204,7 @@ class SensingSettings:
             raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
         f = sensors.filter
         if isinstance(f, control.LTI):
-            tf = control.ss2tf(control.ss(f))
-            return cls(sensors.counts_per_rev, sensors.velocity, None,
-                       tuple(np.asarray(tf.num[0][0], dtype=float).tolist()),
-                       tuple(np.asarray(tf.den[0][0], dtype=float).tolist()))  # fmt: skip
+            return cls(sensors.counts_per_rev, sensors.velocity, None, *_tf_coefficients(f))
         return cls(sensors.counts_per_rev, sensors.velocity, f)
 
 
@@ -281,11 +278,29 @@ class MotorSettings:
         """
         if not isinstance(motor, Motor):
             raise ValueError(f"motor must be a Motor, got {motor!r}")
-        d = motor.describe()
-        num, den = d["num"], d["den"]
-        if len(num) == 1 and len(den) == 2 and num[0] == den[1] and den[0] == 1.0:
-            return cls(1.0 / den[1], motor.speed_limit, motor.accel_limit)
-        return cls(0.01, motor.speed_limit, motor.accel_limit, tuple(num), tuple(den))
+        num, den = _tf_coefficients(motor.servo)
+        if len(num) == 1 and len(den) == 2 and num[0] == den[1] == 1.0:  # 1 / (T s + 1)
+            return cls(den[0], motor.speed_limit, motor.accel_limit)
+        return cls(0.01, motor.speed_limit, motor.accel_limit, num, den)
+
+
+def _tf_coefficients(lti: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Numerator and denominator of a SISO LTI object (a transfer function's own ones).
+
+    A state-space object is converted with :func:`control.ss2tf`; leading coefficients
+    at round-off level (``<= 1e-12`` of the largest) are dropped.
+    """
+    tf = lti if isinstance(lti, control.TransferFunction) else control.ss2tf(control.ss(lti))
+
+    def trim(c: Any) -> tuple[float, ...]:
+        c = np.asarray(c, dtype=float).ravel()
+        big = np.max(np.abs(c)) if c.size else 0.0
+        k = 0
+        while k < c.size - 1 and abs(c[k]) <= 1e-12 * big:
+            k += 1
+        return tuple(c[k:].tolist())
+
+    return trim(tf.num[0][0]), trim(tf.den[0][0])
 
 
 @functools.lru_cache(maxsize=64)
@@ -749,7 +764,9 @@ def settings_of(result: Any) -> RunSettings:
         A result of :func:`~cobot_design.simulate` (or loaded). Results saved before
         settings were recorded (no ``metadata["run_settings"]``) are reconstructed from
         the metadata they do hold (timing, sensors, motor, human, reference, limits,
-        ``log_every``); their ``backend`` is the one that ran, ``progress`` false.
+        ``log_every``): their ``elbow`` is the branch the run resolved, their
+        ``backend`` the one that ran, ``progress`` false; the run they describe is the
+        same.
 
     Returns
     -------
