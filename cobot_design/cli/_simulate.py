@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--settings",
         default=None,
         metavar="FILE.toml|PRESET",
-        help="run settings: a TOML file (as the settings.toml a run writes) or a preset "
+        help="run settings: a TOML file (as --save-settings writes) or a preset "
         f"{list(SETTINGS_PRESETS)}; the options below override it (default: ideal)",
     )
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
@@ -98,6 +98,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_gains_file_argument(p, HELP + "; --gain overrides single gains")
     p.add_argument("--seed", type=non_negative_int, default=None,
                    help="noise seed of the human model")  # fmt: skip
+    p.add_argument("--save-settings", action="store_true",
+                   help="also write the run's settings as settings.toml (for --settings)")
     p.add_argument("--no-plots", action="store_true", help="write the result only")
     p.set_defaults(func=run)
 
@@ -140,7 +142,9 @@ def run(args: argparse.Namespace) -> int:
                           reference=args.reference, start=args.start,
                           progress=True)  # fmt: skip
         files = list(result.save(out.stage / "result"))
-        files.append(save_settings(settings_of(result), out.stage / "settings.toml"))
+        toml = []
+        if args.save_settings:
+            toml.append(save_settings(settings_of(result), out.stage / "settings.toml"))
         elapsed = time.perf_counter() - t0
         if not args.no_plots:
             import matplotlib
@@ -148,8 +152,10 @@ def run(args: argparse.Namespace) -> int:
             matplotlib.use("Agg")
             files += save_figures(result, out.stage)
     print(result.summary())
-    npz, js, toml, *figures = (out.final(f) for f in files)
-    print(f"wrote {npz} and {js} ({elapsed:.2f} s), settings in {toml}")
+    npz, js, *figures = (out.final(f) for f in files)
+    print(f"wrote {npz} and {js} ({elapsed:.2f} s)")
+    for f in toml:
+        print(f"wrote {out.final(f)}")
     for f in figures:
         print(f"wrote {f}")
     return 0

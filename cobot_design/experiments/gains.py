@@ -145,20 +145,20 @@ def retune(
     SearchResult
         ``x`` are the retuned gains, ``fun`` their cost.
     """
-    from ..simulation import prepare, simulate_batch
+    from ..simulation import prepare, preset, simulate_batch
     from ..tuning import coordinate_search
-    from .setup import make_controller, sensing_preset
+    from .setup import SENSING, make_controller
 
     ctrl = make_controller(controller)
-    settings = sensing_preset(sensing)  # type: ignore[arg-type]
-    if t_f is not None:
-        settings["t_f"] = t_f
-    prepare(experiment, ctrl, **settings)  # bad settings, too long a run: refused up front
+    if sensing not in SENSING:
+        raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
+    settings = preset(sensing, t_f=t_f, human="leader")
+    prepare(experiment, ctrl, settings=settings)  # bad settings, too long a run: refused
     if progress is not None:
         progress("searching")
 
     def cost(X: np.ndarray) -> np.ndarray:
-        runs = simulate_batch(experiment, ctrl, "leader", gains=list(X), **settings)
+        runs = simulate_batch(experiment, ctrl, gains=list(X), settings=settings)
         return np.array([tuning_cost(r.metrics, r.status) for r in runs])
 
     x0 = np.clip(start_gains(experiment, controller),

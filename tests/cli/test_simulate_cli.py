@@ -33,3 +33,39 @@ def test_simulate_bad_input(tmp_path, capsys):
     assert "argument --T-s: must be positive" in capsys.readouterr().err
     assert main(["simulate", "--gain", "k_p", "--out", str(tmp_path)]) == 2
     assert "--gain must be NAME=VALUE" in capsys.readouterr().err
+
+
+def test_simulate_settings_file_round_trip(tmp_path, capsys):
+    import numpy as np
+
+    from cobot_design.simulation.settings import load_settings, preset, settings_of
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["simulate", "--settings", "prototype", "--human", "pusher", "--seed", "3",
+                 "--t-f", "0.5", "--no-plots", "--save-settings", "--out", str(a)]) == 0
+    saved = load_settings(a / "settings.toml")
+    ra = SimulationResult.load(a / "result")
+    assert saved == settings_of(ra)
+    assert saved.sensing == preset("prototype").sensing and saved.human.seed == 3
+    assert saved.human.name == "pusher" and saved.timing.t_f == 0.5
+    # the saved settings rerun the same run; an option overrides the file
+    assert main(["simulate", "--settings", str(a / "settings.toml"), "--no-plots",
+                 "--out", str(b)]) == 0  # fmt: skip
+    rb = SimulationResult.load(b / "result")
+    assert np.array_equal(ra.q, rb.q) and np.array_equal(ra.F, rb.F)
+    assert not (b / "settings.toml").exists()
+    assert main(["simulate", "--settings", str(a / "settings.toml"), "--T-s", "2e-3",
+                 "--no-plots", "--out", str(b)]) == 0  # fmt: skip
+    rb = SimulationResult.load(b / "result")
+    assert rb.metadata["T_s"] == 2e-3 and rb.metadata["sensors"]["counts_per_rev"] == 16384
+
+
+def test_simulate_bad_settings_file(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[timing]\nTs = 1e-3\n")
+    assert main(["simulate", "--settings", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown key 'Ts' in [timing]" in err and len(err.strip().splitlines()) == 1
+    assert main(["simulate", "--settings", str(tmp_path / "none.toml"),
+                 "--out", str(tmp_path / "o")]) == 2  # fmt: skip
+    assert "settings file" in capsys.readouterr().err
