@@ -330,7 +330,7 @@ class ReferenceSettings:
     """
 
     mode: Literal["time", "path"] = "time"
-    elbow: int | None = None
+    elbow: Literal[1, -1] | None = None
     through_boundary: Literal["flip", "keep"] = "flip"
     start: Literal["auto", "paper", "path"] = "auto"
 
@@ -573,7 +573,9 @@ class RunSettings:
                 if key not in allowed:
                     raise ValueError(f"{source}: unknown key {key!r} in [{group}] (value "
                                      f"{table[key]!r}); known keys: {allowed}")  # fmt: skip
-            values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
+            values: dict[str, Any] = {
+                k: tuple(v) if isinstance(v, list) else v for k, v in table.items()
+            }
             try:
                 if group == "human":
                     hname = values.get("name", base.human.name)
@@ -794,7 +796,9 @@ def settings_of(result: Any) -> RunSettings:
                  if first_order else
                  MotorSettings(0.01, mot["speed_limit"], mot["accel_limit"],
                                tuple(num), tuple(den)))  # fmt: skip
-        human = {k: tuple(v) if isinstance(v, list) else v for k, v in md["human"].items()}
+        human: dict[str, Any] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in md["human"].items()
+        }
         return RunSettings(
             timing=TimingSettings(md["T_s"], md["t_f"], md["substeps"]),
             sensing=SensingSettings(sens["counts_per_rev"], sens["velocity"], filt),
