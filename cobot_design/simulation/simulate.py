@@ -41,7 +41,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._threads import CASADI_LOCK
-from .._validate import finite_array, positive, real_array
+from .._validate import finite_array, real_array
 from ..control.base import Controller
 from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
@@ -115,10 +115,6 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
     )
 
 
-def _default_motor() -> Motor:
-    return _cached(_PRESETS, ("motor",), Motor)
-
-
 def _nearest(curve: Curve, X: np.ndarray) -> float:
     return _cached(
         _NEAREST,
@@ -173,18 +169,6 @@ def _vector(name: str, value: Any, n: int, unit: str) -> np.ndarray:
     if arr.size != n:
         raise ValueError(f"{name} must have {n} entries, got {arr.size}: {arr.tolist()!r}")
     return finite_array(name, arr, unit=unit)
-
-
-def _positive(name: str, value: Any) -> float:
-    """:func:`~cobot_design._validate.positive`, reported as "positive and finite".
-
-    Durations and bounds of a run are rejected alike whether zero, negative, infinite
-    or not a number, so one message covers them.
-    """
-    try:
-        return positive(name, value)
-    except ValueError:
-        raise ValueError(f"{name} must be positive and finite, got {value!r}") from None
 
 
 @dataclass
@@ -641,12 +625,6 @@ def _targets(prep: PreparedRun) -> np.ndarray:
     return np.array([end[0], end[1], tol * tol, prep.curve.s1 - tol / max(speed_end, 1e-12)])
 
 
-def _check_log_every(log_every: Any) -> int:
-    if isinstance(log_every, bool) or not float(log_every).is_integer() or log_every < 1:
-        raise ValueError(f"log_every must be a positive integer, got {log_every!r}")
-    return int(log_every)
-
-
 def _run_one(
     prep: PreparedRun,
     gains: Any,
@@ -927,8 +905,6 @@ def simulate(
     >>> r.status, float(r.t[-1])
     ('completed', 1.0)
     """
-    if log_every is not None:
-        _check_log_every(log_every)
     run = resolve_settings(settings, start=start, t_f=t_f, T_s=T_s, substeps=substeps,
                            motor=motor, sensors=sensors, reference=reference, elbow=elbow,
                            through_boundary=through_boundary,
@@ -991,8 +967,6 @@ def simulate_batch(
     list of SimulationResult
     """
     overrides.pop("progress", None)
-    if log_every is not None:
-        _check_log_every(log_every)
     run = resolve_settings(settings, log_every=log_every, progress=False,
                            **{k: v for k, v in overrides.items() if k in FLAT_NAMES})  # fmt: skip
     log_every = run.logging.log_every
