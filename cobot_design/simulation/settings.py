@@ -483,7 +483,10 @@ class RunSettings:
         """
         groups: dict[str, Any] = {}
         top: dict[str, Any] = {}
-        for name, value in changes.items():
+        # whole groups first, then single fields on top of them (whatever the order)
+        ordered = sorted(changes.items(), key=lambda kv: kv[0] not in _GROUPS
+                         or not (isinstance(kv[1], _GROUPS[kv[0]]) or kv[0] not in FLAT_NAMES))
+        for name, value in ordered:
             if value is None:
                 continue
             if name in _GROUPS and (isinstance(value, _GROUPS[name]) or name not in FLAT_NAMES):

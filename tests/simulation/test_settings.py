@@ -260,7 +260,11 @@ def test_settings_are_frozen_and_derived_by_replace():
         s.backend = "vm"  # type: ignore[misc]
     t = dataclasses.replace(s, timing=dataclasses.replace(s.timing, T_s=2e-3))
     assert t == s.with_(T_s=2e-3) and s.timing.T_s == 1e-3
-    assert s.with_(T_s=None) is not None and s.with_(T_s=None) == s  # None: unchanged
+    assert s.with_(T_s=None) == s  # None: unchanged
+    # a whole group and a single field of it: the field applies on top, in either order
+    for kw in ({"timing": TimingSettings(t_f=2.0), "T_s": 2e-3},
+               {"T_s": 2e-3, "timing": TimingSettings(t_f=2.0)}):  # fmt: skip
+        assert s.with_(**kw).timing == TimingSettings(2e-3, 2.0, 1)
 
 
 def test_a_saved_result_records_its_settings_and_an_old_one_still_loads(tmp_path):
