@@ -293,3 +293,18 @@ def test_a_saved_result_records_its_settings_and_an_old_one_still_loads(tmp_path
 def test_settings_of_refuses_what_is_not_a_result():
     with pytest.raises(ValueError, match="result must be a SimulationResult"):
         settings_of(object())
+
+
+def test_a_committed_result_saved_before_settings_gives_its_settings():
+    """tests/simulation/data/saved_before_status_names: written by an earlier version."""
+    import os
+
+    old = os.path.join(os.path.dirname(__file__), "data", "saved_before_status_names")
+    back = SimulationResult.load(old)
+    assert "run_settings" not in back.metadata
+    s = settings_of(back)
+    assert s == preset("ideal", t_f=0.05, backend="vm", elbow=back.metadata["elbow"])
+    again = simulate("circle", "velocity-ratio", settings=s)
+    for name in ARRAY_FIELDS:
+        np.testing.assert_allclose(getattr(again, name), getattr(back, name), rtol=1e-9,
+                                   atol=1e-15, err_msg=name)  # fmt: skip
