@@ -50,6 +50,7 @@ __all__ = [
     "load_params",
     "params_from_toml",
     "save_params",
+    "example_chain",
 ]
 
 #: Default viscous joint friction, N m s/rad. The paper gives no value for B (Eq. 1);
@@ -503,3 +504,48 @@ def save_params(params: CobotParams | ChainParams, path: str | os.PathLike[str])
         The written file.
     """
     return atomic_write_text(path, params_to_toml(params))
+
+
+def example_chain(n_links: int) -> ChainParams:
+    """A planar N-link cobot built like the paper's (Table 1 of [1]_), for examples.
+
+    Chosen so that a chain of any N is comparable with the paper's arm:
+
+    - the same reach, ``sum L_i = L1 + L2 = 0.55 m``, so the paper's paths (Eqs. 11, 12)
+      lie in its workspace and the ellipse's rightmost point (0.55, 0) m stretches it as it
+      stretches the paper's arm;
+    - link lengths shrinking by the paper's ratio ``rho = L2 / L1 = 0.23 / 0.32`` from the
+      base outwards, ``L_i = L_1 rho^(i - 1)`` (for N = 2 exactly 0.32 m and 0.23 m);
+    - 2.0 kg/m of link (Table 1: 0.66 kg / 0.32 m = 2.06, 0.452 kg / 0.23 m = 1.97), the
+      centre of mass at mid-link (Table 1: 0.50 L1, 0.51 L2) and the inertia about it
+      ``0.2 m L^2`` (Table 1: 0.19 and 0.21 m L^2; a slender rod has 1/12, the rest is the
+      gear train);
+    - the paper's gear (``r_r = 0.0305 m``, ``r_s = 0.0075 m``) between every pair of
+      neighbouring joints and :data:`DEFAULT_FRICTION` in every joint.
+
+    Parameters
+    ----------
+    n_links : int
+        Number of links N (>= 2).
+
+    Returns
+    -------
+    ChainParams
+        Named ``"example_chain{N}"``.
+
+    Raises
+    ------
+    ValueError
+        ``n_links`` not an integer >= 2.
+    """
+    if isinstance(n_links, bool) or not isinstance(n_links, int) or n_links < 2:
+        raise ValueError(f"n_links must be an integer >= 2, got {n_links!r}")
+    rho = 0.23 / 0.32
+    L1 = 0.55 * (1.0 - rho) / (1.0 - rho**n_links)
+    links = []
+    for i in range(n_links):
+        L = L1 * rho**i
+        m = 2.0 * L
+        links.append(LinkParams(length=L, com=0.5 * L, mass=m, inertia=0.2 * m * L * L))
+    gears = tuple(GearParams(0.0305, 0.0075) for _ in range(n_links - 1))
+    return ChainParams(tuple(links), gears, name=f"example_chain{n_links}")
