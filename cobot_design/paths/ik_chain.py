@@ -61,14 +61,16 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from .._validate import real_array
 from ..params import ChainParams, CobotParams
 from .curves import Curve
+from .ik import Elbow
 from .reference import _DENSE, JointPath, _radius_extremes
 
 __all__ = [
@@ -282,23 +284,28 @@ class ChainJointPath(JointPath):
 
     Attributes
     ----------
+    curve, params, elbow, through_boundary, boundary_s, s_grid, q_grid, dq_grid
+        As in :class:`JointPath`.
     redundancy : {"nominal", "manipulability"}
         The redundancy resolution.
     nominal : numpy.ndarray, (N,)
         Nominal posture, rad (used by ``"nominal"``).
     s_nodes, q_nodes : numpy.ndarray
         Parameters (M,) and optimal poses (M, N) of the optimisation's nodes.
+    spline : callable
+        ``s -> q`` (..., N): the cubic spline of the nodes, before the projection.
     """
 
     redundancy: str = "nominal"
     nominal: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     s_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     q_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
-    spline: object = field(default=None, repr=False)
+    spline: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
 
     def _raw(self, s: np.ndarray) -> np.ndarray:
         s = np.asarray(s, dtype=float)
-        guide = np.asarray(self.spline(s))  # type: ignore[operator]
+        assert self.spline is not None
+        guide = np.asarray(self.spline(s))
         return project_to_point(guide, self.curve.P(s), _link_lengths(self.params))
 
 
@@ -362,7 +369,7 @@ def _solve_nodes(
         det = aa * bb - ab * ab
         cost = cost - ca.sum2(det) / (float(L.sum()) ** 4 * M)
     nlp = {"x": ca.vec(Qf), "f": cost, "g": ca.vec(g)}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 500}  # fmt: skip
     solver = ca.nlpsol("chain_ik", "ipopt", nlp, opts)
     sol = solver(x0=ca.DM(q_guess[free].ravel()), lbg=0, ubg=0)  # vec(Qf): q_k in turn
@@ -468,18 +475,19 @@ def chain_joint_path(
     rad = np.hypot(*curve.P(s).T)
     touches = s[(rad >= r_out * (1 - 1e-9)) & (np.r_[0, np.diff(rad)] >= 0)
                 & (np.r_[np.diff(rad), 0] <= 0)]  # fmt: skip
-    base = {"curve": curve, "params": params, "elbow": elbow, "through_boundary": "keep",
-            "boundary_s": touches, "s_grid": s}  # fmt: skip
-    extra = {"redundancy": redundancy, "nominal": nom, "s_nodes": s_nodes,
-             "q_nodes": q_nodes, "spline": spline}  # fmt: skip
-    tmp = ChainJointPath(**base, q_grid=np.zeros((s.size, n)), dq_grid=np.zeros((s.size, n)),
-                         **extra)  # fmt: skip
-    q_grid = tmp._raw(s)
-    jp = ChainJointPath(**base, q_grid=q_grid, dq_grid=np.zeros_like(q_grid), **extra)
-    return ChainJointPath(**base, q_grid=q_grid, dq_grid=jp.dq_ds(s), **extra)
+    branch: Elbow = 1 if elbow == 1 else -1
+
+    def make(q_grid: np.ndarray, dq_grid: np.ndarray) -> ChainJointPath:
+        return ChainJointPath(curve, params, branch, "keep", touches, s, q_grid, dq_grid,
+                              redundancy, nom, s_nodes, q_nodes, spline)  # fmt: skip
+
+    q_grid = make(np.zeros((s.size, n)), np.zeros((s.size, n)))._raw(s)
+    return make(q_grid, make(q_grid, np.zeros_like(q_grid)).dq_ds(s))
 
 
-def _spline(s: np.ndarray, q: np.ndarray, curve: Curve, lap: np.ndarray | None):
+def _spline(
+    s: np.ndarray, q: np.ndarray, curve: Curve, lap: np.ndarray | None
+) -> Callable[[np.ndarray], np.ndarray]:
     """Cubic spline of the nodes: periodic (after removing the lap's trend) when closed."""
     from scipy.interpolate import CubicSpline
 
