@@ -14,7 +14,9 @@ through the Jacobian (Eq. 3 of [1]_), and to the motor through the gear row (Eq.
 ``CartesianBaseline`` (well-posed)
     :math:`V_s = |V| (T_d + k_R \Delta R)`: the human's speed along the desired
     direction plus a position correction scaled by that speed (so nothing moves when the
-    human does not), :math:`\dot\theta_c = J^{-1} V_s`.
+    human does not), :math:`\dot\theta_c = J^{-1} V_s`; for a redundant chain
+    (N > 2, ``J`` is 2 x N) :math:`J^{-1}` is the right pseudo-inverse
+    :math:`J^T (J J^T)^{-1}` (minimum-norm joint velocity), regularised alike.
 ``DampedLeastSquaresBaseline``
     The same :math:`V_s` with :math:`J^{-1}` replaced by the damped least-squares
     inverse :math:`J^T (J J^T + \mu^2 I)^{-1}`.
@@ -72,10 +74,32 @@ def _unit(v: ca.SX, eps: float) -> ca.SX:
 
 
 def _regularised_inverse(J: ca.SX, eps_J: float) -> ca.SX:
-    """Adjugate form of the 2 x 2 inverse with a regularised 1/det (module notes)."""
+    """Adjugate form of the 2 x 2 inverse with a regularised 1/det (module notes).
+
+    For a redundant chain (J is 2 x N, N > 2) the regularised right pseudo-inverse
+    :func:`_regularised_pseudo_inverse`.
+    """
+    if J.shape[1] != 2:
+        return _regularised_pseudo_inverse(J, eps_J)
     det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
     adj = ca.vertcat(ca.horzcat(J[1, 1], -J[0, 1]), ca.horzcat(-J[1, 0], J[0, 0]))
     return adj * (det / (det * det + eps_J**2))
+
+
+def _regularised_pseudo_inverse(J: ca.SX, eps_J: float) -> ca.SX:
+    r"""Right pseudo-inverse ``J^T (J J^T)^-1`` of a 2 x N Jacobian with a regularised 1/det.
+
+    With :math:`G = J J^T` (2 x 2, m^2) and :math:`D = \det G` (the squared
+    manipulability, m^4): :math:`J^+ \approx J^T \mathrm{adj}(G)\, D / (D^2 + \epsilon_J^4)`,
+    the minimum-norm joint velocity of a Cartesian velocity where
+    :math:`D \gg \epsilon_J^2` (the N = 2 rule with :math:`\det J` replaced by
+    :math:`\sqrt D`; for N = 2, :math:`D = \det J^2`), and finite where the chain is
+    stretched or folded (:math:`D = 0`).
+    """
+    G = ca.mtimes(J, J.T)
+    D = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
+    adj = ca.vertcat(ca.horzcat(G[1, 1], -G[0, 1]), ca.horzcat(-G[1, 0], G[0, 0]))
+    return ca.mtimes(J.T, adj) * (D / (D * D + eps_J**4))
 
 
 class _CartesianBase(Controller):
@@ -84,11 +108,6 @@ class _CartesianBase(Controller):
     def __init__(self, eps_v: float, eps_J: float) -> None:
         self.eps_v = positive("eps_v", eps_v)
         self.eps_J = positive("eps_J", eps_J)
-
-    @staticmethod
-    def _check_two_links(model: NumericModel, what: str) -> None:
-        if model.n_links != 2:
-            raise ValueError(f"{what} needs a square Jacobian (N = 2), got N = {model.n_links}")
 
     runtime_params = True
 
@@ -135,7 +154,6 @@ class ClassicalController(_CartesianBase):
         self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
     ) -> tuple[ca.SX, ca.SX]:
         """Motor command of Eqs. (2)-(4)."""
-        self._check_two_links(model, "the classical controller (Eq. 3)")
         J, X, V, T, T_d = self._signals(model, io)
         G_V, G_R = gains[:2], gains[2:]
         # Eq. (2): V_s = V (1 + G_V tan(dT) + G_R dR), written as V + (V_s - V)
@@ -197,7 +215,6 @@ class CartesianBaseline(_CartesianBase):
         self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
     ) -> tuple[ca.SX, ca.SX]:
         """Motor command through J^-1 (Eq. 3) and the gear row (Eq. 4)."""
-        self._check_two_links(model, "the Cartesian baseline (J^-1, Eq. 3)")
         J, X, V, _, _ = self._signals(model, io)
         dV = self.cartesian_command(io, X, V, gains) - V
         dtheta_c = io.dq + ca.mtimes(_regularised_inverse(J, self.eps_J), dV)

@@ -10,7 +10,7 @@ from .hold_ratio import HoldRatio
 from .testing import PrescribedSpeed, ProportionalRatio
 from .velocity_ratio import VelocityRatioController
 
-__all__ = ["CONTROLLERS", "get_controller", "register_controller"]
+__all__ = ["CONTROLLERS", "SIZED_CONTROLLERS", "get_controller", "register_controller"]
 
 #: Factories of the registered controllers, by name.
 CONTROLLERS: dict[str, Callable[[], Controller]] = {
@@ -26,6 +26,8 @@ CONTROLLERS: dict[str, Callable[[], Controller]] = {
     "cartesian-dls": DampedLeastSquaresBaseline,
 }
 
+_REGISTERED = dict(CONTROLLERS)  # the built-in factories, to tell a user's replacement
+
 
 def register_controller(name: str, factory: Callable[[], Controller]) -> None:
     """Register a controller factory under ``name`` (replacing any previous one).
@@ -40,13 +42,27 @@ def register_controller(name: str, factory: Callable[[], Controller]) -> None:
     CONTROLLERS[name] = factory
 
 
-def get_controller(name: str | Controller) -> Controller:
+#: Factories of the registered controllers whose gain layout depends on the number of
+#: links N (called with ``n_links``); :func:`get_controller` uses them for N != 2.
+SIZED_CONTROLLERS: dict[str, Callable[[int], Controller]] = {
+    "velocity-ratio": lambda n: VelocityRatioController(n_links=n),
+    "velocity-ratio-as-printed": lambda n: VelocityRatioController(form="as-printed",
+                                                                    n_links=n),
+    "velocity-ratio-no-omega": lambda n: VelocityRatioController(use_omega=False, n_links=n),
+}  # fmt: skip
+
+
+def get_controller(name: str | Controller, n_links: int = 2) -> Controller:
     """Return a controller instance by name (or pass an instance through).
 
     Parameters
     ----------
     name : str or Controller
         A registered name (see :data:`CONTROLLERS`) or a controller.
+    n_links : int
+        Number of links N of the robot it is for: a controller whose gains are laid out
+        per joint (:data:`SIZED_CONTROLLERS`) is built for N links when N != 2 (for
+        N = 2 the registered factory, the paper's layout, is used unchanged).
 
     Returns
     -------
@@ -60,6 +76,9 @@ def get_controller(name: str | Controller) -> Controller:
     """
     if isinstance(name, Controller):
         return name
+    if n_links != 2 and isinstance(name, str) and name in SIZED_CONTROLLERS:
+        if CONTROLLERS.get(name) is _REGISTERED.get(name):  # not replaced by the user
+            return SIZED_CONTROLLERS[name](n_links)
     try:
         return CONTROLLERS[name]()
     except (KeyError, TypeError):
