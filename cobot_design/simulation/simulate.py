@@ -48,6 +48,7 @@ from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment, load_curve
 from ..paths.ik import inverse_kinematics, unwrap_to
+from ..paths.ik_chain import REDUNDANCY, Redundancy, chain_joint_path
 from ..paths.presets import PAPER_EXPERIMENTS
 from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
@@ -360,13 +361,14 @@ def prepare(
     completion_tol: float = 5e-3,
     backend: Backend = "auto",
     chunk: int = 1000,
+    redundancy: Redundancy | None = None,
 ) -> PreparedRun:
     """Validate the settings shared by a run or a batch and build (or reuse) the loop.
 
     Parameters
     ----------
     path, controller, params, q0, dq0, start, t_f, T_s, substeps, motor, sensors,
-    reference, elbow, through_boundary, max_joint_speed, completion_tol, backend
+    reference, elbow, through_boundary, max_joint_speed, completion_tol, backend, redundancy
         As in :func:`simulate`; ``q0`` and ``dq0`` become the defaults of
         :meth:`PreparedRun.initial_vectors`.
     chunk : int
@@ -410,10 +412,15 @@ def prepare(
     n_samples = int(round(t_f / T_s)) + 1
     budget.check_samples(n_samples, t_f, T_s)  # before anything is built or allocated
     model = _model(params)
-    if model.n_links != 2:
-        raise ValueError(f"simulate supports the 2-link cobot (closed-form IK), got "
-                         f"N = {model.n_links}")  # fmt: skip
-    controller = get_controller(controller)
+    n_links = model.n_links
+    if n_links == 2 and redundancy is not None:
+        raise ValueError(f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
+                         f"got redundancy={redundancy!r}")  # fmt: skip
+    if n_links > 2 and redundancy is None:
+        redundancy = "nominal"
+    if n_links > 2 and redundancy not in REDUNDANCY:
+        raise ValueError(f"redundancy must be one of {list(REDUNDANCY)}, got {redundancy!r}")
+    controller = get_controller(controller, n_links=n_links)
     motor = _default_motor() if motor is None else motor
     sensors = Sensors.ideal() if sensors is None else sensors
     if not isinstance(motor, Motor):
@@ -428,27 +435,32 @@ def prepare(
     # friction or gear radii share it (and the reference table below)
     kin = _kinematic_key(model.params)
     jp_key = (ck, kin, elbow, through_boundary,
-              None if q_hint is None else tuple(q_hint))  # fmt: skip
+              None if q_hint is None else tuple(q_hint), redundancy)  # fmt: skip
     jp = _cached(
         _PATHS,
         jp_key,
         lambda: joint_path(
             curve, model.params, elbow=elbow, through_boundary=through_boundary, q_start=q_hint
-        ),
-    )
+        ) if n_links == 2 else chain_joint_path(  # N > 2: paths/ik_chain.py
+            curve, model.params, redundancy=redundancy or "nominal", elbow=elbow,
+            q_start=q_hint),
+    )  # fmt: skip
 
     # initial pose
     if q_hint is not None:
         q_init, start_used = q_hint, "given"
     else:
         X_start = _ends(curve)[0]
-        paper_ok = (curve.q0 is not None and np.linalg.norm(
-            model.forward_kinematics(curve.q0) - X_start) <= 1e-3)  # fmt: skip
+        has_pose = curve.q0 is not None and np.size(curve.q0) == n_links
+        paper_ok = has_pose and np.linalg.norm(
+            model.forward_kinematics(curve.q0) - X_start) <= 1e-3  # fmt: skip
         if start == "paper" or (start == "auto" and paper_ok):
-            if curve.q0 is None:
-                raise ValueError(f"start='paper' needs a path with a suggested pose; "
-                                 f"{curve.name!r} has none")  # fmt: skip
+            if not has_pose:
+                raise ValueError(f"start='paper' needs a path with a suggested pose of "
+                                 f"{n_links} joints; {curve.name!r} has none")  # fmt: skip
             q_init, start_used = np.asarray(curve.q0, dtype=float), "paper"
+        elif n_links > 2:  # the redundancy-resolved reference's own start pose
+            q_init, start_used = jp.q(curve.s0), "path"
         else:
             q_ik, _ = inverse_kinematics(X_start, model.params, jp.elbow)
             q_init = unwrap_to(q_ik, jp.q_grid[0])
@@ -478,7 +490,7 @@ def prepare(
                 seq[:, sim.seq[k]] = r[k]
         return seq
 
-    seq_ref = _cached(_REFS, (ck, kin, elbow, through_boundary,
+    seq_ref = _cached(_REFS, (ck, kin, elbow, through_boundary, redundancy,
                               tuple(jp.q_grid[0]), T_s, n_samples, reference,
                               sim.seq.size), make_ref, size=8)  # fmt: skip
     settings = {
@@ -486,6 +498,7 @@ def prepare(
         "elbow": jp.elbow, "through_boundary": through_boundary,
         "boundary_s": jp.boundary_s.tolist(), "max_joint_speed": max_joint_speed,
         "completion_tol": completion_tol, "start": start,
+        **({} if redundancy is None else {"redundancy": redundancy}),
     }  # fmt: skip
     return PreparedRun(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
                      seq_ref, q_init, dq_init, start_used, settings,
@@ -769,6 +782,7 @@ def simulate(
     backend: Backend = "auto",
     progress: bool = False,
     log_every: int = 1,
+    redundancy: Redundancy | None = None,
 ) -> SimulationResult:
     """Simulate the sampled-data human-cobot system for one run.
 
@@ -784,8 +798,9 @@ def simulate(
         A preset name (``"leader"``, ``"pusher"``, ``"none"``, variants) or a model.
     gains : dict or sequence, optional
         Controller gains by name or as a vector; the controller's defaults otherwise.
-    params : CobotParams, optional
-        The robot (Table 1 by default).
+    params : CobotParams or ChainParams, optional
+        The robot (Table 1 by default); a chain of N > 2 links gets its joint reference
+        from :mod:`cobot_design.paths.ik_chain` (see ``redundancy``).
     q0, dq0 : array_like, optional
         Initial joint angles (rad) and velocities (rad/s); see the module docstring.
     start : {"auto", "paper", "path"}
@@ -819,6 +834,10 @@ def simulate(
         Keep every ``log_every``-th sample in the result's arrays (1: all). The figures
         of merit and the status always use every sample; decimation only saves memory
         (a 30 s run at 1 kHz logs about 8 MB).
+    redundancy : {"nominal", "manipulability"}, optional
+        For a chain of N > 2 links (``params`` a :class:`ChainParams`): how the joint
+        reference resolves the redundancy (:mod:`cobot_design.paths.ik_chain`; default
+        ``"nominal"``); refused for N = 2, whose reference is the closed form.
 
     Returns
     -------
@@ -841,7 +860,7 @@ def simulate(
                    T_s=T_s, substeps=substeps, motor=motor, sensors=sensors,
                    reference=reference, elbow=elbow, through_boundary=through_boundary,
                    max_joint_speed=max_joint_speed, completion_tol=completion_tol,
-                   backend=backend)  # fmt: skip
+                   backend=backend, redundancy=redundancy)  # fmt: skip
     log_every = _check_log_every(log_every)
     if log_every > 1:
         _check_budget(prep, 1, 1, log_every)

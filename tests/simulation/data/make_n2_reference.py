@@ -1,0 +1,34 @@
+"""Write n2_reference.json: the paper cobot's preset runs, for the N = 2 regression test.
+
+Run from the root of the tree whose numbers are the reference (it was generated at main
+67e1bfd, before N-link support):
+``python tests/simulation/data/make_n2_reference.py > tests/simulation/data/n2_reference.json``.
+Regenerate it only for a deliberate numerical change of the N = 2 loop, and say so.
+"""
+
+import json
+import sys
+
+import cobot_design as cd
+
+CONTROLLERS = ("hold-ratio", "velocity-ratio", "velocity-ratio-as-printed", "classical",
+               "cartesian", "cartesian-dls")  # fmt: skip
+
+
+def main() -> None:
+    out = {}
+    for path in ("circle", "ellipse"):
+        for ctrl in CONTROLLERS:
+            r = cd.simulate(path, ctrl, "leader")
+            out[f"{path}/{ctrl}"] = {
+                "status": r.status,
+                "metrics": {k: v for k, v in r.metrics.items()
+                            if isinstance(v, (int, float, bool)) or v is None},  # fmt: skip
+                "q_end": r.q[-1].tolist(),
+                "w_s_end": r.w_s[-1].tolist(),
+            }
+    json.dump(out, sys.stdout, indent=1, sort_keys=True)
+
+
+if __name__ == "__main__":
+    main()
