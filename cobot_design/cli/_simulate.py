@@ -6,7 +6,7 @@ import argparse
 import time
 
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
-from ._inputs import read_path
+from ._inputs import read_params, read_path
 from ._names import CONTROLLER_NAMES, HUMAN_NAMES
 from ._output import CLIError, OutputDir
 from ._types import non_negative_int, positive_float, positive_int
@@ -33,6 +33,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else hold-ratio)",
     )
+    robot = p.add_mutually_exclusive_group()
+    robot.add_argument("--params", default=None, metavar="TOML",
+                       help="robot parameter file (CobotParams or a chain of N links; "
+                            "default: Table 1)")  # fmt: skip
+    robot.add_argument("--links", type=positive_int, default=None, metavar="N",
+                       help="the example N-link cobot (cobot_design.params.example_chain: "
+                            "the paper's reach and build); 2 means Table 1")  # fmt: skip
+    p.add_argument("--redundancy", choices=["nominal", "manipulability"], default=None,
+                   help="N > 2 links: how the joint reference resolves the redundancy "
+                        "(cobot_design.paths.ik_chain; default: nominal)")  # fmt: skip
     p.add_argument("--human", default="leader",
                    help=f"one of {list(HUMAN_NAMES)} (default: leader)")  # fmt: skip
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
@@ -104,11 +114,19 @@ def run(args: argparse.Namespace) -> int:
 
         human = get_human(args.human, seed=args.seed)
     path = read_path(args.path, args.t_f)
+    params = read_params(args.params)
+    if args.links is not None and args.links != 2:
+        if args.links < 2:
+            raise CLIError(f"--links must be at least 2, got {args.links}")
+        from ..params import example_chain
+
+        params = example_chain(args.links)
     with OutputDir(args.out, "simulate") as out:
         t0 = time.perf_counter()
         result = simulate(path, args.controller, human, gains=gains or None, t_f=args.t_f,
                           T_s=args.T_s, sensors=sensors, reference=args.reference,
-                          start=args.start, progress=True)  # fmt: skip
+                          start=args.start, progress=True, params=params,
+                          redundancy=args.redundancy)  # fmt: skip
         files = list(result.save(out.stage / "result"))
         elapsed = time.perf_counter() - t0
         if not args.no_plots:

@@ -61,7 +61,7 @@ def plot_path(result: SimulationResult, ax: Any = None) -> Figure:
 
 
 def plot_motor(result: SimulationResult, ax: Any = None) -> Figure:
-    """Motor speed w_s and the controller's command, rad/s, against time, s.
+    """Motor speed w_s and the controller's command, rad/s, against time, s (every gear).
 
     Parameters
     ----------
@@ -76,8 +76,12 @@ def plot_motor(result: SimulationResult, ax: Any = None) -> Figure:
         The figure holding the axes.
     """
     fig, ax = _axes(ax)
-    ax.plot(result.t, result.w_s_cmd[:, 0], lw=0.8, alpha=0.7, label="command")
-    ax.plot(result.t, result.w_s[:, 0], lw=1.2, label="$\\omega_s$")
+    g = result.w_s.shape[1]
+    for k in range(g):  # one motor per gear (N - 1 of them)
+        tag = "" if g == 1 else f" {k + 1}"
+        sub = "s" if g == 1 else f"s,{k + 1}"
+        ax.plot(result.t, result.w_s_cmd[:, k], lw=0.8, alpha=0.7, label="command" + tag)
+        ax.plot(result.t, result.w_s[:, k], lw=1.2, label=f"$\\omega_{{{sub}}}$")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("motor speed (rad/s)")
     ax.legend(fontsize=8)
@@ -113,6 +117,8 @@ def plot_joints(result: SimulationResult, ax: Any = None) -> Figure:
 def plot_residual(result: SimulationResult, ax: Any = None) -> Figure:
     """Gear-constraint residual |A dq - S w_s| (Eq. 1), m/s, on a log scale.
 
+    With several gears (N > 2 links), the largest entry of the residual at each sample.
+
     Parameters
     ----------
     result : SimulationResult
@@ -126,7 +132,7 @@ def plot_residual(result: SimulationResult, ax: Any = None) -> Figure:
         The figure holding the axes.
     """
     fig, ax = _axes(ax)
-    r = np.abs(result.gear_residual[:, 0])
+    r = np.max(np.abs(result.gear_residual), axis=1)
     ax.semilogy(result.t, np.maximum(r, 1e-20), lw=0.8)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("$|A\\dot q - S\\omega_s|$ (m/s)")

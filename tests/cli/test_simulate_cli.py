@@ -33,3 +33,41 @@ def test_simulate_bad_input(tmp_path, capsys):
     assert "argument --T-s: must be positive" in capsys.readouterr().err
     assert main(["simulate", "--gain", "k_p", "--out", str(tmp_path)]) == 2
     assert "--gain must be NAME=VALUE" in capsys.readouterr().err
+
+
+def test_simulate_three_links_end_to_end(tmp_path, capsys):
+    out = tmp_path / "three"
+    assert main(["simulate", "--links", "3", "--path", "ellipse", "--controller",
+                 "velocity-ratio", "--redundancy", "manipulability", "--t-f", "3",
+                 "--out", str(out)]) == 0  # fmt: skip
+    assert "velocity-ratio on ellipse with leader" in capsys.readouterr().out
+    for name in ("result.npz", "result.json", "path.png", "joints.png", "motor.png",
+                 "residual.png", "overview.png"):  # fmt: skip
+        assert (out / name).is_file(), name
+    r = SimulationResult.load(out / "result")
+    assert r.q.shape[1] == 3 and r.w_s.shape[1] == 2 and len(r.metadata["gains"]) == 6
+    assert r.metadata["params"]["type"] == "ChainParams"
+    assert r.metadata["redundancy"] == "manipulability"
+    assert r.metrics["max_gear_residual"] < 1e-8
+
+
+def test_simulate_chain_from_a_parameter_file(tmp_path, capsys):
+    from cobot_design.params import example_chain, save_params
+
+    toml = save_params(example_chain(4), tmp_path / "chain4.toml")
+    out = tmp_path / "four"
+    assert main(["simulate", "--params", str(toml), "--path", "ellipse", "--controller",
+                 "cartesian", "--t-f", "1", "--no-plots", "--out", str(out)]) == 0  # fmt: skip
+    r = SimulationResult.load(out / "result")
+    assert r.q.shape[1] == 4 and r.w_s.shape[1] == 3 and r.metadata["redundancy"] == "nominal"
+
+
+def test_simulate_chain_bad_input(tmp_path, capsys):
+    assert main(["simulate", "--links", "1", "--out", str(tmp_path / "a")]) == 2
+    assert "--links must be at least 2, got 1" in capsys.readouterr().err
+    assert main(["simulate", "--redundancy", "nominal", "--t-f", "0.1",
+                 "--out", str(tmp_path / "b")]) == 2  # fmt: skip
+    assert "redundancy applies to chains of N > 2" in capsys.readouterr().err
+    assert main(["simulate", "--links", "3", "--params", "x.toml",
+                 "--out", str(tmp_path / "c")]) == 2  # fmt: skip
+    assert "not allowed with argument" in capsys.readouterr().err
