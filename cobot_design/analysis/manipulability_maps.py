@@ -38,7 +38,10 @@ from .._pairs import check_arrays
 from .._validate import finite_array, positive, real_array
 from ..model.numeric import numeric_model
 from ..params import ChainParams, CobotParams
+from ..paths.curves import Curve, from_experiment
 from ..paths.ik import inverse_kinematics, unwrap_to
+from ..paths.ik_chain import Redundancy, chain_joint_path
+from ..paths.presets import PaperExperiment
 from ._results_io import SavedResult, params_from_text, params_to_text
 from .manipulability import (
     DEFAULT_EPS,
@@ -717,8 +720,14 @@ def path_profile(
     elbow: Literal[1, -1] = 1,
     eps: float = DEFAULT_EPS,
     source: str | None = None,
+    redundancy: Redundancy | None = None,
 ) -> ManipulabilityProfile:
     """Every measure along an end-effector path, through the inverse kinematics.
+
+    For N = 2 the closed-form inverse kinematics on the ``elbow`` branch; for a chain of
+    N > 2 links the posture along the path is the redundancy-resolved joint reference of
+    :func:`~cobot_design.paths.ik_chain.chain_joint_path` (the one the simulation
+    follows), whose branch ``elbow`` selects.
 
     Parameters
     ----------
@@ -726,8 +735,10 @@ def path_profile(
         The path: a preset (:func:`~cobot_design.paths.get_experiment`), any object
         with a vectorised ``X_d(t)`` (m) and, unless ``t`` is given, a duration
         ``t_f`` (s), or points in m.
-    params : CobotParams or ChainParams (N = 2), optional
-        Robot; Table 1 of [1]_ by default.
+    params : CobotParams or ChainParams, optional
+        Robot; Table 1 of [1]_ by default. For N > 2, ``path`` must be a preset
+        (:class:`~cobot_design.paths.PaperExperiment`) or a
+        :class:`~cobot_design.paths.curves.Curve` (the resolution optimises along it).
     t : array_like, optional
         Sample times, s. Default for an ``X_d`` path: ``n_points`` evenly over
         ``[0, t_f]`` (an odd count puts a sample at ``t_f / 2``, the ellipse's rightmost
@@ -740,6 +751,8 @@ def path_profile(
         See :func:`~cobot_design.analysis.manipulability_function`.
     source : str, optional
         Label for plots and summaries (default: the path's ``name``, or ``"points"``).
+    redundancy : {"nominal", "manipulability"}, optional
+        N > 2 only: the redundancy resolution (default ``"nominal"``).
 
     Returns
     -------
@@ -750,11 +763,17 @@ def path_profile(
     Raises
     ------
     ValueError
-        N != 2, a bad shape, a non-finite point, or a point outside the workspace (the
-        first one is named).
+        A bad shape, a non-finite point, or a point outside the workspace (the first
+        one is named); for N > 2 a path of points, for N = 2 a ``redundancy``.
     """
     params = _as_params(params)
     eps = positive("eps", eps)
+    if params.n_links > 2:
+        return _chain_path_profile(path, params, t, n_points, elbow, eps, source,
+                                   redundancy or "nominal")  # fmt: skip
+    if redundancy is not None:
+        raise ValueError(f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
+                         f"got redundancy={redundancy!r}")  # fmt: skip
     L1, L2 = _lengths(params)
     if isinstance(path, (np.ndarray, list, tuple)):
         X = real_array("path points", path, (None, 2), finite=False)
@@ -800,6 +819,40 @@ def path_profile(
         q_cont = q_cont + (unwrap_to(q_cont[0], q0) - q_cont[0])
     label = source if source is not None else source_default
     return _profile(params, q_cont, X, times, str(label), int(elbow), eps)
+
+
+def _chain_path_profile(
+    path: Any,
+    params: CobotParams | ChainParams,
+    t: Any,
+    n_points: int,
+    elbow: Literal[1, -1],
+    eps: float,
+    source: str | None,
+    redundancy: Redundancy,
+) -> ManipulabilityProfile:
+    """:func:`path_profile` of an N > 2 chain: the posture of its joint reference."""
+    if isinstance(path, PaperExperiment):
+        curve = from_experiment(path)
+    elif isinstance(path, Curve):
+        curve = path
+    else:
+        raise ValueError(
+            f"a path profile of an N = {params.n_links} link chain needs a preset or a Curve "
+            f"(its redundancy is resolved along the curve), got {type(path).__name__}"
+        )
+    if t is None:
+        n_points = int(n_points)
+        if n_points < 2:
+            raise ValueError(f"n_points must be at least 2, got {n_points}")
+        times = np.linspace(0.0, float(curve.t_f), n_points)
+    else:
+        times = _as_times(t, None)
+    jp = chain_joint_path(curve, params, redundancy=redundancy, elbow=elbow)
+    s = curve.s_of_t(times)
+    X = curve.P(s) + 0.0
+    label = source if source is not None else curve.name
+    return _profile(params, jp.q(s), X, times, str(label), int(elbow), eps)
 
 
 def trajectory_profile(

@@ -162,8 +162,8 @@ def test_path_profile_names_the_first_point_outside_the_workspace():
         path_profile([[0.3, 0.0], [0.31, 0.0]], t=[0.0])
     with pytest.raises(ValueError, match="X_d"):
         path_profile(42)
-    with pytest.raises(ValueError, match="N = 2"):
-        path_profile([[0.3, 0.0]], chain3())
+    with pytest.raises(ValueError, match="N = 3 link chain needs a preset or a Curve"):
+        path_profile([[0.3, 0.0]], chain3())  # points: nothing to resolve the redundancy on
 
 
 def test_trajectory_profile_array_object_and_three_links(ellipse_profile):
@@ -262,3 +262,31 @@ def test_maps_beyond_the_size_limit_are_refused_before_allocating():
         workspace_map(resolution=100000)
     with pytest.raises(ValueError, match="more than the limit"):
         joint_space_map(resolution=(5000, 5000))
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_path_profile_of_a_chain_follows_its_redundancy_resolved_reference(n):
+    from cobot_design import numeric_model
+    from cobot_design.params import example_chain
+
+    p = example_chain(n)
+    prof = path_profile(get_experiment("ellipse"), p, n_points=201)
+    assert prof.q.shape == (201, n) and prof.elbow == 1
+    m = numeric_model(p)
+    err = max(np.linalg.norm(m.forward_kinematics(q) - x)
+              for q, x in zip(prof.q, prof.X, strict=True))  # fmt: skip
+    assert err < 1e-9
+    w = prof.values["yoshikawa"]
+    assert w[100] < 1e-6  # t = 10 s: the ellipse's rightmost point stretches the arm
+    assert np.all(np.delete(w, 100) > 1e-6)
+    best = path_profile(get_experiment("ellipse"), p, n_points=201, redundancy="manipulability")
+    assert best.values["yoshikawa"].mean() >= w.mean() - 1e-12
+
+
+def test_path_profile_of_a_chain_refuses_points_and_n2_refuses_redundancy():
+    from cobot_design.params import example_chain
+
+    with pytest.raises(ValueError, match="needs a preset or a Curve"):
+        path_profile(np.array([[0.4, 0.0], [0.45, 0.01]]), example_chain(3))
+    with pytest.raises(ValueError, match="redundancy applies to chains of N > 2"):
+        path_profile(get_experiment("circle"), CobotParams(), redundancy="nominal")
