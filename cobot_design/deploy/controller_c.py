@@ -632,10 +632,10 @@ def export_controller_c(
     >>> out.functions[0].inputs[0], out.functions[0].outputs[0]
     (('q', 2, 1), ('w_s_cmd', 1, 1))
     """
-    ctrl = get_controller(controller)
     model = numeric_model() if model is None else model
     if not isinstance(model, NumericModel):
         raise ValueError(f"model must be a NumericModel, got {model!r}")
+    ctrl = get_controller(controller, n_links=model.n_links)  # gains laid out for N joints
     g_vec = ctrl.gain_vector(gains)
     if isinstance(sensors, str):
         if sensors != "default":
