@@ -17,6 +17,12 @@ Initial state. ``q0`` is explicit, or chosen by ``start``:
   ``"auto"`` starts the ellipse at the IK of (0.45, +0.04) m,
   ``q0 = (-0.4124, -5.0503)`` rad: same ``q2`` as Table 3, ``q1`` differs by 0.177 rad.
 
+For a chain of N > 2 links (:class:`~cobot_design.params.ChainParams`) the joint
+reference comes from :func:`~cobot_design.paths.ik_chain.chain_joint_path` with the
+run's ``redundancy`` (``"nominal"`` or ``"manipulability"``), its branch chosen by
+``elbow`` or ``q0``; ``"path"`` (and ``"auto"``, unless the path suggests a pose of N
+joints) starts at that reference's pose at ``P(s0)``.
+
 The initial velocity ``dq0`` (default zero) fixes the initial motor speed through the
 gear, ``w_s0 = S^-1 A dq0`` (Eq. (4) of [1]_), with the servo at its steady state.
 
