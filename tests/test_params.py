@@ -228,3 +228,19 @@ def test_bounds_accept_large_but_plausible_robots():
     assert p.L1 == 99.0 and p.r_s == 8.9
     assert BOUNDS == {"length": 100.0, "mass": 1e4, "inertia": 1e7, "friction": 1e4,
                       "radius": 10.0}  # fmt: skip
+
+
+def test_example_chain_keeps_the_paper_reach_and_build():
+    from cobot_design.params import example_chain
+
+    two = example_chain(2)
+    assert [lk.length for lk in two.links] == pytest.approx([0.32, 0.23], abs=1e-15)
+    for n in (3, 4, 5):
+        p = example_chain(n)
+        L = [lk.length for lk in p.links]
+        assert p.n_links == n and math.fsum(L) == pytest.approx(0.55, abs=1e-15)
+        assert [L[i + 1] / L[i] for i in range(n - 1)] == pytest.approx([0.23 / 0.32] * (n - 1))
+        assert all(g.ring_radius == 0.0305 and g.sun_radius == 0.0075 for g in p.gears)
+    for bad in (1, 2.0, True, "3"):
+        with pytest.raises(ValueError, match="n_links must be an integer >= 2"):
+            example_chain(bad)
