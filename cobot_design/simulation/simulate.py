@@ -825,9 +825,10 @@ def simulate(
         Time-indexed (the paper's) or path-indexed joint reference.
     elbow : {1, -1}, optional
         Elbow branch of the reference (default: that of the path's suggested pose,
-        else +1).
+        else +1); for N > 2 the bend of the start pose of the redundancy resolution.
     through_boundary : {"flip", "keep"}
-        Branch handling where the path touches the workspace boundary.
+        Branch handling where the path touches the workspace boundary (N = 2; for
+        N > 2 the redundancy resolution decides, :mod:`cobot_design.paths.ik_chain`).
     max_joint_speed : float
         Joint speed beyond which the run counts as diverged, rad/s.
     completion_tol : float
