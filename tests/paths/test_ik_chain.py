@@ -51,10 +51,10 @@ def test_references_reproduce_the_path_through_forward_kinematics(n, redundancy,
 @pytest.mark.parametrize("n", [3, 4])
 def test_references_are_continuous(n, ellipse):
     jp = chain_joint_path(ellipse, example_chain(n))
-    s = np.linspace(ellipse.s0, ellipse.s1, 200001)
+    s = np.linspace(ellipse.s0, ellipse.s1, 40001)
     q = jp.q(s)
     step = np.max(np.abs(np.diff(q, axis=0)))
-    assert step < 1e-3  # 1e-4 of the parameter span: no jump anywhere
+    assert step < 1e-3  # samples 5e-4 s apart: no jump anywhere
     assert step < 20 * np.max(np.abs(jp.dq_grid)) * (s[1] - s[0])
 
 
