@@ -129,7 +129,7 @@ plt.show()
 def cost(X):
     runs = simulate_batch("ellipse", "velocity-ratio", "leader", gains=list(X), params=p3)
     return np.array([np.inf if r.status == "diverged" else
-                     r.metrics["rms_path_error_mm"] + (0 if r.metrics["completed"] else 100)
+                     r.metrics["rms_path_error_mm"] + (0 if r.task_completed() else 100)
                      for r in runs])  # fmt: skip
 
 

@@ -31,7 +31,7 @@ def test_energy_is_conserved_without_friction_force_or_motor(n):
     p = _frictionless(n)
     r = simulate("ellipse", "hold-ratio", "none", params=p, dq0=_null_velocity(p, 1.0), t_f=10.0)
     T = r.kinetic_energy
-    assert r.status == "completed" and T[0] > 1e-3
+    assert r.status == "ok" and T[0] > 1e-3
     assert np.max(np.abs(T / T[0] - 1)) < 1e-8
     assert np.max(np.abs(r.w_s)) < 1e-15  # the motors held at rest
     assert r.w_s.shape[1] == n - 1 and r.q.shape[1] == n
@@ -52,7 +52,7 @@ def test_energy_balance_with_human_and_motors(n):
 def test_gear_residuals_stay_at_round_off_with_every_motor_moving(n, human):
     r = simulate("ellipse", "velocity-ratio", human, params=example_chain(n),
                  sensors=Sensors.encoder(16384, 30.0))  # fmt: skip
-    assert r.status in ("completed", "saturated")
+    assert r.status in ("ok", "saturated")
     assert np.all(np.max(np.abs(r.w_s), axis=0) > 0.05)  # each of the N - 1 motors moves
     assert r.metrics["max_gear_residual"] < 1e-8
     assert r.q_meas.shape[1] == n  # an encoder on every joint
@@ -67,7 +67,7 @@ def test_three_link_run_starts_on_the_path_and_records_the_resolution():
     assert r.metadata["redundancy"] == "manipulability"
     m = numeric_model(p)
     assert np.linalg.norm(m.forward_kinematics(r.q_d[500]) - r.X_d[500]) < 1e-9
-    assert r.status == "completed" and r.metrics["rms_path_error_mm"] < 1.0
+    assert r.status == "ok" and r.metrics["rms_path_error_mm"] < 1.0
 
 
 def test_chain_settings_are_checked():

@@ -1,7 +1,8 @@
 """Write n2_reference.json: the paper cobot's preset runs, for the N = 2 regression test.
 
 Run from the root of the tree whose numbers are the reference (it was generated at main
-67e1bfd, before N-link support):
+ef761fc, before N-link support; the numbers equal those of 67e1bfd, where the branch
+started, bit for bit, under the renamed status and metrics):
 ``python tests/simulation/data/make_n2_reference.py > tests/simulation/data/n2_reference.json``.
 Regenerate it only for a deliberate numerical change of the N = 2 loop, and say so.
 """
