@@ -7,7 +7,7 @@ import time
 from typing import TYPE_CHECKING
 
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
-from ._inputs import read_path
+from ._inputs import read_params, read_path
 from ._names import (
     CONTROLLER_NAMES,
     HUMAN_NAMES,
@@ -43,6 +43,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else hold-ratio)",
     )
+    robot = p.add_mutually_exclusive_group()
+    robot.add_argument("--params", default=None, metavar="TOML",
+                       help="robot parameter file (CobotParams or a chain of N links; "
+                            "default: Table 1)")  # fmt: skip
+    robot.add_argument("--links", type=positive_int, default=None, metavar="N",
+                       help="the example N-link cobot (cobot_design.params.example_chain: "
+                            "the paper's reach and build); 2 means Table 1")  # fmt: skip
+    p.add_argument("--redundancy", choices=["nominal", "manipulability"], default=None,
+                   help="N > 2 links: how the joint reference resolves the redundancy "
+                        "(cobot_design.paths.ik_chain; default: nominal)")  # fmt: skip
     p.add_argument("--human", default=None,
                    help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader)")
     p.add_argument(
@@ -135,12 +145,20 @@ def run(args: argparse.Namespace) -> int:
         human = get_human(settings.human if human is None else human, seed=args.seed)
     t_f = settings.timing.t_f if args.t_f is None else args.t_f
     path = read_path(args.path, t_f)
+    params = read_params(args.params)
+    if args.links is not None and args.links != 2:
+        if args.links < 2:
+            raise CLIError(f"--links must be at least 2, got {args.links}")
+        from ..params import example_chain
+
+        params = example_chain(args.links)
     with OutputDir(args.out, "simulate") as out:
         t0 = time.perf_counter()
         result = simulate(path, args.controller, human, settings=settings, gains=gains or None,
                           t_f=args.t_f, T_s=args.T_s, sensors=sensors,
                           reference=args.reference, start=args.start,
-                          progress=True)  # fmt: skip
+                          progress=True, params=params,
+                          redundancy=args.redundancy)  # fmt: skip
         files = list(result.save(out.stage / "result"))
         toml = []
         if args.save_settings:

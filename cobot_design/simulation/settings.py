@@ -327,12 +327,16 @@ class ReferenceSettings:
         Branch handling where the path touches the workspace boundary.
     start : {"auto", "paper", "path"}
         How ``q0`` is chosen when not given (:mod:`.simulate`).
+    redundancy : {"nominal", "manipulability"}, optional
+        Chains of N > 2 links: how the joint reference resolves the redundancy
+        (:mod:`cobot_design.paths.ik_chain`; default ``"nominal"``); refused for N = 2.
     """
 
     mode: Literal["time", "path"] = "time"
     elbow: Literal[1, -1] | None = None
     through_boundary: Literal["flip", "keep"] = "flip"
     start: Literal["auto", "paper", "path"] = "auto"
+    redundancy: Literal["nominal", "manipulability"] | None = None
 
     def __post_init__(self) -> None:
         _choice("reference", self.mode, ("time", "path"))
@@ -343,6 +347,8 @@ class ReferenceSettings:
             _set(self, "elbow", int(self.elbow))
         _choice("through_boundary", self.through_boundary, ("flip", "keep"))
         _choice("start", self.start, ("auto", "paper", "path"))
+        if self.redundancy is not None:
+            _choice("redundancy", self.redundancy, ("nominal", "manipulability"))
 
 
 @dataclass(frozen=True)
@@ -400,6 +406,7 @@ FLAT_NAMES: dict[str, tuple[str | None, str]] = {
     "elbow": ("reference", "elbow"),
     "through_boundary": ("reference", "through_boundary"),
     "start": ("reference", "start"),
+    "redundancy": ("reference", "redundancy"),
     "max_joint_speed": ("limits", "max_joint_speed"),
     "completion_tol": ("limits", "completion_tol"),
     "log_every": ("logging", "log_every"),

@@ -17,6 +17,12 @@ Initial state. ``q0`` is explicit, or chosen by ``start``:
   ``"auto"`` starts the ellipse at the IK of (0.45, +0.04) m,
   ``q0 = (-0.4124, -5.0503)`` rad: same ``q2`` as Table 3, ``q1`` differs by 0.177 rad.
 
+For a chain of N > 2 links (:class:`~cobot_design.params.ChainParams`) the joint
+reference comes from :func:`~cobot_design.paths.ik_chain.chain_joint_path` with the
+run's ``redundancy`` (``"nominal"`` or ``"manipulability"``), its branch chosen by
+``elbow`` or ``q0``; ``"path"`` (and ``"auto"``, unless the path suggests a pose of N
+joints) starts at that reference's pose at ``P(s0)``.
+
 The initial velocity ``dq0`` (default zero) fixes the initial motor speed through the
 gear, ``w_s0 = S^-1 A dq0`` (Eq. (4) of [1]_), with the servo at its steady state.
 
@@ -48,6 +54,7 @@ from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment, load_curve
 from ..paths.ik import inverse_kinematics, unwrap_to
+from ..paths.ik_chain import Redundancy, chain_joint_path
 from ..paths.presets import PAPER_EXPERIMENTS
 from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
@@ -377,6 +384,7 @@ def prepare(
     completion_tol: float | None = None,
     backend: Backend | None = None,
     chunk: int = 1000,
+    redundancy: Redundancy | None = None,
 ) -> PreparedRun:
     """Validate the settings shared by a run or a batch and build (or reuse) the loop.
 
@@ -386,7 +394,7 @@ def prepare(
         As in :func:`simulate`; ``q0`` and ``dq0`` become the defaults of
         :meth:`PreparedRun.initial_vectors`.
     start, t_f, T_s, substeps, motor, sensors, reference, elbow, through_boundary,
-    max_joint_speed, completion_tol, backend
+    max_joint_speed, completion_tol, backend, redundancy
         Overrides of ``settings``, as in :func:`simulate`.
     chunk : int
         Samples per call of the loop when a progress bar is shown (and per chunk of the
@@ -414,22 +422,23 @@ def prepare(
                            motor=motor, sensors=sensors, reference=reference, elbow=elbow,
                            through_boundary=through_boundary,
                            max_joint_speed=max_joint_speed, completion_tol=completion_tol,
-                           backend=backend)  # fmt: skip
+                           backend=backend, redundancy=redundancy)  # fmt: skip
     chunk = _check_chunk(chunk)
     T_s, substeps, ref = run.timing.T_s, run.timing.substeps, run.reference
     curve = resolve_path(path, run.timing.t_f)
     t_f = curve.t_f if run.timing.t_f is None else run.timing.t_f
     n_samples = int(round(t_f / T_s)) + 1
     budget.check_samples(n_samples, t_f, T_s)  # before anything is built or allocated
-    model = _two_link_model(params)
-    controller = get_controller(controller)
+    model = _model(params)
+    redundancy = _redundancy(model.n_links, ref.redundancy)
+    controller = get_controller(controller, n_links=model.n_links)
     # model objects given as arguments run as they are (their settings are recorded)
     motor = run.motor.motor() if motor is None else motor
     sensors = run.sensing.sensors() if sensors is None else sensors
     motor.check_step(T_s, substeps)  # issue 9: a step the RK4 motor cannot follow
 
     q_hint = None if q0 is None else _vector("q0", q0, model.n_links, "rad")
-    jp = _joint_reference(curve, model, ref, q_hint)
+    jp = _joint_reference(curve, model, ref, redundancy, q_hint)
     q_init, start_used = _initial_pose(curve, model, jp, q_hint, ref.start)
     dq_init = (np.zeros(model.n_links) if dq0 is None
                else _vector("dq0", dq0, model.n_links, "rad/s"))  # fmt: skip
@@ -449,6 +458,7 @@ def prepare(
         "elbow": jp.elbow, "through_boundary": ref.through_boundary,
         "boundary_s": jp.boundary_s.tolist(), "max_joint_speed": run.limits.max_joint_speed,
         "completion_tol": run.limits.completion_tol, "start": ref.start,
+        **({} if redundancy is None else {"redundancy": redundancy}),
     }  # fmt: skip
     return PreparedRun(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
                        seq_rows, q_init, dq_init, start_used, recorded,
@@ -498,28 +508,44 @@ def _check_chunk(chunk: Any) -> int:
     return chunk
 
 
-def _two_link_model(params: CobotParams | ChainParams | None) -> NumericModel:
-    """The robot's numeric model; ``simulate`` needs the closed-form IK of 2 links."""
-    model = _model(params)
-    if model.n_links != 2:
-        raise ValueError(f"simulate supports the 2-link cobot (closed-form IK), got "
-                         f"N = {model.n_links}")  # fmt: skip
-    return model
+def _redundancy(n_links: int, redundancy: Redundancy | None) -> Redundancy | None:
+    """The redundancy resolution of a chain: ``None`` for N = 2, ``"nominal"`` by default."""
+    if n_links == 2 and redundancy is not None:
+        raise ValueError(f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
+                         f"got redundancy={redundancy!r}")  # fmt: skip
+    # the choice itself is checked by ReferenceSettings
+    return "nominal" if n_links > 2 and redundancy is None else redundancy
 
 
 def _joint_reference(
-    curve: Curve, model: NumericModel, ref: ReferenceSettings, q_hint: np.ndarray | None
+    curve: Curve,
+    model: NumericModel,
+    ref: ReferenceSettings,
+    redundancy: Redundancy | None,
+    q_hint: np.ndarray | None,
 ) -> JointPath:
-    """The joint reference of the path (cached: it depends on the link lengths only)."""
+    """The joint reference of the path (cached: it depends on the link lengths only).
+
+    N = 2: the closed-form IK of :mod:`cobot_design.paths.reference`; N > 2: the
+    redundancy-resolved reference of :mod:`cobot_design.paths.ik_chain`.
+    """
     # robots that differ only in masses, inertias, friction or gear radii share it (and
     # the reference table of :func:`_reference_inputs`)
     key = (_curve_key(curve), _kinematic_key(model.params), ref.elbow, ref.through_boundary,
-           None if q_hint is None else tuple(q_hint))  # fmt: skip
+           None if q_hint is None else tuple(q_hint), redundancy)  # fmt: skip
+    if model.n_links == 2:
+        return _cached(
+            _PATHS,
+            key,
+            lambda: joint_path(curve, model.params, elbow=ref.elbow,
+                               through_boundary=ref.through_boundary,
+                               q_start=q_hint),  # fmt: skip
+        )
     return _cached(
         _PATHS,
         key,
-        lambda: joint_path(curve, model.params, elbow=ref.elbow,
-                           through_boundary=ref.through_boundary, q_start=q_hint),  # fmt: skip
+        lambda: chain_joint_path(curve, model.params, redundancy=redundancy or "nominal",
+                                 elbow=ref.elbow, q_start=q_hint),  # fmt: skip
     )
 
 
@@ -529,14 +555,18 @@ def _initial_pose(
     """``q0`` and how it was chosen (module docstring: ``"given"``, ``"paper"``, ``"path"``)."""
     if q_hint is not None:
         return q_hint, "given"
+    n_links = model.n_links
     X_start = _ends(curve)[0]
-    paper_ok = (curve.q0 is not None and np.linalg.norm(
-        model.forward_kinematics(curve.q0) - X_start) <= 1e-3)  # fmt: skip
+    has_pose = curve.q0 is not None and np.size(curve.q0) == n_links
+    paper_ok = has_pose and np.linalg.norm(
+        model.forward_kinematics(curve.q0) - X_start) <= 1e-3  # fmt: skip
     if start == "paper" or (start == "auto" and paper_ok):
-        if curve.q0 is None:
-            raise ValueError(f"start='paper' needs a path with a suggested pose; "
-                             f"{curve.name!r} has none")  # fmt: skip
+        if not has_pose:
+            raise ValueError(f"start='paper' needs a path with a suggested pose of "
+                             f"{n_links} joints; {curve.name!r} has none")  # fmt: skip
         return np.asarray(curve.q0, dtype=float), "paper"
+    if n_links > 2:  # the redundancy-resolved reference's own start pose
+        return jp.q(curve.s0), "path"
     q_ik, _ = inverse_kinematics(X_start, model.params, jp.elbow)
     return unwrap_to(q_ik, jp.q_grid[0]), "path"
 
@@ -564,7 +594,8 @@ def _reference_inputs(
         return seq
 
     key = (_curve_key(curve), _kinematic_key(model.params), ref.elbow, ref.through_boundary,
-           tuple(jp.q_grid[0]), T_s, n_samples, ref.mode, sim.seq.size)  # fmt: skip
+           ref.redundancy, tuple(jp.q_grid[0]), T_s, n_samples, ref.mode,
+           sim.seq.size)  # fmt: skip
     return seq_rows, key
 
 
@@ -879,6 +910,7 @@ def simulate(
     backend: Backend | None = None,
     progress: bool | None = None,
     log_every: int | None = None,
+    redundancy: Redundancy | None = None,
 ) -> SimulationResult:
     """Simulate the sampled-data human-cobot system for one run.
 
@@ -904,8 +936,9 @@ def simulate(
         :data:`~cobot_design.simulation.settings.PRESETS`).
     gains : dict or sequence, optional
         Controller gains by name or as a vector; the controller's defaults otherwise.
-    params : CobotParams, optional
-        The robot (Table 1 by default).
+    params : CobotParams or ChainParams, optional
+        The robot (Table 1 by default); a chain of N > 2 links gets its joint reference
+        from :mod:`cobot_design.paths.ik_chain` (see ``redundancy``).
     q0, dq0 : array_like, optional
         Initial joint angles (rad) and velocities (rad/s); see the module docstring.
     start : {"auto", "paper", "path"}, optional
@@ -924,9 +957,10 @@ def simulate(
         Time-indexed (the paper's, default) or path-indexed joint reference.
     elbow : {1, -1}, optional
         Elbow branch of the reference (default: that of the path's suggested pose,
-        else +1).
+        else +1); for N > 2 the bend of the start pose of the redundancy resolution.
     through_boundary : {"flip", "keep"}, optional
-        Branch handling where the path touches the workspace boundary (``"flip"``).
+        Branch handling where the path touches the workspace boundary (``"flip"``; N = 2:
+        for N > 2 the redundancy resolution decides, :mod:`cobot_design.paths.ik_chain`).
     max_joint_speed : float, optional
         Joint speed beyond which the run counts as diverged, rad/s (50).
     completion_tol : float, optional
@@ -939,6 +973,10 @@ def simulate(
         Keep every ``log_every``-th sample in the result's arrays (1: all). The figures
         of merit and the status always use every sample; decimation only saves memory
         (a 30 s run at 1 kHz logs about 8 MB).
+    redundancy : {"nominal", "manipulability"}, optional
+        For a chain of N > 2 links (``params`` a :class:`ChainParams`): how the joint
+        reference resolves the redundancy (:mod:`cobot_design.paths.ik_chain`; default
+        ``"nominal"``); refused for N = 2, whose reference is the closed form.
 
     Returns
     -------
@@ -963,7 +1001,7 @@ def simulate(
                            motor=motor, sensors=sensors, reference=reference, elbow=elbow,
                            through_boundary=through_boundary,
                            max_joint_speed=max_joint_speed, completion_tol=completion_tol,
-                           backend=backend, progress=progress,
+                           backend=backend, progress=progress, redundancy=redundancy,
                            log_every=log_every)  # fmt: skip
     prep = prepare(path, controller, settings=run, params=params, q0=q0, dq0=dq0,
                    motor=motor, sensors=sensors)  # fmt: skip
