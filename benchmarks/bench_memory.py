@@ -27,7 +27,7 @@ import tracemalloc
 import numpy as np
 
 from cobot_design.simulation import prepare, simulate, simulate_batch
-from cobot_design.simulation.simulate import _REFS
+from cobot_design.simulation.run import _REFS
 
 
 def peak_mb(fn) -> tuple[float, float, object]:

@@ -9,7 +9,7 @@ interpreter ``--repeat`` times, alternating, and the medians are printed:
 - ``model derived``: the model-function files are removed before each run, so the
   process imports SymPy and derives the model as every process did before the cache.
 
-For each: process wall time, time to ``import cobot_design.simulation.simulate``, time
+For each: process wall time, time to ``import cobot_design.simulation.run``, time
 from the end of that import to the finished ``simulate`` (target for ``warm``: within
 1 s), and whether ``sympy`` was in ``sys.modules`` at the end.
 """
@@ -31,7 +31,7 @@ CHILD = """
 import time
 t0 = time.perf_counter()
 import json, sys
-from cobot_design.simulation.simulate import simulate
+from cobot_design.simulation.run import simulate
 t1 = time.perf_counter()
 r = simulate("circle", "velocity-ratio", "leader", t_f={t_f})
 t2 = time.perf_counter()

@@ -52,7 +52,8 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:  # for type checkers and editors: the eager imports
-    from .analysis import (
+    # the function analysis.manipulability shadows the submodule of that name (mypy: no-redef)
+    from .analysis import (  # type: ignore[no-redef]
         JointSpaceMap,
         LinearisedLoop,
         ManipulabilityProfile,

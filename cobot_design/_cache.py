@@ -58,7 +58,7 @@ from pathlib import Path
 try:  # POSIX; elsewhere builders are not serialised (the verification still holds)
     import fcntl
 except ImportError:  # pragma: no cover
-    fcntl = None  # type: ignore[assignment]
+    fcntl = None  # type: ignore[assignment]  # no module off POSIX: locks are skipped
 
 __all__ = [
     "CacheRefused",

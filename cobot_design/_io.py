@@ -12,7 +12,7 @@ from typing import IO
 __all__ = ["atomic_write", "atomic_write_text", "read_text_file"]
 
 
-def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], None]) -> Path:
+def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], object]) -> Path:
     """Write a file atomically: ``writer`` fills a temporary file, then it is renamed.
 
     A crash or an exception part-way leaves any previous file at ``path`` untouched.

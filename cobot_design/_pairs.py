@@ -44,7 +44,7 @@ import tempfile
 import tokenize
 import zipfile
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -320,7 +320,7 @@ def load_pair(
 
 def check_arrays(
     arrays: dict[str, np.ndarray],
-    shapes: dict[str, tuple[str | int, ...]],
+    shapes: Mapping[str, tuple[str | int, ...]],
     *,
     dims: dict[str, int] | None = None,
     finite: tuple[str, ...] = (),

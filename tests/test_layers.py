@@ -9,7 +9,8 @@ PKG = Path(__file__).resolve().parents[1] / "cobot_design"
 
 # rank of each top-level module/sub-package; a module may import only lower or equal ranks
 RANK = {
-    "_version": 0, "_io": 0, "_cache": 0, "_validate": 0, "_pairs": 0, "_threads": 0, "params": 0,
+    "_version": 0, "_versions": 0, "_io": 0, "_cache": 0, "_validate": 0, "_pairs": 0,
+    "_threads": 0, "params": 0,
     "symbolic": 1,
     "codegen": 2,
     "model": 3,

@@ -106,7 +106,7 @@ from .._validate import positive, real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
-from ..simulation.simulate import PreparedRun, prepare
+from ..simulation.run import PreparedRun, prepare
 from ._results_io import SavedResult
 from .manipulability import _frozen
 
@@ -228,10 +228,10 @@ class _Loop:
     def sim(self):
         return self.prep.sim
 
-    def states(self, ks: Sequence[int], c: np.ndarray | None = None) -> np.ndarray:
+    def states(self, ks: Sequence[int] | np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
         """The nominal state ``z_k`` (before step ``k``) at each sample index of ``ks``.
 
-        Advanced by :meth:`~cobot_design.simulation.simulate.PreparedRun.advance`: exactly
+        Advanced by :meth:`~cobot_design.simulation.run.PreparedRun.advance`: exactly
         the state the simulator holds (same Function, same order).
         """
         seq = self.prep.seq_ref
@@ -441,7 +441,7 @@ def _window_exponents(
         raise ValueError(f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
                          f"past the end of the run ({loop.prep.settings['t_f']:g} s)")  # fmt: skip
     acc = loop.prep.step_function().mapaccum("lin_window", n - 1) if n > 1 else None
-    trajs = []
+    trajs: list[np.ndarray] = []
     for g in range(len(Z0)):
         if c_traj is not None and g > 0:
             trajs.append(trajs[0])

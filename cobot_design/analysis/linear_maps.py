@@ -553,7 +553,7 @@ def timing_sweep(
     if window is not None:
         window = positive("window", window)
     base_motor = settings.pop("motor", None) or Motor()
-    rows = []
+    rows: list[tuple[float, np.ndarray | None, float, bool]] = []
     meta: dict[str, Any] = {}
     for v in vals:
         s = dict(settings)

@@ -93,7 +93,7 @@ __all__ = [
 Measure = Literal["yoshikawa", "invcondition", "minsingular", "dynamic"]
 
 #: The scalar quality measures, in the order maps and plots show them.
-MEASURES: tuple[str, ...] = ("yoshikawa", "invcondition", "minsingular", "dynamic")
+MEASURES: tuple[Measure, ...] = ("yoshikawa", "invcondition", "minsingular", "dynamic")
 #: Every output of :func:`manipulability_function`: the measures and the velocity
 #: ellipse's major semi-axis (m) and orientation (rad).
 OUTPUTS: tuple[str, ...] = (*MEASURES, "maxsingular", "ellipse_angle")

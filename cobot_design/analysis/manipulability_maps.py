@@ -243,11 +243,14 @@ MAX_MAP_POINTS = 4096 * 4096
 
 
 def _resolution(resolution: int | tuple[int, int]) -> tuple[int, int]:
+    pair: tuple[int, ...]
     if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
         pair = (int(resolution), int(resolution))
     else:
         try:
-            pair = tuple(int(r) for r in resolution)  # type: ignore[union-attr]
+            if isinstance(resolution, bool):
+                raise TypeError  # a bool is not a resolution
+            pair = tuple(int(r) for r in resolution)
         except TypeError:
             raise ValueError(f"resolution must be an int or a pair, got {resolution!r}") from None
     if len(pair) != 2 or min(pair) < 2:
@@ -257,7 +260,7 @@ def _resolution(resolution: int | tuple[int, int]) -> tuple[int, int]:
             f"resolution {resolution!r} asks for {pair[0] * pair[1]:.3g} grid points, more "
             f"than the limit of {MAX_MAP_POINTS} (4096 x 4096)"
         )
-    return pair  # type: ignore[return-value]
+    return pair[0], pair[1]
 
 
 def _lengths(params: CobotParams | ChainParams) -> tuple[float, float]:
@@ -649,7 +652,7 @@ class ManipulabilityProfile(SavedResult):
     def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
         n_links = params_from_text(meta["params_toml"]).n_links
         positive("eps", meta["eps"])
-        shapes = {"q": ("n", "N"), "X": ("n", 2), "s": ("n",)}
+        shapes: dict[str, tuple[str | int, ...]] = {"q": ("n", "N"), "X": ("n", 2), "s": ("n",)}
         shapes.update({f"value_{k}": ("n",) for k in meta["outputs"]})
         if meta["has_time"]:
             shapes["t"] = ("n",)

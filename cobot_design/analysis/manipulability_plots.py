@@ -38,7 +38,10 @@ __all__ = [
     "plot_profile",
 ]
 
-_LOCUS_STYLES = ({"color": "crimson", "ls": "--"}, {"color": "darkorange", "ls": ":"})
+_LOCUS_STYLES: tuple[dict[str, Any], ...] = (
+    {"color": "crimson", "ls": "--"},
+    {"color": "darkorange", "ls": ":"},
+)
 _PATH_COLORS = ("white", "black", "magenta", "cyan", "yellow")
 
 
@@ -58,7 +61,7 @@ def _paths(paths: Any) -> list[tuple[str, np.ndarray, int | None]]:
         isinstance(paths, tuple) and len(paths) == 2 and isinstance(paths[0], str)
     ):
         paths = [paths]
-    out = []
+    out: list[tuple[str, np.ndarray, int | None]] = []
     for i, p in enumerate(paths):
         if isinstance(p, ManipulabilityProfile):
             out.append((p.source, np.asarray(p.X), p.minimum("yoshikawa").index))
@@ -143,7 +146,7 @@ def plot_workspace_map(
 
 def plot_workspace_maps(
     wmap: WorkspaceMap,
-    measures: Sequence[str] = MEASURES,
+    measures: Sequence[Measure] = MEASURES,
     *,
     paths: Any = (),
     fig: Figure | None = None,
@@ -230,7 +233,7 @@ def plot_joint_space_map(
             if any(not np.isclose(np.cos(jmap.q_fixed[jj] - v), 1.0) for jj, v in others.items()):
                 continue  # this singular set does not cross the map's slice
             cond_a, cond_b = locus.conditions.get(i), locus.conditions.get(j)
-            label = f"singular: {locus.label}"
+            label: str | None = f"singular: {locus.label}"
             if cond_a is not None and cond_b is not None:
                 for va in shifts(cond_a, lo_a, hi_a):
                     for vb in shifts(cond_b, lo_b, hi_b):
@@ -338,7 +341,7 @@ def _where(profile: ManipulabilityProfile) -> str:
 
 def plot_profile(
     profile: ManipulabilityProfile,
-    measures: Sequence[str] = MEASURES,
+    measures: Sequence[Measure] = MEASURES,
     *,
     fig: Figure | None = None,
     along: str = "auto",
@@ -366,7 +369,7 @@ def plot_profile(
     use_t = profile.t is not None and along in ("auto", "t")
     if along == "t" and profile.t is None:
         raise ValueError("this profile has no time: use along='s'")
-    x = profile.t if use_t else profile.s
+    x = profile.t if use_t and profile.t is not None else profile.s
     fig = fig or Figure(figsize=(7, 1.9 * len(measures) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(measures), 1, sharex=True))
     for ax, m in zip(axes, measures, strict=True):

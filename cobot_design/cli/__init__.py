@@ -26,6 +26,7 @@ import signal
 import sys
 import threading
 from collections.abc import Iterator, Sequence
+from typing import NoReturn
 
 from .._version import __version__
 
@@ -50,7 +51,7 @@ DEBUG_ENV = "COBOT_DESIGN_DEBUG"
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line (no usage block) and exit 2."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
 
 

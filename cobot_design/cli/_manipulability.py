@@ -75,7 +75,7 @@ def read_points(path: str | Path) -> np.ndarray:
             f"{str(path)!r} is neither"
         )
     _check_file("--path", path, "CSV file of x,y points")
-    rows = []
+    rows: list[list[float]] = []
     with reading("--path", path):
         text_lines = path.read_text(encoding="utf-8").splitlines()
     for lineno, line in enumerate(text_lines, start=1):

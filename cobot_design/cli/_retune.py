@@ -65,8 +65,12 @@ def run(args: argparse.Namespace) -> int:
     entries: dict = {}
     for exp in args.experiment:
         for name in args.controller:
+
+            def tagged(m: str, e: str = exp, n: str = name) -> None:
+                say(f"{e} / {n}: {m}")
+
             res = retune(exp, name, t_f=args.t_f, n_rounds=args.rounds, n_grid=args.grid,
-                         progress=lambda m, e=exp, n=name: say(f"{e} / {n}: {m}"))  # fmt: skip
+                         progress=tagged)  # fmt: skip
             entries.setdefault(exp, {})[name] = {
                 "gains": [float(v) for v in res.x],
                 "names": list(res.names),
@@ -91,6 +95,6 @@ def run(args: argparse.Namespace) -> int:
             "grid": args.grid, "t_f": args.t_f, "cost_definition": COST_DEFINITION,
         }  # fmt: skip
         # one experiment: its gains are also the file's plain gains (else per experiment)
-        gains = next(iter(per_exp.values())) if len(per_exp) == 1 else None
-        print(f"wrote {save_gains_file(args.write, name, gains, **extra)}")
+        plain = next(iter(per_exp.values())) if len(per_exp) == 1 else None
+        print(f"wrote {save_gains_file(args.write, name, plain, **extra)}")
     return 0

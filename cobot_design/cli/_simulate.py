@@ -82,8 +82,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Execute ``simulate``."""
     from ..simulation.plotting import save_figures
+    from ..simulation.run import simulate
     from ..simulation.sensors import Sensors
-    from ..simulation.simulate import simulate
 
     args.controller, gains = gains_from_file(
         args.gains_file, args.controller, "hold-ratio", args.path

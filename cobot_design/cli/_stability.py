@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -89,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     args.controller, gains = gains_from_file(
         args.gains_file, args.controller, "velocity-ratio", args.path
     )
-    gains = {**gains, **_gains(args.set)} or None
+    merged = {**gains, **_gains(args.set)} or None
     if args.range is None:
         xv = yv = None
     else:
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         xv, yv = np.geomspace(x0, x1, args.grid), np.geomspace(y0, y1, args.grid)
     path = read_path(args.path, args.t_f)
     with OutputDir(args.out, "stability") as stage:
-        line, files = _work(args, path, settings, gains, xv, yv, stage.stage)
+        line, files = _work(args, path, settings, merged, xv, yv, stage.stage)
     print(f"{line}; wrote {len(files)} files to {stage.path}")
     return 0
 
@@ -139,8 +140,11 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
     summary = {"path": args.path, "controller": args.controller, "sensing": args.sensing,
                "along_path": lin.summary(), "stability_map": smap.summary()}  # fmt: skip
     if not args.no_sweeps:
-        for par, vals in (("T_s", (2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)),
-                          ("motor_tau", (2e-3, 5e-3, 1e-2, 2e-2, 5e-2))):  # fmt: skip
+        sweeps: tuple[tuple[Literal["T_s", "motor_tau"], tuple[float, ...]], ...] = (
+            ("T_s", (2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)),
+            ("motor_tau", (2e-3, 5e-3, 1e-2, 2e-2, 5e-2)),
+        )
+        for par, vals in sweeps:
             s = dict(settings)
             s.pop("t_f", None)  # just past t and the window
             s.pop("motor" if par == "motor_tau" else "T_s", None)

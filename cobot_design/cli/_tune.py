@@ -17,6 +17,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -103,14 +104,13 @@ def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
     elif cfg.controller == "classical":
         paper_table = PAPER_GAINS_CLASSICAL
     out: dict[str, list[float]] = {}
-    for source, table in (("paper", paper_table), ("retuned", RETUNED_GAINS)):
-        if table is None:
-            continue
+    for source in ("paper", "retuned"):
         for exp in paths:
+            vec: Iterable[float] | None
             if source == "retuned":
-                vec = table.get(exp, {}).get(cfg.controller)
+                vec = RETUNED_GAINS.get(exp, {}).get(cfg.controller)
             else:
-                vec = table.get(exp)
+                vec = None if paper_table is None else paper_table.get(exp)
             if vec is None:
                 continue
             by_name = dict(zip(names, [float(v) for v in vec], strict=True))

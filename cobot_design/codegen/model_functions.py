@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 
 if TYPE_CHECKING:  # SymPy and the derivation load only where the model is derived
+    import numpy as np
     import sympy as sp
 
     from ..symbolic.derive import SymbolicModel
@@ -231,7 +232,7 @@ def build_model_functions(model: SymbolicModel) -> ModelFunctions:
     return ModelFunctions(n_links=n, n_gears=g, param_names=names, functions=fns)
 
 
-def bind_parameters(f: ca.Function, p: Sequence[float]) -> ca.Function:
+def bind_parameters(f: ca.Function, p: Sequence[float] | np.ndarray) -> ca.Function:
     """Return ``f`` with its last input, the parameter vector ``p``, fixed to numbers.
 
     The result has the same name, the other inputs (same names and shapes) and the same
@@ -262,8 +263,9 @@ def bind_parameters(f: ca.Function, p: Sequence[float]) -> ca.Function:
         raise ValueError(f"p must have {n_p} entries for {f.name()!r}, got {values.numel()}")
     sym = ca.SX if f.is_a("SXFunction") else ca.MX
     ins = [sym.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in() - 1)]
-    outs = f.call([*ins, values])
-    return ca.Function(f.name(), ins, outs, f.name_in()[:-1], f.name_out())
+    # casadi's stubs type Function.call/Function() for one symbol kind, not list[SX | MX]
+    outs = f.call([*ins, values])  # type: ignore[list-item]
+    return ca.Function(f.name(), ins, outs, f.name_in()[:-1], f.name_out())  # type: ignore[arg-type]
 
 
 def _derive_and_build(n_links: int) -> ModelFunctions:

@@ -22,6 +22,7 @@ Units: rad, rad/s, m, m/s, s.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -179,8 +180,8 @@ class Controller(ABC):
         if io.p is None:
             A, S = model.gear_matrix()
             return ca.DM(np.linalg.solve(S, A))
-        A, S = model.functions["gear_matrix"](io.p)
-        return ca.solve(ca.reshape(S, g, g), ca.reshape(A, g, n))
+        A_p, S_p = model.functions["gear_matrix"](io.p)
+        return ca.solve(ca.reshape(S_p, g, g), ca.reshape(A_p, g, n))
 
     @abstractmethod
     def law(
@@ -234,7 +235,9 @@ class Controller(ABC):
             ["w_s_cmd", "memory_next"],
         )
 
-    def gain_vector(self, gains: dict[str, float] | np.ndarray | None = None) -> np.ndarray:
+    def gain_vector(
+        self, gains: dict[str, float] | Sequence[float] | np.ndarray | None = None
+    ) -> np.ndarray:
         """Validate gains (a mapping by name, or a vector) into a finite vector.
 
         Parameters

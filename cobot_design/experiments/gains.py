@@ -150,7 +150,7 @@ def retune(
     from .setup import make_controller, sensing_preset
 
     ctrl = make_controller(controller)
-    settings = sensing_preset(sensing)  # type: ignore[arg-type]
+    settings = sensing_preset(sensing)
     if t_f is not None:
         settings["t_f"] = t_f
     prepare(experiment, ctrl, **settings)  # bad settings, too long a run: refused up front

@@ -8,6 +8,7 @@ figures (the paper's Figs. 4-11), a Markdown report and a JSON summary, atomical
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -24,7 +25,14 @@ from ..paths.presets import get_experiment
 from ..simulation import simulate_batch
 from ..simulation.human import get_human
 from ..simulation.result import SimulationResult
-from .setup import EXPERIMENTS, ControllerSpec, reproduction_controllers, sensing_preset
+from .setup import (
+    EXPERIMENTS,
+    ControllerSpec,
+    Experiment,
+    as_experiment,
+    reproduction_controllers,
+    sensing_preset,
+)
 
 __all__ = [
     "Reproduction", "reproduce", "write_reproduction", "JSON_FIELDS",
@@ -150,7 +158,7 @@ def _plain(v: Any) -> Any:
 
 
 def _robustness_rows(
-    experiment: str,
+    experiment: Experiment,
     specs: Sequence[ControllerSpec],
     sensing: str,
     t_f: float | None,
@@ -236,9 +244,7 @@ def reproduce(
     Reproduction
     """
     say = progress or (lambda msg: None)
-    for e in experiments:
-        if e not in EXPERIMENTS:
-            raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {e!r}")
+    checked = [as_experiment(e) for e in experiments]
     if int(seeds) < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds!r}")
     t0 = time.perf_counter()
@@ -246,10 +252,10 @@ def reproduce(
     specs_all: dict[str, list[ControllerSpec]] = {}
     t_fs: dict[str, float] = {}
     rows: list[dict[str, Any]] = []
-    for exp in experiments:
+    for exp in checked:
         specs = reproduction_controllers(exp, gains=(gains or {}).get(exp))
         specs_all[exp] = specs
-        settings = sensing_preset(sensing)  # type: ignore[arg-type]
+        settings = sensing_preset(sensing)
         t_f = 12.0 if fast else None
         if t_f is not None:
             settings["t_f"] = t_f
@@ -449,10 +455,9 @@ def write_reproduction(
     import matplotlib.pyplot as plt
 
     for exp, runs in rep.results.items():
-        for stem, fig in paper_figures(exp, runs, reach=p.L1 + p.L2).items():
-            written[stem] = atomic_write(
-                out_dir / f"{stem}.png", lambda fh, f=fig: f.savefig(fh, format="png", dpi=110)
-            )
+        for stem, fig in paper_figures(as_experiment(exp), runs, reach=p.L1 + p.L2).items():
+            save_png = functools.partial(fig.savefig, format="png", dpi=110)
+            written[stem] = atomic_write(out_dir / f"{stem}.png", save_png)
             plt.close(fig)
     written["report"] = atomic_write_text(out_dir / "report.md", report_markdown(rep))
     jp = Path(json_path) if json_path is not None else out_dir / "reproduction.json"

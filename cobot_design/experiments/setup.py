@@ -40,6 +40,7 @@ from .gains import RETUNED_GAINS
 __all__ = [
     "CONTROLLER_NAMES",
     "EXPERIMENTS",
+    "as_experiment",
     "SENSING",
     "ControllerSpec",
     "reproduction_controllers",
@@ -47,9 +48,33 @@ __all__ = [
     "make_controller",
 ]
 
-EXPERIMENTS = ("circle", "ellipse")
-SENSING = ("prototype", "ideal")
 Experiment = Literal["circle", "ellipse"]
+EXPERIMENTS: tuple[Experiment, ...] = ("circle", "ellipse")
+SENSING = ("prototype", "ideal")
+
+
+def as_experiment(name: str) -> Experiment:
+    """The name of one of the paper's experiments, checked.
+
+    Parameters
+    ----------
+    name : str
+        ``"circle"`` or ``"ellipse"``.
+
+    Returns
+    -------
+    {"circle", "ellipse"}
+        ``name``.
+
+    Raises
+    ------
+    ValueError
+        For another name.
+    """
+    for e in EXPERIMENTS:
+        if name == e:
+            return e
+    raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {name!r}")
 
 #: Registered names of the controllers compared (cobot_design.control.registry).
 CONTROLLER_NAMES = (
@@ -151,7 +176,7 @@ def reproduction_controllers(
 
 
 def sensing_preset(
-    name: Literal["prototype", "ideal"] = "prototype", counts_per_rev: int = 16384
+    name: str = "prototype", counts_per_rev: int = 16384
 ) -> dict:
     """Simulation settings for a sensing preset (module notes).
 

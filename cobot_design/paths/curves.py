@@ -29,6 +29,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -295,13 +296,10 @@ def parametric_curve(
     array([0.45, 0.  ])
     """
     s = ca.SX.sym("s")
-    if isinstance(expression, ca.Function):
-        P = expression(s)
-    else:
-        P = expression(s)
-        if isinstance(P, (tuple, list)):
-            P = ca.vertcat(*P)
-    P = ca.reshape(ca.SX(P), -1, 1)
+    value: Any = expression(s)  # a user callable: checked below
+    if not isinstance(expression, ca.Function) and isinstance(value, (tuple, list)):
+        value = ca.vertcat(*value)
+    P = ca.reshape(ca.SX(value), -1, 1)
     if P.shape != (2, 1):
         raise ValueError(f"curve expression must give a 2-vector (x, y), got shape {P.shape}")
     s0, s1 = float(s0), float(s1)

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
 
 import casadi as ca
 import numpy as np
@@ -187,7 +186,7 @@ def ellipse() -> PaperExperiment:
 PAPER_EXPERIMENTS = {"circle": circle, "ellipse": ellipse}
 
 
-def get_experiment(name: Literal["circle", "ellipse"]) -> PaperExperiment:
+def get_experiment(name: str) -> PaperExperiment:
     """Return the paper's experiment ``"circle"`` or ``"ellipse"``.
 
     Parameters

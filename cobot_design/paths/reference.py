@@ -355,7 +355,7 @@ def joint_path(
     curve: Curve,
     params: CobotParams | ChainParams | None = None,
     *,
-    elbow: Elbow | None = None,
+    elbow: int | None = None,
     through_boundary: Boundary = "flip",
     q_start: np.ndarray | None = None,
 ) -> JointPath:
@@ -399,17 +399,18 @@ def joint_path(
         elbow = 1 if q_start is None or np.sin(q_start[1]) >= 0 else -1
     if elbow not in (1, -1):
         raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
+    branch: Elbow = 1 if elbow == 1 else -1
     L1, L2 = _lengths(params)
     s = np.linspace(curve.s0, curve.s1, _DENSE)
     X = curve.P(s)
     touches = _boundary_touches(curve, params, s, _c2(X, L1, L2))
-    tmp = JointPath(curve, params, elbow, through_boundary, touches, s, np.zeros((s.size, 2)),
+    tmp = JointPath(curve, params, branch, through_boundary, touches, s, np.zeros((s.size, 2)),
                     np.zeros((s.size, 2)))  # fmt: skip
     raw = tmp._raw(s)
     q_grid = np.unwrap(raw, axis=0)
     if q_start is not None:
         q_grid = q_grid + (unwrap_to(q_grid[0], q_start) - q_grid[0])
-    jp = JointPath(curve, params, elbow, through_boundary, touches, s, q_grid,
+    jp = JointPath(curve, params, branch, through_boundary, touches, s, q_grid,
                    np.zeros_like(q_grid))  # fmt: skip
     dq_grid = jp.dq_ds(s)
-    return JointPath(curve, params, elbow, through_boundary, touches, s, q_grid, dq_grid)
+    return JointPath(curve, params, branch, through_boundary, touches, s, q_grid, dq_grid)

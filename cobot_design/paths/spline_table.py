@@ -162,9 +162,10 @@ class SplineTable:
         o += cap
         rows = data[o : o + _ROW * cap]
         o += _ROW * cap
+        # casadi's stubs type Function.__call__ one symbol kind at a time, not SX | MX | DM
         return _cubic(s, data[o], data[o + 1], data[o + 2], closed,
-                      lambda u: locate(u, knots, index),
-                      lambda i: row(i, row_grid, rows))  # fmt: skip
+                      lambda u: locate(u, knots, index),  # type: ignore[arg-type]
+                      lambda i: row(i, row_grid, rows))  # type: ignore[arg-type]  # fmt: skip
 
     def functions(self, name: str) -> dict[str, ca.Function]:
         """``P``, ``dP`` and ``ddP`` of this table as ``casadi.Function`` of ``s``.

@@ -8,8 +8,8 @@ from .human import HUMANS, Human, get_human
 from .loop import Simulator, clear_cache, get_simulator
 from .motor import Motor, first_order_servo
 from .result import SimulationResult
+from .run import PreparedRun, prepare, rollout_function, simulate, simulate_batch
 from .sensors import Sensors
-from .simulate import PreparedRun, prepare, rollout_function, simulate, simulate_batch
 
 __all__ = [
     "HUMANS",

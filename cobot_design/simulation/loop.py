@@ -385,6 +385,8 @@ class Simulator:
     def _curve_eval(self, s: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         table = self.curve.table
         if table is not None:
+            if self._path_data is None:
+                raise RuntimeError("the path table's symbols are made by _build_step first")
             return SplineTable.evaluate(s, self._path_data, table.capacity, table.closed)
         f = self.curve.functions
         return f["P"](s), f["dP"](s), f["ddP"](s)
@@ -514,23 +516,23 @@ class Simulator:
         Vh0 = dP_k * (sig_rate * moving)
         Ah0 = ddP_k * (sig_rate * moving) ** 2
 
-        def human_force(tau: ca.SX, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
+        def human_force(tau: ca.SX | float, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
             X_h = Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0
             dX_h = Vh0 + tau * Ah0
             return K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * tangent + bias + noise
 
-        def rhs(x: ca.SX, tau: ca.SX):
+        def rhs(x: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, dict[str, ca.SX]]:
             qq, dqq = x[0:n], x[n : 2 * n]
             xm = x[2 * n : 2 * n + g * nm]
-            w_s, dws, dxm, lim = [], [], [], []
+            w_k, dw_k, dxm, lim = [], [], [], []
             for k in range(g):
                 xk = xm[k * nm : (k + 1) * nm]
                 dxk, dwk, lk = self.motor.derivative(xk, u[k], a_max)
-                w_s.append(self.motor.speed(xk))
-                dws.append(dwk)
+                w_k.append(self.motor.speed(xk))
+                dw_k.append(dwk)
                 dxm.append(dxk)
                 lim.append(lk)
-            w_s, dws = ca.vertcat(*w_s), ca.vertcat(*dws)
+            w_s, dws = ca.vertcat(*w_k), ca.vertcat(*dw_k)
             Xe = fk(qq, p)
             Ve = jac(qq, p) @ dqq
             F = human_force(tau, Xe, Ve)
@@ -541,11 +543,11 @@ class Simulator:
 
         x = ca.vertcat(q, dq, z["xm"], z["E"])
         h = T_s / self.substeps
-        tau = 0.0
-        first = None
+        tau: ca.SX | float = 0.0
+        first: dict[str, ca.SX] = {}
         for _ in range(self.substeps):
             k1, ex = rhs(x, tau)
-            if first is None:
+            if not first:
                 first = ex
             k2, _ = rhs(x + h / 2 * k1, tau + h / 2)
             k3, _ = rhs(x + h / 2 * k2, tau + h / 2)
@@ -671,17 +673,18 @@ class Simulator:
         c = np.ascontiguousarray(c, dtype=float)
         sl_dq = self.y["dq"]
         acc = new_accumulator() if self.compiled is not None else None
-        opts = {"every": every, "targets": targets, "acc": acc}
         n_valid = n
         shown = False
         if self.compiled is not None and not progress:
-            z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed, **opts)
+            z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed, every=every,
+                                           targets=targets, acc=acc)  # fmt: skip
         else:
             for i in range(n_chunks):
                 lo, hi = i * K, min((i + 1) * K, n)
                 if self.compiled is not None:
                     z, done = self.compiled.run(z, c, seq, logs, hi - lo, max_joint_speed,
-                                                start=lo, **opts)  # fmt: skip
+                                                start=lo, every=every, targets=targets,
+                                                acc=acc)  # fmt: skip
                     bad_at = lo + done if done < hi - lo else None
                 else:
                     z_f, y = self.chunk_function(z, c, seq[lo : lo + K].T)

@@ -5,6 +5,7 @@ Plotting takes results and never recomputes them. Matplotlib is imported on firs
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -192,7 +193,7 @@ def save_figures(result: SimulationResult, folder: str | os.PathLike[str]) -> li
         fig = make(result)
         out.append(
             atomic_write(
-                folder / f"{name}.png", lambda fh, f=fig: f.savefig(fh, format="png", dpi=120)
+                folder / f"{name}.png", functools.partial(fig.savefig, format="png", dpi=120)
             )
         )
         plt.close(fig)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -145,7 +146,7 @@ class SimulationResult:
             object.__setattr__(self, name, arr)
 
     @classmethod
-    def _owned(cls, arrays: dict[str, np.ndarray], **rest: Any) -> SimulationResult:
+    def _owned(cls, arrays: Mapping[str, Any], **rest: Any) -> SimulationResult:
         """Build from freshly made arrays nobody else holds, without copying them."""
         _OWNED.active = True
         try:
@@ -256,7 +257,8 @@ class SimulationResult:
         except ValueError as exc:
             raise ValueError(f"{js}: {exc}") from None
         extra = {k: meta[k] for k in ("status", "message", "t_diverged", "metrics", "metadata")}
-        return cls(**{name: arrays[name] for name in ARRAY_FIELDS}, **extra)
+        fields: dict[str, Any] = {name: arrays[name] for name in ARRAY_FIELDS}
+        return cls(**fields, **extra)
 
 
 #: What :meth:`SimulationResult.save` writes in the ``.json`` (version 2: with a run id).
@@ -370,7 +372,8 @@ def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> N
             raise ValueError("status 'completed' but a motor limit is active in the arrays")
         if status == "saturated" and not limited:
             raise ValueError("status 'saturated' but no motor limit is active in the arrays")
-        if status == "diverged" and not math.isclose(t_div, n * T_s, rel_tol=1e-9):
+        diverged = status == "diverged" and t_div is not None  # a number: checked above
+        if diverged and not math.isclose(float(t_div or 0.0), n * T_s, rel_tol=1e-9):
             raise ValueError(f"t_diverged = {t_div!r} s but the arrays end at sample {n} "
                              f"(t = {n * T_s!r} s)")  # fmt: skip
 

@@ -175,7 +175,7 @@ class Sensors:
             self._zoh[key] = (np.atleast_2d(np.asarray(d.A, dtype=float)),
                               np.asarray(d.B, dtype=float).reshape(-1, 1),
                               np.asarray(d.C, dtype=float).reshape(1, -1))  # fmt: skip
-        return tuple(m.copy() for m in self._zoh[key])  # type: ignore[return-value]
+        return tuple(m.copy() for m in self._zoh[key])
 
     def filter_steady_state(self, T_s: float, v: float) -> np.ndarray:
         """Filter state of one joint at rest at a constant velocity.
@@ -200,14 +200,14 @@ class Sensors:
 
     # -- symbolic ------------------------------------------------------------------
     @staticmethod
-    def quantise(q: ca.SX, resolution: ca.SX) -> ca.SX:
+    def quantise(q: ca.SX, resolution: ca.SX | float) -> ca.SX:
         """Quantised angle (mid-tread rounding).
 
         Parameters
         ----------
         q : casadi.SX
             Angles, rad, any shape.
-        resolution : casadi.SX
+        resolution : casadi.SX or float
             Angle quantum, rad (scalar); ``<= 0`` passes ``q`` unchanged.
 
         Returns
@@ -224,11 +224,11 @@ class Sensors:
         dq: ca.SX,
         q_prev: ca.SX,
         xf: ca.SX,
-        T_s: ca.SX,
-        resolution: ca.SX,
-        Ad: ca.SX,
-        Bd: ca.SX,
-        Cd: ca.SX,
+        T_s: ca.SX | float,
+        resolution: ca.SX | float,
+        Ad: ca.SX | ca.DM,
+        Bd: ca.SX | ca.DM,
+        Cd: ca.SX | ca.DM,
     ) -> tuple[ca.SX, ca.SX, ca.SX]:
         """One sample of sensing (module docstring).
 
@@ -240,9 +240,9 @@ class Sensors:
             Previous measured angles, rad.
         xf : casadi.SX, (N n_f,)
             Filter states, joint after joint.
-        T_s, resolution : casadi.SX
+        T_s, resolution : casadi.SX or float
             Sample period, s; angle quantum, rad.
-        Ad, Bd, Cd : casadi.SX
+        Ad, Bd, Cd : casadi.SX or casadi.DM
             Discrete filter matrices (n_f x n_f, n_f x 1, 1 x n_f).
 
         Returns

@@ -58,7 +58,7 @@ import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import casadi as ca
 import numpy as np
@@ -87,7 +87,7 @@ _COMPILES = 0  # C compilations done by this process (the disk cache test reads 
 _LOCK = threading.Lock()
 # CasADi's symbolic construction is not thread-safe (reference counts): one build at a time
 _BUILD_LOCK = CASADI_LOCK  # CasADi construction is not thread-safe (cobot_design._threads)
-_LOADED: dict[tuple, object] = {}
+_LOADED: dict[tuple, _Compiled] = {}
 
 
 def compile_count() -> int:
@@ -339,7 +339,7 @@ class _Compiled:
         self._lib = ctypes.CDLL(str(self.library))
         self._pfx = pfx
 
-    def _entry(self, name: str, n_ptr: int, tail: list) -> object:
+    def _entry(self, name: str, n_ptr: int, tail: list) -> Any:  # a ctypes foreign function
         f = getattr(self._lib, f"{self._pfx}_{name}")
         f.argtypes = [ctypes.c_void_p] * n_ptr + tail
         return f
@@ -501,6 +501,14 @@ class ReverseSensitivity(_Compiled):
         return out.T.copy()
 
 
+@overload
+def sensitivity(
+    sim: Simulator, mode: Literal["forward"], idx: tuple[int, ...], n_adj: int
+) -> ForwardSensitivity: ...
+@overload
+def sensitivity(
+    sim: Simulator, mode: Literal["reverse"], idx: tuple[int, ...], n_adj: int
+) -> ReverseSensitivity: ...
 def sensitivity(sim: Simulator, mode: str, idx: tuple[int, ...], n_adj: int) -> _Compiled:
     """A loaded (cached in memory and on disk) sensitivity library.
 

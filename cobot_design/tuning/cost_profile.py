@@ -99,7 +99,7 @@ def _ad_gradient() -> Callable[..., Any] | None:
     differentiated with respect to the design values ``x``.
     """
     try:
-        from . import gradient  # type: ignore[attr-defined]
+        from . import gradient
     except ImportError:
         return None
     direct = getattr(gradient, "objective_gradient", None)

@@ -122,6 +122,7 @@ class DaskEngine:
 
         self.address = address
         self._cluster = None
+        self.client: distributed.Client | None = None
         m = re.fullmatch(r"local:(\d+)", address) if isinstance(address, str) else None
         if m:
             n = int(m.group(1))
@@ -163,6 +164,8 @@ class DaskEngine:
         items = list(items)
         if not items:
             return []
+        if self.client is None:
+            raise RuntimeError("this engine was closed")
         futures = self.client.map(fn, items, pure=False)
         return self.client.gather(futures)
 

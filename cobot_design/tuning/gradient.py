@@ -111,6 +111,7 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -351,6 +352,18 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
 
 
 # -- the method -----------------------------------------------------------------------
+@dataclass
+class _Book:
+    """Counters and the best point of one gradient run (saved in its resumable state)."""
+
+    n_simulations: int
+    nfev: int
+    iteration: int
+    best_fun: float
+    best_x: np.ndarray
+    fun0: float
+
+
 class _Stop(Exception):
     """The budget does not allow the next evaluation."""
 
@@ -487,14 +500,14 @@ def gradient_method(
         raise ValueError("the resume state belongs to a different problem, method, seed or "
                          "options; start afresh (empty state)")  # fmt: skip
     resumed = "x" in state
-    book = {
-        "n_simulations": int(state.get("n_simulations", 0)),
-        "nfev": int(state.get("nfev", 0)),
-        "iteration": int(state.get("iteration", 0)),
-        "best_fun": float(state.get("best_fun", math.inf)),
-        "best_x": np.asarray(state["x"], dtype=float) if resumed else problem.x0.copy(),
-        "fun0": float(state.get("fun0", math.nan)),
-    }
+    book = _Book(
+        n_simulations=int(state.get("n_simulations", 0)),
+        nfev=int(state.get("nfev", 0)),
+        iteration=int(state.get("iteration", 0)),
+        best_fun=float(state.get("best_fun", math.inf)),
+        best_x=np.asarray(state["x"], dtype=float) if resumed else problem.x0.copy(),
+        fun0=float(state.get("fun0", math.nan)),
+    )
     elapsed0 = float(state.get("elapsed_s", 0.0))
     t0 = time.perf_counter()
     history: list[dict[str, Any]] = []
@@ -509,21 +522,21 @@ def gradient_method(
         return elapsed0 + time.perf_counter() - t0
 
     def true_objective(x: np.ndarray) -> float:
-        if book["n_simulations"] + n_train > budget:
+        if book.n_simulations + n_train > budget:
             raise _Stop
         ev = problem.evaluate(x[None, :], engine=eng)
-        book["n_simulations"] += n_train
-        book["nfev"] += 1
+        book.n_simulations += n_train
+        book.nfev += 1
         f = float(ev.objective[0])
-        if f < book["best_fun"]:
-            book["best_fun"], book["best_x"] = f, x.copy()
+        if f < book.best_fun:
+            book.best_fun, book.best_x = f, x.copy()
         return f
 
     def surrogate_eval(u: np.ndarray) -> tuple:
         key = np.asarray(u, dtype=float).tobytes()
         if key in cache:
             return cache[key]
-        if book["n_simulations"] + per_grad + n_train > budget:
+        if book.n_simulations + per_grad + n_train > budget:
             raise _Stop  # keep room to score the iterate
         x = from_unit(variables, np.clip(u, 0.0, 1.0))
         G, _ = problem.expand(x[None, :])
@@ -531,8 +544,8 @@ def gradient_method(
                   "variables": var_dicts, "x": x.tolist(), "requirements": req.to_dict(),
                   "surrogate": surrogate, "mode": mode} for s in scen_dicts]  # fmt: skip
         res = eng.map(gradient_task, tasks)
-        book["n_simulations"] += per_grad
-        book["nfev"] += 1
+        book.n_simulations += per_grad
+        book.nfev += 1
         dxdu = unit_jacobian(variables, x)
         c = np.empty(n_train)
         g = np.empty(n_train)
@@ -601,13 +614,13 @@ def gradient_method(
         return J
 
     def record(x: np.ndarray, f: float) -> None:
-        book["iteration"] += 1
+        book.iteration += 1
         info = {
-            "iteration": book["iteration"],
-            "nfev": book["nfev"],
-            "n_simulations": book["n_simulations"],
-            "best_fun": book["best_fun"],
-            "best_x": np.asarray(book["best_x"]).tolist(),
+            "iteration": book.iteration,
+            "nfev": book.nfev,
+            "n_simulations": book.n_simulations,
+            "best_fun": book.best_fun,
+            "best_x": np.asarray(book.best_x).tolist(),
             "batch_best": f,
             "surrogate": last_surrogate[0],
             "elapsed_s": elapsed(),
@@ -616,7 +629,7 @@ def gradient_method(
         state.update(fingerprint=fp, method="gradient", version=1,
                      x=info["best_x"], iteration=info["iteration"],
                      n_simulations=info["n_simulations"], nfev=info["nfev"],
-                     best_fun=info["best_fun"], fun0=book["fun0"],
+                     best_fun=info["best_fun"], fun0=book.fun0,
                      elapsed_s=info["elapsed_s"])  # fmt: skip
         if callback is not None:
             callback({**info, "state": state, "budget": budget})
@@ -637,7 +650,7 @@ def gradient_method(
         c0, _, _, _ = scaled(u0)
         v0 = np.zeros(nv + n_extra)
         v0[:nv] = u0
-        bounds = [(0.0, 1.0)] * nv
+        bounds: list[tuple[float | None, float | None]] = [(0.0, 1.0)] * nv
         if agg == "worst":
             v0[nv] = c0.max()
             bounds.append((None, None))
@@ -660,10 +673,10 @@ def gradient_method(
     success = True
     try:
         try:
-            x_start = book["best_x"]
+            x_start = book.best_x
             if not resumed:
                 f0 = true_objective(x_start)
-                book["fun0"] = f0
+                book.fun0 = f0
                 record(x_start, f0)
             u0 = np.clip(to_unit(variables, x_start), 0.0, 1.0)
             if solver == "descent":
@@ -679,17 +692,17 @@ def gradient_method(
         success = False
         message = message or "no evaluation fitted in the budget"
     return TuningResult(
-        x=np.asarray(book["best_x"], dtype=float),
-        fun=book["best_fun"],
+        x=np.asarray(book.best_x, dtype=float),
+        fun=book.best_fun,
         x0=problem.x0,
-        fun0=book["fun0"],
-        nfev=book["nfev"],
-        nit=book["iteration"],
-        success=bool(success and math.isfinite(book["best_fun"])),
+        fun0=book.fun0,
+        nfev=book.nfev,
+        nit=book.iteration,
+        success=bool(success and math.isfinite(book.best_fun)),
         message=message,
         names=problem.names,
         method="gradient",
         history=history,
         wall_time_s=elapsed(),
-        n_simulations=book["n_simulations"],
+        n_simulations=book.n_simulations,
     )

@@ -207,7 +207,7 @@ class _Run:
             "nfev": self.nfev,
             "n_simulations": self.nfev * self.n_train,
             "best_fun": self.best_fun,
-            "best_x": self.best_x.tolist(),
+            "best_x": None if self.best_x is None else self.best_x.tolist(),
             "batch_best": float(f[j]),
             "elapsed_s": self.elapsed(),
         }

@@ -84,7 +84,7 @@ def run_scenario(task: Mapping[str, Any]) -> list[dict[str, Any]]:
             m["status"] = r.status
             m["message"] = r.message
             out[i] = m
-    return out  # type: ignore[return-value]
+    return out  # type: ignore[return-value]  # every row was filled above
 
 
 @dataclass(frozen=True)
@@ -185,7 +185,7 @@ class TuningProblem:
                 set_(self, k, ScenarioSet(v))
         if len(self.train) == 0:
             raise ValueError("the training scenario set is empty")
-        shared = (self.train.seeds & self.held_out.seeds) - {None}
+        shared = {s for s in self.train.seeds & self.held_out.seeds if s is not None}
         if shared:
             raise ValueError(
                 f"training and held-out scenarios share noise seed(s) {sorted(shared)}"
@@ -219,7 +219,7 @@ class TuningProblem:
     @property
     def gain_names(self) -> tuple[str, ...]:
         """Every gain of the controller, in its order."""
-        return self._gain_names  # type: ignore[attr-defined]
+        return self._gain_names  # type: ignore[attr-defined]  # set in __post_init__
 
     @property
     def x0(self) -> np.ndarray:
@@ -267,10 +267,10 @@ class TuningProblem:
             Per row, the ``"param"`` design variables by symbol name.
         """
         X = self.check_X(X)
-        base = self._default_gains.copy()  # type: ignore[attr-defined]
+        base = self._default_gains.copy()  # type: ignore[attr-defined]  # __post_init__
         idx = {n: i for i, n in enumerate(self.gain_names)}
-        for k, v in self.fixed_gains.items():
-            base[idx[k]] = v
+        for k, value in self.fixed_gains.items():
+            base[idx[k]] = value
         G = np.tile(base, (X.shape[0], 1))
         params: list[dict[str, float]] = [{} for _ in range(X.shape[0])]
         for j, v in enumerate(self.variables):

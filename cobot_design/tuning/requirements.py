@@ -80,10 +80,9 @@ def _metrics_status(result_or_metrics: Any, status: str | None) -> tuple[Mapping
 
 
 def _num(m: Mapping, key: str, default: float) -> float:
-    v = m.get(key)
     try:
-        v = float(v)
-    except (TypeError, ValueError):
+        v = float(m[key])
+    except (KeyError, TypeError, ValueError):
         return default
     return v if math.isfinite(v) else default
 
@@ -323,9 +322,7 @@ class Requirements:
         unknown = sorted(set(data) - set(allowed))
         if unknown:
             raise ValueError(f"unknown requirements key(s) {unknown}; allowed: {allowed}")
-        return cls(
-            **{
-                k: (v if k == "aggregate" else real(f"requirements {k}", v))
-                for k, v in data.items()
-            }
-        )
+        values: dict[str, Any] = {
+            k: (v if k == "aggregate" else real(f"requirements {k}", v)) for k, v in data.items()
+        }
+        return cls(**values)

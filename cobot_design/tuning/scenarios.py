@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -544,7 +544,7 @@ class ScenarioSet(Sequence):
         Not scenarios, or two with the same name.
     """
 
-    def __init__(self, scenarios: Sequence[Scenario] = ()) -> None:
+    def __init__(self, scenarios: Iterable[Scenario] = ()) -> None:
         items = tuple(scenarios)
         for i, s in enumerate(items):
             if not isinstance(s, Scenario):
@@ -555,7 +555,7 @@ class ScenarioSet(Sequence):
             raise ValueError(f"scenario names must be unique; repeated: {dup}")
         self._items = items
 
-    def __getitem__(self, i):  # type: ignore[override]
+    def __getitem__(self, i):
         if isinstance(i, slice):
             return ScenarioSet(self._items[i])
         return self._items[i]

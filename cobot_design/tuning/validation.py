@@ -155,7 +155,7 @@ def validate(
     if not isinstance(candidates, Mapping) or not candidates:
         raise ValueError("candidates must be a non-empty mapping of label to design vector")
     labels = list(candidates)
-    X = []
+    vectors = []
     for label in labels:
         c = candidates[label]
         if isinstance(c, Mapping):
@@ -170,8 +170,8 @@ def validate(
                 f"candidate {label!r} has {a.size} values; the problem has "
                 f"{len(problem.variables)} design variables {list(problem.names)}"
             )
-        X.append(a)
-    X = problem.check_X(np.array(X))
+        vectors.append(a)
+    X = problem.check_X(np.array(vectors))
     own = engine is None or isinstance(engine, str)
     eng = get_engine(engine)
     sets: dict[str, dict[str, dict[str, Any]]] = {label: {} for label in labels}

@@ -36,8 +36,8 @@ from cobot_design.analysis.linear_maps import (
 from cobot_design.simulation import simulate
 from cobot_design.simulation.human import get_human
 from cobot_design.simulation.motor import Motor
+from cobot_design.simulation.run import prepare
 from cobot_design.simulation.sensors import Sensors
-from cobot_design.simulation.simulate import prepare
 
 SHORT = {"t_f": 1.0, "backend": "vm"}
 #: Gains whose joint-2 position gain K12 drives the loop unstable early on the circle.

@@ -168,7 +168,7 @@ def test_different_structures_built_from_threads_equal_sequential_runs():
 def test_the_model_cache_is_bounded():
     import importlib
 
-    sim_module = importlib.import_module("cobot_design.simulation.simulate")  # the module
+    sim_module = importlib.import_module("cobot_design.simulation.run")  # the module
 
     for k in range(sim_module._MODELS_SIZE + 5):
         sim_module._model(cd.CobotParams(m1=1.0 + 0.01 * k))

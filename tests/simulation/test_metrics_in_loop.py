@@ -13,7 +13,7 @@ import pytest
 
 from cobot_design.simulation import Sensors, simulate
 from cobot_design.simulation.result import compute_metrics
-from cobot_design.simulation.simulate import _ends, prepare
+from cobot_design.simulation.run import _ends, prepare
 
 CASES = [
     ("circle", "velocity-ratio", "leader", "time"),

@@ -178,7 +178,7 @@ def test_compiled_library_is_cached_on_disk(tmp_path, monkeypatch):
 def test_batch_with_one_worker_runs_in_the_calling_thread(monkeypatch):
     import sys
 
-    S = sys.modules["cobot_design.simulation.simulate"]
+    S = sys.modules["cobot_design.simulation.run"]
 
     def no_threads(*a, **k):
         raise AssertionError("a thread pool was started")

@@ -502,7 +502,7 @@ def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple
     stand_in = SimpleNamespace(model=model, controller=controller, curve=curve, motor=motor,
                                sensors=sensors, reference=reference, joint_path=jp,
                                substeps=1, chunk=1, backend="vm")  # fmt: skip
-    Simulator._layouts(stand_in)  # type: ignore[arg-type]
+    Simulator._layouts(stand_in)  # type: ignore[arg-type]  # duck-typed stand-in
     return stand_in.y.size, stand_in.seq.size
 
 
