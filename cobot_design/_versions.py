@@ -7,5 +7,13 @@ from __future__ import annotations
 
 import casadi as ca
 
-#: The installed CasADi's version, written into generated C and compiled-loop cache keys.
-CASADI_VERSION: str = ca.__version__  # type: ignore[attr-defined]  # casadi's stubs omit it
+
+def casadi_version() -> str:
+    """The installed CasADi's version (read on each call: tests may patch it).
+
+    Returns
+    -------
+    str
+        ``casadi.__version__``, written into generated C and compiled-loop cache keys.
+    """
+    return str(ca.__version__)  # type: ignore[attr-defined]  # casadi's stubs omit it

@@ -61,21 +61,19 @@ from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human
 from ..simulation.motor import Motor, first_order_servo
-from ._results_io import SavedResult
-from .linear import (
-    STABILITY_TOL,
-    _finite_time,
-    _linearise,
-    _meta,
-    _plain,
-    _prepare_loop,
-    _sample_indices,
-    _saturated,
-    _window_exponents,
-    continuous_poles,
-    damping_ratio,
+from ._linearise import (
+    finite_times,
+    linearise_batch,
+    loop_metadata,
+    plain_data,
+    prepare_loop,
+    sample_indices,
+    saturated_at,
+    window_exponents,
 )
-from .manipulability import _frozen
+from ._measures import frozen
+from ._results_io import SavedResult
+from .linear import STABILITY_TOL, continuous_poles, damping_ratio
 
 __all__ = ["GROWTH_TOL", "StabilityMap", "stability_map", "TimingSweep", "timing_sweep"]
 
@@ -244,7 +242,7 @@ class StabilityMap(SavedResult):
 
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> StabilityMap:
-        return cls(**{k: _frozen(v) for k, v in arr.items()}, names=tuple(meta["names"]),
+        return cls(**{k: frozen(v) for k, v in arr.items()}, names=tuple(meta["names"]),
                    t=float(meta["t"]), T_s=float(meta["T_s"]),
                    gain_names=tuple(meta["gain_names"]),
                    operating_point=meta["operating_point"], metric=meta["metric"],
@@ -337,7 +335,7 @@ def stability_map(
     if isinstance(names, str) or len(names) != 2 or names[0] == names[1]:
         raise ValueError(f"names must be two different gain names, got {names!r}")
     settings.setdefault("t_f", max(t, 0.0) + (window if metric == "window" else 0.0) + 0.01)
-    loop = _prepare_loop(path, controller, gains, human, ("force",), ("X", "e_n", "w_s"),
+    loop = prepare_loop(path, controller, gains, human, ("force",), ("X", "e_n", "w_s"),
                          settings)  # fmt: skip
     prep = loop.prep
     gnames = prep.controller.gain_names
@@ -348,7 +346,7 @@ def stability_map(
     ix, iy = gnames.index(names[0]), gnames.index(names[1])
     xv = _grid("x_values", x_values, loop.gains[ix])
     yv = _grid("y_values", y_values, loop.gains[iy])
-    (k,) = _sample_indices(prep, np.array([t]), "t")
+    (k,) = sample_indices(prep, np.array([t]), "t")
     k = int(k)
     XX, YY = np.meshgrid(xv, yv)
     G = np.repeat(loop.gains[None, :], XX.size, axis=0)
@@ -367,7 +365,7 @@ def stability_map(
     zeta = np.full(XX.size, np.nan)
     c_lin = c_sim.copy()
     c_lin[:, prep.sim.c["resolution"]] = 0.0
-    res = _linearise(loop, Z[idx], c_lin[idx], np.full(idx.size, k))
+    res = linearise_batch(loop, Z[idx], c_lin[idx], np.full(idx.size, k))
     rho_f, growth_f, zeta_f = _eig_summary(res["eigenvalues"], prep.T_s)
     zeta[idx] = zeta_f
     structural = res["structural"]
@@ -381,13 +379,13 @@ def stability_map(
             sel = idx[a : a + step]
             # frozen: every gain set's Jacobians along the base run's trajectory
             c_traj = loop.c if operating_point == "frozen" else None
-            ex, structural = _window_exponents(loop, Z[sel], c_sim[sel], k, n_win,
+            ex, structural = window_exponents(loop, Z[sel], c_sim[sel], k, n_win,
                                                c_traj=c_traj)  # fmt: skip
             lam[a : a + sel.size] = ex[:, 0]
         growth[idx] = lam
     sat = np.zeros(XX.size, dtype=bool)
-    sat[idx] = _saturated(loop, Z[idx], np.full(idx.size, k), c_sim[idx])
-    meta = _meta(loop)
+    sat[idx] = saturated_at(loop, Z[idx], np.full(idx.size, k), c_sim[idx])
+    meta = loop_metadata(loop)
     meta["structural"] = structural
     meta.update(metric=metric, window=window if metric == "window" else None,
                 growth_tol=growth_tol)  # fmt: skip
@@ -395,13 +393,13 @@ def stability_map(
         rho = np.exp(growth * prep.T_s)
     shape = XX.shape
     return StabilityMap(
-        names=tuple(names), x=_frozen(xv), y=_frozen(yv),
-        spectral_radius=_frozen(rho.reshape(shape)), growth_rate=_frozen(growth.reshape(shape)),
-        damping=_frozen(zeta.reshape(shape)), reached=_frozen(reached.reshape(shape)),
-        saturated=_frozen(sat.reshape(shape)), t=k * prep.T_s, T_s=prep.T_s,
-        base_gains=_frozen(loop.gains), gain_names=tuple(gnames),
+        names=tuple(names), x=frozen(xv), y=frozen(yv),
+        spectral_radius=frozen(rho.reshape(shape)), growth_rate=frozen(growth.reshape(shape)),
+        damping=frozen(zeta.reshape(shape)), reached=frozen(reached.reshape(shape)),
+        saturated=frozen(sat.reshape(shape)), t=k * prep.T_s, T_s=prep.T_s,
+        base_gains=frozen(loop.gains), gain_names=tuple(gnames),
         operating_point=operating_point, metric=metric, growth_tol=growth_tol,
-        metadata=_plain(meta),
+        metadata=plain_data(meta),
     )  # fmt: skip
 
 
@@ -484,7 +482,7 @@ class TimingSweep(SavedResult):
 
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> TimingSweep:
-        return cls(**{k: _frozen(v) for k, v in arr.items()}, parameter=meta["parameter"],
+        return cls(**{k: frozen(v) for k, v in arr.items()}, parameter=meta["parameter"],
                    t=float(meta["t"]), metadata=meta["metadata"])  # fmt: skip
 
     @classmethod
@@ -544,7 +542,7 @@ def timing_sweep(
     """
     if parameter not in ("T_s", "motor_tau"):
         raise ValueError(f"parameter must be 'T_s' or 'motor_tau', got {parameter!r}")
-    vals = _finite_time("values", values)
+    vals = finite_times("values", values)
     if np.any(vals <= 0):
         raise ValueError(f"values of {parameter} must be positive, got {vals.tolist()!r}")
     if parameter in settings:
@@ -566,21 +564,21 @@ def timing_sweep(
             s["motor"] = Motor(first_order_servo(float(v)), base_motor.speed_limit,
                                base_motor.accel_limit)  # fmt: skip
             s.setdefault("backend", "vm")  # a new servo is a new structure: skip the compile
-        loop = _prepare_loop(path, controller, gains, human, ("force",), ("X",), s)
-        (k,) = _sample_indices(loop.prep, np.array([t]), "t")
+        loop = prepare_loop(path, controller, gains, human, ("force",), ("X",), s)
+        (k,) = sample_indices(loop.prep, np.array([t]), "t")
         Z = loop.states([int(k)])
         T_s = loop.prep.T_s
         if not np.all(np.isfinite(Z)):
             rows.append((T_s, None, np.nan, False))
             continue
-        res = _linearise(loop, Z, loop.c_lin[None, :], np.array([int(k)]))
+        res = linearise_batch(loop, Z, loop.c_lin[None, :], np.array([int(k)]))
         lam = np.nan
         if window is not None:
             n_win = max(1, int(round(window / T_s)))
-            lam = float(_window_exponents(loop, Z, loop.c[None, :], int(k), n_win)[0][0, 0])
-        sat = bool(_saturated(loop, Z, np.array([int(k)]), loop.c[None, :])[0])
+            lam = float(window_exponents(loop, Z, loop.c[None, :], int(k), n_win)[0][0, 0])
+        sat = bool(saturated_at(loop, Z, np.array([int(k)]), loop.c[None, :])[0])
         rows.append((T_s, res["eigenvalues"][0], lam, sat))
-        meta = _meta(loop)
+        meta = loop_metadata(loop)
     nr = max((len(r[1]) for r in rows if r[1] is not None), default=0)
     poles = np.full((len(rows), nr), np.nan + 0j)
     rho = np.full(len(rows), np.nan)
@@ -593,10 +591,10 @@ def timing_sweep(
         r, g, z = _eig_summary(ev[None, :], T_s)
         rho[i], growth[i], zeta[i] = r[0], g[0], z[0]
     meta.pop(parameter if parameter == "T_s" else "motor", None)
-    return TimingSweep(parameter=parameter, values=_frozen(vals),
-                       T_s=_frozen(np.array([r[0] for r in rows])),
-                       spectral_radius=_frozen(rho), growth_rate=_frozen(growth),
-                       poles=_frozen(poles), damping=_frozen(zeta),
-                       exponent=_frozen(np.array([r[2] for r in rows])),
-                       saturated=_frozen(np.array([r[3] for r in rows], dtype=bool)), t=t,
-                       metadata=_plain({**meta, "window": window}))  # fmt: skip
+    return TimingSweep(parameter=parameter, values=frozen(vals),
+                       T_s=frozen(np.array([r[0] for r in rows])),
+                       spectral_radius=frozen(rho), growth_rate=frozen(growth),
+                       poles=frozen(poles), damping=frozen(zeta),
+                       exponent=frozen(np.array([r[2] for r in rows])),
+                       saturated=frozen(np.array([r[3] for r in rows], dtype=bool)), t=t,
+                       metadata=plain_data({**meta, "window": window}))  # fmt: skip

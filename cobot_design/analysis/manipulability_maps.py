@@ -39,22 +39,19 @@ from .._validate import finite_array, positive, real_array
 from ..model.numeric import numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.ik import inverse_kinematics, unwrap_to
-from ._results_io import SavedResult, params_from_text, params_to_text
-from .manipulability import (
-    DEFAULT_EPS,
-    MEASURE_UNITS,
+from ._measures import (
     MEASURES,
     Measure,
-    SingularLocus,
-    _as_params,
-    _as_q,
-    _check_measure,
-    _check_values,
-    _evaluate,
-    _frozen,
-    _functions,
-    singular_loci,
+    as_params,
+    as_q,
+    check_measure,
+    check_values,
+    evaluate,
+    frozen,
+    measure_functions,
 )
+from ._results_io import SavedResult, params_from_text, params_to_text
+from .manipulability import DEFAULT_EPS, MEASURE_UNITS, SingularLocus, singular_loci
 
 __all__ = [
     "WorkspaceMap",
@@ -102,7 +99,7 @@ def _map_files(
 def _map_fields(meta: dict[str, Any], arr: dict[str, np.ndarray]) -> dict[str, Any]:
     """The fields :func:`_map_files` added, read back (constructor keywords)."""
     return {
-        "values": {k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
+        "values": {k: frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
         "eps": float(meta["eps"]),
         "params": params_from_text(meta["params_toml"]),
         "singular_loci": _loci_from(meta["singular_loci"], arr),
@@ -126,7 +123,7 @@ def _loci_from(meta: list[dict[str, Any]], arrays: dict[str, np.ndarray]) -> tup
         SingularLocus(
             label=m["label"],
             conditions={int(k): float(v) for k, v in m["conditions"].items()},
-            X=_frozen(arrays[f"locus{i}_X"]),
+            X=frozen(arrays[f"locus{i}_X"]),
         )
         for i, m in enumerate(meta)
     )
@@ -188,7 +185,7 @@ class WorkspaceMap(SavedResult):
         numpy.ma.MaskedArray
             Shape (ny, nx).
         """
-        _check_measure(measure)
+        check_measure(measure)
         return np.ma.MaskedArray(self.values[measure], mask=~self.reachable)
 
     def summary(self) -> dict[str, Any]:
@@ -222,10 +219,10 @@ class WorkspaceMap(SavedResult):
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> WorkspaceMap:
         return cls(
-            x=_frozen(arr["x"]),
-            y=_frozen(arr["y"]),
-            q=_frozen(arr["q"]),
-            reachable=_frozen(arr["reachable"]),
+            x=frozen(arr["x"]),
+            y=frozen(arr["y"]),
+            q=frozen(arr["q"]),
+            reachable=frozen(arr["reachable"]),
             elbow=int(meta["elbow"]),
             **_map_fields(meta, arr),
         )
@@ -313,7 +310,7 @@ def workspace_map(
     On the planar arm every measure depends on q2 alone, so the two elbow branches give
     the same values; the branch matters for the joint angles ``q`` of the map.
     """
-    params = _as_params(params)
+    params = as_params(params)
     eps = positive("eps", eps)
     L1, L2 = _lengths(params)
     nx, ny = _resolution(resolution)
@@ -334,21 +331,21 @@ def workspace_map(
             f"reachable point: the workspace is the annulus |L1 - L2| = {abs(L1 - L2):g} m "
             f"<= |X| <= L1 + L2 = {L1 + L2:g} m"
         )
-    _, _, _, f_stacked = _functions(params, eps)
+    _, _, _, f_stacked = measure_functions(params, eps)
     q_in = q[reachable]
-    vals = _evaluate(f_stacked, q_in)
-    _check_values(vals, q_in, "reachable grid point")
+    vals = evaluate(f_stacked, q_in)
+    check_values(vals, q_in, "reachable grid point")
     values = {}
     for k, v in vals.items():
         full = np.full((ny, nx), np.nan)
         full[reachable] = v
-        values[k] = _frozen(full)
+        values[k] = frozen(full)
     elapsed = time.perf_counter() - t0
     return WorkspaceMap(
-        x=_frozen(x),
-        y=_frozen(y),
-        q=_frozen(q),
-        reachable=_frozen(reachable),
+        x=frozen(x),
+        y=frozen(y),
+        q=frozen(q),
+        reachable=frozen(reachable),
         values=values,
         elbow=int(elbow),
         eps=eps,
@@ -402,9 +399,9 @@ class JointSpaceMap(SavedResult):
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> JointSpaceMap:
         return cls(
             joints=(int(meta["joints"][0]), int(meta["joints"][1])),
-            a=_frozen(arr["a"]),
-            b=_frozen(arr["b"]),
-            q_fixed=_frozen(arr["q_fixed"]),
+            a=frozen(arr["a"]),
+            b=frozen(arr["b"]),
+            q_fixed=frozen(arr["q_fixed"]),
             **_map_fields(meta, arr),
         )
 
@@ -449,7 +446,7 @@ def joint_space_map(
     ValueError
         Bad joints, ranges, resolution or ``q_fixed``, or a non-finite measure.
     """
-    params = _as_params(params)
+    params = as_params(params)
     eps = positive("eps", eps)
     n = params.n_links
     try:
@@ -462,7 +459,7 @@ def joint_space_map(
     (a0, a1), (b0, b1) = _intervals(
         "ranges", ranges, (2, 2), "((min, max), (min, max)) in rad", "min < max"
     )
-    qf = np.zeros(n) if q_fixed is None else _as_q(q_fixed, n, "q_fixed")[0][0]
+    qf = np.zeros(n) if q_fixed is None else as_q(q_fixed, n, "q_fixed")[0][0]
     t0 = time.perf_counter()
     a = np.linspace(a0, a1, na)
     b = np.linspace(b0, b1, nb)
@@ -470,16 +467,16 @@ def joint_space_map(
     q = np.tile(qf, (A.size, 1))
     q[:, i] = A.ravel()
     q[:, j] = B.ravel()
-    _, _, _, f_stacked = _functions(params, eps)
-    vals = _evaluate(f_stacked, q)
-    _check_values(vals, q, "grid point")
-    values = {k: _frozen(v.reshape(nb, na)) for k, v in vals.items()}
+    _, _, _, f_stacked = measure_functions(params, eps)
+    vals = evaluate(f_stacked, q)
+    check_values(vals, q, "grid point")
+    values = {k: frozen(v.reshape(nb, na)) for k, v in vals.items()}
     elapsed = time.perf_counter() - t0
     return JointSpaceMap(
         joints=(i, j),
-        a=_frozen(a),
-        b=_frozen(b),
-        q_fixed=_frozen(qf),
+        a=frozen(a),
+        b=frozen(b),
+        q_fixed=frozen(qf),
         values=values,
         eps=eps,
         params=params,
@@ -588,7 +585,7 @@ class ManipulabilityProfile(SavedResult):
         ProfileMinimum
             Value, index, time, arc length, point and configuration.
         """
-        _check_measure(measure)
+        check_measure(measure)
         v = self.values[measure]
         i = int(np.argmin(v))
         return ProfileMinimum(
@@ -637,11 +634,11 @@ class ManipulabilityProfile(SavedResult):
         cls, meta: dict[str, Any], arr: dict[str, np.ndarray]
     ) -> ManipulabilityProfile:
         return cls(
-            q=_frozen(arr["q"]),
-            X=_frozen(arr["X"]),
-            t=_frozen(arr["t"]) if meta["has_time"] else None,
-            s=_frozen(arr["s"]),
-            values={k: _frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
+            q=frozen(arr["q"]),
+            X=frozen(arr["X"]),
+            t=frozen(arr["t"]) if meta["has_time"] else None,
+            s=frozen(arr["s"]),
+            values={k: frozen(arr[f"value_{k}"]) for k in meta["outputs"]},
             source=str(meta["source"]),
             elbow=None if meta["elbow"] is None else int(meta["elbow"]),
             eps=float(meta["eps"]),
@@ -693,17 +690,17 @@ def _profile(
     elbow: int | None,
     eps: float,
 ) -> ManipulabilityProfile:
-    _, _, _, f_stacked = _functions(params, eps)
-    vals = _evaluate(f_stacked, q)
-    _check_values(vals, q, "sample")
+    _, _, _, f_stacked = measure_functions(params, eps)
+    vals = evaluate(f_stacked, q)
+    check_values(vals, q, "sample")
     ds = np.linalg.norm(np.diff(X, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(ds)])
     return ManipulabilityProfile(
-        q=_frozen(q),
-        X=_frozen(X),
-        t=None if t is None else _frozen(t),
-        s=_frozen(s),
-        values={k: _frozen(v) for k, v in vals.items()},
+        q=frozen(q),
+        X=frozen(X),
+        t=None if t is None else frozen(t),
+        s=frozen(s),
+        values={k: frozen(v) for k, v in vals.items()},
         source=source,
         elbow=elbow,
         eps=eps,
@@ -756,7 +753,7 @@ def path_profile(
         N != 2, a bad shape, a non-finite point, or a point outside the workspace (the
         first one is named).
     """
-    params = _as_params(params)
+    params = as_params(params)
     eps = positive("eps", eps)
     L1, L2 = _lengths(params)
     if isinstance(path, (np.ndarray, list, tuple)):
@@ -839,13 +836,13 @@ def trajectory_profile(
     ValueError
         A wrong shape or a non-finite angle or time (naming the first bad sample).
     """
-    params = _as_params(params)
+    params = as_params(params)
     eps = positive("eps", eps)
     if not isinstance(q, (np.ndarray, list, tuple)) and hasattr(q, "q"):
         if t is None:
             t = getattr(q, "t", None)
         q = q.q
-    qq, _ = _as_q(q, params.n_links)
+    qq, _ = as_q(q, params.n_links)
     times = None if t is None else _as_times(t, qq.shape[0])
     fk = numeric_model(params).function("forward_kinematics")
     X = np.array(fk.map(qq.shape[0])(ca.DM(np.ascontiguousarray(qq.T)))).T

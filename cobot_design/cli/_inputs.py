@@ -23,7 +23,7 @@ __all__ = ["reading", "read_params", "read_path"]
 PRESET_PATHS = ("circle", "ellipse")
 
 
-def _check_file(option: str, path: str | os.PathLike[str], what: str) -> Path:
+def check_file(option: str, path: str | os.PathLike[str], what: str) -> Path:
     p = Path(path)
     if str(path) == "":
         raise CLIError(f"{option} must name a {what}, got an empty string")
@@ -97,7 +97,7 @@ def read_params(path: str | None, option: str = "--params") -> Any:
         return None
     from ..params import load_params
 
-    p = _check_file(option, path, "TOML parameter file")
+    p = check_file(option, path, "TOML parameter file")
     with reading(option, p):
         return load_params(p)
 
@@ -131,6 +131,6 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
     if not p.exists():
         raise CLIError(f"{option} must be one of {', '.join(PRESET_PATHS)} or a waypoint "
                        f"file of x,y points in m; {path!r} is neither")  # fmt: skip
-    p = _check_file(option, path, "waypoint file")
+    p = check_file(option, path, "waypoint file")
     with reading(option, p):
         return load_curve(p, t_f=20.0 if t_f is None else t_f)

@@ -10,7 +10,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from .._validate import positive
-from ._inputs import _check_file, read_params, reading
+from ._inputs import check_file, read_params, reading
 from ._output import CLIError, OutputDir
 from ._types import positive_int
 
@@ -74,7 +74,7 @@ def read_points(path: str | Path) -> np.ndarray:
             f"--path must be one of {', '.join(_PRESETS)} or a CSV file of x,y points in m; "
             f"{str(path)!r} is neither"
         )
-    _check_file("--path", path, "CSV file of x,y points")
+    check_file("--path", path, "CSV file of x,y points")
     rows: list[list[float]] = []
     with reading("--path", path):
         text_lines = path.read_text(encoding="utf-8").splitlines()

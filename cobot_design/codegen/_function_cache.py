@@ -37,7 +37,7 @@ import casadi as ca
 from .. import _cache
 from .._cache import CacheRefused
 from .._version import __version__
-from .._versions import CASADI_VERSION
+from .._versions import casadi_version
 from .model_functions import ModelFunctions
 
 __all__ = ["KEY_SOURCES", "cache_key", "cached_model_functions", "file_name"]
@@ -79,7 +79,7 @@ def cache_key(n_links: int) -> str:
     """
     h = hashlib.sha256()
     head = {"n_links": int(n_links), "format": _FORMAT, "cobot_design": __version__,
-            "casadi": CASADI_VERSION, "sympy": _version("sympy")}  # fmt: skip
+            "casadi": casadi_version(), "sympy": _version("sympy")}  # fmt: skip
     h.update(json.dumps(head, sort_keys=True).encode())
     for rel in KEY_SOURCES:
         data = (_PKG / rel).read_bytes()

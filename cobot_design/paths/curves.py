@@ -24,6 +24,7 @@ References
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 from collections.abc import Callable
@@ -193,6 +194,34 @@ class Curve:
             P.setflags(write=False)
             self._cache[n] = (s, P)
         return self._cache[n]
+
+    @property
+    def key(self) -> str:
+        """16 hex digits of SHA-256 over the graph of ``P`` and the range (cached).
+
+        Two curves with the same key give the same compiled step (the simulation's
+        structure key and its path caches use it).
+        """
+        if "key" not in self._cache:
+            h = hashlib.sha256(self.functions["P"].serialize().encode())
+            h.update(repr((self.s0, self.s1, self.closed, self.t_f)).encode())
+            self._cache["key"] = h.hexdigest()[:16]
+        return self._cache["key"]
+
+    def ends(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The two ends and the speed of the parameter at the last (cached).
+
+        Returns
+        -------
+        start, end : numpy.ndarray, shape (2,)
+            ``P(s0)`` and ``P(s1)``, m.
+        speed_end : float
+            ``|dP/ds(s1)|``, m per unit of ``s``.
+        """
+        if "ends" not in self._cache:
+            self._cache["ends"] = (self.P(self.s0), self.P(self.s1),
+                                   float(np.linalg.norm(self.dP(self.s1))))  # fmt: skip
+        return self._cache["ends"]
 
     def length(self, n: int = 4001) -> float:
         """Arc length of the curve over ``[s0, s1]``.

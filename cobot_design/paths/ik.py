@@ -29,7 +29,8 @@ __all__ = ["inverse_kinematics", "unwrap_to", "Elbow"]
 Elbow = Literal[1, -1]
 
 
-def _lengths(params: CobotParams | ChainParams | None) -> tuple[float, float]:
+def link_lengths(params: CobotParams | ChainParams | None) -> tuple[float, float]:
+    """``(L1, L2)`` of a two-link robot, m (the paper's by default); ValueError otherwise."""
     if params is None:
         params = CobotParams()
     if isinstance(params, ChainParams):
@@ -79,7 +80,7 @@ def inverse_kinematics(
     X = real_array("X", X, unit="m")
     if X.shape[-1:] != (2,):
         raise ValueError(f"X must have shape (2,) or (..., 2), got {X.shape}")
-    L1, L2 = _lengths(params)
+    L1, L2 = link_lengths(params)
     x, y = X[..., 0], X[..., 1]
     c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
     reachable = np.abs(c2) <= 1.0 + tol

@@ -38,7 +38,7 @@ import numpy as np
 from .._validate import real_array
 from ..params import ChainParams, CobotParams
 from .curves import Curve
-from .ik import Elbow, _lengths, inverse_kinematics, unwrap_to
+from .ik import Elbow, inverse_kinematics, link_lengths, unwrap_to
 
 __all__ = ["JointPath", "joint_path", "check_workspace", "Boundary"]
 
@@ -75,7 +75,7 @@ def check_workspace(
         lies beyond the workspace (um or mm) and the reachable radii ``|L1 - L2|`` and
         ``L1 + L2``.
     """
-    L1, L2 = _lengths(params)
+    L1, L2 = link_lengths(params)
     s, X = _radius_extremes(curve, (L1 - L2) ** 2, (L1 + L2) ** 2, n)
     _, ok = inverse_kinematics(X, params)
     if not np.all(ok):
@@ -313,7 +313,7 @@ def _boundary_touches(curve: Curve, params, s: np.ndarray, c2: np.ndarray) -> np
     """
     from scipy.optimize import brentq
 
-    L1, L2 = _lengths(params)
+    L1, L2 = link_lengths(params)
     a = np.abs(c2)
     on = 1 - a <= 1e-9
     touches = []
@@ -400,7 +400,7 @@ def joint_path(
     if elbow not in (1, -1):
         raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
     branch: Elbow = 1 if elbow == 1 else -1
-    L1, L2 = _lengths(params)
+    L1, L2 = link_lengths(params)
     s = np.linspace(curve.s0, curve.s1, _DENSE)
     X = curve.P(s)
     touches = _boundary_touches(curve, params, s, _c2(X, L1, L2))

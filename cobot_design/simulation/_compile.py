@@ -28,18 +28,21 @@ hour.
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import os
 import shutil
 import signal
+import string
 import subprocess
 import warnings
+from importlib import resources
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from .._versions import CASADI_VERSION
+from .._versions import casadi_version
 from . import _cache
 from ._cache import CacheRefused, cache_dir
 
@@ -55,7 +58,7 @@ __all__ = [
 _CFLAGS = ["-O2", "-shared", "-fPIC"]
 
 
-def _cflags() -> list[str]:
+def cflags() -> list[str]:
     """Compiler flags: ``-O2`` unless ``$COBOT_DESIGN_CFLAGS`` says otherwise."""
     extra = os.environ.get("COBOT_DESIGN_CFLAGS")
     return [*(extra.split() if extra else _CFLAGS[:1]), *_CFLAGS[1:]]
@@ -76,107 +79,11 @@ def find_compiler() -> str | None:
     return None
 
 
-_DRIVER = r"""
-
-/* ---- cobot_design: the sampled-data loop around the generated step ------------- */
-/* Runs n samples (global indices start .. start + n - 1) of
-   STEP(z, c, seq_k) -> (z_next, y_k), z carried in place. Stops at the first sample
-   whose log is not finite or whose |dq| exceeds max_speed; returns the number of samples
-   run before it (n if none) and records why in acc[ACC_BAD] (1 non-finite, 2 speed).
-   Sample g is logged when g % every == 0, in column g / every of the column-major log
-   (entry i at y[i * ld + g / every]: every logged signal is contiguous).
-   The figures of merit are accumulated in acc (layout: ACC_* below, kept by the
-   caller between calls) over the samples up to and including the first one that
-   completes the task (end effector within tol of the path's end, progress within
-   tol_s of it: mp = {end_x, end_y, tol_m^2, s_end - tol_s}), as compute_metrics does
-   from a full log. */
-#define ACC_N 0
-#define ACC_DONE 1
-#define ACC_K_DONE 2
-#define ACC_SUM_E2 3
-#define ACC_MAX_E 4
-#define ACC_MAX_PROG 5
-#define ACC_MAX_W 6
-#define ACC_SUM_W2 7
-#define ACC_MAX_WCMD 8
-#define ACC_MAX_RES 9
-#define ACC_MIN_DET 10
-#define ACC_E 11
-#define ACC_N_SAT_S 14
-#define ACC_N_SAT_A 15
-#define ACC_FIRST_SAT_S 16
-#define ACC_FIRST_SAT_A 17
-#define ACC_BAD 18
-static casadi_real cobot_fabs(casadi_real x) { return x < 0 ? -x : x; }
-CASADI_SYMBOL_EXPORT casadi_int NAME(const casadi_real* z0, const casadi_real* c,
-                                     const casadi_real* seq, casadi_real* y,
-                                     casadi_real* z_out, casadi_int n,
-                                     casadi_real max_speed, casadi_int ld,
-                                     casadi_int start, casadi_int every,
-                                     const casadi_real* mp, casadi_real* acc) {
-  casadi_real w[SZ_W + 1], z[NZ], zn[NZ], yk[NY];
-  casadi_int iw[SZ_IW + 1];
-  const casadi_real* arg[SZ_ARG + 1];
-  casadi_real* res[SZ_RES + 1];
-  casadi_int k, i;
-  for (i = 0; i < NZ; ++i) z[i] = z0[i];
-  for (k = 0; k < n; ++k) {
-    casadi_int g = start + k;
-    int bad = 0;
-    arg[0] = z; arg[1] = c; arg[2] = seq + g * NSEQ;
-    res[0] = zn; res[1] = yk;
-    STEP(arg, res, iw, w, 0);
-    for (i = 0; i < NY; ++i) if (!(yk[i] - yk[i] == 0)) { bad = 1; break; }
-    if (!bad) for (i = DQ0; i < DQ1; ++i) if (yk[i] > max_speed || yk[i] < -max_speed) bad = 2;
-    if (g % every == 0) for (i = 0; i < NY; ++i) y[i * ld + g / every] = yk[i];
-    if (bad) {
-      acc[ACC_BAD] = bad;
-      for (i = 0; i < NZ; ++i) z_out[i] = z[i];
-      return k;
-    }
-#if COBOT_METRICS
-    if (acc[ACC_DONE] == 0) {
-      casadi_real e = yk[Y_PE], dx = yk[Y_X] - mp[0], dy = yk[Y_X + 1] - mp[1], v;
-      acc[ACC_N] += 1;
-      acc[ACC_SUM_E2] += e * e;
-      if (e > acc[ACC_MAX_E]) acc[ACC_MAX_E] = e;
-      if (yk[Y_SH] > acc[ACC_MAX_PROG]) acc[ACC_MAX_PROG] = yk[Y_SH];
-      for (i = Y_W0; i < Y_W1; ++i) {
-        v = cobot_fabs(yk[i]);
-        if (v > acc[ACC_MAX_W]) acc[ACC_MAX_W] = v;
-        acc[ACC_SUM_W2] += yk[i] * yk[i];
-      }
-      for (i = Y_WC0; i < Y_WC1; ++i) {
-        v = cobot_fabs(yk[i]);
-        if (v > acc[ACC_MAX_WCMD]) acc[ACC_MAX_WCMD] = v;
-      }
-      for (i = Y_R0; i < Y_R1; ++i) {
-        v = cobot_fabs(yk[i]);
-        if (v > acc[ACC_MAX_RES]) acc[ACC_MAX_RES] = v;
-      }
-      v = cobot_fabs(yk[Y_DET]);
-      if (v < acc[ACC_MIN_DET]) acc[ACC_MIN_DET] = v;
-      for (i = 0; i < 3; ++i) acc[ACC_E + i] = yk[Y_E + i];
-      if (yk[Y_SATS] > 0.5) {
-        acc[ACC_N_SAT_S] += 1;
-        if (acc[ACC_FIRST_SAT_S] < 0) acc[ACC_FIRST_SAT_S] = g;
-      }
-      if (yk[Y_SATA] > 0.5) {
-        acc[ACC_N_SAT_A] += 1;
-        if (acc[ACC_FIRST_SAT_A] < 0) acc[ACC_FIRST_SAT_A] = g;
-      }
-      if (dx * dx + dy * dy <= mp[2] && yk[Y_SH] >= mp[3]) {
-        acc[ACC_DONE] = 1;
-        acc[ACC_K_DONE] = g;
-      }
-    }
-#endif
-    for (i = 0; i < NZ; ++i) z[i] = zn[i];
-  }
-  for (i = 0; i < NZ; ++i) z_out[i] = z[i];
-  return n;
-}
-"""
+@functools.cache
+def _driver_template() -> string.Template:
+    """The C loop around the generated step (``templates/driver.c.in``, package data)."""
+    text = resources.files(__package__).joinpath("templates/driver.c.in").read_text("utf-8")
+    return string.Template(text)
 
 #: Entries of the figures-of-merit accumulator (see the driver's comment).
 ACC_FIELDS = (
@@ -337,12 +244,10 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
     sz_arg, sz_res, sz_iw, sz_w = step.sz_arg(), step.sz_res(), step.sz_iw(), step.sz_w()
     metrics = isinstance(y_slices, dict)  # a bare slice: the dq rows only, no metrics
     dq = y_slices["dq"] if isinstance(y_slices, dict) else y_slices
-    driver = _DRIVER
-    for key, val in (("NAME", f"{name}_run"), ("STEP", name), ("SZ_W", sz_w),
-                     ("SZ_IW", sz_iw), ("SZ_ARG", sz_arg), ("SZ_RES", sz_res),
-                     ("NZ", step.nnz_in(0)), ("NY", step.nnz_out(1)), ("NSEQ", step.nnz_in(2)),
-                     ("DQ0", dq.start), ("DQ1", dq.stop)):  # fmt: skip
-        driver = driver.replace(key, str(val))
+    driver = _driver_template().substitute(
+        NAME=f"{name}_run", STEP=name, SZ_W=sz_w, SZ_IW=sz_iw, SZ_ARG=sz_arg, SZ_RES=sz_res,
+        NZ=step.nnz_in(0), NY=step.nnz_out(1), NSEQ=step.nnz_in(2), DQ0=dq.start, DQ1=dq.stop,
+    )
     # where the figures of merit read the log (see the driver's comment)
     index = {"Y_PE": "path_error", "Y_SH": "s_h", "Y_X": "X", "Y_DET": "det_J",
              "Y_SATS": "sat_speed", "Y_SATA": "sat_accel", "Y_E": "E"}  # fmt: skip
@@ -355,7 +260,7 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
         defines += [f"#define Y_{k}0 {at(v)}", f"#define Y_{k}1 {at(v, 'stop')}"]
     driver = "\n" + "\n".join(defines) + driver
     # gen.dump() is what gen.generate() writes, without its banner and extern "C" guard
-    return (f"/* Generated by CasADi {CASADI_VERSION} for cobot_design. */\n"
+    return (f"/* Generated by CasADi {casadi_version()} for cobot_design. */\n"
             '#ifdef __cplusplus\nextern "C" {\n#endif\n\n'
             f"{gen.dump()}{driver}\n"
             '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n')  # fmt: skip
@@ -376,7 +281,7 @@ def cache_key(src: bytes, command: list[str]) -> str:
     str
         20 hex digits of the SHA-256 of the source, the command and the CasADi version.
     """
-    meta = "\0".join([" ".join(command), f"casadi {CASADI_VERSION}"]).encode()
+    meta = "\0".join([" ".join(command), f"casadi {casadi_version()}"]).encode()
     return hashlib.sha256(src + b"\0" + meta).hexdigest()[:20]
 
 
@@ -402,8 +307,8 @@ def _run_compiler(cmd: list[str], cwd: Path) -> tuple[int, str]:
     return proc.returncode, out
 
 
-def _build(src: bytes, cc: str, flags: list[str], folder: Path, lib: Path,
-           verbose: bool) -> bool:  # fmt: skip
+def build_library(src: bytes, cc: str, flags: list[str], folder: Path, lib: Path,
+                  verbose: bool) -> bool:  # fmt: skip
     """Compile ``src`` into ``lib`` through a ``tmp*`` folder; False if the compiler fails."""
     _cache.remove_stale_builds(folder)
     with _cache.build_folder(folder) as tmp:
@@ -440,7 +345,7 @@ def _load_or_build(step: ca.Function, src: bytes, cc: str, flags: list[str], fol
             except (OSError, AttributeError) as exc:  # verified, yet not loadable
                 warnings.warn(f"refused cached library {lib}: cannot be loaded ({exc}); "
                               "rebuilding", RuntimeWarning, stacklevel=3)  # fmt: skip
-        if not _build(src, cc, flags, folder, lib, verbose):
+        if not build_library(src, cc, flags, folder, lib, verbose):
             return None
         _cache.verify(lib)  # what we load is what we just built
         return CompiledLoop(step, lib, entry)
@@ -484,7 +389,7 @@ def compile_loop(
     if cc is None:
         return None
     src = _source(step, y_slices).encode()
-    flags = _cflags()
+    flags = cflags()
     lib_name = f"{step.name()}_{cache_key(src, [cc, *flags])}.so"
     try:
         folder = _cache.open_cache_dir()

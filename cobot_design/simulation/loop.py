@@ -157,11 +157,7 @@ def _structure_key(curve: Curve) -> tuple:
 
 
 def _curve_key(curve: Curve) -> str:
-    if "key" not in curve._cache:
-        h = hashlib.sha256(curve.functions["P"].serialize().encode())
-        h.update(repr((curve.s0, curve.s1, curve.closed, curve.t_f)).encode())
-        curve._cache["key"] = h.hexdigest()[:16]
-    return curve._cache["key"]
+    return curve.key
 
 
 @dataclass

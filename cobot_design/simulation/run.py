@@ -53,7 +53,7 @@ from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
 from ._compile import ACC_FIELDS
 from .human import Human, get_human
-from .loop import Backend, ReferenceMode, Simulator, _curve_key, get_simulator
+from .loop import Backend, ReferenceMode, Simulator, get_simulator
 from .motor import Motor
 from .result import ARRAY_FIELDS, SimulationResult, compute_metrics, metrics_from_accumulator
 from .sensors import Sensors
@@ -120,7 +120,7 @@ def _default_motor() -> Motor:
 def _nearest(curve: Curve, X: np.ndarray) -> float:
     return _cached(
         _NEAREST,
-        (_curve_key(curve), *np.asarray(X, dtype=float).tolist()),
+        (curve.key, *np.asarray(X, dtype=float).tolist()),
         lambda: curve.nearest(X),
         size=256,
     )
@@ -128,10 +128,7 @@ def _nearest(curve: Curve, X: np.ndarray) -> float:
 
 def _ends(curve: Curve) -> tuple[np.ndarray, np.ndarray, float]:
     """``P(s0)``, ``P(s1)`` and ``|dP/ds(s1)|``, cached on the curve."""
-    if "ends" not in curve._cache:
-        curve._cache["ends"] = (curve.P(curve.s0), curve.P(curve.s1),
-                                float(np.linalg.norm(curve.dP(curve.s1))))  # fmt: skip
-    return curve._cache["ends"]
+    return curve.ends()
 
 
 def _model(params: CobotParams | ChainParams | None) -> NumericModel:
@@ -423,7 +420,7 @@ def prepare(
         raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
 
     q_hint = None if q0 is None else _vector("q0", q0, model.n_links, "rad")
-    ck = _curve_key(curve)
+    ck = curve.key
     # the joint reference is kinematic: robots that differ only in masses, inertias,
     # friction or gear radii share it (and the reference table below)
     kin = _kinematic_key(model.params)

@@ -66,7 +66,7 @@ import numpy as np
 from .._threads import CASADI_LOCK
 from ..simulation import _cache
 from ..simulation._cache import CacheRefused
-from ..simulation._compile import _build, _cflags, cache_key, find_compiler
+from ..simulation._compile import build_library, cache_key, cflags, find_compiler
 from ..simulation.loop import Simulator
 
 __all__ = [
@@ -86,7 +86,7 @@ N_ACC = 6
 _COMPILES = 0  # C compilations done by this process (the disk cache test reads it)
 _LOCK = threading.Lock()
 # CasADi's symbolic construction is not thread-safe (reference counts): one build at a time
-_BUILD_LOCK = CASADI_LOCK  # CasADi construction is not thread-safe (cobot_design._threads)
+BUILD_LOCK = CASADI_LOCK  # CasADi construction is not thread-safe (cobot_design._threads)
 _LOADED: dict[tuple, _Compiled] = {}
 
 
@@ -297,7 +297,7 @@ def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, st
     marker = '#ifdef __cplusplus\n} /* extern "C" */'
     code = code.replace(marker, driver + "\n" + marker) if marker in code else code + driver
     src = code.encode()
-    flags = _cflags()
+    flags = cflags()
     name = f"sens_{cache_key(src, [cc, *flags])}.so"
     try:
         return _verified(src, cc, flags, _cache.open_cache_dir(), name), pfx
@@ -318,7 +318,7 @@ def _verified(src: bytes, cc: str, flags: list[str], folder: Path, name: str) ->
             return lib
         except CacheRefused:
             pass  # missing, or not what was recorded: (re)build it
-        if not _build(src, cc, flags, folder, lib, False):
+        if not build_library(src, cc, flags, folder, lib, False):
             raise RuntimeError(f"compiling the sensitivities {name} with {cc} failed")
         _COMPILES += 1
         _cache.verify(lib)  # what is loaded is what was just built
@@ -532,7 +532,7 @@ def sensitivity(sim: Simulator, mode: str, idx: tuple[int, ...], n_adj: int) -> 
     if obj is None:
         if mode not in ("forward", "reverse"):
             raise ValueError(f"mode must be 'forward' or 'reverse', got {mode!r}")
-        with _BUILD_LOCK:
+        with BUILD_LOCK:
             with _LOCK:
                 obj = _LOADED.get(key)
             if obj is None:

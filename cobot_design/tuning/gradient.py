@@ -117,9 +117,9 @@ from typing import Any
 import numpy as np
 
 from ..simulation import prepare
-from ._sensitivity import _BUILD_LOCK, initial_accumulators, sensitivity
+from ._sensitivity import BUILD_LOCK, initial_accumulators, sensitivity
 from .engines import Engine, get_engine
-from .methods import TuningResult, _fingerprint
+from .methods import TuningResult, fingerprint
 from .problem import TuningProblem
 from .requirements import Requirements
 from .scenarios import Scenario
@@ -215,7 +215,7 @@ def _prepared(scenario: Scenario, controller: str) -> tuple:
     kw = scenario.simulate_kwargs()
     human = kw.pop("human")
     path = kw.pop("path")
-    with _BUILD_LOCK:  # building a step is CasADi symbolics: not thread-safe
+    with BUILD_LOCK:  # building a step is CasADi symbolics: not thread-safe
         prep = prepare(path, controller, **kw)
         z0, c, seq = prep.initial_vectors(None, human)
     value = (prep, z0, c, seq)
@@ -495,7 +495,7 @@ def gradient_method(
     n_train = len(problem.train)
     per_grad = n_train * (1 + nv)
     state = state if state is not None else {}
-    fp = _fingerprint(problem, "gradient", seed, options)
+    fp = fingerprint(problem, "gradient", seed, options)
     if state.get("fingerprint") not in (None, fp):
         raise ValueError("the resume state belongs to a different problem, method, seed or "
                          "options; start afresh (empty state)")  # fmt: skip

@@ -134,7 +134,8 @@ class TuningResult:
         return cls(**d)
 
 
-def _fingerprint(problem: TuningProblem, method: str, seed: int, options: Mapping) -> str:
+def fingerprint(problem: TuningProblem, method: str, seed: int, options: Mapping) -> str:
+    """SHA-256 of what a run depends on (a resumed state must match it)."""
     text = json.dumps(
         [problem.to_dict(), method, seed, dict(options)], sort_keys=True, default=str
     )
@@ -151,7 +152,7 @@ class _Run:
         self.engine = engine
         self.callback = callback
         self.state = state if state is not None else {}
-        fp = _fingerprint(problem, method, seed, options)
+        fp = fingerprint(problem, method, seed, options)
         if self.state.get("fingerprint") not in (None, fp):
             raise ValueError(
                 "the resume state belongs to a different problem, method, seed "

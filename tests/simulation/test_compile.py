@@ -98,7 +98,7 @@ def test_the_key_covers_source_command_and_casadi_version(monkeypatch):
 def test_the_library_name_carries_the_key(tmp_path):
     loop = compile_loop(tiny_step(), slice(2, 4))
     src = _compile._source(tiny_step(), slice(2, 4)).encode()
-    key = cache_key(src, [_compile.find_compiler(), *_compile._cflags()])
+    key = cache_key(src, [_compile.find_compiler(), *_compile.cflags()])
     assert loop.library == tmp_path / "cache" / f"tiny_step_{key}.so"
 
 

@@ -1,0 +1,371 @@
+"""The linearisation machinery shared by :mod:`.linear` and :mod:`.linear_maps`.
+
+Package-private (``linearise_batch``): the method, its equations and references are in
+:mod:`cobot_design.analysis.linear`'s docstring; this module holds the loop it linearises
+(:class:`Loop`), the Jacobians of one step, the structural reduction and the batch
+linearisation (:func:`linearise_batch`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from .._validate import real_array
+from ..control.base import Controller
+from ..paths.curves import Curve
+from ..simulation.human import Human, get_human
+from ..simulation.run import PreparedRun, prepare
+
+Input = Literal["force", "q_d"]
+Output = Literal["X", "e_n", "w_s"]
+#: Input channels of the linear model (:mod:`.linear` notes).
+INPUTS: tuple[str, ...] = ("force", "q_d")
+#: Output channels of the linear model (:mod:`.linear` notes).
+OUTPUTS_LINEAR: tuple[str, ...] = ("X", "e_n", "w_s")
+# Tolerances of the structural checks: exact zeros from AD are exact; the invariant
+# G A = G holds to round-off of the RK4 step (about 1e-13 in practice).
+ZERO = 0.0
+INVARIANT_TOL = 1e-8
+
+
+def finite_times(name: str, t: Any) -> np.ndarray:
+    """One or more finite times, s, as a 1-d array."""
+    arr = np.atleast_1d(real_array(name, t, unit="s"))
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be a non-empty sequence of times in s, got {t!r}")
+    return arr
+
+
+def layout_state_names(layout) -> list[str]:
+    names = []
+    for k, s in layout.slices.items():
+        n = s.stop - s.start
+        names += [k] if n == 1 else [f"{k}[{i}]" for i in range(n)]
+    return names
+
+
+# -- the loop: operating points and Jacobians ------------------------------------------
+@dataclass
+class Loop:
+    """A prepared closed loop with its nominal vectors and Jacobian Functions (internal)."""
+
+    prep: PreparedRun
+    human: Human
+    gains: np.ndarray
+    z0: np.ndarray
+    c: np.ndarray
+    c_lin: np.ndarray
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    jac: ca.Function = field(repr=False)
+    out_jac: ca.Function = field(repr=False)
+    input_names: list[str] = field(default_factory=list)
+    output_names: list[str] = field(default_factory=list)
+    input_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def sim(self):
+        return self.prep.sim
+
+    def states(self, ks: Sequence[int] | np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
+        """The nominal state ``z_k`` (before step ``k``) at each sample index of ``ks``.
+
+        Advanced by :meth:`~cobot_design.simulation.run.PreparedRun.advance`: exactly
+        the state the simulator holds (same Function, same order).
+        """
+        seq = self.prep.seq_ref
+        c = self.c if c is None else c
+        order = np.argsort(ks)
+        out = np.empty((len(ks), self.sim.z.size))
+        z, pos = self.z0.copy(), 0
+        for j in order:
+            k = int(ks[j])
+            if k > pos:
+                z, pos = self.prep.advance(z, c, seq[pos:k]), k
+            out[j] = z
+        return out
+
+
+def prepare_loop(
+    path: str | os.PathLike[str] | Curve,
+    controller: str | Controller,
+    gains: Any,
+    human: str | Human,
+    inputs: Sequence[str],
+    outputs: Sequence[str],
+    settings: dict[str, Any],
+) -> Loop:
+    for name, value, allowed in (("inputs", inputs, INPUTS), ("outputs", outputs, OUTPUTS_LINEAR)):
+        if isinstance(value, str) or not len(value):
+            raise ValueError(f"{name} must be a non-empty sequence of {list(allowed)}, "
+                             f"got {value!r}")  # fmt: skip
+        for v in value:
+            if v not in allowed:
+                raise ValueError(f"unknown {name[:-1]} {v!r}; choose from {list(allowed)}")
+    prep = prepare(path, controller, **settings)
+    if "q_d" in inputs and prep.settings["reference"] != "time":
+        raise ValueError("input 'q_d' needs the time-indexed reference (reference='time')")
+    human = get_human(human)
+    g_vec = prep.controller.gain_vector(gains)
+    z0, c, _ = prep.initial_vectors(g_vec, human)
+    sim = prep.sim
+    c_lin = c.copy()
+    c_lin[sim.c["resolution"]] = 0.0  # ideal angles for the Jacobians (module notes)
+
+    zs = ca.SX.sym("z", sim.z.size)
+    cs = ca.SX.sym("c", sim.c.size)
+    ss = ca.SX.sym("seq", sim.seq.size)
+    z_next, _ = prep.step_function()(zs, cs, ss)
+    input_names: list[str] = []
+    for name in inputs:
+        sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
+        n = sl.stop - sl.start
+        input_names += ([f"F_{a}" for a in "xy"] if name == "force"
+                        else [f"q_d[{i}]" for i in range(n)])  # fmt: skip
+    jac = ca.Function("loop_jacobian", [zs, cs, ss], [ca.jacobian(z_next, zs),
+                      ca.jacobian(z_next, ss)], ["z", "c", "seq"], ["A", "B_seq"])  # fmt: skip
+
+    # outputs, with the nominal nearest path point held fixed (module notes)
+    model, curve = prep.model, prep.curve
+    fns = model.functions
+    p = cs[sim.c["p"]]
+    q = zs[sim.z["q"]]
+    s_fix = ca.SX.sym("s_fix")
+    ys, output_names = [], []
+    X = fns["forward_kinematics"](q, p)
+    for name in outputs:
+        if name == "X":
+            ys.append(X)
+            output_names += ["x", "y"]
+        elif name == "e_n":
+            P, dP = curve.functions["P"](s_fix), curve.functions["dP"](s_fix)
+            t_hat = dP / ca.norm_2(dP)
+            n_hat = ca.vertcat(-t_hat[1], t_hat[0])
+            ys.append(ca.dot(n_hat, X - P))
+            output_names.append("e_n")
+        else:
+            xm = zs[sim.z["xm"]]
+            nm = prep.motor.n_states
+            for g in range(model.n_gears):
+                ys.append(prep.motor.speed(xm[g * nm : (g + 1) * nm]))
+                output_names.append("w_s" if model.n_gears == 1 else f"w_s[{g}]")
+    yv = ca.vertcat(*ys)
+    out_jac = ca.Function("loop_output_jacobian", [zs, cs, s_fix],
+                          [ca.jacobian(yv, zs)], ["z", "c", "s"], ["C"])  # fmt: skip
+    # the input columns of B inside the seq Jacobian
+    idx = []
+    for name in inputs:
+        sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
+        idx += list(range(sl.start, sl.stop))
+    return Loop(prep, human, g_vec, z0, c, c_lin, tuple(inputs), tuple(outputs), jac, out_jac,
+                 input_names, output_names, np.array(idx, dtype=int))  # fmt: skip
+
+
+def sample_indices(prep: PreparedRun, times: np.ndarray, name: str = "times") -> np.ndarray:
+    """Sample indices of ``times`` (s), rounded to the grid; ValueError outside the run."""
+    t_last = (prep.n_samples - 2) * prep.T_s
+    bad = times[(times < -0.5 * prep.T_s) | (times > t_last + 0.5 * prep.T_s)]
+    if bad.size:
+        raise ValueError(
+            f"{name} must lie within the run, 0 <= t <= {t_last:g} s (t_f = "
+            f"{prep.settings['t_f']:g} s, T_s = {prep.T_s:g} s); got t = {float(bad[0])!r} s"
+        )
+    return np.clip(np.rint(times / prep.T_s).astype(int), 0, prep.n_samples - 2)
+
+
+def step_jacobians(
+    loop: Loop, Z: np.ndarray, C_const: np.ndarray, ks: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Batched ``A, B, C`` at states ``Z`` (n, nz), constants ``C_const`` (n, nc), samples ks.
+
+    One ``Function.map`` call over the batch (the gain grid of a stability map, or the
+    points along a path).
+    """
+    sim, seq = loop.sim, loop.prep.seq_ref
+    n = len(ks)
+    S = seq[ks]
+    jm = loop.jac.map(n)
+    A_all, Bs_all = jm(Z.T, C_const.T, S.T)
+    nz = sim.z.size
+    A = np.asarray(A_all).reshape(nz, n, nz).transpose(1, 0, 2)
+    Bs = np.asarray(Bs_all).reshape(nz, n, sim.seq.size).transpose(1, 0, 2)
+    B = Bs[:, :, loop.input_idx]
+    s_h = Z[:, sim.z["s_h"]][:, 0]
+    om = loop.out_jac.map(n)
+    Cm = np.asarray(om(Z.T, C_const.T, s_h[None, :]))
+    ny = len(loop.output_names)
+    C = Cm.reshape(ny, n, nz).transpose(1, 0, 2)
+    return A, B, C
+
+
+def reduce_structure(loop: Loop, A: np.ndarray, C: np.ndarray) -> tuple:
+    """Masks of the structural modes (module notes): ``(keep, V, structural, note)``."""
+    sim, model = loop.sim, loop.prep.model
+    names = layout_state_names(sim.z)
+    nz = sim.z.size
+    keep = list(range(nz))
+    structural: list[dict[str, Any]] = []
+    changed = True
+    while changed:
+        changed = False
+        for i in list(keep):
+            others = [j for j in keep if j != i]
+            read = np.any(A[:, others, i] != ZERO) or np.any(C[:, :, i] != ZERO)
+            if not read:
+                keep.remove(i)
+                diag = A[:, i, i]
+                structural.append({
+                    "state": names[i], "eigenvalue": float(diag[np.argmax(np.abs(diag))]),
+                    "reason": "unread: no other state or output depends on it"})  # fmt: skip
+                changed = True
+    # gear invariant rows over the kept states: G = [.., A (dq), -S C_m (xm), ..]
+    Ag, Sg = model.gear_matrix()
+    Cm = loop.prep.motor.C[0]
+    nm = loop.prep.motor.n_states
+    G = np.zeros((model.n_gears, nz))
+    dq, xm = sim.z["dq"], sim.z["xm"]
+    G[:, dq] = Ag
+    for g in range(model.n_gears):
+        for h in range(model.n_gears):
+            G[g, xm.start + h * nm : xm.start + (h + 1) * nm] = -Sg[g, h] * Cm
+    Gk = G[:, keep]
+    A_keep = A[:, keep][:, :, keep]
+    scale = max(1.0, float(np.abs(A_keep).max()))
+    err = float(np.abs(Gk @ A_keep - Gk).max()) / scale
+    lost = np.abs(G).sum(axis=1) - np.abs(Gk).sum(axis=1)
+    note = ""
+    if err <= INVARIANT_TOL and np.all(lost == 0):
+        V = scipy.linalg.null_space(Gk)
+        for g in range(model.n_gears):
+            structural.append({"state": "A dq - S w_s" + ("" if model.n_gears == 1 else f"[{g}]"),
+                               "eigenvalue": 1.0,
+                               "reason": "gear constraint invariant (Eq. 1), conserved exactly; "
+                                         f"|G A - G| = {err:.1e}"})  # fmt: skip
+    else:
+        V = np.eye(len(keep))
+        note = f"gear invariant not exact here (|G A - G| = {err:.1e}): not masked"
+    return np.array(keep, dtype=int), V, structural, note
+
+
+def eigenvalues_of(Ar: np.ndarray) -> np.ndarray:
+    """Eigenvalues of a stack of matrices, each row sorted by decreasing ``|z|``."""
+    ev = np.linalg.eigvals(Ar)
+    idx = np.argsort(-np.abs(ev) - 1e-12 * ev.imag, axis=-1, kind="stable")
+    return np.take_along_axis(ev, idx, axis=-1)
+
+
+def window_exponents(
+    loop: Loop,
+    Z0: np.ndarray,
+    Cs: np.ndarray,
+    k: int,
+    n: int,
+    *,
+    c_traj: np.ndarray | None = None,
+) -> tuple[np.ndarray, list]:
+    r"""Finite-time Lyapunov exponents of the reduced loop over ``n`` samples from ``k``.
+
+    For each row ``g`` (a state ``Z0[g]`` at sample ``k`` and simulator constants
+    ``Cs[g]``), the nominal trajectory is continued for ``n`` samples, the reduced
+    Jacobians ``A_r`` along it are multiplied with QR re-orthonormalisation
+    (:math:`A_{r,j} Q_{j} = Q_{j+1} R_{j}`), and the exponents are
+    :math:`\lambda_i = \sum_j \ln |R_{j,ii}| / (n T_s)`, 1/s, sorted decreasingly: the
+    growth rates of the time-varying linear loop over the window, which frozen-time
+    eigenvalues only approximate. With ``c_traj`` every row follows the one trajectory
+    from ``Z0[0]`` with constants ``c_traj`` (the frozen operating point) and only the
+    Jacobians use ``Cs``.
+    """
+    sim, seq = loop.sim, loop.prep.seq_ref
+    if k + n > loop.prep.n_samples:
+        raise ValueError(f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
+                         f"past the end of the run ({loop.prep.settings['t_f']:g} s)")  # fmt: skip
+    acc = loop.prep.step_function().mapaccum("lin_window", n - 1) if n > 1 else None
+    trajs: list[np.ndarray] = []
+    for g in range(len(Z0)):
+        if c_traj is not None and g > 0:
+            trajs.append(trajs[0])
+            continue
+        z, cg = Z0[g], (Cs[g] if c_traj is None else c_traj)
+        if acc is None:
+            trajs.append(z[None, :])
+            continue
+        zs, _ = acc(z, ca.repmat(ca.DM(cg), 1, n - 1), seq[k : k + n - 1].T)
+        trajs.append(np.vstack([z[None, :], np.asarray(zs).T]))
+    G = len(Z0)
+    c_lin = Cs.copy()
+    c_lin[:, sim.c["resolution"]] = 0.0
+    Zw = np.concatenate(trajs)  # (G n, nz), gain-major
+    Cw = np.repeat(c_lin, n, axis=0)
+    ks = np.tile(np.arange(k, k + n), G)
+    A, _, C = step_jacobians(loop, Zw, Cw, ks)
+    keep, V, structural, _ = reduce_structure(loop, A, C)
+    Ar = (V.T @ A[:, keep][:, :, keep] @ V).reshape(G, n, V.shape[1], V.shape[1])
+    finite = np.all(np.isfinite(Ar.reshape(G, -1)), axis=1)
+    Ar = np.where(finite[:, None, None, None], Ar, 0.0)
+    Q = np.repeat(np.eye(V.shape[1])[None], G, axis=0)
+    total = np.zeros((G, V.shape[1]))
+    with np.errstate(divide="ignore"):
+        for j in range(n):
+            Q, R = np.linalg.qr(Ar[:, j] @ Q)
+            total += np.log(np.abs(np.diagonal(R, axis1=1, axis2=2)))
+    lam = np.sort(total / (n * loop.prep.T_s), axis=1)[:, ::-1]
+    lam[~finite] = np.nan
+    return lam, structural
+
+
+def saturated_at(loop: Loop, Z: np.ndarray, ks: np.ndarray, c: np.ndarray) -> np.ndarray:
+    sim = loop.sim
+    n = len(ks)
+    fm = loop.prep.step_function().map(n)
+    _, Y = fm(Z.T, c.T, loop.prep.seq_ref[ks].T)
+    Y = np.asarray(Y)
+    return (Y[sim.y["sat_speed"]][0] > 0.5) | (Y[sim.y["sat_accel"]][0] > 0.5)
+
+
+def plain_data(obj: Any) -> Any:
+    """JSON-normalised copy (tuples to lists), so saved and loaded metadata compare equal."""
+    return json.loads(json.dumps(obj))
+
+
+def loop_metadata(loop: Loop) -> dict[str, Any]:
+    prep = loop.prep
+    return {
+        "path": prep.curve.name,
+        "controller": prep.controller.name,
+        "gain_names": list(prep.controller.gain_names),
+        "gains": loop.gains.tolist(),
+        "human": loop.human.describe(),
+        "sensors": prep.sensors.describe(),
+        "motor": prep.motor.describe(),
+        "params": {"type": type(prep.model.params).__name__,
+                   "values": prep.model.params.symbol_values()},
+        "T_s": prep.T_s,
+        "t_f": prep.settings["t_f"],
+        "reference": prep.settings["reference"],
+        "inputs": list(loop.inputs),
+        "outputs": list(loop.outputs),
+        "linearised_with": "ideal angles (quantisation as noise), saturation inactive",
+    }  # fmt: skip
+
+
+def linearise_batch(loop: Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray) -> dict[str, Any]:
+    """Full and reduced models and eigenvalues for a batch (internal, shared by the maps)."""
+    A, B, C = step_jacobians(loop, Z, Cc, ks)
+    keep, V, structural, note = reduce_structure(loop, A, C)
+    Ak = A[:, keep][:, :, keep]
+    A_r = V.T @ Ak @ V
+    B_r = V.T @ B[:, keep, :]
+    C_r = C[:, :, keep] @ V
+    D = np.zeros((len(ks), C.shape[1], B.shape[2]))
+    ev = eigenvalues_of(A_r)
+    return {"A": A, "B": B, "C": C, "D": D, "keep": keep, "V": V, "A_r": A_r, "B_r": B_r,
+            "C_r": C_r, "D_r": D.copy(), "eigenvalues": ev, "structural": structural,
+            "note": note}  # fmt: skip
