@@ -110,3 +110,15 @@ def test_a_failing_compiler_warns_and_returns_none(tmp_path, monkeypatch):
     with pytest.warns(RuntimeWarning, match=r"failed \(exit 3\): badcc: error: no such thing"):
         assert compile_loop(tiny_step(), slice(2, 4)) is None
     assert [p.suffix for p in (tmp_path / "cache").iterdir()] == [".lock"]  # no tmp* left
+
+
+def test_the_driver_template_fills_as_the_string_it_replaced():
+    """driver.c.in filled with fixed sizes equals the text main's str.replace produced."""
+    from pathlib import Path
+
+    expected = (Path(__file__).parent / "data" / "driver_expected.c").read_text()
+    text = _compile._driver_template().substitute(
+        NAME="loop_ab12_run", STEP="loop_ab12", SZ_W=11, SZ_IW=3, SZ_ARG=5, SZ_RES=4,
+        NZ=17, NY=23, NSEQ=6, DQ0=2, DQ1=4,
+    )  # fmt: skip
+    assert text == expected

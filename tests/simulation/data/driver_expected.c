@@ -1,0 +1,100 @@
+
+
+/* ---- cobot_design: the sampled-data loop around the generated step ------------- */
+/* Runs n samples (global indices start .. start + n - 1) of
+   loop_ab12(z, c, seq_k) -> (z_next, y_k), z carried in place. Stops at the first sample
+   whose log is not finite or whose |dq| exceeds max_speed; returns the number of samples
+   run before it (n if none) and records why in acc[ACC_BAD] (1 non-finite, 2 speed).
+   Sample g is logged when g % every == 0, in column g / every of the column-major log
+   (entry i at y[i * ld + g / every]: every logged signal is contiguous).
+   The figures of merit are accumulated in acc (layout: ACC_* below, kept by the
+   caller between calls) over the samples up to and including the first one that
+   completes the task (end effector within tol of the path's end, progress within
+   tol_s of it: mp = {end_x, end_y, tol_m^2, s_end - tol_s}), as compute_metrics does
+   from a full log. */
+#define ACC_N 0
+#define ACC_DONE 1
+#define ACC_K_DONE 2
+#define ACC_SUM_E2 3
+#define ACC_MAX_E 4
+#define ACC_MAX_PROG 5
+#define ACC_MAX_W 6
+#define ACC_SUM_W2 7
+#define ACC_MAX_WCMD 8
+#define ACC_MAX_RES 9
+#define ACC_MIN_DET 10
+#define ACC_E 11
+#define ACC_N_SAT_S 14
+#define ACC_N_SAT_A 15
+#define ACC_FIRST_SAT_S 16
+#define ACC_FIRST_SAT_A 17
+#define ACC_BAD 18
+static casadi_real cobot_fabs(casadi_real x) { return x < 0 ? -x : x; }
+CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casadi_real* c,
+                                     const casadi_real* seq, casadi_real* y,
+                                     casadi_real* z_out, casadi_int n,
+                                     casadi_real max_speed, casadi_int ld,
+                                     casadi_int start, casadi_int every,
+                                     const casadi_real* mp, casadi_real* acc) {
+  casadi_real w[11 + 1], z[17], zn[17], yk[23];
+  casadi_int iw[3 + 1];
+  const casadi_real* arg[5 + 1];
+  casadi_real* res[4 + 1];
+  casadi_int k, i;
+  for (i = 0; i < 17; ++i) z[i] = z0[i];
+  for (k = 0; k < n; ++k) {
+    casadi_int g = start + k;
+    int bad = 0;
+    arg[0] = z; arg[1] = c; arg[2] = seq + g * 6;
+    res[0] = zn; res[1] = yk;
+    loop_ab12(arg, res, iw, w, 0);
+    for (i = 0; i < 23; ++i) if (!(yk[i] - yk[i] == 0)) { bad = 1; break; }
+    if (!bad) for (i = 2; i < 4; ++i) if (yk[i] > max_speed || yk[i] < -max_speed) bad = 2;
+    if (g % every == 0) for (i = 0; i < 23; ++i) y[i * ld + g / every] = yk[i];
+    if (bad) {
+      acc[ACC_BAD] = bad;
+      for (i = 0; i < 17; ++i) z_out[i] = z[i];
+      return k;
+    }
+#if COBOT_METRICS
+    if (acc[ACC_DONE] == 0) {
+      casadi_real e = yk[Y_PE], dx = yk[Y_X] - mp[0], dy = yk[Y_X + 1] - mp[1], v;
+      acc[ACC_N] += 1;
+      acc[ACC_SUM_E2] += e * e;
+      if (e > acc[ACC_MAX_E]) acc[ACC_MAX_E] = e;
+      if (yk[Y_SH] > acc[ACC_MAX_PROG]) acc[ACC_MAX_PROG] = yk[Y_SH];
+      for (i = Y_W0; i < Y_W1; ++i) {
+        v = cobot_fabs(yk[i]);
+        if (v > acc[ACC_MAX_W]) acc[ACC_MAX_W] = v;
+        acc[ACC_SUM_W2] += yk[i] * yk[i];
+      }
+      for (i = Y_WC0; i < Y_WC1; ++i) {
+        v = cobot_fabs(yk[i]);
+        if (v > acc[ACC_MAX_WCMD]) acc[ACC_MAX_WCMD] = v;
+      }
+      for (i = Y_R0; i < Y_R1; ++i) {
+        v = cobot_fabs(yk[i]);
+        if (v > acc[ACC_MAX_RES]) acc[ACC_MAX_RES] = v;
+      }
+      v = cobot_fabs(yk[Y_DET]);
+      if (v < acc[ACC_MIN_DET]) acc[ACC_MIN_DET] = v;
+      for (i = 0; i < 3; ++i) acc[ACC_E + i] = yk[Y_E + i];
+      if (yk[Y_SATS] > 0.5) {
+        acc[ACC_N_SAT_S] += 1;
+        if (acc[ACC_FIRST_SAT_S] < 0) acc[ACC_FIRST_SAT_S] = g;
+      }
+      if (yk[Y_SATA] > 0.5) {
+        acc[ACC_N_SAT_A] += 1;
+        if (acc[ACC_FIRST_SAT_A] < 0) acc[ACC_FIRST_SAT_A] = g;
+      }
+      if (dx * dx + dy * dy <= mp[2] && yk[Y_SH] >= mp[3]) {
+        acc[ACC_DONE] = 1;
+        acc[ACC_K_DONE] = g;
+      }
+    }
+#endif
+    for (i = 0; i < 17; ++i) z[i] = zn[i];
+  }
+  for (i = 0; i < 17; ++i) z_out[i] = z[i];
+  return n;
+}
