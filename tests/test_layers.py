@@ -1,6 +1,7 @@
 """Imports point down the layers (docs/design-notes.md section 2); numerics never use SymPy."""
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
@@ -69,3 +70,67 @@ def test_imports_point_down(path):
         assert RANK[target] <= RANK[layer], (
             f"{path.relative_to(PKG)}:{line} ({layer}) imports {name} from a higher layer"
         )
+
+
+def _is_module(dotted: str) -> bool:
+    """Whether ``cobot_design.<...>`` names a module or package of the source tree."""
+    rel = Path(*dotted.split(".")[1:])
+    return (PKG / rel).with_suffix(".py").is_file() or (PKG / rel / "__init__.py").is_file()
+
+
+def _private_imports(path: Path):
+    """``(line, module, name)`` of each private name ``path`` imports from another module."""
+    tree = ast.parse(path.read_text())
+    pkg_parts = path.relative_to(PKG).parent.parts
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        if node.level:
+            base = list(pkg_parts[: len(pkg_parts) - node.level + 1])
+            tail = node.module.split(".") if node.module else []
+            module = ".".join(["cobot_design", *base, *tail])
+        elif node.module and node.module.split(".")[0] == "cobot_design":
+            module = node.module
+        else:
+            continue  # another distribution: its own business
+        for alias in node.names:
+            name = alias.name
+            if not name.startswith("_") or name.startswith("__"):
+                continue
+            if _is_module(f"{module}.{name}"):
+                continue  # a package-private module (``from .. import _cache``)
+            yield node.lineno, module, name
+
+
+@pytest.mark.parametrize("path", MODULES, ids=[str(p.relative_to(PKG)) for p in MODULES])
+def test_no_private_name_crosses_a_module(path):
+    """A ``_name`` is private to the module that defines it.
+
+    The rule, for every module of ``cobot_design``: ``from <module> import _name`` is
+    refused when ``<module>`` is another module (relative or absolute) and ``_name`` (one
+    leading underscore, not a dunder) is not itself a module. Allowed: importing a
+    package-private module (``from .. import _cache``, ``from ._linearise import x``) and
+    the public names of such a module (``from ._measures import frozen``): a module whose
+    own name starts with ``_`` is not API, and the names it shares with its neighbours
+    are public inside it. Importing a module and reading ``module._name`` is not an
+    import and is not checked here; writing into another object's private attribute is
+    kept out by review (``Curve.key``/``Curve.ends`` replaced ``curve._cache`` writes).
+    """
+    bad = [f"{path.relative_to(PKG)}:{line} imports {name} from {module}"
+           for line, module, name in _private_imports(path)]  # fmt: skip
+    assert not bad, "private names imported across modules:\n" + "\n".join(bad)
+
+
+def test_the_private_name_rule_can_fail(tmp_path, monkeypatch):
+    pkg = tmp_path / "cobot_design"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "_helpers.py").write_text("def shared():\n    pass\n")
+    (pkg / "sub" / "a.py").write_text("def _x():\n    pass\n")
+    (pkg / "sub" / "b.py").write_text(
+        "from . import _helpers\nfrom ._helpers import shared\nfrom .a import _x\n"
+        "from cobot_design.sub.a import _x as _y\nfrom os import _exit\n"
+    )
+    monkeypatch.setattr(sys.modules[__name__], "PKG", pkg)
+    found = [(line, m, n) for line, m, n in _private_imports(pkg / "sub" / "b.py")]
+    assert found == [(3, "cobot_design.sub.a", "_x"), (4, "cobot_design.sub.a", "_x")]
