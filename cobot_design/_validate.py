@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,7 @@ __all__ = [
     "finite_array",
     "identifier",
     "IDENTIFIER_PATTERN",
+    "unknown_keys",
 ]
 
 #: Names that become a file name or a C identifier (a chain's name, the base name of
@@ -44,6 +45,40 @@ _IDENTIFIER = re.compile(IDENTIFIER_PATTERN)
 #: Vectors up to this length are shown whole in a "must be finite" message; longer
 #: arrays (and any 2-d array) show the first non-finite entry or row with its index.
 _SHOW_WHOLE = 8
+
+
+def unknown_keys(given: Iterable[Any], allowed: Iterable[Any], *, order: str = "sorted") -> list:
+    """The keys of ``given`` that ``allowed`` does not hold.
+
+    The one check behind every "unknown key" error of the package; each caller words its
+    message (naming the key, its value and what is allowed).
+
+    Parameters
+    ----------
+    given : iterable
+        Keys given (a mapping gives its keys).
+    allowed : iterable
+        Keys accepted.
+    order : {"sorted", "given"}
+        Sorted (by ``str``), or in the order of ``given``.
+
+    Returns
+    -------
+    list
+        The unknown keys; empty when every key is allowed.
+
+    Examples
+    --------
+    >>> unknown_keys({"b": 1, "a": 2, "c": 3}, ("c",))
+    ['a', 'b']
+    >>> unknown_keys(["b", "a"], (), order="given")
+    ['b', 'a']
+    """
+    if order not in ("sorted", "given"):
+        raise ValueError(f"order must be 'sorted' or 'given', got {order!r}")
+    ok = set(allowed)
+    bad = [k for k in given if k not in ok]
+    return sorted(bad, key=str) if order == "sorted" else bad
 
 
 def _scalar_like(value: Any) -> bool:

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from ._io import atomic_write_text, read_text_file
-from ._validate import at_most, identifier, nonnegative, positive, real
+from ._validate import at_most, identifier, nonnegative, positive, real, unknown_keys
 
 __all__ = [
     "LinkParams",
@@ -337,7 +337,7 @@ _COBOT_FIELDS = {f.name for f in fields(CobotParams)}
 
 
 def _reject_unknown(where: str, given: dict[str, Any], allowed: set[str]) -> None:
-    unknown = sorted(set(given) - allowed)
+    unknown = unknown_keys(given, allowed)
     if unknown:
         raise ValueError(
             f"unknown field {unknown[0]!r} in {where} (value {given[unknown[0]]!r}); "

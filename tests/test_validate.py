@@ -107,3 +107,27 @@ def test_non_finite_entry_of_a_grid_is_located():
     X[2, 1, 0] = np.nan
     with pytest.raises(ValueError, match=r"^X must be finite, got X\[2, 1, 0\] = nan m$"):
         finite_array("X", X, unit="m")
+
+
+def test_unknown_keys_is_the_one_check_behind_unknown_key_errors():
+    import ast
+    from pathlib import Path
+
+    from cobot_design._validate import unknown_keys
+
+    assert unknown_keys({"b": 1, "a": 2}, ["a"]) == ["b"]
+    assert unknown_keys(["z", "y", "x"], ["y"], order="given") == ["z", "x"]
+    assert unknown_keys({}, []) == []
+    with pytest.raises(ValueError, match="order must be"):
+        unknown_keys([], [], order="random")
+    # no module computes an unknown-key list by hand (sorted(set(a) - set(b)) and kin)
+    pkg = Path(__file__).resolve().parents[1] / "cobot_design"
+    for path in pkg.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Assign) and any(
+                isinstance(t, ast.Name) and t.id == "unknown" for t in node.targets
+            ):
+                call = node.value
+                assert isinstance(call, ast.Call) and getattr(call.func, "id", "") == (
+                    "unknown_keys"
+                ), f"{path.name}:{node.lineno}: use _validate.unknown_keys"

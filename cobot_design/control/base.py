@@ -29,7 +29,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .._validate import real, real_array
+from .._validate import real, real_array, unknown_keys
 from ..model.numeric import NumericModel
 
 __all__ = ["ControllerIO", "Controller", "CONTROLLER_INPUTS"]
@@ -259,7 +259,7 @@ class Controller(ABC):
         if gains is None:
             vec = np.asarray(self.gains, dtype=float).copy()
         elif isinstance(gains, dict):
-            unknown = sorted(set(gains) - set(self.gain_names))
+            unknown = unknown_keys(gains, self.gain_names)
             if unknown:
                 raise ValueError(
                     f"unknown gain {unknown[0]!r} for controller {self.name!r}; "

@@ -38,6 +38,7 @@ from itertools import combinations
 
 import sympy as sp
 
+from .._validate import unknown_keys
 from ..params import ChainParams, CobotParams
 
 __all__ = ["SymbolicModel", "derive", "MAX_DERIVE_LINKS"]
@@ -145,15 +146,10 @@ class SymbolicModel:
         ValueError
             For a name that is not a parameter of the model, naming it and its value.
         """
-        unknown = sorted(set(values) - set(self.params))
+        unknown = unknown_keys(values, self.params)
         if unknown:
             raise ValueError(f"unknown parameter {unknown[0]!r} = {values[unknown[0]]!r}")
         return {self.params[k]: v for k, v in values.items()}
-
-
-def _perp(angle: sp.Expr) -> sp.Matrix:
-    """d/d(angle) of the unit vector (cos, sin)."""
-    return sp.Matrix([-sp.sin(angle), sp.cos(angle)])
 
 
 def derive(chain: CobotParams | ChainParams | int | None = None) -> SymbolicModel:

@@ -53,6 +53,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .._validate import unknown_keys
 from .problem import TuningProblem
 from .requirements import Requirements
 from .scenarios import Scenario, ScenarioSet
@@ -73,7 +74,7 @@ _VAR = ("lower", "upper", "start", "scale", "kind")
 
 
 def _unknown(where: str, data: Mapping[str, Any], allowed: tuple[str, ...]) -> None:
-    unknown = [k for k in data if k not in allowed]
+    unknown = unknown_keys(data, allowed, order="given")
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {list(allowed)}")
 

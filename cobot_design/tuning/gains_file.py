@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from .._io import atomic_write_text
-from .._validate import real
+from .._validate import real, unknown_keys
 
 __all__ = ["load_gains_file", "save_gains_file", "check_gains"]
 
@@ -61,7 +61,7 @@ def check_gains(
     if not isinstance(gains, Mapping):
         raise ValueError(f"{where} must be a table of gain values by name, got {gains!r}")
     names = get_controller(controller).gain_names
-    unknown = [k for k in gains if k not in names]
+    unknown = unknown_keys(gains, names, order="given")
     if unknown:
         raise ValueError(
             f"{where}: unknown gain name(s) {unknown} for controller {controller!r}; "

@@ -116,6 +116,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import unknown_keys
 from ..simulation import prepare
 from ._sensitivity import BUILD_LOCK, initial_accumulators, sensitivity
 from .engines import Engine, get_engine
@@ -465,7 +466,7 @@ def gradient_method(
     """
     from scipy.optimize import minimize
 
-    unknown = sorted(set(options) - _OPTIONS)
+    unknown = unknown_keys(options, _OPTIONS)
     if unknown:
         raise ValueError(f"unknown option(s) {unknown} for method 'gradient'; allowed: "
                          f"{sorted(_OPTIONS)}")  # fmt: skip

@@ -47,6 +47,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._validate import unknown_keys
 from .engines import Engine, get_engine
 from .problem import TuningProblem
 from .search import coordinate_search
@@ -378,7 +379,7 @@ def tune(
     options = dict(options or {})
     allowed = _OPTIONS.get(method)
     if allowed is not None:
-        unknown = sorted(set(options) - allowed)
+        unknown = unknown_keys(options, allowed)
         if unknown:
             raise ValueError(
                 f"unknown option(s) {unknown} for method {method!r}; allowed: {sorted(allowed)}"

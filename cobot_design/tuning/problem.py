@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import real
+from .._validate import real, unknown_keys
 from ..control.registry import get_controller
 from .engines import Engine, get_engine
 from .requirements import Requirements
@@ -417,7 +417,7 @@ class TuningProblem:
             "log_every",
             "fixed_gains",
         ]
-        unknown = sorted(set(data) - set(allowed))
+        unknown = unknown_keys(data, allowed)
         if unknown:
             raise ValueError(f"unknown tuning-problem key(s) {unknown}; allowed: {allowed}")
         for k in ("controller", "variables", "train"):

@@ -39,7 +39,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validate import nonnegative, real
+from .._validate import nonnegative, real, unknown_keys
 from .scenarios import MOTOR_SPEED_LIMIT
 
 __all__ = ["Requirements", "task_completed"]
@@ -319,7 +319,7 @@ class Requirements:
         Requirements
         """
         allowed = [f.name for f in fields(cls)]
-        unknown = sorted(set(data) - set(allowed))
+        unknown = unknown_keys(data, allowed)
         if unknown:
             raise ValueError(f"unknown requirements key(s) {unknown}; allowed: {allowed}")
         values: dict[str, Any] = {

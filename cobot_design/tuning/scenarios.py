@@ -49,6 +49,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._validate import unknown_keys
 from ..params import CobotParams
 from ..paths.presets import PAPER_EXPERIMENTS, get_experiment
 from ..simulation.human import HUMANS, Human, get_human
@@ -165,7 +166,7 @@ def _sensing(name: str, value: Any) -> str | FrozenMap:
         return value
     if not isinstance(value, Mapping):
         raise ValueError(f"{name} must be a preset name or a mapping, got {value!r}")
-    unknown = sorted(set(value) - {"resolution", "cutoff_hz"})
+    unknown = unknown_keys(value, ("resolution", "cutoff_hz"))
     if unknown:
         raise ValueError(
             f"unknown key {unknown[0]!r} in {name} (value {value[unknown[0]]!r}); "
@@ -254,7 +255,7 @@ class Scenario:
             )
         if not isinstance(self.human_params, Mapping):
             raise ValueError(f"{where}: human_params must be a mapping, got {self.human_params!r}")
-        unknown = sorted(set(self.human_params) - set(HUMAN_PARAMS))
+        unknown = unknown_keys(self.human_params, HUMAN_PARAMS)
         if unknown:
             raise ValueError(
                 f"{where}: unknown human parameter {unknown[0]!r} (value "
@@ -277,7 +278,7 @@ class Scenario:
             set_(self, "t_f", t_f)
         if not isinstance(self.params, Mapping):
             raise ValueError(f"{where}: params must be a mapping, got {self.params!r}")
-        unknown = sorted(set(self.params) - set(ROBOT_PARAMS))
+        unknown = unknown_keys(self.params, ROBOT_PARAMS)
         if unknown:
             raise ValueError(
                 f"{where}: unknown robot parameter {unknown[0]!r} (value "
@@ -410,7 +411,7 @@ class Scenario:
         """
         if not isinstance(data, Mapping):
             raise ValueError(f"a scenario must be a mapping, got {data!r}")
-        unknown = sorted(set(data) - set(_FIELDS))
+        unknown = unknown_keys(data, _FIELDS)
         if unknown:
             raise ValueError(
                 f"unknown scenario key(s) {unknown} in {dict(data)!r}; allowed: {list(_FIELDS)}"

@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validate import real
+from .._validate import real, unknown_keys
 from ..params import CobotParams
 
 __all__ = ["DesignVariable", "to_unit", "from_unit", "check_variables", "gain_variables"]
@@ -148,7 +148,7 @@ class DesignVariable:
         DesignVariable
         """
         allowed = [f.name for f in fields(cls)]
-        unknown = sorted(set(data) - set(allowed))
+        unknown = unknown_keys(data, allowed)
         if unknown:
             raise ValueError(
                 f"unknown design-variable key(s) {unknown} in {dict(data)!r}; allowed: {allowed}"
