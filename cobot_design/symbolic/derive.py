@@ -232,110 +232,21 @@ def _param_symbols(n: int) -> dict[str, sp.Symbol]:
 
 
 def _derive_uncached(n: int) -> SymbolicModel:
+    """The derivation in stages: symbols, kinematics, energy, M and C, J, gears, Eq. 1."""
     t0 = time.perf_counter()
     p = _param_symbols(n)
-    q = sp.Matrix(sp.symbols(f"q1:{n + 1}", real=True))
-    dq = sp.Matrix(sp.symbols(f"dq1:{n + 1}", real=True))
-    ddq = sp.Matrix(sp.symbols(f"ddq1:{n + 1}", real=True))
-    w_s = (
-        sp.Matrix(sp.symbols(f"w_s1:{n}", real=True))
-        if n > 2
-        else sp.Matrix([sp.Symbol("w_s", real=True)] * (n - 1))
-    )
-    lam = (
-        sp.Matrix(sp.symbols(f"lambda1:{n}", real=True))
-        if n > 2
-        else sp.Matrix([sp.Symbol("lambda", real=True)] * (n - 1))
-    )
-    F = sp.Matrix(sp.symbols("F_x F_y", real=True))
+    q, dq, ddq, w_s, lam, F = _state_symbols(n)
     L = [p[f"L{i}"] for i in range(1, n + 1)]
     d = [p[f"d{i}"] for i in range(1, n + 1)]
-    m = [p[f"m{i}"] for i in range(1, n + 1)]
-    inertia = [p[f"I{i}"] for i in range(1, n + 1)]
-    b = [p[f"b{i}"] for i in range(1, n + 1)]
-
-    # Absolute angles and their rates (derivations/ section "Kinematics").
-    phi = [sum(q[: i + 1], sp.S.Zero) for i in range(n)]
-    dphi = [sum(dq[: i + 1], sp.S.Zero) for i in range(n)]
-    joints, coms = [], []
-    prev = sp.zeros(2, 1)
-    for i in range(n):
-        u = sp.Matrix([sp.cos(phi[i]), sp.sin(phi[i])])
-        coms.append(prev + d[i] * u)
-        prev = prev + L[i] * u
-        joints.append(prev)
+    phi, dphi, joints, coms = _kinematics(q, dq, L, d)
     X = joints[-1]
-
-    # Kinetic energy. The velocity of the centre of mass of link i is
-    # sum_a l_a dphi_a e_perp(phi_a) (l_a = L_a for a < i, d_i for a = i), and
-    # e_perp(x) . e_perp(y) = cos(x - y), so |v_ci|^2 is written without expanding
-    # products of sines and cosines (derivations/ section "Kinetic energy").
-    T = sp.S.Zero
-    for i in range(n):
-        lengths = [L[a] for a in range(i)] + [d[i]]
-        v_sq = sp.S.Zero
-        for a in range(i + 1):
-            for c in range(i + 1):
-                v_sq += lengths[a] * lengths[c] * dphi[a] * dphi[c] * sp.cos(phi[a] - phi[c])
-        T += sp.Rational(1, 2) * m[i] * v_sq + sp.Rational(1, 2) * inertia[i] * dphi[i] ** 2
-    T = sp.expand(T)
+    T = _kinetic_energy(p, L, d, phi, dphi)
     lagrangian = T  # horizontal plane: no potential energy (Eq. 1 has no gravity term)
-
-    # Mass matrix: T = 1/2 dq^T M dq.
-    M = sp.hessian(T, list(dq)).applyfunc(lambda e: sp.collect(sp.expand(e), list(p.values())))
-    M = M.applyfunc(sp.factor_terms)
-
-    # Coriolis matrix from Christoffel symbols of the first kind:
-    # C_kj = sum_i c_ijk dq_i, c_ijk = 1/2 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k),
-    # which makes dM/dt - 2C skew-symmetric.
-    C = sp.zeros(n, n)
-    for k in range(n):
-        for j in range(n):
-            c_kj = sp.S.Zero
-            for i in range(n):
-                c_kj += (
-                    sp.Rational(1, 2)
-                    * (M[k, j].diff(q[i]) + M[k, i].diff(q[j]) - M[i, j].diff(q[k]))
-                    * dq[i]
-                )
-            C[k, j] = sp.factor_terms(sp.expand(c_kj))
-    B = sp.diag(*b)
-
-    # End-effector Jacobian and its rank measures.
-    J = X.jacobian(q)
-    # 2x2 minors of J. Column j is sum_{a >= j} L_a e_perp(phi_a) and
-    # det[e_perp(x), e_perp(y)] = sin(y - x), so the minor of columns (j, k) is
-    # sum_{a >= j, c >= k} L_a L_c sin(phi_c - phi_a) (derivations/ "Jacobian").
-    minors = {
-        (j, k): sp.expand(
-            sum(
-                (L[a] * L[c] * sp.sin(phi[c] - phi[a]) for a in range(j, n) for c in range(k, n)),
-                sp.S.Zero,
-            )
-        )
-        for j, k in combinations(range(n), 2)
-    }
-    if n == 2:
-        # Computed from J itself (not the identity above) so the test of
-        # det J = L1 L2 sin(q2) checks the derivation.
-        det_J = sp.simplify(sp.trigsimp(sp.expand_trig(J.det())))
-        manip_sq = det_J**2
-    else:
-        det_J = None
-        # Cauchy-Binet: det(J J^T) = sum over column pairs of the squared minors.
-        manip_sq = sum((mnr**2 for mnr in minors.values()), sp.S.Zero)
-
-    # Gear constraint (Eq. 1), one row per neighbouring pair.
-    A = sp.zeros(n - 1, n)
-    s_diag = []
-    for k in range(n - 1):
-        suffix = "" if n == 2 else str(k + 1)
-        r_r, r_s = p[f"r_r{suffix}"], p[f"r_s{suffix}"]
-        A[k, k] = r_r + r_s
-        A[k, k + 1] = -r_r
-        s_diag.append(r_s)
-    S = sp.diag(*s_diag) if s_diag else sp.zeros(0, 0)
-    gear_residual = A * dq - S * w_s if n > 1 else sp.zeros(0, 1)
+    M = _mass_matrix(T, dq, p)
+    C = _coriolis_matrix(M, q, dq)
+    B = sp.diag(*[p[f"b{i}"] for i in range(1, n + 1)])
+    J, minors, det_J, manip_sq = _jacobian_measures(X, q, L, phi)
+    A, S, gear_residual = _gear_constraint(p, dq, w_s, n)
 
     eom = M * ddq + C * dq + B * dq - J.T * F
     if n > 1:
@@ -372,6 +283,147 @@ def _derive_uncached(n: int) -> SymbolicModel:
         singular_configurations=singular,
         derivation_time=elapsed,
     )
+
+
+def _state_symbols(
+    n: int,
+) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]:
+    """``q, dq, ddq`` (N), ``w_s, lambda`` (N - 1, unnumbered for N = 2) and ``F``."""
+    q = sp.Matrix(sp.symbols(f"q1:{n + 1}", real=True))
+    dq = sp.Matrix(sp.symbols(f"dq1:{n + 1}", real=True))
+    ddq = sp.Matrix(sp.symbols(f"ddq1:{n + 1}", real=True))
+    w_s = (
+        sp.Matrix(sp.symbols(f"w_s1:{n}", real=True))
+        if n > 2
+        else sp.Matrix([sp.Symbol("w_s", real=True)] * (n - 1))
+    )
+    lam = (
+        sp.Matrix(sp.symbols(f"lambda1:{n}", real=True))
+        if n > 2
+        else sp.Matrix([sp.Symbol("lambda", real=True)] * (n - 1))
+    )
+    F = sp.Matrix(sp.symbols("F_x F_y", real=True))
+    return q, dq, ddq, w_s, lam, F
+
+
+def _kinematics(
+    q: sp.Matrix, dq: sp.Matrix, L: list[sp.Symbol], d: list[sp.Symbol]
+) -> tuple[list[sp.Expr], list[sp.Expr], list[sp.Matrix], list[sp.Matrix]]:
+    """Absolute angles and rates, joint and centre-of-mass positions.
+
+    derivations/ section "Kinematics"; the last joint is the end effector ``X``.
+    """
+    n = len(L)
+    phi = [sum(q[: i + 1], sp.S.Zero) for i in range(n)]
+    dphi = [sum(dq[: i + 1], sp.S.Zero) for i in range(n)]
+    joints, coms = [], []
+    prev = sp.zeros(2, 1)
+    for i in range(n):
+        u = sp.Matrix([sp.cos(phi[i]), sp.sin(phi[i])])
+        coms.append(prev + d[i] * u)
+        prev = prev + L[i] * u
+        joints.append(prev)
+    return phi, dphi, joints, coms
+
+
+def _kinetic_energy(
+    p: dict[str, sp.Symbol],
+    L: list[sp.Symbol],
+    d: list[sp.Symbol],
+    phi: list[sp.Expr],
+    dphi: list[sp.Expr],
+) -> sp.Expr:
+    """Kinetic energy, expanded (derivations/ section "Kinetic energy").
+
+    The velocity of the centre of mass of link i is sum_a l_a dphi_a e_perp(phi_a)
+    (l_a = L_a for a < i, d_i for a = i), and e_perp(x) . e_perp(y) = cos(x - y), so
+    |v_ci|^2 is written without expanding products of sines and cosines.
+    """
+    n = len(L)
+    m = [p[f"m{i}"] for i in range(1, n + 1)]
+    inertia = [p[f"I{i}"] for i in range(1, n + 1)]
+    T = sp.S.Zero
+    for i in range(n):
+        lengths = [L[a] for a in range(i)] + [d[i]]
+        v_sq = sp.S.Zero
+        for a in range(i + 1):
+            for c in range(i + 1):
+                v_sq += lengths[a] * lengths[c] * dphi[a] * dphi[c] * sp.cos(phi[a] - phi[c])
+        T += sp.Rational(1, 2) * m[i] * v_sq + sp.Rational(1, 2) * inertia[i] * dphi[i] ** 2
+    return sp.expand(T)
+
+
+def _mass_matrix(T: sp.Expr, dq: sp.Matrix, p: dict[str, sp.Symbol]) -> sp.Matrix:
+    """Mass matrix of Eq. 1: T = 1/2 dq^T M dq."""
+    M = sp.hessian(T, list(dq)).applyfunc(lambda e: sp.collect(sp.expand(e), list(p.values())))
+    return M.applyfunc(sp.factor_terms)
+
+
+def _coriolis_matrix(M: sp.Matrix, q: sp.Matrix, dq: sp.Matrix) -> sp.Matrix:
+    """Coriolis matrix of Eq. 1 from Christoffel symbols of the first kind.
+
+    C_kj = sum_i c_ijk dq_i, c_ijk = 1/2 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k), which
+    makes dM/dt - 2C skew-symmetric.
+    """
+    n = M.shape[0]
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            c_kj = sp.S.Zero
+            for i in range(n):
+                c_kj += (
+                    sp.Rational(1, 2)
+                    * (M[k, j].diff(q[i]) + M[k, i].diff(q[j]) - M[i, j].diff(q[k]))
+                    * dq[i]
+                )
+            C[k, j] = sp.factor_terms(sp.expand(c_kj))
+    return C
+
+
+def _jacobian_measures(
+    X: sp.Matrix, q: sp.Matrix, L: list[sp.Symbol], phi: list[sp.Expr]
+) -> tuple[sp.Matrix, dict[tuple[int, int], sp.Expr], sp.Expr | None, sp.Expr]:
+    """End-effector Jacobian, its 2x2 minors, ``det J`` (N = 2) and ``det(J J^T)``.
+
+    Column j of J is sum_{a >= j} L_a e_perp(phi_a) and det[e_perp(x), e_perp(y)] =
+    sin(y - x), so the minor of columns (j, k) is sum_{a >= j, c >= k} L_a L_c
+    sin(phi_c - phi_a) (derivations/ "Jacobian").
+    """
+    n = len(L)
+    J = X.jacobian(q)
+    minors = {
+        (j, k): sp.expand(
+            sum(
+                (L[a] * L[c] * sp.sin(phi[c] - phi[a]) for a in range(j, n) for c in range(k, n)),
+                sp.S.Zero,
+            )
+        )
+        for j, k in combinations(range(n), 2)
+    }
+    if n == 2:
+        # Computed from J itself (not the identity above) so the test of
+        # det J = L1 L2 sin(q2) checks the derivation.
+        det_J = sp.simplify(sp.trigsimp(sp.expand_trig(J.det())))
+        return J, minors, det_J, det_J**2
+    # Cauchy-Binet: det(J J^T) = sum over column pairs of the squared minors.
+    return J, minors, None, sum((mnr**2 for mnr in minors.values()), sp.S.Zero)
+
+
+def _gear_constraint(
+    p: dict[str, sp.Symbol], dq: sp.Matrix, w_s: sp.Matrix, n: int
+) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
+    """Gear constraint of Eq. 1, ``A dq = S w_s``, one row per neighbouring pair."""
+    A = sp.zeros(n - 1, n)
+    s_diag = []
+    for k in range(n - 1):
+        suffix = "" if n == 2 else str(k + 1)
+        r_r, r_s = p[f"r_r{suffix}"], p[f"r_s{suffix}"]
+        A[k, k] = r_r + r_s
+        A[k, k + 1] = -r_r
+        s_diag.append(r_s)
+    S = sp.diag(*s_diag) if s_diag else sp.zeros(0, 0)
+    gear_residual = A * dq - S * w_s if n > 1 else sp.zeros(0, 1)
+    return A, S, gear_residual
 
 
 def _principal(values: list[sp.Expr]) -> list[sp.Expr]:

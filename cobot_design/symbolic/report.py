@@ -37,6 +37,22 @@ def derivation_markdown(model: SymbolicModel) -> str:
     str
         The document; equation numbers refer to the paper ("Eq. (1) of [1]").
     """
+    sections = (
+        _preamble_section,
+        _kinematics_section,
+        _energy_section,
+        _mass_matrix_section,
+        _coriolis_section,
+        _jacobian_section,
+        _singular_section,
+        _gears_section,
+        _motion_section,
+    )
+    return "\n".join(line for section in sections for line in section(model))
+
+
+def _preamble_section(model: SymbolicModel) -> list[str]:
+    """Title, provenance, symbols and parameters."""
     n = model.n_links
     out: list[str] = []
     w = out.append
@@ -60,14 +76,26 @@ def derivation_markdown(model: SymbolicModel) -> str:
         "speed; $\\lambda$ gear constraint multiplier; $F = (F_x, F_y)$ human force.\n"
     )
     w("Parameters: " + ", ".join(f"${sp.latex(s)}$" for s in model.params.values()) + "\n")
+    return out
 
+
+def _kinematics_section(model: SymbolicModel) -> list[str]:
+    """Joint and centre-of-mass positions, the end effector."""
+    out: list[str] = []
+    w = out.append
     w("## Kinematics\n")
     for i, (c, jnt) in enumerate(zip(model.coms, model.joints, strict=True), start=1):
         w(_eq(f"p_{{c{i}}}", c))
         w(_eq(f"p_{{{i}}}", jnt))
     w("End effector (used in Eqs. (2), (3) and (11), (12) of [1]):\n")
     w(_eq("X", model.X))
+    return out
 
+
+def _energy_section(model: SymbolicModel) -> list[str]:
+    """Kinetic energy and Lagrangian."""
+    out: list[str] = []
+    w = out.append
     w("## Kinetic energy and Lagrangian\n")
     w(
         "The centre of mass of link $i$ moves at "
@@ -78,11 +106,23 @@ def derivation_markdown(model: SymbolicModel) -> str:
     )
     w(_eq("T", model.kinetic_energy))
     w("In the horizontal plane there is no potential energy, so $\\mathcal{L} = T$.\n")
+    return out
 
+
+def _mass_matrix_section(model: SymbolicModel) -> list[str]:
+    """Mass matrix of Eq. (1)."""
+    out: list[str] = []
+    w = out.append
     w("## Mass matrix (Eq. (1) of [1])\n")
     w("$T = \\tfrac12 \\dot q^T M(q) \\dot q$, so $M = \\partial^2 T / \\partial \\dot q^2$:\n")
     w(_eq("M(q)", model.M))
+    return out
 
+
+def _coriolis_section(model: SymbolicModel) -> list[str]:
+    """Coriolis matrix of Eq. (1) and the viscous friction."""
+    out: list[str] = []
+    w = out.append
     w("## Coriolis matrix (Eq. (1) of [1])\n")
     w(
         "From Christoffel symbols of the first kind, "
@@ -92,7 +132,13 @@ def derivation_markdown(model: SymbolicModel) -> str:
     w(_eq("C(q, \\dot q)", model.C))
     w("Viscous friction (not given in [1]; a toolbox default, see `CobotParams`):\n")
     w(_eq("B", model.B))
+    return out
 
+
+def _jacobian_section(model: SymbolicModel) -> list[str]:
+    """Jacobian of Eq. (3), det J, det(J J^T)."""
+    out: list[str] = []
+    w = out.append
     w("## Jacobian (Eq. (3) of [1])\n")
     w(_eq("J(q) = \\partial X / \\partial q", model.J))
     if model.det_J is not None:
@@ -104,7 +150,14 @@ def derivation_markdown(model: SymbolicModel) -> str:
         "Yoshikawa manipulability is the sum of the squared $2 \\times 2$ minors:\n"
     )
     w(_eq("\\det(J J^T)", model.manipulability_sq))
+    return out
 
+
+def _singular_section(model: SymbolicModel) -> list[str]:
+    """Singular configurations."""
+    n = model.n_links
+    out: list[str] = []
+    w = out.append
     w("## Singular configurations\n")
     if n == 2:
         w("Solving $\\det J = 0$ for $q_2$ (in $[0, 2\\pi)$):\n")
@@ -119,7 +172,14 @@ def derivation_markdown(model: SymbolicModel) -> str:
         w("- " + ", ".join(f"${sp.latex(k)} = {sp.latex(v)}$" for k, v in conf.items()) + "\n")
     if n == 1:
         w("A single link has a 2 x 1 Jacobian: rank at most 1 everywhere.\n")
+    return out
 
+
+def _gears_section(model: SymbolicModel) -> list[str]:
+    """Gear constraint of Eq. (1) (N > 1)."""
+    n = model.n_links
+    out: list[str] = []
+    w = out.append
     if n > 1:
         w("## Gear constraint (Eq. (1) of [1])\n")
         w(
@@ -135,7 +195,14 @@ def derivation_markdown(model: SymbolicModel) -> str:
             "$\\omega_s = ((r_r + r_s)\\dot\\theta_1 - r_r\\dot\\theta_2)/r_s$, and "
             "$\\alpha_1, \\alpha_2$ of Eq. (5) are $A / r_s$.\n"
         )
+    return out
 
+
+def _motion_section(model: SymbolicModel) -> list[str]:
+    """Constrained equations of motion of Eq. (1), index reduction."""
+    n = model.n_links
+    out: list[str] = []
+    w = out.append
     w("## Constrained equations of motion (Eq. (1) of [1])\n")
     w(
         "The gear's torque on the joints is $\\tau = A^T \\lambda$ (Lagrange multiplier). "
@@ -157,7 +224,7 @@ def derivation_markdown(model: SymbolicModel) -> str:
             "which is non-singular because $M$ is positive definite and $A$ has full row "
             "rank ($r_r > 0$).\n"
         )
-    return "\n".join(out)
+    return out
 
 
 def write_derivation(
