@@ -2,7 +2,15 @@
 
 from pathlib import Path
 
-from tools.generate_c import GENERATED, _normalise, compare_or_update_directory, generate
+import pytest
+
+from tools.generate_c import (
+    GENERATED,
+    _normalise,
+    compare_or_update_directory,
+    generate,
+    version_mismatch,
+)
 
 
 def test_committed_c_equals_fresh_generation(tmp_path):
@@ -11,6 +19,9 @@ def test_committed_c_equals_fresh_generation(tmp_path):
         "README.md", "model", "velocity_ratio", "classical",
     }  # fmt: skip
     problems = compare_or_update_directory(tmp_path, GENERATED, update=False)
+    why = version_mismatch("casadi", "sympy")
+    if problems and why:
+        pytest.skip(f"{why}: another CasADi may print other C ({len(problems)} files differ)")
     assert not problems, (
         "generated/c/ is stale: run `python tools/generate_c.py` and commit it\n"
         + "\n".join(problems)

@@ -31,6 +31,33 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated" / "c"
+#: The CasADi and SymPy versions the committed artefacts (generated/c/, derivations/)
+#: were made with; rewritten by this script when it updates generated/c/.
+VERSIONS = ROOT / "generated" / "versions.json"
+
+
+def installed_versions() -> dict[str, str]:
+    """The installed CasADi's and SymPy's versions (what a fresh generation uses)."""
+    import importlib.metadata
+
+    return {k: importlib.metadata.version(k) for k in ("casadi", "sympy")}
+
+
+def recorded_versions() -> dict[str, str]:
+    """The versions recorded in :data:`VERSIONS` for the committed artefacts."""
+    import json
+
+    data = json.loads(VERSIONS.read_text())
+    return {k: str(data[k]) for k in ("casadi", "sympy")}
+
+
+def version_mismatch(*names: str) -> str | None:
+    """Why a byte comparison with the committed artefacts is not meaningful, or None."""
+    have, made = installed_versions(), recorded_versions()
+    diff = [f"{k} {made[k]} (installed {have[k]})" for k in names if have[k] != made[k]]
+    if not diff:
+        return None
+    return "committed artefacts were generated with " + ", ".join(diff)
 
 
 def _sets() -> dict[str, Callable[[Path], object]]:
@@ -136,6 +163,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         print(f"{args.out}: {'stale' if problems else 'up to date'}")
         return 1 if problems else 0
+    if args.out == GENERATED:
+        import json
+
+        from cobot_design._io import atomic_write_text
+
+        record = {**installed_versions(), "artefacts": ["generated/c", "derivations"]}
+        atomic_write_text(VERSIONS, json.dumps(record, indent=2) + "\n")
     print(f"{args.out}: {'updated' if problems else 'already up to date'}")
     return 0
 

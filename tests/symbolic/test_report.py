@@ -4,6 +4,7 @@ import pytest
 
 from cobot_design import derive
 from cobot_design.symbolic.report import derivation_markdown, write_derivation
+from tools.generate_c import version_mismatch
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -12,6 +13,9 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_committed_derivation_equals_fresh_generation(tmp_path, robot, name):
     fresh = write_derivation(robot, tmp_path).read_text()
     committed = (ROOT / "derivations" / f"{name}.md").read_text()
+    why = version_mismatch("sympy")
+    if fresh != committed and why:
+        pytest.skip(f"{why}: another SymPy may print other LaTeX")
     assert fresh == committed, (
         f"derivations/{name}.md is stale: run `cobot-design derive --links 3`"
     )
