@@ -200,10 +200,10 @@ def test_linear_growth_predicts_the_nonlinear_step():
     # (eps = 1e-9: second-order terms and round-off are far below that; the window,
     # 0.15-0.2 s, ends before the motor's acceleration limit engages at 0.29 s, whose
     # kink would make the growth depend on eps)
-    from cobot_design.analysis import linear as L
+    from cobot_design.analysis import _linearise as L
 
-    loop = L._prepare_loop("circle", "velocity-ratio", HIGH, "leader", ("force",), ("X",),
-                           dict(SHORT))  # fmt: skip
+    loop = L.prepare_loop("circle", "velocity-ratio", HIGH, "leader", ("force",), ("X",),
+                          dict(SHORT))  # fmt: skip
     sim, k, n = loop.sim, 150, 50
     z = loop.states([k])[0]
     acc = sim.step.mapaccum(n)
@@ -214,8 +214,8 @@ def test_linear_growth_predicts_the_nonlinear_step():
 
     Z0 = run(z)
     Zw = np.vstack([z[None], Z0.T[:-1]])
-    A, _, C = L._jacobians(loop, Zw, np.repeat(loop.c_lin[None], n, 0), np.arange(k, k + n))
-    keep, V, _, _ = L._structure(loop, A, C)
+    A, _, C = L.step_jacobians(loop, Zw, np.repeat(loop.c_lin[None], n, 0), np.arange(k, k + n))
+    keep, V, _, _ = L.reduce_structure(loop, A, C)
     Phi = np.eye(V.shape[1])
     for Ar in V.T @ A[:, keep][:, :, keep] @ V:
         Phi = Ar @ Phi
