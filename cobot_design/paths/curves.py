@@ -237,7 +237,9 @@ class Curve:
             Arc length, m.
         """
         s = np.linspace(self.s0, self.s1, n)
-        return float(np.trapezoid(np.linalg.norm(self.dP(s), axis=-1), s))
+        speed = np.linalg.norm(self.dP(s), axis=-1)
+        # the trapezoidal rule as numpy's trapezoid writes it (numpy < 2 has only trapz)
+        return float((np.diff(s) * (speed[1:] + speed[:-1]) / 2.0).sum())
 
     def nearest(self, X: np.ndarray, n: int = 2001) -> float:
         """Parameter of the point of the curve nearest to ``X`` (dense search + Newton).
