@@ -36,7 +36,6 @@ import signal
 import string
 import subprocess
 import warnings
-from importlib import resources
 from pathlib import Path
 
 import casadi as ca
@@ -82,7 +81,9 @@ def find_compiler() -> str | None:
 @functools.cache
 def _driver_template() -> string.Template:
     """The C loop around the generated step (``templates/driver.c.in``, package data)."""
-    text = resources.files(__package__).joinpath("templates/driver.c.in").read_text("utf-8")
+    # beside this file (package data); not importlib.resources: the cache's child-process
+    # tests load this module under a bare stand-in package without a spec
+    text = (Path(__file__).parent / "templates" / "driver.c.in").read_text("utf-8")
     return string.Template(text)
 
 #: Entries of the figures-of-merit accumulator (see the driver's comment).
