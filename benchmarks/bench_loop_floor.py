@@ -136,7 +136,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--controller", default="velocity-ratio")
     args = ap.parse_args()
-    from cobot_design.simulation.simulate import _inputs, _targets
+    from cobot_design.simulation.run import _inputs, _targets
 
     prep = prepare("circle", args.controller, t_f=args.t_f)
     sim = prep.sim

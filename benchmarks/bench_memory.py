@@ -32,7 +32,7 @@ import tracemalloc
 import numpy as np
 
 from cobot_design.simulation import prepare, simulate, simulate_batch
-from cobot_design.simulation.simulate import _REFS
+from cobot_design.simulation.run import _REFS
 
 
 def peak_mb(fn) -> tuple[float, float, object]:
@@ -75,7 +75,7 @@ def main() -> None:
           f"{'met' if thin < 100 else 'NOT met'})")
     print(f"  largest relative difference of the RMS path error: {worst:.1e}")
 
-    sim_mod = importlib.import_module("cobot_design.simulation.simulate")
+    sim_mod = importlib.import_module("cobot_design.simulation.run")
     streamed = sim_mod.STREAM_SAMPLES
     for reference in ("path", "time"):
         def long_run(reference=reference):

@@ -40,7 +40,7 @@ def new_file_mode() -> int:
     return 0o666 & ~_umask()
 
 
-def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], None]) -> Path:
+def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], object]) -> Path:
     """Write a file atomically: ``writer`` fills a temporary file, then it is renamed.
 
     A crash or an exception part-way leaves any previous file at ``path`` untouched.

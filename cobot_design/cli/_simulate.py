@@ -117,9 +117,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Execute ``simulate``."""
     from ..simulation.plotting import save_figures
+    from ..simulation.run import simulate
     from ..simulation.sensors import Sensors
     from ..simulation.settings import save_settings, settings_of
-    from ..simulation.simulate import simulate
 
     args.controller, gains = gains_from_file(
         args.gains_file, args.controller, "hold-ratio", args.path

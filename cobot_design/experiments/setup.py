@@ -34,6 +34,7 @@ from .gains import RETUNED_GAINS
 __all__ = [
     "CONTROLLER_NAMES",
     "EXPERIMENTS",
+    "as_experiment",
     "SENSING",
     "ControllerSpec",
     "reproduction_controllers",
@@ -41,9 +42,33 @@ __all__ = [
     "make_controller",
 ]
 
-EXPERIMENTS = ("circle", "ellipse")
-SENSING = PRESET_NAMES  # ("prototype", "ideal")
 Experiment = Literal["circle", "ellipse"]
+EXPERIMENTS: tuple[Experiment, ...] = ("circle", "ellipse")
+SENSING = PRESET_NAMES  # ("prototype", "ideal")
+
+
+def as_experiment(name: str) -> Experiment:
+    """The name of one of the paper's experiments, checked.
+
+    Parameters
+    ----------
+    name : str
+        ``"circle"`` or ``"ellipse"``.
+
+    Returns
+    -------
+    {"circle", "ellipse"}
+        ``name``.
+
+    Raises
+    ------
+    ValueError
+        For another name.
+    """
+    for e in EXPERIMENTS:
+        if name == e:
+            return e
+    raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {name!r}")
 
 #: Registered names of the controllers compared (cobot_design.control.registry).
 CONTROLLER_NAMES = (
@@ -145,7 +170,7 @@ def reproduction_controllers(
 
 
 def sensing_preset(
-    name: Literal["prototype", "ideal"] = "prototype", counts_per_rev: int | None = None
+    name: str = "prototype", counts_per_rev: int | None = None
 ) -> dict:
     """Simulation settings for a sensing preset (module notes).
 

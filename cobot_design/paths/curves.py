@@ -24,11 +24,13 @@ References
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -193,6 +195,34 @@ class Curve:
             self._cache[n] = (s, P)
         return self._cache[n]
 
+    @property
+    def key(self) -> str:
+        """16 hex digits of SHA-256 over the graph of ``P`` and the range (cached).
+
+        Two curves with the same key give the same compiled step (the simulation's
+        structure key and its path caches use it).
+        """
+        if "key" not in self._cache:
+            h = hashlib.sha256(self.functions["P"].serialize().encode())
+            h.update(repr((self.s0, self.s1, self.closed, self.t_f)).encode())
+            self._cache["key"] = h.hexdigest()[:16]
+        return self._cache["key"]
+
+    def ends(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """The two ends and the speed of the parameter at the last (cached).
+
+        Returns
+        -------
+        start, end : numpy.ndarray, shape (2,)
+            ``P(s0)`` and ``P(s1)``, m.
+        speed_end : float
+            ``|dP/ds(s1)|``, m per unit of ``s``.
+        """
+        if "ends" not in self._cache:
+            self._cache["ends"] = (self.P(self.s0), self.P(self.s1),
+                                   float(np.linalg.norm(self.dP(self.s1))))  # fmt: skip
+        return self._cache["ends"]
+
     def length(self, n: int = 4001) -> float:
         """Arc length of the curve over ``[s0, s1]``.
 
@@ -207,7 +237,9 @@ class Curve:
             Arc length, m.
         """
         s = np.linspace(self.s0, self.s1, n)
-        return float(np.trapezoid(np.linalg.norm(self.dP(s), axis=-1), s))
+        speed = np.linalg.norm(self.dP(s), axis=-1)
+        # the trapezoidal rule as numpy's trapezoid writes it (numpy < 2 has only trapz)
+        return float((np.diff(s) * (speed[1:] + speed[:-1]) / 2.0).sum())
 
     def nearest(self, X: np.ndarray, n: int = 2001) -> float:
         """Parameter of the point of the curve nearest to ``X`` (dense search + Newton).
@@ -295,13 +327,10 @@ def parametric_curve(
     array([0.45, 0.  ])
     """
     s = ca.SX.sym("s")
-    if isinstance(expression, ca.Function):
-        P = expression(s)
-    else:
-        P = expression(s)
-        if isinstance(P, (tuple, list)):
-            P = ca.vertcat(*P)
-    P = ca.reshape(ca.SX(P), -1, 1)
+    value: Any = expression(s)  # a user callable: checked below
+    if not isinstance(expression, ca.Function) and isinstance(value, (tuple, list)):
+        value = ca.vertcat(*value)
+    P = ca.reshape(ca.SX(value), -1, 1)
     if P.shape != (2, 1):
         raise ValueError(f"curve expression must give a 2-vector (x, y), got shape {P.shape}")
     s0, s1 = float(s0), float(s1)

@@ -71,7 +71,7 @@ from .._validate import real_array
 from ..params import ChainParams, CobotParams
 from .curves import Curve
 from .ik import Elbow
-from .reference import _DENSE, JointPath, _radius_extremes
+from .reference import DENSE_SAMPLES, JointPath, radius_extremes
 
 __all__ = [
     "Redundancy",
@@ -141,7 +141,7 @@ def chain_workspace(params: CobotParams | ChainParams) -> tuple[float, float]:
 
 
 def check_chain_workspace(
-    curve: Curve, params: CobotParams | ChainParams, n: int = _DENSE
+    curve: Curve, params: CobotParams | ChainParams, n: int = DENSE_SAMPLES
 ) -> None:
     """Raise ``ValueError`` naming the first point of ``curve`` outside the workspace.
 
@@ -162,7 +162,7 @@ def check_chain_workspace(
         (m), its radius and the reachable radii.
     """
     r_in, r_out = chain_workspace(params)
-    s, X = _radius_extremes(curve, r_in**2, r_out**2, n)
+    s, X = radius_extremes(curve, r_in**2, r_out**2, n)
     r = np.hypot(X[:, 0], X[:, 1])
     tol = 1e-9 * r_out
     bad = (r > r_out + tol) | (r < r_in - tol)
@@ -268,7 +268,7 @@ def _uniform_bend(X: np.ndarray, L: np.ndarray, elbow: int) -> np.ndarray:
 
 def _winding(curve: Curve) -> int:
     """How many times a closed curve turns around the base (origin)."""
-    _, X = curve.dense(_DENSE)
+    _, X = curve.dense(DENSE_SAMPLES)
     ang = np.unwrap(np.arctan2(X[:, 1], X[:, 0]))
     return int(np.round((ang[-1] - ang[0]) / (2 * np.pi)))
 
@@ -470,7 +470,7 @@ def chain_joint_path(
     q_nodes = project_to_point(q_nodes, X, L)
     spline = _spline(s_nodes, q_nodes, curve, lap)
 
-    s = np.linspace(curve.s0, curve.s1, _DENSE)
+    s = np.linspace(curve.s0, curve.s1, DENSE_SAMPLES)
     r_out = float(L.sum())
     rad = np.hypot(*curve.P(s).T)
     touches = s[(rad >= r_out * (1 - 1e-9)) & (np.r_[0, np.diff(rad)] >= 0)

@@ -38,23 +38,23 @@ import numpy as np
 from .._validate import real_array
 from ..params import ChainParams, CobotParams
 from .curves import Curve
-from .ik import Elbow, _lengths, inverse_kinematics, unwrap_to
+from .ik import Elbow, inverse_kinematics, link_lengths, unwrap_to
 
 __all__ = ["JointPath", "joint_path", "check_workspace", "Boundary"]
 
 Boundary = Literal["flip", "keep"]
 
-_DENSE = 4001
+DENSE_SAMPLES = 4001
 
 
 def check_workspace(
-    curve: Curve, params: CobotParams | ChainParams | None = None, n: int = _DENSE
+    curve: Curve, params: CobotParams | ChainParams | None = None, n: int = DENSE_SAMPLES
 ) -> None:
     """Raise ``ValueError`` naming the first point of ``curve`` outside the workspace.
 
     The radius ``|P(s)|`` is sampled at ``n`` parameters, then its extremes are located
     exactly: in the cells of the grid that may hold the largest (or smallest) radius
-    (:func:`_radius_extremes`), a zero of the radial rate ``P . dP/ds`` is bisected to
+    (:func:`radius_extremes`), a zero of the radial rate ``P . dP/ds`` is bisected to
     round-off. So a smooth excursion narrower than the grid (an 18 um overshoot of a
     sharp bend between two samples) is found; only a spike that leaves no trace in the
     samples at all (narrower than a sixteenth of a cell, or between two cells whose
@@ -75,8 +75,8 @@ def check_workspace(
         lies beyond the workspace (um or mm) and the reachable radii ``|L1 - L2|`` and
         ``L1 + L2``.
     """
-    L1, L2 = _lengths(params)
-    s, X = _radius_extremes(curve, (L1 - L2) ** 2, (L1 + L2) ** 2, n)
+    L1, L2 = link_lengths(params)
+    s, X = radius_extremes(curve, (L1 - L2) ** 2, (L1 + L2) ** 2, n)
     _, ok = inverse_kinematics(X, params)
     if not np.all(ok):
         i0 = int(np.argmin(ok))  # the first excursion, reported at its farthest point
@@ -96,7 +96,7 @@ def check_workspace(
         )
 
 
-def _radius_extremes(
+def radius_extremes(
     curve: Curve, r2_in: float, r2_out: float, n: int, top: int = 32, sub: int = 16
 ) -> tuple[np.ndarray, np.ndarray]:
     """Parameters and points of ``curve`` that include its extreme radii, sorted by ``s``.
@@ -167,7 +167,7 @@ class JointPath:
     boundary_s : numpy.ndarray
         Parameters of the boundary touches (stretched or folded arm, ``det J = 0``).
     s_grid, q_grid, dq_grid : numpy.ndarray
-        Dense tables (``_DENSE`` samples) of ``q_d`` and ``dq_d/ds``, used for
+        Dense tables (``DENSE_SAMPLES`` samples) of ``q_d`` and ``dq_d/ds``, used for
         unwrapping and by the path-indexed reference's interpolation.
     """
 
@@ -313,7 +313,7 @@ def _boundary_touches(curve: Curve, params, s: np.ndarray, c2: np.ndarray) -> np
     """
     from scipy.optimize import brentq
 
-    L1, L2 = _lengths(params)
+    L1, L2 = link_lengths(params)
     a = np.abs(c2)
     on = 1 - a <= 1e-9
     touches = []
@@ -355,7 +355,7 @@ def joint_path(
     curve: Curve,
     params: CobotParams | ChainParams | None = None,
     *,
-    elbow: Elbow | None = None,
+    elbow: int | None = None,
     through_boundary: Boundary = "flip",
     q_start: np.ndarray | None = None,
 ) -> JointPath:
@@ -399,17 +399,18 @@ def joint_path(
         elbow = 1 if q_start is None or np.sin(q_start[1]) >= 0 else -1
     if elbow not in (1, -1):
         raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
-    L1, L2 = _lengths(params)
-    s = np.linspace(curve.s0, curve.s1, _DENSE)
+    branch: Elbow = 1 if elbow == 1 else -1
+    L1, L2 = link_lengths(params)
+    s = np.linspace(curve.s0, curve.s1, DENSE_SAMPLES)
     X = curve.P(s)
     touches = _boundary_touches(curve, params, s, _c2(X, L1, L2))
-    tmp = JointPath(curve, params, elbow, through_boundary, touches, s, np.zeros((s.size, 2)),
+    tmp = JointPath(curve, params, branch, through_boundary, touches, s, np.zeros((s.size, 2)),
                     np.zeros((s.size, 2)))  # fmt: skip
     raw = tmp._raw(s)
     q_grid = np.unwrap(raw, axis=0)
     if q_start is not None:
         q_grid = q_grid + (unwrap_to(q_grid[0], q_start) - q_grid[0])
-    jp = JointPath(curve, params, elbow, through_boundary, touches, s, q_grid,
+    jp = JointPath(curve, params, branch, through_boundary, touches, s, q_grid,
                    np.zeros_like(q_grid))  # fmt: skip
     dq_grid = jp.dq_ds(s)
-    return JointPath(curve, params, elbow, through_boundary, touches, s, q_grid, dq_grid)
+    return JointPath(curve, params, branch, through_boundary, touches, s, q_grid, dq_grid)

@@ -9,6 +9,14 @@ from .human import HUMANS, Human, get_human
 from .loop import Simulator, clear_cache, get_simulator
 from .motor import Motor, first_order_servo
 from .result import STATUSES, TASK_MAX_PATH_ERROR_MM, SimulationResult, task_completed
+from .run import (
+    PreparedRun,
+    prepare,
+    resolve_settings,
+    rollout_function,
+    simulate,
+    simulate_batch,
+)
 from .sensors import Sensors
 from .settings import (
     PRESETS,
@@ -17,14 +25,6 @@ from .settings import (
     preset,
     save_settings,
     settings_of,
-)
-from .simulate import (
-    PreparedRun,
-    prepare,
-    resolve_settings,
-    rollout_function,
-    simulate,
-    simulate_batch,
 )
 
 __all__ = [

@@ -163,11 +163,7 @@ def _structure_key(curve: Curve) -> tuple:
 
 
 def _curve_key(curve: Curve) -> str:
-    if "key" not in curve._cache:
-        h = hashlib.sha256(curve.functions["P"].serialize().encode())
-        h.update(repr((curve.s0, curve.s1, curve.closed, curve.t_f)).encode())
-        curve._cache["key"] = h.hexdigest()[:16]
-    return curve._cache["key"]
+    return curve.key
 
 
 @dataclass
@@ -391,6 +387,8 @@ class Simulator:
     def _curve_eval(self, s: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         table = self.curve.table
         if table is not None:
+            if self._path_data is None:
+                raise RuntimeError("the path table's symbols are made by _build_step first")
             return SplineTable.evaluate(s, self._path_data, table.capacity, table.closed)
         f = self.curve.functions
         return f["P"](s), f["dP"](s), f["ddP"](s)
@@ -551,24 +549,24 @@ class Simulator:
         a_max, noise = v.c["a_max"], v.sq["noise"]
         Xh0, Vh0, Ah0 = self._aimed_point(v)
 
-        def human_force(tau: ca.SX, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
+        def human_force(tau: ca.SX | float, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
             X_h = Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0
             dX_h = Vh0 + tau * Ah0
             return (K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * v.tangent + bias
                     + noise)  # fmt: skip
 
-        def rhs(x: ca.SX, tau: ca.SX) -> tuple[ca.SX, dict[str, ca.SX]]:
+        def rhs(x: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, dict[str, ca.SX]]:
             qq, dqq = x[0:n], x[n : 2 * n]
             xm = x[2 * n : 2 * n + g * nm]
-            w_s, dws, dxm, lim = [], [], [], []
+            w_k, dw_k, dxm, lim = [], [], [], []
             for k in range(g):
                 xk = xm[k * nm : (k + 1) * nm]
                 dxk, dwk, lk = self.motor.derivative(xk, v.u[k], a_max)
-                w_s.append(self.motor.speed(xk))
-                dws.append(dwk)
+                w_k.append(self.motor.speed(xk))
+                dw_k.append(dwk)
                 dxm.append(dxk)
                 lim.append(lk)
-            w_s, dws = ca.vertcat(*w_s), ca.vertcat(*dws)
+            w_s, dws = ca.vertcat(*w_k), ca.vertcat(*dw_k)
             Xe = v.fk(qq, p)
             Ve = v.jac(qq, p) @ dqq
             F = human_force(tau, Xe, Ve)
@@ -579,11 +577,11 @@ class Simulator:
 
         x = ca.vertcat(v.q, v.dq, v.z["xm"], v.z["E"])
         h = v.T_s / self.substeps
-        tau = 0.0
-        first = None
+        tau: ca.SX | float = 0.0
+        first: dict[str, ca.SX] = {}
         for _ in range(self.substeps):
             k1, ex = rhs(x, tau)
-            if first is None:
+            if not first:
                 first = ex
             k2, _ = rhs(x + h / 2 * k1, tau + h / 2)
             k3, _ = rhs(x + h / 2 * k2, tau + h / 2)
@@ -722,7 +720,7 @@ class Simulator:
         c = np.ascontiguousarray(c, dtype=float)
         sl_dq = self.y["dq"]
         acc = new_accumulator() if self.compiled is not None else None
-        opts = {"every": every, "targets": targets, "acc": acc}
+        opts: dict[str, Any] = {"every": every, "targets": targets, "acc": acc}
         n_valid = n
         shown = False
         if self.compiled is not None and not progress and isinstance(seq, np.ndarray):

@@ -47,6 +47,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._validate import unknown_keys
 from .engines import Engine, get_engine
 from .problem import TuningProblem
 from .search import coordinate_search
@@ -134,7 +135,8 @@ class TuningResult:
         return cls(**d)
 
 
-def _fingerprint(problem: TuningProblem, method: str, seed: int, options: Mapping) -> str:
+def fingerprint(problem: TuningProblem, method: str, seed: int, options: Mapping) -> str:
+    """SHA-256 of what a run depends on (a resumed state must match it)."""
     text = json.dumps(
         [problem.to_dict(), method, seed, dict(options)], sort_keys=True, default=str
     )
@@ -151,7 +153,7 @@ class _Run:
         self.engine = engine
         self.callback = callback
         self.state = state if state is not None else {}
-        fp = _fingerprint(problem, method, seed, options)
+        fp = fingerprint(problem, method, seed, options)
         if self.state.get("fingerprint") not in (None, fp):
             raise ValueError(
                 "the resume state belongs to a different problem, method, seed "
@@ -207,7 +209,7 @@ class _Run:
             "nfev": self.nfev,
             "n_simulations": self.nfev * self.n_train,
             "best_fun": self.best_fun,
-            "best_x": self.best_x.tolist(),
+            "best_x": None if self.best_x is None else self.best_x.tolist(),
             "batch_best": float(f[j]),
             "elapsed_s": self.elapsed(),
         }
@@ -377,7 +379,7 @@ def tune(
     options = dict(options or {})
     allowed = _OPTIONS.get(method)
     if allowed is not None:
-        unknown = sorted(set(options) - allowed)
+        unknown = unknown_keys(options, allowed)
         if unknown:
             raise ValueError(
                 f"unknown option(s) {unknown} for method {method!r}; allowed: {sorted(allowed)}"

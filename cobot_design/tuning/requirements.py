@@ -40,7 +40,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validate import nonnegative, real
+from .._validate import nonnegative, real, unknown_keys
 from ..simulation.result import TASK_MAX_PATH_ERROR_MM, task_completed
 from .scenarios import MOTOR_SPEED_LIMIT
 
@@ -59,10 +59,9 @@ def _metrics_status(result_or_metrics: Any, status: str | None) -> tuple[Mapping
 
 
 def _num(m: Mapping, key: str, default: float) -> float:
-    v = m.get(key)
     try:
-        v = float(v)
-    except (TypeError, ValueError):
+        v = float(m[key])
+    except (KeyError, TypeError, ValueError):
         return default
     return v if math.isfinite(v) else default
 
@@ -303,12 +302,10 @@ class Requirements:
         Requirements
         """
         allowed = [f.name for f in fields(cls)]
-        unknown = sorted(set(data) - set(allowed))
+        unknown = unknown_keys(data, allowed)
         if unknown:
             raise ValueError(f"unknown requirements key(s) {unknown}; allowed: {allowed}")
-        return cls(
-            **{
-                k: (v if k == "aggregate" else real(f"requirements {k}", v))
-                for k, v in data.items()
-            }
-        )
+        values: dict[str, Any] = {
+            k: (v if k == "aggregate" else real(f"requirements {k}", v)) for k, v in data.items()
+        }
+        return cls(**values)

@@ -12,7 +12,7 @@ from cobot_design.analysis.linear import linearise_loop
 from cobot_design.params import example_chain
 from cobot_design.simulation import simulate
 from cobot_design.simulation.human import get_human
-from cobot_design.simulation.simulate import prepare
+from cobot_design.simulation.run import prepare
 
 from .test_linear import _fd_jacobian
 

@@ -98,7 +98,7 @@ def test_the_key_covers_source_command_and_casadi_version(monkeypatch):
 def test_the_library_name_carries_the_key(tmp_path):
     loop = compile_loop(tiny_step(), slice(2, 4))
     src = _compile._source(tiny_step(), slice(2, 4)).encode()
-    key = cache_key(src, [_compile.find_compiler(), *_compile._cflags()])
+    key = cache_key(src, [_compile.find_compiler(), *_compile.cflags()])
     assert loop.library == tmp_path / "cache" / f"tiny_step_{key}.so"
 
 
@@ -142,7 +142,7 @@ def test_inlined_helpers_give_the_same_bits_as_exported_ones(monkeypatch):
     # every fmin/fmax/fabs/floor of the step is exercised
     from cobot_design.paths.curves import waypoint_spline
     from cobot_design.simulation import Motor, Sensors, prepare
-    from cobot_design.simulation.simulate import _inputs
+    from cobot_design.simulation.run import _inputs
 
     th = np.linspace(-0.5, 2.5, 7)
     arc = waypoint_spline(np.c_[0.3 + 0.1 * np.cos(th), -0.1 + 0.1 * np.sin(th)], t_f=1.0,
@@ -161,3 +161,15 @@ def test_inlined_helpers_give_the_same_bits_as_exported_ones(monkeypatch):
     assert y_a[:, sat[0]].any() and y_a[:, sat[1]].any()  # both limits were hit
     np.testing.assert_array_equal(y_a, y_b)
     np.testing.assert_array_equal(z_a, z_b)
+
+
+def test_the_driver_template_fills_as_the_string_it_replaced():
+    """driver.c.in filled with fixed sizes equals the text main's str.replace produced."""
+    from pathlib import Path
+
+    expected = (Path(__file__).parent / "data" / "driver_expected.c").read_text()
+    text = _compile._driver_template().substitute(
+        NAME="loop_ab12_run", STEP="loop_ab12", SZ_W=11, SZ_IW=3, SZ_ARG=5, SZ_RES=4,
+        NZ=17, NY=23, NSEQ=6, DQ0=2, DQ1=4,
+    )  # fmt: skip
+    assert text == expected

@@ -16,9 +16,9 @@ import pytest
 
 from cobot_design.simulation import get_human, loop, prepare
 from cobot_design.simulation.result import ARRAY_FIELDS
-from cobot_design.simulation.simulate import _REFS, _run_one
+from cobot_design.simulation.run import _REFS, _run_one
 
-simulate_mod = importlib.import_module("cobot_design.simulation.simulate")  # not the function
+simulate_mod = importlib.import_module("cobot_design.simulation.run")
 
 
 def _run(prep, human, stream: bool, monkeypatch, log_every: int = 1):

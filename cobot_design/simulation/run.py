@@ -60,7 +60,7 @@ from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
 from ._compile import ACC_FIELDS
 from .human import Human, get_human
-from .loop import Backend, ReferenceMode, Simulator, _curve_key, get_simulator
+from .loop import Backend, ReferenceMode, Simulator, get_simulator
 from .motor import Motor
 from .result import (
     ARRAY_FIELDS,
@@ -131,7 +131,7 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
 def _nearest(curve: Curve, X: np.ndarray) -> float:
     return _cached(
         _NEAREST,
-        (_curve_key(curve), *np.asarray(X, dtype=float).tolist()),
+        (curve.key, *np.asarray(X, dtype=float).tolist()),
         lambda: curve.nearest(X),
         size=256,
     )
@@ -139,10 +139,7 @@ def _nearest(curve: Curve, X: np.ndarray) -> float:
 
 def _ends(curve: Curve) -> tuple[np.ndarray, np.ndarray, float]:
     """``P(s0)``, ``P(s1)`` and ``|dP/ds(s1)|``, cached on the curve."""
-    if "ends" not in curve._cache:
-        curve._cache["ends"] = (curve.P(curve.s0), curve.P(curve.s1),
-                                float(np.linalg.norm(curve.dP(curve.s1))))  # fmt: skip
-    return curve._cache["ends"]
+    return curve.ends()
 
 
 def _model(params: CobotParams | ChainParams | None) -> NumericModel:
@@ -531,7 +528,7 @@ def _joint_reference(
     """
     # robots that differ only in masses, inertias, friction or gear radii share it (and
     # the reference table of :func:`_reference_inputs`)
-    key = (_curve_key(curve), _kinematic_key(model.params), ref.elbow, ref.through_boundary,
+    key = (curve.key, _kinematic_key(model.params), ref.elbow, ref.through_boundary,
            None if q_hint is None else tuple(q_hint), redundancy)  # fmt: skip
     if model.n_links == 2:
         return _cached(
@@ -593,7 +590,7 @@ def _reference_inputs(
                 seq[:, sim.seq[k]] = r[k]
         return seq
 
-    key = (_curve_key(curve), _kinematic_key(model.params), ref.elbow, ref.through_boundary,
+    key = (curve.key, _kinematic_key(model.params), ref.elbow, ref.through_boundary,
            ref.redundancy, tuple(jp.q_grid[0]), T_s, n_samples, ref.mode,
            sim.seq.size)  # fmt: skip
     return seq_rows, key
@@ -609,7 +606,7 @@ def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple
     stand_in = SimpleNamespace(model=model, controller=controller, curve=curve, motor=motor,
                                sensors=sensors, reference=reference, joint_path=jp,
                                substeps=1, chunk=1, backend="vm")  # fmt: skip
-    Simulator._layouts(stand_in)  # type: ignore[arg-type]
+    Simulator._layouts(stand_in)  # type: ignore[arg-type]  # duck-typed stand-in
     return stand_in.y.size, stand_in.seq.size
 
 
