@@ -2,11 +2,13 @@
 
 from pathlib import Path
 
+import jupytext
 import nbformat
 import pytest
+from jupytext.config import find_jupytext_configuration_file, load_jupytext_configuration_file
+from jupytext.formats import long_form_multiple_formats
+from jupytext.paired_paths import paired_paths
 from nbclient import NotebookClient
-
-from tools.make_notebook import build
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
@@ -41,7 +43,18 @@ def test_notebook_is_committed_without_outputs_and_matches_source(path):
             assert not cell.outputs, f"{path.name} is committed with outputs"
     src = ROOT / "notebooks" / "src" / f"{path.stem}.py"
     assert src.is_file(), f"missing source {src}"
-    fresh = build(src)
-    assert [c.source for c in fresh.cells] == [c.source for c in nb.cells], (
-        f"{path.name} differs from {src.name}: run tools/make_notebook.py"
-    )
+    script = jupytext.read(src, fmt="py:percent")
+    assert [(c.cell_type, c.source) for c in script.cells] == [
+        (c.cell_type, c.source) for c in nb.cells
+    ], f"{path.name} differs from {src.name}: run jupytext --sync {src.relative_to(ROOT)}"
+
+
+def test_jupytext_pairs_each_notebook_with_its_script():
+    config_file = find_jupytext_configuration_file(str(ROOT / "notebooks"))
+    assert config_file is not None, "jupytext.toml not found"
+    config = load_jupytext_configuration_file(config_file)
+    for path in NOTEBOOKS:
+        formats = long_form_multiple_formats(config.default_formats(str(path)))
+        pairs = {Path(p) for p, _ in paired_paths(str(path), "ipynb", formats)}
+        assert ROOT / "notebooks" / "src" / f"{path.stem}.py" in pairs, (path, pairs)
+        assert any(f.get("format_name") == "percent" for f in formats), formats
