@@ -129,7 +129,7 @@ class LinkParams:
 
 @dataclass(frozen=True)
 class GearParams:
-    """A differential gear train coupling joint k and joint k + 1 (Eq. 1 of [1]_).
+    """A differential gear train coupling joint k and joint k + 1 (Eq. 1 of the paper).
 
     Parameters
     ----------
@@ -236,7 +236,7 @@ class ChainParams:
 
 @dataclass(frozen=True)
 class CobotParams:
-    """The paper's 2-link planar cobot with one differential gear (Table 1 of [1]_).
+    """The paper's 2-link planar cobot with one differential gear (Table 1 of the paper).
 
     Defaults are Table 1. Inertias are taken about each link's centre of mass (the
     paper does not say). Friction ``b1, b2`` is not in the paper; see

@@ -4,10 +4,10 @@ Every measure is a CasADi expression built from the model's own Jacobian ``J(q)`
 (2 x N) and mass matrix ``M(q)`` (N x N) Functions, themselves generated from the SymPy
 derivation (``derivations/paper_cobot.md``, sections "Jacobian" and "Mass matrix"), so
 nothing here is a second hand-typed copy of the kinematics. The measures are those of
-the free arm: the gear constraint ``A dq = S w_s`` of Eq. (1) of [1]_ does not restrict
+the free arm: the gear constraint ``A dq = S w_s`` of Eq. (1) of the paper does not restrict
 which joint velocities are possible (the motor speed ``w_s`` is free), it fixes the motor
 speed each one needs, so the singularities of the Jacobian-based controller of Eq. (3)
-of [1]_ are those of ``J``.
+of the paper are those of ``J``.
 
 Measures (:data:`MEASURES`), with :math:`\sigma_1 \ge \sigma_2 \ge 0` the singular values
 of the 2 x N Jacobian:
@@ -24,7 +24,7 @@ of the 2 x N Jacobian:
   = \sqrt{\det\left(J M^{-1} M^{-T} J^T\right)}`, kg^-2 m^-2: the volume of the
   ellipse of end-effector accelerations :math:`\ddot X = J M^{-1} \tau` reachable
   with joint torques :math:`\|\tau\| \le 1` N m, about zero velocity (no gravity in the
-  horizontal plane, Eq. (1) of [1]_). For N = 2, :math:`w_d = w / \det M`.
+  horizontal plane, Eq. (1) of the paper). For N = 2, :math:`w_d = w / \det M`.
 
 The singular values come in closed form from the 2 x 2 matrix
 :math:`G = J J^T = \begin{bmatrix} a & b \\ b & c \end{bmatrix}`, for any N (no 6-dof
@@ -198,7 +198,7 @@ def manipulability_function(
     Parameters
     ----------
     params : CobotParams or ChainParams, optional
-        Robot; Table 1 of [1]_ by default.
+        Robot; Table 1 of the paper by default.
     eps : float
         Guard, m^2, on the largest eigenvalue of ``J J^T`` where it divides.
     parametric : bool
@@ -272,7 +272,7 @@ def manipulability_measures(
     q : array_like, shape (N,) or (n, N)
         Joint angles, rad.
     params : CobotParams or ChainParams, optional
-        Robot; Table 1 of [1]_ by default.
+        Robot; Table 1 of the paper by default.
     eps : float
         See :func:`manipulability_function`.
 
@@ -310,7 +310,7 @@ def manipulability(
     q : array_like, shape (N,) or (n, N)
         Joint angles, rad.
     params : CobotParams or ChainParams, optional
-        Robot; Table 1 of [1]_ by default.
+        Robot; Table 1 of the paper by default.
     measure : {"yoshikawa", "invcondition", "minsingular", "dynamic"}
         See the module docstring (also ``"maxsingular"``, ``"ellipse_angle"``).
     eps : float
@@ -364,7 +364,7 @@ def singular_loci(
     Parameters
     ----------
     params : CobotParams or ChainParams, optional
-        Robot; Table 1 of [1]_ by default.
+        Robot; Table 1 of the paper by default.
     n_points : int
         Samples of q1 per locus (>= 2).
 

@@ -1,6 +1,6 @@
 r"""Manipulability maps over the workspace and joint space, and profiles along paths.
 
-The measures of :mod:`cobot_design.analysis.manipulability` (Yoshikawa [1]_, inverse
+The measures of :mod:`cobot_design.analysis.manipulability` (Yoshikawa the paper, inverse
 condition number, minimum singular value, Yoshikawa's dynamic manipulability [2]_),
 evaluated for many configurations in one vectorised CasADi call (``Function.map``):
 
@@ -285,7 +285,7 @@ def workspace_map(
     Parameters
     ----------
     params : CobotParams or ChainParams (N = 2), optional
-        Robot; Table 1 of [1]_ by default.
+        Robot; Table 1 of the paper by default.
     resolution : int or (int, int)
         Grid points along x and y (``(nx, ny)``).
     extent : (xmin, xmax, ymin, ymax), optional
@@ -425,7 +425,7 @@ def joint_space_map(
     Parameters
     ----------
     params : CobotParams or ChainParams, optional
-        Robot (any N >= 2); Table 1 of [1]_ by default.
+        Robot (any N >= 2); Table 1 of the paper by default.
     resolution : int or (int, int)
         Grid points along each axis; the default 181 over [-pi, pi] hits 0 and +-pi.
     ranges : ((float, float), (float, float))
@@ -727,7 +727,7 @@ def path_profile(
         with a vectorised ``X_d(t)`` (m) and, unless ``t`` is given, a duration
         ``t_f`` (s), or points in m.
     params : CobotParams or ChainParams (N = 2), optional
-        Robot; Table 1 of [1]_ by default.
+        Robot; Table 1 of the paper by default.
     t : array_like, optional
         Sample times, s. Default for an ``X_d`` path: ``n_points`` evenly over
         ``[0, t_f]`` (an odd count puts a sample at ``t_f / 2``, the ellipse's rightmost
@@ -818,7 +818,7 @@ def trajectory_profile(
         Joint angles, rad, one row per sample. A simulation result can be passed as
         its ``q`` array (or itself, if it has ``q`` of shape (n, N) and ``t``).
     params : CobotParams or ChainParams, optional
-        Robot (any N); Table 1 of [1]_ by default.
+        Robot (any N); Table 1 of the paper by default.
     t : array_like, shape (n,), optional
         Sample times, s.
     source : str

@@ -173,7 +173,7 @@ class CartesianBaseline(_CartesianBase):
         self.gains = self.gain_vector(gains)
 
     def cartesian_command(self, io: ControllerIO, X: ca.SX, V: ca.SX, gains: ca.SX) -> ca.SX:
-        """V_s = |V| (T_d + k_R (X_d - X)).
+        """``V_s = |V| (T_d + k_R (X_d - X))``.
 
         Parameters
         ----------
