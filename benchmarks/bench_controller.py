@@ -25,6 +25,8 @@ controller from Python.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import platform
 import shutil
 import subprocess
@@ -36,6 +38,7 @@ import casadi as ca
 import numpy as np
 
 from cobot_design import numeric_model
+from cobot_design._io import atomic_write_text
 from cobot_design.control.registry import get_controller
 from cobot_design.deploy import export_controller_c
 
@@ -157,6 +160,7 @@ def main(argv: list[str] | None = None) -> None:
     """Run the benchmark and print a table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer calls (noisier)")
+    parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = parser.parse_args(argv)
     n_py = 2000 if args.quick else 20000
     n_c = 200_000 if args.quick else 5_000_000
@@ -166,6 +170,7 @@ def main(argv: list[str] | None = None) -> None:
           f"python {platform.python_version()}, casadi {ca.__version__}")  # fmt: skip
     print(f"{'controller':<16} {'python call':>12} {'python DM':>12} {'C -O2':>10} "
           f"{'ratio':>8} {'C estimator':>12} {'C sample':>10}")  # fmt: skip
+    results: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix="bench_ctrl_") as tmp:
         for cname in CONTROLLERS:
             ctrl = get_controller(cname)
@@ -176,6 +181,8 @@ def main(argv: list[str] | None = None) -> None:
             t_dm = _per_call(lambda *a, f=f: f.call(list(a)), dms)
             out = export_controller_c(ctrl, Path(tmp) / cname, model=model, example=False)
             c = _c_times(out.name, Path(tmp) / cname, n_c)
+            c_ns = {} if c is None else {f"C {k}": v for k, v in c.items()}
+            results[cname] = {"python call": 1e9 * t_py, "python DM": 1e9 * t_dm, **c_ns}
             if c is None:
                 print(f"{cname:<16} {1e9 * t_py:>10.0f}ns {1e9 * t_dm:>10.0f}ns (no C compiler)")
                 continue
@@ -185,6 +192,16 @@ def main(argv: list[str] | None = None) -> None:
     print("python call: casadi.Function called with numpy arrays; python DM: DM inputs "
           "prepared; C: best of 3 loops; ratio = python call / C; C sample = estimator "
           "+ controller + clip")  # fmt: skip
+    if args.json:
+        doc = {
+            "benchmark": "bench_controller",
+            "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+            "cpus": os.cpu_count(), "load_average": list(os.getloadavg()),
+            "python": platform.python_version(), "casadi": ca.__version__,
+            "quick": args.quick, "calls": {"python": n_py, "C loop": n_c},
+            "ns_per_call": results,
+        }  # fmt: skip
+        atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -26,6 +26,8 @@ faster per evaluation than lambdify point by point.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import platform
 import shutil
 import subprocess
@@ -38,6 +40,7 @@ import numpy as np
 import sympy as sp
 
 from cobot_design import CobotParams, derive, export_c, numeric_model
+from cobot_design._io import atomic_write_text
 
 FUNCS = ("mass_matrix", "constrained_dynamics")
 
@@ -177,6 +180,7 @@ def _c_timings(n_calls: int) -> dict[str, float] | str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer calls (a smoke run)")
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON (docs tables)")
     args = ap.parse_args(argv)
     n_py = 300 if args.quick else 3000
     n_map = 2000 if args.quick else 100_000
@@ -250,7 +254,24 @@ def main(argv: list[str] | None = None) -> int:
             r = rows[f]["lambdify"] / t
             verdict = "met" if r >= 50 else "NOT met"
             print(f"target {path} >= 50x lambdify ({f}): {r:.0f}x -> {verdict}")
+    if args.json:
+        _write_json(args.json, rows, {"point by point": n_py, "map batch": n_map,
+                                      "C loop": n_c}, cc_version, args.quick)  # fmt: skip
     return 0
+
+
+def _write_json(path: str, rows: dict, calls: dict, cc_version: str, quick: bool) -> None:
+    """Write ``rows`` (ns per call, or the reason it was not measured) for the docs."""
+    doc = {
+        "benchmark": "bench_model",
+        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+        "cpus": os.cpu_count(), "load_average": list(os.getloadavg()),
+        "python": platform.python_version(), "casadi": ca.__version__,
+        "sympy": sp.__version__, "cc": cc_version, "quick": quick, "calls": calls,
+        "ns_per_call": {f: {k: (v * 1e9 if isinstance(v, float) else v)
+                            for k, v in r.items()} for f, r in rows.items()},
+    }  # fmt: skip
+    atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
 
 
 if __name__ == "__main__":

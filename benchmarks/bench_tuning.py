@@ -21,11 +21,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
+import platform
 import time
 
 import numpy as np
 
+from cobot_design._io import atomic_write_text
 from cobot_design.tuning import ScenarioSet, get_engine, tune
 from cobot_design.tuning.config import EXAMPLE_CONFIG, load_config
 
@@ -54,6 +57,7 @@ def main() -> int:
     ap.add_argument("--budget", type=int, default=None, help="simulated runs per method")
     ap.add_argument("--methods", nargs="+", default=["coordinate", "cma", "gradient"])
     ap.add_argument("--scheduler", default="threads", help="engine spec (get_engine)")
+    ap.add_argument("--json", metavar="FILE", help="also write the table as JSON (docs)")
     args = ap.parse_args()
     problem, budget = problem_and_budget(args.fast, args.budget)
     print(f"velocity-ratio, {len(problem.train)} training / {len(problem.held_out)} held-out "
@@ -96,6 +100,19 @@ def main() -> int:
           f"{start.completion_rate[0]:.0%} |")  # fmt: skip
     for method, f, n, wall, fun, agg, rate in rows:
         print(f"| {method} | {f:.0%} | {n} | {wall:.1f} | {fun:.4g} | {agg:.4g} | {rate:.0%} |")
+    if args.json:
+        keys = ("method", "budget_fraction", "n_simulations", "wall_s", "best_training_objective",
+                "held_out_cost", "held_out_completion")  # fmt: skip
+        doc = {
+            "benchmark": "bench_tuning", "fast": args.fast, "budget": budget,
+            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs",
+            "n_train": len(problem.train), "n_held_out": len(problem.held_out),
+            "start": {"best_training_objective": float(start_train.objective[0]),
+                      "held_out_cost": float(start.aggregate[0]),
+                      "held_out_completion": float(start.completion_rate[0])},
+            "rows": [dict(zip(keys, r, strict=True)) for r in rows],
+        }  # fmt: skip
+        atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
     return 0
 
 
