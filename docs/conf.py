@@ -1,0 +1,101 @@
+"""Sphinx configuration of the cobot_design documentation site.
+
+Build: ``python -m sphinx -W -b html docs docs/_build/html`` (no warning allowed).
+
+Environment switches (both off by default, so the build needs no network and runs
+in the unit-test suite in seconds):
+
+- ``COBOT_DOCS_EXECUTE=1``: myst-nb executes the notebooks of ``notebooks/`` (fast mode,
+  ``COBOT_FAST=1``) and renders their outputs; ``.ci/run`` builds this way. Off, the
+  notebooks are rendered as committed (code and text, no outputs).
+- ``COBOT_DOCS_INTERSPHINX=1``: link to the NumPy, SciPy, CasADi, python-control,
+  Matplotlib and Python inventories. Off, no mapping is configured: fetching an
+  inventory offline would warn and fail ``-W``.
+
+Results tables are generated at build time by ``docs/_ext/results_tables.py`` from the
+committed JSON outputs in ``docs/_data/``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parent
+ROOT = DOCS.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(DOCS / "_ext"))
+
+import cobot_design  # noqa: E402
+
+project = "cobot_design"
+author = "cobot_design authors"
+copyright = "cobot_design authors, BSD-3-Clause"  # noqa: A001
+release = cobot_design.__version__
+version = release
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.intersphinx",
+    "numpydoc",
+    "myst_nb",
+    "results_tables",
+]
+
+html_theme = "furo"
+html_title = f"cobot_design {release}"
+templates_path = ["_templates"]
+exclude_patterns = ["_build", "_data", "_ext", "_templates", "**.ipynb_checkpoints",
+                    "notebooks/src"]  # fmt: skip
+
+# Notebooks live in the repository's notebooks/ folder; docs/notebooks is a build-time
+# copy (made below), so the site shows exactly the committed notebooks.
+source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
+myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
+myst_heading_anchors = 3
+nb_execution_mode = "auto" if os.environ.get("COBOT_DOCS_EXECUTE") == "1" else "off"
+nb_execution_timeout = 900
+nb_execution_raise_on_error = True
+nb_execution_show_tb = True
+
+autosummary_generate = True
+autosummary_ignore_module_all = False
+autodoc_default_options = {"members": True, "undoc-members": False}
+autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+
+intersphinx_mapping: dict[str, tuple[str, None]] = {}
+if os.environ.get("COBOT_DOCS_INTERSPHINX") == "1":
+    intersphinx_mapping = {
+        "python": ("https://docs.python.org/3", None),
+        "numpy": ("https://numpy.org/doc/stable", None),
+        "scipy": ("https://docs.scipy.org/doc/scipy", None),
+        "matplotlib": ("https://matplotlib.org/stable", None),
+        "control": ("https://python-control.readthedocs.io/en/latest", None),
+        "casadi": ("https://web.casadi.org/python-api", None),
+    }
+
+suppress_warnings: list[str] = []
+
+
+def _copy_notebooks() -> None:
+    """Copy ``notebooks/*.ipynb`` into ``docs/notebooks`` (git-ignored) for myst-nb."""
+    dst = DOCS / "notebooks"
+    dst.mkdir(exist_ok=True)
+    for old in dst.glob("*.ipynb"):
+        if not (ROOT / "notebooks" / old.name).exists():
+            old.unlink()
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        target = dst / nb.name
+        data = nb.read_bytes()
+        if not target.exists() or target.read_bytes() != data:
+            target.write_bytes(data)
+
+
+_copy_notebooks()
+os.environ.setdefault("COBOT_FAST", "1")  # executed notebooks use their fast mode

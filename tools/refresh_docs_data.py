@@ -1,0 +1,96 @@
+"""Regenerate the measured data the documentation site tables (``docs/_data/``).
+
+Usage: ``python -m tools.refresh_docs_data [--only reproduce bench-model ...]``
+
+Runs, on the machine at hand, ``cobot-design reproduce`` (full runs, prototype sensing,
+robustness study) and the benchmarks ``bench_model.py``, ``bench_controller.py`` and
+``bench_tuning.py`` (a few minutes) with ``--json``; copies their JSON outputs into
+``docs/_data/`` and the reproduction's Fig. 11 into ``docs/figures/`` (the README's
+figure), and records in ``docs/_data/provenance.json`` which command wrote each file,
+when (UTC) and on what machine. The site's tables (``docs/_ext/results_tables.py``)
+read only these files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "docs" / "_data"
+FIGURES = ROOT / "docs" / "figures"
+#: Reproduction figures copied for the README and the site.
+COPIED_FIGURES = ("fig11_ellipse_motor.png",)
+JOBS = ("reproduce", "bench-model", "bench-controller", "bench-tuning")
+
+
+def _machine() -> str:
+    return f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+
+
+def _run(cmd: list[str]) -> float:
+    print("+", " ".join(cmd), flush=True)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, cwd=ROOT, check=True)
+    return time.perf_counter() - t0
+
+
+def _record(prov: dict, files: list[str], command: str, load: tuple[float, ...],
+            wall: float) -> None:  # fmt: skip
+    from cobot_design import __version__
+
+    for f in files:
+        prov[f] = {
+            "command": command,
+            "when_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+            "machine": _machine(),
+            "load_average": f"{load[0]:.1f} at start",
+            "wall_s": round(wall, 1),
+            "version": __version__,
+        }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the selected jobs and update ``docs/_data``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="+", choices=JOBS, default=list(JOBS))
+    args = ap.parse_args(argv)
+    DATA.mkdir(parents=True, exist_ok=True)
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    prov_path = DATA / "provenance.json"
+    prov = json.loads(prov_path.read_text()) if prov_path.is_file() else {}
+    py = sys.executable
+    with tempfile.TemporaryDirectory(prefix="docs_data_") as tmp:
+        if "reproduce" in args.only:
+            load = os.getloadavg()
+            wall = _run([py, "-m", "cobot_design", "reproduce", "--out", f"{tmp}/repro"])
+            for f in ("reproduction.json", "robustness.json"):
+                shutil.copyfile(f"{tmp}/repro/{f}", DATA / f)
+            for f in COPIED_FIGURES:
+                shutil.copyfile(f"{tmp}/repro/{f}", FIGURES / f)
+            _record(prov, ["reproduction.json", "robustness.json"],
+                    "cobot-design reproduce", load, wall)  # fmt: skip
+        for job, script in (("bench-model", "bench_model"),
+                            ("bench-controller", "bench_controller"),
+                            ("bench-tuning", "bench_tuning")):  # fmt: skip
+            if job in args.only:
+                load = os.getloadavg()
+                wall = _run([py, f"benchmarks/{script}.py", "--json", f"{tmp}/{script}.json"])
+                shutil.copyfile(f"{tmp}/{script}.json", DATA / f"{script}.json")
+                _record(prov, [f"{script}.json"], f"python benchmarks/{script}.py", load, wall)
+    prov_path.write_text(json.dumps(prov, indent=2, sort_keys=True) + "\n")
+    for f in [*DATA.glob("*.json"), *FIGURES.glob("*.png")]:
+        f.chmod(0o644)  # committed files: ordinary permissions
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
