@@ -60,6 +60,7 @@ nb_execution_mode = "auto" if os.environ.get("COBOT_DOCS_EXECUTE") == "1" else "
 nb_execution_timeout = 900
 nb_execution_raise_on_error = True
 nb_execution_show_tb = True
+nb_execution_in_temp = True  # whatever a notebook writes stays out of the source tree
 
 autosummary_generate = True
 autosummary_ignore_module_all = False

@@ -1,0 +1,142 @@
+"""The documentation site builds with no warning, its tables come from the committed
+JSON outputs, and every Python example of its pages runs as written.
+
+The build here renders the notebooks without executing them (``tests/test_notebooks.py``
+executes them); ``.ci/run`` also builds the site with ``COBOT_DOCS_EXECUTE=1``, which
+executes the notebooks (fast mode) inside the build.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+PAGES = sorted(DOCS.glob("*.md"))
+BLOCKS = [
+    (page, i, code)
+    for page in PAGES
+    for i, code in enumerate(re.findall(r"```python\n(.*?)```", page.read_text("utf-8"), re.S))
+]
+#: Pages the index must list (issue 11's list, plus the notebooks).
+REQUIRED_PAGES = (
+    "getting-started", "model", "simulation", "controllers", "reproducing", "tuning",
+    "analysis", "code-export", "design-notes", "reliability", "benchmarks", "api",
+    "notebooks",
+)  # fmt: skip
+
+
+def _results_tables():
+    spec = importlib.util.spec_from_file_location("results_tables", DOCS / "_ext" /
+                                                  "results_tables.py")  # fmt: skip
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("COBOT_DOCS_EXECUTE", "COBOT_DOCS_INTERSPHINX")}  # fmt: skip
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("site")
+    proc = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+         "-d", str(out / "doctrees"), str(DOCS), str(out / "html")],
+        cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "WARNING" not in proc.stderr and "ERROR" not in proc.stderr, proc.stderr[-4000:]
+    return out / "html"
+
+
+def test_site_builds_without_warnings_and_has_every_page(site):
+    for page in REQUIRED_PAGES:
+        assert (site / f"{page}.html").is_file(), page
+    index = (site / "index.html").read_text("utf-8")
+    for page in REQUIRED_PAGES:
+        assert f'href="{page}.html"' in index, f"index does not link {page}"
+    api = site / "generated"
+    for name in ("cobot_design.simulation.simulate", "cobot_design.symbolic.derive",
+                 "cobot_design.control.VelocityRatioController"):  # fmt: skip
+        assert (api / f"{name}.html").is_file(), f"no API page for {name}"
+    notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
+    for nb in notebooks:
+        assert (site / "notebooks" / f"{nb}.html").is_file(), nb
+
+
+def test_site_tables_show_the_committed_reproduction(site):
+    html = (site / "reproducing.html").read_text("utf-8")
+    data = json.loads((DOCS / "_data" / "reproduction.json").read_text("utf-8"))
+    fmt = _results_tables()._g
+    for runs in data.values():
+        for run in runs.values():
+            assert f"{fmt(run['rms_path_error_mm'])} / {fmt(run['max_path_error_mm'])}" in html
+    assert "docs/_data/reproduction.json" in html  # the provenance line
+
+
+def test_table_builders_read_every_row_and_both_vocabularies(tmp_path, monkeypatch):
+    rt = _results_tables()
+    head, rows = rt.reproduce_rows()
+    data = json.loads((DOCS / "_data" / "reproduction.json").read_text("utf-8"))
+    assert len(rows) == sum(len(runs) for runs in data.values())
+    assert all(len(r) == len(head) for r in rows)
+    # the newer vocabulary: the run's status and the task's completion named apart
+    run = {"rms_path_error_mm": 1.0, "max_path_error_mm": 2.0, "peak_motor_speed_rad_s": 3.0,
+           "min_abs_det_J": 0.5, "run_status": "saturated", "task_completed": True}  # fmt: skip
+    (tmp_path / "reproduction.json").write_text(json.dumps({"circle": {"cartesian": run}}))
+    monkeypatch.setattr(rt, "DATA", tmp_path)
+    _, rows = rt.reproduce_rows()
+    assert rows == [["circle", "Cartesian J^-1 baseline", "", "saturated", "yes", "1 / 2", "3",
+                     "0.5"]]  # fmt: skip
+
+
+def test_every_table_has_its_data_and_provenance():
+    rt = _results_tables()
+    prov = json.loads((DOCS / "_data" / "provenance.json").read_text("utf-8"))
+    used = set()
+    for page in PAGES:
+        used |= set(re.findall(r"```\{results-table\} (\S+)", page.read_text("utf-8")))
+    assert used == set(rt.TABLES), used ^ set(rt.TABLES)
+    for name, (builder, data_file) in rt.TABLES.items():
+        head, rows = builder()
+        assert rows and all(len(r) == len(head) for r in rows), name
+        assert {"command", "when_utc", "machine"} <= set(prov[data_file]), data_file
+
+
+def test_nothing_points_outside_the_repository():
+    for page in [*PAGES, ROOT / "README.md"]:
+        text = page.read_text("utf-8")
+        assert "../shared" not in text and "DESIGN.md" not in text, page.name
+        links = re.findall(r"\]\(([^)\s]+)\)", text)
+        links += re.findall(r"```\{include\} (\S+)", text)
+        for link in links:
+            if re.match(r"[a-z]+://", link) or link.startswith("#"):
+                continue
+            target = (page.parent / link.split("#")[0]).resolve()
+            assert target.is_relative_to(ROOT), (page.name, link)
+            assert target.exists(), (page.name, link)
+
+
+def test_the_docs_have_examples():
+    assert len(BLOCKS) >= 8
+
+
+@pytest.mark.parametrize("page,i,code", BLOCKS, ids=[f"{p.stem}-{i}" for p, i, _ in BLOCKS])
+def test_docs_example_runs(page, i, code, tmp_path):
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=_env(),
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, f"{page.name} block {i}:\n{proc.stderr[-3000:]}"
