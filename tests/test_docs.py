@@ -69,10 +69,13 @@ def test_site_builds_without_warnings_and_has_every_page(site):
     index = (site / "index.html").read_text("utf-8")
     for page in REQUIRED_PAGES:
         assert f'href="{page}.html"' in index, f"index does not link {page}"
-    api = site / "generated"
+    api = site / "generated"  # one page per subpackage, every name of its __all__
     for name in ("cobot_design.simulation.simulate", "cobot_design.symbolic.derive",
-                 "cobot_design.control.VelocityRatioController"):  # fmt: skip
-        assert (api / f"{name}.html").is_file(), f"no API page for {name}"
+                 "cobot_design.control.VelocityRatioController",
+                 "cobot_design.simulation.SimulationResult.save"):  # fmt: skip
+        module = ".".join(name.split(".")[:2])
+        page = (api / f"{module}.html").read_text("utf-8")
+        assert f'id="{name}"' in page, f"no API entry for {name}"
     notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
     for nb in notebooks:
         assert (site / "notebooks" / f"{nb}.html").is_file(), nb
