@@ -1,6 +1,6 @@
 r"""Manipulability maps over the workspace and joint space, and profiles along paths.
 
-The measures of :mod:`cobot_design.analysis.manipulability` (Yoshikawa [1]_, inverse
+The measures of :mod:`cobot_design.analysis.manipulability` (Yoshikawa the paper, inverse
 condition number, minimum singular value, Yoshikawa's dynamic manipulability [2]_),
 evaluated for many configurations at once: the parametric CasADi Function's
 instructions replayed by numpy over whole arrays (``_evaluate`` in that module; no
@@ -295,7 +295,7 @@ def workspace_map(
     Parameters
     ----------
     params : CobotParams or ChainParams (N = 2), optional
-        Robot; Table 1 of [1]_ by default.
+        Robot; Table 1 of the paper by default.
     resolution : int or (int, int)
         Grid points along x and y (``(nx, ny)``).
     extent : (xmin, xmax, ymin, ymax), optional
@@ -434,7 +434,7 @@ def joint_space_map(
     Parameters
     ----------
     params : CobotParams or ChainParams, optional
-        Robot (any N >= 2); Table 1 of [1]_ by default.
+        Robot (any N >= 2); Table 1 of the paper by default.
     resolution : int or (int, int)
         Grid points along each axis; the default 181 over [-pi, pi] hits 0 and +-pi.
     ranges : ((float, float), (float, float))
@@ -740,7 +740,7 @@ def path_profile(
         with a vectorised ``X_d(t)`` (m) and, unless ``t`` is given, a duration
         ``t_f`` (s), or points in m.
     params : CobotParams or ChainParams, optional
-        Robot; Table 1 of [1]_ by default. For N > 2, ``path`` must be a preset
+        Robot; Table 1 of the paper by default. For N > 2, ``path`` must be a preset
         (:class:`~cobot_design.paths.PaperExperiment`) or a
         :class:`~cobot_design.paths.curves.Curve` (the resolution optimises along it).
     t : array_like, optional
@@ -875,7 +875,7 @@ def trajectory_profile(
         Joint angles, rad, one row per sample. A simulation result can be passed as
         its ``q`` array (or itself, if it has ``q`` of shape (n, N) and ``t``).
     params : CobotParams or ChainParams, optional
-        Robot (any N); Table 1 of [1]_ by default.
+        Robot (any N); Table 1 of the paper by default.
     t : array_like, shape (n,), optional
         Sample times, s.
     source : str
