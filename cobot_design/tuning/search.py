@@ -69,6 +69,10 @@ def _grid(lo: float, hi: float, centre: float, width: float, n: int) -> np.ndarr
     else:
         half = width * (hi - lo) / 2
         vals = np.linspace(centre - half, centre + half, n)
+    # the centre is always a candidate, exactly once: a grid point meant to be the centre
+    # (odd n) comes out of exp(log(centre)) a rounding off it (0.49999999999999994 for 0.5
+    # with numpy 2), and would otherwise be simulated beside the centre itself
+    vals[np.isclose(vals, centre, rtol=1e-12, atol=0.0)] = centre
     return np.unique(np.clip(np.r_[vals, centre], lo, hi))
 
 

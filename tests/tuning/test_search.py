@@ -59,5 +59,17 @@ def test_bad_input(kwargs, match):
 
 
 def test_cost_with_wrong_length_is_an_error():
-    with pytest.raises(ValueError, match="cost returned 1 values for 7"):
+    # 7 log-spaced points around 0.5, the top three clipped to 1: 6 distinct candidates
+    with pytest.raises(ValueError, match="cost returned 1 values for 6"):
         coordinate_search(lambda X: np.zeros(1), [0.5], [(0.1, 1)], n_grid=7)
+
+
+@pytest.mark.parametrize("centre", [0.5, 0.3, 1e-3, 7.7, 123.456, 0.1 + 0.2])
+def test_the_centre_is_a_candidate_once(centre):
+    """exp(log(c)) is a rounding off c for some c: the grid must not hold both."""
+    from cobot_design.tuning.search import _grid
+
+    for lo, hi, width in ((centre / 10, centre * 10, 1.5), (-centre, 2 * centre, 0.5)):
+        vals = _grid(lo, hi, centre, width, 7)  # no point clipped: 7 distinct values
+        assert np.count_nonzero(np.isclose(vals, centre, rtol=1e-9, atol=0)) == 1
+        assert centre in vals and len(vals) == 7
