@@ -507,7 +507,7 @@ def save_params(params: CobotParams | ChainParams, path: str | os.PathLike[str])
 
 
 def example_chain(n_links: int) -> ChainParams:
-    """A planar N-link cobot built like the paper's (Table 1 of [1]_), for examples.
+    """A planar N-link cobot built like the paper's (Table 1 of the paper), for examples.
 
     Chosen so that a chain of any N is comparable with the paper's arm:
 
