@@ -40,8 +40,10 @@ def timed(fn):
 
 
 def line(label: str, k: int, wall: float, cpu: float) -> None:
-    print(f"  {label:44s} {wall:6.2f} s  {k / wall:6.1f} runs/s  CPU {1e3 * cpu / k:6.1f} ms/run"
-          f"  ({cpu / wall:.2f} cores busy)")
+    print(
+        f"  {label:44s} {wall:6.2f} s  {k / wall:6.1f} runs/s  CPU {1e3 * cpu / k:6.1f} ms/run"
+        f"  ({cpu / wall:.2f} cores busy)"
+    )
 
 
 def main() -> None:
@@ -52,8 +54,11 @@ def main() -> None:
     k, cpus = args.k, os.cpu_count() or 1
     names = ("K11", "K12", "K21", "K22")
     scen = ScenarioSet([Scenario("c", "circle", human="noisy-leader", seed=1, t_f=args.t_f)])
-    p = TuningProblem("velocity-ratio", gain_variables(names, PAPER["circle"],
-                      [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2), scen)  # fmt: skip
+    p = TuningProblem(
+        "velocity-ratio",
+        gain_variables(names, PAPER["circle"], [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2),
+        scen,
+    )
     rng = np.random.default_rng(0)
     X = np.array(PAPER["circle"]) * rng.uniform(0.8, 1.25, (k, 4))
     p.evaluate(X[:2], scen, ThreadEngine(1))  # compile outside the timing
@@ -72,9 +77,16 @@ def main() -> None:
     kw = {"t_f": args.t_f, "log_every": int(args.t_f * 1000) + 1}
     res = {}
     for workers in (1, cpus):
-        w, c, res[workers] = timed(lambda workers=workers: simulate_batch(
-            "circle", "velocity-ratio", humans, gains=[PAPER["circle"]] * k, workers=workers,
-            **kw))
+        w, c, res[workers] = timed(
+            lambda workers=workers: simulate_batch(
+                "circle",
+                "velocity-ratio",
+                humans,
+                gains=[PAPER["circle"]] * k,
+                workers=workers,
+                **kw,
+            )
+        )
         line(f"simulate_batch, {workers} worker(s)", k, w, c)
     same = [r.metrics for r in res[1]] == [r.metrics for r in res[cpus]]
     print(f"  identical metrics: {same}")

@@ -133,11 +133,20 @@ def _inputs(controller, rng: np.random.Generator, n: int) -> list[list[np.ndarra
     q = rng.uniform(-np.pi, np.pi, (n, 2))
     rows = []
     for k in range(n):
-        rows.append([
-            q[k], rng.normal(0, 1, 2), rng.normal(0, 5, 1), q[k] + 0.01, rng.normal(0, 1, 2),
-            rng.normal(0, 0.3, 2), rng.normal(0, 0.05, 2), np.array([0.5]),
-            controller.gains, np.zeros(0),
-        ])  # fmt: skip
+        rows.append(
+            [
+                q[k],
+                rng.normal(0, 1, 2),
+                rng.normal(0, 5, 1),
+                q[k] + 0.01,
+                rng.normal(0, 1, 2),
+                rng.normal(0, 0.3, 2),
+                rng.normal(0, 0.05, 2),
+                np.array([0.5]),
+                controller.gains,
+                np.zeros(0),
+            ]
+        )
     return rows
 
 
@@ -148,9 +157,18 @@ def _c_times(name: str, out_dir: Path, n: int) -> dict[str, float] | None:
     (out_dir / "bench.c").write_text(BENCH_C.replace("NAME", name))
     exe = out_dir / "bench"
     subprocess.run(
-        [cc, "-std=c99", "-O2", "-o", str(exe), str(out_dir / "bench.c"),
-         str(out_dir / f"{name}.c"), "-lm"], check=True,
-    )  # fmt: skip
+        [
+            cc,
+            "-std=c99",
+            "-O2",
+            "-o",
+            str(exe),
+            str(out_dir / "bench.c"),
+            str(out_dir / f"{name}.c"),
+            "-lm",
+        ],
+        check=True,
+    )
     run = subprocess.run([str(exe), str(n)], capture_output=True, text=True, check=True)
     vals = dict(line.split() for line in run.stdout.splitlines())
     return {k: float(vals[k]) for k in ("controller", "estimator", "sample")}
@@ -166,10 +184,14 @@ def main(argv: list[str] | None = None) -> None:
     n_c = 200_000 if args.quick else 5_000_000
     model = numeric_model()
     rng = np.random.default_rng(1)
-    print(f"machine: {platform.machine()} {platform.processor() or ''}, "
-          f"python {platform.python_version()}, casadi {ca.__version__}")  # fmt: skip
-    print(f"{'controller':<16} {'python call':>12} {'python DM':>12} {'C -O2':>10} "
-          f"{'ratio':>8} {'C estimator':>12} {'C sample':>10}")  # fmt: skip
+    print(
+        f"machine: {platform.machine()} {platform.processor() or ''}, "
+        f"python {platform.python_version()}, casadi {ca.__version__}"
+    )
+    print(
+        f"{'controller':<16} {'python call':>12} {'python DM':>12} {'C -O2':>10} "
+        f"{'ratio':>8} {'C estimator':>12} {'C sample':>10}"
+    )
     results: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix="bench_ctrl_") as tmp:
         for cname in CONTROLLERS:
@@ -186,21 +208,28 @@ def main(argv: list[str] | None = None) -> None:
             if c is None:
                 print(f"{cname:<16} {1e9 * t_py:>10.0f}ns {1e9 * t_dm:>10.0f}ns (no C compiler)")
                 continue
-            print(f"{cname:<16} {1e9 * t_py:>10.0f}ns {1e9 * t_dm:>10.0f}ns "
-                  f"{c['controller']:>8.1f}ns {1e9 * t_py / c['controller']:>7.0f}x "
-                  f"{c['estimator']:>10.1f}ns {c['sample']:>8.1f}ns")  # fmt: skip
-    print("python call: casadi.Function called with numpy arrays; python DM: DM inputs "
-          "prepared; C: best of 3 loops; ratio = python call / C; C sample = estimator "
-          "+ controller + clip")  # fmt: skip
+            print(
+                f"{cname:<16} {1e9 * t_py:>10.0f}ns {1e9 * t_dm:>10.0f}ns "
+                f"{c['controller']:>8.1f}ns {1e9 * t_py / c['controller']:>7.0f}x "
+                f"{c['estimator']:>10.1f}ns {c['sample']:>8.1f}ns"
+            )
+    print(
+        "python call: casadi.Function called with numpy arrays; python DM: DM inputs "
+        "prepared; C: best of 3 loops; ratio = python call / C; C sample = estimator "
+        "+ controller + clip"
+    )
     if args.json:
         doc = {
             "benchmark": "bench_controller",
             "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-            "cpus": os.cpu_count(), "load_average": list(os.getloadavg()),
-            "python": platform.python_version(), "casadi": ca.__version__,
-            "quick": args.quick, "calls": {"python": n_py, "C loop": n_c},
+            "cpus": os.cpu_count(),
+            "load_average": list(os.getloadavg()),
+            "python": platform.python_version(),
+            "casadi": ca.__version__,
+            "quick": args.quick,
+            "calls": {"python": n_py, "C loop": n_c},
             "ns_per_call": results,
-        }  # fmt: skip
+        }
         atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
 
 

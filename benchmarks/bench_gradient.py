@@ -83,9 +83,13 @@ print(time.perf_counter() - t0, S.compile_count())
 
 def cached_load(t_f: float, mode: str, idx: tuple[int, ...]) -> float:
     """Seconds for a new process to get the library from the disk cache (no compile)."""
-    out = subprocess.run([sys.executable, "-c", _CACHED, str(t_f), mode,
-                          ",".join(map(str, idx))], check=True, capture_output=True,
-                         text=True, env=os.environ).stdout.split()  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", _CACHED, str(t_f), mode, ",".join(map(str, idx))],
+        check=True,
+        capture_output=True,
+        text=True,
+        env=os.environ,
+    ).stdout.split()
     if int(out[1]) != 0:
         raise RuntimeError("the cached library was compiled again in a new process")
     return float(out[0])
@@ -116,8 +120,10 @@ def main() -> None:
     h = np.array([0.05, 0.005])
     gs = sim.c["gains"]
     p_names = list(prep.model.param_names)
-    p_idx = [sim.c["p"].start + p_names.index(k)
-             for k in ("m1", "I1", "b1", "m2", "I2", "b2", "r_r", "r_s")]  # fmt: skip
+    p_idx = [
+        sim.c["p"].start + p_names.index(k)
+        for k in ("m1", "I1", "b1", "m2", "I2", "b2", "r_r", "r_s")
+    ]
     rows = []
     fd_one: dict[int, float] = {}
     method: dict[int, dict[str, float]] = {}
@@ -149,16 +155,32 @@ def main() -> None:
         if nvar == 4:
             g0 = c[gs]
             G = [g0 * (1 + 1e-4 * (j % 3 - 1)) for j in range(9)]
-            rows.append(("FD batch (simulate_batch), 9 runs, 2 threads", 4,
-                         best(lambda G=G: simulate_batch("circle", "velocity-ratio", "leader",
-                                                         gains=G, workers=2, log_every=100,
-                                                         **kw), args.repeat)))  # fmt: skip
+            rows.append(
+                (
+                    "FD batch (simulate_batch), 9 runs, 2 threads",
+                    4,
+                    best(
+                        lambda G=G: simulate_batch(
+                            "circle",
+                            "velocity-ratio",
+                            "leader",
+                            gains=G,
+                            workers=2,
+                            log_every=100,
+                            **kw,
+                        ),
+                        args.repeat,
+                    ),
+                )
+            )
         t0 = time.perf_counter()
         F = S.sensitivity(sim, "forward", idx, 0)
-        rows.append(("build: forward library, cold (generate + compile)", nvar,
-                     time.perf_counter() - t0))  # fmt: skip
-        rows.append(("cached: forward library, new process", nvar,
-                     cached_load(args.t_f, "forward", idx)))  # fmt: skip
+        rows.append(
+            ("build: forward library, cold (generate + compile)", nvar, time.perf_counter() - t0)
+        )
+        rows.append(
+            ("cached: forward library, new process", nvar, cached_load(args.t_f, "forward", idx))
+        )
         rows.append(("AD fwd C", nvar, best(lambda F=F: F(za0, c, seq, h, n), args.repeat)))
         t_st = best(lambda F=F: F(za0, c, seq, h, n, c_deriv=c_st), args.repeat)
         method[nvar] = {"forward": t_st}
@@ -166,10 +188,16 @@ def main() -> None:
         if nvar == 4:
             t0 = time.perf_counter()
             R = S.sensitivity(sim, "reverse", (), 2)
-            rows.append(("build: reverse library, cold (generate + compile)", "-",
-                         time.perf_counter() - t0))  # fmt: skip
-            rows.append(("cached: reverse library, new process", "-",
-                         cached_load(args.t_f, "reverse", ())))  # fmt: skip
+            rows.append(
+                (
+                    "build: reverse library, cold (generate + compile)",
+                    "-",
+                    time.perf_counter() - t0,
+                )
+            )
+            rows.append(
+                ("cached: reverse library, new process", "-", cached_load(args.t_f, "reverse", ()))
+            )
         seeds = np.zeros((za0.size, 2))  # two functionals: a run's cost and constraint
         seeds[sim.z.size + np.arange(6), 0] = 1.0
         seeds[sim.z.size + 5, 1] = 1.0
@@ -197,20 +225,29 @@ def main() -> None:
         del f_vm
         t0 = time.perf_counter()
         f_jit, g_jit = S.vm_gradient(sim, idx, za0, c, seq, h, n, seeds, jit=True)
-        rows.append(("AD JIT rev, cold (CasADi jit compile + call)", nvar,
-                     time.perf_counter() - t0))  # fmt: skip
+        rows.append(
+            ("AD JIT rev, cold (CasADi jit compile + call)", nvar, time.perf_counter() - t0)
+        )
         args_jit = (c[list(idx)], za0, c, seq[:n].T, h)
-        rows.append(("AD JIT rev, call only (compiled in this process)", nvar,
-                     best(lambda f=f_jit, a=args_jit: f(*a), args.repeat)))  # fmt: skip
+        rows.append(
+            (
+                "AD JIT rev, call only (compiled in this process)",
+                nvar,
+                best(lambda f=f_jit, a=args_jit: f(*a), args.repeat),
+            )
+        )
         scale = np.abs(g_vm).max()
         agree[nvar] = (np.abs(g_c - g_vm).max() / scale, np.abs(g_jit - g_vm).max() / scale)
         if not args.quick:
             t0 = time.perf_counter()
             S.vm_value_and_jacobian(sim, idx, za0, c, seq, h, n)
-            rows.append(("AD VM (mapaccum + factory jacobian), 1 call", nvar,
-                         time.perf_counter() - t0))  # fmt: skip
-    print(f"circle, velocity-ratio, prototype sensing, leader, t_f = {args.t_f:g} s "
-          f"({n} samples); best of {args.repeat}")  # fmt: skip
+            rows.append(
+                ("AD VM (mapaccum + factory jacobian), 1 call", nvar, time.perf_counter() - t0)
+            )
+    print(
+        f"circle, velocity-ratio, prototype sensing, leader, t_f = {args.t_f:g} s "
+        f"({n} samples); best of {args.repeat}"
+    )
     print(f"{'what':50s} {'n':>3s} {'time':>10s} {'/ sim':>7s}")
     for what, nv, t in rows:
         print(f"{what:50s} {nv!s:>3s} {t * 1e3:8.1f} ms {t / t_sim:7.1f}")
@@ -218,16 +255,20 @@ def main() -> None:
 
     for nvar in (4, 12):
         d_c, d_jit = agree[nvar]
-        print(f"n = {nvar:2d}: max |grad - VM grad| / max |VM grad|: compiled C {d_c:.1e}, "
-              f"CasADi JIT {d_jit:.1e}")  # fmt: skip
+        print(
+            f"n = {nvar:2d}: max |grad - VM grad| / max |VM grad|: compiled C {d_c:.1e}, "
+            f"CasADi JIT {d_jit:.1e}"
+        )
     for nvar in (4, 12):
         mode = auto_mode(nvar)
         t_m = method[nvar][mode]
         other = method[nvar]["reverse" if mode == "forward" else "forward"]
-        print(f"tuner rule, n = {nvar:2d}: mode auto -> {mode} {t_m * 1e3:.1f} ms = "
-              f"{t_m / fd_one[nvar]:.2f} x FD one-sided ({fd_one[nvar] * 1e3:.1f} ms), "
-              f"{t_m / other:.2f} x the other mode: "
-              f"{'faster than FD' if t_m < fd_one[nvar] else 'SLOWER than FD'}")  # fmt: skip
+        print(
+            f"tuner rule, n = {nvar:2d}: mode auto -> {mode} {t_m * 1e3:.1f} ms = "
+            f"{t_m / fd_one[nvar]:.2f} x FD one-sided ({fd_one[nvar] * 1e3:.1f} ms), "
+            f"{t_m / other:.2f} x the other mode: "
+            f"{'faster than FD' if t_m < fd_one[nvar] else 'SLOWER than FD'}"
+        )
 
 
 if __name__ == "__main__":

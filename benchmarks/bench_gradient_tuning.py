@@ -45,20 +45,29 @@ def main() -> None:
     n_train, t_f = (8, 2.0) if args.quick else (64, None)
     ranges = {
         "path": ["circle", "ellipse"],
-        "operator": [{"human": "noisy-leader", "reference": "time"},
-                     {"human": "noisy-pusher", "reference": "path"}],
+        "operator": [
+            {"human": "noisy-leader", "reference": "time"},
+            {"human": "noisy-pusher", "reference": "path"},
+        ],
         "resolution": [16384, 4096, 2000],
         "seed": (0, 100000),
-        "m1": ("rel", 0.1), "m2": ("rel", 0.1), "b1": ("rel", 0.1), "b2": ("rel", 0.1),
-    }  # fmt: skip
+        "m1": ("rel", 0.1),
+        "m2": ("rel", 0.1),
+        "b1": ("rel", 0.1),
+        "b2": ("rel", 0.1),
+    }
     base = Scenario("r", "circle", t_f=t_f)
     pool = ScenarioSet.sample(base, ranges, n=n_train + n_train // 4, seed=1)
     train, held = pool.split(0.2, seed=1)
     names = ("K11", "K12", "K21", "K22")
     bounds = [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2
-    problem = TuningProblem("velocity-ratio", gain_variables(names, PAPER["circle"], bounds),
-                            train, held,
-                            requirements=Requirements(aggregate=args.aggregate))  # fmt: skip
+    problem = TuningProblem(
+        "velocity-ratio",
+        gain_variables(names, PAPER["circle"], bounds),
+        train,
+        held,
+        requirements=Requirements(aggregate=args.aggregate),
+    )
     n = len(problem.variables)
     budget = args.budget or len(train) * ((1 + n) + 1) * 30
     mode = args.mode if args.mode != "auto" else auto_mode(n)
@@ -69,15 +78,27 @@ def main() -> None:
         key = (s.path, s.reference, s.resolution is None)
         if key not in seen:
             seen.add(key)
-            scenario_gradient(s.with_("t_f", 0.01), "velocity-ratio", PAPER["circle"],
-                              problem.variables, problem.x0, cost, mode)  # fmt: skip
-    print(f"{len(train)} training / {len(held)} held-out scenarios, {len(seen)} structures; "
-          f"libraries ready in {time.perf_counter() - t0:.1f} s; budget {budget}")  # fmt: skip
+            scenario_gradient(
+                s.with_("t_f", 0.01),
+                "velocity-ratio",
+                PAPER["circle"],
+                problem.variables,
+                problem.x0,
+                cost,
+                mode,
+            )
+    print(
+        f"{len(train)} training / {len(held)} held-out scenarios, {len(seen)} structures; "
+        f"libraries ready in {time.perf_counter() - t0:.1f} s; budget {budget}"
+    )
 
     def show(info):
-        print(f"  it {info['iteration']:3d}  sims {info['n_simulations']:6d}  "
-              f"best {info['best_fun']:9.4f}  surrogate {info['surrogate']:9.4f}  "
-              f"{info['elapsed_s']:6.1f} s", flush=True)  # fmt: skip
+        print(
+            f"  it {info['iteration']:3d}  sims {info['n_simulations']:6d}  "
+            f"best {info['best_fun']:9.4f}  surrogate {info['surrogate']:9.4f}  "
+            f"{info['elapsed_s']:6.1f} s",
+            flush=True,
+        )
 
     t0 = time.perf_counter()
     opts = {"mode": args.mode, "solver": args.solver}
@@ -88,9 +109,11 @@ def main() -> None:
     for label, X in (("start", problem.x0), ("tuned", r.x)):
         ev_t = problem.evaluate(X)
         ev_h = problem.evaluate(X, held)
-        print(f"{label}: train objective {ev_t.objective[0]:.4f} "
-              f"(completed {ev_t.completion_rate[0]:.0%}), held-out {ev_h.objective[0]:.4f} "
-              f"(completed {ev_h.completion_rate[0]:.0%})")  # fmt: skip
+        print(
+            f"{label}: train objective {ev_t.objective[0]:.4f} "
+            f"(completed {ev_t.completion_rate[0]:.0%}), held-out {ev_h.objective[0]:.4f} "
+            f"(completed {ev_h.completion_rate[0]:.0%})"
+        )
 
 
 if __name__ == "__main__":

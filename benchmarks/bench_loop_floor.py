@@ -91,8 +91,19 @@ def floor_step(prep) -> ca.Function:
 
 
 #: The logged signals the figures of merit accumulated in the loop read.
-METRIC_SIGNALS = ("dq", "path_error", "s_h", "X", "w_s", "w_s_cmd", "residual", "det_J",
-                  "sat_speed", "sat_accel", "E")  # fmt: skip
+METRIC_SIGNALS = (
+    "dq",
+    "path_error",
+    "s_h",
+    "X",
+    "w_s",
+    "w_s_cmd",
+    "residual",
+    "det_J",
+    "sat_speed",
+    "sat_accel",
+    "E",
+)
 
 
 def metrics_only_step(sim) -> tuple[ca.Function, dict[str, slice]]:
@@ -112,8 +123,9 @@ def metrics_only_step(sim) -> tuple[ca.Function, dict[str, slice]]:
     outs = [ca.densify(zn), ca.densify(ym)]
     if hasattr(ca, "cse"):
         outs = ca.cse(outs)
-    return ca.Function("cobot_metrics_step", [zs, cs, ss], outs, ["z", "c", "seq"],
-                       ["z_next", "y"]), slices  # fmt: skip
+    return ca.Function(
+        "cobot_metrics_step", [zs, cs, ss], outs, ["z", "c", "seq"], ["z_next", "y"]
+    ), slices
 
 
 def per_sample(loop, z0, c, seq, n, every=None, targets=None) -> float:
@@ -148,8 +160,9 @@ def main() -> None:
     floor = compile_loop(fstep, slice(0, prep.model.n_links))
     human = c[sim.c["human"]]
     w0 = float(np.asarray(z0)[sim.z["u"]][0])
-    fc = np.concatenate([prep.model.p, [human[0], human[1], human[2], w0,
-                                        prep.motor.accel_limit, prep.T_s]])  # fmt: skip
+    fc = np.concatenate(
+        [prep.model.p, [human[0], human[1], human[2], w0, prep.motor.accel_limit, prep.T_s]]
+    )
     fz0 = np.concatenate([z0[sim.z["q"]], z0[sim.z["dq"]], z0[sim.z["xm"]]])
     fseq = np.ascontiguousarray(seq[:, sim.seq["t"]])
 
@@ -161,27 +174,34 @@ def main() -> None:
     finally:
         _compile._INLINE_HELPERS = saved
     mstep, mslices = metrics_only_step(sim)
-    loops = {"floor": (floor, fz0, fc, fseq, None),
-             "loop (helpers via PLT)": (plt_loop, z0, c, seq, targets),
-             "loop (helpers inlined)": (sim.compiled, z0, c, seq, targets),
-             "  logging the metrics' signals": (compile_loop(mstep, mslices), z0, c, seq,
-                                                targets)}  # fmt: skip
+    loops = {
+        "floor": (floor, fz0, fc, fseq, None),
+        "loop (helpers via PLT)": (plt_loop, z0, c, seq, targets),
+        "loop (helpers inlined)": (sim.compiled, z0, c, seq, targets),
+        "  logging the metrics' signals": (compile_loop(mstep, mslices), z0, c, seq, targets),
+    }
     times: dict[str, list[float]] = collections.defaultdict(list)
     for _ in range(args.repeat):
         for name, (lp, zz, cc, ss, tg) in loops.items():
             times[name].append(per_sample(lp, zz, cc, ss, n, targets=tg))
     med = {k: statistics.median(v) for k, v in times.items()}
-    counts = {"floor": op_counts(fstep), "loop (helpers via PLT)": op_counts(sim.step),
-              "loop (helpers inlined)": op_counts(sim.step),
-              "  logging the metrics' signals": op_counts(mstep)}  # fmt: skip
-    print(f"circle, {args.controller}, leader, ideal sensing, {args.t_f:g} s at 1 kHz "
-          f"({n} samples), median of {args.repeat}, load {os.getloadavg()[0]:.1f}")
+    counts = {
+        "floor": op_counts(fstep),
+        "loop (helpers via PLT)": op_counts(sim.step),
+        "loop (helpers inlined)": op_counts(sim.step),
+        "  logging the metrics' signals": op_counts(mstep),
+    }
+    print(
+        f"circle, {args.controller}, leader, ideal sensing, {args.t_f:g} s at 1 kHz "
+        f"({n} samples), median of {args.repeat}, load {os.getloadavg()[0]:.1f}"
+    )
     print(f"{'':32s}{'SX instr':>9s}{'ratio':>7s}{'sin+cos':>8s}{'us/sample':>11s}{'ratio':>7s}")
     fi, ft = counts["floor"][0], med["floor"]
     for name in loops:
         ni, trig = counts[name]
-        print(f"{name:32s}{ni:9d}{ni / fi:7.2f}{trig:8d}{1e6 * med[name]:11.3f}"
-              f"{med[name] / ft:7.2f}")  # fmt: skip
+        print(
+            f"{name:32s}{ni:9d}{ni / fi:7.2f}{trig:8d}{1e6 * med[name]:11.3f}{med[name] / ft:7.2f}"
+        )
     print("target: loop within 1.25x of the floor")
 
 

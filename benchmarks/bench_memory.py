@@ -61,43 +61,65 @@ def main() -> None:
     simulate("circle", "velocity-ratio", "leader", **kw)
 
     full, t_full, r_full = peak_mb(
-        lambda: simulate_batch("circle", "velocity-ratio", "leader", gains=gains, **kw))
+        lambda: simulate_batch("circle", "velocity-ratio", "leader", gains=gains, **kw)
+    )
     every = prep.n_samples
-    thin, t_thin, r_thin = peak_mb(lambda: simulate_batch(
-        "circle", "velocity-ratio", "leader", gains=gains, log_every=every, **kw))
-    worst = max(abs(a.metrics["rms_path_error_mm"] - b.metrics["rms_path_error_mm"])
-                / a.metrics["rms_path_error_mm"] for a, b in zip(r_full, r_thin, strict=True))
+    thin, t_thin, r_thin = peak_mb(
+        lambda: simulate_batch(
+            "circle", "velocity-ratio", "leader", gains=gains, log_every=every, **kw
+        )
+    )
+    worst = max(
+        abs(a.metrics["rms_path_error_mm"] - b.metrics["rms_path_error_mm"])
+        / a.metrics["rms_path_error_mm"]
+        for a, b in zip(r_full, r_thin, strict=True)
+    )
     del r_full, r_thin
     print(f"batch of {args.runs} x {args.t_f:g} s runs:")
     print(f"  full logs     peak {full:8.1f} MB  wall {t_full:6.2f} s")
-    print(f"  metrics only  peak {thin:8.1f} MB  wall {t_thin:6.2f} s   "
-          f"ratio {thin / full:.4f} of the baseline  (target < 100 MB: "
-          f"{'met' if thin < 100 else 'NOT met'})")
+    print(
+        f"  metrics only  peak {thin:8.1f} MB  wall {t_thin:6.2f} s   "
+        f"ratio {thin / full:.4f} of the baseline  (target < 100 MB: "
+        f"{'met' if thin < 100 else 'NOT met'})"
+    )
     print(f"  largest relative difference of the RMS path error: {worst:.1e}")
 
     sim_mod = importlib.import_module("cobot_design.simulation.run")
     streamed = sim_mod.STREAM_SAMPLES
     for reference in ("path", "time"):
+
         def long_run(reference=reference):
-            return simulate("circle", "velocity-ratio", "noisy-leader", t_f=args.long,
-                            reference=reference, log_every=100)
+            return simulate(
+                "circle",
+                "velocity-ratio",
+                "noisy-leader",
+                t_f=args.long,
+                reference=reference,
+                log_every=100,
+            )
 
         prepare("circle", "velocity-ratio", t_f=args.long, reference=reference)  # compile
         rows = {}
-        for label, limit in (("tabulated inputs (before)", 10**12),
-                             ("streamed inputs (now)", streamed)):
+        for label, limit in (
+            ("tabulated inputs (before)", 10**12),
+            ("streamed inputs (now)", streamed),
+        ):
             sim_mod.STREAM_SAMPLES = limit
             _REFS.clear()  # the run's per-sample inputs count: allocate them inside the measure
             rows[label] = peak_mb(long_run)
         sim_mod.STREAM_SAMPLES = streamed
         (before, _, r0), (after, wall, r) = rows.values()
         same = r0.metrics == r.metrics and np.array_equal(r0.X, r.X)
-        print(f"one {args.long:g} s {reference}-indexed run (noisy leader), log_every=100, "
-              f"{r.t.size} logged samples, status {r.status}:")
+        print(
+            f"one {args.long:g} s {reference}-indexed run (noisy leader), log_every=100, "
+            f"{r.t.size} logged samples, status {r.status}:"
+        )
         for label, (peak, w, _) in rows.items():
             print(f"  {label:26s} peak {peak:7.1f} MB  wall {w:6.2f} s")
-        print(f"  ratio {after / before:.3f}; metrics and logs identical: {same}  "
-              f"(target < 50 MB: {'met' if after < 50 else 'NOT met'})")
+        print(
+            f"  ratio {after / before:.3f}; metrics and logs identical: {same}  "
+            f"(target < 50 MB: {'met' if after < 50 else 'NOT met'})"
+        )
         del r0, r, rows
 
 

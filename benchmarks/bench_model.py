@@ -166,8 +166,11 @@ def _c_timings(n_calls: int) -> dict[str, float] | str:
         exe = Path(tmp) / "bench"
         subprocess.run(
             [cc, "-std=c99", "-O2", "-o", str(exe), "bench.c", out.source.name, "-lm"],
-            cwd=tmp, check=True, capture_output=True, text=True,
-        )  # fmt: skip
+            cwd=tmp,
+            check=True,
+            capture_output=True,
+            text=True,
+        )
         run = subprocess.run([str(exe), str(n_calls)], check=True, capture_output=True, text=True)
     times = {}
     for line in run.stdout.splitlines():
@@ -209,10 +212,16 @@ def main(argv: list[str] | None = None) -> int:
             batch_fn, data, names_in[f], n_map, convert=False
         )
         sym = batch_fn.mx_in()
-        jit = ca.Function(
-            f"{f}_batch", sym, batch_fn.call(sym),
-            {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}},
-        ) if shutil.which("cc") else None  # fmt: skip
+        jit = (
+            ca.Function(
+                f"{f}_batch",
+                sym,
+                batch_fn.call(sym),
+                {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}},
+            )
+            if shutil.which("cc")
+            else None
+        )
         rows[f]["casadi map, jit -O2, DM in/out"] = (
             _map_time(jit, data, names_in[f], n_map, convert=False)
             if jit is not None
@@ -226,9 +235,11 @@ def main(argv: list[str] | None = None) -> int:
     if shutil.which("cc"):
         cc_version = subprocess.run(["cc", "--version"], capture_output=True, text=True)
         cc_version = cc_version.stdout.splitlines()[0]
-    print(f"machine: {platform.machine()} {platform.processor() or ''}; python "
-          f"{platform.python_version()}; casadi {ca.__version__}; sympy {sp.__version__}; "
-          f"{cc_version}")  # fmt: skip
+    print(
+        f"machine: {platform.machine()} {platform.processor() or ''}; python "
+        f"{platform.python_version()}; casadi {ca.__version__}; sympy {sp.__version__}; "
+        f"{cc_version}"
+    )
     print(f"calls: point by point {n_py}, map batch {n_map}, C loop {n_c} (best of 3)\n")
     print("| function | path | ns/call | speed-up vs lambdify |")
     print("|---|---|---:|---:|")
@@ -255,8 +266,13 @@ def main(argv: list[str] | None = None) -> int:
             verdict = "met" if r >= 50 else "NOT met"
             print(f"target {path} >= 50x lambdify ({f}): {r:.0f}x -> {verdict}")
     if args.json:
-        _write_json(args.json, rows, {"point by point": n_py, "map batch": n_map,
-                                      "C loop": n_c}, cc_version, args.quick)  # fmt: skip
+        _write_json(
+            args.json,
+            rows,
+            {"point by point": n_py, "map batch": n_map, "C loop": n_c},
+            cc_version,
+            args.quick,
+        )
     return 0
 
 
@@ -265,12 +281,19 @@ def _write_json(path: str, rows: dict, calls: dict, cc_version: str, quick: bool
     doc = {
         "benchmark": "bench_model",
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-        "cpus": os.cpu_count(), "load_average": list(os.getloadavg()),
-        "python": platform.python_version(), "casadi": ca.__version__,
-        "sympy": sp.__version__, "cc": cc_version, "quick": quick, "calls": calls,
-        "ns_per_call": {f: {k: (v * 1e9 if isinstance(v, float) else v)
-                            for k, v in r.items()} for f, r in rows.items()},
-    }  # fmt: skip
+        "cpus": os.cpu_count(),
+        "load_average": list(os.getloadavg()),
+        "python": platform.python_version(),
+        "casadi": ca.__version__,
+        "sympy": sp.__version__,
+        "cc": cc_version,
+        "quick": quick,
+        "calls": calls,
+        "ns_per_call": {
+            f: {k: (v * 1e9 if isinstance(v, float) else v) for k, v in r.items()}
+            for f, r in rows.items()
+        },
+    }
     atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
 
 

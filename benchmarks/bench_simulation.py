@@ -68,8 +68,20 @@ def python_loop(t_f: float, T_s: float = 1e-3, substeps: int = 1) -> tuple[float
     for k in range(n):
         t = t_grid[k]
         X_log[k] = model.forward_kinematics(q)
-        u = float(law(q, dq, u_held, ref["q_d"][k], ref["dq_d"][k], ref["X_d"][k],
-                      ref["dX_d"][k], t, ctrl.gains, [])[0])
+        u = float(
+            law(
+                q,
+                dq,
+                u_held,
+                ref["q_d"][k],
+                ref["dq_d"][k],
+                ref["X_d"][k],
+                ref["dX_d"][k],
+                t,
+                ctrl.gains,
+                [],
+            )[0]
+        )
         u = min(max(u, -100.0), 100.0)
         u_held = u
         x = np.concatenate([q, dq, [w]])
@@ -88,13 +100,19 @@ def python_loop(t_f: float, T_s: float = 1e-3, substeps: int = 1) -> tuple[float
 def main() -> None:
     """Run the benchmark and print the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline-seconds", type=float, default=30.0,
-                    help="simulated seconds of the plain-Python baseline (extrapolated to 30)")
+    ap.add_argument(
+        "--baseline-seconds",
+        type=float,
+        default=30.0,
+        help="simulated seconds of the plain-Python baseline (extrapolated to 30)",
+    )
     ap.add_argument("--repeat", type=int, default=20, help="repetitions of the warm run")
     args = ap.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"cobot_design {cd.__version__}, {os.cpu_count()} CPUs, load average {load:.2f} "
-          "(other processes share the CPUs: compare ratios measured in the same run)")
+    print(
+        f"cobot_design {cd.__version__}, {os.cpu_count()} CPUs, load average {load:.2f} "
+        "(other processes share the CPUs: compare ratios measured in the same run)"
+    )
 
     t0 = time.perf_counter()
     r = simulate(PATH, CONTROLLER, HUMAN)
@@ -105,19 +123,25 @@ def main() -> None:
         r = simulate(PATH, CONTROLLER, HUMAN)
         warm.append(time.perf_counter() - t0)
     t_warm = statistics.median(warm)
-    print(f"\n1. simulate(): 30 s circle at 1 kHz, {r.t.size} samples, status {r.status}, "
-          f"RMS path error {r.metrics['rms_path_error_mm']:.3f} mm")
+    print(
+        f"\n1. simulate(): 30 s circle at 1 kHz, {r.t.size} samples, status {r.status}, "
+        f"RMS path error {r.metrics['rms_path_error_mm']:.3f} mm"
+    )
     print(f"   cold (first call, build {r.metadata['build_time_s']:.2f} s): {cold:.3f} s")
-    print(f"   warm: median {1e3 * t_warm:.1f} ms, best {1e3 * min(warm):.1f} ms "
-          f"(compiled rollout alone {1e3 * r.metadata['wall_time_s']:.1f} ms)")
+    print(
+        f"   warm: median {1e3 * t_warm:.1f} ms, best {1e3 * min(warm):.1f} ms "
+        f"(compiled rollout alone {1e3 * r.metadata['wall_time_s']:.1f} ms)"
+    )
     print(f"   -> {30.0 / t_warm:.0f}x real time (target >= 1000x, i.e. < 30 ms)")
 
     t_py, X_py = python_loop(args.baseline_seconds)
     t_py30 = t_py * 30.0 / args.baseline_seconds
     n = X_py.shape[0]
     agree = float(np.max(np.linalg.norm(X_py - r.X[:n], axis=1)))
-    print(f"\n2. plain-Python loop over the numpy model: {args.baseline_seconds:g} s simulated "
-          f"in {t_py:.2f} s ({t_py30:.1f} s per 30 s run); max |X - X_simulate| = {agree:.1e} m")
+    print(
+        f"\n2. plain-Python loop over the numpy model: {args.baseline_seconds:g} s simulated "
+        f"in {t_py:.2f} s ({t_py30:.1f} s per 30 s run); max |X - X_simulate| = {agree:.1e} m"
+    )
     print(f"   -> simulate() is {t_py30 / t_warm:.0f}x faster (target >= 100x)")
 
     gains = [[g] for g in np.linspace(0.5, 4.0, 64)]
@@ -127,23 +151,28 @@ def main() -> None:
     for log_every in (1, 10):
         for workers in (1, os.cpu_count() or 1):
             t0, c0 = time.perf_counter(), time.process_time()
-            batch = simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains, workers=workers,
-                                   log_every=log_every)
+            batch = simulate_batch(
+                PATH, CONTROLLER, HUMAN, gains=gains, workers=workers, log_every=log_every
+            )
             t, cpu = time.perf_counter() - t0, time.process_time() - c0
             ok = sum(b.status != "diverged" for b in batch)
-            print(f"   log_every={log_every:2d}, {workers} worker(s): {t:.2f} s -> "
-                  f"{64 / t:.0f} runs/s ({ok}/64 not diverged; target >= 100 runs/s); "
-                  f"CPU {1e3 * cpu / 64:.1f} ms per run, i.e. "
-                  f"{64 * (os.cpu_count() or 1) / cpu:.0f} runs/s if every core were free")
+            print(
+                f"   log_every={log_every:2d}, {workers} worker(s): {t:.2f} s -> "
+                f"{64 / t:.0f} runs/s ({ok}/64 not diverged; target >= 100 runs/s); "
+                f"CPU {1e3 * cpu / 64:.1f} ms per run, i.e. "
+                f"{64 * (os.cpu_count() or 1) / cpu:.0f} runs/s if every core were free"
+            )
             del batch
 
     t0 = time.perf_counter()
     rv = simulate(PATH, CONTROLLER, HUMAN, backend="vm")
     t_vm = time.perf_counter() - t0
-    print(f"\n4. CasADi VM fallback (no compiler): {t_vm:.2f} s per 30 s run "
-          f"(build included {rv.metadata['build_time_s']:.2f} s); "
-          f"{t_vm / t_warm:.0f}x slower than compiled; "
-          f"max |X_vm - X_compiled| = {np.max(np.abs(rv.X - r.X)):.1e} m")
+    print(
+        f"\n4. CasADi VM fallback (no compiler): {t_vm:.2f} s per 30 s run "
+        f"(build included {rv.metadata['build_time_s']:.2f} s); "
+        f"{t_vm / t_warm:.0f}x slower than compiled; "
+        f"max |X_vm - X_compiled| = {np.max(np.abs(rv.X - r.X)):.1e} m"
+    )
 
 
 if __name__ == "__main__":

@@ -40,12 +40,14 @@ def problem_and_budget(fast: bool, budget: int | None):
     cfg = load_config(EXAMPLE_CONFIG)
     problem = cfg.to_problem()
     if fast:
+
         def short(s: ScenarioSet) -> ScenarioSet:
             # leader and pusher at 16384 counts/rev, 3 s
             return ScenarioSet([dataclasses.replace(x, t_f=3.0) for x in (s[0], s[6])])
 
-        problem = dataclasses.replace(problem, train=short(problem.train),
-                                      held_out=short(problem.held_out))  # fmt: skip
+        problem = dataclasses.replace(
+            problem, train=short(problem.train), held_out=short(problem.held_out)
+        )
     n = len(problem.train)
     return problem, budget if budget is not None else (34 * n if fast else cfg.budget)
 
@@ -60,9 +62,11 @@ def main() -> int:
     ap.add_argument("--json", metavar="FILE", help="also write the table as JSON (docs)")
     args = ap.parse_args()
     problem, budget = problem_and_budget(args.fast, args.budget)
-    print(f"velocity-ratio, {len(problem.train)} training / {len(problem.held_out)} held-out "
-          f"scenarios, budget {budget} runs per method, engine {args.scheduler}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")  # fmt: skip
+    print(
+        f"velocity-ratio, {len(problem.train)} training / {len(problem.held_out)} held-out "
+        f"scenarios, budget {budget} runs per method, engine {args.scheduler}, "
+        f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}"
+    )
     engine = get_engine(args.scheduler)
     rows = []
     try:
@@ -82,36 +86,62 @@ def main() -> int:
                 picks.append(upto[-1])
             X = np.array([p["best_x"] for p in picks])
             ev = problem.evaluate(X, problem.held_out, engine=engine)
-            for f, p, agg, rate in zip(FRACTIONS, picks, ev.aggregate, ev.completion_rate,
-                                       strict=True):  # fmt: skip
-                rows.append((method, f, p["n_simulations"], p["elapsed_s"], p["best_fun"],
-                             float(agg), float(rate)))  # fmt: skip
+            for f, p, agg, rate in zip(
+                FRACTIONS, picks, ev.aggregate, ev.completion_rate, strict=True
+            ):
+                rows.append(
+                    (
+                        method,
+                        f,
+                        p["n_simulations"],
+                        p["elapsed_s"],
+                        p["best_fun"],
+                        float(agg),
+                        float(rate),
+                    )
+                )
         x0 = problem.x0[None, :]
         start = problem.evaluate(x0, problem.held_out, engine=engine)
         start_train = problem.evaluate(x0, engine=engine)
     finally:
         engine.close()
     print()
-    print("| method | budget used | simulations | wall time (s) | best training objective "
-          "| held-out cost | held-out completion |")
+    print(
+        "| method | budget used | simulations | wall time (s) | best training objective "
+        "| held-out cost | held-out completion |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|")
-    print(f"| start (paper's circle gains) | - | {len(problem.train)} | - | "
-          f"{start_train.objective[0]:.4g} | {start.aggregate[0]:.4g} | "
-          f"{start.completion_rate[0]:.0%} |")  # fmt: skip
+    print(
+        f"| start (paper's circle gains) | - | {len(problem.train)} | - | "
+        f"{start_train.objective[0]:.4g} | {start.aggregate[0]:.4g} | "
+        f"{start.completion_rate[0]:.0%} |"
+    )
     for method, f, n, wall, fun, agg, rate in rows:
         print(f"| {method} | {f:.0%} | {n} | {wall:.1f} | {fun:.4g} | {agg:.4g} | {rate:.0%} |")
     if args.json:
-        keys = ("method", "budget_fraction", "n_simulations", "wall_s", "best_training_objective",
-                "held_out_cost", "held_out_completion")  # fmt: skip
+        keys = (
+            "method",
+            "budget_fraction",
+            "n_simulations",
+            "wall_s",
+            "best_training_objective",
+            "held_out_cost",
+            "held_out_completion",
+        )
         doc = {
-            "benchmark": "bench_tuning", "fast": args.fast, "budget": budget,
+            "benchmark": "bench_tuning",
+            "fast": args.fast,
+            "budget": budget,
             "machine": f"{platform.machine()}, {os.cpu_count()} CPUs",
-            "n_train": len(problem.train), "n_held_out": len(problem.held_out),
-            "start": {"best_training_objective": float(start_train.objective[0]),
-                      "held_out_cost": float(start.aggregate[0]),
-                      "held_out_completion": float(start.completion_rate[0])},
+            "n_train": len(problem.train),
+            "n_held_out": len(problem.held_out),
+            "start": {
+                "best_training_objective": float(start_train.objective[0]),
+                "held_out_cost": float(start.aggregate[0]),
+                "held_out_completion": float(start.completion_rate[0]),
+            },
             "rows": [dict(zip(keys, r, strict=True)) for r in rows],
-        }  # fmt: skip
+        }
         atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
     return 0
 

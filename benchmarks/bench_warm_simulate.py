@@ -44,8 +44,14 @@ def run(cache: Path, t_f: float) -> dict:
     """One fresh process; its timings and the process wall time, s."""
     env = {**os.environ, "COBOT_DESIGN_CACHE": str(cache), "PYTHONPATH": str(REPO)}
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", CHILD.format(t_f=t_f)], env=env, cwd=REPO,
-                         check=True, capture_output=True, text=True)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD.format(t_f=t_f)],
+        env=env,
+        cwd=REPO,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     wall = time.perf_counter() - t0
     return {**json.loads(out.stdout.strip().splitlines()[-1]), "wall": wall}
 
@@ -64,13 +70,16 @@ def main() -> None:
             for f in cache.glob("model_functions_*"):
                 f.unlink()
             runs["model derived"].append(run(cache, args.t_f))
-    print(f"{'case':<15} {'wall s':>7} {'import s':>9} {'simulate s':>11}  sympy  (median of "
-          f"{args.repeat}, t_f = {args.t_f:g} s)")  # fmt: skip
+    print(
+        f"{'case':<15} {'wall s':>7} {'import s':>9} {'simulate s':>11}  sympy  (median of "
+        f"{args.repeat}, t_f = {args.t_f:g} s)"
+    )
     for name, rs in runs.items():
         med = {k: statistics.median(r[k] for r in rs) for k in ("wall", "import", "simulate")}
         sympy = sorted({r["sympy"] for r in rs})
-        print(f"{name:<15} {med['wall']:7.2f} {med['import']:9.2f} {med['simulate']:11.2f}  "
-              f"{sympy}")  # fmt: skip
+        print(
+            f"{name:<15} {med['wall']:7.2f} {med['import']:9.2f} {med['simulate']:11.2f}  {sympy}"
+        )
 
 
 if __name__ == "__main__":

@@ -80,10 +80,22 @@ if TYPE_CHECKING:  # for type checkers and editors: the eager imports
 
 
 #: Subpackages, importable as attributes (``cobot_design.simulation``) on first use.
-_SUBPACKAGES = frozenset({
-    "analysis", "cli", "codegen", "control", "deploy", "experiments", "model", "params",
-    "paths", "simulation", "symbolic", "tuning",
-})  # fmt: skip
+_SUBPACKAGES = frozenset(
+    {
+        "analysis",
+        "cli",
+        "codegen",
+        "control",
+        "deploy",
+        "experiments",
+        "model",
+        "params",
+        "paths",
+        "simulation",
+        "symbolic",
+        "tuning",
+    }
+)
 
 
 def __getattr__(name: str) -> Any:

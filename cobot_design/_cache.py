@@ -403,8 +403,11 @@ def remove_stale_builds(folder: Path, age: float = STALE_BUILD_S) -> list[Path]:
             st = entry.lstat()
         except OSError:
             continue
-        if (stat.S_ISDIR(st.st_mode) and (uid is None or st.st_uid == uid)
-                and now - st.st_mtime > age):  # fmt: skip
+        if (
+            stat.S_ISDIR(st.st_mode)
+            and (uid is None or st.st_uid == uid)
+            and now - st.st_mtime > age
+        ):
             shutil.rmtree(entry, ignore_errors=True)
             gone.append(entry)
     return gone

@@ -186,8 +186,11 @@ def _expected(js: Path, meta: dict[str, Any]) -> dict[str, tuple[tuple[int, ...]
     for name, spec in listed.items():
         shape = spec.get("shape") if isinstance(spec, dict) else None
         dtype_text = spec.get("dtype") if isinstance(spec, dict) else None
-        if (not isinstance(shape, list) or len(shape) > 8
-                or not all(type(d) is int and d >= 0 for d in shape)):  # fmt: skip
+        if (
+            not isinstance(shape, list)
+            or len(shape) > 8
+            or not all(type(d) is int and d >= 0 for d in shape)
+        ):
             raise ValueError(f"{js}: array {name!r}: bad shape {shape!r}")
         try:
             dtype = np.dtype(dtype_text) if isinstance(dtype_text, str) else None
@@ -199,8 +202,9 @@ def _expected(js: Path, meta: dict[str, Any]) -> dict[str, tuple[tuple[int, ...]
     return out
 
 
-def _read_member(zf: zipfile.ZipFile, member: str, shape: tuple[int, ...], dtype: np.dtype,
-                 where: str) -> np.ndarray:  # fmt: skip
+def _read_member(
+    zf: zipfile.ZipFile, member: str, shape: tuple[int, ...], dtype: np.dtype, where: str
+) -> np.ndarray:
     nbytes = math.prod(shape) * dtype.itemsize
     info = zf.getinfo(member)
     if info.file_size > nbytes + _NPY_HEADER_MAX:

@@ -66,8 +66,7 @@ BOUNDS = {
     "friction": 1.0e4,  # N m s/rad
     "radius": 10.0,  # m, gear radii
 }
-_UNITS = {"length": "m", "mass": "kg", "inertia": "kg m^2", "friction": "N m s/rad",
-          "radius": "m"}  # fmt: skip
+_UNITS = {"length": "m", "mass": "kg", "inertia": "kg m^2", "friction": "N m s/rad", "radius": "m"}
 
 #: Largest parameter file read, bytes (a robot's TOML is a few kB).
 MAX_PARAMS_BYTES = 1 << 20

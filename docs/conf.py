@@ -48,8 +48,14 @@ extensions = [
 html_theme = "furo"
 html_title = f"cobot_design {release}"
 templates_path = ["_templates"]
-exclude_patterns = ["_build", "_data", "_ext", "_templates", "**.ipynb_checkpoints",
-                    "notebooks/src"]  # fmt: skip
+exclude_patterns = [
+    "_build",
+    "_data",
+    "_ext",
+    "_templates",
+    "**.ipynb_checkpoints",
+    "notebooks/src",
+]
 
 # Notebooks live in the repository's notebooks/ folder; docs/notebooks is a build-time
 # copy (made below), so the site shows exactly the committed notebooks.

@@ -34,8 +34,9 @@ def test_generated_c_is_byte_identical_with_the_recorded_versions(tmp_path):
         pytest.skip(f"{why}: the byte-for-byte comparison needs the recorded versions")
     generate(tmp_path)
     fresh = {p.relative_to(tmp_path): p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
-    committed = {p.relative_to(GENERATED): p.read_bytes() for p in GENERATED.rglob("*")
-                 if p.is_file()}  # fmt: skip
+    committed = {
+        p.relative_to(GENERATED): p.read_bytes() for p in GENERATED.rglob("*") if p.is_file()
+    }
     assert sorted(fresh) == sorted(committed)
     differ = [str(k) for k in fresh if fresh[k] != committed[k]]
     assert not differ, f"differ byte for byte (versions included): {differ}"

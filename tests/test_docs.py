@@ -28,23 +28,37 @@ BLOCKS = [
 ]
 #: Pages the index must list (issue 11's list, plus the notebooks).
 REQUIRED_PAGES = (
-    "getting-started", "model", "simulation", "controllers", "reproducing", "tuning",
-    "analysis", "code-export", "design-notes", "reliability", "benchmarks", "api",
+    "getting-started",
+    "model",
+    "simulation",
+    "controllers",
+    "reproducing",
+    "tuning",
+    "analysis",
+    "code-export",
+    "design-notes",
+    "reliability",
+    "benchmarks",
+    "api",
     "notebooks",
-)  # fmt: skip
+)
 
 
 def _results_tables():
-    spec = importlib.util.spec_from_file_location("results_tables", DOCS / "_ext" /
-                                                  "results_tables.py")  # fmt: skip
+    spec = importlib.util.spec_from_file_location(
+        "results_tables", DOCS / "_ext" / "results_tables.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
 
 
 def _env() -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("COBOT_DOCS_EXECUTE", "COBOT_DOCS_INTERSPHINX")}  # fmt: skip
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("COBOT_DOCS_EXECUTE", "COBOT_DOCS_INTERSPHINX")
+    }
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
     env["MPLBACKEND"] = "Agg"
     return env
@@ -54,10 +68,26 @@ def _env() -> dict[str, str]:
 def site(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("site")
     proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
-         "-d", str(out / "doctrees"), str(DOCS), str(out / "html")],
-        cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=900,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "sphinx",
+            "-W",
+            "--keep-going",
+            "-q",
+            "-b",
+            "html",
+            "-d",
+            str(out / "doctrees"),
+            str(DOCS),
+            str(out / "html"),
+        ],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert "WARNING" not in proc.stderr and "ERROR" not in proc.stderr, proc.stderr[-4000:]
     return out / "html"
@@ -70,9 +100,12 @@ def test_site_builds_without_warnings_and_has_every_page(site):
     for page in REQUIRED_PAGES:
         assert f'href="{page}.html"' in index, f"index does not link {page}"
     api = site / "generated"  # one page per subpackage, every name of its __all__
-    for name in ("cobot_design.simulation.simulate", "cobot_design.symbolic.derive",
-                 "cobot_design.control.VelocityRatioController",
-                 "cobot_design.simulation.SimulationResult.save"):  # fmt: skip
+    for name in (
+        "cobot_design.simulation.simulate",
+        "cobot_design.symbolic.derive",
+        "cobot_design.control.VelocityRatioController",
+        "cobot_design.simulation.SimulationResult.save",
+    ):
         module = ".".join(name.split(".")[:2])
         page = (api / f"{module}.html").read_text("utf-8")
         assert f'id="{name}"' in page, f"no API entry for {name}"
@@ -98,13 +131,20 @@ def test_table_builders_read_every_row_and_both_vocabularies(tmp_path, monkeypat
     assert len(rows) == sum(len(runs) for runs in data.values())
     assert all(len(r) == len(head) for r in rows)
     # the newer vocabulary: the run's status and the task's completion named apart
-    run = {"rms_path_error_mm": 1.0, "max_path_error_mm": 2.0, "peak_motor_speed_rad_s": 3.0,
-           "min_abs_det_J": 0.5, "run_status": "saturated", "task_completed": True}  # fmt: skip
+    run = {
+        "rms_path_error_mm": 1.0,
+        "max_path_error_mm": 2.0,
+        "peak_motor_speed_rad_s": 3.0,
+        "min_abs_det_J": 0.5,
+        "run_status": "saturated",
+        "task_completed": True,
+    }
     (tmp_path / "reproduction.json").write_text(json.dumps({"circle": {"cartesian": run}}))
     monkeypatch.setattr(rt, "DATA", tmp_path)
     _, rows = rt.reproduce_rows()
-    assert rows == [["circle", "Cartesian J^-1 baseline", "", "saturated", "yes", "1 / 2", "3",
-                     "0.5"]]  # fmt: skip
+    assert rows == [
+        ["circle", "Cartesian J^-1 baseline", "", "saturated", "yes", "1 / 2", "3", "0.5"]
+    ]
 
 
 def test_every_table_has_its_data_and_provenance():
@@ -140,6 +180,12 @@ def test_the_docs_have_examples():
 
 @pytest.mark.parametrize("page,i,code", BLOCKS, ids=[f"{p.stem}-{i}" for p, i, _ in BLOCKS])
 def test_docs_example_runs(page, i, code, tmp_path):
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=_env(),
-                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, f"{page.name} block {i}:\n{proc.stderr[-3000:]}"

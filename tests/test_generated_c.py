@@ -16,8 +16,11 @@ from tools.generate_c import (
 def test_committed_c_equals_fresh_generation(tmp_path):
     files = generate(tmp_path)
     assert {p.relative_to(tmp_path).parts[0] for p in files} == {
-        "README.md", "model", "velocity_ratio", "classical",
-    }  # fmt: skip
+        "README.md",
+        "model",
+        "velocity_ratio",
+        "classical",
+    }
     problems = compare_or_update_directory(tmp_path, GENERATED, update=False)
     why = version_mismatch("casadi", "sympy")
     if problems and why:

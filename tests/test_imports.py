@@ -11,11 +11,14 @@ import cobot_design as cd
 
 
 def test_import_loads_no_heavy_dependency():
-    code = ("import sys, cobot_design; "
-            "print(sorted(m for m in ('sympy', 'casadi', 'control', 'matplotlib', 'scipy') "
-            "if m in sys.modules))")  # fmt: skip
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.strip()  # fmt: skip
+    code = (
+        "import sys, cobot_design; "
+        "print(sorted(m for m in ('sympy', 'casadi', 'control', 'matplotlib', 'scipy') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.strip()
     assert out == "[]"
 
 
@@ -32,6 +35,7 @@ def test_unknown_name_is_an_attribute_error():
 
 def test_subpackages_are_attributes_on_first_use():
     code = "import cobot_design as cd; print(cd.simulation.rollout_function.__name__)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.strip()  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.strip()
     assert out == "rollout_function"

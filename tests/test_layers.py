@@ -10,8 +10,14 @@ PKG = Path(__file__).resolve().parents[1] / "cobot_design"
 
 # rank of each top-level module/sub-package; a module may import only lower or equal ranks
 RANK = {
-    "_version": 0, "_versions": 0, "_io": 0, "_cache": 0, "_validate": 0, "_pairs": 0,
-    "_threads": 0, "params": 0,
+    "_version": 0,
+    "_versions": 0,
+    "_io": 0,
+    "_cache": 0,
+    "_validate": 0,
+    "_pairs": 0,
+    "_threads": 0,
+    "params": 0,
     "symbolic": 1,
     "codegen": 2,
     "model": 3,
@@ -22,8 +28,10 @@ RANK = {
     "deploy": 7,
     "tuning": 8,
     "experiments": 9,
-    "cli": 10, "__init__": 11, "__main__": 11,
-}  # fmt: skip
+    "cli": 10,
+    "__init__": 11,
+    "__main__": 11,
+}
 NO_SYMPY = {"model", "paths", "control", "simulation"}
 
 
@@ -116,8 +124,10 @@ def test_no_private_name_crosses_a_module(path):
     import and is not checked here; writing into another object's private attribute is
     kept out by review (``Curve.key``/``Curve.ends`` replaced ``curve._cache`` writes).
     """
-    bad = [f"{path.relative_to(PKG)}:{line} imports {name} from {module}"
-           for line, module, name in _private_imports(path)]  # fmt: skip
+    bad = [
+        f"{path.relative_to(PKG)}:{line} imports {name} from {module}"
+        for line, module, name in _private_imports(path)
+    ]
     assert not bad, "private names imported across modules:\n" + "\n".join(bad)
 
 

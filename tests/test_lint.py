@@ -1,4 +1,7 @@
-"""The code base is ruff clean (lint and import order), notebooks included."""
+"""The code base is ruff clean (lint and import order) and ruff formatted, notebooks included.
+
+The formatter owns the layout: no formatter exemption comments either.
+"""
 
 import shutil
 import subprocess
@@ -9,9 +12,30 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_ruff_clean():
+def _ruff() -> str:
     ruff = shutil.which("ruff")
     if ruff is None:
         pytest.skip("ruff is not installed (pip install -e '.[dev]')")
-    out = subprocess.run([ruff, "check", str(ROOT)], capture_output=True, text=True)
+    return ruff
+
+
+def test_ruff_clean():
+    out = subprocess.run([_ruff(), "check", str(ROOT)], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_ruff_formatted():
+    out = subprocess.run([_ruff(), "format", "--check", str(ROOT)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_no_formatter_exemptions():
+    marks = ("fmt: " + "skip", "fmt: " + "off")  # split: this file must not match itself
+    hits = [
+        f"{path.relative_to(ROOT)}:{i}"
+        for path in ROOT.rglob("*.py")
+        if not any(part.startswith(".") for part in path.relative_to(ROOT).parts)
+        for i, line in enumerate(path.read_text("utf-8").splitlines(), 1)
+        if any(m in line for m in marks)
+    ]
+    assert not hits, "formatter exemptions:\n" + "\n".join(hits)

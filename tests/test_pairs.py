@@ -11,8 +11,12 @@ import pytest
 from cobot_design import _pairs
 from cobot_design._pairs import check_arrays, load_pair, save_pair
 
-ARRAYS = {"t": np.linspace(0.0, 1.0, 11), "q": np.ones((11, 2)), "flag": np.zeros(11, bool),
-          "poles": np.array([1 + 2j, 3 - 1j])}  # fmt: skip
+ARRAYS = {
+    "t": np.linspace(0.0, 1.0, 11),
+    "q": np.ones((11, 2)),
+    "flag": np.zeros(11, bool),
+    "poles": np.array([1 + 2j, 3 - 1j]),
+}
 
 
 def _save(tmp_path, name="r", meta=None, arrays=None):
@@ -109,7 +113,7 @@ def test_edited_or_non_object_json_is_refused(tmp_path):
     ):
         js.write_text(bad)
         with pytest.raises(ValueError, match=match):
-            load_pair(npz, js)  # fmt: skip
+            load_pair(npz, js)
     js.write_bytes(b"\xff{}")
     with pytest.raises(ValueError, match="not UTF-8"):
         load_pair(npz, js)
@@ -138,8 +142,9 @@ def test_pickled_object_arrays_are_refused(tmp_path):
     run_id = json.loads(js.read_text())["run_id"]
     with zipfile.ZipFile(npz, "w") as zf:
         with zf.open("a.npy", "w") as fh:
-            np.lib.format.write_array(fh, np.array([os.system, "echo pwned"], dtype=object),
-                                      allow_pickle=True)  # fmt: skip
+            np.lib.format.write_array(
+                fh, np.array([os.system, "echo pwned"], dtype=object), allow_pickle=True
+            )
         zf.comment = f"cobot_design run_id={run_id}".encode()
     with pytest.raises(ValueError, match=r"'a.npy' holds shape \(2,\) object"):
         load_pair(npz, js)

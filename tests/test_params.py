@@ -14,9 +14,17 @@ from cobot_design import (
 from cobot_design.params import BOUNDS, DEFAULT_FRICTION, MAX_PARAMS_BYTES
 
 TABLE_1 = {
-    "L1": 0.3200, "L2": 0.2300, "d1": 0.1600, "d2": 0.1171, "m1": 0.6600,
-    "m2": 0.4520, "I1": 0.0130, "I2": 0.0050, "r_r": 0.0305, "r_s": 0.0075,
-}  # fmt: skip
+    "L1": 0.3200,
+    "L2": 0.2300,
+    "d1": 0.1600,
+    "d2": 0.1171,
+    "m1": 0.6600,
+    "m2": 0.4520,
+    "I1": 0.0130,
+    "I2": 0.0050,
+    "r_r": 0.0305,
+    "r_s": 0.0075,
+}
 
 
 def test_defaults_are_table_1():
@@ -112,11 +120,14 @@ def test_toml_round_trip_cobot(tmp_path):
 
 def test_toml_round_trip_chain(tmp_path):
     chain = ChainParams(
-        (LinkParams(0.3, 0.1, 1.0, 0.01), LinkParams(0.2, 0.1, 0.5, 0.0, 0.002),
-         LinkParams(0.1, 0.05, 0.2, 0.001)),
+        (
+            LinkParams(0.3, 0.1, 1.0, 0.01),
+            LinkParams(0.2, 0.1, 0.5, 0.0, 0.002),
+            LinkParams(0.1, 0.05, 0.2, 0.001),
+        ),
         (GearParams(0.03, 0.01), GearParams(0.02, 0.005)),
         name="three",
-    )  # fmt: skip
+    )
     path = save_params(chain, tmp_path / "chain.toml")
     assert load_params(path) == chain
 
@@ -163,14 +174,18 @@ LINK = "[[chain.links]]\nlength = 0.3\ncom = 0.1\nmass = 1.0\ninertia = 0.01\n"
         ("chain = 5\n", r"\[chain\] must be a table, got 5"),
         ("[chain]\nlinks = 5\n", r"\[chain.links\] must be an array of tables"),
         ("[chain]\nlinks = [1]\n", r"\[chain.links\] #1 must be a table, got 1"),
-        ("[chain]\n" + LINK.replace("inertia = 0.01\n", ""),
-         r"missing field 'inertia' in \[\[chain.links\]\] #1"),
-        ("[chain]\n" + LINK + LINK + "[[chain.gears]]\nring_radius = 0.03\n",
-         r"missing field 'sun_radius' in \[\[chain.gears\]\] #1"),
+        (
+            "[chain]\n" + LINK.replace("inertia = 0.01\n", ""),
+            r"missing field 'inertia' in \[\[chain.links\]\] #1",
+        ),
+        (
+            "[chain]\n" + LINK + LINK + "[[chain.gears]]\nring_radius = 0.03\n",
+            r"missing field 'sun_radius' in \[\[chain.gears\]\] #1",
+        ),
         ("[chain]\nname = 5\n" + LINK, r"\[chain\] name must be a C identifier.*got 5"),
         ("a = " + "[" * 3000 + "]" * 3000 + "\n", "not valid TOML: nested too deeply"),
     ],
-)  # fmt: skip
+)
 def test_load_params_rejects_nonsense(tmp_path, text, match):
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -181,9 +196,18 @@ def test_load_params_rejects_nonsense(tmp_path, text, match):
 
 @pytest.mark.parametrize(
     "name",
-    ["int injected_symbol = 42;", "x */ int injected_symbol = 42; /*", "../../x", "/tmp/x",
-     "a b", "", "1abc", "x" * 65, "naïve"],
-)  # fmt: skip
+    [
+        "int injected_symbol = 42;",
+        "x */ int injected_symbol = 42; /*",
+        "../../x",
+        "/tmp/x",
+        "a b",
+        "",
+        "1abc",
+        "x" * 65,
+        "naïve",
+    ],
+)
 def test_chain_name_must_be_an_identifier(tmp_path, name):
     escaped = name.replace("\\", "\\\\").replace('"', '\\"')
     path = tmp_path / "evil.toml"
@@ -209,7 +233,7 @@ def test_load_params_refuses_special_files_before_reading(tmp_path):
         (tmp_path / "none.toml", "does not exist"),
     ):
         with pytest.raises(ValueError, match=match):
-            load_params(path)  # fmt: skip
+            load_params(path)
 
 
 def test_load_params_caps_size_and_names_undecodable_file(tmp_path):
@@ -226,8 +250,13 @@ def test_load_params_caps_size_and_names_undecodable_file(tmp_path):
 def test_bounds_accept_large_but_plausible_robots():
     p = CobotParams(L1=99.0, L2=1.0, d1=50.0, m1=9e3, I1=9e6, b1=9e3, r_r=9.0, r_s=8.9)
     assert p.L1 == 99.0 and p.r_s == 8.9
-    assert BOUNDS == {"length": 100.0, "mass": 1e4, "inertia": 1e7, "friction": 1e4,
-                      "radius": 10.0}  # fmt: skip
+    assert BOUNDS == {
+        "length": 100.0,
+        "mass": 1e4,
+        "inertia": 1e7,
+        "friction": 1e4,
+        "radius": 10.0,
+    }
 
 
 def test_example_chain_keeps_the_paper_reach_and_build():

@@ -15,11 +15,13 @@ def test_package_type_checks():
     api = pytest.importorskip("mypy.api", reason="mypy is not installed (pip install -e '.[dev]')")
     stdout, stderr, status = api.run(
         [
-            "--config-file", str(ROOT / "pyproject.toml"),
-            "--cache-dir", str(ROOT / ".mypy_cache"),
+            "--config-file",
+            str(ROOT / "pyproject.toml"),
+            "--cache-dir",
+            str(ROOT / ".mypy_cache"),
             str(ROOT / "cobot_design"),
         ]
-    )  # fmt: skip
+    )
     assert status == 0, stdout + stderr
 
 

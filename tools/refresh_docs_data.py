@@ -43,8 +43,9 @@ def _run(cmd: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def _record(prov: dict, files: list[str], command: str, load: tuple[float, ...],
-            wall: float) -> None:  # fmt: skip
+def _record(
+    prov: dict, files: list[str], command: str, load: tuple[float, ...], wall: float
+) -> None:
     from cobot_design import __version__
 
     for f in files:
@@ -76,11 +77,18 @@ def main(argv: list[str] | None = None) -> int:
                 shutil.copyfile(f"{tmp}/repro/{f}", DATA / f)
             for f in COPIED_FIGURES:
                 shutil.copyfile(f"{tmp}/repro/{f}", FIGURES / f)
-            _record(prov, ["reproduction.json", "robustness.json"],
-                    "cobot-design reproduce", load, wall)  # fmt: skip
-        for job, script in (("bench-model", "bench_model"),
-                            ("bench-controller", "bench_controller"),
-                            ("bench-tuning", "bench_tuning")):  # fmt: skip
+            _record(
+                prov,
+                ["reproduction.json", "robustness.json"],
+                "cobot-design reproduce",
+                load,
+                wall,
+            )
+        for job, script in (
+            ("bench-model", "bench_model"),
+            ("bench-controller", "bench_controller"),
+            ("bench-tuning", "bench_tuning"),
+        ):
             if job in args.only:
                 load = os.getloadavg()
                 wall = _run([py, f"benchmarks/{script}.py", "--json", f"{tmp}/{script}.json"])

@@ -45,8 +45,10 @@ def rounds_for(budget: int, n_grid: int, n_gains: int) -> int:
     """
     per_round = (n_grid + 1) * n_gains
     if budget < 1 + per_round:
-        raise ValueError(f"--budget {budget} is below one round of {n_gains} gains x "
-                         f"{n_grid + 1} values + 1 = {1 + per_round} simulations")  # fmt: skip
+        raise ValueError(
+            f"--budget {budget} is below one round of {n_gains} gains x "
+            f"{n_grid + 1} values + 1 = {1 + per_round} simulations"
+        )
     return (budget - 1) // per_round
 
 
@@ -57,15 +59,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid", type=int, default=7, help="values per coordinate sweep (odd)")
     ap.add_argument("--t-f", type=float, default=None, help="shorten runs to T_F seconds")
     ap.add_argument("--experiment", nargs="*", default=list(EXPERIMENTS), choices=EXPERIMENTS)
-    ap.add_argument("--controller", nargs="*", default=list(CONTROLLER_NAMES),
-                    choices=CONTROLLER_NAMES)  # fmt: skip
+    ap.add_argument(
+        "--controller", nargs="*", default=list(CONTROLLER_NAMES), choices=CONTROLLER_NAMES
+    )
     ap.add_argument("--out", default=str(GAINS_FILE), help="the table (default: the package's)")
     args = ap.parse_args(argv)
     if args.grid < 3 or args.grid % 2 == 0:
         ap.error(f"--grid must be odd and >= 3, got {args.grid}")
     try:
-        rounds = {name: rounds_for(args.budget, args.grid, len(GAIN_BOUNDS[name]))
-                  for name in args.controller}  # fmt: skip
+        rounds = {
+            name: rounds_for(args.budget, args.grid, len(GAIN_BOUNDS[name]))
+            for name in args.controller
+        }
     except ValueError as exc:
         ap.error(str(exc))
     t0 = time.perf_counter()
@@ -75,18 +80,30 @@ def main(argv: list[str] | None = None) -> int:
             n_rounds = rounds[name]
             res = retune(exp, name, t_f=args.t_f, n_rounds=n_rounds, n_grid=args.grid)
             entries.setdefault(exp, {})[name] = {
-                "gains": [float(v) for v in res.x], "names": list(res.names),
-                "cost": res.fun, "cost0": res.fun0, "nfev": res.nfev, "rounds": n_rounds,
+                "gains": [float(v) for v in res.x],
+                "names": list(res.names),
+                "cost": res.fun,
+                "cost0": res.fun0,
+                "nfev": res.nfev,
+                "rounds": n_rounds,
                 "note": res.message,
-            }  # fmt: skip
-            print(f"[{time.perf_counter() - t0:7.1f} s] {exp:8s} {name:26s} {n_rounds:2d} "
-                  f"rounds, {res.nfev:4d} simulations: cost {res.fun0:.4g} -> {res.fun:.4g}",
-                  flush=True)  # fmt: skip
+            }
+            print(
+                f"[{time.perf_counter() - t0:7.1f} s] {exp:8s} {name:26s} {n_rounds:2d} "
+                f"rounds, {res.nfev:4d} simulations: cost {res.fun0:.4g} -> {res.fun:.4g}",
+                flush=True,
+            )
     settings = {
-        "date": _dt.date.today().isoformat(), "sensing": "prototype", "human": "leader",
-        "method": "coordinate", "budget": args.budget, "grid": args.grid, "t_f": args.t_f,
-        "cost": COST, "tool": "tools/retune_shipped_gains.py",
-    }  # fmt: skip
+        "date": _dt.date.today().isoformat(),
+        "sensing": "prototype",
+        "human": "leader",
+        "method": "coordinate",
+        "budget": args.budget,
+        "grid": args.grid,
+        "t_f": args.t_f,
+        "cost": COST,
+        "tool": "tools/retune_shipped_gains.py",
+    }
     print(f"wrote {write_gains(entries, settings, Path(args.out))}")
     return 0
 

@@ -105,8 +105,9 @@ def prepare_loop(
 ) -> Loop:
     for name, value, allowed in (("inputs", inputs, INPUTS), ("outputs", outputs, OUTPUTS_LINEAR)):
         if isinstance(value, str) or not len(value):
-            raise ValueError(f"{name} must be a non-empty sequence of {list(allowed)}, "
-                             f"got {value!r}")  # fmt: skip
+            raise ValueError(
+                f"{name} must be a non-empty sequence of {list(allowed)}, got {value!r}"
+            )
         for v in value:
             if v not in allowed:
                 raise ValueError(f"unknown {name[:-1]} {v!r}; choose from {list(allowed)}")
@@ -128,10 +129,16 @@ def prepare_loop(
     for name in inputs:
         sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
         n = sl.stop - sl.start
-        input_names += ([f"F_{a}" for a in "xy"] if name == "force"
-                        else [f"q_d[{i}]" for i in range(n)])  # fmt: skip
-    jac = ca.Function("loop_jacobian", [zs, cs, ss], [ca.jacobian(z_next, zs),
-                      ca.jacobian(z_next, ss)], ["z", "c", "seq"], ["A", "B_seq"])  # fmt: skip
+        input_names += (
+            [f"F_{a}" for a in "xy"] if name == "force" else [f"q_d[{i}]" for i in range(n)]
+        )
+    jac = ca.Function(
+        "loop_jacobian",
+        [zs, cs, ss],
+        [ca.jacobian(z_next, zs), ca.jacobian(z_next, ss)],
+        ["z", "c", "seq"],
+        ["A", "B_seq"],
+    )
 
     # outputs, with the nominal nearest path point held fixed (module notes)
     model, curve = prep.model, prep.curve
@@ -158,15 +165,29 @@ def prepare_loop(
                 ys.append(prep.motor.speed(xm[g * nm : (g + 1) * nm]))
                 output_names.append("w_s" if model.n_gears == 1 else f"w_s[{g}]")
     yv = ca.vertcat(*ys)
-    out_jac = ca.Function("loop_output_jacobian", [zs, cs, s_fix],
-                          [ca.jacobian(yv, zs)], ["z", "c", "s"], ["C"])  # fmt: skip
+    out_jac = ca.Function(
+        "loop_output_jacobian", [zs, cs, s_fix], [ca.jacobian(yv, zs)], ["z", "c", "s"], ["C"]
+    )
     # the input columns of B inside the seq Jacobian
     idx = []
     for name in inputs:
         sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
         idx += list(range(sl.start, sl.stop))
-    return Loop(prep, human, g_vec, z0, c, c_lin, tuple(inputs), tuple(outputs), jac, out_jac,
-                 input_names, output_names, np.array(idx, dtype=int))  # fmt: skip
+    return Loop(
+        prep,
+        human,
+        g_vec,
+        z0,
+        c,
+        c_lin,
+        tuple(inputs),
+        tuple(outputs),
+        jac,
+        out_jac,
+        input_names,
+        output_names,
+        np.array(idx, dtype=int),
+    )
 
 
 def sample_indices(prep: PreparedRun, times: np.ndarray, name: str = "times") -> np.ndarray:
@@ -222,9 +243,13 @@ def reduce_structure(loop: Loop, A: np.ndarray, C: np.ndarray) -> tuple:
             if not read:
                 keep.remove(i)
                 diag = A[:, i, i]
-                structural.append({
-                    "state": names[i], "eigenvalue": float(diag[np.argmax(np.abs(diag))]),
-                    "reason": "unread: no other state or output depends on it"})  # fmt: skip
+                structural.append(
+                    {
+                        "state": names[i],
+                        "eigenvalue": float(diag[np.argmax(np.abs(diag))]),
+                        "reason": "unread: no other state or output depends on it",
+                    }
+                )
                 changed = True
     # gear invariant rows over the kept states: G = [.., A (dq), -S C_m (xm), ..]
     Ag, Sg = model.gear_matrix()
@@ -245,10 +270,14 @@ def reduce_structure(loop: Loop, A: np.ndarray, C: np.ndarray) -> tuple:
     if err <= INVARIANT_TOL and np.all(lost == 0):
         V = scipy.linalg.null_space(Gk)
         for g in range(model.n_gears):
-            structural.append({"state": "A dq - S w_s" + ("" if model.n_gears == 1 else f"[{g}]"),
-                               "eigenvalue": 1.0,
-                               "reason": "gear constraint invariant (Eq. 1), conserved exactly; "
-                                         f"|G A - G| = {err:.1e}"})  # fmt: skip
+            structural.append(
+                {
+                    "state": "A dq - S w_s" + ("" if model.n_gears == 1 else f"[{g}]"),
+                    "eigenvalue": 1.0,
+                    "reason": "gear constraint invariant (Eq. 1), conserved exactly; "
+                    f"|G A - G| = {err:.1e}",
+                }
+            )
     else:
         V = np.eye(len(keep))
         note = f"gear invariant not exact here (|G A - G| = {err:.1e}): not masked"
@@ -285,8 +314,10 @@ def window_exponents(
     """
     sim, seq = loop.sim, loop.prep.seq_ref
     if k + n > loop.prep.n_samples:
-        raise ValueError(f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
-                         f"past the end of the run ({loop.prep.settings['t_f']:g} s)")  # fmt: skip
+        raise ValueError(
+            f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
+            f"past the end of the run ({loop.prep.settings['t_f']:g} s)"
+        )
     acc = loop.prep.step_function().mapaccum("lin_window", n - 1) if n > 1 else None
     trajs: list[np.ndarray] = []
     for g in range(len(Z0)):
@@ -345,15 +376,17 @@ def loop_metadata(loop: Loop) -> dict[str, Any]:
         "human": loop.human.describe(),
         "sensors": prep.sensors.describe(),
         "motor": prep.motor.describe(),
-        "params": {"type": type(prep.model.params).__name__,
-                   "values": prep.model.params.symbol_values()},
+        "params": {
+            "type": type(prep.model.params).__name__,
+            "values": prep.model.params.symbol_values(),
+        },
         "T_s": prep.T_s,
         "t_f": prep.settings["t_f"],
         "reference": prep.settings["reference"],
         "inputs": list(loop.inputs),
         "outputs": list(loop.outputs),
         "linearised_with": "ideal angles (quantisation as noise), saturation inactive",
-    }  # fmt: skip
+    }
 
 
 def linearise_batch(loop: Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray) -> dict[str, Any]:
@@ -366,6 +399,18 @@ def linearise_batch(loop: Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray) -
     C_r = C[:, :, keep] @ V
     D = np.zeros((len(ks), C.shape[1], B.shape[2]))
     ev = eigenvalues_of(A_r)
-    return {"A": A, "B": B, "C": C, "D": D, "keep": keep, "V": V, "A_r": A_r, "B_r": B_r,
-            "C_r": C_r, "D_r": D.copy(), "eigenvalues": ev, "structural": structural,
-            "note": note}  # fmt: skip
+    return {
+        "A": A,
+        "B": B,
+        "C": C,
+        "D": D,
+        "keep": keep,
+        "V": V,
+        "A_r": A_r,
+        "B_r": B_r,
+        "C_r": C_r,
+        "D_r": D.copy(),
+        "eigenvalues": ev,
+        "structural": structural,
+        "note": note,
+    }

@@ -300,8 +300,13 @@ class LinearisedLoop(SavedResult):
         else:
             m = (self.A[i], self.B[i], self.C[i], self.D[i])
             states = list(self.state_names)
-        return control.ss(*m, self.T_s, inputs=list(self.input_names),
-                          outputs=list(self.output_names), states=states)  # fmt: skip
+        return control.ss(
+            *m,
+            self.T_s,
+            inputs=list(self.input_names),
+            outputs=list(self.output_names),
+            states=states,
+        )
 
     def summary(self) -> dict[str, Any]:
         """Plain numbers: spectral radius range, worst point, slowest damping.
@@ -324,43 +329,95 @@ class LinearisedLoop(SavedResult):
             "dominant_poles_at_worst_1_s": [complex(v) for v in s[i][:2]],
             "structural": list(self.structural),
             "saturated_points": int(self.saturated.sum()),
-            "window_exponent_max_1_s": (float(np.nanmax(self.exponents[:, 0]))
-                                        if np.isfinite(self.exponents).any() else None),
-            "window_exponent_min_1_s": (float(np.nanmin(self.exponents[:, 0]))
-                                        if np.isfinite(self.exponents).any() else None),
-        }  # fmt: skip
+            "window_exponent_max_1_s": (
+                float(np.nanmax(self.exponents[:, 0]))
+                if np.isfinite(self.exponents).any()
+                else None
+            ),
+            "window_exponent_min_1_s": (
+                float(np.nanmin(self.exponents[:, 0]))
+                if np.isfinite(self.exponents).any()
+                else None
+            ),
+        }
 
     def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        arrays = {k: getattr(self, k) for k in ("t", "k", "A", "B", "C", "D", "keep", "V",
-                                               "A_r", "B_r", "C_r", "D_r", "eigenvalues",
-                                               "saturated", "X", "exponents")}  # fmt: skip
-        meta = {"T_s": self.T_s, "structural": list(self.structural),
-                "state_names": list(self.state_names), "input_names": list(self.input_names),
-                "output_names": list(self.output_names), "metadata": self.metadata}  # fmt: skip
+        arrays = {
+            k: getattr(self, k)
+            for k in (
+                "t",
+                "k",
+                "A",
+                "B",
+                "C",
+                "D",
+                "keep",
+                "V",
+                "A_r",
+                "B_r",
+                "C_r",
+                "D_r",
+                "eigenvalues",
+                "saturated",
+                "X",
+                "exponents",
+            )
+        }
+        meta = {
+            "T_s": self.T_s,
+            "structural": list(self.structural),
+            "state_names": list(self.state_names),
+            "input_names": list(self.input_names),
+            "output_names": list(self.output_names),
+            "metadata": self.metadata,
+        }
         return meta, arrays
 
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> LinearisedLoop:
-        return cls(**{k: frozen(v) for k, v in arr.items()}, T_s=float(meta["T_s"]),
-                   structural=tuple(meta["structural"]),
-                   state_names=tuple(meta["state_names"]),
-                   input_names=tuple(meta["input_names"]),
-                   output_names=tuple(meta["output_names"]),
-                   metadata=meta["metadata"])  # fmt: skip
+        return cls(
+            **{k: frozen(v) for k, v in arr.items()},
+            T_s=float(meta["T_s"]),
+            structural=tuple(meta["structural"]),
+            state_names=tuple(meta["state_names"]),
+            input_names=tuple(meta["input_names"]),
+            output_names=tuple(meta["output_names"]),
+            metadata=meta["metadata"],
+        )
 
     @classmethod
     def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
         positive("T_s", meta["T_s"])
-        dims = {"nz": len(meta["state_names"]), "nu": len(meta["input_names"]),
-                "ny": len(meta["output_names"])}  # fmt: skip
-        shapes = {"t": ("n",), "k": ("n",), "A": ("n", "nz", "nz"), "B": ("n", "nz", "nu"),
-                  "C": ("n", "ny", "nz"), "D": ("n", "ny", "nu"), "keep": ("nk",),
-                  "V": ("nk", "nr"), "A_r": ("n", "nr", "nr"), "B_r": ("n", "nr", "nu"),
-                  "C_r": ("n", "ny", "nr"), "eigenvalues": ("n", "nr"), "saturated": ("n",),
-                  "X": ("n", 2)}  # fmt: skip
+        dims = {
+            "nz": len(meta["state_names"]),
+            "nu": len(meta["input_names"]),
+            "ny": len(meta["output_names"]),
+        }
+        shapes = {
+            "t": ("n",),
+            "k": ("n",),
+            "A": ("n", "nz", "nz"),
+            "B": ("n", "nz", "nu"),
+            "C": ("n", "ny", "nz"),
+            "D": ("n", "ny", "nu"),
+            "keep": ("nk",),
+            "V": ("nk", "nr"),
+            "A_r": ("n", "nr", "nr"),
+            "B_r": ("n", "nr", "nu"),
+            "C_r": ("n", "ny", "nr"),
+            "eigenvalues": ("n", "nr"),
+            "saturated": ("n",),
+            "X": ("n", 2),
+        }
         # the times, sample indices and the models at them are what the analysis is of
-        check_arrays(arr, shapes, dims=dims, finite=("t", "k", "keep", "A", "B", "C"),
-                     bools=("saturated",), complex_ok=("eigenvalues",))  # fmt: skip
+        check_arrays(
+            arr,
+            shapes,
+            dims=dims,
+            finite=("t", "k", "keep", "A", "B", "C"),
+            bools=("saturated",),
+            complex_ok=("eigenvalues",),
+        )
 
 
 def linearise_loop(
@@ -434,22 +491,26 @@ def linearise_loop(
     if times is None:
         t_last = (prep.n_samples - 2 - n_win) * prep.T_s
         if t_last < 0:
-            raise ValueError(f"window = {window!r} s is longer than the run "
-                             f"(t_f = {prep.settings['t_f']:g} s)")  # fmt: skip
+            raise ValueError(
+                f"window = {window!r} s is longer than the run (t_f = {prep.settings['t_f']:g} s)"
+            )
         times = np.linspace(0.0, t_last, int(n_points))
     times = finite_times("times", times)
     ks = sample_indices(prep, times)
     if window is not None and np.any(ks + n_win > prep.n_samples):
         late = float(ks[np.argmax(ks + n_win > prep.n_samples)] * prep.T_s)
         latest = (prep.n_samples - n_win) * prep.T_s
-        raise ValueError(f"times: the window of {window!r} s from t = {late:g} s runs past "
-                         f"the end of the run (t_f = {prep.settings['t_f']:g} s); the latest "
-                         f"time with a window is {latest:g} s")  # fmt: skip
+        raise ValueError(
+            f"times: the window of {window!r} s from t = {late:g} s runs past "
+            f"the end of the run (t_f = {prep.settings['t_f']:g} s); the latest "
+            f"time with a window is {latest:g} s"
+        )
     Z = loop.states(ks)
     if not np.all(np.isfinite(Z)):
         bad = int(ks[np.flatnonzero(~np.all(np.isfinite(Z), axis=1))[0]])
-        raise ValueError(f"the nominal run is not finite at t = {bad * prep.T_s:g} s: "
-                         "no operating point there")  # fmt: skip
+        raise ValueError(
+            f"the nominal run is not finite at t = {bad * prep.T_s:g} s: no operating point there"
+        )
     Cc = np.repeat(loop.c_lin[None, :], len(ks), axis=0)
     res = linearise_batch(loop, Z, Cc, ks)
     sat = saturated_at(loop, Z, ks, np.repeat(loop.c[None, :], len(ks), axis=0))
@@ -457,19 +518,25 @@ def linearise_loop(
     exps = np.full(res["eigenvalues"].shape, np.nan)
     if window is not None:
         for i, k in enumerate(ks):
-            exps[i] = window_exponents(loop, Z[i : i + 1], loop.c[None, :], int(k),
-                                        n_win)[0][0]  # fmt: skip
+            exps[i] = window_exponents(loop, Z[i : i + 1], loop.c[None, :], int(k), n_win)[0][0]
     meta = loop_metadata(loop)
     meta["window"] = window
     if res["note"]:
         meta["note"] = res["note"]
     return LinearisedLoop(
-        t=frozen(ks * prep.T_s), k=frozen(ks), T_s=prep.T_s,
-        **{k: frozen(res[k]) for k in ("A", "B", "C", "D", "keep", "V", "A_r", "B_r",
-                                         "C_r", "D_r", "eigenvalues")},
-        structural=tuple(plain_data(res["structural"])), saturated=frozen(sat), X=frozen(X),
+        t=frozen(ks * prep.T_s),
+        k=frozen(ks),
+        T_s=prep.T_s,
+        **{
+            k: frozen(res[k])
+            for k in ("A", "B", "C", "D", "keep", "V", "A_r", "B_r", "C_r", "D_r", "eigenvalues")
+        },
+        structural=tuple(plain_data(res["structural"])),
+        saturated=frozen(sat),
+        X=frozen(X),
         exponents=frozen(exps),
         state_names=tuple(layout_state_names(prep.sim.z)),
         input_names=tuple(loop.input_names),
-        output_names=tuple(loop.output_names), metadata=plain_data(meta),
-    )  # fmt: skip
+        output_names=tuple(loop.output_names),
+        metadata=plain_data(meta),
+    )

@@ -228,33 +228,57 @@ class StabilityMap(SavedResult):
             "operating_point": self.operating_point,
             "metric": self.metric,
             "growth_tol_1_s": self.growth_tol,
-            "growth_rate_max_1_s": (float(np.nanmax(self.growth_rate))
-                                    if np.isfinite(self.growth_rate).any() else None),
+            "growth_rate_max_1_s": (
+                float(np.nanmax(self.growth_rate)) if np.isfinite(self.growth_rate).any() else None
+            ),
             "stable_fraction": float(self.stable.mean()),
             "rho_min": float(np.nanmin(rho)) if np.isfinite(rho).any() else None,
             "rho_max": float(np.nanmax(rho)) if np.isfinite(rho).any() else None,
             "not_reached": int((~self.reached).sum()),
-            "first_unstable_x_per_y": dict(zip(map(float, self.y),
-                                               map(float, self.boundary()), strict=True)),
-        }  # fmt: skip
+            "first_unstable_x_per_y": dict(
+                zip(map(float, self.y), map(float, self.boundary()), strict=True)
+            ),
+        }
 
     def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        arrays = {k: getattr(self, k) for k in ("x", "y", "spectral_radius", "growth_rate",
-                                               "damping", "reached", "saturated",
-                                               "base_gains")}  # fmt: skip
-        meta = {"names": list(self.names), "t": self.t, "T_s": self.T_s,
-                "gain_names": list(self.gain_names), "operating_point": self.operating_point,
-                "metric": self.metric, "growth_tol": self.growth_tol,
-                "metadata": self.metadata}  # fmt: skip
+        arrays = {
+            k: getattr(self, k)
+            for k in (
+                "x",
+                "y",
+                "spectral_radius",
+                "growth_rate",
+                "damping",
+                "reached",
+                "saturated",
+                "base_gains",
+            )
+        }
+        meta = {
+            "names": list(self.names),
+            "t": self.t,
+            "T_s": self.T_s,
+            "gain_names": list(self.gain_names),
+            "operating_point": self.operating_point,
+            "metric": self.metric,
+            "growth_tol": self.growth_tol,
+            "metadata": self.metadata,
+        }
         return meta, arrays
 
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> StabilityMap:
-        return cls(**{k: frozen(v) for k, v in arr.items()}, names=tuple(meta["names"]),
-                   t=float(meta["t"]), T_s=float(meta["T_s"]),
-                   gain_names=tuple(meta["gain_names"]),
-                   operating_point=meta["operating_point"], metric=meta["metric"],
-                   growth_tol=float(meta["growth_tol"]), metadata=meta["metadata"])  # fmt: skip
+        return cls(
+            **{k: frozen(v) for k, v in arr.items()},
+            names=tuple(meta["names"]),
+            t=float(meta["t"]),
+            T_s=float(meta["T_s"]),
+            gain_names=tuple(meta["gain_names"]),
+            operating_point=meta["operating_point"],
+            metric=meta["metric"],
+            growth_tol=float(meta["growth_tol"]),
+            metadata=meta["metadata"],
+        )
 
     @classmethod
     def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
@@ -264,11 +288,24 @@ class StabilityMap(SavedResult):
         _known("operating_point", meta["operating_point"], ("per-gain", "frozen"))
         _known("metric", meta["metric"], ("window", "frozen"))
         grid = ("ny", "nx")
-        shapes = {"x": ("nx",), "y": ("ny",), "spectral_radius": grid, "growth_rate": grid,
-                  "damping": grid, "reached": grid, "saturated": grid, "base_gains": ("ng",)}
+        shapes = {
+            "x": ("nx",),
+            "y": ("ny",),
+            "spectral_radius": grid,
+            "growth_rate": grid,
+            "damping": grid,
+            "reached": grid,
+            "saturated": grid,
+            "base_gains": ("ng",),
+        }
         # the grid and the gains are inputs: finite; the metrics are NaN where not reached
-        check_arrays(arr, shapes, dims={"ng": len(meta["gain_names"])},
-                     finite=("x", "y", "base_gains"), bools=("reached", "saturated"))  # fmt: skip
+        check_arrays(
+            arr,
+            shapes,
+            dims={"ng": len(meta["gain_names"])},
+            finite=("x", "y", "base_gains"),
+            bools=("reached", "saturated"),
+        )
 
 
 def stability_map(
@@ -334,8 +371,9 @@ def stability_map(
         controller, human or operating point.
     """
     if operating_point not in ("per-gain", "frozen"):
-        raise ValueError(f"operating_point must be 'per-gain' or 'frozen', got "
-                         f"{operating_point!r}")  # fmt: skip
+        raise ValueError(
+            f"operating_point must be 'per-gain' or 'frozen', got {operating_point!r}"
+        )
     if metric not in ("window", "frozen"):
         raise ValueError(f"metric must be 'window' or 'frozen', got {metric!r}")
     t = real("t", t)
@@ -345,14 +383,15 @@ def stability_map(
         raise ValueError(f"names must be two different gain names, got {names!r}")
     if _given_t_f(settings) is None:
         settings["t_f"] = max(t, 0.0) + (window if metric == "window" else 0.0) + 0.01
-    loop = prepare_loop(path, controller, gains, human, ("force",), ("X", "e_n", "w_s"),
-                         settings)  # fmt: skip
+    loop = prepare_loop(path, controller, gains, human, ("force",), ("X", "e_n", "w_s"), settings)
     prep = loop.prep
     gnames = prep.controller.gain_names
     for nm in names:
         if nm not in gnames:
-            raise ValueError(f"unknown gain {nm!r} for controller {prep.controller.name!r}; "
-                             f"gains are {list(gnames)}")  # fmt: skip
+            raise ValueError(
+                f"unknown gain {nm!r} for controller {prep.controller.name!r}; "
+                f"gains are {list(gnames)}"
+            )
     ix, iy = gnames.index(names[0]), gnames.index(names[1])
     xv = _grid("x_values", x_values, loop.gains[ix])
     yv = _grid("y_values", y_values, loop.gains[iy])
@@ -389,28 +428,37 @@ def stability_map(
             sel = idx[a : a + step]
             # frozen: every gain set's Jacobians along the base run's trajectory
             c_traj = loop.c if operating_point == "frozen" else None
-            ex, structural = window_exponents(loop, Z[sel], c_sim[sel], k, n_win,
-                                               c_traj=c_traj)  # fmt: skip
+            ex, structural = window_exponents(loop, Z[sel], c_sim[sel], k, n_win, c_traj=c_traj)
             lam[a : a + sel.size] = ex[:, 0]
         growth[idx] = lam
     sat = np.zeros(XX.size, dtype=bool)
     sat[idx] = saturated_at(loop, Z[idx], np.full(idx.size, k), c_sim[idx])
     meta = loop_metadata(loop)
     meta["structural"] = structural
-    meta.update(metric=metric, window=window if metric == "window" else None,
-                growth_tol=growth_tol)  # fmt: skip
+    meta.update(
+        metric=metric, window=window if metric == "window" else None, growth_tol=growth_tol
+    )
     with np.errstate(over="ignore"):
         rho = np.exp(growth * prep.T_s)
     shape = XX.shape
     return StabilityMap(
-        names=tuple(names), x=frozen(xv), y=frozen(yv),
-        spectral_radius=frozen(rho.reshape(shape)), growth_rate=frozen(growth.reshape(shape)),
-        damping=frozen(zeta.reshape(shape)), reached=frozen(reached.reshape(shape)),
-        saturated=frozen(sat.reshape(shape)), t=k * prep.T_s, T_s=prep.T_s,
-        base_gains=frozen(loop.gains), gain_names=tuple(gnames),
-        operating_point=operating_point, metric=metric, growth_tol=growth_tol,
+        names=tuple(names),
+        x=frozen(xv),
+        y=frozen(yv),
+        spectral_radius=frozen(rho.reshape(shape)),
+        growth_rate=frozen(growth.reshape(shape)),
+        damping=frozen(zeta.reshape(shape)),
+        reached=frozen(reached.reshape(shape)),
+        saturated=frozen(sat.reshape(shape)),
+        t=k * prep.T_s,
+        T_s=prep.T_s,
+        base_gains=frozen(loop.gains),
+        gain_names=tuple(gnames),
+        operating_point=operating_point,
+        metric=metric,
+        growth_tol=growth_tol,
         metadata=plain_data(meta),
-    )  # fmt: skip
+    )
 
 
 # -- T_s and motor sweeps ------------------------------------------------------------------
@@ -484,27 +532,50 @@ class TimingSweep(SavedResult):
         }
 
     def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        arrays = {k: getattr(self, k) for k in ("values", "T_s", "spectral_radius",
-                                               "growth_rate", "poles", "damping",
-                                               "exponent", "saturated")}  # fmt: skip
+        arrays = {
+            k: getattr(self, k)
+            for k in (
+                "values",
+                "T_s",
+                "spectral_radius",
+                "growth_rate",
+                "poles",
+                "damping",
+                "exponent",
+                "saturated",
+            )
+        }
         meta = {"parameter": self.parameter, "t": self.t, "metadata": self.metadata}
         return meta, arrays
 
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> TimingSweep:
-        return cls(**{k: frozen(v) for k, v in arr.items()}, parameter=meta["parameter"],
-                   t=float(meta["t"]), metadata=meta["metadata"])  # fmt: skip
+        return cls(
+            **{k: frozen(v) for k, v in arr.items()},
+            parameter=meta["parameter"],
+            t=float(meta["t"]),
+            metadata=meta["metadata"],
+        )
 
     @classmethod
     def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
         real("t", meta["t"])
         _known("parameter", meta["parameter"], ("T_s", "motor_tau"))
         one = ("n",)
-        shapes = {"values": one, "T_s": one, "spectral_radius": one, "growth_rate": one,
-                  "poles": ("n", "nr"), "damping": one, "exponent": one, "saturated": one}
+        shapes = {
+            "values": one,
+            "T_s": one,
+            "spectral_radius": one,
+            "growth_rate": one,
+            "poles": ("n", "nr"),
+            "damping": one,
+            "exponent": one,
+            "saturated": one,
+        }
         # the values swept and the sample periods are inputs; NaN marks unreached runs
-        check_arrays(arr, shapes, finite=("values", "T_s"), bools=("saturated",),
-                     complex_ok=("poles",))  # fmt: skip
+        check_arrays(
+            arr, shapes, finite=("values", "T_s"), bools=("saturated",), complex_ok=("poles",)
+        )
         if not (arr["T_s"] > 0).all():
             raise ValueError("array 'T_s' must be positive")
 
@@ -559,8 +630,9 @@ def timing_sweep(
     t = real("t", t)
     if window is not None:
         window = positive("window", window)
-    base_motor = settings.pop("motor", None) or resolve_settings(
-        settings.get("settings")).motor.motor()  # fmt: skip
+    base_motor = (
+        settings.pop("motor", None) or resolve_settings(settings.get("settings")).motor.motor()
+    )
     given_t_f = _given_t_f(settings)
     rows: list[tuple[float, np.ndarray | None, float, bool]] = []
     meta: dict[str, Any] = {}
@@ -572,8 +644,9 @@ def timing_sweep(
             s["T_s"] = float(v)
             s["motor"] = base_motor
         else:
-            s["motor"] = Motor(first_order_servo(float(v)), base_motor.speed_limit,
-                               base_motor.accel_limit)  # fmt: skip
+            s["motor"] = Motor(
+                first_order_servo(float(v)), base_motor.speed_limit, base_motor.accel_limit
+            )
             s.setdefault("backend", "vm")  # a new servo is a new structure: skip the compile
         loop = prepare_loop(path, controller, gains, human, ("force",), ("X",), s)
         (k,) = sample_indices(loop.prep, np.array([t]), "t")
@@ -602,10 +675,16 @@ def timing_sweep(
         r, g, z = _eig_summary(ev[None, :], T_s)
         rho[i], growth[i], zeta[i] = r[0], g[0], z[0]
     meta.pop(parameter if parameter == "T_s" else "motor", None)
-    return TimingSweep(parameter=parameter, values=frozen(vals),
-                       T_s=frozen(np.array([r[0] for r in rows])),
-                       spectral_radius=frozen(rho), growth_rate=frozen(growth),
-                       poles=frozen(poles), damping=frozen(zeta),
-                       exponent=frozen(np.array([r[2] for r in rows])),
-                       saturated=frozen(np.array([r[3] for r in rows], dtype=bool)), t=t,
-                       metadata=plain_data({**meta, "window": window}))  # fmt: skip
+    return TimingSweep(
+        parameter=parameter,
+        values=frozen(vals),
+        T_s=frozen(np.array([r[0] for r in rows])),
+        spectral_radius=frozen(rho),
+        growth_rate=frozen(growth),
+        poles=frozen(poles),
+        damping=frozen(zeta),
+        exponent=frozen(np.array([r[2] for r in rows])),
+        saturated=frozen(np.array([r[3] for r in rows], dtype=bool)),
+        t=t,
+        metadata=plain_data({**meta, "window": window}),
+    )

@@ -79,8 +79,11 @@ def plot_eigenvalues(
         ax.set_ylim(-zoom, zoom)
     if plane == "z" and zoom is None:
         ax.set_aspect("equal")
-    ax.set_title(f"{lin.metadata.get('controller', '')} on {lin.metadata.get('path', '')}: "
-                 f"eigenvalues ({plane})", fontsize=10)  # fmt: skip
+    ax.set_title(
+        f"{lin.metadata.get('controller', '')} on {lin.metadata.get('path', '')}: "
+        f"eigenvalues ({plane})",
+        fontsize=10,
+    )
     if colorbar:
         ax.figure.colorbar(sc, ax=ax, label="t (s)")
     return ax
@@ -106,8 +109,14 @@ def plot_path_stability(lin: LinearisedLoop, *, fig: Figure | None = None) -> Fi
     a1.plot(lin.t, g, ".-", lw=1, label="frozen ln(rho)/T_s")
     if np.isfinite(lin.exponents).any():
         win = lin.metadata.get("window")
-        a1.plot(lin.t, lin.exponents[:, 0], "s--", ms=3, lw=1,
-                label=f"finite-time exponent ({win:g} s window)")  # fmt: skip
+        a1.plot(
+            lin.t,
+            lin.exponents[:, 0],
+            "s--",
+            ms=3,
+            lw=1,
+            label=f"finite-time exponent ({win:g} s window)",
+        )
         a1.legend(fontsize=7)
     a1.axhline(0.0, color="0.4", lw=0.8)
     sat = lin.saturated
@@ -124,9 +133,13 @@ def plot_path_stability(lin: LinearisedLoop, *, fig: Figure | None = None) -> Fi
     a2.set_ylabel("|s| (1/s)")
     a2.set_title("mode speeds (by |z|, slowest first)", fontsize=10)
     a2.legend(fontsize=7)
-    sc = a3.scatter(lin.X[:, 0], lin.X[:, 1], c=g, cmap="coolwarm",
-                    norm=SymLogNorm(0.1, vmin=-max(abs(g).max(), 0.2),
-                                    vmax=max(abs(g).max(), 0.2)))  # fmt: skip
+    sc = a3.scatter(
+        lin.X[:, 0],
+        lin.X[:, 1],
+        c=g,
+        cmap="coolwarm",
+        norm=SymLogNorm(0.1, vmin=-max(abs(g).max(), 0.2), vmax=max(abs(g).max(), 0.2)),
+    )
     a3.set_aspect("equal")
     a3.set_xlabel("x (m)")
     a3.set_ylabel("y (m)")
@@ -166,25 +179,42 @@ def plot_stability_map(
     ax = _ax(ax)
     x, y, g = smap.x, smap.y, smap.growth_rate
     if log is None:
-        log = bool(np.all(x > 0) and np.all(y > 0) and x.max() / x.min() > 10
-                   and y.max() / y.min() > 10)  # fmt: skip
+        log = bool(
+            np.all(x > 0) and np.all(y > 0) and x.max() / x.min() > 10 and y.max() / y.min() > 10
+        )
     lim = float(np.nanmax(np.abs(g))) if np.isfinite(g).any() else 1.0
     lim = max(lim, 2 * smap.growth_tol, 1.0)
     norm = SymLogNorm(linthresh=max(smap.growth_tol, 1e-3), vmin=-lim, vmax=lim)
-    mesh = ax.pcolormesh(x, y, np.ma.masked_invalid(g), cmap="coolwarm", norm=norm,
-                         shading="nearest")  # fmt: skip
+    mesh = ax.pcolormesh(
+        x, y, np.ma.masked_invalid(g), cmap="coolwarm", norm=norm, shading="nearest"
+    )
     if x.size > 1 and y.size > 1 and np.isfinite(g).sum() > 3:
-        ax.contour(x, y, np.nan_to_num(g, nan=lim), levels=[smap.growth_tol], colors="k",
-                   linewidths=1.2)  # fmt: skip
+        ax.contour(
+            x, y, np.nan_to_num(g, nan=lim), levels=[smap.growth_tol], colors="k", linewidths=1.2
+        )
     XX, YY = np.meshgrid(x, y)
     un = smap.unstable
     ax.plot(XX[un], YY[un], "x", color="k", ms=4, lw=0.6, label=f"> {smap.growth_tol:g} 1/s")
     if (~smap.reached).any():
-        ax.plot(XX[~smap.reached], YY[~smap.reached], "s", mfc="none", color="0.2", ms=6,
-                label="run did not reach t")  # fmt: skip
+        ax.plot(
+            XX[~smap.reached],
+            YY[~smap.reached],
+            "s",
+            mfc="none",
+            color="0.2",
+            ms=6,
+            label="run did not reach t",
+        )
     if smap.saturated.any():
-        ax.plot(XX[smap.saturated], YY[smap.saturated], "o", mfc="none", color="purple", ms=7,
-                label="motor saturated at t")  # fmt: skip
+        ax.plot(
+            XX[smap.saturated],
+            YY[smap.saturated],
+            "o",
+            mfc="none",
+            color="purple",
+            ms=7,
+            label="motor saturated at t",
+        )
     if mark is not None:
         ax.plot(*mark, "*", color="gold", mec="k", ms=13, label="marked gains")
     if log:
@@ -192,10 +222,12 @@ def plot_stability_map(
         ax.set_yscale("log")
     ax.set_xlabel(smap.names[0])
     ax.set_ylabel(smap.names[1])
-    kind = ("finite-time exponent over the window" if smap.metric == "window"
-            else "frozen-time ln(rho)/T_s")  # fmt: skip
-    ax.set_title(f"{smap.metadata.get('controller', '')}, t = {smap.t:g} s: {kind}",
-                 fontsize=9)  # fmt: skip
+    kind = (
+        "finite-time exponent over the window"
+        if smap.metric == "window"
+        else "frozen-time ln(rho)/T_s"
+    )
+    ax.set_title(f"{smap.metadata.get('controller', '')}, t = {smap.t:g} s: {kind}", fontsize=9)
     ax.legend(fontsize=7, loc="lower left")
     if colorbar:
         ax.figure.colorbar(mesh, ax=ax, label="growth rate (1/s)")

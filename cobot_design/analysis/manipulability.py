@@ -295,5 +295,3 @@ def singular_loci(
         label = ", ".join(f"{s} = {v}" for s, v in config.items())
         loci.append(SingularLocus(label=label, conditions=conditions, X=frozen(X)))
     return tuple(loci)
-
-

@@ -117,8 +117,13 @@ def _map_fields(meta: dict[str, Any], arr: dict[str, np.ndarray]) -> dict[str, A
     }
 
 
-def _check_map(meta: dict[str, Any], arr: dict[str, np.ndarray], shapes: dict,
-               grid: tuple[str, str], finite: tuple[str, ...]) -> None:  # fmt: skip
+def _check_map(
+    meta: dict[str, Any],
+    arr: dict[str, np.ndarray],
+    shapes: dict,
+    grid: tuple[str, str],
+    finite: tuple[str, ...],
+) -> None:
     """Shapes of a map's arrays: the grid axes, ``N`` from the robot, one locus per entry."""
     n = params_from_text(meta["params_toml"]).n_links
     positive("eps", meta["eps"])
@@ -662,8 +667,12 @@ class ManipulabilityProfile(SavedResult):
         if meta["has_time"]:
             shapes["t"] = ("n",)
         # a profile is of a path the robot follows: its samples are finite
-        check_arrays(arr, shapes, dims={"N": n_links}, finite=tuple(k for k in shapes if k in
-                     ("q", "X", "s", "t")))  # fmt: skip
+        check_arrays(
+            arr,
+            shapes,
+            dims={"N": n_links},
+            finite=tuple(k for k in shapes if k in ("q", "X", "s", "t")),
+        )
 
 
 def _intervals(
@@ -773,11 +782,14 @@ def path_profile(
     params = as_params(params)
     eps = positive("eps", eps)
     if params.n_links > 2:
-        return _chain_path_profile(path, params, t, n_points, elbow, eps, source,
-                                   redundancy or "nominal")  # fmt: skip
+        return _chain_path_profile(
+            path, params, t, n_points, elbow, eps, source, redundancy or "nominal"
+        )
     if redundancy is not None:
-        raise ValueError(f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
-                         f"got redundancy={redundancy!r}")  # fmt: skip
+        raise ValueError(
+            f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
+            f"got redundancy={redundancy!r}"
+        )
     L1, L2 = _lengths(params)
     if isinstance(path, (np.ndarray, list, tuple)):
         X = real_array("path points", path, (None, 2), finite=False)

@@ -130,8 +130,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args, extra = parser.parse_known_args(argv)
         if extra:  # reported by the command's parser, so the line names the command
-            commands = next(a for a in parser._actions
-                            if isinstance(a, argparse._SubParsersAction))  # fmt: skip
+            commands = next(
+                a for a in parser._actions if isinstance(a, argparse._SubParsersAction)
+            )
             owner = commands.choices.get(args.command, parser) if args.command else parser
             owner.error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help, --version, or a bad option (one line, code 2)
@@ -159,13 +160,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"{exc.filename!r}: " if exc.filename else ""
         return fail(2, f"error: {where}{exc.strerror or exc}")
     except MemoryError:
-        return fail(2, "error: out of memory (the COBOT_DESIGN_MAX_MEMORY limit of the "
-                       "simulator refuses such runs up front)")  # fmt: skip
+        return fail(
+            2,
+            "error: out of memory (the COBOT_DESIGN_MAX_MEMORY limit of the "
+            "simulator refuses such runs up front)",
+        )
     except Exception as exc:
         if debug:
             raise
-        return fail(1, f"internal error: {type(exc).__name__}: {exc} (this is a bug, please "
-                       f"report it; rerun with --debug or {DEBUG_ENV}=1 for the traceback)")
+        return fail(
+            1,
+            f"internal error: {type(exc).__name__}: {exc} (this is a bug, please "
+            f"report it; rerun with --debug or {DEBUG_ENV}=1 for the traceback)",
+        )
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -62,16 +62,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="base name of NAME.c/NAME.h, a C identifier (default: cobot_model, or the "
         "controller's name)",
     )
-    p.add_argument("--prefix", type=c_prefix, default="",
-                   help="prefix for the C function names")  # fmt: skip
+    p.add_argument("--prefix", type=c_prefix, default="", help="prefix for the C function names")
     p.add_argument(
         "--params-as-input",
         action="store_true",
         help="keep the parameter vector p as last input instead of compiling it in",
     )
     p.add_argument("--real-type", choices=["double", "float"], default="double")
-    p.add_argument("--int-type", type=c_type, default="long long int",
-                   help="C type of casadi_int (words only, e.g. 'int')")  # fmt: skip
+    p.add_argument(
+        "--int-type",
+        type=c_type,
+        default="long long int",
+        help="C type of casadi_int (words only, e.g. 'int')",
+    )
     p.add_argument(
         "--avoid-stack", action="store_true", help="keep intermediates in w, not the stack"
     )
@@ -102,7 +105,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--no-estimator", action="store_true", help="do not export the velocity estimator"
     )
     c.add_argument(
-        "--counts-per-rev", type=positive_int, default=PROTOTYPE_COUNTS_PER_REV,
+        "--counts-per-rev",
+        type=positive_int,
+        default=PROTOTYPE_COUNTS_PER_REV,
         help=f"encoder resolution (default {PROTOTYPE_COUNTS_PER_REV}, the prototype preset's)",
     )
     c.add_argument(

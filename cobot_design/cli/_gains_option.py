@@ -7,8 +7,9 @@ import argparse
 HELP = "gains.json as `cobot-design tune` writes it ({controller, gains: {name: value}})"
 
 
-def add_gains_file_argument(p: argparse.ArgumentParser | argparse._ArgumentGroup,
-                            help: str = HELP) -> None:  # fmt: skip
+def add_gains_file_argument(
+    p: argparse.ArgumentParser | argparse._ArgumentGroup, help: str = HELP
+) -> None:
     """Add ``--gains-file PATH`` to ``p``."""
     p.add_argument("--gains-file", default=None, metavar="PATH", help=help)
 
@@ -28,6 +29,8 @@ def gains_from_file(
 
     file_ctrl, gains = load_gains_file(path, experiment)
     if controller is not None and controller != file_ctrl:
-        raise ValueError(f"--gains-file {path} holds gains of controller {file_ctrl!r}, "
-                         f"not of --controller {controller!r}")  # fmt: skip
+        raise ValueError(
+            f"--gains-file {path} holds gains of controller {file_ctrl!r}, "
+            f"not of --controller {controller!r}"
+        )
     return file_ctrl, gains

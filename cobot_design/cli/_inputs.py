@@ -129,8 +129,10 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
 
     p = Path(path)
     if not p.exists():
-        raise CLIError(f"{option} must be one of {', '.join(PRESET_PATHS)} or a waypoint "
-                       f"file of x,y points in m; {path!r} is neither")  # fmt: skip
+        raise CLIError(
+            f"{option} must be one of {', '.join(PRESET_PATHS)} or a waypoint "
+            f"file of x,y points in m; {path!r} is neither"
+        )
     p = check_file(option, path, "waypoint file")
     with reading(option, p):
         return load_curve(p, t_f=20.0 if t_f is None else t_f)

@@ -50,8 +50,9 @@ def _probe_writable(folder: Path, option: str, target: Path) -> None:
     try:
         fd, tmp = tempfile.mkstemp(prefix="cobot-design-probe-", dir=folder)
     except OSError as exc:
-        raise CLIError(f"{option} {str(target)!r}: cannot write into {str(folder)!r}: "
-                       f"{_describe(exc)}") from None  # fmt: skip
+        raise CLIError(
+            f"{option} {str(target)!r}: cannot write into {str(folder)!r}: {_describe(exc)}"
+        ) from None
     os.close(fd)
     os.unlink(tmp)
 
@@ -169,12 +170,14 @@ class OutputDir:
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             self._created = missing  # deepest first: removed in this order if left empty
-            self.stage = Path(tempfile.mkdtemp(prefix=f"INCOMPLETE-{self.command}-",
-                                               dir=self.path))  # fmt: skip
+            self.stage = Path(
+                tempfile.mkdtemp(prefix=f"INCOMPLETE-{self.command}-", dir=self.path)
+            )
         except OSError as exc:
             self._remove_created()
-            raise CLIError(f"{self.option} {str(self.path)!r}: cannot write: "
-                           f"{_describe(exc)}") from None  # fmt: skip
+            raise CLIError(
+                f"{self.option} {str(self.path)!r}: cannot write: {_describe(exc)}"
+            ) from None
         return self
 
     def file(self, path: str | os.PathLike[str]) -> Path:
@@ -245,8 +248,10 @@ class OutputDir:
             except OSError as err:
                 shutil.rmtree(self.stage, ignore_errors=True)
                 name = err.filename or self.path
-                raise CLIError(f"{self.option} {str(self.path)!r}: cannot write "
-                               f"{str(name)!r}: {_describe(err)}") from None  # fmt: skip
+                raise CLIError(
+                    f"{self.option} {str(self.path)!r}: cannot write "
+                    f"{str(name)!r}: {_describe(err)}"
+                ) from None
             return
         shutil.rmtree(self.stage, ignore_errors=True)
         self._remove_created()

@@ -28,14 +28,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensing", default="prototype", choices=["prototype", "ideal"])
     p.add_argument("--fast", action="store_true", help="shortened runs (12 s), 3 seeds")
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
-    p.add_argument("--seeds", type=positive_int, default=10,
-                   help="noise seeds per robustness cell")  # fmt: skip
     p.add_argument(
-        "--gains-file", action="append", default=[], metavar="PATH",
+        "--seeds", type=positive_int, default=10, help="noise seeds per robustness cell"
+    )
+    p.add_argument(
+        "--gains-file",
+        action="append",
+        default=[],
+        metavar="PATH",
         help="gains.json of one compared controller (repeatable, one per controller): its "
         "gains replace the retuned ones in both experiments, or per experiment where the "
         "file has an 'experiments' table",
-    )  # fmt: skip
+    )
     p.set_defaults(func=run)
 
 
@@ -49,9 +53,15 @@ def run(args: argparse.Namespace) -> int:
     gains = _gains_files(args.gains_file, which)  # read and checked before the work
     with OutputDir(args.out, "reproduce") as out:
         say = stderr_progress()
-        rep = reproduce(which, sensing=args.sensing, fast=args.fast,
-                        robustness=not args.no_robustness, seeds=args.seeds,
-                        progress=say, gains=gains)  # fmt: skip
+        rep = reproduce(
+            which,
+            sensing=args.sensing,
+            fast=args.fast,
+            robustness=not args.no_robustness,
+            seeds=args.seeds,
+            progress=say,
+            gains=gains,
+        )
         json_path = None if args.json is None else out.file(args.json)
         files = write_reproduction(rep, out.stage, json_path)
     for key in ("report", "json", "robustness"):
@@ -73,10 +83,13 @@ def _gains_files(paths: list[str], which: tuple[str, ...]) -> dict:
         for exp in which:
             ctrl, gains = load_gains_file(path, exp)
             if ctrl not in CONTROLLER_NAMES:
-                raise ValueError(f"--gains-file {path}: controller {ctrl!r} is not compared "
-                                 f"in reproduce; those are {list(CONTROLLER_NAMES)}")  # fmt: skip
+                raise ValueError(
+                    f"--gains-file {path}: controller {ctrl!r} is not compared "
+                    f"in reproduce; those are {list(CONTROLLER_NAMES)}"
+                )
             if seen.setdefault(ctrl, path) != path:
-                raise ValueError(f"--gains-file {path} and {seen[ctrl]} both hold gains of "
-                                 f"{ctrl!r}")  # fmt: skip
+                raise ValueError(
+                    f"--gains-file {path} and {seen[ctrl]} both hold gains of {ctrl!r}"
+                )
             out[exp][ctrl] = gains
     return out

@@ -36,13 +36,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--controller", nargs="*", default=list(CONTROLLER_NAMES), choices=CONTROLLER_NAMES
     )
     p.add_argument("--rounds", type=positive_int, default=4, help="coordinate sweeps (default 4)")
-    p.add_argument("--grid", type=positive_int, default=7,
-                   help="values per coordinate sweep (default 7)")  # fmt: skip
+    p.add_argument(
+        "--grid", type=positive_int, default=7, help="values per coordinate sweep (default 7)"
+    )
     p.add_argument("--t-f", type=positive_float, default=None, help="shorten runs to T_F seconds")
     p.add_argument(
-        "--write", "--out", dest="write", default=None, metavar="FILE",
+        "--write",
+        "--out",
+        dest="write",
+        default=None,
+        metavar="FILE",
         help="write the gains of the one --controller to FILE (a gains file, atomically)",
-    )  # fmt: skip
+    )
     p.set_defaults(func=run)
 
 
@@ -69,8 +74,9 @@ def run(args: argparse.Namespace) -> int:
             def tagged(m: str, e: str = exp, n: str = name) -> None:
                 say(f"{e} / {n}: {m}")
 
-            res = retune(exp, name, t_f=args.t_f, n_rounds=args.rounds, n_grid=args.grid,
-                         progress=tagged)  # fmt: skip
+            res = retune(
+                exp, name, t_f=args.t_f, n_rounds=args.rounds, n_grid=args.grid, progress=tagged
+            )
             entries.setdefault(exp, {})[name] = {
                 "gains": [float(v) for v in res.x],
                 "names": list(res.names),
@@ -83,17 +89,24 @@ def run(args: argparse.Namespace) -> int:
             print(f"{exp:8s} {name:26s} {gains}  cost {res.fun0:.4g} -> {res.fun:.4g}")
     if args.write is not None:
         (name,) = args.controller
-        per_exp = {exp: dict(zip(e[name]["names"], e[name]["gains"], strict=True))
-                   for exp, e in entries.items()}  # fmt: skip
+        per_exp = {
+            exp: dict(zip(e[name]["names"], e[name]["gains"], strict=True))
+            for exp, e in entries.items()
+        }
         extra = {
             "experiments": per_exp,
             "cost": {exp: e[name]["cost"] for exp, e in entries.items()},
             "cost0": {exp: e[name]["cost0"] for exp, e in entries.items()},
             "nfev": {exp: e[name]["nfev"] for exp, e in entries.items()},
-            "method": "coordinate", "date": _dt.date.today().isoformat(),
-            "sensing": "prototype", "human": "leader", "rounds": args.rounds,
-            "grid": args.grid, "t_f": args.t_f, "cost_definition": COST_DEFINITION,
-        }  # fmt: skip
+            "method": "coordinate",
+            "date": _dt.date.today().isoformat(),
+            "sensing": "prototype",
+            "human": "leader",
+            "rounds": args.rounds,
+            "grid": args.grid,
+            "t_f": args.t_f,
+            "cost_definition": COST_DEFINITION,
+        }
         # one experiment: its gains are also the file's plain gains (else per experiment)
         plain = next(iter(per_exp.values())) if len(per_exp) == 1 else None
         print(f"wrote {save_gains_file(args.write, name, plain, **extra)}")

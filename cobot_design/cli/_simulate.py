@@ -44,17 +44,32 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else hold-ratio)",
     )
     robot = p.add_mutually_exclusive_group()
-    robot.add_argument("--params", default=None, metavar="TOML",
-                       help="robot parameter file (CobotParams or a chain of N links; "
-                            "default: Table 1)")  # fmt: skip
-    robot.add_argument("--links", type=positive_int, default=None, metavar="N",
-                       help="the example N-link cobot (cobot_design.params.example_chain: "
-                            "the paper's reach and build); 2 means Table 1")  # fmt: skip
-    p.add_argument("--redundancy", choices=["nominal", "manipulability"], default=None,
-                   help="N > 2 links: how the joint reference resolves the redundancy "
-                        "(cobot_design.paths.ik_chain; default: nominal)")  # fmt: skip
-    p.add_argument("--human", default=None,
-                   help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader)")
+    robot.add_argument(
+        "--params",
+        default=None,
+        metavar="TOML",
+        help="robot parameter file (CobotParams or a chain of N links; default: Table 1)",
+    )
+    robot.add_argument(
+        "--links",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="the example N-link cobot (cobot_design.params.example_chain: "
+        "the paper's reach and build); 2 means Table 1",
+    )
+    p.add_argument(
+        "--redundancy",
+        choices=["nominal", "manipulability"],
+        default=None,
+        help="N > 2 links: how the joint reference resolves the redundancy "
+        "(cobot_design.paths.ik_chain; default: nominal)",
+    )
+    p.add_argument(
+        "--human",
+        default=None,
+        help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader)",
+    )
     p.add_argument(
         "--settings",
         default=None,
@@ -63,10 +78,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         f"{list(SETTINGS_PRESETS)}; the options below override it (default: ideal)",
     )
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
-    p.add_argument("--t-f", type=positive_float, default=None,
-                   help="duration, s (default: the path's)")  # fmt: skip
-    p.add_argument("--T-s", type=positive_float, default=None,
-                   help="sample period, s (default: the settings', 1e-3)")  # fmt: skip
+    p.add_argument(
+        "--t-f", type=positive_float, default=None, help="duration, s (default: the path's)"
+    )
+    p.add_argument(
+        "--T-s",
+        type=positive_float,
+        default=None,
+        help="sample period, s (default: the settings', 1e-3)",
+    )
     p.add_argument(
         "--sensors",
         choices=["ideal", "encoder"],
@@ -75,12 +95,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "settings', ideal)",
     )
     p.add_argument(
-        "--counts", type=positive_int, default=PROTOTYPE_COUNTS_PER_REV,
+        "--counts",
+        type=positive_int,
+        default=PROTOTYPE_COUNTS_PER_REV,
         help=f"encoder counts per revolution, with --sensors encoder (default: "
         f"{PROTOTYPE_COUNTS_PER_REV})",
     )
     p.add_argument(
-        "--filter-hz", type=float, default=PROTOTYPE_CUTOFF_HZ,
+        "--filter-hz",
+        type=float,
+        default=PROTOTYPE_CUTOFF_HZ,
         help=f"velocity filter cut-off, Hz, with --sensors encoder (default: "
         f"{PROTOTYPE_CUTOFF_HZ:g})",
     )
@@ -88,8 +112,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--reference",
         choices=["time", "path"],
         default=None,
-        help="time-indexed (the paper's) or path-indexed reference (default: the "
-        "settings', time)",
+        help="time-indexed (the paper's) or path-indexed reference (default: the settings', time)",
     )
     p.add_argument(
         "--start",
@@ -106,10 +129,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="set a controller gain (repeatable)",
     )
     add_gains_file_argument(p, HELP + "; --gain overrides single gains")
-    p.add_argument("--seed", type=non_negative_int, default=None,
-                   help="noise seed of the human model")  # fmt: skip
-    p.add_argument("--save-settings", action="store_true",
-                   help="also write the run's settings as settings.toml (for --settings)")
+    p.add_argument(
+        "--seed", type=non_negative_int, default=None, help="noise seed of the human model"
+    )
+    p.add_argument(
+        "--save-settings",
+        action="store_true",
+        help="also write the run's settings as settings.toml (for --settings)",
+    )
     p.add_argument("--no-plots", action="store_true", help="write the result only")
     p.set_defaults(func=run)
 
@@ -154,11 +181,21 @@ def run(args: argparse.Namespace) -> int:
         params = example_chain(args.links)
     with OutputDir(args.out, "simulate") as out:
         t0 = time.perf_counter()
-        result = simulate(path, args.controller, human, settings=settings, gains=gains or None,
-                          t_f=args.t_f, T_s=args.T_s, sensors=sensors,
-                          reference=args.reference, start=args.start,
-                          progress=True, params=params,
-                          redundancy=args.redundancy)  # fmt: skip
+        result = simulate(
+            path,
+            args.controller,
+            human,
+            settings=settings,
+            gains=gains or None,
+            t_f=args.t_f,
+            T_s=args.T_s,
+            sensors=sensors,
+            reference=args.reference,
+            start=args.start,
+            progress=True,
+            params=params,
+            redundancy=args.redundancy,
+        )
         files = list(result.save(out.stage / "result"))
         toml = []
         if args.save_settings:

@@ -29,42 +29,78 @@ def register(sub: argparse._SubParsersAction) -> None:
             "constant, and write PNG figures, the results (.npz + .json) and summary.json."
         ),
     )
-    p.add_argument("--path", default="circle",
-                   help="'circle', 'ellipse' or a waypoint file (default: %(default)s)")
-    p.add_argument("--controller", default=None,
-                   help="registered controller name (default: the --gains-file's, "
-                   "else velocity-ratio)")  # fmt: skip
+    p.add_argument(
+        "--path",
+        default="circle",
+        help="'circle', 'ellipse' or a waypoint file (default: %(default)s)",
+    )
+    p.add_argument(
+        "--controller",
+        default=None,
+        help="registered controller name (default: the --gains-file's, else velocity-ratio)",
+    )
     add_gains_file_argument(p, HELP + "; --set overrides single gains")
-    p.add_argument("--gains", nargs=2, default=["K11", "K21"], metavar=("X", "Y"),
-                   help="the two gains of the map (default: K11 K21)")  # fmt: skip
-    p.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
-                   help="other gains (default: the controller's)")  # fmt: skip
-    p.add_argument("--range", nargs=4, type=float, default=None,
-                   metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
-                   help="gain ranges, log grid (default: 1e-2 to 1e4 times the gain)")  # fmt: skip
-    p.add_argument("--grid", type=int, default=11,
-                   help="grid points per gain (default: %(default)s)")  # fmt: skip
-    p.add_argument("--t", type=float, default=None,
-                   help="time of the map's operating point, s (default: mid-run)")  # fmt: skip
-    p.add_argument("--window", type=float, default=0.5,
-                   help="exponent window, s (default: %(default)s)")  # fmt: skip
-    p.add_argument("--points", type=int, default=61,
-                   help="operating points along the path; the eigenvalue range printed "
-                   "depends on it (default: %(default)s)")  # fmt: skip
+    p.add_argument(
+        "--gains",
+        nargs=2,
+        default=["K11", "K21"],
+        metavar=("X", "Y"),
+        help="the two gains of the map (default: K11 K21)",
+    )
+    p.add_argument(
+        "--set",
+        nargs="*",
+        default=[],
+        metavar="NAME=VALUE",
+        help="other gains (default: the controller's)",
+    )
+    p.add_argument(
+        "--range",
+        nargs=4,
+        type=float,
+        default=None,
+        metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+        help="gain ranges, log grid (default: 1e-2 to 1e4 times the gain)",
+    )
+    p.add_argument(
+        "--grid", type=int, default=11, help="grid points per gain (default: %(default)s)"
+    )
+    p.add_argument(
+        "--t",
+        type=float,
+        default=None,
+        help="time of the map's operating point, s (default: mid-run)",
+    )
+    p.add_argument(
+        "--window", type=float, default=0.5, help="exponent window, s (default: %(default)s)"
+    )
+    p.add_argument(
+        "--points",
+        type=int,
+        default=61,
+        help="operating points along the path; the eigenvalue range printed "
+        "depends on it (default: %(default)s)",
+    )
     p.add_argument("--human", default="leader", help="human model (default: %(default)s)")
-    p.add_argument("--sensing", choices=("ideal", "prototype"), default="ideal",
-                   help="sensor and motor preset (cobot_design.experiments; default: "
-                   "%(default)s)")  # fmt: skip
+    p.add_argument(
+        "--sensing",
+        choices=("ideal", "prototype"),
+        default="ideal",
+        help="sensor and motor preset (cobot_design.experiments; default: %(default)s)",
+    )
     p.add_argument("--params", default=None, help="TOML parameter file (default: Table 1)")
-    p.add_argument("--t-f", type=positive_float, default=None,
-                   help="duration of the run, s")  # fmt: skip
-    p.add_argument("--backend", choices=("auto", "vm"), default="auto",
-                   help="compiled simulator (auto, the default) or CasADi's virtual "
-                   "machine")  # fmt: skip
+    p.add_argument("--t-f", type=positive_float, default=None, help="duration of the run, s")
+    p.add_argument(
+        "--backend",
+        choices=("auto", "vm"),
+        default="auto",
+        help="compiled simulator (auto, the default) or CasADi's virtual machine",
+    )
     p.add_argument("--out", default="stability", help="output folder (default: %(default)s)")
     p.add_argument("--no-sweeps", action="store_true", help="skip the T_s and motor sweeps")
-    p.add_argument("--dpi", type=int, default=110,
-                   help="resolution of the PNG figures (default: %(default)s)")  # fmt: skip
+    p.add_argument(
+        "--dpi", type=int, default=110, help="resolution of the PNG figures (default: %(default)s)"
+    )
     p.set_defaults(func=run)
 
 
@@ -103,8 +139,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         x0, x1, y0, y1 = args.range
         if not min(x0, x1, y0, y1) > 0 or not np.all(np.isfinite(args.range)):
-            raise CLIError(f"--range must be positive and finite (logarithmic grid), "
-                           f"got {args.range}")  # fmt: skip
+            raise CLIError(
+                f"--range must be positive and finite (logarithmic grid), got {args.range}"
+            )
         xv, yv = np.geomspace(x0, x1, args.grid), np.geomspace(y0, y1, args.grid)
     path = read_path(args.path, args.t_f)
     with OutputDir(args.out, "stability") as stage:
@@ -125,12 +162,22 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
         timing_sweep,
     )
 
-    lin = linearise_loop(path, args.controller, gains=gains, human=args.human,
-                         n_points=args.points, **settings)  # fmt: skip
+    lin = linearise_loop(
+        path, args.controller, gains=gains, human=args.human, n_points=args.points, **settings
+    )
     t_map = float(lin.metadata["t_f"]) / 2 if args.t is None else args.t
-    smap = stability_map(path, args.controller, names=tuple(args.gains), x_values=xv,
-                         y_values=yv, t=t_map, gains=gains, human=args.human,
-                         window=args.window, **settings)  # fmt: skip
+    smap = stability_map(
+        path,
+        args.controller,
+        names=tuple(args.gains),
+        x_values=xv,
+        y_values=yv,
+        t=t_map,
+        gains=gains,
+        human=args.human,
+        window=args.window,
+        **settings,
+    )
     files: list[str] = []
 
     def save_fig(fig, name: str) -> None:
@@ -140,12 +187,16 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
     save_fig(plot_eigenvalues(lin).figure, "eigenvalues.png")
     save_fig(plot_path_stability(lin), "path_stability.png")
     base = smap.base_gains
-    mark = (base[smap.gain_names.index(smap.names[0])],
-            base[smap.gain_names.index(smap.names[1])])  # fmt: skip
+    mark = (base[smap.gain_names.index(smap.names[0])], base[smap.gain_names.index(smap.names[1])])
     save_fig(plot_stability_map(smap, mark=mark).figure, "stability_map.png")
     results = [(lin, "linearised"), (smap, "stability_map")]
-    summary = {"path": args.path, "controller": args.controller, "sensing": args.sensing,
-               "along_path": lin.summary(), "stability_map": smap.summary()}  # fmt: skip
+    summary = {
+        "path": args.path,
+        "controller": args.controller,
+        "sensing": args.sensing,
+        "along_path": lin.summary(),
+        "stability_map": smap.summary(),
+    }
     if not args.no_sweeps:
         sweeps: tuple[tuple[Literal["T_s", "motor_tau"], tuple[float, ...]], ...] = (
             ("T_s", (2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)),
@@ -155,9 +206,17 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
             s = dict(settings)
             s.pop("t_f", None)  # just past t and the window
             s.pop("motor" if par == "motor_tau" else "T_s", None)
-            sw = timing_sweep(path, args.controller, parameter=par, values=vals, t=t_map,
-                              gains=gains, human=args.human, window=args.window,
-                              **s)  # fmt: skip
+            sw = timing_sweep(
+                path,
+                args.controller,
+                parameter=par,
+                values=vals,
+                t=t_map,
+                gains=gains,
+                human=args.human,
+                window=args.window,
+                **s,
+            )
             save_fig(plot_timing_sweep(sw).figure, f"sweep_{par}.png")
             results.append((sw, f"sweep_{par}"))
             summary[f"sweep_{par}"] = sw.summary()
@@ -168,11 +227,13 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
     text = json.dumps(summary, indent=2, default=_json_default, ensure_ascii=False)
     atomic_write_text(out / "summary.json", text + "\n")
     along = lin.summary()
-    line = (f"{args.controller} on {args.path}: frozen-time growth rate along the path "
-            f"{np.min(lin.growth_rate):.3g} .. {along['growth_rate_max_1_s']:.3g} 1/s; "
-            f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
-            f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
-            f"{smap.growth_tol:g} 1/s")  # fmt: skip
+    line = (
+        f"{args.controller} on {args.path}: frozen-time growth rate along the path "
+        f"{np.min(lin.growth_rate):.3g} .. {along['growth_rate_max_1_s']:.3g} 1/s; "
+        f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
+        f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
+        f"{smap.growth_tol:g} 1/s"
+    )
     return line, summary["files"]
 
 

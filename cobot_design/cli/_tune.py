@@ -24,8 +24,7 @@ from typing import Any
 from .._io import atomic_write, atomic_write_text
 
 #: Files a finished run leaves in ``--out``.
-OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png",
-           "sensitivity.png")  # fmt: skip
+OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png", "sensitivity.png")
 CHECKPOINT = "checkpoint.json"
 
 
@@ -46,17 +45,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--config", default=None, metavar="TOML", help="tuning configuration")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder")
-    p.add_argument("--method", default=None, choices=["gradient", "cma", "coordinate"],
-                   help="tuning method (default: the config's)")  # fmt: skip
-    p.add_argument("--budget", type=int, default=None, metavar="N",
-                   help="simulated runs allowed (default: the config's)")  # fmt: skip
-    p.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="threads, threads:N, local:N (Dask LocalCluster of N processes) or "
-                   "tcp://host:port (default: the config's)")  # fmt: skip
-    p.add_argument("--resume", action="store_true",
-                   help="continue from --out/checkpoint.json (same configuration)")  # fmt: skip
-    p.add_argument("--print-example", action="store_true",
-                   help="print the example configuration and exit")  # fmt: skip
+    p.add_argument(
+        "--method",
+        default=None,
+        choices=["gradient", "cma", "coordinate"],
+        help="tuning method (default: the config's)",
+    )
+    p.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        metavar="N",
+        help="simulated runs allowed (default: the config's)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="threads, threads:N, local:N (Dask LocalCluster of N processes) or "
+        "tcp://host:port (default: the config's)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from --out/checkpoint.json (same configuration)",
+    )
+    p.add_argument(
+        "--print-example", action="store_true", help="print the example configuration and exit"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
 
@@ -85,8 +101,10 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
         return data
     found = [f for f in (CHECKPOINT, *OUTPUTS) if (out / f).exists()]
     if found:
-        raise ValueError(f"--out {out} already holds a tuning run ({', '.join(found)}); "
-                         f"use --resume to continue it or choose another folder")  # fmt: skip
+        raise ValueError(
+            f"--out {out} already holds a tuning run ({', '.join(found)}); "
+            f"use --resume to continue it or choose another folder"
+        )
     return None
 
 
@@ -122,8 +140,16 @@ def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
 def _bar(total: int, initial: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, unit="sim", desc="tune", file=sys.stderr,
-                disable=not enabled, dynamic_ncols=True, smoothing=0.1)  # fmt: skip
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="sim",
+        desc="tune",
+        file=sys.stderr,
+        disable=not enabled,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
 
 
 def _save_png(fig: Any, path: Path) -> Path:
@@ -190,8 +216,10 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
     t0 = time.perf_counter()
     replayed = len(state.get("iterations", []))
     if replayed:
-        print(f"resuming: {replayed} recorded iterations are replayed without simulating",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"resuming: {replayed} recorded iterations are replayed without simulating",
+            file=sys.stderr,
+        )
     bar = _bar(cfg.budget, 0, not args.no_progress)
     ck_path = out / CHECKPOINT
 
@@ -199,76 +227,126 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
         bar.update(info["n_simulations"] - bar.n)
         bar.set_postfix(evals=info["nfev"], best=f"{info['best_fun']:.4g}", refresh=False)
         ck = {
-            "version": 1, "config": str(args.config), "config_digest": digest,
-            "controller": cfg.controller, "method": cfg.method, "seed": cfg.seed,
-            "budget": cfg.budget, "names": list(problem.names),
-            "iteration": info["iteration"], "nfev": info["nfev"],
-            "n_simulations": info["n_simulations"], "best_fun": info["best_fun"],
-            "best_x": info["best_x"], "elapsed_s": info["elapsed_s"],
+            "version": 1,
+            "config": str(args.config),
+            "config_digest": digest,
+            "controller": cfg.controller,
+            "method": cfg.method,
+            "seed": cfg.seed,
+            "budget": cfg.budget,
+            "names": list(problem.names),
+            "iteration": info["iteration"],
+            "nfev": info["nfev"],
+            "n_simulations": info["n_simulations"],
+            "best_fun": info["best_fun"],
+            "best_x": info["best_x"],
+            "elapsed_s": info["elapsed_s"],
             "state": info["state"],
-        }  # fmt: skip
+        }
         atomic_write_text(ck_path, _json(ck))
 
     try:
-        res = tune(problem, cfg.method, budget=cfg.budget, engine=engine, seed=cfg.seed,
-                   callback=callback, state=state)  # fmt: skip
+        res = tune(
+            problem,
+            cfg.method,
+            budget=cfg.budget,
+            engine=engine,
+            seed=cfg.seed,
+            callback=callback,
+            state=state,
+        )
     except RuntimeError as exc:  # e.g. the gradient method without a C compiler
         raise ValueError(f"method {cfg.method!r}: {exc}") from None
     except KeyboardInterrupt:
         bar.close()
         where = ck_path if ck_path.is_file() else "none (no iteration finished)"
-        print(f"cobot-design tune: interrupted; checkpoint: {where}; continue with --resume",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"cobot-design tune: interrupted; checkpoint: {where}; continue with --resume",
+            file=sys.stderr,
+        )
         return 130
     finally:
         bar.close()
     say = _say(args.no_progress)
-    say(f"{res.message}; best objective {res.fun0:.4g} -> {res.fun:.4g} in "
-        f"{res.n_simulations} runs ({res.wall_time_s:.1f} s); validating")  # fmt: skip
+    say(
+        f"{res.message}; best objective {res.fun0:.4g} -> {res.fun:.4g} in "
+        f"{res.n_simulations} runs ({res.wall_time_s:.1f} s); validating"
+    )
     try:
-        candidates = {"tuned": res.x.tolist(), "start": res.x0.tolist(),
-                      **_reference_candidates(cfg)}  # fmt: skip
+        candidates = {
+            "tuned": res.x.tolist(),
+            "start": res.x0.tolist(),
+            **_reference_candidates(cfg),
+        }
         report = validate(problem, candidates, engine=engine)
         say("validation done; cost profiles around the tuned design")
         prof = cost_profiles(problem, res.x, n_points=7, engine=engine)
     except KeyboardInterrupt:
-        print(f"cobot-design tune: interrupted after the search; checkpoint: {ck_path}; "
-              f"--resume redoes the validation", file=sys.stderr)  # fmt: skip
+        print(
+            f"cobot-design tune: interrupted after the search; checkpoint: {ck_path}; "
+            f"--resume redoes the validation",
+            file=sys.stderr,
+        )
         return 130
     val = report.to_dict()
     held = val["sets"]["tuned"]["held_out"]
     gains_by_name = dict(zip(problem.names, res.x.tolist(), strict=True))
-    gains = {k: v for k, v in gains_by_name.items()
-             if any(d.name == k and d.kind == "gain" for d in problem.variables)}  # fmt: skip
+    gains = {
+        k: v
+        for k, v in gains_by_name.items()
+        if any(d.name == k and d.kind == "gain" for d in problem.variables)
+    }
     gains.update(cfg.fixed_gains)
     params = {d.name: gains_by_name[d.name] for d in problem.variables if d.kind == "param"}
     extra: dict[str, Any] = {
-        "cost": res.fun, "cost0": res.fun0, "held_out_cost": held["aggregate"],
-        "held_out_completion_rate": held["completion_rate"], "method": res.method,
-        "nfev": res.nfev, "n_simulations": res.n_simulations, "config": str(args.config),
-        "config_digest": digest, "description": cfg.description,
-    }  # fmt: skip
+        "cost": res.fun,
+        "cost0": res.fun0,
+        "held_out_cost": held["aggregate"],
+        "held_out_completion_rate": held["completion_rate"],
+        "method": res.method,
+        "nfev": res.nfev,
+        "n_simulations": res.n_simulations,
+        "config": str(args.config),
+        "config_digest": digest,
+        "description": cfg.description,
+    }
     if params:
         extra["params"] = params
     files = [save_gains_file(out / "gains.json", cfg.controller, gains, **extra)]
-    history = {"method": res.method, "controller": cfg.controller, "result": res.to_dict(),
-               "problem": problem.to_dict(), "config_digest": digest}  # fmt: skip
+    history = {
+        "method": res.method,
+        "controller": cfg.controller,
+        "result": res.to_dict(),
+        "problem": problem.to_dict(),
+        "config_digest": digest,
+    }
     files.append(atomic_write_text(out / "history.json", _json(history)))
     val["sensitivity"] = prof.to_dict()
     files.append(atomic_write_text(out / "validation.json", _json(val)))
-    files.append(_save_png(plot_convergence({res.method: res.history},
-                                            title=f"{cfg.controller}: convergence",
-                                            wall_time=True),
-                           out / "convergence.png"))  # fmt: skip
+    files.append(
+        _save_png(
+            plot_convergence(
+                {res.method: res.history}, title=f"{cfg.controller}: convergence", wall_time=True
+            ),
+            out / "convergence.png",
+        )
+    )
     kind = "AD gradient" if prof.gradient_kind == "ad" else "finite differences"
-    files.append(_save_png(plot_cost_profiles(
-        prof, title=f"{cfg.controller}: objective around the tuned design ({kind})"),
-        out / "sensitivity.png"))  # fmt: skip
+    files.append(
+        _save_png(
+            plot_cost_profiles(
+                prof, title=f"{cfg.controller}: objective around the tuned design ({kind})"
+            ),
+            out / "sensitivity.png",
+        )
+    )
     print(report.table())
     g = " ".join(f"{k}={v:.5g}" for k, v in gains.items())
-    print(f"{cfg.controller} ({res.method}): {g}; training objective {res.fun0:.4g} -> "
-          f"{res.fun:.4g}; held-out cost {held['aggregate']:.4g}, task completed "
-          f"{held['completion_rate']:.0%} ({time.perf_counter() - t0:.1f} s)")  # fmt: skip
+    print(
+        f"{cfg.controller} ({res.method}): {g}; training objective {res.fun0:.4g} -> "
+        f"{res.fun:.4g}; held-out cost {held['aggregate']:.4g}, task completed "
+        f"{held['completion_rate']:.0%} ({time.perf_counter() - t0:.1f} s)"
+    )
     for f in files:
         print(f"wrote {f}")
     return 0

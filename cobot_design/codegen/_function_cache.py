@@ -78,8 +78,13 @@ def cache_key(n_links: int) -> str:
         the bytes of :data:`KEY_SOURCES` (read from the package folder).
     """
     h = hashlib.sha256()
-    head = {"n_links": int(n_links), "format": _FORMAT, "cobot_design": __version__,
-            "casadi": casadi_version(), "sympy": _version("sympy")}  # fmt: skip
+    head = {
+        "n_links": int(n_links),
+        "format": _FORMAT,
+        "cobot_design": __version__,
+        "casadi": casadi_version(),
+        "sympy": _version("sympy"),
+    }
     h.update(json.dumps(head, sort_keys=True).encode())
     for rel in KEY_SOURCES:
         data = (_PKG / rel).read_bytes()
@@ -105,25 +110,31 @@ def file_name(n_links: int) -> str:
 
 
 def _encode(mf: ModelFunctions) -> bytes:
-    return json.dumps({
-        "format": _FORMAT,
-        "n_links": mf.n_links,
-        "n_gears": mf.n_gears,
-        "param_names": list(mf.param_names),
-        "functions": {name: f.serialize() for name, f in mf.functions.items()},
-    }).encode("ascii")  # fmt: skip
+    return json.dumps(
+        {
+            "format": _FORMAT,
+            "n_links": mf.n_links,
+            "n_gears": mf.n_gears,
+            "param_names": list(mf.param_names),
+            "functions": {name: f.serialize() for name, f in mf.functions.items()},
+        }
+    ).encode("ascii")
 
 
 def _decode(data: bytes, n_links: int) -> ModelFunctions:
     """The Functions in ``data``; ValueError if it is not a file of the N-link model."""
     try:
         doc = json.loads(data.decode("ascii"))
-        ok = (isinstance(doc, dict) and doc.get("format") == _FORMAT
-              and doc.get("n_links") == n_links and doc.get("n_gears") == n_links - 1
-              and isinstance(doc.get("param_names"), list)
-              and all(isinstance(s, str) for s in doc["param_names"])
-              and isinstance(doc.get("functions"), dict)
-              and all(isinstance(v, str) for v in doc["functions"].values()))  # fmt: skip
+        ok = (
+            isinstance(doc, dict)
+            and doc.get("format") == _FORMAT
+            and doc.get("n_links") == n_links
+            and doc.get("n_gears") == n_links - 1
+            and isinstance(doc.get("param_names"), list)
+            and all(isinstance(s, str) for s in doc["param_names"])
+            and isinstance(doc.get("functions"), dict)
+            and all(isinstance(v, str) for v in doc["functions"].values())
+        )
         if not ok:
             raise TypeError("not a model-function file of this N")
         fns = {str(k): ca.Function.deserialize(v) for k, v in doc["functions"].items()}
@@ -133,8 +144,9 @@ def _decode(data: bytes, n_links: int) -> ModelFunctions:
     for name, f in fns.items():
         if f.name() != name or f.name_in(f.n_in() - 1) != "p" or f.numel_in(f.n_in() - 1) != n_p:
             raise ValueError(f"function {name!r} does not match its parameters")
-    return ModelFunctions(n_links=n_links, n_gears=n_links - 1,
-                          param_names=list(doc["param_names"]), functions=fns)  # fmt: skip
+    return ModelFunctions(
+        n_links=n_links, n_gears=n_links - 1, param_names=list(doc["param_names"]), functions=fns
+    )
 
 
 def _store(folder: Path, path: Path, mf: ModelFunctions) -> None:
@@ -182,11 +194,17 @@ def cached_model_functions(n_links: int, build: Callable[[], ModelFunctions]) ->
             return _decode(_cache.read_verified(path, MAX_FILE_BYTES, _WHAT), n_links)
         except CacheRefused as why:
             if os.path.lexists(path) or os.path.lexists(_cache.record_path(path)):
-                warnings.warn(f"refused cached model functions {path}: {why}; deriving "
-                              "them again", RuntimeWarning, stacklevel=3)  # fmt: skip
+                warnings.warn(
+                    f"refused cached model functions {path}: {why}; deriving them again",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
         except ValueError as why:
-            warnings.warn(f"refused cached model functions {path}: {why}; deriving them "
-                          "again", RuntimeWarning, stacklevel=3)  # fmt: skip
+            warnings.warn(
+                f"refused cached model functions {path}: {why}; deriving them again",
+                RuntimeWarning,
+                stacklevel=3,
+            )
         mf = build()
         with contextlib.suppress(OSError):  # full disk, read-only folder: keep going
             _store(folder, path, mf)

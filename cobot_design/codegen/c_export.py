@@ -240,8 +240,10 @@ def _example_inputs(f: ca.Function, p: Sequence[float] | None = None) -> list[li
     for i in range(f.n_in()):
         if p is not None and i == f.n_in() - 1 and f.name_in(i) == "p":
             if f.numel_in(i) != len(p):
-                raise ValueError(f"{f.name()}: input p has {f.numel_in(i)} entries, the "
-                                 f"robot's parameter vector {len(p)}")  # fmt: skip
+                raise ValueError(
+                    f"{f.name()}: input p has {f.numel_in(i)} entries, the "
+                    f"robot's parameter vector {len(p)}"
+                )
             out.append([float(v) for v in p])
             continue
         vals = []
@@ -326,7 +328,10 @@ def _main_c(
     for info in infos:
         lines += _example_call(info, inputs[info.name])
     return render(
-        __package__, "main.c", name=name, functions="".join(f"{x}\n" for x in lines),
+        __package__,
+        "main.c",
+        name=name,
+        functions="".join(f"{x}\n" for x in lines),
         calls="".join(f"  failed |= run_{info.name}();\n" for info in infos),
     )
 
@@ -378,8 +383,15 @@ def _readme(
         else "Intermediate values are local variables (on the stack)."
     )
     return render(
-        __package__, "README.md", name=name, version=__version__, casadi=casadi_version(),
-        real=real, integer=integer, stack=stack, rows="\n".join(rows),
+        __package__,
+        "README.md",
+        name=name,
+        version=__version__,
+        casadi=casadi_version(),
+        real=real,
+        integer=integer,
+        stack=stack,
+        rows="\n".join(rows),
         note=textwrap.fill(note, 88),
     )
 
@@ -521,8 +533,10 @@ def export_c(
         model_named = {prefix + n for n in model_functions_for(params.n_links).functions}
     values = params.symbol_values()
     p_vec = [values[k] for k in model_functions_for(params.n_links).param_names]
-    inputs = {f.name(): _example_inputs(f, None if bind_params or f.name() not in model_named
-                                        else p_vec) for f in fns}  # fmt: skip
+    inputs = {
+        f.name(): _example_inputs(f, None if bind_params or f.name() not in model_named else p_vec)
+        for f in fns
+    }
     if example:
         written.append(atomic_write_text(out_dir / "main.c", _main_c(name, infos, inputs)))
         written.append(atomic_write_text(out_dir / "Makefile", makefile(name)))

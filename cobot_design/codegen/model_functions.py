@@ -171,8 +171,7 @@ def build_model_functions(model: SymbolicModel) -> ModelFunctions:
     if g:
         mapping.update({s: w_s[i] for i, s in enumerate(model.w_s)})
 
-    exprs = [model.M, model.C, model.X, model.J, model.kinetic_energy,
-             model.manipulability_sq]  # fmt: skip
+    exprs = [model.M, model.C, model.X, model.J, model.kinetic_energy, model.manipulability_sq]
     if model.det_J is not None:
         exprs.append(model.det_J)
     trig, trig_values = _joint_trig(exprs, list(model.q), q)

@@ -46,10 +46,9 @@ def register_controller(name: str, factory: Callable[[], Controller]) -> None:
 #: links N (called with ``n_links``); :func:`get_controller` uses them for N != 2.
 SIZED_CONTROLLERS: dict[str, Callable[[int], Controller]] = {
     "velocity-ratio": lambda n: VelocityRatioController(n_links=n),
-    "velocity-ratio-as-printed": lambda n: VelocityRatioController(form="as-printed",
-                                                                    n_links=n),
+    "velocity-ratio-as-printed": lambda n: VelocityRatioController(form="as-printed", n_links=n),
     "velocity-ratio-no-omega": lambda n: VelocityRatioController(use_omega=False, n_links=n),
-}  # fmt: skip
+}
 
 
 def get_controller(name: str | Controller, n_links: int = 2) -> Controller:

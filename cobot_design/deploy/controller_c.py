@@ -84,11 +84,20 @@ DEFAULT_MOTOR_SPEED_LIMIT = PRESETS["prototype"].motor.speed_limit
 
 #: Units of the gains of the registered controllers, by gain name.
 _GAIN_UNITS = {
-    "K11": "1/s", "K12": "1/s", "K21": "-", "K22": "-",
-    "G_V1": "-", "G_V2": "-", "G_R1": "1/m", "G_R2": "1/m",
-    "k_R": "1/m", "k_p": "1/rad",
-    "offset": "rad/s", "amplitude": "rad/s", "frequency": "Hz",
-}  # fmt: skip
+    "K11": "1/s",
+    "K12": "1/s",
+    "K21": "-",
+    "K22": "-",
+    "G_V1": "-",
+    "G_V2": "-",
+    "G_R1": "1/m",
+    "G_R2": "1/m",
+    "k_R": "1/m",
+    "k_p": "1/rad",
+    "offset": "rad/s",
+    "amplitude": "rad/s",
+    "frequency": "Hz",
+}
 
 _N_EXAMPLE = 20
 
@@ -234,22 +243,33 @@ def _signal_docs(
     qs = ", ".join(f"q{i}" for i in range(1, n + 1))
     return [
         ("q", str(n), f"measured joint angles ({qs}), rad; q2 relative to link 1"),
-        ("dq", str(n), "estimated joint velocities, rad/s (NAME_estimator's dq_hat)"
-         if has_estimator else "joint velocities measured on the board, rad/s"),
+        (
+            "dq",
+            str(n),
+            "estimated joint velocities, rad/s (NAME_estimator's dq_hat)"
+            if has_estimator
+            else "joint velocities measured on the board, rad/s",
+        ),
         ("w_s", str(g), "motor (sun gear) speed command held since the last sample, rad/s"),
         ("q_d", str(n), "desired joint angles (inverse kinematics of X_d), rad"),
         ("dq_d", str(n), "desired joint velocities, rad/s"),
         ("X_d", "2", "desired end-effector position (x, y), m"),
         ("dX_d", "2", "desired end-effector velocity, m/s"),
         ("t", "1", "time since the start of the task, s"),
-        ("gains", str(len(controller.gain_names)),
-         ", ".join(f"{k} [{_GAIN_UNITS.get(k, 'see docs')}]" for k in controller.gain_names)
-         or "(none)"),
-        ("memory", str(controller.n_memory),
-         "controller state from the last sample's memory_next (zeros at start)"),
+        (
+            "gains",
+            str(len(controller.gain_names)),
+            ", ".join(f"{k} [{_GAIN_UNITS.get(k, 'see docs')}]" for k in controller.gain_names)
+            or "(none)",
+        ),
+        (
+            "memory",
+            str(controller.n_memory),
+            "controller state from the last sample's memory_next (zeros at start)",
+        ),
         ("w_s_cmd", str(g), "OUT: new motor speed command, rad/s (clip, send, hold)"),
         ("memory_next", str(controller.n_memory), "OUT: controller state for the next sample"),
-    ]  # fmt: skip
+    ]
 
 
 def _header_doc(
@@ -473,10 +493,20 @@ def _main_loop(
             " est_state[i] = est_next[i];",
         ]
     else:
-        L += ["    /* 2. velocities measured directly */",
-              "    for (i = 0; i < N_JOINTS; ++i) dq[i] = dq_table[k][i];"]  # fmt: skip
-    ins = ["q", "dq", "w_s", "q_d_table[k]", "dq_d_table[k]", "X_d_table[k]",
-           "dX_d_table[k]", "t_table[k]"]  # fmt: skip
+        L += [
+            "    /* 2. velocities measured directly */",
+            "    for (i = 0; i < N_JOINTS; ++i) dq[i] = dq_table[k][i];",
+        ]
+    ins = [
+        "q",
+        "dq",
+        "w_s",
+        "q_d_table[k]",
+        "dq_d_table[k]",
+        "X_d_table[k]",
+        "dX_d_table[k]",
+        "t_table[k]",
+    ]
     ins += (["gains"] if gains_as_input else []) + ["memory"]
     L.append("    /* 3. control law */")
     L.append("    " + " ".join(f"arg_{ctl}[{i}] = {v};" for i, v in enumerate(ins)))
@@ -513,10 +543,11 @@ def _readme(
     rows = "\n".join(
         f"| {i} | `{sig}` | {length} | {text.replace('NAME', name)} |"
         for i, (sig, length, text) in enumerate(
-            s for s in _signal_docs(model, controller, sensors is not None)
+            s
+            for s in _signal_docs(model, controller, sensors is not None)
             if (s[0] != "gains" or gains_as_input) and not s[2].startswith("OUT")
         )
-    )  # fmt: skip
+    )
     outs = "\n".join(
         f"| {j} | `{sig}` | {length} | {text[5:]} |"
         for j, (sig, length, text) in enumerate(
@@ -537,16 +568,36 @@ def _readme(
         Ad, Bd, Cd = sensors.discrete_filter(T_s)
         n, nf = model.n_links, sensors.n_filter_states
         est = render(
-            __package__, "estimator.md", name=name, n=n, n_state=n * (1 + nf), nf=nf,
-            T_s=repr(float(T_s)), filter=_filter_text(sensors), Ad=Ad.ravel().tolist(),
-            Bd=Bd.ravel().tolist(), Cd=Cd.ravel().tolist(), counts_per_rev=sensors.counts_per_rev,
+            __package__,
+            "estimator.md",
+            name=name,
+            n=n,
+            n_state=n * (1 + nf),
+            nf=nf,
+            T_s=repr(float(T_s)),
+            filter=_filter_text(sensors),
+            Ad=Ad.ravel().tolist(),
+            Bd=Bd.ravel().tolist(),
+            Cd=Cd.ravel().tolist(),
+            counts_per_rev=sensors.counts_per_rev,
         )
     else:
         est = "\nNo estimator exported: pass measured velocities as `dq`.\n"
     return render(
-        __package__, "README.md", name=name, controller=controller.name, version=__version__,
-        casadi=casadi_version(), flag=flag, n_example=_N_EXAMPLE, real_type=real_type,
-        int_type=int_type, gains_line=gains_line, rows=rows, outs=outs, estimator=est,
+        __package__,
+        "README.md",
+        name=name,
+        controller=controller.name,
+        version=__version__,
+        casadi=casadi_version(),
+        flag=flag,
+        n_example=_N_EXAMPLE,
+        real_type=real_type,
+        int_type=int_type,
+        gains_line=gains_line,
+        rows=rows,
+        outs=outs,
+        estimator=est,
         sizes=sizes,
     )
 
@@ -639,16 +690,19 @@ def export_controller_c(
     f_full = ctrl.function(model)
     cname = f"{base}_controller"
     if gains_as_input:
-        f_ctl = ca.Function(cname, f_full.sx_in(), f_full.call(f_full.sx_in()),
-                            f_full.name_in(), f_full.name_out())  # fmt: skip
+        f_ctl = ca.Function(
+            cname, f_full.sx_in(), f_full.call(f_full.sx_in()), f_full.name_in(), f_full.name_out()
+        )
     else:
         f_ctl = _bind_gains(f_full, g_vec, cname)
     fns = [f_ctl]
     if sensors is not None:
-        fns.append(velocity_estimator_function(sensors, T_s, model.n_links,
-                                               name=f"{base}_estimator"))  # fmt: skip
-        fns.append(velocity_estimator_init(sensors, T_s, model.n_links,
-                                           name=f"{base}_estimator_init"))  # fmt: skip
+        fns.append(
+            velocity_estimator_function(sensors, T_s, model.n_links, name=f"{base}_estimator")
+        )
+        fns.append(
+            velocity_estimator_init(sensors, T_s, model.n_links, name=f"{base}_estimator_init")
+        )
     doc = _header_doc(base, model, ctrl, g_vec, gains_as_input, T_s, sensors)
     out = export_c(
         fns,
@@ -665,8 +719,18 @@ def export_controller_c(
     infos = {f.name: f for f in out.functions}
     if example:
         main = _main_c(base, model, ctrl, infos, ex, g_vec, gains_as_input, sensors is not None)
-        readme = _readme(base, model, ctrl, out.functions, g_vec, gains_as_input, T_s,
-                         sensors, real_type, int_type)  # fmt: skip
+        readme = _readme(
+            base,
+            model,
+            ctrl,
+            out.functions,
+            g_vec,
+            gains_as_input,
+            T_s,
+            sensors,
+            real_type,
+            int_type,
+        )
         files.append(atomic_write_text(Path(out_dir) / "main.c", main))
         files.append(atomic_write_text(Path(out_dir) / "Makefile", makefile(base)))
         files.append(atomic_write_text(Path(out_dir) / "README.md", readme))

@@ -126,9 +126,16 @@ def velocity_estimator_function(
     q_prev, xf = state[:n_links], state[n_links:]
     # resolution 0: the angles are already quantised (Sensors.quantise passes them)
     _, dq_hat, xf_next = sensors.measure(
-        q, ca.SX.zeros(n_links), q_prev, xf, float(T_s), 0.0,
-        ca.DM(Ad), ca.DM(Bd), ca.DM(Cd),
-    )  # fmt: skip
+        q,
+        ca.SX.zeros(n_links),
+        q_prev,
+        xf,
+        float(T_s),
+        0.0,
+        ca.DM(Ad),
+        ca.DM(Bd),
+        ca.DM(Cd),
+    )
     return ca.Function(
         name,
         [q, state],

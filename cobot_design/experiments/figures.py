@@ -57,10 +57,15 @@ __all__ = [
 
 #: The paper's figure number for each (experiment, quantity).
 PAPER_FIGURES = {
-    ("circle", "angles"): 4, ("circle", "velocities"): 5, ("circle", "path"): 6,
-    ("circle", "motor"): 7, ("ellipse", "path"): 8, ("ellipse", "angles"): 9,
-    ("ellipse", "velocities"): 10, ("ellipse", "motor"): 11,
-}  # fmt: skip
+    ("circle", "angles"): 4,
+    ("circle", "velocities"): 5,
+    ("circle", "path"): 6,
+    ("circle", "motor"): 7,
+    ("ellipse", "path"): 8,
+    ("ellipse", "angles"): 9,
+    ("ellipse", "velocities"): 10,
+    ("ellipse", "motor"): 11,
+}
 
 Results = Mapping[str, SimulationResult]
 
@@ -198,8 +203,9 @@ def _span(arrays: Sequence[np.ndarray], margin: float = 0.06) -> tuple[float, fl
     return lo - pad, hi + pad
 
 
-def _clip(ax: Axes, runs: Mapping[str, SimulationResult], field: str, lim: tuple[float, float],
-          unit: str) -> list[str]:  # fmt: skip
+def _clip(
+    ax: Axes, runs: Mapping[str, SimulationResult], field: str, lim: tuple[float, float], unit: str
+) -> list[str]:
     """Mark the runs that go beyond ``lim`` at the edge; say how far, above ``ax``."""
     notes = []
     for label, r in runs.items():
@@ -211,8 +217,16 @@ def _clip(ax: Axes, runs: Mapping[str, SimulationResult], field: str, lim: tuple
         shown = out[:: max(1, out.size // 150)]  # a marker per stretch, not per sample
         for sign, marker in ((1, "^"), (-1, "v")):
             pick = shown[np.sign(y[shown]) == sign]
-            ax.plot(r.t[pick], np.clip(y[pick], *lim), ls="none", marker=marker, ms=3.5,
-                    color=controller_colour(label), clip_on=False, zorder=10)  # fmt: skip
+            ax.plot(
+                r.t[pick],
+                np.clip(y[pick], *lim),
+                ls="none",
+                marker=marker,
+                ms=3.5,
+                color=controller_colour(label),
+                clip_on=False,
+                zorder=10,
+            )
         notes.append(
             f"{label}: beyond this scale for {100 * out.size / y.size:.2g}% of samples "
             f"(t = {r.t[out[0]]:.2f}-{r.t[out[-1]]:.2f} s), reaching {y[k]:.3g} {unit} "
@@ -246,38 +260,59 @@ def _finish(fig: Figure, axes: Sequence[Axes]) -> None:
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             seen.setdefault(lab, h)
-    fig.legend(list(seen.values()), list(seen), loc="outside lower center", fontsize=7.5,
-               ncol=2 if len(seen) > 3 else len(seen), frameon=False)  # fmt: skip
+    fig.legend(
+        list(seen.values()),
+        list(seen),
+        loc="outside lower center",
+        fontsize=7.5,
+        ncol=2 if len(seen) > 3 else len(seen),
+        frameon=False,
+    )
 
 
 def _columns(off: Mapping[str, SimulationResult]) -> int:
     return 2 if off else 1
 
 
-def _per_joint(results: Results, field: str, ylabel: str, title: str,
-               gain_sources: Mapping[str, str] | None) -> Figure:  # fmt: skip
+def _per_joint(
+    results: Results, field: str, ylabel: str, title: str, gain_sources: Mapping[str, str] | None
+) -> Figure:
     first = next(iter(results.values()))
     n_j = first.q.shape[1]
     on, off = _split(results)
     ncol = _columns(off)
-    fig, axes = plt.subplots(n_j, ncol, figsize=(6.0 * ncol + 1.0, 2.4 * n_j + 2.4),
-                             sharex=True, squeeze=False, layout="constrained")  # fmt: skip
+    fig, axes = plt.subplots(
+        n_j,
+        ncol,
+        figsize=(6.0 * ncol + 1.0, 2.4 * n_j + 2.4),
+        sharex=True,
+        squeeze=False,
+        layout="constrained",
+    )
     ref = "q_d" if field == "q" else "dq_d"
     for col, runs in enumerate((on, off)[:ncol]):
         for j in range(n_j):
             ax = axes[j, col]
             for z, label, r in _draw_order(runs):
-                ax.plot(r.t, getattr(r, field)[:, j], color=controller_colour(label), lw=1.2,
-                        ls=_linestyle(label, (gain_sources or {}).get(label)), zorder=z,
-                        label=_label(label, r))  # fmt: skip
-            ax.plot(first.t, getattr(first, ref)[:, j], **_REFERENCE, zorder=100,
-                    label="reference")  # fmt: skip
+                ax.plot(
+                    r.t,
+                    getattr(r, field)[:, j],
+                    color=controller_colour(label),
+                    lw=1.2,
+                    ls=_linestyle(label, (gain_sources or {}).get(label)),
+                    zorder=z,
+                    label=_label(label, r),
+                )
+            ax.plot(
+                first.t, getattr(first, ref)[:, j], **_REFERENCE, zorder=100, label="reference"
+            )
             data = [getattr(r, field)[:, j] for r in runs.values()]
             ax.set_ylim(*_span([*data, getattr(first, ref)[:, j]]))
             ax.set_ylabel(ylabel.format(j=j + 1))
             ax.grid(alpha=0.3)
-        axes[0, col].set_title(_ON_TITLE if col == 0 and on else _OFF_TITLE, fontsize=8,
-                               loc="left")  # fmt: skip
+        axes[0, col].set_title(
+            _ON_TITLE if col == 0 and on else _OFF_TITLE, fontsize=8, loc="left"
+        )
         axes[-1, col].set_xlabel("t [s]")
     _title(fig, title, results, gain_sources)
     _finish(fig, list(axes.ravel()))
@@ -357,16 +392,25 @@ def plot_paths(
     first = next(iter(results.values()))
     on, off = _split(results)
     ncol = _columns(off)
-    fig, axes = plt.subplots(1, ncol, figsize=(5.6 * ncol + 0.8, 7.2), squeeze=False,
-                             layout="constrained")  # fmt: skip
+    fig, axes = plt.subplots(
+        1, ncol, figsize=(5.6 * ncol + 0.8, 7.2), squeeze=False, layout="constrained"
+    )
     for col, runs in enumerate((on, off)[:ncol]):
         ax = axes[0, col]
-        ax.plot(first.X_d[:, 0], first.X_d[:, 1], **_REFERENCE, zorder=100,
-                label="reference X_d(t)")  # fmt: skip
+        ax.plot(
+            first.X_d[:, 0], first.X_d[:, 1], **_REFERENCE, zorder=100, label="reference X_d(t)"
+        )
         for z, label, r in _draw_order(runs):
             c = controller_colour(label)
-            ax.plot(r.X[:, 0], r.X[:, 1], color=c, lw=1.2, zorder=z, label=_label(label, r),
-                    ls=_linestyle(label, (gain_sources or {}).get(label)))  # fmt: skip
+            ax.plot(
+                r.X[:, 0],
+                r.X[:, 1],
+                color=c,
+                lw=1.2,
+                zorder=z,
+                label=_label(label, r),
+                ls=_linestyle(label, (gain_sources or {}).get(label)),
+            )
             ax.plot(r.X[-1, 0], r.X[-1, 1], "o", color=c, ms=4, zorder=z)
         pts = [first.X_d, *(r.X for r in runs.values())]
         lo = np.min([p.min(0) for p in pts], axis=0)
@@ -374,8 +418,13 @@ def plot_paths(
         centre, half = (lo + hi) / 2, 0.58 * float(np.max(hi - lo)) + 0.01  # square view
         if reach:
             th = np.linspace(0, 2 * np.pi, 400)
-            ax.plot(reach * np.cos(th), reach * np.sin(th), color=_BOUNDARY, lw=0.8,
-                    label="|X| = L1 + L2 (q2 = 0, det J = 0)")  # fmt: skip
+            ax.plot(
+                reach * np.cos(th),
+                reach * np.sin(th),
+                color=_BOUNDARY,
+                lw=0.8,
+                label="|X| = L1 + L2 (q2 = 0, det J = 0)",
+            )
         ax.set_xlim(centre[0] - half, centre[0] + half)
         ax.set_ylim(centre[1] - half, centre[1] + half)
         ax.set_aspect("equal")  # square views: every panel the same size
@@ -418,22 +467,30 @@ def plot_motor_command(
     """
     on, off = _split(results)
     ncol = _columns(off)
-    fig, axes = plt.subplots(2, ncol, figsize=(6.0 * ncol + 1.0, 7.6), sharex=True,
-                             squeeze=False, layout="constrained")  # fmt: skip
+    fig, axes = plt.subplots(
+        2, ncol, figsize=(6.0 * ncol + 1.0, 7.6), sharex=True, squeeze=False, layout="constrained"
+    )
     limit = next(iter(results.values())).metadata.get("motor", {}).get("speed_limit")
     rows = (("w_s", "motor speed w_s [rad/s]"), ("w_s_applied", "command [rad/s]"))
     for col, runs in enumerate((on, off)[:ncol]):
         for row, (field, ylabel) in enumerate(rows):
             ax = axes[row, col]
             for z, label, r in _draw_order(runs):
-                ax.plot(r.t, getattr(r, field)[:, 0], color=controller_colour(label), lw=0.8,
-                        ls=_linestyle(label, (gain_sources or {}).get(label)), zorder=z,
-                        label=_label(label, r))  # fmt: skip
+                ax.plot(
+                    r.t,
+                    getattr(r, field)[:, 0],
+                    color=controller_colour(label),
+                    lw=0.8,
+                    ls=_linestyle(label, (gain_sources or {}).get(label)),
+                    zorder=z,
+                    label=_label(label, r),
+                )
             if col == 0 and on:
                 data = [getattr(r, field)[:, 0] for r in runs.values()]
                 if field == "w_s_applied":  # a command at its limit sets no scale
-                    data = [d[_away_from_limits(r)] for d, r in zip(data, runs.values(),
-                                                                     strict=True)]  # fmt: skip
+                    data = [
+                        d[_away_from_limits(r)] for d, r in zip(data, runs.values(), strict=True)
+                    ]
                 lim = _span(data)
                 ax.set_ylim(*lim)
                 _clip(ax, runs, field, lim, "rad/s")
@@ -454,8 +511,12 @@ def plot_motor_command(
 #: Controllers drawn in the paper-style figures (the paper's two and the fair baseline);
 #: every controller appears in the ``all_paths`` figure.
 FIGURE_CONTROLLERS = ("velocity-ratio", "classical", "cartesian")
-_QUANTITY_WORDS = {"angles": "link angles", "velocities": "link velocities",
-                   "path": "end-effector path", "motor": "motor speed and command"}  # fmt: skip
+_QUANTITY_WORDS = {
+    "angles": "link angles",
+    "velocities": "link velocities",
+    "path": "end-effector path",
+    "motor": "motor speed and command",
+}
 
 
 def paper_figures(
@@ -488,9 +549,11 @@ def paper_figures(
         Figures by file stem.
     """
     makers: dict[str, Callable[..., Figure]] = {
-        "angles": plot_link_angles, "velocities": plot_link_velocities,
-        "path": plot_paths, "motor": plot_motor_command,
-    }  # fmt: skip
+        "angles": plot_link_angles,
+        "velocities": plot_link_velocities,
+        "path": plot_paths,
+        "motor": plot_motor_command,
+    }
     main = {k: v for k, v in results.items() if k in FIGURE_CONTROLLERS} or dict(results)
     out = {}
     for quantity, make in makers.items():

@@ -48,8 +48,10 @@ GAINS_FILE = Path(__file__).with_name("retuned_gains.json")
 
 def _load_retuned() -> dict[str, dict[str, list[float]]]:
     data = json.loads(GAINS_FILE.read_text(encoding="utf-8"))
-    return {exp: {name: list(map(float, e["gains"])) for name, e in ctrls.items()}
-            for exp, ctrls in data["gains"].items()}  # fmt: skip
+    return {
+        exp: {name: list(map(float, e["gains"])) for name, e in ctrls.items()}
+        for exp, ctrls in data["gains"].items()
+    }
 
 
 #: Retuned gains per experiment and controller (see module notes).
@@ -109,8 +111,9 @@ def tuning_cost(metrics: dict[str, Any], status: str, motor_limit: float = 100.0
     rms = metrics.get("rms_path_error_mm", np.inf)
     mx = metrics.get("max_path_error_mm", np.inf)
     # a run that reached the end covered the path (its progress stops within tolerance)
-    prog = (1.0 if metrics.get("end_reached")
-            else float(np.clip(metrics.get("progress", 0.0), 0, 1)))  # fmt: skip
+    prog = (
+        1.0 if metrics.get("end_reached") else float(np.clip(metrics.get("progress", 0.0), 0, 1))
+    )
     peak = metrics.get("peak_motor_speed_rad_s", np.inf)
     c = rms + 0.1 * mx + 100.0 * (1.0 - prog) + 10.0 * min(peak / motor_limit, 1.0)
     return float(c) if np.isfinite(c) else float("inf")
@@ -162,13 +165,20 @@ def retune(
         runs = simulate_batch(experiment, ctrl, gains=list(X), settings=settings)
         return np.array([tuning_cost(r.metrics, r.status) for r in runs])
 
-    x0 = np.clip(start_gains(experiment, controller),
-                 [b[0] for b in GAIN_BOUNDS[controller]],
-                 [b[1] for b in GAIN_BOUNDS[controller]])  # fmt: skip
+    x0 = np.clip(
+        start_gains(experiment, controller),
+        [b[0] for b in GAIN_BOUNDS[controller]],
+        [b[1] for b in GAIN_BOUNDS[controller]],
+    )
     return coordinate_search(
-        cost, x0, GAIN_BOUNDS[controller], names=ctrl.gain_names, n_rounds=n_rounds,
-        n_grid=n_grid, progress=progress,
-    )  # fmt: skip
+        cost,
+        x0,
+        GAIN_BOUNDS[controller],
+        names=ctrl.gain_names,
+        n_rounds=n_rounds,
+        n_grid=n_grid,
+        progress=progress,
+    )
 
 
 def write_gains(

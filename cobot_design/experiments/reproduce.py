@@ -35,9 +35,12 @@ from .setup import (
 )
 
 __all__ = [
-    "Reproduction", "reproduce", "write_reproduction", "JSON_FIELDS",
+    "Reproduction",
+    "reproduce",
+    "write_reproduction",
+    "JSON_FIELDS",
     "COMPLETION_MAX_PATH_ERROR_MM",
-]  # fmt: skip
+]
 
 #: The task's path-error bound, mm: :data:`cobot_design.simulation.result.TASK_MAX_PATH_ERROR_MM`
 #: (the one used by :func:`~cobot_design.simulation.result.task_completed` everywhere).
@@ -45,11 +48,19 @@ COMPLETION_MAX_PATH_ERROR_MM = TASK_MAX_PATH_ERROR_MM
 
 #: Metrics copied into the JSON summary for every (experiment, controller).
 JSON_FIELDS = (
-    "rms_path_error_mm", "max_path_error_mm", "peak_motor_speed_rad_s",
-    "peak_motor_command_rad_s", "rms_motor_speed_rad_s", "end_reached", "progress",
-    "min_abs_det_J", "max_gear_residual", "human_energy_J", "motor_energy_J",
+    "rms_path_error_mm",
+    "max_path_error_mm",
+    "peak_motor_speed_rad_s",
+    "peak_motor_command_rad_s",
+    "rms_motor_speed_rad_s",
+    "end_reached",
+    "progress",
+    "min_abs_det_J",
+    "max_gear_residual",
+    "human_energy_J",
+    "motor_energy_J",
     "speed_saturated_fraction",
-)  # fmt: skip
+)
 
 #: Robustness study defaults: encoder resolutions (None = ideal) and (human, reference)
 #: pairs: the leader follows the clock (time-indexed reference, as the paper), the pusher
@@ -175,22 +186,34 @@ def _robustness_rows(
                 if reference == "path" and t_f is None:
                     duration *= PATH_INDEXED_SLACK
                 people = [get_human(hname, seed=s) for s in range(seeds)]
-                runs = simulate_batch(experiment, spec.controller, people, reference=reference,
-                                      gains=[spec.gains] * seeds, t_f=duration, log_every=100,
-                                      **settings)  # fmt: skip
+                runs = simulate_batch(
+                    experiment,
+                    spec.controller,
+                    people,
+                    reference=reference,
+                    gains=[spec.gains] * seeds,
+                    t_f=duration,
+                    log_every=100,
+                    **settings,
+                )
                 rms = np.array([r.metrics.get("rms_path_error_mm", np.nan) for r in runs])
                 peak = np.array([r.metrics.get("peak_motor_speed_rad_s", np.nan) for r in runs])
                 done = np.array([r.task_completed() for r in runs])
-                rows.append({
-                    "experiment": experiment, "controller": spec.label,
-                    "encoder_counts_per_rev": cpr, "human": hname, "reference": reference,
-                    "seeds": seeds,
-                    "completion_rate": float(done.mean()),
-                    "rms_path_error_mm_median": float(np.nanmedian(rms)),
-                    "rms_path_error_mm_max": float(np.nanmax(rms)),
-                    "peak_motor_speed_rad_s_median": float(np.nanmedian(peak)),
-                    "statuses": sorted({r.status for r in runs}),
-                })  # fmt: skip
+                rows.append(
+                    {
+                        "experiment": experiment,
+                        "controller": spec.label,
+                        "encoder_counts_per_rev": cpr,
+                        "human": hname,
+                        "reference": reference,
+                        "seeds": seeds,
+                        "completion_rate": float(done.mean()),
+                        "rms_path_error_mm_median": float(np.nanmedian(rms)),
+                        "rms_path_error_mm_max": float(np.nanmax(rms)),
+                        "peak_motor_speed_rad_s_median": float(np.nanmedian(peak)),
+                        "statuses": sorted({r.status for r in runs}),
+                    }
+                )
             say(f"robustness {experiment} {spec.label} encoder={cpr or 'ideal'} done")
     return rows
 
@@ -264,8 +287,9 @@ def reproduce(
             )
         t_fs[exp] = float(get_experiment(exp).t_f if t_f is None else t_f)
         if robustness:
-            rows += _robustness_rows(exp, specs, sensing, t_f, 3 if fast else seeds,
-                                     encoders, humans, say)  # fmt: skip
+            rows += _robustness_rows(
+                exp, specs, sensing, t_f, 3 if fast else seeds, encoders, humans, say
+            )
     return Reproduction(results, specs_all, sensing, t_fs, rows, time.perf_counter() - t0, fast)
 
 
@@ -304,10 +328,18 @@ def _findings(rep: Reproduction) -> list[str]:
         missed = [k for k, v in c.items() if not v["task_completed"]]
         lines.append(
             f"- Every controller completes the task on the circle{basis}: "
-            + ("yes." if not missed else "no; task not completed: " + ", ".join(
-                f"{k} (status {c[k]['status']}, RMS {rms(c[k])}, max "
-                f"{_fmt(c[k]['max_path_error_mm'])} mm)" for k in missed) + ".")
-        )  # fmt: skip
+            + (
+                "yes."
+                if not missed
+                else "no; task not completed: "
+                + ", ".join(
+                    f"{k} (status {c[k]['status']}, RMS {rms(c[k])}, max "
+                    f"{_fmt(c[k]['max_path_error_mm'])} mm)"
+                    for k in missed
+                )
+                + "."
+            )
+        )
         if "velocity-ratio" in c:
             v = c["velocity-ratio"]
             ok = v["task_completed"] and v["rms_path_error_mm"] <= 5.0
@@ -335,8 +367,11 @@ def _findings(rep: Reproduction) -> list[str]:
     if e:
         if "velocity-ratio" in e:
             v = e["velocity-ratio"]
-            ok = (v["task_completed"] and v["rms_path_error_mm"] <= 10.0
-                  and v["peak_motor_speed_rad_s"] <= 0.1 * limit)  # fmt: skip
+            ok = (
+                v["task_completed"]
+                and v["rms_path_error_mm"] <= 10.0
+                and v["peak_motor_speed_rad_s"] <= 0.1 * limit
+            )
             lines.append(
                 f"- Ellipse, velocity-ratio completes the task with RMS path error <= 10 mm and "
                 f"peak motor speed well inside the {limit:g} rad/s limit (<= 10%): {_verdict(ok)} "
@@ -349,10 +384,13 @@ def _findings(rep: Reproduction) -> list[str]:
                 f"- Ellipse, the classical controller does not achieve the task: "
                 f"{_verdict(not k['task_completed'])} (task completed "
                 f"{_fmt(k['task_completed'])}, status {k['status']}, RMS {rms(k)}, peak {peak(k)})"
-                + ("; but Eqs. 2-3 as printed fail on the singularity-free circle too, so "
-                   "this is no evidence about the singularity." if on_circle is False
-                   else ".")
-            )  # fmt: skip
+                + (
+                    "; but Eqs. 2-3 as printed fail on the singularity-free circle too, so "
+                    "this is no evidence about the singularity."
+                    if on_circle is False
+                    else "."
+                )
+            )
         if "cartesian" in e:
             b = e["cartesian"]
             bc = c.get("cartesian")
@@ -360,10 +398,15 @@ def _findings(rep: Reproduction) -> list[str]:
                 f"- Ellipse, the well-posed Cartesian baseline through J^-1 at the singular "
                 f"pose: task completed {_fmt(b['task_completed'])}, status {b['status']}, "
                 f"peak motor speed "
-                f"{peak(b)}" + (f" ({peak(bc)} on the circle)" if bc else "")
-                + (f" vs velocity-ratio {peak(e['velocity-ratio'])}"
-                   if "velocity-ratio" in e else "") + "."
-            )  # fmt: skip
+                f"{peak(b)}"
+                + (f" ({peak(bc)} on the circle)" if bc else "")
+                + (
+                    f" vs velocity-ratio {peak(e['velocity-ratio'])}"
+                    if "velocity-ratio" in e
+                    else ""
+                )
+                + "."
+            )
     lines.append("\nPer controller:\n")
     for exp, runs in s.items():
         for label in ("velocity-ratio", "classical", "cartesian"):
@@ -399,8 +442,15 @@ def report_markdown(rep: Reproduction) -> str:
         out.append("Robustness study: not run.\n")
     out.append("## Findings (computed from the runs below)\n")
     out += _findings(rep)
-    cols = ("status", "task_completed", "rms_path_error_mm", "max_path_error_mm",
-            "peak_motor_speed_rad_s", "min_abs_det_J", "gain_source")  # fmt: skip
+    cols = (
+        "status",
+        "task_completed",
+        "rms_path_error_mm",
+        "max_path_error_mm",
+        "peak_motor_speed_rad_s",
+        "min_abs_det_J",
+        "gain_source",
+    )
     for exp, runs in s.items():
         out.append(f"\n## {exp}\n")
         out.append("| controller | " + " | ".join(cols) + " |")
@@ -410,8 +460,10 @@ def report_markdown(rep: Reproduction) -> str:
             out.append(f"| {label} | " + " | ".join(_fmt(e[c], nd.get(c, 2)) for c in cols) + " |")
     if rep.robustness:
         out.append("\n## Robustness (retuned or gains-file gains; seeds of human force noise)\n")
-        out.append("| path | controller | encoder | human | reference | completion | "
-                   "RMS median mm | RMS max mm | peak w_s median rad/s |")  # fmt: skip
+        out.append(
+            "| path | controller | encoder | human | reference | completion | "
+            "RMS median mm | RMS max mm | peak w_s median rad/s |"
+        )
         out.append("|---|---|---|---|---|---|---|---|---|")
         for row in rep.robustness:
             enc = row["encoder_counts_per_rev"] or "ideal"
@@ -469,8 +521,13 @@ def write_reproduction(
     jp = Path(json_path) if json_path is not None else out_dir / "reproduction.json"
     written["json"] = atomic_write_text(jp, json.dumps(rep.summary(), indent=2) + "\n")
     if rep.robustness:  # no study (``robustness=False``): no empty robustness.json
-        meta = {"sensing": rep.sensing, "t_f": rep.t_f, "elapsed_s": rep.elapsed,
-                "fast": rep.fast, "robustness": rep.robustness}  # fmt: skip
+        meta = {
+            "sensing": rep.sensing,
+            "t_f": rep.t_f,
+            "elapsed_s": rep.elapsed,
+            "fast": rep.fast,
+            "robustness": rep.robustness,
+        }
         written["robustness"] = atomic_write_text(
             out_dir / "robustness.json", json.dumps(meta, indent=2, default=str) + "\n"
         )

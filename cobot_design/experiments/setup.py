@@ -70,6 +70,7 @@ def as_experiment(name: str) -> Experiment:
             return e
     raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {name!r}")
 
+
 #: Registered names of the controllers compared (cobot_design.control.registry).
 CONTROLLER_NAMES = (
     "velocity-ratio",
@@ -154,8 +155,7 @@ def reproduction_controllers(
         vec = ctrl.gain_vector(RETUNED_GAINS[experiment][name])
         source = "retuned"
         if name in gains:
-            vec = ctrl.gain_vector({**dict(zip(ctrl.gain_names, vec, strict=True)),
-                                    **gains[name]})  # fmt: skip
+            vec = ctrl.gain_vector({**dict(zip(ctrl.gain_names, vec, strict=True)), **gains[name]})
             source = "gains-file"
         specs.append(ControllerSpec(name, ctrl, vec, source))
     if include_paper_gains:
@@ -169,9 +169,7 @@ def reproduction_controllers(
     return specs
 
 
-def sensing_preset(
-    name: str = "prototype", counts_per_rev: int | None = None
-) -> dict:
+def sensing_preset(name: str = "prototype", counts_per_rev: int | None = None) -> dict:
     """Simulation settings for a sensing preset (module notes).
 
     Parameters
@@ -190,9 +188,7 @@ def sensing_preset(
         raise ValueError(f"sensing must be one of {SENSING}, got {name!r}")
     settings = preset(name)
     if name == "prototype" and counts_per_rev not in (None, settings.sensing.counts_per_rev):
-        settings = settings.with_(
-            sensing=replace(settings.sensing, counts_per_rev=counts_per_rev)
-        )
+        settings = settings.with_(sensing=replace(settings.sensing, counts_per_rev=counts_per_rev))
     return {
         "sensors": settings.sensing.sensors(),
         "motor": settings.motor.motor(),

@@ -88,8 +88,9 @@ class Curve:
     def __post_init__(self) -> None:
         s0, s1 = real("curve s0", self.s0), real("curve s1", self.s1)
         if not s0 < s1:
-            raise ValueError(f"curve parameter range must satisfy s0 < s1, got "
-                             f"s0={self.s0!r}, s1={self.s1!r}")  # fmt: skip
+            raise ValueError(
+                f"curve parameter range must satisfy s0 < s1, got s0={self.s0!r}, s1={self.s1!r}"
+            )
         object.__setattr__(self, "s0", s0)
         object.__setattr__(self, "s1", s1)
         object.__setattr__(self, "t_f", positive("t_f", self.t_f))
@@ -219,8 +220,11 @@ class Curve:
             ``|dP/ds(s1)|``, m per unit of ``s``.
         """
         if "ends" not in self._cache:
-            self._cache["ends"] = (self.P(self.s0), self.P(self.s1),
-                                   float(np.linalg.norm(self.dP(self.s1))))  # fmt: skip
+            self._cache["ends"] = (
+                self.P(self.s0),
+                self.P(self.s1),
+                float(np.linalg.norm(self.dP(self.s1))),
+            )
         return self._cache["ends"]
 
     def length(self, n: int = 4001) -> float:
@@ -549,8 +553,10 @@ def load_curve(
     pts = np.array(rows, dtype=float).reshape(-1, 2)
     bad = ~np.isfinite(pts).all(axis=1)  # digits beyond the float range: 1e999
     if bad.any():
-        raise ValueError(f"{path}: waypoint {int(np.argmax(bad)) + 1} is not finite: "
-                         f"{pts[int(np.argmax(bad))].tolist()}")  # fmt: skip
+        raise ValueError(
+            f"{path}: waypoint {int(np.argmax(bad)) + 1} is not finite: "
+            f"{pts[int(np.argmax(bad))].tolist()}"
+        )
     if closed is None:
         closed = pts.shape[0] >= 4 and bool(np.allclose(pts[0], pts[-1]))
     try:

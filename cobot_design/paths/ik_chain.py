@@ -369,8 +369,14 @@ def _solve_nodes(
         det = aa * bb - ab * ab
         cost = cost - ca.sum2(det) / (float(L.sum()) ** 4 * M)
     nlp = {"x": ca.vec(Qf), "f": cost, "g": ca.vec(g)}
-    opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.tol": 1e-12, "ipopt.constr_viol_tol": 1e-12, "ipopt.max_iter": 500}  # fmt: skip
+    opts: dict[str, Any] = {
+        "ipopt.print_level": 0,
+        "print_time": False,
+        "ipopt.sb": "yes",
+        "ipopt.tol": 1e-12,
+        "ipopt.constr_viol_tol": 1e-12,
+        "ipopt.max_iter": 500,
+    }
     solver = ca.nlpsol("chain_ik", "ipopt", nlp, opts)
     sol = solver(x0=ca.DM(q_guess[free].ravel()), lbg=0, ubg=0)  # vec(Qf): q_k in turn
     stats = solver.stats()
@@ -455,8 +461,7 @@ def chain_joint_path(
     if closed:
         s_nodes = s_nodes[:-1]
     X = curve.P(s_nodes)
-    q0 = (_uniform_bend(X[0], L, elbow) if q_start is None
-          else project_to_point(q_start, X[0], L))  # fmt: skip
+    q0 = _uniform_bend(X[0], L, elbow) if q_start is None else project_to_point(q_start, X[0], L)
     guess = np.empty((s_nodes.size, n))
     guess[0] = q0
     for k in range(1, s_nodes.size):  # continuation: the branch of the start pose
@@ -473,13 +478,27 @@ def chain_joint_path(
     s = np.linspace(curve.s0, curve.s1, DENSE_SAMPLES)
     r_out = float(L.sum())
     rad = np.hypot(*curve.P(s).T)
-    touches = s[(rad >= r_out * (1 - 1e-9)) & (np.r_[0, np.diff(rad)] >= 0)
-                & (np.r_[np.diff(rad), 0] <= 0)]  # fmt: skip
+    touches = s[
+        (rad >= r_out * (1 - 1e-9)) & (np.r_[0, np.diff(rad)] >= 0) & (np.r_[np.diff(rad), 0] <= 0)
+    ]
     branch: Elbow = 1 if elbow == 1 else -1
 
     def make(q_grid: np.ndarray, dq_grid: np.ndarray) -> ChainJointPath:
-        return ChainJointPath(curve, params, branch, "keep", touches, s, q_grid, dq_grid,
-                              redundancy, nom, s_nodes, q_nodes, spline)  # fmt: skip
+        return ChainJointPath(
+            curve,
+            params,
+            branch,
+            "keep",
+            touches,
+            s,
+            q_grid,
+            dq_grid,
+            redundancy,
+            nom,
+            s_nodes,
+            q_nodes,
+            spline,
+        )
 
     q_grid = make(np.zeros((s.size, n)), np.zeros((s.size, n)))._raw(s)
     return make(q_grid, make(q_grid, np.zeros_like(q_grid)).dq_ds(s))

@@ -118,10 +118,16 @@ def radius_extremes(
     hi = np.maximum(f[:-1], f[1:]) + slope
     lo = np.minimum(f[:-1], f[1:]) - slope
     k = min(top, hi.size)
-    cells = np.unique(np.concatenate([
-        np.flatnonzero(hi >= r2_out), np.flatnonzero(lo <= r2_in),
-        np.argpartition(-hi, k - 1)[:k], np.argpartition(lo, k - 1)[:k],
-    ]))  # fmt: skip
+    cells = np.unique(
+        np.concatenate(
+            [
+                np.flatnonzero(hi >= r2_out),
+                np.flatnonzero(lo <= r2_in),
+                np.argpartition(-hi, k - 1)[:k],
+                np.argpartition(lo, k - 1)[:k],
+            ]
+        )
+    )
     u = s[cells][:, None] + h * np.linspace(0.0, 1.0, sub + 1)[None, :]
     U = u.ravel()
     P = curve.P(U)
@@ -237,8 +243,10 @@ class JointPath:
         s_in = np.asarray(s, dtype=float)
         u, loops = self._fold(s_in)
         raw = self._raw(u)
-        guide = np.stack([np.interp(u, self.s_grid, self.q_grid[:, j])
-                          for j in range(self.q_grid.shape[1])], axis=-1)  # fmt: skip
+        guide = np.stack(
+            [np.interp(u, self.s_grid, self.q_grid[:, j]) for j in range(self.q_grid.shape[1])],
+            axis=-1,
+        )
         out = unwrap_to(raw, guide)
         lap = self.q_grid[-1] - self.q_grid[0]
         return out + loops[..., None] * lap
@@ -404,13 +412,22 @@ def joint_path(
     s = np.linspace(curve.s0, curve.s1, DENSE_SAMPLES)
     X = curve.P(s)
     touches = _boundary_touches(curve, params, s, _c2(X, L1, L2))
-    tmp = JointPath(curve, params, branch, through_boundary, touches, s, np.zeros((s.size, 2)),
-                    np.zeros((s.size, 2)))  # fmt: skip
+    tmp = JointPath(
+        curve,
+        params,
+        branch,
+        through_boundary,
+        touches,
+        s,
+        np.zeros((s.size, 2)),
+        np.zeros((s.size, 2)),
+    )
     raw = tmp._raw(s)
     q_grid = np.unwrap(raw, axis=0)
     if q_start is not None:
         q_grid = q_grid + (unwrap_to(q_grid[0], q_start) - q_grid[0])
-    jp = JointPath(curve, params, branch, through_boundary, touches, s, q_grid,
-                   np.zeros_like(q_grid))  # fmt: skip
+    jp = JointPath(
+        curve, params, branch, through_boundary, touches, s, q_grid, np.zeros_like(q_grid)
+    )
     dq_grid = jp.dq_ds(s)
     return JointPath(curve, params, branch, through_boundary, touches, s, q_grid, dq_grid)

@@ -37,10 +37,12 @@ _ROW = 9  # s_i, then (c3, c2, c1, c0) for x and for y
 
 
 def _interpolants(capacity: int) -> tuple[ca.Function, ca.Function]:
-    locate = ca.interpolant(f"spline_locate_{capacity}", "linear", [capacity + 1], 1,
-                            {"lookup_mode": ["binary"]})  # fmt: skip
-    row = ca.interpolant(f"spline_row_{capacity}", "linear", [capacity], _ROW,
-                         {"lookup_mode": ["exact"]})  # fmt: skip
+    locate = ca.interpolant(
+        f"spline_locate_{capacity}", "linear", [capacity + 1], 1, {"lookup_mode": ["binary"]}
+    )
+    row = ca.interpolant(
+        f"spline_row_{capacity}", "linear", [capacity], _ROW, {"lookup_mode": ["exact"]}
+    )
     return locate, row
 
 
@@ -83,16 +85,20 @@ class SplineTable:
         c = np.asarray(self.coefficients, dtype=float)
         n = knots.size - 1
         if n < 1 or c.shape != (4, n, 2):
-            raise ValueError(f"a spline table needs n + 1 knots and (4, n, 2) coefficients, "
-                             f"got {knots.size} knots and {c.shape}")  # fmt: skip
+            raise ValueError(
+                f"a spline table needs n + 1 knots and (4, n, 2) coefficients, "
+                f"got {knots.size} knots and {c.shape}"
+            )
         if not (np.isfinite(knots).all() and np.isfinite(c).all()):
             raise ValueError("spline table entries must be finite")
         if not np.all(np.diff(knots) > 0):
             raise ValueError("spline knots must be strictly increasing")
         fits = [k for k in CAPACITIES if k >= n]
         if not fits:
-            raise ValueError(f"a path of {n} segments exceeds the largest spline table "
-                             f"({CAPACITIES[-1]} segments)")  # fmt: skip
+            raise ValueError(
+                f"a path of {n} segments exceeds the largest spline table "
+                f"({CAPACITIES[-1]} segments)"
+            )
         cap = fits[0]
         # pad: knots continue past s_n with unit steps, rows repeat the last cell (never
         # selected: s is clamped or wrapped into [s_0, s_n] before the lookup)
@@ -103,9 +109,15 @@ class SplineTable:
         rows[:n, 1:5] = c[:, :, 0].T
         rows[:n, 5:9] = c[:, :, 1].T
         rows[n:] = rows[n - 1]
-        data = np.concatenate([k_full, np.arange(cap + 1, dtype=float),
-                               np.arange(cap, dtype=float), rows.ravel(),
-                               [knots[0], knots[-1], float(n)]])  # fmt: skip
+        data = np.concatenate(
+            [
+                k_full,
+                np.arange(cap + 1, dtype=float),
+                np.arange(cap, dtype=float),
+                rows.ravel(),
+                [knots[0], knots[-1], float(n)],
+            ]
+        )
         object.__setattr__(self, "knots", knots)
         object.__setattr__(self, "coefficients", c)
         object.__setattr__(self, "closed", bool(self.closed))
@@ -163,9 +175,15 @@ class SplineTable:
         rows = data[o : o + _ROW * cap]
         o += _ROW * cap
         # casadi's stubs type Function.__call__ one symbol kind at a time, not SX | MX | DM
-        return _cubic(s, data[o], data[o + 1], data[o + 2], closed,
-                      lambda u: locate(u, knots, index),  # type: ignore[arg-type]
-                      lambda i: row(i, row_grid, rows))  # type: ignore[arg-type]  # fmt: skip
+        return _cubic(
+            s,
+            data[o],
+            data[o + 1],
+            data[o + 2],
+            closed,
+            lambda u: locate(u, knots, index),  # type: ignore[arg-type]
+            lambda i: row(i, row_grid, rows),  # type: ignore[arg-type]
+        )
 
     def functions(self, name: str) -> dict[str, ca.Function]:
         """``P``, ``dP`` and ``ddP`` of this table as ``casadi.Function`` of ``s``.
@@ -187,15 +205,24 @@ class SplineTable:
         cap, n = self.capacity, self.knots.size - 1
         o = 2 * (cap + 1) + cap
         k_full = self.data[: cap + 1].tolist()
-        locate = ca.interpolant(f"{name}_locate", "linear", [k_full],
-                                np.arange(cap + 1, dtype=float).tolist(),
-                                {"lookup_mode": ["binary"]})  # fmt: skip
-        row = ca.interpolant(f"{name}_row", "linear", [np.arange(cap, dtype=float).tolist()],
-                             self.data[o : o + _ROW * cap].tolist(),
-                             {"lookup_mode": ["exact"]})  # fmt: skip
+        locate = ca.interpolant(
+            f"{name}_locate",
+            "linear",
+            [k_full],
+            np.arange(cap + 1, dtype=float).tolist(),
+            {"lookup_mode": ["binary"]},
+        )
+        row = ca.interpolant(
+            f"{name}_row",
+            "linear",
+            [np.arange(cap, dtype=float).tolist()],
+            self.data[o : o + _ROW * cap].tolist(),
+            {"lookup_mode": ["exact"]},
+        )
         s = ca.SX.sym("s")
-        P, dP, ddP = _cubic(s, float(self.knots[0]), float(self.knots[-1]), float(n),
-                            self.closed, locate, row)  # fmt: skip
+        P, dP, ddP = _cubic(
+            s, float(self.knots[0]), float(self.knots[-1]), float(n), self.closed, locate, row
+        )
         return {
             "P": ca.Function(f"{name}_P", [s], [P], ["s"], ["X"]),
             "dP": ca.Function(f"{name}_dP", [s], [dP], ["s"], ["dX"]),
@@ -217,8 +244,12 @@ def _cubic(s, s_first, s_last, n_cells, closed, locate, row):
     ds = u - r[0]
     out = []
     for c in (r[1:5], r[5:9]):  # x, y: Horner form of the cubic and its derivatives
-        out.append((((c[0] * ds + c[1]) * ds + c[2]) * ds + c[3],
-                    (3 * c[0] * ds + 2 * c[1]) * ds + c[2],
-                    6 * c[0] * ds + 2 * c[1]))  # fmt: skip
+        out.append(
+            (
+                ((c[0] * ds + c[1]) * ds + c[2]) * ds + c[3],
+                (3 * c[0] * ds + 2 * c[1]) * ds + c[2],
+                6 * c[0] * ds + 2 * c[1],
+            )
+        )
     (px, dpx, ddpx), (py, dpy, ddpy) = out
     return ca.vertcat(px, py), ca.vertcat(dpx, dpy), ca.vertcat(ddpx, ddpy)

@@ -62,16 +62,18 @@ _CFLAGS = ["-O2", "-shared", "-fPIC"]
 #: a shared library's exported functions may be interposed. The arithmetic is the same
 #: (the helpers' bodies are unchanged), so the results are bit-identical; only calls go.
 _INLINE_HELPERS = True
-_VISIBILITY = ("#include <math.h>\n"  # libm's declarations stay default (external)
-               "#if defined(__GNUC__)\n#define GCC_HASCLASSVISIBILITY\n"
-               "#pragma GCC visibility push(hidden)\n#endif\n"
-               # C99 fmax/fmin (a NaN argument gives the other one), inlined: without
-               # -ffinite-math-only the compiler calls libm's through the PLT instead
-               "static inline double cobot_fmax(double x, double y) "
-               "{ return (x > y || y != y) ? x : y; }\n"
-               "static inline double cobot_fmin(double x, double y) "
-               "{ return (x < y || y != y) ? x : y; }\n"
-               "#define fmax cobot_fmax\n#define fmin cobot_fmin\n")
+_VISIBILITY = (
+    "#include <math.h>\n"  # libm's declarations stay default (external)
+    "#if defined(__GNUC__)\n#define GCC_HASCLASSVISIBILITY\n"
+    "#pragma GCC visibility push(hidden)\n#endif\n"
+    # C99 fmax/fmin (a NaN argument gives the other one), inlined: without
+    # -ffinite-math-only the compiler calls libm's through the PLT instead
+    "static inline double cobot_fmax(double x, double y) "
+    "{ return (x > y || y != y) ? x : y; }\n"
+    "static inline double cobot_fmin(double x, double y) "
+    "{ return (x < y || y != y) ? x : y; }\n"
+    "#define fmax cobot_fmax\n#define fmin cobot_fmin\n"
+)
 
 
 def cflags() -> list[str]:
@@ -103,12 +105,29 @@ def _driver_template() -> string.Template:
     text = (Path(__file__).parent / "templates" / "driver.c.in").read_text("utf-8")
     return string.Template(text)
 
+
 #: Entries of the figures-of-merit accumulator (see the driver's comment).
 ACC_FIELDS = (
-    "n", "done", "k_done", "sum_e2", "max_e", "max_prog", "max_w", "sum_w2", "max_wcmd",
-    "max_res", "min_det", "E_h", "E_m", "E_f", "n_sat_s", "n_sat_a", "first_sat_s",
-    "first_sat_a", "bad",
-)  # fmt: skip
+    "n",
+    "done",
+    "k_done",
+    "sum_e2",
+    "max_e",
+    "max_prog",
+    "max_w",
+    "sum_w2",
+    "max_wcmd",
+    "max_res",
+    "min_det",
+    "E_h",
+    "E_m",
+    "E_f",
+    "n_sat_s",
+    "n_sat_a",
+    "first_sat_s",
+    "first_sat_a",
+    "bad",
+)
 
 
 def new_accumulator() -> np.ndarray:
@@ -126,7 +145,6 @@ def new_accumulator() -> np.ndarray:
     acc[ACC_FIELDS.index("min_det")] = np.inf
     acc[ACC_FIELDS.index("first_sat_s")] = acc[ACC_FIELDS.index("first_sat_a")] = -1
     return acc
-
 
 
 class CompiledLoop:
@@ -220,12 +238,22 @@ class CompiledLoop:
         first = int(start) - int(seq_start)  # seq's row of sample ``start``
         if first < 0:
             raise ValueError(f"seq starts at sample {seq_start}, after start = {start}")
-        if not (seq.flags.c_contiguous and seq.dtype == np.float64 and seq.ndim == 2
-                and seq.shape[1] == self.nseq and seq.shape[0] >= first + n):  # fmt: skip
+        if not (
+            seq.flags.c_contiguous
+            and seq.dtype == np.float64
+            and seq.ndim == 2
+            and seq.shape[1] == self.nseq
+            and seq.shape[0] >= first + n
+        ):
             raise ValueError(f"seq must be C-contiguous float (>= {first + n}, {self.nseq})")
         cols = -(-(start + n) // every)
-        if not (y.flags.c_contiguous and y.dtype == np.float64 and y.ndim == 2
-                and y.shape[0] == self.ny and y.shape[1] >= cols):  # fmt: skip
+        if not (
+            y.flags.c_contiguous
+            and y.dtype == np.float64
+            and y.ndim == 2
+            and y.shape[0] == self.ny
+            and y.shape[1] >= cols
+        ):
             raise ValueError(f"y must be C-contiguous float ({self.ny}, >= {cols})")
         if z0.size != self.nz or c.size != self.nc:
             raise ValueError(f"z0 needs {self.nz} and c {self.nc} entries")
@@ -234,14 +262,26 @@ class CompiledLoop:
         targets = np.ascontiguousarray(targets, dtype=float)
         if acc is None:
             acc = new_accumulator()
-        if not (acc.flags.c_contiguous and acc.dtype == np.float64
-                and acc.shape == (len(ACC_FIELDS),)) or targets.shape != (4,):  # fmt: skip
+        if not (
+            acc.flags.c_contiguous and acc.dtype == np.float64 and acc.shape == (len(ACC_FIELDS),)
+        ) or targets.shape != (4,):
             raise ValueError("acc must be a new_accumulator() array and targets 4 floats")
         z_out = np.empty(self.nz)
         rows = seq.ctypes.data + first * self.nseq * seq.itemsize
-        done = self._run(z0.ctypes.data, c.ctypes.data, rows, y.ctypes.data,
-                         z_out.ctypes.data, int(n), float(max_speed), int(y.shape[1]),
-                         int(start), every, targets.ctypes.data, acc.ctypes.data)  # fmt: skip
+        done = self._run(
+            z0.ctypes.data,
+            c.ctypes.data,
+            rows,
+            y.ctypes.data,
+            z_out.ctypes.data,
+            int(n),
+            float(max_speed),
+            int(y.shape[1]),
+            int(start),
+            every,
+            targets.ctypes.data,
+            acc.ctypes.data,
+        )
         return z_out, int(done)
 
     def __call__(
@@ -272,12 +312,29 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
     metrics = isinstance(y_slices, dict)  # a bare slice: the dq rows only, no metrics
     dq = y_slices["dq"] if isinstance(y_slices, dict) else y_slices
     driver = _driver_template().substitute(
-        NAME=f"{name}_run", STEP=name, SZ_W=sz_w, SZ_IW=sz_iw, SZ_ARG=sz_arg, SZ_RES=sz_res,
-        NZ=step.nnz_in(0), NY=step.nnz_out(1), NSEQ=step.nnz_in(2), DQ0=dq.start, DQ1=dq.stop,
+        NAME=f"{name}_run",
+        STEP=name,
+        SZ_W=sz_w,
+        SZ_IW=sz_iw,
+        SZ_ARG=sz_arg,
+        SZ_RES=sz_res,
+        NZ=step.nnz_in(0),
+        NY=step.nnz_out(1),
+        NSEQ=step.nnz_in(2),
+        DQ0=dq.start,
+        DQ1=dq.stop,
     )
     # where the figures of merit read the log (see the driver's comment)
-    index = {"Y_PE": "path_error", "Y_SH": "s_h", "Y_X": "X", "Y_DET": "det_J",
-             "Y_SATS": "sat_speed", "Y_SATA": "sat_accel", "Y_E": "E"}  # fmt: skip
+    index = {
+        "Y_PE": "path_error",
+        "Y_SH": "s_h",
+        "Y_X": "X",
+        "Y_DET": "det_J",
+        "Y_SATS": "sat_speed",
+        "Y_SATA": "sat_accel",
+        "Y_E": "E",
+    }
+
     def at(v: str, end: str = "start") -> int:
         return getattr(y_slices[v], end) if isinstance(y_slices, dict) else 0
 
@@ -288,10 +345,12 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
     driver = "\n" + "\n".join(defines) + driver
     # gen.dump() is what gen.generate() writes, without its banner and extern "C" guard
     visibility = _VISIBILITY if _INLINE_HELPERS else ""
-    return (f"/* Generated by CasADi {casadi_version()} for cobot_design. */\n"
-            f'{visibility}#ifdef __cplusplus\nextern "C" {{\n#endif\n\n'
-            f"{gen.dump()}{driver}\n"
-            '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n')  # fmt: skip
+    return (
+        f"/* Generated by CasADi {casadi_version()} for cobot_design. */\n"
+        f'{visibility}#ifdef __cplusplus\nextern "C" {{\n#endif\n\n'
+        f"{gen.dump()}{driver}\n"
+        '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'
+    )
 
 
 def cache_key(src: bytes, command: list[str]) -> str:
@@ -324,9 +383,15 @@ def _kill_group(proc: subprocess.Popen) -> None:
 
 def _run_compiler(cmd: list[str], cwd: Path) -> tuple[int, str]:
     """Run the compiler in its own process group; kill the group on any interruption."""
-    with subprocess.Popen(cmd, cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True,
-                          start_new_session=True) as proc:  # fmt: skip
+    with subprocess.Popen(
+        cmd,
+        cwd=cwd,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    ) as proc:
         try:
             out, _ = proc.communicate()
         except BaseException:  # KeyboardInterrupt included: leave no cc1 behind
@@ -335,8 +400,9 @@ def _run_compiler(cmd: list[str], cwd: Path) -> tuple[int, str]:
     return proc.returncode, out
 
 
-def build_library(src: bytes, cc: str, flags: list[str], folder: Path, lib: Path,
-                  verbose: bool) -> bool:  # fmt: skip
+def build_library(
+    src: bytes, cc: str, flags: list[str], folder: Path, lib: Path, verbose: bool
+) -> bool:
     """Compile ``src`` into ``lib`` through a ``tmp*`` folder; False if the compiler fails."""
     _cache.remove_stale_builds(folder)
     with _cache.build_folder(folder) as tmp:
@@ -348,15 +414,25 @@ def build_library(src: bytes, cc: str, flags: list[str], folder: Path, lib: Path
         rc, out = _run_compiler([cc, *flags, c_name, "-o", lib.name, "-lm"], tmp)
         if rc != 0:
             last = out.strip().splitlines()[-1:] or [""]
-            warnings.warn(f"compiling {lib.name} with {cc} failed (exit {rc}): {last[0]}",
-                          RuntimeWarning, stacklevel=4)  # fmt: skip
+            warnings.warn(
+                f"compiling {lib.name} with {cc} failed (exit {rc}): {last[0]}",
+                RuntimeWarning,
+                stacklevel=4,
+            )
             return False
         _cache.publish(tmp / lib.name, lib)
     return True
 
 
-def _load_or_build(step: ca.Function, src: bytes, cc: str, flags: list[str], folder: Path,
-                   lib_name: str, verbose: bool) -> CompiledLoop | None:  # fmt: skip
+def _load_or_build(
+    step: ca.Function,
+    src: bytes,
+    cc: str,
+    flags: list[str],
+    folder: Path,
+    lib_name: str,
+    verbose: bool,
+) -> CompiledLoop | None:
     """Load the verified library from ``folder``, (re)building it first if needed."""
     lib = folder / lib_name
     entry = f"{step.name()}_run"
@@ -365,14 +441,20 @@ def _load_or_build(step: ca.Function, src: bytes, cc: str, flags: list[str], fol
             _cache.verify(lib)
         except CacheRefused as why:
             if os.path.lexists(lib) or os.path.lexists(_cache.record_path(lib)):
-                warnings.warn(f"refused cached library {lib}: {why}; rebuilding",
-                              RuntimeWarning, stacklevel=3)  # fmt: skip
+                warnings.warn(
+                    f"refused cached library {lib}: {why}; rebuilding",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
         else:
             try:
                 return CompiledLoop(step, lib, entry)
             except (OSError, AttributeError) as exc:  # verified, yet not loadable
-                warnings.warn(f"refused cached library {lib}: cannot be loaded ({exc}); "
-                              "rebuilding", RuntimeWarning, stacklevel=3)  # fmt: skip
+                warnings.warn(
+                    f"refused cached library {lib}: cannot be loaded ({exc}); rebuilding",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
         if not build_library(src, cc, flags, folder, lib, verbose):
             return None
         _cache.verify(lib)  # what we load is what we just built
@@ -424,12 +506,19 @@ def compile_loop(
         return _load_or_build(step, src, cc, flags, folder, lib_name, verbose)
     except (CacheRefused, OSError) as exc:
         why = f"{exc}" if isinstance(exc, CacheRefused) else f"cannot be written ({exc})"
-        warnings.warn(f"compiled-loop cache folder {cache_dir()} refused: {why}; building "
-                      "in a private temporary folder for this process",
-                      RuntimeWarning, stacklevel=2)  # fmt: skip
+        warnings.warn(
+            f"compiled-loop cache folder {cache_dir()} refused: {why}; building "
+            "in a private temporary folder for this process",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     try:
         return _load_or_build(step, src, cc, flags, _cache.private_dir(), lib_name, verbose)
     except (CacheRefused, OSError) as exc:
-        warnings.warn(f"no folder can hold the compiled loop ({exc}): falling back to "
-                      "CasADi's virtual machine", RuntimeWarning, stacklevel=2)  # fmt: skip
+        warnings.warn(
+            f"no folder can hold the compiled loop ({exc}): falling back to "
+            "CasADi's virtual machine",
+            RuntimeWarning,
+            stacklevel=2,
+        )
         return None

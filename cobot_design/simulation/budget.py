@@ -66,11 +66,21 @@ DEFAULT_MAX_MEMORY = 4 * 2**30
 REFERENCE_TEMPORARIES = 32
 
 _UNITS = {
-    "": 1, "b": 1,
-    "k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40,
-    "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40,
-    "kb": 10**3, "mb": 10**6, "gb": 10**9, "tb": 10**12,
-}  # fmt: skip
+    "": 1,
+    "b": 1,
+    "k": 2**10,
+    "m": 2**20,
+    "g": 2**30,
+    "t": 2**40,
+    "kib": 2**10,
+    "mib": 2**20,
+    "gib": 2**30,
+    "tib": 2**40,
+    "kb": 10**3,
+    "mb": 10**6,
+    "gb": 10**9,
+    "tb": 10**12,
+}
 
 
 def max_memory() -> float:
@@ -242,9 +252,17 @@ def check_run(
         and the limit.
     """
     check_samples(n_samples, t_f, T_s)
-    need = run_memory(n_samples, n_y, n_seq, time_indexed=time_indexed, n_runs=n_runs,
-                      workers=workers, log_every=log_every, chunk=chunk,
-                      decimating=decimating)  # fmt: skip
+    need = run_memory(
+        n_samples,
+        n_y,
+        n_seq,
+        time_indexed=time_indexed,
+        n_runs=n_runs,
+        workers=workers,
+        log_every=log_every,
+        chunk=chunk,
+        decimating=decimating,
+    )
     limit = max_memory()
     if need > limit:
         batch = f" x {n_runs} runs (log_every = {log_every})" if n_runs > 1 else ""

@@ -102,8 +102,17 @@ class Human:
             ``[K (N/m), D (N s/m), D_h (N s/m), f (N), b_x (N), b_y (N), pace (-),
             noise_std (N)]``.
         """
-        return np.array([self.stiffness, self.damping, self.hand_damping, self.push_force,
-                         *self.bias, self.pace, self.noise_std])  # fmt: skip
+        return np.array(
+            [
+                self.stiffness,
+                self.damping,
+                self.hand_damping,
+                self.push_force,
+                *self.bias,
+                self.pace,
+                self.noise_std,
+            ]
+        )
 
     def noise(self, n_steps: int) -> np.ndarray:
         """Per-sample force noise, held over each sample.
@@ -187,7 +196,7 @@ HUMANS: dict[str, Human] = {
         hand_damping=30.0,
         push_force=0.5,
         noise_std=1.0,
-    ),  # fmt: skip
+    ),
 }
 
 

@@ -280,8 +280,10 @@ class Simulator:
         if self.backend in ("auto", "compiled"):
             self.compiled = compile_loop(self.step, self.y.slices)
             if self.compiled is None:
-                msg = ("no working C compiler found: the simulation runs in CasADi's virtual "
-                       "machine, about 10-20 times slower")  # fmt: skip
+                msg = (
+                    "no working C compiler found: the simulation runs in CasADi's virtual "
+                    "machine, about 10-20 times slower"
+                )
                 if self.backend == "compiled":
                     raise RuntimeError(msg)
                 warnings.warn(msg, RuntimeWarning, stacklevel=3)
@@ -327,8 +329,7 @@ class Simulator:
         out: dict[str, np.ndarray] = {}
         if "path" in self.c.slices:
             t, mine = curve.table, self.curve.table
-            if t is None or mine is None or (t.capacity, t.closed) != (mine.capacity,
-                                                                        mine.closed):
+            if t is None or mine is None or (t.capacity, t.closed) != (mine.capacity, mine.closed):
                 raise ValueError(f"curve {curve.name!r} does not fit this loop's spline table")
             out["path"] = t.data
             out["curve"] = np.array([curve.s0, curve.s1, curve.t_f])
@@ -345,15 +346,32 @@ class Simulator:
         n, g = self.model.n_links, self.model.n_gears
         nm, nf = self.motor.n_states, self.sensors.n_filter_states
         z = Layout()
-        for name, k in (("q", n), ("dq", n), ("xm", g * nm), ("u", g), ("q_prev", n),
-                        ("xf", n * nf), ("mem", self.controller.n_memory), ("s_r", 1),
-                        ("s_h", 1), ("E", 3)):  # fmt: skip
+        for name, k in (
+            ("q", n),
+            ("dq", n),
+            ("xm", g * nm),
+            ("u", g),
+            ("q_prev", n),
+            ("xf", n * nf),
+            ("mem", self.controller.n_memory),
+            ("s_r", 1),
+            ("s_h", 1),
+            ("E", 3),
+        ):
             z.add(name, k)
         c = Layout()
-        for name, k in (("p", self.model.p.size), ("gains", len(self.controller.gain_names)),
-                        ("human", N_HUMAN_PARAMS), ("T_s", 1), ("resolution", 1),
-                        ("Ad", nf * nf), ("Bd", nf), ("Cd", nf), ("w_max", 1),
-                        ("a_max", 1)):  # fmt: skip
+        for name, k in (
+            ("p", self.model.p.size),
+            ("gains", len(self.controller.gain_names)),
+            ("human", N_HUMAN_PARAMS),
+            ("T_s", 1),
+            ("resolution", 1),
+            ("Ad", nf * nf),
+            ("Bd", nf),
+            ("Cd", nf),
+            ("w_max", 1),
+            ("a_max", 1),
+        ):
             c.add(name, k)
         table = self.curve.table
         if table is not None:  # a spline's cells and (s0, s1, t_f): runtime inputs
@@ -372,11 +390,26 @@ class Simulator:
             for name, k in (("q_d", n), ("dq_d", n), ("X_d", 2), ("dX_d", 2)):
                 s.add(name, k)
         y = Layout()
-        for name, k in (("q", n), ("dq", n), ("q_meas", n), ("dq_meas", n), ("w_s", g),
-                        ("w_s_cmd", g), ("u", g), ("X", 2), ("F", 2), ("lam", g),
-                        ("residual", g), ("det_J", 1), ("path_error", 1), ("s_h", 1),
-                        ("sat_speed", 1), ("sat_accel", 1), ("E", 3),
-                        ("kinetic_energy", 1)):  # fmt: skip
+        for name, k in (
+            ("q", n),
+            ("dq", n),
+            ("q_meas", n),
+            ("dq_meas", n),
+            ("w_s", g),
+            ("w_s_cmd", g),
+            ("u", g),
+            ("X", 2),
+            ("F", 2),
+            ("lam", g),
+            ("residual", g),
+            ("det_J", 1),
+            ("path_error", 1),
+            ("s_h", 1),
+            ("sat_speed", 1),
+            ("sat_accel", 1),
+            ("E", 3),
+            ("kinetic_energy", 1),
+        ):
             y.add(name, k)
         if self.reference == "path":  # a time-indexed reference is an input: not logged
             for name, k in (("X_d", 2), ("dX_d", 2), ("q_d", n), ("dq_d", n), ("s_r", 1)):
@@ -435,8 +468,9 @@ class Simulator:
         # one table for q_d and dq_d (one lookup); on an equidistant grid (joint_path's)
         # the cell is computed, not searched (a bisection of 4000 points cost ~0.1 us)
         mode = "exact" if _uniform(jp) else "binary"
-        table = ca.interpolant("q_dq_d_table", "linear", [jp.s_grid.size], 2 * n,
-                               {"lookup_mode": [mode]})  # fmt: skip
+        table = ca.interpolant(
+            "q_dq_d_table", "linear", [jp.s_grid.size], 2 * n, {"lookup_mode": [mode]}
+        )
         qdq = table(u, c["jp_grid"], c["jp_table"])
         return qdq[:n] + loops * c["jp_lap"], qdq[n:]
 
@@ -445,18 +479,26 @@ class Simulator:
     # stage names what it uses). Stage order is graph order: the SX graph, and so the
     # generated C, are those of the single function this replaced.
     def _build_step(self) -> ca.Function:
-        zs, cs, ss = (ca.SX.sym("z", self.z.size), ca.SX.sym("c", self.c.size),
-                      ca.SX.sym("seq", self.seq.size))  # fmt: skip
+        zs, cs, ss = (
+            ca.SX.sym("z", self.z.size),
+            ca.SX.sym("c", self.c.size),
+            ca.SX.sym("seq", self.seq.size),
+        )
         v = self._symbols(zs, cs, ss)
-        for stage in (self._sense, self._estimate, self._reference, self._control,
-                      self._hold, self._integrate):  # fmt: skip
+        for stage in (
+            self._sense,
+            self._estimate,
+            self._reference,
+            self._control,
+            self._hold,
+            self._integrate,
+        ):
             stage(v)
         z_next, y = self._log(v)
         outs = [ca.densify(z_next), ca.densify(y)]  # the C loop indexes every entry
         if hasattr(ca, "cse"):
             outs = ca.cse(outs)
-        return ca.Function("cobot_step", [zs, cs, ss], outs, ["z", "c", "seq"],
-                           ["z_next", "y"])  # fmt: skip
+        return ca.Function("cobot_step", [zs, cs, ss], outs, ["z", "c", "seq"], ["z_next", "y"])
 
     def _symbols(self, zs: ca.SX, cs: ca.SX, ss: ca.SX) -> SimpleNamespace:
         """The step's inputs by name and the robot's matrices and Functions."""
@@ -469,11 +511,24 @@ class Simulator:
         self._scalars = self._curve_scalars(c)
         A, S = fns["gear_matrix"](p)
         return SimpleNamespace(
-            n=n, g=g, fns=fns, z=z, c=c, sq=sq, p=p, T_s=c["T_s"], t=sq["t"],
-            A=ca.reshape(A, g, n), S=ca.reshape(S, g, g), B=fns["friction_matrix"](p),
-            fk=fns["forward_kinematics"], jac=fns["jacobian"],
-            dyn=fns["constrained_dynamics"], q=z["q"], dq=z["dq"],
-        )  # fmt: skip
+            n=n,
+            g=g,
+            fns=fns,
+            z=z,
+            c=c,
+            sq=sq,
+            p=p,
+            T_s=c["T_s"],
+            t=sq["t"],
+            A=ca.reshape(A, g, n),
+            S=ca.reshape(S, g, g),
+            B=fns["friction_matrix"](p),
+            fk=fns["forward_kinematics"],
+            jac=fns["jacobian"],
+            dyn=fns["constrained_dynamics"],
+            q=z["q"],
+            dq=z["dq"],
+        )
 
     def _sense(self, v: SimpleNamespace) -> None:
         """1. Quantised angles and filtered velocities (:mod:`.sensors`)."""
@@ -510,8 +565,17 @@ class Simulator:
 
     def _control(self, v: SimpleNamespace) -> None:
         """4. The controller's law: the command ``w_s_cmd`` and its next memory."""
-        io = ControllerIO(q=v.q_meas, dq=v.dq_meas, w_s=v.z["u"], q_d=v.q_d, dq_d=v.dq_d,
-                          X_d=v.X_d, dX_d=v.dX_d, t=v.t, p=v.p)  # fmt: skip
+        io = ControllerIO(
+            q=v.q_meas,
+            dq=v.dq_meas,
+            w_s=v.z["u"],
+            q_d=v.q_d,
+            dq_d=v.dq_d,
+            X_d=v.X_d,
+            dX_d=v.dX_d,
+            t=v.t,
+            p=v.p,
+        )
         w_cmd, mem_next = self.controller.law(self.model, io, v.c["gains"], v.z["mem"])
         v.w_cmd = ca.reshape(ca.SX(w_cmd), v.g, 1)
         v.mem_next = ca.reshape(ca.SX(mem_next), self.controller.n_memory, 1)
@@ -552,8 +616,7 @@ class Simulator:
         def human_force(tau: ca.SX | float, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
             X_h = Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0
             dX_h = Vh0 + tau * Ah0
-            return (K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * v.tangent + bias
-                    + noise)  # fmt: skip
+            return K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * v.tangent + bias + noise
 
         def rhs(x: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, dict[str, ca.SX]]:
             qq, dqq = x[0:n], x[n : 2 * n]
@@ -595,22 +658,39 @@ class Simulator:
         n, g, nm, x, fns = v.n, v.g, self.motor.n_states, v.x_next, v.fns
         q_n, dq_n = x[0:n], x[n : 2 * n]
         xm_n, E_n = x[2 * n : 2 * n + g * nm], x[2 * n + g * nm :]
-        z_next = ca.vertcat(q_n, dq_n, xm_n, v.u, v.q_meas, v.xf_next, v.mem_next, v.s_r,
-                            v.s_h, E_n)  # fmt: skip
+        z_next = ca.vertcat(
+            q_n, dq_n, xm_n, v.u, v.q_meas, v.xf_next, v.mem_next, v.s_r, v.s_h, E_n
+        )
         w_s0 = v.first["w_s"]
         if "jacobian_det" in fns:
             det_J = fns["jacobian_det"](v.q, v.p)
         else:
             det_J = ca.sqrt(fns["manipulability_sq"](v.q, v.p))
         values = {
-            "q": v.q, "dq": v.dq, "q_meas": v.q_meas, "dq_meas": v.dq_meas, "w_s": w_s0,
-            "w_s_cmd": v.w_cmd, "u": v.u, "X": v.X, "F": v.first["F"],
-            "lam": v.first["lam"], "residual": v.A @ v.dq - v.S @ w_s0, "det_J": det_J,
-            "path_error": v.path_error, "s_h": v.s_h, "sat_speed": v.sat_speed,
-            "sat_accel": ca.mmax(v.first["lim"]), "E": v.z["E"],
-            "kinetic_energy": fns["kinetic_energy"](v.q, v.dq, v.p), "X_d": v.X_d,
-            "dX_d": v.dX_d, "q_d": v.q_d, "dq_d": v.dq_d, "s_r": v.s_r,
-        }  # fmt: skip
+            "q": v.q,
+            "dq": v.dq,
+            "q_meas": v.q_meas,
+            "dq_meas": v.dq_meas,
+            "w_s": w_s0,
+            "w_s_cmd": v.w_cmd,
+            "u": v.u,
+            "X": v.X,
+            "F": v.first["F"],
+            "lam": v.first["lam"],
+            "residual": v.A @ v.dq - v.S @ w_s0,
+            "det_J": det_J,
+            "path_error": v.path_error,
+            "s_h": v.s_h,
+            "sat_speed": v.sat_speed,
+            "sat_accel": ca.mmax(v.first["lim"]),
+            "E": v.z["E"],
+            "kinetic_energy": fns["kinetic_energy"](v.q, v.dq, v.p),
+            "X_d": v.X_d,
+            "dX_d": v.dX_d,
+            "q_d": v.q_d,
+            "dq_d": v.dq_d,
+            "s_r": v.s_r,
+        }
         y = ca.vertcat(*[values[name] for name in self.y.slices])
         assert z_next.numel() == self.z.size and y.numel() == self.y.size
         return z_next, y
@@ -622,8 +702,13 @@ class Simulator:
         sq = ca.MX.sym("seq", self.seq.size, n_steps)
         zs, ys = acc(z0, ca.repmat(cc, 1, n_steps), sq)
         tag = hashlib.sha256(self.step.serialize().encode()).hexdigest()[:10]
-        return ca.Function(f"cobot_chunk_{tag}_{n_steps}", [z0, cc, sq], [zs[:, -1], ys],
-                           ["z0", "c", "seq"], ["z_final", "y"])  # fmt: skip
+        return ca.Function(
+            f"cobot_chunk_{tag}_{n_steps}",
+            [z0, cc, sq],
+            [zs[:, -1], ys],
+            ["z0", "c", "seq"],
+            ["z_final", "y"],
+        )
 
     # -- running ---------------------------------------------------------------------
     def rollout_function(self, n_steps: int) -> ca.Function:
@@ -737,8 +822,17 @@ class Simulator:
                     assert isinstance(seq, np.ndarray)
                     block, first = seq, 0
                 if self.compiled is not None:
-                    z, done = self.compiled.run(z, c, block, logs, hi - lo, max_joint_speed,
-                                                start=lo, seq_start=first, **opts)  # fmt: skip
+                    z, done = self.compiled.run(
+                        z,
+                        c,
+                        block,
+                        logs,
+                        hi - lo,
+                        max_joint_speed,
+                        start=lo,
+                        seq_start=first,
+                        **opts,
+                    )
                     bad_at = lo + done if done < hi - lo else None
                 else:
                     z_f, y = self.chunk_function(z, c, block[lo - first : lo - first + K].T)
@@ -754,8 +848,12 @@ class Simulator:
                 if progress and time.perf_counter() - t0 > 0.3:  # only for long runs
                     shown = True
                     bar = "#" * int(30 * hi / n)
-                    print(f"\r  simulating [{bar:<30}] {100 * hi / n:5.1f}%", end="",
-                          file=sys.stderr, flush=True)  # fmt: skip
+                    print(
+                        f"\r  simulating [{bar:<30}] {100 * hi / n:5.1f}%",
+                        end="",
+                        file=sys.stderr,
+                        flush=True,
+                    )
         if shown:
             print(file=sys.stderr)
         diverged = None
@@ -764,12 +862,14 @@ class Simulator:
                 nonfinite = acc[ACC_FIELDS.index("bad")] == 1
             else:
                 nonfinite = not np.isfinite(logs[:, n_valid]).all()
-            diverged = ("non-finite state" if nonfinite
-                        else f"joint speed above {max_joint_speed:g} rad/s")  # fmt: skip
+            diverged = (
+                "non-finite state" if nonfinite else f"joint speed above {max_joint_speed:g} rad/s"
+            )
         backend = "compiled" if self.compiled is not None else "vm"
         cols = -(-n // every)
-        return SimulatorRun(logs[:, :cols], n_valid, diverged, time.perf_counter() - t0,
-                            backend, every, acc)  # fmt: skip
+        return SimulatorRun(
+            logs[:, :cols], n_valid, diverged, time.perf_counter() - t0, backend, every, acc
+        )
 
     def log_shape(self, rows: int, log_every: int = 1) -> tuple[int, int]:
         """Shape of the log of a run of ``rows`` samples kept every ``log_every``-th.
@@ -866,10 +966,17 @@ def get_simulator(
         params_key,
         hashlib.sha256(ctrl_key.encode()).hexdigest(),
         _structure_key(curve),
-        motor.A.tobytes(), motor.B.tobytes(), motor.C.tobytes(),
-        sensors.velocity, sensors.n_filter_states,
-        reference, jp_key, int(substeps), int(chunk), backend,
-    )  # fmt: skip
+        motor.A.tobytes(),
+        motor.B.tobytes(),
+        motor.C.tobytes(),
+        sensors.velocity,
+        sensors.n_filter_states,
+        reference,
+        jp_key,
+        int(substeps),
+        int(chunk),
+        backend,
+    )
     with _CACHE_LOCK:
         sim = _CACHE.get(key)
         if sim is not None:
@@ -881,9 +988,18 @@ def get_simulator(
         with _CACHE_LOCK:
             sim = _CACHE.get(key)
         if sim is None:
-            sim = Simulator(model, controller, curve, motor, sensors, reference=reference,
-                            joint_path=joint_path, substeps=int(substeps), chunk=int(chunk),
-                            backend=backend)  # fmt: skip
+            sim = Simulator(
+                model,
+                controller,
+                curve,
+                motor,
+                sensors,
+                reference=reference,
+                joint_path=joint_path,
+                substeps=int(substeps),
+                chunk=int(chunk),
+                backend=backend,
+            )
             with _CACHE_LOCK:
                 _CACHE[key] = sim
                 if len(_CACHE) > _CACHE_SIZE:

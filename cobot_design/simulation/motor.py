@@ -125,10 +125,16 @@ class Motor:
         object.__setattr__(self, "C", C.reshape(1, -1))
         object.__setattr__(self, "dc_gain", dc)
         tf = control.ss2tf(ss)
-        object.__setattr__(self, "_description", {
-            "num": np.asarray(tf.num[0][0], dtype=float).tolist(),
-            "den": np.asarray(tf.den[0][0], dtype=float).tolist(),
-            "speed_limit": self.speed_limit, "accel_limit": self.accel_limit})  # fmt: skip
+        object.__setattr__(
+            self,
+            "_description",
+            {
+                "num": np.asarray(tf.num[0][0], dtype=float).tolist(),
+                "den": np.asarray(tf.den[0][0], dtype=float).tolist(),
+                "speed_limit": self.speed_limit,
+                "accel_limit": self.accel_limit,
+            },
+        )
 
     @property
     def n_states(self) -> int:

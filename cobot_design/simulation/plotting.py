@@ -18,8 +18,14 @@ from .result import SimulationResult
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["plot_path", "plot_motor", "plot_joints", "plot_residual", "plot_result",
-           "save_figures"]  # fmt: skip
+__all__ = [
+    "plot_path",
+    "plot_motor",
+    "plot_joints",
+    "plot_residual",
+    "plot_result",
+    "save_figures",
+]
 
 
 def _axes(ax: Any):
@@ -107,8 +113,14 @@ def plot_joints(result: SimulationResult, ax: Any = None) -> Figure:
     fig, ax = _axes(ax)
     for j in range(result.q.shape[1]):
         (line,) = ax.plot(result.t, result.q[:, j], label=f"$q_{j + 1}$")
-        ax.plot(result.t, result.q_d[:, j], "--", color=line.get_color(), lw=0.8,
-                label=f"$q_{{d{j + 1}}}$")  # fmt: skip
+        ax.plot(
+            result.t,
+            result.q_d[:, j],
+            "--",
+            color=line.get_color(),
+            lw=0.8,
+            label=f"$q_{{d{j + 1}}}$",
+        )
     ax.set_xlabel("t (s)")
     ax.set_ylabel("joint angle (rad)")
     ax.legend(fontsize=8, ncol=2)

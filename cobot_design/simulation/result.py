@@ -70,10 +70,31 @@ _OWNED = threading.local()
 
 #: Names of the per-sample arrays of :class:`SimulationResult`, in saving order.
 ARRAY_FIELDS = (
-    "t", "q", "dq", "q_meas", "dq_meas", "w_s", "w_s_cmd", "w_s_applied", "X", "X_d",
-    "dX_d", "q_d", "dq_d", "F", "lam", "gear_residual", "det_J", "path_error", "progress",
-    "s_ref", "speed_saturated", "accel_limited", "energy", "kinetic_energy",
-)  # fmt: skip
+    "t",
+    "q",
+    "dq",
+    "q_meas",
+    "dq_meas",
+    "w_s",
+    "w_s_cmd",
+    "w_s_applied",
+    "X",
+    "X_d",
+    "dX_d",
+    "q_d",
+    "dq_d",
+    "F",
+    "lam",
+    "gear_residual",
+    "det_J",
+    "path_error",
+    "progress",
+    "s_ref",
+    "speed_saturated",
+    "accel_limited",
+    "energy",
+    "kinetic_energy",
+)
 
 
 def _json_default(obj: Any) -> Any:
@@ -298,8 +319,10 @@ class SimulationResult:
 
         def check_format(meta: dict[str, Any]) -> None:
             if meta.get("format") != FORMAT:
-                raise ValueError(f"{js}: format {meta.get('format')!r} is not {FORMAT!r} "
-                                 "(save the result again with this version)")  # fmt: skip
+                raise ValueError(
+                    f"{js}: format {meta.get('format')!r} is not {FORMAT!r} "
+                    "(save the result again with this version)"
+                )
 
         meta, arrays = load_pair(npz, js, max_bytes=max_bytes, check_meta=check_format)
         meta = upgrade_saved_names(meta)
@@ -316,14 +339,31 @@ class SimulationResult:
 FORMAT = "cobot_design.SimulationResult/2"
 _BOOL_FIELDS = ("speed_saturated", "accel_limited")
 _SHAPES: dict[str, tuple[str | int, ...]] = {
-    "t": ("n",), "q": ("n", "N"), "dq": ("n", "N"), "q_meas": ("n", "N"),
-    "dq_meas": ("n", "N"), "w_s": ("n", "G"), "w_s_cmd": ("n", "G"),
-    "w_s_applied": ("n", "G"), "X": ("n", 2), "X_d": ("n", 2), "dX_d": ("n", 2),
-    "q_d": ("n", "N"), "dq_d": ("n", "N"), "F": ("n", 2), "lam": ("n", "G"),
-    "gear_residual": ("n", "G"), "det_J": ("n",), "path_error": ("n",), "progress": ("n",),
-    "s_ref": ("n",), "speed_saturated": ("n",), "accel_limited": ("n",), "energy": ("n", 3),
+    "t": ("n",),
+    "q": ("n", "N"),
+    "dq": ("n", "N"),
+    "q_meas": ("n", "N"),
+    "dq_meas": ("n", "N"),
+    "w_s": ("n", "G"),
+    "w_s_cmd": ("n", "G"),
+    "w_s_applied": ("n", "G"),
+    "X": ("n", 2),
+    "X_d": ("n", 2),
+    "dX_d": ("n", 2),
+    "q_d": ("n", "N"),
+    "dq_d": ("n", "N"),
+    "F": ("n", 2),
+    "lam": ("n", "G"),
+    "gear_residual": ("n", "G"),
+    "det_J": ("n",),
+    "path_error": ("n",),
+    "progress": ("n",),
+    "s_ref": ("n",),
+    "speed_saturated": ("n",),
+    "accel_limited": ("n",),
+    "energy": ("n", 3),
     "kinetic_energy": ("n",),
-}  # fmt: skip
+}
 
 
 def _paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
@@ -426,8 +466,9 @@ def check_result_files(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> N
             raise ValueError("status 'saturated' but no motor limit is active in the arrays")
         diverged = status == "diverged" and t_div is not None  # a number: checked above
         if diverged and not math.isclose(float(t_div or 0.0), n * T_s, rel_tol=1e-9):
-            raise ValueError(f"t_diverged = {t_div!r} s but the arrays end at sample {n} "
-                             f"(t = {n * T_s!r} s)")  # fmt: skip
+            raise ValueError(
+                f"t_diverged = {t_div!r} s but the arrays end at sample {n} (t = {n * T_s!r} s)"
+            )
 
 
 def compute_metrics(
@@ -635,8 +676,10 @@ def task_completed(
         err = math.inf if err is None or isinstance(err, bool) else float(err)
     except (TypeError, ValueError):
         err = math.inf
-    return bool(metrics.get("end_reached", False)) and math.isfinite(err) and (
-        err <= max_path_error_mm
+    return (
+        bool(metrics.get("end_reached", False))
+        and math.isfinite(err)
+        and (err <= max_path_error_mm)
     )
 
 
@@ -682,9 +725,13 @@ def run_status(
         return "ok", None, ""
     parts = []
     if speed > 0:
-        parts.append(f"speed limit {speed_limit:g} rad/s from t = {first_limited['speed']:.4f}"
-                     f" s ({100 * speed:.2f}% of samples)")  # fmt: skip
+        parts.append(
+            f"speed limit {speed_limit:g} rad/s from t = {first_limited['speed']:.4f}"
+            f" s ({100 * speed:.2f}% of samples)"
+        )
     if accel > 0:
-        parts.append(f"acceleration limit {accel_limit:g} rad/s^2 from t = "
-                     f"{first_limited['accel']:.4f} s ({100 * accel:.2f}% of samples)")
+        parts.append(
+            f"acceleration limit {accel_limit:g} rad/s^2 from t = "
+            f"{first_limited['accel']:.4f} s ({100 * accel:.2f}% of samples)"
+        )
     return "saturated", None, "; ".join(parts)

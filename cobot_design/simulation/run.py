@@ -415,11 +415,22 @@ def prepare(
     >>> z1.shape == z0.shape
     True
     """
-    run = resolve_settings(settings, start=start, t_f=t_f, T_s=T_s, substeps=substeps,
-                           motor=motor, sensors=sensors, reference=reference, elbow=elbow,
-                           through_boundary=through_boundary,
-                           max_joint_speed=max_joint_speed, completion_tol=completion_tol,
-                           backend=backend, redundancy=redundancy)  # fmt: skip
+    run = resolve_settings(
+        settings,
+        start=start,
+        t_f=t_f,
+        T_s=T_s,
+        substeps=substeps,
+        motor=motor,
+        sensors=sensors,
+        reference=reference,
+        elbow=elbow,
+        through_boundary=through_boundary,
+        max_joint_speed=max_joint_speed,
+        completion_tol=completion_tol,
+        backend=backend,
+        redundancy=redundancy,
+    )
     chunk = _check_chunk(chunk)
     T_s, substeps, ref = run.timing.T_s, run.timing.substeps, run.reference
     curve = resolve_path(path, run.timing.t_f)
@@ -437,34 +448,65 @@ def prepare(
     q_hint = None if q0 is None else _vector("q0", q0, model.n_links, "rad")
     jp = _joint_reference(curve, model, ref, redundancy, q_hint)
     q_init, start_used = _initial_pose(curve, model, jp, q_hint, ref.start)
-    dq_init = (np.zeros(model.n_links) if dq0 is None
-               else _vector("dq0", dq0, model.n_links, "rad/s"))  # fmt: skip
+    dq_init = (
+        np.zeros(model.n_links) if dq0 is None else _vector("dq0", dq0, model.n_links, "rad/s")
+    )
 
     if n_samples < 2:
         raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
     # the memory of a run, before its loop is built and its inputs are made
     n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
-    budget.check_run(n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=ref.mode == "time",
-                     chunk=chunk)  # fmt: skip
-    sim = get_simulator(model, controller, curve, motor, sensors, reference=ref.mode,
-                        joint_path=jp, substeps=substeps, chunk=chunk,
-                        backend=run.backend)  # fmt: skip
+    budget.check_run(
+        n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=ref.mode == "time", chunk=chunk
+    )
+    sim = get_simulator(
+        model,
+        controller,
+        curve,
+        motor,
+        sensors,
+        reference=ref.mode,
+        joint_path=jp,
+        substeps=substeps,
+        chunk=chunk,
+        backend=run.backend,
+    )
     seq_rows, ref_key = _reference_inputs(sim, curve, model, jp, ref, T_s, n_samples)
     recorded = {
-        "T_s": T_s, "t_f": t_f, "substeps": substeps, "reference": ref.mode,
-        "elbow": jp.elbow, "through_boundary": ref.through_boundary,
-        "boundary_s": jp.boundary_s.tolist(), "max_joint_speed": run.limits.max_joint_speed,
-        "completion_tol": run.limits.completion_tol, "start": ref.start,
+        "T_s": T_s,
+        "t_f": t_f,
+        "substeps": substeps,
+        "reference": ref.mode,
+        "elbow": jp.elbow,
+        "through_boundary": ref.through_boundary,
+        "boundary_s": jp.boundary_s.tolist(),
+        "max_joint_speed": run.limits.max_joint_speed,
+        "completion_tol": run.limits.completion_tol,
+        "start": ref.start,
         **({} if redundancy is None else {"redundancy": redundancy}),
-    }  # fmt: skip
-    return PreparedRun(sim, model, controller, curve, jp, sensors, motor, T_s, n_samples,
-                       seq_rows, q_init, dq_init, start_used, recorded,
-                       model.gear_matrix(), ref_key, run)  # fmt: skip
+    }
+    return PreparedRun(
+        sim,
+        model,
+        controller,
+        curve,
+        jp,
+        sensors,
+        motor,
+        T_s,
+        n_samples,
+        seq_rows,
+        q_init,
+        dq_init,
+        start_used,
+        recorded,
+        model.gear_matrix(),
+        ref_key,
+        run,
+    )
 
 
-def resolve_settings(
-    settings: RunSettings | str | None = None, **overrides: Any
-) -> RunSettings:
+def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any) -> RunSettings:
     """The settings of a run: ``settings`` (or a preset name) with keyword overrides.
 
     Parameters
@@ -508,8 +550,10 @@ def _check_chunk(chunk: Any) -> int:
 def _redundancy(n_links: int, redundancy: Redundancy | None) -> Redundancy | None:
     """The redundancy resolution of a chain: ``None`` for N = 2, ``"nominal"`` by default."""
     if n_links == 2 and redundancy is not None:
-        raise ValueError(f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
-                         f"got redundancy={redundancy!r}")  # fmt: skip
+        raise ValueError(
+            f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
+            f"got redundancy={redundancy!r}"
+        )
     # the choice itself is checked by ReferenceSettings
     return "nominal" if n_links > 2 and redundancy is None else redundancy
 
@@ -528,21 +572,36 @@ def _joint_reference(
     """
     # robots that differ only in masses, inertias, friction or gear radii share it (and
     # the reference table of :func:`_reference_inputs`)
-    key = (curve.key, _kinematic_key(model.params), ref.elbow, ref.through_boundary,
-           None if q_hint is None else tuple(q_hint), redundancy)  # fmt: skip
+    key = (
+        curve.key,
+        _kinematic_key(model.params),
+        ref.elbow,
+        ref.through_boundary,
+        None if q_hint is None else tuple(q_hint),
+        redundancy,
+    )
     if model.n_links == 2:
         return _cached(
             _PATHS,
             key,
-            lambda: joint_path(curve, model.params, elbow=ref.elbow,
-                               through_boundary=ref.through_boundary,
-                               q_start=q_hint),  # fmt: skip
+            lambda: joint_path(
+                curve,
+                model.params,
+                elbow=ref.elbow,
+                through_boundary=ref.through_boundary,
+                q_start=q_hint,
+            ),
         )
     return _cached(
         _PATHS,
         key,
-        lambda: chain_joint_path(curve, model.params, redundancy=redundancy or "nominal",
-                                 elbow=ref.elbow, q_start=q_hint),  # fmt: skip
+        lambda: chain_joint_path(
+            curve,
+            model.params,
+            redundancy=redundancy or "nominal",
+            elbow=ref.elbow,
+            q_start=q_hint,
+        ),
     )
 
 
@@ -555,12 +614,13 @@ def _initial_pose(
     n_links = model.n_links
     X_start = _ends(curve)[0]
     has_pose = curve.q0 is not None and np.size(curve.q0) == n_links
-    paper_ok = has_pose and np.linalg.norm(
-        model.forward_kinematics(curve.q0) - X_start) <= 1e-3  # fmt: skip
+    paper_ok = has_pose and np.linalg.norm(model.forward_kinematics(curve.q0) - X_start) <= 1e-3
     if start == "paper" or (start == "auto" and paper_ok):
         if not has_pose:
-            raise ValueError(f"start='paper' needs a path with a suggested pose of "
-                             f"{n_links} joints; {curve.name!r} has none")  # fmt: skip
+            raise ValueError(
+                f"start='paper' needs a path with a suggested pose of "
+                f"{n_links} joints; {curve.name!r} has none"
+            )
         return np.asarray(curve.q0, dtype=float), "paper"
     if n_links > 2:  # the redundancy-resolved reference's own start pose
         return jp.q(curve.s0), "path"
@@ -590,9 +650,18 @@ def _reference_inputs(
                 seq[:, sim.seq[k]] = r[k]
         return seq
 
-    key = (curve.key, _kinematic_key(model.params), ref.elbow, ref.through_boundary,
-           ref.redundancy, tuple(jp.q_grid[0]), T_s, n_samples, ref.mode,
-           sim.seq.size)  # fmt: skip
+    key = (
+        curve.key,
+        _kinematic_key(model.params),
+        ref.elbow,
+        ref.through_boundary,
+        ref.redundancy,
+        tuple(jp.q_grid[0]),
+        T_s,
+        n_samples,
+        ref.mode,
+        sim.seq.size,
+    )
     return seq_rows, key
 
 
@@ -603,24 +672,47 @@ def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple
     it runs here on a stand-in holding those fields, so the memory of a run is known
     before its loop is built or compiled.
     """
-    stand_in = SimpleNamespace(model=model, controller=controller, curve=curve, motor=motor,
-                               sensors=sensors, reference=reference, joint_path=jp,
-                               substeps=1, chunk=1, backend="vm")  # fmt: skip
+    stand_in = SimpleNamespace(
+        model=model,
+        controller=controller,
+        curve=curve,
+        motor=motor,
+        sensors=sensors,
+        reference=reference,
+        joint_path=jp,
+        substeps=1,
+        chunk=1,
+        backend="vm",
+    )
     Simulator._layouts(stand_in)  # type: ignore[arg-type]  # duck-typed stand-in
     return stand_in.y.size, stand_in.seq.size
 
 
 def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) -> None:
     """Refuse a run or batch of ``prep`` beyond the memory limit (:mod:`.budget`)."""
-    budget.check_run(prep.n_samples, prep.sim.y.size, prep.sim.seq.size,
-                     t_f=prep.settings["t_f"], T_s=prep.T_s,
-                     time_indexed=prep.settings["reference"] == "time", n_runs=n_runs,
-                     workers=workers, log_every=log_every, chunk=prep.sim.chunk,
-                     decimating=prep.sim.compiled is not None)  # fmt: skip
+    budget.check_run(
+        prep.n_samples,
+        prep.sim.y.size,
+        prep.sim.seq.size,
+        t_f=prep.settings["t_f"],
+        T_s=prep.T_s,
+        time_indexed=prep.settings["reference"] == "time",
+        n_runs=n_runs,
+        workers=workers,
+        log_every=log_every,
+        chunk=prep.sim.chunk,
+        decimating=prep.sim.compiled is not None,
+    )
 
 
-def _inputs(prep: PreparedRun, gains: Any, human: str | Human | None, q0: Any, dq0: Any,
-            stream: bool = False):  # fmt: skip
+def _inputs(
+    prep: PreparedRun,
+    gains: Any,
+    human: str | Human | None,
+    q0: Any,
+    dq0: Any,
+    stream: bool = False,
+):
     """Numeric initial state, constants and per-sample inputs of one run.
 
     With ``stream``, the per-sample inputs are a function ``rows(lo, hi)`` of
@@ -648,13 +740,21 @@ def _inputs(prep: PreparedRun, gains: Any, human: str | Human | None, q0: Any, d
         if prep.settings["reference"] == "path"
         else prep.curve.s0
     )
-    z0 = sim.z.pack(q=q_init, dq=dq_init, xm=xm, u=w0, q_prev=q_meas0, xf=xf, s_r=s_r0,
-                    s_h=s_h0)  # fmt: skip
+    z0 = sim.z.pack(q=q_init, dq=dq_init, xm=xm, u=w0, q_prev=q_meas0, xf=xf, s_r=s_r0, s_h=s_h0)
     Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
-    c = sim.c.pack(p=model.p, gains=g_vec, human=human.vector(), T_s=prep.T_s,
-                   resolution=res, Ad=Ad.ravel(order="F"), Bd=Bd, Cd=Cd,
-                   w_max=prep.motor.speed_limit, a_max=prep.motor.accel_limit,
-                   **sim.path_constants(prep.curve, prep.jp))  # fmt: skip
+    c = sim.c.pack(
+        p=model.p,
+        gains=g_vec,
+        human=human.vector(),
+        T_s=prep.T_s,
+        resolution=res,
+        Ad=Ad.ravel(order="F"),
+        Bd=Bd,
+        Cd=Cd,
+        w_max=prep.motor.speed_limit,
+        a_max=prep.motor.accel_limit,
+        **sim.path_constants(prep.curve, prep.jp),
+    )
     if stream:
         seq: Any = _streamed_inputs(prep, human)
     else:
@@ -723,14 +823,22 @@ def _run_one(
 ) -> SimulationResult:
     human = get_human(prep.run_settings.human if human is None else human)
     stream = prep.n_samples > STREAM_SAMPLES
-    z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(prep, gains, human, q0, dq0,
-                                                                  stream)  # fmt: skip
+    z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(
+        prep, gains, human, q0, dq0, stream
+    )
     rows = -(-prep.n_samples // prep.sim.chunk) * prep.sim.chunk
     out = _buffer(prep.sim, rows, log_every) if log_every > 1 else None
-    run = prep.sim.run(z0, c, seq, prep.n_samples,
-                       max_joint_speed=prep.settings["max_joint_speed"],
-                       progress=progress, out=out, log_every=log_every,
-                       targets=_targets(prep))  # fmt: skip
+    run = prep.sim.run(
+        z0,
+        c,
+        seq,
+        prep.n_samples,
+        max_joint_speed=prep.settings["max_joint_speed"],
+        progress=progress,
+        out=out,
+        log_every=log_every,
+        targets=_targets(prep),
+    )
     result = _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
     # the settings object of this run (its human, its logging), for settings_of(result)
     result.metadata["run_settings"] = prep.run_settings.with_(
@@ -815,16 +923,31 @@ def _make_result(
         col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
         col["s_r"] = np.full((t.size, 1), prep.curve.s0)
     arrays = {
-        "t": t, "q": col["q"], "dq": col["dq"], "q_meas": col["q_meas"],
-        "dq_meas": col["dq_meas"], "w_s": col["w_s"], "w_s_cmd": col["w_s_cmd"],
-        "w_s_applied": col["u"], "X": col["X"], "X_d": col["X_d"], "dX_d": col["dX_d"],
-        "q_d": col["q_d"], "dq_d": col["dq_d"], "F": col["F"], "lam": col["lam"],
-        "gear_residual": col["residual"], "det_J": col["det_J"][:, 0],
-        "path_error": col["path_error"][:, 0], "progress": col["s_h"][:, 0],
-        "s_ref": col["s_r"][:, 0], "speed_saturated": col["sat_speed"][:, 0] > 0.5,
-        "accel_limited": col["sat_accel"][:, 0] > 0.5, "energy": col["E"],
+        "t": t,
+        "q": col["q"],
+        "dq": col["dq"],
+        "q_meas": col["q_meas"],
+        "dq_meas": col["dq_meas"],
+        "w_s": col["w_s"],
+        "w_s_cmd": col["w_s_cmd"],
+        "w_s_applied": col["u"],
+        "X": col["X"],
+        "X_d": col["X_d"],
+        "dX_d": col["dX_d"],
+        "q_d": col["q_d"],
+        "dq_d": col["dq_d"],
+        "F": col["F"],
+        "lam": col["lam"],
+        "gear_residual": col["residual"],
+        "det_J": col["det_J"][:, 0],
+        "path_error": col["path_error"][:, 0],
+        "progress": col["s_h"][:, 0],
+        "s_ref": col["s_r"][:, 0],
+        "speed_saturated": col["sat_speed"][:, 0] > 0.5,
+        "accel_limited": col["sat_accel"][:, 0] > 0.5,
+        "energy": col["E"],
         "kinetic_energy": col["kinetic_energy"][:, 0],
-    }  # fmt: skip
+    }
     assert set(arrays) == set(ARRAY_FIELDS)
     curve = prep.curve
     start, end, speed_end = _ends(curve)
@@ -832,11 +955,17 @@ def _make_result(
     first_sat: dict[str, float] = {}
     if run.accumulator is not None:  # figures of merit accumulated over every sample
         acc = dict(zip(ACC_FIELDS, run.accumulator.tolist(), strict=True))
-        metrics = metrics_from_accumulator(acc, T_s=prep.T_s, s_start=curve.s0,
-                                           s_span=curve.s1 - curve.s0,
-                                           n_gears=prep.model.n_gears)  # fmt: skip
-        first_sat = {"speed": acc["first_sat_s"] * prep.T_s,
-                     "accel": acc["first_sat_a"] * prep.T_s}  # fmt: skip
+        metrics = metrics_from_accumulator(
+            acc,
+            T_s=prep.T_s,
+            s_start=curve.s0,
+            s_span=curve.s1 - curve.s0,
+            n_gears=prep.model.n_gears,
+        )
+        first_sat = {
+            "speed": acc["first_sat_s"] * prep.T_s,
+            "accel": acc["first_sat_a"] * prep.T_s,
+        }
     else:
         metrics = compute_metrics(
             arrays,
@@ -850,9 +979,14 @@ def _make_result(
         for kind, key in (("speed", "speed_saturated"), ("accel", "accel_limited")):
             first_sat[kind] = float(t[int(np.argmax(arrays[key]))])
     status, t_div, message = run_status(
-        run.diverged, metrics, n_samples=n, T_s=prep.T_s, first_limited=first_sat,
-        speed_limit=prep.motor.speed_limit, accel_limit=prep.motor.accel_limit,
-    )  # fmt: skip
+        run.diverged,
+        metrics,
+        n_samples=n,
+        T_s=prep.T_s,
+        first_limited=first_sat,
+        speed_limit=prep.motor.speed_limit,
+        accel_limit=prep.motor.accel_limit,
+    )
     metrics["status"] = status
     if log_every > every:  # the VM logged every sample: keep every log_every-th one
         arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
@@ -864,8 +998,10 @@ def _make_result(
         "gain_names": list(prep.controller.gain_names),
         "gains": g_vec.tolist(),
         "human": human.describe(),
-        "params": {"type": type(prep.model.params).__name__,
-                   "values": prep.model.params.symbol_values()},
+        "params": {
+            "type": type(prep.model.params).__name__,
+            "values": prep.model.params.symbol_values(),
+        },
         "sensors": prep.sensors.describe(),
         "motor": prep.motor.describe(),
         "q0": np.asarray(q_init).tolist(),
@@ -878,9 +1014,15 @@ def _make_result(
         "wall_time_s": run.wall_time,
         "build_time_s": prep.sim.build_time,
         **prep.settings,
-    }  # fmt: skip
-    return SimulationResult._owned(arrays, status=status, message=message, t_diverged=t_div,
-                                   metrics=metrics, metadata=metadata)  # fmt: skip
+    }
+    return SimulationResult._owned(
+        arrays,
+        status=status,
+        message=message,
+        t_diverged=t_div,
+        metrics=metrics,
+        metadata=metadata,
+    )
 
 
 def simulate(
@@ -994,14 +1136,27 @@ def simulate(
     >>> r.status, float(r.t[-1])
     ('ok', 1.0)
     """
-    run = resolve_settings(settings, start=start, t_f=t_f, T_s=T_s, substeps=substeps,
-                           motor=motor, sensors=sensors, reference=reference, elbow=elbow,
-                           through_boundary=through_boundary,
-                           max_joint_speed=max_joint_speed, completion_tol=completion_tol,
-                           backend=backend, progress=progress, redundancy=redundancy,
-                           log_every=log_every)  # fmt: skip
-    prep = prepare(path, controller, settings=run, params=params, q0=q0, dq0=dq0,
-                   motor=motor, sensors=sensors)  # fmt: skip
+    run = resolve_settings(
+        settings,
+        start=start,
+        t_f=t_f,
+        T_s=T_s,
+        substeps=substeps,
+        motor=motor,
+        sensors=sensors,
+        reference=reference,
+        elbow=elbow,
+        through_boundary=through_boundary,
+        max_joint_speed=max_joint_speed,
+        completion_tol=completion_tol,
+        backend=backend,
+        progress=progress,
+        redundancy=redundancy,
+        log_every=log_every,
+    )
+    prep = prepare(
+        path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
+    )
     log_every = run.logging.log_every
     if log_every > 1:
         _check_budget(prep, 1, 1, log_every)
@@ -1056,16 +1211,26 @@ def simulate_batch(
     list of SimulationResult
     """
     overrides.pop("progress", None)
-    run = resolve_settings(settings, log_every=log_every, progress=False,
-                           **{k: v for k, v in overrides.items() if k in FLAT_NAMES})  # fmt: skip
+    run = resolve_settings(
+        settings,
+        log_every=log_every,
+        progress=False,
+        **{k: v for k, v in overrides.items() if k in FLAT_NAMES},
+    )
     log_every = run.logging.log_every
-    prep = prepare(path, controller, settings=run,
-                   **{k: v for k, v in overrides.items() if k not in FLAT_NAMES
-                      or k in ("motor", "sensors")})  # fmt: skip
+    prep = prepare(
+        path,
+        controller,
+        settings=run,
+        **{k: v for k, v in overrides.items() if k not in FLAT_NAMES or k in ("motor", "sensors")},
+    )
     if humans is None:
         humans = prep.run_settings.human
-    lengths = {name: len(v) for name, v in (("humans", humans), ("gains", gains),
-               ("q0s", q0s)) if v is not None and not isinstance(v, (str, Human))}  # fmt: skip
+    lengths = {
+        name: len(v)
+        for name, v in (("humans", humans), ("gains", gains), ("q0s", q0s))
+        if v is not None and not isinstance(v, (str, Human))
+    }
     if n_runs is not None:
         lengths["n_runs"] = int(n_runs)
     if len(set(lengths.values())) > 1:
@@ -1078,12 +1243,16 @@ def simulate_batch(
     threaded = prep.sim.compiled is not None and workers > 1 and n > 1
     _check_budget(prep, n, workers if threaded else 1, log_every)
     if not threaded:
-        return [_run_one(prep, g, h, q, None, False, log_every)
-                for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
+        return [
+            _run_one(prep, g, h, q, None, False, log_every)
+            for g, h, q in zip(gs, hs, qs, strict=True)
+        ]
     ex = ThreadPoolExecutor(max_workers=workers)
     try:
-        futures = [ex.submit(_run_one, prep, g, h, q, None, False, log_every)
-                   for g, h, q in zip(gs, hs, qs, strict=True)]  # fmt: skip
+        futures = [
+            ex.submit(_run_one, prep, g, h, q, None, False, log_every)
+            for g, h, q in zip(gs, hs, qs, strict=True)
+        ]
         return [f.result() for f in futures]
     finally:  # on Ctrl-C or an error, do not run the queued rest before returning
         ex.shutdown(wait=True, cancel_futures=True)

@@ -172,9 +172,11 @@ class Sensors:
             if np.any(np.abs(np.asarray(sys.D)) > 0):
                 raise ValueError("velocity filter must be strictly proper")
             d = control.c2d(sys, key, method="zoh")
-            self._zoh[key] = (np.atleast_2d(np.asarray(d.A, dtype=float)),
-                              np.asarray(d.B, dtype=float).reshape(-1, 1),
-                              np.asarray(d.C, dtype=float).reshape(1, -1))  # fmt: skip
+            self._zoh[key] = (
+                np.atleast_2d(np.asarray(d.A, dtype=float)),
+                np.asarray(d.B, dtype=float).reshape(-1, 1),
+                np.asarray(d.C, dtype=float).reshape(1, -1),
+            )
         return tuple(m.copy() for m in self._zoh[key])
 
     def filter_steady_state(self, T_s: float, v: float) -> np.ndarray:

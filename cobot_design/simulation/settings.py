@@ -96,8 +96,11 @@ def _positive_int(name: str, value: Any) -> int:
 
 def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in choices:
-        shown = " or ".join(repr(c) for c in choices) if len(choices) == 2 else (
-            ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}")  # fmt: skip
+        shown = (
+            " or ".join(repr(c) for c in choices)
+            if len(choices) == 2
+            else (", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}")
+        )
         raise ValueError(f"{name} must be {shown}, got {value!r}")
     return value
 
@@ -169,12 +172,16 @@ class SensingSettings:
         if self.cutoff_hz is not None:
             _set(self, "cutoff_hz", positive("filter cut-off frequency (Hz)", self.cutoff_hz))
         if (self.filter_num is None) != (self.filter_den is None):
-            raise ValueError("filter_num and filter_den must be given together, got "
-                             f"{self.filter_num!r} and {self.filter_den!r}")  # fmt: skip
+            raise ValueError(
+                "filter_num and filter_den must be given together, got "
+                f"{self.filter_num!r} and {self.filter_den!r}"
+            )
         if self.filter_num is not None:
             if self.cutoff_hz is not None:
-                raise ValueError(f"give cutoff_hz or filter_num/filter_den, not both "
-                                 f"(cutoff_hz = {self.cutoff_hz!r})")  # fmt: skip
+                raise ValueError(
+                    f"give cutoff_hz or filter_num/filter_den, not both "
+                    f"(cutoff_hz = {self.cutoff_hz!r})"
+                )
             _set(self, "filter_num", _coefficients("filter_num", self.filter_num))
             _set(self, "filter_den", _coefficients("filter_den", self.filter_den))
         self.sensors()  # the Sensors model checks the rest (e.g. the filter's static gain)
@@ -243,13 +250,18 @@ class MotorSettings:
         _set(self, "time_constant", positive("time_constant", self.time_constant))
         for name in ("speed_limit", "accel_limit"):
             v = getattr(self, name)
-            if isinstance(v, (str, bool)) or not isinstance(v, (int, float, np.number)) \
-                    or not v > 0:  # fmt: skip
+            if (
+                isinstance(v, (str, bool))
+                or not isinstance(v, (int, float, np.number))
+                or not v > 0
+            ):
                 raise ValueError(f"{name} must be positive, got {v!r}")
             _set(self, name, float(v))
         if (self.servo_num is None) != (self.servo_den is None):
-            raise ValueError("servo_num and servo_den must be given together, got "
-                             f"{self.servo_num!r} and {self.servo_den!r}")  # fmt: skip
+            raise ValueError(
+                "servo_num and servo_den must be given together, got "
+                f"{self.servo_num!r} and {self.servo_den!r}"
+            )
         if self.servo_num is not None:
             _set(self, "servo_num", _coefficients("servo_num", self.servo_num))
             _set(self, "servo_den", _coefficients("servo_den", self.servo_den))
@@ -340,8 +352,7 @@ class ReferenceSettings:
 
     def __post_init__(self) -> None:
         _choice("reference", self.mode, ("time", "path"))
-        if self.elbow is not None and (isinstance(self.elbow, bool)
-                                       or self.elbow not in (1, -1)):  # fmt: skip
+        if self.elbow is not None and (isinstance(self.elbow, bool) or self.elbow not in (1, -1)):
             raise ValueError(f"elbow must be 1 or -1, got {self.elbow!r}")
         if self.elbow is not None:
             _set(self, "elbow", int(self.elbow))
@@ -491,8 +502,13 @@ class RunSettings:
         groups: dict[str, Any] = {}
         top: dict[str, Any] = {}
         # whole groups first, then single fields on top of them (whatever the order)
-        ordered = sorted(changes.items(), key=lambda kv: kv[0] not in _GROUPS
-                         or not (isinstance(kv[1], _GROUPS[kv[0]]) or kv[0] not in FLAT_NAMES))
+        ordered = sorted(
+            changes.items(),
+            key=lambda kv: (
+                kv[0] not in _GROUPS
+                or not (isinstance(kv[1], _GROUPS[kv[0]]) or kv[0] not in FLAT_NAMES)
+            ),
+        )
         for name, value in ordered:
             if value is None:
                 continue
@@ -500,8 +516,9 @@ class RunSettings:
                 groups[name] = _as_group(name, value) if name in _OBJECTS else value
                 continue
             if name not in FLAT_NAMES:
-                raise ValueError(f"unknown run setting {name!r}; known: "
-                                 f"{sorted(FLAT_NAMES) + sorted(_GROUPS)}")  # fmt: skip
+                raise ValueError(
+                    f"unknown run setting {name!r}; known: {sorted(FLAT_NAMES) + sorted(_GROUPS)}"
+                )
             group, key = FLAT_NAMES[name]
             if group is None:
                 top[key] = value
@@ -581,8 +598,10 @@ class RunSettings:
             allowed = [f.name for f in fields(kind)]
             for key in table:
                 if key not in allowed:
-                    raise ValueError(f"{source}: unknown key {key!r} in [{group}] (value "
-                                     f"{table[key]!r}); known keys: {allowed}")  # fmt: skip
+                    raise ValueError(
+                        f"{source}: unknown key {key!r} in [{group}] (value "
+                        f"{table[key]!r}); known keys: {allowed}"
+                    )
             values: dict[str, Any] = {
                 k: tuple(v) if isinstance(v, list) else v for k, v in table.items()
             }
@@ -608,8 +627,10 @@ class RunSettings:
         str
         """
         d = self.to_dict()
-        lines = ["# cobot_design run settings (SI units; see cobot_design/simulation/settings.py)",
-                 f"backend = {_toml_value(d.pop('backend'))}"]  # fmt: skip
+        lines = [
+            "# cobot_design run settings (SI units; see cobot_design/simulation/settings.py)",
+            f"backend = {_toml_value(d.pop('backend'))}",
+        ]
         for group, table in d.items():
             lines.append(f"\n[{group}]")
             lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
@@ -657,8 +678,9 @@ class RunSettings:
                 out[name] = getattr(self, key)
             elif key == "":
                 g = getattr(self, group)
-                out[name] = g.sensors() if group == "sensing" else (
-                    g.motor() if group == "motor" else g)  # fmt: skip
+                out[name] = (
+                    g.sensors() if group == "sensing" else (g.motor() if group == "motor" else g)
+                )
             else:
                 out[name] = getattr(getattr(self, group), key)
         return out
@@ -802,10 +824,13 @@ def settings_of(result: Any) -> RunSettings:
         mot = md["motor"]
         num, den = list(mot["num"]), list(mot["den"])
         first_order = len(num) == 1 and len(den) == 2 and num[0] == den[1] and den[0] == 1.0
-        motor = (MotorSettings(1.0 / den[1], mot["speed_limit"], mot["accel_limit"])
-                 if first_order else
-                 MotorSettings(0.01, mot["speed_limit"], mot["accel_limit"],
-                               tuple(num), tuple(den)))  # fmt: skip
+        motor = (
+            MotorSettings(1.0 / den[1], mot["speed_limit"], mot["accel_limit"])
+            if first_order
+            else MotorSettings(
+                0.01, mot["speed_limit"], mot["accel_limit"], tuple(num), tuple(den)
+            )
+        )
         human: dict[str, Any] = {
             k: tuple(v) if isinstance(v, list) else v for k, v in md["human"].items()
         }
@@ -814,12 +839,12 @@ def settings_of(result: Any) -> RunSettings:
             sensing=SensingSettings(sens["counts_per_rev"], sens["velocity"], filt),
             motor=motor,
             human=Human(**human),
-            reference=ReferenceSettings(md["reference"], md["elbow"],
-                                        md["through_boundary"], md["start"]),  # fmt: skip
+            reference=ReferenceSettings(
+                md["reference"], md["elbow"], md["through_boundary"], md["start"]
+            ),
             limits=LimitSettings(md["max_joint_speed"], md["completion_tol"]),
             logging=LoggingSettings(md.get("log_every", 1)),
             backend=md.get("backend", "auto"),
         )
     except (KeyError, TypeError) as exc:
         raise ValueError(f"result metadata holds no run settings (missing {exc})") from None
-

@@ -284,14 +284,28 @@ def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, st
     digest_src = code  # the functions; the driver is added below and hashed with them
     pfx = "cgs_" + hashlib.sha256(digest_src.encode()).hexdigest()[:12]
     dq = sim.z["dq"]
-    subs = {"PFX": pfx, "SZ_W": sz["sz_w"], "SZ_IW": sz["sz_iw"], "SZ_ARG": sz["sz_arg"],
-            "SZ_RES": sz["sz_res"], "NZA": sim.z.size + N_ACC, "NSEQ": sim.seq.size,
-            "NC": sim.c.size, "ND": max(len(idx), 1), "NM": max(n_adj, 1),
-            "DQ0": dq.start, "DQ1": dq.stop, **names}  # fmt: skip
+    subs = {
+        "PFX": pfx,
+        "SZ_W": sz["sz_w"],
+        "SZ_IW": sz["sz_iw"],
+        "SZ_ARG": sz["sz_arg"],
+        "SZ_RES": sz["sz_res"],
+        "NZA": sim.z.size + N_ACC,
+        "NSEQ": sim.seq.size,
+        "NC": sim.c.size,
+        "ND": max(len(idx), 1),
+        "NM": max(n_adj, 1),
+        "DQ0": dq.start,
+        "DQ1": dq.stop,
+        **names,
+    }
     driver = _DRIVERS
     if not idx:  # drop the forward driver
-        driver = driver.split("/* Forward mode")[0] + "/* Reverse mode" + driver.split(
-            "/* Reverse mode", 1)[1]  # fmt: skip
+        driver = (
+            driver.split("/* Forward mode")[0]
+            + "/* Reverse mode"
+            + driver.split("/* Reverse mode", 1)[1]
+        )
     if not n_adj:
         driver = driver.split("/* Reverse mode")[0]
     for key in sorted(subs, key=len, reverse=True):
@@ -304,9 +318,12 @@ def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, st
     try:
         return _verified(src, cc, flags, _cache.open_cache_dir(), name), pfx
     except (CacheRefused, OSError) as exc:
-        warnings.warn(f"compiled-loop cache folder {_cache.cache_dir()} refused ({exc}): "
-                      "building the sensitivities in a private temporary folder",
-                      RuntimeWarning, stacklevel=3)  # fmt: skip
+        warnings.warn(
+            f"compiled-loop cache folder {_cache.cache_dir()} refused ({exc}): "
+            "building the sensitivities in a private temporary folder",
+            RuntimeWarning,
+            stacklevel=3,
+        )
     return _verified(src, cc, flags, _cache.private_dir(), name), pfx
 
 
@@ -414,9 +431,17 @@ class ForwardSensitivity(_Compiled):
         h = np.ascontiguousarray(h, dtype=float)
         za = np.empty(self.nza)
         dza = np.empty((len(self.idx), self.nza))  # column-major (nza, nd)
-        done = self._fwd(za0.ctypes.data, c.ctypes.data, cd.ctypes.data, seq.ctypes.data,
-                         h.ctypes.data, za.ctypes.data, dza.ctypes.data, int(n),
-                         float(max_speed))  # fmt: skip
+        done = self._fwd(
+            za0.ctypes.data,
+            c.ctypes.data,
+            cd.ctypes.data,
+            seq.ctypes.data,
+            h.ctypes.data,
+            za.ctypes.data,
+            dza.ctypes.data,
+            int(n),
+            float(max_speed),
+        )
         return za, dza.T.copy(), int(done)
 
 
@@ -466,9 +491,16 @@ class ReverseSensitivity(_Compiled):
         h = np.ascontiguousarray(h, dtype=float)
         traj = np.empty((int(n), self.nza))
         za = np.empty(self.nza)
-        done = self._record(za0.ctypes.data, c.ctypes.data, seq.ctypes.data,
-                            h.ctypes.data, traj.ctypes.data, za.ctypes.data, int(n),
-                            float(max_speed))  # fmt: skip
+        done = self._record(
+            za0.ctypes.data,
+            c.ctypes.data,
+            seq.ctypes.data,
+            h.ctypes.data,
+            traj.ctypes.data,
+            za.ctypes.data,
+            int(n),
+            float(max_speed),
+        )
         return za, int(done), (c, seq, h, traj, int(n))
 
     def backward(
@@ -498,8 +530,15 @@ class ReverseSensitivity(_Compiled):
                 raise ValueError(f"c_deriv needs {self.nc} entries")
         adj = np.ascontiguousarray(np.asarray(adj_n, dtype=float).reshape(self.nza, self.n_adj).T)
         out = np.empty((self.n_adj, self.nc))
-        self._backward(c.ctypes.data, seq.ctypes.data, h.ctypes.data, traj.ctypes.data,
-                       adj.ctypes.data, out.ctypes.data, int(n))  # fmt: skip
+        self._backward(
+            c.ctypes.data,
+            seq.ctypes.data,
+            h.ctypes.data,
+            traj.ctypes.data,
+            adj.ctypes.data,
+            out.ctypes.data,
+            int(n),
+        )
         return out.T.copy()
 
 

@@ -66,8 +66,21 @@ EXAMPLE_CONFIG = Path(__file__).with_name("example_tune.toml")
 #: Tuning methods by name (``cobot-design tune --method``).
 METHODS = ("gradient", "cma", "coordinate")
 
-_TOP = ("controller", "description", "method", "budget", "seed", "scheduler", "log_every",
-        "fixed_gains", "variables", "train", "held_out", "split", "requirements")  # fmt: skip
+_TOP = (
+    "controller",
+    "description",
+    "method",
+    "budget",
+    "seed",
+    "scheduler",
+    "log_every",
+    "fixed_gains",
+    "variables",
+    "train",
+    "held_out",
+    "split",
+    "requirements",
+)
 _SET = ("base", "grid", "ranges", "n", "seed", "scenarios")
 _SPLIT = ("held_out_fraction", "seed")
 _VAR = ("lower", "upper", "start", "scale", "kind")
@@ -105,14 +118,21 @@ def _scenario_set(where: str, spec: Any) -> ScenarioSet:
         raise ValueError(f"{where}.base: {exc}") from None
     has_grid, has_ranges = "grid" in spec, "ranges" in spec
     if has_ranges != ("n" in spec):
-        raise ValueError(f"{where}: 'ranges' and 'n' go together (n scenarios drawn from "
-                         f"the ranges), got {'ranges' if has_ranges else 'n'} alone")  # fmt: skip
+        raise ValueError(
+            f"{where}: 'ranges' and 'n' go together (n scenarios drawn from "
+            f"the ranges), got {'ranges' if has_ranges else 'n'} alone"
+        )
     if "seed" in spec and not has_ranges:
-        raise ValueError(f"{where}: 'seed' is the seed of the draw from 'ranges', which "
-                         f"is missing (a noise seed goes into base or grid)")  # fmt: skip
+        raise ValueError(
+            f"{where}: 'seed' is the seed of the draw from 'ranges', which "
+            f"is missing (a noise seed goes into base or grid)"
+        )
     try:
-        points = (ScenarioSet.grid(base, **dict(_table(f"{where}.grid", spec["grid"])))
-                  if has_grid else ScenarioSet([base]))  # fmt: skip
+        points = (
+            ScenarioSet.grid(base, **dict(_table(f"{where}.grid", spec["grid"])))
+            if has_grid
+            else ScenarioSet([base])
+        )
         if has_ranges:
             n = _int(f"{where}.n", spec["n"], 1)
             seed = _int(f"{where}.seed", spec.get("seed", 0), 0)
@@ -124,8 +144,9 @@ def _scenario_set(where: str, spec: Any) -> ScenarioSet:
         explicit = spec.get("scenarios")
         if explicit is not None:
             if not isinstance(explicit, list) or not explicit:
-                raise ValueError(f"'scenarios' must be a non-empty array of tables, got "
-                                 f"{explicit!r}")  # fmt: skip
+                raise ValueError(
+                    f"'scenarios' must be a non-empty array of tables, got {explicit!r}"
+                )
             listed = ScenarioSet.from_list(explicit)
             points = listed if not (has_grid or has_ranges) else points + listed
     except ValueError as exc:
@@ -209,10 +230,14 @@ class TuneConfig:
         TuningProblem
         """
         return TuningProblem(
-            controller=self.controller, variables=self.variables, train=self.train,
-            held_out=self.held_out, requirements=self.requirements,
-            log_every=self.log_every, fixed_gains=self.fixed_gains,
-        )  # fmt: skip
+            controller=self.controller,
+            variables=self.variables,
+            train=self.train,
+            held_out=self.held_out,
+            requirements=self.requirements,
+            log_every=self.log_every,
+            fixed_gains=self.fixed_gains,
+        )
 
     def digest(self) -> str:
         """SHA-256 of what determines the search: the problem, the method and the seed.
@@ -224,8 +249,7 @@ class TuneConfig:
         str
             Hex digest.
         """
-        data = {"problem": self.to_problem().to_dict(), "method": self.method,
-                "seed": self.seed}  # fmt: skip
+        data = {"problem": self.to_problem().to_dict(), "method": self.method, "seed": self.seed}
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -261,11 +285,14 @@ def _method(where: str, value: Any) -> str:
 
 
 def _scheduler(where: str, value: Any) -> str:
-    ok = isinstance(value, str) and (value == "threads" or value.startswith(
-        ("threads:", "local:", "tcp://")))  # fmt: skip
+    ok = isinstance(value, str) and (
+        value == "threads" or value.startswith(("threads:", "local:", "tcp://"))
+    )
     if not ok:
-        raise ValueError(f"{where} must be 'threads', 'threads:N', 'local:N' or "
-                         f"'tcp://host:port', got {value!r}")  # fmt: skip
+        raise ValueError(
+            f"{where} must be 'threads', 'threads:N', 'local:N' or "
+            f"'tcp://host:port', got {value!r}"
+        )
     return value
 
 
@@ -311,8 +338,7 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
             if "held_out_fraction" not in split:
                 raise ValueError("[split]: 'held_out_fraction' is required")
             try:
-                train, held_out = train.split(split["held_out_fraction"],
-                                              split.get("seed", 0))  # fmt: skip
+                train, held_out = train.split(split["held_out_fraction"], split.get("seed", 0))
             except ValueError as exc:
                 raise ValueError(f"[split]: {exc}") from None
         else:
@@ -327,15 +353,20 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
         if not isinstance(description, str):
             raise ValueError(f"description must be a string, got {description!r}")
         cfg = TuneConfig(
-            controller=controller, variables=variables, train=train, held_out=held_out,
-            requirements=requirements, fixed_gains=fixed,
+            controller=controller,
+            variables=variables,
+            train=train,
+            held_out=held_out,
+            requirements=requirements,
+            fixed_gains=fixed,
             method=_method("method", data.get("method", "cma")),
             budget=_int("budget", data.get("budget", 200), 1),
             seed=_int("seed", data.get("seed", 0), 0),
             scheduler=_scheduler("scheduler", data.get("scheduler", "threads")),
             log_every=_int("log_every", data.get("log_every", 100), 1),
-            description=description, source=source,
-        )  # fmt: skip
+            description=description,
+            source=source,
+        )
         cfg.to_problem()  # controller, gain names, shared seeds, fixed gains
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None

@@ -39,8 +39,9 @@ def plot_convergence(
     if not histories:
         raise ValueError("no histories to plot")
     ncols = 2 if wall_time else 1
-    fig, axs = plt.subplots(1, ncols, figsize=(6.5 * ncols, 4), squeeze=False,
-                            layout="constrained")  # fmt: skip
+    fig, axs = plt.subplots(
+        1, ncols, figsize=(6.5 * ncols, 4), squeeze=False, layout="constrained"
+    )
     lo, hi = float("inf"), 0.0
     for label, hist in histories.items():
         if not hist:
@@ -50,8 +51,9 @@ def plot_convergence(
         lo, hi = min(lo, *best), max(hi, *best)
         axs[0][0].step(n, best, where="post", marker=".", label=label)
         if wall_time:
-            axs[0][1].step([h["elapsed_s"] for h in hist], best, where="post", marker=".",
-                           label=label)  # fmt: skip
+            axs[0][1].step(
+                [h["elapsed_s"] for h in hist], best, where="post", marker=".", label=label
+            )
     axs[0][0].set_xlabel("simulated runs")
     if wall_time:
         axs[0][1].set_xlabel("wall time, s")

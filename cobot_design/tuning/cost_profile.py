@@ -80,12 +80,16 @@ class CostProfiles:
         dict
         """
         return {
-            "names": list(self.names), "scales": list(self.scales), "x": self.x.tolist(),
-            "fun": self.fun, "values": [v.tolist() for v in self.values],
+            "names": list(self.names),
+            "scales": list(self.scales),
+            "x": self.x.tolist(),
+            "fun": self.fun,
+            "values": [v.tolist() for v in self.values],
             "costs": [c.tolist() for c in self.costs],
             "slopes": [None if not np.isfinite(s) else float(s) for s in self.slopes],
-            "gradient_kind": self.gradient_kind, "n_simulations": self.n_simulations,
-        }  # fmt: skip
+            "gradient_kind": self.gradient_kind,
+            "n_simulations": self.n_simulations,
+        }
 
 
 def _ad_gradient() -> Callable[..., Any] | None:
@@ -114,10 +118,19 @@ def _ad_gradient() -> Callable[..., Any] | None:
         x = problem.check_X(x)[0]
         G, _ = problem.expand(x[None, :])
         variables = [v.to_dict() for v in problem.variables]
-        tasks = [{"scenario": s.to_dict(), "controller": problem.controller,
-                  "gains": G[0].tolist(), "variables": variables, "x": x.tolist(),
-                  "requirements": req.to_dict(), "surrogate": {}, "mode": "forward"}
-                 for s in problem.train]  # fmt: skip
+        tasks = [
+            {
+                "scenario": s.to_dict(),
+                "controller": problem.controller,
+                "gains": G[0].tolist(),
+                "variables": variables,
+                "x": x.tolist(),
+                "requirements": req.to_dict(),
+                "surrogate": {},
+                "mode": "forward",
+            }
+            for s in problem.train
+        ]
         own = engine is None or isinstance(engine, str)
         eng = get_engine(engine)
         try:
@@ -196,8 +209,9 @@ def cost_profiles(
         raise ValueError(f"gradient must be 'auto', 'ad' or 'fd', got {gradient!r}")
     ad = _ad_gradient() if gradient in ("auto", "ad") else None
     if gradient == "ad" and ad is None:
-        raise ValueError("no AD gradient: cobot_design.tuning.gradient offers no "
-                         "objective_gradient")  # fmt: skip
+        raise ValueError(
+            "no AD gradient: cobot_design.tuning.gradient offers no objective_gradient"
+        )
     variables = problem.variables
     u = to_unit(variables, x)
     own = engine is None or isinstance(engine, str)
@@ -233,16 +247,23 @@ def cost_profiles(
         if ad is not None:
             g = np.asarray(ad(problem, x, engine=eng), dtype=float).ravel()  # df/dx
             n_sim += len(problem.train)
-            slopes = np.array([g[i] * (x[i] if v.scale == "log" else 1.0)
-                               for i, v in enumerate(variables)])  # fmt: skip
+            slopes = np.array(
+                [g[i] * (x[i] if v.scale == "log" else 1.0) for i, v in enumerate(variables)]
+            )
     finally:
         if own:
             eng.close()
     return CostProfiles(
-        names=problem.names, scales=tuple(v.scale for v in variables), x=x, fun=fun,
-        values=values, costs=costs, slopes=slopes,
-        gradient_kind="ad" if ad is not None else "fd", n_simulations=n_sim,
-    )  # fmt: skip
+        names=problem.names,
+        scales=tuple(v.scale for v in variables),
+        x=x,
+        fun=fun,
+        values=values,
+        costs=costs,
+        slopes=slopes,
+        gradient_kind="ad" if ad is not None else "fd",
+        n_simulations=n_sim,
+    )
 
 
 def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
@@ -263,10 +284,14 @@ def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
     n = len(profiles.names)
     cols = min(n, 2)
     rows = -(-n // cols)
-    fig, axs = plt.subplots(rows, cols, figsize=(5.5 * cols, 3.6 * rows), squeeze=False,
-                            layout="constrained")  # fmt: skip
-    label = ("AD gradient (smooth surrogate)" if profiles.gradient_kind == "ad"
-             else "finite-difference slope")  # fmt: skip
+    fig, axs = plt.subplots(
+        rows, cols, figsize=(5.5 * cols, 3.6 * rows), squeeze=False, layout="constrained"
+    )
+    label = (
+        "AD gradient (smooth surrogate)"
+        if profiles.gradient_kind == "ad"
+        else "finite-difference slope"
+    )
     for i, name in enumerate(profiles.names):
         ax = axs[i // cols][i % cols]
         vals, cs = profiles.values[i], profiles.costs[i]

@@ -109,14 +109,16 @@ def load_gains_file(
         raise ValueError(f"gains file {str(p)!r} must hold a JSON object")
     controller = data.get("controller")
     if not isinstance(controller, str):
-        raise ValueError(f"gains file {str(p)!r}: 'controller' must be a controller name, "
-                         f"got {controller!r}")  # fmt: skip
+        raise ValueError(
+            f"gains file {str(p)!r}: 'controller' must be a controller name, got {controller!r}"
+        )
     per_exp = data.get("experiments", {})
     if not isinstance(per_exp, dict):
         raise ValueError(f"gains file {str(p)!r}: 'experiments' must be a table by experiment")
     if experiment is not None and experiment in per_exp:
-        return controller, check_gains(controller, per_exp[experiment],
-                                       f"{p.name}: experiments.{experiment}")  # fmt: skip
+        return controller, check_gains(
+            controller, per_exp[experiment], f"{p.name}: experiments.{experiment}"
+        )
     if "gains" not in data:
         missing = f" nor experiments.{experiment}" if experiment else ""
         raise ValueError(f"gains file {str(p)!r} has no 'gains'{missing}")
@@ -160,7 +162,8 @@ def save_gains_file(
     if gains is None and not per_exp:
         raise ValueError("a gains file needs gains, or gains per experiment")
     if per_exp:
-        data["experiments"] = {exp: check_gains(controller, g, f"experiments.{exp}")
-                               for exp, g in per_exp.items()}  # fmt: skip
+        data["experiments"] = {
+            exp: check_gains(controller, g, f"experiments.{exp}") for exp, g in per_exp.items()
+        }
     data.update(extra)
     return atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n")

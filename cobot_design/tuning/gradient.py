@@ -184,6 +184,7 @@ def auto_mode(n_variables: int) -> str:
         raise ValueError(f"n_variables must be >= 1, got {n_variables}")
     return "forward" if n_variables <= FORWARD_MAX_VARIABLES else "reverse"
 
+
 #: Robot parameters refused as design variables (they move the kinematics).
 KINEMATIC_PARAMS = ("L1", "L2")
 
@@ -236,10 +237,12 @@ def unit_jacobian(variables: Sequence[DesignVariable], x: np.ndarray) -> np.ndar
     numpy.ndarray, (n,)
         ``x ln(upper / lower)`` (log scale) or ``upper - lower`` (linear).
     """
-    return np.array([
-        xi * math.log(v.upper / v.lower) if v.scale == "log" else v.upper - v.lower
-        for v, xi in zip(variables, x, strict=True)
-    ])  # fmt: skip
+    return np.array(
+        [
+            xi * math.log(v.upper / v.lower) if v.scale == "log" else v.upper - v.lower
+            for v, xi in zip(variables, x, strict=True)
+        ]
+    )
 
 
 # -- one scenario ---------------------------------------------------------------------
@@ -330,9 +333,17 @@ def scenario_gradient(
     curve = prep.curve
     w_max = float(c[sim.c["w_max"].start])
     max_speed = prep.settings["max_joint_speed"]
-    kw = dict(nz=sim.z.size, s_h=sim.z["s_h"].start, e_motor=sim.z["E"].start + 1, n=n,
-              n_motors=prep.model.n_gears, s0=curve.s0, span=curve.s1 - curve.s0,
-              tau_e=cost.tau_e_mm, tau_r=cost.tau_r)  # fmt: skip
+    kw = dict(
+        nz=sim.z.size,
+        s_h=sim.z["s_h"].start,
+        e_motor=sim.z["E"].start + 1,
+        n=n,
+        n_motors=prep.model.n_gears,
+        s0=curve.s0,
+        span=curve.s1 - curve.s0,
+        tau_e=cost.tau_e_mm,
+        tau_r=cost.tau_r,
+    )
     out = ScenarioGradient(w_max=w_max, n=n, mode=mode)
     # straight-through quantiser: the tangents are those of the step with exact angles,
     # taken along the quantised run (module notes)
@@ -389,8 +400,15 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """
     variables = [DesignVariable.from_dict(v) for v in task["variables"]]
     cost = SmoothCost(Requirements.from_dict(task["requirements"]), **task["surrogate"])
-    r = scenario_gradient(Scenario.from_dict(task["scenario"]), task["controller"],
-                          task["gains"], variables, task["x"], cost, task["mode"])  # fmt: skip
+    r = scenario_gradient(
+        Scenario.from_dict(task["scenario"]),
+        task["controller"],
+        task["gains"],
+        variables,
+        task["x"],
+        cost,
+        task["mode"],
+    )
     return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
 
 
@@ -510,8 +528,9 @@ def gradient_method(
 
     unknown = unknown_keys(options, _OPTIONS)
     if unknown:
-        raise ValueError(f"unknown option(s) {unknown} for method 'gradient'; allowed: "
-                         f"{sorted(_OPTIONS)}")  # fmt: skip
+        raise ValueError(
+            f"unknown option(s) {unknown} for method 'gradient'; allowed: {sorted(_OPTIONS)}"
+        )
     variables = problem.variables
     check_param_variables(variables)
     nv = len(variables)
@@ -520,8 +539,11 @@ def gradient_method(
         raise ValueError(f"option mode must be 'auto', 'forward' or 'reverse', got {mode!r}")
     if mode == "auto":
         mode = auto_mode(nv)
-    surrogate = {k: float(options[k]) for k in ("tau_e_mm", "tau_r", "delta_p", "delta_e_mm")
-                 if k in options}  # fmt: skip
+    surrogate = {
+        k: float(options[k])
+        for k in ("tau_e_mm", "tau_r", "delta_p", "delta_e_mm")
+        if k in options
+    }
     req = problem.requirements
     SmoothCost(req, **surrogate)  # validates the surrogate options here, not in a worker
     solver = options.get("solver", "slsqp")
@@ -540,8 +562,10 @@ def gradient_method(
     state = state if state is not None else {}
     fp = fingerprint(problem, "gradient", seed, options)
     if state.get("fingerprint") not in (None, fp):
-        raise ValueError("the resume state belongs to a different problem, method, seed or "
-                         "options; start afresh (empty state)")  # fmt: skip
+        raise ValueError(
+            "the resume state belongs to a different problem, method, seed or "
+            "options; start afresh (empty state)"
+        )
     resumed = "x" in state
     book = _Book(
         n_simulations=int(state.get("n_simulations", 0)),
@@ -583,9 +607,19 @@ def gradient_method(
             raise _Stop  # keep room to score the iterate
         x = from_unit(variables, np.clip(u, 0.0, 1.0))
         G, _ = problem.expand(x[None, :])
-        tasks = [{"scenario": s, "controller": problem.controller, "gains": G[0].tolist(),
-                  "variables": var_dicts, "x": x.tolist(), "requirements": req.to_dict(),
-                  "surrogate": surrogate, "mode": mode} for s in scen_dicts]  # fmt: skip
+        tasks = [
+            {
+                "scenario": s,
+                "controller": problem.controller,
+                "gains": G[0].tolist(),
+                "variables": var_dicts,
+                "x": x.tolist(),
+                "requirements": req.to_dict(),
+                "surrogate": surrogate,
+                "mode": mode,
+            }
+            for s in scen_dicts
+        ]
         res = eng.map(gradient_task, tasks)
         book.n_simulations += per_grad
         book.nfev += 1
@@ -669,11 +703,18 @@ def gradient_method(
             "elapsed_s": elapsed(),
         }
         history.append(info)
-        state.update(fingerprint=fp, method="gradient", version=1,
-                     x=info["best_x"], iteration=info["iteration"],
-                     n_simulations=info["n_simulations"], nfev=info["nfev"],
-                     best_fun=info["best_fun"], fun0=book.fun0,
-                     elapsed_s=info["elapsed_s"])  # fmt: skip
+        state.update(
+            fingerprint=fp,
+            method="gradient",
+            version=1,
+            x=info["best_x"],
+            iteration=info["iteration"],
+            n_simulations=info["n_simulations"],
+            nfev=info["nfev"],
+            best_fun=info["best_fun"],
+            fun0=book.fun0,
+            elapsed_s=info["elapsed_s"],
+        )
         if callback is not None:
             callback({**info, "state": state, "budget": budget})
 
@@ -702,10 +743,16 @@ def gradient_method(
             v0[nv] = eta
             v0[nv + 1 :] = np.maximum(c0 - eta, 0.0)
             bounds += [(None, None)] + [(0.0, None)] * n_train
-        res = minimize(objective, v0, jac=True, method="SLSQP", bounds=bounds,
-                       constraints=[{"type": "ineq", "fun": cons_fun, "jac": cons_jac}],
-                       callback=iterate,
-                       options={"maxiter": maxiter, "ftol": ftol})  # fmt: skip
+        res = minimize(
+            objective,
+            v0,
+            jac=True,
+            method="SLSQP",
+            bounds=bounds,
+            constraints=[{"type": "ineq", "fun": cons_fun, "jac": cons_jac}],
+            callback=iterate,
+            options={"maxiter": maxiter, "ftol": ftol},
+        )
         message = f"SLSQP ({mode} mode): {res.message}"
         u_end = np.clip(res.x[:nv], 0.0, 1.0)
         if u_end.tobytes() not in scored and not np.array_equal(u_end, u0):

@@ -68,6 +68,7 @@ __all__ = [
     "ROBOT_PARAMS",
 ]
 
+
 def _prototype_numbers() -> dict[str, float]:
     """The encoder and filter of the "prototype" run-settings preset, as numbers."""
     sensing = PRESETS["prototype"].sensing
@@ -368,9 +369,12 @@ class Scenario:
         RunSettings
             For :func:`~cobot_design.simulation.simulate` ``(settings=...)``.
         """
-        return PRESETS["prototype"].with_(sensing=self._sensing_settings(),
-                                          human=self.make_human(), reference=self.reference,
-                                          t_f=self.duration)  # fmt: skip
+        return PRESETS["prototype"].with_(
+            sensing=self._sensing_settings(),
+            human=self.make_human(),
+            reference=self.reference,
+            t_f=self.duration,
+        )
 
     def simulate_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`~cobot_design.simulation.simulate` for this run.

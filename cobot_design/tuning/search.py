@@ -174,6 +174,14 @@ def coordinate_search(
         else "no gain vector gave a finite cost"
     )
     return SearchResult(
-        x=x, fun=best, x0=np.asarray(x0, dtype=float), fun0=fun0, names=names,
-        nit=n_rounds, nfev=nfev, success=success, message=message, history=history,
-    )  # fmt: skip
+        x=x,
+        fun=best,
+        x0=np.asarray(x0, dtype=float),
+        fun0=fun0,
+        names=names,
+        nit=n_rounds,
+        nfev=nfev,
+        success=success,
+        message=message,
+        history=history,
+    )

@@ -110,9 +110,18 @@ def ramp(x: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def components(
-    za: np.ndarray, *, nz: int, s_h: int, e_motor: int, n: int, n_motors: int,
-    s0: float, span: float, tau_e: float, tau_r: float,
-) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    za: np.ndarray,
+    *,
+    nz: int,
+    s_h: int,
+    e_motor: int,
+    n: int,
+    n_motors: int,
+    s0: float,
+    span: float,
+    tau_e: float,
+    tau_r: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """The components (module notes) and their gradient with respect to ``za_N``.
 
     Parameters
@@ -214,8 +223,13 @@ class SmoothCost:
         bound = r.completion_max_path_error_mm
         re_, dre = ramp((mx - bound) / self.delta_e_mm + 0.5)
         inc = 1.0 - (1.0 - rp) * (1.0 - re_)
-        c = (r.w_rms * rms + r.w_max * mx + r.w_completion * h + r.w_incomplete * inc
-             + r.w_effort * eff / r.motor_limit)  # fmt: skip
+        c = (
+            r.w_rms * rms
+            + r.w_max * mx
+            + r.w_completion * h
+            + r.w_incomplete * inc
+            + r.w_effort * eff / r.motor_limit
+        )
         d[0] = r.w_rms
         d[1] = r.w_max + r.w_incomplete * (1.0 - rp) * dre / self.delta_e_mm
         d[2] = -(r.w_completion * dh + r.w_incomplete * (1.0 - re_) * drp / self.delta_p)

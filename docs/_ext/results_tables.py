@@ -47,10 +47,15 @@ LABELS = {
 }
 #: Row order of the reproduction table.
 ORDER = (
-    "velocity-ratio", "velocity-ratio-paper-gains", "velocity-ratio-no-omega",
-    "velocity-ratio-as-printed", "classical", "classical-paper-gains", "cartesian",
+    "velocity-ratio",
+    "velocity-ratio-paper-gains",
+    "velocity-ratio-no-omega",
+    "velocity-ratio-as-printed",
+    "classical",
+    "classical-paper-gains",
+    "cartesian",
     "cartesian-dls",
-)  # fmt: skip
+)
 
 
 def load(name: str) -> Any:
@@ -83,21 +88,34 @@ def _first(d: dict[str, Any], *keys: str) -> Any:
 def reproduce_rows() -> tuple[list[str], list[list[str]]]:
     """The figures of merit of every (experiment, controller) of ``reproduction.json``."""
     data = load("reproduction.json")
-    head = ["path", "controller", "gains", "run status", "task completed",
-            "RMS / max path error (mm)", "peak motor speed (rad/s)",
-            "min abs(det J) (m^2)"]  # fmt: skip
+    head = [
+        "path",
+        "controller",
+        "gains",
+        "run status",
+        "task completed",
+        "RMS / max path error (mm)",
+        "peak motor speed (rad/s)",
+        "min abs(det J) (m^2)",
+    ]
     rows = []
     for exp in ("circle", "ellipse"):
         runs = data.get(exp, {})
         for label in [k for k in ORDER if k in runs] + [k for k in runs if k not in ORDER]:
             r = runs[label]
             done = _first(r, "task_completed", "completed")
-            rows.append([
-                exp, LABELS.get(label, label), r.get("gain_source", ""),
-                str(_first(r, "run_status", "status")), "yes" if done else "no",
-                f"{_g(r['rms_path_error_mm'])} / {_g(r['max_path_error_mm'])}",
-                _g(r["peak_motor_speed_rad_s"]), _g(r["min_abs_det_J"], 2),
-            ])  # fmt: skip
+            rows.append(
+                [
+                    exp,
+                    LABELS.get(label, label),
+                    r.get("gain_source", ""),
+                    str(_first(r, "run_status", "status")),
+                    "yes" if done else "no",
+                    f"{_g(r['rms_path_error_mm'])} / {_g(r['max_path_error_mm'])}",
+                    _g(r["peak_motor_speed_rad_s"]),
+                    _g(r["min_abs_det_J"], 2),
+                ]
+            )
     return head, rows
 
 
@@ -150,26 +168,56 @@ def bench_controller_rows() -> tuple[list[str], list[list[str]]]:
         paths += [p for p in ns[c] if p not in paths]
     head = ["path"] + [f"{c} (ns)" for c in ctrls]
     rows = [[p, *(_g(ns[c][p]) if p in ns[c] else "-" for c in ctrls)] for p in paths]
-    rows.append(["ratio Python call / C controller",
-                 *(f"{ns[c]['python call'] / ns[c]['C controller']:,.0f}x"
-                   if "C controller" in ns[c] else "-" for c in ctrls)])  # fmt: skip
+    rows.append(
+        [
+            "ratio Python call / C controller",
+            *(
+                f"{ns[c]['python call'] / ns[c]['C controller']:,.0f}x"
+                if "C controller" in ns[c]
+                else "-"
+                for c in ctrls
+            ),
+        ]
+    )
     return head, rows
 
 
 def bench_tuning_rows() -> tuple[list[str], list[list[str]]]:
     """Each tuning method at 25/50/100% of the budget, from ``bench_tuning.json``."""
     data = load("bench_tuning.json")
-    head = ["method", "share of budget", "runs", "wall (s)", "best training objective",
-            "held-out cost", "held-out completion"]  # fmt: skip
+    head = [
+        "method",
+        "share of budget",
+        "runs",
+        "wall (s)",
+        "best training objective",
+        "held-out cost",
+        "held-out completion",
+    ]
     s = data["start"]
-    rows = [["start (paper's circle gains)", "-", str(data["n_train"]), "-",
-             _g(s["best_training_objective"]), _g(s["held_out_cost"]),
-             f"{100 * s['held_out_completion']:.0f}%"]]  # fmt: skip
+    rows = [
+        [
+            "start (paper's circle gains)",
+            "-",
+            str(data["n_train"]),
+            "-",
+            _g(s["best_training_objective"]),
+            _g(s["held_out_cost"]),
+            f"{100 * s['held_out_completion']:.0f}%",
+        ]
+    ]
     for r in data["rows"]:
-        rows.append([r["method"], f"{100 * r['budget_fraction']:.0f}%",
-                     str(r["n_simulations"]), f"{r['wall_s']:.1f}",
-                     _g(r["best_training_objective"]), _g(r["held_out_cost"]),
-                     f"{100 * r['held_out_completion']:.0f}%"])  # fmt: skip
+        rows.append(
+            [
+                r["method"],
+                f"{100 * r['budget_fraction']:.0f}%",
+                str(r["n_simulations"]),
+                f"{r['wall_s']:.1f}",
+                _g(r["best_training_objective"]),
+                _g(r["held_out_cost"]),
+                f"{100 * r['held_out_completion']:.0f}%",
+            ]
+        )
     return head, rows
 
 
@@ -225,9 +273,12 @@ def provenance_node(data_file: str) -> nodes.paragraph:
     para += nodes.literal(text=f"docs/_data/{data_file}")
     para += nodes.emphasis(text=", written by ")
     para += nodes.literal(text=prov["command"])
-    para += nodes.emphasis(text=(
-        f" on {prov['when_utc']} UTC ({prov['wall_s']} s wall), {prov['machine']}, load "
-        f"average {prov['load_average']}; cobot_design {prov['version']}."))  # fmt: skip
+    para += nodes.emphasis(
+        text=(
+            f" on {prov['when_utc']} UTC ({prov['wall_s']} s wall), {prov['machine']}, load "
+            f"average {prov['load_average']}; cobot_design {prov['version']}."
+        )
+    )
     return para
 
 

@@ -39,8 +39,10 @@ plotting.plot_joints(result, ax[1])
 p = cd.CobotParams()
 moving = np.abs(result.dq[:, 0]) > 1e-3
 ratio = result.dq[moving, 1] / result.dq[moving, 0]
-print(f"dq2/dq1 = {ratio.mean():.12f} (spread {np.ptp(ratio):.1e}), "
-      f"expected (r_r + r_s) / r_r = {(p.r_r + p.r_s) / p.r_r:.12f}")
+print(
+    f"dq2/dq1 = {ratio.mean():.12f} (spread {np.ptp(ratio):.1e}), "
+    f"expected (r_r + r_s) / r_r = {(p.r_r + p.r_s) / p.r_r:.12f}"
+)
 
 # %% [markdown]
 # ## Motor speed and gear-constraint residual
@@ -62,8 +64,9 @@ print(f"max gear residual {result.metrics['max_gear_residual']:.1e} m/s")
 # difference through a 30 Hz filter). The paper's controllers plug in the same way.
 
 # %%
-steer = cd.simulate("circle", "proportional-ratio", "leader", t_f=t_f,
-                    sensors=Sensors.encoder(16384, 30.0))
+steer = cd.simulate(
+    "circle", "proportional-ratio", "leader", t_f=t_f, sensors=Sensors.encoder(16384, 30.0)
+)
 print(steer.summary())
 fig, ax = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
 plotting.plot_path(steer, ax[0])

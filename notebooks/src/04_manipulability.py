@@ -59,8 +59,9 @@ print("L1 + L2 =", params.L1 + params.L2, " |L1 - L2| =", round(abs(params.L1 - 
 wmap = an.workspace_map(params, resolution=RES)
 prof_c = an.path_profile(circle, params)
 prof_e = an.path_profile(ellipse, params)
-print(f"{RES} x {RES} map in {wmap.compute_time:.3f} s, "
-      f"{int(wmap.reachable.sum())} reachable points")  # fmt: skip
+print(
+    f"{RES} x {RES} map in {wmap.compute_time:.3f} s, {int(wmap.reachable.sum())} reachable points"
+)
 fig = plt.figure(figsize=(11, 9), layout="constrained")
 an.plot_workspace_maps(wmap, paths=[prof_c, prof_e], fig=fig)
 
@@ -92,8 +93,10 @@ for prof in (prof_c, prof_e):
         m = prof.minimum(k)
         rows.append((prof.source, k, m.value, an.MEASURE_UNITS[k], m.t, m.X))
 for src, k, v, unit, t, X in rows:
-    print(f"{src:8s} {k:13s} min {v:10.4g} {unit:9s} at t = {t:6.2f} s, "
-          f"X = ({X[0]:.4f}, {X[1]:.4f}) m")  # fmt: skip
+    print(
+        f"{src:8s} {k:13s} min {v:10.4g} {unit:9s} at t = {t:6.2f} s, "
+        f"X = ({X[0]:.4f}, {X[1]:.4f}) m"
+    )
 
 # %%
 an.plot_profile(prof_e, fig=plt.figure(figsize=(8, 7), layout="constrained"))
@@ -151,8 +154,10 @@ for name, q in (("elbow kept", keep), ("elbow flipped", flip)):
     dq = np.gradient(q, t, axis=0)
     i = np.searchsorted(t, 10.0)
     peak = np.abs(dq).max(axis=0).round(4)
-    print(f"{name:13s}: dq/dt just before/after t = 10 s: {dq[i - 2].round(4)} / "
-          f"{dq[i + 2].round(4)} rad/s, max |dq/dt| = {peak}")  # fmt: skip
+    print(
+        f"{name:13s}: dq/dt just before/after t = 10 s: {dq[i - 2].round(4)} / "
+        f"{dq[i + 2].round(4)} rad/s, max |dq/dt| = {peak}"
+    )
 
 # %% [markdown]
 # ## Joint space
@@ -173,11 +178,14 @@ an.plot_joint_space_map(jmap, "invcondition", ax=ax, trajectories=[prof_c, prof_
 
 # %%
 chain = cd.ChainParams(
-    links=(cd.LinkParams(0.30, 0.15, 0.8, 0.010), cd.LinkParams(0.22, 0.10, 0.5, 0.004),
-           cd.LinkParams(0.12, 0.06, 0.2, 0.001)),
+    links=(
+        cd.LinkParams(0.30, 0.15, 0.8, 0.010),
+        cd.LinkParams(0.22, 0.10, 0.5, 0.004),
+        cd.LinkParams(0.12, 0.06, 0.2, 0.001),
+    ),
     gears=(cd.GearParams(0.0305, 0.0075), cd.GearParams(0.0305, 0.0075)),
     name="chain3",
-)  # fmt: skip
+)
 jm3 = an.joint_space_map(chain, joints=(1, 2), resolution=61 if FAST else 181)
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.3), layout="constrained")
 an.plot_joint_space_map(jm3, "yoshikawa", ax=axes[0])
@@ -196,15 +204,20 @@ an.plot_joint_space_map(jm3, "dynamic", ax=axes[1])
 
 # %%
 N_PTS = 13 if FAST else 121
-lin = an.linearise_loop("circle", "velocity-ratio",
-                        times=np.linspace(0.0, 28.9, N_PTS), window=1.0)  # fmt: skip
+lin = an.linearise_loop(
+    "circle", "velocity-ratio", times=np.linspace(0.0, 28.9, N_PTS), window=1.0
+)
 print(lin.statespace(N_PTS // 2))
 print("masked:", [(m["state"], m["eigenvalue"]) for m in lin.structural])
 s = lin.continuous_poles
-print(f"spectral radius {lin.spectral_radius.min():.5f} .. {lin.spectral_radius.max():.5f}; "
-      f"median poles {np.round(np.median(s.real[1:], axis=0), 2)} 1/s")  # fmt: skip
-print(f"largest 1 s finite-time exponent {lin.exponents[:, 0].min():.2f} .. "
-      f"{lin.exponents[:, 0].max():.2f} 1/s")  # fmt: skip
+print(
+    f"spectral radius {lin.spectral_radius.min():.5f} .. {lin.spectral_radius.max():.5f}; "
+    f"median poles {np.round(np.median(s.real[1:], axis=0), 2)} 1/s"
+)
+print(
+    f"largest 1 s finite-time exponent {lin.exponents[:, 0].min():.2f} .. "
+    f"{lin.exponents[:, 0].max():.2f} 1/s"
+)
 
 # %%
 fig = plt.figure(figsize=(11, 3.8), layout="constrained")
@@ -235,10 +248,14 @@ an.plot_eigenvalues(lin, plane="s", zoom=15, ax=plt.subplots(figsize=(5, 4))[1])
 # %%
 GRID = 3 if FAST else 11
 smap = an.stability_map(
-    "circle", "velocity-ratio", names=("K11", "K21"),
-    x_values=np.geomspace(1e-2, 1e3, GRID), y_values=np.geomspace(1e-3, 1e2, GRID),
-    t=15.0, window=0.3 if FAST else 0.5,
-)  # fmt: skip
+    "circle",
+    "velocity-ratio",
+    names=("K11", "K21"),
+    x_values=np.geomspace(1e-2, 1e3, GRID),
+    y_values=np.geomspace(1e-3, 1e2, GRID),
+    t=15.0,
+    window=0.3 if FAST else 0.5,
+)
 print(smap.summary()["first_unstable_x_per_y"])
 an.plot_stability_map(smap, mark=(0.0752, 0.0050), ax=plt.subplots(figsize=(6, 4.6))[1])
 
@@ -249,11 +266,15 @@ an.plot_stability_map(smap, mark=(0.0752, 0.0050), ax=plt.subplots(figsize=(6, 4
 # %%
 from cobot_design.simulation import simulate  # noqa: E402
 
-for label, g in (("paper", (0.0752, 0.0862, 0.005, 0.005)),
-                 ("K11 = 1000, K21 = 1e-3", (1000.0, 0.0862, 0.001, 0.005))):  # fmt: skip
+for label, g in (
+    ("paper", (0.0752, 0.0862, 0.005, 0.005)),
+    ("K11 = 1000, K21 = 1e-3", (1000.0, 0.0862, 0.001, 0.005)),
+):
     r = simulate("circle", "velocity-ratio", "leader", gains=g)
-    print(f"{label:24s} {r.status:10s} max path error {r.metrics['max_path_error_mm']:6.1f} mm, "
-          f"peak |w_s| {np.abs(r.w_s).max():6.1f} rad/s")  # fmt: skip
+    print(
+        f"{label:24s} {r.status:10s} max path error {r.metrics['max_path_error_mm']:6.1f} mm, "
+        f"peak |w_s| {np.abs(r.w_s).max():6.1f} rad/s"
+    )
 
 # %% [markdown]
 # ## Effect of the sample period and of the motor time constant
@@ -262,13 +283,22 @@ for label, g in (("paper", (0.0752, 0.0862, 0.005, 0.005)),
 # either: the growth rates stay within a few tenths of 1/s from 0.2 to 20 ms.
 
 # %%
-sw_T = an.timing_sweep("circle", "velocity-ratio", parameter="T_s",
-                       values=[1e-3, 5e-3] if FAST else [2e-4, 5e-4, 1e-3, 2e-3, 5e-3,
-                                                              1e-2, 2e-2],
-                       t=15.0, window=0.2 if FAST else 0.5)  # fmt: skip
-sw_m = an.timing_sweep("circle", "velocity-ratio", parameter="motor_tau",
-                       values=[1e-2, 3e-2] if FAST else [1e-3, 3e-3, 1e-2, 3e-2, 0.1],
-                       t=15.0, window=0.2 if FAST else 0.5)  # fmt: skip
+sw_T = an.timing_sweep(
+    "circle",
+    "velocity-ratio",
+    parameter="T_s",
+    values=[1e-3, 5e-3] if FAST else [2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2],
+    t=15.0,
+    window=0.2 if FAST else 0.5,
+)
+sw_m = an.timing_sweep(
+    "circle",
+    "velocity-ratio",
+    parameter="motor_tau",
+    values=[1e-2, 3e-2] if FAST else [1e-3, 3e-3, 1e-2, 3e-2, 0.1],
+    t=15.0,
+    window=0.2 if FAST else 0.5,
+)
 fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
 an.plot_timing_sweep(sw_T, ax=axes[0])
 an.plot_timing_sweep(sw_m, ax=axes[1])

@@ -41,8 +41,10 @@ for path in out.files:
 for f in out.functions:
     ins = ", ".join(f"{n}[{r}x{c}]" for n, r, c in f.inputs) or "-"
     outs = ", ".join(f"{n}[{r}x{c}]" for n, r, c in f.outputs)
-    print(f"{f.name:22s} {ins:42s} -> {outs:22s} arg {f.sz_arg} res {f.sz_res} "
-          f"iw {f.sz_iw} w {f.sz_w}")  # fmt: skip
+    print(
+        f"{f.name:22s} {ins:42s} -> {outs:22s} arg {f.sz_arg} res {f.sz_res} "
+        f"iw {f.sz_iw} w {f.sz_w}"
+    )
 
 # %%
 header = out.header.read_text()
@@ -158,6 +160,7 @@ for f in ctrl.functions:
 # pose, read by 16384 counts/rev encoders) and prints `k, dq_hat, w_s_cmd`. The same
 # loop evaluated by CasADi in Python must print the same numbers.
 
+
 # %%
 def replay(export):
     """The loop of main.c, in Python, through the exported CasADi Functions."""
@@ -169,8 +172,17 @@ def replay(export):
     rows = []
     for k in range(len(ex["t"])):
         dq, state = f[f"{name}_estimator"](q_all[k], state)
-        w_cmd, _ = f[f"{name}_controller"](q_all[k], dq, w_s, ex["q_d"][k], ex["dq_d"][k],
-                                           ex["X_d"][k], ex["dX_d"][k], ex["t"][k], [])
+        w_cmd, _ = f[f"{name}_controller"](
+            q_all[k],
+            dq,
+            w_s,
+            ex["q_d"][k],
+            ex["dq_d"][k],
+            ex["X_d"][k],
+            ex["dX_d"][k],
+            ex["t"][k],
+            [],
+        )
         w_s = np.clip(np.array(w_cmd).ravel(), -ex["w_max"], ex["w_max"])
         rows.append(np.r_[k, np.array(dq).ravel(), np.array(w_cmd).ravel()])
     return np.array(rows)

@@ -54,8 +54,9 @@ ROBOT = {"m1": ("rel", 0.1), "m2": ("rel", 0.1), "b1": ("rel", 0.1), "b2": ("rel
 
 def scenario_set(name, seeds, n, draw_seed):
     """The grid path x encoder x operator, and n random draws around each point."""
-    grid = ScenarioSet.grid(Scenario(name, "circle", t_f=T_F), path=PATHS,
-                            resolution=RESOLUTIONS, operator=OPERATORS)  # fmt: skip
+    grid = ScenarioSet.grid(
+        Scenario(name, "circle", t_f=T_F), path=PATHS, resolution=RESOLUTIONS, operator=OPERATORS
+    )
     if FAST:
         grid = grid[:2]  # the leader and the pusher, 16384 counts/rev
     out = ScenarioSet()
@@ -66,8 +67,10 @@ def scenario_set(name, seeds, n, draw_seed):
 
 train = scenario_set("train", (0, 499), 1 if FAST else 2, draw_seed=1)
 held_out = scenario_set("held", (500, 999), 1, draw_seed=2)
-print(f"{len(train)} training and {len(held_out)} held-out scenarios; shared noise seeds: "
-      f"{sorted(train.seeds & held_out.seeds)}")  # fmt: skip
+print(
+    f"{len(train)} training and {len(held_out)} held-out scenarios; shared noise seeds: "
+    f"{sorted(train.seeds & held_out.seeds)}"
+)
 for s in train[:3]:
     print(s.name, s.seed, {k: round(v, 4) for k, v in s.params.items()})
 assert not train.seeds & held_out.seeds
@@ -90,11 +93,14 @@ engine = get_engine("threads")
 
 def problem_for(controller, start):
     variables = gain_variables(
-        {"velocity-ratio": ("K11", "K12", "K21", "K22"),
-         "velocity-ratio-no-omega": ("K11", "K12", "K21", "K22"),
-         "cartesian": ("k_R",)}[controller],
-        start, GAIN_BOUNDS[controller],
-    )  # fmt: skip
+        {
+            "velocity-ratio": ("K11", "K12", "K21", "K22"),
+            "velocity-ratio-no-omega": ("K11", "K12", "K21", "K22"),
+            "cartesian": ("k_R",),
+        }[controller],
+        start,
+        GAIN_BOUNDS[controller],
+    )
     return TuningProblem(controller, variables, train, held_out, requirements)
 
 
@@ -104,17 +110,22 @@ for method in ("cma", "coordinate"):
     t0 = time.perf_counter()
     results[method] = tune(vr, method, budget=BUDGET, engine=engine, seed=0)
     r = results[method]
-    print(f"{method:10s} {r.n_simulations:5d} runs, {time.perf_counter() - t0:6.1f} s: "
-          f"objective {r.fun0:.4g} -> {r.fun:.4g}; "
-          + " ".join(f"{k}={v:.4g}" for k, v in zip(r.names, r.x, strict=True)))  # fmt: skip
+    print(
+        f"{method:10s} {r.n_simulations:5d} runs, {time.perf_counter() - t0:6.1f} s: "
+        f"objective {r.fun0:.4g} -> {r.fun:.4g}; "
+        + " ".join(f"{k}={v:.4g}" for k, v in zip(r.names, r.x, strict=True))
+    )
 
 # %% [markdown]
 # ## Convergence
 # Best training objective against the number of simulated runs and the wall time.
 
 # %%
-fig = plot_convergence({m: r.history for m, r in results.items()},
-                       title="velocity-ratio, robust training set", wall_time=True)  # fmt: skip
+fig = plot_convergence(
+    {m: r.history for m, r in results.items()},
+    title="velocity-ratio, robust training set",
+    wall_time=True,
+)
 plt.show()
 
 # %% [markdown]
@@ -124,6 +135,7 @@ plt.show()
 # (`retuned_gains.json`: tuned in-sample on one leader run per path), on the same
 # held-out runs. Where the set holds both paths, the paper's and the retuned gains of
 # each path are candidates (`paper:circle`, `paper:ellipse`, ...).
+
 
 # %%
 def references(controller):
@@ -136,9 +148,13 @@ def references(controller):
     return out
 
 
-report = validate(vr, {f"tuned ({m})": r.x for m, r in results.items()}
-                  | references("velocity-ratio"), engine=engine)  # fmt: skip
+report = validate(
+    vr,
+    {f"tuned ({m})": r.x for m, r in results.items()} | references("velocity-ratio"),
+    engine=engine,
+)
 print(report.table())
+
 
 # %%
 def plot_held_out(report, title):
@@ -173,15 +189,19 @@ plt.show()
 
 # %%
 others = {}
-for controller, start in (("velocity-ratio-no-omega", PAPER_GAINS_VELOCITY_RATIO["circle"]),
-                          ("cartesian", [20.0])):  # fmt: skip
+for controller, start in (
+    ("velocity-ratio-no-omega", PAPER_GAINS_VELOCITY_RATIO["circle"]),
+    ("cartesian", [20.0]),
+):
     prob = problem_for(controller, start)
     t0 = time.perf_counter()
     res = tune(prob, "cma", budget=BUDGET, engine=engine, seed=0)
     rep = validate(prob, {"tuned (cma)": res.x} | references(controller), engine=engine)
     others[controller] = (res, rep)
-    print(f"\n{controller}: {res.n_simulations} runs, {time.perf_counter() - t0:.1f} s, "
-          + " ".join(f"{k}={v:.4g}" for k, v in zip(res.names, res.x, strict=True)))  # fmt: skip
+    print(
+        f"\n{controller}: {res.n_simulations} runs, {time.perf_counter() - t0:.1f} s, "
+        + " ".join(f"{k}={v:.4g}" for k, v in zip(res.names, res.x, strict=True))
+    )
     print(rep.table())
     plot_held_out(rep, controller)
     plt.show()
@@ -195,9 +215,13 @@ for controller, (_, rep) in others.items():
     rows += [(controller, k, v["held_out"]) for k, v in rep.sets.items()]
 print(f"{'law':26s} {'gains':20s} {'held-out CVaR':>14s} {'mean':>9s} {'completed':>10s}")
 for law, label, s in rows:
-    print(f"{law:26s} {label:20s} {s['aggregate']:14.4g} {s['mean_cost']:9.4g} "
-          f"{s['completion_rate']:10.0%}")  # fmt: skip
+    print(
+        f"{law:26s} {label:20s} {s['aggregate']:14.4g} {s['mean_cost']:9.4g} "
+        f"{s['completion_rate']:10.0%}"
+    )
 best = min(rows, key=lambda r: r[2]["aggregate"])
-print(f"\nlowest held-out CVaR: {best[0]} with {best[1]} gains "
-      f"({best[2]['aggregate']:.4g}, {best[2]['completion_rate']:.0%} completed)")
+print(
+    f"\nlowest held-out CVaR: {best[0]} with {best[1]} gains "
+    f"({best[2]['aggregate']:.4g}, {best[2]['completion_rate']:.0%} completed)"
+)
 engine.close()

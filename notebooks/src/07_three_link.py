@@ -62,14 +62,17 @@ print([round(link.length, 4) for link in p3.links], "m; reach", sum(lk.length fo
 
 # %%
 ellipse = from_experiment("ellipse")
-refs = {red: chain_joint_path(ellipse, p3, redundancy=red)
-        for red in ("nominal", "manipulability")}  # fmt: skip
+refs = {
+    red: chain_joint_path(ellipse, p3, redundancy=red) for red in ("nominal", "manipulability")
+}
 s = np.linspace(ellipse.s0, ellipse.s1, 2001)
 model3 = cd.numeric_model(p3)
 for red, jp in refs.items():
     q = jp.q(s)
-    err = max(np.linalg.norm(model3.forward_kinematics(qk) - xk) for qk, xk in
-              zip(q[::50], ellipse.P(s[::50]), strict=True))  # fmt: skip
+    err = max(
+        np.linalg.norm(model3.forward_kinematics(qk) - xk)
+        for qk, xk in zip(q[::50], ellipse.P(s[::50]), strict=True)
+    )
     print(f"{red:15s} FK error {err:.1e} m; stretched at s = {jp.boundary_s}")
 
 fig, axs = plt.subplots(1, 3, figsize=(14, 4), layout="constrained")
@@ -102,16 +105,19 @@ plt.show()
 
 # %%
 exp = get_experiment("ellipse")
-profiles = {"2-link": path_profile(exp, p2, n_points=401),
-            "3-link nominal": path_profile(exp, p3, n_points=401),
-            "3-link manipulability": path_profile(exp, p3, n_points=401,
-                                                  redundancy="manipulability")}  # fmt: skip
+profiles = {
+    "2-link": path_profile(exp, p2, n_points=401),
+    "3-link nominal": path_profile(exp, p3, n_points=401),
+    "3-link manipulability": path_profile(exp, p3, n_points=401, redundancy="manipulability"),
+}
 fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
 for name, prof in profiles.items():
     w = prof.values["yoshikawa"]
     ax.plot(prof.t, w, label=name)
-    print(f"{name:22s} mean w {w.mean():.4f} m^2, min away from t = 10 s "
-          f"{np.min(w[np.abs(prof.t - 10) > 1]):.4f} m^2")
+    print(
+        f"{name:22s} mean w {w.mean():.4f} m^2, min away from t = 10 s "
+        f"{np.min(w[np.abs(prof.t - 10) > 1]):.4f} m^2"
+    )
 ax.set_xlabel("t (s)")
 ax.set_ylabel("w (m^2)")
 ax.legend()
@@ -125,22 +131,35 @@ plt.show()
 # search ranges of the two-link gains) minimises the RMS path error of the leader on the
 # ellipse, plus 100 for a run that does not complete the task.
 
+
 # %%
 def cost(X):
     runs = simulate_batch("ellipse", "velocity-ratio", "leader", gains=list(X), params=p3)
-    return np.array([np.inf if r.status == "diverged" else
-                     r.metrics["rms_path_error_mm"] + (0 if r.task_completed() else 100)
-                     for r in runs])  # fmt: skip
+    return np.array(
+        [
+            np.inf
+            if r.status == "diverged"
+            else r.metrics["rms_path_error_mm"] + (0 if r.task_completed() else 100)
+            for r in runs
+        ]
+    )
 
 
 vr3 = get_controller("velocity-ratio", n_links=3)
 lo_hi = GAIN_BOUNDS["velocity-ratio"]
-search = coordinate_search(cost, vr3.gains, [lo_hi[0]] * 3 + [lo_hi[2]] * 3,
-                           names=vr3.gain_names, n_rounds=1 if FAST else 2,
-                           n_grid=3 if FAST else 5)  # fmt: skip
+search = coordinate_search(
+    cost,
+    vr3.gains,
+    [lo_hi[0]] * 3 + [lo_hi[2]] * 3,
+    names=vr3.gain_names,
+    n_rounds=1 if FAST else 2,
+    n_grid=3 if FAST else 5,
+)
 gains3 = search.x
-print(f"{search.nfev} runs: cost {search.fun0:.3f} -> {search.fun:.3f};",
-      dict(zip(vr3.gain_names, gains3.round(4), strict=True)))
+print(
+    f"{search.nfev} runs: cost {search.fun0:.3f} -> {search.fun:.3f};",
+    dict(zip(vr3.gain_names, gains3.round(4), strict=True)),
+)
 
 # %% [markdown]
 # ## The two cobots on the paper's ellipse
@@ -163,10 +182,12 @@ for robot, params, ctrl, gains in cases:
     r = cd.simulate("ellipse", ctrl, "leader", params=params, gains=gains)
     results[robot, ctrl] = r
     m = r.metrics
-    print(f"{robot} {ctrl:15s} {r.status:10s} RMS error {m['rms_path_error_mm']:7.3f} mm, "
-          f"max {m['max_path_error_mm']:7.3f} mm, progress {m['progress']:.3f}, peak motor "
-          f"{m['peak_motor_speed_rad_s']:.2f} rad/s, gear residual "
-          f"{m['max_gear_residual']:.1e}")
+    print(
+        f"{robot} {ctrl:15s} {r.status:10s} RMS error {m['rms_path_error_mm']:7.3f} mm, "
+        f"max {m['max_path_error_mm']:7.3f} mm, progress {m['progress']:.3f}, peak motor "
+        f"{m['peak_motor_speed_rad_s']:.2f} rad/s, gear residual "
+        f"{m['max_gear_residual']:.1e}"
+    )
 
 fig, axs = plt.subplots(1, 2, figsize=(12, 4), layout="constrained")
 for (robot, ctrl), r in results.items():
@@ -189,6 +210,5 @@ plt.show()
 # motor speeds in, two motor commands out.
 
 # %%
-out = export_controller_c("velocity-ratio", tempfile.mkdtemp(), model=model3,
-                          gains=gains3)  # fmt: skip
+out = export_controller_c("velocity-ratio", tempfile.mkdtemp(), model=model3, gains=gains3)
 print([(f.name, f.inputs[0], f.outputs[0]) for f in out.functions][:1])

@@ -11,10 +11,18 @@ import numpy as np
 
 def lengths(params):
     if hasattr(params, "links"):
-        return [lk.length for lk in params.links], [lk.com for lk in params.links], [
-            lk.mass for lk in params.links], [lk.inertia for lk in params.links]  # fmt: skip
-    return [params.L1, params.L2], [params.d1, params.d2], [params.m1, params.m2], [
-        params.I1, params.I2]  # fmt: skip
+        return (
+            [lk.length for lk in params.links],
+            [lk.com for lk in params.links],
+            [lk.mass for lk in params.links],
+            [lk.inertia for lk in params.links],
+        )
+    return (
+        [params.L1, params.L2],
+        [params.d1, params.d2],
+        [params.m1, params.m2],
+        [params.I1, params.I2],
+    )
 
 
 def jacobian(q, params):

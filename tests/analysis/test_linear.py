@@ -52,8 +52,9 @@ def lin():
 
 @pytest.fixture(scope="module")
 def lin_encoder():
-    return linearise_loop("circle", "velocity-ratio", times=[0.4],
-                          sensors=Sensors.encoder(16384, 30.0), **SHORT)  # fmt: skip
+    return linearise_loop(
+        "circle", "velocity-ratio", times=[0.4], sensors=Sensors.encoder(16384, 30.0), **SHORT
+    )
 
 
 def _fd_jacobian(fun, x0, h=1e-6):
@@ -143,8 +144,9 @@ def test_poles_damping_and_summary(lin):
     sc = continuous_poles(z, 1e-3)
     np.testing.assert_allclose(np.exp(sc[:2] * 1e-3), z[:2])
     assert sc[2] == -np.inf
-    np.testing.assert_allclose(damping_ratio(np.array([-1.0, 1j, -1 + 1j])),
-                               [1.0, 0.0, 1 / np.sqrt(2)])  # fmt: skip
+    np.testing.assert_allclose(
+        damping_ratio(np.array([-1.0, 1j, -1 + 1j])), [1.0, 0.0, 1 / np.sqrt(2)]
+    )
     summ = lin.summary()
     assert summ["points"] == 3 and np.isfinite(summ["rho_max"])
     # at rest (t = 0) the controller is gated off: the steering direction is neutral
@@ -157,8 +159,7 @@ def test_window_exponents_along_the_path():
     assert np.all(np.diff(w.exponents, axis=1) <= 0)  # sorted decreasingly
     # the sum of the exponents is the mean log-determinant of the Jacobians
     k0, n = int(w.k[0]), 200
-    inner = linearise_loop("circle", "velocity-ratio", times=(k0 + np.arange(n)) * 1e-3,
-                           **SHORT)  # fmt: skip
+    inner = linearise_loop("circle", "velocity-ratio", times=(k0 + np.arange(n)) * 1e-3, **SHORT)
     logdet = np.log(np.abs(np.linalg.det(inner.A_r))).sum() / (n * 1e-3)
     assert w.exponents[0].sum() == pytest.approx(logdet, rel=1e-9, abs=1e-9)
     with pytest.raises(ValueError, match=r"past the end .* latest time with a window is 0.5"):
@@ -186,9 +187,17 @@ def test_save_load_roundtrip(lin, tmp_path):
 
 @pytest.fixture(scope="module")
 def small_map():
-    return stability_map("circle", "velocity-ratio", names=("K12", "K22"),
-                         x_values=[LOW[1], HIGH[1]], y_values=[0.001], t=0.2, window=0.2,
-                         gains=HIGH, **SHORT)  # fmt: skip
+    return stability_map(
+        "circle",
+        "velocity-ratio",
+        names=("K12", "K22"),
+        x_values=[LOW[1], HIGH[1]],
+        y_values=[0.001],
+        t=0.2,
+        window=0.2,
+        gains=HIGH,
+        **SHORT,
+    )
 
 
 def test_map_unstable_grows_in_simulation_and_stable_does_not(small_map):
@@ -211,8 +220,9 @@ def test_linear_growth_predicts_the_nonlinear_step():
     # kink would make the growth depend on eps)
     from cobot_design.analysis import _linearise as L
 
-    loop = L.prepare_loop("circle", "velocity-ratio", HIGH, "leader", ("force",), ("X",),
-                          dict(SHORT))  # fmt: skip
+    loop = L.prepare_loop(
+        "circle", "velocity-ratio", HIGH, "leader", ("force",), ("X",), dict(SHORT)
+    )
     sim, k, n = loop.sim, 150, 50
     z = loop.states([k])[0]
     acc = sim.step.mapaccum(n)
@@ -240,15 +250,32 @@ def test_linear_growth_predicts_the_nonlinear_step():
 
 
 def test_map_batch_equals_single_points(small_map):
-    one = stability_map("circle", "velocity-ratio", names=("K12", "K22"), x_values=[HIGH[1]],
-                        y_values=[0.001], t=0.2, window=0.2, gains=HIGH, **SHORT)  # fmt: skip
+    one = stability_map(
+        "circle",
+        "velocity-ratio",
+        names=("K12", "K22"),
+        x_values=[HIGH[1]],
+        y_values=[0.001],
+        t=0.2,
+        window=0.2,
+        gains=HIGH,
+        **SHORT,
+    )
     np.testing.assert_allclose(one.growth_rate[0, 0], small_map.growth_rate[0, 1], rtol=1e-9)
 
 
 def test_map_frozen_metric_and_save(small_map, tmp_path):
-    fr = stability_map("circle", "velocity-ratio", names=("K12", "K22"),
-                       x_values=[LOW[1], HIGH[1]], y_values=[0.001], t=0.2, metric="frozen",
-                       gains=HIGH, **SHORT)  # fmt: skip
+    fr = stability_map(
+        "circle",
+        "velocity-ratio",
+        names=("K12", "K22"),
+        x_values=[LOW[1], HIGH[1]],
+        y_values=[0.001],
+        t=0.2,
+        metric="frozen",
+        gains=HIGH,
+        **SHORT,
+    )
     assert fr.metric == "frozen"
     np.testing.assert_allclose(fr.spectral_radius, np.exp(fr.growth_rate * fr.T_s))
     small_map.save(tmp_path / "m")
@@ -260,12 +287,27 @@ def test_map_frozen_metric_and_save(small_map, tmp_path):
 
 
 def test_timing_sweeps(tmp_path):
-    ts = timing_sweep("circle", "velocity-ratio", parameter="T_s", values=[5e-4, 2e-3],
-                      t=0.3, window=0.05, t_f=0.5, backend="vm")  # fmt: skip
+    ts = timing_sweep(
+        "circle",
+        "velocity-ratio",
+        parameter="T_s",
+        values=[5e-4, 2e-3],
+        t=0.3,
+        window=0.05,
+        t_f=0.5,
+        backend="vm",
+    )
     assert np.all(np.isfinite(ts.spectral_radius)) and np.all(np.isfinite(ts.exponent))
     np.testing.assert_allclose(ts.T_s, [5e-4, 2e-3])
-    mt = timing_sweep("circle", "velocity-ratio", parameter="motor_tau", values=[5e-3, 2e-2],
-                      t=0.3, window=None, t_f=0.5)  # fmt: skip
+    mt = timing_sweep(
+        "circle",
+        "velocity-ratio",
+        parameter="motor_tau",
+        values=[5e-3, 2e-2],
+        t=0.3,
+        window=None,
+        t_f=0.5,
+    )
     assert np.all(np.isnan(mt.exponent)) and np.all(np.isfinite(mt.growth_rate))
     mt.save(tmp_path / "sw")
     back = TimingSweep.load(tmp_path / "sw")
@@ -308,8 +350,15 @@ def test_linearise_bad_input(kwargs, match):
     ],
 )
 def test_map_bad_input(kwargs, match):
-    args = {"x_values": [0.1], "y_values": [0.01], "t": 0.1, "window": 0.05, "t_f": 0.3,
-            "backend": "vm", **kwargs}  # fmt: skip
+    args = {
+        "x_values": [0.1],
+        "y_values": [0.01],
+        "t": 0.1,
+        "window": 0.05,
+        "t_f": 0.3,
+        "backend": "vm",
+        **kwargs,
+    }
     with pytest.raises(ValueError, match=match):
         stability_map("circle", "velocity-ratio", **args)
 

@@ -43,8 +43,9 @@ def test_jacobians_of_a_three_link_loop_match_finite_differences(lin3):
         return np.asarray(sim.step(zk, c, s)[0]).ravel()
 
     np.testing.assert_allclose(lin3.A[i], _fd_jacobian(f_z, zk), rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(lin3.B[i], _fd_jacobian(f_u, seq[sim.seq["noise"]]),
-                               rtol=1e-6, atol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        lin3.B[i], _fd_jacobian(f_u, seq[sim.seq["noise"]]), rtol=1e-6, atol=1e-6
+    )
     r = simulate("ellipse", "velocity-ratio", "leader", **SETTINGS)
     np.testing.assert_allclose(lin3.X, r.X[lin3.k], rtol=0, atol=1e-12)
 

@@ -20,11 +20,20 @@ SHORT = {"t_f": 0.6, "backend": "vm"}
 @pytest.fixture(scope="module")
 def results():
     lin = linearise_loop("circle", "velocity-ratio", n_points=4, **SHORT)
-    smap = stability_map("circle", "velocity-ratio", names=("K12", "K22"),
-                         x_values=[1.0, 10.0, 1000.0], y_values=[1e-3, 1e-1], t=0.2,
-                         window=0.1, gains=(1000.0, 1000.0, 1e-3, 1e-3), **SHORT)  # fmt: skip
-    sweep = timing_sweep("circle", "velocity-ratio", values=[5e-4, 1e-3], t=0.2, window=0.05,
-                         **SHORT)  # fmt: skip
+    smap = stability_map(
+        "circle",
+        "velocity-ratio",
+        names=("K12", "K22"),
+        x_values=[1.0, 10.0, 1000.0],
+        y_values=[1e-3, 1e-1],
+        t=0.2,
+        window=0.1,
+        gains=(1000.0, 1000.0, 1e-3, 1e-3),
+        **SHORT,
+    )
+    sweep = timing_sweep(
+        "circle", "velocity-ratio", values=[5e-4, 1e-3], t=0.2, window=0.05, **SHORT
+    )
     return lin, smap, sweep
 
 

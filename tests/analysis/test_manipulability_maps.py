@@ -240,12 +240,14 @@ def test_load_refuses_a_result_that_is_not_one_intact_save(wmap, tmp_path):
 
     cases = [
         (lambda m: m.update(elbow=2), "elbow must be 1 or -1, got 2"),
-        (lambda m: m.update(params_toml=m["params_toml"].replace("[cobot]", "[robot]")),
-         "unknown field 'robot'"),
+        (
+            lambda m: m.update(params_toml=m["params_toml"].replace("[cobot]", "[robot]")),
+            "unknown field 'robot'",
+        ),
         (lambda m: m.update(outputs=["yoshikawa", "nope"]), "array 'value_nope' is missing"),
         (lambda m: m.update(eps="1e-9"), "eps must be a real number"),
         (lambda m: m.pop("eps"), r"malformed WorkspaceMap \(KeyError"),
-    ]  # fmt: skip
+    ]
     for change, match in cases:
         edit(change)
         with pytest.raises(ValueError, match=match) as info:
@@ -273,8 +275,9 @@ def test_path_profile_of_a_chain_follows_its_redundancy_resolved_reference(n):
     prof = path_profile(get_experiment("ellipse"), p, n_points=201)
     assert prof.q.shape == (201, n) and prof.elbow == 1
     m = numeric_model(p)
-    err = max(np.linalg.norm(m.forward_kinematics(q) - x)
-              for q, x in zip(prof.q, prof.X, strict=True))  # fmt: skip
+    err = max(
+        np.linalg.norm(m.forward_kinematics(q) - x) for q, x in zip(prof.q, prof.X, strict=True)
+    )
     assert err < 1e-9
     w = prof.values["yoshikawa"]
     assert w[100] < 1e-6  # t = 10 s: the ellipse's rightmost point stretches the arm

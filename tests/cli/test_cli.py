@@ -15,9 +15,11 @@ def test_version(capsys):
 
 def test_console_script_runs():
     out = subprocess.run(
-        [sys.executable, "-m", "cobot_design", "--version"], capture_output=True, text=True,
+        [sys.executable, "-m", "cobot_design", "--version"],
+        capture_output=True,
+        text=True,
         check=True,
-    )  # fmt: skip
+    )
     assert __version__ in out.stdout
 
 
@@ -46,16 +48,35 @@ def test_export_c_defaults(tmp_path, capsys):
     assert f"wrote {out / 'cobot_model.c'}" in text
     assert "constrained_dynamics: arg[5] res[2] iw[0] w[0]" in text
     assert {p.name for p in out.iterdir()} == {
-        "cobot_model.c", "cobot_model.h", "main.c", "Makefile", "README.md"
-    }  # fmt: skip
+        "cobot_model.c",
+        "cobot_model.h",
+        "main.c",
+        "Makefile",
+        "README.md",
+    }
 
 
 def test_export_c_options(tmp_path, capsys):
     params = tmp_path / "robot.toml"
     params.write_text("[cobot]\nL1 = 0.4\n")
-    args = ["export-c", "--out", str(tmp_path / "c"), "--functions", "mass_matrix",
-            "jacobian", "--params", str(params), "--name", "arm", "--prefix", "arm_",
-            "--params-as-input", "--int-type", "int", "--no-example"]  # fmt: skip
+    args = [
+        "export-c",
+        "--out",
+        str(tmp_path / "c"),
+        "--functions",
+        "mass_matrix",
+        "jacobian",
+        "--params",
+        str(params),
+        "--name",
+        "arm",
+        "--prefix",
+        "arm_",
+        "--params-as-input",
+        "--int-type",
+        "int",
+        "--no-example",
+    ]
     assert main(args) == 0
     assert {p.name for p in (tmp_path / "c").iterdir()} == {"arm.c", "arm.h"}
     hdr = (tmp_path / "c" / "arm.h").read_text()
@@ -84,8 +105,21 @@ def test_export_c_out_is_a_file(tmp_path, capsys):
 
 def test_reproduce_cli_fast(tmp_path, capsys):
     out = tmp_path / "rep"
-    assert main(["reproduce", "circle", "--fast", "--no-robustness", "--out", str(out),
-                 "--json", str(tmp_path / "r.json")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "reproduce",
+                "circle",
+                "--fast",
+                "--no-robustness",
+                "--out",
+                str(out),
+                "--json",
+                str(tmp_path / "r.json"),
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "r.json").is_file() and (out / "report.md").is_file()
     assert (out / "fig06_circle_path.png").is_file()
     err = capsys.readouterr().err

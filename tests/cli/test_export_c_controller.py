@@ -14,8 +14,12 @@ def test_controller_export_writes_the_board_files(tmp_path, capsys):
     out = tmp_path / "vr"
     assert main(["export-c", "--controller", "velocity-ratio", "--out", str(out)]) == 0
     assert {p.name for p in out.iterdir()} == {
-        "velocity_ratio.c", "velocity_ratio.h", "main.c", "Makefile", "README.md",
-    }  # fmt: skip
+        "velocity_ratio.c",
+        "velocity_ratio.h",
+        "main.c",
+        "Makefile",
+        "README.md",
+    }
     text = capsys.readouterr().out
     assert "velocity_ratio_controller: arg[9]" in text
     assert "velocity_ratio_estimator: arg[2]" in text
@@ -24,12 +28,21 @@ def test_controller_export_writes_the_board_files(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     ("preset", "want"),
-    [("paper:ellipse", PAPER_GAINS_VELOCITY_RATIO["ellipse"]),
-     ("retuned:circle", RETUNED_GAINS["circle"]["velocity-ratio"])],
-)  # fmt: skip
+    [
+        ("paper:ellipse", PAPER_GAINS_VELOCITY_RATIO["ellipse"]),
+        ("retuned:circle", RETUNED_GAINS["circle"]["velocity-ratio"]),
+    ],
+)
 def test_gain_presets(tmp_path, capsys, preset, want):
-    args = ["export-c", "--controller", "velocity-ratio", "--gains", preset,
-            "--out", str(tmp_path)]  # fmt: skip
+    args = [
+        "export-c",
+        "--controller",
+        "velocity-ratio",
+        "--gains",
+        preset,
+        "--out",
+        str(tmp_path),
+    ]
     assert main(args) == 0
     hdr = (tmp_path / "velocity_ratio.h").read_text()
     names = ("K11", "K12", "K21", "K22")
@@ -41,9 +54,21 @@ def test_gain_presets(tmp_path, capsys, preset, want):
 
 
 def test_gains_as_input_name_and_sensing_options(tmp_path, capsys):
-    args = ["export-c", "--controller", "classical", "--gains-as-input", "--name", "cls",
-            "--cutoff-hz", "0", "--sample-period", "0.002", "--no-example",
-            "--out", str(tmp_path)]  # fmt: skip
+    args = [
+        "export-c",
+        "--controller",
+        "classical",
+        "--gains-as-input",
+        "--name",
+        "cls",
+        "--cutoff-hz",
+        "0",
+        "--sample-period",
+        "0.002",
+        "--no-example",
+        "--out",
+        str(tmp_path),
+    ]
     assert main(args) == 0
     assert {p.name for p in tmp_path.iterdir()} == {"cls.c", "cls.h"}
     hdr = (tmp_path / "cls.h").read_text()
@@ -52,24 +77,40 @@ def test_gains_as_input_name_and_sensing_options(tmp_path, capsys):
         in hdr
     )
     assert "T_s = 0.002 s" in hdr and "none: raw difference" in hdr
-    assert main(["export-c", "--controller", "cartesian", "--no-estimator",
-                 "--out", str(tmp_path / "n")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "export-c",
+                "--controller",
+                "cartesian",
+                "--no-estimator",
+                "--out",
+                str(tmp_path / "n"),
+            ]
+        )
+        == 0
+    )
     hdr = (tmp_path / "n" / "cartesian.h").read_text()
     assert "int cartesian_estimator(" not in hdr and "measured on the board" in hdr
 
 
 @pytest.mark.parametrize(
     ("extra", "message"),
-    [(["--controller", "nope"], "unknown controller 'nope'"),
-     (["--controller", "classical", "--gains", "1", "2"], "must have 4 entries"),
-     (["--controller", "classical", "--gains", "x"], "--gains must be numbers"),
-     (["--controller", "cartesian", "--gains", "paper:circle"], "the paper gives no gains"),
-     (["--controller", "classical", "--gains", "paper:square"], "unknown gain preset"),
-     (["--controller", "classical", "--functions", "mass_matrix"], "apply to the model"),
-     # issue 9 item 12: these used to export without a filter, silently
-     (["--controller", "classical", "--cutoff-hz", "nan"], "argument --cutoff-hz: must be zero"),
-     (["--controller", "classical", "--cutoff-hz", "-5"], "argument --cutoff-hz: must be zero")],
-)  # fmt: skip
+    [
+        (["--controller", "nope"], "unknown controller 'nope'"),
+        (["--controller", "classical", "--gains", "1", "2"], "must have 4 entries"),
+        (["--controller", "classical", "--gains", "x"], "--gains must be numbers"),
+        (["--controller", "cartesian", "--gains", "paper:circle"], "the paper gives no gains"),
+        (["--controller", "classical", "--gains", "paper:square"], "unknown gain preset"),
+        (["--controller", "classical", "--functions", "mass_matrix"], "apply to the model"),
+        # issue 9 item 12: these used to export without a filter, silently
+        (
+            ["--controller", "classical", "--cutoff-hz", "nan"],
+            "argument --cutoff-hz: must be zero",
+        ),
+        (["--controller", "classical", "--cutoff-hz", "-5"], "argument --cutoff-hz: must be zero"),
+    ],
+)
 def test_bad_controller_arguments(tmp_path, capsys, extra, message):
     assert main(["export-c", "--out", str(tmp_path), *extra]) == 2
     assert message in capsys.readouterr().err
@@ -77,9 +118,13 @@ def test_bad_controller_arguments(tmp_path, capsys, extra, message):
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"gains_as_input": True}, {"gains": [0.1, 0.2, 0.01, 0.02], "name": "vr"},
-     {"sensors": None}, {"T_s": 2e-3}],
-)  # fmt: skip
+    [
+        {"gains_as_input": True},
+        {"gains": [0.1, 0.2, 0.01, 0.02], "name": "vr"},
+        {"sensors": None},
+        {"T_s": 2e-3},
+    ],
+)
 def test_readme_command_regenerates_the_same_files(tmp_path, capsys, kwargs):
     """The command the README names writes byte-identical files (export is deterministic)."""
     api = export_controller_c("velocity-ratio", tmp_path / "api", **kwargs)

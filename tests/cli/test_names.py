@@ -26,12 +26,15 @@ def test_names_equal_the_registries():
 
 
 def test_help_loads_no_heavy_dependency():
-    code = ("import sys, contextlib, io\n"
-            "from cobot_design.cli import main\n"
-            "with contextlib.redirect_stdout(io.StringIO()):\n"
-            "    main([])\n"
-            "print(sorted(m for m in ('sympy', 'casadi', 'control', 'matplotlib', 'scipy')"
-            " if m in sys.modules))")  # fmt: skip
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.strip()  # fmt: skip
+    code = (
+        "import sys, contextlib, io\n"
+        "from cobot_design.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    main([])\n"
+        "print(sorted(m for m in ('sympy', 'casadi', 'control', 'matplotlib', 'scipy')"
+        " if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.strip()
     assert out.splitlines()[-1] == "[]"

@@ -13,8 +13,23 @@ from tools.retune_shipped_gains import rounds_for
 def test_write_stores_a_gains_file_and_leaves_the_package_alone(tmp_path, capsys):
     before = GAINS_FILE.read_bytes()
     out = tmp_path / "mine" / "cartesian.json"
-    rc = main(["retune", "--experiment", "circle", "--controller", "cartesian", "--rounds", "1",
-               "--grid", "3", "--t-f", "0.3", "--write", str(out)])  # fmt: skip
+    rc = main(
+        [
+            "retune",
+            "--experiment",
+            "circle",
+            "--controller",
+            "cartesian",
+            "--rounds",
+            "1",
+            "--grid",
+            "3",
+            "--t-f",
+            "0.3",
+            "--write",
+            str(out),
+        ]
+    )
     assert rc == 0
     assert GAINS_FILE.read_bytes() == before
     ctrl, gains = load_gains_file(out, "circle")

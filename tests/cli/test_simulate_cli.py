@@ -18,9 +18,31 @@ def test_simulate_defaults_write_result_and_plots(tmp_path, capsys):
 
 def test_simulate_options(tmp_path, capsys):
     out = tmp_path / "e"
-    assert main(["simulate", "--path", "ellipse", "--controller", "proportional-ratio",
-                 "--human", "pusher", "--sensors", "encoder", "--counts", "4096",
-                 "--gain", "k_p=3", "--t-f", "1", "--no-plots", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--path",
+                "ellipse",
+                "--controller",
+                "proportional-ratio",
+                "--human",
+                "pusher",
+                "--sensors",
+                "encoder",
+                "--counts",
+                "4096",
+                "--gain",
+                "k_p=3",
+                "--t-f",
+                "1",
+                "--no-plots",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     r = SimulationResult.load(out / "result")
     assert r.metadata["gains"] == [3.0] and r.metadata["sensors"]["counts_per_rev"] == 4096
     assert not (out / "path.png").exists()
@@ -41,21 +63,54 @@ def test_simulate_settings_file_round_trip(tmp_path, capsys):
     from cobot_design.simulation.settings import load_settings, preset, settings_of
 
     a, b = tmp_path / "a", tmp_path / "b"
-    assert main(["simulate", "--settings", "prototype", "--human", "pusher", "--seed", "3",
-                 "--t-f", "0.5", "--no-plots", "--save-settings", "--out", str(a)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--settings",
+                "prototype",
+                "--human",
+                "pusher",
+                "--seed",
+                "3",
+                "--t-f",
+                "0.5",
+                "--no-plots",
+                "--save-settings",
+                "--out",
+                str(a),
+            ]
+        )
+        == 0
+    )
     saved = load_settings(a / "settings.toml")
     ra = SimulationResult.load(a / "result")
     assert saved == settings_of(ra)
     assert saved.sensing == preset("prototype").sensing and saved.human.seed == 3
     assert saved.human.name == "pusher" and saved.timing.t_f == 0.5
     # the saved settings rerun the same run; an option overrides the file
-    assert main(["simulate", "--settings", str(a / "settings.toml"), "--no-plots",
-                 "--out", str(b)]) == 0  # fmt: skip
+    assert (
+        main(["simulate", "--settings", str(a / "settings.toml"), "--no-plots", "--out", str(b)])
+        == 0
+    )
     rb = SimulationResult.load(b / "result")
     assert np.array_equal(ra.q, rb.q) and np.array_equal(ra.F, rb.F)
     assert not (b / "settings.toml").exists()
-    assert main(["simulate", "--settings", str(a / "settings.toml"), "--T-s", "2e-3",
-                 "--no-plots", "--out", str(b)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "simulate",
+                "--settings",
+                str(a / "settings.toml"),
+                "--T-s",
+                "2e-3",
+                "--no-plots",
+                "--out",
+                str(b),
+            ]
+        )
+        == 0
+    )
     rb = SimulationResult.load(b / "result")
     assert rb.metadata["T_s"] == 2e-3 and rb.metadata["sensors"]["counts_per_rev"] == 16384
 
@@ -66,19 +121,45 @@ def test_simulate_bad_settings_file(tmp_path, capsys):
     assert main(["simulate", "--settings", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "unknown key 'Ts' in [timing]" in err and len(err.strip().splitlines()) == 1
-    assert main(["simulate", "--settings", str(tmp_path / "none.toml"),
-                 "--out", str(tmp_path / "o")]) == 2  # fmt: skip
+    assert (
+        main(["simulate", "--settings", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")])
+        == 2
+    )
     assert "settings file" in capsys.readouterr().err
 
 
 def test_simulate_three_links_end_to_end(tmp_path, capsys):
     out = tmp_path / "three"
-    assert main(["simulate", "--links", "3", "--path", "ellipse", "--controller",
-                 "velocity-ratio", "--redundancy", "manipulability", "--t-f", "3",
-                 "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "simulate",
+                "--links",
+                "3",
+                "--path",
+                "ellipse",
+                "--controller",
+                "velocity-ratio",
+                "--redundancy",
+                "manipulability",
+                "--t-f",
+                "3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert "velocity-ratio on ellipse with leader" in capsys.readouterr().out
-    for name in ("result.npz", "result.json", "path.png", "joints.png", "motor.png",
-                 "residual.png", "overview.png"):  # fmt: skip
+    for name in (
+        "result.npz",
+        "result.json",
+        "path.png",
+        "joints.png",
+        "motor.png",
+        "residual.png",
+        "overview.png",
+    ):
         assert (out / name).is_file(), name
     r = SimulationResult.load(out / "result")
     assert r.q.shape[1] == 3 and r.w_s.shape[1] == 2 and len(r.metadata["gains"]) == 6
@@ -92,8 +173,25 @@ def test_simulate_chain_from_a_parameter_file(tmp_path, capsys):
 
     toml = save_params(example_chain(4), tmp_path / "chain4.toml")
     out = tmp_path / "four"
-    assert main(["simulate", "--params", str(toml), "--path", "ellipse", "--controller",
-                 "cartesian", "--t-f", "1", "--no-plots", "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "simulate",
+                "--params",
+                str(toml),
+                "--path",
+                "ellipse",
+                "--controller",
+                "cartesian",
+                "--t-f",
+                "1",
+                "--no-plots",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     r = SimulationResult.load(out / "result")
     assert r.q.shape[1] == 4 and r.w_s.shape[1] == 3 and r.metadata["redundancy"] == "nominal"
 
@@ -101,9 +199,12 @@ def test_simulate_chain_from_a_parameter_file(tmp_path, capsys):
 def test_simulate_chain_bad_input(tmp_path, capsys):
     assert main(["simulate", "--links", "1", "--out", str(tmp_path / "a")]) == 2
     assert "--links must be at least 2, got 1" in capsys.readouterr().err
-    assert main(["simulate", "--redundancy", "nominal", "--t-f", "0.1",
-                 "--out", str(tmp_path / "b")]) == 2  # fmt: skip
+    assert (
+        main(["simulate", "--redundancy", "nominal", "--t-f", "0.1", "--out", str(tmp_path / "b")])
+        == 2
+    )
     assert "redundancy applies to chains of N > 2" in capsys.readouterr().err
-    assert main(["simulate", "--links", "3", "--params", "x.toml",
-                 "--out", str(tmp_path / "c")]) == 2  # fmt: skip
+    assert (
+        main(["simulate", "--links", "3", "--params", "x.toml", "--out", str(tmp_path / "c")]) == 2
+    )
     assert "not allowed with argument" in capsys.readouterr().err

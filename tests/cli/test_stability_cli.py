@@ -5,15 +5,44 @@ import numpy as np
 from cobot_design.analysis import LinearisedLoop, StabilityMap, TimingSweep
 from cobot_design.cli import main
 
-FAST = ["--t-f", "0.6", "--t", "0.2", "--window", "0.2", "--points", "3", "--backend", "vm",
-        "--dpi", "30"]  # fmt: skip
+FAST = [
+    "--t-f",
+    "0.6",
+    "--t",
+    "0.2",
+    "--window",
+    "0.2",
+    "--points",
+    "3",
+    "--backend",
+    "vm",
+    "--dpi",
+    "30",
+]
 
 
 def test_stability_writes_results_and_a_map(tmp_path, capsys):
     out = tmp_path / "st"
-    args = ["stability", "--gains", "K12", "K22", "--set", "K11=1000", "K21=0.001",
-            "K22=0.001", "--range", "10", "1000", "0.001", "0.001", "--grid", "2",
-            "--out", str(out), *FAST]  # fmt: skip
+    args = [
+        "stability",
+        "--gains",
+        "K12",
+        "K22",
+        "--set",
+        "K11=1000",
+        "K21=0.001",
+        "K22=0.001",
+        "--range",
+        "10",
+        "1000",
+        "0.001",
+        "0.001",
+        "--grid",
+        "2",
+        "--out",
+        str(out),
+        *FAST,
+    ]
     assert main(args) == 0
     summary = json.loads((out / "summary.json").read_text())
     for name in summary["files"]:

@@ -18,8 +18,20 @@ def gains_file(tmp_path):
 
 def test_simulate_runs_the_gains_file_controller_with_its_gains(gains_file, tmp_path, capsys):
     out = tmp_path / "sim"
-    rc = main(["simulate", "--gains-file", str(gains_file), "--gain", "K11=2.0", "--t-f", "0.2",
-               "--no-plots", "--out", str(out)])  # fmt: skip
+    rc = main(
+        [
+            "simulate",
+            "--gains-file",
+            str(gains_file),
+            "--gain",
+            "K11=2.0",
+            "--t-f",
+            "0.2",
+            "--no-plots",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     meta = json.loads((out / "result.json").read_text())["metadata"]
     assert meta["controller"] == "velocity-ratio"
@@ -28,21 +40,34 @@ def test_simulate_runs_the_gains_file_controller_with_its_gains(gains_file, tmp_
 
 
 def test_export_c_takes_the_gains_file(gains_file, tmp_path, capsys):
-    rc = main(["export-c", "--gains-file", str(gains_file), "--out", str(tmp_path / "c"),
-               "--no-example", "--no-estimator"])  # fmt: skip
+    rc = main(
+        [
+            "export-c",
+            "--gains-file",
+            str(gains_file),
+            "--out",
+            str(tmp_path / "c"),
+            "--no-example",
+            "--no-estimator",
+        ]
+    )
     assert rc == 0
     assert "K11=1.25, K12=1.43, K21=0.003, K22=0.054" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("command", [
-    ["simulate", "--t-f", "0.2", "--no-plots"],
-    ["export-c", "--no-example"],
-    ["stability", "--no-sweeps"],
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["simulate", "--t-f", "0.2", "--no-plots"],
+        ["export-c", "--no-example"],
+        ["stability", "--no-sweeps"],
+    ],
+)
 def test_a_different_controller_is_refused_naming_both(command, gains_file, tmp_path, capsys):
     out = tmp_path / "out"
-    rc = main([*command, "--gains-file", str(gains_file), "--controller", "cartesian",
-               "--out", str(out)])  # fmt: skip
+    rc = main(
+        [*command, "--gains-file", str(gains_file), "--controller", "cartesian", "--out", str(out)]
+    )
     assert rc == 2
     err = capsys.readouterr().err
     assert "'velocity-ratio'" in err and "'cartesian'" in err
@@ -60,8 +85,17 @@ def test_unknown_gain_names_are_refused_naming_them(command, tmp_path, capsys):
 
 
 def test_export_c_refuses_gains_and_gains_file_together(gains_file, tmp_path, capsys):
-    rc = main(["export-c", "--gains-file", str(gains_file), "--gains", "paper:circle",
-               "--out", str(tmp_path / "c")])  # fmt: skip
+    rc = main(
+        [
+            "export-c",
+            "--gains-file",
+            str(gains_file),
+            "--gains",
+            "paper:circle",
+            "--out",
+            str(tmp_path / "c"),
+        ]
+    )
     assert rc == 2 and "not both" in capsys.readouterr().err
 
 
@@ -127,8 +161,18 @@ def test_tune_writes_every_output(tiny_run, tmp_path, capsys):
     assert val["sensitivity"]["gradient_kind"] in ("ad", "fd")
     assert (out / "convergence.png").read_bytes()[:4] == b"\x89PNG"
     # the tuned gains run through simulate --gains-file
-    rc = main(["simulate", "--gains-file", str(out / "gains.json"), "--t-f", "0.2",
-               "--no-plots", "--out", str(tmp_path / "sim")])  # fmt: skip
+    rc = main(
+        [
+            "simulate",
+            "--gains-file",
+            str(out / "gains.json"),
+            "--t-f",
+            "0.2",
+            "--no-plots",
+            "--out",
+            str(tmp_path / "sim"),
+        ]
+    )
     assert rc == 0
 
 
@@ -178,11 +222,23 @@ def test_resume_refuses_a_changed_config_or_a_missing_checkpoint(tiny_run, tmp_p
     assert main(["tune", "--config", str(changed), "--out", str(out), "--resume"]) == 2
     assert "differs from the one of" in capsys.readouterr().err
     assert (out / "checkpoint.json").read_bytes() == before
-    assert main(["tune", "--config", str(config), "--out", str(out), "--resume",
-                 "--method", "coordinate"]) == 2  # fmt: skip
+    assert (
+        main(
+            [
+                "tune",
+                "--config",
+                str(config),
+                "--out",
+                str(out),
+                "--resume",
+                "--method",
+                "coordinate",
+            ]
+        )
+        == 2
+    )
     capsys.readouterr()
-    assert main(["tune", "--config", str(config), "--out", str(tmp_path / "new"),
-                 "--resume"]) == 2  # fmt: skip
+    assert main(["tune", "--config", str(config), "--out", str(tmp_path / "new"), "--resume"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
 
 
@@ -203,7 +259,7 @@ def test_print_example_round_trips_through_load_config(tmp_path, capsys):
         (lambda t: t.replace("seed = 1 }", "seed = 1 }\nscenarios = []"), "non-empty array"),
         (lambda t: t.replace("start = 0.0752", "start = 30.0"), "outside its bounds"),
     ],
-)  # fmt: skip
+)
 def test_bad_configs_exit_2_and_write_nothing(tmp_path, capsys, edit, match):
     config = tmp_path / "bad.toml"
     config.write_text(edit(TINY))
@@ -218,8 +274,9 @@ def test_unreachable_scheduler_exits_2_and_writes_nothing(tmp_path, capsys):
     config = tmp_path / "tune.toml"
     config.write_text(TINY)
     out = tmp_path / "out"
-    rc = main(["tune", "--config", str(config), "--out", str(out), "--scheduler",
-               "tcp://127.0.0.1:9"])  # fmt: skip
+    rc = main(
+        ["tune", "--config", str(config), "--out", str(out), "--scheduler", "tcp://127.0.0.1:9"]
+    )
     assert rc == 2
     assert "'tcp://127.0.0.1:9' cannot be reached" in capsys.readouterr().err
     assert not out.exists()
@@ -245,8 +302,15 @@ def test_reproduce_gains_files_apply_to_both_experiments_or_per_experiment(tmp_p
     plain = tmp_path / "vr.json"
     plain.write_text(json.dumps({"controller": "velocity-ratio", "gains": VR}))
     per = tmp_path / "cart.json"
-    per.write_text(json.dumps({"controller": "cartesian", "gains": {"k_R": 30.0},
-                               "experiments": {"ellipse": {"k_R": 40.0}}}))  # fmt: skip
+    per.write_text(
+        json.dumps(
+            {
+                "controller": "cartesian",
+                "gains": {"k_R": 30.0},
+                "experiments": {"ellipse": {"k_R": 40.0}},
+            }
+        )
+    )
     out = _gains_files([str(plain), str(per)], ("circle", "ellipse"))
     assert out["circle"] == {"velocity-ratio": VR, "cartesian": {"k_R": 30.0}}
     assert out["ellipse"] == {"velocity-ratio": VR, "cartesian": {"k_R": 40.0}}

@@ -114,9 +114,11 @@ def _build_and_run_example(out, model, work):
     """Copy the export to ``work``, ``make`` it, run ./example, compare with ``model``."""
     shutil.copytree(out.out_dir, work)
     build = subprocess.run(
-        ["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)}"], cwd=work, capture_output=True,
+        ["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)}"],
+        cwd=work,
+        capture_output=True,
         text=True,
-    )  # fmt: skip
+    )
     assert build.returncode == 0, build.stdout + build.stderr
     assert (work / f"lib{out.name}.a").is_file() and (work / f"lib{out.name}.so").is_file()
     run = subprocess.run(["./example"], cwd=work, capture_output=True, text=True, check=True)
@@ -161,9 +163,14 @@ def test_other_chains_export_and_run(n_links, tmp_path):
 @needs_cc
 def test_parameters_as_input_prefix_int_and_avoid_stack(tmp_path):
     out = export_c(
-        ["mass_matrix", "constrained_dynamics"], tmp_path / "p", name="cobot_p",
-        bind_params=False, prefix="cobot_", int_type="int", avoid_stack=True,
-    )  # fmt: skip
+        ["mass_matrix", "constrained_dynamics"],
+        tmp_path / "p",
+        name="cobot_p",
+        bind_params=False,
+        prefix="cobot_",
+        int_type="int",
+        avoid_stack=True,
+    )
     assert [f.name for f in out.functions] == ["cobot_mass_matrix", "cobot_constrained_dynamics"]
     assert out.functions[0].inputs[-1][0] == "p"
     assert out.functions[1].sz_w > 0  # intermediates moved into w
@@ -196,13 +203,20 @@ def test_parameters_as_input_example_feeds_the_robots_parameters(tmp_path):
         np.testing.assert_array_equal(out.example_inputs[name][-1], model.p)
     work = tmp_path / "build"
     shutil.copytree(out.out_dir, work)
-    subprocess.run(["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)}"], cwd=work,
-                   capture_output=True, check=True)  # fmt: skip
-    run = subprocess.run(["make", "-s", "run"], cwd=work, capture_output=True, text=True,
-                         check=True)  # fmt: skip
-    printed = {tuple(ln.split()[:2]): np.array([float(v) for v in ln.split()[2:]])
-               for ln in run.stdout.splitlines()
-               if ln.startswith(("mass", "forward"))}  # fmt: skip
+    subprocess.run(
+        ["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)}"],
+        cwd=work,
+        capture_output=True,
+        check=True,
+    )
+    run = subprocess.run(
+        ["make", "-s", "run"], cwd=work, capture_output=True, text=True, check=True
+    )
+    printed = {
+        tuple(ln.split()[:2]): np.array([float(v) for v in ln.split()[2:]])
+        for ln in run.stdout.splitlines()
+        if ln.startswith(("mass", "forward"))
+    }
     q = np.array(out.example_inputs["mass_matrix"][0])
     M = printed[("mass_matrix", "M")].reshape(2, 2, order="F")
     assert M[0, 0] > 0 and np.all(np.linalg.eigvalsh(M) > 0)  # a mass matrix

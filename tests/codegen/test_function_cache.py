@@ -99,8 +99,9 @@ def _planted(n) -> bytes:
     f = mf.functions["mass_matrix"]
     q, p = ca.SX.sym("q", n), ca.SX.sym("p", f.numel_in(1))
     bad = ca.Function("mass_matrix", [q, p], [2 * f(q, p)], ["q", "p"], ["M"])
-    return fc._encode(ModelFunctions(n, n - 1, mf.param_names,
-                                     {**mf.functions, "mass_matrix": bad}))  # fmt: skip
+    return fc._encode(
+        ModelFunctions(n, n - 1, mf.param_names, {**mf.functions, "mass_matrix": bad})
+    )
 
 
 def _assert_rebuilt_not_loaded(path, n, match):
@@ -122,8 +123,11 @@ def _write(path: Path, data: bytes, mode=0o600):
 
 
 def _record(path: Path, data: bytes, mode=0o600):
-    _write(path.with_name(path.name + ".sha256"),
-           f"{hashlib.sha256(data).hexdigest()}  {path.name}\n".encode(), mode)  # fmt: skip
+    _write(
+        path.with_name(path.name + ".sha256"),
+        f"{hashlib.sha256(data).hexdigest()}  {path.name}\n".encode(),
+        mode,
+    )
 
 
 def test_a_planted_file_without_a_record_is_refused(cache):
@@ -223,8 +227,9 @@ SIM = textwrap.dedent("""
 
 def _simulate_in_a_fresh_process(cache: Path) -> dict:
     env = {**os.environ, "COBOT_DESIGN_CACHE": str(cache), "PYTHONPATH": str(REPO)}
-    out = subprocess.run([sys.executable, "-c", SIM], cwd=REPO, env=env, text=True,
-                         capture_output=True, timeout=300)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-c", SIM], cwd=REPO, env=env, text=True, capture_output=True, timeout=300
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -240,4 +245,5 @@ def test_a_warm_simulation_imports_no_sympy_and_derives_nothing(cache):
     assert second["sympy"] is False and second["derived"] is False
     assert sorted(p.name for p in cache.iterdir()) == files  # the same loop, found
     assert {k: second[k] for k in ("q", "w_s", "status", "metrics")} == {
-        k: first[k] for k in ("q", "w_s", "status", "metrics")}  # fmt: skip
+        k: first[k] for k in ("q", "w_s", "status", "metrics")
+    }

@@ -38,7 +38,6 @@ def test_bind_parameters_errors():
         bind_parameters(ca.Function("f", [x], [x]), [1.0])
 
 
-
 @pytest.mark.parametrize("n_links", [2, 3])
 def test_link_angle_trigonometry_by_angle_addition(n_links):
     # one sine and one cosine per joint angle in every Function, the sums q1 + q2 + ...

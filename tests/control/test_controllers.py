@@ -90,8 +90,9 @@ def test_dls_close_to_inverse_away_from_singularity(model):
     dq = rng.normal(0, 1, (n, 2))
     X = np.array([model.forward_kinematics(x) for x in q])
     V = np.array([model.jacobian(x) @ v for x, v in zip(q, dq, strict=True)])
-    inputs = dict(q=q, dq=dq, w_s=np.zeros((n, 1)), q_d=q, dq_d=dq, X_d=X, dX_d=V,
-                  t=np.zeros((n, 1)))  # fmt: skip
+    inputs = dict(
+        q=q, dq=dq, w_s=np.zeros((n, 1)), q_d=q, dq_d=dq, X_d=X, dX_d=V, t=np.zeros((n, 1))
+    )
     w_inv = evaluate(CartesianBaseline(), model, inputs)
     w_dls = evaluate(DampedLeastSquaresBaseline(mu=1e-4), model, inputs)
     np.testing.assert_allclose(w_dls, w_inv, rtol=1e-3, atol=1e-6)
@@ -106,8 +107,16 @@ def test_jacobian_controllers_blow_up_near_singularity_but_stay_finite(cls, mode
     q = np.c_[np.full(n, 0.2), q2]
     dq = np.tile([0.1, 0.05], (n, 1))
     X = np.array([model.forward_kinematics(x) for x in q])
-    inputs = dict(q=q, dq=dq, w_s=np.zeros((n, 1)), q_d=q, dq_d=dq, X_d=X + [0.0, 0.01],
-                  dX_d=np.tile([0.0, 0.05], (n, 1)), t=np.zeros((n, 1)))  # fmt: skip
+    inputs = dict(
+        q=q,
+        dq=dq,
+        w_s=np.zeros((n, 1)),
+        q_d=q,
+        dq_d=dq,
+        X_d=X + [0.0, 0.01],
+        dX_d=np.tile([0.0, 0.05], (n, 1)),
+        t=np.zeros((n, 1)),
+    )
     w = evaluate(ctrl, model, inputs).ravel()
     assert np.all(np.isfinite(w))
     assert abs(w[1]) > 10 * abs(w[0])
@@ -118,8 +127,15 @@ def test_velocity_ratio_consistent_sign_reduces_error(model):
     ctrl = VelocityRatioController(use_omega=False)
     q = np.array([[0.2, 1.0]])
     dq = np.array([[0.5, 0.5]])
-    base = dict(q=q, dq=dq, w_s=np.zeros((1, 1)), dq_d=dq, X_d=np.zeros((1, 2)),
-                dX_d=np.zeros((1, 2)), t=np.zeros((1, 1)))  # fmt: skip
+    base = dict(
+        q=q,
+        dq=dq,
+        w_s=np.zeros((1, 1)),
+        dq_d=dq,
+        X_d=np.zeros((1, 2)),
+        dX_d=np.zeros((1, 2)),
+        t=np.zeros((1, 1)),
+    )
     w0 = evaluate(ctrl, model, {**base, "q_d": q})[0, 0]
     w1 = evaluate(ctrl, model, {**base, "q_d": q + [0.1, 0.0]})[0, 0]
     A, S = model.gear_matrix()
@@ -149,8 +165,10 @@ def test_omega_is_paper_normalisation(model):
         (lambda: ClassicalController(gains={"G_X": 1.0}), "unknown gain 'G_X'"),
         (lambda: DampedLeastSquaresBaseline(mu=-1.0), "mu must be positive"),
         # issue 9 item 12: numpy turned the string "1" into the gain 1.0, silently
-        (lambda: VelocityRatioController().gain_vector({"K11": "1"}),
-         r"gain K11 of 'velocity-ratio' must be a real number, got '1'"),
+        (
+            lambda: VelocityRatioController().gain_vector({"K11": "1"}),
+            r"gain K11 of 'velocity-ratio' must be a real number, got '1'",
+        ),
         (lambda: VelocityRatioController().gain_vector({"K12": True}), "gain K12 .* got True"),
         (lambda: VelocityRatioController().gain_vector(["1", "2", "3", "4"]), "must be numeric"),
         (lambda: VelocityRatioController(gains={"K21": None}), "gain K21 .* got None"),
@@ -167,8 +185,15 @@ def test_velocity_ratio_as_printed_is_eq10_first_row(model):
     ctrl = VelocityRatioController(form="as-printed", use_omega=False)
     q = np.array([[0.2, 1.0]])
     dq = np.array([[0.5, 0.5]])
-    base = dict(q=q, dq=dq, w_s=np.zeros((1, 1)), dq_d=dq, X_d=np.zeros((1, 2)),
-                dX_d=np.zeros((1, 2)), t=np.zeros((1, 1)))  # fmt: skip
+    base = dict(
+        q=q,
+        dq=dq,
+        w_s=np.zeros((1, 1)),
+        dq_d=dq,
+        X_d=np.zeros((1, 2)),
+        dX_d=np.zeros((1, 2)),
+        t=np.zeros((1, 1)),
+    )
     w0 = evaluate(ctrl, model, {**base, "q_d": q})[0, 0]
     w1 = evaluate(ctrl, model, {**base, "q_d": q + [0.1, 0.0]})[0, 0]
     w2 = evaluate(ctrl, model, {**base, "q_d": q + [0.0, 0.1]})[0, 0]

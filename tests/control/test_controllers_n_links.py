@@ -18,8 +18,16 @@ from cobot_design.params import example_chain
 
 from .conftest import evaluate
 
-NAMES = ["hold-ratio", "proportional-ratio", "velocity-ratio", "velocity-ratio-as-printed",
-         "velocity-ratio-no-omega", "classical", "cartesian", "cartesian-dls"]  # fmt: skip
+NAMES = [
+    "hold-ratio",
+    "proportional-ratio",
+    "velocity-ratio",
+    "velocity-ratio-as-printed",
+    "velocity-ratio-no-omega",
+    "classical",
+    "cartesian",
+    "cartesian-dls",
+]
 
 
 @pytest.fixture(scope="module", params=[3, 4], ids=["N3", "N4"])
@@ -73,8 +81,9 @@ def test_incremental_commands_the_gear_speed_at_zero_error(name, chain_model):
         inputs[k] = inputs[k][keep]
     inputs["q_d"], inputs["dq_d"] = inputs["q"], inputs["dq"]
     inputs["X_d"] = np.array([chain_model.forward_kinematics(x) for x in inputs["q"]])
-    inputs["dX_d"] = np.einsum("kij,kj->ki", np.array([chain_model.jacobian(x)
-                                                       for x in inputs["q"]]), inputs["dq"])
+    inputs["dX_d"] = np.einsum(
+        "kij,kj->ki", np.array([chain_model.jacobian(x) for x in inputs["q"]]), inputs["dq"]
+    )
     w = evaluate(controller, chain_model, inputs)
     A, S = chain_model.gear_matrix()
     expected = inputs["dq"] @ np.linalg.solve(S, A).T
@@ -106,7 +115,10 @@ def test_sized_factories_lay_out_gains_per_joint():
     two = get_controller("velocity-ratio")
     assert two.gain_names == ("K11", "K12", "K21", "K22")
     np.testing.assert_array_equal(two.gains, VelocityRatioController().gains)
-    for name, cls in (("hold-ratio", HoldRatio), ("classical", ClassicalController),
-                      ("cartesian", CartesianBaseline), ("cartesian-dls",
-                                                         DampedLeastSquaresBaseline)):
+    for name, cls in (
+        ("hold-ratio", HoldRatio),
+        ("classical", ClassicalController),
+        ("cartesian", CartesianBaseline),
+        ("cartesian-dls", DampedLeastSquaresBaseline),
+    ):
         assert type(get_controller(name, n_links=3)) is cls  # one law for every N

@@ -9,8 +9,18 @@ MODEL = numeric_model()
 
 
 def _call(ctrl, **kw):
-    args = dict(q=[-1.2, -4.5], dq=[0.0, 0.0], w_s=0.0, q_d=[-1.2, -4.5], dq_d=[0.0, 0.0],
-                X_d=[0.3, -0.2], dX_d=[0.0, 0.0], t=0.0, gains=ctrl.gains, memory=[])
+    args = dict(
+        q=[-1.2, -4.5],
+        dq=[0.0, 0.0],
+        w_s=0.0,
+        q_d=[-1.2, -4.5],
+        dq_d=[0.0, 0.0],
+        X_d=[0.3, -0.2],
+        dX_d=[0.0, 0.0],
+        t=0.0,
+        gains=ctrl.gains,
+        memory=[],
+    )
     args.update(kw)
     return float(ctrl.function(MODEL)(**args)["w_s_cmd"])
 

@@ -60,9 +60,15 @@ def _states(model, n, seed):
     dX_d = rng.normal(0, 0.05, (n, 2))
     dX_d[4 * k : 6 * k] = 0.0
     return {
-        "q": q, "dq": dq, "w_s": rng.normal(0, 5, (n, 1)), "q_d": q_d, "dq_d": dq_d,
-        "X_d": X_d, "dX_d": dX_d, "t": rng.uniform(0, 10, (n, 1)),
-    }  # fmt: skip
+        "q": q,
+        "dq": dq,
+        "w_s": rng.normal(0, 5, (n, 1)),
+        "q_d": q_d,
+        "dq_d": dq_d,
+        "X_d": X_d,
+        "dX_d": dX_d,
+        "t": rng.uniform(0, 10, (n, 1)),
+    }
 
 
 def _reference(controller, model, states, gains):
@@ -116,13 +122,16 @@ CASES = [(c, False) for c in PAPER] + [(c, True) for c in STUDY]
 
 @needs_cc
 @pytest.mark.parametrize(("name", "gains_as_input"), CASES)
-def test_c_controller_matches_python_at_1000_states(model, states, tmp_path, name,
-                                                    gains_as_input):  # fmt: skip
+def test_c_controller_matches_python_at_1000_states(model, states, tmp_path, name, gains_as_input):
     ctrl = get_controller(name)
     out = export_controller_c(
-        ctrl, tmp_path / "out", model=model, gains_as_input=gains_as_input, sensors=None,
+        ctrl,
+        tmp_path / "out",
+        model=model,
+        gains_as_input=gains_as_input,
+        sensors=None,
         example=False,
-    )  # fmt: skip
+    )
     lib = CLib(_compile(out, tmp_path), out)
     rng = np.random.default_rng(7)
     if gains_as_input:  # gains vary too: the controller's defaults scaled by 0.5 .. 2
@@ -140,11 +149,22 @@ def test_header_and_readme_document_every_argument(tmp_path):
     names = {p.name for p in tmp_path.iterdir()}
     assert names == {"velocity_ratio.c", "velocity_ratio.h", "main.c", "Makefile", "README.md"}
     assert [f.name for f in out.functions] == [
-        "velocity_ratio_controller", "velocity_ratio_estimator", "velocity_ratio_estimator_init",
-    ]  # fmt: skip
+        "velocity_ratio_controller",
+        "velocity_ratio_estimator",
+        "velocity_ratio_estimator_init",
+    ]
     ctl = out.functions[0]
-    assert [i[0] for i in ctl.inputs] == ["q", "dq", "w_s", "q_d", "dq_d", "X_d", "dX_d",
-                                          "t", "memory"]  # fmt: skip
+    assert [i[0] for i in ctl.inputs] == [
+        "q",
+        "dq",
+        "w_s",
+        "q_d",
+        "dq_d",
+        "X_d",
+        "dX_d",
+        "t",
+        "memory",
+    ]
     assert [o[0] for o in ctl.outputs] == ["w_s_cmd", "memory_next"]
     src, hdr = out.source.read_text(), out.header.read_text()
     readme = (tmp_path / "README.md").read_text()
@@ -225,8 +245,7 @@ def _replay_example(out, w_max):
             dq, state = (np.array(v).ravel() for v in est(q, state))
         else:
             dq = ex["dq_true"][k]
-        args = [q, dq, w_s, ex["q_d"][k], ex["dq_d"][k], ex["X_d"][k], ex["dX_d"][k],
-                ex["t"][k]]  # fmt: skip
+        args = [q, dq, w_s, ex["q_d"][k], ex["dq_d"][k], ex["X_d"][k], ex["dX_d"][k], ex["t"][k]]
         if out.gains_as_input:
             args.append(out.gains)
         args.append(mem)
@@ -238,20 +257,31 @@ def _replay_example(out, w_max):
 
 
 @needs_cc
-@pytest.mark.parametrize(("name", "gains_as_input", "with_estimator"),
-                         [("velocity-ratio", False, True), ("classical", True, True),
-                          ("cartesian", False, False)])  # fmt: skip
-def test_example_board_loop_runs_and_matches_python(tmp_path, name, gains_as_input,
-                                                    with_estimator):  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "gains_as_input", "with_estimator"),
+    [("velocity-ratio", False, True), ("classical", True, True), ("cartesian", False, False)],
+)
+def test_example_board_loop_runs_and_matches_python(
+    tmp_path, name, gains_as_input, with_estimator
+):
     out = export_controller_c(
-        name, tmp_path / "src", gains_as_input=gains_as_input,
+        name,
+        tmp_path / "src",
+        gains_as_input=gains_as_input,
         sensors="default" if with_estimator else None,
-    )  # fmt: skip
+    )
     work = tmp_path / "src"
     build = subprocess.run(
-        ["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)} -Wextra -Wno-unused-parameter",
-         "example"], cwd=work, capture_output=True, text=True,
-    )  # fmt: skip
+        [
+            "make",
+            f"CC={CC}",
+            f"CFLAGS={' '.join(CFLAGS)} -Wextra -Wno-unused-parameter",
+            "example",
+        ],
+        cwd=work,
+        capture_output=True,
+        text=True,
+    )
     assert build.returncode == 0, build.stdout + build.stderr
     run = subprocess.run(["./example"], cwd=work, capture_output=True, text=True, check=True)
     got = np.array([[float(x) for x in line.split()] for line in run.stdout.splitlines()])
@@ -275,11 +305,14 @@ def test_float_export_velocity_ratio_everywhere_jacobian_laws_only_off_singulari
     Jacobian-inverse laws; the velocity-ratio law needs no such care.
     """
     away = np.abs(np.sin(states["q"][:, 1])) > 0.01
-    for name, tol, where in (("velocity-ratio", 1e-5, np.ones_like(away)),
-                             ("classical", 1e-3, away)):  # fmt: skip
+    for name, tol, where in (
+        ("velocity-ratio", 1e-5, np.ones_like(away)),
+        ("classical", 1e-3, away),
+    ):
         ctrl = get_controller(name)
-        out = export_controller_c(ctrl, tmp_path / name, model=model, sensors=None,
-                                  example=False, real_type="float")  # fmt: skip
+        out = export_controller_c(
+            ctrl, tmp_path / name, model=model, sensors=None, example=False, real_type="float"
+        )
         lib = CLib(_compile(out, tmp_path / name), out, real=ctypes.c_float)
         gains = np.tile(ctrl.gains, (N_POINTS, 1))
         want = _reference(ctrl, model, states, gains)

@@ -50,21 +50,30 @@ def _c_eval(lib, name, states, gains, gains_as_input, n_out):
 
 
 @needs_cc
-@pytest.mark.parametrize(("name", "gains_as_input"), [("velocity-ratio", False),
-                                                      ("cartesian", True),
-                                                      ("cartesian-dls", False)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "gains_as_input"),
+    [("velocity-ratio", False), ("cartesian", True), ("cartesian-dls", False)],
+)
 def test_c_controller_of_three_links_matches_python(model3, tmp_path, name, gains_as_input):
     ctrl = get_controller(name, n_links=3)
-    out = export_controller_c(name, tmp_path / "out", model=model3,
-                              gains_as_input=gains_as_input, sensors=None,
-                              example=False)  # fmt: skip
+    out = export_controller_c(
+        name,
+        tmp_path / "out",
+        model=model3,
+        gains_as_input=gains_as_input,
+        sensors=None,
+        example=False,
+    )
     assert out.functions[0].inputs[0] == ("q", 3, 1)
     assert out.functions[0].outputs[0] == ("w_s_cmd", 2, 1)  # one command per gear
     lib = CLib(_compile(out, tmp_path), out)
     states = chain_states(model3, 1000, seed=5)
     rng = np.random.default_rng(1)
-    gains = ctrl.gains * (rng.uniform(0.5, 2.0, (1000, ctrl.gains.size)) if gains_as_input
-                          else np.ones((1000, ctrl.gains.size)))  # fmt: skip
+    gains = ctrl.gains * (
+        rng.uniform(0.5, 2.0, (1000, ctrl.gains.size))
+        if gains_as_input
+        else np.ones((1000, ctrl.gains.size))
+    )
     f = ctrl.function(model3).map(1000)
     args = {k: v.T for k, v in states.items()}
     want = np.array(f(**args, gains=gains.T, memory=np.zeros((0, 1000)))["w_s_cmd"]).T
@@ -77,11 +86,16 @@ def test_c_controller_of_three_links_matches_python(model3, tmp_path, name, gain
 @needs_cc
 def test_example_board_loop_of_three_links_builds_and_runs(model3, tmp_path):
     out = export_controller_c("velocity-ratio", tmp_path / "src", model=model3)
-    build = subprocess.run(["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)}", "example"],
-                           cwd=tmp_path / "src", capture_output=True, text=True)  # fmt: skip
+    build = subprocess.run(
+        ["make", f"CC={CC}", f"CFLAGS={' '.join(CFLAGS)}", "example"],
+        cwd=tmp_path / "src",
+        capture_output=True,
+        text=True,
+    )
     assert build.returncode == 0, build.stdout + build.stderr
-    run = subprocess.run(["./example"], cwd=tmp_path / "src", capture_output=True, text=True,
-                         check=True)  # fmt: skip
+    run = subprocess.run(
+        ["./example"], cwd=tmp_path / "src", capture_output=True, text=True, check=True
+    )
     got = np.array([[float(x) for x in line.split()] for line in run.stdout.splitlines()])
     # each line: sample, dq_hat (3), w_s_cmd (2); replay the loop in CasADi
     f = out.casadi_functions
@@ -93,9 +107,20 @@ def test_example_board_loop_of_three_links_builds_and_runs(model3, tmp_path):
     rows = []
     for k in range(len(ex["t"])):
         dq, state = (np.array(v).ravel() for v in f["velocity_ratio_estimator"](q_all[k], state))
-        w_cmd, _ = (np.array(v).ravel() for v in f["velocity_ratio_controller"](
-            q_all[k], dq, w_s, ex["q_d"][k], ex["dq_d"][k], ex["X_d"][k], ex["dX_d"][k],
-            ex["t"][k], np.zeros(0)))  # fmt: skip
+        w_cmd, _ = (
+            np.array(v).ravel()
+            for v in f["velocity_ratio_controller"](
+                q_all[k],
+                dq,
+                w_s,
+                ex["q_d"][k],
+                ex["dq_d"][k],
+                ex["X_d"][k],
+                ex["dX_d"][k],
+                ex["t"][k],
+                np.zeros(0),
+            )
+        )
         w_s = np.clip(w_cmd, -float(ex["w_max"]), float(ex["w_max"]))
         rows.append(np.r_[k, dq, w_cmd])
     want = np.array(rows)

@@ -104,8 +104,11 @@ def test_c_estimator_matches_casadi_over_1000_samples(tmp_path):
     f = out.casadi_functions["velocity_ratio_estimator"]
     q = _readings(1000, 4)
     state0 = lib("velocity_ratio_estimator_init", q[0], np.array([0.3, -0.5]))[0]
-    _assert_close(state0, np.array(out.casadi_functions["velocity_ratio_estimator_init"](
-        q[0], [0.3, -0.5])).ravel(), "init")  # fmt: skip
+    _assert_close(
+        state0,
+        np.array(out.casadi_functions["velocity_ratio_estimator_init"](q[0], [0.3, -0.5])).ravel(),
+        "init",
+    )
     want, _ = _run(f, q[1:], state0)
     state, got = state0, []
     for qk in q[1:]:
@@ -118,11 +121,13 @@ def test_c_estimator_matches_casadi_over_1000_samples(tmp_path):
 def test_board_loop_in_c_reproduces_the_simulated_controller(tmp_path):
     """Feed a simulated run's encoder readings through the exported C: same dq, same w_s."""
     sensors = Sensors.encoder(16384, 30.0)
-    res = simulate("circle", "velocity-ratio", "leader", sensors=sensors, T_s=T_S,
-                   t_f=3.0, backend="vm")  # fmt: skip
+    res = simulate(
+        "circle", "velocity-ratio", "leader", sensors=sensors, T_s=T_S, t_f=3.0, backend="vm"
+    )
     n = min(len(res.t), 300)
-    out = export_controller_c("velocity-ratio", tmp_path / "o", sensors=sensors, T_s=T_S,
-                              example=False)  # fmt: skip
+    out = export_controller_c(
+        "velocity-ratio", tmp_path / "o", sensors=sensors, T_s=T_S, example=False
+    )
     lib = CLib(_compile(out, tmp_path), out)
     model = numeric_model()
     A, S = model.gear_matrix()
@@ -131,8 +136,18 @@ def test_board_loop_in_c_reproduces_the_simulated_controller(tmp_path):
     dq_hat, w_cmd = [], []
     for k in range(n):
         dq, state = lib("velocity_ratio_estimator", res.q_meas[k], state)
-        u = lib("velocity_ratio_controller", res.q_meas[k], dq, w_s, res.q_d[k], res.dq_d[k],
-                res.X_d[k], res.dX_d[k], [res.t[k]], np.zeros(0))[0]  # fmt: skip
+        u = lib(
+            "velocity_ratio_controller",
+            res.q_meas[k],
+            dq,
+            w_s,
+            res.q_d[k],
+            res.dq_d[k],
+            res.X_d[k],
+            res.dX_d[k],
+            [res.t[k]],
+            np.zeros(0),
+        )[0]
         dq_hat.append(dq)
         w_cmd.append(u)
         w_s = res.w_s_applied[k]  # held: the simulation's clipped command

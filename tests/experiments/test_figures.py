@@ -39,19 +39,26 @@ def runs():
     u = np.array(base.w_s_applied)
     u[spike, 0] = -100.0  # the command at the limit for 5 samples
     cart = dataclasses.replace(
-        base, w_s_applied=u, speed_saturated=spike, status="saturated",
+        base,
+        w_s_applied=u,
+        speed_saturated=spike,
+        status="saturated",
         metrics={**base.metrics, "max_path_error_mm": 0.7},
         metadata={**base.metadata, "gain_names": ["k_R"], "gains": [284.9]},
-    )  # fmt: skip
+    )
     off = np.linspace(0.0, 3.0, n)[:, None]
     classical = dataclasses.replace(
-        base, q=base.q - off, dq=base.dq + 20 * off, X=base.X + 0.19 * np.c_[off, off],
+        base,
+        q=base.q - off,
+        dq=base.dq + 20 * off,
+        X=base.X + 0.19 * np.c_[off, off],
         w_s=np.clip(base.w_s + 90 * off, -100, 100),
         w_s_applied=np.clip(base.w_s_applied + 100 * off, -100, 100),
-        speed_saturated=np.ones(n, dtype=bool), status="saturated",
+        speed_saturated=np.ones(n, dtype=bool),
+        status="saturated",
         metrics={**base.metrics, "max_path_error_mm": 190.4},
         metadata={**base.metadata, "gain_names": ["G_V1", "G_R1"], "gains": [-7.7523, 0.6063]},
-    )  # fmt: skip
+    )
     return {"velocity-ratio": base, "classical": classical, "cartesian": cart}
 
 
@@ -76,8 +83,15 @@ def test_the_split_is_on_the_path_error_not_the_status(runs):
     assert not stayed_on_path(runs["classical"])
 
 
-@pytest.mark.parametrize("stem", ["fig09_ellipse_angles", "fig10_ellipse_velocities",
-                                  "fig08_ellipse_path", "fig11_ellipse_motor"])  # fmt: skip
+@pytest.mark.parametrize(
+    "stem",
+    [
+        "fig09_ellipse_angles",
+        "fig10_ellipse_velocities",
+        "fig08_ellipse_path",
+        "fig11_ellipse_motor",
+    ],
+)
 def test_the_run_that_left_the_path_is_not_on_the_comparison_axes(figures, stem):
     fig = figures[stem]
     left = [ax for ax in fig.axes if ax.get_subplotspec().colspan.start == 0]
@@ -92,14 +106,16 @@ def test_the_run_that_left_the_path_is_not_on_the_comparison_axes(figures, stem)
         assert "classical" in {_run_of(k) for k in _lines(ax)}
 
 
-@pytest.mark.parametrize(("stem", "field"), [("fig09_ellipse_angles", "q"),
-                                             ("fig10_ellipse_velocities", "dq")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("stem", "field"), [("fig09_ellipse_angles", "q"), ("fig10_ellipse_velocities", "dq")]
+)
 def test_comparison_limits_come_from_the_runs_on_the_path(figures, runs, stem, field):
     fig = figures[stem]
     left = [ax for ax in fig.axes if ax.get_subplotspec().colspan.start == 0]
     for j, ax in enumerate(left):
-        on = np.concatenate([getattr(runs[k], field)[:, j] for k in ("velocity-ratio",
-                                                                      "cartesian")])  # fmt: skip
+        on = np.concatenate(
+            [getattr(runs[k], field)[:, j] for k in ("velocity-ratio", "cartesian")]
+        )
         ref = getattr(runs["velocity-ratio"], "q_d" if field == "q" else "dq_d")[:, j]
         lo, hi = min(on.min(), ref.min()), max(on.max(), ref.max())
         y0, y1 = ax.get_ylim()
@@ -181,6 +197,7 @@ def test_library_never_selects_a_matplotlib_backend():
         "import cobot_design.analysis.manipulability_plots\n"
         "assert matplotlib.get_backend() == 'svg', matplotlib.get_backend()\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0, done.stderr

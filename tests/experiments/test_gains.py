@@ -23,8 +23,12 @@ def test_retuned_gains_cover_every_controller_and_fit_their_bounds():
 
 
 def test_tuning_cost():
-    good = {"rms_path_error_mm": 1.0, "max_path_error_mm": 2.0, "progress": 1.0,
-            "peak_motor_speed_rad_s": 50.0}  # fmt: skip
+    good = {
+        "rms_path_error_mm": 1.0,
+        "max_path_error_mm": 2.0,
+        "progress": 1.0,
+        "peak_motor_speed_rad_s": 50.0,
+    }
     assert tuning_cost(good, "ok") == pytest.approx(1.0 + 0.2 + 0.0 + 5.0)
     assert tuning_cost(good, "diverged") == np.inf
     assert tuning_cost({**good, "progress": 0.5}, "ok") == pytest.approx(56.2)

@@ -30,9 +30,15 @@ def test_json_shape_and_fields(summary, rep, tmp_path):
     for exp in data:
         assert {"classical", "velocity-ratio"} <= set(data[exp])
         for entry in data[exp].values():
-            for key in ("rms_path_error_mm", "max_path_error_mm", "peak_motor_speed_rad_s",
-                        "task_completed", "end_reached", "min_abs_det_J",
-                        "status"):  # fmt: skip
+            for key in (
+                "rms_path_error_mm",
+                "max_path_error_mm",
+                "peak_motor_speed_rad_s",
+                "task_completed",
+                "end_reached",
+                "min_abs_det_J",
+                "status",
+            ):
                 assert key in entry
             assert isinstance(entry["task_completed"], bool)
             assert "completed" not in entry  # one word per meaning (issue 11)
@@ -108,8 +114,12 @@ def test_paper_gain_variants_present():
 def test_given_gains_replace_the_retuned_ones_of_that_controller_only():
     from cobot_design.experiments import RETUNED_GAINS
 
-    specs = {s.label: s for s in reproduction_controllers(
-        "circle", gains={"velocity-ratio": {"K11": 2.5}, "cartesian": {"k_R": 7.0}})}  # fmt: skip
+    specs = {
+        s.label: s
+        for s in reproduction_controllers(
+            "circle", gains={"velocity-ratio": {"K11": 2.5}, "cartesian": {"k_R": 7.0}}
+        )
+    }
     vr = specs["velocity-ratio"]
     assert vr.gain_source == "gains-file"
     np.testing.assert_array_equal(vr.gains, [2.5, *RETUNED_GAINS["circle"]["velocity-ratio"][1:]])
@@ -130,8 +140,9 @@ def test_bad_arguments():
 
 
 def test_robustness_rows_small(tmp_path):
-    rep = reproduce(["circle"], fast=True, seeds=1, encoders=(2000,),
-                    humans=(("noisy-pusher", "path"),))  # fmt: skip
+    rep = reproduce(
+        ["circle"], fast=True, seeds=1, encoders=(2000,), humans=(("noisy-pusher", "path"),)
+    )
     rows = rep.robustness
     assert len(rows) == len(CONTROLLER_NAMES)
     for row in rows:
@@ -139,7 +150,8 @@ def test_robustness_rows_small(tmp_path):
         assert 0.0 <= row["completion_rate"] <= 1.0
     files = write_reproduction(rep, tmp_path)  # the study ran: its file is written
     assert json.loads(files["robustness"].read_text())["robustness"] == json.loads(
-        json.dumps(rows, default=str))
+        json.dumps(rows, default=str)
+    )
 
 
 @pytest.fixture(scope="module")

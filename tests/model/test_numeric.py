@@ -26,11 +26,14 @@ RTOL = 1e-12
 N_POINTS = 200
 
 CHAIN3 = ChainParams(
-    (LinkParams(0.3, 0.12, 0.8, 0.01), LinkParams(0.25, 0.1, 0.5, 0.005, 0.002),
-     LinkParams(0.15, 0.07, 0.3, 0.002)),
+    (
+        LinkParams(0.3, 0.12, 0.8, 0.01),
+        LinkParams(0.25, 0.1, 0.5, 0.005, 0.002),
+        LinkParams(0.15, 0.07, 0.3, 0.002),
+    ),
     (GearParams(0.03, 0.008), GearParams(0.025, 0.006)),
     name="chain3_test",
-)  # fmt: skip
+)
 
 ROBOTS = {"paper": CobotParams(), "chain3": CHAIN3}
 

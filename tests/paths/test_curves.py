@@ -91,9 +91,18 @@ SQUARE = "0.3,-0.1\n0.4,-0.1\n0.4,0.0\n0.3,0.0\n"
 
 @pytest.mark.parametrize(
     "header",
-    ["x,y\n", "x, y\n", "x y\n", "x_m,y_m\n", "x[m],y[m]\n", "X(m)\tY(m)\n",
-     "# exported by a CAD tool\n\nx,y  # metres\n", "# only a comment\n", ""],
-)  # fmt: skip
+    [
+        "x,y\n",
+        "x, y\n",
+        "x y\n",
+        "x_m,y_m\n",
+        "x[m],y[m]\n",
+        "X(m)\tY(m)\n",
+        "# exported by a CAD tool\n\nx,y  # metres\n",
+        "# only a comment\n",
+        "",
+    ],
+)
 def test_load_curve_accepts_headers_and_comments(tmp_path, header):
     f = tmp_path / "sq.csv"
     f.write_text(header + SQUARE + "# trailing comment\n")
@@ -140,7 +149,7 @@ def test_load_curve_refuses_special_and_binary_files(tmp_path):
         ("/dev/zero", "not a regular file"),
     ):
         with pytest.raises(ValueError, match=match):
-            load_curve(path)  # fmt: skip
+            load_curve(path)
     binary = tmp_path / "bin.csv"
     binary.write_bytes(b"0.3,0.1\n\xff\xfe\n")
     with pytest.raises(ValueError, match=rf"path file '{binary}' is not UTF-8"):

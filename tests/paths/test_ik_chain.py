@@ -39,8 +39,10 @@ def test_references_reproduce_the_path_through_forward_kinematics(n, redundancy,
         assert np.linalg.norm(m.forward_kinematics(q[i]) - ellipse.P(s[i])) < 1e-9
     # the time-indexed reference the simulation uses is the same function
     r = jp.time_indexed(np.linspace(0, ellipse.t_f, 501))
-    assert np.max(np.linalg.norm(chain_forward_kinematics(r["q_d"], _lengths(p)) - r["X_d"],
-                                 axis=1)) < 1e-9
+    assert (
+        np.max(np.linalg.norm(chain_forward_kinematics(r["q_d"], _lengths(p)) - r["X_d"], axis=1))
+        < 1e-9
+    )
     # its velocity maps to the path velocity, J dq_d = dX_d (Eq. 3), away from the touch
     J = np.array([m.jacobian(x) for x in r["q_d"]])
     ok = np.abs(r["s"] - ellipse.s0 - 0.5 * (ellipse.s1 - ellipse.s0)) > 0.5

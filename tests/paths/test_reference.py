@@ -66,10 +66,17 @@ def test_time_indexed_reference_velocity_and_end_of_open_path():
 
 
 def test_path_outside_workspace_is_rejected_naming_the_point():
-    c = parametric_curve(lambda s: ca.vertcat(0.45 + 0.2 * ca.cos(s), 0.2 * ca.sin(s)), 0.0,
-                         2 * np.pi, name="too_far")
-    with pytest.raises(ValueError, match=r"'too_far'.*first unreachable point at s = 0, "
-                       r"farthest at s = 0: X = \(0.65, 0\) m, \|X\| = 0.65 m, 100 mm outside"):
+    c = parametric_curve(
+        lambda s: ca.vertcat(0.45 + 0.2 * ca.cos(s), 0.2 * ca.sin(s)),
+        0.0,
+        2 * np.pi,
+        name="too_far",
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"'too_far'.*first unreachable point at s = 0, "
+        r"farthest at s = 0: X = \(0.65, 0\) m, \|X\| = 0.65 m, 100 mm outside",
+    ):
         check_workspace(c)
     with pytest.raises(ValueError, match="first unreachable point"):
         joint_path(c)
@@ -95,22 +102,30 @@ _C = 1.0 + _H / 2
 def test_excursion_between_samples_is_found_and_reported_in_um():
     bump = parametric_curve(
         lambda s: _polar(0.5 + 0.050018 * ca.exp(-((200 * (s - _C)) ** 2) / 2), 0.2 * (s - 1)),
-        0.0, 2.0, name="bump",
-    )  # fmt: skip
+        0.0,
+        2.0,
+        name="bump",
+    )
     s, X = bump.dense(4001)
     assert np.hypot(*X.T).max() < 0.55  # the grid alone accepts it
-    with pytest.raises(ValueError, match=r"'bump'.*farthest at s = 1.00025: .*"
-                       r"\|X\| = 0.550018 m, 18 um outside the reachable 0.09 m <= \|X\| "
-                       r"<= 0.55 m"):  # fmt: skip
+    with pytest.raises(
+        ValueError,
+        match=r"'bump'.*farthest at s = 1.00025: .*"
+        r"\|X\| = 0.550018 m, 18 um outside the reachable 0.09 m <= \|X\| "
+        r"<= 0.55 m",
+    ):
         check_workspace(bump)
 
 
 def test_dip_inside_the_inner_radius_between_samples_is_found():
     dip = parametric_curve(
-        lambda s: _polar(0.2 - (0.11 + 18e-6) * ca.exp(-((200 * (s - _C)) ** 2) / 2),
-                         0.2 * (s - 1)),
-        0.0, 2.0, name="dip",
-    )  # fmt: skip
+        lambda s: _polar(
+            0.2 - (0.11 + 18e-6) * ca.exp(-((200 * (s - _C)) ** 2) / 2), 0.2 * (s - 1)
+        ),
+        0.0,
+        2.0,
+        name="dip",
+    )
     with pytest.raises(ValueError, match=r"\|X\| = 0.089982 m, 18 um inside"):
         check_workspace(dip)
 
@@ -119,8 +134,10 @@ def test_curves_touching_the_boundary_exactly_are_accepted():
     check_workspace(from_experiment("ellipse"))  # rightmost point exactly at 0.55 m
     exact = parametric_curve(
         lambda s: _polar(0.5 + 0.05 * ca.exp(-((200 * (s - _C)) ** 2) / 2), 0.2 * (s - 1)),
-        0.0, 2.0, name="exact",
-    )  # fmt: skip
+        0.0,
+        2.0,
+        name="exact",
+    )
     check_workspace(exact)
 
 

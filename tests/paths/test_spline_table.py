@@ -12,8 +12,11 @@ from cobot_design.paths.spline_table import CAPACITIES, SplineTable
 
 
 def _arc(n: int, closed: bool = False) -> np.ndarray:
-    th = np.linspace(0.0, 2 * np.pi, n, endpoint=not closed) if closed else np.linspace(
-        -0.5, 2.5, n)  # fmt: skip
+    th = (
+        np.linspace(0.0, 2 * np.pi, n, endpoint=not closed)
+        if closed
+        else np.linspace(-0.5, 2.5, n)
+    )
     return np.c_[0.3 + 0.1 * np.cos(th), -0.1 + 0.1 * np.sin(th)]
 
 
@@ -59,8 +62,11 @@ def test_capacity_is_the_smallest_that_holds_the_cells():
 
 def test_bad_tables_are_refused():
     with pytest.raises(ValueError, match="exceeds the largest spline table"):
-        SplineTable(np.arange(CAPACITIES[-1] + 2, dtype=float),
-                    np.zeros((4, CAPACITIES[-1] + 1, 2)), closed=False)  # fmt: skip
+        SplineTable(
+            np.arange(CAPACITIES[-1] + 2, dtype=float),
+            np.zeros((4, CAPACITIES[-1] + 1, 2)),
+            closed=False,
+        )
     with pytest.raises(ValueError, match="strictly increasing"):
         SplineTable(np.array([0.0, 1.0, 1.0]), np.zeros((4, 2, 2)), closed=False)
     with pytest.raises(ValueError, match="finite"):

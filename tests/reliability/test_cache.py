@@ -186,8 +186,12 @@ def test_xdg_cache_home_in_a_shared_folder(tmp_path, monkeypatch, genuine, plant
     assert stat.S_IMODE(loop.library.parent.stat().st_mode) == 0o700
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "other"))
     _private(tmp_path / "other" / "cobot_design").chmod(0o777)  # made by someone else
-    _plant(tmp_path / "other" / "cobot_design", genuine[2], data,
-           f"{hashlib.sha256(data).hexdigest()}  {genuine[2]}\n")  # fmt: skip
+    _plant(
+        tmp_path / "other" / "cobot_design",
+        genuine[2],
+        data,
+        f"{hashlib.sha256(data).hexdigest()}  {genuine[2]}\n",
+    )
     try:
         with pytest.warns(RuntimeWarning, match=r"other/cobot_design is writable by group"):
             loop = compile_loop(STEP, DQ)
@@ -380,8 +384,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
-def test_an_interrupted_build_kills_the_compiler_and_its_children(cache, tmp_path,
-                                                                  monkeypatch):  # fmt: skip
+def test_an_interrupted_build_kills_the_compiler_and_its_children(cache, tmp_path, monkeypatch):
     pidfile = tmp_path / "cc1.pid"
     fake_cc = tmp_path / "slowcc"  # a driver that starts a long child, like cc -> cc1
     fake_cc.write_text(f"#!/bin/sh\nsleep 120 &\necho $! > {pidfile}\nwait\n")

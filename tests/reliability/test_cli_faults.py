@@ -94,30 +94,60 @@ def _assert_one_line(lines: list[str], command: str, kind: str, *names: str) -> 
 # (id, argv with {placeholders}, command, names expected in the message)
 CASES = [
     # files: parameter files
-    ("params-missing", "derive --params {missing}", "derive", ["--params", "nope.toml", "no such file"]),
+    (
+        "params-missing",
+        "derive --params {missing}",
+        "derive",
+        ["--params", "nope.toml", "no such file"],
+    ),
     ("params-folder", "derive --params {folder}", "derive", ["--params", "a_folder", "folder"]),
     ("params-cobot-int", "derive --params {int_cobot}", "derive", ["--params", "int_cobot.toml"]),
     ("params-links-int", "export-c --params {int_links}", "export-c", ["int_links.toml"]),
     ("params-link-field", "derive --params {link_field}", "derive", ["link_field.toml"]),
     ("params-deep", "derive --params {deep}", "derive", ["--params", "deep.toml"]),
     ("params-binary", "derive --params {binary}", "derive", ["binary.toml"]),
-    ("params-syntax", "manipulability --path circle --params {syntax}", "manipulability", ["syntax.toml"]),
+    (
+        "params-syntax",
+        "manipulability --path circle --params {syntax}",
+        "manipulability",
+        ["syntax.toml"],
+    ),
     ("stability-params", "stability --params {missing}", "stability", ["--params", "nope.toml"]),
     # files: path files
     ("path-missing", "simulate --path {missing}", "simulate", ["--path", "nope.toml"]),
     ("path-folder", "simulate --path {folder}", "simulate", ["--path", "a_folder", "folder"]),
     ("path-binary", "simulate --path {binary}", "simulate", ["--path", "binary.toml", "UTF-8"]),
     ("path-rows", "stability --path {bad_rows}", "stability", ["bad_rows.csv:3"]),
-    ("manip-path-folder", "manipulability --path {folder}", "manipulability", ["--path", "a_folder"]),
-    ("manip-letter-o", "manipulability --path {letter_o}", "manipulability", ["letter_o.csv:1", "O.1"]),
+    (
+        "manip-path-folder",
+        "manipulability --path {folder}",
+        "manipulability",
+        ["--path", "a_folder"],
+    ),
+    (
+        "manip-letter-o",
+        "manipulability --path {letter_o}",
+        "manipulability",
+        ["letter_o.csv:1", "O.1"],
+    ),
     # outputs, refused before the work starts
     ("out-is-file", "simulate --out {a_file}", "simulate", ["--out", "a_file", "not a folder"]),
     ("out-under-file", "derive --out {a_file}/sub", "derive", ["--out", "a_file", "is a file"]),
-    ("out-proc", "export-c --out /proc/cobot_design_x", "export-c", ["--out", "/proc/cobot_design_x"]),
+    (
+        "out-proc",
+        "export-c --out /proc/cobot_design_x",
+        "export-c",
+        ["--out", "/proc/cobot_design_x"],
+    ),
     ("manip-out-file", "manipulability --path circle --out {a_file}", "manipulability", ["--out"]),
     ("stability-out-file", "stability --out {a_file}", "stability", ["--out", "a_file"]),
     ("reproduce-out-file", "reproduce --out {a_file}", "reproduce", ["--out", "a_file"]),
-    ("reproduce-json-dir", "reproduce --json {folder}", "reproduce", ["--json", "a_folder", "folder"]),
+    (
+        "reproduce-json-dir",
+        "reproduce --json {folder}",
+        "reproduce",
+        ["--json", "a_folder", "folder"],
+    ),
     ("export-name-dots", "export-c --name ../../evil", "export-c", ["--name", "../../evil"]),
     ("export-name-abs", "export-c --name /tmp/evil", "export-c", ["--name", "/tmp/evil"]),
     ("export-ctrl-name", "export-c --controller classical --name a/b", "export-c", ["--name"]),
@@ -130,23 +160,49 @@ CASES = [
     ("counts-zero", "simulate --counts 0", "simulate", ["--counts"]),
     ("gain-syntax", "simulate --gain K11", "simulate", ["--gain", "NAME=VALUE"]),
     ("cutoff-nan", "export-c --controller classical --cutoff-hz nan", "export-c", ["--cutoff-hz"]),
-    ("cutoff-negative", "export-c --controller classical --cutoff-hz -5", "export-c", ["--cutoff-hz"]),
+    (
+        "cutoff-negative",
+        "export-c --controller classical --cutoff-hz -5",
+        "export-c",
+        ["--cutoff-hz"],
+    ),
     ("unknown-option", "simulate --bogus 3", "simulate", ["--bogus"]),
     ("seeds-zero", "reproduce --seeds 0", "reproduce", ["--seeds"]),
     ("retune-grid", "retune --grid 0", "retune", ["--grid"]),
     ("stability-range", "stability --range 1 nan 1 2", "stability", ["--range"]),
     # limits: refused before anything is allocated
-    ("limit-t-f-1e5", "simulate --t-f 1e5", "simulate", ["t_f = 100000 s", "100000001 samples", "100000000"]),
-    ("limit-T-s-1e-9", "simulate --t-f 0.2 --T-s 1e-9", "simulate", ["T_s = 1e-09 s", "200000001 samples"]),
+    (
+        "limit-t-f-1e5",
+        "simulate --t-f 1e5",
+        "simulate",
+        ["t_f = 100000 s", "100000001 samples", "100000000"],
+    ),
+    (
+        "limit-T-s-1e-9",
+        "simulate --t-f 0.2 --T-s 1e-9",
+        "simulate",
+        ["T_s = 1e-09 s", "200000001 samples"],
+    ),
     ("limit-t-f-1e7", "simulate --t-f 1e7", "simulate", ["t_f = 1e+07 s", "10000000001 samples"]),
-    ("limit-memory", "simulate --t-f 2e4", "simulate", ["GiB of memory", "COBOT_DESIGN_MAX_MEMORY"]),
-    ("limit-retune", "retune --experiment circle --controller classical --t-f 1e7", "retune", ["t_f = 1e+07 s"]),
+    (
+        "limit-memory",
+        "simulate --t-f 2e4",
+        "simulate",
+        ["GiB of memory", "COBOT_DESIGN_MAX_MEMORY"],
+    ),
+    (
+        "limit-retune",
+        "retune --experiment circle --controller classical --t-f 1e7",
+        "retune",
+        ["t_f = 1e+07 s"],
+    ),
     ("limit-stability", "stability --t-f 1e7 --no-sweeps", "stability", ["t_f = 1e+07 s"]),
-]  # fmt: skip
+]
 
 
-@pytest.mark.parametrize(("argv", "command", "names"), [c[1:] for c in CASES],
-                         ids=[c[0] for c in CASES])  # fmt: skip
+@pytest.mark.parametrize(
+    ("argv", "command", "names"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
+)
 def test_bad_input_is_one_line_exit_2_and_harms_nothing(
     tmp_path, previous, capsys, argv, command, names
 ):
@@ -190,13 +246,20 @@ def _fail_figures(exc: BaseException):
     ("exc", "code", "line"),
     [
         (KeyboardInterrupt(), 130, "cobot-design simulate: interrupted"),
-        (OSError(errno.ENOSPC, "No space left on device", "x/path.png"), 2,
-         "cobot-design simulate: error: 'x/path.png': No space left on device"),
-        (RuntimeError("boom"), 1, "cobot-design simulate: internal error: RuntimeError: boom "
-         "(this is a bug, please report it; rerun with --debug or COBOT_DESIGN_DEBUG=1"),
+        (
+            OSError(errno.ENOSPC, "No space left on device", "x/path.png"),
+            2,
+            "cobot-design simulate: error: 'x/path.png': No space left on device",
+        ),
+        (
+            RuntimeError("boom"),
+            1,
+            "cobot-design simulate: internal error: RuntimeError: boom "
+            "(this is a bug, please report it; rerun with --debug or COBOT_DESIGN_DEBUG=1",
+        ),
     ],
     ids=["ctrl-c", "disk-full", "bug"],
-)  # fmt: skip
+)
 def test_failure_mid_write_keeps_the_previous_output(
     monkeypatch, previous, capsys, exc, code, line
 ):
@@ -216,7 +279,9 @@ def test_sigterm_mid_write_keeps_the_previous_output(monkeypatch, previous, caps
 
     def save_figures(result, folder):
         (Path(folder) / "path.png").write_bytes(b"half a figure")
-        signal.raise_signal(signal.SIGTERM)  # in this thread; the handler raises at the next bytecode
+        signal.raise_signal(
+            signal.SIGTERM
+        )  # in this thread; the handler raises at the next bytecode
         time.sleep(5)
         raise AssertionError("SIGTERM did not stop the command")
 
@@ -240,7 +305,9 @@ def test_unreadable_input_file_is_named(monkeypatch, tmp_path, capsys):
     monkeypatch.setattr(params, "load_params", load_params)
     code, err, _ = _run(["derive", "--params", str(f), "--out", str(tmp_path / "d")], capsys)
     assert code == 2
-    _assert_one_line(err, "derive", "error:", f"--params {str(f)!r}: cannot read: Permission denied")
+    _assert_one_line(
+        err, "derive", "error:", f"--params {str(f)!r}: cannot read: Permission denied"
+    )
     assert not (tmp_path / "d").exists()
 
 
@@ -257,8 +324,9 @@ def test_debug_shows_the_traceback_of_a_bug(monkeypatch, previous):
 
 
 def test_success_replaces_files_and_leaves_no_trace(tmp_path, previous, capsys):
-    code, err, out = _run(["simulate", "--t-f", "0.05", "--no-plots", "--out",
-                           str(previous)], capsys)  # fmt: skip
+    code, err, out = _run(
+        ["simulate", "--t-f", "0.05", "--no-plots", "--out", str(previous)], capsys
+    )
     assert code == 0, err
     names = sorted(p.name for p in previous.iterdir())
     assert names == ["notes.txt", "result.json", "result.npz"]  # no staging, no .tmp
@@ -288,22 +356,32 @@ def test_json_outside_out_is_written_at_the_end(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(exps, "reproduce", fake_reproduce)
     monkeypatch.setattr(exps, "write_reproduction", fake_write)
     js = tmp_path / "elsewhere" / "summary.json"
-    code, err, out = _run(["reproduce", "--out", str(tmp_path / "rep"), "--json", str(js)],
-                          capsys)  # fmt: skip
+    code, err, out = _run(["reproduce", "--out", str(tmp_path / "rep"), "--json", str(js)], capsys)
     assert code == 0, err
     assert js.read_text() == "{}\n" and f"wrote {js}" in out
-    assert sorted(p.name for p in (tmp_path / "rep").iterdir()) == ["report.md",
-                                                                    "robustness.json"]
+    assert sorted(p.name for p in (tmp_path / "rep").iterdir()) == ["report.md", "robustness.json"]
 
 
 # -- the module entry point ------------------------------------------------------------
 def test_importing_main_does_not_run_the_cli():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    r = subprocess.run([sys.executable, "-c", "import cobot_design.__main__"], cwd=ROOT,
-                       capture_output=True, text=True, env=env, timeout=120)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-c", "import cobot_design.__main__"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
-    r = subprocess.run([sys.executable, "-m", "cobot_design", "--help"], cwd=ROOT,
-                       capture_output=True, text=True, env=env, timeout=120)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "cobot_design", "--help"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert r.returncode == 0 and "usage: cobot-design" in r.stdout
 
 
@@ -331,11 +409,24 @@ def test_sigint_during_reproduce_keeps_the_previous_output(previous):
     before = _snapshot(previous)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(
-        [sys.executable, "-c", _HOLD, "reproduce", "circle", "--fast", "--no-robustness",
-         "--out", str(previous)],
-        cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-c",
+            _HOLD,
+            "reproduce",
+            "circle",
+            "--fast",
+            "--no-robustness",
+            "--out",
+            str(previous),
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )  # fmt: skip
+    )
     try:
         lines = []
         for line in proc.stderr:

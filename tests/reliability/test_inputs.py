@@ -22,8 +22,9 @@ from cobot_design.paths.curves import load_curve
 from cobot_design.simulation import simulate
 from cobot_design.simulation.result import ARRAY_FIELDS, SimulationResult
 
-FAST = settings(max_examples=80, deadline=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+FAST = settings(
+    max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 
 
 # -- parameter files ------------------------------------------------------------------
@@ -44,7 +45,7 @@ def _sane(p):
         assert 0 < link.length and 0 < link.mass and link.com <= link.length
     for gear in p.gears:
         assert 0 < gear.sun_radius < gear.ring_radius <= BOUNDS["radius"]
-    assert len(p.gears) == len(p.links) - 1  # fmt: skip
+    assert len(p.gears) == len(p.links) - 1
 
 
 def _load_toml(text, tmp_path):
@@ -68,10 +69,14 @@ def test_random_text_is_a_robot_or_a_value_error(tmp_path, text):
 
 
 VALUES = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30),
-    st.booleans(), st.text(max_size=5), st.just("0.3"), st.lists(st.floats(), max_size=2),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**30), 10**30),
+    st.booleans(),
+    st.text(max_size=5),
+    st.just("0.3"),
+    st.lists(st.floats(), max_size=2),
     st.sampled_from([0.0, 1e-9, 0.01, 0.03, 0.3, 1.0, 99.0, 1e308, -0.3]),
-)  # fmt: skip
+)
 COBOT_KEYS = ["L1", "L2", "d1", "d2", "m1", "m2", "I1", "I2", "r_r", "r_s", "b1", "b2", "L3"]
 LINK_KEYS = ["length", "com", "mass", "inertia", "friction", "colour"]
 
@@ -103,17 +108,21 @@ def _mostly(good):
 
 
 LINK = st.fixed_dictionaries(
-    {"length": _mostly(st.sampled_from([0.3, 0.2, 1.0])),
-     "com": _mostly(st.sampled_from([0.1, 0.0, 0.15])),
-     "mass": _mostly(st.sampled_from([1.0, 0.5])),
-     "inertia": _mostly(st.sampled_from([0.01, 0.0]))},
+    {
+        "length": _mostly(st.sampled_from([0.3, 0.2, 1.0])),
+        "com": _mostly(st.sampled_from([0.1, 0.0, 0.15])),
+        "mass": _mostly(st.sampled_from([1.0, 0.5])),
+        "inertia": _mostly(st.sampled_from([0.01, 0.0])),
+    },
     optional={"friction": _mostly(st.just(1e-3)), "colour": VALUES},
-)  # fmt: skip
+)
 GEAR = st.fixed_dictionaries(
-    {"ring_radius": _mostly(st.sampled_from([0.03, 0.02])),
-     "sun_radius": _mostly(st.sampled_from([0.01, 0.005, 0.025]))},
+    {
+        "ring_radius": _mostly(st.sampled_from([0.03, 0.02])),
+        "sun_radius": _mostly(st.sampled_from([0.01, 0.005, 0.025])),
+    },
     optional={"teeth": VALUES},
-)  # fmt: skip
+)
 
 
 def _chain(n):
@@ -146,8 +155,10 @@ def test_chain_tables_are_a_sane_robot_or_a_value_error(tmp_path, links_gears, n
         assert p.name.isidentifier() and "/" not in p.name and len(p.name) <= 64
 
 
-GOOD = ("[cobot]\nL1 = 0.32\nL2 = 0.23\nd1 = 0.16\nd2 = 0.1171\nm1 = 0.66\nm2 = 0.452\n"
-        "I1 = 0.013\nI2 = 0.005\nr_r = 0.0305\nr_s = 0.0075\n")  # fmt: skip
+GOOD = (
+    "[cobot]\nL1 = 0.32\nL2 = 0.23\nd1 = 0.16\nd2 = 0.1171\nm1 = 0.66\nm2 = 0.452\n"
+    "I1 = 0.013\nI2 = 0.005\nr_r = 0.0305\nr_s = 0.0075\n"
+)
 
 
 @FAST
@@ -157,7 +168,7 @@ GOOD = ("[cobot]\nL1 = 0.32\nL2 = 0.23\nd1 = 0.16\nd2 = 0.1171\nm1 = 0.66\nm2 = 
     st.sampled_from(["", "x", "=", "[", "]", '"', "\n", "\x00", "e", "-", ".", "#", "{"]),
 )
 def test_mutated_files_are_a_sane_robot_or_a_value_error(tmp_path, at, cut, insert):
-    _load_toml(GOOD[:at] + insert + GOOD[at + cut:], tmp_path)  # fmt: skip
+    _load_toml(GOOD[:at] + insert + GOOD[at + cut :], tmp_path)
 
 
 def test_random_bytes_and_nesting():
@@ -167,9 +178,31 @@ def test_random_bytes_and_nesting():
 
 
 # -- path files -----------------------------------------------------------------------
-TOKENS = st.sampled_from(["0.3", "-0.1", "0.35", ".2", "1e-2", "0.4", "0.25", "x", "y", "O.1",
-                          "nan", "inf", "1_0", "", "abc", "1e999", "0x1", "+0.1", "0.3.4",
-                          "x[m]", "# c"])  # fmt: skip
+TOKENS = st.sampled_from(
+    [
+        "0.3",
+        "-0.1",
+        "0.35",
+        ".2",
+        "1e-2",
+        "0.4",
+        "0.25",
+        "x",
+        "y",
+        "O.1",
+        "nan",
+        "inf",
+        "1_0",
+        "",
+        "abc",
+        "1e999",
+        "0x1",
+        "+0.1",
+        "0.3.4",
+        "x[m]",
+        "# c",
+    ]
+)
 NUMBERS = st.sampled_from(["0.3", "-0.1", "0.35", ".2", "1e-2", "0.4", "0.25", "+0.1", "0"])
 ROW = st.one_of(
     st.tuples(NUMBERS, NUMBERS).map(list),
@@ -193,9 +226,11 @@ def _expected_points(lines):
         if not fields:
             continue
         was_first, first = first, False
-        if (was_first and len(fields) == 2
-                and all(label.fullmatch(f) and not number.fullmatch(f.translate(typo))
-                        for f in fields)):  # fmt: skip
+        if (
+            was_first
+            and len(fields) == 2
+            and all(label.fullmatch(f) and not number.fullmatch(f.translate(typo)) for f in fields)
+        ):
             continue
         if len(fields) != 2 or not all(number.fullmatch(f) for f in fields):
             return None
@@ -264,14 +299,17 @@ def _same(x, y):
 
 CORRUPTION = st.one_of(
     st.tuples(st.just("truncate"), st.sampled_from(["npz", "json"]), st.floats(0, 1)),
-    st.tuples(st.just("flip"), st.sampled_from(["npz", "json"]), st.floats(0, 1),
-              st.integers(1, 255)),
+    st.tuples(
+        st.just("flip"), st.sampled_from(["npz", "json"]), st.floats(0, 1), st.integers(1, 255)
+    ),
     st.tuples(st.just("swap"), st.sampled_from(["npz", "json"])),
-    st.tuples(st.just("status"), st.sampled_from(["ok", "diverged", "saturated",
-                                                   "nonsense", "", None, 1, [1]]),
-              st.booleans()),
+    st.tuples(
+        st.just("status"),
+        st.sampled_from(["ok", "diverged", "saturated", "nonsense", "", None, 1, [1]]),
+        st.booleans(),
+    ),
     st.tuples(st.just("json"), st.sampled_from(["[]", "[1, 2]", "null", "1", '"x"', "{}"])),
-)  # fmt: skip
+)
 
 
 def _corrupt(d, base, how):

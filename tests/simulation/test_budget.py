@@ -62,8 +62,9 @@ def test_estimate_counts_values_per_sample():
     assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10) == (
         8 * 1000 * (11 + 2 * (19 + 2.6) + 10 * (26 + 3 + 8) / 10)
     )
-    assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10,
-                      decimating=False) == 8 * 1000 * (11 + 2 * (19 + 26) + 37)  # fmt: skip
+    assert run_memory(
+        1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10, decimating=False
+    ) == 8 * 1000 * (11 + 2 * (19 + 26) + 37)
     assert format_bytes(36.5 * 2**30) == "36.5 GiB" and format_bytes(1536) == "1.5 KiB"
 
 
@@ -88,8 +89,11 @@ def test_estimate_bounds_the_measured_peak():
 def test_too_many_samples_refused_before_any_allocation():
     tracemalloc.start()
     try:
-        with pytest.raises(ValueError, match=r"t_f = 1e\+07 s at T_s = 0.001 s is 10000000001 "
-                           r"samples, more than the 100000000 "):  # fmt: skip
+        with pytest.raises(
+            ValueError,
+            match=r"t_f = 1e\+07 s at T_s = 0.001 s is 10000000001 "
+            r"samples, more than the 100000000 ",
+        ):
             prepare("circle", "hold-ratio", t_f=1e7)
         with pytest.raises(ValueError, match=r"T_s = 1e-09 s is 200000001 samples"):
             simulate("circle", t_f=0.2, T_s=1e-9)
@@ -101,9 +105,12 @@ def test_too_many_samples_refused_before_any_allocation():
 
 
 def test_memory_limit_names_options_and_estimate(monkeypatch):
-    with pytest.raises(ValueError, match=r"t_f = 20000 s at T_s = 0.001 s \(20000001 samples\) "
-                       r"needs about \d.\d\d GiB of memory.*limit of 4 GiB.*"
-                       "COBOT_DESIGN_MAX_MEMORY"):  # fmt: skip
+    with pytest.raises(
+        ValueError,
+        match=r"t_f = 20000 s at T_s = 0.001 s \(20000001 samples\) "
+        r"needs about \d.\d\d GiB of memory.*limit of 4 GiB.*"
+        "COBOT_DESIGN_MAX_MEMORY",
+    ):
         simulate("circle", t_f=2e4)
     monkeypatch.setenv(MAX_MEMORY_ENV, "1MiB")
     with pytest.raises(ValueError, match=r"\(5001 samples\) needs about 2.7 MiB.*limit of 1 MiB"):
@@ -113,15 +120,26 @@ def test_memory_limit_names_options_and_estimate(monkeypatch):
 def test_batch_and_decimation_are_counted(monkeypatch):
     prep = prepare("circle", "hold-ratio", t_f=2.0)
     one = run_memory(prep.n_samples, prep.sim.y.size, prep.sim.seq.size, time_indexed=True)
-    many = run_memory(prep.n_samples, prep.sim.y.size, prep.sim.seq.size, time_indexed=True,
-                      n_runs=40, workers=2)  # fmt: skip
-    thin = run_memory(prep.n_samples, prep.sim.y.size, prep.sim.seq.size, time_indexed=True,
-                      n_runs=40, workers=2, log_every=20)  # fmt: skip
+    many = run_memory(
+        prep.n_samples, prep.sim.y.size, prep.sim.seq.size, time_indexed=True, n_runs=40, workers=2
+    )
+    thin = run_memory(
+        prep.n_samples,
+        prep.sim.y.size,
+        prep.sim.seq.size,
+        time_indexed=True,
+        n_runs=40,
+        workers=2,
+        log_every=20,
+    )
     assert one < thin < many
     monkeypatch.setenv(MAX_MEMORY_ENV, str((one + thin) // 2))
     assert len(simulate_batch("circle", "hold-ratio", n_runs=1, t_f=2.0)) == 1
-    with pytest.raises(ValueError, match=r"x 40 runs \(log_every = 1\).*use fewer runs "
-                       "or log_every > 1"):  # fmt: skip
+    with pytest.raises(
+        ValueError,
+        match=r"x 40 runs \(log_every = 1\).*use fewer runs "
+        "or log_every > 1",
+    ):
         simulate_batch("circle", "hold-ratio", n_runs=40, workers=2, t_f=2.0)
     monkeypatch.setenv(MAX_MEMORY_ENV, str((thin + many) // 2))
     runs = simulate_batch("circle", "hold-ratio", n_runs=40, workers=2, t_f=2.0, log_every=20)

@@ -129,8 +129,13 @@ def test_helpers_are_local_and_keep_c99_fmax_fmin_semantics(tmp_path):
         assert not hasattr(lib, f"minmax_step_{helper}"), helper
     # ... and fmax/fmin still return the other argument when one is NaN (C99, numpy's fmax)
     nan = np.nan
-    for z, c in (([1.0, 2.0], [3.0, -4.0]), ([nan, 2.0], [3.0, nan]), ([1.0, nan], [nan, 5.0]),
-                 ([nan, nan], [nan, nan]), ([-0.0, 0.0], [0.0, -0.0])):  # fmt: skip
+    for z, c in (
+        ([1.0, 2.0], [3.0, -4.0]),
+        ([nan, 2.0], [3.0, nan]),
+        ([1.0, nan], [nan, 5.0]),
+        ([nan, nan], [nan, nan]),
+        ([-0.0, 0.0], [0.0, -0.0]),
+    ):
         y = np.empty((3, 1))
         loop.run(np.array(z), np.array(c), np.zeros((1, 1)), y, 1, np.inf)
         expect = [np.fmax(z[0], c[0]), np.fmin(z[1], c[1]), abs(z[0]) + z[1] ** 2]
@@ -145,10 +150,15 @@ def test_inlined_helpers_give_the_same_bits_as_exported_ones(monkeypatch):
     from cobot_design.simulation.run import _inputs
 
     th = np.linspace(-0.5, 2.5, 7)
-    arc = waypoint_spline(np.c_[0.3 + 0.1 * np.cos(th), -0.1 + 0.1 * np.sin(th)], t_f=1.0,
-                          name="arc")  # fmt: skip
-    prep = prepare(arc, "velocity-ratio", sensors=Sensors.encoder(4096, 30),
-                   motor=Motor(speed_limit=1.0, accel_limit=50.0))  # fmt: skip
+    arc = waypoint_spline(
+        np.c_[0.3 + 0.1 * np.cos(th), -0.1 + 0.1 * np.sin(th)], t_f=1.0, name="arc"
+    )
+    prep = prepare(
+        arc,
+        "velocity-ratio",
+        sensors=Sensors.encoder(4096, 30),
+        motor=Motor(speed_limit=1.0, accel_limit=50.0),
+    )
     z0, c, seq, *_ = _inputs(prep, None, "pusher", None, None)
     monkeypatch.setattr(_compile, "_INLINE_HELPERS", False)
     exported = compile_loop(prep.sim.step, prep.sim.y.slices)
@@ -169,7 +179,16 @@ def test_the_driver_template_fills_as_the_string_it_replaced():
 
     expected = (Path(__file__).parent / "data" / "driver_expected.c").read_text()
     text = _compile._driver_template().substitute(
-        NAME="loop_ab12_run", STEP="loop_ab12", SZ_W=11, SZ_IW=3, SZ_ARG=5, SZ_RES=4,
-        NZ=17, NY=23, NSEQ=6, DQ0=2, DQ1=4,
-    )  # fmt: skip
+        NAME="loop_ab12_run",
+        STEP="loop_ab12",
+        SZ_W=11,
+        SZ_IW=3,
+        SZ_ARG=5,
+        SZ_RES=4,
+        NZ=17,
+        NY=23,
+        NSEQ=6,
+        DQ0=2,
+        DQ1=4,
+    )
     assert text == expected

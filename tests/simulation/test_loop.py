@@ -20,8 +20,7 @@ def _null_velocity(p: CobotParams, speed: float) -> np.ndarray:
 
 def test_energy_is_conserved_without_friction_force_or_motor():
     # w_s held at 0, b = 0, F = 0: nothing does work; RK4 at h = 1 ms over 10 s
-    r = simulate("circle", "hold-ratio", "none", params=P0, dq0=_null_velocity(P0, 1.0),
-                 t_f=10.0)
+    r = simulate("circle", "hold-ratio", "none", params=P0, dq0=_null_velocity(P0, 1.0), t_f=10.0)
     T = r.kinetic_energy
     assert r.status == "ok" and T[0] > 0.01
     assert np.max(np.abs(T / T[0] - 1)) < 1e-8
@@ -54,10 +53,13 @@ def test_energy_balance_with_human_and_motor_converges_at_fourth_order():
     assert e2 < e1 / 8  # halving h divides a 4th-order error by ~16
 
 
-@pytest.mark.parametrize("controller, sensors", [
-    ("proportional-ratio", Sensors.encoder(16384, 30.0)),
-    ("prescribed-speed", Sensors.ideal()),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "controller, sensors",
+    [
+        ("proportional-ratio", Sensors.encoder(16384, 30.0)),
+        ("prescribed-speed", Sensors.ideal()),
+    ],
+)
 def test_gear_residual_stays_at_round_off(controller, sensors):
     r = simulate("circle", controller, "leader", sensors=sensors)
     assert np.max(np.abs(r.w_s)) > 0.1  # the motor really moves
@@ -76,8 +78,9 @@ def test_motor_stopped_keeps_the_fixed_ratio():
 
 
 @pytest.mark.parametrize("controller", ["hold-ratio", "proportional-ratio"])
-@pytest.mark.parametrize("sensors", [Sensors.ideal(), Sensors.encoder(16384, 30.0)],
-                         ids=["ideal", "encoder"])
+@pytest.mark.parametrize(
+    "sensors", [Sensors.ideal(), Sensors.encoder(16384, 30.0)], ids=["ideal", "encoder"]
+)
 def test_no_human_force_no_motion(controller, sensors):
     r = simulate("circle", controller, "none", sensors=sensors, t_f=5.0)
     assert np.all(r.q == r.q[0]) and np.all(r.dq == 0.0) and np.all(r.w_s == 0.0)
@@ -87,8 +90,7 @@ def test_agreement_with_solve_ivp():
     """Same plant, integrated independently: numpy model + scipy DOP853 per sample."""
     t_f, T_s = 0.5, 1e-3
     gains = np.array([0.5, 2.0, 3.0])  # smooth command w(t) = 0.5 + 2 sin(6 pi t)
-    r = simulate("circle", "prescribed-speed", "leader", gains=gains, t_f=t_f, T_s=T_s,
-                 substeps=2)
+    r = simulate("circle", "prescribed-speed", "leader", gains=gains, t_f=t_f, T_s=T_s, substeps=2)
     m = numeric_model()
     c = from_experiment("circle")
     A, S = m.gear_matrix()
@@ -109,8 +111,7 @@ def test_agreement_with_solve_ivp():
     for k in range(r.t.size - 1):
         t = k * T_s
         u = gains[0] + gains[1] * np.sin(2 * np.pi * gains[2] * t)
-        sol = solve_ivp(rhs, (t, t + T_s), x, method="DOP853", rtol=1e-12, atol=1e-13,
-                        args=(u,))
+        sol = solve_ivp(rhs, (t, t + T_s), x, method="DOP853", rtol=1e-12, atol=1e-13, args=(u,))
         x = sol.y[:, -1]
         X_ref.append(m.forward_kinematics(x[:2]))
     X_ref = np.array(X_ref)
@@ -120,8 +121,13 @@ def test_agreement_with_solve_ivp():
 
 
 def test_compiled_and_vm_backends_agree():
-    kw = dict(path="ellipse", controller="proportional-ratio", human="noisy-leader", t_f=0.3,
-              sensors=Sensors.encoder(16384, 30.0))
+    kw = dict(
+        path="ellipse",
+        controller="proportional-ratio",
+        human="noisy-leader",
+        t_f=0.3,
+        sensors=Sensors.encoder(16384, 30.0),
+    )
     a = simulate(**kw)
     b = simulate(**kw, backend="vm")
     assert a.metadata["backend"] == "compiled" and b.metadata["backend"] == "vm"
@@ -150,12 +156,18 @@ def test_rollout_is_differentiable_with_respect_to_gains():
     assert grad != 0.0 and grad == pytest.approx(fd, rel=1e-5)
     # the rollout is the simulation
     r = simulate("circle", "proportional-ratio", "leader", t_f=0.3, gains=[2.0])
-    assert np.allclose(np.array(f(2.0)[0])[rows["path_error"], :].ravel(), r.path_error,
-                       atol=1e-14)
+    assert np.allclose(
+        np.array(f(2.0)[0])[rows["path_error"], :].ravel(), r.path_error, atol=1e-14
+    )
 
 
-@pytest.mark.parametrize("points", [[(0.30, -0.10), (0.40, -0.10)],  # y constant
-                                    [(0.35, -0.20), (0.35, -0.05)]])  # x constant
+@pytest.mark.parametrize(
+    "points",
+    [
+        [(0.30, -0.10), (0.40, -0.10)],  # y constant
+        [(0.35, -0.20), (0.35, -0.05)],
+    ],
+)  # x constant
 def test_path_indexed_run_on_a_line_with_a_constant_coordinate(points):
     """A constant coordinate makes dP/ds structurally zero there; the log stays dense.
 
@@ -165,8 +177,10 @@ def test_path_indexed_run_on_a_line_with_a_constant_coordinate(points):
     from cobot_design.paths.curves import waypoint_spline
 
     line = waypoint_spline(np.array(points), t_f=4.0, name="line")
-    runs = {b: simulate(line, "proportional-ratio", "pusher", reference="path", t_f=0.3,
-                        backend=b) for b in ("compiled", "vm")}  # fmt: skip
+    runs = {
+        b: simulate(line, "proportional-ratio", "pusher", reference="path", t_f=0.3, backend=b)
+        for b in ("compiled", "vm")
+    }
     assert runs["compiled"].metadata["backend"] == "compiled"
     for r in runs.values():
         assert r.status != "diverged" and r.t.size == 301

@@ -22,8 +22,9 @@ from cobot_design.control.testing import ProportionalRatio
 from cobot_design.simulation import clear_cache, prepare, simulate
 
 #: Robot B of the issue: other lengths, other gear radii, masses doubled.
-ROBOT_B = cd.CobotParams(L1=0.4, L2=0.3, r_r=0.03, r_s=0.01, m1=2 * cd.CobotParams().m1,
-                         m2=2 * cd.CobotParams().m2)  # fmt: skip
+ROBOT_B = cd.CobotParams(
+    L1=0.4, L2=0.3, r_r=0.03, r_s=0.01, m1=2 * cd.CobotParams().m1, m2=2 * cd.CobotParams().m2
+)
 
 CONTROLLER_NAMES = sorted(set(CONTROLLERS) | {"proportional-ratio"})
 
@@ -78,9 +79,18 @@ def test_logged_command_is_robot_b_controller_offline(name):
     r = _run(name, ROBOT_B, t_f=0.2)
     f = ctrl.function(cd.numeric_model(ROBOT_B))
     k = np.arange(1, r.t.size)
-    u = f(q=r.q_meas[k].T, dq=r.dq_meas[k].T, w_s=r.w_s_applied[k - 1].T, q_d=r.q_d[k].T,
-          dq_d=r.dq_d[k].T, X_d=r.X_d[k].T, dX_d=r.dX_d[k].T, t=r.t[k][None, :],
-          gains=np.asarray(r.metadata["gains"]), memory=np.zeros(0))["w_s_cmd"]  # fmt: skip
+    u = f(
+        q=r.q_meas[k].T,
+        dq=r.dq_meas[k].T,
+        w_s=r.w_s_applied[k - 1].T,
+        q_d=r.q_d[k].T,
+        dq_d=r.dq_d[k].T,
+        X_d=r.X_d[k].T,
+        dX_d=r.dX_d[k].T,
+        t=r.t[k][None, :],
+        gains=np.asarray(r.metadata["gains"]),
+        memory=np.zeros(0),
+    )["w_s_cmd"]
     np.testing.assert_allclose(r.w_s_cmd[k].T, np.array(u), rtol=1e-9, atol=1e-12)
 
 
@@ -128,13 +138,22 @@ def test_controller_function_with_and_without_symbolic_parameters_agree():
         g = ca.SX.sym("g", len(ctrl.gain_names))
         mem = ca.SX.sym("m", ctrl.n_memory)
         u, _ = ctrl.law(model, io, g, mem)
-        f_sym = ca.Function("f", [io.q, io.dq, io.w_s, io.q_d, io.dq_d, io.X_d, io.dX_d, io.t,
-                                  g, mem, p], [u])  # fmt: skip
+        f_sym = ca.Function(
+            "f", [io.q, io.dq, io.w_s, io.q_d, io.dq_d, io.X_d, io.dX_d, io.t, g, mem, p], [u]
+        )
         for _ in range(20):
-            args = [rng.normal(size=2), rng.normal(size=2), rng.normal(size=1),
-                    rng.normal(size=2), rng.normal(size=2), rng.normal(size=2) * 0.1,
-                    rng.normal(size=2) * 0.1, rng.uniform(0, 10), ctrl.gains,
-                    np.zeros(ctrl.n_memory)]  # fmt: skip
+            args = [
+                rng.normal(size=2),
+                rng.normal(size=2),
+                rng.normal(size=1),
+                rng.normal(size=2),
+                rng.normal(size=2),
+                rng.normal(size=2) * 0.1,
+                rng.normal(size=2) * 0.1,
+                rng.uniform(0, 10),
+                ctrl.gains,
+                np.zeros(ctrl.n_memory),
+            ]
             a = np.array(f_num(*args)[0]).ravel()
             b = np.array(f_sym(*args, model.p)).ravel()
             np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12, err_msg=name)
@@ -147,9 +166,14 @@ def test_different_structures_built_from_threads_equal_sequential_runs():
     (a crashed tuning run, a dead notebook kernel); each run here must equal the same
     run built alone.
     """
-    cases = [("circle", "velocity-ratio", "time"), ("ellipse", "cartesian", "path"),
-             ("circle", "classical", "path"), ("ellipse", "velocity-ratio-no-omega", "time"),
-             ("circle", "cartesian-dls", "time"), ("ellipse", "proportional-ratio", "path")]
+    cases = [
+        ("circle", "velocity-ratio", "time"),
+        ("ellipse", "cartesian", "path"),
+        ("circle", "classical", "path"),
+        ("ellipse", "velocity-ratio-no-omega", "time"),
+        ("circle", "cartesian-dls", "time"),
+        ("ellipse", "proportional-ratio", "path"),
+    ]
 
     def run(case):
         path, name, ref = case

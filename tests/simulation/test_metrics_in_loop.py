@@ -28,12 +28,31 @@ def _full_log_metrics(r, path: str, t_f: float) -> dict:
     curve = prepare(path, "hold-ratio", t_f=t_f).curve
     _, end, speed_end = _ends(curve)
     tol = r.metadata["completion_tol"]
-    arrays = {name: getattr(r, name) for name in ("t", "path_error", "w_s", "progress", "X",
-              "energy", "w_s_cmd", "gear_residual", "det_J", "speed_saturated",
-              "accel_limited")}  # fmt: skip
-    return compute_metrics(arrays, end_point=end, s_end=curve.s1,
-                           tol_s=tol / max(speed_end, 1e-12), tol_m=tol, s_start=curve.s0,
-                           s_span=curve.s1 - curve.s0)  # fmt: skip
+    arrays = {
+        name: getattr(r, name)
+        for name in (
+            "t",
+            "path_error",
+            "w_s",
+            "progress",
+            "X",
+            "energy",
+            "w_s_cmd",
+            "gear_residual",
+            "det_J",
+            "speed_saturated",
+            "accel_limited",
+        )
+    }
+    return compute_metrics(
+        arrays,
+        end_point=end,
+        s_end=curve.s1,
+        tol_s=tol / max(speed_end, 1e-12),
+        tol_m=tol,
+        s_start=curve.s0,
+        s_span=curve.s1 - curve.s0,
+    )
 
 
 def _assert_metrics_close(a: dict, b: dict) -> None:
@@ -69,8 +88,9 @@ def test_virtual_machine_agrees_with_the_compiled_accumulator():
 
 @pytest.mark.parametrize("every", [1, 7, 1000])
 def test_divergence_is_reported_the_same_at_any_decimation(every):
-    r = simulate("circle", "velocity-ratio", "leader", t_f=2.0, max_joint_speed=0.02,
-                 log_every=every)  # fmt: skip
+    r = simulate(
+        "circle", "velocity-ratio", "leader", t_f=2.0, max_joint_speed=0.02, log_every=every
+    )
     ref = simulate("circle", "velocity-ratio", "leader", t_f=2.0, max_joint_speed=0.02)
     assert r.status == ref.status == "diverged"
     assert (r.message, r.t_diverged) == (ref.message, ref.t_diverged)

@@ -20,12 +20,15 @@ def test_user_servo_second_order():
     assert m.n_states == 2 and m.dc_gain == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("servo, match", [
-    (control.tf([1.0, 0.0], [1.0, 1.0]), "strictly proper"),
-    (control.tf([1.0], [1.0, -1.0]), "stable"),
-    (control.tf([1.0], [1.0, 1.0], 0.01), "continuous"),
-    ("fast", "LTI"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "servo, match",
+    [
+        (control.tf([1.0, 0.0], [1.0, 1.0]), "strictly proper"),
+        (control.tf([1.0], [1.0, -1.0]), "stable"),
+        (control.tf([1.0], [1.0, 1.0], 0.01), "continuous"),
+        ("fast", "LTI"),
+    ],
+)
 def test_bad_servo(servo, match):
     with pytest.raises(ValueError, match=match):
         Motor(servo)
@@ -91,14 +94,19 @@ def test_time_constant_is_the_fastest_mode():
 )
 def test_sample_period_the_motor_cannot_follow_is_refused(T_s, substeps, need):
     """Issue 9 item 12: ``--T-s 10`` ran and "diverged"; it names T_s, tau and the bound."""
-    with pytest.raises(ValueError, match=(
+    with pytest.raises(
+        ValueError,
+        match=(
             rf"T_s = {T_s!r} s with substeps = {substeps} .* longer than the motor's time "
             rf"constant 0.01 s: .*bound T_s / substeps <= time constant\); use substeps >= "
-            rf"{need}")):  # fmt: skip
+            rf"{need}"
+        ),
+    ):
         Motor().check_step(T_s, substeps)
     with pytest.raises(ValueError, match=rf"T_s = {T_s!r} s with substeps = {substeps}"):
-        simulate("circle", "velocity-ratio", "leader", t_f=0.1, T_s=T_s, substeps=substeps,
-                 backend="vm")  # fmt: skip
+        simulate(
+            "circle", "velocity-ratio", "leader", t_f=0.1, T_s=T_s, substeps=substeps, backend="vm"
+        )
 
 
 def test_steps_up_to_the_time_constant_are_accepted():

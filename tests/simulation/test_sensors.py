@@ -14,8 +14,9 @@ def _run_sensor(sensors: Sensors, q_seq: np.ndarray) -> tuple[np.ndarray, np.nda
     q, dq, qp = ca.SX.sym("q"), ca.SX.sym("dq"), ca.SX.sym("qp")
     xf = ca.SX.sym("xf", nf)
     Ad, Bd, Cd = sensors.discrete_filter(T_S)
-    qm, dqm, xn = sensors.measure(q, dq, qp, xf, T_S, sensors.resolution, ca.DM(Ad),
-                                  ca.DM(Bd), ca.DM(Cd))
+    qm, dqm, xn = sensors.measure(
+        q, dq, qp, xf, T_S, sensors.resolution, ca.DM(Ad), ca.DM(Bd), ca.DM(Cd)
+    )
     f = ca.Function("f", [q, qp, xf], [qm, dqm, xn])
     x = np.zeros(nf)
     prev = float(f(q_seq[0], q_seq[0], x)[0])
@@ -93,10 +94,10 @@ def test_encoder_in_the_loop():
     assert np.allclose(r.q_meas / res, np.round(r.q_meas / res), atol=1e-9)
     assert np.max(np.abs(r.q_meas - r.q)) <= res / 2 + 1e-12
     # raw backward differences telescope: their sum is the measured displacement
-    raw = simulate("circle", "hold-ratio", "leader", sensors=Sensors(2000, "difference"),
-                   t_f=2.0)
-    assert np.allclose(np.sum(raw.dq_meas[1:], axis=0) * 1e-3, raw.q_meas[-1] - raw.q_meas[0],
-                       atol=1e-12)
+    raw = simulate("circle", "hold-ratio", "leader", sensors=Sensors(2000, "difference"), t_f=2.0)
+    assert np.allclose(
+        np.sum(raw.dq_meas[1:], axis=0) * 1e-3, raw.q_meas[-1] - raw.q_meas[0], atol=1e-12
+    )
     # the same physical run: sensing does not act on the plant under hold-ratio
     assert np.array_equal(raw.q, r.q)
 

@@ -40,11 +40,17 @@ def test_result_fields_are_read_only_and_consistent():
     assert np.allclose(r.X[100], m.forward_kinematics(r.q[100]), atol=1e-15)
     assert r.det_J[100] == pytest.approx(m.jacobian_det(r.q[100]), abs=1e-15)
     assert r.metrics["min_abs_det_J"] == pytest.approx(np.min(np.abs(r.det_J)))
-    assert r.metrics["rms_path_error_mm"] == pytest.approx(
-        1e3 * np.sqrt(np.mean(r.path_error**2)))
-    assert set(r.metrics) >= {"rms_path_error_mm", "max_path_error_mm",
-                              "peak_motor_speed_rad_s", "end_reached", "min_abs_det_J",
-                              "status", "human_energy_J", "motor_energy_J"}
+    assert r.metrics["rms_path_error_mm"] == pytest.approx(1e3 * np.sqrt(np.mean(r.path_error**2)))
+    assert set(r.metrics) >= {
+        "rms_path_error_mm",
+        "max_path_error_mm",
+        "peak_motor_speed_rad_s",
+        "end_reached",
+        "min_abs_det_J",
+        "status",
+        "human_energy_J",
+        "motor_energy_J",
+    }
 
 
 def test_path_error_is_the_distance_to_the_path():
@@ -61,30 +67,42 @@ def test_completion_with_a_good_controller_and_not_with_hold_ratio():
     assert not held.metrics["end_reached"]
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(q0=[np.nan, 0.0]), r"q0 must be finite, got \[nan, 0.0\]"),
-    (dict(dq0=[0.0]), "dq0 must have 2 entries"),
-    (dict(T_s=0.0), "T_s must be positive and finite, got 0.0"),
-    (dict(T_s=-1e-3), "T_s must be positive"),
-    (dict(human="robot"), "unknown human model 'robot'"),
-    (dict(controller="magic"), "unknown controller 'magic'"),
-    (dict(path="nowhere"), "path must be one of"),
-    (dict(substeps=0), "substeps must be a positive integer"),
-    (dict(reference="space"), "reference must be 'time' or 'path'"),
-    (dict(gains=[1.0, 2.0]), "must have 0 entries"),
-    (dict(t_f=float("inf")), "t_f must be positive and finite"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(q0=[np.nan, 0.0]), r"q0 must be finite, got \[nan, 0.0\]"),
+        (dict(dq0=[0.0]), "dq0 must have 2 entries"),
+        (dict(T_s=0.0), "T_s must be positive and finite, got 0.0"),
+        (dict(T_s=-1e-3), "T_s must be positive"),
+        (dict(human="robot"), "unknown human model 'robot'"),
+        (dict(controller="magic"), "unknown controller 'magic'"),
+        (dict(path="nowhere"), "path must be one of"),
+        (dict(substeps=0), "substeps must be a positive integer"),
+        (dict(reference="space"), "reference must be 'time' or 'path'"),
+        (dict(gains=[1.0, 2.0]), "must have 0 entries"),
+        (dict(t_f=float("inf")), "t_f must be positive and finite"),
+    ],
+)
 def test_bad_input_is_a_value_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
         simulate(**{"t_f": 0.1, **kwargs})
 
 
 def test_path_outside_the_workspace_is_rejected():
-    far = parametric_curve(lambda s: ca.vertcat(0.5 + 0.1 * ca.cos(s), 0.1 * ca.sin(s)), 0.0,
-                           2 * np.pi, t_f=5.0, closed=True, name="far")
-    with pytest.raises(ValueError, match=r"'far' leaves the reachable workspace: first "
-                       r"unreachable point at s = 0, farthest at s = 0: X = \(0\.6, 0\) m, "
-                       r"\|X\| = 0.6 m, 50 mm outside"):
+    far = parametric_curve(
+        lambda s: ca.vertcat(0.5 + 0.1 * ca.cos(s), 0.1 * ca.sin(s)),
+        0.0,
+        2 * np.pi,
+        t_f=5.0,
+        closed=True,
+        name="far",
+    )
+    with pytest.raises(
+        ValueError,
+        match=r"'far' leaves the reachable workspace: first "
+        r"unreachable point at s = 0, farthest at s = 0: X = \(0\.6, 0\) m, "
+        r"\|X\| = 0.6 m, 50 mm outside",
+    ):
         simulate(far)
 
 
@@ -117,8 +135,9 @@ def test_batch_equals_single_runs():
 
 
 def test_save_and_load_round_trip(tmp_path):
-    r = simulate("ellipse", "proportional-ratio", "leader", t_f=1.0,
-                 sensors=cd.simulation.Sensors.encoder())
+    r = simulate(
+        "ellipse", "proportional-ratio", "leader", t_f=1.0, sensors=cd.simulation.Sensors.encoder()
+    )
     npz, js = r.save(tmp_path / "run")
     assert npz.name == "run.npz" and js.name == "run.json"
     meta = json.loads(js.read_text())
@@ -136,8 +155,9 @@ def test_save_and_load_round_trip(tmp_path):
 
 def test_structure_is_compiled_once_and_reused():
     a = simulate("circle", "proportional-ratio", t_f=0.5)
-    b = simulate("circle", "proportional-ratio", t_f=0.5, gains=[3.0],
-                 params=cd.CobotParams(m2=0.5))
+    b = simulate(
+        "circle", "proportional-ratio", t_f=0.5, gains=[3.0], params=cd.CobotParams(m2=0.5)
+    )
     assert a.metadata["build_time_s"] == b.metadata["build_time_s"]  # same Simulator
 
 
@@ -195,8 +215,9 @@ def test_decimated_logs_keep_full_resolution_metrics():
     dec = simulate("circle", "proportional-ratio", "noisy-leader", t_f=3.0, log_every=10)
     assert dec.metrics == full.metrics and dec.metadata["log_every"] == 10
     assert np.array_equal(dec.t, full.t[::10]) and np.array_equal(dec.X, full.X[::10])
-    batch = simulate_batch("circle", "proportional-ratio", ["noisy-leader"] * 3, t_f=3.0,
-                           log_every=10)
+    batch = simulate_batch(
+        "circle", "proportional-ratio", ["noisy-leader"] * 3, t_f=3.0, log_every=10
+    )
     for b in batch:  # the reused per-thread buffer does not leak between runs
         assert b.metrics == full.metrics and np.array_equal(b.X, dec.X)
     with pytest.raises(ValueError, match="log_every must be a positive integer"):
@@ -239,8 +260,9 @@ def test_joint_reference_is_shared_by_robots_with_the_same_link_lengths():
     # the runs still use each robot's own dynamics
     rb = simulate("circle", "velocity-ratio", params=CobotParams(m1=0.71, I2=6e-3), t_f=0.5)
     assert rb.metadata["params"]["values"]["m1"] == 0.71
-    assert not np.array_equal(rb.q, simulate("circle", "velocity-ratio",
-                                             params=CobotParams(m1=0.61, b2=2e-3), t_f=0.5).q)
+    assert not np.array_equal(
+        rb.q, simulate("circle", "velocity-ratio", params=CobotParams(m1=0.61, b2=2e-3), t_f=0.5).q
+    )
 
 
 def test_compiling_never_changes_the_working_directory(tmp_path, monkeypatch):

@@ -35,16 +35,30 @@ angles = st.floats(-2 * np.pi, 2 * np.pi)
 
 @settings(max_examples=200, deadline=None)
 @given(
-    q1=angles, q2=angles, L1=positive, L2=positive, f1=st.floats(0, 1), f2=st.floats(0, 1),
-    m1=positive, m2=positive, I1=st.floats(0, 0.1), I2=st.floats(0, 0.1),
-)  # fmt: skip
+    q1=angles,
+    q2=angles,
+    L1=positive,
+    L2=positive,
+    f1=st.floats(0, 1),
+    f2=st.floats(0, 1),
+    m1=positive,
+    m2=positive,
+    I1=st.floats(0, 0.1),
+    I2=st.floats(0, 0.1),
+)
 def test_mass_matrix_matches_closed_form(q1, q2, L1, L2, f1, f2, m1, m2, I1, I2):
     model = derive()
     p = model.params
     values = {
-        p["L1"]: L1, p["L2"]: L2, p["d1"]: f1 * L1, p["d2"]: f2 * L2, p["m1"]: m1,
-        p["m2"]: m2, p["I1"]: I1, p["I2"]: I2,
-    }  # fmt: skip
+        p["L1"]: L1,
+        p["L2"]: L2,
+        p["d1"]: f1 * L1,
+        p["d2"]: f2 * L2,
+        p["m1"]: m1,
+        p["m2"]: m2,
+        p["I1"]: I1,
+        p["I2"]: I2,
+    }
     M = np.array(model.M.subs(values).subs({model.q[0]: q1, model.q[1]: q2}), dtype=float)
     expected = _closed_form_M(q2, L1, f1 * L1, f2 * L2, m1, m2, I1, I2)
     np.testing.assert_allclose(M, expected, rtol=0, atol=TOL)
@@ -129,10 +143,12 @@ def test_eom_is_euler_lagrange(model):
     for i in range(n):
         p_i = Lg.diff(model.dq[i])
         dt_p = sum(
-            (p_i.diff(model.q[j]) * model.dq[j] + p_i.diff(model.dq[j]) * model.ddq[j]
-             for j in range(n)),
+            (
+                p_i.diff(model.q[j]) * model.dq[j] + p_i.diff(model.dq[j]) * model.ddq[j]
+                for j in range(n)
+            ),
             sp.S.Zero,
-        )  # fmt: skip
+        )
         el[i] = dt_p - Lg.diff(model.q[i])
     lhs = model.M * model.ddq + model.C * model.dq
     assert sp.simplify(lhs - el) == sp.zeros(n, 1)

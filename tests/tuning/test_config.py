@@ -92,37 +92,59 @@ def test_split_gives_seed_disjoint_sets(tmp_path):
     ("edit", "match"),
     [
         (lambda t: "budgett = 3\n" + t, r"tune.toml: unknown key\(s\) \['budgett'\]"),
-        (lambda t: t.replace("start = 0.0752", "start = 0.0752\nstep = 1"),
-         r"\[variables\]\.K11: unknown key\(s\) \['step'\]"),
-        (lambda t: t.replace("start = 0.0752", "start = 50.0"),
-         r"K11.*start 50.0 lies outside its bounds"),
+        (
+            lambda t: t.replace("start = 0.0752", "start = 0.0752\nstep = 1"),
+            r"\[variables\]\.K11: unknown key\(s\) \['step'\]",
+        ),
+        (
+            lambda t: t.replace("start = 0.0752", "start = 50.0"),
+            r"K11.*start 50.0 lies outside its bounds",
+        ),
         (lambda t: t.replace("start = 0.0752\n", ""), r"\[variables\]\.K11: 'start' is required"),
         (lambda t: t.replace("[variables.K11]", "[variables.Kx]"), "'Kx': not a gain"),
-        (lambda t: t.replace("seed = 1 }", "seed = 1, humn = 'x' }"),
-         r"\[train\]\.base: unknown scenario key\(s\) \['humn'\]"),
-        (lambda t: t.replace("seed = 1 }", "seed = 1 }\nscenarios = []"),
-         r"\[train\]: 'scenarios' must be a non-empty array"),
-        (lambda t: t.replace("seed = 1 }", "seed = 1 }\ngrid = { resolution = [] }"),
-         r"\[train\]: grid axis 'resolution' is empty"),
-        (lambda t: t.replace("seed = 1 }", "seed = 1 }\nn = 0\nranges = { m1 = { rel = 0.1 } }"),
-         r"\[train\]\.n must be an integer >= 1"),
-        (lambda t: t.replace("seed = 1 }", "seed = 1 }\nranges = { m1 = { rel = 0.1 } }"),
-         "'ranges' and 'n' go together"),
+        (
+            lambda t: t.replace("seed = 1 }", "seed = 1, humn = 'x' }"),
+            r"\[train\]\.base: unknown scenario key\(s\) \['humn'\]",
+        ),
+        (
+            lambda t: t.replace("seed = 1 }", "seed = 1 }\nscenarios = []"),
+            r"\[train\]: 'scenarios' must be a non-empty array",
+        ),
+        (
+            lambda t: t.replace("seed = 1 }", "seed = 1 }\ngrid = { resolution = [] }"),
+            r"\[train\]: grid axis 'resolution' is empty",
+        ),
+        (
+            lambda t: t.replace(
+                "seed = 1 }", "seed = 1 }\nn = 0\nranges = { m1 = { rel = 0.1 } }"
+            ),
+            r"\[train\]\.n must be an integer >= 1",
+        ),
+        (
+            lambda t: t.replace("seed = 1 }", "seed = 1 }\nranges = { m1 = { rel = 0.1 } }"),
+            "'ranges' and 'n' go together",
+        ),
         (lambda t: t.replace("seed = 2 }", "seed = 1 }"), r"share noise seed\(s\) \[1\]"),
         (lambda t: t.split("[held_out]")[0], "a held-out set is required"),
-        (lambda t: t + "[split]\nheld_out_fraction = 0.5\n",
-         r"\[held_out\] or \[split\], not both"),
+        (
+            lambda t: t + "[split]\nheld_out_fraction = 0.5\n",
+            r"\[held_out\] or \[split\], not both",
+        ),
         (lambda t: t + "[requirements]\naggregate = 'median'\n", "aggregate must be"),
-        (lambda t: t + "[requirements]\nw_rsm = 1\n",
-         r"unknown requirements key\(s\) \['w_rsm'\]"),
-        (lambda t: t.replace('controller = "velocity-ratio"', 'controller = "nope"'),
-         "unknown controller 'nope'"),
+        (
+            lambda t: t + "[requirements]\nw_rsm = 1\n",
+            r"unknown requirements key\(s\) \['w_rsm'\]",
+        ),
+        (
+            lambda t: t.replace('controller = "velocity-ratio"', 'controller = "nope"'),
+            "unknown controller 'nope'",
+        ),
         (lambda t: t.replace("budget = 10", "budget = 0"), "budget must be an integer >= 1"),
         (lambda t: "method = 'newton'\n" + t, "method must be one of"),
         (lambda t: "scheduler = 'mpi://x'\n" + t, "scheduler must be"),
         (lambda t: t.replace("[train]\n", "[train]\nbase = 3\n", 1), "not valid TOML"),
     ],
-)  # fmt: skip
+)
 def test_bad_configs_are_refused_naming_the_problem(tmp_path, edit, match):
     text = edit(textwrap.dedent(BASE))
     with pytest.raises(ValueError, match=match):

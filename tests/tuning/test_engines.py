@@ -44,10 +44,17 @@ def test_unreachable_scheduler_names_the_address(monkeypatch):
 def test_dask_local_cluster_gives_the_same_costs_and_gains_as_threads():
     names = ("K11", "K12", "K21", "K22")
     bounds = [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2
-    train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=1.0),
-                             seed=[0, 1], resolution=[16384, 2000])
-    p = TuningProblem("velocity-ratio", gain_variables(names, PAPER["circle"], bounds), train,
-                      requirements=Requirements(w_completion=0.0, w_incomplete=0.0))
+    train = ScenarioSet.grid(
+        Scenario("t", "circle", human="noisy-leader", t_f=1.0),
+        seed=[0, 1],
+        resolution=[16384, 2000],
+    )
+    p = TuningProblem(
+        "velocity-ratio",
+        gain_variables(names, PAPER["circle"], bounds),
+        train,
+        requirements=Requirements(w_completion=0.0, w_incomplete=0.0),
+    )
     X = np.array([PAPER["circle"], PAPER["ellipse"], [0.3, 0.3, 0.02, 0.02]])
     opts = {"popsize": 4}
     threads = p.evaluate(X, engine=ThreadEngine(2))

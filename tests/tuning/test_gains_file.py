@@ -8,8 +8,9 @@ VR = {"K11": 1.25, "K12": 1.43, "K21": 0.003, "K22": 0.054}
 
 
 def test_save_then_load_round_trips_and_keeps_extra_entries(tmp_path):
-    path = save_gains_file(tmp_path / "sub" / "gains.json", "velocity-ratio", VR,
-                           cost=0.3, method="cma")  # fmt: skip
+    path = save_gains_file(
+        tmp_path / "sub" / "gains.json", "velocity-ratio", VR, cost=0.3, method="cma"
+    )
     data = json.loads(path.read_text())
     assert data["cost"] == 0.3 and data["method"] == "cma"
     assert load_gains_file(path) == ("velocity-ratio", VR)
@@ -18,8 +19,9 @@ def test_save_then_load_round_trips_and_keeps_extra_entries(tmp_path):
 
 def test_per_experiment_gains_are_used_where_given(tmp_path):
     circle = {"K11": 2.0}
-    path = save_gains_file(tmp_path / "g.json", "velocity-ratio", VR,
-                           experiments={"circle": circle})  # fmt: skip
+    path = save_gains_file(
+        tmp_path / "g.json", "velocity-ratio", VR, experiments={"circle": circle}
+    )
     assert load_gains_file(path, "circle") == ("velocity-ratio", circle)
     assert load_gains_file(path, "ellipse") == ("velocity-ratio", VR)
     assert load_gains_file(path) == ("velocity-ratio", VR)
@@ -65,8 +67,9 @@ def test_save_refuses_unknown_names_and_writes_nothing(tmp_path):
     with pytest.raises(ValueError, match="'k_R'"):
         save_gains_file(tmp_path / "g.json", "velocity-ratio", {"k_R": 1.0})
     with pytest.raises(ValueError, match="experiments.circle"):
-        save_gains_file(tmp_path / "g.json", "velocity-ratio", VR,
-                        experiments={"circle": {"bad": 1}})  # fmt: skip
+        save_gains_file(
+            tmp_path / "g.json", "velocity-ratio", VR, experiments={"circle": {"bad": 1}}
+        )
     assert not list(tmp_path.iterdir())
 
 

@@ -94,8 +94,10 @@ def test_compiled_reverse_gradient_equals_casadi_reverse_mode_in_the_vm():
 
     prep, z0, c, seq = _prepared(SCEN, "velocity-ratio")
     sim = prep.sim
-    idx = (*range(sim.c["gains"].start, sim.c["gains"].stop),
-           sim.c["p"].start + list(prep.model.param_names).index("r_s"))  # fmt: skip
+    idx = (
+        *range(sim.c["gains"].start, sim.c["gains"].stop),
+        sim.c["p"].start + list(prep.model.param_names).index("r_s"),
+    )
     za0 = np.r_[z0, sens.initial_accumulators()]
     n = 200
     seeds = np.zeros((za0.size, 2))
@@ -136,8 +138,11 @@ def test_surrogate_components_match_the_simulation_and_bound_its_maxima():
     x = X0.copy()
     x[-1] = 0.0080  # a gear radius other than Table 1's reaches the rollout
     r = _sg(x)
-    run = simulate(controller="velocity-ratio", gains=G0, **{
-        **SCEN.simulate_kwargs(), "params": SCEN.robot().__class__(r_s=0.0080)})  # fmt: skip
+    run = simulate(
+        controller="velocity-ratio",
+        gains=G0,
+        **{**SCEN.simulate_kwargs(), "params": SCEN.robot().__class__(r_s=0.0080)},
+    )
     m = run.metrics
     assert not m["end_reached"]  # the metrics cover every sample, as the surrogate does
     v = r["values"]
@@ -168,19 +173,25 @@ def test_unit_jacobian_is_the_derivative_of_from_unit():
     from cobot_design.tuning import from_unit
 
     x = from_unit(VARS, u)
-    fd = np.array([(from_unit(VARS, u + 1e-7 * e) - from_unit(VARS, u - 1e-7 * e))[i] / 2e-7
-                   for i, e in enumerate(np.eye(5))])  # fmt: skip
+    fd = np.array(
+        [
+            (from_unit(VARS, u + 1e-7 * e) - from_unit(VARS, u - 1e-7 * e))[i] / 2e-7
+            for i, e in enumerate(np.eye(5))
+        ]
+    )
     np.testing.assert_allclose(unit_jacobian(VARS, x), fd, rtol=1e-6)
 
 
 def _problem(aggregate="mean"):
-    train = ScenarioSet([
-        Scenario("a", "circle", human="leader", sensing="ideal", t_f=1.0),
-        Scenario("b", "circle", human="leader", sensing="ideal", t_f=1.0,
-                 params={"m1": 0.72}),
-    ])  # fmt: skip
-    return TuningProblem("velocity-ratio", VARS[:2], train,
-                         requirements=Requirements(aggregate=aggregate))  # fmt: skip
+    train = ScenarioSet(
+        [
+            Scenario("a", "circle", human="leader", sensing="ideal", t_f=1.0),
+            Scenario("b", "circle", human="leader", sensing="ideal", t_f=1.0, params={"m1": 0.72}),
+        ]
+    )
+    return TuningProblem(
+        "velocity-ratio", VARS[:2], train, requirements=Requirements(aggregate=aggregate)
+    )
 
 
 def test_method_reduces_the_true_objective_within_budget_and_resumes():
@@ -221,8 +232,11 @@ def test_refusals_name_the_problem():
         gradient_method(p, 10, speed=2)
     with pytest.raises(ValueError, match="solver must be 'slsqp' or 'descent'"):
         gradient_method(p, 10, solver="newton")
-    bad = TuningProblem("velocity-ratio", (DesignVariable("L1", 0.3, 0.34, 0.32,
-                        scale="linear", kind="param"),), p.train)  # fmt: skip
+    bad = TuningProblem(
+        "velocity-ratio",
+        (DesignVariable("L1", 0.3, 0.34, 0.32, scale="linear", kind="param"),),
+        p.train,
+    )
     with pytest.raises(ValueError, match="'L1'.*link lengths"):
         tune(bad, "gradient", budget=10)
 

@@ -22,16 +22,17 @@ START = [0.0752, 0.0862, 0.0050, 0.0050]  # the paper's circle gains
 
 @pytest.fixture(scope="module")
 def problem():
-    train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=1.5),
-                             seed=[0, 1])  # fmt: skip
+    train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=1.5), seed=[0, 1])
     # short runs cannot finish the path: judge the path error and effort only
     req = Requirements(w_completion=0.0, w_incomplete=0.0)
-    return TuningProblem("velocity-ratio", gain_variables(NAMES, START, BOUNDS), train,
-                         requirements=req)  # fmt: skip
+    return TuningProblem(
+        "velocity-ratio", gain_variables(NAMES, START, BOUNDS), train, requirements=req
+    )
 
 
-@pytest.mark.parametrize(("method", "options"), [("cma", {"popsize": 4}),
-                                                 ("coordinate", {"n_grid": 3})])
+@pytest.mark.parametrize(
+    ("method", "options"), [("cma", {"popsize": 4}), ("coordinate", {"n_grid": 3})]
+)
 def test_methods_improve_on_the_start_within_budget(problem, method, options):
     infos = []
     res = tune(problem, method, budget=40, seed=0, options=options, callback=infos.append)
@@ -48,8 +49,9 @@ def test_methods_improve_on_the_start_within_budget(problem, method, options):
     assert np.array_equal(back.x, res.x) and back.history == res.history
 
 
-@pytest.mark.parametrize(("method", "options"), [("cma", {"popsize": 4}),
-                                                 ("coordinate", {"n_grid": 3})])
+@pytest.mark.parametrize(
+    ("method", "options"), [("cma", {"popsize": 4}), ("coordinate", {"n_grid": 3})]
+)
 def test_resume_after_an_interruption_ends_where_an_uninterrupted_run_does(
     problem, method, options, monkeypatch
 ):
@@ -65,14 +67,14 @@ def test_resume_after_an_interruption_ends_where_an_uninterrupted_run_does(
             raise Stop
 
     with pytest.raises(Stop):
-        tune(problem, method, budget=40, seed=5, options=options, state=state,
-             callback=interrupt)  # fmt: skip
+        tune(problem, method, budget=40, seed=5, options=options, state=state, callback=interrupt)
     saved = json.loads(json.dumps(state))  # what a checkpoint file holds
     assert len(saved["iterations"]) == 3
     calls = []
     real = _TP.evaluate
-    monkeypatch.setattr(_TP, "evaluate", lambda self, X, *a, **k: (calls.append(len(X)),
-                                                                  real(self, X, *a, **k))[1])
+    monkeypatch.setattr(
+        _TP, "evaluate", lambda self, X, *a, **k: (calls.append(len(X)), real(self, X, *a, **k))[1]
+    )
     resumed = tune(problem, method, budget=40, seed=5, options=options, state=saved)
     assert np.array_equal(resumed.x, full.x) and resumed.fun == full.fun
     assert resumed.nfev == full.nfev and resumed.nit == full.nit

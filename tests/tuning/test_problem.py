@@ -19,14 +19,25 @@ BOUNDS = [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2
 
 
 def _problem(**kw):
-    train = ScenarioSet([
-        Scenario("c", "circle", human="noisy-leader", seed=1, t_f=1.0),
-        Scenario("e", "ellipse", human="noisy-pusher", seed=2, reference="path", t_f=1.0,
-                 sensing={"resolution": 2000, "cutoff_hz": 30.0}, params={"m1": 0.7}),
-    ])
+    train = ScenarioSet(
+        [
+            Scenario("c", "circle", human="noisy-leader", seed=1, t_f=1.0),
+            Scenario(
+                "e",
+                "ellipse",
+                human="noisy-pusher",
+                seed=2,
+                reference="path",
+                t_f=1.0,
+                sensing={"resolution": 2000, "cutoff_hz": 30.0},
+                params={"m1": 0.7},
+            ),
+        ]
+    )
     held = ScenarioSet([Scenario("h", "circle", human="noisy-leader", seed=3, t_f=1.0)])
-    return TuningProblem("velocity-ratio", gain_variables(NAMES, PAPER["circle"], BOUNDS),
-                         train, held, **kw)
+    return TuningProblem(
+        "velocity-ratio", gain_variables(NAMES, PAPER["circle"], BOUNDS), train, held, **kw
+    )
 
 
 def test_evaluate_two_scenarios_two_gain_vectors_matches_direct_runs():
@@ -51,8 +62,11 @@ def test_evaluate_two_scenarios_two_gain_vectors_matches_direct_runs():
 
 def test_fixed_gains_and_param_variables_reach_the_runs():
     p = _problem()
-    vs = (DesignVariable("K11", 1e-3, 20.0, 0.0752), DesignVariable("K12", 1e-3, 20.0, 0.0862),
-          DesignVariable("r_r", 0.02, 0.04, 0.0305, scale="linear", kind="param"))
+    vs = (
+        DesignVariable("K11", 1e-3, 20.0, 0.0752),
+        DesignVariable("K12", 1e-3, 20.0, 0.0862),
+        DesignVariable("r_r", 0.02, 0.04, 0.0305, scale="linear", kind="param"),
+    )
     q = TuningProblem("velocity-ratio", vs, p.train[:1], fixed_gains={"K21": 0.01})
     G, params = q.expand([[0.1, 0.2, 0.03]])
     assert G.tolist() == [[0.1, 0.2, 0.01, 0.005]] and params == [{"r_r": 0.03}]

@@ -5,9 +5,15 @@ import pytest
 
 from cobot_design.tuning import Requirements, task_completed
 
-GOOD = {"status": "ok", "rms_path_error_mm": 2.0, "max_path_error_mm": 6.0,
-        "progress": 1.0, "end_reached": True, "peak_motor_speed_rad_s": 40.0,
-        "rms_motor_speed_rad_s": 20.0}
+GOOD = {
+    "status": "ok",
+    "rms_path_error_mm": 2.0,
+    "max_path_error_mm": 6.0,
+    "progress": 1.0,
+    "end_reached": True,
+    "peak_motor_speed_rad_s": 40.0,
+    "rms_motor_speed_rad_s": 20.0,
+}
 
 
 def test_cost_of_a_completed_run():
@@ -30,12 +36,23 @@ def test_incomplete_and_off_path_runs_pay():
 @pytest.mark.parametrize("bad", [math.inf, math.nan, None])
 def test_diverged_and_non_finite_runs_are_finite(bad):
     r = Requirements()
-    div = {"status": "diverged", "progress": 0.25, "rms_path_error_mm": bad,
-           "max_path_error_mm": bad, "peak_motor_speed_rad_s": bad}
+    div = {
+        "status": "diverged",
+        "progress": 0.25,
+        "rms_path_error_mm": bad,
+        "max_path_error_mm": bad,
+        "peak_motor_speed_rad_s": bad,
+    }
     assert r.run_cost(div) == pytest.approx(1000.0 + 75.0)
     assert r.constraint(div) == 1.0
-    weird = {"status": "ok", "rms_path_error_mm": bad, "max_path_error_mm": bad,
-             "progress": bad, "peak_motor_speed_rad_s": bad, "rms_motor_speed_rad_s": bad}
+    weird = {
+        "status": "ok",
+        "rms_path_error_mm": bad,
+        "max_path_error_mm": bad,
+        "progress": bad,
+        "peak_motor_speed_rad_s": bad,
+        "rms_motor_speed_rad_s": bad,
+    }
     c = r.run_cost(weird)
     assert math.isfinite(c) and c >= 1000.0  # capped errors + uncovered path
     assert math.isfinite(r.constraint(weird)) and r.constraint(weird) > 0
@@ -59,7 +76,9 @@ def test_aggregates_on_known_arrays():
     assert Requirements(aggregate="cvar", cvar_alpha=0.25).aggregate_costs(c[0]) == 10.0
     assert Requirements(aggregate="cvar", cvar_alpha=1.0).aggregate_costs(c[0]) == 4.0
     assert Requirements().aggregate_constraints([[-1.0, 0.2], [-0.5, -0.1]]).tolist() == [
-        0.2, -0.1]
+        0.2,
+        -0.1,
+    ]
 
 
 def test_result_objects_are_accepted():
@@ -72,9 +91,14 @@ def test_result_objects_are_accepted():
 
 @pytest.mark.parametrize(
     ("kw", "match"),
-    [({"w_rms": -1.0}, "w_rms"), ({"aggregate": "median"}, "aggregate"),
-     ({"cvar_alpha": 0.0}, "cvar_alpha"), ({"max_motor_fraction": 1.5}, "max_motor_fraction"),
-     ({"divergence_penalty": math.inf}, "divergence_penalty"), ({"w_max": True}, "w_max")],
+    [
+        ({"w_rms": -1.0}, "w_rms"),
+        ({"aggregate": "median"}, "aggregate"),
+        ({"cvar_alpha": 0.0}, "cvar_alpha"),
+        ({"max_motor_fraction": 1.5}, "max_motor_fraction"),
+        ({"divergence_penalty": math.inf}, "divergence_penalty"),
+        ({"w_max": True}, "w_max"),
+    ],
 )
 def test_bad_requirements(kw, match):
     with pytest.raises(ValueError, match=match):

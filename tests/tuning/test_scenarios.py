@@ -21,8 +21,16 @@ def test_defaults_and_simulate_kwargs():
     assert set(kw) == {"path", "human", "params", "sensors", "motor", "T_s", "reference", "t_f"}
     assert kw["t_f"] == 30.0 and kw["sensors"].counts_per_rev == 16384
     assert kw["human"].name == "leader" and kw["params"].m1 == 0.66
-    p = Scenario("p", "ellipse", human="pusher", reference="path", seed=4,
-                 human_params={"push_force": 0.7}, params={"m1": 0.7}, sensing="ideal")
+    p = Scenario(
+        "p",
+        "ellipse",
+        human="pusher",
+        reference="path",
+        seed=4,
+        human_params={"push_force": 0.7},
+        params={"m1": 0.7},
+        sensing="ideal",
+    )
     kw = p.simulate_kwargs()
     assert kw["t_f"] == pytest.approx(20.0 * PATH_INDEXED_SLACK)
     assert kw["human"].push_force == 0.7 and kw["human"].seed == 4
@@ -55,14 +63,25 @@ def test_sensing_matches_the_experiments_presets():
 
 
 def test_dict_round_trip_json_toml_pickle():
-    s = Scenario("x", "ellipse", human="noisy-pusher", human_params={"noise_std": 0.5}, seed=3,
-                 sensing={"resolution": 2000, "cutoff_hz": 20.0}, reference="path", t_f=2.0,
-                 params={"b1": 2e-3})
+    s = Scenario(
+        "x",
+        "ellipse",
+        human="noisy-pusher",
+        human_params={"noise_std": 0.5},
+        seed=3,
+        sensing={"resolution": 2000, "cutoff_hz": 20.0},
+        reference="path",
+        t_f=2.0,
+        params={"b1": 2e-3},
+    )
     d = s.to_dict()
     assert Scenario.from_dict(json.loads(json.dumps(d))) == s
     toml = "\n".join(f"{k} = {json.dumps(v)}" for k, v in d.items() if not isinstance(v, dict))
-    toml += "".join(f"\n[{k}]\n" + "\n".join(f"{a} = {json.dumps(b)}" for a, b in v.items())
-                    for k, v in d.items() if isinstance(v, dict))
+    toml += "".join(
+        f"\n[{k}]\n" + "\n".join(f"{a} = {json.dumps(b)}" for a, b in v.items())
+        for k, v in d.items()
+        if isinstance(v, dict)
+    )
     assert Scenario.from_dict(tomllib.loads(toml)) == s
     assert pickle.loads(pickle.dumps(s)) == s
     assert hash(s) == hash(Scenario.from_dict(d))
@@ -81,8 +100,10 @@ def test_dict_round_trip_json_toml_pickle():
         ({"name": "a", "path": "circle", "params": {"m3": 1.0}}, "'m3'"),
         ({"name": "a", "path": "circle", "params": {"m1": -1.0}}, "m1"),
         ({"name": "a", "path": "circle", "sensing": "fancy"}, "'fancy'"),
-        ({"name": "a", "path": "circle", "sensing": {"resolution": 0, "cutoff_hz": 30}},
-         "resolution"),
+        (
+            {"name": "a", "path": "circle", "sensing": {"resolution": 0, "cutoff_hz": 30}},
+            "resolution",
+        ),
         ({"name": "a", "path": "circle", "sensing": {"resolution": 10, "cut": 30}}, "'cut'"),
         ({"name": "a", "path": "circle", "reference": "space"}, "reference"),
         ({"name": "a", "path": "circle", "t_f": 0.0}, "t_f"),
@@ -97,15 +118,21 @@ def test_bad_scenarios_name_the_field(data, match):
 
 def test_grid_is_the_cartesian_product():
     base = Scenario("g", "circle", human="noisy-leader")
-    s = ScenarioSet.grid(base, path=["circle", "ellipse"], resolution=[16384, 2000],
-                         seed=range(3), m1=[0.6, 0.72])
+    s = ScenarioSet.grid(
+        base, path=["circle", "ellipse"], resolution=[16384, 2000], seed=range(3), m1=[0.6, 0.72]
+    )
     assert len(s) == 2 * 2 * 3 * 2
     combos = {(x.path, x.resolution, x.seed, x.params["m1"]) for x in s}
     assert len(combos) == 24
     assert s[0].name == "g[path=circle,resolution=16384,seed=0,m1=0.6]"
     assert all(x.sensing["cutoff_hz"] == 30.0 for x in s)
-    op = ScenarioSet.grid(base, operator=[{"human": "leader", "reference": "time"},
-                                          {"human": "pusher", "reference": "path"}])
+    op = ScenarioSet.grid(
+        base,
+        operator=[
+            {"human": "leader", "reference": "time"},
+            {"human": "pusher", "reference": "path"},
+        ],
+    )
     assert [(x.human, x.reference) for x in op] == [("leader", "time"), ("pusher", "path")]
     with pytest.raises(ValueError, match="'colour'"):
         ScenarioSet.grid(base, colour=[1, 2])
@@ -115,9 +142,14 @@ def test_grid_is_the_cartesian_product():
 
 def test_sample_is_reproducible_and_within_ranges():
     base = Scenario("r", "circle", human="noisy-leader")
-    ranges = {"seed": (0, 999), "resolution": [16384, 4096, 2000], "m1": ("rel", 0.1),
-              "b2": {"rel": 0.1}, "stiffness": {"uniform": [200.0, 400.0]},
-              "path": {"choice": ["circle", "ellipse"]}}
+    ranges = {
+        "seed": (0, 999),
+        "resolution": [16384, 4096, 2000],
+        "m1": ("rel", 0.1),
+        "b2": {"rel": 0.1},
+        "stiffness": {"uniform": [200.0, 400.0]},
+        "path": {"choice": ["circle", "ellipse"]},
+    }
     a = ScenarioSet.sample(base, ranges, n=40, seed=7)
     assert a == ScenarioSet.sample(base, ranges, n=40, seed=7)
     assert a != ScenarioSet.sample(base, ranges, n=40, seed=8)
@@ -129,8 +161,12 @@ def test_sample_is_reproducible_and_within_ranges():
     assert {x.path for x in a} == {"circle", "ellipse"}
     assert all(200 <= x.human_params["stiffness"] <= 400 for x in a)
     assert all(isinstance(x.seed, int) and 0 <= x.seed <= 999 for x in a)
-    for bad, match in [({"m9": ("rel", 0.1)}, "'m9'"), ({"m1": ("rel", 1.5)}, "m1"),
-                       ({"seed": (5, 1)}, "lo <= hi"), ({"m1": {"normal": 1}}, "uniform")]:
+    for bad, match in [
+        ({"m9": ("rel", 0.1)}, "'m9'"),
+        ({"m1": ("rel", 1.5)}, "m1"),
+        ({"seed": (5, 1)}, "lo <= hi"),
+        ({"m1": {"normal": 1}}, "uniform"),
+    ]:
         with pytest.raises(ValueError, match=match):
             ScenarioSet.sample(base, bad, n=2, seed=0)
 

@@ -12,9 +12,13 @@ def _quadratic_log(X):
 
 def test_finds_minimum_of_separable_cost():
     res = coordinate_search(
-        _quadratic_log, [1.0, 1.0, 0.0], [(1e-3, 10), (1e-2, 1e3), (-5, 5)],
-        names=["a", "b", "c"], n_rounds=8, n_grid=9,
-    )  # fmt: skip
+        _quadratic_log,
+        [1.0, 1.0, 0.0],
+        [(1e-3, 10), (1e-2, 1e3), (-5, 5)],
+        names=["a", "b", "c"],
+        n_rounds=8,
+        n_grid=9,
+    )
     assert res.success
     assert res.fun < res.fun0
     np.testing.assert_allclose(res.x, [0.3, 20.0, -2.0], rtol=0.05, atol=0.05)

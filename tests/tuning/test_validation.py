@@ -11,11 +11,11 @@ BOUNDS = [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2
 
 
 def test_validate_reports_both_sets_per_candidate():
-    train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=1.0),
-                             seed=[0, 1])  # fmt: skip
+    train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=1.0), seed=[0, 1])
     held = ScenarioSet([Scenario("h", "ellipse", human="noisy-leader", seed=9, t_f=1.0)])
-    p = TuningProblem("velocity-ratio", gain_variables(NAMES, PAPER["circle"], BOUNDS), train,
-                      held)  # fmt: skip
+    p = TuningProblem(
+        "velocity-ratio", gain_variables(NAMES, PAPER["circle"], BOUNDS), train, held
+    )
     other = dict(zip(NAMES, [0.3, 0.3, 0.02, 0.02], strict=True))
     cands = {"paper": PAPER["circle"], "other": other}
     rep = validate(p, cands)

@@ -5,9 +5,11 @@ from cobot_design.tuning import DesignVariable, check_variables, from_unit, gain
 
 
 def test_unit_round_trip_log_and_linear():
-    vs = (DesignVariable("K11", 1e-3, 20.0, 0.0752),
-          DesignVariable("G_V1", -20.0, 20.0, 1.0, scale="linear"),
-          DesignVariable("r_r", 0.02, 0.04, 0.0305, scale="linear", kind="param"))
+    vs = (
+        DesignVariable("K11", 1e-3, 20.0, 0.0752),
+        DesignVariable("G_V1", -20.0, 20.0, 1.0, scale="linear"),
+        DesignVariable("r_r", 0.02, 0.04, 0.0305, scale="linear", kind="param"),
+    )
     x = np.array([[0.0752, 1.0, 0.0305], [1e-3, -20.0, 0.04], [20.0, 20.0, 0.02]])
     u = to_unit(vs, x)
     assert u.shape == (3, 3)
@@ -21,13 +23,18 @@ def test_unit_round_trip_log_and_linear():
 
 @pytest.mark.parametrize(
     ("kw", "match"),
-    [(dict(name="K11", lower=1.0, upper=0.5, start=0.7), "'K11'.*below upper"),
-     (dict(name="K11", lower=0.1, upper=1.0, start=2.0), "'K11'.*outside"),
-     (dict(name="G", lower=-1.0, upper=1.0, start=0.0), "'G'.*log scale needs lower > 0"),
-     (dict(name="K", lower=0.1, upper=1.0, start=0.5, scale="cubic"), "'K'.*scale"),
-     (dict(name="K", lower=0.1, upper=1.0, start=0.5, kind="gear"), "'K'.*kind"),
-     (dict(name="r_q", lower=0.1, upper=1.0, start=0.5, kind="param"), "'r_q'.*robot parameter"),
-     (dict(name="K", lower=0.1, upper=np.inf, start=0.5), "'K'.*upper")],
+    [
+        (dict(name="K11", lower=1.0, upper=0.5, start=0.7), "'K11'.*below upper"),
+        (dict(name="K11", lower=0.1, upper=1.0, start=2.0), "'K11'.*outside"),
+        (dict(name="G", lower=-1.0, upper=1.0, start=0.0), "'G'.*log scale needs lower > 0"),
+        (dict(name="K", lower=0.1, upper=1.0, start=0.5, scale="cubic"), "'K'.*scale"),
+        (dict(name="K", lower=0.1, upper=1.0, start=0.5, kind="gear"), "'K'.*kind"),
+        (
+            dict(name="r_q", lower=0.1, upper=1.0, start=0.5, kind="param"),
+            "'r_q'.*robot parameter",
+        ),
+        (dict(name="K", lower=0.1, upper=np.inf, start=0.5), "'K'.*upper"),
+    ],
 )
 def test_bad_variables_name_themselves(kw, match):
     with pytest.raises(ValueError, match=match):

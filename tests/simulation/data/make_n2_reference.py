@@ -12,8 +12,14 @@ import sys
 
 import cobot_design as cd
 
-CONTROLLERS = ("hold-ratio", "velocity-ratio", "velocity-ratio-as-printed", "classical",
-               "cartesian", "cartesian-dls")  # fmt: skip
+CONTROLLERS = (
+    "hold-ratio",
+    "velocity-ratio",
+    "velocity-ratio-as-printed",
+    "classical",
+    "cartesian",
+    "cartesian-dls",
+)
 
 
 def main() -> None:
@@ -23,8 +29,11 @@ def main() -> None:
             r = cd.simulate(path, ctrl, "leader")
             out[f"{path}/{ctrl}"] = {
                 "status": r.status,
-                "metrics": {k: v for k, v in r.metrics.items()
-                            if isinstance(v, (int, float, bool)) or v is None},  # fmt: skip
+                "metrics": {
+                    k: v
+                    for k, v in r.metrics.items()
+                    if isinstance(v, (int, float, bool)) or v is None
+                },
                 "q_end": r.q[-1].tolist(),
                 "w_s_end": r.w_s[-1].tolist(),
             }
