@@ -10,6 +10,7 @@ import pytest
 from cobot_design import numeric_model
 from cobot_design.params import ChainParams, CobotParams, example_chain
 from cobot_design.simulation import Sensors, simulate
+from tools.generate_c import version_mismatch
 
 REFERENCE = Path(__file__).parent / "data" / "n2_reference.json"
 
@@ -50,8 +51,13 @@ def test_energy_balance_with_human_and_motors(n):
 @pytest.mark.parametrize("n", [3, 4])
 @pytest.mark.parametrize("human", ["leader", "pusher"])
 def test_gear_residuals_stay_at_round_off_with_every_motor_moving(n, human):
-    r = simulate("ellipse", "velocity-ratio", human, params=example_chain(n),
-                 sensors=Sensors.encoder(16384, 30.0))  # fmt: skip
+    r = simulate(
+        "ellipse",
+        "velocity-ratio",
+        human,
+        params=example_chain(n),
+        sensors=Sensors.encoder(16384, 30.0),
+    )
     assert r.status in ("ok", "saturated")
     assert np.all(np.max(np.abs(r.w_s), axis=0) > 0.05)  # each of the N - 1 motors moves
     assert r.metrics["max_gear_residual"] < 1e-8
@@ -61,8 +67,7 @@ def test_gear_residuals_stay_at_round_off_with_every_motor_moving(n, human):
 
 def test_three_link_run_starts_on_the_path_and_records_the_resolution():
     p = example_chain(3)
-    r = simulate("ellipse", "cartesian", "leader", params=p, redundancy="manipulability",
-                 t_f=2.0)  # fmt: skip
+    r = simulate("ellipse", "cartesian", "leader", params=p, redundancy="manipulability", t_f=2.0)
     assert r.metadata["start_used"] == "path" and r.metadata["start_mismatch_m"] < 1e-12
     assert r.metadata["redundancy"] == "manipulability"
     m = numeric_model(p)
@@ -94,6 +99,9 @@ def test_two_link_runs_reproduce_the_reference_numbers(key):
     ``data/make_n2_reference.py`` wrote them. The gear residual is round-off and is only
     bounded; every other figure of merit and the final state agree to 1e-12 relative.
     """
+    why = version_mismatch("casadi")
+    if why:  # the reference numbers are those of the CasADi that wrote them
+        pytest.skip(f"{why}: agreement to 1e-12 needs the CasADi the reference was made with")
     ref = json.loads(REFERENCE.read_text())[key]
     path, controller = key.split("/")
     r = simulate(path, controller, "leader")

@@ -10,6 +10,7 @@ import pytest
 from cobot_design import _pairs
 from cobot_design.simulation import simulate
 from cobot_design.simulation.result import ARRAY_FIELDS, SimulationResult, check_result_files
+from tools.generate_c import version_mismatch
 
 
 @pytest.fixture(scope="module")
@@ -86,11 +87,13 @@ def test_interrupted_save_leaves_a_detectable_mismatch(saved, tmp_path, monkeypa
         (lambda m: m.update(metrics=[1]), "metrics must be an object"),
         (lambda m: m["metadata"].update(t_f=1.0), r"arrays hold 51 samples, metadata t_f = 1.0"),
         (lambda m: m["metadata"].update(T_s=2e-3), "arrays hold 51 samples"),
-        (lambda m: m["metadata"]["params"]["values"].update(L3=0.1),
-         "metadata params describe 3 links, arrays have 2"),
+        (
+            lambda m: m["metadata"]["params"]["values"].update(L3=0.1),
+            "metadata params describe 3 links, arrays have 2",
+        ),
         (lambda m: m.update(format="cobot_design.SimulationResult/1"), "format .* is not"),
     ],
-)  # fmt: skip
+)
 def test_metadata_that_does_not_describe_the_arrays_is_refused(saved, tmp_path, edit, match):
     npz, js = _copy(saved, tmp_path)
     _edit(js, edit)
@@ -104,8 +107,17 @@ def _arrays(a):
 
 
 def _meta(a):
-    return json.loads(json.dumps({"status": a.status, "message": a.message, "t_diverged": None,
-                                  "metrics": a.metrics, "metadata": a.metadata}))  # fmt: skip
+    return json.loads(
+        json.dumps(
+            {
+                "status": a.status,
+                "message": a.message,
+                "t_diverged": None,
+                "metrics": a.metrics,
+                "metadata": a.metadata,
+            }
+        )
+    )
 
 
 def test_check_result_files_refuses_arrays_that_are_not_one_run(saved):
@@ -115,14 +127,17 @@ def test_check_result_files_refuses_arrays_that_are_not_one_run(saved):
         ("q", lambda x: x[:-1], r"array 'q' has shape \(50, 2\): axis 0 must be n = 51"),
         ("w_s", lambda x: np.zeros((x.shape[0], 2)), r"'w_s_cmd' .* axis 1 must be G = 2"),
         ("X", lambda x: x[:, :1], r"array 'X' has shape \(51, 1\): axis 1 must be 2"),
-        ("dq", lambda x: np.where(np.arange(x.shape[0])[:, None] == 7, np.nan, x),
-         "array 'dq' must be finite"),
+        (
+            "dq",
+            lambda x: np.where(np.arange(x.shape[0])[:, None] == 7, np.nan, x),
+            "array 'dq' must be finite",
+        ),
         ("energy", lambda x: np.full_like(x, np.inf), "array 'energy' must be finite"),
         ("t", lambda x: x[::-1].copy(), "array 't' must be strictly increasing"),
         ("t", lambda x: x * 1.5, "array 't' is not k"),
         ("speed_saturated", lambda x: x.astype(float), "array 'speed_saturated' must have kind"),
         ("det_J", lambda x: x.astype(complex), "array 'det_J' must have kind 'iuf'"),
-    ]  # fmt: skip
+    ]
     for name, change, match in cases:
         arrays = _arrays(a)
         arrays[name] = change(arrays[name])
@@ -170,13 +185,18 @@ def test_result_saved_with_the_old_status_names_loads_and_equals_a_new_run():
     assert back.status == new.status == "ok"
     assert set(back.metrics) == set(new.metrics) and "completed" not in back.metrics
     assert back.metrics["end_reached"] is new.metrics["end_reached"] is False
-    for k, v in new.metrics.items():
-        assert back.metrics[k] == (pytest.approx(v, rel=1e-9, abs=1e-15)
-                                   if isinstance(v, float) else v), k  # fmt: skip
-    for name in ARRAY_FIELDS:
-        np.testing.assert_allclose(getattr(back, name), getattr(new, name), rtol=1e-9,
-                                   atol=1e-15, err_msg=name)  # fmt: skip
     assert back.task_completed() == new.task_completed() is False
+    why = version_mismatch("casadi")
+    if why:  # the file's numbers are those of the CasADi it was written with
+        pytest.skip(f"{why}: equality to round-off needs the CasADi the file was saved with")
+    for k, v in new.metrics.items():
+        assert back.metrics[k] == (
+            pytest.approx(v, rel=1e-9, abs=1e-15) if isinstance(v, float) else v
+        ), k
+    for name in ARRAY_FIELDS:
+        np.testing.assert_allclose(
+            getattr(back, name), getattr(new, name), rtol=1e-9, atol=1e-15, err_msg=name
+        )
 
 
 def test_upgrade_keeps_current_names_and_maps_only_the_old_ones():
@@ -184,8 +204,10 @@ def test_upgrade_keeps_current_names_and_maps_only_the_old_ones():
 
     current = {"status": "saturated", "metrics": {"end_reached": True, "status": "saturated"}}
     assert upgrade_saved_names(current) == current
-    old = {"status": "completed", "metrics": {"completed": True, "completion_time_s": 2.0,
-                                              "status": "completed"}}  # fmt: skip
+    old = {
+        "status": "completed",
+        "metrics": {"completed": True, "completion_time_s": 2.0, "status": "completed"},
+    }
     assert upgrade_saved_names(old) == {
         "status": "ok",
         "metrics": {"end_reached": True, "end_reached_time_s": 2.0, "status": "ok"},
@@ -209,26 +231,36 @@ def test_task_and_status_are_different_words():
 
 def test_summary_line_uses_the_task_definition(saved):
     a = saved[1]
-    far = SimulationResult(**{n: getattr(a, n) for n in ARRAY_FIELDS}, status="ok",
-                           metrics={**a.metrics, "end_reached": True,
-                                    "max_path_error_mm": 80.0})  # fmt: skip
+    far = SimulationResult(
+        **{n: getattr(a, n) for n in ARRAY_FIELDS},
+        status="ok",
+        metrics={**a.metrics, "end_reached": True, "max_path_error_mm": 80.0},
+    )
     text = far.summary()
     assert ": ok" in text.splitlines()[0]
     assert "task completed: no (end reached: yes, max path error <= 20 mm: no)" in text
-    near = SimulationResult(**{n: getattr(a, n) for n in ARRAY_FIELDS}, status="ok",
-                            metrics={**a.metrics, "end_reached": True,
-                                     "max_path_error_mm": 3.0})  # fmt: skip
+    near = SimulationResult(
+        **{n: getattr(a, n) for n in ARRAY_FIELDS},
+        status="ok",
+        metrics={**a.metrics, "end_reached": True, "max_path_error_mm": 3.0},
+    )
     assert "task completed: yes" in near.summary()
 
 
 def test_run_status_is_decided_in_one_place():
     from cobot_design.simulation.result import run_status
 
-    kw = {"n_samples": 1500, "T_s": 1e-3, "first_limited": {"speed": 0.2, "accel": 0.3},
-          "speed_limit": 100.0, "accel_limit": 1e4}  # fmt: skip
+    kw = {
+        "n_samples": 1500,
+        "T_s": 1e-3,
+        "first_limited": {"speed": 0.2, "accel": 0.3},
+        "speed_limit": 100.0,
+        "accel_limit": 1e4,
+    }
     assert run_status(None, {"speed_saturated_fraction": 0.0}, **kw) == ("ok", None, "")
-    status, t_div, msg = run_status(None, {"speed_saturated_fraction": 0.5,
-                                           "accel_limited_fraction": 0.0}, **kw)  # fmt: skip
+    status, t_div, msg = run_status(
+        None, {"speed_saturated_fraction": 0.5, "accel_limited_fraction": 0.0}, **kw
+    )
     assert (status, t_div) == ("saturated", None)
     assert msg == "speed limit 100 rad/s from t = 0.2000 s (50.00% of samples)"
     status, t_div, msg = run_status("non-finite state", {"speed_saturated_fraction": 1}, **kw)

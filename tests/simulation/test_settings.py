@@ -35,14 +35,21 @@ from cobot_design.simulation.settings import (
     save_settings,
     settings_of,
 )
+from tools.generate_c import version_mismatch
 
 # The presets as each place defined them before there was one definition (issue 12):
 # experiments/setup.py, deploy/controller_c.py, cli/_simulate.py, cli/_export_c.py and
 # tuning/scenarios.py all spelled out these numbers.
-OLD_PROTOTYPE = {"sensors": Sensors.encoder(16384, 30.0),
-                 "motor": Motor(speed_limit=100.0, accel_limit=1.0e4), "T_s": 1e-3}  # fmt: skip
-OLD_IDEAL = {"sensors": Sensors.ideal(), "motor": Motor(speed_limit=100.0, accel_limit=1.0e4),
-             "T_s": 1e-3}  # fmt: skip
+OLD_PROTOTYPE = {
+    "sensors": Sensors.encoder(16384, 30.0),
+    "motor": Motor(speed_limit=100.0, accel_limit=1.0e4),
+    "T_s": 1e-3,
+}
+OLD_IDEAL = {
+    "sensors": Sensors.ideal(),
+    "motor": Motor(speed_limit=100.0, accel_limit=1.0e4),
+    "T_s": 1e-3,
+}
 
 
 def _same_motor(a: Motor, b: Motor) -> bool:
@@ -105,17 +112,22 @@ def _assert_same_run(a: SimulationResult, b: SimulationResult) -> None:
     }
 
 
-@pytest.mark.parametrize("extra", [
-    {},
-    {"reference": "path", "human": "pusher", "substeps": 2, "start": "path"},
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "extra",
+    [
+        {},
+        {"reference": "path", "human": "pusher", "substeps": 2, "start": "path"},
+    ],
+)
 def test_simulate_with_settings_equals_simulate_with_the_keywords(extra):
-    kwargs = dict(OLD_PROTOTYPE, t_f=0.4, max_joint_speed=40.0, completion_tol=4e-3,
-                  log_every=2, **extra)  # fmt: skip
+    kwargs = dict(
+        OLD_PROTOTYPE, t_f=0.4, max_joint_speed=40.0, completion_tol=4e-3, log_every=2, **extra
+    )
     human = kwargs.pop("human", "leader")
     by_kwargs = simulate("ellipse", "velocity-ratio", human, **kwargs)
-    settings = preset("prototype").with_(t_f=0.4, max_joint_speed=40.0, completion_tol=4e-3,
-                                         log_every=2, **extra)  # fmt: skip
+    settings = preset("prototype").with_(
+        t_f=0.4, max_joint_speed=40.0, completion_tol=4e-3, log_every=2, **extra
+    )
     by_settings = simulate("ellipse", "velocity-ratio", settings=settings)
     _assert_same_run(by_kwargs, by_settings)
     assert by_kwargs.t.size == 201  # 401 samples decimated by 2: the settings' log_every
@@ -131,10 +143,18 @@ def test_keywords_override_the_settings():
 
 def test_batch_and_rollout_take_settings():
     settings = preset("prototype", t_f=0.05)
-    a = simulate_batch("circle", "velocity-ratio", gains=[None, None], workers=1,
-                       settings=settings)  # fmt: skip
-    b = simulate_batch("circle", "velocity-ratio", "leader", gains=[None, None], workers=1,
-                       t_f=0.05, **OLD_PROTOTYPE)  # fmt: skip
+    a = simulate_batch(
+        "circle", "velocity-ratio", gains=[None, None], workers=1, settings=settings
+    )
+    b = simulate_batch(
+        "circle",
+        "velocity-ratio",
+        "leader",
+        gains=[None, None],
+        workers=1,
+        t_f=0.05,
+        **OLD_PROTOTYPE,
+    )
     for x, y in zip(a, b, strict=True):
         _assert_same_run(x, y)
     f1, rows = rollout_function("circle", "velocity-ratio", settings=settings)
@@ -158,17 +178,35 @@ def test_prepare_records_its_settings():
 SAMPLES = [
     RunSettings(),
     preset("prototype"),
-    preset("prototype", t_f=2.5, T_s=5e-4, substeps=3, reference="path", elbow=-1,
-           through_boundary="keep", start="paper", max_joint_speed=20.0,
-           completion_tol=1e-3, log_every=10, progress=True, backend="vm",
-           human=get_human("noisy-pusher", seed=7, bias=(0.1, -0.2))),
+    preset(
+        "prototype",
+        t_f=2.5,
+        T_s=5e-4,
+        substeps=3,
+        reference="path",
+        elbow=-1,
+        through_boundary="keep",
+        start="paper",
+        max_joint_speed=20.0,
+        completion_tol=1e-3,
+        log_every=10,
+        progress=True,
+        backend="vm",
+        human=get_human("noisy-pusher", seed=7, bias=(0.1, -0.2)),
+    ),
     RunSettings(motor=MotorSettings(0.02, math.inf, 5e3)),
-    RunSettings(motor=MotorSettings.from_motor(
-        Motor(control.tf([400.0], [1.0, 28.0, 400.0]), speed_limit=80.0))),
-    RunSettings(sensing=SensingSettings.from_sensors(
-        Sensors(4096, "difference", control.tf([1.0], [1e-4, 2e-2, 1.0])))),
+    RunSettings(
+        motor=MotorSettings.from_motor(
+            Motor(control.tf([400.0], [1.0, 28.0, 400.0]), speed_limit=80.0)
+        )
+    ),
+    RunSettings(
+        sensing=SensingSettings.from_sensors(
+            Sensors(4096, "difference", control.tf([1.0], [1e-4, 2e-2, 1.0]))
+        )
+    ),
     RunSettings(sensing=SensingSettings(2000, "difference")),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("s", SAMPLES)
@@ -198,57 +236,78 @@ def test_a_toml_file_may_start_from_a_preset(tmp_path):
     assert load_settings(tmp_path / "h.toml").human == get_human("pusher", seed=4)
 
 
-@pytest.mark.parametrize("text, match", [
-    ("colour = 1\n", r"s.toml: unknown key 'colour'; known keys"),
-    ("[timing]\nTs = 1e-3\n", r"s.toml: unknown key 'Ts' in \[timing\] \(value 0.001\)"),
-    ('[timing]\nT_s = "fast"\n', r"s.toml: \[timing\] T_s must be positive and finite, "
-                                 r"got 'fast'"),
-    ("[timing]\nsubsteps = 1.5\n", r"\[timing\] substeps must be a positive integer, got 1.5"),
-    ("timing = 3\n", r"\[timing\] must be a table, got 3"),
-    ('[sensing]\ncounts_per_rev = "many"\n', r"\[sensing\] counts_per_rev must be a "
-                                             r"positive integer, got 'many'"),
-    ('[reference]\nmode = "space"\n', r"\[reference\] reference must be 'time' or 'path', "
-                                      r"got 'space'"),
-    ("[reference]\nelbow = 2\n", r"\[reference\] elbow must be 1 or -1, got 2"),
-    ("[logging]\nprogress = 1\n", r"\[logging\] progress must be true or false, got 1"),
-    ('[human]\nstiffness = "soft"\n', r"\[human\] human stiffness must be a real number"),
-    ("[human]\nmood = 1\n", r"unknown key 'mood' in \[human\]"),
-    ("[motor]\nservo_num = [1.0]\n", r"\[motor\] servo_num and servo_den must be given"),
-    ('backend = "gpu"\n', r"s.toml: backend must be 'auto', 'compiled' or 'vm', got 'gpu'"),
-    ('preset = "lab"\n', r"preset must be one of \['prototype', 'ideal'\], got 'lab'"),
-    ("[timing\n", r"s.toml: not valid TOML"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("colour = 1\n", r"s.toml: unknown key 'colour'; known keys"),
+        ("[timing]\nTs = 1e-3\n", r"s.toml: unknown key 'Ts' in \[timing\] \(value 0.001\)"),
+        (
+            '[timing]\nT_s = "fast"\n',
+            r"s.toml: \[timing\] T_s must be positive and finite, "
+            r"got 'fast'",
+        ),
+        ("[timing]\nsubsteps = 1.5\n", r"\[timing\] substeps must be a positive integer, got 1.5"),
+        ("timing = 3\n", r"\[timing\] must be a table, got 3"),
+        (
+            '[sensing]\ncounts_per_rev = "many"\n',
+            r"\[sensing\] counts_per_rev must be a "
+            r"positive integer, got 'many'",
+        ),
+        (
+            '[reference]\nmode = "space"\n',
+            r"\[reference\] reference must be 'time' or 'path', "
+            r"got 'space'",
+        ),
+        ("[reference]\nelbow = 2\n", r"\[reference\] elbow must be 1 or -1, got 2"),
+        ("[logging]\nprogress = 1\n", r"\[logging\] progress must be true or false, got 1"),
+        ('[human]\nstiffness = "soft"\n', r"\[human\] human stiffness must be a real number"),
+        ("[human]\nmood = 1\n", r"unknown key 'mood' in \[human\]"),
+        ("[motor]\nservo_num = [1.0]\n", r"\[motor\] servo_num and servo_den must be given"),
+        ('backend = "gpu"\n', r"s.toml: backend must be 'auto', 'compiled' or 'vm', got 'gpu'"),
+        ('preset = "lab"\n', r"preset must be one of \['prototype', 'ideal'\], got 'lab'"),
+        ("[timing\n", r"s.toml: not valid TOML"),
+    ],
+)
 def test_bad_settings_files_name_the_key(tmp_path, text, match):
     (tmp_path / "s.toml").write_text(text)
     with pytest.raises(ValueError, match=match):
         load_settings(tmp_path / "s.toml")
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda: TimingSettings(T_s=0.0), r"^T_s must be positive and finite, got 0.0$"),
-    (lambda: TimingSettings(t_f=math.nan), "t_f must be positive and finite, got nan"),
-    (lambda: TimingSettings(substeps=True), "substeps must be a positive integer, got True"),
-    (lambda: SensingSettings(counts_per_rev=0), "counts_per_rev must be a positive integer"),
-    (lambda: SensingSettings(velocity="exact"), "velocity must be 'ideal' or 'difference'"),
-    (lambda: SensingSettings(cutoff_hz=-1.0), "cut-off frequency"),
-    (lambda: SensingSettings(cutoff_hz=5.0, filter_num=(1.0,), filter_den=(1.0, 1.0)),
-     "not both"),
-    (lambda: SensingSettings(velocity="difference", filter_num=(2.0,), filter_den=(1.0, 1.0)),
-     "unit static gain"),
-    (lambda: MotorSettings(speed_limit=0.0), "speed_limit must be positive, got 0.0"),
-    (lambda: MotorSettings(time_constant=-0.01), "time_constant must be positive"),
-    (lambda: MotorSettings(servo_num=(1.0,), servo_den=(1.0, -1.0)), "servo must be stable"),
-    (lambda: ReferenceSettings(through_boundary="jump"), "through_boundary must be 'flip'"),
-    (lambda: ReferenceSettings(start="home"), "start must be 'auto', 'paper' or 'path'"),
-    (lambda: LimitSettings(completion_tol=math.inf), "completion_tol must be positive"),
-    (lambda: LoggingSettings(log_every=0), "log_every must be a positive integer, got 0"),
-    (lambda: RunSettings(timing=1e-3), "timing must be a TimingSettings, got 0.001"),
-    (lambda: RunSettings(backend="gpu"), "backend must be 'auto', 'compiled' or 'vm'"),
-    (lambda: RunSettings().with_(Ts=1e-3), r"unknown run setting 'Ts'; known:"),
-    (lambda: RunSettings().with_(sensors="encoder"), "sensors must be a Sensors, got"),
-    (lambda: preset("lab"), r"settings preset must be one of \['prototype', 'ideal'\]"),
-    (lambda: simulate(settings=3), "settings must be a RunSettings or a preset name, got 3"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: TimingSettings(T_s=0.0), r"^T_s must be positive and finite, got 0.0$"),
+        (lambda: TimingSettings(t_f=math.nan), "t_f must be positive and finite, got nan"),
+        (lambda: TimingSettings(substeps=True), "substeps must be a positive integer, got True"),
+        (lambda: SensingSettings(counts_per_rev=0), "counts_per_rev must be a positive integer"),
+        (lambda: SensingSettings(velocity="exact"), "velocity must be 'ideal' or 'difference'"),
+        (lambda: SensingSettings(cutoff_hz=-1.0), "cut-off frequency"),
+        (
+            lambda: SensingSettings(cutoff_hz=5.0, filter_num=(1.0,), filter_den=(1.0, 1.0)),
+            "not both",
+        ),
+        (
+            lambda: SensingSettings(
+                velocity="difference", filter_num=(2.0,), filter_den=(1.0, 1.0)
+            ),
+            "unit static gain",
+        ),
+        (lambda: MotorSettings(speed_limit=0.0), "speed_limit must be positive, got 0.0"),
+        (lambda: MotorSettings(time_constant=-0.01), "time_constant must be positive"),
+        (lambda: MotorSettings(servo_num=(1.0,), servo_den=(1.0, -1.0)), "servo must be stable"),
+        (lambda: ReferenceSettings(through_boundary="jump"), "through_boundary must be 'flip'"),
+        (lambda: ReferenceSettings(start="home"), "start must be 'auto', 'paper' or 'path'"),
+        (lambda: LimitSettings(completion_tol=math.inf), "completion_tol must be positive"),
+        (lambda: LoggingSettings(log_every=0), "log_every must be a positive integer, got 0"),
+        (lambda: RunSettings(timing=1e-3), "timing must be a TimingSettings, got 0.001"),
+        (lambda: RunSettings(backend="gpu"), "backend must be 'auto', 'compiled' or 'vm'"),
+        (lambda: RunSettings().with_(Ts=1e-3), r"unknown run setting 'Ts'; known:"),
+        (lambda: RunSettings().with_(sensors="encoder"), "sensors must be a Sensors, got"),
+        (lambda: preset("lab"), r"settings preset must be one of \['prototype', 'ideal'\]"),
+        (lambda: simulate(settings=3), "settings must be a RunSettings or a preset name, got 3"),
+    ],
+)
 def test_invalid_settings_are_value_errors_naming_the_field(make, match):
     with pytest.raises(ValueError, match=match):
         make()
@@ -262,23 +321,31 @@ def test_settings_are_frozen_and_derived_by_replace():
     assert t == s.with_(T_s=2e-3) and s.timing.T_s == 1e-3
     assert s.with_(T_s=None) == s  # None: unchanged
     # a whole group and a single field of it: the field applies on top, in either order
-    for kw in ({"timing": TimingSettings(t_f=2.0), "T_s": 2e-3},
-               {"T_s": 2e-3, "timing": TimingSettings(t_f=2.0)}):  # fmt: skip
+    for kw in (
+        {"timing": TimingSettings(t_f=2.0), "T_s": 2e-3},
+        {"T_s": 2e-3, "timing": TimingSettings(t_f=2.0)},
+    ):
         assert s.with_(**kw).timing == TimingSettings(2e-3, 2.0, 1)
 
 
 def test_a_saved_result_records_its_settings_and_an_old_one_still_loads(tmp_path):
-    settings = preset("prototype", t_f=0.3, human=get_human("noisy-leader", seed=5),
-                      log_every=3, backend="vm")  # fmt: skip
+    settings = preset(
+        "prototype", t_f=0.3, human=get_human("noisy-leader", seed=5), log_every=3, backend="vm"
+    )
     r = simulate("circle", "velocity-ratio", settings=settings)
     r.save(tmp_path / "new")
     new = SimulationResult.load(tmp_path / "new")
     assert settings_of(new) == settings == settings_of(r)
     # a result saved before settings were recorded: the same metadata without them
     old_md = {k: v for k, v in r.metadata.items() if k != "run_settings"}
-    old = SimulationResult(**{k: getattr(r, k) for k in ARRAY_FIELDS}, status=r.status,
-                           message=r.message, t_diverged=r.t_diverged, metrics=r.metrics,
-                           metadata=old_md)  # fmt: skip
+    old = SimulationResult(
+        **{k: getattr(r, k) for k in ARRAY_FIELDS},
+        status=r.status,
+        message=r.message,
+        t_diverged=r.t_diverged,
+        metrics=r.metrics,
+        metadata=old_md,
+    )
     old.save(tmp_path / "old")
     loaded = SimulationResult.load(tmp_path / "old")
     assert "run_settings" not in loaded.metadata
@@ -304,7 +371,11 @@ def test_a_committed_result_saved_before_settings_gives_its_settings():
     assert "run_settings" not in back.metadata
     s = settings_of(back)
     assert s == preset("ideal", t_f=0.05, backend="vm", elbow=back.metadata["elbow"])
+    why = version_mismatch("casadi")
+    if why:  # the file's numbers are those of the CasADi it was written with
+        pytest.skip(f"{why}: equality to round-off needs the CasADi the file was saved with")
     again = simulate("circle", "velocity-ratio", settings=s)
     for name in ARRAY_FIELDS:
-        np.testing.assert_allclose(getattr(again, name), getattr(back, name), rtol=1e-9,
-                                   atol=1e-15, err_msg=name)  # fmt: skip
+        np.testing.assert_allclose(
+            getattr(again, name), getattr(back, name), rtol=1e-9, atol=1e-15, err_msg=name
+        )
