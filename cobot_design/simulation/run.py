@@ -60,7 +60,7 @@ from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
 from ._compile import ACC_FIELDS
 from .human import Human, get_human
-from .loop import Backend, ReferenceMode, Simulator, get_simulator
+from .loop import Backend, ReferenceMode, Simulator, SimulatorRun, get_simulator
 from .motor import Motor
 from .result import (
     ARRAY_FIELDS,
@@ -910,9 +910,38 @@ def _logged_inputs(prep: PreparedRun, n: int, every: int) -> np.ndarray:
 def _make_result(
     prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
 ) -> SimulationResult:
+    """The result of one run: its logged arrays, figures of merit, status and metadata."""
+    arrays = _logged_arrays(prep, run)
+    metrics, first_sat = _run_metrics(prep, run, arrays)
+    status, t_div, message = run_status(
+        run.diverged,
+        metrics,
+        n_samples=run.n_valid,
+        T_s=prep.T_s,
+        first_limited=first_sat,
+        speed_limit=prep.motor.speed_limit,
+        accel_limit=prep.motor.accel_limit,
+    )
+    metrics["status"] = status
+    if log_every > run.every:  # the VM logged every sample: keep every log_every-th one
+        arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
+    elif run.every > 1:  # decimated views of a reused buffer: copy
+        arrays = {k: np.array(v) for k, v in arrays.items()}
+    metadata = _result_metadata(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
+    return SimulationResult._owned(
+        arrays,
+        status=status,
+        message=message,
+        t_diverged=t_div,
+        metrics=metrics,
+        metadata=metadata,
+    )
+
+
+def _logged_arrays(prep: PreparedRun, run: SimulatorRun) -> dict[str, np.ndarray]:
+    """The result's arrays (:data:`ARRAY_FIELDS`): views of the run's log, decimated."""
     sim = prep.sim
-    n = run.n_valid
-    every = run.every  # the compiled loop decimated its log as it ran
+    n, every = run.n_valid, run.every  # the compiled loop decimated its log as it ran
     L = run.logs[:, : -(-n // every)]
     y = sim.y
     t = np.arange(0, n, every) * prep.T_s
@@ -949,10 +978,18 @@ def _make_result(
         "kinetic_energy": col["kinetic_energy"][:, 0],
     }
     assert set(arrays) == set(ARRAY_FIELDS)
+    return arrays
+
+
+def _run_metrics(
+    prep: PreparedRun, run: SimulatorRun, arrays: dict[str, np.ndarray]
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """Figures of merit and the first time each motor limit was hit, s.
+
+    From the compiled loop's accumulator (every sample, whatever was logged) when it has
+    one, else from the full log (:func:`~.result.compute_metrics`).
+    """
     curve = prep.curve
-    start, end, speed_end = _ends(curve)
-    tol = prep.settings["completion_tol"]
-    first_sat: dict[str, float] = {}
     if run.accumulator is not None:  # figures of merit accumulated over every sample
         acc = dict(zip(ACC_FIELDS, run.accumulator.tolist(), strict=True))
         metrics = metrics_from_accumulator(
@@ -966,34 +1003,40 @@ def _make_result(
             "speed": acc["first_sat_s"] * prep.T_s,
             "accel": acc["first_sat_a"] * prep.T_s,
         }
-    else:
-        metrics = compute_metrics(
-            arrays,
-            end_point=end,
-            s_end=curve.s1,
-            tol_s=tol / max(speed_end, 1e-12),
-            tol_m=tol,
-            s_start=curve.s0,
-            s_span=curve.s1 - curve.s0,
-        )
-        for kind, key in (("speed", "speed_saturated"), ("accel", "accel_limited")):
-            first_sat[kind] = float(t[int(np.argmax(arrays[key]))])
-    status, t_div, message = run_status(
-        run.diverged,
-        metrics,
-        n_samples=n,
-        T_s=prep.T_s,
-        first_limited=first_sat,
-        speed_limit=prep.motor.speed_limit,
-        accel_limit=prep.motor.accel_limit,
+        return metrics, first_sat
+    _, end, speed_end = _ends(curve)
+    tol = prep.settings["completion_tol"]
+    metrics = compute_metrics(
+        arrays,
+        end_point=end,
+        s_end=curve.s1,
+        tol_s=tol / max(speed_end, 1e-12),
+        tol_m=tol,
+        s_start=curve.s0,
+        s_span=curve.s1 - curve.s0,
     )
-    metrics["status"] = status
-    if log_every > every:  # the VM logged every sample: keep every log_every-th one
-        arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
-    elif every > 1:  # decimated views of a reused buffer: copy
-        arrays = {k: np.array(v) for k, v in arrays.items()}
-    metadata = {
-        "path": curve.name,
+    t = arrays["t"]
+    first_sat = {
+        kind: float(t[int(np.argmax(arrays[key]))])
+        for kind, key in (("speed", "speed_saturated"), ("accel", "accel_limited"))
+    }
+    return metrics, first_sat
+
+
+def _result_metadata(
+    prep: PreparedRun,
+    run: SimulatorRun,
+    human: Human,
+    g_vec: np.ndarray,
+    q_init: np.ndarray,
+    dq_init: np.ndarray,
+    s_h0: float,
+    X0: np.ndarray,
+    log_every: int,
+) -> dict[str, Any]:
+    """What the run was: path, controller and gains, robot, models, start, settings."""
+    return {
+        "path": prep.curve.name,
         "controller": prep.controller.name,
         "gain_names": list(prep.controller.gain_names),
         "gains": g_vec.tolist(),
@@ -1007,7 +1050,7 @@ def _make_result(
         "q0": np.asarray(q_init).tolist(),
         "dq0": np.asarray(dq_init).tolist(),
         "start_used": prep.start_used,
-        "start_mismatch_m": float(np.linalg.norm(X0 - start)),
+        "start_mismatch_m": float(np.linalg.norm(X0 - _ends(prep.curve)[0])),
         "progress_start": s_h0,
         "backend": run.backend,
         "log_every": log_every,
@@ -1015,14 +1058,6 @@ def _make_result(
         "build_time_s": prep.sim.build_time,
         **prep.settings,
     }
-    return SimulationResult._owned(
-        arrays,
-        status=status,
-        message=message,
-        t_diverged=t_div,
-        metrics=metrics,
-        metadata=metadata,
-    )
 
 
 def simulate(
