@@ -315,98 +315,115 @@ def _findings(rep: Reproduction) -> list[str]:
             break
         break
     basis = " (shortened runs: the task judged at the end of the run)" if rep.fast else ""
-    lines = []
     c, e = s.get("circle", {}), s.get("ellipse", {})
+    lines = _circle_findings(c, basis) if c else []
+    if e:
+        lines += _ellipse_findings(c, e, limit)
+    return lines + _per_controller(s)
 
-    def peak(entry: dict[str, Any]) -> str:
-        return f"{_fmt(entry['peak_motor_speed_rad_s'])} rad/s"
 
-    def rms(entry: dict[str, Any]) -> str:
-        return f"{_fmt(entry['rms_path_error_mm'])} mm"
+def _peak(entry: dict[str, Any]) -> str:
+    return f"{_fmt(entry['peak_motor_speed_rad_s'])} rad/s"
 
-    if c:
-        missed = [k for k, v in c.items() if not v["task_completed"]]
+
+def _rms(entry: dict[str, Any]) -> str:
+    return f"{_fmt(entry['rms_path_error_mm'])} mm"
+
+
+def _circle_findings(c: dict[str, dict[str, Any]], basis: str) -> list[str]:
+    """The circle's verdicts: every controller's task, Fig. 7's magnitudes."""
+    lines: list[str] = []
+    missed = [k for k, v in c.items() if not v["task_completed"]]
+    lines.append(
+        f"- Every controller completes the task on the circle{basis}: "
+        + (
+            "yes."
+            if not missed
+            else "no; task not completed: "
+            + ", ".join(
+                f"{k} (status {c[k]['status']}, RMS {_rms(c[k])}, max "
+                f"{_fmt(c[k]['max_path_error_mm'])} mm)"
+                for k in missed
+            )
+            + "."
+        )
+    )
+    if "velocity-ratio" in c:
+        v = c["velocity-ratio"]
+        ok = v["task_completed"] and v["rms_path_error_mm"] <= 5.0
         lines.append(
-            f"- Every controller completes the task on the circle{basis}: "
+            f"- Circle, velocity-ratio completes the task with RMS path error <= 5 mm: "
+            f"{_verdict(ok)} (task completed {_fmt(v['task_completed'])}, RMS {_rms(v)})."
+        )
+    if "velocity-ratio" in c and "classical" in c:
+        v, k = c["velocity-ratio"], c["classical"]
+        ratio = k["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)
+        lines.append(
+            f"- Circle, the paper's two controllers' motor commands of the same magnitude "
+            f"(Fig. 7; within a factor 2): {_verdict(0.5 <= ratio <= 2.0)}: classical "
+            f"(Eqs. 2-3 as printed) peaks at {_peak(k)} ({k['status']}), velocity-ratio "
+            f"at {_peak(v)} ({v['status']})."
+        )
+        if "cartesian" in c:
+            b = c["cartesian"]
+            rb = b["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)
+            lines.append(
+                f"  With the well-posed Cartesian baseline (J^-1) instead: "
+                f"{'same magnitude' if 0.5 <= rb <= 2.0 else 'not the same magnitude'} "
+                f"({_peak(b)}, task completed {_fmt(b['task_completed'])})."
+            )
+    return lines
+
+
+def _ellipse_findings(
+    c: dict[str, dict[str, Any]], e: dict[str, dict[str, Any]], limit: float
+) -> list[str]:
+    """The ellipse's verdicts: velocity-ratio at the singular pose, the J^-1 laws there."""
+    lines: list[str] = []
+    if "velocity-ratio" in e:
+        v = e["velocity-ratio"]
+        ok = (
+            v["task_completed"]
+            and v["rms_path_error_mm"] <= 10.0
+            and v["peak_motor_speed_rad_s"] <= 0.1 * limit
+        )
+        lines.append(
+            f"- Ellipse, velocity-ratio completes the task with RMS path error <= 10 mm and "
+            f"peak motor speed well inside the {limit:g} rad/s limit (<= 10%): {_verdict(ok)} "
+            f"(task completed {_fmt(v['task_completed'])}, RMS {_rms(v)}, peak {_peak(v)})."
+        )
+    if "classical" in e:
+        k = e["classical"]
+        on_circle = c.get("classical", {}).get("task_completed")
+        lines.append(
+            f"- Ellipse, the classical controller does not achieve the task: "
+            f"{_verdict(not k['task_completed'])} (task completed "
+            f"{_fmt(k['task_completed'])}, status {k['status']}, RMS {_rms(k)}, peak {_peak(k)})"
             + (
-                "yes."
-                if not missed
-                else "no; task not completed: "
-                + ", ".join(
-                    f"{k} (status {c[k]['status']}, RMS {rms(c[k])}, max "
-                    f"{_fmt(c[k]['max_path_error_mm'])} mm)"
-                    for k in missed
-                )
-                + "."
+                "; but Eqs. 2-3 as printed fail on the singularity-free circle too, so "
+                "this is no evidence about the singularity."
+                if on_circle is False
+                else "."
             )
         )
-        if "velocity-ratio" in c:
-            v = c["velocity-ratio"]
-            ok = v["task_completed"] and v["rms_path_error_mm"] <= 5.0
-            lines.append(
-                f"- Circle, velocity-ratio completes the task with RMS path error <= 5 mm: "
-                f"{_verdict(ok)} (task completed {_fmt(v['task_completed'])}, RMS {rms(v)})."
-            )
-        if "velocity-ratio" in c and "classical" in c:
-            v, k = c["velocity-ratio"], c["classical"]
-            ratio = k["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)
-            lines.append(
-                f"- Circle, the paper's two controllers' motor commands of the same magnitude "
-                f"(Fig. 7; within a factor 2): {_verdict(0.5 <= ratio <= 2.0)}: classical "
-                f"(Eqs. 2-3 as printed) peaks at {peak(k)} ({k['status']}), velocity-ratio "
-                f"at {peak(v)} ({v['status']})."
-            )
-            if "cartesian" in c:
-                b = c["cartesian"]
-                rb = b["peak_motor_speed_rad_s"] / max(v["peak_motor_speed_rad_s"], 1e-12)
-                lines.append(
-                    f"  With the well-posed Cartesian baseline (J^-1) instead: "
-                    f"{'same magnitude' if 0.5 <= rb <= 2.0 else 'not the same magnitude'} "
-                    f"({peak(b)}, task completed {_fmt(b['task_completed'])})."
-                )
-    if e:
-        if "velocity-ratio" in e:
-            v = e["velocity-ratio"]
-            ok = (
-                v["task_completed"]
-                and v["rms_path_error_mm"] <= 10.0
-                and v["peak_motor_speed_rad_s"] <= 0.1 * limit
-            )
-            lines.append(
-                f"- Ellipse, velocity-ratio completes the task with RMS path error <= 10 mm and "
-                f"peak motor speed well inside the {limit:g} rad/s limit (<= 10%): {_verdict(ok)} "
-                f"(task completed {_fmt(v['task_completed'])}, RMS {rms(v)}, peak {peak(v)})."
-            )
-        if "classical" in e:
-            k = e["classical"]
-            on_circle = c.get("classical", {}).get("task_completed")
-            lines.append(
-                f"- Ellipse, the classical controller does not achieve the task: "
-                f"{_verdict(not k['task_completed'])} (task completed "
-                f"{_fmt(k['task_completed'])}, status {k['status']}, RMS {rms(k)}, peak {peak(k)})"
-                + (
-                    "; but Eqs. 2-3 as printed fail on the singularity-free circle too, so "
-                    "this is no evidence about the singularity."
-                    if on_circle is False
-                    else "."
-                )
-            )
-        if "cartesian" in e:
-            b = e["cartesian"]
-            bc = c.get("cartesian")
-            lines.append(
-                f"- Ellipse, the well-posed Cartesian baseline through J^-1 at the singular "
-                f"pose: task completed {_fmt(b['task_completed'])}, status {b['status']}, "
-                f"peak motor speed "
-                f"{peak(b)}"
-                + (f" ({peak(bc)} on the circle)" if bc else "")
-                + (
-                    f" vs velocity-ratio {peak(e['velocity-ratio'])}"
-                    if "velocity-ratio" in e
-                    else ""
-                )
-                + "."
-            )
+    if "cartesian" in e:
+        b = e["cartesian"]
+        bc = c.get("cartesian")
+        lines.append(
+            f"- Ellipse, the well-posed Cartesian baseline through J^-1 at the singular "
+            f"pose: task completed {_fmt(b['task_completed'])}, status {b['status']}, "
+            f"peak motor speed "
+            f"{_peak(b)}"
+            + (f" ({_peak(bc)} on the circle)" if bc else "")
+            + (f" vs velocity-ratio {_peak(e['velocity-ratio'])}" if "velocity-ratio" in e else "")
+            + "."
+        )
+    return lines
+
+
+def _per_controller(s: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    """The numbers of the paper's two controllers and the baseline, per experiment."""
+    lines: list[str] = []
     lines.append("\nPer controller:\n")
     for exp, runs in s.items():
         for label in ("velocity-ratio", "classical", "cartesian"):
