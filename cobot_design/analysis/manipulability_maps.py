@@ -8,7 +8,8 @@ instructions replayed by numpy over whole arrays (``_evaluate`` in that module; 
 
 - :func:`workspace_map`: an x-y grid of end-effector positions through the closed-form
   inverse kinematics of :mod:`cobot_design.paths.ik` (one elbow branch; unreachable
-  points masked), with the symbolic singular loci;
+  points masked), with the symbolic singular loci; for a three-link chain, at the best
+  posture of each point's self-motion;
 - :func:`joint_space_map`: a grid of two joint angles;
 - :func:`path_profile`: along a path (a paper preset of Eqs. (11), (12) of [3]_, any
   object with ``X_d(t)``, or points), through the inverse kinematics;
@@ -42,7 +43,7 @@ from ..model.numeric import numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment
 from ..paths.ik import inverse_kinematics, unwrap_to
-from ..paths.ik_chain import Redundancy, chain_joint_path
+from ..paths.ik_chain import Redundancy, chain_joint_path, chain_workspace
 from ..paths.presets import PaperExperiment
 from ._measures import (
     MEASURES,
@@ -55,6 +56,7 @@ from ._measures import (
     frozen,
 )
 from ._results_io import SavedResult, params_from_text, params_to_text
+from ._self_motion import best_postures
 from .manipulability import DEFAULT_EPS, MEASURE_UNITS, SingularLocus, singular_loci
 
 __all__ = [
@@ -149,13 +151,15 @@ class WorkspaceMap(SavedResult):
     x, y : numpy.ndarray, shapes (nx,), (ny,)
         Grid coordinates, m.
     q : numpy.ndarray, shape (ny, nx, N)
-        Joint angles of the chosen elbow branch, rad; NaN where unreachable.
+        Joint angles of the chosen elbow branch (N = 3: of the best posture), rad; NaN
+        where unreachable.
     reachable : numpy.ndarray of bool, shape (ny, nx)
         Whether each grid point is in the workspace.
     values : dict of str to numpy.ndarray, each (ny, nx)
         Every output of :data:`OUTPUTS`; NaN where unreachable (see :meth:`masked`).
     elbow : int
-        Branch of the inverse kinematics: +1 (q2 in [0, pi], the paper's) or -1.
+        Branch of the inverse kinematics: +1 (q2 in [0, pi], the paper's) or -1; 0 for
+        N = 3 (every posture of the self-motion, both branches).
     eps : float
         The guard used, m^2.
     params : CobotParams or ChainParams
@@ -164,6 +168,11 @@ class WorkspaceMap(SavedResult):
         The symbolic singular loci in the workspace.
     compute_time : float
         Wall time of inverse kinematics and measures, s.
+    best_for : str or None
+        N = 3: the measure whose maximum over the self-motion chose the posture ``q``
+        (the other outputs are evaluated at that posture); None for N = 2.
+    self_motion_samples : int
+        N = 3: samples along each arc of the self-motion before refinement; 0 for N = 2.
     """
 
     x: np.ndarray
@@ -176,6 +185,8 @@ class WorkspaceMap(SavedResult):
     params: CobotParams | ChainParams
     singular_loci: tuple[SingularLocus, ...] = field(default=())
     compute_time: float = 0.0
+    best_for: str | None = None
+    self_motion_samples: int = 0
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
@@ -210,6 +221,8 @@ class WorkspaceMap(SavedResult):
             "grid": [int(self.x.size), int(self.y.size)],
             "extent_m": list(self.extent),
             "elbow": self.elbow,
+            **({} if self.best_for is None else {
+                "best_for": self.best_for, "self_motion_samples": self.self_motion_samples}),
             "reachable_points": int(self.reachable.sum()),
             "compute_time_s": self.compute_time,
             "measures": {
@@ -224,7 +237,10 @@ class WorkspaceMap(SavedResult):
 
     def _files(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         arrays = {"x": self.x, "y": self.y, "q": self.q, "reachable": self.reachable}
-        return _map_files(self, {"elbow": self.elbow}, arrays)
+        meta: dict[str, Any] = {"elbow": self.elbow}
+        if self.best_for is not None:
+            meta.update(best_for=self.best_for, self_motion_samples=self.self_motion_samples)
+        return _map_files(self, meta, arrays)
 
     @classmethod
     def _from_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> WorkspaceMap:
@@ -234,13 +250,23 @@ class WorkspaceMap(SavedResult):
             q=frozen(arr["q"]),
             reachable=frozen(arr["reachable"]),
             elbow=int(meta["elbow"]),
+            best_for=meta.get("best_for"),
+            self_motion_samples=int(meta.get("self_motion_samples", 0)),
             **_map_fields(meta, arr),
         )
 
     @classmethod
     def _check_files(cls, meta: dict[str, Any], arr: dict[str, np.ndarray]) -> None:
-        if meta["elbow"] not in (1, -1) or isinstance(meta["elbow"], bool):
-            raise ValueError(f"elbow must be 1 or -1, got {meta['elbow']!r}")
+        chain = params_from_text(meta["params_toml"]).n_links > 2
+        allowed = (0,) if chain else (1, -1)
+        if meta["elbow"] not in allowed or isinstance(meta["elbow"], bool):
+            raise ValueError(f"elbow must be {' or '.join(map(str, allowed))}, "
+                             f"got {meta['elbow']!r}")  # fmt: skip
+        if chain and (meta.get("best_for") not in MEASURES
+                      or int(meta.get("self_motion_samples", 0)) < 3):  # fmt: skip
+            raise ValueError(f"a chain's map needs best_for in {list(MEASURES)} and "
+                             f"self_motion_samples >= 3, got {meta.get('best_for')!r}, "
+                             f"{meta.get('self_motion_samples')!r}")  # fmt: skip
         shapes = {"x": ("nx",), "y": ("ny",), "q": ("ny", "nx", "N"), "reachable": ("ny", "nx")}
         _check_map(meta, arr, shapes, ("ny", "nx"), ("x", "y"))
 
@@ -273,9 +299,9 @@ def _resolution(resolution: int | tuple[int, int]) -> tuple[int, int]:
 def _lengths(params: CobotParams | ChainParams) -> tuple[float, float]:
     if params.n_links != 2:
         raise ValueError(
-            f"workspace maps and path profiles need the closed-form inverse kinematics of "
-            f"N = 2 links, got N = {params.n_links}; use joint_space_map or "
-            f"trajectory_profile"
+            f"workspace maps need N = 2 links (closed-form inverse kinematics) or N = 3 "
+            f"(best posture over the self-motion), got N = {params.n_links}; use "
+            f"joint_space_map (a slice, the other joints fixed) or trajectory_profile"
         )
     if isinstance(params, CobotParams):
         return params.L1, params.L2
@@ -289,21 +315,45 @@ def workspace_map(
     extent: tuple[float, float, float, float] | None = None,
     elbow: Literal[1, -1] = 1,
     eps: float = DEFAULT_EPS,
+    best_for: Measure | None = None,
+    self_motion: int | None = None,
 ) -> WorkspaceMap:
     """Every measure over an x-y grid, for one elbow branch, vectorised over the grid.
 
+    For a chain of N = 3 links the map is at the **best posture** of each point: a
+    reachable point has a one-dimensional family of postures (the self-motion), and
+    the map holds, at each point, the posture of the family where ``best_for`` is
+    largest, with every output evaluated there (so ``values[best_for]`` is the
+    maximum of that measure over the self-motion). The family is parametrised exactly
+    by the absolute angle ``psi = q1 + q2 + q3`` of the last link: the first two links
+    reach the wrist ``X - L3 (cos psi, sin psi)`` in closed form, on both elbow
+    branches, wherever ``|psi - atan2(X)|`` lies in a range known in closed form (law
+    of cosines). The family is thus four arcs (two signs of ``psi - atan2(X)``, two
+    branches, joined at their ends); each is sampled at ``self_motion`` evenly spaced
+    angles, ends included, and the best sample is refined by golden-section search
+    over its two neighbouring intervals (to ~1e-10 of an interval). A maximum
+    narrower than one interval could be missed (compare a larger ``self_motion``).
+
     Parameters
     ----------
-    params : CobotParams or ChainParams (N = 2), optional
+    params : CobotParams or ChainParams (N = 2 or 3), optional
         Robot; Table 1 of the paper by default.
     resolution : int or (int, int)
         Grid points along x and y (``(nx, ny)``).
     extent : (xmin, xmax, ymin, ymax), optional
-        Grid bounds, m; default the square of half-width 1.05 (L1 + L2).
+        Grid bounds, m; default the square of half-width 1.05 (L1 + L2) (N = 3:
+        1.05 times the reach, sum L_i).
     elbow : {1, -1}
-        Branch of the inverse kinematics (+1, q2 in [0, pi], is the paper's).
+        N = 2: branch of the inverse kinematics (+1, q2 in [0, pi], is the paper's).
+        N = 3: not used (the self-motion covers both branches; the map's ``elbow`` is 0).
     eps : float
         See :func:`~cobot_design.analysis.manipulability_function`.
+    best_for : str, optional
+        N = 3 only: the measure (one of :data:`MEASURES`) maximised over the
+        self-motion; default ``"yoshikawa"``.
+    self_motion : int, optional
+        N = 3 only: samples along each arc of the self-motion before refinement
+        (>= 3; default 61: an arc spans at most pi, so steps of at most 3 degrees).
 
     Returns
     -------
@@ -312,16 +362,25 @@ def workspace_map(
     Raises
     ------
     ValueError
-        N != 2, a bad extent or resolution, a grid with no reachable point, or a
-        non-finite measure (naming the point).
+        N > 3, a bad extent or resolution, a grid with no reachable point, a
+        non-finite measure (naming the point), or ``best_for`` / ``self_motion``
+        given for N = 2.
 
     Notes
     -----
     On the planar arm every measure depends on q2 alone, so the two elbow branches give
-    the same values; the branch matters for the joint angles ``q`` of the map.
+    the same values; the branch matters for the joint angles ``q`` of the map. The
+    reachable set of a chain is the annulus ``max(0, 2 max L_i - sum L_i) <= |X| <=
+    sum L_i`` (:func:`~cobot_design.paths.ik_chain.chain_workspace`).
     """
     params = as_params(params)
     eps = positive("eps", eps)
+    if params.n_links == 3:
+        return _chain_workspace_map(params, resolution, extent, eps, best_for, self_motion)
+    if best_for is not None or self_motion is not None:
+        raise ValueError(f"best_for and self_motion apply to chains of N = 3 links, this "
+                         f"robot has N = {params.n_links}; got best_for={best_for!r}, "
+                         f"self_motion={self_motion!r}")  # fmt: skip
     L1, L2 = _lengths(params)
     nx, ny = _resolution(resolution)
     if extent is None:
@@ -362,6 +421,82 @@ def workspace_map(
         singular_loci=singular_loci(params),
         compute_time=elapsed,
     )
+
+
+#: Default samples of the last link's angle over the self-motion of a 3-link chain.
+SELF_MOTION_SAMPLES = 61
+
+
+def _chain_workspace_map(
+    params: CobotParams | ChainParams,
+    resolution: int | tuple[int, int],
+    extent: tuple[float, float, float, float] | None,
+    eps: float,
+    best_for: Measure | None,
+    self_motion: int | None,
+) -> WorkspaceMap:
+    """:func:`workspace_map` of a 3-link chain: the best posture of each self-motion."""
+    best: Measure = "yoshikawa" if best_for is None else best_for
+    if best not in MEASURES:
+        raise ValueError(f"best_for must be one of {list(MEASURES)}, got {best_for!r}")
+    samples = SELF_MOTION_SAMPLES if self_motion is None else self_motion
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 3:
+        raise ValueError(f"self_motion must be an int >= 3 (samples of the last link's "
+                         f"angle), got {self_motion!r}")  # fmt: skip
+    samples = int(samples)
+    r_in, r_out = chain_workspace(params)
+    nx, ny = _resolution(resolution)
+    if extent is None:
+        r = 1.05 * r_out
+        extent = (-r, r, -r, r)
+    (xmin, xmax), (ymin, ymax) = _intervals(
+        "extent", extent, (4,), "(xmin, xmax, ymin, ymax) in m", "xmin < xmax and ymin < ymax"
+    )
+    t0 = time.perf_counter()
+    x = np.linspace(xmin, xmax, nx)
+    y = np.linspace(ymin, ymax, ny)
+    XY = np.stack(np.meshgrid(x, y), axis=-1)  # (ny, nx, 2)
+    radius = np.hypot(XY[..., 0], XY[..., 1])
+    tol = _CHAIN_TOL * r_out
+    reachable = (radius >= r_in - tol) & (radius <= r_out + tol)
+    if not reachable.any():
+        raise ValueError(
+            f"the grid x in [{xmin:g}, {xmax:g}] m, y in [{ymin:g}, {ymax:g}] m has no "
+            f"reachable point: the workspace is the annulus {r_in:g} m <= |X| <= {r_out:g} m"
+        )
+    q_in, found = best_postures(params, eps, XY[reachable], samples, best)
+    if not found.all():
+        i = int(np.argmin(found))
+        p = XY[reachable][i]
+        raise ValueError(f"no posture found at X = ({p[0]:.6g}, {p[1]:.6g}) m, inside the "
+                         f"workspace; try a larger self_motion than {samples}")  # fmt: skip
+    vals = evaluate(params, eps, q_in)
+    check_values(vals, q_in, "reachable grid point")
+    q = np.full((ny, nx, 3), np.nan)
+    q[reachable] = q_in
+    values = {}
+    for k, v in vals.items():
+        full = np.full((ny, nx), np.nan)
+        full[reachable] = v
+        values[k] = _sealed(full)
+    elapsed = time.perf_counter() - t0
+    return WorkspaceMap(
+        x=_sealed(x),
+        y=_sealed(y),
+        q=_sealed(q),
+        reachable=_sealed(reachable),
+        values=values,
+        elbow=0,
+        eps=eps,
+        params=params,
+        singular_loci=singular_loci(params),
+        compute_time=elapsed,
+        best_for=best,
+        self_motion_samples=samples,
+    )
+
+
+_CHAIN_TOL = 1e-12  # relative to the reach: round-off at the boundary of the annulus
 
 
 # -- joint-space map --------------------------------------------------------------------

@@ -22,6 +22,7 @@ from cobot_design.analysis import (
     trajectory_profile,
     workspace_map,
 )
+from cobot_design.params import example_chain
 from cobot_design.paths import get_experiment
 
 from .test_manipulability import chain3
@@ -83,7 +84,7 @@ def test_workspace_map_bad_input():
     with pytest.raises(ValueError, match=">= 2 points"):
         workspace_map(resolution=1)
     with pytest.raises(ValueError, match="N = 2"):
-        workspace_map(chain3())
+        workspace_map(example_chain(4))  # chains of N = 3: tests/analysis/..._chain.py
 
 
 def test_joint_space_map_two_and_three_links():
