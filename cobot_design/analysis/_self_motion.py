@@ -13,8 +13,10 @@ every posture is one such pair.
 The feasible ``psi`` form arcs symmetric about the direction ``atan2(X)`` of the
 point, known in closed form (:func:`_arcs`), so the family is sampled exactly where it
 exists, however short it is near the workspace boundary. The best value of a measure
-over the family is found by sampling each arc evenly (its ends, where the two branches
-meet, included), then refining the best sample by golden-section search over its two
+over the family is found by sampling each arc (its ends, where the two branches meet,
+included; evenly in ``t``, ``alpha = alpha_lo + (alpha_hi - alpha_lo)(1 - cos t)/2``,
+which keeps the posture smooth at the ends, where ``q2`` goes as the square root of
+the distance in ``alpha``), then refining the best sample by golden-section search over its two
 neighbouring intervals. Everything is vectorised
 over points and samples through :func:`._measures.evaluate`.
 """
@@ -98,7 +100,8 @@ def best_postures(
 
     The self-motion is four arcs ``psi = theta +- alpha``, ``alpha`` in
     ``[alpha_lo, alpha_hi]`` (:func:`_arcs`), each on both elbow branches; each arc is
-    sampled at ``samples`` evenly spaced ``alpha`` (its ends included), and the best
+    sampled at ``samples`` values of ``alpha`` (ends included, evenly spaced in ``t``,
+    ``alpha = alpha_lo + (alpha_hi - alpha_lo)(1 - cos t)/2``), and the best
     sample refined by golden-section search over its neighbouring intervals. Returns
     the postures (n, 3) and whether one was found (n,); the measure at a found posture
     is at least its largest value over the samples.
@@ -107,14 +110,24 @@ def best_postures(
     n = X.shape[0]
     q_best = np.full((n, 3), np.nan)
     found = np.zeros(n, dtype=bool)
-    u = np.linspace(0.0, 1.0, samples)
+    # alpha = alpha_lo + (alpha_hi - alpha_lo) (1 - cos t) / 2, t in [0, pi]: at an arc's
+    # end q2 goes as sqrt(alpha - alpha_end) (the wrist at a two-link boundary), so in t
+    # it is smooth and even steps of t do not squeeze a maximum there
+    t_grid = np.linspace(0.0, np.pi, samples)
+    h = np.pi / (samples - 1)
     step = max(1, _CHUNK // (4 * samples))
     for lo in range(0, n, step):
         Xc = X[lo : lo + step]
         m = Xc.shape[0]
         theta, a_lo, a_hi = _arcs(Xc, L)
         width = a_hi - a_lo  # negative: no posture
-        alpha = a_lo[:, None] + np.maximum(width, 0.0)[:, None] * u[None, :]  # (m, S)
+        half = 0.5 * np.maximum(width, 0.0)
+
+        def alpha_of(t: np.ndarray, a_lo: np.ndarray = a_lo, half: np.ndarray = half
+                     ) -> np.ndarray:  # fmt: skip
+            return a_lo + half * (1.0 - np.cos(t))
+
+        alpha = alpha_of(t_grid[None, :], a_lo[:, None], half[:, None])  # (m, S)
         sign = np.array([1.0, 1.0, -1.0, -1.0])[None, :, None]
         elbow = np.broadcast_to(np.array([1.0, -1.0, 1.0, -1.0])[None, :, None],
                                 (m, 4, samples))  # fmt: skip
@@ -130,16 +143,15 @@ def best_postures(
         s0 = sign[0, arc, 0]
         e0 = elbow[rows, arc, 0]
         q0 = q.reshape(m, -1, 3)[rows, k]
-        h = np.maximum(width, 0.0) / (samples - 1)
 
-        def g(al: np.ndarray, s0: np.ndarray = s0, e0: np.ndarray = e0,
+        def g(t: np.ndarray, s0: np.ndarray = s0, e0: np.ndarray = e0,
               Xc: np.ndarray = Xc, theta: np.ndarray = theta) -> np.ndarray:  # fmt: skip
-            qq, okk = _postures(Xc, theta + s0 * al, e0, L)
+            qq, okk = _postures(Xc, theta + s0 * alpha_of(t), e0, L)
             return _measure_at(params, eps, best_for, qq, okk)
 
-        # golden section over the sample's neighbouring intervals (maximisation)
-        a = np.maximum(alpha[rows, j] - h, a_lo)
-        b = np.minimum(alpha[rows, j] + h, np.maximum(a_hi, a_lo))
+        # golden section in t over the sample's neighbouring intervals (maximisation)
+        a = np.maximum(t_grid[j] - h, 0.0)
+        b = np.minimum(t_grid[j] + h, np.pi)
         c = b - _INV_PHI * (b - a)
         d = a + _INV_PHI * (b - a)
         fc, fd = g(c), g(d)
@@ -152,7 +164,7 @@ def best_postures(
             f_new = g(np.where(left, c, d))  # one interior point reused, one evaluated
             fc = np.where(left, f_new, fd_old)
             fd = np.where(left, fc_old, f_new)
-        q_ref, ok_ref = _postures(Xc, theta + s0 * 0.5 * (a + b), e0, L)
+        q_ref, ok_ref = _postures(Xc, theta + s0 * alpha_of(0.5 * (a + b)), e0, L)
         f_ref = _measure_at(params, eps, best_for, q_ref, ok_ref)
         better = ok_ref & (f_ref >= f0)
         q_best[lo : lo + m] = np.where(better[:, None], q_ref, q0)

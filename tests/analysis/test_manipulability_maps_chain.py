@@ -15,6 +15,7 @@ import pytest
 from cobot_design import CobotParams
 from cobot_design.analysis import OUTPUTS, WorkspaceMap, manipulability_measures, workspace_map
 from cobot_design.analysis._measures import evaluate
+from cobot_design.params import example_chain
 from cobot_design.paths.ik import inverse_kinematics
 from cobot_design.paths.ik_chain import chain_forward_kinematics, chain_workspace
 
@@ -135,3 +136,12 @@ def test_save_load_and_bad_input(holed_map, tmp_path):
         workspace_map(resolution=3, best_for="yoshikawa")
     with pytest.raises(ValueError, match="no reachable point"):
         workspace_map(holed_chain(), resolution=3, extent=(-0.1, 0.1, -0.1, 0.1))
+
+
+@pytest.mark.parametrize("measure", ["yoshikawa", "invcondition", "minsingular", "dynamic"])
+def test_default_sampling_agrees_with_four_times_finer(measure):
+    """Near the base the best posture is nearly folded (q2 ~ pi, an arc's end)."""
+    p = example_chain(3)
+    kw = dict(resolution=13, extent=(-0.15, 0.15, -0.15, 0.15), best_for=measure)
+    coarse, fine = workspace_map(p, **kw), workspace_map(p, self_motion=241, **kw)
+    np.testing.assert_allclose(coarse.values[measure], fine.values[measure], rtol=1e-10)
