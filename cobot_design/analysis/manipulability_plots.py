@@ -138,7 +138,8 @@ def plot_workspace_map(
     ax.set_ylim(wmap.y[0], wmap.y[-1])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{MEASURE_LABELS[measure]} (elbow {wmap.elbow:+d})", fontsize=9)
+    how = f"elbow {wmap.elbow:+d}" if wmap.best_for is None else f"best for {wmap.best_for}"
+    ax.set_title(f"{MEASURE_LABELS[measure]} ({how})", fontsize=9)
     if legend and (loci or _paths(paths)):
         ax.legend(loc="lower left", fontsize=6, framealpha=0.8)
     return ax

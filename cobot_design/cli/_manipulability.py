@@ -15,6 +15,7 @@ from ._output import CLIError, OutputDir
 from ._types import positive_int
 
 _PRESETS = ("circle", "ellipse")
+_MEASURES = ("yoshikawa", "invcondition", "minsingular", "dynamic")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +35,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="'circle' (Eq. 11), 'ellipse' (Eq. 12) or a CSV file of x,y points in m",
     )
     p.add_argument("--out", default="manipulability", help="output folder")
-    p.add_argument("--params", default=None, help="TOML parameter file (default: Table 1)")
+    robot = p.add_mutually_exclusive_group()
+    robot.add_argument("--params", default=None, metavar="TOML",
+                       help="robot parameter file (CobotParams or a chain of N links; "
+                            "default: Table 1)")  # fmt: skip
+    robot.add_argument("--links", type=positive_int, default=None, metavar="N",
+                       help="the example N-link cobot (cobot_design.params.example_chain); "
+                            "2 means Table 1; maps take N = 2 or 3")  # fmt: skip
+    p.add_argument("--redundancy", choices=["nominal", "manipulability"], default=None,
+                   help="N > 2 links: the joint reference's redundancy resolution along "
+                        "the path (default: nominal)")  # fmt: skip
+    p.add_argument("--best-for", choices=list(_MEASURES), default=None,
+                   help="N = 3 links: the measure maximised over each point's self-motion "
+                        "in the workspace map (default: yoshikawa)")  # fmt: skip
+    p.add_argument("--self-motion", type=positive_int, default=None, metavar="S",
+                   help="N = 3 links: samples along each arc of the self-motion "
+                        "(default: 61)")  # fmt: skip
     p.add_argument("--resolution", type=positive_int, default=300,
                    help="workspace grid points per axis")  # fmt: skip
     p.add_argument("--points", type=positive_int, default=1001, help="samples along a preset path")
@@ -113,7 +129,25 @@ def run(args: argparse.Namespace) -> int:
     if args.dpi < 10:
         raise CLIError(f"--dpi must be at least 10, got {args.dpi}")
     params = read_params(args.params)
+    if args.links is not None and args.links != 2:
+        if args.links < 2:
+            raise CLIError(f"--links must be at least 2, got {args.links}")
+        from ..params import example_chain
+
+        params = example_chain(args.links)
+    n = 2 if params is None else params.n_links
+    if n > 3:
+        raise CLIError(f"manipulability maps take N = 2 or 3 links, the robot has N = {n}")
+    if n == 2:
+        for opt, val in (("--redundancy", args.redundancy), ("--best-for", args.best_for),
+                         ("--self-motion", args.self_motion)):  # fmt: skip
+            if val is not None:
+                raise CLIError(f"{opt} applies to chains of N = 3 links, the robot has N = 2")
     points = None if args.path in _PRESETS else read_points(args.path)
+    if points is not None and n > 2:
+        raise CLIError(f"--path: a chain of N = {n} links is profiled along a preset "
+                       f"({', '.join(_PRESETS)}), not points: its redundancy is resolved "
+                       f"along the curve")  # fmt: skip
     with OutputDir(args.out, "manipulability") as stage:
         files = _work(args, params, points, stage.stage)
     print(files.pop())
@@ -134,13 +168,17 @@ def _work(args: argparse.Namespace, params, points, out: Path) -> list[str]:
     )
     from ..paths import get_experiment
 
+    chain = params is not None and params.n_links > 2
     if points is None:
         source = get_experiment(args.path)
-        profile = path_profile(source, params, n_points=args.points, elbow=args.elbow)
+        profile = path_profile(source, params, n_points=args.points, elbow=args.elbow,
+                               redundancy=args.redundancy)  # fmt: skip
     else:
         profile = path_profile(points, params, elbow=args.elbow, source=Path(args.path).stem)
-    wmap = workspace_map(params, resolution=args.resolution, extent=args.extent, elbow=args.elbow)
-    jmap = joint_space_map(params)
+    wmap = workspace_map(params, resolution=args.resolution, extent=args.extent, elbow=args.elbow,
+                         best_for=args.best_for, self_motion=args.self_motion)  # fmt: skip
+    # a chain's measures do not depend on q1: the slice of its shape joints q2, q3
+    jmap = joint_space_map(params, joints=(1, 2)) if chain else joint_space_map(params)
     files = []
 
     def save_fig(fig, name: str) -> None:

@@ -81,11 +81,54 @@ def test_bad_input_errors(tmp_path, capsys):
     assert "'nope.csv' is neither" in capsys.readouterr().err
     assert main([*base, "--path", "circle", "--extent", "0", "0.01", "0", "0.01"]) == 2
     assert "has no reachable point" in capsys.readouterr().err
-    three = tmp_path / "chain3.toml"
-    three.write_text(
+    four = tmp_path / "chain4.toml"  # N = 3 maps: test_three_link_chain_end_to_end
+    four.write_text(
         "[chain]\n"
-        + "[[chain.links]]\nlength = 0.3\ncom = 0.1\nmass = 1.0\ninertia = 0.01\n" * 3
-        + "[[chain.gears]]\nring_radius = 0.03\nsun_radius = 0.0075\n" * 2
+        + "[[chain.links]]\nlength = 0.3\ncom = 0.1\nmass = 1.0\ninertia = 0.01\n" * 4
+        + "[[chain.gears]]\nring_radius = 0.03\nsun_radius = 0.0075\n" * 3
     )
-    assert main([*base, "--path", "circle", "--params", str(three)]) == 2
-    assert "closed-form inverse kinematics of N = 2 links, got N = 3" in capsys.readouterr().err
+    assert main([*base, "--path", "circle", "--params", str(four)]) == 2
+    assert "maps take N = 2 or 3 links, the robot has N = 4" in capsys.readouterr().err
+
+
+def test_three_link_chain_end_to_end(tmp_path, capsys):
+    """``--links 3`` and the same chain from a TOML file: maps, profile, figures."""
+    from cobot_design.params import example_chain, save_params
+
+    out = tmp_path / "chain"
+    base = ["manipulability", "--path", "ellipse", "--resolution", "16", "--points", "51",
+            "--dpi", "30"]  # fmt: skip
+    assert main([*base, "--links", "3", "--out", str(out), "--best-for", "invcondition",
+                 "--self-motion", "31"]) == 0  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    for name in summary["files"]:
+        assert (out / name).is_file(), name
+    assert {"workspace_maps.png", "ellipses.png", "profile.png", "joint_space_map.png"} <= set(
+        summary["files"]
+    )
+    wmap = WorkspaceMap.load(out / "workspace_map")
+    assert wmap.params.n_links == 3 and wmap.best_for == "invcondition"
+    assert wmap.self_motion_samples == 31 and wmap.elbow == 0
+    prof = ManipulabilityProfile.load(out / "profile")
+    assert prof.q.shape == (51, 3) and prof.minimum().index == 25  # stretched at t_f / 2
+    assert summary["singular"] is True and "SINGULAR" in capsys.readouterr().out
+    toml = save_params(example_chain(3), tmp_path / "chain.toml")
+    out2 = tmp_path / "chain_toml"
+    assert main([*base, "--params", str(toml), "--out", str(out2), "--best-for",
+                 "invcondition", "--self-motion", "31"]) == 0  # fmt: skip
+    again = WorkspaceMap.load(out2 / "workspace_map")
+    for k in again.values:
+        assert np.array_equal(again.values[k], wmap.values[k], equal_nan=True)
+
+
+def test_chain_options_refused_where_they_do_not_apply(tmp_path, capsys):
+    base = ["manipulability", "--out", str(tmp_path / "x"), "--resolution", "8"]
+    assert main([*base, "--path", "ellipse", "--links", "4"]) == 2
+    assert "take N = 2 or 3 links, the robot has N = 4" in capsys.readouterr().err
+    assert main([*base, "--path", "ellipse", "--best-for", "dynamic"]) == 2
+    assert "--best-for applies to chains of N = 3" in capsys.readouterr().err
+    csv = tmp_path / "p.csv"
+    csv.write_text("0.3,0.1\n0.31,0.1\n")
+    assert main([*base, "--path", str(csv), "--links", "3"]) == 2
+    assert "profiled along a preset" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
