@@ -81,11 +81,15 @@ def run_scenario(task: Mapping[str, Any]) -> list[dict[str, Any]]:
         groups.setdefault(tuple(sorted(p.items())), []).append(i)
     out: list[dict[str, Any] | None] = [None] * len(gains)
     for key, rows in groups.items():
+        if scenario.links > 2 and key:
+            raise ValueError(f"scenario {scenario.name!r} is a chain of {scenario.links} links: "
+                             f"no robot parameter overrides, got {dict(key)!r}")  # fmt: skip
+        robot = scenario.robot() if scenario.links > 2 else CobotParams(**{**base, **dict(key)})
         runs = simulate_batch(
             scenario.path,
             task["controller"],
             settings=settings,
-            params=CobotParams(**{**base, **dict(key)}),
+            params=robot,
             gains=[gains[i] for i in rows],
             log_every=int(task["log_every"]),
             workers=1,
@@ -187,15 +191,23 @@ class TuningProblem:
         set_ = object.__setattr__
         if not isinstance(self.controller, str):
             raise ValueError(f"controller must be a registered name, got {self.controller!r}")
-        ctrl = get_controller(self.controller)
-        set_(self, "variables", tuple(self.variables))
-        check_variables(self.variables, ctrl.gain_names)
         for k in ("train", "held_out"):
             v = getattr(self, k)
             if not isinstance(v, ScenarioSet):
                 set_(self, k, ScenarioSet(v))
         if len(self.train) == 0:
             raise ValueError("the training scenario set is empty")
+        links = self.train.links | self.held_out.links
+        if len(links) > 1:  # the gain vector's layout depends on N
+            raise ValueError(f"the scenarios mix robots of {sorted(links)} links; one "
+                             f"problem tunes one controller layout")  # fmt: skip
+        n_links = links.pop()
+        ctrl = get_controller(self.controller, n_links=n_links)
+        set_(self, "variables", tuple(self.variables))
+        check_variables(self.variables, ctrl.gain_names)
+        if n_links > 2 and any(v.kind == "param" for v in self.variables):
+            raise ValueError(f"robot-parameter design variables are Table 1's symbols; the "
+                             f"scenarios are chains of {n_links} links")  # fmt: skip
         shared = {s for s in self.train.seeds & self.held_out.seeds if s is not None}
         if shared:
             raise ValueError(

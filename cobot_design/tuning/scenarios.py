@@ -50,7 +50,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validate import unknown_keys
-from ..params import CobotParams
+from ..params import ChainParams, CobotParams, example_chain
 from ..paths.presets import PAPER_EXPERIMENTS, get_experiment
 from ..simulation.human import HUMANS, Human, get_human
 from ..simulation.sensors import Sensors
@@ -104,6 +104,7 @@ _FIELDS = (
     "reference",
     "t_f",
     "params",
+    "links",
 )
 _INT_KEYS = ("seed", "resolution")
 
@@ -219,6 +220,12 @@ class Scenario:
     params : mapping of str to float
         Robot parameter overrides by symbol name (:data:`ROBOT_PARAMS`), absolute SI
         values, on top of Table 1 (:class:`~cobot_design.params.CobotParams`).
+    links : int
+        Number of links N: 2 is the paper's cobot (Table 1 with ``params``); N > 2 is
+        the example chain :func:`~cobot_design.params.example_chain` ``(N)`` (the
+        paper's reach and build), which takes no ``params`` overrides (they are
+        Table 1's symbols). Its joint reference resolves the redundancy by the run
+        settings' default (``"nominal"``, :mod:`cobot_design.paths.ik_chain`).
 
     Raises
     ------
@@ -243,6 +250,7 @@ class Scenario:
     reference: Literal["time", "path"] = "time"
     t_f: float | None = None
     params: Mapping[str, float] = field(default_factory=dict)
+    links: int = 2
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -294,6 +302,12 @@ class Scenario:
             )
         pp = {k: _real(f"{where}: params.{k}", v) for k, v in self.params.items()}
         set_(self, "params", FrozenMap(pp))
+        set_(self, "links", _int(f"{where}: links", self.links, minimum=2))
+        if self.links > 2 and pp:
+            raise ValueError(
+                f"{where}: params {sorted(pp)} override Table 1's 2-link robot; a chain "
+                f"scenario (links = {self.links}, example_chain) takes none"
+            )
         try:  # validate the values by building the objects
             self.make_human()
             self.robot()
@@ -333,13 +347,16 @@ class Scenario:
             extra["seed"] = self.seed
         return get_human(self.human, **extra)
 
-    def robot(self) -> CobotParams:
-        """Robot parameters: Table 1 with :attr:`params` applied.
+    def robot(self) -> CobotParams | ChainParams:
+        """Robot parameters: Table 1 with :attr:`params` applied, or the example chain.
 
         Returns
         -------
-        CobotParams
+        CobotParams or ChainParams
+            ``example_chain(links)`` for ``links > 2``.
         """
+        if self.links > 2:
+            return example_chain(self.links)
         return CobotParams(**dict(self.params))
 
     def sensors(self) -> Sensors:
@@ -416,6 +433,8 @@ class Scenario:
             out["seed"] = self.seed
         if self.t_f is not None:
             out["t_f"] = self.t_f
+        if self.links != 2:
+            out["links"] = self.links
         return out
 
     @classmethod
@@ -505,7 +524,11 @@ class Scenario:
         if key in HUMAN_PARAMS:
             return getattr(self.make_human(), key)
         if key in ROBOT_PARAMS:
-            return getattr(self.robot(), key)
+            robot = self.robot()
+            if not isinstance(robot, CobotParams):
+                raise ValueError(f"robot parameter {key!r} is Table 1's; scenario "
+                                 f"{self.name!r} is a chain of {self.links} links")  # fmt: skip
+            return getattr(robot, key)
         raise ValueError(f"unknown scenario axis {key!r}")
 
 
@@ -608,6 +631,11 @@ class ScenarioSet(Sequence):
     def seeds(self) -> set[int | None]:
         """The noise seeds used (``None`` for scenarios without one)."""
         return {s.seed for s in self._items}
+
+    @property
+    def links(self) -> set[int]:
+        """The numbers of links of the scenarios' robots."""
+        return {s.links for s in self._items}
 
     @classmethod
     def grid(cls, base: Scenario, **axes: Sequence[Any]) -> ScenarioSet:
