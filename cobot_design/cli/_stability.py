@@ -55,7 +55,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensing", choices=("ideal", "prototype"), default="ideal",
                    help="sensor and motor preset (cobot_design.experiments; default: "
                    "%(default)s)")  # fmt: skip
-    p.add_argument("--params", default=None, help="TOML parameter file (default: Table 1)")
+    robot = p.add_mutually_exclusive_group()
+    robot.add_argument("--params", default=None,
+                       help="TOML parameter file, CobotParams or a chain of N links "
+                            "(default: Table 1)")  # fmt: skip
+    robot.add_argument("--links", type=int, default=None, metavar="N",
+                       help="the example N-link cobot (cobot_design.params.example_chain); "
+                            "2 means Table 1")  # fmt: skip
     p.add_argument("--t-f", type=positive_float, default=None,
                    help="duration of the run, s")  # fmt: skip
     p.add_argument("--backend", choices=("auto", "vm"), default="auto",
@@ -90,6 +96,12 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--grid >= 1, --points >= 2 and --dpi >= 10 are required")
     settings = dict(sensing_preset(args.sensing), backend=args.backend)
     params = read_params(args.params)
+    if args.links is not None and args.links != 2:
+        if args.links < 2:
+            raise CLIError(f"--links must be at least 2, got {args.links}")
+        from ..params import example_chain
+
+        params = example_chain(args.links)
     if params is not None:
         settings["params"] = params
     if args.t_f is not None:

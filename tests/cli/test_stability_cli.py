@@ -53,3 +53,20 @@ def test_help_shows_every_default():
         text = action.help % {"default": action.default}
         assert "default" in text, (action.option_strings, text)
     assert "(default: 61)" in re.sub(r"\s+", " ", stability.format_help())
+
+
+def test_stability_of_a_three_link_chain(tmp_path, capsys):
+    """``--links 3``: the chain's six velocity-ratio gains, a map of two of them."""
+    out = tmp_path / "chain"
+    args = ["stability", "--links", "3", "--gains", "K13", "K23", "--grid", "2", "--range",
+            "0.008", "0.8", "0.0005", "0.05",
+            "--out", str(out), "--no-sweeps", *FAST]  # fmt: skip
+    assert main(args) == 0
+    smap = StabilityMap.load(out / "stability_map")
+    assert smap.gain_names == ("K11", "K12", "K13", "K21", "K22", "K23")
+    assert smap.names == ("K13", "K23") and smap.stable.shape == (2, 2)
+    lin = LinearisedLoop.load(out / "linearised")
+    assert lin.t.size == 3 and np.all(np.isfinite(lin.growth_rate))
+    assert "wrote" in capsys.readouterr().out
+    assert main([*args[:1], "--links", "1", *args[3:]]) == 2  # (--links 1)
+    assert "--links must be at least 2, got 1" in capsys.readouterr().err
