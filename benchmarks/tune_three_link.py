@@ -1,17 +1,18 @@
 """Robust tuning of the three-link cobot's velocity-ratio gains on the ellipse (issue 14).
 
 Usage: ``python benchmarks/tune_three_link.py [--fast] [--budget-per-scenario N]
-[--method cma|coordinate] [--draws N] [--json out.json]`` (from the repository root).
+[--method cma|coordinate] [--draws N] [--ideal] [--json out.json]`` (from the repository root).
 
 The robot is :func:`cobot_design.params.example_chain` ``(3)`` (scenarios with
 ``links = 3``), its six velocity-ratio gains ``K11..K13`` (one per joint of the first
 gear row) and ``K21..K23`` are the design variables, started at the chain controller's
 defaults, searched in the 2-link bounds of
 :data:`cobot_design.experiments.gains.GAIN_BOUNDS` (per row). The scenario sets follow
-notebook 06's: the ellipse (Eq. 12, full duration) x encoder (16384, 4096 counts/rev)
-x operator (a noisy leader on the time-indexed reference, a noisy pusher on the
-path-indexed one), with the human's stiffness and damping drawn within +-20% (a chain
-takes no Table 1 robot overrides) and noise seeds 0-499 for training, 500-999 held
+notebook 06's: the ellipse (Eq. 12, full duration) x encoder (16384, 4096 counts/rev,
+the prototype's 30 Hz filter; ``--ideal``: and exact sensing) x operator (a noisy
+leader on the time-indexed reference, a noisy pusher on the path-indexed one), with
+the human's stiffness and damping drawn within +-20% (a chain takes no Table 1 robot
+overrides) and noise seeds 0-499 for training, 500-999 held
 out; the aggregate is the CVaR of the worst quarter of the run costs. The held-out set
 is only validated on (:func:`cobot_design.tuning.validate`).
 
@@ -45,11 +46,14 @@ OPERATORS = [
 HUMAN = {"stiffness": ("rel", 0.2), "damping": ("rel", 0.2)}
 
 
-def scenario_set(name: str, seeds: tuple[int, int], n: int, draw_seed: int, fast: bool
-                 ) -> ScenarioSet:  # fmt: skip
+def scenario_set(name: str, seeds: tuple[int, int], n: int, draw_seed: int, fast: bool,
+                 ideal: bool = False) -> ScenarioSet:  # fmt: skip
     """The grid encoder x operator on the ellipse, ``n`` draws around each point."""
     base = Scenario(name, "ellipse", links=3, t_f=2.0 if fast else None)
-    grid = ScenarioSet.grid(base, resolution=[16384, 4096], operator=OPERATORS)
+    cut = 30.0  # the prototype's filter, Hz
+    sensing: list = [{"resolution": r, "cutoff_hz": cut} for r in (16384, 4096)]
+    grid = ScenarioSet.grid(base, sensing=sensing + (["ideal"] if ideal else []),
+                            operator=OPERATORS)  # fmt: skip
     if fast:
         grid = grid[:2]
     out = ScenarioSet()
@@ -65,11 +69,12 @@ def main() -> None:
     ap.add_argument("--method", choices=["cma", "coordinate"], default="cma")
     ap.add_argument("--budget-per-scenario", type=int, default=None)
     ap.add_argument("--draws", type=int, default=2, help="draws per grid point and set")
+    ap.add_argument("--ideal", action="store_true", help="exact sensing in the grid too")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     n = 1 if args.fast else args.draws
-    train = scenario_set("train", (0, 499), n, 1, args.fast)
-    held_out = scenario_set("held", (500, 999), n, 2, args.fast)
+    train = scenario_set("train", (0, 499), n, 1, args.fast, args.ideal)
+    held_out = scenario_set("held", (500, 999), n, 2, args.fast, args.ideal)
     vr3 = get_controller("velocity-ratio", n_links=3)
     lo_hi = GAIN_BOUNDS["velocity-ratio"]
     variables = gain_variables(vr3.gain_names, list(vr3.gains), [lo_hi[0]] * 3 + [lo_hi[2]] * 3)

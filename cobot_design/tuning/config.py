@@ -32,7 +32,7 @@ A scenario set table (``[train]``, ``[held_out]``) builds its scenarios from
 
 - ``base``: the fields of a :class:`~cobot_design.tuning.scenarios.Scenario` (``path``,
   ``human``, ``human_params``, ``seed``, ``sensing``, ``reference``, ``t_f``,
-  ``params``; ``name`` defaults to the table's name);
+  ``params``, ``links``; ``name`` defaults to the table's name);
 - ``grid``: axes of :meth:`ScenarioSet.grid` (``{axis = [values]}``), their product;
 - ``ranges`` with ``n`` and ``seed``: ``n`` scenarios drawn by
   :meth:`ScenarioSet.sample` around each grid point (around ``base`` without a grid;

@@ -81,3 +81,16 @@ def test_tuning_a_chain_runs_end_to_end_and_improves_on_its_start():
     assert res.fun0 == problem.evaluate(problem.x0).objective[0]
     assert np.isfinite(res.fun) and res.fun < res.fun0, (res.fun0, res.fun)
     assert res.fun == problem.evaluate(res.x).objective[0]
+
+
+def test_a_tuning_file_takes_a_chain():
+    from cobot_design.tuning.config import parse_config
+
+    cfg = parse_config({
+        "controller": "velocity-ratio", "budget": 10,
+        "variables": {"K13": {"lower": 1e-3, "upper": 20.0, "start": 0.08}},
+        "train": {"base": {"path": "ellipse", "t_f": 1.0, "links": 3, "seed": 1}},
+        "held_out": {"base": {"path": "ellipse", "t_f": 1.0, "links": 3, "seed": 2}},
+    })  # fmt: skip
+    problem = cfg.to_problem()
+    assert problem.gain_names == CHAIN_GAINS and problem.train.links == {3}
