@@ -16,9 +16,9 @@ exists, however short it is near the workspace boundary. The best value of a mea
 over the family is found by sampling each arc (its ends, where the two branches meet,
 included; evenly in ``t``, ``alpha = alpha_lo + (alpha_hi - alpha_lo)(1 - cos t)/2``,
 which keeps the posture smooth at the ends, where ``q2`` goes as the square root of
-the distance in ``alpha``), then refining the best sample by golden-section search over its two
-neighbouring intervals. Everything is vectorised
-over points and samples through :func:`._measures.evaluate`.
+the distance in ``alpha``), then refining the best sample by golden-section search
+over its two neighbouring intervals. Everything is vectorised over points and samples
+through :func:`._measures.evaluate`.
 """
 
 from __future__ import annotations
