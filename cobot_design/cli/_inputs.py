@@ -13,11 +13,15 @@ import contextlib
 import os
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from ._names import SETTINGS_PRESETS
 from ._output import CLIError
 
-__all__ = ["reading", "read_params", "read_path"]
+if TYPE_CHECKING:
+    from ..simulation.settings import RunSettings
+
+__all__ = ["reading", "read_params", "read_path", "read_settings"]
 
 #: The presets accepted by ``--path`` besides a waypoint file.
 PRESET_PATHS = ("circle", "ellipse")
@@ -136,3 +140,28 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
     p = check_file(option, path, "waypoint file")
     with reading(option, p):
         return load_curve(p, t_f=20.0 if t_f is None else t_f)
+
+
+def read_settings(value: str | None) -> RunSettings:
+    """``--settings``: a preset name or a TOML settings file (``ideal`` when not given).
+
+    Parameters
+    ----------
+    value : str or None
+        A name of :data:`~cobot_design.simulation.settings.PRESETS` or a file as
+        ``simulate --save-settings`` writes.
+
+    Returns
+    -------
+    RunSettings
+
+    Raises
+    ------
+    ValueError
+        Naming the file and the offending key or value.
+    """
+    from ..simulation.settings import load_settings, preset
+
+    if value is None or value in SETTINGS_PRESETS:
+        return preset(value or "ideal")
+    return load_settings(value)

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import time
-from typing import TYPE_CHECKING
 
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
-from ._inputs import read_params, read_path
+from ._inputs import read_params, read_path, read_settings
 from ._names import (
     CONTROLLER_NAMES,
     HUMAN_NAMES,
@@ -17,9 +16,6 @@ from ._names import (
 )
 from ._output import CLIError, OutputDir
 from ._types import non_negative_int, positive_float, positive_int
-
-if TYPE_CHECKING:
-    from ..simulation.settings import RunSettings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -159,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
             gains[name.strip()] = float(value)
         except ValueError:
             raise CLIError(f"--gain {name}: not a number: {value!r}") from None
-    settings = _settings(args.settings)
+    settings = read_settings(args.settings)
     sensors = None  # the settings'
     if args.sensors == "encoder":
         sensors = Sensors.encoder(args.counts, args.filter_hz)
@@ -214,12 +210,3 @@ def run(args: argparse.Namespace) -> int:
     for f in figures:
         print(f"wrote {f}")
     return 0
-
-
-def _settings(value: str | None) -> RunSettings:
-    """``--settings``: a preset name or a TOML file (``ideal`` when not given)."""
-    from ..simulation.settings import load_settings, preset
-
-    if value is None or value in SETTINGS_PRESETS:
-        return preset(value or "ideal")
-    return load_settings(value)

@@ -6,13 +6,13 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from .._io import atomic_write_text
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
-from ._inputs import read_params, read_path
+from ._inputs import read_params, read_path, read_settings
 from ._output import CLIError, OutputDir
 from ._types import positive_float
 
@@ -81,12 +81,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="operating points along the path; the eigenvalue range printed "
         "depends on it (default: %(default)s)",
     )
-    p.add_argument("--human", default="leader", help="human model (default: %(default)s)")
-    p.add_argument(
+    p.add_argument("--human", default=None, help="human model (default: the settings', leader)")
+    run_set = p.add_mutually_exclusive_group()
+    run_set.add_argument(
         "--sensing",
         choices=("ideal", "prototype"),
-        default="ideal",
-        help="sensor and motor preset (cobot_design.experiments; default: %(default)s)",
+        default=None,
+        help="sensor and motor preset (cobot_design.experiments; default: ideal)",
+    )
+    run_set.add_argument(
+        "--settings",
+        default=None,
+        metavar="FILE.toml|PRESET",
+        help="run settings: a TOML file (as simulate --save-settings writes) or a preset; "
+        "--t-f and --backend override it",
     )
     robot = p.add_mutually_exclusive_group()
     robot.add_argument(
@@ -136,7 +144,11 @@ def run(args: argparse.Namespace) -> int:
 
     if args.grid < 1 or args.points < 2 or args.dpi < 10:
         raise CLIError("--grid >= 1, --points >= 2 and --dpi >= 10 are required")
-    settings = dict(sensing_preset(args.sensing), backend=args.backend)
+    if args.settings is not None:
+        settings: dict[str, Any] = {"settings": read_settings(args.settings)}
+    else:
+        settings = dict(sensing_preset(args.sensing or "ideal"))
+    settings["backend"] = args.backend
     params = read_params(args.params)
     if args.links is not None and args.links != 2:
         if args.links < 2:
@@ -211,7 +223,8 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
     summary = {
         "path": args.path,
         "controller": args.controller,
-        "sensing": args.sensing,
+        "sensing": args.sensing or ("ideal" if args.settings is None else None),
+        "settings": args.settings,
         "along_path": lin.summary(),
         "stability_map": smap.summary(),
     }

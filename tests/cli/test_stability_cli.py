@@ -115,3 +115,29 @@ def test_stability_of_a_three_link_chain(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     assert main([*args[:1], "--links", "1", *args[3:]]) == 2  # (--links 1)
     assert "--links must be at least 2, got 1" in capsys.readouterr().err
+
+
+def test_stability_from_a_settings_file_equals_its_preset(tmp_path, capsys):
+    """``--settings FILE`` runs the analysis of the settings it holds: here the prototype
+    preset saved as TOML gives the numbers of ``--sensing prototype``."""
+    from cobot_design.simulation.settings import preset, save_settings
+
+    toml = save_settings(preset("prototype"), tmp_path / "proto.toml")
+    base = ["stability", *FAST, "--no-sweeps", "--grid", "1"]
+    assert main([*base, "--sensing", "prototype", "--out", str(tmp_path / "a")]) == 0
+    assert main([*base, "--settings", str(toml), "--out", str(tmp_path / "b")]) == 0
+    a = LinearisedLoop.load(tmp_path / "a" / "linearised")
+    b = LinearisedLoop.load(tmp_path / "b" / "linearised")
+    np.testing.assert_array_equal(a.eigenvalues, b.eigenvalues)
+    ideal = tmp_path / "c"
+    assert main([*base, "--out", str(ideal)]) == 0  # the ideal default is another loop
+    c = LinearisedLoop.load(ideal / "linearised")
+    assert not np.array_equal(a.eigenvalues, c.eigenvalues)
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["settings"] == str(toml)
+    capsys.readouterr()
+    assert main([*base, "--sensing", "ideal", "--settings", "ideal", "--out", str(ideal)]) == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[timing]\nTs = 1e-3\n")
+    assert main([*base, "--settings", str(bad), "--out", str(tmp_path / "d")]) == 2
+    assert "unknown key 'Ts' in [timing]" in capsys.readouterr().err
