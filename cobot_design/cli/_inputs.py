@@ -9,6 +9,7 @@ exceptions elsewhere still surface as bugs.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 from collections.abc import Iterator
@@ -17,11 +18,19 @@ from typing import TYPE_CHECKING, Any
 
 from ._names import SETTINGS_PRESETS
 from ._output import CLIError
+from ._types import positive_int
 
 if TYPE_CHECKING:
     from ..simulation.settings import RunSettings
 
-__all__ = ["reading", "read_params", "read_path", "read_settings"]
+__all__ = [
+    "reading",
+    "read_params",
+    "read_path",
+    "read_settings",
+    "add_robot_arguments",
+    "read_robot",
+]
 
 #: The presets accepted by ``--path`` besides a waypoint file.
 PRESET_PATHS = ("circle", "ellipse")
@@ -165,3 +174,57 @@ def read_settings(value: str | None) -> RunSettings:
     if value is None or value in SETTINGS_PRESETS:
         return preset(value or "ideal")
     return load_settings(value)
+
+
+def add_robot_arguments(p: argparse.ArgumentParser, links_note: str = "") -> None:
+    """``--params TOML`` or ``--links N`` (exclusive): the robot of a command.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    links_note : str
+        What the command adds to ``--links``' help (e.g. the N it supports).
+    """
+    robot = p.add_mutually_exclusive_group()
+    robot.add_argument(
+        "--params",
+        default=None,
+        metavar="TOML",
+        help="robot parameter file (CobotParams or a chain of N links; default: Table 1)",
+    )
+    robot.add_argument(
+        "--links",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="the example N-link cobot (cobot_design.params.example_chain: the paper's reach "
+        "and build); 2 means Table 1" + links_note,
+    )
+
+
+def read_robot(args: argparse.Namespace) -> Any:
+    """The robot of :func:`add_robot_arguments`' options, or ``None`` (Table 1).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With ``params`` and ``links``.
+
+    Returns
+    -------
+    CobotParams or ChainParams or None
+
+    Raises
+    ------
+    CLIError
+        A parameter file that cannot be read, or ``--links`` below 2.
+    """
+    params = read_params(args.params)
+    if args.links is not None and args.links != 2:
+        if args.links < 2:
+            raise CLIError(f"--links must be at least 2, got {args.links}")
+        from ..params import example_chain
+
+        params = example_chain(args.links)
+    return params

@@ -10,7 +10,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from .._validate import positive
-from ._inputs import check_file, read_params, reading
+from ._inputs import add_robot_arguments, check_file, read_robot, reading
 from ._output import CLIError, OutputDir
 from ._types import positive_int
 
@@ -35,21 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="'circle' (Eq. 11), 'ellipse' (Eq. 12) or a CSV file of x,y points in m",
     )
     p.add_argument("--out", default="manipulability", help="output folder")
-    robot = p.add_mutually_exclusive_group()
-    robot.add_argument(
-        "--params",
-        default=None,
-        metavar="TOML",
-        help="robot parameter file (CobotParams or a chain of N links; default: Table 1)",
-    )
-    robot.add_argument(
-        "--links",
-        type=positive_int,
-        default=None,
-        metavar="N",
-        help="the example N-link cobot (cobot_design.params.example_chain); "
-        "2 means Table 1; maps take N = 2 or 3",
-    )
+    add_robot_arguments(p, "; maps take N = 2 or 3")
     p.add_argument(
         "--redundancy",
         choices=["nominal", "manipulability"],
@@ -149,13 +135,7 @@ def run(args: argparse.Namespace) -> int:
     positive("--singular-tol", args.singular_tol)
     if args.dpi < 10:
         raise CLIError(f"--dpi must be at least 10, got {args.dpi}")
-    params = read_params(args.params)
-    if args.links is not None and args.links != 2:
-        if args.links < 2:
-            raise CLIError(f"--links must be at least 2, got {args.links}")
-        from ..params import example_chain
-
-        params = example_chain(args.links)
+    params = read_robot(args)
     n = 2 if params is None else params.n_links
     if n > 3:
         raise CLIError(f"manipulability maps take N = 2 or 3 links, the robot has N = {n}")

@@ -6,7 +6,7 @@ import argparse
 import time
 
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
-from ._inputs import read_params, read_path, read_settings
+from ._inputs import add_robot_arguments, read_path, read_robot, read_settings
 from ._names import (
     CONTROLLER_NAMES,
     HUMAN_NAMES,
@@ -39,21 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else hold-ratio)",
     )
-    robot = p.add_mutually_exclusive_group()
-    robot.add_argument(
-        "--params",
-        default=None,
-        metavar="TOML",
-        help="robot parameter file (CobotParams or a chain of N links; default: Table 1)",
-    )
-    robot.add_argument(
-        "--links",
-        type=positive_int,
-        default=None,
-        metavar="N",
-        help="the example N-link cobot (cobot_design.params.example_chain: "
-        "the paper's reach and build); 2 means Table 1",
-    )
+    add_robot_arguments(p)
     p.add_argument(
         "--redundancy",
         choices=["nominal", "manipulability"],
@@ -168,13 +154,7 @@ def run(args: argparse.Namespace) -> int:
         human = get_human(settings.human if human is None else human, seed=args.seed)
     t_f = settings.timing.t_f if args.t_f is None else args.t_f
     path = read_path(args.path, t_f)
-    params = read_params(args.params)
-    if args.links is not None and args.links != 2:
-        if args.links < 2:
-            raise CLIError(f"--links must be at least 2, got {args.links}")
-        from ..params import example_chain
-
-        params = example_chain(args.links)
+    params = read_robot(args)
     with OutputDir(args.out, "simulate") as out:
         t0 = time.perf_counter()
         result = simulate(

@@ -12,7 +12,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
-from ._inputs import read_params, read_path, read_settings
+from ._inputs import add_robot_arguments, read_path, read_robot, read_settings
 from ._output import CLIError, OutputDir
 from ._types import positive_float
 
@@ -96,19 +96,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run settings: a TOML file (as simulate --save-settings writes) or a preset; "
         "--t-f and --backend override it",
     )
-    robot = p.add_mutually_exclusive_group()
-    robot.add_argument(
-        "--params",
-        default=None,
-        help="TOML parameter file, CobotParams or a chain of N links (default: Table 1)",
-    )
-    robot.add_argument(
-        "--links",
-        type=int,
-        default=None,
-        metavar="N",
-        help="the example N-link cobot (cobot_design.params.example_chain); 2 means Table 1",
-    )
+    add_robot_arguments(p)
     p.add_argument("--t-f", type=positive_float, default=None, help="duration of the run, s")
     p.add_argument(
         "--backend",
@@ -149,13 +137,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         settings = dict(sensing_preset(args.sensing or "ideal"))
     settings["backend"] = args.backend
-    params = read_params(args.params)
-    if args.links is not None and args.links != 2:
-        if args.links < 2:
-            raise CLIError(f"--links must be at least 2, got {args.links}")
-        from ..params import example_chain
-
-        params = example_chain(args.links)
+    params = read_robot(args)
     if params is not None:
         settings["params"] = params
     if args.t_f is not None:
