@@ -77,6 +77,16 @@ def _sealed(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _on_grid(vals: dict[str, np.ndarray], reachable: np.ndarray) -> dict[str, np.ndarray]:
+    """Values at the reachable points spread over the grid (NaN elsewhere), read-only."""
+    values = {}
+    for k, v in vals.items():
+        full = np.full(reachable.shape, np.nan)
+        full[reachable] = v
+        values[k] = _sealed(full)
+    return values
+
+
 def _loci_meta(loci: tuple[SingularLocus, ...]) -> list[dict[str, Any]]:
     return [
         {"label": lc.label, "conditions": {str(k): v for k, v in lc.conditions.items()}}
@@ -417,11 +427,7 @@ def workspace_map(
     q_in = q[reachable]
     vals = evaluate(params, eps, q_in)
     check_values(vals, q_in, "reachable grid point")
-    values = {}
-    for k, v in vals.items():
-        full = np.full((ny, nx), np.nan)
-        full[reachable] = v
-        values[k] = _sealed(full)
+    values = _on_grid(vals, reachable)
     elapsed = time.perf_counter() - t0
     return WorkspaceMap(
         x=_sealed(x),
@@ -492,11 +498,7 @@ def _chain_workspace_map(
     check_values(vals, q_in, "reachable grid point")
     q = np.full((ny, nx, 3), np.nan)
     q[reachable] = q_in
-    values = {}
-    for k, v in vals.items():
-        full = np.full((ny, nx), np.nan)
-        full[reachable] = v
-        values[k] = _sealed(full)
+    values = _on_grid(vals, reachable)
     elapsed = time.perf_counter() - t0
     return WorkspaceMap(
         x=_sealed(x),
