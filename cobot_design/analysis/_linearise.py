@@ -124,7 +124,12 @@ def prepare_loop(
     zs = ca.SX.sym("z", sim.z.size)
     cs = ca.SX.sym("c", sim.c.size)
     ss = ca.SX.sym("seq", sim.seq.size)
-    z_next, _ = prep.step_function()(zs, cs, ss)
+    # the carried curve points are functions of the progresses (Simulator.carried), not
+    # states of the loop: the step reads them as such, so A holds d/ds through them
+    z_in = ca.SX(zs)
+    for block, progress in sim.carried.items():
+        z_in[sim.z[block]] = sim.curve_point(zs[sim.z[progress]], cs)
+    z_next, _ = prep.step_function()(z_in, cs, ss)
     input_names: list[str] = []
     for name in inputs:
         sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
@@ -232,7 +237,9 @@ def reduce_structure(loop: Loop, A: np.ndarray, C: np.ndarray) -> tuple:
     sim, model = loop.sim, loop.prep.model
     names = layout_state_names(sim.z)
     nz = sim.z.size
-    keep = list(range(nz))
+    # the carried curve points are functions of the progresses: no modes of their own
+    cached = {i for b in sim.carried for i in range(sim.z[b].start, sim.z[b].stop)}
+    keep = [i for i in range(nz) if i not in cached]
     structural: list[dict[str, Any]] = []
     changed = True
     while changed:

@@ -66,6 +66,12 @@ Structural modes
       restriction to the invariant subspace ``ker G`` (the constraint-consistent
       perturbations), ``A_r = V^T A V`` with ``V`` an orthonormal basis of ``ker G``.
 
+    The carried curve points (``P_h``, ``P_r``: see
+    :attr:`cobot_design.simulation.loop.Simulator.carried`) are functions of the
+    progresses, not states: the Jacobians differentiate through them (``A`` holds
+    ``d/ds`` of what the step reads from them), and they are left out of the reduced
+    model without being listed.
+
     The physical marginal mode of a passive mechanism with nobody holding it (e.g. the
     position along the path with the ``"none"`` human) is *not* masked: it is an
     eigenvalue near 1 of the reduced model.

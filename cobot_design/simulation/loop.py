@@ -12,7 +12,10 @@ sample ``t_k = k T_s`` one step does, in this order:
    ``s <- s - g'/g''`` with ``g' = -(X - P) . P'``,
    ``g'' = max(|P'|^2 - (X - P) . P'', |P'|^2 / 2)``, one iteration per sample from the
    previous sample's value (the point moves by ``T_s |dX|``, so Newton's quadratic
-   convergence keeps it at the nearest point);
+   convergence keeps it at the nearest point). The curve point ``(P, P', P'')`` at the new
+   progress serves this sample's path error and the next sample's Newton step: it is
+   carried in the state (:attr:`Simulator.carried`), so each progress costs one curve
+   evaluation per sample, not two;
 3. **reference**: time-indexed (the paper's: ``X_d(t)``, ``q_d(t)`` tabulated on the
    sample grid by :class:`~cobot_design.paths.reference.JointPath`) or path-indexed
    (``X_d = P(s_r)``, ``dX_d = P'(s_r) ds_r/dt`` with
@@ -85,6 +88,20 @@ __all__ = ["Simulator", "SimulatorRun", "Layout", "ReferenceMode", "Backend"]
 
 ReferenceMode = Literal["time", "path"]
 Backend = Literal["auto", "compiled", "vm"]
+
+#: Coordinates of a point of the path (planar).
+CURVE_DIM = 2
+
+
+def _split_point(v: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """``(P, dP/ds, d2P/ds2)`` from a carried curve point's state block."""
+    return v[0:CURVE_DIM], v[CURVE_DIM : 2 * CURVE_DIM], v[2 * CURVE_DIM : 3 * CURVE_DIM]
+
+
+def _carried_blocks(reference: ReferenceMode) -> dict[str, str]:
+    """The carried curve points' state blocks by progress (:attr:`Simulator.carried`)."""
+    return {"P_h": "s_h", "P_r": "s_r"} if reference == "path" else {"P_h": "s_h"}
+
 
 #: Samples per block of a run driven block by block (callable inputs, no progress bar):
 #: 65536 rows of inputs (1.5 MB for a path-indexed reference) at a time.
@@ -268,6 +285,7 @@ class Simulator:
     _chunk_fn: ca.Function | None = field(init=False, repr=False, default=None)
     _path_data: ca.SX | None = field(init=False, repr=False, default=None)
     _scalars: tuple = field(init=False, repr=False, default=())
+    _point_fn: ca.Function | None = field(init=False, repr=False, default=None)
     compiled: CompiledLoop | None = field(init=False, repr=False, default=None)
     build_time: float = field(init=False, default=0.0)
 
@@ -277,6 +295,7 @@ class Simulator:
             raise ValueError("a path-indexed reference needs the joint path")
         self._layouts()
         self.step = self._build_step()
+        self._point_fn = self._build_curve_point()
         if self.backend in ("auto", "compiled"):
             self.compiled = compile_loop(self.step, self.y.slices)
             if self.compiled is None:
@@ -301,6 +320,61 @@ class Simulator:
                 if self._chunk_fn is None:
                     self._chunk_fn = self._build_chunk(self.chunk)
         return self._chunk_fn
+
+    @property
+    def carried(self) -> dict[str, str]:
+        """State blocks that carry the curve point at a progress, by that progress.
+
+        ``{"P_h": "s_h"}``, plus ``"P_r": "s_r"`` for a path-indexed reference. Each
+        block holds ``(P, dP/ds, d2P/ds2)`` at its progress, m: computed at the end of
+        one sample, read by the next sample's Newton step (so one curve evaluation per
+        progress and sample instead of two). A function of the progress, not a
+        dynamic state of its own: :meth:`fill_carried` sets it, and the linear
+        analysis leaves it out.
+        """
+        return _carried_blocks(self.reference)
+
+    @property
+    def curve_point(self) -> ca.Function:
+        """``(s, c) -> [P; dP/ds; d2P/ds2](s)``: the step's own curve evaluation, m.
+
+        ``c`` is the run's constants (a spline table's cells are read from them).
+        """
+        assert self._point_fn is not None
+        return self._point_fn
+
+    def fill_carried(self, z: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """``z`` with its carried curve points (:attr:`carried`) set from its progresses.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, (z.size,)
+            A state whose progresses ``s_h`` (and ``s_r``) are set.
+        c : numpy.ndarray, (c.size,)
+            The run's constants (a spline table's cells are read from them).
+
+        Returns
+        -------
+        numpy.ndarray, (z.size,)
+            A copy of ``z`` whose carried blocks are the curve point at each progress,
+            evaluated by the same expressions as the step's.
+        """
+        z = np.array(z, dtype=float).ravel()
+        for block, progress in self.carried.items():
+            s = z[self.z[progress]][0]
+            z[self.z[block]] = np.asarray(self.curve_point(s, c)).ravel()
+        return z
+
+    def _build_curve_point(self) -> ca.Function:
+        """``(s, c) -> (P, dP/ds, d2P/ds2)(s)``, the step's own curve evaluation."""
+        s, cs = ca.SX.sym("s"), ca.SX.sym("c", self.c.size)
+        saved = self._path_data, self._scalars
+        self._path_data = self.c.split(cs).get("path")
+        try:
+            point = ca.vertcat(*self._curve_eval(s))
+        finally:
+            self._path_data, self._scalars = saved
+        return ca.Function("cobot_curve_point", [s, cs], [point], ["s", "c"], ["point"])
 
     # -- layouts -------------------------------------------------------------------
     def path_constants(self, curve: Curve, joint_path: JointPath) -> dict[str, np.ndarray]:
@@ -359,6 +433,10 @@ class Simulator:
             ("E", 3),
         ):
             z.add(name, k)
+        # the curve point (P, dP/ds, d2P/ds2) at the progress: computed at the end of
+        # one sample and read by the next sample's Newton step (module notes, step 2)
+        for name in _carried_blocks(self.reference):
+            z.add(name, 3 * CURVE_DIM)
         c = Layout()
         for name, k in (
             ("p", self.model.p.size),
@@ -433,11 +511,14 @@ class Simulator:
             return v[0], v[1], v[2]
         return self.curve.s0, self.curve.s1, self.curve.t_f
 
-    def _newton(self, s: ca.SX, X: ca.SX, iterations: int = 1) -> ca.SX:
+    def _newton(
+        self, s: ca.SX, X: ca.SX, at_s: tuple[ca.SX, ca.SX, ca.SX], iterations: int = 1
+    ) -> ca.SX:
+        """``iterations`` Newton steps from ``s``, the curve point at ``s`` given (carried)."""
         s0, s1, _ = self._scalars
         span = s1 - s0
-        for _ in range(iterations):
-            P, dP, ddP = self._curve_eval(s)
+        for i in range(iterations):
+            P, dP, ddP = at_s if i == 0 else self._curve_eval(s)
             d = X - P
             g1 = -ca.dot(d, dP)
             n2 = ca.dot(dP, dP)
@@ -543,8 +624,9 @@ class Simulator:
     def _estimate(self, v: SimpleNamespace) -> None:
         """2. Progress ``s_h`` of the true end effector (Newton), path error, tangent."""
         v.X = v.fk(v.q, v.p)
-        v.s_h = self._newton(v.z["s_h"], v.X)
-        P_h, dP_h, _ = self._curve_eval(v.s_h)
+        v.s_h = self._newton(v.z["s_h"], v.X, _split_point(v.z["P_h"]))
+        P_h, dP_h, ddP_h = self._curve_eval(v.s_h)
+        v.P_h_next = ca.vertcat(P_h, dP_h, ddP_h)
         v.path_error = ca.norm_2(v.X - P_h)
         v.tangent = dP_h / ca.fmax(ca.norm_2(dP_h), 1e-300)
 
@@ -556,8 +638,9 @@ class Simulator:
             v.s_r = v.z["s_r"]
             return
         X_m = v.fk(v.q_meas, v.p)
-        v.s_r = self._newton(v.z["s_r"], X_m)
-        P_r, dP_r, _ = self._curve_eval(v.s_r)
+        v.s_r = self._newton(v.z["s_r"], X_m, _split_point(v.z["P_r"]))
+        P_r, dP_r, ddP_r = self._curve_eval(v.s_r)
+        v.P_r_next = ca.vertcat(P_r, dP_r, ddP_r)
         V_m = v.jac(v.q_meas, v.p) @ v.dq_meas
         sdot = ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300)
         q_tab, dq_tab = self._path_reference(v.s_r, v.c)
@@ -658,8 +741,9 @@ class Simulator:
         n, g, nm, x, fns = v.n, v.g, self.motor.n_states, v.x_next, v.fns
         q_n, dq_n = x[0:n], x[n : 2 * n]
         xm_n, E_n = x[2 * n : 2 * n + g * nm], x[2 * n + g * nm :]
+        carried = [v.P_h_next] + ([v.P_r_next] if "P_r" in self.carried else [])
         z_next = ca.vertcat(
-            q_n, dq_n, xm_n, v.u, v.q_meas, v.xf_next, v.mem_next, v.s_r, v.s_h, E_n
+            q_n, dq_n, xm_n, v.u, v.q_meas, v.xf_next, v.mem_next, v.s_r, v.s_h, E_n, *carried
         )
         w_s0 = v.first["w_s"]
         if "jacobian_det" in fns:

@@ -755,6 +755,7 @@ def _inputs(
         a_max=prep.motor.accel_limit,
         **sim.path_constants(prep.curve, prep.jp),
     )
+    z0 = sim.fill_carried(z0, c)  # the curve point at s_h0 (and s_r0) for the first step
     if stream:
         seq: Any = _streamed_inputs(prep, human)
     else:

@@ -83,7 +83,8 @@ def test_jacobians_match_finite_differences_of_the_step(which, lin, lin_encoder)
     seq = prep.seq_ref[k].copy()
 
     def f_z(z):
-        return np.asarray(sim.step(z, c, seq)[0]).ravel()
+        # the carried curve points follow the progresses (Simulator.carried)
+        return np.asarray(sim.step(sim.fill_carried(z, c), c, seq)[0]).ravel()
 
     def f_u(u):
         s = seq.copy()

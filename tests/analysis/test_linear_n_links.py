@@ -35,7 +35,8 @@ def test_jacobians_of_a_three_link_loop_match_finite_differences(lin3):
     seq = prep.seq_ref[k].copy()
 
     def f_z(z):
-        return np.asarray(sim.step(z, c, seq)[0]).ravel()
+        # the carried curve points follow the progresses (Simulator.carried)
+        return np.asarray(sim.step(sim.fill_carried(z, c), c, seq)[0]).ravel()
 
     def f_u(u):
         s = seq.copy()

@@ -188,3 +188,34 @@ def test_path_indexed_run_on_a_line_with_a_constant_coordinate(points):
         assert np.all(r.dX_d[:, const] == 0.0)
         assert np.ptp(r.dX_d[:, 1 - const]) > 0 or np.any(r.dX_d[:, 1 - const] != 0)
     assert np.allclose(runs["compiled"].q, runs["vm"].q, atol=1e-12, rtol=0)
+
+
+def _arc_spline():
+    from cobot_design.paths.curves import waypoint_spline
+
+    th = np.linspace(-0.5, 2.5, 20)
+    return waypoint_spline(np.c_[0.3 + 0.1 * np.cos(th), -0.1 + 0.1 * np.sin(th)], t_f=1.0)
+
+
+@pytest.mark.parametrize("reference", ["time", "path"])
+@pytest.mark.parametrize("path", ["circle", "spline"])
+def test_carried_curve_point_is_the_curve_at_the_progress(path, reference):
+    """The state carries ``(P, P', P'')`` at ``s_h`` (and ``s_r``): the curve's own values."""
+    from cobot_design.simulation import prepare
+
+    curve = _arc_spline() if path == "spline" else path
+    prep = prepare(curve, "velocity-ratio", t_f=1.0, reference=reference)
+    sim = prep.sim
+    assert set(sim.carried) == ({"P_h", "P_r"} if reference == "path" else {"P_h"})
+    z, c, seq = prep.initial_vectors(None, "leader")
+    for k in (0, 137, 640):  # the initial state, and after k samples of the loop
+        zk = prep.advance(z, c, seq[:k])
+        for block, progress in sim.carried.items():
+            s = zk[sim.z[progress]][0]
+            want = np.r_[prep.curve.P(s), prep.curve.dP(s), prep.curve.ddP(s)]
+            np.testing.assert_allclose(zk[sim.z[block]], want, rtol=0, atol=1e-12)
+    # the step with the curve point carried is the step that evaluates it: the logged
+    # path error is the distance to the curve at the logged progress
+    r = simulate(curve, "velocity-ratio", "leader", t_f=1.0, reference=reference)
+    d = np.linalg.norm(r.X - prep.curve.P(r.progress), axis=1)
+    np.testing.assert_allclose(r.path_error, d, rtol=0, atol=1e-13)
