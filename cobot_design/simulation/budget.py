@@ -18,9 +18,9 @@ The estimate counts 8-byte values per sample (padded to whole chunks of the loop
 - shared by the runs of a structure: the per-sample inputs (``n_seq`` values);
 - before the runs, while the time-indexed reference is tabulated,
   :data:`REFERENCE_TEMPORARIES` more (freed before the first run);
-- kept per run: its log (``n_y`` values) plus 3 (time, progress of the reference,
-  saturation flags), or with ``log_every = k > 1`` a ``1/k`` copy of those and of the
-  reference columns;
+- kept per run: its log (``n_y`` values) plus 4 (time, progress of the reference,
+  saturation flags, and the kinetic energy, evaluated from the logged samples), or with
+  ``log_every = k > 1`` a ``1/k`` copy of those and of the reference columns;
 - in flight per worker thread: the per-sample inputs again and 2 noise values when the
   human's force noise is on, 6 for the figures of merit, and with ``log_every > 1`` the
   log buffer the thread reuses (``n_y / log_every`` values compiled, ``n_y`` in the
@@ -185,9 +185,9 @@ def run_memory(
     buffer = n_y / (log_every if decimating else 1) if log_every > 1 else 0
     flight = (n_seq + 2 if noise else 0) + 6 + buffer
     if log_every > 1:
-        kept = (n_y + 3 + (n_reference if time_indexed else 0)) / log_every
+        kept = (n_y + 4 + (n_reference if time_indexed else 0)) / log_every
     else:
-        kept = n_y + 3
+        kept = n_y + 4
     runs = min(int(workers), int(n_runs)) * flight + int(n_runs) * kept
     # the reference's temporaries are freed before the first run starts
     values = n_seq + max(REFERENCE_TEMPORARIES if time_indexed else 1, runs)

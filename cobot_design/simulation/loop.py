@@ -74,6 +74,7 @@ import casadi as ca
 import numpy as np
 
 from .._threads import CASADI_LOCK
+from ..codegen._sx_numpy import NumpyEvaluator
 from ..control.base import Controller, ControllerIO
 from ..model.numeric import NumericModel
 from ..paths.curves import Curve
@@ -102,6 +103,9 @@ def _carried_blocks(reference: ReferenceMode) -> dict[str, str]:
     """The carried curve points' state blocks by progress (:attr:`Simulator.carried`)."""
     return {"P_h": "s_h", "P_r": "s_r"} if reference == "path" else {"P_h": "s_h"}
 
+
+#: Logged samples per block of the kinetic energy's evaluation (its temporaries).
+_KE_BLOCK = 4096
 
 #: Samples per block of a run driven block by block (callable inputs, no progress bar):
 #: 65536 rows of inputs (1.5 MB for a path-indexed reference) at a time.
@@ -286,6 +290,7 @@ class Simulator:
     _path_data: ca.SX | None = field(init=False, repr=False, default=None)
     _scalars: tuple = field(init=False, repr=False, default=())
     _point_fn: ca.Function | None = field(init=False, repr=False, default=None)
+    _ke_fn: Callable[..., list[np.ndarray]] | None = field(init=False, repr=False, default=None)
     compiled: CompiledLoop | None = field(init=False, repr=False, default=None)
     build_time: float = field(init=False, default=0.0)
 
@@ -364,6 +369,39 @@ class Simulator:
             s = z[self.z[progress]][0]
             z[self.z[block]] = np.asarray(self.curve_point(s, c)).ravel()
         return z
+
+    def kinetic_energy(self, q: np.ndarray, dq: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Kinetic energy ``T(q, dq)``, J, at logged samples (one per row of ``q``).
+
+        Not computed in the loop: only the logged samples need it, so it is evaluated
+        after the run from the logged angles and velocities by the model's own
+        expression (``kinetic_energy`` of ``derivations/paper_cobot.md``; replayed in
+        numpy, :mod:`cobot_design.codegen._sx_numpy`).
+
+        Parameters
+        ----------
+        q, dq : numpy.ndarray, (n, N)
+            Joint angles, rad, and velocities, rad/s.
+        p : numpy.ndarray
+            The model's parameter vector (the step's constants ``c["p"]``).
+
+        Returns
+        -------
+        numpy.ndarray, (n,)
+        """
+        if q.shape[0] == 0:
+            return np.zeros(0)
+        if self._ke_fn is None:
+            f = self.model.functions["kinetic_energy"]
+            try:
+                self._ke_fn = NumpyEvaluator(f)
+            except NotImplementedError:  # e.g. a call inside: CasADi's map instead
+                self._ke_fn = lambda a, b, c: [np.asarray(f.map(a.shape[1])(a, b, c))]
+        out = np.empty(q.shape[0])
+        for a in range(0, q.shape[0], _KE_BLOCK):  # bounded temporaries
+            b = min(a + _KE_BLOCK, q.shape[0])
+            out[a:b] = np.asarray(self._ke_fn(q[a:b].T, dq[a:b].T, p)[0]).ravel()
+        return out
 
     def _build_curve_point(self) -> ca.Function:
         """``(s, c) -> (P, dP/ds, d2P/ds2)(s)``, the step's own curve evaluation."""
@@ -486,7 +524,6 @@ class Simulator:
             ("sat_speed", 1),
             ("sat_accel", 1),
             ("E", 3),
-            ("kinetic_energy", 1),
         ):
             y.add(name, k)
         if self.reference == "path":  # a time-indexed reference is an input: not logged
@@ -768,7 +805,6 @@ class Simulator:
             "sat_speed": v.sat_speed,
             "sat_accel": ca.mmax(v.first["lim"]),
             "E": v.z["E"],
-            "kinetic_energy": fns["kinetic_energy"](v.q, v.dq, v.p),
             "X_d": v.X_d,
             "dX_d": v.dX_d,
             "q_d": v.q_d,

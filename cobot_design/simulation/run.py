@@ -876,8 +876,8 @@ def rollout_function(
         encoder rounding and ``fmin``/``fmax`` make the rollout piecewise smooth.
     rows : dict of str to slice
         Rows of ``y``: ``q, dq, q_meas, dq_meas, w_s, w_s_cmd, u, X, X_d, dX_d, q_d,
-        dq_d, F, lam, residual, det_J, path_error, s_h, s_r, sat_speed, sat_accel, E,
-        kinetic_energy``.
+        dq_d, F, lam, residual, det_J, path_error, s_h, s_r, sat_speed, sat_accel, E``
+        (the kinetic energy is not logged: ``Simulator.kinetic_energy`` evaluates it).
     """
     import casadi as ca
 
@@ -976,7 +976,7 @@ def _logged_arrays(prep: PreparedRun, run: SimulatorRun) -> dict[str, np.ndarray
         "speed_saturated": col["sat_speed"][:, 0] > 0.5,
         "accel_limited": col["sat_accel"][:, 0] > 0.5,
         "energy": col["E"],
-        "kinetic_energy": col["kinetic_energy"][:, 0],
+        "kinetic_energy": sim.kinetic_energy(col["q"], col["dq"], prep.model.p),
     }
     assert set(arrays) == set(ARRAY_FIELDS)
     return arrays

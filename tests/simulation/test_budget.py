@@ -46,25 +46,25 @@ def test_bad_limit_names_the_variable(monkeypatch, text):
 
 def test_estimate_counts_values_per_sample():
     # 1000 samples (one chunk), 26 logged values, 11 inputs, time-indexed, one noisy run:
-    # inputs 11 + max(32 reference temporaries, in flight 11 + 2 + 6 + kept 26 + 3) = 59
-    assert run_memory(1000, 26, 11, time_indexed=True) == 8 * 1000 * 59
+    # inputs 11 + max(32 reference temporaries, in flight 11 + 2 + 6 + kept 26 + 4) = 60
+    assert run_memory(1000, 26, 11, time_indexed=True) == 8 * 1000 * 60
     # padded to whole chunks
-    assert run_memory(1001, 26, 11, time_indexed=True) == 8 * 2000 * 59
+    assert run_memory(1001, 26, 11, time_indexed=True) == 8 * 2000 * 60
     # without noise the run needs less than the reference's temporaries
-    assert run_memory(1000, 26, 11, time_indexed=True, noise=False) == 8 * 1000 * (11 + 35)
+    assert run_memory(1000, 26, 11, time_indexed=True, noise=False) == 8 * 1000 * (11 + 36)
     assert run_memory(1000, 3, 11, time_indexed=True, noise=False) == 8 * 1000 * (11 + 32)
     # a batch keeps every log; only `workers` runs are in flight
     assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2) == (
-        8 * 1000 * (11 + 2 * 19 + 10 * 29)
+        8 * 1000 * (11 + 2 * 19 + 10 * 30)
     )
     # log_every > 1: a buffer per worker (decimated by the compiled loop, full in the
     # virtual machine), 1/k of the logs (and reference) per run
     assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10) == (
-        8 * 1000 * (11 + 2 * (19 + 2.6) + 10 * (26 + 3 + 8) / 10)
+        8 * 1000 * (11 + 2 * (19 + 2.6) + 10 * (26 + 4 + 8) / 10)
     )
     assert run_memory(
         1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10, decimating=False
-    ) == 8 * 1000 * (11 + 2 * (19 + 26) + 37)
+    ) == 8 * 1000 * (11 + 2 * (19 + 26) + 38)
     assert format_bytes(36.5 * 2**30) == "36.5 GiB" and format_bytes(1536) == "1.5 KiB"
 
 
