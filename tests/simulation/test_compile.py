@@ -192,3 +192,19 @@ def test_the_driver_template_fills_as_the_string_it_replaced():
         DQ1=4,
     )
     assert text == expected
+
+
+@pytest.mark.parametrize("backend", ["compiled", "vm"])
+@pytest.mark.parametrize("bad", [np.inf, -np.inf, np.nan])
+def test_a_non_finite_log_stops_the_run_at_its_sample(backend, bad):
+    """The driver's finiteness test (partial sums of ``y - y``) catches inf and NaN."""
+    from cobot_design.simulation import prepare
+
+    prep = prepare("circle", "velocity-ratio", t_f=0.5, backend=backend)
+    z0, c, seq = prep.initial_vectors(None, "leader")
+    seq = seq.copy()
+    seq[123, prep.sim.seq["noise"]] = [bad, 0.0]  # the human's force at sample 123
+    run = prep.sim.run(z0, c, seq, prep.n_samples, max_joint_speed=1e3)
+    assert (run.n_valid, run.diverged) == (123, "non-finite state")
+    clean = prep.sim.run(z0, c, prep.seq_ref, prep.n_samples, max_joint_speed=1e3)
+    assert clean.n_valid == prep.n_samples and clean.diverged is None

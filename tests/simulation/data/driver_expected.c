@@ -49,7 +49,19 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
     arg[0] = z; arg[1] = c; arg[2] = seq + k * 6;
     res[0] = zn; res[1] = yk;
     loop_ab12(arg, res, iw, w, 0);
-    for (i = 0; i < 23; ++i) if (!(yk[i] - yk[i] == 0)) { bad = 1; break; }
+    {
+      /* non-finite log: x - x is 0 for a finite x and NaN otherwise; four partial sums
+         and one branch (a branch per entry cost more than a third of the step) */
+      casadi_real f0 = 0, f1 = 0, f2 = 0, f3 = 0;
+      for (i = 0; i + 3 < 23; i += 4) {
+        f0 += yk[i] - yk[i];
+        f1 += yk[i + 1] - yk[i + 1];
+        f2 += yk[i + 2] - yk[i + 2];
+        f3 += yk[i + 3] - yk[i + 3];
+      }
+      for (; i < 23; ++i) f0 += yk[i] - yk[i];
+      if (!(f0 + f1 + f2 + f3 == 0)) bad = 1;
+    }
     if (!bad) for (i = 2; i < 4; ++i) if (yk[i] > max_speed || yk[i] < -max_speed) bad = 2;
     if (g % every == 0) for (i = 0; i < 23; ++i) y[i * ld + g / every] = yk[i];
     if (bad) {
