@@ -19,9 +19,12 @@ seconds), and the ratios loop / floor. The loop is timed twice: compiled with th
 historical flags (``-O2 -shared -fPIC``, where CasADi's helpers ``casadi_sq``,
 ``casadi_fmax``, ``casadi_fabs`` are exported and called through the PLT) and with the
 current build (helpers local to the library, so the compiler inlines them). Both
-libraries hold the same step, so the two loop rows differ only by the build. A last row
-measures the same step logging only the signals the in-loop figures of merit read
-(what a metrics-only structure would compute; not a mode of the simulator).
+libraries hold the same step, so the two loop rows differ only by the build. The last
+rows are measurements, not modes of the simulator: the same step logging only the
+signals the in-loop figures of merit read, and the loop built without one of its
+features (the path tracking of ``s_h``, with the progress frozen at its initial value;
+the human's push along the tangent; the controller's law, replaced by the held command)
+so that each row's ratio minus the loop's is what that feature costs.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import numpy as np
 
 from cobot_design.simulation import _compile, prepare
 from cobot_design.simulation._compile import compile_loop, new_accumulator
+from cobot_design.simulation.loop import Simulator
 
 
 def op_counts(f: ca.Function) -> tuple[int, int]:
@@ -128,6 +132,42 @@ def metrics_only_step(sim) -> tuple[ca.Function, dict[str, slice]]:
     ), slices
 
 
+class _Without(Simulator):
+    """The loop without one feature (``drop``): a measurement, not a mode."""
+
+    drop = ""
+
+    def _estimate(self, v) -> None:
+        super()._estimate(v)
+        if self.drop in ("tracking", "push"):
+            v.tangent = ca.SX.zeros(2, 1)  # no push along the tangent
+        if self.drop == "tracking":  # the progress frozen: no Newton step, no curve point
+            v.s_h, v.P_h_next = v.z["s_h"], v.z["P_h"]
+            v.path_error = ca.norm_2(v.X - v.z["P_h"][0:2])
+
+    def _control(self, v) -> None:
+        super()._control(v)
+        if self.drop == "controller":
+            v.w_cmd = v.z["u"]
+
+
+def without(sim: Simulator, drop: str) -> Simulator:
+    """``sim``'s structure built without ``drop`` (see :class:`_Without`)."""
+    cls = type(f"Without_{drop}", (_Without,), {"drop": drop})
+    return cls(
+        sim.model,
+        sim.controller,
+        sim.curve,
+        sim.motor,
+        sim.sensors,
+        sim.reference,
+        sim.joint_path,
+        sim.substeps,
+        sim.chunk,
+        "compiled",
+    )
+
+
 def per_sample(loop, z0, c, seq, n, every=None, targets=None) -> float:
     """CPU seconds per sample of one run of ``n`` samples through a compiled loop.
 
@@ -145,7 +185,7 @@ def per_sample(loop, z0, c, seq, n, every=None, targets=None) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-f", type=float, default=30.0)
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--repeat", type=int, default=51)
     ap.add_argument("--controller", default="velocity-ratio")
     args = ap.parse_args()
     from cobot_design.simulation.run import _inputs, _targets
@@ -174,11 +214,17 @@ def main() -> None:
     finally:
         _compile._INLINE_HELPERS = saved
     mstep, mslices = metrics_only_step(sim)
+    ablations = {
+        "  without path tracking": without(sim, "tracking"),
+        "  without the push term": without(sim, "push"),
+        "  without the control law": without(sim, "controller"),
+    }
     loops = {
         "floor": (floor, fz0, fc, fseq, None),
         "loop (helpers via PLT)": (plt_loop, z0, c, seq, targets),
         "loop (helpers inlined)": (sim.compiled, z0, c, seq, targets),
         "  logging the metrics' signals": (compile_loop(mstep, mslices), z0, c, seq, targets),
+        **{k: (a.compiled, z0, c, seq, targets) for k, a in ablations.items()},
     }
     times: dict[str, list[float]] = collections.defaultdict(list)
     for _ in range(args.repeat):
@@ -190,6 +236,7 @@ def main() -> None:
         "loop (helpers via PLT)": op_counts(sim.step),
         "loop (helpers inlined)": op_counts(sim.step),
         "  logging the metrics' signals": op_counts(mstep),
+        **{k: op_counts(a.step) for k, a in ablations.items()},
     }
     print(
         f"circle, {args.controller}, leader, ideal sensing, {args.t_f:g} s at 1 kHz "
