@@ -105,7 +105,7 @@ def _carried_blocks(reference: ReferenceMode) -> dict[str, str]:
 
 
 #: Logged samples per block of the kinetic energy's evaluation (its temporaries).
-_KE_BLOCK = 4096
+_KE_BLOCK = 16384
 
 #: Samples per block of a run driven block by block (callable inputs, no progress bar):
 #: 65536 rows of inputs (1.5 MB for a path-indexed reference) at a time.
@@ -375,8 +375,9 @@ class Simulator:
 
         Not computed in the loop: only the logged samples need it, so it is evaluated
         after the run from the logged angles and velocities by the model's own
-        expression (``kinetic_energy`` of ``derivations/paper_cobot.md``; replayed in
-        numpy, :mod:`cobot_design.codegen._sx_numpy`).
+        expression (``T`` of ``derivations/paper_cobot.md``, "Kinetic energy and
+        Lagrangian"; its instructions replayed in numpy,
+        :mod:`cobot_design.codegen._sx_numpy`).
 
         Parameters
         ----------
