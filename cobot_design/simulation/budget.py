@@ -19,8 +19,9 @@ The estimate counts 8-byte values per sample (padded to whole chunks of the loop
 - before the runs, while the time-indexed reference is tabulated,
   :data:`REFERENCE_TEMPORARIES` more (freed before the first run);
 - kept per run: its log (``n_y`` values) plus 4 (time, progress of the reference,
-  saturation flags, and the kinetic energy, evaluated from the logged samples), or with
-  ``log_every = k > 1`` a ``1/k`` copy of those and of the reference columns;
+  saturation flags, and the kinetic energy, evaluated from the logged samples in blocks
+  whose temporaries stay under 1 MB), or with ``log_every = k > 1`` a ``1/k`` copy of
+  those and of the reference columns;
 - in flight per worker thread: the per-sample inputs again and 2 noise values when the
   human's force noise is on, 6 for the figures of merit, and with ``log_every > 1`` the
   log buffer the thread reuses (``n_y / log_every`` values compiled, ``n_y`` in the

@@ -105,7 +105,7 @@ def _carried_blocks(reference: ReferenceMode) -> dict[str, str]:
 
 
 #: Logged samples per block of the kinetic energy's evaluation (its temporaries).
-_KE_BLOCK = 16384
+_KE_BLOCK = 8192
 
 #: Samples per block of a run driven block by block (callable inputs, no progress bar):
 #: 65536 rows of inputs (1.5 MB for a path-indexed reference) at a time.
