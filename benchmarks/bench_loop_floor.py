@@ -1,6 +1,7 @@
 """The compiled sample loop against the minimal loop of the same plant (issue 13).
 
-Usage: ``python benchmarks/bench_loop_floor.py [--t-f 30] [--repeat 7] [--controller C]``
+Usage: ``python benchmarks/bench_loop_floor.py [--t-f 30] [--repeat 51] [--controller C ...]
+[--json FILE]`` (default: velocity-ratio and hold-ratio)
 
 Builds, in one process:
 
@@ -31,13 +32,16 @@ from __future__ import annotations
 
 import argparse
 import collections
+import json
 import os
+import platform
 import statistics
 import time
 
 import casadi as ca
 import numpy as np
 
+from cobot_design._io import atomic_write_text
 from cobot_design.simulation import _compile, prepare
 from cobot_design.simulation._compile import compile_loop, new_accumulator
 from cobot_design.simulation.loop import Simulator
@@ -182,15 +186,11 @@ def per_sample(loop, z0, c, seq, n, every=None, targets=None) -> float:
     return (time.thread_time() - t0) / n
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--t-f", type=float, default=30.0)
-    ap.add_argument("--repeat", type=int, default=51)
-    ap.add_argument("--controller", default="velocity-ratio")
-    args = ap.parse_args()
+def measure(controller: str, t_f: float, repeat: int) -> dict:
+    """The floor and the loop's variants for ``controller``: instructions, trig, times."""
     from cobot_design.simulation.run import _inputs, _targets
 
-    prep = prepare("circle", args.controller, t_f=args.t_f)
+    prep = prepare("circle", controller, t_f=t_f)
     sim = prep.sim
     z0, c, seq, *_ = _inputs(prep, None, "leader", None, None)
     n = prep.n_samples
@@ -227,7 +227,7 @@ def main() -> None:
         **{k: (a.compiled, z0, c, seq, targets) for k, a in ablations.items()},
     }
     times: dict[str, list[float]] = collections.defaultdict(list)
-    for _ in range(args.repeat):
+    for _ in range(repeat):
         for name, (lp, zz, cc, ss, tg) in loops.items():
             times[name].append(per_sample(lp, zz, cc, ss, n, targets=tg))
     med = {k: statistics.median(v) for k, v in times.items()}
@@ -238,18 +238,64 @@ def main() -> None:
         "  logging the metrics' signals": op_counts(mstep),
         **{k: op_counts(a.step) for k, a in ablations.items()},
     }
-    print(
-        f"circle, {args.controller}, leader, ideal sensing, {args.t_f:g} s at 1 kHz "
-        f"({n} samples), median of {args.repeat}, load {os.getloadavg()[0]:.1f}"
+    return {
+        "samples": n,
+        "rows": {
+            k.strip(): {
+                "sx_instructions": counts[k][0],
+                "sin_cos": counts[k][1],
+                "ns_per_sample": 1e9 * med[k],
+                "ratio": med[k] / med["floor"],
+            }
+            for k in loops
+        },
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-f", type=float, default=30.0)
+    ap.add_argument("--repeat", type=int, default=51)
+    ap.add_argument(
+        "--controller", nargs="+", default=["velocity-ratio", "hold-ratio"], metavar="NAME"
     )
-    print(f"{'':32s}{'SX instr':>9s}{'ratio':>7s}{'sin+cos':>8s}{'us/sample':>11s}{'ratio':>7s}")
-    fi, ft = counts["floor"][0], med["floor"]
-    for name in loops:
-        ni, trig = counts[name]
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    args = ap.parse_args()
+    results = {}
+    for ctrl in args.controller:
+        res = results[ctrl] = measure(ctrl, args.t_f, args.repeat)
+        rows = res["rows"]
         print(
-            f"{name:32s}{ni:9d}{ni / fi:7.2f}{trig:8d}{1e6 * med[name]:11.3f}{med[name] / ft:7.2f}"
+            f"circle, {ctrl}, leader, ideal sensing, {args.t_f:g} s at 1 kHz "
+            f"({res['samples']} samples), median of {args.repeat}, "
+            f"load {os.getloadavg()[0]:.1f}"
         )
+        print(
+            f"{'':32s}{'SX instr':>9s}{'ratio':>7s}{'sin+cos':>8s}{'us/sample':>11s}{'ratio':>7s}"
+        )
+        fi = rows["floor"]["sx_instructions"]
+        for name, r in rows.items():
+            label = name if name in ("floor",) or name.startswith("loop") else "  " + name
+            ni = r["sx_instructions"]
+            print(
+                f"{label:32s}{ni:9d}{ni / fi:7.2f}{r['sin_cos']:8d}"
+                f"{r['ns_per_sample'] / 1e3:11.3f}{r['ratio']:7.2f}"
+            )
     print("target: loop within 1.25x of the floor")
+    if args.json:
+        doc = {
+            "benchmark": "bench_loop_floor",
+            "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+            "cpus": os.cpu_count(),
+            "load_average": list(os.getloadavg()),
+            "python": platform.python_version(),
+            "casadi": ca.__version__,
+            "t_f": args.t_f,
+            "repeat": args.repeat,
+            "target_ratio": 1.25,
+            "controllers": results,
+        }
+        atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
 
 
 if __name__ == "__main__":

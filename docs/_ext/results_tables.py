@@ -8,12 +8,13 @@ regenerates all of them on the machine at hand):
 - ``bench_model.json``: ``python benchmarks/bench_model.py --json FILE``;
 - ``bench_controller.json``: ``python benchmarks/bench_controller.py --json FILE``;
 - ``bench_tuning.json``: ``python benchmarks/bench_tuning.py --json FILE``;
+- ``bench_loop_floor.json``: ``python benchmarks/bench_loop_floor.py --json FILE``;
 - ``provenance.json``: for each of them, the command, when (UTC) and on what machine.
 
 Directive (MyST: ```` ```{results-table} NAME ```` ````):
 
 - ``results-table``: one of :data:`TABLES` (``reproduce``, ``robustness``,
-  ``bench-model``, ``bench-controller``, ``bench-tuning``);
+  ``bench-model``, ``bench-controller``, ``bench-tuning``, ``bench-loop-floor``);
 Each table is followed by a line saying which command wrote its data file, when and where.
 
 The JSON vocabulary of ``reproduce`` is read tolerantly: the task's completion is
@@ -221,6 +222,25 @@ def bench_tuning_rows() -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
+def bench_loop_floor_rows() -> tuple[list[str], list[list[str]]]:
+    """The loop and its variants against the floor, per controller (``bench_loop_floor``)."""
+    data = load("bench_loop_floor.json")
+    ctrls = list(data["controllers"])
+    names = list(data["controllers"][ctrls[0]]["rows"])
+    head = ["loop"] + [f"{c}: SX instr, sin+cos, ns/sample, ratio" for c in ctrls]
+    rows = []
+    for name in names:
+        row = [name]
+        for c in ctrls:
+            r = data["controllers"][c]["rows"][name]
+            row.append(
+                f"{r['sx_instructions']}, {r['sin_cos']}, {r['ns_per_sample']:.0f}, "
+                f"{r['ratio']:.2f}x"
+            )
+        rows.append(row)
+    return head, rows
+
+
 #: Table name -> (builder, data file).
 TABLES: dict[str, tuple[Callable[[], tuple[list[str], list[list[str]]]], str]] = {
     "reproduce": (reproduce_rows, "reproduction.json"),
@@ -228,6 +248,7 @@ TABLES: dict[str, tuple[Callable[[], tuple[list[str], list[list[str]]]], str]] =
     "bench-model": (bench_model_rows, "bench_model.json"),
     "bench-controller": (bench_controller_rows, "bench_controller.json"),
     "bench-tuning": (bench_tuning_rows, "bench_tuning.json"),
+    "bench-loop-floor": (bench_loop_floor_rows, "bench_loop_floor.json"),
 }
 
 
