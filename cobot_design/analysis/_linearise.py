@@ -18,11 +18,14 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from .._threads import CASADI_LOCK
 from .._validate import real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
 from ..simulation.run import PreparedRun, prepare
+from . import _batched
+from ._batched import dense, evaluate
 
 Input = Literal["force", "q_d"]
 Output = Literal["X", "e_n", "w_s"]
@@ -70,10 +73,20 @@ class Loop:
     input_names: list[str] = field(default_factory=list)
     output_names: list[str] = field(default_factory=list)
     input_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    #: Mapped Functions and window integrators built for this loop (:mod:`._batched`).
+    maps: dict = field(default_factory=dict, repr=False)
 
     @property
     def sim(self):
         return self.prep.sim
+
+    def window_integrator(self, n: int) -> ca.Function:
+        """``n`` steps of the loop (``mapaccum``), built once per ``n``."""
+        key = ("window", n)
+        if key not in self.maps:
+            with CASADI_LOCK:
+                self.maps[key] = self.prep.step_function().mapaccum("lin_window", n)
+        return self.maps[key]
 
     def states(self, ks: Sequence[int] | np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
         """The nominal state ``z_k`` (before step ``k``) at each sample index of ``ks``.
@@ -203,27 +216,20 @@ def sample_indices(prep: PreparedRun, times: np.ndarray, name: str = "times") ->
 
 
 def step_jacobians(
-    loop: Loop, Z: np.ndarray, C_const: np.ndarray, ks: np.ndarray
+    loop: Loop, Z: np.ndarray, C_const: np.ndarray, ks: np.ndarray, workers: int = 1
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Batched ``A, B, C`` at states ``Z`` (n, nz), constants ``C_const`` (n, nc), samples ks.
 
-    One ``Function.map`` call over the batch (the gain grid of a stability map, or the
-    points along a path).
+    Mapped calls over blocks of the batch (the gain grid of a stability map, or the
+    points along a path), on ``workers`` threads (:mod:`._batched`).
     """
     sim, seq = loop.sim, loop.prep.seq_ref
-    n = len(ks)
-    S = seq[ks]
-    jm = loop.jac.map(n)
-    A_all, Bs_all = jm(Z.T, C_const.T, S.T)
-    nz = sim.z.size
-    A = np.asarray(A_all).reshape(nz, n, nz).transpose(1, 0, 2)
-    Bs = np.asarray(Bs_all).reshape(nz, n, sim.seq.size).transpose(1, 0, 2)
-    B = Bs[:, :, loop.input_idx]
+    A_nz, Bs_nz = evaluate(loop.maps, loop.jac, [Z, C_const, seq[ks]], workers)
+    A = dense(A_nz, loop.jac.sparsity_out(0))
+    B = dense(Bs_nz, loop.jac.sparsity_out(1))[:, :, loop.input_idx]
     s_h = Z[:, sim.z["s_h"]][:, 0]
-    om = loop.out_jac.map(n)
-    Cm = np.asarray(om(Z.T, C_const.T, s_h[None, :]))
-    ny = len(loop.output_names)
-    C = Cm.reshape(ny, n, nz).transpose(1, 0, 2)
+    (C_nz,) = evaluate(loop.maps, loop.out_jac, [Z, C_const, s_h], workers)
+    C = dense(C_nz, loop.out_jac.sparsity_out(0))
     return A, B, C
 
 
@@ -299,6 +305,7 @@ def window_exponents(
     n: int,
     *,
     c_traj: np.ndarray | None = None,
+    workers: int = 1,
 ) -> tuple[np.ndarray, list]:
     r"""Finite-time Lyapunov exponents of the reduced loop over ``n`` samples from ``k``.
 
@@ -310,7 +317,8 @@ def window_exponents(
     growth rates of the time-varying linear loop over the window, which frozen-time
     eigenvalues only approximate. With ``c_traj`` every row follows the one trajectory
     from ``Z0[0]`` with constants ``c_traj`` (the frozen operating point) and only the
-    Jacobians use ``Cs``.
+    Jacobians use ``Cs``. The trajectories and the Jacobians are evaluated as mapped
+    calls on ``workers`` threads (:mod:`._batched`).
     """
     sim, seq = loop.sim, loop.prep.seq_ref
     if k + n > loop.prep.n_samples:
@@ -318,25 +326,30 @@ def window_exponents(
             f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
             f"past the end of the run ({loop.prep.settings['t_f']:g} s)"
         )
-    acc = loop.prep.step_function().mapaccum("lin_window", n - 1) if n > 1 else None
-    trajs: list[np.ndarray] = []
-    for g in range(len(Z0)):
-        if c_traj is not None and g > 0:
-            trajs.append(trajs[0])
-            continue
-        z, cg = Z0[g], (Cs[g] if c_traj is None else c_traj)
-        if acc is None:
-            trajs.append(z[None, :])
-            continue
-        zs, _ = acc(z, ca.repmat(ca.DM(cg), 1, n - 1), seq[k : k + n - 1].T)
-        trajs.append(np.vstack([z[None, :], np.asarray(zs).T]))
-    G = len(Z0)
+    G, nz = len(Z0), sim.z.size
+    # one trajectory per row, or the frozen operating point's one for every row
+    starts = Z0 if c_traj is None else Z0[:1]
+    consts = Cs if c_traj is None else np.asarray(c_traj, dtype=float)[None, :]
+    traj = starts[:, None, :]
+    if n > 1:
+        rows = np.ascontiguousarray(seq[k : k + n - 1]).ravel()
+        zs, _ = evaluate(
+            loop.maps,
+            loop.window_integrator(n - 1),
+            # column-major (nc, n - 1) and (nseq, n - 1) per row: the sample-major rows
+            [starts, np.tile(consts, (1, n - 1)), np.broadcast_to(rows, (len(starts), rows.size))],
+            workers,
+            block=max(1, _batched.BLOCK // (n - 1)),
+        )
+        traj = np.concatenate([traj, zs.reshape(len(starts), n - 1, nz)], axis=1)
+    if c_traj is not None:
+        traj = np.repeat(traj, G, axis=0)
     c_lin = Cs.copy()
     c_lin[:, sim.c["resolution"]] = 0.0
-    Zw = np.concatenate(trajs)  # (G n, nz), gain-major
+    Zw = traj.reshape(G * n, nz)  # gain-major
     Cw = np.repeat(c_lin, n, axis=0)
     ks = np.tile(np.arange(k, k + n), G)
-    A, _, C = step_jacobians(loop, Zw, Cw, ks)
+    A, _, C = step_jacobians(loop, Zw, Cw, ks, workers)
     keep, V, structural, _ = reduce_structure(loop, A, C)
     Ar = (V.T @ A[:, keep][:, :, keep] @ V).reshape(G, n, V.shape[1], V.shape[1])
     finite = np.all(np.isfinite(Ar.reshape(G, -1)), axis=1)
@@ -352,13 +365,12 @@ def window_exponents(
     return lam, structural
 
 
-def saturated_at(loop: Loop, Z: np.ndarray, ks: np.ndarray, c: np.ndarray) -> np.ndarray:
+def saturated_at(
+    loop: Loop, Z: np.ndarray, ks: np.ndarray, c: np.ndarray, workers: int = 1
+) -> np.ndarray:
     sim = loop.sim
-    n = len(ks)
-    fm = loop.prep.step_function().map(n)
-    _, Y = fm(Z.T, c.T, loop.prep.seq_ref[ks].T)
-    Y = np.asarray(Y)
-    return (Y[sim.y["sat_speed"]][0] > 0.5) | (Y[sim.y["sat_accel"]][0] > 0.5)
+    _, Y = evaluate(loop.maps, loop.prep.step_function(), [Z, c, loop.prep.seq_ref[ks]], workers)
+    return (Y[:, sim.y["sat_speed"]][:, 0] > 0.5) | (Y[:, sim.y["sat_accel"]][:, 0] > 0.5)
 
 
 def plain_data(obj: Any) -> Any:
@@ -389,9 +401,11 @@ def loop_metadata(loop: Loop) -> dict[str, Any]:
     }
 
 
-def linearise_batch(loop: Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray) -> dict[str, Any]:
+def linearise_batch(
+    loop: Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray, workers: int = 1
+) -> dict[str, Any]:
     """Full and reduced models and eigenvalues for a batch (internal, shared by the maps)."""
-    A, B, C = step_jacobians(loop, Z, Cc, ks)
+    A, B, C = step_jacobians(loop, Z, Cc, ks, workers)
     keep, V, structural, note = reduce_structure(loop, A, C)
     Ak = A[:, keep][:, :, keep]
     A_r = V.T @ Ak @ V

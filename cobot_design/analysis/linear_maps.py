@@ -31,8 +31,10 @@ Operating point (``operating_point``)
     run's error (at t = 15 s on the circle it calls K11 >= 10 1/s unstable; those runs
     converge).
 Batch
-    The Jacobians of all grid points (and window samples) are evaluated in one
-    ``casadi.Function.map`` call per block of the grid; the exponents by batched QR.
+    The per-gain runs are split over ``workers`` threads (the compiled loop releases
+    the GIL); the Jacobians of all grid points (and window samples) are evaluated by
+    mapped calls of a fixed block size on CasADi's threads, straight into numpy
+    (:mod:`._batched`); the exponents by batched QR.
 
 :func:`timing_sweep` varies the controller's sample period ``T_s`` (s) or the time
 constant ``tau`` (s) of a first-order motor servo ``1 / (tau s + 1)``, each value with
@@ -62,6 +64,7 @@ from ..paths.curves import Curve
 from ..simulation.human import Human
 from ..simulation.motor import Motor, first_order_servo
 from ..simulation.run import resolve_settings
+from ._batched import resolve_workers
 from ._linearise import (
     finite_times,
     linearise_batch,
@@ -116,17 +119,20 @@ def _eig_summary(ev: np.ndarray, T_s: float) -> tuple[np.ndarray, np.ndarray, np
     return rho, growth, zeta
 
 
-def _states_batch(loop, k: int, cs: np.ndarray, workers: int | None) -> np.ndarray:
-    """State at sample ``k`` of one run per row of constants ``cs`` (threads)."""
-    workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
+def _states_batch(loop, k: int, cs: np.ndarray, workers: int) -> np.ndarray:
+    """State at sample ``k`` of one run per row of constants ``cs``, on ``workers`` threads.
 
-    def one(c):
-        return loop.states([k], c=c)[0]
+    The rows are split into one task per thread (the compiled loop releases the GIL);
+    each run is :meth:`Loop.states`, exactly the simulator's state.
+    """
 
-    if workers == 1 or len(cs) == 1:
-        return np.stack([one(c) for c in cs])
+    def part(rows: np.ndarray) -> np.ndarray:
+        return np.stack([loop.states([k], c=c)[0] for c in rows])
+
+    if workers == 1 or len(cs) == 1 or loop.sim.compiled is None:
+        return part(cs)  # CasADi's virtual machine holds the GIL: threads would not help
     with ThreadPoolExecutor(max_workers=workers) as ex:
-        return np.stack(list(ex.map(one, cs)))
+        return np.concatenate(list(ex.map(part, np.array_split(cs, min(workers, len(cs))))))
 
 
 # -- stability map -----------------------------------------------------------------------
@@ -354,7 +360,8 @@ def stability_map(
     growth_tol : float
         Growth rate, 1/s, above which a point is unstable (module notes).
     workers : int, optional
-        Threads for the per-gain runs (default: the number of CPUs).
+        Threads for the per-gain runs and the batched Jacobians (default: the number
+        of CPUs).
     **settings
         The run, as in :func:`~cobot_design.analysis.linear.linearise_loop`
         (``settings=`` a RunSettings or preset name, ``params``, overrides such as
@@ -397,6 +404,7 @@ def stability_map(
     yv = _grid("y_values", y_values, loop.gains[iy])
     (k,) = sample_indices(prep, np.array([t]), "t")
     k = int(k)
+    workers = resolve_workers(workers)
     XX, YY = np.meshgrid(xv, yv)
     G = np.repeat(loop.gains[None, :], XX.size, axis=0)
     G[:, ix], G[:, iy] = XX.ravel(), YY.ravel()
@@ -414,7 +422,7 @@ def stability_map(
     zeta = np.full(XX.size, np.nan)
     c_lin = c_sim.copy()
     c_lin[:, prep.sim.c["resolution"]] = 0.0
-    res = linearise_batch(loop, Z[idx], c_lin[idx], np.full(idx.size, k))
+    res = linearise_batch(loop, Z[idx], c_lin[idx], np.full(idx.size, k), workers)
     rho_f, growth_f, zeta_f = _eig_summary(res["eigenvalues"], prep.T_s)
     zeta[idx] = zeta_f
     structural = res["structural"]
@@ -428,11 +436,13 @@ def stability_map(
             sel = idx[a : a + step]
             # frozen: every gain set's Jacobians along the base run's trajectory
             c_traj = loop.c if operating_point == "frozen" else None
-            ex, structural = window_exponents(loop, Z[sel], c_sim[sel], k, n_win, c_traj=c_traj)
+            ex, structural = window_exponents(
+                loop, Z[sel], c_sim[sel], k, n_win, c_traj=c_traj, workers=workers
+            )
             lam[a : a + sel.size] = ex[:, 0]
         growth[idx] = lam
     sat = np.zeros(XX.size, dtype=bool)
-    sat[idx] = saturated_at(loop, Z[idx], np.full(idx.size, k), c_sim[idx])
+    sat[idx] = saturated_at(loop, Z[idx], np.full(idx.size, k), c_sim[idx], workers)
     meta = loop_metadata(loop)
     meta["structural"] = structural
     meta.update(

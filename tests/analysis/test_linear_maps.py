@@ -1,0 +1,84 @@
+"""The stability grid as one batch equals a straightforward per-point computation.
+
+Every grid point has its own gains (a 3 x 3 grid of K12 x K22), so a batch that mixed
+points up (states, constants, trajectories or Jacobians of another row) would give
+another point's growth rate; the grid's growth rates differ from each other by far more
+than the tolerance. Tolerance ``rtol = 1e-10``: the batch evaluates the same CasADi
+Functions as the reference (which steps and linearises one point and one sample at a
+time), so only round-off of the QR products may differ. Short runs in CasADi's virtual
+machine.
+"""
+
+import numpy as np
+import pytest
+
+from cobot_design.analysis import _batched
+from cobot_design.analysis import _linearise as L
+from cobot_design.analysis.linear import continuous_poles, damping_ratio
+from cobot_design.analysis.linear_maps import stability_map
+
+SHORT = {"t_f": 0.4, "backend": "vm"}
+GAINS = (1000.0, 100.0, 0.001, 0.001)
+X, Y = [10.0, 300.0, 1000.0], [1e-3, 3e-2, 0.3]
+T, WINDOW = 0.2, 0.03
+
+
+def _reference(loop, c, k, n_win):
+    """Frozen growth, damping and window exponent of one point, one sample at a time."""
+    sim, seq, T_s = loop.sim, loop.prep.seq_ref, loop.prep.T_s
+    z = loop.states([k], c=c)[0]
+    c_lin = c.copy()
+    c_lin[sim.c["resolution"]] = 0.0
+
+    def jac(z, j):
+        A, _ = loop.jac(z, c_lin, seq[j])
+        C = loop.out_jac(z, c_lin, z[sim.z["s_h"]][0])
+        return np.asarray(A), np.asarray(C)
+
+    A, C = jac(z, k)
+    keep, V, _, _ = L.reduce_structure(loop, A[None], C[None])
+    ev = L.eigenvalues_of((V.T @ A[keep][:, keep] @ V)[None])[0]
+    growth = np.log(np.abs(ev).max()) / T_s
+    zeta = damping_ratio(continuous_poles(ev[0], T_s))
+    Q, total = np.eye(V.shape[1]), np.zeros(V.shape[1])
+    for j in range(k, k + n_win):
+        A, _ = jac(z, j)
+        Q, R = np.linalg.qr(V.T @ A[keep][:, keep] @ V @ Q)
+        total += np.log(np.abs(np.diag(R)))
+        z = np.asarray(sim.step(z, c, seq[j])[0]).ravel()
+    return growth, zeta, total.max() / (n_win * T_s)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    loop = L.prepare_loop("circle", "velocity-ratio", GAINS, None, ("force",), ("X",), SHORT)
+    gn = loop.prep.controller.gain_names
+    k = int(round(T / loop.prep.T_s))
+    n_win = int(round(WINDOW / loop.prep.T_s))
+    out = np.zeros((3, len(Y), len(X)))
+    for i, y in enumerate(Y):
+        for j, x in enumerate(X):
+            c = loop.c.copy()
+            g = np.array(GAINS)
+            g[gn.index("K12")], g[gn.index("K22")] = x, y
+            c[loop.sim.c["gains"]] = g
+            out[:, i, j] = _reference(loop, c, k, n_win)
+    return out
+
+
+@pytest.mark.parametrize("workers, block", [(1, None), (2, 5)])
+def test_grid_batch_equals_per_point(reference, workers, block, monkeypatch):
+    # block 5: the Jacobians go in padded blocks of 5 points, the trajectories one by one
+    if block is not None:
+        monkeypatch.setattr(_batched, "BLOCK", block)
+    growth_ref, zeta_ref, window_ref = reference
+    kw = dict(names=("K12", "K22"), x_values=X, y_values=Y, t=T, gains=GAINS, workers=workers)
+    fr = stability_map("circle", "velocity-ratio", metric="frozen", **kw, **SHORT)
+    wi = stability_map("circle", "velocity-ratio", metric="window", window=WINDOW, **kw, **SHORT)
+    assert fr.reached.all() and wi.reached.all()
+    # the points differ: a mix-up would show far above the tolerance
+    assert np.ptp(window_ref) > 10.0 and np.ptp(growth_ref) > 10.0
+    np.testing.assert_allclose(fr.growth_rate, growth_ref, rtol=1e-10)
+    np.testing.assert_allclose(fr.damping, zeta_ref, rtol=1e-10)
+    np.testing.assert_allclose(wi.damping, zeta_ref, rtol=1e-10)
+    np.testing.assert_allclose(wi.growth_rate, window_ref, rtol=1e-10)
