@@ -10,10 +10,12 @@ other gains) with ``metric="frozen"`` and ``metric="window"``, two ways:
 - *before*: the previous code path, kept callable here (:func:`old_path` puts back the
   previous helpers for the duration of a call): one ``loop.states`` task per grid point
   on a thread pool, a new ``Function.map(n)`` per Jacobian call, its ``DM`` result
-  converted to numpy, and the window trajectories one ``mapaccum`` call per point;
+  converted to numpy, the window trajectories one ``mapaccum`` call per point and one
+  QR product per chunk of 4000 Jacobians;
 - *now*: the per-gain runs split into one task per thread, the Jacobians and the
   window trajectories through mapped Functions of a fixed block size, built once,
-  evaluated on CasADi's threads straight into numpy (``cobot_design.analysis._batched``).
+  evaluated on CasADi's threads straight into numpy (``cobot_design.analysis._batched``),
+  and the QR products in stacks of up to 16000 Jacobians.
 
 Each line gives the wall time, points per second, the CPU time per point
 (``time.process_time``: every thread of the process) and the cores busy (CPU / wall),
@@ -108,6 +110,20 @@ def _old_window_exponents(loop, Z0, Cs, k, n, *, c_traj=None, workers=1):
     return lam, structural
 
 
+def _old_window_chunks(loop, Z0, Cs, k, n, *, c_traj=None, workers=1):
+    """The previous stability_map's loop: one old window_exponents call per chunk."""
+    lam, structural = None, []
+    step = max(1, 4000 // n)
+    for a in range(0, len(Z0), step):
+        ex, structural = _old_window_exponents(
+            loop, Z0[a : a + step], Cs[a : a + step], k, n, c_traj=c_traj
+        )
+        if lam is None:
+            lam = np.full((len(Z0), ex.shape[1]), np.nan)
+        lam[a : a + len(ex)] = ex
+    return lam, structural
+
+
 def _old_saturated_at(loop, Z, ks, c, workers=1):
     sim = loop.sim
     fm = loop.prep.step_function().map(len(ks))
@@ -121,7 +137,7 @@ def old_path():
     """Put the previous helpers back into the modules for the duration of the block."""
     saved = [
         (M, "_states_batch", _old_states_batch),
-        (M, "window_exponents", _old_window_exponents),
+        (M, "window_exponents", _old_window_chunks),
         (M, "saturated_at", _old_saturated_at),
         (L, "step_jacobians", _old_step_jacobians),
     ]

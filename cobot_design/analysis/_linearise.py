@@ -317,19 +317,65 @@ def window_exponents(
     growth rates of the time-varying linear loop over the window, which frozen-time
     eigenvalues only approximate. With ``c_traj`` every row follows the one trajectory
     from ``Z0[0]`` with constants ``c_traj`` (the frozen operating point) and only the
-    Jacobians use ``Cs``. The trajectories and the Jacobians are evaluated as mapped
-    calls on ``workers`` threads (:mod:`._batched`).
+    Jacobians use ``Cs``.
+
+    The rows go in groups of :data:`WINDOW_JACOBIANS` Jacobians (the structural
+    reduction is that of each group's Jacobians; the memory of a group is bounded); the
+    trajectories and the Jacobians of a group are evaluated as mapped calls on
+    ``workers`` threads (:mod:`._batched`), and the QR products of consecutive groups
+    go in stacks of up to :data:`QR_JACOBIANS` Jacobians (fewer, larger batched QR
+    calls). Rows whose reduced loop has fewer modes than the widest are NaN-padded.
+    Returns the exponents ``(len(Z0), modes)`` and the structural modes of the last
+    group.
     """
-    sim, seq = loop.sim, loop.prep.seq_ref
     if k + n > loop.prep.n_samples:
         raise ValueError(
             f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
             f"past the end of the run ({loop.prep.settings['t_f']:g} s)"
         )
-    G, nz = len(Z0), sim.z.size
-    # one trajectory per row, or the frozen operating point's one for every row
-    starts = Z0 if c_traj is None else Z0[:1]
-    consts = Cs if c_traj is None else np.asarray(c_traj, dtype=float)[None, :]
+    G = len(Z0)
+    per = max(1, WINDOW_JACOBIANS // n)
+    stack_rows = max(per, QR_JACOBIANS // n)
+    shared = (
+        None if c_traj is None else _trajectories(loop, Z0[:1], c_traj[None, :], k, n, workers)
+    )
+    parts: list[np.ndarray] = []
+    pending: list[np.ndarray] = []
+    structural: list = []
+    for a in range(0, G, per):
+        rows = slice(a, min(a + per, G))
+        if shared is None:
+            traj = _trajectories(loop, Z0[rows], Cs[rows], k, n, workers)
+        else:
+            traj = np.repeat(shared, rows.stop - rows.start, axis=0)
+        Ar, structural = _reduced_window(loop, traj, Cs[rows], k, n, workers)
+        if pending and (
+            pending[0].shape[2:] != Ar.shape[2:] or sum(map(len, pending)) + len(Ar) > stack_rows
+        ):
+            parts.append(_qr_exponents(np.concatenate(pending), loop.prep.T_s))
+            pending = []
+        pending.append(Ar)
+    parts.append(_qr_exponents(np.concatenate(pending), loop.prep.T_s))
+    width = max(p.shape[1] for p in parts)
+    lam = np.full((G, width), np.nan)
+    row = 0
+    for p in parts:
+        lam[row : row + len(p), : p.shape[1]] = p
+        row += len(p)
+    return lam, structural
+
+
+#: Jacobians per group of :func:`window_exponents` (bounds the memory of a group).
+WINDOW_JACOBIANS = 4000
+#: Jacobians per stack of batched QR products in :func:`window_exponents`.
+QR_JACOBIANS = 16000
+
+
+def _trajectories(
+    loop: Loop, starts: np.ndarray, consts: np.ndarray, k: int, n: int, workers: int
+) -> np.ndarray:
+    """``(len(starts), n, nz)``: the states of samples ``k .. k + n - 1`` of each row."""
+    seq, nz = loop.prep.seq_ref, loop.sim.z.size
     traj = starts[:, None, :]
     if n > 1:
         rows = np.ascontiguousarray(seq[k : k + n - 1]).ravel()
@@ -342,27 +388,39 @@ def window_exponents(
             block=max(1, _batched.BLOCK // (n - 1)),
         )
         traj = np.concatenate([traj, zs.reshape(len(starts), n - 1, nz)], axis=1)
-    if c_traj is not None:
-        traj = np.repeat(traj, G, axis=0)
+    return traj
+
+
+def _reduced_window(
+    loop: Loop, traj: np.ndarray, Cs: np.ndarray, k: int, n: int, workers: int
+) -> tuple[np.ndarray, list]:
+    """Reduced Jacobians ``(G, n, r, r)`` along ``traj`` and the structural modes."""
+    G, nz = len(traj), loop.sim.z.size
     c_lin = Cs.copy()
-    c_lin[:, sim.c["resolution"]] = 0.0
+    c_lin[:, loop.sim.c["resolution"]] = 0.0
     Zw = traj.reshape(G * n, nz)  # gain-major
     Cw = np.repeat(c_lin, n, axis=0)
     ks = np.tile(np.arange(k, k + n), G)
     A, _, C = step_jacobians(loop, Zw, Cw, ks, workers)
     keep, V, structural, _ = reduce_structure(loop, A, C)
-    Ar = (V.T @ A[:, keep][:, :, keep] @ V).reshape(G, n, V.shape[1], V.shape[1])
+    r = V.shape[1]
+    return (V.T @ A[:, keep][:, :, keep] @ V).reshape(G, n, r, r), structural
+
+
+def _qr_exponents(Ar: np.ndarray, T_s: float) -> np.ndarray:
+    """Exponents, 1/s, of the products of ``Ar`` ``(G, n, r, r)`` (NaN where not finite)."""
+    G, n, r = Ar.shape[:3]
     finite = np.all(np.isfinite(Ar.reshape(G, -1)), axis=1)
     Ar = np.where(finite[:, None, None, None], Ar, 0.0)
-    Q = np.repeat(np.eye(V.shape[1])[None], G, axis=0)
-    total = np.zeros((G, V.shape[1]))
+    Q = np.repeat(np.eye(r)[None], G, axis=0)
+    total = np.zeros((G, r))
     with np.errstate(divide="ignore"):
         for j in range(n):
             Q, R = np.linalg.qr(Ar[:, j] @ Q)
             total += np.log(np.abs(np.diagonal(R, axis1=1, axis2=2)))
-    lam = np.sort(total / (n * loop.prep.T_s), axis=1)[:, ::-1]
+    lam = np.sort(total / (n * T_s), axis=1)[:, ::-1]
     lam[~finite] = np.nan
-    return lam, structural
+    return lam
 
 
 def saturated_at(

@@ -430,17 +430,12 @@ def stability_map(
         growth[idx] = growth_f
     else:
         n_win = max(1, int(round(window / prep.T_s)))
-        lam = np.full((idx.size,), np.nan)
-        step = max(1, 4000 // n_win)  # bound the memory of one batched Jacobian call
-        for a in range(0, idx.size, step):
-            sel = idx[a : a + step]
-            # frozen: every gain set's Jacobians along the base run's trajectory
-            c_traj = loop.c if operating_point == "frozen" else None
-            ex, structural = window_exponents(
-                loop, Z[sel], c_sim[sel], k, n_win, c_traj=c_traj, workers=workers
-            )
-            lam[a : a + sel.size] = ex[:, 0]
-        growth[idx] = lam
+        # frozen: every gain set's Jacobians along the base run's trajectory
+        c_traj = loop.c if operating_point == "frozen" else None
+        ex, structural = window_exponents(
+            loop, Z[idx], c_sim[idx], k, n_win, c_traj=c_traj, workers=workers
+        )
+        growth[idx] = ex[:, 0]
     sat = np.zeros(XX.size, dtype=bool)
     sat[idx] = saturated_at(loop, Z[idx], np.full(idx.size, k), c_sim[idx], workers)
     meta = loop_metadata(loop)

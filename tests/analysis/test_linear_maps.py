@@ -68,9 +68,12 @@ def reference():
 
 @pytest.mark.parametrize("workers, block", [(1, None), (2, 5)])
 def test_grid_batch_equals_per_point(reference, workers, block, monkeypatch):
-    # block 5: the Jacobians go in padded blocks of 5 points, the trajectories one by one
+    # block 5: the Jacobians go in padded blocks of 5 points, the trajectories one by
+    # one, the window rows in groups of 2 (60 Jacobians) and QR stacks of 4
     if block is not None:
         monkeypatch.setattr(_batched, "BLOCK", block)
+        monkeypatch.setattr(L, "WINDOW_JACOBIANS", 60)
+        monkeypatch.setattr(L, "QR_JACOBIANS", 120)
     growth_ref, zeta_ref, window_ref = reference
     kw = dict(names=("K12", "K22"), x_values=X, y_values=Y, t=T, gains=GAINS, workers=workers)
     fr = stability_map("circle", "velocity-ratio", metric="frozen", **kw, **SHORT)
