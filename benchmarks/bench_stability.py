@@ -18,7 +18,9 @@ other gains) with ``metric="frozen"`` and ``metric="window"``, two ways:
   and the QR products in stacks of up to 16000 Jacobians.
 
 Each line gives the wall time, points per second, the CPU time per point
-(``time.process_time``: every thread of the process) and the cores busy (CPU / wall),
+(``time.process_time``: every thread of the process), the cores busy (CPU / wall) and
+the CPU time of the calling thread (``time.thread_time``: what did not run on the
+worker threads),
 and the maps are checked equal (growth rate, damping, saturation) between the two
 ways. The 1-min load average is printed before and after: the machine is shared, and a
 busy second core shows as ``cores busy`` below 2. ``--profile`` prints where the time
@@ -153,21 +155,23 @@ def old_path():
 
 # -- measurement ------------------------------------------------------------------------
 def timed(fn, profile: bool = False):
-    """``(wall s, CPU s of the process, fn(), profile or None)``."""
+    """``(wall s, CPU s of the process, CPU s of this thread, fn(), profile or None)``."""
     prof = cProfile.Profile() if profile else None
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
     if prof:
         prof.enable()
     out = fn()
     if prof:
         prof.disable()
-    return time.perf_counter() - t0, time.process_time() - c0, out, prof
+    t, c, m = time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
+    return t, c, m, out, prof
 
 
-def line(label: str, n: int, wall: float, cpu: float) -> None:
+def line(label: str, n: int, wall: float, cpu: float, main: float) -> None:
     print(
-        f"  {label:28s} {wall:6.2f} s  {n / wall:7.1f} points/s  "
-        f"CPU {1e3 * cpu / n:6.2f} ms/point  ({cpu / wall:.2f} cores busy)"
+        f"  {label:26s} {wall:6.2f} s  {n / wall:6.1f} points/s  "
+        f"CPU {1e3 * cpu / n:5.2f} ms/point  ({cpu / wall:.2f} cores busy; "
+        f"main thread {main:5.2f} s CPU)"
     )
 
 
@@ -211,14 +215,14 @@ def main() -> None:
         print(f"metric={metric!r}" + (f", window {args.window:g} s" if metric == "window" else ""))
         prof = args.profile and metric == "window"
         with old_path():
-            w0, c0, before, p0 = timed(
+            w0, c0, m0, before, p0 = timed(
                 lambda m=metric: stability_map("circle", "velocity-ratio", metric=m, **kw), prof
             )
-        line("before (per-point tasks)", n * n, w0, c0)
-        w1, c1, now, p1 = timed(
+        line("before (per-point tasks)", n * n, w0, c0, m0)
+        w1, c1, m1, now, p1 = timed(
             lambda m=metric: stability_map("circle", "velocity-ratio", metric=m, **kw), prof
         )
-        line("now (one batch)", n * n, w1, c1)
+        line("now (one batch)", n * n, w1, c1, m1)
         print(f"  speed-up {w0 / w1:.2f}x wall, {c0 / c1:.2f}x CPU; {same(now, before)}")
         for label, p in (("before", p0), ("now", p1)):
             if p is not None:

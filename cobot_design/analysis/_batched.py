@@ -92,10 +92,12 @@ def evaluate(
         pad = size - (hi - lo)
         ins = [_block(a, lo, hi, pad) for a in rows]
         res = [np.empty((size, fn.nnz_out(i))) for i in range(fn.n_out())]
+        # CasADi's typemap takes the size from the buffer: the stub's third argument
+        # (a byte count) does not exist at run time (passing one crashes)
         for i, a in enumerate(ins):
-            buf.set_arg(i, memoryview(a))
+            buf.set_arg(i, a.data)  # type: ignore[call-arg]
         for i, r in enumerate(res):
-            buf.set_res(i, memoryview(r))
+            buf.set_res(i, r.data)  # type: ignore[call-arg]
         run()
         for o, r in zip(outs, res, strict=True):
             o[lo:hi] = r[: hi - lo]

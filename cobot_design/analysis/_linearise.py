@@ -26,6 +26,7 @@ from ..simulation.human import Human, get_human
 from ..simulation.run import PreparedRun, prepare
 from . import _batched
 from ._batched import dense, evaluate
+from ._compiled import CompiledLinearisation, compile_linearisation
 
 Input = Literal["force", "q_d"]
 Output = Literal["X", "e_n", "w_s"]
@@ -79,6 +80,20 @@ class Loop:
     @property
     def sim(self):
         return self.prep.sim
+
+    def native(self) -> CompiledLinearisation | None:
+        """The compiled Jacobians and step (:mod:`._compiled`), when the loop is compiled.
+
+        Built once per loop; ``None`` on the virtual-machine backend or when the library
+        cannot be built (the callers then evaluate in CasADi's virtual machine).
+        """
+        if "native" not in self.maps:
+            self.maps["native"] = (
+                compile_linearisation([self.jac, self.out_jac], self.sim.step)
+                if self.sim.compiled is not None
+                else None
+            )
+        return self.maps["native"]
 
     def window_integrator(self, n: int) -> ca.Function:
         """``n`` steps of the loop (``mapaccum``), built once per ``n``."""
@@ -224,11 +239,16 @@ def step_jacobians(
     points along a path), on ``workers`` threads (:mod:`._batched`).
     """
     sim, seq = loop.sim, loop.prep.seq_ref
-    A_nz, Bs_nz = evaluate(loop.maps, loop.jac, [Z, C_const, seq[ks]], workers)
+    s_h = Z[:, sim.z["s_h"]][:, 0]
+    native = loop.native()
+    if native is not None:
+        A_nz, Bs_nz = native.evaluate(loop.jac.name(), [Z, C_const, seq[ks]], workers)
+        (C_nz,) = native.evaluate(loop.out_jac.name(), [Z, C_const, s_h], workers)
+    else:
+        A_nz, Bs_nz = evaluate(loop.maps, loop.jac, [Z, C_const, seq[ks]], workers)
+        (C_nz,) = evaluate(loop.maps, loop.out_jac, [Z, C_const, s_h], workers)
     A = dense(A_nz, loop.jac.sparsity_out(0))
     B = dense(Bs_nz, loop.jac.sparsity_out(1))[:, :, loop.input_idx]
-    s_h = Z[:, sim.z["s_h"]][:, 0]
-    (C_nz,) = evaluate(loop.maps, loop.out_jac, [Z, C_const, s_h], workers)
     C = dense(C_nz, loop.out_jac.sparsity_out(0))
     return A, B, C
 
@@ -376,6 +396,9 @@ def _trajectories(
 ) -> np.ndarray:
     """``(len(starts), n, nz)``: the states of samples ``k .. k + n - 1`` of each row."""
     seq, nz = loop.prep.seq_ref, loop.sim.z.size
+    native = loop.native()
+    if native is not None:
+        return native.trajectories(starts, consts, seq[k : k + n - 1], workers)
     traj = starts[:, None, :]
     if n > 1:
         rows = np.ascontiguousarray(seq[k : k + n - 1]).ravel()
@@ -426,8 +449,12 @@ def _qr_exponents(Ar: np.ndarray, T_s: float) -> np.ndarray:
 def saturated_at(
     loop: Loop, Z: np.ndarray, ks: np.ndarray, c: np.ndarray, workers: int = 1
 ) -> np.ndarray:
-    sim = loop.sim
-    _, Y = evaluate(loop.maps, loop.prep.step_function(), [Z, c, loop.prep.seq_ref[ks]], workers)
+    sim, step, S = loop.sim, loop.prep.step_function(), loop.prep.seq_ref[ks]
+    native = loop.native()
+    if native is not None:
+        _, Y = native.evaluate(step.name(), [Z, c, S], workers)
+    else:
+        _, Y = evaluate(loop.maps, step, [Z, c, S], workers)
     return (Y[:, sim.y["sat_speed"]][:, 0] > 0.5) | (Y[:, sim.y["sat_accel"]][:, 0] > 0.5)
 
 

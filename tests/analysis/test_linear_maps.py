@@ -5,8 +5,10 @@ points up (states, constants, trajectories or Jacobians of another row) would gi
 another point's growth rate; the grid's growth rates differ from each other by far more
 than the tolerance. Tolerance ``rtol = 1e-10``: the batch evaluates the same CasADi
 Functions as the reference (which steps and linearises one point and one sample at a
-time), so only round-off of the QR products may differ. Short runs in CasADi's virtual
-machine.
+time), so only round-off of the QR products may differ. The reference runs in CasADi's
+virtual machine; the maps run there too and, with the compiled loop, through the
+compiled Jacobians and trajectories (``analysis._compiled``: the same arithmetic in C;
+on this machine the maps are bitwise equal).
 """
 
 import numpy as np
@@ -66,8 +68,10 @@ def reference():
     return out
 
 
-@pytest.mark.parametrize("workers, block", [(1, None), (2, 5)])
-def test_grid_batch_equals_per_point(reference, workers, block, monkeypatch):
+@pytest.mark.parametrize(
+    "workers, block, backend", [(1, None, "vm"), (2, 5, "vm"), (2, None, "compiled")]
+)
+def test_grid_batch_equals_per_point(reference, workers, block, backend, monkeypatch):
     # block 5: the Jacobians go in padded blocks of 5 points, the trajectories one by
     # one, the window rows in groups of 2 (60 Jacobians) and QR stacks of 4
     if block is not None:
@@ -76,8 +80,9 @@ def test_grid_batch_equals_per_point(reference, workers, block, monkeypatch):
         monkeypatch.setattr(L, "QR_JACOBIANS", 120)
     growth_ref, zeta_ref, window_ref = reference
     kw = dict(names=("K12", "K22"), x_values=X, y_values=Y, t=T, gains=GAINS, workers=workers)
-    fr = stability_map("circle", "velocity-ratio", metric="frozen", **kw, **SHORT)
-    wi = stability_map("circle", "velocity-ratio", metric="window", window=WINDOW, **kw, **SHORT)
+    kw.update(SHORT, backend=backend)
+    fr = stability_map("circle", "velocity-ratio", metric="frozen", **kw)
+    wi = stability_map("circle", "velocity-ratio", metric="window", window=WINDOW, **kw)
     assert fr.reached.all() and wi.reached.all()
     # the points differ: a mix-up would show far above the tolerance
     assert np.ptp(window_ref) > 10.0 and np.ptp(growth_ref) > 10.0
@@ -85,3 +90,14 @@ def test_grid_batch_equals_per_point(reference, workers, block, monkeypatch):
     np.testing.assert_allclose(fr.damping, zeta_ref, rtol=1e-10)
     np.testing.assert_allclose(wi.damping, zeta_ref, rtol=1e-10)
     np.testing.assert_allclose(wi.growth_rate, window_ref, rtol=1e-10)
+
+
+def test_frozen_operating_point_compiled_equals_vm():
+    # one trajectory (the base gains') shared by every row, its Jacobians per row's gains
+    kw = dict(names=("K12", "K22"), x_values=X, y_values=Y, t=T, gains=GAINS, window=WINDOW)
+    kw.update(operating_point="frozen", t_f=SHORT["t_f"])
+    vm = stability_map("circle", "velocity-ratio", backend="vm", **kw)
+    cc = stability_map("circle", "velocity-ratio", backend="compiled", workers=2, **kw)
+    assert np.ptp(vm.growth_rate) > 1.0
+    np.testing.assert_allclose(cc.growth_rate, vm.growth_rate, rtol=1e-10)
+    np.testing.assert_allclose(cc.damping, vm.damping, rtol=1e-10)
