@@ -12,19 +12,20 @@ other gains) with ``metric="frozen"`` and ``metric="window"``, two ways:
   on a thread pool, a new ``Function.map(n)`` per Jacobian call, its ``DM`` result
   converted to numpy, the window trajectories one ``mapaccum`` call per point and one
   QR product per chunk of 4000 Jacobians;
-- *now*: the per-gain runs split into one task per thread, the Jacobians and the
-  window trajectories through mapped Functions of a fixed block size, built once,
-  evaluated on CasADi's threads straight into numpy (``cobot_design.analysis._batched``),
-  and the QR products in stacks of up to 16000 Jacobians.
+- *now* (with every CPU, and with ``workers=1`` to show what the threads bring): the
+  per-gain runs split into one task per thread; the window trajectories, the Jacobians
+  and the saturation test in compiled C (``cobot_design.analysis._compiled``, the
+  points split over the threads; CasADi's ``"thread"`` map straight into numpy,
+  ``analysis._batched``, on the virtual-machine backend); the QR products in stacks
+  of up to 16000 Jacobians.
 
 Each line gives the wall time, points per second, the CPU time per point
 (``time.process_time``: every thread of the process), the cores busy (CPU / wall) and
-the CPU time of the calling thread (``time.thread_time``: what did not run on the
-worker threads),
-and the maps are checked equal (growth rate, damping, saturation) between the two
-ways. The 1-min load average is printed before and after: the machine is shared, and a
-busy second core shows as ``cores busy`` below 2. ``--profile`` prints where the time
-of each window map goes (cProfile, top functions by own time).
+the CPU time of the calling thread (``time.thread_time``: the part that did not run on
+worker threads), and the maps are checked equal (growth rate, damping, saturation)
+between the ways. The 1-min load average is printed before and after: the machine is
+shared, and a busy second core shows as ``cores busy`` below 2. ``--profile`` prints
+where the time of each window map goes (cProfile, top functions by own time).
 """
 
 from __future__ import annotations
@@ -222,7 +223,12 @@ def main() -> None:
         w1, c1, m1, now, p1 = timed(
             lambda m=metric: stability_map("circle", "velocity-ratio", metric=m, **kw), prof
         )
-        line("now (one batch)", n * n, w1, c1, m1)
+        line(f"now (one batch, {cpus} workers)", n * n, w1, c1, m1)
+        w2, c2, m2, one, _ = timed(
+            lambda m=metric: stability_map("circle", "velocity-ratio", metric=m, workers=1, **kw)
+        )
+        line("now (one batch, 1 worker)", n * n, w2, c2, m2)
+        assert np.array_equal(one.growth_rate, now.growth_rate, equal_nan=True)
         print(f"  speed-up {w0 / w1:.2f}x wall, {c0 / c1:.2f}x CPU; {same(now, before)}")
         for label, p in (("before", p0), ("now", p1)):
             if p is not None:

@@ -32,9 +32,11 @@ Operating point (``operating_point``)
     converge).
 Batch
     The per-gain runs are split over ``workers`` threads (the compiled loop releases
-    the GIL); the Jacobians of all grid points (and window samples) are evaluated by
-    mapped calls of a fixed block size on CasADi's threads, straight into numpy
-    (:mod:`._batched`); the exponents by batched QR.
+    the GIL). The window trajectories and the Jacobians of all grid points (and window
+    samples) are evaluated straight into numpy, over ``workers`` threads: in compiled
+    C when the run has a compiled loop (``analysis._compiled``, cached with the loop),
+    else by mapped calls on CasADi's threads (``analysis._batched``); the exponents
+    by batched QR. Memory is bounded by groups of 4000 Jacobians.
 
 :func:`timing_sweep` varies the controller's sample period ``T_s`` (s) or the time
 constant ``tau`` (s) of a first-order motor servo ``1 / (tau s + 1)``, each value with
