@@ -38,6 +38,9 @@ OUTPUTS_LINEAR: tuple[str, ...] = ("X", "e_n", "w_s")
 # G A = G holds to round-off of the RK4 step (about 1e-13 in practice).
 ZERO = 0.0
 INVARIANT_TOL = 1e-8
+#: Step Jacobians of one call from which the linearisation is compiled to C (about 1.5 s
+#: of CasADi's virtual machine, what building the library costs once; it is cached).
+NATIVE_WORK = 50_000
 
 
 def finite_times(name: str, t: Any) -> np.ndarray:
@@ -81,19 +84,23 @@ class Loop:
     def sim(self):
         return self.prep.sim
 
-    def native(self) -> CompiledLinearisation | None:
-        """The compiled Jacobians and step (:mod:`._compiled`), when the loop is compiled.
+    def native(self, work: int) -> CompiledLinearisation | None:
+        """The compiled Jacobians and step (:mod:`._compiled`), when worth building.
 
-        Built once per loop; ``None`` on the virtual-machine backend or when the library
-        cannot be built (the callers then evaluate in CasADi's virtual machine).
+        ``work`` is the number of step evaluations the caller is about to make. The
+        library is built (or loaded from the cache) once per loop, on the first call
+        with ``work >= NATIVE_WORK``; ``None`` before that, on the virtual-machine
+        backend, or when the library cannot be built: the callers then evaluate in
+        CasADi's virtual machine (the same numbers).
         """
         if "native" not in self.maps:
-            self.maps["native"] = (
-                compile_linearisation([self.jac, self.out_jac], self.sim.step)
-                if self.sim.compiled is not None
-                else None
-            )
-        return self.maps["native"]
+            if self.sim.compiled is None:
+                self.maps["native"] = None
+            elif work >= NATIVE_WORK:
+                self.maps["native"] = compile_linearisation(
+                    [self.jac, self.out_jac], self.sim.step
+                )
+        return self.maps.get("native")
 
     def window_integrator(self, n: int) -> ca.Function:
         """``n`` steps of the loop (``mapaccum``), built once per ``n``."""
@@ -240,7 +247,7 @@ def step_jacobians(
     """
     sim, seq = loop.sim, loop.prep.seq_ref
     s_h = Z[:, sim.z["s_h"]][:, 0]
-    native = loop.native()
+    native = loop.native(len(ks))
     if native is not None:
         A_nz, Bs_nz = native.evaluate(loop.jac.name(), [Z, C_const, seq[ks]], workers)
         (C_nz,) = native.evaluate(loop.out_jac.name(), [Z, C_const, s_h], workers)
@@ -354,6 +361,7 @@ def window_exponents(
             f"past the end of the run ({loop.prep.settings['t_f']:g} s)"
         )
     G = len(Z0)
+    loop.native(G * n)  # compile the Jacobians when the whole window is worth it
     per = max(1, WINDOW_JACOBIANS // n)
     stack_rows = max(per, QR_JACOBIANS // n)
     shared = (
@@ -396,7 +404,7 @@ def _trajectories(
 ) -> np.ndarray:
     """``(len(starts), n, nz)``: the states of samples ``k .. k + n - 1`` of each row."""
     seq, nz = loop.prep.seq_ref, loop.sim.z.size
-    native = loop.native()
+    native = loop.native(0)  # built by window_exponents when the window is worth it
     if native is not None:
         return native.trajectories(starts, consts, seq[k : k + n - 1], workers)
     traj = starts[:, None, :]
@@ -450,7 +458,7 @@ def saturated_at(
     loop: Loop, Z: np.ndarray, ks: np.ndarray, c: np.ndarray, workers: int = 1
 ) -> np.ndarray:
     sim, step, S = loop.sim, loop.prep.step_function(), loop.prep.seq_ref[ks]
-    native = loop.native()
+    native = loop.native(len(ks))
     if native is not None:
         _, Y = native.evaluate(step.name(), [Z, c, S], workers)
     else:

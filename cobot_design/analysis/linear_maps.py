@@ -34,8 +34,9 @@ Batch
     The per-gain runs are split over ``workers`` threads (the compiled loop releases
     the GIL). The window trajectories and the Jacobians of all grid points (and window
     samples) are evaluated straight into numpy, over ``workers`` threads: in compiled
-    C when the run has a compiled loop (``analysis._compiled``, cached with the loop),
-    else by mapped calls on CasADi's threads (``analysis._batched``); the exponents
+    C when the run has a compiled loop and the map needs at least 50 000 Jacobians
+    (``analysis._compiled``, cached with the loop), else by mapped calls on CasADi's
+    threads (``analysis._batched``); the exponents
     by batched QR. Memory is bounded by groups of 4000 Jacobians.
 
 :func:`timing_sweep` varies the controller's sample period ``T_s`` (s) or the time

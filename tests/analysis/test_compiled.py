@@ -18,7 +18,7 @@ SHORT = {"t_f": 0.3}
 @pytest.fixture(scope="module")
 def loop():
     lp = L.prepare_loop("circle", "velocity-ratio", None, None, ("force",), ("X",), SHORT)
-    if lp.native() is None:
+    if lp.native(L.NATIVE_WORK) is None:
         pytest.skip("no C compiler: the virtual machine is used")
     return lp
 
@@ -36,7 +36,7 @@ def _rows(loop, n, seed=0):
 def test_batch_equals_point_by_point(loop, workers):
     Z, C = _rows(loop, 7)
     S = loop.prep.seq_ref[100:107]
-    A, B = loop.native().evaluate(loop.jac.name(), [Z, C, S], workers)
+    A, B = loop.native(0).evaluate(loop.jac.name(), [Z, C, S], workers)
     for i in range(7):
         a, b = loop.jac(Z[i], C[i], S[i])
         np.testing.assert_allclose(A[i], np.asarray(a.nonzeros()), rtol=1e-12, atol=0)
@@ -47,7 +47,7 @@ def test_batch_equals_point_by_point(loop, workers):
 def test_trajectories_equal_the_step_sample_by_sample(loop, workers):
     Z, C = _rows(loop, 3, seed=1)
     seq = loop.prep.seq_ref[100:112]
-    zs = loop.native().trajectories(Z, C, seq, workers)
+    zs = loop.native(0).trajectories(Z, C, seq, workers)
     assert zs.shape == (3, 13, Z.shape[1])
     for i in range(3):
         z = Z[i]
@@ -59,8 +59,8 @@ def test_trajectories_equal_the_step_sample_by_sample(loop, workers):
 
 def test_bad_shapes(loop):
     with pytest.raises(ValueError, match="input 1 of loop_jacobian"):
-        loop.native().evaluate(
+        loop.native(0).evaluate(
             loop.jac.name(), [np.zeros((2, 13)), np.zeros((2, 3)), np.zeros(2)], 1
         )
     with pytest.raises(ValueError, match="z0, c, seq"):
-        loop.native().trajectories(np.zeros((2, 13)), np.zeros((2, 5)), np.zeros((3, 11)))
+        loop.native(0).trajectories(np.zeros((2, 13)), np.zeros((2, 5)), np.zeros((3, 11)))

@@ -74,6 +74,7 @@ def reference():
 def test_grid_batch_equals_per_point(reference, workers, block, backend, monkeypatch):
     # block 5: the Jacobians go in padded blocks of 5 points, the trajectories one by
     # one, the window rows in groups of 2 (60 Jacobians) and QR stacks of 4
+    monkeypatch.setattr(L, "NATIVE_WORK", 0)  # compile even this small grid
     if block is not None:
         monkeypatch.setattr(_batched, "BLOCK", block)
         monkeypatch.setattr(L, "WINDOW_JACOBIANS", 60)
@@ -92,7 +93,8 @@ def test_grid_batch_equals_per_point(reference, workers, block, backend, monkeyp
     np.testing.assert_allclose(wi.growth_rate, window_ref, rtol=1e-10)
 
 
-def test_frozen_operating_point_compiled_equals_vm():
+def test_frozen_operating_point_compiled_equals_vm(monkeypatch):
+    monkeypatch.setattr(L, "NATIVE_WORK", 0)
     # one trajectory (the base gains') shared by every row, its Jacobians per row's gains
     kw = dict(names=("K12", "K22"), x_values=X, y_values=Y, t=T, gains=GAINS, window=WINDOW)
     kw.update(operating_point="frozen", t_f=SHORT["t_f"])
