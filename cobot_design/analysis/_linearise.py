@@ -77,7 +77,8 @@ class Loop:
     input_names: list[str] = field(default_factory=list)
     output_names: list[str] = field(default_factory=list)
     input_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    #: Mapped Functions and window integrators built for this loop (:mod:`._batched`).
+    #: What was built for this loop: mapped Functions (:mod:`._batched`), window
+    #: integrators, the compiled library (:meth:`native`).
     maps: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -242,8 +243,9 @@ def step_jacobians(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Batched ``A, B, C`` at states ``Z`` (n, nz), constants ``C_const`` (n, nc), samples ks.
 
-    Mapped calls over blocks of the batch (the gain grid of a stability map, or the
-    points along a path), on ``workers`` threads (:mod:`._batched`).
+    Over the batch (the gain grid of a stability map, or the points along a path), on
+    ``workers`` threads: in compiled C once :meth:`Loop.native` has built it, else by
+    mapped calls of CasADi's virtual machine (:mod:`._batched`); the same numbers.
     """
     sim, seq = loop.sim, loop.prep.seq_ref
     s_h = Z[:, sim.z["s_h"]][:, 0]
