@@ -58,9 +58,8 @@ def test_trajectories_equal_the_step_sample_by_sample(loop, workers):
 
 
 def test_bad_shapes(loop):
+    nz, nseq, native = loop.sim.z.size, loop.sim.seq.size, loop.native(0)
     with pytest.raises(ValueError, match="input 1 of loop_jacobian"):
-        loop.native(0).evaluate(
-            loop.jac.name(), [np.zeros((2, 13)), np.zeros((2, 3)), np.zeros(2)], 1
-        )
+        native.evaluate(loop.jac.name(), [np.zeros((2, nz)), np.zeros((2, 3)), np.zeros(2)], 1)
     with pytest.raises(ValueError, match="z0, c, seq"):
-        loop.native(0).trajectories(np.zeros((2, 13)), np.zeros((2, 5)), np.zeros((3, 11)))
+        native.trajectories(np.zeros((2, nz)), np.zeros((2, 5)), np.zeros((3, nseq)))
