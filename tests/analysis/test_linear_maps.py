@@ -103,3 +103,20 @@ def test_frozen_operating_point_compiled_equals_vm(monkeypatch):
     assert np.ptp(vm.growth_rate) > 1.0
     np.testing.assert_allclose(cc.growth_rate, vm.growth_rate, rtol=1e-10)
     np.testing.assert_allclose(cc.damping, vm.damping, rtol=1e-10)
+
+
+def test_one_worker_starts_no_thread(monkeypatch):
+    # workers=1 (documented: the threads of the runs and the Jacobians) runs the
+    # per-gain runs, the compiled Jacobians and trajectories on the calling thread
+    from cobot_design.analysis import _compiled
+    from cobot_design.analysis import linear_maps as M
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a thread pool was started with workers=1")
+
+    monkeypatch.setattr(M, "ThreadPoolExecutor", refuse)
+    monkeypatch.setattr(_compiled, "ThreadPoolExecutor", refuse)
+    monkeypatch.setattr(L, "NATIVE_WORK", 0)
+    kw = dict(names=("K12", "K22"), x_values=X, y_values=Y, t=T, gains=GAINS, window=WINDOW)
+    m = stability_map("circle", "velocity-ratio", workers=1, t_f=SHORT["t_f"], **kw)
+    assert m.reached.all()
