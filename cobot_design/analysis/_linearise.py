@@ -18,11 +18,15 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from .._threads import CASADI_LOCK
 from .._validate import real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
 from ..simulation.run import PreparedRun, prepare
+from . import _batched
+from ._batched import dense, evaluate
+from ._compiled import CompiledLinearisation, compile_linearisation
 
 Input = Literal["force", "q_d"]
 Output = Literal["X", "e_n", "w_s"]
@@ -34,6 +38,9 @@ OUTPUTS_LINEAR: tuple[str, ...] = ("X", "e_n", "w_s")
 # G A = G holds to round-off of the RK4 step (about 1e-13 in practice).
 ZERO = 0.0
 INVARIANT_TOL = 1e-8
+#: Step Jacobians of one call from which the linearisation is compiled to C (about 1.5 s
+#: of CasADi's virtual machine, what building the library costs once; it is cached).
+NATIVE_WORK = 50_000
 
 
 def finite_times(name: str, t: Any) -> np.ndarray:
@@ -70,10 +77,39 @@ class Loop:
     input_names: list[str] = field(default_factory=list)
     output_names: list[str] = field(default_factory=list)
     input_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    #: What was built for this loop: mapped Functions (:mod:`._batched`), window
+    #: integrators, the compiled library (:meth:`native`).
+    maps: dict = field(default_factory=dict, repr=False)
 
     @property
     def sim(self):
         return self.prep.sim
+
+    def native(self, work: int) -> CompiledLinearisation | None:
+        """The compiled Jacobians and step (:mod:`._compiled`), when worth building.
+
+        ``work`` is the number of step evaluations the caller is about to make. The
+        library is built (or loaded from the cache) once per loop, on the first call
+        with ``work >= NATIVE_WORK``; ``None`` before that, on the virtual-machine
+        backend, or when the library cannot be built: the callers then evaluate in
+        CasADi's virtual machine (the same numbers).
+        """
+        if "native" not in self.maps:
+            if self.sim.compiled is None:
+                self.maps["native"] = None
+            elif work >= NATIVE_WORK:
+                self.maps["native"] = compile_linearisation(
+                    [self.jac, self.out_jac], self.sim.step
+                )
+        return self.maps.get("native")
+
+    def window_integrator(self, n: int) -> ca.Function:
+        """``n`` steps of the loop (``mapaccum``), built once per ``n``."""
+        key = ("window", n)
+        if key not in self.maps:
+            with CASADI_LOCK:
+                self.maps[key] = self.prep.step_function().mapaccum("lin_window", n)
+        return self.maps[key]
 
     def states(self, ks: Sequence[int] | np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
         """The nominal state ``z_k`` (before step ``k``) at each sample index of ``ks``.
@@ -208,27 +244,26 @@ def sample_indices(prep: PreparedRun, times: np.ndarray, name: str = "times") ->
 
 
 def step_jacobians(
-    loop: Loop, Z: np.ndarray, C_const: np.ndarray, ks: np.ndarray
+    loop: Loop, Z: np.ndarray, C_const: np.ndarray, ks: np.ndarray, workers: int = 1
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Batched ``A, B, C`` at states ``Z`` (n, nz), constants ``C_const`` (n, nc), samples ks.
 
-    One ``Function.map`` call over the batch (the gain grid of a stability map, or the
-    points along a path).
+    Over the batch (the gain grid of a stability map, or the points along a path), on
+    ``workers`` threads: in compiled C once :meth:`Loop.native` has built it, else by
+    mapped calls of CasADi's virtual machine (:mod:`._batched`); the same numbers.
     """
     sim, seq = loop.sim, loop.prep.seq_ref
-    n = len(ks)
-    S = seq[ks]
-    jm = loop.jac.map(n)
-    A_all, Bs_all = jm(Z.T, C_const.T, S.T)
-    nz = sim.z.size
-    A = np.asarray(A_all).reshape(nz, n, nz).transpose(1, 0, 2)
-    Bs = np.asarray(Bs_all).reshape(nz, n, sim.seq.size).transpose(1, 0, 2)
-    B = Bs[:, :, loop.input_idx]
     s_h = Z[:, sim.z["s_h"]][:, 0]
-    om = loop.out_jac.map(n)
-    Cm = np.asarray(om(Z.T, C_const.T, s_h[None, :]))
-    ny = len(loop.output_names)
-    C = Cm.reshape(ny, n, nz).transpose(1, 0, 2)
+    native = loop.native(len(ks))
+    if native is not None:
+        A_nz, Bs_nz = native.evaluate(loop.jac.name(), [Z, C_const, seq[ks]], workers)
+        (C_nz,) = native.evaluate(loop.out_jac.name(), [Z, C_const, s_h], workers)
+    else:
+        A_nz, Bs_nz = evaluate(loop.maps, loop.jac, [Z, C_const, seq[ks]], workers)
+        (C_nz,) = evaluate(loop.maps, loop.out_jac, [Z, C_const, s_h], workers)
+    A = dense(A_nz, loop.jac.sparsity_out(0))
+    B = dense(Bs_nz, loop.jac.sparsity_out(1))[:, :, loop.input_idx]
+    C = dense(C_nz, loop.out_jac.sparsity_out(0))
     return A, B, C
 
 
@@ -306,6 +341,7 @@ def window_exponents(
     n: int,
     *,
     c_traj: np.ndarray | None = None,
+    workers: int = 1,
 ) -> tuple[np.ndarray, list]:
     r"""Finite-time Lyapunov exponents of the reduced loop over ``n`` samples from ``k``.
 
@@ -318,54 +354,125 @@ def window_exponents(
     eigenvalues only approximate. With ``c_traj`` every row follows the one trajectory
     from ``Z0[0]`` with constants ``c_traj`` (the frozen operating point) and only the
     Jacobians use ``Cs``.
+
+    The rows go in groups of :data:`WINDOW_JACOBIANS` Jacobians (the structural
+    reduction is that of each group's Jacobians; the memory of a group is bounded); the
+    trajectories and the Jacobians of a group are evaluated as mapped calls on
+    ``workers`` threads (:mod:`._batched`), and the QR products of consecutive groups
+    go in stacks of up to :data:`QR_JACOBIANS` Jacobians (fewer, larger batched QR
+    calls). Rows whose reduced loop has fewer modes than the widest are NaN-padded.
+    Returns the exponents ``(len(Z0), modes)`` and the structural modes of the last
+    group.
     """
-    sim, seq = loop.sim, loop.prep.seq_ref
     if k + n > loop.prep.n_samples:
         raise ValueError(
             f"the window of {n} samples from t = {k * loop.prep.T_s:g} s runs "
             f"past the end of the run ({loop.prep.settings['t_f']:g} s)"
         )
-    acc = loop.prep.step_function().mapaccum("lin_window", n - 1) if n > 1 else None
-    trajs: list[np.ndarray] = []
-    for g in range(len(Z0)):
-        if c_traj is not None and g > 0:
-            trajs.append(trajs[0])
-            continue
-        z, cg = Z0[g], (Cs[g] if c_traj is None else c_traj)
-        if acc is None:
-            trajs.append(z[None, :])
-            continue
-        zs, _ = acc(z, ca.repmat(ca.DM(cg), 1, n - 1), seq[k : k + n - 1].T)
-        trajs.append(np.vstack([z[None, :], np.asarray(zs).T]))
     G = len(Z0)
+    loop.native(G * n)  # compile the Jacobians when the whole window is worth it
+    per = max(1, WINDOW_JACOBIANS // n)
+    stack_rows = max(per, QR_JACOBIANS // n)
+    shared = (
+        None if c_traj is None else _trajectories(loop, Z0[:1], c_traj[None, :], k, n, workers)
+    )
+    parts: list[np.ndarray] = []
+    pending: list[np.ndarray] = []
+    structural: list = []
+    for a in range(0, G, per):
+        rows = slice(a, min(a + per, G))
+        if shared is None:
+            traj = _trajectories(loop, Z0[rows], Cs[rows], k, n, workers)
+        else:
+            traj = np.repeat(shared, rows.stop - rows.start, axis=0)
+        Ar, structural = _reduced_window(loop, traj, Cs[rows], k, n, workers)
+        if pending and (
+            pending[0].shape[2:] != Ar.shape[2:] or sum(map(len, pending)) + len(Ar) > stack_rows
+        ):
+            parts.append(_qr_exponents(np.concatenate(pending), loop.prep.T_s))
+            pending = []
+        pending.append(Ar)
+    parts.append(_qr_exponents(np.concatenate(pending), loop.prep.T_s))
+    width = max(p.shape[1] for p in parts)
+    lam = np.full((G, width), np.nan)
+    row = 0
+    for p in parts:
+        lam[row : row + len(p), : p.shape[1]] = p
+        row += len(p)
+    return lam, structural
+
+
+#: Jacobians per group of :func:`window_exponents` (bounds the memory of a group).
+WINDOW_JACOBIANS = 4000
+#: Jacobians per stack of batched QR products in :func:`window_exponents`.
+QR_JACOBIANS = 16000
+
+
+def _trajectories(
+    loop: Loop, starts: np.ndarray, consts: np.ndarray, k: int, n: int, workers: int
+) -> np.ndarray:
+    """``(len(starts), n, nz)``: the states of samples ``k .. k + n - 1`` of each row."""
+    seq, nz = loop.prep.seq_ref, loop.sim.z.size
+    native = loop.native(0)  # built by window_exponents when the window is worth it
+    if native is not None:
+        return native.trajectories(starts, consts, seq[k : k + n - 1], workers)
+    traj = starts[:, None, :]
+    if n > 1:
+        rows = np.ascontiguousarray(seq[k : k + n - 1]).ravel()
+        zs, _ = evaluate(
+            loop.maps,
+            loop.window_integrator(n - 1),
+            # column-major (nc, n - 1) and (nseq, n - 1) per row: the sample-major rows
+            [starts, np.tile(consts, (1, n - 1)), np.broadcast_to(rows, (len(starts), rows.size))],
+            workers,
+            block=max(1, _batched.BLOCK // (n - 1)),
+        )
+        traj = np.concatenate([traj, zs.reshape(len(starts), n - 1, nz)], axis=1)
+    return traj
+
+
+def _reduced_window(
+    loop: Loop, traj: np.ndarray, Cs: np.ndarray, k: int, n: int, workers: int
+) -> tuple[np.ndarray, list]:
+    """Reduced Jacobians ``(G, n, r, r)`` along ``traj`` and the structural modes."""
+    G, nz = len(traj), loop.sim.z.size
     c_lin = Cs.copy()
-    c_lin[:, sim.c["resolution"]] = 0.0
-    Zw = np.concatenate(trajs)  # (G n, nz), gain-major
+    c_lin[:, loop.sim.c["resolution"]] = 0.0
+    Zw = traj.reshape(G * n, nz)  # gain-major
     Cw = np.repeat(c_lin, n, axis=0)
     ks = np.tile(np.arange(k, k + n), G)
-    A, _, C = step_jacobians(loop, Zw, Cw, ks)
+    A, _, C = step_jacobians(loop, Zw, Cw, ks, workers)
     keep, V, structural, _ = reduce_structure(loop, A, C)
-    Ar = (V.T @ A[:, keep][:, :, keep] @ V).reshape(G, n, V.shape[1], V.shape[1])
+    r = V.shape[1]
+    return (V.T @ A[:, keep][:, :, keep] @ V).reshape(G, n, r, r), structural
+
+
+def _qr_exponents(Ar: np.ndarray, T_s: float) -> np.ndarray:
+    """Exponents, 1/s, of the products of ``Ar`` ``(G, n, r, r)`` (NaN where not finite)."""
+    G, n, r = Ar.shape[:3]
     finite = np.all(np.isfinite(Ar.reshape(G, -1)), axis=1)
     Ar = np.where(finite[:, None, None, None], Ar, 0.0)
-    Q = np.repeat(np.eye(V.shape[1])[None], G, axis=0)
-    total = np.zeros((G, V.shape[1]))
+    Q = np.repeat(np.eye(r)[None], G, axis=0)
+    total = np.zeros((G, r))
     with np.errstate(divide="ignore"):
         for j in range(n):
             Q, R = np.linalg.qr(Ar[:, j] @ Q)
             total += np.log(np.abs(np.diagonal(R, axis1=1, axis2=2)))
-    lam = np.sort(total / (n * loop.prep.T_s), axis=1)[:, ::-1]
+    lam = np.sort(total / (n * T_s), axis=1)[:, ::-1]
     lam[~finite] = np.nan
-    return lam, structural
+    return lam
 
 
-def saturated_at(loop: Loop, Z: np.ndarray, ks: np.ndarray, c: np.ndarray) -> np.ndarray:
-    sim = loop.sim
-    n = len(ks)
-    fm = loop.prep.step_function().map(n)
-    _, Y = fm(Z.T, c.T, loop.prep.seq_ref[ks].T)
-    Y = np.asarray(Y)
-    return (Y[sim.y["sat_speed"]][0] > 0.5) | (Y[sim.y["sat_accel"]][0] > 0.5)
+def saturated_at(
+    loop: Loop, Z: np.ndarray, ks: np.ndarray, c: np.ndarray, workers: int = 1
+) -> np.ndarray:
+    sim, step, S = loop.sim, loop.prep.step_function(), loop.prep.seq_ref[ks]
+    native = loop.native(len(ks))
+    if native is not None:
+        _, Y = native.evaluate(step.name(), [Z, c, S], workers)
+    else:
+        _, Y = evaluate(loop.maps, step, [Z, c, S], workers)
+    return (Y[:, sim.y["sat_speed"]][:, 0] > 0.5) | (Y[:, sim.y["sat_accel"]][:, 0] > 0.5)
 
 
 def plain_data(obj: Any) -> Any:
@@ -396,9 +503,11 @@ def loop_metadata(loop: Loop) -> dict[str, Any]:
     }
 
 
-def linearise_batch(loop: Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray) -> dict[str, Any]:
+def linearise_batch(
+    loop: Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray, workers: int = 1
+) -> dict[str, Any]:
     """Full and reduced models and eigenvalues for a batch (internal, shared by the maps)."""
-    A, B, C = step_jacobians(loop, Z, Cc, ks)
+    A, B, C = step_jacobians(loop, Z, Cc, ks, workers)
     keep, V, structural, note = reduce_structure(loop, A, C)
     Ak = A[:, keep][:, :, keep]
     A_r = V.T @ Ak @ V

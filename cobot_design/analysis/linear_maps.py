@@ -31,8 +31,13 @@ Operating point (``operating_point``)
     run's error (at t = 15 s on the circle it calls K11 >= 10 1/s unstable; those runs
     converge).
 Batch
-    The Jacobians of all grid points (and window samples) are evaluated in one
-    ``casadi.Function.map`` call per block of the grid; the exponents by batched QR.
+    The per-gain runs are split over ``workers`` threads (the compiled loop releases
+    the GIL). The window trajectories and the Jacobians of all grid points (and window
+    samples) are evaluated straight into numpy, over ``workers`` threads: in compiled
+    C when the run has a compiled loop and the map needs at least 50 000 Jacobians
+    (``analysis._compiled``, cached with the loop), else by mapped calls on CasADi's
+    threads (``analysis._batched``); the exponents
+    by batched QR. Memory is bounded by groups of 4000 Jacobians.
 
 :func:`timing_sweep` varies the controller's sample period ``T_s`` (s) or the time
 constant ``tau`` (s) of a first-order motor servo ``1 / (tau s + 1)``, each value with
@@ -62,6 +67,7 @@ from ..paths.curves import Curve
 from ..simulation.human import Human
 from ..simulation.motor import Motor, first_order_servo
 from ..simulation.run import resolve_settings
+from ._batched import resolve_workers
 from ._linearise import (
     finite_times,
     linearise_batch,
@@ -116,17 +122,20 @@ def _eig_summary(ev: np.ndarray, T_s: float) -> tuple[np.ndarray, np.ndarray, np
     return rho, growth, zeta
 
 
-def _states_batch(loop, k: int, cs: np.ndarray, workers: int | None) -> np.ndarray:
-    """State at sample ``k`` of one run per row of constants ``cs`` (threads)."""
-    workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
+def _states_batch(loop, k: int, cs: np.ndarray, workers: int) -> np.ndarray:
+    """State at sample ``k`` of one run per row of constants ``cs``, on ``workers`` threads.
 
-    def one(c):
-        return loop.states([k], c=c)[0]
+    The rows are split into one task per thread (the compiled loop releases the GIL);
+    each run is :meth:`Loop.states`, exactly the simulator's state.
+    """
 
-    if workers == 1 or len(cs) == 1:
-        return np.stack([one(c) for c in cs])
+    def part(rows: np.ndarray) -> np.ndarray:
+        return np.stack([loop.states([k], c=c)[0] for c in rows])
+
+    if workers == 1 or len(cs) == 1 or loop.sim.compiled is None:
+        return part(cs)  # CasADi's virtual machine holds the GIL: threads would not help
     with ThreadPoolExecutor(max_workers=workers) as ex:
-        return np.stack(list(ex.map(one, cs)))
+        return np.concatenate(list(ex.map(part, np.array_split(cs, min(workers, len(cs))))))
 
 
 # -- stability map -----------------------------------------------------------------------
@@ -354,7 +363,8 @@ def stability_map(
     growth_tol : float
         Growth rate, 1/s, above which a point is unstable (module notes).
     workers : int, optional
-        Threads for the per-gain runs (default: the number of CPUs).
+        Threads for the per-gain runs and the batched Jacobians (default: the number
+        of CPUs).
     **settings
         The run, as in :func:`~cobot_design.analysis.linear.linearise_loop`
         (``settings=`` a RunSettings or preset name, ``params``, overrides such as
@@ -397,6 +407,7 @@ def stability_map(
     yv = _grid("y_values", y_values, loop.gains[iy])
     (k,) = sample_indices(prep, np.array([t]), "t")
     k = int(k)
+    workers = resolve_workers(workers)
     XX, YY = np.meshgrid(xv, yv)
     G = np.repeat(loop.gains[None, :], XX.size, axis=0)
     G[:, ix], G[:, iy] = XX.ravel(), YY.ravel()
@@ -414,7 +425,7 @@ def stability_map(
     zeta = np.full(XX.size, np.nan)
     c_lin = c_sim.copy()
     c_lin[:, prep.sim.c["resolution"]] = 0.0
-    res = linearise_batch(loop, Z[idx], c_lin[idx], np.full(idx.size, k))
+    res = linearise_batch(loop, Z[idx], c_lin[idx], np.full(idx.size, k), workers)
     rho_f, growth_f, zeta_f = _eig_summary(res["eigenvalues"], prep.T_s)
     zeta[idx] = zeta_f
     structural = res["structural"]
@@ -422,17 +433,14 @@ def stability_map(
         growth[idx] = growth_f
     else:
         n_win = max(1, int(round(window / prep.T_s)))
-        lam = np.full((idx.size,), np.nan)
-        step = max(1, 4000 // n_win)  # bound the memory of one batched Jacobian call
-        for a in range(0, idx.size, step):
-            sel = idx[a : a + step]
-            # frozen: every gain set's Jacobians along the base run's trajectory
-            c_traj = loop.c if operating_point == "frozen" else None
-            ex, structural = window_exponents(loop, Z[sel], c_sim[sel], k, n_win, c_traj=c_traj)
-            lam[a : a + sel.size] = ex[:, 0]
-        growth[idx] = lam
+        # frozen: every gain set's Jacobians along the base run's trajectory
+        c_traj = loop.c if operating_point == "frozen" else None
+        ex, structural = window_exponents(
+            loop, Z[idx], c_sim[idx], k, n_win, c_traj=c_traj, workers=workers
+        )
+        growth[idx] = ex[:, 0]
     sat = np.zeros(XX.size, dtype=bool)
-    sat[idx] = saturated_at(loop, Z[idx], np.full(idx.size, k), c_sim[idx])
+    sat[idx] = saturated_at(loop, Z[idx], np.full(idx.size, k), c_sim[idx], workers)
     meta = loop_metadata(loop)
     meta["structural"] = structural
     meta.update(
