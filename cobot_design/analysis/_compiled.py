@@ -19,7 +19,6 @@ virtual machine.
 from __future__ import annotations
 
 import ctypes
-import os
 import warnings
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -31,7 +30,7 @@ import numpy as np
 from .._threads import CASADI_LOCK
 from .._versions import casadi_version
 from ..simulation import _cache
-from ..simulation._compile import build_library, cache_key, cflags, find_compiler
+from ..simulation._compile import cache_key, cflags, find_compiler, verified_library
 
 _BATCH = """
 CASADI_SYMBOL_EXPORT void {name}_batch(const casadi_real** in, casadi_real** out,
@@ -227,26 +226,15 @@ def compile_linearisation(
 
 
 def _load_or_build(fns, step, src, cc, flags, folder: Path, name: str):
-    lib = folder / name
-    with _cache.build_lock(lib):
-        try:
-            _cache.verify(lib)
-        except _cache.CacheRefused as why:
-            if os.path.lexists(lib) or os.path.lexists(_cache.record_path(lib)):
-                warnings.warn(
-                    f"refused cached library {lib}: {why}; rebuilding",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
-            if not build_library(src, cc, flags, folder, lib, False):
-                return None
-            _cache.verify(lib)
-        try:
-            return CompiledLinearisation(fns, step, lib)
-        except (OSError, AttributeError) as exc:
-            warnings.warn(
-                f"linearisation library {lib} cannot be loaded ({exc})",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            return None
+    lib = verified_library(src, cc, flags, folder, name)
+    if lib is None:
+        return None
+    try:
+        return CompiledLinearisation(fns, step, lib)
+    except (OSError, AttributeError) as exc:
+        warnings.warn(
+            f"linearisation library {lib} cannot be loaded ({exc})",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return None

@@ -36,6 +36,7 @@ import signal
 import string
 import subprocess
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -424,6 +425,68 @@ def build_library(
     return True
 
 
+def verified_library(
+    src: bytes,
+    cc: str,
+    flags: list[str],
+    folder: Path,
+    name: str,
+    *,
+    verbose: bool = False,
+    rebuild: bool = False,
+    on_build: Callable[[], None] | None = None,
+) -> Path | None:
+    """``folder/name`` once it passes the cache's verification, (re)built if needed.
+
+    The one place of the cache policy (module docstring) for every compiled library
+    of the package (the loop, the tuner's sensitivities, the linearisation): a library
+    is used only after :func:`~._cache.verify` accepts it; one that is missing, refused
+    (with a warning when something was there) or ``rebuild`` is compiled from ``src``
+    and verified again.
+
+    Parameters
+    ----------
+    src : bytes
+        The C source.
+    cc, flags
+        Compiler and flags (:func:`find_compiler`, :func:`cflags`).
+    folder : pathlib.Path
+        The cache folder (or a private one).
+    name : str
+        The library's file name (keyed by :func:`cache_key`).
+    verbose : bool
+        Print when a compilation happens.
+    rebuild : bool
+        Compile even if the cached library is verified (it could not be loaded).
+    on_build : callable, optional
+        Called after each successful compilation (a counter of the caller's).
+
+    Returns
+    -------
+    pathlib.Path or None
+        The verified library, or ``None`` when the compiler failed (warned).
+    """
+    lib = folder / name
+    with _cache.build_lock(lib):  # serialises builders in threads and processes
+        if not rebuild:
+            try:
+                _cache.verify(lib)
+                return lib
+            except CacheRefused as why:
+                if os.path.lexists(lib) or os.path.lexists(_cache.record_path(lib)):
+                    warnings.warn(
+                        f"refused cached library {lib}: {why}; rebuilding",
+                        RuntimeWarning,
+                        stacklevel=3,
+                    )
+        if not build_library(src, cc, flags, folder, lib, verbose):
+            return None
+        if on_build is not None:
+            on_build()
+        _cache.verify(lib)  # what is loaded is what was just built
+        return lib
+
+
 def _load_or_build(
     step: ca.Function,
     src: bytes,
@@ -434,31 +497,20 @@ def _load_or_build(
     verbose: bool,
 ) -> CompiledLoop | None:
     """Load the verified library from ``folder``, (re)building it first if needed."""
-    lib = folder / lib_name
     entry = f"{step.name()}_run"
-    with _cache.build_lock(lib):
-        try:
-            _cache.verify(lib)
-        except CacheRefused as why:
-            if os.path.lexists(lib) or os.path.lexists(_cache.record_path(lib)):
-                warnings.warn(
-                    f"refused cached library {lib}: {why}; rebuilding",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
-        else:
-            try:
-                return CompiledLoop(step, lib, entry)
-            except (OSError, AttributeError) as exc:  # verified, yet not loadable
-                warnings.warn(
-                    f"refused cached library {lib}: cannot be loaded ({exc}); rebuilding",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
-        if not build_library(src, cc, flags, folder, lib, verbose):
-            return None
-        _cache.verify(lib)  # what we load is what we just built
+    lib = verified_library(src, cc, flags, folder, lib_name, verbose=verbose)
+    if lib is None:
+        return None
+    try:
         return CompiledLoop(step, lib, entry)
+    except (OSError, AttributeError) as exc:  # verified, yet not loadable
+        warnings.warn(
+            f"refused cached library {lib}: cannot be loaded ({exc}); rebuilding",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    lib = verified_library(src, cc, flags, folder, lib_name, verbose=verbose, rebuild=True)
+    return None if lib is None else CompiledLoop(step, lib, entry)
 
 
 def compile_loop(

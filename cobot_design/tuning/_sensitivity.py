@@ -67,7 +67,7 @@ import numpy as np
 from .._threads import CASADI_LOCK
 from ..simulation import _cache
 from ..simulation._cache import CacheRefused
-from ..simulation._compile import build_library, cache_key, cflags, find_compiler
+from ..simulation._compile import cache_key, cflags, find_compiler, verified_library
 from ..simulation.loop import Simulator
 
 __all__ = [
@@ -329,19 +329,15 @@ def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, st
 
 def _verified(src: bytes, cc: str, flags: list[str], folder: Path, name: str) -> Path:
     """The library ``folder/name``, verified by the simulation cache, built if needed."""
+    out = verified_library(src, cc, flags, folder, name, on_build=_count_compile)
+    if out is None:
+        raise RuntimeError(f"compiling the sensitivities {name} with {cc} failed")
+    return out
+
+
+def _count_compile() -> None:
     global _COMPILES
-    lib = folder / name
-    with _cache.build_lock(lib):  # serialises builders in threads and processes
-        try:
-            _cache.verify(lib)
-            return lib
-        except CacheRefused:
-            pass  # missing, or not what was recorded: (re)build it
-        if not build_library(src, cc, flags, folder, lib, False):
-            raise RuntimeError(f"compiling the sensitivities {name} with {cc} failed")
-        _COMPILES += 1
-        _cache.verify(lib)  # what is loaded is what was just built
-        return lib
+    _COMPILES += 1
 
 
 class _Compiled:
