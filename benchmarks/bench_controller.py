@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import shutil
 import subprocess
@@ -36,6 +35,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from _machine import machine_record  # benchmarks/_machine.py (run as a script)
 
 from cobot_design import numeric_model
 from cobot_design._io import atomic_write_text
@@ -220,12 +220,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     if args.json:
         doc = {
-            "benchmark": "bench_controller",
-            "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-            "cpus": os.cpu_count(),
-            "load_average": list(os.getloadavg()),
-            "python": platform.python_version(),
-            "casadi": ca.__version__,
+            **machine_record("bench_controller"),
             "quick": args.quick,
             "calls": {"python": n_py, "C loop": n_c},
             "ns_per_call": results,

@@ -34,12 +34,12 @@ import argparse
 import collections
 import json
 import os
-import platform
 import statistics
 import time
 
 import casadi as ca
 import numpy as np
+from _machine import machine_record  # benchmarks/_machine.py (run as a script)
 
 from cobot_design._io import atomic_write_text
 from cobot_design.simulation import _compile, prepare
@@ -284,12 +284,7 @@ def main() -> None:
     print("target: loop within 1.25x of the floor")
     if args.json:
         doc = {
-            "benchmark": "bench_loop_floor",
-            "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-            "cpus": os.cpu_count(),
-            "load_average": list(os.getloadavg()),
-            "python": platform.python_version(),
-            "casadi": ca.__version__,
+            **machine_record("bench_loop_floor"),
             "t_f": args.t_f,
             "repeat": args.repeat,
             "target_ratio": 1.25,

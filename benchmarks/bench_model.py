@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import shutil
 import subprocess
@@ -38,6 +37,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import sympy as sp
+from _machine import machine_record  # benchmarks/_machine.py (run as a script)
 
 from cobot_design import CobotParams, derive, export_c, numeric_model
 from cobot_design._io import atomic_write_text
@@ -279,12 +279,7 @@ def main(argv: list[str] | None = None) -> int:
 def _write_json(path: str, rows: dict, calls: dict, cc_version: str, quick: bool) -> None:
     """Write ``rows`` (ns per call, or the reason it was not measured) for the docs."""
     doc = {
-        "benchmark": "bench_model",
-        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-        "cpus": os.cpu_count(),
-        "load_average": list(os.getloadavg()),
-        "python": platform.python_version(),
-        "casadi": ca.__version__,
+        **machine_record("bench_model"),
         "sympy": sp.__version__,
         "cc": cc_version,
         "quick": quick,
