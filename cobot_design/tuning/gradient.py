@@ -132,6 +132,7 @@ import numpy as np
 
 from .._validate import unknown_keys
 from ..simulation import prepare
+from ._epigraph import Epigraph, cvar_k
 from ._sensitivity import BUILD_LOCK, initial_accumulators, sensitivity
 from .engines import Engine, get_engine
 from .methods import TuningResult, fingerprint
@@ -412,7 +413,61 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
     return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
 
 
-# -- the method -----------------------------------------------------------------------
+# -- the method: options --------------------------------------------------------------
+@dataclass(frozen=True)
+class _Options:
+    """The validated options of one gradient run (:func:`gradient_method`)."""
+
+    mode: str  # "forward" or "reverse" ("auto" resolved)
+    solver: str  # "slsqp" or "descent"
+    surrogate: dict[str, float]  # the SmoothCost settings given
+    step: float  # first step of "descent"
+    maxiter: int
+    ftol: float
+
+
+def _parse_options(problem: TuningProblem, options: Mapping[str, Any]) -> _Options:
+    """Check ``options`` (and the design variables) and resolve their defaults."""
+    unknown = unknown_keys(options, _OPTIONS)
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {unknown} for method 'gradient'; allowed: {sorted(_OPTIONS)}"
+        )
+    check_param_variables(problem.variables)
+    mode = options.get("mode", "auto")
+    if mode not in ("auto", "forward", "reverse"):
+        raise ValueError(f"option mode must be 'auto', 'forward' or 'reverse', got {mode!r}")
+    if mode == "auto":
+        mode = auto_mode(len(problem.variables))
+    surrogate = {
+        k: float(options[k])
+        for k in ("tau_e_mm", "tau_r", "delta_p", "delta_e_mm")
+        if k in options
+    }
+    SmoothCost(problem.requirements, **surrogate)  # validates here, not in a worker
+    solver = options.get("solver", "slsqp")
+    if solver not in ("slsqp", "descent"):
+        raise ValueError(f"option solver must be 'slsqp' or 'descent', got {solver!r}")
+    step0 = float(options.get("step", 0.02))
+    if not 0 < step0 <= 1:
+        raise ValueError(f"option step must lie in (0, 1], got {step0!r}")
+    maxiter = int(options.get("maxiter", 100))
+    ftol = float(options.get("ftol", 1e-6))
+    if maxiter < 1:
+        raise ValueError(f"option maxiter must be >= 1, got {maxiter}")
+    return _Options(mode, solver, surrogate, step0, maxiter, ftol)
+
+
+def _check_state(state: Mapping[str, Any], fp: str) -> None:
+    """Refuse a resume state written by another problem, method, seed or options."""
+    if state.get("fingerprint") not in (None, fp):
+        raise ValueError(
+            "the resume state belongs to a different problem, method, seed or "
+            "options; start afresh (empty state)"
+        )
+
+
+# -- the method: one run's state --------------------------------------------------------
 @dataclass
 class _Book:
     """Counters and the best point of one gradient run (saved in its resumable state)."""
@@ -424,9 +479,249 @@ class _Book:
     best_x: np.ndarray
     fun0: float
 
+    @classmethod
+    def from_state(cls, state: Mapping[str, Any], x0: np.ndarray) -> _Book:
+        """The counters of a resume state (zero and ``x0`` for an empty one)."""
+        return cls(
+            n_simulations=int(state.get("n_simulations", 0)),
+            nfev=int(state.get("nfev", 0)),
+            iteration=int(state.get("iteration", 0)),
+            best_fun=float(state.get("best_fun", math.inf)),
+            best_x=np.asarray(state["x"], dtype=float) if "x" in state else x0.copy(),
+            fun0=float(state.get("fun0", math.nan)),
+        )
+
 
 class _Stop(Exception):
     """The budget does not allow the next evaluation."""
+
+
+class _GradientRun:
+    """One run of :func:`gradient_method`: budget book, surrogate cache, engine, history.
+
+    :meth:`surrogate` and :meth:`true_objective` spend the budget (raising
+    :class:`_Stop` before an evaluation that would exceed it), :meth:`iterate` scores
+    a solver's iterate and :meth:`record` files it (history, resume state, callback).
+    """
+
+    def __init__(
+        self,
+        problem: TuningProblem,
+        budget: int,
+        opts: _Options,
+        engine: Engine | str | None,
+        callback: Callable[[dict[str, Any]], None] | None,
+        state: dict[str, Any],
+        fp: str,
+    ) -> None:
+        self.problem = problem
+        self.variables = problem.variables
+        self.req = problem.requirements
+        self.nv = len(self.variables)
+        self.n_train = len(problem.train)
+        self.per_grad = self.n_train * (1 + self.nv)
+        self.budget = budget
+        self.opts = opts
+        self.callback = callback
+        self.state = state
+        self.fp = fp
+        self.resumed = "x" in state
+        self.book = _Book.from_state(state, problem.x0)
+        self.elapsed0 = float(state.get("elapsed_s", 0.0))
+        self.t0 = time.perf_counter()
+        self.history: list[dict[str, Any]] = []
+        self.own = engine is None or isinstance(engine, str)
+        self.eng = get_engine(engine)
+        self.var_dicts = [v.to_dict() for v in self.variables]
+        self.scen_dicts = [s.to_dict() for s in problem.train]
+        self.cache: dict[bytes, tuple] = {}
+        self.last_surrogate = math.nan
+        self.scored: list[bytes] = []  # the unit-cube points iterate() scored
+
+    def elapsed(self) -> float:
+        """Seconds of this run, those of the runs it resumes included."""
+        return self.elapsed0 + time.perf_counter() - self.t0
+
+    def true_objective(self, x: np.ndarray) -> float:
+        """The problem's objective at design values ``x`` (``n_train`` simulations)."""
+        book = self.book
+        if book.n_simulations + self.n_train > self.budget:
+            raise _Stop
+        ev = self.problem.evaluate(x[None, :], engine=self.eng)
+        book.n_simulations += self.n_train
+        book.nfev += 1
+        f = float(ev.objective[0])
+        if f < book.best_fun:
+            book.best_fun, book.best_x = f, x.copy()
+        return f
+
+    def surrogate(self, u: np.ndarray) -> tuple:
+        """``(c, dc, g, dg)`` at ``u``: costs, constraints, their ``u``-gradients (cached)."""
+        key = np.asarray(u, dtype=float).tobytes()
+        if key in self.cache:
+            return self.cache[key]
+        if self.book.n_simulations + self.per_grad + self.n_train > self.budget:
+            raise _Stop  # keep room to score the iterate
+        x = from_unit(self.variables, np.clip(u, 0.0, 1.0))
+        res = self.eng.map(gradient_task, self._tasks(x))
+        self.book.n_simulations += self.per_grad
+        self.book.nfev += 1
+        out = self._assemble(res, x)
+        if len(self.cache) > 64:
+            self.cache.clear()
+        self.cache[key] = out
+        return out
+
+    def _tasks(self, x: np.ndarray) -> list[dict[str, Any]]:
+        """The :func:`gradient_task` of every training scenario at design values ``x``."""
+        G, _ = self.problem.expand(x[None, :])
+        return [
+            {
+                "scenario": s,
+                "controller": self.problem.controller,
+                "gains": G[0].tolist(),
+                "variables": self.var_dicts,
+                "x": x.tolist(),
+                "requirements": self.req.to_dict(),
+                "surrogate": self.opts.surrogate,
+                "mode": self.opts.mode,
+            }
+            for s in self.scen_dicts
+        ]
+
+    def _assemble(self, res: Sequence[Mapping[str, Any]], x: np.ndarray) -> tuple:
+        """The tasks' answers as ``(c, dc, g, dg)``, the gradients w.r.t. the unit cube."""
+        req, n_train, nv = self.req, self.n_train, self.nv
+        dxdu = unit_jacobian(self.variables, x)
+        c = np.empty(n_train)
+        g = np.empty(n_train)
+        dc = np.zeros((n_train, nv))
+        dg = np.zeros((n_train, nv))
+        for i, r in enumerate(res):
+            if r["n_done"] < r["n"]:  # diverged: the requirements' finite penalty, flat
+                prog = min(max(float(r["progress"]), 0.0), 1.0)
+                c[i] = req.divergence_penalty + req.w_completion * (1.0 - prog)
+                g[i] = 1.0
+                continue
+            c[i], g[i] = r["cost"], r["constraint"]
+            dc[i], dg[i] = np.asarray(r["dcost"]) * dxdu, np.asarray(r["dconstraint"]) * dxdu
+        return (c, dc, g, dg)
+
+    def record(self, x: np.ndarray, f: float) -> None:
+        """File one iteration (true objective ``f`` at ``x``): history, state, callback."""
+        book = self.book
+        book.iteration += 1
+        info = {
+            "iteration": book.iteration,
+            "nfev": book.nfev,
+            "n_simulations": book.n_simulations,
+            "best_fun": book.best_fun,
+            "best_x": np.asarray(book.best_x).tolist(),
+            "batch_best": f,
+            "surrogate": self.last_surrogate,
+            "elapsed_s": self.elapsed(),
+        }
+        self.history.append(info)
+        self.state.update(
+            fingerprint=self.fp,
+            method="gradient",
+            version=1,
+            x=info["best_x"],
+            iteration=info["iteration"],
+            n_simulations=info["n_simulations"],
+            nfev=info["nfev"],
+            best_fun=info["best_fun"],
+            fun0=book.fun0,
+            elapsed_s=info["elapsed_s"],
+        )
+        if self.callback is not None:
+            self.callback({**info, "state": self.state, "budget": self.budget})
+
+    def iterate(self, v: np.ndarray) -> None:
+        """Score a solver's iterate ``v`` (its first ``n`` entries, clipped to the cube)."""
+        u = np.clip(v[: self.nv], 0.0, 1.0)
+        self.scored.append(u.tobytes())
+        c, _, _, _ = self.surrogate(u)
+        self.last_surrogate = float(self.req.aggregate_costs(c))
+        x = from_unit(self.variables, u)
+        self.record(x, self.true_objective(x))
+
+    def start(self) -> np.ndarray:
+        """Score the starting point (not when resuming); the start in the unit cube."""
+        x_start = self.book.best_x
+        if not self.resumed:
+            f0 = self.true_objective(x_start)
+            self.book.fun0 = f0
+            self.record(x_start, f0)
+        return np.clip(to_unit(self.variables, x_start), 0.0, 1.0)
+
+    def close(self) -> None:
+        """Close the engine if the run started it."""
+        if self.own:
+            self.eng.close()
+
+    def result(self, message: str) -> TuningResult:
+        """The run's :class:`TuningResult`, ending with ``message``."""
+        book = self.book
+        success = True
+        if not self.history and not self.resumed:
+            success = False
+            message = message or "no evaluation fitted in the budget"
+        return TuningResult(
+            x=np.asarray(book.best_x, dtype=float),
+            fun=book.best_fun,
+            x0=self.problem.x0,
+            fun0=book.fun0,
+            nfev=book.nfev,
+            nit=book.iteration,
+            success=bool(success and math.isfinite(book.best_fun)),
+            message=message,
+            names=self.problem.names,
+            method="gradient",
+            history=self.history,
+            wall_time_s=self.elapsed(),
+            n_simulations=book.n_simulations,
+        )
+
+
+# -- the method: solvers ----------------------------------------------------------------
+def _slsqp(run: _GradientRun, u0: np.ndarray) -> str:
+    """SLSQP on the epigraph form of the aggregate (:mod:`._epigraph`) from ``u0``."""
+    from scipy.optimize import minimize
+
+    nv = run.nv
+    epi = Epigraph(run.req.aggregate, run.req.cvar_alpha, nv, run.n_train, run.surrogate)
+    v0, bounds = epi.start(u0)
+    res = minimize(
+        epi.objective,
+        v0,
+        jac=True,
+        method="SLSQP",
+        bounds=bounds,
+        constraints=[{"type": "ineq", "fun": epi.constraints, "jac": epi.jacobian}],
+        callback=run.iterate,
+        options={"maxiter": run.opts.maxiter, "ftol": run.opts.ftol},
+    )
+    message = f"SLSQP ({run.opts.mode} mode): {res.message}"
+    u_end = np.clip(res.x[:nv], 0.0, 1.0)
+    if u_end.tobytes() not in run.scored and not np.array_equal(u_end, u0):
+        run.iterate(res.x)  # SLSQP's answer when it was not reported as an iterate
+    return message
+
+
+def _penalised_aggregate(
+    surrogate: Callable[[np.ndarray], tuple], req: Requirements, u: np.ndarray
+) -> tuple[float, np.ndarray]:
+    """The aggregate of ``c_i + constraint_penalty max(0, g_i)`` at ``u``, its gradient."""
+    c, dc, g, dg = surrogate(u)
+    viol = g > 0
+    pen = c + req.constraint_penalty * np.maximum(g, 0.0)
+    dpen = dc + req.constraint_penalty * viol[:, None] * dg
+    if req.aggregate == "mean":
+        return float(pen.mean()), dpen.mean(axis=0)
+    k = 1 if req.aggregate == "worst" else cvar_k(req.cvar_alpha, pen.size)
+    top = np.argsort(pen)[-k:]
+    return float(pen[top].mean()), dpen[top].mean(axis=0)
 
 
 def _descent(
@@ -443,20 +738,8 @@ def _descent(
     0.2) and is divided by 3 after a rejected one; a step is accepted when the
     aggregate decreases. Stops below a step of 1e-4 or after ``maxiter`` accepted steps.
     """
-
-    def value(u: np.ndarray) -> tuple[float, np.ndarray]:
-        c, dc, g, dg = surrogate_eval(u)
-        viol = g > 0
-        pen = c + req.constraint_penalty * np.maximum(g, 0.0)
-        dpen = dc + req.constraint_penalty * viol[:, None] * dg
-        if req.aggregate == "mean":
-            return float(pen.mean()), dpen.mean(axis=0)
-        k = 1 if req.aggregate == "worst" else max(1, math.ceil(req.cvar_alpha * pen.size - 1e-9))
-        top = np.argsort(pen)[-k:]
-        return float(pen[top].mean()), dpen[top].mean(axis=0)
-
     u = u0.copy()
-    f, grad = value(u)
+    f, grad = _penalised_aggregate(surrogate_eval, req, u)
     t = step0
     accepted = 0
     while accepted < maxiter:
@@ -466,7 +749,7 @@ def _descent(
         u_new = np.clip(u - t * grad / norm, 0.0, 1.0)
         if np.array_equal(u_new, u):
             return "descent: the gradient points out of the bounds"
-        f_new, g_new = value(u_new)
+        f_new, g_new = _penalised_aggregate(surrogate_eval, req, u_new)
         if f_new < f:
             u, f, grad = u_new, f_new, g_new
             accepted += 1
@@ -479,6 +762,7 @@ def _descent(
     return f"descent: {maxiter} steps"
 
 
+# -- the method -------------------------------------------------------------------------
 def gradient_method(
     problem: TuningProblem,
     budget: int,
@@ -524,275 +808,23 @@ def gradient_method(
         Unknown options, kinematic robot parameters as variables, a resume state of
         another run.
     """
-    from scipy.optimize import minimize
-
-    unknown = unknown_keys(options, _OPTIONS)
-    if unknown:
-        raise ValueError(
-            f"unknown option(s) {unknown} for method 'gradient'; allowed: {sorted(_OPTIONS)}"
-        )
-    variables = problem.variables
-    check_param_variables(variables)
-    nv = len(variables)
-    mode = options.get("mode", "auto")
-    if mode not in ("auto", "forward", "reverse"):
-        raise ValueError(f"option mode must be 'auto', 'forward' or 'reverse', got {mode!r}")
-    if mode == "auto":
-        mode = auto_mode(nv)
-    surrogate = {
-        k: float(options[k])
-        for k in ("tau_e_mm", "tau_r", "delta_p", "delta_e_mm")
-        if k in options
-    }
-    req = problem.requirements
-    SmoothCost(req, **surrogate)  # validates the surrogate options here, not in a worker
-    solver = options.get("solver", "slsqp")
-    if solver not in ("slsqp", "descent"):
-        raise ValueError(f"option solver must be 'slsqp' or 'descent', got {solver!r}")
-    step0 = float(options.get("step", 0.02))
-    if not 0 < step0 <= 1:
-        raise ValueError(f"option step must lie in (0, 1], got {step0!r}")
-    maxiter = int(options.get("maxiter", 100))
-    ftol = float(options.get("ftol", 1e-6))
-    if maxiter < 1:
-        raise ValueError(f"option maxiter must be >= 1, got {maxiter}")
-
-    n_train = len(problem.train)
-    per_grad = n_train * (1 + nv)
+    opts = _parse_options(problem, options)
     state = state if state is not None else {}
     fp = fingerprint(problem, "gradient", seed, options)
-    if state.get("fingerprint") not in (None, fp):
-        raise ValueError(
-            "the resume state belongs to a different problem, method, seed or "
-            "options; start afresh (empty state)"
-        )
-    resumed = "x" in state
-    book = _Book(
-        n_simulations=int(state.get("n_simulations", 0)),
-        nfev=int(state.get("nfev", 0)),
-        iteration=int(state.get("iteration", 0)),
-        best_fun=float(state.get("best_fun", math.inf)),
-        best_x=np.asarray(state["x"], dtype=float) if resumed else problem.x0.copy(),
-        fun0=float(state.get("fun0", math.nan)),
-    )
-    elapsed0 = float(state.get("elapsed_s", 0.0))
-    t0 = time.perf_counter()
-    history: list[dict[str, Any]] = []
-    own = engine is None or isinstance(engine, str)
-    eng = get_engine(engine)
-    var_dicts = [v.to_dict() for v in variables]
-    scen_dicts = [s.to_dict() for s in problem.train]
-    cache: dict[bytes, tuple] = {}
-    last_surrogate = [math.nan]
-
-    def elapsed() -> float:
-        return elapsed0 + time.perf_counter() - t0
-
-    def true_objective(x: np.ndarray) -> float:
-        if book.n_simulations + n_train > budget:
-            raise _Stop
-        ev = problem.evaluate(x[None, :], engine=eng)
-        book.n_simulations += n_train
-        book.nfev += 1
-        f = float(ev.objective[0])
-        if f < book.best_fun:
-            book.best_fun, book.best_x = f, x.copy()
-        return f
-
-    def surrogate_eval(u: np.ndarray) -> tuple:
-        key = np.asarray(u, dtype=float).tobytes()
-        if key in cache:
-            return cache[key]
-        if book.n_simulations + per_grad + n_train > budget:
-            raise _Stop  # keep room to score the iterate
-        x = from_unit(variables, np.clip(u, 0.0, 1.0))
-        G, _ = problem.expand(x[None, :])
-        tasks = [
-            {
-                "scenario": s,
-                "controller": problem.controller,
-                "gains": G[0].tolist(),
-                "variables": var_dicts,
-                "x": x.tolist(),
-                "requirements": req.to_dict(),
-                "surrogate": surrogate,
-                "mode": mode,
-            }
-            for s in scen_dicts
-        ]
-        res = eng.map(gradient_task, tasks)
-        book.n_simulations += per_grad
-        book.nfev += 1
-        dxdu = unit_jacobian(variables, x)
-        c = np.empty(n_train)
-        g = np.empty(n_train)
-        dc = np.zeros((n_train, nv))
-        dg = np.zeros((n_train, nv))
-        for i, r in enumerate(res):
-            if r["n_done"] < r["n"]:  # diverged: the requirements' finite penalty, flat
-                prog = min(max(float(r["progress"]), 0.0), 1.0)
-                c[i] = req.divergence_penalty + req.w_completion * (1.0 - prog)
-                g[i] = 1.0
-                continue
-            c[i], g[i] = r["cost"], r["constraint"]
-            dc[i], dg[i] = np.asarray(r["dcost"]) * dxdu, np.asarray(r["dconstraint"]) * dxdu
-        out = (c, dc, g, dg)
-        if len(cache) > 64:
-            cache.clear()
-        cache[key] = out
-        return out
-
-    # SLSQP's first step is the gradient itself (identity Hessian): costs are divided by
-    # 10 |grad mean c(u0)|_inf so that step moves at most ~0.1 of the unit range
-    scale = [1.0]
-
-    def scaled(u: np.ndarray) -> tuple:
-        c, dc, g, dg = surrogate_eval(u)
-        return c / scale[0], dc / scale[0], g, dg
-
-    agg = req.aggregate
-    k_cvar = max(1, math.ceil(req.cvar_alpha * n_train - 1e-9))
-    n_extra = {"mean": 0, "worst": 1, "cvar": 1 + n_train}[agg]
-
-    def objective(v: np.ndarray) -> tuple[float, np.ndarray]:
-        u = v[:nv]
-        grad = np.zeros(v.size)
-        if agg == "mean":
-            c, dc, _, _ = scaled(u)
-            grad[:nv] = dc.mean(axis=0)
-            return float(c.mean()), grad
-        if agg == "worst":
-            grad[nv] = 1.0
-            return float(v[nv]), grad
-        grad[nv] = 1.0
-        grad[nv + 1 :] = 1.0 / k_cvar
-        return float(v[nv] + v[nv + 1 :].sum() / k_cvar), grad
-
-    def cons_fun(v: np.ndarray) -> np.ndarray:
-        c, _, g, _ = scaled(v[:nv])
-        parts = [-g]
-        if agg == "worst":
-            parts.append(v[nv] - c)
-        elif agg == "cvar":
-            parts.append(v[nv + 1 :] - c + v[nv])
-        return np.concatenate(parts)
-
-    def cons_jac(v: np.ndarray) -> np.ndarray:
-        _, dc, _, dg = scaled(v[:nv])
-        J = np.zeros((n_train * (1 if agg == "mean" else 2), v.size))
-        J[:n_train, :nv] = -dg
-        if agg == "worst":
-            J[n_train:, :nv] = -dc
-            J[n_train:, nv] = 1.0
-        elif agg == "cvar":
-            J[n_train:, :nv] = -dc
-            J[n_train:, nv] = 1.0
-            J[n_train:, nv + 1 :] = np.eye(n_train)
-        return J
-
-    def record(x: np.ndarray, f: float) -> None:
-        book.iteration += 1
-        info = {
-            "iteration": book.iteration,
-            "nfev": book.nfev,
-            "n_simulations": book.n_simulations,
-            "best_fun": book.best_fun,
-            "best_x": np.asarray(book.best_x).tolist(),
-            "batch_best": f,
-            "surrogate": last_surrogate[0],
-            "elapsed_s": elapsed(),
-        }
-        history.append(info)
-        state.update(
-            fingerprint=fp,
-            method="gradient",
-            version=1,
-            x=info["best_x"],
-            iteration=info["iteration"],
-            n_simulations=info["n_simulations"],
-            nfev=info["nfev"],
-            best_fun=info["best_fun"],
-            fun0=book.fun0,
-            elapsed_s=info["elapsed_s"],
-        )
-        if callback is not None:
-            callback({**info, "state": state, "budget": budget})
-
-    scored: list[bytes] = []
-
-    def iterate(v: np.ndarray) -> None:
-        u = np.clip(v[:nv], 0.0, 1.0)
-        scored.append(u.tobytes())
-        c, _, _, _ = surrogate_eval(u)
-        last_surrogate[0] = float(req.aggregate_costs(c))
-        x = from_unit(variables, u)
-        record(x, true_objective(x))
-
-    def _slsqp(u0: np.ndarray) -> str:
-        _, dc0, _, _ = surrogate_eval(u0)
-        scale[0] = max(10.0 * float(np.abs(dc0.mean(axis=0)).max()), 1e-12)
-        c0, _, _, _ = scaled(u0)
-        v0 = np.zeros(nv + n_extra)
-        v0[:nv] = u0
-        bounds: list[tuple[float | None, float | None]] = [(0.0, 1.0)] * nv
-        if agg == "worst":
-            v0[nv] = c0.max()
-            bounds.append((None, None))
-        elif agg == "cvar":
-            eta = np.sort(c0)[-k_cvar]
-            v0[nv] = eta
-            v0[nv + 1 :] = np.maximum(c0 - eta, 0.0)
-            bounds += [(None, None)] + [(0.0, None)] * n_train
-        res = minimize(
-            objective,
-            v0,
-            jac=True,
-            method="SLSQP",
-            bounds=bounds,
-            constraints=[{"type": "ineq", "fun": cons_fun, "jac": cons_jac}],
-            callback=iterate,
-            options={"maxiter": maxiter, "ftol": ftol},
-        )
-        message = f"SLSQP ({mode} mode): {res.message}"
-        u_end = np.clip(res.x[:nv], 0.0, 1.0)
-        if u_end.tobytes() not in scored and not np.array_equal(u_end, u0):
-            iterate(res.x)  # SLSQP's answer when it was not reported as an iterate
-        return message
-
+    _check_state(state, fp)
+    run = _GradientRun(problem, budget, opts, engine, callback, state, fp)
     message = ""
-    success = True
     try:
         try:
-            x_start = book.best_x
-            if not resumed:
-                f0 = true_objective(x_start)
-                book.fun0 = f0
-                record(x_start, f0)
-            u0 = np.clip(to_unit(variables, x_start), 0.0, 1.0)
-            if solver == "descent":
-                message = _descent(u0, surrogate_eval, iterate, req, step0, maxiter)
+            u0 = run.start()
+            if opts.solver == "descent":
+                message = _descent(
+                    u0, run.surrogate, run.iterate, problem.requirements, opts.step, opts.maxiter
+                )
             else:
-                message = _slsqp(u0)
+                message = _slsqp(run, u0)
         except _Stop:
-            message = f"{solver}: budget of {budget} simulations used ({mode} mode)"
+            message = f"{opts.solver}: budget of {budget} simulations used ({opts.mode} mode)"
     finally:
-        if own:
-            eng.close()
-    if not history and not resumed:
-        success = False
-        message = message or "no evaluation fitted in the budget"
-    return TuningResult(
-        x=np.asarray(book.best_x, dtype=float),
-        fun=book.best_fun,
-        x0=problem.x0,
-        fun0=book.fun0,
-        nfev=book.nfev,
-        nit=book.iteration,
-        success=bool(success and math.isfinite(book.best_fun)),
-        message=message,
-        names=problem.names,
-        method="gradient",
-        history=history,
-        wall_time_s=elapsed(),
-        n_simulations=book.n_simulations,
-    )
+        run.close()
+    return run.result(message)
