@@ -17,11 +17,18 @@ import math
 import os
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._io import atomic_write, atomic_write_text
+
+if TYPE_CHECKING:  # the tuning package is imported by the command only, when it runs
+    from ..tuning import Engine, TuningProblem, TuningResult
+    from ..tuning.config import TuneConfig
+    from ..tuning.cost_profile import CostProfiles
+    from ..tuning.validation import ValidationReport
 
 #: Files a finished run leaves in ``--out``.
 OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png", "sensitivity.png")
@@ -178,11 +185,31 @@ def _json(obj: Any) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``tune``."""
-    from ..tuning.config import EXAMPLE_CONFIG, load_config
+    from ..tuning.config import EXAMPLE_CONFIG
 
     if args.print_example:
         sys.stdout.write(EXAMPLE_CONFIG.read_text(encoding="utf-8"))
         return 0
+    cfg, out, digest, state = _read_inputs(args)
+    problem = cfg.to_problem()
+    from ..tuning import get_engine, tune, validate
+
+    engine = get_engine(cfg.scheduler)  # an unreachable scheduler: ValueError, nothing written
+    try:
+        return _run(args, cfg, problem, engine, out, digest, state, tune, validate)
+    finally:
+        engine.close()
+
+
+def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[str, Any]]:
+    """The configuration, the output folder, the configuration's digest, the resume state.
+
+    Everything is checked before any work: the configuration (with the command-line
+    overrides), the output folder and, with ``--resume``, that its checkpoint belongs to
+    this configuration.
+    """
+    from ..tuning.config import load_config
+
     if args.config is None or args.out is None:
         raise ValueError("--config TOML and --out DIR are required (or --print-example)")
     cfg = load_config(args.config).with_overrides(args.method, args.budget, args.scheduler)
@@ -198,43 +225,84 @@ def run(args: argparse.Namespace) -> int:
                 f"in another folder"
             )
         state = checkpoint["state"]
-    problem = cfg.to_problem()
-    from ..tuning import get_engine, tune, validate
-
-    engine = get_engine(cfg.scheduler)  # an unreachable scheduler: ValueError, nothing written
-    try:
-        return _run(args, cfg, problem, engine, out, digest, state, tune, validate)
-    finally:
-        engine.close()
+    return cfg, out, digest, state
 
 
-def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
-    from ..tuning.convergence import plot_convergence
-    from ..tuning.cost_profile import cost_profiles, plot_cost_profiles
-    from ..tuning.gains_file import save_gains_file
+@dataclass(frozen=True)
+class _Job:
+    """What every step of one ``tune`` run needs: inputs, problem, engine, output folder."""
 
+    args: argparse.Namespace
+    cfg: TuneConfig
+    problem: TuningProblem
+    engine: Engine
+    out: Path
+    digest: str
+
+    @property
+    def checkpoint(self) -> Path:
+        """The checkpoint file in ``--out``."""
+        return self.out / CHECKPOINT
+
+
+def _run(
+    args: argparse.Namespace,
+    cfg: TuneConfig,
+    problem: TuningProblem,
+    engine: Engine,
+    out: Path,
+    digest: str,
+    state: dict[str, Any],
+    tune: Callable[..., TuningResult],
+    validate: Callable[..., ValidationReport],
+) -> int:
+    """Search, validate, write the outputs; 130 when interrupted (module notes)."""
     t0 = time.perf_counter()
-    replayed = len(state.get("iterations", []))
-    if replayed:
-        print(
-            f"resuming: {replayed} recorded iterations are replayed without simulating",
-            file=sys.stderr,
-        )
-    bar = _bar(cfg.budget, 0, not args.no_progress)
-    ck_path = out / CHECKPOINT
+    job = _Job(args, cfg, problem, engine, out, digest)
+    res = _search(job, state, tune)
+    if res is None:
+        return 130
+    say = _say(args.no_progress)
+    say(
+        f"{res.message}; best objective {res.fun0:.4g} -> {res.fun:.4g} in "
+        f"{res.n_simulations} runs ({res.wall_time_s:.1f} s); validating"
+    )
+    checked = _check(job, res, validate, say)
+    if checked is None:
+        return 130
+    report, prof = checked
+    val = report.to_dict()
+    held = val["sets"]["tuned"]["held_out"]
+    gains, params = _tuned_values(job, res)
+    files = _write_outputs(job, res, val, prof, gains, params)
+    print(report.table())
+    g = " ".join(f"{k}={v:.5g}" for k, v in gains.items())
+    print(
+        f"{cfg.controller} ({res.method}): {g}; training objective {res.fun0:.4g} -> "
+        f"{res.fun:.4g}; held-out cost {held['aggregate']:.4g}, task completed "
+        f"{held['completion_rate']:.0%} ({time.perf_counter() - t0:.1f} s)"
+    )
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _checkpointer(job: _Job, bar: Any) -> Callable[[dict[str, Any]], None]:
+    """The tuner's callback: advance the progress bar, write the checkpoint atomically."""
+    cfg = job.cfg
 
     def callback(info: dict[str, Any]) -> None:
         bar.update(info["n_simulations"] - bar.n)
         bar.set_postfix(evals=info["nfev"], best=f"{info['best_fun']:.4g}", refresh=False)
         ck = {
             "version": 1,
-            "config": str(args.config),
-            "config_digest": digest,
+            "config": str(job.args.config),
+            "config_digest": job.digest,
             "controller": cfg.controller,
             "method": cfg.method,
             "seed": cfg.seed,
             "budget": cfg.budget,
-            "names": list(problem.names),
+            "names": list(job.problem.names),
             "iteration": info["iteration"],
             "nfev": info["nfev"],
             "n_simulations": info["n_simulations"],
@@ -243,61 +311,109 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
             "elapsed_s": info["elapsed_s"],
             "state": info["state"],
         }
-        atomic_write_text(ck_path, _json(ck))
+        atomic_write_text(job.checkpoint, _json(ck))
 
+    return callback
+
+
+def _search(
+    job: _Job, state: dict[str, Any], tune: Callable[..., TuningResult]
+) -> TuningResult | None:
+    """Run the tuner with a progress bar and checkpoints; ``None`` when interrupted."""
+    cfg = job.cfg
+    replayed = len(state.get("iterations", []))
+    if replayed:
+        print(
+            f"resuming: {replayed} recorded iterations are replayed without simulating",
+            file=sys.stderr,
+        )
+    bar = _bar(cfg.budget, 0, not job.args.no_progress)
     try:
-        res = tune(
-            problem,
+        return tune(
+            job.problem,
             cfg.method,
             budget=cfg.budget,
-            engine=engine,
+            engine=job.engine,
             seed=cfg.seed,
-            callback=callback,
+            callback=_checkpointer(job, bar),
             state=state,
         )
     except RuntimeError as exc:  # e.g. the gradient method without a C compiler
         raise ValueError(f"method {cfg.method!r}: {exc}") from None
     except KeyboardInterrupt:
         bar.close()
+        ck_path = job.checkpoint
         where = ck_path if ck_path.is_file() else "none (no iteration finished)"
         print(
             f"cobot-design tune: interrupted; checkpoint: {where}; continue with --resume",
             file=sys.stderr,
         )
-        return 130
+        return None
     finally:
         bar.close()
-    say = _say(args.no_progress)
-    say(
-        f"{res.message}; best objective {res.fun0:.4g} -> {res.fun:.4g} in "
-        f"{res.n_simulations} runs ({res.wall_time_s:.1f} s); validating"
-    )
+
+
+def _check(
+    job: _Job,
+    res: TuningResult,
+    validate: Callable[..., ValidationReport],
+    say: Callable[[str], None],
+) -> tuple[ValidationReport, CostProfiles] | None:
+    """Validate the tuned and reference designs, profile the cost; ``None`` if interrupted."""
+    from ..tuning.cost_profile import cost_profiles
+
     try:
         candidates = {
             "tuned": res.x.tolist(),
             "start": res.x0.tolist(),
-            **_reference_candidates(cfg),
+            **_reference_candidates(job.cfg),
         }
-        report = validate(problem, candidates, engine=engine)
+        report = validate(job.problem, candidates, engine=job.engine)
         say("validation done; cost profiles around the tuned design")
-        prof = cost_profiles(problem, res.x, n_points=7, engine=engine)
+        prof = cost_profiles(job.problem, res.x, n_points=7, engine=job.engine)
     except KeyboardInterrupt:
         print(
-            f"cobot-design tune: interrupted after the search; checkpoint: {ck_path}; "
+            f"cobot-design tune: interrupted after the search; checkpoint: {job.checkpoint}; "
             f"--resume redoes the validation",
             file=sys.stderr,
         )
-        return 130
-    val = report.to_dict()
-    held = val["sets"]["tuned"]["held_out"]
+        return None
+    return report, prof
+
+
+def _tuned_values(job: _Job, res: TuningResult) -> tuple[dict[str, float], dict[str, float]]:
+    """The tuned gains by name (the fixed ones included) and robot parameters by name."""
+    problem = job.problem
     gains_by_name = dict(zip(problem.names, res.x.tolist(), strict=True))
     gains = {
         k: v
         for k, v in gains_by_name.items()
         if any(d.name == k and d.kind == "gain" for d in problem.variables)
     }
-    gains.update(cfg.fixed_gains)
+    gains.update(job.cfg.fixed_gains)
     params = {d.name: gains_by_name[d.name] for d in problem.variables if d.kind == "param"}
+    return gains, params
+
+
+def _write_outputs(
+    job: _Job,
+    res: TuningResult,
+    val: dict[str, Any],
+    prof: CostProfiles,
+    gains: dict[str, float],
+    params: dict[str, float],
+) -> list[Path]:
+    """Write :data:`OUTPUTS` into ``--out``, atomically each, in that order; their paths.
+
+    ``val`` (:meth:`ValidationReport.to_dict`) gets the cost profiles as its
+    ``sensitivity`` entry.
+    """
+    from ..tuning.convergence import plot_convergence
+    from ..tuning.cost_profile import plot_cost_profiles
+    from ..tuning.gains_file import save_gains_file
+
+    cfg, out = job.cfg, job.out
+    held = val["sets"]["tuned"]["held_out"]
     extra: dict[str, Any] = {
         "cost": res.fun,
         "cost0": res.fun0,
@@ -306,8 +422,8 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
         "method": res.method,
         "nfev": res.nfev,
         "n_simulations": res.n_simulations,
-        "config": str(args.config),
-        "config_digest": digest,
+        "config": str(job.args.config),
+        "config_digest": job.digest,
         "description": cfg.description,
     }
     if params:
@@ -317,8 +433,8 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
         "method": res.method,
         "controller": cfg.controller,
         "result": res.to_dict(),
-        "problem": problem.to_dict(),
-        "config_digest": digest,
+        "problem": job.problem.to_dict(),
+        "config_digest": job.digest,
     }
     files.append(atomic_write_text(out / "history.json", _json(history)))
     val["sensitivity"] = prof.to_dict()
@@ -340,16 +456,7 @@ def _run(args, cfg, problem, engine, out, digest, state, tune, validate) -> int:
             out / "sensitivity.png",
         )
     )
-    print(report.table())
-    g = " ".join(f"{k}={v:.5g}" for k, v in gains.items())
-    print(
-        f"{cfg.controller} ({res.method}): {g}; training objective {res.fun0:.4g} -> "
-        f"{res.fun:.4g}; held-out cost {held['aggregate']:.4g}, task completed "
-        f"{held['completion_rate']:.0%} ({time.perf_counter() - t0:.1f} s)"
-    )
-    for f in files:
-        print(f"wrote {f}")
-    return 0
+    return files
 
 
 def _say(quiet: bool):
