@@ -296,6 +296,65 @@ def test_a_budget_below_one_evaluation_exits_2_and_writes_nothing(tmp_path, caps
     assert not out.exists()
 
 
+def test_interrupts_before_a_checkpoint_or_during_validation_exit_130(
+    tmp_path, monkeypatch, capsys
+):
+    import cobot_design.tuning as tuning
+    from cobot_design.tuning.problem import TuningProblem
+
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY)
+    real = TuningProblem.evaluate
+
+    def interrupt(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(TuningProblem, "evaluate", interrupt)  # before any iteration
+    first = tmp_path / "first"
+    args = ["--config", str(config), "--budget", "1", "--no-progress"]
+    assert main(["tune", *args, "--out", str(first)]) == 130
+    assert "checkpoint: none (no iteration finished)" in capsys.readouterr().err
+    assert not (first / "checkpoint.json").exists()
+    monkeypatch.setattr(TuningProblem, "evaluate", real)
+    monkeypatch.setattr(tuning, "validate", interrupt)  # after the search
+    later = tmp_path / "later"
+    assert main(["tune", *args, "--out", str(later)]) == 130
+    assert "interrupted after the search" in capsys.readouterr().err
+    assert (later / "checkpoint.json").is_file() and not (later / "gains.json").exists()
+
+
+def test_a_runtime_error_of_the_method_exits_2_naming_it(tmp_path, monkeypatch, capsys):
+    import cobot_design.tuning as tuning
+
+    def no_compiler(*a, **k):
+        raise RuntimeError("no C compiler found")
+
+    monkeypatch.setattr(tuning, "tune", no_compiler)
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY)
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 2
+    assert "method 'cma': no C compiler found" in capsys.readouterr().err
+    assert not out.exists() or not any(out.iterdir())  # nothing written
+
+
+def test_gains_file_holds_the_fixed_gains_and_the_tuned_robot_parameters(tmp_path, capsys):
+    config = tmp_path / "tune.toml"
+    config.write_text(
+        TINY.replace(
+            "[train]",
+            "[variables.r_s]\nlower = 0.006\nupper = 0.009\nstart = 0.0075\n"
+            'scale = "linear"\nkind = "param"\n[fixed_gains]\nK12 = 1.5\n[train]',
+        )
+    )
+    out = tmp_path / "out"
+    args = ["--config", str(config), "--out", str(out), "--budget", "1", "--no-progress"]
+    assert main(["tune", *args]) == 0
+    data = json.loads((out / "gains.json").read_text())
+    assert data["gains"]["K12"] == 1.5 and set(data["gains"]) == {"K11", "K21", "K12"}
+    assert "r_s" not in data["gains"] and data["params"] == {"r_s": 0.0075}
+
+
 def test_reproduce_gains_files_apply_to_both_experiments_or_per_experiment(tmp_path):
     from cobot_design.cli._reproduce import _gains_files
 

@@ -241,6 +241,30 @@ def test_refusals_name_the_problem():
         tune(bad, "gradient", budget=10)
 
 
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        ({"mode": "central"}, "option mode must be 'auto', 'forward' or 'reverse', got 'central'"),
+        ({"step": 0}, r"option step must lie in \(0, 1\], got 0.0"),
+        ({"step": 1.5}, r"option step must lie in \(0, 1\], got 1.5"),
+        ({"maxiter": 0}, "option maxiter must be >= 1, got 0"),
+        ({"tau_e_mm": -1.0}, "tau_e_mm must be positive"),
+    ],
+)
+def test_bad_option_values_are_refused_before_any_run(options, match):
+    with pytest.raises(ValueError, match=match):
+        gradient_method(_problem(), 10, **options)
+
+
+def test_a_state_of_another_run_is_refused_and_a_budget_below_one_run_fits_nothing():
+    p = _problem()
+    with pytest.raises(ValueError, match="resume state belongs to a different problem"):
+        gradient_method(p, 10, state={"fingerprint": "another run"})
+    r = gradient_method(p, 1)  # one design vector costs 2 (two training scenarios)
+    assert (r.nit, r.nfev, r.n_simulations, r.history) == (0, 0, 0, [])
+    assert not r.success and r.fun == math.inf and "budget of 1 simulations" in r.message
+
+
 def test_compiled_sensitivities_are_cached_on_disk(tmp_path, monkeypatch):
     from cobot_design.tuning.gradient import _prepared
 
