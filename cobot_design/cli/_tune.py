@@ -406,13 +406,33 @@ def _write_outputs(
     """Write :data:`OUTPUTS` into ``--out``, atomically each, in that order; their paths.
 
     ``val`` (:meth:`ValidationReport.to_dict`) gets the cost profiles as its
-    ``sensitivity`` entry.
+    ``sensitivity`` entry. The figures are drawn before any file is written, so a run
+    that cannot draw them (an empty history) leaves the folder's outputs as they were.
     """
+    import matplotlib.pyplot as plt
+
     from ..tuning.convergence import plot_convergence
     from ..tuning.cost_profile import plot_cost_profiles
     from ..tuning.gains_file import save_gains_file
 
     cfg, out = job.cfg, job.out
+    kind = "AD gradient" if prof.gradient_kind == "ad" else "finite differences"
+    figures = []
+    try:
+        figures.append(
+            plot_convergence(
+                {res.method: res.history}, title=f"{cfg.controller}: convergence", wall_time=True
+            )
+        )
+        figures.append(
+            plot_cost_profiles(
+                prof, title=f"{cfg.controller}: objective around the tuned design ({kind})"
+            )
+        )
+    except BaseException:
+        for fig in figures:
+            plt.close(fig)
+        raise
     held = val["sets"]["tuned"]["held_out"]
     extra: dict[str, Any] = {
         "cost": res.fun,
@@ -439,23 +459,8 @@ def _write_outputs(
     files.append(atomic_write_text(out / "history.json", _json(history)))
     val["sensitivity"] = prof.to_dict()
     files.append(atomic_write_text(out / "validation.json", _json(val)))
-    files.append(
-        _save_png(
-            plot_convergence(
-                {res.method: res.history}, title=f"{cfg.controller}: convergence", wall_time=True
-            ),
-            out / "convergence.png",
-        )
-    )
-    kind = "AD gradient" if prof.gradient_kind == "ad" else "finite differences"
-    files.append(
-        _save_png(
-            plot_cost_profiles(
-                prof, title=f"{cfg.controller}: objective around the tuned design ({kind})"
-            ),
-            out / "sensitivity.png",
-        )
-    )
+    files.append(_save_png(figures[0], out / "convergence.png"))
+    files.append(_save_png(figures[1], out / "sensitivity.png"))
     return files
 
 

@@ -87,8 +87,9 @@ where SLSQP's quadratic model fails (Limits, below); the motor constraint is the
 penalty.
 
 Resume. ``state`` (JSON-serialisable) holds the best design vector, the iteration and
-simulation counts, the best true objective and the starting one; a call with such a
-state restarts SLSQP from the best design vector with the remaining budget. SLSQP's
+simulation counts, the best true objective and the starting one, and the iterations'
+records (the result's ``history`` continues them); a call with such a state restarts
+SLSQP from the best design vector with the remaining budget. SLSQP's
 quasi-Newton (BFGS) matrix and its multipliers are not restored, so a resumed run may
 take a different path than an uninterrupted one.
 
@@ -496,6 +497,29 @@ class _Stop(Exception):
     """The budget does not allow the next evaluation."""
 
 
+#: The float fields of an iteration's record that may be non-finite (NaN surrogate of
+#: the starting point, an infinite objective).
+_FLOAT_FIELDS = ("best_fun", "batch_best", "surrogate")
+
+
+def _to_json(record: Mapping[str, Any]) -> dict[str, Any]:
+    """An iteration's record for the JSON resume state (non-finite floats as ``None``)."""
+    out = dict(record)
+    for k in _FLOAT_FIELDS:
+        if k in out and not math.isfinite(out[k]):
+            out[k] = None
+    return out
+
+
+def _from_json(record: Mapping[str, Any]) -> dict[str, Any]:
+    """An iteration's record read back from the resume state (:func:`_to_json`)."""
+    out = dict(record)
+    for k in _FLOAT_FIELDS:
+        if k in out and out[k] is None:
+            out[k] = math.nan
+    return out
+
+
 class _GradientRun:
     """One run of :func:`gradient_method`: budget book, surrogate cache, engine, history.
 
@@ -529,7 +553,8 @@ class _GradientRun:
         self.book = _Book.from_state(state, problem.x0)
         self.elapsed0 = float(state.get("elapsed_s", 0.0))
         self.t0 = time.perf_counter()
-        self.history: list[dict[str, Any]] = []
+        # a resumed run continues the history it resumes (its iterations' records)
+        self.history: list[dict[str, Any]] = [_from_json(h) for h in state.get("history", [])]
         self.own = engine is None or isinstance(engine, str)
         self.eng = get_engine(engine)
         self.var_dicts = [v.to_dict() for v in self.variables]
@@ -633,6 +658,7 @@ class _GradientRun:
             best_fun=info["best_fun"],
             fun0=book.fun0,
             elapsed_s=info["elapsed_s"],
+            history=[_to_json(h) for h in self.history],
         )
         if self.callback is not None:
             self.callback({**info, "state": self.state, "budget": self.budget})

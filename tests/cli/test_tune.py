@@ -377,3 +377,41 @@ def test_reproduce_gains_files_apply_to_both_experiments_or_per_experiment(tmp_p
     again.write_text(plain.read_text())
     with pytest.raises(ValueError, match="both hold gains of 'velocity-ratio'"):
         _gains_files([str(plain), str(again)], ("circle",))
+
+
+def test_resume_of_a_finished_gradient_run_keeps_its_history(tmp_path, capsys):
+    """A finished gradient run resumed with no budget left returned an empty history:
+    the convergence plot then failed after gains/history/validation were rewritten."""
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY.replace('method = "cma"', 'method = "gradient"'))
+    out = tmp_path / "out"
+    args = ["tune", "--config", str(config), "--out", str(out), "--no-progress"]
+    assert main(args) == 0
+    first = json.loads((out / "history.json").read_text())["result"]
+    assert first["history"]
+    assert main([*args, "--resume"]) == 0, capsys.readouterr().err
+    again = json.loads((out / "history.json").read_text())["result"]
+    assert [h["best_x"] for h in again["history"]] == [h["best_x"] for h in first["history"]]
+    assert again["x"] == first["x"] and again["n_simulations"] == first["n_simulations"]
+
+
+def test_outputs_are_untouched_when_the_figures_cannot_be_drawn(
+    tiny_run, tmp_path, monkeypatch, capsys
+):
+    import shutil
+
+    from cobot_design.tuning import convergence
+
+    config, full = tiny_run
+    out = tmp_path / "out"
+    shutil.copytree(full, out)
+    outputs = ("gains.json", "history.json", "validation.json", "convergence.png")
+    before = {f: (out / f).read_bytes() for f in outputs}
+
+    def broken(*a, **k):
+        raise ValueError("history 'cma' is empty")
+
+    monkeypatch.setattr(convergence, "plot_convergence", broken)
+    rc = main(["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"])
+    assert rc == 2 and "is empty" in capsys.readouterr().err
+    assert {f: (out / f).read_bytes() for f in outputs} == before  # the checkpoint moves on
