@@ -89,9 +89,17 @@ class Human:
         set_(self, "pace", positive("human pace", self.pace))
         bias = real_array("human bias", self.bias, (2,), unit="N")
         set_(self, "bias", (float(bias[0]), float(bias[1])))
-        if isinstance(self.seed, bool) or not float(self.seed).is_integer():
-            raise ValueError(f"human seed must be an integer, got {self.seed!r}")
-        set_(self, "seed", int(self.seed))
+        # numpy.random.default_rng takes non-negative integers only: refuse the rest here,
+        # naming the field (a negative seed failed later, inside numpy, without a name)
+        seed = self.seed
+        if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, float, np.number)):
+            raise ValueError(f"human seed must be a non-negative integer, got {seed!r}")
+        whole = isinstance(seed, (int, np.integer)) or (
+            bool(np.isfinite(seed)) and float(seed).is_integer()
+        )
+        if not (whole and seed >= 0):
+            raise ValueError(f"human seed must be a non-negative integer, got {seed!r}")
+        set_(self, "seed", int(seed))
 
     def vector(self) -> np.ndarray:
         """Parameters in graph order, as the simulation graph takes them.

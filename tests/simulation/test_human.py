@@ -60,3 +60,11 @@ def test_noise_enters_the_force_and_slow_pace_lags():
     slow = simulate("circle", "proportional-ratio", "slow-leader", t_f=10.0)
     fast = simulate("circle", "proportional-ratio", "leader", t_f=10.0)
     assert slow.progress[-1] < fast.progress[-1]
+
+
+@pytest.mark.parametrize("seed", [-5, -1, "abc", 1.5, True, float("nan")])
+def test_bad_seed_is_refused_naming_the_field(seed):
+    # a negative seed was accepted and failed later in numpy without naming the field
+    # ("expected non-negative integer"); a string failed in float() ("could not convert")
+    with pytest.raises(ValueError, match=r"human seed must be a non-negative integer, got"):
+        Human(noise_std=1.0, seed=seed)
