@@ -43,9 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--gains",
         nargs=2,
-        default=["K11", "K21"],
+        default=None,
         metavar=("X", "Y"),
-        help="the two gains of the map (default: K11 K21)",
+        help="the two gains of the map (default: K11 K21 if the controller has them, "
+        "else its first two gains; no map for a controller with fewer than two)",
     )
     p.add_argument(
         "--set",
@@ -156,6 +157,8 @@ def run(args: argparse.Namespace) -> int:
             )
         xv, yv = np.geomspace(x0, x1, args.grid), np.geomspace(y0, y1, args.grid)
     path = read_path(args.path, args.t_f)
+    if args.gains is None:
+        args.gains = _map_gains(args.controller, 2 if params is None else params.n_links)
     with OutputDir(args.out, "stability") as stage:
         line, files = _work(args, path, settings, merged, xv, yv, stage.stage)
     print(f"{line}; wrote {len(files)} files to {stage.path}")
@@ -178,17 +181,21 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
         path, args.controller, gains=gains, human=args.human, n_points=args.points, **settings
     )
     t_map = float(lin.metadata["t_f"]) / 2 if args.t is None else args.t
-    smap = stability_map(
-        path,
-        args.controller,
-        names=tuple(args.gains),
-        x_values=xv,
-        y_values=yv,
-        t=t_map,
-        gains=gains,
-        human=args.human,
-        window=args.window,
-        **settings,
+    smap = (
+        None
+        if not args.gains
+        else stability_map(
+            path,
+            args.controller,
+            names=tuple(args.gains),
+            x_values=xv,
+            y_values=yv,
+            t=t_map,
+            gains=gains,
+            human=args.human,
+            window=args.window,
+            **settings,
+        )
     )
     files: list[str] = []
 
@@ -198,17 +205,22 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
 
     save_fig(plot_eigenvalues(lin).figure, "eigenvalues.png")
     save_fig(plot_path_stability(lin), "path_stability.png")
-    base = smap.base_gains
-    mark = (base[smap.gain_names.index(smap.names[0])], base[smap.gain_names.index(smap.names[1])])
-    save_fig(plot_stability_map(smap, mark=mark).figure, "stability_map.png")
-    results = [(lin, "linearised"), (smap, "stability_map")]
+    results: list[tuple[Any, str]] = [(lin, "linearised")]
+    if smap is not None:
+        base = smap.base_gains
+        mark = (
+            base[smap.gain_names.index(smap.names[0])],
+            base[smap.gain_names.index(smap.names[1])],
+        )
+        save_fig(plot_stability_map(smap, mark=mark).figure, "stability_map.png")
+        results.append((smap, "stability_map"))
     summary = {
         "path": args.path,
         "controller": args.controller,
         "sensing": args.sensing or ("ideal" if args.settings is None else None),
         "settings": args.settings,
         "along_path": lin.summary(),
-        "stability_map": smap.summary(),
+        "stability_map": None if smap is None else smap.summary(),
     }
     if not args.no_sweeps:
         sweeps: tuple[tuple[Literal["T_s", "motor_tau"], tuple[float, ...]], ...] = (
@@ -243,11 +255,30 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
     line = (
         f"{args.controller} on {args.path}: frozen-time growth rate along the path "
         f"{np.min(lin.growth_rate):.3g} .. {along['growth_rate_max_1_s']:.3g} 1/s; "
-        f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
-        f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
-        f"{smap.growth_tol:g} 1/s"
     )
+    if smap is None:
+        line += f"no map ({args.controller} has fewer than two gains)"
+    else:
+        line += (
+            f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
+            f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
+            f"{smap.growth_tol:g} 1/s"
+        )
     return line, summary["files"]
+
+
+def _map_gains(controller: str, n_links: int) -> list[str]:
+    """The default gains of the map.
+
+    K11, K21 (Eq. 10) if the controller has them, else its first two; none for a
+    controller with fewer than two gains (no map then).
+    """
+    from ..control.registry import get_controller
+
+    names = list(get_controller(controller, n_links=n_links).gain_names)
+    if "K11" in names and "K21" in names:
+        return ["K11", "K21"]
+    return names[:2] if len(names) >= 2 else []
 
 
 def _json_default(obj):

@@ -141,3 +141,22 @@ def test_stability_from_a_settings_file_equals_its_preset(tmp_path, capsys):
     bad.write_text("[timing]\nTs = 1e-3\n")
     assert main([*base, "--settings", str(bad), "--out", str(tmp_path / "d")]) == 2
     assert "unknown key 'Ts' in [timing]" in capsys.readouterr().err
+
+
+def test_stability_of_controllers_without_K11_K21(tmp_path, capsys):
+    # the map's default gains were K11 K21 for every controller: `--controller cartesian`
+    # (one gain, k_R) failed with "unknown gain 'K11'" though no gain was named
+    out = tmp_path / "cart"
+    base = ["stability", *FAST, "--no-sweeps", "--grid", "1"]
+    assert main([*base, "--controller", "cartesian", "--out", str(out)]) == 0
+    assert "no map (cartesian has fewer than two gains)" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stability_map"] is None and not (out / "stability_map.npz").exists()
+    assert LinearisedLoop.load(out / "linearised").t.size == 3
+
+
+def test_stability_map_defaults_to_the_controllers_first_two_gains(tmp_path):
+    out = tmp_path / "classical"
+    base = ["stability", *FAST, "--no-sweeps", "--grid", "1"]
+    assert main([*base, "--controller", "classical", "--out", str(out)]) == 0
+    assert StabilityMap.load(out / "stability_map").names == ("G_V1", "G_V2")
