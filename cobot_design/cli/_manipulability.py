@@ -83,7 +83,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def read_points(path: str | Path) -> np.ndarray:
     """Read a CSV of ``x,y`` points in m (optional header line, ``#`` comments).
 
-    A first line counts as a header only if none of its cells is a number, so a
+    Fields are separated by commas and/or whitespace, as ``simulate --path`` reads them
+    (:func:`~cobot_design.paths.curves.load_curve`). The first line that is not blank
+    or a comment counts as a header only if none of its cells is a number, so a
     malformed first data row (``0.3,O.1``) is an error, not a dropped header.
 
     Raises
@@ -101,16 +103,18 @@ def read_points(path: str | Path) -> np.ndarray:
     rows: list[list[float]] = []
     with reading("--path", path):
         text_lines = path.read_text(encoding="utf-8").splitlines()
+    seen = False  # a line that is not blank or a comment
     for lineno, line in enumerate(text_lines, start=1):
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
-        cells = [c.strip() for c in text.split(",")]
+        cells = text.replace(",", " ").split()
+        first, seen = not seen, True
         try:
             values = [float(c) for c in cells]
         except ValueError:
-            if not rows and not any(_is_number(c) for c in cells):
-                continue  # a header line
+            if first and not any(_is_number(c) for c in cells):
+                continue  # the header line
             raise ValueError(
                 f"{path}:{lineno}: expected two numbers x,y in m, got {line!r}"
             ) from None

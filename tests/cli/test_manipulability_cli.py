@@ -169,3 +169,27 @@ def test_chain_options_refused_where_they_do_not_apply(tmp_path, capsys):
     assert main([*base, "--path", str(csv), "--links", "3"]) == 2
     assert "profiled along a preset" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_whitespace_separated_points_as_simulate_reads_them(tmp_path, capsys):
+    # the docs (getting-started) and `simulate --path` take "x y" lines; manipulability
+    # read each whole line as one cell, took every line for a header and said "no points"
+    rows = [(0.45, -0.05), (0.5, 0.0), (0.45, 0.05)]
+    spaced, commas = tmp_path / "spaced.txt", tmp_path / "commas.csv"
+    spaced.write_text("x y\n" + "".join(f"{x} {y}\n" for x, y in rows))
+    commas.write_text("x,y\n" + "".join(f"{x},{y}\n" for x, y in rows))
+    base = ["manipulability", "--resolution", "10", "--dpi", "30"]
+    for f in (spaced, commas):
+        assert main([*base, "--path", str(f), "--out", str(tmp_path / f.stem)]) == 0
+    a, b = (json.loads((tmp_path / n / "summary.json").read_text()) for n in ("spaced", "commas"))
+    assert a["profile"]["minima"] == b["profile"]["minima"]
+    capsys.readouterr()
+
+
+def test_only_the_first_line_may_be_a_header(tmp_path, capsys):
+    # a second line of labels was skipped as another header
+    bad = tmp_path / "two_headers.csv"
+    bad.write_text("x,y\nfoo,bar\n0.3,0.1\n0.4,0.1\n")
+    args = ["manipulability", "--path", str(bad), "--out", str(tmp_path / "o")]
+    assert main([*args, "--resolution", "10"]) == 2
+    assert "two_headers.csv:2: expected two numbers" in capsys.readouterr().err
