@@ -119,6 +119,13 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
         return path
     if isinstance(path, str) and path in PAPER_EXPERIMENTS:
         return _cached(_PRESETS, (path,), lambda: from_experiment(path))
+    if not isinstance(path, (str, os.PathLike)):  # Path() raised a bare TypeError
+        shown = " ".join(repr(path).split())
+        raise ValueError(
+            f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a waypoint file or a Curve "
+            f"(waypoints as an array: cobot_design.paths.curves.waypoint_spline), "
+            f"got {type(path).__name__} {shown[:60] + ('...' if len(shown) > 60 else '')}"
+        )
     p = Path(path)
     if p.is_file():
         return load_curve(p, t_f=20.0 if t_f is None else t_f)

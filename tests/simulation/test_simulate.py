@@ -284,3 +284,10 @@ def test_compiling_never_changes_the_working_directory(tmp_path, monkeypatch):
     assert loop is not None and list(tmp_path.glob("tiny_step_*.so"))
     z_f, y = loop(np.array([1.0, 2.0]), np.array([0.5]), np.zeros((3, 1)))
     np.testing.assert_allclose(z_f.ravel(), [0.125, 0.25])
+
+
+@pytest.mark.parametrize("path", [np.array([[0.3, 0.1], [0.4, 0.1]]), [[0.3, 0.1]], 3, None])
+def test_path_of_the_wrong_type_is_a_value_error_naming_it(path):
+    # an array of waypoints (or any non-path) failed in pathlib with a bare TypeError
+    with pytest.raises(ValueError, match=r"path must be one of \['circle', 'ellipse'\]"):
+        simulate(path, "hold-ratio", t_f=0.01)
