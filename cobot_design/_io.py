@@ -113,7 +113,7 @@ def read_text_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> s
     Returns
     -------
     str
-        The decoded text.
+        The decoded text (a leading UTF-8 byte order mark dropped).
 
     Raises
     ------
@@ -141,8 +141,8 @@ def read_text_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> s
             raise ValueError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
     if len(data) > max_bytes:
         raise ValueError(f"{what} {str(path)!r} is larger than {max_bytes} bytes")
-    try:
-        return data.decode("utf-8")
+    try:  # utf-8-sig: a leading byte order mark (Excel's "CSV UTF-8") is not text
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ValueError(
             f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: "

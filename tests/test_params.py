@@ -273,3 +273,11 @@ def test_example_chain_keeps_the_paper_reach_and_build():
     for bad in (1, 2.0, True, "3"):
         with pytest.raises(ValueError, match="n_links must be an integer >= 2"):
             example_chain(bad)
+
+
+def test_parameter_file_with_a_utf8_byte_order_mark(tmp_path):
+    # a TOML file saved with a BOM (Windows editors) was "not valid TOML: Invalid
+    # statement (at line 1, column 1)"
+    f = tmp_path / "robot.toml"
+    f.write_text("[cobot]\nL1 = 0.32\nr_s = 0.0075\n", encoding="utf-8-sig")
+    assert load_params(f) == CobotParams(L1=0.32, r_s=0.0075)

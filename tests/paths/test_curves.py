@@ -154,3 +154,16 @@ def test_load_curve_refuses_special_and_binary_files(tmp_path):
     binary.write_bytes(b"0.3,0.1\n\xff\xfe\n")
     with pytest.raises(ValueError, match=rf"path file '{binary}' is not UTF-8"):
         load_curve(binary)
+
+
+def test_waypoint_file_with_a_utf8_byte_order_mark(tmp_path):
+    # Excel's "CSV UTF-8" starts the file with U+FEFF: the header 'x,y' was refused as
+    # "field 1 '\ufeffx' is not a number"
+    plain, marked = tmp_path / "plain.csv", tmp_path / "marked.csv"
+    text = "x,y\n0.3,0.1\n0.4,0.15\n0.45,0.05\n"
+    plain.write_text(text, encoding="utf-8")
+    marked.write_text(text, encoding="utf-8-sig")
+    assert marked.read_bytes().startswith(b"\xef\xbb\xbf")
+    np.testing.assert_array_equal(load_curve(marked).table.knots, load_curve(plain).table.knots)
+    marked.write_text("0.3,0.1\n0.4,0.15\n", encoding="utf-8-sig")  # no header
+    assert load_curve(marked).s1 == pytest.approx(np.hypot(0.1, 0.05))
