@@ -259,10 +259,14 @@ class Curve:
         -------
         float
             Parameter ``s`` in ``[s0, s1]`` after four Newton steps on
-            ``|X - P(s)|^2 / 2``.
+            ``|X - P(s)|^2 / 2``. On a closed curve the seam ``P(s1) = P(s0)`` is the
+            start of the lap: a point there (within half a dense step before it) maps
+            to ``s0``, not to ``s1`` (where a run's progress would already be 100 %).
         """
         X = np.asarray(X, dtype=float).reshape(2)
         s, P = self.dense(n)
+        if self.closed:  # the last sample repeats the first: rounding chose it at the seam
+            s, P = s[:-1], P[:-1]
         i = int(np.argmin(np.sum((P - X) ** 2, axis=1)))
         si = float(s[i])
         for _ in range(4):  # Newton on g(s) = |X - P(s)|^2 / 2

@@ -167,3 +167,18 @@ def test_waypoint_file_with_a_utf8_byte_order_mark(tmp_path):
     np.testing.assert_array_equal(load_curve(marked).table.knots, load_curve(plain).table.knots)
     marked.write_text("0.3,0.1\n0.4,0.15\n", encoding="utf-8-sig")  # no header
     assert load_curve(marked).s1 == pytest.approx(np.hypot(0.1, 0.05))
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (1e-16, 0.0), (0.0, 1e-16), (-1e-16, -1e-16)])
+def test_nearest_on_a_closed_curve_maps_its_seam_to_the_start(offset):
+    # P(s1) = P(s0) on a closed curve: a start pose 1e-16 m off the seam (an N-link
+    # chain's redundancy-resolved start) came out at s1, progress 100 %, and the run
+    # ended at t = 0 as "task completed"
+    c = from_experiment("circle")
+    assert c.closed
+    X = np.asarray(c.P(c.s0), dtype=float).ravel() + np.array(offset)
+    assert c.nearest(X) == pytest.approx(c.s0, abs=1e-9)
+    quarter = c.s0 + 0.25 * (c.s1 - c.s0)  # elsewhere the nearest point is unchanged
+    assert c.nearest(np.asarray(c.P(quarter)).ravel()) == pytest.approx(quarter, abs=1e-9)
+    end = c.s1 - 0.01 * (c.s1 - c.s0)
+    assert c.nearest(np.asarray(c.P(end)).ravel()) == pytest.approx(end, abs=1e-9)

@@ -114,3 +114,15 @@ def test_two_link_runs_reproduce_the_reference_numbers(key):
         else:
             assert _close(r.metrics[name], value), (name, r.metrics[name], value)
     assert _close(r.q[-1], ref["q_end"]) and _close(r.w_s[-1], ref["w_s_end"])
+
+
+def test_closed_path_start_is_not_its_end_with_manipulability_redundancy():
+    # the redundancy-resolved start lands 1e-16 m off the circle's seam; its nearest
+    # parameter came out at s1: progress 100 % at t = 0 and a run of zero duration
+    # reported as "task completed" (Curve.nearest; tests/paths/test_curves.py)
+    r = simulate(
+        "circle", "cartesian", params=example_chain(3), redundancy="manipulability", t_f=0.05
+    )
+    assert r.metadata["progress_start"] == pytest.approx(0.0, abs=1e-9)
+    assert r.metrics["duration_s"] == pytest.approx(0.05)
+    assert not r.metrics["end_reached"] and r.metrics["progress"] < 0.01
