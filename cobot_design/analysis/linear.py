@@ -477,7 +477,8 @@ def linearise_loop(
     ------
     ValueError
         A time outside the run, an unknown input or output, an unknown controller or
-        human, bad gains (naming the gain) or settings.
+        human, bad gains (naming the gain) or settings; a nominal run that diverges
+        before a requested time (no operating point there).
 
     Examples
     --------
@@ -516,6 +517,17 @@ def linearise_loop(
         bad = int(ks[np.flatnonzero(~np.all(np.isfinite(Z), axis=1))[0]])
         raise ValueError(
             f"the nominal run is not finite at t = {bad * prep.T_s:g} s: no operating point there"
+        )
+    # the simulator's divergence test (joint speed above max_joint_speed): past it the
+    # state grows without bound and the step's Jacobians overflow (eigvals refused them)
+    dq_max = np.max(np.abs(Z[:, prep.sim.z["dq"]]), axis=1)
+    limit = float(prep.settings["max_joint_speed"])
+    if np.any(dq_max > limit):
+        j = int(np.flatnonzero(dq_max > limit)[np.argmin(ks[dq_max > limit])])
+        raise ValueError(
+            f"the nominal run diverges before t = {ks[j] * prep.T_s:g} s: joint speed "
+            f"{dq_max[j]:.3g} rad/s there, above max_joint_speed = {limit:g} rad/s "
+            f"(simulate reports it diverged); no operating point there"
         )
     Cc = np.repeat(loop.c_lin[None, :], len(ks), axis=0)
     res = linearise_batch(loop, Z, Cc, ks)

@@ -378,3 +378,16 @@ def test_docstring_examples_hold():
     module = importlib.import_module("cobot_design.analysis.linear")
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted >= 3 and result.failed == 0
+
+
+def test_a_diverging_nominal_run_is_a_value_error_naming_the_time():
+    # a valid but extreme robot (1 g links, 1e-7 kg m^2) diverges in the sampled loop
+    # (simulate reports "diverged at t = 0.0010 s"); linearise_loop went on and failed
+    # in numpy.linalg.eigvals: "LinAlgError: Array must not contain infs or NaNs"
+    from cobot_design.params import CobotParams
+
+    light = CobotParams(m1=1e-3, m2=1e-3, I1=1e-7, I2=1e-7)
+    with pytest.raises(
+        ValueError, match=r"nominal run diverges before t = 0\.2\d* s: joint speed"
+    ):
+        linearise_loop("circle", "velocity-ratio", params=light, n_points=3, t_f=0.5)
