@@ -405,6 +405,13 @@ def linearise_batch(loop: Loop, Z: np.ndarray, Cc: np.ndarray, ks: np.ndarray) -
     B_r = V.T @ B[:, keep, :]
     C_r = C[:, :, keep] @ V
     D = np.zeros((len(ks), C.shape[1], B.shape[2]))
+    finite = np.all(np.isfinite(A_r), axis=(1, 2))
+    if not finite.all():  # eigvals refuses it with "Array must not contain infs or NaNs"
+        k = int(np.asarray(ks)[np.argmin(finite)])
+        raise ValueError(
+            f"the linearised step at t = {k * loop.prep.T_s:g} s is not finite: the run "
+            f"diverges there (simulate reports it); no operating point to linearise"
+        )
     ev = eigenvalues_of(A_r)
     return {
         "A": A,

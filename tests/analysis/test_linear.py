@@ -391,3 +391,15 @@ def test_a_diverging_nominal_run_is_a_value_error_naming_the_time():
         ValueError, match=r"nominal run diverges before t = 0\.2\d* s: joint speed"
     ):
         linearise_loop("circle", "velocity-ratio", params=light, n_points=3, t_f=0.5)
+
+
+def test_stability_map_of_a_diverging_run_is_a_value_error():
+    # the same robot: the map's frozen eigenvalues failed in numpy.linalg.eigvals
+    # ("LinAlgError: Array must not contain infs or NaNs")
+    from cobot_design.params import CobotParams
+
+    light = CobotParams(m1=1e-3, m2=1e-3, I1=1e-7, I2=1e-7)
+    with pytest.raises(ValueError, match=r"linearised step at t = 0\.1 s is not finite"):
+        stability_map(
+            "circle", "velocity-ratio", params=light, t=0.1, x_values=[0.1], y_values=[0.01]
+        )
