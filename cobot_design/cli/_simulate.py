@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
+from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 from ._inputs import add_robot_arguments, read_path, read_robot, read_settings
@@ -79,16 +81,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--counts",
         type=positive_int,
-        default=PROTOTYPE_COUNTS_PER_REV,
-        help=f"encoder counts per revolution, with --sensors encoder (default: "
-        f"{PROTOTYPE_COUNTS_PER_REV})",
+        default=None,
+        help=f"encoder counts per revolution, with --sensors encoder or settings with "
+        f"encoders (default: the settings', else {PROTOTYPE_COUNTS_PER_REV})",
     )
     p.add_argument(
         "--filter-hz",
         type=float,
-        default=PROTOTYPE_CUTOFF_HZ,
-        help=f"velocity filter cut-off, Hz, with --sensors encoder (default: "
-        f"{PROTOTYPE_CUTOFF_HZ:g})",
+        default=None,
+        help=f"velocity filter cut-off, Hz, with --sensors encoder or settings with "
+        f"encoders (default: the settings', else {PROTOTYPE_CUTOFF_HZ:g})",
     )
     p.add_argument(
         "--reference",
@@ -143,8 +145,30 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"--gain {name}: not a number: {value!r}") from None
     settings = read_settings(args.settings)
     sensors = None  # the settings'
+    encoder_options = [
+        f"{opt} {val:g}"
+        for opt, val in (("--counts", args.counts), ("--filter-hz", args.filter_hz))
+        if val is not None
+    ]
     if args.sensors == "encoder":
-        sensors = Sensors.encoder(args.counts, args.filter_hz)
+        sensors = Sensors.encoder(
+            PROTOTYPE_COUNTS_PER_REV if args.counts is None else args.counts,
+            PROTOTYPE_CUTOFF_HZ if args.filter_hz is None else args.filter_hz,
+        )
+    elif encoder_options:  # they change the settings' encoders; never silently ignored
+        if args.sensors == "ideal" or settings.sensing.velocity != "difference":
+            raise CLIError(
+                f"{encoder_options[0]} applies to encoder sensing, and this run's is "
+                f"ideal: add --sensors encoder or use settings with encoders (prototype)"
+            )
+        changes: dict[str, Any] = {}
+        if args.counts is not None:
+            changes["counts_per_rev"] = args.counts
+        if args.filter_hz is not None:  # replaces the settings' filter, whatever it was
+            changes.update(cutoff_hz=args.filter_hz, filter_num=None, filter_den=None)
+        settings = dataclasses.replace(
+            settings, sensing=dataclasses.replace(settings.sensing, **changes)
+        )
     elif args.sensors == "ideal":
         sensors = Sensors.ideal()
     human = args.human

@@ -208,3 +208,20 @@ def test_simulate_chain_bad_input(tmp_path, capsys):
         main(["simulate", "--links", "3", "--params", "x.toml", "--out", str(tmp_path / "c")]) == 2
     )
     assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_encoder_options_apply_to_the_settings_encoders(tmp_path, capsys):
+    # --counts and --filter-hz were read only with --sensors encoder: with the prototype
+    # preset's encoders (or ideal sensing) they were silently ignored
+    out = tmp_path / "p"
+    base = ["simulate", "--t-f", "0.05", "--no-plots", "--settings", "prototype"]
+    assert main([*base, "--counts", "100", "--filter-hz", "5", "--out", str(out)]) == 0
+    sensors = SimulationResult.load(out / "result").metadata["sensors"]
+    assert sensors["counts_per_rev"] == 100 and sensors["velocity"] == "difference"
+    assert sensors["filter"] == 5.0
+    capsys.readouterr()
+    for extra in (["--settings", "ideal"], ["--settings", "prototype", "--sensors", "ideal"]):
+        args = ["simulate", "--t-f", "0.05", "--no-plots", "--out", str(tmp_path / "i")]
+        assert main([*args, *extra, "--counts", "100"]) == 2
+        err = capsys.readouterr().err
+        assert "--counts 100 applies to encoder sensing" in err and len(err.splitlines()) == 1
