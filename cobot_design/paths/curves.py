@@ -562,7 +562,9 @@ def load_curve(
             f"{pts[int(np.argmax(bad))].tolist()}"
         )
     if closed is None:
-        closed = pts.shape[0] >= 4 and bool(np.allclose(pts[0], pts[-1]))
+        # from 3 points (A, B, A: too short, refused by waypoint_spline); 2 equal points
+        # are coinciding waypoints
+        closed = pts.shape[0] >= 3 and bool(np.allclose(pts[0], pts[-1]))
     try:
         return waypoint_spline(pts, t_f=t_f, closed=closed, name=path.stem)
     except ValueError as exc:

@@ -182,3 +182,14 @@ def test_nearest_on_a_closed_curve_maps_its_seam_to_the_start(offset):
     assert c.nearest(np.asarray(c.P(quarter)).ravel()) == pytest.approx(quarter, abs=1e-9)
     end = c.s1 - 0.01 * (c.s1 - c.s0)
     assert c.nearest(np.asarray(c.P(end)).ravel()) == pytest.approx(end, abs=1e-9)
+
+
+def test_three_waypoints_back_to_the_first_are_a_closed_path_too_short(tmp_path):
+    # "closed when the last waypoint equals the first" held only from 4 points: 3 points
+    # A, B, A became an open there-and-back with a cusp at B (|dP/ds| = 0), and a run
+    # along it stalled at 50 % progress with a 100 mm "path error"
+    f = tmp_path / "aba.csv"
+    f.write_text("0.3,0.1\n0.4,0.1\n0.3,0.1\n")
+    with pytest.raises(ValueError, match=r"aba\.csv: a closed spline needs at least 3 distinct"):
+        load_curve(f)
+    assert not load_curve(f, closed=False).closed  # asked for: an open path as before
