@@ -137,6 +137,8 @@ def _is_number(text: str) -> bool:
 def run(args: argparse.Namespace) -> int:
     """Execute ``manipulability``."""
     positive("--singular-tol", args.singular_tol)
+    if args.singular_tol >= 1:  # sigma_min / sigma_max <= 1: every path would be singular
+        raise CLIError(f"--singular-tol must lie in (0, 1), got {args.singular_tol:g}")
     if args.dpi < 10:
         raise CLIError(f"--dpi must be at least 10, got {args.dpi}")
     params = read_robot(args)

@@ -193,3 +193,11 @@ def test_only_the_first_line_may_be_a_header(tmp_path, capsys):
     args = ["manipulability", "--path", str(bad), "--out", str(tmp_path / "o")]
     assert main([*args, "--resolution", "10"]) == 2
     assert "two_headers.csv:2: expected two numbers" in capsys.readouterr().err
+
+
+def test_singular_tol_must_be_below_one(tmp_path, capsys):
+    # sigma_min / sigma_max <= 1: a tolerance of 1 or more called every path singular
+    args = ["manipulability", "--path", "circle", "--out", str(tmp_path / "o")]
+    assert main([*args, "--resolution", "10", "--singular-tol", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "--singular-tol must lie in (0, 1)" in err and "got 2" in err
