@@ -173,6 +173,11 @@ def read_settings(value: str | None) -> RunSettings:
 
     if value is None or value in SETTINGS_PRESETS:
         return preset(value or "ideal")
+    if not os.path.lexists(value):  # a mistyped preset, most likely
+        raise CLIError(
+            f"--settings must be a preset {list(SETTINGS_PRESETS)} or a settings file "
+            f"(TOML, as simulate --save-settings writes); {value!r} is neither"
+        )
     return load_settings(value)
 
 

@@ -225,3 +225,12 @@ def test_encoder_options_apply_to_the_settings_encoders(tmp_path, capsys):
         assert main([*args, *extra, "--counts", "100"]) == 2
         err = capsys.readouterr().err
         assert "--counts 100 applies to encoder sensing" in err and len(err.splitlines()) == 1
+
+
+def test_unknown_settings_preset_names_the_presets(tmp_path, capsys):
+    # a mistyped preset said only "settings file 'protoype' does not exist"
+    args = ["simulate", "--settings", "protoype", "--out", str(tmp_path / "o")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "--settings must be a preset ['prototype', 'ideal'] or a settings file" in err
+    assert "'protoype' is neither" in err
