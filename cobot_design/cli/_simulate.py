@@ -20,6 +20,14 @@ from ._output import CLIError, OutputDir
 from ._types import non_negative_int, positive_float, positive_int
 
 
+class _Given(argparse.Action):
+    """Store the value and record that the option was given (``args.given``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        setattr(namespace, self.dest, values)
+        namespace.given = {*getattr(namespace, "given", set()), self.dest}
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``simulate`` command to ``sub``."""
     p = sub.add_parser(
@@ -81,14 +89,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--counts",
         type=positive_int,
-        default=None,
+        default=PROTOTYPE_COUNTS_PER_REV,
+        action=_Given,
         help=f"encoder counts per revolution, with --sensors encoder or settings with "
         f"encoders (default: the settings', else {PROTOTYPE_COUNTS_PER_REV})",
     )
     p.add_argument(
         "--filter-hz",
         type=float,
-        default=None,
+        default=PROTOTYPE_CUTOFF_HZ,
+        action=_Given,
         help=f"velocity filter cut-off, Hz, with --sensors encoder or settings with "
         f"encoders (default: the settings', else {PROTOTYPE_CUTOFF_HZ:g})",
     )
@@ -145,16 +155,14 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"--gain {name}: not a number: {value!r}") from None
     settings = read_settings(args.settings)
     sensors = None  # the settings'
+    given: set[str] = getattr(args, "given", set())
     encoder_options = [
         f"{opt} {val:g}"
         for opt, val in (("--counts", args.counts), ("--filter-hz", args.filter_hz))
-        if val is not None
+        if opt.lstrip("-").replace("-", "_") in given
     ]
     if args.sensors == "encoder":
-        sensors = Sensors.encoder(
-            PROTOTYPE_COUNTS_PER_REV if args.counts is None else args.counts,
-            PROTOTYPE_CUTOFF_HZ if args.filter_hz is None else args.filter_hz,
-        )
+        sensors = Sensors.encoder(args.counts, args.filter_hz)
     elif encoder_options:  # they change the settings' encoders; never silently ignored
         if args.sensors == "ideal" or settings.sensing.velocity != "difference":
             raise CLIError(
@@ -162,9 +170,9 @@ def run(args: argparse.Namespace) -> int:
                 f"ideal: add --sensors encoder or use settings with encoders (prototype)"
             )
         changes: dict[str, Any] = {}
-        if args.counts is not None:
+        if "counts" in given:
             changes["counts_per_rev"] = args.counts
-        if args.filter_hz is not None:  # replaces the settings' filter, whatever it was
+        if "filter_hz" in given:  # replaces the settings' filter, whatever it was
             changes.update(cutoff_hz=args.filter_hz, filter_num=None, filter_den=None)
         settings = dataclasses.replace(
             settings, sensing=dataclasses.replace(settings.sensing, **changes)
