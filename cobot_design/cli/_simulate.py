@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
+from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_from_file
 from ._inputs import add_robot_arguments, read_path, read_robot, read_settings
@@ -16,6 +18,14 @@ from ._names import (
 )
 from ._output import CLIError, OutputDir
 from ._types import non_negative_int, positive_float, positive_int
+
+
+class _Given(argparse.Action):
+    """Store the value and record that the option was given (``args.given``)."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        setattr(namespace, self.dest, values)
+        namespace.given = {*getattr(namespace, "given", set()), self.dest}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -80,15 +90,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--counts",
         type=positive_int,
         default=PROTOTYPE_COUNTS_PER_REV,
-        help=f"encoder counts per revolution, with --sensors encoder (default: "
-        f"{PROTOTYPE_COUNTS_PER_REV})",
+        action=_Given,
+        help=f"encoder counts per revolution, with --sensors encoder or settings with "
+        f"encoders (default: the settings', else {PROTOTYPE_COUNTS_PER_REV})",
     )
     p.add_argument(
         "--filter-hz",
         type=float,
         default=PROTOTYPE_CUTOFF_HZ,
-        help=f"velocity filter cut-off, Hz, with --sensors encoder (default: "
-        f"{PROTOTYPE_CUTOFF_HZ:g})",
+        action=_Given,
+        help=f"velocity filter cut-off, Hz, with --sensors encoder or settings with "
+        f"encoders (default: the settings', else {PROTOTYPE_CUTOFF_HZ:g})",
     )
     p.add_argument(
         "--reference",
@@ -143,8 +155,28 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"--gain {name}: not a number: {value!r}") from None
     settings = read_settings(args.settings)
     sensors = None  # the settings'
+    given: set[str] = getattr(args, "given", set())
+    encoder_options = [
+        f"{opt} {val:g}"
+        for opt, val in (("--counts", args.counts), ("--filter-hz", args.filter_hz))
+        if opt.lstrip("-").replace("-", "_") in given
+    ]
     if args.sensors == "encoder":
         sensors = Sensors.encoder(args.counts, args.filter_hz)
+    elif encoder_options:  # they change the settings' encoders; never silently ignored
+        if args.sensors == "ideal" or settings.sensing.velocity != "difference":
+            raise CLIError(
+                f"{encoder_options[0]} applies to encoder sensing, and this run's is "
+                f"ideal: add --sensors encoder or use settings with encoders (prototype)"
+            )
+        changes: dict[str, Any] = {}
+        if "counts" in given:
+            changes["counts_per_rev"] = args.counts
+        if "filter_hz" in given:  # replaces the settings' filter, whatever it was
+            changes.update(cutoff_hz=args.filter_hz, filter_num=None, filter_den=None)
+        settings = dataclasses.replace(
+            settings, sensing=dataclasses.replace(settings.sensing, **changes)
+        )
     elif args.sensors == "ideal":
         sensors = Sensors.ideal()
     human = args.human

@@ -259,10 +259,14 @@ class Curve:
         -------
         float
             Parameter ``s`` in ``[s0, s1]`` after four Newton steps on
-            ``|X - P(s)|^2 / 2``.
+            ``|X - P(s)|^2 / 2``. On a closed curve the seam ``P(s1) = P(s0)`` is the
+            start of the lap: a point there (within half a dense step before it) maps
+            to ``s0``, not to ``s1`` (where a run's progress would already be 100 %).
         """
         X = np.asarray(X, dtype=float).reshape(2)
         s, P = self.dense(n)
+        if self.closed:  # the last sample repeats the first: rounding chose it at the seam
+            s, P = s[:-1], P[:-1]
         i = int(np.argmin(np.sum((P - X) ** 2, axis=1)))
         si = float(s[i])
         for _ in range(4):  # Newton on g(s) = |X - P(s)|^2 / 2
@@ -558,7 +562,9 @@ def load_curve(
             f"{pts[int(np.argmax(bad))].tolist()}"
         )
     if closed is None:
-        closed = pts.shape[0] >= 4 and bool(np.allclose(pts[0], pts[-1]))
+        # from 3 points (A, B, A: too short, refused by waypoint_spline); 2 equal points
+        # are coinciding waypoints
+        closed = pts.shape[0] >= 3 and bool(np.allclose(pts[0], pts[-1]))
     try:
         return waypoint_spline(pts, t_f=t_f, closed=closed, name=path.stem)
     except ValueError as exc:

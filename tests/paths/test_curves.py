@@ -154,3 +154,42 @@ def test_load_curve_refuses_special_and_binary_files(tmp_path):
     binary.write_bytes(b"0.3,0.1\n\xff\xfe\n")
     with pytest.raises(ValueError, match=rf"path file '{binary}' is not UTF-8"):
         load_curve(binary)
+
+
+def test_waypoint_file_with_a_utf8_byte_order_mark(tmp_path):
+    # Excel's "CSV UTF-8" starts the file with U+FEFF: the header 'x,y' was refused as
+    # "field 1 '\ufeffx' is not a number"
+    plain, marked = tmp_path / "plain.csv", tmp_path / "marked.csv"
+    text = "x,y\n0.3,0.1\n0.4,0.15\n0.45,0.05\n"
+    plain.write_text(text, encoding="utf-8")
+    marked.write_text(text, encoding="utf-8-sig")
+    assert marked.read_bytes().startswith(b"\xef\xbb\xbf")
+    np.testing.assert_array_equal(load_curve(marked).table.knots, load_curve(plain).table.knots)
+    marked.write_text("0.3,0.1\n0.4,0.15\n", encoding="utf-8-sig")  # no header
+    assert load_curve(marked).s1 == pytest.approx(np.hypot(0.1, 0.05))
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (1e-16, 0.0), (0.0, 1e-16), (-1e-16, -1e-16)])
+def test_nearest_on_a_closed_curve_maps_its_seam_to_the_start(offset):
+    # P(s1) = P(s0) on a closed curve: a start pose 1e-16 m off the seam (an N-link
+    # chain's redundancy-resolved start) came out at s1, progress 100 %, and the run
+    # ended at t = 0 as "task completed"
+    c = from_experiment("circle")
+    assert c.closed
+    X = np.asarray(c.P(c.s0), dtype=float).ravel() + np.array(offset)
+    assert c.nearest(X) == pytest.approx(c.s0, abs=1e-9)
+    quarter = c.s0 + 0.25 * (c.s1 - c.s0)  # elsewhere the nearest point is unchanged
+    assert c.nearest(np.asarray(c.P(quarter)).ravel()) == pytest.approx(quarter, abs=1e-9)
+    end = c.s1 - 0.01 * (c.s1 - c.s0)
+    assert c.nearest(np.asarray(c.P(end)).ravel()) == pytest.approx(end, abs=1e-9)
+
+
+def test_three_waypoints_back_to_the_first_are_a_closed_path_too_short(tmp_path):
+    # "closed when the last waypoint equals the first" held only from 4 points: 3 points
+    # A, B, A became an open there-and-back with a cusp at B (|dP/ds| = 0), and a run
+    # along it stalled at 50 % progress with a 100 mm "path error"
+    f = tmp_path / "aba.csv"
+    f.write_text("0.3,0.1\n0.4,0.1\n0.3,0.1\n")
+    with pytest.raises(ValueError, match=r"aba\.csv: a closed spline needs at least 3 distinct"):
+        load_curve(f)
+    assert not load_curve(f, closed=False).closed  # asked for: an open path as before
