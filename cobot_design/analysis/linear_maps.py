@@ -196,9 +196,13 @@ class StabilityMap(SavedResult):
 
     @property
     def unstable(self) -> np.ndarray:
-        """A mode grows faster than ``growth_tol`` (or the run did not reach ``t``)."""
+        """A mode grows faster than ``growth_tol``, or the growth rate is unknown.
+
+        Unknown: the run did not reach ``t``, or the growth rate is not a number (the
+        window's trajectory went non-finite).
+        """
         with np.errstate(invalid="ignore"):
-            return ~self.reached | (self.growth_rate > self.growth_tol)
+            return ~self.reached | ~(self.growth_rate <= self.growth_tol)
 
     @property
     def stable(self) -> np.ndarray:

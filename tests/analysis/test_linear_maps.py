@@ -120,3 +120,15 @@ def test_one_worker_starts_no_thread(monkeypatch):
     kw = dict(names=("K12", "K22"), x_values=X, y_values=Y, t=T, gains=GAINS, window=WINDOW)
     m = stability_map("circle", "velocity-ratio", workers=1, t_f=SHORT["t_f"], **kw)
     assert m.reached.all()
+
+
+def test_a_nan_growth_rate_is_not_stable():
+    """A window whose trajectory goes non-finite gives NaN growth: that is not stable."""
+    from cobot_design import CobotParams
+
+    light = CobotParams(m1=1e-3, m2=1e-3, I1=1e-7, I2=1e-7)  # valid, and it diverges
+    m = stability_map(
+        "circle", "velocity-ratio", params=light, t=0.0, x_values=[0.1], y_values=[0.01]
+    )
+    assert np.isnan(m.growth_rate).all() and m.reached.all()
+    assert m.unstable.all() and not m.stable.any()
