@@ -25,6 +25,7 @@ __all__ = [
     "real",
     "positive",
     "nonnegative",
+    "positive_int",
     "at_most",
     "real_array",
     "finite_array",
@@ -214,6 +215,33 @@ def nonnegative(name: str, value: Any) -> float:
     if v < 0.0:
         raise ValueError(f"{name} must be non-negative, got {v!r}")
     return v
+
+
+def positive_int(name: str, value: Any) -> int:
+    """``value`` as an ``int`` >= 1 (an integral float such as ``4.0`` is accepted).
+
+    Parameters
+    ----------
+    name : str
+        Field name for the error message.
+    value : Any
+        The number given.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValueError
+        ``value`` is not a whole number >= 1 (a bool, NaN, 2.5, 0, a string...).
+    """
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+    if not ok or not math.isfinite(float(value)) or not float(value).is_integer() or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
 
 
 def at_most(name: str, value: float, bound: float, unit: str = "", why: str = "") -> float:

@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from .._threads import CASADI_LOCK
+from .._validate import positive_int
 
 #: Points per mapped call: bounds the memory of one call (the inputs and outputs of
 #: ``BLOCK`` points; for the loop's Jacobians about 4096 x 170 doubles, 6 MB).
@@ -31,8 +32,8 @@ BLOCK = 4096
 
 
 def resolve_workers(workers: int | None) -> int:
-    """Threads: ``workers`` (at least 1), or the number of CPUs when ``None``."""
-    return (os.cpu_count() or 1) if workers is None else max(1, int(workers))
+    """Threads: ``workers`` (a positive integer), or the number of CPUs when ``None``."""
+    return (os.cpu_count() or 1) if workers is None else positive_int("workers", workers)
 
 
 def _mapped(cache: dict, fn: ca.Function, n: int, workers: int) -> ca.Function:

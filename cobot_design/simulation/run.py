@@ -47,7 +47,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._threads import CASADI_LOCK
-from .._validate import finite_array, real_array
+from .._validate import finite_array, positive_int, real_array
 from ..control.base import Controller
 from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
@@ -1282,7 +1282,7 @@ def simulate_batch(
     hs = [humans] * n if isinstance(humans, (str, Human)) else list(humans)
     gs = [None] * n if gains is None else list(gains)
     qs = [None] * n if q0s is None else list(q0s)
-    workers = (os.cpu_count() or 1) if workers is None else max(1, int(workers))
+    workers = (os.cpu_count() or 1) if workers is None else positive_int("workers", workers)
     threaded = prep.sim.compiled is not None and workers > 1 and n > 1
     _check_budget(prep, n, workers if threaded else 1, log_every)
     if not threaded:

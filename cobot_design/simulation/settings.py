@@ -51,7 +51,7 @@ import control
 import numpy as np
 
 from .._io import atomic_write_text, read_text_file
-from .._validate import positive, real_array
+from .._validate import positive, positive_int, real_array
 from .human import HUMANS, Human, get_human
 from .motor import Motor, first_order_servo
 from .sensors import Sensors
@@ -83,15 +83,6 @@ def _positive(name: str, value: Any) -> float:
         return positive(name, value)
     except ValueError:
         raise ValueError(f"{name} must be positive and finite, got {value!r}") from None
-
-
-def _positive_int(name: str, value: Any) -> int:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
-    if not ok or not math.isfinite(float(value)) or not float(value).is_integer() or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
 
 
 def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
@@ -138,7 +129,7 @@ class TimingSettings:
         _set(self, "T_s", _positive("T_s", self.T_s))
         if self.t_f is not None:
             _set(self, "t_f", _positive("t_f", self.t_f))
-        _set(self, "substeps", _positive_int("substeps", self.substeps))
+        _set(self, "substeps", positive_int("substeps", self.substeps))
 
 
 @dataclass(frozen=True)
@@ -167,7 +158,7 @@ class SensingSettings:
 
     def __post_init__(self) -> None:
         if self.counts_per_rev is not None:
-            _set(self, "counts_per_rev", _positive_int("counts_per_rev", self.counts_per_rev))
+            _set(self, "counts_per_rev", positive_int("counts_per_rev", self.counts_per_rev))
         _choice("velocity", self.velocity, ("ideal", "difference"))
         if self.cutoff_hz is not None:
             _set(self, "cutoff_hz", positive("filter cut-off frequency (Hz)", self.cutoff_hz))
@@ -398,7 +389,7 @@ class LoggingSettings:
     progress: bool = False
 
     def __post_init__(self) -> None:
-        _set(self, "log_every", _positive_int("log_every", self.log_every))
+        _set(self, "log_every", positive_int("log_every", self.log_every))
         if not isinstance(self.progress, (bool, np.bool_)):
             raise ValueError(f"progress must be true or false, got {self.progress!r}")
         _set(self, "progress", bool(self.progress))

@@ -132,3 +132,10 @@ def test_a_nan_growth_rate_is_not_stable():
     )
     assert np.isnan(m.growth_rate).all() and m.reached.all()
     assert m.unstable.all() and not m.stable.any()
+
+
+def test_stability_map_refuses_a_bad_worker_count():
+    with pytest.raises(ValueError, match=r"workers must be a positive integer, got 0"):
+        stability_map(
+            "circle", "velocity-ratio", t=0.0, x_values=[0.1], y_values=[0.01], workers=0, t_f=0.1
+        )

@@ -291,3 +291,12 @@ def test_path_of_the_wrong_type_is_a_value_error_naming_it(path):
     # an array of waypoints (or any non-path) failed in pathlib with a bare TypeError
     with pytest.raises(ValueError, match=r"path must be one of \['circle', 'ellipse'\]"):
         simulate(path, "hold-ratio", t_f=0.01)
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, True, "2"])
+def test_simulate_batch_refuses_a_bad_worker_count(bad):
+    """workers=0 was silently run with one thread."""
+    from cobot_design.simulation import simulate_batch
+
+    with pytest.raises(ValueError, match=r"workers must be a positive integer, got"):
+        simulate_batch("circle", "velocity-ratio", n_runs=2, t_f=0.1, workers=bad)
