@@ -28,6 +28,10 @@ class _Given(argparse.Action):
         namespace.given = {*getattr(namespace, "given", set()), self.dest}
 
 
+#: A start farther than this from the path's start is pointed out (m).
+START_NOTE_M = 1e-3
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``simulate`` command to ``sub``."""
     p = sub.add_parser(
@@ -215,6 +219,12 @@ def run(args: argparse.Namespace) -> int:
             matplotlib.use("Agg")
             files += save_figures(result, out.stage)
     print(result.summary())
+    gap = float(result.metadata.get("start_mismatch_m", 0.0))
+    if gap > START_NOTE_M:  # e.g. --start paper on the ellipse (Table 3) or another robot
+        print(
+            f"note: the initial pose is {1e3 * gap:.1f} mm from the path's start; "
+            "--start path begins on the path"
+        )
     npz, js, *figures = (out.final(f) for f in files)
     print(f"wrote {npz} and {js} ({elapsed:.2f} s)")
     for f in toml:

@@ -234,3 +234,12 @@ def test_unknown_settings_preset_names_the_presets(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--settings must be a preset ['prototype', 'ideal'] or a settings file" in err
     assert "'protoype' is neither" in err
+
+
+def test_a_start_off_the_path_is_pointed_out(tmp_path, capsys):
+    """--start paper on the ellipse starts 80 mm off the path (Table 3 vs Eq. 12)."""
+    args = ["simulate", "--path", "ellipse", "--t-f", "0.05", "--no-plots"]
+    assert main([*args, "--start", "paper", "--out", str(tmp_path / "a")]) == 0
+    assert "note: the initial pose is 80.0 mm from the path's start" in capsys.readouterr().out
+    assert main([*args, "--start", "path", "--out", str(tmp_path / "b")]) == 0
+    assert "note:" not in capsys.readouterr().out
