@@ -1,7 +1,7 @@
 """A stability grid as one batch: points per second and CPU per point (issue 13).
 
 Usage: ``python benchmarks/bench_stability.py [--n 20] [--t 15] [--window 0.5]
-[--profile]``
+[--profile] [--json FILE]``
 
 Measures, in one process, an ``n x n`` :func:`~cobot_design.analysis.stability_map`
 (velocity-ratio, the circle, ``K11 x K21``, ``operating_point="per-gain"``, the paper's
@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import cProfile
+import json
 import os
 import pstats
 import time
@@ -40,7 +41,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import casadi as ca
 import numpy as np
+from _machine import machine_record  # benchmarks/_machine.py (run as a script)
 
+from cobot_design._io import atomic_write_text
 from cobot_design.analysis import _linearise as L
 from cobot_design.analysis import linear_maps as M
 from cobot_design.analysis.linear_maps import stability_map
@@ -168,12 +171,21 @@ def timed(fn, profile: bool = False):
     return t, c, m, out, prof
 
 
-def line(label: str, n: int, wall: float, cpu: float, main: float) -> None:
+def line(label: str, n: int, wall: float, cpu: float, main: float) -> dict:
+    """Print one way's numbers; return them (the JSON row)."""
     print(
         f"  {label:26s} {wall:6.2f} s  {n / wall:6.1f} points/s  "
         f"CPU {1e3 * cpu / n:5.2f} ms/point  ({cpu / wall:.2f} cores busy; "
         f"main thread {main:5.2f} s CPU)"
     )
+    return {
+        "path": label.strip(),
+        "wall_s": wall,
+        "points_per_s": n / wall,
+        "cpu_ms_per_point": 1e3 * cpu / n,
+        "cores_busy": cpu / wall,
+        "main_thread_cpu_s": main,
+    }
 
 
 def same(a, b) -> str:
@@ -194,6 +206,7 @@ def main() -> None:
     ap.add_argument("--t", type=float, default=15.0)
     ap.add_argument("--window", type=float, default=0.5)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     args = ap.parse_args()
     n = args.n
     cpus = os.cpu_count() or 1
@@ -210,7 +223,9 @@ def main() -> None:
     stability_map("circle", "velocity-ratio", metric="window", **small)
     with old_path():
         stability_map("circle", "velocity-ratio", metric="window", **small)
-    print(f"load {os.getloadavg()[0]:.2f} (1 min), {cpus} CPUs")
+    load0 = os.getloadavg()[0]
+    print(f"load {load0:.2f} (1 min), {cpus} CPUs")
+    maps: dict[str, dict] = {}
     print(f"{n}x{n} stability map, velocity-ratio, circle, t = {args.t:g} s, per-gain")
     for metric in ("frozen", "window"):
         print(f"metric={metric!r}" + (f", window {args.window:g} s" if metric == "window" else ""))
@@ -219,22 +234,35 @@ def main() -> None:
             w0, c0, m0, before, p0 = timed(
                 lambda m=metric: stability_map("circle", "velocity-ratio", metric=m, **kw), prof
             )
-        line("before (per-point tasks)", n * n, w0, c0, m0)
+        rows = [line("before (per-point tasks)", n * n, w0, c0, m0)]
         w1, c1, m1, now, p1 = timed(
             lambda m=metric: stability_map("circle", "velocity-ratio", metric=m, **kw), prof
         )
-        line(f"now (one batch, {cpus} workers)", n * n, w1, c1, m1)
+        rows.append(line(f"now (one batch, {cpus} workers)", n * n, w1, c1, m1))
         w2, c2, m2, one, _ = timed(
             lambda m=metric: stability_map("circle", "velocity-ratio", metric=m, workers=1, **kw)
         )
-        line("now (one batch, 1 worker)", n * n, w2, c2, m2)
+        rows.append(line("now (one batch, 1 worker)", n * n, w2, c2, m2))
         assert np.array_equal(one.growth_rate, now.growth_rate, equal_nan=True)
-        print(f"  speed-up {w0 / w1:.2f}x wall, {c0 / c1:.2f}x CPU; {same(now, before)}")
+        check = same(now, before)
+        print(f"  speed-up {w0 / w1:.2f}x wall, {c0 / c1:.2f}x CPU; {check}")
+        maps[metric] = {"rows": rows, "speedup_wall": w0 / w1, "speedup_cpu": c0 / c1}
+        maps[metric]["check"] = check
         for label, p in (("before", p0), ("now", p1)):
             if p is not None:
                 print(f"  -- profile {label}: top functions by own time")
                 pstats.Stats(p).sort_stats("tottime").print_stats(8)
     print(f"load {os.getloadavg()[0]:.2f} (1 min) after")
+    if args.json:
+        doc = {
+            **machine_record("bench_stability"),
+            "load_before": load0,
+            "n": n,
+            "t": args.t,
+            "window": args.window,
+            "maps": maps,
+        }
+        atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
 
 
 if __name__ == "__main__":

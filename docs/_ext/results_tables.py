@@ -9,12 +9,14 @@ regenerates all of them on the machine at hand):
 - ``bench_controller.json``: ``python benchmarks/bench_controller.py --json FILE``;
 - ``bench_tuning.json``: ``python benchmarks/bench_tuning.py --json FILE``;
 - ``bench_loop_floor.json``: ``python benchmarks/bench_loop_floor.py --json FILE``;
+- ``bench_stability.json``: ``python benchmarks/bench_stability.py --json FILE``;
 - ``provenance.json``: for each of them, the command, when (UTC) and on what machine.
 
 Directive (MyST: ```` ```{results-table} NAME ```` ````):
 
 - ``results-table``: one of :data:`TABLES` (``reproduce``, ``robustness``,
-  ``bench-model``, ``bench-controller``, ``bench-tuning``, ``bench-loop-floor``);
+  ``bench-model``, ``bench-controller``, ``bench-tuning``, ``bench-loop-floor``,
+  ``bench-stability``);
 Each table is followed by a line saying which command wrote its data file, when and where.
 
 The JSON vocabulary of ``reproduce`` is read tolerantly: the task's completion is
@@ -241,6 +243,28 @@ def bench_loop_floor_rows() -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
+def bench_stability_rows() -> tuple[list[str], list[list[str]]]:
+    """Each way of computing the stability grid, per metric (``bench_stability.json``)."""
+    data = load("bench_stability.json")
+    head = ["map", "path", "wall (s)", "points/s", "CPU per point (ms)", "cores busy"]
+    rows = []
+    for metric, m in data["maps"].items():
+        for r in m["rows"]:
+            rows.append(
+                [
+                    metric,
+                    r["path"],
+                    f"{r['wall_s']:.2f}",
+                    f"{r['points_per_s']:.1f}",
+                    f"{r['cpu_ms_per_point']:.2f}",
+                    f"{r['cores_busy']:.2f}",
+                ]
+            )
+        rows.append([metric, "speed-up (wall, CPU)", f"{m['speedup_wall']:.2f}x", "", "", ""])
+        rows[-1][3] = f"{m['speedup_cpu']:.2f}x CPU"
+    return head, rows
+
+
 #: Table name -> (builder, data file).
 TABLES: dict[str, tuple[Callable[[], tuple[list[str], list[list[str]]]], str]] = {
     "reproduce": (reproduce_rows, "reproduction.json"),
@@ -249,6 +273,7 @@ TABLES: dict[str, tuple[Callable[[], tuple[list[str], list[list[str]]]], str]] =
     "bench-controller": (bench_controller_rows, "bench_controller.json"),
     "bench-tuning": (bench_tuning_rows, "bench_tuning.json"),
     "bench-loop-floor": (bench_loop_floor_rows, "bench_loop_floor.json"),
+    "bench-stability": (bench_stability_rows, "bench_stability.json"),
 }
 
 
