@@ -407,12 +407,7 @@ class Simulator:
     def _build_curve_point(self) -> ca.Function:
         """``(s, c) -> (P, dP/ds, d2P/ds2)(s)``, the step's own curve evaluation."""
         s, cs = ca.SX.sym("s"), ca.SX.sym("c", self.c.size)
-        saved = self._path_data, self._scalars
-        self._path_data = self.c.split(cs).get("path")
-        try:
-            point = ca.vertcat(*self._curve_eval(s))
-        finally:
-            self._path_data, self._scalars = saved
+        point = ca.vertcat(*self._curve_eval(s, self.c.split(cs).get("path")))
         return ca.Function("cobot_curve_point", [s, cs], [point], ["s", "c"], ["point"])
 
     # -- layouts -------------------------------------------------------------------
@@ -533,12 +528,17 @@ class Simulator:
         self.z, self.c, self.seq, self.y = z, c, s, y
 
     # -- the step --------------------------------------------------------------------
-    def _curve_eval(self, s: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    def _curve_eval(self, s: ca.SX, data: ca.SX | None = None) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """``(P, dP/ds, d2P/ds2)(s)``; a spline table reads its cells from ``data``.
+
+        ``data`` defaults to the step's own symbols of the table (set by ``_build_step``).
+        """
         table = self.curve.table
         if table is not None:
-            if self._path_data is None:
+            data = self._path_data if data is None else data
+            if data is None:
                 raise RuntimeError("the path table's symbols are made by _build_step first")
-            return SplineTable.evaluate(s, self._path_data, table.capacity, table.closed)
+            return SplineTable.evaluate(s, data, table.capacity, table.closed)
         f = self.curve.functions
         return f["P"](s), f["dP"](s), f["ddP"](s)
 
