@@ -107,6 +107,16 @@ def _set(obj: Any, name: str, value: Any) -> None:
     object.__setattr__(obj, name, value)
 
 
+def _transfer_function(obj: Any, num: str, den: str) -> None:
+    """Check and normalise the coefficient fields ``num``/``den`` of ``obj`` (both or none)."""
+    n, d = getattr(obj, num), getattr(obj, den)
+    if (n is None) != (d is None):
+        raise ValueError(f"{num} and {den} must be given together, got {n!r} and {d!r}")
+    if n is not None:
+        _set(obj, num, _coefficients(num, n))
+        _set(obj, den, _coefficients(den, d))
+
+
 @dataclass(frozen=True)
 class TimingSettings:
     """Sample period, duration and integration steps of a run.
@@ -162,19 +172,12 @@ class SensingSettings:
         _choice("velocity", self.velocity, ("ideal", "difference"))
         if self.cutoff_hz is not None:
             _set(self, "cutoff_hz", positive("filter cut-off frequency (Hz)", self.cutoff_hz))
-        if (self.filter_num is None) != (self.filter_den is None):
+        _transfer_function(self, "filter_num", "filter_den")
+        if self.filter_num is not None and self.cutoff_hz is not None:
             raise ValueError(
-                "filter_num and filter_den must be given together, got "
-                f"{self.filter_num!r} and {self.filter_den!r}"
+                f"give cutoff_hz or filter_num/filter_den, not both "
+                f"(cutoff_hz = {self.cutoff_hz!r})"
             )
-        if self.filter_num is not None:
-            if self.cutoff_hz is not None:
-                raise ValueError(
-                    f"give cutoff_hz or filter_num/filter_den, not both "
-                    f"(cutoff_hz = {self.cutoff_hz!r})"
-                )
-            _set(self, "filter_num", _coefficients("filter_num", self.filter_num))
-            _set(self, "filter_den", _coefficients("filter_den", self.filter_den))
         self.sensors()  # the Sensors model checks the rest (e.g. the filter's static gain)
 
     def sensors(self) -> Sensors:
@@ -248,14 +251,7 @@ class MotorSettings:
             ):
                 raise ValueError(f"{name} must be positive, got {v!r}")
             _set(self, name, float(v))
-        if (self.servo_num is None) != (self.servo_den is None):
-            raise ValueError(
-                "servo_num and servo_den must be given together, got "
-                f"{self.servo_num!r} and {self.servo_den!r}"
-            )
-        if self.servo_num is not None:
-            _set(self, "servo_num", _coefficients("servo_num", self.servo_num))
-            _set(self, "servo_den", _coefficients("servo_den", self.servo_den))
+        _transfer_function(self, "servo_num", "servo_den")
         self.motor()  # the Motor model checks the servo (stable, strictly proper, ...)
 
     def motor(self) -> Motor:
