@@ -406,17 +406,9 @@ def workspace_map(
             f"self_motion={self_motion!r}"
         )
     L1, L2 = _lengths(params)
-    nx, ny = _resolution(resolution)
-    if extent is None:
-        r = 1.05 * (L1 + L2)
-        extent = (-r, r, -r, r)
-    (xmin, xmax), (ymin, ymax) = _intervals(
-        "extent", extent, (4,), "(xmin, xmax, ymin, ymax) in m", "xmin < xmax and ymin < ymax"
-    )
+    x, y, XY = _workspace_grid(resolution, extent, L1 + L2)
+    (xmin, xmax), (ymin, ymax) = (x[0], x[-1]), (y[0], y[-1])
     t0 = time.perf_counter()
-    x = np.linspace(xmin, xmax, nx)
-    y = np.linspace(ymin, ymax, ny)
-    XY = np.stack(np.meshgrid(x, y), axis=-1)  # (ny, nx, 2)
     q, reachable = inverse_kinematics(XY, params, elbow)
     if not reachable.any():
         raise ValueError(
@@ -443,6 +435,28 @@ def workspace_map(
     )
 
 
+def _workspace_grid(
+    resolution: int | tuple[int, int],
+    extent: tuple[float, float, float, float] | None,
+    reach: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid of a workspace map: ``x``, ``y`` and the points ``XY`` (ny, nx, 2), m.
+
+    ``extent`` (checked) defaults to the square of half-side ``1.05 reach`` around the
+    base, ``reach`` being the robot's outer radius.
+    """
+    nx, ny = _resolution(resolution)
+    if extent is None:
+        r = 1.05 * reach
+        extent = (-r, r, -r, r)
+    (xmin, xmax), (ymin, ymax) = _intervals(
+        "extent", extent, (4,), "(xmin, xmax, ymin, ymax) in m", "xmin < xmax and ymin < ymax"
+    )
+    x = np.linspace(xmin, xmax, nx)
+    y = np.linspace(ymin, ymax, ny)
+    return x, y, np.stack(np.meshgrid(x, y), axis=-1)
+
+
 #: Default samples of the last link's angle over the self-motion of a 3-link chain.
 SELF_MOTION_SAMPLES = 61
 
@@ -467,17 +481,10 @@ def _chain_workspace_map(
         )
     samples = int(samples)
     r_in, r_out = chain_workspace(params)
-    nx, ny = _resolution(resolution)
-    if extent is None:
-        r = 1.05 * r_out
-        extent = (-r, r, -r, r)
-    (xmin, xmax), (ymin, ymax) = _intervals(
-        "extent", extent, (4,), "(xmin, xmax, ymin, ymax) in m", "xmin < xmax and ymin < ymax"
-    )
+    x, y, XY = _workspace_grid(resolution, extent, r_out)
+    (xmin, xmax), (ymin, ymax) = (x[0], x[-1]), (y[0], y[-1])
+    ny, nx = XY.shape[:2]
     t0 = time.perf_counter()
-    x = np.linspace(xmin, xmax, nx)
-    y = np.linspace(ymin, ymax, ny)
-    XY = np.stack(np.meshgrid(x, y), axis=-1)  # (ny, nx, 2)
     radius = np.hypot(XY[..., 0], XY[..., 1])
     tol = _CHAIN_TOL * r_out
     reachable = (radius >= r_in - tol) & (radius <= r_out + tol)
