@@ -260,8 +260,16 @@ def bench_stability_rows() -> tuple[list[str], list[list[str]]]:
                     f"{r['cores_busy']:.2f}",
                 ]
             )
-        rows.append([metric, "speed-up (wall, CPU)", f"{m['speedup_wall']:.2f}x", "", "", ""])
-        rows[-1][3] = f"{m['speedup_cpu']:.2f}x CPU"
+        rows.append(
+            [
+                metric,
+                "speed-up (wall, CPU)",
+                f"{m['speedup_wall']:.2f}x",
+                f"{m['speedup_cpu']:.2f}x CPU",
+                "",
+                "",
+            ]
+        )
     return head, rows
 
 
