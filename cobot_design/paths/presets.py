@@ -23,15 +23,43 @@ References
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from .._threads import CASADI_LOCK
 from .._validate import real_array
 
-__all__ = ["PaperExperiment", "circle", "ellipse", "PAPER_EXPERIMENTS", "get_experiment"]
+__all__ = [
+    "PaperExperiment",
+    "circle",
+    "ellipse",
+    "PAPER_EXPERIMENTS",
+    "PAPER_DURATIONS",
+    "get_experiment",
+]
+
+#: Duration of each preset, s (Eqs. 11 and 12): known without building its CasADi graphs.
+PAPER_DURATIONS = {"circle": 30.0, "ellipse": 20.0}
+
+
+def _builds_graphs(fn: Callable[[], PaperExperiment]) -> Callable[[], PaperExperiment]:
+    """Run a preset builder holding :data:`~cobot_design._threads.CASADI_LOCK`.
+
+    The builders create SX symbols, Jacobians and Functions, which is not thread-safe:
+    four threads building scenario settings at once crashed the process in
+    ``ca.jacobian`` (SIGSEGV) before the builders held the lock.
+    """
+
+    @functools.wraps(fn)
+    def locked() -> PaperExperiment:
+        with CASADI_LOCK:
+            return fn()
+
+    return locked
 
 
 def _curve_functions(name: str, X: ca.SX, t: ca.SX) -> dict[str, ca.Function]:
@@ -139,6 +167,7 @@ class PaperExperiment:
         return float(np.linalg.norm(forward_kinematics(self.q0) - self.X_d(0.0)))
 
 
+@_builds_graphs
 def circle() -> PaperExperiment:
     """The paper's circle, Eq. (11), with Table 2's initial conditions.
 
@@ -148,7 +177,7 @@ def circle() -> PaperExperiment:
         The 30 s circle of radius 0.08 m about (0.38, -0.20) m.
     """
     t = ca.SX.sym("t")
-    t_f = 30.0
+    t_f = PAPER_DURATIONS["circle"]
     tn = 2 * np.pi * t / t_f - np.pi
     X = ca.vertcat(0.38 + 0.08 * ca.cos(tn), -0.20 - 0.08 * ca.sin(tn))
     return PaperExperiment(
@@ -161,6 +190,7 @@ def circle() -> PaperExperiment:
     )
 
 
+@_builds_graphs
 def ellipse() -> PaperExperiment:
     """The paper's ellipse, Eq. (12), with Table 3's initial conditions.
 
@@ -170,7 +200,7 @@ def ellipse() -> PaperExperiment:
         The 20 s half ellipse with semi-axes 0.10 m and 0.04 m about (0.45, 0) m.
     """
     t = ca.SX.sym("t")
-    t_f = 20.0
+    t_f = PAPER_DURATIONS["ellipse"]
     tn = np.pi * t / t_f - np.pi / 2
     X = ca.vertcat(0.45 + 0.10 * ca.cos(tn), -0.04 * ca.sin(tn))
     return PaperExperiment(

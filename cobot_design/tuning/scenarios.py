@@ -51,7 +51,7 @@ import numpy as np
 
 from .._validate import unknown_keys
 from ..params import ChainParams, CobotParams, example_chain
-from ..paths.presets import PAPER_EXPERIMENTS, get_experiment
+from ..paths.presets import PAPER_DURATIONS, PAPER_EXPERIMENTS
 from ..simulation.human import HUMANS, Human, get_human
 from ..simulation.sensors import Sensors
 from ..simulation.settings import PRESETS, RunSettings, SensingSettings
@@ -331,7 +331,7 @@ class Scenario:
         if self.t_f is not None:
             return self.t_f
         if self.path in PAPER_EXPERIMENTS:
-            base = get_experiment(self.path).t_f
+            base = PAPER_DURATIONS[self.path]  # no CasADi graph built for a number
         else:
             base = 20.0  # a waypoint file's default traversal time (simulate.resolve_path)
         return base * (PATH_INDEXED_SLACK if self.reference == "path" else 1.0)

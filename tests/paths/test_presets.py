@@ -1,0 +1,51 @@
+"""The paper's presets: durations known without graphs, builders safe in threads."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+from cobot_design.paths.presets import PAPER_DURATIONS, PAPER_EXPERIMENTS, get_experiment
+from cobot_design.tuning.scenarios import PATH_INDEXED_SLACK, Scenario
+
+
+def test_durations_table_matches_the_builders():
+    assert set(PAPER_DURATIONS) == set(PAPER_EXPERIMENTS)
+    for name, t_f in PAPER_DURATIONS.items():
+        assert get_experiment(name).t_f == t_f
+        s = Scenario("s", name, human="pusher", reference="path")
+        assert s.duration == t_f * PATH_INDEXED_SLACK
+
+
+def test_preset_builders_in_four_threads_do_not_crash():
+    # Before the builders held CASADI_LOCK this killed the interpreter (SIGSEGV in
+    # ca.jacobian, or a corrupted Function) in 3 of 3 tries; in a subprocess so a crash
+    # fails this test instead of the whole suite.
+    code = textwrap.dedent(
+        """
+        import threading
+        from cobot_design.paths.presets import get_experiment
+        from cobot_design.tuning.scenarios import Scenario
+
+        errors = []
+
+        def work(name):
+            try:
+                for _ in range(300):
+                    get_experiment(name)
+                    Scenario("s", name, human="pusher", reference="path").run_settings()
+            except BaseException as exc:  # a corrupted graph raises instead of crashing
+                errors.append(repr(exc))
+
+        ts = [threading.Thread(target=work, args=(n,)) for n in ("circle", "ellipse") * 2]
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join()
+        print("errors", errors)
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, (out.returncode, out.stderr[-2000:])
+    assert "errors []" in out.stdout, out.stdout + out.stderr[-2000:]
