@@ -1,8 +1,17 @@
-"""Test-suite settings shared by every test directory."""
+"""Test-suite settings shared by every test directory.
+
+The suite leaves the user's world alone: compiled loops and generated functions go to
+a cache folder of the session's own (``$COBOT_DESIGN_CACHE`` is set for the whole run,
+subprocesses and doctests included, and the folder is removed at the end), never to
+``~/.cache/cobot_design``. To keep a warm cache between runs on purpose, point
+``COBOT_DESIGN_TEST_CACHE`` at an absolute folder; it is used instead and kept.
+"""
 
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 
 from hypothesis import settings
 
@@ -11,3 +20,19 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+# Set at import: this conftest is loaded before any test or doctest module is collected.
+_KEPT = os.environ.get("COBOT_DESIGN_TEST_CACHE")
+if _KEPT:
+    if not os.path.isabs(_KEPT):
+        raise RuntimeError(f"COBOT_DESIGN_TEST_CACHE must be an absolute path, got {_KEPT!r}")
+    os.makedirs(_KEPT, mode=0o700, exist_ok=True)
+    _SESSION_CACHE = _KEPT
+else:
+    _SESSION_CACHE = tempfile.mkdtemp(prefix="cobot_design_test_cache_")
+os.environ["COBOT_DESIGN_CACHE"] = _SESSION_CACHE
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if not _KEPT:
+        shutil.rmtree(_SESSION_CACHE, ignore_errors=True)

@@ -1,4 +1,4 @@
-"""The public API is documented in numpydoc and typed (STYLE.md items 3-5).
+"""The public API is documented in numpydoc and typed (docs/design-notes.md, conventions).
 
 For every module of ``cobot_design`` and every name in its ``__all__``: a docstring; for
 functions and methods with parameters, a ``Parameters`` section naming each of them; a

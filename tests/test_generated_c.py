@@ -1,4 +1,4 @@
-"""The committed C code under generated/c/ equals a fresh generation (STYLE item 11)."""
+"""The committed C code under generated/c/ equals a fresh generation."""
 
 from pathlib import Path
 

@@ -3,29 +3,23 @@
 The formatter owns the layout: no formatter exemption comments either.
 """
 
-import shutil
 import subprocess
+import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _ruff() -> str:
-    ruff = shutil.which("ruff")
-    if ruff is None:
-        pytest.skip("ruff is not installed (pip install -e '.[dev]')")
-    return ruff
+# ruff of this interpreter (a dev dependency): a missing ruff fails here, never skips,
+# and another ruff on PATH is not mistaken for it
+RUFF = [sys.executable, "-m", "ruff"]
 
 
 def test_ruff_clean():
-    out = subprocess.run([_ruff(), "check", str(ROOT)], capture_output=True, text=True)
+    out = subprocess.run([*RUFF, "check", str(ROOT)], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
 
 
 def test_ruff_formatted():
-    out = subprocess.run([_ruff(), "format", "--check", str(ROOT)], capture_output=True, text=True)
+    out = subprocess.run([*RUFF, "format", "--check", str(ROOT)], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
 
 
