@@ -84,6 +84,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMANDS:
         importlib.import_module(f"{__name__}._{name.replace('-', '_')}").register(sub)
+    for command in sub.choices.values():  # the error hint's "--debug" works after it too
+        command.add_argument(
+            "--debug",
+            action="store_true",
+            default=argparse.SUPPRESS,  # absent: keep the value given before the command
+            help="show the traceback of an unexpected error",
+        )
     return parser
 
 

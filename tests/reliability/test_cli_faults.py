@@ -10,6 +10,7 @@ changed). One case sends a real SIGINT to a ``reproduce`` subprocess.
 
 from __future__ import annotations
 
+import argparse
 import errno
 import os
 import signal
@@ -317,10 +318,28 @@ def test_debug_shows_the_traceback_of_a_bug(monkeypatch, previous):
     monkeypatch.setattr(cmd, "save_figures", _fail_figures(RuntimeError("boom")))
     with pytest.raises(RuntimeError, match="boom"):
         main(["--debug", "simulate", "--t-f", "0.05", "--out", str(previous)])
+    # after the command too, where the error hint's reader types it
+    with pytest.raises(RuntimeError, match="boom"):
+        main(["simulate", "--t-f", "0.05", "--out", str(previous), "--debug"])
     monkeypatch.setenv("COBOT_DESIGN_DEBUG", "1")
     with pytest.raises(RuntimeError, match="boom"):
         main(["simulate", "--t-f", "0.05", "--out", str(previous)])
     assert sorted(p.name for p in previous.iterdir()) == ["notes.txt", "result.json"]
+
+
+def test_every_command_takes_debug_after_its_name():
+    from cobot_design.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, command in commands.choices.items():
+        action = command._option_string_actions.get("--debug")
+        assert action is not None, name
+        # absent after the command, the value given before it stands
+        assert action.default is argparse.SUPPRESS, name
+    assert parser.parse_args(["--debug", "simulate"]).debug is True
+    assert parser.parse_args(["simulate", "--debug"]).debug is True
+    assert parser.parse_args(["simulate"]).debug is False
 
 
 def test_success_replaces_files_and_leaves_no_trace(tmp_path, previous, capsys):
