@@ -3,11 +3,16 @@
 A command that writes several files does its work into a staging folder
 ``OUT/INCOMPLETE-<command>-XXXXXXXX`` (visible, named so nobody mistakes it for a result)
 created before the work starts, which also proves that ``OUT`` is writable. On success
-the files are moved into ``OUT`` one ``os.replace`` each (with ``SIGINT`` held back and a
-marker file ``OUT/INCOMPLETE`` present while they move) and the staging folder is
-removed; on an error or an interrupt the staging folder is removed and ``OUT`` keeps its
-previous content untouched. Only a hard kill (``SIGKILL``, power loss) can leave a
-staging folder behind (or, during the moves, the marker), and its name says what it is.
+the files are moved into ``OUT`` one ``os.replace`` each (with ``SIGINT`` and ``SIGTERM``
+held back until the last file is in place, and a marker file ``OUT/INCOMPLETE`` present
+while they move) and the staging folder is removed; on an error or an interrupt the
+staging folder is removed and ``OUT`` keeps its previous content untouched. Only a hard
+kill (``SIGKILL``, power loss) can leave a staging folder behind (or, during the moves,
+the marker), and its name says what it is.
+
+Nothing is written through a symbolic link planted in ``OUT``: the marker is created
+with ``O_EXCL | O_NOFOLLOW`` and a marker path that is a link is refused before the
+work starts; files move in with ``os.replace``, which replaces a link, never its target.
 """
 
 from __future__ import annotations
@@ -102,9 +107,13 @@ def _move(src: Path, dst: Path) -> None:
         src.unlink()
 
 
+#: Signals deferred while the files move (``SIGTERM`` raises in the CLI: cli.main).
+_HELD = (signal.SIGINT, signal.SIGTERM)
+
+
 @contextlib.contextmanager
-def _sigint_held() -> Iterator[None]:
-    """Defer ``SIGINT`` (re-raised after the block) while the files move.
+def _signals_held() -> Iterator[None]:
+    """Defer ``SIGINT`` and ``SIGTERM`` (re-raised after the block) while the files move.
 
     A Python-level handler, not a signal mask: Python runs handlers in the main thread
     whichever thread the kernel delivers the signal to.
@@ -113,13 +122,26 @@ def _sigint_held() -> Iterator[None]:
         yield
         return
     pending: list[int] = []
-    old = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+    old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in _HELD}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
-        if pending:
-            signal.raise_signal(signal.SIGINT)
+        for s, handler in old.items():
+            signal.signal(s, handler)
+        for s in dict.fromkeys(pending):  # each once, in the order they came
+            signal.raise_signal(s)
+
+
+def _write_marker(marker: Path, text: str) -> None:
+    """Create the marker file, never through a symbolic link (``O_EXCL | O_NOFOLLOW``)."""
+    if marker.is_symlink():
+        raise CLIError(f"{str(marker)!r} is a symbolic link; refusing to write through it")
+    with contextlib.suppress(FileNotFoundError):
+        marker.unlink()  # a marker left by a hard-killed run: a regular file
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
+    fd = os.open(marker, flags, 0o644)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
 
 
 class OutputDir:
@@ -159,6 +181,12 @@ class OutputDir:
         base = _nearest_existing(p)
         if not base.is_dir():
             raise CLIError(f"{opt} {str(p)!r} cannot be created: {str(base)!r} is a file")
+        marker = p / MARKER
+        if marker.is_symlink():
+            raise CLIError(
+                f"{opt} {str(p)!r}: {str(marker)!r} is a symbolic link; refusing to write "
+                f"through it (remove it)"
+            )
         _probe_writable(base, opt, p)
 
     def __enter__(self) -> OutputDir:
@@ -223,11 +251,11 @@ class OutputDir:
         files = sorted(f for f in self.stage.rglob("*") if f.is_file() or f.is_symlink())
         files = [f for f in files if not (f.name.startswith(".") and f.name.endswith(".tmp"))]
         marker = self.path / MARKER
-        with _sigint_held():
-            marker.write_text(
+        with _signals_held():
+            _write_marker(
+                marker,
                 f"cobot-design {self.command} stopped while moving its files into this "
                 "folder: they may mix two runs. Run the command again.\n",
-                encoding="utf-8",
             )
             for f in files:
                 dst = self.final(f)
@@ -245,6 +273,9 @@ class OutputDir:
         if exc_type is None:
             try:
                 self._commit()
+            except CLIError:
+                shutil.rmtree(self.stage, ignore_errors=True)
+                raise
             except OSError as err:
                 shutil.rmtree(self.stage, ignore_errors=True)
                 name = err.filename or self.path

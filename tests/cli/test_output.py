@@ -61,3 +61,61 @@ def test_bad_outputs_refused_before_the_work(tmp_path):
         check_output_file(f / "x.json", "--json")
     assert check_output_file(tmp_path / "new" / "x.json", "--json").name == "x.json"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]  # the probes left nothing
+
+
+class _Terminated(Exception):
+    pass
+
+
+def test_sigterm_while_moving_is_deferred_until_the_files_are_in(tmp_path, monkeypatch):
+    # the CLI turns SIGTERM into an exception (cli.main); during the moves it waits
+    def handler(signum, frame):
+        raise _Terminated()
+
+    old = signal.signal(signal.SIGTERM, handler)
+    moved = []
+    real_move = output._move
+
+    def move(src, dst):
+        if not moved:
+            signal.raise_signal(signal.SIGTERM)
+        real_move(src, dst)
+        moved.append(dst.name)
+
+    monkeypatch.setattr(output, "_move", move)
+    out = tmp_path / "out"
+    try:
+        with pytest.raises(_Terminated), OutputDir(out, "test") as o:  # noqa: PT012
+            for name in ("a", "b", "c"):
+                (o.stage / name).write_text(name)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert moved == ["a", "b", "c"]
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b", "c"]  # no marker, no stage
+
+
+def test_a_marker_that_is_a_symlink_is_refused_and_its_target_untouched(tmp_path):
+    victim = tmp_path / "victim"
+    victim.write_text("precious")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / MARKER).symlink_to(victim)
+    with pytest.raises(CLIError, match="INCOMPLETE' is a symbolic link; refusing"):
+        OutputDir(out, "test")
+    assert victim.read_text() == "precious"
+    # planted after the check, between the work and the moves: O_NOFOLLOW refuses it
+    (out / MARKER).unlink()
+    with pytest.raises(CLIError), OutputDir(out, "test") as o:  # noqa: PT012
+        (o.stage / "a").write_text("a")
+        (out / MARKER).symlink_to(victim)
+    assert victim.read_text() == "precious"
+    assert sorted(p.name for p in out.iterdir()) == [MARKER]  # the link only; no stage
+
+
+def test_a_marker_left_by_a_hard_kill_is_replaced(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / MARKER).write_text("left by SIGKILL")
+    with OutputDir(out, "test") as o:
+        (o.stage / "a").write_text("a")
+    assert sorted(p.name for p in out.iterdir()) == ["a"]
