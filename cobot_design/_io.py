@@ -7,9 +7,16 @@ import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
-__all__ = ["atomic_write", "atomic_write_text", "read_text_file", "new_file_mode"]
+__all__ = [
+    "atomic_write",
+    "atomic_write_text",
+    "read_text_file",
+    "read_json_file",
+    "read_toml_file",
+    "new_file_mode",
+]
 
 
 def _umask() -> int:
@@ -148,3 +155,75 @@ def read_text_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> s
             f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: "
             f"{data[exc.start : exc.start + 1]!r})"
         ) from None
+
+
+def read_json_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> Any:
+    """Read and parse a small JSON file with :func:`read_text_file`'s limits.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    what : str
+        What the file is, for the messages (``"gains file"``).
+    max_bytes : int
+        Largest accepted size, bytes.
+
+    Returns
+    -------
+    Any
+        The parsed document.
+
+    Raises
+    ------
+    ValueError
+        Any refusal of :func:`read_text_file`, invalid JSON, nesting too deep for the
+        parser, or an integer too long to read, naming the file.
+    """
+    import json
+
+    text = read_text_file(path, what, max_bytes)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{what} {str(path)!r} is not valid JSON: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"{what} {str(path)!r} is not valid JSON: nested too deeply") from None
+    except ValueError as exc:  # an integer beyond Python's digit limit
+        raise ValueError(f"{what} {str(path)!r} is not valid JSON: {exc}") from None
+
+
+def read_toml_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> dict[str, Any]:
+    """Read and parse a small TOML file with :func:`read_text_file`'s limits.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    what : str
+        What the file is, for the messages (``"tuning config"``).
+    max_bytes : int
+        Largest accepted size, bytes.
+
+    Returns
+    -------
+    dict
+        The parsed document.
+
+    Raises
+    ------
+    ValueError
+        Any refusal of :func:`read_text_file`, invalid TOML or nesting too deep for the
+        parser, naming the file.
+    """
+    import tomllib
+
+    text = read_text_file(path, what, max_bytes)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"{what} {str(path)!r} is not valid TOML: nested too deeply") from None
+    except ValueError as exc:  # an integer beyond Python's digit limit
+        raise ValueError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None

@@ -130,6 +130,9 @@ def real(name: str, value: Any) -> float:
         v = float(value) if _scalar_like(value) else None
     except (TypeError, ValueError):
         v = None
+    except OverflowError:  # an integer beyond float's range: its repr may be huge
+        digits = int(int(value).bit_length() * math.log10(2)) + 1
+        raise ValueError(f"{name} must be finite, got an integer of ~{digits} digits") from None
     if v is None:
         raise ValueError(f"{name} must be a real number, got {value!r}")
     if not math.isfinite(v):

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .._io import atomic_write, atomic_write_text
+from .._io import atomic_write, atomic_write_text, read_json_file
 
 if TYPE_CHECKING:  # the tuning package is imported by the command only, when it runs
     from ..tuning import Engine, TuningProblem, TuningResult
@@ -33,6 +33,8 @@ if TYPE_CHECKING:  # the tuning package is imported by the command only, when it
 #: Files a finished run leaves in ``--out``.
 OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png", "sensitivity.png")
 CHECKPOINT = "checkpoint.json"
+#: Largest checkpoint read by --resume, bytes (a long CMA-ES run writes a few MB).
+MAX_CHECKPOINT_BYTES = 256 << 20
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -99,10 +101,10 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
     if resume:
         if not ck.is_file():
             raise ValueError(f"--resume: no checkpoint {ck}")
-        try:
-            data = json.loads(ck.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ValueError(f"--resume: cannot read checkpoint {ck}: {exc}") from None
+        try:  # a regular file of bounded size and depth
+            data = read_json_file(ck, "checkpoint", MAX_CHECKPOINT_BYTES)
+        except ValueError as exc:
+            raise ValueError(f"--resume: {exc}") from None
         if not isinstance(data, dict) or not isinstance(data.get("state"), dict):
             raise ValueError(f"--resume: {ck} is not a tune checkpoint")
         return data

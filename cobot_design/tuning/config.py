@@ -47,12 +47,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .._io import read_toml_file
 from .._validate import unknown_keys
 from .problem import TuningProblem
 from .requirements import Requirements
@@ -63,6 +63,9 @@ __all__ = ["TuneConfig", "load_config", "parse_config", "EXAMPLE_CONFIG", "METHO
 
 #: The example configuration shipped with the toolbox (the paper's robot).
 EXAMPLE_CONFIG = Path(__file__).with_name("example_tune.toml")
+#: Largest tuning config read, bytes (a config is a few KB; the reader refuses FIFOs and
+#: devices, and files larger than this, before parsing).
+MAX_CONFIG_BYTES = 1 << 20
 #: Tuning methods by name (``cobot-design tune --method``).
 METHODS = ("gradient", "cma", "coordinate")
 
@@ -392,12 +395,5 @@ def load_config(path: str | os.PathLike[str]) -> TuneConfig:
         :func:`parse_config`), naming the file and the problem.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"cannot read config {str(p)!r}: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{p.name}: not valid TOML: {exc}") from None
+    data = read_toml_file(p, "tuning config", MAX_CONFIG_BYTES)  # regular, small, shallow
     return parse_config(data, p.name)

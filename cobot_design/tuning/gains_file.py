@@ -25,8 +25,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, read_json_file
 from .._validate import real, unknown_keys
+
+#: Largest gains file read, bytes (a gains file is a few KB; FIFOs and devices are refused).
+MAX_GAINS_BYTES = 1 << 20
 
 __all__ = ["load_gains_file", "save_gains_file", "check_gains"]
 
@@ -97,14 +100,7 @@ def load_gains_file(
         controller or gain names, non-finite values, or no gains for ``experiment``.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"cannot read gains file {str(p)!r}: {exc.strerror or exc}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"gains file {str(p)!r} is not valid JSON: {exc}") from None
+    data = read_json_file(p, "gains file", MAX_GAINS_BYTES)  # regular, small, shallow
     if not isinstance(data, dict):
         raise ValueError(f"gains file {str(p)!r} must hold a JSON object")
     controller = data.get("controller")

@@ -1,3 +1,4 @@
+import os
 import textwrap
 
 import pytest
@@ -161,7 +162,26 @@ def test_overrides_are_checked(tmp_path):
 
 
 def test_missing_file_and_non_table(tmp_path):
-    with pytest.raises(ValueError, match="cannot read config"):
+    with pytest.raises(ValueError, match="tuning config .*none.toml' does not exist"):
         load_config(tmp_path / "none.toml")
     with pytest.raises(ValueError, match="must be a table"):
         parse_config([1, 2])  # type: ignore[arg-type]
+
+
+def test_config_reader_has_limits(tmp_path):
+    # a FIFO blocked forever, /dev/zero read until memory ran out, deep TOML gave a
+    # RecursionError: each is now one line naming the file
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match="fifo.toml' is not a regular file"):
+        load_config(fifo)
+    with pytest.raises(ValueError, match="'/dev/zero' is not a regular file"):
+        load_config("/dev/zero")
+    deep = tmp_path / "deep.toml"
+    deep.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ValueError, match="deep.toml' is not valid TOML: nested too deeply"):
+        load_config(deep)
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"# " + b"x" * (2 << 20))
+    with pytest.raises(ValueError, match="big.toml' is larger than"):
+        load_config(big)

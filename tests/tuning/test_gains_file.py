@@ -1,4 +1,5 @@
 import json
+import os
 
 import pytest
 
@@ -59,8 +60,25 @@ def test_bad_files_are_refused_naming_the_problem(tmp_path, content, match):
 
 
 def test_missing_file(tmp_path):
-    with pytest.raises(ValueError, match="cannot read gains file"):
+    with pytest.raises(ValueError, match="gains file .*none.json' does not exist"):
         load_gains_file(tmp_path / "none.json")
+
+
+def test_gains_reader_has_limits(tmp_path):
+    # a FIFO blocked forever, JSON nested 100k deep gave RecursionError, a 400-digit
+    # gain OverflowError: each is now one line naming the file or the gain
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match="fifo.json' is not a regular file"):
+        load_gains_file(fifo)
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ValueError, match="deep.json' is not valid JSON: nested too deeply"):
+        load_gains_file(deep)
+    huge = tmp_path / "huge.json"
+    huge.write_text('{"controller": "velocity-ratio", "gains": {"K11": 1' + "0" * 400 + "}}")
+    with pytest.raises(ValueError, match=r"K11 must be finite, got an integer of ~401 digits"):
+        load_gains_file(huge)
 
 
 def test_save_refuses_unknown_names_and_writes_nothing(tmp_path):
