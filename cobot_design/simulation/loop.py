@@ -73,7 +73,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
-from .._threads import CASADI_LOCK
+from .._threads import CASADI_LOCK, STOP_RUNS, RunCancelled
 from ..codegen._sx_numpy import NumpyEvaluator
 from ..control.base import Controller, ControllerIO
 from ..model.numeric import NumericModel
@@ -110,6 +110,9 @@ _KE_BLOCK = 8192
 #: Samples per block of a run driven block by block (callable inputs, no progress bar):
 #: 65536 rows of inputs (1.5 MB for a path-indexed reference) at a time.
 _STREAM_BLOCK = 1 << 16
+# Longer runs go in blocks of _STREAM_BLOCK samples (tens of ms each): between blocks the
+# main thread takes Ctrl-C and worker threads check STOP_RUNS (cobot_design._threads).
+_ONE_CALL_SAMPLES = 1 << 18
 
 
 class Layout:
@@ -929,12 +932,15 @@ class Simulator:
         opts: dict[str, Any] = {"every": every, "targets": targets, "acc": acc}
         n_valid = n
         shown = False
-        if self.compiled is not None and not progress and isinstance(seq, np.ndarray):
+        one_call = n <= _ONE_CALL_SAMPLES  # longer runs: blocks, interruptible between them
+        if self.compiled is not None and not progress and isinstance(seq, np.ndarray) and one_call:
             z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed, **opts)
         else:
             # blocks: chunks for a progress bar or the VM, else _STREAM_BLOCK samples
             B = K if progress or self.compiled is None else K * -(-_STREAM_BLOCK // K)
             for i in range(-(-n // B)):
+                if STOP_RUNS.is_set():  # an interrupted engine stops its workers (_threads)
+                    raise RunCancelled(f"run stopped at sample {i * B} of {n}: interrupted")
                 lo, hi = i * B, min((i + 1) * B, n)
                 if rows is not None:
                     end = hi if self.compiled is not None else lo + K  # the VM runs whole chunks

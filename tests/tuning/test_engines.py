@@ -68,3 +68,25 @@ def test_dask_local_cluster_gives_the_same_costs_and_gains_as_threads():
     assert threads.metrics == dask.metrics
     assert np.array_equal(t_res.x, d_res.x) and t_res.fun == d_res.fun
     assert [h["best_fun"] for h in t_res.history] == [h["best_fun"] for h in d_res.history]
+
+
+def test_an_interrupted_thread_map_cancels_queued_runs_and_stops_running_ones():
+    import signal
+    import threading
+
+    from cobot_design._threads import STOP_RUNS
+
+    started = []
+
+    def run(i):
+        started.append(i)
+        if i == 0:  # the first run interrupts the caller, as Ctrl-C would
+            threading.Timer(0.05, signal.raise_signal, (signal.SIGINT,)).start()
+        # a long run: ends only when the engine asks its runs to stop
+        assert STOP_RUNS.wait(timeout=60), "the interrupted engine did not stop its runs"
+        return i
+
+    with pytest.raises(KeyboardInterrupt):
+        ThreadEngine(2).map(run, list(range(20)))
+    assert len(started) == 2  # the queued runs never started (the old map ran all 20)
+    assert not STOP_RUNS.is_set()  # cleared for the next map
