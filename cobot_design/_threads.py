@@ -17,8 +17,13 @@ of 6000 s scenarios took 105 s to exit after Ctrl-C.
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
+from typing import Any, TypeVar
 
-__all__ = ["CASADI_LOCK", "STOP_RUNS", "RunCancelled"]
+_T = TypeVar("_T")
+
+__all__ = ["CASADI_LOCK", "STOP_RUNS", "RunCancelled", "map_in_threads"]
 
 #: Re-entrant: a builder may call another (``prepare`` -> ``get_simulator``).
 CASADI_LOCK = threading.RLock()
@@ -29,3 +34,47 @@ STOP_RUNS = threading.Event()
 
 class RunCancelled(RuntimeError):
     """A simulation stopped between two blocks because :data:`STOP_RUNS` was set."""
+
+
+def map_in_threads(fn: Callable[[Any], _T], items: Iterable[Any], workers: int) -> list[_T]:
+    """``[fn(item) for item in items]`` in up to ``workers`` threads, in order.
+
+    An interrupt (Ctrl-C, or ``SIGTERM`` raised as an exception by the CLI) or a run's
+    error stops the map at once: queued items never start, running ones stop at their
+    next block (:data:`STOP_RUNS`), then the error is raised. The caller waits in steps
+    of 0.25 s, so a signal's handler runs while the workers compute.
+
+    Parameters
+    ----------
+    fn : callable
+        Function of one item.
+    items : iterable
+        Its arguments.
+    workers : int
+        Threads (>= 1).
+
+    Returns
+    -------
+    list
+        The results, in the order of ``items``.
+    """
+    items = list(items)
+    ex = ThreadPoolExecutor(max_workers=max(1, min(workers, len(items))))
+    try:
+        futures = [ex.submit(fn, it) for it in items]
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=0.25, return_when=FIRST_EXCEPTION)
+            if any(f.exception() is not None for f in done):
+                break
+        return [f.result() for f in futures]  # raises the first run's error
+    except BaseException:
+        ex.shutdown(wait=False, cancel_futures=True)  # first, so no worker takes one
+        STOP_RUNS.set()
+        try:
+            ex.shutdown(wait=True)
+        finally:
+            STOP_RUNS.clear()
+        raise
+    finally:
+        ex.shutdown(wait=True)

@@ -38,7 +38,6 @@ import os
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
@@ -46,7 +45,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._threads import CASADI_LOCK
+from .._threads import CASADI_LOCK, map_in_threads
 from .._validate import finite_array, positive_int, real_array
 from ..control.base import Controller
 from ..control.registry import get_controller
@@ -1254,6 +1253,8 @@ def simulate_batch(
     list of SimulationResult
     """
     overrides.pop("progress", None)
+    if n_runs is not None:  # -1 returned [], 2.5 ran 2, 10**9 ran out of memory first
+        n_runs = positive_int("n_runs", n_runs)
     run = resolve_settings(
         settings,
         log_every=log_every,
@@ -1275,27 +1276,20 @@ def simulate_batch(
         if v is not None and not isinstance(v, (str, Human))
     }
     if n_runs is not None:
-        lengths["n_runs"] = int(n_runs)
+        lengths["n_runs"] = n_runs
     if len(set(lengths.values())) > 1:
         raise ValueError(f"batch sizes disagree: {lengths}")
     n = next(iter(lengths.values()), 1)
+    workers = (os.cpu_count() or 1) if workers is None else positive_int("workers", workers)
+    threaded = prep.sim.compiled is not None and workers > 1 and n > 1
+    _check_budget(prep, n, workers if threaded else 1, log_every)  # before any list of n
     hs = [humans] * n if isinstance(humans, (str, Human)) else list(humans)
     gs = [None] * n if gains is None else list(gains)
     qs = [None] * n if q0s is None else list(q0s)
-    workers = (os.cpu_count() or 1) if workers is None else positive_int("workers", workers)
-    threaded = prep.sim.compiled is not None and workers > 1 and n > 1
-    _check_budget(prep, n, workers if threaded else 1, log_every)
+    runs = list(zip(gs, hs, qs, strict=True))
     if not threaded:
-        return [
-            _run_one(prep, g, h, q, None, False, log_every)
-            for g, h, q in zip(gs, hs, qs, strict=True)
-        ]
-    ex = ThreadPoolExecutor(max_workers=workers)
-    try:
-        futures = [
-            ex.submit(_run_one, prep, g, h, q, None, False, log_every)
-            for g, h, q in zip(gs, hs, qs, strict=True)
-        ]
-        return [f.result() for f in futures]
-    finally:  # on Ctrl-C or an error, do not run the queued rest before returning
-        ex.shutdown(wait=True, cancel_futures=True)
+        return [_run_one(prep, g, h, q, None, False, log_every) for g, h, q in runs]
+    # interruptible: queued runs never start, running ones stop at their next block
+    return map_in_threads(
+        lambda r: _run_one(prep, r[0], r[1], r[2], None, False, log_every), runs, workers
+    )

@@ -18,10 +18,9 @@ from __future__ import annotations
 import os
 import re
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from typing import Any, Protocol, runtime_checkable
 
-from .._threads import STOP_RUNS
+from .._threads import map_in_threads
 
 __all__ = ["Engine", "ThreadEngine", "DaskEngine", "get_engine"]
 
@@ -86,28 +85,7 @@ class ThreadEngine:
         items = list(items)
         if self.workers == 1 or len(items) <= 1:
             return [fn(it) for it in items]
-        ex = ThreadPoolExecutor(max_workers=min(self.workers, len(items)))
-        try:
-            futures = [ex.submit(fn, it) for it in items]
-            pending = set(futures)
-            while pending:  # in short waits: a signal's handler runs within 0.25 s
-                done, pending = wait(pending, timeout=0.25, return_when=FIRST_EXCEPTION)
-                if any(f.exception() is not None for f in done):
-                    break
-            return [f.result() for f in futures]  # raises the first run's error
-        except BaseException:
-            # interrupted (or a run failed): queued runs never start, running ones stop
-            # at their next block (cobot_design._threads.STOP_RUNS), then the error is
-            # raised; waiting for every run, as the executor's exit does, took minutes
-            ex.shutdown(wait=False, cancel_futures=True)  # first, so no worker takes one
-            STOP_RUNS.set()
-            try:
-                ex.shutdown(wait=True)
-            finally:
-                STOP_RUNS.clear()
-            raise
-        finally:
-            ex.shutdown(wait=True)
+        return map_in_threads(fn, items, self.workers)  # interruptible (_threads)
 
     def close(self) -> None:
         """Nothing to release (threads live for one :meth:`map`)."""

@@ -203,7 +203,7 @@ def test_batch_with_one_worker_runs_in_the_calling_thread(monkeypatch):
     def no_threads(*a, **k):
         raise AssertionError("a thread pool was started")
 
-    monkeypatch.setattr(S, "ThreadPoolExecutor", no_threads)
+    monkeypatch.setattr(S, "map_in_threads", no_threads)
     runs = simulate_batch("circle", "hold-ratio", ["leader", "none"], workers=1, t_f=0.2)
     assert [r.metadata["human"]["name"] for r in runs] == ["leader", "none"]
     with pytest.raises(AssertionError, match="thread pool"):
@@ -300,3 +300,28 @@ def test_simulate_batch_refuses_a_bad_worker_count(bad):
 
     with pytest.raises(ValueError, match=r"workers must be a positive integer, got"):
         simulate_batch("circle", "velocity-ratio", n_runs=2, t_f=0.1, workers=bad)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True, float("nan"), "3"])
+def test_simulate_batch_refuses_a_bad_run_count(bad):
+    """n_runs=-1 returned [], 2.5 ran 2 runs."""
+    from cobot_design.simulation import simulate_batch
+
+    with pytest.raises(ValueError, match=r"n_runs must be a positive integer, got"):
+        simulate_batch("circle", "velocity-ratio", n_runs=bad, t_f=0.1)
+
+
+def test_simulate_batch_refuses_a_huge_batch_before_building_it():
+    """n_runs=10**9 raised MemoryError building per-run lists before the budget check."""
+    import tracemalloc
+
+    from cobot_design.simulation import simulate_batch
+
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match="COBOT_DESIGN_MAX_MEMORY|memory"):
+            simulate_batch("circle", "velocity-ratio", n_runs=10**9, t_f=0.1)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 200e6  # bytes: no list of 10**9 entries was made
