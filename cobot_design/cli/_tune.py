@@ -116,11 +116,17 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
 
 
 def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
-    """The paper's and the shipped retuned gains as design vectors, where they exist."""
+    """The paper's and the shipped retuned gains as design vectors, where they exist.
+
+    They are gains of the paper's 2-link layout: a chain's tuning (N > 2 links) has
+    none, nor does a controller whose gains they do not name.
+    """
     from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
     from ..control.registry import get_controller
     from ..experiments.gains import RETUNED_GAINS
 
+    if (cfg.train.links | cfg.held_out.links) != {2}:
+        return {}
     names = get_controller(cfg.controller).gain_names
     paths = sorted({s.path for s in (*cfg.train, *cfg.held_out)} & {"circle", "ellipse"})
     paper_table = None
@@ -138,10 +144,53 @@ def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
                 vec = None if paper_table is None else paper_table.get(exp)
             if vec is None:
                 continue
-            by_name = dict(zip(names, [float(v) for v in vec], strict=True))
+            values = [float(v) for v in vec]
+            if len(values) != len(names):
+                continue
+            by_name = dict(zip(names, values, strict=True))
             x = [by_name[v.name] if v.kind == "gain" else v.start for v in cfg.variables]
             out[f"{source}:{exp}" if len(paths) > 1 else source] = x
     return out
+
+
+def _gains_file_entries(
+    cfg: TuneConfig,
+    problem: TuningProblem,
+    gains: dict[str, float],
+    params: dict[str, float],
+    figures: dict[str, Any] | None,
+) -> tuple[int, dict[str, Any]]:
+    """The gains file's layout (links) and its robot and provenance entries."""
+    from ..tuning.gains_file import tuning_provenance, tuning_robot
+
+    entries: dict[str, Any] = {
+        "robot": tuning_robot(problem, params),
+        "provenance": tuning_provenance(problem, figures),
+    }
+    if params:
+        entries["params"] = params
+    return next(iter(problem.train.links)), entries
+
+
+def _check_before_search(cfg: TuneConfig, problem: TuningProblem) -> None:
+    """Refuse now what would make the outputs fail after the search, losing its result.
+
+    The gains file of the start design is built and checked as it will be written
+    (gain names of the layout, the robot, JSON numbers), and the reference candidates
+    of the validation are looked up.
+    """
+    from ..tuning.gains_file import gains_file_data
+
+    x0 = dict(zip(problem.names, problem.x0.tolist(), strict=True))
+    gains = {d.name: x0[d.name] for d in problem.variables if d.kind == "gain"}
+    gains.update(cfg.fixed_gains)
+    params = {d.name: x0[d.name] for d in problem.variables if d.kind == "param"}
+    n_links, entries = _gains_file_entries(cfg, problem, gains, params, None)
+    try:
+        gains_file_data(cfg.controller, gains, n_links, **entries)
+    except ValueError as exc:
+        raise ValueError(f"{cfg.source}: the gains file could not be written: {exc}") from None
+    _reference_candidates(cfg)
 
 
 def _bar(total: int, initial: int, enabled: bool):
@@ -192,6 +241,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     cfg, out, digest, state = _read_inputs(args)
     problem = cfg.to_problem()
+    _check_before_search(cfg, problem)
     from ..tuning import get_engine, tune, validate
 
     engine = get_engine(cfg.scheduler)  # an unreachable scheduler: ValueError, nothing written
@@ -446,9 +496,13 @@ def _write_outputs(
         "config_digest": job.digest,
         "description": cfg.description,
     }
-    if params:
-        extra["params"] = params
-    files = [save_gains_file(out / "gains.json", cfg.controller, gains, **extra)]
+    figures_by_set = {
+        k: {"cost": s["aggregate"], "completion_rate": s["completion_rate"]}
+        for k, s in val["sets"]["tuned"].items()
+    }
+    n_links, entries = _gains_file_entries(cfg, job.problem, gains, params, figures_by_set)
+    extra.update(entries)
+    files = [save_gains_file(out / "gains.json", cfg.controller, gains, n_links, **extra)]
     history = {
         "method": res.method,
         "controller": cfg.controller,

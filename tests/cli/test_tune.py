@@ -353,6 +353,8 @@ def test_gains_file_holds_the_fixed_gains_and_the_tuned_robot_parameters(tmp_pat
     data = json.loads((out / "gains.json").read_text())
     assert data["gains"]["K12"] == 1.5 and set(data["gains"]) == {"K11", "K21", "K12"}
     assert "r_s" not in data["gains"] and data["params"] == {"r_s": 0.0075}
+    assert data["robot"]["kind"] == "cobot" and data["robot"]["params"]["r_s"] == 0.0075
+    assert data["provenance"]["scenarios"]["train"]["names"] == ["train"]
 
 
 def test_reproduce_gains_files_apply_to_both_experiments_or_per_experiment(tmp_path):
@@ -415,3 +417,54 @@ def test_outputs_are_untouched_when_the_figures_cannot_be_drawn(
     rc = main(["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"])
     assert rc == 2 and "is empty" in capsys.readouterr().err
     assert {f: (out / f).read_bytes() for f in outputs} == before  # the checkpoint moves on
+
+
+CHAIN = """
+controller = "velocity-ratio"
+method = "cma"
+budget = 4
+[variables.K13]
+lower = 1e-3
+upper = 20.0
+start = 0.08
+[train]
+base = { path = "PATH", t_f = 1.0, links = 3, sensing = "ideal" }
+[held_out]
+base = { path = "PATH", t_f = 1.0, links = 3, human = "pusher", sensing = "ideal" }
+"""
+
+
+@pytest.mark.parametrize("path", ["ellipse", "waypoints"])
+def test_a_three_link_tune_runs_from_the_command_line_to_its_gains_file(path, tmp_path, capsys):
+    """Before: a preset path failed after the search in the reference candidates
+    (KeyError 'K13'); a waypoint path lost the search's result when saving the gains."""
+    from cobot_design.params import example_chain
+    from cobot_design.tuning.gains_file import read_gains_file, robot_hash
+
+    if path == "waypoints":
+        wp = tmp_path / "wp.csv"
+        wp.write_text("0.30,0.10\n0.35,0.15\n0.40,0.10\n0.35,0.05\n")
+        path = str(wp)
+    config = tmp_path / "tune.toml"
+    config.write_text(CHAIN.replace("PATH", path))
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
+    gf = read_gains_file(out / "gains.json")
+    assert gf.n_links == 3 and set(gf.gains) == {"K13"} and gf.robot == example_chain(3)
+    data = json.loads((out / "gains.json").read_text())
+    assert data["robot"]["hash"] == robot_hash(example_chain(3))
+    prov = data["provenance"]
+    assert prov["links"] == 3 and prov["sensing"] == ["ideal"] and prov["version"]
+    assert prov["scenarios"]["held_out"]["scenarios"][0]["human"] == "pusher"
+    val = json.loads((out / "validation.json").read_text())
+    assert set(val["sets"]) == {"tuned", "start"}  # no 2-link reference gains
+    held = val["sets"]["tuned"]["held_out"]
+    assert prov["figures"]["held_out"] == {
+        "cost": held["aggregate"],
+        "completion_rate": held["completion_rate"],
+    }
+    sim = tmp_path / "sim"  # the file's robot, a 3-link chain, runs
+    args = ["simulate", "--gains-file", str(out / "gains.json"), "--path", path]
+    assert main([*args, "--t-f", "0.1", "--no-plots", "--out", str(sim)]) == 0
+    meta = json.loads((sim / "result.json").read_text())["metadata"]
+    assert len(meta["gain_names"]) == 6 and meta["gains"][2] == gf.gains["K13"]
