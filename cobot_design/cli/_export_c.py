@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from ._gains_option import HELP, add_gains_file_argument, gains_from_file
+from ._gains_option import HELP, add_gains_file_argument, read_gains, robot_for_gains
 from ._inputs import read_params
 from ._names import (
     CONTROLLER_NAMES,
@@ -53,7 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--params",
         default=None,
-        help="TOML parameter file ([cobot] or [chain]); default: the paper's robot",
+        help="TOML parameter file ([cobot] or [chain]), compiled into the model or the "
+        "controller; default: the paper's robot (with --gains-file: the file's robot)",
     )
     p.add_argument(
         "--name",
@@ -95,7 +96,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="gain values in the controller's order, or one preset paper:circle, "
         "paper:ellipse, retuned:circle, retuned:ellipse (default: the controller's)",
     )
-    add_gains_file_argument(c, HELP + "; sets --controller, excludes --gains")
+    add_gains_file_argument(
+        c,
+        HELP + "; sets --controller, excludes --gains; compiles in the file's robot "
+        "unless --params is given",
+    )
     c.add_argument(
         "--gains-as-input",
         action="store_true",
@@ -136,13 +141,15 @@ def run(args: argparse.Namespace) -> int:
         for name in model_function_names(params):
             print(name)
         return 0
+    gf = None
     if args.gains_file is not None:
         if args.gains is not None:
             raise ValueError("give --gains or --gains-file, not both")
-        args.controller, file_gains = gains_from_file(args.gains_file, args.controller, "")
-        args.gains = file_gains
+        gf = read_gains(args.gains_file, args.controller)
+        assert gf is not None
+        args.controller, args.gains = gf.controller, dict(gf.gains)
     if args.controller is not None:
-        return _run_controller(args)
+        return _run_controller(args, robot_for_gains(gf, params, f"--params {args.params}"))
     with OutputDir(args.out, "export-c") as stage:
         out = export_c(
             args.functions,
@@ -168,15 +175,22 @@ def _print_written(out: CExport | ControllerCExport, stage: OutputDir) -> None:
         print(f"  {f.name}: arg[{f.sz_arg}] res[{f.sz_res}] iw[{f.sz_iw}] w[{f.sz_w}]")
 
 
-def _gains(controller: str, values: list[str] | dict[str, float] | None) -> list[float] | None:
+def _gains(
+    controller: str, values: list[str] | dict[str, float] | None, n_links: int = 2
+) -> list[float] | None:
     """Parse ``--gains``: numbers, or one ``paper:EXP`` / ``retuned:EXP`` preset."""
     if values is None:
         return None
     from ..control.registry import get_controller
 
     if isinstance(values, dict):  # from --gains-file: by name, the others the defaults
-        return list(get_controller(controller).gain_vector(values))
+        return list(get_controller(controller, n_links=n_links).gain_vector(values))
     if len(values) == 1 and ":" in values[0]:
+        if n_links != 2:
+            raise CLIError(
+                f"--gains {values[0]}: the paper's and the retuned gains are for the "
+                f"2-link robot, and this one has {n_links} links"
+            )
         from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
         from ..experiments.gains import RETUNED_GAINS
 
@@ -200,25 +214,28 @@ def _gains(controller: str, values: list[str] | dict[str, float] | None) -> list
         raise CLIError(f"--gains must be numbers or one preset, got {values}") from None
 
 
-def _run_controller(args: argparse.Namespace) -> int:
-    """``export-c --controller NAME``."""
+def _run_controller(args: argparse.Namespace, robot: Any) -> int:
+    """``export-c --controller NAME`` for ``robot`` (``None``: Table 1)."""
     from ..deploy.controller_c import export_controller_c
+    from ..model.numeric import numeric_model
     from ..simulation.sensors import Sensors
 
-    if args.functions or args.params or args.params_as_input or args.prefix:
+    if args.functions or args.params_as_input or args.prefix:
         raise CLIError(
-            "--functions, --params, --params-as-input and --prefix apply to the model "
+            "--functions, --params-as-input and --prefix apply to the model "
             "export, not to --controller (use --name for the base name)"
         )
+    model = numeric_model(robot)
     sensors = None
     if not args.no_estimator:
         cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz  # nan, -5: refused by Sensors
         sensors = Sensors.encoder(args.counts_per_rev, cutoff)
-    gains = _gains(args.controller, args.gains)
+    gains = _gains(args.controller, args.gains, model.n_links)
     with OutputDir(args.out, "export-c") as stage:
         out = export_controller_c(
             args.controller,
             stage.stage,
+            model=model,
             gains=gains,
             gains_as_input=args.gains_as_input,
             sensors=sensors,

@@ -1,10 +1,42 @@
-"""The ``--gains-file PATH`` option shared by simulate, reproduce, stability and export-c."""
+"""The ``--gains-file PATH`` option shared by simulate, reproduce, stability and export-c.
+
+A gains file names the robot its gains were tuned for
+(:mod:`cobot_design.tuning.gains_file`). The commands that take ``--params``/``--links``
+resolve the robot to run with :func:`robot_for_gains`:
+
+- neither option given: the file's robot runs (its tuned robot parameters, e.g. a
+  co-designed gear, included); a file that does not know its robot (written before it
+  was recorded, without tuned parameters) leaves the command's default, Table 1;
+- ``--params``/``--links`` given: that robot runs. It must have the file's number of
+  links (the gains' layout) and the values of the file's tuned robot parameters (they
+  are part of the design): otherwise the command refuses, naming them. A robot that
+  differs from the file's in other parameters runs with one warning line on stderr
+  naming both robots (name and :func:`~cobot_design.tuning.gains_file.robot_hash`) and
+  the differing parameters.
+
+``reproduce`` runs the paper's robot only: it refuses a file with tuned robot
+parameters or another layout, and warns for a file tuned on another robot
+(:func:`check_paper_robot`).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import sys
+from typing import TYPE_CHECKING, Any
+
+from ._output import CLIError
+
+if TYPE_CHECKING:
+    from ..tuning.gains_file import GainsFile
 
 HELP = "gains.json as `cobot-design tune` writes it ({controller, gains: {name: value}})"
+
+#: Relative tolerance of "the same value" of a tuned robot parameter.
+_RTOL = 1e-9
+#: Differing parameters named in a warning; the others are counted.
+_SHOWN = 4
 
 
 def add_gains_file_argument(
@@ -14,23 +46,183 @@ def add_gains_file_argument(
     p.add_argument("--gains-file", default=None, metavar="PATH", help=help)
 
 
-def gains_from_file(
-    path: str | None, controller: str | None, default: str, experiment: str | None = None
-) -> tuple[str, dict[str, float]]:
-    """The controller to run and the gains of ``--gains-file`` (empty without a file).
+def read_gains(
+    path: str | None, controller: str | None, experiment: str | None = None
+) -> GainsFile | None:
+    """The ``--gains-file``, checked against ``--controller`` (``None`` without a file).
 
     The file's controller is used when ``--controller`` is not given (``None``); a
     different one given explicitly is an error naming both. ``experiment`` (the path,
     e.g. ``"circle"``) selects the file's gains for that experiment where it has them.
     """
     if path is None:
-        return controller or default, {}
-    from ..tuning.gains_file import load_gains_file
+        return None
+    from ..tuning.gains_file import read_gains_file
 
-    file_ctrl, gains = load_gains_file(path, experiment)
-    if controller is not None and controller != file_ctrl:
+    gf = read_gains_file(path, experiment)
+    if controller is not None and controller != gf.controller:
         raise ValueError(
-            f"--gains-file {path} holds gains of controller {file_ctrl!r}, "
+            f"--gains-file {path} holds gains of controller {gf.controller!r}, "
             f"not of --controller {controller!r}"
         )
-    return file_ctrl, gains
+    return gf
+
+
+def gains_from_file(
+    path: str | None, controller: str | None, default: str, experiment: str | None = None
+) -> tuple[str, dict[str, float]]:
+    """The controller to run and the gains of ``--gains-file`` (empty without a file).
+
+    As :func:`read_gains`; ``default`` is the controller without a file.
+    """
+    gf = read_gains(path, controller, experiment)
+    if gf is None:
+        return controller or default, {}
+    return gf.controller, dict(gf.gains)
+
+
+def describe_robot(robot: Any) -> str:
+    """``name (hash)`` of a robot, Table 1 for ``None``."""
+    from ..params import CobotParams
+    from ..tuning.gains_file import robot_hash
+
+    robot = CobotParams() if robot is None else robot
+    name = "paper_cobot" if isinstance(robot, CobotParams) else robot.name
+    if robot == CobotParams():
+        name = "Table 1"
+    return f"{name} ({robot_hash(robot)})"
+
+
+def _warn(gf: GainsFile, robot: Any, source: str) -> None:
+    diffs = gf.differences(robot)
+    if not diffs:
+        return
+    shown = "; ".join(diffs[:_SHOWN])
+    if len(diffs) > _SHOWN:
+        shown += f"; and {len(diffs) - _SHOWN} more"
+    print(
+        f"warning: --gains-file {gf.path} was tuned for robot {describe_robot(gf.robot)}, "
+        f"this run's is {describe_robot(robot)} ({source}): {shown}",
+        file=sys.stderr,
+    )
+
+
+def robot_for_gains(gf: GainsFile | None, robot: Any, source: str) -> Any:
+    """The robot to run with a gains file (module notes).
+
+    Parameters
+    ----------
+    gf : GainsFile or None
+        The ``--gains-file`` (``None``: none given).
+    robot : CobotParams or ChainParams or None
+        The robot of ``--params``/``--links``; ``None`` when neither was given.
+    source : str
+        Where ``robot`` comes from, for messages (``"--params FILE"``).
+
+    Returns
+    -------
+    CobotParams or ChainParams or None
+        ``None``: the command's default robot (Table 1).
+
+    Raises
+    ------
+    CLIError
+        ``robot`` has another number of links than the gains' layout, or other values
+        of the file's tuned robot parameters.
+    """
+    if gf is None:
+        return robot
+    if robot is None:
+        from ..params import CobotParams
+
+        mine = gf.robot
+        if mine is not None and mine != CobotParams():
+            print(
+                f"note: running the robot of --gains-file {gf.path}: {describe_robot(mine)}",
+                file=sys.stderr,
+            )
+        return mine
+    if robot.n_links != gf.n_links:
+        raise CLIError(
+            f"--gains-file {gf.path} holds gains of a {gf.n_links}-link robot; "
+            f"{source} is a {robot.n_links}-link robot"
+        )
+    values = robot.symbol_values()
+    conflict = {
+        k: v
+        for k, v in gf.params.items()
+        if k not in values or not math.isclose(values[k], v, rel_tol=_RTOL)
+    }
+    if conflict:
+        tuned = ", ".join(f"{k}={v:g}" for k, v in conflict.items())
+        here = ", ".join(f"{k}={values[k]:g}" if k in values else f"no {k}" for k in conflict)
+        raise CLIError(
+            f"--gains-file {gf.path} was tuned together with the robot parameters "
+            f"{tuned}; {source} has {here}: leave out {source.split()[0]} to run the "
+            f"file's robot, or give those values"
+        )
+    _warn(gf, robot, source)
+    return robot
+
+
+def gains_and_robot(
+    args: argparse.Namespace, default: str, experiment: str | None = None
+) -> tuple[str, dict[str, float], Any]:
+    """``--gains-file`` with ``--controller`` and ``--params``/``--links`` (module notes).
+
+    Returns
+    -------
+    controller : str
+        The file's, ``--controller`` or ``default``.
+    gains : dict of str to float
+        The file's gains (empty without a file).
+    robot : CobotParams or ChainParams or None
+        :func:`robot_for_gains`; ``None`` is Table 1.
+    """
+    from ._inputs import read_robot
+
+    gf = read_gains(args.gains_file, args.controller, experiment)
+    given = read_robot(args)
+    if given is None and args.links == 2:  # Table 1, given explicitly
+        from ..params import CobotParams
+
+        given = CobotParams()
+    robot = robot_for_gains(gf, given, robot_source(args))
+    if gf is None:
+        return args.controller or default, {}, robot
+    return gf.controller, dict(gf.gains), robot
+
+
+def robot_source(args: argparse.Namespace) -> str:
+    """How the command line chose its robot: ``--params FILE``, ``--links N``."""
+    if getattr(args, "params", None) is not None:
+        return f"--params {args.params}"
+    if getattr(args, "links", None) is not None:
+        return f"--links {args.links}"
+    return "Table 1"
+
+
+def check_paper_robot(gf: GainsFile, command: str) -> None:
+    """For a command that runs the paper's robot only: refuse or warn (module notes).
+
+    Raises
+    ------
+    CLIError
+        The file's gains are laid out for another number of links, or were tuned
+        together with robot parameters (which the command cannot apply).
+    """
+    from ..params import CobotParams
+
+    if gf.n_links != 2:
+        raise CLIError(
+            f"--gains-file {gf.path} holds gains of a {gf.n_links}-link robot; {command} "
+            f"runs the paper's 2-link robot (Table 1): use simulate --gains-file"
+        )
+    if gf.params:
+        tuned = ", ".join(f"{k}={v:g}" for k, v in gf.params.items())
+        raise CLIError(
+            f"--gains-file {gf.path} was tuned together with the robot parameters "
+            f"{tuned}, and {command} runs the paper's robot (Table 1) only: use "
+            f"simulate --gains-file, which runs the file's robot"
+        )
+    _warn(gf, CobotParams(), f"{command} runs the paper's robot")

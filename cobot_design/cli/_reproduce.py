@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ._gains_option import check_paper_robot
 from ._output import OutputDir, check_output_file
 from ._progress import stderr_progress
 from ._types import positive_int
@@ -38,7 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="PATH",
         help="gains.json of one compared controller (repeatable, one per controller): its "
         "gains replace the retuned ones in both experiments, or per experiment where the "
-        "file has an 'experiments' table",
+        "file has an 'experiments' table; refused if tuned with robot parameters or for "
+        "another number of links, a warning if tuned for another robot (reproduce runs "
+        "Table 1)",
     )
     p.set_defaults(func=run)
 
@@ -75,13 +78,16 @@ def run(args: argparse.Namespace) -> int:
 def _gains_files(paths: list[str], which: tuple[str, ...]) -> dict:
     """``{experiment: {controller: gains}}`` from the ``--gains-file`` options."""
     from ..experiments.setup import CONTROLLER_NAMES
-    from ..tuning.gains_file import load_gains_file
+    from ..tuning.gains_file import read_gains_file
 
     out: dict[str, dict[str, dict[str, float]]] = {exp: {} for exp in which}
     seen: dict[str, str] = {}
     for path in paths:
-        for exp in which:
-            ctrl, gains = load_gains_file(path, exp)
+        for k, exp in enumerate(which):
+            gf = read_gains_file(path, exp)
+            if k == 0:  # the robot: one refusal or warning per file
+                check_paper_robot(gf, "reproduce")
+            ctrl, gains = gf.controller, gf.gains
             if ctrl not in CONTROLLER_NAMES:
                 raise ValueError(
                     f"--gains-file {path}: controller {ctrl!r} is not compared "

@@ -7,8 +7,8 @@ import dataclasses
 import time
 from typing import Any
 
-from ._gains_option import HELP, add_gains_file_argument, gains_from_file
-from ._inputs import add_robot_arguments, read_path, read_robot, read_settings
+from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
+from ._inputs import add_robot_arguments, read_path, read_settings
 from ._names import (
     CONTROLLER_NAMES,
     HUMAN_NAMES,
@@ -126,7 +126,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAME=VALUE",
         help="set a controller gain (repeatable)",
     )
-    add_gains_file_argument(p, HELP + "; --gain overrides single gains")
+    add_gains_file_argument(
+        p,
+        HELP + "; --gain overrides single gains; runs the file's robot unless --params "
+        "or --links is given",
+    )
     p.add_argument(
         "--seed", type=non_negative_int, default=None, help="noise seed of the human model"
     )
@@ -146,9 +150,7 @@ def run(args: argparse.Namespace) -> int:
     from ..simulation.sensors import Sensors
     from ..simulation.settings import save_settings, settings_of
 
-    args.controller, gains = gains_from_file(
-        args.gains_file, args.controller, "hold-ratio", args.path
-    )
+    args.controller, gains, params = gains_and_robot(args, "hold-ratio", args.path)
     for item in args.gain:
         name, sep, value = item.partition("=")
         if not sep:
@@ -190,7 +192,6 @@ def run(args: argparse.Namespace) -> int:
         human = get_human(settings.human if human is None else human, seed=args.seed)
     t_f = settings.timing.t_f if args.t_f is None else args.t_f
     path = read_path(args.path, t_f)
-    params = read_robot(args)
     with OutputDir(args.out, "simulate") as out:
         t0 = time.perf_counter()
         result = simulate(

@@ -11,8 +11,8 @@ from typing import Any, Literal
 import numpy as np
 
 from .._io import atomic_write_text
-from ._gains_option import HELP, add_gains_file_argument, gains_from_file
-from ._inputs import add_robot_arguments, read_path, read_robot, read_settings
+from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
+from ._inputs import add_robot_arguments, read_path, read_settings
 from ._output import CLIError, OutputDir
 from ._types import positive_float
 
@@ -39,7 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="registered controller name (default: the --gains-file's, else velocity-ratio)",
     )
-    add_gains_file_argument(p, HELP + "; --set overrides single gains")
+    add_gains_file_argument(
+        p,
+        HELP + "; --set overrides single gains; runs the file's robot unless --params or "
+        "--links is given",
+    )
     p.add_argument(
         "--gains",
         nargs=2,
@@ -138,14 +142,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         settings = dict(sensing_preset(args.sensing or "ideal"))
     settings["backend"] = args.backend
-    params = read_robot(args)
+    args.controller, gains, params = gains_and_robot(args, "velocity-ratio", args.path)
     if params is not None:
         settings["params"] = params
     if args.t_f is not None:
         settings["t_f"] = args.t_f
-    args.controller, gains = gains_from_file(
-        args.gains_file, args.controller, "velocity-ratio", args.path
-    )
     merged = {**gains, **_gains(args.set)} or None
     if args.range is None:
         xv = yv = None
