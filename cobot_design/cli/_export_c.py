@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 from typing import TYPE_CHECKING, Any
 
 from ._gains_option import HELP, add_gains_file_argument, read_gains, robot_for_gains
@@ -102,6 +103,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "unless --params is given",
     )
     c.add_argument(
+        "--force-robot",
+        action="store_true",
+        help="compile in --params although --gains-file was tuned for another robot "
+        "(a warning instead of a refusal)",
+    )
+    c.add_argument(
         "--gains-as-input",
         action="store_true",
         help="keep the gains a runtime input of NAME_controller instead of compiling them in",
@@ -141,7 +148,10 @@ def run(args: argparse.Namespace) -> int:
         for name in model_function_names(params):
             print(name)
         return 0
+    command = _command_line(args)  # before the gains file fills in --controller, --gains
     gf = None
+    if args.force_robot and args.gains_file is None:
+        raise CLIError("--force-robot applies to --gains-file, which is not given")
     if args.gains_file is not None:
         if args.gains is not None:
             raise ValueError("give --gains or --gains-file, not both")
@@ -149,7 +159,8 @@ def run(args: argparse.Namespace) -> int:
         assert gf is not None
         args.controller, args.gains = gf.controller, dict(gf.gains)
     if args.controller is not None:
-        return _run_controller(args, robot_for_gains(gf, params, f"--params {args.params}"))
+        robot = robot_for_gains(gf, params, f"--params {args.params}", args.force_robot)
+        return _run_controller(args, robot, command)
     with OutputDir(args.out, "export-c") as stage:
         out = export_c(
             args.functions,
@@ -214,7 +225,28 @@ def _gains(
         raise CLIError(f"--gains must be numbers or one preset, got {values}") from None
 
 
-def _run_controller(args: argparse.Namespace, robot: Any) -> int:
+def _command_line(args: argparse.Namespace) -> str:
+    """The ``cobot-design export-c`` command line of ``args`` (the options given)."""
+    from . import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    parts = ["cobot-design", "export-c"]
+    for action in sub.choices["export-c"]._actions:
+        value = getattr(args, action.dest, None)
+        if not action.option_strings or value is None or value == action.default:
+            continue
+        option = action.option_strings[-1]
+        if isinstance(action, argparse._StoreTrueAction):
+            parts.append(option)
+        elif isinstance(value, list):
+            parts += [option, *map(str, value)]
+        else:
+            parts += [option, str(value)]
+    return shlex.join(parts)
+
+
+def _run_controller(args: argparse.Namespace, robot: Any, command: str) -> int:
     """``export-c --controller NAME`` for ``robot`` (``None``: Table 1)."""
     from ..deploy.controller_c import export_controller_c
     from ..model.numeric import numeric_model
@@ -245,6 +277,7 @@ def _run_controller(args: argparse.Namespace, robot: Any) -> int:
             int_type=args.int_type,
             avoid_stack=args.avoid_stack,
             example=not args.no_example,
+            command=command,
         )
     _print_written(out, stage)
     shown = ", ".join(f"{k}={v:g}" for k, v in zip(out.gain_names, out.gains, strict=True))

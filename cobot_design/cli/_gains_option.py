@@ -82,32 +82,43 @@ def gains_from_file(
 
 
 def describe_robot(robot: Any) -> str:
-    """``name (hash)`` of a robot, Table 1 for ``None``."""
+    """``name (hash)`` of a robot (``Table 1`` for ``None``), for messages."""
     from ..params import CobotParams
     from ..tuning.gains_file import robot_hash
 
     robot = CobotParams() if robot is None else robot
-    name = "paper_cobot" if isinstance(robot, CobotParams) else robot.name
     if robot == CobotParams():
         name = "Table 1"
+    elif isinstance(robot, CobotParams):
+        name = "2-link, not Table 1,"
+    else:
+        name = robot.name
     return f"{name} ({robot_hash(robot)})"
 
 
-def _warn(gf: GainsFile, robot: Any, source: str) -> None:
+def _mismatch(gf: GainsFile, robot: Any, source: str) -> str | None:
+    """The robots and their differing parameters in one line; ``None`` if they match."""
     diffs = gf.differences(robot)
     if not diffs:
-        return
+        return None
     shown = "; ".join(diffs[:_SHOWN])
     if len(diffs) > _SHOWN:
         shown += f"; and {len(diffs) - _SHOWN} more"
-    print(
-        f"warning: --gains-file {gf.path} was tuned for robot {describe_robot(gf.robot)}, "
-        f"this run's is {describe_robot(robot)} ({source}): {shown}",
-        file=sys.stderr,
+    return (
+        f"--gains-file {gf.path} was tuned for robot {describe_robot(gf.robot)}, "
+        f"this run's is {describe_robot(robot)} ({source}): {shown}"
     )
 
 
-def robot_for_gains(gf: GainsFile | None, robot: Any, source: str) -> Any:
+def _warn(gf: GainsFile, robot: Any, source: str) -> None:
+    line = _mismatch(gf, robot, source)
+    if line is not None:
+        print(f"warning: {line}", file=sys.stderr)
+
+
+def robot_for_gains(
+    gf: GainsFile | None, robot: Any, source: str, force: bool | None = None
+) -> Any:
     """The robot to run with a gains file (module notes).
 
     Parameters
@@ -118,6 +129,11 @@ def robot_for_gains(gf: GainsFile | None, robot: Any, source: str) -> Any:
         The robot of ``--params``/``--links``; ``None`` when neither was given.
     source : str
         Where ``robot`` comes from, for messages (``"--params FILE"``).
+    force : bool, optional
+        ``None`` (simulate, stability): another robot is warned about, contradicting
+        tuned parameters are refused. ``False`` (export-c): another robot, tuned
+        parameters included, is refused; ``True`` (``--force-robot``): it is warned
+        about.
 
     Returns
     -------
@@ -128,7 +144,8 @@ def robot_for_gains(gf: GainsFile | None, robot: Any, source: str) -> Any:
     ------
     CLIError
         ``robot`` has another number of links than the gains' layout, or other values
-        of the file's tuned robot parameters.
+        of the file's tuned robot parameters (unless ``force``), or differs from the
+        file's robot with ``force=False``.
     """
     if gf is None:
         return robot
@@ -153,7 +170,14 @@ def robot_for_gains(gf: GainsFile | None, robot: Any, source: str) -> Any:
         for k, v in gf.params.items()
         if k not in values or not math.isclose(values[k], v, rel_tol=_RTOL)
     }
-    if conflict:
+    if force is False:
+        line = _mismatch(gf, robot, source)
+        if line is not None:
+            raise CLIError(
+                f"{line}; leave out {source.split()[0]} to compile in the file's robot, "
+                f"or add --force-robot"
+            )
+    if conflict and not force:
         tuned = ", ".join(f"{k}={v:g}" for k, v in conflict.items())
         here = ", ".join(f"{k}={values[k]:g}" if k in values else f"no {k}" for k in conflict)
         raise CLIError(

@@ -93,7 +93,12 @@ def parameter_note(params: CobotParams | ChainParams, bound: bool) -> str:
     """
     values = params.symbol_values()
     order = model_functions_for(params.n_links).param_names
-    robot = "the paper's robot (Table 1)" if isinstance(params, CobotParams) else params.name
+    if params == CobotParams():
+        robot = "the paper's robot (Table 1)"
+    elif isinstance(params, CobotParams):
+        robot = "a 2-link robot of its own parameters (not Table 1)"
+    else:
+        robot = f"the {params.n_links}-link chain {params.name!r}"
     if bound:
         items = ", ".join(f"{k}={values[k]!r}" for k in order)
         return f"Model of {robot}; parameters compiled in as constants: {items}."

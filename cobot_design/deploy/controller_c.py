@@ -100,6 +100,8 @@ _GAIN_UNITS = {
 }
 
 _N_EXAMPLE = 20
+#: Where the files came from when no command line gives them (:func:`_cli_flags`).
+_API_NOTE = "export_controller_c(...) of the Python API (the CLI cannot give these options)"
 
 
 def default_sensors() -> Sensors:
@@ -208,7 +210,7 @@ def _cli_flags(
     sensors: Sensors | None,
 ) -> str:
     """The ``cobot-design export-c`` command that writes the same files (if one does)."""
-    api = "export_controller_c(...) of the Python API (the CLI cannot give these options)"
+    api = _API_NOTE
     if controller.name not in CONTROLLERS or not isinstance(model.params, CobotParams):
         return api
     if model.params != CobotParams():
@@ -280,11 +282,13 @@ def _header_doc(
     gains_as_input: bool,
     T_s: float,
     sensors: Sensors | None,
+    flag: str,
 ) -> str:
     ins = [s for s in CONTROLLER_INPUTS if s != "gains" or gains_as_input]
     lines = [
         f"Controller {controller.name!r} ({type(controller).__name__}); SI units, angles in rad.",
         *textwrap.wrap(parameter_note(model.params, True), 84),
+        *textwrap.wrap(f"These files were written by (regenerate with): {flag}", 84),
         "",
         f"{name}_controller: arg[i] in this order:",
         f"  {', '.join(ins)}  ->  w_s_cmd, memory_next",
@@ -539,6 +543,7 @@ def _readme(
     sensors: Sensors | None,
     real_type: str,
     int_type: str,
+    flag: str,
 ) -> str:
     rows = "\n".join(
         f"| {i} | `{sig}` | {length} | {text.replace('NAME', name)} |"
@@ -563,7 +568,6 @@ def _readme(
         if gains_as_input
         else f"Gains compiled in as constants: {gtxt or 'none'}."
     )
-    flag = _cli_flags(name, model, controller, gains, gains_as_input, T_s, sensors)
     if sensors is not None:
         Ad, Bd, Cd = sensors.discrete_filter(T_s)
         n, nf = model.n_links, sensors.n_filter_states
@@ -616,6 +620,7 @@ def export_controller_c(
     int_type: str = "long long int",
     avoid_stack: bool = False,
     example: bool = True,
+    command: str | None = None,
 ) -> ControllerCExport:
     """Write C99 code of a controller and its velocity estimator for the robot's board.
 
@@ -648,6 +653,11 @@ def export_controller_c(
         replaced by ``_``.
     real_type, int_type, avoid_stack, example
         As for :func:`~cobot_design.codegen.export_c`.
+    command : str, optional
+        The command line that wrote these files (``cobot-design export-c`` passes its
+        own). The header and README name the ``cobot-design export-c`` options that
+        give these files where they exist (the paper's robot), else ``command``, else
+        a note that the Python API wrote them.
 
     Returns
     -------
@@ -703,7 +713,10 @@ def export_controller_c(
         fns.append(
             velocity_estimator_init(sensors, T_s, model.n_links, name=f"{base}_estimator_init")
         )
-    doc = _header_doc(base, model, ctrl, g_vec, gains_as_input, T_s, sensors)
+    flag = _cli_flags(base, model, ctrl, g_vec, gains_as_input, T_s, sensors)
+    if command is not None and flag == _API_NOTE:  # e.g. a robot given by --params
+        flag = command
+    doc = _header_doc(base, model, ctrl, g_vec, gains_as_input, T_s, sensors, flag)
     out = export_c(
         fns,
         out_dir,
@@ -730,6 +743,7 @@ def export_controller_c(
             sensors,
             real_type,
             int_type,
+            flag,
         )
         files.append(atomic_write_text(Path(out_dir) / "main.c", main))
         files.append(atomic_write_text(Path(out_dir) / "Makefile", makefile(base)))

@@ -138,4 +138,21 @@ def test_export_c_compiles_in_the_files_robot_or_the_given_one(tmp_path, capsys)
     assert "r_r=0.05" in header
     table1 = save_params(CobotParams(), tmp_path / "t1.toml")
     rc = main([*base, "--params", str(table1), "--out", str(tmp_path / "d")])
-    assert rc == 2 and "r_r=0.0305" in capsys.readouterr().err
+    assert rc == 2 and "r_r = 0.0305, tuned for 0.05" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()
+
+
+def test_export_c_refuses_another_robot_unless_forced(tmp_path, capsys):
+    gf = _file(tmp_path, robot=robot_record(CobotParams(m1=0.8)))
+    table1 = save_params(CobotParams(), tmp_path / "t1.toml")
+    base = ["export-c", "--gains-file", str(gf), "--params", str(table1), "--no-example"]
+    assert main([*base, "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "m1 = 0.66, tuned for 0.8" in err and "--force-robot" in err
+    assert not (tmp_path / "a").exists()
+    assert main([*base, "--force-robot", "--out", str(tmp_path / "b")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning:") == 1 and robot_hash(CobotParams()) in err
+    assert "m1=0.66" in (tmp_path / "b" / "velocity_ratio.h").read_text()
+    rc = main(["export-c", "--controller", "classical", "--force-robot", "--out", "x"])
+    assert rc == 2 and "--force-robot applies to --gains-file" in capsys.readouterr().err
