@@ -13,6 +13,9 @@ resolve the robot to run with :func:`robot_for_gains`:
   differs from the file's in other parameters runs with one warning line on stderr
   naming both robots (name and :func:`~cobot_design.tuning.gains_file.robot_hash`) and
   the differing parameters.
+- ``export-c --controller`` compiles the robot into code for the board: there a
+  ``--params`` robot other than the file's (tuned parameters included) is refused with
+  that line, unless ``--force-robot`` turns the refusal into the warning.
 
 ``reproduce`` runs the paper's robot only: it refuses a file with tuned robot
 parameters or another layout, and warns for a file tuned on another robot
@@ -153,6 +156,11 @@ def robot_for_gains(
         from ..params import CobotParams
 
         mine = gf.robot
+        if mine is None and gf.n_links != 2:
+            raise CLIError(
+                f"--gains-file {gf.path} holds gains of a {gf.n_links}-link robot and "
+                f"names no robot: give it with --params or --links"
+            )
         if mine is not None and mine != CobotParams():
             print(
                 f"note: running the robot of --gains-file {gf.path}: {describe_robot(mine)}",

@@ -93,6 +93,12 @@ def test_gains_of_another_layout_are_refused(tmp_path, capsys):
     assert main([*SIM, "--gains-file", str(gf), "--links", "2", "--out", str(out)]) == 2
     assert "gains of a 3-link robot; --links 2 is a 2-link robot" in capsys.readouterr().err
     assert not out.exists()
+    data = json.loads(gf.read_text())
+    del data["robot"]
+    gf.write_text(json.dumps(data))  # a layout, no robot: nothing to run it on
+    assert main([*SIM, "--gains-file", str(gf), "--out", str(out)]) == 2
+    assert "names no robot: give it with --params or --links" in capsys.readouterr().err
+    assert main([*SIM, "--gains-file", str(gf), "--links", "3", "--out", str(out)]) == 0
 
 
 def test_stability_runs_the_files_robot(tmp_path, capsys):
