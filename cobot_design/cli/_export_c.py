@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING
+import shlex
+from typing import TYPE_CHECKING, Any
 
-from ._gains_option import HELP, add_gains_file_argument, gains_from_file
+from ._gains_option import HELP, add_gains_file_argument, read_gains, robot_for_gains
 from ._inputs import read_params
 from ._names import (
     CONTROLLER_NAMES,
@@ -53,7 +54,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--params",
         default=None,
-        help="TOML parameter file ([cobot] or [chain]); default: the paper's robot",
+        help="TOML parameter file ([cobot] or [chain]), compiled into the model or the "
+        "controller; default: the paper's robot (with --gains-file: the file's robot)",
     )
     p.add_argument(
         "--name",
@@ -95,7 +97,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="gain values in the controller's order, or one preset paper:circle, "
         "paper:ellipse, retuned:circle, retuned:ellipse (default: the controller's)",
     )
-    add_gains_file_argument(c, HELP + "; sets --controller, excludes --gains")
+    add_gains_file_argument(
+        c,
+        HELP + "; sets --controller, excludes --gains; compiles in the file's robot "
+        "unless --params is given",
+    )
+    c.add_argument(
+        "--force-robot",
+        action="store_true",
+        help="compile in --params although --gains-file was tuned for another robot "
+        "(a warning instead of a refusal)",
+    )
     c.add_argument(
         "--gains-as-input",
         action="store_true",
@@ -136,13 +148,19 @@ def run(args: argparse.Namespace) -> int:
         for name in model_function_names(params):
             print(name)
         return 0
+    command = _command_line(args)  # before the gains file fills in --controller, --gains
+    gf = None
+    if args.force_robot and args.gains_file is None:
+        raise CLIError("--force-robot applies to --gains-file, which is not given")
     if args.gains_file is not None:
         if args.gains is not None:
             raise ValueError("give --gains or --gains-file, not both")
-        args.controller, file_gains = gains_from_file(args.gains_file, args.controller, "")
-        args.gains = file_gains
+        gf = read_gains(args.gains_file, args.controller)
+        assert gf is not None
+        args.controller, args.gains = gf.controller, dict(gf.gains)
     if args.controller is not None:
-        return _run_controller(args)
+        robot = robot_for_gains(gf, params, f"--params {args.params}", args.force_robot)
+        return _run_controller(args, robot, command)
     with OutputDir(args.out, "export-c") as stage:
         out = export_c(
             args.functions,
@@ -168,15 +186,22 @@ def _print_written(out: CExport | ControllerCExport, stage: OutputDir) -> None:
         print(f"  {f.name}: arg[{f.sz_arg}] res[{f.sz_res}] iw[{f.sz_iw}] w[{f.sz_w}]")
 
 
-def _gains(controller: str, values: list[str] | dict[str, float] | None) -> list[float] | None:
+def _gains(
+    controller: str, values: list[str] | dict[str, float] | None, n_links: int = 2
+) -> list[float] | None:
     """Parse ``--gains``: numbers, or one ``paper:EXP`` / ``retuned:EXP`` preset."""
     if values is None:
         return None
     from ..control.registry import get_controller
 
     if isinstance(values, dict):  # from --gains-file: by name, the others the defaults
-        return list(get_controller(controller).gain_vector(values))
+        return list(get_controller(controller, n_links=n_links).gain_vector(values))
     if len(values) == 1 and ":" in values[0]:
+        if n_links != 2:
+            raise CLIError(
+                f"--gains {values[0]}: the paper's and the retuned gains are for the "
+                f"2-link robot, and this one has {n_links} links"
+            )
         from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
         from ..experiments.gains import RETUNED_GAINS
 
@@ -200,25 +225,49 @@ def _gains(controller: str, values: list[str] | dict[str, float] | None) -> list
         raise CLIError(f"--gains must be numbers or one preset, got {values}") from None
 
 
-def _run_controller(args: argparse.Namespace) -> int:
-    """``export-c --controller NAME``."""
+def _command_line(args: argparse.Namespace) -> str:
+    """The ``cobot-design export-c`` command line of ``args`` (the options given)."""
+    from . import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    parts = ["cobot-design", "export-c"]
+    for action in sub.choices["export-c"]._actions:
+        value = getattr(args, action.dest, None)
+        if not action.option_strings or value is None or value == action.default:
+            continue
+        option = action.option_strings[-1]
+        if isinstance(action, argparse._StoreTrueAction):
+            parts.append(option)
+        elif isinstance(value, list):
+            parts += [option, *map(str, value)]
+        else:
+            parts += [option, str(value)]
+    return shlex.join(parts)
+
+
+def _run_controller(args: argparse.Namespace, robot: Any, command: str) -> int:
+    """``export-c --controller NAME`` for ``robot`` (``None``: Table 1)."""
     from ..deploy.controller_c import export_controller_c
+    from ..model.numeric import numeric_model
     from ..simulation.sensors import Sensors
 
-    if args.functions or args.params or args.params_as_input or args.prefix:
+    if args.functions or args.params_as_input or args.prefix:
         raise CLIError(
-            "--functions, --params, --params-as-input and --prefix apply to the model "
+            "--functions, --params-as-input and --prefix apply to the model "
             "export, not to --controller (use --name for the base name)"
         )
+    model = numeric_model(robot)
     sensors = None
     if not args.no_estimator:
         cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz  # nan, -5: refused by Sensors
         sensors = Sensors.encoder(args.counts_per_rev, cutoff)
-    gains = _gains(args.controller, args.gains)
+    gains = _gains(args.controller, args.gains, model.n_links)
     with OutputDir(args.out, "export-c") as stage:
         out = export_controller_c(
             args.controller,
             stage.stage,
+            model=model,
             gains=gains,
             gains_as_input=args.gains_as_input,
             sensors=sensors,
@@ -228,6 +277,7 @@ def _run_controller(args: argparse.Namespace) -> int:
             int_type=args.int_type,
             avoid_stack=args.avoid_stack,
             example=not args.no_example,
+            command=command,
         )
     _print_written(out, stage)
     shown = ", ".join(f"{k}={v:g}" for k, v in zip(out.gain_names, out.gains, strict=True))
