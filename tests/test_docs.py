@@ -114,6 +114,17 @@ def test_site_builds_without_warnings_and_has_every_page(site):
         assert (site / "notebooks" / f"{nb}.html").is_file(), nb
 
 
+def test_math_renders_offline_from_the_site_itself(site):
+    # MathJax from a CDN showed raw "\\(\\dot q_2\\)" without a network
+    page = (site / "controllers.html").read_text("utf-8")
+    assert "_static/mathjax/tex-chtml.js" in page
+    assert (site / "_static" / "mathjax" / "tex-chtml.js").is_file()
+    assert (site / "_static" / "mathjax" / "output" / "chtml" / "fonts" / "woff-v2").is_dir()
+    for html in site.rglob("*.html"):
+        text = html.read_text("utf-8")
+        assert "cdn.jsdelivr.net" not in text and "mathjax@" not in text, html.name
+
+
 def test_site_tables_show_the_committed_reproduction(site):
     html = (site / "reproducing.html").read_text("utf-8")
     data = json.loads((DOCS / "_data" / "reproduction.json").read_text("utf-8"))

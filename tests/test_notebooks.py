@@ -39,6 +39,18 @@ def test_notebook_executes(path, tmp_path, monkeypatch):
     )
     if path.stem in SHOWS_FIGURES:  # a library that selects Agg silenced these once
         assert images > 0, f"{path.name} shows no figure"
+    # each figure once: a cell ending in a plotting call also returned its Figure or
+    # Axes, shown a second time (or as a "<Axes: ...>" line) under the inline figure
+    for i, cell in enumerate(nb.cells):
+        for out in getattr(cell, "outputs", []):
+            if out.get("output_type") != "execute_result":
+                continue
+            data = out.get("data", {})
+            text = data.get("text/plain", "")
+            shown = "image/png" in data or text.startswith(("<Figure", "<Axes", "Text("))
+            assert not shown, (
+                f"{path.name} cell {i} shows a returned figure: {cell.source.splitlines()[-1]}"
+            )
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])

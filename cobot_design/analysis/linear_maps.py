@@ -52,6 +52,7 @@ References
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -614,7 +615,9 @@ def timing_sweep(
         What to vary: the controller's sample period, s, or the time constant, s, of a
         first-order motor servo ``1 / (tau s + 1)`` (limits of the run's motor).
     values : sequence of float
-        Positive values, s.
+        Positive values, s. Swept sample periods longer than the motor's time constant
+        integrate the plant in as many RK4 steps per sample as that constant needs
+        (unless ``substeps`` is given).
     t : float
         Time of the operating point, s.
     window : float, optional
@@ -646,6 +649,7 @@ def timing_sweep(
         settings.pop("motor", None) or resolve_settings(settings.get("settings")).motor.motor()
     )
     given_t_f = _given_t_f(settings)
+    base_substeps = resolve_settings(settings.get("settings")).timing.substeps
     rows: list[tuple[float, np.ndarray | None, float, bool]] = []
     meta: dict[str, Any] = {}
     for v in vals:
@@ -655,6 +659,11 @@ def timing_sweep(
         if parameter == "T_s":
             s["T_s"] = float(v)
             s["motor"] = base_motor
+            if "substeps" not in settings:
+                # the plant stays resolved at any T_s: at least the RK4 steps per sample
+                # that keep each step within the motor's time constant (Motor.check_step)
+                need = math.ceil(float(v) / base_motor.time_constant * (1 - 1e-12))
+                s["substeps"] = max(base_substeps, need)
         else:
             s["motor"] = Motor(
                 first_order_servo(float(v)), base_motor.speed_limit, base_motor.accel_limit

@@ -64,6 +64,7 @@ print(
 )
 fig = plt.figure(figsize=(11, 9), layout="constrained")
 an.plot_workspace_maps(wmap, paths=[prof_c, prof_e], fig=fig)
+plt.show()
 
 # %% [markdown]
 # Where is each measure largest? On a planar arm they depend on $|X|$ (that is, on $q_2$)
@@ -100,6 +101,7 @@ for src, k, v, unit, t, X in rows:
 
 # %%
 an.plot_profile(prof_e, fig=plt.figure(figsize=(8, 7), layout="constrained"))
+plt.show()
 
 # %% [markdown]
 # ## The ellipse's approach to the stretched pose
@@ -113,6 +115,7 @@ an.plot_profile(prof_e, fig=plt.figure(figsize=(8, 7), layout="constrained"))
 # %%
 fig, ax = plt.subplots(figsize=(6, 5), layout="constrained")
 an.plot_manipulability_ellipses(prof_e, ax=ax, n_ellipses=17, loci=wmap.singular_loci)
+plt.show()
 
 # %% [markdown]
 # Near the stretched pose the distance to the boundary is $\delta = L_1 + L_2 - |X|$ and
@@ -135,6 +138,7 @@ a2.plot(prof_e.t, w)
 a2.set_xlim(8, 12)
 a2.set_xlabel("t [s]")
 a2.set_ylabel("w [m²]")
+plt.show()
 
 # %% [markdown]
 # The joint-space reference through that point depends on the branch (docs/design-notes.md, section
@@ -169,6 +173,7 @@ for name, q in (("elbow kept", keep), ("elbow flipped", flip)):
 jmap = an.joint_space_map(params, resolution=61 if FAST else 181)
 fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
 an.plot_joint_space_map(jmap, "invcondition", ax=ax, trajectories=[prof_c, prof_e])
+plt.show()
 
 # %% [markdown]
 # ## Beyond the paper: a 3-link chain
@@ -190,6 +195,7 @@ jm3 = an.joint_space_map(chain, joints=(1, 2), resolution=61 if FAST else 181)
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.3), layout="constrained")
 an.plot_joint_space_map(jm3, "yoshikawa", ax=axes[0])
 an.plot_joint_space_map(jm3, "dynamic", ax=axes[1])
+plt.show()
 
 # %% [markdown]
 # ## Linear analysis of the closed loop: along the circle
@@ -223,6 +229,7 @@ print(
 fig = plt.figure(figsize=(11, 3.8), layout="constrained")
 an.plot_path_stability(lin, fig=fig)
 an.plot_eigenvalues(lin, plane="s", zoom=15, ax=plt.subplots(figsize=(5, 4))[1])
+plt.show()
 
 # %% [markdown]
 # Four modes remain: the human's damping on the free direction of the gear (about
@@ -258,6 +265,7 @@ smap = an.stability_map(
 )
 print(smap.summary()["first_unstable_x_per_y"])
 an.plot_stability_map(smap, mark=(0.0752, 0.0050), ax=plt.subplots(figsize=(6, 4.6))[1])
+plt.show()
 
 # %% [markdown]
 # Check against simulation (30 s circle): a pair the map calls unstable saturates the
@@ -302,3 +310,4 @@ sw_m = an.timing_sweep(
 fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
 an.plot_timing_sweep(sw_T, ax=axes[0])
 an.plot_timing_sweep(sw_m, ax=axes[1])
+plt.show()

@@ -315,6 +315,25 @@ def test_timing_sweeps(tmp_path):
     np.testing.assert_array_equal(back.poles, mt.poles)
 
 
+def test_a_sample_period_sweep_past_the_motor_time_constant_integrates_finer():
+    # notebook 04 swept T_s up to 20 ms against the 10 ms servo and failed: "longer than
+    # the motor's time constant"; the sweep now takes the RK4 substeps the motor needs
+    ts = timing_sweep(
+        "circle", "velocity-ratio", parameter="T_s", values=[2e-2], t=0.3, window=None
+    )
+    assert np.all(np.isfinite(ts.growth_rate))
+    with pytest.raises(ValueError, match="longer than the motor's time constant"):
+        timing_sweep(  # an explicit substeps is the user's choice, checked as given
+            "circle",
+            "velocity-ratio",
+            parameter="T_s",
+            values=[2e-2],
+            t=0.3,
+            window=None,
+            substeps=1,
+        )
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
