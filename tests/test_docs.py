@@ -116,8 +116,8 @@ def test_site_builds_without_warnings_and_has_every_page(site):
 
 def test_math_renders_offline_from_the_site_itself(site):
     # MathJax from a CDN showed raw "\\(\\dot q_2\\)" without a network
-    page = (site / "controllers.html").read_text("utf-8")
-    assert "_static/mathjax/tex-chtml.js" in page
+    page = (site / "model.html").read_text("utf-8")  # the derivation: math throughout
+    assert 'src="_static/mathjax/tex-chtml.js"' in page
     assert (site / "_static" / "mathjax" / "tex-chtml.js").is_file()
     assert (site / "_static" / "mathjax" / "output" / "chtml" / "fonts" / "woff-v2").is_dir()
     for html in site.rglob("*.html"):
