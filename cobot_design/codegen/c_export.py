@@ -53,7 +53,13 @@ from ..params import ChainParams, CobotParams
 from .c_text import makefile, parameter_note, render
 from .model_functions import bind_parameters, model_functions_for
 
-__all__ = ["CExport", "CFunctionInfo", "export_c", "model_function_names"]
+__all__ = [
+    "CExport",
+    "CFunctionInfo",
+    "export_c",
+    "model_function_names",
+    "silence_unused_parameters",
+]
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _HEAP = re.compile(r"\b(malloc|calloc|realloc|free)\s*\(")
@@ -513,6 +519,7 @@ def export_c(
         source = (Path(tmp) / f"{name}.c").read_text()
         header = (Path(tmp) / f"{name}.h").read_text()
 
+    source = silence_unused_parameters(source)
     heap = sorted(set(_HEAP.findall(source)))
     if heap:
         raise ValueError(
@@ -555,6 +562,40 @@ def export_c(
         functions=infos,
         example_inputs=inputs,
     )
+
+
+_DEFINITION = re.compile(r"^[A-Za-z_][\w \t\*]*?\b\w+\(([^()]*)\)\s*\{[ \t]*$", re.MULTILINE)
+
+
+def silence_unused_parameters(source: str) -> str:
+    """Mark every parameter of each function definition as used (``(void)name;``).
+
+    CasADi's generated functions all take the work arrays ``iw``, ``w`` and the memory
+    index ``mem`` whether they use them or not, which ``-Wextra`` reports as unused
+    parameters; a ``(void)`` cast of a parameter, used or not, changes nothing else.
+
+    Parameters
+    ----------
+    source : str
+        C99 source whose function definitions end their first line with ``{``.
+
+    Returns
+    -------
+    str
+        The source with one ``(void)`` line at the top of each such function's body.
+    """
+
+    def mark(m: re.Match[str]) -> str:
+        names = []
+        for p in m.group(1).split(","):
+            p = p.strip()
+            if p and p != "void":
+                names.append(re.findall(r"\w+", p)[-1])
+        if not names:
+            return m.group(0)
+        return m.group(0) + "\n  " + " ".join(f"(void){n};" for n in names)
+
+    return _DEFINITION.sub(mark, source)
 
 
 def _as_list(functions: object) -> list[object]:

@@ -1,6 +1,6 @@
 """ctypes access to C exported with the CasADi calling convention (shared by the tests).
 
-The C code is compiled with the system compiler (``cc -std=c99 -pedantic -Wall -Werror
+The C code is compiled with the system compiler (``cc -std=c99 -pedantic -Wall -Wextra -Werror
 -O2 -shared -fPIC``) and called through ctypes, i.e. through the raw C ABI, without
 CasADi.
 """
@@ -14,7 +14,7 @@ import pytest
 
 CC = shutil.which("cc")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler: `cc` is not on PATH")
-CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Werror", "-O2"]
+CFLAGS = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2"]
 
 _INT_TYPES = {"long long int": ctypes.c_longlong, "int": ctypes.c_int}
 

@@ -275,7 +275,7 @@ def test_example_board_loop_runs_and_matches_python(
         [
             "make",
             f"CC={CC}",
-            f"CFLAGS={' '.join(CFLAGS)} -Wextra -Wno-unused-parameter",
+            f"CFLAGS={' '.join(CFLAGS)}",
             "example",
         ],
         cwd=work,

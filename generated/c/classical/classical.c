@@ -57,6 +57,7 @@ casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void classical_casadi_version(int* major, int* minor, int* patch) {
+  (void)major; (void)minor; (void)patch;
   *major = 3;
   *minor = 8;
   *patch = 2;
@@ -71,6 +72,7 @@ static const casadi_int casadi_s3[3] = {0, 1, 1};
 
 /* classical_controller:(q[2],dq[2],w_s,q_d[2],dq_d[2],X_d[2],dX_d[2],t,gains[4],memory[0])->(w_s_cmd,memory_next[0]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
@@ -183,6 +185,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int classical_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f0(arg, res, iw, w, mem);
 }
 
@@ -191,6 +194,7 @@ CASADI_SYMBOL_EXPORT int classical_controller_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void classical_controller_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void classical_controller_incref(void) {
@@ -204,12 +208,14 @@ CASADI_SYMBOL_EXPORT casadi_int classical_controller_n_in(void) { return 10;}
 CASADI_SYMBOL_EXPORT casadi_int classical_controller_n_out(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_real classical_controller_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* classical_controller_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     case 1: return "dq";
@@ -226,6 +232,7 @@ CASADI_SYMBOL_EXPORT const char* classical_controller_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* classical_controller_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "w_s_cmd";
     case 1: return "memory_next";
@@ -234,6 +241,7 @@ CASADI_SYMBOL_EXPORT const char* classical_controller_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* classical_controller_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -250,6 +258,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* classical_controller_sparsity_in(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* classical_controller_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s1;
     case 1: return casadi_s3;
@@ -258,6 +267,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* classical_controller_sparsity_out(casadi_
 }
 
 CASADI_SYMBOL_EXPORT int classical_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 10;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -266,6 +276,7 @@ CASADI_SYMBOL_EXPORT int classical_controller_work(casadi_int *sz_arg, casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int classical_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -275,6 +286,7 @@ CASADI_SYMBOL_EXPORT int classical_controller_work_bytes(casadi_int *sz_arg, cas
 
 /* classical_estimator:(q_meas[2],state[4])->(dq_hat[2],state_next[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=1.8849555921538757e+02;
   a1=8.2820418130686002e-01;
@@ -308,6 +320,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int classical_estimator(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f1(arg, res, iw, w, mem);
 }
 
@@ -316,6 +329,7 @@ CASADI_SYMBOL_EXPORT int classical_estimator_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void classical_estimator_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void classical_estimator_incref(void) {
@@ -329,12 +343,14 @@ CASADI_SYMBOL_EXPORT casadi_int classical_estimator_n_in(void) { return 2;}
 CASADI_SYMBOL_EXPORT casadi_int classical_estimator_n_out(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_real classical_estimator_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* classical_estimator_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q_meas";
     case 1: return "state";
@@ -343,6 +359,7 @@ CASADI_SYMBOL_EXPORT const char* classical_estimator_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* classical_estimator_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "dq_hat";
     case 1: return "state_next";
@@ -351,6 +368,7 @@ CASADI_SYMBOL_EXPORT const char* classical_estimator_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* classical_estimator_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
@@ -359,6 +377,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* classical_estimator_sparsity_in(casadi_in
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* classical_estimator_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
@@ -367,6 +386,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* classical_estimator_sparsity_out(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT int classical_estimator_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -375,6 +395,7 @@ CASADI_SYMBOL_EXPORT int classical_estimator_work(casadi_int *sz_arg, casadi_int
 }
 
 CASADI_SYMBOL_EXPORT int classical_estimator_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -384,6 +405,7 @@ CASADI_SYMBOL_EXPORT int classical_estimator_work_bytes(casadi_int *sz_arg, casa
 
 /* classical_estimator_init:(q_meas[2],dq0[2])->(state[4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=arg[0]? arg[0][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -400,6 +422,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int classical_estimator_init(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f2(arg, res, iw, w, mem);
 }
 
@@ -408,6 +431,7 @@ CASADI_SYMBOL_EXPORT int classical_estimator_init_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void classical_estimator_init_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void classical_estimator_init_incref(void) {
@@ -421,12 +445,14 @@ CASADI_SYMBOL_EXPORT casadi_int classical_estimator_init_n_in(void) { return 2;}
 CASADI_SYMBOL_EXPORT casadi_int classical_estimator_init_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real classical_estimator_init_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* classical_estimator_init_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q_meas";
     case 1: return "dq0";
@@ -435,6 +461,7 @@ CASADI_SYMBOL_EXPORT const char* classical_estimator_init_name_in(casadi_int i) 
 }
 
 CASADI_SYMBOL_EXPORT const char* classical_estimator_init_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "state";
     default: return 0;
@@ -442,6 +469,7 @@ CASADI_SYMBOL_EXPORT const char* classical_estimator_init_name_out(casadi_int i)
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* classical_estimator_init_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -450,6 +478,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* classical_estimator_init_sparsity_in(casa
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* classical_estimator_init_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s2;
     default: return 0;
@@ -457,6 +486,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* classical_estimator_init_sparsity_out(cas
 }
 
 CASADI_SYMBOL_EXPORT int classical_estimator_init_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -465,6 +495,7 @@ CASADI_SYMBOL_EXPORT int classical_estimator_init_work(casadi_int *sz_arg, casad
 }
 
 CASADI_SYMBOL_EXPORT int classical_estimator_init_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

@@ -17,6 +17,8 @@
  * Model of the paper's robot (Table 1); parameters compiled in as constants: L1=0.32,
  * d1=0.16, m1=0.66, I1=0.013, b1=0.001, L2=0.23, d2=0.1171, m2=0.452, I2=0.005,
  * b2=0.001, r_r=0.0305, r_s=0.0075.
+ * These files were written by (regenerate with): cobot-design export-c --controller
+ * classical --gains-as-input
  *
  * classical_controller: arg[i] in this order:
  *   q, dq, w_s, q_d, dq_d, X_d, dX_d, t, gains, memory  ->  w_s_cmd, memory_next

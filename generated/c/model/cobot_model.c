@@ -64,6 +64,7 @@ casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void cobot_model_casadi_version(int* major, int* minor, int* patch) {
+  (void)major; (void)minor; (void)patch;
   *major = 3;
   *minor = 8;
   *patch = 2;
@@ -78,6 +79,7 @@ static const casadi_int casadi_s3[3] = {1, 1, 1};
 
 /* mass_matrix:(q[2])->(M[2x2]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=8.7378809320000000e-02;
   a1=3.3874688000000000e-02;
@@ -97,6 +99,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f0(arg, res, iw, w, mem);
 }
 
@@ -105,6 +108,7 @@ CASADI_SYMBOL_EXPORT int mass_matrix_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void mass_matrix_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void mass_matrix_incref(void) {
@@ -118,12 +122,14 @@ CASADI_SYMBOL_EXPORT casadi_int mass_matrix_n_in(void) { return 1;}
 CASADI_SYMBOL_EXPORT casadi_int mass_matrix_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real mass_matrix_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* mass_matrix_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     default: return 0;
@@ -131,6 +137,7 @@ CASADI_SYMBOL_EXPORT const char* mass_matrix_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* mass_matrix_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "M";
     default: return 0;
@@ -138,6 +145,7 @@ CASADI_SYMBOL_EXPORT const char* mass_matrix_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     default: return 0;
@@ -145,6 +153,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s1;
     default: return 0;
@@ -152,6 +161,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* mass_matrix_sparsity_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -160,6 +170,7 @@ CASADI_SYMBOL_EXPORT int mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 CASADI_SYMBOL_EXPORT int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -169,6 +180,7 @@ CASADI_SYMBOL_EXPORT int mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* 
 
 /* coriolis_matrix:(q[2],dq[2])->(C[2x2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=1.6937344000000000e-02;
   a1=arg[1]? arg[1][1] : 0;
@@ -193,6 +205,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int coriolis_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f1(arg, res, iw, w, mem);
 }
 
@@ -201,6 +214,7 @@ CASADI_SYMBOL_EXPORT int coriolis_matrix_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void coriolis_matrix_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void coriolis_matrix_incref(void) {
@@ -214,12 +228,14 @@ CASADI_SYMBOL_EXPORT casadi_int coriolis_matrix_n_in(void) { return 2;}
 CASADI_SYMBOL_EXPORT casadi_int coriolis_matrix_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real coriolis_matrix_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* coriolis_matrix_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     case 1: return "dq";
@@ -228,6 +244,7 @@ CASADI_SYMBOL_EXPORT const char* coriolis_matrix_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* coriolis_matrix_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "C";
     default: return 0;
@@ -235,6 +252,7 @@ CASADI_SYMBOL_EXPORT const char* coriolis_matrix_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* coriolis_matrix_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -243,6 +261,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* coriolis_matrix_sparsity_in(casadi_int i)
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* coriolis_matrix_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s1;
     default: return 0;
@@ -250,6 +269,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* coriolis_matrix_sparsity_out(casadi_int i
 }
 
 CASADI_SYMBOL_EXPORT int coriolis_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -258,6 +278,7 @@ CASADI_SYMBOL_EXPORT int coriolis_matrix_work(casadi_int *sz_arg, casadi_int* sz
 }
 
 CASADI_SYMBOL_EXPORT int coriolis_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -267,6 +288,7 @@ CASADI_SYMBOL_EXPORT int coriolis_matrix_work_bytes(casadi_int *sz_arg, casadi_i
 
 /* friction_matrix:()->(B[2x2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=1.0000000000000000e-03;
   if (res[0]!=0) res[0][0]=a0;
@@ -278,6 +300,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int friction_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f2(arg, res, iw, w, mem);
 }
 
@@ -286,6 +309,7 @@ CASADI_SYMBOL_EXPORT int friction_matrix_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void friction_matrix_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void friction_matrix_incref(void) {
@@ -299,18 +323,21 @@ CASADI_SYMBOL_EXPORT casadi_int friction_matrix_n_in(void) { return 0;}
 CASADI_SYMBOL_EXPORT casadi_int friction_matrix_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real friction_matrix_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* friction_matrix_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* friction_matrix_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "B";
     default: return 0;
@@ -318,12 +345,14 @@ CASADI_SYMBOL_EXPORT const char* friction_matrix_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* friction_matrix_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* friction_matrix_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s1;
     default: return 0;
@@ -331,6 +360,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* friction_matrix_sparsity_out(casadi_int i
 }
 
 CASADI_SYMBOL_EXPORT int friction_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 0;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -339,6 +369,7 @@ CASADI_SYMBOL_EXPORT int friction_matrix_work(casadi_int *sz_arg, casadi_int* sz
 }
 
 CASADI_SYMBOL_EXPORT int friction_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 0*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -348,6 +379,7 @@ CASADI_SYMBOL_EXPORT int friction_matrix_work_bytes(casadi_int *sz_arg, casadi_i
 
 /* forward_kinematics:(q[2])->(X[2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=3.2000000000000001e-01;
   a1=arg[0]? arg[0][0] : 0;
@@ -375,6 +407,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int forward_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f3(arg, res, iw, w, mem);
 }
 
@@ -383,6 +416,7 @@ CASADI_SYMBOL_EXPORT int forward_kinematics_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void forward_kinematics_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void forward_kinematics_incref(void) {
@@ -396,12 +430,14 @@ CASADI_SYMBOL_EXPORT casadi_int forward_kinematics_n_in(void) { return 1;}
 CASADI_SYMBOL_EXPORT casadi_int forward_kinematics_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real forward_kinematics_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* forward_kinematics_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     default: return 0;
@@ -409,6 +445,7 @@ CASADI_SYMBOL_EXPORT const char* forward_kinematics_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* forward_kinematics_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "X";
     default: return 0;
@@ -416,6 +453,7 @@ CASADI_SYMBOL_EXPORT const char* forward_kinematics_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* forward_kinematics_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     default: return 0;
@@ -423,6 +461,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* forward_kinematics_sparsity_in(casadi_int
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* forward_kinematics_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     default: return 0;
@@ -430,6 +469,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* forward_kinematics_sparsity_out(casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int forward_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -438,6 +478,7 @@ CASADI_SYMBOL_EXPORT int forward_kinematics_work(casadi_int *sz_arg, casadi_int*
 }
 
 CASADI_SYMBOL_EXPORT int forward_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -447,6 +488,7 @@ CASADI_SYMBOL_EXPORT int forward_kinematics_work_bytes(casadi_int *sz_arg, casad
 
 /* jacobian:(q[2])->(J[2x2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=3.2000000000000001e-01;
   a1=arg[0]? arg[0][0] : 0;
@@ -478,6 +520,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f4(arg, res, iw, w, mem);
 }
 
@@ -486,6 +529,7 @@ CASADI_SYMBOL_EXPORT int jacobian_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void jacobian_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void jacobian_incref(void) {
@@ -499,12 +543,14 @@ CASADI_SYMBOL_EXPORT casadi_int jacobian_n_in(void) { return 1;}
 CASADI_SYMBOL_EXPORT casadi_int jacobian_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real jacobian_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* jacobian_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     default: return 0;
@@ -512,6 +558,7 @@ CASADI_SYMBOL_EXPORT const char* jacobian_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* jacobian_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "J";
     default: return 0;
@@ -519,6 +566,7 @@ CASADI_SYMBOL_EXPORT const char* jacobian_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jacobian_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     default: return 0;
@@ -526,6 +574,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* jacobian_sparsity_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jacobian_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s1;
     default: return 0;
@@ -533,6 +582,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* jacobian_sparsity_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT int jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -541,6 +591,7 @@ CASADI_SYMBOL_EXPORT int jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, c
 }
 
 CASADI_SYMBOL_EXPORT int jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -550,6 +601,7 @@ CASADI_SYMBOL_EXPORT int jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 
 /* gear_matrix:()->(A[1x2],S) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0;
   a0=3.7999999999999999e-02;
   if (res[0]!=0) res[0][0]=a0;
@@ -561,6 +613,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int gear_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f5(arg, res, iw, w, mem);
 }
 
@@ -569,6 +622,7 @@ CASADI_SYMBOL_EXPORT int gear_matrix_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void gear_matrix_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void gear_matrix_incref(void) {
@@ -582,18 +636,21 @@ CASADI_SYMBOL_EXPORT casadi_int gear_matrix_n_in(void) { return 0;}
 CASADI_SYMBOL_EXPORT casadi_int gear_matrix_n_out(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_real gear_matrix_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* gear_matrix_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* gear_matrix_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "A";
     case 1: return "S";
@@ -602,12 +659,14 @@ CASADI_SYMBOL_EXPORT const char* gear_matrix_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* gear_matrix_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* gear_matrix_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s2;
     case 1: return casadi_s3;
@@ -616,6 +675,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* gear_matrix_sparsity_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT int gear_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 0;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -624,6 +684,7 @@ CASADI_SYMBOL_EXPORT int gear_matrix_work(casadi_int *sz_arg, casadi_int* sz_res
 }
 
 CASADI_SYMBOL_EXPORT int gear_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 0*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -633,6 +694,7 @@ CASADI_SYMBOL_EXPORT int gear_matrix_work_bytes(casadi_int *sz_arg, casadi_int* 
 
 /* kinetic_energy:(q[2],dq[2])->(T) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=6.4999999999999997e-03;
   a1=arg[1]? arg[1][0] : 0;
@@ -679,6 +741,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int kinetic_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f6(arg, res, iw, w, mem);
 }
 
@@ -687,6 +750,7 @@ CASADI_SYMBOL_EXPORT int kinetic_energy_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void kinetic_energy_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void kinetic_energy_incref(void) {
@@ -700,12 +764,14 @@ CASADI_SYMBOL_EXPORT casadi_int kinetic_energy_n_in(void) { return 2;}
 CASADI_SYMBOL_EXPORT casadi_int kinetic_energy_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real kinetic_energy_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* kinetic_energy_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     case 1: return "dq";
@@ -714,6 +780,7 @@ CASADI_SYMBOL_EXPORT const char* kinetic_energy_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* kinetic_energy_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "T";
     default: return 0;
@@ -721,6 +788,7 @@ CASADI_SYMBOL_EXPORT const char* kinetic_energy_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* kinetic_energy_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -729,6 +797,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* kinetic_energy_sparsity_in(casadi_int i) 
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* kinetic_energy_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
@@ -736,6 +805,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* kinetic_energy_sparsity_out(casadi_int i)
 }
 
 CASADI_SYMBOL_EXPORT int kinetic_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -744,6 +814,7 @@ CASADI_SYMBOL_EXPORT int kinetic_energy_work(casadi_int *sz_arg, casadi_int* sz_
 }
 
 CASADI_SYMBOL_EXPORT int kinetic_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -753,6 +824,7 @@ CASADI_SYMBOL_EXPORT int kinetic_energy_work_bytes(casadi_int *sz_arg, casadi_in
 
 /* constrained_dynamics:(q[2],dq[2],w_s,dw_s,F[2])->(ddq[2],lambda) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=1.1198009320000001e-02;
@@ -854,6 +926,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int constrained_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f7(arg, res, iw, w, mem);
 }
 
@@ -862,6 +935,7 @@ CASADI_SYMBOL_EXPORT int constrained_dynamics_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void constrained_dynamics_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void constrained_dynamics_incref(void) {
@@ -875,12 +949,14 @@ CASADI_SYMBOL_EXPORT casadi_int constrained_dynamics_n_in(void) { return 5;}
 CASADI_SYMBOL_EXPORT casadi_int constrained_dynamics_n_out(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_real constrained_dynamics_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* constrained_dynamics_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     case 1: return "dq";
@@ -892,6 +968,7 @@ CASADI_SYMBOL_EXPORT const char* constrained_dynamics_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* constrained_dynamics_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "ddq";
     case 1: return "lambda";
@@ -900,6 +977,7 @@ CASADI_SYMBOL_EXPORT const char* constrained_dynamics_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* constrained_dynamics_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -911,6 +989,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* constrained_dynamics_sparsity_in(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* constrained_dynamics_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s3;
@@ -919,6 +998,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* constrained_dynamics_sparsity_out(casadi_
 }
 
 CASADI_SYMBOL_EXPORT int constrained_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -927,6 +1007,7 @@ CASADI_SYMBOL_EXPORT int constrained_dynamics_work(casadi_int *sz_arg, casadi_in
 }
 
 CASADI_SYMBOL_EXPORT int constrained_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -936,6 +1017,7 @@ CASADI_SYMBOL_EXPORT int constrained_dynamics_work_bytes(casadi_int *sz_arg, cas
 
 /* jacobian_det:(q[2])->(det_J) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=7.3599999999999999e-02;
   a1=arg[0]? arg[0][1] : 0;
@@ -946,6 +1028,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int jacobian_det(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f8(arg, res, iw, w, mem);
 }
 
@@ -954,6 +1037,7 @@ CASADI_SYMBOL_EXPORT int jacobian_det_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void jacobian_det_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void jacobian_det_incref(void) {
@@ -967,12 +1051,14 @@ CASADI_SYMBOL_EXPORT casadi_int jacobian_det_n_in(void) { return 1;}
 CASADI_SYMBOL_EXPORT casadi_int jacobian_det_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real jacobian_det_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* jacobian_det_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     default: return 0;
@@ -980,6 +1066,7 @@ CASADI_SYMBOL_EXPORT const char* jacobian_det_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* jacobian_det_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "det_J";
     default: return 0;
@@ -987,6 +1074,7 @@ CASADI_SYMBOL_EXPORT const char* jacobian_det_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jacobian_det_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     default: return 0;
@@ -994,6 +1082,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* jacobian_det_sparsity_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jacobian_det_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
@@ -1001,6 +1090,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* jacobian_det_sparsity_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT int jacobian_det_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -1009,6 +1099,7 @@ CASADI_SYMBOL_EXPORT int jacobian_det_work(casadi_int *sz_arg, casadi_int* sz_re
 }
 
 CASADI_SYMBOL_EXPORT int jacobian_det_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -1018,6 +1109,7 @@ CASADI_SYMBOL_EXPORT int jacobian_det_work_bytes(casadi_int *sz_arg, casadi_int*
 
 /* manipulability_sq:(q[2])->(w2) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=5.4169600000000002e-03;
   a1=arg[0]? arg[0][1] : 0;
@@ -1029,6 +1121,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int manipulability_sq(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f9(arg, res, iw, w, mem);
 }
 
@@ -1037,6 +1130,7 @@ CASADI_SYMBOL_EXPORT int manipulability_sq_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void manipulability_sq_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void manipulability_sq_incref(void) {
@@ -1050,12 +1144,14 @@ CASADI_SYMBOL_EXPORT casadi_int manipulability_sq_n_in(void) { return 1;}
 CASADI_SYMBOL_EXPORT casadi_int manipulability_sq_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real manipulability_sq_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* manipulability_sq_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     default: return 0;
@@ -1063,6 +1159,7 @@ CASADI_SYMBOL_EXPORT const char* manipulability_sq_name_in(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const char* manipulability_sq_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "w2";
     default: return 0;
@@ -1070,6 +1167,7 @@ CASADI_SYMBOL_EXPORT const char* manipulability_sq_name_out(casadi_int i) {
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* manipulability_sq_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     default: return 0;
@@ -1077,6 +1175,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* manipulability_sq_sparsity_in(casadi_int 
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* manipulability_sq_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
@@ -1084,6 +1183,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* manipulability_sq_sparsity_out(casadi_int
 }
 
 CASADI_SYMBOL_EXPORT int manipulability_sq_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -1092,6 +1192,7 @@ CASADI_SYMBOL_EXPORT int manipulability_sq_work(casadi_int *sz_arg, casadi_int* 
 }
 
 CASADI_SYMBOL_EXPORT int manipulability_sq_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

@@ -58,6 +58,7 @@ extern "C" {
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 casadi_real casadi_fabs(casadi_real x) {
+  (void)x;
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
   return x>0 ? x : -x;
@@ -67,6 +68,7 @@ casadi_real casadi_fabs(casadi_real x) {
 }
 
 casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+  (void)x; (void)y;
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
   return x>y ? x : y;
@@ -77,6 +79,7 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void velocity_ratio_casadi_version(int* major, int* minor, int* patch) {
+  (void)major; (void)minor; (void)patch;
   *major = 3;
   *minor = 8;
   *patch = 2;
@@ -91,6 +94,7 @@ static const casadi_int casadi_s3[3] = {0, 1, 1};
 
 /* velocity_ratio_controller:(q[2],dq[2],w_s,q_d[2],dq_d[2],X_d[2],dX_d[2],t,gains[4],memory[0])->(w_s_cmd,memory_next[0]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   a00=5.0666666666666673e+00;
@@ -160,6 +164,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_controller(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f0(arg, res, iw, w, mem);
 }
 
@@ -168,6 +173,7 @@ CASADI_SYMBOL_EXPORT int velocity_ratio_controller_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void velocity_ratio_controller_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void velocity_ratio_controller_incref(void) {
@@ -181,12 +187,14 @@ CASADI_SYMBOL_EXPORT casadi_int velocity_ratio_controller_n_in(void) { return 10
 CASADI_SYMBOL_EXPORT casadi_int velocity_ratio_controller_n_out(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_real velocity_ratio_controller_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* velocity_ratio_controller_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q";
     case 1: return "dq";
@@ -203,6 +211,7 @@ CASADI_SYMBOL_EXPORT const char* velocity_ratio_controller_name_in(casadi_int i)
 }
 
 CASADI_SYMBOL_EXPORT const char* velocity_ratio_controller_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "w_s_cmd";
     case 1: return "memory_next";
@@ -211,6 +220,7 @@ CASADI_SYMBOL_EXPORT const char* velocity_ratio_controller_name_out(casadi_int i
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_controller_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -227,6 +237,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_controller_sparsity_in(cas
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_controller_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s1;
     case 1: return casadi_s3;
@@ -235,6 +246,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_controller_sparsity_out(ca
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_controller_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 10;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -243,6 +255,7 @@ CASADI_SYMBOL_EXPORT int velocity_ratio_controller_work(casadi_int *sz_arg, casa
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_controller_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -252,6 +265,7 @@ CASADI_SYMBOL_EXPORT int velocity_ratio_controller_work_bytes(casadi_int *sz_arg
 
 /* velocity_ratio_estimator:(q_meas[2],state[4])->(dq_hat[2],state_next[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=1.8849555921538757e+02;
   a1=8.2820418130686002e-01;
@@ -285,6 +299,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_estimator(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f1(arg, res, iw, w, mem);
 }
 
@@ -293,6 +308,7 @@ CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void velocity_ratio_estimator_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void velocity_ratio_estimator_incref(void) {
@@ -306,12 +322,14 @@ CASADI_SYMBOL_EXPORT casadi_int velocity_ratio_estimator_n_in(void) { return 2;}
 CASADI_SYMBOL_EXPORT casadi_int velocity_ratio_estimator_n_out(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_real velocity_ratio_estimator_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* velocity_ratio_estimator_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q_meas";
     case 1: return "state";
@@ -320,6 +338,7 @@ CASADI_SYMBOL_EXPORT const char* velocity_ratio_estimator_name_in(casadi_int i) 
 }
 
 CASADI_SYMBOL_EXPORT const char* velocity_ratio_estimator_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "dq_hat";
     case 1: return "state_next";
@@ -328,6 +347,7 @@ CASADI_SYMBOL_EXPORT const char* velocity_ratio_estimator_name_out(casadi_int i)
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_estimator_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
@@ -336,6 +356,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_estimator_sparsity_in(casa
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_estimator_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
@@ -344,6 +365,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_estimator_sparsity_out(cas
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
@@ -352,6 +374,7 @@ CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_work(casadi_int *sz_arg, casad
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -361,6 +384,7 @@ CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_work_bytes(casadi_int *sz_arg,
 
 /* velocity_ratio_estimator_init:(q_meas[2],dq0[2])->(state[4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=arg[0]? arg[0][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
@@ -377,6 +401,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_init(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   return casadi_f2(arg, res, iw, w, mem);
 }
 
@@ -385,6 +410,7 @@ CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_init_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void velocity_ratio_estimator_init_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void velocity_ratio_estimator_init_incref(void) {
@@ -398,12 +424,14 @@ CASADI_SYMBOL_EXPORT casadi_int velocity_ratio_estimator_init_n_in(void) { retur
 CASADI_SYMBOL_EXPORT casadi_int velocity_ratio_estimator_init_n_out(void) { return 1;}
 
 CASADI_SYMBOL_EXPORT casadi_real velocity_ratio_estimator_init_default_in(casadi_int i) {
+  (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const char* velocity_ratio_estimator_init_name_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "q_meas";
     case 1: return "dq0";
@@ -412,6 +440,7 @@ CASADI_SYMBOL_EXPORT const char* velocity_ratio_estimator_init_name_in(casadi_in
 }
 
 CASADI_SYMBOL_EXPORT const char* velocity_ratio_estimator_init_name_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return "state";
     default: return 0;
@@ -419,6 +448,7 @@ CASADI_SYMBOL_EXPORT const char* velocity_ratio_estimator_init_name_out(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_estimator_init_sparsity_in(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -427,6 +457,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_estimator_init_sparsity_in
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_estimator_init_sparsity_out(casadi_int i) {
+  (void)i;
   switch (i) {
     case 0: return casadi_s2;
     default: return 0;
@@ -434,6 +465,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* velocity_ratio_estimator_init_sparsity_ou
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_init_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -442,6 +474,7 @@ CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_init_work(casadi_int *sz_arg, 
 }
 
 CASADI_SYMBOL_EXPORT int velocity_ratio_estimator_init_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg; (void)sz_res; (void)sz_iw; (void)sz_w;
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
