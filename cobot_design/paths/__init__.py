@@ -1,5 +1,6 @@
-"""Reference paths: the paper's presets (Eqs. 11, 12), curves and inverse kinematics."""
+"""Reference paths: the paper's presets (Eqs. 11, 12), curves, generated paths and IK."""
 
+from .generate import FAMILIES, generate_path, generated_curve, make_spec, traversal_duration
 from .ik import Elbow, inverse_kinematics, unwrap_to
 from .presets import PAPER_EXPERIMENTS, PaperExperiment, circle, ellipse, get_experiment
 
@@ -12,4 +13,9 @@ __all__ = [
     "circle",
     "ellipse",
     "get_experiment",
+    "FAMILIES",
+    "generate_path",
+    "generated_curve",
+    "make_spec",
+    "traversal_duration",
 ]

@@ -53,6 +53,7 @@ from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment, load_curve
+from ..paths.generate import generated_curve, is_generated
 from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.ik_chain import Redundancy, chain_joint_path
 from ..paths.presets import PAPER_EXPERIMENTS
@@ -100,38 +101,45 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
     Parameters
     ----------
     path : str, path-like or Curve
-        A key of :data:`~cobot_design.paths.PAPER_EXPERIMENTS`, a waypoint file (see
+        A key of :data:`~cobot_design.paths.PAPER_EXPERIMENTS`, a generated-path spec
+        ``"generated:<family>:<seed>[:key=value...]"``
+        (:func:`~cobot_design.paths.generate.generated_curve`), a waypoint file (see
         :func:`~cobot_design.paths.curves.load_curve`), or a curve (returned as is).
     t_f : float, optional
-        Traversal duration for a waypoint file, s (default 20); ignored otherwise.
+        Traversal duration for a waypoint file, s (default 20); ignored otherwise (a
+        generated path's default traversal is its nominal time).
 
     Returns
     -------
     Curve
-        Presets are cached and shared.
+        Presets and generated paths are cached and shared.
 
     Raises
     ------
     ValueError
-        Neither a preset nor an existing file.
+        Neither a preset, a well-formed generated-path spec (the error names it) nor an
+        existing file.
     """
     if isinstance(path, Curve):
         return path
     if isinstance(path, str) and path in PAPER_EXPERIMENTS:
         return _cached(_PRESETS, (path,), lambda: from_experiment(path))
+    if is_generated(path):
+        return generated_curve(str(path))
     if not isinstance(path, (str, os.PathLike)):  # Path() raised a bare TypeError
         shown = " ".join(repr(path).split())
         raise ValueError(
-            f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a waypoint file or a Curve "
-            f"(waypoints as an array: cobot_design.paths.curves.waypoint_spline), "
+            f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a generated-path spec, a "
+            f"waypoint file or a Curve (waypoints as an array: "
+            f"cobot_design.paths.curves.waypoint_spline), "
             f"got {type(path).__name__} {shown[:60] + ('...' if len(shown) > 60 else '')}"
         )
     p = Path(path)
     if p.is_file():
         return load_curve(p, t_f=20.0 if t_f is None else t_f)
     raise ValueError(
-        f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a waypoint file or a Curve, "
-        f"got {str(path)!r}"
+        f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a generated-path spec "
+        f"('generated:<family>:<seed>'), a waypoint file or a Curve, got {str(path)!r}"
     )
 
 

@@ -23,7 +23,7 @@ from .._validate import real, unknown_keys
 from ..control.registry import get_controller
 from .engines import Engine, get_engine
 from .requirements import Requirements
-from .scenarios import Scenario, ScenarioSet
+from .scenarios import Scenario, ScenarioSet, check_held_out
 from .variables import DesignVariable, check_variables
 
 __all__ = ["TuningProblem", "Evaluation", "run_scenario"]
@@ -165,7 +165,9 @@ class TuningProblem:
     train : ScenarioSet
         Scenarios tuned on (non-empty).
     held_out : ScenarioSet
-        Scenarios only validated on (may be empty); shares no noise seed with ``train``.
+        Scenarios only validated on (may be empty); none may repeat a training run
+        (:func:`~cobot_design.tuning.scenarios.check_held_out`: the same path, human and
+        noise seed, a noise-free human's seed not counting).
     requirements : Requirements
         Cost, constraint and aggregate.
     log_every : int
@@ -177,8 +179,8 @@ class TuningProblem:
     Raises
     ------
     ValueError
-        Unknown controller, gain or parameter names, empty training set, seeds shared
-        between the sets.
+        Unknown controller, gain or parameter names, empty training set, a held-out
+        scenario that repeats a training one (naming both).
     """
 
     controller: str
@@ -214,11 +216,9 @@ class TuningProblem:
                 f"robot-parameter design variables are Table 1's symbols; the "
                 f"scenarios are chains of {n_links} links"
             )
-        shared = {s for s in self.train.seeds & self.held_out.seeds if s is not None}
-        if shared:
-            raise ValueError(
-                f"training and held-out scenarios share noise seed(s) {sorted(shared)}"
-            )
+        # a held-out run that repeats a training run (same path, human and noise seed; a
+        # noise-free human's seed does not count) would validate on the training data
+        check_held_out(self.train, self.held_out)
         if not isinstance(self.requirements, Requirements):
             raise ValueError(f"requirements must be a Requirements, got {self.requirements!r}")
         le = self.log_every

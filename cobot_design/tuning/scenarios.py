@@ -33,9 +33,36 @@ Range spellings of :meth:`ScenarioSet.sample` (Python / TOML):
   ``seed`` and ``resolution``, both ends included);
 - ``[a, b, c]`` or ``{"choice": [a, b, c]}``: one of the values, equally likely (in TOML
   a two-number array is a choice: write ``{"uniform": [lo, hi]}`` for a range);
-- ``("rel", tol)`` or ``{"rel": tol}``: the base's value (Table 1 for robot parameters,
-  the preset's for human parameters) times ``1 + u``, ``u`` uniform in ``[-tol, tol]``;
-  e.g. ``{"m1": ("rel", 0.1)}`` is the mass of link 1 within +-10%.
+- ``("rel", tol)`` or ``{"rel": tol}``: the drawn scenario's value (Table 1 for robot
+  parameters, the drawn human's for human parameters) times ``1 + u``, ``u`` uniform in
+  ``[-tol, tol]``; e.g. ``{"m1": ("rel", 0.1)}`` is the mass of link 1 within +-10%.
+  Fields (``path``, ``human``, ...) and mapping axes are applied before the parameters,
+  so ``{"human": "all", "push_force": {"rel": 0.2}}`` varies each drawn model's own
+  push (a leader's 0 N stays 0 N), while a ``uniform`` range of a human parameter sets
+  it on every model drawn;
+- ``path``: ``{"generate": {"families": [...], "seed": [lo, hi], "margin": m, "scale":
+  x}}`` draws generated paths (:mod:`cobot_design.paths.generate`): a family equally
+  likely among ``families`` (default every one of
+  :data:`~cobot_design.paths.generate.FAMILIES`), a path seed uniform in ``[lo, hi]``
+  (integers, both ends included; required), and the optional margin (m) and scale; the
+  robot of the path is the scenario's (``links``). The scenario's path is then the
+  spec, e.g. ``"generated:arc:17"``;
+- ``human``: ``"all"`` draws among every model of
+  :data:`~cobot_design.simulation.human.HUMANS` except ``"none"`` (which applies no
+  force and never completes a path), equally likely.
+
+A path is a preset (``"circle"``, ``"ellipse"``), a generated-path spec
+``"generated:<family>:<seed>[:key=value...]"`` (canonicalised: options sorted, defaults
+left out) or a waypoint file. Without ``t_f`` a generated path's run lasts
+:func:`~cobot_design.paths.generate.traversal_duration` of the path and the scenario's
+human (its length at the human's predicted speed, times 1.25).
+
+Held-out sets. :meth:`ScenarioSet.split` holds out whole groups of scenarios by noise
+seed, path or human model (``by``), and :func:`check_held_out` (used by the tuning
+problem) refuses a held-out scenario that *coincides* with a training one: the same
+run up to its name (path, human and its parameters, sensing, reference, duration,
+robot) with the same noise seed, where the seed of a noise-free human
+(``noise_std = 0``, e.g. the plain ``"leader"``) does not count.
 """
 
 from __future__ import annotations
@@ -51,6 +78,15 @@ import numpy as np
 
 from .._validate import unknown_keys
 from ..params import ChainParams, CobotParams, example_chain
+from ..paths.generate import (
+    FAMILIES,
+    generated_path,
+    is_generated,
+    make_spec,
+    parse_spec,
+    traversal_duration,
+)
+from ..paths.ik_chain import chain_workspace
 from ..paths.presets import PAPER_DURATIONS, PAPER_EXPERIMENTS
 from ..simulation.human import HUMANS, Human, get_human
 from ..simulation.sensors import Sensors
@@ -66,6 +102,9 @@ __all__ = [
     "PATH_INDEXED_SLACK",
     "HUMAN_PARAMS",
     "ROBOT_PARAMS",
+    "SPLIT_AXES",
+    "coinciding",
+    "check_held_out",
 ]
 
 
@@ -108,6 +147,9 @@ _FIELDS = (
     "links",
 )
 _INT_KEYS = ("seed", "resolution")
+#: Axes :meth:`ScenarioSet.split` can hold out by.
+SPLIT_AXES = ("seed", "path", "human")
+_GENERATE_KEYS = ("families", "seed", "margin", "scale")
 
 
 class FrozenMap(Mapping):
@@ -201,7 +243,9 @@ class Scenario:
     name : str
         Label (non-empty), used in reports.
     path : str
-        A preset (``"circle"``, ``"ellipse"``) or a waypoint file.
+        A preset (``"circle"``, ``"ellipse"``), a generated-path spec
+        ``"generated:<family>:<seed>[:key=value...]"``
+        (:mod:`cobot_design.paths.generate`, kept in canonical form) or a waypoint file.
     human : str
         A preset of :func:`~cobot_design.simulation.human.get_human`.
     human_params : mapping of str to float
@@ -210,14 +254,15 @@ class Scenario:
         ``pace``).
     seed : int or None
         Seed of the human's force noise (``None``: the preset's, 0). Only matters when
-        the human's ``noise_std > 0``; training and held-out sets never share one.
+        the human's ``noise_std > 0`` (module notes: held-out sets).
     sensing : str or mapping
         ``"ideal"``, ``"prototype"`` or ``{"resolution": counts/rev, "cutoff_hz": Hz}``.
     reference : {"time", "path"}
         Time-indexed (the paper's) or path-indexed joint reference.
     t_f : float or None
         Duration, s; by default the path's (30 s circle, 20 s ellipse), times
-        :data:`PATH_INDEXED_SLACK` for a path-indexed reference.
+        :data:`PATH_INDEXED_SLACK` for a path-indexed reference; for a generated path
+        :func:`~cobot_design.paths.generate.traversal_duration` of the path and human.
     params : mapping of str to float
         Robot parameter overrides by symbol name (:data:`ROBOT_PARAMS`), absolute SI
         values, on top of Table 1 (:class:`~cobot_design.params.CobotParams`).
@@ -261,10 +306,16 @@ class Scenario:
         if not isinstance(self.path, (str, Path)):
             raise ValueError(f"{where}: path must be a preset name or a file, got {self.path!r}")
         set_(self, "path", str(self.path))
-        if self.path not in PAPER_EXPERIMENTS and not Path(self.path).is_file():
+        if is_generated(self.path):
+            try:
+                set_(self, "path", str(parse_spec(self.path)))
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
+        elif self.path not in PAPER_EXPERIMENTS and not Path(self.path).is_file():
             raise ValueError(
-                f"{where}: path must be one of {sorted(PAPER_EXPERIMENTS)} or an "
-                f"existing waypoint file, got {self.path!r}"
+                f"{where}: path must be one of {sorted(PAPER_EXPERIMENTS)}, a generated-"
+                f"path spec ('generated:<family>:<seed>') or an existing waypoint file, "
+                f"got {self.path!r}"
             )
         if not isinstance(self.human, str) or self.human not in HUMANS:
             raise ValueError(
@@ -311,9 +362,18 @@ class Scenario:
             )
         try:  # validate the values by building the objects
             self.make_human()
-            self.robot()
+            robot = self.robot()
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from None
+        if is_generated(self.path):  # drawn for a workspace inside this robot's
+            spec = parse_spec(self.path)
+            (a_in, a_out), (b_in, b_out) = chain_workspace(spec.robot()), chain_workspace(robot)
+            if a_in < b_in - 1e-12 or a_out > b_out + 1e-12:
+                raise ValueError(
+                    f"{where}: path {self.path!r} is drawn in the workspace {a_in:.4g} .. "
+                    f"{a_out:.4g} m of a {spec.links}-link robot, not inside this "
+                    f"robot's {b_in:.4g} .. {b_out:.4g} m (give the spec links={self.links})"
+                )
 
     # -- what a run takes -------------------------------------------------------------
     @property
@@ -330,6 +390,8 @@ class Scenario:
         """The run's duration, s (``t_f``, or the path's nominal one; class notes)."""
         if self.t_f is not None:
             return self.t_f
+        if is_generated(self.path):  # numpy only: no CasADi graph built for a number
+            return traversal_duration(generated_path(self.path), self.make_human())
         if self.path in PAPER_EXPERIMENTS:
             base = PAPER_DURATIONS[self.path]  # no CasADi graph built for a number
         else:
@@ -546,8 +608,47 @@ def _label(value: Any) -> str:
     return str(value)
 
 
+def _parse_generate(data: Any) -> dict[str, Any]:
+    """Validate ``{"families": [...], "seed": [lo, hi], "margin": m, "scale": x}``."""
+    where = "range of 'path': generate"
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where} must be a mapping with 'seed' = [lo, hi], got {data!r}")
+    unknown = unknown_keys(data, _GENERATE_KEYS)
+    if unknown:
+        raise ValueError(
+            f"{where}: unknown key {unknown[0]!r} (value {data[unknown[0]]!r}); "
+            f"allowed: {list(_GENERATE_KEYS)}"
+        )
+    fams = data.get("families", list(FAMILIES))
+    if isinstance(fams, str) or not isinstance(fams, (list, tuple)) or not fams:
+        raise ValueError(f"{where}.families must be a non-empty list, got {fams!r}")
+    for f in fams:
+        if f not in FAMILIES:
+            raise ValueError(
+                f"{where}.families: unknown family {f!r}; choose among {list(FAMILIES)}"
+            )
+    if "seed" not in data:
+        raise ValueError(f"{where} needs 'seed' = [lo, hi] (the path seeds drawn)")
+    seeds = data["seed"]
+    if not isinstance(seeds, (list, tuple)) or len(seeds) != 2:
+        raise ValueError(f"{where}.seed must be [lo, hi], got {seeds!r}")
+    lo, hi = (_int(f"{where}.seed", v, minimum=0) for v in seeds)
+    if lo > hi:
+        raise ValueError(f"{where}.seed must have lo <= hi, got {list(seeds)!r}")
+    out: dict[str, Any] = {"families": list(fams), "seed": (lo, hi)}
+    for k in ("margin", "scale"):
+        if k in data:
+            out[k] = _real(f"{where}.{k}", data[k])
+    make_spec(out["families"][0], lo, **{k: out[k] for k in ("margin", "scale") if k in out})
+    return out
+
+
 def _parse_range(key: str, spec: Any) -> tuple[str, Any]:
-    """Normalise a range spelling (module notes) to ("uniform"|"choice"|"rel", data)."""
+    """Normalise a range spelling (module notes) to ("uniform"|"choice"|"rel"|"generate", data)."""
+    if key == "path" and isinstance(spec, Mapping) and set(spec) == {"generate"}:
+        return "generate", _parse_generate(spec["generate"])
+    if key == "human" and spec == "all":
+        return "choice", sorted(h for h in HUMANS if h != "none")
     if isinstance(spec, Mapping):
         if len(spec) != 1 or next(iter(spec)) not in ("uniform", "choice", "rel"):
             raise ValueError(
@@ -566,6 +667,8 @@ def _parse_range(key: str, spec: Any) -> tuple[str, Any]:
     else:
         raise ValueError(
             f"range of {key!r} must be (lo, hi), a list of choices or ('rel', tol), got {spec!r}"
+            + (" (or {'generate': {...}} for a path)" if key == "path" else "")
+            + (" (or 'all' for a human)" if key == "human" else "")
         )
     if kind == "uniform":
         if not isinstance(data, (list, tuple)) or len(data) != 2:
@@ -731,12 +834,13 @@ class ScenarioSet(Sequence):
                 ):
                     base.with_(k, None)  # raises the "unknown axis" error
         rng = np.random.default_rng(seed)
+        numeric = (*HUMAN_PARAMS, *ROBOT_PARAMS, "resolution", "t_f")
         out = []
         for i in range(n):
-            s = base
-            for k, (kind, data) in parsed.items():
+            drawn: dict[str, tuple[str, Any]] = {}
+            for k, (kind, data) in parsed.items():  # draws in key order (reproducible)
                 if kind == "choice":
-                    v = data[int(rng.integers(len(data)))]
+                    drawn[k] = ("set", data[int(rng.integers(len(data)))])
                 elif kind == "uniform":
                     lo, hi = data
                     v = (
@@ -744,26 +848,49 @@ class ScenarioSet(Sequence):
                         if k in _INT_KEYS
                         else float(rng.uniform(lo, hi))
                     )
+                    drawn[k] = ("set", v)
+                elif kind == "generate":
+                    fam = data["families"][int(rng.integers(len(data["families"])))]
+                    lo, hi = data["seed"]
+                    opts = {o: data[o] for o in ("margin", "scale") if o in data}
+                    spec = make_spec(fam, int(rng.integers(lo, hi + 1)), links=base.links, **opts)
+                    drawn[k] = ("set", spec)
                 else:
-                    v = float(base.value_of(k)) * (1.0 + float(rng.uniform(-data, data)))
-                s = s.with_(k, v)
+                    drawn[k] = ("rel", 1.0 + float(rng.uniform(-data, data)))
+            s = base
+            # fields and mapping axes first, so a relative range scales the drawn human's
+            # (or robot's) own value
+            for k in sorted(drawn, key=lambda k: k in numeric):
+                how, v = drawn[k]
+                s = s.with_(k, float(s.value_of(k)) * v if how == "rel" else v)
             out.append(replace(s, name=f"{base.name}#{i}"))
         return cls(out)
 
-    def split(self, held_out_fraction: float, seed: int) -> tuple[ScenarioSet, ScenarioSet]:
-        """Split into training and held-out sets that never share a noise seed.
+    def split(
+        self,
+        held_out_fraction: float,
+        seed: int,
+        by: str | Sequence[str] = "seed",
+    ) -> tuple[ScenarioSet, ScenarioSet]:
+        """Split into training and held-out sets that share no value of the ``by`` axes.
 
-        Scenarios are grouped by :attr:`Scenario.seed` (``None`` is one group); whole
-        groups, in an order shuffled with ``seed``, go to the held-out set until it holds
-        at least ``held_out_fraction`` of the scenarios, leaving at least one group for
-        training.
+        For each axis of ``by`` (:data:`SPLIT_AXES`: ``"seed"``, the noise seed, ``None``
+        one group; ``"path"``; ``"human"``, the model's name), the scenarios are grouped
+        by its value and whole groups, in an order shuffled with ``seed``, are held out
+        until they hold at least ``held_out_fraction`` of the scenarios, leaving at least
+        one group for training. With one axis every scenario lands in one of the sets.
+        With several, a scenario is held out if *each* of its values is held out and
+        trains if each trains; one that mixes (a held-out path with a training human)
+        is in neither, so that the held-out runs are new in every named respect.
 
         Parameters
         ----------
         held_out_fraction : float
-            In (0, 1).
+            In (0, 1), per axis.
         seed : int
             Seed of the shuffle.
+        by : str or sequence of str
+            The axes held out by, default ``"seed"``.
 
         Returns
         -------
@@ -773,33 +900,66 @@ class ScenarioSet(Sequence):
         Raises
         ------
         ValueError
-            Fraction out of range, or fewer than two distinct seeds.
+            Fraction out of range, an unknown axis, fewer than two distinct values of an
+            axis, or (several axes) no scenario left in one of the sets.
+
+        Examples
+        --------
+        >>> base = Scenario("g", "circle", human="noisy-leader")
+        >>> full = ScenarioSet.grid(base, path=["circle", "ellipse", "generated:arc:1"],
+        ...                         human=["noisy-leader", "noisy-pusher"], seed=[0, 1])
+        >>> train, held = full.split(0.3, seed=0, by=["path", "human"])
+        >>> {s.path for s in train} & {s.path for s in held}, len(train) + len(held) < 12
+        (set(), True)
         """
         f = _real("held_out_fraction", held_out_fraction)
         if not 0 < f < 1:
             raise ValueError(f"held_out_fraction must lie in (0, 1), got {held_out_fraction!r}")
         seed = _int("seed", seed, minimum=0)
-        groups: dict[int | None, list[int]] = {}
-        for i, s in enumerate(self._items):
-            groups.setdefault(s.seed, []).append(i)
-        if len(groups) < 2:
+        axes = [by] if isinstance(by, str) else list(by)
+        if not axes or len(set(axes)) != len(axes):
             raise ValueError(
-                f"split needs scenarios with at least 2 distinct noise seeds, got "
-                f"{sorted(groups, key=str)}"
+                f"split 'by' must name distinct axes of {list(SPLIT_AXES)}, got {by!r}"
             )
-        keys = sorted(groups, key=lambda k: (k is None, k if k is not None else 0))
-        order = np.random.default_rng(seed).permutation(len(keys))
+        for a in axes:
+            if a not in SPLIT_AXES:
+                raise ValueError(
+                    f"split 'by' axis {a!r} is unknown; choose among {list(SPLIT_AXES)}"
+                )
+        rng = np.random.default_rng(seed)
         target = math.ceil(f * len(self._items))
-        held: set[int] = set()
-        taken = 0
-        for j in order[:-1]:  # the last group always trains
-            if len(held) >= target:
-                break
-            held.update(groups[keys[int(j)]])
-            taken += 1
-        train = ScenarioSet(s for i, s in enumerate(self._items) if i not in held)
-        test = ScenarioSet(s for i, s in enumerate(self._items) if i in held)
-        assert not (train.seeds & test.seeds), "training and held-out share a noise seed"
+        held_per_axis = []
+        for a in axes:
+            groups: dict[Any, list[int]] = {}
+            for i, s in enumerate(self._items):
+                groups.setdefault(getattr(s, a), []).append(i)
+            if len(groups) < 2:
+                what = "noise seeds" if a == "seed" else f"{a}s"
+                raise ValueError(
+                    f"split needs scenarios with at least 2 distinct {what}, got "
+                    f"{sorted(groups, key=str)}"
+                )
+            keys = sorted(groups, key=lambda k: (k is None, str(k) if a != "seed" else k or 0))
+            order = rng.permutation(len(keys))
+            held: set[int] = set()
+            for j in order[:-1]:  # the last group always trains
+                if len(held) >= target:
+                    break
+                held.update(groups[keys[int(j)]])
+            held_per_axis.append(held)
+        idx = range(len(self._items))
+        test_i = {i for i in idx if all(i in h for h in held_per_axis)}
+        train_i = {i for i in idx if all(i not in h for h in held_per_axis)}
+        if not test_i or not train_i:
+            raise ValueError(
+                f"split by {axes}: no scenario is new in every axis for the "
+                f"{'held-out' if not test_i else 'training'} set; vary the axes jointly "
+                f"(a grid) or hold out by fewer axes"
+            )
+        train = ScenarioSet(s for i, s in enumerate(self._items) if i in train_i)
+        test = ScenarioSet(s for i, s in enumerate(self._items) if i in test_i)
+        for a in axes:
+            assert not ({getattr(s, a) for s in train} & {getattr(s, a) for s in test}), a
         return train, test
 
     def to_list(self) -> list[dict[str, Any]]:
@@ -826,3 +986,72 @@ class ScenarioSet(Sequence):
         if isinstance(data, (str, bytes, Mapping)) or not isinstance(data, Sequence):
             raise ValueError(f"a scenario set must be a list of scenarios, got {data!r}")
         return cls(Scenario.from_dict(d) for d in data)
+
+
+def _run_key(s: Scenario) -> tuple:
+    """What fixes a scenario's run, up to its name (module notes: held-out sets)."""
+    noisy = s.make_human().noise_std > 0
+    d = s.to_dict()
+    d.pop("name")
+    d.pop("seed", None)
+    d["t_f"] = s.duration
+    return (
+        repr(sorted((k, repr(v)) for k, v in d.items())),
+        (s.seed or 0) if noisy else None,
+    )
+
+
+def coinciding(train: Iterable[Scenario], held_out: Iterable[Scenario]) -> list[tuple]:
+    """Pairs of a held-out and a training scenario that are the same run.
+
+    The same path, human (model and parameters), sensing, reference, duration and robot,
+    with the same noise seed (``None`` counts as 0), where a noise-free human's
+    (``noise_std = 0``) seed does not count.
+
+    Parameters
+    ----------
+    train, held_out : iterable of Scenario
+
+    Returns
+    -------
+    list of (Scenario, Scenario)
+        ``(held_out_scenario, training_scenario)``, in the held-out set's order.
+    """
+    seen: dict[tuple, Scenario] = {}
+    for s in train:
+        seen.setdefault(_run_key(s), s)
+    return [(h, seen[k]) for h in held_out if (k := _run_key(h)) in seen]
+
+
+def check_held_out(train: Iterable[Scenario], held_out: Iterable[Scenario]) -> None:
+    """Refuse a held-out scenario that coincides with a training one (:func:`coinciding`).
+
+    Parameters
+    ----------
+    train, held_out : iterable of Scenario
+
+    Raises
+    ------
+    ValueError
+        Naming the first held-out scenario, the training one it repeats, and why.
+    """
+    pairs = coinciding(train, held_out)
+    if not pairs:
+        return
+    h, t = pairs[0]
+    more = f" ({len(pairs) - 1} more)" if len(pairs) > 1 else ""
+    if h.make_human().noise_std > 0:
+        why = (
+            f"training and held-out scenarios share noise seed(s) [{h.seed or 0}] on the "
+            f"same run: held-out {h.name!r} coincides with training {t.name!r}"
+        )
+    else:
+        why = (
+            f"held-out scenario {h.name!r} coincides with training scenario {t.name!r}: "
+            f"human {h.human!r} is noise-free, so its seeds ({h.seed}, {t.seed}) do not "
+            f"make the runs differ"
+        )
+    raise ValueError(
+        f"{why} (path {h.path!r}, human {h.human!r}){more}; hold out other paths, "
+        f"humans or noise seeds (ScenarioSet.split(..., by=...))"
+    )
