@@ -116,12 +116,13 @@ def read_params(path: str | None, option: str = "--params") -> Any:
 
 
 def read_path(path: str, t_f: float | None = None, option: str = "--path") -> Any:
-    """A preset name as is, or the waypoint file loaded as a Curve.
+    """A preset name or a generated-path spec as is, or the waypoint file loaded as a Curve.
 
     Parameters
     ----------
     path : str
-        ``"circle"``, ``"ellipse"`` or a waypoint file.
+        ``"circle"``, ``"ellipse"``, a generated-path spec ``"generated:<family>:<seed>"``
+        (:mod:`cobot_design.paths.generate`) or a waypoint file.
     t_f : float, optional
         Traversal duration of a waypoint file, s (default 20).
     option : str
@@ -138,13 +139,21 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
     """
     if path in PRESET_PATHS:
         return path
+    from ..paths.generate import generated_path, is_generated
+
+    if is_generated(path):  # "generated:<family>:<seed>": simulate resolves the spec
+        try:
+            return generated_path(path).name
+        except ValueError as exc:
+            raise CLIError(f"{option}: {exc}") from None
     from ..paths.curves import load_curve
 
     p = Path(path)
     if not p.exists():
         raise CLIError(
-            f"{option} must be one of {', '.join(PRESET_PATHS)} or a waypoint "
-            f"file of x,y points in m; {path!r} is neither"
+            f"{option} must be one of {', '.join(PRESET_PATHS)}, a generated path "
+            f"'generated:<family>:<seed>' or a waypoint file of x,y points in m; "
+            f"{path!r} is neither"
         )
     p = check_file(option, path, "waypoint file")
     with reading(option, p):

@@ -466,7 +466,7 @@ def _draw(
     delta = m * rng.uniform(1.05, 2.0) if m > 0 else 0.0
     outer = family == "stretch" or (family == "tangent" and rng.integers(2) == 0)
     if family == "tangent":
-        R_t = R_hi - delta if outer else R_lo + delta
+        R_t = R_hi + m - delta if outer else R_lo - m + delta  # delta from the boundary
         rho = rng.uniform(0.2, 0.9) * (R_t if outer else scale * W)
         centre = (R_t - rho if outer else R_t + rho) * _unit(theta)
         half = min(rng.uniform(0.15, 0.5) * scale * W / rho, 0.5 * math.pi)
@@ -476,7 +476,7 @@ def _draw(
         return (pts[::-1] if rng.integers(2) else pts), False, kind
     # stretch / inner: a half ellipse with its vertex at the target radius, or a near-radial
     # segment ending there
-    R_t = R_hi - delta if family == "stretch" else R_lo + delta
+    R_t = R_hi + m - delta if family == "stretch" else R_lo - m + delta
     sign = 1.0 if family == "stretch" else -1.0  # vertex points away from / at the base
     if rng.integers(2) == 0:
         a = scale * W * rng.uniform(0.08, 0.3)  # radial semi-axis

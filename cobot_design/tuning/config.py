@@ -25,7 +25,7 @@ Top-level keys (``controller``, ``variables`` and ``train`` are required)::
     scale = "log"                     #   "log" (default) or "linear"
     kind = "gain"                     #   "gain" (default) or "param" (a robot parameter)
     [train] / [held_out]              # scenario sets (below)
-    [split]                           # or: held_out_fraction, seed: split [train] instead
+    [split]                           # or: held_out_fraction, seed, by: split [train] instead
     [requirements]                    # fields of Requirements (weights, aggregate, ...)
 
 A scenario set table (``[train]``, ``[held_out]``) builds its scenarios from
@@ -39,7 +39,11 @@ A scenario set table (``[train]``, ``[held_out]``) builds its scenarios from
   draw seed ``seed + k`` at the ``k``-th grid point);
 - ``scenarios``: explicit scenarios (an array of tables), appended.
 
-With none of ``grid``, ``ranges`` and ``scenarios`` the set is ``base`` alone.
+With none of ``grid``, ``ranges`` and ``scenarios`` the set is ``base`` alone. Generated
+paths are drawn by a ``path`` range (:mod:`~cobot_design.tuning.scenarios`), e.g.
+``[train.ranges.path.generate]`` with ``families = ["loop", "segment"]`` and
+``seed = [0, 999]``. ``[split]`` takes ``by``: ``"seed"`` (default), ``"path"``,
+``"human"`` or a list of them (:meth:`ScenarioSet.split`).
 """
 
 from __future__ import annotations
@@ -82,7 +86,7 @@ _TOP = (
     "requirements",
 )
 _SET = ("base", "grid", "ranges", "n", "seed", "scenarios")
-_SPLIT = ("held_out_fraction", "seed")
+_SPLIT = ("held_out_fraction", "seed", "by")
 _VAR = ("lower", "upper", "start", "scale", "kind")
 
 
@@ -338,7 +342,9 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
             if "held_out_fraction" not in split:
                 raise ValueError("[split]: 'held_out_fraction' is required")
             try:
-                train, held_out = train.split(split["held_out_fraction"], split.get("seed", 0))
+                train, held_out = train.split(
+                    split["held_out_fraction"], split.get("seed", 0), split.get("by", "seed")
+                )
             except ValueError as exc:
                 raise ValueError(f"[split]: {exc}") from None
         else:

@@ -1,6 +1,7 @@
 import json
 import pickle
 import tomllib
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -195,3 +196,165 @@ def test_set_list_round_trip_and_unique_names():
     with pytest.raises(ValueError, match="unique"):
         ScenarioSet([s[0], s[0]])
     assert len(s + ScenarioSet.grid(Scenario("h", "ellipse"), seed=[3])) == 3
+
+
+# -- generated paths, human draws, splits by path and human, coinciding runs -----------
+def test_a_scenario_names_a_generated_path():
+    from cobot_design.paths.generate import generated_path, traversal_duration
+    from cobot_design.simulation.human import HUMANS
+
+    s = Scenario("g", "generated:arc:3:margin=0.005", human="pusher", reference="path")
+    assert s.path == "generated:arc:3"  # canonical: the default option left out
+    assert s.duration == traversal_duration(generated_path("generated:arc:3"), HUMANS["pusher"])
+    assert Scenario("g", "generated:arc:3").duration < s.duration  # the pusher is slower
+    assert Scenario("g", "generated:arc:3", t_f=2.0).duration == 2.0
+    assert Scenario.from_dict(json.loads(json.dumps(s.to_dict()))) == s
+    assert pickle.loads(pickle.dumps(s)) == s
+    assert s.simulate_kwargs()["path"] == "generated:arc:3"
+    with pytest.raises(ValueError, match=r"scenario 'g'.*'generated:arc:x'"):
+        Scenario("g", "generated:arc:x")
+    # a path drawn for the 3-link chain's workspace (down to r = 0) is refused on the
+    # 2-link robot (r >= 0.09 m); the 2-link one fits the chain
+    with pytest.raises(ValueError, match="links=2"):
+        Scenario("g", "generated:inner:1:links=3")
+    Scenario("g", "generated:inner:1", links=3)
+
+
+def test_sample_draws_generated_paths_and_every_human():
+    from cobot_design.simulation.human import HUMANS
+
+    base = Scenario("r", "circle", human="leader")
+    ranges = {
+        "path": {"generate": {"families": ["loop", "segment"], "seed": [10, 20]}},
+        "human": "all",
+        "push_force": {"rel": 0.2},
+        "seed": (0, 9),
+    }
+    a = ScenarioSet.sample(base, ranges, n=40, seed=3)
+    assert a == ScenarioSet.sample(base, ranges, n=40, seed=3)
+    fams = {s.path.split(":")[1] for s in a}
+    seeds = {int(s.path.split(":")[2]) for s in a}
+    assert fams == {"loop", "segment"} and seeds <= set(range(10, 21)) and len(seeds) > 5
+    assert {s.human for s in a} == set(HUMANS) - {"none"}
+    for s in a:  # the relative push scales the drawn model's own push
+        push = s.make_human().push_force
+        if s.human in ("pusher", "noisy-pusher"):
+            assert 0.4 <= push <= 0.6
+        else:
+            assert push == 0.0
+    chain = ScenarioSet.sample(
+        Scenario("c", "circle", links=3), {"path": {"generate": {"seed": [0, 5]}}}, n=5, seed=0
+    )
+    assert all(s.path.endswith(":links=3") for s in chain)
+    opts = {"generate": {"families": ["arc"], "seed": [0, 3], "margin": 0.01, "scale": 0.5}}
+    assert all(
+        s.path.endswith(":margin=0.01:scale=0.5")
+        for s in ScenarioSet.sample(base, {"path": opts}, n=3, seed=0)
+    )
+    for bad, match in [
+        ({"generate": {"families": ["loop"]}}, "needs 'seed'"),
+        ({"generate": {"families": ["blob"], "seed": [0, 1]}}, "unknown family 'blob'"),
+        ({"generate": {"seed": [0, 1], "size": 2}}, "unknown key 'size'"),
+        ({"generate": {"seed": [3, 1]}}, "lo <= hi"),
+        ({"generate": {"seed": [0, 1], "margin": -1.0}}, "margin must be >= 0"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            ScenarioSet.sample(base, {"path": bad}, n=2, seed=0)
+
+
+def test_split_holds_out_whole_paths_and_human_models():
+    base = Scenario("s", "circle", human="noisy-leader", t_f=1.0)
+    paths = ["circle", "ellipse", "generated:arc:1", "generated:loop:2"]
+    humans = ["noisy-leader", "noisy-pusher", "leader"]
+    full = ScenarioSet.grid(base, path=paths, human=humans, seed=[0, 1])
+    train, held = full.split(0.25, seed=0, by="path")
+    assert len(train) + len(held) == len(full)
+    assert not ({s.path for s in train} & {s.path for s in held})
+    train, held = full.split(0.3, seed=1, by="human")
+    assert not ({s.human for s in train} & {s.human for s in held})
+    train, held = full.split(0.4, seed=2, by=["path", "human"])
+    assert len(train) and len(held) and len(train) + len(held) < len(full)
+    for axis in ("path", "human"):
+        assert not ({getattr(s, axis) for s in train} & {getattr(s, axis) for s in held})
+    assert full.split(0.3, seed=1) == full.split(0.3, seed=1, by="seed")  # the old split
+    with pytest.raises(ValueError, match="'colour' is unknown"):
+        full.split(0.3, seed=0, by="colour")
+    with pytest.raises(ValueError, match="2 distinct paths"):
+        ScenarioSet.grid(base, seed=[0, 1]).split(0.5, seed=0, by="path")
+
+
+def test_a_held_out_run_that_repeats_a_training_run_is_refused():
+    from cobot_design.tuning import DesignVariable, TuningProblem
+    from cobot_design.tuning.scenarios import check_held_out, coinciding
+
+    def problem(train, held):
+        var = (DesignVariable("K11", 1e-3, 20.0, 0.0752),)
+        return TuningProblem("velocity-ratio", var, ScenarioSet(train), ScenarioSet(held))
+
+    leader = Scenario("a", "generated:arc:1", human="leader", seed=1)
+    # the noise-free leader: other seeds, or none, are the same run
+    for other in (replace(leader, name="b", seed=2), replace(leader, name="b", seed=None)):
+        with pytest.raises(ValueError, match=r"held-out scenario 'b' coincides with training "):
+            problem([leader], [other])
+    noisy = Scenario("n", "circle", human="noisy-leader", seed=3)
+    with pytest.raises(ValueError, match=r"share noise seed\(s\) \[3\].*'m'.*'n'"):
+        problem([noisy], [replace(noisy, name="m")])
+    # the same seed on another path, another human or another noise seed is new
+    problem([noisy], [replace(noisy, name="m", path="ellipse")])
+    problem([noisy], [replace(noisy, name="m", human="noisy-pusher")])
+    problem([noisy], [replace(noisy, name="m", seed=4)])
+    problem([leader], [replace(leader, name="b", path="generated:arc:2")])
+    pairs = coinciding([leader, noisy], [replace(noisy, name="m"), replace(leader, name="b")])
+    assert [(h.name, t.name) for h, t in pairs] == [("m", "n"), ("b", "a")]
+    check_held_out([leader], [noisy])
+
+
+def test_generated_paths_and_path_splits_from_toml():
+    from cobot_design.tuning.config import parse_config
+
+    text = """
+controller = "velocity-ratio"
+[variables.K11]
+lower = 1e-3
+upper = 20.0
+start = 0.0752
+[train]
+base = { t_f = 1.0, human = "noisy-leader" }
+n = 8
+seed = 4
+[train.ranges]
+seed = { uniform = [0, 3] }
+human = "all"
+[train.ranges.path.generate]
+families = ["segment", "stretch", "tangent"]
+seed = [0, 999]
+[split]
+held_out_fraction = 0.25
+by = ["path"]
+"""
+    cfg = parse_config(tomllib.loads(text))
+    assert all(s.path.startswith("generated:") for s in (*cfg.train, *cfg.held_out))
+    assert not ({s.path for s in cfg.train} & {s.path for s in cfg.held_out})
+    again = ScenarioSet.from_list(tomllib.loads(_toml_list(cfg.train.to_list()))["s"])
+    assert again == cfg.train
+    # the default split by seed of noise-free leaders on one path (generated:segment:5) is
+    # refused at loading: every held-out run repeats a training one
+    bad = text.replace('human = "all"', 'human = ["leader"]').replace('by = ["path"]', "")
+    bad = bad.replace('"stretch", "tangent"]\nseed = [0, 999]', "]\nseed = [5, 5]")
+    assert 'families = ["segment", ]\nseed = [5, 5]' in bad
+    with pytest.raises(ValueError, match="coincides with training scenario"):
+        parse_config(tomllib.loads(bad))
+
+
+def _toml_list(items):
+    """The scenarios as a TOML array of tables (the writer the configs are read from)."""
+    lines = []
+    for d in items:
+        lines.append("[[s]]")
+        for k, v in d.items():
+            lines.append(f"{k} = {json.dumps(v) if not isinstance(v, dict) else _inline(v)}")
+    return "\n".join(lines)
+
+
+def _inline(d):
+    return "{" + ", ".join(f"{k} = {json.dumps(v)}" for k, v in d.items()) + "}"
