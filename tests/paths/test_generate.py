@@ -185,3 +185,15 @@ def test_a_pusher_finishes_in_the_sized_duration():
     r = _simulate(spec, human, "path", traversal_duration(gp, human))
     assert r.task_completed(), r.summary()
     assert r.metrics["end_reached_time_s"] == pytest.approx(t_pred, rel=0.1)
+
+
+def test_threads_resolve_new_specs_at_once():
+    from concurrent.futures import ThreadPoolExecutor
+
+    # CasADi graph construction is not thread-safe: generated_curve holds CASADI_LOCK
+    specs = [make_spec(f, 700 + i) for i in range(4) for f in FAMILIES]
+    with ThreadPoolExecutor(4) as ex:
+        curves = list(ex.map(generated_curve, specs))
+    assert [c.name for c in curves] == specs
+    assert len({c.key for c in curves}) == len(specs)
+    assert all(generated_curve(s) is c for s, c in zip(specs, curves, strict=True))

@@ -358,3 +358,17 @@ def _toml_list(items):
 
 def _inline(d):
     return "{" + ", ".join(f"{k} = {json.dumps(v)}" for k, v in d.items()) + "}"
+
+
+def test_a_generated_scenario_runs_as_a_worker_task():
+    from cobot_design.tuning.problem import run_scenario
+
+    for s in (
+        Scenario("g2", "generated:loop:4", human="noisy-pusher", seed=3, reference="path"),
+        Scenario("g3", "generated:inner:2:links=3", links=3),
+    ):
+        s = replace(s, t_f=1.0)
+        gains = [[0.07, 0.08, 0.005, 0.005]] if s.links == 2 else [[0.08] * 3 + [0.005] * 3]
+        task = {"scenario": s.to_dict(), "controller": "velocity-ratio", "gains": gains}
+        (m,) = run_scenario({**task, "log_every": 100})
+        assert m["status"] == "ok" and m["max_path_error_mm"] < 20.0, (s.name, m)
