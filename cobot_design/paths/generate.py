@@ -41,9 +41,11 @@ path and one every loop (a spline table is run-time data,
 a human with stiffness leads at ``pace`` times that speed; a pusher (no stiffness)
 settles where its push balances its damping, ``v = (f + D pace v_nom) / (D + D_h)``
 (the force law of :mod:`cobot_design.simulation.human` along the path, the robot's own
-friction neglected; measured: the 0.5 N pusher with 30 N s/m covered a 0.25 m segment
-at 17.0 mm/s against the predicted 16.7 mm/s); the time is that of the length at this
-speed times a slack.
+friction neglected); the duration is the length at this speed times a slack of 1.25.
+Measured (Table 1's robot, prototype sensing, the velocity-ratio law with the shipped
+and the paper's circle gains, 50 paths of each family): the 225 pusher runs that
+completed reached the end at 0.73 to 1.24 times the predicted time (median 0.98), the
+406 leader runs at 0.73 to 1.20 times the nominal one (median 0.98).
 
 **Specs.** A generated path is named by plain data, a string
 ``"generated:<family>:<seed>[:key=value...]"`` with options ``links`` (the robot: 2,
