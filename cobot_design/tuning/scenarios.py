@@ -307,8 +307,8 @@ class Scenario:
             raise ValueError(f"{where}: path must be a preset name or a file, got {self.path!r}")
         set_(self, "path", str(self.path))
         if is_generated(self.path):
-            try:
-                set_(self, "path", str(parse_spec(self.path)))
+            try:  # the draw itself (numpy only, cached): a bad margin fails here
+                set_(self, "path", generated_path(self.path).name)
             except ValueError as exc:
                 raise ValueError(f"{where}: {exc}") from None
         elif self.path not in PAPER_EXPERIMENTS and not Path(self.path).is_file():

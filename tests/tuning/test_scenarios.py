@@ -372,3 +372,8 @@ def test_a_generated_scenario_runs_as_a_worker_task():
         task = {"scenario": s.to_dict(), "controller": "velocity-ratio", "gains": gains}
         (m,) = run_scenario({**task, "log_every": 100})
         assert m["status"] == "ok" and m["max_path_error_mm"] < 20.0, (s.name, m)
+
+
+def test_a_generated_path_that_cannot_be_drawn_fails_at_construction():
+    with pytest.raises(ValueError, match=r"scenario 'g': generated-path spec .*too thin"):
+        Scenario("g", "generated:arc:1:margin=0.25")
