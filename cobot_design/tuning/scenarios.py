@@ -60,9 +60,10 @@ human (its length at the human's predicted speed, times 1.25).
 Held-out sets. :meth:`ScenarioSet.split` holds out whole groups of scenarios by noise
 seed, path or human model (``by``), and :func:`check_held_out` (used by the tuning
 problem) refuses a held-out scenario that *coincides* with a training one: the same
-run up to its name (path, human and its parameters, sensing, reference, duration,
-robot) with the same noise seed, where the seed of a noise-free human
-(``noise_std = 0``, e.g. the plain ``"leader"``) does not count.
+path and human (model and parameters) with the same noise seed, where the seed of a
+noise-free human (``noise_std = 0``, e.g. the plain ``"leader"``) does not count.
+Other encoders, masses or durations on a path and operator seen in training do not
+make a scenario held out.
 """
 
 from __future__ import annotations
@@ -989,24 +990,28 @@ class ScenarioSet(Sequence):
 
 
 def _run_key(s: Scenario) -> tuple:
-    """What fixes a scenario's run, up to its name (module notes: held-out sets)."""
+    """What makes a held-out scenario new (module notes: held-out sets).
+
+    The path, the human model with its parameters, and the noise seed of a noisy human:
+    sensing, reference mode, duration and robot tolerances do not make a path and an
+    operator the tuner trained on unseen.
+    """
     noisy = s.make_human().noise_std > 0
-    d = s.to_dict()
-    d.pop("name")
-    d.pop("seed", None)
-    d["t_f"] = s.duration
     return (
-        repr(sorted((k, repr(v)) for k, v in d.items())),
+        s.path,
+        s.human,
+        repr(sorted(s.human_params.items())),
         (s.seed or 0) if noisy else None,
     )
 
 
 def coinciding(train: Iterable[Scenario], held_out: Iterable[Scenario]) -> list[tuple]:
-    """Pairs of a held-out and a training scenario that are the same run.
+    """Pairs of a held-out and a training scenario that are not held out from each other.
 
-    The same path, human (model and parameters), sensing, reference, duration and robot,
-    with the same noise seed (``None`` counts as 0), where a noise-free human's
-    (``noise_std = 0``) seed does not count.
+    The same path and human (model and parameters) with the same noise seed (``None``
+    counts as 0), where a noise-free human's (``noise_std = 0``) seed does not count:
+    whatever their sensing, reference mode, duration or robot parameters, such a pair
+    tests a path and an operator the tuner trained on.
 
     Parameters
     ----------

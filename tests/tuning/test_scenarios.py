@@ -307,6 +307,16 @@ def test_a_held_out_run_that_repeats_a_training_run_is_refused():
     pairs = coinciding([leader, noisy], [replace(noisy, name="m"), replace(leader, name="b")])
     assert [(h.name, t.name) for h, t in pairs] == [("m", "n"), ("b", "a")]
     check_held_out([leader], [noisy])
+    # other encoders, masses, durations or reference modes on a path and operator seen in
+    # training are not held out (the first reading of the rule accepted these)
+    for changed in (
+        {"sensing": {"resolution": 2000, "cutoff_hz": 30.0}},
+        {"params": {"m1": 0.7}},
+        {"t_f": 12.0},
+        {"reference": "path"},
+    ):
+        with pytest.raises(ValueError, match=r"coincides with training"):
+            problem([leader], [replace(leader, name="b", **changed)])
 
 
 def test_generated_paths_and_path_splits_from_toml():
