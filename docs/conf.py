@@ -45,6 +45,7 @@ extensions = [
     "numpydoc",
     "myst_nb",
     "results_tables",
+    "api_summaries",
 ]
 
 html_theme = "furo"

@@ -125,6 +125,25 @@ def test_math_renders_offline_from_the_site_itself(site):
         assert "cdn.jsdelivr.net" not in text and "mathjax@" not in text, html.name
 
 
+def test_api_summaries_are_whole_sentences(site):
+    # autosummary cut "the paper's presets (Eqs. 11, 12)" at "(Eqs." and showed
+    # "(module notes)" pointers in tables of names
+    import html as _html
+    import re
+
+    cells = []
+    for page in (site / "generated").glob("*.html"):
+        text = page.read_text("utf-8")
+        cells += re.findall(r'<tr class="row-[a-z]+"><td>.*?</td>\s*<td>(.*?)</td>', text, re.S)
+    summaries = [_html.unescape(re.sub("<.*?>", "", c)).strip() for c in cells]
+    assert len(summaries) > 100
+    cut = [t for t in summaries if re.search(r"\b(Eqs?|Sect|Figs?)\.$", t)]
+    assert not cut, cut
+    assert not [t for t in summaries if "module notes" in t or "class notes" in t]
+    api = (site / "api.html").read_text("utf-8")
+    assert "presets (Eqs. 11, 12)" in _html.unescape(api)
+
+
 def test_site_tables_show_the_committed_reproduction(site):
     html = (site / "reproducing.html").read_text("utf-8")
     data = json.loads((DOCS / "_data" / "reproduction.json").read_text("utf-8"))
