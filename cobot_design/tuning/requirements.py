@@ -1,20 +1,40 @@
 r"""Requirements on simulated runs: the cost of one run, its constraint, the aggregate.
 
 The cost of a run, in mm-equivalent (metrics of
-:func:`~cobot_design.simulation.result.compute_metrics`):
+:func:`~cobot_design.simulation.result.compute_metrics`), continuous in every metric
+(derivations/smooth_run_cost.md, section 9):
 
 .. math::
 
     c = w_\mathrm{rms}\, e_\mathrm{rms} + w_\mathrm{max}\, e_\mathrm{max}
-        + w_\mathrm{completion} (1 - p) + w_\mathrm{incomplete}\,[\text{not completed}]
-        + w_\mathrm{effort}\, \frac{\omega_\mathrm{rms}}{\omega_\mathrm{limit}}
+        + w_\mathrm{completion}\, u + w_\mathrm{incomplete}\, I(e_\mathrm{max}, u)
+        + w_\mathrm{effort}\, \frac{\omega_\mathrm{rms}}{\omega_\mathrm{limit}},
+    \qquad
+    I = 1 - (1 - r_e)(1 - r_u),\quad
+    r_e = \mathrm{clip}\Bigl(\frac{e_\mathrm{max} - b}{\delta_e}, 0, 1\Bigr),\quad
+    r_u = \mathrm{clip}\Bigl(\frac{u - u_0}{\delta_u}, 0, 1\Bigr)
 
 with the RMS and maximum path errors ``e`` in mm (each capped at ``error_cap_mm``), the
-progress ``p`` (fraction of the path covered, 1 for a completed run) and the RMS motor
-speed ``omega_rms``. A run *completes the task* when it reached the path's end and its
-path error stayed within ``completion_max_path_error_mm`` (20 mm, the reproduction's
-rule, :data:`cobot_design.simulation.result.TASK_MAX_PATH_ERROR_MM`; the function is
-:func:`cobot_design.simulation.result.task_completed`).
+uncovered fraction of the path ``u = 1 - p`` (``p`` the measured progress, in [0, 1],
+also for a run that reached the end), the RMS motor speed ``omega_rms``, the completion
+bound ``b = completion_max_path_error_mm`` (20 mm), the ramp widths
+``delta_e = incomplete_error_width_mm`` (5 mm) and ``delta_u = incomplete_progress_width``
+(0.05 of the path) and the dead band ``u_0 = incomplete_progress_tol`` (0.025: the end
+counts as reached within 5 mm of it, 1.0 % of the paper's circle and 2.2 % of its half
+ellipse). The incompletion penalty ``I`` rises linearly from 0 (path error within the
+bound, path covered up to ``u_0``) to 1 (``delta_e`` beyond the bound, or ``delta_u``
+beyond the dead band): the cost has no jump at the 20 mm bound nor when the end is
+reached, is monotone in each error and in ``u``, and is Lipschitz (slope at most
+``w_max + w_incomplete / delta_e`` per mm of maximum error). It used to charge
+``w_incomplete [not completed]`` and to set ``p = 1`` once the end was reached: steps of
+20 mm-equivalent at the bound that made the search's optimum a knife edge (rounding
+tuned gains to 3 significant digits moved unseen-task completion 83 % -> 92 %).
+
+The REPORTED figures stay thresholded: a run *completes the task* when it reached the
+path's end and its path error stayed within ``completion_max_path_error_mm`` (the
+reproduction's rule, :data:`cobot_design.simulation.result.TASK_MAX_PATH_ERROR_MM`; the
+function is :func:`cobot_design.simulation.result.task_completed`), and the completion
+rates of validation count those runs.
 
 The constraint of a run is ``g = peak |w_s| / limit - max_motor_fraction`` (``<= 0``
 feasible). Methods that handle constraints use it directly; the others (CMA-ES, the
@@ -22,13 +42,19 @@ coordinate search) minimise the penalised cost ``c + constraint_penalty * max(0,
 (:meth:`Requirements.penalised`), a finite, documented penalty: with the defaults a run
 whose motor reaches its limit (``g = 0.05``) pays 5 mm-equivalent.
 
-A run that diverged costs ``divergence_penalty + w_completion (1 - p)`` (``p`` up to
-the divergence) and has ``g = 1``; any metric that is not finite is replaced by its cap,
-so every cost is finite.
+A run that diverged costs ``divergence_penalty + w_completion u`` (``u`` up to the
+divergence) and has ``g = 1``; any metric that is not finite is replaced by its cap, so
+every cost is finite.
 
-The aggregate over scenarios (:meth:`Requirements.aggregate_costs`) is the mean, the
-worst case, or the conditional value at risk: the mean of the ``ceil(cvar_alpha n)``
-largest costs (``cvar_alpha = 1`` is the mean, ``1/n`` the worst case).
+The aggregate over scenarios (:meth:`Requirements.aggregate_costs`) is by default the
+conditional value at risk, the mean of the ``ceil(cvar_alpha n)`` largest costs
+(``cvar_alpha = 1`` is the mean, ``1/n`` the worst case); ``"mean"`` and ``"worst"`` are
+the alternatives.
+
+Common random numbers: the cost of a design depends only on its gains and the
+scenarios, and every scenario carries its own noise seed (:class:`Scenario`), so every
+candidate of a search, of the validation and of the test is run on the same scenarios
+with the same noise; differences between candidates are not sampling noise.
 """
 
 from __future__ import annotations
@@ -79,21 +105,29 @@ class Requirements:
     w_completion : float
         Penalty per unit of path not covered (mm-equivalent for the whole path).
     w_incomplete : float
-        Penalty of a run that does not complete the task (mm-equivalent).
+        Largest incompletion penalty (mm-equivalent), reached ``incomplete_error_width_mm``
+        beyond the completion bound or ``incomplete_progress_width`` beyond the dead band
+        of the uncovered path (module notes).
     w_effort : float
         Weight of the RMS motor speed relative to the limit.
     max_motor_fraction : float
         Constraint: peak ``|w_s|`` over the limit must not exceed this, in (0, 1].
     constraint_penalty : float
         Penalty per unit of constraint violation for methods without constraints.
-    aggregate : {"mean", "worst", "cvar"}
-        Aggregate over scenarios.
+    aggregate : {"cvar", "mean", "worst"}
+        Aggregate over scenarios (default the CVaR).
     cvar_alpha : float
         Fraction of the worst runs averaged by ``"cvar"``, in (0, 1].
     divergence_penalty : float
         Cost of a diverged run on top of its uncovered path, mm-equivalent.
     completion_max_path_error_mm : float
-        Path error bound of task completion, mm.
+        Path error bound of task completion, mm (where the incompletion ramp starts).
+    incomplete_error_width_mm : float
+        Width of the incompletion ramp in the maximum path error, mm (> 0).
+    incomplete_progress_tol : float
+        Dead band of the uncovered fraction of the path before the ramp starts, in [0, 1).
+    incomplete_progress_width : float
+        Width of the incompletion ramp in the uncovered fraction, in (0, 1].
     motor_limit : float
         Motor speed limit, rad/s (the scenarios').
     error_cap_mm : float
@@ -104,8 +138,8 @@ class Requirements:
     >>> r = Requirements()
     >>> r.run_cost({"status": "diverged", "progress": 0.5}) == 1000.0 + 50.0
     True
-    >>> r.aggregate_costs([1.0, 2.0, 6.0])
-    3.0
+    >>> r.aggregate_costs([1.0, 2.0, 6.0])  # CVaR of the worst 20 %: the worst of 3
+    6.0
     """
 
     w_rms: float = 1.0
@@ -115,10 +149,13 @@ class Requirements:
     w_effort: float = 1.0
     max_motor_fraction: float = 0.95
     constraint_penalty: float = 100.0
-    aggregate: Literal["mean", "worst", "cvar"] = "mean"
+    aggregate: Literal["mean", "worst", "cvar"] = "cvar"
     cvar_alpha: float = 0.2
     divergence_penalty: float = 1000.0
     completion_max_path_error_mm: float = TASK_MAX_PATH_ERROR_MM
+    incomplete_error_width_mm: float = 5.0
+    incomplete_progress_tol: float = 0.025
+    incomplete_progress_width: float = 0.05
     motor_limit: float = MOTOR_SPEED_LIMIT
     error_cap_mm: float = 1000.0
 
@@ -131,11 +168,21 @@ class Requirements:
             if isinstance(v, bool):
                 raise ValueError(f"requirements {f.name} must be a real number, got {v!r}")
             set_(self, f.name, nonnegative(f"requirements {f.name}", v))
-        for k in ("max_motor_fraction", "cvar_alpha"):
+        for k in ("max_motor_fraction", "cvar_alpha", "incomplete_progress_width"):
             v = getattr(self, k)
             if not 0 < v <= 1:
                 raise ValueError(f"requirements {k} must lie in (0, 1], got {v!r}")
-        for k in ("motor_limit", "error_cap_mm", "completion_max_path_error_mm"):
+        if not self.incomplete_progress_tol < 1:
+            raise ValueError(
+                f"requirements incomplete_progress_tol must lie in [0, 1), got "
+                f"{self.incomplete_progress_tol!r}"
+            )
+        for k in (
+            "motor_limit",
+            "error_cap_mm",
+            "completion_max_path_error_mm",
+            "incomplete_error_width_mm",
+        ):
             if getattr(self, k) <= 0:
                 raise ValueError(f"requirements {k} must be positive, got {getattr(self, k)!r}")
         if self.aggregate not in ("mean", "worst", "cvar"):
@@ -180,15 +227,9 @@ class Requirements:
         float
         """
         m, status = _metrics_status(result_or_metrics, status)
-        done = self.task_completed(m, status)
-        prog = (
-            1.0
-            if (done or (m.get("end_reached") and status != "diverged"))
-            else float(np.clip(_num(m, "progress", 0.0), 0.0, 1.0))
-        )
-        uncovered = self.w_completion * (1.0 - prog)
+        uncovered = 1.0 - float(np.clip(_num(m, "progress", 0.0), 0.0, 1.0))
         if status == "diverged":
-            return float(self.divergence_penalty + uncovered)
+            return float(self.divergence_penalty + self.w_completion * uncovered)
         cap = self.error_cap_mm
         rms = min(_num(m, "rms_path_error_mm", cap), cap)
         mx = min(_num(m, "max_path_error_mm", cap), cap)
@@ -196,11 +237,31 @@ class Requirements:
         c = (
             self.w_rms * rms
             + self.w_max * mx
-            + uncovered
-            + (0.0 if done else self.w_incomplete)
+            + self.w_completion * uncovered
+            + self.w_incomplete * self.incompletion(mx, uncovered)
             + self.w_effort * min(effort, 1.0)
         )
         return float(c)
+
+    def incompletion(self, max_error_mm: float, uncovered: float) -> float:
+        """The incompletion penalty ``I`` in [0, 1] (module notes), continuous and monotone.
+
+        Parameters
+        ----------
+        max_error_mm : float
+            Maximum path error, mm.
+        uncovered : float
+            Uncovered fraction of the path, ``1 - progress``.
+
+        Returns
+        -------
+        float
+            0 within the bound and the dead band, 1 a ramp width beyond either.
+        """
+        r_e = (max_error_mm - self.completion_max_path_error_mm) / self.incomplete_error_width_mm
+        r_u = (uncovered - self.incomplete_progress_tol) / self.incomplete_progress_width
+        r_e, r_u = min(max(r_e, 0.0), 1.0), min(max(r_u, 0.0), 1.0)
+        return float(1.0 - (1.0 - r_e) * (1.0 - r_u))
 
     def constraint(self, result_or_metrics: Any, status: str | None = None) -> float:
         """``peak |w_s| / limit - max_motor_fraction`` (``<= 0`` feasible; 1 if diverged).

@@ -57,7 +57,7 @@ def test_evaluate_two_scenarios_two_gain_vectors_matches_direct_runs():
             assert ev.constraints[i, j] == req.constraint(r)
             assert ev.metrics[i][j]["rms_path_error_mm"] == r.metrics["rms_path_error_mm"]
     assert ev.costs[0, 0] != ev.costs[1, 0]  # the gains reach the runs
-    np.testing.assert_allclose(ev.aggregate, ev.costs.mean(axis=1))
+    np.testing.assert_allclose(ev.aggregate, ev.costs.max(axis=1))  # CVaR 0.2 of 2: the worst
 
 
 def test_fixed_gains_and_param_variables_reach_the_runs():

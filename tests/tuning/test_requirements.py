@@ -110,3 +110,75 @@ def test_dict_round_trip():
     assert Requirements.from_dict(r.to_dict()) == r
     with pytest.raises(ValueError, match="'w_speed'"):
         Requirements.from_dict({"w_speed": 1.0})
+
+
+def _run(max_err, progress, end_reached, status="ok"):
+    return {
+        **GOOD,
+        "status": status,
+        "max_path_error_mm": max_err,
+        "progress": progress,
+        "end_reached": end_reached,
+    }
+
+
+@pytest.mark.parametrize("bound", [20.0, 12.0])
+def test_run_cost_has_no_jump_at_the_error_bound_or_when_the_end_is_reached(bound):
+    """The old cost jumped by w_incomplete = 20 at the 20 mm bound and by the indicator
+    plus w_completion (1 - p) when the end counted as reached."""
+    r = Requirements(completion_max_path_error_mm=bound)
+    eps = 1e-6
+    below, above = (
+        r.run_cost(_run(bound - eps, 1.0, True)),
+        r.run_cost(_run(bound + eps, 1.0, True)),
+    )
+    assert r.task_completed(_run(bound - eps, 1.0, True))  # the reported figure: thresholded
+    assert not r.task_completed(_run(bound + eps, 1.0, True))
+    assert abs(above - below) < 1e-4
+    # the end reached or not, at the same progress: the same cost
+    for p in (0.999, 0.99, 0.975, 0.9):
+        reached, short = r.run_cost(_run(5.0, p, True)), r.run_cost(_run(5.0, p, False))
+        assert reached == short
+    # small changes anywhere around the bound and the dead band: small changes of cost
+    rng = np.random.default_rng(0)
+    lip_e = r.w_max + r.w_incomplete / r.incomplete_error_width_mm
+    lip_u = r.w_completion + r.w_incomplete / r.incomplete_progress_width
+    for _ in range(200):
+        e = bound + rng.uniform(-10, 10)
+        p = 1 - rng.uniform(0, 0.2)
+        de, dp = rng.uniform(-1e-3, 1e-3, 2)
+        c0 = r.run_cost(_run(e, p, bool(rng.integers(2))))
+        c1 = r.run_cost(_run(e + de, min(p + dp, 1.0), bool(rng.integers(2))))
+        assert abs(c1 - c0) <= lip_e * abs(de) + lip_u * abs(dp) + 1e-9
+
+
+def test_run_cost_is_monotone_in_each_error_and_the_uncovered_path():
+    r = Requirements()
+    errs = np.linspace(0, 60, 241)
+    for p in (1.0, 0.98, 0.95, 0.5):
+        c = [r.run_cost(_run(e, p, p == 1.0)) for e in errs]
+        assert np.all(np.diff(c) >= 0)
+    progs = np.linspace(0, 1, 401)
+    for e in (3.0, 19.0, 22.0, 40.0):
+        c = [r.run_cost(_run(e, p, False)) for p in progs]
+        assert np.all(np.diff(c) <= 0)  # more path covered, never dearer
+    rms = [r.run_cost({**GOOD, "rms_path_error_mm": v}) for v in np.linspace(0, 30, 31)]
+    assert np.all(np.diff(rms) > 0)
+    # the ends of the ramps: the old cost's values
+    assert r.incompletion(20.0, 0.0) == 0.0 and r.incompletion(25.0, 0.0) == 1.0
+    assert r.incompletion(5.0, 0.025) == 0.0 and r.incompletion(5.0, 0.08) == 1.0
+    assert r.incompletion(22.5, 0.05) == pytest.approx(1 - 0.5 * 0.5)
+
+
+def test_diverged_runs_stay_finite_and_dearest_near_the_bound():
+    r = Requirements()
+    for p in (0.0, 0.5, 1.0):
+        c = r.run_cost({"status": "diverged", "progress": p, "max_path_error_mm": math.inf})
+        assert math.isfinite(c) and c >= r.divergence_penalty
+    assert r.run_cost({"status": "diverged"}) == r.divergence_penalty + r.w_completion
+
+
+def test_cvar_is_the_default_aggregate():
+    r = Requirements()
+    assert r.aggregate == "cvar"
+    assert r.aggregate_costs([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]) == 9.5
