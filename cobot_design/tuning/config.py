@@ -1,7 +1,8 @@
 """Tuning configuration files (TOML) for ``cobot-design tune``.
 
-A configuration names the controller, its design variables, the training and held-out
-scenario sets, the requirements and the search settings; :func:`load_config` reads and
+A configuration names the controller (and the structures compared with it), its design
+variables, the training, validation and test scenario sets, the requirements and the
+search settings; :func:`load_config` reads and
 validates one (every unknown key, empty set, bound not containing its start is an error
 naming it), :meth:`TuneConfig.to_problem` gives the
 :class:`~cobot_design.tuning.problem.TuningProblem`. The example shipped with the
@@ -10,7 +11,11 @@ toolbox, ``example_tune.toml`` beside this module (:data:`EXAMPLE_CONFIG`,
 
 Top-level keys (``controller``, ``variables`` and ``train`` are required)::
 
-    controller = "velocity-ratio"     # a registered controller
+    controller = "velocity-ratio"     # a registered controller (the start design's)
+    structures = ["velocity-ratio", "velocity-ratio-no-omega"]
+                                      # controllers with the same gains, each tuned on an
+                                      # equal share of the budget and chosen among on the
+                                      # validation set (default: [controller])
     description = "..."               # free text, recorded only
     method = "cma"                    # default of --method: gradient | cma | coordinate
     budget = 200                      # default of --budget: design-vector evaluations
@@ -24,11 +29,16 @@ Top-level keys (``controller``, ``variables`` and ``train`` are required)::
     start = 0.0752
     scale = "log"                     #   "log" (default) or "linear"
     kind = "gain"                     #   "gain" (default) or "param" (a robot parameter)
-    [train] / [held_out]              # scenario sets (below)
-    [split]                           # or: held_out_fraction, seed: split [train] instead
+    [train]                           # scenario sets (below): searched on,
+    [validation]                      #   chosen among candidates on (optional: without
+                                      #   it the choice is made on [train], said so),
+    [test]                            #   reported only; [held_out] is its old name
+    [split]                           # or: test_fraction (old name held_out_fraction),
+                                      #   validation_fraction (of what the test split
+                                      #   leaves), seed: split [train] instead
     [requirements]                    # fields of Requirements (weights, aggregate, ...)
 
-A scenario set table (``[train]``, ``[held_out]``) builds its scenarios from
+A scenario set table (``[train]``, ``[validation]``, ``[test]``) builds its scenarios from
 
 - ``base``: the fields of a :class:`~cobot_design.tuning.scenarios.Scenario` (``path``,
   ``human``, ``human_params``, ``seed``, ``sensing``, ``reference``, ``t_f``,
@@ -77,12 +87,15 @@ _TOP = (
     "fixed_gains",
     "variables",
     "train",
+    "validation",
+    "test",
     "held_out",
     "split",
     "requirements",
+    "structures",
 )
 _SET = ("base", "grid", "ranges", "n", "seed", "scenarios")
-_SPLIT = ("held_out_fraction", "seed")
+_SPLIT = ("test_fraction", "held_out_fraction", "validation_fraction", "seed")
 _VAR = ("lower", "upper", "start", "scale", "kind")
 
 
@@ -182,13 +195,14 @@ class TuneConfig:
     Attributes
     ----------
     controller : str
-        Registered controller name.
+        Registered controller name: the structure of the start design.
     variables : tuple of DesignVariable
         Design variables, in vector order.
     train : ScenarioSet
         Scenarios tuned on (non-empty).
     held_out : ScenarioSet
-        Scenarios validated on (non-empty), no noise seed shared with ``train``.
+        The test set (``[test]``, old name ``[held_out]``): reported only (non-empty), no
+        noise seed shared with ``train`` or ``validation``; also :attr:`test`.
     requirements : Requirements
     fixed_gains : dict of str to float
         Gains that are not design variables.
@@ -206,6 +220,12 @@ class TuneConfig:
         Free text.
     source : str
         Where the configuration came from (file name), for messages.
+    validation : ScenarioSet
+        Scenarios the candidate designs and structures are chosen on (may be empty: then
+        the choice is made on ``train``, and the run says so).
+    structures : tuple of str
+        Controllers with the gain names of ``controller`` (``controller`` among them),
+        each tuned and compared on ``validation``; empty means ``(controller,)``.
     """
 
     controller: str
@@ -221,35 +241,84 @@ class TuneConfig:
     log_every: int = 100
     description: str = ""
     source: str = "<config>"
+    validation: ScenarioSet = field(default_factory=ScenarioSet)
+    structures: tuple[str, ...] = ()
 
-    def to_problem(self) -> TuningProblem:
+    @property
+    def test(self) -> ScenarioSet:
+        """The test set (the field ``held_out``)."""
+        return self.held_out
+
+    @property
+    def structure_names(self) -> tuple[str, ...]:
+        """The structures compared: :attr:`structures`, or ``(controller,)``."""
+        return tuple(self.structures) or (self.controller,)
+
+    def structure_budgets(self) -> dict[str, int]:
+        """The budget's share of each structure: equal shares, the remainder to the first.
+
+        Returns
+        -------
+        dict of str to int
+            Simulated runs per structure, summing to :attr:`budget`.
+        """
+        names = self.structure_names
+        q, r = divmod(self.budget, len(names))
+        return {s: q + (1 if i < r else 0) for i, s in enumerate(names)}
+
+    def problems(self) -> dict[str, TuningProblem]:
+        """The tuning problem of each structure (:meth:`to_problem`), in order.
+
+        Returns
+        -------
+        dict of str to TuningProblem
+        """
+        return {s: self.to_problem(s) for s in self.structure_names}
+
+    def to_problem(self, structure: str | None = None) -> TuningProblem:
         """The tuning problem of this configuration.
+
+        Parameters
+        ----------
+        structure : str, optional
+            One of :attr:`structure_names` (default ``controller``).
 
         Returns
         -------
         TuningProblem
         """
+        if structure is None:
+            structure = self.controller
+        elif structure not in self.structure_names:
+            raise ValueError(f"structure {structure!r} is not one of {list(self.structure_names)}")
         return TuningProblem(
-            controller=self.controller,
+            controller=structure,
             variables=self.variables,
             train=self.train,
             held_out=self.held_out,
             requirements=self.requirements,
             log_every=self.log_every,
             fixed_gains=self.fixed_gains,
+            validation=self.validation,
         )
 
     def digest(self) -> str:
-        """SHA-256 of what determines the search: the problem, the method and the seed.
+        """SHA-256 of what determines the run: problem, structures, method, seed.
 
-        The budget is left out, so that a resumed search may be given more evaluations.
+        The problem holds its three scenario sets. The budget is left out, so that a
+        resumed search may be given more evaluations.
 
         Returns
         -------
         str
             Hex digest.
         """
-        data = {"problem": self.to_problem().to_dict(), "method": self.method, "seed": self.seed}
+        data = {
+            "problem": self.to_problem().to_dict(),
+            "structures": list(self.structure_names),
+            "method": self.method,
+            "seed": self.seed,
+        }
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -296,6 +365,47 @@ def _scheduler(where: str, value: Any) -> str:
     return value
 
 
+def _structures(value: Any, controller: str) -> tuple[str, ...]:
+    """The ``structures`` key: distinct registered names, ``controller`` among them."""
+    if value is None:
+        return ()
+    if (
+        not isinstance(value, list)
+        or not value
+        or not all(isinstance(v, str) for v in value)
+        or len(set(value)) != len(value)
+    ):
+        raise ValueError(
+            f"structures must be a non-empty list of distinct controller names, got {value!r}"
+        )
+    if controller not in value:
+        raise ValueError(
+            f"structures {value!r} must include the controller {controller!r} (the start "
+            f"design's structure)"
+        )
+    return tuple(value)
+
+
+def _split(spec: Any, train: ScenarioSet) -> tuple[ScenarioSet, ScenarioSet, ScenarioSet]:
+    """The ``[split]`` table: training, validation (maybe empty) and test sets."""
+    split = _table("[split]", spec)
+    _unknown("[split]", split, _SPLIT)
+    if "test_fraction" in split and "held_out_fraction" in split:
+        raise ValueError("[split]: give 'test_fraction' or 'held_out_fraction' (its old name)")
+    key = "test_fraction" if "test_fraction" in split else "held_out_fraction"
+    if key not in split:
+        raise ValueError("[split]: 'test_fraction' (old name 'held_out_fraction') is required")
+    seed = split.get("seed", 0)
+    try:
+        train, test = train.split(split[key], seed)
+        validation = ScenarioSet()
+        if "validation_fraction" in split:
+            train, validation = train.split(split["validation_fraction"], seed)
+    except ValueError as exc:
+        raise ValueError(f"[split]: {exc}") from None
+    return train, validation, test
+
+
 def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfig:
     """Validate a configuration given as a mapping (the parsed TOML).
 
@@ -322,27 +432,32 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
     for k in ("controller", "variables", "train"):
         if k not in data:
             raise ValueError(f"{source}: {k!r} is required")
-    if "held_out" in data and "split" in data:
-        raise ValueError(f"{source}: give [held_out] or [split], not both")
-    if "held_out" not in data and "split" not in data:
-        raise ValueError(f"{source}: a held-out set is required: [held_out] or [split]")
+    if "held_out" in data and "test" in data:
+        raise ValueError(f"{source}: give [test] or [held_out] (its old name), not both")
+    given = [f"[{k}]" for k in ("test", "held_out", "validation") if k in data]
+    if given and "split" in data:
+        raise ValueError(f"{source}: give {' and '.join(given)} or [split], not both")
+    if not given and "split" not in data:
+        raise ValueError(
+            f"{source}: a test set is required: [test] (old name [held_out]) or [split]"
+        )
+    if "split" not in data and "validation" in data and len(given) == 1:
+        raise ValueError(f"{source}: a test set is required: [test] (old name [held_out])")
     try:
         controller = data["controller"]
         if not isinstance(controller, str):
             raise ValueError(f"controller must be a registered name, got {controller!r}")
+        structures = _structures(data.get("structures"), controller)
         variables = _variables("[variables]", data["variables"])
         train = _scenario_set("[train]", data["train"])
+        validation = ScenarioSet()
         if "split" in data:
-            split = _table("[split]", data["split"])
-            _unknown("[split]", split, _SPLIT)
-            if "held_out_fraction" not in split:
-                raise ValueError("[split]: 'held_out_fraction' is required")
-            try:
-                train, held_out = train.split(split["held_out_fraction"], split.get("seed", 0))
-            except ValueError as exc:
-                raise ValueError(f"[split]: {exc}") from None
+            train, validation, held_out = _split(data["split"], train)
         else:
-            held_out = _scenario_set("[held_out]", data["held_out"])
+            key = "test" if "test" in data else "held_out"
+            held_out = _scenario_set(f"[{key}]", data[key])
+            if "validation" in data:
+                validation = _scenario_set("[validation]", data["validation"])
         req = _table("[requirements]", data.get("requirements", {}))
         try:
             requirements = Requirements.from_dict(req)
@@ -366,8 +481,21 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
             log_every=_int("log_every", data.get("log_every", 100), 1),
             description=description,
             source=source,
+            validation=validation,
+            structures=structures,
         )
-        cfg.to_problem()  # controller, gain names, shared seeds, fixed gains
+        gains = {controller: cfg.to_problem().gain_names}  # names, seeds, fixed gains
+        for s in cfg.structure_names:
+            try:
+                gains[s] = cfg.to_problem(s).gain_names
+            except ValueError as exc:
+                raise ValueError(f"structures: {s!r}: {exc}") from None
+        for s, names in gains.items():
+            if names != gains[controller]:
+                raise ValueError(
+                    f"structures: {s!r} has the gains {list(names)}, not those of "
+                    f"{controller!r} {list(gains[controller])}"
+                )
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
     return cfg

@@ -165,7 +165,8 @@ class TuningProblem:
     train : ScenarioSet
         Scenarios tuned on (non-empty).
     held_out : ScenarioSet
-        Scenarios only validated on (may be empty); shares no noise seed with ``train``.
+        The test set: scenarios only reported on, never used for a choice (may be
+        empty); shares no noise seed with ``train`` or ``validation``.
     requirements : Requirements
         Cost, constraint and aggregate.
     log_every : int
@@ -173,6 +174,10 @@ class TuningProblem:
     fixed_gains : mapping of str to float
         Values of gains that are not design variables (the controller's defaults
         otherwise).
+    validation : ScenarioSet
+        Scenarios that choose among candidate designs and structures
+        (:mod:`~cobot_design.tuning.selection`; may be empty); shares no noise seed with
+        ``train`` or ``held_out``.
 
     Raises
     ------
@@ -188,18 +193,19 @@ class TuningProblem:
     requirements: Requirements = field(default_factory=Requirements)
     log_every: int = 100
     fixed_gains: Mapping[str, float] = field(default_factory=dict)
+    validation: ScenarioSet = field(default_factory=ScenarioSet)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         if not isinstance(self.controller, str):
             raise ValueError(f"controller must be a registered name, got {self.controller!r}")
-        for k in ("train", "held_out"):
+        for k in ("train", "held_out", "validation"):
             v = getattr(self, k)
             if not isinstance(v, ScenarioSet):
                 set_(self, k, ScenarioSet(v))
         if len(self.train) == 0:
             raise ValueError("the training scenario set is empty")
-        links = self.train.links | self.held_out.links
+        links = self.train.links | self.held_out.links | self.validation.links
         if len(links) > 1:  # the gain vector's layout depends on N
             raise ValueError(
                 f"the scenarios mix robots of {sorted(links)} links; one "
@@ -214,11 +220,11 @@ class TuningProblem:
                 f"robot-parameter design variables are Table 1's symbols; the "
                 f"scenarios are chains of {n_links} links"
             )
-        shared = {s for s in self.train.seeds & self.held_out.seeds if s is not None}
-        if shared:
-            raise ValueError(
-                f"training and held-out scenarios share noise seed(s) {sorted(shared)}"
-            )
+        named = (("training", self.train), ("validation", self.validation))
+        for (a, sa), (b, sb) in (*[(x, ("held-out", self.held_out)) for x in named], named):
+            shared = {s for s in sa.seeds & sb.seeds if s is not None}
+            if shared:
+                raise ValueError(f"{a} and {b} scenarios share noise seed(s) {sorted(shared)}")
         if not isinstance(self.requirements, Requirements):
             raise ValueError(f"requirements must be a Requirements, got {self.requirements!r}")
         le = self.log_every
@@ -431,6 +437,7 @@ class TuningProblem:
             "requirements": self.requirements.to_dict(),
             "log_every": self.log_every,
             "fixed_gains": dict(self.fixed_gains),
+            "validation": self.validation.to_list(),
         }
 
     @classmethod
@@ -453,6 +460,7 @@ class TuningProblem:
             "requirements",
             "log_every",
             "fixed_gains",
+            "validation",
         ]
         unknown = unknown_keys(data, allowed)
         if unknown:
@@ -468,4 +476,5 @@ class TuningProblem:
             requirements=Requirements.from_dict(data.get("requirements", {})),
             log_every=data.get("log_every", 100),
             fixed_gains=data.get("fixed_gains", {}),
+            validation=ScenarioSet.from_list(data.get("validation", [])),
         )

@@ -125,7 +125,31 @@ def test_split_gives_seed_disjoint_sets(tmp_path):
             "'ranges' and 'n' go together",
         ),
         (lambda t: t.replace("seed = 2 }", "seed = 1 }"), r"share noise seed\(s\) \[1\]"),
-        (lambda t: t.split("[held_out]")[0], "a held-out set is required"),
+        (lambda t: t.split("[held_out]")[0], r"a test set is required: \[test\] \(old name"),
+        (
+            lambda t: t.replace("[held_out]", "[validation]"),
+            r"a test set is required: \[test\]",
+        ),
+        (
+            lambda t: t + "[test]\nbase = { path = 'circle', seed = 5 }\n",
+            r"give \[test\] or \[held_out\] \(its old name\), not both",
+        ),
+        (
+            lambda t: t + "[validation]\nbase = { path = 'circle', seed = 2 }\n",
+            r"validation and held-out scenarios share noise seed\(s\) \[2\]",
+        ),
+        (
+            lambda t: "structures = ['velocity-ratio-no-omega']\n" + t,
+            "must include the controller 'velocity-ratio'",
+        ),
+        (
+            lambda t: "structures = ['velocity-ratio', 'velocity-ratio']\n" + t,
+            "distinct controller names",
+        ),
+        (
+            lambda t: "structures = ['velocity-ratio', 'classical']\n" + t,
+            r"structures: 'classical': .*'K11'",
+        ),
         (
             lambda t: t + "[split]\nheld_out_fraction = 0.5\n",
             r"\[held_out\] or \[split\], not both",
@@ -165,3 +189,43 @@ def test_missing_file_and_non_table(tmp_path):
         load_config(tmp_path / "none.toml")
     with pytest.raises(ValueError, match="must be a table"):
         parse_config([1, 2])  # type: ignore[arg-type]
+
+
+def test_validation_test_and_structures_keys(tmp_path):
+    text = (
+        "structures = ['velocity-ratio', 'velocity-ratio-no-omega']\n"
+        + BASE.replace("[held_out]", "[test]")
+        + "[validation]\nbase = { path = 'circle', t_f = 1.0, human = 'noisy-pusher', seed = 3 }\n"
+    )
+    cfg = load_config(_write(tmp_path, text))
+    assert [s.seed for s in cfg.validation] == [3] and [s.seed for s in cfg.test] == [2]
+    assert cfg.structure_names == ("velocity-ratio", "velocity-ratio-no-omega")
+    assert cfg.with_overrides(budget=11).structure_budgets() == {
+        "velocity-ratio": 6,
+        "velocity-ratio-no-omega": 5,
+    }
+    problems = cfg.problems()
+    assert [p.controller for p in problems.values()] == list(cfg.structure_names)
+    assert all(p.validation == cfg.validation for p in problems.values())
+    # the old name of the test set reads; the sets and the structures are digested
+    old = load_config(_write(tmp_path, text.replace("[test]", "[held_out]"), "old.toml"))
+    assert [s.seed for s in old.held_out] == [2] and old.test is old.held_out
+    one = load_config(_write(tmp_path, text.split("\n", 1)[1], "one.toml"))
+    assert one.structure_names == ("velocity-ratio",) and one.digest() != cfg.digest()
+    other_val = load_config(_write(tmp_path, text.replace("seed = 3", "seed = 4"), "v.toml"))
+    assert other_val.digest() != cfg.digest()
+
+
+def test_split_into_three_seed_disjoint_sets(tmp_path):
+    text = (
+        BASE.split("[held_out]")[0].replace(
+            'base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 1 }',
+            'base = { path = "circle", t_f = 1.0, human = "noisy-leader" }\n'
+            "grid = { seed = [0, 1, 2, 3, 4, 5, 6, 7] }",
+        )
+        + "[split]\ntest_fraction = 0.25\nvalidation_fraction = 0.33\nseed = 3\n"
+    )
+    cfg = load_config(_write(tmp_path, text))
+    assert (len(cfg.train), len(cfg.validation), len(cfg.test)) == (4, 2, 2)
+    sets = (cfg.train.seeds, cfg.validation.seeds, cfg.test.seeds)
+    assert not (sets[0] & sets[1] or sets[0] & sets[2] or sets[1] & sets[2])
