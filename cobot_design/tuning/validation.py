@@ -1,10 +1,16 @@
-"""Validation of candidate designs on the training and held-out scenario sets.
+"""Reports on candidate designs: the three scenario sets, and fragility of the gains.
 
 :func:`validate` simulates each candidate (e.g. ``"paper"``, ``"retuned"``,
-``"tuned"``) on every scenario of both sets of a :class:`TuningProblem` and reports, per
-candidate and set, the aggregate cost and objective, the task-completion rate (overall
-and per path), and per scenario the cost, constraint, completion, status and the main
-metrics. Candidates are compared on the same runs: same scenarios, same seeds.
+``"tuned"``) on every scenario of the sets of a :class:`TuningProblem` (``"train"``,
+``"validation"``, ``"test"``: its ``held_out``; an empty set is left out) and reports,
+per candidate and set, the aggregate cost and objective, the task-completion rate
+(overall and per path; thresholded, :meth:`Requirements.task_completed`), and per
+scenario the cost, constraint, completion, status and the main metrics. Candidates are
+compared on the same runs: same scenarios, same seeds. The report chooses nothing: the
+choice is made on the validation set by :mod:`~cobot_design.tuning.selection` before.
+
+:func:`fragility` measures how much a design's completion and cost move when one gain at
+a time is scaled by ``1 +- step`` (default steps 1 % and 5 %, both signs), on one set.
 """
 
 from __future__ import annotations
@@ -18,7 +24,10 @@ import numpy as np
 from .engines import Engine, get_engine
 from .problem import Evaluation, TuningProblem
 
-__all__ = ["validate", "ValidationReport", "REPORTED_METRICS"]
+__all__ = ["validate", "fragility", "ValidationReport", "REPORTED_METRICS", "SETS"]
+
+#: Report names of the scenario sets and the :class:`TuningProblem` fields they come from.
+SETS = {"train": "train", "validation": "validation", "test": "held_out"}
 
 #: Metrics copied into the report for every run.
 REPORTED_METRICS = (
@@ -77,7 +86,7 @@ class ValidationReport:
     candidates : dict of str to list of float
         The design vectors compared, by label.
     sets : dict
-        ``sets[label]["train" | "held_out"]``: ``n_scenarios``, ``aggregate``,
+        ``sets[label]["train" | "validation" | "test"]``: ``n_scenarios``, ``aggregate``,
         ``objective``, ``max_constraint``, ``mean_cost``, ``worst_cost``,
         ``completion_rate``, ``completion_rate_by_path`` and ``scenarios`` (one dict per
         run: ``scenario``, ``path``, ``human``, ``seed``, ``resolution``, ``cost``,
@@ -120,7 +129,7 @@ class ValidationReport:
                     f"{k} {v:.0%}" for k, v in s["completion_rate_by_path"].items()
                 )
                 lines.append(
-                    f"{label:>12} {name:>8}: cost {s['aggregate']:.4g} "
+                    f"{label:>12} {name:>10}: cost {s['aggregate']:.4g} "
                     f"(objective {s['objective']:.4g}), task completed "
                     f"{s['completion_rate']:.0%} ({by_path})"
                 )
@@ -132,7 +141,7 @@ def validate(
     candidates: Mapping[str, Any],
     engine: Engine | str | None = None,
 ) -> ValidationReport:
-    """Simulate candidate designs on the training and held-out sets (module notes).
+    """Simulate candidate designs on the training, validation and test sets (module notes).
 
     Parameters
     ----------
@@ -176,7 +185,8 @@ def validate(
     eng = get_engine(engine)
     sets: dict[str, dict[str, dict[str, Any]]] = {label: {} for label in labels}
     try:
-        for name, scen in (("train", problem.train), ("held_out", problem.held_out)):
+        for name, attr in SETS.items():
+            scen = getattr(problem, attr)
             if len(scen) == 0:
                 continue
             ev = problem.evaluate(X, scen, engine=eng)
@@ -191,3 +201,91 @@ def validate(
         sets=sets,
         requirements=problem.requirements.to_dict(),
     )
+
+
+def fragility(
+    problem: TuningProblem,
+    x: Any,
+    scenarios: Any = None,
+    *,
+    steps: tuple[float, ...] = (0.01, 0.05),
+    engine: Engine | str | None = None,
+) -> dict[str, Any]:
+    """Completion and cost of a design with one gain at a time scaled by ``1 +- step``.
+
+    Every design variable of kind ``"gain"`` is multiplied by ``1 + step`` and by
+    ``1 - step`` for each step, the others held; all the runs are one batched
+    evaluation (the same scenarios and seeds as the design's own runs).
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    x : array_like, (n_vars,)
+        The design.
+    scenarios : ScenarioSet, optional
+        Default: the test set (``problem.held_out``).
+    steps : tuple of float
+        Relative steps, each in (0, 1).
+    engine : Engine or str, optional
+
+    Returns
+    -------
+    dict
+        ``base`` (``aggregate``, ``objective``, ``completion_rate`` of ``x``),
+        ``steps``, ``perturbations`` (per gain and signed step: ``variable``,
+        ``relative``, ``value``, ``aggregate``, ``completion_rate``, ``d_aggregate``,
+        ``d_completion``), and ``worst`` per step (``"1%"``...): the largest cost
+        increase and completion drop with the perturbation that caused each.
+    """
+    x = problem.check_X(x)[0]
+    scen = problem.held_out if scenarios is None else scenarios
+    steps = tuple(float(v) for v in steps)
+    if not steps or not all(0 < v < 1 for v in steps):
+        raise ValueError(f"steps must be fractions in (0, 1), got {steps!r}")
+    gains = [j for j, v in enumerate(problem.variables) if v.kind == "gain"]
+    if not gains:
+        raise ValueError("fragility needs at least one gain among the design variables")
+    rows, X = [], [x]
+    for j in gains:
+        for st in steps:
+            for sign in (1.0, -1.0):
+                xp = x.copy()
+                xp[j] *= 1.0 + sign * st
+                X.append(xp)
+                rows.append((problem.variables[j].name, sign * st, float(xp[j])))
+    ev = problem.evaluate(np.array(X), scen, engine=engine)
+    base_c, base_r = float(ev.aggregate[0]), float(ev.completion_rate[0])
+    pert = [
+        {
+            "variable": name,
+            "relative": rel,
+            "value": value,
+            "aggregate": float(ev.aggregate[i + 1]),
+            "completion_rate": float(ev.completion_rate[i + 1]),
+            "d_aggregate": float(ev.aggregate[i + 1]) - base_c,
+            "d_completion": float(ev.completion_rate[i + 1]) - base_r,
+        }
+        for i, (name, rel, value) in enumerate(rows)
+    ]
+    worst = {}
+    for st in steps:
+        sub = [p for p in pert if abs(abs(p["relative"]) - st) < 1e-12]
+        c = max(sub, key=lambda p: p["d_aggregate"])
+        r = min(sub, key=lambda p: p["d_completion"])
+        worst[f"{100 * st:g}%"] = {
+            "d_aggregate": c["d_aggregate"],
+            "d_aggregate_at": f"{c['variable']} {100 * c['relative']:+g}%",
+            "d_completion": r["d_completion"],
+            "d_completion_at": f"{r['variable']} {100 * r['relative']:+g}%",
+        }
+    return {
+        "n_scenarios": len(ev.scenarios),
+        "base": {
+            "aggregate": base_c,
+            "objective": float(ev.objective[0]),
+            "completion_rate": base_r,
+        },
+        "steps": list(steps),
+        "perturbations": pert,
+        "worst": worst,
+    }
