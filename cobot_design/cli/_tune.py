@@ -1,12 +1,22 @@
 """``cobot-design tune``: robust tuning of a controller from a TOML configuration.
 
+Each structure of the configuration (default: its controller alone) is searched on the
+training set with an equal share of the budget; the candidates (each search's best, its
+start, its last incumbents) are scored on the validation set and the best there is
+written (:mod:`~cobot_design.tuning.selection`): never worse on validation than the
+start design, which is written, with a one-line message, when no candidate beats it.
+The test set is simulated after the choice, for the report only.
+
 The run writes, into ``--out`` and atomically each: ``checkpoint.json`` after every
-iteration (the resume state of :func:`~cobot_design.tuning.tune` with a digest of the
-configuration), then ``gains.json`` (a gains file for ``--gains-file``),
-``history.json``, ``validation.json`` (training and held-out, per scenario and
-aggregated, for the tuned, start, paper and shipped retuned gains), ``convergence.png``
-and ``sensitivity.png``. Ctrl-C leaves the last checkpoint and exits with 130;
-``--resume`` continues from it (refused if the configuration changed).
+iteration (the resume state of :func:`~cobot_design.tuning.tune` of every structure,
+with a digest of the configuration), then ``gains.json`` (a gains file for
+``--gains-file``; its ``controller`` is the chosen structure), ``history.json``,
+``validation.json`` (training, validation and test, per scenario and aggregated, for the
+chosen, start, paper and shipped retuned gains; the selection with every candidate's
+validation score; the budget split; the fragility of the chosen gains on the test set
+under +-1 % and +-5 % of one gain at a time), ``convergence.png`` and
+``sensitivity.png``. Ctrl-C leaves the last checkpoint and exits with 130; ``--resume``
+continues from it (refused if the configuration changed).
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ if TYPE_CHECKING:  # the tuning package is imported by the command only, when it
     from ..tuning import Engine, TuningProblem, TuningResult
     from ..tuning.config import TuneConfig
     from ..tuning.cost_profile import CostProfiles
+    from ..tuning.selection import Selection
     from ..tuning.validation import ValidationReport
 
 #: Files a finished run leaves in ``--out``.
@@ -103,7 +114,7 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
             data = json.loads(ck.read_text(encoding="utf-8"))
         except (OSError, json.JSONDecodeError) as exc:
             raise ValueError(f"--resume: cannot read checkpoint {ck}: {exc}") from None
-        if not isinstance(data, dict) or not isinstance(data.get("state"), dict):
+        if not isinstance(data, dict) or not isinstance(data.get("states"), dict):
             raise ValueError(f"--resume: {ck} is not a tune checkpoint")
         return data
     found = [f for f in (CHECKPOINT, *OUTPUTS) if (out / f).exists()]
@@ -190,23 +201,23 @@ def run(args: argparse.Namespace) -> int:
     if args.print_example:
         sys.stdout.write(EXAMPLE_CONFIG.read_text(encoding="utf-8"))
         return 0
-    cfg, out, digest, state = _read_inputs(args)
-    problem = cfg.to_problem()
+    cfg, out, digest, states = _read_inputs(args)
+    problems = cfg.problems()
     from ..tuning import get_engine, tune, validate
 
     engine = get_engine(cfg.scheduler)  # an unreachable scheduler: ValueError, nothing written
     try:
-        return _run(args, cfg, problem, engine, out, digest, state, tune, validate)
+        return _run(args, cfg, problems, engine, out, digest, states, tune, validate)
     finally:
         engine.close()
 
 
 def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[str, Any]]:
-    """The configuration, the output folder, the configuration's digest, the resume state.
+    """The configuration, the output folder, the configuration's digest, the resume states.
 
     Everything is checked before any work: the configuration (with the command-line
     overrides), the output folder and, with ``--resume``, that its checkpoint belongs to
-    this configuration.
+    this configuration (its three scenario sets and structures included).
     """
     from ..tuning.config import load_config
 
@@ -216,7 +227,7 @@ def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[
     out = Path(args.out)
     checkpoint = _check_out(out, args.resume)
     digest = cfg.digest()
-    state: dict[str, Any] = {}
+    states: dict[str, Any] = {}
     if checkpoint is not None:
         if checkpoint.get("config_digest") != digest:
             raise ValueError(
@@ -224,17 +235,17 @@ def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[
                 f"{out / CHECKPOINT} (method {checkpoint.get('method')!r}); start afresh "
                 f"in another folder"
             )
-        state = checkpoint["state"]
-    return cfg, out, digest, state
+        states = checkpoint["states"]
+    return cfg, out, digest, states
 
 
 @dataclass(frozen=True)
 class _Job:
-    """What every step of one ``tune`` run needs: inputs, problem, engine, output folder."""
+    """What every step of one ``tune`` run needs: inputs, problems, engine, output folder."""
 
     args: argparse.Namespace
     cfg: TuneConfig
-    problem: TuningProblem
+    problems: dict[str, TuningProblem]
     engine: Engine
     out: Path
     digest: str
@@ -244,61 +255,111 @@ class _Job:
         """The checkpoint file in ``--out``."""
         return self.out / CHECKPOINT
 
+    @property
+    def problem(self) -> TuningProblem:
+        """The problem of the configuration's controller (the start design's structure)."""
+        return self.problems[self.cfg.controller]
+
 
 def _run(
     args: argparse.Namespace,
     cfg: TuneConfig,
-    problem: TuningProblem,
+    problems: dict[str, TuningProblem],
     engine: Engine,
     out: Path,
     digest: str,
-    state: dict[str, Any],
+    states: dict[str, Any],
     tune: Callable[..., TuningResult],
     validate: Callable[..., ValidationReport],
 ) -> int:
-    """Search, validate, write the outputs; 130 when interrupted (module notes)."""
+    """Search each structure, choose on validation, report on test; 130 when interrupted."""
     t0 = time.perf_counter()
-    job = _Job(args, cfg, problem, engine, out, digest)
-    res = _search(job, state, tune)
-    if res is None:
+    job = _Job(args, cfg, problems, engine, out, digest)
+    budgets = cfg.structure_budgets()
+    if len(budgets) > 1:
+        print(
+            f"budget {cfg.budget} runs split in equal shares over {len(budgets)} structures "
+            f"(remainder to the first): " + ", ".join(f"{s} {b}" for s, b in budgets.items())
+        )
+    results = _search(job, states, tune, budgets)
+    if results is None:
         return 130
     say = _say(args.no_progress)
-    say(
-        f"{res.message}; best objective {res.fun0:.4g} -> {res.fun:.4g} in "
-        f"{res.n_simulations} runs ({res.wall_time_s:.1f} s); validating"
-    )
-    checked = _check(job, res, validate, say)
+    for s, res in results.items():
+        say(
+            f"{s}: {res.message}; best training objective {res.fun0:.4g} -> {res.fun:.4g} in "
+            f"{res.n_simulations} runs ({res.wall_time_s:.1f} s)"
+        )
+    say("choosing on the validation set")
+    checked = _check(job, results, validate, say)
     if checked is None:
         return 130
-    report, prof = checked
+    sel, report, frag, prof = checked
     val = report.to_dict()
-    held = val["sets"]["tuned"]["held_out"]
-    gains, params = _tuned_values(job, res)
-    files = _write_outputs(job, res, val, prof, gains, params)
+    val["structures_of_candidates"] = {
+        k: (sel.structure if k == "tuned" else cfg.controller) for k in val["candidates"]
+    }
+    val["selection"] = sel.to_dict()
+    val["budget"] = {
+        "total": cfg.budget,
+        "per_structure": budgets,
+        "rule": "equal shares, the remainder to the first structures",
+        "n_simulations": {s: r.n_simulations for s, r in results.items()},
+    }
+    val["fragility"] = frag
+    gains, params = _tuned_values(job, sel.x)
+    files = _write_outputs(job, results, sel, val, prof, gains, params)
     print(report.table())
+    print(sel.message)
+    if sel.structure_message:
+        print(sel.structure_message)
+    print(_fragility_line(frag))
+    test = val["sets"]["tuned"]["test"]
     g = " ".join(f"{k}={v:.5g}" for k, v in gains.items())
+    chosen = sel.chosen_score
     print(
-        f"{cfg.controller} ({res.method}): {g}; training objective {res.fun0:.4g} -> "
-        f"{res.fun:.4g}; held-out cost {held['aggregate']:.4g}, task completed "
-        f"{held['completion_rate']:.0%} ({time.perf_counter() - t0:.1f} s)"
+        f"{sel.structure} ({cfg.method}, {sel.label}): {g}; {sel.set_name} objective "
+        f"{sel.start_score['objective']:.4g} (start) -> {chosen['objective']:.4g}; test cost "
+        f"{test['aggregate']:.4g}, task completed {test['completion_rate']:.0%} "
+        f"({time.perf_counter() - t0:.1f} s)"
     )
     for f in files:
         print(f"wrote {f}")
     return 0
 
 
-def _checkpointer(job: _Job, bar: Any) -> Callable[[dict[str, Any]], None]:
-    """The tuner's callback: advance the progress bar, write the checkpoint atomically."""
+def _fragility_line(frag: dict[str, Any]) -> str:
+    """One line: the worst test completion drop and cost rise per relative step."""
+    parts = [
+        f"{step}: completion {100 * w['d_completion']:+.0f} points ({w['d_completion_at']}), "
+        f"cost {w['d_aggregate']:+.3g} ({w['d_aggregate_at']})"
+        for step, w in frag["worst"].items()
+    ]
+    return (
+        "fragility on the test set (one gain at a time, both signs; worst of each): "
+        + "; ".join(parts)
+    )
+
+
+def _checkpointer(
+    job: _Job, bar: Any, structure: str, states: dict[str, Any]
+) -> Callable[[dict[str, Any]], None]:
+    """The tuner's callback: advance the progress bar, write the checkpoint atomically.
+
+    The checkpoint holds the resume state of every structure (``states``, filled in place
+    by the tuner); its other fields describe the structure being searched.
+    """
     cfg = job.cfg
 
     def callback(info: dict[str, Any]) -> None:
         bar.update(info["n_simulations"] - bar.n)
         bar.set_postfix(evals=info["nfev"], best=f"{info['best_fun']:.4g}", refresh=False)
         ck = {
-            "version": 1,
+            "version": 2,
             "config": str(job.args.config),
             "config_digest": job.digest,
             "controller": cfg.controller,
+            "structure": structure,
             "method": cfg.method,
             "seed": cfg.seed,
             "budget": cfg.budget,
@@ -309,7 +370,7 @@ def _checkpointer(job: _Job, bar: Any) -> Callable[[dict[str, Any]], None]:
             "best_fun": info["best_fun"],
             "best_x": info["best_x"],
             "elapsed_s": info["elapsed_s"],
-            "state": info["state"],
+            "states": states,
         }
         atomic_write_text(job.checkpoint, _json(ck))
 
@@ -317,60 +378,96 @@ def _checkpointer(job: _Job, bar: Any) -> Callable[[dict[str, Any]], None]:
 
 
 def _search(
-    job: _Job, state: dict[str, Any], tune: Callable[..., TuningResult]
-) -> TuningResult | None:
-    """Run the tuner with a progress bar and checkpoints; ``None`` when interrupted."""
+    job: _Job,
+    states: dict[str, Any],
+    tune: Callable[..., TuningResult],
+    budgets: dict[str, int],
+) -> dict[str, TuningResult] | None:
+    """Run the tuner on each structure's budget share; ``None`` when interrupted."""
     cfg = job.cfg
-    replayed = len(state.get("iterations", []))
-    if replayed:
-        print(
-            f"resuming: {replayed} recorded iterations are replayed without simulating",
-            file=sys.stderr,
-        )
-    bar = _bar(cfg.budget, 0, not job.args.no_progress)
-    try:
-        return tune(
-            job.problem,
-            cfg.method,
-            budget=cfg.budget,
-            engine=job.engine,
-            seed=cfg.seed,
-            callback=_checkpointer(job, bar),
-            state=state,
-        )
-    except RuntimeError as exc:  # e.g. the gradient method without a C compiler
-        raise ValueError(f"method {cfg.method!r}: {exc}") from None
-    except KeyboardInterrupt:
-        bar.close()
-        ck_path = job.checkpoint
-        where = ck_path if ck_path.is_file() else "none (no iteration finished)"
-        print(
-            f"cobot-design tune: interrupted; checkpoint: {where}; continue with --resume",
-            file=sys.stderr,
-        )
-        return None
-    finally:
-        bar.close()
+    results: dict[str, TuningResult] = {}
+    for s, problem in job.problems.items():
+        state = states.setdefault(s, {})
+        replayed = len(state.get("iterations", []))
+        if replayed:
+            print(
+                f"resuming {s}: {replayed} recorded iterations are replayed without simulating",
+                file=sys.stderr,
+            )
+        bar = _bar(budgets[s], 0, not job.args.no_progress)
+        try:
+            results[s] = tune(
+                problem,
+                cfg.method,
+                budget=budgets[s],
+                engine=job.engine,
+                seed=cfg.seed,
+                callback=_checkpointer(job, bar, s, states),
+                state=state,
+            )
+        except RuntimeError as exc:  # e.g. the gradient method without a C compiler
+            raise ValueError(f"method {cfg.method!r}: {exc}") from None
+        except ValueError as exc:
+            if len(job.problems) > 1:
+                raise ValueError(f"structure {s!r} (budget {budgets[s]}): {exc}") from None
+            raise
+        except KeyboardInterrupt:
+            bar.close()
+            ck_path = job.checkpoint
+            where = ck_path if ck_path.is_file() else "none (no iteration finished)"
+            print(
+                f"cobot-design tune: interrupted; checkpoint: {where}; continue with --resume",
+                file=sys.stderr,
+            )
+            return None
+        finally:
+            bar.close()
+    return results
 
 
 def _check(
     job: _Job,
-    res: TuningResult,
+    results: dict[str, TuningResult],
     validate: Callable[..., ValidationReport],
     say: Callable[[str], None],
-) -> tuple[ValidationReport, CostProfiles] | None:
-    """Validate the tuned and reference designs, profile the cost; ``None`` if interrupted."""
-    from ..tuning.cost_profile import cost_profiles
+) -> tuple[Selection, ValidationReport, dict[str, Any], CostProfiles] | None:
+    """Choose on validation, then report (test once) and profile; ``None`` if interrupted.
 
+    The choice (:func:`~cobot_design.tuning.selection.select`) sees the training and
+    validation sets only; the test set is simulated after it, for the report: the chosen
+    design, the start and the reference gains (:func:`validate`), and the chosen design's
+    fragility (:func:`~cobot_design.tuning.validation.fragility`).
+    """
+    from ..tuning.cost_profile import cost_profiles
+    from ..tuning.selection import search_candidates, select
+    from ..tuning.validation import ValidationReport, fragility
+
+    cfg = job.cfg
     try:
-        candidates = {
-            "tuned": res.x.tolist(),
-            "start": res.x0.tolist(),
-            **_reference_candidates(job.cfg),
-        }
-        report = validate(job.problem, candidates, engine=job.engine)
-        say("validation done; cost profiles around the tuned design")
-        prof = cost_profiles(job.problem, res.x, n_points=7, engine=job.engine)
+        sel = select(
+            job.problems,
+            {s: search_candidates(r) for s, r in results.items()},
+            start_structure=cfg.controller,
+            engine=job.engine,
+        )
+        say(f"{sel.message}; reporting on the test set")
+        refs = {"start": job.problem.x0.tolist(), **_reference_candidates(cfg)}
+        if sel.structure == cfg.controller:
+            report = validate(job.problem, {"tuned": sel.x.tolist(), **refs}, engine=job.engine)
+        else:
+            tuned = {"tuned": sel.x.tolist()}
+            chosen = validate(job.problems[sel.structure], tuned, engine=job.engine)
+            rest = validate(job.problem, refs, engine=job.engine)
+            report = ValidationReport(
+                names=chosen.names,
+                candidates={**chosen.candidates, **rest.candidates},
+                sets={**chosen.sets, **rest.sets},
+                requirements=chosen.requirements,
+            )
+        chosen_problem = job.problems[sel.structure]
+        frag = fragility(chosen_problem, sel.x, chosen_problem.held_out, engine=job.engine)
+        say("cost profiles around the chosen design")
+        prof = cost_profiles(chosen_problem, sel.x, n_points=7, engine=job.engine)
     except KeyboardInterrupt:
         print(
             f"cobot-design tune: interrupted after the search; checkpoint: {job.checkpoint}; "
@@ -378,13 +475,13 @@ def _check(
             file=sys.stderr,
         )
         return None
-    return report, prof
+    return sel, report, frag, prof
 
 
-def _tuned_values(job: _Job, res: TuningResult) -> tuple[dict[str, float], dict[str, float]]:
-    """The tuned gains by name (the fixed ones included) and robot parameters by name."""
+def _tuned_values(job: _Job, x: Any) -> tuple[dict[str, float], dict[str, float]]:
+    """The chosen gains by name (the fixed ones included) and robot parameters by name."""
     problem = job.problem
-    gains_by_name = dict(zip(problem.names, res.x.tolist(), strict=True))
+    gains_by_name = dict(zip(problem.names, [float(v) for v in x], strict=True))
     gains = {
         k: v
         for k, v in gains_by_name.items()
@@ -397,7 +494,8 @@ def _tuned_values(job: _Job, res: TuningResult) -> tuple[dict[str, float], dict[
 
 def _write_outputs(
     job: _Job,
-    res: TuningResult,
+    results: dict[str, TuningResult],
+    sel: Selection,
     val: dict[str, Any],
     prof: CostProfiles,
     gains: dict[str, float],
@@ -405,9 +503,10 @@ def _write_outputs(
 ) -> list[Path]:
     """Write :data:`OUTPUTS` into ``--out``, atomically each, in that order; their paths.
 
-    ``val`` (:meth:`ValidationReport.to_dict`) gets the cost profiles as its
-    ``sensitivity`` entry. The figures are drawn before any file is written, so a run
-    that cannot draw them (an empty history) leaves the folder's outputs as they were.
+    ``val`` (:meth:`ValidationReport.to_dict` with the selection and the fragility) gets
+    the cost profiles as its ``sensitivity`` entry. The figures are drawn before any file
+    is written, so a run that cannot draw them (an empty history) leaves the folder's
+    outputs as they were.
     """
     import matplotlib.pyplot as plt
 
@@ -416,44 +515,59 @@ def _write_outputs(
     from ..tuning.gains_file import save_gains_file
 
     cfg, out = job.cfg, job.out
+    res = results[sel.structure]
     kind = "AD gradient" if prof.gradient_kind == "ad" else "finite differences"
     figures = []
+    histories = (
+        {res.method: res.history}
+        if len(results) == 1
+        else {f"{r.method} {s}": r.history for s, r in results.items()}
+    )
     try:
         figures.append(
-            plot_convergence(
-                {res.method: res.history}, title=f"{cfg.controller}: convergence", wall_time=True
-            )
+            plot_convergence(histories, title=f"{cfg.controller}: convergence", wall_time=True)
         )
         figures.append(
             plot_cost_profiles(
-                prof, title=f"{cfg.controller}: objective around the tuned design ({kind})"
+                prof, title=f"{sel.structure}: objective around the chosen design ({kind})"
             )
         )
     except BaseException:
         for fig in figures:
             plt.close(fig)
         raise
-    held = val["sets"]["tuned"]["held_out"]
+    tuned = val["sets"]["tuned"]
+    test = tuned["test"]
     extra: dict[str, Any] = {
-        "cost": res.fun,
-        "cost0": res.fun0,
-        "held_out_cost": held["aggregate"],
-        "held_out_completion_rate": held["completion_rate"],
+        "cost": tuned["train"]["objective"],
+        "cost0": val["sets"]["start"]["train"]["objective"],
+        "selected": sel.label,
+        "selected_on": sel.set_name,
+        "start_beaten": sel.start_beaten,
+        "selection_message": sel.message,
+        "validation_objective": sel.chosen_score["objective"],
+        "test_cost": test["aggregate"],
+        "test_completion_rate": test["completion_rate"],
+        "held_out_cost": test["aggregate"],  # the test set's old name
+        "held_out_completion_rate": test["completion_rate"],
         "method": res.method,
-        "nfev": res.nfev,
-        "n_simulations": res.n_simulations,
+        "nfev": sum(r.nfev for r in results.values()),
+        "n_simulations": sum(r.n_simulations for r in results.values()),
         "config": str(job.args.config),
         "config_digest": job.digest,
         "description": cfg.description,
     }
+    if len(results) > 1:
+        extra["structures"] = sel.structures
     if params:
         extra["params"] = params
-    files = [save_gains_file(out / "gains.json", cfg.controller, gains, **extra)]
+    files = [save_gains_file(out / "gains.json", sel.structure, gains, **extra)]
     history = {
         "method": res.method,
-        "controller": cfg.controller,
+        "controller": sel.structure,
         "result": res.to_dict(),
-        "problem": job.problem.to_dict(),
+        "structures": {s: r.to_dict() for s, r in results.items()},
+        "problem": job.problems[sel.structure].to_dict(),
         "config_digest": job.digest,
     }
     files.append(atomic_write_text(out / "history.json", _json(history)))

@@ -151,13 +151,19 @@ def test_tune_writes_every_output(tiny_run, tmp_path, capsys):
     assert data["method"] == "cma" and data["cost"] <= data["cost0"]
     assert data["n_simulations"] <= 13
     hist = json.loads((out / "history.json").read_text())["result"]["history"]
-    assert hist and hist[-1]["best_fun"] == pytest.approx(data["cost"])
     val = json.loads((out / "validation.json").read_text())
     assert set(val["sets"]) == {"tuned", "start", "paper", "retuned"}
     for label, sets in val["sets"].items():
-        assert set(sets) == {"train", "held_out"}, label
-        assert [r["scenario"] for r in sets["held_out"]["scenarios"]] == ["held_out"]
+        assert set(sets) == {"train", "test"}, label  # no [validation] in TINY
+        assert [r["scenario"] for r in sets["test"]["scenarios"]] == ["held_out"]
     assert val["sets"]["start"]["train"]["objective"] == pytest.approx(data["cost0"])
+    # without a validation set the choice is made on training: the search's best
+    sel = val["selection"]
+    assert sel["set"] == "train" and sel["label"] == "best" and sel["start_beaten"]
+    assert hist and hist[-1]["best_fun"] == pytest.approx(data["cost"])
+    assert data["test_cost"] == val["sets"]["tuned"]["test"]["aggregate"]
+    assert val["fragility"]["n_scenarios"] == 1
+    assert len(val["fragility"]["perturbations"]) == 2 * 4  # two gains, +-1 %, +-5 %
     assert val["sensitivity"]["gradient_kind"] in ("ad", "fd")
     assert (out / "convergence.png").read_bytes()[:4] == b"\x89PNG"
     # the tuned gains run through simulate --gains-file
@@ -204,7 +210,7 @@ def test_interrupt_leaves_a_checkpoint_and_resume_ends_where_a_full_run_does(
     assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 130
     assert "--resume" in capsys.readouterr().err
     ck = json.loads((out / "checkpoint.json").read_text())
-    assert ck["iteration"] == 1 and len(ck["state"]["iterations"]) == 1
+    assert ck["iteration"] == 1 and len(ck["states"]["velocity-ratio"]["iterations"]) == 1
     assert not (out / "gains.json").exists()
     monkeypatch.setattr(TuningProblem, "evaluate", real)
     rc = main(["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"])
@@ -240,6 +246,85 @@ def test_resume_refuses_a_changed_config_or_a_missing_checkpoint(tiny_run, tmp_p
     capsys.readouterr()
     assert main(["tune", "--config", str(config), "--out", str(tmp_path / "new"), "--resume"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
+
+
+VALIDATION = """
+[validation]
+base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 3 }
+"""
+STRUCTURES = 'structures = ["velocity-ratio", "velocity-ratio-no-omega"]\n'
+
+
+def test_resume_refuses_other_validation_scenarios_or_structures(tmp_path, capsys):
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY + VALIDATION)
+    out = tmp_path / "out"
+    args = ["--out", str(out), "--budget", "1", "--no-progress"]
+    assert main(["tune", "--config", str(config), *args]) == 0
+    capsys.readouterr()
+    for text in (
+        TINY + VALIDATION.replace("seed = 3", "seed = 4"),
+        STRUCTURES + TINY + VALIDATION,
+    ):
+        config.write_text(text)
+        assert main(["tune", "--config", str(config), *args, "--resume"]) == 2
+        assert "differs from the one of" in capsys.readouterr().err
+
+
+def test_the_start_is_written_with_one_line_when_the_search_cannot_beat_it(tmp_path, capsys):
+    """A budget of one evaluation: the search's best is the start, which is written."""
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY + VALIDATION)
+    out = tmp_path / "out"
+    args = ["--config", str(config), "--out", str(out), "--budget", "1", "--no-progress"]
+    assert main(["tune", *args]) == 0
+    stdout = capsys.readouterr().out
+    lines = [x for x in stdout.splitlines() if "did not beat the start" in x]
+    assert len(lines) == 1
+    assert lines[0].startswith("the search did not beat the start design on validation")
+    val = json.loads((out / "validation.json").read_text())
+    sel = val["selection"]
+    assert sel["set"] == "validation" and sel["label"] == "start"
+    assert sel["start_beaten"] is False and sel["message"] == lines[0]
+    data = json.loads((out / "gains.json").read_text())
+    assert data["gains"] == {"K11": 0.0752, "K21": 0.005} and data["start_beaten"] is False
+    for label, sets in val["sets"].items():
+        assert set(sets) == {"train", "validation", "test"}, label
+    assert "fragility on the test set" in stdout
+    assert set(val["fragility"]["worst"]) == {"1%", "5%"}
+
+
+def test_structures_are_tuned_on_budget_shares_and_chosen_on_validation_only(tmp_path, capsys):
+    runs = {}
+    for test_seed in (2, 5):  # another test set: the same choice (the test set chooses nothing)
+        config = tmp_path / f"tune{test_seed}.toml"
+        text = STRUCTURES + TINY.replace("budget = 13", "budget = 16") + VALIDATION
+        config.write_text(
+            text.replace('reference = "path", seed = 2', f'reference = "path", seed = {test_seed}')
+        )
+        out = tmp_path / f"out{test_seed}"
+        assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
+        stdout = capsys.readouterr().out
+        runs[test_seed] = (
+            json.loads((out / "gains.json").read_text()),
+            json.loads((out / "validation.json").read_text()),
+            stdout,
+        )
+    (gains, val, stdout), (gains5, val5, _) = runs[2], runs[5]
+    assert val["budget"]["per_structure"] == {"velocity-ratio": 8, "velocity-ratio-no-omega": 8}
+    assert all(n <= 8 for n in val["budget"]["n_simulations"].values())
+    assert "split in equal shares over 2 structures" in stdout
+    sel = val["selection"]
+    cands = sel["candidates"]
+    assert {c["structure"] for c in cands} == {"velocity-ratio", "velocity-ratio-no-omega"}
+    best = min(cands, key=lambda c: c["objective"])
+    assert (sel["structure"], sel["x"]) == (best["structure"], best["x"])
+    assert gains["controller"] == sel["structure"]
+    assert sel["structure_message"] in stdout and f"structure {sel['structure']} chosen" in stdout
+    start = next(c for c in cands if c["structure"] == "velocity-ratio" and c["start"])
+    assert best["objective"] <= start["objective"]
+    assert val5["selection"] == sel and gains5["gains"] == gains["gains"]
+    assert val5["sets"]["tuned"]["test"] != val["sets"]["tuned"]["test"]  # the test did change
 
 
 def test_print_example_round_trips_through_load_config(tmp_path, capsys):
