@@ -159,15 +159,15 @@ print(report.table())
 # %%
 def plot_held_out(report, title):
     labels = list(report.sets)
-    costs = [[row["cost"] for row in report.sets[k]["held_out"]["scenarios"]] for k in labels]
+    costs = [[row["cost"] for row in report.sets[k]["test"]["scenarios"]] for k in labels]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4), layout="constrained")
     ax1.boxplot(costs, showmeans=True)
     ax1.set_xticks(range(1, len(labels) + 1), labels, rotation=20)
     ax1.set_yscale("log")
     ax1.set_ylabel("held-out run cost (mm-equivalent)")
     ax1.set_title(title)
-    rate = [report.sets[k]["held_out"]["completion_rate"] for k in labels]
-    agg = [report.sets[k]["held_out"]["aggregate"] for k in labels]
+    rate = [report.sets[k]["test"]["completion_rate"] for k in labels]
+    agg = [report.sets[k]["test"]["aggregate"] for k in labels]
     ax2.bar(labels, rate)
     ax2.set_ylim(0, 1.05)
     ax2.set_ylabel("held-out task completion")
@@ -210,9 +210,9 @@ for controller, start in (
 # ## Summary: held-out cost and completion per law
 
 # %%
-rows = [("velocity-ratio", k, v["held_out"]) for k, v in report.sets.items()]
+rows = [("velocity-ratio", k, v["test"]) for k, v in report.sets.items()]
 for controller, (_, rep) in others.items():
-    rows += [(controller, k, v["held_out"]) for k, v in rep.sets.items()]
+    rows += [(controller, k, v["test"]) for k, v in rep.sets.items()]
 print(f"{'law':26s} {'gains':20s} {'held-out CVaR':>14s} {'mean':>9s} {'completed':>10s}")
 for law, label, s in rows:
     print(
