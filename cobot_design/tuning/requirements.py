@@ -11,7 +11,7 @@ The cost of a run, in mm-equivalent (metrics of
         + w_\mathrm{effort}\, \frac{\omega_\mathrm{rms}}{\omega_\mathrm{limit}},
     \qquad
     I = 1 - (1 - r_e)(1 - r_u),\quad
-    r_e = \mathrm{clip}\Bigl(\frac{e_\mathrm{max} - b}{\delta_e}, 0, 1\Bigr),\quad
+    r_e = \mathrm{clip}\Bigl(\frac{e_\mathrm{max} - b + \delta_e}{\delta_e}, 0, 1\Bigr),\quad
     r_u = \mathrm{clip}\Bigl(\frac{u - u_0}{\delta_u}, 0, 1\Bigr)
 
 with the RMS and maximum path errors ``e`` in mm (each capped at ``error_cap_mm``), the
@@ -21,10 +21,12 @@ bound ``b = completion_max_path_error_mm`` (20 mm), the ramp widths
 ``delta_e = incomplete_error_width_mm`` (5 mm) and ``delta_u = incomplete_progress_width``
 (0.05 of the path) and the dead band ``u_0 = incomplete_progress_tol`` (0.025: the end
 counts as reached within 5 mm of it, 1.0 % of the paper's circle and 2.2 % of its half
-ellipse). The incompletion penalty ``I`` rises linearly from 0 (path error within the
-bound, path covered up to ``u_0``) to 1 (``delta_e`` beyond the bound, or ``delta_u``
-beyond the dead band): the cost has no jump at the 20 mm bound nor when the end is
-reached, is monotone in each error and in ``u``, and is Lipschitz (slope at most
+ellipse). The incompletion penalty ``I`` rises linearly from 0 (path error ``delta_e``
+within the bound, path covered up to ``u_0``) to 1 (path error at the bound or beyond, or
+``delta_u`` of path uncovered beyond the dead band): every run that fails the error bound
+pays the whole ``w_incomplete``, as before, and a completed run pays for a margin under
+``delta_e``. The cost has no jump at the 20 mm bound nor when the end is reached, is
+monotone in each error and in ``u``, and is Lipschitz (slope at most
 ``w_max + w_incomplete / delta_e`` per mm of maximum error). It used to charge
 ``w_incomplete [not completed]`` and to set ``p = 1`` once the end was reached: steps of
 20 mm-equivalent at the bound that made the search's optimum a knife edge (rounding
@@ -121,9 +123,10 @@ class Requirements:
     divergence_penalty : float
         Cost of a diverged run on top of its uncovered path, mm-equivalent.
     completion_max_path_error_mm : float
-        Path error bound of task completion, mm (where the incompletion ramp starts).
+        Path error bound of task completion, mm (where the incompletion ramp ends).
     incomplete_error_width_mm : float
-        Width of the incompletion ramp in the maximum path error, mm (> 0).
+        Width of the incompletion ramp in the maximum path error, mm (> 0): it rises
+        from ``completion_max_path_error_mm - incomplete_error_width_mm`` to the bound.
     incomplete_progress_tol : float
         Dead band of the uncovered fraction of the path before the ramp starts, in [0, 1).
     incomplete_progress_width : float
@@ -256,9 +259,11 @@ class Requirements:
         Returns
         -------
         float
-            0 within the bound and the dead band, 1 a ramp width beyond either.
+            0 a ramp width within the bound and within the dead band; 1 at the bound or
+            beyond, or a ramp width beyond the dead band.
         """
-        r_e = (max_error_mm - self.completion_max_path_error_mm) / self.incomplete_error_width_mm
+        width = self.incomplete_error_width_mm
+        r_e = (max_error_mm - self.completion_max_path_error_mm + width) / width
         r_u = (uncovered - self.incomplete_progress_tol) / self.incomplete_progress_width
         r_e, r_u = min(max(r_e, 0.0), 1.0), min(max(r_u, 0.0), 1.0)
         return float(1.0 - (1.0 - r_e) * (1.0 - r_u))

@@ -165,9 +165,10 @@ def test_run_cost_is_monotone_in_each_error_and_the_uncovered_path():
     rms = [r.run_cost({**GOOD, "rms_path_error_mm": v}) for v in np.linspace(0, 30, 31)]
     assert np.all(np.diff(rms) > 0)
     # the ends of the ramps: the old cost's values
-    assert r.incompletion(20.0, 0.0) == 0.0 and r.incompletion(25.0, 0.0) == 1.0
+    assert r.incompletion(15.0, 0.0) == 0.0 and r.incompletion(20.0, 0.0) == 1.0
+    assert r.incompletion(20.0 + 1e-9, 0.0) == 1.0  # every run off the bound: all of it
     assert r.incompletion(5.0, 0.025) == 0.0 and r.incompletion(5.0, 0.08) == 1.0
-    assert r.incompletion(22.5, 0.05) == pytest.approx(1 - 0.5 * 0.5)
+    assert r.incompletion(17.5, 0.05) == pytest.approx(1 - 0.5 * 0.5)
 
 
 def test_diverged_runs_stay_finite_and_dearest_near_the_bound():
