@@ -328,8 +328,10 @@ def _run(
     return 0
 
 
-def _fragility_line(frag: dict[str, Any]) -> str:
+def _fragility_line(frag: dict[str, Any] | None) -> str:
     """One line: the worst test completion drop and cost rise per relative step."""
+    if frag is None:
+        return "fragility: no gains among the design variables"
     parts = [
         f"{step}: completion {100 * w['d_completion']:+.0f} points ({w['d_completion_at']}), "
         f"cost {w['d_aggregate']:+.3g} ({w['d_aggregate_at']})"
@@ -430,7 +432,7 @@ def _check(
     results: dict[str, TuningResult],
     validate: Callable[..., ValidationReport],
     say: Callable[[str], None],
-) -> tuple[Selection, ValidationReport, dict[str, Any], CostProfiles] | None:
+) -> tuple[Selection, ValidationReport, dict[str, Any] | None, CostProfiles] | None:
     """Choose on validation, then report (test once) and profile; ``None`` if interrupted.
 
     The choice (:func:`~cobot_design.tuning.selection.select`) sees the training and
@@ -465,7 +467,12 @@ def _check(
                 requirements=chosen.requirements,
             )
         chosen_problem = job.problems[sel.structure]
-        frag = fragility(chosen_problem, sel.x, chosen_problem.held_out, engine=job.engine)
+        has_gains = any(v.kind == "gain" for v in chosen_problem.variables)
+        frag = (
+            fragility(chosen_problem, sel.x, chosen_problem.held_out, engine=job.engine)
+            if has_gains
+            else None
+        )
         say("cost profiles around the chosen design")
         prof = cost_profiles(chosen_problem, sel.x, n_points=7, engine=job.engine)
     except KeyboardInterrupt:

@@ -8,10 +8,11 @@ derivative of the smooth surrogate from :mod:`cobot_design.tuning.gradient` when
 module offers one (``gradient="ad"``), else central finite differences of the objective
 itself with step ``fd_step`` in unit coordinates (``gradient="fd"``); the result says
 which (:attr:`CostProfiles.gradient_kind`). The AD slope is that of the surrogate the
-gradient method minimises (a smooth upper bound of the run cost: log-sum-exp for the
-maximum, a smooth completion term), not of the objective itself, whose completion and
-saturation terms jump; where they jump the two slopes differ. All runs of a profile are one batched
-evaluation per variable.
+gradient method minimises (log-sum-exp for the maximum, its own smooth completion term,
+derivations/smooth_run_cost.md section 4), not of the objective itself, whose
+completion ramps (section 9) have kinks and whose runs can change abruptly with a gain
+(coarse encoders, a pusher leaving the path); there the two slopes differ. All runs of a
+profile are one batched evaluation per variable.
 
 Slopes are reported per unit of the variable's *plot coordinate*: ``d f / d ln x`` for a
 log-scaled variable, ``d f / d x`` for a linear one, so that a tangent drawn on the

@@ -327,6 +327,58 @@ def test_structures_are_tuned_on_budget_shares_and_chosen_on_validation_only(tmp
     assert val5["sets"]["tuned"]["test"] != val["sets"]["tuned"]["test"]  # the test did change
 
 
+def test_resume_with_structures_ends_where_a_full_run_does(tmp_path, monkeypatch, capsys):
+    from cobot_design.tuning.problem import TuningProblem
+
+    config = tmp_path / "tune.toml"
+    config.write_text(STRUCTURES + TINY.replace("budget = 13", "budget = 16") + VALIDATION)
+    full, out = tmp_path / "full", tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(full), "--no-progress"]) == 0
+    real = TuningProblem.evaluate
+    seen = []
+
+    def interrupted(self, *a, **k):
+        seen.append(self.controller)
+        if self.controller == "velocity-ratio-no-omega":  # the second structure's search
+            raise KeyboardInterrupt
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(TuningProblem, "evaluate", interrupted)
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 130
+    ck = json.loads((out / "checkpoint.json").read_text())
+    # the first structure's search is done; the second's first iteration never finished
+    assert set(ck["states"]) == {"velocity-ratio"} and ck["structure"] == "velocity-ratio"
+    assert len(ck["states"]["velocity-ratio"]["iterations"]) == 2
+    monkeypatch.setattr(TuningProblem, "evaluate", real)
+    capsys.readouterr()
+    rc = main(["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"])
+    assert rc == 0
+    assert "resuming velocity-ratio:" in capsys.readouterr().err
+    a = json.loads((out / "validation.json").read_text())["selection"]
+    b = json.loads((full / "validation.json").read_text())["selection"]
+    assert a == b
+    assert (out / "gains.json").read_text().replace(str(out), "") == (
+        full / "gains.json"
+    ).read_text().replace(str(full), "")
+
+
+def test_a_design_of_robot_parameters_only_reports_no_fragility(tmp_path, capsys):
+    config = tmp_path / "tune.toml"
+    text = TINY.replace(
+        "[variables.K11]\nlower = 1e-3\nupper = 20.0\nstart = 0.0752\n"
+        "[variables.K21]\nlower = 1e-4\nupper = 2.0\nstart = 0.005\n",
+        '[variables.r_s]\nlower = 0.006\nupper = 0.009\nstart = 0.0075\nscale = "linear"\n'
+        'kind = "param"\n',
+    )
+    assert "r_s" in text and "K11" not in text
+    config.write_text(text)
+    out = tmp_path / "out"
+    args = ["--config", str(config), "--out", str(out), "--budget", "1", "--no-progress"]
+    assert main(["tune", *args]) == 0
+    assert "fragility: no gains among the design variables" in capsys.readouterr().out
+    assert json.loads((out / "validation.json").read_text())["fragility"] is None
+
+
 def test_print_example_round_trips_through_load_config(tmp_path, capsys):
     from cobot_design.tuning.config import EXAMPLE_CONFIG, load_config
 

@@ -170,3 +170,16 @@ def test_bad_selections_are_refused(calls):
         select(problems, {"velocity-ratio": {"start": START}, "classical": {"start": START}})
     with pytest.raises(ValueError, match="at least one"):
         select({}, {})
+
+
+def test_candidates_are_compared_on_common_random_numbers():
+    """Every candidate runs the same scenarios with the same noise: a design's costs do
+    not depend on which other candidates share its batch (real runs, noisy humans)."""
+    tr, va, te = _sets()
+    va = ScenarioSet.grid(va[0], human=["noisy-leader", "noisy-pusher"])
+    p = TuningProblem("velocity-ratio", VARS, tr, te, validation=va)
+    a, b = [0.3, 0.01], [1.0, 0.02]
+    together = p.evaluate([a, b, START], va)
+    alone = p.evaluate([b], va)
+    np.testing.assert_array_equal(together.costs[1], alone.costs[0])
+    assert together.costs[0, 0] != together.costs[1, 0]  # the gains do reach the runs
