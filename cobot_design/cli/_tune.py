@@ -224,6 +224,14 @@ def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[
     if args.config is None or args.out is None:
         raise ValueError("--config TOML and --out DIR are required (or --print-example)")
     cfg = load_config(args.config).with_overrides(args.method, args.budget, args.scheduler)
+    budgets = cfg.structure_budgets()
+    n_train = len(cfg.train)
+    if len(budgets) > 1 and min(budgets.values()) < n_train:
+        raise ValueError(
+            f"budget {cfg.budget} split over {len(budgets)} structures leaves "
+            f"{min(budgets.values())} runs to one, below one evaluation on the {n_train} "
+            f"training scenarios; give at least {len(budgets) * n_train}"
+        )
     out = Path(args.out)
     checkpoint = _check_out(out, args.resume)
     digest = cfg.digest()

@@ -259,7 +259,7 @@ def test_resume_refuses_other_validation_scenarios_or_structures(tmp_path, capsy
     config = tmp_path / "tune.toml"
     config.write_text(TINY + VALIDATION)
     out = tmp_path / "out"
-    args = ["--out", str(out), "--budget", "1", "--no-progress"]
+    args = ["--out", str(out), "--budget", "2", "--no-progress"]
     assert main(["tune", "--config", str(config), *args]) == 0
     capsys.readouterr()
     for text in (
@@ -377,6 +377,16 @@ def test_a_design_of_robot_parameters_only_reports_no_fragility(tmp_path, capsys
     assert main(["tune", *args]) == 0
     assert "fragility: no gains among the design variables" in capsys.readouterr().out
     assert json.loads((out / "validation.json").read_text())["fragility"] is None
+
+
+def test_a_budget_too_small_for_every_structure_exits_2_before_any_search(tmp_path, capsys):
+    config = tmp_path / "tune.toml"
+    config.write_text(STRUCTURES + TINY + VALIDATION)
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out), "--budget", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "split over 2 structures leaves 0 runs" in err and "at least 2" in err
+    assert not out.exists()
 
 
 def test_print_example_round_trips_through_load_config(tmp_path, capsys):
