@@ -50,14 +50,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``tune`` command to ``sub``."""
     p = sub.add_parser(
         "tune",
-        help="robust tuning of controller gains over training scenarios, validated on "
-        "held-out ones",
+        help="robust tuning of controller gains over training scenarios, chosen on "
+        "validation ones, reported on test ones",
         description=(
             "Tune a controller's design variables (gains, robot parameters) against "
-            "requirements on simulated runs over a training scenario set, validate on a "
-            "held-out set, and write gains.json, history.json, validation.json, "
-            "convergence.png and sensitivity.png into --out. The TOML configuration "
-            "names the controller, variables and bounds, scenario sets and requirements; "
+            "requirements on simulated runs over a training scenario set, for each "
+            "structure (controllers with the same gains), write the candidate best on a "
+            "validation set (never worse there than the start), report it on a test set, "
+            "and write gains.json, history.json, validation.json, convergence.png and "
+            "sensitivity.png into --out. The TOML configuration names the controller, "
+            "structures, variables and bounds, scenario sets and requirements; "
             "--print-example prints the shipped example for the paper's robot."
         ),
     )
