@@ -46,21 +46,17 @@ def search_candidates(result: TuningResult, max_incumbents: int = 4) -> dict[str
     Returns
     -------
     dict of str to numpy.ndarray
-        ``"best"``, ``"start"`` and ``"incumbent@<runs>"`` (the simulated runs after which
-        it was the best), in that order, without duplicate vectors.
+        ``"best"``, ``"start"`` (the same vector when the search never improved on it)
+        and ``"incumbent@<runs>"`` (the simulated runs after which it was the best), in
+        that order; no incumbent repeats another candidate's vector.
     """
     if isinstance(max_incumbents, bool) or not isinstance(max_incumbents, int):
         raise ValueError(f"max_incumbents must be an integer >= 0, got {max_incumbents!r}")
     if max_incumbents < 0:
         raise ValueError(f"max_incumbents must be an integer >= 0, got {max_incumbents!r}")
-    out: dict[str, np.ndarray] = {"best": np.asarray(result.x, dtype=float)}
-    seen = [out["best"].tolist()]
-    x0 = np.asarray(result.x0, dtype=float)
-    if x0.tolist() not in seen:
-        out["start"] = x0
-        seen.append(x0.tolist())
-    else:
-        out["start"] = x0  # the best is the start: one vector under both labels
+    # the start is always a candidate, also when it is the best (the tie goes to it)
+    out = {"best": np.asarray(result.x, dtype=float), "start": np.asarray(result.x0, dtype=float)}
+    seen = [out["best"].tolist(), out["start"].tolist()]
     found: list[tuple[str, np.ndarray]] = []
     for h in reversed(result.history):
         x = h.get("best_x")
@@ -181,8 +177,9 @@ def select(
     Raises
     ------
     ValueError
-        No problems, a structure without candidates or a problem, a missing start, or
-        problems whose validation sets differ.
+        No problems, candidates of a structure without a problem, no start candidate of
+        ``start_structure``, or problems whose training or validation sets differ.
+        (A structure without candidates is not scored.)
     """
     if not problems:
         raise ValueError("select needs at least one structure's problem")
@@ -213,8 +210,7 @@ def select(
             cands = dict(candidates.get(s, {}))
             if not cands:
                 continue
-            labels = ["start", *[k for k in cands if k != "start"]] if "start" in cands else []
-            labels = labels or list(cands)
+            labels = sorted(cands, key=lambda k: k != "start")  # the start first, if any
             p = problems[s]
             X = p.check_X(np.array([np.asarray(cands[k], dtype=float).ravel() for k in labels]))
             ev = p.evaluate(X, p.validation if use_validation else p.train, engine=eng)
