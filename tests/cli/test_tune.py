@@ -379,6 +379,33 @@ def test_a_design_of_robot_parameters_only_reports_no_fragility(tmp_path, capsys
     assert json.loads((out / "validation.json").read_text())["fragility"] is None
 
 
+def test_the_test_set_is_simulated_only_after_the_choice(tmp_path, monkeypatch, capsys):
+    import cobot_design.tuning.selection as selection
+    from cobot_design.tuning.problem import TuningProblem
+
+    config = tmp_path / "tune.toml"
+    config.write_text(STRUCTURES + TINY.replace("budget = 13", "budget = 16") + VALIDATION)
+    events = []
+    real_eval, real_select = TuningProblem.evaluate, selection.select
+
+    def spy(self, X, scenarios=None, engine=None):
+        events.append({s.name for s in (self.train if scenarios is None else scenarios)})
+        return real_eval(self, X, scenarios, engine=engine)
+
+    def spy_select(*a, **k):
+        out = real_select(*a, **k)
+        events.append("chosen")
+        return out
+
+    monkeypatch.setattr(TuningProblem, "evaluate", spy)
+    monkeypatch.setattr(selection, "select", spy_select)
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
+    chosen = events.index("chosen")
+    assert all(e != {"held_out"} for e in events[:chosen])  # TINY's test scenario
+    assert {"validation"} in events[:chosen] and {"held_out"} in events[chosen:]
+
+
 def test_a_budget_too_small_for_every_structure_exits_2_before_any_search(tmp_path, capsys):
     config = tmp_path / "tune.toml"
     config.write_text(STRUCTURES + TINY + VALIDATION)
