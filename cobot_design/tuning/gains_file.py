@@ -369,7 +369,7 @@ def tuning_provenance(
     problem : TuningProblem
     figures : mapping, optional
         The tuned design's figures per set, ``{"train": {"cost": ..., "completion_rate":
-        ...}, "held_out": {...}}``.
+        ...}, "validation": {...}, "test": {...}}``.
 
     Returns
     -------
@@ -382,7 +382,12 @@ def tuning_provenance(
 
     sensing: list[Any] = []
     sets = {}
-    for label, scenarios in (("train", problem.train), ("held_out", problem.held_out)):
+    named = (
+        ("train", problem.train),
+        ("validation", problem.validation),
+        ("test", problem.held_out),
+    )
+    for label, scenarios in named:
         listed = scenarios.to_list()
         for d in listed:
             if d["sensing"] not in sensing:

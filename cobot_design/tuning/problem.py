@@ -165,7 +165,8 @@ class TuningProblem:
     train : ScenarioSet
         Scenarios tuned on (non-empty).
     held_out : ScenarioSet
-        Scenarios only validated on (may be empty); none may repeat a training run
+        The test set: scenarios only reported on, never used for a choice (may be
+        empty); none may repeat a training or validation run
         (:func:`~cobot_design.tuning.scenarios.check_held_out`: the same path, human and
         noise seed, a noise-free human's seed not counting).
     requirements : Requirements
@@ -175,6 +176,10 @@ class TuningProblem:
     fixed_gains : mapping of str to float
         Values of gains that are not design variables (the controller's defaults
         otherwise).
+    validation : ScenarioSet
+        Scenarios that choose among candidate designs and structures
+        (:mod:`~cobot_design.tuning.selection`; may be empty); shares no noise seed with
+        ``train`` or ``held_out``.
 
     Raises
     ------
@@ -190,18 +195,19 @@ class TuningProblem:
     requirements: Requirements = field(default_factory=Requirements)
     log_every: int = 100
     fixed_gains: Mapping[str, float] = field(default_factory=dict)
+    validation: ScenarioSet = field(default_factory=ScenarioSet)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         if not isinstance(self.controller, str):
             raise ValueError(f"controller must be a registered name, got {self.controller!r}")
-        for k in ("train", "held_out"):
+        for k in ("train", "held_out", "validation"):
             v = getattr(self, k)
             if not isinstance(v, ScenarioSet):
                 set_(self, k, ScenarioSet(v))
         if len(self.train) == 0:
             raise ValueError("the training scenario set is empty")
-        links = self.train.links | self.held_out.links
+        links = self.train.links | self.held_out.links | self.validation.links
         if len(links) > 1:  # the gain vector's layout depends on N
             raise ValueError(
                 f"the scenarios mix robots of {sorted(links)} links; one "
@@ -216,9 +222,11 @@ class TuningProblem:
                 f"robot-parameter design variables are Table 1's symbols; the "
                 f"scenarios are chains of {n_links} links"
             )
-        # a held-out run that repeats a training run (same path, human and noise seed; a
-        # noise-free human's seed does not count) would validate on the training data
-        check_held_out(self.train, self.held_out)
+        # a held-out run that repeats a run of an earlier set (same path, human and noise
+        # seed; a noise-free human's seed does not count) would check on data already used
+        check_held_out(self.train, self.validation, ("training", "validation"))
+        check_held_out(self.train, self.held_out, ("training", "test"))
+        check_held_out(self.validation, self.held_out, ("validation", "test"))
         if not isinstance(self.requirements, Requirements):
             raise ValueError(f"requirements must be a Requirements, got {self.requirements!r}")
         le = self.log_every
@@ -431,6 +439,7 @@ class TuningProblem:
             "requirements": self.requirements.to_dict(),
             "log_every": self.log_every,
             "fixed_gains": dict(self.fixed_gains),
+            "validation": self.validation.to_list(),
         }
 
     @classmethod
@@ -453,6 +462,7 @@ class TuningProblem:
             "requirements",
             "log_every",
             "fixed_gains",
+            "validation",
         ]
         unknown = unknown_keys(data, allowed)
         if unknown:
@@ -468,4 +478,5 @@ class TuningProblem:
             requirements=Requirements.from_dict(data.get("requirements", {})),
             log_every=data.get("log_every", 100),
             fixed_gains=data.get("fixed_gains", {}),
+            validation=ScenarioSet.from_list(data.get("validation", [])),
         )

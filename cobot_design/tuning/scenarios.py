@@ -1028,31 +1028,39 @@ def coinciding(train: Iterable[Scenario], held_out: Iterable[Scenario]) -> list[
     return [(h, seen[k]) for h in held_out if (k := _run_key(h)) in seen]
 
 
-def check_held_out(train: Iterable[Scenario], held_out: Iterable[Scenario]) -> None:
+def check_held_out(
+    train: Iterable[Scenario],
+    held_out: Iterable[Scenario],
+    names: tuple[str, str] = ("training", "held-out"),
+) -> None:
     """Refuse a held-out scenario that coincides with a training one (:func:`coinciding`).
 
     Parameters
     ----------
     train, held_out : iterable of Scenario
+        The set used first (for a search or a choice) and the set held out from it.
+    names : (str, str)
+        What the two sets are called in the message.
 
     Raises
     ------
     ValueError
-        Naming the first held-out scenario, the training one it repeats, and why.
+        Naming the first held-out scenario, the one it repeats, and why.
     """
     pairs = coinciding(train, held_out)
     if not pairs:
         return
+    first, second = names
     h, t = pairs[0]
     more = f" ({len(pairs) - 1} more)" if len(pairs) > 1 else ""
     if h.make_human().noise_std > 0:
         why = (
-            f"training and held-out scenarios share noise seed(s) [{h.seed or 0}] on the "
-            f"same run: held-out {h.name!r} coincides with training {t.name!r}"
+            f"{first} and {second} scenarios share noise seed(s) [{h.seed or 0}] on the "
+            f"same path and human: {second} {h.name!r} coincides with {first} {t.name!r}"
         )
     else:
         why = (
-            f"held-out scenario {h.name!r} coincides with training scenario {t.name!r}: "
+            f"{second} scenario {h.name!r} coincides with {first} scenario {t.name!r}: "
             f"human {h.human!r} is noise-free, so its seeds ({h.seed}, {t.seed}) do not "
             f"make the runs differ"
         )

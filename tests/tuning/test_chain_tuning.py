@@ -107,7 +107,8 @@ def test_a_tuning_file_takes_a_chain():
             "budget": 10,
             "variables": {"K13": {"lower": 1e-3, "upper": 20.0, "start": 0.08}},
             "train": {"base": {"path": "ellipse", "t_f": 1.0, "links": 3, "seed": 1}},
-            "held_out": {"base": {"path": "ellipse", "t_f": 1.0, "links": 3, "seed": 2}},
+            # held out: another path (the noise-free leader's seed alone would not be)
+            "held_out": {"base": {"path": "circle", "t_f": 1.0, "links": 3, "seed": 2}},
         }
     )
     problem = cfg.to_problem()

@@ -160,7 +160,7 @@ def test_tuning_robot_records_the_spread_and_the_tuned_parameters():
 
     base = Scenario("t", "circle", t_f=1.0, params={"m2": 0.5})
     train = ScenarioSet.grid(base, m1=[0.6, 0.8])
-    held = ScenarioSet([Scenario("h", "circle", t_f=1.0, params={"m1": 0.7, "m2": 0.5})])
+    held = ScenarioSet([Scenario("h", "ellipse", t_f=1.0, params={"m1": 0.7, "m2": 0.5})])
     problem = TuningProblem(
         "velocity-ratio", gain_variables(("K11",), [0.08], [(1e-3, 1.0)]), train, held
     )
@@ -169,9 +169,7 @@ def test_tuning_robot_records_the_spread_and_the_tuned_parameters():
     assert robot == CobotParams(m1=0.7, m2=0.5, r_r=0.05)  # m1: the middle of its range
     assert rec["varied"] == {"m1": [0.6, 0.8]}
     prov = tuning_provenance(problem, {"train": {"cost": 1.0, "completion_rate": 0.5}})
-    assert prov["scenarios"]["train"]["size"] == 2 and prov["scenarios"]["held_out"]["names"] == [
-        "h"
-    ]
+    assert prov["scenarios"]["train"]["size"] == 2 and prov["scenarios"]["test"]["names"] == ["h"]
     assert prov["sensing"] == ["prototype"] and prov["figures"]["train"]["cost"] == 1.0
     chain = ScenarioSet([Scenario("c", "ellipse", links=3, t_f=1.0)])
     p3 = TuningProblem("velocity-ratio", gain_variables(("K13",), [0.08], [(1e-3, 1.0)]), chain)

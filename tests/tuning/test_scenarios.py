@@ -294,7 +294,7 @@ def test_a_held_out_run_that_repeats_a_training_run_is_refused():
     leader = Scenario("a", "generated:arc:1", human="leader", seed=1)
     # the noise-free leader: other seeds, or none, are the same run
     for other in (replace(leader, name="b", seed=2), replace(leader, name="b", seed=None)):
-        with pytest.raises(ValueError, match=r"held-out scenario 'b' coincides with training "):
+        with pytest.raises(ValueError, match=r"test scenario 'b' coincides with training "):
             problem([leader], [other])
     noisy = Scenario("n", "circle", human="noisy-leader", seed=3)
     with pytest.raises(ValueError, match=r"share noise seed\(s\) \[3\].*'m'.*'n'"):
