@@ -17,6 +17,8 @@ CONTROLLER_NAMES = (
     "velocity-ratio",
     "velocity-ratio-as-printed",
     "velocity-ratio-no-omega",
+    "velocity-ratio-no-omega-startup",
+    "velocity-ratio-startup",
 )
 
 #: The human presets of ``cobot_design.simulation.human.HUMANS``, sorted.

@@ -8,7 +8,7 @@ from .base import Controller
 from .classical import CartesianBaseline, ClassicalController, DampedLeastSquaresBaseline
 from .hold_ratio import HoldRatio
 from .testing import PrescribedSpeed, ProportionalRatio
-from .velocity_ratio import VelocityRatioController
+from .velocity_ratio import PROVISIONAL_GAINS_STARTUP, VelocityRatioController
 
 __all__ = ["CONTROLLERS", "SIZED_CONTROLLERS", "get_controller", "register_controller"]
 
@@ -21,6 +21,12 @@ CONTROLLERS: dict[str, Callable[[], Controller]] = {
     "velocity-ratio": VelocityRatioController,
     "velocity-ratio-as-printed": lambda: VelocityRatioController(form="as-printed"),
     "velocity-ratio-no-omega": lambda: VelocityRatioController(use_omega=False),
+    # the start-up option (derivations/velocity_ratio_startup.md): with the paper's law and
+    # gains, and without Omega with provisional gains (the recommended configuration)
+    "velocity-ratio-startup": lambda: VelocityRatioController(startup=True),
+    "velocity-ratio-no-omega-startup": lambda: VelocityRatioController(
+        PROVISIONAL_GAINS_STARTUP, use_omega=False, startup=True
+    ),
     "classical": ClassicalController,
     "cartesian": CartesianBaseline,
     "cartesian-dls": DampedLeastSquaresBaseline,
@@ -48,6 +54,10 @@ SIZED_CONTROLLERS: dict[str, Callable[[int], Controller]] = {
     "velocity-ratio": lambda n: VelocityRatioController(n_links=n),
     "velocity-ratio-as-printed": lambda n: VelocityRatioController(form="as-printed", n_links=n),
     "velocity-ratio-no-omega": lambda n: VelocityRatioController(use_omega=False, n_links=n),
+    "velocity-ratio-startup": lambda n: VelocityRatioController(startup=True, n_links=n),
+    "velocity-ratio-no-omega-startup": lambda n: VelocityRatioController(
+        use_omega=False, startup=True, n_links=n
+    ),
 }
 
 

@@ -40,10 +40,30 @@ ratio alone does not achieve it (with :math:`\dot q = 0`, :math:`\Omega` keeps t
 approaches 1 once the human moves faster than ``v_on``. With ``use_omega=False``,
 :math:`\Omega = I` (the ablation of docs/design-notes.md 4.7).
 
+Start-up option (``startup=True``, ``derivations/velocity_ratio_startup.md``). At rest the
+gear admits only joint velocities in the null space of :math:`\alpha` (Eq. 1 with
+:math:`\omega_s = 0`); when the path's joint tangent is far from it, the push moves the arm
+slowly along that null direction, below ``v_on``, and the gate keeps the correction at
+:math:`g \approx |\dot q|^2 / v_{on}^2`: the stall fixed point (derivation, Eqs. S1-S6).
+The option adds a redirection term active only at low joint speed,
+
+.. math:: \omega_s \mathrel{+}= -h(\dot q)\, k_s\, \alpha\, R_d \dot q, \qquad
+          R_d = \frac{|\dot q_d|^2 I - \dot q_d \dot q_d^T}{|\dot q_d|^2 + \epsilon_u^2}, \qquad
+          h = \bigl(1 - \min(|\dot q|^2 / v_s^2, 1)\bigr)^2
+
+(derivation Eqs. S7-S9): the part of the measured motion across the desired joint
+direction (:math:`R_d \dot q`) is turned onto it, its projected speed kept. It is zero at
+rest (:math:`\dot q = 0`: the motor is still not driven), homogeneous of degree one in
+:math:`\dot q` (so it does not vanish faster than the motion, as the gated correction
+does), zero when the motion is along
+:math:`\dot q_d` or no motion is desired, and exactly zero for
+:math:`|\dot q| \ge v_s` (there the command equals the paper's law).
+
 The law is written for N links and N - 1 gears (:math:`\omega_s = S^{-1}A(\dots)`),
 which for the paper's N = 2 is exactly the above.
 
-Units: rad, rad/s; ``K1`` in 1/s, ``K2`` dimensionless, ``eps`` and ``v_on`` in rad/s.
+Units: rad, rad/s; ``K1`` in 1/s, ``K2`` and ``k_s`` dimensionless, ``eps``, ``v_on``,
+``v_start`` and ``eps_u`` in rad/s.
 
 References
 ----------
@@ -62,7 +82,11 @@ from .._validate import positive
 from ..model.numeric import NumericModel
 from .base import Controller, ControllerIO
 
-__all__ = ["VelocityRatioController", "PAPER_GAINS_VELOCITY_RATIO"]
+__all__ = [
+    "VelocityRatioController",
+    "PAPER_GAINS_VELOCITY_RATIO",
+    "PROVISIONAL_GAINS_STARTUP",
+]
 
 _EPS_C = 1e-12  # normalisation regularisation of C_in (dimensionless)
 
@@ -71,6 +95,11 @@ PAPER_GAINS_VELOCITY_RATIO = {
     "circle": np.array([0.0752, 0.0862, 0.0050, 0.0050]),
     "ellipse": np.array([0.0700, 0.0800, 0.0050, 0.0030]),
 }
+
+#: Provisional gains (K11, K12, K21, K22) of the registered ``velocity-ratio-no-omega-startup``
+#: (N = 2): a coarse grid over K1 on 18 straight segments with pushing humans
+#: (``benchmarks/study_velocity_ratio.py``), to be replaced by a path-diverse tuning run.
+PROVISIONAL_GAINS_STARTUP = np.array([3.0, 3.0, 0.07, 0.07])
 
 
 class VelocityRatioController(Controller):
@@ -93,8 +122,19 @@ class VelocityRatioController(Controller):
         Joint speed, rad/s, above which the correction is fully on (> 0; gate g).
     n_links : int
         Number of links N the gain vector is laid out for.
+    startup : bool
+        Add the low-speed redirection term of ``derivations/velocity_ratio_startup.md``
+        (Eq. S8) that leaves the stall fixed point; ``False`` (default) is the paper's law.
+    k_s : float
+        Gain of the start-up term (> 0, dimensionless: the fraction of the motion off the
+        desired joint direction redirected per sample).
+    v_start : float
+        Joint speed, rad/s, at and above which the start-up term is exactly zero (> 0).
+    eps_u : float
+        Regularisation, rad/s, of the desired joint direction in the start-up term (> 0).
     name : str, optional
-        Identifier; default ``"velocity-ratio"`` (consistent form with Omega).
+        Identifier; default ``"velocity-ratio"`` (consistent form with Omega), with
+        ``-as-printed``, ``-no-omega`` and ``-startup`` appended for the options.
     """
 
     runtime_params = True
@@ -108,6 +148,10 @@ class VelocityRatioController(Controller):
         eps: float = 1e-3,
         v_on: float = 0.02,
         n_links: int = 2,
+        startup: bool = False,
+        k_s: float = 1.0,
+        v_start: float = 0.1,
+        eps_u: float = 1e-4,
         name: str | None = None,
     ) -> None:
         if form not in ("consistent", "as-printed"):
@@ -119,6 +163,10 @@ class VelocityRatioController(Controller):
         self.eps = positive("eps", eps)
         self.v_on = positive("v_on", v_on)
         self.n_links = n_links
+        self.startup = bool(startup)
+        self.k_s = positive("k_s", k_s)
+        self.v_start = positive("v_start", v_start)
+        self.eps_u = positive("eps_u", eps_u)
         self.gain_names = tuple(f"K1{i}" for i in range(1, n_links + 1)) + tuple(
             f"K2{i}" for i in range(1, n_links + 1)
         )
@@ -133,6 +181,8 @@ class VelocityRatioController(Controller):
                 name += "-as-printed"
             if not use_omega:
                 name += "-no-omega"
+            if startup:
+                name += "-startup"
         self.name = name  # before the gains, so that their errors name this controller
         self.gains = default
         self.gains = self.gain_vector(default if gains is None else gains)
@@ -158,6 +208,26 @@ class VelocityRatioController(Controller):
         Cn = C / ca.sqrt(c_max_sq + _EPS_C**2)
         return 1 - Cn
 
+    def startup_term(self, dq: ca.SX, dq_d: ca.SX) -> ca.SX:
+        """Joint-space start-up correction (``derivations/velocity_ratio_startup.md``, Eq. S8).
+
+        Parameters
+        ----------
+        dq, dq_d : casadi.SX, (N,)
+            Measured and desired joint velocities, rad/s.
+
+        Returns
+        -------
+        casadi.SX, (N,)
+            ``-h(dq) k_s R_d dq``, rad/s: zero at rest, for ``dq`` along ``dq_d``, for
+            ``dq_d = 0`` and for ``|dq| >= v_start``.
+        """
+        speed_sq = ca.sumsqr(dq)
+        h = (1 - ca.fmin(speed_sq / self.v_start**2, 1)) ** 2  # Eq. (S9)
+        d_sq = ca.sumsqr(dq_d)
+        across = (d_sq * dq - dq_d * ca.dot(dq_d, dq)) / (d_sq + self.eps_u**2)  # R_d dq, (S7)
+        return -h * self.k_s * across
+
     def law(
         self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
     ) -> tuple[ca.SX, ca.SX]:
@@ -182,4 +252,6 @@ class VelocityRatioController(Controller):
             w_cmd = w_gear + gate * ca.mtimes(alpha, correction)
         else:
             w_cmd = w_gear - gate * correction[: model.n_gears]
+        if self.startup:  # Eq. (S8) of derivations/velocity_ratio_startup.md
+            w_cmd = w_cmd + ca.mtimes(alpha, self.startup_term(io.dq, io.dq_d))
         return w_cmd, memory

@@ -16,6 +16,8 @@ CONTROLLERS = [
     VelocityRatioController(),
     VelocityRatioController(form="as-printed"),
     VelocityRatioController(use_omega=False),
+    VelocityRatioController(startup=True),
+    VelocityRatioController(use_omega=False, startup=True),
     ClassicalController(),
     CartesianBaseline(),
     DampedLeastSquaresBaseline(),

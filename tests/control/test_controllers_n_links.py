@@ -24,6 +24,8 @@ NAMES = [
     "velocity-ratio",
     "velocity-ratio-as-printed",
     "velocity-ratio-no-omega",
+    "velocity-ratio-startup",
+    "velocity-ratio-no-omega-startup",
     "classical",
     "cartesian",
     "cartesian-dls",
