@@ -189,7 +189,7 @@ def main() -> None:
         return
     segs = [
         (label, waypoint_spline(p, t_f=SEGMENT_T_F, name="segment"))
-        for label, p in segments(args.fast)
+        for label, p in segments(args.fast, args.holdout)
     ]
     hs = humans(args.fast)
     counts = COUNTS[:2] if args.fast else COUNTS

@@ -55,9 +55,8 @@ The option adds a redirection term active only at low joint speed,
 direction (:math:`R_d \dot q`) is turned onto it, its projected speed kept. It is zero at
 rest (:math:`\dot q = 0`: the motor is still not driven), homogeneous of degree one in
 :math:`\dot q` (so it does not vanish faster than the motion, as the gated correction
-does), zero when the motion is along
-:math:`\dot q_d` or no motion is desired, and exactly zero for
-:math:`|\dot q| \ge v_s` (there the command equals the paper's law).
+does), zero when the motion is along :math:`\dot q_d` or no motion is desired, and
+exactly zero for :math:`|\dot q| \ge v_s` (there the command equals the paper's law).
 
 The law is written for N links and N - 1 gears (:math:`\omega_s = S^{-1}A(\dots)`),
 which for the paper's N = 2 is exactly the above.
@@ -97,8 +96,9 @@ PAPER_GAINS_VELOCITY_RATIO = {
 }
 
 #: Provisional gains (K11, K12, K21, K22) of the registered ``velocity-ratio-no-omega-startup``
-#: (N = 2): a coarse grid over K1 on 18 straight segments with pushing humans
-#: (``benchmarks/study_velocity_ratio.py``), to be replaced by a path-diverse tuning run.
+#: (N = 2): K1 from a coarse grid (0.075, 0.38, 1.25, 3 1/s) on 18 straight segments with
+#: pushing humans, K2 near the shipped no-Omega circle retune (0.073); measured by
+#: ``benchmarks/study_velocity_ratio.py``. To be replaced by a path-diverse tuning run.
 PROVISIONAL_GAINS_STARTUP = np.array([3.0, 3.0, 0.07, 0.07])
 
 
