@@ -119,3 +119,11 @@ def test_n3_layout(name):
     assert np.max(np.abs(w - evaluate(_paper_twin(ctrl), model, inputs))) > 1e-4
     inputs["dq"][:] = 0.0
     np.testing.assert_array_equal(evaluate(ctrl, model, inputs), 0.0)
+
+
+def test_n3_simulation_runs_with_the_start_up_option():
+    r = cd.simulate(
+        "circle", "velocity-ratio-no-omega-startup", "pusher", params=example_chain(3), t_f=2.0
+    )
+    assert r.status == "ok"
+    assert r.metrics["progress"] > 0.03 and r.metrics["max_path_error_mm"] < 5.0
