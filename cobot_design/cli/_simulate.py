@@ -140,6 +140,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also write the run's settings as settings.toml (for --settings)",
     )
     p.add_argument("--no-plots", action="store_true", help="write the result only")
+    p.add_argument(
+        "--animate",
+        nargs="?",
+        const="gif",
+        choices=["gif", "mp4"],
+        default=None,
+        help="also write animation.gif (or .mp4, needs ffmpeg): the arm following the "
+        "path, the human's force and the motor speed",
+    )
+    p.add_argument(
+        "--animate-speed",
+        type=positive_float,
+        default=None,
+        metavar="X",
+        help="simulated seconds per played second of --animate (default: the run plays "
+        "in about 12 s)",
+    )
     p.set_defaults(func=run)
 
 
@@ -214,11 +231,20 @@ def run(args: argparse.Namespace) -> int:
         if args.save_settings:
             toml.append(save_settings(settings_of(result), out.stage / "settings.toml"))
         elapsed = time.perf_counter() - t0
-        if not args.no_plots:
+        if not args.no_plots or args.animate:
             import matplotlib
 
             matplotlib.use("Agg")
+        if not args.no_plots:
             files += save_figures(result, out.stage)
+        if args.animate:
+            from ..simulation.animation import save_animation
+
+            t_run = float(result.t[-1] - result.t[0])
+            speed = args.animate_speed if args.animate_speed else max(1.0, t_run / 12.0)
+            files.append(
+                save_animation(result, out.stage / f"animation.{args.animate}", speed=speed)
+            )
     print(result.summary())
     gap = float(result.metadata.get("start_mismatch_m", 0.0))
     if gap > START_NOTE_M:  # e.g. --start paper on the ellipse (Table 3) or another robot

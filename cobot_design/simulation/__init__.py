@@ -5,6 +5,7 @@ operator models and the sampled controller loop, compiled once per structure; th
 settings of a run in one object (:mod:`.settings`).
 """
 
+from .animation import animate, save_animation
 from .human import HUMANS, Human, get_human
 from .loop import Simulator, clear_cache, get_simulator
 from .motor import Motor, first_order_servo
@@ -53,4 +54,6 @@ __all__ = [
     "load_settings",
     "save_settings",
     "settings_of",
+    "animate",
+    "save_animation",
 ]

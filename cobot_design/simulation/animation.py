@@ -6,8 +6,8 @@ number of links, one frame per ``1 / fps`` s of played time:
 - left: the links (forward kinematics of the logged joint angles ``q``, the absolute
   link angles :math:`\phi_i = q_1 + \dots + q_i`, derivations/paper_cobot.md), the
   reference path, the end effector's trail and the human's force ``F`` at the end
-  effector as an arrow (scaled so that the largest force of the run is a fifth of the
-  reach);
+  effector as an arrow (a typical force of the run, its 90th percentile, is a fifth of
+  the reach; no arrow is longer than 0.35 of it) with ``|F|`` printed;
 - right: the motor (sun) speed ``w_s`` and its command against time, rad/s, with the
   played time marked: with the motor at rest the gear lets the joints move only along
   one direction (Eq. 1 of the paper: ``a . dq = r_s w_s``), so this is the gear's state.
@@ -36,13 +36,13 @@ if TYPE_CHECKING:
 
     from ..paths.curves import Curve
 
-__all__ = ["animate", "save_animation", "joint_positions", "MAX_FRAMES"]
+__all__ = ["animate", "save_animation", "joint_positions", "link_lengths", "MAX_FRAMES"]
 
 #: Most frames one animation may hold (a 2 min run at 20 fps and speed 1 is 2400).
 MAX_FRAMES = 3000
 
 
-def _link_lengths(result: SimulationResult) -> np.ndarray:
+def link_lengths(result: SimulationResult) -> np.ndarray:
     """The link lengths of the run's robot, m (from its metadata).
 
     Parameters
@@ -122,47 +122,31 @@ def _frames(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
     return np.minimum(np.searchsorted(t, times), t.size - 1)
 
 
-def animate(result: SimulationResult, *, fps: float = 20.0, speed: float = 1.0) -> FuncAnimation:
-    """The animation of a run (module notes).
-
-    In a notebook, ``IPython.display.HTML(animate(result).to_jshtml())`` plays it.
-
-    Parameters
-    ----------
-    result : SimulationResult
-        A run of any number of links; a diverged run is shown up to where it stopped.
-    fps : float
-        Frames per second of the played animation.
-    speed : float
-        Simulated seconds per played second (2 plays twice as fast).
-
-    Returns
-    -------
-    matplotlib.animation.FuncAnimation
-        Save it with :func:`save_animation` (which also closes its figure).
-
-    Raises
-    ------
-    ValueError
-        A bad ``fps`` or ``speed``, more than :data:`MAX_FRAMES` frames, or a result
-        without link lengths or samples.
-    """
+def _build(result: SimulationResult, fps: float, speed: float) -> tuple[Any, Any, int]:
+    """The figure, the function drawing frame ``j``, and the number of frames."""
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation
 
     fps = positive("fps", fps)
     speed = positive("speed", speed)
     t = np.asarray(result.t, dtype=float)
     if t.size < 2:
         raise ValueError(f"the result has {t.size} logged sample(s); nothing to animate")
-    lengths = _link_lengths(result)
+    lengths = link_lengths(result)
     frames = _frames(t, fps, speed)
     P = joint_positions(result.q, lengths)
     X = np.asarray(result.X, dtype=float)
     F = np.asarray(result.F, dtype=float)
     reach = float(lengths.sum())
-    f_max = float(np.nanmax(np.linalg.norm(F, axis=1))) if F.size else 0.0
-    f_scale = 0.2 * reach / f_max if f_max > 0 else 0.0
+    f_norm = np.linalg.norm(F, axis=1)
+    f_max = float(np.nanmax(f_norm)) if F.size else 0.0
+    # arrows: a typical force (the 90th percentile of |F|) is a fifth of the reach, and
+    # none is drawn longer than 0.35 of it (a pusher's start-up transient); |F| is printed
+    f_typ = float(np.nanpercentile(f_norm, 90)) if F.size else 0.0
+    f_scale = 0.2 * reach / f_typ if f_typ > 0 else 0.0
+    arrows = F * f_scale
+    arrows *= np.minimum(1.0, 0.35 * reach / np.maximum(np.linalg.norm(arrows, axis=1), 1e-300))[
+        :, None
+    ]
 
     curve = _curve_of(result)
     fig, (ax, am) = plt.subplots(
@@ -177,9 +161,11 @@ def animate(result: SimulationResult, *, fps: float = 20.0, speed: float = 1.0) 
     ax.plot([], [], color="0.8", lw=0.8, label="reach")
     (arm,) = ax.plot([], [], "-o", color="#0072B2", lw=3, ms=5, label="links")
     (trail,) = ax.plot([], [], color="#E69F00", lw=1.5, label="end effector $X$")
-    force = ax.quiver([0.0], [0.0], [0.0], [0.0], color="#D55E00", angles="xy", scale_units="xy")
+    force = ax.quiver(
+        [0.0], [0.0], [0.0], [0.0], color="#D55E00", angles="xy", scale_units="xy", scale=1.0
+    )
     force.set_UVC([0.0], [0.0])
-    ax.plot([], [], color="#D55E00", lw=2, label=f"human force (max {f_max:.2g} N)")
+    ax.plot([], [], color="#D55E00", lw=2, label=f"human force F (max {f_max:.2g} N)")
     pts = np.concatenate([P.reshape(-1, 2), X, np.asarray(result.X_d)])
     lo, hi = np.nanmin(pts, axis=0), np.nanmax(pts, axis=0)
     pad = 0.08 * float(np.max(hi - lo)) + 0.01
@@ -191,8 +177,16 @@ def animate(result: SimulationResult, *, fps: float = 20.0, speed: float = 1.0) 
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.14), ncol=3, frameon=False)
     title = ax.set_title("")
 
-    am.plot(t, result.w_s, lw=1.2, color="#009E73", label=r"motor speed $\omega_s$")
-    am.plot(t, result.w_s_cmd, lw=0.8, color="0.4", alpha=0.7, label=r"command $\omega_{s,cmd}$")
+    k = max(1, t.size // 2000)  # lines of at most ~2000 points: redrawn every frame
+    am.plot(t[::k], result.w_s[::k], lw=1.2, color="#009E73", label=r"motor speed $\omega_s$")
+    am.plot(
+        t[::k],
+        result.w_s_cmd[::k],
+        lw=0.8,
+        color="0.4",
+        alpha=0.7,
+        label=r"command $\omega_{s,cmd}$",
+    )
     cursor = am.axvline(t[0], color="k", lw=0.8)
     am.set_xlabel("t (s)")
     am.set_ylabel("rad/s")
@@ -211,29 +205,63 @@ def animate(result: SimulationResult, *, fps: float = 20.0, speed: float = 1.0) 
     def draw(j: int) -> tuple[Any, ...]:
         i = int(frames[j])
         arm.set_data(P[i, :, 0], P[i, :, 1])
-        trail.set_data(X[: i + 1, 0], X[: i + 1, 1])
+        trail.set_data(np.r_[X[:i:k, 0], X[i, 0]], np.r_[X[:i:k, 1], X[i, 1]])
         force.set_offsets([X[i]])
-        force.set_UVC([F[i, 0] * f_scale], [F[i, 1] * f_scale])
+        force.set_UVC([arrows[i, 0]], [arrows[i, 1]])
         cursor.set_xdata([t[i], t[i]])
         where = (
             f"progress {100 * (s_path[i] - s_path[0]) / span:5.1f} %"
             if span
             else f"path parameter {s_path[i]:.3g}"
         )
-        title.set_text(f"t = {t[i]:5.2f} s   {where}   path error {err[i]:5.2f} mm")
+        title.set_text(
+            f"t = {t[i]:5.2f} s   {where}   path error {err[i]:5.2f} mm   |F| = {f_norm[i]:.2g} N"
+        )
         return arm, trail, force, cursor, title
 
-    anim = FuncAnimation(fig, draw, frames=len(frames), interval=1000 / fps, blit=False)
     draw(0)
-    anim.figure = fig  # type: ignore[attr-defined]  # for save_animation to close
-    return anim
+    fig.canvas.draw()  # lay the figure out once, then keep it: the layout engine
+    fig.set_layout_engine("none")  # otherwise runs on every frame (40 % of the time)
+    return fig, draw, len(frames)
+
+
+def animate(result: SimulationResult, *, fps: float = 15.0, speed: float = 1.0) -> FuncAnimation:
+    """The animation of a run (module notes).
+
+    In a notebook, ``IPython.display.HTML(animate(result).to_jshtml())`` plays it.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run of any number of links; a diverged run is shown up to where it stopped.
+    fps : float
+        Frames per second of the played animation.
+    speed : float
+        Simulated seconds per played second (2 plays twice as fast).
+
+    Returns
+    -------
+    matplotlib.animation.FuncAnimation
+        Its figure stays open (``plt.close`` it when done); :func:`save_animation`
+        writes a file directly.
+
+    Raises
+    ------
+    ValueError
+        A bad ``fps`` or ``speed``, more than :data:`MAX_FRAMES` frames, or a result
+        without link lengths or samples.
+    """
+    from matplotlib.animation import FuncAnimation
+
+    fig, draw, n = _build(result, fps, speed)
+    return FuncAnimation(fig, draw, frames=n, interval=1000 / fps, blit=False)
 
 
 def save_animation(
     result: SimulationResult,
     path: str | os.PathLike[str],
     *,
-    fps: float = 20.0,
+    fps: float = 15.0,
     speed: float = 1.0,
     dpi: int = 80,
 ) -> Path:
@@ -271,17 +299,20 @@ def save_animation(
             f"animation file {str(path)!r}: MP4 needs ffmpeg on PATH (not found); "
             f"write a .gif instead"
         )
-    anim = animate(result, fps=fps, speed=speed)
+    fig, draw, n = _build(result, positive("fps", fps), positive("speed", speed))
     writer = PillowWriter(fps=fps) if suffix == ".gif" else FFMpegWriter(fps=fps)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=suffix, dir=path.parent)
     os.close(fd)
-    try:
-        anim.save(tmp, writer=writer, dpi=int(dpi))
+    try:  # one draw per frame (FuncAnimation.save draws each frame twice)
+        with writer.saving(fig, tmp, int(dpi)):
+            for j in range(n):
+                draw(j)
+                writer.grab_frame()
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     finally:
-        plt.close(anim.figure)  # type: ignore[attr-defined]  # set by animate
+        plt.close(fig)
     return path
