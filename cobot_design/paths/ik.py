@@ -45,7 +45,7 @@ def link_lengths(params: CobotParams | ChainParams | None) -> tuple[float, float
 def inverse_kinematics(
     X: np.ndarray,
     params: CobotParams | ChainParams | None = None,
-    elbow: Elbow = 1,
+    elbow: Elbow | np.ndarray = 1,
     *,
     tol: float = 1e-12,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -57,8 +57,9 @@ def inverse_kinematics(
         Target position(s), m.
     params : CobotParams or ChainParams (N = 2), optional
         Robot; Table 1 by default.
-    elbow : {1, -1}
-        Branch: ``+1`` for ``q2 in [0, pi]``, ``-1`` for ``q2 in [-pi, 0]``.
+    elbow : {1, -1} or array_like of them, shape (...)
+        Branch: ``+1`` for ``q2 in [0, pi]``, ``-1`` for ``q2 in [-pi, 0]``; one for all
+        points, or one per point.
     tol : float
         Points with ``|c2| <= 1 + tol`` count as reachable (``c2`` is then clipped to
         ``[-1, 1]``: round-off at the workspace boundary, not a clamp of a real miss).
@@ -75,19 +76,28 @@ def inverse_kinematics(
     ValueError
         Non-finite ``X``, a wrong shape or an ``elbow`` other than +1 or -1.
     """
-    if elbow not in (1, -1):
-        raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
+    e = np.asarray(elbow)
+    if e.ndim == 0:
+        if elbow not in (1, -1):
+            raise ValueError(f"elbow must be +1 or -1, got {elbow!r}")
+    elif not np.all((e == 1) | (e == -1)):
+        bad = e.ravel()[np.argmax(((e != 1) & (e != -1)).ravel())].item()
+        raise ValueError(f"elbow must be +1 or -1 at every point, got {bad!r}")
     X = real_array("X", X, unit="m")
     if X.shape[-1:] != (2,):
         raise ValueError(f"X must have shape (2,) or (..., 2), got {X.shape}")
+    if e.ndim and e.shape != X.shape[:-1]:
+        raise ValueError(f"elbow must be one sign or one per point {X.shape[:-1]}, got {e.shape}")
     L1, L2 = link_lengths(params)
     x, y = X[..., 0], X[..., 1]
     c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
     reachable = np.abs(c2) <= 1.0 + tol
     q = np.full((*reachable.shape, 2), np.nan)
-    # only the reachable points: atan2 is most of the cost of a workspace map
-    x, y, c2 = x[reachable], y[reachable], np.clip(c2[reachable], -1.0, 1.0)
-    q2 = elbow * np.arccos(c2)
+    if not reachable.all():  # only the reachable points: atan2 is most of a map's cost
+        x, y, c2 = x[reachable], y[reachable], c2[reachable]
+        e = e[reachable] if e.ndim else e
+    c2 = np.clip(c2, -1.0, 1.0)
+    q2 = (elbow if e.ndim == 0 else e) * np.arccos(c2)
     q1 = np.arctan2(y, x) - np.arctan2(L2 * np.sin(q2), L1 + L2 * np.cos(q2))
     # q1 is in (-2 pi, 2 pi): wrap to (-pi, pi] by one shift of 2 pi where needed
     q1 = q1 - 2.0 * np.pi * (q1 > np.pi) + 2.0 * np.pi * (q1 <= -np.pi)

@@ -302,11 +302,11 @@ class ChainJointPath(JointPath):
     q_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
     spline: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
 
-    def _raw(self, s: np.ndarray) -> np.ndarray:
+    def _raw_at(self, s: np.ndarray, X: np.ndarray) -> np.ndarray:
         s = np.asarray(s, dtype=float)
         assert self.spline is not None
         guide = np.asarray(self.spline(s))
-        return project_to_point(guide, self.curve.P(s), _link_lengths(self.params))
+        return project_to_point(guide, X, _link_lengths(self.params))
 
 
 def _solve_nodes(

@@ -23,6 +23,11 @@ s0)`` (truncation ``O(h^2)``, about 1e-10 rad per unit s here), which agrees wit
 ``J(q_d)^-1 dP/ds`` (Eq. (3) of [1]_) away from singular poses and stays finite at a
 boundary touch, where ``J^-1`` does not exist.
 
+A reference is evaluated over a whole vector of parameters at once: the curve at the
+parameters and at their ``s +- h`` in one call of :mod:`._batch_eval` (numpy, from the
+curve's own Functions), each point's IK once on its branch; so a long run's
+time-indexed reference costs about 0.2 us per sample, not 1.8 us.
+
 References
 ----------
 .. [1] "Free Kinematic Singularity Controller for a Planetary Gear Based Cobot".
@@ -37,6 +42,7 @@ import numpy as np
 
 from .._validate import real_array
 from ..params import ChainParams, CobotParams
+from ._batch_eval import curve_evaluator
 from .curves import Curve
 from .ik import Elbow, inverse_kinematics, link_lengths, unwrap_to
 
@@ -211,12 +217,29 @@ class JointPath:
         n = np.sum(s[..., None] > self.boundary_s, axis=-1)
         return self.elbow * (-1.0) ** n
 
+    def _points(self, s: np.ndarray) -> np.ndarray:
+        """``[P(s), dP/ds(s)]`` (n, 4) at parameters ``s`` (n,), one vector evaluation."""
+        return curve_evaluator(self.curve)(s)
+
     def _raw(self, s: np.ndarray) -> np.ndarray:
-        X = self.curve.P(s)
-        br = self.branch(s)
-        q_p, _ = inverse_kinematics(X, self.params, 1, tol=1e-9)
-        q_m, _ = inverse_kinematics(X, self.params, -1, tol=1e-9)
-        return np.where(br[..., None] > 0, q_p, q_m)
+        s = np.asarray(s, dtype=float)
+        flat = s.ravel()
+        q = self._raw_at(flat, self._points(flat)[:, :2])
+        return q.reshape(*s.shape, q.shape[-1])
+
+    def _raw_at(self, s: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """Joint angles (n, 2) of the points ``X = P(s)`` (n, 2) on the branch at ``s``.
+
+        Each point is solved once, on its own branch (:meth:`branch`), in ``(-pi, pi]``;
+        NaN where unreachable.
+        """
+        return inverse_kinematics(X, self.params, self._elbows(s), tol=1e-9)[0]
+
+    def _elbows(self, s: np.ndarray) -> Elbow | np.ndarray:
+        """:meth:`branch` at ``s`` (n,), as one sign when it does not change along the curve."""
+        if self.through_boundary == "keep" or self.boundary_s.size == 0:
+            return self.elbow
+        return self.branch(s)
 
     def _fold(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Map ``s`` into ``[s0, s1]`` (closed curves) and count whole loops."""
@@ -240,9 +263,11 @@ class JointPath:
         numpy.ndarray
             Joint angles, rad: shape ``s.shape + (n_joints,)``.
         """
-        s_in = np.asarray(s, dtype=float)
-        u, loops = self._fold(s_in)
-        raw = self._raw(u)
+        u, loops = self._fold(s)
+        return self._continued(u, loops, self._raw(u))
+
+    def _continued(self, u: np.ndarray, loops: np.ndarray, raw: np.ndarray) -> np.ndarray:
+        """``raw`` (at folded ``u``) unwrapped next to the dense table, plus whole loops."""
         guide = np.stack(
             [np.interp(u, self.s_grid, self.q_grid[:, j]) for j in range(self.q_grid.shape[1])],
             axis=-1,
@@ -250,6 +275,35 @@ class JointPath:
         out = unwrap_to(raw, guide)
         lap = self.q_grid[-1] - self.q_grid[0]
         return out + loops[..., None] * lap
+
+    def _q_dq(
+        self, s: np.ndarray, needed: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``q_d``, ``dq_d/ds`` (n, n_joints) and ``[P, dP/ds]`` (n, 4) at ``s`` (n,).
+
+        One vector evaluation of the curve (:mod:`._batch_eval`) over ``s`` and, where
+        ``needed`` (bool, (n,); everywhere by default), the central difference's
+        ``s +- h``; each point solved once on its branch. Where not needed the
+        derivative is only wanted times a zero parameter speed: it is 0 there.
+        """
+        n = s.size
+        h = 1e-6 * self.period
+        sd = s if needed is None or needed.all() else s[needed]
+        lo, hi = sd - h, sd + h
+        if not self.curve.closed:  # one-sided at the ends
+            lo = np.maximum(lo, self.curve.s0)
+            hi = np.minimum(hi, self.curve.s1)
+        u, loops = self._fold(np.concatenate([s, lo, hi]))
+        PdP = self._points(u)
+        q = self._continued(u, loops, self._raw_at(u, PdP[:, :2]))
+        m = sd.size
+        diff = (q[n + m :] - q[n : n + m]) / (hi - lo)[:, None]
+        if m == n:
+            dq = diff
+        else:
+            dq = np.zeros((n, q.shape[1]))
+            dq[needed] = diff
+        return q[:n], dq, PdP[:n]
 
     def dq_ds(self, s: float | np.ndarray) -> np.ndarray:
         """Parameter derivative ``dq_d/ds`` (central difference, module docstring).
@@ -265,12 +319,8 @@ class JointPath:
             Derivatives, rad per unit of ``s``: shape ``s.shape + (n_joints,)``.
         """
         s = np.asarray(s, dtype=float)
-        h = 1e-6 * self.period
-        lo, hi = s - h, s + h
-        if not self.curve.closed:
-            lo = np.maximum(lo, self.curve.s0)
-            hi = np.minimum(hi, self.curve.s1)
-        return (self.q(hi) - self.q(lo)) / (hi - lo)[..., None]
+        _, dq, _ = self._q_dq(s.ravel())
+        return dq.reshape(*s.shape, dq.shape[-1])
 
     def time_indexed(self, t: np.ndarray, pace: float = 1.0) -> dict[str, np.ndarray]:
         """Reference at times ``t`` for the traversal ``s(t) = s0 + pace rate t``.
@@ -287,22 +337,27 @@ class JointPath:
         -------
         dict
             ``s``, ``X_d`` (m), ``dX_d`` (m/s), ``q_d`` (rad), ``dq_d`` (rad/s), each
-            with one row per time. Open curves stop at ``s1`` (zero velocity after).
+            with one row per time. Open curves stop at ``s1`` (zero velocity after). On a
+            closed curve ``X_d`` and ``dX_d`` are evaluated at ``s`` folded into the
+            first loop, where ``q_d`` is solved.
         """
         t = np.asarray(t, dtype=float)
         rate = self.curve.rate * pace
         s = self.curve.s0 + rate * t
-        moving = np.ones(t.shape)
-        if not self.curve.closed:
+        if self.curve.closed:
+            q, dq, PdP = self._q_dq(s)
+            sdot: float | np.ndarray = rate
+        else:
             moving = ((s >= self.curve.s0) & (s <= self.curve.s1)).astype(float)
             s = np.clip(s, self.curve.s0, self.curve.s1)
-        sdot = rate * moving
+            sdot = (rate * moving)[:, None]
+            q, dq, PdP = self._q_dq(s, needed=moving != 0)
         return {
             "s": s,
-            "X_d": self.curve.P(s),
-            "dX_d": self.curve.dP(s) * sdot[:, None],
-            "q_d": self.q(s),
-            "dq_d": self.dq_ds(s) * sdot[:, None],
+            "X_d": PdP[:, :2],
+            "dX_d": PdP[:, 2:] * sdot,
+            "q_d": q,
+            "dq_d": dq * sdot,
         }
 
 

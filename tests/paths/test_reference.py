@@ -154,3 +154,144 @@ def test_an_arc_along_the_boundary_is_one_touch_not_hundreds():
     # a closed curve on the boundary all along never leaves it: no touch
     ring = parametric_curve(lambda s: _polar(0.55, s), 0.0, 2 * np.pi, closed=True)
     assert joint_path(ring).boundary_s.size == 0
+
+
+# --- the vectorised reference against the previous, pointwise one (issue 24) ----------
+#
+# The previous implementation, kept here as the reference: the curve through its own
+# CasADi Functions (``curve.P``, ``curve.dP``), both elbow branches solved at every point
+# and selected, ``q`` evaluated separately at ``s``, ``s - h`` and ``s + h``.
+
+
+def _old_raw(jp, s):
+    X = jp.curve.P(s)
+    if getattr(jp, "spline", None) is not None:  # a redundant chain
+        from cobot_design.paths.ik_chain import project_to_point
+
+        L = np.array([link.length for link in jp.params.links])
+        return project_to_point(np.asarray(jp.spline(s)), X, L)
+    from cobot_design.paths.ik import inverse_kinematics
+
+    br = jp.branch(s)
+    q_p, _ = inverse_kinematics(X, jp.params, 1, tol=1e-9)
+    q_m, _ = inverse_kinematics(X, jp.params, -1, tol=1e-9)
+    return np.where(br[..., None] > 0, q_p, q_m)
+
+
+def _old_q(jp, s):
+    from cobot_design.paths.ik import unwrap_to
+
+    s = np.asarray(s, dtype=float)
+    c = jp.curve
+    if c.closed:
+        loops = np.floor((s - c.s0) / jp.period)
+        u = s - loops * jp.period
+    else:
+        u, loops = np.clip(s, c.s0, c.s1), np.zeros(s.shape)
+    guide = np.stack(
+        [np.interp(u, jp.s_grid, jp.q_grid[:, j]) for j in range(jp.q_grid.shape[1])], -1
+    )
+    return unwrap_to(_old_raw(jp, u), guide) + loops[..., None] * (jp.q_grid[-1] - jp.q_grid[0])
+
+
+def _old_time_indexed(jp, t):
+    c = jp.curve
+    s = c.s0 + c.rate * t
+    moving = np.ones(t.shape)
+    if not c.closed:
+        moving = ((s >= c.s0) & (s <= c.s1)).astype(float)
+        s = np.clip(s, c.s0, c.s1)
+    sdot = c.rate * moving
+    h = 1e-6 * jp.period
+    lo, hi = s - h, s + h
+    if not c.closed:
+        lo, hi = np.maximum(lo, c.s0), np.minimum(hi, c.s1)
+    dq = (_old_q(jp, hi) - _old_q(jp, lo)) / (hi - lo)[:, None]
+    return {
+        "s": s,
+        "X_d": c.P(s),
+        "dX_d": c.dP(s) * sdot[:, None],
+        "q_d": _old_q(jp, s),
+        "dq_d": dq * sdot[:, None],
+    }
+
+
+def _spline_curve(closed):
+    from cobot_design.paths.curves import waypoint_spline
+
+    th = np.linspace(0.0, 2 * np.pi, 13)[:-1]
+    pts = np.c_[0.36 + 0.09 * np.cos(th) + 0.01 * np.sin(3 * th), -0.15 + 0.07 * np.sin(th)]
+    return waypoint_spline(pts if closed else pts[:8], t_f=6.0, closed=closed, name="wp")
+
+
+def _references():
+    from cobot_design.params import example_chain
+    from cobot_design.paths.ik_chain import chain_joint_path
+
+    circle, ellipse = from_experiment("circle"), from_experiment("ellipse")
+    yield "circle", joint_path(circle)
+    yield "ellipse-flip", joint_path(ellipse)
+    yield "ellipse-keep", joint_path(ellipse, through_boundary="keep")
+    yield "ellipse-elbow-down", joint_path(ellipse, elbow=-1)
+    yield "spline-closed", joint_path(_spline_curve(True))
+    yield "spline-open", joint_path(_spline_curve(False))
+    yield "chain3-ellipse", chain_joint_path(ellipse, example_chain(3))
+    yield "chain3-circle", chain_joint_path(circle, example_chain(3), redundancy="manipulability")
+
+
+REFERENCES = dict(_references())
+
+
+@pytest.mark.parametrize("name", list(REFERENCES))
+def test_time_indexed_reference_equals_the_pointwise_one(name):
+    """Same ``q_d`` to 1e-12 rad and ``dq_d`` to 1e-9 rad/s as before, over three laps.
+
+    Times run past ``t_f`` (whole loops of a closed curve, the rest of an open one) and
+    hit the ellipse's boundary touch at t = 10 s exactly (1 ms samples).
+    """
+    jp = REFERENCES[name]
+    t = np.arange(0.0, 3 * jp.curve.t_f, 1e-3)
+    new, old = jp.time_indexed(t), _old_time_indexed(jp, t)
+    assert np.max(np.abs(new["q_d"] - old["q_d"])) <= 1e-12
+    assert np.max(np.abs(new["dq_d"] - old["dq_d"])) <= 1e-9
+    assert np.max(np.abs(new["X_d"] - old["X_d"])) <= 1e-15
+    assert np.max(np.abs(new["dX_d"] - old["dX_d"])) <= 1e-15
+    assert np.array_equal(new["s"], old["s"])
+
+
+@pytest.mark.parametrize("name", list(REFERENCES))
+def test_path_indexed_reference_equals_the_pointwise_one(name):
+    """``q(s)`` and ``dq_ds(s)`` (the path-indexed reference and its tables) as before.
+
+    Compared on a vector of parameters: the pointwise chain projection gives results
+    that depend on the array's shape by 3e-12 rad (its sums over a 3-d array), so the
+    other shapes are compared with the new reference's own vector result.
+    """
+    jp = REFERENCES[name]
+    c = jp.curve
+    s = np.linspace(c.s0 - 0.5 * jp.period, c.s1 + 1.5 * jp.period, 20001)
+    assert np.max(np.abs(jp.q(s) - _old_q(jp, s))) <= 1e-12
+    h = 1e-6 * jp.period
+    lo, hi = s - h, s + h
+    if not c.closed:
+        lo, hi = np.maximum(lo, c.s0), np.minimum(hi, c.s1)
+    old_dq = (_old_q(jp, hi) - _old_q(jp, lo)) / (hi - lo)[..., None]
+    assert np.max(np.abs(jp.dq_ds(s) - old_dq)) <= 1e-9
+    assert np.array_equal(jp.dq_grid, jp.dq_ds(jp.s_grid))
+    grid = s[:20000].reshape(100, 2, 100)
+    n = jp.q_grid.shape[1]
+    assert np.array_equal(jp.q(grid), jp.q(s[:20000]).reshape(100, 2, 100, n))
+    assert np.array_equal(jp.dq_ds(grid), jp.dq_ds(s[:20000]).reshape(100, 2, 100, n))
+    assert np.array_equal(jp.q(2.0), jp.q(np.array([2.0]))[0])
+    assert np.array_equal(jp.dq_ds(2.0), jp.dq_ds(np.array([2.0]))[0])
+
+
+def test_velocity_at_the_boundary_touch_is_the_central_difference():
+    """At the ellipse's touch (``sin q2 = 0``, ``J`` singular) ``dq_d/ds`` stays finite."""
+    jp = REFERENCES["ellipse-flip"]
+    dq = jp.dq_ds(np.array([10.0]))[0]
+    h = 1e-6 * jp.period
+    lo, hi = 10.0 - h, 10.0 + h
+    cd = (jp.q(hi) - jp.q(lo)) / (hi - lo)
+    assert np.all(np.isfinite(dq)) and np.array_equal(dq, cd)
+    assert abs(dq[1]) > 0.01  # q2 passes through 0 with non-zero slope (flip)
