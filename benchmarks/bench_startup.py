@@ -1,49 +1,90 @@
-"""Start-up cost: ``cobot-design --help`` and ``import cobot_design`` against numpy's import.
+"""Start-up cost: ``cobot-design --help``, ``import cobot_design`` and a warm ``simulate``.
 
 Usage: ``python benchmarks/bench_startup.py [--repeat 7]``
 
-Each command runs in a fresh interpreter ``--repeat`` times; the median wall time is
-printed with the difference to the baseline ``python -c "import numpy"`` measured in the
-same run (target: ``--help`` within 0.3 s of it).
+Each command runs in a fresh interpreter ``--repeat`` times, alternating; the medians of
+the wall time and of the CPU time (user + system of the child) are printed with the
+difference to a baseline measured in the same run:
+
+- ``--help`` against ``python -c "import numpy"`` (target: within 0.3 s of wall time);
+- ``python -m cobot_design simulate --no-plots`` (the circle, ~10 ms of simulation) with
+  warm caches (a private cache folder filled by a first run) against
+  ``python -c "import numpy, casadi"`` (target: within 0.5 s of CPU time), with their
+  ratio.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
-COMMANDS = {
-    "baseline: import numpy": [sys.executable, "-c", "import numpy"],
-    "import cobot_design": [sys.executable, "-c", "import cobot_design"],
-    "cobot-design --help": [sys.executable, "-m", "cobot_design", "--help"],
-    "cobot-design simulate --help": [sys.executable, "-m", "cobot_design", "simulate", "--help"],
-}
+REPO = Path(__file__).resolve().parents[1]
 
 
-def median_time(cmd: list[str], repeat: int) -> float:
-    """Median wall time of ``cmd`` over ``repeat`` runs, s."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+def commands(out: str) -> dict[str, list[str]]:
+    """The measured commands; ``out`` is the simulation's output folder."""
+    py = sys.executable
+    return {
+        "baseline: import numpy": [py, "-c", "import numpy"],
+        "import cobot_design": [py, "-c", "import cobot_design"],
+        "cobot-design --help": [py, "-m", "cobot_design", "--help"],
+        "cobot-design simulate --help": [py, "-m", "cobot_design", "simulate", "--help"],
+        "baseline: import numpy, casadi": [py, "-c", "import numpy, casadi"],
+        "cobot-design simulate --no-plots": [
+            *(py, "-m", "cobot_design", "simulate", "--no-plots", "--out", out)
+        ],
+    }
+
+
+def timed(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall and CPU time (user + system) of one run of ``cmd`` in a fresh process, s."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=REPO)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
-    base = None
-    for name, cmd in COMMANDS.items():
-        t = median_time(cmd, args.repeat)
-        base = t if base is None else base
-        extra = "" if t is base else f"  (+{t - base:.3f} s over the baseline)"
-        print(f"{name:32s} {t:.3f} s{extra}")
-    print("target: cobot-design --help within 0.3 s of the baseline")
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "COBOT_DESIGN_CACHE": str(Path(tmp) / "cache")}
+        env["PYTHONPATH"] = str(REPO)
+        cmds = commands(str(Path(tmp) / "out"))
+        timed(cmds["cobot-design simulate --no-plots"], env)  # fills the caches
+        runs: dict[str, list[tuple[float, float]]] = {name: [] for name in cmds}
+        for _ in range(args.repeat):
+            for name, cmd in cmds.items():
+                runs[name].append(timed(cmd, env))
+    med = {
+        name: (statistics.median(w for w, _ in r), statistics.median(c for _, c in r))
+        for name, r in runs.items()
+    }
+    print(f"{'command':34s} {'wall s':>7s} {'cpu s':>7s}  (median of {args.repeat})")
+    base = "baseline: import numpy"
+    for name, (wall, cpu) in med.items():
+        if name.startswith("baseline"):
+            base = name
+            print(f"{name:34s} {wall:7.3f} {cpu:7.3f}")
+            continue
+        bw, bc = med[base]
+        print(
+            f"{name:34s} {wall:7.3f} {cpu:7.3f}  (+{wall - bw:.3f} s wall, +{cpu - bc:.3f} s "
+            f"CPU, CPU x{cpu / bc:.2f} over {base[10:]!r})"
+        )
+    print("targets: cobot-design --help within 0.3 s (wall) of import numpy; a warm")
+    print("simulate --no-plots within 0.5 s of CPU of import numpy, casadi")
 
 
 if __name__ == "__main__":

@@ -374,8 +374,6 @@ def _boundary_touches(curve: Curve, params, s: np.ndarray, c2: np.ndarray) -> np
     middle, and the candidates inside it are dropped. Touches closer than 1e-9 of the
     parameter span are merged.
     """
-    from scipy.optimize import brentq
-
     L1, L2 = link_lengths(params)
     a = np.abs(c2)
     on = 1 - a <= 1e-9
@@ -401,6 +399,8 @@ def _boundary_touches(curve: Curve, params, s: np.ndarray, c2: np.ndarray) -> np
             return float(curve.P(x) @ curve.dP(x))
 
         if radial(lo) * radial(hi) < 0:
+            from scipy.optimize import brentq  # here only: importing scipy costs 0.4 s
+
             x = brentq(radial, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps)
         else:
             x = float(s[i])

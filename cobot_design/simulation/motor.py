@@ -1,4 +1,4 @@
-r"""The sun-gear motor: a velocity servo given as a python-control LTI object.
+r"""The sun-gear motor: a velocity servo, a python-control LTI object or first order.
 
 The drive receives a speed command ``u`` (rad/s), held by the controller's zero-order
 hold, and its speed ``w_s`` (rad/s) follows a strictly proper, stable SISO servo
@@ -32,13 +32,16 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
-import control
 import numpy as np
 
 from .._validate import positive
+from ._lti import is_lti, python_control
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["Motor", "first_order_servo"]
 
@@ -57,7 +60,25 @@ def first_order_servo(time_constant: float = 0.01) -> control.TransferFunction:
         Continuous-time, unit static gain, from commanded to actual speed (rad/s).
     """
     T = positive("time_constant", time_constant)
-    return control.tf([1.0], [T, 1.0])
+    return python_control().tf([1.0], [T, 1.0])
+
+
+def _first_order_realisation(T: float) -> tuple[np.ndarray, ...]:
+    """``(A, B, C, D)`` and the monic ``(num, den)`` of ``1 / (T s + 1)``, without python-control.
+
+    The controllable canonical form python-control's ``ss(tf([1], [T, 1]))`` gives
+    (``A = -1/T``, ``B = 1``, ``C = 1/T``; ``ss2tf``: ``num = [1/T]``, ``den = [1, 1/T]``),
+    the same numbers (``tests/simulation/test_motor.py`` compares them).
+    """
+    a = 1.0 / T
+    return (
+        np.array([[-a]]),
+        np.array([[1.0]]),
+        np.array([[a]]),
+        np.array([[0.0]]),
+        np.array([a]),
+        np.array([1.0, a]),
+    )
 
 
 @dataclass(frozen=True)
@@ -66,9 +87,11 @@ class Motor:
 
     Parameters
     ----------
-    servo : control.LTI, optional
+    servo : control.LTI or float, optional
         Continuous-time, SISO, strictly proper and stable transfer function or state
-        space from command to speed; default :func:`first_order_servo` (10 ms).
+        space from command to speed; or the time constant ``T`` (s) of the first-order
+        servo ``1 / (T s + 1)`` (the same model as :func:`first_order_servo`, realised
+        without importing python-control); default 0.01 (10 ms).
     speed_limit : float
         Largest commanded speed, rad/s (default 100; ``inf`` for none).
     accel_limit : float
@@ -92,17 +115,28 @@ class Motor:
     _description: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        servo = first_order_servo() if self.servo is None else self.servo
-        if not isinstance(servo, control.LTI):
-            raise ValueError(f"servo must be a python-control LTI object, got {servo!r}")
-        if not servo.isctime():
-            raise ValueError(f"servo must be continuous-time, got dt={servo.dt!r}")
-        if servo.ninputs != 1 or servo.noutputs != 1:
+        servo = 0.01 if self.servo is None else self.servo
+        if isinstance(servo, (int, float, np.number)) and not isinstance(servo, bool):
+            servo = positive("servo time constant", servo)
+            A, B, C, D, num, den = _first_order_realisation(servo)
+        elif not is_lti(servo):
             raise ValueError(
-                f"servo must be SISO, got {servo.ninputs} inputs, {servo.noutputs} outputs"
+                f"servo must be a python-control LTI object or a time constant (s), got {servo!r}"
             )
-        ss = control.ss(servo)
-        A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (ss.A, ss.B, ss.C, ss.D))
+        else:
+            if not servo.isctime():
+                raise ValueError(f"servo must be continuous-time, got dt={servo.dt!r}")
+            if servo.ninputs != 1 or servo.noutputs != 1:
+                raise ValueError(
+                    f"servo must be SISO, got {servo.ninputs} inputs, {servo.noutputs} outputs"
+                )
+            ct = python_control()
+            ss = ct.ss(servo)
+            A, B, C, D = (
+                np.atleast_2d(np.asarray(m, dtype=float)) for m in (ss.A, ss.B, ss.C, ss.D)
+            )
+            tf = ct.ss2tf(ss)
+            num, den = (np.asarray(c[0][0], dtype=float) for c in (tf.num, tf.den))
         if A.size == 0:
             raise ValueError("servo must have dynamics (a static gain would make w_s jump)")
         if np.any(np.abs(D) > 0):
@@ -124,13 +158,12 @@ class Motor:
         object.__setattr__(self, "B", B.reshape(-1, 1))
         object.__setattr__(self, "C", C.reshape(1, -1))
         object.__setattr__(self, "dc_gain", dc)
-        tf = control.ss2tf(ss)
         object.__setattr__(
             self,
             "_description",
             {
-                "num": np.asarray(tf.num[0][0], dtype=float).tolist(),
-                "den": np.asarray(tf.den[0][0], dtype=float).tolist(),
+                "num": num.tolist(),
+                "den": den.tolist(),
                 "speed_limit": self.speed_limit,
                 "accel_limit": self.accel_limit,
             },

@@ -31,13 +31,16 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import casadi as ca
-import control
 import numpy as np
 
 from .._validate import positive
+from ._lti import is_lti, python_control
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["Sensors"]
 
@@ -65,8 +68,8 @@ class Sensors:
     counts_per_rev: int | None = None
     velocity: Literal["ideal", "difference"] = "ideal"
     filter: Any = None
-    _fsys: Any = field(default=None, init=False, repr=False, compare=False)
     _zoh: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _system: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.counts_per_rev is not None:
@@ -77,14 +80,14 @@ class Sensors:
         if self.velocity not in ("ideal", "difference"):
             raise ValueError(f"velocity must be 'ideal' or 'difference', got {self.velocity!r}")
         f = self.filter
-        if f is not None and not isinstance(f, control.LTI):
+        if f is not None and not is_lti(f):
             object.__setattr__(self, "filter", positive("filter cut-off frequency (Hz)", f))
-        elif isinstance(f, control.LTI):
+        elif is_lti(f):
             if not f.isctime() or f.ninputs != 1 or f.noutputs != 1:
                 raise ValueError("filter must be a continuous-time SISO LTI object")
-            if abs(float(np.real(control.dcgain(f))) - 1.0) > 1e-9:
-                raise ValueError(f"filter must have unit static gain, got {control.dcgain(f)}")
-        object.__setattr__(self, "_fsys", self._filter_system())
+            gain = python_control().dcgain(f)
+            if abs(float(np.real(gain)) - 1.0) > 1e-9:
+                raise ValueError(f"filter must have unit static gain, got {gain}")
 
     @classmethod
     def ideal(cls) -> Sensors:
@@ -130,15 +133,18 @@ class Sensors:
             SISO, unit static gain, from raw to filtered velocity (rad/s); ``None`` for
             ideal velocities or the raw difference.
         """
-        return self._fsys
+        if not self._system:  # built on first use (a filter imports python-control)
+            self._system.append(self._filter_system())
+        return self._system[0]
 
     def _filter_system(self) -> control.StateSpace | None:
         if self.velocity == "ideal" or self.filter is None:
             return None
-        if isinstance(self.filter, control.LTI):
-            return control.ss(self.filter)
+        ct = python_control()  # a filter is a python-control object
+        if is_lti(self.filter):
+            return ct.ss(self.filter)
         w = 2 * np.pi * self.filter
-        return control.ss(control.tf([w], [1.0, w]))
+        return ct.ss(ct.tf([w], [1.0, w]))
 
     @property
     def n_filter_states(self) -> int:
@@ -171,7 +177,7 @@ class Sensors:
         if key not in self._zoh:
             if np.any(np.abs(np.asarray(sys.D)) > 0):
                 raise ValueError("velocity filter must be strictly proper")
-            d = control.c2d(sys, key, method="zoh")
+            d = python_control().c2d(sys, key, method="zoh")
             self._zoh[key] = (
                 np.atleast_2d(np.asarray(d.A, dtype=float)),
                 np.asarray(d.B, dtype=float).reshape(-1, 1),

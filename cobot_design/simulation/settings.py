@@ -47,13 +47,13 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
-import control
 import numpy as np
 
 from .._io import atomic_write_text, read_text_file
 from .._validate import positive, positive_int, real_array
+from ._lti import is_lti, python_control
 from .human import HUMANS, Human, get_human
-from .motor import Motor, first_order_servo
+from .motor import Motor
 from .sensors import Sensors
 
 __all__ = [
@@ -204,7 +204,7 @@ class SensingSettings:
         if not isinstance(sensors, Sensors):
             raise ValueError(f"sensors must be a Sensors, got {sensors!r}")
         f = sensors.filter
-        if isinstance(f, control.LTI):
+        if is_lti(f):
             return cls(sensors.counts_per_rev, sensors.velocity, None, *_tf_coefficients(f))
         return cls(sensors.counts_per_rev, sensors.velocity, f)
 
@@ -213,7 +213,7 @@ class SensingSettings:
 def _sensors(s: SensingSettings) -> Sensors:
     filt: Any = s.cutoff_hz
     if s.filter_num is not None:
-        filt = control.tf(list(s.filter_num), list(s.filter_den or ()))
+        filt = python_control().tf(list(s.filter_num), list(s.filter_den or ()))
     return Sensors(counts_per_rev=s.counts_per_rev, velocity=s.velocity, filter=filt)
 
 
@@ -287,9 +287,13 @@ def _tf_coefficients(lti: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Numerator and denominator of a SISO LTI object (a transfer function's own ones).
 
     A state-space object is converted with :func:`control.ss2tf`; leading coefficients
-    at round-off level (``<= 1e-12`` of the largest) are dropped.
+    at round-off level (``<= 1e-12`` of the largest) are dropped. A number is the time
+    constant ``T`` of a first-order servo (:class:`.Motor`): ``(1,), (T, 1)``.
     """
-    tf = lti if isinstance(lti, control.TransferFunction) else control.ss2tf(control.ss(lti))
+    if not is_lti(lti):
+        return (1.0,), (float(lti), 1.0)
+    ct = python_control()
+    tf = lti if isinstance(lti, ct.TransferFunction) else ct.ss2tf(ct.ss(lti))
 
     def trim(c: Any) -> tuple[float, ...]:
         c = np.asarray(c, dtype=float).ravel()
@@ -305,9 +309,9 @@ def _tf_coefficients(lti: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
 @functools.lru_cache(maxsize=64)
 def _motor(m: MotorSettings) -> Motor:
     if m.servo_num is not None:
-        servo = control.tf(list(m.servo_num), list(m.servo_den or ()))
-    else:
-        servo = first_order_servo(m.time_constant)
+        servo = python_control().tf(list(m.servo_num), list(m.servo_den or ()))
+    else:  # 1 / (T s + 1), realised by the Motor without python-control
+        servo = m.time_constant
     return Motor(servo=servo, speed_limit=m.speed_limit, accel_limit=m.accel_limit)
 
 
