@@ -145,11 +145,11 @@ def function_map(points: np.ndarray) -> float:
     """
     import casadi as ca
 
-    from cobot_design.analysis.manipulability import _functions
+    from cobot_design.analysis._measures import measure_functions
     from cobot_design.paths.ik import inverse_kinematics
 
     q, ok = inverse_kinematics(points, P, 1)
-    f_stacked = _functions(P, 1e-12)[3]
+    f_stacked = measure_functions(P, 1e-12)[3]  # the bound stacked Function of all measures
     t0 = time.perf_counter()
     f_stacked.map(int(ok.sum()))(ca.DM(np.ascontiguousarray(q[ok].T))).full()
     return time.perf_counter() - t0
