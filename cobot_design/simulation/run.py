@@ -461,6 +461,10 @@ def prepare(
 
     if n_samples < 2:
         raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
+    if run.backend == "vm":
+        # the VM runs whole chunks of one mapaccum: no longer than the run (a 0.3 s
+        # path-indexed run built a 1000-step mapaccum in 22 s, 0.9 s for its 301 steps)
+        chunk = min(chunk, n_samples)
     # the memory of a run, before its loop is built and its inputs are made
     n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
     budget.check_run(
