@@ -92,8 +92,8 @@ def inverse_kinematics(
     x, y = X[..., 0], X[..., 1]
     c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
     reachable = np.abs(c2) <= 1.0 + tol
-    q = np.full((*reachable.shape, 2), np.nan)
-    if not reachable.all():  # only the reachable points: atan2 is most of a map's cost
+    every = bool(reachable.all())
+    if not every:  # only the reachable points: atan2 is most of a map's cost
         x, y, c2 = x[reachable], y[reachable], c2[reachable]
         e = e[reachable] if e.ndim else e
     c2 = np.clip(c2, -1.0, 1.0)
@@ -101,6 +101,9 @@ def inverse_kinematics(
     q1 = np.arctan2(y, x) - np.arctan2(L2 * np.sin(q2), L1 + L2 * np.cos(q2))
     # q1 is in (-2 pi, 2 pi): wrap to (-pi, pi] by one shift of 2 pi where needed
     q1 = q1 - 2.0 * np.pi * (q1 > np.pi) + 2.0 * np.pi * (q1 <= -np.pi)
+    if every:  # no scatter through the mask
+        return np.stack([q1, q2], axis=-1), reachable
+    q = np.full((*reachable.shape, 2), np.nan)
     q[reachable, 0] = q1
     q[reachable, 1] = q2
     return q, reachable
