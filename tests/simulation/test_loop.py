@@ -190,6 +190,19 @@ def test_path_indexed_run_on_a_line_with_a_constant_coordinate(points):
     assert np.allclose(runs["compiled"].q, runs["vm"].q, atol=1e-12, rtol=0)
 
 
+def test_a_vm_run_builds_no_chunk_longer_than_itself():
+    """The VM runs whole chunks of one mapaccum: a 0.3 s run builds 301 steps, not 1000.
+
+    (A 1000-step mapaccum of the path-indexed line above took 22 s to build; 301, 0.9 s.)
+    """
+    from cobot_design.simulation import prepare
+
+    short = prepare("circle", "proportional-ratio", t_f=0.3, backend="vm")
+    assert short.sim.chunk == short.n_samples == 301
+    assert prepare("circle", "proportional-ratio", t_f=2.0, backend="vm").sim.chunk == 1000
+    assert prepare("circle", "proportional-ratio", t_f=0.3).sim.chunk == 1000  # compiled
+
+
 def _arc_spline():
     from cobot_design.paths.curves import waypoint_spline
 
