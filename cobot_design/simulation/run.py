@@ -265,8 +265,8 @@ class PreparedRun:
         inputs block by block.
         """
         n_pad = -(-self.n_samples // self.sim.chunk) * self.sim.chunk
-        # the threads of a batch build it once (CasADi's lock: the reference evaluation
-        # builds mapped Functions and takes it anyway, so no second lock to order)
+        # the threads of a batch build it once (CasADi's lock: the curve's evaluator is
+        # built holding it on first use anyway, so no second lock to order)
         with CASADI_LOCK:
             return _cached(_REFS, self.ref_key, lambda: self.seq_rows(0, n_pad), size=8)
 
