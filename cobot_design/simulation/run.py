@@ -272,8 +272,8 @@ class PreparedRun:
         inputs block by block.
         """
         n_pad = -(-self.n_samples // self.sim.chunk) * self.sim.chunk
-        # the threads of a batch build it once (CasADi's lock: the reference evaluation
-        # builds mapped Functions and takes it anyway, so no second lock to order)
+        # the threads of a batch build it once (CasADi's lock: the curve's evaluator is
+        # built holding it on first use anyway, so no second lock to order)
         with CASADI_LOCK:
             return _cached(_REFS, self.ref_key, lambda: self.seq_rows(0, n_pad), size=8)
 
@@ -468,6 +468,10 @@ def prepare(
 
     if n_samples < 2:
         raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
+    if run.backend == "vm":
+        # the VM runs whole chunks of one mapaccum: no longer than the run (a 0.3 s
+        # path-indexed run built a 1000-step mapaccum in 22 s, 0.9 s for its 301 steps)
+        chunk = min(chunk, n_samples)
     # the memory of a run, before its loop is built and its inputs are made
     n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
     budget.check_run(
@@ -642,6 +646,11 @@ def _initial_pose(
     return unwrap_to(q_ik, jp.q_grid[0]), "path"
 
 
+#: Samples of the time-indexed reference computed at once by ``seq_rows`` (its numpy
+#: temporaries and the rows they fill stay in the cache: 20 % less CPU than 65536).
+_REF_BLOCK = 8192
+
+
 def _reference_inputs(
     sim: Simulator,
     curve: Curve,
@@ -658,10 +667,12 @@ def _reference_inputs(
         t = np.arange(lo, hi, step) * T_s
         seq = np.zeros((t.size, sim.seq.size))
         seq[:, sim.seq["t"]] = t[:, None]
-        if ref.mode == "time":
-            r = jp.time_indexed(t)
-            for k in ("q_d", "dq_d", "X_d", "dX_d"):
-                seq[:, sim.seq[k]] = r[k]
+        if ref.mode == "time":  # in blocks that stay in cache (the columns are strided)
+            for a in range(0, t.size, _REF_BLOCK):
+                r = jp.time_indexed(t[a : a + _REF_BLOCK])
+                rows = seq[a : a + _REF_BLOCK]
+                for k in ("q_d", "dq_d", "X_d", "dX_d"):
+                    rows[:, sim.seq[k]] = r[k]
         return seq
 
     key = (
