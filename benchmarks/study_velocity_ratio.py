@@ -169,8 +169,10 @@ def print_tables(rows: dict[tuple[str, str], list[dict]], human_names: list[str]
     print("\nCompleted per human (law, gains: " + ", ".join(human_names) + ")")
     for law, gname in rows:
         per = [[r for r in rows[(law, gname)] if r["human"] == h] for h in human_names]
-        print(f"  {law:34s} {gname:14s} " + "  ".join(
-            f"{sum(r['completed'] for r in p)}/{len(p)}" for p in per))  # fmt: skip
+        print(
+            f"  {law:34s} {gname:14s} "
+            + "  ".join(f"{sum(r['completed'] for r in p)}/{len(p)}" for p in per)
+        )
 
 
 def main() -> None:
@@ -205,8 +207,10 @@ def main() -> None:
                         rows[(law, gname)].append(row)
     elapsed = time.perf_counter() - t0
     n = sum(len(v) for v in rows.values())
-    print(f"{n} runs in {elapsed:.0f} s; {len(segs)} segments x {len(hs)} humans x "
-          f"{len(counts)} encoders per row")  # fmt: skip
+    print(
+        f"{n} runs in {elapsed:.0f} s; {len(segs)} segments x {len(hs)} humans x "
+        f"{len(counts)} encoders per row"
+    )
     print_tables(rows, [h.name for h, _, _ in hs])
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:

@@ -128,8 +128,8 @@ def _signals_held() -> Iterator[None]:
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
-        for s in dict.fromkeys(pending):  # each once, in the order they came
-            signal.raise_signal(s)
+        for signum in dict.fromkeys(pending):  # each once, in the order they came
+            signal.raise_signal(signum)
 
 
 def _write_marker(marker: Path, text: str) -> None:

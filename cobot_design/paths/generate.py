@@ -226,11 +226,16 @@ class HumanSpeedModel(Protocol):
     A :class:`~cobot_design.simulation.human.Human` has these fields (N/m, N s/m, N).
     """
 
-    stiffness: float
-    damping: float
-    hand_damping: float
-    push_force: float
-    pace: float
+    @property
+    def stiffness(self) -> float: ...  # noqa: D102
+    @property
+    def damping(self) -> float: ...  # noqa: D102
+    @property
+    def hand_damping(self) -> float: ...  # noqa: D102
+    @property
+    def push_force(self) -> float: ...  # noqa: D102
+    @property
+    def pace(self) -> float: ...  # noqa: D102
 
 
 # -- specs ---------------------------------------------------------------------------------
@@ -481,13 +486,13 @@ def _draw(
     R_t = R_hi + m - delta if family == "stretch" else R_lo - m + delta
     sign = 1.0 if family == "stretch" else -1.0  # vertex points away from / at the base
     if rng.integers(2) == 0:
-        a = scale * W * rng.uniform(0.08, 0.3)  # radial semi-axis
-        b = scale * W * rng.uniform(0.04, 0.25)  # tangential
+        a_r = scale * W * rng.uniform(0.08, 0.3)  # radial semi-axis
+        b_t = scale * W * rng.uniform(0.04, 0.25)  # tangential
         if family == "stretch":
-            b = min(b, 0.9 * math.sqrt(a * R_t))  # the vertex is the farthest point
+            b_t = min(b_t, 0.9 * math.sqrt(a_r * R_t))  # the vertex is the farthest point
         tn = np.linspace(-math.pi / 2, math.pi / 2, _N_OPEN)
-        local = np.stack([sign * a * np.cos(tn), b * np.sin(tn)], axis=1)  # vertex at (+-a, 0)
-        pts = (R_t - sign * a) * _unit(theta) + local @ _rot(theta).T
+        local = np.stack([sign * a_r * np.cos(tn), b_t * np.sin(tn)], axis=1)  # vertex (+-a, 0)
+        pts = (R_t - sign * a_r) * _unit(theta) + local @ _rot(theta).T
         return (pts[::-1] if rng.integers(2) else pts), False, "bump"
     ell = scale * W * rng.uniform(0.1, 0.5)
     beta = theta + math.radians(rng.uniform(-30.0, 30.0))  # direction of approach

@@ -263,7 +263,7 @@ class JointPath:
         numpy.ndarray
             Joint angles, rad: shape ``s.shape + (n_joints,)``.
         """
-        u, loops = self._fold(s)
+        u, loops = self._fold(np.asarray(s, dtype=float))
         return self._continued(u, loops, self._raw(u))
 
     def _continued(self, u: np.ndarray, loops: np.ndarray, raw: np.ndarray) -> np.ndarray:

@@ -299,8 +299,9 @@ def save_animation(
             f"animation file {str(path)!r}: MP4 needs ffmpeg on PATH (not found); "
             f"write a .gif instead"
         )
-    fig, draw, n = _build(result, positive("fps", fps), positive("speed", speed))
-    writer = PillowWriter(fps=fps) if suffix == ".gif" else FFMpegWriter(fps=fps)
+    rate = max(1, round(positive("fps", fps)))  # the writers take whole frames per second
+    fig, draw, n = _build(result, rate, positive("speed", speed))
+    writer = PillowWriter(fps=rate) if suffix == ".gif" else FFMpegWriter(fps=rate)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=suffix, dir=path.parent)
     os.close(fd)

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import unknown_keys
 from .engines import Engine, get_engine
 from .methods import TuningResult
 from .problem import TuningProblem
@@ -187,7 +188,7 @@ def select(
     start_structure = names[0] if start_structure is None else start_structure
     if start_structure not in problems:
         raise ValueError(f"start structure {start_structure!r} is not one of {names}")
-    unknown = sorted(set(candidates) - set(problems))
+    unknown = unknown_keys(candidates, problems)
     if unknown:
         raise ValueError(f"candidates of structure(s) {unknown} that have no problem")
     if "start" not in candidates.get(start_structure, {}):

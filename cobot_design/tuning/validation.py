@@ -255,7 +255,7 @@ def fragility(
                 rows.append((problem.variables[j].name, sign * st, float(xp[j])))
     ev = problem.evaluate(np.array(X), scen, engine=engine)
     base_c, base_r = float(ev.aggregate[0]), float(ev.completion_rate[0])
-    pert = [
+    pert: list[dict[str, Any]] = [
         {
             "variable": name,
             "relative": rel,

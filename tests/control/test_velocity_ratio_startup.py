@@ -56,8 +56,16 @@ def test_start_up_redirects_the_motion_onto_the_desired_direction(model):
     ctrl0 = VelocityRatioController(use_omega=False, gains=np.zeros(4))
     dq, dq_d = np.array([[1e-3, -2e-3]]), np.array([[0.3, 0.1]])
     q = np.array([[0.2, 1.5]])
-    inputs = dict(q=q, dq=dq, w_s=np.zeros((1, 1)), q_d=q, dq_d=dq_d, X_d=np.zeros((1, 2)),
-                  dX_d=np.zeros((1, 2)), t=np.zeros((1, 1)))  # fmt: skip
+    inputs = dict(
+        q=q,
+        dq=dq,
+        w_s=np.zeros((1, 1)),
+        q_d=q,
+        dq_d=dq_d,
+        X_d=np.zeros((1, 2)),
+        dX_d=np.zeros((1, 2)),
+        t=np.zeros((1, 1)),
+    )
     ctrl.gains = np.zeros(4)  # the paper's correction off: only the start-up term remains
     got = evaluate(ctrl, model, inputs)[0, 0]
     A, S = model.gear_matrix()
@@ -111,9 +119,16 @@ def test_n3_layout(name):
     rng = np.random.default_rng(3)
     n = 500
     q = rng.uniform(-np.pi, np.pi, (n, 3))
-    inputs = dict(q=q, dq=rng.normal(0, 0.03, (n, 3)), w_s=rng.normal(0, 1, (n, 2)),
-                  q_d=q + rng.normal(0, 0.1, (n, 3)), dq_d=rng.normal(0, 0.05, (n, 3)),
-                  X_d=np.zeros((n, 2)), dX_d=np.zeros((n, 2)), t=np.zeros((n, 1)))  # fmt: skip
+    inputs = dict(
+        q=q,
+        dq=rng.normal(0, 0.03, (n, 3)),
+        w_s=rng.normal(0, 1, (n, 2)),
+        q_d=q + rng.normal(0, 0.1, (n, 3)),
+        dq_d=rng.normal(0, 0.05, (n, 3)),
+        X_d=np.zeros((n, 2)),
+        dX_d=np.zeros((n, 2)),
+        t=np.zeros((n, 1)),
+    )
     w = evaluate(ctrl, model, inputs)
     assert w.shape == (n, 2) and np.all(np.isfinite(w))
     assert np.max(np.abs(w - evaluate(_paper_twin(ctrl), model, inputs))) > 1e-4

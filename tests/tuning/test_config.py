@@ -205,7 +205,7 @@ def test_config_reader_has_limits(tmp_path):
     with pytest.raises(ValueError, match="'/dev/zero' is not a regular file"):
         load_config("/dev/zero")
     deep = tmp_path / "deep.toml"
-    deep.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    deep.write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")  # under the 1 MiB cap
     with pytest.raises(ValueError, match="deep.toml' is not valid TOML: nested too deeply"):
         load_config(deep)
     big = tmp_path / "big.toml"
