@@ -9,8 +9,11 @@ Draws a seeded set of tasks that no shipped configuration, test or tuning run us
   :mod:`cobot_design.paths.generate`) with path seeds from 100000 up (the shipped example
   draws 0-29999);
 - humans with parameters off every preset: leaders of stiffness 150-600 N/m, damping
-  15-60 N s/m, pace 0.7-1.4 and force noise 0-2 N on the time-indexed reference; pushers
-  of 0.3-2 N with noise 0-1.5 N on the path-indexed one;
+  15-60 N s/m and force noise 0-2 N, half on the time-indexed reference at a pace within
+  +-10 % of the clock, half on the path-indexed one at a pace of 0.7-1.4 (a leader
+  slower or faster than a time-indexed reference is pulled off the path by design, the
+  reason the path-indexed mode exists); pushers of 0.3-2 N with noise 0-1.5 N on the
+  path-indexed reference;
 - encoders of 16384, 8192, 4096, 3000 and 2000 counts/rev (8192 and 3000 appear nowhere
   else), velocities by the 30 Hz filtered difference;
 - masses and joint friction within +-10 % of Table 1;
@@ -77,13 +80,16 @@ def unseen_tasks(n: int, seed: int, segments_only: bool = False) -> ScenarioSet:
             reference = "path"
         else:
             human = "noisy-leader"
+            # a leader on the clock keeps its pace within +-10 %; one of another pace
+            # follows a path-indexed reference (a time-indexed one fights it by design)
+            reference = "time" if rng.random() < 0.5 else "path"
+            pace = rng.uniform(0.9, 1.1) if reference == "time" else rng.uniform(0.7, 1.4)
             hp = {
                 "stiffness": float(rng.uniform(150.0, 600.0)),
                 "damping": float(rng.uniform(15.0, 60.0)),
-                "pace": float(rng.uniform(0.7, 1.4)),
+                "pace": float(pace),
                 "noise_std": float(rng.uniform(0.0, 2.0)),
             }
-            reference = "time"
         out.append(
             Scenario(
                 f"u{i}",

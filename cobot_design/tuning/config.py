@@ -20,7 +20,14 @@ Top-level keys (``controller``, ``variables`` and ``train`` are required)::
     method = "cma"                    # default of --method: gradient | cma | coordinate
     budget = 200                      # default of --budget: design-vector evaluations
     seed = 0                          # seed of the search (CMA-ES sampling)
-    scheduler = "threads"             # default of --scheduler: threads[:N] | local:N | tcp://...
+    scheduler = "threads"             # default of --scheduler: threads[:N] | local:N (a
+                                      #   file cannot name a tcp:// scheduler: connecting
+                                      #   runs its code; --scheduler can)
+    robot = "myrobot.toml"            # a parameter file (cobot_design.params, 2 links),
+                                      #   relative to this file's folder: every scenario's
+                                      #   robot, under the sets' own params overrides
+    [base]                            # scenario fields shared by every set (below), under
+                                      #   each set's base (params, human_params merged)
     log_every = 100                   # log decimation of the runs (metrics use every sample)
     [fixed_gains]                     # gains that are not tuned: {name = value}
     [variables.K11]                   # one table per design variable, in vector order:
@@ -38,6 +45,10 @@ Top-level keys (``controller``, ``variables`` and ``train`` are required)::
                                       #   leaves), seed, by (seed, path, human): split
                                       #   [train] instead
     [requirements]                    # fields of Requirements (weights, aggregate, ...)
+
+A waypoint file named anywhere in a configuration file (``path = "my_path.csv"``) is
+read relative to that file's folder. The checkpoint's digest covers every such file's
+content, so an edited file is a new problem for ``--resume``.
 
 A scenario set table (``[train]``, ``[validation]``, ``[test]``) builds its scenarios from
 
@@ -69,6 +80,8 @@ from typing import Any
 
 from .._io import read_toml_file
 from .._validate import unknown_keys
+from ..paths.generate import is_generated
+from ..paths.presets import PAPER_EXPERIMENTS
 from .problem import TuningProblem
 from .requirements import Requirements
 from .scenarios import Scenario, ScenarioSet
@@ -101,6 +114,8 @@ _TOP = (
     "split",
     "requirements",
     "structures",
+    "robot",
+    "base",
 )
 _SET = ("base", "grid", "ranges", "n", "seed", "scenarios")
 _SPLIT = ("test_fraction", "held_out_fraction", "validation_fraction", "seed", "by")
@@ -125,12 +140,50 @@ def _int(where: str, value: Any, minimum: int) -> int:
     return value
 
 
-def _scenario_set(where: str, spec: Any) -> ScenarioSet:
-    """Build one scenario set table (module notes)."""
-    spec = _table(where, spec)
+_MERGED = ("params", "human_params")  # base entries merged key by key, the set's winning
+
+
+def _merged_base(shared: Mapping[str, Any], own: Mapping[str, Any]) -> dict[str, Any]:
+    """A set's ``base`` over the top-level ``[base]`` (and the robot file's params)."""
+    out = {**shared, **own}
+    for k in _MERGED:
+        if k in shared or k in own:
+            out[k] = {**dict(shared.get(k) or {}), **dict(own.get(k) or {})}
+    return out
+
+
+def _resolve_paths(obj: Any, root: Path | None) -> Any:
+    """Every waypoint file named under a ``path`` key, relative to ``root``."""
+    if root is None:
+        return obj
+
+    def one(v: Any) -> Any:
+        if isinstance(v, str):
+            if v in PAPER_EXPERIMENTS or is_generated(v) or os.path.isabs(v):
+                return v
+            return str(root / v)
+        if isinstance(v, list):
+            return [one(x) for x in v]
+        return _resolve_paths(v, root) if isinstance(v, Mapping) else v
+
+    if isinstance(obj, Mapping):
+        return {k: (one(v) if k == "path" else _resolve_paths(v, root)) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_resolve_paths(x, root) for x in obj]
+    return obj
+
+
+def _scenario_set(
+    where: str,
+    spec: Any,
+    shared: Mapping[str, Any] | None = None,
+    root: Path | None = None,
+) -> ScenarioSet:
+    """Build one scenario set table (module notes) over the shared base."""
+    spec = _resolve_paths(_table(where, spec), root)
     _unknown(where, spec, _SET)
     name = where.strip("[]").split(".")[-1]
-    base_d = dict(_table(f"{where}.base", spec.get("base", {})))
+    base_d = _merged_base(shared or {}, _table(f"{where}.base", spec.get("base", {})))
     base_d.setdefault("name", name)
     base_d.setdefault("path", "circle")
     try:
@@ -311,7 +364,10 @@ class TuneConfig:
         )
 
     def digest(self) -> str:
-        """SHA-256 of what determines the run: problem, structures, method, seed.
+        """SHA-256 of what determines the run: problem, structures, method, seed, inputs.
+
+        The inputs are the content of every waypoint file the scenarios read (an edited
+        file is another problem) and the package version.
 
         The problem holds its three scenario sets. The budget is left out, so that a
         resumed search may be given more evaluations.
@@ -321,11 +377,19 @@ class TuneConfig:
         str
             Hex digest.
         """
+        from .._version import __version__
+
+        inputs = {}  # the content of every waypoint file, not only its name
+        for s in (*self.train, *self.validation, *self.held_out):
+            if s.path not in inputs and Path(s.path).is_file():
+                inputs[s.path] = hashlib.sha256(Path(s.path).read_bytes()).hexdigest()
         data = {
             "problem": self.to_problem().to_dict(),
             "structures": list(self.structure_names),
             "method": self.method,
             "seed": self.seed,
+            "inputs": inputs,
+            "version": __version__,
         }
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
@@ -361,7 +425,7 @@ def _method(where: str, value: Any) -> str:
     return value
 
 
-def _scheduler(where: str, value: Any) -> str:
+def _scheduler(where: str, value: Any, from_file: bool = False) -> str:
     ok = isinstance(value, str) and (
         value == "threads" or value.startswith(("threads:", "local:", "tcp://"))
     )
@@ -370,7 +434,32 @@ def _scheduler(where: str, value: Any) -> str:
             f"{where} must be 'threads', 'threads:N', 'local:N' or "
             f"'tcp://host:port', got {value!r}"
         )
+    if from_file and value.startswith("tcp://"):
+        raise ValueError(
+            f"{where} = {value!r}: a configuration file cannot name a remote scheduler "
+            f"(connecting to one runs the code it sends); give --scheduler on the "
+            f"command line, or the engine in Python"
+        )
     return value
+
+
+def _robot_params(value: Any, root: Path | None) -> dict[str, float]:
+    """The ``robot`` key: a parameter file (relative to the config's folder), by symbol."""
+    from ..params import CobotParams, load_params
+
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"robot must be the name of a parameter file, got {value!r}")
+    path = Path(value) if root is None or os.path.isabs(value) else root / value
+    try:
+        robot = load_params(path)
+    except ValueError as exc:
+        raise ValueError(f"robot: {exc}") from None
+    if not isinstance(robot, CobotParams):
+        raise ValueError(
+            f"robot {value!r} is a chain of {robot.n_links} links: tuning scenarios take "
+            f"Table 1's 2-link symbols only (a chain runs as links = N, example_chain)"
+        )
+    return {k: float(v) for k, v in robot.symbol_values().items()}
 
 
 def _structures(value: Any, controller: str) -> tuple[str, ...]:
@@ -415,7 +504,9 @@ def _split(spec: Any, train: ScenarioSet) -> tuple[ScenarioSet, ScenarioSet, Sce
     return train, validation, test
 
 
-def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfig:
+def parse_config(
+    data: Mapping[str, Any], source: str = "<config>", root: str | os.PathLike[str] | None = None
+) -> TuneConfig:
     """Validate a configuration given as a mapping (the parsed TOML).
 
     Parameters
@@ -424,6 +515,10 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
         Top-level keys of the module notes.
     source : str
         Name used in messages (the file's).
+    root : path-like, optional
+        Folder that relative waypoint files and the ``robot`` file are read from (the
+        configuration file's; default: the working directory). A configuration read
+        from a file (``root`` given) cannot name a ``tcp://`` scheduler.
 
     Returns
     -------
@@ -458,15 +553,22 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
             raise ValueError(f"controller must be a registered name, got {controller!r}")
         structures = _structures(data.get("structures"), controller)
         variables = _variables("[variables]", data["variables"])
-        train = _scenario_set("[train]", data["train"])
+        where = None if root is None else Path(root)
+        shared = dict(_resolve_paths(_table("[base]", data.get("base", {})), where))
+        if "robot" in data:  # the robot file's parameters under every set's own
+            shared["params"] = {
+                **_robot_params(data["robot"], where),
+                **dict(shared.get("params") or {}),
+            }
+        train = _scenario_set("[train]", data["train"], shared, where)
         validation = ScenarioSet()
         if "split" in data:
             train, validation, held_out = _split(data["split"], train)
         else:
             key = "test" if "test" in data else "held_out"
-            held_out = _scenario_set(f"[{key}]", data[key])
+            held_out = _scenario_set(f"[{key}]", data[key], shared, where)
             if "validation" in data:
-                validation = _scenario_set("[validation]", data["validation"])
+                validation = _scenario_set("[validation]", data["validation"], shared, where)
         req = _table("[requirements]", data.get("requirements", {}))
         try:
             requirements = Requirements.from_dict(req)
@@ -486,7 +588,9 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
             method=_method("method", data.get("method", "cma")),
             budget=_int("budget", data.get("budget", 200), 1),
             seed=_int("seed", data.get("seed", 0), 0),
-            scheduler=_scheduler("scheduler", data.get("scheduler", "threads")),
+            scheduler=_scheduler(
+                "scheduler", data.get("scheduler", "threads"), from_file=root is not None
+            ),
             log_every=_int("log_every", data.get("log_every", 100), 1),
             description=description,
             source=source,
@@ -530,4 +634,4 @@ def load_config(path: str | os.PathLike[str]) -> TuneConfig:
     """
     p = Path(path)
     data = read_toml_file(p, "tuning config", MAX_CONFIG_BYTES)  # regular, small, shallow
-    return parse_config(data, p.name)
+    return parse_config(data, p.name, root=p.resolve().parent)

@@ -252,3 +252,80 @@ def test_split_into_three_seed_disjoint_sets(tmp_path):
     assert (len(cfg.train), len(cfg.validation), len(cfg.test)) == (4, 2, 2)
     sets = (cfg.train.seeds, cfg.validation.seeds, cfg.test.seeds)
     assert not (sets[0] & sets[1] or sets[0] & sets[2] or sets[1] & sets[2])
+
+
+OWN = """
+controller = "velocity-ratio"
+budget = 10
+robot = "robot/arm.toml"
+[variables.K11]
+lower = 1e-3
+upper = 20.0
+start = 0.0752
+[base]
+path = "paths/p.csv"
+sensing = { resolution = 4096, cutoff_hz = 30.0 }
+t_f = 1.0
+[train]
+n = 3
+seed = 1
+[train.base]
+human = "noisy-leader"
+[train.ranges]
+seed = { uniform = [0, 99] }
+m1 = { rel = 0.1 }
+[test]
+base = { human = "pusher", reference = "path" }
+"""
+
+
+def _own_robot_folder(tmp_path):
+    (tmp_path / "cfg" / "robot").mkdir(parents=True)
+    (tmp_path / "cfg" / "paths").mkdir()
+    (tmp_path / "cfg" / "robot" / "arm.toml").write_text(
+        "[cobot]\nL1 = 0.35\nL2 = 0.25\nm1 = 2.0\n"
+    )
+    (tmp_path / "cfg" / "paths" / "p.csv").write_text("0.30,0.10\n0.35,0.15\n0.40,0.12\n")
+    return _write(tmp_path / "cfg", OWN)
+
+
+def test_own_robot_file_shared_base_and_paths_beside_the_config(tmp_path, monkeypatch):
+    config = _own_robot_folder(tmp_path)
+    monkeypatch.chdir(tmp_path)  # another folder: the files are found beside the config
+    cfg = load_config(config)
+    for s in (*cfg.train, *cfg.test):
+        assert s.path == str(tmp_path / "cfg" / "paths" / "p.csv")
+        assert s.sensing == {"resolution": 4096, "cutoff_hz": 30.0} and s.t_f == 1.0
+        assert s.params["L1"] == 0.35 and s.params["L2"] == 0.25
+    # relative ranges are relative to the user's robot (m1 = 2.0), not to Table 1's
+    assert all(1.8 <= s.params["m1"] <= 2.2 for s in cfg.train)
+    assert cfg.test[0].params["m1"] == 2.0 and cfg.test[0].human == "pusher"
+
+
+def test_an_edited_waypoint_file_is_another_problem_for_resume(tmp_path):
+    config = _own_robot_folder(tmp_path)
+    before = load_config(config).digest()
+    assert load_config(config).digest() == before
+    (tmp_path / "cfg" / "paths" / "p.csv").write_text("0.30,0.10\n0.36,0.15\n0.40,0.12\n")
+    assert load_config(config).digest() != before  # the name alone was digested
+
+
+def test_bad_robot_files_and_remote_schedulers_are_refused(tmp_path):
+    config = _own_robot_folder(tmp_path)
+    text = config.read_text()
+    with pytest.raises(ValueError, match=r"robot: parameter file .*nope.toml' does not exist"):
+        load_config(
+            _write(tmp_path / "cfg", text.replace("robot/arm.toml", "nope.toml"), "a.toml")
+        )
+    link = "[[chain.links]]\nlength = 0.3\ncom = 0.1\nmass = 1.0\ninertia = 0.01\n"
+    gear = "[[chain.gears]]\nring_radius = 0.03\nsun_radius = 0.0075\n"
+    (tmp_path / "cfg" / "chain.toml").write_text("[chain]\n" + link * 3 + gear * 2)
+    bad = _write(tmp_path / "cfg", text.replace("robot/arm.toml", "chain.toml"), "b.toml")
+    with pytest.raises(ValueError, match="is a chain of 3 links"):
+        load_config(bad)
+    remote = _write(tmp_path / "cfg", 'scheduler = "tcp://127.0.0.1:8786"\n' + text, "c.toml")
+    with pytest.raises(ValueError, match="cannot name a remote scheduler"):
+        load_config(remote)
+    # the command line (an override) may name one
+    cfg = load_config(config).with_overrides(scheduler="tcp://127.0.0.1:8786")
+    assert cfg.scheduler == "tcp://127.0.0.1:8786"
