@@ -7,6 +7,7 @@ from .classical import (
     ClassicalController,
     DampedLeastSquaresBaseline,
 )
+from .defaults import DEFAULT_GAINS, RECOMMENDED_CONTROLLER
 from .velocity_ratio import PAPER_GAINS_VELOCITY_RATIO, VelocityRatioController
 
 __all__ = [
@@ -19,4 +20,6 @@ __all__ = [
     "DampedLeastSquaresBaseline",
     "PAPER_GAINS_VELOCITY_RATIO",
     "VelocityRatioController",
+    "RECOMMENDED_CONTROLLER",
+    "DEFAULT_GAINS",
 ]

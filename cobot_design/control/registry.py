@@ -6,9 +6,10 @@ from collections.abc import Callable
 
 from .base import Controller
 from .classical import CartesianBaseline, ClassicalController, DampedLeastSquaresBaseline
+from .defaults import DEFAULT_GAINS, RECOMMENDED_CONTROLLER
 from .hold_ratio import HoldRatio
 from .testing import PrescribedSpeed, ProportionalRatio
-from .velocity_ratio import PROVISIONAL_GAINS_STARTUP, VelocityRatioController
+from .velocity_ratio import VelocityRatioController
 
 __all__ = ["CONTROLLERS", "SIZED_CONTROLLERS", "get_controller", "register_controller"]
 
@@ -22,10 +23,11 @@ CONTROLLERS: dict[str, Callable[[], Controller]] = {
     "velocity-ratio-as-printed": lambda: VelocityRatioController(form="as-printed"),
     "velocity-ratio-no-omega": lambda: VelocityRatioController(use_omega=False),
     # the start-up option (derivations/velocity_ratio_startup.md): with the paper's law and
-    # gains, and without Omega with provisional gains (the recommended configuration)
+    # gains, and without Omega with the tuned default gains (the recommended configuration,
+    # control/defaults.py)
     "velocity-ratio-startup": lambda: VelocityRatioController(startup=True),
-    "velocity-ratio-no-omega-startup": lambda: VelocityRatioController(
-        PROVISIONAL_GAINS_STARTUP, use_omega=False, startup=True
+    RECOMMENDED_CONTROLLER: lambda: VelocityRatioController(
+        DEFAULT_GAINS[RECOMMENDED_CONTROLLER], use_omega=False, startup=True
     ),
     "classical": ClassicalController,
     "cartesian": CartesianBaseline,
