@@ -227,15 +227,29 @@ class HumanSpeedModel(Protocol):
     """
 
     @property
-    def stiffness(self) -> float: ...  # noqa: D102
+    def stiffness(self) -> float:
+        """Pull toward the human's target, N/m."""
+        ...
+
     @property
-    def damping(self) -> float: ...  # noqa: D102
+    def damping(self) -> float:
+        """Damping of the pull, N s/m."""
+        ...
+
     @property
-    def hand_damping(self) -> float: ...  # noqa: D102
+    def hand_damping(self) -> float:
+        """Damping of the hand on the end effector, N s/m."""
+        ...
+
     @property
-    def push_force(self) -> float: ...  # noqa: D102
+    def push_force(self) -> float:
+        """Push along the path's tangent, N."""
+        ...
+
     @property
-    def pace(self) -> float: ...  # noqa: D102
+    def pace(self) -> float:
+        """The human's pace relative to the path's nominal traversal."""
+        ...
 
 
 # -- specs ---------------------------------------------------------------------------------
