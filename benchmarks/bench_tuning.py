@@ -3,8 +3,9 @@
 Usage: ``python benchmarks/bench_tuning.py [--fast] [--budget N] [--methods ...]
 [--scheduler threads]`` (from the repository root).
 
-For the velocity-ratio controller on one fixed scenario set, the example configuration's
-(``cobot_design/tuning/example_tune.toml``: the circle, noisy leader and pusher, 16384 /
+For the velocity-ratio controller on one fixed scenario set, the circle problem that was
+the shipped example until it became path-diverse (``benchmarks/circle_tune.toml``: the
+circle, noisy leader and pusher, 16384 /
 4096 / 2000 counts/rev, masses and friction +-10%, 12 training and 12 held-out
 scenarios with disjoint noise seeds, CVaR of the worst quarter), each method (the
 coordinate search, CMA-ES, and the gradient method where
@@ -25,19 +26,22 @@ import json
 import os
 import platform
 import time
+from pathlib import Path
 
 import numpy as np
 
 from cobot_design._io import atomic_write_text
 from cobot_design.tuning import ScenarioSet, get_engine, tune
-from cobot_design.tuning.config import EXAMPLE_CONFIG, load_config
+from cobot_design.tuning.config import load_config
 
 FRACTIONS = (0.25, 0.5, 1.0)
+#: The circle-only robust problem (the shipped example before it became path-diverse).
+CIRCLE_CONFIG = Path(__file__).with_name("circle_tune.toml")
 
 
 def problem_and_budget(fast: bool, budget: int | None):
-    """The example's tuning problem (shortened with ``fast``) and the budget."""
-    cfg = load_config(EXAMPLE_CONFIG)
+    """The circle problem (shortened with ``fast``) and the budget."""
+    cfg = load_config(CIRCLE_CONFIG)
     problem = cfg.to_problem()
     if fast:
 

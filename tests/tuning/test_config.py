@@ -25,18 +25,32 @@ def _write(tmp_path, text, name="tune.toml"):
     return path
 
 
-def test_the_example_loads_with_disjoint_seeds_and_gives_a_problem():
+def test_the_example_is_path_diverse_and_holds_out_paths_and_humans():
+    from cobot_design.control import RECOMMENDED_CONTROLLER
+    from cobot_design.paths.generate import FAMILIES
+
     cfg = load_config(EXAMPLE_CONFIG)
-    assert isinstance(cfg, TuneConfig) and cfg.controller == "velocity-ratio"
+    assert isinstance(cfg, TuneConfig) and cfg.controller == RECOMMENDED_CONTROLLER
+    assert set(cfg.structure_names) == {RECOMMENDED_CONTROLLER, "velocity-ratio-startup"}
     assert [v.name for v in cfg.variables] == ["K11", "K12", "K21", "K22"]
     assert all(v.scale == "log" for v in cfg.variables)
-    assert len(cfg.train) >= 6 and len(cfg.held_out) >= 6
-    assert not (cfg.train.seeds & cfg.held_out.seeds)
-    for s in (*cfg.train, *cfg.held_out):
-        assert s.human in ("noisy-leader", "noisy-pusher")
-        for k in ("m1", "m2", "b1", "b2"):
-            assert k in s.params
-    assert {s.resolution for s in cfg.train} == {16384, 4096, 2000}
+    sets = {"train": cfg.train, "validation": cfg.validation, "test": cfg.test}
+    assert [len(x) for x in sets.values()] == [36, 16, 18]
+    for name, S in sets.items():
+        assert all(s.path.startswith("generated:") for s in S), name
+        assert {s.resolution for s in S} == {16384, 4096, 2000}, name
+        assert all(k in s.params for s in S for k in ("m1", "m2", "b1", "b2")), name
+    # held out by path and by human model: no held-out path or model is trained on
+    paths = {k: {s.path for s in S} for k, S in sets.items()}
+    humans = {k: {s.human for s in S} for k, S in sets.items()}
+    assert not (paths["train"] & paths["validation"] or paths["train"] & paths["test"])
+    assert not (paths["validation"] & paths["test"])
+    assert not (humans["train"] & humans["validation"] or humans["train"] & humans["test"])
+    assert {p.split(":")[1] for p in paths["train"]} <= set(FAMILIES)
+    # pushers and leaders in every set
+    for S in sets.values():
+        assert {s.reference for s in S} == {"time", "path"} or {s.reference for s in S} == {"path"}
+        assert any("pusher" in s.human for s in S) and any("leader" in s.human for s in S)
     problem = cfg.to_problem()
     assert problem.names == ("K11", "K12", "K21", "K22")
 
@@ -329,3 +343,22 @@ def test_bad_robot_files_and_remote_schedulers_are_refused(tmp_path):
     # the command line (an override) may name one
     cfg = load_config(config).with_overrides(scheduler="tcp://127.0.0.1:8786")
     assert cfg.scheduler == "tcp://127.0.0.1:8786"
+
+
+def test_the_own_robot_walkthrough_of_the_docs_loads(tmp_path):
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "tuning.md").read_text("utf-8")
+    section = page.split("## Your own robot and your own path", 1)[1]
+    text = re.search(r"```toml\n(.*?)```", section, re.S).group(1)
+    folder = tmp_path / "my_tuning"
+    folder.mkdir()
+    (folder / "arm.toml").write_text("[cobot]\nL1 = 0.34\nL2 = 0.24\nm1 = 1.2\n")
+    (folder / "weld_seam.csv").write_text("0.30,0.10\n0.35,0.16\n0.42,0.12\n")
+    cfg = load_config(_write(folder, text))
+    assert (len(cfg.train), len(cfg.validation), len(cfg.test)) == (24, 6, 6)
+    for s in (*cfg.train, *cfg.validation, *cfg.test):
+        assert s.path == str(folder / "weld_seam.csv") and s.params["L1"] == 0.34
+    assert all(1.08 <= s.params["m1"] <= 1.32 for s in cfg.train)
+    assert cfg.structure_names == ("velocity-ratio-no-omega-startup", "velocity-ratio-startup")
