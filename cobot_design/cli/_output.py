@@ -26,13 +26,17 @@ import tempfile
 import threading
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from .._io import atomic_write
 
-__all__ = ["CLIError", "OutputDir", "check_output_file", "MARKER"]
+__all__ = ["CLIError", "OutputDir", "check_output_file", "output_lock", "MARKER", "LOCK"]
 
 #: Name of the marker file present in an output folder while files move into it.
 MARKER = "INCOMPLETE"
+#: Name of the lock file of an output folder while a command works on it.
+LOCK = ".cobot-design.lock"
+_LOCKS: dict[str, int] = {}  # folders this process holds, with their nesting depth
 
 
 class CLIError(ValueError):
@@ -144,6 +148,89 @@ def _write_marker(marker: Path, text: str) -> None:
         fh.write(text)
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def output_lock(folder: str | os.PathLike[str], command: str, option: str = "--out"):
+    """Hold ``folder`` for one command: a second command into it is refused, naming this one.
+
+    The lock is a file ``folder/.cobot-design.lock`` (created with ``O_EXCL |
+    O_NOFOLLOW``) holding this process's id and command; a lock left by a process that
+    no longer runs (a hard kill) is taken over. Nested use in one process is allowed.
+    ``folder`` is created if needed, and removed again at the end if it was created here
+    and is left empty.
+
+    Parameters
+    ----------
+    folder : path-like
+        The output folder.
+    command : str
+        The command's name (written into the lock, named to a second command).
+    option : str
+        The option naming the folder, for messages.
+
+    Raises
+    ------
+    CLIError
+        Another running command holds the folder, or the lock is a symbolic link.
+    """
+    folder = Path(folder)
+    key = str(folder.resolve())
+    if key in _LOCKS:
+        _LOCKS[key] += 1
+        try:
+            yield
+        finally:
+            _LOCKS[key] -= 1
+        return
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = folder / LOCK
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
+    for _ in range(2):
+        try:
+            fd = os.open(lock, flags, 0o644)
+            break
+        except FileExistsError:
+            if lock.is_symlink():
+                raise CLIError(
+                    f"{option} {str(folder)!r}: {str(lock)!r} is a symbolic link; refusing "
+                    f"to write through it (remove it)"
+                ) from None
+            try:
+                pid_text, _, other = lock.read_text("utf-8").partition(" ")
+                pid = int(pid_text)
+            except (OSError, ValueError):
+                pid, other = -1, "?"
+            if pid > 0 and pid != os.getpid() and _alive(pid):
+                raise CLIError(
+                    f"{option} {str(folder)!r} is in use by cobot-design {other.strip()} "
+                    f"(process {pid}); wait for it to end or choose another folder"
+                ) from None
+            lock.unlink(missing_ok=True)  # left by a run that no longer exists
+    else:  # pragma: no cover - two takeovers raced
+        raise CLIError(f"{option} {str(folder)!r}: its lock could not be taken; retry")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(f"{os.getpid()} {command}\n")
+    _LOCKS[key] = 1
+    try:
+        yield
+    finally:
+        del _LOCKS[key]
+        lock.unlink(missing_ok=True)
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if left empty
+
+
 class OutputDir:
     """The output folder of one command, staged (see the module docstring).
 
@@ -168,6 +255,7 @@ class OutputDir:
         self.option = option
         self.stage: Path = Path()
         self._created: list[Path] = []
+        self._lock: Any = contextlib.nullcontext()
         self._external: dict[Path, Path] = {}
         self.moved: list[Path] = []
         self._check()
@@ -198,14 +286,20 @@ class OutputDir:
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             self._created = missing  # deepest first: removed in this order if left empty
+            self._lock = output_lock(self.path, self.command, self.option)
+            self._lock.__enter__()  # a second command into this folder is refused
             self.stage = Path(
                 tempfile.mkdtemp(prefix=f"INCOMPLETE-{self.command}-", dir=self.path)
             )
         except OSError as exc:
+            self._lock.__exit__(None, None, None)
             self._remove_created()
             raise CLIError(
                 f"{self.option} {str(self.path)!r}: cannot write: {_describe(exc)}"
             ) from None
+        except CLIError:  # the folder is another command's
+            self._remove_created()
+            raise
         return self
 
     def file(self, path: str | os.PathLike[str]) -> Path:
@@ -270,19 +364,22 @@ class OutputDir:
                 d.rmdir()  # only if empty
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            try:
-                self._commit()
-            except CLIError:
-                shutil.rmtree(self.stage, ignore_errors=True)
-                raise
-            except OSError as err:
-                shutil.rmtree(self.stage, ignore_errors=True)
-                name = err.filename or self.path
-                raise CLIError(
-                    f"{self.option} {str(self.path)!r}: cannot write "
-                    f"{str(name)!r}: {_describe(err)}"
-                ) from None
-            return
-        shutil.rmtree(self.stage, ignore_errors=True)
+        try:
+            if exc_type is None:
+                try:
+                    self._commit()
+                except CLIError:
+                    shutil.rmtree(self.stage, ignore_errors=True)
+                    raise
+                except OSError as err:
+                    shutil.rmtree(self.stage, ignore_errors=True)
+                    name = err.filename or self.path
+                    raise CLIError(
+                        f"{self.option} {str(self.path)!r}: cannot write "
+                        f"{str(name)!r}: {_describe(err)}"
+                    ) from None
+                return
+            shutil.rmtree(self.stage, ignore_errors=True)
+        finally:
+            self._lock.__exit__(None, None, None)
         self._remove_created()

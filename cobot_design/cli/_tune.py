@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._io import atomic_write, atomic_write_text, read_json_file
+from ._output import OutputDir, output_lock
 
 if TYPE_CHECKING:  # the tuning package is imported by the command only, when it runs
     from ..tuning import Engine, TuningProblem, TuningResult
@@ -260,11 +261,14 @@ def run(args: argparse.Namespace) -> int:
         _check_before_search(cfg, problem)
     from ..tuning import get_engine, tune, validate
 
-    engine = get_engine(cfg.scheduler)  # an unreachable scheduler: ValueError, nothing written
-    try:
-        return _run(args, cfg, problems, engine, out, digest, states, tune, validate)
-    finally:
-        engine.close()
+    # the folder is this run's until it ends: a second tune (or simulate) into it is
+    # refused naming this one (two runs could both exit 0 with one's files)
+    with output_lock(out, "tune"):
+        engine = get_engine(cfg.scheduler)  # unreachable scheduler: ValueError, no output
+        try:
+            return _run(args, cfg, problems, engine, out, digest, states, tune, validate)
+        finally:
+            engine.close()
 
 
 def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[str, Any]]:
@@ -571,7 +575,7 @@ def _write_outputs(
     gains: dict[str, float],
     params: dict[str, float],
 ) -> list[Path]:
-    """Write :data:`OUTPUTS` into ``--out``, atomically each, in that order; their paths.
+    """Write :data:`OUTPUTS` into ``--out`` as one staged set, in that order; their paths.
 
     ``val`` (:meth:`ValidationReport.to_dict` with the selection and the fragility) gets
     the cost profiles as its ``sensitivity`` entry. The figures are drawn before any file
@@ -636,7 +640,6 @@ def _write_outputs(
     extra.update(entries)
     if len(results) > 1:
         extra["structures"] = sel.structures
-    files = [save_gains_file(out / "gains.json", sel.structure, gains, n_links, **extra)]
     history = {
         "method": res.method,
         "controller": sel.structure,
@@ -645,12 +648,17 @@ def _write_outputs(
         "problem": job.problems[sel.structure].to_dict(),
         "config_digest": job.digest,
     }
-    files.append(atomic_write_text(out / "history.json", _json(history)))
     val["sensitivity"] = prof.to_dict()
-    files.append(atomic_write_text(out / "validation.json", _json(val)))
-    files.append(_save_png(figures[0], out / "convergence.png"))
-    files.append(_save_png(figures[1], out / "sensitivity.png"))
-    return files
+    # staged: the whole set moves in at the end with SIGINT/SIGTERM held, or the folder
+    # keeps its previous outputs (an interrupt, a full disk); OutputDir's module notes
+    with OutputDir(out, "tune") as staged:
+        stage = staged.stage
+        files = [save_gains_file(stage / "gains.json", sel.structure, gains, n_links, **extra)]
+        files.append(atomic_write_text(stage / "history.json", _json(history)))
+        files.append(atomic_write_text(stage / "validation.json", _json(val)))
+        files.append(_save_png(figures[0], stage / "convergence.png"))
+        files.append(_save_png(figures[1], stage / "sensitivity.png"))
+    return [staged.final(f) for f in files]
 
 
 def _say(quiet: bool):

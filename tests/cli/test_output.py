@@ -119,3 +119,46 @@ def test_a_marker_left_by_a_hard_kill_is_replaced(tmp_path):
     with OutputDir(out, "test") as o:
         (o.stage / "a").write_text("a")
     assert sorted(p.name for p in out.iterdir()) == ["a"]
+
+
+def test_a_folder_in_use_by_a_running_command_is_refused_naming_it(tmp_path):
+    import os
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / output.LOCK).write_text(f"{os.getppid()} tune\n")  # a live process
+    with pytest.raises(CLIError, match=rf"in use by cobot-design tune \(process {os.getppid()}\)"):
+        with OutputDir(out, "simulate") as o:
+            (o.stage / "a").write_text("a")
+    assert sorted(p.name for p in out.iterdir()) == [output.LOCK]  # nothing written
+
+
+def test_a_lock_left_by_a_dead_process_is_taken_over_and_released(tmp_path):
+    import subprocess
+    import sys
+
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / output.LOCK).write_text(f"{dead.stdout.strip()} tune\n")
+    with OutputDir(out, "simulate") as o:
+        assert (out / output.LOCK).read_text().split()[1] == "simulate"
+        (o.stage / "a").write_text("a")
+    assert sorted(p.name for p in out.iterdir()) == ["a"]  # released
+
+
+def test_the_lock_is_reentrant_in_one_process_and_removes_a_folder_it_made(tmp_path):
+    out = tmp_path / "new"
+    with output.output_lock(out, "tune"):
+        with OutputDir(out, "tune") as o:
+            (o.stage / "a").write_text("a")
+        assert (out / output.LOCK).is_file()  # still the outer holder's
+    assert sorted(p.name for p in out.iterdir()) == ["a"]
+    with output.output_lock(tmp_path / "empty", "tune"):
+        pass
+    assert not (tmp_path / "empty").exists()  # made here and left empty: removed

@@ -593,6 +593,51 @@ def test_outputs_are_untouched_when_the_figures_cannot_be_drawn(
     assert {f: (out / f).read_bytes() for f in outputs} == before  # the checkpoint moves on
 
 
+@pytest.mark.parametrize("fail", [KeyboardInterrupt, OSError(28, "No space left on device")])
+def test_an_interrupt_or_a_full_disk_while_writing_keeps_the_previous_set(
+    tiny_run, tmp_path, monkeypatch, capsys, fail
+):
+    """Before, gains.json and validation.json were replaced and then the figures failed:
+    a mixed set of two runs, or a partial one."""
+    import shutil
+
+    import cobot_design.cli._tune as tune_cli
+
+    config, full = tiny_run
+    out = tmp_path / "out"
+    shutil.copytree(full, out)
+    outputs = ("gains.json", "history.json", "validation.json", "convergence.png")
+    before = {f: (out / f).read_bytes() for f in outputs}
+    real = tune_cli._save_png
+
+    def save_png(fig, path):
+        if path.name == "sensitivity.png":  # the last file: every other one is written
+            raise fail
+        return real(fig, path)
+
+    monkeypatch.setattr(tune_cli, "_save_png", save_png)
+    args = ["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"]
+    rc = main([*args, "--budget", "8"])
+    assert rc == (130 if fail is KeyboardInterrupt else 2)
+    assert {f: (out / f).read_bytes() for f in outputs} == before
+    assert not [p for p in out.iterdir() if p.name.startswith(("INCOMPLETE", ".cobot"))]
+
+
+def test_a_second_tune_into_a_folder_in_use_is_refused(tiny_run, tmp_path, capsys):
+    import os
+
+    from cobot_design.cli._output import LOCK
+
+    config, _ = tiny_run
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / LOCK).write_text(f"{os.getppid()} tune\n")  # a running process's
+    rc = main(["tune", "--config", str(config), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and f"in use by cobot-design tune (process {os.getppid()})" in err
+    assert sorted(p.name for p in out.iterdir()) == [LOCK]
+
+
 CHAIN = """
 controller = "velocity-ratio"
 method = "cma"
