@@ -482,6 +482,18 @@ def _is_label(field: str) -> bool:
     return bool(_LABEL.fullmatch(field)) and not _NUMBER.fullmatch(field.translate(_TYPO))
 
 
+# What an error may quote of a line: a waypoint line with a typo, never the content of an
+# unrelated file named by mistake (path = "/etc/passwd" echoed its first line).
+_LOOKS_NUMERIC = re.compile(r"[\w+\-.]{1,12}")  # one short token: a typo shown as typed
+_LOOKS_WAYPOINT = re.compile(r"[0-9eE+\-.OoIl,;\s]{1,60}")
+
+
+def _excerpt(line: str) -> str:
+    if _LOOKS_WAYPOINT.fullmatch(line):
+        return f": {line!r}"
+    return " (the line does not read as x, y numbers: is this a waypoint file?)"
+
+
 def load_curve(
     path: str | os.PathLike[str], *, t_f: float = 20.0, closed: bool | None = None
 ) -> Curve:
@@ -546,11 +558,16 @@ def load_curve(
         if first and len(parts) == 2 and all(_is_label(v) for v in parts):
             continue  # the header
         if len(parts) != 2:
-            raise ValueError(f"{path}:{n}: expected 2 columns x, y, got {len(parts)}: {line!r}")
+            raise ValueError(
+                f"{path}:{n}: expected 2 columns x, y, got {len(parts)}{_excerpt(line)}"
+            )
         for k, v in enumerate(parts, start=1):
             if not _NUMBER.fullmatch(v):
                 hint = " (a mistyped 0?)" if _NUMBER.fullmatch(v.translate(_TYPO)) else ""
-                raise ValueError(f"{path}:{n}: field {k} {v!r} is not a number{hint}: {line!r}")
+                shown = f" {v!r}" if _LOOKS_NUMERIC.fullmatch(v) else ""
+                raise ValueError(
+                    f"{path}:{n}: field {k}{shown} is not a number{hint}{_excerpt(line)}"
+                )
         rows.append([float(v) for v in parts])
     if len(rows) < 2:
         raise ValueError(f"{path}: needs at least 2 waypoints, got {len(rows)}")

@@ -91,6 +91,8 @@ __all__ = ["TuneConfig", "load_config", "parse_config", "EXAMPLE_CONFIG", "METHO
 
 #: The example configuration shipped with the toolbox (the paper's robot).
 EXAMPLE_CONFIG = Path(__file__).with_name("example_tune.toml")
+#: Most scenarios one set of a configuration may hold (grid points x n, plus listed ones).
+MAX_SCENARIOS = 20_000
 #: Largest tuning config read, bytes (a config is a few KB; the reader refuses FIFOs and
 #: devices, and files larger than this, before parsing).
 MAX_CONFIG_BYTES = 1 << 20
@@ -201,12 +203,20 @@ def _scenario_set(
             f"{where}: 'seed' is the seed of the draw from 'ranges', which "
             f"is missing (a noise seed goes into base or grid)"
         )
-    try:
-        points = (
-            ScenarioSet.grid(base, **dict(_table(f"{where}.grid", spec["grid"])))
-            if has_grid
-            else ScenarioSet([base])
+    grid = dict(_table(f"{where}.grid", spec["grid"])) if has_grid else {}
+    size = 1  # checked before anything is built: n = 10**9 never finished loading
+    for v in grid.values():
+        size *= len(v) if isinstance(v, list) and v else 1
+    if has_ranges:
+        size *= _int(f"{where}.n", spec["n"], 1)
+    size += len(spec.get("scenarios") or []) if isinstance(spec.get("scenarios"), list) else 0
+    if size > MAX_SCENARIOS:
+        raise ValueError(
+            f"{where}: {size} scenarios (grid points x n) is more than {MAX_SCENARIOS}; "
+            f"a tuning set that large would not finish loading, let alone tuning"
         )
+    try:
+        points = ScenarioSet.grid(base, **grid) if has_grid else ScenarioSet([base])
         if has_ranges:
             n = _int(f"{where}.n", spec["n"], 1)
             seed = _int(f"{where}.seed", spec.get("seed", 0), 0)

@@ -193,3 +193,17 @@ def test_three_waypoints_back_to_the_first_are_a_closed_path_too_short(tmp_path)
     with pytest.raises(ValueError, match=r"aba\.csv: a closed spline needs at least 3 distinct"):
         load_curve(f)
     assert not load_curve(f, closed=False).closed  # asked for: an open path as before
+
+
+def test_an_unrelated_file_named_as_a_path_is_not_quoted(tmp_path):
+    # path = "/etc/passwd" echoed the file's first line in the error
+    secret = tmp_path / "notes.txt"
+    secret.write_text("user:secret-token-123:/home/user:/bin/sh\nsecond line\n")
+    with pytest.raises(ValueError) as info:
+        load_curve(secret)
+    msg = str(info.value)
+    assert "secret-token" not in msg and "is this a waypoint file?" in msg
+    typo = tmp_path / "typo.csv"
+    typo.write_text("0.3,O.1\n0.4,0.2\n")
+    with pytest.raises(ValueError, match=r"field 2 'O\.1' is not a number \(a mistyped 0\?\)"):
+        load_curve(typo)  # a waypoint typo is still shown

@@ -362,3 +362,21 @@ def test_the_own_robot_walkthrough_of_the_docs_loads(tmp_path):
         assert s.path == str(folder / "weld_seam.csv") and s.params["L1"] == 0.34
     assert all(1.08 <= s.params["m1"] <= 1.32 for s in cfg.train)
     assert cfg.structure_names == ("velocity-ratio-no-omega-startup", "velocity-ratio-startup")
+
+
+def test_a_huge_scenario_set_is_refused_before_it_is_built(tmp_path):
+    huge = BASE.replace(
+        "seed = 1 }", "seed = 1 }\nn = 1000000000\nranges = { m1 = { rel = 0.1 } }"
+    )
+    with pytest.raises(ValueError, match=r"\[train\]: 1000000000 scenarios .* more than 20000"):
+        load_config(_write(tmp_path, huge))
+    grid = BASE.replace(
+        "seed = 1 }",
+        "seed = 1 }\ngrid = { m1 = "
+        + str([0.6 + i * 1e-4 for i in range(1000)])
+        + ", m2 = "
+        + str([0.4 + i * 1e-4 for i in range(1000)])
+        + " }",
+    )
+    with pytest.raises(ValueError, match=r"1000000 scenarios"):
+        load_config(_write(tmp_path, grid, "grid.toml"))
