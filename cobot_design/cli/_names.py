@@ -21,6 +21,9 @@ CONTROLLER_NAMES = (
     "velocity-ratio-startup",
 )
 
+#: ``cobot_design.control.RECOMMENDED_CONTROLLER``: the default of ``simulate``.
+RECOMMENDED_CONTROLLER = "velocity-ratio-no-omega-startup"
+
 #: The human presets of ``cobot_design.simulation.human.HUMANS``, sorted.
 HUMAN_NAMES = (
     "biased-leader",

@@ -14,6 +14,7 @@ from ._names import (
     HUMAN_NAMES,
     PROTOTYPE_COUNTS_PER_REV,
     PROTOTYPE_CUTOFF_HZ,
+    RECOMMENDED_CONTROLLER,
     SETTINGS_PRESETS,
 )
 from ._output import CLIError, OutputDir
@@ -51,7 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controller",
         default=None,
-        help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else hold-ratio)",
+        help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else the "
+        f"recommended {RECOMMENDED_CONTROLLER})",
     )
     add_robot_arguments(p)
     p.add_argument(
@@ -167,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     from ..simulation.sensors import Sensors
     from ..simulation.settings import save_settings, settings_of
 
-    args.controller, gains, params = gains_and_robot(args, "hold-ratio", args.path)
+    args.controller, gains, params = gains_and_robot(args, RECOMMENDED_CONTROLLER, args.path)
     for item in args.gain:
         name, sep, value = item.partition("=")
         if not sep:

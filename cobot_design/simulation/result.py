@@ -231,7 +231,8 @@ class SimulationResult:
         Returns
         -------
         str
-            Three lines: controller, path, human and status; path error (mm),
+            Three lines: controller, path, human and status (with ", task NOT
+            completed" when the run did not do its task); path error (mm),
             progress and the task (:meth:`task_completed`); motor speed (rad/s),
             smallest ``|det J|`` (m^2) and largest gear residual (m/s). Missing metrics
             show as ``nan``.
@@ -240,7 +241,8 @@ class SimulationResult:
         return (
             f"{self.metadata.get('controller', '?')} on {self.metadata.get('path', '?')} "
             f"with {self.metadata.get('human', {}).get('name', '?')}: {self.status}"
-            f"{' (' + self.message + ')' if self.message else ''}\n"
+            f"{' (' + self.message + ')' if self.message else ''}"
+            f"{'' if self.task_completed() else ', task NOT completed'}\n"
             f"  path error RMS {m.get('rms_path_error_mm', np.nan):.3f} mm, max "
             f"{m.get('max_path_error_mm', np.nan):.3f} mm; progress "
             f"{100 * m.get('progress', np.nan):.1f}%; task completed: "

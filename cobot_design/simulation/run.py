@@ -48,6 +48,7 @@ import numpy as np
 from .._threads import CASADI_LOCK, map_in_threads
 from .._validate import finite_array, positive_int, real_array
 from ..control.base import Controller
+from ..control.defaults import RECOMMENDED_CONTROLLER
 from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
@@ -376,7 +377,7 @@ def _holding_casadi_lock(fn: Callable[..., Any]) -> Callable[..., Any]:
 @_holding_casadi_lock
 def prepare(
     path: str | os.PathLike[str] | Curve = "circle",
-    controller: str | Controller = "hold-ratio",
+    controller: str | Controller = RECOMMENDED_CONTROLLER,
     *,
     settings: RunSettings | str | None = None,
     params: CobotParams | ChainParams | None = None,
@@ -875,7 +876,7 @@ def _run_one(
 
 def rollout_function(
     path: str | os.PathLike[str] | Curve = "circle",
-    controller: str | Controller = "hold-ratio",
+    controller: str | Controller = RECOMMENDED_CONTROLLER,
     human: str | Human | None = None,
     *,
     q0: Any = None,
@@ -1088,7 +1089,7 @@ def _result_metadata(
 
 def simulate(
     path: str | os.PathLike[str] | Curve = "circle",
-    controller: str | Controller = "hold-ratio",
+    controller: str | Controller = RECOMMENDED_CONTROLLER,
     human: str | Human | None = None,
     *,
     settings: RunSettings | str | None = None,
@@ -1126,8 +1127,9 @@ def simulate(
         The paper's presets (Eqs. 11, 12), a waypoint file (see
         :func:`~cobot_design.paths.curves.load_curve`) or any :class:`Curve`.
     controller : str or Controller
-        A registered name (``"hold-ratio"``, ``"proportional-ratio"``,
-        ``"prescribed-speed"``, ...) or an instance.
+        A registered name (``"velocity-ratio"``, ``"cartesian"``, ``"hold-ratio"``, ...)
+        or an instance; default: the recommended velocity-ratio law
+        (:data:`~cobot_design.control.RECOMMENDED_CONTROLLER`) with its tuned gains.
     human : str or Human, optional
         A preset name (``"leader"``, ``"pusher"``, ``"none"``, variants) or a model
         (default: the settings', the ``"leader"``).
@@ -1226,7 +1228,7 @@ def simulate(
 
 def simulate_batch(
     path: str | os.PathLike[str] | Curve = "circle",
-    controller: str | Controller = "hold-ratio",
+    controller: str | Controller = RECOMMENDED_CONTROLLER,
     humans: str | Human | Sequence[str | Human] | None = None,
     *,
     gains: Sequence[Any] | np.ndarray | None = None,

@@ -14,7 +14,10 @@ from cobot_design.simulation.settings import PRESETS
 
 
 def test_names_equal_the_registries():
+    from cobot_design.control import RECOMMENDED_CONTROLLER
+
     assert _names.CONTROLLER_NAMES == tuple(sorted(CONTROLLERS))
+    assert _names.RECOMMENDED_CONTROLLER == RECOMMENDED_CONTROLLER
     assert _names.HUMAN_NAMES == tuple(sorted(HUMANS))
     assert _names.DEFAULT_CONTROLLER_T_S == DEFAULT_T_S
     assert _names.REPRODUCTION_CONTROLLERS == tuple(CONTROLLER_NAMES)

@@ -8,11 +8,12 @@ def test_simulate_defaults_write_result_and_plots(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["simulate", "--out", str(out), "--t-f", "2"]) == 0
     text = capsys.readouterr().out
-    assert "hold-ratio on circle with leader" in text
+    # the recommended law by default; 2 s of the circle: a task not done, and said so
+    assert "velocity-ratio-no-omega-startup on circle with leader: ok, task NOT completed" in text
     for name in ("result.npz", "result.json", "path.png", "motor.png", "residual.png"):
         assert (out / name).is_file(), name
     meta = json.loads((out / "result.json").read_text())
-    assert meta["metadata"]["controller"] == "hold-ratio"
+    assert meta["metadata"]["controller"] == "velocity-ratio-no-omega-startup"
     assert SimulationResult.load(out / "result").t[-1] == 2.0
 
 

@@ -12,8 +12,10 @@ from cobot_design.simulation import SimulationResult, simulate, simulate_batch
 
 
 def test_defaults_run_the_circle_with_the_paper_pose():
+    from cobot_design.control import RECOMMENDED_CONTROLLER
+
     r = cd.simulate(t_f=1.0)
-    assert r.metadata["path"] == "circle" and r.metadata["controller"] == "hold-ratio"
+    assert r.metadata["path"] == "circle" and r.metadata["controller"] == RECOMMENDED_CONTROLLER
     assert r.metadata["human"]["name"] == "leader" and r.metadata["start_used"] == "paper"
     assert np.array_equal(r.q[0], [-1.2675, -4.5396])  # Table 2
     assert r.t.shape == (1001,) and r.t[-1] == pytest.approx(1.0)
@@ -79,7 +81,7 @@ def test_completion_with_a_good_controller_and_not_with_hold_ratio():
         (dict(path="nowhere"), "path must be one of"),
         (dict(substeps=0), "substeps must be a positive integer"),
         (dict(reference="space"), "reference must be 'time' or 'path'"),
-        (dict(gains=[1.0, 2.0]), "must have 0 entries"),
+        (dict(controller="hold-ratio", gains=[1.0, 2.0]), "must have 0 entries"),
         (dict(t_f=float("inf")), "t_f must be positive and finite"),
     ],
 )
@@ -325,3 +327,13 @@ def test_simulate_batch_refuses_a_huge_batch_before_building_it():
     finally:
         tracemalloc.stop()
     assert peak < 200e6  # bytes: no list of 10**9 entries was made
+
+
+def test_the_default_controller_does_the_task_and_a_failed_task_is_said_in_the_status():
+    # the default was hold-ratio: 11 % of the circle, reported "ok"
+    r = cd.simulate()
+    assert r.task_completed()
+    assert r.summary().splitlines()[0].endswith(": ok")
+    held = cd.simulate(controller="hold-ratio", t_f=5.0)
+    assert not held.task_completed()
+    assert held.summary().splitlines()[0].endswith(": ok, task NOT completed")
