@@ -39,7 +39,7 @@ class SearchResult:
     names : tuple of str
         Gain names.
     nit : int
-        Rounds done.
+        Rounds done (begun).
     nfev : int
         Cost evaluations (single gain vectors) used.
     success : bool
@@ -86,6 +86,7 @@ def coordinate_search(
     n_grid: int = 7,
     width: float = 1.5,
     shrink: float = 0.5,
+    max_evals: int | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> SearchResult:
     """Minimise ``cost`` by batched coordinate sweeps that narrow each round.
@@ -110,6 +111,12 @@ def coordinate_search(
         e^1.5 = 4.5 each way), or as a fraction of the range for linear ones.
     shrink : float
         Factor applied to ``width`` after each round, in (0, 1).
+    max_evals : int, optional
+        Cost evaluations allowed, the start included. Given, the search goes on after
+        ``n_rounds`` with further narrowing rounds until they are spent, the last sweep's
+        grid thinned (evenly) to the evaluations left; ``n_rounds`` rounds are cut short
+        if they do not fit. The current value of a coordinate is never re-evaluated (its
+        cost is the best so far).
     progress : callable, optional
         Called with a one-line status after each coordinate sweep.
 
@@ -140,6 +147,11 @@ def coordinate_search(
         raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
     if n_rounds < 1:
         raise ValueError(f"n_rounds must be >= 1, got {n_rounds}")
+    if max_evals is not None and (
+        isinstance(max_evals, bool) or not float(max_evals).is_integer() or max_evals < 1
+    ):
+        raise ValueError(f"max_evals must be a positive integer, got {max_evals!r}")
+    cap = int(max_evals) if max_evals is not None else None
 
     def evaluate(X: np.ndarray) -> np.ndarray:
         c = np.asarray(cost(X), dtype=float).reshape(-1)
@@ -151,11 +163,25 @@ def coordinate_search(
     best, nfev = fun0, 1
     history: list[tuple[int, str, float, float]] = []
     w = float(width)
-    for rnd in range(1, n_rounds + 1):
+    rnd = 0
+    while True:
+        if cap is None and rnd == n_rounds:
+            break
+        if cap is not None and nfev >= cap:
+            break
+        rnd += 1
+        swept = 0
         for i in range(n):
             lo, hi = bounds[i]
             centre = x[i] if (lo <= 0 or x[i] > 0) else lo
             vals = _grid(lo, hi, centre, w, n_grid)
+            vals = vals[vals != x[i]]  # the current point's cost is known: best
+            if cap is not None and vals.size > cap - nfev:
+                keep = np.unique(np.round(np.linspace(0, vals.size - 1, cap - nfev)))
+                vals = vals[keep.astype(int)]
+            if vals.size == 0:  # the grid collapsed onto the current value
+                continue
+            swept += vals.size
             X = np.tile(x, (vals.size, 1))
             X[:, i] = vals
             c = evaluate(X)
@@ -165,8 +191,11 @@ def coordinate_search(
                 best, x = float(c[j]), X[j].copy()
             history.append((rnd, names[i], float(x[i]), best))
             if progress is not None:
-                progress(f"round {rnd}/{n_rounds} {names[i]} = {x[i]:.4g}: cost {best:.4g}")
+                total = n_rounds if cap is None else "..."
+                progress(f"round {rnd}/{total} {names[i]} = {x[i]:.4g}: cost {best:.4g}")
         w *= shrink
+        if swept == 0:  # every grid collapsed: nothing left to try
+            break
     success = bool(np.isfinite(best))
     message = (
         f"cost {fun0:.4g} -> {best:.4g} in {nfev} evaluations"
@@ -179,7 +208,7 @@ def coordinate_search(
         x0=np.asarray(x0, dtype=float),
         fun0=fun0,
         names=names,
-        nit=n_rounds,
+        nit=rnd,
         nfev=nfev,
         success=success,
         message=message,

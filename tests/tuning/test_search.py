@@ -63,8 +63,9 @@ def test_bad_input(kwargs, match):
 
 
 def test_cost_with_wrong_length_is_an_error():
-    # 7 log-spaced points around 0.5, the top three clipped to 1: 6 distinct candidates
-    with pytest.raises(ValueError, match="cost returned 1 values for 6"):
+    # 7 log-spaced points around 0.5, the top three clipped to 1: 6 distinct values, the
+    # centre (the current point, its cost known) not re-evaluated: 5 candidates
+    with pytest.raises(ValueError, match="cost returned 1 values for 5"):
         coordinate_search(lambda X: np.zeros(1), [0.5], [(0.1, 1)], n_grid=7)
 
 
@@ -77,3 +78,22 @@ def test_the_centre_is_a_candidate_once(centre):
         vals = _grid(lo, hi, centre, width, 7)  # no point clipped: 7 distinct values
         assert np.count_nonzero(np.isclose(vals, centre, rtol=1e-9, atol=0)) == 1
         assert centre in vals and len(vals) == 7
+
+
+def test_max_evals_is_spent_exactly_and_no_point_is_evaluated_twice():
+    seen = []
+
+    def cost(X):
+        seen.extend(map(tuple, X))
+        return _quadratic_log(X)
+
+    x0, bounds = [0.4, 50.0, 0.0], [(1e-3, 10), (1e-2, 1e3), (-5, 5)]
+    # one round is 6 + 6 + 4 new values (the linear grid clipped at +-5), the centre's
+    # cost known: 30 evaluations are the start, a round and most of a second one
+    res = coordinate_search(cost, x0, bounds, n_rounds=1, max_evals=30)
+    assert res.nfev == len(seen) == 30 and res.nit == 2
+    assert len(set(seen)) == len(seen)  # the current point is never simulated again
+    short = coordinate_search(_quadratic_log, x0, bounds, n_rounds=5, max_evals=10)
+    assert short.nfev == 10 and short.nit == 1  # rounds cut short by the cap
+    with pytest.raises(ValueError, match="max_evals must be a positive integer, got 2.5"):
+        coordinate_search(_quadratic_log, x0, bounds, max_evals=2.5)
