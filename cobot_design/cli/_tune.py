@@ -55,7 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--method",
         default=None,
-        choices=["gradient", "cma", "coordinate"],
+        choices=["racing", "gradient", "cma", "coordinate"],
         help="tuning method (default: the config's)",
     )
     p.add_argument(

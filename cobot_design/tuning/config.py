@@ -12,7 +12,7 @@ Top-level keys (``controller``, ``variables`` and ``train`` are required)::
 
     controller = "velocity-ratio"     # a registered controller
     description = "..."               # free text, recorded only
-    method = "cma"                    # default of --method: gradient | cma | coordinate
+    method = "racing"                 # default of --method: racing | gradient | cma | coordinate
     budget = 200                      # default of --budget: design-vector evaluations
     seed = 0                          # seed of the search (CMA-ES sampling)
     scheduler = "threads"             # default of --scheduler: threads[:N] | local:N | tcp://...
@@ -64,7 +64,7 @@ __all__ = ["TuneConfig", "load_config", "parse_config", "EXAMPLE_CONFIG", "METHO
 #: The example configuration shipped with the toolbox (the paper's robot).
 EXAMPLE_CONFIG = Path(__file__).with_name("example_tune.toml")
 #: Tuning methods by name (``cobot-design tune --method``).
-METHODS = ("gradient", "cma", "coordinate")
+METHODS = ("racing", "gradient", "cma", "coordinate")
 
 _TOP = (
     "controller",
@@ -214,7 +214,7 @@ class TuneConfig:
     held_out: ScenarioSet
     requirements: Requirements = field(default_factory=Requirements)
     fixed_gains: dict[str, float] = field(default_factory=dict)
-    method: str = "cma"
+    method: str = "racing"
     budget: int = 200
     seed: int = 0
     scheduler: str = "threads"
@@ -359,7 +359,7 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> TuneConfi
             held_out=held_out,
             requirements=requirements,
             fixed_gains=fixed,
-            method=_method("method", data.get("method", "cma")),
+            method=_method("method", data.get("method", "racing")),
             budget=_int("budget", data.get("budget", 200), 1),
             seed=_int("seed", data.get("seed", 0), 0),
             scheduler=_scheduler("scheduler", data.get("scheduler", "threads")),

@@ -3,12 +3,20 @@
 Methods (each minimises the training objective of a :class:`TuningProblem`: the
 aggregate of the penalised run costs, :attr:`Evaluation.objective`):
 
+``"racing"`` (the default)
+    ``cobot_design.tuning.racing.racing_method``: CMA-ES with restarts after a
+    space-filling start, every candidate raced over the training scenarios (simulated
+    on a few first, on the whole set only while the costs seen still allow it to beat
+    the best design found); each generation is one iteration. Options: ``popsize``,
+    ``sigma0``, ``n_init``, ``race`` (that module's notes). ``nfev`` counts the
+    candidates simulated on at least one scenario.
 ``"coordinate"``
     The deterministic baseline, :func:`~cobot_design.tuning.search.coordinate_search`
     (batched coordinate sweeps narrowing each round, log-spaced grids for positive
     bounds); each grid batch is one :meth:`TuningProblem.evaluate` call and one
-    iteration. Options: ``n_grid`` (7), ``width`` (1.5), ``shrink`` (0.5); the number of
-    rounds is the largest the budget allows (at least one).
+    iteration. Options: ``n_grid`` (7), ``width`` (1.5), ``shrink`` (0.5); rounds go on
+    until the budget is spent (at least one whole round must fit), the last one's grids
+    thinned to what is left.
 ``"cma"``
     CMA-ES of the ``cma`` package, ask-tell, in the unit cube of the design variables
     (:func:`~cobot_design.tuning.variables.to_unit`, bounds ``[0, 1]``); each generation
@@ -22,14 +30,16 @@ aggregate of the penalised run costs, :attr:`Evaluation.objective`):
     rollout.
 
 ``budget`` counts simulated runs: a design vector evaluated on the ``n`` training
-scenarios costs ``n``. ``nfev`` counts design vectors (objective evaluations, SciPy's
-meaning), the start included; a method never exceeds ``budget`` runs.
+scenarios costs ``n`` (one on ``m`` of them, in a race, ``m``). ``nfev`` counts design
+vectors (objective evaluations, SciPy's meaning), the start included; a method never
+exceeds ``budget`` runs.
 
 Resume. ``state`` is a dict that :func:`tune` fills after every iteration with
 JSON-serialisable progress: the design vectors of every iteration and their objective
 values (plus, for CMA-ES, the mean, step size and covariance matrix reached, for
-inspection). Passing a dict that holds a previous run's progress (the same problem,
-method, seed, options) resumes it: the recorded iterations are replayed without
+inspection; for the racing, every raced batch's scenarios and run costs). Passing a
+dict that holds a previous run's progress (the same problem, method, seed, options)
+resumes it: the recorded iterations are replayed without
 simulating (the coordinate search is deterministic; CMA-ES is re-created with the same
 seed and told the recorded values, after checking that it asks the recorded points bit
 for bit), so a resumed run ends exactly where an uninterrupted one would.
@@ -55,7 +65,7 @@ from .variables import from_unit, to_unit
 
 __all__ = ["tune", "TuningResult", "METHODS"]
 
-METHODS = ("cma", "coordinate", "gradient")
+METHODS = ("racing", "cma", "coordinate", "gradient")
 _OPTIONS = {"cma": {"popsize", "sigma0"}, "coordinate": {"n_grid", "width", "shrink"}}
 
 
@@ -262,13 +272,14 @@ def _coordinate(run: _Run, options: Mapping[str, Any]) -> TuningResult:
         p.x0,
         p.bounds,
         names=p.names,
-        n_rounds=n_rounds,
+        n_rounds=1,
         n_grid=n_grid,
         width=float(options.get("width", 1.5)),
         shrink=float(options.get("shrink", 0.5)),
+        max_evals=evals,
     )
     return run.result(
-        "coordinate", res.success, f"coordinate search, {n_rounds} rounds: " + res.message
+        "coordinate", res.success, f"coordinate search, {res.nit} rounds: " + res.message
     )
 
 
@@ -325,7 +336,7 @@ def _cma_snapshot(es: Any) -> dict[str, Any]:
 
 def tune(
     problem: TuningProblem,
-    method: Literal["cma", "coordinate", "gradient"] = "cma",
+    method: Literal["racing", "cma", "coordinate", "gradient"] = "racing",
     *,
     budget: int,
     engine: Engine | str | None = None,
@@ -339,14 +350,14 @@ def tune(
     Parameters
     ----------
     problem : TuningProblem
-    method : {"cma", "coordinate", "gradient"}
+    method : {"racing", "cma", "coordinate", "gradient"}
     budget : int
         Simulated runs allowed (a design vector on ``n`` training scenarios costs ``n``).
     engine : Engine or str, optional
         Where the runs go (default threads; a spec string starts an engine that is closed
         at the end).
     seed : int
-        Seed of the method's randomness (CMA-ES samples).
+        Seed of the method's randomness (CMA-ES samples, the racing's scenario order).
     callback : callable, optional
         Called after every iteration with a dict: ``iteration``, ``nfev``,
         ``n_simulations``, ``best_fun``, ``best_x`` (list), ``batch_best``,
@@ -388,6 +399,12 @@ def tune(
         raise ValueError(
             f"budget {budget} is below one evaluation on the "
             f"{len(problem.train)} training scenarios"
+        )
+    if method == "racing":
+        from .racing import racing_method
+
+        return racing_method(
+            problem, budget, engine=engine, seed=seed, callback=callback, state=state, **options
         )
     if method == "gradient":
         from .gradient import gradient_method

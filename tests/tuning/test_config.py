@@ -43,7 +43,7 @@ def test_the_example_loads_with_disjoint_seeds_and_gives_a_problem():
 def test_a_small_config_and_its_digest(tmp_path):
     cfg = load_config(_write(tmp_path, BASE))
     assert len(cfg.train) == 1 and cfg.train[0].name == "train"
-    assert cfg.method == "cma" and cfg.budget == 10 and cfg.scheduler == "threads"
+    assert cfg.method == "racing" and cfg.budget == 10 and cfg.scheduler == "threads"
     d = cfg.digest()
     assert cfg.with_overrides(budget=99).digest() == d  # a resume may get more budget
     assert cfg.with_overrides(method="coordinate").digest() != d

@@ -97,3 +97,11 @@ def test_bad_calls(problem):
         tune(problem, "coordinate", budget=10)
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['pop'\]"):
         tune(problem, "cma", budget=10, options={"pop": 3})
+
+
+def test_coordinate_search_spends_its_whole_budget(problem):
+    # 4 variables x 3 values a round: the rounds used to be whole ones only (17 of the
+    # 20 design vectors 40 runs allow); the last round is now thinned to what is left
+    res = tune(problem, "coordinate", budget=40, options={"n_grid": 3})
+    assert res.n_simulations == 40 and res.nfev == 20
+    assert res.fun == problem.evaluate(res.x).objective[0] <= res.fun0

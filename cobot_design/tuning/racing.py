@@ -1,0 +1,413 @@
+r"""Racing over the training scenarios: CMA-ES candidates that pay only for what informs.
+
+The tuning objective of a design vector is an aggregate of its ``n`` run costs (the
+penalised costs of :meth:`~cobot_design.tuning.requirements.Requirements.penalised`,
+aggregated by :meth:`~cobot_design.tuning.requirements.Requirements.aggregate_costs`).
+Every run cost is ``>= 0`` and the aggregates (mean, worst, CVaR) do not decrease when
+one cost grows, so the costs seen on a subset ``S`` of the scenarios bound the full
+objective from below: the aggregate of the seen costs with the unseen ones set to zero,
+
+.. math::
+
+    f(x) \ge \underline f_S(x) = A\big(c_S(x), 0, \dots, 0\big)
+
+(``sum(c_S) / n`` for the mean, ``max(c_S)`` for the worst case, the sum of the
+``min(m, |S|)`` largest seen costs over ``m = ceil(alpha n)`` for CVaR; derivation:
+``derivations/racing_bound.md``). A candidate whose bound reaches the best full
+objective found (the incumbent) cannot win, and is not simulated further.
+
+The method (``tune(problem, "racing", ...)``):
+
+1. the start on the full set (so the result is never worse than the start);
+2. ``n_init`` space-filling candidates (a Latin hypercube of the unit cube of the
+   design variables, :func:`~cobot_design.tuning.variables.to_unit`) raced;
+3. CMA-ES (the ``cma`` package, ask-tell, bounds ``[0, 1]``) from the incumbent, every
+   generation raced; a raced-out candidate is told its lower bound (it is worse than
+   the incumbent, which is what the ranking needs). A restart (a uniformly drawn mean,
+   population doubled: IPOP) follows when the step size falls below ``1e-3`` of the
+   unit range or the incumbent did not improve for ``10 + 30 d / lambda``
+   generations.
+
+A race simulates the surviving candidates on the next chunk of scenarios (chunks of 1,
+1, 2, 4, ... scenarios), all candidates on the same scenarios in the same order (common
+random numbers). The order is a permutation drawn from the seed, re-sorted after each
+generation so that the incumbent's most costly scenarios come first (the ones that
+decide a CVaR or a worst case; ties keep the seeded order). A candidate reaching the
+last scenario has its full-set objective, the only value a result is taken from.
+
+Budget. Every simulation counts (``n_simulations``); a race keeps no more survivors
+than the budget can complete, and the method stops when it cannot complete one more
+candidate. ``nfev`` counts the candidates simulated on at least one scenario.
+
+Options: ``popsize`` (CMA-ES population, default ``4 + floor(3 ln d)``), ``sigma0``
+(initial step, fraction of the unit range, default 0.25), ``n_init`` (space-filling
+candidates, default ``min(10 d, max(2 popsize, budget // (2 n)))``), ``race`` (default
+``True``; ``False`` simulates every candidate on the full set, for comparison).
+
+Resume: the resume state records every simulated batch (design vectors, scenario
+indices, penalised costs) per generation; a resumed run replays them without simulating
+(checking that the method asks the recorded batches bit for bit), then continues.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .._validate import unknown_keys
+from .engines import Engine, get_engine
+from .methods import TuningResult, fingerprint
+from .problem import TuningProblem
+from .scenarios import ScenarioSet
+from .variables import from_unit, to_unit
+
+__all__ = ["racing_method", "lower_bound", "RACING_OPTIONS"]
+
+#: Options of :func:`racing_method` (module notes).
+RACING_OPTIONS = ("popsize", "sigma0", "n_init", "race")
+
+
+def lower_bound(requirements: Any, seen: np.ndarray, n: int) -> np.ndarray:
+    """Lower bound of the full-set objective from the costs seen so far (module notes).
+
+    Parameters
+    ----------
+    requirements : Requirements
+        Its aggregate is used.
+    seen : numpy.ndarray, (k, s)
+        Penalised run costs (``>= 0``) of ``k`` design vectors on ``s <= n`` scenarios.
+    n : int
+        Number of scenarios of the full set.
+
+    Returns
+    -------
+    numpy.ndarray, (k,)
+        The aggregate with the ``n - s`` unseen costs set to zero.
+
+    Examples
+    --------
+    >>> from cobot_design.tuning import Requirements
+    >>> r = Requirements(aggregate="cvar", cvar_alpha=0.25)
+    >>> lower_bound(r, np.array([[8.0, 1.0]]), 12).tolist()  # top 3 of 12: (8 + 1 + 0) / 3
+    [3.0]
+    """
+    seen = np.asarray(seen, dtype=float)
+    k, s = seen.shape
+    full = np.zeros((k, n))
+    full[:, :s] = seen
+    return np.atleast_1d(requirements.aggregate_costs(full))
+
+
+def _count(name: str, value: Any, minimum: int) -> int:
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+    if not ok or not math.isfinite(float(value)) or not float(value).is_integer():
+        raise ValueError(f"racing option {name} must be an integer >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"racing option {name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _options(options: Mapping[str, Any], d: int, n: int, budget: int) -> dict[str, Any]:
+    """The validated options with their defaults (module notes)."""
+    unknown = unknown_keys(options, RACING_OPTIONS)
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {unknown} for method 'racing'; allowed: {sorted(RACING_OPTIONS)}"
+        )
+    popsize = _count("popsize", options.get("popsize", 4 + int(3 * math.log(d))), 2)
+    sigma0 = options.get("sigma0", 0.25)
+    ok = isinstance(sigma0, (int, float, np.integer, np.floating)) and not isinstance(
+        sigma0, (bool, np.bool_)
+    )
+    if not ok or not math.isfinite(float(sigma0)) or not 0 < float(sigma0) <= 1:
+        raise ValueError(f"racing option sigma0 must lie in (0, 1], got {sigma0!r}")
+    default_init = min(10 * d, max(2 * popsize, budget // (2 * n)))
+    n_init = _count("n_init", options.get("n_init", default_init), 0)
+    race = options.get("race", True)
+    if not isinstance(race, bool):
+        raise ValueError(f"racing option race must be true or false, got {race!r}")
+    return {"popsize": popsize, "sigma0": float(sigma0), "n_init": n_init, "race": race}
+
+
+class _Race:
+    """Budget, incumbent, scenario order, history and resume state of one racing run."""
+
+    def __init__(
+        self,
+        problem: TuningProblem,
+        budget: int,
+        engine: Engine,
+        seed: int,
+        callback: Callable[[dict[str, Any]], None] | None,
+        state: dict[str, Any],
+        fp: str,
+        race: bool,
+    ) -> None:
+        self.problem = problem
+        self.req = problem.requirements
+        self.n = len(problem.train)
+        self.budget = budget
+        self.engine = engine
+        self.callback = callback
+        self.race = race
+        if state.get("fingerprint") not in (None, fp):
+            raise ValueError(
+                "the resume state belongs to a different problem, method, seed "
+                "or options; start afresh (empty state)"
+            )
+        recorded = list(state.get("iterations", [])) if state.get("fingerprint") else []
+        self.replay = [c for g in recorded for c in g["calls"]]
+        self.n_recorded = len(recorded)
+        self.state = state
+        state.update(fingerprint=fp, method="racing", version=1, iterations=recorded)
+        self.elapsed0 = float(state.get("elapsed_s", 0.0)) if recorded else 0.0
+        self.t0 = time.perf_counter()
+        self.calls: list[dict[str, Any]] = []  # this generation's batches
+        self._pos = 0  # batches asked so far (the replay's position)
+        self.n_sims = 0
+        self.nfev = 0
+        self.best_fun = math.inf
+        self.best_x: np.ndarray | None = None
+        self.best_costs: np.ndarray | None = None
+        self.fun0 = math.nan
+        self.history: list[dict[str, Any]] = []
+        self.base_order = np.random.default_rng(seed).permutation(self.n)
+        self.order = self.base_order.copy()
+
+    @property
+    def left(self) -> int:
+        """Simulations the budget still allows."""
+        return self.budget - self.n_sims
+
+    def elapsed(self) -> float:
+        return self.elapsed0 + time.perf_counter() - self.t0
+
+    def costs(self, X: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Penalised run costs of ``X`` on training scenarios ``idx`` (replayed if recorded)."""
+        if X.shape[0] * idx.size > self.left:
+            raise RuntimeError("internal: batch exceeds the budget")
+        pos = self._pos
+        if pos < len(self.replay):
+            rec = self.replay[pos]
+            if rec["X"] != X.tolist() or rec["s"] != idx.tolist():
+                raise ValueError(
+                    f"resume state does not match batch {pos + 1}: the method asked "
+                    f"other points than recorded; start afresh"
+                )
+            C = np.array(rec["c"], dtype=float).reshape(X.shape[0], idx.size)
+        else:
+            train = self.problem.train
+            ev = self.problem.evaluate(
+                X, scenarios=ScenarioSet([train[int(i)] for i in idx]), engine=self.engine
+            )
+            C = np.asarray(self.req.penalised(ev.costs, ev.constraints), dtype=float)
+        self._pos += 1
+        self.calls.append({"X": X.tolist(), "s": idx.tolist(), "c": C.tolist()})
+        self.n_sims += C.size
+        return C
+
+    def generation(self, X: np.ndarray) -> np.ndarray:
+        """Race design vectors ``X`` (k, d); their full objective, or a lower bound of it.
+
+        Candidates the budget could not start get ``inf``.
+        """
+        k, n = X.shape[0], self.n
+        order = self.order
+        C = np.full((k, n), np.nan)
+        value = np.full(k, math.inf)
+        alive = np.arange(k)
+        s, chunk = 0, 1
+        touched = np.zeros(k, dtype=bool)
+        while alive.size and s < n:
+            keep = self.left // (n - s)  # survivors the budget can still complete
+            if keep < alive.size:
+                # the most promising first (lowest bound, then the asking order)
+                alive = alive[np.argsort(value[alive], kind="stable")][:keep]
+                alive.sort()
+            if alive.size == 0:
+                break
+            idx = order[s : s + (chunk if self.race else n)]
+            C[np.ix_(alive, idx)] = self.costs(X[alive], idx)
+            touched[alive] = True
+            s += idx.size
+            chunk *= 2
+            seen = C[np.ix_(alive, order[:s])]
+            if s == n:
+                value[alive] = np.atleast_1d(self.req.aggregate_costs(C[alive]))
+                break
+            lb = lower_bound(self.req, seen, n)
+            value[alive] = lb
+            if np.all(seen >= 0):  # the bound needs non-negative costs
+                alive = alive[lb < self.best_fun]
+        self.nfev += int(touched.sum())
+        done = np.flatnonzero(np.all(np.isfinite(C), axis=1))
+        if done.size:
+            j = done[int(np.argmin(value[done]))]
+            if value[j] < self.best_fun or self.best_x is None:
+                self.best_fun, self.best_x = float(value[j]), X[j].copy()
+                self.best_costs = C[j].copy()
+                # the incumbent's most costly scenarios first (stable: seeded order on ties)
+                self.order = self.base_order[
+                    np.argsort(-self.best_costs[self.base_order], kind="stable")
+                ]
+        if not self.history:
+            self.fun0 = float(value[0])
+        self._record(value, int(done.size))
+        return value
+
+    def _record(self, value: np.ndarray, n_full: int) -> None:
+        it = len(self.history)
+        if it >= self.n_recorded:
+            self.state["iterations"].append({"calls": self.calls})
+        self.calls = []
+        finite = value[np.isfinite(value)]
+        info = {
+            "iteration": it + 1,
+            "nfev": self.nfev,
+            "n_simulations": self.n_sims,
+            "best_fun": self.best_fun,
+            "best_x": None if self.best_x is None else self.best_x.tolist(),
+            "batch_best": float(finite.min()) if finite.size else self.best_fun,
+            "n_full": n_full,
+            "elapsed_s": self.elapsed(),
+        }
+        self.history.append(info)
+        self.state["elapsed_s"] = info["elapsed_s"]
+        if self.callback is not None:
+            self.callback({**info, "state": self.state, "budget": self.budget})
+
+    def result(self, message: str) -> TuningResult:
+        p = self.problem
+        return TuningResult(
+            x=self.best_x if self.best_x is not None else p.x0,
+            fun=self.best_fun,
+            x0=p.x0,
+            fun0=self.fun0,
+            nfev=self.nfev,
+            nit=len(self.history),
+            success=bool(math.isfinite(self.best_fun)),
+            message=message,
+            names=p.names,
+            method="racing",
+            history=self.history,
+            wall_time_s=self.elapsed(),
+            n_simulations=self.n_sims,
+        )
+
+
+def _latin(rng: np.random.Generator, k: int, d: int) -> np.ndarray:
+    """``k`` points of a Latin hypercube of the unit cube ``[0, 1]^d``."""
+    return (np.argsort(rng.random((k, d)), axis=0) + rng.random((k, d))) / k
+
+
+def _es(u0: Sequence[float], sigma0: float, popsize: int, rng: np.random.Generator) -> Any:
+    """A ``cma`` strategy in the unit cube drawing its samples from ``rng``."""
+    import cma
+
+    def randn(*shape: int) -> np.ndarray:
+        return rng.standard_normal(shape)
+
+    opts = {
+        "bounds": [0.0, 1.0],
+        "seed": np.nan,
+        "randn": randn,
+        "popsize": popsize,
+        "verbose": -9,
+        "verb_disp": 0,
+        "verb_log": 0,
+        "tolfun": 0.0,
+        "tolx": 1e-12,
+        "tolflatfitness": 10**6,
+        "maxiter": 10**9,
+    }
+    return cma.CMAEvolutionStrategy(list(u0), sigma0, opts)
+
+
+def racing_method(
+    problem: TuningProblem,
+    budget: int,
+    *,
+    engine: Engine | str | None = None,
+    seed: int = 0,
+    callback: Callable[[dict[str, Any]], None] | None = None,
+    state: dict[str, Any] | None = None,
+    **options: Any,
+) -> TuningResult:
+    """Minimise the training objective by raced CMA-ES with restarts (module notes).
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    budget : int
+        Simulated runs allowed (at least one evaluation on the training set).
+    engine : Engine or str, optional
+        Where the runs go (a spec string starts an engine closed at the end).
+    seed : int
+        Seed of the scenario order, the space-filling start and the CMA-ES samples.
+    callback : callable, optional
+        Called after every generation (as :func:`~cobot_design.tuning.methods.tune`'s).
+    state : dict, optional
+        Resume state, filled in place after every generation (module notes).
+    **options
+        ``popsize``, ``sigma0``, ``n_init``, ``race`` (module notes).
+
+    Returns
+    -------
+    TuningResult
+        ``fun`` is the full-training-set objective of ``x``; ``n_simulations`` every run
+        simulated.
+
+    Raises
+    ------
+    ValueError
+        A bad option (naming it and its value), a budget below one full evaluation, a
+        resume state of another run.
+    """
+    n, d = len(problem.train), len(problem.variables)
+    if isinstance(budget, bool) or not float(budget).is_integer() or budget < n:
+        raise ValueError(
+            f"budget must be an integer >= {n} (one evaluation on the training set), "
+            f"got {budget!r}"
+        )
+    budget = int(budget)
+    opts = _options(options, d, n, budget)
+    state = state if state is not None else {}
+    fp = fingerprint(problem, "racing", seed, options)
+    own = engine is None or isinstance(engine, str)
+    eng = get_engine(engine)
+    try:
+        run = _Race(problem, budget, eng, seed, callback, state, fp, opts["race"])
+        rng = np.random.default_rng([seed, 1])
+        variables = problem.variables
+        run.generation(problem.x0[None, :])
+        if opts["n_init"] and run.left >= n:
+            run.generation(from_unit(variables, _latin(rng, opts["n_init"], d)))
+        lam, restarts = opts["popsize"], 0
+        message = "budget used"
+        u_start = np.clip(to_unit(variables, run.best_x), 0.0, 1.0)
+        while run.left >= n:
+            es = _es(u_start.tolist(), opts["sigma0"], lam, rng)
+            patience = 10 + math.ceil(30 * d / lam)
+            best, stale = run.best_fun, 0
+            while run.left >= n:
+                U = np.array(es.ask())
+                f = run.generation(from_unit(variables, U))
+                es.tell(list(U), [v if math.isfinite(v) else 1e300 for v in f])
+                stale = 0 if run.best_fun < best else stale + 1
+                best = min(best, run.best_fun)
+                if es.sigma * float(np.max(np.sqrt(np.diag(es.C)))) < 1e-3 or stale >= patience:
+                    break
+            restarts += 1
+            lam *= 2
+            u_start = rng.random(d)
+        message = f"racing CMA-ES, {restarts - 1} restart(s): {message}"
+        return run.result(message)
+    finally:
+        if own:
+            eng.close()

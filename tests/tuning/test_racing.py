@@ -1,0 +1,152 @@
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cobot_design.tuning import (
+    Requirements,
+    Scenario,
+    ScenarioSet,
+    ThreadEngine,
+    TuningProblem,
+    gain_variables,
+    tune,
+)
+from cobot_design.tuning.racing import lower_bound
+
+NAMES = ("K11", "K12", "K21", "K22")
+BOUNDS = [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2
+START = [0.0752, 0.0862, 0.0050, 0.0050]  # the paper's circle gains
+
+
+class Counting:
+    """A thread engine that counts the runs it simulates (gain vectors x scenarios)."""
+
+    def __init__(self, workers=1):
+        self.inner = ThreadEngine(workers)
+        self.workers = workers
+        self.runs = 0
+
+    def map(self, fn, items):
+        self.runs += sum(len(t["gains"]) for t in items)
+        return self.inner.map(fn, items)
+
+    def close(self):
+        self.inner.close()
+
+
+@pytest.fixture(scope="module")
+def problem():
+    base = Scenario("t", "circle", human="noisy-leader", t_f=1.5)
+    train = ScenarioSet.grid(base, seed=[0, 1, 2, 3])
+    # short runs cannot finish the path: judge the path error and effort; CVaR of the
+    # worst half, so that a few scenarios already bound the objective
+    req = Requirements(w_completion=0.0, w_incomplete=0.0, aggregate="cvar", cvar_alpha=0.5)
+    return TuningProblem(
+        "velocity-ratio", gain_variables(NAMES, START, BOUNDS), train, requirements=req
+    )
+
+
+@pytest.mark.parametrize("budget", [4, 9, 45])
+def test_budget_is_never_exceeded_and_every_run_is_counted(problem, budget):
+    eng = Counting()
+    res = tune(problem, "racing", budget=budget, engine=eng, seed=0)
+    assert eng.runs == res.n_simulations <= budget
+    assert res.n_simulations > budget - len(problem.train)  # it stops only when it must
+    assert res.history[-1]["n_simulations"] == res.n_simulations
+
+
+def test_result_is_scored_on_the_full_set_and_never_worse_than_the_start(problem):
+    infos = []
+    res = tune(problem, budget=60, seed=1, callback=infos.append)  # the default method
+    assert res.method == "racing"
+    full = problem.evaluate(np.vstack([res.x, problem.x0]))
+    assert res.fun == full.objective[0] and res.fun0 == full.objective[1]
+    assert res.fun < res.fun0  # this budget improves on the paper's gains
+    assert res.nfev > res.n_simulations / len(problem.train)  # raced: more candidates
+    assert all(lo <= v <= hi for v, (lo, hi) in zip(res.x, BOUNDS, strict=True))
+    assert [i["best_fun"] for i in infos] == sorted((i["best_fun"] for i in infos), reverse=True)
+    assert {"nfev", "n_simulations", "best_fun", "best_x", "state", "budget"} <= set(infos[0])
+
+
+def test_a_start_worse_than_everything_is_still_the_floor(problem):
+    res = tune(problem, "racing", budget=4, seed=0)  # only the start fits
+    assert np.array_equal(res.x, problem.x0) and res.fun == res.fun0 and res.nit == 1
+
+
+def test_determinism_per_seed(problem):
+    a = tune(problem, "racing", budget=40, seed=3)
+    b = tune(problem, "racing", budget=40, seed=3)
+    c = tune(problem, "racing", budget=40, seed=4)
+    strip = [{k: v for k, v in h.items() if k != "elapsed_s"} for h in a.history]
+    assert np.array_equal(a.x, b.x) and a.fun == b.fun
+    assert strip == [{k: v for k, v in h.items() if k != "elapsed_s"} for h in b.history]
+    assert c.history[1]["nfev"] != a.history[1]["nfev"] or not np.array_equal(c.x, a.x)
+
+
+def test_two_worker_threads_give_the_one_worker_result(problem):
+    one = tune(problem, "racing", budget=40, seed=2, engine=ThreadEngine(1))
+    eng = Counting(workers=2)
+    two = tune(problem, "racing", budget=40, seed=2, engine=eng)
+    assert np.array_equal(one.x, two.x) and one.fun == two.fun
+    assert eng.runs == two.n_simulations == one.n_simulations
+
+
+def test_resume_equals_an_uninterrupted_run(problem):
+    full = tune(problem, "racing", budget=120, seed=5)
+
+    class Stop(Exception):
+        pass
+
+    state: dict = {}
+
+    def interrupt(info):
+        if info["iteration"] == 3:
+            raise Stop
+
+    with pytest.raises(Stop):
+        tune(problem, "racing", budget=120, seed=5, state=state, callback=interrupt)
+    saved = json.loads(json.dumps(state))  # what a checkpoint file holds
+    assert len(saved["iterations"]) == 3
+    replayed = sum(len(c["X"]) * len(c["s"]) for g in saved["iterations"] for c in g["calls"])
+    eng = Counting()
+    resumed = tune(problem, "racing", budget=120, seed=5, state=saved, engine=eng)
+    assert np.array_equal(resumed.x, full.x) and resumed.fun == full.fun
+    assert resumed.nfev == full.nfev and resumed.n_simulations == full.n_simulations
+    assert [h["best_fun"] for h in resumed.history] == [h["best_fun"] for h in full.history]
+    assert eng.runs == full.n_simulations - replayed > 0
+    with pytest.raises(ValueError, match="different problem, method, seed"):
+        tune(problem, "racing", budget=120, seed=6, state=copy.deepcopy(saved))
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"popsize": -1}, "popsize must be an integer >= 2, got -1"),
+        ({"popsize": 2.5}, "popsize must be an integer >= 2, got 2.5"),
+        ({"popsize": math.nan}, "popsize must be an integer >= 2, got nan"),
+        ({"n_init": -3}, "n_init must be an integer >= 0, got -3"),
+        ({"n_init": 1.5}, "n_init must be an integer >= 0, got 1.5"),
+        ({"n_init": True}, "n_init must be an integer >= 0, got True"),
+        ({"sigma0": math.nan}, r"sigma0 must lie in \(0, 1\], got nan"),
+        ({"sigma0": 0.0}, r"sigma0 must lie in \(0, 1\], got 0.0"),
+        ({"race": "yes"}, "race must be true or false, got 'yes'"),
+        ({"pop": 3}, r"unknown option\(s\) \['pop'\] for method 'racing'"),
+    ],
+)
+def test_bad_options_are_refused_naming_them(problem, options, message):
+    with pytest.raises(ValueError, match=message) as info:
+        tune(problem, "racing", budget=8, options=options)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("aggregate", ["mean", "worst", "cvar"])
+def test_lower_bound_holds_and_is_exact_on_the_full_set(aggregate):
+    req = Requirements(aggregate=aggregate, cvar_alpha=0.25)
+    c = np.random.default_rng(0).exponential(5.0, size=(50, 12))
+    full = req.aggregate_costs(c)
+    for s in range(1, 13):
+        assert np.all(lower_bound(req, c[:, :s], 12) <= full + 1e-12)
+    np.testing.assert_array_equal(lower_bound(req, c, 12), full)
