@@ -388,11 +388,11 @@ def racing_method(
         run.generation(problem.x0[None, :])
         if opts["n_init"] and run.left >= n:
             run.generation(from_unit(variables, _latin(rng, opts["n_init"], d)))
-        lam, restarts = opts["popsize"], 0
-        message = "budget used"
+        lam, n_es = opts["popsize"], 0
         u_start = np.clip(to_unit(variables, run.best_x), 0.0, 1.0)
         while run.left >= n:
             es = _es(u_start.tolist(), opts["sigma0"], lam, rng)
+            n_es += 1
             patience = 10 + math.ceil(30 * d / lam)
             best, stale = run.best_fun, 0
             while run.left >= n:
@@ -403,11 +403,12 @@ def racing_method(
                 best = min(best, run.best_fun)
                 if es.sigma * float(np.max(np.sqrt(np.diag(es.C)))) < 1e-3 or stale >= patience:
                     break
-            restarts += 1
             lam *= 2
             u_start = rng.random(d)
-        message = f"racing CMA-ES, {restarts - 1} restart(s): {message}"
-        return run.result(message)
+        return run.result(
+            f"racing: {run.nfev} candidates, {n_es} CMA-ES run(s) (restarts with "
+            f"doubled populations), budget used"
+        )
     finally:
         if own:
             eng.close()

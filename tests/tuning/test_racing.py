@@ -1,6 +1,7 @@
 import copy
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -150,3 +151,11 @@ def test_lower_bound_holds_and_is_exact_on_the_full_set(aggregate):
     for s in range(1, 13):
         assert np.all(lower_bound(req, c[:, :s], 12) <= full + 1e-12)
     np.testing.assert_array_equal(lower_bound(req, c, 12), full)
+
+
+def test_the_message_counts_the_candidates_and_cma_runs(problem):
+    res = tune(problem, "racing", budget=60, seed=0)
+    m = re.fullmatch(
+        r"racing: (\d+) candidates, (\d+) CMA-ES run\(s\) .*, budget used", res.message
+    )
+    assert m and int(m[1]) == res.nfev and int(m[2]) >= 1, res.message
