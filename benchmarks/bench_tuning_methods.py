@@ -348,57 +348,81 @@ def main() -> int:
     doc: dict[str, Any] = {"runs": []}
     if args.json and Path(args.json).is_file():
         doc = json.loads(Path(args.json).read_text(encoding="utf-8"))
-    done = {(r["problem"], r["method"], r["budget"], r["seed"]) for r in doc["runs"]}
+    done = {
+        (r["problem"], r["method"], r["budget"], r["seed"])
+        for r in doc["runs"] + doc.get("failed", [])
+    }
     inner = get_engine(args.scheduler) if args.scheduler != "threads:1" else ThreadEngine(1)
     try:
         start = problem.evaluate(problem.x0, engine=inner).objective[0]
         print(f"start: training objective {start:.4g}", flush=True)
-        for budget in budgets:
-            for method in args.methods:
-                seeds = [0] if method == "coordinate" else range(n_seeds)
-                for seed in seeds:
-                    if (label, method, budget, seed) in done:
-                        continue
-                    t0 = time.perf_counter()
-                    try:
-                        x, n_sims, nfev = run_one(problem, method, budget, seed, inner)
-                    except (RuntimeError, ValueError) as exc:
-                        # the gradient method without a compiler, a budget below one
-                        # coordinate round
-                        print(f"{method} budget {budget}: not run ({exc})", flush=True)
-                        break
-                    wall = time.perf_counter() - t0
-                    if n_sims > budget:
-                        raise RuntimeError(f"{method} used {n_sims} runs of {budget}")
-                    train = problem.evaluate(x, engine=inner).objective[0]
-                    held = problem.evaluate(x, problem.held_out, engine=inner).objective[0]
-                    run = {
-                        "problem": label,
-                        "method": method,
-                        "budget": budget,
-                        "seed": seed,
-                        "n_simulations": n_sims,
-                        "nfev": nfev,
-                        "train_objective": float(train),
-                        "held_out_objective": float(held),
-                        "wall_s": wall,
-                        "x": np.asarray(x).tolist(),
-                    }
-                    doc["runs"].append(run)
-                    print(
-                        f"{method:>10} budget {budget:>5} seed {seed}: {n_sims:>5} runs, "
-                        f"{nfev:>4} candidates, training {train:.4g}, held-out {held:.4g}, "
-                        f"{wall:.1f} s",
-                        flush=True,
-                    )
-                    if args.json:
-                        doc.update(machine_record("bench_tuning_methods"))
-                        doc["table"] = summary(doc["runs"])
-                        atomic_write_text(args.json, json.dumps(doc, indent=1) + "\n")
+        # seed-major: a benchmark stopped early has every method at the seeds it did
+        todo = [
+            (budget, seed, method)
+            for budget in budgets
+            for seed in range(n_seeds)
+            for method in args.methods
+            if (label, method, budget, seed) not in done
+            and not (method == "coordinate" and seed > 0)  # deterministic: one seed
+        ]
+        skip: set[tuple[int, str]] = set()
+        for budget, seed, method in todo:
+            if (budget, method) in skip:
+                continue
+            t0 = time.perf_counter()
+            try:
+                x, n_sims, nfev = run_one(problem, method, budget, seed, inner)
+            except (RuntimeError, ValueError) as exc:
+                # the gradient method without a compiler, a budget below one
+                # coordinate round
+                print(f"{method} budget {budget}: not run ({exc})", flush=True)
+                skip.add((budget, method))
+                continue
+            except Exception as exc:  # a library's own failure: recorded, not scored
+                if method in PROJECT:
+                    raise
+                msg = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                print(f"{method:>10} budget {budget:>5} seed {seed}: failed ({msg})", flush=True)
+                fail = {"problem": label, "method": method, "budget": budget, "seed": seed}
+                doc.setdefault("failed", []).append({**fail, "error": msg})
+                continue
+            wall = time.perf_counter() - t0
+            if n_sims > budget:
+                raise RuntimeError(f"{method} used {n_sims} runs of {budget}")
+            train = problem.evaluate(x, engine=inner).objective[0]
+            held = problem.evaluate(x, problem.held_out, engine=inner).objective[0]
+            run = {
+                "problem": label,
+                "method": method,
+                "budget": budget,
+                "seed": seed,
+                "n_simulations": n_sims,
+                "nfev": nfev,
+                "train_objective": float(train),
+                "held_out_objective": float(held),
+                "wall_s": wall,
+                "x": np.asarray(x).tolist(),
+            }
+            doc["runs"].append(run)
+            print(
+                f"{method:>10} budget {budget:>5} seed {seed}: {n_sims:>5} runs, "
+                f"{nfev:>4} candidates, training {train:.4g}, held-out {held:.4g}, "
+                f"{wall:.1f} s",
+                flush=True,
+            )
+            if args.json:
+                doc.update(machine_record("bench_tuning_methods"))
+                doc["table"] = summary(doc["runs"])
+                atomic_write_text(args.json, json.dumps(doc, indent=1) + "\n")
     finally:
         inner.close()
     print()
     print_table(summary(doc["runs"]))
+    for f in doc.get("failed", []):
+        print(
+            f"failed: {f['problem']} {f['method']} budget {f['budget']} seed {f['seed']}: "
+            f"{f['error']}"
+        )
     return 0
 
 
