@@ -17,7 +17,7 @@ Top-level keys (``controller``, ``variables`` and ``train`` are required)::
                                       # equal share of the budget and chosen among on the
                                       # validation set (default: [controller])
     description = "..."               # free text, recorded only
-    method = "cma"                    # default of --method: gradient | cma | coordinate
+    method = "racing"                 # default of --method: racing | gradient | cma | coordinate
     budget = 200                      # default of --budget: design-vector evaluations
     seed = 0                          # seed of the search (CMA-ES sampling)
     scheduler = "threads"             # default of --scheduler: threads[:N] | local:N (a
@@ -97,7 +97,7 @@ MAX_SCENARIOS = 20_000
 #: devices, and files larger than this, before parsing).
 MAX_CONFIG_BYTES = 1 << 20
 #: Tuning methods by name (``cobot-design tune --method``).
-METHODS = ("gradient", "cma", "coordinate")
+METHODS = ("racing", "gradient", "cma", "coordinate")
 
 _TOP = (
     "controller",
@@ -305,7 +305,7 @@ class TuneConfig:
     held_out: ScenarioSet
     requirements: Requirements = field(default_factory=Requirements)
     fixed_gains: dict[str, float] = field(default_factory=dict)
-    method: str = "cma"
+    method: str = "racing"
     budget: int = 200
     seed: int = 0
     scheduler: str = "threads"
@@ -595,7 +595,7 @@ def parse_config(
             held_out=held_out,
             requirements=requirements,
             fixed_gains=fixed,
-            method=_method("method", data.get("method", "cma")),
+            method=_method("method", data.get("method", "racing")),
             budget=_int("budget", data.get("budget", 200), 1),
             seed=_int("seed", data.get("seed", 0), 0),
             scheduler=_scheduler(
