@@ -159,7 +159,9 @@ def _alive(pid: int) -> bool:
 
 
 @contextlib.contextmanager
-def output_lock(folder: str | os.PathLike[str], command: str, option: str = "--out"):
+def output_lock(
+    folder: str | os.PathLike[str], command: str, option: str = "--out"
+) -> Iterator[None]:
     """Hold ``folder`` for one command: a second command into it is refused, naming this one.
 
     The lock is a file ``folder/.cobot-design.lock`` (created with ``O_EXCL |
@@ -176,6 +178,11 @@ def output_lock(folder: str | os.PathLike[str], command: str, option: str = "--o
         The command's name (written into the lock, named to a second command).
     option : str
         The option naming the folder, for messages.
+
+    Yields
+    ------
+    None
+        While the folder is held.
 
     Raises
     ------

@@ -63,7 +63,7 @@ from .problem import TuningProblem
 from .search import coordinate_search
 from .variables import from_unit, to_unit
 
-__all__ = ["tune", "TuningResult", "METHODS"]
+__all__ = ["tune", "TuningResult", "METHODS", "cma_in_unit_cube"]
 
 METHODS = ("racing", "cma", "coordinate", "gradient")
 _OPTIONS = {"cma": {"popsize", "sigma0"}, "coordinate": {"n_grid", "width", "shrink"}}
@@ -284,32 +284,13 @@ def _coordinate(run: _Run, options: Mapping[str, Any]) -> TuningResult:
 
 
 def _cma(run: _Run, seed: int, options: Mapping[str, Any]) -> TuningResult:
-    import cma
-
     p = run.problem
     variables = p.variables
     rng = np.random.default_rng(seed)
-
-    def randn(*shape: int) -> np.ndarray:
-        return rng.standard_normal(shape)
-
     u0 = to_unit(variables, p.x0)
     sigma0 = float(options.get("sigma0", 0.2))
-    opts = {
-        "bounds": [0.0, 1.0],
-        "seed": np.nan,
-        "randn": randn,
-        "verbose": -9,
-        "verb_disp": 0,
-        "verb_log": 0,
-        "tolfun": 0.0,
-        "tolx": 1e-12,
-        "tolflatfitness": 10**6,
-        "maxiter": 10**9,
-    }
-    if "popsize" in options:
-        opts["popsize"] = int(options["popsize"])
-    es = cma.CMAEvolutionStrategy(u0.tolist(), sigma0, opts)
+    popsize = int(options["popsize"]) if "popsize" in options else None
+    es = cma_in_unit_cube(u0.tolist(), sigma0, rng, popsize)
     lam = es.popsize
     run.evaluate(p.x0[None, :])  # the start, for fun0 and a best that is never worse
     message = "budget used"
@@ -323,6 +304,52 @@ def _cma(run: _Run, seed: int, options: Mapping[str, Any]) -> TuningResult:
             message = f"cma stopped: {dict(es.stop())}"
             break
     return run.result("cma", True, f"CMA-ES, population {lam}: {message}")
+
+
+def cma_in_unit_cube(
+    u0: Any, sigma0: float, rng: np.random.Generator, popsize: int | None = None
+) -> Any:
+    """A ``cma`` CMA-ES strategy in the unit cube, drawing its samples from ``rng``.
+
+    The one construction behind the ``cma`` and ``racing`` methods: bounds ``[0, 1]``,
+    no stopping rule but the caller's budget (``tolfun = 0``, ``tolx = 1e-12``), silent,
+    and every normal sample from the run's private ``rng`` so that a seed fixes the run.
+
+    Parameters
+    ----------
+    u0 : sequence of float
+        Start in the unit cube.
+    sigma0 : float
+        Initial step, in units of the cube.
+    rng : numpy.random.Generator
+        Source of the samples.
+    popsize : int, optional
+        Population; ``cma``'s default ``4 + 3 ln n`` otherwise.
+
+    Returns
+    -------
+    cma.CMAEvolutionStrategy
+    """
+    import cma
+
+    def randn(*shape: int) -> np.ndarray:
+        return rng.standard_normal(shape)
+
+    opts: dict[str, Any] = {
+        "bounds": [0.0, 1.0],
+        "seed": np.nan,
+        "randn": randn,
+        "verbose": -9,
+        "verb_disp": 0,
+        "verb_log": 0,
+        "tolfun": 0.0,
+        "tolx": 1e-12,
+        "tolflatfitness": 10**6,
+        "maxiter": 10**9,
+    }
+    if popsize is not None:
+        opts["popsize"] = int(popsize)
+    return cma.CMAEvolutionStrategy(list(u0), sigma0, opts)
 
 
 def _cma_snapshot(es: Any) -> dict[str, Any]:

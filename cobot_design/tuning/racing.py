@@ -53,14 +53,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
 from .._validate import unknown_keys
 from .engines import Engine, get_engine
-from .methods import TuningResult, fingerprint
+from .methods import TuningResult, cma_in_unit_cube, fingerprint
 from .problem import TuningProblem
 from .scenarios import ScenarioSet
 from .variables import from_unit, to_unit
@@ -306,29 +306,6 @@ def _latin(rng: np.random.Generator, k: int, d: int) -> np.ndarray:
     return (np.argsort(rng.random((k, d)), axis=0) + rng.random((k, d))) / k
 
 
-def _es(u0: Sequence[float], sigma0: float, popsize: int, rng: np.random.Generator) -> Any:
-    """A ``cma`` strategy in the unit cube drawing its samples from ``rng``."""
-    import cma
-
-    def randn(*shape: int) -> np.ndarray:
-        return rng.standard_normal(shape)
-
-    opts = {
-        "bounds": [0.0, 1.0],
-        "seed": np.nan,
-        "randn": randn,
-        "popsize": popsize,
-        "verbose": -9,
-        "verb_disp": 0,
-        "verb_log": 0,
-        "tolfun": 0.0,
-        "tolx": 1e-12,
-        "tolflatfitness": 10**6,
-        "maxiter": 10**9,
-    }
-    return cma.CMAEvolutionStrategy(list(u0), sigma0, opts)
-
-
 def racing_method(
     problem: TuningProblem,
     budget: int,
@@ -391,7 +368,7 @@ def racing_method(
         lam, n_es = opts["popsize"], 0
         u_start = np.clip(to_unit(variables, run.best_x), 0.0, 1.0)
         while run.left >= n:
-            es = _es(u_start.tolist(), opts["sigma0"], lam, rng)
+            es = cma_in_unit_cube(u_start.tolist(), opts["sigma0"], rng, lam)
             n_es += 1
             patience = 10 + math.ceil(30 * d / lam)
             best, stale = run.best_fun, 0
