@@ -3,7 +3,7 @@
 Usage, from the repository root (so that its ``cobot_design`` is imported)::
 
     python -m tools.tune_default_gains [--config FILE] [--method M] [--budget N]
-        [--out FILE] [--keep DIR]
+        [--out FILE] [--keep DIR] [--unseen N] [--force]
 
 Runs ``cobot-design tune`` on the shipped example (``cobot-design tune
 --print-example``: generated paths held out by path seed, leaders and pushers held out
@@ -14,6 +14,13 @@ budget and simulations used, the training, validation and test figures of the ch
 design and of the start design, whether the search beat the start, the date and the
 package version. When the search did not beat the start on validation, the start is
 what ``tune`` recommends and what is written, and the provenance says so.
+
+A validation set of a few dozen scenarios can choose gains that do worse on other
+tasks, so the candidate is also scored against the current defaults on ``--unseen``
+tasks of ``benchmarks/bench_generalisation.py`` (paths, humans and encoders no
+configuration uses; 240 by default) and written only if it completes at least as many;
+otherwise the file is left as it is and the figures are printed (``--force`` writes
+anyway).
 
 This is a maintainer's tool: it writes into the package (the default ``--out``).
 ``benchmarks/bench_generalisation.py`` measures the result on tasks nobody tuned on.
@@ -42,6 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget", type=int, default=None, help="override the config's budget")
     ap.add_argument("--out", type=Path, default=DEFAULT_GAINS_FILE)
     ap.add_argument("--keep", type=Path, default=None, help="keep tune's outputs here")
+    ap.add_argument("--unseen", type=int, default=240, help="unseen tasks of the check")
+    ap.add_argument("--force", action="store_true", help="write without the unseen check")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="cobot_defaults_") as tmp:
         out = args.keep or Path(tmp) / "tuned"
@@ -91,10 +100,45 @@ def main(argv: list[str] | None = None) -> int:
         },
     }
     data = json.loads(args.out.read_text("utf-8")) if args.out.is_file() else {"controllers": {}}
+    current = data["controllers"].get(controller)
+    if current is not None and not args.force:
+        new, old = _unseen_check(controller, entry["gains"], current["gains"], args.unseen)
+        entry["provenance"]["unseen_tasks"] = new
+        if new["completion_rate"] < old["completion_rate"]:
+            print(
+                f"kept {args.out}: on {args.unseen} unseen tasks the tuned gains complete "
+                f"{100 * new['completion_rate']:.1f} % against {100 * old['completion_rate']:.1f}"
+                f" % for the current defaults (--force writes them anyway)"
+            )
+            return 0
     data["controllers"][controller] = entry
     atomic_write_text(args.out, json.dumps(data, indent=2) + "\n")
     print(f"wrote {args.out}: {controller} {entry['gains']}")
     return 0
+
+
+def _unseen_check(
+    controller: str, gains: dict[str, float], current: dict[str, float], n: int
+) -> tuple[dict, dict]:
+    """Completion of the tuned and the current gains on ``n`` unseen tasks."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_generalisation.py"
+    spec = importlib.util.spec_from_file_location("bench_generalisation", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    from cobot_design.tuning import get_engine
+
+    tasks = bench.unseen_tasks(n, 20261224)
+    engine = get_engine("threads")
+    try:
+        scores = [bench.score(controller, g, tasks, engine) for g in (gains, current)]
+    finally:
+        engine.close()
+    keep = ("completion_rate", "median_rms_mm_completed", "stalled")
+    new, old = ({k: s[k] for k in keep} for s in scores)
+    return new, old
 
 
 if __name__ == "__main__":
