@@ -36,6 +36,7 @@ JOBS = (
     "bench-tuning",
     "bench-loop-floor",
     "bench-stability",
+    "animation",
 )
 
 
@@ -103,8 +104,16 @@ def main(argv: list[str] | None = None) -> int:
                 wall = _run([py, f"benchmarks/{script}.py", "--json", f"{tmp}/{script}.json"])
                 shutil.copyfile(f"{tmp}/{script}.json", DATA / f"{script}.json")
                 _record(prov, [f"{script}.json"], f"python benchmarks/{script}.py", load, wall)
+        if "animation" in args.only:  # the front page's: a pushed generated segment
+            load = os.getloadavg()
+            cmd = ["simulate", "--path", "generated:segment:12", "--human", "pusher"]
+            cmd += ["--reference", "path", "--settings", "prototype", "--no-plots"]
+            cmd += ["--animate", "--out", f"{tmp}/anim"]
+            wall = _run([py, "-m", "cobot_design", *cmd])
+            shutil.copyfile(f"{tmp}/anim/animation.gif", FIGURES / "animation.gif")
+            _record(prov, ["animation.gif"], "cobot-design " + " ".join(cmd[:-1]), load, wall)
     prov_path.write_text(json.dumps(prov, indent=2, sort_keys=True) + "\n")
-    for f in [*DATA.glob("*.json"), *FIGURES.glob("*.png")]:
+    for f in [*DATA.glob("*.json"), *FIGURES.glob("*.png"), *FIGURES.glob("*.gif")]:
         f.chmod(0o644)  # committed files: ordinary permissions
     return 0
 

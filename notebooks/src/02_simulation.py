@@ -72,3 +72,25 @@ fig, ax = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
 plotting.plot_path(steer, ax[0])
 plotting.plot_motor(steer, ax[1])
 plt.show()
+
+# %% [markdown]
+# ## Watching a run
+# The recommended law (the notebook's default controller: Eq. 10 without Omega, with the
+# start-up term) on a straight segment generated inside the workspace, pushed by a human
+# on the path-indexed reference: the links, the path, the end effector's trail and the
+# human's force, beside the motor speed. `cobot-design simulate --animate` writes the
+# same as a GIF.
+
+# %%
+from IPython.display import HTML
+
+from cobot_design.simulation import animate
+
+pushed = cd.simulate(
+    "generated:segment:12", human="pusher", reference="path", settings="prototype"
+)
+print(pushed.summary().splitlines()[0])
+anim = animate(pushed, fps=6, speed=pushed.t[-1] / (3.0 if FAST else 8.0))
+html = anim.to_jshtml()
+plt.close("all")  # the animation is the output, not its last frame as well
+HTML(html)
