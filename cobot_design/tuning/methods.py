@@ -57,7 +57,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validate import unknown_keys
+from .._validate import positive, positive_int, unknown_keys
 from .engines import Engine, get_engine
 from .problem import TuningProblem
 from .search import coordinate_search
@@ -288,8 +288,13 @@ def _cma(run: _Run, seed: int, options: Mapping[str, Any]) -> TuningResult:
     variables = p.variables
     rng = np.random.default_rng(seed)
     u0 = to_unit(variables, p.x0)
-    sigma0 = float(options.get("sigma0", 0.2))
-    popsize = int(options["popsize"]) if "popsize" in options else None
+    # refused, not passed on: sigma0 = -1 'succeeded', popsize = 2.5 ran 2, 0 failed in cma
+    sigma0 = positive("cma option sigma0", options.get("sigma0", 0.2))
+    popsize = None
+    if "popsize" in options:
+        popsize = positive_int("cma option popsize", options["popsize"])
+        if popsize < 2:
+            raise ValueError(f"cma option popsize must be >= 2, got {options['popsize']!r}")
     es = cma_in_unit_cube(u0.tolist(), sigma0, rng, popsize)
     lam = es.popsize
     run.evaluate(p.x0[None, :])  # the start, for fun0 and a best that is never worse

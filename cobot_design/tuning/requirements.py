@@ -94,6 +94,14 @@ def _num(m: Mapping, key: str, default: float) -> float:
     return v if math.isfinite(v) else default
 
 
+def _nonnegative(m: Mapping, key: str, default: float) -> float:
+    """A metric that cannot be negative (an error, a speed): refused if it is."""
+    v = _num(m, key, default)
+    if v < 0:  # a forged or broken result: -1e9 mm of error gave a cost of -1.1e9
+        raise ValueError(f"metric {key} must be >= 0, got {v!r}")
+    return v
+
+
 @dataclass(frozen=True)
 class Requirements:
     """Weights, constraint and aggregate of the tuning cost (module notes).
@@ -234,9 +242,9 @@ class Requirements:
         if status == "diverged":
             return float(self.divergence_penalty + self.w_completion * uncovered)
         cap = self.error_cap_mm
-        rms = min(_num(m, "rms_path_error_mm", cap), cap)
-        mx = min(_num(m, "max_path_error_mm", cap), cap)
-        effort = _num(m, "rms_motor_speed_rad_s", self.motor_limit) / self.motor_limit
+        rms = min(_nonnegative(m, "rms_path_error_mm", cap), cap)
+        mx = min(_nonnegative(m, "max_path_error_mm", cap), cap)
+        effort = _nonnegative(m, "rms_motor_speed_rad_s", self.motor_limit) / self.motor_limit
         c = (
             self.w_rms * rms
             + self.w_max * mx

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import real
+from .._validate import positive, real
 
 __all__ = ["SearchResult", "coordinate_search"]
 
@@ -143,6 +143,7 @@ def coordinate_search(
             raise ValueError(f"x0[{name}] = {v!r} lies outside its bounds {(lo, hi)}")
     if n_grid < 3:
         raise ValueError(f"n_grid must be >= 3, got {n_grid}")
+    width = positive("width", width)  # NaN and negative widths 'succeeded' on nothing
     if not 0 < shrink < 1:
         raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
     if n_rounds < 1:

@@ -1,6 +1,7 @@
 """``cobot-design tune`` and the ``--gains-file`` option of the other commands."""
 
 import json
+import math
 
 import pytest
 
@@ -636,6 +637,26 @@ def test_a_second_tune_into_a_folder_in_use_is_refused(tiny_run, tmp_path, capsy
     err = capsys.readouterr().err
     assert rc == 2 and f"in use by cobot-design tune (process {os.getppid()})" in err
     assert sorted(p.name for p in out.iterdir()) == [LOCK]
+
+
+def test_a_forged_checkpoint_value_does_not_reach_the_gains_file(tiny_run, tmp_path, capsys):
+    """A recorded f set to -1e6 ended as "cost": -1000000.0 in gains.json, exit 0."""
+    import shutil
+
+    config, full = tiny_run
+    out = tmp_path / "out"
+    shutil.copytree(full, out)
+    honest = json.loads((full / "gains.json").read_text())["cost"]
+    ck = json.loads((out / "checkpoint.json").read_text())
+    for state in ck["states"].values():  # the last iteration: forged earlier ones change
+        last = state["iterations"][-1]  # what CMA-ES asks next, and the replay refuses them
+        last["f"] = [-1e6] * len(last["f"])
+    (out / "checkpoint.json").write_text(json.dumps(ck))
+    args = ["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"]
+    assert main(args) == 0
+    cost = json.loads((out / "gains.json").read_text())["cost"]
+    assert cost > 0 and cost != -1e6  # re-simulated on the chosen design
+    assert math.isfinite(honest)
 
 
 CHAIN = """

@@ -105,3 +105,26 @@ def test_coordinate_search_spends_its_whole_budget(problem):
     res = tune(problem, "coordinate", budget=40, options={"n_grid": 3})
     assert res.n_simulations == 40 and res.nfev == 20
     assert res.fun == problem.evaluate(res.x).objective[0] <= res.fun0
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"sigma0": -1}, "sigma0 must be"),
+        ({"sigma0": float("nan")}, "sigma0 must be"),
+        ({"popsize": 0}, "popsize must be a positive integer"),
+        ({"popsize": 1}, "popsize must be >= 2"),
+        ({"popsize": 2.5}, "popsize must be a positive integer"),
+    ],
+)
+def test_cma_options_that_make_no_sense_are_refused(options, match):
+    """sigma0 = -1 'succeeded', popsize = 2.5 ran 2 and 0 failed inside cma."""
+    from cobot_design.tuning import DesignVariable, Scenario, ScenarioSet, TuningProblem, tune
+
+    p = TuningProblem(
+        "velocity-ratio",
+        (DesignVariable("K11", 1e-3, 20.0, 0.0752),),
+        ScenarioSet([Scenario("a", "circle", t_f=0.2)]),
+    )
+    with pytest.raises(ValueError, match=match):
+        tune(p, "cma", budget=10, options=options)

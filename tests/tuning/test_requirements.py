@@ -183,3 +183,14 @@ def test_cvar_is_the_default_aggregate():
     r = Requirements()
     assert r.aggregate == "cvar"
     assert r.aggregate_costs([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]) == 9.5
+
+
+@pytest.mark.parametrize(
+    "key", ["rms_path_error_mm", "max_path_error_mm", "rms_motor_speed_rad_s"]
+)
+def test_a_negative_error_or_speed_is_refused_not_scored(key):
+    """-1e9 mm of RMS error gave a cost of -1.1e9 (a forged worker result)."""
+    m = {"rms_path_error_mm": 1.0, "max_path_error_mm": 2.0, "progress": 1.0, "end_reached": True}
+    m[key] = -1e9
+    with pytest.raises(ValueError, match=f"metric {key} must be >= 0"):
+        Requirements().run_cost(m)

@@ -97,3 +97,16 @@ def test_max_evals_is_spent_exactly_and_no_point_is_evaluated_twice():
     assert short.nfev == 10 and short.nit == 1  # rounds cut short by the cap
     with pytest.raises(ValueError, match="max_evals must be a positive integer, got 2.5"):
         coordinate_search(_quadratic_log, x0, bounds, max_evals=2.5)
+
+
+@pytest.mark.parametrize("width", [float("nan"), -2.0, 0.0])
+def test_a_width_that_makes_no_sense_is_refused(width):
+    """width = nan reported success, width = -2 searched anyway."""
+    with pytest.raises(ValueError, match="width must be"):
+        coordinate_search(
+            lambda X: np.sum(np.asarray(X) ** 2, axis=1),
+            np.array([1.0]),
+            [(0.1, 10.0)],
+            n_rounds=1,
+            width=width,
+        )
