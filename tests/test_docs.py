@@ -220,3 +220,18 @@ def test_docs_example_runs(page, i, code, tmp_path):
         timeout=600,
     )
     assert proc.returncode == 0, f"{page.name} block {i}:\n{proc.stderr[-3000:]}"
+
+
+def test_the_getting_started_claims_about_params_match_every_commands_help():
+    # "every command takes --params robot.toml" was false for tune, reproduce, retune
+    import re
+
+    from cobot_design.cli import build_parser
+
+    text = (DOCS / "getting-started.md").read_text("utf-8")
+    claim = re.search(r"`derive`.*?take `--params robot.toml`", text, re.S).group(0)
+    named = set(re.findall(r"`([a-z-]+)`", claim)) - {"--params robot.toml"}
+    parser = build_parser()
+    commands = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    takes = {n for n, c in commands.choices.items() if "--params" in c._option_string_actions}
+    assert named == takes, (named, takes)
