@@ -18,7 +18,9 @@ what ``tune`` recommends and what is written, and the provenance says so.
 A validation set of a few dozen scenarios can choose gains that do worse on other
 tasks, so the candidate is also scored against the current defaults on ``--unseen``
 tasks of ``benchmarks/bench_generalisation.py`` (paths, humans and encoders no
-configuration uses; 240 by default) and written only if it completes at least as many;
+configuration uses; 240 by default, drawn with a seed of their own so that the
+benchmark's reported draw plays no part in the choice) and written only if it
+completes at least as many;
 otherwise the file is left as it is and the figures are printed (``--force`` writes
 anyway).
 
@@ -39,6 +41,10 @@ from cobot_design._io import atomic_write_text
 from cobot_design.cli import main as cli
 from cobot_design.control.defaults import DEFAULT_GAINS_FILE, RECOMMENDED_CONTROLLER
 from cobot_design.tuning.config import EXAMPLE_CONFIG, load_config
+
+
+#: Seed of the unseen tasks of the adoption check (not the benchmark's reported draw).
+CHECK_SEED = 7_000_001
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -130,7 +136,9 @@ def _unseen_check(
     spec.loader.exec_module(bench)
     from cobot_design.tuning import get_engine
 
-    tasks = bench.unseen_tasks(n, 20261224)
+    # a draw of its own: the benchmark's reported draw (seed 20261224) must not choose
+    # the defaults it then reports on
+    tasks = bench.unseen_tasks(n, CHECK_SEED)
     engine = get_engine("threads")
     try:
         scores = [bench.score(controller, g, tasks, engine) for g in (gains, current)]
