@@ -42,7 +42,6 @@ from cobot_design.cli import main as cli
 from cobot_design.control.defaults import DEFAULT_GAINS_FILE, RECOMMENDED_CONTROLLER
 from cobot_design.tuning.config import EXAMPLE_CONFIG, load_config
 
-
 #: Seed of the unseen tasks of the adoption check (not the benchmark's reported draw).
 CHECK_SEED = 7_000_001
 
