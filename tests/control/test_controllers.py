@@ -9,23 +9,28 @@ from cobot_design.control import (
     DampedLeastSquaresBaseline,
     VelocityRatioController,
 )
+from cobot_design.control.registry import CONTROLLERS as REGISTERED
+from cobot_design.control.registry import get_controller
 
 from .conftest import evaluate, random_states
 
-CONTROLLERS = [
-    VelocityRatioController(),
-    VelocityRatioController(form="as-printed"),
-    VelocityRatioController(use_omega=False),
-    VelocityRatioController(startup=True),
-    VelocityRatioController(use_omega=False, startup=True),
-    ClassicalController(),
-    CartesianBaseline(),
-    DampedLeastSquaresBaseline(),
-]
+#: Registered controllers the feedback contract (off at rest, incremental on the
+#: reference) does not describe, and why; every other one, a newly registered law
+#: included, is tested without being listed. Finiteness holds for every one.
+EXEMPT = {
+    "hold-ratio": "a test stimulus: holds its transmission ratio whatever the error",
+    "prescribed-speed": "a test stimulus: a prescribed motor speed, not a feedback law",
+}
+EVERY = [get_controller(name) for name in sorted(REGISTERED)]
+CONTROLLERS = [c for c in EVERY if c.name not in EXEMPT]
 IDS = [c.name for c in CONTROLLERS]
 
 
-@pytest.mark.parametrize("controller", CONTROLLERS, ids=IDS)
+def test_every_exemption_names_a_registered_controller():
+    assert set(EXEMPT) <= set(REGISTERED)
+
+
+@pytest.mark.parametrize("controller", EVERY, ids=[c.name for c in EVERY])
 def test_finite_for_10000_random_states_including_singular(controller, model):
     inputs = random_states(model, 10_000, seed=42)
     w = evaluate(controller, model, inputs)

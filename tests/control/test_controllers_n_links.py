@@ -13,23 +13,14 @@ from cobot_design.control import (
 )
 from cobot_design.control.classical import _regularised_inverse
 from cobot_design.control.hold_ratio import HoldRatio
+from cobot_design.control.registry import CONTROLLERS as REGISTERED
 from cobot_design.control.registry import get_controller
 from cobot_design.params import example_chain
 
 from .conftest import evaluate
 
-NAMES = [
-    "hold-ratio",
-    "proportional-ratio",
-    "velocity-ratio",
-    "velocity-ratio-as-printed",
-    "velocity-ratio-no-omega",
-    "velocity-ratio-startup",
-    "velocity-ratio-no-omega-startup",
-    "classical",
-    "cartesian",
-    "cartesian-dls",
-]
+#: Every registered controller, a newly registered one included, without being listed.
+NAMES = sorted(REGISTERED)
 
 
 @pytest.fixture(scope="module", params=[3, 4], ids=["N3", "N4"])
@@ -70,9 +61,13 @@ def test_finite_for_10000_random_states_including_collinear_poses(name, chain_mo
     assert np.all(np.isfinite(w)), f"{np.sum(~np.isfinite(w))} non-finite commands"
 
 
-# hold-ratio holds w_s; classical's G_V tan(T_d - T) is not zero at V = dX_d unless T_d = T
-# exactly, which its eps_v regularisation of the unit vectors does not give
-@pytest.mark.parametrize("name", [n for n in NAMES if n not in ("hold-ratio", "classical")])
+# not incremental, and why: hold-ratio holds w_s; prescribed-speed commands a given
+# speed; classical's G_V tan(T_d - T) is not zero at V = dX_d unless T_d = T exactly,
+# which its eps_v regularisation of the unit vectors does not give
+NOT_INCREMENTAL = ("hold-ratio", "prescribed-speed", "classical")
+
+
+@pytest.mark.parametrize("name", [n for n in NAMES if n not in NOT_INCREMENTAL])
 def test_incremental_commands_the_gear_speed_at_zero_error(name, chain_model):
     """With the reference at the measured state, each gear's command is alpha dq (Eq. 4)."""
     controller = get_controller(name, n_links=chain_model.n_links)
