@@ -114,9 +114,9 @@ def _assert_close(got, want, what):
     assert np.all(err <= RTOL), f"{what}: max scaled error {err.max():.3g}"
 
 
-# the paper's two with gains compiled in, and every controller of the study with gains
-# as input (the registry's test stimuli, hold-ratio etc., are left out for time)
-STUDY = sorted(c for c in CONTROLLERS if c.startswith(("velocity-ratio", "classical", "cart")))
+# the paper's two with gains compiled in, and every registered controller with gains as
+# input, the test stimuli (hold-ratio, ...) included: a new one is covered unlisted
+STUDY = sorted(CONTROLLERS)
 CASES = [(c, False) for c in PAPER] + [(c, True) for c in STUDY]
 
 
