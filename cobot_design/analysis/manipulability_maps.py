@@ -901,9 +901,10 @@ def path_profile(
 
     Parameters
     ----------
-    path : PaperExperiment, object with ``X_d(t)``, or array_like of shape (n, 2)
-        The path: a preset (:func:`~cobot_design.paths.get_experiment`), any object
-        with a vectorised ``X_d(t)`` (m) and, unless ``t`` is given, a duration
+    path : PaperExperiment, Curve, object with ``X_d(t)``, or array_like of shape (n, 2)
+        The path: a preset (:func:`~cobot_design.paths.get_experiment`), a
+        :class:`~cobot_design.paths.curves.Curve` (along its default traversal), any
+        object with a vectorised ``X_d(t)`` (m) and, unless ``t`` is given, a duration
         ``t_f`` (s), or points in m.
     params : CobotParams or ChainParams, optional
         Robot; Table 1 of the paper by default. For N > 2, ``path`` must be a preset
@@ -948,6 +949,8 @@ def path_profile(
             f"got redundancy={redundancy!r}"
         )
     L1, L2 = _lengths(params)
+    if isinstance(path, Curve):  # its default traversal: X_d(t) = P(s0 + rate t)
+        path = _CurveTraversal(path)
     if isinstance(path, (np.ndarray, list, tuple)):
         X = real_array("path points", path, (None, 2), finite=False)
         source_default = "points"
@@ -992,6 +995,16 @@ def path_profile(
         q_cont = q_cont + (unwrap_to(q_cont[0], q0) - q_cont[0])
     label = source if source is not None else source_default
     return _profile(params, q_cont, X, times, str(label), int(elbow), eps)
+
+
+class _CurveTraversal:
+    """A Curve seen as a time-parametrised path: ``X_d(t)``, ``t_f``, ``name``."""
+
+    def __init__(self, curve: Curve) -> None:
+        self.curve, self.t_f, self.name = curve, curve.t_f, curve.name
+
+    def X_d(self, t: Any) -> np.ndarray:
+        return self.curve.P(self.curve.s_of_t(np.asarray(t, dtype=float)))
 
 
 def _chain_path_profile(

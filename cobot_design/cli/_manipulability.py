@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--path",
         required=True,
-        help="'circle' (Eq. 11), 'ellipse' (Eq. 12) or a CSV file of x,y points in m",
+        help="'circle' (Eq. 11), 'ellipse' (Eq. 12), a CSV file of x,y points in m, or a "
+        "generated path 'generated:<family>:<seed>' (a chain follows the file's or spec's "
+        "curve, as simulate --path does)",
     )
     p.add_argument("--out", default="manipulability", help="output folder")
     add_robot_arguments(p, "; maps take N = 2 or 3")
@@ -153,13 +156,19 @@ def run(args: argparse.Namespace) -> int:
         ):
             if val is not None:
                 raise CLIError(f"{opt} applies to chains of N = 3 links, the robot has N = 2")
-    points = None if args.path in _PRESETS else read_points(args.path)
-    if points is not None and n > 2:
-        raise CLIError(
-            f"--path: a chain of N = {n} links is profiled along a preset "
-            f"({', '.join(_PRESETS)}), not points: its redundancy is resolved "
-            f"along the curve"
-        )
+    points: Any
+    if args.path in _PRESETS:
+        points = None
+    elif n > 2 or args.path.startswith("generated:"):
+        # a chain resolves its redundancy along a curve: the one simulate --path builds
+        # from the same file or spec (it was refused: "profiled along a preset")
+        from ..simulation.run import resolve_path
+
+        if not args.path.startswith("generated:"):
+            read_points(args.path)  # the file's checks and messages, as for 2 links
+        points = resolve_path(args.path)
+    else:
+        points = read_points(args.path)
     with OutputDir(args.out, "manipulability") as stage:
         files = _work(args, params, points, stage.stage)
     print(files.pop())
@@ -181,8 +190,8 @@ def _work(args: argparse.Namespace, params, points, out: Path) -> list[str]:
     from ..paths import get_experiment
 
     chain = params is not None and params.n_links > 2
-    if points is None:
-        source = get_experiment(args.path)
+    if points is None or not isinstance(points, np.ndarray):  # a preset or a curve
+        source = get_experiment(args.path) if points is None else points
         profile = path_profile(
             source, params, n_points=args.points, elbow=args.elbow, redundancy=args.redundancy
         )

@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from cobot_design.analysis import ManipulabilityProfile, WorkspaceMap
 from cobot_design.cli import main
@@ -164,11 +165,31 @@ def test_chain_options_refused_where_they_do_not_apply(tmp_path, capsys):
     assert "take N = 2 or 3 links, the robot has N = 4" in capsys.readouterr().err
     assert main([*base, "--path", "ellipse", "--best-for", "dynamic"]) == 2
     assert "--best-for applies to chains of N = 3" in capsys.readouterr().err
-    csv = tmp_path / "p.csv"
-    csv.write_text("0.3,0.1\n0.31,0.1\n")
-    assert main([*base, "--path", str(csv), "--links", "3"]) == 2
-    assert "profiled along a preset" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("path", ["file", "generated:segment:3:links=3"])
+def test_a_chain_is_profiled_along_the_curve_simulate_builds(tmp_path, capsys, path):
+    """A chain with a waypoint file was refused ("profiled along a preset") although
+    simulate takes the same chain and path; a generated spec was read as a file."""
+    from cobot_design.analysis import ManipulabilityProfile
+
+    if path == "file":
+        csv = tmp_path / "p.csv"
+        csv.write_text("x,y\n0.30,0.10\n0.35,0.15\n0.40,0.10\n")
+        path = str(csv)
+    out = tmp_path / "x"
+    args = ["manipulability", "--out", str(out), "--resolution", "8", "--links", "3"]
+    assert main([*args, "--path", path, "--points", "41"]) == 0
+    prof = ManipulabilityProfile.load(out / "profile")
+    assert prof.q.shape == (41, 3) and np.all(np.isfinite(prof.q))
+
+
+def test_a_generated_path_is_profiled_for_two_links(tmp_path, capsys):
+    out = tmp_path / "x"
+    args = ["manipulability", "--out", str(out), "--resolution", "8"]
+    assert main([*args, "--path", "generated:arc:5", "--points", "21"]) == 0
+    assert "generated:arc:5: min w" in capsys.readouterr().out
 
 
 def test_whitespace_separated_points_as_simulate_reads_them(tmp_path, capsys):
