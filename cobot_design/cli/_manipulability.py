@@ -63,7 +63,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--resolution", type=positive_int, default=300, help="workspace grid points per axis"
     )
-    p.add_argument("--points", type=positive_int, default=1001, help="samples along a preset path")
+    p.add_argument(
+        "--points",
+        type=positive_int,
+        default=1001,
+        help="samples along a preset, generated or (for a chain) waypoint path",
+    )
     p.add_argument("--elbow", type=int, choices=(1, -1), default=1, help="IK branch (+1: paper)")
     p.add_argument(
         "--extent",
