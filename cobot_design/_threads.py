@@ -16,6 +16,7 @@ of 6000 s scenarios took 105 s to exit after Ctrl-C.
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
@@ -23,10 +24,33 @@ from typing import Any, TypeVar
 
 _T = TypeVar("_T")
 
-__all__ = ["CASADI_LOCK", "STOP_RUNS", "RunCancelled", "map_in_threads"]
+__all__ = ["CASADI_LOCK", "STOP_RUNS", "RunCancelled", "builds_graphs", "map_in_threads"]
 
 #: Re-entrant: a builder may call another (``prepare`` -> ``get_simulator``).
 CASADI_LOCK = threading.RLock()
+
+
+def builds_graphs(fn: Callable[..., _T]) -> Callable[..., _T]:
+    """Decorate a function that builds CasADi graphs: it runs holding :data:`CASADI_LOCK`.
+
+    Parameters
+    ----------
+    fn : callable
+        A builder (SX symbols, Jacobians, Functions, ``map``, code generation).
+
+    Returns
+    -------
+    callable
+        ``fn`` with the lock held around each call (re-entrant: builders may nest).
+    """
+
+    @functools.wraps(fn)
+    def locked(*args: Any, **kwargs: Any) -> _T:
+        with CASADI_LOCK:
+            return fn(*args, **kwargs)
+
+    return locked
+
 
 #: Set while an interrupted engine stops its workers (module notes).
 STOP_RUNS = threading.Event()

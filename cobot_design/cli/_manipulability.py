@@ -161,15 +161,17 @@ def run(args: argparse.Namespace) -> int:
         ):
             if val is not None:
                 raise CLIError(f"{opt} applies to chains of N = 3 links, the robot has N = 2")
+    from ..paths.generate import is_generated  # here, not at import: --help stays light
+
     points: Any
     if args.path in _PRESETS:
         points = None
-    elif n > 2 or args.path.startswith("generated:"):
+    elif n > 2 or is_generated(args.path):
         # a chain resolves its redundancy along a curve: the one simulate --path builds
         # from the same file or spec (it was refused: "profiled along a preset")
         from ..simulation.run import resolve_path
 
-        if not args.path.startswith("generated:"):
+        if not is_generated(args.path):
             read_points(args.path)  # the file's checks and messages, as for 2 links
         points = resolve_path(args.path)
     else:

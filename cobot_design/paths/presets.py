@@ -23,14 +23,13 @@ References
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from .._threads import CASADI_LOCK
+from .._threads import builds_graphs
 from .._validate import real_array
 
 __all__ = [
@@ -44,22 +43,6 @@ __all__ = [
 
 #: Duration of each preset, s (Eqs. 11 and 12): known without building its CasADi graphs.
 PAPER_DURATIONS = {"circle": 30.0, "ellipse": 20.0}
-
-
-def _builds_graphs(fn: Callable[[], PaperExperiment]) -> Callable[[], PaperExperiment]:
-    """Run a preset builder holding :data:`~cobot_design._threads.CASADI_LOCK`.
-
-    The builders create SX symbols, Jacobians and Functions, which is not thread-safe:
-    four threads building scenario settings at once crashed the process in
-    ``ca.jacobian`` (SIGSEGV) before the builders held the lock.
-    """
-
-    @functools.wraps(fn)
-    def locked() -> PaperExperiment:
-        with CASADI_LOCK:
-            return fn()
-
-    return locked
 
 
 def _curve_functions(name: str, X: ca.SX, t: ca.SX) -> dict[str, ca.Function]:
@@ -167,7 +150,7 @@ class PaperExperiment:
         return float(np.linalg.norm(forward_kinematics(self.q0) - self.X_d(0.0)))
 
 
-@_builds_graphs
+@builds_graphs  # SX graphs and Jacobians: not thread-safe (four threads crashed)
 def circle() -> PaperExperiment:
     """The paper's circle, Eq. (11), with Table 2's initial conditions.
 
@@ -190,7 +173,7 @@ def circle() -> PaperExperiment:
     )
 
 
-@_builds_graphs
+@builds_graphs  # SX graphs and Jacobians: not thread-safe (four threads crashed)
 def ellipse() -> PaperExperiment:
     """The paper's ellipse, Eq. (12), with Table 3's initial conditions.
 

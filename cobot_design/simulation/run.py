@@ -33,7 +33,6 @@ References
 
 from __future__ import annotations
 
-import functools
 import os
 import threading
 from collections import OrderedDict
@@ -45,7 +44,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._threads import CASADI_LOCK, map_in_threads
+from .._threads import CASADI_LOCK, builds_graphs, map_in_threads
 from .._validate import finite_array, positive_int, real_array
 from ..control.base import Controller
 from ..control.defaults import RECOMMENDED_CONTROLLER
@@ -280,7 +279,7 @@ class PreparedRun:
 
     def initial_vectors(
         self,
-        gains: dict[str, float] | Sequence[float] | None = None,
+        gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
         human: str | Human | None = None,
         q0: Any = None,
         dq0: Any = None,
@@ -289,7 +288,7 @@ class PreparedRun:
 
         Parameters
         ----------
-        gains : dict or sequence, optional
+        gains : dict, sequence or numpy.ndarray, optional
             Controller gains (the controller's defaults otherwise).
         human : str or Human, optional
             Human model (its noise seed fills the ``noise`` columns of ``seq``); default
@@ -363,18 +362,7 @@ class PreparedRun:
         return np.asarray(z_f, dtype=float).ravel()
 
 
-def _holding_casadi_lock(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """Run ``fn`` holding :data:`~cobot_design._threads.CASADI_LOCK` (it builds graphs)."""
-
-    @functools.wraps(fn)
-    def locked(*args: Any, **kwargs: Any) -> Any:
-        with CASADI_LOCK:
-            return fn(*args, **kwargs)
-
-    return locked
-
-
-@_holding_casadi_lock
+@builds_graphs
 def prepare(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
