@@ -34,6 +34,12 @@ sample ``t_k = k T_s`` one step does, in this order:
    ``A^T lambda``, since ``lambda^T A dq = lambda^T S w_s``), ``dE_f = dq^T B dq``, so
    that ``T(t) - T(0) = E_h + E_m - E_f``.
 
+The same stages split at the zero-order hold give the board's half of a sample
+(:attr:`Simulator.controller_function`: steps 1b, 3, 4, from the encoders' angles) and
+the world's (:attr:`Simulator.measure_function`, :attr:`Simulator.plant_function`: the
+encoders, steps 2 and 5), whose composition is the step bit for bit: software in the
+loop and co-simulation put another controller or plant in one half.
+
 The gear residual ``A dq - S w_s`` is linear in the integrated state and its derivative
 is zero at every RK4 stage, so it stays at round-off without projection.
 
@@ -173,6 +179,28 @@ class Layout:
         return out
 
 
+#: Blocks of the step's state that belong to the simulated world (robot, motor, human's
+#: progress, energies) and to the controller on the board (held command, estimator,
+#: law memory, reference progress): :meth:`Simulator.split_state`.
+PLANT_BLOCKS = ("q", "dq", "xm", "s_h", "E", "P_h")
+CONTROLLER_BLOCKS = ("u", "q_prev", "xf", "mem", "s_r", "P_r")
+_PLANT_SIGNALS = (
+    "q", "dq", "w_s", "X", "F", "lam", "residual", "det_J", "path_error", "s_h", "sat_accel", "E"
+)  # fmt: skip
+_CONTROLLER_SIGNALS = (
+    "q_meas", "dq_meas", "w_s_cmd", "u", "sat_speed", "X_d", "dX_d", "q_d", "dq_d", "s_r"
+)  # fmt: skip
+
+
+def _sub_layout(full: Layout, names: tuple[str, ...]) -> Layout:
+    """The blocks ``names`` of ``full`` that it has, in ``full``'s order."""
+    out = Layout()
+    for name, sl in full.slices.items():
+        if name in names:
+            out.add(name, sl.stop - sl.start)
+    return out
+
+
 def _uniform(jp: JointPath) -> bool:
     """Whether the joint path's table grid is equidistant (cell computed, not searched)."""
     ds = np.diff(np.asarray(jp.s_grid, dtype=float))
@@ -266,6 +294,10 @@ class Simulator:
     ----------
     z, c, seq, y : Layout
         Layouts of the step's state, constants, per-sample inputs and logs.
+    xp, xc : Layout
+        The plant's and the controller's parts of ``z`` (:meth:`split_state`).
+    yp, yc : Layout
+        The signals of :attr:`plant_function` and :attr:`controller_function`.
     step : casadi.Function
         One sample ``(z, c, seq_k) -> (z_next, y_k)``.
     compiled : CompiledLoop or None
@@ -288,7 +320,12 @@ class Simulator:
     c: Layout = field(init=False, repr=False)
     seq: Layout = field(init=False, repr=False)
     y: Layout = field(init=False, repr=False)
+    xp: Layout = field(init=False, repr=False)
+    xc: Layout = field(init=False, repr=False)
+    yp: Layout = field(init=False, repr=False)
+    yc: Layout = field(init=False, repr=False)
     step: ca.Function = field(init=False, repr=False)
+    _split_fns: dict[str, ca.Function] = field(init=False, repr=False, default_factory=dict)
     _chunk_fn: ca.Function | None = field(init=False, repr=False, default=None)
     _path_data: ca.SX | None = field(init=False, repr=False, default=None)
     _scalars: tuple = field(init=False, repr=False, default=())
@@ -529,6 +566,11 @@ class Simulator:
             for name, k in (("X_d", 2), ("dX_d", 2), ("q_d", n), ("dq_d", n), ("s_r", 1)):
                 y.add(name, k)
         self.z, self.c, self.seq, self.y = z, c, s, y
+        self.xp, self.xc = _sub_layout(z, PLANT_BLOCKS), _sub_layout(z, CONTROLLER_BLOCKS)
+        self.yp, self.yc = _sub_layout(y, _PLANT_SIGNALS), Layout()
+        sizes = {"w_s_cmd": g, "u": g, "sat_speed": 1, "X_d": 2, "dX_d": 2, "s_r": 1}
+        for name in _CONTROLLER_SIGNALS:  # a time-indexed reference's rows too
+            self.yc.add(name, sizes.get(name, n))
 
     # -- the step --------------------------------------------------------------------
     def _curve_eval(self, s: ca.SX, data: ca.SX | None = None) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -653,13 +695,18 @@ class Simulator:
         )
 
     def _sense(self, v: SimpleNamespace) -> None:
-        """1. Quantised angles and filtered velocities (:mod:`.sensors`)."""
+        """1. Quantised angles (the encoders) and filtered velocities (:mod:`.sensors`)."""
+        v.q_meas = self.sensors.quantise(v.q, v.c["resolution"])
+        self._estimate_velocity(v)
+
+    def _estimate_velocity(self, v: SimpleNamespace) -> None:
+        """1b. The velocity estimate from ``v.q_meas``: the controller's half of sensing."""
         nf, c = self.sensors.n_filter_states, v.c
         Ad = ca.reshape(c["Ad"], nf, nf)
         Bd = ca.reshape(c["Bd"], nf, 1)
         Cd = ca.reshape(c["Cd"], 1, nf)
-        v.q_meas, v.dq_meas, v.xf_next = self.sensors.measure(
-            v.q, v.dq, v.z["q_prev"], v.z["xf"], v.T_s, c["resolution"], Ad, Bd, Cd
+        v.dq_meas, v.xf_next = self.sensors.estimate(
+            v.q_meas, v.dq, v.z["q_prev"], v.z["xf"], v.T_s, Ad, Bd, Cd
         )
 
     def _estimate(self, v: SimpleNamespace) -> None:
@@ -777,47 +824,215 @@ class Simulator:
             tau = tau + h
         v.x_next, v.first = x, first
 
+    def _next_blocks(self, v: SimpleNamespace) -> dict[str, ca.SX]:
+        """The next state's blocks (layout ``z``) that the stages run so far have made."""
+        n, g, nm = v.n, v.g, self.motor.n_states
+        out: dict[str, ca.SX] = {}
+        if hasattr(v, "x_next"):  # the plant's half
+            x = v.x_next
+            out["q"], out["dq"] = x[0:n], x[n : 2 * n]
+            out["xm"], out["E"] = x[2 * n : 2 * n + g * nm], x[2 * n + g * nm :]
+            out["s_h"], out["P_h"] = v.s_h, v.P_h_next
+        if hasattr(v, "mem_next"):  # the controller's half
+            out["u"], out["q_prev"], out["xf"] = v.u, v.q_meas, v.xf_next
+            out["mem"], out["s_r"] = v.mem_next, v.s_r
+            if "P_r" in self.carried:
+                out["P_r"] = v.P_r_next
+        return out
+
+    def _values(self, v: SimpleNamespace) -> dict[str, ca.SX]:
+        """The logged signals (layout ``y``) that the stages run so far have made."""
+        fns = v.fns
+        out: dict[str, ca.SX] = {}
+        if hasattr(v, "x_next"):  # the plant's half
+            w_s0 = v.first["w_s"]
+            if "jacobian_det" in fns:
+                det_J = fns["jacobian_det"](v.q, v.p)
+            else:
+                det_J = ca.sqrt(fns["manipulability_sq"](v.q, v.p))
+            out.update(
+                q=v.q,
+                dq=v.dq,
+                w_s=w_s0,
+                X=v.X,
+                F=v.first["F"],
+                lam=v.first["lam"],
+                residual=v.A @ v.dq - v.S @ w_s0,
+                det_J=det_J,
+                path_error=v.path_error,
+                s_h=v.s_h,
+                sat_accel=ca.mmax(v.first["lim"]),
+                E=v.z["E"],
+            )
+        if hasattr(v, "mem_next"):  # the controller's half
+            out.update(
+                q_meas=v.q_meas,
+                dq_meas=v.dq_meas,
+                w_s_cmd=v.w_cmd,
+                u=v.u,
+                sat_speed=v.sat_speed,
+                X_d=v.X_d,
+                dX_d=v.dX_d,
+                q_d=v.q_d,
+                dq_d=v.dq_d,
+                s_r=v.s_r,
+            )
+        return out
+
     def _log(self, v: SimpleNamespace) -> tuple[ca.SX, ca.SX]:
         """The next state and the logged signals of the sample (layouts ``z``, ``y``)."""
-        n, g, nm, x, fns = v.n, v.g, self.motor.n_states, v.x_next, v.fns
-        q_n, dq_n = x[0:n], x[n : 2 * n]
-        xm_n, E_n = x[2 * n : 2 * n + g * nm], x[2 * n + g * nm :]
-        carried = [v.P_h_next] + ([v.P_r_next] if "P_r" in self.carried else [])
-        z_next = ca.vertcat(
-            q_n, dq_n, xm_n, v.u, v.q_meas, v.xf_next, v.mem_next, v.s_r, v.s_h, E_n, *carried
-        )
-        w_s0 = v.first["w_s"]
-        if "jacobian_det" in fns:
-            det_J = fns["jacobian_det"](v.q, v.p)
-        else:
-            det_J = ca.sqrt(fns["manipulability_sq"](v.q, v.p))
-        values = {
-            "q": v.q,
-            "dq": v.dq,
-            "q_meas": v.q_meas,
-            "dq_meas": v.dq_meas,
-            "w_s": w_s0,
-            "w_s_cmd": v.w_cmd,
-            "u": v.u,
-            "X": v.X,
-            "F": v.first["F"],
-            "lam": v.first["lam"],
-            "residual": v.A @ v.dq - v.S @ w_s0,
-            "det_J": det_J,
-            "path_error": v.path_error,
-            "s_h": v.s_h,
-            "sat_speed": v.sat_speed,
-            "sat_accel": ca.mmax(v.first["lim"]),
-            "E": v.z["E"],
-            "X_d": v.X_d,
-            "dX_d": v.dX_d,
-            "q_d": v.q_d,
-            "dq_d": v.dq_d,
-            "s_r": v.s_r,
-        }
+        blocks, values = self._next_blocks(v), self._values(v)
+        z_next = ca.vertcat(*[blocks[name] for name in self.z.slices])
         y = ca.vertcat(*[values[name] for name in self.y.slices])
         assert z_next.numel() == self.z.size and y.numel() == self.y.size
         return z_next, y
+
+    # -- the step split at the zero-order hold: the board and the world --------------
+    def split_state(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's and the controller's parts of a state of the step.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, (z.size,)
+            A state of :attr:`step`.
+
+        Returns
+        -------
+        xp : numpy.ndarray, (xp.size,)
+            Robot, motor, the human's progress and its curve point, energies.
+        xc : numpy.ndarray, (xc.size,)
+            Held command, previous measured angles, filter states, the law's memory,
+            the reference's progress (and its curve point, path-indexed).
+        """
+        z = np.asarray(z, dtype=float).ravel()
+        parts = []
+        for layout in (self.xp, self.xc):
+            parts.append(np.concatenate([z[self.z[name]] for name in layout.slices]))
+        return parts[0], parts[1]
+
+    def join_state(self, xp: np.ndarray, xc: np.ndarray) -> np.ndarray:
+        """The state of :attr:`step` from its plant and controller parts (:meth:`split_state`).
+
+        Parameters
+        ----------
+        xp, xc : numpy.ndarray
+            The plant's and the controller's states.
+
+        Returns
+        -------
+        numpy.ndarray, (z.size,)
+        """
+        z = np.empty(self.z.size)
+        for layout, x in ((self.xp, xp), (self.xc, xc)):
+            x = np.asarray(x, dtype=float).ravel()
+            for name, sl in layout.slices.items():
+                z[self.z[name]] = x[sl]
+        return z
+
+    @property
+    def controller_function(self) -> ca.Function:
+        """The board's half of a sample: estimator, reference, law, speed limit.
+
+        ``cobot_controller(q_meas, dq, xc, c, seq) -> (u, xc_next, yc)``: from the
+        measured angles ``q_meas`` (rad) at ``t_k``, the held command ``u`` (rad/s) over
+        ``[t_k, t_k + T_s]`` and the controller's next state (layout :attr:`xc`); ``yc``
+        holds the signals of layout :attr:`yc`. ``dq`` (true velocities, rad/s) is read
+        only by ideal velocity sensing; ``seq`` is the sample's row of per-sample inputs
+        (``t`` and, time-indexed, the reference rows). The same stages as :attr:`step`
+        (module notes, steps 1-4): with :attr:`plant_function` and
+        :attr:`measure_function` it makes the same sample.
+        """
+        return self._split_function("controller")
+
+    @property
+    def plant_function(self) -> ca.Function:
+        """The world's half of a sample: path tracking, human, RK4 of plant and motor.
+
+        ``cobot_plant(xp, u, c, seq) -> (xp_next, yp)``: the plant's state (layout
+        :attr:`xp`) at ``t_{k+1}`` under the held command ``u`` (rad/s) and the signals
+        of layout :attr:`yp` at ``t_k``; ``seq`` is the sample's row (``t``, the force
+        noise). Module notes, steps 2 and 5.
+        """
+        return self._split_function("plant")
+
+    @property
+    def measure_function(self) -> ca.Function:
+        """The encoders: ``cobot_measure(xp, c) -> (q_meas, q, dq, X)``.
+
+        The quantised angles (rad, :meth:`.Sensors.quantise`), the true angles and
+        velocities (rad, rad/s) and the end effector ``X`` (m) of a plant state.
+        """
+        return self._split_function("measure")
+
+    def _split_function(self, name: str) -> ca.Function:
+        if name not in self._split_fns:
+            with CASADI_LOCK:
+                if name not in self._split_fns:
+                    build = {
+                        "controller": self._build_controller,
+                        "plant": self._build_plant,
+                        "measure": self._build_measure,
+                    }[name]
+                    self._split_fns[name] = build()
+        return self._split_fns[name]
+
+    def _full_state(self, given: dict[str, ca.SX]) -> ca.SX:
+        """A state symbol of layout ``z`` from the blocks ``given`` (zeros elsewhere)."""
+        blocks = self.z.slices.items()
+        return ca.vertcat(*[given.get(k, ca.SX.zeros(sl.stop - sl.start)) for k, sl in blocks])
+
+    def _build_controller(self) -> ca.Function:
+        n = self.model.n_links
+        qm, dq = ca.SX.sym("q_meas", n), ca.SX.sym("dq", n)
+        xc = ca.SX.sym("xc", self.xc.size)
+        cs, ss = ca.SX.sym("c", self.c.size), ca.SX.sym("seq", self.seq.size)
+        v = self._symbols(self._full_state({**self.xc.split(xc), "dq": dq}), cs, ss)
+        v.q_meas = qm
+        for stage in (self._estimate_velocity, self._reference, self._control, self._hold):
+            stage(v)
+        blocks, values = self._next_blocks(v), self._values(v)
+        outs = [
+            ca.densify(v.u),
+            ca.densify(ca.vertcat(*[blocks[k] for k in self.xc.slices])),
+            ca.densify(ca.vertcat(*[values[k] for k in self.yc.slices])),
+        ]
+        return ca.Function(
+            "cobot_controller",
+            [qm, dq, xc, cs, ss],
+            outs,
+            ["q_meas", "dq", "xc", "c", "seq"],
+            ["u", "xc_next", "yc"],
+        )
+
+    def _build_plant(self) -> ca.Function:
+        xp, u = ca.SX.sym("xp", self.xp.size), ca.SX.sym("u", self.model.n_gears)
+        cs, ss = ca.SX.sym("c", self.c.size), ca.SX.sym("seq", self.seq.size)
+        v = self._symbols(self._full_state(self.xp.split(xp)), cs, ss)
+        v.u = u
+        for stage in (self._estimate, self._integrate):
+            stage(v)
+        blocks, values = self._next_blocks(v), self._values(v)
+        outs = [
+            ca.densify(ca.vertcat(*[blocks[k] for k in self.xp.slices])),
+            ca.densify(ca.vertcat(*[values[k] for k in self.yp.slices])),
+        ]
+        return ca.Function(
+            "cobot_plant", [xp, u, cs, ss], outs, ["xp", "u", "c", "seq"], ["xp_next", "yp"]
+        )
+
+    def _build_measure(self) -> ca.Function:
+        xp, cs = ca.SX.sym("xp", self.xp.size), ca.SX.sym("c", self.c.size)
+        blocks, c = self.xp.split(xp), self.c.split(cs)
+        q, dq = blocks["q"], blocks["dq"]
+        q_meas = self.sensors.quantise(q, c["resolution"])
+        X = self.model.functions["forward_kinematics"](q, c["p"])
+        return ca.Function(
+            "cobot_measure",
+            [xp, cs],
+            [ca.densify(q_meas), q, dq, X],
+            ["xp", "c"],
+            ["q_meas", "q", "dq", "X"],
+        )
 
     def _build_chunk(self, n_steps: int) -> ca.Function:
         acc = self.step.mapaccum("cobot_acc", n_steps)

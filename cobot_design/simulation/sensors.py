@@ -257,20 +257,56 @@ class Sensors:
         -------
         q_meas, dq_meas, xf_next : casadi.SX
         """
-        n = q.numel()
         q_meas = self.quantise(q, resolution)
+        dq_meas, xf_next = self.estimate(q_meas, dq, q_prev, xf, T_s, Ad, Bd, Cd)
+        return q_meas, dq_meas, xf_next
+
+    def estimate(
+        self,
+        q_meas: ca.SX,
+        dq: ca.SX,
+        q_prev: ca.SX,
+        xf: ca.SX,
+        T_s: ca.SX | float,
+        Ad: ca.SX | ca.DM,
+        Bd: ca.SX | ca.DM,
+        Cd: ca.SX | ca.DM,
+    ) -> tuple[ca.SX, ca.SX]:
+        """The velocity estimate from measured angles: the controller's half of sensing.
+
+        :meth:`measure` is :meth:`quantise` (the encoder, on the plant's side) followed
+        by this (the board's estimator): the backward difference and the filter of the
+        module docstring.
+
+        Parameters
+        ----------
+        q_meas, q_prev : casadi.SX, (N,)
+            Measured angles now and at the previous sample, rad.
+        dq : casadi.SX, (N,)
+            True velocities, rad/s: read only by ``velocity="ideal"``.
+        xf : casadi.SX, (N n_f,)
+            Filter states, joint after joint.
+        T_s : casadi.SX or float
+            Sample period, s.
+        Ad, Bd, Cd : casadi.SX or casadi.DM
+            Discrete filter matrices (n_f x n_f, n_f x 1, 1 x n_f).
+
+        Returns
+        -------
+        dq_meas, xf_next : casadi.SX
+        """
         if self.velocity == "ideal":
-            return q_meas, dq, xf
+            return dq, xf
         v = (q_meas - q_prev) / T_s
         nf = self.n_filter_states
         if nf == 0:
-            return q_meas, v, xf
+            return v, xf
         xs, ys = [], []
-        for j in range(n):
+        for j in range(q_meas.numel()):
             x_j = Ad @ xf[j * nf : (j + 1) * nf] + Bd * v[j]
             xs.append(x_j)
             ys.append((Cd @ x_j)[0])
-        return q_meas, ca.vertcat(*ys), ca.vertcat(*xs)
+        return ca.vertcat(*ys), ca.vertcat(*xs)
 
     def describe(self) -> dict[str, Any]:
         """Plain description for result metadata.

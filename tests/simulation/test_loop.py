@@ -232,3 +232,41 @@ def test_carried_curve_point_is_the_curve_at_the_progress(path, reference):
     r = simulate(curve, "velocity-ratio", "leader", t_f=1.0, reference=reference)
     d = np.linalg.norm(r.X - prep.curve.P(r.progress), axis=1)
     np.testing.assert_allclose(r.path_error, d, rtol=0, atol=1e-13)
+
+
+def _split_run(sim, z0, c, seq):
+    """The loop run sample by sample as the board and the world: measure, control, plant."""
+    xp, xc = sim.split_state(z0)
+    c_dm = ca.DM(c)
+    for row in seq:
+        q_meas, _, dq, _ = sim.measure_function(xp, c_dm)
+        u, xc, _ = sim.controller_function(q_meas, dq, xc, c_dm, row)
+        xp, _ = sim.plant_function(xp, u, c_dm, row)
+    return sim.join_state(np.asarray(xp).ravel(), np.asarray(xc).ravel())
+
+
+@pytest.mark.parametrize(
+    ("path", "reference", "links", "human"),
+    [
+        ("circle", "time", 2, "leader"),
+        ("ellipse", "path", 2, "pusher"),
+        ("generated:segment:7", "path", 2, "pusher"),
+        ("ellipse", "time", 3, "leader"),
+        ("ellipse", "path", 3, "leader"),
+    ],
+)
+def test_controller_and_plant_halves_make_the_step(path, reference, links, human):
+    from cobot_design.params import example_chain
+    from cobot_design.simulation.run import prepare
+
+    params = example_chain(3) if links == 3 else None
+    prep = prepare(path, reference=reference, params=params, settings="prototype", t_f=0.3)
+    sim = prep.sim
+    z0, c, seq = prep.initial_vectors(human=human)
+    z_split = _split_run(sim, z0, c, seq[:200])
+    z_step = prep.advance(z0, c, seq[:200])
+    assert np.max(np.abs(z_step - z0)) > 1e-4  # the arm and the controller moved
+    np.testing.assert_allclose(z_split, z_step, rtol=0, atol=1e-12)
+    # every block of the state belongs to exactly one half
+    assert sim.xp.size + sim.xc.size == sim.z.size
+    np.testing.assert_array_equal(sim.join_state(*sim.split_state(z0)), z0)
