@@ -22,7 +22,7 @@ from .._threads import CASADI_LOCK
 from .._validate import real_array
 from ..control.base import Controller
 from ..paths.curves import Curve
-from ..simulation.human import Human, get_human
+from ..simulation.human import HumanModel, get_human
 from ..simulation.run import PreparedRun, prepare
 from . import _batched
 from ._batched import dense, evaluate
@@ -65,7 +65,7 @@ class Loop:
     """A prepared closed loop with its nominal vectors and Jacobian Functions (internal)."""
 
     prep: PreparedRun
-    human: Human
+    human: HumanModel
     gains: np.ndarray
     z0: np.ndarray
     c: np.ndarray
@@ -134,7 +134,7 @@ def prepare_loop(
     path: str | os.PathLike[str] | Curve,
     controller: str | Controller,
     gains: Any,
-    human: str | Human | None,
+    human: str | HumanModel | None,
     inputs: Sequence[str],
     outputs: Sequence[str],
     settings: dict[str, Any],

@@ -81,7 +81,7 @@ from ..paths.curves import Curve
 from ..paths.reference import JointPath
 from ..paths.spline_table import SplineTable
 from ._compile import ACC_FIELDS, CompiledLoop, compile_loop, new_accumulator
-from .human import N_HUMAN_PARAMS
+from .human import Human, HumanInputs, HumanModel
 from .motor import Motor
 from .sensors import Sensors
 
@@ -261,6 +261,9 @@ class Simulator:
     backend : {"auto", "compiled", "vm"}
         Compile the loop in C (``"compiled"`` fails without a compiler, ``"auto"``
         warns and falls back), or run it in CasADi's virtual machine.
+    human_law : type of HumanModel
+        The human force law compiled into the step (its parameters are constants);
+        default the impedance law of every built-in model.
 
     Attributes
     ----------
@@ -284,6 +287,7 @@ class Simulator:
     substeps: int = 1
     chunk: int = 1000
     backend: Backend = "auto"
+    human_law: type[HumanModel] = Human
     z: Layout = field(init=False, repr=False)
     c: Layout = field(init=False, repr=False)
     seq: Layout = field(init=False, repr=False)
@@ -478,7 +482,7 @@ class Simulator:
         for name, k in (
             ("p", self.model.p.size),
             ("gains", len(self.controller.gain_names)),
-            ("human", N_HUMAN_PARAMS),
+            ("human", self.human_law.n_params()),
             ("T_s", 1),
             ("resolution", 1),
             ("Ad", nf * nf),
@@ -720,7 +724,7 @@ class Simulator:
         """
         c_s0, c_s1, c_t_f = self._scalars
         rate = (c_s1 - c_s0) / c_t_f
-        sig_rate = v.c["human"][6] * rate  # pace
+        sig_rate = self.human_law.unpack(v.c["human"])["pace"] * rate
         sig = c_s0 + sig_rate * v.t
         moving = 1.0
         if not self.curve.closed:
@@ -732,15 +736,14 @@ class Simulator:
     def _integrate(self, v: SimpleNamespace) -> None:
         """5. Plant, motor and energies over the sample: ``substeps`` RK4 steps."""
         n, g, nm, p = v.n, v.g, self.motor.n_states, v.p
-        hp = v.c["human"]
-        K, D, Dh, f_push, bias = hp[0], hp[1], hp[2], hp[3], hp[4:6]
+        law, hp = self.human_law, self.human_law.unpack(v.c["human"])
         a_max, noise = v.c["a_max"], v.sq["noise"]
         Xh0, Vh0, Ah0 = self._aimed_point(v)
 
         def human_force(tau: ca.SX | float, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
             X_h = Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0
             dX_h = Vh0 + tau * Ah0
-            return K * (X_h - Xe) + D * (dX_h - Ve) - Dh * Ve + f_push * v.tangent + bias + noise
+            return law.force(hp, HumanInputs(X_h, dX_h, Xe, Ve, v.tangent, noise))
 
         def rhs(x: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, dict[str, ca.SX]]:
             qq, dqq = x[0:n], x[n : 2 * n]
@@ -1034,6 +1037,7 @@ def get_simulator(
     substeps: int,
     chunk: int,
     backend: Backend,
+    human_law: type[HumanModel] = Human,
 ) -> Simulator:
     """Return a cached :class:`Simulator` for this structure (built on first use).
 
@@ -1066,6 +1070,9 @@ def get_simulator(
     backend : {"auto", "compiled", "vm"}
         Compile the loop in C (``"compiled"`` fails without a compiler, ``"auto"``
         warns and falls back), or run it in CasADi's virtual machine.
+    human_law : type of HumanModel
+        The human force law compiled into the step (its parameters are constants);
+        default the impedance law of every built-in model.
 
     Returns
     -------
@@ -1103,6 +1110,7 @@ def get_simulator(
         int(substeps),
         int(chunk),
         backend,
+        f"{human_law.__module__}.{human_law.__qualname__}",
     )
     with _CACHE_LOCK:
         sim = _CACHE.get(key)
@@ -1126,6 +1134,7 @@ def get_simulator(
                 substeps=int(substeps),
                 chunk=int(chunk),
                 backend=backend,
+                human_law=human_law,
             )
             with _CACHE_LOCK:
                 _CACHE[key] = sim

@@ -59,7 +59,7 @@ from ..paths.presets import PAPER_EXPERIMENTS
 from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
 from ._compile import ACC_FIELDS
-from .human import Human, get_human
+from .human import Human, HumanModel, get_human
 from .loop import Backend, ReferenceMode, Simulator, SimulatorRun, get_simulator
 from .motor import Motor
 from .result import (
@@ -280,7 +280,7 @@ class PreparedRun:
     def initial_vectors(
         self,
         gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
-        human: str | Human | None = None,
+        human: str | HumanModel | None = None,
         q0: Any = None,
         dq0: Any = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -477,6 +477,7 @@ def prepare(
         substeps=substeps,
         chunk=chunk,
         backend=run.backend,
+        human_law=type(run.human),  # the settings' human's law (simulate sets it)
     )
     seq_rows, ref_key = _reference_inputs(sim, curve, model, jp, ref, T_s, n_samples)
     recorded = {
@@ -697,6 +698,7 @@ def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple
         substeps=1,
         chunk=1,
         backend="vm",
+        human_law=Human,  # the law sizes the constants only, not the logs or inputs
     )
     Simulator._layouts(stand_in)  # type: ignore[arg-type]  # duck-typed stand-in
     return stand_in.y.size, stand_in.seq.size
@@ -722,7 +724,7 @@ def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) 
 def _inputs(
     prep: PreparedRun,
     gains: Any,
-    human: str | Human | None,
+    human: str | HumanModel | None,
     q0: Any,
     dq0: Any,
     stream: bool = False,
@@ -734,6 +736,12 @@ def _inputs(
     """
     sim, model = prep.sim, prep.model
     human = get_human(prep.run_settings.human if human is None else human)
+    if type(human) is not sim.human_law:
+        raise ValueError(
+            f"human {human.name!r} follows the law {human.law!r}, but this loop was built "
+            f"for {sim.human_law.law!r}: give that human in the settings (simulate(human=...) "
+            f"and simulate_batch(humans=...) do)"
+        )
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links, "rad")
     dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links, "rad/s")
@@ -786,7 +794,7 @@ def _inputs(
 STREAM_SAMPLES = 1 << 18
 
 
-def _streamed_inputs(prep: PreparedRun, human: Human) -> Callable[[int, int], np.ndarray]:
+def _streamed_inputs(prep: PreparedRun, human: HumanModel) -> Callable[[int, int], np.ndarray]:
     """``rows(lo, hi)`` of consecutive blocks: :attr:`PreparedRun.seq_rows` with the noise.
 
     The human's noise is drawn block by block from its one seeded generator
@@ -830,7 +838,7 @@ def _targets(prep: PreparedRun) -> np.ndarray:
 def _run_one(
     prep: PreparedRun,
     gains: Any,
-    human: str | Human | None,
+    human: str | HumanModel | None,
     q0: Any,
     dq0: Any,
     progress: bool,
@@ -865,7 +873,7 @@ def _run_one(
 def rollout_function(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
-    human: str | Human | None = None,
+    human: str | HumanModel | None = None,
     *,
     q0: Any = None,
     dq0: Any = None,
@@ -1041,7 +1049,7 @@ def _run_metrics(
 def _result_metadata(
     prep: PreparedRun,
     run: SimulatorRun,
-    human: Human,
+    human: HumanModel,
     g_vec: np.ndarray,
     q_init: np.ndarray,
     dq_init: np.ndarray,
@@ -1078,7 +1086,7 @@ def _result_metadata(
 def simulate(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
-    human: str | Human | None = None,
+    human: str | HumanModel | None = None,
     *,
     settings: RunSettings | str | None = None,
     gains: dict[str, float] | Sequence[float] | None = None,
@@ -1204,6 +1212,7 @@ def simulate(
         progress=progress,
         redundancy=redundancy,
         log_every=log_every,
+        human=human,  # its law is part of the loop's structure
     )
     prep = prepare(
         path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
@@ -1217,7 +1226,7 @@ def simulate(
 def simulate_batch(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
-    humans: str | Human | Sequence[str | Human] | None = None,
+    humans: str | HumanModel | Sequence[str | HumanModel] | None = None,
     *,
     gains: Sequence[Any] | np.ndarray | None = None,
     q0s: Sequence[Any] | np.ndarray | None = None,
@@ -1264,8 +1273,13 @@ def simulate_batch(
     overrides.pop("progress", None)
     if n_runs is not None:  # -1 returned [], 2.5 ran 2, 10**9 ran out of memory first
         n_runs = positive_int("n_runs", n_runs)
+    # the first human's law is the loop's (a batch of several laws is refused per run)
+    first = humans if isinstance(humans, (str, HumanModel)) else None
+    if isinstance(humans, Sequence) and not isinstance(humans, str) and len(humans):
+        first = humans[0]
     run = resolve_settings(
         settings,
+        human=first,
         log_every=log_every,
         progress=False,
         **{k: v for k, v in overrides.items() if k in FLAT_NAMES},
@@ -1282,7 +1296,7 @@ def simulate_batch(
     lengths = {
         name: len(v)
         for name, v in (("humans", humans), ("gains", gains), ("q0s", q0s))
-        if v is not None and not isinstance(v, (str, Human))
+        if v is not None and not isinstance(v, (str, HumanModel))
     }
     if n_runs is not None:
         lengths["n_runs"] = n_runs
@@ -1292,7 +1306,7 @@ def simulate_batch(
     workers = (os.cpu_count() or 1) if workers is None else positive_int("workers", workers)
     threaded = prep.sim.compiled is not None and workers > 1 and n > 1
     _check_budget(prep, n, workers if threaded else 1, log_every)  # before any list of n
-    hs = [humans] * n if isinstance(humans, (str, Human)) else list(humans)
+    hs = [humans] * n if isinstance(humans, (str, HumanModel)) else list(humans)
     gs = [None] * n if gains is None else list(gains)
     qs = [None] * n if q0s is None else list(q0s)
     runs = list(zip(gs, hs, qs, strict=True))

@@ -52,7 +52,7 @@ import numpy as np
 from .._io import atomic_write_text, read_text_file
 from .._validate import positive, positive_int, real_array
 from ._lti import is_lti, python_control
-from .human import HUMANS, Human, get_human
+from .human import HUMANS, Human, HumanModel, get_human, human_from_description
 from .motor import Motor
 from .sensors import Sensors
 
@@ -420,7 +420,7 @@ _GROUPS: dict[str, type] = {
     "timing": TimingSettings,
     "sensing": SensingSettings,
     "motor": MotorSettings,
-    "human": Human,
+    "human": HumanModel,
     "reference": ReferenceSettings,
     "limits": LimitSettings,
     "logging": LoggingSettings,
@@ -456,7 +456,7 @@ class RunSettings:
     timing: TimingSettings = field(default_factory=TimingSettings)
     sensing: SensingSettings = field(default_factory=SensingSettings)
     motor: MotorSettings = field(default_factory=MotorSettings)
-    human: Human = field(default_factory=Human)
+    human: HumanModel = field(default_factory=Human)
     reference: ReferenceSettings = field(default_factory=ReferenceSettings)
     limits: LimitSettings = field(default_factory=LimitSettings)
     logging: LoggingSettings = field(default_factory=LoggingSettings)
@@ -586,6 +586,10 @@ class RunSettings:
             table = data[group]
             if not isinstance(table, Mapping):
                 raise ValueError(f"{source}: [{group}] must be a table, got {table!r}")
+            if group == "human":  # the fields of the named model's law
+                hname = table.get("name", base.human.name)
+                start = HUMANS[hname] if hname in HUMANS else base.human
+                kind = type(start)
             allowed = [f.name for f in fields(kind)]
             for key in table:
                 if key not in allowed:
@@ -598,8 +602,6 @@ class RunSettings:
             }
             try:
                 if group == "human":
-                    hname = values.get("name", base.human.name)
-                    start = HUMANS[hname] if hname in HUMANS else base.human
                     changes[group] = dataclasses.replace(start, **values)
                 else:
                     changes[group] = dataclasses.replace(getattr(base, group), **values)
@@ -822,14 +824,11 @@ def settings_of(result: Any) -> RunSettings:
                 0.01, mot["speed_limit"], mot["accel_limit"], tuple(num), tuple(den)
             )
         )
-        human: dict[str, Any] = {
-            k: tuple(v) if isinstance(v, list) else v for k, v in md["human"].items()
-        }
         return RunSettings(
             timing=TimingSettings(md["T_s"], md["t_f"], md["substeps"]),
             sensing=SensingSettings(sens["counts_per_rev"], sens["velocity"], filt),
             motor=motor,
-            human=Human(**human),
+            human=human_from_description(md["human"]),
             reference=ReferenceSettings(
                 md["reference"], md["elbow"], md["through_boundary"], md["start"]
             ),

@@ -18,9 +18,10 @@ Axes of :meth:`ScenarioSet.grid` and ranges of :meth:`ScenarioSet.sample` are na
 - a scenario field: ``path``, ``human``, ``seed``, ``sensing``, ``reference``, ``t_f``;
 - ``resolution``: the encoder's counts per revolution (the filter stays the base's,
   30 Hz when the base is ideal);
-- a human parameter (:class:`~cobot_design.simulation.human.Human` fields ``stiffness``,
-  ``damping``, ``hand_damping``, ``push_force``, ``noise_std``, ``pace``), set in
-  ``human_params``;
+- a human parameter (a scalar parameter of a registered model's law,
+  :func:`~cobot_design.simulation.human.human_parameter_names`: for the built-in
+  ``stiffness``, ``damping``, ``hand_damping``, ``push_force``, ``noise_std``,
+  ``pace``), set in ``human_params``;
 - a robot parameter symbol (:class:`~cobot_design.params.CobotParams` fields ``m1``,
   ``I2``, ``b1``, ``r_r``, ...), set in ``params`` (absolute SI values);
 - any other name, if every value is a mapping of the above: such an axis sets several
@@ -89,7 +90,7 @@ from ..paths.generate import (
 )
 from ..paths.ik_chain import chain_workspace
 from ..paths.presets import PAPER_DURATIONS, PAPER_EXPERIMENTS
-from ..simulation.human import HUMANS, Human, get_human
+from ..simulation.human import HUMANS, Human, HumanModel, get_human, human_parameter_names
 from ..simulation.sensors import Sensors
 from ..simulation.settings import PRESETS, RunSettings, SensingSettings
 
@@ -101,7 +102,6 @@ __all__ = [
     "MOTOR_SPEED_LIMIT",
     "MOTOR_ACCEL_LIMIT",
     "PATH_INDEXED_SLACK",
-    "HUMAN_PARAMS",
     "ROBOT_PARAMS",
     "SPLIT_AXES",
     "coinciding",
@@ -131,8 +131,6 @@ MOTOR_ACCEL_LIMIT = PRESETS["prototype"].motor.accel_limit
 #: given: a human on its own pace needs slack to finish (as the reproduction's robustness
 #: study, :data:`cobot_design.experiments.reproduce.PATH_INDEXED_SLACK`).
 PATH_INDEXED_SLACK = 1.25
-#: Human parameters a scenario may override (the noise seed is the ``seed`` field).
-HUMAN_PARAMS = ("stiffness", "damping", "hand_damping", "push_force", "noise_std", "pace")
 #: Robot parameter symbols a scenario may override (Table 1 names).
 ROBOT_PARAMS = tuple(f.name for f in fields(CobotParams))
 _FIELDS = (
@@ -250,9 +248,10 @@ class Scenario:
     human : str
         A preset of :func:`~cobot_design.simulation.human.get_human`.
     human_params : mapping of str to float
-        Overrides of that human's parameters (:data:`HUMAN_PARAMS`: ``stiffness`` N/m,
-        ``damping`` and ``hand_damping`` N s/m, ``push_force`` N, ``noise_std`` N,
-        ``pace``).
+        Overrides of that human's parameters (any of
+        :func:`~cobot_design.simulation.human.human_parameter_names`; built-in:
+        ``stiffness`` N/m, ``damping`` and ``hand_damping`` N s/m, ``push_force`` N,
+        ``noise_std`` N, ``pace``).
     seed : int or None
         Seed of the human's force noise (``None``: the preset's, 0). Only matters when
         the human's ``noise_std > 0`` (module notes: held-out sets).
@@ -324,12 +323,12 @@ class Scenario:
             )
         if not isinstance(self.human_params, Mapping):
             raise ValueError(f"{where}: human_params must be a mapping, got {self.human_params!r}")
-        unknown = unknown_keys(self.human_params, HUMAN_PARAMS)
+        unknown = unknown_keys(self.human_params, human_parameter_names())
         if unknown:
             raise ValueError(
                 f"{where}: unknown human parameter {unknown[0]!r} (value "
                 f"{self.human_params[unknown[0]]!r}); allowed: "
-                f"{list(HUMAN_PARAMS)}"
+                f"{list(human_parameter_names())}"
             )
         hp = {k: _real(f"{where}: human_params.{k}", v) for k, v in self.human_params.items()}
         set_(self, "human_params", FrozenMap(hp))
@@ -392,19 +391,25 @@ class Scenario:
         if self.t_f is not None:
             return self.t_f
         if is_generated(self.path):  # numpy only: no CasADi graph built for a number
-            return traversal_duration(generated_path(self.path), self.make_human())
+            human = self.make_human()
+            if not isinstance(human, Human):  # the prediction is the impedance law's
+                raise ValueError(
+                    f"scenario {self.name!r}: give t_f; a generated path's duration is "
+                    f"predicted for the {Human.law!r} law only, not {human.law!r}"
+                )
+            return traversal_duration(generated_path(self.path), human)
         if self.path in PAPER_EXPERIMENTS:
             base = PAPER_DURATIONS[self.path]  # no CasADi graph built for a number
         else:
             base = 20.0  # a waypoint file's default traversal time (simulate.resolve_path)
         return base * (PATH_INDEXED_SLACK if self.reference == "path" else 1.0)
 
-    def make_human(self) -> Human:
+    def make_human(self) -> HumanModel:
         """The human model of the run (preset, overrides, noise seed).
 
         Returns
         -------
-        Human
+        HumanModel
         """
         extra = dict(self.human_params)
         if self.seed is not None:
@@ -462,7 +467,8 @@ class Scenario:
         Returns
         -------
         dict
-            ``path``, ``human`` (a :class:`Human`), ``params``, ``sensors``, ``motor``,
+            ``path``, ``human`` (a :class:`~cobot_design.simulation.human.HumanModel`),
+            ``params``, ``sensors``, ``motor``,
             ``T_s``, ``reference``, ``t_f`` (those of :meth:`run_settings`). For
             :func:`~cobot_design.simulation.simulate_batch` pass the human as
             ``humans=kw.pop("human")``.
@@ -562,14 +568,14 @@ class Scenario:
             proto = SENSING_PRESETS["prototype"] or {}
             cut = float((proto if spec is None else spec)["cutoff_hz"])
             return replace(self, sensing={"resolution": value, "cutoff_hz": cut})
-        if key in HUMAN_PARAMS:
+        if key in human_parameter_names():
             return replace(self, human_params={**self.human_params, key: value})
         if key in ROBOT_PARAMS:
             return replace(self, params={**self.params, key: value})
         raise ValueError(
             f"unknown scenario axis {key!r} (value {value!r}); use a scenario field "
             f"{list(_FIELDS[1:])}, 'resolution', a human parameter "
-            f"{list(HUMAN_PARAMS)} or a robot parameter {list(ROBOT_PARAMS)}"
+            f"{list(human_parameter_names())} or a robot parameter {list(ROBOT_PARAMS)}"
         )
 
     def value_of(self, key: str) -> Any:
@@ -588,7 +594,7 @@ class Scenario:
             return getattr(self, key)
         if key == "resolution":
             return self.resolution
-        if key in HUMAN_PARAMS:
+        if key in human_parameter_names():
             return getattr(self.make_human(), key)
         if key in ROBOT_PARAMS:
             robot = self.robot()
@@ -687,7 +693,7 @@ def _parse_range(key: str, spec: Any) -> tuple[str, Any]:
     tol = _real(f"relative tolerance of {key!r}", data)
     if not 0 <= tol < 1:
         raise ValueError(f"relative tolerance of {key!r} must lie in [0, 1), got {data!r}")
-    if key not in HUMAN_PARAMS and key not in ROBOT_PARAMS and key != "t_f":
+    if key not in human_parameter_names() and key not in ROBOT_PARAMS and key != "t_f":
         raise ValueError(f"a relative range needs a numeric parameter, not {key!r}")
     return kind, tol
 
@@ -829,13 +835,17 @@ class ScenarioSet(Sequence):
             raise ValueError(f"ranges must be a mapping of axis to range, got {ranges!r}")
         parsed = {k: _parse_range(k, ranges[k]) for k in sorted(ranges)}
         for k in parsed:  # unknown axes fail before drawing
-            if k not in _FIELDS[1:] and k not in ("resolution", *HUMAN_PARAMS, *ROBOT_PARAMS):
+            if k not in _FIELDS[1:] and k not in (
+                "resolution",
+                *human_parameter_names(),
+                *ROBOT_PARAMS,
+            ):
                 if not (
                     parsed[k][0] == "choice" and all(isinstance(v, Mapping) for v in parsed[k][1])
                 ):
                     base.with_(k, None)  # raises the "unknown axis" error
         rng = np.random.default_rng(seed)
-        numeric = (*HUMAN_PARAMS, *ROBOT_PARAMS, "resolution", "t_f")
+        numeric = (*human_parameter_names(), *ROBOT_PARAMS, "resolution", "t_f")
         out = []
         for i in range(n):
             drawn: dict[str, tuple[str, Any]] = {}

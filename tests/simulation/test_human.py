@@ -68,3 +68,82 @@ def test_bad_seed_is_refused_naming_the_field(seed):
     # ("expected non-negative integer"); a string failed in float() ("could not convert")
     with pytest.raises(ValueError, match=r"human seed must be a non-negative integer, got"):
         Human(noise_std=1.0, seed=seed)
+
+
+def _inputs(**kw):
+    import casadi as ca
+
+    from cobot_design.simulation.human import HumanInputs
+
+    base = {"X_h": [0.3, 0.1], "dX_h": [0.02, -0.01], "X": [0.25, 0.12], "dX": [0.01, 0.0]}
+    base |= {"tangent": [0.6, 0.8], "noise": [0.0, 0.0]} | kw
+    return HumanInputs(**{k: ca.DM(v) for k, v in base.items()})
+
+
+def _force(h, inputs):
+    return np.array(type(h).force(type(h).unpack(h.vector()), inputs)).ravel()
+
+
+def test_leader_force_is_the_impedance_law_at_an_offset():
+    # 300 N/m * (0.05, -0.02) m + 30 N s/m * (0.01, -0.01) m/s = (15.3, -6.3) N
+    assert np.allclose(_force(get_human("leader"), _inputs()), [15.3, -6.3], atol=1e-12)
+    # the pusher: -30 N s/m * (0.01, 0) m/s + 0.5 N * (0.6, 0.8) = (0.0, 0.4) N
+    assert np.allclose(_force(get_human("pusher"), _inputs()), [0.0, 0.4], atol=1e-12)
+    # bias and noise add: (15.3 + 0.5 + 0.1, -6.3 - 0.2) N
+    f = _force(get_human("biased-leader"), _inputs(noise=[0.1, -0.2]))
+    assert np.allclose(f, [15.9, -6.5], atol=1e-12)
+
+
+def test_parameter_vector_is_named_and_in_graph_order():
+    h = Human(stiffness=1.0, damping=2.0, hand_damping=3.0, push_force=4.0, bias=(5, 6))
+    h = h.with_(pace=7.0, noise_std=8.0)
+    assert h.vector().tolist() == [1, 2, 3, 4, 5, 6, 7, 8]
+    p = Human.unpack(h.vector())
+    assert p["stiffness"] == 1 and list(p["bias"]) == [5, 6] and p["pace"] == 7
+    assert p["noise_std"] == 8 and Human.n_params() == 8
+
+
+def test_description_round_trips_and_bad_overrides_are_named():
+    from cobot_design.simulation.human import human_from_description
+
+    h = get_human("noisy-pusher", seed=4)
+    assert human_from_description(h.describe()) == h
+    legacy = {k: v for k, v in h.describe().items() if k != "law"}  # older metadata
+    assert human_from_description(legacy) == h
+    with pytest.raises(ValueError, match="unknown human law 'spline'"):
+        human_from_description({"law": "spline"})
+    with pytest.raises(ValueError, match="unknown parameter 'stifness' of human model 'leader'"):
+        get_human("leader", stifness=1.0)
+    with pytest.raises(ValueError, match="human bias must"):
+        Human(bias=(1.0,))
+
+
+def test_registered_model_of_a_new_law_runs_and_refuses_a_mismatched_loop(monkeypatch):
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    from cobot_design.simulation import prepare
+    from cobot_design.simulation.human import HumanModel, human_param, register_human
+
+    @dataclass(frozen=True)
+    class Pull(HumanModel):
+        law: ClassVar[str] = "test-pull"
+        name: str = "pull"
+        stiffness: float = human_param(100.0, "nonnegative", "N/m")
+
+        @classmethod
+        def force(cls, p, inputs):
+            return p["stiffness"] * (inputs.X_h - inputs.X) + inputs.noise
+
+    monkeypatch.setitem(HUMANS, "pull", HUMANS.get("pull"))  # restored afterwards
+    register_human(Pull(), overwrite=True)
+    with pytest.raises(ValueError, match="'pull' is already registered"):
+        register_human(Pull())
+    with pytest.raises(ValueError, match="human stiffness must be non-negative"):
+        Pull(stiffness=-1.0)
+    r = simulate("circle", "hold-ratio", "pull", t_f=0.05)
+    assert r.metadata["human"]["law"] == "test-pull"
+    assert np.allclose(r.F[0], 100.0 * (r.X_d[0] - r.X[0]), atol=1e-12)
+    prep = prepare("circle", "hold-ratio", t_f=0.05)  # the settings' leader: impedance law
+    with pytest.raises(ValueError, match="follows the law 'test-pull', but this loop"):
+        prep.initial_vectors(human="pull")
