@@ -36,6 +36,9 @@ HUMAN_NAMES = (
     "slow-leader",
 )
 
+#: The tuning methods of ``cobot_design.tuning.method_registry.METHODS``, sorted.
+TUNING_METHODS = ("cma", "coordinate", "gradient", "racing")
+
 #: ``cobot_design.deploy.controller_c.DEFAULT_T_S``: exported controllers' period, s.
 DEFAULT_CONTROLLER_T_S = 1e-3
 

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._io import atomic_write, atomic_write_text, read_json_file
+from ._names import TUNING_METHODS
 from ._output import OutputDir, output_lock
 
 if TYPE_CHECKING:  # the tuning package is imported by the command only, when it runs
@@ -71,7 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--method",
         default=None,
-        choices=["racing", "gradient", "cma", "coordinate"],
+        choices=TUNING_METHODS,
         help="tuning method (default: the config's)",
     )
     p.add_argument(

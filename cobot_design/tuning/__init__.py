@@ -8,13 +8,17 @@
 - :mod:`.engines`: where the runs go (threads, Dask);
 - :mod:`.problem`: :class:`TuningProblem` and its batched :meth:`~TuningProblem.evaluate`;
 - :mod:`.methods`: :func:`tune` (CMA-ES, coordinate search, gradient) and
-  :class:`TuningResult`;
+  :class:`TuningResult`; :mod:`.method_registry`: :func:`register_method`, the one list
+  of methods;
 - :mod:`.validation`: :func:`validate` candidates on training and held-out sets;
 - :mod:`.search`: the batched coordinate search.
 """
 
+# racing and gradient register their methods on import (method_registry notes)
+from . import gradient, racing  # noqa: F401
 from .engines import DaskEngine, Engine, ThreadEngine, get_engine
-from .methods import METHODS, TuningResult, tune
+from .method_registry import METHODS, register_method
+from .methods import TuningResult, tune
 from .problem import Evaluation, TuningProblem, run_scenario
 from .requirements import Requirements, task_completed
 from .scenarios import SENSING_PRESETS, Scenario, ScenarioSet
@@ -42,6 +46,7 @@ __all__ = [
     "from_unit",
     "gain_variables",
     "get_engine",
+    "register_method",
     "run_scenario",
     "task_completed",
     "to_unit",

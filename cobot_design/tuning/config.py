@@ -17,7 +17,8 @@ Top-level keys (``controller``, ``variables`` and ``train`` are required)::
                                       # equal share of the budget and chosen among on the
                                       # validation set (default: [controller])
     description = "..."               # free text, recorded only
-    method = "racing"                 # default of --method: racing | gradient | cma | coordinate
+    method = "racing"                 # default of --method: a registered method (racing,
+                                      #   gradient, cma, coordinate, ...)
     budget = 200                      # default of --budget: design-vector evaluations
     seed = 0                          # seed of the search (CMA-ES sampling)
     scheduler = "threads"             # default of --scheduler: threads[:N] | local:N (a
@@ -82,6 +83,7 @@ from .._io import read_toml_file
 from .._validate import unknown_keys
 from ..paths.generate import is_generated
 from ..paths.presets import PAPER_EXPERIMENTS
+from .method_registry import METHODS, get_method
 from .problem import TuningProblem
 from .requirements import Requirements
 from .scenarios import Scenario, ScenarioSet
@@ -96,8 +98,6 @@ MAX_SCENARIOS = 20_000
 #: Largest tuning config read, bytes (a config is a few KB; the reader refuses FIFOs and
 #: devices, and files larger than this, before parsing).
 MAX_CONFIG_BYTES = 1 << 20
-#: Tuning methods by name (``cobot-design tune --method``).
-METHODS = ("racing", "gradient", "cma", "coordinate")
 
 _TOP = (
     "controller",
@@ -278,7 +278,8 @@ class TuneConfig:
     fixed_gains : dict of str to float
         Gains that are not design variables.
     method : str
-        Default method, one of :data:`METHODS`.
+        Default method, a name of
+        :data:`~cobot_design.tuning.method_registry.METHODS`.
     budget : int
         Default budget (design-vector evaluations).
     seed : int
@@ -430,9 +431,7 @@ class TuneConfig:
 
 
 def _method(where: str, value: Any) -> str:
-    if value not in METHODS:
-        raise ValueError(f"{where} must be one of {list(METHODS)}, got {value!r}")
-    return value
+    return get_method(value, where).name
 
 
 def _scheduler(where: str, value: Any, from_file: bool = False) -> str:

@@ -136,6 +136,7 @@ from ..simulation import prepare
 from ._epigraph import Epigraph, cvar_k
 from ._sensitivity import BUILD_LOCK, initial_accumulators, sensitivity
 from .engines import Engine, get_engine
+from .method_registry import register_method
 from .methods import TuningResult, fingerprint
 from .problem import TuningProblem
 from .requirements import Requirements
@@ -854,3 +855,10 @@ def gradient_method(
     finally:
         run.close()
     return run.result(message)
+
+
+register_method(
+    "gradient",
+    gradient_method,
+    summary="SLSQP on the smooth surrogate with exact gradients through the rollout",
+)

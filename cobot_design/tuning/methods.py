@@ -53,20 +53,18 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
-from .._validate import positive, positive_int, unknown_keys
+from .._validate import positive, positive_int
 from .engines import Engine, get_engine
+from .method_registry import METHODS, get_method, register_method
 from .problem import TuningProblem
 from .search import coordinate_search
 from .variables import from_unit, to_unit
 
 __all__ = ["tune", "TuningResult", "METHODS", "cma_in_unit_cube"]
-
-METHODS = ("racing", "cma", "coordinate", "gradient")
-_OPTIONS = {"cma": {"popsize", "sigma0"}, "coordinate": {"n_grid", "width", "shrink"}}
 
 
 @dataclass(frozen=True)
@@ -368,7 +366,7 @@ def _cma_snapshot(es: Any) -> dict[str, Any]:
 
 def tune(
     problem: TuningProblem,
-    method: Literal["racing", "cma", "coordinate", "gradient"] = "racing",
+    method: str = "racing",
     *,
     budget: int,
     engine: Engine | str | None = None,
@@ -382,7 +380,10 @@ def tune(
     Parameters
     ----------
     problem : TuningProblem
-    method : {"racing", "cma", "coordinate", "gradient"}
+    method : str
+        A registered method (:data:`~cobot_design.tuning.method_registry.METHODS`:
+        ``"racing"``, ``"cma"``, ``"coordinate"``, ``"gradient"`` and any added with
+        :func:`~cobot_design.tuning.method_registry.register_method`).
     budget : int
         Simulated runs allowed (a design vector on ``n`` training scenarios costs ``n``).
     engine : Engine or str, optional
@@ -409,8 +410,7 @@ def tune(
     ValueError
         Unknown method, bad budget or options, a resume state of another run.
     """
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
+    entry = get_method(method)
     if not isinstance(problem, TuningProblem):
         raise ValueError(f"problem must be a TuningProblem, got {problem!r}")
     if isinstance(budget, bool) or not float(budget).is_integer() or budget < 1:
@@ -420,37 +420,51 @@ def tune(
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
     options = dict(options or {})
-    allowed = _OPTIONS.get(method)
-    if allowed is not None:
-        unknown = unknown_keys(options, allowed)
-        if unknown:
-            raise ValueError(
-                f"unknown option(s) {unknown} for method {method!r}; allowed: {sorted(allowed)}"
-            )
+    entry.check_options(options)
     if budget < len(problem.train):
         raise ValueError(
             f"budget {budget} is below one evaluation on the "
             f"{len(problem.train)} training scenarios"
         )
-    if method == "racing":
-        from .racing import racing_method
+    return entry.run(
+        problem, budget, engine=engine, seed=seed, callback=callback, state=state, **options
+    )
 
-        return racing_method(
-            problem, budget, engine=engine, seed=seed, callback=callback, state=state, **options
-        )
-    if method == "gradient":
-        from .gradient import gradient_method
 
-        return gradient_method(
-            problem, budget, engine=engine, seed=seed, callback=callback, state=state, **options
-        )
-    own = engine is None or isinstance(engine, str)
-    eng = get_engine(engine)
-    try:
-        run = _Run(problem, method, budget, eng, seed, callback, state, options)
-        if method == "coordinate":
-            return _coordinate(run, options)
-        return _cma(run, seed, options)
-    finally:
-        if own:
-            eng.close()
+def _on_own_run(method: str, solve: Callable[..., TuningResult]) -> Callable[..., TuningResult]:
+    """A registered method around ``solve(run, seed, options)`` on a :class:`_Run`."""
+
+    def run_method(
+        problem: TuningProblem,
+        budget: int,
+        *,
+        engine: Engine | str | None = None,
+        seed: int = 0,
+        callback: Callable[[dict[str, Any]], None] | None = None,
+        state: dict[str, Any] | None = None,
+        **options: Any,
+    ) -> TuningResult:
+        own = engine is None or isinstance(engine, str)
+        eng = get_engine(engine)
+        try:
+            run = _Run(problem, method, budget, eng, seed, callback, state, options)
+            return solve(run, seed, options)
+        finally:
+            if own:
+                eng.close()
+
+    return run_method
+
+
+register_method(
+    "coordinate",
+    _on_own_run("coordinate", lambda run, seed, options: _coordinate(run, options)),
+    options=("n_grid", "width", "shrink"),
+    summary="deterministic batched coordinate sweeps (baseline)",
+)
+register_method(
+    "cma",
+    _on_own_run("cma", _cma),
+    options=("popsize", "sigma0"),
+    summary="CMA-ES in the unit cube of the design variables",
+)

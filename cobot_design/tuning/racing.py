@@ -60,6 +60,7 @@ import numpy as np
 
 from .._validate import unknown_keys
 from .engines import Engine, get_engine
+from .method_registry import register_method
 from .methods import TuningResult, cma_in_unit_cube, fingerprint
 from .problem import TuningProblem
 from .scenarios import ScenarioSet
@@ -389,3 +390,10 @@ def racing_method(
     finally:
         if own:
             eng.close()
+
+
+register_method(
+    "racing",
+    racing_method,
+    summary="CMA-ES with restarts, candidates raced over the training scenarios (default)",
+)
