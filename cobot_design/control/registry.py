@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
+from functools import partial
 
 from .base import Controller
 from .classical import CartesianBaseline, ClassicalController, DampedLeastSquaresBaseline
@@ -11,30 +13,37 @@ from .hold_ratio import HoldRatio
 from .testing import PrescribedSpeed, ProportionalRatio
 from .velocity_ratio import VelocityRatioController
 
-__all__ = ["CONTROLLERS", "SIZED_CONTROLLERS", "get_controller", "register_controller"]
+__all__ = ["CONTROLLERS", "get_controller", "register_controller", "takes_n_links"]
 
-#: Factories of the registered controllers, by name.
-CONTROLLERS: dict[str, Callable[[], Controller]] = {
+
+def _recommended(n_links: int = 2) -> Controller:
+    # the tuned default gains are the paper robot's (2 links); other N start from the
+    # law's own defaults
+    gains = DEFAULT_GAINS[RECOMMENDED_CONTROLLER] if n_links == 2 else None
+    return VelocityRatioController(gains, use_omega=False, startup=True, n_links=n_links)
+
+
+#: Factories of the registered controllers, by name: the one registry of controllers
+#: (:func:`register_controller` adds to it). A factory is called with no arguments for
+#: the paper's 2-link robot; one that takes an ``n_links`` keyword (:func:`takes_n_links`)
+#: lays its gains out per joint and is called with the robot's N when N != 2.
+CONTROLLERS: dict[str, Callable[..., Controller]] = {
     HoldRatio.name: HoldRatio,
     PrescribedSpeed.name: PrescribedSpeed,
     ProportionalRatio.name: ProportionalRatio,
     # the paper's two controllers (Eq. 10; Eqs. 2-3) and the baselines of docs/design-notes.md 4.4
     "velocity-ratio": VelocityRatioController,
-    "velocity-ratio-as-printed": lambda: VelocityRatioController(form="as-printed"),
-    "velocity-ratio-no-omega": lambda: VelocityRatioController(use_omega=False),
+    "velocity-ratio-as-printed": partial(VelocityRatioController, form="as-printed"),
+    "velocity-ratio-no-omega": partial(VelocityRatioController, use_omega=False),
     # the start-up option (derivations/velocity_ratio_startup.md): with the paper's law and
     # gains, and without Omega with the tuned default gains (the recommended configuration,
     # control/defaults.py)
-    "velocity-ratio-startup": lambda: VelocityRatioController(startup=True),
-    RECOMMENDED_CONTROLLER: lambda: VelocityRatioController(
-        DEFAULT_GAINS[RECOMMENDED_CONTROLLER], use_omega=False, startup=True
-    ),
+    "velocity-ratio-startup": partial(VelocityRatioController, startup=True),
+    RECOMMENDED_CONTROLLER: _recommended,
     "classical": ClassicalController,
     "cartesian": CartesianBaseline,
     "cartesian-dls": DampedLeastSquaresBaseline,
 }
-
-_REGISTERED = dict(CONTROLLERS)  # the built-in factories, to tell a user's replacement
 
 
 def register_controller(name: str, factory: Callable[[], Controller]) -> None:
@@ -45,22 +54,31 @@ def register_controller(name: str, factory: Callable[[], Controller]) -> None:
     name : str
         The name :func:`get_controller` will know it by.
     factory : callable
-        Called with no arguments; returns a new :class:`Controller`.
+        Called with no arguments; returns a new :class:`Controller`. A factory that
+        also takes an ``n_links`` keyword is called with the robot's number of links
+        when it is not 2 (:data:`CONTROLLERS`).
     """
     CONTROLLERS[name] = factory
 
 
-#: Factories of the registered controllers whose gain layout depends on the number of
-#: links N (called with ``n_links``); :func:`get_controller` uses them for N != 2.
-SIZED_CONTROLLERS: dict[str, Callable[[int], Controller]] = {
-    "velocity-ratio": lambda n: VelocityRatioController(n_links=n),
-    "velocity-ratio-as-printed": lambda n: VelocityRatioController(form="as-printed", n_links=n),
-    "velocity-ratio-no-omega": lambda n: VelocityRatioController(use_omega=False, n_links=n),
-    "velocity-ratio-startup": lambda n: VelocityRatioController(startup=True, n_links=n),
-    "velocity-ratio-no-omega-startup": lambda n: VelocityRatioController(
-        use_omega=False, startup=True, n_links=n
-    ),
-}
+def takes_n_links(factory: Callable[..., Controller]) -> bool:
+    """Whether a controller factory takes an ``n_links`` keyword (its gains per joint).
+
+    Parameters
+    ----------
+    factory : callable
+        A factory of :data:`CONTROLLERS`.
+
+    Returns
+    -------
+    bool
+    """
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):  # a builtin without a signature
+        return False
+    p = params.get("n_links")
+    return p is not None and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
 
 
 def get_controller(name: str | Controller, n_links: int = 2) -> Controller:
@@ -71,9 +89,9 @@ def get_controller(name: str | Controller, n_links: int = 2) -> Controller:
     name : str or Controller
         A registered name (see :data:`CONTROLLERS`) or a controller.
     n_links : int
-        Number of links N of the robot it is for: a controller whose gains are laid out
-        per joint (:data:`SIZED_CONTROLLERS`) is built for N links when N != 2 (for
-        N = 2 the registered factory, the paper's layout, is used unchanged).
+        Number of links N of the robot it is for: a factory that takes ``n_links``
+        (:func:`takes_n_links`) is called with it when N != 2 (for N = 2 the factory
+        is called with no arguments, the paper's layout).
 
     Returns
     -------
@@ -87,12 +105,12 @@ def get_controller(name: str | Controller, n_links: int = 2) -> Controller:
     """
     if isinstance(name, Controller):
         return name
-    if n_links != 2 and isinstance(name, str) and name in SIZED_CONTROLLERS:
-        if CONTROLLERS.get(name) is _REGISTERED.get(name):  # not replaced by the user
-            return SIZED_CONTROLLERS[name](n_links)
     try:
-        return CONTROLLERS[name]()
+        factory = CONTROLLERS[name]
     except (KeyError, TypeError):
         raise ValueError(
             f"unknown controller {name!r}; choose one of {sorted(CONTROLLERS)}"
         ) from None
+    if n_links != 2 and takes_n_links(factory):
+        return factory(n_links=n_links)
+    return factory()
