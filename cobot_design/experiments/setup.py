@@ -1,9 +1,9 @@
 """The paper's experiments as presets: controllers, gains, sensing, human.
 
-Sensing presets: the run-settings presets ``"prototype"`` and ``"ideal"`` of
-:data:`cobot_design.simulation.settings.PRESETS`, where they are defined (16384
-counts/rev encoders with a first-order 30 Hz velocity filter, or exact sensing; both at
-1 kHz with the 10 ms motor servo limited to 100 rad/s and 1e4 rad/s^2).
+Sensing presets: those of :data:`cobot_design.simulation.settings.SENSING_PRESETS`, the
+one registry of them (``"prototype"``: 16384 counts/rev encoders with a first-order
+30 Hz velocity filter; ``"ideal"``: exact sensing), with the timing and motor of the
+run-settings presets (1 kHz, the 10 ms motor servo limited to 100 rad/s and 1e4 rad/s^2).
 
 Controllers of the reproduction, by name (the names ``classical`` and ``velocity-ratio``
 are the paper's two controllers with their default settings):
@@ -28,7 +28,7 @@ import numpy as np
 
 from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO, Controller
 from ..control.registry import get_controller
-from ..simulation.settings import PRESET_NAMES, preset
+from ..simulation.settings import PRESETS, SENSING_PRESETS, get_sensing
 from .gains import RETUNED_GAINS
 
 __all__ = [
@@ -44,7 +44,9 @@ __all__ = [
 
 Experiment = Literal["circle", "ellipse"]
 EXPERIMENTS: tuple[Experiment, ...] = ("circle", "ellipse")
-SENSING = PRESET_NAMES  # ("prototype", "ideal")
+#: The built-in sensing presets (:data:`~cobot_design.simulation.settings.SENSING_PRESETS`
+#: holds these and any registered later).
+SENSING = tuple(SENSING_PRESETS)  # ("prototype", "ideal")
 
 
 def as_experiment(name: str) -> Experiment:
@@ -174,9 +176,12 @@ def sensing_preset(name: str = "prototype", counts_per_rev: int | None = None) -
 
     Parameters
     ----------
-    name : {"prototype", "ideal"}
+    name : str
+        A sensing preset of :data:`~cobot_design.simulation.settings.SENSING_PRESETS`
+        (``"prototype"``, ``"ideal"``, ...).
     counts_per_rev : int, optional
-        Encoder resolution of the prototype preset (default the preset's, 16384).
+        Encoder resolution replacing the preset's (the prototype's is 16384); a preset
+        of exact angles (``"ideal"``) stays exact.
 
     Returns
     -------
@@ -184,13 +189,13 @@ def sensing_preset(name: str = "prototype", counts_per_rev: int | None = None) -
         Keyword arguments for :func:`~cobot_design.simulate`: ``sensors``, ``motor``,
         ``T_s`` (of :func:`cobot_design.simulation.settings.preset`).
     """
-    if name not in SENSING:
-        raise ValueError(f"sensing must be one of {SENSING}, got {name!r}")
-    settings = preset(name)
-    if name == "prototype" and counts_per_rev not in (None, settings.sensing.counts_per_rev):
-        settings = settings.with_(sensing=replace(settings.sensing, counts_per_rev=counts_per_rev))
+    sensing = get_sensing(name)
+    if sensing.counts_per_rev is not None and counts_per_rev is not None:
+        sensing = replace(sensing, counts_per_rev=counts_per_rev)
+    # timing and motor of the run-settings preset of that name (the default ones else)
+    settings = PRESETS.get(name, PRESETS["ideal"])
     return {
-        "sensors": settings.sensing.sensors(),
+        "sensors": sensing.sensors(),
         "motor": settings.motor.motor(),
         "T_s": settings.timing.T_s,
     }

@@ -19,7 +19,10 @@ made (a ``ValueError`` naming the field and the value), derived with
 :func:`dataclasses.replace`, written to TOML (:meth:`RunSettings.to_toml`,
 :func:`save_settings`) and read back (:func:`load_settings`), equal after the round trip.
 
-The named presets (:data:`PRESETS`, :func:`preset`) are defined here and only here:
+The named presets (:data:`PRESETS`, :func:`preset`) are defined here and only here; their
+sensing is a named :class:`SensingSettings` of :data:`SENSING_PRESETS`, the one registry
+of sensing presets (:func:`register_sensing` adds to it; tuning scenarios and the
+experiments read it):
 
 ``"ideal"``
     Exact angles and velocities, controller at 1 kHz, the default first-order 10 ms
@@ -67,6 +70,9 @@ __all__ = [
     "PRESETS",
     "PRESET_NAMES",
     "preset",
+    "SENSING_PRESETS",
+    "register_sensing",
+    "get_sensing",
     "load_settings",
     "save_settings",
     "settings_of",
@@ -709,12 +715,80 @@ def _toml_value(value: Any) -> str:
     return repr(v)
 
 
+#: The sensing presets by name, the one registry of them (module notes;
+#: :func:`register_sensing` adds to it).
+SENSING_PRESETS: dict[str, SensingSettings] = {
+    "prototype": SensingSettings(counts_per_rev=16384, velocity="difference", cutoff_hz=30.0),
+    "ideal": SensingSettings(),
+}
+
+
+def register_sensing(
+    name: str, sensing: SensingSettings, *, overwrite: bool = False
+) -> SensingSettings:
+    """Add a named sensing preset to :data:`SENSING_PRESETS`.
+
+    Tuning scenarios (``sensing = "name"``) and the experiments' sensing presets read
+    the registry.
+
+    Parameters
+    ----------
+    name : str
+        Its name.
+    sensing : SensingSettings
+        Encoder resolution and velocity estimate.
+    overwrite : bool
+        Replace a preset already registered under ``name``.
+
+    Returns
+    -------
+    SensingSettings
+        ``sensing``.
+
+    Raises
+    ------
+    ValueError
+        Not a :class:`SensingSettings`, or the name is taken (and not ``overwrite``).
+    """
+    if not isinstance(sensing, SensingSettings):
+        raise ValueError(f"sensing preset {name!r} must be a SensingSettings, got {sensing!r}")
+    if name in SENSING_PRESETS and not overwrite:
+        raise ValueError(f"sensing preset {name!r} is already registered")
+    SENSING_PRESETS[name] = sensing
+    return sensing
+
+
+def get_sensing(name: str, where: str = "sensing") -> SensingSettings:
+    """The sensing preset ``name`` of :data:`SENSING_PRESETS`.
+
+    Parameters
+    ----------
+    name : str
+        A registered name.
+    where : str
+        The field named in the message.
+
+    Returns
+    -------
+    SensingSettings
+
+    Raises
+    ------
+    ValueError
+        Unknown name, listing the registered ones.
+    """
+    try:
+        return SENSING_PRESETS[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"{where} must be one of {sorted(SENSING_PRESETS)}, got {name!r}"
+        ) from None
+
+
 #: The named presets, defined here only (module notes).
 PRESETS: dict[str, RunSettings] = {
-    "prototype": RunSettings(
-        sensing=SensingSettings(counts_per_rev=16384, velocity="difference", cutoff_hz=30.0)
-    ),
-    "ideal": RunSettings(),
+    "prototype": RunSettings(sensing=SENSING_PRESETS["prototype"]),
+    "ideal": RunSettings(sensing=SENSING_PRESETS["ideal"]),
 }
 PRESET_NAMES = tuple(PRESETS)
 

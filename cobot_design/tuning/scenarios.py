@@ -6,11 +6,13 @@ tuner evaluates each candidate gain vector on every scenario of a :class:`Scenar
 Scenarios are plain data (JSON/TOML-safe through :meth:`Scenario.to_dict`), so they can
 be sent to worker processes and written into configuration files.
 
-Sensing (:data:`SENSING_PRESETS`) is given by explicit numbers: an encoder resolution in
-counts per revolution and the cut-off frequency of the first-order low-pass filter of the
-velocity difference, Hz. ``"prototype"`` is 16384 counts/rev and 30 Hz, ``"ideal"`` exact
-angles and velocities; every scenario runs the controller at ``T_s = 1 ms`` with a 10 ms
-first-order motor servo limited to 100 rad/s and 1e4 rad/s^2 (the experiments' presets,
+Sensing is a preset of :data:`~cobot_design.simulation.settings.SENSING_PRESETS` (the one
+registry of sensing presets, :class:`~cobot_design.simulation.settings.SensingSettings`
+by name; ``"prototype"`` is 16384 counts/rev and velocity differences through a 30 Hz
+first-order filter, ``"ideal"`` exact angles and velocities) or explicit numbers
+``{"counts_per_rev": ..., "cutoff_hz": ...}`` (velocity differences); every scenario
+runs the controller at ``T_s = 1 ms`` with a 10 ms first-order motor servo limited to
+100 rad/s and 1e4 rad/s^2 (the experiments' presets,
 :func:`cobot_design.experiments.setup.sensing_preset`; a test checks they agree).
 
 Axes of :meth:`ScenarioSet.grid` and ranges of :meth:`ScenarioSet.sample` are named by
@@ -71,6 +73,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -92,7 +95,7 @@ from ..paths.ik_chain import chain_workspace
 from ..paths.presets import PAPER_DURATIONS, PAPER_EXPERIMENTS
 from ..simulation.human import HUMANS, Human, HumanModel, get_human, human_parameter_names
 from ..simulation.sensors import Sensors
-from ..simulation.settings import PRESETS, RunSettings, SensingSettings
+from ..simulation.settings import PRESETS, SENSING_PRESETS, RunSettings, SensingSettings
 
 __all__ = [
     "Scenario",
@@ -109,19 +112,6 @@ __all__ = [
 ]
 
 
-def _prototype_numbers() -> dict[str, float]:
-    """The encoder and filter of the "prototype" run-settings preset, as numbers."""
-    sensing = PRESETS["prototype"].sensing
-    assert sensing.counts_per_rev is not None and sensing.cutoff_hz is not None
-    return {"resolution": sensing.counts_per_rev, "cutoff_hz": sensing.cutoff_hz}
-
-
-#: Sensing presets by explicit numbers (module notes); ``None`` is exact sensing. Taken
-#: from the run-settings presets (:data:`cobot_design.simulation.settings.PRESETS`).
-SENSING_PRESETS: dict[str, dict[str, float] | None] = {
-    "prototype": _prototype_numbers(),
-    "ideal": None,
-}
 #: Controller sample period of every scenario, s (the presets').
 T_S = PRESETS["prototype"].timing.T_s
 #: Motor speed limit, rad/s, and acceleration limit, rad/s^2 (the servo is 10 ms).
@@ -146,6 +136,7 @@ _FIELDS = (
     "links",
 )
 _INT_KEYS = ("seed", "resolution")
+_SENSING_KEYS = ("counts_per_rev", "cutoff_hz")  # an explicit sensing, as SensingSettings
 #: Axes :meth:`ScenarioSet.split` can hold out by.
 SPLIT_AXES = ("seed", "path", "human")
 _GENERATE_KEYS = ("families", "seed", "margin", "scale")
@@ -212,25 +203,38 @@ def _sensing(name: str, value: Any) -> str | FrozenMap:
         if value not in SENSING_PRESETS:
             raise ValueError(
                 f"{name} must be one of {sorted(SENSING_PRESETS)} or "
-                f"{{'resolution': int, 'cutoff_hz': float}}, got {value!r}"
+                f"{{'counts_per_rev': int, 'cutoff_hz': float}}, got {value!r}"
             )
         return value
     if not isinstance(value, Mapping):
         raise ValueError(f"{name} must be a preset name or a mapping, got {value!r}")
-    unknown = unknown_keys(value, ("resolution", "cutoff_hz"))
+    if "resolution" in value:  # the key of configurations written before the rename
+        if "counts_per_rev" in value:
+            raise ValueError(
+                f"{name} gives both 'resolution' and 'counts_per_rev'; keep 'counts_per_rev'"
+            )
+        warnings.warn(
+            f"{name}: 'resolution' is now 'counts_per_rev' (as in SensingSettings and "
+            f"[sensing] of settings files); read as counts_per_rev = "
+            f"{value['resolution']!r}",
+            FutureWarning,
+            stacklevel=2,
+        )
+        value = {("counts_per_rev" if k == "resolution" else k): v for k, v in value.items()}
+    unknown = unknown_keys(value, _SENSING_KEYS)
     if unknown:
         raise ValueError(
             f"unknown key {unknown[0]!r} in {name} (value {value[unknown[0]]!r}); "
-            f"allowed: ['cutoff_hz', 'resolution']"
+            f"allowed: {sorted(_SENSING_KEYS)}"
         )
-    for k in ("resolution", "cutoff_hz"):
+    for k in _SENSING_KEYS:
         if k not in value:
             raise ValueError(f"{name} needs {k!r}, got {dict(value)!r}")
-    res = _int(f"{name}.resolution", value["resolution"], minimum=1)
+    res = _int(f"{name}.counts_per_rev", value["counts_per_rev"], minimum=1)
     cut = _real(f"{name}.cutoff_hz", value["cutoff_hz"])
     if cut <= 0:
         raise ValueError(f"{name}.cutoff_hz must be positive, got {value['cutoff_hz']!r}")
-    return FrozenMap({"resolution": res, "cutoff_hz": cut})
+    return FrozenMap({"counts_per_rev": res, "cutoff_hz": cut})
 
 
 @dataclass(frozen=True)
@@ -256,7 +260,9 @@ class Scenario:
         Seed of the human's force noise (``None``: the preset's, 0). Only matters when
         the human's ``noise_std > 0`` (module notes: held-out sets).
     sensing : str or mapping
-        ``"ideal"``, ``"prototype"`` or ``{"resolution": counts/rev, "cutoff_hz": Hz}``.
+        A sensing preset (:data:`SENSING_PRESETS`: ``"ideal"``, ``"prototype"``, ...) or
+        ``{"counts_per_rev": counts/rev, "cutoff_hz": Hz}`` (``resolution``, the former
+        name of ``counts_per_rev``, is read with a ``FutureWarning``).
     reference : {"time", "path"}
         Time-indexed (the paper's) or path-indexed joint reference.
     t_f : float or None
@@ -379,11 +385,7 @@ class Scenario:
     @property
     def resolution(self) -> int | None:
         """Encoder resolution, counts per revolution (``None``: exact angles)."""
-        spec = self._sensing_numbers()
-        return None if spec is None else int(spec["resolution"])
-
-    def _sensing_numbers(self) -> Mapping[str, float] | None:
-        return SENSING_PRESETS[self.sensing] if isinstance(self.sensing, str) else self.sensing
+        return self._sensing_settings().counts_per_rev
 
     @property
     def duration(self) -> float:
@@ -438,10 +440,10 @@ class Scenario:
         return self._sensing_settings().sensors()
 
     def _sensing_settings(self) -> SensingSettings:
-        spec = self._sensing_numbers()
-        if spec is None:
-            return PRESETS["ideal"].sensing
-        return SensingSettings(int(spec["resolution"]), "difference", float(spec["cutoff_hz"]))
+        if isinstance(self.sensing, str):
+            return SENSING_PRESETS[self.sensing]
+        spec = self.sensing
+        return SensingSettings(int(spec["counts_per_rev"]), "difference", float(spec["cutoff_hz"]))
 
     def run_settings(self) -> RunSettings:
         """The run settings of this scenario.
@@ -564,10 +566,10 @@ class Scenario:
         if key in _FIELDS:
             return replace(self, **{key: value})
         if key == "resolution":
-            spec = self._sensing_numbers()
-            proto = SENSING_PRESETS["prototype"] or {}
-            cut = float((proto if spec is None else spec)["cutoff_hz"])
-            return replace(self, sensing={"resolution": value, "cutoff_hz": cut})
+            # the filter stays the base's (the prototype's without one: exact sensing)
+            cut = self._sensing_settings().cutoff_hz or SENSING_PRESETS["prototype"].cutoff_hz
+            assert cut is not None  # the prototype preset has a filter
+            return replace(self, sensing={"counts_per_rev": value, "cutoff_hz": cut})
         if key in human_parameter_names():
             return replace(self, human_params={**self.human_params, key: value})
         if key in ROBOT_PARAMS:

@@ -278,7 +278,7 @@ upper = 20.0
 start = 0.0752
 [base]
 path = "paths/p.csv"
-sensing = { resolution = 4096, cutoff_hz = 30.0 }
+sensing = { counts_per_rev = 4096, cutoff_hz = 30.0 }
 t_f = 1.0
 [train]
 n = 3
@@ -309,7 +309,7 @@ def test_own_robot_file_shared_base_and_paths_beside_the_config(tmp_path, monkey
     cfg = load_config(config)
     for s in (*cfg.train, *cfg.test):
         assert s.path == str(tmp_path / "cfg" / "paths" / "p.csv")
-        assert s.sensing == {"resolution": 4096, "cutoff_hz": 30.0} and s.t_f == 1.0
+        assert s.sensing == {"counts_per_rev": 4096, "cutoff_hz": 30.0} and s.t_f == 1.0
         assert s.params["L1"] == 0.35 and s.params["L2"] == 0.25
     # relative ranges are relative to the user's robot (m1 = 2.0), not to Table 1's
     assert all(1.8 <= s.params["m1"] <= 2.2 for s in cfg.train)

@@ -115,7 +115,7 @@ def test_straight_through_quantiser_is_the_exact_angle_derivative():
     from cobot_design.tuning.gradient import _prepared
 
     # 2^30 counts/rev (6e-9 rad): the quantised run is the exact-angle run to ~1e-8
-    scen = Scenario("q", "circle", sensing={"resolution": 2**30, "cutoff_hz": 30.0}, t_f=0.5)
+    scen = Scenario("q", "circle", sensing={"counts_per_rev": 2**30, "cutoff_hz": 30.0}, t_f=0.5)
     prep, z0, c, seq = _prepared(scen, "velocity-ratio")
     sim = prep.sim
     idx = tuple(range(sim.c["gains"].start, sim.c["gains"].stop))

@@ -29,7 +29,7 @@ def _problem(**kw):
                 seed=2,
                 reference="path",
                 t_f=1.0,
-                sensing={"resolution": 2000, "cutoff_hz": 30.0},
+                sensing={"counts_per_rev": 2000, "cutoff_hz": 30.0},
                 params={"m1": 0.7},
             ),
         ]

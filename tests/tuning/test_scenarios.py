@@ -57,7 +57,7 @@ def test_sensing_matches_the_experiments_presets():
         assert ours["T_s"] == theirs["T_s"] == T_S
     assert theirs["motor"].speed_limit == MOTOR_SPEED_LIMIT
     assert theirs["motor"].accel_limit == MOTOR_ACCEL_LIMIT
-    explicit = Scenario("s", "circle", sensing={"resolution": 4096, "cutoff_hz": 30.0})
+    explicit = Scenario("s", "circle", sensing={"counts_per_rev": 4096, "cutoff_hz": 30.0})
     assert explicit.sensors() == sensing_preset("prototype", 4096)["sensors"]
     assert PATH_INDEXED_SLACK == reproduce.PATH_INDEXED_SLACK
     assert Requirements().completion_max_path_error_mm == reproduce.COMPLETION_MAX_PATH_ERROR_MM
@@ -70,7 +70,7 @@ def test_dict_round_trip_json_toml_pickle():
         human="noisy-pusher",
         human_params={"noise_std": 0.5},
         seed=3,
-        sensing={"resolution": 2000, "cutoff_hz": 20.0},
+        sensing={"counts_per_rev": 2000, "cutoff_hz": 20.0},
         reference="path",
         t_f=2.0,
         params={"b1": 2e-3},
@@ -102,10 +102,10 @@ def test_dict_round_trip_json_toml_pickle():
         ({"name": "a", "path": "circle", "params": {"m1": -1.0}}, "m1"),
         ({"name": "a", "path": "circle", "sensing": "fancy"}, "'fancy'"),
         (
-            {"name": "a", "path": "circle", "sensing": {"resolution": 0, "cutoff_hz": 30}},
-            "resolution",
+            {"name": "a", "path": "circle", "sensing": {"counts_per_rev": 0, "cutoff_hz": 30}},
+            "counts_per_rev",
         ),
-        ({"name": "a", "path": "circle", "sensing": {"resolution": 10, "cut": 30}}, "'cut'"),
+        ({"name": "a", "path": "circle", "sensing": {"counts_per_rev": 10, "cut": 30}}, "'cut'"),
         ({"name": "a", "path": "circle", "reference": "space"}, "reference"),
         ({"name": "a", "path": "circle", "t_f": 0.0}, "t_f"),
         ({"name": "a", "path": "circle", "seed": 1.5}, "seed"),
@@ -310,7 +310,7 @@ def test_a_held_out_run_that_repeats_a_training_run_is_refused():
     # other encoders, masses, durations or reference modes on a path and operator seen in
     # training are not held out (the first reading of the rule accepted these)
     for changed in (
-        {"sensing": {"resolution": 2000, "cutoff_hz": 30.0}},
+        {"sensing": {"counts_per_rev": 2000, "cutoff_hz": 30.0}},
         {"params": {"m1": 0.7}},
         {"t_f": 12.0},
         {"reference": "path"},
@@ -387,3 +387,29 @@ def test_a_generated_scenario_runs_as_a_worker_task():
 def test_a_generated_path_that_cannot_be_drawn_fails_at_construction():
     with pytest.raises(ValueError, match=r"scenario 'g': generated-path spec .*too thin"):
         Scenario("g", "generated:arc:1:margin=0.25")
+
+
+def test_sensing_presets_are_the_settings_registry_and_resolution_is_read_with_a_warning():
+    from cobot_design.simulation.settings import PRESETS, SENSING_PRESETS, register_sensing
+
+    assert (
+        Scenario("p", "circle", sensing="prototype").sensors()
+        is PRESETS["prototype"].sensing.sensors()
+    )
+    with pytest.warns(FutureWarning, match="'resolution' is now 'counts_per_rev'"):
+        old = Scenario("o", "circle", sensing={"resolution": 4096, "cutoff_hz": 30.0})
+    assert old.sensing == {"counts_per_rev": 4096, "cutoff_hz": 30.0} and old.resolution == 4096
+    with pytest.raises(ValueError, match="both 'resolution' and 'counts_per_rev'"):
+        Scenario("o", "circle", sensing={"resolution": 1, "counts_per_rev": 2, "cutoff_hz": 3})
+    from cobot_design.simulation.settings import SensingSettings
+
+    coarse = SensingSettings(counts_per_rev=1024, velocity="difference", cutoff_hz=10.0)
+    try:
+        register_sensing("coarse", coarse)
+        s = Scenario("c", "circle", sensing="coarse")
+        assert s.resolution == 1024 and s.run_settings().sensing == coarse
+        assert s.with_("resolution", 512).sensing == {"counts_per_rev": 512, "cutoff_hz": 10.0}
+        with pytest.raises(ValueError, match="'coarse' is already registered"):
+            register_sensing("coarse", coarse)
+    finally:
+        SENSING_PRESETS.pop("coarse", None)
