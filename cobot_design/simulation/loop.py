@@ -1110,7 +1110,7 @@ def get_simulator(
         int(substeps),
         int(chunk),
         backend,
-        f"{human_law.__module__}.{human_law.__qualname__}",
+        human_law,  # the class itself: two laws of one name never share a loop
     )
     with _CACHE_LOCK:
         sim = _CACHE.get(key)
