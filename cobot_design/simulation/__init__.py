@@ -6,7 +6,7 @@ settings of a run in one object (:mod:`.settings`).
 """
 
 from .animation import animate, save_animation
-from .human import HUMANS, Human, get_human
+from .human import HUMANS, Human, HumanInputs, HumanModel, get_human, human_param, register_human
 from .loop import Simulator, clear_cache, get_simulator
 from .motor import Motor, first_order_servo
 from .result import STATUSES, TASK_MAX_PATH_ERROR_MM, SimulationResult, task_completed
@@ -21,9 +21,12 @@ from .run import (
 from .sensors import Sensors
 from .settings import (
     PRESETS,
+    SENSING_PRESETS,
     RunSettings,
+    SensingSettings,
     load_settings,
     preset,
+    register_sensing,
     save_settings,
     settings_of,
 )
@@ -31,6 +34,10 @@ from .settings import (
 __all__ = [
     "HUMANS",
     "Human",
+    "HumanModel",
+    "HumanInputs",
+    "human_param",
+    "register_human",
     "get_human",
     "Motor",
     "first_order_servo",
@@ -50,6 +57,9 @@ __all__ = [
     "RunSettings",
     "PRESETS",
     "preset",
+    "SENSING_PRESETS",
+    "SensingSettings",
+    "register_sensing",
     "resolve_settings",
     "load_settings",
     "save_settings",

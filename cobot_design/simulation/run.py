@@ -739,8 +739,9 @@ def _inputs(
     if type(human) is not sim.human_law:
         raise ValueError(
             f"human {human.name!r} follows the law {human.law!r}, but this loop was built "
-            f"for {sim.human_law.law!r}: give that human in the settings (simulate(human=...) "
-            f"and simulate_batch(humans=...) do)"
+            f"for {sim.human_law.law!r} (one loop runs one human law): run it in a loop "
+            f"of its own (simulate(human=...) and simulate_batch(humans=...) build the loop "
+            f"of their first human's law)"
         )
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links, "rad")

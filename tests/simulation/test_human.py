@@ -145,5 +145,7 @@ def test_registered_model_of_a_new_law_runs_and_refuses_a_mismatched_loop(monkey
     assert r.metadata["human"]["law"] == "test-pull"
     assert np.allclose(r.F[0], 100.0 * (r.X_d[0] - r.X[0]), atol=1e-12)
     prep = prepare("circle", "hold-ratio", t_f=0.05)  # the settings' leader: impedance law
-    with pytest.raises(ValueError, match="follows the law 'test-pull', but this loop"):
+    with pytest.raises(
+        ValueError, match="follows the law .test-pull., but this loop was built for .impedance."
+    ):
         prep.initial_vectors(human="pull")
