@@ -149,3 +149,31 @@ def test_registered_model_of_a_new_law_runs_and_refuses_a_mismatched_loop(monkey
         ValueError, match="follows the law .test-pull., but this loop was built for .impedance."
     ):
         prep.initial_vectors(human="pull")
+
+
+@pytest.mark.parametrize("name", ["leader", "pusher", "biased-leader"])
+def test_the_loop_applies_the_law_at_a_moving_state(name):
+    # one step of the compiled graph from a state with joint speed: the logged force is
+    # the law of Human.force at the aimed point (t = 0: the reference's point and speed)
+    from cobot_design.paths.curves import from_experiment
+    from cobot_design.simulation import prepare
+
+    prep = prepare("circle", "hold-ratio", t_f=0.05, backend="vm")
+    h = get_human(name)
+    z0, c, seq = prep.initial_vectors(human=h, dq0=[0.05, -0.08])
+    sim = prep.sim
+    _, y = prep.step_function()(z0, c, seq[0])
+    y = np.array(y).ravel()
+    X, F = y[sim.y["X"]], y[sim.y["F"]]
+    dX = prep.model.jacobian(prep.q0) @ np.array([0.05, -0.08])
+    X_h, dX_h = seq[0, sim.seq["X_d"]], seq[0, sim.seq["dX_d"]]
+    T = from_experiment("circle").dP(y[sim.y["s_h"]][0])
+    want = (
+        h.stiffness * (X_h - X)
+        + h.damping * (dX_h - dX)
+        - h.hand_damping * dX
+        + h.push_force * T / np.linalg.norm(T)
+        + np.array(h.bias)
+    )
+    assert np.allclose(F, want, rtol=0, atol=1e-12 * max(1.0, np.abs(want).max()))
+    assert np.abs(dX).max() > 1e-3  # the velocity terms are exercised
