@@ -177,3 +177,18 @@ def test_the_loop_applies_the_law_at_a_moving_state(name):
     )
     assert np.allclose(F, want, rtol=0, atol=1e-12 * max(1.0, np.abs(want).max()))
     assert np.abs(dX).max() > 1e-3  # the velocity terms are exercised
+
+
+@pytest.mark.parametrize("name", sorted(HUMANS))
+def test_every_registered_human_keeps_the_model_contract(name):
+    # parametrised over the registry: a model registered later is covered unlisted
+    from cobot_design.simulation.human import human_from_description
+
+    h = HUMANS[name]
+    law = type(h)
+    assert h.name == name and law.law and h.vector().shape == (law.n_params(),)
+    p = law.unpack(h.vector())
+    assert set(p) == {f.name for f in law.law_params()} | {"pace", "noise_std"}
+    F = _force(h, _inputs(noise=[0.3, -0.1]))
+    assert F.shape == (2,) and np.all(np.isfinite(F))
+    assert human_from_description(h.describe()) == h
