@@ -19,7 +19,10 @@ made (a ``ValueError`` naming the field and the value), derived with
 :func:`dataclasses.replace`, written to TOML (:meth:`RunSettings.to_toml`,
 :func:`save_settings`) and read back (:func:`load_settings`), equal after the round trip.
 
-The named presets (:data:`PRESETS`, :func:`preset`) are defined here and only here:
+The named presets (:data:`PRESETS`, :func:`preset`) are defined here and only here; their
+sensing is a named :class:`SensingSettings` of :data:`SENSING_PRESETS`, the one registry
+of sensing presets (:func:`register_sensing` adds to it; tuning scenarios and the
+experiments read it):
 
 ``"ideal"``
     Exact angles and velocities, controller at 1 kHz, the default first-order 10 ms
@@ -52,7 +55,7 @@ import numpy as np
 from .._io import atomic_write_text, read_text_file
 from .._validate import positive, positive_int, real_array
 from ._lti import is_lti, python_control
-from .human import HUMANS, Human, get_human
+from .human import HUMANS, Human, HumanModel, get_human, human_from_description
 from .motor import Motor
 from .sensors import Sensors
 
@@ -67,6 +70,9 @@ __all__ = [
     "PRESETS",
     "PRESET_NAMES",
     "preset",
+    "SENSING_PRESETS",
+    "register_sensing",
+    "get_sensing",
     "load_settings",
     "save_settings",
     "settings_of",
@@ -420,7 +426,7 @@ _GROUPS: dict[str, type] = {
     "timing": TimingSettings,
     "sensing": SensingSettings,
     "motor": MotorSettings,
-    "human": Human,
+    "human": HumanModel,
     "reference": ReferenceSettings,
     "limits": LimitSettings,
     "logging": LoggingSettings,
@@ -456,7 +462,7 @@ class RunSettings:
     timing: TimingSettings = field(default_factory=TimingSettings)
     sensing: SensingSettings = field(default_factory=SensingSettings)
     motor: MotorSettings = field(default_factory=MotorSettings)
-    human: Human = field(default_factory=Human)
+    human: HumanModel = field(default_factory=Human)
     reference: ReferenceSettings = field(default_factory=ReferenceSettings)
     limits: LimitSettings = field(default_factory=LimitSettings)
     logging: LoggingSettings = field(default_factory=LoggingSettings)
@@ -586,6 +592,10 @@ class RunSettings:
             table = data[group]
             if not isinstance(table, Mapping):
                 raise ValueError(f"{source}: [{group}] must be a table, got {table!r}")
+            if group == "human":  # the fields of the named model's law
+                hname = table.get("name", base.human.name)
+                start = HUMANS[hname] if hname in HUMANS else base.human
+                kind = type(start)
             allowed = [f.name for f in fields(kind)]
             for key in table:
                 if key not in allowed:
@@ -598,8 +608,6 @@ class RunSettings:
             }
             try:
                 if group == "human":
-                    hname = values.get("name", base.human.name)
-                    start = HUMANS[hname] if hname in HUMANS else base.human
                     changes[group] = dataclasses.replace(start, **values)
                 else:
                     changes[group] = dataclasses.replace(getattr(base, group), **values)
@@ -707,12 +715,80 @@ def _toml_value(value: Any) -> str:
     return repr(v)
 
 
+#: The sensing presets by name, the one registry of them (module notes;
+#: :func:`register_sensing` adds to it).
+SENSING_PRESETS: dict[str, SensingSettings] = {
+    "prototype": SensingSettings(counts_per_rev=16384, velocity="difference", cutoff_hz=30.0),
+    "ideal": SensingSettings(),
+}
+
+
+def register_sensing(
+    name: str, sensing: SensingSettings, *, overwrite: bool = False
+) -> SensingSettings:
+    """Add a named sensing preset to :data:`SENSING_PRESETS`.
+
+    Tuning scenarios (``sensing = "name"``) and the experiments' sensing presets read
+    the registry.
+
+    Parameters
+    ----------
+    name : str
+        Its name.
+    sensing : SensingSettings
+        Encoder resolution and velocity estimate.
+    overwrite : bool
+        Replace a preset already registered under ``name``.
+
+    Returns
+    -------
+    SensingSettings
+        ``sensing``.
+
+    Raises
+    ------
+    ValueError
+        Not a :class:`SensingSettings`, or the name is taken (and not ``overwrite``).
+    """
+    if not isinstance(sensing, SensingSettings):
+        raise ValueError(f"sensing preset {name!r} must be a SensingSettings, got {sensing!r}")
+    if name in SENSING_PRESETS and not overwrite:
+        raise ValueError(f"sensing preset {name!r} is already registered")
+    SENSING_PRESETS[name] = sensing
+    return sensing
+
+
+def get_sensing(name: str, where: str = "sensing") -> SensingSettings:
+    """The sensing preset ``name`` of :data:`SENSING_PRESETS`.
+
+    Parameters
+    ----------
+    name : str
+        A registered name.
+    where : str
+        The field named in the message.
+
+    Returns
+    -------
+    SensingSettings
+
+    Raises
+    ------
+    ValueError
+        Unknown name, listing the registered ones.
+    """
+    try:
+        return SENSING_PRESETS[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"{where} must be one of {sorted(SENSING_PRESETS)}, got {name!r}"
+        ) from None
+
+
 #: The named presets, defined here only (module notes).
 PRESETS: dict[str, RunSettings] = {
-    "prototype": RunSettings(
-        sensing=SensingSettings(counts_per_rev=16384, velocity="difference", cutoff_hz=30.0)
-    ),
-    "ideal": RunSettings(),
+    "prototype": RunSettings(sensing=SENSING_PRESETS["prototype"]),
+    "ideal": RunSettings(sensing=SENSING_PRESETS["ideal"]),
 }
 PRESET_NAMES = tuple(PRESETS)
 
@@ -822,14 +898,11 @@ def settings_of(result: Any) -> RunSettings:
                 0.01, mot["speed_limit"], mot["accel_limit"], tuple(num), tuple(den)
             )
         )
-        human: dict[str, Any] = {
-            k: tuple(v) if isinstance(v, list) else v for k, v in md["human"].items()
-        }
         return RunSettings(
             timing=TimingSettings(md["T_s"], md["t_f"], md["substeps"]),
             sensing=SensingSettings(sens["counts_per_rev"], sens["velocity"], filt),
             motor=motor,
-            human=Human(**human),
+            human=human_from_description(md["human"]),
             reference=ReferenceSettings(
                 md["reference"], md["elbow"], md["through_boundary"], md["start"]
             ),

@@ -6,11 +6,13 @@ tuner evaluates each candidate gain vector on every scenario of a :class:`Scenar
 Scenarios are plain data (JSON/TOML-safe through :meth:`Scenario.to_dict`), so they can
 be sent to worker processes and written into configuration files.
 
-Sensing (:data:`SENSING_PRESETS`) is given by explicit numbers: an encoder resolution in
-counts per revolution and the cut-off frequency of the first-order low-pass filter of the
-velocity difference, Hz. ``"prototype"`` is 16384 counts/rev and 30 Hz, ``"ideal"`` exact
-angles and velocities; every scenario runs the controller at ``T_s = 1 ms`` with a 10 ms
-first-order motor servo limited to 100 rad/s and 1e4 rad/s^2 (the experiments' presets,
+Sensing is a preset of :data:`~cobot_design.simulation.settings.SENSING_PRESETS` (the one
+registry of sensing presets, :class:`~cobot_design.simulation.settings.SensingSettings`
+by name; ``"prototype"`` is 16384 counts/rev and velocity differences through a 30 Hz
+first-order filter, ``"ideal"`` exact angles and velocities) or explicit numbers
+``{"counts_per_rev": ..., "cutoff_hz": ...}`` (velocity differences); every scenario
+runs the controller at ``T_s = 1 ms`` with a 10 ms first-order motor servo limited to
+100 rad/s and 1e4 rad/s^2 (the experiments' presets,
 :func:`cobot_design.experiments.setup.sensing_preset`; a test checks they agree).
 
 Axes of :meth:`ScenarioSet.grid` and ranges of :meth:`ScenarioSet.sample` are named by
@@ -18,9 +20,10 @@ Axes of :meth:`ScenarioSet.grid` and ranges of :meth:`ScenarioSet.sample` are na
 - a scenario field: ``path``, ``human``, ``seed``, ``sensing``, ``reference``, ``t_f``;
 - ``resolution``: the encoder's counts per revolution (the filter stays the base's,
   30 Hz when the base is ideal);
-- a human parameter (:class:`~cobot_design.simulation.human.Human` fields ``stiffness``,
-  ``damping``, ``hand_damping``, ``push_force``, ``noise_std``, ``pace``), set in
-  ``human_params``;
+- a human parameter (a scalar parameter of a registered model's law,
+  :func:`~cobot_design.simulation.human.human_parameter_names`: for the built-in
+  ``stiffness``, ``damping``, ``hand_damping``, ``push_force``, ``noise_std``,
+  ``pace``), set in ``human_params``;
 - a robot parameter symbol (:class:`~cobot_design.params.CobotParams` fields ``m1``,
   ``I2``, ``b1``, ``r_r``, ...), set in ``params`` (absolute SI values);
 - any other name, if every value is a mapping of the above: such an axis sets several
@@ -70,6 +73,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -89,9 +93,9 @@ from ..paths.generate import (
 )
 from ..paths.ik_chain import chain_workspace
 from ..paths.presets import PAPER_DURATIONS, PAPER_EXPERIMENTS
-from ..simulation.human import HUMANS, Human, get_human
+from ..simulation.human import HUMANS, Human, HumanModel, get_human, human_parameter_names
 from ..simulation.sensors import Sensors
-from ..simulation.settings import PRESETS, RunSettings, SensingSettings
+from ..simulation.settings import PRESETS, SENSING_PRESETS, RunSettings, SensingSettings
 
 __all__ = [
     "Scenario",
@@ -101,7 +105,6 @@ __all__ = [
     "MOTOR_SPEED_LIMIT",
     "MOTOR_ACCEL_LIMIT",
     "PATH_INDEXED_SLACK",
-    "HUMAN_PARAMS",
     "ROBOT_PARAMS",
     "SPLIT_AXES",
     "coinciding",
@@ -109,19 +112,6 @@ __all__ = [
 ]
 
 
-def _prototype_numbers() -> dict[str, float]:
-    """The encoder and filter of the "prototype" run-settings preset, as numbers."""
-    sensing = PRESETS["prototype"].sensing
-    assert sensing.counts_per_rev is not None and sensing.cutoff_hz is not None
-    return {"resolution": sensing.counts_per_rev, "cutoff_hz": sensing.cutoff_hz}
-
-
-#: Sensing presets by explicit numbers (module notes); ``None`` is exact sensing. Taken
-#: from the run-settings presets (:data:`cobot_design.simulation.settings.PRESETS`).
-SENSING_PRESETS: dict[str, dict[str, float] | None] = {
-    "prototype": _prototype_numbers(),
-    "ideal": None,
-}
 #: Controller sample period of every scenario, s (the presets').
 T_S = PRESETS["prototype"].timing.T_s
 #: Motor speed limit, rad/s, and acceleration limit, rad/s^2 (the servo is 10 ms).
@@ -131,8 +121,6 @@ MOTOR_ACCEL_LIMIT = PRESETS["prototype"].motor.accel_limit
 #: given: a human on its own pace needs slack to finish (as the reproduction's robustness
 #: study, :data:`cobot_design.experiments.reproduce.PATH_INDEXED_SLACK`).
 PATH_INDEXED_SLACK = 1.25
-#: Human parameters a scenario may override (the noise seed is the ``seed`` field).
-HUMAN_PARAMS = ("stiffness", "damping", "hand_damping", "push_force", "noise_std", "pace")
 #: Robot parameter symbols a scenario may override (Table 1 names).
 ROBOT_PARAMS = tuple(f.name for f in fields(CobotParams))
 _FIELDS = (
@@ -148,6 +136,7 @@ _FIELDS = (
     "links",
 )
 _INT_KEYS = ("seed", "resolution")
+_SENSING_KEYS = ("counts_per_rev", "cutoff_hz")  # an explicit sensing, as SensingSettings
 #: Axes :meth:`ScenarioSet.split` can hold out by.
 SPLIT_AXES = ("seed", "path", "human")
 _GENERATE_KEYS = ("families", "seed", "margin", "scale")
@@ -214,25 +203,38 @@ def _sensing(name: str, value: Any) -> str | FrozenMap:
         if value not in SENSING_PRESETS:
             raise ValueError(
                 f"{name} must be one of {sorted(SENSING_PRESETS)} or "
-                f"{{'resolution': int, 'cutoff_hz': float}}, got {value!r}"
+                f"{{'counts_per_rev': int, 'cutoff_hz': float}}, got {value!r}"
             )
         return value
     if not isinstance(value, Mapping):
         raise ValueError(f"{name} must be a preset name or a mapping, got {value!r}")
-    unknown = unknown_keys(value, ("resolution", "cutoff_hz"))
+    if "resolution" in value:  # the key of configurations written before the rename
+        if "counts_per_rev" in value:
+            raise ValueError(
+                f"{name} gives both 'resolution' and 'counts_per_rev'; keep 'counts_per_rev'"
+            )
+        warnings.warn(
+            f"{name}: 'resolution' is now 'counts_per_rev' (as in SensingSettings and "
+            f"[sensing] of settings files); read as counts_per_rev = "
+            f"{value['resolution']!r}",
+            FutureWarning,
+            stacklevel=2,
+        )
+        value = {("counts_per_rev" if k == "resolution" else k): v for k, v in value.items()}
+    unknown = unknown_keys(value, _SENSING_KEYS)
     if unknown:
         raise ValueError(
             f"unknown key {unknown[0]!r} in {name} (value {value[unknown[0]]!r}); "
-            f"allowed: ['cutoff_hz', 'resolution']"
+            f"allowed: {sorted(_SENSING_KEYS)}"
         )
-    for k in ("resolution", "cutoff_hz"):
+    for k in _SENSING_KEYS:
         if k not in value:
             raise ValueError(f"{name} needs {k!r}, got {dict(value)!r}")
-    res = _int(f"{name}.resolution", value["resolution"], minimum=1)
+    res = _int(f"{name}.counts_per_rev", value["counts_per_rev"], minimum=1)
     cut = _real(f"{name}.cutoff_hz", value["cutoff_hz"])
     if cut <= 0:
         raise ValueError(f"{name}.cutoff_hz must be positive, got {value['cutoff_hz']!r}")
-    return FrozenMap({"resolution": res, "cutoff_hz": cut})
+    return FrozenMap({"counts_per_rev": res, "cutoff_hz": cut})
 
 
 @dataclass(frozen=True)
@@ -250,14 +252,17 @@ class Scenario:
     human : str
         A preset of :func:`~cobot_design.simulation.human.get_human`.
     human_params : mapping of str to float
-        Overrides of that human's parameters (:data:`HUMAN_PARAMS`: ``stiffness`` N/m,
-        ``damping`` and ``hand_damping`` N s/m, ``push_force`` N, ``noise_std`` N,
-        ``pace``).
+        Overrides of that human's parameters (any of
+        :func:`~cobot_design.simulation.human.human_parameter_names`; built-in:
+        ``stiffness`` N/m, ``damping`` and ``hand_damping`` N s/m, ``push_force`` N,
+        ``noise_std`` N, ``pace``).
     seed : int or None
         Seed of the human's force noise (``None``: the preset's, 0). Only matters when
         the human's ``noise_std > 0`` (module notes: held-out sets).
     sensing : str or mapping
-        ``"ideal"``, ``"prototype"`` or ``{"resolution": counts/rev, "cutoff_hz": Hz}``.
+        A sensing preset (:data:`SENSING_PRESETS`: ``"ideal"``, ``"prototype"``, ...) or
+        ``{"counts_per_rev": counts/rev, "cutoff_hz": Hz}`` (``resolution``, the former
+        name of ``counts_per_rev``, is read with a ``FutureWarning``).
     reference : {"time", "path"}
         Time-indexed (the paper's) or path-indexed joint reference.
     t_f : float or None
@@ -324,12 +329,12 @@ class Scenario:
             )
         if not isinstance(self.human_params, Mapping):
             raise ValueError(f"{where}: human_params must be a mapping, got {self.human_params!r}")
-        unknown = unknown_keys(self.human_params, HUMAN_PARAMS)
+        unknown = unknown_keys(self.human_params, human_parameter_names())
         if unknown:
             raise ValueError(
                 f"{where}: unknown human parameter {unknown[0]!r} (value "
                 f"{self.human_params[unknown[0]]!r}); allowed: "
-                f"{list(HUMAN_PARAMS)}"
+                f"{list(human_parameter_names())}"
             )
         hp = {k: _real(f"{where}: human_params.{k}", v) for k, v in self.human_params.items()}
         set_(self, "human_params", FrozenMap(hp))
@@ -380,11 +385,7 @@ class Scenario:
     @property
     def resolution(self) -> int | None:
         """Encoder resolution, counts per revolution (``None``: exact angles)."""
-        spec = self._sensing_numbers()
-        return None if spec is None else int(spec["resolution"])
-
-    def _sensing_numbers(self) -> Mapping[str, float] | None:
-        return SENSING_PRESETS[self.sensing] if isinstance(self.sensing, str) else self.sensing
+        return self._sensing_settings().counts_per_rev
 
     @property
     def duration(self) -> float:
@@ -392,19 +393,25 @@ class Scenario:
         if self.t_f is not None:
             return self.t_f
         if is_generated(self.path):  # numpy only: no CasADi graph built for a number
-            return traversal_duration(generated_path(self.path), self.make_human())
+            human = self.make_human()
+            if not isinstance(human, Human):  # the prediction is the impedance law's
+                raise ValueError(
+                    f"scenario {self.name!r}: give t_f; a generated path's duration is "
+                    f"predicted for the {Human.law!r} law only, not {human.law!r}"
+                )
+            return traversal_duration(generated_path(self.path), human)
         if self.path in PAPER_EXPERIMENTS:
             base = PAPER_DURATIONS[self.path]  # no CasADi graph built for a number
         else:
             base = 20.0  # a waypoint file's default traversal time (simulate.resolve_path)
         return base * (PATH_INDEXED_SLACK if self.reference == "path" else 1.0)
 
-    def make_human(self) -> Human:
+    def make_human(self) -> HumanModel:
         """The human model of the run (preset, overrides, noise seed).
 
         Returns
         -------
-        Human
+        HumanModel
         """
         extra = dict(self.human_params)
         if self.seed is not None:
@@ -433,10 +440,10 @@ class Scenario:
         return self._sensing_settings().sensors()
 
     def _sensing_settings(self) -> SensingSettings:
-        spec = self._sensing_numbers()
-        if spec is None:
-            return PRESETS["ideal"].sensing
-        return SensingSettings(int(spec["resolution"]), "difference", float(spec["cutoff_hz"]))
+        if isinstance(self.sensing, str):
+            return SENSING_PRESETS[self.sensing]
+        spec = self.sensing
+        return SensingSettings(int(spec["counts_per_rev"]), "difference", float(spec["cutoff_hz"]))
 
     def run_settings(self) -> RunSettings:
         """The run settings of this scenario.
@@ -462,7 +469,8 @@ class Scenario:
         Returns
         -------
         dict
-            ``path``, ``human`` (a :class:`Human`), ``params``, ``sensors``, ``motor``,
+            ``path``, ``human`` (a :class:`~cobot_design.simulation.human.HumanModel`),
+            ``params``, ``sensors``, ``motor``,
             ``T_s``, ``reference``, ``t_f`` (those of :meth:`run_settings`). For
             :func:`~cobot_design.simulation.simulate_batch` pass the human as
             ``humans=kw.pop("human")``.
@@ -558,18 +566,18 @@ class Scenario:
         if key in _FIELDS:
             return replace(self, **{key: value})
         if key == "resolution":
-            spec = self._sensing_numbers()
-            proto = SENSING_PRESETS["prototype"] or {}
-            cut = float((proto if spec is None else spec)["cutoff_hz"])
-            return replace(self, sensing={"resolution": value, "cutoff_hz": cut})
-        if key in HUMAN_PARAMS:
+            # the filter stays the base's (the prototype's without one: exact sensing)
+            cut = self._sensing_settings().cutoff_hz or SENSING_PRESETS["prototype"].cutoff_hz
+            assert cut is not None  # the prototype preset has a filter
+            return replace(self, sensing={"counts_per_rev": value, "cutoff_hz": cut})
+        if key in human_parameter_names():
             return replace(self, human_params={**self.human_params, key: value})
         if key in ROBOT_PARAMS:
             return replace(self, params={**self.params, key: value})
         raise ValueError(
             f"unknown scenario axis {key!r} (value {value!r}); use a scenario field "
             f"{list(_FIELDS[1:])}, 'resolution', a human parameter "
-            f"{list(HUMAN_PARAMS)} or a robot parameter {list(ROBOT_PARAMS)}"
+            f"{list(human_parameter_names())} or a robot parameter {list(ROBOT_PARAMS)}"
         )
 
     def value_of(self, key: str) -> Any:
@@ -588,7 +596,7 @@ class Scenario:
             return getattr(self, key)
         if key == "resolution":
             return self.resolution
-        if key in HUMAN_PARAMS:
+        if key in human_parameter_names():
             return getattr(self.make_human(), key)
         if key in ROBOT_PARAMS:
             robot = self.robot()
@@ -687,7 +695,7 @@ def _parse_range(key: str, spec: Any) -> tuple[str, Any]:
     tol = _real(f"relative tolerance of {key!r}", data)
     if not 0 <= tol < 1:
         raise ValueError(f"relative tolerance of {key!r} must lie in [0, 1), got {data!r}")
-    if key not in HUMAN_PARAMS and key not in ROBOT_PARAMS and key != "t_f":
+    if key not in human_parameter_names() and key not in ROBOT_PARAMS and key != "t_f":
         raise ValueError(f"a relative range needs a numeric parameter, not {key!r}")
     return kind, tol
 
@@ -829,13 +837,17 @@ class ScenarioSet(Sequence):
             raise ValueError(f"ranges must be a mapping of axis to range, got {ranges!r}")
         parsed = {k: _parse_range(k, ranges[k]) for k in sorted(ranges)}
         for k in parsed:  # unknown axes fail before drawing
-            if k not in _FIELDS[1:] and k not in ("resolution", *HUMAN_PARAMS, *ROBOT_PARAMS):
+            if k not in _FIELDS[1:] and k not in (
+                "resolution",
+                *human_parameter_names(),
+                *ROBOT_PARAMS,
+            ):
                 if not (
                     parsed[k][0] == "choice" and all(isinstance(v, Mapping) for v in parsed[k][1])
                 ):
                     base.with_(k, None)  # raises the "unknown axis" error
         rng = np.random.default_rng(seed)
-        numeric = (*HUMAN_PARAMS, *ROBOT_PARAMS, "resolution", "t_f")
+        numeric = (*human_parameter_names(), *ROBOT_PARAMS, "resolution", "t_f")
         out = []
         for i in range(n):
             drawn: dict[str, tuple[str, Any]] = {}
