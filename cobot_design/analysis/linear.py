@@ -107,6 +107,7 @@ import numpy as np
 from .._pairs import check_arrays
 from .._validate import positive
 from ..control.base import Controller
+from ..control.defaults import RECOMMENDED_CONTROLLER
 from ..paths.curves import Curve
 from ..simulation.human import Human
 from ._linearise import (
@@ -428,7 +429,7 @@ class LinearisedLoop(SavedResult):
 
 def linearise_loop(
     path: str | os.PathLike[str] | Curve = "circle",
-    controller: str | Controller = "velocity-ratio",
+    controller: str | Controller = RECOMMENDED_CONTROLLER,
     *,
     gains: dict[str, float] | Sequence[float] | None = None,
     human: str | Human | None = None,

@@ -64,6 +64,7 @@ import numpy as np
 from .._pairs import check_arrays
 from .._validate import nonnegative, positive, real, real_array
 from ..control.base import Controller
+from ..control.defaults import RECOMMENDED_CONTROLLER
 from ..paths.curves import Curve
 from ..simulation.human import Human
 from ..simulation.motor import Motor, first_order_servo
@@ -324,7 +325,7 @@ class StabilityMap(SavedResult):
 
 def stability_map(
     path: str | os.PathLike[str] | Curve = "circle",
-    controller: str | Controller = "velocity-ratio",
+    controller: str | Controller = RECOMMENDED_CONTROLLER,
     *,
     names: Sequence[str] = ("K11", "K21"),
     x_values: Sequence[float] | np.ndarray | None = None,
@@ -595,7 +596,7 @@ class TimingSweep(SavedResult):
 
 def timing_sweep(
     path: str | os.PathLike[str] | Curve = "circle",
-    controller: str | Controller = "velocity-ratio",
+    controller: str | Controller = RECOMMENDED_CONTROLLER,
     *,
     parameter: Literal["T_s", "motor_tau"] = "T_s",
     values: Sequence[float] | np.ndarray = (2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2),

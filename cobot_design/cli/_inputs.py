@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ._names import SETTINGS_PRESETS
+from ._names import DEFAULT_SETTINGS_PRESET, SETTINGS_PRESETS
 from ._output import CLIError
 from ._types import positive_int
 
@@ -161,7 +161,7 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
 
 
 def read_settings(value: str | None) -> RunSettings:
-    """``--settings``: a preset name or a TOML settings file (``ideal`` when not given).
+    """``--settings``: a preset name or a TOML settings file (``prototype`` when not given).
 
     Parameters
     ----------
@@ -181,7 +181,7 @@ def read_settings(value: str | None) -> RunSettings:
     from ..simulation.settings import load_settings, preset
 
     if value is None or value in SETTINGS_PRESETS:
-        return preset(value or "ideal")
+        return preset(value or DEFAULT_SETTINGS_PRESET)
     if not os.path.lexists(value):  # a mistyped preset, most likely
         raise CLIError(
             f"--settings must be a preset {list(SETTINGS_PRESETS)} or a settings file "

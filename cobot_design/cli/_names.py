@@ -41,6 +41,8 @@ DEFAULT_CONTROLLER_T_S = 1e-3
 
 #: ``cobot_design.simulation.settings.PRESETS``: the run-settings presets, in order.
 SETTINGS_PRESETS = ("prototype", "ideal")
+#: ``cobot_design.simulation.settings.DEFAULT_PRESET``: the settings of every command.
+DEFAULT_SETTINGS_PRESET = "prototype"
 #: The encoder resolution (counts/rev) and velocity-filter cut-off (Hz) of the
 #: ``"prototype"`` preset (``cobot_design.simulation.settings.PRESETS``).
 PROTOTYPE_COUNTS_PER_REV = 16384

@@ -11,6 +11,7 @@ from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
 from ._inputs import add_robot_arguments, read_path, read_settings
 from ._names import (
     CONTROLLER_NAMES,
+    DEFAULT_SETTINGS_PRESET,
     HUMAN_NAMES,
     PROTOTYPE_COUNTS_PER_REV,
     PROTOTYPE_CUTOFF_HZ,
@@ -73,11 +74,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         metavar="FILE.toml|PRESET",
         help="run settings: a TOML file (as --save-settings writes) or a preset "
-        f"{list(SETTINGS_PRESETS)}; the options below override it (default: ideal)",
+        f"{list(SETTINGS_PRESETS)}; the options below override it (default: "
+        f"{DEFAULT_SETTINGS_PRESET}, the encoders the default gains were tuned with)",
     )
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
     p.add_argument(
-        "--t-f", type=positive_float, default=None, help="duration, s (default: the path's)"
+        "--t-f",
+        type=positive_float,
+        default=None,
+        help="duration, s (default: the path's; for a generated path the time the human "
+        "needs, with 25%% slack)",
     )
     p.add_argument(
         "--T-s",
@@ -90,7 +96,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=["ideal", "encoder"],
         default=None,
         help="ideal sensing, or encoders with filtered differences (default: the "
-        "settings', ideal)",
+        f"settings', {DEFAULT_SETTINGS_PRESET}: encoders)",
     )
     p.add_argument(
         "--counts",

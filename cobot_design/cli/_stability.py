@@ -13,6 +13,7 @@ import numpy as np
 from .._io import atomic_write_text
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
 from ._inputs import add_robot_arguments, read_path, read_settings
+from ._names import RECOMMENDED_CONTROLLER
 from ._output import CLIError, OutputDir
 from ._types import positive_float
 
@@ -37,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controller",
         default=None,
-        help="registered controller name (default: the --gains-file's, else velocity-ratio)",
+        help=f"registered controller name (default: the --gains-file's, else "
+        f"{RECOMMENDED_CONTROLLER}, the recommended one)",
     )
     add_gains_file_argument(
         p,
@@ -92,7 +94,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--sensing",
         choices=("ideal", "prototype"),
         default=None,
-        help="sensor and motor preset (cobot_design.experiments; default: ideal)",
+        help="sensor and motor preset (cobot_design.experiments; default: prototype, "
+        "the encoders of every run)",
     )
     run_set.add_argument(
         "--settings",
@@ -140,9 +143,9 @@ def run(args: argparse.Namespace) -> int:
     if args.settings is not None:
         settings: dict[str, Any] = {"settings": read_settings(args.settings)}
     else:
-        settings = dict(sensing_preset(args.sensing or "ideal"))
+        settings = dict(sensing_preset(args.sensing or "prototype"))
     settings["backend"] = args.backend
-    args.controller, gains, params = gains_and_robot(args, "velocity-ratio", args.path)
+    args.controller, gains, params = gains_and_robot(args, RECOMMENDED_CONTROLLER, args.path)
     if params is not None:
         settings["params"] = params
     if args.t_f is not None:
@@ -218,7 +221,7 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
     summary = {
         "path": args.path,
         "controller": args.controller,
-        "sensing": args.sensing or ("ideal" if args.settings is None else None),
+        "sensing": args.sensing or ("prototype" if args.settings is None else None),
         "settings": args.settings,
         "along_path": lin.summary(),
         "stability_map": None if smap is None else smap.summary(),

@@ -215,8 +215,8 @@ class CompiledLoop:
         every : int
             Log decimation (1: every sample).
         targets : numpy.ndarray, optional
-            ``(end_x, end_y, tol_m**2, s_end - tol_s)`` of the task-completion test of
-            the figures of merit (default: never completes).
+            ``(end_x, end_y, tol_m**2, s_end - tol_s)`` of the end-reached test of
+            the figures of merit (default: the end is never reached).
         acc : numpy.ndarray, optional
             Figures-of-merit accumulator (:func:`new_accumulator`), updated in place
             and carried between calls of one run.

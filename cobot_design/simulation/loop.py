@@ -895,7 +895,7 @@ class Simulator:
             accumulates the figures of merit over every sample
             (:attr:`SimulatorRun.accumulator`); the virtual machine logs every sample.
         targets : numpy.ndarray, optional
-            ``(end_x, end_y, tol_m**2, s_end - tol_s)``: the task-completion test at
+            ``(end_x, end_y, tol_m**2, s_end - tol_s)``: the end-reached test at
             which the accumulated figures of merit stop (see
             :func:`~cobot_design.simulation.result.compute_metrics`).
 

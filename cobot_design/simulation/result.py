@@ -8,17 +8,19 @@ sensors, motor, settings, seed). It saves to ``NAME.npz`` (arrays) plus ``NAME.j
 unchanged; loading refuses a pair of two saves, a truncated or oversized archive, and a
 result that is not one run (:func:`check_result_files`).
 
-Two different words (never "completed" alone):
+The words are those of :mod:`.vocabulary` (never "completed" alone):
 
 - the run's physical **status** (:data:`STATUSES`): ``"ok"`` (ran to its end within the
   motor limits), ``"saturated"`` (ran to its end, a motor limit was active) or
   ``"diverged"`` (stopped early), decided by :func:`run_status`;
-- the **task**: :func:`task_completed`, the end of the path reached (the metric
-  ``end_reached``) *and* the path error within :data:`TASK_MAX_PATH_ERROR_MM`
-  throughout. The command line, the reproduction and the tuning all use this one test.
+- the **end reached** (the metric ``end_reached``, within ``end_tol`` of the path's end);
+- the **task**: :func:`task_completed`, the end of the path reached *and* the path error
+  within :data:`TASK_MAX_PATH_ERROR_MM` throughout. The command line, the reproduction
+  and the tuning all use this one test.
 
-Results saved before these names (status ``"completed"``, metric ``completed``) load
-with the new names (:func:`upgrade_saved_names`).
+Results saved with the old names (status ``"completed"``, metric ``completed``,
+``completion_tol``) load with the new ones and a
+:class:`~cobot_design.simulation.vocabulary.RenamedWarning` (:func:`upgrade_saved_names`).
 
 Units: s, rad, rad/s, m, N, J; path errors in the metrics are in mm (named ``_mm``).
 """
@@ -28,6 +30,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +39,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._pairs import check_arrays, load_pair, save_pair
+from .vocabulary import TASK_MAX_PATH_ERROR_MM, RenamedWarning
 
 __all__ = [
     "SimulationResult",
@@ -55,16 +59,10 @@ Status = Literal["ok", "saturated", "diverged"]
 #: The values of :attr:`SimulationResult.status`: the run's physical outcome, not the task's.
 STATUSES: tuple[str, ...] = ("ok", "saturated", "diverged")
 
-#: A run completes the task only if it reached the end of the path *and* its distance to
-#: the path stayed within this bound, mm (half the ellipse's 40 mm semi-minor axis, a
-#: quarter of the circle's radius). The leader pulls the end effector toward X_d(t)
-#: whatever the controller does, so reaching the end point alone says little: without
-#: this bound a run that left the path by 580 mm counted as done.
-TASK_MAX_PATH_ERROR_MM = 20.0
-
 #: Names used by results saved before the status/task vocabulary was split.
 _OLD_STATUS = {"completed": "ok"}
 _OLD_METRICS = {"completed": "end_reached", "completion_time_s": "end_reached_time_s"}
+_OLD_METADATA = {"completion_tol": "end_tol"}
 
 _OWNED = threading.local()
 
@@ -225,6 +223,15 @@ class SimulationResult:
         """
         return task_completed(self.metrics, self.status, max_path_error_mm)
 
+    def __repr__(self) -> str:
+        """One line: what ran, the status and whether the task was done (not the arrays)."""
+        return (
+            f"<SimulationResult {self.metadata.get('controller', '?')} on "
+            f"{self.metadata.get('path', '?')}: {self.status}, task "
+            f"{'completed' if self.task_completed() else 'NOT completed'}, "
+            f"{self.t.shape[0]} samples to t = {float(self.t[-1]) if self.t.size else 0.0:g} s>"
+        )
+
     def summary(self) -> str:
         """A few lines with the status and the main figures of merit.
 
@@ -281,6 +288,8 @@ class SimulationResult:
             "status": self.status,
             "message": self.message,
             "t_diverged": self.t_diverged,
+            # for the reader of the file (derived: load recomputes it from the metrics)
+            "task_completed": self.task_completed(),
             "metrics": self.metrics,
             "metadata": self.metadata,
         }
@@ -327,7 +336,7 @@ class SimulationResult:
                 )
 
         meta, arrays = load_pair(npz, js, max_bytes=max_bytes, check_meta=check_format)
-        meta = upgrade_saved_names(meta)
+        meta = upgrade_saved_names(meta, str(js))
         try:
             check_result_files(meta, arrays)
         except ValueError as exc:
@@ -605,18 +614,22 @@ def metrics_from_accumulator(
     }
 
 
-def upgrade_saved_names(meta: dict[str, Any]) -> dict[str, Any]:
-    """The ``.json`` of a saved result with the current status and metric names.
+def upgrade_saved_names(meta: dict[str, Any], source: str = "saved result") -> dict[str, Any]:
+    """The ``.json`` of a saved result with the current status, metric and setting names.
 
-    Results saved before the status/task vocabulary was split called a run within the
-    motor limits ``"completed"`` and the end-reached metric ``completed``; they read as
-    ``"ok"`` and ``end_reached`` (and ``completion_time_s`` as ``end_reached_time_s``).
-    Current files pass unchanged.
+    Results saved before the vocabulary of :mod:`.vocabulary` called a run within the
+    motor limits ``"completed"``, the end-reached metric ``completed`` (and
+    ``completion_time_s``) and the end tolerance ``completion_tol``; they read as
+    ``"ok"``, ``end_reached``, ``end_reached_time_s`` and ``end_tol``, with one
+    :class:`~cobot_design.simulation.vocabulary.RenamedWarning` listing the old and new
+    names. Current files pass unchanged and silently.
 
     Parameters
     ----------
     meta : dict of str to Any
         The ``.json`` content of a saved result.
+    source : str
+        Where it came from, for the warning (the file name).
 
     Returns
     -------
@@ -624,18 +637,44 @@ def upgrade_saved_names(meta: dict[str, Any]) -> dict[str, Any]:
         A new dict (the input is not modified).
     """
     out = dict(meta)
-    status = out.get("status")
-    if isinstance(status, str):
-        out["status"] = _OLD_STATUS.get(status, status)
-    metrics = out.get("metrics")
-    if isinstance(metrics, dict):
-        m = dict(metrics)
-        for old, new in _OLD_METRICS.items():
-            if old in m and new not in m:
-                m[new] = m.pop(old)
-        if isinstance(m.get("status"), str):
-            m["status"] = _OLD_STATUS.get(m["status"], m["status"])
+    seen: list[str] = []
+
+    def status_of(value: Any) -> Any:
+        if isinstance(value, str) and value in _OLD_STATUS:
+            seen.append(f"status {value!r} -> {_OLD_STATUS[value]!r}")
+            return _OLD_STATUS[value]
+        return value
+
+    def renamed(table: Any, names: Mapping[str, str]) -> Any:
+        if not isinstance(table, dict):
+            return table
+        t = dict(table)
+        for old, new in names.items():
+            if old in t and new not in t:
+                t[new] = t.pop(old)
+                seen.append(f"{old!r} -> {new!r}")
+        return t
+
+    if "status" in out:
+        out["status"] = status_of(out["status"])
+    if isinstance(out.get("metrics"), dict):
+        m = renamed(out["metrics"], _OLD_METRICS)
+        if "status" in m:
+            m["status"] = status_of(m["status"])
         out["metrics"] = m
+    if isinstance(out.get("metadata"), dict):
+        md = renamed(out["metadata"], _OLD_METADATA)
+        rs = md.get("run_settings")
+        if isinstance(rs, dict) and isinstance(rs.get("limits"), dict):
+            md["run_settings"] = {**rs, "limits": renamed(rs["limits"], _OLD_METADATA)}
+        out["metadata"] = md
+    if seen:
+        warnings.warn(
+            f"{source}: old names read as the new ones: {', '.join(dict.fromkeys(seen))} "
+            "(save the result again to update the file)",
+            RenamedWarning,
+            stacklevel=2,
+        )
     return out
 
 

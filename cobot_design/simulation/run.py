@@ -52,7 +52,7 @@ from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment, load_curve
-from ..paths.generate import generated_curve, is_generated
+from ..paths.generate import generated_curve, is_generated, traversal_duration
 from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.ik_chain import Redundancy, chain_joint_path
 from ..paths.presets import PAPER_EXPERIMENTS
@@ -70,7 +70,7 @@ from .result import (
     run_status,
 )
 from .sensors import Sensors
-from .settings import FLAT_NAMES, PRESETS, ReferenceSettings, RunSettings, preset
+from .settings import DEFAULT_PRESET, FLAT_NAMES, PRESETS, ReferenceSettings, RunSettings, preset
 
 __all__ = [
     "simulate",
@@ -381,7 +381,7 @@ def prepare(
     elbow: int | None = None,
     through_boundary: Boundary | None = None,
     max_joint_speed: float | None = None,
-    completion_tol: float | None = None,
+    end_tol: float | None = None,
     backend: Backend | None = None,
     chunk: int = 1000,
     redundancy: Redundancy | None = None,
@@ -394,7 +394,7 @@ def prepare(
         As in :func:`simulate`; ``q0`` and ``dq0`` become the defaults of
         :meth:`PreparedRun.initial_vectors`.
     start, t_f, T_s, substeps, motor, sensors, reference, elbow, through_boundary,
-    max_joint_speed, completion_tol, backend, redundancy
+    max_joint_speed, end_tol, backend, redundancy
         Overrides of ``settings``, as in :func:`simulate`.
     chunk : int
         Samples per call of the loop when a progress bar is shown (and per chunk of the
@@ -430,7 +430,7 @@ def prepare(
         elbow=elbow,
         through_boundary=through_boundary,
         max_joint_speed=max_joint_speed,
-        completion_tol=completion_tol,
+        end_tol=end_tol,
         backend=backend,
         redundancy=redundancy,
     )
@@ -488,7 +488,7 @@ def prepare(
         "through_boundary": ref.through_boundary,
         "boundary_s": jp.boundary_s.tolist(),
         "max_joint_speed": run.limits.max_joint_speed,
-        "completion_tol": run.limits.completion_tol,
+        "end_tol": run.limits.end_tol,
         "start": ref.start,
         **({} if redundancy is None else {"redundancy": redundancy}),
     }
@@ -520,8 +520,9 @@ def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any
     ----------
     settings : RunSettings or str, optional
         The base: a :class:`~cobot_design.simulation.settings.RunSettings`, a name of
-        :data:`~cobot_design.simulation.settings.PRESETS`, or ``None`` (``"ideal"``:
-        every default of :func:`simulate`).
+        :data:`~cobot_design.simulation.settings.PRESETS`, or ``None``
+        (:data:`~cobot_design.simulation.settings.DEFAULT_PRESET`, ``"prototype"``: every
+        default of :func:`simulate`).
     **overrides
         The flat keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...);
         ``None`` keeps the base's value.
@@ -537,7 +538,7 @@ def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any
         Unknown preset or setting, or an invalid value, naming it.
     """
     if settings is None:
-        base = PRESETS["ideal"]
+        base = PRESETS[DEFAULT_PRESET]
     elif isinstance(settings, str):
         base = preset(settings)
     elif isinstance(settings, RunSettings):
@@ -545,6 +546,18 @@ def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any
     else:
         raise ValueError(f"settings must be a RunSettings or a preset name, got {settings!r}")
     return base.with_(**overrides)
+
+
+def _task_duration(path: Any, run: RunSettings, humans: Sequence[Any]) -> RunSettings:
+    """``run`` with a generated path's default duration: the slowest human's, with slack.
+
+    :func:`~cobot_design.paths.generate.traversal_duration` (1.25 times the predicted
+    traversal time), as the tuner's scenarios: the path's nominal time left a pusher
+    short of the end. Other paths, or a ``t_f`` given, keep ``run`` as it is.
+    """
+    if run.timing.t_f is not None or not is_generated(path) or not humans:
+        return run
+    return run.with_(t_f=max(traversal_duration(str(path), get_human(h)) for h in humans))
 
 
 def _check_chunk(chunk: Any) -> int:
@@ -821,9 +834,9 @@ def _buffer(sim: Simulator, rows: int, log_every: int) -> np.ndarray:
 
 
 def _targets(prep: PreparedRun) -> np.ndarray:
-    """The task-completion test of the figures of merit, for the compiled loop."""
+    """The end-reached test of the figures of merit (``end_tol``), for the compiled loop."""
     _, end, speed_end = _ends(prep.curve)
-    tol = prep.settings["completion_tol"]
+    tol = prep.settings["end_tol"]
     return np.array([end[0], end[1], tol * tol, prep.curve.s1 - tol / max(speed_end, 1e-12)])
 
 
@@ -1020,7 +1033,7 @@ def _run_metrics(
         }
         return metrics, first_sat
     _, end, speed_end = _ends(curve)
-    tol = prep.settings["completion_tol"]
+    tol = prep.settings["end_tol"]
     metrics = compute_metrics(
         arrays,
         end_point=end,
@@ -1095,7 +1108,7 @@ def simulate(
     elbow: int | None = None,
     through_boundary: Boundary | None = None,
     max_joint_speed: float | None = None,
-    completion_tol: float | None = None,
+    end_tol: float | None = None,
     backend: Backend | None = None,
     progress: bool | None = None,
     log_every: int | None = None,
@@ -1106,8 +1119,9 @@ def simulate(
     Every setting of the run comes from ``settings``
     (:class:`~cobot_design.simulation.settings.RunSettings`, where each is documented);
     the keyword arguments after ``q0, dq0`` override single settings (``None``: the
-    settings' value). The defaults below are those of ``RunSettings()``, the
-    ``"ideal"`` preset.
+    settings' value). The defaults below are those of the ``"prototype"`` preset
+    (:data:`~cobot_design.simulation.settings.DEFAULT_PRESET`: encoders, the sensing
+    the default gains were tuned with); ``settings="ideal"`` runs with exact sensing.
 
     Parameters
     ----------
@@ -1134,7 +1148,10 @@ def simulate(
     start : {"auto", "paper", "path"}, optional
         How ``q0`` is chosen when not given (module docstring; default ``"auto"``).
     t_f : float, optional
-        Duration, s (the path's, by default: 30 s circle, 20 s ellipse).
+        Duration, s (by default the path's: 30 s circle, 20 s ellipse, 20 s a waypoint
+        file; for a generated path the time the human needs to cover it with the
+        tuner's slack, :func:`~cobot_design.paths.generate.traversal_duration`, as the
+        tuner's scenarios, so a pusher has time to finish).
     T_s : float, optional
         Controller sample period, s (1 ms).
     substeps : int, optional
@@ -1142,7 +1159,8 @@ def simulate(
     motor : Motor, optional
         Servo and limits (first order 10 ms, 100 rad/s, 1e4 rad/s^2).
     sensors : Sensors, optional
-        Ideal by default; the ``"prototype"`` preset has ``Sensors.encoder(16384, 30)``.
+        The settings' (the ``"prototype"`` preset's ``Sensors.encoder(16384, 30)``);
+        ``Sensors.ideal()`` (or ``settings="ideal"``) for exact angles and velocities.
     reference : {"time", "path"}, optional
         Time-indexed (the paper's, default) or path-indexed joint reference.
     elbow : {1, -1}, optional
@@ -1153,7 +1171,7 @@ def simulate(
         for N > 2 the redundancy resolution decides, :mod:`cobot_design.paths.ik_chain`).
     max_joint_speed : float, optional
         Joint speed beyond which the run counts as diverged, rad/s (50).
-    completion_tol : float, optional
+    end_tol : float, optional
         Distance to the path's end counted as reaching it, m (5 mm).
     backend : {"auto", "compiled", "vm"}, optional
         Compiled C (default when a compiler exists) or CasADi's virtual machine.
@@ -1199,12 +1217,13 @@ def simulate(
         elbow=elbow,
         through_boundary=through_boundary,
         max_joint_speed=max_joint_speed,
-        completion_tol=completion_tol,
+        end_tol=end_tol,
         backend=backend,
         progress=progress,
         redundancy=redundancy,
         log_every=log_every,
     )
+    run = _task_duration(path, run, [run.human if human is None else human])
     prep = prepare(
         path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
     )
@@ -1271,6 +1290,15 @@ def simulate_batch(
         **{k: v for k, v in overrides.items() if k in FLAT_NAMES},
     )
     log_every = run.logging.log_every
+    run = _task_duration(
+        path,
+        run,
+        [run.human]
+        if humans is None
+        else [humans]
+        if isinstance(humans, (str, Human))
+        else list(humans),
+    )
     prep = prepare(
         path,
         controller,

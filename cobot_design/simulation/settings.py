@@ -10,7 +10,8 @@ integrates and records. They are grouped in small frozen dataclasses,
 - ``human``: the operator model, a :class:`.Human` (itself frozen and validated);
 - :class:`ReferenceSettings`: reference indexing, elbow branch, boundary handling,
   choice of the initial pose;
-- :class:`LimitSettings`: divergence speed and completion tolerance;
+- :class:`LimitSettings`: divergence speed and the end tolerance ``end_tol``
+  (:mod:`.vocabulary`);
 - :class:`LoggingSettings`: log decimation and the progress bar;
 
 held by one :class:`RunSettings`, with the loop ``backend``. Each is checked when it is
@@ -21,14 +22,18 @@ made (a ``ValueError`` naming the field and the value), derived with
 
 The named presets (:data:`PRESETS`, :func:`preset`) are defined here and only here:
 
-``"ideal"``
-    Exact angles and velocities, controller at 1 kHz, the default first-order 10 ms
-    motor servo limited to 100 rad/s and 1e4 rad/s^2: ``RunSettings()``.
-``"prototype"``
+``"prototype"`` (:data:`DEFAULT_PRESET`: the default of every run)
     As ``"ideal"`` with 16384 counts/rev encoders and velocities by backward
     difference through a first-order 30 Hz low-pass filter (an assumption of this
     toolbox: the paper describes optical encoders on the links and velocities
-    "computed via numerical processing", nothing more).
+    "computed via numerical processing", nothing more). :func:`~cobot_design.simulate`,
+    the command line, the tuner's scenarios and the reproduction all start from it, so a
+    run sees the sensing its default gains were tuned for. (A settings *file* lists its
+    values against ``RunSettings()``, :meth:`RunSettings.from_dict`.)
+``"ideal"``
+    Exact angles and velocities, controller at 1 kHz, the default first-order 10 ms
+    motor servo limited to 100 rad/s and 1e4 rad/s^2: ``RunSettings()`` (the dataclass
+    defaults; ask for it by name, ``settings="ideal"``).
 
 Every simulated result records the settings it ran with (``metadata["run_settings"]``,
 :func:`settings_of` reads them back, also from a result saved before they were
@@ -55,6 +60,7 @@ from ._lti import is_lti, python_control
 from .human import HUMANS, Human, get_human
 from .motor import Motor
 from .sensors import Sensors
+from .vocabulary import END_TOL_M, read_renamed
 
 __all__ = [
     "TimingSettings",
@@ -66,6 +72,7 @@ __all__ = [
     "RunSettings",
     "PRESETS",
     "PRESET_NAMES",
+    "DEFAULT_PRESET",
     "preset",
     "load_settings",
     "save_settings",
@@ -355,22 +362,24 @@ class ReferenceSettings:
 
 @dataclass(frozen=True)
 class LimitSettings:
-    """When a run counts as diverged and as completed.
+    """When a run counts as diverged and as having reached the path's end.
 
     Parameters
     ----------
     max_joint_speed : float
         Joint speed beyond which the run counts as diverged, rad/s.
-    completion_tol : float
-        Distance to the path's end counted as reaching it, m.
+    end_tol : float
+        Distance to the path's end counted as reaching it (the metric ``end_reached``;
+        :mod:`.vocabulary`), m (default 5 mm). The old name ``completion_tol`` is read
+        from files with a warning.
     """
 
     max_joint_speed: float = 50.0
-    completion_tol: float = 5e-3
+    end_tol: float = END_TOL_M
 
     def __post_init__(self) -> None:
         _set(self, "max_joint_speed", _positive("max_joint_speed", self.max_joint_speed))
-        _set(self, "completion_tol", _positive("completion_tol", self.completion_tol))
+        _set(self, "end_tol", _positive("end_tol", self.end_tol))
 
 
 @dataclass(frozen=True)
@@ -410,7 +419,7 @@ FLAT_NAMES: dict[str, tuple[str | None, str]] = {
     "start": ("reference", "start"),
     "redundancy": ("reference", "redundancy"),
     "max_joint_speed": ("limits", "max_joint_speed"),
-    "completion_tol": ("limits", "completion_tol"),
+    "end_tol": ("limits", "end_tol"),
     "log_every": ("logging", "log_every"),
     "progress": ("logging", "progress"),
     "backend": (None, "backend"),
@@ -551,7 +560,10 @@ class RunSettings:
         ----------
         data : mapping
             Optional ``preset`` (a name of :data:`PRESETS`, the base; default
-            ``"ideal"``), ``backend`` and tables ``timing``, ``sensing``, ``motor``,
+            ``"ideal"``, the dataclass defaults, against which :meth:`to_dict` leaves
+            ``None`` entries out, so a written file reads back equal; a hand-written
+            file starts from the encoders with ``preset = "prototype"``), ``backend``
+            and tables ``timing``, ``sensing``, ``motor``,
             ``human``, ``reference``, ``limits``, ``logging`` of the fields of each
             group; missing fields keep the base's values. A ``human`` table whose
             ``name`` is a preset of :data:`~cobot_design.simulation.HUMANS` starts from
@@ -586,6 +598,7 @@ class RunSettings:
             table = data[group]
             if not isinstance(table, Mapping):
                 raise ValueError(f"{source}: [{group}] must be a table, got {table!r}")
+            table = read_renamed(table, f"{source} [{group}]")
             allowed = [f.name for f in fields(kind)]
             for key in table:
                 if key not in allowed:
@@ -660,7 +673,7 @@ class RunSettings:
         dict
             ``T_s``, ``t_f``, ``substeps``, ``sensors`` (:class:`.Sensors`), ``motor``
             (:class:`.Motor`), ``human`` (:class:`.Human`), ``reference``, ``elbow``,
-            ``through_boundary``, ``start``, ``max_joint_speed``, ``completion_tol``,
+            ``through_boundary``, ``start``, ``max_joint_speed``, ``end_tol``,
             ``log_every``, ``progress``, ``backend``.
         """
         out: dict[str, Any] = {}
@@ -715,6 +728,8 @@ PRESETS: dict[str, RunSettings] = {
     "ideal": RunSettings(),
 }
 PRESET_NAMES = tuple(PRESETS)
+#: The preset every run starts from unless told otherwise (module notes).
+DEFAULT_PRESET = "prototype"
 
 
 def preset(name: str, **changes: Any) -> RunSettings:
@@ -833,7 +848,7 @@ def settings_of(result: Any) -> RunSettings:
             reference=ReferenceSettings(
                 md["reference"], md["elbow"], md["through_boundary"], md["start"]
             ),
-            limits=LimitSettings(md["max_joint_speed"], md["completion_tol"]),
+            limits=LimitSettings(md["max_joint_speed"], md["end_tol"]),
             logging=LoggingSettings(md.get("log_every", 1)),
             backend=md.get("backend", "auto"),
         )

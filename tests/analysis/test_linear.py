@@ -39,7 +39,9 @@ from cobot_design.simulation.motor import Motor
 from cobot_design.simulation.run import prepare
 from cobot_design.simulation.sensors import Sensors
 
-SHORT = {"t_f": 1.0, "backend": "vm"}
+#: Short runs with exact sensing: the loop these tests were derived for (the default is
+#: the prototype encoders, whose delay states have zero eigenvalues).
+SHORT = {"t_f": 1.0, "backend": "vm", "settings": "ideal"}
 #: Gains whose joint-2 position gain K12 drives the loop unstable early on the circle.
 HIGH = (1000.0, 1000.0, 0.001, 0.001)
 LOW = (1000.0, 10.0, 0.001, 0.001)

@@ -16,7 +16,7 @@ from cobot_design.simulation.run import prepare
 
 from .test_linear import _fd_jacobian
 
-SETTINGS = {"t_f": 1.0, "backend": "vm", "params": example_chain(3)}
+SETTINGS = {"t_f": 1.0, "backend": "vm", "params": example_chain(3), "settings": "ideal"}
 
 
 @pytest.fixture(scope="module")

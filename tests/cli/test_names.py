@@ -10,7 +10,7 @@ from cobot_design.control.registry import CONTROLLERS
 from cobot_design.deploy.controller_c import DEFAULT_T_S
 from cobot_design.experiments.setup import CONTROLLER_NAMES, EXPERIMENTS
 from cobot_design.simulation.human import HUMANS
-from cobot_design.simulation.settings import PRESETS
+from cobot_design.simulation.settings import DEFAULT_PRESET, PRESETS
 
 
 def test_names_equal_the_registries():
@@ -23,6 +23,7 @@ def test_names_equal_the_registries():
     assert _names.REPRODUCTION_CONTROLLERS == tuple(CONTROLLER_NAMES)
     assert _names.EXPERIMENTS == tuple(EXPERIMENTS)
     assert _names.SETTINGS_PRESETS == tuple(PRESETS)
+    assert _names.DEFAULT_SETTINGS_PRESET == DEFAULT_PRESET
     proto = PRESETS["prototype"].sensing
     assert _names.PROTOTYPE_COUNTS_PER_REV == proto.counts_per_rev
     assert _names.PROTOTYPE_CUTOFF_HZ == proto.cutoff_hz

@@ -25,6 +25,10 @@ def test_stability_writes_results_and_a_map(tmp_path, capsys):
     out = tmp_path / "st"
     args = [
         "stability",
+        "--controller",  # the paper's law and sensing: the growing K12 of test_linear.py
+        "velocity-ratio",
+        "--sensing",
+        "ideal",
         "--gains",
         "K12",
         "K22",
@@ -129,8 +133,13 @@ def test_stability_from_a_settings_file_equals_its_preset(tmp_path, capsys):
     a = LinearisedLoop.load(tmp_path / "a" / "linearised")
     b = LinearisedLoop.load(tmp_path / "b" / "linearised")
     np.testing.assert_array_equal(a.eigenvalues, b.eigenvalues)
+    default = tmp_path / "d"
+    assert main([*base, "--out", str(default)]) == 0  # the default is the prototype
+    d = LinearisedLoop.load(default / "linearised")
+    np.testing.assert_array_equal(a.eigenvalues, d.eigenvalues)
+    assert json.loads((default / "summary.json").read_text())["sensing"] == "prototype"
     ideal = tmp_path / "c"
-    assert main([*base, "--out", str(ideal)]) == 0  # the ideal default is another loop
+    assert main([*base, "--sensing", "ideal", "--out", str(ideal)]) == 0  # another loop
     c = LinearisedLoop.load(ideal / "linearised")
     assert not np.array_equal(a.eigenvalues, c.eigenvalues)
     assert json.loads((tmp_path / "b" / "summary.json").read_text())["settings"] == str(toml)

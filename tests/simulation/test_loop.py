@@ -41,7 +41,9 @@ def test_energy_decreases_monotonically_with_friction():
 
 def test_energy_balance_with_human_and_motor_converges_at_fourth_order():
     def balance_error(substeps):
-        r = simulate("circle", "proportional-ratio", "leader", t_f=5.0, substeps=substeps)
+        r = simulate(  # exact sensing: quantised angles would break the 4th-order balance
+            "circle", "proportional-ratio", "leader", t_f=5.0, substeps=substeps, settings="ideal"
+        )
         T, E = r.kinetic_energy, r.energy
         assert abs(E[-1, 0]) > 1e-4 and abs(E[-1, 1]) > 1e-4  # both do work
         return np.max(np.abs(T - T[0] - (E[:, 0] + E[:, 1] - E[:, 2]))), np.max(np.abs(E))

@@ -24,8 +24,12 @@ def test_importing_the_simulation_does_not_import_python_control():
     assert _modules_after("import cobot_design.simulation") == "False False"
 
 
-def test_a_default_run_does_not_import_python_control():
-    code = "import cobot_design as cd; r = cd.simulate('circle', t_f=0.05); assert r.t.size"
+def test_an_unfiltered_run_does_not_import_python_control():
+    # the default settings (prototype) filter the velocities, which imports it (below)
+    code = (
+        "import cobot_design as cd; r = cd.simulate('circle', t_f=0.05, settings='ideal'); "
+        "assert r.t.size"
+    )
     assert _modules_after(code) == "False False"
 
 

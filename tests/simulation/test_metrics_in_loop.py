@@ -27,7 +27,7 @@ SENSING = {"sensors": Sensors.encoder(4096, 30.0)}
 def _full_log_metrics(r, path: str, t_f: float) -> dict:
     curve = prepare(path, "hold-ratio", t_f=t_f).curve
     _, end, speed_end = _ends(curve)
-    tol = r.metadata["completion_tol"]
+    tol = r.metadata["end_tol"]
     arrays = {
         name: getattr(r, name)
         for name in (

@@ -42,7 +42,9 @@ def test_energy_is_conserved_without_friction_force_or_motor(n):
 
 @pytest.mark.parametrize("n", [3, 4])
 def test_energy_balance_with_human_and_motors(n):
-    r = simulate("ellipse", "velocity-ratio", "leader", params=example_chain(n), t_f=5.0)
+    r = simulate(
+        "ellipse", "velocity-ratio", "leader", params=example_chain(n), t_f=5.0, settings="ideal"
+    )
     T, E = r.kinetic_energy, r.energy
     assert abs(E[-1, 0]) > 1e-5 and abs(E[-1, 1]) > 1e-6  # the human and the motors work
     assert np.max(np.abs(T - T[0] - (E[:, 0] + E[:, 1] - E[:, 2]))) < 1e-7 * np.max(np.abs(E))
@@ -67,7 +69,15 @@ def test_gear_residuals_stay_at_round_off_with_every_motor_moving(n, human):
 
 def test_three_link_run_starts_on_the_path_and_records_the_resolution():
     p = example_chain(3)
-    r = simulate("ellipse", "cartesian", "leader", params=p, redundancy="manipulability", t_f=2.0)
+    r = simulate(
+        "ellipse",
+        "cartesian",
+        "leader",
+        params=p,
+        redundancy="manipulability",
+        t_f=2.0,
+        settings="ideal",
+    )
     assert r.metadata["start_used"] == "path" and r.metadata["start_mismatch_m"] < 1e-12
     assert r.metadata["redundancy"] == "manipulability"
     m = numeric_model(p)
@@ -104,7 +114,7 @@ def test_two_link_runs_reproduce_the_reference_numbers(key):
         pytest.skip(f"{why}: agreement to 1e-12 needs the CasADi the reference was made with")
     ref = json.loads(REFERENCE.read_text())[key]
     path, controller = key.split("/")
-    r = simulate(path, controller, "leader")
+    r = simulate(path, controller, "leader", settings="ideal")  # as make_n2_reference.py
     assert r.status == ref["status"]
     for name, value in ref["metrics"].items():
         if name == "max_gear_residual":

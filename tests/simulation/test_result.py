@@ -10,6 +10,7 @@ import pytest
 from cobot_design import _pairs
 from cobot_design.simulation import simulate
 from cobot_design.simulation.result import ARRAY_FIELDS, SimulationResult, check_result_files
+from cobot_design.simulation.vocabulary import RenamedWarning
 from tools.generate_c import version_mismatch
 
 
@@ -180,8 +181,20 @@ def test_result_saved_with_the_old_status_names_loads_and_equals_a_new_run():
     with open(old + ".json", encoding="utf-8") as fh:
         raw = json.load(fh)
     assert raw["status"] == "completed" and "completed" in raw["metrics"]  # the old names
-    back = SimulationResult.load(old)
-    new = simulate("circle", "velocity-ratio", "leader", t_f=0.05, backend="vm")
+    assert "completion_tol" in raw["metadata"]
+    with pytest.warns(RenamedWarning) as seen:
+        back = SimulationResult.load(old)
+    assert len(seen) == 1  # one line per file, naming every old name and its new one
+    message = str(seen[0].message)
+    assert message.startswith(f"{old}.json: old names read as the new ones: ")
+    for pair in (
+        "status 'completed' -> 'ok'",
+        "'completed' -> 'end_reached'",
+        "'completion_tol' -> 'end_tol'",
+    ):
+        assert pair in message
+    assert back.metadata["end_tol"] == 5e-3 and "completion_tol" not in back.metadata
+    new = simulate("circle", "velocity-ratio", "leader", t_f=0.05, backend="vm", settings="ideal")
     assert back.status == new.status == "ok"
     assert set(back.metrics) == set(new.metrics) and "completed" not in back.metrics
     assert back.metrics["end_reached"] is new.metrics["end_reached"] is False
@@ -203,15 +216,18 @@ def test_upgrade_keeps_current_names_and_maps_only_the_old_ones():
     from cobot_design.simulation.result import upgrade_saved_names
 
     current = {"status": "saturated", "metrics": {"end_reached": True, "status": "saturated"}}
-    assert upgrade_saved_names(current) == current
+    assert upgrade_saved_names(current) == current  # silently (warnings are errors here)
     old = {
         "status": "completed",
         "metrics": {"completed": True, "completion_time_s": 2.0, "status": "completed"},
+        "metadata": {"completion_tol": 4e-3, "run_settings": {"limits": {"completion_tol": 4e-3}}},
     }
-    assert upgrade_saved_names(old) == {
-        "status": "ok",
-        "metrics": {"end_reached": True, "end_reached_time_s": 2.0, "status": "ok"},
-    }
+    with pytest.warns(RenamedWarning, match=r"^x\.json: .*'completion_time_s' -> 'end_reach"):
+        assert upgrade_saved_names(old, "x.json") == {
+            "status": "ok",
+            "metrics": {"end_reached": True, "end_reached_time_s": 2.0, "status": "ok"},
+            "metadata": {"end_tol": 4e-3, "run_settings": {"limits": {"end_tol": 4e-3}}},
+        }
     assert old["status"] == "completed"  # the input is not modified
 
 
@@ -265,3 +281,14 @@ def test_run_status_is_decided_in_one_place():
     assert msg == "speed limit 100 rad/s from t = 0.2000 s (50.00% of samples)"
     status, t_div, msg = run_status("non-finite state", {"speed_saturated_fraction": 1}, **kw)
     assert (status, t_div) == ("diverged", 1.5) and msg.endswith("non-finite state")
+
+
+def test_repr_and_saved_json_say_whether_the_task_was_done(tmp_path):
+    # issue 23: the repr printed the arrays; the .json held no word about the task
+    held = simulate("circle", "hold-ratio", t_f=0.2, backend="vm")
+    assert repr(held) == (
+        "<SimulationResult hold-ratio on circle: ok, task NOT completed, 201 samples to t = 0.2 s>"
+    )
+    _, js = held.save(tmp_path / "held")
+    assert json.loads(js.read_text())["task_completed"] is False
+    assert SimulationResult.load(tmp_path / "held").task_completed() is False

@@ -35,6 +35,7 @@ from cobot_design.simulation.settings import (
     save_settings,
     settings_of,
 )
+from cobot_design.simulation.vocabulary import RenamedWarning
 from tools.generate_c import version_mismatch
 
 # The presets as each place defined them before there was one definition (issue 12):
@@ -120,13 +121,11 @@ def _assert_same_run(a: SimulationResult, b: SimulationResult) -> None:
     ],
 )
 def test_simulate_with_settings_equals_simulate_with_the_keywords(extra):
-    kwargs = dict(
-        OLD_PROTOTYPE, t_f=0.4, max_joint_speed=40.0, completion_tol=4e-3, log_every=2, **extra
-    )
+    kwargs = dict(OLD_PROTOTYPE, t_f=0.4, max_joint_speed=40.0, end_tol=4e-3, log_every=2, **extra)
     human = kwargs.pop("human", "leader")
     by_kwargs = simulate("ellipse", "velocity-ratio", human, **kwargs)
     settings = preset("prototype").with_(
-        t_f=0.4, max_joint_speed=40.0, completion_tol=4e-3, log_every=2, **extra
+        t_f=0.4, max_joint_speed=40.0, end_tol=4e-3, log_every=2, **extra
     )
     by_settings = simulate("ellipse", "velocity-ratio", settings=settings)
     _assert_same_run(by_kwargs, by_settings)
@@ -188,7 +187,7 @@ SAMPLES = [
         through_boundary="keep",
         start="paper",
         max_joint_speed=20.0,
-        completion_tol=1e-3,
+        end_tol=1e-3,
         log_every=10,
         progress=True,
         backend="vm",
@@ -298,7 +297,7 @@ def test_bad_settings_files_name_the_key(tmp_path, text, match):
         (lambda: MotorSettings(servo_num=(1.0,), servo_den=(1.0, -1.0)), "servo must be stable"),
         (lambda: ReferenceSettings(through_boundary="jump"), "through_boundary must be 'flip'"),
         (lambda: ReferenceSettings(start="home"), "start must be 'auto', 'paper' or 'path'"),
-        (lambda: LimitSettings(completion_tol=math.inf), "completion_tol must be positive"),
+        (lambda: LimitSettings(end_tol=math.inf), "end_tol must be positive"),
         (lambda: LoggingSettings(log_every=0), "log_every must be a positive integer, got 0"),
         (lambda: RunSettings(timing=1e-3), "timing must be a TimingSettings, got 0.001"),
         (lambda: RunSettings(backend="gpu"), "backend must be 'auto', 'compiled' or 'vm'"),
@@ -367,7 +366,8 @@ def test_a_committed_result_saved_before_settings_gives_its_settings():
     import os
 
     old = os.path.join(os.path.dirname(__file__), "data", "saved_before_status_names")
-    back = SimulationResult.load(old)
+    with pytest.warns(RenamedWarning, match="'completion_tol' -> 'end_tol'"):
+        back = SimulationResult.load(old)
     assert "run_settings" not in back.metadata
     s = settings_of(back)
     assert s == preset("ideal", t_f=0.05, backend="vm", elbow=back.metadata["elbow"])
@@ -379,3 +379,22 @@ def test_a_committed_result_saved_before_settings_gives_its_settings():
         np.testing.assert_allclose(
             getattr(again, name), getattr(back, name), rtol=1e-9, atol=1e-15, err_msg=name
         )
+
+
+def test_a_settings_file_with_the_old_end_tolerance_name_reads_with_a_warning(tmp_path):
+    # issue 23: "completion_tol" was the end tolerance, not the task; now end_tol
+    f = tmp_path / "old.toml"
+    f.write_text("[limits]\ncompletion_tol = 0.004\n")
+    with pytest.warns(RenamedWarning) as seen:
+        s = load_settings(f)
+    assert len(seen) == 1
+    assert str(seen[0].message) == (
+        f"{f} [limits]: 'completion_tol' is the old name of 'end_tol'; read as 'end_tol' "
+        "(rename it)"
+    )
+    assert s.limits.end_tol == 0.004 and s == preset("ideal", end_tol=0.004)
+    f.write_text("[limits]\ncompletion_tol = 0.004\nend_tol = 0.003\n")
+    with pytest.raises(ValueError, match=r"\[limits\]: 'completion_tol' is the old name of "):
+        load_settings(f)
+    with pytest.raises(TypeError, match="completion_tol"):  # the keyword is gone from the API
+        simulate("circle", t_f=0.1, completion_tol=0.004)

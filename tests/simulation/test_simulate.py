@@ -337,3 +337,35 @@ def test_the_default_controller_does_the_task_and_a_failed_task_is_said_in_the_s
     held = cd.simulate(controller="hold-ratio", t_f=5.0)
     assert not held.task_completed()
     assert held.summary().splitlines()[0].endswith(": ok, task NOT completed")
+
+
+def test_the_default_settings_are_the_prototype_the_default_gains_were_tuned_with():
+    # issue 23: simulate defaulted to ideal sensing while tune and reproduce used encoders
+    from cobot_design.simulation.settings import DEFAULT_PRESET, PRESETS, settings_of
+
+    assert DEFAULT_PRESET == "prototype"
+    r = cd.simulate(t_f=0.3, backend="vm")
+    assert settings_of(r).sensing == PRESETS["prototype"].sensing
+    assert r.metadata["sensors"]["counts_per_rev"] == 16384
+    assert r.metrics == cd.simulate(t_f=0.3, backend="vm", settings="prototype").metrics
+    ideal = cd.simulate(t_f=0.3, backend="vm", settings="ideal")
+    assert settings_of(ideal).sensing.counts_per_rev is None
+    assert ideal.metrics["rms_path_error_mm"] != r.metrics["rms_path_error_mm"]
+
+
+def test_a_generated_path_runs_as_long_as_the_tuners_scenarios():
+    # the duration was the path's nominal time, with no slack for a pusher
+    from cobot_design.paths.generate import DURATION_SLACK, generated_path, traversal_duration
+    from cobot_design.simulation.human import HUMANS
+
+    spec = "generated:segment:7"
+    want = traversal_duration(spec, HUMANS["pusher"])
+    assert want > DURATION_SLACK * 0.99 * generated_path(spec).nominal_time
+    r = cd.simulate(spec, human="pusher")
+    assert r.metadata["t_f"] == pytest.approx(want) and r.t[-1] == pytest.approx(want, abs=1e-3)
+    assert r.task_completed()
+    assert cd.simulate(spec, human="pusher", t_f=1.0).t[-1] == pytest.approx(1.0)  # given wins
+    slow = [HUMANS["leader"], HUMANS["slow-leader"]]
+    runs = simulate_batch(spec, humans=slow, log_every=100)
+    longest = max(traversal_duration(spec, h) for h in slow)
+    assert all(x.metadata["t_f"] == pytest.approx(longest) for x in runs)

@@ -58,7 +58,9 @@ def test_streamed_run_equals_the_tabulated_one(reference, log_every, monkeypatch
 def test_streamed_run_stops_at_divergence_like_the_tabulated_one(monkeypatch):
     # a joint-speed bound the pusher first exceeds at sample 720 (third block of 300):
     # same stop, same figures
-    prep = prepare("circle", "velocity-ratio", t_f=1.6, chunk=100, max_joint_speed=0.038)
+    prep = prepare(
+        "circle", "velocity-ratio", t_f=1.6, chunk=100, max_joint_speed=0.038, settings="ideal"
+    )
     tab = _run(prep, "pusher", False, monkeypatch)
     streamed = _run(prep, "pusher", True, monkeypatch)
     assert tab.status == "diverged" and 600 < tab.t.size < 900

@@ -26,7 +26,7 @@ def main() -> None:
     out = {}
     for path in ("circle", "ellipse"):
         for ctrl in CONTROLLERS:
-            r = cd.simulate(path, ctrl, "leader")
+            r = cd.simulate(path, ctrl, "leader", settings="ideal")
             out[f"{path}/{ctrl}"] = {
                 "status": r.status,
                 "metrics": {
