@@ -163,15 +163,15 @@ def score(controller: str, gains: dict[str, float], tasks: ScenarioSet, engine) 
     problem = TuningProblem(controller, variables, tasks, log_every=1000)
     ev = problem.evaluate(np.array([[gains[k] for k in names]]), engine=engine)
     m = ev.metrics[0]
-    done = ev.completed[0]
+    done = ev.task_completed[0]
     rms = [r["rms_path_error_mm"] for r, d in zip(m, done, strict=True) if d]
     stalls = sum(1 for r in m if (r.get("progress") or 0.0) < STALL_PROGRESS)
     peaks = [r.get("peak_motor_speed_rad_s") or np.nan for r in m]
     return {
-        "completion_rate": float(done.mean()),
-        "completed": int(done.sum()),
+        "task_completed_rate": float(done.mean()),
+        "n_task_completed": int(done.sum()),
         "n": int(done.size),
-        "median_rms_mm_completed": float(np.median(rms)) if rms else None,
+        "median_rms_mm_task_completed": float(np.median(rms)) if rms else None,
         "stalled": int(stalls),
         "median_peak_motor_rad_s": float(np.nanmedian(peaks)),
         "failed": [tasks[j].name for j in range(len(tasks)) if not done[j]],
@@ -202,13 +202,14 @@ def main(argv: list[str] | None = None) -> int:
                 "pushed_segments": score(ctrl, gains, segments, engine),
             }
             u, s = rows[label]["unseen"], rows[label]["pushed_segments"]
-            med = u["median_rms_mm_completed"]
+            med = u["median_rms_mm_task_completed"]
             med_text = "-" if med is None else f"{med:.3f}"
             print(
-                f"{label:62s} unseen {100 * u['completion_rate']:5.1f} % "
-                f"({u['completed']}/{u['n']}, median RMS {med_text} mm, "
-                f"stalled {u['stalled']})  pushed segments {100 * s['completion_rate']:5.1f} % "
-                f"({s['completed']}/{s['n']}, stalled {s['stalled']})",
+                f"{label:62s} unseen {100 * u['task_completed_rate']:5.1f} % "
+                f"({u['n_task_completed']}/{u['n']}, median RMS {med_text} mm, "
+                f"stalled {u['stalled']})  pushed segments "
+                f"{100 * s['task_completed_rate']:5.1f} % "
+                f"({s['n_task_completed']}/{s['n']}, stalled {s['stalled']})",
                 flush=True,
             )
     finally:

@@ -111,8 +111,8 @@ def main() -> None:
         ev_h = problem.evaluate(X, held)
         print(
             f"{label}: train objective {ev_t.objective[0]:.4f} "
-            f"(completed {ev_t.completion_rate[0]:.0%}), held-out {ev_h.objective[0]:.4f} "
-            f"(completed {ev_h.completion_rate[0]:.0%})"
+            f"(completed {ev_t.task_completed_rate[0]:.0%}), held-out {ev_h.objective[0]:.4f} "
+            f"(completed {ev_h.task_completed_rate[0]:.0%})"
         )
 
 

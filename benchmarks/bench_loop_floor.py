@@ -190,7 +190,7 @@ def measure(controller: str, t_f: float, repeat: int) -> dict:
     """The floor and the loop's variants for ``controller``: instructions, trig, times."""
     from cobot_design.simulation.run import _inputs, _targets
 
-    prep = prepare("circle", controller, t_f=t_f)
+    prep = prepare("circle", controller, t_f=t_f, settings="ideal")  # as documented
     sim = prep.sim
     z0, c, seq, *_ = _inputs(prep, None, "leader", None, None)
     n = prep.n_samples

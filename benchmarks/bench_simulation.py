@@ -207,12 +207,12 @@ def main() -> None:
     )
 
     t0 = time.perf_counter()
-    r = simulate(PATH, CONTROLLER, HUMAN)
+    r = simulate(PATH, CONTROLLER, HUMAN, settings="ideal")
     cold = time.perf_counter() - t0
     warm = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        r = simulate(PATH, CONTROLLER, HUMAN)
+        r = simulate(PATH, CONTROLLER, HUMAN, settings="ideal")
         warm.append(time.perf_counter() - t0)
     t_warm = statistics.median(warm)
     print(
@@ -248,14 +248,22 @@ def main() -> None:
     )
 
     gains = [[g] for g in np.linspace(0.5, 4.0, 64)]
-    simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains[:2])  # warm the threads' buffers
-    simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains[:2], log_every=10)
+    simulate_batch(
+        PATH, CONTROLLER, HUMAN, gains=gains[:2], settings="ideal"
+    )  # warm the threads' buffers
+    simulate_batch(PATH, CONTROLLER, HUMAN, gains=gains[:2], log_every=10, settings="ideal")
     print("\n3. batch of 64 runs (64 gains) through simulate_batch:")
     for log_every in (1, 10):
         for workers in (1, os.cpu_count() or 1):
             t0, c0 = time.perf_counter(), time.process_time()
             batch = simulate_batch(
-                PATH, CONTROLLER, HUMAN, gains=gains, workers=workers, log_every=log_every
+                PATH,
+                CONTROLLER,
+                HUMAN,
+                gains=gains,
+                workers=workers,
+                log_every=log_every,
+                settings="ideal",
             )
             t, cpu = time.perf_counter() - t0, time.process_time() - c0
             ok = sum(b.status != "diverged" for b in batch)
@@ -268,7 +276,7 @@ def main() -> None:
             del batch
 
     t0 = time.perf_counter()
-    rv = simulate(PATH, CONTROLLER, HUMAN, backend="vm")
+    rv = simulate(PATH, CONTROLLER, HUMAN, backend="vm", settings="ideal")
     t_vm = time.perf_counter() - t0
     print(
         f"\n4. CasADi VM fallback (no compiler): {t_vm:.2f} s per 30 s run "

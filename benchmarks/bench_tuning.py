@@ -91,7 +91,7 @@ def main() -> int:
             X = np.array([p["best_x"] for p in picks])
             ev = problem.evaluate(X, problem.held_out, engine=engine)
             for f, p, agg, rate in zip(
-                FRACTIONS, picks, ev.aggregate, ev.completion_rate, strict=True
+                FRACTIONS, picks, ev.aggregate, ev.task_completed_rate, strict=True
             ):
                 rows.append(
                     (
@@ -118,7 +118,7 @@ def main() -> int:
     print(
         f"| start (paper's circle gains) | - | {len(problem.train)} | - | "
         f"{start_train.objective[0]:.4g} | {start.aggregate[0]:.4g} | "
-        f"{start.completion_rate[0]:.0%} |"
+        f"{start.task_completed_rate[0]:.0%} |"
     )
     for method, f, n, wall, fun, agg, rate in rows:
         print(f"| {method} | {f:.0%} | {n} | {wall:.1f} | {fun:.4g} | {agg:.4g} | {rate:.0%} |")
@@ -130,7 +130,7 @@ def main() -> int:
             "wall_s",
             "best_training_objective",
             "held_out_cost",
-            "held_out_completion",
+            "held_out_task_completed_rate",
         )
         doc = {
             "benchmark": "bench_tuning",
@@ -142,7 +142,7 @@ def main() -> int:
             "start": {
                 "best_training_objective": float(start_train.objective[0]),
                 "held_out_cost": float(start.aggregate[0]),
-                "held_out_completion": float(start.completion_rate[0]),
+                "held_out_task_completed_rate": float(start.task_completed_rate[0]),
             },
             "rows": [dict(zip(keys, r, strict=True)) for r in rows],
         }

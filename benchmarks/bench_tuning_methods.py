@@ -136,7 +136,7 @@ def make_problem(name: str, t_f: float | None) -> TuningProblem:
     def short(s: ScenarioSet) -> ScenarioSet:
         return ScenarioSet([dataclasses.replace(x, t_f=t_f) for x in s])
 
-    req = dataclasses.replace(problem.requirements, w_completion=0.0, w_incomplete=0.0)
+    req = dataclasses.replace(problem.requirements, w_uncovered=0.0, w_incomplete=0.0)
     return dataclasses.replace(
         problem, train=short(problem.train), held_out=short(problem.held_out), requirements=req
     )

@@ -83,7 +83,7 @@ def main() -> None:
     requirements = Requirements(aggregate="cvar", cvar_alpha=0.25)
     if args.fast:
         requirements = Requirements(
-            aggregate="cvar", cvar_alpha=0.25, w_completion=0.0, w_incomplete=0.0
+            aggregate="cvar", cvar_alpha=0.25, w_uncovered=0.0, w_incomplete=0.0
         )
     problem = TuningProblem("velocity-ratio", variables, train, held_out, requirements)
     per = args.budget_per_scenario or (13 if args.fast else 100)

@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def figures(design: str) -> dict[str, dict[str, float]]:
         return {
-            name: {"cost": s["aggregate"], "completion_rate": s["completion_rate"]}
+            name: {"cost": s["aggregate"], "task_completed_rate": s["task_completed_rate"]}
             for name, s in sets[design].items()
         }
 
@@ -109,11 +109,12 @@ def main(argv: list[str] | None = None) -> int:
     if current is not None and not args.force:
         new, old = _unseen_check(controller, entry["gains"], current["gains"], args.unseen)
         entry["provenance"]["unseen_tasks"] = new
-        if new["completion_rate"] < old["completion_rate"]:
+        if new["task_completed_rate"] < old["task_completed_rate"]:
             print(
                 f"kept {args.out}: on {args.unseen} unseen tasks the tuned gains complete "
-                f"{100 * new['completion_rate']:.1f} % against {100 * old['completion_rate']:.1f}"
-                f" % for the current defaults (--force writes them anyway)"
+                f"{100 * new['task_completed_rate']:.1f} % against "
+                f"{100 * old['task_completed_rate']:.1f} % for the current defaults (--force "
+                "writes them anyway)"
             )
             return 0
     data["controllers"][controller] = entry
@@ -143,7 +144,7 @@ def _unseen_check(
         scores = [bench.score(controller, g, tasks, engine) for g in (gains, current)]
     finally:
         engine.close()
-    keep = ("completion_rate", "median_rms_mm_completed", "stalled")
+    keep = ("task_completed_rate", "median_rms_mm_task_completed", "stalled")
     new, old = ({k: s[k] for k in keep} for s in scores)
     return new, old
 

@@ -387,7 +387,7 @@ def _run(
     print(
         f"{sel.structure} ({cfg.method}, {sel.label}): {g}; {sel.set_name} objective "
         f"{sel.start_score['objective']:.4g} (start) -> {chosen['objective']:.4g}; test cost "
-        f"{test['aggregate']:.4g}, task completed {test['completion_rate']:.0%} "
+        f"{test['aggregate']:.4g}, task completed {test['task_completed_rate']:.0%} "
         f"({time.perf_counter() - t0:.1f} s)"
     )
     for f in files:
@@ -396,11 +396,12 @@ def _run(
 
 
 def _fragility_line(frag: dict[str, Any] | None) -> str:
-    """One line: the worst test completion drop and cost rise per relative step."""
+    """One line: the worst test drop of the task-completed rate and cost rise per step."""
     if frag is None:
         return "fragility: no gains among the design variables"
     parts = [
-        f"{step}: completion {100 * w['d_completion']:+.0f} points ({w['d_completion_at']}), "
+        f"{step}: task completed {100 * w['d_task_completed_rate']:+.0f} points "
+        f"({w['d_task_completed_rate_at']}), "
         f"cost {w['d_aggregate']:+.3g} ({w['d_aggregate_at']})"
         for step, w in frag["worst"].items()
     ]
@@ -621,9 +622,9 @@ def _write_outputs(
         "selection_message": sel.message,
         "validation_objective": sel.chosen_score["objective"],
         "test_cost": test["aggregate"],
-        "test_completion_rate": test["completion_rate"],
+        "test_task_completed_rate": test["task_completed_rate"],
         "held_out_cost": test["aggregate"],  # the test set's old name
-        "held_out_completion_rate": test["completion_rate"],
+        "held_out_task_completed_rate": test["task_completed_rate"],
         "method": res.method,
         "nfev": sum(r.nfev for r in results.values()),
         "n_simulations": sum(r.n_simulations for r in results.values()),
@@ -632,7 +633,7 @@ def _write_outputs(
         "description": cfg.description,
     }
     figures_by_set = {
-        k: {"cost": s["aggregate"], "completion_rate": s["completion_rate"]}
+        k: {"cost": s["aggregate"], "task_completed_rate": s["task_completed_rate"]}
         for k, s in val["sets"]["tuned"].items()
     }
     problem = job.problems[sel.structure]

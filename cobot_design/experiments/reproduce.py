@@ -39,12 +39,7 @@ __all__ = [
     "reproduce",
     "write_reproduction",
     "JSON_FIELDS",
-    "COMPLETION_MAX_PATH_ERROR_MM",
 ]
-
-#: The task's path-error bound, mm: :data:`cobot_design.simulation.result.TASK_MAX_PATH_ERROR_MM`
-#: (the one used by :func:`~cobot_design.simulation.result.task_completed` everywhere).
-COMPLETION_MAX_PATH_ERROR_MM = TASK_MAX_PATH_ERROR_MM
 
 #: Metrics copied into the JSON summary for every (experiment, controller).
 JSON_FIELDS = (
@@ -89,13 +84,13 @@ class Reproduction:
     t_f : dict
         Duration of each experiment's runs, s (shortened in fast mode).
     robustness : list of dict
-        One row per (experiment, controller, encoder, human): completion rate and error
+        One row per (experiment, controller, encoder, human): task-completed rate and error
         statistics over the seeds.
     elapsed : float
         Wall time, s.
     fast : bool
         Shortened runs: ``end_reached`` then means the end effector is within the
-        completion tolerance (5 mm) of the reference point at the end of the shortened
+        end tolerance ``end_tol`` (5 mm) of the reference point at the end of the shortened
         run, without divergence (the full path cannot be finished in 12 s).
 
     Notes
@@ -104,7 +99,8 @@ class Reproduction:
     ``"diverged"``), ``end_reached`` the simulation's metric of that name (end of the
     path reached within 5 mm) or the shortened-run check above, and ``task_completed``
     :func:`~cobot_design.simulation.result.task_completed`: ``end_reached`` with the
-    maximum path error within :data:`COMPLETION_MAX_PATH_ERROR_MM`, the task, not only
+    maximum path error within
+    :data:`~cobot_design.simulation.vocabulary.TASK_MAX_PATH_ERROR_MM`, the task, not only
     its end point.
     """
 
@@ -139,7 +135,7 @@ class Reproduction:
                     f"end of the shortened run ({self.t_f[exp]:.1f} s)"
                     if self.fast
                     else "end of the path"
-                ) + f", path error <= {COMPLETION_MAX_PATH_ERROR_MM:g} mm throughout"
+                ) + f", path error <= {TASK_MAX_PATH_ERROR_MM:g} mm throughout"
                 entry["status"] = r.status
                 entry["message"] = r.message
                 spec = specs[label]
@@ -207,7 +203,7 @@ def _robustness_rows(
                         "human": hname,
                         "reference": reference,
                         "seeds": seeds,
-                        "completion_rate": float(done.mean()),
+                        "task_completed_rate": float(done.mean()),
                         "rms_path_error_mm_median": float(np.nanmedian(rms)),
                         "rms_path_error_mm_max": float(np.nanmax(rms)),
                         "peak_motor_speed_rad_s_median": float(np.nanmedian(peak)),
@@ -453,7 +449,7 @@ def report_markdown(rep: Reproduction) -> str:
         "`status` is the run's physical outcome (`ok`: within the motor limits, "
         "`saturated`: a motor limit was hit, `diverged`: stopped early); `task_completed` "
         f"is the task: the end of the path reached and the path error <= "
-        f"{COMPLETION_MAX_PATH_ERROR_MM:g} mm throughout.\n"
+        f"{TASK_MAX_PATH_ERROR_MM:g} mm throughout.\n"
     )
     if not rep.robustness:
         out.append("Robustness study: not run.\n")
@@ -478,7 +474,7 @@ def report_markdown(rep: Reproduction) -> str:
     if rep.robustness:
         out.append("\n## Robustness (retuned or gains-file gains; seeds of human force noise)\n")
         out.append(
-            "| path | controller | encoder | human | reference | completion | "
+            "| path | controller | encoder | human | reference | task completed | "
             "RMS median mm | RMS max mm | peak w_s median rad/s |"
         )
         out.append("|---|---|---|---|---|---|---|---|---|")
@@ -487,7 +483,7 @@ def report_markdown(rep: Reproduction) -> str:
             out.append(
                 f"| {row['experiment']} | {row['controller']} | {enc} | {row['human']} | "
                 f"{row['reference']} | "
-                f"{row['completion_rate']:.0%} | {row['rms_path_error_mm_median']:.2f} | "
+                f"{row['task_completed_rate']:.0%} | {row['rms_path_error_mm_median']:.2f} | "
                 f"{row['rms_path_error_mm_max']:.2f} | "
                 f"{row['peak_motor_speed_rad_s_median']:.1f} |"
             )

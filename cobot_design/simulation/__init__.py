@@ -2,14 +2,15 @@
 
 Plant (constrained dynamics of Eq. 1), motor servo, encoders and velocity filter, human
 operator models and the sampled controller loop, compiled once per structure; the
-settings of a run in one object (:mod:`.settings`).
+settings of a run in one object (:mod:`.settings`); the words for a run's outcome
+(status, end reached, task completed) in :mod:`.vocabulary`.
 """
 
 from .animation import animate, save_animation
 from .human import HUMANS, Human, get_human
 from .loop import Simulator, clear_cache, get_simulator
 from .motor import Motor, first_order_servo
-from .result import STATUSES, TASK_MAX_PATH_ERROR_MM, SimulationResult, task_completed
+from .result import STATUSES, SimulationResult, task_completed
 from .run import (
     PreparedRun,
     prepare,
@@ -20,6 +21,7 @@ from .run import (
 )
 from .sensors import Sensors
 from .settings import (
+    DEFAULT_PRESET,
     PRESETS,
     RunSettings,
     load_settings,
@@ -27,6 +29,7 @@ from .settings import (
     save_settings,
     settings_of,
 )
+from .vocabulary import END_TOL_M, TASK_MAX_PATH_ERROR_MM, RenamedWarning
 
 __all__ = [
     "HUMANS",
@@ -38,6 +41,8 @@ __all__ = [
     "SimulationResult",
     "STATUSES",
     "TASK_MAX_PATH_ERROR_MM",
+    "END_TOL_M",
+    "RenamedWarning",
     "task_completed",
     "Simulator",
     "get_simulator",
@@ -49,6 +54,7 @@ __all__ = [
     "rollout_function",
     "RunSettings",
     "PRESETS",
+    "DEFAULT_PRESET",
     "preset",
     "resolve_settings",
     "load_settings",

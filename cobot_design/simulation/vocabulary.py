@@ -24,9 +24,13 @@ with these meanings only (docs/simulation.md, "Vocabulary", holds the table):
 ``task_max_path_error_mm``
     The task's path-error bound as a setting (``Requirements.task_max_path_error_mm``),
     default :data:`TASK_MAX_PATH_ERROR_MM`.
+``w_uncovered``
+    The tuning cost's weight of the uncovered fraction of the path ``1 - progress``
+    (``Requirements.w_uncovered``); ``w_incomplete`` weighs the task not completed.
 
-The word "completed" alone, ``completion_tol``, ``completion_rate`` and
-``completion_max_path_error_mm`` are the old names (:data:`RENAMED`). A saved file or
+The word "completed" alone, ``completion_tol``, ``completion_rate``,
+``completion_max_path_error_mm`` and ``w_completion`` are the old names
+(:data:`RENAMED`). A saved file or
 a configuration that still uses one is read with a :class:`RenamedWarning` naming the
 old and the new name (:func:`read_renamed`); giving both is an error.
 """
@@ -61,6 +65,7 @@ RENAMED: dict[str, str] = {
     "completion_max_path_error_mm": "task_max_path_error_mm",
     "completion_rate": "task_completed_rate",
     "completion_rate_by_path": "task_completed_rate_by_path",
+    "w_completion": "w_uncovered",
 }
 
 

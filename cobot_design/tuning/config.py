@@ -82,6 +82,7 @@ from .._io import read_toml_file
 from .._validate import unknown_keys
 from ..paths.generate import is_generated
 from ..paths.presets import PAPER_EXPERIMENTS
+from ..simulation.vocabulary import read_renamed
 from .problem import TuningProblem
 from .requirements import Requirements
 from .scenarios import Scenario, ScenarioSet
@@ -557,6 +558,9 @@ def parse_config(
         )
     if "split" not in data and "validation" in data and len(given) == 1:
         raise ValueError(f"{source}: a test set is required: [test] (old name [held_out])")
+    if isinstance(data.get("requirements"), Mapping):  # old key names: warned, file named
+        reqs = read_renamed(data["requirements"], f"{source} [requirements]")
+        data = {**data, "requirements": reqs}
     try:
         controller = data["controller"]
         if not isinstance(controller, str):

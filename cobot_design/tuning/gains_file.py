@@ -43,7 +43,7 @@ else unknown (:attr:`GainsFile.robot` is ``None``: nothing to apply or compare).
 version, the controller, the sensing of the scenarios, the training and held-out
 scenario sets (sizes, names and every scenario as
 :meth:`~cobot_design.tuning.scenarios.Scenario.to_dict` gives it) and the tuned
-design's cost and completion rate on each set, when known. Other keys (cost, method,
+design's cost and ``task_completed_rate`` on each set, when known. Other keys (cost, method,
 dates) are kept for the record and ignored when reading.
 
 The commands ``simulate``, ``reproduce``, ``stability`` and ``export-c`` take such a
@@ -368,7 +368,7 @@ def tuning_provenance(
     ----------
     problem : TuningProblem
     figures : mapping, optional
-        The tuned design's figures per set, ``{"train": {"cost": ..., "completion_rate":
+        The tuned design's figures per set, ``{"train": {"cost": ..., "task_completed_rate":
         ...}, "validation": {...}, "test": {...}}``.
 
     Returns

@@ -625,7 +625,7 @@ class _GradientRun:
         for i, r in enumerate(res):
             if r["n_done"] < r["n"]:  # diverged: the requirements' finite penalty, flat
                 prog = min(max(float(r["progress"]), 0.0), 1.0)
-                c[i] = req.divergence_penalty + req.w_completion * (1.0 - prog)
+                c[i] = req.divergence_penalty + req.w_uncovered * (1.0 - prog)
                 g[i] = 1.0
                 continue
             c[i], g[i] = r["cost"], r["constraint"]

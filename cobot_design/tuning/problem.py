@@ -118,8 +118,9 @@ class Evaluation:
         Run costs (:meth:`Requirements.run_cost`), finite.
     constraints : numpy.ndarray, (k, n)
         Run constraints (:meth:`Requirements.constraint`), ``<= 0`` feasible.
-    completed : numpy.ndarray of bool, (k, n)
-        Task completion (:meth:`Requirements.task_completed`).
+    task_completed : numpy.ndarray of bool, (k, n)
+        Whether each run completed the task (:meth:`Requirements.task_completed`;
+        the words: :mod:`cobot_design.simulation.vocabulary`).
     metrics : list of list of dict
         ``metrics[i][j]``: metrics of design vector ``i`` on scenario ``j``.
     aggregate : numpy.ndarray, (k,)
@@ -135,7 +136,7 @@ class Evaluation:
     scenarios: tuple[str, ...]
     costs: np.ndarray
     constraints: np.ndarray
-    completed: np.ndarray
+    task_completed: np.ndarray
     metrics: list[list[dict[str, Any]]]
     aggregate: np.ndarray
     max_constraint: np.ndarray
@@ -147,9 +148,9 @@ class Evaluation:
         return int(self.costs.size)
 
     @property
-    def completion_rate(self) -> np.ndarray:
-        """Fraction of the scenarios completed, per design vector, (k,)."""
-        return self.completed.mean(axis=1)
+    def task_completed_rate(self) -> np.ndarray:
+        """Fraction of the scenarios whose task was completed, per design vector, (k,)."""
+        return self.task_completed.mean(axis=1)
 
 
 @dataclass(frozen=True)
@@ -416,7 +417,7 @@ class TuningProblem:
             scenarios=tuple(s.name for s in scenarios),
             costs=costs,
             constraints=cons,
-            completed=done,
+            task_completed=done,
             metrics=metrics,
             aggregate=np.atleast_1d(req.aggregate_costs(costs)),
             max_constraint=np.atleast_1d(req.aggregate_constraints(cons)),

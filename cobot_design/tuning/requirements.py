@@ -7,7 +7,7 @@ The cost of a run, in mm-equivalent (metrics of
 .. math::
 
     c = w_\mathrm{rms}\, e_\mathrm{rms} + w_\mathrm{max}\, e_\mathrm{max}
-        + w_\mathrm{completion}\, u + w_\mathrm{incomplete}\, I(e_\mathrm{max}, u)
+        + w_\mathrm{uncovered}\, u + w_\mathrm{incomplete}\, I(e_\mathrm{max}, u)
         + w_\mathrm{effort}\, \frac{\omega_\mathrm{rms}}{\omega_\mathrm{limit}},
     \qquad
     I = 1 - (1 - r_e)(1 - r_u),\quad
@@ -16,27 +16,31 @@ The cost of a run, in mm-equivalent (metrics of
 
 with the RMS and maximum path errors ``e`` in mm (each capped at ``error_cap_mm``), the
 uncovered fraction of the path ``u = 1 - p`` (``p`` the measured progress, in [0, 1],
-also for a run that reached the end), the RMS motor speed ``omega_rms``, the completion
-bound ``b = completion_max_path_error_mm`` (20 mm), the ramp widths
+also for a run that reached the end), the RMS motor speed ``omega_rms``, the task's
+path-error bound ``b = task_max_path_error_mm`` (20 mm), the ramp widths
 ``delta_e = incomplete_error_width_mm`` (5 mm) and ``delta_u = incomplete_progress_width``
 (0.05 of the path) and the dead band ``u_0 = incomplete_progress_tol`` (0.025: the end
 counts as reached within 5 mm of it, 1.0 % of the paper's circle and 2.2 % of its half
 ellipse). The incompletion penalty ``I`` rises linearly from 0 (path error ``delta_e``
 within the bound, path covered up to ``u_0``) to 1 (path error at the bound or beyond, or
 ``delta_u`` of path uncovered beyond the dead band): every run that fails the error bound
-pays the whole ``w_incomplete``, as before, and a completed run pays for a margin under
+pays the whole ``w_incomplete``, as before, and a run that completed the task pays for a
+margin under
 ``delta_e``. The cost has no jump at the 20 mm bound nor when the end is reached, is
 monotone in each error and in ``u``, and is Lipschitz (slope at most
 ``w_max + w_incomplete / delta_e`` per mm of maximum error). It used to charge
-``w_incomplete [not completed]`` and to set ``p = 1`` once the end was reached: steps of
-20 mm-equivalent at the bound that made the search's optimum a knife edge (rounding
-tuned gains to 3 significant digits moved unseen-task completion 83 % -> 92 %).
+``w_incomplete [task not completed]`` and to set ``p = 1`` once the end was reached:
+steps of 20 mm-equivalent at the bound that made the search's optimum a knife edge
+(rounding tuned gains to 3 significant digits moved the unseen tasks' task-completed rate
+83 % -> 92 %).
 
 The REPORTED figures stay thresholded: a run *completes the task* when it reached the
-path's end and its path error stayed within ``completion_max_path_error_mm`` (the
-reproduction's rule, :data:`cobot_design.simulation.result.TASK_MAX_PATH_ERROR_MM`; the
-function is :func:`cobot_design.simulation.result.task_completed`), and the completion
-rates of validation count those runs.
+path's end and its path error stayed within ``task_max_path_error_mm`` (the
+reproduction's rule, :data:`cobot_design.simulation.vocabulary.TASK_MAX_PATH_ERROR_MM`;
+the function is :func:`cobot_design.simulation.result.task_completed`), and the
+``task_completed_rate`` of validation counts those runs (the words:
+:mod:`cobot_design.simulation.vocabulary`; the old key names ``w_completion`` and
+``completion_max_path_error_mm`` are read with a warning).
 
 The constraint of a run is ``g = peak |w_s| / limit - max_motor_fraction`` (``<= 0``
 feasible). Methods that handle constraints use it directly; the others (CMA-ES, the
@@ -44,7 +48,7 @@ coordinate search) minimise the penalised cost ``c + constraint_penalty * max(0,
 (:meth:`Requirements.penalised`), a finite, documented penalty: with the defaults a run
 whose motor reaches its limit (``g = 0.05``) pays 5 mm-equivalent.
 
-A run that diverged costs ``divergence_penalty + w_completion u`` (``u`` up to the
+A run that diverged costs ``divergence_penalty + w_uncovered u`` (``u`` up to the
 divergence) and has ``g = 1``; any metric that is not finite is replaced by its cap, so
 every cost is finite.
 
@@ -69,7 +73,8 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validate import nonnegative, real, unknown_keys
-from ..simulation.result import TASK_MAX_PATH_ERROR_MM, task_completed
+from ..simulation.result import task_completed
+from ..simulation.vocabulary import TASK_MAX_PATH_ERROR_MM, read_renamed
 from .scenarios import MOTOR_SPEED_LIMIT
 
 __all__ = ["Requirements", "task_completed"]
@@ -112,12 +117,14 @@ class Requirements:
         Weight of the RMS path error, per mm.
     w_max : float
         Weight of the maximum path error, per mm.
-    w_completion : float
-        Penalty per unit of path not covered (mm-equivalent for the whole path).
+    w_uncovered : float
+        Penalty per unit of path not covered (mm-equivalent for the whole path; old
+        name ``w_completion``).
     w_incomplete : float
-        Largest incompletion penalty (mm-equivalent), reached ``incomplete_error_width_mm``
-        beyond the completion bound or ``incomplete_progress_width`` beyond the dead band
-        of the uncovered path (module notes).
+        Largest penalty of a task not completed (mm-equivalent), reached
+        ``incomplete_error_width_mm`` beyond the task's bound or
+        ``incomplete_progress_width`` beyond the dead band of the uncovered path (module
+        notes).
     w_effort : float
         Weight of the RMS motor speed relative to the limit.
     max_motor_fraction : float
@@ -130,11 +137,12 @@ class Requirements:
         Fraction of the worst runs averaged by ``"cvar"``, in (0, 1].
     divergence_penalty : float
         Cost of a diverged run on top of its uncovered path, mm-equivalent.
-    completion_max_path_error_mm : float
-        Path error bound of task completion, mm (where the incompletion ramp ends).
+    task_max_path_error_mm : float
+        Path error bound of the task (``task_completed``), mm (where the incompletion
+        ramp ends; old name ``completion_max_path_error_mm``).
     incomplete_error_width_mm : float
         Width of the incompletion ramp in the maximum path error, mm (> 0): it rises
-        from ``completion_max_path_error_mm - incomplete_error_width_mm`` to the bound.
+        from ``task_max_path_error_mm - incomplete_error_width_mm`` to the bound.
     incomplete_progress_tol : float
         Dead band of the uncovered fraction of the path before the ramp starts, in [0, 1).
     incomplete_progress_width : float
@@ -155,7 +163,7 @@ class Requirements:
 
     w_rms: float = 1.0
     w_max: float = 0.1
-    w_completion: float = 100.0
+    w_uncovered: float = 100.0
     w_incomplete: float = 20.0
     w_effort: float = 1.0
     max_motor_fraction: float = 0.95
@@ -163,7 +171,7 @@ class Requirements:
     aggregate: Literal["mean", "worst", "cvar"] = "cvar"
     cvar_alpha: float = 0.2
     divergence_penalty: float = 1000.0
-    completion_max_path_error_mm: float = TASK_MAX_PATH_ERROR_MM
+    task_max_path_error_mm: float = TASK_MAX_PATH_ERROR_MM
     incomplete_error_width_mm: float = 5.0
     incomplete_progress_tol: float = 0.025
     incomplete_progress_width: float = 0.05
@@ -191,7 +199,7 @@ class Requirements:
         for k in (
             "motor_limit",
             "error_cap_mm",
-            "completion_max_path_error_mm",
+            "task_max_path_error_mm",
             "incomplete_error_width_mm",
         ):
             if getattr(self, k) <= 0:
@@ -203,10 +211,10 @@ class Requirements:
 
     # -- one run ----------------------------------------------------------------------
     def task_completed(self, result_or_metrics: Any, status: str | None = None) -> bool:
-        """Whether the run completed the task (module notes).
+        """Whether the run completed the task, ``task_completed`` (module notes).
 
         :func:`cobot_design.simulation.result.task_completed` with this bound
-        (``completion_max_path_error_mm``): the test of the command line and the
+        (``task_max_path_error_mm``): the test of the command line and the
         reproduction.
 
         Parameters
@@ -221,7 +229,7 @@ class Requirements:
         bool
         """
         m, status = _metrics_status(result_or_metrics, status)
-        return task_completed(m, status, self.completion_max_path_error_mm)
+        return task_completed(m, status, self.task_max_path_error_mm)
 
     def run_cost(self, result_or_metrics: Any, status: str | None = None) -> float:
         """Cost of one run, mm-equivalent, always finite (module notes; no constraint).
@@ -240,7 +248,7 @@ class Requirements:
         m, status = _metrics_status(result_or_metrics, status)
         uncovered = 1.0 - float(np.clip(_num(m, "progress", 0.0), 0.0, 1.0))
         if status == "diverged":
-            return float(self.divergence_penalty + self.w_completion * uncovered)
+            return float(self.divergence_penalty + self.w_uncovered * uncovered)
         cap = self.error_cap_mm
         rms = min(_nonnegative(m, "rms_path_error_mm", cap), cap)
         mx = min(_nonnegative(m, "max_path_error_mm", cap), cap)
@@ -248,7 +256,7 @@ class Requirements:
         c = (
             self.w_rms * rms
             + self.w_max * mx
-            + self.w_completion * uncovered
+            + self.w_uncovered * uncovered
             + self.w_incomplete * self.incompletion(mx, uncovered)
             + self.w_effort * min(effort, 1.0)
         )
@@ -271,7 +279,7 @@ class Requirements:
             beyond, or a ramp width beyond the dead band.
         """
         width = self.incomplete_error_width_mm
-        r_e = (max_error_mm - self.completion_max_path_error_mm + width) / width
+        r_e = (max_error_mm - self.task_max_path_error_mm + width) / width
         r_u = (uncovered - self.incomplete_progress_tol) / self.incomplete_progress_width
         r_e, r_u = min(max(r_e, 0.0), 1.0), min(max(r_u, 0.0), 1.0)
         return float(1.0 - (1.0 - r_e) * (1.0 - r_u))
@@ -375,6 +383,7 @@ class Requirements:
         -------
         Requirements
         """
+        data = read_renamed(data, "requirements")
         allowed = [f.name for f in fields(cls)]
         unknown = unknown_keys(data, allowed)
         if unknown:

@@ -87,7 +87,7 @@ class Selection:
         ``"validation"``, or ``"train"`` when the problem has no validation scenarios.
     scores : list of dict
         Per candidate, in evaluation order: ``structure``, ``label``, ``x``,
-        ``objective``, ``aggregate``, ``max_constraint``, ``completion_rate`` on
+        ``objective``, ``aggregate``, ``max_constraint``, ``task_completed_rate`` on
         ``set_name``.
     start_structure : str
         The structure of the start design the choice is compared with.
@@ -97,10 +97,10 @@ class Selection:
         One line: what was chosen and why, with the numbers.
     structures : dict
         Per structure, its best candidate's ``label``, ``objective`` and
-        ``completion_rate``.
+        ``task_completed_rate``.
     structure_message : str
         With several structures, one line naming the chosen one and each one's best
-        objective and completion; ``""`` otherwise.
+        objective and task-completed rate; ``""`` otherwise.
     """
 
     structure: str
@@ -225,7 +225,7 @@ def select(
                         "objective": float(ev.objective[i]),
                         "aggregate": float(ev.aggregate[i]),
                         "max_constraint": float(ev.max_constraint[i]),
-                        "completion_rate": float(ev.completion_rate[i]),
+                        "task_completed_rate": float(ev.task_completed_rate[i]),
                     }
                 )
     finally:
@@ -243,7 +243,7 @@ def select(
             per_structure[sc["structure"]] = {
                 "label": sc["label"],
                 "objective": sc["objective"],
-                "completion_rate": sc["completion_rate"],
+                "task_completed_rate": sc["task_completed_rate"],
             }
     beaten = best["objective"] < start["objective"]
     where = set_name if use_validation else "training (no validation set)"
@@ -252,19 +252,19 @@ def select(
         runner = f"{min(others):.4g}" if others else "none"
         message = (
             f"the search did not beat the start design on {where}: objective "
-            f"{start['objective']:.4g} (start, {start['completion_rate']:.0%} completed) vs "
+            f"{start['objective']:.4g} (start, {start['task_completed_rate']:.0%} completed) vs "
             f"{runner} (best other candidate); the start design is recommended"
         )
     else:
         message = (
             f"chosen on {where}: {best['structure']} {best['label']}, objective "
-            f"{best['objective']:.4g} ({best['completion_rate']:.0%} completed) vs the start "
-            f"{start['objective']:.4g} ({start['completion_rate']:.0%})"
+            f"{best['objective']:.4g} ({best['task_completed_rate']:.0%} completed) vs the start "
+            f"{start['objective']:.4g} ({start['task_completed_rate']:.0%})"
         )
     structure_message = ""
     if len(per_structure) > 1:
         rows = ", ".join(
-            f"{s} {v['objective']:.4g} ({v['completion_rate']:.0%} completed)"
+            f"{s} {v['objective']:.4g} ({v['task_completed_rate']:.0%} completed)"
             for s, v in per_structure.items()
         )
         structure_message = (

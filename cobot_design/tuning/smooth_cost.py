@@ -31,16 +31,16 @@ The surrogate run cost mirrors :meth:`Requirements.run_cost` term by term
 .. math::
 
     \tilde c = w_\mathrm{rms} e_\mathrm{rms} + w_\mathrm{max} \tilde e_\mathrm{max}
-      + w_\mathrm{completion}\, h_\delta(1 - p)
+      + w_\mathrm{uncovered}\, h_\delta(1 - p)
       + w_\mathrm{incomplete}\, \tilde I
       + w_\mathrm{effort}\, \omega_\mathrm{rms} / \omega_\mathrm{limit}
 
 with the Huber-smoothed hinge ``h_delta`` (Eq. (3): 0 for a covered path, C^1) in place
-of ``max(0, .)``, and the indicator "not completed" replaced by
+of ``max(0, .)``, and the indicator "task not completed" replaced by
 ``I~ = 1 - (1 - ramp(shortfall / delta_p)) (1 - ramp((max_mm - bound) / delta_e +
 1/2))`` with the C^1 smoothstep ``ramp`` (Eq. (4)): 0 when the path is covered and the smooth
-max error is ``delta_e / 2`` below the completion bound, 1 when either fails clearly.
-The other half of the completion rule, passing within ``completion_tol`` of the path's
+max error is ``delta_e / 2`` below the task's bound, 1 when either fails clearly.
+The other half of the task's rule, passing within ``end_tol`` of the path's
 end, is not in the surrogate: a run that overshoots the end off the path (a pusher on
 the circle) pays ``w_incomplete`` in the true cost only. The caps (``error_cap_mm``,
 effort at 1) are left out (they act only on runs far from any optimum). The surrogate
@@ -220,19 +220,19 @@ class SmoothCost:
         short = 1.0 - prog
         h, dh = hinge(short, self.delta_p)
         rp, drp = ramp(short / self.delta_p)
-        bound = r.completion_max_path_error_mm
+        bound = r.task_max_path_error_mm
         re_, dre = ramp((mx - bound) / self.delta_e_mm + 0.5)
         inc = 1.0 - (1.0 - rp) * (1.0 - re_)
         c = (
             r.w_rms * rms
             + r.w_max * mx
-            + r.w_completion * h
+            + r.w_uncovered * h
             + r.w_incomplete * inc
             + r.w_effort * eff / r.motor_limit
         )
         d[0] = r.w_rms
         d[1] = r.w_max + r.w_incomplete * (1.0 - rp) * dre / self.delta_e_mm
-        d[2] = -(r.w_completion * dh + r.w_incomplete * (1.0 - re_) * drp / self.delta_p)
+        d[2] = -(r.w_uncovered * dh + r.w_incomplete * (1.0 - re_) * drp / self.delta_p)
         d[3] = r.w_effort / r.motor_limit
         return float(c), d
 

@@ -3,14 +3,15 @@
 :func:`validate` simulates each candidate (e.g. ``"paper"``, ``"retuned"``,
 ``"tuned"``) on every scenario of the sets of a :class:`TuningProblem` (``"train"``,
 ``"validation"``, ``"test"``: its ``held_out``; an empty set is left out) and reports,
-per candidate and set, the aggregate cost and objective, the task-completion rate
+per candidate and set, the aggregate cost and objective, the ``task_completed_rate``
 (overall and per path; thresholded, :meth:`Requirements.task_completed`), and per
-scenario the cost, constraint, completion, status and the main metrics. Candidates are
+scenario the cost, constraint, ``task_completed``, status and the main metrics (among
+them ``end_reached``; the words: :mod:`cobot_design.simulation.vocabulary`). Candidates are
 compared on the same runs: same scenarios, same seeds. The report chooses nothing: the
 choice is made on the validation set by :mod:`~cobot_design.tuning.selection` before.
 
-:func:`fragility` measures how much a design's completion and cost move when one gain at
-a time is scaled by ``1 +- step`` (default steps 1 % and 5 %, both signs), on one set.
+:func:`fragility` measures how much a design's task-completed rate and cost move when one
+gain at a time is scaled by ``1 +- step`` (default steps 1 % and 5 %, both signs), on one set.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ REPORTED_METRICS = (
     "rms_path_error_mm",
     "max_path_error_mm",
     "progress",
-    "completed",
+    "end_reached",
     "peak_motor_speed_rad_s",
     "rms_motor_speed_rad_s",
     "speed_saturated_fraction",
@@ -46,7 +47,7 @@ def _summary(problem: TuningProblem, ev: Evaluation, i: int, scenarios) -> dict[
     by_path: dict[str, list[bool]] = {}
     for j, s in enumerate(scenarios):
         m = ev.metrics[i][j]
-        done = bool(ev.completed[i, j])
+        done = bool(ev.task_completed[i, j])
         by_path.setdefault(s.path, []).append(done)
         rows.append(
             {
@@ -69,8 +70,8 @@ def _summary(problem: TuningProblem, ev: Evaluation, i: int, scenarios) -> dict[
         "max_constraint": float(ev.max_constraint[i]),
         "mean_cost": float(ev.costs[i].mean()),
         "worst_cost": float(ev.costs[i].max()),
-        "completion_rate": float(ev.completed[i].mean()),
-        "completion_rate_by_path": {k: float(np.mean(v)) for k, v in by_path.items()},
+        "task_completed_rate": float(ev.task_completed[i].mean()),
+        "task_completed_rate_by_path": {k: float(np.mean(v)) for k, v in by_path.items()},
         "scenarios": rows,
     }
 
@@ -88,7 +89,7 @@ class ValidationReport:
     sets : dict
         ``sets[label]["train" | "validation" | "test"]``: ``n_scenarios``, ``aggregate``,
         ``objective``, ``max_constraint``, ``mean_cost``, ``worst_cost``,
-        ``completion_rate``, ``completion_rate_by_path`` and ``scenarios`` (one dict per
+        ``task_completed_rate``, ``task_completed_rate_by_path`` and ``scenarios`` (one dict per
         run: ``scenario``, ``path``, ``human``, ``seed``, ``resolution``, ``cost``,
         ``constraint``, ``task_completed``, ``status`` and :data:`REPORTED_METRICS`).
         A set without scenarios is left out.
@@ -116,7 +117,7 @@ class ValidationReport:
         }
 
     def table(self) -> str:
-        """One line per candidate and set: aggregate cost and completion rate.
+        """One line per candidate and set: aggregate cost and task-completed rate.
 
         Returns
         -------
@@ -126,12 +127,12 @@ class ValidationReport:
         for label, sets in self.sets.items():
             for name, s in sets.items():
                 by_path = ", ".join(
-                    f"{k} {v:.0%}" for k, v in s["completion_rate_by_path"].items()
+                    f"{k} {v:.0%}" for k, v in s["task_completed_rate_by_path"].items()
                 )
                 lines.append(
                     f"{label:>12} {name:>10}: cost {s['aggregate']:.4g} "
                     f"(objective {s['objective']:.4g}), task completed "
-                    f"{s['completion_rate']:.0%} ({by_path})"
+                    f"{s['task_completed_rate']:.0%} ({by_path})"
                 )
         return "\n".join(lines)
 
@@ -231,11 +232,11 @@ def fragility(
     Returns
     -------
     dict
-        ``base`` (``aggregate``, ``objective``, ``completion_rate`` of ``x``),
+        ``base`` (``aggregate``, ``objective``, ``task_completed_rate`` of ``x``),
         ``steps``, ``perturbations`` (per gain and signed step: ``variable``,
-        ``relative``, ``value``, ``aggregate``, ``completion_rate``, ``d_aggregate``,
-        ``d_completion``), and ``worst`` per step (``"1%"``...): the largest cost
-        increase and completion drop with the perturbation that caused each.
+        ``relative``, ``value``, ``aggregate``, ``task_completed_rate``, ``d_aggregate``,
+        ``d_task_completed_rate``), and ``worst`` per step (``"1%"``...): the largest cost
+        increase and task-completed-rate drop with the perturbation that caused each.
     """
     x = problem.check_X(x)[0]
     scen = problem.held_out if scenarios is None else scenarios
@@ -254,16 +255,16 @@ def fragility(
                 X.append(xp)
                 rows.append((problem.variables[j].name, sign * st, float(xp[j])))
     ev = problem.evaluate(np.array(X), scen, engine=engine)
-    base_c, base_r = float(ev.aggregate[0]), float(ev.completion_rate[0])
+    base_c, base_r = float(ev.aggregate[0]), float(ev.task_completed_rate[0])
     pert: list[dict[str, Any]] = [
         {
             "variable": name,
             "relative": rel,
             "value": value,
             "aggregate": float(ev.aggregate[i + 1]),
-            "completion_rate": float(ev.completion_rate[i + 1]),
+            "task_completed_rate": float(ev.task_completed_rate[i + 1]),
             "d_aggregate": float(ev.aggregate[i + 1]) - base_c,
-            "d_completion": float(ev.completion_rate[i + 1]) - base_r,
+            "d_task_completed_rate": float(ev.task_completed_rate[i + 1]) - base_r,
         }
         for i, (name, rel, value) in enumerate(rows)
     ]
@@ -271,19 +272,19 @@ def fragility(
     for st in steps:
         sub = [p for p in pert if abs(abs(p["relative"]) - st) < 1e-12]
         c = max(sub, key=lambda p: p["d_aggregate"])
-        r = min(sub, key=lambda p: p["d_completion"])
+        r = min(sub, key=lambda p: p["d_task_completed_rate"])
         worst[f"{100 * st:g}%"] = {
             "d_aggregate": c["d_aggregate"],
             "d_aggregate_at": f"{c['variable']} {100 * c['relative']:+g}%",
-            "d_completion": r["d_completion"],
-            "d_completion_at": f"{r['variable']} {100 * r['relative']:+g}%",
+            "d_task_completed_rate": r["d_task_completed_rate"],
+            "d_task_completed_rate_at": f"{r['variable']} {100 * r['relative']:+g}%",
         }
     return {
         "n_scenarios": len(ev.scenarios),
         "base": {
             "aggregate": base_c,
             "objective": float(ev.objective[0]),
-            "completion_rate": base_r,
+            "task_completed_rate": base_r,
         },
         "steps": list(steps),
         "perturbations": pert,

@@ -139,7 +139,7 @@ def robustness_rows() -> tuple[list[str], list[list[str]]]:
             keys.append(key)
             table[key] = {}
         table[key][c["controller"]] = (
-            f"{100 * c['completion_rate']:.0f}%, {_g(c['rms_path_error_mm_median'])}, "
+            f"{100 * c['task_completed_rate']:.0f}%, {_g(c['rms_path_error_mm_median'])}, "
             f"{_g(c['peak_motor_speed_rad_s_median'], 2)}"
         )
     head = ["path", "human", "encoder (counts/rev)"] + [LABELS.get(c, c) for c in ctrls]
@@ -195,7 +195,7 @@ def bench_tuning_rows() -> tuple[list[str], list[list[str]]]:
         "wall (s)",
         "best training objective",
         "held-out cost",
-        "held-out completion",
+        "held-out task completed",
     ]
     s = data["start"]
     rows = [
@@ -206,7 +206,7 @@ def bench_tuning_rows() -> tuple[list[str], list[list[str]]]:
             "-",
             _g(s["best_training_objective"]),
             _g(s["held_out_cost"]),
-            f"{100 * s['held_out_completion']:.0f}%",
+            f"{100 * s['held_out_task_completed_rate']:.0f}%",
         ]
     ]
     for r in data["rows"]:
@@ -218,7 +218,7 @@ def bench_tuning_rows() -> tuple[list[str], list[list[str]]]:
                 f"{r['wall_s']:.1f}",
                 _g(r["best_training_objective"]),
                 _g(r["held_out_cost"]),
-                f"{100 * r['held_out_completion']:.0f}%",
+                f"{100 * r['held_out_task_completed_rate']:.0f}%",
             ]
         )
     return head, rows

@@ -166,7 +166,7 @@ def plot_held_out(report, title):
     ax1.set_yscale("log")
     ax1.set_ylabel("held-out run cost (mm-equivalent)")
     ax1.set_title(title)
-    rate = [report.sets[k]["test"]["completion_rate"] for k in labels]
+    rate = [report.sets[k]["test"]["task_completed_rate"] for k in labels]
     agg = [report.sets[k]["test"]["aggregate"] for k in labels]
     ax2.bar(labels, rate)
     ax2.set_ylim(0, 1.05)
@@ -217,11 +217,11 @@ print(f"{'law':26s} {'gains':20s} {'held-out CVaR':>14s} {'mean':>9s} {'complete
 for law, label, s in rows:
     print(
         f"{law:26s} {label:20s} {s['aggregate']:14.4g} {s['mean_cost']:9.4g} "
-        f"{s['completion_rate']:10.0%}"
+        f"{s['task_completed_rate']:10.0%}"
     )
 best = min(rows, key=lambda r: r[2]["aggregate"])
 print(
     f"\nlowest held-out CVaR: {best[0]} with {best[1]} gains "
-    f"({best[2]['aggregate']:.4g}, {best[2]['completion_rate']:.0%} completed)"
+    f"({best[2]['aggregate']:.4g}, {best[2]['task_completed_rate']:.0%} completed)"
 )
 engine.close()

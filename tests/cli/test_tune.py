@@ -701,7 +701,7 @@ def test_a_three_link_tune_runs_from_the_command_line_to_its_gains_file(path, tm
     held = val["sets"]["tuned"]["test"]
     assert prov["figures"]["test"] == {
         "cost": held["aggregate"],
-        "completion_rate": held["completion_rate"],
+        "task_completed_rate": held["task_completed_rate"],
     }
     sim = tmp_path / "sim"  # the file's robot, a 3-link chain, runs
     args = ["simulate", "--gains-file", str(out / "gains.json"), "--path", path]

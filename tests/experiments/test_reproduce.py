@@ -147,7 +147,7 @@ def test_robustness_rows_small(tmp_path):
     assert len(rows) == len(CONTROLLER_NAMES)
     for row in rows:
         assert row["encoder_counts_per_rev"] == 2000 and row["reference"] == "path"
-        assert 0.0 <= row["completion_rate"] <= 1.0
+        assert 0.0 <= row["task_completed_rate"] <= 1.0
     files = write_reproduction(rep, tmp_path)  # the study ran: its file is written
     assert json.loads(files["robustness"].read_text())["robustness"] == json.loads(
         json.dumps(rows, default=str)
@@ -163,13 +163,13 @@ def test_completed_means_the_path_was_followed_not_only_its_end_reached(full_ell
     """The leader drags the end effector to X_d(t_f) whatever the controller does, so
     reaching the end point alone would call a 580 mm excursion "completed" (the paper's
     ellipse claim is that the classical controller does *not* achieve the task)."""
-    from cobot_design.experiments.reproduce import COMPLETION_MAX_PATH_ERROR_MM
+    from cobot_design.simulation.vocabulary import TASK_MAX_PATH_ERROR_MM
 
     e = full_ellipse["classical-paper-gains"]
     assert e["end_reached"] and e["max_path_error_mm"] > 100.0
     assert not e["task_completed"]
     for label, entry in full_ellipse.items():
-        on_path = entry["max_path_error_mm"] <= COMPLETION_MAX_PATH_ERROR_MM
+        on_path = entry["max_path_error_mm"] <= TASK_MAX_PATH_ERROR_MM
         assert entry["task_completed"] == (entry["end_reached"] and on_path), label
     assert full_ellipse["velocity-ratio"]["task_completed"]
 

@@ -87,7 +87,7 @@ def test_tuning_a_chain_runs_end_to_end_and_improves_on_its_start():
     )
     start = [0.8, 0.8, 0.8, 0.05, 0.05, 0.05]  # ten times the chain's defaults
     bounds = [(1e-3, 5.0)] * 3 + [(1e-4, 1.0)] * 3
-    req = Requirements(w_completion=0.0, w_incomplete=0.0)  # 2 s cannot finish the path
+    req = Requirements(w_uncovered=0.0, w_incomplete=0.0)  # 2 s cannot finish the path
     problem = TuningProblem(
         "velocity-ratio", gain_variables(CHAIN_GAINS, start, bounds), train, requirements=req
     )

@@ -380,3 +380,23 @@ def test_a_huge_scenario_set_is_refused_before_it_is_built(tmp_path):
     )
     with pytest.raises(ValueError, match=r"1000000 scenarios"):
         load_config(_write(tmp_path, grid, "grid.toml"))
+
+
+def test_old_requirement_names_are_read_with_a_warning_naming_old_and_new(tmp_path):
+    # issue 23: "completion" named the task, the end and the path coverage; one word each now
+    from cobot_design.simulation.vocabulary import RenamedWarning
+
+    old = BASE + "[requirements]\ncompletion_max_path_error_mm = 15.0\nw_completion = 50.0\n"
+    with pytest.warns(RenamedWarning) as seen:
+        cfg = load_config(_write(tmp_path, old))
+    assert [str(w.message) for w in seen] == [
+        "tune.toml [requirements]: 'completion_max_path_error_mm' is the old name of "
+        "'task_max_path_error_mm'; read as 'task_max_path_error_mm' (rename it)",
+        "tune.toml [requirements]: 'w_completion' is the old name of 'w_uncovered'; read as "
+        "'w_uncovered' (rename it)",
+    ]
+    assert cfg.requirements.task_max_path_error_mm == 15.0
+    assert cfg.requirements.w_uncovered == 50.0
+    both = BASE + "[requirements]\nw_completion = 50.0\nw_uncovered = 40.0\n"
+    with pytest.raises(ValueError, match=r"^tune.toml \[requirements\]: 'w_completion' is the"):
+        load_config(_write(tmp_path, both))

@@ -53,7 +53,7 @@ def test_dask_local_cluster_gives_the_same_costs_and_gains_as_threads():
         "velocity-ratio",
         gain_variables(names, PAPER["circle"], bounds),
         train,
-        requirements=Requirements(w_completion=0.0, w_incomplete=0.0),
+        requirements=Requirements(w_uncovered=0.0, w_incomplete=0.0),
     )
     X = np.array([PAPER["circle"], PAPER["ellipse"], [0.3, 0.3, 0.02, 0.02]])
     opts = {"popsize": 4}

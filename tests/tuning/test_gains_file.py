@@ -168,7 +168,7 @@ def test_tuning_robot_records_the_spread_and_the_tuned_parameters():
     robot = robot_from_record(rec)
     assert robot == CobotParams(m1=0.7, m2=0.5, r_r=0.05)  # m1: the middle of its range
     assert rec["varied"] == {"m1": [0.6, 0.8]}
-    prov = tuning_provenance(problem, {"train": {"cost": 1.0, "completion_rate": 0.5}})
+    prov = tuning_provenance(problem, {"train": {"cost": 1.0, "task_completed_rate": 0.5}})
     assert prov["scenarios"]["train"]["size"] == 2 and prov["scenarios"]["test"]["names"] == ["h"]
     assert prov["sensing"] == ["prototype"] and prov["figures"]["train"]["cost"] == 1.0
     chain = ScenarioSet([Scenario("c", "ellipse", links=3, t_f=1.0)])

@@ -24,7 +24,7 @@ START = [0.0752, 0.0862, 0.0050, 0.0050]  # the paper's circle gains
 def problem():
     train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=1.5), seed=[0, 1])
     # short runs cannot finish the path: judge the path error and effort only
-    req = Requirements(w_completion=0.0, w_incomplete=0.0)
+    req = Requirements(w_uncovered=0.0, w_incomplete=0.0)
     return TuningProblem(
         "velocity-ratio", gain_variables(NAMES, START, BOUNDS), train, requirements=req
     )

@@ -44,7 +44,7 @@ def test_evaluate_two_scenarios_two_gain_vectors_matches_direct_runs():
     p = _problem()
     X = np.array([PAPER["circle"], [0.3, 0.3, 0.02, 0.02]])
     ev = p.evaluate(X)
-    assert ev.costs.shape == ev.constraints.shape == ev.completed.shape == (2, 2)
+    assert ev.costs.shape == ev.constraints.shape == ev.task_completed.shape == (2, 2)
     assert ev.aggregate.shape == ev.objective.shape == (2,)
     assert ev.scenarios == ("c", "e") and ev.n_simulations == 4
     assert np.all(np.isfinite(ev.costs))

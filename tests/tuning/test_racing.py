@@ -44,7 +44,7 @@ def problem():
     train = ScenarioSet.grid(base, seed=[0, 1, 2, 3])
     # short runs cannot finish the path: judge the path error and effort; CVaR of the
     # worst half, so that a few scenarios already bound the objective
-    req = Requirements(w_completion=0.0, w_incomplete=0.0, aggregate="cvar", cvar_alpha=0.5)
+    req = Requirements(w_uncovered=0.0, w_incomplete=0.0, aggregate="cvar", cvar_alpha=0.5)
     return TuningProblem(
         "velocity-ratio", gain_variables(NAMES, START, BOUNDS), train, requirements=req
     )

@@ -30,7 +30,7 @@ def test_incomplete_and_off_path_runs_pay():
     off = {**GOOD, "max_path_error_mm": 25.0}  # end reached but left the path: not the task
     assert not r.task_completed(off) and not task_completed(off)
     assert r.run_cost(off) == pytest.approx(2.0 + 2.5 + 0.2 + 20.0)
-    assert Requirements(completion_max_path_error_mm=30.0).task_completed(off)
+    assert Requirements(task_max_path_error_mm=30.0).task_completed(off)
 
 
 @pytest.mark.parametrize("bad", [math.inf, math.nan, None])
@@ -125,8 +125,8 @@ def _run(max_err, progress, end_reached, status="ok"):
 @pytest.mark.parametrize("bound", [20.0, 12.0])
 def test_run_cost_has_no_jump_at_the_error_bound_or_when_the_end_is_reached(bound):
     """The old cost jumped by w_incomplete = 20 at the 20 mm bound and by the indicator
-    plus w_completion (1 - p) when the end counted as reached."""
-    r = Requirements(completion_max_path_error_mm=bound)
+    plus w_uncovered (1 - p) when the end counted as reached."""
+    r = Requirements(task_max_path_error_mm=bound)
     eps = 1e-6
     below, above = (
         r.run_cost(_run(bound - eps, 1.0, True)),
@@ -142,7 +142,7 @@ def test_run_cost_has_no_jump_at_the_error_bound_or_when_the_end_is_reached(boun
     # small changes anywhere around the bound and the dead band: small changes of cost
     rng = np.random.default_rng(0)
     lip_e = r.w_max + r.w_incomplete / r.incomplete_error_width_mm
-    lip_u = r.w_completion + r.w_incomplete / r.incomplete_progress_width
+    lip_u = r.w_uncovered + r.w_incomplete / r.incomplete_progress_width
     for _ in range(200):
         e = bound + rng.uniform(-10, 10)
         p = 1 - rng.uniform(0, 0.2)
@@ -176,7 +176,7 @@ def test_diverged_runs_stay_finite_and_dearest_near_the_bound():
     for p in (0.0, 0.5, 1.0):
         c = r.run_cost({"status": "diverged", "progress": p, "max_path_error_mm": math.inf})
         assert math.isfinite(c) and c >= r.divergence_penalty
-    assert r.run_cost({"status": "diverged"}) == r.divergence_penalty + r.w_completion
+    assert r.run_cost({"status": "diverged"}) == r.divergence_penalty + r.w_uncovered
 
 
 def test_cvar_is_the_default_aggregate():
@@ -194,3 +194,13 @@ def test_a_negative_error_or_speed_is_refused_not_scored(key):
     m[key] = -1e9
     with pytest.raises(ValueError, match=f"metric {key} must be >= 0"):
         Requirements().run_cost(m)
+
+
+def test_requirements_from_old_names_warn_and_equal_the_new():
+    from cobot_design.simulation.vocabulary import RenamedWarning
+
+    with pytest.warns(RenamedWarning, match="'completion_max_path_error_mm' is the old name"):
+        r = Requirements.from_dict({"completion_max_path_error_mm": 10.0})
+    assert r == Requirements(task_max_path_error_mm=10.0)
+    assert Requirements.from_dict(r.to_dict()) == r  # the current names: no warning
+    assert "completion_max_path_error_mm" not in r.to_dict()

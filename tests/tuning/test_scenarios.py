@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from cobot_design.simulation.vocabulary import TASK_MAX_PATH_ERROR_MM
 from cobot_design.tuning.scenarios import (
     MOTOR_ACCEL_LIMIT,
     MOTOR_SPEED_LIMIT,
@@ -60,7 +61,7 @@ def test_sensing_matches_the_experiments_presets():
     explicit = Scenario("s", "circle", sensing={"resolution": 4096, "cutoff_hz": 30.0})
     assert explicit.sensors() == sensing_preset("prototype", 4096)["sensors"]
     assert PATH_INDEXED_SLACK == reproduce.PATH_INDEXED_SLACK
-    assert Requirements().completion_max_path_error_mm == reproduce.COMPLETION_MAX_PATH_ERROR_MM
+    assert Requirements().task_max_path_error_mm == TASK_MAX_PATH_ERROR_MM
 
 
 def test_dict_round_trip_json_toml_pickle():

@@ -38,12 +38,16 @@ def test_validate_reports_the_three_sets_per_candidate():
         assert set(d["sets"][label]) == {"train", "validation", "test"}
         tr = d["sets"][label]["train"]
         assert tr["n_scenarios"] == 2 and len(tr["scenarios"]) == 2
-        assert 0.0 <= tr["completion_rate"] <= 1.0
-        assert set(d["sets"][label]["test"]["completion_rate_by_path"]) == {"ellipse"}
+        assert 0.0 <= tr["task_completed_rate"] <= 1.0
+        assert set(d["sets"][label]["test"]["task_completed_rate_by_path"]) == {"ellipse"}
         assert [r["scenario"] for r in d["sets"][label]["validation"]["scenarios"]] == ["v"]
     ev = p.evaluate(np.array([PAPER["circle"], [0.3, 0.3, 0.02, 0.02]]), p.held_out)
     assert d["sets"]["other"]["test"]["aggregate"] == ev.aggregate[1]
     assert d["sets"]["paper"]["test"]["scenarios"][0]["cost"] == ev.costs[0, 0]
+    row = d["sets"]["paper"]["test"]["scenarios"][0]
+    # one word per meaning (issue 23): every row read 'completed': None next to task_completed
+    assert "completed" not in row and isinstance(row["end_reached"], bool)
+    assert row["task_completed"] == bool(ev.task_completed[0, 0])
     assert "paper" in rep.table()
     with pytest.raises(ValueError, match="'bad'.*3 values"):
         validate(p, {"bad": [1.0, 2.0, 3.0]})
@@ -73,10 +77,12 @@ def test_fragility_scales_one_gain_at_a_time_both_signs():
     assert pert[k]["value"] == pytest.approx(0.475)
     assert pert[k]["aggregate"] == ev.aggregate[1]
     assert pert[k]["d_aggregate"] == pytest.approx(ev.aggregate[1] - ev.aggregate[0])
-    assert pert[k]["d_completion"] == ev.completion_rate[1] - ev.completion_rate[0]
+    assert (
+        pert[k]["d_task_completed_rate"] == ev.task_completed_rate[1] - ev.task_completed_rate[0]
+    )
     worst = f["worst"]["5%"]
     five = [q for q in pert if abs(q["relative"]) == 0.05]
     assert worst["d_aggregate"] == max(q["d_aggregate"] for q in five)
-    assert worst["d_completion"] == min(q["d_completion"] for q in five)
+    assert worst["d_task_completed_rate"] == min(q["d_task_completed_rate"] for q in five)
     with pytest.raises(ValueError, match="steps"):
         fragility(p, x, steps=(1.5,))
