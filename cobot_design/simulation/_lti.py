@@ -1,7 +1,8 @@
 """python-control, imported on first use (it costs about 0.9 s: scipy.signal, matplotlib).
 
 The default simulation needs none of it: the first-order servo ``1 / (T s + 1)`` is
-realised directly (:mod:`.motor`) and the ideal sensors have no filter. A user's LTI
+realised directly (:mod:`.motor`), and so is the default (prototype) first-order velocity
+filter given by its cut-off (:mod:`.sensors`); the ideal sensors have no filter. A user's LTI
 object (a servo or a velocity filter) implies python-control is already imported, so
 :func:`is_lti` answers without importing it.
 """

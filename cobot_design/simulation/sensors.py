@@ -146,9 +146,17 @@ class Sensors:
         w = 2 * np.pi * self.filter
         return ct.ss(ct.tf([w], [1.0, w]))
 
+    def _first_order_rad_s(self) -> float | None:
+        """The cut-off of a first-order filter given in Hz, rad/s; ``None`` otherwise."""
+        if self.velocity == "ideal" or self.filter is None or is_lti(self.filter):
+            return None
+        return float(2 * np.pi * self.filter)
+
     @property
     def n_filter_states(self) -> int:
         """Filter order per joint."""
+        if self._first_order_rad_s() is not None:  # no python-control for the default
+            return 1
         sys = self.filter_system()
         return 0 if sys is None else sys.nstates
 
@@ -170,10 +178,22 @@ class Sensors:
         C_d : numpy.ndarray, shape (1, n_f)
             ``n_f`` is :attr:`n_filter_states` (0 without a filter: empty matrices).
         """
+        key = float(T_s)
+        w = self._first_order_rad_s()
+        if w is not None and key not in self._zoh:
+            # the first-order filter (the prototype's) without python-control: the
+            # realisation ss(tf([w], [1, w])) gives (A = -w, B = 1, C = w), discretised as
+            # scipy.signal.cont2discrete's zoh does, expm of [[A, B], [0, 0]] T_s: the
+            # same bits (tests/simulation/test_sensors.py compares them)
+            from scipy.linalg import expm
+
+            ms = expm(key * np.array([[-w, 1.0], [0.0, 0.0]]))
+            self._zoh[key] = (ms[:1, :1].copy(), ms[:1, 1:].copy(), np.array([[w]]))
+        if key in self._zoh:
+            return tuple(m.copy() for m in self._zoh[key])
         sys = self.filter_system()
         if sys is None:
             return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))
-        key = float(T_s)
         if key not in self._zoh:
             if np.any(np.abs(np.asarray(sys.D)) > 0):
                 raise ValueError("velocity filter must be strictly proper")

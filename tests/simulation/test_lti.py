@@ -24,21 +24,21 @@ def test_importing_the_simulation_does_not_import_python_control():
     assert _modules_after("import cobot_design.simulation") == "False False"
 
 
-def test_an_unfiltered_run_does_not_import_python_control():
-    # the default settings (prototype) filter the velocities, which imports it (below)
+def test_a_default_run_does_not_import_python_control():
+    # the default is the prototype's first-order 30 Hz filter, discretised directly
     code = (
-        "import cobot_design as cd; r = cd.simulate('circle', t_f=0.05, settings='ideal'); "
-        "assert r.t.size"
+        "import cobot_design as cd; r = cd.simulate('circle', t_f=0.05); "
+        "assert r.metadata['sensors']['filter'] == 30.0"
     )
     assert _modules_after(code) == "False False"
+    ideal = "import cobot_design as cd; r = cd.simulate('circle', t_f=0.05, settings='ideal')"
+    assert _modules_after(ideal) == "False False"
 
 
-def test_a_filtered_run_imports_it_when_used():
-    code = (
-        "from cobot_design.simulation import Sensors; "
-        "Sensors(velocity='difference', filter=20.0).n_filter_states"
-    )
-    assert _modules_after(code) == "True True"
+def test_a_filter_imports_it_when_its_lti_object_is_asked_for():
+    make = "from cobot_design.simulation import Sensors; s = Sensors.encoder(4096, 20.0); "
+    assert _modules_after(make + "s.n_filter_states, s.discrete_filter(1e-3)") == "False False"
+    assert _modules_after(make + "s.filter_system()") == "True True"
 
 
 @pytest.mark.parametrize("T", [1e-4, 0.003, 0.01, 1 / 3, 0.07, 2.5])

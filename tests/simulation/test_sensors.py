@@ -111,3 +111,17 @@ def test_discrete_filter_is_computed_once_per_period_and_returned_as_copies():
     assert list(s._zoh) == [1e-3]
     assert s.discrete_filter(2e-3)[0][0, 0] < Ad2[0, 0] and len(s._zoh) == 2
     assert s == Sensors.encoder(16384, 30.0)  # the cache is not part of the value
+
+
+@pytest.mark.parametrize("hz", [30.0, 0.3, 7.77, 1000.0])
+@pytest.mark.parametrize("T_s", [1e-3, 2e-4, 5e-3, 1 / 3])
+def test_first_order_filter_without_python_control_has_python_controls_bits(hz, T_s):
+    """The default (prototype) filter is discretised without python-control (issue 23: it
+    is the default now, and importing python-control costs about a second), to the bit."""
+    direct = Sensors.encoder(16384, hz)
+    via_lti = Sensors(16384, "difference", control.tf([2 * np.pi * hz], [1.0, 2 * np.pi * hz]))
+    assert direct.n_filter_states == via_lti.n_filter_states == 1
+    for a, b in zip(direct.discrete_filter(T_s), via_lti.discrete_filter(T_s), strict=True):
+        assert a.shape == b.shape and np.array_equal(a, b)
+    d = control.c2d(direct.filter_system(), T_s, method="zoh")
+    assert np.array_equal(direct.discrete_filter(T_s)[0], d.A)
