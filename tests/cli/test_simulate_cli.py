@@ -244,3 +244,25 @@ def test_a_start_off_the_path_is_pointed_out(tmp_path, capsys):
     assert "note: the initial pose is 80.0 mm from the path's start" in capsys.readouterr().out
     assert main([*args, "--start", "path", "--out", str(tmp_path / "b")]) == 0
     assert "note:" not in capsys.readouterr().out
+
+
+def test_simulate_a_generated_path_as_shipped_does_the_task(tmp_path, capsys):
+    # issue 23: the defaults (ideal sensing, the path's nominal time) were not those the
+    # default gains were tuned for; now the prototype's encoders and the tuner's duration
+    from cobot_design.paths.generate import traversal_duration
+    from cobot_design.simulation.human import HUMANS
+
+    out = tmp_path / "g"
+    args = ["simulate", "--path", "generated:segment:7", "--human", "pusher", "--no-plots"]
+    assert main([*args, "--out", str(out)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first == "velocity-ratio-no-omega-startup on generated:segment:7 with pusher: ok"
+    meta = json.loads((out / "result.json").read_text())
+    assert meta["task_completed"] is True and meta["status"] == "ok"
+    assert meta["metadata"]["sensors"] == {
+        "counts_per_rev": 16384,
+        "velocity": "difference",
+        "filter": 30.0,
+    }
+    want = traversal_duration("generated:segment:7", HUMANS["pusher"])
+    assert abs(meta["metadata"]["t_f"] - want) < 1e-12
