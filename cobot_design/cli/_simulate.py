@@ -82,8 +82,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--t-f",
         type=positive_float,
         default=None,
-        help="duration, s (default: the path's; for a generated path the time the human "
-        "needs, with 25%% slack)",
+        help="duration, s (default: the path's, x1.25 with --reference path; for a "
+        "generated path the time the human needs, with 25%% slack)",
     )
     p.add_argument(
         "--T-s",

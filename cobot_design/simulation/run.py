@@ -52,7 +52,7 @@ from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment, load_curve
-from ..paths.generate import generated_curve, is_generated, traversal_duration
+from ..paths.generate import DURATION_SLACK, generated_curve, is_generated, traversal_duration
 from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.ik_chain import Redundancy, chain_joint_path
 from ..paths.presets import PAPER_EXPERIMENTS
@@ -434,6 +434,7 @@ def prepare(
         backend=backend,
         redundancy=redundancy,
     )
+    run = _task_duration(path, run, [run.human])  # simulate has set it for its human
     chunk = _check_chunk(chunk)
     T_s, substeps, ref = run.timing.T_s, run.timing.substeps, run.reference
     curve = resolve_path(path, run.timing.t_f)
@@ -549,15 +550,23 @@ def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any
 
 
 def _task_duration(path: Any, run: RunSettings, humans: Sequence[Any]) -> RunSettings:
-    """``run`` with a generated path's default duration: the slowest human's, with slack.
+    """``run`` with the default duration of the tuner's scenarios when ``t_f`` is not given.
 
-    :func:`~cobot_design.paths.generate.traversal_duration` (1.25 times the predicted
-    traversal time), as the tuner's scenarios: the path's nominal time left a pusher
-    short of the end. Other paths, or a ``t_f`` given, keep ``run`` as it is.
+    A generated path: :func:`~cobot_design.paths.generate.traversal_duration` of the
+    slowest human (1.25 times its predicted traversal time; the path's nominal time left
+    a pusher short of the end). A path-indexed run on another path: 1.25 times the
+    path's nominal time (a human on its own pace needs slack). Otherwise, or with a
+    ``t_f`` given, ``run`` as it is (the path's own time: 30 s circle, 20 s ellipse).
     """
-    if run.timing.t_f is not None or not is_generated(path) or not humans:
+    if run.timing.t_f is not None:
         return run
-    return run.with_(t_f=max(traversal_duration(str(path), get_human(h)) for h in humans))
+    if is_generated(path):
+        if not humans:
+            return run
+        return run.with_(t_f=max(traversal_duration(str(path), get_human(h)) for h in humans))
+    if run.reference.mode == "path":
+        return run.with_(t_f=DURATION_SLACK * resolve_path(path).t_f)
+    return run
 
 
 def _check_chunk(chunk: Any) -> int:
@@ -1148,10 +1157,11 @@ def simulate(
     start : {"auto", "paper", "path"}, optional
         How ``q0`` is chosen when not given (module docstring; default ``"auto"``).
     t_f : float, optional
-        Duration, s (by default the path's: 30 s circle, 20 s ellipse, 20 s a waypoint
-        file; for a generated path the time the human needs to cover it with the
-        tuner's slack, :func:`~cobot_design.paths.generate.traversal_duration`, as the
-        tuner's scenarios, so a pusher has time to finish).
+        Duration, s, by default that of the tuner's scenarios: the path's (30 s circle,
+        20 s ellipse, 20 s a waypoint file), times 1.25 for a path-indexed reference; for
+        a generated path the time the human needs to cover it with that slack
+        (:func:`~cobot_design.paths.generate.traversal_duration`), so a pusher has time
+        to finish.
     T_s : float, optional
         Controller sample period, s (1 ms).
     substeps : int, optional

@@ -96,7 +96,8 @@ for row in rep.robustness:
     enc = row["encoder_counts_per_rev"] or "ideal"
     print(
         f"{row['experiment']:8s} {row['controller']:26s} enc={enc!s:6s} "
-        f"{row['human']:13s} {row['reference']:5s} completion {row['task_completed_rate']:4.0%} "
+        f"{row['human']:13s} {row['reference']:5s} task completed "
+        f"{row['task_completed_rate']:4.0%} "
         f"RMS median {row['rms_path_error_mm_median']:7.2f} mm"
     )
 

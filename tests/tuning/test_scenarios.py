@@ -388,3 +388,23 @@ def test_a_generated_scenario_runs_as_a_worker_task():
 def test_a_generated_path_that_cannot_be_drawn_fails_at_construction():
     with pytest.raises(ValueError, match=r"scenario 'g': generated-path spec .*too thin"):
         Scenario("g", "generated:arc:1:margin=0.25")
+
+
+@pytest.mark.parametrize(
+    "path, human, reference",
+    [
+        ("circle", "leader", "time"),
+        ("circle", "pusher", "path"),
+        ("ellipse", "noisy-pusher", "path"),
+        ("generated:segment:7", "pusher", "time"),
+        ("generated:arc:3", "slow-leader", "path"),
+    ],
+)
+def test_a_run_without_t_f_lasts_as_long_as_the_scenario(path, human, reference):
+    # issue 23: simulate ran a generated path for its nominal time (a pusher barely
+    # finished) and a path-indexed circle for 30 s, while the tuner gave both 25 % slack
+    from cobot_design.simulation import get_human, prepare, preset
+
+    s = Scenario("s", path, human=human, reference=reference)
+    prep = prepare(path, settings=preset("prototype", human=get_human(human)), reference=reference)
+    assert prep.settings["t_f"] == pytest.approx(s.duration, rel=1e-12)
