@@ -85,7 +85,7 @@ def test_toys_simulate_with_their_own_law(toys):
 
 def test_toys_tune_on_a_tiny_budget(toys):
     train = ScenarioSet([Scenario("toy", "circle", human="toy-spring", t_f=0.3)])
-    req = Requirements(w_completion=0.0, w_incomplete=0.0)  # 0.3 s cannot finish the path
+    req = Requirements(w_uncovered=0.0, w_incomplete=0.0)  # 0.3 s cannot finish the path
     problem = TuningProblem(
         GearFollower.name, gain_variables(["k"], [0.9], [(0.5, 1.5)]), train, requirements=req
     )

@@ -127,7 +127,7 @@ class HumanModel(ABC):
     The pattern of ``sympy.physics.mechanics``' actuators: a subclass declares its
     parameters as fields (:func:`human_param`) and implements one method,
     :meth:`force`, the force expression in terms of them. The loop evaluates it at
-    every RK4 stage (it enters Eq. (1) of [1]_ as ``J^T F``). Every model also has the
+    every RK4 stage (it enters the paper's Eq. (1) as ``J^T F``). Every model also has the
     aimed point's ``pace`` and the force noise (``noise_std``, ``seed``), which the
     loop supplies through :class:`HumanInputs`.
 

@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from cobot_design.simulation.vocabulary import TASK_MAX_PATH_ERROR_MM
 from cobot_design.tuning.scenarios import (
     MOTOR_ACCEL_LIMIT,
     MOTOR_SPEED_LIMIT,
@@ -60,7 +61,7 @@ def test_sensing_matches_the_experiments_presets():
     explicit = Scenario("s", "circle", sensing={"counts_per_rev": 4096, "cutoff_hz": 30.0})
     assert explicit.sensors() == sensing_preset("prototype", 4096)["sensors"]
     assert PATH_INDEXED_SLACK == reproduce.PATH_INDEXED_SLACK
-    assert Requirements().completion_max_path_error_mm == reproduce.COMPLETION_MAX_PATH_ERROR_MM
+    assert Requirements().task_max_path_error_mm == TASK_MAX_PATH_ERROR_MM
 
 
 def test_dict_round_trip_json_toml_pickle():
@@ -413,3 +414,23 @@ def test_sensing_presets_are_the_settings_registry_and_resolution_is_read_with_a
             register_sensing("coarse", coarse)
     finally:
         SENSING_PRESETS.pop("coarse", None)
+
+
+@pytest.mark.parametrize(
+    "path, human, reference",
+    [
+        ("circle", "leader", "time"),
+        ("circle", "pusher", "path"),
+        ("ellipse", "noisy-pusher", "path"),
+        ("generated:segment:7", "pusher", "time"),
+        ("generated:arc:3", "slow-leader", "path"),
+    ],
+)
+def test_a_run_without_t_f_lasts_as_long_as_the_scenario(path, human, reference):
+    # issue 23: simulate ran a generated path for its nominal time (a pusher barely
+    # finished) and a path-indexed circle for 30 s, while the tuner gave both 25 % slack
+    from cobot_design.simulation import get_human, prepare, preset
+
+    s = Scenario("s", path, human=human, reference=reference)
+    prep = prepare(path, settings=preset("prototype", human=get_human(human)), reference=reference)
+    assert prep.settings["t_f"] == pytest.approx(s.duration, rel=1e-12)
