@@ -184,12 +184,8 @@ class Layout:
 #: law memory, reference progress): :meth:`Simulator.split_state`.
 PLANT_BLOCKS = ("q", "dq", "xm", "s_h", "E", "P_h")
 CONTROLLER_BLOCKS = ("u", "q_prev", "xf", "mem", "s_r", "P_r")
-_PLANT_SIGNALS = (
-    "q", "dq", "w_s", "X", "F", "lam", "residual", "det_J", "path_error", "s_h", "sat_accel", "E"
-)  # fmt: skip
-_CONTROLLER_SIGNALS = (
-    "q_meas", "dq_meas", "w_s_cmd", "u", "sat_speed", "X_d", "dX_d", "q_d", "dq_d", "s_r"
-)  # fmt: skip
+_PLANT_SIGNALS = tuple("q dq w_s X F lam residual det_J path_error s_h sat_accel E".split())
+_CONTROLLER_SIGNALS = tuple("q_meas dq_meas w_s_cmd u sat_speed X_d dX_d q_d dq_d s_r".split())
 
 
 def _sub_layout(full: Layout, names: tuple[str, ...]) -> Layout:
