@@ -555,8 +555,10 @@ def _task_duration(path: Any, run: RunSettings, humans: Sequence[Any]) -> RunSet
 
     A generated path: :func:`~cobot_design.paths.generate.traversal_duration` of the
     slowest human (1.25 times its predicted traversal time; the path's nominal time left
-    a pusher short of the end). A path-indexed run on another path: 1.25 times the
-    path's nominal time (a human on its own pace needs slack). Otherwise, or with a
+    a pusher short of the end), or 1.25 times the nominal time for a human law the
+    prediction does not model (not an impedance :class:`Human`). A path-indexed run on
+    another path: 1.25 times the path's nominal time (a human on its own pace needs
+    slack). Otherwise, or with a
     ``t_f`` given, ``run`` as it is (the path's own time: 30 s circle, 20 s ellipse).
     """
     if run.timing.t_f is not None:
@@ -564,7 +566,11 @@ def _task_duration(path: Any, run: RunSettings, humans: Sequence[Any]) -> RunSet
     if is_generated(path):
         if not humans:
             return run
-        return run.with_(t_f=max(traversal_duration(str(path), get_human(h)) for h in humans))
+        models = [get_human(h) for h in humans]
+        impedance = [h for h in models if isinstance(h, Human)]
+        if len(impedance) < len(models):  # a law without a speed model
+            return run.with_(t_f=DURATION_SLACK * resolve_path(path).t_f)
+        return run.with_(t_f=max(traversal_duration(str(path), h) for h in impedance))
     if run.reference.mode == "path":
         return run.with_(t_f=DURATION_SLACK * resolve_path(path).t_f)
     return run
@@ -1321,7 +1327,7 @@ def simulate_batch(
         [run.human]
         if humans is None
         else [humans]
-        if isinstance(humans, (str, Human))
+        if isinstance(humans, (str, HumanModel))
         else list(humans),
     )
     prep = prepare(
