@@ -179,7 +179,7 @@ def per_sample(loop, z0, c, seq, n, every=None, targets=None) -> float:
     to the other processes sharing the cores.
     """
     every = n if every is None else every
-    y = np.empty((loop.ny, -(-n // every)))
+    y = np.empty((-(-n // every), loop.ny))
     acc = new_accumulator()
     t0 = time.thread_time()
     loop.run(z0, c, seq, y, n, np.inf, every=every, targets=targets, acc=acc)

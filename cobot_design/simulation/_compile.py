@@ -2,7 +2,7 @@
 
 :func:`compile_loop` generates C for the step Function with CasADi's code generator,
 appends a small sample-loop driver (the step called ``n`` times with the state carried,
-divergence checked, logs written column-major) and compiles it. The cache key is the
+divergence checked, the chosen signals logged row by row) and compiles it. The cache key is the
 SHA-256 of the generated source, the compiler command (``-O2`` by default,
 ``$COBOT_DESIGN_CFLAGS`` replaces it, e.g. ``"-O3 -march=native"``) and the CasADi
 version, so each structure is compiled once per machine. Calls go straight to the
@@ -170,14 +170,18 @@ class CompiledLoop:
             ctypes.c_double,
             ctypes.c_longlong,
             ctypes.c_longlong,
-            ctypes.c_longlong,
             ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_longlong,
             ctypes.c_void_p,
         ]
         self.nz = step.nnz_in(0)
         self.nc = step.nnz_in(1)
         self.nseq = step.nnz_in(2)
         self.ny = step.nnz_out(1)
+        self._all = np.arange(self.ny, dtype=np.int64)
+        self._no_targets = np.array([0.0, 0.0, -1.0, np.inf])
 
     def run(
         self,
@@ -193,6 +197,8 @@ class CompiledLoop:
         targets: np.ndarray | None = None,
         acc: np.ndarray | None = None,
         seq_start: int = 0,
+        columns: np.ndarray | None = None,
+        flags: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int]:
         """Run samples ``start .. start + n - 1``, logging every ``every``-th one.
 
@@ -204,8 +210,9 @@ class CompiledLoop:
             C-ordered ``(rows, nseq)`` per-sample inputs: row ``g - seq_start`` for sample
             ``g`` (by default the whole run's table, row ``g`` for sample ``g``).
         y : numpy.ndarray
-            C-ordered ``(ny, cols)`` log, written column-major (one row per signal):
-            sample ``g`` goes to column ``g // every`` when ``g % every == 0``.
+            C-ordered ``(rows, len(columns))`` log, one row per logged sample: sample
+            ``g`` goes to row ``g // every`` when ``g % every == 0`` (one contiguous
+            write per sample).
         n : int
             Samples to run.
         max_speed : float
@@ -223,6 +230,11 @@ class CompiledLoop:
         seq_start : int
             Sample of ``seq``'s first row: a run driven chunk by chunk passes each chunk
             of inputs with its first sample, so no table of the whole run is needed.
+        columns : numpy.ndarray of int64, optional
+            The entries of the step's ``y`` to log, in order (default: all ``ny``).
+        flags : numpy.ndarray of uint8, optional
+            One byte per logged sample (``flags[g // every]``): bit 0 the speed limit,
+            bit 1 the acceleration limit (a loop built with figures of merit only).
 
         Returns
         -------
@@ -247,20 +259,35 @@ class CompiledLoop:
             and seq.shape[0] >= first + n
         ):
             raise ValueError(f"seq must be C-contiguous float (>= {first + n}, {self.nseq})")
-        cols = -(-(start + n) // every)
+        rows_needed = -(-(start + n) // every)
+        if columns is None:
+            columns = self._all
+        elif not (
+            columns.dtype == np.int64
+            and columns.ndim == 1
+            and columns.flags.c_contiguous
+            and ((columns >= 0) & (columns < self.ny)).all()
+        ):
+            raise ValueError(f"columns must be C-contiguous int64 entries of 0 .. {self.ny - 1}")
+        width = columns.size
         if not (
             y.flags.c_contiguous
             and y.dtype == np.float64
             and y.ndim == 2
-            and y.shape[0] == self.ny
-            and y.shape[1] >= cols
+            and y.shape[1] == width
+            and y.shape[0] >= rows_needed
         ):
-            raise ValueError(f"y must be C-contiguous float ({self.ny}, >= {cols})")
+            raise ValueError(f"y must be C-contiguous float (>= {rows_needed}, {width})")
+        if flags is not None and not (
+            flags.dtype == np.uint8
+            and flags.ndim == 1
+            and flags.flags.c_contiguous
+            and flags.size >= rows_needed
+        ):
+            raise ValueError(f"flags must be C-contiguous uint8 (>= {rows_needed},)")
         if z0.size != self.nz or c.size != self.nc:
             raise ValueError(f"z0 needs {self.nz} and c {self.nc} entries")
-        if targets is None:
-            targets = np.array([0.0, 0.0, -1.0, np.inf])
-        targets = np.ascontiguousarray(targets, dtype=float)
+        targets = self._no_targets if targets is None else np.ascontiguousarray(targets, float)
         if acc is None:
             acc = new_accumulator()
         if not (
@@ -277,11 +304,13 @@ class CompiledLoop:
             z_out.ctypes.data,
             int(n),
             float(max_speed),
-            int(y.shape[1]),
             int(start),
             every,
             targets.ctypes.data,
             acc.ctypes.data,
+            columns.ctypes.data,
+            width,
+            None if flags is None else flags.ctypes.data,
         )
         return z_out, int(done)
 
@@ -299,9 +328,9 @@ class CompiledLoop:
             The log, one row per sample.
         """
         seq = np.ascontiguousarray(seq, dtype=float)
-        y = np.empty((self.ny, seq.shape[0]))
+        y = np.empty((seq.shape[0], self.ny))
         z_f, _ = self.run(z0, c, seq, y, seq.shape[0], np.inf)
-        return z_f.reshape(1, -1), y.T
+        return z_f.reshape(1, -1), y
 
 
 def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:

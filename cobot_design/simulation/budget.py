@@ -15,26 +15,27 @@ before anything is allocated, a run
 
 The estimate counts 8-byte values per sample (padded to whole chunks of the loop):
 
-- shared by the runs of a structure: the per-sample inputs (``n_seq`` values);
+- shared by the runs of a structure: the per-sample inputs (``n_seq`` values), the time
+  axis and a time-indexed run's constant reference progress (2);
 - before the runs, while the time-indexed reference is tabulated,
   :data:`REFERENCE_TEMPORARIES` more (freed before the first run);
-- kept per run: its log (``n_y`` values) plus 4 (time, progress of the reference,
-  saturation flags, and the kinetic energy, evaluated from the logged samples in blocks
-  whose temporaries stay under 1 MB), or with ``log_every = k > 1`` a ``1/k`` copy of
-  those and of the reference columns;
+- kept per run: the values its result stores (``n_y``: each signal once, the derived
+  ones made on first read, :attr:`~cobot_design.simulation.run.PreparedRun.log_width`)
+  and the two motor-limit flags (a byte each), or with ``log_every = k > 1`` a ``1/k``
+  copy of those and of the reference columns;
 - in flight per worker thread: the per-sample inputs again and 2 noise values when the
   human's force noise is on, 6 for the figures of merit, and with ``log_every > 1`` the
-  log buffer the thread reuses (``n_y / log_every`` values compiled, ``n_y`` in the
-  virtual machine).
+  log buffer the thread reuses (``n_y / log_every`` values compiled); the virtual
+  machine holds every logged value of every sample (``n_logged``).
 
-So ``values = n_seq + max(temporaries, workers * in_flight + n_runs * kept)``. Measured
+So ``values = shared + max(temporaries, workers * in_flight + n_runs * kept)``. Measured
 with ``tracemalloc`` on the 2-link cobot (velocity-ratio controller, encoder sensing,
-noisy leader, 18183 samples): peak 50.9 values per sample time-indexed (estimate 59),
-44.6 path-indexed (estimate 52); at 100001 samples the time-indexed preparation alone
-peaks at 41.8 (estimate 43). The 6 values for the figures of merit are spent only by
-the virtual machine (the compiled loop accumulates them), so the estimate errs ~16% on
-the safe side. Saving and plotting a result (the CLI) are not counted: they add up to
-about one more copy of its arrays.
+noisy leader, 18183 samples): peak 44.7 values per sample time-indexed (estimate 52.5),
+37.3 path-indexed (estimate 45.2). The 6 values for the figures of merit are spent only
+by the virtual machine (the compiled loop accumulates them), so the estimate errs on
+the safe side. Reading the derived arrays (the end-effector position, ``det J``, the
+gear residual, the applied command, the kinetic energy), saving and plotting a result
+(the CLI) are not counted: together about one more copy of its arrays.
 ``tests/simulation/test_budget.py`` checks the estimate against the measurement.
 """
 
@@ -149,6 +150,7 @@ def run_memory(
     chunk: int = 1000,
     n_reference: int = 8,
     decimating: bool = True,
+    n_logged: int | None = None,
 ) -> int:
     """Estimated peak memory of ``n_runs`` runs of ``n_samples`` samples, bytes.
 
@@ -157,7 +159,9 @@ def run_memory(
     n_samples : int
         Samples per run.
     n_y, n_seq : int
-        Logged values and per-sample inputs of one sample (the simulator's layouts).
+        Values a result stores per logged sample (:attr:`PreparedRun.log_width
+        <cobot_design.simulation.run.PreparedRun.log_width>`) and per-sample inputs
+        (the simulator's ``seq`` layout).
     time_indexed : bool
         Whether the reference is tabulated per sample (``reference="time"``).
     n_runs : int
@@ -176,6 +180,9 @@ def run_memory(
     decimating : bool
         Whether the loop keeps only every ``log_every``-th sample as it runs (the
         compiled loop); the virtual machine logs every sample and thins afterwards.
+    n_logged : int, optional
+        Values the loop logs per sample (the simulator's ``y`` layout; default
+        ``n_y``): what the virtual machine holds in flight.
 
     Returns
     -------
@@ -183,15 +190,20 @@ def run_memory(
         Bytes (module docstring: what is counted).
     """
     rows = -(-int(n_samples) // int(chunk)) * int(chunk)
-    buffer = n_y / (log_every if decimating else 1) if log_every > 1 else 0
-    flight = (n_seq + 2 if noise else 0) + 6 + buffer
-    if log_every > 1:
-        kept = (n_y + 4 + (n_reference if time_indexed else 0)) / log_every
+    if not decimating:  # the VM logs every signal of every sample, then keeps n_y
+        buffer = float(n_y if n_logged is None else n_logged)
     else:
-        kept = n_y + 4
+        buffer = n_y / log_every if log_every > 1 else 0
+    flight = (n_seq + 2 if noise else 0) + 6 + buffer
+    flags = 0.25  # the two motor-limit flags, a byte each
+    if log_every > 1:
+        kept = (n_y + flags + (n_reference if time_indexed else 0)) / log_every
+    else:
+        kept = n_y + flags
     runs = min(int(workers), int(n_runs)) * flight + int(n_runs) * kept
+    shared = n_seq + 2 / log_every  # the inputs; the time axis and a constant progress
     # the reference's temporaries are freed before the first run starts
-    values = n_seq + max(REFERENCE_TEMPORARIES if time_indexed else 1, runs)
+    values = shared + max(REFERENCE_TEMPORARIES if time_indexed else 1, runs)
     return int(math.ceil(8 * rows * values))
 
 
@@ -231,12 +243,13 @@ def check_run(
     log_every: int = 1,
     chunk: int = 1000,
     decimating: bool = True,
+    n_logged: int | None = None,
 ) -> int:
     """Refuse a run or batch whose estimated memory exceeds :func:`max_memory`.
 
     Parameters
     ----------
-    n_samples, n_y, n_seq, time_indexed, n_runs, workers, log_every, chunk, decimating
+    n_samples, n_y, n_seq, time_indexed, n_runs, workers, log_every, chunk, decimating, n_logged
         As :func:`run_memory`.
     t_f, T_s : float
         Duration and sample period, s (for the message).
@@ -263,6 +276,7 @@ def check_run(
         log_every=log_every,
         chunk=chunk,
         decimating=decimating,
+        n_logged=n_logged,
     )
     limit = max_memory()
     if need > limit:
@@ -270,7 +284,7 @@ def check_run(
         hint = ", use fewer runs or log_every > 1" if n_runs > 1 else ""
         raise ValueError(
             f"t_f = {t_f:g} s at T_s = {T_s:g} s ({n_samples} samples{batch}) needs "
-            f"about {format_bytes(need)} of memory ({n_y} logged values per sample), "
+            f"about {format_bytes(need)} of memory ({n_y} stored values per sample), "
             f"more than the limit of {format_bytes(limit)}; shorten t_f, lengthen T_s"
             f"{hint}, or raise the limit with {MAX_MEMORY_ENV} (e.g. 16GiB)"
         )

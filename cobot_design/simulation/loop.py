@@ -104,7 +104,7 @@ def _carried_blocks(reference: ReferenceMode) -> dict[str, str]:
     return {"P_h": "s_h", "P_r": "s_r"} if reference == "path" else {"P_h": "s_h"}
 
 
-#: Logged samples per block of the kinetic energy's evaluation (its temporaries).
+#: Logged samples per block of :meth:`Simulator.evaluate_rows` (its temporaries).
 _KE_BLOCK = 8192
 
 #: Samples per block of a run driven block by block (callable inputs, no progress bar):
@@ -198,9 +198,10 @@ class SimulatorRun:
 
     Attributes
     ----------
-    logs : numpy.ndarray, shape (n_y, n)
-        One row per logged signal (see :attr:`Simulator.y` for the layout), one column
-        per sample; columns from ``n_valid`` on are not meaningful.
+    logs : numpy.ndarray, shape (n, len(columns))
+        One row per logged sample, one column per logged signal (the entries
+        ``columns`` of :attr:`Simulator.y`, all by default); rows from ``n_valid`` (over
+        ``every``) on are not meaningful.
     n_valid : int
         Number of samples before the first divergent one (``n`` if none).
     diverged : str or None
@@ -211,11 +212,14 @@ class SimulatorRun:
     backend : {"compiled", "vm"}
         Where it ran.
     every : int
-        Column ``j`` of ``logs`` is sample ``j * every``.
+        Row ``j`` of ``logs`` is sample ``j * every``.
     accumulator : numpy.ndarray or None
         The compiled loop's figures of merit over every valid sample (fields
         :data:`~cobot_design.simulation._compile.ACC_FIELDS`); ``None`` from the
         virtual machine, whose ``logs`` then hold every sample.
+    flags : numpy.ndarray of uint8 or None
+        With ``flags=True``: per logged sample, bit 0 the speed limit and bit 1 the
+        acceleration limit (``sat_speed``, ``sat_accel`` of :attr:`Simulator.y`).
     """
 
     logs: np.ndarray
@@ -225,6 +229,7 @@ class SimulatorRun:
     backend: str
     every: int = 1
     accumulator: np.ndarray | None = None
+    flags: np.ndarray | None = None
 
 
 @dataclass
@@ -293,7 +298,9 @@ class Simulator:
     _path_data: ca.SX | None = field(init=False, repr=False, default=None)
     _scalars: tuple = field(init=False, repr=False, default=())
     _point_fn: ca.Function | None = field(init=False, repr=False, default=None)
-    _ke_fn: Callable[..., list[np.ndarray]] | None = field(init=False, repr=False, default=None)
+    _row_fns: dict[str, Callable[..., list[np.ndarray]]] = field(
+        init=False, repr=False, default_factory=dict
+    )
     compiled: CompiledLoop | None = field(init=False, repr=False, default=None)
     build_time: float = field(init=False, default=0.0)
 
@@ -377,10 +384,10 @@ class Simulator:
         """Kinetic energy ``T(q, dq)``, J, at logged samples (one per row of ``q``).
 
         Not computed in the loop: only the logged samples need it, so it is evaluated
-        after the run from the logged angles and velocities by the model's own
+        when asked (a result's ``kinetic_energy`` on first read) from the logged angles
+        and velocities by the model's own
         expression (``T`` of ``derivations/paper_cobot.md``, "Kinetic energy and
-        Lagrangian"; its instructions replayed in numpy,
-        :mod:`cobot_design.codegen._sx_numpy`).
+        Lagrangian"; :meth:`evaluate_rows`).
 
         Parameters
         ----------
@@ -393,18 +400,49 @@ class Simulator:
         -------
         numpy.ndarray, (n,)
         """
-        if q.shape[0] == 0:
-            return np.zeros(0)
-        if self._ke_fn is None:
-            f = self.model.functions["kinetic_energy"]
+        return self.evaluate_rows("kinetic_energy", (q, dq), p)[:, 0]
+
+    def evaluate_rows(self, name: str, rows: tuple[np.ndarray, ...], p: np.ndarray) -> np.ndarray:
+        """The model's Function ``name`` at logged samples: ``f(*row_k, p)`` per row ``k``.
+
+        What the loop computes from its state but need not log (the end-effector
+        position, ``det J``, the kinetic energy) is evaluated from the logged samples
+        by the model's own expression, its instructions replayed in numpy
+        (:mod:`cobot_design.codegen._sx_numpy`; CasADi's ``map`` for a Function that
+        calls others), in blocks of bounded temporaries.
+
+        Parameters
+        ----------
+        name : str
+            A key of ``self.model.functions`` whose inputs are ``(*rows, p)``.
+        rows : tuple of numpy.ndarray, each (n, k_i)
+            The per-sample inputs, one sample per row.
+        p : numpy.ndarray
+            The model's parameter vector.
+
+        Returns
+        -------
+        numpy.ndarray, (n, m)
+            The Function's (first, dense ``m x 1``) output at each sample.
+        """
+        n = rows[0].shape[0]
+        f = self.model.functions[name]
+        m = f.nnz_out(0)
+        out = np.empty((n, m))
+        if n == 0:
+            return out
+        fn = self._row_fns.get(name)
+        if fn is None:
             try:
-                self._ke_fn = NumpyEvaluator(f)
+                fn = NumpyEvaluator(f)
             except NotImplementedError:  # e.g. a call inside: CasADi's map instead
-                self._ke_fn = lambda a, b, c: [np.asarray(f.map(a.shape[1])(a, b, c))]
-        out = np.empty(q.shape[0])
-        for a in range(0, q.shape[0], _KE_BLOCK):  # bounded temporaries
-            b = min(a + _KE_BLOCK, q.shape[0])
-            out[a:b] = np.asarray(self._ke_fn(q[a:b].T, dq[a:b].T, p)[0]).ravel()
+                fn = lambda *a: [np.asarray(f.map(a[0].shape[1])(*a))]  # noqa: E731
+            self._row_fns[name] = fn
+        for a in range(0, n, _KE_BLOCK):  # bounded temporaries
+            b = min(a + _KE_BLOCK, n)
+            args = [np.ascontiguousarray(r[a:b].T) for r in rows]
+            val = np.asarray(fn(*args, p)[0]).reshape(m, -1)
+            out[a:b] = np.broadcast_to(val, (m, b - a)).T
         return out
 
     def _build_curve_point(self) -> ca.Function:
@@ -867,6 +905,8 @@ class Simulator:
         out: np.ndarray | None = None,
         log_every: int = 1,
         targets: np.ndarray | None = None,
+        columns: np.ndarray | None = None,
+        flags: bool = False,
     ) -> SimulatorRun:
         """Run ``seq.shape[0]`` samples from ``z0``; stop early on divergence.
 
@@ -887,8 +927,8 @@ class Simulator:
         progress : bool
             Print a progress bar on stderr (once the run has taken 0.3 s).
         out : numpy.ndarray, optional
-            A C-contiguous buffer of the log's shape to log into (reused by batches);
-            a fresh one by default.
+            A C-contiguous buffer of the log's shape (:meth:`log_shape`) to log into
+            (reused by batches); a fresh one by default.
         log_every : int
             Keep every ``log_every``-th sample in the log. The compiled loop decimates
             as it runs (the log holds ``ceil(rows / log_every)`` columns) and
@@ -898,6 +938,12 @@ class Simulator:
             ``(end_x, end_y, tol_m**2, s_end - tol_s)``: the task-completion test at
             which the accumulated figures of merit stop (see
             :func:`~cobot_design.simulation.result.compute_metrics`).
+        columns : numpy.ndarray of int64, optional
+            The entries of :attr:`y` to log, in order (default: all): a caller that
+            keeps fewer signals writes and holds only those.
+        flags : bool
+            Also return the two motor-limit flags of each logged sample as one byte
+            (:attr:`SimulatorRun.flags`).
 
         Returns
         -------
@@ -920,16 +966,31 @@ class Simulator:
                 seq = np.vstack([seq, np.repeat(seq[-1:], n_chunks * K - seq.shape[0], axis=0)])
             seq = np.ascontiguousarray(seq, dtype=float)
         every = int(log_every) if self.compiled is not None else 1
-        shape = self.log_shape(n_chunks * K, every)
+        width = self.y.size if columns is None else len(columns)
+        # the compiled loop writes the n samples it runs; the VM whole chunks
+        shape = self.log_shape(n if self.compiled is not None else n_chunks * K, every, width)
         if out is not None and out.shape == shape and out.flags.c_contiguous:
             logs = out
         else:
             logs = np.empty(shape)
+        if columns is not None:
+            columns = np.ascontiguousarray(columns, dtype=np.int64)
+        # the VM logs every signal of every chunk, then keeps the columns asked for
+        vm_logs = logs if self.compiled is not None or columns is None else None
+        if vm_logs is None:
+            vm_logs = np.empty(self.log_shape(n_chunks * K, 1))
+        flag_bytes = np.empty(shape[0], dtype=np.uint8) if flags else None
         z = np.asarray(z0, dtype=float)
         c = np.ascontiguousarray(c, dtype=float)
         sl_dq = self.y["dq"]
         acc = new_accumulator() if self.compiled is not None else None
-        opts: dict[str, Any] = {"every": every, "targets": targets, "acc": acc}
+        opts: dict[str, Any] = {
+            "every": every,
+            "targets": targets,
+            "acc": acc,
+            "columns": columns,
+            "flags": flag_bytes,
+        }
         n_valid = n
         shown = False
         one_call = n <= _ONE_CALL_SAMPLES  # longer runs: blocks, interruptible between them
@@ -964,10 +1025,12 @@ class Simulator:
                 else:
                     z_f, y = self.chunk_function(z, c, block[lo - first : lo - first + K].T)
                     z = np.array(z_f).ravel()
-                    logs[:, lo : lo + K] = np.array(y)
-                    y = logs[:, lo:hi]
-                    ok = np.isfinite(y).all(axis=0)
-                    ok &= np.abs(np.nan_to_num(y[sl_dq], nan=0.0)).max(axis=0) <= max_joint_speed
+                    vm_logs[lo : lo + K] = np.array(y).T
+                    y = vm_logs[lo:hi]
+                    ok = np.isfinite(y).all(axis=1)
+                    ok &= (
+                        np.abs(np.nan_to_num(y[:, sl_dq], nan=0.0)).max(axis=1) <= max_joint_speed
+                    )
                     bad_at = lo + int(np.argmin(ok)) if not ok.all() else None
                 if bad_at is not None:
                     n_valid = bad_at
@@ -988,33 +1051,51 @@ class Simulator:
             if acc is not None:
                 nonfinite = acc[ACC_FIELDS.index("bad")] == 1
             else:
-                nonfinite = not np.isfinite(logs[:, n_valid]).all()
+                nonfinite = not np.isfinite(vm_logs[n_valid]).all()
             diverged = (
                 "non-finite state" if nonfinite else f"joint speed above {max_joint_speed:g} rad/s"
             )
         backend = "compiled" if self.compiled is not None else "vm"
-        cols = -(-n // every)
+        kept = -(-n // every)
+        if self.compiled is None:  # the VM logged every signal: keep the columns, flags
+            sat = vm_logs[:kept, self.y["sat_speed"].start] > 0.5
+            acc_lim = vm_logs[:kept, self.y["sat_accel"].start] > 0.5
+            if vm_logs is not logs:
+                logs[:kept] = vm_logs[:kept, columns]
+            if flag_bytes is not None:
+                flag_bytes[:kept] = sat | (acc_lim << 1)
         return SimulatorRun(
-            logs[:, :cols], n_valid, diverged, time.perf_counter() - t0, backend, every, acc
+            logs[:kept],
+            n_valid,
+            diverged,
+            time.perf_counter() - t0,
+            backend,
+            every,
+            acc,
+            None if flag_bytes is None else flag_bytes[:kept],
         )
 
-    def log_shape(self, rows: int, log_every: int = 1) -> tuple[int, int]:
+    def log_shape(
+        self, rows: int, log_every: int = 1, width: int | None = None
+    ) -> tuple[int, int]:
         """Shape of the log of a run of ``rows`` samples kept every ``log_every``-th.
 
         Parameters
         ----------
         rows : int
-            Samples run (whole chunks).
+            Samples run (the virtual machine's: whole chunks).
         log_every : int
             Decimation (the compiled loop's; the virtual machine keeps every sample).
+        width : int, optional
+            Signals logged (default: all of :attr:`y`).
 
         Returns
         -------
         tuple of int
-            ``(n_y, ceil(rows / log_every))``.
+            ``(ceil(rows / log_every), width)``: one row per logged sample.
         """
         every = int(log_every) if self.compiled is not None else 1
-        return (self.y.size, -(-int(rows) // every))
+        return (-(-int(rows) // every), self.y.size if width is None else int(width))
 
 
 _CACHE: OrderedDict[tuple, Simulator] = OrderedDict()

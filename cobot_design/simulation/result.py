@@ -68,6 +68,49 @@ _OLD_METRICS = {"completed": "end_reached", "completion_time_s": "end_reached_ti
 
 _OWNED = threading.local()
 
+#: Arrays that follow from the others (the end-effector position and ``det J`` from
+#: ``q``, the gear residual from ``dq`` and ``w_s``, the kinetic energy from ``q`` and
+#: ``dq``, the applied command from ``w_s_cmd``): a result may be given each as a
+#: zero-argument function, called on first read, so a run whose caller never reads
+#: them pays neither their memory nor their time.
+_DERIVED_FIELDS = ("w_s_applied", "X", "gear_residual", "det_J", "kinetic_energy")
+
+
+class _Pending:
+    """A derived array not made yet: its function and whether to copy what it returns."""
+
+    __slots__ = ("make", "copy")
+
+    def __init__(self, make: Any, copy: bool) -> None:
+        self.make, self.copy = make, copy
+
+
+class _Derived:
+    """A data descriptor for a field of :data:`_DERIVED_FIELDS`: made on first read.
+
+    The value sits in the instance's ``__dict__`` under the field's own name (so
+    pickling and ``vars`` see it); a :class:`_Pending` there is replaced, on first read,
+    by the read-only array its function returns. Two threads reading it at once may both
+    make it: the function is pure, so either array is the value.
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:  # no class default: the dataclass field stays required
+            raise AttributeError(self.name)
+        value = obj.__dict__[self.name]
+        if isinstance(value, _Pending):
+            arr = np.array(value.make(), dtype=float, copy=value.copy or None)
+            arr.setflags(write=False)
+            obj.__dict__[self.name] = value = arr
+        return value
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj.__dict__[self.name] = value
+
+
 #: Names of the per-sample arrays of :class:`SimulationResult`, in saving order.
 ARRAY_FIELDS = (
     "t",
@@ -145,6 +188,11 @@ class SimulationResult:
         Energy supplied by the human, by the motor, and dissipated by friction, J.
     kinetic_energy : numpy.ndarray, (n,)
         J.
+
+        ``w_s_applied``, ``X``, ``gear_residual``, ``det_J`` and ``kinetic_energy``
+        follow from the other arrays; :func:`~cobot_design.simulate` gives them as
+        functions made on first read (the constructor accepts, for each of them, an
+        array or a zero-argument callable returning it).
     status : {"ok", "saturated", "diverged"}
         The run's physical outcome (:func:`run_status`), not the task's
         (:meth:`task_completed`): ``"diverged"``: non-finite state or joint speed beyond
@@ -167,23 +215,23 @@ class SimulationResult:
     dq_meas: np.ndarray
     w_s: np.ndarray
     w_s_cmd: np.ndarray
-    w_s_applied: np.ndarray
-    X: np.ndarray
+    w_s_applied: np.ndarray = _Derived()  # type: ignore[assignment]
+    X: np.ndarray = _Derived()  # type: ignore[assignment]
     X_d: np.ndarray
     dX_d: np.ndarray
     q_d: np.ndarray
     dq_d: np.ndarray
     F: np.ndarray
     lam: np.ndarray
-    gear_residual: np.ndarray
-    det_J: np.ndarray
+    gear_residual: np.ndarray = _Derived()  # type: ignore[assignment]
+    det_J: np.ndarray = _Derived()  # type: ignore[assignment]
     path_error: np.ndarray
     progress: np.ndarray
     s_ref: np.ndarray
     speed_saturated: np.ndarray
     accel_limited: np.ndarray
     energy: np.ndarray
-    kinetic_energy: np.ndarray
+    kinetic_energy: np.ndarray = _Derived()  # type: ignore[assignment]
     status: Status = "ok"
     message: str = ""
     t_diverged: float | None = None
@@ -193,9 +241,19 @@ class SimulationResult:
     def __post_init__(self) -> None:
         copy = not getattr(_OWNED, "active", False)
         for name in ARRAY_FIELDS:
-            arr = np.array(getattr(self, name), copy=copy)  # private and read-only
+            value = self.__dict__[name]
+            if name in _DERIVED_FIELDS and callable(value):
+                self.__dict__[name] = _Pending(value, copy)
+                continue
+            arr = np.array(value, copy=copy)  # private and read-only
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The instance's fields for pickling, with every derived array made."""
+        for name in _DERIVED_FIELDS:
+            getattr(self, name)
+        return dict(self.__dict__)
 
     @classmethod
     def _owned(cls, arrays: Mapping[str, Any], **rest: Any) -> SimulationResult:

@@ -261,6 +261,19 @@ class PreparedRun:
     gear: tuple[np.ndarray, np.ndarray]
     ref_key: tuple
     run_settings: RunSettings = field(default_factory=RunSettings)
+    # what the runs of this structure share: the stored columns, the time axes
+    _shared: dict[Any, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @property
+    def log_width(self) -> int:
+        """Values a result stores per logged sample (of the ``sim.y.size`` the loop logs).
+
+        A result stores each signal once: those that follow from others (the
+        end-effector position, ``det J``, the gear residual, the applied command, the
+        kinetic energy) are made on first read, ideal sensing shares the true angles and
+        velocities, and the motor-limit flags are bytes.
+        """
+        return int(_stored(self)[0].size)
 
     @property
     def seq_ref(self) -> np.ndarray:
@@ -462,9 +475,17 @@ def prepare(
         # path-indexed run built a 1000-step mapaccum in 22 s, 0.9 s for its 301 steps)
         chunk = min(chunk, n_samples)
     # the memory of a run, before its loop is built and its inputs are made
-    n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
+    n_y, n_seq, n_logged = _log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
     budget.check_run(
-        n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=ref.mode == "time", chunk=chunk
+        n_samples,
+        n_y,
+        n_seq,
+        t_f=t_f,
+        T_s=T_s,
+        time_indexed=ref.mode == "time",
+        chunk=chunk,
+        decimating=run.backend != "vm",
+        n_logged=n_logged,
     )
     sim = get_simulator(
         model,
@@ -679,8 +700,8 @@ def _reference_inputs(
     return seq_rows, key
 
 
-def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple[int, int]:
-    """Logged values and per-sample inputs of one sample, without building the loop.
+def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple[int, int, int]:
+    """Stored values, per-sample inputs and logged values of one sample, before any build.
 
     :meth:`Simulator._layouts` computes the layouts from the structure's fields alone;
     it runs here on a stand-in holding those fields, so the memory of a run is known
@@ -699,14 +720,15 @@ def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple
         backend="vm",
     )
     Simulator._layouts(stand_in)  # type: ignore[arg-type]  # duck-typed stand-in
-    return stand_in.y.size, stand_in.seq.size
+    stored = _stored_columns(stand_in.y, sensors)[0].size
+    return stored, stand_in.seq.size, stand_in.y.size
 
 
 def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) -> None:
     """Refuse a run or batch of ``prep`` beyond the memory limit (:mod:`.budget`)."""
     budget.check_run(
         prep.n_samples,
-        prep.sim.y.size,
+        prep.log_width,
         prep.sim.seq.size,
         t_f=prep.settings["t_f"],
         T_s=prep.T_s,
@@ -716,6 +738,7 @@ def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) 
         log_every=log_every,
         chunk=prep.sim.chunk,
         decimating=prep.sim.compiled is not None,
+        n_logged=prep.sim.y.size,
     )
 
 
@@ -811,13 +834,62 @@ def _streamed_inputs(prep: PreparedRun, human: Human) -> Callable[[int, int], np
 _BUFFERS = threading.local()
 
 
-def _buffer(sim: Simulator, rows: int, log_every: int) -> np.ndarray:
+def _buffer(sim: Simulator, rows: int, log_every: int, width: int) -> np.ndarray:
     """A per-thread log buffer, reused by runs that keep decimated logs only."""
-    shape = sim.log_shape(rows, log_every)
+    shape = sim.log_shape(rows, log_every, width)
     key = (id(sim), shape)
     if getattr(_BUFFERS, "key", None) != key:
         _BUFFERS.key, _BUFFERS.buf = key, np.empty(shape)
     return _BUFFERS.buf
+
+
+#: Logged signals a result does not store: they follow from stored ones
+#: (:data:`~.result._DERIVED_FIELDS`, made on first read) or are kept as flag bytes.
+_NOT_STORED = frozenset({"X", "det_J", "residual", "u", "sat_speed", "sat_accel"})
+
+
+def _stored(prep: PreparedRun) -> tuple[np.ndarray, dict[str, slice], dict[str, str]]:
+    """:func:`_stored_columns` of ``prep``'s loop and sensors, once per ``prep``."""
+    got = prep._shared.get("stored")
+    if got is None:
+        got = prep._shared["stored"] = _stored_columns(prep.sim.y, prep.sensors)
+    return got
+
+
+def _stored_columns(
+    y: Any, sensors: Sensors
+) -> tuple[np.ndarray, dict[str, slice], dict[str, str]]:
+    """The columns of ``y`` a result stores, their slices in the stored log, aliases.
+
+    Full logs are most of a batch's memory, so a result stores each signal once: not
+    those that follow from others (:data:`_NOT_STORED`), and not the measured angles
+    or velocities where they are the true ones (``q_meas`` is ``q`` without
+    quantisation, ``dq_meas`` is ``dq`` with ``velocity="ideal"``: the same SX
+    expressions in :meth:`Sensors.measure`, so the same numbers); ``aliases`` maps
+    each of those to the signal it equals.
+    """
+    aliases = {}
+    if sensors.resolution == 0:
+        aliases["q_meas"] = "q"
+    if sensors.velocity == "ideal":
+        aliases["dq_meas"] = "dq"
+    names = [k for k in y.slices if k not in _NOT_STORED and k not in aliases]
+    cols = np.concatenate([np.arange(y[k].start, y[k].stop) for k in names]).astype(np.int64)
+    layout, at = {}, 0
+    for k in names:
+        w = y[k].stop - y[k].start
+        layout[k], at = slice(at, at + w), at + w
+    return cols, layout, aliases
+
+
+def _shared_array(prep: PreparedRun, key: tuple, make: Callable[[], np.ndarray]) -> np.ndarray:
+    """A read-only array the results of ``prep`` share (time axis, constant progress)."""
+    arr = prep._shared.get(key)
+    if arr is None:
+        arr = make()
+        arr.setflags(write=False)
+        prep._shared[key] = arr
+    return arr
 
 
 def _targets(prep: PreparedRun) -> np.ndarray:
@@ -841,8 +913,8 @@ def _run_one(
     z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(
         prep, gains, human, q0, dq0, stream
     )
-    rows = -(-prep.n_samples // prep.sim.chunk) * prep.sim.chunk
-    out = _buffer(prep.sim, rows, log_every) if log_every > 1 else None
+    cols = _stored(prep)[0]
+    out = _buffer(prep.sim, prep.n_samples, log_every, cols.size) if log_every > 1 else None
     run = prep.sim.run(
         z0,
         c,
@@ -853,6 +925,8 @@ def _run_one(
         out=out,
         log_every=log_every,
         targets=_targets(prep),
+        columns=cols,
+        flags=True,
     )
     result = _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
     # the settings object of this run (its human, its logging), for settings_of(result)
@@ -926,7 +1000,10 @@ def _make_result(
     prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
 ) -> SimulationResult:
     """The result of one run: its logged arrays, figures of merit, status and metadata."""
-    arrays = _logged_arrays(prep, run)
+    vm = run.accumulator is None  # the VM logged every sample: metrics from the full log
+    arrays = _logged_arrays(prep, run, copy=run.every > 1 and not vm)
+    if vm:
+        arrays = {k: v() if callable(v) else v for k, v in arrays.items()}
     metrics, first_sat = _run_metrics(prep, run, arrays)
     status, t_div, message = run_status(
         run.diverged,
@@ -940,8 +1017,6 @@ def _make_result(
     metrics["status"] = status
     if log_every > run.every:  # the VM logged every sample: keep every log_every-th one
         arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
-    elif run.every > 1:  # decimated views of a reused buffer: copy
-        arrays = {k: np.array(v) for k, v in arrays.items()}
     metadata = _result_metadata(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
     return SimulationResult._owned(
         arrays,
@@ -953,47 +1028,93 @@ def _make_result(
     )
 
 
-def _logged_arrays(prep: PreparedRun, run: SimulatorRun) -> dict[str, np.ndarray]:
-    """The result's arrays (:data:`ARRAY_FIELDS`): views of the run's log, decimated."""
+def _logged_arrays(prep: PreparedRun, run: SimulatorRun, copy: bool = False) -> dict[str, Any]:
+    """The result's arrays (:data:`ARRAY_FIELDS`): views of the run's stored log.
+
+    The log holds the columns of :func:`_stored`, one row per logged sample; each
+    signal is a view of it (``copy``: of a copy, for a reused buffer). The derived
+    signals are functions of those views, made on first read
+    (:class:`~.result.SimulationResult`); the time axis, and a time-indexed run's
+    reference and constant reference progress, are shared by the runs of ``prep``.
+    """
     sim = prep.sim
     n, every = run.n_valid, run.every  # the compiled loop decimated its log as it ran
-    L = run.logs[:, : -(-n // every)]
-    y = sim.y
-    t = np.arange(0, n, every) * prep.T_s
-    col = {k: L[y[k]].T for k in y.slices}  # views of the run's private log buffer
+    kept = -(-n // every)
+    L = run.logs[:kept]
+    if copy:
+        L = L.copy()
+    _, layout, aliases = _stored(prep)
+    col = {k: L[:, sl] for k, sl in layout.items()}
+    for alias, name in aliases.items():
+        col[alias] = col[name]
+    t = _shared_array(prep, ("t", kept, every), lambda: np.arange(0, n, every) * prep.T_s)
     if "q_d" not in col:  # time-indexed: the reference is the (shared, read-only) input
         ref = _logged_inputs(prep, n, every)
         sq = sim.seq
         col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
-        col["s_r"] = np.full((t.size, 1), prep.curve.s0)
+        s_r = _shared_array(prep, ("s_r", kept), lambda: np.full(kept, prep.curve.s0))
+    else:
+        s_r = col["s_r"][:, 0]
+    flags = run.flags[:kept]
+    q, dq, w_s, w_cmd = col["q"], col["dq"], col["w_s"], col["w_s_cmd"]
+    p, (A, S) = prep.model.p, prep.gear
+    w_max = prep.motor.speed_limit
+    fns = prep.model.functions
+
+    def det_J() -> np.ndarray:  # as the loop's log (Simulator._log)
+        if "jacobian_det" in fns:
+            return sim.evaluate_rows("jacobian_det", (q,), p)[:, 0]
+        return np.sqrt(sim.evaluate_rows("manipulability_sq", (q,), p)[:, 0])
+
     arrays = {
         "t": t,
-        "q": col["q"],
-        "dq": col["dq"],
+        "q": q,
+        "dq": dq,
         "q_meas": col["q_meas"],
         "dq_meas": col["dq_meas"],
-        "w_s": col["w_s"],
-        "w_s_cmd": col["w_s_cmd"],
-        "w_s_applied": col["u"],
-        "X": col["X"],
+        "w_s": w_s,
+        "w_s_cmd": w_cmd,
+        # the command clipped to the speed limit (Simulator._hold), bit for bit
+        "w_s_applied": lambda: np.minimum(np.maximum(w_cmd, -w_max), w_max),
+        "X": lambda: sim.evaluate_rows("forward_kinematics", (q,), p),
         "X_d": col["X_d"],
         "dX_d": col["dX_d"],
         "q_d": col["q_d"],
         "dq_d": col["dq_d"],
         "F": col["F"],
         "lam": col["lam"],
-        "gear_residual": col["residual"],
-        "det_J": col["det_J"][:, 0],
+        "gear_residual": lambda: _gear_residual(A, S, dq, w_s),
+        "det_J": det_J,
         "path_error": col["path_error"][:, 0],
         "progress": col["s_h"][:, 0],
-        "s_ref": col["s_r"][:, 0],
-        "speed_saturated": col["sat_speed"][:, 0] > 0.5,
-        "accel_limited": col["sat_accel"][:, 0] > 0.5,
+        "s_ref": s_r,
+        "speed_saturated": (flags & 1).astype(bool),
+        "accel_limited": (flags & 2).astype(bool),
         "energy": col["E"],
-        "kinetic_energy": sim.kinetic_energy(col["q"], col["dq"], prep.model.p),
+        "kinetic_energy": lambda: sim.kinetic_energy(q, dq, p),
     }
     assert set(arrays) == set(ARRAY_FIELDS)
     return arrays
+
+
+def _gear_residual(A: np.ndarray, S: np.ndarray, dq: np.ndarray, w_s: np.ndarray) -> np.ndarray:
+    """``A dq - S w_s`` (Eq. 1), m/s, per row, summed in the loop's order, bit for bit.
+
+    The residual is round-off itself, so its value depends on the order of the sums:
+    as CasADi's ``mtimes`` in the loop (``Simulator._log``), term after term along the
+    row, the two products subtracted last.
+    """
+
+    def row_dot(M: np.ndarray, x: np.ndarray, i: int) -> np.ndarray:
+        acc = x[:, 0] * M[i, 0]
+        for j in range(1, M.shape[1]):
+            acc = acc + x[:, j] * M[i, j]
+        return acc
+
+    out = np.empty((dq.shape[0], A.shape[0]))
+    for i in range(A.shape[0]):
+        out[:, i] = row_dot(A, dq, i) - row_dot(S, w_s, i)
+    return out
 
 
 def _run_metrics(
@@ -1162,7 +1283,9 @@ def simulate(
     log_every : int, optional
         Keep every ``log_every``-th sample in the result's arrays (1: all). The figures
         of merit and the status always use every sample; decimation only saves memory
-        (a 30 s run at 1 kHz logs about 8 MB).
+        (a 30 s run at 1 kHz stores about 3.4 MB with ideal sensing, 4.3 MB with an
+        encoder; the derived arrays, such as ``X`` and ``kinetic_energy``, are made on
+        first read).
     redundancy : {"nominal", "manipulability"}, optional
         For a chain of N > 2 links (``params`` a :class:`ChainParams`): how the joint
         reference resolves the redundancy (:mod:`cobot_design.paths.ik_chain`; default
@@ -1250,7 +1373,7 @@ def simulate_batch(
     log_every : int, optional
         Keep every ``log_every``-th sample in each result (see :func:`simulate`); with
         ``log_every > 1`` each thread logs into one reused buffer, which saves the page
-        faults of a fresh 8 MB buffer per run.
+        faults of a fresh buffer per run.
     settings : RunSettings or str, optional
         As in :func:`simulate`.
     **overrides

@@ -44,27 +44,43 @@ def test_bad_limit_names_the_variable(monkeypatch, text):
         max_memory()
 
 
+def _values(est: int, rows: int) -> float:
+    """The estimate in 8-byte values per (padded) sample."""
+    return est / (8 * rows)
+
+
 def test_estimate_counts_values_per_sample():
-    # 1000 samples (one chunk), 26 logged values, 11 inputs, time-indexed, one noisy run:
-    # inputs 11 + max(32 reference temporaries, in flight 11 + 2 + 6 + kept 26 + 4) = 60
-    assert run_memory(1000, 26, 11, time_indexed=True) == 8 * 1000 * 60
+    # 1000 samples (one chunk), 26 stored values, 11 inputs, time-indexed, one noisy run:
+    # inputs 11 and the shared time and progress 2, + max(32 reference temporaries,
+    # in flight 11 + 2 + 6 + kept 26 + 0.25 of limit flags) = 58.25
+    assert _values(run_memory(1000, 26, 11, time_indexed=True), 1000) == pytest.approx(58.25)
     # padded to whole chunks
-    assert run_memory(1001, 26, 11, time_indexed=True) == 8 * 2000 * 60
-    # without noise the run needs less than the reference's temporaries
-    assert run_memory(1000, 26, 11, time_indexed=True, noise=False) == 8 * 1000 * (11 + 36)
-    assert run_memory(1000, 3, 11, time_indexed=True, noise=False) == 8 * 1000 * (11 + 32)
+    assert _values(run_memory(1001, 26, 11, time_indexed=True), 2000) == pytest.approx(58.25)
+    # without noise the run needs little more than the reference's temporaries
+    est = run_memory(1000, 26, 11, time_indexed=True, noise=False)
+    assert _values(est, 1000) == pytest.approx(13 + 32.25)
+    est = run_memory(1000, 3, 11, time_indexed=True, noise=False)
+    assert _values(est, 1000) == pytest.approx(13 + 32)
     # a batch keeps every log; only `workers` runs are in flight
-    assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2) == (
-        8 * 1000 * (11 + 2 * 19 + 10 * 30)
+    est = run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2)
+    assert _values(est, 1000) == pytest.approx(13 + 2 * 19 + 10 * 26.25)
+    # log_every > 1: a buffer per worker (decimated by the compiled loop), 1/k of the
+    # logs, flags, reference and time per run
+    est = run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10)
+    assert _values(est, 1000) == pytest.approx(11.2 + 2 * (19 + 2.6) + 10 * (26.25 + 8) / 10)
+    # the virtual machine holds every logged signal of every sample in flight
+    est = run_memory(
+        1000,
+        26,
+        11,
+        time_indexed=True,
+        n_runs=10,
+        workers=2,
+        log_every=10,
+        decimating=False,
+        n_logged=30,
     )
-    # log_every > 1: a buffer per worker (decimated by the compiled loop, full in the
-    # virtual machine), 1/k of the logs (and reference) per run
-    assert run_memory(1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10) == (
-        8 * 1000 * (11 + 2 * (19 + 2.6) + 10 * (26 + 4 + 8) / 10)
-    )
-    assert run_memory(
-        1000, 26, 11, time_indexed=True, n_runs=10, workers=2, log_every=10, decimating=False
-    ) == 8 * 1000 * (11 + 2 * (19 + 26) + 38)
+    assert _values(est, 1000) == pytest.approx(11.2 + 2 * (19 + 30) + 34.25)
     assert format_bytes(36.5 * 2**30) == "36.5 GiB" and format_bytes(1536) == "1.5 KiB"
 
 
@@ -81,7 +97,7 @@ def test_estimate_bounds_the_measured_peak():
     finally:
         tracemalloc.stop()
     prep = prepare("circle", "velocity-ratio", **kw)
-    est = run_memory(prep.n_samples, prep.sim.y.size, prep.sim.seq.size, time_indexed=True)
+    est = run_memory(prep.n_samples, prep.log_width, prep.sim.seq.size, time_indexed=True)
     assert r.t.size == prep.n_samples
     assert peak <= est <= 1.25 * peak, (peak, est)
 
@@ -113,19 +129,22 @@ def test_memory_limit_names_options_and_estimate(monkeypatch):
     ):
         simulate("circle", t_f=2e4)
     monkeypatch.setenv(MAX_MEMORY_ENV, "1MiB")
-    with pytest.raises(ValueError, match=r"\(5001 samples\) needs about 2.7 MiB.*limit of 1 MiB"):
+    with pytest.raises(
+        ValueError,
+        match=r"\(5001 samples\) needs about 2.12 MiB.*14 stored values.*limit of 1 MiB",
+    ):
         simulate("circle", t_f=5.0)
 
 
 def test_batch_and_decimation_are_counted(monkeypatch):
     prep = prepare("circle", "hold-ratio", t_f=2.0)
-    one = run_memory(prep.n_samples, prep.sim.y.size, prep.sim.seq.size, time_indexed=True)
+    one = run_memory(prep.n_samples, prep.log_width, prep.sim.seq.size, time_indexed=True)
     many = run_memory(
-        prep.n_samples, prep.sim.y.size, prep.sim.seq.size, time_indexed=True, n_runs=40, workers=2
+        prep.n_samples, prep.log_width, prep.sim.seq.size, time_indexed=True, n_runs=40, workers=2
     )
     thin = run_memory(
         prep.n_samples,
-        prep.sim.y.size,
+        prep.log_width,
         prep.sim.seq.size,
         time_indexed=True,
         n_runs=40,

@@ -136,10 +136,10 @@ def test_helpers_are_local_and_keep_c99_fmax_fmin_semantics(tmp_path):
         ([nan, nan], [nan, nan]),
         ([-0.0, 0.0], [0.0, -0.0]),
     ):
-        y = np.empty((3, 1))
+        y = np.empty((1, 3))
         loop.run(np.array(z), np.array(c), np.zeros((1, 1)), y, 1, np.inf)
         expect = [np.fmax(z[0], c[0]), np.fmin(z[1], c[1]), abs(z[0]) + z[1] ** 2]
-        np.testing.assert_array_equal(y[:, 0], expect)
+        np.testing.assert_array_equal(y[0], expect)
 
 
 def test_inlined_helpers_give_the_same_bits_as_exported_ones(monkeypatch):

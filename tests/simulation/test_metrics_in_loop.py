@@ -103,5 +103,5 @@ def test_decimated_log_is_allocated_decimated():
     prep = prepare("circle", "velocity-ratio", t_f=30.0)
     z0, c, seq = prep.initial_vectors()
     run = prep.sim.run(z0, c, seq, prep.n_samples, max_joint_speed=50.0, log_every=1000)
-    assert run.logs.shape == (prep.sim.y.size, 31)  # 30001 samples, every 1000th
+    assert run.logs.shape == (31, prep.sim.y.size)  # 30001 samples, every 1000th
     assert run.accumulator is not None and run.n_valid == prep.n_samples

@@ -6,8 +6,10 @@
    n samples (row k for sample start + k). Stops at the first sample
    whose log is not finite or whose |dq| exceeds max_speed; returns the number of samples
    run before it (n if none) and records why in acc[ACC_BAD] (1 non-finite, 2 speed).
-   Sample g is logged when g % every == 0, in column g / every of the column-major log
-   (entry i at y[i * ld + g / every]: every logged signal is contiguous).
+   Sample g is logged when g % every == 0, in row g / every of the row-major log: the
+   ncol entries yk[cols[0]], ..., yk[cols[ncol - 1]] at y[(g / every) * ncol + j], one
+   contiguous write stream (the caller picks the signals it keeps); with flags, byte
+   g / every holds the two motor-limit flags (bit 0 speed, bit 1 acceleration).
    The figures of merit are accumulated in acc (layout: ACC_* below, kept by the
    caller between calls) over the samples up to and including the first one that
    completes the task (end effector within tol of the path's end, progress within
@@ -34,9 +36,10 @@ static casadi_real cobot_fabs(casadi_real x) { return x < 0 ? -x : x; }
 CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casadi_real* c,
                                      const casadi_real* seq, casadi_real* y,
                                      casadi_real* z_out, casadi_int n,
-                                     casadi_real max_speed, casadi_int ld,
-                                     casadi_int start, casadi_int every,
-                                     const casadi_real* mp, casadi_real* acc) {
+                                     casadi_real max_speed, casadi_int start,
+                                     casadi_int every, const casadi_real* mp,
+                                     casadi_real* acc, const casadi_int* cols,
+                                     casadi_int ncol, unsigned char* flags) {
   casadi_real w[11 + 1], z[17], zn[17], yk[23];
   casadi_int iw[3 + 1];
   const casadi_real* arg[5 + 1];
@@ -63,7 +66,13 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
       if (!(f0 + f1 + f2 + f3 == 0)) bad = 1;
     }
     if (!bad) for (i = 2; i < 4; ++i) if (yk[i] > max_speed || yk[i] < -max_speed) bad = 2;
-    if (g % every == 0) for (i = 0; i < 23; ++i) y[i * ld + g / every] = yk[i];
+    if (g % every == 0) {
+      casadi_real* row = y + (g / every) * ncol;
+      for (i = 0; i < ncol; ++i) row[i] = yk[cols[i]];
+#if COBOT_METRICS
+      if (flags) flags[g / every] = (unsigned char)((yk[Y_SATS] > 0.5) | ((yk[Y_SATA] > 0.5) << 1));
+#endif
+    }
     if (bad) {
       acc[ACC_BAD] = bad;
       for (i = 0; i < 17; ++i) z_out[i] = z[i];
