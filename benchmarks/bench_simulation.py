@@ -6,7 +6,9 @@ Measures, in one process on this machine:
 
 1. ``cobot_design.simulate``: a 30 s, 1 kHz closed-loop circle (proportional-ratio
    controller, leader human, ideal sensing), warm (structure already compiled) and cold
-   (first call: graph construction, C generation, compilation or cache hit);
+   (first call: graph construction, C generation, compilation or cache hit), and the
+   overhead around the loop (``simulate`` wall time minus the loop's own, each run;
+   target < 0.5 ms);
 2. the baseline a reader can trust: a plain-Python RK4 loop over the same samples with
    ``math``-module closed forms of the same plant (``derivations/paper_cobot.md``: the
    2-link mass, Coriolis and friction terms, the gear constraint solved with its
@@ -18,7 +20,7 @@ Measures, in one process on this machine:
    controller's CasADi Function, ~270 us per call of CasADi from Python: a weak
    baseline (about 50 times slower than the ``math`` loop), kept for comparison;
 3. a batch of 64 runs (64 different gains) through ``simulate_batch``, keeping full
-   logs (8 MB per run) or every 10th sample (``log_every=10``, metrics still at 1 kHz);
+   logs (3.4 MB per run) or every 10th sample (``log_every=10``, metrics still at 1 kHz);
 4. the CasADi virtual-machine fallback for one run.
 
 It prints the ratios against the targets: 1000x faster than real time (30 s in < 30 ms),
@@ -209,11 +211,12 @@ def main() -> None:
     t0 = time.perf_counter()
     r = simulate(PATH, CONTROLLER, HUMAN)
     cold = time.perf_counter() - t0
-    warm = []
+    warm, around = [], []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
         r = simulate(PATH, CONTROLLER, HUMAN)
         warm.append(time.perf_counter() - t0)
+        around.append(warm[-1] - r.metadata["wall_time_s"])  # simulate() around its loop
     t_warm = statistics.median(warm)
     print(
         f"\n1. simulate(): 30 s circle at 1 kHz, {r.t.size} samples, status {r.status}, "
@@ -225,6 +228,12 @@ def main() -> None:
         f"(compiled rollout alone {1e3 * r.metadata['wall_time_s']:.1f} ms)"
     )
     print(f"   -> {30.0 / t_warm:.0f}x real time (target >= 1000x, i.e. < 30 ms)")
+    over = statistics.median(around)
+    print(
+        f"   overhead around the loop (simulate wall - loop wall, per run): median "
+        f"{1e3 * over:.3f} ms, least {1e3 * min(around):.3f} ms (target < 0.5 ms: "
+        f"{'met' if over < 0.5e-3 else 'NOT met'})"
+    )
 
     t_m, X_m = math_loop(args.baseline_seconds)
     t_m30 = t_m * 30.0 / args.baseline_seconds

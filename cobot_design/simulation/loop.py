@@ -85,7 +85,7 @@ from .human import N_HUMAN_PARAMS
 from .motor import Motor
 from .sensors import Sensors
 
-__all__ = ["Simulator", "SimulatorRun", "Layout", "ReferenceMode", "Backend"]
+__all__ = ["Simulator", "SimulatorRun", "Layout", "ReferenceMode", "Backend", "cache_generation"]
 
 ReferenceMode = Literal["time", "path"]
 Backend = Literal["auto", "compiled", "vm"]
@@ -1215,7 +1215,24 @@ def get_simulator(
     return sim
 
 
+_GENERATION = [0]
+
+
 def clear_cache() -> None:
     """Forget the in-memory simulators (the on-disk compiled libraries stay)."""
     with _CACHE_LOCK:
         _CACHE.clear()
+        _GENERATION[0] += 1
+
+
+def cache_generation() -> int:
+    """How many times :func:`clear_cache` has run in this process.
+
+    What callers cache beside the simulators (the prepared runs of
+    :func:`~cobot_design.simulate`) is stale once it changes.
+
+    Returns
+    -------
+    int
+    """
+    return _GENERATION[0]

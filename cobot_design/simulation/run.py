@@ -48,7 +48,7 @@ from .._threads import CASADI_LOCK, builds_graphs, map_in_threads
 from .._validate import finite_array, positive_int, real_array
 from ..control.base import Controller
 from ..control.defaults import RECOMMENDED_CONTROLLER
-from ..control.registry import get_controller
+from ..control.registry import CONTROLLERS, SIZED_CONTROLLERS, get_controller
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment, load_curve
@@ -60,7 +60,14 @@ from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
 from ._compile import ACC_FIELDS
 from .human import Human, get_human
-from .loop import Backend, ReferenceMode, Simulator, SimulatorRun, get_simulator
+from .loop import (
+    Backend,
+    ReferenceMode,
+    Simulator,
+    SimulatorRun,
+    cache_generation,
+    get_simulator,
+)
 from .motor import Motor
 from .result import (
     ARRAY_FIELDS,
@@ -760,6 +767,47 @@ def _inputs(
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links, "rad")
     dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links, "rad/s")
+    res = prep.sensors.resolution
+    Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
+    c = sim.c.pack(
+        p=model.p,
+        gains=g_vec,
+        human=human.vector(),
+        T_s=prep.T_s,
+        resolution=res,
+        Ad=Ad.ravel(order="F"),
+        Bd=Bd,
+        Cd=Cd,
+        w_max=prep.motor.speed_limit,
+        a_max=prep.motor.accel_limit,
+        **sim.path_constants(prep.curve, prep.jp),
+    )
+    if q0 is None and dq0 is None:  # the default start: the same for every run of prep
+        start = prep._shared.get("start")
+        if start is None:
+            start = prep._shared["start"] = _start_state(prep, q_init, dq_init, c)
+    else:
+        start = _start_state(prep, q_init, dq_init, c)
+    z0, s_h0, X0 = start
+    if stream:
+        seq: Any = _streamed_inputs(prep, human)
+    else:
+        seq = prep.seq_ref
+        if human.noise_std > 0:
+            seq = seq.copy()
+            seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
+    return z0.copy(), c, seq, g_vec, human, q_init, dq_init, s_h0, X0
+
+
+def _start_state(
+    prep: PreparedRun, q_init: np.ndarray, dq_init: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """The initial state ``z0`` of a run from ``q_init, dq_init``, its progress and ``X0``.
+
+    Independent of the gains and the human (the carried curve point reads only the
+    path's constants of ``c``), so the default start is computed once per ``prep``.
+    """
+    sim, model = prep.sim, prep.model
     A, S = prep.gear
     w0 = np.linalg.solve(S, A @ dq_init)  # Eq. (4): the gear fixes the initial motor speed
     xm = np.concatenate([prep.motor.steady_state(w)[0] for w in w0])
@@ -778,29 +826,9 @@ def _inputs(
         else prep.curve.s0
     )
     z0 = sim.z.pack(q=q_init, dq=dq_init, xm=xm, u=w0, q_prev=q_meas0, xf=xf, s_r=s_r0, s_h=s_h0)
-    Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
-    c = sim.c.pack(
-        p=model.p,
-        gains=g_vec,
-        human=human.vector(),
-        T_s=prep.T_s,
-        resolution=res,
-        Ad=Ad.ravel(order="F"),
-        Bd=Bd,
-        Cd=Cd,
-        w_max=prep.motor.speed_limit,
-        a_max=prep.motor.accel_limit,
-        **sim.path_constants(prep.curve, prep.jp),
-    )
     z0 = sim.fill_carried(z0, c)  # the curve point at s_h0 (and s_r0) for the first step
-    if stream:
-        seq: Any = _streamed_inputs(prep, human)
-    else:
-        seq = prep.seq_ref
-        if human.noise_std > 0:
-            seq = seq.copy()
-            seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
-    return z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0
+    z0.setflags(write=False)
+    return z0, s_h0, X0
 
 
 #: Runs of more samples than this (262 s at 1 kHz) compute their per-sample inputs
@@ -1328,13 +1356,64 @@ def simulate(
         redundancy=redundancy,
         log_every=log_every,
     )
-    prep = prepare(
-        path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
-    )
+    prep = _prepared(path, controller, run, params, q0, dq0, motor, sensors)
     log_every = run.logging.log_every
     if log_every > 1:
         _check_budget(prep, 1, 1, log_every)
     return _run_one(prep, gains, human, None, None, run.logging.progress, log_every)
+
+
+_PREPARED: OrderedDict[tuple, PreparedRun] = OrderedDict()
+_PREPARED_SIZE = 8
+
+
+def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> PreparedRun:
+    """:func:`prepare` for :func:`simulate`, reused when the same inputs come again.
+
+    Preparing validates the settings, resolves the path, the robot, the controller and
+    the initial pose and looks the loop up (about 0.2 ms): the same for every call with
+    the same inputs. Only inputs that are values are keyed: a preset or generated path
+    name, a registered controller's name (with its factories, so a re-registration is
+    a new key), the settings, the robot and the sensors (frozen); a call with ``q0``,
+    ``dq0``, a motor object, a waypoint file (its content may change) or a Curve or
+    Controller object (mutable) prepares anew. Bad input never reaches the cache (it
+    raises in :func:`prepare` first), and what depends on the process's state is checked
+    at every call: the memory limit (an environment variable) and
+    :func:`~.loop.clear_cache` (:func:`~.loop.cache_generation`, in the key).
+    """
+    key = None
+    cacheable = (
+        q0 is None
+        and dq0 is None
+        and motor is None
+        and isinstance(controller, str)
+        and isinstance(path, str)
+        and (path in PAPER_EXPERIMENTS or is_generated(path))
+    )
+    if cacheable:
+        factories = (CONTROLLERS.get(controller), SIZED_CONTROLLERS.get(controller))
+        key = (path, controller, factories, run, params, sensors, cache_generation())
+        try:
+            hash(key)
+        except TypeError:  # a setting that is not a value (e.g. an LTI filter object)
+            key = None
+    if key is not None:
+        with _LOCK:
+            prep = _PREPARED.get(key)
+            if prep is not None:
+                _PREPARED.move_to_end(key)
+        if prep is not None:
+            _check_budget(prep, 1, 1, 1)  # the limit may have changed since
+            return prep
+    prep = prepare(
+        path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
+    )
+    if key is not None:
+        with _LOCK:
+            _PREPARED[key] = prep
+            if len(_PREPARED) > _PREPARED_SIZE:
+                _PREPARED.popitem(last=False)
+    return prep
 
 
 def simulate_batch(

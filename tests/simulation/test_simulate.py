@@ -337,3 +337,48 @@ def test_the_default_controller_does_the_task_and_a_failed_task_is_said_in_the_s
     held = cd.simulate(controller="hold-ratio", t_f=5.0)
     assert not held.task_completed()
     assert held.summary().splitlines()[0].endswith(": ok, task NOT completed")
+
+
+def test_simulate_reuses_its_preparation_and_keeps_every_check(monkeypatch):
+    """simulate() prepares a structure once per set of inputs; errors and limits stay."""
+    import importlib
+
+    from cobot_design.control.registry import CONTROLLERS, get_controller, register_controller
+    from cobot_design.simulation import clear_cache
+    from cobot_design.simulation.budget import MAX_MEMORY_ENV
+
+    run_mod = importlib.import_module("cobot_design.simulation.run")
+    calls = []
+    real = run_mod.prepare
+
+    def counted(*args, **kwargs):
+        calls.append(kwargs["settings"].timing.t_f)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(run_mod, "prepare", counted)
+    a = simulate("circle", "hold-ratio", "leader", t_f=0.25)
+    b = simulate("circle", "hold-ratio", "leader", t_f=0.25)
+    assert calls == [0.25]  # prepared once
+    assert a.metrics == b.metrics and a.metadata["gains"] == b.metadata["gains"]
+    simulate("circle", "hold-ratio", "leader", t_f=0.3)
+    assert calls == [0.25, 0.3]  # another structure
+    with pytest.raises(ValueError, match="t_f"):
+        simulate("circle", "hold-ratio", "leader", t_f=-1.0)
+    with pytest.raises(ValueError, match="t_f"):  # bad input is never cached
+        simulate("circle", "hold-ratio", "leader", t_f=-1.0)
+    monkeypatch.setenv(MAX_MEMORY_ENV, "1KiB")  # the limit is checked on every call
+    with pytest.raises(ValueError, match="limit of 1 KiB"):
+        simulate("circle", "hold-ratio", "leader", t_f=0.25)
+    monkeypatch.delenv(MAX_MEMORY_ENV)
+    clear_cache()  # forgets the prepared runs with the simulators
+    simulate("circle", "hold-ratio", "leader", t_f=0.25)
+    assert calls == [0.25, 0.3, 0.25]
+    # a name registered again is another controller
+    register_controller("test-cached-name", lambda: get_controller("hold-ratio"))
+    try:
+        simulate("circle", "test-cached-name", "leader", t_f=0.25)
+        register_controller("test-cached-name", lambda: get_controller("hold-ratio"))
+        simulate("circle", "test-cached-name", "leader", t_f=0.25)
+    finally:
+        CONTROLLERS.pop("test-cached-name", None)
+    assert calls == [0.25, 0.3, 0.25, 0.25, 0.25]
