@@ -109,10 +109,12 @@ def main() -> None:
     )
     del r_full, r_thin
     print(f"batch of {args.runs} x {args.t_f:g} s runs:")
-    print(
-        f"  full logs     peak {full:8.1f} MB  wall {t_full:6.2f} s   "
+    target = (
         f"(target < 1000 MB: {'met' if full < 1000 else 'NOT met'})"
+        if (args.runs, args.t_f) == (256, 30.0)
+        else "(the target is for 256 x 30 s)"
     )
+    print(f"  full logs     peak {full:8.1f} MB  wall {t_full:6.2f} s   {target}")
     print(
         f"  metrics only  peak {thin:8.1f} MB  wall {t_thin:6.2f} s   "
         f"ratio {thin / full:.4f} of the baseline  (target < 100 MB: "
