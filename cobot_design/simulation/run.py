@@ -756,11 +756,13 @@ def _inputs(
     q0: Any,
     dq0: Any,
     stream: bool = False,
+    keep_every: int = 0,
 ):
     """Numeric initial state, constants and per-sample inputs of one run.
 
     With ``stream``, the per-sample inputs are a function ``rows(lo, hi)`` of
-    consecutive blocks (for :meth:`Simulator.run`) instead of a table: the same numbers.
+    consecutive blocks (for :meth:`Simulator.run`) instead of a table: the same numbers
+    (``keep_every``: see :func:`_streamed_inputs`).
     """
     sim, model = prep.sim, prep.model
     human = get_human(prep.run_settings.human if human is None else human)
@@ -790,7 +792,7 @@ def _inputs(
         start = _start_state(prep, q_init, dq_init, c)
     z0, s_h0, X0 = start
     if stream:
-        seq: Any = _streamed_inputs(prep, human)
+        seq: Any = _streamed_inputs(prep, human, keep_every)
     else:
         seq = prep.seq_ref
         if human.noise_std > 0:
@@ -837,15 +839,23 @@ def _start_state(
 STREAM_SAMPLES = 1 << 18
 
 
-def _streamed_inputs(prep: PreparedRun, human: Human) -> Callable[[int, int], np.ndarray]:
+def _streamed_inputs(
+    prep: PreparedRun, human: Human, keep_every: int = 0
+) -> Callable[[int, int], np.ndarray]:
     """``rows(lo, hi)`` of consecutive blocks: :attr:`PreparedRun.seq_rows` with the noise.
 
     The human's noise is drawn block by block from its one seeded generator
-    (:meth:`Human.noise_blocks`), so the rows equal those of the tabulated inputs.
+    (:meth:`Human.noise_blocks`), so the rows equal those of the tabulated inputs. With
+    ``keep_every = k > 0``, the rows of samples ``0, k, 2k, ...`` are kept as they pass
+    (``rows.logged``, one row per logged sample): a time-indexed result's reference,
+    which :func:`_logged_inputs` would otherwise compute again after the run.
     """
     noise = human.noise_blocks() if human.noise_std > 0 else None
     col = prep.sim.seq["noise"]
     at = [0]
+    logged = (
+        np.empty((-(-prep.n_samples // keep_every), prep.sim.seq.size)) if keep_every else None
+    )
 
     def rows(lo: int, hi: int) -> np.ndarray:
         if lo != at[0]:
@@ -854,8 +864,13 @@ def _streamed_inputs(prep: PreparedRun, human: Human) -> Callable[[int, int], np
         block = prep.seq_rows(lo, hi)
         if noise is not None:
             block[:, col] = noise(hi - lo)
+        if logged is not None:
+            j0 = -(-lo // keep_every)  # the first logged sample at or after lo
+            part = block[j0 * keep_every - lo :: keep_every][: max(logged.shape[0] - j0, 0)]
+            logged[j0 : j0 + part.shape[0]] = part
         return block
 
+    rows.logged = logged  # type: ignore[attr-defined]
     return rows
 
 
@@ -938,8 +953,14 @@ def _run_one(
 ) -> SimulationResult:
     human = get_human(prep.run_settings.human if human is None else human)
     stream = prep.n_samples > STREAM_SAMPLES
+    # a streamed time-indexed run keeps its logged samples' reference as it passes
+    keep = (
+        (log_every if prep.sim.compiled is not None else 1)
+        if "q_d" not in prep.sim.y.slices
+        else 0
+    )
     z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(
-        prep, gains, human, q0, dq0, stream
+        prep, gains, human, q0, dq0, stream, keep
     )
     cols = _stored(prep)[0]
     out = _buffer(prep.sim, prep.n_samples, log_every, cols.size) if log_every > 1 else None
@@ -956,7 +977,9 @@ def _run_one(
         columns=cols,
         flags=True,
     )
-    result = _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
+    result = _make_result(
+        prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every, getattr(seq, "logged", None)
+    )
     # the settings object of this run (its human, its logging), for settings_of(result)
     result.metadata["run_settings"] = prep.run_settings.with_(
         human=human, log_every=log_every, progress=bool(progress)
@@ -1025,11 +1048,11 @@ def _logged_inputs(prep: PreparedRun, n: int, every: int) -> np.ndarray:
 
 
 def _make_result(
-    prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
+    prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1, ref_rows=None
 ) -> SimulationResult:
     """The result of one run: its logged arrays, figures of merit, status and metadata."""
     vm = run.accumulator is None  # the VM logged every sample: metrics from the full log
-    arrays = _logged_arrays(prep, run, copy=run.every > 1 and not vm)
+    arrays = _logged_arrays(prep, run, copy=run.every > 1 and not vm, ref_rows=ref_rows)
     if vm:
         arrays = {k: v() if callable(v) else v for k, v in arrays.items()}
     metrics, first_sat = _run_metrics(prep, run, arrays)
@@ -1056,14 +1079,17 @@ def _make_result(
     )
 
 
-def _logged_arrays(prep: PreparedRun, run: SimulatorRun, copy: bool = False) -> dict[str, Any]:
+def _logged_arrays(
+    prep: PreparedRun, run: SimulatorRun, copy: bool = False, ref_rows: np.ndarray | None = None
+) -> dict[str, Any]:
     """The result's arrays (:data:`ARRAY_FIELDS`): views of the run's stored log.
 
     The log holds the columns of :func:`_stored`, one row per logged sample; each
     signal is a view of it (``copy``: of a copy, for a reused buffer). The derived
     signals are functions of those views, made on first read
     (:class:`~.result.SimulationResult`); the time axis, and a time-indexed run's
-    reference and constant reference progress, are shared by the runs of ``prep``.
+    reference and constant reference progress, are shared by the runs of ``prep`` (a
+    streamed run's reference rows are ``ref_rows``, kept as they were streamed).
     """
     sim = prep.sim
     n, every = run.n_valid, run.every  # the compiled loop decimated its log as it ran
@@ -1077,7 +1103,7 @@ def _logged_arrays(prep: PreparedRun, run: SimulatorRun, copy: bool = False) -> 
         col[alias] = col[name]
     t = _shared_array(prep, ("t", kept, every), lambda: np.arange(0, n, every) * prep.T_s)
     if "q_d" not in col:  # time-indexed: the reference is the (shared, read-only) input
-        ref = _logged_inputs(prep, n, every)
+        ref = _logged_inputs(prep, n, every) if ref_rows is None else ref_rows[:kept]
         sq = sim.seq
         col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
         s_r = _shared_array(prep, ("s_r", kept), lambda: np.full(kept, prep.curve.s0))
