@@ -48,7 +48,7 @@ from .._threads import CASADI_LOCK, builds_graphs, map_in_threads
 from .._validate import finite_array, positive_int, real_array
 from ..control.base import Controller
 from ..control.defaults import RECOMMENDED_CONTROLLER
-from ..control.registry import get_controller
+from ..control.registry import CONTROLLERS, get_controller
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment, load_curve
@@ -60,7 +60,14 @@ from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
 from ._compile import ACC_FIELDS
 from .human import Human, HumanModel, get_human
-from .loop import Backend, ReferenceMode, Simulator, SimulatorRun, get_simulator
+from .loop import (
+    Backend,
+    ReferenceMode,
+    Simulator,
+    SimulatorRun,
+    cache_generation,
+    get_simulator,
+)
 from .motor import Motor
 from .result import (
     ARRAY_FIELDS,
@@ -261,6 +268,19 @@ class PreparedRun:
     gear: tuple[np.ndarray, np.ndarray]
     ref_key: tuple
     run_settings: RunSettings = field(default_factory=RunSettings)
+    # what the runs of this structure share: the stored columns, the time axes
+    _shared: dict[Any, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @property
+    def log_width(self) -> int:
+        """Values a result stores per logged sample (of the ``sim.y.size`` the loop logs).
+
+        A result stores each signal once: those that follow from others (the
+        end-effector position, ``det J``, the gear residual, the applied command, the
+        kinetic energy) are made on first read, ideal sensing shares the true angles and
+        velocities, and the motor-limit flags are bytes.
+        """
+        return int(_stored(self)[0].size)
 
     @property
     def seq_ref(self) -> np.ndarray:
@@ -463,9 +483,17 @@ def prepare(
         # path-indexed run built a 1000-step mapaccum in 22 s, 0.9 s for its 301 steps)
         chunk = min(chunk, n_samples)
     # the memory of a run, before its loop is built and its inputs are made
-    n_y, n_seq = _log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
+    n_y, n_seq, n_logged = _log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
     budget.check_run(
-        n_samples, n_y, n_seq, t_f=t_f, T_s=T_s, time_indexed=ref.mode == "time", chunk=chunk
+        n_samples,
+        n_y,
+        n_seq,
+        t_f=t_f,
+        T_s=T_s,
+        time_indexed=ref.mode == "time",
+        chunk=chunk,
+        decimating=run.backend != "vm",
+        n_logged=n_logged,
     )
     sim = get_simulator(
         model,
@@ -708,8 +736,8 @@ def _reference_inputs(
     return seq_rows, key
 
 
-def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple[int, int]:
-    """Logged values and per-sample inputs of one sample, without building the loop.
+def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple[int, int, int]:
+    """Stored values, per-sample inputs and logged values of one sample, before any build.
 
     :meth:`Simulator._layouts` computes the layouts from the structure's fields alone;
     it runs here on a stand-in holding those fields, so the memory of a run is known
@@ -729,14 +757,15 @@ def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple
         human_law=Human,  # the law sizes the constants only, not the logs or inputs
     )
     Simulator._layouts(stand_in)  # type: ignore[arg-type]  # duck-typed stand-in
-    return stand_in.y.size, stand_in.seq.size
+    stored = _stored_columns(stand_in.y, sensors)[0].size
+    return stored, stand_in.seq.size, stand_in.y.size
 
 
 def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) -> None:
     """Refuse a run or batch of ``prep`` beyond the memory limit (:mod:`.budget`)."""
     budget.check_run(
         prep.n_samples,
-        prep.sim.y.size,
+        prep.log_width,
         prep.sim.seq.size,
         t_f=prep.settings["t_f"],
         T_s=prep.T_s,
@@ -746,6 +775,7 @@ def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) 
         log_every=log_every,
         chunk=prep.sim.chunk,
         decimating=prep.sim.compiled is not None,
+        n_logged=prep.sim.y.size,
     )
 
 
@@ -756,11 +786,13 @@ def _inputs(
     q0: Any,
     dq0: Any,
     stream: bool = False,
+    keep_every: int = 0,
 ):
     """Numeric initial state, constants and per-sample inputs of one run.
 
     With ``stream``, the per-sample inputs are a function ``rows(lo, hi)`` of
-    consecutive blocks (for :meth:`Simulator.run`) instead of a table: the same numbers.
+    consecutive blocks (for :meth:`Simulator.run`) instead of a table: the same numbers
+    (``keep_every``: see :func:`_streamed_inputs`).
     """
     sim, model = prep.sim, prep.model
     human = get_human(prep.run_settings.human if human is None else human)
@@ -774,6 +806,47 @@ def _inputs(
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links, "rad")
     dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links, "rad/s")
+    res = prep.sensors.resolution
+    Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
+    c = sim.c.pack(
+        p=model.p,
+        gains=g_vec,
+        human=human.vector(),
+        T_s=prep.T_s,
+        resolution=res,
+        Ad=Ad.ravel(order="F"),
+        Bd=Bd,
+        Cd=Cd,
+        w_max=prep.motor.speed_limit,
+        a_max=prep.motor.accel_limit,
+        **sim.path_constants(prep.curve, prep.jp),
+    )
+    if q0 is None and dq0 is None:  # the default start: the same for every run of prep
+        start = prep._shared.get("start")
+        if start is None:
+            start = prep._shared["start"] = _start_state(prep, q_init, dq_init, c)
+    else:
+        start = _start_state(prep, q_init, dq_init, c)
+    z0, s_h0, X0 = start
+    if stream:
+        seq: Any = _streamed_inputs(prep, human, keep_every)
+    else:
+        seq = prep.seq_ref
+        if human.noise_std > 0:
+            seq = seq.copy()
+            seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
+    return z0.copy(), c, seq, g_vec, human, q_init, dq_init, s_h0, X0
+
+
+def _start_state(
+    prep: PreparedRun, q_init: np.ndarray, dq_init: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """The initial state ``z0`` of a run from ``q_init, dq_init``, its progress and ``X0``.
+
+    Independent of the gains and the human (the carried curve point reads only the
+    path's constants of ``c``), so the default start is computed once per ``prep``.
+    """
+    sim, model = prep.sim, prep.model
     A, S = prep.gear
     w0 = np.linalg.solve(S, A @ dq_init)  # Eq. (4): the gear fixes the initial motor speed
     xm = np.concatenate([prep.motor.steady_state(w)[0] for w in w0])
@@ -792,29 +865,9 @@ def _inputs(
         else prep.curve.s0
     )
     z0 = sim.z.pack(q=q_init, dq=dq_init, xm=xm, u=w0, q_prev=q_meas0, xf=xf, s_r=s_r0, s_h=s_h0)
-    Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
-    c = sim.c.pack(
-        p=model.p,
-        gains=g_vec,
-        human=human.vector(),
-        T_s=prep.T_s,
-        resolution=res,
-        Ad=Ad.ravel(order="F"),
-        Bd=Bd,
-        Cd=Cd,
-        w_max=prep.motor.speed_limit,
-        a_max=prep.motor.accel_limit,
-        **sim.path_constants(prep.curve, prep.jp),
-    )
     z0 = sim.fill_carried(z0, c)  # the curve point at s_h0 (and s_r0) for the first step
-    if stream:
-        seq: Any = _streamed_inputs(prep, human)
-    else:
-        seq = prep.seq_ref
-        if human.noise_std > 0:
-            seq = seq.copy()
-            seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
-    return z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0
+    z0.setflags(write=False)
+    return z0, s_h0, X0
 
 
 #: Runs of more samples than this (262 s at 1 kHz) compute their per-sample inputs
@@ -823,15 +876,23 @@ def _inputs(
 STREAM_SAMPLES = 1 << 18
 
 
-def _streamed_inputs(prep: PreparedRun, human: HumanModel) -> Callable[[int, int], np.ndarray]:
+def _streamed_inputs(
+    prep: PreparedRun, human: HumanModel, keep_every: int = 0
+) -> Callable[[int, int], np.ndarray]:
     """``rows(lo, hi)`` of consecutive blocks: :attr:`PreparedRun.seq_rows` with the noise.
 
     The human's noise is drawn block by block from its one seeded generator
-    (:meth:`Human.noise_blocks`), so the rows equal those of the tabulated inputs.
+    (:meth:`Human.noise_blocks`), so the rows equal those of the tabulated inputs. With
+    ``keep_every = k > 0``, the rows of samples ``0, k, 2k, ...`` are kept as they pass
+    (``rows.logged``, one row per logged sample): a time-indexed result's reference,
+    which :func:`_logged_inputs` would otherwise compute again after the run.
     """
     noise = human.noise_blocks() if human.noise_std > 0 else None
     col = prep.sim.seq["noise"]
     at = [0]
+    logged = (
+        np.empty((-(-prep.n_samples // keep_every), prep.sim.seq.size)) if keep_every else None
+    )
 
     def rows(lo: int, hi: int) -> np.ndarray:
         if lo != at[0]:
@@ -840,21 +901,75 @@ def _streamed_inputs(prep: PreparedRun, human: HumanModel) -> Callable[[int, int
         block = prep.seq_rows(lo, hi)
         if noise is not None:
             block[:, col] = noise(hi - lo)
+        if logged is not None:
+            j0 = -(-lo // keep_every)  # the first logged sample at or after lo
+            part = block[j0 * keep_every - lo :: keep_every][: max(logged.shape[0] - j0, 0)]
+            logged[j0 : j0 + part.shape[0]] = part
         return block
 
+    rows.logged = logged  # type: ignore[attr-defined]
     return rows
 
 
 _BUFFERS = threading.local()
 
 
-def _buffer(sim: Simulator, rows: int, log_every: int) -> np.ndarray:
+def _buffer(sim: Simulator, rows: int, log_every: int, width: int) -> np.ndarray:
     """A per-thread log buffer, reused by runs that keep decimated logs only."""
-    shape = sim.log_shape(rows, log_every)
+    shape = sim.log_shape(rows, log_every, width)
     key = (id(sim), shape)
     if getattr(_BUFFERS, "key", None) != key:
         _BUFFERS.key, _BUFFERS.buf = key, np.empty(shape)
     return _BUFFERS.buf
+
+
+#: Logged signals a result does not store: they follow from stored ones
+#: (:data:`~.result._DERIVED_FIELDS`, made on first read) or are kept as flag bytes.
+_NOT_STORED = frozenset({"X", "det_J", "residual", "u", "sat_speed", "sat_accel"})
+
+
+def _stored(prep: PreparedRun) -> tuple[np.ndarray, dict[str, slice], dict[str, str]]:
+    """:func:`_stored_columns` of ``prep``'s loop and sensors, once per ``prep``."""
+    got = prep._shared.get("stored")
+    if got is None:
+        got = prep._shared["stored"] = _stored_columns(prep.sim.y, prep.sensors)
+    return got
+
+
+def _stored_columns(
+    y: Any, sensors: Sensors
+) -> tuple[np.ndarray, dict[str, slice], dict[str, str]]:
+    """The columns of ``y`` a result stores, their slices in the stored log, aliases.
+
+    Full logs are most of a batch's memory, so a result stores each signal once: not
+    those that follow from others (:data:`_NOT_STORED`), and not the measured angles
+    or velocities where they are the true ones (``q_meas`` is ``q`` without
+    quantisation, ``dq_meas`` is ``dq`` with ``velocity="ideal"``: the same SX
+    expressions in :meth:`Sensors.measure`, so the same numbers); ``aliases`` maps
+    each of those to the signal it equals.
+    """
+    aliases = {}
+    if sensors.resolution == 0:
+        aliases["q_meas"] = "q"
+    if sensors.velocity == "ideal":
+        aliases["dq_meas"] = "dq"
+    names = [k for k in y.slices if k not in _NOT_STORED and k not in aliases]
+    cols = np.concatenate([np.arange(y[k].start, y[k].stop) for k in names]).astype(np.int64)
+    layout, at = {}, 0
+    for k in names:
+        w = y[k].stop - y[k].start
+        layout[k], at = slice(at, at + w), at + w
+    return cols, layout, aliases
+
+
+def _shared_array(prep: PreparedRun, key: tuple, make: Callable[[], np.ndarray]) -> np.ndarray:
+    """A read-only array the results of ``prep`` share (time axis, constant progress)."""
+    arr = prep._shared.get(key)
+    if arr is None:
+        arr = make()
+        arr.setflags(write=False)
+        prep._shared[key] = arr
+    return arr
 
 
 def _targets(prep: PreparedRun) -> np.ndarray:
@@ -875,11 +990,17 @@ def _run_one(
 ) -> SimulationResult:
     human = get_human(prep.run_settings.human if human is None else human)
     stream = prep.n_samples > STREAM_SAMPLES
-    z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(
-        prep, gains, human, q0, dq0, stream
+    # a streamed time-indexed run keeps its logged samples' reference as it passes
+    keep = (
+        (log_every if prep.sim.compiled is not None else 1)
+        if "q_d" not in prep.sim.y.slices
+        else 0
     )
-    rows = -(-prep.n_samples // prep.sim.chunk) * prep.sim.chunk
-    out = _buffer(prep.sim, rows, log_every) if log_every > 1 else None
+    z0, c, seq, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(
+        prep, gains, human, q0, dq0, stream, keep
+    )
+    cols = _stored(prep)[0]
+    out = _buffer(prep.sim, prep.n_samples, log_every, cols.size) if log_every > 1 else None
     run = prep.sim.run(
         z0,
         c,
@@ -890,8 +1011,12 @@ def _run_one(
         out=out,
         log_every=log_every,
         targets=_targets(prep),
+        columns=cols,
+        flags=True,
     )
-    result = _make_result(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
+    result = _make_result(
+        prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every, getattr(seq, "logged", None)
+    )
     # the settings object of this run (its human, its logging), for settings_of(result)
     result.metadata["run_settings"] = prep.run_settings.with_(
         human=human, log_every=log_every, progress=bool(progress)
@@ -960,10 +1085,13 @@ def _logged_inputs(prep: PreparedRun, n: int, every: int) -> np.ndarray:
 
 
 def _make_result(
-    prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1
+    prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1, ref_rows=None
 ) -> SimulationResult:
     """The result of one run: its logged arrays, figures of merit, status and metadata."""
-    arrays = _logged_arrays(prep, run)
+    vm = run.accumulator is None  # the VM logged every sample: metrics from the full log
+    arrays = _logged_arrays(prep, run, copy=run.every > 1 and not vm, ref_rows=ref_rows)
+    if vm:
+        arrays = {k: v() if callable(v) else v for k, v in arrays.items()}
     metrics, first_sat = _run_metrics(prep, run, arrays)
     status, t_div, message = run_status(
         run.diverged,
@@ -977,8 +1105,6 @@ def _make_result(
     metrics["status"] = status
     if log_every > run.every:  # the VM logged every sample: keep every log_every-th one
         arrays = {k: np.array(v[::log_every]) for k, v in arrays.items()}
-    elif run.every > 1:  # decimated views of a reused buffer: copy
-        arrays = {k: np.array(v) for k, v in arrays.items()}
     metadata = _result_metadata(prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every)
     return SimulationResult._owned(
         arrays,
@@ -990,47 +1116,97 @@ def _make_result(
     )
 
 
-def _logged_arrays(prep: PreparedRun, run: SimulatorRun) -> dict[str, np.ndarray]:
-    """The result's arrays (:data:`ARRAY_FIELDS`): views of the run's log, decimated."""
+def _logged_arrays(
+    prep: PreparedRun, run: SimulatorRun, copy: bool = False, ref_rows: np.ndarray | None = None
+) -> dict[str, Any]:
+    """The result's arrays (:data:`ARRAY_FIELDS`): views of the run's stored log.
+
+    The log holds the columns of :func:`_stored`, one row per logged sample; each
+    signal is a view of it (``copy``: of a copy, for a reused buffer). The derived
+    signals are functions of those views, made on first read
+    (:class:`~.result.SimulationResult`); the time axis, and a time-indexed run's
+    reference and constant reference progress, are shared by the runs of ``prep`` (a
+    streamed run's reference rows are ``ref_rows``, kept as they were streamed).
+    """
     sim = prep.sim
     n, every = run.n_valid, run.every  # the compiled loop decimated its log as it ran
-    L = run.logs[:, : -(-n // every)]
-    y = sim.y
-    t = np.arange(0, n, every) * prep.T_s
-    col = {k: L[y[k]].T for k in y.slices}  # views of the run's private log buffer
+    kept = -(-n // every)
+    L = run.logs[:kept]
+    if copy:
+        L = L.copy()
+    _, layout, aliases = _stored(prep)
+    col = {k: L[:, sl] for k, sl in layout.items()}
+    for alias, name in aliases.items():
+        col[alias] = col[name]
+    t = _shared_array(prep, ("t", kept, every), lambda: np.arange(0, n, every) * prep.T_s)
     if "q_d" not in col:  # time-indexed: the reference is the (shared, read-only) input
-        ref = _logged_inputs(prep, n, every)
+        ref = _logged_inputs(prep, n, every) if ref_rows is None else ref_rows[:kept]
         sq = sim.seq
         col.update({k: ref[:, sq[k]] for k in ("X_d", "dX_d", "q_d", "dq_d")})
-        col["s_r"] = np.full((t.size, 1), prep.curve.s0)
+        s_r = _shared_array(prep, ("s_r", kept), lambda: np.full(kept, prep.curve.s0))
+    else:
+        s_r = col["s_r"][:, 0]
+    assert run.flags is not None  # the loop's limit flags, one byte per logged sample
+    flags = run.flags[:kept]
+    q, dq, w_s, w_cmd = col["q"], col["dq"], col["w_s"], col["w_s_cmd"]
+    p, (A, S) = prep.model.p, prep.gear
+    w_max = prep.motor.speed_limit
+    fns = prep.model.functions
+
+    def det_J() -> np.ndarray:  # as the loop's log (Simulator._log)
+        if "jacobian_det" in fns:
+            return sim.evaluate_rows("jacobian_det", (q,), p)[:, 0]
+        return np.sqrt(sim.evaluate_rows("manipulability_sq", (q,), p)[:, 0])
+
     arrays = {
         "t": t,
-        "q": col["q"],
-        "dq": col["dq"],
+        "q": q,
+        "dq": dq,
         "q_meas": col["q_meas"],
         "dq_meas": col["dq_meas"],
-        "w_s": col["w_s"],
-        "w_s_cmd": col["w_s_cmd"],
-        "w_s_applied": col["u"],
-        "X": col["X"],
+        "w_s": w_s,
+        "w_s_cmd": w_cmd,
+        # the command clipped to the speed limit (Simulator._hold), bit for bit
+        "w_s_applied": lambda: np.minimum(np.maximum(w_cmd, -w_max), w_max),
+        "X": lambda: sim.evaluate_rows("forward_kinematics", (q,), p),
         "X_d": col["X_d"],
         "dX_d": col["dX_d"],
         "q_d": col["q_d"],
         "dq_d": col["dq_d"],
         "F": col["F"],
         "lam": col["lam"],
-        "gear_residual": col["residual"],
-        "det_J": col["det_J"][:, 0],
+        "gear_residual": lambda: _gear_residual(A, S, dq, w_s),
+        "det_J": det_J,
         "path_error": col["path_error"][:, 0],
         "progress": col["s_h"][:, 0],
-        "s_ref": col["s_r"][:, 0],
-        "speed_saturated": col["sat_speed"][:, 0] > 0.5,
-        "accel_limited": col["sat_accel"][:, 0] > 0.5,
+        "s_ref": s_r,
+        "speed_saturated": (flags & 1).astype(bool),
+        "accel_limited": (flags & 2).astype(bool),
         "energy": col["E"],
-        "kinetic_energy": sim.kinetic_energy(col["q"], col["dq"], prep.model.p),
+        "kinetic_energy": lambda: sim.kinetic_energy(q, dq, p),
     }
     assert set(arrays) == set(ARRAY_FIELDS)
     return arrays
+
+
+def _gear_residual(A: np.ndarray, S: np.ndarray, dq: np.ndarray, w_s: np.ndarray) -> np.ndarray:
+    """``A dq - S w_s`` (Eq. 1), m/s, per row, summed in the loop's order, bit for bit.
+
+    The residual is round-off itself, so its value depends on the order of the sums:
+    as CasADi's ``mtimes`` in the loop (``Simulator._log``), term after term along the
+    row, the two products subtracted last.
+    """
+
+    def row_dot(M: np.ndarray, x: np.ndarray, i: int) -> np.ndarray:
+        acc = x[:, 0] * M[i, 0]
+        for j in range(1, M.shape[1]):
+            acc = acc + x[:, j] * M[i, j]
+        return acc
+
+    out = np.empty((dq.shape[0], A.shape[0]))
+    for i in range(A.shape[0]):
+        out[:, i] = row_dot(A, dq, i) - row_dot(S, w_s, i)
+    return out
 
 
 def _run_metrics(
@@ -1205,7 +1381,9 @@ def simulate(
     log_every : int, optional
         Keep every ``log_every``-th sample in the result's arrays (1: all). The figures
         of merit and the status always use every sample; decimation only saves memory
-        (a 30 s run at 1 kHz logs about 8 MB).
+        (a 30 s run at 1 kHz stores about 3.4 MB with ideal sensing, 4.3 MB with an
+        encoder; the derived arrays, such as ``X`` and ``kinetic_energy``, are made on
+        first read).
     redundancy : {"nominal", "manipulability"}, optional
         For a chain of N > 2 links (``params`` a :class:`ChainParams`): how the joint
         reference resolves the redundancy (:mod:`cobot_design.paths.ik_chain`; default
@@ -1250,13 +1428,64 @@ def simulate(
         human=human,  # its law is part of the loop's structure
     )
     run = _task_duration(path, run, [run.human if human is None else human])
-    prep = prepare(
-        path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
-    )
+    prep = _prepared(path, controller, run, params, q0, dq0, motor, sensors)
     log_every = run.logging.log_every
     if log_every > 1:
         _check_budget(prep, 1, 1, log_every)
     return _run_one(prep, gains, human, None, None, run.logging.progress, log_every)
+
+
+_PREPARED: OrderedDict[tuple, PreparedRun] = OrderedDict()
+_PREPARED_SIZE = 8
+
+
+def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> PreparedRun:
+    """:func:`prepare` for :func:`simulate`, reused when the same inputs come again.
+
+    Preparing validates the settings, resolves the path, the robot, the controller and
+    the initial pose and looks the loop up (about 0.2 ms): the same for every call with
+    the same inputs. Only inputs that are values are keyed: a preset or generated path
+    name, a registered controller's name (with its factories, so a re-registration is
+    a new key), the settings, the robot and the sensors (frozen); a call with ``q0``,
+    ``dq0``, a motor object, a waypoint file (its content may change) or a Curve or
+    Controller object (mutable) prepares anew. Bad input never reaches the cache (it
+    raises in :func:`prepare` first), and what depends on the process's state is checked
+    at every call: the memory limit (an environment variable) and
+    :func:`~.loop.clear_cache` (:func:`~.loop.cache_generation`, in the key).
+    """
+    key = None
+    cacheable = (
+        q0 is None
+        and dq0 is None
+        and motor is None
+        and isinstance(controller, str)
+        and isinstance(path, str)
+        and (path in PAPER_EXPERIMENTS or is_generated(path))
+    )
+    if cacheable:
+        factories = CONTROLLERS.get(controller)
+        key = (path, controller, factories, run, params, sensors, cache_generation())
+        try:
+            hash(key)
+        except TypeError:  # a setting that is not a value (e.g. an LTI filter object)
+            key = None
+    if key is not None:
+        with _LOCK:
+            prep = _PREPARED.get(key)
+            if prep is not None:
+                _PREPARED.move_to_end(key)
+        if prep is not None:
+            _check_budget(prep, 1, 1, 1)  # the limit may have changed since
+            return prep
+    prep = prepare(
+        path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
+    )
+    if key is not None:
+        with _LOCK:
+            _PREPARED[key] = prep
+            if len(_PREPARED) > _PREPARED_SIZE:
+                _PREPARED.popitem(last=False)
+    return prep
 
 
 def simulate_batch(
@@ -1295,7 +1524,7 @@ def simulate_batch(
     log_every : int, optional
         Keep every ``log_every``-th sample in each result (see :func:`simulate`); with
         ``log_every > 1`` each thread logs into one reused buffer, which saves the page
-        faults of a fresh 8 MB buffer per run.
+        faults of a fresh buffer per run.
     settings : RunSettings or str, optional
         As in :func:`simulate`.
     **overrides
