@@ -46,6 +46,8 @@ __all__ = [
     "STATUS_WORDS",
     "PAPER_FIGURES",
     "controller_colour",
+    "running_mean",
+    "COMMAND_MEAN_WINDOW_S",
     "stayed_on_path",
     "gains_caption",
     "plot_link_angles",
@@ -96,6 +98,8 @@ _LIMIT = {"color": "black", "ls": ":", "lw": 0.9}
 _BOUNDARY = "0.6"  # the only grey: the workspace boundary |X| = L1 + L2
 _ON_TITLE = f"on the path (error <= {TASK_MAX_PATH_ERROR_MM:g} mm): shared scale"
 _OFF_TITLE = "left the path or diverged: own scale"
+_AFTER_LEAVING = f"faint: after the path error first exceeded {TASK_MAX_PATH_ERROR_MM:g} mm"
+_LEFT_MARK = f"x: where the path error first exceeded {TASK_MAX_PATH_ERROR_MM:g} mm"
 
 
 def controller_colour(label: str) -> str:
@@ -177,16 +181,23 @@ def gains_caption(results: Results, gain_sources: Mapping[str, str] | None = Non
     return "\n".join(lines)
 
 
-def _title(
-    fig: Figure, title: str, results: Results, gain_sources: Mapping[str, str] | None
-) -> None:
-    fig.suptitle(f"{title}\n{gains_caption(results, gain_sources)}", fontsize=8.5)
+def _title(fig: Figure, title: str) -> None:
+    fig.suptitle(title, fontsize=10)
 
 
-def _label(label: str, r: SimulationResult) -> str:
+def _gains_of(label: str, r: SimulationResult, gain_sources: Mapping[str, str] | None) -> str:
+    """``"retuned gains: K11=1.25, ..."``: where the run's gains come from, their values."""
+    names = r.metadata.get("gain_names", [])
+    values = r.metadata.get("gains", [])
+    src = (gain_sources or {}).get(label, "given")
+    vals = ", ".join(f"{n}={float(v):.4g}" for n, v in zip(names, values, strict=False))
+    return f"{src} gains: {vals or 'none'}"
+
+
+def _label(label: str, r: SimulationResult, gain_sources: Mapping[str, str] | None = None) -> str:
     status = STATUS_WORDS.get(r.status, r.status)
     err = r.metrics.get("max_path_error_mm", np.nan)
-    return f"{label} ({status}; max path error {err:.3g} mm)"
+    return f"{label} ({_gains_of(label, r, gain_sources)}; {status}; max path error {err:.3g} mm)"
 
 
 def _draw_order(runs: Mapping[str, SimulationResult]) -> list[tuple[int, str, SimulationResult]]:
@@ -255,19 +266,25 @@ def _away_from_limits(r: SimulationResult, pad_s: float = LIMIT_EPISODE_PAD_S) -
 
 
 def _finish(fig: Figure, axes: Sequence[Axes]) -> None:
-    """One legend for the figure, below the axes (outside the data)."""
+    """One legend for the figure, below the axes (outside the data).
+
+    Two columns while the entries are short, one when they name gains; the figure grows
+    by the legend's height, so the axes keep theirs.
+    """
     seen: dict[str, Any] = {}
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             seen.setdefault(lab, h)
+    ncol = 1 if max(map(len, seen), default=0) > 70 else (2 if len(seen) > 3 else len(seen))
     fig.legend(
         list(seen.values()),
         list(seen),
         loc="outside lower center",
         fontsize=7.5,
-        ncol=2 if len(seen) > 3 else len(seen),
+        ncol=max(ncol, 1),
         frameon=False,
     )
+    fig.set_figheight(fig.get_figheight() + 0.15 * -(-len(seen) // max(ncol, 1)))
 
 
 def _columns(off: Mapping[str, SimulationResult]) -> int:
@@ -301,7 +318,7 @@ def _per_joint(
                     lw=1.2,
                     ls=_linestyle(label, (gain_sources or {}).get(label)),
                     zorder=z,
-                    label=_label(label, r),
+                    label=_label(label, r, gain_sources),
                 )
             ax.plot(
                 first.t, getattr(first, ref)[:, j], **_REFERENCE, zorder=100, label="reference"
@@ -314,7 +331,7 @@ def _per_joint(
             _ON_TITLE if col == 0 and on else _OFF_TITLE, fontsize=8, loc="left"
         )
         axes[-1, col].set_xlabel("t [s]")
-    _title(fig, title, results, gain_sources)
+    _title(fig, title)
     _finish(fig, list(axes.ravel()))
     return fig
 
@@ -391,26 +408,55 @@ def plot_paths(
     """
     first = next(iter(results.values()))
     on, off = _split(results)
-    ncol = _columns(off)
-    fig, axes = plt.subplots(
-        1, ncol, figsize=(5.6 * ncol + 0.8, 7.2), squeeze=False, layout="constrained"
+    # the runs on the path share one large panel; each run off the path gets a panel of
+    # its own (two off-path runs of one colour were told apart only by their dashes)
+    n_off = len(off)
+    off_cols = 2 if n_off > 2 else (1 if n_off else 0)
+    off_rows = -(-n_off // off_cols) if n_off else 1
+    fig = plt.figure(
+        figsize=(5.6 * (1 + (off_cols > 0)) + 0.8, 7.2 if off_rows < 2 else 7.8),
+        layout="constrained",
     )
-    for col, runs in enumerate((on, off)[:ncol]):
-        ax = axes[0, col]
+    grid = fig.add_gridspec(off_rows, 1 + off_cols, width_ratios=[off_cols or 1] + [1] * off_cols)
+    panels: list[tuple[Axes, dict[str, SimulationResult], str]] = []
+    if on or not off:
+        panels.append((fig.add_subplot(grid[:, 0]), dict(on), _ON_TITLE))
+    for k, (label, r) in enumerate(off.items()):
+        ax = fig.add_subplot(grid[k // off_cols, 1 + k % off_cols])
+        panels.append((ax, {label: r}, f"{label}: left the path, own scale"))
+    for ax, runs, head in panels:
         ax.plot(
             first.X_d[:, 0], first.X_d[:, 1], **_REFERENCE, zorder=100, label="reference X_d(t)"
         )
         for z, label, r in _draw_order(runs):
             c = controller_colour(label)
-            ax.plot(
-                r.X[:, 0],
-                r.X[:, 1],
-                color=c,
-                lw=1.2,
-                zorder=z,
-                label=_label(label, r),
-                ls=_linestyle(label, (gain_sources or {}).get(label)),
-            )
+            ls = _linestyle(label, (gain_sources or {}).get(label))
+            if label in off:  # solid until it leaves the path, faint after
+                err = np.asarray(r.path_error, dtype=float) * 1e3
+                gone = np.flatnonzero(~(err <= TASK_MAX_PATH_ERROR_MM))
+                k0 = int(gone[0]) if gone.size else r.X.shape[0]
+                ax.plot(r.X[k0:, 0], r.X[k0:, 1], color=c, lw=0.6, alpha=0.35, ls=ls, zorder=z)
+                if gone.size:
+                    ax.plot(*r.X[k0], "x", color="black", ms=6, zorder=z + 1)
+                ax.plot(
+                    r.X[: k0 + 1, 0],
+                    r.X[: k0 + 1, 1],
+                    color=c,
+                    lw=1.4,
+                    ls=ls,
+                    zorder=z,
+                    label=_label(label, r, gain_sources),
+                )
+            else:
+                ax.plot(
+                    r.X[:, 0],
+                    r.X[:, 1],
+                    color=c,
+                    lw=1.2,
+                    zorder=z,
+                    label=_label(label, r, gain_sources),
+                    ls=ls,
+                )
             ax.plot(r.X[-1, 0], r.X[-1, 1], "o", color=c, ms=4, zorder=z)
         pts = [first.X_d, *(r.X for r in runs.values())]
         lo = np.min([p.min(0) for p in pts], axis=0)
@@ -427,14 +473,57 @@ def plot_paths(
             )
         ax.set_xlim(centre[0] - half, centre[0] + half)
         ax.set_ylim(centre[1] - half, centre[1] + half)
-        ax.set_aspect("equal")  # square views: every panel the same size
+        ax.set_aspect("equal")  # square views
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        ax.set_title(_ON_TITLE if col == 0 and on else _OFF_TITLE, fontsize=8, loc="left")
+        ax.set_title(head, fontsize=8, loc="left")
         ax.grid(alpha=0.3)
-    _title(fig, title, results, gain_sources)
-    _finish(fig, list(axes.ravel()))
+    if off:  # the faint part and the cross, in words
+        ax.plot([], [], color="0.4", lw=0.6, alpha=0.5, label=_AFTER_LEAVING)
+        ax.plot([], [], "x", color="black", ms=6, label=_LEFT_MARK)
+    _title(fig, title)
+    _finish(fig, fig.axes)
     return fig
+
+
+#: Window of the running mean drawn over the chattering motor command, s.
+COMMAND_MEAN_WINDOW_S = 0.1
+_EVERY_SAMPLE = "command, faint: every sample"
+_MEAN_LABEL = f"command, bold: running mean over {COMMAND_MEAN_WINDOW_S:g} s"
+
+
+def running_mean(
+    t: np.ndarray, y: np.ndarray, window_s: float = COMMAND_MEAN_WINDOW_S
+) -> np.ndarray:
+    """Centred running mean of ``y`` over ``window_s`` seconds (shorter at the ends).
+
+    The command chatters from sample to sample with quantised encoders (and between the
+    limits where a law saturates); drawn sample by sample it is a solid block, its mean
+    over a tenth of a second shows what the motor is asked to do on average.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, (n,)
+        Uniform sample times, s.
+    y : numpy.ndarray, (n,)
+        Samples.
+    window_s : float
+        Window length, s (> 0).
+
+    Returns
+    -------
+    numpy.ndarray, (n,)
+    """
+    y = np.asarray(y, dtype=float)
+    if not window_s > 0:
+        raise ValueError(f"window_s must be > 0, got {window_s!r}")
+    if y.size < 2:
+        return y.copy()
+    half = max(int(round(window_s / (2 * float(t[1] - t[0])))), 0)
+    c = np.concatenate(([0.0], np.cumsum(y)))
+    i = np.arange(y.size)
+    lo, hi = np.maximum(i - half, 0), np.minimum(i + half + 1, y.size)
+    return (c[hi] - c[lo]) / (hi - lo)
 
 
 def plot_motor_command(
@@ -471,20 +560,24 @@ def plot_motor_command(
         2, ncol, figsize=(6.0 * ncol + 1.0, 7.6), sharex=True, squeeze=False, layout="constrained"
     )
     limit = next(iter(results.values())).metadata.get("motor", {}).get("speed_limit")
-    rows = (("w_s", "motor speed w_s [rad/s]"), ("w_s_applied", "command [rad/s]"))
+    rows = (("w_s", "motor speed w_s [rad/s]"), ("w_s_applied", "command w_s_applied [rad/s]"))
     for col, runs in enumerate((on, off)[:ncol]):
         for row, (field, ylabel) in enumerate(rows):
             ax = axes[row, col]
             for z, label, r in _draw_order(runs):
-                ax.plot(
-                    r.t,
-                    getattr(r, field)[:, 0],
-                    color=controller_colour(label),
-                    lw=0.8,
-                    ls=_linestyle(label, (gain_sources or {}).get(label)),
-                    zorder=z,
-                    label=_label(label, r),
-                )
+                y = getattr(r, field)[:, 0]
+                style = {
+                    "color": controller_colour(label),
+                    "ls": _linestyle(label, (gain_sources or {}).get(label)),
+                    "zorder": z,
+                }
+                if field == "w_s_applied":  # every sample faint, the running mean bold
+                    ax.plot(r.t, y, lw=0.5, alpha=0.3, **style)
+                    y = running_mean(r.t, y)
+                ax.plot(r.t, y, lw=1.1, label=_label(label, r, gain_sources), **style)
+            if field == "w_s_applied":
+                ax.plot([], [], color="0.4", lw=0.5, alpha=0.5, label=_EVERY_SAMPLE)
+                ax.plot([], [], color="0.4", lw=1.1, label=_MEAN_LABEL)
             if col == 0 and on:
                 data = [getattr(r, field)[:, 0] for r in runs.values()]
                 if field == "w_s_applied":  # a command at its limit sets no scale
@@ -503,7 +596,7 @@ def plot_motor_command(
         head = _ON_TITLE if col == 0 and on else _OFF_TITLE
         axes[0, col].set_title(head, fontsize=8, loc="left")
         axes[-1, col].set_xlabel("t [s]")
-    _title(fig, title, results, gain_sources)
+    _title(fig, title)
     _finish(fig, list(axes.ravel()))
     return fig
 

@@ -95,7 +95,7 @@ def test_the_split_is_on_the_path_error_not_the_status(runs):
 def test_the_run_that_left_the_path_is_not_on_the_comparison_axes(figures, stem):
     fig = figures[stem]
     left = [ax for ax in fig.axes if ax.get_subplotspec().colspan.start == 0]
-    right = [ax for ax in fig.axes if ax.get_subplotspec().colspan.start == 1]
+    right = [ax for ax in fig.axes if ax.get_subplotspec().colspan.start >= 1]
     assert left and right
     for ax in left:
         drawn = {_run_of(k) for k in _lines(ax)}
@@ -140,13 +140,47 @@ def test_motor_command_scale_ignores_the_saturated_spike_and_says_so(figures, ru
     assert speed.get_title(loc="right") == ""  # the speed stays within its scale
 
 
-def test_every_title_names_the_gains_and_their_source(figures, runs):
+def test_every_legend_names_the_gains_and_their_source_and_titles_are_one_line(figures, runs):
+    # nine runs once made a nine-line title of gains over the all_paths figure
     for stem, fig in figures.items():
-        title = fig._suptitle.get_text()
-        assert "velocity-ratio (retuned gains): K11=" in title, stem
-        assert "cartesian (retuned gains): k_R=284.9" in title, stem
-        assert "classical (paper gains): G_V1=-7.752, G_R1=0.6063" in title, stem
+        assert "\n" not in fig._suptitle.get_text(), stem
+        texts = " | ".join(t.get_text() for t in fig.legends[0].get_texts())
+        assert "velocity-ratio (retuned gains: K11=" in texts, stem
+        assert "cartesian (retuned gains: k_R=284.9;" in texts, stem
+        assert "classical (paper gains: G_V1=-7.752, G_R1=0.6063;" in texts, stem
     assert "(given gains)" in gains_caption(runs)  # no source known: says so
+
+
+def test_each_run_off_the_path_has_a_panel_of_its_own(runs):
+    # two orange classical runs in one panel were told apart only by their dashes
+    from cobot_design.experiments.figures import plot_paths
+
+    second = dataclasses.replace(
+        runs["classical"], X=runs["classical"].X[::-1], metrics={"max_path_error_mm": 300.0}
+    )
+    fig = plot_paths({**runs, "classical-paper-gains": second}, reach=0.55)
+    titled = {ax.get_title(loc="left").split(":")[0]: ax for ax in fig.axes}
+    for off in ("classical", "classical-paper-gains"):
+        drawn = {_run_of(k) for k in _lines(titled[off])}
+        assert drawn & set(runs) | drawn & {"classical-paper-gains"} == {off}, (off, drawn)
+    plt.close(fig)
+
+
+def test_the_command_is_drawn_with_its_running_mean(figures, runs):
+    # sample by sample the chattering command was a solid block (Fig. 11's classical)
+    from cobot_design.experiments.figures import running_mean
+
+    t = np.arange(0.0, 1.0, 0.001)
+    y = np.where(np.arange(t.size) % 2, 100.0, -100.0) + 3.0
+    m = running_mean(t, y, 0.1)
+    assert np.allclose(m[60:-60], 3.0, atol=2.0)  # +-100 chatter around 3 averages to ~3
+    with pytest.raises(ValueError, match="window_s"):
+        running_mean(t, y, 0.0)
+    fig = figures["fig11_ellipse_motor"]
+    command = [ax for ax in fig.axes if ax.get_subplotspec().rowspan.start == 1][0]
+    mean = _lines(command)[next(k for k in _lines(command) if k.startswith("velocity-ratio"))]
+    r = runs["velocity-ratio"]
+    assert np.allclose(mean.get_ydata(), running_mean(r.t, r.w_s_applied[:, 0]))
 
 
 def test_one_colour_per_controller_in_every_figure(figures, runs):
@@ -174,12 +208,17 @@ def test_legends_sit_outside_the_axes_and_name_the_status(figures, runs):
         assert all(ax.get_legend() is None for ax in fig.axes), stem
         (legend,) = fig.legends
         texts = [t.get_text() for t in legend.get_texts()]
-        assert f"classical ({STATUS_WORDS['saturated']}; max path error 190 mm)" in texts
+        assert any(
+            t.startswith("classical (")
+            and t.endswith(f"{STATUS_WORDS['saturated']}; max path error 190 mm)")
+            for t in texts
+        ), texts
         assert not any("completed" in t for t in texts)
         fig.canvas.draw()
         box = legend.get_window_extent()
         for ax in fig.axes:
             assert not box.overlaps(ax.get_window_extent()), stem
+        assert fig.bbox.contains(box.x0, box.y0) and fig.bbox.contains(box.x1, box.y1), stem
 
 
 def test_without_a_run_off_the_path_there_is_one_column(runs):
