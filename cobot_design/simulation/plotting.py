@@ -53,8 +53,10 @@ def plot_path(result: SimulationResult, ax: Any = None) -> Figure:
         The figure holding the axes.
     """
     fig, ax = _axes(ax)
-    ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=1, label="reference $X_d$")
-    ax.plot(result.X[:, 0], result.X[:, 1], lw=1.5, label="end effector $X$")
+    # the run broad and pale underneath, the reference thin on top: a run on its path
+    # would otherwise hide the reference it follows
+    ax.plot(result.X[:, 0], result.X[:, 1], lw=3.0, alpha=0.45, label="end effector $X$")
+    ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=0.9, label="reference $X_d$")
     ax.plot(*result.X[0], "o", ms=4, label="start")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -87,8 +89,20 @@ def plot_motor(result: SimulationResult, ax: Any = None) -> Figure:
     for k in range(g):  # one motor per gear (N - 1 of them)
         tag = "" if g == 1 else f" {k + 1}"
         sub = "s" if g == 1 else f"s,{k + 1}"
-        ax.plot(result.t, result.w_s_cmd[:, k], lw=0.8, alpha=0.7, label="command" + tag)
-        ax.plot(result.t, result.w_s[:, k], lw=1.2, label=f"$\\omega_{{{sub}}}$")
+        # the speed broad and pale underneath, the command thin and dark on top: the
+        # servo follows the command closely, and drawn the other way round the speed
+        # hid the command
+        (line,) = ax.plot(
+            result.t, result.w_s[:, k], lw=3.0, alpha=0.45, label=f"$\\omega_{{{sub}}}$ (motor)"
+        )
+        ax.plot(
+            result.t,
+            result.w_s_cmd[:, k],
+            lw=0.8,
+            color="black" if g == 1 else line.get_color(),
+            ls="--" if g > 1 else "-",
+            label="command" + tag,
+        )
     ax.set_xlabel("t (s)")
     ax.set_ylabel("motor speed (rad/s)")
     ax.legend(fontsize=8)
@@ -112,13 +126,13 @@ def plot_joints(result: SimulationResult, ax: Any = None) -> Figure:
     """
     fig, ax = _axes(ax)
     for j in range(result.q.shape[1]):
-        (line,) = ax.plot(result.t, result.q[:, j], label=f"$q_{j + 1}$")
-        ax.plot(
+        (line,) = ax.plot(result.t, result.q[:, j], lw=3.0, alpha=0.45, label=f"$q_{j + 1}$")
+        ax.plot(  # on top, darker: the joint on its reference would hide it
             result.t,
             result.q_d[:, j],
             "--",
             color=line.get_color(),
-            lw=0.8,
+            lw=0.9,
             label=f"$q_{{d{j + 1}}}$",
         )
     ax.set_xlabel("t (s)")
@@ -146,9 +160,16 @@ def plot_residual(result: SimulationResult, ax: Any = None) -> Figure:
     """
     fig, ax = _axes(ax)
     r = np.max(np.abs(result.gear_residual), axis=1)
-    ax.semilogy(result.t, np.maximum(r, 1e-20), lw=0.8)
+    # a residual of exactly 0 has no place on a log axis: left out (a gap), not raised
+    # to a floor (a floor drew spikes down to 1e-20 wherever the residual was exact)
+    exact = ~(r > 0)
+    ax.semilogy(result.t, np.where(exact, np.nan, r), lw=0.8)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("$|A\\dot q - S\\omega_s|$ (m/s)")
+    if exact.any():
+        ax.set_title(
+            f"exactly 0 (gaps) at {100 * exact.mean():.2g}% of samples", fontsize=8, loc="right"
+        )
     return fig
 
 
