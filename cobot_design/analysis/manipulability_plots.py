@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from matplotlib import patheffects
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
@@ -38,9 +39,11 @@ __all__ = [
     "plot_profile",
 ]
 
-_LOCUS_STYLES: tuple[dict[str, Any], ...] = (
+_LOCUS_STYLES: tuple[dict[str, Any], ...] = (  # four: a 3-link chain has four loci
     {"color": "crimson", "ls": "--"},
     {"color": "darkorange", "ls": ":"},
+    {"color": "magenta", "ls": "-."},
+    {"color": "black", "ls": (0, (1, 1))},
 )
 _PATH_COLORS = ("white", "black", "magenta", "cyan", "yellow")
 
@@ -85,7 +88,9 @@ def _draw_loci(ax: Axes, loci: Sequence[SingularLocus]) -> None:
 def _draw_paths(ax: Axes, paths: Any) -> None:
     for k, (label, X, i_min) in enumerate(_paths(paths)):
         color = _PATH_COLORS[k % len(_PATH_COLORS)]
-        ax.plot(X[:, 0], X[:, 1], color=color, lw=2.0, label=label)
+        outline = [patheffects.Stroke(linewidth=3.4, foreground="black"), patheffects.Normal()]
+        # outlined: a white path is seen on a bright map and in the legend
+        ax.plot(X[:, 0], X[:, 1], color=color, lw=2.0, label=label, path_effects=outline)
         ax.plot(X[0, 0], X[0, 1], "o", color=color, ms=5, mec="k")
         if i_min is not None:
             ax.plot(X[i_min, 0], X[i_min, 1], "X", color=color, ms=9, mec="k")
@@ -140,8 +145,10 @@ def plot_workspace_map(
     ax.set_ylabel("y [m]")
     how = f"elbow {wmap.elbow:+d}" if wmap.best_for is None else f"best for {wmap.best_for}"
     ax.set_title(f"{MEASURE_LABELS[measure]} ({how})", fontsize=9)
-    if legend and (loci or _paths(paths)):
-        ax.legend(loc="lower left", fontsize=6, framealpha=0.8)
+    if legend and (loci or _paths(paths)):  # below the axes: inside, it covered the map
+        ax.legend(
+            loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=2, frameon=False
+        )
     return ax
 
 
@@ -173,10 +180,13 @@ def plot_workspace_maps(
     rows = (n + 1) // 2
     fig = fig or Figure(figsize=(10, 4.3 * rows), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, 2 if n > 1 else 1)).ravel()
-    for k, (ax, m) in enumerate(zip(axes, measures, strict=False)):
-        plot_workspace_map(wmap, m, ax=ax, paths=paths, legend=k == 0)
+    for ax, m in zip(axes, measures, strict=False):
+        plot_workspace_map(wmap, m, ax=ax, paths=paths, legend=False)
     for ax in axes[n:]:
         ax.set_visible(False)
+    handles, labels = axes[0].get_legend_handles_labels()
+    if handles:  # one legend for every panel, below them all (it covered the first map)
+        fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncol=2, frameon=False)
     return fig
 
 
@@ -373,19 +383,31 @@ def plot_profile(
     x = profile.t if use_t and profile.t is not None else profile.s
     fig = fig or Figure(figsize=(7, 1.9 * len(measures) + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(len(measures), 1, sharex=True))
+    mid = 0.5 * (float(np.min(x)) + float(np.max(x)))
     for ax, m in zip(axes, measures, strict=True):
         ax.plot(x, profile.values[m], lw=1.2)
         mn = profile.minimum(m)
         ax.plot(x[mn.index], mn.value, "X", color="crimson", ms=7)
+        right = x[mn.index] <= mid  # the note on the side with room: it ran off the edge
         ax.annotate(
-            f"min {mn.value:.3g} at X = ({mn.X[0]:.3f}, {mn.X[1]:.3f}) m",
+            f"min {mn.value:.3g} {MEASURE_UNITS[m]} at X = ({mn.X[0]:.3f}, {mn.X[1]:.3f}) m",
             (x[mn.index], mn.value),
             textcoords="offset points",
-            xytext=(6, 6),
+            xytext=(8 if right else -8, 6),
+            ha="left" if right else "right",
             fontsize=7,
         )
-        ax.set_ylabel(f"{m}\n[{MEASURE_UNITS[m]}]", fontsize=8)
+        ax.margins(y=0.15)
+        # the measure's name as the panel's title, its symbol and unit on the axis (the
+        # code names, "invcondition", once stood there)
+        ax.set_title(MEASURE_LABELS[m], fontsize=8, loc="left")
+        ax.set_ylabel(f"{_symbol(m)} [{MEASURE_UNITS[m]}]", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("t [s]" if use_t else "arc length s [m]")
-    axes[0].set_title(f"manipulability along {profile.source}", fontsize=9)
+    fig.suptitle(f"manipulability along {profile.source}", fontsize=9)
     return fig
+
+
+def _symbol(measure: str) -> str:
+    """The symbol ending a measure's label: ``"σ_min/σ_max"``, ``"w_d"``."""
+    return MEASURE_LABELS[measure].rsplit(" ", 1)[-1]

@@ -74,3 +74,42 @@ def test_no_pyplot_figure_is_left_open(results):
 
     plot_workspace_map(results[0])  # figures are made without pyplot's registry
     assert plt.get_fignums() == []
+
+
+def _draw(fig):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()  # a Figure made without pyplot has no renderer of its own
+
+
+def _inside(box, outer):
+    return outer.x0 - 1 <= box.x0 and box.x1 <= outer.x1 + 1 and outer.y0 - 1 <= box.y0
+
+
+def test_the_legend_of_the_maps_covers_no_map(results):
+    # in the first panel's lower left corner, the legend hid part of the map
+    wmap, ellipse, _ = results
+    for fig in (plot_workspace_maps(wmap, paths=ellipse), plot_workspace_map(wmap).figure):
+        _draw(fig)
+        boxes = [lg.get_window_extent() for lg in fig.legends]
+        boxes += [ax.get_legend().get_window_extent() for ax in fig.axes if ax.get_legend()]
+        assert boxes
+        for box in boxes:
+            for ax in fig.axes:
+                assert not box.overlaps(ax.get_window_extent()), ax.get_title()
+
+
+def test_the_profile_names_each_measure_and_keeps_its_notes_inside(results):
+    # code names ("invcondition") on the axes; a note near the right end ran off the edge
+    from cobot_design.analysis import MEASURE_LABELS, MEASURE_UNITS, MEASURES
+
+    _, ellipse, circle = results
+    late = path_profile(circle.X[: int(0.6 * len(circle.X))][::-1])  # minima at both ends
+    for prof in (ellipse, late):
+        fig = plot_profile(prof)
+        _draw(fig)
+        for ax, m in zip(fig.axes, MEASURES, strict=True):
+            assert ax.get_title(loc="left") == MEASURE_LABELS[m]
+            assert ax.get_ylabel().endswith(f"[{MEASURE_UNITS[m]}]") and m not in ax.get_ylabel()
+            (note,) = ax.texts
+            assert _inside(note.get_window_extent(), ax.get_window_extent()), note.get_text()
