@@ -32,7 +32,7 @@ from .engines import Engine, get_engine
 from .problem import TuningProblem
 from .variables import from_unit, to_unit
 
-__all__ = ["CostProfiles", "cost_profiles", "plot_cost_profiles"]
+__all__ = ["CostProfiles", "cost_profiles", "plot_cost_profiles", "profile_slope"]
 
 
 @dataclass(frozen=True)
@@ -267,8 +267,42 @@ def cost_profiles(
     )
 
 
+def profile_slope(profiles: CostProfiles, i: int) -> float:
+    """The profile's own slope at the design along variable ``i``, per plot coordinate.
+
+    The central difference of the swept objective between the design's two neighbours
+    in the sweep (one-sided at a bound), in ``ln x`` for a log-scaled variable; NaN with
+    fewer than two values.
+
+    Parameters
+    ----------
+    profiles : CostProfiles
+    i : int
+        Index of the design variable.
+
+    Returns
+    -------
+    float
+    """
+    vals, cs = profiles.values[i], profiles.costs[i]
+    log = profiles.scales[i] == "log"
+    t = np.log(vals) if log else np.asarray(vals, dtype=float)
+    k = int(np.argmin(np.abs(vals - profiles.x[i])))
+    lo, hi = max(k - 1, 0), min(k + 1, len(vals) - 1)
+    if hi == lo or t[hi] == t[lo]:
+        return float("nan")
+    return float((cs[hi] - cs[lo]) / (t[hi] - t[lo]))
+
+
 def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
-    """One panel per design variable: the objective along it and the slope at ``x``.
+    """One panel per design variable: the objective along it and its slope at ``x``.
+
+    A finite-difference slope is the slope of the plotted objective: it is drawn as a
+    short tangent through the design. An AD slope is that of the smooth surrogate (a
+    different function, module notes): drawn over the objective it was a line of
+    another function's slope, near vertical where the surrogate's completion term is
+    steep, so it is not drawn; each panel's title gives it beside the profile's own
+    slope (:func:`profile_slope`).
 
     Parameters
     ----------
@@ -286,38 +320,45 @@ def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
     cols = min(n, 2)
     rows = -(-n // cols)
     fig, axs = plt.subplots(
-        rows, cols, figsize=(5.5 * cols, 3.6 * rows), squeeze=False, layout="constrained"
-    )
-    label = (
-        "AD gradient (smooth surrogate)"
-        if profiles.gradient_kind == "ad"
-        else "finite-difference slope"
+        rows, cols, figsize=(5.5 * cols, 3.8 * rows), squeeze=False, layout="constrained"
     )
     for i, name in enumerate(profiles.names):
         ax = axs[i // cols][i % cols]
         vals, cs = profiles.values[i], profiles.costs[i]
-        ax.plot(vals, cs, "o-", ms=4, label="objective")
+        log = profiles.scales[i] == "log"
+        per = f"per unit of ln {name}" if log else f"per unit of {name}"
+        ax.plot(vals, cs, "o-", ms=4, label="training objective")
         xi = profiles.x[i]
         ax.plot([xi], [profiles.fun], "r*", ms=12, label="design")
         s = profiles.slopes[i]
-        if np.isfinite(s):
-            log = profiles.scales[i] == "log"
-            t = np.linspace(np.log(vals[0]), np.log(vals[-1]), 2) if log else vals[[0, -1]]
-            x_line = np.exp(t) if log else t
-            dt = t - (np.log(xi) if log else xi)
-            ax.plot(x_line, profiles.fun + s * dt, "--", color="C3", label=label)
-            lo, hi = float(np.min(cs)), float(np.max(cs))
-            pad = 0.15 * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1.0)
-            ax.set_ylim(lo - pad, hi + pad)  # the tangent must not hide the profile
-        if profiles.scales[i] == "log":
+        lo, hi = float(np.min(cs)), float(np.max(cs))
+        pad = 0.15 * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1.0)
+        ax.set_ylim(lo - pad, hi + pad)
+        notes = [f"the profile's {profile_slope(profiles, i):.3g}"]
+        if np.isfinite(s) and profiles.gradient_kind == "fd":
+            t0 = np.log(xi) if log else xi
+            span = (np.log(vals[-1]) - np.log(vals[0])) if log else vals[-1] - vals[0]
+            t = t0 + np.array([-1.0, 1.0]) * span / 6  # a short tangent through the design
+            ax.plot(
+                np.exp(t) if log else t,
+                profiles.fun + s * (t - t0),
+                "--",
+                color="C3",
+                label="finite-difference slope",
+            )
+            notes.append(f"finite differences {s:.3g}")
+        elif np.isfinite(s):
+            notes.append(f"AD of the smooth surrogate {s:.3g}")
+        ax.set_title(f"slope at the design, {per}:\n" + "; ".join(notes), fontsize=7, loc="left")
+        if log:
             from matplotlib.ticker import NullFormatter
 
             ax.set_xscale("log")
             ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.set_xlabel(name)
-        ax.set_ylabel("training objective")
+        ax.set_xlabel(f"{name} (SI units of the gain{', log axis' if log else ''})")
+        ax.set_ylabel("training objective (mm-equivalent)")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="best")
     for j in range(n, rows * cols):
         axs[j // cols][j % cols].set_visible(False)
     if title:

@@ -1,0 +1,55 @@
+"""The sensitivity figure draws only slopes of the function it plots (issue 23 item 6)."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from cobot_design.tuning.cost_profile import CostProfiles, plot_cost_profiles, profile_slope
+
+
+def _profiles(kind: str, slopes) -> CostProfiles:
+    k = np.geomspace(0.5, 2.0, 7)  # log-scaled K11 around 1
+    t = np.linspace(0.0, 1.0, 7)  # linear K21 around 0.5
+    return CostProfiles(
+        names=("K11", "K21"),
+        scales=("log", "linear"),
+        x=np.array([1.0, 0.5]),
+        fun=3.0,
+        values=[k, t],
+        costs=[3.0 + 2.0 * np.log(k), 3.0 + (t - 0.5) ** 2],
+        slopes=np.asarray(slopes, dtype=float),
+        gradient_kind=kind,
+        n_simulations=15,
+    )
+
+
+def test_the_profiles_own_slope_is_its_central_difference():
+    p = _profiles("fd", [2.0, 0.0])
+    assert profile_slope(p, 0) == pytest.approx(2.0)  # d f / d ln K11
+    assert profile_slope(p, 1) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_an_ad_slope_of_the_surrogate_is_written_not_drawn_over_the_objective():
+    # the surrogate's slope drawn as the objective's tangent was a near-vertical line
+    fig = plot_cost_profiles(_profiles("ad", [400.0, -900.0]))
+    for ax in fig.axes:
+        labels = [ln.get_label() for ln in ax.get_lines()]
+        assert labels == ["training objective", "design"], labels
+        assert "AD of the smooth surrogate" in ax.get_title(loc="left")
+        assert ax.get_xlabel() and "(mm-equivalent)" in ax.get_ylabel()
+    assert "400" in fig.axes[0].get_title(loc="left")
+    plt.close(fig)
+
+
+def test_a_finite_difference_slope_is_a_short_tangent_inside_the_axes():
+    fig = plot_cost_profiles(_profiles("fd", [2.0, 0.0]))
+    ax = fig.axes[0]
+    (tangent,) = [ln for ln in ax.get_lines() if ln.get_label() == "finite-difference slope"]
+    x, y = (np.asarray(v, dtype=float) for v in tangent.get_data())
+    assert np.ptp(np.log(x)) < 0.5 * np.log(4.0)  # a short piece through the design
+    assert np.allclose(np.diff(y) / np.diff(np.log(x)), 2.0)
+    y0, y1 = ax.get_ylim()
+    assert y0 <= y.min() and y.max() <= y1
+    plt.close(fig)
