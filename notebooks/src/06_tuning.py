@@ -40,6 +40,7 @@ from cobot_design.tuning import (
     validate,
 )
 from cobot_design.tuning.convergence import plot_convergence
+from cobot_design.tuning.report_plots import plot_validation_report
 
 FAST = os.environ.get("COBOT_FAST") == "1"
 PATHS = ["circle"] if FAST else ["circle", "ellipse"]
@@ -155,29 +156,8 @@ report = validate(
 )
 print(report.table())
 
-
 # %%
-def plot_held_out(report, title):
-    labels = list(report.sets)
-    costs = [[row["cost"] for row in report.sets[k]["test"]["scenarios"]] for k in labels]
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4), layout="constrained")
-    ax1.boxplot(costs, showmeans=True)
-    ax1.set_xticks(range(1, len(labels) + 1), labels, rotation=20)
-    ax1.set_yscale("log")
-    ax1.set_ylabel("held-out run cost (mm-equivalent)")
-    ax1.set_title(title)
-    rate = [report.sets[k]["test"]["completion_rate"] for k in labels]
-    agg = [report.sets[k]["test"]["aggregate"] for k in labels]
-    ax2.bar(labels, rate)
-    ax2.set_ylim(0, 1.05)
-    ax2.set_ylabel("held-out task completion")
-    ax2.tick_params(axis="x", rotation=20)
-    for i, a in enumerate(agg):
-        ax2.text(i, 0.02, f"CVaR {a:.3g}", ha="center", color="w")
-    return fig
-
-
-plot_held_out(report, "velocity-ratio")
+plot_validation_report(report, "velocity-ratio")
 plt.show()
 
 # %% [markdown]
@@ -203,7 +183,7 @@ for controller, start in (
         + " ".join(f"{k}={v:.4g}" for k, v in zip(res.names, res.x, strict=True))
     )
     print(rep.table())
-    plot_held_out(rep, controller)
+    plot_validation_report(rep, controller)
     plt.show()
 
 # %% [markdown]

@@ -84,6 +84,8 @@ for ax, (red, jp) in zip(axs[:2], refs.items(), strict=True):
         ax.plot(pts[:, 0], pts[:, 1], "-o", ms=3, lw=1)
     ax.plot(*ellipse.P(s).T, "k--", lw=1)
     ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
     ax.set_title(f"posture along the ellipse: {red}")
 for red, jp in refs.items():
     axs[2].plot(s, jp.q(s), label=[f"{red} q{i}" for i in (1, 2, 3)])
@@ -196,6 +198,8 @@ for (robot, ctrl), r in results.items():
         axs[1].plot(r.t, r.path_error * 1e3, label=robot)
 axs[0].plot(*ellipse.P(s).T, "k--", lw=1, label="path")
 axs[0].set_aspect("equal")
+axs[0].set_xlabel("x (m)")
+axs[0].set_ylabel("y (m)")
 axs[0].legend()
 axs[0].set_title("velocity-ratio: end effector")
 axs[1].set_xlabel("t (s)")
