@@ -235,3 +235,48 @@ def test_the_getting_started_claims_about_params_match_every_commands_help():
     commands = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
     takes = {n for n, c in commands.choices.items() if "--params" in c._option_string_actions}
     assert named == takes, (named, takes)
+
+
+def _command_mentions(text: str) -> list[tuple[str, str]]:
+    """(command, the rest of the mention) for each ``cobot-design CMD ...`` in ``text``,
+    and each inline ```CMD --flag ...``` naming a command of the CLI."""
+    from cobot_design.cli import build_parser
+
+    commands = next(
+        a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"
+    ).choices
+    names = "|".join(sorted(map(re.escape, commands), key=len, reverse=True))
+    text = re.sub(r"\\\n\s*", " ", text)  # shell line continuations
+    found = re.findall(rf"cobot-design\s+({names})\b([^`\n]*)", text)
+    found += re.findall(rf"`({names})\s+(--[^`\n]*)`", text)
+    return found
+
+
+def test_every_flag_the_docs_give_a_command_exists():
+    # getting-started.md said every command takes --params, which tune, reproduce and
+    # retune did not; a flag named in the docs must be one of that command's options
+    from cobot_design.cli import build_parser
+
+    parser = build_parser()
+    commands = next(
+        a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction"
+    ).choices
+    checked, wrong = 0, []
+    for page in [*PAGES, ROOT / "README.md"]:
+        for command, rest in _command_mentions(page.read_text("utf-8")):
+            rest = rest.split("#")[0].split(";")[0].split("&&")[0].split("|")[0]
+            options = commands[command]._option_string_actions
+            for flag in re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", rest):
+                checked += 1
+                if flag not in options and flag not in parser._option_string_actions:
+                    wrong.append(f"{page.name}: {command} {flag}")
+    assert checked > 30, checked  # the pattern finds the docs' command lines
+    assert not wrong, wrong
+
+
+def test_the_flag_check_finds_a_false_claim():
+    mentions = _command_mentions("run `cobot-design tune --config t.toml --params robot.toml`")
+    assert mentions == [("tune", " --config t.toml --params robot.toml")]
+    assert _command_mentions("or `export-c --controller velocity-ratio`") == [
+        ("export-c", "--controller velocity-ratio")
+    ]

@@ -10,6 +10,7 @@ collide with its neighbours'.
 
 from __future__ import annotations
 
+import textwrap
 from typing import Any
 
 import numpy as np
@@ -50,13 +51,16 @@ def plot_validation_report(
     rows = [report.sets[k][set_name] for k in labels]
     aggregate = str(report.requirements.get("aggregate", "aggregate"))
     aggregate = "CVaR" if aggregate == "cvar" else aggregate
-    ticks = [f"{k}\n{aggregate} {s['aggregate']:.3g}" for k, s in zip(labels, rows, strict=True)]
+    ticks = [  # wrapped, not rotated: rotated labels overlapped their neighbours
+        f"{textwrap.fill(k, 13, break_long_words=False)}\n{aggregate} {s['aggregate']:.3g}"
+        for k, s in zip(labels, rows, strict=True)
+    ]
     fig, (ax1, ax2) = plt.subplots(
-        1, 2, figsize=(max(8.0, 1.9 * len(labels) + 2.0) * 1.5, 4.6), layout="constrained"
+        1, 2, figsize=(min(16.0, 1.5 * len(labels) + 5.0), 4.8), layout="constrained"
     )
     costs = [[float(r["cost"]) for r in s["scenarios"]] for s in rows]
     ax1.boxplot(costs, showmeans=True)
-    ax1.set_xticks(range(1, len(labels) + 1), ticks, rotation=30, ha="right", fontsize=8)
+    ax1.set_xticks(range(1, len(labels) + 1), ticks, fontsize=7.5)
     if min(min(c) for c in costs if c) > 0:
         ax1.set_yscale("log")
     ax1.set_ylabel(f"{set_name} run cost (mm-equivalent)")
@@ -65,7 +69,7 @@ def plot_validation_report(
     x = np.arange(len(labels))
     bars = ax2.bar(x, 100 * rate, color="#0072B2")
     ax2.bar_label(bars, labels=[f"{100 * r:.0f}%" for r in rate], padding=2, fontsize=8)
-    ax2.set_xticks(x, ticks, rotation=30, ha="right", fontsize=8)
+    ax2.set_xticks(x, ticks, fontsize=7.5)
     ax2.set_ylim(0, 112)
     ax2.set_ylabel(f"{set_name} runs that did their task (%)")
     ax2.grid(True, axis="y", alpha=0.3)
