@@ -1,9 +1,10 @@
 """The documentation site builds with no warning, its tables come from the committed
 JSON outputs, and every Python example of its pages runs as written.
 
-The build here renders the notebooks without executing them (``tests/test_notebooks.py``
+The build here renders the notebooks with their stored outputs (``docs/_notebooks``),
+without executing them (``tests/test_notebooks.py``
 executes them); ``.ci/run`` also builds the site with ``COBOT_DOCS_EXECUTE=1``, which
-executes the notebooks (fast mode) inside the build.
+executes the notebooks (default mode) inside the build.
 """
 
 from __future__ import annotations
@@ -112,6 +113,24 @@ def test_site_builds_without_warnings_and_has_every_page(site):
     notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
     for nb in notebooks:
         assert (site / "notebooks" / f"{nb}.html").is_file(), nb
+
+
+def test_the_default_build_shows_the_notebooks_outputs_and_the_front_pages_figures(site):
+    # the default build held one figure in all: notebook pages showed code, no output
+    import nbformat
+
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        stored = nbformat.read(DOCS / "_notebooks" / path.name, as_version=4)
+        images = sum(
+            "image/png" in o.get("data", {}) for c in stored.cells for o in c.get("outputs", [])
+        )
+        page = (site / "notebooks" / f"{path.stem}.html").read_text("utf-8")
+        assert page.count('class="cell_output') > 0, path.stem  # printed output shown
+        assert page.count("<img") >= images, (path.stem, images)
+    index = (site / "index.html").read_text("utf-8")
+    for figure in ("workspace_maps.png", "animation.gif", "fig11_ellipse_motor.png"):
+        assert figure in index and (site / "_images" / figure).is_file(), figure
+    assert index.count("<img") >= 6 and "export-c --controller" in index
 
 
 def test_math_renders_offline_from_the_site_itself(site):

@@ -82,15 +82,23 @@ plt.show()
 # same as a GIF.
 
 # %%
+import base64
+import tempfile
+from pathlib import Path
+
 from IPython.display import HTML
 
-from cobot_design.simulation import animate
+from cobot_design.simulation import save_animation
 
 pushed = cd.simulate(
     "generated:segment:12", human="pusher", reference="path", settings="prototype"
 )
 print(pushed.summary().splitlines()[0])
-anim = animate(pushed, fps=6, speed=pushed.t[-1] / (3.0 if FAST else 8.0))
-html = anim.to_jshtml()
-plt.close("all")  # the animation is the output, not its last frame as well
-HTML(html)
+gif = save_animation(
+    pushed,
+    Path(tempfile.mkdtemp()) / "pushed.gif",
+    fps=6,
+    speed=pushed.t[-1] / (3.0 if FAST else 8.0),
+)
+# the GIF inline (a tenth the size of the frames as JavaScript HTML)
+HTML(f'<img src="data:image/gif;base64,{base64.b64encode(gif.read_bytes()).decode()}">')
