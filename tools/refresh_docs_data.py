@@ -6,7 +6,8 @@ Runs, on the machine at hand, ``cobot-design reproduce`` (full runs, prototype s
 robustness study) and the benchmarks ``bench_model.py``, ``bench_controller.py``,
 ``bench_tuning.py``, ``bench_loop_floor.py`` and ``bench_stability.py`` (a few minutes)
 with ``--json``; copies their JSON outputs into ``docs/_data/`` and the reproduction's
-Fig. 11 into ``docs/figures/`` (the README's figure), and records in
+Fig. 11 into ``docs/figures/`` (the README's figure), writes the front page's animation,
+singularity map and tuning figures there (jobs ``animation``, ``front-page``), and records in
 ``docs/_data/provenance.json`` which command wrote each file, when (UTC) and on what
 machine. The site's tables (``docs/_ext/results_tables.py``) read only these files.
 """
@@ -37,7 +38,13 @@ JOBS = (
     "bench-loop-floor",
     "bench-stability",
     "animation",
+    "front-page",
 )
+#: The front page's figures besides the animation and Fig. 11: the singularity map and
+#: a tuning run's convergence and sensitivity.
+FRONT_PAGE_FIGURES = ("workspace_maps.png", "convergence.png", "sensitivity.png")
+#: The tuning run of the front page: the circle-only example (960 runs).
+FRONT_PAGE_TUNE = ["--config", "benchmarks/circle_tune.toml"]
 
 
 def _machine() -> str:
@@ -112,6 +119,24 @@ def main(argv: list[str] | None = None) -> int:
             wall = _run([py, "-m", "cobot_design", *cmd])
             shutil.copyfile(f"{tmp}/anim/animation.gif", FIGURES / "animation.gif")
             _record(prov, ["animation.gif"], "cobot-design " + " ".join(cmd[:-1]), load, wall)
+        if "front-page" in args.only:
+            load = os.getloadavg()
+            cmd = ["manipulability", "--path", "ellipse", "--resolution", "200"]
+            wall = _run([py, "-m", "cobot_design", *cmd, "--out", f"{tmp}/man"])
+            shutil.copyfile(f"{tmp}/man/workspace_maps.png", FIGURES / "workspace_maps.png")
+            _record(prov, ["workspace_maps.png"], "cobot-design " + " ".join(cmd), load, wall)
+            load = os.getloadavg()
+            cmd = ["tune", *FRONT_PAGE_TUNE, "--no-progress"]
+            wall = _run([py, "-m", "cobot_design", *cmd, "--out", f"{tmp}/tune"])
+            for f in ("convergence.png", "sensitivity.png"):
+                shutil.copyfile(f"{tmp}/tune/{f}", FIGURES / f)
+            _record(
+                prov,
+                ["convergence.png", "sensitivity.png"],
+                "cobot-design " + " ".join(cmd),
+                load,
+                wall,
+            )
     prov_path.write_text(json.dumps(prov, indent=2, sort_keys=True) + "\n")
     for f in [*DATA.glob("*.json"), *FIGURES.glob("*.png"), *FIGURES.glob("*.gif")]:
         f.chmod(0o644)  # committed files: ordinary permissions
