@@ -117,12 +117,12 @@ def plot_path_stability(lin: LinearisedLoop, *, fig: Figure | None = None) -> Fi
             lw=1,
             label=f"finite-time exponent ({win:g} s window)",
         )
-        a1.legend(fontsize=7)
+        a1.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     a1.axhline(0.0, color="0.4", lw=0.8)
     sat = lin.saturated
     if sat.any():
         a1.plot(lin.t[sat], g[sat], "x", color="crimson", label="saturated")
-        a1.legend(fontsize=7)
+        a1.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     a1.set_xlabel("t (s)")
     a1.set_ylabel("growth rate (1/s)")
     a1.set_title("largest growth rate along the path", fontsize=10)
@@ -132,7 +132,7 @@ def plot_path_stability(lin: LinearisedLoop, *, fig: Figure | None = None) -> Fi
     a2.set_xlabel("t (s)")
     a2.set_ylabel("|s| (1/s)")
     a2.set_title("mode speeds (by |z|, slowest first)", fontsize=10)
-    a2.legend(fontsize=7)
+    a2.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     sc = a3.scatter(
         lin.X[:, 0],
         lin.X[:, 1],
@@ -228,7 +228,8 @@ def plot_stability_map(
         else "frozen-time ln(rho)/T_s"
     )
     ax.set_title(f"{smap.metadata.get('controller', '')}, t = {smap.t:g} s: {kind}", fontsize=9)
-    ax.legend(fontsize=7, loc="lower left")
+    # below the axes: in the lower left corner it covered cells of the map
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, frameon=False)
     if colorbar:
         ax.figure.colorbar(mesh, ax=ax, label="growth rate (1/s)")
     return ax

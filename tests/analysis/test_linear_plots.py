@@ -54,3 +54,18 @@ def test_plots_draw(results, tmp_path):
     with pytest.raises(ValueError, match="plane"):
         plot_eigenvalues(lin, plane="w")
     assert np.isfinite(smap.growth_rate).all()
+
+
+def test_the_legends_cover_no_data(results):
+    # the stability map's legend sat in its lower left corner, over cells of the map
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    lin, smap, _ = results
+    for fig in (plot_stability_map(smap, mark=(10.0, 1e-3)).figure, plot_path_stability(lin)):
+        FigureCanvasAgg(fig).draw()
+        legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+        assert legends
+        for legend in legends:
+            box = legend.get_window_extent()
+            for ax in fig.axes:
+                assert not box.overlaps(ax.get_window_extent()), ax.get_title()
