@@ -262,5 +262,5 @@ def plot_timing_sweep(sweep: TimingSweep, *, ax: Axes | None = None) -> Axes:
     ax.set_xlabel(f"{name} (ms)")
     ax.set_ylabel("1/s (dotted: Re s of each mode)")
     ax.set_title(f"effect of {name} at t = {sweep.t:g} s", fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     return ax

@@ -270,8 +270,10 @@ def plot_joint_space_map(
     ax.set_xlabel(f"q{i + 1} [rad]")
     ax.set_ylabel(f"q{j + 1} [rad]")
     ax.set_title(MEASURE_LABELS[measure], fontsize=9)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="lower left", fontsize=6, framealpha=0.8)
+    if ax.get_legend_handles_labels()[0]:  # below the axes: inside, it covered the map
+        ax.legend(
+            loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=2, frameon=False
+        )
     return ax
 
 
@@ -340,7 +342,7 @@ def plot_manipulability_ellipses(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"velocity ellipses J·{{|dq| ≤ 1 rad/s}} × {scale:.3g} s", fontsize=9)
-    ax.legend(loc="best", fontsize=6, framealpha=0.8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, frameon=False)
     return ax
 
 

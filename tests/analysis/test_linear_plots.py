@@ -60,8 +60,12 @@ def test_the_legends_cover_no_data(results):
     # the stability map's legend sat in its lower left corner, over cells of the map
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    lin, smap, _ = results
-    for fig in (plot_stability_map(smap, mark=(10.0, 1e-3)).figure, plot_path_stability(lin)):
+    lin, smap, sweep = results
+    for fig in (
+        plot_stability_map(smap, mark=(10.0, 1e-3)).figure,
+        plot_path_stability(lin),
+        plot_timing_sweep(sweep).figure,
+    ):
         FigureCanvasAgg(fig).draw()
         legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
         assert legends

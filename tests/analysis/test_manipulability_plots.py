@@ -113,3 +113,15 @@ def test_the_profile_names_each_measure_and_keeps_its_notes_inside(results):
             assert ax.get_ylabel().endswith(f"[{MEASURE_UNITS[m]}]") and m not in ax.get_ylabel()
             (note,) = ax.texts
             assert _inside(note.get_window_extent(), ax.get_window_extent()), note.get_text()
+
+
+def test_the_joint_space_map_and_the_ellipses_keep_their_legends_off_the_data(results):
+    wmap, ellipse, circle = results
+    for ax in (
+        plot_joint_space_map(joint_space_map(resolution=21), trajectories=[circle, ellipse]),
+        plot_manipulability_ellipses(ellipse, loci=wmap.singular_loci, n_ellipses=5),
+    ):
+        _draw(ax.figure)
+        box = ax.get_legend().get_window_extent()
+        for other in ax.figure.axes:
+            assert not box.overlaps(other.get_window_extent()), ax.get_title()
