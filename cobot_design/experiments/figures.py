@@ -37,6 +37,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from ..simulation.plotting import COMMAND_MEAN_WINDOW_S, running_mean
 from ..simulation.result import TASK_MAX_PATH_ERROR_MM, SimulationResult
 from .setup import Experiment
 
@@ -46,8 +47,6 @@ __all__ = [
     "STATUS_WORDS",
     "PAPER_FIGURES",
     "controller_colour",
-    "running_mean",
-    "COMMAND_MEAN_WINDOW_S",
     "stayed_on_path",
     "gains_caption",
     "plot_link_angles",
@@ -486,44 +485,8 @@ def plot_paths(
     return fig
 
 
-#: Window of the running mean drawn over the chattering motor command, s.
-COMMAND_MEAN_WINDOW_S = 0.1
 _EVERY_SAMPLE = "command, faint: every sample"
 _MEAN_LABEL = f"command, bold: running mean over {COMMAND_MEAN_WINDOW_S:g} s"
-
-
-def running_mean(
-    t: np.ndarray, y: np.ndarray, window_s: float = COMMAND_MEAN_WINDOW_S
-) -> np.ndarray:
-    """Centred running mean of ``y`` over ``window_s`` seconds (shorter at the ends).
-
-    The command chatters from sample to sample with quantised encoders (and between the
-    limits where a law saturates); drawn sample by sample it is a solid block, its mean
-    over a tenth of a second shows what the motor is asked to do on average.
-
-    Parameters
-    ----------
-    t : numpy.ndarray, (n,)
-        Uniform sample times, s.
-    y : numpy.ndarray, (n,)
-        Samples.
-    window_s : float
-        Window length, s (> 0).
-
-    Returns
-    -------
-    numpy.ndarray, (n,)
-    """
-    y = np.asarray(y, dtype=float)
-    if not window_s > 0:
-        raise ValueError(f"window_s must be > 0, got {window_s!r}")
-    if y.size < 2:
-        return y.copy()
-    half = max(int(round(window_s / (2 * float(t[1] - t[0])))), 0)
-    c = np.concatenate(([0.0], np.cumsum(y)))
-    i = np.arange(y.size)
-    lo, hi = np.maximum(i - half, 0), np.minimum(i + half + 1, y.size)
-    return (c[hi] - c[lo]) / (hi - lo)
 
 
 def plot_motor_command(

@@ -19,6 +19,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
+    "COMMAND_MEAN_WINDOW_S",
+    "running_mean",
     "plot_path",
     "plot_motor",
     "plot_joints",
@@ -35,6 +37,44 @@ def _axes(ax: Any):
 
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
     return fig, ax
+
+
+#: Window of the running mean drawn over a chattering motor command, s.
+COMMAND_MEAN_WINDOW_S = 0.1
+
+
+def running_mean(
+    t: np.ndarray, y: np.ndarray, window_s: float = COMMAND_MEAN_WINDOW_S
+) -> np.ndarray:
+    """Centred running mean of ``y`` over ``window_s`` seconds (shorter at the ends).
+
+    The command chatters from sample to sample with quantised encoders (and between the
+    limits where a law saturates); drawn sample by sample it is a solid block, its mean
+    over a tenth of a second shows what the motor is asked to do on average.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, (n,)
+        Uniform sample times, s.
+    y : numpy.ndarray, (n,)
+        Samples.
+    window_s : float
+        Window length, s (> 0).
+
+    Returns
+    -------
+    numpy.ndarray, (n,)
+    """
+    y = np.asarray(y, dtype=float)
+    if not window_s > 0:
+        raise ValueError(f"window_s must be > 0, got {window_s!r}")
+    if y.size < 2:
+        return y.copy()
+    half = max(int(round(window_s / (2 * float(t[1] - t[0])))), 0)
+    c = np.concatenate(([0.0], np.cumsum(y)))
+    i = np.arange(y.size)
+    lo, hi = np.maximum(i - half, 0), np.minimum(i + half + 1, y.size)
+    return (c[hi] - c[lo]) / (hi - lo)
 
 
 def plot_path(result: SimulationResult, ax: Any = None) -> Figure:
@@ -89,19 +129,22 @@ def plot_motor(result: SimulationResult, ax: Any = None) -> Figure:
     for k in range(g):  # one motor per gear (N - 1 of them)
         tag = "" if g == 1 else f" {k + 1}"
         sub = "s" if g == 1 else f"s,{k + 1}"
-        # the speed broad and pale underneath, the command thin and dark on top: the
-        # servo follows the command closely, and drawn the other way round the speed
-        # hid the command
+        # the speed broad and pale underneath; over it the command, every sample faint
+        # and its running mean dark: drawn under the speed the command was hidden, drawn
+        # sample by sample on top a chattering command (encoders) hid the speed
         (line,) = ax.plot(
             result.t, result.w_s[:, k], lw=3.0, alpha=0.45, label=f"$\\omega_{{{sub}}}$ (motor)"
         )
+        dark = "black" if g == 1 else line.get_color()
+        cmd = result.w_s_cmd[:, k]
+        ax.plot(result.t, cmd, lw=0.5, alpha=0.3, color=dark, label="command, every sample" + tag)
         ax.plot(
             result.t,
-            result.w_s_cmd[:, k],
-            lw=0.8,
-            color="black" if g == 1 else line.get_color(),
+            running_mean(result.t, cmd),
+            lw=0.9,
+            color=dark,
             ls="--" if g > 1 else "-",
-            label="command" + tag,
+            label=f"command, {COMMAND_MEAN_WINDOW_S:g} s running mean" + tag,
         )
     ax.set_xlabel("t (s)")
     ax.set_ylabel("motor speed (rad/s)")

@@ -168,7 +168,7 @@ def test_each_run_off_the_path_has_a_panel_of_its_own(runs):
 
 def test_the_command_is_drawn_with_its_running_mean(figures, runs):
     # sample by sample the chattering command was a solid block (Fig. 11's classical)
-    from cobot_design.experiments.figures import running_mean
+    from cobot_design.simulation.plotting import running_mean
 
     t = np.arange(0.0, 1.0, 0.001)
     y = np.where(np.arange(t.size) % 2, 100.0, -100.0) + 3.0

@@ -20,15 +20,19 @@ def _labelled(ax):
     return {ln.get_label(): ln for ln in ax.get_lines()}
 
 
-def test_the_command_is_drawn_over_the_motor_speed(run):
-    # the servo follows the command: drawn under the speed, the command was hidden
+def test_the_command_is_drawn_over_the_motor_speed_with_its_running_mean(run):
+    # the servo follows the command: drawn under the speed, the command was hidden; drawn
+    # sample by sample on top, a chattering (encoder) command hid the speed
     fig = plotting.plot_motor(run)
     ax = fig.axes[0]
-    lines = list(ax.get_lines())
-    labels = [ln.get_label() for ln in lines]
-    cmd, speed = lines[labels.index("command")], lines[labels.index("$\\omega_{s}$ (motor)")]
-    assert lines.index(cmd) > lines.index(speed)  # drawn later: on top
-    assert cmd.get_linewidth() < speed.get_linewidth()  # the speed shows around it
+    lines = {ln.get_label(): (i, ln) for i, ln in enumerate(ax.get_lines())}
+    i_speed, speed = lines["$\\omega_{s}$ (motor)"]
+    i_every, every = lines["command, every sample"]
+    i_mean, mean = lines["command, 0.1 s running mean"]
+    assert i_speed < i_every < i_mean  # the command on top
+    assert mean.get_linewidth() < speed.get_linewidth() and every.get_alpha() <= 0.5
+    t, u = run.t, run.w_s_cmd[:, 0]
+    assert np.allclose(mean.get_ydata(), plotting.running_mean(t, u))
     assert ax.get_xlabel() and ax.get_ylabel().endswith("(rad/s)")
     plt.close(fig)
 
