@@ -75,6 +75,8 @@ nb_execution_timeout = 900
 nb_execution_raise_on_error = True
 nb_execution_show_tb = True
 nb_execution_in_temp = True  # whatever a notebook writes stays out of the source tree
+if EXECUTE:  # the kernels import this tree, as the build does, not another install
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
 if EXECUTE == "fast":
     os.environ["COBOT_FAST"] = "1"  # executed notebooks use their fast mode
 elif EXECUTE == "1":
