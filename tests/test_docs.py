@@ -128,9 +128,16 @@ def test_the_default_build_shows_the_notebooks_outputs_and_the_front_pages_figur
         assert page.count('class="cell_output') > 0, path.stem  # printed output shown
         assert page.count("<img") >= images, (path.stem, images)
     index = (site / "index.html").read_text("utf-8")
-    for figure in ("workspace_maps.png", "animation.gif", "fig11_ellipse_motor.png"):
+    figures = (
+        "workspace_maps.png",
+        "animation.gif",
+        "fig11_ellipse_motor.png",
+        "convergence.png",
+        "sensitivity.png",
+    )
+    for figure in figures:
         assert figure in index and (site / "_images" / figure).is_file(), figure
-    assert index.count("<img") >= 6 and "export-c --controller" in index
+    assert index.count("<img") == len(figures) and "velocity_ratio_controller" in index
 
 
 def test_math_renders_offline_from_the_site_itself(site):
