@@ -13,6 +13,11 @@ How the comparison stays readable:
   share the left-hand axes, whose limits are set from them alone; runs that left the
   path or diverged (with the paper's gains, or Eqs. 2-3 as printed, the classical law
   saturates and leaves the path) get their own right-hand panels, on their own scale;
+  in the path figures each such run has a panel of its own, drawn solid until its path
+  error first exceeds the bound (marked x) and faint after;
+- the motor command chatters from sample to sample (quantised encoders; between the
+  limits where a law saturates): it is drawn faint sample by sample under its running
+  mean over :data:`~cobot_design.simulation.plotting.COMMAND_MEAN_WINDOW_S`;
 - the motor speed and command are drawn on linear axes; the command's limits come
   from the on-path runs' commands away from (more than :data:`LIMIT_EPISODE_PAD_S`
   from) any sample where that run hit a motor limit, and a command that goes beyond
@@ -23,8 +28,8 @@ How the comparison stays readable:
   colour-blind safe); a run with the paper's gains is dash-dotted in its controller's
   colour; the reference is black dashed, the motor limit black dotted, the workspace
   boundary the only grey;
-- legends sit below the axes, outside the data; every title names the gains of each run
-  and where they come from (retuned, paper, gains file).
+- one legend per figure, below the axes, outside the data; each run's entry names its
+  gains and where they come from (retuned, paper, gains file); titles are one line.
 """
 
 from __future__ import annotations
@@ -345,7 +350,7 @@ def plot_link_angles(
     results : dict of str to SimulationResult
         Runs by label, as in :attr:`Reproduction.results`.
     title : str
-        Figure title (the gains of every run are added below it).
+        Figure title (the legend names the gains of every run).
     gain_sources : mapping of str to str, optional
         Where each run's gains come from (:func:`gains_caption`).
 
@@ -369,7 +374,7 @@ def plot_link_velocities(
     results : dict of str to SimulationResult
         Runs by label, as in :attr:`Reproduction.results`.
     title : str
-        Figure title (the gains of every run are added below it).
+        Figure title (the legend names the gains of every run).
     gain_sources : mapping of str to str, optional
         Where each run's gains come from (:func:`gains_caption`).
 
@@ -394,7 +399,7 @@ def plot_paths(
     results : dict of str to SimulationResult
         Runs by label, as in :attr:`Reproduction.results`.
     title : str
-        Figure title (the gains of every run are added below it).
+        Figure title (the legend names the gains of every run).
     reach : float, optional
         L1 + L2, m: draws the outer workspace boundary, where q2 = 0 and det J = 0.
     gain_sources : mapping of str to str, optional
@@ -508,7 +513,7 @@ def plot_motor_command(
     results : dict of str to SimulationResult
         Runs by label, as in :attr:`Reproduction.results`.
     title : str
-        Figure title (the gains of every run are added below it).
+        Figure title (the legend names the gains of every run).
     gain_sources : mapping of str to str, optional
         Where each run's gains come from (:func:`gains_caption`).
 
