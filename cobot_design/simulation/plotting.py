@@ -19,6 +19,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
+    "COMMAND_MEAN_WINDOW_S",
+    "running_mean",
     "plot_path",
     "plot_motor",
     "plot_joints",
@@ -37,6 +39,44 @@ def _axes(ax: Any):
     return fig, ax
 
 
+#: Window of the running mean drawn over a chattering motor command, s.
+COMMAND_MEAN_WINDOW_S = 0.1
+
+
+def running_mean(
+    t: np.ndarray, y: np.ndarray, window_s: float = COMMAND_MEAN_WINDOW_S
+) -> np.ndarray:
+    """Centred running mean of ``y`` over ``window_s`` seconds (shorter at the ends).
+
+    The command chatters from sample to sample with quantised encoders (and between the
+    limits where a law saturates); drawn sample by sample it is a solid block, its mean
+    over a tenth of a second shows what the motor is asked to do on average.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, (n,)
+        Uniform sample times, s.
+    y : numpy.ndarray, (n,)
+        Samples.
+    window_s : float
+        Window length, s (> 0).
+
+    Returns
+    -------
+    numpy.ndarray, (n,)
+    """
+    y = np.asarray(y, dtype=float)
+    if not window_s > 0:
+        raise ValueError(f"window_s must be > 0, got {window_s!r}")
+    if y.size < 2:
+        return y.copy()
+    half = max(int(round(window_s / (2 * float(t[1] - t[0])))), 0)
+    c = np.concatenate(([0.0], np.cumsum(y)))
+    i = np.arange(y.size)
+    lo, hi = np.maximum(i - half, 0), np.minimum(i + half + 1, y.size)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
 def plot_path(result: SimulationResult, ax: Any = None) -> Figure:
     """End-effector path X against the reference X_d, m (equal axes).
 
@@ -53,8 +93,10 @@ def plot_path(result: SimulationResult, ax: Any = None) -> Figure:
         The figure holding the axes.
     """
     fig, ax = _axes(ax)
-    ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=1, label="reference $X_d$")
-    ax.plot(result.X[:, 0], result.X[:, 1], lw=1.5, label="end effector $X$")
+    # the run broad and pale underneath, the reference thin on top: a run on its path
+    # would otherwise hide the reference it follows
+    ax.plot(result.X[:, 0], result.X[:, 1], lw=3.0, alpha=0.45, label="end effector $X$")
+    ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=0.9, label="reference $X_d$")
     ax.plot(*result.X[0], "o", ms=4, label="start")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -87,8 +129,23 @@ def plot_motor(result: SimulationResult, ax: Any = None) -> Figure:
     for k in range(g):  # one motor per gear (N - 1 of them)
         tag = "" if g == 1 else f" {k + 1}"
         sub = "s" if g == 1 else f"s,{k + 1}"
-        ax.plot(result.t, result.w_s_cmd[:, k], lw=0.8, alpha=0.7, label="command" + tag)
-        ax.plot(result.t, result.w_s[:, k], lw=1.2, label=f"$\\omega_{{{sub}}}$")
+        # the speed broad and pale underneath; over it the command, every sample faint
+        # and its running mean dark: drawn under the speed the command was hidden, drawn
+        # sample by sample on top a chattering command (encoders) hid the speed
+        (line,) = ax.plot(
+            result.t, result.w_s[:, k], lw=3.0, alpha=0.45, label=f"$\\omega_{{{sub}}}$ (motor)"
+        )
+        dark = "black" if g == 1 else line.get_color()
+        cmd = result.w_s_cmd[:, k]
+        ax.plot(result.t, cmd, lw=0.5, alpha=0.3, color=dark, label="command, every sample" + tag)
+        ax.plot(
+            result.t,
+            running_mean(result.t, cmd),
+            lw=0.9,
+            color=dark,
+            ls="--" if g > 1 else "-",
+            label=f"command, {COMMAND_MEAN_WINDOW_S:g} s running mean" + tag,
+        )
     ax.set_xlabel("t (s)")
     ax.set_ylabel("motor speed (rad/s)")
     ax.legend(fontsize=8)
@@ -112,13 +169,13 @@ def plot_joints(result: SimulationResult, ax: Any = None) -> Figure:
     """
     fig, ax = _axes(ax)
     for j in range(result.q.shape[1]):
-        (line,) = ax.plot(result.t, result.q[:, j], label=f"$q_{j + 1}$")
-        ax.plot(
+        (line,) = ax.plot(result.t, result.q[:, j], lw=3.0, alpha=0.45, label=f"$q_{j + 1}$")
+        ax.plot(  # on top, darker: the joint on its reference would hide it
             result.t,
             result.q_d[:, j],
             "--",
             color=line.get_color(),
-            lw=0.8,
+            lw=0.9,
             label=f"$q_{{d{j + 1}}}$",
         )
     ax.set_xlabel("t (s)")
@@ -146,9 +203,16 @@ def plot_residual(result: SimulationResult, ax: Any = None) -> Figure:
     """
     fig, ax = _axes(ax)
     r = np.max(np.abs(result.gear_residual), axis=1)
-    ax.semilogy(result.t, np.maximum(r, 1e-20), lw=0.8)
+    # a residual of exactly 0 has no place on a log axis: left out (a gap), not raised
+    # to a floor (a floor drew spikes down to 1e-20 wherever the residual was exact)
+    exact = ~(r > 0)
+    ax.semilogy(result.t, np.where(exact, np.nan, r), lw=0.8)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("$|A\\dot q - S\\omega_s|$ (m/s)")
+    if exact.any():
+        ax.set_title(
+            f"exactly 0 (gaps) at {100 * exact.mean():.2g}% of samples", fontsize=8, loc="right"
+        )
     return fig
 
 
