@@ -35,6 +35,7 @@ __all__ = ["main", "build_parser"]
 _COMMANDS = [
     "derive",
     "export-c",
+    "export-fmu",
     "manipulability",
     "simulate",
     "reproduce",

@@ -50,6 +50,7 @@ import numpy as np
 from .._io import atomic_write
 from .._validate import identifier as check_identifier
 from .._version import __version__
+from ..codegen.c_export import silence_unused_parameters
 from ..simulation._compile import find_compiler
 
 __all__ = ["FmuVariable", "FmuModel", "build_fmu", "fmu_platform", "c_array"]
@@ -216,7 +217,7 @@ def _casadi_sources(model: FmuModel) -> tuple[str, str, dict[str, int]]:
         gen.add(f)
     with tempfile.TemporaryDirectory() as tmp:
         gen.generate(str(Path(tmp)) + "/")
-        c_text = (Path(tmp) / f"{base}.c").read_text()
+        c_text = silence_unused_parameters((Path(tmp) / f"{base}.c").read_text())
         h_text = (Path(tmp) / f"{base}.h").read_text()
     sizes = {"ARG": 1, "RES": 1, "IW": 1, "W": 1}
     for f in model.functions:

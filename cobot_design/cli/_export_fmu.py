@@ -1,0 +1,160 @@
+"""``cobot-design export-fmu plant|controller``: FMI 2.0 co-simulation FMUs."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
+from ._inputs import add_robot_arguments, read_path, read_settings
+from ._names import CONTROLLER_NAMES, HUMAN_NAMES, RECOMMENDED_CONTROLLER, SETTINGS_PRESETS
+from ._output import CLIError, OutputDir
+from ._types import c_identifier, non_negative_int, positive_float
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``export-fmu`` command to ``sub``."""
+    p = sub.add_parser(
+        "export-fmu",
+        help="export the cobot (plant) or a controller as an FMI 2.0 co-simulation FMU",
+        description=(
+            "Write DIR/NAME.fmu, an FMI 2.0 co-simulation FMU sampled at the run's T_s "
+            "(sources and a binary built with the local C compiler) for Simulink, "
+            "OpenModelica, Dymola or any FMI tool. 'plant': robot, gear, motor, human and "
+            "encoders; input w_s_cmd, outputs q_meas_1..N, q_1..N, dq_1..N, X, Y. "
+            "'controller': estimator, reference, law and speed limit; inputs q_meas_1..N "
+            "(and dq_1..N with ideal velocity sensing), output w_s_cmd, the gains as "
+            "tunable parameters. Connected by name and stepped at T_s (controller first, "
+            "then plant), the pair reproduces `cobot-design simulate` with the same "
+            "options."
+        ),
+    )
+    p.add_argument("kind", choices=["plant", "controller"], help="which FMU")
+    p.add_argument("--out", default="fmu", help="output folder (default: fmu)")
+    p.add_argument(
+        "--name",
+        type=c_identifier,
+        default=None,
+        help="modelIdentifier and file name (default: cobot_plant, or the controller's "
+        "name with - -> _)",
+    )
+    p.add_argument(
+        "--path",
+        default="circle",
+        help="circle (Eq. 11), ellipse (Eq. 12) or a waypoint file x,y per line (default: circle)",
+    )
+    add_robot_arguments(p)
+    p.add_argument(
+        "--settings",
+        default=None,
+        metavar="FILE.toml|PRESET",
+        help="run settings: a TOML file or a preset "
+        f"{list(SETTINGS_PRESETS)}; the options below override it (default: ideal)",
+    )
+    p.add_argument(
+        "--t-f",
+        type=positive_float,
+        default=None,
+        help="duration, s: the default experiment's stop time, and the span a noisy "
+        "human's noise is tabulated for (default: the path's)",
+    )
+    p.add_argument(
+        "--T-s", type=positive_float, default=None, help="sample period, s (default 1e-3)"
+    )
+    p.add_argument(
+        "--reference",
+        choices=["time", "path"],
+        default=None,
+        help="time-indexed or path-indexed reference (default: the settings', time)",
+    )
+    p.add_argument(
+        "--start",
+        choices=["auto", "paper", "path"],
+        default=None,
+        help="initial pose (default: the settings', auto)",
+    )
+    c = p.add_argument_group("controller")
+    c.add_argument(
+        "--controller",
+        default=None,
+        help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else "
+        f"{RECOMMENDED_CONTROLLER})",
+    )
+    c.add_argument(
+        "--gain",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="start value of a gain (a tunable parameter; repeatable)",
+    )
+    add_gains_file_argument(
+        p,
+        HELP + "; the gains' start values, and its robot unless --params or --links "
+        "is given (give it to the plant too, for the same robot)",
+    )
+    h = p.add_argument_group("plant")
+    h.add_argument(
+        "--human",
+        default=None,
+        help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader)",
+    )
+    h.add_argument(
+        "--seed", type=non_negative_int, default=None, help="noise seed of the human model"
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``export-fmu``."""
+    from ..deploy.fmu import export_controller_fmu, export_plant_fmu
+
+    plant = args.kind == "plant"
+    if plant and (args.controller is not None or args.gain):
+        raise CLIError("--controller and --gain apply to the controller FMU, not to 'plant'")
+    if not plant and (args.human is not None or args.seed is not None):
+        raise CLIError("--human and --seed apply to the plant FMU, not to 'controller'")
+    controller, gains, params = gains_and_robot(args, RECOMMENDED_CONTROLLER, args.path)
+    for item in args.gain:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise CLIError(f"--gain must be NAME=VALUE, got {item!r}")
+        try:
+            gains[name.strip()] = float(value)
+        except ValueError:
+            raise CLIError(f"--gain {name}: not a number: {value!r}") from None
+    settings = read_settings(args.settings)
+    t_f = settings.timing.t_f if args.t_f is None else args.t_f
+    path = read_path(args.path, t_f)
+    common: dict[str, Any] = dict(
+        params=params,
+        settings=settings,
+        t_f=args.t_f,
+        T_s=args.T_s,
+        reference=args.reference,
+        start=args.start,
+    )
+    with OutputDir(args.out, "export-fmu") as stage:
+        if plant:
+            human: Any = args.human
+            if args.seed is not None:
+                from ..simulation.human import get_human
+
+                human = get_human(settings.human if human is None else human, seed=args.seed)
+            kw = {} if args.name is None else {"name": args.name}
+            out = export_plant_fmu(stage.stage, path, human, **kw, **common)
+        else:
+            out = export_controller_fmu(
+                stage.stage,
+                controller,
+                gains=gains or None,
+                path=path,
+                name=args.name,
+                **common,
+            )
+    print(f"wrote {stage.final(out.path)}")
+    print(f"  inputs: {', '.join(out.inputs)}")
+    print(f"  outputs: {', '.join(out.outputs)}")
+    if out.parameters:
+        print(f"  tunable parameters: {', '.join(out.parameters)}")
+    print(f"  sample period (default step): {out.T_s:g} s; stop time {out.stop_time:g} s")
+    return 0

@@ -1,0 +1,56 @@
+"""``cobot-design export-fmu plant|controller``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from cobot_design import simulate
+from cobot_design.cli import main
+from cobot_design.simulation._compile import find_compiler
+
+from ..deploy._fmi_client import Slave, co_simulate
+
+pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
+
+
+def test_plant_and_controller_from_the_command_line(tmp_path, capsys):
+    common = ["--path", "ellipse", "--settings", "prototype", "--reference", "path"]
+    common += ["--t-f", "0.5", "--out", str(tmp_path / "fmu")]
+    assert main(["export-fmu", "plant", "--human", "pusher", *common]) == 0
+    gain = ["--controller", "velocity-ratio", "--gain", "K11=2.5", "--name", "vr"]
+    assert main(["export-fmu", "controller", *gain, *common]) == 0
+    out = capsys.readouterr().out
+    assert "tunable parameters: K11, K12, K21, K22" in out
+    plant, ctrl = tmp_path / "fmu" / "cobot_plant.fmu", tmp_path / "fmu" / "vr.fmu"
+    assert validate_fmu(str(plant)) == [] and validate_fmu(str(ctrl)) == []
+    c = Slave(ctrl, tmp_path / "c")
+    assert c.var["K11"].start == "2.5"  # the --gain is the parameter's start value
+    r = simulate(
+        "ellipse",
+        "velocity-ratio",
+        "pusher",
+        settings="prototype",
+        reference="path",
+        t_f=0.5,
+        gains={"K11": 2.5},
+    )
+    y = co_simulate(Slave(plant, tmp_path / "p"), c, r.t.size)
+    assert np.abs(np.column_stack([y["q_1"], y["q_2"]]) - r.q).max() <= 1e-6
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["plant", "--controller", "cartesian"], "--controller and --gain apply to the"),
+        (["controller", "--human", "pusher"], "--human and --seed apply to the plant"),
+        (["controller", "--gain", "K11"], "--gain must be NAME=VALUE"),
+        (["plant", "--path", "nowhere.csv"], "nowhere.csv"),
+    ],
+)
+def test_bad_options_are_one_line_errors(tmp_path, capsys, argv, message):
+    assert main(["export-fmu", *argv, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

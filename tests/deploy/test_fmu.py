@@ -1,0 +1,126 @@
+"""The plant and controller FMUs, co-simulated in FMPy, against ``simulate``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from cobot_design import simulate
+from cobot_design.deploy.fmu import export_controller_fmu, export_plant_fmu
+from cobot_design.params import example_chain
+from cobot_design.simulation._compile import find_compiler
+from cobot_design.simulation.run import resolve_path
+
+from ._fmi_client import Slave, co_simulate
+
+pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
+
+#: The issue's target for the pair against the simulator, rad.
+TOL = 1e-6
+
+CASES = {
+    # ideal sensing (true velocities into the controller), the paper's robot
+    "circle-leader-ideal": dict(
+        path="circle", controller="velocity-ratio", human="leader", settings="ideal", links=2
+    ),
+    # encoders, filtered differences, a pushing human with seeded force noise
+    "ellipse-noisy-pusher-prototype": dict(
+        path="ellipse",
+        controller="velocity-ratio",
+        human="noisy-pusher",
+        settings="prototype",
+        links=2,
+    ),
+    # a 3-link chain (two gears) on a generated path
+    "chain3-ellipse-leader-prototype": dict(
+        path="ellipse", controller="cartesian", human="leader", settings="prototype", links=3
+    ),
+}
+
+
+def _kw(case: dict, t_f: float = 3.0) -> dict:
+    return dict(
+        settings=case["settings"],
+        reference="path",
+        t_f=t_f,
+        params=example_chain(3) if case["links"] == 3 else None,
+    )
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def pair(request, tmp_path_factory):
+    case = CASES[request.param]
+    out = tmp_path_factory.mktemp(request.param)
+    plant = export_plant_fmu(out, case["path"], case["human"], **_kw(case))
+    ctrl = export_controller_fmu(out, case["controller"], path=case["path"], **_kw(case))
+    return case, plant, ctrl, out
+
+
+def test_validator_finds_no_problem(pair):
+    _, plant, ctrl, _ = pair
+    assert validate_fmu(str(plant.path)) == []
+    assert validate_fmu(str(ctrl.path)) == []
+
+
+def test_pair_reproduces_simulate(pair):
+    case, plant, ctrl, out = pair
+    r = simulate(case["path"], case["controller"], case["human"], **_kw(case))
+    assert r.status == "ok"
+    n = r.t.size
+    y = co_simulate(Slave(plant.path, out / "p"), Slave(ctrl.path, out / "c"), n)
+    N = r.q.shape[1]
+    q = np.column_stack([y[f"q_{i + 1}"] for i in range(N)])
+    q_meas = np.column_stack([y[f"q_meas_{i + 1}"] for i in range(N)])
+    X = np.column_stack([y["X"], y["Y"]])
+    assert np.ptp(r.q, axis=0).max() > 0.05  # the arm moved
+    err = np.abs(q - r.q).max()
+    assert err <= TOL, f"max |q_FMU - q_simulate| = {err:.3g} rad"
+    assert np.abs(q_meas - r.q_meas).max() <= TOL
+    assert np.abs(X - r.X).max() <= TOL
+
+
+def test_tunable_gains_are_the_controllers(pair):
+    case, plant, ctrl, out = pair
+    if case["controller"] != "velocity-ratio":
+        pytest.skip("one controller is enough")
+    gains = {"K11": 3.0, "K22": 1.5}
+    kw = _kw(case, t_f=1.0)
+    r = simulate(case["path"], case["controller"], case["human"], gains=gains, **kw)
+    r0 = simulate(case["path"], case["controller"], case["human"], **kw)
+    y = co_simulate(Slave(plant.path, out / "pg"), Slave(ctrl.path, out / "cg"), r.t.size, gains)
+    q = np.column_stack([y["q_1"], y["q_2"]])
+    assert np.abs(r.q - r0.q).max() > 100 * TOL  # the gains matter
+    assert np.abs(q - r.q).max() <= TOL
+
+
+def test_plant_defaults_are_simulates(tmp_path):
+    plant = export_plant_fmu(tmp_path)
+    r = simulate(t_f=0.01)
+    assert plant.identifier == "cobot_plant" and plant.path == tmp_path / "cobot_plant.fmu"
+    assert plant.inputs == ("w_s_cmd",)
+    assert plant.outputs == ("q_meas_1", "q_meas_2", "q_1", "q_2", "dq_1", "dq_2", "X", "Y")
+    s = Slave(plant.path, tmp_path / "p")
+    assert s.h == r.metadata["T_s"] == plant.T_s
+    # simulate's default duration: the path's traversal time
+    assert float(s.md.defaultExperiment.stopTime) == resolve_path("circle").t_f == plant.stop_time
+    s.start()
+    np.testing.assert_array_equal(s.get(["q_1", "q_2"]), r.q[0])
+    np.testing.assert_array_equal(s.get(["X", "Y"]), r.X[0])
+    s.close()
+
+
+def test_noise_is_tabulated_for_the_run_only(tmp_path):
+    plant = export_plant_fmu(tmp_path, "circle", "noisy-leader", t_f=0.005)
+    s = Slave(plant.path, tmp_path / "p").start()
+    s.fmu.doStep(0.0, 0.006)  # samples 0..5: the run's 6 samples
+    with pytest.raises(FMICallException):
+        s.fmu.doStep(0.006, 0.001)
+    assert "force noise, tabulated for the run's t_f = 0.005 s" in s.log[-1][1]
+    s.close()
+
+
+def test_time_indexed_controller_is_refused_clearly(tmp_path):
+    with pytest.raises(ValueError, match="reference='time'"):
+        export_controller_fmu(tmp_path, "velocity-ratio", t_f=0.1)
