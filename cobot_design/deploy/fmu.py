@@ -336,7 +336,6 @@ def export_controller_fmu(
         g=g,
         n_gains=len(ctrl.gain_names),
         gain_offset=sim.c["gains"].start,
-        u_offset=sim.xc["u"].start,
         controller=fn.name(),
         vr_q_meas=vr["q_meas_1"],
         vr_dq=vr.get("dq_1", 0),
@@ -360,6 +359,7 @@ def export_controller_fmu(
         code=code,
         T_s=prep.T_s,
         stop_time=prep.settings["t_f"],
+        feedthrough=True,
     )
     return _result(prep, model, build_fmu(model, out_dir))
 

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import os
 import re
 import sys
 import tempfile
@@ -143,6 +144,9 @@ class FmuModel:
         Last sample index the model can run to (``-1``: none); steps past it fail.
     k_max_why : str
         Why ``k_max`` exists, for the error message.
+    feedthrough : bool
+        Whether the outputs at ``t_k`` depend on the inputs at ``t_k`` (declared in the
+        model structure; ``model_outputs`` then reads the inputs).
     """
 
     identifier: str
@@ -156,6 +160,7 @@ class FmuModel:
     stop_time: float
     k_max: int = -1
     k_max_why: str = ""
+    feedthrough: bool = False
 
 
 def fmu_platform() -> tuple[str, str]:
@@ -332,7 +337,9 @@ def _xml(model: FmuModel, guid: str, sources: Sequence[str]) -> str:
             f"      <Real {' '.join(real)}/>\n    </ScalarVariable>"
         )
     outputs = [i + 1 for i, v in enumerate(vs) if v.causality == "output"]
-    unknown = "\n".join(f'      <Unknown index="{i}" dependencies=""/>' for i in outputs)
+    inputs = [i + 1 for i, v in enumerate(vs) if v.causality == "input"]
+    deps = " ".join(map(str, inputs)) if model.feedthrough else ""
+    unknown = "\n".join(f'      <Unknown index="{i}" dependencies="{deps}"/>' for i in outputs)
     files = "\n".join(f"      <File name={quoteattr(s)}/>" for s in sources)
     experiment = f'stopTime="{float(model.stop_time)!r}" stepSize="{float(model.T_s)!r}"'
     unit_block = f"  <UnitDefinitions>\n{units}\n  </UnitDefinitions>\n" if units else ""
@@ -404,7 +411,7 @@ def _compile(src_dir: Path, c_files: Sequence[str], lib: Path, cc: str) -> None:
         raise RuntimeError(f"compiling the FMU with {cc} failed: {' | '.join(tail)}")
 
 
-def build_fmu(model: FmuModel, out_dir: str | Path) -> Path:
+def build_fmu(model: FmuModel, out_dir: str | os.PathLike[str]) -> Path:
     """Write ``out_dir/<identifier>.fmu`` for ``model`` (see the module notes).
 
     Parameters

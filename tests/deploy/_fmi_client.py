@@ -70,13 +70,20 @@ class Slave:
 
 
 def co_simulate(
-    plant: Slave, controller: Slave, n: int, gains: dict[str, float] | None = None
+    plant: Slave,
+    controller: Slave,
+    n: int,
+    gains: dict[str, float] | None = None,
+    order: str = "gauss-seidel",
 ) -> dict[str, np.ndarray]:
     """The pair connected by name at the sample period, ``n`` communication points.
 
-    At each ``t_k``: the controller's inputs from the plant's outputs, the controller's
-    step over ``[t_k, t_k + h]``, the plant's input from the controller's output, the
-    plant's step. Returns the plant's outputs at ``t_0 .. t_{n-1}`` by name.
+    ``order="gauss-seidel"`` (the issue's): at each ``t_k`` the controller's inputs
+    from the plant's outputs, the controller's step over ``[t_k, t_k + h]``, the
+    plant's input from the controller's output, the plant's step.
+    ``order="feedthrough"`` (a master following the declared dependencies): the
+    controller's inputs, its output read at ``t_k``, the plant's input, then the plant
+    stepped before the controller. Returns the plant's outputs at ``t_0 .. t_{n-1}``.
     """
     h = plant.h
     assert controller.h == h
@@ -89,12 +96,16 @@ def co_simulate(
     rows = []
     for k in range(n):
         t = k * h
-        y = plant.get(outs)
-        rows.append(y)
+        rows.append(plant.get(outs))
         controller.set(ins, plant.get(ins))
-        controller.fmu.doStep(t, h)
-        plant.set(cmd, controller.get(cmd))
-        plant.fmu.doStep(t, h)
+        if order == "gauss-seidel":
+            controller.fmu.doStep(t, h)
+            plant.set(cmd, controller.get(cmd))
+            plant.fmu.doStep(t, h)
+        else:
+            plant.set(cmd, controller.get(cmd))
+            plant.fmu.doStep(t, h)
+            controller.fmu.doStep(t, h)
     plant.close()
     controller.close()
     a = np.array(rows)

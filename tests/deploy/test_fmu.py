@@ -64,12 +64,14 @@ def test_validator_finds_no_problem(pair):
     assert validate_fmu(str(ctrl.path)) == []
 
 
-def test_pair_reproduces_simulate(pair):
+@pytest.mark.parametrize("order", ["gauss-seidel", "feedthrough"])
+def test_pair_reproduces_simulate(pair, order):
     case, plant, ctrl, out = pair
     r = simulate(case["path"], case["controller"], case["human"], **_kw(case))
     assert r.status == "ok"
     n = r.t.size
-    y = co_simulate(Slave(plant.path, out / "p"), Slave(ctrl.path, out / "c"), n)
+    p, c = Slave(plant.path, out / f"p-{order}"), Slave(ctrl.path, out / f"c-{order}")
+    y = co_simulate(p, c, n, order=order)
     N = r.q.shape[1]
     q = np.column_stack([y[f"q_{i + 1}"] for i in range(N)])
     q_meas = np.column_stack([y[f"q_meas_{i + 1}"] for i in range(N)])
