@@ -126,3 +126,28 @@ def test_noise_is_tabulated_for_the_run_only(tmp_path):
 def test_time_indexed_controller_is_refused_clearly(tmp_path):
     with pytest.raises(ValueError, match="reference='time'"):
         export_controller_fmu(tmp_path, "velocity-ratio", t_f=0.1)
+
+
+@pytest.mark.parametrize("path", ["ellipse", "waypoints"])
+def test_plant_replays_a_time_indexed_run_in_fmpys_simulate_fmu(path, tmp_path):
+    from fmpy import simulate_fmu
+
+    if path == "waypoints":  # a waypoint spline (its cells are constants of the plant)
+        path = tmp_path / "wp.csv"
+        path.write_text("0.45,0.04\n0.50,0.10\n0.42,0.16\n0.36,0.10\n0.40,0.05\n")
+    kw = dict(settings="prototype", t_f=2.0)  # the paper's time-indexed reference
+    r = simulate(path, "velocity-ratio", "leader", **kw)
+    plant = export_plant_fmu(tmp_path / "fmu", path, "leader", **kw)
+    signal = np.zeros(r.t.size, dtype=[("time", float), ("w_s_cmd", float)])
+    signal["time"], signal["w_s_cmd"] = r.t, r.w_s_applied[:, 0]  # the simulator's command
+    y = simulate_fmu(
+        str(plant.path),
+        input=signal,
+        output=["q_1", "q_2", "q_meas_1", "q_meas_2"],
+        stop_time=r.t[-1],
+        output_interval=plant.T_s,
+    )
+    np.testing.assert_array_equal(y["time"], r.t)
+    assert np.ptp(r.q, axis=0).max() > 0.05
+    assert np.abs(np.column_stack([y["q_1"], y["q_2"]]) - r.q).max() <= TOL
+    assert np.abs(np.column_stack([y["q_meas_1"], y["q_meas_2"]]) - r.q_meas).max() <= TOL
