@@ -106,8 +106,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``export-fmu``."""
-    from ..deploy.fmu import export_controller_fmu, export_plant_fmu
-
     plant = args.kind == "plant"
     if plant and (args.controller is not None or args.gain):
         raise CLIError("--controller and --gain apply to the controller FMU, not to 'plant'")
@@ -133,6 +131,31 @@ def run(args: argparse.Namespace) -> int:
         reference=args.reference,
         start=args.start,
     )
+    try:
+        out, stage = _export(args, plant, controller, gains, path, settings, common)
+    except RuntimeError as exc:  # no C compiler, or the build failed: not a bug
+        raise CLIError(str(exc)) from None
+    print(f"wrote {stage.final(out.path)}")
+    print(f"  inputs: {', '.join(out.inputs)}")
+    print(f"  outputs: {', '.join(out.outputs)}")
+    if out.parameters:
+        print(f"  tunable parameters: {', '.join(out.parameters)}")
+    print(f"  sample period (default step): {out.T_s:g} s; stop time {out.stop_time:g} s")
+    return 0
+
+
+def _export(
+    args: argparse.Namespace,
+    plant: bool,
+    controller: str,
+    gains: dict[str, float],
+    path: Any,
+    settings: Any,
+    common: dict[str, Any],
+) -> tuple[Any, OutputDir]:
+    """Write the FMU into the staged output folder; its export record and the folder."""
+    from ..deploy.fmu import export_controller_fmu, export_plant_fmu
+
     with OutputDir(args.out, "export-fmu") as stage:
         if plant:
             human: Any = args.human
@@ -151,10 +174,4 @@ def run(args: argparse.Namespace) -> int:
                 name=args.name,
                 **common,
             )
-    print(f"wrote {stage.final(out.path)}")
-    print(f"  inputs: {', '.join(out.inputs)}")
-    print(f"  outputs: {', '.join(out.outputs)}")
-    if out.parameters:
-        print(f"  tunable parameters: {', '.join(out.parameters)}")
-    print(f"  sample period (default step): {out.T_s:g} s; stop time {out.stop_time:g} s")
-    return 0
+    return out, stage

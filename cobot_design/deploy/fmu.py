@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .._threads import builds_graphs
 from .._validate import identifier as check_identifier
 from ..codegen.c_text import render
 from ..control.base import Controller
@@ -364,6 +365,7 @@ def export_controller_fmu(
     return _result(prep, model, build_fmu(model, out_dir))
 
 
+@builds_graphs
 def _renamed(f: Any, name: str) -> Any:
     """``f`` (an SX Function) under another name, for unique symbols in the binary."""
     import casadi as ca

@@ -49,6 +49,7 @@ import casadi as ca
 import numpy as np
 
 from .._io import atomic_write
+from .._threads import builds_graphs
 from .._validate import identifier as check_identifier
 from .._version import __version__
 from ..codegen.c_export import silence_unused_parameters
@@ -214,6 +215,7 @@ def _template_text(name: str) -> str:
     return resources.files(__package__).joinpath("templates", f"{name}.in").read_text("utf-8")
 
 
+@builds_graphs
 def _casadi_sources(model: FmuModel) -> tuple[str, str, dict[str, int]]:
     """CasADi's C for the model's functions, its header and the largest work sizes."""
     base = f"{model.identifier}_casadi"

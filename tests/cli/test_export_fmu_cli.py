@@ -54,3 +54,12 @@ def test_bad_options_are_one_line_errors(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_no_compiler_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    import cobot_design.deploy.fmu_build as fmu_build
+
+    monkeypatch.setattr(fmu_build, "find_compiler", lambda: None)
+    assert main(["export-fmu", "plant", "--t-f", "0.1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "error: no C compiler found" in err and err.count("\n") == 1
