@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "export-fmu",
         help="export the cobot (plant) or a controller as an FMI 2.0 co-simulation FMU",
         description=(
-            "Write DIR/NAME.fmu, an FMI 2.0 co-simulation FMU sampled at the run's T_s "
+            "Write DIR/NAME.fmu, an FMI 2.0 (or 3.0) co-simulation FMU sampled at the run's T_s "
             "(sources and a binary built with the local C compiler) for Simulink, "
             "OpenModelica, Dymola or any FMI tool. 'plant': robot, gear, motor, human and "
             "encoders; input w_s_cmd, outputs q_meas_1..N, q_1..N, dq_1..N, X, Y. "
@@ -31,6 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("kind", choices=["plant", "controller"], help="which FMU")
     p.add_argument("--out", default="fmu", help="output folder (default: fmu)")
+    p.add_argument(
+        "--fmi-version",
+        choices=["2.0", "3.0"],
+        default="2.0",
+        help="FMI version of the FMU (default: 2.0)",
+    )
     p.add_argument(
         "--name",
         type=c_identifier,
@@ -124,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     t_f = settings.timing.t_f if args.t_f is None else args.t_f
     path = read_path(args.path, t_f)
     common: dict[str, Any] = dict(
+        fmi_version=args.fmi_version,
         params=params,
         settings=settings,
         t_f=args.t_f,

@@ -50,7 +50,7 @@ from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
 from ..simulation.run import PreparedRun, prepare
 from ..simulation.settings import RunSettings
-from .fmu_build import FmuModel, FmuVariable, build_fmu
+from .fmu_build import FmiVersion, FmuModel, FmuVariable, build_fmu
 
 __all__ = ["FmuExport", "export_plant_fmu", "export_controller_fmu", "PLANT_FMU_NAME"]
 
@@ -135,6 +135,7 @@ def export_plant_fmu(
     q0: Any = None,
     dq0: Any = None,
     name: str = PLANT_FMU_NAME,
+    fmi_version: FmiVersion = "2.0",
     **overrides: Any,
 ) -> FmuExport:
     """Write the plant FMU (robot, gear, motor, human, encoders) ``out_dir/NAME.fmu``.
@@ -148,6 +149,8 @@ def export_plant_fmu(
         paper's robot, the ``"ideal"`` settings, the run's own start).
     name : str
         ``modelIdentifier`` (a C identifier), the FMU's file name.
+    fmi_version : {"2.0", "3.0"}
+        FMI 2.0 or FMI 3.0 co-simulation (:func:`~.fmu_build.build_fmu`).
     **overrides
         Single settings, as in :func:`~cobot_design.simulate` (``t_f``, ``T_s``,
         ``sensors``, ``motor``, ``substeps``, ...).
@@ -240,7 +243,7 @@ def export_plant_fmu(
         k_max=k_max,
         k_max_why=why,
     )
-    return _result(prep, model, build_fmu(model, out_dir))
+    return _result(prep, model, build_fmu(model, out_dir, fmi_version))
 
 
 def export_controller_fmu(
@@ -254,6 +257,7 @@ def export_controller_fmu(
     q0: Any = None,
     dq0: Any = None,
     name: str | None = None,
+    fmi_version: FmiVersion = "2.0",
     **overrides: Any,
 ) -> FmuExport:
     """Write the controller FMU (estimator, reference, law, limit) ``out_dir/NAME.fmu``.
@@ -271,6 +275,8 @@ def export_controller_fmu(
         initial state (estimator, reference progress, held command) is the run's.
     name : str, optional
         ``modelIdentifier`` (default: the controller's name with ``-`` -> ``_``).
+    fmi_version : {"2.0", "3.0"}
+        FMI 2.0 or FMI 3.0 co-simulation (:func:`~.fmu_build.build_fmu`).
     **overrides
         Single settings, as in :func:`~cobot_design.simulate`.
 
@@ -362,7 +368,7 @@ def export_controller_fmu(
         stop_time=prep.settings["t_f"],
         feedthrough=True,
     )
-    return _result(prep, model, build_fmu(model, out_dir))
+    return _result(prep, model, build_fmu(model, out_dir, fmi_version))
 
 
 @builds_graphs

@@ -1,31 +1,34 @@
-r"""Package a sampled model as an FMI 2.0 co-simulation FMU: sources, binary, XML, zip.
+r"""Package a sampled model as an FMI co-simulation FMU: sources, binary, XML, zip.
 
 :func:`build_fmu` is the generic part of :mod:`cobot_design.deploy.fmu`: it takes a
 discrete-time model sampled at ``T_s`` (CasADi Functions, the C that calls them each
 sample, its constants and its variables) and writes ``DIR/<identifier>.fmu``, a zip
 of
 
-- ``modelDescription.xml``: FMI 2.0, co-simulation only, every variable a ``Real``
-  with its value reference, causality, variability, unit and description; the default
-  experiment's step is ``T_s``; the model structure declares no direct feedthrough
-  (outputs at a communication point depend on the state only);
-- ``sources/``: ``fmu_fmi2.c`` (the hand-written FMI 2.0 interface, a package
-  template), ``model.h``, ``model.c`` (the model's tables and its sample function),
-  ``<identifier>_casadi.c``/``.h`` (CasADi's code generation, ``<math.h>`` only) and
-  the three standard FMI 2.0 headers (2-clause BSD, Modelica Association), listed in
-  ``<SourceFiles>`` so a tool can rebuild the binary for another platform;
-- ``binaries/<platform>/<identifier>.so`` (``.dylib`` on macOS) built with the local
-  C compiler (``$CC``, ``cc``, ``gcc`` or ``clang``), only the ``fmi2*`` functions
-  exported.
+- ``modelDescription.xml``: FMI 2.0 (or 3.0), co-simulation only, every variable a
+  ``Real`` (FMI 3.0: ``Float64``) with its value reference, causality, variability,
+  unit and description; the default experiment's step is ``T_s``; the model structure
+  declares the direct feedthrough of the inputs to the outputs, or none;
+- ``sources/``: ``fmu_fmi2.c`` (FMI 3.0: ``fmu_fmi3.c``; the hand-written FMI
+  interface, a package template), ``model.h``, ``model.c`` (the model's tables and its
+  sample function), ``<identifier>_casadi.c``/``.h`` (CasADi's code generation,
+  ``<math.h>`` only) and the three standard FMI headers (2-clause BSD, Modelica
+  Association), listed in ``<SourceFiles>`` (FMI 3.0: ``sources/buildDescription.xml``)
+  so a tool can rebuild the binary for another platform;
+- ``binaries/<platform>/<identifier>.so`` (``.dylib`` on macOS; platform ``linux64``,
+  FMI 3.0 ``x86_64-linux``) built with the local C compiler (``$CC``, ``cc``, ``gcc``
+  or ``clang``), only the ``fmi2*``/``fmi3*`` functions exported.
 
 The zip is written to a temporary file and renamed (atomic). Nothing in the FMU refers
-to the folder it was built in: the binary needs its own file only
-(``fmuResourceLocation`` is not read).
+to the folder it was built in: the binary needs its own file only (the resource
+location is not read).
 
-Sampled semantics (``fmu_fmi2.c``): ``fmi2DoStep(t, h)`` requires ``t`` to be the FMU's
-own time and ``h`` a whole number ``n >= 1`` of sample periods; it runs the samples
-``t_k = k T_s`` in ``[t, t + h)``, each reading the inputs set before the step (held
-over it).
+Sampled semantics (``fmu_fmi2.c``, ``fmu_fmi3.c``): a step ``(t, h)`` requires ``t`` to
+be the FMU's own time and ``h`` a whole number ``n >= 1`` of sample periods; it runs
+the samples ``t_k = k T_s`` in ``[t, t + h)``, each reading the inputs set before the
+step (held over it). The outputs at ``t_k`` are computed from the state (and, with
+direct feedthrough, the inputs set at ``t_k``) when read after new inputs, or before
+the sample; after a step they keep their value until new inputs are set.
 """
 
 from __future__ import annotations
@@ -55,16 +58,20 @@ from .._version import __version__
 from ..codegen.c_export import silence_unused_parameters
 from ..simulation._compile import find_compiler
 
-__all__ = ["FmuVariable", "FmuModel", "build_fmu", "fmu_platform", "c_array"]
+__all__ = ["FmuVariable", "FmuModel", "FmiVersion", "build_fmu", "fmu_platform", "c_array"]
 
 Causality = Literal["input", "output", "parameter"]
+FmiVersion = Literal["2.0", "3.0"]
 Variability = Literal["fixed", "tunable", "discrete", "continuous"]
 
 #: Units used by the FMUs and their SI base units (FMI 2.0 ``<BaseUnit>`` exponents).
 _UNITS = {"rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "m": {"m": 1}, "s": {"s": 1}}
 
-#: Standard FMI 2.0 headers shipped in ``sources/`` (package templates).
-_FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: Standard FMI headers shipped in ``sources/`` (package templates), by FMI version.
+_HEADERS = {
+    "2.0": ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+    "3.0": ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
+}
 
 
 @dataclass(frozen=True)
@@ -164,27 +171,39 @@ class FmuModel:
     feedthrough: bool = False
 
 
-def fmu_platform() -> tuple[str, str]:
-    """The FMI 2.0 platform folder and shared-library suffix of this machine.
+def fmu_platform(fmi_version: FmiVersion = "2.0") -> tuple[str, str]:
+    """The platform folder (of ``binaries/``) and shared-library suffix of this machine.
+
+    Parameters
+    ----------
+    fmi_version : {"2.0", "3.0"}
+        FMI 2.0 names platforms ``linux64``, FMI 3.0 ``x86_64-linux``.
 
     Returns
     -------
     tuple of str
-        ``("linux64", ".so")`` or ``("darwin64", ".dylib")``.
+        E.g. ``("linux64", ".so")``, ``("x86_64-linux", ".so")``,
+        ``("darwin64", ".dylib")``.
 
     Raises
     ------
     ValueError
         Another platform (the FMU's sources still build there by hand).
     """
+    import platform as _platform
+
     bits64 = sys.maxsize > 2**32
-    if sys.platform.startswith("linux") and bits64:
-        return "linux64", ".so"
-    if sys.platform == "darwin" and bits64:
-        return "darwin64", ".dylib"
+    machine = _platform.machine().lower()
+    arch = {"amd64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
+    for prefix, fmi2, fmi3, suffix in (
+        ("linux", "linux64", "linux", ".so"),
+        ("darwin", "darwin64", "darwin", ".dylib"),
+    ):
+        if sys.platform.startswith(prefix) and bits64:
+            return (fmi2, suffix) if fmi_version == "2.0" else (f"{arch}-{fmi3}", suffix)
     raise ValueError(
         f"platform {sys.platform!r} ({64 if bits64 else 32}-bit): FMU binaries are built "
-        "for linux64 and darwin64 only"
+        "for 64-bit Linux and macOS only"
     )
 
 
@@ -389,6 +408,94 @@ def _xml(model: FmuModel, guid: str, sources: Sequence[str]) -> str:
 """
 
 
+def _units_xml(model: FmuModel, extra: Sequence[str] = ()) -> str:
+    used = sorted({v.unit for v in model.variables if v.unit is not None} | set(extra))
+    units = "\n".join(
+        f"    <Unit name={quoteattr(u)}><BaseUnit "
+        + " ".join(f'{k}="{e}"' for k, e in _UNITS[u].items())
+        + "/></Unit>"
+        for u in used
+    )
+    return f"  <UnitDefinitions>\n{units}\n  </UnitDefinitions>\n" if units else ""
+
+
+def _xml3(model: FmuModel, token: str) -> str:
+    """FMI 3.0 ``modelDescription.xml``: value reference ``i`` is variable ``i``, time last."""
+    vs = model.variables
+    rows = [
+        f'    <Float64 name="time" valueReference="{len(vs)}" causality="independent" '
+        'variability="continuous" description="time" unit="s"/>'
+    ]
+    for i, v in enumerate(vs):
+        attrs = [
+            f"name={quoteattr(v.name)}",
+            f'valueReference="{i}"',
+            f"description={quoteattr(v.description)}",
+            f'causality="{v.causality}"',
+            f'variability="{v.variability}"',
+        ]
+        if v.unit is not None:
+            attrs.append(f"unit={quoteattr(v.unit)}")
+        if v.causality == "output":
+            attrs.append('initial="calculated"')
+        else:
+            attrs.append(f'start="{float(v.start)!r}"')
+        rows.append(f"    <Float64 {' '.join(attrs)}/>")
+    outputs = [i for i, v in enumerate(vs) if v.causality == "output"]
+    inputs = [i for i, v in enumerate(vs) if v.causality == "input"]
+    deps = " ".join(map(str, inputs)) if model.feedthrough else ""
+    structure = "\n".join(
+        f'    <{tag} valueReference="{i}" dependencies="{deps}"/>'
+        for tag in ("Output", "InitialUnknown")
+        for i in outputs
+    )
+    experiment = f'stopTime="{float(model.stop_time)!r}" stepSize="{float(model.T_s)!r}"'
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="3.0"
+  modelName={quoteattr(model.identifier)}
+  instantiationToken="{token}"
+  description={quoteattr(model.description)}
+  generationTool="cobot-design {__version__}"
+  variableNamingConvention="flat">
+  <CoSimulation
+    modelIdentifier={quoteattr(model.identifier)}
+    canHandleVariableCommunicationStepSize="true"
+    fixedInternalStepSize="{float(model.T_s)!r}"
+    canGetAndSetFMUState="true"
+    canSerializeFMUState="true"
+    hasEventMode="false"
+    providesIntermediateUpdate="false"
+    canReturnEarlyAfterIntermediateUpdate="false"/>
+{_units_xml(model, ["s"])}  <LogCategories>
+    <Category name="logStatusError" description="errors (always logged)"/>
+  </LogCategories>
+  <DefaultExperiment startTime="0" {experiment}/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{structure}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def _build_description(model: FmuModel, c_files: Sequence[str]) -> str:
+    """FMI 3.0 ``sources/buildDescription.xml``: the C files of the binary."""
+    files = "\n".join(f"      <SourceFile name={quoteattr(f)}/>" for f in c_files)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier={quoteattr(model.identifier)}>
+    <SourceFileSet language="C99">
+{files}
+    </SourceFileSet>
+    <Library name="m"/>
+  </BuildConfiguration>
+</fmiBuildDescription>
+"""
+
+
 def _compile(src_dir: Path, c_files: Sequence[str], lib: Path, cc: str) -> None:
     import subprocess
 
@@ -413,7 +520,9 @@ def _compile(src_dir: Path, c_files: Sequence[str], lib: Path, cc: str) -> None:
         raise RuntimeError(f"compiling the FMU with {cc} failed: {' | '.join(tail)}")
 
 
-def build_fmu(model: FmuModel, out_dir: str | os.PathLike[str]) -> Path:
+def build_fmu(
+    model: FmuModel, out_dir: str | os.PathLike[str], fmi_version: FmiVersion = "2.0"
+) -> Path:
     """Write ``out_dir/<identifier>.fmu`` for ``model`` (see the module notes).
 
     Parameters
@@ -422,6 +531,10 @@ def build_fmu(model: FmuModel, out_dir: str | os.PathLike[str]) -> Path:
         The sampled model.
     out_dir : path-like
         Folder of the FMU (created if needed).
+    fmi_version : {"2.0", "3.0"}
+        FMI 2.0 (``fmu_fmi2.c``, variables of type ``Real``) or FMI 3.0
+        (``fmu_fmi3.c``, ``Float64`` variables, the independent variable ``time``,
+        sources listed in ``sources/buildDescription.xml``).
 
     Returns
     -------
@@ -443,7 +556,9 @@ def build_fmu(model: FmuModel, out_dir: str | os.PathLike[str]) -> Path:
         raise ValueError(f"FMU variable names must be unique, got {names}")
     if not (np.isfinite(model.T_s) and model.T_s > 0):
         raise ValueError(f"T_s must be a positive number of seconds, got {model.T_s!r}")
-    platform, suffix = fmu_platform()
+    if fmi_version not in _HEADERS:
+        raise ValueError(f"fmi_version must be '2.0' or '3.0', got {fmi_version!r}")
+    platform, suffix = fmu_platform(fmi_version)
     cc = find_compiler()
     if cc is None:
         raise RuntimeError("no C compiler found ($CC, cc, gcc, clang): an FMU needs one")
@@ -453,16 +568,21 @@ def build_fmu(model: FmuModel, out_dir: str | os.PathLike[str]) -> Path:
     digest = hashlib.sha256((c_casadi + body + repr(model.variables)).encode()).hexdigest()
     guid = "{" + str(uuid.UUID(digest[:32])) + "}"
     base = f"{model.identifier}_casadi"
+    wrapper = "fmu_fmi2.c" if fmi_version == "2.0" else "fmu_fmi3.c"
     sources = {
-        "fmu_fmi2.c": _template_text("fmu_fmi2.c"),
+        wrapper: _template_text(wrapper),
         "model.c": body,
         f"{base}.c": c_casadi,
         "model.h": _model_header(model, guid, sizes),
         f"{base}.h": h_casadi,
-        **{h: _template_text(h) for h in _FMI2_HEADERS},
+        **{h: _template_text(h) for h in _HEADERS[fmi_version]},
     }
     c_files = [k for k in sources if k.endswith(".c")]
-    xml = _xml(model, guid, c_files)
+    if fmi_version == "2.0":
+        xml = _xml(model, guid, c_files)
+    else:
+        xml = _xml3(model, guid)
+        sources["buildDescription.xml"] = _build_description(model, c_files)
     with tempfile.TemporaryDirectory(prefix="cobot-fmu-") as tmp:
         src = Path(tmp) / "sources"
         src.mkdir()

@@ -16,10 +16,11 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.fmi3 import FMU3Slave
 
 
 class Slave:
-    """One instance of an FMU, unzipped into ``where``, with its log kept."""
+    """One instance of an FMU (FMI 2.0 or 3.0), unzipped into ``where``, with its log kept."""
 
     def __init__(self, fmu: Path, where: Path, name: str | None = None) -> None:
         self.md = read_model_description(str(fmu))
@@ -32,37 +33,58 @@ class Slave:
         self.var = {v.name: v for v in self.md.modelVariables}
         self.h = float(self.md.defaultExperiment.stepSize)
         self.log: list[tuple[int, str]] = []
-
-        def logger(env, instance, status, category, message):
-            self.log.append((status, message.decode()))
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._cb = cb
-        self.fmu = FMU2Slave(
+        self.v3 = self.md.fmiVersion.startswith("3")
+        kind = FMU3Slave if self.v3 else FMU2Slave
+        self.fmu = kind(
             guid=self.md.guid,
             unzipDirectory=str(where),
             modelIdentifier=ident,
             instanceName=name or ident,
         )
 
+    def _logger2(self, env, instance, status, category, message):
+        self.log.append((status, message.decode()))
+
+    def _logger3(self, env, status, category, message):
+        self.log.append((status, message.decode()))
+
+    def instantiate(self) -> None:
+        if self.v3:
+            self.fmu.instantiate(logMessage=self._logger3)
+            return
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(self._logger2)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._cb = cb
+        self.fmu.instantiate(callbacks=cb)
+
     def names(self, causality: str) -> list[str]:
         return [v.name for v in self.md.modelVariables if v.causality == causality]
 
     def start(self, t0: float = 0.0) -> Slave:
-        self.fmu.instantiate(callbacks=self._cb)
-        self.fmu.setupExperiment(startTime=t0)
-        self.fmu.enterInitializationMode()
+        self.instantiate()
+        if self.v3:
+            self.fmu.enterInitializationMode(startTime=t0)
+        else:
+            self.fmu.setupExperiment(startTime=t0)
+            self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
         return self
 
     def get(self, names: list[str]) -> list[float]:
-        return self.fmu.getReal([self.vr[n] for n in names])
+        vrs = [self.vr[n] for n in names]
+        return self.fmu.getFloat64(vrs) if self.v3 else self.fmu.getReal(vrs)
 
     def set(self, names: list[str], values) -> None:
-        self.fmu.setReal([self.vr[n] for n in names], [float(v) for v in values])
+        vrs, vals = [self.vr[n] for n in names], [float(v) for v in values]
+        if self.v3:
+            self.fmu.setFloat64(vrs, vals)
+        else:
+            self.fmu.setReal(vrs, vals)
+
+    def step(self, t: float, h: float) -> None:
+        self.fmu.doStep(t, h)
 
     def close(self) -> None:
         self.fmu.terminate()
@@ -99,13 +121,13 @@ def co_simulate(
         rows.append(plant.get(outs))
         controller.set(ins, plant.get(ins))
         if order == "gauss-seidel":
-            controller.fmu.doStep(t, h)
+            controller.step(t, h)
             plant.set(cmd, controller.get(cmd))
-            plant.fmu.doStep(t, h)
+            plant.step(t, h)
         else:
             plant.set(cmd, controller.get(cmd))
-            plant.fmu.doStep(t, h)
-            controller.fmu.doStep(t, h)
+            plant.step(t, h)
+            controller.step(t, h)
     plant.close()
     controller.close()
     a = np.array(rows)

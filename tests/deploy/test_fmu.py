@@ -151,3 +151,18 @@ def test_plant_replays_a_time_indexed_run_in_fmpys_simulate_fmu(path, tmp_path):
     assert np.ptp(r.q, axis=0).max() > 0.05
     assert np.abs(np.column_stack([y["q_1"], y["q_2"]]) - r.q).max() <= TOL
     assert np.abs(np.column_stack([y["q_meas_1"], y["q_meas_2"]]) - r.q_meas).max() <= TOL
+
+
+def test_fmi3_pair_reproduces_simulate(tmp_path):
+    case = CASES["ellipse-noisy-pusher-prototype"]
+    kw = _kw(case, t_f=2.0)
+    plant = export_plant_fmu(tmp_path, case["path"], case["human"], fmi_version="3.0", **kw)
+    ctrl = export_controller_fmu(
+        tmp_path, case["controller"], path=case["path"], fmi_version="3.0", **kw
+    )
+    assert validate_fmu(str(plant.path)) == [] and validate_fmu(str(ctrl.path)) == []
+    r = simulate(case["path"], case["controller"], case["human"], **kw)
+    p, c = Slave(plant.path, tmp_path / "p"), Slave(ctrl.path, tmp_path / "c")
+    assert p.md.fmiVersion == c.md.fmiVersion == "3.0"
+    y = co_simulate(p, c, r.t.size)
+    assert np.abs(np.column_stack([y["q_1"], y["q_2"]]) - r.q).max() <= TOL

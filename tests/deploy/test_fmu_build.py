@@ -12,7 +12,7 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from cobot_design.deploy.fmu_build import FmuModel, FmuVariable, build_fmu, c_array
+from cobot_design.deploy.fmu_build import FmuModel, FmuVariable, build_fmu, c_array, fmu_platform
 from cobot_design.simulation._compile import find_compiler
 
 from ._fmi_client import Slave, moved_copy
@@ -73,24 +73,32 @@ def _toy(k_max: int = -1) -> FmuModel:
     )
 
 
-@pytest.fixture(scope="module")
-def toy_fmu(tmp_path_factory):
-    return build_fmu(_toy(), tmp_path_factory.mktemp("fmu") / "out")
+VERSIONS = ["2.0", "3.0"]
+
+
+@pytest.fixture(scope="module", params=VERSIONS)
+def toy_fmu(request, tmp_path_factory):
+    return build_fmu(_toy(), tmp_path_factory.mktemp("fmu") / "out", request.param)
 
 
 def test_layout_and_validator(toy_fmu):
     assert validate_fmu(str(toy_fmu)) == []
     with zipfile.ZipFile(toy_fmu) as zf:
         names = set(zf.namelist())
+        xml = zf.read("modelDescription.xml").decode()
+    v = 3 if 'fmiVersion="3.0"' in xml else 2
+    platform = fmu_platform("3.0" if v == 3 else "2.0")[0]
+    assert platform == ("x86_64-linux" if v == 3 else "linux64")
     assert {
         "modelDescription.xml",
-        "binaries/linux64/toy.so",
-        "sources/fmu_fmi2.c",
+        f"binaries/{platform}/toy.so",
+        f"sources/fmu_fmi{v}.c",
         "sources/model.c",
         "sources/model.h",
         "sources/toy_casadi.c",
-        "sources/fmi2Functions.h",
+        f"sources/fmi{v}Functions.h",
     } <= names
+    assert ("sources/buildDescription.xml" in names) == (v == 3)
 
 
 def test_runs_in_fmpy_with_tunable_gain_and_held_input(toy_fmu):
@@ -108,14 +116,14 @@ def test_loads_when_unzipped_elsewhere_and_no_build_path_inside(toy_fmu, tmp_pat
     fmu = moved_copy(toy_fmu, tmp_path / "elsewhere")  # the folder it was built in is gone
     s = Slave(fmu, tmp_path / "unzipped").start()
     s.set(["u"], [1.0])
-    s.fmu.doStep(0.0, T_S)
+    s.step(0.0, T_S)
     assert s.get(["y"]) == [X_START + T_S]
     s.close()
 
 
-@pytest.fixture
-def toy(tmp_path):
-    return build_fmu(_toy(), tmp_path / "out")
+@pytest.fixture(params=VERSIONS)
+def toy(request, tmp_path):
+    return build_fmu(_toy(), tmp_path / "out", request.param)
 
 
 def test_two_instances_are_independent_and_reset_restarts(toy, tmp_path):
@@ -124,16 +132,19 @@ def test_two_instances_are_independent_and_reset_restarts(toy, tmp_path):
     a.set(["u"], [1.0])
     b.set(["u"], [-1.0])
     for k in range(3):
-        a.fmu.doStep(k * T_S, T_S)
-        b.fmu.doStep(k * T_S, T_S)
+        a.step(k * T_S, T_S)
+        b.step(k * T_S, T_S)
     np.testing.assert_allclose(a.get(["y"]), [X_START + 3 * T_S], rtol=0, atol=1e-15)
     np.testing.assert_allclose(b.get(["y"]), [X_START - 3 * T_S], rtol=0, atol=1e-15)
     a.fmu.reset()
     assert a.get(["y", "u", "g"]) == [X_START, 0.0, 1.0]  # start values, initial state
-    a.fmu.setupExperiment(startTime=0.0)
-    a.fmu.enterInitializationMode()
+    if a.v3:
+        a.fmu.enterInitializationMode(startTime=0.0)
+    else:
+        a.fmu.setupExperiment(startTime=0.0)
+        a.fmu.enterInitializationMode()
     a.fmu.exitInitializationMode()
-    a.fmu.doStep(0.0, T_S)  # time restarts at 0
+    a.step(0.0, T_S)  # time restarts at 0
     a.close()
     b.close()
 
@@ -151,12 +162,13 @@ def test_get_and_set_every_variable(toy, tmp_path):
 
 def test_bad_value_reference_is_an_error_with_a_message(toy, tmp_path):
     s = Slave(toy, tmp_path / "s").start()
-    for call in (lambda: s.fmu.getReal([7]), lambda: s.fmu.setReal([3], [0.0])):
+    get, put = (s.fmu.getFloat64, s.fmu.setFloat64) if s.v3 else (s.fmu.getReal, s.fmu.setReal)
+    for call in (lambda: get([7]), lambda: put([3], [0.0])):
         n = len(s.log)
         with pytest.raises(FMICallException, match="status 3"):
             call()
         assert len(s.log) == n + 1 and s.log[-1][0] == 3  # fmi2Error, logged
-        assert "no Real variable has value reference" in s.log[-1][1]
+        assert "variable has value reference" in s.log[-1][1]
     assert s.get(["y"]) == [X_START]  # the instance still works
     s.close()
 
@@ -165,27 +177,32 @@ def test_steps_must_be_whole_samples_at_the_fmus_time(toy, tmp_path):
     s = Slave(toy, tmp_path / "s").start()
     s.set(["u"], [1.0])
     with pytest.raises(FMICallException):
-        s.fmu.doStep(0.0, 0.5 * T_S)
+        s.step(0.0, 0.5 * T_S)
     assert "not a whole number of sample periods" in s.log[-1][1]
     with pytest.raises(FMICallException):
-        s.fmu.doStep(T_S, T_S)
+        s.step(T_S, T_S)
     assert "is not the FMU's time" in s.log[-1][1]
-    s.fmu.doStep(0.0, 3 * T_S)  # three samples under the held input
+    s.step(0.0, 3 * T_S)  # three samples under the held input
     np.testing.assert_allclose(s.get(["y"]), [X_START + 3 * T_S], rtol=0, atol=1e-15)
-    s.fmu.doStep(3 * T_S, T_S)
+    s.step(3 * T_S, T_S)
     s.close()
 
 
 def test_state_get_set_and_serialise(toy, tmp_path):
     s = Slave(toy, tmp_path / "s").start()
     s.set(["u"], [1.0])
-    state = s.fmu.getFMUstate()
-    s.fmu.doStep(0.0, 2 * T_S)
+    f = s.fmu
+    get, put, save, load = (
+        (f.getFMUState, f.setFMUState, f.serializeFMUState, f.deserializeFMUState)
+        if s.v3
+        else (f.getFMUstate, f.setFMUstate, f.serializeFMUstate, f.deSerializeFMUstate)
+    )
+    state = get()
+    s.step(0.0, 2 * T_S)
     y2 = s.get(["y"])
-    blob = s.fmu.serializeFMUstate(state)
-    s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(blob))
+    put(load(save(state)))
     assert s.get(["y"]) == [X_START]
-    s.fmu.doStep(0.0, 2 * T_S)  # the same steps again from the restored state
+    s.step(0.0, 2 * T_S)  # the same steps again from the restored state
     assert s.get(["y"]) == y2
     s.close()
 
@@ -193,9 +210,9 @@ def test_state_get_set_and_serialise(toy, tmp_path):
 def test_limit_on_samples(tmp_path):
     fmu = build_fmu(_toy(k_max=2), tmp_path / "out")
     s = Slave(fmu, tmp_path / "s").start()
-    s.fmu.doStep(0.0, 2 * T_S)
+    s.step(0.0, 2 * T_S)
     with pytest.raises(FMICallException):
-        s.fmu.doStep(2 * T_S, T_S)
+        s.step(2 * T_S, T_S)
     assert "a test's limit" in s.log[-1][1]
     s.close()
 
