@@ -1,4 +1,12 @@
-"""Deployment: the controller and its velocity estimator as C code for the robot's board."""
+"""Deployment: the controller as C code for the robot's board, and software in the loop.
+
+- :mod:`~cobot_design.deploy.controller_c`: the law and the velocity estimator as
+  separate C functions (the board brings its own reference);
+- :mod:`~cobot_design.deploy.onboard` and :mod:`~cobot_design.deploy.onboard_c`: the
+  whole on-board step (reference, estimator, law, motor limit) as one C function;
+- :mod:`~cobot_design.deploy.sil`: that C step compiled and run against the simulated
+  plant (software in the loop).
+"""
 
 from .controller_c import (
     DEFAULT_MOTOR_SPEED_LIMIT,
@@ -12,6 +20,9 @@ from .estimator import (
     velocity_estimator_function,
     velocity_estimator_init,
 )
+from .onboard import OnboardStep, onboard_step, onboard_step_for
+from .onboard_c import OnboardCExport, export_onboard_c
+from .sil import CompiledStep, compile_onboard, run_sil, run_sil_for
 
 __all__ = [
     "DEFAULT_MOTOR_SPEED_LIMIT",
@@ -22,4 +33,13 @@ __all__ = [
     "estimator_state_size",
     "velocity_estimator_function",
     "velocity_estimator_init",
+    "OnboardStep",
+    "onboard_step",
+    "onboard_step_for",
+    "OnboardCExport",
+    "export_onboard_c",
+    "CompiledStep",
+    "compile_onboard",
+    "run_sil",
+    "run_sil_for",
 ]

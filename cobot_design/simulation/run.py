@@ -315,6 +315,34 @@ class PreparedRun:
         """
         return _inputs(self, gains, human, q0, dq0)[:3]
 
+    def result(
+        self,
+        run: SimulatorRun,
+        gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
+        human: str | Human | None = None,
+    ) -> SimulationResult:
+        """The result of a run of this structure driven outside :meth:`Simulator.run`.
+
+        For loops run sample by sample elsewhere (software in the loop,
+        :mod:`cobot_design.deploy.sil`) from :meth:`initial_vectors` of the same
+        ``gains`` and ``human``: the same arrays, figures of merit and metadata as
+        :func:`simulate` gives.
+
+        Parameters
+        ----------
+        run : SimulatorRun
+            Its logs in the layout ``sim.y``, one column per sample.
+        gains, human
+            As for :meth:`initial_vectors`.
+
+        Returns
+        -------
+        SimulationResult
+        """
+        human = get_human(self.run_settings.human if human is None else human)
+        _, _, _, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(self, gains, human, None, None)
+        return _make_result(self, run, human, g_vec, q_init, dq_init, s_h0, X0)
+
     def step_function(self) -> Any:
         """One sample of the loop, ``casadi.Function`` ``(z, c, seq) -> (z_next, y)``.
 

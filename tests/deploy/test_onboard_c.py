@@ -1,0 +1,60 @@
+"""The exported on-board step: clean C99 (-pedantic -Wall -Wextra), no heap, true headers."""
+
+import ctypes
+import subprocess
+
+import numpy as np
+import pytest
+
+from cobot_design.deploy import export_onboard_c, onboard_step
+from cobot_design.params import example_chain
+from tests.codegen._clib import CC, CFLAGS, needs_cc
+
+
+@pytest.fixture(scope="module")
+def step():
+    return onboard_step("ellipse", "velocity-ratio", reference="path", t_f=0.3)
+
+
+@needs_cc
+@pytest.mark.parametrize("real_type", ["double", "float"])
+def test_export_compiles_cleanly_and_has_no_heap(tmp_path, step, real_type):
+    out = export_onboard_c(step, tmp_path, real_type=real_type, command="cobot-design export-c x")
+    src = out.source.read_text()
+    for call in ("malloc(", "calloc(", "realloc(", "free("):
+        assert call not in src
+    assert "#include <stdio.h>" not in src and "#include <stdlib.h>" not in src
+    so = tmp_path / "libstep.so"
+    cmd = [CC, *CFLAGS, "-shared", "-fPIC", "-o", str(so), str(out.source), "-lm"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    head = out.header.read_text()
+    assert "Path 'ellipse'" in head and "path-indexed reference" in head
+    assert "the paper's robot (Table 1)" in head and "cobot-design export-c x" in head
+    assert f"#define velocity_ratio_STATE_SIZE {step.state_size}" in head
+    if real_type == "double":  # the C step equals the CasADi step through the raw ABI
+        lib = ctypes.CDLL(str(so))
+        pd = ctypes.POINTER(ctypes.c_double)
+        f = lib.velocity_ratio_step
+        f.argtypes = [pd, ctypes.c_double, pd, pd]
+        q = np.array(step.prepared.jp.q(1.0)) + 1e-3
+        x = np.array(step.state0, dtype=float)  # a copy: the C step writes it
+        w = np.zeros(1)
+        assert f(q.ctypes.data_as(pd), 1e-3, x.ctypes.data_as(pd), w.ctypes.data_as(pd)) == 0
+        w_ref, x_ref = step.function(q, 1e-3, step.state0)
+        assert abs(w[0] - float(w_ref)) <= 1e-12 * max(1.0, abs(w[0]))
+        np.testing.assert_allclose(x, np.array(x_ref).ravel(), rtol=1e-12, atol=1e-15)
+
+
+@needs_cc
+def test_chain_time_indexed_export_names_the_chain(tmp_path):
+    step = onboard_step("ellipse", "cartesian", params=example_chain(3), t_f=0.3)
+    out = export_onboard_c(step, tmp_path)
+    head = out.header.read_text()
+    assert "3-link chain" in head and "time-indexed reference" in head
+    r = subprocess.run(
+        [CC, *CFLAGS, "-c", "-o", str(tmp_path / "s.o"), str(out.source)],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
