@@ -1,36 +1,40 @@
-r"""The cobot and its controller as FMI 2.0 co-simulation FMUs (Simulink, OpenModelica, ...).
+r"""The cobot and its controller as FMI co-simulation FMUs (Simulink, OpenModelica, ...).
 
-Two FMUs, sampled at the run's ``T_s`` and built from the simulator's own halves of a
-sample (:attr:`Simulator.plant_function`, :attr:`Simulator.measure_function`,
-:attr:`Simulator.controller_function` of :mod:`cobot_design.simulation.loop`), so the
-pair is the simulator's loop cut at the zero-order hold:
+Two FMUs (FMI 2.0, or 3.0), sampled at the run's ``T_s``, so that the pair is the
+simulator's loop cut at the zero-order hold:
 
-- the **plant** (:func:`export_plant_fmu`): robot, gear, motor, human and encoders.
-  Input ``w_s_cmd`` (rad/s; ``w_s_cmd_1..w_s_cmd_G`` for G > 1 gears), held over each
+- the **plant** (:func:`export_plant_fmu`): robot, gear, motor, human and encoders,
+  the simulator's own halves of a sample (:attr:`Simulator.plant_function` and
+  :attr:`Simulator.measure_function` of :mod:`cobot_design.simulation.loop`). Input
+  ``w_s_cmd`` (rad/s; ``w_s_cmd_1..w_s_cmd_G`` for G > 1 gears), held over each
   sample; outputs ``q_meas_1..q_meas_N`` (encoder angles, rad), ``q_1..q_N`` (true
   angles, rad), ``dq_1..dq_N`` (true velocities, rad/s) and ``X``, ``Y`` (end effector,
   m) at the communication point. Everything else (robot, human, path, sensing, motor,
   ``T_s``) is compiled in, with the defaults of :func:`~cobot_design.simulate`;
-- the **controller** (:func:`export_controller_fmu`): velocity estimator, reference,
-  law and speed limit of the on-board step. Inputs ``q_meas_1..q_meas_N`` (rad; with
-  ideal velocity sensing also ``dq_1..dq_N``, rad/s), output ``w_s_cmd`` (rad/s, the
-  clipped command held over the sample), one tunable parameter per gain, named as the
-  gains (``K11``, ...).
+- the **controller** (:func:`export_controller_fmu`): the on-board step of
+  :mod:`cobot_design.deploy.onboard` (reference generation, time- or path-indexed,
+  velocity estimator, law and speed limit; its ``core`` with the constants in the
+  instance, so the gains can be tuned). Inputs ``q_meas_1..q_meas_N`` (rad; with ideal
+  velocity sensing also ``dq_1..dq_N``, rad/s), output ``w_s_cmd`` (rad/s, the clipped
+  command held over the sample), one tunable parameter per gain, named as the gains
+  (``K11``, ...). Its output depends directly on its inputs (declared in the model
+  structure): the command at ``t_k`` is computed from the inputs set at ``t_k``.
 
 Co-simulation at the sample period ``h = T_s``, at each communication point ``t_k``:
-set the controller's inputs from the plant's outputs, ``fmi2DoStep`` the controller
-over ``[t_k, t_k + h]`` (it computes the command from the sample at ``t_k``), set the
-plant's input from the controller's output, ``fmi2DoStep`` the plant (it integrates
-under that command to ``t_{k+1}``). This is the order of the simulator's step (module
-notes of :mod:`cobot_design.simulation.loop`), so the pair reproduces
-:func:`~cobot_design.simulate` for the same path, controller, human and settings.
+set the controller's inputs from the plant's outputs, step the controller over
+``[t_k, t_k + h]`` (it computes the command from the sample at ``t_k``), set the
+plant's input from the controller's output, step the plant (it integrates under that
+command to ``t_{k+1}``). This is the order of the simulator's step (module notes of
+:mod:`cobot_design.simulation.loop`), so the pair reproduces
+:func:`~cobot_design.simulate` for the same path, controller, human and settings. (So
+does reading the controller's command before stepping it, as a master that follows the
+declared feedthrough does.)
 
 A noisy human's force noise is the run's seeded sequence
 (:meth:`~cobot_design.simulation.human.Human.noise`), tabulated in the plant FMU for the
 run's duration ``t_f``: steps past it fail with a message (noise-free humans run for any
 time).
 """
-
 from __future__ import annotations
 
 import os
@@ -51,6 +55,7 @@ from ..simulation.human import Human, get_human
 from ..simulation.run import PreparedRun, prepare
 from ..simulation.settings import RunSettings
 from .fmu_build import FmiVersion, FmuModel, FmuVariable, build_fmu
+from .onboard import onboard_step_for
 
 __all__ = ["FmuExport", "export_plant_fmu", "export_controller_fmu", "PLANT_FMU_NAME"]
 
@@ -119,10 +124,12 @@ def _prepare(
     params: CobotParams | ChainParams | None,
     settings: RunSettings | str | None,
     overrides: dict[str, Any],
+    q0: Any,
+    dq0: Any,
 ) -> PreparedRun:
     for key in ("backend", "progress", "log_every"):
         overrides.pop(key, None)
-    return prepare(path, controller, settings=settings, params=params, **overrides)
+    return prepare(path, controller, settings=settings, params=params, q0=q0, dq0=dq0, **overrides)
 
 
 def export_plant_fmu(
@@ -167,10 +174,10 @@ def export_plant_fmu(
         No C compiler, or the build failed.
     """
     check_identifier("name", name)
-    prep = _prepare(path, RECOMMENDED_CONTROLLER, params, settings, dict(overrides))
+    prep = _prepare(path, RECOMMENDED_CONTROLLER, params, settings, dict(overrides), q0, dq0)
     sim, m = prep.sim, prep.model
     human_obj = get_human(prep.run_settings.human if human is None else human)
-    z0, c, _ = prep.initial_vectors(human=human_obj, q0=q0, dq0=dq0)
+    z0, c, _ = prep.initial_vectors(human=human_obj)
     xp0, _ = sim.split_state(z0)
     n, g = m.n_links, m.n_gears
     fn_plant = _renamed(sim.plant_function, f"{name}_plant")
@@ -287,25 +294,23 @@ def export_controller_fmu(
     Raises
     ------
     ValueError
-        Bad input, naming it; a time-indexed reference (not yet compiled in).
+        Bad input, naming it.
     RuntimeError
         No C compiler, or the build failed.
     """
-    prep = _prepare(path, controller, params, settings, dict(overrides))
+    prep = _prepare(path, controller, params, settings, dict(overrides), q0, dq0)
     ctrl = prep.controller
     name = ctrl.name.replace("-", "_") if name is None else name
     check_identifier("name", name)
-    if prep.settings["reference"] != "path":
-        raise ValueError(
-            "reference='time': the controller FMU compiles in path-indexed references "
-            "only so far; pass reference='path'"
-        )
     sim, m = prep.sim, prep.model
-    z0, c, _ = prep.initial_vectors(gains=gains, q0=q0, dq0=dq0)
-    _, xc0 = sim.split_state(z0)
+    step = onboard_step_for(prep, gains, name=name)
+    z0, c, _ = prep.initial_vectors(gains=gains)
+    xc0, k_vec = step.state0, np.asarray(step.constants, dtype=float)
+    # the step's constants start with the simulator's (layout sim.c): the gains among them
+    assert np.array_equal(k_vec[: c.size], c) and np.array_equal(xc0, sim.split_state(z0)[1])
     n, g = m.n_links, m.n_gears
-    fn = _renamed(sim.controller_function, f"{name}_controller")
-    ideal = prep.sensors.velocity == "ideal"
+    fn = _renamed(step.core, f"{name}_step_core")
+    ideal = step.ideal_velocity
     u0, qm0 = z0[sim.z["u"]], z0[sim.z["q_prev"]]
     gain_vec = c[sim.c["gains"]]
     variables = [
@@ -349,8 +354,6 @@ def export_controller_fmu(
         vr_u=vr[cmd[0]],
         vr_gains=vr[ctrl.gain_names[0]] if ctrl.gain_names else 0,
         ideal_velocity=int(ideal),
-        seq_n=sim.seq.size,
-        seq_t=sim.seq["t"].start,
     )
     model = FmuModel(
         identifier=name,
@@ -361,8 +364,8 @@ def export_controller_fmu(
         ),
         variables=tuple(variables),
         functions=(fn,),
-        n_state=xc0.size + c.size,
-        constants={"C": np.asarray(c, float), "X0": xc0},
+        n_state=xc0.size + k_vec.size,
+        constants={"C": k_vec, "X0": xc0},
         code=code,
         T_s=prep.T_s,
         stop_time=prep.settings["t_f"],

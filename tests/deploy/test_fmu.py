@@ -21,9 +21,24 @@ pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compi
 TOL = 1e-6
 
 CASES = {
-    # ideal sensing (true velocities into the controller), the paper's robot
-    "circle-leader-ideal": dict(
-        path="circle", controller="velocity-ratio", human="leader", settings="ideal", links=2
+    # simulate's defaults: the paper's robot, the recommended controller, the leader,
+    # ideal sensing (true velocities into the controller), the time-indexed reference
+    "circle-defaults": dict(
+        path="circle",
+        controller="velocity-ratio-no-omega-startup",
+        human="leader",
+        settings="ideal",
+        reference="time",
+        links=2,
+    ),
+    # the paper's gains of the velocity-ratio law, time-indexed, with encoders
+    "ellipse-leader-prototype-time": dict(
+        path="ellipse",
+        controller="velocity-ratio",
+        human="leader",
+        settings="prototype",
+        reference="time",
+        links=2,
     ),
     # encoders, filtered differences, a pushing human with seeded force noise
     "ellipse-noisy-pusher-prototype": dict(
@@ -43,7 +58,7 @@ CASES = {
 def _kw(case: dict, t_f: float = 3.0) -> dict:
     return dict(
         settings=case["settings"],
-        reference="path",
+        reference=case.get("reference", "path"),
         t_f=t_f,
         params=example_chain(3) if case["links"] == 3 else None,
     )
@@ -121,11 +136,6 @@ def test_noise_is_tabulated_for_the_run_only(tmp_path):
         s.fmu.doStep(0.006, 0.001)
     assert "force noise, tabulated for the run's t_f = 0.005 s" in s.log[-1][1]
     s.close()
-
-
-def test_time_indexed_controller_is_refused_clearly(tmp_path):
-    with pytest.raises(ValueError, match="reference='time'"):
-        export_controller_fmu(tmp_path, "velocity-ratio", t_f=0.1)
 
 
 @pytest.mark.parametrize("path", ["ellipse", "waypoints"])
