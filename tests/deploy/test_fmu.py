@@ -176,3 +176,16 @@ def test_fmi3_pair_reproduces_simulate(tmp_path):
     assert p.md.fmiVersion == c.md.fmiVersion == "3.0"
     y = co_simulate(p, c, r.t.size)
     assert np.abs(np.column_stack([y["q_1"], y["q_2"]]) - r.q).max() <= TOL
+
+
+def test_initial_pose_and_velocity_reach_both_fmus(tmp_path):
+    kw = dict(
+        settings="prototype", reference="path", t_f=1.0, q0=[-0.40, -5.02], dq0=[0.01, -0.02]
+    )
+    plant = export_plant_fmu(tmp_path, "circle", "leader", **kw)
+    ctrl = export_controller_fmu(tmp_path, "velocity-ratio", path="circle", **kw)
+    r = simulate("circle", "velocity-ratio", "leader", **kw)
+    y = co_simulate(Slave(plant.path, tmp_path / "p"), Slave(ctrl.path, tmp_path / "c"), r.t.size)
+    q = np.column_stack([y["q_1"], y["q_2"]])
+    np.testing.assert_array_equal(q[0], [-0.40, -5.02])
+    assert np.abs(q - r.q).max() <= TOL
