@@ -35,6 +35,7 @@ A noisy human's force noise is the run's seeded sequence
 run's duration ``t_f``: steps past it fail with a message (noise-free humans run for any
 time).
 """
+
 from __future__ import annotations
 
 import os
