@@ -55,7 +55,8 @@ from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
 from ..simulation.run import PreparedRun, prepare
 from ..simulation.settings import RunSettings
-from .fmu_build import FmiVersion, FmuModel, FmuVariable, build_fmu
+from .fmu_build import build_fmu
+from .fmu_model import FmiVersion, FmuModel, FmuVariable
 from .onboard import onboard_step_for
 
 __all__ = ["FmuExport", "export_plant_fmu", "export_controller_fmu", "PLANT_FMU_NAME"]

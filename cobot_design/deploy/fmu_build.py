@@ -41,12 +41,9 @@ import sys
 import tempfile
 import uuid
 import zipfile
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Literal
-from xml.sax.saxutils import quoteattr
 
 import casadi as ca
 import numpy as np
@@ -54,121 +51,18 @@ import numpy as np
 from .._io import atomic_write
 from .._threads import builds_graphs
 from .._validate import identifier as check_identifier
-from .._version import __version__
 from ..codegen.c_export import silence_unused_parameters
 from ..simulation._compile import find_compiler
+from .fmu_model import FmiVersion, FmuModel
+from .fmu_xml import build_description, model_description
 
-__all__ = ["FmuVariable", "FmuModel", "FmiVersion", "build_fmu", "fmu_platform", "c_array"]
-
-Causality = Literal["input", "output", "parameter"]
-FmiVersion = Literal["2.0", "3.0"]
-Variability = Literal["fixed", "tunable", "discrete", "continuous"]
-
-#: Units used by the FMUs and their SI base units (FMI 2.0 ``<BaseUnit>`` exponents).
-_UNITS = {"rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "m": {"m": 1}, "s": {"s": 1}}
+__all__ = ["build_fmu", "fmu_platform", "c_array"]
 
 #: Standard FMI headers shipped in ``sources/`` (package templates), by FMI version.
 _HEADERS = {
     "2.0": ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
     "3.0": ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
 }
-
-
-@dataclass(frozen=True)
-class FmuVariable:
-    """One ``Real`` variable of an FMU (its value reference is its position).
-
-    Parameters
-    ----------
-    name : str
-        Variable name (flat naming convention).
-    causality : {"input", "output", "parameter"}
-        FMI 2.0 causality.
-    variability : {"fixed", "tunable", "discrete", "continuous"}
-        FMI 2.0 variability (parameters: ``"fixed"`` or ``"tunable"``).
-    description : str
-        One line, with the unit.
-    unit : str or None
-        ``"rad"``, ``"rad/s"``, ``"m"``, ``"s"`` or ``None`` (dimensionless or mixed).
-    start : float
-        Value after instantiation: the XML ``start`` of inputs and parameters; for
-        outputs (``initial="calculated"``, no ``start`` in the XML) the value before
-        initialisation computes it.
-    """
-
-    name: str
-    causality: Causality
-    variability: Variability
-    description: str
-    unit: str | None = None
-    start: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.causality not in ("input", "output", "parameter"):
-            raise ValueError(f"causality of {self.name!r} must be input, output or parameter")
-        if self.causality == "parameter" and self.variability not in ("fixed", "tunable"):
-            raise ValueError(f"parameter {self.name!r} must be fixed or tunable")
-        if self.causality != "parameter" and self.variability not in ("discrete", "continuous"):
-            raise ValueError(f"{self.causality} {self.name!r} must be discrete or continuous")
-        if self.unit is not None and self.unit not in _UNITS:
-            raise ValueError(f"unit of {self.name!r} must be one of {sorted(_UNITS)}")
-        if not np.isfinite(self.start):
-            raise ValueError(f"start of {self.name!r} must be finite, got {self.start!r}")
-
-
-@dataclass(frozen=True)
-class FmuModel:
-    """A discrete-time model sampled at ``T_s``, ready for :func:`build_fmu`.
-
-    Parameters
-    ----------
-    identifier : str
-        ``modelIdentifier`` (a C identifier): the binary's and the zip's name.
-    description : str
-        One line for the XML.
-    variables : sequence of FmuVariable
-        The ``Real`` variables; value reference ``i`` is ``variables[i]``.
-    functions : sequence of casadi.Function
-        Generated into ``<identifier>_casadi.c``, callable from :attr:`code` by name
-        with CasADi's convention (dense arguments, the work arrays of ``ModelData``).
-    n_state : int
-        Length of the state ``d->x``.
-    constants : mapping of str to numpy.ndarray
-        ``static const double NAME[]`` arrays of ``model.c`` (and ``NAME_N``, their
-        lengths, as macros).
-    code : str
-        The C of ``model.c`` after the tables: it defines ``void model_reset(ModelData*
-        d)`` (start values and initial state), ``int model_outputs(ModelData* d, long k,
-        const char** why)`` (outputs at ``t_k`` from the state, at the end of
-        initialisation) and ``int model_sample(ModelData* d, long k, const char** why)``
-        (one sample at ``t_k = k T_s``; non-zero with ``*why`` set on failure). It may
-        use ``MODEL_START`` (the start values), ``MODEL_NR``, ``MODEL_T_S`` and one
-        ``VR_<name>`` macro per variable.
-    T_s : float
-        Sample period, s (the default experiment's step).
-    stop_time : float
-        The default experiment's stop time, s.
-    k_max : int
-        Last sample index the model can run to (``-1``: none); steps past it fail.
-    k_max_why : str
-        Why ``k_max`` exists, for the error message.
-    feedthrough : bool
-        Whether the outputs at ``t_k`` depend on the inputs at ``t_k`` (declared in the
-        model structure; ``model_outputs`` then reads the inputs).
-    """
-
-    identifier: str
-    description: str
-    variables: tuple[FmuVariable, ...]
-    functions: tuple[ca.Function, ...]
-    n_state: int
-    constants: Mapping[str, np.ndarray]
-    code: str
-    T_s: float
-    stop_time: float
-    k_max: int = -1
-    k_max_why: str = ""
-    feedthrough: bool = False
 
 
 def fmu_platform(fmi_version: FmiVersion = "2.0") -> tuple[str, str]:
@@ -328,174 +222,6 @@ const double MODEL_START[MODEL_NR] = {c_array([v.start for v in vs])};
 """
 
 
-def _xml(model: FmuModel, guid: str, sources: Sequence[str]) -> str:
-    vs = model.variables
-    used_units = sorted({v.unit for v in vs if v.unit is not None})
-    units = "\n".join(
-        f"    <Unit name={quoteattr(u)}><BaseUnit "
-        + " ".join(f'{k}="{e}"' for k, e in _UNITS[u].items())
-        + "/></Unit>"
-        for u in used_units
-    )
-    rows = []
-    for i, v in enumerate(vs):
-        attrs = [
-            f"name={quoteattr(v.name)}",
-            f'valueReference="{i}"',
-            f"description={quoteattr(v.description)}",
-            f'causality="{v.causality}"',
-            f'variability="{v.variability}"',
-        ]
-        real = [] if v.unit is None else [f"unit={quoteattr(v.unit)}"]
-        if v.causality == "output":
-            attrs.append('initial="calculated"')
-        else:
-            if v.causality == "parameter":
-                attrs.append('initial="exact"')
-            real.append(f'start="{float(v.start)!r}"')
-        rows.append(
-            f"    <ScalarVariable {' '.join(attrs)}>\n"
-            f"      <Real {' '.join(real)}/>\n    </ScalarVariable>"
-        )
-    outputs = [i + 1 for i, v in enumerate(vs) if v.causality == "output"]
-    inputs = [i + 1 for i, v in enumerate(vs) if v.causality == "input"]
-    deps = " ".join(map(str, inputs)) if model.feedthrough else ""
-    unknown = "\n".join(f'      <Unknown index="{i}" dependencies="{deps}"/>' for i in outputs)
-    files = "\n".join(f"      <File name={quoteattr(s)}/>" for s in sources)
-    experiment = f'stopTime="{float(model.stop_time)!r}" stepSize="{float(model.T_s)!r}"'
-    unit_block = f"  <UnitDefinitions>\n{units}\n  </UnitDefinitions>\n" if units else ""
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription
-  fmiVersion="2.0"
-  modelName={quoteattr(model.identifier)}
-  guid="{guid}"
-  description={quoteattr(model.description)}
-  generationTool="cobot-design {__version__}"
-  variableNamingConvention="flat"
-  numberOfEventIndicators="0">
-  <CoSimulation
-    modelIdentifier={quoteattr(model.identifier)}
-    needsExecutionTool="false"
-    canHandleVariableCommunicationStepSize="true"
-    canInterpolateInputs="false"
-    maxOutputDerivativeOrder="0"
-    canRunAsynchronuously="false"
-    canBeInstantiatedOnlyOncePerProcess="false"
-    canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="true"
-    canSerializeFMUstate="true"
-    providesDirectionalDerivative="false">
-    <SourceFiles>
-{files}
-    </SourceFiles>
-  </CoSimulation>
-{unit_block}  <LogCategories>
-    <Category name="logStatusError" description="errors (always logged)"/>
-  </LogCategories>
-  <DefaultExperiment startTime="0" {experiment}/>
-  <ModelVariables>
-{chr(10).join(rows)}
-  </ModelVariables>
-  <ModelStructure>
-    <Outputs>
-{unknown}
-    </Outputs>
-    <InitialUnknowns>
-{unknown}
-    </InitialUnknowns>
-  </ModelStructure>
-</fmiModelDescription>
-"""
-
-
-def _units_xml(model: FmuModel, extra: Sequence[str] = ()) -> str:
-    used = sorted({v.unit for v in model.variables if v.unit is not None} | set(extra))
-    units = "\n".join(
-        f"    <Unit name={quoteattr(u)}><BaseUnit "
-        + " ".join(f'{k}="{e}"' for k, e in _UNITS[u].items())
-        + "/></Unit>"
-        for u in used
-    )
-    return f"  <UnitDefinitions>\n{units}\n  </UnitDefinitions>\n" if units else ""
-
-
-def _xml3(model: FmuModel, token: str) -> str:
-    """FMI 3.0 ``modelDescription.xml``: value reference ``i`` is variable ``i``, time last."""
-    vs = model.variables
-    rows = [
-        f'    <Float64 name="time" valueReference="{len(vs)}" causality="independent" '
-        'variability="continuous" description="time" unit="s"/>'
-    ]
-    for i, v in enumerate(vs):
-        attrs = [
-            f"name={quoteattr(v.name)}",
-            f'valueReference="{i}"',
-            f"description={quoteattr(v.description)}",
-            f'causality="{v.causality}"',
-            f'variability="{v.variability}"',
-        ]
-        if v.unit is not None:
-            attrs.append(f"unit={quoteattr(v.unit)}")
-        if v.causality == "output":
-            attrs.append('initial="calculated"')
-        else:
-            attrs.append(f'start="{float(v.start)!r}"')
-        rows.append(f"    <Float64 {' '.join(attrs)}/>")
-    outputs = [i for i, v in enumerate(vs) if v.causality == "output"]
-    inputs = [i for i, v in enumerate(vs) if v.causality == "input"]
-    deps = " ".join(map(str, inputs)) if model.feedthrough else ""
-    structure = "\n".join(
-        f'    <{tag} valueReference="{i}" dependencies="{deps}"/>'
-        for tag in ("Output", "InitialUnknown")
-        for i in outputs
-    )
-    experiment = f'stopTime="{float(model.stop_time)!r}" stepSize="{float(model.T_s)!r}"'
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription
-  fmiVersion="3.0"
-  modelName={quoteattr(model.identifier)}
-  instantiationToken="{token}"
-  description={quoteattr(model.description)}
-  generationTool="cobot-design {__version__}"
-  variableNamingConvention="flat">
-  <CoSimulation
-    modelIdentifier={quoteattr(model.identifier)}
-    canHandleVariableCommunicationStepSize="true"
-    fixedInternalStepSize="{float(model.T_s)!r}"
-    canGetAndSetFMUState="true"
-    canSerializeFMUState="true"
-    hasEventMode="false"
-    providesIntermediateUpdate="false"
-    canReturnEarlyAfterIntermediateUpdate="false"/>
-{_units_xml(model, ["s"])}  <LogCategories>
-    <Category name="logStatusError" description="errors (always logged)"/>
-  </LogCategories>
-  <DefaultExperiment startTime="0" {experiment}/>
-  <ModelVariables>
-{chr(10).join(rows)}
-  </ModelVariables>
-  <ModelStructure>
-{structure}
-  </ModelStructure>
-</fmiModelDescription>
-"""
-
-
-def _build_description(model: FmuModel, c_files: Sequence[str]) -> str:
-    """FMI 3.0 ``sources/buildDescription.xml``: the C files of the binary."""
-    files = "\n".join(f"      <SourceFile name={quoteattr(f)}/>" for f in c_files)
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiBuildDescription fmiVersion="3.0">
-  <BuildConfiguration modelIdentifier={quoteattr(model.identifier)}>
-    <SourceFileSet language="C99">
-{files}
-    </SourceFileSet>
-    <Library name="m"/>
-  </BuildConfiguration>
-</fmiBuildDescription>
-"""
-
-
 def _compile(src_dir: Path, c_files: Sequence[str], lib: Path, cc: str) -> None:
     import subprocess
 
@@ -578,11 +304,9 @@ def build_fmu(
         **{h: _template_text(h) for h in _HEADERS[fmi_version]},
     }
     c_files = [k for k in sources if k.endswith(".c")]
-    if fmi_version == "2.0":
-        xml = _xml(model, guid, c_files)
-    else:
-        xml = _xml3(model, guid)
-        sources["buildDescription.xml"] = _build_description(model, c_files)
+    xml = model_description(model, guid, fmi_version, c_files)
+    if fmi_version == "3.0":
+        sources["buildDescription.xml"] = build_description(model, c_files)
     with tempfile.TemporaryDirectory(prefix="cobot-fmu-") as tmp:
         src = Path(tmp) / "sources"
         src.mkdir()

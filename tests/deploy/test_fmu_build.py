@@ -12,7 +12,8 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from cobot_design.deploy.fmu_build import FmuModel, FmuVariable, build_fmu, c_array, fmu_platform
+from cobot_design.deploy.fmu_build import build_fmu, c_array, fmu_platform
+from cobot_design.deploy.fmu_model import FmuModel, FmuVariable
 from cobot_design.simulation._compile import find_compiler
 
 from ._fmi_client import Slave, moved_copy
@@ -232,15 +233,13 @@ def test_the_shipped_sources_build_the_binary(toy, tmp_path):
     assert "warning" not in out.stderr.replace("-Wno", ""), out.stderr
 
 
-def test_bad_models_are_refused(tmp_path):
-    with pytest.raises(ValueError, match="causality"):
-        FmuVariable("u", "local", "discrete", "x")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="start of 'u'"):
-        FmuVariable("u", "input", "discrete", "x", start=float("nan"))
+def test_duplicate_names_are_refused(tmp_path):
     bad = _toy()
     with pytest.raises(ValueError, match="unique"):
         build_fmu(
             FmuModel(**{**bad.__dict__, "variables": bad.variables + bad.variables[:1]}),
             tmp_path,
         )
+    with pytest.raises(ValueError, match="fmi_version"):
+        build_fmu(bad, tmp_path, "1.0")  # type: ignore[arg-type]
     assert c_array([]) == "{0}" and float(c_array([0.1]).strip("{} \n")) == 0.1
