@@ -136,6 +136,39 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="T_S",
         help=f"controller sample period, s (default {DEFAULT_CONTROLLER_T_S})",
     )
+    o = p.add_argument_group("whole on-board step (--controller NAME --onboard)")
+    o.add_argument(
+        "--onboard",
+        action="store_true",
+        help="export one step function NAME_step(q_meas, t, state) -> w_s_cmd holding the "
+        "reference along --path, the velocity estimator, the law and the motor speed limit",
+    )
+    o.add_argument(
+        "--path",
+        default="circle",
+        help="the path of the on-board reference: circle, ellipse, a generated-path spec or "
+        "a waypoint file x,y per line (default: circle)",
+    )
+    o.add_argument(
+        "--reference",
+        choices=["time", "path"],
+        default="time",
+        help="time-indexed (the paper's) or path-indexed reference (default: time)",
+    )
+    o.add_argument(
+        "--duration",
+        type=positive_float,
+        default=None,
+        metavar="T_F",
+        help="traversal time of a waypoint file, s (default 20; the presets' are fixed)",
+    )
+    o.add_argument(
+        "--chain-ik",
+        choices=["exact", "table"],
+        default="exact",
+        help="time-indexed reference of an N > 2 chain: the simulator's projection "
+        "(exact) or a cheaper Hermite table (default: exact)",
+    )
     p.set_defaults(func=run)
 
 
@@ -236,6 +269,8 @@ def _command_line(args: argparse.Namespace) -> str:
         value = getattr(args, action.dest, None)
         if not action.option_strings or value is None or value == action.default:
             continue
+        if action.dest == "debug" or value is False:  # not an option of the files
+            continue
         option = action.option_strings[-1]
         if isinstance(action, argparse._StoreTrueAction):
             parts.append(option)
@@ -258,6 +293,13 @@ def _run_controller(args: argparse.Namespace, robot: Any, command: str) -> int:
             "export, not to --controller (use --name for the base name)"
         )
     model = numeric_model(robot)
+    if args.onboard:
+        return _run_onboard(args, robot, command)
+    for option, value in (("--path", "circle"), ("--reference", "time"), ("--chain-ik", "exact")):
+        if getattr(args, option[2:].replace("-", "_")) != value:
+            raise CLIError(f"{option} applies to --onboard, which is not given")
+    if args.duration is not None:
+        raise CLIError("--duration applies to --onboard, which is not given")
     sensors = None
     if not args.no_estimator:
         cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz  # nan, -5: refused by Sensors
@@ -283,4 +325,47 @@ def _run_controller(args: argparse.Namespace, robot: Any, command: str) -> int:
     shown = ", ".join(f"{k}={v:g}" for k, v in zip(out.gain_names, out.gains, strict=True))
     where = "runtime input" if out.gains_as_input else "compiled in"
     print(f"  gains ({where}): {shown or 'none'}")
+    return 0
+
+
+def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
+    """``export-c --controller NAME --onboard``: the whole step (:mod:`..deploy.onboard`)."""
+    from ..deploy.onboard import onboard_step
+    from ..deploy.onboard_c import export_onboard_c
+    from ..simulation.run import resolve_path
+    from ..simulation.sensors import Sensors
+
+    if args.gains_as_input or args.avoid_stack:
+        raise CLIError("--gains-as-input and --avoid-stack do not apply to --onboard")
+    n_links = 2 if robot is None else robot.n_links
+    if args.no_estimator:  # velocities measured on the board: the step takes them
+        sensors = Sensors.ideal()
+    else:
+        cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz
+        sensors = Sensors.encoder(args.counts_per_rev, cutoff)
+    gains = _gains(args.controller, args.gains, n_links)
+    curve = resolve_path(args.path, args.duration)
+    step = onboard_step(
+        curve,
+        args.controller,
+        gains=gains,
+        name=args.name,
+        params=robot,
+        reference=args.reference,
+        T_s=args.sample_period,
+        sensors=sensors,
+        chain_ik=args.chain_ik,
+        backend="vm",
+    )
+    with OutputDir(args.out, "export-c") as stage:
+        out = export_onboard_c(
+            step, stage.stage, real_type=args.real_type, int_type=args.int_type, command=command
+        )
+    for path in (out.source, out.header):
+        print(f"wrote {stage.final(path)}")
+    print(
+        f"  {out.name}_step: state[{out.state_size}], constants[{out.n_constants}] "
+        f"({out.n_constants * (8 if out.real_type == 'double' else 4) / 1e3:.0f} kB, "
+        f"static const); {step.reference}-indexed reference along {curve.name!r}"
+    )
     return 0

@@ -46,7 +46,7 @@ import numpy as np
 from .._threads import CASADI_LOCK
 from ..simulation.loop import Layout, Simulator
 from ..simulation.run import PreparedRun, prepare
-from .reference import reference_tables, time_reference
+from .reference import ChainIK, reference_tables, time_reference
 
 __all__ = ["OnboardStep", "onboard_step", "onboard_step_for"]
 
@@ -182,6 +182,7 @@ def onboard_step_for(
     gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
     *,
     name: str | None = None,
+    chain_ik: ChainIK = "exact",
 ) -> OnboardStep:
     """The on-board step of a prepared simulation structure (module notes).
 
@@ -194,6 +195,9 @@ def onboard_step_for(
         The controller's gains (its defaults otherwise).
     name : str, optional
         Base name; default the controller's name with ``-`` replaced by ``_``.
+    chain_ik : {"exact", "table"}
+        Time-indexed reference of a chain of N > 2 links
+        (:func:`~cobot_design.deploy.reference.time_reference`).
 
     Returns
     -------
@@ -205,7 +209,7 @@ def onboard_step_for(
     z0, c_vec, _ = prep.initial_vectors(gains=gains)
     _, xc0 = sim.split_state(z0)
     ref = sim.reference
-    tables = reference_tables(prep.jp) if ref == "time" else np.zeros(0)
+    tables = reference_tables(prep.jp, chain_ik) if ref == "time" else np.zeros(0)
     dense = _dense_points(sim) if ref == "path" else np.zeros(0)
     k_vec = np.concatenate([c_vec, tables, dense])
     ideal = prep.sensors.velocity == "ideal"
@@ -219,7 +223,7 @@ def onboard_step_for(
         cs, tab = k[:nc], k[nc : nc + nt]
         rows = {"t": t, "noise": ca.SX.zeros(2)}
         if ref == "time":
-            r = time_reference(prep.jp, t, tab, _point(sim, cs))
+            r = time_reference(prep.jp, t, tab, _point(sim, cs), chain_ik=chain_ik)
             rows.update({key: r[key] for key in ("q_d", "dq_d", "X_d", "dX_d")})
         seq = ca.vertcat(*[rows[key] for key in sim.seq.slices])
         u, x_next, yc = f_ctl(qm, dq, x, cs, seq)
@@ -308,6 +312,7 @@ def onboard_step(
     gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
     name: str | None = None,
     settings: Any = "prototype",
+    chain_ik: ChainIK = "exact",
     **options: Any,
 ) -> OnboardStep:
     """The on-board controller step for a path, controller and robot (module notes).
@@ -324,6 +329,8 @@ def onboard_step(
     settings : RunSettings or str
         Run settings (default ``"prototype"``: 16384 counts/rev encoders, 30 Hz filter,
         1 ms sample period).
+    chain_ik : {"exact", "table"}
+        Time-indexed reference of a chain of N > 2 links.
     **options
         Further keyword arguments of :func:`cobot_design.simulation.prepare`
         (``params``, ``reference``, ``T_s``, ``sensors``, ``t_f``, ...).
@@ -345,4 +352,4 @@ def onboard_step(
     """
     args = () if controller is None else (controller,)
     prep = prepare(path, *args, settings=settings, **options)
-    return onboard_step_for(prep, gains, name=name)
+    return onboard_step_for(prep, gains, name=name, chain_ik=chain_ik)

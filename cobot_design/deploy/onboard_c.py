@@ -113,7 +113,12 @@ def _doc(step: OnboardStep, command: str) -> str:
         f"{step.reference}-indexed reference.",
         f"Sample period T_s = {step.T_s!r} s; sensing {prep.sensors.describe()};",
         f"motor speed limit {prep.motor.speed_limit!r} rad/s.",
-        *textwrap.wrap(f"These files were written by (regenerate with): {command}", 84),
+        *textwrap.wrap(
+            f"These files were written by (regenerate with): {command}",
+            84,
+            break_on_hyphens=False,
+            break_long_words=False,
+        ),
         "",
         f"Each sample t_k = k T_s: NAME_step(q_meas[N], {dq}t, state, w_s_cmd[G]);",
         "send w_s_cmd (rad/s, clipped to the speed limit), hold it until t_k + T_s.",

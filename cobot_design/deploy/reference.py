@@ -24,16 +24,27 @@ compiles to C:
      whole laps' increment ``n (q_grid[-1] - q_grid[0])``: the same operations as
      :meth:`JointPath._continued`, so the board's ``q_d`` equals the simulator's to
      round-off;
-   - **N > 2** (:class:`~cobot_design.paths.ik_chain.ChainJointPath`, a redundancy
-     resolution solved offline by IPOPT and projected by Gauss-Newton): tabulated, a
-     cubic Hermite interpolant of the dense tables ``q_grid`` and ``dq_grid``
-     (:data:`~cobot_design.paths.reference.DENSE_SAMPLES` points); its error against
-     the exact reference is measured in ``tests/deploy/test_reference.py`` and
-     ``docs/code-export.md``;
+   - **N > 2** (:class:`~cobot_design.paths.ik_chain.ChainJointPath`, the redundancy
+     resolved offline by IPOPT at the path's nodes): ``chain_ik="exact"`` (default)
+     evaluates the node spline as SciPy's ``PPoly`` does (its coefficients a table) and
+     projects it onto ``X = P(u)`` by the damped minimum-norm Gauss-Newton steps of
+     :func:`~cobot_design.paths.ik_chain.project_to_point`, each taken only while the
+     residual exceeds ``1e-13 sum L_i`` (its stopping rule), for a fixed number of
+     steps: the most the simulator's iteration needs on a fine scan of the path
+     (40001 parameters, and 4000 around each boundary touch, where the damped steps
+     converge slowly: 31 on the ellipse for the 3-link example) plus 8; then continued
+     as for N = 2. ``chain_ik="table"`` is a cubic Hermite interpolant of the dense
+     tables ``q_grid`` and ``dq_grid`` instead (cheaper, 1e-12 rad away from a
+     boundary touch but 6e-5 rad next to the kink of ``q_d`` there);
 
 4. ``dq_d = (q_d(u + h) - q_d(u - h)) / (2 h) ds/dt``, the central difference of
    :class:`JointPath` with ``h = 1e-6 (s_1 - s_0)`` (one-sided at the ends of an open
-   curve) for N = 2; for N > 2 the Hermite interpolant's own derivative.
+   curve); the Hermite table's own derivative for ``chain_ik="table"``.
+
+The board's reference then differs from the simulator's by round-off, amplified by the
+central difference: ``q_d`` by <= 3e-12 rad, ``dq_d`` by <= 5e-11 rad/s (N = 2), and for
+the chain by up to 3e-7 rad/s at the sample on the stretched-arm touch, where the
+projection is ill-conditioned (``tests/deploy/test_reference.py``).
 
 Units: m, rad, s; ``s`` is the curve's parameter.
 """
@@ -41,6 +52,7 @@ Units: m, rad, s; ``s`` is the curve's parameter.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Literal
 
 import casadi as ca
 import numpy as np
@@ -49,32 +61,98 @@ from ..paths.ik import link_lengths
 from ..paths.ik_chain import ChainJointPath
 from ..paths.reference import JointPath
 
-__all__ = ["reference_tables", "time_reference", "time_reference_function"]
+__all__ = [
+    "ChainIK",
+    "PROJECTION_TOL",
+    "PROJECTION_MAX_ITER",
+    "reference_tables",
+    "time_reference",
+    "time_reference_function",
+]
+
+#: Residual at which the chain's projection stops, relative to the reach ``sum L_i``, and
+#: its most iterations: those of :func:`~cobot_design.paths.ik_chain.project_to_point`
+#: (its module notes; ``tests/deploy/test_reference.py`` checks they agree).
+PROJECTION_TOL = 1e-13
+PROJECTION_MAX_ITER = 200
+
+ChainIK = Literal["exact", "table"]
 
 #: Point and tangent ``(P(s), dP/ds(s))`` of the curve, as expressions of ``s``.
 PointFn = Callable[[ca.SX], tuple[ca.SX, ca.SX]]
 
 
-def reference_tables(jp: JointPath) -> np.ndarray:
+def reference_tables(jp: JointPath, chain_ik: ChainIK = "exact") -> np.ndarray:
     """The numbers :func:`time_reference` reads at run time, as one vector.
 
     Parameters
     ----------
     jp : JointPath
-        The joint path (N = 2: closed form; :class:`ChainJointPath`: tabulated).
+        The joint path (N = 2: closed form; :class:`ChainJointPath`: see ``chain_ik``).
+    chain_ik : {"exact", "table"}
+        For N > 2: the simulator's projection of the node spline (module notes) or the
+        Hermite table of the dense grid.
 
     Returns
     -------
     numpy.ndarray
-        N = 2: the dense grid ``s_grid`` then ``q_grid`` row by row (the unwrapping
-        guide); N > 2: ``s_grid``, the row indices ``0 .. M - 1`` and the rows
-        ``(q_grid, dq_grid)``.
+        The dense grid ``s_grid`` then ``q_grid`` row by row (the unwrapping guide);
+        for N > 2 ``"exact"`` then the node spline (:func:`_chain_spline`: knots, their
+        indices, row indices, rows of cubic coefficients), for ``"table"`` the row
+        indices ``0 .. M - 1`` and the rows ``(q_grid, dq_grid)``.
     """
     M = jp.s_grid.size
-    if isinstance(jp, ChainJointPath):
+    guide = [jp.s_grid, jp.q_grid.ravel()]
+    if not isinstance(jp, ChainJointPath):
+        return np.concatenate(guide)
+    if chain_ik == "table":
         rows = np.hstack([jp.q_grid, jp.dq_grid])
-        return np.concatenate([jp.s_grid, np.arange(M, dtype=float), rows.ravel()])
-    return np.concatenate([jp.s_grid, jp.q_grid.ravel()])
+        return np.concatenate([*guide, np.arange(M, dtype=float), rows.ravel()])
+    knots, coef, _ = _chain_spline(jp)
+    m = knots.size - 1
+    rows = np.transpose(coef, (1, 0, 2)).reshape(m, -1)  # cell i: c[0] (N), .., c[3]
+    return np.concatenate(
+        [*guide, knots, np.arange(m + 1, dtype=float), np.arange(m, dtype=float), rows.ravel()]
+    )
+
+
+def _chain_spline(jp: ChainJointPath) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The node spline of :func:`~cobot_design.paths.ik_chain.chain_joint_path`, as data.
+
+    Rebuilt from the path's nodes by the same construction (SciPy's ``CubicSpline``:
+    not-a-knot when open; periodic after removing the lap's trend when closed) and
+    checked against ``jp.spline`` at every node and cell middle.
+
+    Returns
+    -------
+    knots : numpy.ndarray, (m + 1,)
+    coefficients : numpy.ndarray, (4, m, N)
+        Highest power first (SciPy's ``PPoly.c``).
+    lap : numpy.ndarray or None
+        The per-lap joint increment of a closed curve (the trend added back).
+    """
+    from scipy.interpolate import CubicSpline
+
+    curve = jp.curve
+    s, q = jp.s_nodes, jp.q_nodes
+    lap = None
+    if not curve.closed:
+        cs = CubicSpline(s, q, axis=0, bc_type="not-a-knot")
+    else:
+        period = curve.s1 - curve.s0
+        turns = np.round((jp.q_grid[-1] - jp.q_grid[0]) / (2 * np.pi))
+        lap = 2 * np.pi * turns
+        s_ext = np.r_[s, curve.s1]
+        trend = np.outer((s_ext - curve.s0) / period, lap)
+        cs = CubicSpline(s_ext, np.vstack([q, q[:1] + lap]) - trend, axis=0, bc_type="periodic")
+    assert jp.spline is not None
+    x = np.concatenate([cs.x, 0.5 * (cs.x[1:] + cs.x[:-1])])
+    mine = (
+        cs(x) if lap is None else cs(x) + ((x - curve.s0) / (curve.s1 - curve.s0))[:, None] * lap
+    )
+    if not np.array_equal(mine, np.asarray(jp.spline(x))):
+        raise ValueError("the chain's node spline cannot be rebuilt (its construction changed)")
+    return np.asarray(cs.x, dtype=float), np.asarray(cs.c, dtype=float), lap
 
 
 def _uniform_cell(jp: JointPath) -> tuple[float, float]:
@@ -119,9 +197,8 @@ def _guide(jp: JointPath, u: ca.SX, tables: ca.SX) -> ca.SX:
     return table(u, tables[:M], tables[M : M + M * n])
 
 
-def _q2(jp: JointPath, u: ca.SX, loops: ca.SX | float, X: ca.SX, tables: ca.SX) -> ca.SX:
-    """``q_d`` at the folded parameter ``u`` of point ``X``: :meth:`JointPath._continued`."""
-    raw = _ik2(jp, X, _branch(jp, u))
+def _continue(jp: JointPath, u: ca.SX, loops: ca.SX | float, raw: ca.SX, tables: ca.SX) -> ca.SX:
+    """:meth:`JointPath._continued`: ``raw`` next to the dense table, plus whole laps."""
     guide = _guide(jp, u, tables)
     two_pi = 2 * np.pi
     # numpy's round is half-to-even; floor(x + 1/2) differs only at exact halves
@@ -130,12 +207,18 @@ def _q2(jp: JointPath, u: ca.SX, loops: ca.SX | float, X: ca.SX, tables: ca.SX) 
     return out + loops * lap
 
 
+def _q2(jp: JointPath, u: ca.SX, loops: ca.SX | float, X: ca.SX, tables: ca.SX) -> ca.SX:
+    """``q_d`` at the folded parameter ``u`` of point ``X``: closed-form IK, continued."""
+    return _continue(jp, u, loops, _ik2(jp, X, _branch(jp, u)), tables)
+
+
 def _hermite(jp: JointPath, u: ca.SX, tables: ca.SX) -> tuple[ca.SX, ca.SX]:
     """Cubic Hermite interpolant of ``(q_grid, dq_grid)`` at ``u`` and its derivative."""
     M, n = jp.q_grid.shape
     s_first, h = _uniform_cell(jp)
     row = ca.interpolant("q_dq_row", "linear", [M], 2 * n, {"lookup_mode": ["exact"]})
-    grid, rows = tables[M : 2 * M], tables[2 * M : 2 * M + 2 * n * M]
+    o = M + M * n  # after the unwrapping guide
+    grid, rows = tables[o : o + M], tables[o + M : o + M + 2 * n * M]
     i = ca.fmin(ca.fmax(ca.floor((u - s_first) / h), 0.0), M - 2.0)
     a, b = row(i, grid, rows), row(i + 1.0, grid, rows)
     q0, m0, q1, m1 = a[:n], a[n:] * h, b[:n], b[n:] * h
@@ -146,6 +229,128 @@ def _hermite(jp: JointPath, u: ca.SX, tables: ca.SX) -> tuple[ca.SX, ca.SX]:
     dq = (6 * t2 - 6 * tau) * q0 + (3 * t2 - 4 * tau + 1) * m0 + (-6 * t2 + 6 * tau) * q1
     dq = (dq + (3 * t2 - 2 * tau) * m1) / h
     return q, dq
+
+
+def _spline_eval(jp: ChainJointPath, u: ca.SX, tables: ca.SX) -> ca.SX:
+    """The node spline at ``u`` as SciPy's ``PPoly`` evaluates it (powers summed upward)."""
+    M, n = jp.q_grid.shape
+    knots, _, lap = _chain_spline(jp)
+    m = knots.size - 1
+    o = M + M * n
+    kn, idx = tables[o : o + m + 1], tables[o + m + 1 : o + 2 * m + 2]
+    row_grid = tables[o + 2 * m + 2 : o + 3 * m + 2]
+    rows = tables[o + 3 * m + 2 : o + 3 * m + 2 + 4 * n * m]
+    locate = ca.interpolant("spline_cell", "linear", [m + 1], 1, {"lookup_mode": ["binary"]})
+    row = ca.interpolant("spline_coef", "linear", [m], 4 * n, {"lookup_mode": ["exact"]})
+    i = ca.fmin(ca.fmax(ca.floor(locate(u, kn, idx)), 0.0), m - 1.0)
+    r = row(i, row_grid, rows)
+    x_i = ca.interpolant("spline_knot", "linear", [m + 1], 1, {"lookup_mode": ["exact"]})
+    ds = u - x_i(i, idx, kn)
+    # PPoly's c[0] multiplies ds^3, c[3] is the constant term
+    c0, c1, c2, c3 = r[0:n], r[n : 2 * n], r[2 * n : 3 * n], r[3 * n : 4 * n]
+    q = c3 + c2 * ds + c1 * (ds * ds) + c0 * ((ds * ds) * ds)
+    if lap is not None:
+        q = q + ((u - jp.curve.s0) / (jp.curve.s1 - jp.curve.s0)) * ca.DM(lap)
+    return q
+
+
+#: Gauss-Newton iterations of the board's projection, beyond the most the simulator's
+#: needs on a fine scan of the path (:func:`_projection_iterations`).
+_ITER_MARGIN = 8
+
+
+def _projection_iterations(jp: ChainJointPath) -> int:
+    """The most damped Gauss-Newton steps :func:`project_to_point` takes along the path.
+
+    Counted by the same iteration over 40001 parameters and, around each boundary
+    touch (where the damped steps converge slowly), 4000 more within 1e-2 of it.
+    """
+    c = jp.curve
+    s = [np.linspace(c.s0, c.s1, 40001)]
+    for b in jp.boundary_s:
+        d = np.geomspace(1e-9, 1e-2, 2000) * (c.s1 - c.s0)
+        s += [np.clip(b - d, c.s0, c.s1), np.clip(b + d, c.s0, c.s1)]
+    u = np.concatenate(s)
+    L = np.array([link.length for link in jp.params.to_chain().links], dtype=float)
+    q = np.asarray(jp.spline(u), dtype=float)
+    X = c.P(u)
+    reach = float(L.sum())
+    most = 0
+    for it in range(PROJECTION_MAX_ITER + 1):
+        phi = np.cumsum(q, axis=-1)
+        r = X - np.stack([np.cos(phi) @ L, np.sin(phi) @ L], axis=-1)
+        err = np.hypot(r[:, 0], r[:, 1])
+        todo = err > PROJECTION_TOL * reach
+        if not todo.any():
+            break
+        most = it + 1
+        q[todo] = _gn_step(q[todo], r[todo], err[todo], L)
+    return most
+
+
+def _gn_step(q: np.ndarray, r: np.ndarray, err: np.ndarray, L: np.ndarray) -> np.ndarray:
+    """One minimum-norm damped Gauss-Newton step of ``project_to_point`` (numpy, rows)."""
+    phi = np.cumsum(q, axis=-1)
+    cs = np.cumsum((L * np.cos(phi))[..., ::-1], axis=-1)[..., ::-1]
+    sn = np.cumsum((L * np.sin(phi))[..., ::-1], axis=-1)[..., ::-1]
+    a, b = -sn, cs
+    mu2 = err * float(L.sum())
+    m00 = np.sum(a * a, axis=-1) + mu2
+    m11 = np.sum(b * b, axis=-1) + mu2
+    m01 = np.sum(a * b, axis=-1)
+    det = m00 * m11 - m01 * m01
+    y0 = (m11 * r[:, 0] - m01 * r[:, 1]) / det
+    y1 = (m00 * r[:, 1] - m01 * r[:, 0]) / det
+    return q + a * y0[:, None] + b * y1[:, None]
+
+
+def _project(jp: ChainJointPath, guide: ca.SX, X: ca.SX, iterations: int) -> ca.SX:
+    """:func:`~cobot_design.paths.ik_chain.project_to_point` of one point, same steps.
+
+    ``iterations`` damped minimum-norm Gauss-Newton steps, each taken only while the
+    residual exceeds ``1e-13 sum L_i`` (the simulator's stopping rule), so the result is
+    the simulator's as long as it stops within ``iterations`` (checked when built).
+    """
+    L = [float(link.length) for link in jp.params.to_chain().links]
+    n, reach = len(L), float(sum(L))
+    q = guide
+    for _ in range(iterations):
+        phi, acc = [], 0.0
+        for i in range(n):
+            acc = q[i] if i == 0 else acc + q[i]
+            phi.append(acc)
+        cx = [L[i] * ca.cos(phi[i]) for i in range(n)]
+        sy = [L[i] * ca.sin(phi[i]) for i in range(n)]
+        fx, fy = cx[0], sy[0]
+        for i in range(1, n):
+            fx, fy = fx + cx[i], fy + sy[i]
+        r0, r1 = X[0] - fx, X[1] - fy
+        err = ca.sqrt(r0 * r0 + r1 * r1)
+        c_suf, s_suf = [None] * n, [None] * n  # suffix sums: column j of the Jacobian
+        c_suf[n - 1], s_suf[n - 1] = cx[n - 1], sy[n - 1]
+        for j in range(n - 2, -1, -1):
+            c_suf[j], s_suf[j] = cx[j] + c_suf[j + 1], sy[j] + s_suf[j + 1]
+        a = [-s_suf[j] for j in range(n)]
+        b = c_suf
+        mu2 = err * reach
+        m00, m11, m01 = a[0] * a[0], b[0] * b[0], a[0] * b[0]
+        for j in range(1, n):
+            m00, m11, m01 = m00 + a[j] * a[j], m11 + b[j] * b[j], m01 + a[j] * b[j]
+        m00, m11 = m00 + mu2, m11 + mu2
+        det = m00 * m11 - m01 * m01
+        y0 = (m11 * r0 - m01 * r1) / det
+        y1 = (m00 * r1 - m01 * r0) / det
+        step = ca.vertcat(*[a[j] * y0 + b[j] * y1 for j in range(n)])
+        q = ca.if_else(err > PROJECTION_TOL * reach, q + step, q)
+    return q
+
+
+def _q_chain(
+    jp: ChainJointPath, u: ca.SX, loops: ca.SX | float, X: ca.SX, tables: ca.SX, iterations: int
+) -> ca.SX:
+    """``q_d`` of a chain at ``u``: the projected node spline, continued (as for N = 2)."""
+    raw = _project(jp, _spline_eval(jp, u, tables), X, iterations)
+    return _continue(jp, u, loops, raw, tables)
 
 
 def _fold(jp: JointPath, s: ca.SX) -> tuple[ca.SX, ca.SX | float]:
@@ -159,7 +364,13 @@ def _fold(jp: JointPath, s: ca.SX) -> tuple[ca.SX, ca.SX | float]:
 
 
 def time_reference(
-    jp: JointPath, t: ca.SX, tables: ca.SX, point: PointFn, *, pace: float = 1.0
+    jp: JointPath,
+    t: ca.SX,
+    tables: ca.SX,
+    point: PointFn,
+    *,
+    pace: float = 1.0,
+    chain_ik: ChainIK = "exact",
 ) -> dict[str, ca.SX]:
     """The reference at time ``t`` as :meth:`JointPath.time_indexed` computes it.
 
@@ -176,17 +387,26 @@ def time_reference(
         reading a spline table from its constants).
     pace : float
         Multiplier of the curve's parameter speed (1: the curve in ``t_f``).
+    chain_ik : {"exact", "table"}
+        For N > 2 (module notes): the simulator's projection of the node spline, or the
+        cheaper Hermite table (not exact next to a boundary touch).
 
     Returns
     -------
     dict of str to casadi.SX
         ``q_d`` (rad), ``dq_d`` (rad/s), ``X_d`` (m), ``dX_d`` (m/s), ``s`` (the
-        folded or clipped parameter).
+        clipped parameter).
+
+    Raises
+    ------
+    ValueError
+        An unknown ``chain_ik``.
     """
+    if chain_ik not in ("exact", "table"):
+        raise ValueError(f"chain_ik must be 'exact' or 'table', got {chain_ik!r}")
     c = jp.curve
     rate = c.rate * pace
     s = c.s0 + rate * t
-    chain = isinstance(jp, ChainJointPath)
     if c.closed:
         sdot: ca.SX | float = rate
     else:
@@ -195,27 +415,42 @@ def time_reference(
         sdot = rate * moving
     u, loops = _fold(jp, s)
     P, dP = point(u)
-    if chain:
+    out = {"X_d": P, "dX_d": dP * sdot, "s": s}
+    if isinstance(jp, ChainJointPath) and chain_ik == "table":
         q, dq_ds = _hermite(jp, u, tables)
-        q = q + loops * ca.DM(jp.q_grid[-1] - jp.q_grid[0])
+        out.update(q_d=q + loops * ca.DM(jp.q_grid[-1] - jp.q_grid[0]), dq_d=dq_ds * sdot)
+        return out
+    if isinstance(jp, ChainJointPath):
+        its = _projection_iterations(jp) + _ITER_MARGIN
+
+        def q_at(uu: ca.SX, nn: ca.SX | float, X: ca.SX) -> ca.SX:
+            return _q_chain(jp, uu, nn, X, tables, its)
+
     else:
-        h = 1e-6 * jp.period
-        lo, hi = s - h, s + h
-        if not c.closed:  # one-sided at the ends
-            lo, hi = ca.fmax(lo, c.s0), ca.fmin(hi, c.s1)
-        q = _q2(jp, u, loops, P, tables)
-        u_lo, n_lo = _fold(jp, lo)
-        u_hi, n_hi = _fold(jp, hi)
-        q_lo = _q2(jp, u_lo, n_lo, point(u_lo)[0], tables)
-        q_hi = _q2(jp, u_hi, n_hi, point(u_hi)[0], tables)
-        dq_ds = (q_hi - q_lo) / (hi - lo)
-        if not c.closed:  # not needed where the traversal stands still: 0 there
-            dq_ds = ca.if_else(sdot != 0, dq_ds, ca.DM.zeros(q.numel()))
-    return {"q_d": q, "dq_d": dq_ds * sdot, "X_d": P, "dX_d": dP * sdot, "s": s}
+
+        def q_at(uu: ca.SX, nn: ca.SX | float, X: ca.SX) -> ca.SX:
+            return _q2(jp, uu, nn, X, tables)
+
+    h = 1e-6 * jp.period
+    lo, hi = s - h, s + h
+    if not c.closed:  # one-sided at the ends
+        lo, hi = ca.fmax(lo, c.s0), ca.fmin(hi, c.s1)
+    q = q_at(u, loops, P)
+    u_lo, n_lo = _fold(jp, lo)
+    u_hi, n_hi = _fold(jp, hi)
+    dq_ds = (q_at(u_hi, n_hi, point(u_hi)[0]) - q_at(u_lo, n_lo, point(u_lo)[0])) / (hi - lo)
+    if not c.closed:  # not needed where the traversal stands still: 0 there
+        dq_ds = ca.if_else(sdot != 0, dq_ds, ca.DM.zeros(q.numel()))
+    out.update(q_d=q, dq_d=dq_ds * sdot)
+    return out
 
 
 def time_reference_function(
-    jp: JointPath, point: PointFn | None = None, *, pace: float = 1.0
+    jp: JointPath,
+    point: PointFn | None = None,
+    *,
+    pace: float = 1.0,
+    chain_ik: ChainIK = "exact",
 ) -> tuple[ca.Function, np.ndarray]:
     """:func:`time_reference` as a Function ``(t, tables) -> (q_d, dq_d, X_d, dX_d)``.
 
@@ -228,6 +463,8 @@ def time_reference_function(
         curve's table Functions).
     pace : float
         Multiplier of the curve's parameter speed.
+    chain_ik : {"exact", "table"}
+        As for :func:`time_reference`.
 
     Returns
     -------
@@ -243,9 +480,9 @@ def time_reference_function(
         def point(s: ca.SX) -> tuple[ca.SX, ca.SX]:
             return f["P"](s), f["dP"](s)
 
-    k = reference_tables(jp)
+    k = reference_tables(jp, chain_ik)
     t, tab = ca.SX.sym("t"), ca.SX.sym("tables", k.size)
-    r = time_reference(jp, t, tab, point, pace=pace)
+    r = time_reference(jp, t, tab, point, pace=pace, chain_ik=chain_ik)
     outs = [r["q_d"], r["dq_d"], r["X_d"], r["dX_d"]]
     fn = ca.Function(
         "time_reference", [t, tab], outs, ["t", "tables"], ["q_d", "dq_d", "X_d", "dX_d"]

@@ -44,6 +44,7 @@ from ..simulation.human import Human
 from ..simulation.loop import SimulatorRun
 from .onboard import OnboardStep, onboard_step_for
 from .onboard_c import export_onboard_c
+from .reference import ChainIK
 
 __all__ = ["CompiledStep", "compile_onboard", "run_sil", "run_sil_for"]
 
@@ -221,6 +222,7 @@ def run_sil_for(
     human: str | Human | None = None,
     *,
     compiled: CompiledStep | None = None,
+    chain_ik: ChainIK = "exact",
 ) -> SimulationResult:
     """Software in the loop for a prepared structure (module notes).
 
@@ -234,6 +236,9 @@ def run_sil_for(
         The human (default: the settings').
     compiled : CompiledStep, optional
         A step compiled for ``prep`` and ``gains`` (compiled here by default).
+    chain_ik : {"exact", "table"}
+        Time-indexed reference of a chain of N > 2 links
+        (:func:`~cobot_design.deploy.reference.time_reference`).
 
     Returns
     -------
@@ -244,7 +249,7 @@ def run_sil_for(
     t0 = time.perf_counter()
     sim = prep.sim
     if compiled is None:
-        compiled = compile_onboard(onboard_step_for(prep, gains))
+        compiled = compile_onboard(onboard_step_for(prep, gains, chain_ik=chain_ik))
     world = _World(prep)
     z0, c, seq = prep.initial_vectors(gains=gains, human=human)
     c = np.ascontiguousarray(c, dtype=float)
@@ -295,6 +300,7 @@ def run_sil(
     *,
     gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
     settings: Any = "prototype",
+    chain_ik: ChainIK = "exact",
     **options: Any,
 ) -> SimulationResult:
     """Simulate with the exported C controller step in the loop (module notes).
@@ -308,6 +314,8 @@ def run_sil(
     settings : RunSettings or str
         Run settings (default ``"prototype"``: encoders and a filtered difference, as
         on a board).
+    chain_ik : {"exact", "table"}
+        Time-indexed reference of a chain of N > 2 links.
     **options
         Further keyword arguments of :func:`cobot_design.simulation.prepare`
         (``params``, ``reference``, ``t_f``, ``T_s``, ...).
@@ -325,4 +333,4 @@ def run_sil(
     """
     args = () if controller is None else (controller,)
     prep = prepare(path, *args, settings=settings, **options)
-    return run_sil_for(prep, gains, human)
+    return run_sil_for(prep, gains, human, chain_ik=chain_ik)

@@ -1,0 +1,72 @@
+"""``cobot-design export-c --controller NAME --onboard``: the whole on-board step in C."""
+
+import re
+import subprocess
+
+import pytest
+
+from cobot_design.cli import main
+from tests.codegen._clib import CC, CFLAGS, needs_cc
+
+
+def _header_text(path):
+    return " ".join(line.lstrip(" *") for line in path.read_text().splitlines())
+
+
+@needs_cc
+def test_onboard_export_names_robot_path_and_command_and_compiles(tmp_path, capsys):
+    from cobot_design.params import example_chain, save_params
+
+    toml = save_params(example_chain(3), tmp_path / "chain3.toml")
+    out = tmp_path / "ob"
+    args = ["export-c", "--controller", "velocity-ratio", "--onboard", "--path", "ellipse"]
+    args += ["--reference", "path", "--params", str(toml), "--out", str(out)]
+    assert main(args) == 0
+    assert {p.name for p in out.iterdir()} == {"velocity_ratio.c", "velocity_ratio.h"}
+    text = capsys.readouterr().out
+    assert re.search(r"velocity_ratio_step: state\[\d+\], constants\[\d+\]", text)
+    header = _header_text(out / "velocity_ratio.h")
+    assert "3-link chain 'example_chain3'" in header
+    assert "Path 'ellipse'" in header and "path-indexed reference" in header
+    assert f"--params {toml}" in header and "--onboard" in header
+    assert "--debug" not in header  # a store-true option not given is no option of the files
+    r = subprocess.run(
+        [CC, *CFLAGS, "-c", "-o", str(tmp_path / "o.o"), str(out / "velocity_ratio.c")],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_regenerating_command_writes_the_same_files(tmp_path, capsys):
+    out = tmp_path / "a"
+    base = ["export-c", "--controller", "hold-ratio", "--onboard", "--path", "circle"]
+    assert main([*base, "--out", str(out)]) == 0
+    cmd = re.search(
+        r"regenerate with\): (cobot-design export-c .*?)\n \*\n",
+        (out / "hold_ratio.h").read_text(),
+        re.S,
+    )
+    assert cmd
+    words = " ".join(w.lstrip("*") for w in cmd.group(1).split()).split()[1:]
+    again = tmp_path / "b"
+    i = words.index("--out")
+    words[i + 1] = str(again)
+    assert main(words) == 0
+    a, b = (out / "hold_ratio.h").read_text(), (again / "hold_ratio.h").read_text()
+    assert a.replace(str(out), "X") == b.replace(str(again), "X")
+    assert (out / "hold_ratio.c").read_bytes() == (again / "hold_ratio.c").read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--path", "ellipse"], "--path applies to --onboard"),
+        (["--reference", "path"], "--reference applies to --onboard"),
+        (["--duration", "5"], "--duration applies to --onboard"),
+    ],
+)
+def test_onboard_options_without_onboard_are_refused(tmp_path, capsys, extra, message):
+    args = ["export-c", "--controller", "velocity-ratio", *extra, "--out", str(tmp_path / "x")]
+    assert main(args) != 0
+    assert message in capsys.readouterr().err
