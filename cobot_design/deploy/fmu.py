@@ -53,7 +53,7 @@ from ..control.defaults import RECOMMENDED_CONTROLLER
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve
 from ..simulation.human import Human, get_human
-from ..simulation.run import PreparedRun, prepare
+from ..simulation.run import PreparedRun, prepare, resolve_settings
 from ..simulation.settings import RunSettings
 from .fmu_build import build_fmu
 from .fmu_model import FmiVersion, FmuModel, FmuVariable
@@ -128,10 +128,22 @@ def _prepare(
     overrides: dict[str, Any],
     q0: Any,
     dq0: Any,
+    human: str | Human | None = None,
 ) -> PreparedRun:
+    """The run structure as :func:`~cobot_design.simulate` prepares it (its human included)."""
     for key in ("backend", "progress", "log_every"):
         overrides.pop(key, None)
-    return prepare(path, controller, settings=settings, params=params, q0=q0, dq0=dq0, **overrides)
+    run = resolve_settings(settings, human=human, **overrides)
+    return prepare(
+        path,
+        controller,
+        settings=run,
+        params=params,
+        q0=q0,
+        dq0=dq0,
+        motor=overrides.get("motor"),
+        sensors=overrides.get("sensors"),
+    )
 
 
 def export_plant_fmu(
@@ -176,9 +188,11 @@ def export_plant_fmu(
         No C compiler, or the build failed.
     """
     check_identifier("name", name)
-    prep = _prepare(path, RECOMMENDED_CONTROLLER, params, settings, dict(overrides), q0, dq0)
+    prep = _prepare(
+        path, RECOMMENDED_CONTROLLER, params, settings, dict(overrides), q0, dq0, human
+    )
     sim, m = prep.sim, prep.model
-    human_obj = get_human(prep.run_settings.human if human is None else human)
+    human_obj = get_human(prep.run_settings.human)
     z0, c, _ = prep.initial_vectors(human=human_obj)
     xp0, _ = sim.split_state(z0)
     n, g = m.n_links, m.n_gears
