@@ -4,11 +4,12 @@ Usage: ``python -m tools.refresh_docs_data [--only reproduce bench-model ...]``
 
 Runs, on the machine at hand, ``cobot-design reproduce`` (full runs, prototype sensing,
 robustness study) and the benchmarks ``bench_model.py``, ``bench_controller.py``,
-``bench_tuning.py``, ``bench_loop_floor.py`` and ``bench_stability.py`` (a few minutes)
-with ``--json``; copies their JSON outputs into ``docs/_data/`` and the reproduction's
-Fig. 11 into ``docs/figures/`` (the README's figure), and records in
-``docs/_data/provenance.json`` which command wrote each file, when (UTC) and on what
-machine. The site's tables (``docs/_ext/results_tables.py``) read only these files.
+``bench_onboard.py``, ``bench_tuning.py``, ``bench_loop_floor.py`` and
+``bench_stability.py`` (a few minutes) with ``--json``; copies their JSON outputs into
+``docs/_data/`` and the reproduction's Fig. 11 into ``docs/figures/`` (the README's
+figure), and records in ``docs/_data/provenance.json`` which command wrote each file,
+when (UTC) and on what machine. The site's tables (``docs/_ext/results_tables.py``) read
+only these files.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ JOBS = (
     "reproduce",
     "bench-model",
     "bench-controller",
+    "bench-onboard",
     "bench-tuning",
     "bench-loop-floor",
     "bench-stability",
@@ -95,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         for job, script in (
             ("bench-model", "bench_model"),
             ("bench-controller", "bench_controller"),
+            ("bench-onboard", "bench_onboard"),
             ("bench-tuning", "bench_tuning"),
             ("bench-loop-floor", "bench_loop_floor"),
             ("bench-stability", "bench_stability"),

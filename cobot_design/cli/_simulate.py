@@ -143,6 +143,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--no-plots", action="store_true", help="write the result only")
     p.add_argument(
+        "--sil",
+        action="store_true",
+        help="software in the loop: the controller is the exported on-board C step "
+        "(export-c --onboard), compiled and run sample by sample against the simulated plant",
+    )
+    p.add_argument(
         "--animate",
         nargs="?",
         const="gif",
@@ -213,7 +219,13 @@ def run(args: argparse.Namespace) -> int:
     path = read_path(args.path, t_f)
     with OutputDir(args.out, "simulate") as out:
         t0 = time.perf_counter()
-        result = simulate(
+        runner: Any = simulate
+        extra: dict[str, Any] = {"progress": True}
+        if args.sil:
+            from ..deploy.sil import run_sil
+
+            runner, extra = run_sil, {}
+        result = runner(
             path,
             args.controller,
             human,
@@ -224,9 +236,9 @@ def run(args: argparse.Namespace) -> int:
             sensors=sensors,
             reference=args.reference,
             start=args.start,
-            progress=True,
             params=params,
             redundancy=args.redundancy,
+            **extra,
         )
         files = list(result.save(out.stage / "result"))
         toml = []

@@ -132,16 +132,14 @@ def _point(sim: Simulator, c: ca.SX):
     return point
 
 
-def _nearest_function(sim: Simulator, nc: int) -> ca.Function:
-    """``(X, c, dense) -> s``: :meth:`Curve.nearest` of ``X`` (a loop in C, not unrolled).
+def _nearest_search(sim: Simulator) -> tuple[ca.Function, int]:
+    """The dense part of :meth:`Curve.nearest`: a ``fold`` (a loop in C) over the samples.
 
-    The first minimum of the squared distance to the dense samples (a ``mapaccum`` over
-    them, so the generated C is a loop), then four Newton steps on
-    ``|X - P(s)|^2 / 2`` clipped to ``[s0, s1]``, as the simulator initialises ``s_r``.
+    ``(acc0, samples (3, m), X) -> acc``: the first minimum of the squared distance from
+    ``X`` to the samples ``(x_i, y_i, s_i)``, ``acc = (d_min, s_min)``; ``m`` is returned.
     """
     curve = sim.curve
-    s_grid = np.linspace(curve.s0, curve.s1, _NEAREST_SAMPLES)
-    m = s_grid.size - 1 if curve.closed else s_grid.size  # the seam maps to s0
+    m = _NEAREST_SAMPLES - 1 if curve.closed else _NEAREST_SAMPLES  # the seam maps to s0
     acc, pt, Xs = ca.SX.sym("acc", 2), ca.SX.sym("pt", 3), ca.SX.sym("X", 2)
     d = (pt[0] - Xs[0]) ** 2 + (pt[1] - Xs[1]) ** 2
     better = d < acc[0]
@@ -150,24 +148,20 @@ def _nearest_function(sim: Simulator, nc: int) -> ca.Function:
         [acc, pt, Xs],
         [ca.vertcat(ca.if_else(better, d, acc[0]), ca.if_else(better, pt[2], acc[1]))],
     )
-    fold = body.mapaccum("nearest_search", m)
-    cs = ca.SX.sym("c", nc)
-    si, Xn = ca.SX.sym("s"), ca.SX.sym("X", 2)
-    s = si
-    for _ in range(4):  # Newton on g(s) = |X - P(s)|^2 / 2, clipped to [s0, s1]
-        v = sim.curve_point(s, cs)
-        e = Xn - v[0:2]
+    return body.fold(m), m
+
+
+def _newton4(sim: Simulator, s: ca.SX, X: ca.SX, c: ca.SX) -> ca.SX:
+    """The four Newton steps of :meth:`Curve.nearest` from ``s``, clipped to ``[s0, s1]``."""
+    curve = sim.curve
+    for _ in range(4):  # Newton on g(s) = |X - P(s)|^2 / 2
+        v = sim.curve_point(s, c)
+        e = X - v[0:2]
         dP, ddP = v[2:4], v[4:6]
         g1 = -ca.dot(e, dP)
         g2 = ca.fmax(ca.dot(dP, dP) - ca.dot(e, ddP), 0.5 * ca.dot(dP, dP))
         s = ca.fmin(ca.fmax(s - g1 / g2, curve.s0), curve.s1)
-    newton = ca.Function("nearest_newton", [si, Xn, cs], [s])
-    X, c = ca.MX.sym("X", 2), ca.MX.sym("c", nc)
-    dense = ca.MX.sym("dense", 3 * m)
-    first = ca.MX(ca.DM([np.inf, float(s_grid[0])]))
-    accs = fold(first, ca.reshape(dense, 3, m), X)
-    s_best = accs[1, m - 1]
-    return ca.Function("nearest", [X, c, dense], [newton(s_best, X, c)])
+    return s
 
 
 def _dense_points(sim: Simulator) -> np.ndarray:
@@ -261,18 +255,23 @@ def onboard_step_for(
 
 
 def _init_core(prep: PreparedRun, base: str, nc: int, nt: int, nk: int) -> ca.Function:
-    """``(q_meas, dq0, k) -> state``: the simulator's initial controller state."""
+    """``(q_meas, dq0, k) -> state``: the simulator's initial controller state.
+
+    One SX function of the whole ``k`` (its slices cost nothing there) and, path-indexed,
+    the dense nearest-point search as a ``fold`` over the samples in ``k``.
+    """
     sim, model = prep.sim, prep.model
     n, g = model.n_links, model.n_gears
-    qm, dq0, k = ca.MX.sym("q_meas", n), ca.MX.sym("dq0", n), ca.MX.sym("k", nk)
+    qm, dq0, k = ca.SX.sym("q_meas", n), ca.SX.sym("dq0", n), ca.SX.sym("k", nk)
+    s_best = ca.SX.sym("s_best")
     cs = k[:nc]
     p = cs[sim.c["p"]]
     A, S = model.functions["gear_matrix"](p)
     A, S = ca.reshape(A, g, n), ca.reshape(S, g, g)
     blocks: dict[str, Any] = {
-        "u": ca.solve(S, ca.mtimes(A, dq0)),  # Eq. (4): the gear fixes the motor's speed
+        "u": ca.solve(S, A @ dq0),  # Eq. (4): the gear fixes the motor's speed
         "q_prev": qm,
-        "mem": ca.MX.zeros(prep.controller.n_memory),
+        "mem": ca.SX.zeros(prep.controller.n_memory),
     }
     nf = prep.sensors.n_filter_states
     if nf:
@@ -280,21 +279,29 @@ def _init_core(prep: PreparedRun, base: str, nc: int, nt: int, nk: int) -> ca.Fu
         gain = ca.DM(np.linalg.solve(np.eye(nf) - Ad, Bd))  # steady state per unit speed
         blocks["xf"] = ca.vertcat(*[gain * dq0[i] for i in range(n)])
     else:
-        blocks["xf"] = ca.MX.zeros(0)
+        blocks["xf"] = ca.SX.zeros(0)
+    X = model.functions["forward_kinematics"](qm, p)
     if sim.reference == "path":
-        X = model.functions["forward_kinematics"](qm, p)
-        s_r = _nearest_function(sim, nc)(X, cs, k[nc + nt :])
+        s_r = _newton4(sim, s_best, X, cs)
         blocks["s_r"] = s_r
         blocks["P_r"] = sim.curve_point(s_r, cs)
     else:
-        blocks["s_r"] = ca.MX(prep.curve.s0)
-    state = ca.vertcat(*[ca.reshape(ca.MX(blocks[b]), -1, 1) for b in sim.xc.slices])
+        blocks["s_r"] = ca.SX(prep.curve.s0)
+    state = ca.vertcat(*[ca.reshape(ca.SX(blocks[b]), -1, 1) for b in sim.xc.slices])
+    names = ["q_meas", "dq0", "k"]
+    if sim.reference != "path":
+        return ca.Function(
+            f"{base}_step_init_core", [qm, dq0, k], [ca.densify(state)], names, ["state"]
+        )
+    finish = ca.Function("init_state", [qm, dq0, s_best, k], [ca.densify(state)])
+    where = ca.Function("init_point", [qm, k], [X])
+    search, m = _nearest_search(sim)
+    qM, dqM, kM = ca.MX.sym("q_meas", n), ca.MX.sym("dq0", n), ca.MX.sym("k", nk)
+    first = ca.MX(ca.DM([np.inf, float(prep.curve.s0)]))
+    samples = ca.reshape(kM[nc + nt : nc + nt + 3 * m], 3, m)
+    s0 = search(first, samples, where(qM, kM))[1]
     return ca.Function(
-        f"{base}_step_init_core",
-        [qm, dq0, k],
-        [ca.densify(state)],
-        ["q_meas", "dq0", "k"],
-        ["state"],
+        f"{base}_step_init_core", [qM, dqM, kM], [finish(qM, dqM, s0, kM)], names, ["state"]
     )
 
 

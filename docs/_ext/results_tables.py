@@ -7,6 +7,7 @@ regenerates all of them on the machine at hand):
 - ``reproduction.json`` and ``robustness.json``: ``cobot-design reproduce`` (full runs);
 - ``bench_model.json``: ``python benchmarks/bench_model.py --json FILE``;
 - ``bench_controller.json``: ``python benchmarks/bench_controller.py --json FILE``;
+- ``bench_onboard.json``: ``python benchmarks/bench_onboard.py --json FILE``;
 - ``bench_tuning.json``: ``python benchmarks/bench_tuning.py --json FILE``;
 - ``bench_loop_floor.json``: ``python benchmarks/bench_loop_floor.py --json FILE``;
 - ``bench_stability.json``: ``python benchmarks/bench_stability.py --json FILE``;
@@ -15,8 +16,8 @@ regenerates all of them on the machine at hand):
 Directive (MyST: ```` ```{results-table} NAME ```` ````):
 
 - ``results-table``: one of :data:`TABLES` (``reproduce``, ``robustness``,
-  ``bench-model``, ``bench-controller``, ``bench-tuning``, ``bench-loop-floor``,
-  ``bench-stability``);
+  ``bench-model``, ``bench-controller``, ``bench-onboard``, ``bench-tuning``,
+  ``bench-loop-floor``, ``bench-stability``);
 Each table is followed by a line saying which command wrote its data file, when and where.
 
 The JSON vocabulary of ``reproduce`` is read tolerantly: the task's completion is
@@ -273,12 +274,47 @@ def bench_stability_rows() -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
+def bench_onboard_rows() -> tuple[list[str], list[list[str]]]:
+    """SIL vs simulate and the C step's cost per sample, per case of ``bench_onboard.json``."""
+    data = load("bench_onboard.json")
+    head = [
+        "case",
+        "SIL - simulate max abs(dq) (rad)",
+        "median (ns)",
+        "p99 (ns)",
+        "worst, best of 3 (ns)",
+        "worst, one pass (ns)",
+        "x86 instructions",
+        "stack bound (B)",
+        "constants (kB)",
+        "work arrays (kB)",
+    ]
+    rows = []
+    for c in data["cases"]:
+        rows.append(
+            [
+                f"{c['case']} ({_g(c['t_f'])} s)",
+                _g(c["max_dq_rad"], 2),
+                _g(c["median_ns"]),
+                _g(c["p99_ns"]),
+                _g(c["max_of_best_ns"]),
+                _g(c["max_ns"]),
+                f"{c['x86_instructions']:,}",
+                f"{c['stack_bound_bytes']:,}",
+                _g(c["constants_bytes"] / 1e3),
+                _g(c["work_bytes"] / 1e3),
+            ]
+        )
+    return head, rows
+
+
 #: Table name -> (builder, data file).
 TABLES: dict[str, tuple[Callable[[], tuple[list[str], list[list[str]]]], str]] = {
     "reproduce": (reproduce_rows, "reproduction.json"),
     "robustness": (robustness_rows, "robustness.json"),
     "bench-model": (bench_model_rows, "bench_model.json"),
     "bench-controller": (bench_controller_rows, "bench_controller.json"),
+    "bench-onboard": (bench_onboard_rows, "bench_onboard.json"),
     "bench-tuning": (bench_tuning_rows, "bench_tuning.json"),
     "bench-loop-floor": (bench_loop_floor_rows, "bench_loop_floor.json"),
     "bench-stability": (bench_stability_rows, "bench_stability.json"),

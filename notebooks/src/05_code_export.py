@@ -199,11 +199,58 @@ if CC and shutil.which("make"):
     assert rel_err(got, want) <= 1e-12
 
 # %% [markdown]
+# ## The whole step on the board, and software in the loop
+# `cobot_design.deploy.onboard_step` is everything the board computes each sample from
+# the encoder angles: the reference along the path (here path-indexed on the ellipse:
+# the simulator's nearest-point projection), the velocity estimator, the law and the
+# clip to the motor limit, one function `velocity_ratio_step(q_meas, t, state) ->
+# w_s_cmd`; `export_onboard_c` writes it as C with every table a `static const` array.
+# `run_sil` compiles that C and runs it sample by sample against the simulated plant
+# and a pushing human; `simulate` with the same settings must give the same joint
+# angles.
+
+# %%
+from cobot_design.deploy import export_onboard_c, onboard_step, run_sil
+
+T_SIL = 2.0 if FAST else 20.0
+step = onboard_step("ellipse", "velocity-ratio", reference="path", t_f=T_SIL)
+ob = export_onboard_c(step, out_dir / "onboard")
+print(
+    f"{step.function.name()}{tuple(step.function.name_in())}: state of {step.state_size}, "
+    f"{ob.n_constants} constants ({8 * ob.n_constants / 1e3:.0f} kB)"
+)
+if CC:
+    opts = {"reference": "path", "t_f": T_SIL}
+    sil = run_sil("ellipse", "velocity-ratio", "pusher", **opts)
+    ref = cd.simulate("ellipse", "velocity-ratio", "pusher", settings="prototype", **opts)
+    print(
+        f"SIL ({sil.metadata['backend']}) vs simulate: max |dq| = "
+        f"{np.max(np.abs(sil.q - ref.q)):.3g} rad; final progress s_h = "
+        f"{sil.progress[-1]:.4f} and {ref.progress[-1]:.4f}"
+    )
+    assert np.max(np.abs(sil.q - ref.q)) <= 1e-9
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.5), layout="constrained")
+    ax[0].plot(ref.X[:, 0], ref.X[:, 1], lw=3, alpha=0.4, label="simulate")
+    ax[0].plot(sil.X[:, 0], sil.X[:, 1], "k--", lw=1, label="SIL (C step)")
+    ax[0].set(xlabel="x (m)", ylabel="y (m)", aspect="equal")
+    ax[0].legend()
+    ax[1].plot(ref.t, ref.w_s_cmd[:, 0], lw=3, alpha=0.4, label="simulate")
+    ax[1].plot(sil.t, sil.w_s_cmd[:, 0], "k--", lw=1, label="SIL (C step)")
+    ax[1].set(xlabel="t (s)", ylabel="w_s_cmd (rad/s)")
+    ax[1].legend()
+    plt.show()
+
+# %% [markdown]
 # ## From the command line
 # `cobot-design export-c --out DIR` does the same (`--functions`, `--params robot.toml`,
 # `--prefix`, `--params-as-input`, `--int-type int`, `--avoid-stack`, `--list`);
 # `cobot-design export-c --controller velocity-ratio --out DIR` the controller
-# (`--gains paper:ellipse`, `--gains-as-input`, `--no-estimator`, `--cutoff-hz`).
+# (`--gains paper:ellipse`, `--gains-as-input`, `--no-estimator`, `--cutoff-hz`);
+# `--controller velocity-ratio --onboard --path ellipse --reference path` the whole
+# step, and `cobot-design simulate --sil ...` runs it in the loop. Its cost per sample
+# on this machine is measured by `python benchmarks/bench_onboard.py`.
 # The committed C of the model and of both paper controllers is in `generated/c/`.
 # Timings (Python API vs CasADi batch vs compiled C vs lambdify) are measured by
 # `python benchmarks/bench_model.py`.

@@ -2,6 +2,7 @@ import json
 
 from cobot_design.cli import main
 from cobot_design.simulation import SimulationResult
+from tests.codegen._clib import needs_cc
 
 
 def test_simulate_defaults_write_result_and_plots(tmp_path, capsys):
@@ -244,3 +245,17 @@ def test_a_start_off_the_path_is_pointed_out(tmp_path, capsys):
     assert "note: the initial pose is 80.0 mm from the path's start" in capsys.readouterr().out
     assert main([*args, "--start", "path", "--out", str(tmp_path / "b")]) == 0
     assert "note:" not in capsys.readouterr().out
+
+
+@needs_cc
+def test_simulate_sil_runs_the_exported_c_step(tmp_path, capsys):
+    """--sil: the result of the C controller in the loop, equal to the plain run."""
+    import numpy as np
+
+    args = ["simulate", "--settings", "prototype", "--t-f", "0.5", "--no-plots"]
+    assert main([*args, "--sil", "--out", str(tmp_path / "sil")]) == 0
+    assert main([*args, "--out", str(tmp_path / "sim")]) == 0
+    sil = SimulationResult.load(tmp_path / "sil" / "result")
+    sim = SimulationResult.load(tmp_path / "sim" / "result")
+    assert sil.metadata["backend"] == "sil" and sim.metadata["backend"] != "sil"
+    assert np.max(np.abs(sil.q - sim.q)) <= 1e-9
