@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 
 from .._threads import CASADI_LOCK
+from .._validate import identifier
 from ..simulation.loop import Layout, Simulator
 from ..simulation.run import PreparedRun, prepare
 from .reference import ChainIK, reference_tables, time_reference
@@ -196,10 +197,19 @@ def onboard_step_for(
     Returns
     -------
     OnboardStep
+
+    Raises
+    ------
+    ValueError
+        A bad ``prep``, ``gains``, ``name`` (not a C identifier) or ``chain_ik``.
     """
+    if not isinstance(prep, PreparedRun):
+        raise ValueError(f"prep must be a PreparedRun (simulation.prepare), got {prep!r}")
+    if chain_ik not in ("exact", "table"):
+        raise ValueError(f"chain_ik must be 'exact' or 'table', got {chain_ik!r}")
     sim = prep.sim
     n, g = prep.model.n_links, prep.model.n_gears
-    base = prep.controller.name.replace("-", "_") if name is None else name
+    base = prep.controller.name.replace("-", "_") if name is None else identifier("name", name)
     z0, c_vec, _ = prep.initial_vectors(gains=gains)
     _, xc0 = sim.split_state(z0)
     ref = sim.reference

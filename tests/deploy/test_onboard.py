@@ -73,3 +73,23 @@ def test_ideal_velocity_sensing_takes_the_velocities():
     step = onboard_step("circle", "velocity-ratio", settings="ideal", reference="path", t_f=0.3)
     assert step.ideal_velocity
     assert step.function.name_in() == ["q_meas", "dq_meas", "t", "state"]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"chain_ik": "fast"}, "chain_ik must be 'exact' or 'table', got 'fast'"),
+        ({"name": "my step"}, "name"),
+        ({"gains": [1.0]}, "gains"),
+    ],
+)
+def test_bad_options_are_refused_naming_them(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        onboard_step("circle", "velocity-ratio", t_f=0.1, backend="vm", **kwargs)
+
+
+def test_the_step_needs_a_prepared_run():
+    from cobot_design.deploy import onboard_step_for
+
+    with pytest.raises(ValueError, match="prep must be a PreparedRun"):
+        onboard_step_for("circle")

@@ -56,3 +56,13 @@ def test_sil_with_other_gains_differs_from_the_defaults():
     )  # fmt: skip
     assert np.max(np.abs(other.q - ref.q)) <= 1e-9
     assert np.max(np.abs(other.w_s_cmd - base.w_s_cmd)) > 1e-3
+
+
+@needs_cc
+def test_sil_with_ideal_velocity_sensing_passes_the_velocities():
+    """Ideal sensing: the C step takes the measured velocities as its second input."""
+    opts = {"reference": "path", "t_f": 0.5, "settings": "ideal"}
+    r = run_sil("ellipse", "velocity-ratio", "pusher", **opts)
+    s = simulate("ellipse", "velocity-ratio", "pusher", **opts)
+    assert r.status == s.status == "ok"
+    assert np.max(np.abs(r.q - s.q)) <= 1e-9 and np.max(np.abs(r.dq_meas - r.dq)) == 0.0
