@@ -359,9 +359,14 @@ def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
     )
     with OutputDir(args.out, "export-c") as stage:
         out = export_onboard_c(
-            step, stage.stage, real_type=args.real_type, int_type=args.int_type, command=command
+            step,
+            stage.stage,
+            real_type=args.real_type,
+            int_type=args.int_type,
+            command=command,
+            example=not args.no_example,
         )
-    for path in (out.source, out.header):
+    for path in out.files:
         print(f"wrote {stage.final(path)}")
     print(
         f"  {out.name}_step: state[{out.state_size}], constants[{out.n_constants}] "

@@ -28,7 +28,12 @@ only, no heap) holding
   ``dq_meas[N]`` (rad/s) after the angles. All return 0 on success.
 
 The header's comment names the robot, the controller and gains, the path, the
-reference mode and the command that regenerates the files.
+reference mode and the command that regenerates the files. With encoder sensing,
+``main.c`` is the board's loop over 20 encoder readings of a simulated run of the same
+settings (``NAME_step_init`` from the first, then ``NAME_step_counts`` each sample,
+printing ``k`` and ``w_s_cmd`` with ``%.17g``), built by the ``Makefile`` (``make
+run``); ``tests/deploy/test_onboard_c.py`` checks it prints the commands the CasADi step
+gives.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ import numpy as np
 from .._io import atomic_write_text
 from .._validate import identifier
 from ..codegen.c_export import CFunctionInfo, export_c
-from ..codegen.c_text import parameter_note
+from ..codegen.c_text import makefile, parameter_note
 from .onboard import OnboardStep
 
 __all__ = ["OnboardCExport", "export_onboard_c"]
@@ -64,23 +69,30 @@ class OnboardCExport:
         Base name (``NAME.c``, ``NAME.h``, ``NAME_step``, ...).
     source, header : pathlib.Path
         The C file and its header.
+    files : tuple of pathlib.Path
+        Every file written (with ``main.c`` and ``Makefile`` when there is an example).
     functions : tuple of CFunctionInfo
         The CasADi-generated core functions (work-array sizes).
     state_size, n_constants, n_signals : int
         Lengths of the state, the constants table and the signals.
     real_type : str
         ``casadi_real``.
+    example : dict or None
+        The samples of ``main.c``: ``counts`` (n, N) and the commands ``w_s_cmd`` (n, G)
+        the step gave in CasADi.
     """
 
     out_dir: Path
     name: str
     source: Path
     header: Path
+    files: tuple[Path, ...]
     functions: tuple[CFunctionInfo, ...]
     state_size: int
     n_constants: int
     n_signals: int
     real_type: str
+    example: dict[str, np.ndarray] | None = None
 
 
 def _layout_text(layout, what: str) -> list[str]:
@@ -131,8 +143,17 @@ def _doc(step: OnboardStep, command: str) -> str:
     return "\n".join(lines).replace("NAME", step.name)
 
 
-def _numbers(values: np.ndarray, per_line: int = 4) -> str:
-    items = [repr(float(x)) for x in values] or ["0"]
+def _number(x: float, suffix: str = "") -> str:
+    """A C literal of ``x`` (``INFINITY``, ``NAN`` of ``<math.h>`` where not finite)."""
+    if np.isnan(x):
+        return "NAN"
+    if np.isinf(x):
+        return "INFINITY" if x > 0 else "-INFINITY"
+    return repr(float(x)) + suffix
+
+
+def _numbers(values: np.ndarray, suffix: str = "", per_line: int = 4) -> str:
+    items = [_number(float(x), suffix) for x in values] or ["0"]
     rows = [", ".join(items[i : i + per_line]) for i in range(0, len(items), per_line)]
     return ",\n  ".join(rows)
 
@@ -141,16 +162,13 @@ def _wrapper_c(step: OnboardStep, real_type: str) -> str:
     """The constants table and the entry points (module notes)."""
     N, core, ini = step.name, f"{step.name}_step_core", f"{step.name}_step_init_core"
     ideal = step.ideal_velocity
-    res = float(step.constants[step.prepared.sim.c["resolution"]][0])
     suffix = "f" if real_type == "float" else ""
     L = [
         "",
         f"/* ---- {N}: the on-board step's constants and entry points ---- */",
         f'#include "{N}.h"',
         f"static const casadi_real {N}_constants[{N}_N_CONSTANTS] = {{",
-        "  "
-        + _numbers(step.constants).replace(", ", f"{suffix}, ").replace(",\n", f"{suffix},\n")
-        + (suffix if step.constants.size else ""),
+        "  " + _numbers(step.constants, suffix),
         "};",
         "",
         "#define AT_LEAST_1(n) ((n) > 0 ? (n) : 1)",
@@ -203,7 +221,6 @@ def _wrapper_c(step: OnboardStep, real_type: str) -> str:
         "}",
         "",
     ]
-    del res
     return "\n".join(L)
 
 
@@ -236,6 +253,75 @@ def _wrapper_h(step: OnboardStep) -> str:
     )
 
 
+_N_EXAMPLE = 20
+
+
+def _example(step: OnboardStep, n: int = _N_EXAMPLE) -> dict[str, np.ndarray] | None:
+    """``n`` samples of the step closed around the simulated plant (CasADi), for main.c.
+
+    The encoder counts the board reads and the commands the step answers, the run
+    starting as :func:`~cobot_design.simulation.simulate` starts it (the settings'
+    human); ``None`` without encoders (resolution 0) or with ideal velocity sensing.
+    """
+    prep = step.prepared
+    sim = prep.sim
+    res = float(step.constants[sim.c["resolution"]][0])
+    if res <= 0 or step.ideal_velocity:
+        return None
+    z0, c, seq = prep.initial_vectors()
+    xp, _ = sim.split_state(z0)
+    x = np.array(step.state0)
+    counts, cmds = [], []
+    for k in range(n):
+        q_meas = np.array(sim.measure_function(xp, c)[0]).ravel()
+        w, x_next = step.function(q_meas, seq[k, 0], x)
+        counts.append(np.floor(q_meas / res + 0.5))
+        cmds.append(np.array(w).ravel())
+        x = np.array(x_next).ravel()
+        xp, _ = sim.plant_function(xp, w, c, seq[k])
+    return {"counts": np.array(counts, dtype=np.int64), "w_s_cmd": np.array(cmds)}
+
+
+def _main_c(step: OnboardStep, ex: dict[str, np.ndarray]) -> str:
+    """The board's loop over the recorded encoder counts: init, then one step a sample."""
+    N, n = step.name, step.n_links
+    rows = ",\n".join("  {" + ", ".join(f"{int(v)}LL" for v in r) + "}" for r in ex["counts"])
+    dq0 = ", ".join(repr(float(v)) for v in step.prepared.dq0)
+    return "\n".join(
+        [
+            f"/* main.c: the board's loop around {N}_step over {len(ex['counts'])} recorded",
+            " * encoder readings (a simulated run of the same settings); prints k and w_s_cmd.",
+            " * Generated by cobot_design.deploy.export_onboard_c. */",
+            "#include <stdio.h>",
+            f'#include "{N}.h"',
+            "",
+            f"#define N_SAMPLES {len(ex['counts'])}",
+            f"static const long long counts[N_SAMPLES][{n}] = {{",
+            rows,
+            "};",
+            f"static const casadi_real dq0[{n}] = {{{dq0}}};",
+            "",
+            "int main(void) {",
+            f"  casadi_real q0[{n}], state[{N}_STATE_SIZE], w_s_cmd[{N}_N_GEARS];",
+            "  int k, i;",
+            "  /* start: the state from the first reading */",
+            f"  for (i = 0; i < {n}; ++i) q0[i] = {N}_RESOLUTION * (casadi_real)counts[0][i];",
+            f"  if ({N}_step_init(q0, dq0, state)) return 1;",
+            "  for (k = 0; k < N_SAMPLES; ++k) {",
+            "    /* each sample: read the encoders, step, send w_s_cmd and hold it */",
+            f"    if ({N}_step_counts(counts[k], (casadi_real)k * {N}_T_S, state, w_s_cmd)) "
+            "return 1;",
+            '    printf("%d", k);',
+            f'    for (i = 0; i < {N}_N_GEARS; ++i) printf(" %.17g", (double)w_s_cmd[i]);',
+            '    printf("\\n");',
+            "  }",
+            "  return 0;",
+            "}",
+            "",
+        ]
+    )
+
+
 def export_onboard_c(
     step: OnboardStep,
     out_dir: str | os.PathLike[str] = "cobot_onboard_c",
@@ -243,6 +329,7 @@ def export_onboard_c(
     real_type: Literal["double", "float"] = "double",
     int_type: str = "long long int",
     command: str | None = None,
+    example: bool = True,
 ) -> OnboardCExport:
     """Write the on-board step as C99: ``NAME.c`` and ``NAME.h`` (module notes).
 
@@ -258,6 +345,9 @@ def export_onboard_c(
         C type of ``casadi_int``.
     command : str, optional
         The command line that wrote the files (named in the header).
+    example : bool
+        Also write ``main.c`` (the board's loop over 20 encoder readings of a simulated
+        run, printing the commands; encoder sensing only) and a ``Makefile``.
 
     Returns
     -------
@@ -287,14 +377,21 @@ def export_onboard_c(
     atomic_write_text(out.header, header)
     source = out.source.read_text()
     atomic_write_text(out.source, source + _wrapper_c(step, real_type))
+    files = [out.source, out.header]
+    ex = _example(step) if example else None
+    if ex is not None:
+        files.append(atomic_write_text(out_dir / "main.c", _main_c(step, ex)))
+        files.append(atomic_write_text(out_dir / "Makefile", makefile(step.name)))
     return OnboardCExport(
         out_dir=out_dir,
         name=step.name,
         source=out.source,
         header=out.header,
+        files=tuple(files),
         functions=out.functions,
         state_size=step.state_size,
         n_constants=int(step.constants.size),
         n_signals=step.signals.size,
         real_type=real_type,
+        example=ex,
     )

@@ -22,7 +22,8 @@ def test_onboard_export_names_robot_path_and_command_and_compiles(tmp_path, caps
     args = ["export-c", "--controller", "velocity-ratio", "--onboard", "--path", "ellipse"]
     args += ["--reference", "path", "--params", str(toml), "--out", str(out)]
     assert main(args) == 0
-    assert {p.name for p in out.iterdir()} == {"velocity_ratio.c", "velocity_ratio.h"}
+    names = {"velocity_ratio.c", "velocity_ratio.h", "main.c", "Makefile"}
+    assert {p.name for p in out.iterdir()} == names
     text = capsys.readouterr().out
     assert re.search(r"velocity_ratio_step: state\[\d+\], constants\[\d+\]", text)
     header = _header_text(out / "velocity_ratio.h")
@@ -40,7 +41,7 @@ def test_onboard_export_names_robot_path_and_command_and_compiles(tmp_path, caps
 
 def test_regenerating_command_writes_the_same_files(tmp_path, capsys):
     out = tmp_path / "a"
-    base = ["export-c", "--controller", "hold-ratio", "--onboard", "--path", "circle"]
+    base = ["export-c", "--controller", "hold-ratio", "--onboard", "--no-example"]
     assert main([*base, "--out", str(out)]) == 0
     cmd = re.search(
         r"regenerate with\): (cobot-design export-c .*?)\n \*\n",
@@ -56,6 +57,7 @@ def test_regenerating_command_writes_the_same_files(tmp_path, capsys):
     a, b = (out / "hold_ratio.h").read_text(), (again / "hold_ratio.h").read_text()
     assert a.replace(str(out), "X") == b.replace(str(again), "X")
     assert (out / "hold_ratio.c").read_bytes() == (again / "hold_ratio.c").read_bytes()
+    assert not (again / "main.c").exists()  # --no-example
 
 
 @pytest.mark.parametrize(

@@ -58,3 +58,22 @@ def test_chain_time_indexed_export_names_the_chain(tmp_path):
         text=True,
     )
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+@needs_cc
+def test_main_c_prints_the_commands_of_the_casadi_step(tmp_path):
+    """The board's loop of main.c, compiled, gives the commands of the step in CasADi."""
+    step = onboard_step("ellipse", "velocity-ratio", params=example_chain(3), t_f=0.3)
+    out = export_onboard_c(step, tmp_path)
+    assert {f.name for f in out.files} >= {"main.c", "Makefile"}
+    exe = tmp_path / "example"
+    cmd = [CC, *CFLAGS, "-o", str(exe), str(tmp_path / "main.c"), str(out.source), "-lm"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    run = subprocess.run([str(exe)], capture_output=True, text=True, check=True)
+    got = np.array([[float(v) for v in line.split()] for line in run.stdout.splitlines()])
+    want = out.example["w_s_cmd"]
+    assert got.shape == (want.shape[0], 1 + want.shape[1])
+    np.testing.assert_array_equal(got[:, 0], np.arange(want.shape[0]))
+    assert np.max(np.abs(want)) > 0.1  # the commands are not all zero
+    np.testing.assert_allclose(got[:, 1:], want, rtol=1e-12, atol=1e-12)
