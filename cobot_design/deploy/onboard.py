@@ -118,6 +118,11 @@ class OnboardStep:
         return self.state.size
 
     @property
+    def gains_slice(self) -> slice:
+        """Where the gains sit in :attr:`constants` (``Controller.gain_names`` order)."""
+        return self.prepared.sim.c["gains"]
+
+    @property
     def ideal_velocity(self) -> bool:
         """Whether the step takes measured velocities (ideal velocity sensing)."""
         return self.prepared.sensors.velocity == "ideal"

@@ -19,6 +19,9 @@ only, no heap) holding
       int NAME_step_signals(..., casadi_real signals[NAME_N_SIGNALS]);
       int NAME_step_init(const casadi_real q_meas[N], const casadi_real dq0[N],
                          casadi_real state[NAME_STATE_SIZE]);
+      int NAME_step_with(const casadi_real* k, ...);  /* NAME_step_signals' arguments */
+      int NAME_step_init_with(const casadi_real* k, ...);
+
 
   ``NAME_step`` updates ``state`` in place and writes the speed command (rad/s, clipped
   to the motor's limit) to send and hold until the next sample; ``NAME_step_counts``
@@ -26,6 +29,10 @@ only, no heap) holding
   ``NAME_step_signals`` also writes the controller's signals (velocity estimate,
   reference, unclipped command). With ideal velocity sensing each step takes
   ``dq_meas[N]`` (rad/s) after the angles. All return 0 on success.
+  ``NAME_step_with`` and ``NAME_step_init_with`` take the constants table as their first
+  argument: a copy of ``NAME_default_constants()`` with other gains at
+  ``NAME_GAINS_OFFSET .. + NAME_N_GAINS - 1`` (in ``Controller.gain_names`` order)
+  tunes the controller at run time (e.g. an FMU's tunable parameters).
 
 The header's comment names the robot, the controller and gains, the path, the
 reference mode and the command that regenerates the files. With encoder sensing,
@@ -182,9 +189,12 @@ def _wrapper_c(step: OnboardStep, real_type: str) -> str:
         "",
     ]
     dq_param = "const casadi_real* dq_meas, " if ideal else ""
+    dq_arg = "dq_meas, " if ideal else ""
     L += [
-        f"int {N}_step_signals(const casadi_real* q_meas, {dq_param}casadi_real t, "
-        "casadi_real* state, casadi_real* w_s_cmd, casadi_real* signals) {",
+        f"const casadi_real* {N}_default_constants(void) {{ return {N}_constants; }}",
+        "",
+        f"int {N}_step_with(const casadi_real* k, const casadi_real* q_meas, {dq_param}"
+        "casadi_real t, casadi_real* state, casadi_real* w_s_cmd, casadi_real* signals) {",
         "  int i, a = 0;",
         f"  {N}_arg[a++] = q_meas;",
     ]
@@ -193,11 +203,16 @@ def _wrapper_c(step: OnboardStep, real_type: str) -> str:
     L += [
         f"  {N}_arg[a++] = &t;",
         f"  {N}_arg[a++] = state;",
-        f"  {N}_arg[a] = {N}_constants;",
+        f"  {N}_arg[a] = k;",
         f"  {N}_res[0] = w_s_cmd; {N}_res[1] = {N}_next; {N}_res[2] = signals;",
         f"  if ({core}({N}_arg, {N}_res, {N}_iw, {N}_w, 0)) return 1;",
         f"  for (i = 0; i < {N}_STATE_SIZE; ++i) state[i] = {N}_next[i];",
         "  return 0;",
+        "}",
+        "",
+        f"int {N}_step_signals(const casadi_real* q_meas, {dq_param}casadi_real t, "
+        "casadi_real* state, casadi_real* w_s_cmd, casadi_real* signals) {",
+        f"  return {N}_step_with({N}_constants, q_meas, {dq_arg}t, state, w_s_cmd, signals);",
         "}",
         "",
         f"int {N}_step(const casadi_real* q_meas, {dq_param}casadi_real t, casadi_real* state, "
@@ -213,11 +228,16 @@ def _wrapper_c(step: OnboardStep, real_type: str) -> str:
         f"  return {N}_step(q, {'dq_meas, ' if ideal else ''}t, state, w_s_cmd);",
         "}",
         "",
-        f"int {N}_step_init(const casadi_real* q_meas, const casadi_real* dq0, "
-        "casadi_real* state) {",
-        f"  {N}_arg[0] = q_meas; {N}_arg[1] = dq0; {N}_arg[2] = {N}_constants;",
+        f"int {N}_step_init_with(const casadi_real* k, const casadi_real* q_meas, "
+        "const casadi_real* dq0, casadi_real* state) {",
+        f"  {N}_arg[0] = q_meas; {N}_arg[1] = dq0; {N}_arg[2] = k;",
         f"  {N}_res[0] = state;",
         f"  return {ini}({N}_arg, {N}_res, {N}_iw, {N}_w, 0);",
+        "}",
+        "",
+        f"int {N}_step_init(const casadi_real* q_meas, const casadi_real* dq0, "
+        "casadi_real* state) {",
+        f"  return {N}_step_init_with({N}_constants, q_meas, dq0, state);",
         "}",
         "",
     ]
@@ -229,6 +249,7 @@ def _wrapper_h(step: OnboardStep) -> str:
     ideal = step.ideal_velocity
     dq_param = "const casadi_real* dq_meas, " if ideal else ""
     res = float(step.constants[step.prepared.sim.c["resolution"]][0])
+    gains = step.prepared.sim.c["gains"]
     return "\n".join(
         [
             "",
@@ -248,6 +269,15 @@ def _wrapper_h(step: OnboardStep) -> str:
             "casadi_real* state, casadi_real* w_s_cmd, casadi_real* signals);",
             f"int {N}_step_init(const casadi_real* q_meas, const casadi_real* dq0, "
             "casadi_real* state);",
+            "/* the same with a constants table of the caller's (e.g. a copy with other",
+            f"   gains at {N}_constants[{N}_GAINS_OFFSET .. + {N}_N_GAINS - 1]) */",
+            f"#define {N}_GAINS_OFFSET {gains.start}",
+            f"#define {N}_N_GAINS {gains.stop - gains.start}",
+            f"const casadi_real* {N}_default_constants(void);",
+            f"int {N}_step_with(const casadi_real* k, const casadi_real* q_meas, {dq_param}"
+            "casadi_real t, casadi_real* state, casadi_real* w_s_cmd, casadi_real* signals);",
+            f"int {N}_step_init_with(const casadi_real* k, const casadi_real* q_meas, "
+            "const casadi_real* dq0, casadi_real* state);",
             "",
         ]
     )

@@ -77,3 +77,33 @@ def test_main_c_prints_the_commands_of_the_casadi_step(tmp_path):
     np.testing.assert_array_equal(got[:, 0], np.arange(want.shape[0]))
     assert np.max(np.abs(want)) > 0.1  # the commands are not all zero
     np.testing.assert_allclose(got[:, 1:], want, rtol=1e-12, atol=1e-12)
+
+
+@needs_cc
+def test_step_with_a_constants_table_of_the_callers_tunes_the_gains(tmp_path, step):
+    out = export_onboard_c(step, tmp_path)
+    so = tmp_path / "libstep.so"
+    cmd = [CC, *CFLAGS, "-shared", "-fPIC", "-o", str(so), str(out.source), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    lib = ctypes.CDLL(str(so))
+    pd = ctypes.POINTER(ctypes.c_double)
+    lib.velocity_ratio_default_constants.restype = pd
+    lib.velocity_ratio_step_with.argtypes = [pd, pd, ctypes.c_double, pd, pd, pd]
+    head = out.header.read_text()
+    off = step.gains_slice.start
+    assert f"#define velocity_ratio_GAINS_OFFSET {off}" in head
+    k = np.ctypeslib.as_array(lib.velocity_ratio_default_constants(), (out.n_constants,))
+    np.testing.assert_array_equal(k, step.constants)
+    mine = np.array(step.constants)
+    mine[step.gains_slice] = [0.2, 0.3, 0.01, 0.02]
+    q = np.array(step.prepared.q0) + np.array([2e-3, -1e-3])  # off the start, unsaturated
+    x = np.array(step.state0, dtype=float)
+    w, sig = np.zeros(1), np.zeros(step.signals.size)
+    args = [a.ctypes.data_as(pd) for a in (mine, q)]
+    rest = [a.ctypes.data_as(pd) for a in (x, w, sig)]
+    assert lib.velocity_ratio_step_with(*args, 1e-3, *rest) == 0
+    w_ref, x_ref, _ = step.core(q, 1e-3, step.state0, mine)
+    w_default, _ = step.function(q, 1e-3, step.state0)
+    assert abs(float(w_default)) < 50.0  # not at the speed limit
+    assert abs(float(w_ref) - float(w_default)) > 1e-6  # the gains changed the command
+    assert abs(w[0] - float(w_ref)) <= 1e-12 * max(1.0, abs(w[0]))
