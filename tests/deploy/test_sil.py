@@ -66,3 +66,31 @@ def test_sil_with_ideal_velocity_sensing_passes_the_velocities():
     s = simulate("ellipse", "velocity-ratio", "pusher", **opts)
     assert r.status == s.status == "ok"
     assert np.max(np.abs(r.q - s.q)) <= 1e-9 and np.max(np.abs(r.dq_meas - r.dq)) == 0.0
+
+
+def _expression_curve():
+    import casadi as ca
+
+    from cobot_design.paths.curves import parametric_curve
+
+    return parametric_curve(
+        lambda s: ca.vertcat(0.38 + 0.06 * ca.cos(s), -0.1 + 0.04 * ca.sin(2 * s)),
+        0.0,
+        2 * np.pi,
+        closed=True,
+        t_f=8.0,
+        name="lissajous",
+    )
+
+
+@needs_cc
+@pytest.mark.parametrize("reference", ["time", "path"])
+@pytest.mark.parametrize("path", ["generated:segment:7", "expression"])
+def test_sil_equals_simulate_on_generated_and_parametric_paths(path, reference):
+    curve = _expression_curve() if path == "expression" else path
+    human = "pusher" if reference == "path" else "leader"
+    opts = {"reference": reference, "t_f": 1.0}
+    r = run_sil(curve, "velocity-ratio", human, **opts)
+    s = simulate(curve, "velocity-ratio", human, settings="prototype", **opts)
+    assert r.status == s.status
+    assert np.max(np.abs(r.q - s.q)) <= 1e-9
