@@ -261,34 +261,33 @@ def run_sil_for(
     q_meas, q, dq, X = np.empty(N), np.empty(N), np.empty(N), np.empty(2)
     world.call("sil_measure", [xp, c], [q_meas, q, dq, X])
     state = compiled.init(q_meas, prep.dq0)
-    u, sig = np.empty(G), np.empty(compiled.step.signals.size)
-    yp = np.empty(sim.yp.size)
-    logs = np.full((sim.y.size, n), np.nan)
-    put_p = [(sim.y[k], sim.yp[k]) for k in sim.yp.slices]
-    put_c = [
-        (sim.y[k], compiled.step.signals[k])
-        for k in compiled.step.signals.slices
-        if k in sim.y.slices
-    ]
+    u = np.empty(G)
+    # the signals of each sample written straight into their rows (C-contiguous)
+    yp_all = np.full((n, sim.yp.size), np.nan)
+    sig_all = np.full((n, compiled.step.signals.size), np.nan)
+    seq = np.ascontiguousarray(seq[:n], dtype=float)
     ideal = compiled.step.ideal_velocity
     max_speed = prep.settings["max_joint_speed"]
+    dq_cols = sim.yp["dq"]
     n_valid, diverged = n, None
     for k in range(n):
-        row = np.ascontiguousarray(seq[k], dtype=float)
+        row, yp, sig = seq[k], yp_all[k], sig_all[k]
         world.call("sil_measure", [xp, c], [q_meas, q, dq, X])
         compiled(q_meas, row[0], state, u, sig, dq if ideal else None)
         world.call("sil_plant", [xp, u, c, row], [xp_next, yp])
-        col = logs[:, k]
-        for dst, src in put_p:
-            col[dst] = yp[src]
-        for dst, src in put_c:
-            col[dst] = sig[src]
-        if not (np.isfinite(col).all() and np.abs(yp[sim.yp["dq"]]).max() <= max_speed):
+        speed = float(np.max(np.abs(yp[dq_cols])))
+        if not speed <= max_speed or not np.isfinite(sig).all() or not np.isfinite(yp).all():
             n_valid = k
-            bad = not np.isfinite(col).all()
+            bad = not (np.isfinite(sig).all() and np.isfinite(yp).all())
             diverged = "non-finite state" if bad else f"joint speed above {max_speed:g} rad/s"
             break
         xp, xp_next = xp_next, xp
+    logs = np.full((sim.y.size, n), np.nan)
+    for name in sim.yp.slices:
+        logs[sim.y[name]] = yp_all[:, sim.yp[name]].T
+    for name in compiled.step.signals.slices:
+        if name in sim.y.slices:
+            logs[sim.y[name]] = sig_all[:, compiled.step.signals[name]].T
     run = SimulatorRun(logs, n_valid, diverged, time.perf_counter() - t0, "sil")
     return prep.result(run, gains, human)
 
