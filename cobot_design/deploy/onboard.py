@@ -373,5 +373,7 @@ def onboard_step(
     (['q_meas', 't', 'state'], ['w_s_cmd', 'state_next'])
     """
     args = () if controller is None else (controller,)
+    # only the split halves of the loop are used: no need to compile the loop itself
+    options.setdefault("backend", "vm")
     prep = prepare(path, *args, settings=settings, **options)
     return onboard_step_for(prep, gains, name=name, chain_ik=chain_ik)

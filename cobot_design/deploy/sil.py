@@ -331,5 +331,7 @@ def run_sil(
         What :func:`cobot_design.simulate` rejects.
     """
     args = () if controller is None else (controller,)
+    # only the split halves of the loop are used: no need to compile the loop itself
+    options.setdefault("backend", "vm")
     prep = prepare(path, *args, settings=settings, **options)
     return run_sil_for(prep, gains, human, chain_ik=chain_ik)
