@@ -36,11 +36,16 @@ HUMAN_NAMES = (
     "slow-leader",
 )
 
+#: The tuning methods of ``cobot_design.tuning.method_registry.METHODS``, sorted.
+TUNING_METHODS = ("cma", "coordinate", "gradient", "racing")
+
 #: ``cobot_design.deploy.controller_c.DEFAULT_T_S``: exported controllers' period, s.
 DEFAULT_CONTROLLER_T_S = 1e-3
 
 #: ``cobot_design.simulation.settings.PRESETS``: the run-settings presets, in order.
 SETTINGS_PRESETS = ("prototype", "ideal")
+#: ``cobot_design.simulation.settings.DEFAULT_PRESET``: the settings of every command.
+DEFAULT_SETTINGS_PRESET = "prototype"
 #: The encoder resolution (counts/rev) and velocity-filter cut-off (Hz) of the
 #: ``"prototype"`` preset (``cobot_design.simulation.settings.PRESETS``).
 PROTOTYPE_COUNTS_PER_REV = 16384

@@ -52,14 +52,14 @@ from ..control.registry import get_controller
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment, load_curve
-from ..paths.generate import generated_curve, is_generated
+from ..paths.generate import DURATION_SLACK, generated_curve, is_generated, traversal_duration
 from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.ik_chain import Redundancy, chain_joint_path
 from ..paths.presets import PAPER_EXPERIMENTS
 from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
 from ._compile import ACC_FIELDS
-from .human import Human, get_human
+from .human import Human, HumanModel, get_human
 from .loop import Backend, ReferenceMode, Simulator, SimulatorRun, get_simulator
 from .motor import Motor
 from .result import (
@@ -70,7 +70,7 @@ from .result import (
     run_status,
 )
 from .sensors import Sensors
-from .settings import FLAT_NAMES, PRESETS, ReferenceSettings, RunSettings, preset
+from .settings import DEFAULT_PRESET, FLAT_NAMES, PRESETS, ReferenceSettings, RunSettings, preset
 
 __all__ = [
     "simulate",
@@ -280,7 +280,7 @@ class PreparedRun:
     def initial_vectors(
         self,
         gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
-        human: str | Human | None = None,
+        human: str | HumanModel | None = None,
         q0: Any = None,
         dq0: Any = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -409,7 +409,7 @@ def prepare(
     elbow: int | None = None,
     through_boundary: Boundary | None = None,
     max_joint_speed: float | None = None,
-    completion_tol: float | None = None,
+    end_tol: float | None = None,
     backend: Backend | None = None,
     chunk: int = 1000,
     redundancy: Redundancy | None = None,
@@ -422,7 +422,7 @@ def prepare(
         As in :func:`simulate`; ``q0`` and ``dq0`` become the defaults of
         :meth:`PreparedRun.initial_vectors`.
     start, t_f, T_s, substeps, motor, sensors, reference, elbow, through_boundary,
-    max_joint_speed, completion_tol, backend, redundancy
+    max_joint_speed, end_tol, backend, redundancy
         Overrides of ``settings``, as in :func:`simulate`.
     chunk : int
         Samples per call of the loop when a progress bar is shown (and per chunk of the
@@ -458,10 +458,11 @@ def prepare(
         elbow=elbow,
         through_boundary=through_boundary,
         max_joint_speed=max_joint_speed,
-        completion_tol=completion_tol,
+        end_tol=end_tol,
         backend=backend,
         redundancy=redundancy,
     )
+    run = _task_duration(path, run, [run.human])  # simulate has set it for its human
     chunk = _check_chunk(chunk)
     T_s, substeps, ref = run.timing.T_s, run.timing.substeps, run.reference
     curve = resolve_path(path, run.timing.t_f)
@@ -505,6 +506,7 @@ def prepare(
         substeps=substeps,
         chunk=chunk,
         backend=run.backend,
+        human_law=type(run.human),  # the settings' human's law (simulate sets it)
     )
     seq_rows, ref_key = _reference_inputs(sim, curve, model, jp, ref, T_s, n_samples)
     recorded = {
@@ -516,7 +518,7 @@ def prepare(
         "through_boundary": ref.through_boundary,
         "boundary_s": jp.boundary_s.tolist(),
         "max_joint_speed": run.limits.max_joint_speed,
-        "completion_tol": run.limits.completion_tol,
+        "end_tol": run.limits.end_tol,
         "start": ref.start,
         **({} if redundancy is None else {"redundancy": redundancy}),
     }
@@ -548,8 +550,9 @@ def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any
     ----------
     settings : RunSettings or str, optional
         The base: a :class:`~cobot_design.simulation.settings.RunSettings`, a name of
-        :data:`~cobot_design.simulation.settings.PRESETS`, or ``None`` (``"ideal"``:
-        every default of :func:`simulate`).
+        :data:`~cobot_design.simulation.settings.PRESETS`, or ``None``
+        (:data:`~cobot_design.simulation.settings.DEFAULT_PRESET`, ``"prototype"``: every
+        default of :func:`simulate`).
     **overrides
         The flat keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...);
         ``None`` keeps the base's value.
@@ -565,7 +568,7 @@ def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any
         Unknown preset or setting, or an invalid value, naming it.
     """
     if settings is None:
-        base = PRESETS["ideal"]
+        base = PRESETS[DEFAULT_PRESET]
     elif isinstance(settings, str):
         base = preset(settings)
     elif isinstance(settings, RunSettings):
@@ -573,6 +576,32 @@ def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any
     else:
         raise ValueError(f"settings must be a RunSettings or a preset name, got {settings!r}")
     return base.with_(**overrides)
+
+
+def _task_duration(path: Any, run: RunSettings, humans: Sequence[Any]) -> RunSettings:
+    """``run`` with the default duration of the tuner's scenarios when ``t_f`` is not given.
+
+    A generated path: :func:`~cobot_design.paths.generate.traversal_duration` of the
+    slowest human (1.25 times its predicted traversal time; the path's nominal time left
+    a pusher short of the end), or 1.25 times the nominal time for a human law the
+    prediction does not model (not an impedance :class:`Human`). A path-indexed run on
+    another path: 1.25 times the path's nominal time (a human on its own pace needs
+    slack). Otherwise, or with a
+    ``t_f`` given, ``run`` as it is (the path's own time: 30 s circle, 20 s ellipse).
+    """
+    if run.timing.t_f is not None:
+        return run
+    if is_generated(path):
+        if not humans:
+            return run
+        models = [get_human(h) for h in humans]
+        impedance = [h for h in models if isinstance(h, Human)]
+        if len(impedance) < len(models):  # a law without a speed model
+            return run.with_(t_f=DURATION_SLACK * resolve_path(path).t_f)
+        return run.with_(t_f=max(traversal_duration(str(path), h) for h in impedance))
+    if run.reference.mode == "path":
+        return run.with_(t_f=DURATION_SLACK * resolve_path(path).t_f)
+    return run
 
 
 def _check_chunk(chunk: Any) -> int:
@@ -725,6 +754,7 @@ def _log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple
         substeps=1,
         chunk=1,
         backend="vm",
+        human_law=Human,  # the law sizes the constants only, not the logs or inputs
     )
     Simulator._layouts(stand_in)  # type: ignore[arg-type]  # duck-typed stand-in
     return stand_in.y.size, stand_in.seq.size
@@ -750,7 +780,7 @@ def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) 
 def _inputs(
     prep: PreparedRun,
     gains: Any,
-    human: str | Human | None,
+    human: str | HumanModel | None,
     q0: Any,
     dq0: Any,
     stream: bool = False,
@@ -762,6 +792,13 @@ def _inputs(
     """
     sim, model = prep.sim, prep.model
     human = get_human(prep.run_settings.human if human is None else human)
+    if type(human) is not sim.human_law:
+        raise ValueError(
+            f"human {human.name!r} follows the law {human.law!r}, but this loop was built "
+            f"for {sim.human_law.law!r} (one loop runs one human law): run it in a loop "
+            f"of its own (simulate(human=...) and simulate_batch(humans=...) build the loop "
+            f"of their first human's law)"
+        )
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else _vector("q0", q0, model.n_links, "rad")
     dq_init = prep.dq0 if dq0 is None else _vector("dq0", dq0, model.n_links, "rad/s")
@@ -814,7 +851,7 @@ def _inputs(
 STREAM_SAMPLES = 1 << 18
 
 
-def _streamed_inputs(prep: PreparedRun, human: Human) -> Callable[[int, int], np.ndarray]:
+def _streamed_inputs(prep: PreparedRun, human: HumanModel) -> Callable[[int, int], np.ndarray]:
     """``rows(lo, hi)`` of consecutive blocks: :attr:`PreparedRun.seq_rows` with the noise.
 
     The human's noise is drawn block by block from its one seeded generator
@@ -849,16 +886,16 @@ def _buffer(sim: Simulator, rows: int, log_every: int) -> np.ndarray:
 
 
 def _targets(prep: PreparedRun) -> np.ndarray:
-    """The task-completion test of the figures of merit, for the compiled loop."""
+    """The end-reached test of the figures of merit (``end_tol``), for the compiled loop."""
     _, end, speed_end = _ends(prep.curve)
-    tol = prep.settings["completion_tol"]
+    tol = prep.settings["end_tol"]
     return np.array([end[0], end[1], tol * tol, prep.curve.s1 - tol / max(speed_end, 1e-12)])
 
 
 def _run_one(
     prep: PreparedRun,
     gains: Any,
-    human: str | Human | None,
+    human: str | HumanModel | None,
     q0: Any,
     dq0: Any,
     progress: bool,
@@ -893,7 +930,7 @@ def _run_one(
 def rollout_function(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
-    human: str | Human | None = None,
+    human: str | HumanModel | None = None,
     *,
     q0: Any = None,
     dq0: Any = None,
@@ -1048,7 +1085,7 @@ def _run_metrics(
         }
         return metrics, first_sat
     _, end, speed_end = _ends(curve)
-    tol = prep.settings["completion_tol"]
+    tol = prep.settings["end_tol"]
     metrics = compute_metrics(
         arrays,
         end_point=end,
@@ -1069,7 +1106,7 @@ def _run_metrics(
 def _result_metadata(
     prep: PreparedRun,
     run: SimulatorRun,
-    human: Human,
+    human: HumanModel,
     g_vec: np.ndarray,
     q_init: np.ndarray,
     dq_init: np.ndarray,
@@ -1106,7 +1143,7 @@ def _result_metadata(
 def simulate(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
-    human: str | Human | None = None,
+    human: str | HumanModel | None = None,
     *,
     settings: RunSettings | str | None = None,
     gains: dict[str, float] | Sequence[float] | None = None,
@@ -1123,7 +1160,7 @@ def simulate(
     elbow: int | None = None,
     through_boundary: Boundary | None = None,
     max_joint_speed: float | None = None,
-    completion_tol: float | None = None,
+    end_tol: float | None = None,
     backend: Backend | None = None,
     progress: bool | None = None,
     log_every: int | None = None,
@@ -1134,8 +1171,9 @@ def simulate(
     Every setting of the run comes from ``settings``
     (:class:`~cobot_design.simulation.settings.RunSettings`, where each is documented);
     the keyword arguments after ``q0, dq0`` override single settings (``None``: the
-    settings' value). The defaults below are those of ``RunSettings()``, the
-    ``"ideal"`` preset.
+    settings' value). The defaults below are those of the ``"prototype"`` preset
+    (:data:`~cobot_design.simulation.settings.DEFAULT_PRESET`: encoders, the sensing
+    the default gains were tuned with); ``settings="ideal"`` runs with exact sensing.
 
     Parameters
     ----------
@@ -1162,7 +1200,11 @@ def simulate(
     start : {"auto", "paper", "path"}, optional
         How ``q0`` is chosen when not given (module docstring; default ``"auto"``).
     t_f : float, optional
-        Duration, s (the path's, by default: 30 s circle, 20 s ellipse).
+        Duration, s, by default that of the tuner's scenarios: the path's (30 s circle,
+        20 s ellipse, 20 s a waypoint file), times 1.25 for a path-indexed reference; for
+        a generated path the time the human needs to cover it with that slack
+        (:func:`~cobot_design.paths.generate.traversal_duration`), so a pusher has time
+        to finish.
     T_s : float, optional
         Controller sample period, s (1 ms).
     substeps : int, optional
@@ -1170,7 +1212,8 @@ def simulate(
     motor : Motor, optional
         Servo and limits (first order 10 ms, 100 rad/s, 1e4 rad/s^2).
     sensors : Sensors, optional
-        Ideal by default; the ``"prototype"`` preset has ``Sensors.encoder(16384, 30)``.
+        The settings' (the ``"prototype"`` preset's ``Sensors.encoder(16384, 30)``);
+        ``Sensors.ideal()`` (or ``settings="ideal"``) for exact angles and velocities.
     reference : {"time", "path"}, optional
         Time-indexed (the paper's, default) or path-indexed joint reference.
     elbow : {1, -1}, optional
@@ -1181,7 +1224,7 @@ def simulate(
         for N > 2 the redundancy resolution decides, :mod:`cobot_design.paths.ik_chain`).
     max_joint_speed : float, optional
         Joint speed beyond which the run counts as diverged, rad/s (50).
-    completion_tol : float, optional
+    end_tol : float, optional
         Distance to the path's end counted as reaching it, m (5 mm).
     backend : {"auto", "compiled", "vm"}, optional
         Compiled C (default when a compiler exists) or CasADi's virtual machine.
@@ -1227,12 +1270,14 @@ def simulate(
         elbow=elbow,
         through_boundary=through_boundary,
         max_joint_speed=max_joint_speed,
-        completion_tol=completion_tol,
+        end_tol=end_tol,
         backend=backend,
         progress=progress,
         redundancy=redundancy,
         log_every=log_every,
+        human=human,  # its law is part of the loop's structure
     )
+    run = _task_duration(path, run, [run.human if human is None else human])
     prep = prepare(
         path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
     )
@@ -1245,7 +1290,7 @@ def simulate(
 def simulate_batch(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
-    humans: str | Human | Sequence[str | Human] | None = None,
+    humans: str | HumanModel | Sequence[str | HumanModel] | None = None,
     *,
     gains: Sequence[Any] | np.ndarray | None = None,
     q0s: Sequence[Any] | np.ndarray | None = None,
@@ -1292,13 +1337,27 @@ def simulate_batch(
     overrides.pop("progress", None)
     if n_runs is not None:  # -1 returned [], 2.5 ran 2, 10**9 ran out of memory first
         n_runs = positive_int("n_runs", n_runs)
+    # the first human's law is the loop's (a batch of several laws is refused per run)
+    first = humans if isinstance(humans, (str, HumanModel)) else None
+    if isinstance(humans, Sequence) and not isinstance(humans, str) and len(humans):
+        first = humans[0]
     run = resolve_settings(
         settings,
+        human=first,
         log_every=log_every,
         progress=False,
         **{k: v for k, v in overrides.items() if k in FLAT_NAMES},
     )
     log_every = run.logging.log_every
+    run = _task_duration(
+        path,
+        run,
+        [run.human]
+        if humans is None
+        else [humans]
+        if isinstance(humans, (str, HumanModel))
+        else list(humans),
+    )
     prep = prepare(
         path,
         controller,
@@ -1310,7 +1369,7 @@ def simulate_batch(
     lengths = {
         name: len(v)
         for name, v in (("humans", humans), ("gains", gains), ("q0s", q0s))
-        if v is not None and not isinstance(v, (str, Human))
+        if v is not None and not isinstance(v, (str, HumanModel))
     }
     if n_runs is not None:
         lengths["n_runs"] = n_runs
@@ -1320,7 +1379,7 @@ def simulate_batch(
     workers = (os.cpu_count() or 1) if workers is None else positive_int("workers", workers)
     threaded = prep.sim.compiled is not None and workers > 1 and n > 1
     _check_budget(prep, n, workers if threaded else 1, log_every)  # before any list of n
-    hs = [humans] * n if isinstance(humans, (str, Human)) else list(humans)
+    hs = [humans] * n if isinstance(humans, (str, HumanModel)) else list(humans)
     gs = [None] * n if gains is None else list(gains)
     qs = [None] * n if q0s is None else list(q0s)
     runs = list(zip(gs, hs, qs, strict=True))

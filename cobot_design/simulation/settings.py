@@ -10,7 +10,8 @@ integrates and records. They are grouped in small frozen dataclasses,
 - ``human``: the operator model, a :class:`.Human` (itself frozen and validated);
 - :class:`ReferenceSettings`: reference indexing, elbow branch, boundary handling,
   choice of the initial pose;
-- :class:`LimitSettings`: divergence speed and completion tolerance;
+- :class:`LimitSettings`: divergence speed and the end tolerance ``end_tol``
+  (:mod:`.vocabulary`);
 - :class:`LoggingSettings`: log decimation and the progress bar;
 
 held by one :class:`RunSettings`, with the loop ``backend``. Each is checked when it is
@@ -19,16 +20,23 @@ made (a ``ValueError`` naming the field and the value), derived with
 :func:`dataclasses.replace`, written to TOML (:meth:`RunSettings.to_toml`,
 :func:`save_settings`) and read back (:func:`load_settings`), equal after the round trip.
 
-The named presets (:data:`PRESETS`, :func:`preset`) are defined here and only here:
+The named presets (:data:`PRESETS`, :func:`preset`) are defined here and only here; their
+sensing is a named :class:`SensingSettings` of :data:`SENSING_PRESETS`, the one registry
+of sensing presets (:func:`register_sensing` adds to it; tuning scenarios and the
+experiments read it):
 
-``"ideal"``
-    Exact angles and velocities, controller at 1 kHz, the default first-order 10 ms
-    motor servo limited to 100 rad/s and 1e4 rad/s^2: ``RunSettings()``.
-``"prototype"``
+``"prototype"`` (:data:`DEFAULT_PRESET`: the default of every run)
     As ``"ideal"`` with 16384 counts/rev encoders and velocities by backward
     difference through a first-order 30 Hz low-pass filter (an assumption of this
     toolbox: the paper describes optical encoders on the links and velocities
-    "computed via numerical processing", nothing more).
+    "computed via numerical processing", nothing more). :func:`~cobot_design.simulate`,
+    the command line, the tuner's scenarios and the reproduction all start from it, so a
+    run sees the sensing its default gains were tuned for. (A settings *file* lists its
+    values against ``RunSettings()``, :meth:`RunSettings.from_dict`.)
+``"ideal"``
+    Exact angles and velocities, controller at 1 kHz, the default first-order 10 ms
+    motor servo limited to 100 rad/s and 1e4 rad/s^2: ``RunSettings()`` (the dataclass
+    defaults; ask for it by name, ``settings="ideal"``).
 
 Every simulated result records the settings it ran with (``metadata["run_settings"]``,
 :func:`settings_of` reads them back, also from a result saved before they were
@@ -52,9 +60,10 @@ import numpy as np
 from .._io import atomic_write_text, read_text_file
 from .._validate import positive, positive_int, real_array
 from ._lti import is_lti, python_control
-from .human import HUMANS, Human, get_human
+from .human import HUMANS, Human, HumanModel, get_human, human_from_description
 from .motor import Motor
 from .sensors import Sensors
+from .vocabulary import END_TOL_M, read_renamed
 
 __all__ = [
     "TimingSettings",
@@ -66,7 +75,11 @@ __all__ = [
     "RunSettings",
     "PRESETS",
     "PRESET_NAMES",
+    "DEFAULT_PRESET",
     "preset",
+    "SENSING_PRESETS",
+    "register_sensing",
+    "get_sensing",
     "load_settings",
     "save_settings",
     "settings_of",
@@ -355,22 +368,24 @@ class ReferenceSettings:
 
 @dataclass(frozen=True)
 class LimitSettings:
-    """When a run counts as diverged and as completed.
+    """When a run counts as diverged and as having reached the path's end.
 
     Parameters
     ----------
     max_joint_speed : float
         Joint speed beyond which the run counts as diverged, rad/s.
-    completion_tol : float
-        Distance to the path's end counted as reaching it, m.
+    end_tol : float
+        Distance to the path's end counted as reaching it (the metric ``end_reached``;
+        :mod:`.vocabulary`), m (default 5 mm). The old name ``completion_tol`` is read
+        from files with a warning.
     """
 
     max_joint_speed: float = 50.0
-    completion_tol: float = 5e-3
+    end_tol: float = END_TOL_M
 
     def __post_init__(self) -> None:
         _set(self, "max_joint_speed", _positive("max_joint_speed", self.max_joint_speed))
-        _set(self, "completion_tol", _positive("completion_tol", self.completion_tol))
+        _set(self, "end_tol", _positive("end_tol", self.end_tol))
 
 
 @dataclass(frozen=True)
@@ -410,7 +425,7 @@ FLAT_NAMES: dict[str, tuple[str | None, str]] = {
     "start": ("reference", "start"),
     "redundancy": ("reference", "redundancy"),
     "max_joint_speed": ("limits", "max_joint_speed"),
-    "completion_tol": ("limits", "completion_tol"),
+    "end_tol": ("limits", "end_tol"),
     "log_every": ("logging", "log_every"),
     "progress": ("logging", "progress"),
     "backend": (None, "backend"),
@@ -420,7 +435,7 @@ _GROUPS: dict[str, type] = {
     "timing": TimingSettings,
     "sensing": SensingSettings,
     "motor": MotorSettings,
-    "human": Human,
+    "human": HumanModel,
     "reference": ReferenceSettings,
     "limits": LimitSettings,
     "logging": LoggingSettings,
@@ -456,7 +471,7 @@ class RunSettings:
     timing: TimingSettings = field(default_factory=TimingSettings)
     sensing: SensingSettings = field(default_factory=SensingSettings)
     motor: MotorSettings = field(default_factory=MotorSettings)
-    human: Human = field(default_factory=Human)
+    human: HumanModel = field(default_factory=Human)
     reference: ReferenceSettings = field(default_factory=ReferenceSettings)
     limits: LimitSettings = field(default_factory=LimitSettings)
     logging: LoggingSettings = field(default_factory=LoggingSettings)
@@ -551,7 +566,10 @@ class RunSettings:
         ----------
         data : mapping
             Optional ``preset`` (a name of :data:`PRESETS`, the base; default
-            ``"ideal"``), ``backend`` and tables ``timing``, ``sensing``, ``motor``,
+            ``"ideal"``, the dataclass defaults, against which :meth:`to_dict` leaves
+            ``None`` entries out, so a written file reads back equal; a hand-written
+            file starts from the encoders with ``preset = "prototype"``), ``backend``
+            and tables ``timing``, ``sensing``, ``motor``,
             ``human``, ``reference``, ``limits``, ``logging`` of the fields of each
             group; missing fields keep the base's values. A ``human`` table whose
             ``name`` is a preset of :data:`~cobot_design.simulation.HUMANS` starts from
@@ -586,6 +604,11 @@ class RunSettings:
             table = data[group]
             if not isinstance(table, Mapping):
                 raise ValueError(f"{source}: [{group}] must be a table, got {table!r}")
+            table = read_renamed(table, f"{source} [{group}]")
+            if group == "human":  # the fields of the named model's law
+                hname = table.get("name", base.human.name)
+                start = HUMANS[hname] if hname in HUMANS else base.human
+                kind = type(start)
             allowed = [f.name for f in fields(kind)]
             for key in table:
                 if key not in allowed:
@@ -598,8 +621,6 @@ class RunSettings:
             }
             try:
                 if group == "human":
-                    hname = values.get("name", base.human.name)
-                    start = HUMANS[hname] if hname in HUMANS else base.human
                     changes[group] = dataclasses.replace(start, **values)
                 else:
                     changes[group] = dataclasses.replace(getattr(base, group), **values)
@@ -660,7 +681,7 @@ class RunSettings:
         dict
             ``T_s``, ``t_f``, ``substeps``, ``sensors`` (:class:`.Sensors`), ``motor``
             (:class:`.Motor`), ``human`` (:class:`.Human`), ``reference``, ``elbow``,
-            ``through_boundary``, ``start``, ``max_joint_speed``, ``completion_tol``,
+            ``through_boundary``, ``start``, ``max_joint_speed``, ``end_tol``,
             ``log_every``, ``progress``, ``backend``.
         """
         out: dict[str, Any] = {}
@@ -707,14 +728,84 @@ def _toml_value(value: Any) -> str:
     return repr(v)
 
 
+#: The sensing presets by name, the one registry of them (module notes;
+#: :func:`register_sensing` adds to it).
+SENSING_PRESETS: dict[str, SensingSettings] = {
+    "prototype": SensingSettings(counts_per_rev=16384, velocity="difference", cutoff_hz=30.0),
+    "ideal": SensingSettings(),
+}
+
+
+def register_sensing(
+    name: str, sensing: SensingSettings, *, overwrite: bool = False
+) -> SensingSettings:
+    """Add a named sensing preset to :data:`SENSING_PRESETS`.
+
+    Tuning scenarios (``sensing = "name"``) and the experiments' sensing presets read
+    the registry.
+
+    Parameters
+    ----------
+    name : str
+        Its name.
+    sensing : SensingSettings
+        Encoder resolution and velocity estimate.
+    overwrite : bool
+        Replace a preset already registered under ``name``.
+
+    Returns
+    -------
+    SensingSettings
+        ``sensing``.
+
+    Raises
+    ------
+    ValueError
+        Not a :class:`SensingSettings`, or the name is taken (and not ``overwrite``).
+    """
+    if not isinstance(sensing, SensingSettings):
+        raise ValueError(f"sensing preset {name!r} must be a SensingSettings, got {sensing!r}")
+    if name in SENSING_PRESETS and not overwrite:
+        raise ValueError(f"sensing preset {name!r} is already registered")
+    SENSING_PRESETS[name] = sensing
+    return sensing
+
+
+def get_sensing(name: str, where: str = "sensing") -> SensingSettings:
+    """The sensing preset ``name`` of :data:`SENSING_PRESETS`.
+
+    Parameters
+    ----------
+    name : str
+        A registered name.
+    where : str
+        The field named in the message.
+
+    Returns
+    -------
+    SensingSettings
+
+    Raises
+    ------
+    ValueError
+        Unknown name, listing the registered ones.
+    """
+    try:
+        return SENSING_PRESETS[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"{where} must be one of {sorted(SENSING_PRESETS)}, got {name!r}"
+        ) from None
+
+
 #: The named presets, defined here only (module notes).
 PRESETS: dict[str, RunSettings] = {
-    "prototype": RunSettings(
-        sensing=SensingSettings(counts_per_rev=16384, velocity="difference", cutoff_hz=30.0)
-    ),
-    "ideal": RunSettings(),
+    "prototype": RunSettings(sensing=SENSING_PRESETS["prototype"]),
+    "ideal": RunSettings(sensing=SENSING_PRESETS["ideal"]),
 }
 PRESET_NAMES = tuple(PRESETS)
+#: The preset every run starts from unless told otherwise (module notes).
+DEFAULT_PRESET = "prototype"
 
 
 def preset(name: str, **changes: Any) -> RunSettings:
@@ -822,18 +913,15 @@ def settings_of(result: Any) -> RunSettings:
                 0.01, mot["speed_limit"], mot["accel_limit"], tuple(num), tuple(den)
             )
         )
-        human: dict[str, Any] = {
-            k: tuple(v) if isinstance(v, list) else v for k, v in md["human"].items()
-        }
         return RunSettings(
             timing=TimingSettings(md["T_s"], md["t_f"], md["substeps"]),
             sensing=SensingSettings(sens["counts_per_rev"], sens["velocity"], filt),
             motor=motor,
-            human=Human(**human),
+            human=human_from_description(md["human"]),
             reference=ReferenceSettings(
                 md["reference"], md["elbow"], md["through_boundary"], md["start"]
             ),
-            limits=LimitSettings(md["max_joint_speed"], md["completion_tol"]),
+            limits=LimitSettings(md["max_joint_speed"], md["end_tol"]),
             logging=LoggingSettings(md.get("log_every", 1)),
             backend=md.get("backend", "auto"),
         )

@@ -136,6 +136,7 @@ from ..simulation import prepare
 from ._epigraph import Epigraph, cvar_k
 from ._sensitivity import BUILD_LOCK, initial_accumulators, sensitivity
 from .engines import Engine, get_engine
+from .method_registry import register_method
 from .methods import TuningResult, fingerprint
 from .problem import TuningProblem
 from .requirements import Requirements
@@ -625,7 +626,7 @@ class _GradientRun:
         for i, r in enumerate(res):
             if r["n_done"] < r["n"]:  # diverged: the requirements' finite penalty, flat
                 prog = min(max(float(r["progress"]), 0.0), 1.0)
-                c[i] = req.divergence_penalty + req.w_completion * (1.0 - prog)
+                c[i] = req.divergence_penalty + req.w_uncovered * (1.0 - prog)
                 g[i] = 1.0
                 continue
             c[i], g[i] = r["cost"], r["constraint"]
@@ -854,3 +855,10 @@ def gradient_method(
     finally:
         run.close()
     return run.result(message)
+
+
+register_method(
+    "gradient",
+    gradient_method,
+    summary="SLSQP on the smooth surrogate with exact gradients through the rollout",
+)
