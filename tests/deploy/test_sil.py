@@ -48,12 +48,12 @@ def test_sil_equals_simulate(path, reference, links):
 @needs_cc
 def test_sil_with_other_gains_differs_from_the_defaults():
     """The gains reach the C step (a SIL run that ignored them would equal the default)."""
+    gains = [0.2, 0.2, 0.01, 0.01]
     base = run_sil("circle", "velocity-ratio", "leader", t_f=0.5)
-    other = run_sil("circle", "velocity-ratio", "leader", t_f=0.5, gains=[0.2, 0.2, 0.01, 0.01])
+    other = run_sil("circle", "velocity-ratio", "leader", t_f=0.5, gains=gains)
     ref = simulate(
-        "circle", "velocity-ratio", "leader", settings="prototype", t_f=0.5,
-        gains=[0.2, 0.2, 0.01, 0.01],
-    )  # fmt: skip
+        "circle", "velocity-ratio", "leader", settings="prototype", t_f=0.5, gains=gains
+    )
     assert np.max(np.abs(other.q - ref.q)) <= 1e-9
     assert np.max(np.abs(other.w_s_cmd - base.w_s_cmd)) > 1e-3
 
