@@ -272,6 +272,7 @@ def _projection_iterations(jp: ChainJointPath) -> int:
         s += [np.clip(b - d, c.s0, c.s1), np.clip(b + d, c.s0, c.s1)]
     u = np.concatenate(s)
     L = np.array([link.length for link in jp.params.to_chain().links], dtype=float)
+    assert jp.spline is not None
     q = np.asarray(jp.spline(u), dtype=float)
     X = c.P(u)
     reach = float(L.sum())
@@ -315,10 +316,9 @@ def _project(jp: ChainJointPath, guide: ca.SX, X: ca.SX, iterations: int) -> ca.
     n, reach = len(L), float(sum(L))
     q = guide
     for _ in range(iterations):
-        phi, acc = [], 0.0
-        for i in range(n):
-            acc = q[i] if i == 0 else acc + q[i]
-            phi.append(acc)
+        phi = [q[0]]
+        for i in range(1, n):
+            phi.append(phi[-1] + q[i])
         cx = [L[i] * ca.cos(phi[i]) for i in range(n)]
         sy = [L[i] * ca.sin(phi[i]) for i in range(n)]
         fx, fy = cx[0], sy[0]
@@ -326,10 +326,10 @@ def _project(jp: ChainJointPath, guide: ca.SX, X: ca.SX, iterations: int) -> ca.
             fx, fy = fx + cx[i], fy + sy[i]
         r0, r1 = X[0] - fx, X[1] - fy
         err = ca.sqrt(r0 * r0 + r1 * r1)
-        c_suf, s_suf = [None] * n, [None] * n  # suffix sums: column j of the Jacobian
-        c_suf[n - 1], s_suf[n - 1] = cx[n - 1], sy[n - 1]
+        c_suf, s_suf = [cx[n - 1]], [sy[n - 1]]  # suffix sums: column j of the Jacobian
         for j in range(n - 2, -1, -1):
-            c_suf[j], s_suf[j] = cx[j] + c_suf[j + 1], sy[j] + s_suf[j + 1]
+            c_suf.insert(0, cx[j] + c_suf[0])
+            s_suf.insert(0, sy[j] + s_suf[0])
         a = [-s_suf[j] for j in range(n)]
         b = c_suf
         mu2 = err * reach

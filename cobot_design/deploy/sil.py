@@ -40,7 +40,7 @@ from .._threads import CASADI_LOCK
 from ..codegen.c_export import silence_unused_parameters
 from ..simulation import PreparedRun, SimulationResult, _cache, prepare
 from ..simulation._compile import cache_key, cflags, find_compiler, verified_library
-from ..simulation.human import Human
+from ..simulation.human import HumanModel
 from ..simulation.loop import SimulatorRun
 from .onboard import OnboardStep, onboard_step_for
 from .onboard_c import export_onboard_c
@@ -219,7 +219,7 @@ class _World:
 def run_sil_for(
     prep: PreparedRun,
     gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
-    human: str | Human | None = None,
+    human: str | HumanModel | None = None,
     *,
     compiled: CompiledStep | None = None,
     chain_ik: ChainIK = "exact",
@@ -232,7 +232,7 @@ def run_sil_for(
         From :func:`cobot_design.simulation.prepare`.
     gains : dict or array_like, optional
         Controller gains (the controller's defaults otherwise).
-    human : str or Human, optional
+    human : str or HumanModel, optional
         The human (default: the settings').
     compiled : CompiledStep, optional
         A step compiled for ``prep`` and ``gains`` (compiled here by default).
@@ -295,7 +295,7 @@ def run_sil_for(
 def run_sil(
     path: Any = "circle",
     controller: Any = None,
-    human: str | Human | None = None,
+    human: str | HumanModel | None = None,
     *,
     gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
     settings: Any = "prototype",

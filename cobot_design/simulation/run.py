@@ -319,7 +319,7 @@ class PreparedRun:
         self,
         run: SimulatorRun,
         gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
-        human: str | Human | None = None,
+        human: str | HumanModel | None = None,
     ) -> SimulationResult:
         """The result of a run of this structure driven outside :meth:`Simulator.run`.
 
@@ -339,9 +339,9 @@ class PreparedRun:
         -------
         SimulationResult
         """
-        human = get_human(self.run_settings.human if human is None else human)
-        _, _, _, g_vec, human, q_init, dq_init, s_h0, X0 = _inputs(self, gains, human, None, None)
-        return _make_result(self, run, human, g_vec, q_init, dq_init, s_h0, X0)
+        model = get_human(self.run_settings.human if human is None else human)
+        _, _, _, g_vec, model, q_init, dq_init, s_h0, X0 = _inputs(self, gains, model, None, None)
+        return _make_result(self, run, model, g_vec, q_init, dq_init, s_h0, X0)
 
     def step_function(self) -> Any:
         """One sample of the loop, ``casadi.Function`` ``(z, c, seq) -> (z_next, y)``.
