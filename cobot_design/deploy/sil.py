@@ -40,7 +40,7 @@ from .._threads import CASADI_LOCK
 from ..codegen.c_export import silence_unused_parameters
 from ..simulation import PreparedRun, SimulationResult, _cache, prepare
 from ..simulation._compile import cache_key, cflags, find_compiler, verified_library
-from ..simulation.human import Human
+from ..simulation.human import HumanModel
 from ..simulation.loop import SimulatorRun
 from .onboard import OnboardStep, onboard_step_for
 from .onboard_c import export_onboard_c
@@ -219,7 +219,7 @@ class _World:
 def run_sil_for(
     prep: PreparedRun,
     gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
-    human: str | Human | None = None,
+    human: str | HumanModel | None = None,
     *,
     compiled: CompiledStep | None = None,
     chain_ik: ChainIK = "exact",
@@ -232,7 +232,7 @@ def run_sil_for(
         From :func:`cobot_design.simulation.prepare`.
     gains : dict or array_like, optional
         Controller gains (the controller's defaults otherwise).
-    human : str or Human, optional
+    human : str or HumanModel, optional
         The human (default: the settings').
     compiled : CompiledStep, optional
         A step compiled for ``prep`` and ``gains`` (compiled here by default).
@@ -261,34 +261,33 @@ def run_sil_for(
     q_meas, q, dq, X = np.empty(N), np.empty(N), np.empty(N), np.empty(2)
     world.call("sil_measure", [xp, c], [q_meas, q, dq, X])
     state = compiled.init(q_meas, prep.dq0)
-    u, sig = np.empty(G), np.empty(compiled.step.signals.size)
-    yp = np.empty(sim.yp.size)
-    logs = np.full((sim.y.size, n), np.nan)
-    put_p = [(sim.y[k], sim.yp[k]) for k in sim.yp.slices]
-    put_c = [
-        (sim.y[k], compiled.step.signals[k])
-        for k in compiled.step.signals.slices
-        if k in sim.y.slices
-    ]
+    u = np.empty(G)
+    # the signals of each sample written straight into their rows (C-contiguous)
+    yp_all = np.full((n, sim.yp.size), np.nan)
+    sig_all = np.full((n, compiled.step.signals.size), np.nan)
+    seq = np.ascontiguousarray(seq[:n], dtype=float)
     ideal = compiled.step.ideal_velocity
     max_speed = prep.settings["max_joint_speed"]
+    dq_cols = sim.yp["dq"]
     n_valid, diverged = n, None
     for k in range(n):
-        row = np.ascontiguousarray(seq[k], dtype=float)
+        row, yp, sig = seq[k], yp_all[k], sig_all[k]
         world.call("sil_measure", [xp, c], [q_meas, q, dq, X])
         compiled(q_meas, row[0], state, u, sig, dq if ideal else None)
         world.call("sil_plant", [xp, u, c, row], [xp_next, yp])
-        col = logs[:, k]
-        for dst, src in put_p:
-            col[dst] = yp[src]
-        for dst, src in put_c:
-            col[dst] = sig[src]
-        if not (np.isfinite(col).all() and np.abs(yp[sim.yp["dq"]]).max() <= max_speed):
+        speed = float(np.max(np.abs(yp[dq_cols])))
+        if not speed <= max_speed or not np.isfinite(sig).all() or not np.isfinite(yp).all():
             n_valid = k
-            bad = not np.isfinite(col).all()
+            bad = not (np.isfinite(sig).all() and np.isfinite(yp).all())
             diverged = "non-finite state" if bad else f"joint speed above {max_speed:g} rad/s"
             break
         xp, xp_next = xp_next, xp
+    logs = np.full((sim.y.size, n), np.nan)
+    for name in sim.yp.slices:
+        logs[sim.y[name]] = yp_all[:, sim.yp[name]].T
+    for name in compiled.step.signals.slices:
+        if name in sim.y.slices:
+            logs[sim.y[name]] = sig_all[:, compiled.step.signals[name]].T
     run = SimulatorRun(logs, n_valid, diverged, time.perf_counter() - t0, "sil")
     return prep.result(run, gains, human)
 
@@ -296,7 +295,7 @@ def run_sil_for(
 def run_sil(
     path: Any = "circle",
     controller: Any = None,
-    human: str | Human | None = None,
+    human: str | HumanModel | None = None,
     *,
     gains: dict[str, float] | Sequence[float] | np.ndarray | None = None,
     settings: Any = "prototype",
@@ -332,5 +331,7 @@ def run_sil(
         What :func:`cobot_design.simulate` rejects.
     """
     args = () if controller is None else (controller,)
+    # only the split halves of the loop are used: no need to compile the loop itself
+    options.setdefault("backend", "vm")
     prep = prepare(path, *args, settings=settings, **options)
     return run_sil_for(prep, gains, human, chain_ik=chain_ik)

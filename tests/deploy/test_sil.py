@@ -48,11 +48,49 @@ def test_sil_equals_simulate(path, reference, links):
 @needs_cc
 def test_sil_with_other_gains_differs_from_the_defaults():
     """The gains reach the C step (a SIL run that ignored them would equal the default)."""
+    gains = [0.2, 0.2, 0.01, 0.01]
     base = run_sil("circle", "velocity-ratio", "leader", t_f=0.5)
-    other = run_sil("circle", "velocity-ratio", "leader", t_f=0.5, gains=[0.2, 0.2, 0.01, 0.01])
+    other = run_sil("circle", "velocity-ratio", "leader", t_f=0.5, gains=gains)
     ref = simulate(
-        "circle", "velocity-ratio", "leader", settings="prototype", t_f=0.5,
-        gains=[0.2, 0.2, 0.01, 0.01],
-    )  # fmt: skip
+        "circle", "velocity-ratio", "leader", settings="prototype", t_f=0.5, gains=gains
+    )
     assert np.max(np.abs(other.q - ref.q)) <= 1e-9
     assert np.max(np.abs(other.w_s_cmd - base.w_s_cmd)) > 1e-3
+
+
+@needs_cc
+def test_sil_with_ideal_velocity_sensing_passes_the_velocities():
+    """Ideal sensing: the C step takes the measured velocities as its second input."""
+    opts = {"reference": "path", "t_f": 0.5, "settings": "ideal"}
+    r = run_sil("ellipse", "velocity-ratio", "pusher", **opts)
+    s = simulate("ellipse", "velocity-ratio", "pusher", **opts)
+    assert r.status == s.status == "ok"
+    assert np.max(np.abs(r.q - s.q)) <= 1e-9 and np.max(np.abs(r.dq_meas - r.dq)) == 0.0
+
+
+def _expression_curve():
+    import casadi as ca
+
+    from cobot_design.paths.curves import parametric_curve
+
+    return parametric_curve(
+        lambda s: ca.vertcat(0.38 + 0.06 * ca.cos(s), -0.1 + 0.04 * ca.sin(2 * s)),
+        0.0,
+        2 * np.pi,
+        closed=True,
+        t_f=8.0,
+        name="lissajous",
+    )
+
+
+@needs_cc
+@pytest.mark.parametrize("reference", ["time", "path"])
+@pytest.mark.parametrize("path", ["generated:segment:7", "expression"])
+def test_sil_equals_simulate_on_generated_and_parametric_paths(path, reference):
+    curve = _expression_curve() if path == "expression" else path
+    human = "pusher" if reference == "path" else "leader"
+    opts = {"reference": reference, "t_f": 1.0}
+    r = run_sil(curve, "velocity-ratio", human, **opts)
+    s = simulate(curve, "velocity-ratio", human, settings="prototype", **opts)
+    assert r.status == s.status
+    assert np.max(np.abs(r.q - s.q)) <= 1e-9
