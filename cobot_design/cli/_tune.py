@@ -22,12 +22,15 @@ continues from it (refused if the configuration changed).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import hashlib
 import json
 import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable
+import warnings
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -47,6 +50,21 @@ OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png", "
 CHECKPOINT = "checkpoint.json"
 #: Largest checkpoint read by --resume, bytes (a long CMA-ES run writes a few MB).
 MAX_CHECKPOINT_BYTES = 256 << 20
+#: The checkpoint layout this version writes and reads (3: with its ``checksum``).
+CHECKPOINT_VERSION = 3
+
+
+def _checksum(ck: dict[str, Any]) -> str:
+    """SHA-256 of a checkpoint's JSON content, its ``checksum`` field left out.
+
+    Computed over the content as read back (sorted keys, the float text JSON round-trips
+    exactly), so an edit or a damaged copy that still parses is detected on --resume. It
+    is not a signature: whoever can write the file can write a matching sum; what a
+    resumed run reports is re-simulated (:mod:`cobot_design.tuning._resume`).
+    """
+    body = {k: v for k, v in ck.items() if k != "checksum"}
+    text = json.dumps(body, sort_keys=True, allow_nan=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -121,6 +139,22 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
             raise ValueError(f"--resume: {exc}") from None
         if not isinstance(data, dict) or not isinstance(data.get("states"), dict):
             raise ValueError(f"--resume: {ck} is not a tune checkpoint")
+        if data.get("version") != CHECKPOINT_VERSION or "checksum" not in data:
+            raise ValueError(
+                f"--resume: {ck} was written by another version of cobot-design "
+                f"(checkpoint version {data.get('version')!r}, this one reads "
+                f"{CHECKPOINT_VERSION}); start afresh in another folder"
+            )
+        if data["checksum"] != _checksum(data):
+            raise ValueError(
+                f"--resume: {ck} does not match its checksum: it was edited or damaged "
+                f"after it was written; start afresh in another folder"
+            )
+        for s, state in data["states"].items():
+            if not isinstance(state, dict):
+                raise ValueError(
+                    f"--resume: {ck}: states[{s!r}] must be an object, got {type(state).__name__}"
+                )
         return data
     found = [f for f in (CHECKPOINT, *OUTPUTS) if (out / f).exists()]
     if found:
@@ -424,7 +458,7 @@ def _checkpointer(
         bar.update(info["n_simulations"] - bar.n)
         bar.set_postfix(evals=info["nfev"], best=f"{info['best_fun']:.4g}", refresh=False)
         ck = {
-            "version": 2,
+            "version": CHECKPOINT_VERSION,
             "config": str(job.args.config),
             "config_digest": job.digest,
             "controller": cfg.controller,
@@ -441,9 +475,34 @@ def _checkpointer(
             "elapsed_s": info["elapsed_s"],
             "states": states,
         }
-        atomic_write_text(job.checkpoint, _json(ck))
+        text = _json(ck)
+        body = json.loads(text)  # the content as --resume reads it back
+        body["checksum"] = _checksum(body)
+        atomic_write_text(job.checkpoint, _json(body))
 
     return callback
+
+
+@contextlib.contextmanager
+def _resume_warnings(checkpoint: Path) -> Iterator[None]:
+    """Print each :class:`~cobot_design.tuning.ResumeStateWarning` as one stderr line.
+
+    A recorded value that did not re-simulate to itself (an edited checkpoint) is
+    replaced by the true one and said so, naming the checkpoint; other warnings pass on.
+    """
+    from ..tuning import ResumeStateWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ResumeStateWarning)
+        try:
+            yield
+        finally:
+            for w in caught:
+                if issubclass(w.category, ResumeStateWarning):
+                    line = f"cobot-design tune: warning: {checkpoint}: {w.message}"
+                    print(line, file=sys.stderr)
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def _search(
@@ -457,7 +516,8 @@ def _search(
     results: dict[str, TuningResult] = {}
     for s, problem in job.problems.items():
         state = states.setdefault(s, {})
-        replayed = len(state.get("iterations", []))
+        recorded = state.get("iterations", [])
+        replayed = len(recorded) if isinstance(recorded, list) else 0
         if replayed:
             print(
                 f"resuming {s}: {replayed} recorded iterations are replayed without simulating",
@@ -465,18 +525,21 @@ def _search(
             )
         bar = _bar(budgets[s], 0, not job.args.no_progress)
         try:
-            results[s] = tune(
-                problem,
-                cfg.method,
-                budget=budgets[s],
-                engine=job.engine,
-                seed=cfg.seed,
-                callback=_checkpointer(job, bar, s, states),
-                state=state,
-            )
+            with _resume_warnings(job.checkpoint):
+                results[s] = tune(
+                    problem,
+                    cfg.method,
+                    budget=budgets[s],
+                    engine=job.engine,
+                    seed=cfg.seed,
+                    callback=_checkpointer(job, bar, s, states),
+                    state=state,
+                )
         except RuntimeError as exc:  # e.g. the gradient method without a C compiler
             raise ValueError(f"method {cfg.method!r}: {exc}") from None
         except ValueError as exc:
+            if str(exc).startswith("resume state"):  # a checkpoint field: name the file
+                raise ValueError(f"--resume: {job.checkpoint} ({s!r}): {exc}") from None
             if len(job.problems) > 1:
                 raise ValueError(f"structure {s!r} (budget {budgets[s]}): {exc}") from None
             raise

@@ -13,6 +13,7 @@
 - :mod:`.search`: the batched coordinate search.
 """
 
+from ._resume import ResumeStateWarning
 from .engines import DaskEngine, Engine, ThreadEngine, get_engine
 from .methods import METHODS, TuningResult, tune
 from .problem import Evaluation, TuningProblem, run_scenario
@@ -29,6 +30,7 @@ __all__ = [
     "Evaluation",
     "METHODS",
     "Requirements",
+    "ResumeStateWarning",
     "SENSING_PRESETS",
     "Scenario",
     "ScenarioSet",

@@ -134,6 +134,7 @@ import numpy as np
 from .._validate import unknown_keys
 from ..simulation import prepare
 from ._epigraph import Epigraph, cvar_k
+from ._resume import point_matrix, record_list, state_number, value_vector, verified_value
 from ._sensitivity import BUILD_LOCK, initial_accumulators, sensitivity
 from .engines import Engine, get_engine
 from .methods import TuningResult, fingerprint
@@ -481,15 +482,25 @@ class _Book:
     fun0: float
 
     @classmethod
-    def from_state(cls, state: Mapping[str, Any], x0: np.ndarray) -> _Book:
-        """The counters of a resume state (zero and ``x0`` for an empty one)."""
+    def from_state(cls, state: dict[str, Any], x0: np.ndarray) -> _Book:
+        """The counters of a resume state (zero and ``x0`` for an empty one).
+
+        Every field is checked (:mod:`._resume`: one line naming a malformed one).
+        """
+        d = x0.size
+        best_x = point_matrix("x", [state["x"]], d)[0] if "x" in state else x0.copy()
+
+        def value(key: str, default: float) -> float:  # JSON null: a non-finite value
+            v = state.get(key)
+            return default if v is None else float(value_vector(key, [v], 1)[0])
+
         return cls(
-            n_simulations=int(state.get("n_simulations", 0)),
-            nfev=int(state.get("nfev", 0)),
-            iteration=int(state.get("iteration", 0)),
-            best_fun=float(state.get("best_fun", math.inf)),
-            best_x=np.asarray(state["x"], dtype=float) if "x" in state else x0.copy(),
-            fun0=float(state.get("fun0", math.nan)),
+            n_simulations=int(state_number(state, "n_simulations", 0, integer=True)),
+            nfev=int(state_number(state, "nfev", 0, integer=True)),
+            iteration=int(state_number(state, "iteration", 0, integer=True)),
+            best_fun=value("best_fun", math.inf),
+            best_x=best_x,
+            fun0=value("fun0", math.nan),
         )
 
 
@@ -551,12 +562,17 @@ class _GradientRun:
         self.fp = fp
         self.resumed = "x" in state
         self.book = _Book.from_state(state, problem.x0)
-        self.elapsed0 = float(state.get("elapsed_s", 0.0))
+        self.elapsed0 = state_number(state, "elapsed_s", 0.0)
         self.t0 = time.perf_counter()
         # a resumed run continues the history it resumes (its iterations' records)
-        self.history: list[dict[str, Any]] = [_from_json(h) for h in state.get("history", [])]
+        self.history: list[dict[str, Any]] = [_from_json(h) for h in record_list(state, "history")]
         self.own = engine is None or isinstance(engine, str)
         self.eng = get_engine(engine)
+        if self.resumed and math.isfinite(self.book.best_fun):
+            # the recorded best is believed only once re-simulated (outside the budget):
+            # a forged best_fun = -1e6 would otherwise be the result
+            true = float(problem.evaluate(self.book.best_x[None, :], engine=self.eng).objective[0])
+            self.book.best_fun = verified_value(self.book.best_fun, true, "the best point")
         self.var_dicts = [v.to_dict() for v in self.variables]
         self.scen_dicts = [s.to_dict() for s in problem.train]
         self.cache: dict[bytes, tuple] = {}

@@ -41,8 +41,13 @@ inspection; for the racing, every raced batch's scenarios and run costs). Passin
 dict that holds a previous run's progress (the same problem, method, seed, options)
 resumes it: the recorded iterations are replayed without
 simulating (the coordinate search is deterministic; CMA-ES is re-created with the same
-seed and told the recorded values, after checking that it asks the recorded points bit
-for bit), so a resumed run ends exactly where an uninterrupted one would.
+seed and told the recorded values, after checking that it asks the recorded points, to
+``1e-7`` of each variable's range: another BLAS kernel changes their last bits), so a
+resumed run ends where an uninterrupted one would. What is read back is checked first
+(:mod:`._resume`: a malformed field is refused naming it), and a recorded value that
+would become the incumbent is re-simulated before it is believed (a forged one is
+replaced by the true value, with a warning), so a result never reports a value that was
+not simulated.
 """
 
 from __future__ import annotations
@@ -58,6 +63,14 @@ from typing import Any, Literal
 import numpy as np
 
 from .._validate import positive, positive_int, unknown_keys
+from ._resume import (
+    point_matrix,
+    record_list,
+    same_points,
+    state_number,
+    value_vector,
+    verified_value,
+)
 from .engines import Engine, get_engine
 from .problem import TuningProblem
 from .search import coordinate_search
@@ -169,11 +182,18 @@ class _Run:
                 "the resume state belongs to a different problem, method, seed "
                 "or options; start afresh (empty state)"
             )
-        self.replay: list[dict] = list(self.state.get("iterations", []))
+        # every field read back is checked (one line naming it), the points and values
+        # of every record before any is replayed
+        self.replay: list[dict] = list(record_list(self.state, "iterations"))
+        d = len(problem.variables)
+        for i, rec in enumerate(self.replay):
+            X = point_matrix(f"iterations[{i}].X", rec.get("X"), d)
+            value_vector(f"iterations[{i}].f", rec.get("f"), X.shape[0])
+        elapsed0 = state_number(self.state, "elapsed_s", 0.0)
         self.state.update(fingerprint=fp, method=method, version=1)
         self.state.setdefault("iterations", [])
         self.state.setdefault("elapsed_s", 0.0)
-        self.elapsed0 = float(self.state["elapsed_s"]) if self.replay else 0.0
+        self.elapsed0 = elapsed0 if self.replay else 0.0
         if not self.replay:
             self.state["iterations"] = []
         self.t0 = time.perf_counter()
@@ -199,12 +219,14 @@ class _Run:
         it = len(self.history)
         if it < len(self.replay):
             rec = self.replay[it]
-            if np.array(rec["X"], dtype=float).tolist() != X.tolist():
+            recorded = np.array(rec["X"], dtype=float)
+            if not same_points(recorded, X, self.problem.bounds):
                 raise ValueError(
                     f"resume state does not match iteration {it + 1}: the method "
                     f"asked other points than recorded; start afresh"
                 )
-            f = np.array([math.inf if v is None else v for v in rec["f"]], dtype=float)
+            X = recorded  # the points the recorded values belong to
+            f = self._verified(it, X, rec)
         else:
             f = self.problem.evaluate(X, engine=self.engine).objective
             self.state["iterations"].append({"X": X.tolist(), "f": [float(v) for v in f]})
@@ -230,6 +252,27 @@ class _Run:
         if self.callback is not None:
             self.callback({**info, "state": self.state, "budget": self.budget})
         return f
+
+    def _verified(self, it: int, X: np.ndarray, rec: dict[str, Any]) -> np.ndarray:
+        """A replayed record's values, every one that would become the incumbent re-simulated.
+
+        A recorded value below the best so far is simulated again (``n_train`` runs,
+        outside the budget) before it is believed; one that differs is replaced, in the
+        values and in the record (so the next checkpoint holds the true one), with a
+        :class:`~cobot_design.tuning._resume.ResumeStateWarning`. A forged ``f = -1e6``
+        thus never becomes the result: the replay goes on with the true value, as the
+        run that wrote the record did.
+        """
+        f = value_vector(f"iterations[{it}].f", rec["f"], X.shape[0])
+        checked: set[int] = set()
+        while True:
+            j = int(np.argmin(f))
+            if j in checked or not f[j] < self.best_fun:
+                return f
+            true = float(self.problem.evaluate(X[j : j + 1], engine=self.engine).objective[0])
+            f[j] = verified_value(float(f[j]), true, f"iteration {it + 1}, point {j + 1}")
+            rec["f"][j] = f[j] if math.isfinite(f[j]) else None
+            checked.add(j)
 
     def result(self, method: str, success: bool, message: str) -> TuningResult:
         p = self.problem

@@ -46,7 +46,10 @@ candidates, default ``min(10 d, max(2 popsize, budget // (2 n)))``), ``race`` (d
 
 Resume: the resume state records every simulated batch (design vectors, scenario
 indices, penalised costs) per generation; a resumed run replays them without simulating
-(checking that the method asks the recorded batches bit for bit), then continues.
+(checking every field first, and that the method asks the recorded batches, to ``1e-7``
+of each variable's range), then continues. A replayed candidate that would become the
+incumbent is re-simulated on the whole set before its recorded costs are believed (a
+forged cost is replaced by the true one, with a warning).
 """
 
 from __future__ import annotations
@@ -59,6 +62,15 @@ from typing import Any
 import numpy as np
 
 from .._validate import unknown_keys
+from ._resume import (
+    VALUE_RTOL,
+    point_matrix,
+    record_list,
+    same_points,
+    state_number,
+    value_vector,
+    verified_value,
+)
 from .engines import Engine, get_engine
 from .methods import TuningResult, cma_in_unit_cube, fingerprint
 from .problem import TuningProblem
@@ -161,12 +173,38 @@ class _Race:
                 "the resume state belongs to a different problem, method, seed "
                 "or options; start afresh (empty state)"
             )
-        recorded = list(state.get("iterations", [])) if state.get("fingerprint") else []
-        self.replay = [c for g in recorded for c in g["calls"]]
+        recorded = list(record_list(state, "iterations")) if state.get("fingerprint") else []
+        self.replay = []
+        d, n = len(problem.variables), self.n
+        for i, g in enumerate(recorded):  # every field checked before any is replayed
+            for k, c in enumerate(record_list(g, "calls")):
+                where = f"iterations[{i}].calls[{k}]"
+                X = point_matrix(f"{where}.X", c.get("X"), d)
+                s = c.get("s")
+                if (
+                    not isinstance(s, list)
+                    or not s
+                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in s)
+                    or not all(0 <= v < n for v in s)
+                ):
+                    raise ValueError(
+                        f"resume state: {where}.s must be a non-empty list of scenario "
+                        f"indices in [0, {n}), got {s!r}"[:160]
+                    )
+                rows = c.get("c")
+                if not isinstance(rows, list) or len(rows) != X.shape[0]:
+                    raise ValueError(
+                        f"resume state: {where}.c must hold {X.shape[0]} rows of costs"
+                    )
+                for r, row in enumerate(rows):
+                    value_vector(f"{where}.c[{r}]", row, len(s), nonnegative=True)
+                self.replay.append(c)
         self.n_recorded = len(recorded)
         self.state = state
+        elapsed0 = state_number(state, "elapsed_s", 0.0)
         state.update(fingerprint=fp, method="racing", version=1, iterations=recorded)
-        self.elapsed0 = float(state.get("elapsed_s", 0.0)) if recorded else 0.0
+        self.elapsed0 = elapsed0 if recorded else 0.0
+        self._replayed: list[tuple[dict[str, Any], np.ndarray]] = []  # this generation's
         self.t0 = time.perf_counter()
         self.calls: list[dict[str, Any]] = []  # this generation's batches
         self._pos = 0  # batches asked so far (the replay's position)
@@ -188,19 +226,28 @@ class _Race:
     def elapsed(self) -> float:
         return self.elapsed0 + time.perf_counter() - self.t0
 
-    def costs(self, X: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        """Penalised run costs of ``X`` on training scenarios ``idx`` (replayed if recorded)."""
+    def costs(self, X: np.ndarray, idx: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Penalised run costs of ``X`` on training scenarios ``idx`` (replayed if recorded).
+
+        ``rows`` are the candidates' indices in their generation (for the re-simulation
+        of a replayed incumbent, :meth:`_verify`).
+        """
         if X.shape[0] * idx.size > self.left:
             raise RuntimeError("internal: batch exceeds the budget")
         pos = self._pos
         if pos < len(self.replay):
             rec = self.replay[pos]
-            if rec["X"] != X.tolist() or rec["s"] != idx.tolist():
+            recorded = np.array(rec["X"], dtype=float)
+            if rec["s"] != idx.tolist() or not same_points(recorded, X, self.problem.bounds):
                 raise ValueError(
                     f"resume state does not match batch {pos + 1}: the method asked "
                     f"other points than recorded; start afresh"
                 )
-            C = np.array(rec["c"], dtype=float).reshape(X.shape[0], idx.size)
+            X = recorded  # the points the recorded costs belong to
+            C = np.array(
+                [[math.inf if v is None else v for v in row] for row in rec["c"]], dtype=float
+            ).reshape(X.shape[0], idx.size)
+            self._replayed.append((rec, rows.copy()))
         else:
             train = self.problem.train
             ev = self.problem.evaluate(
@@ -233,7 +280,7 @@ class _Race:
             if alive.size == 0:
                 break
             idx = order[s : s + (chunk if self.race else n)]
-            C[np.ix_(alive, idx)] = self.costs(X[alive], idx)
+            C[np.ix_(alive, idx)] = self.costs(X[alive], idx, alive)
             touched[alive] = True
             s += idx.size
             chunk *= 2
@@ -247,6 +294,8 @@ class _Race:
                 alive = alive[lb < self.best_fun]
         self.nfev += int(touched.sum())
         done = np.flatnonzero(np.all(np.isfinite(C), axis=1))
+        if done.size and self._replayed:
+            self._verify(X, C, value, done)
         if done.size:
             j = done[int(np.argmin(value[done]))]
             if value[j] < self.best_fun or self.best_x is None:
@@ -261,11 +310,42 @@ class _Race:
         self._record(value, int(done.size))
         return value
 
+    def _verify(self, X: np.ndarray, C: np.ndarray, value: np.ndarray, done: np.ndarray) -> None:
+        """Re-simulate a replayed generation's candidate that would become the incumbent.
+
+        Its recorded costs (every scenario) are believed only if its re-simulation gives
+        them (outside the budget); otherwise they are replaced, in ``C``, ``value``, the
+        resume state's records, with a
+        :class:`~cobot_design.tuning._resume.ResumeStateWarning`, and the next best is
+        checked the same way. The generation then goes on as the run that wrote the
+        records did on the true values.
+        """
+        checked: set[int] = set()
+        it = len(self.history) + 1
+        while True:
+            j = int(done[int(np.argmin(value[done]))])
+            if j in checked or not (value[j] < self.best_fun or self.best_x is None):
+                break
+            checked.add(j)
+            ev = self.problem.evaluate(X[j : j + 1], engine=self.engine)
+            true = np.asarray(self.req.penalised(ev.costs, ev.constraints), dtype=float)[0]
+            f_true = float(np.atleast_1d(self.req.aggregate_costs(true[None, :]))[0])
+            if np.allclose(true, C[j], rtol=VALUE_RTOL, atol=0.0):
+                continue
+            verified_value(float(value[j]), f_true, f"generation {it}, candidate {j + 1}")
+            C[j], value[j] = true, f_true
+            for rec, rows in self._replayed:  # the records the next checkpoint holds
+                hit = np.flatnonzero(rows == j)
+                if hit.size:
+                    row = [float(v) if math.isfinite(v) else None for v in true[rec["s"]]]
+                    rec["c"][int(hit[0])] = row
+        self._replayed = []
+
     def _record(self, value: np.ndarray, n_full: int) -> None:
         it = len(self.history)
         if it >= self.n_recorded:
             self.state["iterations"].append({"calls": self.calls})
-        self.calls = []
+        self.calls, self._replayed = [], []
         finite = value[np.isfinite(value)]
         info = {
             "iteration": it + 1,

@@ -639,24 +639,98 @@ def test_a_second_tune_into_a_folder_in_use_is_refused(tiny_run, tmp_path, capsy
     assert sorted(p.name for p in out.iterdir()) == [LOCK]
 
 
+def _rewrite_checkpoint(path, edit):
+    """Edit a checkpoint as a deliberate forger would: the checksum recomputed."""
+    from cobot_design.cli._tune import _checksum
+
+    ck = json.loads(path.read_text())
+    edit(ck)
+    ck["checksum"] = _checksum(ck)
+    path.write_text(json.dumps(ck))
+
+
 def test_a_forged_checkpoint_value_does_not_reach_the_gains_file(tiny_run, tmp_path, capsys):
-    """A recorded f set to -1e6 ended as "cost": -1000000.0 in gains.json, exit 0."""
+    """A recorded f set to -1e6 ended as "cost": -1000000.0 in gains.json, exit 0; a
+    middle record forged (checksum recomputed) is re-simulated and replaced, the run
+    ends as the honest one."""
     import shutil
 
     config, full = tiny_run
     out = tmp_path / "out"
     shutil.copytree(full, out)
-    honest = json.loads((full / "gains.json").read_text())["cost"]
-    ck = json.loads((out / "checkpoint.json").read_text())
-    for state in ck["states"].values():  # the last iteration: forged earlier ones change
-        last = state["iterations"][-1]  # what CMA-ES asks next, and the replay refuses them
-        last["f"] = [-1e6] * len(last["f"])
-    (out / "checkpoint.json").write_text(json.dumps(ck))
+    honest = json.loads((full / "gains.json").read_text())
+
+    def forge(ck):
+        for state in ck["states"].values():
+            middle = state["iterations"][len(state["iterations"]) // 2]
+            middle["f"][0] = -1e6
+
+    _rewrite_checkpoint(out / "checkpoint.json", forge)
     args = ["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"]
     assert main(args) == 0
-    cost = json.loads((out / "gains.json").read_text())["cost"]
-    assert cost > 0 and cost != -1e6  # re-simulated on the chosen design
-    assert math.isfinite(honest)
+    err = capsys.readouterr().err
+    assert "warning:" in err and "-1e+06 but re-simulates to" in err and "checkpoint.json" in err
+    data = json.loads((out / "gains.json").read_text())
+    assert data["cost"] == honest["cost"] and data["gains"] == honest["gains"]
+    hist = json.loads((out / "history.json").read_text())["result"]["history"]
+    assert min(h["best_fun"] for h in hist) > 0
+    assert math.isfinite(honest["cost"]) and honest["cost"] > 0
+
+
+def test_an_edited_or_old_checkpoint_is_refused_naming_it(tiny_run, tmp_path, capsys):
+    import shutil
+
+    config, full = tiny_run
+    args = ["tune", "--config", str(config), "--resume", "--no-progress", "--out"]
+    out = tmp_path / "edited"
+    shutil.copytree(full, out)
+    ck = out / "checkpoint.json"
+    ck.write_text(ck.read_text().replace('"f": [', '"f": [-1000000.0, ', 1))
+    before = (out / "gains.json").read_bytes()
+    assert main([*args, str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{ck} does not match its checksum" in err and len(err.strip().splitlines()) == 1
+    assert (out / "gains.json").read_bytes() == before
+    data = json.loads(ck.read_text())
+    data["version"] = 2
+    del data["checksum"]
+    ck.write_text(json.dumps(data))
+    assert main([*args, str(out)]) == 2
+    assert "written by another version" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda st: st.update(iterations={"a": 1}), "iterations must be a list"),
+        (lambda st: st["iterations"][0].update(X="[[1, 2]]"), "iterations[0].X must be"),
+        (lambda st: st["iterations"][1]["X"].append([1.0]), "iterations[1].X[6] must be a list"),
+        (lambda st: st["iterations"][1].update(f=[1.0]), "iterations[1].f must be a list of 6"),
+        (lambda st: st["iterations"][0]["f"].__setitem__(0, True), "iterations[0].f[0] must"),
+        (lambda st: st.update(elapsed_s=-5), "elapsed_s must be a finite number >= 0"),
+    ],
+)
+def test_malformed_checkpoint_fields_are_one_line_naming_the_field(
+    tiny_run, tmp_path, capsys, edit, field
+):
+    """Before: TypeError, KeyError and IndexError tracebacks (6 cases)."""
+    import shutil
+
+    config, full = tiny_run
+    out = tmp_path / "out"
+    shutil.copytree(full, out)
+
+    def apply(ck):
+        for state in ck["states"].values():
+            edit(state)
+
+    _rewrite_checkpoint(out / "checkpoint.json", apply)
+    args = ["tune", "--config", str(config), "--out", str(out), "--resume", "--no-progress"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err and err.count("error:") == 1, err
+    line = err.splitlines()[-1]
+    assert f"--resume: {out / 'checkpoint.json'} ('velocity-ratio'): resume state: {field}" in line
 
 
 CHAIN = """

@@ -79,7 +79,12 @@ def test_resume_after_an_interruption_ends_where_an_uninterrupted_run_does(
     assert np.array_equal(resumed.x, full.x) and resumed.fun == full.fun
     assert resumed.nfev == full.nfev and resumed.nit == full.nit
     assert [h["best_fun"] for h in resumed.history] == [h["best_fun"] for h in full.history]
-    assert sum(calls) == full.nfev - sum(len(it["X"]) for it in state["iterations"][:3])
+    # the replay simulates only each recorded point that became the incumbent (checked,
+    # one point each), then the iterations after the checkpoint
+    best = [h["best_fun"] for h in full.history[:3]]
+    verified = sum(b < a for a, b in zip([np.inf, *best], best, strict=False))
+    assert calls[:verified] == [1] * verified
+    assert sum(calls) == verified + full.nfev - sum(len(it["X"]) for it in state["iterations"][:3])
     if method == "cma":
         assert set(saved["cma"]) >= {"mean", "sigma", "C"}
     with pytest.raises(ValueError, match="different problem, method, seed"):

@@ -117,7 +117,12 @@ def test_resume_equals_an_uninterrupted_run(problem):
     assert np.array_equal(resumed.x, full.x) and resumed.fun == full.fun
     assert resumed.nfev == full.nfev and resumed.n_simulations == full.n_simulations
     assert [h["best_fun"] for h in resumed.history] == [h["best_fun"] for h in full.history]
-    assert eng.runs == full.n_simulations - replayed > 0
+    # the replay re-simulates (on the whole set) each recorded candidate that became the
+    # incumbent, then simulates what follows the checkpoint
+    best = [h["best_fun"] for h in full.history[:3]]
+    verified = sum(b < a for a, b in zip([np.inf, *best], best, strict=False))
+    assert eng.runs == verified * len(problem.train) + full.n_simulations - replayed
+    assert full.n_simulations > replayed
     with pytest.raises(ValueError, match="different problem, method, seed"):
         tune(problem, "racing", budget=120, seed=6, state=copy.deepcopy(saved))
 
