@@ -103,9 +103,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--scheduler",
         default=None,
         metavar="ADDR",
-        help="threads, threads:N, local:N (Dask LocalCluster of N processes) or "
-        "tcp://host:port (default: the config's)",
+        help="threads, threads:N, local:N (Dask LocalCluster of N processes), "
+        "tcp://host:port or tls://host:port (with --tls-ca/--tls-cert/--tls-key); a "
+        "scheduler runs its code in this process: name only one you trust (default: the "
+        "config's)",
     )
+    for flag, what in (
+        ("--tls-ca", "CA certificate (PEM) the scheduler's certificate must be signed by"),
+        ("--tls-cert", "this client's certificate (PEM)"),
+        ("--tls-key", "this client's private key (PEM; default: in --tls-cert)"),
+    ):
+        p.add_argument(
+            flag, default=None, metavar="FILE", help=f"TLS for a tls:// scheduler: {what}"
+        )
     p.add_argument(
         "--resume",
         action="store_true",
@@ -298,11 +308,38 @@ def run(args: argparse.Namespace) -> int:
     # the folder is this run's until it ends: a second tune (or simulate) into it is
     # refused naming this one (two runs could both exit 0 with one's files)
     with output_lock(out, "tune"):
-        engine = get_engine(cfg.scheduler)  # unreachable scheduler: ValueError, no output
+        # unreachable scheduler: ValueError, no output
+        engine = get_engine(cfg.scheduler, security=_security(args))
         try:
             return _run(args, cfg, problems, engine, out, digest, states, tune, validate)
         finally:
             engine.close()
+
+
+def _security(args: argparse.Namespace) -> Any:
+    """The ``distributed.security.Security`` of ``--tls-ca/--tls-cert/--tls-key``, or None.
+
+    All three name PEM files (``--tls-key`` may be left out when the key is in the
+    certificate file); encryption is required, so the client refuses a scheduler
+    that does not speak TLS or whose certificate the CA did not sign.
+    """
+    files = {f"--tls-{k}": getattr(args, f"tls_{k}", None) for k in ("ca", "cert", "key")}
+    if all(v is None for v in files.values()):
+        return None
+    for flag in ("--tls-ca", "--tls-cert"):
+        if files[flag] is None:
+            raise ValueError(f"{flag} FILE is required with the other TLS options")
+    for flag, path in files.items():
+        if path is not None and not Path(path).is_file():
+            raise ValueError(f"{flag} {path!r}: not a file")
+    from distributed.security import Security
+
+    return Security(
+        tls_ca_file=files["--tls-ca"],
+        tls_client_cert=files["--tls-cert"],
+        tls_client_key=files["--tls-key"],
+        require_encryption=True,
+    )
 
 
 def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[str, Any]]:

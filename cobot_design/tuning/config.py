@@ -437,14 +437,14 @@ def _method(where: str, value: Any) -> str:
 
 def _scheduler(where: str, value: Any, from_file: bool = False) -> str:
     ok = isinstance(value, str) and (
-        value == "threads" or value.startswith(("threads:", "local:", "tcp://"))
+        value == "threads" or value.startswith(("threads:", "local:", "tcp://", "tls://"))
     )
     if not ok:
         raise ValueError(
-            f"{where} must be 'threads', 'threads:N', 'local:N' or "
-            f"'tcp://host:port', got {value!r}"
+            f"{where} must be 'threads', 'threads:N', 'local:N', 'tcp://host:port' or "
+            f"'tls://host:port', got {value!r}"
         )
-    if from_file and value.startswith("tcp://"):
+    if from_file and value.startswith(("tcp://", "tls://")):
         raise ValueError(
             f"{where} = {value!r}: a configuration file cannot name a remote scheduler "
             f"(connecting to one runs the code it sends); give --scheduler on the "

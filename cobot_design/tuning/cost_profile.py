@@ -31,6 +31,7 @@ import numpy as np
 from .engines import Engine, get_engine
 from .problem import TuningProblem
 from .variables import from_unit, to_unit
+from .worker_results import check_gradient_result
 
 __all__ = ["CostProfiles", "cost_profiles", "plot_cost_profiles"]
 
@@ -139,10 +140,15 @@ def _ad_gradient() -> Callable[..., Any] | None:
         finally:
             if own:
                 eng.close()
-        n = len(res)
+        n = len(tasks)
+        if type(res) is not list or len(res) != n:
+            got = len(res) if type(res) is list else type(res).__name__
+            raise ValueError(f"engine {eng!r} returned {got} results for {n} tasks")
         c = np.zeros(n)
         dc = np.zeros((n, x.size))
         for i, r in enumerate(res):
+            where = f"scenario {tasks[i]['scenario'].get('name', '?')!r} from {eng!r}"
+            check_gradient_result(r, x.size, where)
             if r["n_done"] < r["n"]:  # diverged: the finite penalty, flat in x
                 c[i] = req.divergence_penalty
                 continue

@@ -9,8 +9,19 @@ depends only on the task, never on the engine or the number of workers.
   releases the GIL, so threads run simulations in parallel.
 - :class:`DaskEngine`: a ``distributed`` client, either of a ``LocalCluster`` of ``N``
   single-threaded worker processes (``"local:N"``) or of a running scheduler
-  (``"tcp://host:port"``). Workers import this package and build or load the compiled
-  loop from their own cache (``COBOT_DESIGN_CACHE``, inherited by local workers).
+  (``"tcp://host:port"``, or ``"tls://host:port"`` with a ``security``). Workers import
+  this package and build or load the compiled loop from their own cache
+  (``COBOT_DESIGN_CACHE``, inherited by local workers).
+
+A scheduler is a trusted party: connecting to one runs the code it sends (the client
+unpickles what the workers return), so only the command line or the Python API may name
+one, never a configuration file. For a cluster on other machines use TLS: pass
+``security=distributed.security.Security(tls_ca_file=..., tls_client_cert=...,
+tls_client_key=..., require_encryption=True)`` (or ``tune --tls-ca/--tls-cert/--tls-key``)
+and a ``tls://`` address, so that the client talks only to a scheduler whose certificate
+the CA signed. What the workers return is checked before it enters a cost
+(:mod:`~cobot_design.tuning.worker_results`), naming the worker
+(:attr:`DaskEngine.last_workers`).
 """
 
 from __future__ import annotations
@@ -107,38 +118,68 @@ class DaskEngine:
     ----------
     address : str
         ``"local:N"`` starts a ``LocalCluster`` of ``N`` worker processes with one thread
-        each (closed by :meth:`close`); ``"tcp://host:port"`` connects to a running
-        scheduler.
+        each (closed by :meth:`close`); ``"tcp://host:port"`` or ``"tls://host:port"``
+        connects to a running scheduler (trusted: module notes).
+    security : distributed.security.Security, optional
+        TLS settings (module notes); required by a ``tls://`` address, refused with a
+        ``tcp://`` one (which is never encrypted); with ``"local:N"`` the local cluster
+        uses them too.
+
+    Attributes
+    ----------
+    last_workers : list of tuple of str
+        After :meth:`map`, the address of the worker(s) that computed each item.
 
     Raises
     ------
     ValueError
-        A malformed address, or a scheduler that cannot be reached within
+        A malformed address or security, or a scheduler that cannot be reached within
         :data:`CONNECT_TIMEOUT_S` seconds (naming the address).
     """
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, security: Any = None) -> None:
         import distributed
+        from distributed.security import Security
 
         self.address = address
         self._cluster = None
         self.client: distributed.Client | None = None
+        self.last_workers: list[tuple[str, ...]] = []
+        if security is not None and not isinstance(security, Security):
+            raise ValueError(
+                f"security must be a distributed.security.Security, got {type(security).__name__}"
+            )
         m = re.fullmatch(r"local:(\d+)", address) if isinstance(address, str) else None
+        remote = isinstance(address, str) and re.fullmatch(r"(tcp|tls)://[^\s:/]+:\d+", address)
         if m:
             n = int(m.group(1))
             if n < 1:
                 raise ValueError(f"scheduler address {address!r}: need at least 1 worker")
+            tls = {} if security is None else {"security": security, "protocol": "tls://"}
             self._cluster = distributed.LocalCluster(
                 n_workers=n,
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
                 silence_logs=40,
+                **tls,
             )
-            self.client = distributed.Client(self._cluster)
-        elif isinstance(address, str) and re.fullmatch(r"tcp://[^\s:/]+:\d+", address):
+            self.client = distributed.Client(self._cluster, security=security)
+        elif remote:
+            if address.startswith("tls://") and security is None:
+                raise ValueError(
+                    f"scheduler {address!r}: a tls:// address needs TLS settings "
+                    f"(security=..., or --tls-ca/--tls-cert/--tls-key)"
+                )
+            if address.startswith("tcp://") and security is not None:
+                raise ValueError(
+                    f"scheduler {address!r}: TLS settings were given for an unencrypted "
+                    f"tcp:// address; use tls://{address[6:]}"
+                )
             try:
-                self.client = distributed.Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+                self.client = distributed.Client(
+                    address, timeout=f"{CONNECT_TIMEOUT_S}s", security=security
+                )
             except (OSError, TimeoutError) as exc:
                 raise ValueError(
                     f"scheduler {address!r} cannot be reached within "
@@ -146,7 +187,8 @@ class DaskEngine:
                 ) from None
         else:
             raise ValueError(
-                f"scheduler address must be 'local:N' or 'tcp://host:port', got {address!r}"
+                f"scheduler address must be 'local:N', 'tcp://host:port' or "
+                f"'tls://host:port', got {address!r}"
             )
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
@@ -167,7 +209,13 @@ class DaskEngine:
         if self.client is None:
             raise RuntimeError("this engine was closed")
         futures = self.client.map(fn, items, pure=False)
-        return self.client.gather(futures)
+        results = self.client.gather(futures)
+        try:  # who computed what, for the checks' messages (worker_results)
+            who = self.client.who_has(futures)
+            self.last_workers = [tuple(who.get(f.key, ())) for f in futures]
+        except Exception:  # noqa: BLE001 - best effort: the results stand without names
+            self.last_workers = []
+        return results
 
     def close(self) -> None:
         """Close the client and, for ``"local:N"``, shut the cluster down."""
@@ -189,15 +237,17 @@ class DaskEngine:
         return f"DaskEngine({self.address!r})"
 
 
-def get_engine(spec: str | Engine | None = None) -> Engine:
+def get_engine(spec: str | Engine | None = None, security: Any = None) -> Engine:
     """An engine from a spec.
 
     Parameters
     ----------
     spec : str or Engine or None
         ``None`` or ``"threads"``: :class:`ThreadEngine` with one thread per CPU;
-        ``"threads:N"``: ``N`` threads; ``"local:N"`` or ``"tcp://host:port"``:
-        :class:`DaskEngine`; an engine is returned as is.
+        ``"threads:N"``: ``N`` threads; ``"local:N"``, ``"tcp://host:port"`` or
+        ``"tls://host:port"``: :class:`DaskEngine`; an engine is returned as is.
+    security : distributed.security.Security, optional
+        TLS settings of a :class:`DaskEngine` (refused for threads).
 
     Returns
     -------
@@ -208,6 +258,11 @@ def get_engine(spec: str | Engine | None = None) -> Engine:
     ValueError
         An unknown spec, or an unreachable scheduler.
     """
+    dask = isinstance(spec, str) and spec.startswith(("local:", "tcp://", "tls://"))
+    if security is not None and not dask:
+        raise ValueError(
+            f"TLS settings apply to a Dask scheduler (local:N, tls://host:port), not {spec!r}"
+        )
     if spec is None or spec == "threads":
         return ThreadEngine()
     if isinstance(spec, Engine) and not isinstance(spec, str):
@@ -216,8 +271,9 @@ def get_engine(spec: str | Engine | None = None) -> Engine:
         m = re.fullmatch(r"threads:(\d+)", spec)
         if m:
             return ThreadEngine(int(m.group(1)))
-        if spec.startswith(("local:", "tcp://")):
-            return DaskEngine(spec)
+        if dask:
+            return DaskEngine(spec, security=security)
     raise ValueError(
-        f"engine must be 'threads', 'threads:N', 'local:N' or 'tcp://host:port', got {spec!r}"
+        f"engine must be 'threads', 'threads:N', 'local:N', 'tcp://host:port' or "
+        f"'tls://host:port', got {spec!r}"
     )

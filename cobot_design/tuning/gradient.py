@@ -143,6 +143,7 @@ from .requirements import Requirements
 from .scenarios import Scenario
 from .smooth_cost import SmoothCost, components
 from .variables import DesignVariable, from_unit, to_unit
+from .worker_results import check_gradient_result
 
 __all__ = [
     "gradient_method",
@@ -638,7 +639,12 @@ class _GradientRun:
         g = np.empty(n_train)
         dc = np.zeros((n_train, nv))
         dg = np.zeros((n_train, nv))
+        if type(res) is not list or len(res) != n_train:
+            got = len(res) if type(res) is list else type(res).__name__
+            raise ValueError(f"engine {self.eng!r} returned {got} results for {n_train} tasks")
         for i, r in enumerate(res):
+            name = self.scen_dicts[i].get("name", "?")
+            check_gradient_result(r, nv, f"scenario {name!r} from {self.eng!r}")
             if r["n_done"] < r["n"]:  # diverged: the requirements' finite penalty, flat
                 prog = min(max(float(r["progress"]), 0.0), 1.0)
                 c[i] = req.divergence_penalty + req.w_completion * (1.0 - prog)

@@ -25,6 +25,7 @@ from .engines import Engine, get_engine
 from .requirements import Requirements
 from .scenarios import Scenario, ScenarioSet, check_held_out
 from .variables import DesignVariable, check_variables
+from .worker_results import check_batch
 
 __all__ = ["TuningProblem", "Evaluation", "run_scenario"]
 
@@ -377,7 +378,9 @@ class TuningProblem:
             # generation keeps every worker busy (a run's result does not depend on its
             # batch)
             parts = min(X.shape[0], -(-int(getattr(eng, "workers", 1)) // len(tasks)))
-            pieces = eng.map(run_scenario, _split_tasks(tasks, parts))
+            split = _split_tasks(tasks, parts)
+            # a worker's answer is checked before it enters a cost (worker_results)
+            pieces = check_batch(eng.map(run_scenario, split), split, eng)
             per_scenario: list[list[dict[str, Any]]] = [
                 sum(pieces[j * parts : (j + 1) * parts], []) for j in range(len(tasks))
             ]

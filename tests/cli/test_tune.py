@@ -782,3 +782,31 @@ def test_a_three_link_tune_runs_from_the_command_line_to_its_gains_file(path, tm
     assert main([*args, "--t-f", "0.1", "--no-plots", "--out", str(sim)]) == 0
     meta = json.loads((sim / "result.json").read_text())["metadata"]
     assert len(meta["gain_names"]) == 6 and meta["gains"][2] == gf.gains["K13"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--tls-ca", "ca.pem"], "--tls-cert FILE is required"),
+        (["--tls-ca", "nope.pem", "--tls-cert", "nope.pem"], "--tls-ca 'nope.pem': not a file"),
+        (["--tls-ca", "CERT", "--tls-cert", "CERT"], "TLS settings apply to a Dask scheduler"),
+        (["--scheduler", "tls://127.0.0.1:9"], "a tls:// address needs TLS settings"),
+    ],
+)
+def test_tls_options_are_checked_before_any_work(tiny_run, tmp_path, capsys, extra, message):
+    pytest.importorskip("distributed", reason="distributed is not installed")
+    config, _ = tiny_run
+    cert = tmp_path / "cert.pem"
+    cert.write_text("not checked before the scheduler is named\n")
+    extra = [str(cert) if a == "CERT" else a for a in extra]
+    out = tmp_path / "out"
+    rc = main(["tune", "--config", str(config), "--out", str(out), "--no-progress", *extra])
+    assert rc == 2 and message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_config_file_cannot_name_a_tls_scheduler(tmp_path, capsys):
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY.replace('method = "cma"', 'method = "cma"\nscheduler = "tls://h:1"'))
+    rc = main(["tune", "--config", str(config), "--out", str(tmp_path / "o"), "--no-progress"])
+    assert rc == 2 and "cannot name a remote scheduler" in capsys.readouterr().err

@@ -90,3 +90,116 @@ def test_an_interrupted_thread_map_cancels_queued_runs_and_stops_running_ones():
         ThreadEngine(2).map(run, list(range(20)))
     assert len(started) == 2  # the queued runs never started (the old map ran all 20)
     assert not STOP_RUNS.is_set()  # cleared for the next map
+
+
+# -- Dask: TLS and the workers' results -------------------------------------------------
+def _dask():
+    """The ``distributed`` package, or a skip saying it is missing (never silent)."""
+    return pytest.importorskip(
+        "distributed", reason="distributed is not installed: the Dask engine is not tested"
+    )
+
+
+@pytest.fixture(scope="module")
+def tls_files(tmp_path_factory):
+    """A self-signed certificate for 127.0.0.1 and its key (openssl), as CA, cert and key."""
+    import shutil
+    import subprocess
+
+    if shutil.which("openssl") is None:
+        pytest.skip("openssl is not installed: no certificate to test TLS with")
+    d = tmp_path_factory.mktemp("tls")
+    cert, key = d / "cert.pem", d / "key.pem"
+    subprocess.run(
+        [
+            "openssl",
+            "req",
+            "-x509",
+            "-newkey",
+            "rsa:2048",
+            "-nodes",
+            "-days",
+            "1",
+            "-subj",
+            "/CN=127.0.0.1",
+            "-addext",
+            "subjectAltName=IP:127.0.0.1,DNS:localhost",
+            "-keyout",
+            str(key),
+            "-out",
+            str(cert),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    return cert, key
+
+
+def _tiny_problem():
+    train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=0.5), seed=[0, 1])
+    return TuningProblem(
+        "velocity-ratio",
+        gain_variables(("K11", "K21"), [0.0752, 0.005], [(1e-3, 20.0), (1e-4, 2.0)]),
+        train,
+        requirements=Requirements(w_completion=0.0, w_incomplete=0.0),
+    )
+
+
+def test_a_tls_cluster_gives_the_threads_costs_and_plain_connections_are_refused(tls_files):
+    _dask()
+    from distributed.security import Security
+
+    cert, key = (str(p) for p in tls_files)
+    every_role = Security(
+        tls_ca_file=cert,
+        tls_client_cert=cert,
+        tls_client_key=key,
+        tls_scheduler_cert=cert,
+        tls_scheduler_key=key,
+        tls_worker_cert=cert,
+        tls_worker_key=key,
+        require_encryption=True,
+    )
+    client_only = Security(
+        tls_ca_file=cert, tls_client_cert=cert, tls_client_key=key, require_encryption=True
+    )
+    p = _tiny_problem()
+    X = np.array([[0.0752, 0.005], [0.3, 0.02]])
+    threads = p.evaluate(X, engine=ThreadEngine(1))
+    with DaskEngine("local:1", security=every_role) as cluster:
+        address = cluster._cluster.scheduler_address
+        assert address.startswith("tls://")
+        # a client of a remote cluster: only its own certificate and the CA
+        with get_engine(address, security=client_only) as remote:
+            assert np.array_equal(p.evaluate(X, engine=remote).costs, threads.costs)
+            assert remote.last_workers and all(
+                w[0].startswith("tls://") for w in remote.last_workers
+            )
+        with pytest.raises(ValueError, match="a tls:// address needs TLS settings"):
+            DaskEngine(address)
+        with pytest.raises(ValueError, match="unencrypted tcp:// address; use tls://"):
+            DaskEngine("tcp://" + address[6:], security=client_only)
+    with pytest.raises(ValueError, match="TLS settings apply to a Dask scheduler"):
+        get_engine("threads", security=client_only)
+    with pytest.raises(ValueError, match="must be a distributed.security.Security"):
+        DaskEngine("local:1", security={"tls_ca_file": cert})
+
+
+def test_a_rogue_dask_worker_is_refused_naming_the_worker():
+    """A worker fabricated cost 0.22 / completion 100 % into gains.json (real 118.9 / 0 %)."""
+    _dask()
+    p = _tiny_problem()
+
+    def forged(task):  # pickled by value: what a rogue worker runs instead
+        return [
+            {"status": "ok", "progress": 1.0, "rms_path_error_mm": -5.0, "end_reached": True}
+            for _ in task["gains"]
+        ]
+
+    with DaskEngine("local:1") as eng:
+        real_map = eng.map
+        eng.map = lambda fn, items: real_map(forged, items)
+        with pytest.raises(
+            ValueError, match=r"from worker tcp://127\.0\.0\.1:\d+: rms_path_error"
+        ):
+            p.evaluate(p.x0[None, :], engine=eng)
