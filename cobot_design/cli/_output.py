@@ -8,7 +8,8 @@ held back until the last file is in place, and a marker file ``OUT/INCOMPLETE`` 
 while they move) and the staging folder is removed; on an error or an interrupt the
 staging folder is removed and ``OUT`` keeps its previous content untouched. Only a hard
 kill (``SIGKILL``, power loss) can leave a staging folder behind (or, during the moves,
-the marker), and its name says what it is.
+the marker), and its name says what it is; the next command into the folder removes
+such a folder when it takes the folder's lock.
 
 Nothing is written through a symbolic link planted in ``OUT``: the marker is created
 with ``O_EXCL | O_NOFOLLOW`` and a marker path that is a link is refused before the
@@ -158,6 +159,21 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _remove_stale_stages(folder: Path) -> None:
+    """Remove the staging folders a hard-killed command left in ``folder``.
+
+    Called when a command takes the folder's lock: no other command then works in it,
+    so every ``INCOMPLETE-<command>-*`` folder is a dead run's (a ``SIGKILL`` between
+    the staging and the moves; found by ``benchmarks/soak_tune.py``). Only real folders
+    of that name are removed, never through a symbolic link; the ``INCOMPLETE`` marker
+    file is kept (it says the folder may mix two runs until a command completes).
+    """
+    with contextlib.suppress(OSError):
+        for p in folder.iterdir():
+            if p.name.startswith(f"{MARKER}-") and p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def output_lock(
     folder: str | os.PathLike[str], command: str, option: str = "--out"
@@ -228,6 +244,7 @@ def output_lock(
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(f"{os.getpid()} {command}\n")
     _LOCKS[key] = 1
+    _remove_stale_stages(folder)
     try:
         yield
     finally:

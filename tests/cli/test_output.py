@@ -162,3 +162,22 @@ def test_the_lock_is_reentrant_in_one_process_and_removes_a_folder_it_made(tmp_p
     with output.output_lock(tmp_path / "empty", "tune"):
         pass
     assert not (tmp_path / "empty").exists()  # made here and left empty: removed
+
+
+def test_a_staging_folder_left_by_a_hard_kill_is_removed_by_the_next_command(tmp_path):
+    """A SIGKILL between the staging and the moves left INCOMPLETE-tune-* for good
+    (benchmarks/soak_tune.py, 1 of 50 trials)."""
+    out = tmp_path / "out"
+    stale = out / "INCOMPLETE-tune-abc123"
+    stale.mkdir(parents=True)
+    (stale / "gains.json").write_text("{}")
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "keep").write_text("x")
+    (out / "INCOMPLETE-tune-link").symlink_to(victim, target_is_directory=True)
+    (out / "INCOMPLETE-notes.txt").write_text("a user's file")
+    with OutputDir(out, "tune") as o:
+        (o.stage / "gains.json").write_text("new")
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["INCOMPLETE-notes.txt", "INCOMPLETE-tune-link", "gains.json"]
+    assert (victim / "keep").read_text() == "x"  # never through a link

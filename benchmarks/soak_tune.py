@@ -1,0 +1,297 @@
+"""Soak test of ``cobot-design tune``: interrupted and resumed runs never mix output sets.
+
+Usage: ``python benchmarks/soak_tune.py [--n 200] [--seed 0] [--keep DIR] [--json FILE]``
+(from the repository root; about 5 s of CPU per trial).
+
+Each trial starts a ``tune`` run of a tiny configuration (two gains, one 1 s training
+run per design, CMA-ES, a budget of 13 runs: seconds) in a child process and disturbs
+it, drawn at random:
+
+- ``SIGINT``, ``SIGTERM`` or ``SIGKILL`` at a uniform time between 0.2 s and 1.15 times
+  an undisturbed run's wall time (so from the imports to after the last write);
+- a nearly full disk: ``RLIMIT_FSIZE`` set in the child (``resource.setrlimit``, no root
+  needed) to 2-120 KB, so any write of a file beyond that fails with ``EFBIG`` ("File
+  too large"), as a full disk fails with ``ENOSPC``; CPython ignores ``SIGXFSZ``, so the
+  write raises.
+
+Half the trials run into an empty folder, half resume (``--resume --budget 13``) a
+folder holding a complete earlier set of a smaller budget (8), so that "the previous
+set" is a real one. After the disturbed run the folder must hold either the previous
+output set (the five files byte for byte) or a complete new one (all five files, written
+after the run started, their digests, budgets and run counts agreeing), never a mix or
+a part; its exit code must be 0, 2 (one line on stderr, the disk), 130, 143 or -9; a
+stale lock must not block the next run. Then the run is completed (``--resume`` when a
+checkpoint exists, else afresh) without disturbance, and its gains and cost must equal
+those of an undisturbed run of the same kind (bit for bit).
+
+A ``SIGKILL`` while the five files move in (a window of milliseconds) may leave a mix
+with the ``INCOMPLETE`` marker naming it: counted apart, and the completing run must
+repair it. A hard kill also leaves its staging folder ``INCOMPLETE-tune-*``; the next
+run into the folder removes it (counted).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import random
+import re
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png", "sensitivity.png")
+CONFIG = """
+controller = "velocity-ratio"
+method = "cma"
+budget = 13
+[variables.K11]
+lower = 1e-3
+upper = 20.0
+start = 0.0752
+[variables.K21]
+lower = 1e-4
+upper = 2.0
+start = 0.005
+[train]
+base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 1 }
+[held_out]
+base = { path = "circle", t_f = 1.0, human = "noisy-pusher", reference = "path", seed = 2 }
+"""
+#: Budget of the earlier set a resumed trial starts from, and of every trial's run.
+EARLIER_BUDGET, BUDGET = 8, 13
+
+
+def _tune(
+    config: Path,
+    out: Path,
+    *,
+    budget: int,
+    resume: bool,
+    fsize: int | None = None,
+    signal_after: float | None = None,
+    sig: int | None = None,
+) -> tuple[int, str, float]:
+    """Run ``tune`` in a child process, disturbed as asked; (exit code, stderr, wall s)."""
+    cmd = [sys.executable, "-m", "cobot_design", "tune", "--config", str(config)]
+    cmd += ["--out", str(out), "--budget", str(budget), "--no-progress"]
+    if resume:
+        cmd.append("--resume")
+
+    def limit() -> None:
+        if fsize is not None:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=limit
+    )
+    if signal_after is not None:
+        try:
+            proc.wait(timeout=signal_after)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:  # a hang is a finding
+        proc.kill()
+        _, err = proc.communicate()
+        return -999, err + "\n(hung: killed after 120 s)", time.perf_counter() - t0
+    return proc.returncode, err, time.perf_counter() - t0
+
+
+def _files(out: Path) -> dict[str, str]:
+    """SHA-256 of each output present in ``out``."""
+    return {
+        f: hashlib.sha256((out / f).read_bytes()).hexdigest()
+        for f in OUTPUTS
+        if (out / f).is_file()
+    }
+
+
+def _complete_and_consistent(out: Path, started: float | None, budget: int) -> str | None:
+    """Why ``out`` is not one run's complete set (``None`` when it is).
+
+    ``started``: the files must all be newer than this time (a new set), or ``None``.
+    """
+    missing = [f for f in OUTPUTS if not (out / f).is_file()]
+    if missing:
+        return f"missing {missing}"
+    if started is not None:
+        old = [f for f in OUTPUTS if (out / f).stat().st_mtime < started]
+        if old:
+            return f"older than the run: {old}"
+    try:
+        gains = json.loads((out / "gains.json").read_text())
+        hist = json.loads((out / "history.json").read_text())
+        val = json.loads((out / "validation.json").read_text())
+    except (OSError, ValueError) as exc:
+        return f"unreadable: {exc}"
+    if not gains["config_digest"] == hist["config_digest"]:
+        return "gains.json and history.json of different configurations"
+    if gains["n_simulations"] != hist["result"]["n_simulations"]:
+        return "gains.json and history.json of different runs"
+    if val["budget"]["total"] != budget or gains["n_simulations"] > budget:
+        return f"validation.json of budget {val['budget']['total']}, expected {budget}"
+    if gains["cost"] != val["sets"]["tuned"]["train"]["objective"]:
+        return "gains.json and validation.json of different designs"
+    for png in ("convergence.png", "sensitivity.png"):
+        if (out / png).read_bytes()[:8] != b"\x89PNG\r\n\x1a\n":
+            return f"{png} is not a PNG"
+    return None
+
+
+def _result(out: Path) -> tuple[dict, float]:
+    gains = json.loads((out / "gains.json").read_text())
+    return gains["gains"], gains["cost"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the soak; exit 1 when a trial breaks a rule."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200, help="trials (default 200)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the disturbances")
+    ap.add_argument("--keep", default=None, help="keep the trials' folders here")
+    ap.add_argument("--json", default=None, help="write the counts to this file")
+    args = ap.parse_args(argv)
+    rng = random.Random(args.seed)
+    root = Path(args.keep or tempfile.mkdtemp(prefix="soak-tune-"))
+    root.mkdir(parents=True, exist_ok=True)
+    config = root / "tune.toml"
+    config.write_text(CONFIG)
+
+    # references: an undisturbed fresh run, and an undisturbed resume of an earlier set
+    earlier = root / "earlier"
+    shutil.rmtree(earlier, ignore_errors=True)
+    rc, err, _ = _tune(config, earlier, budget=EARLIER_BUDGET, resume=False)
+    assert rc == 0, err
+    fresh_ref = root / "ref-fresh"
+    shutil.rmtree(fresh_ref, ignore_errors=True)
+    rc, err, t_full = _tune(config, fresh_ref, budget=BUDGET, resume=False)
+    assert rc == 0, err
+    over_ref = root / "ref-over"
+    shutil.rmtree(over_ref, ignore_errors=True)
+    shutil.copytree(earlier, over_ref)
+    rc, err, t_over = _tune(config, over_ref, budget=BUDGET, resume=True)
+    assert rc == 0, err
+    refs = {"fresh": _result(fresh_ref), "over": _result(over_ref)}
+    print(
+        f"reference runs: fresh {t_full:.1f} s, resumed {t_over:.1f} s; "
+        f"gains {refs['fresh'][0]} cost {refs['fresh'][1]:.6g}",
+        flush=True,
+    )
+
+    counts: Counter[str] = Counter()
+    failures: list[str] = []
+    t_start = time.perf_counter()
+    for i in range(args.n):
+        kind = "over" if i % 2 else "fresh"
+        out = root / f"trial-{i:04d}"
+        shutil.rmtree(out, ignore_errors=True)
+        if kind == "over":
+            shutil.copytree(earlier, out)
+        before = _files(out)
+        disturbance = rng.choice(["SIGINT", "SIGTERM", "SIGKILL", "SIGKILL", "disk"])
+        span = t_over if kind == "over" else t_full
+        after = rng.uniform(0.2, 1.15 * span)
+        time.sleep(0.02)  # file times of the earlier set strictly before the run
+        started = time.time()
+        if disturbance == "disk":
+            fsize = rng.choice([2, 4, 8, 16, 30, 60, 120]) * 1024
+            rc, err, _ = _tune(config, out, budget=BUDGET, resume=kind == "over", fsize=fsize)
+            label = f"disk<{fsize // 1024}KB"
+        else:
+            sig = getattr(signal, disturbance)
+            rc, err, _ = _tune(
+                config, out, budget=BUDGET, resume=kind == "over", signal_after=after, sig=sig
+            )
+            label = f"{disturbance}@{after:.2f}s"
+        counts[f"{kind} {disturbance} exit {rc}"] += 1
+        where = f"trial {i} ({kind}, {label}, exit {rc})"
+        n_failed = len(failures)
+        # the exit code and the message
+        lines = [ln for ln in err.strip().splitlines() if ln.startswith("cobot-design tune:")]
+        if rc not in (0, 2, 130, 143, -9) or "Traceback" in err:
+            failures.append(f"{where}: unexpected end: {err.strip()[-300:]}")
+        elif rc == 2 and (len(lines) != 1 or "error:" not in lines[0]):
+            failures.append(f"{where}: exit 2 without one error line: {err.strip()[-300:]}")
+        elif rc == 2 and disturbance != "disk":
+            failures.append(f"{where}: exit 2 on a signal: {lines[0]}")
+        elif rc == 2:  # how a full disk is reported (paths and sizes left out)
+            counts["disk message: " + re.sub(r"'[^']*'|\S*/\S*|\d+", "_", lines[0])] += 1
+        # the end state: the previous set or a complete new one, never a mix
+        now = _files(out)
+        marker = (out / "INCOMPLETE").exists()
+        if now == before:
+            state = "previous"
+        elif _complete_and_consistent(out, started, BUDGET) is None:
+            state = "new"
+        elif marker and disturbance == "SIGKILL":
+            state = "marked mix (SIGKILL while moving)"
+        else:
+            why = _complete_and_consistent(out, started, BUDGET)
+            state = "MIX"
+            failures.append(f"{where}: neither the previous nor a complete new set: {why}")
+        if rc == 0 and state != "new":
+            failures.append(f"{where}: exit 0 but {state} set")
+        counts[f"end state {state}"] += 1
+        stages = [p.name for p in out.glob("INCOMPLETE-*")] if out.exists() else []
+        if stages:
+            counts["staging folder left (hard kill)"] += 1
+        # completing the run, undisturbed
+        resume = (out / "checkpoint.json").is_file()
+        rc2, err2, _ = _tune(config, out, budget=BUDGET, resume=resume)
+        if rc2 != 0:
+            failures.append(f"{where}: the completing run failed ({rc2}): {err2.strip()[-300:]}")
+            for f in failures[n_failed:]:
+                print("FAILURE " + f, flush=True)
+            continue
+        why = _complete_and_consistent(out, None, BUDGET)
+        if why is not None:
+            failures.append(f"{where}: after completing: {why}")
+        left = [p.name for p in out.iterdir() if p.name.startswith(("INCOMPLETE", ".cobot"))]
+        if left:
+            failures.append(f"{where}: after completing, left behind: {left}")
+        if _result(out) != refs[kind]:
+            failures.append(
+                f"{where}: completed with {_result(out)}, an undisturbed run {refs[kind]}"
+            )
+        else:
+            counts["completed with the undisturbed gains"] += 1
+        for f in failures[n_failed:]:
+            print("FAILURE " + f, flush=True)
+        if not args.keep:
+            shutil.rmtree(out, ignore_errors=True)
+        if (i + 1) % 10 == 0:
+            print(
+                f"{i + 1}/{args.n} trials, {len(failures)} failures "
+                f"({time.perf_counter() - t_start:.0f} s)",
+                flush=True,
+            )
+
+    print(f"\n{args.n} trials ({time.perf_counter() - t_start:.0f} s):")
+    for k, v in sorted(counts.items()):
+        print(f"  {v:5d}  {k}")
+    print(f"failures: {len(failures)}")
+    for f in failures:
+        print("  " + f)
+    if args.json:
+        Path(args.json).write_text(
+            json.dumps({"n": args.n, "counts": counts, "failures": failures}, indent=2)
+        )
+    if not args.keep:
+        shutil.rmtree(root, ignore_errors=True)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONHASHSEED", "0")
+    sys.exit(main())
