@@ -19,8 +19,10 @@ folder holding a complete earlier set of a smaller budget (8), so that "the prev
 set" is a real one. After the disturbed run the folder must hold either the previous
 output set (the five files byte for byte) or a complete new one (all five files, written
 after the run started, their digests, budgets and run counts agreeing), never a mix or
-a part; its exit code must be 0, 2 (one line on stderr, the disk), 130, 143 or -9; a
-stale lock must not block the next run. Then the run is completed (``--resume`` when a
+a part; its exit code must be 0, 2 (one line on stderr, the disk), 130, 143 or -9, or -2/-15
+(the default action of a signal that came while the interpreter started or exited,
+outside the command's handlers: counted apart, the output rule still holds); a stale
+lock must not block the next run. Then the run is completed (``--resume`` when a
 checkpoint exists, else afresh) without disturbance, and its gains and cost must equal
 those of an undisturbed run of the same kind (bit for bit).
 
@@ -91,21 +93,26 @@ def _tune(
             resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
 
     t0 = time.perf_counter()
-    proc = subprocess.Popen(
-        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=limit
-    )
-    if signal_after is not None:
+    # stderr into a file, not a pipe: a child never blocks on a full pipe while waited on
+    with tempfile.TemporaryFile("w+") as log:
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.DEVNULL, stderr=log, text=True, preexec_fn=limit
+        )
+        if signal_after is not None:
+            try:
+                proc.wait(timeout=signal_after)
+            except subprocess.TimeoutExpired:
+                proc.send_signal(sig)
         try:
-            proc.wait(timeout=signal_after)
-        except subprocess.TimeoutExpired:
-            proc.send_signal(sig)
-    try:
-        _, err = proc.communicate(timeout=120)
-    except subprocess.TimeoutExpired:  # a hang is a finding
-        proc.kill()
-        _, err = proc.communicate()
-        return -999, err + "\n(hung: killed after 120 s)", time.perf_counter() - t0
-    return proc.returncode, err, time.perf_counter() - t0
+            proc.wait(timeout=120)
+            hung = ""
+        except subprocess.TimeoutExpired:  # a hang is a finding
+            proc.kill()
+            proc.wait()
+            hung = "\n(hung: killed after 120 s)"
+        log.seek(0)
+        err = log.read() + hung
+    return (-999 if hung else proc.returncode), err, time.perf_counter() - t0
 
 
 def _files(out: Path) -> dict[str, str]:
@@ -219,7 +226,12 @@ def main(argv: list[str] | None = None) -> int:
         n_failed = len(failures)
         # the exit code and the message
         lines = [ln for ln in err.strip().splitlines() if ln.startswith("cobot-design tune:")]
-        if rc not in (0, 2, 130, 143, -9) or "Traceback" in err:
+        # a signal while the interpreter starts or shuts down, outside the command's
+        # handlers: the default action (-2, -15); the output rule below still holds
+        early = rc in (-2, -15)
+        if early:
+            counts["killed by the default action (interpreter start or exit)"] += 1
+        elif rc not in (0, 2, 130, 143, -9) or "Traceback" in err:
             failures.append(f"{where}: unexpected end: {err.strip()[-300:]}")
         elif rc == 2 and (len(lines) != 1 or "error:" not in lines[0]):
             failures.append(f"{where}: exit 2 without one error line: {err.strip()[-300:]}")
@@ -242,6 +254,8 @@ def main(argv: list[str] | None = None) -> int:
             failures.append(f"{where}: neither the previous nor a complete new set: {why}")
         if rc == 0 and state != "new":
             failures.append(f"{where}: exit 0 but {state} set")
+        if early and state not in ("previous", "new"):
+            failures.append(f"{where}: killed by the default action with a {state} set")
         counts[f"end state {state}"] += 1
         stages = [p.name for p in out.glob("INCOMPLETE-*")] if out.exists() else []
         if stages:

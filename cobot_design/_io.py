@@ -51,7 +51,9 @@ def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], obj
     """Write a file atomically: ``writer`` fills a temporary file, then it is renamed.
 
     A crash or an exception part-way leaves any previous file at ``path`` untouched.
-    The file gets ordinary permissions, ``0o666 & ~umask`` (:func:`new_file_mode`).
+    The file gets ordinary permissions, ``0o666 & ~umask`` (:func:`new_file_mode`). An
+    ``OSError`` of the write that names no file (a full disk, ``EFBIG`` beyond
+    ``RLIMIT_FSIZE``: "File too large") is raised again naming ``path``.
 
     Parameters
     ----------
@@ -75,6 +77,11 @@ def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], obj
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if exc.filename is None and exc.errno is not None:  # write() names no file
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        raise
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

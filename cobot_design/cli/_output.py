@@ -407,3 +407,23 @@ class OutputDir:
         finally:
             self._lock.__exit__(None, None, None)
         self._remove_created()
+        if isinstance(exc, OSError):
+            failed = self._staged_write_failed(exc)
+            if failed is not None:
+                raise failed from None
+
+    def _staged_write_failed(self, exc: OSError) -> CLIError | None:
+        """A staged file could not be written (a full disk): one line naming the file.
+
+        The :class:`CLIError` names the final file (not its staging copy) and says that
+        the folder keeps its previous outputs; ``None`` for an error outside the stage.
+        """
+        try:
+            staged = Path(exc.filename)
+            staged.relative_to(self.stage)
+        except (TypeError, ValueError):
+            return None
+        return CLIError(
+            f"{self.option} {str(self.path)!r}: cannot write {str(self.final(staged))!r}: "
+            f"{_describe(exc)}; the folder keeps its previous outputs"
+        )

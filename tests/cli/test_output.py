@@ -181,3 +181,27 @@ def test_a_staging_folder_left_by_a_hard_kill_is_removed_by_the_next_command(tmp
     names = sorted(p.name for p in out.iterdir())
     assert names == ["INCOMPLETE-notes.txt", "INCOMPLETE-tune-link", "gains.json"]
     assert (victim / "keep").read_text() == "x"  # never through a link
+
+
+def test_a_full_disk_while_staging_names_the_file_and_keeps_the_previous_outputs(tmp_path):
+    """RLIMIT_FSIZE in the soak: 'cobot-design tune: error: File too large', no file."""
+    import errno
+
+    from cobot_design._io import atomic_write
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "gains.json").write_text("previous")
+
+    def full(fh):
+        raise OSError(errno.EFBIG, "File too large")  # what write() raises: no file name
+
+    with pytest.raises(CLIError) as info:
+        with OutputDir(out, "tune") as o:
+            (o.stage / "history.json").write_text("new")
+            atomic_write(o.stage / "gains.json", full)
+    msg = str(info.value)
+    assert f"cannot write {str(out / 'gains.json')!r}: File too large" in msg
+    assert "keeps its previous outputs" in msg and "INCOMPLETE" not in msg
+    assert sorted(p.name for p in out.iterdir()) == ["gains.json"]
+    assert (out / "gains.json").read_text() == "previous"
