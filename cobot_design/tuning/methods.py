@@ -462,6 +462,8 @@ def tune(
     if isinstance(seed, bool) or not float(seed).is_integer() or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
+    if state is not None and not isinstance(state, dict):
+        raise ValueError(f"state must be a dict (a resume state), got {type(state).__name__}")
     options = dict(options or {})
     allowed = _OPTIONS.get(method)
     if allowed is not None:

@@ -168,3 +168,8 @@ def test_helpers():
         value_vector("f", [-1.0], 1, nonnegative=True)
     with pytest.raises(ValueError, match=r"f\[0\]"):
         value_vector("f", [True], 1)
+
+
+def test_a_state_that_is_not_a_dict_is_refused(problem):
+    with pytest.raises(ValueError, match="state must be a dict"):
+        tune(problem, "cma", budget=30, state=[1, 2])
