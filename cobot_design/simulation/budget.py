@@ -33,9 +33,18 @@ noisy leader, 18183 samples): peak 50.9 values per sample time-indexed (estimate
 44.6 path-indexed (estimate 52); at 100001 samples the time-indexed preparation alone
 peaks at 41.8 (estimate 43). The 6 values for the figures of merit are spent only by
 the virtual machine (the compiled loop accumulates them), so the estimate errs ~16% on
-the safe side. Saving and plotting a result (the CLI) are not counted: they add up to
-about one more copy of its arrays.
-``tests/simulation/test_budget.py`` checks the estimate against the measurement.
+the safe side. ``tests/simulation/test_budget.py`` checks the estimate against the
+measurement.
+
+Saving and plotting a result (the CLI) are not counted separately; the estimate covers
+them. The figures draw at most :data:`~cobot_design.simulation.plotting.MAX_PLOT_POINTS`
+buckets per line (a min/max envelope, ``plotting.plot_samples``), so they cost a fixed
+few MB whatever the run's length. Measured as the whole process's peak (``ru_maxrss``
+of ``simulate`` in a child process, default settings, 1 kHz): at ``t_f = 1000`` s
+449.3 MB without figures, 455.6 MB with them (892.8 MB when the figures drew every
+sample), against an estimate of 451 MiB (473 MB) here; at ``t_f = 8000`` s 3.1345 GB
+without figures and 3.1346 GB with them (6.18 GB when they drew every sample, over the
+4 GiB limit), against an estimate of 3.52 GiB (3.78 GB).
 """
 
 from __future__ import annotations

@@ -1,6 +1,12 @@
 """Figures of a :class:`~cobot_design.simulation.SimulationResult` (matplotlib).
 
 Plotting takes results and never recomputes them. Matplotlib is imported on first use.
+
+A figure draws at most :data:`MAX_PLOT_POINTS` buckets per line (:func:`plot_samples`):
+a long run is decimated to each bucket's first, smallest and largest sample of every
+drawn signal, so its peaks stay visible and the figures' memory does not grow with the
+run (``simulate --t-f 8000`` peaked at 6.18 GB with figures of every sample, 3.13 GB
+with these, as without figures; ``cobot_design.simulation.budget``'s notes).
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
+    "MAX_PLOT_POINTS",
+    "plot_samples",
     "plot_path",
     "plot_motor",
     "plot_joints",
@@ -26,6 +34,70 @@ __all__ = [
     "plot_result",
     "save_figures",
 ]
+
+
+#: Buckets per drawn line; a run with more samples is decimated (:func:`plot_samples`).
+MAX_PLOT_POINTS = 2000
+
+
+def plot_samples(result: SimulationResult, *signals: str, max_points: int | None = None) -> Any:
+    """``result`` decimated for drawing: at most ``max_points`` buckets of samples.
+
+    In each bucket of consecutive samples, the first one and, for every column of the
+    named ``signals``, the smallest and the largest are kept (a min/max envelope: a
+    spike of one sample is still drawn). A run of ``max_points`` samples or fewer is
+    returned as it is.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    *signals : str
+        The per-sample arrays drawn (attribute names, e.g. ``"w_s"``).
+    max_points : int, optional
+        Buckets per line (positive; default :data:`MAX_PLOT_POINTS`).
+
+    Returns
+    -------
+    SimulationResult or object
+        ``result``, or a view whose per-sample arrays hold the kept samples (every
+        other attribute is the result's).
+    """
+    if max_points is None:
+        max_points = MAX_PLOT_POINTS
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 1:
+        raise ValueError(f"max_points must be a positive integer, got {max_points!r}")
+    n = len(result.t)
+    if n <= max_points:
+        return result
+    size = -(-n // int(max_points))
+    starts = np.arange(0, n, size)
+    keep = [starts, [n - 1]]
+    pad = starts.size * size - n
+    for name in signals:
+        a = np.asarray(getattr(result, name), dtype=float).reshape(n, -1)
+        for col in a.T:
+            b = np.concatenate([col, np.full(pad, np.nan)]).reshape(-1, size)
+            b = np.where(np.isfinite(b), b, np.nan)
+            finite = np.isfinite(b).any(axis=1)
+            lo = np.nanargmin(np.where(finite[:, None], b, 0.0), axis=1)
+            hi = np.nanargmax(np.where(finite[:, None], b, 0.0), axis=1)
+            keep += [starts + lo, starts + hi]
+    idx = np.unique(np.concatenate(keep).astype(np.intp))
+    return _Thinned(result, idx[idx < n], n)
+
+
+class _Thinned:
+    """A result's view holding the samples ``idx`` of each per-sample array."""
+
+    def __init__(self, result: SimulationResult, idx: np.ndarray, n: int) -> None:
+        self._result, self._idx, self._n = result, idx, n
+
+    def __getattr__(self, name: str) -> Any:
+        v = getattr(self._result, name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == self._n:
+            return v[self._idx]
+        return v
 
 
 def _axes(ax: Any):
@@ -52,6 +124,7 @@ def plot_path(result: SimulationResult, ax: Any = None) -> Figure:
     matplotlib.figure.Figure
         The figure holding the axes.
     """
+    result = plot_samples(result, "X", "X_d")  # a few thousand points per line
     fig, ax = _axes(ax)
     ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=1, label="reference $X_d$")
     ax.plot(result.X[:, 0], result.X[:, 1], lw=1.5, label="end effector $X$")
@@ -82,6 +155,7 @@ def plot_motor(result: SimulationResult, ax: Any = None) -> Figure:
     matplotlib.figure.Figure
         The figure holding the axes.
     """
+    result = plot_samples(result, "w_s", "w_s_cmd")  # a few thousand points per line
     fig, ax = _axes(ax)
     g = result.w_s.shape[1]
     for k in range(g):  # one motor per gear (N - 1 of them)
@@ -110,6 +184,7 @@ def plot_joints(result: SimulationResult, ax: Any = None) -> Figure:
     matplotlib.figure.Figure
         The figure holding the axes.
     """
+    result = plot_samples(result, "q", "q_d")  # a few thousand points per line
     fig, ax = _axes(ax)
     for j in range(result.q.shape[1]):
         (line,) = ax.plot(result.t, result.q[:, j], label=f"$q_{j + 1}$")
@@ -144,6 +219,7 @@ def plot_residual(result: SimulationResult, ax: Any = None) -> Figure:
     matplotlib.figure.Figure
         The figure holding the axes.
     """
+    result = plot_samples(result, "gear_residual")  # a few thousand points per line
     fig, ax = _axes(ax)
     r = np.max(np.abs(result.gear_residual), axis=1)
     ax.semilogy(result.t, np.maximum(r, 1e-20), lw=0.8)
