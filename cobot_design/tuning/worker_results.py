@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from ..simulation.result import STATUSES  # the run statuses a worker may report
+
 __all__ = ["check_run_metrics", "check_batch", "check_gradient_result", "STATUSES"]
 
-#: Run statuses a worker may report (:data:`cobot_design.simulation.result.STATUSES`).
-STATUSES = ("ok", "saturated", "diverged")
 #: Metrics that cannot be negative (``None`` allowed: a non-finite figure).
 _NONNEGATIVE = (
     "rms_path_error_mm",
