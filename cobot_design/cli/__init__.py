@@ -180,6 +180,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"internal error: {type(exc).__name__}: {exc} (this is a bug, please "
             f"report it; rerun with --debug or {DEBUG_ENV}=1 for the traceback)",
         )
+    finally:
+        # A Ctrl-C that lands in a string exec (a dataclass or namedtuple being made
+        # while a module imports) sets CPython's "unhandled KeyboardInterrupt" flag even
+        # when it is caught; under `python -m` the interpreter then kills itself with
+        # SIGINT at exit (-2, not 130: 4 of 14 interrupts at 0.25-0.7 s in the soak's
+        # reproduction). A string eval clears the flag as it starts.
+        eval("0")  # noqa: S307 - a constant
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -124,3 +124,30 @@ def test_reproduce_cli_fast(tmp_path, capsys):
     assert (out / "fig06_circle_path.png").is_file()
     err = capsys.readouterr().err
     assert "[circle 1/8] velocity-ratio" in err  # progress display
+
+
+def test_ctrl_c_inside_a_string_exec_still_exits_130_under_python_m(tmp_path):
+    """A Ctrl-C landing in a string exec (a dataclass made while a module imports) set
+    CPython's 'unhandled KeyboardInterrupt' flag although the CLI caught it: `python -m`
+    then killed itself with SIGINT at exit (-2, 4 of 14 early interrupts of tune)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "ki_helper.py").write_text(
+        "import sys\n"
+        "import cobot_design.cli._tune as t\n"
+        "from cobot_design.cli import main\n"
+        "def interrupted(args):\n"
+        "    exec('raise KeyboardInterrupt', {})\n"
+        "t.run = interrupted\n"
+        "sys.exit(main(['tune', '--config', 'c.toml', '--out', 'o']))\n"
+    )
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, str(tmp_path)])}
+    proc = subprocess.run(
+        [sys.executable, "-m", "ki_helper"], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() == "cobot-design tune: interrupted"
