@@ -328,8 +328,18 @@ def _library(sim: Simulator, idx: tuple[int, ...], n_adj: int) -> tuple[Path, st
 
 
 def _verified(src: bytes, cc: str, flags: list[str], folder: Path, name: str) -> Path:
-    """The library ``folder/name``, verified by the simulation cache, built if needed."""
-    out = verified_library(src, cc, flags, folder, name, on_build=_count_compile)
+    """The library ``folder/name``, verified by the simulation cache, built if needed.
+
+    A write that fails without naming its file (a full disk; ``EFBIG`` beyond
+    ``RLIMIT_FSIZE``: "File too large", found by ``benchmarks/soak_tune.py``) is raised
+    again naming the library.
+    """
+    try:
+        out = verified_library(src, cc, flags, folder, name, on_build=_count_compile)
+    except OSError as exc:
+        if exc.filename is None and exc.errno is not None:
+            raise OSError(exc.errno, exc.strerror or str(exc), str(folder / name)) from None
+        raise
     if out is None:
         raise RuntimeError(f"compiling the sensitivities {name} with {cc} failed")
     return out

@@ -290,3 +290,19 @@ def test_auto_mode_follows_the_measured_rule():
     assert [auto_mode(n) for n in (1, 4, 5, 6, 12)] == ["forward"] * 3 + ["reverse"] * 2
     with pytest.raises(ValueError, match="n_variables must be >= 1"):
         auto_mode(0)
+
+
+def test_a_full_disk_while_building_the_sensitivities_names_the_library(monkeypatch, tmp_path):
+    """'cobot-design tune: error: File too large' named nothing (the soak's RLIMIT_FSIZE)."""
+    import errno
+
+    from cobot_design.tuning import _sensitivity as sens
+
+    def full(*args, **kwargs):
+        raise OSError(errno.EFBIG, "File too large")  # what write() raises: no file name
+
+    monkeypatch.setattr(sens, "verified_library", full)
+    with pytest.raises(OSError) as info:
+        sens._verified(b"", "cc", [], tmp_path, "sens_x.so")
+    assert info.value.filename == str(tmp_path / "sens_x.so")
+    assert info.value.errno == errno.EFBIG
