@@ -22,12 +22,15 @@ continues from it (refused if the configuration changed).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import hashlib
 import json
 import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable
+import warnings
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -48,6 +51,21 @@ OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png", "
 CHECKPOINT = "checkpoint.json"
 #: Largest checkpoint read by --resume, bytes (a long CMA-ES run writes a few MB).
 MAX_CHECKPOINT_BYTES = 256 << 20
+#: The checkpoint layout this version writes and reads (3: with its ``checksum``).
+CHECKPOINT_VERSION = 3
+
+
+def _checksum(ck: dict[str, Any]) -> str:
+    """SHA-256 of a checkpoint's JSON content, its ``checksum`` field left out.
+
+    Computed over the content as read back (sorted keys, the float text JSON round-trips
+    exactly), so an edit or a damaged copy that still parses is detected on --resume. It
+    is not a signature: whoever can write the file can write a matching sum; what a
+    resumed run reports is re-simulated (:mod:`cobot_design.tuning._resume`).
+    """
+    body = {k: v for k, v in ck.items() if k != "checksum"}
+    text = json.dumps(body, sort_keys=True, allow_nan=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -86,9 +104,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--scheduler",
         default=None,
         metavar="ADDR",
-        help="threads, threads:N, local:N (Dask LocalCluster of N processes) or "
-        "tcp://host:port (default: the config's)",
+        help="threads, threads:N, local:N (Dask LocalCluster of N processes), "
+        "tcp://host:port or tls://host:port (with --tls-ca/--tls-cert/--tls-key); a "
+        "scheduler runs its code in this process: name only one you trust (default: the "
+        "config's)",
     )
+    for flag, what in (
+        ("--tls-ca", "CA certificate (PEM) the scheduler's certificate must be signed by"),
+        ("--tls-cert", "this client's certificate (PEM)"),
+        ("--tls-key", "this client's private key (PEM; default: in --tls-cert)"),
+    ):
+        p.add_argument(
+            flag, default=None, metavar="FILE", help=f"TLS for a tls:// scheduler: {what}"
+        )
     p.add_argument(
         "--resume",
         action="store_true",
@@ -122,6 +150,22 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
             raise ValueError(f"--resume: {exc}") from None
         if not isinstance(data, dict) or not isinstance(data.get("states"), dict):
             raise ValueError(f"--resume: {ck} is not a tune checkpoint")
+        if data.get("version") != CHECKPOINT_VERSION or "checksum" not in data:
+            raise ValueError(
+                f"--resume: {ck} was written by another version of cobot-design "
+                f"(checkpoint version {data.get('version')!r}, this one reads "
+                f"{CHECKPOINT_VERSION}); start afresh in another folder"
+            )
+        if data["checksum"] != _checksum(data):
+            raise ValueError(
+                f"--resume: {ck} does not match its checksum: it was edited or damaged "
+                f"after it was written; start afresh in another folder"
+            )
+        for s, state in data["states"].items():
+            if not isinstance(state, dict):
+                raise ValueError(
+                    f"--resume: {ck}: states[{s!r}] must be an object, got {type(state).__name__}"
+                )
         return data
     found = [f for f in (CHECKPOINT, *OUTPUTS) if (out / f).exists()]
     if found:
@@ -265,11 +309,38 @@ def run(args: argparse.Namespace) -> int:
     # the folder is this run's until it ends: a second tune (or simulate) into it is
     # refused naming this one (two runs could both exit 0 with one's files)
     with output_lock(out, "tune"):
-        engine = get_engine(cfg.scheduler)  # unreachable scheduler: ValueError, no output
+        # unreachable scheduler: ValueError, no output
+        engine = get_engine(cfg.scheduler, security=_security(args))
         try:
             return _run(args, cfg, problems, engine, out, digest, states, tune, validate)
         finally:
             engine.close()
+
+
+def _security(args: argparse.Namespace) -> Any:
+    """The ``distributed.security.Security`` of ``--tls-ca/--tls-cert/--tls-key``, or None.
+
+    All three name PEM files (``--tls-key`` may be left out when the key is in the
+    certificate file); encryption is required, so the client refuses a scheduler
+    that does not speak TLS or whose certificate the CA did not sign.
+    """
+    files = {f"--tls-{k}": getattr(args, f"tls_{k}", None) for k in ("ca", "cert", "key")}
+    if all(v is None for v in files.values()):
+        return None
+    for flag in ("--tls-ca", "--tls-cert"):
+        if files[flag] is None:
+            raise ValueError(f"{flag} FILE is required with the other TLS options")
+    for flag, path in files.items():
+        if path is not None and not Path(path).is_file():
+            raise ValueError(f"{flag} {path!r}: not a file")
+    from distributed.security import Security
+
+    return Security(
+        tls_ca_file=files["--tls-ca"],
+        tls_client_cert=files["--tls-cert"],
+        tls_client_key=files["--tls-key"],
+        require_encryption=True,
+    )
 
 
 def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[str, Any]]:
@@ -426,7 +497,7 @@ def _checkpointer(
         bar.update(info["n_simulations"] - bar.n)
         bar.set_postfix(evals=info["nfev"], best=f"{info['best_fun']:.4g}", refresh=False)
         ck = {
-            "version": 2,
+            "version": CHECKPOINT_VERSION,
             "config": str(job.args.config),
             "config_digest": job.digest,
             "controller": cfg.controller,
@@ -443,9 +514,34 @@ def _checkpointer(
             "elapsed_s": info["elapsed_s"],
             "states": states,
         }
-        atomic_write_text(job.checkpoint, _json(ck))
+        text = _json(ck)
+        body = json.loads(text)  # the content as --resume reads it back
+        body["checksum"] = _checksum(body)
+        atomic_write_text(job.checkpoint, _json(body))
 
     return callback
+
+
+@contextlib.contextmanager
+def _resume_warnings(checkpoint: Path) -> Iterator[None]:
+    """Print each :class:`~cobot_design.tuning.ResumeStateWarning` as one stderr line.
+
+    A recorded value that did not re-simulate to itself (an edited checkpoint) is
+    replaced by the true one and said so, naming the checkpoint; other warnings pass on.
+    """
+    from ..tuning import ResumeStateWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ResumeStateWarning)
+        try:
+            yield
+        finally:
+            for w in caught:
+                if issubclass(w.category, ResumeStateWarning):
+                    line = f"cobot-design tune: warning: {checkpoint}: {w.message}"
+                    print(line, file=sys.stderr)
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def _search(
@@ -459,7 +555,8 @@ def _search(
     results: dict[str, TuningResult] = {}
     for s, problem in job.problems.items():
         state = states.setdefault(s, {})
-        replayed = len(state.get("iterations", []))
+        recorded = state.get("iterations", [])
+        replayed = len(recorded) if isinstance(recorded, list) else 0
         if replayed:
             print(
                 f"resuming {s}: {replayed} recorded iterations are replayed without simulating",
@@ -467,18 +564,21 @@ def _search(
             )
         bar = _bar(budgets[s], 0, not job.args.no_progress)
         try:
-            results[s] = tune(
-                problem,
-                cfg.method,
-                budget=budgets[s],
-                engine=job.engine,
-                seed=cfg.seed,
-                callback=_checkpointer(job, bar, s, states),
-                state=state,
-            )
+            with _resume_warnings(job.checkpoint):
+                results[s] = tune(
+                    problem,
+                    cfg.method,
+                    budget=budgets[s],
+                    engine=job.engine,
+                    seed=cfg.seed,
+                    callback=_checkpointer(job, bar, s, states),
+                    state=state,
+                )
         except RuntimeError as exc:  # e.g. the gradient method without a C compiler
             raise ValueError(f"method {cfg.method!r}: {exc}") from None
         except ValueError as exc:
+            if str(exc).startswith("resume state"):  # a checkpoint field: name the file
+                raise ValueError(f"--resume: {job.checkpoint} ({s!r}): {exc}") from None
             if len(job.problems) > 1:
                 raise ValueError(f"structure {s!r} (budget {budgets[s]}): {exc}") from None
             raise

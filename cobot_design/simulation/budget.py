@@ -34,9 +34,17 @@ noisy leader, 18183 samples): peak 44.7 values per sample time-indexed (estimate
 37.3 path-indexed (estimate 45.2). The 6 values for the figures of merit are spent only
 by the virtual machine (the compiled loop accumulates them), so the estimate errs on
 the safe side. Reading the derived arrays (the end-effector position, ``det J``, the
-gear residual, the applied command, the kinetic energy), saving and plotting a result
-(the CLI) are not counted: together about one more copy of its arrays.
+gear residual, the applied command, the kinetic energy) and saving a result (the CLI)
+are not counted: together about one more copy of its arrays.
 ``tests/simulation/test_budget.py`` checks the estimate against the measurement.
+
+The figures draw at most :data:`~cobot_design.simulation.plotting.MAX_PLOT_POINTS`
+buckets per line (a min/max envelope, ``plotting.plot_samples``), so they cost a fixed
+few MB whatever the run's length. Measured as the whole process's peak (``ru_maxrss``
+of ``simulate`` in a child process, default settings, 1 kHz, before results stored each
+signal once): at ``t_f = 1000`` s 449.3 MB without figures, 455.6 MB with them (892.8 MB
+when the figures drew every sample); at ``t_f = 8000`` s 3.1345 GB without figures and
+3.1346 GB with them (6.18 GB when they drew every sample, over the 4 GiB limit).
 """
 
 from __future__ import annotations

@@ -16,6 +16,7 @@
 
 # racing and gradient register their methods on import (method_registry notes)
 from . import gradient, racing  # noqa: F401
+from ._resume import ResumeStateWarning
 from .engines import DaskEngine, Engine, ThreadEngine, get_engine
 from .method_registry import METHODS, register_method
 from .methods import TuningResult, tune
@@ -33,6 +34,7 @@ __all__ = [
     "Evaluation",
     "METHODS",
     "Requirements",
+    "ResumeStateWarning",
     "SENSING_PRESETS",
     "Scenario",
     "ScenarioSet",
