@@ -35,7 +35,7 @@ def test_the_example_is_path_diverse_and_holds_out_paths_and_humans():
     assert [v.name for v in cfg.variables] == ["K11", "K12", "K21", "K22"]
     assert all(v.scale == "log" for v in cfg.variables)
     sets = {"train": cfg.train, "validation": cfg.validation, "test": cfg.test}
-    assert [len(x) for x in sets.values()] == [36, 16, 18]
+    assert [len(x) for x in sets.values()] == [36, 30, 18]
     for name, S in sets.items():
         assert all(s.path.startswith("generated:") for s in S), name
         assert {s.resolution for s in S} == {16384, 4096, 2000}, name
