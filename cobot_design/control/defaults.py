@@ -8,12 +8,14 @@ does: docs/controllers.md). The paper's own laws keep the paper's gains as their
 defaults, so the reproduction is unchanged.
 
 :data:`DEFAULT_GAINS` holds, per controller, the gains used when none are given,
-read from ``default_gains.json`` beside this module. That file is written by
-``tools/tune_default_gains.py`` from a robust, path-diverse tuning run (the shipped
-example of ``cobot-design tune``: generated paths, leaders and pushers, three encoders,
-+-10 % masses and friction) and records where its numbers came from
-(:data:`DEFAULT_GAINS_PROVENANCE`); rerun it after changing the plant, the law or the
-example.
+read from ``default_gains.json`` beside this module, which records where its numbers
+came from (:data:`DEFAULT_GAINS_PROVENANCE`). The present gains come from a grid on the
+generator of ``benchmarks/bench_generalisation.py`` with development seeds (generated
+paths of every family, leaders and pushers, five encoders, +-10 % masses and friction;
+never the benchmark's reported seed). ``tools/tune_default_gains.py`` replaces them with
+the output of a robust, path-diverse tuning run (the shipped example of
+``cobot-design tune``) only when that completes at least as many unseen tasks; rerun it
+after changing the plant, the law or the example.
 
 Units: ``K1`` in 1/s, ``K2`` dimensionless.
 """
