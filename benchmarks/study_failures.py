@@ -183,8 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         engine.close()
     print(
-        f"{args.controller} {gains}: {s['completed']}/{s['n']} "
-        f"({100 * s['completion_rate']:.1f} %), median RMS {s['median_rms_mm_completed']} mm"
+        f"{args.controller} {gains}: {s['n_task_completed']}/{s['n']} "
+        f"({100 * s['task_completed_rate']:.1f} %), median RMS {s['median_rms_mm_task_completed']} mm"
     )
     by_name = {sc.name: sc for sc in tasks}
     records = []

@@ -76,7 +76,7 @@ def _xml(model: FmuModel, guid: str, sources: Sequence[str]) -> str:
     outputs = [i + 1 for i, v in enumerate(vs) if v.causality == "output"]
     inputs = [i + 1 for i, v in enumerate(vs) if v.causality == "input"]
     deps = " ".join(map(str, inputs)) if model.feedthrough else ""
-    unknown = "\n".join(f'      <Unknown index="{i}" dependencies="{deps}"/>' for i in outputs)
+    structure = "\n".join(f'      <Unknown index="{i}" dependencies="{deps}"/>' for i in outputs)
     files = "\n".join(f"      <File name={quoteattr(s)}/>" for s in sources)
     experiment = f'stopTime="{float(model.stop_time)!r}" stepSize="{float(model.T_s)!r}"'
     unit_block = f"  <UnitDefinitions>\n{units}\n  </UnitDefinitions>\n" if units else ""
@@ -114,10 +114,10 @@ def _xml(model: FmuModel, guid: str, sources: Sequence[str]) -> str:
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-{unknown}
+{structure}
     </Outputs>
     <InitialUnknowns>
-{unknown}
+{structure}
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

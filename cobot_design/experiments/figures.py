@@ -97,7 +97,7 @@ CONTROLLER_COLOURS: dict[str, str] = {
 #: Colours of controllers not listed above (cycled), none of them grey or black.
 _OTHER_COLOURS = ("#8C564B", "#BCBD22", "#17BECF", "#9467BD")
 _PAPER_SUFFIX = "-paper-gains"
-_REFERENCE = {"color": "black", "ls": "--", "lw": 0.9}
+_REFERENCE: dict[str, Any] = {"color": "black", "ls": "--", "lw": 0.9}
 _LIMIT = {"color": "black", "ls": ":", "lw": 0.9}
 _BOUNDARY = "0.6"  # the only grey: the workspace boundary |X| = L1 + L2
 _ON_TITLE = f"on the path (error <= {TASK_MAX_PATH_ERROR_MM:g} mm): shared scale"

@@ -74,7 +74,7 @@ def plot_samples(result: SimulationResult, *signals: str, max_points: int | None
         return result
     size = -(-n // int(max_points))
     starts = np.arange(0, n, size)
-    keep = [starts, [n - 1]]
+    keep: list[np.ndarray] = [starts, np.array([n - 1])]
     pad = starts.size * size - n
     for name in signals:
         a = np.asarray(getattr(result, name), dtype=float).reshape(n, -1)

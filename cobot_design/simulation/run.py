@@ -33,6 +33,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import threading
 from collections import OrderedDict
@@ -361,7 +362,19 @@ class PreparedRun:
         """
         model = get_human(self.run_settings.human if human is None else human)
         _, _, _, g_vec, model, q_init, dq_init, s_h0, X0 = _inputs(self, gains, model, None, None)
-        return _make_result(self, run, model, g_vec, q_init, dq_init, s_h0, X0)
+        # as the virtual machine's logs (Simulator.run): the stored columns, row by row,
+        # and the two motor-limit flags as bits
+        y, full = self.sim.y, np.asarray(run.logs, dtype=float).T
+        sat = full[:, y["sat_speed"].start] > 0.5
+        acc = full[:, y["sat_accel"].start] > 0.5
+        stored = dataclasses.replace(
+            run,
+            logs=np.ascontiguousarray(full[:, _stored(self)[0]]),
+            every=1,
+            accumulator=None,
+            flags=(sat | (acc << 1)).astype(np.uint8),
+        )
+        return _make_result(self, stored, model, g_vec, q_init, dq_init, s_h0, X0)
 
     def step_function(self) -> Any:
         """One sample of the loop, ``casadi.Function`` ``(z, c, seq) -> (z_next, y)``.

@@ -383,7 +383,8 @@ class TuningProblem:
             # a worker's answer is checked before it enters a cost (worker_results)
             pieces = check_batch(eng.map(run_scenario, split), split, eng)
             per_scenario: list[list[dict[str, Any]]] = [
-                sum(pieces[j * parts : (j + 1) * parts], []) for j in range(len(tasks))
+                [dict(r) for piece in pieces[j * parts : (j + 1) * parts] for r in piece]
+                for j in range(len(tasks))
             ]
         finally:
             if own:

@@ -190,12 +190,14 @@ def check_gradient_result(r: Any, n_vars: int, where: str) -> Mapping[str, Any]:
             )
         return float(v)
 
-    n, n_done = r.get("n"), r.get("n_done")
-    ints = (int, np.int64, np.int32)
-    if type(n) not in ints or type(n_done) not in ints or not 0 <= n_done <= n:
+    n_raw, done_raw = r.get("n"), r.get("n_done")
+    ints = (int, np.int64, np.int32)  # not bool
+    n = int(n_raw) if isinstance(n_raw, ints) and not isinstance(n_raw, bool) else -1
+    n_done = int(done_raw) if isinstance(done_raw, ints) and not isinstance(done_raw, bool) else -1
+    if n < 0 or n_done < 0 or n_done > n:
         raise ValueError(
             f"engine result for {where}: n_done, n must be integers 0 <= n_done <= n, got "
-            f"{_show(n_done)}, {_show(n)}"
+            f"{_show(done_raw)}, {_show(n_raw)}"
         )
     number("progress", r.get("progress"))
     if n_done < n:

@@ -141,7 +141,7 @@ def _tiny_problem():
         "velocity-ratio",
         gain_variables(("K11", "K21"), [0.0752, 0.005], [(1e-3, 20.0), (1e-4, 2.0)]),
         train,
-        requirements=Requirements(w_completion=0.0, w_incomplete=0.0),
+        requirements=Requirements(w_uncovered=0.0, w_incomplete=0.0),
     )
 
 

@@ -27,7 +27,7 @@ START = [0.0752, 0.005]
 @pytest.fixture(scope="module")
 def problem():
     train = ScenarioSet.grid(Scenario("t", "circle", human="noisy-leader", t_f=1.0), seed=[0, 1])
-    req = Requirements(w_completion=0.0, w_incomplete=0.0)
+    req = Requirements(w_uncovered=0.0, w_incomplete=0.0)
     return TuningProblem(
         "velocity-ratio", gain_variables(NAMES, START, BOUNDS), train, requirements=req
     )

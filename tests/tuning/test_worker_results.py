@@ -31,7 +31,7 @@ def problem():
         "velocity-ratio",
         gain_variables(NAMES, START, BOUNDS),
         train,
-        requirements=Requirements(w_completion=0.0, w_incomplete=0.0),
+        requirements=Requirements(w_uncovered=0.0, w_incomplete=0.0),
     )
 
 
