@@ -184,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
         engine.close()
     print(
         f"{args.controller} {gains}: {s['n_task_completed']}/{s['n']} "
-        f"({100 * s['task_completed_rate']:.1f} %), median RMS {s['median_rms_mm_task_completed']} mm"
+        f"({100 * s['task_completed_rate']:.1f} %), "
+        f"median RMS {s['median_rms_mm_task_completed']} mm"
     )
     by_name = {sc.name: sc for sc in tasks}
     records = []
