@@ -200,7 +200,8 @@ def test_path_figure_legend_does_not_call_a_run_completed(rep):
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert not any("completed" in t for t in labels)
     r = rep.results["circle"]["velocity-ratio"]
-    assert any(t.startswith(f"velocity-ratio ({STATUS_WORDS[r.status]};") for t in labels)
+    mine = [t for t in labels if t.startswith("velocity-ratio (")]
+    assert len(mine) == 1 and f"; {STATUS_WORDS[r.status]};" in mine[0]
 
 
 def test_no_robustness_study_writes_no_robustness_file(rep, tmp_path):
