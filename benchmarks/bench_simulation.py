@@ -30,20 +30,23 @@ It prints the ratios against the targets: 1000x faster than real time (30 s in <
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-import cobot_design as cd
-from cobot_design.control.registry import get_controller
-from cobot_design.paths.curves import from_experiment
-from cobot_design.paths.reference import joint_path
-from cobot_design.simulation import get_human, simulate, simulate_batch
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _plain_cobot, when loaded by path
 
-PATH, CONTROLLER, HUMAN = "circle", "proportional-ratio", "leader"
+from _plain_cobot import CONTROLLER, HUMAN, PATH, paper_loop  # noqa: E402
+
+import cobot_design as cd  # noqa: E402
+from cobot_design.control.registry import get_controller  # noqa: E402
+from cobot_design.paths.curves import from_experiment  # noqa: E402
+from cobot_design.paths.reference import joint_path  # noqa: E402
+from cobot_design.simulation import get_human, simulate, simulate_batch  # noqa: E402
 
 
 def python_loop(t_f: float, T_s: float = 1e-3, substeps: int = 1) -> tuple[float, np.ndarray]:
@@ -110,84 +113,19 @@ def python_loop(t_f: float, T_s: float = 1e-3, substeps: int = 1) -> tuple[float
 def math_loop(t_f: float, T_s: float = 1e-3, substeps: int = 1) -> tuple[float, np.ndarray]:
     """The same sampled loop in plain Python floats: ``math`` closed forms, no numpy call.
 
-    The plant of ``derivations/paper_cobot.md`` (Eq. (1) of the paper, index-reduced):
-    ``M ddq - A^T lam = J^T F - C dq - B dq``, ``A ddq = S dw_s``, solved as
-    ``lam = (S dw_s - A M^-1 r) / (A M^-1 A^T)``, ``ddq = M^-1 (r + A^T lam)``; the
-    motor ``dw_s = (u - w_s) / 0.01``; the human ``F = K (P(t) - X) + D (dP(t) - V)``
-    towards the circle ``P(t) = (0.38 + 0.08 cos a, -0.20 - 0.08 sin a)``,
-    ``a = 2 pi t / 30 - pi`` (Eq. (11)); the proportional-ratio law
-    ``u = S^-1 A (dq + k_p (sqrt(dq.dq + eps^2) - eps) (q_d - q))``, clipped to 100 rad/s.
-    The joint reference is the same table as :func:`python_loop`'s (made before timing).
+    ``benchmarks/_plain_cobot.py``'s :func:`paper_loop` (the plant of
+    ``derivations/paper_cobot.md``, the motor, the leader on the circle of Eq. (11), the
+    proportional-ratio law clipped to 100 rad/s), the loop ``bench_peers.py`` gives the
+    other tools. The joint reference is the same table as :func:`python_loop`'s (made
+    before timing).
     """
-    model = cd.numeric_model()
-    p = model.params
-    L1, L2, d1, d2, m1, m2 = p.L1, p.L2, p.d1, p.d2, p.m1, p.m2
-    I1, I2, b1, b2, rr, rs = p.I1, p.I2, p.b1, p.b2, p.r_r, p.r_s
-    a1, a2 = rr + rs, -rr  # A = [r_r + r_s, -r_r], S = [r_s]
-    curve = from_experiment(PATH)
-    jp = joint_path(curve, model.params)
-    ctrl = get_controller(CONTROLLER)
-    k_p, eps = float(ctrl.gains[0]), ctrl.epsilon
-    human = get_human(HUMAN)
-    K, D = human.stiffness, human.damping
-    tau_m = 0.01
-    n = int(round(t_f / T_s)) + 1
-    t_grid = np.arange(n) * T_s
-    ref = jp.time_indexed(t_grid)
-    q_d = ref["q_d"].tolist()
-    q1, q2 = (float(v) for v in curve.q0)
-    dq1 = dq2 = w = 0.0
-    X_log = [(0.0, 0.0)] * n
-    om = 2 * math.pi / 30.0
+    loop = paper_loop(t_f, T_s, substeps)
+    step, position, n = loop["step"], loop["X"], loop["n"]
+    x, X_log = loop["x0"], [(0.0, 0.0)] * loop["n"]
     start = time.perf_counter()
-
-    def rhs(x, t, u):
-        q1, q2, dq1, dq2, w = x
-        dw = (u - w) / tau_m
-        s1, c1 = math.sin(q1), math.cos(q1)
-        s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
-        s2, c2 = math.sin(q2), math.cos(q2)
-        X, Y = L1 * c1 + L2 * c12, L1 * s1 + L2 * s12
-        j11, j12, j21, j22 = -L1 * s1 - L2 * s12, -L2 * s12, L1 * c1 + L2 * c12, L2 * c12
-        Vx, Vy = j11 * dq1 + j12 * dq2, j21 * dq1 + j22 * dq2
-        a = om * t - math.pi
-        Px, Py = 0.38 + 0.08 * math.cos(a), -0.20 - 0.08 * math.sin(a)
-        dPx, dPy = -0.08 * om * math.sin(a), -0.08 * om * math.cos(a)
-        Fx, Fy = K * (Px - X) + D * (dPx - Vx), K * (Py - Y) + D * (dPy - Vy)
-        h = L1 * d2 * m2 * s2
-        M11 = I1 + I2 + L1 * L1 * m2 + 2 * L1 * d2 * m2 * c2 + d1 * d1 * m1 + d2 * d2 * m2
-        M12 = I2 + L1 * d2 * m2 * c2 + d2 * d2 * m2
-        M22 = I2 + d2 * d2 * m2
-        r1 = j11 * Fx + j21 * Fy + h * dq2 * (2 * dq1 + dq2) - b1 * dq1
-        r2 = j12 * Fx + j22 * Fy - h * dq1 * dq1 - b2 * dq2
-        det = M11 * M22 - M12 * M12
-        i11, i12, i22 = M22 / det, -M12 / det, M11 / det
-        y1, y2 = i11 * r1 + i12 * r2, i12 * r1 + i22 * r2  # M^-1 r
-        z1, z2 = i11 * a1 + i12 * a2, i12 * a1 + i22 * a2  # M^-1 A^T
-        lam = (rs * dw - (a1 * y1 + a2 * y2)) / (a1 * z1 + a2 * z2)
-        return (dq1, dq2, y1 + z1 * lam, y2 + z2 * lam, dw)
-
     for k in range(n):
-        t = t_grid[k]
-        c1, c12 = math.cos(q1), math.cos(q1 + q2)
-        X_log[k] = (L1 * c1 + L2 * c12, L1 * math.sin(q1) + L2 * math.sin(q1 + q2))
-        qd1, qd2 = q_d[k]
-        speed = math.sqrt(dq1 * dq1 + dq2 * dq2 + eps * eps) - eps
-        v1, v2 = dq1 + k_p * speed * (qd1 - q1), dq2 + k_p * speed * (qd2 - q2)
-        u = min(max((a1 * v1 + a2 * v2) / rs, -100.0), 100.0)
-        x = [q1, q2, dq1, dq2, w]
-        h = T_s / substeps
-        for i in range(substeps):
-            ti = t + i * h
-            k1 = rhs(x, ti, u)
-            k2 = rhs([xi + h / 2 * ki for xi, ki in zip(x, k1, strict=True)], ti + h / 2, u)
-            k3 = rhs([xi + h / 2 * ki for xi, ki in zip(x, k2, strict=True)], ti + h / 2, u)
-            k4 = rhs([xi + h * ki for xi, ki in zip(x, k3, strict=True)], ti + h, u)
-            x = [
-                xi + h / 6 * (e1 + 2 * e2 + 2 * e3 + e4)
-                for xi, e1, e2, e3, e4 in zip(x, k1, k2, k3, k4, strict=True)
-            ]
-        q1, q2, dq1, dq2, w = x
+        X_log[k] = position(x)
+        x = step(x, k)
     return time.perf_counter() - start, np.array(X_log)
 
 
