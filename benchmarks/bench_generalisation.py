@@ -39,8 +39,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _machine, when loaded by path
 
@@ -48,72 +46,17 @@ from _machine import machine_record  # noqa: E402
 
 from cobot_design.control import PAPER_GAINS_VELOCITY_RATIO  # noqa: E402
 from cobot_design.control.registry import get_controller  # noqa: E402
+from cobot_design.experiments.beyond import (  # noqa: E402, F401  (tools/ read them here)
+    ENCODERS,
+    STALL_PROGRESS,
+    score,
+    unseen_tasks,
+)
 from cobot_design.experiments.gains import RETUNED_GAINS  # noqa: E402
-from cobot_design.paths.generate import FAMILIES  # noqa: E402
 from cobot_design.tuning import (  # noqa: E402
-    DesignVariable,
-    Scenario,
-    ScenarioSet,
-    TuningProblem,
     get_engine,
 )
 from cobot_design.tuning.gains_file import read_gains_file  # noqa: E402
-
-ENCODERS = (16384, 8192, 4096, 3000, 2000)
-STALL_PROGRESS = 0.05
-
-
-def unseen_tasks(n: int, seed: int, segments_only: bool = False) -> ScenarioSet:
-    """``n`` tasks drawn with ``seed`` (module notes); pushers on segments if asked."""
-    rng = np.random.default_rng(seed)
-    families = ("segment",) if segments_only else FAMILIES
-    out = []
-    for i in range(n):
-        family = families[int(rng.integers(len(families)))]
-        path = f"generated:{family}:{100000 + int(rng.integers(900000))}"
-        pusher = segments_only or bool(rng.random() < 0.5)
-        sensing = {"resolution": int(rng.choice(ENCODERS)), "cutoff_hz": 30.0}
-        params = {k: v * (1 + rng.uniform(-0.1, 0.1)) for k, v in TABLE1.items()}
-        if pusher:
-            noise = float(rng.uniform(0.0, 1.5))
-            human = "noisy-pusher" if noise > 0 else "pusher"
-            hp = {"push_force": float(rng.uniform(0.3, 2.0)), "noise_std": noise}
-            reference = "path"
-        else:
-            human = "noisy-leader"
-            # a leader on the clock keeps its pace within +-10 %; one of another pace
-            # follows a path-indexed reference (a time-indexed one fights it by design)
-            reference = "time" if rng.random() < 0.5 else "path"
-            pace = rng.uniform(0.9, 1.1) if reference == "time" else rng.uniform(0.7, 1.4)
-            hp = {
-                "stiffness": float(rng.uniform(150.0, 600.0)),
-                "damping": float(rng.uniform(15.0, 60.0)),
-                "pace": float(pace),
-                "noise_std": float(rng.uniform(0.0, 2.0)),
-            }
-        out.append(
-            Scenario(
-                f"u{i}",
-                path,
-                human=human,
-                human_params=hp,
-                seed=int(rng.integers(10**6, 2 * 10**6)),
-                sensing=sensing,
-                reference=reference,
-                params=params,
-            )
-        )
-    return ScenarioSet(out)
-
-
-def _table1() -> dict[str, float]:
-    from cobot_design.params import CobotParams
-
-    p = CobotParams()
-    return {k: getattr(p, k) for k in ("m1", "m2", "b1", "b2")}
-
-
-TABLE1 = _table1()
 
 
 def gain_sets(files: list[str]) -> dict[str, tuple[str, dict[str, float]]]:
@@ -154,28 +97,6 @@ def gain_sets(files: list[str]) -> dict[str, tuple[str, dict[str, float]]]:
         full.update(gf.gains)
         sets[f"{gf.controller}, {f}"] = (gf.controller, full)
     return sets
-
-
-def score(controller: str, gains: dict[str, float], tasks: ScenarioSet, engine) -> dict:
-    """Completion, median RMS error of completed runs, stalls, peak motor speed."""
-    names = list(gains)
-    variables = tuple(DesignVariable(k, -1e9, 1e9, v, scale="linear") for k, v in gains.items())
-    problem = TuningProblem(controller, variables, tasks, log_every=1000)
-    ev = problem.evaluate(np.array([[gains[k] for k in names]]), engine=engine)
-    m = ev.metrics[0]
-    done = ev.task_completed[0]
-    rms = [r["rms_path_error_mm"] for r, d in zip(m, done, strict=True) if d]
-    stalls = sum(1 for r in m if (r.get("progress") or 0.0) < STALL_PROGRESS)
-    peaks = [r.get("peak_motor_speed_rad_s") or np.nan for r in m]
-    return {
-        "task_completed_rate": float(done.mean()),
-        "n_task_completed": int(done.sum()),
-        "n": int(done.size),
-        "median_rms_mm_task_completed": float(np.median(rms)) if rms else None,
-        "stalled": int(stalls),
-        "median_peak_motor_rad_s": float(np.nanmedian(peaks)),
-        "failed": [tasks[j].name for j in range(len(tasks)) if not done[j]],
-    }
 
 
 def main(argv: list[str] | None = None) -> int:

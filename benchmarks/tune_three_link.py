@@ -52,7 +52,7 @@ def scenario_set(
     """The grid encoder x operator on the ellipse, ``n`` draws around each point."""
     base = Scenario(name, "ellipse", links=3, t_f=2.0 if fast else None)
     cut = 30.0  # the prototype's filter, Hz
-    sensing: list = [{"resolution": r, "cutoff_hz": cut} for r in (16384, 4096)]
+    sensing: list = [{"counts_per_rev": r, "cutoff_hz": cut} for r in (16384, 4096)]
     grid = ScenarioSet.grid(
         base, sensing=sensing + (["ideal"] if ideal else []), operator=OPERATORS
     )

@@ -30,6 +30,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fast", action="store_true", help="shortened runs (12 s), 3 seeds")
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
     p.add_argument(
+        "--beyond",
+        action="store_true",
+        help="also run every law on 240 unseen tasks and 60 pushed straight segments "
+        "(generated paths, humans, encoders and robots off every preset; with --fast 12 "
+        "and 6): OUT/beyond.md, beyond.json, beyond.png (a few minutes)",
+    )
+    p.add_argument(
         "--seeds", type=positive_int, default=10, help="noise seeds per robustness cell"
     )
     p.add_argument(
@@ -67,9 +74,17 @@ def run(args: argparse.Namespace) -> int:
         )
         json_path = None if args.json is None else out.file(args.json)
         files = write_reproduction(rep, out.stage, json_path)
+        beyond = {}
+        if args.beyond:
+            from ..experiments.beyond import study_beyond, write_beyond
+
+            beyond = write_beyond(study_beyond(fast=args.fast, progress=say), out.stage)
     for key in ("report", "json", "robustness"):
         if key in files:
             print(f"wrote {out.final(files[key])}")
+    for key in ("report", "json", "figure"):
+        if key in beyond:
+            print(f"wrote {out.final(beyond[key])}")
     n_png = sum(p.suffix == ".png" for p in files.values())
     print(f"wrote {n_png} figures to {out.path}")
     return 0

@@ -1,3 +1,4 @@
+import json
 import subprocess
 import sys
 
@@ -116,14 +117,23 @@ def test_reproduce_cli_fast(tmp_path, capsys):
                 str(out),
                 "--json",
                 str(tmp_path / "r.json"),
+                "--beyond",
             ]
         )
         == 0
     )
     assert (tmp_path / "r.json").is_file() and (out / "report.md").is_file()
     assert (out / "fig06_circle_path.png").is_file()
-    err = capsys.readouterr().err
-    assert "[circle 1/8] velocity-ratio" in err  # progress display
+    captured = capsys.readouterr()
+    assert "[circle 1/8] velocity-ratio" in captured.err  # progress display
+    # the optional experiment beyond the paper's paths (issue 21 item 4), fast: 12 + 6
+    beyond = json.loads((out / "beyond.json").read_text())
+    assert (beyond["n_tasks"], beyond["n_segments"]) == (12, 6)
+    assert len(beyond["rows"]) == 7 and (out / "beyond.png").stat().st_size > 10_000
+    report = (out / "beyond.md").read_text()
+    assert "| velocity-ratio-no-omega-startup, default gains |" in report
+    assert "Motor near the singular pose" in report
+    assert f"wrote {out / 'beyond.md'}" in captured.out
 
 
 def test_ctrl_c_inside_a_string_exec_still_exits_130_under_python_m(tmp_path):
