@@ -270,7 +270,12 @@ class BeyondStudy:
         rows = self.rows
         rec = rows["velocity-ratio-no-omega-startup, default gains"]["unseen"]
         jinv = rows["cartesian, circle retune"]["unseen"]
-        vr = [r["unseen"] for k, r in rows.items() if k.startswith("velocity-ratio")]
+        vr = [r["unseen"] for k, r in rows.items() if k.startswith("velocity-ratio-no-omega")]
+        vr_omega = [
+            r["unseen"]
+            for k, r in rows.items()
+            if k.startswith("velocity-ratio") and not k.startswith("velocity-ratio-no-omega")
+        ]
         jl = [r["unseen"] for k, r in rows.items() if k.startswith(("cartesian", "classical"))]
 
         def share(group: list[dict]) -> str:
@@ -285,9 +290,9 @@ class BeyondStudy:
             "unseen tasks, the Cartesian J^-1 baseline "
             f"{100 * jinv['task_completed_rate']:.1f} %: "
             f"{'at least as many' if as_many else 'fewer'}.",
-            f"Motor near the singular pose: the velocity-ratio laws hit the speed limit in "
-            f"{share(vr)} near-singular runs, the Jacobian-based laws (J^-1, DLS, "
-            f"classical) in {share(jl)}.",
+            "Motor near the singular pose: the velocity-ratio laws without Omega hit the "
+            f"speed limit in {share(vr)} near-singular runs, with Omega in {share(vr_omega)}, "
+            f"the Jacobian-based laws (J^-1, DLS, classical) in {share(jl)}.",
             f"No stall at the start: {rec['stalled']} of {rec['n']} unseen tasks stall "
             "with the recommended configuration" + (" (not met)." if rec["stalled"] else "."),
         ]

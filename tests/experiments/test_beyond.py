@@ -62,7 +62,8 @@ def test_verdicts_state_the_measured_numbers_and_name_a_missed_target(tmp_path):
     v = study.verdicts()
     assert "completes 90.0 % of the unseen tasks, the Cartesian J^-1 baseline 60.0 %" in v[0]
     assert v[0].endswith("at least as many.")
-    assert "in 0 of 8 near-singular runs" in v[1] and "classical) in 6 of 6" in v[1]
+    assert "without Omega hit the speed limit in 0 of 4 near-singular runs" in v[1]
+    assert "with Omega in 0 of 4" in v[1] and "classical) in 6 of 6" in v[1]
     assert v[2] == (
         "No stall at the start: 1 of 10 unseen tasks stall with the recommended "
         "configuration (not met)."
