@@ -100,7 +100,8 @@ class _Derived:
             raise AttributeError(self.name)
         value = obj.__dict__[self.name]
         if isinstance(value, _Pending):
-            arr = np.array(value.make(), dtype=float, copy=value.copy or None)
+            made = value.make()  # numpy 1.26 has no copy=None: asarray copies only if needed
+            arr = np.array(made, dtype=float) if value.copy else np.asarray(made, dtype=float)
             arr.setflags(write=False)
             obj.__dict__[self.name] = value = arr
         return value
