@@ -30,6 +30,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -187,7 +188,13 @@ class Sensors:
             # same bits (tests/simulation/test_sensors.py compares them)
             from scipy.linalg import expm
 
-            ms = expm(key * np.array([[-w, 1.0], [0.0, 0.0]]))
+            with np.errstate(over="ignore", invalid="ignore"):
+                ms = expm(key * np.array([[-w, 1.0], [0.0, 0.0]]))
+            if not np.all(np.isfinite(ms)):
+                # scipy < 1.12's expm overflows (cosh) for w T_s above ~700, where the
+                # filter has settled within the sample: the closed form of the same ZOH,
+                # A_d = exp(-w T_s), B_d = (1 - exp(-w T_s)) / w
+                ms = np.array([[math.exp(-w * key), -math.expm1(-w * key) / w], [0.0, 1.0]])
             self._zoh[key] = (ms[:1, :1].copy(), ms[:1, 1:].copy(), np.array([[w]]))
         if key in self._zoh:
             return tuple(m.copy() for m in self._zoh[key])
@@ -197,7 +204,14 @@ class Sensors:
         if key not in self._zoh:
             if np.any(np.abs(np.asarray(sys.D)) > 0):
                 raise ValueError("velocity filter must be strictly proper")
-            d = python_control().c2d(sys, key, method="zoh")
+            with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+                d = python_control().c2d(sys, key, method="zoh")
+            if not all(np.all(np.isfinite(np.asarray(m, dtype=float))) for m in (d.A, d.B)):
+                raise ValueError(
+                    f"velocity filter {self.filter} discretised at T_s = {key:g} s is not "
+                    "finite (the matrix exponential overflowed: a filter this fast has "
+                    "settled within the sample; use a lower bandwidth or a shorter T_s)"
+                )
             self._zoh[key] = (
                 np.atleast_2d(np.asarray(d.A, dtype=float)),
                 np.asarray(d.B, dtype=float).reshape(-1, 1),

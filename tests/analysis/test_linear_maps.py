@@ -46,7 +46,8 @@ def _reference(loop, c, k, n_win):
     for j in range(k, k + n_win):
         A, _ = jac(z, j)
         Q, R = np.linalg.qr(V.T @ A[keep][:, keep] @ V @ Q)
-        total += np.log(np.abs(np.diag(R)))
+        with np.errstate(divide="ignore"):  # a dead-beat (filter delay) direction: -inf
+            total += np.log(np.abs(np.diag(R)))
         z = np.asarray(sim.step(z, c, seq[j])[0]).ravel()
     return growth, zeta, total.max() / (n_win * T_s)
 

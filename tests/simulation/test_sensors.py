@@ -121,7 +121,19 @@ def test_first_order_filter_without_python_control_has_python_controls_bits(hz, 
     direct = Sensors.encoder(16384, hz)
     via_lti = Sensors(16384, "difference", control.tf([2 * np.pi * hz], [1.0, 2 * np.pi * hz]))
     assert direct.n_filter_states == via_lti.n_filter_states == 1
-    for a, b in zip(direct.discrete_filter(T_s), via_lti.discrete_filter(T_s), strict=True):
+    w = 2 * np.pi * hz
+    Ad, Bd, _ = direct.discrete_filter(T_s)
+    # the ZOH of w / (s + w), whatever scipy's expm does (scipy < 1.12 overflows, NaN,
+    # for w T_s above ~700: 1000 Hz at 1/3 s)
+    # (expm is accurate to ~1e-16 in norm, not relative to a settled exp(-w T_s) ~ 1e-14)
+    want = [np.exp(-w * T_s), -np.expm1(-w * T_s) / w]
+    np.testing.assert_allclose([Ad[0, 0], Bd[0, 0]], want, rtol=1e-9, atol=1e-15)
+    try:
+        via = via_lti.discrete_filter(T_s)
+    except ValueError as e:  # python-control's c2d on that scipy: refused, not NaN
+        assert "is not finite" in str(e) and w * T_s > 700
+        return
+    for a, b in zip(direct.discrete_filter(T_s), via, strict=True):
         assert a.shape == b.shape and np.array_equal(a, b)
     d = control.c2d(direct.filter_system(), T_s, method="zoh")
     assert np.array_equal(direct.discrete_filter(T_s)[0], d.A)
