@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import stat
 import tempfile
 from collections.abc import Callable
@@ -164,6 +165,25 @@ def read_text_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> s
         ) from None
 
 
+#: Deepest nesting of arrays and objects a JSON file may have (the toolbox's own files
+#: nest a few levels; deeper is refused before the parser, which recurses, is called).
+MAX_JSON_DEPTH = 100
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def _json_depth(text: str) -> int:
+    """Deepest nesting of ``[``/``{`` outside strings (a linear scan, no recursion)."""
+    depth = deepest = 0
+    for ch in _JSON_STRING.sub('""', text):
+        if ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
 def read_json_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> Any:
     """Read and parse a small JSON file with :func:`read_text_file`'s limits.
 
@@ -190,6 +210,11 @@ def read_json_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> A
     import json
 
     text = read_text_file(path, what, max_bytes)
+    if _json_depth(text) > MAX_JSON_DEPTH:  # refused before the parser recurses
+        raise ValueError(
+            f"{what} {str(path)!r} is not valid JSON: nested too deeply (more than "
+            f"{MAX_JSON_DEPTH} levels)"
+        )
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:

@@ -140,7 +140,14 @@ def test_noise_is_tabulated_for_the_run_only(tmp_path):
 
 @pytest.mark.parametrize("path", ["ellipse", "waypoints"])
 def test_plant_replays_a_time_indexed_run_in_fmpys_simulate_fmu(path, tmp_path):
+    import fmpy
     from fmpy import simulate_fmu
+
+    if tuple(int(v) for v in fmpy.__version__.split(".")[:3]) < (0, 3, 32):
+        # measured with fmpy 0.3.22 (the oldest-versions CI stage): its simulate_fmu
+        # applies the input table otherwise than as held samples, 0.12-0.38 rad off after
+        # 2 s; the pair stepped by hand (the tests above) matches there too
+        pytest.skip(f"simulate_fmu's input handling of fmpy {fmpy.__version__} < 0.3.32")
 
     if path == "waypoints":  # a waypoint spline (its cells are constants of the plant)
         path = tmp_path / "wp.csv"
