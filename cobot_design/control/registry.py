@@ -57,7 +57,16 @@ def register_controller(name: str, factory: Callable[[], Controller]) -> None:
         Called with no arguments; returns a new :class:`Controller`. A factory that
         also takes an ``n_links`` keyword is called with the robot's number of links
         when it is not 2 (:data:`CONTROLLERS`).
+
+    Raises
+    ------
+    ValueError
+        ``name`` not a non-empty string, or ``factory`` not callable.
     """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"controller name must be a non-empty string, got {name!r}")
+    if not callable(factory):
+        raise ValueError(f"controller {name!r}: factory must be callable, got {factory!r}")
     CONTROLLERS[name] = factory
 
 

@@ -761,8 +761,11 @@ def register_sensing(
     Raises
     ------
     ValueError
-        Not a :class:`SensingSettings`, or the name is taken (and not ``overwrite``).
+        Not a :class:`SensingSettings`, the name not a non-empty string, or the name
+        taken (and not ``overwrite``).
     """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"sensing preset name must be a non-empty string, got {name!r}")
     if not isinstance(sensing, SensingSettings):
         raise ValueError(f"sensing preset {name!r} must be a SensingSettings, got {sensing!r}")
     if name in SENSING_PRESETS and not overwrite:

@@ -48,3 +48,18 @@ def test_registered_factories_with_and_without_n_links(monkeypatch):
     assert get_controller("velocity-ratio", n_links=3).n_links == 2
     with pytest.raises(ValueError, match="unknown controller 'nope'; choose one of"):
         get_controller("nope")
+
+
+@pytest.mark.parametrize(
+    "name, factory, match",
+    [
+        ("", VelocityRatioController, "controller name must be a non-empty string, got ''"),
+        (5, VelocityRatioController, "controller name must be a non-empty string, got 5"),
+        ("toy-five", 5, "controller 'toy-five': factory must be callable, got 5"),
+    ],
+)
+def test_register_controller_refuses_a_bad_name_or_factory_in_one_line(name, factory, match):
+    before = dict(CONTROLLERS)
+    with pytest.raises(ValueError, match=match):
+        register_controller(name, factory)
+    assert CONTROLLERS == before  # nothing half-registered

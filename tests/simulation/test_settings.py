@@ -398,3 +398,13 @@ def test_a_settings_file_with_the_old_end_tolerance_name_reads_with_a_warning(tm
         load_settings(f)
     with pytest.raises(TypeError, match="completion_tol"):  # the keyword is gone from the API
         simulate("circle", t_f=0.1, completion_tol=0.004)
+
+
+@pytest.mark.parametrize("name", ["", 5, None])
+def test_register_sensing_refuses_a_name_that_is_not_a_non_empty_string(name):
+    from cobot_design.simulation.settings import SENSING_PRESETS, register_sensing
+
+    before = dict(SENSING_PRESETS)
+    with pytest.raises(ValueError, match=r"sensing preset name must be a non-empty string, got "):
+        register_sensing(name, SensingSettings())
+    assert SENSING_PRESETS == before
