@@ -263,6 +263,43 @@ def test_the_getting_started_claims_about_params_match_every_commands_help():
     assert named == takes, (named, takes)
 
 
+@pytest.mark.parametrize("page", ["README.md", "docs/getting-started.md"])
+def test_the_command_tables_list_every_command(page):
+    # export-fmu landed without a row in either table of commands
+    from cobot_design.cli import build_parser
+
+    commands = next(
+        a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"
+    ).choices
+    rows = set(
+        re.findall(r"^\| `cobot-design ([a-z-]+)` \|", (ROOT / page).read_text("utf-8"), re.M)
+    )
+    assert rows == set(commands), (sorted(set(commands) - rows), sorted(rows - set(commands)))
+
+
+def test_the_export_c_default_gains_the_docs_state_are_the_controllers():
+    # code-export.md said export-c defaults to the paper's circle gains, which the
+    # recommended law (the default everywhere else) does not have
+    import numpy as np
+
+    from cobot_design.control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
+    from cobot_design.control.registry import get_controller
+
+    text = re.sub(r"\s+", " ", (DOCS / "code-export.md").read_text("utf-8"))
+    said = re.search(
+        r"the paper's circle gains for `velocity-ratio` and `classical`, \(([^)]*)\) "
+        r"for the recommended `velocity-ratio-no-omega-startup`",
+        text,
+    )
+    assert said, "the defaults sentence of export-c moved"
+    recommended = [float(g) for g in said.group(1).split(",")]
+    assert np.array_equal(get_controller("velocity-ratio-no-omega-startup").gains, recommended)
+    assert np.array_equal(
+        get_controller("velocity-ratio").gains, PAPER_GAINS_VELOCITY_RATIO["circle"]
+    )
+    assert np.array_equal(get_controller("classical").gains, PAPER_GAINS_CLASSICAL["circle"])
+
+
 def _command_mentions(text: str) -> list[tuple[str, str]]:
     """(command, the rest of the mention) for each ``cobot-design CMD ...`` in ``text``,
     and each inline ```CMD --flag ...``` naming a command of the CLI."""
