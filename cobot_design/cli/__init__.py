@@ -25,6 +25,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
@@ -96,6 +97,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 @contextlib.contextmanager
+def _one_line_warnings(head: str) -> Iterator[None]:
+    """While the command runs, each warning shown is one stderr line ``head: warning: ...``.
+
+    Python's own format adds the file, line number and source line of the library code
+    that warned (two lines, naming nothing the user wrote); the filters are unchanged.
+    """
+    with warnings.catch_warnings():
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            kind = "" if category is UserWarning else f" ({category.__name__})"
+            print(f"{head}: warning{kind}: {_one_line(message)}", file=sys.stderr, flush=True)
+
+        warnings.showwarning = show
+        yield
+
+
+@contextlib.contextmanager
 def _sigterm_raises() -> Iterator[None]:
     """While the command runs, ``SIGTERM`` raises :class:`_Terminated` (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
@@ -156,7 +174,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
 
     try:
-        with _sigterm_raises():
+        with _sigterm_raises(), contextlib.nullcontext() if debug else _one_line_warnings(head):
             return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return fail(130, "interrupted")

@@ -1,6 +1,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from cobot_design import __version__
 from cobot_design.cli import main
 
@@ -151,3 +153,18 @@ def test_ctrl_c_inside_a_string_exec_still_exits_130_under_python_m(tmp_path):
     )
     assert proc.returncode == 130, proc.stderr
     assert proc.stderr.strip() == "cobot-design tune: interrupted"
+
+
+@pytest.mark.filterwarnings("default::cobot_design.simulation.vocabulary.RenamedWarning")
+def test_a_warning_is_one_line_naming_the_file_not_the_library_source(tmp_path, capsys):
+    # an old name in a settings file warned in Python's format: the library's file and
+    # line, then its source line `return cls.from_dict(data, source)` on a second line
+    settings = tmp_path / "old.toml"
+    settings.write_text("[limits]\ncompletion_tol = 0.005\n")
+    argv = ["simulate", "--settings", str(settings), "--t-f", "0.05", "--no-plots"]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        f"cobot-design simulate: warning (RenamedWarning): {settings} [limits]: "
+        "'completion_tol' is the old name of 'end_tol'; read as 'end_tol' (rename it)"
+    ], err
