@@ -357,10 +357,16 @@ def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
             notes.append(f"AD of the smooth surrogate {s:.3g}")
         ax.set_title(f"slope at the design, {per}:\n" + "; ".join(notes), fontsize=7, loc="left")
         if log:
-            from matplotlib.ticker import NullFormatter
+            from matplotlib.ticker import LogFormatterSciNotation, NullFormatter
 
             ax.set_xscale("log")
-            ax.xaxis.set_minor_formatter(NullFormatter())
+            lo_v, hi_v = float(np.min(vals)), float(np.max(vals))
+            if np.floor(np.log10(hi_v)) > np.ceil(np.log10(lo_v)):  # two labelled decades
+                ax.xaxis.set_minor_formatter(NullFormatter())
+            else:  # at most one power of ten in range: label the minor ticks too
+                ax.xaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+        # the objective's own values on the axis, not an offset ("+1.133e2") to add
+        ax.ticklabel_format(axis="y", useOffset=False)
         ax.set_xlabel(f"{name} (SI units of the gain{', log axis' if log else ''})")
         ax.set_ylabel("training objective (mm-equivalent)")
         ax.grid(True, alpha=0.3)

@@ -53,3 +53,33 @@ def test_a_finite_difference_slope_is_a_short_tangent_inside_the_axes():
     y0, y1 = ax.get_ylim()
     assert y0 <= y.min() and y.max() <= y1
     plt.close(fig)
+
+
+def test_every_axis_is_readable_a_log_axis_within_a_decade_and_a_flat_objective():
+    # K21 over 0.05-0.5 had no tick label at all (the minor labels were switched off),
+    # and an objective varying in its fifth digit was drawn as offsets from "+1.133e2"
+    k = np.geomspace(0.05, 0.5, 7)
+    p = CostProfiles(
+        names=("K21",),
+        scales=("log",),
+        x=np.array([0.2]),
+        fun=113.381,
+        values=[k],
+        costs=[113.381 + 1e-3 * np.log(k / 0.2) ** 2],
+        slopes=np.array([0.0]),
+        gradient_kind="ad",
+        n_simulations=7,
+    )
+    fig = plot_cost_profiles(p)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    lo, hi = ax.get_xlim()
+    shown = [
+        t.get_text()
+        for t in [*ax.get_xticklabels(), *ax.get_xticklabels(minor=True)]
+        if t.get_text() and lo <= t.get_position()[0] <= hi
+    ]
+    assert len(shown) >= 2, shown
+    assert ax.yaxis.get_offset_text().get_text() == ""
+    assert any(t.get_text().startswith("113.38") for t in ax.get_yticklabels())
+    plt.close(fig)
