@@ -170,6 +170,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(exact) or a cheaper Hermite table (default: exact)",
     )
     p.set_defaults(func=run)
+    _CONTROLLER_ONLY[:] = [  # refused by the model export (which would ignore them)
+        (a.option_strings[-1], a.dest, a.default)
+        for a in (*c._group_actions, *o._group_actions)
+        if a.dest not in ("controller", "gains_file", "force_robot")
+    ]
+
+
+_CONTROLLER_ONLY: list[tuple[str, str, Any]] = []
 
 
 def run(args: argparse.Namespace) -> int:
@@ -194,6 +202,9 @@ def run(args: argparse.Namespace) -> int:
     if args.controller is not None:
         robot = robot_for_gains(gf, params, f"--params {args.params}", args.force_robot)
         return _run_controller(args, robot, command)
+    for option, dest, default in _CONTROLLER_ONLY:
+        if getattr(args, dest, default) != default:
+            raise CLIError(f"{option} applies to --controller NAME, which is not given")
     with OutputDir(args.out, "export-c") as stage:
         out = export_c(
             args.functions,

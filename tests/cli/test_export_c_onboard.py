@@ -72,3 +72,18 @@ def test_onboard_options_without_onboard_are_refused(tmp_path, capsys, extra, me
     args = ["export-c", "--controller", "velocity-ratio", *extra, "--out", str(tmp_path / "x")]
     assert main(args) != 0
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--onboard"], ["--path", "ellipse"], ["--gains", "1", "2"], ["--no-estimator"]],
+)
+def test_controller_options_without_a_controller_are_refused_not_ignored(argv, tmp_path, capsys):
+    # `export-c --onboard` without --controller wrote the model functions, exit 0
+    out = tmp_path / "o"
+    assert main(["export-c", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"cobot-design export-c: error: {argv[0]} applies to --controller NAME, which is not given"
+    )
+    assert not out.exists()
