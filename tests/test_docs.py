@@ -300,6 +300,29 @@ def test_the_export_c_default_gains_the_docs_state_are_the_controllers():
     assert np.array_equal(get_controller("classical").gains, PAPER_GAINS_CLASSICAL["circle"])
 
 
+def test_the_commands_said_to_read_a_gains_file_are_those_with_gains_file():
+    # export-fmu controller takes --gains-file but was missing from tuning.md's list
+    import argparse
+
+    from cobot_design.cli import build_parser
+
+    def takes(parser):
+        found = "--gains-file" in parser._option_string_actions
+        for a in parser._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                found = any([found, *(takes(c) for c in a.choices.values())])
+        return found
+
+    commands = next(
+        a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"
+    ).choices
+    readers = {name for name, c in commands.items() if takes(c)}
+    text = re.sub(r"\s+", " ", (DOCS / "tuning.md").read_text("utf-8"))
+    said = re.search(r"a gains file that (.*?) read with `--gains-file`", text).group(1)
+    named = {m.split()[0] for m in re.findall(r"`([a-z-]+(?: [a-z-]+)?)`", said)}
+    assert named == readers, (named, readers)
+
+
 def _command_mentions(text: str) -> list[tuple[str, str]]:
     """(command, the rest of the mention) for each ``cobot-design CMD ...`` in ``text``,
     and each inline ```CMD --flag ...``` naming a command of the CLI."""

@@ -46,8 +46,8 @@ scenario sets (sizes, names and every scenario as
 design's cost and ``task_completed_rate`` on each set, when known. Other keys (cost, method,
 dates) are kept for the record and ignored when reading.
 
-The commands ``simulate``, ``reproduce``, ``stability`` and ``export-c`` take such a
-file with ``--gains-file``.
+The commands ``simulate``, ``reproduce``, ``stability``, ``export-c`` and ``export-fmu
+controller`` take such a file with ``--gains-file``.
 """
 
 from __future__ import annotations
