@@ -153,7 +153,7 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
         raise CLIError(
             f"{option} must be one of {', '.join(PRESET_PATHS)}, a generated path "
             f"'generated:<family>:<seed>' or a waypoint file of x,y points in m; "
-            f"{path!r} is neither"
+            f"{path!r} is neither (no such file)"
         )
     p = check_file(option, path, "waypoint file")
     with reading(option, p):

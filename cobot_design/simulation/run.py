@@ -147,6 +147,7 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
     raise ValueError(
         f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a generated-path spec "
         f"('generated:<family>:<seed>'), a waypoint file or a Curve, got {str(path)!r}"
+        f" ({'not a regular file' if p.exists() else 'no such file'})"
     )
 
 

@@ -12,3 +12,14 @@ def test_simulate_path_takes_a_generated_path_spec(tmp_path, capsys):
     assert "--path: generated-path spec 'generated:segmnt:1': unknown family" in (
         capsys.readouterr().err
     )
+
+
+def test_a_mistyped_waypoint_file_is_said_to_be_missing(tmp_path):
+    # "'nosuch.csv' is neither" listed what a path may be without saying the file is absent
+    import pytest
+
+    from cobot_design.cli._inputs import read_path
+    from cobot_design.cli._output import CLIError
+
+    with pytest.raises(CLIError, match=r"'nosuch\.csv' is neither \(no such file\)$"):
+        read_path("nosuch.csv")

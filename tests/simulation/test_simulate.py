@@ -414,3 +414,13 @@ def test_simulate_reuses_its_preparation_and_keeps_every_check(monkeypatch):
     finally:
         CONTROLLERS.pop("test-cached-name", None)
     assert calls == [0.25, 0.3, 0.25, 0.25, 0.25]
+
+
+def test_a_missing_waypoint_file_is_named_as_missing(tmp_path):
+    # the refusal listed what a path may be but not that the file given does not exist
+    from cobot_design.simulation.run import resolve_path
+
+    with pytest.raises(ValueError, match=r"got 'nosuch\.csv' \(no such file\)$"):
+        resolve_path("nosuch.csv")
+    with pytest.raises(ValueError, match=r"\(not a regular file\)$"):
+        resolve_path(tmp_path)
