@@ -171,6 +171,10 @@ def plot_path(result: SimulationResult, ax: Any = None) -> Figure:
     ax.plot(result.X[:, 0], result.X[:, 1], lw=3.0, alpha=0.45, label="end effector $X$")
     ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=0.9, label="reference $X_d$")
     ax.plot(*result.X[0], "o", ms=4, label="start")
+    t_end = result.metrics.get("end_reached_time_s")
+    if t_end is not None and np.isfinite(t_end):  # what follows is not in the metrics
+        k = min(int(np.searchsorted(result.t, t_end)), len(result.t) - 1)
+        ax.plot(*result.X[k], "s", ms=5, color="C3", label=f"end reached, t = {t_end:.3g} s")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")

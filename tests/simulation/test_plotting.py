@@ -57,6 +57,23 @@ def test_the_reference_is_drawn_over_the_run(run):
         plt.close(fig)
 
 
+def test_the_path_marks_where_the_end_was_reached(run):
+    # a pushed segment runs on past its end (the duration has 25 % slack) and the arm
+    # leaves the path there, under a title giving the RMS error up to the end only
+    done = simulate("generated:segment:12", human="pusher", reference="path")
+    t_end = done.metrics["end_reached_time_s"]
+    assert done.metrics["end_reached"] and t_end < done.t[-1]
+    fig = plotting.plot_path(done)
+    (mark,) = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("end reached")]
+    k = int(np.searchsorted(done.t, t_end))
+    assert np.allclose(np.ravel(mark.get_xydata()), done.X[k])
+    assert f"t = {t_end:.3g} s" in mark.get_label()
+    plt.close(fig)
+    fig = plotting.plot_path(run)  # 0.5 s of the circle: the end is not reached
+    assert not [ln for ln in fig.axes[0].get_lines() if "end reached" in ln.get_label()]
+    plt.close(fig)
+
+
 def test_an_exact_zero_residual_is_a_gap_not_a_spike_to_a_floor(run):
     # np.maximum(r, 1e-20) drew spikes down to 1e-20 wherever the residual was exactly 0
     res = np.array(run.gear_residual)
