@@ -59,6 +59,7 @@ __all__ = [
 ]
 
 ParamKind = Literal["nonnegative", "real", "positive"]
+_PARAM_KINDS = ("real", "nonnegative", "positive")
 _CHECKS: dict[str, Callable[[str, Any], float]] = {
     "nonnegative": nonnegative,
     "real": real,
@@ -90,6 +91,8 @@ def human_param(
     dataclasses.Field
         The field, with its kind, size and unit in its metadata.
     """
+    if kind not in _PARAM_KINDS:
+        raise ValueError(f"human_param kind must be one of {list(_PARAM_KINDS)}, got {kind!r}")
     size = len(default) if isinstance(default, tuple) else 1
     meta = {"human_param": kind, "size": size, "unit": unit}
     return field(default=default, metadata=meta)
@@ -464,14 +467,41 @@ def register_human(model: HumanModel, *, overwrite: bool = False) -> HumanModel:
     Raises
     ------
     ValueError
-        Not a :class:`HumanModel`, or the name is taken (and not ``overwrite``).
+        Not a :class:`HumanModel`, its name not a non-empty string, its force law not a
+        2-vector of the law's inputs (checked on CasADi symbols, so that a wrong law is
+        refused here and not deep inside the loop's build), or the name is taken (and
+        not ``overwrite``).
     """
     if not isinstance(model, HumanModel):
         raise ValueError(f"register_human takes a HumanModel, got {model!r}")
+    if not isinstance(model.name, str) or not model.name:
+        raise ValueError(f"human model name must be a non-empty string, got {model.name!r}")
+    _check_force_law(model)
     if model.name in HUMANS and not overwrite:
         raise ValueError(f"human model {model.name!r} is already registered")
     HUMANS[model.name] = model
     return model
+
+
+def _check_force_law(model: HumanModel) -> None:
+    """Refuse a force law that fails on, or does not return a 2-vector of, symbolic inputs."""
+    import casadi as ca
+
+    law = type(model)
+    hp = law.unpack(ca.SX.sym("p", law.n_params()))
+    inputs = HumanInputs(*(ca.SX.sym(k, 2) for k in ("X_h", "dX_h", "X", "dX", "t", "w")))
+    try:
+        force = ca.SX(law.force(hp, inputs))
+    except Exception as exc:  # the user's law: any error, named in one line
+        text = " ".join(f"{type(exc).__name__}: {exc}".split())
+        raise ValueError(
+            f"human model {model.name!r}: its force law fails on symbolic inputs ({text[:200]})"
+        ) from None
+    if force.shape != (2, 1):
+        raise ValueError(
+            f"human model {model.name!r}: force must return a 2-vector (N), got shape "
+            f"{force.shape[0]}x{force.shape[1]}"
+        )
 
 
 def human_parameter_names() -> tuple[str, ...]:

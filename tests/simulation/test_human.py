@@ -192,3 +192,58 @@ def test_every_registered_human_keeps_the_model_contract(name):
     F = _force(h, _inputs(noise=[0.3, -0.1]))
     assert F.shape == (2,) and np.all(np.isfinite(F))
     assert human_from_description(h.describe()) == h
+
+
+def test_every_built_in_law_passes_the_registration_check():
+    from cobot_design.simulation.human import HUMANS, register_human
+
+    for name, model in HUMANS.items():
+        assert register_human(model, overwrite=True) is model, name
+
+
+def test_a_bad_human_model_is_refused_at_registration_in_one_line():
+    # a force law of the wrong shape failed deep in CasADi ("dot: Dimension mismatch")
+    # at the first simulate; an empty name and an unknown parameter kind were accepted
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    import casadi as ca
+
+    from cobot_design.simulation.human import HUMANS, HumanModel, human_param, register_human
+
+    @dataclass(frozen=True)
+    class Scalar(HumanModel):
+        law: ClassVar[str] = "toy-scalar"
+        name: str = "toy-scalar"
+
+        @classmethod
+        def force(cls, p, inputs):
+            return ca.SX(5.0)
+
+    @dataclass(frozen=True)
+    class Broken(HumanModel):
+        law: ClassVar[str] = "toy-broken"
+        name: str = "toy-broken"
+
+        @classmethod
+        def force(cls, p, inputs):
+            return p["missing"] * inputs.X
+
+    before = dict(HUMANS)
+    with pytest.raises(
+        ValueError,
+        match=r"^human model 'toy-scalar': force must return a "
+        r"2-vector \(N\), got shape 1x1$",
+    ):
+        register_human(Scalar())
+    with pytest.raises(
+        ValueError,
+        match=r"^human model 'toy-broken': its force law fails on "
+        r"symbolic inputs \(KeyError: 'missing'\)$",
+    ):
+        register_human(Broken())
+    with pytest.raises(ValueError, match=r"^human model name must be a non-empty string, got ''$"):
+        register_human(Scalar(name=""))
+    with pytest.raises(ValueError, match=r"^human_param kind must be one of .*, got 'weird'$"):
+        human_param(1.0, "weird", "N")
+    assert HUMANS == before
