@@ -208,6 +208,43 @@ class Controller(ABC):
             Controller state at the next sample.
         """
 
+    def law_outputs(
+        self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
+    ) -> tuple[ca.SX, ca.SX]:
+        """:meth:`law`'s outputs as column vectors, their sizes checked.
+
+        Parameters
+        ----------
+        model, io, gains, memory
+            As :meth:`law`.
+
+        Returns
+        -------
+        w_s_cmd : casadi.SX, (N - 1, 1)
+            Motor speed command, rad/s.
+        memory_next : casadi.SX, (n_memory, 1)
+            Controller state at the next sample.
+
+        Raises
+        ------
+        ValueError
+            A command of other than N - 1 entries or a memory of other than
+            ``n_memory`` (refused naming the controller, not as an assertion from
+            inside CasADi when the loop is built).
+        """
+        u, mem_next = self.law(model, io, gains, memory)
+        u, mem_next = ca.SX(u), ca.SX(mem_next)
+        for what, value, size, name in (
+            ("command w_s_cmd", u, model.n_gears, "N - 1"),
+            ("memory_next", mem_next, self.n_memory, "n_memory"),
+        ):
+            if value.numel() != size:
+                raise ValueError(
+                    f"controller {self.name!r}: law returns a {what} of "
+                    f"{value.shape[0]}x{value.shape[1]}, expected {name} = {size} entries"
+                )
+        return ca.reshape(u, model.n_gears, 1), ca.reshape(mem_next, self.n_memory, 1)
+
     def function(self, model: NumericModel) -> ca.Function:
         """The law as a ``casadi.Function`` with inputs :data:`CONTROLLER_INPUTS`.
 
@@ -224,9 +261,7 @@ class Controller(ABC):
         io = ControllerIO.symbols(model.n_links)
         gains = ca.SX.sym("gains", len(self.gain_names))
         memory = ca.SX.sym("memory", self.n_memory)
-        u, mem_next = self.law(model, io, gains, memory)
-        u = ca.reshape(ca.SX(u), model.n_gears, 1)
-        mem_next = ca.reshape(ca.SX(mem_next), self.n_memory, 1)
+        u, mem_next = self.law_outputs(model, io, gains, memory)
         return ca.Function(
             f"controller_{self.name.replace('-', '_')}",
             [io.q, io.dq, io.w_s, io.q_d, io.dq_d, io.X_d, io.dX_d, io.t, gains, memory],

@@ -785,9 +785,7 @@ class Simulator:
             t=v.t,
             p=v.p,
         )
-        w_cmd, mem_next = self.controller.law(self.model, io, v.c["gains"], v.z["mem"])
-        v.w_cmd = ca.reshape(ca.SX(w_cmd), v.g, 1)
-        v.mem_next = ca.reshape(ca.SX(mem_next), self.controller.n_memory, 1)
+        v.w_cmd, v.mem_next = self.controller.law_outputs(self.model, io, v.c["gains"], v.z["mem"])
 
     def _hold(self, v: SimpleNamespace) -> None:
         """The command clipped to the motor's speed limit, held over the sample."""

@@ -209,3 +209,38 @@ def test_velocity_ratio_as_printed_is_eq10_first_row(model):
     assert w0 == pytest.approx((dq @ (A / S[0, 0]).T).item(), rel=1e-12)
     assert w1 - w0 == pytest.approx(-gate * ctrl.gains[0] * 0.1, rel=1e-9)
     assert w2 == pytest.approx(w0, abs=1e-15)  # the second row has no actuator
+
+
+@pytest.mark.parametrize(
+    "command, memory, match",
+    [
+        (
+            (1.0, 2.0, 3.0),
+            (),
+            r"law returns a command w_s_cmd of 3x1, expected N - 1 = 1 entries$",
+        ),
+        ((1.0,), (1.0,), r"law returns a memory_next of 1x1, expected n_memory = 0 entries$"),
+    ],
+)
+def test_a_law_of_the_wrong_size_is_refused_naming_the_controller(command, memory, match):
+    # a 3-vector command failed building the loop, a reshape assertion inside CasADi
+    import casadi as ca
+
+    from cobot_design.control import Controller
+    from cobot_design.model import numeric_model
+    from cobot_design.simulation import simulate
+
+    class Wrong(Controller):
+        name = "toy-wrong"
+        gain_names = ("k",)
+        gains = np.array([1.0])
+        n_memory = 0
+        runtime_params = True
+
+        def law(self, model, io, gains, memory_):
+            return ca.vertcat(*command), ca.vertcat(*memory)
+
+    with pytest.raises(ValueError, match=r"^controller 'toy-wrong': " + match):
+        simulate("circle", Wrong(), t_f=0.01, backend="vm")
+    with pytest.raises(ValueError, match=r"^controller 'toy-wrong': " + match):
+        Wrong().function(numeric_model())
