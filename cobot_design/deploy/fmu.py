@@ -167,7 +167,7 @@ def export_plant_fmu(
         Folder of the FMU (created if needed).
     path, human, params, settings, q0, dq0
         As in :func:`~cobot_design.simulate` (default: the circle, the ``"leader"``, the
-        paper's robot, the ``"ideal"`` settings, the run's own start).
+        paper's robot, the ``"prototype"`` settings (the encoders), the run's own start).
     name : str
         ``modelIdentifier`` (a C identifier), the FMU's file name.
     fmi_version : {"2.0", "3.0"}

@@ -523,7 +523,7 @@ class RunSettings:
                 continue
             if name not in FLAT_NAMES:
                 raise ValueError(
-                    f"unknown run setting {name!r}; known: {sorted(FLAT_NAMES) + sorted(_GROUPS)}"
+                    f"unknown run setting {name!r}; known: {sorted({*FLAT_NAMES, *_GROUPS})}"
                 )
             group, key = FLAT_NAMES[name]
             if group is None:

@@ -71,3 +71,12 @@ def test_fmi3_description(feedthrough):
     assert out.get("dependencies") == ("0 2" if feedthrough else "")  # value references
     build = ET.fromstring(build_description(_model(feedthrough), ["x.c", "y.c"]))
     assert [f.get("name") for f in build.iter("SourceFile")] == ["x.c", "y.c"]
+
+
+def test_the_plant_docstring_names_the_default_settings_it_uses():
+    # it said the "ideal" settings, but the default is simulate's, the prototype encoders
+    from cobot_design.deploy.fmu import export_plant_fmu
+    from cobot_design.simulation.settings import DEFAULT_PRESET
+
+    doc = " ".join(export_plant_fmu.__doc__.split())
+    assert f'the ``"{DEFAULT_PRESET}"`` settings' in doc and '``"ideal"``' not in doc

@@ -408,3 +408,12 @@ def test_register_sensing_refuses_a_name_that_is_not_a_non_empty_string(name):
     with pytest.raises(ValueError, match=r"sensing preset name must be a non-empty string, got "):
         register_sensing(name, SensingSettings())
     assert SENSING_PRESETS == before
+
+
+def test_an_unknown_run_setting_lists_each_known_name_once():
+    # 'human', 'motor' and 'reference' were listed twice (a flat name and a group)
+    with pytest.raises(ValueError, match=r"unknown run setting 'seed'; known: ") as info:
+        RunSettings().with_(seed=3)  # as export_plant_fmu(..., seed=3) passes it on
+    listed = str(info.value).split("known: ", 1)[1]
+    names = [n.strip(" '[]") for n in listed.split(",")]
+    assert len(names) == len(set(names)) and {"human", "motor", "t_f"} <= set(names), names
