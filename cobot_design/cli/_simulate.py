@@ -266,6 +266,8 @@ def run(args: argparse.Namespace) -> int:
                 save_animation(result, out.stage / f"animation.{args.animate}", speed=speed)
             )
     print(result.summary())
+    if result.metadata.get("backend") == "sil":  # else the output is the plain run's
+        print("  software in the loop: the controller was the exported C step, compiled")
     gap = float(result.metadata.get("start_mismatch_m", 0.0))
     if gap > START_NOTE_M:  # e.g. --start paper on the ellipse (Table 3) or another robot
         print(

@@ -254,7 +254,10 @@ def test_simulate_sil_runs_the_exported_c_step(tmp_path, capsys):
 
     args = ["simulate", "--settings", "prototype", "--t-f", "0.5", "--no-plots"]
     assert main([*args, "--sil", "--out", str(tmp_path / "sil")]) == 0
+    said = "  software in the loop: the controller was the exported C step, compiled"
+    assert said in capsys.readouterr().out.splitlines()  # the output said nothing of it
     assert main([*args, "--out", str(tmp_path / "sim")]) == 0
+    assert "software in the loop" not in capsys.readouterr().out
     sil = SimulationResult.load(tmp_path / "sil" / "result")
     sim = SimulationResult.load(tmp_path / "sim" / "result")
     assert sil.metadata["backend"] == "sil" and sim.metadata["backend"] != "sil"
