@@ -323,6 +323,20 @@ def test_the_commands_said_to_read_a_gains_file_are_those_with_gains_file():
     assert named == readers, (named, readers)
 
 
+def test_the_front_pages_board_loop_has_the_code_export_steps():
+    # index.md's loop skipped the reference (code-export.md's step 3), as if the law
+    # alone were the board's sample
+    index = (DOCS / "index.md").read_text("utf-8")
+    loop = index.split("```c", 1)[1].split("```", 1)[0]
+    steps = re.findall(r"/\* (\d)\. ([^*]*)\*/", loop)
+    assert [int(n) for n, _ in steps] == [1, 2, 3, 4, 5], steps
+    assert "reference" in steps[2][1]
+    export = (DOCS / "code-export.md").read_text("utf-8")
+    assert "3. compute the reference `q_d, dq_d, X_d, dX_d` at `t`" in export
+    assert "`NAME_step(q_meas, t, state, w_s_cmd)`" in index
+    assert "| `NAME_step` | `q_meas[N], t, state[NAME_STATE_SIZE], w_s_cmd[G]` |" in export
+
+
 def _command_mentions(text: str) -> list[tuple[str, str]]:
     """(command, the rest of the mention) for each ``cobot-design CMD ...`` in ``text``,
     and each inline ```CMD --flag ...``` naming a command of the CLI."""
