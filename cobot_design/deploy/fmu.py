@@ -314,6 +314,11 @@ def export_controller_fmu(
     RuntimeError
         No C compiler, or the build failed.
     """
+    if "human" in overrides:  # resolve_settings would get it twice (a TypeError)
+        raise ValueError(
+            f"human={overrides['human']!r} applies to the plant FMU (export_plant_fmu), "
+            "not to the controller"
+        )
     prep = _prepare(path, controller, params, settings, dict(overrides), q0, dq0)
     ctrl = prep.controller
     name = ctrl.name.replace("-", "_") if name is None else name

@@ -270,7 +270,8 @@ def build_fmu(
     Raises
     ------
     ValueError
-        A bad identifier or variable name, or an unsupported platform.
+        A bad identifier or variable name, ``out_dir`` an existing file, or an
+        unsupported platform.
     RuntimeError
         No C compiler, or the build failed (the compiler's last lines).
     """
@@ -284,6 +285,8 @@ def build_fmu(
         raise ValueError(f"T_s must be a positive number of seconds, got {model.T_s!r}")
     if fmi_version not in _HEADERS:
         raise ValueError(f"fmi_version must be '2.0' or '3.0', got {fmi_version!r}")
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():  # else FileExistsError
+        raise ValueError(f"out_dir {str(out_dir)!r} is a file, not a folder")
     platform, suffix = fmu_platform(fmi_version)
     cc = find_compiler()
     if cc is None:

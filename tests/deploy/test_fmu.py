@@ -189,3 +189,19 @@ def test_initial_pose_and_velocity_reach_both_fmus(tmp_path):
     q = np.column_stack([y["q_1"], y["q_2"]])
     np.testing.assert_array_equal(q[0], [-0.40, -5.02])
     assert np.abs(q - r.q).max() <= TOL
+
+
+def test_a_human_given_to_the_controller_fmu_is_refused_naming_the_plant(tmp_path):
+    # it raised "resolve_settings() got multiple values for keyword argument 'human'"
+    with pytest.raises(ValueError, match=r"^human='pusher' applies to the plant FMU"):
+        export_controller_fmu(tmp_path, human="pusher", t_f=0.2)
+    assert not list(tmp_path.iterdir())
+
+
+def test_an_out_dir_that_is_a_file_is_refused_in_one_line(tmp_path):
+    # it was a FileExistsError ([Errno 17]) from the final write, after the build
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    with pytest.raises(ValueError, match=r"^out_dir '.*afile' is a file, not a folder$"):
+        export_plant_fmu(afile, t_f=0.2)
+    assert afile.read_text() == "x"
