@@ -6,7 +6,7 @@ import argparse
 from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import add_robot_arguments, read_path, read_settings
+from ._inputs import PATH_HELP, add_robot_arguments, read_path, read_settings
 from ._names import CONTROLLER_NAMES, HUMAN_NAMES, RECOMMENDED_CONTROLLER, SETTINGS_PRESETS
 from ._output import CLIError, OutputDir
 from ._types import c_identifier, non_negative_int, positive_float
@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--path",
         default="circle",
-        help="circle (Eq. 11), ellipse (Eq. 12) or a waypoint file x,y per line (default: circle)",
+        help=PATH_HELP,
     )
     add_robot_arguments(p)
     p.add_argument(

@@ -30,10 +30,17 @@ __all__ = [
     "read_settings",
     "add_robot_arguments",
     "read_robot",
+    "PATH_HELP",
 ]
 
 #: The presets accepted by ``--path`` besides a waypoint file.
 PRESET_PATHS = ("circle", "ellipse")
+
+#: The ``--path`` help of every command that reads it with :func:`read_path`.
+PATH_HELP = (
+    "circle (Eq. 11), ellipse (Eq. 12), a generated path 'generated:<family>:<seed>' "
+    "or a waypoint file x,y per line (default: circle)"
+)
 
 
 def check_file(option: str, path: str | os.PathLike[str], what: str) -> Path:

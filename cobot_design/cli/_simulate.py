@@ -8,7 +8,7 @@ import time
 from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import add_robot_arguments, read_path, read_settings
+from ._inputs import PATH_HELP, add_robot_arguments, read_path, read_settings
 from ._names import (
     CONTROLLER_NAMES,
     DEFAULT_SETTINGS_PRESET,
@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--path",
         default="circle",
-        help="circle (Eq. 11), ellipse (Eq. 12) or a waypoint file x,y per line (default: circle)",
+        help=PATH_HELP,
     )
     p.add_argument(
         "--controller",

@@ -12,7 +12,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import add_robot_arguments, read_path, read_settings
+from ._inputs import PATH_HELP, add_robot_arguments, read_path, read_settings
 from ._names import RECOMMENDED_CONTROLLER
 from ._output import CLIError, OutputDir
 from ._types import positive_float
@@ -33,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--path",
         default="circle",
-        help="'circle', 'ellipse' or a waypoint file (default: %(default)s)",
+        help=PATH_HELP,
     )
     p.add_argument(
         "--controller",

@@ -23,3 +23,26 @@ def test_a_mistyped_waypoint_file_is_said_to_be_missing(tmp_path):
 
     with pytest.raises(CLIError, match=r"'nosuch\.csv' is neither \(no such file\)$"):
         read_path("nosuch.csv")
+
+
+def test_every_path_option_says_it_takes_a_generated_path():
+    # simulate, export-fmu and stability read generated paths but their --help
+    # offered only circle, ellipse or a waypoint file
+    import argparse
+
+    from cobot_design.cli import build_parser
+
+    def parsers(p, name):
+        yield name, p
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for sub, c in a.choices.items():
+                    yield from parsers(c, f"{name} {sub}")
+
+    checked = []
+    for name, p in parsers(build_parser(), "cobot-design"):
+        action = p._option_string_actions.get("--path")
+        if action is not None:
+            checked.append(name)
+            assert "generated" in action.help, (name, action.help)
+    assert len(checked) >= 5, checked
