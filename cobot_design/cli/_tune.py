@@ -575,8 +575,10 @@ def _search(
                     state=state,
                 )
         except RuntimeError as exc:  # e.g. the gradient method without a C compiler
+            bar.leave = False  # the bar is cleared: the refusal is the one line left
             raise ValueError(f"method {cfg.method!r}: {exc}") from None
         except ValueError as exc:
+            bar.leave = False
             if str(exc).startswith("resume state"):  # a checkpoint field: name the file
                 raise ValueError(f"--resume: {job.checkpoint} ({s!r}): {exc}") from None
             if len(job.problems) > 1:

@@ -810,3 +810,25 @@ def test_a_config_file_cannot_name_a_tls_scheduler(tmp_path, capsys):
     config.write_text(TINY.replace('method = "cma"', 'method = "cma"\nscheduler = "tls://h:1"'))
     rc = main(["tune", "--config", str(config), "--out", str(tmp_path / "o"), "--no-progress"])
     assert rc == 2 and "cannot name a remote scheduler" in capsys.readouterr().err
+
+
+def test_a_budget_refused_by_the_method_is_one_line_without_a_progress_bar(tmp_path, capsys):
+    # the progress bar was drawn (twice) before the method refused the budget
+    cfg = tmp_path / "small.toml"
+    cfg.write_text(
+        'controller = "velocity-ratio-no-omega-startup"\nmethod = "coordinate"\n'
+        'budget = 3\nscheduler = "threads:1"\n'
+        "[variables.K11]\nlower = 0.1\nupper = 10.0\nstart = 1.0\n"
+        '[[train.scenarios]]\nname = "c"\npath = "circle"\nt_f = 0.05\n'
+        '[[validation.scenarios]]\nname = "v"\npath = "ellipse"\nt_f = 0.05\n'
+        '[[test.scenarios]]\nname = "t"\npath = "circle"\nhuman = "pusher"\nt_f = 0.05\n'
+    )
+    assert main(["tune", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    # what a terminal shows: each line's text after its last carriage return
+    shown = [ln.rsplit("\r", 1)[-1].strip() for ln in err.split("\n")]
+    shown = [ln for ln in shown if ln]
+    assert len(shown) == 1, repr(err)
+    assert shown[0].startswith(
+        "cobot-design tune: error: budget 3 is too small for the coordinate"
+    )
