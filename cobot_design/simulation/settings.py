@@ -609,6 +609,13 @@ class RunSettings:
                 hname = table.get("name", base.human.name)
                 start = HUMANS[hname] if hname in HUMANS else base.human
                 kind = type(start)
+                missing = [f.name for f in fields(kind) if f.name not in table]
+                if hname not in HUMANS and missing:  # else a typo runs the default human
+                    raise ValueError(
+                        f"{source}: [human] name {hname!r} is no registered model "
+                        f"({sorted(HUMANS)}), so the table must give every field of its "
+                        f"law (as --save-settings writes them); missing: {missing}"
+                    )
             allowed = [f.name for f in fields(kind)]
             for key in table:
                 if key not in allowed:

@@ -417,3 +417,20 @@ def test_an_unknown_run_setting_lists_each_known_name_once():
     listed = str(info.value).split("known: ", 1)[1]
     names = [n.strip(" '[]") for n in listed.split(",")]
     assert len(names) == len(set(names)) and {"human", "motor", "t_f"} <= set(names), names
+
+
+def test_a_mistyped_human_name_is_refused_and_a_saved_custom_one_still_loads(tmp_path):
+    # [human] name = "pushr" ran the preset's leader under the name "pushr"
+    from cobot_design.simulation.human import get_human
+
+    typo = tmp_path / "typo.toml"
+    typo.write_text('[human]\nname = "pushr"\n')
+    with pytest.raises(
+        ValueError,
+        match=r"\[human\] name 'pushr' is no registered model .*"
+        r"missing: \['pace', ",
+    ):
+        load_settings(typo)
+    mine = dataclasses.replace(get_human("pusher", push_force=0.8), name="my-pusher")
+    s = RunSettings(human=mine)
+    assert load_settings(save_settings(s, tmp_path / "mine.toml")) == s  # every field given
