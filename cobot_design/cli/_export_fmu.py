@@ -98,6 +98,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         HELP + "; the gains' start values, and its robot unless --params or --links "
         "is given (give it to the plant too, for the same robot)",
     )
+    c.add_argument(
+        "--force-robot",
+        action="store_true",
+        help="build the controller for --params/--links although --gains-file was tuned "
+        "for another robot (a warning instead of a refusal)",
+    )
     h = p.add_argument_group("plant")
     h.add_argument(
         "--human",
@@ -117,7 +123,12 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--controller and --gain apply to the controller FMU, not to 'plant'")
     if not plant and (args.human is not None or args.seed is not None):
         raise CLIError("--human and --seed apply to the plant FMU, not to 'controller'")
-    controller, gains, params = gains_and_robot(args, RECOMMENDED_CONTROLLER, args.path)
+    if args.force_robot and (plant or args.gains_file is None):
+        raise CLIError("--force-robot applies to the controller FMU with --gains-file")
+    # the controller FMU is an artefact for one robot: gains tuned for another are
+    # refused, as by export-c (the plant, a model of the robot, is only warned about)
+    force = None if plant else args.force_robot
+    controller, gains, params = gains_and_robot(args, RECOMMENDED_CONTROLLER, args.path, force)
     for item in args.gain:
         name, sep, value = item.partition("=")
         if not sep:

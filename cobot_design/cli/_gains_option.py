@@ -198,9 +198,16 @@ def robot_for_gains(
 
 
 def gains_and_robot(
-    args: argparse.Namespace, default: str, experiment: str | None = None
+    args: argparse.Namespace,
+    default: str,
+    experiment: str | None = None,
+    force: bool | None = None,
 ) -> tuple[str, dict[str, float], Any]:
     """``--gains-file`` with ``--controller`` and ``--params``/``--links`` (module notes).
+
+    ``force`` is :func:`robot_for_gains`'s: ``None`` warns about another robot (a
+    run), ``False`` refuses it (an artefact for the robot: the controller FMU), ``True``
+    (``--force-robot``) warns.
 
     Returns
     -------
@@ -219,7 +226,7 @@ def gains_and_robot(
         from ..params import CobotParams
 
         given = CobotParams()
-    robot = robot_for_gains(gf, given, robot_source(args))
+    robot = robot_for_gains(gf, given, robot_source(args), force)
     if gf is None:
         return args.controller or default, {}, robot
     return gf.controller, dict(gf.gains), robot

@@ -6,6 +6,7 @@ import pytest
 
 from cobot_design.cli import main
 from cobot_design.params import CobotParams, save_params
+from cobot_design.simulation._compile import find_compiler
 from cobot_design.tuning.gains_file import robot_hash, robot_record
 
 VR = {"K11": 1.25, "K12": 1.43, "K21": 0.003, "K22": 0.054}
@@ -162,3 +163,24 @@ def test_export_c_refuses_another_robot_unless_forced(tmp_path, capsys):
     assert "m1=0.66" in (tmp_path / "b" / "velocity_ratio.h").read_text()
     rc = main(["export-c", "--controller", "classical", "--force-robot", "--out", "x"])
     assert rc == 2 and "--force-robot applies to --gains-file" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
+def test_export_fmu_controller_refuses_another_robot_unless_forced(tmp_path, capsys):
+    # export-c refused gains tuned for another robot, but export-fmu controller only
+    # warned and built the FMU (a deployment artefact) for the --params robot
+    gf = _file(tmp_path, robot=robot_record(CobotParams(m1=0.8)))
+    table1 = save_params(CobotParams(), tmp_path / "t1.toml")
+    base = ["export-fmu", "controller", "--gains-file", str(gf), "--params", str(table1)]
+    base += ["--t-f", "0.2"]
+    assert main([*base, "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "m1 = 0.66, tuned for 0.8" in err and "--force-robot" in err
+    assert not (tmp_path / "a").exists()
+    assert main([*base, "--force-robot", "--out", str(tmp_path / "b")]) == 0
+    assert capsys.readouterr().err.count("warning:") == 1
+    plant = ["export-fmu", "plant", "--gains-file", str(gf), "--params", str(table1)]
+    assert main([*plant, "--t-f", "0.2", "--out", str(tmp_path / "p")]) == 0  # a warning
+    assert capsys.readouterr().err.count("warning:") == 1
+    assert main([*plant, "--force-robot", "--out", str(tmp_path / "q")]) == 2
+    assert "--force-robot applies to the controller FMU" in capsys.readouterr().err
