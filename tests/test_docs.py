@@ -263,6 +263,80 @@ def test_the_getting_started_claims_about_params_match_every_commands_help():
     assert named == takes, (named, takes)
 
 
+@pytest.mark.parametrize("page", ["README.md", "docs/getting-started.md"])
+def test_the_command_tables_list_every_command(page):
+    # export-fmu landed without a row in either table of commands
+    from cobot_design.cli import build_parser
+
+    commands = next(
+        a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"
+    ).choices
+    rows = set(
+        re.findall(r"^\| `cobot-design ([a-z-]+)` \|", (ROOT / page).read_text("utf-8"), re.M)
+    )
+    assert rows == set(commands), (sorted(set(commands) - rows), sorted(rows - set(commands)))
+
+
+def test_the_export_c_default_gains_the_docs_state_are_the_controllers():
+    # code-export.md said export-c defaults to the paper's circle gains, which the
+    # recommended law (the default everywhere else) does not have
+    import numpy as np
+
+    from cobot_design.control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
+    from cobot_design.control.registry import get_controller
+
+    text = re.sub(r"\s+", " ", (DOCS / "code-export.md").read_text("utf-8"))
+    said = re.search(
+        r"the paper's circle gains for `velocity-ratio` and `classical`, \(([^)]*)\) "
+        r"for the recommended `velocity-ratio-no-omega-startup`",
+        text,
+    )
+    assert said, "the defaults sentence of export-c moved"
+    recommended = [float(g) for g in said.group(1).split(",")]
+    assert np.array_equal(get_controller("velocity-ratio-no-omega-startup").gains, recommended)
+    assert np.array_equal(
+        get_controller("velocity-ratio").gains, PAPER_GAINS_VELOCITY_RATIO["circle"]
+    )
+    assert np.array_equal(get_controller("classical").gains, PAPER_GAINS_CLASSICAL["circle"])
+
+
+def test_the_commands_said_to_read_a_gains_file_are_those_with_gains_file():
+    # export-fmu controller takes --gains-file but was missing from tuning.md's list
+    import argparse
+
+    from cobot_design.cli import build_parser
+
+    def takes(parser):
+        found = "--gains-file" in parser._option_string_actions
+        for a in parser._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                found = any([found, *(takes(c) for c in a.choices.values())])
+        return found
+
+    commands = next(
+        a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"
+    ).choices
+    readers = {name for name, c in commands.items() if takes(c)}
+    text = re.sub(r"\s+", " ", (DOCS / "tuning.md").read_text("utf-8"))
+    said = re.search(r"a gains file that (.*?) read with `--gains-file`", text).group(1)
+    named = {m.split()[0] for m in re.findall(r"`([a-z-]+(?: [a-z-]+)?)`", said)}
+    assert named == readers, (named, readers)
+
+
+def test_the_front_pages_board_loop_has_the_code_export_steps():
+    # index.md's loop skipped the reference (code-export.md's step 3), as if the law
+    # alone were the board's sample
+    index = (DOCS / "index.md").read_text("utf-8")
+    loop = index.split("```c", 1)[1].split("```", 1)[0]
+    steps = re.findall(r"/\* (\d)\. ([^*]*)\*/", loop)
+    assert [int(n) for n, _ in steps] == [1, 2, 3, 4, 5], steps
+    assert "reference" in steps[2][1]
+    export = (DOCS / "code-export.md").read_text("utf-8")
+    assert "3. compute the reference `q_d, dq_d, X_d, dX_d` at `t`" in export
+    assert "`NAME_step(q_meas, t, state, w_s_cmd)`" in index
+    assert "| `NAME_step` | `q_meas[N], t, state[NAME_STATE_SIZE], w_s_cmd[G]` |" in export
+
+
 def _command_mentions(text: str) -> list[tuple[str, str]]:
     """(command, the rest of the mention) for each ``cobot-design CMD ...`` in ``text``,
     and each inline ```CMD --flag ...``` naming a command of the CLI."""

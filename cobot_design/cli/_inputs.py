@@ -30,10 +30,17 @@ __all__ = [
     "read_settings",
     "add_robot_arguments",
     "read_robot",
+    "PATH_HELP",
 ]
 
 #: The presets accepted by ``--path`` besides a waypoint file.
 PRESET_PATHS = ("circle", "ellipse")
+
+#: The ``--path`` help of every command that reads it with :func:`read_path`.
+PATH_HELP = (
+    "circle (Eq. 11), ellipse (Eq. 12), a generated path 'generated:<family>:<seed>' "
+    "or a waypoint file x,y per line (default: circle)"
+)
 
 
 def check_file(option: str, path: str | os.PathLike[str], what: str) -> Path:
@@ -153,7 +160,7 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
         raise CLIError(
             f"{option} must be one of {', '.join(PRESET_PATHS)}, a generated path "
             f"'generated:<family>:<seed>' or a waypoint file of x,y points in m; "
-            f"{path!r} is neither"
+            f"{path!r} is neither (no such file)"
         )
     p = check_file(option, path, "waypoint file")
     with reading(option, p):

@@ -8,7 +8,7 @@ import time
 from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import add_robot_arguments, read_path, read_settings
+from ._inputs import PATH_HELP, add_robot_arguments, read_path, read_settings
 from ._names import (
     CONTROLLER_NAMES,
     DEFAULT_SETTINGS_PRESET,
@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--path",
         default="circle",
-        help="circle (Eq. 11), ellipse (Eq. 12) or a waypoint file x,y per line (default: circle)",
+        help=PATH_HELP,
     )
     p.add_argument(
         "--controller",
@@ -266,6 +266,8 @@ def run(args: argparse.Namespace) -> int:
                 save_animation(result, out.stage / f"animation.{args.animate}", speed=speed)
             )
     print(result.summary())
+    if result.metadata.get("backend") == "sil":  # else the output is the plain run's
+        print("  software in the loop: the controller was the exported C step, compiled")
     gap = float(result.metadata.get("start_mismatch_m", 0.0))
     if gap > START_NOTE_M:  # e.g. --start paper on the ellipse (Table 3) or another robot
         print(

@@ -523,7 +523,7 @@ class RunSettings:
                 continue
             if name not in FLAT_NAMES:
                 raise ValueError(
-                    f"unknown run setting {name!r}; known: {sorted(FLAT_NAMES) + sorted(_GROUPS)}"
+                    f"unknown run setting {name!r}; known: {sorted({*FLAT_NAMES, *_GROUPS})}"
                 )
             group, key = FLAT_NAMES[name]
             if group is None:
@@ -609,6 +609,13 @@ class RunSettings:
                 hname = table.get("name", base.human.name)
                 start = HUMANS[hname] if hname in HUMANS else base.human
                 kind = type(start)
+                missing = [f.name for f in fields(kind) if f.name not in table]
+                if hname not in HUMANS and missing:  # else a typo runs the default human
+                    raise ValueError(
+                        f"{source}: [human] name {hname!r} is no registered model "
+                        f"({sorted(HUMANS)}), so the table must give every field of its "
+                        f"law (as --save-settings writes them); missing: {missing}"
+                    )
             allowed = [f.name for f in fields(kind)]
             for key in table:
                 if key not in allowed:
@@ -761,8 +768,11 @@ def register_sensing(
     Raises
     ------
     ValueError
-        Not a :class:`SensingSettings`, or the name is taken (and not ``overwrite``).
+        Not a :class:`SensingSettings`, the name not a non-empty string, or the name
+        taken (and not ``overwrite``).
     """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"sensing preset name must be a non-empty string, got {name!r}")
     if not isinstance(sensing, SensingSettings):
         raise ValueError(f"sensing preset {name!r} must be a SensingSettings, got {sensing!r}")
     if name in SENSING_PRESETS and not overwrite:

@@ -398,3 +398,39 @@ def test_a_settings_file_with_the_old_end_tolerance_name_reads_with_a_warning(tm
         load_settings(f)
     with pytest.raises(TypeError, match="completion_tol"):  # the keyword is gone from the API
         simulate("circle", t_f=0.1, completion_tol=0.004)
+
+
+@pytest.mark.parametrize("name", ["", 5, None])
+def test_register_sensing_refuses_a_name_that_is_not_a_non_empty_string(name):
+    from cobot_design.simulation.settings import SENSING_PRESETS, register_sensing
+
+    before = dict(SENSING_PRESETS)
+    with pytest.raises(ValueError, match=r"sensing preset name must be a non-empty string, got "):
+        register_sensing(name, SensingSettings())
+    assert SENSING_PRESETS == before
+
+
+def test_an_unknown_run_setting_lists_each_known_name_once():
+    # 'human', 'motor' and 'reference' were listed twice (a flat name and a group)
+    with pytest.raises(ValueError, match=r"unknown run setting 'seed'; known: ") as info:
+        RunSettings().with_(seed=3)  # as export_plant_fmu(..., seed=3) passes it on
+    listed = str(info.value).split("known: ", 1)[1]
+    names = [n.strip(" '[]") for n in listed.split(",")]
+    assert len(names) == len(set(names)) and {"human", "motor", "t_f"} <= set(names), names
+
+
+def test_a_mistyped_human_name_is_refused_and_a_saved_custom_one_still_loads(tmp_path):
+    # [human] name = "pushr" ran the preset's leader under the name "pushr"
+    from cobot_design.simulation.human import get_human
+
+    typo = tmp_path / "typo.toml"
+    typo.write_text('[human]\nname = "pushr"\n')
+    with pytest.raises(
+        ValueError,
+        match=r"\[human\] name 'pushr' is no registered model .*"
+        r"missing: \['pace', ",
+    ):
+        load_settings(typo)
+    mine = dataclasses.replace(get_human("pusher", push_force=0.8), name="my-pusher")
+    s = RunSettings(human=mine)
+    assert load_settings(save_settings(s, tmp_path / "mine.toml")) == s  # every field given
