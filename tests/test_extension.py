@@ -65,7 +65,7 @@ class SpringHand(HumanModel):
 @pytest.fixture
 def toys(monkeypatch):
     """Register the toys for one test; the registries are restored afterwards."""
-    monkeypatch.setitem(CONTROLLERS, GearFollower.name, GearFollower)
+    monkeypatch.setitem(CONTROLLERS, GearFollower.name, None)  # restored (absent) after
     monkeypatch.setitem(HUMANS, "toy-spring", HUMANS.get("toy-spring"))
     register_controller(GearFollower.name, GearFollower)
     register_human(SpringHand(), overwrite=True)

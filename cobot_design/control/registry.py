@@ -46,8 +46,10 @@ CONTROLLERS: dict[str, Callable[..., Controller]] = {
 }
 
 
-def register_controller(name: str, factory: Callable[[], Controller]) -> None:
-    """Register a controller factory under ``name`` (replacing any previous one).
+def register_controller(
+    name: str, factory: Callable[[], Controller], *, overwrite: bool = False
+) -> None:
+    """Register a controller factory under ``name``.
 
     Parameters
     ----------
@@ -57,16 +59,22 @@ def register_controller(name: str, factory: Callable[[], Controller]) -> None:
         Called with no arguments; returns a new :class:`Controller`. A factory that
         also takes an ``n_links`` keyword is called with the robot's number of links
         when it is not 2 (:data:`CONTROLLERS`).
+    overwrite : bool
+        Replace a controller already registered under ``name`` (a built-in law
+        included); without it a taken name is refused, as the other registries do.
 
     Raises
     ------
     ValueError
-        ``name`` not a non-empty string, or ``factory`` not callable.
+        ``name`` not a non-empty string, ``factory`` not callable, or the name taken
+        (and not ``overwrite``).
     """
     if not isinstance(name, str) or not name:
         raise ValueError(f"controller name must be a non-empty string, got {name!r}")
     if not callable(factory):
         raise ValueError(f"controller {name!r}: factory must be callable, got {factory!r}")
+    if CONTROLLERS.get(name) is not None and not overwrite:
+        raise ValueError(f"controller {name!r} is already registered (overwrite=True replaces it)")
     CONTROLLERS[name] = factory
 
 

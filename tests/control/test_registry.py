@@ -44,7 +44,11 @@ def test_registered_factories_with_and_without_n_links(monkeypatch):
     assert get_controller("toy-sized", n_links=4).n_links == 4 and calls == [4]
     # a replacement without n_links is called as given, whatever N (the user's choice)
     monkeypatch.setitem(CONTROLLERS, "velocity-ratio", CONTROLLERS["velocity-ratio"])
-    register_controller("velocity-ratio", lambda: VelocityRatioController(use_omega=False))
+    with pytest.raises(ValueError, match="'velocity-ratio' is already registered"):
+        register_controller("velocity-ratio", lambda: VelocityRatioController(use_omega=False))
+    register_controller(
+        "velocity-ratio", lambda: VelocityRatioController(use_omega=False), overwrite=True
+    )
     assert get_controller("velocity-ratio", n_links=3).n_links == 2
     with pytest.raises(ValueError, match="unknown controller 'nope'; choose one of"):
         get_controller("nope")

@@ -409,7 +409,9 @@ def test_simulate_reuses_its_preparation_and_keeps_every_check(monkeypatch):
     register_controller("test-cached-name", lambda: get_controller("hold-ratio"))
     try:
         simulate("circle", "test-cached-name", "leader", t_f=0.25)
-        register_controller("test-cached-name", lambda: get_controller("hold-ratio"))
+        register_controller(
+            "test-cached-name", lambda: get_controller("hold-ratio"), overwrite=True
+        )
         simulate("circle", "test-cached-name", "leader", t_f=0.25)
     finally:
         CONTROLLERS.pop("test-cached-name", None)
