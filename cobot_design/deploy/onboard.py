@@ -36,6 +36,7 @@ References
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -44,7 +45,7 @@ import casadi as ca
 import numpy as np
 
 from .._threads import CASADI_LOCK
-from .._validate import identifier
+from .._validate import identifier, unknown_keys
 from ..simulation.loop import Layout, Simulator
 from ..simulation.run import PreparedRun, prepare
 from .reference import ChainIK, reference_tables, time_reference
@@ -327,6 +328,27 @@ def _bound(f: ca.Function, k_vec: np.ndarray, name: str, n_out: int) -> ca.Funct
     return ca.Function(name, ins, outs, f.name_in()[:-1], f.name_out()[:n_out])
 
 
+def check_prepare_options(options: dict[str, Any], where: str) -> None:
+    """Refuse keyword arguments that :func:`~cobot_design.simulation.prepare` does not take.
+
+    Parameters
+    ----------
+    options : dict
+        The ``**options`` passed on to ``prepare``.
+    where : str
+        The public function named in the message.
+
+    Raises
+    ------
+    ValueError
+        Naming the unknown keywords and the accepted ones.
+    """
+    allowed = [k for k in inspect.signature(prepare).parameters if k not in ("path", "controller")]
+    unknown = unknown_keys(options, allowed)
+    if unknown:
+        raise ValueError(f"{where}: unknown option(s) {unknown}; accepted: {sorted(allowed)}")
+
+
 def onboard_step(
     path: Any = "circle",
     controller: Any = None,
@@ -375,5 +397,6 @@ def onboard_step(
     args = () if controller is None else (controller,)
     # only the split halves of the loop are used: no need to compile the loop itself
     options.setdefault("backend", "vm")
+    check_prepare_options(options, "onboard_step")
     prep = prepare(path, *args, settings=settings, **options)
     return onboard_step_for(prep, gains, name=name, chain_ik=chain_ik)

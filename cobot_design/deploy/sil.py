@@ -42,7 +42,7 @@ from ..simulation import PreparedRun, SimulationResult, _cache, prepare
 from ..simulation._compile import cache_key, cflags, find_compiler, verified_library
 from ..simulation.human import HumanModel
 from ..simulation.loop import SimulatorRun
-from .onboard import OnboardStep, onboard_step_for
+from .onboard import OnboardStep, check_prepare_options, onboard_step_for
 from .onboard_c import export_onboard_c
 from .reference import ChainIK
 
@@ -333,5 +333,6 @@ def run_sil(
     args = () if controller is None else (controller,)
     # only the split halves of the loop are used: no need to compile the loop itself
     options.setdefault("backend", "vm")
+    check_prepare_options(options, "run_sil")
     prep = prepare(path, *args, settings=settings, **options)
     return run_sil_for(prep, gains, human, chain_ik=chain_ik)

@@ -94,3 +94,13 @@ def test_sil_equals_simulate_on_generated_and_parametric_paths(path, reference):
     s = simulate(curve, "velocity-ratio", human, settings="prototype", **opts)
     assert r.status == s.status
     assert np.max(np.abs(r.q - s.q)) <= 1e-9
+
+
+def test_an_unknown_option_is_named_with_the_function_not_prepare():
+    from cobot_design.deploy.onboard import onboard_step
+
+    # it was "TypeError: prepare() got an unexpected keyword argument 'real_type'"
+    with pytest.raises(ValueError, match=r"^run_sil: unknown option\(s\) \['real_type'\]"):
+        run_sil("circle", real_type="half")
+    with pytest.raises(ValueError, match=r"^onboard_step: unknown option\(s\) \['tf'\]"):
+        onboard_step("circle", tf=1.0)
