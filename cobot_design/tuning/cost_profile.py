@@ -357,14 +357,16 @@ def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
             notes.append(f"AD of the smooth surrogate {s:.3g}")
         ax.set_title(f"slope at the design, {per}:\n" + "; ".join(notes), fontsize=7, loc="left")
         if log:
-            from matplotlib.ticker import LogFormatterSciNotation, NullFormatter
+            from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
             ax.set_xscale("log")
             lo_v, hi_v = float(np.min(vals)), float(np.max(vals))
             if np.floor(np.log10(hi_v)) > np.ceil(np.log10(lo_v)):  # two labelled decades
                 ax.xaxis.set_minor_formatter(NullFormatter())
-            else:  # at most one power of ten in range: label the minor ticks too
-                ax.xaxis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+            else:  # at most one power of ten in range: label 2 and 5 times each decade
+                # (matplotlib's log formatter labels a version-dependent subset there)
+                ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
+                ax.xaxis.set_minor_formatter(FormatStrFormatter("%g"))
         # the objective's own values on the axis, not an offset ("+1.133e2") to add
         ax.ticklabel_format(axis="y", useOffset=False)
         ax.set_xlabel(f"{name} (SI units of the gain{', log axis' if log else ''})")
