@@ -188,6 +188,11 @@ _PLANT_SIGNALS = tuple("q dq w_s X F lam residual det_J path_error s_h sat_accel
 _CONTROLLER_SIGNALS = tuple("q_meas dq_meas w_s_cmd u sat_speed X_d dX_d q_d dq_d s_r".split())
 
 
+def _stack(layout: Layout, blocks: dict[str, ca.SX]) -> ca.SX:
+    """The vector of ``layout`` from its blocks by name, in the layout's order."""
+    return ca.vertcat(*[blocks[name] for name in layout.slices])
+
+
 def _sub_layout(full: Layout, names: tuple[str, ...]) -> Layout:
     """The blocks ``names`` of ``full`` that it has, in ``full``'s order."""
     out = Layout()
@@ -916,9 +921,8 @@ class Simulator:
 
     def _log(self, v: SimpleNamespace) -> tuple[ca.SX, ca.SX]:
         """The next state and the logged signals of the sample (layouts ``z``, ``y``)."""
-        blocks, values = self._next_blocks(v), self._values(v)
-        z_next = ca.vertcat(*[blocks[name] for name in self.z.slices])
-        y = ca.vertcat(*[values[name] for name in self.y.slices])
+        z_next = _stack(self.z, self._next_blocks(v))
+        y = _stack(self.y, self._values(v))
         assert z_next.numel() == self.z.size and y.numel() == self.y.size
         return z_next, y
 
@@ -1025,11 +1029,10 @@ class Simulator:
         v.q_meas = qm
         for stage in (self._estimate_velocity, self._reference, self._control, self._hold):
             stage(v)
-        blocks, values = self._next_blocks(v), self._values(v)
         outs = [
             ca.densify(v.u),
-            ca.densify(ca.vertcat(*[blocks[k] for k in self.xc.slices])),
-            ca.densify(ca.vertcat(*[values[k] for k in self.yc.slices])),
+            ca.densify(_stack(self.xc, self._next_blocks(v))),
+            ca.densify(_stack(self.yc, self._values(v))),
         ]
         return ca.Function(
             "cobot_controller",
@@ -1046,10 +1049,9 @@ class Simulator:
         v.u = u
         for stage in (self._estimate, self._integrate):
             stage(v)
-        blocks, values = self._next_blocks(v), self._values(v)
         outs = [
-            ca.densify(ca.vertcat(*[blocks[k] for k in self.xp.slices])),
-            ca.densify(ca.vertcat(*[values[k] for k in self.yp.slices])),
+            ca.densify(_stack(self.xp, self._next_blocks(v))),
+            ca.densify(_stack(self.yp, self._values(v))),
         ]
         return ca.Function(
             "cobot_plant", [xp, u, cs, ss], outs, ["xp", "u", "c", "seq"], ["xp_next", "yp"]
@@ -1270,12 +1272,10 @@ class Simulator:
         backend = "compiled" if self.compiled is not None else "vm"
         kept = -(-n // every)
         if self.compiled is None:  # the VM logged every signal: keep the columns, flags
-            sat = vm_logs[:kept, self.y["sat_speed"].start] > 0.5
-            acc_lim = vm_logs[:kept, self.y["sat_accel"].start] > 0.5
+            if flag_bytes is not None:
+                flag_bytes[:kept] = self.limit_flags(vm_logs[:kept])
             if vm_logs is not logs:
                 logs[:kept] = vm_logs[:kept, columns]
-            if flag_bytes is not None:
-                flag_bytes[:kept] = sat | (acc_lim << 1)
         return SimulatorRun(
             logs[:kept],
             n_valid,
@@ -1286,6 +1286,24 @@ class Simulator:
             acc,
             None if flag_bytes is None else flag_bytes[:kept],
         )
+
+    def limit_flags(self, rows: np.ndarray) -> np.ndarray:
+        """The motor-limit flags of full-log rows as bits, as the compiled driver writes them.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray, (n, y.size)
+            Logged samples in the layout :attr:`y`, one row each.
+
+        Returns
+        -------
+        numpy.ndarray of uint8, (n,)
+            Bit 0 the speed limit (``sat_speed``), bit 1 the acceleration limit
+            (``sat_accel``).
+        """
+        sat = rows[:, self.y["sat_speed"].start] > 0.5
+        acc = rows[:, self.y["sat_accel"].start] > 0.5
+        return (sat | (acc << 1)).astype(np.uint8)
 
     def log_shape(
         self, rows: int, log_every: int = 1, width: int | None = None

@@ -365,15 +365,13 @@ class PreparedRun:
         _, _, _, g_vec, model, q_init, dq_init, s_h0, X0 = _inputs(self, gains, model, None, None)
         # as the virtual machine's logs (Simulator.run): the stored columns, row by row,
         # and the two motor-limit flags as bits
-        y, full = self.sim.y, np.asarray(run.logs, dtype=float).T
-        sat = full[:, y["sat_speed"].start] > 0.5
-        acc = full[:, y["sat_accel"].start] > 0.5
+        full = np.asarray(run.logs, dtype=float).T
         stored = dataclasses.replace(
             run,
             logs=np.ascontiguousarray(full[:, _stored(self)[0]]),
             every=1,
             accumulator=None,
-            flags=(sat | (acc << 1)).astype(np.uint8),
+            flags=self.sim.limit_flags(full),
         )
         return _make_result(self, stored, model, g_vec, q_init, dq_init, s_h0, X0)
 
