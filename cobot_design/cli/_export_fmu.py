@@ -6,7 +6,13 @@ import argparse
 from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import PATH_HELP, add_robot_arguments, read_path, read_settings
+from ._inputs import (
+    PATH_HELP,
+    add_reference_arguments,
+    add_robot_arguments,
+    read_path,
+    read_settings,
+)
 from ._names import CONTROLLER_NAMES, HUMAN_NAMES, RECOMMENDED_CONTROLLER, SETTINGS_PRESETS
 from ._output import CLIError, OutputDir
 from ._types import c_identifier, non_negative_int, positive_float
@@ -67,18 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--T-s", type=positive_float, default=None, help="sample period, s (default 1e-3)"
     )
-    p.add_argument(
-        "--reference",
-        choices=["time", "path"],
-        default=None,
-        help="time-indexed or path-indexed reference (default: the settings', time)",
-    )
-    p.add_argument(
-        "--start",
-        choices=["auto", "paper", "path"],
-        default=None,
-        help="initial pose (default: the settings', auto)",
-    )
+    add_reference_arguments(p)
     c = p.add_argument_group("controller")
     c.add_argument(
         "--controller",

@@ -8,7 +8,13 @@ import time
 from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import PATH_HELP, add_robot_arguments, read_path, read_settings
+from ._inputs import (
+    PATH_HELP,
+    add_reference_arguments,
+    add_robot_arguments,
+    read_path,
+    read_settings,
+)
 from ._names import (
     CONTROLLER_NAMES,
     DEFAULT_SETTINGS_PRESET,
@@ -114,19 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"velocity filter cut-off, Hz, with --sensors encoder or settings with "
         f"encoders (default: the settings', else {PROTOTYPE_CUTOFF_HZ:g})",
     )
-    p.add_argument(
-        "--reference",
-        choices=["time", "path"],
-        default=None,
-        help="time-indexed (the paper's) or path-indexed reference (default: the settings', time)",
-    )
-    p.add_argument(
-        "--start",
-        choices=["auto", "paper", "path"],
-        default=None,
-        help="initial pose: paper's table, IK of the path start, or auto (default: the "
-        "settings', auto)",
-    )
+    add_reference_arguments(p)
     p.add_argument(
         "--gain",
         action="append",
