@@ -70,7 +70,7 @@ def test_reverse_mode_equals_forward_mode_and_the_virtual_machine():
     np.testing.assert_allclose(b["dcost"], f["dcost"], rtol=1e-10)
     np.testing.assert_allclose(b["dconstraint"], f["dconstraint"], rtol=1e-10)
     # the compiled forward sensitivities are CasADi's AD of the same rollout
-    from cobot_design.tuning.gradient import _prepared
+    from cobot_design.tuning.scenario_gradient import _prepared
 
     prep, z0, c, seq = _prepared(SCEN, "velocity-ratio")
     sim = prep.sim
@@ -90,7 +90,7 @@ def test_compiled_reverse_gradient_equals_casadi_reverse_mode_in_the_vm():
     Gains and a parameter (12 would be the same code), two functionals as the method
     seeds them (the cost's accumulators, the constraint's).
     """
-    from cobot_design.tuning.gradient import _prepared
+    from cobot_design.tuning.scenario_gradient import _prepared
 
     prep, z0, c, seq = _prepared(SCEN, "velocity-ratio")
     sim = prep.sim
@@ -112,7 +112,7 @@ def test_compiled_reverse_gradient_equals_casadi_reverse_mode_in_the_vm():
 
 
 def test_straight_through_quantiser_is_the_exact_angle_derivative():
-    from cobot_design.tuning.gradient import _prepared
+    from cobot_design.tuning.scenario_gradient import _prepared
 
     # 2^30 counts/rev (6e-9 rad): the quantised run is the exact-angle run to ~1e-8
     scen = Scenario("q", "circle", sensing={"counts_per_rev": 2**30, "cutoff_hz": 30.0}, t_f=0.5)
@@ -266,7 +266,7 @@ def test_a_state_of_another_run_is_refused_and_a_budget_below_one_run_fits_nothi
 
 
 def test_compiled_sensitivities_are_cached_on_disk(tmp_path, monkeypatch):
-    from cobot_design.tuning.gradient import _prepared
+    from cobot_design.tuning.scenario_gradient import _prepared
 
     monkeypatch.setenv("COBOT_DESIGN_CACHE", str(tmp_path))
     sim = _prepared(SCEN, "velocity-ratio")[0].sim
