@@ -171,3 +171,26 @@ def check_measure(measure: str) -> None:
     """Raise ValueError unless ``measure`` is one of :data:`OUTPUTS`."""
     if measure not in OUTPUTS:
         raise ValueError(f"unknown measure {measure!r}; choose one of {list(OUTPUTS)}")
+
+
+def link_lengths(params: CobotParams | ChainParams) -> tuple[float, float]:
+    """The two link lengths, m, of a two-link robot (a ValueError for any other N).
+
+    Parameters
+    ----------
+    params : CobotParams or ChainParams
+
+    Returns
+    -------
+    (float, float)
+        ``L1, L2``.
+    """
+    if params.n_links != 2:
+        raise ValueError(
+            f"workspace maps need N = 2 links (closed-form inverse kinematics) or N = 3 "
+            f"(best posture over the self-motion), got N = {params.n_links}; use "
+            f"joint_space_map (a slice, the other joints fixed) or trajectory_profile"
+        )
+    if isinstance(params, CobotParams):
+        return params.L1, params.L2
+    return params.links[0].length, params.links[1].length
