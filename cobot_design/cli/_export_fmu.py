@@ -6,16 +6,21 @@ import argparse
 from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import (
-    PATH_HELP,
-    add_reference_arguments,
-    add_robot_arguments,
-    read_path,
-    read_settings,
-)
-from ._names import CONTROLLER_NAMES, HUMAN_NAMES, RECOMMENDED_CONTROLLER, SETTINGS_PRESETS
+from ._inputs import add_robot_arguments, read_path, read_settings
+from ._names import CONTROLLER_NAMES, RECOMMENDED_CONTROLLER, SETTINGS_PRESETS
 from ._output import CLIError, OutputDir
-from ._types import c_identifier, non_negative_int, positive_float
+from ._run_options import (
+    add_duration_argument,
+    add_gain_argument,
+    add_human_argument,
+    add_path_argument,
+    add_reference_arguments,
+    add_sample_period_argument,
+    add_seed_argument,
+    add_settings_argument,
+    apply_gain_options,
+)
+from ._types import c_identifier
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
             "options."
         ),
     )
-    p.add_argument("kind", choices=["plant", "controller"], help="which FMU")
+    # the metavar is argparse's own spelling of the choices, so that a missing kind is
+    # reported with them ("required: {plant,controller}") and the usage is unchanged
+    p.add_argument(
+        "kind", choices=["plant", "controller"], metavar="{plant,controller}", help="which FMU"
+    )
     p.add_argument("--out", default="fmu", help="output folder (default: fmu)")
     p.add_argument(
         "--fmi-version",
@@ -50,30 +59,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="modelIdentifier and file name (default: cobot_plant, or the controller's "
         "name with - -> _)",
     )
-    p.add_argument(
-        "--path",
-        default="circle",
-        help=PATH_HELP,
-    )
+    add_path_argument(p)
     add_robot_arguments(p)
-    p.add_argument(
-        "--settings",
-        default=None,
-        metavar="FILE.toml|PRESET",
-        help="run settings: a TOML file or a preset "
+    add_settings_argument(
+        p,
+        "run settings: a TOML file or a preset "
         f"{list(SETTINGS_PRESETS)}; the options below override it (default: ideal)",
     )
-    p.add_argument(
-        "--t-f",
-        type=positive_float,
-        default=None,
-        help="duration, s: the default experiment's stop time, and the span a noisy "
+    add_duration_argument(
+        p,
+        "duration, s: the default experiment's stop time, and the span a noisy "
         "human's noise is tabulated for (default: the path's)",
     )
-    p.add_argument(
-        "--T-s", type=positive_float, default=None, help="sample period, s (default 1e-3)"
-    )
+    add_sample_period_argument(p, "sample period, s (default 1e-3)")
     add_reference_arguments(p)
+    _add_controller_options(p)
+    h = p.add_argument_group("plant")
+    add_human_argument(h)
+    add_seed_argument(h)
+    p.set_defaults(func=run)
+
+
+def _add_controller_options(p: argparse.ArgumentParser) -> None:
+    """The ``controller`` group (``--controller``, ``--gain``, ``--force-robot``), a gains file."""
     c = p.add_argument_group("controller")
     c.add_argument(
         "--controller",
@@ -81,13 +89,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"one of {list(CONTROLLER_NAMES)} (default: the --gains-file's, else "
         f"{RECOMMENDED_CONTROLLER})",
     )
-    c.add_argument(
-        "--gain",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="start value of a gain (a tunable parameter; repeatable)",
-    )
+    add_gain_argument(c, "start value of a gain (a tunable parameter; repeatable)")
     add_gains_file_argument(
         p,
         HELP + "; the gains' start values, and its robot unless --params or --links "
@@ -99,16 +101,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="build the controller for --params/--links although --gains-file was tuned "
         "for another robot (a warning instead of a refusal)",
     )
-    h = p.add_argument_group("plant")
-    h.add_argument(
-        "--human",
-        default=None,
-        help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader)",
-    )
-    h.add_argument(
-        "--seed", type=non_negative_int, default=None, help="noise seed of the human model"
-    )
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -124,14 +116,7 @@ def run(args: argparse.Namespace) -> int:
     # refused, as by export-c (the plant, a model of the robot, is only warned about)
     force = None if plant else args.force_robot
     controller, gains, params = gains_and_robot(args, RECOMMENDED_CONTROLLER, args.path, force)
-    for item in args.gain:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise CLIError(f"--gain must be NAME=VALUE, got {item!r}")
-        try:
-            gains[name.strip()] = float(value)
-        except ValueError:
-            raise CLIError(f"--gain {name}: not a number: {value!r}") from None
+    apply_gain_options(args.gain, gains)
     settings = read_settings(args.settings)
     t_f = settings.timing.t_f if args.t_f is None else args.t_f
     path = read_path(args.path, t_f)

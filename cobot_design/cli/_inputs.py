@@ -224,31 +224,6 @@ def add_robot_arguments(p: argparse.ArgumentParser, links_note: str = "") -> Non
     )
 
 
-def add_reference_arguments(p: argparse.ArgumentParser) -> None:
-    """``--reference time|path`` and ``--start auto|paper|path``: how a run follows its path.
-
-    Both default to ``None``: the settings' value (time-indexed, automatic start).
-
-    Parameters
-    ----------
-    p : argparse.ArgumentParser
-        The command's parser.
-    """
-    p.add_argument(
-        "--reference",
-        choices=["time", "path"],
-        default=None,
-        help="time-indexed (the paper's) or path-indexed reference (default: the settings', time)",
-    )
-    p.add_argument(
-        "--start",
-        choices=["auto", "paper", "path"],
-        default=None,
-        help="initial pose: paper's table, IK of the path start, or auto (default: the "
-        "settings', auto)",
-    )
-
-
 def read_robot(args: argparse.Namespace) -> Any:
     """The robot of :func:`add_robot_arguments`' options, or ``None`` (Table 1).
 

@@ -5,27 +5,35 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import (
-    PATH_HELP,
-    add_reference_arguments,
-    add_robot_arguments,
-    read_path,
-    read_settings,
-)
+from ._inputs import add_robot_arguments, read_path, read_settings
 from ._names import (
     CONTROLLER_NAMES,
     DEFAULT_SETTINGS_PRESET,
-    HUMAN_NAMES,
     PROTOTYPE_COUNTS_PER_REV,
     PROTOTYPE_CUTOFF_HZ,
     RECOMMENDED_CONTROLLER,
     SETTINGS_PRESETS,
 )
 from ._output import CLIError, OutputDir
-from ._types import non_negative_int, positive_float, positive_int
+from ._run_options import (
+    add_duration_argument,
+    add_gain_argument,
+    add_human_argument,
+    add_path_argument,
+    add_reference_arguments,
+    add_sample_period_argument,
+    add_seed_argument,
+    add_settings_argument,
+    apply_gain_options,
+)
+from ._types import positive_float, positive_int
+
+if TYPE_CHECKING:
+    from ..simulation.sensors import Sensors
+    from ..simulation.settings import RunSettings
 
 
 class _Given(argparse.Action):
@@ -51,11 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "result.npz/result.json and PNG figures into --out."
         ),
     )
-    p.add_argument(
-        "--path",
-        default="circle",
-        help=PATH_HELP,
-    )
+    add_path_argument(p)
     p.add_argument(
         "--controller",
         default=None,
@@ -70,33 +74,52 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="N > 2 links: how the joint reference resolves the redundancy "
         "(cobot_design.paths.ik_chain; default: nominal)",
     )
+    _add_run_options(p)
     p.add_argument(
-        "--human",
-        default=None,
-        help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader)",
+        "--save-settings",
+        action="store_true",
+        help="also write the run's settings as settings.toml (for --settings)",
     )
+    p.add_argument("--no-plots", action="store_true", help="write the result only")
     p.add_argument(
-        "--settings",
-        default=None,
-        metavar="FILE.toml|PRESET",
-        help="run settings: a TOML file (as --save-settings writes) or a preset "
+        "--sil",
+        action="store_true",
+        help="software in the loop: the controller is the exported on-board C step "
+        "(export-c --onboard), compiled and run sample by sample against the simulated plant",
+    )
+    _add_animation_options(p)
+    p.set_defaults(func=run)
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """The human, the settings and what overrides them, the reference, the gains."""
+    add_human_argument(p)
+    add_settings_argument(
+        p,
+        "run settings: a TOML file (as --save-settings writes) or a preset "
         f"{list(SETTINGS_PRESETS)}; the options below override it (default: "
         f"{DEFAULT_SETTINGS_PRESET}, the encoders the default gains were tuned with)",
     )
     p.add_argument("--out", default="simulation", help="output folder (default: simulation)")
-    p.add_argument(
-        "--t-f",
-        type=positive_float,
-        default=None,
-        help="duration, s (default: the path's, x1.25 with --reference path; for a "
+    add_duration_argument(
+        p,
+        "duration, s (default: the path's, x1.25 with --reference path; for a "
         "generated path the time the human needs, with 25%% slack)",
     )
-    p.add_argument(
-        "--T-s",
-        type=positive_float,
-        default=None,
-        help="sample period, s (default: the settings', 1e-3)",
+    add_sample_period_argument(p, "sample period, s (default: the settings', 1e-3)")
+    _add_sensing_options(p)
+    add_reference_arguments(p)
+    add_gain_argument(p, "set a controller gain (repeatable)")
+    add_gains_file_argument(
+        p,
+        HELP + "; --gain overrides single gains; runs the file's robot unless --params "
+        "or --links is given",
     )
+    add_seed_argument(p)
+
+
+def _add_sensing_options(p: argparse.ArgumentParser) -> None:
+    """``--sensors``, and ``--counts``/``--filter-hz`` (recorded in ``args.given``)."""
     p.add_argument(
         "--sensors",
         choices=["ideal", "encoder"],
@@ -120,34 +143,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"velocity filter cut-off, Hz, with --sensors encoder or settings with "
         f"encoders (default: the settings', else {PROTOTYPE_CUTOFF_HZ:g})",
     )
-    add_reference_arguments(p)
-    p.add_argument(
-        "--gain",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="set a controller gain (repeatable)",
-    )
-    add_gains_file_argument(
-        p,
-        HELP + "; --gain overrides single gains; runs the file's robot unless --params "
-        "or --links is given",
-    )
-    p.add_argument(
-        "--seed", type=non_negative_int, default=None, help="noise seed of the human model"
-    )
-    p.add_argument(
-        "--save-settings",
-        action="store_true",
-        help="also write the run's settings as settings.toml (for --settings)",
-    )
-    p.add_argument("--no-plots", action="store_true", help="write the result only")
-    p.add_argument(
-        "--sil",
-        action="store_true",
-        help="software in the loop: the controller is the exported on-board C step "
-        "(export-c --onboard), compiled and run sample by sample against the simulated plant",
-    )
+
+
+def _add_animation_options(p: argparse.ArgumentParser) -> None:
+    """``--animate [gif|mp4]`` and ``--animate-speed X``."""
     p.add_argument(
         "--animate",
         nargs="?",
@@ -165,52 +164,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="simulated seconds per played second of --animate (default: the run plays "
         "in about 12 s)",
     )
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``simulate``."""
-    from ..simulation.plotting import save_figures
     from ..simulation.run import simulate
-    from ..simulation.sensors import Sensors
-    from ..simulation.settings import save_settings, settings_of
 
     args.controller, gains, params = gains_and_robot(args, RECOMMENDED_CONTROLLER, args.path)
-    for item in args.gain:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise CLIError(f"--gain must be NAME=VALUE, got {item!r}")
-        try:
-            gains[name.strip()] = float(value)
-        except ValueError:
-            raise CLIError(f"--gain {name}: not a number: {value!r}") from None
-    settings = read_settings(args.settings)
-    sensors = None  # the settings'
-    given: set[str] = getattr(args, "given", set())
-    encoder_options = [
-        f"{opt} {val:g}"
-        for opt, val in (("--counts", args.counts), ("--filter-hz", args.filter_hz))
-        if opt.lstrip("-").replace("-", "_") in given
-    ]
-    if args.sensors == "encoder":
-        sensors = Sensors.encoder(args.counts, args.filter_hz)
-    elif encoder_options:  # they change the settings' encoders; never silently ignored
-        if args.sensors == "ideal" or settings.sensing.velocity != "difference":
-            raise CLIError(
-                f"{encoder_options[0]} applies to encoder sensing, and this run's is "
-                f"ideal: add --sensors encoder or use settings with encoders (prototype)"
-            )
-        changes: dict[str, Any] = {}
-        if "counts" in given:
-            changes["counts_per_rev"] = args.counts
-        if "filter_hz" in given:  # replaces the settings' filter, whatever it was
-            changes.update(cutoff_hz=args.filter_hz, filter_num=None, filter_den=None)
-        settings = dataclasses.replace(
-            settings, sensing=dataclasses.replace(settings.sensing, **changes)
-        )
-    elif args.sensors == "ideal":
-        sensors = Sensors.ideal()
-    human = args.human
+    apply_gain_options(args.gain, gains)
+    settings, sensors = _sensing(args, read_settings(args.settings))
+    human: Any = args.human
     if args.seed is not None:
         from ..simulation.human import get_human
 
@@ -240,25 +203,78 @@ def run(args: argparse.Namespace) -> int:
             redundancy=args.redundancy,
             **extra,
         )
-        files = list(result.save(out.stage / "result"))
-        toml = []
-        if args.save_settings:
-            toml.append(save_settings(settings_of(result), out.stage / "settings.toml"))
-        elapsed = time.perf_counter() - t0
-        if not args.no_plots or args.animate:
-            import matplotlib
+        files, toml, elapsed = _write(args, result, out, t0)
+    _report(result, out, files, toml, elapsed)
+    return 0
 
-            matplotlib.use("Agg")
-        if not args.no_plots:
-            files += save_figures(result, out.stage)
-        if args.animate:
-            from ..simulation.animation import save_animation
 
-            t_run = float(result.t[-1] - result.t[0])
-            speed = args.animate_speed if args.animate_speed else max(1.0, t_run / 12.0)
-            files.append(
-                save_animation(result, out.stage / f"animation.{args.animate}", speed=speed)
+def _sensing(
+    args: argparse.Namespace, settings: RunSettings
+) -> tuple[RunSettings, Sensors | None]:
+    """The settings with ``--counts``/``--filter-hz`` applied, and the ``--sensors`` given."""
+    from ..simulation.sensors import Sensors
+
+    given: set[str] = getattr(args, "given", set())
+    encoder_options = [
+        f"{opt} {val:g}"
+        for opt, val in (("--counts", args.counts), ("--filter-hz", args.filter_hz))
+        if opt.lstrip("-").replace("-", "_") in given
+    ]
+    if args.sensors == "encoder":
+        return settings, Sensors.encoder(args.counts, args.filter_hz)
+    if encoder_options:  # they change the settings' encoders; never silently ignored
+        if args.sensors == "ideal" or settings.sensing.velocity != "difference":
+            raise CLIError(
+                f"{encoder_options[0]} applies to encoder sensing, and this run's is "
+                f"ideal: add --sensors encoder or use settings with encoders (prototype)"
             )
+        changes: dict[str, Any] = {}
+        if "counts" in given:
+            changes["counts_per_rev"] = args.counts
+        if "filter_hz" in given:  # replaces the settings' filter, whatever it was
+            changes.update(cutoff_hz=args.filter_hz, filter_num=None, filter_den=None)
+        settings = dataclasses.replace(
+            settings, sensing=dataclasses.replace(settings.sensing, **changes)
+        )
+        return settings, None  # the settings'
+    if args.sensors == "ideal":
+        return settings, Sensors.ideal()
+    return settings, None
+
+
+def _write(
+    args: argparse.Namespace, result: Any, out: OutputDir, t0: float
+) -> tuple[list, list, float]:
+    """Save the result, the settings, the figures and the animation into the stage.
+
+    Returns the files, the settings files, and the seconds from ``t0`` (a
+    ``time.perf_counter()``) to the result saved, before the figures.
+    """
+    from ..simulation.plotting import save_figures
+    from ..simulation.settings import save_settings, settings_of
+
+    files = list(result.save(out.stage / "result"))
+    toml = []
+    if args.save_settings:
+        toml.append(save_settings(settings_of(result), out.stage / "settings.toml"))
+    elapsed = time.perf_counter() - t0
+    if not args.no_plots or args.animate:
+        import matplotlib
+
+        matplotlib.use("Agg")
+    if not args.no_plots:
+        files += save_figures(result, out.stage)
+    if args.animate:
+        from ..simulation.animation import save_animation
+
+        t_run = float(result.t[-1] - result.t[0])
+        speed = args.animate_speed if args.animate_speed else max(1.0, t_run / 12.0)
+        files.append(save_animation(result, out.stage / f"animation.{args.animate}", speed=speed))
+    return files, toml, elapsed
+
+
+def _report(result: Any, out: OutputDir, files: list, toml: list, elapsed: float) -> None:
+    """Print the run's summary, a note on a start off the path, and the files written."""
     print(result.summary())
     if result.metadata.get("backend") == "sil":  # else the output is the plain run's
         print("  software in the loop: the controller was the exported C step, compiled")
@@ -274,4 +290,3 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {out.final(f)}")
     for f in figures:
         print(f"wrote {f}")
-    return 0

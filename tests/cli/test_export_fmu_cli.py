@@ -47,6 +47,7 @@ def test_plant_and_controller_from_the_command_line(tmp_path, capsys):
         (["controller", "--human", "pusher"], "--human and --seed apply to the plant"),
         (["controller", "--gain", "K11"], "--gain must be NAME=VALUE"),
         (["plant", "--path", "nowhere.csv"], "nowhere.csv"),
+        ([], "required: {plant,controller}"),  # no kind: the line names the choices
     ],
 )
 def test_bad_options_are_one_line_errors(tmp_path, capsys, argv, message):
