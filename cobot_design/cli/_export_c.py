@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import sys
 from typing import TYPE_CHECKING, Any
 
 from ._gains_option import HELP, add_gains_file_argument, read_gains, robot_for_gains
@@ -15,6 +16,12 @@ from ._names import (
     PROTOTYPE_CUTOFF_HZ,
 )
 from ._output import CLIError, OutputDir
+from ._run_options import (
+    add_duration_argument,
+    add_path_argument,
+    add_reference_arguments,
+    deprecated_alias,
+)
 from ._types import (
     c_identifier,
     c_prefix,
@@ -43,6 +50,22 @@ def register(sub: argparse._SubParsersAction) -> None:
             "documenting each argument."
         ),
     )
+    _add_model_options(p)
+    c = p.add_argument_group("controller export (--controller)")
+    _add_controller_options(c)
+    o = p.add_argument_group("whole on-board step (--controller NAME --onboard)")
+    _add_onboard_options(o)
+    p.set_defaults(func=run)
+    _CONTROLLER_ONLY[:] = [  # refused by the model export (which would ignore them)
+        (a.option_strings[-1], a.dest, a.default)
+        for a in (*c._group_actions, *o._group_actions)
+        if a.dest not in ("controller", "gains_file", "force_robot")
+        and a.help != argparse.SUPPRESS  # a deprecated alias: its option is listed
+    ]
+
+
+def _add_model_options(p: argparse.ArgumentParser) -> None:
+    """The options of the model export, shared by the controller export but ``--list``."""
     p.add_argument("--out", default="cobot_c", help="output folder (default: cobot_c)")
     p.add_argument(
         "--functions",
@@ -82,7 +105,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--no-example", action="store_true", help="write only the .c and .h files")
     p.add_argument("--list", action="store_true", help="list the model functions and exit")
-    c = p.add_argument_group("controller export (--controller)")
+
+
+def _add_controller_options(c: argparse._ArgumentGroup) -> None:
+    """The group of ``--controller NAME``: the gains, the robot check, the estimator."""
     c.add_argument(
         "--controller",
         default=None,
@@ -136,31 +162,26 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="T_S",
         help=f"controller sample period, s (default {DEFAULT_CONTROLLER_T_S})",
     )
-    o = p.add_argument_group("whole on-board step (--controller NAME --onboard)")
+
+
+def _add_onboard_options(o: argparse._ArgumentGroup) -> None:
+    """The group of ``--onboard``: the step, its path, reference mode and duration."""
     o.add_argument(
         "--onboard",
         action="store_true",
         help="export one step function NAME_step(q_meas, t, state) -> w_s_cmd holding the "
         "reference along --path, the velocity estimator, the law and the motor speed limit",
     )
-    o.add_argument(
-        "--path",
-        default="circle",
-        help="the path of the on-board reference: circle, ellipse, a generated-path spec or "
+    add_path_argument(
+        o,
+        "the path of the on-board reference: circle, ellipse, a generated-path spec or "
         "a waypoint file x,y per line (default: circle)",
     )
-    o.add_argument(
-        "--reference",
-        choices=["time", "path"],
-        default="time",
-        help="time-indexed (the paper's) or path-indexed reference (default: time)",
-    )
-    o.add_argument(
-        "--duration",
-        type=positive_float,
-        default=None,
-        metavar="T_F",
-        help="traversal time of a waypoint file, s (default 20; the presets' are fixed)",
+    add_reference_arguments(o, start=False, default="time", default_note="time")
+    add_duration_argument(
+        o,
+        "traversal time of a waypoint file, s (default 20; the presets' are fixed)",
+        aliases=("--duration",),
     )
     o.add_argument(
         "--chain-ik",
@@ -169,12 +190,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="time-indexed reference of an N > 2 chain: the simulator's projection "
         "(exact) or a cheaper Hermite table (default: exact)",
     )
-    p.set_defaults(func=run)
-    _CONTROLLER_ONLY[:] = [  # refused by the model export (which would ignore them)
-        (a.option_strings[-1], a.dest, a.default)
-        for a in (*c._group_actions, *o._group_actions)
-        if a.dest not in ("controller", "gains_file", "force_robot")
-    ]
 
 
 _CONTROLLER_ONLY: list[tuple[str, str, Any]] = []
@@ -189,6 +204,13 @@ def run(args: argparse.Namespace) -> int:
         for name in model_function_names(params):
             print(name)
         return 0
+    alias = deprecated_alias(args, "t_f")
+    if alias is not None:
+        print(
+            f"cobot-design export-c: warning: {alias} is deprecated; use --t-f (the same "
+            "traversal time, s)",
+            file=sys.stderr,
+        )
     command = _command_line(args)  # before the gains file fills in --controller, --gains
     gf = None
     if args.force_robot and args.gains_file is None:
@@ -204,6 +226,7 @@ def run(args: argparse.Namespace) -> int:
         return _run_controller(args, robot, command)
     for option, dest, default in _CONTROLLER_ONLY:
         if getattr(args, dest, default) != default:
+            option = deprecated_alias(args, dest) or option
             raise CLIError(f"{option} applies to --controller NAME, which is not given")
     with OutputDir(args.out, "export-c") as stage:
         out = export_c(
@@ -282,6 +305,8 @@ def _command_line(args: argparse.Namespace) -> str:
             continue
         if action.dest == "debug" or value is False:  # not an option of the files
             continue
+        if action.help == argparse.SUPPRESS:  # a deprecated alias: the new option is written
+            continue
         option = action.option_strings[-1]
         if isinstance(action, argparse._StoreTrueAction):
             parts.append(option)
@@ -309,8 +334,9 @@ def _run_controller(args: argparse.Namespace, robot: Any, command: str) -> int:
     for option, value in (("--path", "circle"), ("--reference", "time"), ("--chain-ik", "exact")):
         if getattr(args, option[2:].replace("-", "_")) != value:
             raise CLIError(f"{option} applies to --onboard, which is not given")
-    if args.duration is not None:
-        raise CLIError("--duration applies to --onboard, which is not given")
+    if args.t_f is not None:
+        option = deprecated_alias(args, "t_f") or "--t-f"
+        raise CLIError(f"{option} applies to --onboard, which is not given")
     sensors = None
     if not args.no_estimator:
         cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz  # nan, -5: refused by Sensors
@@ -355,7 +381,7 @@ def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
         cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz
         sensors = Sensors.encoder(args.counts_per_rev, cutoff)
     gains = _gains(args.controller, args.gains, n_links)
-    curve = resolve_path(args.path, args.duration)
+    curve = resolve_path(args.path, args.t_f)
     step = onboard_step(
         curve,
         args.controller,

@@ -3,6 +3,7 @@
 import re
 import subprocess
 
+import numpy as np
 import pytest
 
 from cobot_design.cli import main
@@ -65,6 +66,7 @@ def test_regenerating_command_writes_the_same_files(tmp_path, capsys):
     [
         (["--path", "ellipse"], "--path applies to --onboard"),
         (["--reference", "path"], "--reference applies to --onboard"),
+        (["--t-f", "5"], "--t-f applies to --onboard"),
         (["--duration", "5"], "--duration applies to --onboard"),
     ],
 )
@@ -87,3 +89,23 @@ def test_controller_options_without_a_controller_are_refused_not_ignored(argv, t
         f"cobot-design export-c: error: {argv[0]} applies to --controller NAME, which is not given"
     )
     assert not out.exists()
+
+
+def test_the_traversal_time_is_t_f_and_duration_a_deprecated_alias(tmp_path, capsys):
+    """``--t-f`` as in every other command; ``--duration`` warns in one line, same files."""
+    X = 0.38 + 0.08 * np.cos(np.linspace(0, np.pi, 9))
+    Y = -0.20 - 0.08 * np.sin(np.linspace(0, np.pi, 9))
+    csv = tmp_path / "arc.csv"
+    csv.write_text("\n".join(f"{x},{y}" for x, y in zip(X, Y, strict=True)) + "\n")
+    base = ["export-c", "--controller", "hold-ratio", "--onboard", "--no-example"]
+    base += ["--path", str(csv)]
+    new, old = tmp_path / "new", tmp_path / "old"
+    assert main([*base, "--t-f", "4", "--out", str(new)]) == 0
+    assert capsys.readouterr().err == ""
+    assert main([*base, "--duration", "4", "--out", str(old)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "--duration is deprecated; use --t-f" in err[0] and "--t-f" in err[0]
+    a, b = (new / "hold_ratio.h").read_text(), (old / "hold_ratio.h").read_text()
+    assert "t_f = 4.0 s" in a and "--t-f 4" in a and "--duration" not in b
+    assert a.replace(str(new), "X") == b.replace(str(old), "X")
+    assert (new / "hold_ratio.c").read_bytes() == (old / "hold_ratio.c").read_bytes()
