@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
 
@@ -12,10 +13,10 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
-from ._inputs import PATH_HELP, add_robot_arguments, read_path, read_settings
+from ._inputs import add_robot_arguments, read_path, read_settings
 from ._names import RECOMMENDED_CONTROLLER
 from ._output import CLIError, OutputDir
-from ._types import positive_float
+from ._run_options import add_duration_argument, add_path_argument
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,11 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "constant, and write PNG figures, the results (.npz + .json) and summary.json."
         ),
     )
-    p.add_argument(
-        "--path",
-        default="circle",
-        help=PATH_HELP,
-    )
+    add_path_argument(p)
     p.add_argument(
         "--controller",
         default=None,
@@ -46,6 +43,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         HELP + "; --set overrides single gains; runs the file's robot unless --params or "
         "--links is given",
     )
+    _add_map_options(p)
+    _add_run_options(p)
+    p.add_argument("--out", default="stability", help="output folder (default: %(default)s)")
+    p.add_argument("--no-sweeps", action="store_true", help="skip the T_s and motor sweeps")
+    p.add_argument(
+        "--dpi", type=int, default=110, help="resolution of the PNG figures (default: %(default)s)"
+    )
+    p.set_defaults(func=run)
+
+
+def _add_map_options(p: argparse.ArgumentParser) -> None:
+    """The gain map (two gains, the others, ranges, grid, time, window) and the points."""
     p.add_argument(
         "--gains",
         nargs=2,
@@ -88,6 +97,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="operating points along the path; the eigenvalue range printed "
         "depends on it (default: %(default)s)",
     )
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """The human, the sensing or the settings, the robot, the duration and the backend."""
     p.add_argument("--human", default=None, help="human model (default: the settings', leader)")
     run_set = p.add_mutually_exclusive_group()
     run_set.add_argument(
@@ -105,19 +118,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--t-f and --backend override it",
     )
     add_robot_arguments(p)
-    p.add_argument("--t-f", type=positive_float, default=None, help="duration of the run, s")
+    add_duration_argument(p, "duration of the run, s")
     p.add_argument(
         "--backend",
         choices=("auto", "vm"),
         default="auto",
         help="compiled simulator (auto, the default) or CasADi's virtual machine",
     )
-    p.add_argument("--out", default="stability", help="output folder (default: %(default)s)")
-    p.add_argument("--no-sweeps", action="store_true", help="skip the T_s and motor sweeps")
-    p.add_argument(
-        "--dpi", type=int, default=110, help="resolution of the PNG figures (default: %(default)s)"
-    )
-    p.set_defaults(func=run)
 
 
 def _gains(pairs: list[str]) -> dict[str, float]:
@@ -171,36 +178,13 @@ def run(args: argparse.Namespace) -> int:
 
 def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str]]:
     """Analyse and write everything into ``out``; the summary line and the file names."""
-    from ..analysis import (
-        linearise_loop,
-        plot_eigenvalues,
-        plot_path_stability,
-        plot_stability_map,
-        plot_timing_sweep,
-        stability_map,
-        timing_sweep,
-    )
+    from ..analysis import linearise_loop, plot_eigenvalues, plot_path_stability
 
     lin = linearise_loop(
         path, args.controller, gains=gains, human=args.human, n_points=args.points, **settings
     )
     t_map = float(lin.metadata["t_f"]) / 2 if args.t is None else args.t
-    smap = (
-        None
-        if not args.gains
-        else stability_map(
-            path,
-            args.controller,
-            names=tuple(args.gains),
-            x_values=xv,
-            y_values=yv,
-            t=t_map,
-            gains=gains,
-            human=args.human,
-            window=args.window,
-            **settings,
-        )
-    )
+    smap = _stability_map(args, path, settings, gains, xv, yv, t_map)
     files: list[str] = []
 
     def save_fig(fig, name: str) -> None:
@@ -211,6 +195,8 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
     save_fig(plot_path_stability(lin), "path_stability.png")
     results: list[tuple[Any, str]] = [(lin, "linearised")]
     if smap is not None:
+        from ..analysis import plot_stability_map
+
         base = smap.base_gains
         mark = (
             base[smap.gain_names.index(smap.names[0])],
@@ -227,25 +213,9 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
         "stability_map": None if smap is None else smap.summary(),
     }
     if not args.no_sweeps:
-        sweeps: tuple[tuple[Literal["T_s", "motor_tau"], tuple[float, ...]], ...] = (
-            ("T_s", (2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)),
-            ("motor_tau", (2e-3, 5e-3, 1e-2, 2e-2, 5e-2)),
-        )
-        for par, vals in sweeps:
-            s = dict(settings)
-            s.pop("t_f", None)  # just past t and the window
-            s.pop("motor" if par == "motor_tau" else "T_s", None)
-            sw = timing_sweep(
-                path,
-                args.controller,
-                parameter=par,
-                values=vals,
-                t=t_map,
-                gains=gains,
-                human=args.human,
-                window=args.window,
-                **s,
-            )
+        from ..analysis import plot_timing_sweep
+
+        for par, sw in _sweeps(args, path, settings, gains, t_map):
             save_fig(plot_timing_sweep(sw).figure, f"sweep_{par}.png")
             results.append((sw, f"sweep_{par}"))
             summary[f"sweep_{par}"] = sw.summary()
@@ -255,20 +225,71 @@ def _work(args, path, settings, gains, xv, yv, out: Path) -> tuple[str, list[str
     summary["files"] = files + ["summary.json"]
     text = json.dumps(summary, indent=2, default=_json_default, ensure_ascii=False)
     atomic_write_text(out / "summary.json", text + "\n")
+    return _summary_line(args, lin, smap), summary["files"]
+
+
+def _stability_map(args, path, settings, gains, xv, yv, t_map: float) -> Any:
+    """The gain map at ``t_map``, or ``None`` when the controller has no two gains."""
+    if not args.gains:
+        return None
+    from ..analysis import stability_map
+
+    return stability_map(
+        path,
+        args.controller,
+        names=tuple(args.gains),
+        x_values=xv,
+        y_values=yv,
+        t=t_map,
+        gains=gains,
+        human=args.human,
+        window=args.window,
+        **settings,
+    )
+
+
+def _sweeps(args, path, settings, gains, t_map: float) -> Iterator[tuple[str, Any]]:
+    """``(parameter, sweep)`` of the T_s and the motor time-constant sweeps at ``t_map``."""
+    from ..analysis import timing_sweep
+
+    sweeps: tuple[tuple[Literal["T_s", "motor_tau"], tuple[float, ...]], ...] = (
+        ("T_s", (2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)),
+        ("motor_tau", (2e-3, 5e-3, 1e-2, 2e-2, 5e-2)),
+    )
+    for par, vals in sweeps:
+        s = dict(settings)
+        s.pop("t_f", None)  # just past t and the window
+        s.pop("motor" if par == "motor_tau" else "T_s", None)
+        yield (
+            par,
+            timing_sweep(
+                path,
+                args.controller,
+                parameter=par,
+                values=vals,
+                t=t_map,
+                gains=gains,
+                human=args.human,
+                window=args.window,
+                **s,
+            ),
+        )
+
+
+def _summary_line(args, lin, smap) -> str:
+    """The line printed: the growth rates along the path and the map's stable share."""
     along = lin.summary()
     line = (
         f"{args.controller} on {args.path}: frozen-time growth rate along the path "
         f"{np.min(lin.growth_rate):.3g} .. {along['growth_rate_max_1_s']:.3g} 1/s; "
     )
     if smap is None:
-        line += f"no map ({args.controller} has fewer than two gains)"
-    else:
-        line += (
-            f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
-            f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
-            f"{smap.growth_tol:g} 1/s"
-        )
-    return line, summary["files"]
+        return line + f"no map ({args.controller} has fewer than two gains)"
+    return line + (
+        f"map at t = {smap.t:g} s: {100 * smap.stable.mean():.0f}% of "
+        f"{smap.names[0]} x {smap.names[1]} without a mode growing faster than "
+        f"{smap.growth_tol:g} 1/s"
+    )
 
 
 def _map_gains(controller: str, n_links: int) -> list[str]:
