@@ -182,6 +182,50 @@ def select(
         ``start_structure``, or problems whose training or validation sets differ.
         (A structure without candidates is not scored.)
     """
+    start_structure = _check_problems(problems, candidates, start_structure)
+    names = list(problems)
+    use_validation = len(problems[names[0]].validation) > 0
+    set_name = "validation" if use_validation else "train"
+    # the start structure first, its start first: ties keep the start
+    order = [start_structure] + [s for s in names if s != start_structure]
+    scores = _scores(problems, candidates, order, use_validation, engine)
+    best = scores[0]
+    for sc in scores[1:]:
+        if sc["objective"] < best["objective"]:
+            best = sc
+    start = scores[0]
+    per_structure: dict[str, dict[str, Any]] = {}
+    for sc in scores:
+        cur = per_structure.get(sc["structure"])
+        if cur is None or sc["objective"] < cur["objective"]:
+            per_structure[sc["structure"]] = {
+                "label": sc["label"],
+                "objective": sc["objective"],
+                "task_completed_rate": sc["task_completed_rate"],
+            }
+    beaten = best["objective"] < start["objective"]
+    where = set_name if use_validation else "training (no validation set)"
+    message, structure_message = _messages(scores, per_structure, best, beaten, where)
+    return Selection(
+        structure=best["structure"],
+        label=best["label"],
+        x=np.asarray(best["x"], dtype=float),
+        set_name=set_name,
+        scores=scores,
+        start_structure=start_structure,
+        start_beaten=bool(beaten),
+        message=message,
+        structures=per_structure,
+        structure_message=structure_message,
+    )
+
+
+def _check_problems(
+    problems: Mapping[str, TuningProblem],
+    candidates: Mapping[str, Mapping[str, Any]],
+    start_structure: str | None,
+) -> str:
+    """Refuse what :func:`select` refuses; the start structure (default: the first)."""
     if not problems:
         raise ValueError("select needs at least one structure's problem")
     names = list(problems)
@@ -199,10 +243,17 @@ def select(
             raise ValueError(
                 f"structure {s!r} has other training or validation scenarios than {names[0]!r}"
             )
-    use_validation = len(first.validation) > 0
-    set_name = "validation" if use_validation else "train"
-    # the start structure first, its start first: ties keep the start
-    order = [start_structure] + [s for s in names if s != start_structure]
+    return start_structure
+
+
+def _scores(
+    problems: Mapping[str, TuningProblem],
+    candidates: Mapping[str, Mapping[str, Any]],
+    order: list[str],
+    use_validation: bool,
+    engine: Engine | str | None,
+) -> list[dict[str, Any]]:
+    """The score of every candidate, structure by structure in ``order``, start first."""
     own = engine is None or isinstance(engine, str)
     eng = get_engine(engine)
     scores: list[dict[str, Any]] = []
@@ -231,22 +282,18 @@ def select(
     finally:
         if own:
             eng.close()
-    best = scores[0]
-    for sc in scores[1:]:
-        if sc["objective"] < best["objective"]:
-            best = sc
+    return scores
+
+
+def _messages(
+    scores: list[dict[str, Any]],
+    per_structure: dict[str, dict[str, Any]],
+    best: dict[str, Any],
+    beaten: bool,
+    where: str,
+) -> tuple[str, str]:
+    """:attr:`Selection.message` and :attr:`Selection.structure_message`."""
     start = scores[0]
-    per_structure: dict[str, dict[str, Any]] = {}
-    for sc in scores:
-        cur = per_structure.get(sc["structure"])
-        if cur is None or sc["objective"] < cur["objective"]:
-            per_structure[sc["structure"]] = {
-                "label": sc["label"],
-                "objective": sc["objective"],
-                "task_completed_rate": sc["task_completed_rate"],
-            }
-    beaten = best["objective"] < start["objective"]
-    where = set_name if use_validation else "training (no validation set)"
     if not beaten:
         others = [sc["objective"] for sc in scores[1:]]
         runner = f"{min(others):.4g}" if others else "none"
@@ -270,15 +317,4 @@ def select(
         structure_message = (
             f"structure {best['structure']} chosen on {where}: best objective per structure {rows}"
         )
-    return Selection(
-        structure=best["structure"],
-        label=best["label"],
-        x=np.asarray(best["x"], dtype=float),
-        set_name=set_name,
-        scores=scores,
-        start_structure=start_structure,
-        start_beaten=bool(beaten),
-        message=message,
-        structures=per_structure,
-        structure_message=structure_message,
-    )
+    return message, structure_message
