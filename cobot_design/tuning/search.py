@@ -129,30 +129,10 @@ def coordinate_search(
     ValueError
         For inconsistent sizes, bounds, non-finite ``x0`` or settings out of range.
     """
-    x = np.asarray(x0, dtype=float).copy()
+    x, bounds, names, width, cap = _check_search(
+        x0, bounds, names, n_rounds, n_grid, width, shrink, max_evals
+    )
     n = x.size
-    bounds = [(float(lo), float(hi)) for lo, hi in bounds]
-    names = tuple(names) if names is not None else tuple(f"x{i}" for i in range(n))
-    if len(bounds) != n or len(names) != n:
-        raise ValueError(f"x0 has {n} gains but bounds has {len(bounds)}, names {len(names)}")
-    for name, v, (lo, hi) in zip(names, x, bounds, strict=True):
-        real(f"x0[{name}]", v)
-        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-            raise ValueError(f"bounds for {name} must be finite with low < high, got {(lo, hi)}")
-        if not lo <= v <= hi:
-            raise ValueError(f"x0[{name}] = {v!r} lies outside its bounds {(lo, hi)}")
-    if n_grid < 3:
-        raise ValueError(f"n_grid must be >= 3, got {n_grid}")
-    width = positive("width", width)  # NaN and negative widths 'succeeded' on nothing
-    if not 0 < shrink < 1:
-        raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
-    if n_rounds < 1:
-        raise ValueError(f"n_rounds must be >= 1, got {n_rounds}")
-    if max_evals is not None and (
-        isinstance(max_evals, bool) or not float(max_evals).is_integer() or max_evals < 1
-    ):
-        raise ValueError(f"max_evals must be a positive integer, got {max_evals!r}")
-    cap = int(max_evals) if max_evals is not None else None
 
     def evaluate(X: np.ndarray) -> np.ndarray:
         c = np.asarray(cost(X), dtype=float).reshape(-1)
@@ -215,3 +195,41 @@ def coordinate_search(
         message=message,
         history=history,
     )
+
+
+def _check_search(
+    x0: Sequence[float],
+    bounds: Sequence[tuple[float, float]],
+    names: Sequence[str] | None,
+    n_rounds: int,
+    n_grid: int,
+    width: float,
+    shrink: float,
+    max_evals: int | None,
+) -> tuple[np.ndarray, list[tuple[float, float]], tuple[str, ...], float, int | None]:
+    """Validate :func:`coordinate_search`'s inputs; the start, bounds, names, width, cap."""
+    x = np.asarray(x0, dtype=float).copy()
+    n = x.size
+    bounds = [(float(lo), float(hi)) for lo, hi in bounds]
+    names = tuple(names) if names is not None else tuple(f"x{i}" for i in range(n))
+    if len(bounds) != n or len(names) != n:
+        raise ValueError(f"x0 has {n} gains but bounds has {len(bounds)}, names {len(names)}")
+    for name, v, (lo, hi) in zip(names, x, bounds, strict=True):
+        real(f"x0[{name}]", v)
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise ValueError(f"bounds for {name} must be finite with low < high, got {(lo, hi)}")
+        if not lo <= v <= hi:
+            raise ValueError(f"x0[{name}] = {v!r} lies outside its bounds {(lo, hi)}")
+    if n_grid < 3:
+        raise ValueError(f"n_grid must be >= 3, got {n_grid}")
+    width = positive("width", width)  # NaN and negative widths 'succeeded' on nothing
+    if not 0 < shrink < 1:
+        raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
+    if n_rounds < 1:
+        raise ValueError(f"n_rounds must be >= 1, got {n_rounds}")
+    if max_evals is not None and (
+        isinstance(max_evals, bool) or not float(max_evals).is_integer() or max_evals < 1
+    ):
+        raise ValueError(f"max_evals must be a positive integer, got {max_evals!r}")
+    cap = int(max_evals) if max_evals is not None else None
+    return x, bounds, names, width, cap
