@@ -543,20 +543,7 @@ def parse_config(
     """
     data = _table(source, data)
     _unknown(source, data, _TOP)
-    for k in ("controller", "variables", "train"):
-        if k not in data:
-            raise ValueError(f"{source}: {k!r} is required")
-    if "held_out" in data and "test" in data:
-        raise ValueError(f"{source}: give [test] or [held_out] (its old name), not both")
-    given = [f"[{k}]" for k in ("test", "held_out", "validation") if k in data]
-    if given and "split" in data:
-        raise ValueError(f"{source}: give {' and '.join(given)} or [split], not both")
-    if not given and "split" not in data:
-        raise ValueError(
-            f"{source}: a test set is required: [test] (old name [held_out]) or [split]"
-        )
-    if "split" not in data and "validation" in data and len(given) == 1:
-        raise ValueError(f"{source}: a test set is required: [test] (old name [held_out])")
+    _check_sets(source, data)
     if isinstance(data.get("requirements"), Mapping):  # old key names: warned, file named
         reqs = read_renamed(data["requirements"], f"{source} [requirements]")
         data = {**data, "requirements": reqs}
@@ -566,22 +553,7 @@ def parse_config(
             raise ValueError(f"controller must be a registered name, got {controller!r}")
         structures = _structures(data.get("structures"), controller)
         variables = _variables("[variables]", data["variables"])
-        where = None if root is None else Path(root)
-        shared = dict(_resolve_paths(_table("[base]", data.get("base", {})), where))
-        if "robot" in data:  # the robot file's parameters under every set's own
-            shared["params"] = {
-                **_robot_params(data["robot"], where),
-                **dict(shared.get("params") or {}),
-            }
-        train = _scenario_set("[train]", data["train"], shared, where)
-        validation = ScenarioSet()
-        if "split" in data:
-            train, validation, held_out = _split(data["split"], train)
-        else:
-            key = "test" if "test" in data else "held_out"
-            held_out = _scenario_set(f"[{key}]", data[key], shared, where)
-            if "validation" in data:
-                validation = _scenario_set("[validation]", data["validation"], shared, where)
+        train, validation, held_out = _scenario_sets(data, root)
         req = _table("[requirements]", data.get("requirements", {}))
         try:
             requirements = Requirements.from_dict(req)
@@ -610,21 +582,68 @@ def parse_config(
             validation=validation,
             structures=structures,
         )
-        gains = {controller: cfg.to_problem().gain_names}  # names, seeds, fixed gains
-        for s in cfg.structure_names:
-            try:
-                gains[s] = cfg.to_problem(s).gain_names
-            except ValueError as exc:
-                raise ValueError(f"structures: {s!r}: {exc}") from None
-        for s, names in gains.items():
-            if names != gains[controller]:
-                raise ValueError(
-                    f"structures: {s!r} has the gains {list(names)}, not those of "
-                    f"{controller!r} {list(gains[controller])}"
-                )
+        _check_structures(cfg)
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
     return cfg
+
+
+def _check_sets(source: str, data: Mapping[str, Any]) -> None:
+    """The required keys, and one test set: ``[test]`` (or ``[held_out]``) or ``[split]``."""
+    for k in ("controller", "variables", "train"):
+        if k not in data:
+            raise ValueError(f"{source}: {k!r} is required")
+    if "held_out" in data and "test" in data:
+        raise ValueError(f"{source}: give [test] or [held_out] (its old name), not both")
+    given = [f"[{k}]" for k in ("test", "held_out", "validation") if k in data]
+    if given and "split" in data:
+        raise ValueError(f"{source}: give {' and '.join(given)} or [split], not both")
+    if not given and "split" not in data:
+        raise ValueError(
+            f"{source}: a test set is required: [test] (old name [held_out]) or [split]"
+        )
+    if "split" not in data and "validation" in data and len(given) == 1:
+        raise ValueError(f"{source}: a test set is required: [test] (old name [held_out])")
+
+
+def _scenario_sets(
+    data: Mapping[str, Any], root: str | os.PathLike[str] | None
+) -> tuple[ScenarioSet, ScenarioSet, ScenarioSet]:
+    """The training, validation and test sets (``[base]`` and the robot under each)."""
+    where = None if root is None else Path(root)
+    shared = dict(_resolve_paths(_table("[base]", data.get("base", {})), where))
+    if "robot" in data:  # the robot file's parameters under every set's own
+        shared["params"] = {
+            **_robot_params(data["robot"], where),
+            **dict(shared.get("params") or {}),
+        }
+    train = _scenario_set("[train]", data["train"], shared, where)
+    validation = ScenarioSet()
+    if "split" in data:
+        train, validation, held_out = _split(data["split"], train)
+    else:
+        key = "test" if "test" in data else "held_out"
+        held_out = _scenario_set(f"[{key}]", data[key], shared, where)
+        if "validation" in data:
+            validation = _scenario_set("[validation]", data["validation"], shared, where)
+    return train, validation, held_out
+
+
+def _check_structures(cfg: TuneConfig) -> None:
+    """Every structure builds a problem with the gains of the configuration's controller."""
+    controller = cfg.controller
+    gains = {controller: cfg.to_problem().gain_names}  # names, seeds, fixed gains
+    for s in cfg.structure_names:
+        try:
+            gains[s] = cfg.to_problem(s).gain_names
+        except ValueError as exc:
+            raise ValueError(f"structures: {s!r}: {exc}") from None
+    for s, names in gains.items():
+        if names != gains[controller]:
+            raise ValueError(
+                f"structures: {s!r} has the gains {list(names)}, not those of "
+                f"{controller!r} {list(gains[controller])}"
+            )
 
 
 def load_config(path: str | os.PathLike[str]) -> TuneConfig:
