@@ -71,6 +71,7 @@ from ..simulation.motor import Motor, first_order_servo
 from ..simulation.run import resolve_settings
 from ._batched import resolve_workers
 from ._linearise import (
+    Loop,
     finite_times,
     linearise_batch,
     loop_metadata,
@@ -386,17 +387,9 @@ def stability_map(
         An unknown gain name, a non-finite gain value, ``t`` outside the run, an unknown
         controller, human or operating point.
     """
-    if operating_point not in ("per-gain", "frozen"):
-        raise ValueError(
-            f"operating_point must be 'per-gain' or 'frozen', got {operating_point!r}"
-        )
-    if metric not in ("window", "frozen"):
-        raise ValueError(f"metric must be 'window' or 'frozen', got {metric!r}")
-    t = real("t", t)
-    window = positive("window", window)
-    growth_tol = nonnegative("growth_tol", growth_tol)
-    if isinstance(names, str) or len(names) != 2 or names[0] == names[1]:
-        raise ValueError(f"names must be two different gain names, got {names!r}")
+    t, window, growth_tol = _check_map_options(
+        names, operating_point, metric, t, window, growth_tol
+    )
     if _given_t_f(settings) is None:
         settings["t_f"] = max(t, 0.0) + (window if metric == "window" else 0.0) + 0.01
     loop = prepare_loop(path, controller, gains, human, ("force",), ("X", "e_n", "w_s"), settings)
@@ -427,24 +420,9 @@ def stability_map(
     if not reached.any():
         raise ValueError(f"no run of the grid reaches t = {t:g} s with a finite state")
     idx = np.flatnonzero(reached)
-    growth = np.full(XX.size, np.nan)
-    zeta = np.full(XX.size, np.nan)
-    c_lin = c_sim.copy()
-    c_lin[:, prep.sim.c["resolution"]] = 0.0
-    res = linearise_batch(loop, Z[idx], c_lin[idx], np.full(idx.size, k), workers)
-    rho_f, growth_f, zeta_f = _eig_summary(res["eigenvalues"], prep.T_s)
-    zeta[idx] = zeta_f
-    structural = res["structural"]
-    if metric == "frozen":
-        growth[idx] = growth_f
-    else:
-        n_win = max(1, int(round(window / prep.T_s)))
-        # frozen: every gain set's Jacobians along the base run's trajectory
-        c_traj = loop.c if operating_point == "frozen" else None
-        ex, structural = window_exponents(
-            loop, Z[idx], c_sim[idx], k, n_win, c_traj=c_traj, workers=workers
-        )
-        growth[idx] = ex[:, 0]
+    growth, zeta, structural = _grid_growth(
+        loop, k, c_sim, Z, idx, metric, operating_point, window, workers
+    )
     sat = np.zeros(XX.size, dtype=bool)
     sat[idx] = saturated_at(loop, Z[idx], np.full(idx.size, k), c_sim[idx], workers)
     meta = loop_metadata(loop)
@@ -473,6 +451,64 @@ def stability_map(
         growth_tol=growth_tol,
         metadata=plain_data(meta),
     )
+
+
+def _check_map_options(
+    names: Sequence[str],
+    operating_point: str,
+    metric: str,
+    t: float,
+    window: float,
+    growth_tol: float,
+) -> tuple[float, float, float]:
+    """Refuse :func:`stability_map`'s bad options; ``t``, ``window``, ``growth_tol`` checked."""
+    if operating_point not in ("per-gain", "frozen"):
+        raise ValueError(
+            f"operating_point must be 'per-gain' or 'frozen', got {operating_point!r}"
+        )
+    if metric not in ("window", "frozen"):
+        raise ValueError(f"metric must be 'window' or 'frozen', got {metric!r}")
+    t = real("t", t)
+    window = positive("window", window)
+    growth_tol = nonnegative("growth_tol", growth_tol)
+    if isinstance(names, str) or len(names) != 2 or names[0] == names[1]:
+        raise ValueError(f"names must be two different gain names, got {names!r}")
+    return t, window, growth_tol
+
+
+def _grid_growth(
+    loop: Loop,
+    k: int,
+    c_sim: np.ndarray,
+    Z: np.ndarray,
+    idx: np.ndarray,
+    metric: str,
+    operating_point: str,
+    window: float,
+    workers: int,
+) -> tuple[np.ndarray, np.ndarray, Any]:
+    """Growth rate, 1/s, and damping per grid point (NaN where not reached); structure."""
+    prep = loop.prep
+    n = c_sim.shape[0]
+    growth = np.full(n, np.nan)
+    zeta = np.full(n, np.nan)
+    c_lin = c_sim.copy()
+    c_lin[:, prep.sim.c["resolution"]] = 0.0
+    res = linearise_batch(loop, Z[idx], c_lin[idx], np.full(idx.size, k), workers)
+    rho_f, growth_f, zeta_f = _eig_summary(res["eigenvalues"], prep.T_s)
+    zeta[idx] = zeta_f
+    structural = res["structural"]
+    if metric == "frozen":
+        growth[idx] = growth_f
+    else:
+        n_win = max(1, int(round(window / prep.T_s)))
+        # frozen: every gain set's Jacobians along the base run's trajectory
+        c_traj = loop.c if operating_point == "frozen" else None
+        ex, structural = window_exponents(
+            loop, Z[idx], c_sim[idx], k, n_win, c_traj=c_traj, workers=workers
+        )
+        growth[idx] = ex[:, 0]
+    return growth, zeta, structural
 
 
 # -- T_s and motor sweeps ------------------------------------------------------------------
