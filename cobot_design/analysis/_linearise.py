@@ -139,14 +139,7 @@ def prepare_loop(
     outputs: Sequence[str],
     settings: dict[str, Any],
 ) -> Loop:
-    for name, value, allowed in (("inputs", inputs, INPUTS), ("outputs", outputs, OUTPUTS_LINEAR)):
-        if isinstance(value, str) or not len(value):
-            raise ValueError(
-                f"{name} must be a non-empty sequence of {list(allowed)}, got {value!r}"
-            )
-        for v in value:
-            if v not in allowed:
-                raise ValueError(f"unknown {name[:-1]} {v!r}; choose from {list(allowed)}")
+    _check_signals(inputs, outputs)
     prep = prepare(path, controller, **settings)
     if "q_d" in inputs and prep.settings["reference"] != "time":
         raise ValueError("input 'q_d' needs the time-indexed reference (reference='time')")
@@ -181,7 +174,46 @@ def prepare_loop(
         ["A", "B_seq"],
     )
 
-    # outputs, with the nominal nearest path point held fixed (module notes)
+    out_jac, output_names = _output_jacobian(prep, zs, cs, outputs)
+    # the input columns of B inside the seq Jacobian
+    idx = []
+    for name in inputs:
+        sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
+        idx += list(range(sl.start, sl.stop))
+    return Loop(
+        prep,
+        human,
+        g_vec,
+        z0,
+        c,
+        c_lin,
+        tuple(inputs),
+        tuple(outputs),
+        jac,
+        out_jac,
+        input_names,
+        output_names,
+        np.array(idx, dtype=int),
+    )
+
+
+def _check_signals(inputs: Sequence[str], outputs: Sequence[str]) -> None:
+    """Refuse an empty or unknown input or output name of :func:`prepare_loop`."""
+    for name, value, allowed in (("inputs", inputs, INPUTS), ("outputs", outputs, OUTPUTS_LINEAR)):
+        if isinstance(value, str) or not len(value):
+            raise ValueError(
+                f"{name} must be a non-empty sequence of {list(allowed)}, got {value!r}"
+            )
+        for v in value:
+            if v not in allowed:
+                raise ValueError(f"unknown {name[:-1]} {v!r}; choose from {list(allowed)}")
+
+
+def _output_jacobian(
+    prep: PreparedRun, zs: ca.SX, cs: ca.SX, outputs: Sequence[str]
+) -> tuple[ca.Function, list[str]]:
+    """``C = dy/dz`` (nearest path point held fixed, module notes) and the output names."""
+    sim = prep.sim
     model, curve = prep.model, prep.curve
     fns = model.functions
     p = cs[sim.c["p"]]
@@ -209,26 +241,7 @@ def prepare_loop(
     out_jac = ca.Function(
         "loop_output_jacobian", [zs, cs, s_fix], [ca.jacobian(yv, zs)], ["z", "c", "s"], ["C"]
     )
-    # the input columns of B inside the seq Jacobian
-    idx = []
-    for name in inputs:
-        sl = sim.seq["noise"] if name == "force" else sim.seq["q_d"]
-        idx += list(range(sl.start, sl.stop))
-    return Loop(
-        prep,
-        human,
-        g_vec,
-        z0,
-        c,
-        c_lin,
-        tuple(inputs),
-        tuple(outputs),
-        jac,
-        out_jac,
-        input_names,
-        output_names,
-        np.array(idx, dtype=int),
-    )
+    return out_jac, output_names
 
 
 def sample_indices(prep: PreparedRun, times: np.ndarray, name: str = "times") -> np.ndarray:
