@@ -492,17 +492,7 @@ def export_c(
 
     fns = _resolve(functions, params, bind_params)
     fns = [_renamed(f, prefix + f.name()) for f in fns]
-    seen: set[str] = set()
-    for f in fns:
-        fname = f.name()
-        if not _IDENT.match(fname) or fname in _C_KEYWORDS:
-            raise ValueError(f"function name {fname!r} is not a usable C identifier")
-        if fname == name:
-            raise ValueError(f"function name {fname!r} clashes with the file name {name!r}")
-        if fname in seen:
-            raise ValueError(f"function name {fname!r} is exported twice")
-        seen.add(fname)
-        _check_dense(f)
+    _check_functions(fns, name)
 
     opts = {
         "with_header": True,
@@ -562,6 +552,21 @@ def export_c(
         functions=infos,
         example_inputs=inputs,
     )
+
+
+def _check_functions(fns: Sequence[ca.Function], name: str) -> None:
+    """Refuse a function name that is no C identifier, the file's name or repeated; sparsity."""
+    seen: set[str] = set()
+    for f in fns:
+        fname = f.name()
+        if not _IDENT.match(fname) or fname in _C_KEYWORDS:
+            raise ValueError(f"function name {fname!r} is not a usable C identifier")
+        if fname == name:
+            raise ValueError(f"function name {fname!r} clashes with the file name {name!r}")
+        if fname in seen:
+            raise ValueError(f"function name {fname!r} is exported twice")
+        seen.add(fname)
+        _check_dense(f)
 
 
 _DEFINITION = re.compile(r"^[A-Za-z_][\w \t\*]*?\b\w+\(([^()]*)\)\s*\{[ \t]*$", re.MULTILINE)
