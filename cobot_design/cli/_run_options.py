@@ -1,7 +1,7 @@
 """The options that describe a run, declared once for every command that takes them.
 
-``simulate``, ``export-fmu`` and ``export-c --onboard`` describe a run with the same
-options: the path (``--path``), its duration (``--t-f``), the sample period (``--T-s``),
+``simulate``, ``export-fmu``, ``stability`` and ``export-c --onboard`` describe a run with the
+same options: the path (``--path``), its duration (``--t-f``), the sample period (``--T-s``),
 the reference mode and the start (``--reference``, ``--start``), the human (``--human``,
 ``--seed``), the run settings (``--settings``) and single gains (``--gain``). Each option's
 name, type and value check live here; a command passes only what its help says about its
@@ -48,9 +48,7 @@ def add_path_argument(p: Container, help: str = PATH_HELP) -> None:
     p.add_argument("--path", default="circle", help=help)
 
 
-def add_duration_argument(
-    p: Container, help: str, *, aliases: tuple[str, ...] = (), metavar: str | None = None
-) -> None:
+def add_duration_argument(p: Container, help: str, *, aliases: tuple[str, ...] = ()) -> None:
     """``--t-f``: the run's duration (traversal time), s, positive (default ``None``).
 
     Parameters
@@ -62,10 +60,8 @@ def add_duration_argument(
     aliases : tuple of str
         Deprecated spellings, accepted without a help line; :func:`deprecated_alias`
         says which one was given.
-    metavar : str, optional
-        Shown instead of ``T_F``.
     """
-    p.add_argument("--t-f", type=positive_float, default=None, metavar=metavar, help=help)
+    p.add_argument("--t-f", type=positive_float, default=None, help=help)
     for alias in aliases:
         p.add_argument(
             alias,
@@ -128,7 +124,7 @@ def add_reference_arguments(
 ) -> None:
     """``--reference time|path`` and ``--start auto|paper|path``: how a run follows its path.
 
-    Both default to ``None``: the settings' value (time-indexed, automatic start).
+    By default both are ``None``: the settings' value (time-indexed, automatic start).
 
     Parameters
     ----------
