@@ -8,7 +8,8 @@ from pathlib import Path
 
 from ._output import check_output_file
 from ._progress import stderr_progress
-from ._types import positive_float, positive_int
+from ._run_options import add_duration_argument
+from ._types import positive_int
 
 #: The cost the search minimises, recorded in the files written.
 COST_DEFINITION = "rms + 0.1 max path error (mm) + 100 (1 - progress) + 10 min(peak w_s/100, 1)"
@@ -39,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--grid", type=positive_int, default=7, help="values per coordinate sweep (default 7)"
     )
-    p.add_argument("--t-f", type=positive_float, default=None, help="shorten runs to T_F seconds")
+    add_duration_argument(p, "shorten runs to T_F seconds")
     p.add_argument(
         "--write",
         "--out",
