@@ -188,7 +188,8 @@ def per_sample(loop, z0, c, seq, n, every=None, targets=None) -> float:
 
 def measure(controller: str, t_f: float, repeat: int) -> dict:
     """The floor and the loop's variants for ``controller``: instructions, trig, times."""
-    from cobot_design.simulation.run import _inputs, _targets
+    from cobot_design.simulation._run_inputs import run_inputs as _inputs
+    from cobot_design.simulation._run_logs import end_targets as _targets
 
     prep = prepare("circle", controller, t_f=t_f, settings="ideal")  # as documented
     sim = prep.sim

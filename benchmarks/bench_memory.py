@@ -11,7 +11,7 @@ numpy reports to; deterministic, unlike RSS on a busy machine) during:
    (``log_every`` = the run's length: one logged sample per run);
 2. one long run of ``--long`` s with ``log_every=100`` (path- and time-indexed, noisy
    leader), with its per-sample inputs tabulated for the whole run (as before issue
-   13's streaming; forced here through ``simulate.STREAM_SAMPLES``) and streamed
+   13's streaming; forced here through ``simulation._run_inputs.STREAM_SAMPLES``) and streamed
    block by block (runs of more than ``STREAM_SAMPLES`` samples, now).
 
 It prints each peak in MB, the ratio to the baseline, and the issue's targets (a
@@ -42,7 +42,7 @@ import tracemalloc
 import numpy as np
 
 from cobot_design.simulation import prepare, simulate, simulate_batch
-from cobot_design.simulation.run import _REFS
+from cobot_design.simulation._run_cache import REFS as _REFS
 
 
 def peak_mb(fn) -> tuple[float, float, object]:
@@ -135,7 +135,7 @@ def main() -> None:
         f"(target <= 1.3: {'met' if max(first, best) <= 1.3 else 'NOT met'})"
     )
 
-    sim_mod = importlib.import_module("cobot_design.simulation.run")
+    sim_mod = importlib.import_module("cobot_design.simulation._run_inputs")
     streamed = sim_mod.STREAM_SAMPLES
     for reference in ("path", "time"):
 

@@ -147,7 +147,7 @@ def test_inlined_helpers_give_the_same_bits_as_exported_ones(monkeypatch):
     # every fmin/fmax/fabs/floor of the step is exercised
     from cobot_design.paths.curves import waypoint_spline
     from cobot_design.simulation import Motor, Sensors, prepare
-    from cobot_design.simulation.run import _inputs
+    from cobot_design.simulation._run_inputs import run_inputs as _inputs
 
     th = np.linspace(-0.5, 2.5, 7)
     arc = waypoint_spline(

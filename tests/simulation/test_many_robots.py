@@ -192,8 +192,8 @@ def test_different_structures_built_from_threads_equal_sequential_runs():
 def test_the_model_cache_is_bounded():
     import importlib
 
-    sim_module = importlib.import_module("cobot_design.simulation.run")  # the module
+    cache = importlib.import_module("cobot_design.simulation._run_cache")  # the module
 
-    for k in range(sim_module._MODELS_SIZE + 5):
-        sim_module._model(cd.CobotParams(m1=1.0 + 0.01 * k))
-    assert len(sim_module._MODELS) == sim_module._MODELS_SIZE
+    for k in range(cache.MODELS_SIZE + 5):
+        cache.numeric_model_of(cd.CobotParams(m1=1.0 + 0.01 * k))
+    assert len(cache.MODELS) == cache.MODELS_SIZE

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from cobot_design.simulation import Sensors, simulate
+from cobot_design.simulation._run_cache import curve_ends as _ends
 from cobot_design.simulation.result import compute_metrics
-from cobot_design.simulation.run import _ends, prepare
+from cobot_design.simulation.run import prepare
 
 CASES = [
     ("circle", "velocity-ratio", "leader", "time"),

@@ -15,14 +15,15 @@ import numpy as np
 import pytest
 
 from cobot_design.simulation import get_human, loop, prepare
+from cobot_design.simulation._run_cache import REFS as _REFS
 from cobot_design.simulation.result import ARRAY_FIELDS
-from cobot_design.simulation.run import _REFS, _run_one
+from cobot_design.simulation.run import _run_one
 
-simulate_mod = importlib.import_module("cobot_design.simulation.run")
+inputs_mod = importlib.import_module("cobot_design.simulation._run_inputs")
 
 
 def _run(prep, human, stream: bool, monkeypatch, log_every: int = 1):
-    monkeypatch.setattr(simulate_mod, "STREAM_SAMPLES", 500 if stream else 10**9)
+    monkeypatch.setattr(inputs_mod, "STREAM_SAMPLES", 500 if stream else 10**9)
     monkeypatch.setattr(loop, "_STREAM_BLOCK", 250)  # blocks of 300 samples (chunk 100)
     return _run_one(prep, None, human, None, None, False, log_every)
 
@@ -75,7 +76,7 @@ def test_streamed_run_in_the_virtual_machine(monkeypatch):
 
 def test_streamed_inputs_are_read_in_order():
     prep = prepare("circle", "hold-ratio", t_f=0.2)
-    rows = simulate_mod._streamed_inputs(prep, get_human("leader"))
+    rows = inputs_mod.streamed_inputs(prep, get_human("leader"))
     rows(0, 10)
     with pytest.raises(ValueError, match="in order"):
         rows(20, 30)
