@@ -126,14 +126,7 @@ def prepare(
     sensors = run.sensing.sensors() if sensors is None else sensors
     motor.check_step(T_s, substeps)  # issue 9: a step the RK4 motor cannot follow
 
-    q_hint = None if q0 is None else checked_vector("q0", q0, model.n_links, "rad")
-    jp = joint_reference(curve, model, ref, redundancy, q_hint)
-    q_init, start_used = initial_pose(curve, model, jp, q_hint, ref.start)
-    dq_init = (
-        np.zeros(model.n_links)
-        if dq0 is None
-        else checked_vector("dq0", dq0, model.n_links, "rad/s")
-    )
+    jp, q_init, dq_init, start_used = reference_and_start(curve, model, ref, redundancy, q0, dq0)
 
     if n_samples < 2:
         raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")
@@ -142,18 +135,7 @@ def prepare(
         # path-indexed run built a 1000-step mapaccum in 22 s, 0.9 s for its 301 steps)
         chunk = min(chunk, n_samples)
     # the memory of a run, before its loop is built and its inputs are made
-    n_y, n_seq, n_logged = log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
-    budget.check_run(
-        n_samples,
-        n_y,
-        n_seq,
-        t_f=t_f,
-        T_s=T_s,
-        time_indexed=ref.mode == "time",
-        chunk=chunk,
-        decimating=run.backend != "vm",
-        n_logged=n_logged,
-    )
+    check_memory(model, controller, curve, motor, sensors, jp, run, n_samples, t_f, chunk)
     sim = get_simulator(
         model,
         controller,
@@ -168,19 +150,7 @@ def prepare(
         human_law=type(run.human),  # the settings' human's law (simulate sets it)
     )
     seq_rows, ref_key = reference_inputs(sim, curve, model, jp, ref, T_s, n_samples)
-    recorded = {
-        "T_s": T_s,
-        "t_f": t_f,
-        "substeps": substeps,
-        "reference": ref.mode,
-        "elbow": jp.elbow,
-        "through_boundary": ref.through_boundary,
-        "boundary_s": jp.boundary_s.tolist(),
-        "max_joint_speed": run.limits.max_joint_speed,
-        "end_tol": run.limits.end_tol,
-        "start": ref.start,
-        **({} if redundancy is None else {"redundancy": redundancy}),
-    }
+    recorded = recorded_settings(run, jp, t_f, redundancy)
     return PreparedRun(
         sim,
         model,
@@ -200,6 +170,74 @@ def prepare(
         ref_key,
         run,
     )
+
+
+def reference_and_start(
+    curve: Curve,
+    model: NumericModel,
+    ref: ReferenceSettings,
+    redundancy: Redundancy | None,
+    q0: Any,
+    dq0: Any,
+) -> tuple[JointPath, np.ndarray, np.ndarray, str]:
+    """The joint reference, ``q0``, ``dq0`` and how ``q0`` was chosen, validated."""
+    q_hint = None if q0 is None else checked_vector("q0", q0, model.n_links, "rad")
+    jp = joint_reference(curve, model, ref, redundancy, q_hint)
+    q_init, start_used = initial_pose(curve, model, jp, q_hint, ref.start)
+    dq_init = (
+        np.zeros(model.n_links)
+        if dq0 is None
+        else checked_vector("dq0", dq0, model.n_links, "rad/s")
+    )
+    return jp, q_init, dq_init, start_used
+
+
+def check_memory(
+    model: NumericModel,
+    controller: Controller,
+    curve: Curve,
+    motor: Motor,
+    sensors: Sensors,
+    jp: JointPath,
+    run: RunSettings,
+    n_samples: int,
+    t_f: float,
+    chunk: int,
+) -> None:
+    """Refuse a run beyond the memory limit (:mod:`.budget`), before its loop is built."""
+    ref = run.reference
+    n_y, n_seq, n_logged = log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
+    budget.check_run(
+        n_samples,
+        n_y,
+        n_seq,
+        t_f=t_f,
+        T_s=run.timing.T_s,
+        time_indexed=ref.mode == "time",
+        chunk=chunk,
+        decimating=run.backend != "vm",
+        n_logged=n_logged,
+    )
+
+
+def recorded_settings(
+    run: RunSettings, jp: JointPath, t_f: float, redundancy: Redundancy | None
+) -> dict[str, Any]:
+    """The settings a result's metadata records (:attr:`PreparedRun.settings`), resolved."""
+    ref = run.reference
+    return {
+        "T_s": run.timing.T_s,
+        "t_f": t_f,
+        "substeps": run.timing.substeps,
+        "reference": ref.mode,
+        "elbow": jp.elbow,
+        "through_boundary": ref.through_boundary,
+        "boundary_s": jp.boundary_s.tolist(),
+        "max_joint_speed": run.limits.max_joint_speed,
+        "end_tol": run.limits.end_tol,
+        "start": ref.start,
+        **({} if redundancy is None else {"redundancy": redundancy}),
+    }
 
 
 def resolve_settings(settings: RunSettings | str | None = None, **overrides: Any) -> RunSettings:
