@@ -122,36 +122,31 @@ def _frames(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
     return np.minimum(np.searchsorted(t, times), t.size - 1)
 
 
-def _build(result: SimulationResult, fps: float, speed: float) -> tuple[Any, Any, int]:
-    """The figure, the function drawing frame ``j``, and the number of frames."""
-    import matplotlib.pyplot as plt
-
-    fps = positive("fps", fps)
-    speed = positive("speed", speed)
-    t = np.asarray(result.t, dtype=float)
-    if t.size < 2:
-        raise ValueError(f"the result has {t.size} logged sample(s); nothing to animate")
-    lengths = link_lengths(result)
-    frames = _frames(t, fps, speed)
-    P = joint_positions(result.q, lengths)
-    X = np.asarray(result.X, dtype=float)
-    F = np.asarray(result.F, dtype=float)
-    reach = float(lengths.sum())
-    f_norm = np.linalg.norm(F, axis=1)
-    f_max = float(np.nanmax(f_norm)) if F.size else 0.0
-    # arrows: a typical force (the 90th percentile of |F|) is a fifth of the reach, and
-    # none is drawn longer than 0.35 of it (a pusher's start-up transient); |F| is printed
+def _force_arrows(F: np.ndarray, f_norm: np.ndarray, reach: float) -> np.ndarray:
+    """The human force as drawn arrows, m: scaled to the reach, long ones shortened."""
+    # a typical force (the 90th percentile of |F|) is a fifth of the reach, and none is
+    # drawn longer than 0.35 of it (a pusher's start-up transient); |F| is printed
     f_typ = float(np.nanpercentile(f_norm, 90)) if F.size else 0.0
     f_scale = 0.2 * reach / f_typ if f_typ > 0 else 0.0
     arrows = F * f_scale
     arrows *= np.minimum(1.0, 0.35 * reach / np.maximum(np.linalg.norm(arrows, axis=1), 1e-300))[
         :, None
     ]
+    return arrows
 
-    curve = _curve_of(result)
-    fig, (ax, am) = plt.subplots(
-        1, 2, figsize=(10.5, 4.6), layout="constrained", gridspec_kw={"width_ratios": [1.1, 1]}
-    )
+
+def _arm_axes(
+    ax: Any,
+    result: SimulationResult,
+    curve: Curve | None,
+    P: np.ndarray,
+    X: np.ndarray,
+    reach: float,
+    f_max: float,
+) -> tuple[Any, Any, Any, Any]:
+    """The workspace axes: path and reach, and the artists a frame moves (arm, trail, ...)."""
+    import matplotlib.pyplot as plt
+
     if curve is not None:  # the whole path, also where a run that stopped never went
         _, path_xy = curve.dense(801)
         ax.plot(path_xy[:, 0], path_xy[:, 1], "k--", lw=1, label="path")
@@ -176,8 +171,11 @@ def _build(result: SimulationResult, fps: float, speed: float) -> tuple[Any, Any
     ax.set_ylabel("y (m)")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.14), ncol=3, frameon=False)
     title = ax.set_title("")
+    return arm, trail, force, title
 
-    k = max(1, t.size // 2000)  # lines of at most ~2000 points: redrawn every frame
+
+def _motor_axes(am: Any, result: SimulationResult, t: np.ndarray, k: int) -> Any:
+    """The motor-speed axes (every ``k``-th sample) and the time cursor a frame moves."""
     am.plot(t[::k], result.w_s[::k], lw=1.2, color="#009E73", label=r"motor speed $\omega_s$")
     am.plot(
         t[::k],
@@ -192,6 +190,35 @@ def _build(result: SimulationResult, fps: float, speed: float) -> tuple[Any, Any
     am.set_ylabel("rad/s")
     am.set_title("the gear's state: motor (sun) speed")
     am.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.14), ncol=2, frameon=False)
+    return cursor
+
+
+def _build(result: SimulationResult, fps: float, speed: float) -> tuple[Any, Any, int]:
+    """The figure, the function drawing frame ``j``, and the number of frames."""
+    import matplotlib.pyplot as plt
+
+    fps = positive("fps", fps)
+    speed = positive("speed", speed)
+    t = np.asarray(result.t, dtype=float)
+    if t.size < 2:
+        raise ValueError(f"the result has {t.size} logged sample(s); nothing to animate")
+    lengths = link_lengths(result)
+    frames = _frames(t, fps, speed)
+    P = joint_positions(result.q, lengths)
+    X = np.asarray(result.X, dtype=float)
+    F = np.asarray(result.F, dtype=float)
+    reach = float(lengths.sum())
+    f_norm = np.linalg.norm(F, axis=1)
+    f_max = float(np.nanmax(f_norm)) if F.size else 0.0
+    arrows = _force_arrows(F, f_norm, reach)
+
+    curve = _curve_of(result)
+    fig, (ax, am) = plt.subplots(
+        1, 2, figsize=(10.5, 4.6), layout="constrained", gridspec_kw={"width_ratios": [1.1, 1]}
+    )
+    arm, trail, force, title = _arm_axes(ax, result, curve, P, X, reach, f_max)
+    k = max(1, t.size // 2000)  # lines of at most ~2000 points: redrawn every frame
+    cursor = _motor_axes(am, result, t, k)
     meta = result.metadata
     fig.suptitle(
         f"{meta.get('path', '')}, {meta.get('controller', '')}, "
