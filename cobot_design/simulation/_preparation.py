@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from types import SimpleNamespace
 from typing import Any, Literal
 
 import numpy as np
@@ -26,12 +25,13 @@ from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.ik_chain import Redundancy, chain_joint_path
 from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
+from ._loop_layout import step_layouts
 from ._prepared import PreparedRun
 from ._run_cache import PATHS, cached, curve_ends, kinematic_key, numeric_model_of, resolve_path
 from ._run_inputs import checked_vector, reference_inputs
 from ._run_logs import stored_columns
 from .human import Human, get_human
-from .loop import Backend, ReferenceMode, Simulator, get_simulator
+from .loop import Backend, ReferenceMode, get_simulator
 from .motor import Motor
 from .sensors import Sensors
 from .settings import DEFAULT_PRESET, PRESETS, ReferenceSettings, RunSettings, preset
@@ -392,23 +392,10 @@ def initial_pose(
 def log_sizes(model, controller, curve, motor, sensors, reference, jp) -> tuple[int, int, int]:
     """Stored values, per-sample inputs and logged values of one sample, before any build.
 
-    :meth:`Simulator._layouts` computes the layouts from the structure's fields alone;
-    it runs here on a stand-in holding those fields, so the memory of a run is known
-    before its loop is built or compiled.
+    From the layouts of the structure's fields alone (:func:`~._loop_layout.step_layouts`),
+    so the memory of a run is known before its loop is built or compiled.
     """
-    stand_in = SimpleNamespace(
-        model=model,
-        controller=controller,
-        curve=curve,
-        motor=motor,
-        sensors=sensors,
-        reference=reference,
-        joint_path=jp,
-        substeps=1,
-        chunk=1,
-        backend="vm",
-        human_law=Human,  # the law sizes the constants only, not the logs or inputs
-    )
-    Simulator._layouts(stand_in)  # type: ignore[arg-type]  # duck-typed stand-in
-    stored = stored_columns(stand_in.y, sensors)[0].size
-    return stored, stand_in.seq.size, stand_in.y.size
+    # the human law sizes the constants only, not the logs or inputs
+    lay = step_layouts(model, controller, curve, motor, sensors, reference, jp, Human)
+    stored = stored_columns(lay.y, sensors)[0].size
+    return stored, lay.seq.size, lay.y.size

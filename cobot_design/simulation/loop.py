@@ -66,146 +66,38 @@ References
 from __future__ import annotations
 
 import hashlib
-import sys
 import threading
 import time
 import warnings
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from types import SimpleNamespace
-from typing import Any, Literal
+from typing import Literal
 
 import casadi as ca
 import numpy as np
 
-from .._threads import CASADI_LOCK, STOP_RUNS, RunCancelled
+from .._threads import CASADI_LOCK
 from ..codegen._sx_numpy import NumpyEvaluator
-from ..control.base import Controller, ControllerIO
+from ..control.base import Controller
 from ..model.numeric import NumericModel
 from ..paths.curves import Curve
 from ..paths.reference import JointPath
-from ..paths.spline_table import SplineTable
-from ._compile import ACC_FIELDS, CompiledLoop, compile_loop, new_accumulator
-from .human import Human, HumanInputs, HumanModel
+from ._compile import CompiledLoop, compile_loop
+from ._loop_driver import SimulatorRun, run_loop
+from ._loop_layout import Layout, ReferenceMode, carried_blocks, step_layouts
+from ._loop_stages import StepStages, uniform_grid
+from .human import Human, HumanModel
 from .motor import Motor
 from .sensors import Sensors
 
 __all__ = ["Simulator", "SimulatorRun", "Layout", "ReferenceMode", "Backend", "cache_generation"]
 
-ReferenceMode = Literal["time", "path"]
 Backend = Literal["auto", "compiled", "vm"]
-
-#: Coordinates of a point of the path (planar).
-CURVE_DIM = 2
-
-
-def _split_point(v: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """``(P, dP/ds, d2P/ds2)`` from a carried curve point's state block."""
-    return v[0:CURVE_DIM], v[CURVE_DIM : 2 * CURVE_DIM], v[2 * CURVE_DIM : 3 * CURVE_DIM]
-
-
-def _carried_blocks(reference: ReferenceMode) -> dict[str, str]:
-    """The carried curve points' state blocks by progress (:attr:`Simulator.carried`)."""
-    return {"P_h": "s_h", "P_r": "s_r"} if reference == "path" else {"P_h": "s_h"}
 
 
 #: Logged samples per block of :meth:`Simulator.evaluate_rows` (its temporaries).
 _KE_BLOCK = 8192
-
-#: Samples per block of a run driven block by block (callable inputs, no progress bar):
-#: 65536 rows of inputs (1.5 MB for a path-indexed reference) at a time.
-_STREAM_BLOCK = 1 << 16
-# Longer runs go in blocks of _STREAM_BLOCK samples (tens of ms each): between blocks the
-# main thread takes Ctrl-C and worker threads check STOP_RUNS (cobot_design._threads).
-_ONE_CALL_SAMPLES = 1 << 18
-
-
-class Layout:
-    """Named slices of a flat vector (the step's state, constants and logs)."""
-
-    def __init__(self) -> None:
-        self.slices: dict[str, slice] = {}
-        self.size = 0
-
-    def add(self, name: str, n: int) -> None:
-        """Append a block ``name`` of length ``n``.
-
-        Parameters
-        ----------
-        name : str
-            Block name (a later :meth:`add` of the same name replaces the slice).
-        n : int
-            Number of entries.
-        """
-        self.slices[name] = slice(self.size, self.size + n)
-        self.size += n
-
-    def __getitem__(self, name: str) -> slice:
-        return self.slices[name]
-
-    def split(self, v: ca.SX) -> dict[str, ca.SX]:
-        """Split a symbol into named blocks.
-
-        Parameters
-        ----------
-        v : casadi.SX
-            Column symbol of length :attr:`size`.
-
-        Returns
-        -------
-        dict of str to casadi.SX
-            ``v[slice]`` per block, in the order added.
-        """
-        return {k: v[s] for k, s in self.slices.items()}
-
-    def pack(self, **blocks: Any) -> np.ndarray:
-        """Assemble a numeric vector from named blocks.
-
-        Parameters
-        ----------
-        **blocks : array_like
-            Values per block name, flattened into the block's slice (their sizes must
-            match).
-
-        Returns
-        -------
-        numpy.ndarray, shape (size,)
-            The vector; missing blocks are zero.
-        """
-        out = np.zeros(self.size)
-        for k, v in blocks.items():
-            out[self.slices[k]] = np.asarray(v, dtype=float).ravel()
-        return out
-
-
-#: Blocks of the step's state that belong to the simulated world (robot, motor, human's
-#: progress, energies) and to the controller on the board (held command, estimator,
-#: law memory, reference progress): :meth:`Simulator.split_state`.
-PLANT_BLOCKS = ("q", "dq", "xm", "s_h", "E", "P_h")
-CONTROLLER_BLOCKS = ("u", "q_prev", "xf", "mem", "s_r", "P_r")
-_PLANT_SIGNALS = tuple("q dq w_s X F lam residual det_J path_error s_h sat_accel E".split())
-_CONTROLLER_SIGNALS = tuple("q_meas dq_meas w_s_cmd u sat_speed X_d dX_d q_d dq_d s_r".split())
-
-
-def _stack(layout: Layout, blocks: dict[str, ca.SX]) -> ca.SX:
-    """The vector of ``layout`` from its blocks by name, in the layout's order."""
-    return ca.vertcat(*[blocks[name] for name in layout.slices])
-
-
-def _sub_layout(full: Layout, names: tuple[str, ...]) -> Layout:
-    """The blocks ``names`` of ``full`` that it has, in ``full``'s order."""
-    out = Layout()
-    for name, sl in full.slices.items():
-        if name in names:
-            out.add(name, sl.stop - sl.start)
-    return out
-
-
-def _uniform(jp: JointPath) -> bool:
-    """Whether the joint path's table grid is equidistant (cell computed, not searched)."""
-    ds = np.diff(np.asarray(jp.s_grid, dtype=float))
-    return bool(ds.size > 0 and np.allclose(ds, ds.mean(), rtol=1e-9, atol=0.0))
 
 
 def _structure_key(curve: Curve) -> tuple:
@@ -220,49 +112,7 @@ def _curve_key(curve: Curve) -> str:
 
 
 @dataclass
-class SimulatorRun:
-    """Raw outputs of one :meth:`Simulator.run`: the logs and why it stopped.
-
-    :func:`cobot_design.simulate` turns it into a :class:`SimulationResult`.
-
-    Attributes
-    ----------
-    logs : numpy.ndarray, shape (n, len(columns))
-        One row per logged sample, one column per logged signal (the entries
-        ``columns`` of :attr:`Simulator.y`, all by default); rows from ``n_valid`` (over
-        ``every``) on are not meaningful.
-    n_valid : int
-        Number of samples before the first divergent one (``n`` if none).
-    diverged : str or None
-        Why the run stopped early (``"non-finite state"`` or
-        ``"joint speed above ... rad/s"``), ``None`` if it did not.
-    wall_time : float
-        Time the run took, s.
-    backend : {"compiled", "vm"}
-        Where it ran.
-    every : int
-        Row ``j`` of ``logs`` is sample ``j * every``.
-    accumulator : numpy.ndarray or None
-        The compiled loop's figures of merit over every valid sample (fields
-        :data:`~cobot_design.simulation._compile.ACC_FIELDS`); ``None`` from the
-        virtual machine, whose ``logs`` then hold every sample.
-    flags : numpy.ndarray of uint8 or None
-        With ``flags=True``: per logged sample, bit 0 the speed limit and bit 1 the
-        acceleration limit (``sat_speed``, ``sat_accel`` of :attr:`Simulator.y`).
-    """
-
-    logs: np.ndarray
-    n_valid: int
-    diverged: str | None
-    wall_time: float
-    backend: str
-    every: int = 1
-    accumulator: np.ndarray | None = None
-    flags: np.ndarray | None = None
-
-
-@dataclass
-class Simulator:
+class Simulator(StepStages):
     """A compiled sampled-data loop for one structure.
 
     Build through :func:`get_simulator` (cached); run through
@@ -389,7 +239,7 @@ class Simulator:
         dynamic state of its own: :meth:`fill_carried` sets it, and the linear
         analysis leaves it out.
         """
-        return _carried_blocks(self.reference)
+        return carried_blocks(self.reference)
 
     @property
     def curve_point(self) -> ca.Function:
@@ -487,12 +337,6 @@ class Simulator:
             out[a:b] = np.broadcast_to(val, (m, b - a)).T
         return out
 
-    def _build_curve_point(self) -> ca.Function:
-        """``(s, c) -> (P, dP/ds, d2P/ds2)(s)``, the step's own curve evaluation."""
-        s, cs = ca.SX.sym("s"), ca.SX.sym("c", self.c.size)
-        point = ca.vertcat(*self._curve_eval(s, self.c.split(cs).get("path")))
-        return ca.Function("cobot_curve_point", [s, cs], [point], ["s", "c"], ["point"])
-
     # -- layouts -------------------------------------------------------------------
     def path_constants(self, curve: Curve, joint_path: JointPath) -> dict[str, np.ndarray]:
         """The constants blocks that describe the run's path to this loop.
@@ -534,397 +378,18 @@ class Simulator:
         return out
 
     def _layouts(self) -> None:
-        n, g = self.model.n_links, self.model.n_gears
-        nm, nf = self.motor.n_states, self.sensors.n_filter_states
-        z = Layout()
-        for name, k in (
-            ("q", n),
-            ("dq", n),
-            ("xm", g * nm),
-            ("u", g),
-            ("q_prev", n),
-            ("xf", n * nf),
-            ("mem", self.controller.n_memory),
-            ("s_r", 1),
-            ("s_h", 1),
-            ("E", 3),
-        ):
-            z.add(name, k)
-        # the curve point (P, dP/ds, d2P/ds2) at the progress: computed at the end of
-        # one sample and read by the next sample's Newton step (module notes, step 2)
-        for name in _carried_blocks(self.reference):
-            z.add(name, 3 * CURVE_DIM)
-        c = Layout()
-        for name, k in (
-            ("p", self.model.p.size),
-            ("gains", len(self.controller.gain_names)),
-            ("human", self.human_law.n_params()),
-            ("T_s", 1),
-            ("resolution", 1),
-            ("Ad", nf * nf),
-            ("Bd", nf),
-            ("Cd", nf),
-            ("w_max", 1),
-            ("a_max", 1),
-        ):
-            c.add(name, k)
-        table = self.curve.table
-        if table is not None:  # a spline's cells and (s0, s1, t_f): runtime inputs
-            c.add("path", SplineTable.data_size(table.capacity))
-            c.add("curve", 3)
-        if self.reference == "path":  # the joint path's tables: runtime inputs
-            assert self.joint_path is not None
-            d = self.joint_path.s_grid.size
-            c.add("jp_grid", d)
-            c.add("jp_table", d * 2 * n)
-            c.add("jp_lap", n)
-        s = Layout()
-        s.add("t", 1)
-        s.add("noise", 2)
-        if self.reference == "time":
-            for name, k in (("q_d", n), ("dq_d", n), ("X_d", 2), ("dX_d", 2)):
-                s.add(name, k)
-        y = Layout()
-        for name, k in (
-            ("q", n),
-            ("dq", n),
-            ("q_meas", n),
-            ("dq_meas", n),
-            ("w_s", g),
-            ("w_s_cmd", g),
-            ("u", g),
-            ("X", 2),
-            ("F", 2),
-            ("lam", g),
-            ("residual", g),
-            ("det_J", 1),
-            ("path_error", 1),
-            ("s_h", 1),
-            ("sat_speed", 1),
-            ("sat_accel", 1),
-            ("E", 3),
-        ):
-            y.add(name, k)
-        if self.reference == "path":  # a time-indexed reference is an input: not logged
-            for name, k in (("X_d", 2), ("dX_d", 2), ("q_d", n), ("dq_d", n), ("s_r", 1)):
-                y.add(name, k)
-        self.z, self.c, self.seq, self.y = z, c, s, y
-        self.xp, self.xc = _sub_layout(z, PLANT_BLOCKS), _sub_layout(z, CONTROLLER_BLOCKS)
-        self.yp, self.yc = _sub_layout(y, _PLANT_SIGNALS), Layout()
-        sizes = {"w_s_cmd": g, "u": g, "sat_speed": 1, "X_d": 2, "dX_d": 2, "s_r": 1}
-        for name in _CONTROLLER_SIGNALS:  # a time-indexed reference's rows too
-            self.yc.add(name, sizes.get(name, n))
-
-    # -- the step --------------------------------------------------------------------
-    def _curve_eval(self, s: ca.SX, data: ca.SX | None = None) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """``(P, dP/ds, d2P/ds2)(s)``; a spline table reads its cells from ``data``.
-
-        ``data`` defaults to the step's own symbols of the table (set by ``_build_step``).
-        """
-        table = self.curve.table
-        if table is not None:
-            data = self._path_data if data is None else data
-            if data is None:
-                raise RuntimeError("the path table's symbols are made by _build_step first")
-            return SplineTable.evaluate(s, data, table.capacity, table.closed)
-        f = self.curve.functions
-        return f["P"](s), f["dP"](s), f["ddP"](s)
-
-    def _curve_scalars(self, c: dict[str, ca.SX]) -> tuple[Any, Any, Any]:
-        """``(s0, s1, t_f)``: numbers compiled in, or runtime inputs for a spline table."""
-        if self.curve.table is not None:
-            v = c["curve"]
-            return v[0], v[1], v[2]
-        return self.curve.s0, self.curve.s1, self.curve.t_f
-
-    def _newton(
-        self, s: ca.SX, X: ca.SX, at_s: tuple[ca.SX, ca.SX, ca.SX], iterations: int = 1
-    ) -> ca.SX:
-        """``iterations`` Newton steps from ``s``, the curve point at ``s`` given (carried)."""
-        s0, s1, _ = self._scalars
-        span = s1 - s0
-        for i in range(iterations):
-            P, dP, ddP = at_s if i == 0 else self._curve_eval(s)
-            d = X - P
-            g1 = -ca.dot(d, dP)
-            n2 = ca.dot(dP, dP)
-            g2 = ca.fmax(n2 - ca.dot(d, ddP), 0.5 * n2)
-            step = ca.fmin(ca.fmax(g1 / ca.fmax(g2, 1e-300), -0.05 * span), 0.05 * span)
-            s = s - step
-            if not self.curve.closed:
-                s = ca.fmin(ca.fmax(s, s0), s1)
-        return s
-
-    def _path_reference(self, s: ca.SX, c: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
-        """``q_d(s)`` and ``dq_d/ds`` by linear interpolation of the joint path's tables.
-
-        The tables are runtime inputs (constants ``jp_grid``, ``jp_table``, ``jp_lap``),
-        so one loop serves every path of the same table size.
-        """
-        jp = self.joint_path
-        assert jp is not None
-        s0, s1, _ = self._scalars
-        if self.curve.closed:
-            period = s1 - s0
-            loops = ca.floor((s - s0) / period)
-            u = s - loops * period
-        else:
-            loops = 0.0
-            u = ca.fmin(ca.fmax(s, s0), s1)
-        n = jp.q_grid.shape[1]
-        # one table for q_d and dq_d (one lookup); on an equidistant grid (joint_path's)
-        # the cell is computed, not searched (a bisection of 4000 points cost ~0.1 us)
-        mode = "exact" if _uniform(jp) else "binary"
-        table = ca.interpolant(
-            "q_dq_d_table", "linear", [jp.s_grid.size], 2 * n, {"lookup_mode": [mode]}
+        lay = step_layouts(
+            self.model,
+            self.controller,
+            self.curve,
+            self.motor,
+            self.sensors,
+            self.reference,
+            self.joint_path,
+            self.human_law,
         )
-        qdq = table(u, c["jp_grid"], c["jp_table"])
-        return qdq[:n] + loops * c["jp_lap"], qdq[n:]
-
-    # The step is built in the stages of the module docstring, each a method that reads
-    # and extends ``v``, the symbols of the sample built so far (one namespace, so each
-    # stage names what it uses). Stage order is graph order: the SX graph, and so the
-    # generated C, are those of the single function this replaced.
-    def _build_step(self) -> ca.Function:
-        zs, cs, ss = (
-            ca.SX.sym("z", self.z.size),
-            ca.SX.sym("c", self.c.size),
-            ca.SX.sym("seq", self.seq.size),
-        )
-        v = self._symbols(zs, cs, ss)
-        for stage in (
-            self._sense,
-            self._estimate,
-            self._reference,
-            self._control,
-            self._hold,
-            self._integrate,
-        ):
-            stage(v)
-        z_next, y = self._log(v)
-        outs = [ca.densify(z_next), ca.densify(y)]  # the C loop indexes every entry
-        if hasattr(ca, "cse"):
-            outs = ca.cse(outs)
-        return ca.Function("cobot_step", [zs, cs, ss], outs, ["z", "c", "seq"], ["z_next", "y"])
-
-    def _symbols(self, zs: ca.SX, cs: ca.SX, ss: ca.SX) -> SimpleNamespace:
-        """The step's inputs by name and the robot's matrices and Functions."""
-        m = self.model
-        n, g = m.n_links, m.n_gears
-        fns = m.functions
-        z, c, sq = self.z.split(zs), self.c.split(cs), self.seq.split(ss)
-        p = c["p"]
-        self._path_data = c.get("path")
-        self._scalars = self._curve_scalars(c)
-        A, S = fns["gear_matrix"](p)
-        return SimpleNamespace(
-            n=n,
-            g=g,
-            fns=fns,
-            z=z,
-            c=c,
-            sq=sq,
-            p=p,
-            T_s=c["T_s"],
-            t=sq["t"],
-            A=ca.reshape(A, g, n),
-            S=ca.reshape(S, g, g),
-            B=fns["friction_matrix"](p),
-            fk=fns["forward_kinematics"],
-            jac=fns["jacobian"],
-            dyn=fns["constrained_dynamics"],
-            q=z["q"],
-            dq=z["dq"],
-        )
-
-    def _sense(self, v: SimpleNamespace) -> None:
-        """1. Quantised angles (the encoders) and filtered velocities (:mod:`.sensors`)."""
-        v.q_meas = self.sensors.quantise(v.q, v.c["resolution"])
-        self._estimate_velocity(v)
-
-    def _estimate_velocity(self, v: SimpleNamespace) -> None:
-        """1b. The velocity estimate from ``v.q_meas``: the controller's half of sensing."""
-        nf, c = self.sensors.n_filter_states, v.c
-        Ad = ca.reshape(c["Ad"], nf, nf)
-        Bd = ca.reshape(c["Bd"], nf, 1)
-        Cd = ca.reshape(c["Cd"], 1, nf)
-        v.dq_meas, v.xf_next = self.sensors.estimate(
-            v.q_meas, v.dq, v.z["q_prev"], v.z["xf"], v.T_s, Ad, Bd, Cd
-        )
-
-    def _estimate(self, v: SimpleNamespace) -> None:
-        """2. Progress ``s_h`` of the true end effector (Newton), path error, tangent."""
-        v.X = v.fk(v.q, v.p)
-        v.s_h = self._newton(v.z["s_h"], v.X, _split_point(v.z["P_h"]))
-        P_h, dP_h, ddP_h = self._curve_eval(v.s_h)
-        v.P_h_next = ca.vertcat(P_h, dP_h, ddP_h)
-        v.path_error = ca.norm_2(v.X - P_h)
-        v.tangent = dP_h / ca.fmax(ca.norm_2(dP_h), 1e-300)
-
-    def _reference(self, v: SimpleNamespace) -> None:
-        """3. Time-indexed reference (inputs) or path-indexed along ``s_r`` (Newton)."""
-        if self.reference == "time":
-            sq = v.sq
-            v.q_d, v.dq_d, v.X_d, v.dX_d = sq["q_d"], sq["dq_d"], sq["X_d"], sq["dX_d"]
-            v.s_r = v.z["s_r"]
-            return
-        X_m = v.fk(v.q_meas, v.p)
-        v.s_r = self._newton(v.z["s_r"], X_m, _split_point(v.z["P_r"]))
-        P_r, dP_r, ddP_r = self._curve_eval(v.s_r)
-        v.P_r_next = ca.vertcat(P_r, dP_r, ddP_r)
-        V_m = v.jac(v.q_meas, v.p) @ v.dq_meas
-        sdot = ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300)
-        q_tab, dq_tab = self._path_reference(v.s_r, v.c)
-        v.X_d, v.dX_d, v.q_d, v.dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
-
-    def _control(self, v: SimpleNamespace) -> None:
-        """4. The controller's law: the command ``w_s_cmd`` and its next memory."""
-        io = ControllerIO(
-            q=v.q_meas,
-            dq=v.dq_meas,
-            w_s=v.z["u"],
-            q_d=v.q_d,
-            dq_d=v.dq_d,
-            X_d=v.X_d,
-            dX_d=v.dX_d,
-            t=v.t,
-            p=v.p,
-        )
-        v.w_cmd, v.mem_next = self.controller.law_outputs(self.model, io, v.c["gains"], v.z["mem"])
-
-    def _hold(self, v: SimpleNamespace) -> None:
-        """The command clipped to the motor's speed limit, held over the sample."""
-        w_max = v.c["w_max"]
-        v.u = ca.fmin(ca.fmax(v.w_cmd, -w_max), w_max)
-        v.sat_speed = ca.mmax(ca.fabs(v.w_cmd)) > w_max
-
-    def _aimed_point(self, v: SimpleNamespace) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """The human's aimed point ``X_h``, its velocity and acceleration at ``t_k``.
-
-        ``X_h(t_k + tau) = P(sigma(t_k + tau))`` is expanded to second order in ``tau``
-        within the sample (error <= tau^3/6 max|d^3 X_h/dt^3|, about 1e-13 m for the
-        paper's paths at T_s = 1 ms), which saves the curve's trigonometry at every RK4
-        stage.
-        """
-        c_s0, c_s1, c_t_f = self._scalars
-        rate = (c_s1 - c_s0) / c_t_f
-        sig_rate = self.human_law.unpack(v.c["human"])["pace"] * rate
-        sig = c_s0 + sig_rate * v.t
-        moving = 1.0
-        if not self.curve.closed:
-            moving = ca.if_else(sig < c_s1, 1.0, 0.0)
-            sig = ca.fmin(sig, c_s1)
-        P_k, dP_k, ddP_k = self._curve_eval(sig)
-        return P_k, dP_k * (sig_rate * moving), ddP_k * (sig_rate * moving) ** 2
-
-    def _integrate(self, v: SimpleNamespace) -> None:
-        """5. Plant, motor and energies over the sample: ``substeps`` RK4 steps."""
-        n, g, nm, p = v.n, v.g, self.motor.n_states, v.p
-        law, hp = self.human_law, self.human_law.unpack(v.c["human"])
-        a_max, noise = v.c["a_max"], v.sq["noise"]
-        Xh0, Vh0, Ah0 = self._aimed_point(v)
-
-        def human_force(tau: ca.SX | float, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
-            X_h = Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0
-            dX_h = Vh0 + tau * Ah0
-            return law.force(hp, HumanInputs(X_h, dX_h, Xe, Ve, v.tangent, noise))
-
-        def rhs(x: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, dict[str, ca.SX]]:
-            qq, dqq = x[0:n], x[n : 2 * n]
-            xm = x[2 * n : 2 * n + g * nm]
-            w_k, dw_k, dxm, lim = [], [], [], []
-            for k in range(g):
-                xk = xm[k * nm : (k + 1) * nm]
-                dxk, dwk, lk = self.motor.derivative(xk, v.u[k], a_max)
-                w_k.append(self.motor.speed(xk))
-                dw_k.append(dwk)
-                dxm.append(dxk)
-                lim.append(lk)
-            w_s, dws = ca.vertcat(*w_k), ca.vertcat(*dw_k)
-            Xe = v.fk(qq, p)
-            Ve = v.jac(qq, p) @ dqq
-            F = human_force(tau, Xe, Ve)
-            ddq, lam = v.dyn(qq, dqq, w_s, dws, F, p)
-            dE = ca.vertcat(ca.dot(F, Ve), ca.dot(lam, v.S @ w_s), ca.dot(dqq, v.B @ dqq))
-            extra = {"F": F, "lam": lam, "w_s": w_s, "lim": ca.vertcat(*lim), "X": Xe}
-            return ca.vertcat(dqq, ddq, *dxm, dE), extra
-
-        x = ca.vertcat(v.q, v.dq, v.z["xm"], v.z["E"])
-        h = v.T_s / self.substeps
-        tau: ca.SX | float = 0.0
-        first: dict[str, ca.SX] = {}
-        for _ in range(self.substeps):
-            k1, ex = rhs(x, tau)
-            if not first:
-                first = ex
-            k2, _ = rhs(x + h / 2 * k1, tau + h / 2)
-            k3, _ = rhs(x + h / 2 * k2, tau + h / 2)
-            k4, _ = rhs(x + h * k3, tau + h)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            tau = tau + h
-        v.x_next, v.first = x, first
-
-    def _next_blocks(self, v: SimpleNamespace) -> dict[str, ca.SX]:
-        """The next state's blocks (layout ``z``) that the stages run so far have made."""
-        n, g, nm = v.n, v.g, self.motor.n_states
-        out: dict[str, ca.SX] = {}
-        if hasattr(v, "x_next"):  # the plant's half
-            x = v.x_next
-            out["q"], out["dq"] = x[0:n], x[n : 2 * n]
-            out["xm"], out["E"] = x[2 * n : 2 * n + g * nm], x[2 * n + g * nm :]
-            out["s_h"], out["P_h"] = v.s_h, v.P_h_next
-        if hasattr(v, "mem_next"):  # the controller's half
-            out["u"], out["q_prev"], out["xf"] = v.u, v.q_meas, v.xf_next
-            out["mem"], out["s_r"] = v.mem_next, v.s_r
-            if "P_r" in self.carried:
-                out["P_r"] = v.P_r_next
-        return out
-
-    def _values(self, v: SimpleNamespace) -> dict[str, ca.SX]:
-        """The logged signals (layout ``y``) that the stages run so far have made."""
-        fns = v.fns
-        out: dict[str, ca.SX] = {}
-        if hasattr(v, "x_next"):  # the plant's half
-            w_s0 = v.first["w_s"]
-            if "jacobian_det" in fns:
-                det_J = fns["jacobian_det"](v.q, v.p)
-            else:
-                det_J = ca.sqrt(fns["manipulability_sq"](v.q, v.p))
-            out.update(
-                q=v.q,
-                dq=v.dq,
-                w_s=w_s0,
-                X=v.X,
-                F=v.first["F"],
-                lam=v.first["lam"],
-                residual=v.A @ v.dq - v.S @ w_s0,
-                det_J=det_J,
-                path_error=v.path_error,
-                s_h=v.s_h,
-                sat_accel=ca.mmax(v.first["lim"]),
-                E=v.z["E"],
-            )
-        if hasattr(v, "mem_next"):  # the controller's half
-            out.update(
-                q_meas=v.q_meas,
-                dq_meas=v.dq_meas,
-                w_s_cmd=v.w_cmd,
-                u=v.u,
-                sat_speed=v.sat_speed,
-                X_d=v.X_d,
-                dX_d=v.dX_d,
-                q_d=v.q_d,
-                dq_d=v.dq_d,
-                s_r=v.s_r,
-            )
-        return out
-
-    def _log(self, v: SimpleNamespace) -> tuple[ca.SX, ca.SX]:
-        """The next state and the logged signals of the sample (layouts ``z``, ``y``)."""
-        z_next = _stack(self.z, self._next_blocks(v))
-        y = _stack(self.y, self._values(v))
-        assert z_next.numel() == self.z.size and y.numel() == self.y.size
-        return z_next, y
+        self.z, self.c, self.seq, self.y = lay.z, lay.c, lay.seq, lay.y
+        self.xp, self.xc, self.yp, self.yc = lay.xp, lay.xc, lay.yp, lay.yc
 
     # -- the step split at the zero-order hold: the board and the world --------------
     def split_state(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1014,62 +479,6 @@ class Simulator:
                     }[name]
                     self._split_fns[name] = build()
         return self._split_fns[name]
-
-    def _full_state(self, given: dict[str, ca.SX]) -> ca.SX:
-        """A state symbol of layout ``z`` from the blocks ``given`` (zeros elsewhere)."""
-        blocks = self.z.slices.items()
-        return ca.vertcat(*[given.get(k, ca.SX.zeros(sl.stop - sl.start)) for k, sl in blocks])
-
-    def _build_controller(self) -> ca.Function:
-        n = self.model.n_links
-        qm, dq = ca.SX.sym("q_meas", n), ca.SX.sym("dq", n)
-        xc = ca.SX.sym("xc", self.xc.size)
-        cs, ss = ca.SX.sym("c", self.c.size), ca.SX.sym("seq", self.seq.size)
-        v = self._symbols(self._full_state({**self.xc.split(xc), "dq": dq}), cs, ss)
-        v.q_meas = qm
-        for stage in (self._estimate_velocity, self._reference, self._control, self._hold):
-            stage(v)
-        outs = [
-            ca.densify(v.u),
-            ca.densify(_stack(self.xc, self._next_blocks(v))),
-            ca.densify(_stack(self.yc, self._values(v))),
-        ]
-        return ca.Function(
-            "cobot_controller",
-            [qm, dq, xc, cs, ss],
-            outs,
-            ["q_meas", "dq", "xc", "c", "seq"],
-            ["u", "xc_next", "yc"],
-        )
-
-    def _build_plant(self) -> ca.Function:
-        xp, u = ca.SX.sym("xp", self.xp.size), ca.SX.sym("u", self.model.n_gears)
-        cs, ss = ca.SX.sym("c", self.c.size), ca.SX.sym("seq", self.seq.size)
-        v = self._symbols(self._full_state(self.xp.split(xp)), cs, ss)
-        v.u = u
-        for stage in (self._estimate, self._integrate):
-            stage(v)
-        outs = [
-            ca.densify(_stack(self.xp, self._next_blocks(v))),
-            ca.densify(_stack(self.yp, self._values(v))),
-        ]
-        return ca.Function(
-            "cobot_plant", [xp, u, cs, ss], outs, ["xp", "u", "c", "seq"], ["xp_next", "yp"]
-        )
-
-    def _build_measure(self) -> ca.Function:
-        xp, cs = ca.SX.sym("xp", self.xp.size), ca.SX.sym("c", self.c.size)
-        blocks, c = self.xp.split(xp), self.c.split(cs)
-        q, dq = blocks["q"], blocks["dq"]
-        q_meas = self.sensors.quantise(q, c["resolution"])
-        X = self.model.functions["forward_kinematics"](q, c["p"])
-        return ca.Function(
-            "cobot_measure",
-            [xp, cs],
-            [ca.densify(q_meas), q, dq, X],
-            ["xp", "c"],
-            ["q_meas", "q", "dq", "X"],
-        )
 
     def _build_chunk(self, n_steps: int) -> ca.Function:
         acc = self.step.mapaccum("cobot_acc", n_steps)
@@ -1165,126 +574,19 @@ class Simulator:
             Logs of the first ``n`` samples (decimated by :attr:`SimulatorRun.every`),
             the accumulated figures of merit and the divergence report.
         """
-        t0 = time.perf_counter()
-        rows = seq if callable(seq) else None
-        if rows is not None and n is None:
-            raise ValueError("n (the number of samples) is required with callable inputs")
-        if not isinstance(seq, np.ndarray):
-            n = int(n)  # type: ignore[arg-type]
-        else:
-            n = seq.shape[0] if n is None else int(n)
-        K = self.chunk
-        n_chunks = -(-n // K)
-        if isinstance(seq, np.ndarray):
-            if seq.shape[0] < n_chunks * K:
-                seq = np.vstack([seq, np.repeat(seq[-1:], n_chunks * K - seq.shape[0], axis=0)])
-            seq = np.ascontiguousarray(seq, dtype=float)
-        every = int(log_every) if self.compiled is not None else 1
-        width = self.y.size if columns is None else len(columns)
-        # the compiled loop writes the n samples it runs; the VM whole chunks
-        shape = self.log_shape(n if self.compiled is not None else n_chunks * K, every, width)
-        if out is not None and out.shape == shape and out.flags.c_contiguous:
-            logs = out
-        else:
-            logs = np.empty(shape)
-        if columns is not None:
-            columns = np.ascontiguousarray(columns, dtype=np.int64)
-        # the VM logs every signal of every chunk, then keeps the columns asked for
-        vm_logs = logs if self.compiled is not None or columns is None else None
-        if vm_logs is None:
-            vm_logs = np.empty(self.log_shape(n_chunks * K, 1))
-        flag_bytes = np.empty(shape[0], dtype=np.uint8) if flags else None
-        z = np.asarray(z0, dtype=float)
-        c = np.ascontiguousarray(c, dtype=float)
-        sl_dq = self.y["dq"]
-        acc = new_accumulator() if self.compiled is not None else None
-        opts: dict[str, Any] = {
-            "every": every,
-            "targets": targets,
-            "acc": acc,
-            "columns": columns,
-            "flags": flag_bytes,
-        }
-        n_valid = n
-        shown = False
-        one_call = n <= _ONE_CALL_SAMPLES  # longer runs: blocks, interruptible between them
-        if self.compiled is not None and not progress and isinstance(seq, np.ndarray) and one_call:
-            z, n_valid = self.compiled.run(z, c, seq, logs, n, max_joint_speed, **opts)
-        else:
-            # blocks: chunks for a progress bar or the VM, else _STREAM_BLOCK samples
-            B = K if progress or self.compiled is None else K * -(-_STREAM_BLOCK // K)
-            for i in range(-(-n // B)):
-                if STOP_RUNS.is_set():  # an interrupted engine stops its workers (_threads)
-                    raise RunCancelled(f"run stopped at sample {i * B} of {n}: interrupted")
-                lo, hi = i * B, min((i + 1) * B, n)
-                if rows is not None:
-                    end = hi if self.compiled is not None else lo + K  # the VM runs whole chunks
-                    block, first = np.ascontiguousarray(rows(lo, end), dtype=float), lo
-                else:
-                    assert isinstance(seq, np.ndarray)
-                    block, first = seq, 0
-                if self.compiled is not None:
-                    z, done = self.compiled.run(
-                        z,
-                        c,
-                        block,
-                        logs,
-                        hi - lo,
-                        max_joint_speed,
-                        start=lo,
-                        seq_start=first,
-                        **opts,
-                    )
-                    bad_at = lo + done if done < hi - lo else None
-                else:
-                    z_f, y = self.chunk_function(z, c, block[lo - first : lo - first + K].T)
-                    z = np.array(z_f).ravel()
-                    vm_logs[lo : lo + K] = np.array(y).T
-                    y = vm_logs[lo:hi]
-                    ok = np.isfinite(y).all(axis=1)
-                    ok &= (
-                        np.abs(np.nan_to_num(y[:, sl_dq], nan=0.0)).max(axis=1) <= max_joint_speed
-                    )
-                    bad_at = lo + int(np.argmin(ok)) if not ok.all() else None
-                if bad_at is not None:
-                    n_valid = bad_at
-                    break
-                if progress and time.perf_counter() - t0 > 0.3:  # only for long runs
-                    shown = True
-                    bar = "#" * int(30 * hi / n)
-                    print(
-                        f"\r  simulating [{bar:<30}] {100 * hi / n:5.1f}%",
-                        end="",
-                        file=sys.stderr,
-                        flush=True,
-                    )
-        if shown:
-            print(file=sys.stderr)
-        diverged = None
-        if n_valid < n:
-            if acc is not None:
-                nonfinite = acc[ACC_FIELDS.index("bad")] == 1
-            else:
-                nonfinite = not np.isfinite(vm_logs[n_valid]).all()
-            diverged = (
-                "non-finite state" if nonfinite else f"joint speed above {max_joint_speed:g} rad/s"
-            )
-        backend = "compiled" if self.compiled is not None else "vm"
-        kept = -(-n // every)
-        if self.compiled is None:  # the VM logged every signal: keep the columns, flags
-            if flag_bytes is not None:
-                flag_bytes[:kept] = self.limit_flags(vm_logs[:kept])
-            if vm_logs is not logs:
-                logs[:kept] = vm_logs[:kept, columns]
-        return SimulatorRun(
-            logs[:kept],
-            n_valid,
-            diverged,
-            time.perf_counter() - t0,
-            backend,
-            every,
-            acc,
-            None if flag_bytes is None else flag_bytes[:kept],
+        return run_loop(
+            self,
+            z0,
+            c,
+            seq,
+            n,
+            max_joint_speed=max_joint_speed,
+            progress=progress,
+            out=out,
+            log_every=log_every,
+            targets=targets,
+            columns=columns,
+            flags=flags,
         )
 
     def limit_flags(self, rows: np.ndarray) -> np.ndarray:
@@ -1397,7 +699,7 @@ def get_simulator(
     )
     jp_key = None  # a path-indexed loop reads the joint path's tables at run time
     if reference == "path" and joint_path is not None:
-        jp_key = (joint_path.s_grid.size, _uniform(joint_path))
+        jp_key = (joint_path.s_grid.size, uniform_grid(joint_path))
     # The step reads the robot's parameters from its constants ``c["p"]`` (a runtime
     # input), and so do controllers with ``runtime_params``; a controller that bakes the
     # model's numbers into its law gets one loop per robot.

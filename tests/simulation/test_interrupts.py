@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import cobot_design.simulation.loop as loop
+import cobot_design.simulation._loop_driver as driver
 from cobot_design._threads import STOP_RUNS, RunCancelled
 from cobot_design.simulation import simulate
 
@@ -16,8 +16,8 @@ def _run():
 
 def test_a_run_in_blocks_equals_the_one_call_run(monkeypatch):
     one = _run()
-    monkeypatch.setattr(loop, "_ONE_CALL_SAMPLES", 500)
-    monkeypatch.setattr(loop, "_STREAM_BLOCK", 1000)  # 3000 samples: three blocks
+    monkeypatch.setattr(driver, "ONE_CALL_SAMPLES", 500)
+    monkeypatch.setattr(driver, "STREAM_BLOCK", 1000)  # 3000 samples: three blocks
     blocks = _run()
     assert one.status == blocks.status == "ok"
     assert one.metrics == blocks.metrics
@@ -26,8 +26,8 @@ def test_a_run_in_blocks_equals_the_one_call_run(monkeypatch):
 
 
 def test_a_long_run_stops_when_its_engine_is_interrupted(monkeypatch):
-    monkeypatch.setattr(loop, "_ONE_CALL_SAMPLES", 500)
-    monkeypatch.setattr(loop, "_STREAM_BLOCK", 1000)
+    monkeypatch.setattr(driver, "ONE_CALL_SAMPLES", 500)
+    monkeypatch.setattr(driver, "STREAM_BLOCK", 1000)
     STOP_RUNS.set()
     try:
         with pytest.raises(RunCancelled, match=r"run stopped at sample 0 of 300\d: interrupted"):

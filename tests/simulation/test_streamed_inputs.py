@@ -14,7 +14,7 @@ import importlib
 import numpy as np
 import pytest
 
-from cobot_design.simulation import get_human, loop, prepare
+from cobot_design.simulation import _loop_driver, get_human, prepare
 from cobot_design.simulation._run_cache import REFS as _REFS
 from cobot_design.simulation.result import ARRAY_FIELDS
 from cobot_design.simulation.run import _run_one
@@ -24,7 +24,7 @@ inputs_mod = importlib.import_module("cobot_design.simulation._run_inputs")
 
 def _run(prep, human, stream: bool, monkeypatch, log_every: int = 1):
     monkeypatch.setattr(inputs_mod, "STREAM_SAMPLES", 500 if stream else 10**9)
-    monkeypatch.setattr(loop, "_STREAM_BLOCK", 250)  # blocks of 300 samples (chunk 100)
+    monkeypatch.setattr(_loop_driver, "STREAM_BLOCK", 250)  # blocks of 300 samples (chunk 100)
     return _run_one(prep, None, human, None, None, False, log_every)
 
 
