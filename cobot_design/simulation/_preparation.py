@@ -31,7 +31,7 @@ from ._run_cache import PATHS, cached, curve_ends, kinematic_key, numeric_model_
 from ._run_inputs import checked_vector, reference_inputs
 from ._run_logs import stored_columns
 from .human import Human, get_human
-from .loop import Backend, ReferenceMode, get_simulator
+from .loop import Backend, ReferenceMode, Simulator, get_simulator
 from .motor import Motor
 from .sensors import Sensors
 from .settings import DEFAULT_PRESET, PRESETS, ReferenceSettings, RunSettings, preset
@@ -113,19 +113,12 @@ def prepare(
     )
     run = task_duration(path, run, [run.human])  # simulate has set it for its human
     chunk = check_chunk(chunk)
-    T_s, substeps, ref = run.timing.T_s, run.timing.substeps, run.reference
+    T_s, ref = run.timing.T_s, run.reference
     curve = resolve_path(path, run.timing.t_f)
     t_f = curve.t_f if run.timing.t_f is None else run.timing.t_f
     n_samples = int(round(t_f / T_s)) + 1
     budget.check_samples(n_samples, t_f, T_s)  # before anything is built or allocated
-    model = numeric_model_of(params)
-    redundancy = redundancy_of(model.n_links, ref.redundancy)
-    controller = get_controller(controller, n_links=model.n_links)
-    # model objects given as arguments run as they are (their settings are recorded)
-    motor = run.motor.motor() if motor is None else motor
-    sensors = run.sensing.sensors() if sensors is None else sensors
-    motor.check_step(T_s, substeps)  # issue 9: a step the RK4 motor cannot follow
-
+    model, redundancy, law, motor, sensors = robot_and_law(params, controller, run, motor, sensors)
     jp, q_init, dq_init, start_used = reference_and_start(curve, model, ref, redundancy, q0, dq0)
 
     if n_samples < 2:
@@ -134,27 +127,13 @@ def prepare(
         # the VM runs whole chunks of one mapaccum: no longer than the run (a 0.3 s
         # path-indexed run built a 1000-step mapaccum in 22 s, 0.9 s for its 301 steps)
         chunk = min(chunk, n_samples)
-    # the memory of a run, before its loop is built and its inputs are made
-    check_memory(model, controller, curve, motor, sensors, jp, run, n_samples, t_f, chunk)
-    sim = get_simulator(
-        model,
-        controller,
-        curve,
-        motor,
-        sensors,
-        reference=ref.mode,
-        joint_path=jp,
-        substeps=substeps,
-        chunk=chunk,
-        backend=run.backend,
-        human_law=type(run.human),  # the settings' human's law (simulate sets it)
-    )
+    sim = checked_loop(model, law, curve, motor, sensors, jp, run, n_samples, t_f, chunk)
     seq_rows, ref_key = reference_inputs(sim, curve, model, jp, ref, T_s, n_samples)
     recorded = recorded_settings(run, jp, t_f, redundancy)
     return PreparedRun(
         sim,
         model,
-        controller,
+        law,
         curve,
         jp,
         sensors,
@@ -170,6 +149,27 @@ def prepare(
         ref_key,
         run,
     )
+
+
+def robot_and_law(
+    params: CobotParams | ChainParams | None,
+    controller: str | Controller,
+    run: RunSettings,
+    motor: Motor | None,
+    sensors: Sensors | None,
+) -> tuple[NumericModel, Redundancy | None, Controller, Motor, Sensors]:
+    """The numeric robot, its redundancy resolution, the controller, motor and sensors.
+
+    Model objects given as arguments run as they are (their settings are recorded); the
+    motor must follow the RK4 step (issue 9).
+    """
+    model = numeric_model_of(params)
+    redundancy = redundancy_of(model.n_links, run.reference.redundancy)
+    law = get_controller(controller, n_links=model.n_links)
+    motor = run.motor.motor() if motor is None else motor
+    sensors = run.sensing.sensors() if sensors is None else sensors
+    motor.check_step(run.timing.T_s, run.timing.substeps)
+    return model, redundancy, law, motor, sensors
 
 
 def reference_and_start(
@@ -192,7 +192,7 @@ def reference_and_start(
     return jp, q_init, dq_init, start_used
 
 
-def check_memory(
+def checked_loop(
     model: NumericModel,
     controller: Controller,
     curve: Curve,
@@ -203,8 +203,12 @@ def check_memory(
     n_samples: int,
     t_f: float,
     chunk: int,
-) -> None:
-    """Refuse a run beyond the memory limit (:mod:`.budget`), before its loop is built."""
+) -> Simulator:
+    """The loop of a run (built or cached), once its memory is within the limit.
+
+    The memory of the run (:mod:`.budget`) is checked before its loop is built and its
+    inputs are made; the loop's human law is the settings' human's (simulate sets it).
+    """
     ref = run.reference
     n_y, n_seq, n_logged = log_sizes(model, controller, curve, motor, sensors, ref.mode, jp)
     budget.check_run(
@@ -217,6 +221,19 @@ def check_memory(
         chunk=chunk,
         decimating=run.backend != "vm",
         n_logged=n_logged,
+    )
+    return get_simulator(
+        model,
+        controller,
+        curve,
+        motor,
+        sensors,
+        reference=ref.mode,
+        joint_path=jp,
+        substeps=run.timing.substeps,
+        chunk=chunk,
+        backend=run.backend,
+        human_law=type(run.human),
     )
 
 
