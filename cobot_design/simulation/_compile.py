@@ -183,6 +183,41 @@ class CompiledLoop:
         self._all = np.arange(self.ny, dtype=np.int64)
         self._no_targets = np.array([0.0, 0.0, -1.0, np.inf])
 
+    def _check_logs(
+        self,
+        y: np.ndarray,
+        columns: np.ndarray | None,
+        flags: np.ndarray | None,
+        rows_needed: int,
+    ) -> np.ndarray:
+        """The logged columns (all by default), once ``y`` and ``flags`` fit :meth:`run`."""
+        if columns is None:
+            columns = self._all
+        elif not (
+            columns.dtype == np.int64
+            and columns.ndim == 1
+            and columns.flags.c_contiguous
+            and ((columns >= 0) & (columns < self.ny)).all()
+        ):
+            raise ValueError(f"columns must be C-contiguous int64 entries of 0 .. {self.ny - 1}")
+        width = columns.size
+        if not (
+            y.flags.c_contiguous
+            and y.dtype == np.float64
+            and y.ndim == 2
+            and y.shape[1] == width
+            and y.shape[0] >= rows_needed
+        ):
+            raise ValueError(f"y must be C-contiguous float (>= {rows_needed}, {width})")
+        if flags is not None and not (
+            flags.dtype == np.uint8
+            and flags.ndim == 1
+            and flags.flags.c_contiguous
+            and flags.size >= rows_needed
+        ):
+            raise ValueError(f"flags must be C-contiguous uint8 (>= {rows_needed},)")
+        return columns
+
     def run(
         self,
         z0: np.ndarray,
@@ -260,31 +295,7 @@ class CompiledLoop:
         ):
             raise ValueError(f"seq must be C-contiguous float (>= {first + n}, {self.nseq})")
         rows_needed = -(-(start + n) // every)
-        if columns is None:
-            columns = self._all
-        elif not (
-            columns.dtype == np.int64
-            and columns.ndim == 1
-            and columns.flags.c_contiguous
-            and ((columns >= 0) & (columns < self.ny)).all()
-        ):
-            raise ValueError(f"columns must be C-contiguous int64 entries of 0 .. {self.ny - 1}")
-        width = columns.size
-        if not (
-            y.flags.c_contiguous
-            and y.dtype == np.float64
-            and y.ndim == 2
-            and y.shape[1] == width
-            and y.shape[0] >= rows_needed
-        ):
-            raise ValueError(f"y must be C-contiguous float (>= {rows_needed}, {width})")
-        if flags is not None and not (
-            flags.dtype == np.uint8
-            and flags.ndim == 1
-            and flags.flags.c_contiguous
-            and flags.size >= rows_needed
-        ):
-            raise ValueError(f"flags must be C-contiguous uint8 (>= {rows_needed},)")
+        columns = self._check_logs(y, columns, flags, rows_needed)
         if z0.size != self.nz or c.size != self.nc:
             raise ValueError(f"z0 needs {self.nz} and c {self.nc} entries")
         targets = self._no_targets if targets is None else np.ascontiguousarray(targets, float)
@@ -309,7 +320,7 @@ class CompiledLoop:
             targets.ctypes.data,
             acc.ctypes.data,
             columns.ctypes.data,
-            width,
+            columns.size,
             None if flags is None else flags.ctypes.data,
         )
         return z_out, int(done)
