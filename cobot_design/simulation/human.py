@@ -9,7 +9,7 @@ the one registry of named models. Every built-in model is a :class:`Human`, the 
 .. math::
 
     F = K (X_h(t) - X) + D (\dot X_h(t) - \dot X) - D_h \dot X
-        + f \, \hat T(s_h) + b + n_k
+        + g \, f \, \hat T(s_h) + b + n_k
 
 - ``X_h(t) = P(s_0 + \mathrm{pace} \cdot \mathrm{rate} \cdot t)``: the point of the path
   the human aims at, moving at ``pace`` times the reference's speed (held at the end of
@@ -18,7 +18,12 @@ the one registry of named models. Every built-in model is a :class:`Human`, the 
 - ``D_h``: the hand's own damping on the absolute velocity;
 - ``f \hat T(s_h)``: a push of magnitude ``f`` along the unit tangent at the path point
   nearest to the end effector (the "pusher"; ``s_h`` is tracked by Newton steps at each
-  sample and held in between);
+  sample and held in between). On an open path the push fades to zero over the last
+  ``end_fade`` (m, default ``END_TOL_M``, the 5 mm of ``end_reached``) before the end it
+  pushes toward: ``f`` is scaled by ``g = min(1, max(0, d / end_fade))``, ``d`` the
+  distance along the path still ahead (derivations/human_end_of_path.md, Eq. (1)), so a
+  person who has reached the end stops pushing instead of pushing the arm past it. A
+  leader's aimed point is held at the end already, so every model holds the end;
 - ``b``: a constant bias force; ``n_k``: white force noise of standard deviation
   ``noise_std`` per axis, drawn per sample from ``numpy.random.default_rng(seed)`` and
   held over the sample.
@@ -43,6 +48,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from .._validate import nonnegative, positive, real, real_array
+from .vocabulary import END_TOL_M
 
 __all__ = [
     "HumanModel",
@@ -113,6 +119,12 @@ class HumanInputs:
         Unit tangent of the path at the point nearest the end effector.
     noise : casadi.SX
         This sample's force noise, N (zero unless ``noise_std > 0``).
+    ahead, behind : casadi.SX or None
+        Distance along an open path from the point nearest the end effector to the
+        path's end and from its start, m (``|dP/ds| (s_1 - s_h)`` and
+        ``|dP/ds| (s_h - s_0)``, derivations/human_end_of_path.md, Eq. (2)); ``None`` on
+        a closed path, which has no end. A law that drives the arm along the path
+        should stop driving it at the end (:meth:`Human.force` fades its push).
     """
 
     X_h: Any
@@ -121,6 +133,8 @@ class HumanInputs:
     dX: Any
     tangent: Any
     noise: Any
+    ahead: Any = None
+    behind: Any = None
 
 
 @dataclass(frozen=True)
@@ -378,6 +392,9 @@ class Human(HumanModel):
         ``f``, N, along the path tangent at the nearest point (negative pushes backwards).
     bias : tuple of float
         ``b``, N.
+    end_fade : float
+        Length before the end of an open path (the end the push points to) over which
+        the push fades to zero, m (> 0; module notes).
     """
 
     law: ClassVar[str] = "impedance"
@@ -388,10 +405,11 @@ class Human(HumanModel):
     hand_damping: float = human_param(0.0, "nonnegative", "N s/m")
     push_force: float = human_param(0.0, "real", "N")
     bias: tuple[float, float] = human_param((0.0, 0.0), "real", "N")
+    end_fade: float = human_param(END_TOL_M, "positive", "m")
 
     @classmethod
     def force(cls, p: Mapping[str, Any], inputs: HumanInputs) -> Any:
-        """``F = K (X_h - X) + D (dX_h - dX) - D_h dX + f T + b + n`` (module notes).
+        """``F = K (X_h - X) + D (dX_h - dX) - D_h dX + g f T + b + n`` (module notes).
 
         Parameters
         ----------
@@ -407,11 +425,18 @@ class Human(HumanModel):
         """
         K, D, Dh, f = p["stiffness"], p["damping"], p["hand_damping"], p["push_force"]
         X, dX = inputs.X, inputs.dX
+        push = f * inputs.tangent
+        if inputs.ahead is not None:  # an open path: fade out before the end pushed to
+            import casadi as ca
+
+            room = ca.if_else(f >= 0, inputs.ahead, inputs.behind)
+            # derivations/human_end_of_path.md, Eq. (1)
+            push = push * ca.fmin(1.0, ca.fmax(0.0, room / p["end_fade"]))
         return (
             K * (inputs.X_h - X)
             + D * (inputs.dX_h - dX)
             - Dh * dX
-            + f * inputs.tangent
+            + push
             + p["bias"]
             + inputs.noise
         )
@@ -489,19 +514,22 @@ def _check_force_law(model: HumanModel) -> None:
 
     law = type(model)
     hp = law.unpack(ca.SX.sym("p", law.n_params()))
-    inputs = HumanInputs(*(ca.SX.sym(k, 2) for k in ("X_h", "dX_h", "X", "dX", "t", "w")))
-    try:
-        force = ca.SX(law.force(hp, inputs))
-    except Exception as exc:  # the user's law: any error, named in one line
-        text = " ".join(f"{type(exc).__name__}: {exc}".split())
-        raise ValueError(
-            f"human model {model.name!r}: its force law fails on symbolic inputs ({text[:200]})"
-        ) from None
-    if force.shape != (2, 1):
-        raise ValueError(
-            f"human model {model.name!r}: force must return a 2-vector (N), got shape "
-            f"{force.shape[0]}x{force.shape[1]}"
-        )
+    closed = HumanInputs(*(ca.SX.sym(k, 2) for k in ("X_h", "dX_h", "X", "dX", "t", "w")))
+    open_ = replace(closed, ahead=ca.SX.sym("ahead"), behind=ca.SX.sym("behind"))
+    for inputs in (closed, open_):  # a closed path's inputs, then an open path's
+        try:
+            force = ca.SX(law.force(hp, inputs))
+        except Exception as exc:  # the user's law: any error, named in one line
+            text = " ".join(f"{type(exc).__name__}: {exc}".split())
+            raise ValueError(
+                f"human model {model.name!r}: its force law fails on symbolic inputs "
+                f"({text[:200]})"
+            ) from None
+        if force.shape != (2, 1):
+            raise ValueError(
+                f"human model {model.name!r}: force must return a 2-vector (N), got shape "
+                f"{force.shape[0]}x{force.shape[1]}"
+            )
 
 
 def human_parameter_names() -> tuple[str, ...]:

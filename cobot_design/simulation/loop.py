@@ -760,6 +760,10 @@ class Simulator:
         v.P_h_next = ca.vertcat(P_h, dP_h, ddP_h)
         v.path_error = ca.norm_2(v.X - P_h)
         v.tangent = dP_h / ca.fmax(ca.norm_2(dP_h), 1e-300)
+        v.ends = (None, None)  # distance to an open path's end and start (HumanInputs)
+        if not self.curve.closed:  # derivations/human_end_of_path.md, Eq. (2)
+            s0, s1, _ = self._scalars
+            v.ends = ((s1 - v.s_h) * ca.norm_2(dP_h), (v.s_h - s0) * ca.norm_2(dP_h))
 
     def _reference(self, v: SimpleNamespace) -> None:
         """3. Time-indexed reference (inputs) or path-indexed along ``s_r`` (Newton)."""
@@ -827,7 +831,7 @@ class Simulator:
         def human_force(tau: ca.SX | float, Xe: ca.SX, Ve: ca.SX) -> ca.SX:
             X_h = Xh0 + tau * Vh0 + 0.5 * tau**2 * Ah0
             dX_h = Vh0 + tau * Ah0
-            return law.force(hp, HumanInputs(X_h, dX_h, Xe, Ve, v.tangent, noise))
+            return law.force(hp, HumanInputs(X_h, dX_h, Xe, Ve, v.tangent, noise, *v.ends))
 
         def rhs(x: ca.SX, tau: ca.SX | float) -> tuple[ca.SX, dict[str, ca.SX]]:
             qq, dqq = x[0:n], x[n : 2 * n]

@@ -94,13 +94,46 @@ def test_leader_force_is_the_impedance_law_at_an_offset():
     assert np.allclose(f, [15.9, -6.5], atol=1e-12)
 
 
+def test_push_fades_over_the_last_end_fade_before_the_end_it_points_to():
+    # derivations/human_end_of_path.md, Eq. (1): g = min(1, max(0, d / end_fade)), d the
+    # distance still ahead (behind, for a backward push); a closed path (None) has no end
+    h = get_human("pusher", hand_damping=0.0)  # F = 0.5 N * g * (0.6, 0.8)
+    full = np.array([0.3, 0.4])
+    for ahead, g in [(1.0, 1.0), (5e-3, 1.0), (2.5e-3, 0.5), (0.0, 0.0), (-1e-3, 0.0)]:
+        f = _force(h, _inputs(ahead=ahead, behind=0.0))
+        assert np.allclose(f, g * full, atol=1e-15), (ahead, g)
+    assert np.allclose(_force(h, _inputs()), full, atol=1e-15)
+    back = h.with_(push_force=-0.5, end_fade=0.01)
+    assert np.allclose(_force(back, _inputs(ahead=0.0, behind=2.5e-3)), -0.25 * full)
+    assert np.allclose(_force(back, _inputs(ahead=2.5e-3, behind=1.0)), -full)
+    with pytest.raises(ValueError, match="human end_fade must be positive"):
+        Human(end_fade=0.0)
+
+
+def test_a_pusher_stops_at_the_end_of_an_open_path():
+    # it pushed the arm on past the end (20 mm past a generated segment's end by 1.6 s
+    # with 1.5 N; metrics stop at the end, the figures showed the overshoot): now it
+    # eases off over the last end_fade and the arm comes to rest at the end
+    from cobot_design.paths.generate import generated_curve
+
+    path = "generated:segment:12"
+    r = simulate(path, human=get_human("pusher", push_force=1.5), reference="path", t_f=1.6)
+    c = generated_curve(path)
+    end = np.asarray(c.P(c.s1)).ravel()
+    T = np.asarray(c.dP(c.s1)).ravel() / np.linalg.norm(c.dP(c.s1))
+    assert r.metrics["end_reached"] and r.metrics["end_reached_time_s"] < 1.2
+    past = (r.X - end) @ T  # signed distance past the end along the end tangent, m
+    assert past.max() < 2e-4 and np.linalg.norm(r.X[-1] - end) < 1e-3
+    assert np.abs(r.F[-1]).max() < 0.05  # the push is off: only hand damping is left
+
+
 def test_parameter_vector_is_named_and_in_graph_order():
     h = Human(stiffness=1.0, damping=2.0, hand_damping=3.0, push_force=4.0, bias=(5, 6))
-    h = h.with_(pace=7.0, noise_std=8.0)
-    assert h.vector().tolist() == [1, 2, 3, 4, 5, 6, 7, 8]
+    h = h.with_(end_fade=6.5, pace=7.0, noise_std=8.0)
+    assert h.vector().tolist() == [1, 2, 3, 4, 5, 6, 6.5, 7, 8]
     p = Human.unpack(h.vector())
     assert p["stiffness"] == 1 and list(p["bias"]) == [5, 6] and p["pace"] == 7
-    assert p["noise_std"] == 8 and Human.n_params() == 8
+    assert p["end_fade"] == 6.5 and p["noise_std"] == 8 and Human.n_params() == 9
 
 
 def test_description_round_trips_and_bad_overrides_are_named():
