@@ -99,11 +99,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="build the controller for --params/--links although --gains-file was tuned "
         "for another robot (a warning instead of a refusal)",
     )
-    h = p.add_argument_group("plant")
+    h = p.add_argument_group("human (the plant's; give the controller the same)")
     h.add_argument(
         "--human",
         default=None,
-        help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader)",
+        help=f"one of {list(HUMAN_NAMES)} (default: the settings', leader); the "
+        "controller does not depend on it, but the default stop time does (a generated "
+        "path's, the time this human needs)",
     )
     h.add_argument(
         "--seed", type=non_negative_int, default=None, help="noise seed of the human model"
@@ -116,8 +118,6 @@ def run(args: argparse.Namespace) -> int:
     plant = args.kind == "plant"
     if plant and (args.controller is not None or args.gain):
         raise CLIError("--controller and --gain apply to the controller FMU, not to 'plant'")
-    if not plant and (args.human is not None or args.seed is not None):
-        raise CLIError("--human and --seed apply to the plant FMU, not to 'controller'")
     if args.force_robot and (plant or args.gains_file is None):
         raise CLIError("--force-robot applies to the controller FMU with --gains-file")
     # the controller FMU is an artefact for one robot: gains tuned for another are
@@ -170,12 +170,12 @@ def _export(
     from ..deploy.fmu import export_controller_fmu, export_plant_fmu
 
     with OutputDir(args.out, "export-fmu") as stage:
-        if plant:
-            human: Any = args.human
-            if args.seed is not None:
-                from ..simulation.human import get_human
+        human: Any = args.human
+        if args.seed is not None:
+            from ..simulation.human import get_human
 
-                human = get_human(settings.human if human is None else human, seed=args.seed)
+            human = get_human(settings.human if human is None else human, seed=args.seed)
+        if plant:
             kw = {} if args.name is None else {"name": args.name}
             out = export_plant_fmu(stage.stage, path, human, **kw, **common)
         else:
@@ -184,6 +184,7 @@ def _export(
                 controller,
                 gains=gains or None,
                 path=path,
+                human=human,
                 name=args.name,
                 **common,
             )

@@ -30,6 +30,11 @@ command to ``t_{k+1}``). This is the order of the simulator's step (module notes
 does reading the controller's command before stepping it, as a master that follows the
 declared feedthrough does.)
 
+Both FMUs stop, by default, at the run's duration ``t_f``, which on a generated path
+depends on the human (the time the human needs, with 25 % slack): give
+:func:`export_controller_fmu` the plant's ``human`` (or an explicit ``t_f``) and the two
+stop times agree.
+
 A noisy human's force noise is the run's seeded sequence
 (:meth:`~cobot_design.simulation.human.Human.noise`), tabulated in the plant FMU for the
 run's duration ``t_f``: steps past it fail with a message (noise-free humans run for any
@@ -275,6 +280,7 @@ def export_controller_fmu(
     *,
     gains: dict[str, float] | Any = None,
     path: str | os.PathLike[str] | Curve = "circle",
+    human: str | Human | None = None,
     params: CobotParams | ChainParams | None = None,
     settings: RunSettings | str | None = None,
     q0: Any = None,
@@ -296,6 +302,12 @@ def export_controller_fmu(
     path, params, settings, q0, dq0
         As in :func:`~cobot_design.simulate`; the path is the reference's, and the
         initial state (estimator, reference progress, held command) is the run's.
+    human : str or Human, optional
+        The human of the run, as given to :func:`export_plant_fmu` (default: the
+        settings', the ``"leader"``). The controller does not depend on it, but the
+        run's default duration does (on a generated path, the time this human needs,
+        :func:`~cobot_design.paths.generate.traversal_duration`): with the plant's
+        human the two FMUs get the same stop time.
     name : str, optional
         ``modelIdentifier`` (default: the controller's name with ``-`` -> ``_``).
     fmi_version : {"2.0", "3.0"}
@@ -314,12 +326,8 @@ def export_controller_fmu(
     RuntimeError
         No C compiler, or the build failed.
     """
-    if "human" in overrides:  # resolve_settings would get it twice (a TypeError)
-        raise ValueError(
-            f"human={overrides['human']!r} applies to the plant FMU (export_plant_fmu), "
-            "not to the controller"
-        )
-    prep = _prepare(path, controller, params, settings, dict(overrides), q0, dq0)
+    # the human sets the default t_f only (the plant's stop time, as simulate's duration)
+    prep = _prepare(path, controller, params, settings, dict(overrides), q0, dq0, human)
     ctrl = prep.controller
     name = ctrl.name.replace("-", "_") if name is None else name
     check_identifier("name", name)

@@ -40,11 +40,24 @@ def test_plant_and_controller_from_the_command_line(tmp_path, capsys):
     assert np.abs(np.column_stack([y["q_1"], y["q_2"]]) - r.q).max() <= 1e-6
 
 
+def test_controller_takes_the_plants_human_and_gets_its_stop_time(tmp_path, capsys, monkeypatch):
+    # `export-fmu controller` refused --human, so on a generated path its stop time was
+    # the leader's traversal time while the plant's was the pusher's
+    import cobot_design.deploy.fmu as fmu
+
+    monkeypatch.setattr(fmu, "build_fmu", lambda model, out, v: out / f"{model.identifier}.fmu")
+    stops = []
+    for kind in ("plant", "controller"):
+        argv = ["export-fmu", kind, "--path", "generated:arc:3", "--human", "pusher"]
+        assert main([*argv, "--seed", "3", "--out", str(tmp_path / kind)]) == 0
+        stops.append(capsys.readouterr().out.split("stop time ")[1].split()[0])
+    assert stops[0] == stops[1] == "13.588"
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
         (["plant", "--controller", "cartesian"], "--controller and --gain apply to the"),
-        (["controller", "--human", "pusher"], "--human and --seed apply to the plant"),
         (["controller", "--gain", "K11"], "--gain must be NAME=VALUE"),
         (["plant", "--path", "nowhere.csv"], "nowhere.csv"),
     ],

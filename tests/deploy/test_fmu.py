@@ -11,7 +11,7 @@ from cobot_design import simulate
 from cobot_design.deploy.fmu import export_controller_fmu, export_plant_fmu
 from cobot_design.params import example_chain
 from cobot_design.simulation._compile import find_compiler
-from cobot_design.simulation.run import resolve_path
+from cobot_design.simulation.run import resolve_path, resolve_settings
 
 from ._fmi_client import Slave, co_simulate
 
@@ -198,11 +198,21 @@ def test_initial_pose_and_velocity_reach_both_fmus(tmp_path):
     assert np.abs(q - r.q).max() <= TOL
 
 
-def test_a_human_given_to_the_controller_fmu_is_refused_naming_the_plant(tmp_path):
-    # it raised "resolve_settings() got multiple values for keyword argument 'human'"
-    with pytest.raises(ValueError, match=r"^human='pusher' applies to the plant FMU"):
-        export_controller_fmu(tmp_path, human="pusher", t_f=0.2)
-    assert not list(tmp_path.iterdir())
+def test_both_fmus_stop_at_the_runs_duration_for_the_same_human(tmp_path, monkeypatch):
+    # a generated path's default duration is the time the human needs: the plant got the
+    # pusher's (13.588 s here), the controller, which took no human, the leader's (13.516)
+    import cobot_design.deploy.fmu as fmu
+    from cobot_design.simulation.run import prepare
+
+    built = []
+    monkeypatch.setattr(fmu, "build_fmu", lambda model, out, v: built.append(model) or out)
+    path = "generated:arc:3"
+    plant = export_plant_fmu(tmp_path, path, "pusher")
+    ctrl = export_controller_fmu(tmp_path, path=path, human="pusher")
+    leader = export_controller_fmu(tmp_path, path=path)
+    t_f = prepare(path, settings=resolve_settings(None, human="pusher")).settings["t_f"]
+    assert plant.stop_time == ctrl.stop_time == t_f == built[1].stop_time
+    assert abs(leader.stop_time - t_f) > 0.05  # the leader's duration is another
 
 
 def test_an_out_dir_that_is_a_file_is_refused_in_one_line(tmp_path):
