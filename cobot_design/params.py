@@ -345,6 +345,28 @@ def _reject_unknown(where: str, given: dict[str, Any], allowed: set[str]) -> Non
         )
 
 
+def _construct(where: str, cls: type, given: dict[str, Any], allowed: set[str]) -> Any:
+    """``cls(**given)``; an unknown field and a bad value are named in one line together.
+
+    The unknown field was reported alone, so a file with both was fixed in two rounds.
+    """
+    unknown = unknown_keys(given, allowed)
+    if not unknown:
+        _require(where, given, cls)
+        return cls(**given)
+    known = {k: v for k, v in given.items() if k not in unknown}
+    also = ""
+    try:
+        _require(where, known, cls)
+        cls(**known)
+    except ValueError as exc:
+        also = f", and {exc}"
+    raise ValueError(
+        f"unknown field {unknown[0]!r} in {where} (value {given[unknown[0]]!r}){also}; "
+        f"allowed fields: {sorted(allowed)}"
+    )
+
+
 def _table(where: str, value: Any) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise ValueError(f"{where} must be a table, got {value!r}")
@@ -382,23 +404,16 @@ def params_from_dict(data: dict[str, Any]) -> CobotParams | ChainParams:
         raise ValueError("parameter file must hold either [cobot] or [chain], not both")
     if "cobot" in data:
         table = _table("[cobot]", data["cobot"])
-        _reject_unknown("[cobot]", table, _COBOT_FIELDS)
-        return CobotParams(**table)
+        return _construct("[cobot]", CobotParams, table, _COBOT_FIELDS)
     if "chain" in data:
         table = _table("[chain]", data["chain"])
         _reject_unknown("[chain]", table, {"name", "links", "gears"})
         links = []
         for i, link in enumerate(_tables("[chain.links]", table.get("links", []))):
-            where = f"[[chain.links]] #{i + 1}"
-            _reject_unknown(where, link, _LINK_FIELDS)
-            _require(where, link, LinkParams)
-            links.append(LinkParams(**link))
+            links.append(_construct(f"[[chain.links]] #{i + 1}", LinkParams, link, _LINK_FIELDS))
         gears = []
         for i, gear in enumerate(_tables("[chain.gears]", table.get("gears", []))):
-            where = f"[[chain.gears]] #{i + 1}"
-            _reject_unknown(where, gear, _GEAR_FIELDS)
-            _require(where, gear, GearParams)
-            gears.append(GearParams(**gear))
+            gears.append(_construct(f"[[chain.gears]] #{i + 1}", GearParams, gear, _GEAR_FIELDS))
         name = table.get("name", "chain")
         return ChainParams(tuple(links), tuple(gears), name=identifier("[chain] name", name))
     raise ValueError("parameter file must hold a [cobot] or a [chain] table, found neither")

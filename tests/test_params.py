@@ -138,6 +138,17 @@ def test_toml_round_trip_chain(tmp_path):
         ("[cobot]\nL1 = 0.3\nL3 = 0.1\n", r"unknown field 'L3' in \[cobot\] \(value 0.1\)"),
         ("[robot]\nL1 = 0.3\n", "unknown field 'robot'"),
         ("[cobot]\nL1 = -0.3\n", "L1 must be positive, got -0.3"),
+        # both in one line (the unknown field was named alone, the bad value hidden)
+        (
+            "[cobot]\nL1 = -0.3\nL3 = 0.1\n",
+            r": unknown field 'L3' in \[cobot\] \(value 0.1\), and L1 must be positive, "
+            r"got -0.3; allowed fields: \[[^\n]*\]$",
+        ),
+        (
+            "[chain]\n[[chain.links]]\nlength = 1.0\ncom = 0.5\nmass = -1.0\ninertia = 0.1\n"
+            "colour = 1\n",
+            r"unknown field 'colour' in \[\[chain.links\]\] #1 \(value 1\), and .*mass",
+        ),
         ("[cobot]\nL1 = nan\n", "L1 must be finite"),
         ("[cobot\nL1 = 0.3\n", "not valid TOML"),
         ("", "neither"),

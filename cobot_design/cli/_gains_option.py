@@ -85,17 +85,21 @@ def gains_from_file(
 
 
 def describe_robot(robot: Any) -> str:
-    """``name (hash)`` of a robot (``Table 1`` for ``None``), for messages."""
+    """A robot as a noun phrase with its hash (Table 1's for ``None``), for messages.
+
+    ``"Table 1's robot (hash)"``, ``"a 2-link robot other than Table 1's (hash)"`` or
+    ``"the N-link robot 'name' (hash)"``.
+    """
     from ..params import CobotParams
     from ..tuning.gains_file import robot_hash
 
     robot = CobotParams() if robot is None else robot
     if robot == CobotParams():
-        name = "Table 1"
+        name = "Table 1's robot"
     elif isinstance(robot, CobotParams):
-        name = "2-link, not Table 1,"
+        name = "a 2-link robot other than Table 1's"
     else:
-        name = robot.name
+        name = f"the {robot.n_links}-link robot {robot.name!r}"
     return f"{name} ({robot_hash(robot)})"
 
 
@@ -108,8 +112,8 @@ def _mismatch(gf: GainsFile, robot: Any, source: str) -> str | None:
     if len(diffs) > _SHOWN:
         shown += f"; and {len(diffs) - _SHOWN} more"
     return (
-        f"--gains-file {gf.path} was tuned for robot {describe_robot(gf.robot)}, "
-        f"this run's is {describe_robot(robot)} ({source}): {shown}"
+        f"--gains-file {gf.path} was tuned for {describe_robot(gf.robot)}, "
+        f"this run's robot is {describe_robot(robot)} ({source}): {shown}"
     )
 
 
@@ -163,7 +167,7 @@ def robot_for_gains(
             )
         if mine is not None and mine != CobotParams():
             print(
-                f"note: running the robot of --gains-file {gf.path}: {describe_robot(mine)}",
+                f"note: running the robot of --gains-file {gf.path}, {describe_robot(mine)}.",
                 file=sys.stderr,
             )
         return mine

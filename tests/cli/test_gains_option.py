@@ -30,7 +30,22 @@ def test_simulate_runs_the_co_designed_robot_of_the_file(tmp_path, capsys):
     assert main([*SIM, "--gains-file", str(gf), "--out", str(out)]) == 0
     values = _robot_of(out)
     assert values["r_r"] == 0.05 and values["m1"] == 5.0 and values["m2"] == CobotParams().m2
-    assert f"({robot_hash(CobotParams(r_r=0.05, m1=5.0))})" in capsys.readouterr().err
+    # the note is a sentence (it read "...: 2-link, not Table 1, (hash)")
+    note = f"note: running the robot of --gains-file {gf}, a 2-link robot other than "
+    note += f"Table 1's ({robot_hash(CobotParams(r_r=0.05, m1=5.0))}).\n"
+    assert note in capsys.readouterr().err
+
+
+def test_robots_are_named_as_noun_phrases():
+    from cobot_design.cli._gains_option import describe_robot
+    from cobot_design.params import example_chain
+
+    assert describe_robot(None) == f"Table 1's robot ({robot_hash(CobotParams())})"
+    other = CobotParams(m1=0.7)
+    assert describe_robot(other) == f"a 2-link robot other than Table 1's ({robot_hash(other)})"
+    chain = example_chain(3)
+    want = f"the 3-link robot {chain.name!r} ({robot_hash(chain)})"
+    assert describe_robot(chain) == want
 
 
 def test_params_that_contradict_the_tuned_ones_are_refused_naming_them(tmp_path, capsys):
@@ -58,6 +73,8 @@ def test_another_robot_is_warned_about_once_naming_both_and_a_match_is_not(tmp_p
     err = capsys.readouterr().err
     line = next(ln for ln in err.splitlines() if ln.startswith("warning:"))
     assert robot_hash(tuned_for) in line and robot_hash(CobotParams()) in line
+    assert "was tuned for a 2-link robot other than Table 1's (" in line
+    assert "this run's robot is Table 1's robot (" in line
     assert "m1 = 0.66, tuned for 0.8" in line and f"--params {other}" in line
     match = save_params(tuned_for, tmp_path / "m.toml")
     out = tmp_path / "b"
