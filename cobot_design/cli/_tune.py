@@ -31,7 +31,7 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -176,11 +176,25 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
     return None
 
 
-def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
-    """The paper's and the shipped retuned gains as design vectors, where they exist.
+#: Laws the paper has, with its gains (Sect. 3.1.1 circle, 3.1.2 ellipse): Eq. 10 (read
+#: as the toolbox does, and as printed) and the classical law (Eqs. 2-3).
+_PAPER_LAWS = {
+    "velocity-ratio": "velocity-ratio",
+    "velocity-ratio-as-printed": "velocity-ratio",
+    "classical": "classical",
+}
+_PAPER_SECTIONS = {"circle": "Sect. 3.1.1", "ellipse": "Sect. 3.1.2"}
+
+
+def _reference_candidates(cfg: Any) -> dict[str, tuple[list[float], str]]:
+    """The paper's and the shipped retuned gains as design vectors, and what each is.
 
     They are gains of the paper's 2-link layout: a chain's tuning (N > 2 links) has
-    none, nor does a controller whose gains they do not name.
+    none, nor does a controller whose gains they do not name. A variant of Eq. 10 the
+    paper does not have (e.g. without Omega, with the start-up term) is compared with
+    the paper's velocity-ratio gains under the label ``paper-gains``, not ``paper``.
+    Each entry is ``label: (x, description)``, the description naming the gains' source
+    and values and the law they run with.
     """
     from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
     from ..control.registry import get_controller
@@ -190,19 +204,28 @@ def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
         return {}
     names = get_controller(cfg.controller).gain_names
     paths = sorted({s.path for s in (*cfg.train, *cfg.held_out)} & {"circle", "ellipse"})
-    paper_table = None
-    if cfg.controller.startswith("velocity-ratio"):  # Eq. 10 and its variants
-        paper_table = PAPER_GAINS_VELOCITY_RATIO
-    elif cfg.controller == "classical":
-        paper_table = PAPER_GAINS_CLASSICAL
-    out: dict[str, list[float]] = {}
+    paper_law = _PAPER_LAWS.get(cfg.controller)
+    if paper_law is None and cfg.controller.startswith("velocity-ratio"):
+        paper_law = "velocity-ratio"  # a variant of Eq. 10: the paper's gains of Eq. 10
+    tables = {"velocity-ratio": PAPER_GAINS_VELOCITY_RATIO, "classical": PAPER_GAINS_CLASSICAL}
+    paper_table = tables.get(paper_law or "")
+    own = cfg.controller in _PAPER_LAWS
+    tuned = [v.name for v in cfg.variables if v.kind == "gain"]
+    which = (
+        "gains" if len(tuned) == len(names) else ", ".join(tuned)
+    )  # the others: as in every row
+    out: dict[str, tuple[list[float], str]] = {}
     for source in ("paper", "retuned"):
         for exp in paths:
             vec: Iterable[float] | None
             if source == "retuned":
                 vec = RETUNED_GAINS.get(exp, {}).get(cfg.controller)
+                what = f"the shipped retuned {which} of {cfg.controller} for the {exp}"
             else:
                 vec = None if paper_table is None else paper_table.get(exp)
+                what = f"the paper's {which} of {paper_law} for the {exp} ({_PAPER_SECTIONS[exp]})"
+                if not own:
+                    what += f", run with {cfg.controller} (a law the paper does not have)"
             if vec is None:
                 continue
             values = [float(v) for v in vec]
@@ -210,8 +233,31 @@ def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
                 continue
             by_name = dict(zip(names, values, strict=True))
             x = [by_name[v.name] if v.kind == "gain" else v.start for v in cfg.variables]
-            out[f"{source}:{exp}" if len(paths) > 1 else source] = x
+            label = source if source == "retuned" or own else "paper-gains"
+            label = f"{label}:{exp}" if len(paths) > 1 else label
+            out[label] = (x, what)
     return out
+
+
+def _values(problem: Any, x: Any) -> str:
+    """``name=value, ...``: every gain a design runs (fixed and default ones included)."""
+    import numpy as np
+
+    gains, params = problem.expand(np.atleast_2d(np.asarray(x, dtype=float)))
+    pairs = [*zip(problem.gain_names, gains[0].tolist(), strict=True), *params[0].items()]
+    return ", ".join(f"{k}={float(v):.4g}" for k, v in pairs)
+
+
+def _sources(job: Any, sel: Any, refs: dict[str, tuple[list[float], str]]) -> dict[str, str]:
+    """What each row of the tuning report is and the gains it runs (``sources``)."""
+    cfg, problem = job.cfg, job.problem
+    return {
+        "tuned": f"the chosen design ({sel.label} of the {cfg.method} search), law "
+        f"{sel.structure}: {_values(job.problems[sel.structure], sel.x)}",
+        "start": f"the search's start design (the [variables] start values), law "
+        f"{cfg.controller}: {_values(problem, problem.x0)}",
+        **{k: f"{what}: {_values(problem, x)}" for k, (x, what) in refs.items()},
+    }
 
 
 def _gains_file_entries(
@@ -624,7 +670,8 @@ def _check(
             engine=job.engine,
         )
         say(f"{sel.message}; reporting on the test set")
-        refs = {"start": job.problem.x0.tolist(), **_reference_candidates(cfg)}
+        ref = _reference_candidates(cfg)
+        refs = {"start": job.problem.x0.tolist(), **{k: x for k, (x, _) in ref.items()}}
         if sel.structure == cfg.controller:
             report = validate(job.problem, {"tuned": sel.x.tolist(), **refs}, engine=job.engine)
         else:
@@ -637,6 +684,7 @@ def _check(
                 sets={**chosen.sets, **rest.sets},
                 requirements=chosen.requirements,
             )
+        report = replace(report, sources=_sources(job, sel, ref))
         chosen_problem = job.problems[sel.structure]
         has_gains = any(v.kind == "gain" for v in chosen_problem.variables)
         frag = (

@@ -95,12 +95,17 @@ class ValidationReport:
         A set without scenarios is left out.
     requirements : dict
         The requirements used.
+    sources : dict of str to str
+        What each candidate is, by label: which gains, from where, run with which law
+        (e.g. ``"start"``: the search's start design); :meth:`table` prints them under
+        the rows. Empty when the caller gave none.
     """
 
     names: tuple[str, ...]
     candidates: dict[str, list[float]]
     sets: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
     requirements: dict[str, Any] = field(default_factory=dict)
+    sources: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict.
@@ -114,10 +119,14 @@ class ValidationReport:
             "candidates": self.candidates,
             "sets": self.sets,
             "requirements": self.requirements,
+            "sources": self.sources,
         }
 
     def table(self) -> str:
         """One line per candidate and set: aggregate cost and task-completed rate.
+
+        Then, for the candidates :attr:`sources` describes, one line each saying what
+        the row is (which gains, run with which law).
 
         Returns
         -------
@@ -134,6 +143,9 @@ class ValidationReport:
                     f"(objective {s['objective']:.4g}), task completed "
                     f"{s['task_completed_rate']:.0%} ({by_path})"
                 )
+        lines += [
+            f"{label:>12}: {self.sources[label]}" for label in self.sets if label in self.sources
+        ]
         return "\n".join(lines)
 
 

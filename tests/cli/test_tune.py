@@ -154,6 +154,23 @@ def test_tune_writes_every_output(tiny_run, tmp_path, capsys):
     hist = json.loads((out / "history.json").read_text())["result"]["history"]
     val = json.loads((out / "validation.json").read_text())
     assert set(val["sets"]) == {"tuned", "start", "paper", "retuned"}
+    # every row says which gains it runs (the start design's were unnamed)
+    assert set(val["sources"]) == set(val["sets"])
+    # (every gain the row runs: K12 and K22 are the law's defaults, not tuned in TINY)
+    from cobot_design.control.registry import get_controller
+
+    k12, k22 = (get_controller("velocity-ratio").gain_vector(None)[i] for i in (1, 3))
+    rest = f"K12={k12:.4g}, K21=0.005, K22={k22:.4g}"
+    assert val["sources"]["start"] == (
+        "the search's start design (the [variables] start values), law velocity-ratio: "
+        f"K11=0.0752, {rest}"
+    )
+    assert val["sources"]["paper"] == (
+        f"the paper's K11, K21 of velocity-ratio for the circle (Sect. 3.1.1): K11=0.0752, {rest}"
+    )
+    assert val["sources"]["tuned"].startswith(
+        "the chosen design (best of the cma search), law velocity-ratio: K11="
+    )
     for label, sets in val["sets"].items():
         assert set(sets) == {"train", "test"}, label  # no [validation] in TINY
         assert [r["scenario"] for r in sets["test"]["scenarios"]] == ["held_out"]
@@ -181,6 +198,42 @@ def test_tune_writes_every_output(tiny_run, tmp_path, capsys):
         ]
     )
     assert rc == 0
+
+
+def test_a_law_the_paper_lacks_gets_no_paper_row_but_the_papers_gains_named(tmp_path):
+    # the report had a "paper" row for velocity-ratio-no-omega-startup, a law the paper
+    # does not have, without saying which gains it ran
+    from cobot_design.cli._tune import _reference_candidates
+    from cobot_design.tuning.config import load_config
+
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY.replace('"velocity-ratio"', '"velocity-ratio-no-omega-startup"', 1))
+    refs = _reference_candidates(load_config(config))
+    assert "paper" not in refs and "paper-gains" in refs
+    x, what = refs["paper-gains"]
+    assert x == [0.0752, 0.005]
+    assert what == (
+        "the paper's K11, K21 of velocity-ratio for the circle (Sect. 3.1.1), run with "
+        "velocity-ratio-no-omega-startup (a law the paper does not have)"
+    )
+    config.write_text(TINY.replace('"velocity-ratio"', '"velocity-ratio-as-printed"', 1))
+    assert "paper" in _reference_candidates(load_config(config))  # Eq. 10 as printed
+
+
+def test_the_report_table_says_what_each_row_is():
+    from cobot_design.tuning.validation import ValidationReport
+
+    row = {"aggregate": 1.0, "objective": 1.0, "task_completed_rate": 1.0}
+    row["task_completed_rate_by_path"] = {"circle": 1.0}
+    rep = ValidationReport(
+        names=("K11",),
+        candidates={"start": [1.0], "other": [2.0]},
+        sets={"start": {"test": row}, "other": {"test": row}},
+        sources={"start": "the search's start design: K11=1"},
+    )
+    lines = rep.table().splitlines()
+    assert len(lines) == 3 and lines[2] == "       start: the search's start design: K11=1"
+    assert rep.to_dict()["sources"] == {"start": "the search's start design: K11=1"}
 
 
 def test_tune_refuses_an_output_folder_that_holds_a_run(tiny_run, capsys):
