@@ -23,7 +23,9 @@ the one registry of named models. Every built-in model is a :class:`Human`, the 
   pushes toward: ``f`` is scaled by ``g = min(1, max(0, d / end_fade))``, ``d`` the
   distance along the path still ahead (derivations/human_end_of_path.md, Eq. (1)), so a
   person who has reached the end stops pushing instead of pushing the arm past it. A
-  leader's aimed point is held at the end already, so every model holds the end;
+  leader's aimed point stops at the end already, so no built-in model drives the arm
+  past the end (a bias and noise remain: on ``generated:segment:12`` the biased leader
+  rests 1.7 mm from the end, the noisy pusher within 0.7 mm of it);
 - ``b``: a constant bias force; ``n_k``: white force noise of standard deviation
   ``noise_std`` per axis, drawn per sample from ``numpy.random.default_rng(seed)`` and
   held over the sample.
@@ -233,7 +235,9 @@ class HumanModel(ABC):
             so one compiled loop serves every model of the law.
         inputs : HumanInputs
             Aimed point and its velocity, end-effector position and velocity, path
-            tangent and noise.
+            tangent, noise, and the distances to an open path's end and start (a law
+            that drives the arm along the path should stop at the end, as
+            :meth:`Human.force` does).
 
         Returns
         -------
