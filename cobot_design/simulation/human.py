@@ -20,12 +20,14 @@ the one registry of named models. Every built-in model is a :class:`Human`, the 
   nearest to the end effector (the "pusher"; ``s_h`` is tracked by Newton steps at each
   sample and held in between). On an open path the push fades to zero over the last
   ``end_fade`` (m, default ``END_TOL_M``, the 5 mm of ``end_reached``) before the end it
-  pushes toward: ``f`` is scaled by ``g = min(1, max(0, d / end_fade))``, ``d`` the
-  distance along the path still ahead (derivations/human_end_of_path.md, Eq. (1)), so a
-  person who has reached the end stops pushing instead of pushing the arm past it. A
-  leader's aimed point stops at the end already, so no built-in model drives the arm
-  past the end (a bias and noise remain: on ``generated:segment:12`` the biased leader
-  rests 1.7 mm from the end, the noisy pusher within 0.7 mm of it);
+  pushes toward and turns back past it: ``f`` is scaled by
+  ``g = min(1, max(-1, d / end_fade))``, ``d`` the distance along the path still ahead,
+  negative past the end (derivations/human_end_of_path.md, Eqs. (1)-(2)). Near the end
+  the push is a spring on the end point, so a person who has brought the arm there
+  holds it instead of pushing it past. A leader's aimed point stops at the end already,
+  so every built-in model holds the end (a bias and noise remain: on
+  ``generated:segment:12`` the biased leader rests 1.7 mm from the end, the noisy
+  pusher within 0.6 mm of it);
 - ``b``: a constant bias force; ``n_k``: white force noise of standard deviation
   ``noise_std`` per axis, drawn per sample from ``numpy.random.default_rng(seed)`` and
   held over the sample.
@@ -122,11 +124,12 @@ class HumanInputs:
     noise : casadi.SX
         This sample's force noise, N (zero unless ``noise_std > 0``).
     ahead, behind : casadi.SX or None
-        Distance along an open path from the point nearest the end effector to the
-        path's end and from its start, m (``|dP/ds| (s_1 - s_h)`` and
-        ``|dP/ds| (s_h - s_0)``, derivations/human_end_of_path.md, Eq. (2)); ``None`` on
-        a closed path, which has no end. A law that drives the arm along the path
-        should stop driving it at the end (:meth:`Human.force` fades its push).
+        Distance along an open path from the end effector to the path's end and from
+        its start, m, negative beyond them (``|dP/ds| (s_1 - s_h) - (X - P) . T`` and
+        ``|dP/ds| (s_h - s_0) + (X - P) . T`` at the nearest point,
+        derivations/human_end_of_path.md, Eq. (2)); ``None`` on a closed path, which has
+        no end. A law that drives the arm along the path should stop driving it at the
+        end (:meth:`Human.force` turns its push into a hold).
     """
 
     X_h: Any
@@ -398,7 +401,8 @@ class Human(HumanModel):
         ``b``, N.
     end_fade : float
         Length before the end of an open path (the end the push points to) over which
-        the push fades to zero, m (> 0; module notes).
+        the push fades to zero, and past it over which it turns back to ``-f``, m
+        (> 0; module notes).
     """
 
     law: ClassVar[str] = "impedance"
@@ -430,12 +434,12 @@ class Human(HumanModel):
         K, D, Dh, f = p["stiffness"], p["damping"], p["hand_damping"], p["push_force"]
         X, dX = inputs.X, inputs.dX
         push = f * inputs.tangent
-        if inputs.ahead is not None:  # an open path: fade out before the end pushed to
+        if inputs.ahead is not None:  # an open path: hold the end pushed to
             import casadi as ca
 
             room = ca.if_else(f >= 0, inputs.ahead, inputs.behind)
             # derivations/human_end_of_path.md, Eq. (1)
-            push = push * ca.fmin(1.0, ca.fmax(0.0, room / p["end_fade"]))
+            push = push * ca.fmin(1.0, ca.fmax(-1.0, room / p["end_fade"]))
         return (
             K * (inputs.X_h - X)
             + D * (inputs.dX_h - dX)

@@ -763,7 +763,8 @@ class Simulator:
         v.ends = (None, None)  # distance to an open path's end and start (HumanInputs)
         if not self.curve.closed:  # derivations/human_end_of_path.md, Eq. (2)
             s0, s1, _ = self._scalars
-            v.ends = ((s1 - v.s_h) * ca.norm_2(dP_h), (v.s_h - s0) * ca.norm_2(dP_h))
+            speed, along = ca.norm_2(dP_h), ca.dot(v.X - P_h, v.tangent)
+            v.ends = ((s1 - v.s_h) * speed - along, (v.s_h - s0) * speed + along)
 
     def _reference(self, v: SimpleNamespace) -> None:
         """3. Time-indexed reference (inputs) or path-indexed along ``s_r`` (Newton)."""

@@ -94,12 +94,14 @@ def test_leader_force_is_the_impedance_law_at_an_offset():
     assert np.allclose(f, [15.9, -6.5], atol=1e-12)
 
 
-def test_push_fades_over_the_last_end_fade_before_the_end_it_points_to():
-    # derivations/human_end_of_path.md, Eq. (1): g = min(1, max(0, d / end_fade)), d the
-    # distance still ahead (behind, for a backward push); a closed path (None) has no end
+def test_near_the_end_it_points_to_the_push_is_a_spring_on_the_end_point():
+    # derivations/human_end_of_path.md, Eq. (1): g = min(1, max(-1, d / end_fade)), d the
+    # distance still ahead (behind, for a backward push), negative past the end; a closed
+    # path (None) has no end
     h = get_human("pusher", hand_damping=0.0)  # F = 0.5 N * g * (0.6, 0.8)
     full = np.array([0.3, 0.4])
-    for ahead, g in [(1.0, 1.0), (5e-3, 1.0), (2.5e-3, 0.5), (0.0, 0.0), (-1e-3, 0.0)]:
+    cases = [(1.0, 1.0), (5e-3, 1.0), (2.5e-3, 0.5), (0.0, 0.0), (-1e-3, -0.2), (-1.0, -1.0)]
+    for ahead, g in cases:
         f = _force(h, _inputs(ahead=ahead, behind=0.0))
         assert np.allclose(f, g * full, atol=1e-15), (ahead, g)
     assert np.allclose(_force(h, _inputs()), full, atol=1e-15)
@@ -110,21 +112,36 @@ def test_push_fades_over_the_last_end_fade_before_the_end_it_points_to():
         Human(end_fade=0.0)
 
 
-def test_a_pusher_stops_at_the_end_of_an_open_path():
-    # it pushed the arm on past the end (20 mm past a generated segment's end by 1.6 s
-    # with 1.5 N; metrics stop at the end, the figures showed the overshoot): now it
-    # eases off over the last end_fade and the arm comes to rest at the end
+def _past_the_end(r, path):
+    """Signed distance of each sample past the path's end along its end tangent, m."""
     from cobot_design.paths.generate import generated_curve
 
-    path = "generated:segment:12"
-    r = simulate(path, human=get_human("pusher", push_force=1.5), reference="path", t_f=1.6)
     c = generated_curve(path)
     end = np.asarray(c.P(c.s1)).ravel()
     T = np.asarray(c.dP(c.s1)).ravel() / np.linalg.norm(c.dP(c.s1))
+    return (r.X - end) @ T, np.linalg.norm(r.X[-1] - end)
+
+
+def test_a_pusher_holds_the_end_of_an_open_path():
+    # it pushed the arm on past the end (20 mm past a generated segment's end by 1.6 s
+    # with 1.5 N; metrics stop at the end, the figures showed the overshoot): now it
+    # eases off over the last end_fade and the arm comes to rest at the end
+    path = "generated:segment:12"
+    r = simulate(path, human=get_human("pusher", push_force=1.5), reference="path", t_f=1.6)
+    past, rest = _past_the_end(r, path)
     assert r.metrics["end_reached"] and r.metrics["end_reached_time_s"] < 1.2
-    past = (r.X - end) @ T  # signed distance past the end along the end tangent, m
-    assert past.max() < 2e-4 and np.linalg.norm(r.X[-1] - end) < 1e-3
-    assert np.abs(r.F[-1]).max() < 0.05  # the push is off: only hand damping is left
+    assert past.max() < 2e-4 and rest < 1e-3
+    assert np.abs(r.F[-1]).max() < 0.05  # at rest: the push is off, the hand still
+
+
+def test_a_lightly_damped_pusher_that_overshoots_is_pulled_back_to_the_end():
+    # with 5 N s/m of hand damping the 0.5 N pusher arrives at 0.1 m/s and overshoots;
+    # past the end the push turns back (Eq. (1), d < 0): 3.7 mm past, then held within
+    # 0.4 mm (a push that only faded let it coast on, 5.8 mm; the unstopped push: 66 mm)
+    path = "generated:segment:12"
+    h = get_human("pusher", hand_damping=5.0)
+    past, rest = _past_the_end(simulate(path, human=h, reference="path", t_f=1.5), path)
+    assert 1e-3 < past.max() < 5e-3 and rest < 1e-3
 
 
 def test_parameter_vector_is_named_and_in_graph_order():
