@@ -194,7 +194,7 @@ def _reference_candidates(cfg: Any) -> dict[str, tuple[list[float], str]]:
     paper does not have (e.g. without Omega, with the start-up term) is compared with
     the paper's velocity-ratio gains under the label ``paper-gains``, not ``paper``.
     Each entry is ``label: (x, description)``, the description naming the gains' source
-    and values and the law they run with.
+    and the law they run with (:func:`_sources` adds the values).
     """
     from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
     from ..control.registry import get_controller
@@ -211,9 +211,8 @@ def _reference_candidates(cfg: Any) -> dict[str, tuple[list[float], str]]:
     paper_table = tables.get(paper_law or "")
     own = cfg.controller in _PAPER_LAWS
     tuned = [v.name for v in cfg.variables if v.kind == "gain"]
-    which = (
-        "gains" if len(tuned) == len(names) else ", ".join(tuned)
-    )  # the others: as in every row
+    # the gains a reference sets: the tuned ones (the others are as in every row)
+    which = "gains" if len(tuned) == len(names) else ", ".join(tuned)
     out: dict[str, tuple[list[float], str]] = {}
     for source in ("paper", "retuned"):
         for exp in paths:
