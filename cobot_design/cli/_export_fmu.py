@@ -74,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_sample_period_argument(p, "sample period, s (default 1e-3)")
     add_reference_arguments(p)
     _add_controller_options(p)
-    h = p.add_argument_group("plant")
+    h = p.add_argument_group("human (the plant's; give the controller the same)")
     add_human_argument(h)
     add_seed_argument(h)
     p.set_defaults(func=run)
@@ -108,8 +108,6 @@ def run(args: argparse.Namespace) -> int:
     plant = args.kind == "plant"
     if plant and (args.controller is not None or args.gain):
         raise CLIError("--controller and --gain apply to the controller FMU, not to 'plant'")
-    if not plant and (args.human is not None or args.seed is not None):
-        raise CLIError("--human and --seed apply to the plant FMU, not to 'controller'")
     if args.force_robot and (plant or args.gains_file is None):
         raise CLIError("--force-robot applies to the controller FMU with --gains-file")
     # the controller FMU is an artefact for one robot: gains tuned for another are
@@ -155,12 +153,12 @@ def _export(
     from ..deploy.fmu import export_controller_fmu, export_plant_fmu
 
     with OutputDir(args.out, "export-fmu") as stage:
-        if plant:
-            human: Any = args.human
-            if args.seed is not None:
-                from ..simulation.human import get_human
+        human: Any = args.human
+        if args.seed is not None:
+            from ..simulation.human import get_human
 
-                human = get_human(settings.human if human is None else human, seed=args.seed)
+            human = get_human(settings.human if human is None else human, seed=args.seed)
+        if plant:
             kw = {} if args.name is None else {"name": args.name}
             out = export_plant_fmu(stage.stage, path, human, **kw, **common)
         else:
@@ -169,6 +167,7 @@ def _export(
                 controller,
                 gains=gains or None,
                 path=path,
+                human=human,
                 name=args.name,
                 **common,
             )

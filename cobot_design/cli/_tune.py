@@ -30,14 +30,15 @@ import os
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._io import atomic_write, atomic_write_text, read_json_file
 from ._names import TUNING_METHODS
 from ._output import OutputDir, output_lock
+from ._tune_rows import reference_candidates, row_sources
 
 if TYPE_CHECKING:  # the tuning package is imported by the command only, when it runs
     from ..tuning import Engine, TuningProblem, TuningResult
@@ -176,44 +177,6 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
     return None
 
 
-def _reference_candidates(cfg: Any) -> dict[str, list[float]]:
-    """The paper's and the shipped retuned gains as design vectors, where they exist.
-
-    They are gains of the paper's 2-link layout: a chain's tuning (N > 2 links) has
-    none, nor does a controller whose gains they do not name.
-    """
-    from ..control import PAPER_GAINS_CLASSICAL, PAPER_GAINS_VELOCITY_RATIO
-    from ..control.registry import get_controller
-    from ..experiments.gains import RETUNED_GAINS
-
-    if (cfg.train.links | cfg.held_out.links) != {2}:
-        return {}
-    names = get_controller(cfg.controller).gain_names
-    paths = sorted({s.path for s in (*cfg.train, *cfg.held_out)} & {"circle", "ellipse"})
-    paper_table = None
-    if cfg.controller.startswith("velocity-ratio"):  # Eq. 10 and its variants
-        paper_table = PAPER_GAINS_VELOCITY_RATIO
-    elif cfg.controller == "classical":
-        paper_table = PAPER_GAINS_CLASSICAL
-    out: dict[str, list[float]] = {}
-    for source in ("paper", "retuned"):
-        for exp in paths:
-            vec: Iterable[float] | None
-            if source == "retuned":
-                vec = RETUNED_GAINS.get(exp, {}).get(cfg.controller)
-            else:
-                vec = None if paper_table is None else paper_table.get(exp)
-            if vec is None:
-                continue
-            values = [float(v) for v in vec]
-            if len(values) != len(names):
-                continue
-            by_name = dict(zip(names, values, strict=True))
-            x = [by_name[v.name] if v.kind == "gain" else v.start for v in cfg.variables]
-            out[f"{source}:{exp}" if len(paths) > 1 else source] = x
-    return out
-
-
 def _gains_file_entries(
     cfg: TuneConfig,
     problem: TuningProblem,
@@ -251,7 +214,7 @@ def _check_before_search(cfg: TuneConfig, problem: TuningProblem) -> None:
         gains_file_data(problem.controller, gains, n_links, **entries)
     except ValueError as exc:
         raise ValueError(f"{cfg.source}: the gains file could not be written: {exc}") from None
-    _reference_candidates(cfg)
+    reference_candidates(cfg)
 
 
 def _bar(total: int, initial: int, enabled: bool):
@@ -624,7 +587,8 @@ def _check(
             engine=job.engine,
         )
         say(f"{sel.message}; reporting on the test set")
-        refs = {"start": job.problem.x0.tolist(), **_reference_candidates(cfg)}
+        ref = reference_candidates(cfg)
+        refs = {"start": job.problem.x0.tolist(), **{k: x for k, (x, _) in ref.items()}}
         if sel.structure == cfg.controller:
             report = validate(job.problem, {"tuned": sel.x.tolist(), **refs}, engine=job.engine)
         else:
@@ -637,6 +601,7 @@ def _check(
                 sets={**chosen.sets, **rest.sets},
                 requirements=chosen.requirements,
             )
+        report = replace(report, sources=row_sources(job, sel, ref))
         chosen_problem = job.problems[sel.structure]
         has_gains = any(v.kind == "gain" for v in chosen_problem.variables)
         frag = (

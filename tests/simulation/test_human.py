@@ -94,13 +94,63 @@ def test_leader_force_is_the_impedance_law_at_an_offset():
     assert np.allclose(f, [15.9, -6.5], atol=1e-12)
 
 
+def test_near_the_end_it_points_to_the_push_is_a_spring_on_the_end_point():
+    # derivations/human_end_of_path.md, Eq. (1): g = min(1, max(-1, d / end_fade)), d the
+    # distance still ahead (behind, for a backward push), negative past the end; a closed
+    # path (None) has no end
+    h = get_human("pusher", hand_damping=0.0)  # F = 0.5 N * g * (0.6, 0.8)
+    full = np.array([0.3, 0.4])
+    cases = [(1.0, 1.0), (5e-3, 1.0), (2.5e-3, 0.5), (0.0, 0.0), (-1e-3, -0.2), (-1.0, -1.0)]
+    for ahead, g in cases:
+        f = _force(h, _inputs(ahead=ahead, behind=0.0))
+        assert np.allclose(f, g * full, atol=1e-15), (ahead, g)
+    assert np.allclose(_force(h, _inputs()), full, atol=1e-15)
+    back = h.with_(push_force=-0.5, end_fade=0.01)
+    assert np.allclose(_force(back, _inputs(ahead=0.0, behind=2.5e-3)), -0.25 * full)
+    assert np.allclose(_force(back, _inputs(ahead=2.5e-3, behind=1.0)), -full)
+    with pytest.raises(ValueError, match="human end_fade must be positive"):
+        Human(end_fade=0.0)
+
+
+def _past_the_end(r, path):
+    """Signed distance of each sample past the path's end along its end tangent, m."""
+    from cobot_design.paths.generate import generated_curve
+
+    c = generated_curve(path)
+    end = np.asarray(c.P(c.s1)).ravel()
+    T = np.asarray(c.dP(c.s1)).ravel() / np.linalg.norm(c.dP(c.s1))
+    return (r.X - end) @ T, np.linalg.norm(r.X[-1] - end)
+
+
+def test_a_pusher_holds_the_end_of_an_open_path():
+    # it pushed the arm on past the end (20 mm past a generated segment's end by 1.6 s
+    # with 1.5 N; metrics stop at the end, the figures showed the overshoot): now it
+    # eases off over the last end_fade and the arm comes to rest at the end
+    path = "generated:segment:12"
+    r = simulate(path, human=get_human("pusher", push_force=1.5), reference="path", t_f=1.6)
+    past, rest = _past_the_end(r, path)
+    assert r.metrics["end_reached"] and r.metrics["end_reached_time_s"] < 1.2
+    assert past.max() < 2e-4 and rest < 1e-3
+    assert np.abs(r.F[-1]).max() < 0.05  # at rest: the push is off, the hand still
+
+
+def test_a_lightly_damped_pusher_that_overshoots_is_pulled_back_to_the_end():
+    # with 5 N s/m of hand damping the 0.5 N pusher arrives at 0.1 m/s and overshoots;
+    # past the end the push turns back (Eq. (1), d < 0): 3.7 mm past, then held within
+    # 0.4 mm (a push that only faded let it coast on, 5.8 mm; the unstopped push: 66 mm)
+    path = "generated:segment:12"
+    h = get_human("pusher", hand_damping=5.0)
+    past, rest = _past_the_end(simulate(path, human=h, reference="path", t_f=1.5), path)
+    assert 1e-3 < past.max() < 5e-3 and rest < 1e-3
+
+
 def test_parameter_vector_is_named_and_in_graph_order():
     h = Human(stiffness=1.0, damping=2.0, hand_damping=3.0, push_force=4.0, bias=(5, 6))
-    h = h.with_(pace=7.0, noise_std=8.0)
-    assert h.vector().tolist() == [1, 2, 3, 4, 5, 6, 7, 8]
+    h = h.with_(end_fade=6.5, pace=7.0, noise_std=8.0)
+    assert h.vector().tolist() == [1, 2, 3, 4, 5, 6, 6.5, 7, 8]
     p = Human.unpack(h.vector())
     assert p["stiffness"] == 1 and list(p["bias"]) == [5, 6] and p["pace"] == 7
-    assert p["noise_std"] == 8 and Human.n_params() == 8
+    assert p["end_fade"] == 6.5 and p["noise_std"] == 8 and Human.n_params() == 9
 
 
 def test_description_round_trips_and_bad_overrides_are_named():
