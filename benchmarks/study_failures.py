@@ -2,7 +2,7 @@
 
     python benchmarks/study_failures.py [--n 120] [--seed 7] [--segments]
         [--controller C] [--gains K11,K12,K21,K22] [--extra-time S] [--plot DIR]
-        [--json out.json] [--no-trace]
+        [--json out.json] [--no-trace] [--steady-durations]
 
 Draws the tasks of ``benchmarks/bench_generalisation.py`` (same generator, any seed: use
 one other than the official 20261224 while developing), runs one gain set on all of
@@ -20,7 +20,9 @@ Prints one line per failing task and the counts by class, path family, human mod
 reference, encoder, and by the stall index ``kappa`` at the path's start (Eq. (S4) of
 derivations/velocity_ratio_startup.md: how much of a push along the path the
 motor-stopped gear lets through). ``--extra-time`` re-runs each failure that many seconds
-longer and counts those that then complete; ``--plot`` writes a PNG per failing run
+longer and counts those that then complete; ``--steady-durations`` runs the tasks with
+the durations of the steady traversal only (before the start-up allowance of
+``paths.generate.traversal_duration``); ``--plot`` writes a PNG per failing run
 (progress, path error, motor speed, joint velocities against time). What the study found
 is in section 5 of that derivation.
 """
@@ -43,7 +45,7 @@ from bench_generalisation import score, unseen_tasks  # noqa: E402
 from cobot_design.control.defaults import RECOMMENDED_CONTROLLER  # noqa: E402
 from cobot_design.control.registry import get_controller  # noqa: E402
 from cobot_design.simulation import simulate  # noqa: E402
-from cobot_design.tuning import get_engine  # noqa: E402
+from cobot_design.tuning import ScenarioSet, get_engine  # noqa: E402
 
 STALL_PROGRESS = 0.05
 MAX_ERR_MM = 20.0
@@ -90,22 +92,33 @@ def stall_index(sc) -> float:
 
     The cosine of the angle between the path's tangent and the end-effector direction
     ``J n`` that the gear admits with the motor at rest: the fraction of a push along the
-    path that moves the arm before the motor turns.
+    path that moves the arm before the motor turns
+    (:func:`cobot_design.paths.generate.start_stall_index`, for the task's robot).
     """
-    from cobot_design.model.numeric import NumericModel
-    from cobot_design.paths.generate import generated_path
-    from cobot_design.paths.ik import inverse_kinematics
+    from cobot_design.paths.generate import start_stall_index
 
-    gp = generated_path(sc.path)
-    robot = sc.robot()
-    model = NumericModel(robot)
-    q0 = np.asarray(inverse_kinematics(gp.points[0], robot)[0], dtype=float)
-    A, S = model.gear_matrix()
-    alpha = np.linalg.solve(S, A)[0]
-    n = np.array([alpha[1], -alpha[0]])
-    Jn = model.jacobian(q0) @ n
-    T = gp.points[1] - gp.points[0]
-    return float(abs(Jn @ T) / (np.linalg.norm(Jn) * np.linalg.norm(T)))
+    return start_stall_index(sc.path, sc.robot())
+
+
+def steady_durations(tasks: ScenarioSet) -> ScenarioSet:
+    """The tasks with the durations of the steady traversal only (no start allowance).
+
+    ``traversal_duration(..., start=False)``: the durations before the start-up
+    allowance of section 6 of the derivation, for the old-against-new comparison.
+    """
+    from dataclasses import replace
+
+    from cobot_design.paths.generate import generated_path, traversal_duration
+
+    return ScenarioSet(
+        replace(
+            sc,
+            t_f=traversal_duration(
+                generated_path(sc.path), sc.make_human(), start=False, robot=sc.robot()
+            ),
+        )
+        for sc in tasks
+    )
 
 
 def describe(sc) -> dict:
@@ -163,6 +176,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--no-trace", action="store_true", help="do not re-run failures")
     ap.add_argument(
+        "--steady-durations",
+        action="store_true",
+        help="durations without the start-up allowance (traversal_duration(start=False))",
+    )
+    ap.add_argument(
         "--extra-time",
         type=float,
         default=0.0,
@@ -177,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.segments
         else unseen_tasks(args.n, args.seed)
     )
+    if args.steady_durations:
+        tasks = steady_durations(tasks)
     engine = get_engine("threads")
     try:
         s = score(args.controller, gains, tasks, engine)

@@ -1,3 +1,4 @@
+import math
 import os
 import subprocess
 import sys
@@ -10,14 +11,19 @@ from cobot_design.paths.generate import (
     DEFAULT_MARGIN,
     FAMILIES,
     NOMINAL_SPEED,
+    STALL_INDEX_FLOOR,
+    START_TIME_CONSTANT,
     generate_path,
     generated_curve,
     generated_path,
     human_speed,
     make_spec,
     parse_spec,
+    start_allowance,
+    start_stall_index,
     traversal_duration,
 )
+from cobot_design.paths.ik import inverse_kinematics
 from cobot_design.paths.ik_chain import chain_joint_path, chain_workspace, check_chain_workspace
 from cobot_design.paths.reference import check_workspace, joint_path, radius_extremes
 from cobot_design.simulation.human import HUMANS, get_human
@@ -151,7 +157,8 @@ def test_a_leader_completes_a_few_generated_paths():
     for spec in ("generated:segment:1", "generated:loop:0"):
         gp = generated_path(spec)
         t_f = traversal_duration(gp, HUMANS["leader"])
-        assert t_f == pytest.approx(1.25 * gp.length / NOMINAL_SPEED) and t_f < 12
+        assert t_f == pytest.approx(1.25 * (gp.length / NOMINAL_SPEED + start_allowance(gp)))
+        assert t_f < 18
         r = _simulate(spec, "leader", "time", t_f)
         assert r.status == "ok" and r.task_completed(), (spec, r.summary())
         # the leader reaches the end near the nominal time, not before 90 % of it
@@ -166,9 +173,15 @@ def test_durations_follow_the_human_model():
     assert human_speed(HUMANS["pusher"]) == pytest.approx(0.5 / 30.0)
     assert human_speed(get_human("pusher", push_force=1.0)) == pytest.approx(1.0 / 30.0)
     assert human_speed(HUMANS["none"]) == 0.0
-    assert traversal_duration(gp, HUMANS["pusher"]) == pytest.approx(1.25 * L * 30.0 / 0.5)
+    t_start = start_allowance(gp)
+    assert traversal_duration(gp, HUMANS["pusher"]) == pytest.approx(
+        1.25 * (L * 30.0 / 0.5 + t_start)
+    )
+    assert traversal_duration(gp, HUMANS["pusher"], start=False) == pytest.approx(
+        1.25 * L * 30.0 / 0.5
+    )
     assert traversal_duration(gp, HUMANS["slow-leader"]) == pytest.approx(
-        1.25 * L / (0.8 * NOMINAL_SPEED)
+        1.25 * (L / (0.8 * NOMINAL_SPEED) + t_start)
     )
     # a human that does not move the robot: the nominal time (it cannot finish anyway)
     assert traversal_duration(gp, HUMANS["none"]) == pytest.approx(1.25 * gp.nominal_time)
@@ -185,6 +198,40 @@ def test_a_pusher_finishes_in_the_sized_duration():
     r = _simulate(spec, human, "path", traversal_duration(gp, human))
     assert r.task_completed(), r.summary()
     assert r.metrics["end_reached_time_s"] == pytest.approx(t_pred, rel=0.1)
+
+
+def test_the_start_allowance_follows_the_stall_index():
+    # Eq. (S12) of derivations/velocity_ratio_startup.md: 2 tau ln(1 / kappa), kappa of
+    # the start pose (Eq. S4), floored; a start along the admitted motion needs none
+    along, across = "generated:segment:0", "generated:segment:9"
+    k_along, k_across = start_stall_index(along), start_stall_index(across)
+    assert 0.9 < k_along <= 1 and k_across < 0.05
+    assert start_allowance(along) == pytest.approx(2 * START_TIME_CONSTANT * math.log(1 / k_along))
+    assert start_allowance(across) == pytest.approx(
+        2 * START_TIME_CONSTANT * math.log(1 / k_across)
+    )
+    assert start_allowance(across) > 10 * start_allowance(along)
+    assert start_allowance(across, tau=0.5) == pytest.approx(0.5 * start_allowance(across))
+    # the stall index is the cosine between the tangent and J n (n: gear's null direction)
+    from cobot_design.model.numeric import NumericModel
+    from cobot_design.params import CobotParams
+
+    gp = generated_path(across)
+    model = NumericModel(CobotParams())
+    q0 = inverse_kinematics(gp.points[0], CobotParams())[0]
+    A, S = model.gear_matrix()
+    alpha = np.linalg.solve(S, A)[0]
+    Jn = model.jacobian(q0) @ np.array([alpha[1], -alpha[0]])
+    T = gp.points[1] - gp.points[0]
+    assert k_across == pytest.approx(abs(Jn @ T) / np.linalg.norm(Jn) / np.linalg.norm(T))
+    # no closed-form start pose for a chain: the largest allowance
+    chain = "generated:segment:0:links=3"
+    assert math.isnan(start_stall_index(chain))
+    assert start_allowance(chain) == pytest.approx(
+        2 * START_TIME_CONSTANT * math.log(1 / STALL_INDEX_FLOOR)
+    )
+    with pytest.raises(ValueError, match="tau"):
+        start_allowance(along, tau=0.0)
 
 
 def test_threads_resolve_new_specs_at_once():
