@@ -19,8 +19,9 @@ sample ``t_k = k T_s`` one step does, in this order:
 3. **reference**: time-indexed (the paper's: ``X_d(t)``, ``q_d(t)`` tabulated on the
    sample grid by :class:`~cobot_design.paths.reference.JointPath`) or path-indexed
    (``X_d = P(s_r)``, ``dX_d = P'(s_r) ds_r/dt`` with
-   ``ds_r/dt = P' . (J \hat{\dot q}) / |P'|^2`` and ``q_d(s_r)``, ``dq_d/ds`` linearly
-   interpolated from the joint path's dense tables);
+   ``ds_r/dt = max(P' . (J \hat{\dot q}) / |P'|^2, 0)``, the forward part of the measured
+   motion (derivations/velocity_ratio_startup.md, Eq. S13), and ``q_d(s_r)``, ``dq_d/ds``
+   linearly interpolated from the joint path's dense tables);
 4. **control**: the controller's CasADi law (:class:`~cobot_design.control.Controller`)
    gives ``w_s_cmd``, clipped to the motor's speed limit and held over the sample (no
    computation delay: the command computed from the sample at ``t_k`` acts from ``t_k``);
@@ -773,7 +774,9 @@ class Simulator:
         P_r, dP_r, ddP_r = self._curve_eval(v.s_r)
         v.P_r_next = ca.vertcat(P_r, dP_r, ddP_r)
         V_m = v.jac(v.q_meas, v.p) @ v.dq_meas
-        sdot = ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300)
+        # the forward part of the measured motion: a task runs from the path's start to
+        # its end (derivations/velocity_ratio_startup.md, Eq. S13)
+        sdot = ca.fmax(ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300), 0.0)
         q_tab, dq_tab = self._path_reference(v.s_r, v.c)
         v.X_d, v.dX_d, v.q_d, v.dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
 

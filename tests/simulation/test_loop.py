@@ -272,3 +272,39 @@ def test_controller_and_plant_halves_make_the_step(path, reference, links, human
     # every block of the state belongs to exactly one half
     assert sim.xp.size + sim.xc.size == sim.z.size
     np.testing.assert_array_equal(sim.join_state(*sim.split_state(z0)), z0)
+
+
+def test_a_path_indexed_reference_moves_forward_only():
+    # derivations/velocity_ratio_startup.md, Eq. (S13): ds_r/dt is the forward part of the
+    # measured motion. A leader on a loop whose start is nearly across the motion the
+    # motor-stopped gear admits (a task of the development seed 7 of
+    # benchmarks/bench_generalisation.py): with the signed ds_r/dt the law took the force
+    # across the path for the direction and drove the arm round backwards (progress
+    # -0.073 after 2 s); with the forward part it starts forward
+    from cobot_design.tuning import Scenario
+
+    sc = Scenario(
+        "u94",
+        "generated:loop:966028",
+        human="noisy-leader",
+        human_params={
+            "damping": 38.458802953106655,
+            "noise_std": 0.40085037267116097,
+            "pace": 1.3145115677946275,
+            "stiffness": 429.85874217213075,
+        },
+        sensing={"counts_per_rev": 16384, "cutoff_hz": 30.0},
+        reference="path",
+        params={
+            "b1": 0.0010940311907403188,
+            "b2": 0.0009405446405258333,
+            "m1": 0.7004726327622983,
+            "m2": 0.4228869793322515,
+        },
+        seed=1889241,
+        t_f=2.0,
+    )
+    r = simulate(controller="velocity-ratio-no-omega-startup", **sc.simulate_kwargs())
+    progress = np.asarray(r.progress)
+    assert r.status == "ok"
+    assert progress.min() > -0.005 and progress[-1] > 0.01, (progress.min(), progress[-1])
