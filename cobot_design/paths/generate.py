@@ -41,11 +41,15 @@ path and one every loop (a spline table is run-time data,
 a human with stiffness leads at ``pace`` times that speed; a pusher (no stiffness)
 settles where its push balances its damping, ``v = (f + D pace v_nom) / (D + D_h)``
 (the force law of :mod:`cobot_design.simulation.human` along the path, the robot's own
-friction neglected); the duration is the length at this speed times a slack of 1.25.
-Measured (Table 1's robot, prototype sensing, the velocity-ratio law with the shipped
-and the paper's circle gains, 50 paths of each family): the 225 pusher runs that
-completed reached the end at 0.73 to 1.24 times the predicted time (median 0.98), the
-406 leader runs at 0.73 to 1.20 times the nominal one (median 0.98).
+friction neglected). Measured (Table 1's robot, prototype sensing, the velocity-ratio law
+with the shipped and the paper's circle gains, 50 paths of each family): the 225 pusher
+runs that completed reached the end at 0.73 to 1.24 times the length over that speed
+(median 0.98), the 406 leader runs at 0.73 to 1.20 times the nominal time (median 0.98).
+The arm starts from rest, where the motor-stopped gear lets a push through only in
+proportion to the path's stall index ``kappa`` at its start (:func:`start_stall_index`):
+:func:`start_allowance` adds the start-up time ``2 tau ln(1 / kappa)``
+(``derivations/velocity_ratio_startup.md``, Eq. (S12)), and the duration is the length
+over the human's speed plus that allowance, times a slack of 1.25.
 
 **Specs.** A generated path is named by plain data, a string
 ``"generated:<family>:<seed>[:key=value...]"`` with options ``links`` (the robot: 2,
