@@ -1,6 +1,14 @@
 """Reference paths: the paper's presets (Eqs. 11, 12), curves, generated paths and IK."""
 
-from .generate import FAMILIES, generate_path, generated_curve, make_spec, traversal_duration
+from .generate import (
+    FAMILIES,
+    generate_path,
+    generated_curve,
+    make_spec,
+    start_allowance,
+    start_stall_index,
+    traversal_duration,
+)
 from .ik import Elbow, inverse_kinematics, unwrap_to
 from .presets import PAPER_EXPERIMENTS, PaperExperiment, circle, ellipse, get_experiment
 
@@ -17,5 +25,7 @@ __all__ = [
     "generate_path",
     "generated_curve",
     "make_spec",
+    "start_allowance",
+    "start_stall_index",
     "traversal_duration",
 ]
