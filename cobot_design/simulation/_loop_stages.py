@@ -226,7 +226,9 @@ class StepStages:
         P_r, dP_r, ddP_r = self._curve_eval(v.s_r)
         v.P_r_next = ca.vertcat(P_r, dP_r, ddP_r)
         V_m = v.jac(v.q_meas, v.p) @ v.dq_meas
-        sdot = ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300)
+        # the forward part of the measured motion: a task runs from the path's start to
+        # its end (derivations/velocity_ratio_startup.md, Eq. S13)
+        sdot = ca.fmax(ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300), 0.0)
         q_tab, dq_tab = self._path_reference(v.s_r, v.c)
         v.X_d, v.dX_d, v.q_d, v.dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
 

@@ -19,8 +19,9 @@ sample ``t_k = k T_s`` one step does, in this order:
 3. **reference**: time-indexed (the paper's: ``X_d(t)``, ``q_d(t)`` tabulated on the
    sample grid by :class:`~cobot_design.paths.reference.JointPath`) or path-indexed
    (``X_d = P(s_r)``, ``dX_d = P'(s_r) ds_r/dt`` with
-   ``ds_r/dt = P' . (J \hat{\dot q}) / |P'|^2`` and ``q_d(s_r)``, ``dq_d/ds`` linearly
-   interpolated from the joint path's dense tables);
+   ``ds_r/dt = max(P' . (J \hat{\dot q}) / |P'|^2, 0)``, the forward part of the measured
+   motion (derivations/velocity_ratio_startup.md, Eq. S13), and ``q_d(s_r)``, ``dq_d/ds``
+   linearly interpolated from the joint path's dense tables);
 4. **control**: the controller's CasADi law (:class:`~cobot_design.control.Controller`)
    gives ``w_s_cmd``, clipped to the motor's speed limit and held over the sample (no
    computation delay: the command computed from the sample at ``t_k`` acts from ``t_k``);
