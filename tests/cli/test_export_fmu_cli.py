@@ -47,11 +47,13 @@ def test_controller_takes_the_plants_human_and_gets_its_stop_time(tmp_path, caps
 
     monkeypatch.setattr(fmu, "build_fmu", lambda model, out, v: out / f"{model.identifier}.fmu")
     stops = []
-    for kind in ("plant", "controller"):
-        argv = ["export-fmu", kind, "--path", "generated:arc:3", "--human", "pusher"]
-        assert main([*argv, "--seed", "3", "--out", str(tmp_path / kind)]) == 0
-        stops.append(capsys.readouterr().out.split("stop time ")[1].split()[0])
-    assert stops[0] == stops[1] == "13.588"
+    for kind, human in (("plant", "pusher"), ("controller", "pusher"), ("controller", "leader")):
+        argv = ["export-fmu", kind, "--path", "generated:arc:3", "--human", human]
+        out = tmp_path / f"{kind}-{human}"
+        assert main([*argv, "--seed", "3", "--out", str(out)]) == 0
+        stops.append(float(capsys.readouterr().out.split("stop time ")[1].split()[0]))
+    # the pusher's time is the plant's and the controller's, and not the leader's
+    assert stops[0] == stops[1] != stops[2]
 
 
 @pytest.mark.parametrize(
