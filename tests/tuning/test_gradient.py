@@ -306,3 +306,19 @@ def test_a_full_disk_while_building_the_sensitivities_names_the_library(monkeypa
         sens._verified(b"", "cc", [], tmp_path, "sens_x.so")
     assert info.value.filename == str(tmp_path / "sens_x.so")
     assert info.value.errno == errno.EFBIG
+
+
+def test_a_run_that_starts_exactly_on_the_path_has_a_finite_gradient():
+    # generated:arc:3118 starts with the arm exactly on the path: the derivative of the
+    # path error |X - P_h| was 0/0 from the first samples on, NaN for every gain (5 of the
+    # shipped example's 36 training scenarios), which made `tune` stop at its profiles
+    ctrl = "velocity-ratio-no-omega-startup"
+    g0 = np.asarray(get_controller(ctrl).gain_vector(None), dtype=float)
+    variables = tuple(
+        DesignVariable(n, v / 10, v * 10, v)
+        for n, v in zip(get_controller(ctrl).gain_names, g0, strict=True)
+    )
+    scen = Scenario("a", "generated:arc:3118", human="leader", sensing="ideal", t_f=0.3)
+    r = scenario_gradient(scen, ctrl, g0, variables, g0, COST, "forward")
+    assert r["n_done"] == r["n"]
+    assert np.all(np.isfinite(r["dcost"])) and np.any(r["dcost"] != 0)
