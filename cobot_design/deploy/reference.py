@@ -37,14 +37,17 @@ compiles to C:
      tables ``q_grid`` and ``dq_grid`` instead (cheaper, 1e-12 rad away from a
      boundary touch but 6e-5 rad next to the kink of ``q_d`` there);
 
-4. ``dq_d = (q_d(u + h) - q_d(u - h)) / (2 h) ds/dt``, the central difference of
-   :class:`JointPath` with ``h = 1e-6 (s_1 - s_0)`` (one-sided at the ends of an open
-   curve); the Hermite table's own derivative for ``chain_ik="table"``.
+4. ``dq_d``, as :class:`JointPath` computes it: for N = 2 the closed form
+   ``J^-1 dX_d`` (``derivations/ik_rate.md``) where ``1 - |c2| >=``
+   :data:`~cobot_design.paths.reference.RATE_MARGIN`, else (within about ``h`` of a
+   boundary touch) and for N > 2 ``(q_d(u + h) - q_d(u - h)) / (2 h) ds/dt``, the central
+   difference with ``h = 1e-6 (s_1 - s_0)`` (one-sided at the ends of an open curve);
+   the Hermite table's own derivative for ``chain_ik="table"``.
 
-The board's reference then differs from the simulator's by round-off, amplified by the
-central difference: ``q_d`` by <= 3e-12 rad, ``dq_d`` by <= 5e-11 rad/s (N = 2), and for
-the chain by up to 3e-7 rad/s at the sample on the stretched-arm touch, where the
-projection is ill-conditioned (``tests/deploy/test_reference.py``).
+The board's reference then differs from the simulator's by round-off: ``q_d`` by
+<= 3e-12 rad, ``dq_d`` by <= 5e-11 rad/s (N = 2), and for the chain, whose central
+difference amplifies it, by up to 3e-7 rad/s at the sample on the stretched-arm touch,
+where the projection is ill-conditioned (``tests/deploy/test_reference.py``).
 
 Units: m, rad, s; ``s`` is the curve's parameter.
 """
@@ -59,7 +62,7 @@ import numpy as np
 
 from ..paths.ik import link_lengths
 from ..paths.ik_chain import ChainJointPath
-from ..paths.reference import JointPath
+from ..paths.reference import RATE_MARGIN, JointPath
 
 __all__ = [
     "ChainIK",
@@ -180,7 +183,8 @@ def _ik2(jp: JointPath, X: ca.SX, elbow: ca.SX | float) -> ca.SX:
     c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
     c2 = ca.fmin(ca.fmax(c2, -1.0), 1.0)
     q2 = elbow * ca.acos(c2)
-    q1 = ca.atan2(y, x) - ca.atan2(L2 * ca.sin(q2), L1 + L2 * ca.cos(q2))
+    s2 = elbow * ca.sqrt((1.0 - c2) * (1.0 + c2))  # sin q2 (cos q2 = c2)
+    q1 = ca.atan2(y, x) - ca.atan2(L2 * s2, L1 + L2 * c2)
     two_pi = 2.0 * np.pi
     q1 = (
         q1
@@ -188,6 +192,21 @@ def _ik2(jp: JointPath, X: ca.SX, elbow: ca.SX | float) -> ca.SX:
         + two_pi * ca.if_else(q1 <= -np.pi, 1.0, 0.0)
     )
     return ca.vertcat(q1, q2)
+
+
+def _ik2_rate(jp: JointPath, X: ca.SX, dX: ca.SX, elbow: ca.SX | float) -> tuple[ca.SX, ca.SX]:
+    """:func:`~cobot_design.paths.ik.inverse_kinematics_rate` of one point: ``dq``, margin.
+
+    The closed-form ``J^-1 dX`` of ``derivations/ik_rate.md`` (Eqs. (1), (2)), the same
+    operations; ``margin = 1 - |c2|``.
+    """
+    L1, L2 = link_lengths(jp.params)
+    x, y, dx, dy = X[0], X[1], dX[0], dX[1]
+    r2 = x * x + y * y
+    c2 = (r2 - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
+    dq2 = -elbow * (x * dx + y * dy) / (L1 * L2 * ca.sqrt(1.0 - c2 * c2))
+    dq1 = (x * dy - y * dx - L2 * (L2 + L1 * c2) * dq2) / r2
+    return ca.vertcat(dq1, dq2), 1.0 - ca.fabs(c2)
 
 
 def _guide(jp: JointPath, u: ca.SX, tables: ca.SX) -> ca.SX:
@@ -439,6 +458,9 @@ def time_reference(
     u_lo, n_lo = _fold(jp, lo)
     u_hi, n_hi = _fold(jp, hi)
     dq_ds = (q_at(u_hi, n_hi, point(u_hi)[0]) - q_at(u_lo, n_lo, point(u_lo)[0])) / (hi - lo)
+    if not isinstance(jp, ChainJointPath):  # the closed form, but next to a boundary touch
+        rate, margin = _ik2_rate(jp, P, dP, _branch(jp, u))
+        dq_ds = ca.if_else(margin >= RATE_MARGIN, rate, dq_ds)
     if not c.closed:  # not needed where the traversal stands still: 0 there
         dq_ds = ca.if_else(sdot != 0, dq_ds, ca.DM.zeros(q.numel()))
     out.update(q_d=q, dq_d=dq_ds * sdot)

@@ -308,6 +308,12 @@ class ChainJointPath(JointPath):
         guide = np.asarray(self.spline(s))
         return project_to_point(guide, X, _link_lengths(self.params))
 
+    def _rate_at(self, s: np.ndarray, PdP: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # the projection has no closed-form derivative here: the central difference
+        # everywhere (module notes)
+        n = np.asarray(s).size
+        return np.zeros((n, _link_lengths(self.params).size)), np.zeros(n, dtype=bool)
+
 
 def _solve_nodes(
     s: np.ndarray,

@@ -17,16 +17,20 @@ closed-form inverse kinematics of :mod:`cobot_design.paths.ik`, with
 - **continuity across 2 pi**: angles are unwrapped along the curve and shifted by a
   multiple of ``2 pi`` next to ``q_start`` (e.g. the paper's initial pose).
 
-Joint velocities follow by the chain rule, ``dq_d/dt = (dq_d/ds) ds/dt``. ``dq_d/ds`` is a
-central difference of the branch-consistent closed-form IK with step ``h = 1e-6 (s1 -
-s0)`` (truncation ``O(h^2)``, about 1e-10 rad per unit s here), which agrees with
-``J(q_d)^-1 dP/ds`` (Eq. (3) of [1]_) away from singular poses and stays finite at a
-boundary touch, where ``J^-1`` does not exist.
+Joint velocities follow by the chain rule, ``dq_d/dt = (dq_d/ds) ds/dt``. ``dq_d/ds`` is
+the exact derivative of the branch-consistent closed-form IK,
+``J(q_d)^-1 dP/ds`` (Eq. (3) of [1]_) in closed form
+(:func:`~cobot_design.paths.ik.inverse_kinematics_rate`, ``derivations/ik_rate.md``),
+except within about ``h`` of a boundary touch (``1 - |c2| <`` :data:`RATE_MARGIN`,
+where ``J^-1`` does not exist): there it is the central difference of ``q_d`` with step
+``h = 1e-6 (s1 - s0)`` (one-sided at the ends of an open curve), which stays finite
+and is the more accurate there. The two agree to the central difference's truncation
+(``O(h^2)``, 3e-11 rad/s on the circle) away from the boundary.
 
 A reference is evaluated over a whole vector of parameters at once: the curve at the
-parameters and at their ``s +- h`` in one call of :mod:`._batch_eval` (numpy, from the
-curve's own Functions), each point's IK once on its branch; so a long run's
-time-indexed reference costs about 0.2 us per sample, not 1.8 us.
+parameters in one call of :mod:`._batch_eval` (numpy, from the curve's own Functions),
+each point's IK once on its branch and its rate in closed form; so a long run's
+time-indexed reference costs well under 0.1 us per sample, not 1.8 us.
 
 References
 ----------
@@ -44,13 +48,18 @@ from .._validate import real_array
 from ..params import ChainParams, CobotParams
 from ._batch_eval import curve_evaluator
 from .curves import Curve
-from .ik import Elbow, inverse_kinematics, link_lengths, unwrap_to
+from .ik import Elbow, inverse_kinematics, inverse_kinematics_rate, link_lengths, unwrap_to
 
 __all__ = ["JointPath", "joint_path", "check_workspace", "Boundary"]
 
 Boundary = Literal["flip", "keep"]
 
 DENSE_SAMPLES = 4001
+
+#: Smallest ``1 - |c2|`` at which ``dq_d/ds`` is the closed form; below it (within
+#: about ``h`` of a boundary touch) the central difference, the more accurate there
+#: (``derivations/ik_rate.md``).
+RATE_MARGIN = 1e-12
 
 
 def check_workspace(
@@ -214,8 +223,8 @@ class JointPath:
         s = np.asarray(s, dtype=float)
         if self.through_boundary == "keep" or self.boundary_s.size == 0:
             return np.full(s.shape, self.elbow, dtype=float)
-        n = np.sum(s[..., None] > self.boundary_s, axis=-1)
-        return self.elbow * (-1.0) ** n
+        n = np.searchsorted(self.boundary_s, s, side="left")  # touches passed, s > s_touch
+        return self.elbow * (1.0 - 2.0 * (n & 1))
 
     def _points(self, s: np.ndarray) -> np.ndarray:
         """``[P(s), dP/ds(s)]`` (n, 4) at parameters ``s`` (n,), one vector evaluation."""
@@ -268,50 +277,91 @@ class JointPath:
 
     def _continued(self, u: np.ndarray, loops: np.ndarray, raw: np.ndarray) -> np.ndarray:
         """``raw`` (at folded ``u``) unwrapped next to the dense table, plus whole loops."""
-        guide = np.stack(
-            [np.interp(u, self.s_grid, self.q_grid[:, j]) for j in range(self.q_grid.shape[1])],
-            axis=-1,
-        )
-        out = unwrap_to(raw, guide)
         lap = self.q_grid[-1] - self.q_grid[0]
-        return out + loops[..., None] * lap
+        if raw.ndim < 2:  # one parameter
+            guide = np.array([np.interp(u, self.s_grid, g) for g in self.q_grid.T])
+            return unwrap_to(raw, guide) + loops * lap
+        # unwrap_to(raw, guide) + loops lap, column by column with fewer temporaries
+        two_pi = 2 * np.pi
+        out = np.empty(raw.shape)
+        for j in range(raw.shape[-1]):
+            k = raw[..., j] - np.interp(u, self.s_grid, self.q_grid[:, j])  # - guide
+            k /= two_pi
+            np.round(k, out=k)
+            k *= two_pi
+            col = np.subtract(raw[..., j], k, out=k)
+            if self.curve.closed:  # loops are 0 on an open curve
+                col += loops * lap[j]
+            out[..., j] = col
+        return out
 
     def _q_dq(
         self, s: np.ndarray, needed: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``q_d``, ``dq_d/ds`` (n, n_joints) and ``[P, dP/ds]`` (n, 4) at ``s`` (n,).
 
-        One vector evaluation of the curve (:mod:`._batch_eval`) over ``s`` and, where
-        ``needed`` (bool, (n,); everywhere by default), the central difference's
-        ``s +- h``; each point solved once on its branch. Where not needed the
-        derivative is only wanted times a zero parameter speed: it is 0 there.
+        One vector evaluation of the curve (:mod:`._batch_eval`) over ``s``, each point
+        solved once on its branch, and ``dq_d/ds`` by :meth:`_rate_at` (the closed form);
+        the central difference (:meth:`_central_difference`) only where that is
+        ill-conditioned. Where not ``needed`` (bool, (n,); everywhere by default) the
+        derivative is only wanted times a zero parameter speed, and beyond the ends of
+        an open curve ``q_d`` is constant: it is 0 there.
         """
-        n = s.size
+        u, loops = self._fold(s)
+        PdP = self._points(u)
+        q = self._continued(u, loops, self._raw_at(u, PdP[:, :2]))
+        if not self.curve.closed:  # q_d is constant beyond the ends (clipped): 0 there
+            inside = (s >= self.curve.s0) & (s <= self.curve.s1)
+            needed = inside if needed is None else needed & inside
+        if needed is None or needed.all():
+            return q, self._rate(s, u, PdP), PdP
+        dq = np.zeros(q.shape)
+        if needed.any():
+            dq[needed] = self._rate(s[needed], u[needed], PdP[needed])
+        return q, dq, PdP
+
+    def _rate(self, s: np.ndarray, u: np.ndarray, PdP: np.ndarray) -> np.ndarray:
+        """``dq_d/ds`` at ``s`` (n,), folded ``u`` (n,) with ``[P, dP/ds]`` (n, 4) there."""
+        dq, ok = self._rate_at(u, PdP)
+        if not ok.all():
+            dq[~ok] = self._central_difference(s[~ok])
+        return dq
+
+    def _rate_at(self, s: np.ndarray, PdP: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``dq_d/ds`` (n, 2) at folded ``s`` (n,) of ``[P, dP/ds]`` (n, 4), and where it holds.
+
+        The exact derivative of the inverse kinematics solved by :meth:`_raw_at`
+        (:func:`~cobot_design.paths.ik.inverse_kinematics_rate`,
+        ``derivations/ik_rate.md``), trusted (bool, (n,)) where ``1 - |c2| >=``
+        :data:`RATE_MARGIN`.
+        """
+        dq, margin = inverse_kinematics_rate(PdP[:, :2], PdP[:, 2:], self.params, self._elbows(s))
+        return dq, margin >= RATE_MARGIN
+
+    def _central_difference(self, s: np.ndarray) -> np.ndarray:
+        """``(q_d(s + h) - q_d(s - h)) / 2 h`` (n, n_joints) at unfolded ``s`` (n,).
+
+        ``h = 1e-6 (s1 - s0)``, one-sided at the ends of an open curve; the points
+        continued as :meth:`q` does (module docstring).
+        """
         h = 1e-6 * self.period
-        sd = s if needed is None or needed.all() else s[needed]
-        lo, hi = sd - h, sd + h
+        lo, hi = s - h, s + h
         if not self.curve.closed:  # one-sided at the ends
             lo = np.maximum(lo, self.curve.s0)
             hi = np.minimum(hi, self.curve.s1)
-        u, loops = self._fold(np.concatenate([s, lo, hi]))
-        PdP = self._points(u)
-        q = self._continued(u, loops, self._raw_at(u, PdP[:, :2]))
-        m = sd.size
-        diff = (q[n + m :] - q[n : n + m]) / (hi - lo)[:, None]
-        if m == n:
-            dq = diff
-        else:
-            dq = np.zeros((n, q.shape[1]))
-            dq[needed] = diff
-        return q[:n], dq, PdP[:n]
+        u, loops = self._fold(np.concatenate([lo, hi]))
+        q = self._continued(u, loops, self._raw_at(u, self._points(u)[:, :2]))
+        m = s.size
+        return (q[m:] - q[:m]) / (hi - lo)[:, None]
 
     def dq_ds(self, s: float | np.ndarray) -> np.ndarray:
-        """Parameter derivative ``dq_d/ds`` (central difference, module docstring).
+        """Parameter derivative ``dq_d/ds`` (closed form, module docstring).
 
         Parameters
         ----------
         s : float or array_like
-            Curve parameter(s), any shape (one-sided at the ends of an open curve).
+            Curve parameter(s), any shape (0 beyond the ends of an open curve, where
+            ``q_d`` stays at the end's value).
 
         Returns
         -------

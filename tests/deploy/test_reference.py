@@ -44,8 +44,9 @@ def test_two_link_reference_equals_the_table_to_round_off(name):
     jp = joint_path(curve)
     e = _errors(jp, _times(curve))
     assert e["q_d"].max() <= 1e-13 and e["X_d"].max() <= 1e-15 and e["dX_d"].max() <= 1e-15
-    # the central difference (h = 1e-6 of the span) amplifies the round-off of q_d
-    assert e["dq_d"].max() <= 1e-9
+    # the same closed-form dq_d (derivations/ik_rate.md): round-off only (the central
+    # difference, h = 1e-6 of the span, amplified that of q_d to 5e-11 rad/s)
+    assert e["dq_d"].max() <= 1e-12
 
 
 def test_two_link_reference_flips_the_branch_at_the_boundary_touch():

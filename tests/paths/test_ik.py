@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cobot_design.paths.ik import inverse_kinematics
+from cobot_design.paths.ik import inverse_kinematics, inverse_kinematics_rate
 
 
 def test_one_elbow_per_point_equals_each_branch_solved_alone():
@@ -32,3 +32,61 @@ def test_bad_elbows_are_refused_naming_the_value():
         inverse_kinematics(X, elbow=np.array([1.0, 1.0, -1.0]))
     with pytest.raises(ValueError, match="elbow must be \\+1 or -1, got 2"):
         inverse_kinematics(X, elbow=2)
+
+
+def _points(n, seed):
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(0.12, 0.53, n)  # inside the annulus 0.09 <= |X| <= 0.55 m, off its edge
+    th = rng.uniform(-np.pi, np.pi, n)
+    return np.c_[r * np.cos(th), r * np.sin(th)], rng.normal(0.0, 0.1, (n, 2))
+
+
+@pytest.mark.parametrize("elbow", [1, -1])
+def test_rate_is_the_jacobian_solve_of_eq_3(elbow):
+    """``q' = J(q)^-1 X'`` with ``J`` from the model's forward kinematics (Eq. 3)."""
+    from cobot_design import numeric_model
+
+    model = numeric_model()
+    X, dX = _points(200, 5)
+    q, ok = inverse_kinematics(X, elbow=elbow)
+    dq, margin = inverse_kinematics_rate(X, dX, elbow=elbow)
+    assert ok.all() and np.all(margin > 0.01)
+    expected = np.array(
+        [np.linalg.solve(model.jacobian(a), b) for a, b in zip(q, dX, strict=True)]
+    )
+    # J^-1 has a condition number up to 1 / margin ~ 100 here: 1e-13 relative of 1e-2 rad
+    assert np.max(np.abs(dq - expected) / (1e-3 + np.abs(expected))) <= 1e-11
+
+
+def test_rate_is_the_derivative_of_the_map_within_the_central_differences_error():
+    """Against ``(q(X + h X') - q(X - h X')) / 2 h`` of :func:`inverse_kinematics` itself.
+
+    The central difference is off by ``h^2 q^(3) / 6``; halving the step quarters that,
+    so ``|D(h) - q'| ~ |D(2h) - D(h)| / 3``: twice the step-halving difference (plus its
+    round-off, 1e-16 rad over 2 h) bounds it.
+    """
+    X, dX = _points(300, 6)
+    e = np.where(np.arange(300) % 2 == 0, 1, -1)
+
+    def D(h):
+        d = inverse_kinematics(X + h * dX, elbow=e)[0] - inverse_kinematics(X - h * dX, elbow=e)[0]
+        return (np.mod(d + np.pi, 2 * np.pi) - np.pi) / (2 * h)  # across q1's wrap at pi
+
+    dq, _ = inverse_kinematics_rate(X, dX, elbow=e)
+    h = 1e-4
+    D1, D2 = D(h), D(2 * h)
+    assert np.all(np.abs(D1 - dq) <= 2 * np.abs(D2 - D1) + 1e-11)
+    assert np.max(np.abs(D1 - dq)) > 1e-10  # the difference's truncation, not round-off
+
+
+def test_rate_at_the_boundary_is_nan_and_bad_input_is_refused():
+    X = np.array([[0.55, 0.0], [0.09, 0.0], [0.4, 0.1]])  # stretched, folded, inside
+    dq, margin = inverse_kinematics_rate(X, np.full((3, 2), 0.1))
+    assert np.all(np.isnan(dq[:2])) and np.all(np.isfinite(dq[2]))
+    assert margin[:2] == pytest.approx([0.0, 0.0], abs=1e-15) and margin[2] > 0
+    with pytest.raises(ValueError, match="X and dX must have the same shape"):
+        inverse_kinematics_rate(X, np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="elbow must be \\+1 or -1, got 2"):
+        inverse_kinematics_rate(X, np.zeros((3, 2)), elbow=2)
+    with pytest.raises(ValueError, match="dX"):
+        inverse_kinematics_rate(X, np.array([[np.nan, 0.0]] * 3))

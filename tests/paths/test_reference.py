@@ -202,18 +202,50 @@ def _old_time_indexed(jp, t):
         moving = ((s >= c.s0) & (s <= c.s1)).astype(float)
         s = np.clip(s, c.s0, c.s1)
     sdot = c.rate * moving
-    h = 1e-6 * jp.period
-    lo, hi = s - h, s + h
-    if not c.closed:
-        lo, hi = np.maximum(lo, c.s0), np.minimum(hi, c.s1)
-    dq = (_old_q(jp, hi) - _old_q(jp, lo)) / (hi - lo)[:, None]
     return {
         "s": s,
         "X_d": c.P(s),
         "dX_d": c.dP(s) * sdot[:, None],
         "q_d": _old_q(jp, s),
-        "dq_d": dq * sdot[:, None],
+        "dq_d": _old_dq(jp, s) * sdot[:, None],
+        "dq_d_tol": _old_dq_error(jp, s) * sdot[:, None],
     }
+
+
+def _old_dq(jp, s, h_rel=1e-6):
+    """The previous ``dq_d/ds``: the central difference of ``q``, one-sided at the ends."""
+    c = jp.curve
+    h = h_rel * jp.period
+    lo, hi = s - h, s + h
+    if not c.closed:
+        lo, hi = np.maximum(lo, c.s0), np.minimum(hi, c.s1)
+    return (_old_q(jp, hi) - _old_q(jp, lo)) / (hi - lo)[..., None]
+
+
+def _old_dq_error(jp, s):
+    """A bound on the error of :func:`_old_dq` (rad per unit s), from its own step doubling.
+
+    Truncation: a central difference ``D(h)`` is off by ``h^2 q^(3) / 6``, so
+    ``|D(2h) - D(h)| = 3 |D(h) - q^(1)|``; one-sided (at the ends of an open curve) it is
+    off by ``h q^(2) / 2`` and ``|D(2h) - D(h)| = |D(h) - q^(1)|``: twice the difference
+    bounds either. Round-off: ``c2`` is rounded by ~4 eps (``|X|^2 / (L1 L2)`` eps), which
+    ``q2 = acos(c2)`` amplifies by ``1 / sqrt(2 m)`` next to the boundary (``m = 1 - |c2|``),
+    so each ``q`` is off by up to ~3 eps / sqrt(m) and their difference over ``2 h`` by
+    ``3 eps / (h sqrt(m))``: ``8 eps / (h sqrt(m))`` is added (for N = 2; and 1e-9 rad per
+    unit s, the previous tolerance, for all).
+    """
+    err = 2.0 * np.abs(_old_dq(jp, s, 2e-6) - _old_dq(jp, s)) + 1e-9
+    if getattr(jp, "spline", None) is None:  # N = 2
+        from cobot_design.paths.ik import link_lengths
+
+        L1, L2 = link_lengths(jp.params)
+        u = np.clip(s, jp.curve.s0, jp.curve.s1) if not jp.curve.closed else s
+        X = jp.curve.P(np.mod(u - jp.curve.s0, jp.period) + jp.curve.s0)
+        m = 1.0 - np.abs((np.sum(X**2, axis=-1) - L1**2 - L2**2) / (2 * L1 * L2))
+        h = 1e-6 * jp.period
+        with np.errstate(divide="ignore"):
+            err = err + (8 * np.finfo(float).eps / (h * np.sqrt(np.maximum(m, 0))))[..., None]
+    return err
 
 
 def _spline_curve(closed):
@@ -244,7 +276,8 @@ REFERENCES = dict(_references())
 
 @pytest.mark.parametrize("name", list(REFERENCES))
 def test_time_indexed_reference_equals_the_pointwise_one(name):
-    """Same ``q_d`` to 1e-12 rad and ``dq_d`` to 1e-9 rad/s as before, over three laps.
+    """Same ``q_d`` to 1e-12 rad as before, over three laps; ``dq_d`` (now the closed
+    form for N = 2) within the previous central difference's own error.
 
     Times run past ``t_f`` (whole loops of a closed curve, the rest of an open one) and
     hit the ellipse's boundary touch at t = 10 s exactly (1 ms samples).
@@ -253,7 +286,7 @@ def test_time_indexed_reference_equals_the_pointwise_one(name):
     t = np.arange(0.0, 3 * jp.curve.t_f, 1e-3)
     new, old = jp.time_indexed(t), _old_time_indexed(jp, t)
     assert np.max(np.abs(new["q_d"] - old["q_d"])) <= 1e-12
-    assert np.max(np.abs(new["dq_d"] - old["dq_d"])) <= 1e-9
+    assert np.all(np.abs(new["dq_d"] - old["dq_d"]) <= old["dq_d_tol"])
     assert np.max(np.abs(new["X_d"] - old["X_d"])) <= 1e-15
     assert np.max(np.abs(new["dX_d"] - old["dX_d"])) <= 1e-15
     assert np.array_equal(new["s"], old["s"])
@@ -271,12 +304,9 @@ def test_path_indexed_reference_equals_the_pointwise_one(name):
     c = jp.curve
     s = np.linspace(c.s0 - 0.5 * jp.period, c.s1 + 1.5 * jp.period, 20001)
     assert np.max(np.abs(jp.q(s) - _old_q(jp, s))) <= 1e-12
-    h = 1e-6 * jp.period
-    lo, hi = s - h, s + h
-    if not c.closed:
-        lo, hi = np.maximum(lo, c.s0), np.minimum(hi, c.s1)
-    old_dq = (_old_q(jp, hi) - _old_q(jp, lo)) / (hi - lo)[..., None]
-    assert np.max(np.abs(jp.dq_ds(s) - old_dq)) <= 1e-9
+    inside = (s >= c.s0) & (s <= c.s1) if not c.closed else np.ones(s.shape, bool)
+    old_dq = np.where(inside[:, None], _old_dq(jp, s), 0.0)  # q_d constant beyond the ends
+    assert np.all(np.abs(jp.dq_ds(s) - old_dq) <= _old_dq_error(jp, s))
     assert np.array_equal(jp.dq_grid, jp.dq_ds(jp.s_grid))
     grid = s[:20000].reshape(100, 2, 100)
     n = jp.q_grid.shape[1]
@@ -295,3 +325,62 @@ def test_velocity_at_the_boundary_touch_is_the_central_difference():
     cd = (jp.q(hi) - jp.q(lo)) / (hi - lo)
     assert np.all(np.isfinite(dq)) and np.array_equal(dq, cd)
     assert abs(dq[1]) > 0.01  # q2 passes through 0 with non-zero slope (flip)
+
+
+@pytest.mark.parametrize("through_boundary", ["flip", "keep"])
+def test_velocity_is_exact_at_the_ends_of_an_open_curve(through_boundary):
+    """``J^-1 dP/ds`` (Eq. 3) at ``s0`` and ``s1``: the one-sided difference was 7e-8 off."""
+    jp = joint_path(from_experiment("ellipse"), through_boundary=through_boundary)
+    s = np.array([jp.curve.s0, jp.curve.s1])
+    q, dP = jp.q(s), jp.curve.dP(s)
+    dq = np.array([np.linalg.solve(MODEL.jacobian(a), b) for a, b in zip(q, dP, strict=True)])
+    assert np.max(np.abs(jp.dq_ds(s) - dq)) <= 1e-12
+    ref = jp.time_indexed(np.array([0.0, jp.curve.t_f]))
+    assert np.max(np.abs(ref["dq_d"] - dq * jp.curve.rate)) <= 1e-12
+
+
+def test_time_indexed_reference_solves_each_sample_once(monkeypatch):
+    """One curve evaluation and one inverse kinematics per sample (three before)."""
+    from cobot_design.paths import reference
+
+    jp = joint_path(from_experiment("circle"))
+    sizes = {"points": 0, "ik": 0}
+    points, ik = reference.JointPath._points, reference.inverse_kinematics
+
+    def count_points(self, s):
+        sizes["points"] += np.size(s)
+        return points(self, s)
+
+    def count_ik(X, *a, **k):
+        sizes["ik"] += np.shape(X)[0]
+        return ik(X, *a, **k)
+
+    monkeypatch.setattr(reference.JointPath, "_points", count_points)
+    monkeypatch.setattr(reference, "inverse_kinematics", count_ik)
+    jp.time_indexed(np.arange(1000) * 1e-3)
+    assert sizes == {"points": 1000, "ik": 1000}
+
+
+@pytest.mark.parametrize("through_boundary", ["flip", "keep"])
+def test_velocity_through_the_touch_is_finite_and_the_difference_only_next_to_it(
+    through_boundary,
+):
+    """Where ``1 - |c2| < RATE_MARGIN`` the central difference, elsewhere the closed form."""
+    from cobot_design.paths.ik import inverse_kinematics_rate, link_lengths
+    from cobot_design.paths.reference import RATE_MARGIN
+
+    jp = joint_path(from_experiment("ellipse"), through_boundary=through_boundary)
+    s = 10.0 + np.r_[-np.logspace(-1, -9, 33), 0.0, np.logspace(-9, -1, 33)]
+    dq = jp.dq_ds(s)
+    assert np.all(np.isfinite(dq))
+    rate, margin = inverse_kinematics_rate(jp.curve.P(s), jp.curve.dP(s), jp.params, jp.branch(s))
+    near = margin < RATE_MARGIN
+    assert 0 < near.sum() < s.size  # the samples within ~h = 2e-5 of the touch:
+    assert np.all(np.abs(s[near] - 10.0) <= 2e-5)
+    assert np.array_equal(dq[~near], rate[~near])
+    h = 1e-6 * jp.period
+    lo, hi = s[near] - h, s[near] + h
+    cd = (jp.q(hi) - jp.q(lo)) / (hi - lo)[:, None]
+    assert np.array_equal(dq[near], cd)
+    L1, L2 = link_lengths(jp.params)
+    assert L1 + L2 == pytest.approx(np.hypot(*jp.curve.P(10.0)), abs=1e-15)
