@@ -204,8 +204,10 @@ def _ik2_rate(jp: JointPath, X: ca.SX, dX: ca.SX, elbow: ca.SX | float) -> tuple
     x, y, dx, dy = X[0], X[1], dX[0], dX[1]
     r2 = x * x + y * y
     c2 = (r2 - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
-    dq2 = -elbow * (x * dx + y * dy) / (L1 * L2 * ca.sqrt(1.0 - c2 * c2))
-    dq1 = (x * dy - y * dx - L2 * (L2 + L1 * c2) * dq2) / r2
+    cc = ca.fmin(ca.fmax(c2, -1.0), 1.0)
+    s2 = elbow * ca.sqrt((1.0 - cc) * (1.0 + cc))  # sin q2
+    dq2 = -(x * dx + y * dy) / (L1 * L2 * s2)
+    dq1 = (x * dy - y * dx - L2 * (L2 + L1 * cc) * dq2) / r2
     return ca.vertcat(dq1, dq2), 1.0 - ca.fabs(c2)
 
 

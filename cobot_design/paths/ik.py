@@ -59,6 +59,20 @@ def _elbow_signs(elbow: Elbow | np.ndarray, shape: tuple[int, ...]) -> np.ndarra
     return e
 
 
+def _angles(
+    x: np.ndarray, y: np.ndarray, c2: np.ndarray, sign: float | np.ndarray, L1: float, L2: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``q1``, ``q2`` and ``sin q2`` of the module notes from ``c2`` clipped to ``[-1, 1]``."""
+    q2 = sign * np.arccos(c2)
+    # sin q2 = elbow sqrt(1 - c2^2) and cos q2 = c2 on the branch: no sin or cos (each
+    # costs about as much as the rest of the map)
+    s2 = sign * np.sqrt((1.0 - c2) * (1.0 + c2))
+    q1 = np.arctan2(y, x) - np.arctan2(L2 * s2, L1 + L2 * c2)
+    # q1 is in (-2 pi, 2 pi): wrap to (-pi, pi] by one shift of 2 pi where needed
+    q1 = q1 - 2.0 * np.pi * (q1 > np.pi) + 2.0 * np.pi * (q1 <= -np.pi)
+    return q1, q2, s2
+
+
 def inverse_kinematics(
     X: np.ndarray,
     params: CobotParams | ChainParams | None = None,
@@ -105,15 +119,7 @@ def inverse_kinematics(
     if not every:  # only the reachable points: atan2 is most of a map's cost
         x, y, c2 = x[reachable], y[reachable], c2[reachable]
         e = e[reachable] if e.ndim else e
-    c2 = np.clip(c2, -1.0, 1.0)
-    sign = elbow if e.ndim == 0 else e
-    q2 = sign * np.arccos(c2)
-    # sin q2 = elbow sqrt(1 - c2^2) and cos q2 = c2 on the branch: no sin or cos (each
-    # costs about as much as the rest of the map)
-    s2 = sign * np.sqrt((1.0 - c2) * (1.0 + c2))
-    q1 = np.arctan2(y, x) - np.arctan2(L2 * s2, L1 + L2 * c2)
-    # q1 is in (-2 pi, 2 pi): wrap to (-pi, pi] by one shift of 2 pi where needed
-    q1 = q1 - 2.0 * np.pi * (q1 > np.pi) + 2.0 * np.pi * (q1 <= -np.pi)
+    q1, q2, _ = _angles(x, y, np.clip(c2, -1.0, 1.0), elbow if e.ndim == 0 else e, L1, L2)
     if every:  # no scatter through the mask
         return np.stack([q1, q2], axis=-1), reachable
     q = np.full((*reachable.shape, 2), np.nan)
@@ -127,18 +133,21 @@ def inverse_kinematics_rate(
     dX: np.ndarray,
     params: CobotParams | ChainParams | None = None,
     elbow: Elbow | np.ndarray = 1,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Joint rates ``q' = J(q)^-1 X'`` of :func:`inverse_kinematics`, in closed form.
+    *,
+    tol: float = 1e-12,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`inverse_kinematics` and its joint rates ``q' = J(q)^-1 X'``, in closed form.
 
-    The exact derivative of the closed-form map (``derivations/ik_rate.md``, Eqs. (1)
-    and (2); Eq. (3) of the paper solved for ``q'``)::
+    ``q`` is the same (the same operations); ``q'`` is the exact derivative of that map
+    (``derivations/ik_rate.md``, Eqs. (1) and (2); Eq. (3) of the paper solved for
+    ``q'``), with ``sin q2 = elbow sqrt((1 - c2) (1 + c2))``::
 
-        q2' = -elbow (x x' + y y') / (L1 L2 sqrt(1 - c2^2))
-        q1' = (x y' - y x') / r^2 - L2 (L2 + L1 c2) / r^2 q2'
+        q2' = -(x x' + y y') / (L1 L2 sin q2)
+        q1' = (x y' - y x' - L2 (L2 + L1 c2) q2') / r^2
 
     Its relative round-off grows like ``eps / margin`` towards the workspace boundary
-    (``margin = 1 - |c2|``, 0 where ``det J = 0``), as the rounding of ``X`` moves the
-    exact ``q`` there.
+    (``margin = 1 - |c2|``, 0 where ``det J = L1 L2 sin q2 = 0``), as the rounding of
+    ``X`` moves the exact ``q`` there.
 
     Parameters
     ----------
@@ -150,9 +159,13 @@ def inverse_kinematics_rate(
         Robot; Table 1 by default.
     elbow : {1, -1} or array_like of them, shape (...)
         Branch, as in :func:`inverse_kinematics`.
+    tol : float
+        Reachability tolerance, as in :func:`inverse_kinematics`.
 
     Returns
     -------
+    q : numpy.ndarray, shape (..., 2)
+        Joint angles, rad (:func:`inverse_kinematics`'s); NaN where unreachable.
     dq : numpy.ndarray, shape (..., 2)
         Joint rates, rad per the unit of ``dX``; NaN where ``margin <= 0`` (on or beyond
         the boundary, where ``J^-1`` does not exist).
@@ -162,7 +175,7 @@ def inverse_kinematics_rate(
     Raises
     ------
     ValueError
-        Non-finite or mis-shaped ``X`` or ``dX``.
+        Non-finite or mis-shaped ``X`` or ``dX``, or a bad ``elbow``.
     """
     X = real_array("X", X, unit="m")
     dX = real_array("dX", dX, unit="m per unit")
@@ -176,14 +189,18 @@ def inverse_kinematics_rate(
     r2 = x * x + y * y
     c2 = (r2 - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
     margin = 1.0 - np.abs(c2)
+    cc = np.clip(c2, -1.0, 1.0)
+    q1, q2, s2 = _angles(x, y, cc, elbow if e.ndim == 0 else e, L1, L2)
     with np.errstate(divide="ignore", invalid="ignore"):
         # derivations/ik_rate.md, Eq. (1), then Eq. (2)
-        dq2 = -e * (x * dx + y * dy) / (L1 * L2 * np.sqrt(1.0 - c2 * c2))
-        dq1 = (x * dy - y * dx - L2 * (L2 + L1 * c2) * dq2) / r2
+        dq2 = -(x * dx + y * dy) / (L1 * L2 * s2)
+        dq1 = (x * dy - y * dx - L2 * (L2 + L1 * cc) * dq2) / r2
+    q = np.stack([q1, q2], axis=-1)
     dq = np.stack([dq1, dq2], axis=-1)
     if not np.all(margin > 0):
+        q[margin < -tol] = np.nan
         dq[margin <= 0] = np.nan
-    return dq, margin
+    return q, dq, margin
 
 
 def unwrap_to(q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:

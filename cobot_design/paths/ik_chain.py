@@ -308,11 +308,13 @@ class ChainJointPath(JointPath):
         guide = np.asarray(self.spline(s))
         return project_to_point(guide, X, _link_lengths(self.params))
 
-    def _rate_at(self, s: np.ndarray, PdP: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _raw_rate_at(
+        self, s: np.ndarray, PdP: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # the projection has no closed-form derivative here: the central difference
         # everywhere (module notes)
-        n = np.asarray(s).size
-        return np.zeros((n, _link_lengths(self.params).size)), np.zeros(n, dtype=bool)
+        q = self._raw_at(s, PdP[:, :2])
+        return q, np.zeros(q.shape), np.zeros(q.shape[0], dtype=bool)
 
 
 def _solve_nodes(

@@ -301,7 +301,7 @@ class JointPath:
         """``q_d``, ``dq_d/ds`` (n, n_joints) and ``[P, dP/ds]`` (n, 4) at ``s`` (n,).
 
         One vector evaluation of the curve (:mod:`._batch_eval`) over ``s``, each point
-        solved once on its branch, and ``dq_d/ds`` by :meth:`_rate_at` (the closed form);
+        solved once on its branch with ``dq_d/ds`` (:meth:`_raw_rate_at`, closed form);
         the central difference (:meth:`_central_difference`) only where that is
         ill-conditioned. Where not ``needed`` (bool, (n,); everywhere by default) the
         derivative is only wanted times a zero parameter speed, and beyond the ends of
@@ -309,34 +309,32 @@ class JointPath:
         """
         u, loops = self._fold(s)
         PdP = self._points(u)
-        q = self._continued(u, loops, self._raw_at(u, PdP[:, :2]))
+        raw, dq, ok = self._raw_rate_at(u, PdP)
+        q = self._continued(u, loops, raw)
         if not self.curve.closed:  # q_d is constant beyond the ends (clipped): 0 there
             inside = (s >= self.curve.s0) & (s <= self.curve.s1)
             needed = inside if needed is None else needed & inside
-        if needed is None or needed.all():
-            return q, self._rate(s, u, PdP), PdP
-        dq = np.zeros(q.shape)
-        if needed.any():
-            dq[needed] = self._rate(s[needed], u[needed], PdP[needed])
-        return q, dq, PdP
-
-    def _rate(self, s: np.ndarray, u: np.ndarray, PdP: np.ndarray) -> np.ndarray:
-        """``dq_d/ds`` at ``s`` (n,), folded ``u`` (n,) with ``[P, dP/ds]`` (n, 4) there."""
-        dq, ok = self._rate_at(u, PdP)
+        if needed is not None and not needed.all():
+            dq[~needed] = 0.0
+            ok = ok | ~needed
         if not ok.all():
             dq[~ok] = self._central_difference(s[~ok])
-        return dq
+        return q, dq, PdP
 
-    def _rate_at(self, s: np.ndarray, PdP: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``dq_d/ds`` (n, 2) at folded ``s`` (n,) of ``[P, dP/ds]`` (n, 4), and where it holds.
+    def _raw_rate_at(
+        self, s: np.ndarray, PdP: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_raw_at` of ``P``, ``dq_d/ds`` and where that holds, at folded ``s`` (n,).
 
-        The exact derivative of the inverse kinematics solved by :meth:`_raw_at`
-        (:func:`~cobot_design.paths.ik.inverse_kinematics_rate`,
-        ``derivations/ik_rate.md``), trusted (bool, (n,)) where ``1 - |c2| >=``
-        :data:`RATE_MARGIN`.
+        From ``[P, dP/ds]`` (n, 4): the angles and the exact derivative of the inverse
+        kinematics (:func:`~cobot_design.paths.ik.inverse_kinematics_rate`,
+        ``derivations/ik_rate.md``) in one pass, the derivative trusted (bool, (n,))
+        where ``1 - |c2| >=`` :data:`RATE_MARGIN`.
         """
-        dq, margin = inverse_kinematics_rate(PdP[:, :2], PdP[:, 2:], self.params, self._elbows(s))
-        return dq, margin >= RATE_MARGIN
+        q, dq, margin = inverse_kinematics_rate(
+            PdP[:, :2], PdP[:, 2:], self.params, self._elbows(s), tol=1e-9
+        )
+        return q, dq, margin >= RATE_MARGIN
 
     def _central_difference(self, s: np.ndarray) -> np.ndarray:
         """``(q_d(s + h) - q_d(s - h)) / 2 h`` (n, n_joints) at unfolded ``s`` (n,).

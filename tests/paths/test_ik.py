@@ -43,14 +43,16 @@ def _points(n, seed):
 
 @pytest.mark.parametrize("elbow", [1, -1])
 def test_rate_is_the_jacobian_solve_of_eq_3(elbow):
-    """``q' = J(q)^-1 X'`` with ``J`` from the model's forward kinematics (Eq. 3)."""
+    """``q' = J(q)^-1 X'`` with ``J`` from the model's forward kinematics (Eq. 3), and
+    the angles those of :func:`inverse_kinematics`."""
     from cobot_design import numeric_model
 
     model = numeric_model()
     X, dX = _points(200, 5)
     q, ok = inverse_kinematics(X, elbow=elbow)
-    dq, margin = inverse_kinematics_rate(X, dX, elbow=elbow)
+    q_r, dq, margin = inverse_kinematics_rate(X, dX, elbow=elbow)
     assert ok.all() and np.all(margin > 0.01)
+    assert np.array_equal(q_r, q)  # the same angles, by the same operations
     expected = np.array(
         [np.linalg.solve(model.jacobian(a), b) for a, b in zip(q, dX, strict=True)]
     )
@@ -72,7 +74,7 @@ def test_rate_is_the_derivative_of_the_map_within_the_central_differences_error(
         d = inverse_kinematics(X + h * dX, elbow=e)[0] - inverse_kinematics(X - h * dX, elbow=e)[0]
         return (np.mod(d + np.pi, 2 * np.pi) - np.pi) / (2 * h)  # across q1's wrap at pi
 
-    dq, _ = inverse_kinematics_rate(X, dX, elbow=e)
+    _, dq, _ = inverse_kinematics_rate(X, dX, elbow=e)
     h = 1e-4
     D1, D2 = D(h), D(2 * h)
     assert np.all(np.abs(D1 - dq) <= 2 * np.abs(D2 - D1) + 1e-11)
@@ -80,10 +82,13 @@ def test_rate_is_the_derivative_of_the_map_within_the_central_differences_error(
 
 
 def test_rate_at_the_boundary_is_nan_and_bad_input_is_refused():
-    X = np.array([[0.55, 0.0], [0.09, 0.0], [0.4, 0.1]])  # stretched, folded, inside
-    dq, margin = inverse_kinematics_rate(X, np.full((3, 2), 0.1))
-    assert np.all(np.isnan(dq[:2])) and np.all(np.isfinite(dq[2]))
-    assert margin[:2] == pytest.approx([0.0, 0.0], abs=1e-15) and margin[2] > 0
+    X = np.array([[0.55, 0.0], [0.09, 0.0], [0.4, 0.1], [0.6, 0.0]])  # stretched, folded,
+    q, dq, margin = inverse_kinematics_rate(X, np.full((4, 2), 0.1))  # inside, out of reach
+    assert np.array_equal(q, inverse_kinematics(X)[0], equal_nan=True)
+    assert np.all(np.isfinite(q[:3])) and np.all(np.isnan(q[3]))
+    assert np.all(np.isnan(dq[[0, 1, 3]])) and np.all(np.isfinite(dq[2]))
+    assert margin[:2] == pytest.approx([0.0, 0.0], abs=1e-15) and margin[2] > 0 > margin[3]
+    X = X[:3]
     with pytest.raises(ValueError, match="X and dX must have the same shape"):
         inverse_kinematics_rate(X, np.zeros((2, 2)))
     with pytest.raises(ValueError, match="elbow must be \\+1 or -1, got 2"):

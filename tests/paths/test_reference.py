@@ -345,7 +345,7 @@ def test_time_indexed_reference_solves_each_sample_once(monkeypatch):
 
     jp = joint_path(from_experiment("circle"))
     sizes = {"points": 0, "ik": 0}
-    points, ik = reference.JointPath._points, reference.inverse_kinematics
+    points, ik = reference.JointPath._points, reference.inverse_kinematics_rate
 
     def count_points(self, s):
         sizes["points"] += np.size(s)
@@ -356,7 +356,7 @@ def test_time_indexed_reference_solves_each_sample_once(monkeypatch):
         return ik(X, *a, **k)
 
     monkeypatch.setattr(reference.JointPath, "_points", count_points)
-    monkeypatch.setattr(reference, "inverse_kinematics", count_ik)
+    monkeypatch.setattr(reference, "inverse_kinematics_rate", count_ik)
     jp.time_indexed(np.arange(1000) * 1e-3)
     assert sizes == {"points": 1000, "ik": 1000}
 
@@ -373,7 +373,9 @@ def test_velocity_through_the_touch_is_finite_and_the_difference_only_next_to_it
     s = 10.0 + np.r_[-np.logspace(-1, -9, 33), 0.0, np.logspace(-9, -1, 33)]
     dq = jp.dq_ds(s)
     assert np.all(np.isfinite(dq))
-    rate, margin = inverse_kinematics_rate(jp.curve.P(s), jp.curve.dP(s), jp.params, jp.branch(s))
+    _, rate, margin = inverse_kinematics_rate(
+        jp.curve.P(s), jp.curve.dP(s), jp.params, jp.branch(s), tol=1e-9
+    )
     near = margin < RATE_MARGIN
     assert 0 < near.sum() < s.size  # the samples within ~h = 2e-5 of the touch:
     assert np.all(np.abs(s[near] - 10.0) <= 2e-5)
