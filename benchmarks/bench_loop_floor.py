@@ -46,6 +46,9 @@ from cobot_design.simulation import _compile, prepare
 from cobot_design.simulation._compile import compile_loop, new_accumulator
 from cobot_design.simulation.loop import Simulator
 
+#: The loop's CPU per sample over the floor's that issue 24 asks for (issue 13: 1.25).
+TARGET_RATIO = 1.35
+
 
 def op_counts(f: ca.Function) -> tuple[int, int]:
     """SX instructions of ``f`` and how many of them are ``sin`` or ``cos``."""
@@ -281,13 +284,13 @@ def main() -> None:
                 f"{label:32s}{ni:9d}{ni / fi:7.2f}{r['sin_cos']:8d}"
                 f"{r['ns_per_sample'] / 1e3:11.3f}{r['ratio']:7.2f}"
             )
-    print("target: loop within 1.25x of the floor")
+    print(f"target: loop within {TARGET_RATIO}x of the floor (issue 24; issue 13 asked 1.25x)")
     if args.json:
         doc = {
             **machine_record("bench_loop_floor"),
             "t_f": args.t_f,
             "repeat": args.repeat,
-            "target_ratio": 1.25,
+            "target_ratio": TARGET_RATIO,
             "controllers": results,
         }
         atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
