@@ -461,8 +461,8 @@ def time_reference(
     u_hi, n_hi = _fold(jp, hi)
     dq_ds = (q_at(u_hi, n_hi, point(u_hi)[0]) - q_at(u_lo, n_lo, point(u_lo)[0])) / (hi - lo)
     if not isinstance(jp, ChainJointPath):  # the closed form, but next to a boundary touch
-        rate, margin = _ik2_rate(jp, P, dP, _branch(jp, u))
-        dq_ds = ca.if_else(margin >= RATE_MARGIN, rate, dq_ds)
+        exact, margin = _ik2_rate(jp, P, dP, _branch(jp, u))
+        dq_ds = ca.if_else(margin >= RATE_MARGIN, exact, dq_ds)
     if not c.closed:  # not needed where the traversal stands still: 0 there
         dq_ds = ca.if_else(sdot != 0, dq_ds, ca.DM.zeros(q.numel()))
     out.update(q_d=q, dq_d=dq_ds * sdot)

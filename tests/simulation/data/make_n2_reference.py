@@ -5,6 +5,10 @@ ef761fc, before N-link support; the numbers equal those of 67e1bfd, where the br
 started, bit for bit, under the renamed status and metrics):
 ``python tests/simulation/data/make_n2_reference.py > tests/simulation/data/n2_reference.json``.
 Regenerate it only for a deliberate numerical change of the N = 2 loop, and say so.
+Regenerated on the branch i24-speed, where the time-indexed ``dq_d`` became the closed
+form (``derivations/ik_rate.md``): the runs moved by <= 1.4e-9 rad in ``q_end`` and
+<= 8e-10 rad/s in ``w_s_end``, except ``ellipse/classical`` (``J^-1`` through the
+stretched arm, saturated: round-off grows there to 0.4 rad and 0.4 % of its path error).
 """
 
 import json
