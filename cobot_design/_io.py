@@ -16,6 +16,7 @@ __all__ = [
     "read_text_file",
     "read_json_file",
     "read_toml_file",
+    "parse_toml",
     "new_file_mode",
 ]
 
@@ -248,14 +249,41 @@ def read_toml_file(path: str | os.PathLike[str], what: str, max_bytes: int) -> d
         Any refusal of :func:`read_text_file`, invalid TOML or nesting too deep for the
         parser, naming the file.
     """
+    text = read_text_file(path, what, max_bytes)
+    return parse_toml(text, f"{what} {str(path)!r}")
+
+
+def parse_toml(text: str, source: str) -> dict[str, Any]:
+    """Parse TOML ``text``; every parser failure is one ``ValueError`` naming ``source``.
+
+    ``tomllib`` recurses on nested arrays (5000 levels: ``RecursionError``) and reads
+    integers of any length (5000 digits: a ``ValueError`` about
+    ``sys.set_int_max_str_digits`` that names no file); both are refused here.
+
+    Parameters
+    ----------
+    text : str
+        The TOML document.
+    source : str
+        What and where it is, for the messages (``"settings file 'a.toml'"``).
+
+    Returns
+    -------
+    dict
+        The parsed document.
+
+    Raises
+    ------
+    ValueError
+        ``"<source>: not valid TOML: ..."``.
+    """
     import tomllib
 
-    text = read_text_file(path, what, max_bytes)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+        raise ValueError(f"{source}: not valid TOML: {exc}") from None
     except RecursionError:
-        raise ValueError(f"{what} {str(path)!r} is not valid TOML: nested too deeply") from None
+        raise ValueError(f"{source}: not valid TOML: nested too deeply") from None
     except ValueError as exc:  # an integer beyond Python's digit limit
-        raise ValueError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+        raise ValueError(f"{source}: not valid TOML: {exc}") from None

@@ -31,12 +31,11 @@ References
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from ._io import atomic_write_text, read_text_file
+from ._io import atomic_write_text, parse_toml, read_text_file
 from ._validate import at_most, identifier, nonnegative, positive, real, unknown_keys
 
 __all__ = [
@@ -424,12 +423,7 @@ def params_from_toml(text: str, source: str = "parameter text") -> CobotParams |
         Malformed or too deeply nested TOML, or any error of :func:`params_from_dict`,
         prefixed with ``source``.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{source}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ValueError(f"{source}: not valid TOML: nested too deeply") from None
+    data = parse_toml(text, source)  # malformed, too deep, too long an integer
     try:
         return params_from_dict(data)
     except ValueError as exc:

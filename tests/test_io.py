@@ -43,3 +43,18 @@ def test_saved_result_pair_respects_the_umask(tmp_path, umask):
 def test_no_temporary_file_is_left(tmp_path):
     atomic_write_text(tmp_path / "a.txt", "x")
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_parse_toml_names_the_source_for_every_parser_failure():
+    from cobot_design._io import parse_toml
+
+    # tomllib recurses (RecursionError) and reads integers of any length (a ValueError
+    # naming no file): both reached the user from --settings (exit 1 / no file named)
+    for text, why in [
+        ("a = " + "[" * 5000 + "]" * 5000 + "\n", "nested too deeply"),
+        ("a = " + "9" * 5000 + "\n", "Exceeds the limit"),
+        ("[a\n", "Expected ']'"),
+    ]:
+        with pytest.raises(ValueError, match=f"^settings file 'x.toml': not valid TOML: {why}"):
+            parse_toml(text, "settings file 'x.toml'")
+    assert parse_toml("a = 1\n", "s") == {"a": 1}

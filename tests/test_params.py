@@ -184,6 +184,7 @@ LINK = "[[chain.links]]\nlength = 0.3\ncom = 0.1\nmass = 1.0\ninertia = 0.01\n"
         ),
         ("[chain]\nname = 5\n" + LINK, r"\[chain\] name must be a C identifier.*got 5"),
         ("a = " + "[" * 3000 + "]" * 3000 + "\n", "not valid TOML: nested too deeply"),
+        ("[cobot]\nm1 = " + "9" * 5000 + "\n", "bad.toml'?: not valid TOML: Exceeds the limit"),
     ],
 )
 def test_load_params_rejects_nonsense(tmp_path, text, match):

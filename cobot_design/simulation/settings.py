@@ -49,7 +49,6 @@ import dataclasses
 import functools
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -57,7 +56,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._io import atomic_write_text, read_text_file
+from .._io import atomic_write_text, parse_toml, read_text_file
 from .._validate import positive, positive_int, real_array
 from ._lti import is_lti, python_control
 from .human import HUMANS, Human, HumanModel, get_human, human_from_description
@@ -674,10 +673,7 @@ class RunSettings:
         ValueError
             Malformed TOML, unknown key, wrong type or invalid value, naming it.
         """
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{source}: not valid TOML: {exc}") from None
+        data = parse_toml(text, source)  # malformed, too deep, too long an integer
         return cls.from_dict(data, source)
 
     def simulate_kwargs(self) -> dict[str, Any]:

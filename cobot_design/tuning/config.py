@@ -74,6 +74,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -436,14 +437,26 @@ def _method(where: str, value: Any) -> str:
 
 
 def _scheduler(where: str, value: Any, from_file: bool = False) -> str:
+    """A checked engine spec, the whole of it, naming ``where``.
+
+    ``threads:0`` and ``local:99999`` were refused deep in the engine naming no option,
+    or started processes until the machine stalled.
+    """
+    from .engines import MAX_WORKERS
+
+    m = re.fullmatch(r"(threads|local):(\d+)", value) if isinstance(value, str) else None
     ok = isinstance(value, str) and (
-        value == "threads" or value.startswith(("threads:", "local:", "tcp://", "tls://"))
+        value == "threads"
+        or m is not None
+        or re.fullmatch(r"(tcp|tls)://[^\s:/]+:\d+", value) is not None
     )
     if not ok:
         raise ValueError(
             f"{where} must be 'threads', 'threads:N', 'local:N', 'tcp://host:port' or "
             f"'tls://host:port', got {value!r}"
         )
+    if m is not None and not 1 <= int(m.group(2)) <= MAX_WORKERS:
+        raise ValueError(f"{where} = {value!r}: the number of workers must be 1 to {MAX_WORKERS}")
     if from_file and value.startswith(("tcp://", "tls://")):
         raise ValueError(
             f"{where} = {value!r}: a configuration file cannot name a remote scheduler "

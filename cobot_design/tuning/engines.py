@@ -37,6 +37,9 @@ __all__ = ["Engine", "ThreadEngine", "DaskEngine", "get_engine"]
 
 #: Seconds to wait for a scheduler before reporting it unreachable.
 CONNECT_TIMEOUT_S = 5.0
+#: Most threads (``threads:N``) or local worker processes (``local:N``) an engine
+#: starts: ``local:99999`` started processes until the machine stalled.
+MAX_WORKERS = 256
 
 
 @runtime_checkable
@@ -79,6 +82,8 @@ class ThreadEngine:
             workers = os.cpu_count() or 1
         if isinstance(workers, bool) or not float(workers).is_integer() or workers < 1:
             raise ValueError(f"workers must be a positive integer, got {workers!r}")
+        if workers > MAX_WORKERS:
+            raise ValueError(f"workers = {workers!r} is more than {MAX_WORKERS}")
         self.workers = int(workers)
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
@@ -153,8 +158,10 @@ class DaskEngine:
         remote = isinstance(address, str) and re.fullmatch(r"(tcp|tls)://[^\s:/]+:\d+", address)
         if m:
             n = int(m.group(1))
-            if n < 1:
-                raise ValueError(f"scheduler address {address!r}: need at least 1 worker")
+            if not 1 <= n <= MAX_WORKERS:
+                raise ValueError(
+                    f"scheduler address {address!r}: the workers must be 1 to {MAX_WORKERS}"
+                )
             tls = {} if security is None else {"security": security, "protocol": "tls://"}
             self._cluster = distributed.LocalCluster(
                 n_workers=n,

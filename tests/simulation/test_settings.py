@@ -265,6 +265,9 @@ def test_a_toml_file_may_start_from_a_preset(tmp_path):
         ('backend = "gpu"\n', r"s.toml: backend must be 'auto', 'compiled' or 'vm', got 'gpu'"),
         ('preset = "lab"\n', r"preset must be one of \['prototype', 'ideal'\], got 'lab'"),
         ("[timing\n", r"s.toml: not valid TOML"),
+        # were a RecursionError (exit 1) and an unnamed int-digit-limit message
+        ("a = " + "[" * 5000 + "]" * 5000 + "\n", r"s.toml: not valid TOML: nested too deeply"),
+        ("[timing]\nt_f = " + "9" * 5000 + "\n", r"s.toml: not valid TOML: Exceeds the limit"),
     ],
 )
 def test_bad_settings_files_name_the_key(tmp_path, text, match):

@@ -202,6 +202,26 @@ def test_overrides_are_checked(tmp_path):
     assert cfg.with_overrides(scheduler="local:2").scheduler == "local:2"
 
 
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("local:99999", r"scheduler = 'local:99999': the number of workers must be 1 to 256"),
+        ("threads:0", r"scheduler = 'threads:0': the number of workers must be 1 to 256"),
+        ("threads:-1", r"scheduler must be .* got 'threads:-1'"),
+        ("threads:1e9", r"scheduler must be .* got 'threads:1e9'"),
+        ("tcp://", r"scheduler must be .* got 'tcp://'"),
+    ],
+)
+def test_a_scheduler_spec_is_checked_whole_naming_the_key(tmp_path, spec, match):
+    # local:99999 started worker processes until the machine stalled (benchmarks/
+    # attack_inputs.py); threads:0 was refused by the engine, naming no key
+    with pytest.raises(ValueError, match=match):
+        load_config(_write(tmp_path, f"scheduler = {spec!r}\n" + textwrap.dedent(BASE)))
+    cfg = load_config(_write(tmp_path, BASE))
+    with pytest.raises(ValueError, match="--" + match):
+        cfg.with_overrides(scheduler=spec)
+
+
 def test_missing_file_and_non_table(tmp_path):
     with pytest.raises(ValueError, match="tuning config .*none.toml' does not exist"):
         load_config(tmp_path / "none.toml")
@@ -220,7 +240,7 @@ def test_config_reader_has_limits(tmp_path):
         load_config("/dev/zero")
     deep = tmp_path / "deep.toml"
     deep.write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")  # under the 1 MiB cap
-    with pytest.raises(ValueError, match="deep.toml' is not valid TOML: nested too deeply"):
+    with pytest.raises(ValueError, match="deep.toml': not valid TOML: nested too deeply"):
         load_config(deep)
     big = tmp_path / "big.toml"
     big.write_bytes(b"# " + b"x" * (2 << 20))

@@ -35,6 +35,13 @@ def test_bad_specs(spec):
         get_engine(spec)
 
 
+@pytest.mark.parametrize("spec", ["threads:257", "local:99999"])
+def test_more_workers_than_the_cap_are_refused_before_any_start(spec):
+    # local:99999 started processes until the machine stalled
+    with pytest.raises(ValueError, match="256"):
+        get_engine(spec)
+
+
 def test_unreachable_scheduler_names_the_address(monkeypatch):
     monkeypatch.setattr(engines_module, "CONNECT_TIMEOUT_S", 1.0)
     with pytest.raises(ValueError, match=r"'tcp://127\.0\.0\.1:9' cannot be reached"):
