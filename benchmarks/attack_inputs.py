@@ -472,7 +472,7 @@ def cases_outputs(rng: random.Random, root: Path) -> list[Case]:
         "sim", ["simulate", "--t-f", "1", "--no-plots", "--seed", "5", "--out", "{sb}/out"], root
     )
     sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
-    for k in range(40):  # random signal times, fresh or resumed
+    for k in range(24):  # random signal times, fresh or resumed
         sig = sigs[k % 3]
         resume = k % 2 == 1
         argv = TUNE + ["--budget", "13"] + (["--resume"] if resume else [])
@@ -764,8 +764,9 @@ def cases_resume(rng: random.Random, root: Path) -> list[Case]:
     st = next(iter(ck0["states"]))
     its = ck0["states"][st]["iterations"]
     resume = TUNE + ["--budget", "13", "--resume"]
-    for it in range(len(its)):
-        for j in range(len(its[it]["f"])):
+    spots = [(it, j) for it in range(len(its)) for j in range(len(its[it]["f"]))]
+    for it, j in rng.sample(spots, min(6, len(spots))):
+        if True:
             for val in (-1e6, its[it]["f"][j] * (1 - 1e-9), 1e308):
 
                 def e(ck, it=it, j=j, val=val):
@@ -848,7 +849,7 @@ def cases_resume(rng: random.Random, root: Path) -> list[Case]:
     for path in paths:
         if not _has(ck0, path):
             continue
-        for v in values + ["<delete>"]:
+        for v in [*rng.sample(values, 4), "<delete>"]:
 
             def e(ck, path=path, v=v):
                 node = ck

@@ -152,17 +152,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     if "matplotlib" not in sys.modules:
         os.environ["MPLBACKEND"] = "Agg"
-    parser = build_parser()
-    try:
-        args, extra = parser.parse_known_args(argv)
-        if extra:  # reported by the command's parser, so the line names the command
-            commands = next(
-                a for a in parser._actions if isinstance(a, argparse._SubParsersAction)
-            )
-            owner = commands.choices.get(args.command, parser) if args.command else parser
-            owner.error(f"unrecognized arguments: {' '.join(extra)}")
+    try:  # the commands' modules import numpy: a signal there was a traceback (exit -2)
+        with _sigterm_raises():
+            parser = build_parser()
+            args, extra = parser.parse_known_args(argv)
+            if extra:  # reported by the command's parser, so the line names the command
+                commands = next(
+                    a for a in parser._actions if isinstance(a, argparse._SubParsersAction)
+                )
+                owner = commands.choices.get(args.command, parser) if args.command else parser
+                owner.error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help, --version, or a bad option (one line, code 2)
         return exc.code if isinstance(exc.code, int) else 2
+    except (KeyboardInterrupt, _Terminated) as exc:  # before any input is read
+        eval("0")  # noqa: S307 - clears the "unhandled KeyboardInterrupt" flag (below)
+        ctrl_c = isinstance(exc, KeyboardInterrupt)
+        print(f"cobot-design: {'interrupted' if ctrl_c else 'terminated'}", file=sys.stderr)
+        return 130 if ctrl_c else 143
     if args.command is None:
         parser.print_help()
         return 0

@@ -178,3 +178,27 @@ def test_a_warning_is_one_line_naming_the_file_not_the_library_source(tmp_path, 
         f"cobot-design simulate: warning (RenamedWarning): {settings} [limits]: "
         "'completion_tol' is the old name of 'end_tol'; read as 'end_tol' (rename it)"
     ], err
+
+
+@pytest.mark.parametrize(
+    "sig, code, word", [("INT", 130, "interrupted"), ("TERM", 143, "terminated")]
+)
+def test_a_signal_while_the_commands_import_is_one_line_not_a_traceback(
+    monkeypatch, capsys, sig, code, word
+):
+    """SIGINT in the first half-second of `tune` (build_parser importing the commands,
+    numpy among them) ended in a KeyboardInterrupt traceback, SIGTERM with -15
+    (benchmarks/attack_inputs.py: 5 of 6 early signals); no input is read by then."""
+    import signal
+
+    import cobot_design.cli as cli
+
+    real = cli.build_parser
+
+    def slow_import():
+        signal.raise_signal(getattr(signal, f"SIG{sig}"))  # lands while the modules load
+        return real()
+
+    monkeypatch.setattr(cli, "build_parser", slow_import)
+    assert main(["tune", "--print-example"]) == code
+    assert capsys.readouterr().err == f"cobot-design: {word}\n"
