@@ -257,7 +257,13 @@ def _check_before_search(cfg: TuneConfig, problem: TuningProblem) -> None:
 def _bar(total: int, initial: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(
+    class Bar(tqdm):
+        # no TMonitor: tqdm starts a daemon thread for every bar, disabled ones too,
+        # still running while the interpreter finalizes (daemon threads at exit are
+        # how CPython aborts with "PyThreadState_Get: ... finalizing"; the soak's -6)
+        monitor_interval = 0
+
+    return Bar(
         total=total,
         initial=initial,
         unit="sim",

@@ -832,3 +832,19 @@ def test_a_budget_refused_by_the_method_is_one_line_without_a_progress_bar(tmp_p
     assert shown[0].startswith(
         "cobot-design tune: error: budget 3 is too small for the coordinate"
     )
+
+
+def test_the_progress_bar_leaves_no_thread_running_into_interpreter_exit():
+    # tqdm started its daemon TMonitor for every bar (disabled ones too, --no-progress),
+    # still alive when the interpreter finalized: the suspect of the soak's one abort
+    # ("PyThreadState_Get ... finalizing", -6 at exit)
+    import threading
+
+    from cobot_design.cli._tune import _bar
+
+    before = set(threading.enumerate())
+    for enabled in (False, True):
+        bar = _bar(10, 0, enabled)
+        bar.update(1)
+        bar.close()
+    assert [t.name for t in set(threading.enumerate()) - before] == []
