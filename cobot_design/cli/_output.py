@@ -14,6 +14,8 @@ such a folder when it takes the folder's lock.
 Nothing is written through a symbolic link planted in ``OUT``: the marker is created
 with ``O_EXCL | O_NOFOLLOW`` and a marker path that is a link is refused before the
 work starts; files move in with ``os.replace``, which replaces a link, never its target.
+Before the first move every destination is checked: one that is a folder, or a folder on
+the way that is a link or a file, is refused and ``OUT`` keeps its previous content.
 """
 
 from __future__ import annotations
@@ -365,9 +367,36 @@ class OutputDir:
             return self._external[staged]
         return self.path / staged.relative_to(self.stage)
 
+    def _check_destinations(self, files: list[Path]) -> None:
+        """Refuse, before the first move, a destination no move could fill.
+
+        A folder where a file goes (``os.replace`` fails on it: the moves stopped
+        part-way, the marker and a mix of two runs left), or a folder on the way inside
+        ``OUT`` that is a symbolic link or a file (the move would write through the link,
+        outside ``OUT``).
+        """
+        for f in files:
+            dst = self.final(f)
+            if dst.is_dir() and not dst.is_symlink():
+                raise CLIError(
+                    f"{self.option} {str(self.path)!r}: cannot write {str(dst)!r}: it is a "
+                    f"folder; the folder keeps its previous outputs"
+                )
+            if f in self._external:
+                continue
+            for part in reversed(dst.relative_to(self.path).parents[:-1]):
+                p = self.path / part
+                if p.is_symlink() or (p.exists() and not p.is_dir()):
+                    raise CLIError(
+                        f"{self.option} {str(self.path)!r}: cannot write {str(dst)!r}: "
+                        f"{str(p)!r} is a symbolic link or a file; the folder keeps its "
+                        f"previous outputs"
+                    )
+
     def _commit(self) -> None:
         files = sorted(f for f in self.stage.rglob("*") if f.is_file() or f.is_symlink())
         files = [f for f in files if not (f.name.startswith(".") and f.name.endswith(".tmp"))]
+        self._check_destinations(files)
         marker = self.path / MARKER
         with _signals_held():
             _write_marker(

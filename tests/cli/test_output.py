@@ -205,3 +205,29 @@ def test_a_full_disk_while_staging_names_the_file_and_keeps_the_previous_outputs
     assert "keeps its previous outputs" in msg and "INCOMPLETE" not in msg
     assert sorted(p.name for p in out.iterdir()) == ["gains.json"]
     assert (out / "gains.json").read_text() == "previous"
+
+
+def test_a_destination_no_move_can_fill_is_refused_before_the_first_move(tmp_path):
+    # OUT/b a folder: os.replace failed at b after a had moved, leaving the marker and a
+    # mix of two runs (benchmarks/attack_inputs.py); OUT/sub a link: x moved through it
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("a", "b"):
+        (out / name).write_text("old")
+    (out / "b").unlink()
+    (out / "b").mkdir()
+    with pytest.raises(CLIError, match=r"cannot write '.*out/b': it is a folder; the folder"):
+        with OutputDir(out, "test") as o:
+            for name in ("a", "b"):
+                (o.stage / name).write_text("new")
+    assert (out / "a").read_text() == "old"
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b"]  # no marker, no stage
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (out / "sub").symlink_to(victim)
+    with pytest.raises(CLIError, match=r"'.*out/sub' is a symbolic link or a file"):
+        with OutputDir(out, "test") as o:
+            (o.stage / "a").write_text("new")
+            (o.stage / "sub").mkdir()
+            (o.stage / "sub" / "x").write_text("new")
+    assert list(victim.iterdir()) == [] and (out / "a").read_text() == "old"
