@@ -9,8 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, read_text_file
 from .._validate import positive
+from ..paths.curves import MAX_PATH_FILE_BYTES
 from ._inputs import add_robot_arguments, check_file, read_robot, reading
 from ._output import CLIError, OutputDir
 from ._types import positive_int
@@ -109,8 +110,8 @@ def read_points(path: str | Path) -> np.ndarray:
         )
     check_file("--path", path, "CSV file of x,y points")
     rows: list[list[float]] = []
-    with reading("--path", path):
-        text_lines = path.read_text(encoding="utf-8").splitlines()
+    with reading("--path", path):  # a regular file of bounded size (a FIFO blocked forever)
+        text_lines = read_text_file(path, "--path file", MAX_PATH_FILE_BYTES).splitlines()
     seen = False  # a line that is not blank or a comment
     for lineno, line in enumerate(text_lines, start=1):
         text = line.split("#", 1)[0].strip()
@@ -128,6 +129,8 @@ def read_points(path: str | Path) -> np.ndarray:
             ) from None
         if len(values) != 2:
             raise ValueError(f"{path}:{lineno}: expected two columns x,y, got {len(values)}")
+        if not all(np.isfinite(values)):
+            raise ValueError(f"{path}:{lineno}: the point {values} is not finite")
         rows.append(values)
     if not rows:
         raise ValueError(f"{path}: no points (expected lines of x,y in m)")

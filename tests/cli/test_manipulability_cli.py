@@ -222,3 +222,22 @@ def test_singular_tol_must_be_below_one(tmp_path, capsys):
     assert main([*args, "--resolution", "10", "--singular-tol", "2"]) == 2
     err = capsys.readouterr().err
     assert "--singular-tol must lie in (0, 1)" in err and "got 2" in err
+
+
+def test_path_files_are_read_with_the_readers_limits(tmp_path, capsys):
+    # a FIFO or /dev/zero as --path blocked forever / read until memory ran out (the
+    # other readers refuse them: benchmarks/attack_inputs.py); inf named no file
+    import os
+
+    base = ["manipulability", "--out", str(tmp_path / "o"), "--resolution", "10"]
+    fifo = tmp_path / "p.csv"
+    os.mkfifo(fifo)
+    assert main([*base, "--path", str(fifo)]) == 2
+    assert "p.csv' is not a regular file" in capsys.readouterr().err
+    assert main([*base, "--path", "/dev/zero"]) == 2
+    assert "'/dev/zero' is not a regular file" in capsys.readouterr().err
+    inf = tmp_path / "inf.csv"
+    inf.write_text("0.3,0.0\ninf,0.1\n")
+    assert main([*base, "--path", str(inf)]) == 2
+    assert "inf.csv:2: the point [inf, 0.1] is not finite" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
