@@ -1122,6 +1122,32 @@ def cases_outside(rng: random.Random, root: Path) -> list[Case]:
                 subjects=("--out", "out"),
             )
         )
+    # the lock and the marker as a FIFO or a folder
+    for cmd in ("simulate", "tune"):
+        argv = cmds[cmd][0]
+        for name in (".cobot-design.lock", "INCOMPLETE"):
+            cases.append(
+                Case(
+                    "outside",
+                    f"{cmd}: out/{name} is a FIFO",
+                    argv=argv,
+                    setup=lambda sb, n=name: ((sb / "out").mkdir(), os.mkfifo(sb / "out" / n)),
+                    expect="either",
+                    subjects=(name,),
+                    timeout=60,
+                )
+            )
+            cases.append(
+                Case(
+                    "outside",
+                    f"{cmd}: out/{name} is a folder",
+                    argv=argv,
+                    setup=lambda sb, n=name: (sb / "out" / n).mkdir(parents=True),
+                    expect="either",
+                    subjects=(name,),
+                    timeout=60,
+                )
+            )
     # a subfolder of out that is a link (simulate --animate / tune writes only files)
     cases.append(
         Case(

@@ -31,7 +31,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write
+from .._io import atomic_write, read_text_file
 
 __all__ = ["CLIError", "OutputDir", "check_output_file", "output_lock", "MARKER", "LOCK"]
 
@@ -230,8 +230,8 @@ def output_lock(
                     f"{option} {str(folder)!r}: {str(lock)!r} is a symbolic link; refusing "
                     f"to write through it (remove it)"
                 ) from None
-            try:
-                pid_text, _, other = lock.read_text("utf-8").partition(" ")
+            try:  # a regular file of a line: a FIFO planted as the lock blocked forever
+                pid_text, _, other = read_text_file(lock, "lock", 4096).partition(" ")
                 pid = int(pid_text)
             except (OSError, ValueError):
                 pid, other = -1, "?"

@@ -231,3 +231,15 @@ def test_a_destination_no_move_can_fill_is_refused_before_the_first_move(tmp_pat
             (o.stage / "sub").mkdir()
             (o.stage / "sub" / "x").write_text("new")
     assert list(victim.iterdir()) == [] and (out / "a").read_text() == "old"
+
+
+def test_a_fifo_planted_as_the_lock_is_taken_over_not_read(tmp_path):
+    # reading it (to find the holder's process id) blocked forever
+    import os
+
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / output.LOCK)
+    with output.output_lock(out, "test"):
+        assert (out / output.LOCK).read_text().split() == [str(os.getpid()), "test"]
+    assert list(out.iterdir()) == []
