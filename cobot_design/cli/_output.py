@@ -301,6 +301,8 @@ class OutputDir:
                 f"{opt} {str(p)!r}: {str(marker)!r} is a symbolic link; refusing to write "
                 f"through it (remove it)"
             )
+        if marker.is_dir():  # refused now, not after the work (the marker cannot be made)
+            raise CLIError(f"{opt} {str(p)!r}: {str(marker)!r} is a folder (remove it)")
         _probe_writable(base, opt, p)
 
     def __enter__(self) -> OutputDir:

@@ -243,3 +243,10 @@ def test_a_fifo_planted_as_the_lock_is_taken_over_not_read(tmp_path):
     with output.output_lock(out, "test"):
         assert (out / output.LOCK).read_text().split() == [str(os.getpid()), "test"]
     assert list(out.iterdir()) == []
+
+
+def test_a_folder_as_the_marker_is_refused_before_the_work(tmp_path):
+    # it was found only after the work, when the marker could not be created
+    (tmp_path / "out" / MARKER).mkdir(parents=True)
+    with pytest.raises(CLIError, match=r"INCOMPLETE' is a folder \(remove it\)"):
+        OutputDir(tmp_path / "out", "test")
