@@ -315,6 +315,7 @@ def run(args: argparse.Namespace) -> int:
     # the folder is this run's until it ends: a second tune (or simulate) into it is
     # refused naming this one (two runs could both exit 0 with one's files)
     with output_lock(out, "tune"):
+        OutputDir(out, "tune")  # its checks (a planted marker link) now, not after the run
         # unreachable scheduler: ValueError, no output
         engine = get_engine(cfg.scheduler, security=_security(args))
         try:

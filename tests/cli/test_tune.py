@@ -848,3 +848,18 @@ def test_the_progress_bar_leaves_no_thread_running_into_interpreter_exit():
         bar.update(1)
         bar.close()
     assert [t.name for t in set(threading.enumerate()) - before] == []
+
+
+def test_a_planted_marker_link_is_refused_before_any_run(tmp_path, capsys):
+    # OutputDir's checks ran only when the outputs were written, after the whole search
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY)
+    out = tmp_path / "out"
+    out.mkdir()
+    victim = tmp_path / "victim"
+    victim.write_text("mine")
+    (out / "INCOMPLETE").symlink_to(victim)
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 2
+    assert "INCOMPLETE' is a symbolic link" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["INCOMPLETE"]  # no checkpoint
+    assert victim.read_text() == "mine"
