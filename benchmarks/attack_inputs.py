@@ -1668,6 +1668,8 @@ def main() -> None:
     ap.add_argument("--keep", type=Path, help="keep the sandboxes in this folder")
     ap.add_argument("--list", action="store_true", help="list the cases and exit")
     ap.add_argument("--match", default="", help="only cases whose name contains this")
+    ap.add_argument("--sample", default="", help="CAT=N[,CAT=N]: N cases of CAT, drawn")
+    ap.add_argument("--offset", default="", help="CAT=N: leave out CAT's first N cases")
     ap.add_argument("--repo", type=Path, help="attack the package of this checkout instead")
     args = ap.parse_args()
     if args.repo:
@@ -1685,6 +1687,15 @@ def main() -> None:
         cases += [_resolve_target(c) for c in CATEGORIES[cat](rng, root)]
     if args.match:
         cases = [c for c in cases if args.match in c.name]
+    for item in filter(None, args.sample.split(",")):  # CAT=N: N cases of CAT drawn
+        cat, n = item.split("=")
+        mine = [c for c in cases if c.cat == cat]
+        keep = {id(c) for c in rng.sample(mine, min(int(n), len(mine)))}
+        cases = [c for c in cases if c.cat != cat or id(c) in keep]
+    if args.offset:  # skip the first cases of a category (run already)
+        cat, n = args.offset.split("=")
+        mine = [c for c in cases if c.cat == cat][: int(n)]
+        cases = [c for c in cases if all(c is not m for m in mine)]
     if args.list:
         for c in cases:
             print(c.cat, "|", c.name)

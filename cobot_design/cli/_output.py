@@ -433,6 +433,9 @@ class OutputDir:
                         f"{self.option} {str(self.path)!r}: cannot write "
                         f"{str(name)!r}: {_describe(err)}"
                     ) from None
+                except BaseException:  # a signal before the moves (they hold signals)
+                    shutil.rmtree(self.stage, ignore_errors=True)
+                    raise
                 return
             shutil.rmtree(self.stage, ignore_errors=True)
         finally:

@@ -250,3 +250,19 @@ def test_a_folder_as_the_marker_is_refused_before_the_work(tmp_path):
     (tmp_path / "out" / MARKER).mkdir(parents=True)
     with pytest.raises(CLIError, match=r"INCOMPLETE' is a folder \(remove it\)"):
         OutputDir(tmp_path / "out", "test")
+
+
+def test_a_signal_after_the_work_but_before_the_moves_removes_the_stage(tmp_path, monkeypatch):
+    # SIGTERM as the last staged file appeared left the staging folder behind (the
+    # attack's "tune SIGTERM when sensitivity.png appears": exit 143, INCOMPLETE-tune-*)
+    def interrupted():  # the signal lands just before the moves hold signals
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(output, "_signals_held", interrupted)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "a").write_text("old")
+    with pytest.raises(KeyboardInterrupt), OutputDir(out, "test") as o:
+        (o.stage / "a").write_text("new")
+    assert sorted(p.name for p in out.iterdir()) == ["a"]
+    assert (out / "a").read_text() == "old"
