@@ -215,7 +215,8 @@ def _run_child(case: Case, sb: Path, argv: list[str]) -> tuple[int, str, str, fl
 def _message_lines(err: str) -> list[str]:
     """stderr without progress-bar and warning lines (what a refusal consists of)."""
     lines = [ln for ln in err.replace("\r", "\n").splitlines() if ln.strip()]
-    return [ln for ln in lines if "error" in ln.lower() or ln.startswith("cobot-design")]
+    lines = [ln for ln in lines if "error" in ln.lower() or ln.startswith("cobot-design")]
+    return [ln for ln in lines if not ln.startswith("cobot-design") or ": warning" not in ln]
 
 
 def _classify(case: Case, sb: Path, before: dict, prev: dict, res: tuple) -> Outcome:

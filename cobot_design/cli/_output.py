@@ -207,6 +207,8 @@ def output_lock(
     CLIError
         Another running command holds the folder, or the lock is a symbolic link.
     """
+    if os.fspath(folder) == "":
+        raise CLIError(f"{option} must not be empty")
     folder = Path(folder)
     key = str(folder.resolve())
     if key in _LOCKS:
@@ -276,6 +278,8 @@ class OutputDir:
     """
 
     def __init__(self, path: str | os.PathLike[str], command: str, option: str = "--out"):
+        if os.fspath(path) == "":  # Path("") is "." (the outputs went into the current folder)
+            raise CLIError(f"{option} must not be empty")
         self.path = Path(path)
         self.command = command
         self.option = option
@@ -288,8 +292,6 @@ class OutputDir:
 
     def _check(self) -> None:
         p, opt = self.path, self.option
-        if str(p) == "":
-            raise CLIError(f"{opt} must not be empty")
         if p.exists() and not p.is_dir():
             raise CLIError(f"{opt} {str(p)!r} exists and is not a folder")
         base = _nearest_existing(p)

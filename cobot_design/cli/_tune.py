@@ -361,6 +361,8 @@ def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[
 
     if args.config is None or args.out is None:
         raise ValueError("--config TOML and --out DIR are required (or --print-example)")
+    if args.out == "":  # Path("") is "." (the outputs went into the current folder)
+        raise ValueError("--out must not be empty")
     cfg = load_config(args.config).with_overrides(args.method, args.budget, args.scheduler)
     budgets = cfg.structure_budgets()
     n_train = len(cfg.train)

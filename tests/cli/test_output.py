@@ -266,3 +266,13 @@ def test_a_signal_after_the_work_but_before_the_moves_removes_the_stage(tmp_path
         (o.stage / "a").write_text("new")
     assert sorted(p.name for p in out.iterdir()) == ["a"]
     assert (out / "a").read_text() == "old"
+
+
+def test_an_empty_out_is_refused_not_taken_for_the_current_folder(tmp_path, monkeypatch):
+    # Path("") is ".": derive, export-c and tune --out '' wrote into the current folder
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(CLIError, match="^--out must not be empty$"):
+        OutputDir("", "test")
+    with pytest.raises(CLIError, match="^--out must not be empty$"), output.output_lock("", "t"):
+        pass
+    assert list(tmp_path.iterdir()) == []

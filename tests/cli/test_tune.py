@@ -863,3 +863,12 @@ def test_a_planted_marker_link_is_refused_before_any_run(tmp_path, capsys):
     assert "INCOMPLETE' is a symbolic link" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["INCOMPLETE"]  # no checkpoint
     assert victim.read_text() == "mine"
+
+
+def test_an_empty_out_is_refused(tmp_path, capsys, monkeypatch):
+    # it was "." and the five outputs and the checkpoint went into the current folder
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tune.toml").write_text(TINY)
+    assert main(["tune", "--config", "tune.toml", "--out", "", "--no-progress"]) == 2
+    assert capsys.readouterr().err == "cobot-design tune: error: --out must not be empty\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tune.toml"]
