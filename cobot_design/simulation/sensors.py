@@ -40,10 +40,14 @@ import numpy as np
 from .._validate import positive
 from ._lti import is_lti, python_control
 
+#: Lowest first-order filter cut-off, Hz: below it ``1 - exp(-w T_s)`` rounds to 0 at
+#: any sample period in use and the filter's rest state cannot be solved for.
+MIN_FILTER_HZ = 1e-6
+
 if TYPE_CHECKING:
     import control
 
-__all__ = ["Sensors"]
+__all__ = ["Sensors", "MIN_FILTER_HZ"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +86,13 @@ class Sensors:
             raise ValueError(f"velocity must be 'ideal' or 'difference', got {self.velocity!r}")
         f = self.filter
         if f is not None and not is_lti(f):
-            object.__setattr__(self, "filter", positive("filter cut-off frequency (Hz)", f))
+            f = positive("filter cut-off frequency (Hz)", f)
+            if f < MIN_FILTER_HZ:  # 1e-300: "Singular matrix" from the filter's rest state
+                raise ValueError(
+                    f"filter cut-off frequency (Hz) must be at least {MIN_FILTER_HZ:g} (a "
+                    f"time constant of {1 / (2 * math.pi * MIN_FILTER_HZ):.3g} s), got {f!r}"
+                )
+            object.__setattr__(self, "filter", f)
         elif is_lti(f):
             if not f.isctime() or f.ninputs != 1 or f.noutputs != 1:
                 raise ValueError("filter must be a continuous-time SISO LTI object")

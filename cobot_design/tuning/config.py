@@ -138,9 +138,16 @@ def _table(where: str, value: Any) -> Mapping[str, Any]:
     return value
 
 
+#: Largest integer a configuration may give (seeds, counts, budgets): a 400-digit seed
+#: reached the random generator and ended in an OverflowError (exit 1).
+MAX_CONFIG_INT = 2**63 - 1
+
+
 def _int(where: str, value: Any, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ValueError(f"{where} must be an integer >= {minimum}, got {value!r}")
+    if value > MAX_CONFIG_INT:
+        raise ValueError(f"{where} must be at most 2**63 - 1, got {value.bit_length()} bits")
     return value
 
 

@@ -184,6 +184,8 @@ class FrozenMap(Mapping):
 def _int(name: str, value: Any, minimum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be an integer, got {value!r}")
+    if isinstance(value, int) and abs(value) > 2**63 - 1:  # float() overflowed: exit 1
+        raise ValueError(f"{name} must be at most 2**63 - 1, got {value.bit_length()} bits")
     if not float(value).is_integer():
         raise ValueError(f"{name} must be an integer, got {value!r}")
     v = int(value)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import positive, real
+from .._validate import positive, positive_int, real
 
 __all__ = ["SearchResult", "coordinate_search"]
 
@@ -141,6 +141,8 @@ def coordinate_search(
             raise ValueError(f"bounds for {name} must be finite with low < high, got {(lo, hi)}")
         if not lo <= v <= hi:
             raise ValueError(f"x0[{name}] = {v!r} lies outside its bounds {(lo, hi)}")
+    n_grid = positive_int("n_grid", n_grid)  # 3.5 was a TypeError naming nothing
+    n_rounds = positive_int("n_rounds", n_rounds)
     if n_grid < 3:
         raise ValueError(f"n_grid must be >= 3, got {n_grid}")
     width = positive("width", width)  # NaN and negative widths 'succeeded' on nothing

@@ -137,3 +137,13 @@ def test_first_order_filter_without_python_control_has_python_controls_bits(hz, 
         assert a.shape == b.shape and np.array_equal(a, b)
     d = control.c2d(direct.filter_system(), T_s, method="zoh")
     assert np.array_equal(direct.discrete_filter(T_s)[0], d.A)
+
+
+def test_a_cut_off_too_low_to_discretise_is_refused_naming_it():
+    # 1e-300 Hz reached the filter's rest state: "Singular matrix", naming nothing
+    from cobot_design.simulation.sensors import MIN_FILTER_HZ
+
+    with pytest.raises(ValueError, match=r"cut-off frequency \(Hz\) must be at least 1e-06"):
+        Sensors.encoder(16384, 1e-300)
+    ok = Sensors.encoder(16384, MIN_FILTER_HZ)
+    assert np.all(np.isfinite(ok.filter_steady_state(1e-3, 1.0)))

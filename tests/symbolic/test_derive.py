@@ -205,3 +205,6 @@ def test_derive_caps_the_number_of_links():
         derive(12)
     with pytest.raises(ValueError, match="N = 9 links exceeds"):
         derive(9)
+    # the time estimate of the message overflowed (simulate --links 1000: OverflowError)
+    with pytest.raises(ValueError, match="N = 1000 links exceeds the limit of 8"):
+        derive(1000)

@@ -184,6 +184,8 @@ def test_split_gives_seed_disjoint_sets(tmp_path):
         (lambda t: t.replace("budget = 10", "budget = 0"), "budget must be an integer >= 1"),
         (lambda t: "method = 'newton'\n" + t, "method must be one of"),
         (lambda t: "scheduler = 'mpi://x'\n" + t, "scheduler must be"),
+        # reached the random generator: OverflowError (exit 1)
+        (lambda t: "seed = " + "1" * 400 + "\n" + t, r"seed must be at most 2\*\*63 - 1"),
         (lambda t: t.replace("[train]\n", "[train]\nbase = 3\n", 1), "not valid TOML"),
     ],
 )

@@ -110,6 +110,8 @@ def test_dict_round_trip_json_toml_pickle():
         ({"name": "a", "path": "circle", "reference": "space"}, "reference"),
         ({"name": "a", "path": "circle", "t_f": 0.0}, "t_f"),
         ({"name": "a", "path": "circle", "seed": 1.5}, "seed"),
+        # float() of it overflowed: OverflowError, exit 1 from tune
+        ({"name": "a", "path": "circle", "seed": 10**400}, r"seed must be at most 2\*\*63 - 1"),
         ({"name": "", "path": "circle"}, "name"),
     ],
 )
