@@ -55,6 +55,7 @@ import re
 
 __all__ = [
     "MAX_SAMPLES",
+    "MAX_SUBSTEPS",
     "MAX_MEMORY_ENV",
     "DEFAULT_MAX_MEMORY",
     "REFERENCE_TEMPORARIES",
@@ -67,6 +68,9 @@ __all__ = [
 
 #: Most samples one run may have (``round(t_f / T_s) + 1``).
 MAX_SAMPLES = 100_000_000
+#: Most motor-servo integration steps per sample (``substeps``): each costs about what a
+#: sample does, and ``substeps = 10**6`` ran past 200 s on a 0.5 s run.
+MAX_SUBSTEPS = 1000
 #: Environment variable holding the memory limit of a run or batch.
 MAX_MEMORY_ENV = "COBOT_DESIGN_MAX_MEMORY"
 #: Memory limit when :data:`MAX_MEMORY_ENV` is not set, bytes (4 GiB).

@@ -59,6 +59,7 @@ import numpy as np
 from .._io import atomic_write_text, parse_toml, read_text_file
 from .._validate import positive, positive_int, real_array
 from ._lti import is_lti, python_control
+from .budget import MAX_SUBSTEPS
 from .human import HUMANS, Human, HumanModel, get_human, human_from_description
 from .motor import Motor
 from .sensors import Sensors
@@ -152,6 +153,8 @@ class TimingSettings:
         if self.t_f is not None:
             _set(self, "t_f", _positive("t_f", self.t_f))
         _set(self, "substeps", positive_int("substeps", self.substeps))
+        if self.substeps > MAX_SUBSTEPS:
+            raise ValueError(f"substeps must be at most {MAX_SUBSTEPS}, got {self.substeps}")
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import numpy as np
 
 from .._validate import positive, positive_int, real
 
-__all__ = ["SearchResult", "coordinate_search"]
+__all__ = ["SearchResult", "coordinate_search", "MAX_GRID"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,10 @@ def _grid(lo: float, hi: float, centre: float, width: float, n: int) -> np.ndarr
     # with numpy 2), and would otherwise be simulated beside the centre itself
     vals[np.isclose(vals, centre, rtol=1e-12, atol=0.0)] = centre
     return np.unique(np.clip(np.r_[vals, centre], lo, hi))
+
+
+#: Largest grid per coordinate and sweep of :func:`coordinate_search`.
+MAX_GRID = 10_000
 
 
 def coordinate_search(
@@ -143,8 +147,8 @@ def coordinate_search(
             raise ValueError(f"x0[{name}] = {v!r} lies outside its bounds {(lo, hi)}")
     n_grid = positive_int("n_grid", n_grid)  # 3.5 was a TypeError naming nothing
     n_rounds = positive_int("n_rounds", n_rounds)
-    if n_grid < 3:
-        raise ValueError(f"n_grid must be >= 3, got {n_grid}")
+    if not 3 <= n_grid <= MAX_GRID:  # 10**9 was built, then swept: no end in sight
+        raise ValueError(f"n_grid must be >= 3 and <= {MAX_GRID}, got {n_grid}")
     width = positive("width", width)  # NaN and negative widths 'succeeded' on nothing
     if not 0 < shrink < 1:
         raise ValueError(f"shrink must lie in (0, 1), got {shrink}")

@@ -246,6 +246,11 @@ def test_a_toml_file_may_start_from_a_preset(tmp_path):
             r"got 'fast'",
         ),
         ("[timing]\nsubsteps = 1.5\n", r"\[timing\] substeps must be a positive integer, got 1.5"),
+        # 10**6 substeps on a 0.5 s run ran past 200 s
+        (
+            "[timing]\nsubsteps = 1000000\n",
+            r"\[timing\] substeps must be at most 1000, got 1000000",
+        ),
         ("timing = 3\n", r"\[timing\] must be a table, got 3"),
         (
             '[sensing]\ncounts_per_rev = "many"\n',

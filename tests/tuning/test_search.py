@@ -54,6 +54,7 @@ def test_all_infinite_reports_failure():
         ({"x0": [0.5], "bounds": [(1, 0.1)]}, "low < high"),
         ({"x0": [0.5, 1], "bounds": [(0.1, 1)]}, "x0 has 2 gains"),
         ({"x0": [0.5], "bounds": [(0.1, 1)], "n_grid": 2}, "n_grid must be >= 3"),
+        ({"x0": [0.5], "bounds": [(0.1, 1)], "n_grid": 10**9}, "n_grid must be >= 3 and <= 10000"),
         ({"x0": [0.5], "bounds": [(0.1, 1)], "shrink": 1.0}, "shrink must lie"),
         # a TypeError naming nothing ("'float' object cannot be interpreted as an integer")
         ({"x0": [0.5], "bounds": [(0.1, 1)], "n_grid": 3.5}, "n_grid must be a positive"),
