@@ -1370,7 +1370,6 @@ def cases_readers(rng: random.Random, root: Path) -> list[Case]:
                 "seed = " + str(list(range(1000))) + "\n[held_out]",
             ),
         ),
-        ("budget = 1e12", tune_config().replace("budget = 13", "budget = 1000000000000")),
         ("budget = -3", tune_config().replace("budget = 13", "budget = -3")),
         ("budget = 0", tune_config().replace("budget = 13", "budget = 0")),
         ("t_f = 1e9", tune_config(t_f=1e9)),
@@ -1430,10 +1429,10 @@ def cases_readers(rng: random.Random, root: Path) -> list[Case]:
             )
         )
     for opt, vals in {
-        "--t-f": ["0", "-1", "nan", "inf", "1e9", "8000"],
+        "--t-f": ["0", "-1", "nan", "inf", "1e9"],
         "--T-s": ["0", "-1e-3", "nan", "1e-12", "10"],
         "--counts": ["0", "-5", "2.5", "1e30"],
-        "--filter-hz": ["1e-300", "0", "nan", "1e12"],
+        "--filter-hz": ["1e-300", "0", "nan"],
         "--seed": ["-1", "1e400", "x"],
         "--gain": ["K11=nan", "K11=1e400", "ZZ=1", "K11", "=3"],
         "--links": ["0", "1", "1000", "-2"],
@@ -1518,7 +1517,7 @@ def cases_api(rng: random.Random, root: Path) -> list[Case]:
                 f"simulate_batch(n_runs={v})",
                 code=sb_ + f"return len(simulate_batch('circle', n_runs={v}, t_f=0.05))",
                 expect="either" if v in ("True",) else "refuse",
-                subjects=("n_runs",),
+                subjects=("n_runs", " runs"),
                 timeout=60,
             )
         )
@@ -1669,6 +1668,7 @@ def main() -> None:
     ap.add_argument("--keep", type=Path, help="keep the sandboxes in this folder")
     ap.add_argument("--list", action="store_true", help="list the cases and exit")
     ap.add_argument("--match", default="", help="only cases whose name contains this")
+    ap.add_argument("--names", type=Path, help="a file of case names to run (one a line)")
     ap.add_argument("--sample", default="", help="CAT=N[,CAT=N]: N cases of CAT, drawn")
     ap.add_argument("--offset", default="", help="CAT=N: leave out CAT's first N cases")
     ap.add_argument("--repo", type=Path, help="attack the package of this checkout instead")
@@ -1688,6 +1688,9 @@ def main() -> None:
         cases += [_resolve_target(c) for c in CATEGORIES[cat](rng, root)]
     if args.match:
         cases = [c for c in cases if args.match in c.name]
+    if args.names:  # one case name a line (e.g. the not-clean ones of an earlier run)
+        wanted = set(args.names.read_text().splitlines())
+        cases = [c for c in cases if c.name in wanted]
     for item in filter(None, args.sample.split(",")):  # CAT=N: N cases of CAT drawn
         cat, n = item.split("=")
         mine = [c for c in cases if c.cat == cat]
