@@ -232,6 +232,10 @@ def output_lock(
                     f"{option} {str(folder)!r}: {str(lock)!r} is a symbolic link; refusing "
                     f"to write through it (remove it)"
                 ) from None
+            if lock.is_dir():  # was "cannot write: Is a directory", naming no lock
+                raise CLIError(
+                    f"{option} {str(folder)!r}: {str(lock)!r} is a folder (remove it)"
+                ) from None
             try:  # a regular file of a line: a FIFO planted as the lock blocked forever
                 pid_text, _, other = read_text_file(lock, "lock", 4096).partition(" ")
                 pid = int(pid_text)

@@ -276,3 +276,10 @@ def test_an_empty_out_is_refused_not_taken_for_the_current_folder(tmp_path, monk
     with pytest.raises(CLIError, match="^--out must not be empty$"), output.output_lock("", "t"):
         pass
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_planted_as_the_lock_is_refused_naming_it(tmp_path):
+    (tmp_path / "out" / output.LOCK).mkdir(parents=True)
+    with pytest.raises(CLIError, match=r"cobot-design.lock' is a folder \(remove it\)"):
+        with output.output_lock(tmp_path / "out", "test"):
+            pass
