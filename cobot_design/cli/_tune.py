@@ -588,7 +588,7 @@ def _search(
             raise ValueError(f"method {cfg.method!r}: {exc}") from None
         except ValueError as exc:
             bar.leave = False
-            if str(exc).startswith("resume state"):  # a checkpoint field: name the file
+            if str(exc).startswith(("resume state", "the resume state")):  # name the file
                 raise ValueError(f"--resume: {job.checkpoint} ({s!r}): {exc}") from None
             if len(job.problems) > 1:
                 raise ValueError(f"structure {s!r} (budget {budgets[s]}): {exc}") from None

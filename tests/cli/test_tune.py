@@ -872,3 +872,28 @@ def test_an_empty_out_is_refused(tmp_path, capsys, monkeypatch):
     assert main(["tune", "--config", "tune.toml", "--out", "", "--no-progress"]) == 2
     assert capsys.readouterr().err == "cobot-design tune: error: --out must not be empty\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tune.toml"]
+
+
+def test_a_checkpoint_state_of_another_problem_is_refused_naming_the_file(
+    tiny_run, tmp_path, capsys
+):
+    # "the resume state belongs to a different problem ..." named no file (the attack's
+    # fingerprint = 2.5 with a recomputed checksum)
+    import shutil
+
+    from cobot_design.cli._tune import _checksum
+
+    config, out = tiny_run
+    mine = tmp_path / "out"
+    shutil.copytree(out, mine)
+    for name in ("gains.json", "history.json", "validation.json"):
+        (mine / name).unlink()
+    ck = json.loads((mine / "checkpoint.json").read_text())
+    next(iter(ck["states"].values()))["fingerprint"] = "0" * 64
+    ck["checksum"] = _checksum(ck)
+    (mine / "checkpoint.json").write_text(json.dumps(ck))
+    args = ["tune", "--config", str(config), "--out", str(mine), "--resume", "--no-progress"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert f"--resume: {mine / 'checkpoint.json'}" in err
+    assert "the resume state belongs to a different problem" in err
