@@ -226,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         n_failed = len(failures)
         # the exit code and the message
         lines = [ln for ln in err.strip().splitlines() if ln.startswith("cobot-design tune:")]
+        # one-line warnings before the refusal are not part of it (a full disk refuses
+        # the compiled-loop cache first: "warning: ... cache folder ... refused")
+        lines = [ln for ln in lines if not ln.startswith("cobot-design tune: warning")]
         # a signal while the interpreter starts or shuts down, outside the command's
         # handlers: the default action (-2, -15); the output rule below still holds
         early = rc in (-2, -15)
