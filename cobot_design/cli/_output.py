@@ -14,6 +14,8 @@ such a folder when it takes the folder's lock.
 Nothing is written through a symbolic link planted in ``OUT``: the marker is created
 with ``O_EXCL | O_NOFOLLOW`` and a marker path that is a link is refused before the
 work starts; files move in with ``os.replace``, which replaces a link, never its target.
+Before the first move every destination is checked: one that is a folder, or a folder on
+the way that is a link or a file, is refused and ``OUT`` keeps its previous content.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .._io import atomic_write
+from .._io import atomic_write, read_text_file
 
 __all__ = ["CLIError", "OutputDir", "check_output_file", "output_lock", "MARKER", "LOCK"]
 
@@ -205,6 +207,8 @@ def output_lock(
     CLIError
         Another running command holds the folder, or the lock is a symbolic link.
     """
+    if os.fspath(folder) == "":
+        raise CLIError(f"{option} must not be empty")
     folder = Path(folder)
     key = str(folder.resolve())
     if key in _LOCKS:
@@ -228,8 +232,12 @@ def output_lock(
                     f"{option} {str(folder)!r}: {str(lock)!r} is a symbolic link; refusing "
                     f"to write through it (remove it)"
                 ) from None
-            try:
-                pid_text, _, other = lock.read_text("utf-8").partition(" ")
+            if lock.is_dir():  # was "cannot write: Is a directory", naming no lock
+                raise CLIError(
+                    f"{option} {str(folder)!r}: {str(lock)!r} is a folder (remove it)"
+                ) from None
+            try:  # a regular file of a line: a FIFO planted as the lock blocked forever
+                pid_text, _, other = read_text_file(lock, "lock", 4096).partition(" ")
                 pid = int(pid_text)
             except (OSError, ValueError):
                 pid, other = -1, "?"
@@ -274,6 +282,8 @@ class OutputDir:
     """
 
     def __init__(self, path: str | os.PathLike[str], command: str, option: str = "--out"):
+        if os.fspath(path) == "":  # Path("") is "." (the outputs went into the current folder)
+            raise CLIError(f"{option} must not be empty")
         self.path = Path(path)
         self.command = command
         self.option = option
@@ -286,8 +296,6 @@ class OutputDir:
 
     def _check(self) -> None:
         p, opt = self.path, self.option
-        if str(p) == "":
-            raise CLIError(f"{opt} must not be empty")
         if p.exists() and not p.is_dir():
             raise CLIError(f"{opt} {str(p)!r} exists and is not a folder")
         base = _nearest_existing(p)
@@ -299,6 +307,8 @@ class OutputDir:
                 f"{opt} {str(p)!r}: {str(marker)!r} is a symbolic link; refusing to write "
                 f"through it (remove it)"
             )
+        if marker.is_dir():  # refused now, not after the work (the marker cannot be made)
+            raise CLIError(f"{opt} {str(p)!r}: {str(marker)!r} is a folder (remove it)")
         _probe_writable(base, opt, p)
 
     def __enter__(self) -> OutputDir:
@@ -365,9 +375,36 @@ class OutputDir:
             return self._external[staged]
         return self.path / staged.relative_to(self.stage)
 
+    def _check_destinations(self, files: list[Path]) -> None:
+        """Refuse, before the first move, a destination no move could fill.
+
+        A folder where a file goes (``os.replace`` fails on it: the moves stopped
+        part-way, the marker and a mix of two runs left), or a folder on the way inside
+        ``OUT`` that is a symbolic link or a file (the move would write through the link,
+        outside ``OUT``).
+        """
+        for f in files:
+            dst = self.final(f)
+            if dst.is_dir() and not dst.is_symlink():
+                raise CLIError(
+                    f"{self.option} {str(self.path)!r}: cannot write {str(dst)!r}: it is a "
+                    f"folder; the folder keeps its previous outputs"
+                )
+            if f in self._external:
+                continue
+            for part in reversed(dst.relative_to(self.path).parents[:-1]):
+                p = self.path / part
+                if p.is_symlink() or (p.exists() and not p.is_dir()):
+                    raise CLIError(
+                        f"{self.option} {str(self.path)!r}: cannot write {str(dst)!r}: "
+                        f"{str(p)!r} is a symbolic link or a file; the folder keeps its "
+                        f"previous outputs"
+                    )
+
     def _commit(self) -> None:
         files = sorted(f for f in self.stage.rglob("*") if f.is_file() or f.is_symlink())
         files = [f for f in files if not (f.name.startswith(".") and f.name.endswith(".tmp"))]
+        self._check_destinations(files)
         marker = self.path / MARKER
         with _signals_held():
             _write_marker(
@@ -402,6 +439,9 @@ class OutputDir:
                         f"{self.option} {str(self.path)!r}: cannot write "
                         f"{str(name)!r}: {_describe(err)}"
                     ) from None
+                except BaseException:  # a signal before the moves (they hold signals)
+                    shutil.rmtree(self.stage, ignore_errors=True)
+                    raise
                 return
             shutil.rmtree(self.stage, ignore_errors=True)
         finally:

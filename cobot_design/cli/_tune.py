@@ -220,7 +220,13 @@ def _check_before_search(cfg: TuneConfig, problem: TuningProblem) -> None:
 def _bar(total: int, initial: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(
+    class Bar(tqdm):
+        # no TMonitor: tqdm starts a daemon thread for every bar, disabled ones too,
+        # still running while the interpreter finalizes (daemon threads at exit are
+        # how CPython aborts with "PyThreadState_Get: ... finalizing"; the soak's -6)
+        monitor_interval = 0
+
+    return Bar(
         total=total,
         initial=initial,
         unit="sim",
@@ -272,6 +278,7 @@ def run(args: argparse.Namespace) -> int:
     # the folder is this run's until it ends: a second tune (or simulate) into it is
     # refused naming this one (two runs could both exit 0 with one's files)
     with output_lock(out, "tune"):
+        OutputDir(out, "tune")  # its checks (a planted marker link) now, not after the run
         # unreachable scheduler: ValueError, no output
         engine = get_engine(cfg.scheduler, security=_security(args))
         try:
@@ -317,6 +324,8 @@ def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[
 
     if args.config is None or args.out is None:
         raise ValueError("--config TOML and --out DIR are required (or --print-example)")
+    if args.out == "":  # Path("") is "." (the outputs went into the current folder)
+        raise ValueError("--out must not be empty")
     cfg = load_config(args.config).with_overrides(args.method, args.budget, args.scheduler)
     budgets = cfg.structure_budgets()
     n_train = len(cfg.train)
@@ -542,7 +551,7 @@ def _search(
             raise ValueError(f"method {cfg.method!r}: {exc}") from None
         except ValueError as exc:
             bar.leave = False
-            if str(exc).startswith("resume state"):  # a checkpoint field: name the file
+            if str(exc).startswith(("resume state", "the resume state")):  # name the file
                 raise ValueError(f"--resume: {job.checkpoint} ({s!r}): {exc}") from None
             if len(job.problems) > 1:
                 raise ValueError(f"structure {s!r} (budget {budgets[s]}): {exc}") from None

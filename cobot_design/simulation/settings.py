@@ -48,7 +48,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -56,7 +55,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._io import atomic_write_text, read_text_file
+from .._io import atomic_write_text, parse_toml, read_text_file
 from ._setting_groups import (
     LimitSettings,
     LoggingSettings,
@@ -358,10 +357,7 @@ class RunSettings:
         ValueError
             Malformed TOML, unknown key, wrong type or invalid value, naming it.
         """
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{source}: not valid TOML: {exc}") from None
+        data = parse_toml(text, source)  # malformed, too deep, too long an integer
         return cls.from_dict(data, source)
 
     def simulate_kwargs(self) -> dict[str, Any]:

@@ -74,6 +74,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -137,9 +138,16 @@ def _table(where: str, value: Any) -> Mapping[str, Any]:
     return value
 
 
+#: Largest integer a configuration may give (seeds, counts, budgets): a 400-digit seed
+#: reached the random generator and ended in an OverflowError (exit 1).
+MAX_CONFIG_INT = 2**63 - 1
+
+
 def _int(where: str, value: Any, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ValueError(f"{where} must be an integer >= {minimum}, got {value!r}")
+    if value > MAX_CONFIG_INT:
+        raise ValueError(f"{where} must be at most 2**63 - 1, got {value.bit_length()} bits")
     return value
 
 
@@ -436,14 +444,26 @@ def _method(where: str, value: Any) -> str:
 
 
 def _scheduler(where: str, value: Any, from_file: bool = False) -> str:
+    """A checked engine spec, the whole of it, naming ``where``.
+
+    ``threads:0`` and ``local:99999`` were refused deep in the engine naming no option,
+    or started processes until the machine stalled.
+    """
+    from .engines import MAX_WORKERS
+
+    m = re.fullmatch(r"(threads|local):(\d+)", value) if isinstance(value, str) else None
     ok = isinstance(value, str) and (
-        value == "threads" or value.startswith(("threads:", "local:", "tcp://", "tls://"))
+        value == "threads"
+        or m is not None
+        or re.fullmatch(r"(tcp|tls)://[^\s:/]+:\d+", value) is not None
     )
     if not ok:
         raise ValueError(
             f"{where} must be 'threads', 'threads:N', 'local:N', 'tcp://host:port' or "
             f"'tls://host:port', got {value!r}"
         )
+    if m is not None and not 1 <= int(m.group(2)) <= MAX_WORKERS:
+        raise ValueError(f"{where} = {value!r}: the number of workers must be 1 to {MAX_WORKERS}")
     if from_file and value.startswith(("tcp://", "tls://")):
         raise ValueError(
             f"{where} = {value!r}: a configuration file cannot name a remote scheduler "

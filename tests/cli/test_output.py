@@ -205,3 +205,81 @@ def test_a_full_disk_while_staging_names_the_file_and_keeps_the_previous_outputs
     assert "keeps its previous outputs" in msg and "INCOMPLETE" not in msg
     assert sorted(p.name for p in out.iterdir()) == ["gains.json"]
     assert (out / "gains.json").read_text() == "previous"
+
+
+def test_a_destination_no_move_can_fill_is_refused_before_the_first_move(tmp_path):
+    # OUT/b a folder: os.replace failed at b after a had moved, leaving the marker and a
+    # mix of two runs (benchmarks/attack_inputs.py); OUT/sub a link: x moved through it
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("a", "b"):
+        (out / name).write_text("old")
+    (out / "b").unlink()
+    (out / "b").mkdir()
+    with pytest.raises(CLIError, match=r"cannot write '.*out/b': it is a folder; the folder"):
+        with OutputDir(out, "test") as o:
+            for name in ("a", "b"):
+                (o.stage / name).write_text("new")
+    assert (out / "a").read_text() == "old"
+    assert sorted(p.name for p in out.iterdir()) == ["a", "b"]  # no marker, no stage
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (out / "sub").symlink_to(victim)
+    with pytest.raises(CLIError, match=r"'.*out/sub' is a symbolic link or a file"):
+        with OutputDir(out, "test") as o:
+            (o.stage / "a").write_text("new")
+            (o.stage / "sub").mkdir()
+            (o.stage / "sub" / "x").write_text("new")
+    assert list(victim.iterdir()) == [] and (out / "a").read_text() == "old"
+
+
+def test_a_fifo_planted_as_the_lock_is_taken_over_not_read(tmp_path):
+    # reading it (to find the holder's process id) blocked forever
+    import os
+
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / output.LOCK)
+    with output.output_lock(out, "test"):
+        assert (out / output.LOCK).read_text().split() == [str(os.getpid()), "test"]
+    assert list(out.iterdir()) == []
+
+
+def test_a_folder_as_the_marker_is_refused_before_the_work(tmp_path):
+    # it was found only after the work, when the marker could not be created
+    (tmp_path / "out" / MARKER).mkdir(parents=True)
+    with pytest.raises(CLIError, match=r"INCOMPLETE' is a folder \(remove it\)"):
+        OutputDir(tmp_path / "out", "test")
+
+
+def test_a_signal_after_the_work_but_before_the_moves_removes_the_stage(tmp_path, monkeypatch):
+    # SIGTERM as the last staged file appeared left the staging folder behind (the
+    # attack's "tune SIGTERM when sensitivity.png appears": exit 143, INCOMPLETE-tune-*)
+    def interrupted():  # the signal lands just before the moves hold signals
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(output, "_signals_held", interrupted)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "a").write_text("old")
+    with pytest.raises(KeyboardInterrupt), OutputDir(out, "test") as o:
+        (o.stage / "a").write_text("new")
+    assert sorted(p.name for p in out.iterdir()) == ["a"]
+    assert (out / "a").read_text() == "old"
+
+
+def test_an_empty_out_is_refused_not_taken_for_the_current_folder(tmp_path, monkeypatch):
+    # Path("") is ".": derive, export-c and tune --out '' wrote into the current folder
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(CLIError, match="^--out must not be empty$"):
+        OutputDir("", "test")
+    with pytest.raises(CLIError, match="^--out must not be empty$"), output.output_lock("", "t"):
+        pass
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_planted_as_the_lock_is_refused_naming_it(tmp_path):
+    (tmp_path / "out" / output.LOCK).mkdir(parents=True)
+    with pytest.raises(CLIError, match=r"cobot-design.lock' is a folder \(remove it\)"):
+        with output.output_lock(tmp_path / "out", "test"):
+            pass

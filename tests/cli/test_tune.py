@@ -885,3 +885,68 @@ def test_a_budget_refused_by_the_method_is_one_line_without_a_progress_bar(tmp_p
     assert shown[0].startswith(
         "cobot-design tune: error: budget 3 is too small for the coordinate"
     )
+
+
+def test_the_progress_bar_leaves_no_thread_running_into_interpreter_exit():
+    # tqdm started its daemon TMonitor for every bar (disabled ones too, --no-progress),
+    # still alive when the interpreter finalized: the suspect of the soak's one abort
+    # ("PyThreadState_Get ... finalizing", -6 at exit)
+    import threading
+
+    from cobot_design.cli._tune import _bar
+
+    before = set(threading.enumerate())
+    for enabled in (False, True):
+        bar = _bar(10, 0, enabled)
+        bar.update(1)
+        bar.close()
+    assert [t.name for t in set(threading.enumerate()) - before] == []
+
+
+def test_a_planted_marker_link_is_refused_before_any_run(tmp_path, capsys):
+    # OutputDir's checks ran only when the outputs were written, after the whole search
+    config = tmp_path / "tune.toml"
+    config.write_text(TINY)
+    out = tmp_path / "out"
+    out.mkdir()
+    victim = tmp_path / "victim"
+    victim.write_text("mine")
+    (out / "INCOMPLETE").symlink_to(victim)
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 2
+    assert "INCOMPLETE' is a symbolic link" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["INCOMPLETE"]  # no checkpoint
+    assert victim.read_text() == "mine"
+
+
+def test_an_empty_out_is_refused(tmp_path, capsys, monkeypatch):
+    # it was "." and the five outputs and the checkpoint went into the current folder
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "tune.toml").write_text(TINY)
+    assert main(["tune", "--config", "tune.toml", "--out", "", "--no-progress"]) == 2
+    assert capsys.readouterr().err == "cobot-design tune: error: --out must not be empty\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tune.toml"]
+
+
+def test_a_checkpoint_state_of_another_problem_is_refused_naming_the_file(
+    tiny_run, tmp_path, capsys
+):
+    # "the resume state belongs to a different problem ..." named no file (the attack's
+    # fingerprint = 2.5 with a recomputed checksum)
+    import shutil
+
+    from cobot_design.cli._tune import _checksum
+
+    config, out = tiny_run
+    mine = tmp_path / "out"
+    shutil.copytree(out, mine)
+    for name in ("gains.json", "history.json", "validation.json"):
+        (mine / name).unlink()
+    ck = json.loads((mine / "checkpoint.json").read_text())
+    next(iter(ck["states"].values()))["fingerprint"] = "0" * 64
+    ck["checksum"] = _checksum(ck)
+    (mine / "checkpoint.json").write_text(json.dumps(ck))
+    args = ["tune", "--config", str(config), "--out", str(mine), "--resume", "--no-progress"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert f"--resume: {mine / 'checkpoint.json'}" in err
+    assert "the resume state belongs to a different problem" in err

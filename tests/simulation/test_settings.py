@@ -246,6 +246,11 @@ def test_a_toml_file_may_start_from_a_preset(tmp_path):
             r"got 'fast'",
         ),
         ("[timing]\nsubsteps = 1.5\n", r"\[timing\] substeps must be a positive integer, got 1.5"),
+        # 10**6 substeps on a 0.5 s run ran past 200 s
+        (
+            "[timing]\nsubsteps = 1000000\n",
+            r"\[timing\] substeps must be at most 1000, got 1000000",
+        ),
         ("timing = 3\n", r"\[timing\] must be a table, got 3"),
         (
             '[sensing]\ncounts_per_rev = "many"\n',
@@ -265,6 +270,9 @@ def test_a_toml_file_may_start_from_a_preset(tmp_path):
         ('backend = "gpu"\n', r"s.toml: backend must be 'auto', 'compiled' or 'vm', got 'gpu'"),
         ('preset = "lab"\n', r"preset must be one of \['prototype', 'ideal'\], got 'lab'"),
         ("[timing\n", r"s.toml: not valid TOML"),
+        # were a RecursionError (exit 1) and an unnamed int-digit-limit message
+        ("a = " + "[" * 5000 + "]" * 5000 + "\n", r"s.toml: not valid TOML: nested too deeply"),
+        ("[timing]\nt_f = " + "9" * 5000 + "\n", r"s.toml: not valid TOML: Exceeds the limit"),
     ],
 )
 def test_bad_settings_files_name_the_key(tmp_path, text, match):

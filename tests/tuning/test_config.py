@@ -184,6 +184,8 @@ def test_split_gives_seed_disjoint_sets(tmp_path):
         (lambda t: t.replace("budget = 10", "budget = 0"), "budget must be an integer >= 1"),
         (lambda t: "method = 'newton'\n" + t, "method must be one of"),
         (lambda t: "scheduler = 'mpi://x'\n" + t, "scheduler must be"),
+        # reached the random generator: OverflowError (exit 1)
+        (lambda t: "seed = " + "1" * 400 + "\n" + t, r"seed must be at most 2\*\*63 - 1"),
         (lambda t: t.replace("[train]\n", "[train]\nbase = 3\n", 1), "not valid TOML"),
     ],
 )
@@ -200,6 +202,26 @@ def test_overrides_are_checked(tmp_path):
     with pytest.raises(ValueError, match="--budget must be an integer >= 1"):
         cfg.with_overrides(budget=0)
     assert cfg.with_overrides(scheduler="local:2").scheduler == "local:2"
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("local:99999", r"scheduler = 'local:99999': the number of workers must be 1 to 256"),
+        ("threads:0", r"scheduler = 'threads:0': the number of workers must be 1 to 256"),
+        ("threads:-1", r"scheduler must be .* got 'threads:-1'"),
+        ("threads:1e9", r"scheduler must be .* got 'threads:1e9'"),
+        ("tcp://", r"scheduler must be .* got 'tcp://'"),
+    ],
+)
+def test_a_scheduler_spec_is_checked_whole_naming_the_key(tmp_path, spec, match):
+    # local:99999 started worker processes until the machine stalled (benchmarks/
+    # attack_inputs.py); threads:0 was refused by the engine, naming no key
+    with pytest.raises(ValueError, match=match):
+        load_config(_write(tmp_path, f"scheduler = {spec!r}\n" + textwrap.dedent(BASE)))
+    cfg = load_config(_write(tmp_path, BASE))
+    with pytest.raises(ValueError, match="--" + match):
+        cfg.with_overrides(scheduler=spec)
 
 
 def test_missing_file_and_non_table(tmp_path):
@@ -220,7 +242,7 @@ def test_config_reader_has_limits(tmp_path):
         load_config("/dev/zero")
     deep = tmp_path / "deep.toml"
     deep.write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")  # under the 1 MiB cap
-    with pytest.raises(ValueError, match="deep.toml' is not valid TOML: nested too deeply"):
+    with pytest.raises(ValueError, match="deep.toml': not valid TOML: nested too deeply"):
         load_config(deep)
     big = tmp_path / "big.toml"
     big.write_bytes(b"# " + b"x" * (2 << 20))
