@@ -1,14 +1,7 @@
 """Reference paths: the paper's presets (Eqs. 11, 12), curves, generated paths and IK."""
 
-from .generate import (
-    FAMILIES,
-    generate_path,
-    generated_curve,
-    make_spec,
-    start_allowance,
-    start_stall_index,
-    traversal_duration,
-)
+from .durations import start_allowance, start_stall_index, traversal_duration
+from .generate import FAMILIES, generate_path, generated_curve, make_spec
 from .ik import Elbow, inverse_kinematics, unwrap_to
 from .presets import PAPER_EXPERIMENTS, PaperExperiment, circle, ellipse, get_experiment
 

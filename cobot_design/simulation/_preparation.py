@@ -20,7 +20,8 @@ from ..control.registry import get_controller
 from ..model.numeric import NumericModel
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve
-from ..paths.generate import DURATION_SLACK, is_generated, traversal_duration
+from ..paths.durations import DURATION_SLACK, traversal_duration
+from ..paths.generate import is_generated
 from ..paths.ik import inverse_kinematics, unwrap_to
 from ..paths.ik_chain import Redundancy, chain_joint_path
 from ..paths.reference import Boundary, JointPath, joint_path

@@ -12,12 +12,8 @@ from typing import Any, Literal
 
 from .._validate import unknown_keys
 from ..params import ChainParams, CobotParams, example_chain
-from ..paths.generate import (
-    generated_path,
-    is_generated,
-    parse_spec,
-    traversal_duration,
-)
+from ..paths.durations import traversal_duration
+from ..paths.generate import generated_path, is_generated, parse_spec
 from ..paths.ik_chain import chain_workspace
 from ..paths.presets import PAPER_DURATIONS, PAPER_EXPERIMENTS
 from ..simulation.human import HUMANS, Human, HumanModel, get_human, human_parameter_names
