@@ -1,13 +1,15 @@
-"""Extending the toolbox through its public API only: a toy controller and a toy human.
+"""Extending the toolbox through its public API only: a toy controller, human and path.
 
 Nothing outside this file is edited: the controller is added with ``register_controller``,
 the human model (a new force law) with ``register_human``, and both run through
-``simulate``, ``tune`` (a tiny budget) and the controller's C export
-(docs/design-notes.md, "Where things live").
+``simulate``, ``tune`` (a tiny budget) and the controller's C export; the path is added
+with ``register_path`` and runs by its name through ``simulate``, the command line and a
+tuning configuration (docs/design-notes.md, "Where things live").
 """
 
 from __future__ import annotations
 
+import json
 import subprocess
 from dataclasses import dataclass
 from typing import ClassVar
@@ -17,10 +19,12 @@ import numpy as np
 import pytest
 
 from cobot_design import simulate
+from cobot_design.cli import main
 from cobot_design.control import Controller
 from cobot_design.control.registry import CONTROLLERS, register_controller
 from cobot_design.deploy import export_controller_c
 from cobot_design.model.numeric import numeric_model
+from cobot_design.paths import PATHS, Curve, parametric_curve, register_path
 from cobot_design.simulation.human import HUMANS, HumanModel, human_param, register_human
 from cobot_design.tuning import (
     Requirements,
@@ -30,7 +34,9 @@ from cobot_design.tuning import (
     gain_variables,
     tune,
 )
+from cobot_design.tuning.config import load_config
 from tests.codegen._clib import CC, CFLAGS, needs_cc
+from tests.paths._path_contract import check_curve, check_simulates, check_start_reachable
 
 
 class GearFollower(Controller):
@@ -60,6 +66,26 @@ class SpringHand(HumanModel):
     def force(cls, p, inputs):
         """``F = K (X_h - X) + side + n``."""
         return p["stiffness"] * (inputs.X_h - inputs.X) + p["side"] + inputs.noise
+
+
+def quarter_arc() -> Curve:
+    """Toy path: a quarter turn of radius 0.06 m about (0.40, -0.10) m in 10 s (open)."""
+    return parametric_curve(
+        lambda s: ca.vertcat(0.40 + 0.06 * ca.cos(s), -0.10 + 0.06 * ca.sin(s)),
+        0.0,
+        np.pi / 2,
+        t_f=10.0,
+        name="toy-quarter-arc",
+    )
+
+
+@pytest.fixture
+def toy_path():
+    """Register the toy path (lazily: a factory) for one test; removed afterwards."""
+    assert "toy-arc" not in PATHS
+    register_path("toy-arc", quarter_arc)
+    yield "toy-arc"
+    del PATHS["toy-arc"]
 
 
 @pytest.fixture
@@ -121,3 +147,48 @@ def test_toy_controller_exports_to_c_that_matches_casadi(toys, tmp_path):
     A, S = numeric_model().gear_matrix()
     law = [1.1 * np.linalg.solve(S, A @ dq).item() for dq in ex["dq_true"]]
     assert np.allclose(got[:, 3], law, rtol=1e-12) and abs(got[0, 3]) > 0.1
+
+
+def test_toy_path_keeps_the_path_contract_and_simulates_by_name(toy_path):
+    curve = check_curve(toy_path)  # the contract every registered path keeps
+    check_start_reachable(curve)
+    check_simulates(toy_path)
+    r = simulate(toy_path, t_f=0.5)  # the recommended controller, from the path's start
+    assert np.allclose(r.X_d[0], [0.46, -0.10], atol=1e-12) and r.metadata["path"] == toy_path
+    assert not curve.closed and curve.t_f == 10.0
+
+
+def test_toy_path_runs_from_the_command_line(toy_path, tmp_path, capsys):
+    assert main(["simulate", "--help"]) == 0
+    assert "toy-arc" in capsys.readouterr().out  # --help lists the registered path
+    out = tmp_path / "sim"
+    rc = main(["simulate", "--path", toy_path, "--t-f", "0.5", "--no-plots", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    meta = json.loads((out / "result.json").read_text())["metadata"]
+    assert meta["path"] == toy_path
+    rc = main(["simulate", "--path", "toy-arcs", "--t-f", "0.5", "--out", str(tmp_path / "x")])
+    assert rc == 2 and "circle, ellipse, toy-arc" in capsys.readouterr().err
+
+
+def test_toy_path_in_a_tuning_configuration(toy_path, tmp_path, capsys):
+    config = tmp_path / "tune.toml"  # beside the config: "toy-arc" is a name, not a file
+    config.write_text(
+        """
+controller = "proportional-ratio"
+method = "cma"
+budget = 4
+[variables.k_p]
+lower = 1.0
+upper = 4.0
+start = 2.0
+[train]
+base = { path = "toy-arc", t_f = 0.3, human = "leader", seed = 1 }
+[held_out]
+base = { path = "toy-arc", t_f = 0.3, human = "noisy-leader", seed = 2 }
+"""
+    )
+    cfg = load_config(config)
+    assert [s.path for s in (*cfg.train, *cfg.held_out)] == [toy_path, toy_path]
+    out = tmp_path / "out"
+    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
+    assert json.loads((out / "gains.json").read_text())["controller"] == "proportional-ratio"

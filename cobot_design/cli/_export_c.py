@@ -8,7 +8,7 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 from ._gains_option import HELP, add_gains_file_argument, read_gains, robot_for_gains
-from ._inputs import read_params
+from ._inputs import path_choices, read_params
 from ._names import (
     CONTROLLER_NAMES,
     DEFAULT_CONTROLLER_T_S,
@@ -174,8 +174,7 @@ def _add_onboard_options(o: argparse._ArgumentGroup) -> None:
     )
     add_path_argument(
         o,
-        "the path of the on-board reference: circle, ellipse, a generated-path spec or "
-        "a waypoint file x,y per line (default: circle)",
+        f"the path of the on-board reference: {path_choices()} (default: circle)",
     )
     add_reference_arguments(o, start=False, default="time", default_note="time")
     add_duration_argument(

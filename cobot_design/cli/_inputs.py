@@ -12,11 +12,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ._names import DEFAULT_SETTINGS_PRESET, SETTINGS_PRESETS
+from ._names import DEFAULT_SETTINGS_PRESET, PATH_NAMES, SETTINGS_PRESETS
 from ._output import CLIError
 from ._types import positive_int
 
@@ -30,17 +31,50 @@ __all__ = [
     "read_settings",
     "add_robot_arguments",
     "read_robot",
-    "PATH_HELP",
+    "path_names",
+    "path_choices",
+    "path_help",
 ]
 
-#: The presets accepted by ``--path`` besides a waypoint file.
-PRESET_PATHS = ("circle", "ellipse")
+#: The paper's equation of each built-in path, for the help.
+_EQUATIONS = {"circle": "Eq. 11", "ellipse": "Eq. 12"}
 
-#: The ``--path`` help of every command that reads it with :func:`read_path`.
-PATH_HELP = (
-    "circle (Eq. 11), ellipse (Eq. 12), a generated path 'generated:<family>:<seed>' "
-    "or a waypoint file x,y per line (default: circle)"
-)
+
+def path_names() -> tuple[str, ...]:
+    """The path names ``--path`` takes: the built-in ones, and any registered since.
+
+    The registry (:data:`cobot_design.paths.registry.PATHS`) is read only when it is
+    loaded already (a script that registered a path before calling the CLI), so
+    ``--help`` loads no layer.
+
+    Returns
+    -------
+    tuple of str
+        Sorted.
+    """
+    registry = sys.modules.get("cobot_design.paths.registry")
+    return PATH_NAMES if registry is None else registry.path_names()
+
+
+def path_choices() -> str:
+    """What ``--path`` takes, for a help text: the names (:func:`path_names`) and the rest.
+
+    Returns
+    -------
+    str
+    """
+    names = ", ".join(f"{n} ({_EQUATIONS[n]})" if n in _EQUATIONS else n for n in path_names())
+    return f"{names}, a generated path 'generated:<family>:<seed>' or a waypoint file x,y per line"
+
+
+def path_help() -> str:
+    """The ``--path`` help of every command that reads it with :func:`read_path`.
+
+    Returns
+    -------
+    str
+    """
+    return f"{path_choices()} (default: circle)"
 
 
 def check_file(option: str, path: str | os.PathLike[str], what: str) -> Path:
@@ -123,13 +157,15 @@ def read_params(path: str | None, option: str = "--params") -> Any:
 
 
 def read_path(path: str, t_f: float | None = None, option: str = "--path") -> Any:
-    """A preset name or a generated-path spec as is, or the waypoint file loaded as a Curve.
+    """A path name or a generated-path spec as is, or the waypoint file loaded as a Curve.
 
     Parameters
     ----------
     path : str
-        ``"circle"``, ``"ellipse"``, a generated-path spec ``"generated:<family>:<seed>"``
-        (:mod:`cobot_design.paths.generate`) or a waypoint file.
+        A name of the path registry (:data:`cobot_design.paths.registry.PATHS`:
+        ``"circle"``, ``"ellipse"`` and any registered), a generated-path spec
+        ``"generated:<family>:<seed>"`` (:mod:`cobot_design.paths.generate`) or a
+        waypoint file.
     t_f : float, optional
         Traversal duration of a waypoint file, s (default 20).
     option : str
@@ -144,10 +180,13 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
     CLIError
         Naming the option and the file.
     """
-    if path in PRESET_PATHS:
+    if path in PATH_NAMES:
         return path
     from ..paths.generate import generated_path, is_generated
+    from ..paths.registry import PATHS
 
+    if path in PATHS:  # a registered name: simulate resolves it
+        return path
     if is_generated(path):  # "generated:<family>:<seed>": simulate resolves the spec
         try:
             return generated_path(path).name
@@ -158,7 +197,7 @@ def read_path(path: str, t_f: float | None = None, option: str = "--path") -> An
     p = Path(path)
     if not p.exists():
         raise CLIError(
-            f"{option} must be one of {', '.join(PRESET_PATHS)}, a generated path "
+            f"{option} must be one of {', '.join(path_names())}, a generated path "
             f"'generated:<family>:<seed>' or a waypoint file of x,y points in m; "
             f"{path!r} is neither (no such file)"
         )

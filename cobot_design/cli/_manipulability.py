@@ -11,7 +11,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from .._validate import positive
-from ._inputs import add_robot_arguments, check_file, read_robot, reading
+from ._inputs import add_robot_arguments, check_file, path_choices, read_robot, reading
 from ._output import CLIError, OutputDir
 from ._types import positive_int
 
@@ -33,8 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--path",
         required=True,
-        help="'circle' (Eq. 11), 'ellipse' (Eq. 12), a CSV file of x,y points in m, or a "
-        "generated path 'generated:<family>:<seed>' (a chain follows the file's or spec's "
+        help=f"{path_choices()} (a chain follows the file's, spec's or registered path's "
         "curve, as simulate --path does)",
     )
     p.add_argument("--out", default="manipulability", help="output folder")
@@ -161,17 +160,18 @@ def run(args: argparse.Namespace) -> int:
         ):
             if val is not None:
                 raise CLIError(f"{opt} applies to chains of N = 3 links, the robot has N = 2")
-    from ..paths.generate import is_generated  # here, not at import: --help stays light
+    from ..paths.registry import is_path_name  # here, not at import: --help stays light
 
     points: Any
     if args.path in _PRESETS:
         points = None
-    elif n > 2 or is_generated(args.path):
+    elif n > 2 or is_path_name(args.path):
         # a chain resolves its redundancy along a curve: the one simulate --path builds
-        # from the same file or spec (it was refused: "profiled along a preset")
+        # from the same file, spec or registered name (it was refused: "profiled along a
+        # preset")
         from ..simulation.run import resolve_path
 
-        if not is_generated(args.path):
+        if not is_path_name(args.path):
             read_points(args.path)  # the file's checks and messages, as for 2 links
         points = resolve_path(args.path)
     else:

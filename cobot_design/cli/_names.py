@@ -36,6 +36,9 @@ HUMAN_NAMES = (
     "slow-leader",
 )
 
+#: The built-in paths of ``cobot_design.paths.registry.PATHS`` (the paper's), sorted.
+PATH_NAMES = ("circle", "ellipse")
+
 #: The tuning methods of ``cobot_design.tuning.method_registry.METHODS``, sorted.
 TUNING_METHODS = ("cma", "coordinate", "gradient", "racing")
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._inputs import PATH_HELP
+from ._inputs import path_help
 from ._names import HUMAN_NAMES
 from ._output import CLIError
 from ._types import non_negative_int, positive_float
@@ -35,17 +35,18 @@ __all__ = [
 Container = argparse.ArgumentParser | argparse._ArgumentGroup
 
 
-def add_path_argument(p: Container, help: str = PATH_HELP) -> None:
-    """``--path``: a preset, a generated-path spec or a waypoint file (default circle).
+def add_path_argument(p: Container, help: str | None = None) -> None:
+    """``--path``: a path name, a generated-path spec or a waypoint file (default circle).
 
     Parameters
     ----------
     p : argparse.ArgumentParser or argument group
         Where the option goes.
-    help : str
-        Its help (default :data:`~cobot_design.cli._inputs.PATH_HELP`).
+    help : str, optional
+        Its help (default :func:`~cobot_design.cli._inputs.path_help`, made when the
+        parser is, so it lists the paths registered by then).
     """
-    p.add_argument("--path", default="circle", help=help)
+    p.add_argument("--path", default="circle", help=path_help() if help is None else help)
 
 
 def add_duration_argument(p: Container, help: str, *, aliases: tuple[str, ...] = ()) -> None:

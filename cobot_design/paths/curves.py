@@ -38,6 +38,7 @@ import numpy as np
 from .._io import read_text_file
 from .._threads import CASADI_LOCK
 from .._validate import positive, real, real_array
+from ._derivatives import derivative_functions
 from .presets import PaperExperiment, get_experiment
 from .spline_table import SplineTable
 
@@ -47,7 +48,6 @@ __all__ = [
     "waypoint_spline",
     "from_experiment",
     "load_curve",
-    "get_curve",
 ]
 
 
@@ -278,16 +278,6 @@ class Curve:
         return si
 
 
-def _functions(name: str, P: ca.SX, s: ca.SX) -> dict[str, ca.Function]:
-    dP = ca.jacobian(P, s)
-    ddP = ca.jacobian(dP, s)
-    return {
-        "P": ca.Function(f"{name}_P", [s], [P], ["s"], ["X"]),
-        "dP": ca.Function(f"{name}_dP", [s], [dP], ["s"], ["dX"]),
-        "ddP": ca.Function(f"{name}_ddP", [s], [ddP], ["s"], ["ddX"]),
-    }
-
-
 def _safe_name(name: str) -> str:
     out = "".join(c if c.isalnum() else "_" for c in name)
     return out if out and out[0].isalpha() else "c_" + out
@@ -348,7 +338,7 @@ def parametric_curve(
         s1=s1,
         closed=bool(closed),
         t_f=float(t_f) if t_f is not None else s1 - s0,
-        functions=_functions(_safe_name(name), P, s),
+        functions=derivative_functions(_safe_name(name), P, s),
         q0=None if q0 is None else np.asarray(q0, dtype=float),
     )
 
@@ -372,32 +362,16 @@ def from_experiment(experiment: PaperExperiment | str) -> Curve:
     """
     if isinstance(experiment, str):
         experiment = get_experiment(experiment)
-    f = experiment.functions["X"]
+    f = experiment.functions["P"]
     return parametric_curve(
         f,
         0.0,
         experiment.t_f,
         t_f=experiment.t_f,
-        closed=experiment.name == "circle",
+        closed=experiment.closed,
         name=experiment.name,
         q0=experiment.q0,
     )
-
-
-def get_curve(name: str) -> Curve:
-    """Return the paper's ``"circle"`` or ``"ellipse"`` as a :class:`Curve`.
-
-    Parameters
-    ----------
-    name : str
-        ``"circle"`` or ``"ellipse"``.
-
-    Returns
-    -------
-    Curve
-        See :func:`from_experiment`.
-    """
-    return from_experiment(name)
 
 
 def waypoint_spline(

@@ -31,6 +31,7 @@ import numpy as np
 
 from .._threads import builds_graphs
 from .._validate import real_array
+from ._derivatives import derivative_functions
 
 __all__ = [
     "PaperExperiment",
@@ -43,16 +44,6 @@ __all__ = [
 
 #: Duration of each preset, s (Eqs. 11 and 12): known without building its CasADi graphs.
 PAPER_DURATIONS = {"circle": 30.0, "ellipse": 20.0}
-
-
-def _curve_functions(name: str, X: ca.SX, t: ca.SX) -> dict[str, ca.Function]:
-    dX = ca.jacobian(X, t)
-    ddX = ca.jacobian(dX, t)
-    return {
-        "X": ca.Function(f"{name}_X", [t], [X], ["t"], ["X"]),
-        "dX": ca.Function(f"{name}_dX", [t], [dX], ["t"], ["dX"]),
-        "ddX": ca.Function(f"{name}_ddX", [t], [ddX], ["t"], ["ddX"]),
-    }
 
 
 @dataclass(frozen=True)
@@ -72,7 +63,11 @@ class PaperExperiment:
     equation : str
         The paper's equation number of the path.
     functions : dict of str to casadi.Function
-        ``X(t)``, ``dX(t)``, ``ddX(t)`` of the desired end-effector path.
+        ``P(t) -> X``, ``dP(t) -> dX``, ``ddP(t) -> ddX`` of the desired end-effector
+        path (the keys of every :class:`~cobot_design.paths.curves.Curve`).
+    closed : bool
+        Whether the path is a loop, ``X_d(t + t_f) = X_d(t)`` (the circle), or open
+        (the half ellipse).
     """
 
     name: str
@@ -81,6 +76,7 @@ class PaperExperiment:
     dq0: np.ndarray
     equation: str
     functions: dict[str, ca.Function] = field(repr=False)
+    closed: bool = False
 
     def X_d(self, t: float | np.ndarray) -> np.ndarray:
         """Desired position(s), m.
@@ -95,7 +91,7 @@ class PaperExperiment:
         numpy.ndarray
             Position(s), m: shape (2,) for a scalar ``t``, (len(t), 2) otherwise.
         """
-        return self._eval("X", t)
+        return self._eval("P", t)
 
     def dX_d(self, t: float | np.ndarray) -> np.ndarray:
         """Desired velocity(ies), m/s.
@@ -110,7 +106,7 @@ class PaperExperiment:
         numpy.ndarray
             Velocity(ies), m/s: shape (2,) for a scalar ``t``, (len(t), 2) otherwise.
         """
-        return self._eval("dX", t)
+        return self._eval("dP", t)
 
     def ddX_d(self, t: float | np.ndarray) -> np.ndarray:
         """Desired acceleration(s), m/s^2.
@@ -125,7 +121,7 @@ class PaperExperiment:
         numpy.ndarray
             Acceleration(s), m/s^2: shape (2,) for a scalar ``t``, (len(t), 2) otherwise.
         """
-        return self._eval("ddX", t)
+        return self._eval("ddP", t)
 
     def _eval(self, key: str, t: float | np.ndarray) -> np.ndarray:
         arr = real_array("t", t, unit="s")
@@ -169,7 +165,8 @@ def circle() -> PaperExperiment:
         q0=np.array([-1.2675, -4.5396]),
         dq0=np.zeros(2),
         equation="Eq. (11), Table 2",
-        functions=_curve_functions("circle", X, t),
+        functions=derivative_functions("circle", X, t),
+        closed=True,
     )
 
 
@@ -192,7 +189,8 @@ def ellipse() -> PaperExperiment:
         q0=np.array([-0.5896, -5.0503]),
         dq0=np.zeros(2),
         equation="Eq. (12), Table 3",
-        functions=_curve_functions("ellipse", X, t),
+        functions=derivative_functions("ellipse", X, t),
+        closed=False,
     )
 
 

@@ -1,9 +1,10 @@
 """The pieces runs share, cached in memory: models, paths, joint references, inputs.
 
 Bounded least-recently-used stores behind one lock (tuning and Monte Carlo prepare the
-same structures again and again): numeric models by robot, the paper's paths by name,
-joint references by path and link lengths, reference tables by structure, nearest path
-points; and :func:`resolve_path`, which names a run's path. Package-private:
+same structures again and again): numeric models by robot, joint references by path
+and link lengths, reference tables by structure, nearest path points; and
+:func:`resolve_path`, which names a run's path (named paths are cached by the path
+registry, :mod:`~cobot_design.paths.registry`). Package-private:
 :mod:`.run` is the API.
 """
 
@@ -13,16 +14,14 @@ import os
 import threading
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from ..model.numeric import NumericModel, numeric_model
 from ..params import ChainParams, CobotParams
-from ..paths.curves import Curve, from_experiment, load_curve
-from ..paths.generate import generated_curve, is_generated
-from ..paths.presets import PAPER_EXPERIMENTS
+from ..paths.curves import Curve, load_curve
 from ..paths.reference import JointPath
+from ..paths.registry import get_path, is_path_name, path_names
 
 MODELS: OrderedDict[tuple, NumericModel] = OrderedDict()  # most recently used last
 
@@ -34,9 +33,6 @@ PATHS: OrderedDict[tuple, JointPath] = OrderedDict()
 
 
 REFS: OrderedDict[tuple, np.ndarray] = OrderedDict()
-
-
-PRESET_CURVES: OrderedDict[tuple, Any] = OrderedDict()
 
 
 NEAREST: OrderedDict[tuple, float] = OrderedDict()
@@ -77,13 +73,14 @@ def kinematic_key(params: CobotParams | ChainParams) -> tuple:
 
 
 def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None) -> Curve:
-    """A :class:`Curve` from a preset name (``"circle"``, ``"ellipse"``), a file, or a Curve.
+    """A :class:`Curve` from a path name (``"circle"``, ``"ellipse"``), a file, or a Curve.
 
     Parameters
     ----------
     path : str, path-like or Curve
-        A key of :data:`~cobot_design.paths.PAPER_EXPERIMENTS`, a generated-path spec
-        ``"generated:<family>:<seed>[:key=value...]"``
+        A name of the path registry :data:`~cobot_design.paths.PATHS` (the paper's
+        presets and what :func:`~cobot_design.paths.register_path` added), a
+        generated-path spec ``"generated:<family>:<seed>[:key=value...]"``
         (:func:`~cobot_design.paths.generate.generated_curve`), a waypoint file (see
         :func:`~cobot_design.paths.curves.load_curve`), or a curve (returned as is).
     t_f : float, optional
@@ -93,24 +90,22 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
     Returns
     -------
     Curve
-        Presets and generated paths are cached and shared.
+        Named and generated paths are cached and shared (:func:`~cobot_design.paths.get_path`).
 
     Raises
     ------
     ValueError
-        Neither a preset, a well-formed generated-path spec (the error names it) nor an
-        existing file.
+        Neither a registered name, a well-formed generated-path spec (the error names
+        it) nor an existing file.
     """
     if isinstance(path, Curve):
         return path
-    if isinstance(path, str) and path in PAPER_EXPERIMENTS:
-        return cached(PRESET_CURVES, (path,), lambda: from_experiment(path))
-    if is_generated(path):
-        return generated_curve(str(path))
+    if is_path_name(path):
+        return get_path(str(path))
     if not isinstance(path, (str, os.PathLike)):  # Path() raised a bare TypeError
         shown = " ".join(repr(path).split())
         raise ValueError(
-            f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a generated-path spec, a "
+            f"path must be one of {list(path_names())}, a generated-path spec, a "
             f"waypoint file or a Curve (waypoints as an array: "
             f"cobot_design.paths.curves.waypoint_spline), "
             f"got {type(path).__name__} {shown[:60] + ('...' if len(shown) > 60 else '')}"
@@ -119,7 +114,7 @@ def resolve_path(path: str | os.PathLike[str] | Curve, t_f: float | None = None)
     if p.is_file():
         return load_curve(p, t_f=20.0 if t_f is None else t_f)
     raise ValueError(
-        f"path must be one of {sorted(PAPER_EXPERIMENTS)}, a generated-path spec "
+        f"path must be one of {list(path_names())}, a generated-path spec "
         f"('generated:<family>:<seed>'), a waypoint file or a Curve, got {str(path)!r}"
         f" ({'not a regular file' if p.exists() else 'no such file'})"
     )

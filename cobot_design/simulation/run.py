@@ -48,10 +48,10 @@ from ..control.defaults import RECOMMENDED_CONTROLLER
 from ..control.registry import CONTROLLERS
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve
-from ..paths.generate import is_generated
 from ..paths.ik_chain import Redundancy
-from ..paths.presets import PAPER_EXPERIMENTS
 from ..paths.reference import Boundary
+from ..paths.registry import PATHS as NAMED_PATHS
+from ..paths.registry import is_path_name
 from . import budget
 from ._preparation import Start, prepare, resolve_settings, task_duration
 from ._prepared import PreparedRun
@@ -355,13 +355,14 @@ def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> Prepare
 
     Preparing validates the settings, resolves the path, the robot, the controller and
     the initial pose and looks the loop up (about 0.2 ms): the same for every call with
-    the same inputs. Only inputs that are values are keyed: a preset or generated path
-    name, a registered controller's name (with its factories, so a re-registration is
-    a new key), the settings, the robot and the sensors (frozen); a call with ``q0``,
-    ``dq0``, a motor object, a waypoint file (its content may change) or a Curve or
-    Controller object (mutable) prepares anew. Bad input never reaches the cache (it
-    raises in :func:`prepare` first), and what depends on the process's state is checked
-    at every call: the memory limit (an environment variable) and
+    the same inputs. Only inputs that are values are keyed: a registered path's name
+    (with its factory, so a re-registration is a new key; one registered as a Curve
+    object prepares anew) or a generated-path spec, a registered controller's name
+    (with its factories, likewise), the settings, the robot and the sensors (frozen);
+    a call with ``q0``, ``dq0``, a motor object, a waypoint file (its content may
+    change) or a Curve or Controller object (mutable) prepares anew. Bad input never
+    reaches the cache (it raises in :func:`prepare` first), and what depends on the
+    process's state is checked at every call: the memory limit (an environment variable) and
     :func:`~.loop.clear_cache` (:func:`~.loop.cache_generation`, in the key).
     """
     key = None
@@ -371,11 +372,12 @@ def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> Prepare
         and motor is None
         and isinstance(controller, str)
         and isinstance(path, str)
-        and (path in PAPER_EXPERIMENTS or is_generated(path))
+        and is_path_name(path)
     )
     if cacheable:
         factories = CONTROLLERS.get(controller)
-        key = (path, controller, factories, run, params, sensors, cache_generation())
+        entry = NAMED_PATHS.get(path)  # a re-registered path is a new key
+        key = (path, entry, controller, factories, run, params, sensors, cache_generation())
         try:
             hash(key)
         except TypeError:  # a setting that is not a value (e.g. an LTI filter object)

@@ -81,8 +81,7 @@ from typing import Any
 
 from .._io import read_toml_file
 from .._validate import unknown_keys
-from ..paths.generate import is_generated
-from ..paths.presets import PAPER_EXPERIMENTS
+from ..paths.registry import is_path_name, path_fingerprint
 from ..simulation.vocabulary import read_renamed
 from .method_registry import METHODS, get_method
 from .problem import TuningProblem
@@ -162,7 +161,7 @@ def _resolve_paths(obj: Any, root: Path | None) -> Any:
 
     def one(v: Any) -> Any:
         if isinstance(v, str):
-            if v in PAPER_EXPERIMENTS or is_generated(v) or os.path.isabs(v):
+            if is_path_name(v) or os.path.isabs(v):
                 return v
             return str(root / v)
         if isinstance(v, list):
@@ -379,7 +378,9 @@ class TuneConfig:
         """SHA-256 of what determines the run: problem, structures, method, seed, inputs.
 
         The inputs are the content of every waypoint file the scenarios read (an edited
-        file is another problem) and the package version.
+        file is another problem), the curve of every path they name that is registered
+        besides the paper's (:func:`~cobot_design.paths.registry.path_fingerprint`) and
+        the package version.
 
         The problem holds its three scenario sets. The budget is left out, so that a
         resumed search may be given more evaluations.
@@ -393,7 +394,13 @@ class TuneConfig:
 
         inputs = {}  # the content of every waypoint file, not only its name
         for s in (*self.train, *self.validation, *self.held_out):
-            if s.path not in inputs and Path(s.path).is_file():
+            if s.path in inputs:
+                continue
+            if is_path_name(s.path):  # a registered path's curve (None: fixed by its name)
+                fingerprint = path_fingerprint(s.path)
+                if fingerprint is not None:
+                    inputs[s.path] = fingerprint
+            elif Path(s.path).is_file():
                 inputs[s.path] = hashlib.sha256(Path(s.path).read_bytes()).hexdigest()
         data = {
             "problem": self.to_problem().to_dict(),

@@ -19,7 +19,7 @@ from ..paths.generate import (
     traversal_duration,
 )
 from ..paths.ik_chain import chain_workspace
-from ..paths.presets import PAPER_DURATIONS, PAPER_EXPERIMENTS
+from ..paths.registry import PATHS, path_duration, path_names
 from ..simulation.human import HUMANS, Human, HumanModel, get_human, human_parameter_names
 from ..simulation.sensors import Sensors
 from ..simulation.settings import PRESETS, SENSING_PRESETS, RunSettings, SensingSettings
@@ -45,8 +45,9 @@ class Scenario:
     name : str
         Label (non-empty), used in reports.
     path : str
-        A preset (``"circle"``, ``"ellipse"``), a generated-path spec
-        ``"generated:<family>:<seed>[:key=value...]"``
+        A registered path (:data:`~cobot_design.paths.PATHS`: the paper's ``"circle"``,
+        ``"ellipse"`` and any added with :func:`~cobot_design.paths.register_path`), a
+        generated-path spec ``"generated:<family>:<seed>[:key=value...]"``
         (:mod:`cobot_design.paths.generate`, kept in canonical form) or a waypoint file.
     human : str
         A preset of :func:`~cobot_design.simulation.human.get_human`.
@@ -116,9 +117,9 @@ class Scenario:
                 set_(self, "path", generated_path(self.path).name)
             except ValueError as exc:
                 raise ValueError(f"{where}: {exc}") from None
-        elif self.path not in PAPER_EXPERIMENTS and not Path(self.path).is_file():
+        elif self.path not in PATHS and not Path(self.path).is_file():
             raise ValueError(
-                f"{where}: path must be one of {sorted(PAPER_EXPERIMENTS)}, a generated-"
+                f"{where}: path must be one of {list(path_names())}, a generated-"
                 f"path spec ('generated:<family>:<seed>') or an existing waypoint file, "
                 f"got {self.path!r}"
             )
@@ -199,8 +200,8 @@ class Scenario:
                     f"predicted for the {Human.law!r} law only, not {human.law!r}"
                 )
             return traversal_duration(generated_path(self.path), human)
-        if self.path in PAPER_EXPERIMENTS:
-            base = PAPER_DURATIONS[self.path]  # no CasADi graph built for a number
+        if self.path in PATHS:  # the paper's known without building a CasADi graph
+            base = path_duration(self.path)
         else:
             base = 20.0  # a waypoint file's default traversal time (simulate.resolve_path)
         return base * (PATH_INDEXED_SLACK if self.reference == "path" else 1.0)

@@ -9,6 +9,7 @@ from cobot_design.cli import _names
 from cobot_design.control.registry import CONTROLLERS
 from cobot_design.deploy.controller_c import DEFAULT_T_S
 from cobot_design.experiments.setup import CONTROLLER_NAMES, EXPERIMENTS
+from cobot_design.paths import path_names
 from cobot_design.simulation.human import HUMANS
 from cobot_design.simulation.settings import DEFAULT_PRESET, PRESETS
 from cobot_design.tuning.method_registry import method_names
@@ -20,6 +21,7 @@ def test_names_equal_the_registries():
     assert _names.CONTROLLER_NAMES == tuple(sorted(CONTROLLERS))
     assert _names.RECOMMENDED_CONTROLLER == RECOMMENDED_CONTROLLER
     assert _names.HUMAN_NAMES == tuple(sorted(HUMANS))
+    assert _names.PATH_NAMES == path_names()
     assert _names.TUNING_METHODS == method_names()
     assert _names.DEFAULT_CONTROLLER_T_S == DEFAULT_T_S
     assert _names.REPRODUCTION_CONTROLLERS == tuple(CONTROLLER_NAMES)
