@@ -168,6 +168,12 @@ def test_toy_path_runs_from_the_command_line(toy_path, tmp_path, capsys):
     assert meta["path"] == toy_path
     rc = main(["simulate", "--path", "toy-arcs", "--t-f", "0.5", "--out", str(tmp_path / "x")])
     assert rc == 2 and "circle, ellipse, toy-arc" in capsys.readouterr().err
+    # the on-board C step holds the reference along the named path
+    c_dir = tmp_path / "c"
+    argv = ["export-c", "--controller", "hold-ratio", "--onboard", "--path", toy_path]
+    assert main([*argv, "--no-example", "--out", str(c_dir)]) == 0
+    assert "time-indexed reference along 'toy-arc'" in capsys.readouterr().out
+    assert (c_dir / "hold_ratio.c").is_file()
 
 
 def test_toy_path_in_a_tuning_configuration(toy_path, tmp_path, capsys):

@@ -135,15 +135,19 @@ def test_generated_specs_resolve_through_the_registry_as_before():
         get_path("generated:nope:1")
 
 
-def test_a_curve_registered_as_an_object_simulates_and_re_registration_is_seen(registry):
-    # simulate's prepared-run cache keys a name by its registry entry: a replaced path
-    # is a new run, not the cached one
-    register_path("toy", _loop(r=0.03))
-    check_simulates("toy", t_f=0.2)
-    register_path("toy", lambda: _loop(r=0.04), overwrite=True)
+def test_a_re_registered_path_is_a_new_run_not_the_cached_one(registry):
+    # simulate's prepared-run cache keys a name by its registry entry
     from cobot_design import simulate
 
-    r = simulate("toy", "hold-ratio", "leader", t_f=0.2)
-    assert r.X_d[0] == pytest.approx([0.49, 0.0])
-    r2 = simulate("toy", "hold-ratio", "leader", t_f=0.2)
-    assert r2.X_d[0] == pytest.approx([0.49, 0.0])
+    register_path("toy", lambda: _loop(r=0.03))  # a factory: a value the cache keys
+    check_simulates("toy", t_f=0.2)
+    register_path("toy", lambda: _loop(r=0.04), overwrite=True)
+    for _ in range(2):  # the second run from the cache
+        r = simulate("toy", "hold-ratio", "leader", t_f=0.2)
+        assert r.X_d[0] == pytest.approx([0.49, 0.0])
+
+
+def test_a_curve_registered_as_an_object_simulates(registry):
+    register_path("toy", _loop(r=0.03))
+    check_simulates("toy", t_f=0.2)
+    assert get_path("toy").name == "toy"  # renamed copy; the graph is the curve's
