@@ -400,3 +400,26 @@ def test_old_requirement_names_are_read_with_a_warning_naming_old_and_new(tmp_pa
     both = BASE + "[requirements]\nw_completion = 50.0\nw_uncovered = 40.0\n"
     with pytest.raises(ValueError, match=r"^tune.toml \[requirements\]: 'w_completion' is the"):
         load_config(_write(tmp_path, both))
+
+
+def test_a_registered_path_is_named_in_a_config_and_its_curve_is_in_the_digest(tmp_path):
+    import casadi as ca
+
+    from cobot_design.paths import PATHS, parametric_curve, register_path
+
+    def arc(r):
+        return lambda: parametric_curve(
+            lambda s: ca.vertcat(0.40 + r * ca.cos(s), -0.10 + r * ca.sin(s)), 0.0, 1.5, t_f=5.0
+        )
+
+    register_path("cfg-arc", arc(0.06))
+    try:
+        text = BASE.replace('path = "circle"', 'path = "cfg-arc"')
+        cfg = load_config(_write(tmp_path, text))  # a name beside the file, not a file
+        assert {s.path for s in (*cfg.train, *cfg.held_out)} == {"cfg-arc"}
+        d = cfg.digest()
+        assert load_config(_write(tmp_path, text)).digest() == d
+        register_path("cfg-arc", arc(0.05), overwrite=True)  # another curve, same name
+        assert load_config(_write(tmp_path, text)).digest() != d
+    finally:
+        del PATHS["cfg-arc"]
