@@ -49,3 +49,23 @@ def test_preset_builders_in_four_threads_do_not_crash():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, (out.returncode, out.stderr[-2000:])
     assert "errors []" in out.stdout, out.stdout + out.stderr[-2000:]
+
+
+def test_closedness_is_the_presets_attribute_and_keys_are_the_curves():
+    from dataclasses import replace
+
+    import numpy as np
+
+    from cobot_design.paths import from_experiment
+
+    for name, closed in (("circle", True), ("ellipse", False)):
+        e = get_experiment(name)
+        assert e.closed is closed and from_experiment(e).closed is closed
+        # one derivative helper: the keys of every Curve, the same numbers either way
+        assert set(e.functions) == set(from_experiment(e).functions) == {"P", "dP", "ddP"}
+        t = np.linspace(0.0, e.t_f, 5)
+        c = from_experiment(e)
+        for got, want in ((e.X_d(t), c.P(t)), (e.dX_d(t), c.dP(t)), (e.ddX_d(t), c.ddP(t))):
+            assert np.array_equal(got, want)
+    # decided by the attribute, not by the name: the circle declared open is open
+    assert not from_experiment(replace(get_experiment("circle"), closed=False)).closed
