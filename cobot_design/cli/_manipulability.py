@@ -11,7 +11,6 @@ import numpy as np
 
 from .._io import atomic_write_text, read_text_file
 from .._validate import positive
-from ..paths.curves import MAX_PATH_FILE_BYTES
 from ._inputs import add_robot_arguments, check_file, path_choices, read_robot, reading
 from ._output import CLIError, OutputDir
 from ._types import positive_int
@@ -108,6 +107,8 @@ def read_points(path: str | Path) -> np.ndarray:
             f"{str(path)!r} is neither"
         )
     check_file("--path", path, "CSV file of x,y points")
+    from ..paths.curves import MAX_PATH_FILE_BYTES  # here, not at import: --help stays light
+
     rows: list[list[float]] = []
     with reading("--path", path):  # a regular file of bounded size (a FIFO blocked forever)
         text_lines = read_text_file(path, "--path file", MAX_PATH_FILE_BYTES).splitlines()
