@@ -206,7 +206,10 @@ class StepStages:
         v.s_h = self._newton(v.z["s_h"], v.X, split_point(v.z["P_h"]))
         P_h, dP_h, ddP_h = self._curve_eval(v.s_h)
         v.P_h_next = ca.vertcat(P_h, dP_h, ddP_h)
-        v.path_error = ca.norm_2(v.X - P_h)
+        # |X - P_h| with the norm's subgradient 0 where the arm is on the path: the
+        # derivative of norm_2 there is 0/0 (NaN in the tuner's sensitivities)
+        e2 = ca.sumsqr(v.X - P_h)
+        v.path_error = ca.if_else(e2 > 0, ca.sqrt(e2), 0.0)
         v.tangent = dP_h / ca.fmax(ca.norm_2(dP_h), 1e-300)
         v.ends = (None, None)  # distance to an open path's end and start (HumanInputs)
         if not self.curve.closed:  # derivations/human_end_of_path.md, Eq. (2)

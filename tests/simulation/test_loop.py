@@ -272,3 +272,22 @@ def test_controller_and_plant_halves_make_the_step(path, reference, links, human
     # every block of the state belongs to exactly one half
     assert sim.xp.size + sim.xc.size == sim.z.size
     np.testing.assert_array_equal(sim.join_state(*sim.split_state(z0)), z0)
+
+
+def test_path_error_has_finite_derivatives_on_the_path():
+    # generated:arc:3 starts exactly on its curve (path error 0.0): norm_2's derivative
+    # there is 0/0, and the tuner's forward sensitivities of every run on an arc were NaN
+    # (`tune` failed at its sensitivity profile after the search: "dcost must be a finite
+    # number, got nan"); the norm's subgradient at 0 is 0
+    from cobot_design.simulation import prepare
+
+    prep = prepare("generated:arc:3", settings="ideal", t_f=0.01)
+    z0, c, seq = prep.initial_vectors(None, "none")
+    sim = prep.sim
+    z = ca.SX.sym("z", sim.z.size)
+    _, y = sim.step(z, c, seq[0])
+    e = y[sim.y["path_error"]]
+    f = ca.Function("f", [z], [e, ca.jacobian(e, z)])
+    value, jac = (np.array(a) for a in f(z0))
+    assert value.item() == 0.0  # the case this test is about
+    assert np.isfinite(jac).all()
