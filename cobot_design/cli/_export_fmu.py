@@ -7,7 +7,12 @@ from typing import Any
 
 from ._gains_option import HELP, add_gains_file_argument, gains_and_robot
 from ._inputs import add_robot_arguments, read_path, read_settings
-from ._names import CONTROLLER_NAMES, RECOMMENDED_CONTROLLER, SETTINGS_PRESETS
+from ._names import (
+    CONTROLLER_NAMES,
+    DEFAULT_SETTINGS_PRESET,
+    RECOMMENDED_CONTROLLER,
+    SETTINGS_PRESETS,
+)
 from ._output import CLIError, OutputDir
 from ._run_options import (
     add_duration_argument,
@@ -64,7 +69,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_settings_argument(
         p,
         "run settings: a TOML file or a preset "
-        f"{list(SETTINGS_PRESETS)}; the options below override it (default: ideal)",
+        f"{list(SETTINGS_PRESETS)}; the options below override it (default: "
+        f"{DEFAULT_SETTINGS_PRESET}, as simulate's)",
     )
     add_duration_argument(
         p,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import zipfile
+
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
@@ -77,3 +79,17 @@ def test_no_compiler_is_a_one_line_error(tmp_path, capsys, monkeypatch):
     assert main(["export-fmu", "plant", "--t-f", "0.1", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "error: no C compiler found" in err and err.count("\n") == 1
+
+
+def test_the_help_names_the_settings_default_the_fmus_use(tmp_path, capsys):
+    # the help said "(default: ideal)" while the FMUs were built with the prototype's
+    # encoders, as simulate's are (description: "encoders")
+    from cobot_design.cli._names import DEFAULT_SETTINGS_PRESET
+
+    assert main(["export-fmu", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    settings_help = text.split("--settings FILE.toml|PRESET run settings")[1].split("--t-f")[0]
+    assert f"(default: {DEFAULT_SETTINGS_PRESET}" in settings_help
+    assert main(["export-fmu", "plant", "--t-f", "0.01", "--out", str(tmp_path)]) == 0
+    with zipfile.ZipFile(tmp_path / "cobot_plant.fmu") as fmu:
+        assert "encoders" in fmu.read("modelDescription.xml").decode()
