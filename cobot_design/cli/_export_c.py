@@ -180,7 +180,8 @@ def _add_onboard_options(o: argparse._ArgumentGroup) -> None:
     add_reference_arguments(o, start=False, default="time", default_note="time")
     add_duration_argument(
         o,
-        "traversal time of a waypoint file, s (default 20; the presets' are fixed)",
+        "traversal time of a waypoint file, s (default 20; refused for a preset or a "
+        "generated path, which have their own)",
         aliases=("--duration",),
     )
     o.add_argument(
@@ -369,6 +370,8 @@ def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
     """``export-c --controller NAME --onboard``: the whole step (:mod:`..deploy.onboard`)."""
     from ..deploy.onboard import onboard_step
     from ..deploy.onboard_c import export_onboard_c
+    from ..paths import PAPER_EXPERIMENTS
+    from ..paths.generate import is_generated
     from ..simulation.run import resolve_path
     from ..simulation.sensors import Sensors
 
@@ -380,6 +383,12 @@ def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
     else:
         cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz
         sensors = Sensors.encoder(args.counts_per_rev, cutoff)
+    if args.t_f is not None and (args.path in PAPER_EXPERIMENTS or is_generated(args.path)):
+        option = deprecated_alias(args, "t_f") or "--t-f"
+        raise CLIError(
+            f"{option} sets a waypoint file's traversal time; --path {args.path!r} has its "
+            "own (give a waypoint file, or leave it out)"
+        )
     gains = _gains(args.controller, args.gains, n_links)
     curve = resolve_path(args.path, args.t_f)
     step = onboard_step(

@@ -109,3 +109,17 @@ def test_the_traversal_time_is_t_f_and_duration_a_deprecated_alias(tmp_path, cap
     assert "t_f = 4.0 s" in a and "--t-f 4" in a and "--duration" not in b
     assert a.replace(str(new), "X") == b.replace(str(old), "X")
     assert (new / "hold_ratio.c").read_bytes() == (old / "hold_ratio.c").read_bytes()
+
+
+@pytest.mark.parametrize("path", ["circle", "generated:segment:7"])
+@pytest.mark.parametrize("option", ["--t-f", "--duration"])
+def test_a_traversal_time_for_a_path_that_has_its_own_is_refused(tmp_path, capsys, path, option):
+    # `--onboard --path circle --t-f 5` wrote the circle's 30 s reference, exit 0: the
+    # traversal time sets a waypoint file's only
+    out = tmp_path / "o"
+    args = ["export-c", "--controller", "hold-ratio", "--onboard", "--path", path]
+    assert main([*args, option, "5", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"cobot-design export-c: error: {option} ")
+    assert repr(path) in err and "waypoint file" in err
+    assert not out.exists()
