@@ -79,8 +79,9 @@ def plot_eigenvalues(
         ax.set_ylim(-zoom, zoom)
     if plane == "z" and zoom is None:
         ax.set_aspect("equal")
+    # two lines: one ran off the figure and under the colour bar for long names
     ax.set_title(
-        f"{lin.metadata.get('controller', '')} on {lin.metadata.get('path', '')}: "
+        f"{lin.metadata.get('controller', '')} on {lin.metadata.get('path', '')}\n"
         f"eigenvalues ({plane})",
         fontsize=10,
     )
@@ -227,7 +228,7 @@ def plot_stability_map(
         if smap.metric == "window"
         else "frozen-time ln(rho)/T_s"
     )
-    ax.set_title(f"{smap.metadata.get('controller', '')}, t = {smap.t:g} s: {kind}", fontsize=9)
+    ax.set_title(f"{smap.metadata.get('controller', '')}, t = {smap.t:g} s\n{kind}", fontsize=9)
     # below the axes: in the lower left corner it covered cells of the map
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, frameon=False)
     if colorbar:

@@ -73,3 +73,26 @@ def test_the_legends_cover_no_data(results):
             box = legend.get_window_extent()
             for ax in fig.axes:
                 assert not box.overlaps(ax.get_window_extent()), ax.get_title()
+
+
+def test_titles_stay_inside_the_figure_and_off_the_colour_bar(results):
+    # with the recommended law's name the map's title ran off the figure's left edge
+    # ("city-ratio-no-omega-startup, t = 1.5 s: ...") and the eigenvalue plot's title ran
+    # under its colour bar
+    import dataclasses
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    lin, smap, _ = results
+    name = {"controller": "velocity-ratio-no-omega-startup", "path": "generated:segment:12"}
+    lin = dataclasses.replace(lin, metadata={**lin.metadata, **name})
+    smap = dataclasses.replace(smap, metadata={**smap.metadata, **name})
+    for ax in (plot_eigenvalues(lin), plot_stability_map(smap, mark=(10.0, 1e-3))):
+        fig = ax.figure
+        FigureCanvasAgg(fig).draw()
+        box = ax.title.get_window_extent()
+        page = fig.bbox
+        assert page.x0 <= box.x0 and box.x1 <= page.x1 and box.y1 <= page.y1, ax.get_title()
+        for other in fig.axes:
+            if other is not ax:
+                assert not box.overlaps(other.get_window_extent()), ax.get_title()
