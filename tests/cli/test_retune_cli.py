@@ -51,3 +51,12 @@ def test_shipped_table_tool_gives_every_controller_the_same_budget():
     assert rounds_for(120, 7, 1) == 14  # 1 + 14 * 8 = 113 <= 120
     with pytest.raises(ValueError, match="below one round"):
         rounds_for(20, 7, 4)
+
+
+@pytest.mark.parametrize("value", ["1", "2"])
+def test_a_grid_below_three_values_is_refused_naming_the_option(value, capsys):
+    # it was refused as "n_grid must be >= 3", the Python argument's name, after
+    # the parser had accepted it
+    assert main(["retune", "--grid", value, "--t-f", "0.1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert f"argument --grid: must be at least 3, got {value}" in err
