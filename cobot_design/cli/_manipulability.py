@@ -13,7 +13,7 @@ from .._io import atomic_write_text
 from .._validate import positive
 from ._inputs import add_robot_arguments, check_file, read_robot, reading
 from ._output import CLIError, OutputDir
-from ._types import positive_int
+from ._types import int_at_least, positive_int
 
 _PRESETS = ("circle", "ellipse")
 _MEASURES = ("yoshikawa", "invcondition", "minsingular", "dynamic")
@@ -65,9 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--points",
-        type=positive_int,
+        type=int_at_least(2),
         default=1001,
-        help="samples along a preset, generated or (for a chain) waypoint path",
+        help="samples along a preset, generated or (for a chain) waypoint path, >= 2",
     )
     p.add_argument("--elbow", type=int, choices=(1, -1), default=1, help="IK branch (+1: paper)")
     p.add_argument(

@@ -9,18 +9,10 @@ from pathlib import Path
 from ._output import check_output_file
 from ._progress import stderr_progress
 from ._run_options import add_duration_argument
-from ._types import positive_int
+from ._types import int_at_least, positive_int
 
 #: The cost the search minimises, recorded in the files written.
 COST_DEFINITION = "rms + 0.1 max path error (mm) + 100 (1 - progress) + 10 min(peak w_s/100, 1)"
-
-
-def _grid_size(text: str) -> int:
-    """``--grid``: an integer >= 3 (a sweep brackets the incumbent on both sides)."""
-    v = positive_int(text)
-    if v < 3:
-        raise argparse.ArgumentTypeError(f"must be at least 3, got {v}")
-    return v
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,7 +38,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--rounds", type=positive_int, default=4, help="coordinate sweeps (default 4)")
     p.add_argument(
-        "--grid", type=_grid_size, default=7, help="values per coordinate sweep, >= 3 (default 7)"
+        "--grid",
+        type=int_at_least(3),
+        default=7,
+        help="values per coordinate sweep, >= 3 (default 7)",
     )
     add_duration_argument(p, "shorten runs to T_F seconds")
     p.add_argument(

@@ -9,12 +9,14 @@ from __future__ import annotations
 import argparse
 import math
 import re
+from collections.abc import Callable
 
 __all__ = [
     "positive_float",
     "non_negative_float",
     "non_negative_int",
     "positive_int",
+    "int_at_least",
     "c_identifier",
     "c_prefix",
     "c_type",
@@ -204,3 +206,30 @@ def c_type(text: str) -> str:
             f"got {text!r}"
         )
     return text
+
+
+def int_at_least(minimum: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``minimum`` (e.g. samples along a path, >= 2).
+
+    Parameters
+    ----------
+    minimum : int
+        The smallest value accepted.
+
+    Returns
+    -------
+    callable
+        ``str -> int``, raising :class:`argparse.ArgumentTypeError` (reported by
+        argparse as one line naming the option) for anything else.
+    """
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {v}")
+        return v
+
+    return parse

@@ -222,3 +222,12 @@ def test_singular_tol_must_be_below_one(tmp_path, capsys):
     assert main([*args, "--resolution", "10", "--singular-tol", "2"]) == 2
     err = capsys.readouterr().err
     assert "--singular-tol must lie in (0, 1)" in err and "got 2" in err
+
+
+def test_one_point_along_the_path_is_refused_naming_the_option(tmp_path, capsys):
+    # it was refused as "n_points must be at least 2", the Python argument's name
+    args = ["manipulability", "--path", "circle", "--points", "1", "--out", str(tmp_path / "m")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "argument --points: must be at least 2, got 1" in err
+    assert not (tmp_path / "m").exists()
