@@ -8,7 +8,7 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 from ._gains_option import HELP, add_gains_file_argument, read_gains, robot_for_gains
-from ._inputs import read_params
+from ._inputs import read_params, read_path
 from ._names import (
     CONTROLLER_NAMES,
     DEFAULT_CONTROLLER_T_S,
@@ -390,7 +390,7 @@ def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
             "own (give a waypoint file, or leave it out)"
         )
     gains = _gains(args.controller, args.gains, n_links)
-    curve = resolve_path(args.path, args.t_f)
+    curve = resolve_path(read_path(args.path, args.t_f))  # read_path: --path's messages
     step = onboard_step(
         curve,
         args.controller,

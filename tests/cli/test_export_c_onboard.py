@@ -123,3 +123,13 @@ def test_a_traversal_time_for_a_path_that_has_its_own_is_refused(tmp_path, capsy
     assert err.startswith(f"cobot-design export-c: error: {option} ")
     assert repr(path) in err and "waypoint file" in err
     assert not out.exists()
+
+
+def test_a_missing_path_file_is_named_as_the_option_as_simulate_does(tmp_path, capsys):
+    # it was refused as "path must be one of ['circle', 'ellipse'], ... or a Curve", the
+    # Python argument's words
+    args = ["export-c", "--controller", "hold-ratio", "--onboard", "--path", "nofile.csv"]
+    assert main([*args, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("cobot-design export-c: error: --path must be one of circle, ellipse")
+    assert "'nofile.csv' is neither (no such file)" in err and "Curve" not in err
