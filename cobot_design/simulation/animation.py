@@ -241,8 +241,8 @@ def _build(result: SimulationResult, fps: float, speed: float) -> tuple[Any, Any
             if span
             else f"path parameter {s_path[i]:.3g}"
         )
-        title.set_text(
-            f"t = {t[i]:5.2f} s   {where}   path error {err[i]:5.2f} mm   |F| = {f_norm[i]:.2g} N"
+        title.set_text(  # two lines: one ran off the figure's left edge
+            f"t = {t[i]:5.2f} s   {where}\npath error {err[i]:5.2f} mm   |F| = {f_norm[i]:.2g} N"
         )
         return arm, trail, force, cursor, title
 

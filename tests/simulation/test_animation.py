@@ -87,3 +87,22 @@ def test_simulate_cli_writes_the_animation(tmp_path, capsys):
     assert (out / "animation.gif").is_file()
     assert f"wrote {out / 'animation.gif'}" in capsys.readouterr().out
     assert main([*args[:-1], str(tmp_path / "o2"), "--animate-speed", "-1"]) == 2
+
+
+def test_the_frame_text_stays_inside_the_figure(run):
+    # the arm's title ("t = 1.00 s   progress 3.3 %   path error ...") was wider than
+    # its equal-aspect axes and ran off the figure's left edge ("= 1.00 s ...")
+    import matplotlib.pyplot as plt
+
+    import cobot_design.simulation.animation as mod
+
+    fig, draw, n = mod._build(run, 5.0, 1.0)  # what animate() plays, without a player
+    try:
+        renderer = fig.canvas.get_renderer()
+        for j in (0, n - 1):
+            draw(j)
+            for ax in fig.axes:
+                box = ax.title.get_window_extent(renderer)
+                assert fig.bbox.x0 <= box.x0 and box.x1 <= fig.bbox.x1, ax.get_title()
+    finally:
+        plt.close(fig)
