@@ -32,12 +32,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--path",
-        required=True,
+        default="circle",
         help="'circle' (Eq. 11), 'ellipse' (Eq. 12), a CSV file of x,y points in m, or a "
         "generated path 'generated:<family>:<seed>' (a chain follows the file's or spec's "
-        "curve, as simulate --path does)",
+        "curve, as simulate --path does; default: circle)",
     )
-    p.add_argument("--out", default="manipulability", help="output folder")
+    p.add_argument(
+        "--out", default="manipulability", help="output folder (default: manipulability)"
+    )
     add_robot_arguments(p, "; maps take N = 2 or 3")
     p.add_argument(
         "--redundancy",

@@ -231,3 +231,13 @@ def test_one_point_along_the_path_is_refused_naming_the_option(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert "argument --points: must be at least 2, got 1" in err
     assert not (tmp_path / "m").exists()
+
+
+def test_the_path_defaults_to_the_circle_as_in_every_command(tmp_path, capsys):
+    # --path was required, the one option of simulate, stability, export-c and
+    # manipulability without a default (the docs: "every option has a default")
+    out = tmp_path / "m"
+    args = ["manipulability", "--out", str(out), "--resolution", "20", "--dpi", "30"]
+    assert main([*args, "--points", "21"]) == 0
+    assert capsys.readouterr().out.startswith("circle: ")
+    assert json.loads((out / "summary.json").read_text())["singular"] is False
