@@ -93,7 +93,12 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="keep the parameter vector p as last input instead of compiling it in",
     )
-    p.add_argument("--real-type", choices=["double", "float"], default="double")
+    p.add_argument(
+        "--real-type",
+        choices=["double", "float"],
+        default="double",
+        help="C type of casadi_real (default: double)",
+    )
     p.add_argument(
         "--int-type",
         type=c_type,

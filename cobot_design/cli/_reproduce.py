@@ -21,12 +21,23 @@ def register(sub: argparse._SubParsersAction) -> None:
             "figures of merit and a robustness table, and a JSON summary."
         ),
     )
-    p.add_argument("which", nargs="?", default="all", choices=["circle", "ellipse", "all"])
+    p.add_argument(
+        "which",
+        nargs="?",
+        default="all",
+        choices=["circle", "ellipse", "all"],
+        help="the experiment to run (default: all)",
+    )
     p.add_argument("--out", default="reproduction", help="output folder (default: reproduction)")
     p.add_argument(
         "--json", default=None, help="JSON summary file (default: OUT/reproduction.json)"
     )
-    p.add_argument("--sensing", default="prototype", choices=["prototype", "ideal"])
+    p.add_argument(
+        "--sensing",
+        default="prototype",
+        choices=["prototype", "ideal"],
+        help="sensor and motor preset of every run (default: prototype, the encoders)",
+    )
     p.add_argument("--fast", action="store_true", help="shortened runs (12 s), 3 seeds")
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness study")
     p.add_argument(

@@ -178,3 +178,20 @@ def test_a_warning_is_one_line_naming_the_file_not_the_library_source(tmp_path, 
         f"cobot-design simulate: warning (RenamedWarning): {settings} [limits]: "
         "'completion_tol' is the old name of 'end_tol'; read as 'end_tol' (rename it)"
     ], err
+
+
+def test_every_option_of_every_command_has_a_help():
+    # reproduce's positional experiment and --sensing, retune's --experiment and
+    # --controller and export-c's --real-type showed in --help with no word on them
+    import argparse
+
+    from cobot_design.cli import build_parser
+
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    bare = [
+        f"{name} {' '.join(action.option_strings) or action.dest}"
+        for name, parser in sub.choices.items()
+        for action in parser._actions
+        if not action.help
+    ]
+    assert bare == []
