@@ -264,16 +264,21 @@ def plot_joint_space_map(
         qa = np.remainder(tr.q[:, i] - lo_a, 2 * np.pi) + lo_a
         qb = np.remainder(tr.q[:, j] - lo_b, 2 * np.pi) + lo_b
         color = _PATH_COLORS[k % len(_PATH_COLORS)]
-        ax.plot(qa, qb, ".", color=color, ms=1.5, label=tr.source)
+        # a thin dark edge: a white trajectory is seen in the legend on the white page
+        ax.plot(qa, qb, ".", color=color, ms=2.0, mec="k", mew=0.2, label=tr.source)
     ax.set_xlim(lo_a, hi_a)
     ax.set_ylim(lo_b, hi_b)
     ax.set_xlabel(f"q{i + 1} [rad]")
     ax.set_ylabel(f"q{j + 1} [rad]")
     ax.set_title(MEASURE_LABELS[measure], fontsize=9)
     if ax.get_legend_handles_labels()[0]:  # below the axes: inside, it covered the map
-        ax.legend(
+        legend = ax.legend(
             loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=2, frameon=False
         )
+        sources = {tr.source for tr in trajectories}
+        for handle, text in zip(legend.legend_handles, legend.get_texts(), strict=True):
+            if text.get_text() in sources:  # the trajectories' 2 pt dots, legible
+                handle.set_markersize(6.0)
     return ax
 
 

@@ -125,3 +125,22 @@ def test_the_joint_space_map_and_the_ellipses_keep_their_legends_off_the_data(re
         box = ax.get_legend().get_window_extent()
         for other in ax.figure.axes:
             assert not box.overlaps(other.get_window_extent()), ax.get_title()
+
+
+def test_a_white_trajectory_shows_in_the_joint_space_legend(results):
+    # the first trajectory is drawn in white dots of 1.5 pt: its legend entry (on the
+    # white page below the map) was an invisible white dot beside the label
+    from matplotlib.colors import to_rgba
+
+    _, _, circle = results
+    ax = plot_joint_space_map(joint_space_map(resolution=21), trajectories=[circle])
+    _draw(ax.figure)
+    legend = ax.get_legend()
+    (handle,) = [
+        h
+        for h, t in zip(legend.legend_handles, legend.get_texts(), strict=True)
+        if t.get_text() == "circle"
+    ]
+    assert to_rgba(handle.get_markerfacecolor()) == to_rgba("white")
+    assert to_rgba(handle.get_markeredgecolor()) != to_rgba("white")
+    assert handle.get_markersize() >= 5.0
