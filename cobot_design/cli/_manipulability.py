@@ -23,7 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``manipulability`` command to ``sub``."""
     p = sub.add_parser(
         "manipulability",
-        help="manipulability maps and the profile of a path (circle, ellipse or a CSV file)",
+        help="manipulability maps and the profile of a path (circle, ellipse, generated or "
+        "a CSV file)",
         description=(
             "Map the Yoshikawa, inverse-condition, minimum-singular-value and dynamic "
             "manipulability over the workspace and joint space, profile them along a path "

@@ -241,3 +241,11 @@ def test_the_path_defaults_to_the_circle_as_in_every_command(tmp_path, capsys):
     assert main([*args, "--points", "21"]) == 0
     assert capsys.readouterr().out.startswith("circle: ")
     assert json.loads((out / "summary.json").read_text())["singular"] is False
+
+
+def test_the_command_list_names_every_path_it_takes(capsys):
+    # cobot-design --help said "(circle, ellipse or a CSV file)": no generated paths
+    assert main(["--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    line = text.split("manipulability manipulability maps")[1].split(" simulate ")[0]
+    assert "generated" in line
