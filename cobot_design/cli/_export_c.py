@@ -8,7 +8,7 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 from ._gains_option import HELP, add_gains_file_argument, read_gains, robot_for_gains
-from ._inputs import path_choices, read_params
+from ._inputs import path_choices, read_params, read_path
 from ._names import (
     CONTROLLER_NAMES,
     DEFAULT_CONTROLLER_T_S,
@@ -93,7 +93,12 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="keep the parameter vector p as last input instead of compiling it in",
     )
-    p.add_argument("--real-type", choices=["double", "float"], default="double")
+    p.add_argument(
+        "--real-type",
+        choices=["double", "float"],
+        default="double",
+        help="C type of casadi_real (default: double)",
+    )
     p.add_argument(
         "--int-type",
         type=c_type,
@@ -179,7 +184,8 @@ def _add_onboard_options(o: argparse._ArgumentGroup) -> None:
     add_reference_arguments(o, start=False, default="time", default_note="time")
     add_duration_argument(
         o,
-        "traversal time of a waypoint file, s (default 20; the presets' are fixed)",
+        "traversal time of a waypoint file, s (default 20; refused for a preset or a "
+        "generated path, which have their own)",
         aliases=("--duration",),
     )
     o.add_argument(
@@ -368,6 +374,8 @@ def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
     """``export-c --controller NAME --onboard``: the whole step (:mod:`..deploy.onboard`)."""
     from ..deploy.onboard import onboard_step
     from ..deploy.onboard_c import export_onboard_c
+    from ..paths import PAPER_EXPERIMENTS
+    from ..paths.generate import is_generated
     from ..simulation.run import resolve_path
     from ..simulation.sensors import Sensors
 
@@ -379,8 +387,14 @@ def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
     else:
         cutoff = None if args.cutoff_hz == 0 else args.cutoff_hz
         sensors = Sensors.encoder(args.counts_per_rev, cutoff)
+    if args.t_f is not None and (args.path in PAPER_EXPERIMENTS or is_generated(args.path)):
+        option = deprecated_alias(args, "t_f") or "--t-f"
+        raise CLIError(
+            f"{option} sets a waypoint file's traversal time; --path {args.path!r} has its "
+            "own (give a waypoint file, or leave it out)"
+        )
     gains = _gains(args.controller, args.gains, n_links)
-    curve = resolve_path(args.path, args.t_f)
+    curve = resolve_path(read_path(args.path, args.t_f))  # read_path: --path's messages
     step = onboard_step(
         curve,
         args.controller,

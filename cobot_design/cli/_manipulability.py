@@ -13,7 +13,7 @@ from .._io import atomic_write_text, read_text_file
 from .._validate import positive
 from ._inputs import add_robot_arguments, check_file, path_choices, read_robot, reading
 from ._output import CLIError, OutputDir
-from ._types import positive_int
+from ._types import int_at_least, positive_int
 
 _PRESETS = ("circle", "ellipse")
 _MEASURES = ("yoshikawa", "invcondition", "minsingular", "dynamic")
@@ -23,7 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``manipulability`` command to ``sub``."""
     p = sub.add_parser(
         "manipulability",
-        help="manipulability maps and the profile of a path (circle, ellipse or a CSV file)",
+        help="manipulability maps and the profile of a path (circle, ellipse, generated or "
+        "a CSV file)",
         description=(
             "Map the Yoshikawa, inverse-condition, minimum-singular-value and dynamic "
             "manipulability over the workspace and joint space, profile them along a path "
@@ -32,11 +33,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--path",
-        required=True,
+        default="circle",
         help=f"{path_choices()} (a chain follows the file's, spec's or registered path's "
-        "curve, as simulate --path does)",
+        "curve, as simulate --path does; default: circle)",
     )
-    p.add_argument("--out", default="manipulability", help="output folder")
+    p.add_argument(
+        "--out", default="manipulability", help="output folder (default: manipulability)"
+    )
     add_robot_arguments(p, "; maps take N = 2 or 3")
     p.add_argument(
         "--redundancy",
@@ -64,9 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--points",
-        type=positive_int,
+        type=int_at_least(2),
         default=1001,
-        help="samples along a preset, generated or (for a chain) waypoint path",
+        help="samples along a preset, generated or (for a chain) waypoint path, >= 2",
     )
     p.add_argument("--elbow", type=int, choices=(1, -1), default=1, help="IK branch (+1: paper)")
     p.add_argument(

@@ -202,3 +202,20 @@ def test_a_signal_while_the_commands_import_is_one_line_not_a_traceback(
     monkeypatch.setattr(cli, "build_parser", slow_import)
     assert main(["tune", "--print-example"]) == code
     assert capsys.readouterr().err == f"cobot-design: {word}\n"
+
+
+def test_every_option_of_every_command_has_a_help():
+    # reproduce's positional experiment and --sensing, retune's --experiment and
+    # --controller and export-c's --real-type showed in --help with no word on them
+    import argparse
+
+    from cobot_design.cli import build_parser
+
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    bare = [
+        f"{name} {' '.join(action.option_strings) or action.dest}"
+        for name, parser in sub.choices.items()
+        for action in parser._actions
+        if not action.help
+    ]
+    assert bare == []

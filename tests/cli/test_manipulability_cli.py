@@ -241,3 +241,30 @@ def test_path_files_are_read_with_the_readers_limits(tmp_path, capsys):
     assert main([*base, "--path", str(inf)]) == 2
     assert "inf.csv:2: the point [inf, 0.1] is not finite" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_one_point_along_the_path_is_refused_naming_the_option(tmp_path, capsys):
+    # it was refused as "n_points must be at least 2", the Python argument's name
+    args = ["manipulability", "--path", "circle", "--points", "1", "--out", str(tmp_path / "m")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "argument --points: must be at least 2, got 1" in err
+    assert not (tmp_path / "m").exists()
+
+
+def test_the_path_defaults_to_the_circle_as_in_every_command(tmp_path, capsys):
+    # --path was required, the one option of simulate, stability, export-c and
+    # manipulability without a default (the docs: "every option has a default")
+    out = tmp_path / "m"
+    args = ["manipulability", "--out", str(out), "--resolution", "20", "--dpi", "30"]
+    assert main([*args, "--points", "21"]) == 0
+    assert capsys.readouterr().out.startswith("circle: ")
+    assert json.loads((out / "summary.json").read_text())["singular"] is False
+
+
+def test_the_command_list_names_every_path_it_takes(capsys):
+    # cobot-design --help said "(circle, ellipse or a CSV file)": no generated paths
+    assert main(["--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    line = text.split("manipulability manipulability maps")[1].split(" simulate ")[0]
+    assert "generated" in line

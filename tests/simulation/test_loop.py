@@ -308,3 +308,22 @@ def test_a_path_indexed_reference_moves_forward_only():
     progress = np.asarray(r.progress)
     assert r.status == "ok"
     assert progress.min() > -0.005 and progress[-1] > 0.01, (progress.min(), progress[-1])
+
+
+def test_path_error_has_finite_derivatives_on_the_path():
+    # generated:arc:3 starts exactly on its curve (path error 0.0): norm_2's derivative
+    # there is 0/0, and the tuner's forward sensitivities of every run on an arc were NaN
+    # (`tune` failed at its sensitivity profile after the search: "dcost must be a finite
+    # number, got nan"); with sqrt(|.|^2 + 1e-300) the derivative there is 0
+    from cobot_design.simulation import prepare
+
+    prep = prepare("generated:arc:3", settings="ideal", t_f=0.01)
+    z0, c, seq = prep.initial_vectors(None, "none")
+    sim = prep.sim
+    z = ca.SX.sym("z", sim.z.size)
+    _, y = sim.step(z, c, seq[0])
+    e = y[sim.y["path_error"]]
+    f = ca.Function("f", [z], [e, ca.jacobian(e, z)])
+    value, jac = (np.array(a) for a in f(z0))
+    assert value.item() <= 1e-150  # on the path (the case this test is about): 1e-300 ** 0.5
+    assert np.isfinite(jac).all()
