@@ -26,6 +26,7 @@ import numpy as np
 from matplotlib import patheffects
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse
 
 from .manipulability import MEASURE_LABELS, MEASURE_UNITS, MEASURES, Measure, SingularLocus
@@ -277,7 +278,8 @@ def plot_joint_space_map(
         )
         sources = {tr.source for tr in trajectories}
         for handle, text in zip(legend.legend_handles, legend.get_texts(), strict=True):
-            if text.get_text() in sources:  # the trajectories' 2 pt dots, legible
+            # the trajectories' 2 pt dots, legible
+            if text.get_text() in sources and isinstance(handle, Line2D):
                 handle.set_markersize(6.0)
     return ax
 
