@@ -6,7 +6,10 @@ resolve the robot to run with :func:`robot_for_gains`:
 
 - neither option given: the file's robot runs (its tuned robot parameters, e.g. a
   co-designed gear, included); a file that does not know its robot (written before it
-  was recorded, without tuned parameters) leaves the command's default, Table 1;
+  was recorded, without tuned parameters) leaves the command's default, Table 1, and so
+  does a file whose robot Table 1 matches (a robust tuning that spread the masses and
+  friction around Table 1 records the middle of each range, which is not Table 1: the
+  gains were tuned for every robot in the ranges, Table 1 among them);
 - ``--params``/``--links`` given: that robot runs. It must have the file's number of
   links (the gains' layout) and the values of the file's tuned robot parameters (they
   are part of the design): otherwise the command refuses, naming them. A robot that
@@ -165,6 +168,8 @@ def robot_for_gains(
                 f"--gains-file {gf.path} holds gains of a {gf.n_links}-link robot and "
                 f"names no robot: give it with --params or --links"
             )
+        if mine is not None and gf.n_links == 2 and not gf.differences(CobotParams()):
+            return None  # Table 1 is one of the robots the gains were tuned for
         if mine is not None and mine != CobotParams():
             print(
                 f"note: running the robot of --gains-file {gf.path}, {describe_robot(mine)}.",

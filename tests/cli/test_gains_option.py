@@ -201,3 +201,21 @@ def test_export_fmu_controller_refuses_another_robot_unless_forced(tmp_path, cap
     assert capsys.readouterr().err.count("warning:") == 1
     assert main([*plant, "--force-robot", "--out", str(tmp_path / "q")]) == 2
     assert "--force-robot applies to the controller FMU" in capsys.readouterr().err
+
+
+def test_a_robust_file_whose_ranges_hold_table_1_runs_table_1_without_a_note(tmp_path, capsys):
+    # a tuning that spread masses +-10 % around Table 1 records the middle of each drawn
+    # range (m1 = 0.66176 for the shipped example), so `simulate --gains-file` ran that
+    # robot with a note "other than Table 1's"; the gains were tuned for Table 1 too
+    mid = CobotParams(m1=0.66176, m2=0.45032)
+    varied = {"m1": [0.6, 0.72352], "m2": [0.41, 0.49064]}
+    gf = _file(tmp_path, robot=robot_record(mid, varied))
+    out = tmp_path / "sim"
+    assert main([*SIM, "--gains-file", str(gf), "--out", str(out)]) == 0
+    assert _robot_of(out) == {k: float(v) for k, v in CobotParams().symbol_values().items()}
+    assert "note:" not in capsys.readouterr().err
+    # ranges that do not hold Table 1: the file's robot runs, with the note
+    off = _file(tmp_path, "off.json", robot=robot_record(mid, {"m1": [0.65, 0.67352]}))
+    assert main([*SIM, "--gains-file", str(off), "--out", str(tmp_path / "off")]) == 0
+    assert _robot_of(tmp_path / "off")["m1"] == 0.66176
+    assert "note: running the robot of --gains-file" in capsys.readouterr().err
