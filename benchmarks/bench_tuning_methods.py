@@ -2,7 +2,7 @@
 
 Usage: ``python benchmarks/bench_tuning_methods.py [--fast] [--problem circle|paths|example]
 [--budgets 300 1000 3000] [--seeds 5] [--methods ...] [--t-f T] [--scheduler threads:1]
-[--json FILE]`` (from the repository root; ``pip install -e ".[bench]"`` for the
+[--json FILE] [--table-only]`` (from the repository root; ``pip install -e ".[bench]"`` for the
 libraries).
 
 Each method minimises the training objective of one tuning problem with a budget of
@@ -17,6 +17,10 @@ candidate, as the project's methods do:
   seed) and ``gradient`` (``--methods`` to include it: it needs a C compiler and is slow
   per simulation);
 - ``ngopt``: nevergrad's NGOpt (``budget // n`` evaluations, one at a time);
+- ``ngopt-nomm``: the optimizer NGOpt chooses, with a metamodel wrapper replaced by the
+  optimizer it wraps (at 250 evaluations in 4 variables NGOpt wraps ``CmaFmin2`` in a
+  quadratic metamodel, which fails inside nevergrad 1.0.12 with numpy 2; where NGOpt
+  chooses no metamodel, as at <= 83 evaluations (COBYLA), the two rows are one method);
 - ``tpe``: optuna's TPE sampler (``budget // n`` trials);
 - ``de``: scipy's ``differential_evolution`` (vectorised, Latin-hypercube start, no
   polishing, tolerances 0; population ``max(2, S // 8d) d`` and as many generations as
@@ -71,8 +75,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _machine import machine_record  # noqa: E402
 
 PROJECT = ("racing", "cma", "coordinate", "gradient")
-LIBRARIES = ("ngopt", "tpe", "de", "random")
-DEFAULT_METHODS = ("racing", "cma", "coordinate", "ngopt", "tpe", "de", "random")
+LIBRARIES = ("ngopt", "ngopt-nomm", "tpe", "de", "random")
+DEFAULT_METHODS = ("racing", "cma", "coordinate", "ngopt", "ngopt-nomm", "tpe", "de", "random")
 
 
 class CountingEngine:
@@ -181,7 +185,7 @@ def _u0(problem: TuningProblem) -> np.ndarray:
     return np.clip(to_unit(problem.variables, problem.x0), 0.0, 1.0)
 
 
-def _ngopt(obj: _Budgeted, seed: int) -> None:
+def _ngopt(obj: _Budgeted, seed: int, metamodel: bool = True) -> None:
     import nevergrad as ng
 
     # sigma: a quarter of the range (nevergrad warns that its default, 1, is too wide
@@ -189,6 +193,14 @@ def _ngopt(obj: _Budgeted, seed: int) -> None:
     param = ng.p.Array(init=_u0(obj.problem)).set_bounds(0.0, 1.0).set_mutation(sigma=0.25)
     param.random_state = np.random.RandomState(seed)
     opt = ng.optimizers.NGOpt(parametrization=param, budget=obj.evals, num_workers=1)
+    if not metamodel:
+        # NGOpt's own choice for this budget and dimension, with a metamodel wrapper
+        # (which fails inside nevergrad 1.0.12 with numpy 2) replaced by the
+        # optimizer it wraps
+        cls = opt._select_optimizer_cls()
+        inner = getattr(cls, "_config", {}).get("multivariate_optimizer")
+        if inner is not None:
+            opt = inner(parametrization=param, budget=obj.evals, num_workers=1)
     obj(_u0(obj.problem))  # the start first, as every method
     while obj.left > 0:
         cand = opt.ask()
@@ -254,7 +266,17 @@ def _random(obj: _Budgeted, seed: int) -> None:
         obj(rng.random((min(32, obj.left), d)))
 
 
-_LIBRARY_RUNNERS = {"ngopt": _ngopt, "tpe": _tpe, "de": _de, "random": _random}
+def _ngopt_nomm(obj: _Budgeted, seed: int) -> None:
+    _ngopt(obj, seed, metamodel=False)
+
+
+_LIBRARY_RUNNERS = {
+    "ngopt": _ngopt,
+    "ngopt-nomm": _ngopt_nomm,
+    "tpe": _tpe,
+    "de": _de,
+    "random": _random,
+}
 
 
 def run_one(
@@ -330,6 +352,30 @@ def print_table(rows: list[dict[str, Any]]) -> None:
             )
 
 
+def docs_table(rows: list[dict[str, Any]], failed: list[dict[str, Any]]) -> None:
+    """The docs' table: per method, for each budget, mean [min, max] / held-out (seeds)."""
+    budgets = sorted({r["budget"] for r in rows} | {f["budget"] for f in failed})
+    methods = [m for m in PROJECT + LIBRARIES if any(r["method"] == m for r in rows)]
+    print("| method | " + " | ".join(f"{b} runs" for b in budgets) + " |")
+    print("|---|" + "---:|" * len(budgets))
+    for m in methods:
+        cells = []
+        for b in budgets:
+            at = [r for r in rows if (r["method"], r["budget"]) == (m, b)]
+            bad = [f for f in failed if (f["method"], f["budget"]) == (m, b)]
+            if at:
+                r = at[0]
+                cells.append(
+                    f"{r['train_mean']:.3g} [{r['train_min']:.3g}, {r['train_max']:.3g}] / "
+                    f"{r['held_out_mean']:.3g} ({r['seeds']})"
+                )
+            elif bad:
+                cells.append(f"failed ({len(bad)} seeds)")
+            else:
+                cells.append("-")
+        print(f"| {m} | " + " | ".join(cells) + " |")
+
+
 def main() -> int:
     """Run the benchmark, print the table, write the JSON."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -341,7 +387,18 @@ def main() -> int:
     ap.add_argument("--t-f", type=float, default=None, help="shorten every run to T s")
     ap.add_argument("--scheduler", default="threads:1", help="engine spec (get_engine)")
     ap.add_argument("--json", metavar="FILE", help="write the runs and the table as JSON")
+    ap.add_argument(
+        "--table-only", action="store_true", help="print the tables of --json FILE, run nothing"
+    )
     args = ap.parse_args()
+    if args.table_only:
+        if not args.json or not Path(args.json).is_file():
+            ap.error("--table-only needs --json FILE of an earlier run")
+        doc = json.loads(Path(args.json).read_text(encoding="utf-8"))
+        print_table(summary(doc["runs"]))
+        print()
+        docs_table(summary(doc["runs"]), doc.get("failed", []))
+        return 0
     # the libraries' advice (nevergrad's bounds/sigma, COBYLA's RHOEND) is not the table's
     warnings.filterwarnings("ignore", category=UserWarning)
     warnings.filterwarnings("ignore", module="nevergrad")
@@ -432,6 +489,8 @@ def main() -> int:
         inner.close()
     print()
     print_table(summary(doc["runs"]))
+    print()
+    docs_table(summary(doc["runs"]), doc.get("failed", []))
     for f in doc.get("failed", []):
         print(
             f"failed: {f['problem']} {f['method']} budget {f['budget']} seed {f['seed']}: "

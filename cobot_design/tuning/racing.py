@@ -23,14 +23,25 @@ The method (``tune(problem, "racing", ...)``):
    design variables, :func:`~cobot_design.tuning.variables.to_unit`) raced;
 3. CMA-ES (the ``cma`` package, ask-tell, bounds ``[0, 1]``) from the incumbent, every
    generation raced; a raced-out candidate is told its lower bound (it is worse than
-   the incumbent, which is what the ranking needs). A restart (a uniformly drawn mean,
-   population doubled: IPOP) follows when the step size falls below ``1e-3`` of the
-   unit range or the incumbent did not improve for ``10 + 30 d / lambda``
-   generations.
+   the incumbent, which is what the ranking needs). A restart follows when the step
+   size falls below ``1e-3`` of the unit range or the incumbent did not improve for
+   ``10 + 30 d / lambda`` generations: a uniformly drawn mean with the population
+   doubled (IPOP) while the budget left is at least twice what the first CMA-ES run
+   spent, otherwise a local one (from the incumbent, step ``sigma0 / 4``, the first
+   population): a doubled population from a random start could not converge in what is
+   left, a refinement of the incumbent can still pay.
 
-A race simulates the surviving candidates on the next chunk of scenarios (chunks of 1,
-1, 2, 4, ... scenarios), all candidates on the same scenarios in the same order (common
-random numbers). The order is a permutation drawn from the seed, re-sorted after each
+A race simulates the surviving candidates on the next chunk of scenarios, all
+candidates on the same scenarios in the same order (common random numbers): one
+scenario at a time up to the ``m`` scenarios that decide the aggregate
+(:func:`deciding`: ``ceil(alpha n)`` for CVaR), then chunks doubling from 2. A
+candidate leaves the race when its lower bound reaches the incumbent's objective (it
+cannot win) or, with ``paired`` and from ``m`` scenarios on, when the aggregate of its
+seen costs, with the incumbent's costs standing in for the unseen ones, does (it is
+not better than the incumbent on the scenarios seen so far, which are the incumbent's
+most costly: a paired test, not a bound; the candidate is told the larger of the
+two). The result is still only ever a candidate simulated on the whole set. The
+order is a permutation drawn from the seed, re-sorted after each
 generation so that the incumbent's most costly scenarios come first (the ones that
 decide a CVaR or a worst case; ties keep the seeded order). A candidate reaching the
 last scenario has its full-set objective, the only value a result is taken from.
@@ -40,9 +51,12 @@ than the budget can complete, and the method stops when it cannot complete one m
 candidate. ``nfev`` counts the candidates simulated on at least one scenario.
 
 Options: ``popsize`` (CMA-ES population, default ``4 + floor(3 ln d)``), ``sigma0``
-(initial step, fraction of the unit range, default 0.25), ``n_init`` (space-filling
-candidates, default ``min(10 d, max(2 popsize, budget // (2 n)))``), ``race`` (default
-``True``; ``False`` simulates every candidate on the full set, for comparison).
+(initial step, fraction of the unit range, default 0.1: the first CMA-ES run refines
+the best of the start and the space-filling candidates, which a quarter of the range
+overshot on the shipped example), ``n_init`` (space-filling candidates, default
+``min(10 d, max(2 popsize, budget // (2 n)))``), ``race`` (default ``True``; ``False``
+simulates every candidate on the full set, for comparison), ``paired`` (default
+``True``; ``False`` races on the lower bound alone).
 
 Resume: the resume state records every simulated batch (design vectors, scenario
 indices, penalised costs) per generation; a resumed run replays them without simulating
@@ -78,10 +92,10 @@ from .problem import TuningProblem
 from .scenarios import ScenarioSet
 from .variables import from_unit, to_unit
 
-__all__ = ["racing_method", "lower_bound", "RACING_OPTIONS"]
+__all__ = ["racing_method", "lower_bound", "deciding", "RACING_OPTIONS"]
 
 #: Options of :func:`racing_method` (module notes).
-RACING_OPTIONS = ("popsize", "sigma0", "n_init", "race")
+RACING_OPTIONS = ("popsize", "sigma0", "n_init", "race", "paired")
 
 
 def lower_bound(requirements: Any, seen: np.ndarray, n: int) -> np.ndarray:
@@ -115,6 +129,34 @@ def lower_bound(requirements: Any, seen: np.ndarray, n: int) -> np.ndarray:
     return np.atleast_1d(requirements.aggregate_costs(full))
 
 
+def deciding(requirements: Any, n: int) -> int:
+    """How many of ``n`` run costs the aggregate takes: the scenarios a race checks one by one.
+
+    Parameters
+    ----------
+    requirements : Requirements
+        Its aggregate (``mean``: all ``n``; ``worst``: 1; ``cvar``: ``ceil(alpha n)``,
+        as :meth:`~cobot_design.tuning.requirements.Requirements.aggregate_costs`).
+    n : int
+        Number of scenarios of the full set.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> from cobot_design.tuning import Requirements
+    >>> deciding(Requirements(aggregate="cvar", cvar_alpha=0.25), 36)
+    9
+    """
+    if requirements.aggregate == "worst":
+        return 1
+    if requirements.aggregate == "cvar":
+        return max(1, math.ceil(requirements.cvar_alpha * n - 1e-9))
+    return n
+
+
 def _count(name: str, value: Any, minimum: int) -> int:
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
         value, (bool, np.bool_)
@@ -134,7 +176,7 @@ def _options(options: Mapping[str, Any], d: int, n: int, budget: int) -> dict[st
             f"unknown option(s) {unknown} for method 'racing'; allowed: {sorted(RACING_OPTIONS)}"
         )
     popsize = _count("popsize", options.get("popsize", 4 + int(3 * math.log(d))), 2)
-    sigma0 = options.get("sigma0", 0.25)
+    sigma0 = options.get("sigma0", 0.1)
     ok = isinstance(sigma0, (int, float, np.integer, np.floating)) and not isinstance(
         sigma0, (bool, np.bool_)
     )
@@ -142,10 +184,12 @@ def _options(options: Mapping[str, Any], d: int, n: int, budget: int) -> dict[st
         raise ValueError(f"racing option sigma0 must lie in (0, 1], got {sigma0!r}")
     default_init = min(10 * d, max(2 * popsize, budget // (2 * n)))
     n_init = _count("n_init", options.get("n_init", default_init), 0)
-    race = options.get("race", True)
-    if not isinstance(race, bool):
-        raise ValueError(f"racing option race must be true or false, got {race!r}")
-    return {"popsize": popsize, "sigma0": float(sigma0), "n_init": n_init, "race": race}
+    flags = {}
+    for name in ("race", "paired"):
+        flags[name] = options.get(name, True)
+        if not isinstance(flags[name], bool):
+            raise ValueError(f"racing option {name} must be true or false, got {flags[name]!r}")
+    return {"popsize": popsize, "sigma0": float(sigma0), "n_init": n_init, **flags}
 
 
 class _Race:
@@ -161,6 +205,7 @@ class _Race:
         state: dict[str, Any],
         fp: str,
         race: bool,
+        paired: bool = True,
     ) -> None:
         self.problem = problem
         self.req = problem.requirements
@@ -169,6 +214,7 @@ class _Race:
         self.engine = engine
         self.callback = callback
         self.race = race
+        self.paired = paired
         if state.get("fingerprint") not in (None, fp):
             raise ValueError(
                 "the resume state belongs to a different problem, method, seed "
@@ -271,6 +317,7 @@ class _Race:
         value = np.full(k, math.inf)
         alive = np.arange(k)
         s, chunk = 0, 1
+        m = deciding(self.req, n)
         touched = np.zeros(k, dtype=bool)
         while alive.size and s < n:
             keep = self.left // (n - s)  # survivors the budget can still complete
@@ -284,15 +331,21 @@ class _Race:
             C[np.ix_(alive, idx)] = self.costs(X[alive], idx, alive)
             touched[alive] = True
             s += idx.size
-            chunk *= 2
+            if s >= m:  # one scenario at a time while each can decide the aggregate
+                chunk *= 2
             seen = C[np.ix_(alive, order[:s])]
             if s == n:
                 value[alive] = np.atleast_1d(self.req.aggregate_costs(C[alive]))
                 break
             lb = lower_bound(self.req, seen, n)
             value[alive] = lb
+            if self.paired and s >= m and self.best_costs is not None:
+                # paired with the incumbent: its costs stand in for the unseen ones
+                est = np.tile(self.best_costs, (alive.size, 1))
+                est[:, order[:s]] = seen
+                value[alive] = np.maximum(lb, self.req.aggregate_costs(est))
             if np.all(seen >= 0):  # the bound needs non-negative costs
-                alive = alive[lb < self.best_fun]
+                alive = alive[value[alive] < self.best_fun]
         self.nfev += int(touched.sum())
         done = np.flatnonzero(np.all(np.isfinite(C), axis=1))
         if done.size and self._replayed:
@@ -413,7 +466,7 @@ def racing_method(
     state : dict, optional
         Resume state, filled in place after every generation (module notes).
     **options
-        ``popsize``, ``sigma0``, ``n_init``, ``race`` (module notes).
+        ``popsize``, ``sigma0``, ``n_init``, ``race``, ``paired`` (module notes).
 
     Returns
     -------
@@ -440,19 +493,20 @@ def racing_method(
     own = engine is None or isinstance(engine, str)
     eng = get_engine(engine)
     try:
-        run = _Race(problem, budget, eng, seed, callback, state, fp, opts["race"])
+        run = _Race(problem, budget, eng, seed, callback, state, fp, opts["race"], opts["paired"])
         rng = np.random.default_rng([seed, 1])
         variables = problem.variables
         run.generation(problem.x0[None, :])
         if opts["n_init"] and run.left >= n:
             run.generation(from_unit(variables, _latin(rng, opts["n_init"], d)))
-        lam, n_es = opts["popsize"], 0
-        u_start = np.clip(to_unit(variables, run.best_x), 0.0, 1.0)
+        lam, n_es, n_local, local = opts["popsize"], 0, 0, False
+        u_start, sigma = np.clip(to_unit(variables, run.best_x), 0.0, 1.0), opts["sigma0"]
+        spent = 0  # simulations of the first CMA-ES run
         while run.left >= n:
-            es = cma_in_unit_cube(u_start.tolist(), opts["sigma0"], rng, lam)
-            n_es += 1
+            es = cma_in_unit_cube(u_start.tolist(), sigma, rng, lam)
+            n_es, n_local = n_es + 1, n_local + local
             patience = 10 + math.ceil(30 * d / lam)
-            best, stale = run.best_fun, 0
+            best, stale, sims0 = run.best_fun, 0, run.n_sims
             while run.left >= n:
                 U = np.array(es.ask())
                 f = run.generation(from_unit(variables, U))
@@ -461,11 +515,19 @@ def racing_method(
                 best = min(best, run.best_fun)
                 if es.sigma * float(np.max(np.sqrt(np.diag(es.C)))) < 1e-3 or stale >= patience:
                     break
-            lam *= 2
-            u_start = rng.random(d)
+            spent = spent or run.n_sims - sims0
+            local = run.left < 2 * spent
+            if local:
+                # too little left for a doubled population to converge from a random
+                # start: refine around the incumbent instead
+                u_start = np.clip(to_unit(variables, run.best_x), 0.0, 1.0)
+                lam, sigma = opts["popsize"], opts["sigma0"] / 4
+            else:
+                lam *= 2
+                u_start, sigma = rng.random(d), opts["sigma0"]
         return run.result(
             f"racing: {run.nfev} candidates, {n_es} CMA-ES run(s) (restarts with "
-            f"doubled populations), budget used"
+            f"doubled populations, {n_local} local), budget used"
         )
     finally:
         if own:

@@ -15,7 +15,7 @@ from cobot_design.tuning import (
     gain_variables,
     tune,
 )
-from cobot_design.tuning.racing import lower_bound
+from cobot_design.tuning.racing import deciding, lower_bound
 
 NAMES = ("K11", "K12", "K21", "K22")
 BOUNDS = [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2
@@ -139,6 +139,7 @@ def test_resume_equals_an_uninterrupted_run(problem):
         ({"sigma0": math.nan}, r"sigma0 must lie in \(0, 1\], got nan"),
         ({"sigma0": 0.0}, r"sigma0 must lie in \(0, 1\], got 0.0"),
         ({"race": "yes"}, "race must be true or false, got 'yes'"),
+        ({"paired": 1}, "paired must be true or false, got 1"),
         ({"pop": 3}, r"unknown option\(s\) \['pop'\] for method 'racing'"),
     ],
 )
@@ -164,3 +165,21 @@ def test_the_message_counts_the_candidates_and_cma_runs(problem):
         r"racing: (\d+) candidates, (\d+) CMA-ES run\(s\) .*, budget used", res.message
     )
     assert m and int(m[1]) == res.nfev and int(m[2]) >= 1, res.message
+
+
+def test_deciding_counts_the_costs_the_aggregate_takes():
+    assert deciding(Requirements(aggregate="cvar", cvar_alpha=0.25), 36) == 9
+    assert deciding(Requirements(aggregate="cvar", cvar_alpha=0.25), 12) == 3
+    assert deciding(Requirements(aggregate="worst"), 12) == 1
+    assert deciding(Requirements(aggregate="mean"), 12) == 12
+
+
+@pytest.mark.parametrize("paired", [True, False])
+def test_the_paired_test_keeps_the_budget_and_the_floor(problem, paired):
+    eng = Counting()
+    res = tune(problem, "racing", budget=45, engine=eng, seed=0, options={"paired": paired})
+    assert eng.runs == res.n_simulations <= 45
+    assert res.fun <= res.fun0
+    # the result is a candidate simulated on the whole set: its objective is the true one
+    again = problem.evaluate(res.x).objective[0]
+    assert again == pytest.approx(res.fun, rel=1e-12)
