@@ -54,9 +54,10 @@ Options: ``popsize`` (CMA-ES population, default ``4 + floor(3 ln d)``), ``sigma
 (initial step, fraction of the unit range, default 0.1: the first CMA-ES run refines
 the best of the start and the space-filling candidates, which a quarter of the range
 overshot on the shipped example), ``n_init`` (space-filling candidates, default
-``min(10 d, max(2 popsize, budget // (2 n)))``), ``race`` (default ``True``; ``False``
-simulates every candidate on the full set, for comparison), ``paired`` (default
-``True``; ``False`` races on the lower bound alone).
+``min(10 d, budget // (2 n))``: at most half the budget in full evaluations; a floor of
+``2 popsize`` spent all of 300 runs on 36 scenarios before CMA-ES began), ``race``
+(default ``True``; ``False`` simulates every candidate on the full set, for comparison),
+``paired`` (default ``True``; ``False`` races on the lower bound alone).
 
 Resume: the resume state records every simulated batch (design vectors, scenario
 indices, penalised costs) per generation; a resumed run replays them without simulating
@@ -182,7 +183,7 @@ def _options(options: Mapping[str, Any], d: int, n: int, budget: int) -> dict[st
     )
     if not ok or not math.isfinite(float(sigma0)) or not 0 < float(sigma0) <= 1:
         raise ValueError(f"racing option sigma0 must lie in (0, 1], got {sigma0!r}")
-    default_init = min(10 * d, max(2 * popsize, budget // (2 * n)))
+    default_init = min(10 * d, budget // (2 * n))
     n_init = _count("n_init", options.get("n_init", default_init), 0)
     flags = {}
     for name in ("race", "paired"):
