@@ -71,16 +71,18 @@ def test_a_forged_racing_cost_is_replaced_by_its_resimulation(problem, runs):
     full, state = runs["racing"]
     forged = copy.deepcopy(state)
     gens = forged["iterations"]
-    # a generation that improved the incumbent: its last batch is the winner's full set
+    # a generation that improved the incumbent: its batches hold the winner's full set;
+    # every recorded cost of the winner zeroed (one zero alone leaves a CVaR of the
+    # worst scenario unchanged when it was not the worst)
     improved = [
         i
         for i in range(1, len(full.history))
         if full.history[i]["best_fun"] < full.history[i - 1]["best_fun"]
     ]
     i = improved[0]
-    last = gens[i]["calls"][-1]
-    row = last["X"].index(full.history[i]["best_x"])
-    last["c"][row] = [0.0] * len(last["s"])
+    for call in gens[i]["calls"]:
+        if full.history[i]["best_x"] in call["X"]:
+            call["c"][call["X"].index(full.history[i]["best_x"])] = [0.0] * len(call["s"])
     with pytest.warns(ResumeStateWarning, match="re-simulates to"):
         res = _again(problem, "racing", forged)
     assert res.fun == full.fun and np.array_equal(res.x, full.x)
