@@ -1,9 +1,10 @@
 """The tuning methods against well-kept optimisation libraries, at equal simulation budgets.
 
 Usage: ``python benchmarks/bench_tuning_methods.py [--fast] [--problem circle|paths|example]
-[--budgets 300 1000 3000] [--seeds 5] [--methods ...] [--t-f T] [--scheduler threads:1]
-[--json FILE] [--table-only]`` (from the repository root; ``pip install -e ".[bench]"`` for the
-libraries).
+[--budgets 300 1000 3000] [--seeds 5] [--first-seed 0] [--methods ...] [--t-f T]
+[--scheduler threads:1] [--json FILE] [--table-only]`` (from the repository root, with
+``PYTHONPATH=.`` so that the checkout's package is the one imported; ``pip install -e
+".[bench]"`` for the libraries).
 
 Each method minimises the training objective of one tuning problem with a budget of
 simulated runs. Every run a method simulates goes through a counting engine, so the
@@ -376,6 +377,14 @@ def docs_table(rows: list[dict[str, Any]], failed: list[dict[str, Any]]) -> None
         print(f"| {m} | " + " | ".join(cells) + " |")
 
 
+def _save(path: str | None, doc: dict[str, Any]) -> None:
+    """Write the runs, the failures and the table to ``path`` (if given)."""
+    if path:
+        doc.update(machine_record("bench_tuning_methods"))
+        doc["table"] = summary(doc["runs"])
+        atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+
+
 def main() -> int:
     """Run the benchmark, print the table, write the JSON."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -383,6 +392,9 @@ def main() -> int:
     ap.add_argument("--problem", default="circle", choices=["circle", "paths", "example"])
     ap.add_argument("--budgets", nargs="+", type=int, default=None)
     ap.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default 5)")
+    ap.add_argument(
+        "--first-seed", type=int, default=0, help="seeds K..K+N-1 (to share seeds out)"
+    )
     ap.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS))
     ap.add_argument("--t-f", type=float, default=None, help="shorten every run to T s")
     ap.add_argument("--scheduler", default="threads:1", help="engine spec (get_engine)")
@@ -431,7 +443,7 @@ def main() -> int:
         todo = [
             (budget, seed, method)
             for budget in budgets
-            for seed in range(n_seeds)
+            for seed in range(args.first_seed, args.first_seed + n_seeds)
             for method in args.methods
             if (label, method, budget, seed) not in done
             and not (method == "coordinate" and seed > 0)  # deterministic: one seed
@@ -456,6 +468,7 @@ def main() -> int:
                 print(f"{method:>10} budget {budget:>5} seed {seed}: failed ({msg})", flush=True)
                 fail = {"problem": label, "method": method, "budget": budget, "seed": seed}
                 doc.setdefault("failed", []).append({**fail, "error": msg})
+                _save(args.json, doc)  # a failure after the last success is kept too
                 continue
             wall = time.perf_counter() - t0
             if n_sims > budget:
@@ -481,10 +494,7 @@ def main() -> int:
                 f"{wall:.1f} s",
                 flush=True,
             )
-            if args.json:
-                doc.update(machine_record("bench_tuning_methods"))
-                doc["table"] = summary(doc["runs"])
-                atomic_write_text(args.json, json.dumps(doc, indent=1) + "\n")
+            _save(args.json, doc)
     finally:
         inner.close()
     print()
