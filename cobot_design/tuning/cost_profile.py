@@ -7,7 +7,9 @@ factors), and gives the slope of the objective at ``x`` along each variable: the
 derivative of the smooth surrogate from :mod:`cobot_design.tuning.gradient` when that
 module offers one (``gradient="ad"``), else central finite differences of the objective
 itself with step ``fd_step`` in unit coordinates (``gradient="fd"``); the result says
-which (:attr:`CostProfiles.gradient_kind`). The AD slope is that of the surrogate the
+which (:attr:`CostProfiles.gradient_kind`; with ``"auto"``, a design where the AD
+derivative of a run is not finite gets the sweep's own central differences,
+:func:`profile_slope`, and ``"fd"``). The AD slope is that of the surrogate the
 gradient method minimises (log-sum-exp for the maximum, its own smooth completion term,
 derivations/smooth_run_cost.md section 4), not of the objective itself, whose
 completion ramps (section 9) have kinks and whose runs can change abruptly with a gain
@@ -22,8 +24,9 @@ profile's axes (log axis for log variables) is a straight line.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -251,16 +254,25 @@ def cost_profiles(
                 a, b = X[grid.size, i], X[grid.size + 1, i]
                 da = np.log(b) - np.log(a) if v.scale == "log" else b - a
                 slopes[i] = (f[grid.size + 1] - f[grid.size]) / da if da > 0 else np.nan
+        sweep = False  # the sweep's own central differences stand in for the slopes
         if ad is not None:
-            g = np.asarray(ad(problem, x, engine=eng), dtype=float).ravel()  # df/dx
             n_sim += len(problem.train)
-            slopes = np.array(
-                [g[i] * (x[i] if v.scale == "log" else 1.0) for i, v in enumerate(variables)]
-            )
+            try:
+                g = np.asarray(ad(problem, x, engine=eng), dtype=float).ravel()  # df/dx
+            except ValueError as exc:
+                # "auto" only: a design where the surrogate's AD derivative is not finite
+                # (the shipped example's racing result hit one) keeps its profiles
+                if gradient == "ad" or not re.search(r"dcost|dconstraint", str(exc)):
+                    raise
+                sweep = True
+            else:
+                slopes = np.array(
+                    [g[i] * (x[i] if v.scale == "log" else 1.0) for i, v in enumerate(variables)]
+                )
     finally:
         if own:
             eng.close()
-    return CostProfiles(
+    out = CostProfiles(
         names=problem.names,
         scales=tuple(v.scale for v in variables),
         x=x,
@@ -268,9 +280,12 @@ def cost_profiles(
         values=values,
         costs=costs,
         slopes=slopes,
-        gradient_kind="ad" if ad is not None else "fd",
+        gradient_kind="ad" if ad is not None and not sweep else "fd",
         n_simulations=n_sim,
     )
+    if sweep:
+        return replace(out, slopes=np.array([profile_slope(out, i) for i in range(len(values))]))
+    return out
 
 
 def profile_slope(profiles: CostProfiles, i: int) -> float:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
@@ -83,3 +85,53 @@ def test_every_axis_is_readable_a_log_axis_within_a_decade_and_a_flat_objective(
     assert ax.yaxis.get_offset_text().get_text() == ""
     assert any(t.get_text().startswith("113.38") for t in ax.get_yticklabels())
     plt.close(fig)
+
+
+class _NanAD:
+    """A thread engine whose AD results (gradient tasks) carry a NaN derivative."""
+
+    def __init__(self):
+        from cobot_design.tuning import ThreadEngine
+
+        self.inner = ThreadEngine(1)
+        self.workers = 1
+
+    def map(self, fn, items):
+        if items and "mode" in items[0]:
+            d = len(items[0]["x"])
+            nan = {"n": 10, "n_done": 10, "progress": 1.0, "cost": 1.0, "constraint": 0.0}
+            return [{**nan, "dcost": [math.nan] * d, "dconstraint": [0.0] * d} for _ in items]
+        return self.inner.map(fn, items)
+
+    def close(self):
+        self.inner.close()
+
+
+def test_a_nan_ad_derivative_gives_the_sweeps_slopes_under_auto_and_an_error_under_ad():
+    # the shipped example's racing result hit one: tune exited 2 after its whole search
+    from cobot_design.tuning import (
+        Requirements,
+        Scenario,
+        ScenarioSet,
+        TuningProblem,
+        gain_variables,
+    )
+    from cobot_design.tuning.cost_profile import cost_profiles
+
+    train = ScenarioSet([Scenario("t", "circle", human="noisy-leader", t_f=0.5)])
+    req = Requirements(w_uncovered=0.0, w_incomplete=0.0)
+    problem = TuningProblem(
+        "velocity-ratio",
+        gain_variables(("K11", "K21"), [0.0752, 0.005], [(1e-3, 20.0), (1e-4, 2.0)]),
+        train,
+        requirements=req,
+    )
+    eng = _NanAD()
+    try:
+        prof = cost_profiles(problem, problem.x0, n_points=3, engine=eng)
+        assert prof.gradient_kind == "fd"
+        assert [prof.slopes[i] for i in range(2)] == [profile_slope(prof, i) for i in range(2)]
+        with pytest.raises(ValueError, match="dcost must be a finite number"):
+            cost_profiles(problem, problem.x0, n_points=3, engine=eng, gradient="ad")
+    finally:
+        eng.close()
