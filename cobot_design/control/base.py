@@ -57,6 +57,11 @@ class ControllerIO:
     p : casadi.SX or None
         The model's parameter vector (``NumericModel.param_names`` order, SI units) as a
         symbol, or ``None`` to use the model's numbers (see the module notes).
+    tangent : casadi.SX or None
+        The path's forward joint tangent ``dq_d/ds`` at the reference point, rad per unit
+        of the path parameter, given by a path-indexed reference (whose ``dq_d`` is zero
+        when the measured motion is backward, derivations/velocity_ratio_startup.md,
+        Eq. S13); ``None`` otherwise. Not an input of :meth:`Controller.function`.
     """
 
     q: ca.SX
@@ -68,6 +73,7 @@ class ControllerIO:
     dX_d: ca.SX
     t: ca.SX
     p: ca.SX | None = None
+    tangent: ca.SX | None = None
 
     @classmethod
     def symbols(cls, n_links: int) -> ControllerIO:

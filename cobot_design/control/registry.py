@@ -20,7 +20,15 @@ def _recommended(n_links: int = 2) -> Controller:
     # the tuned default gains are the paper robot's (2 links); other N start from the
     # law's own defaults
     gains = DEFAULT_GAINS[RECOMMENDED_CONTROLLER] if n_links == 2 else None
-    return VelocityRatioController(gains, use_omega=False, startup=True, n_links=n_links)
+    # the forward start (Eq. S14 of derivations/velocity_ratio_startup.md) is part of it
+    return VelocityRatioController(
+        gains,
+        use_omega=False,
+        startup=True,
+        forward_start=True,
+        n_links=n_links,
+        name=RECOMMENDED_CONTROLLER,
+    )
 
 
 #: Factories of the registered controllers, by name: the one registry of controllers

@@ -58,10 +58,24 @@ rest (:math:`\dot q = 0`: the motor is still not driven), homogeneous of degree 
 does), zero when the motion is along :math:`\dot q_d` or no motion is desired, and
 exactly zero for :math:`|\dot q| \ge v_s` (there the command equals the paper's law).
 
+Forward start (``forward_start=True``, with ``startup``; derivation section 7, Eq. S14).
+On a path-indexed reference, which gives the path's forward joint tangent :math:`t`
+(:attr:`ControllerIO.tangent`), the start-up term turns the measured motion onto the
+forward tangent at its Cartesian speed instead of projecting it:
+
+.. math:: \omega_s \mathrel{+}= -h(\dot q)\, k_s\, \alpha
+          \Bigl(\dot q - t\,\frac{|J\dot q|}{|J t|}\Bigr)
+
+The projection keeps the sign and size of the motion's along-path part; at a start
+where the gear admits a motion nearly across the path (stall index :math:`\kappa \ll 1`)
+that part is a fraction :math:`\kappa` of the creep in the Cartesian metric the
+reference measures, and in the joint metric of :math:`R_d` it can even point backward.
+Without a tangent (time-indexed reference, C export) the term is that of Eq. (S8).
+
 The law is written for N links and N - 1 gears (:math:`\omega_s = S^{-1}A(\dots)`),
 which for the paper's N = 2 is exactly the above.
 
-Units: rad, rad/s; ``K1`` in 1/s, ``K2`` and ``k_s`` dimensionless, ``eps``, ``v_on``,
+Units: rad, rad/s, m; ``K1`` in 1/s, ``K2`` and ``k_s`` dimensionless, ``eps``, ``v_on``,
 ``v_start`` and ``eps_u`` in rad/s.
 
 References
@@ -88,6 +102,7 @@ __all__ = [
 ]
 
 _EPS_C = 1e-12  # normalisation regularisation of C_in (dimensionless)
+_EPS_V = 1e-15  # regularisation of |J dq| (m/s) and |J t| (m per unit s) in Eq. (S14)
 
 #: The paper's gains (K11, K12, K21, K22): Sect. 3.1.1 (circle) and 3.1.2 (ellipse).
 PAPER_GAINS_VELOCITY_RATIO = {
@@ -132,6 +147,10 @@ class VelocityRatioController(Controller):
         Joint speed, rad/s, at and above which the start-up term is exactly zero (> 0).
     eps_u : float
         Regularisation, rad/s, of the desired joint direction in the start-up term (> 0).
+    forward_start : bool
+        With ``startup``, turn the low-speed motion onto the path's forward tangent at its
+        Cartesian speed where the reference gives the tangent (path-indexed; derivation
+        Eq. S14) instead of projecting it onto the desired direction (Eq. S8).
     name : str, optional
         Identifier; default ``"velocity-ratio"`` (consistent form with Omega), with
         ``-as-printed``, ``-no-omega`` and ``-startup`` appended for the options.
@@ -152,6 +171,7 @@ class VelocityRatioController(Controller):
         k_s: float = 1.0,
         v_start: float = 0.1,
         eps_u: float = 1e-4,
+        forward_start: bool = False,
         name: str | None = None,
     ) -> None:
         if form not in ("consistent", "as-printed"):
@@ -167,6 +187,9 @@ class VelocityRatioController(Controller):
         self.k_s = positive("k_s", k_s)
         self.v_start = positive("v_start", v_start)
         self.eps_u = positive("eps_u", eps_u)
+        self.forward_start = bool(forward_start)
+        if self.forward_start and not self.startup:
+            raise ValueError("forward_start=True needs startup=True")
         self.gain_names = tuple(f"K1{i}" for i in range(1, n_links + 1)) + tuple(
             f"K2{i}" for i in range(1, n_links + 1)
         )
@@ -183,6 +206,8 @@ class VelocityRatioController(Controller):
                 name += "-no-omega"
             if startup:
                 name += "-startup"
+            if forward_start:
+                name += "-forward"
         self.name = name  # before the gains, so that their errors name this controller
         self.gains = default
         self.gains = self.gain_vector(default if gains is None else gains)
@@ -228,6 +253,30 @@ class VelocityRatioController(Controller):
         across = (d_sq * dq - dq_d * ca.dot(dq_d, dq)) / (d_sq + self.eps_u**2)  # R_d dq, (S7)
         return -h * self.k_s * across
 
+    def forward_start_term(self, J: ca.SX, dq: ca.SX, tangent: ca.SX) -> ca.SX:
+        """Start-up correction toward the forward tangent (derivation section 7, Eq. S14).
+
+        Parameters
+        ----------
+        J : casadi.SX, (2, N)
+            Jacobian at the measured angles, m/rad.
+        dq : casadi.SX, (N,)
+            Measured joint velocities, rad/s.
+        tangent : casadi.SX, (N,)
+            The path's forward joint tangent ``dq_d/ds``, rad per unit path parameter.
+
+        Returns
+        -------
+        casadi.SX, (N,)
+            ``-h(dq) k_s (dq - tangent |J dq| / |J tangent|)``, rad/s: zero at rest, for
+            ``dq`` along the forward tangent and for ``|dq| >= v_start``.
+        """
+        h = (1 - ca.fmin(ca.sumsqr(dq) / self.v_start**2, 1)) ** 2  # Eq. (S9)
+        # |J dq| and |J t| regularised far below any motion (finite AD gradient at rest)
+        speed = ca.sqrt(ca.sumsqr(ca.mtimes(J, dq)) + _EPS_V**2)
+        scale = ca.sqrt(ca.sumsqr(ca.mtimes(J, tangent)) + _EPS_V**2)
+        return -h * self.k_s * (dq - tangent * (speed / scale))  # Eq. (S14)
+
     def law(
         self, model: NumericModel, io: ControllerIO, gains: ca.SX, memory: ca.SX
     ) -> tuple[ca.SX, ca.SX]:
@@ -252,6 +301,10 @@ class VelocityRatioController(Controller):
             w_cmd = w_gear + gate * ca.mtimes(alpha, correction)
         else:
             w_cmd = w_gear - gate * correction[: model.n_gears]
-        if self.startup:  # Eq. (S8) of derivations/velocity_ratio_startup.md
+        if self.startup and self.forward_start and io.tangent is not None:
+            J = self.model_function(model, io, "jacobian")(io.q)  # Eq. (S14) of
+            start = self.forward_start_term(J, io.dq, io.tangent)  # the derivation
+            w_cmd = w_cmd + ca.mtimes(alpha, start)
+        elif self.startup:  # Eq. (S8) of derivations/velocity_ratio_startup.md
             w_cmd = w_cmd + ca.mtimes(alpha, self.startup_term(io.dq, io.dq_d))
         return w_cmd, memory

@@ -223,6 +223,7 @@ class StepStages:
             sq = v.sq
             v.q_d, v.dq_d, v.X_d, v.dX_d = sq["q_d"], sq["dq_d"], sq["X_d"], sq["dX_d"]
             v.s_r = v.z["s_r"]
+            v.joint_tangent = None
             return
         X_m = v.fk(v.q_meas, v.p)
         v.s_r = self._newton(v.z["s_r"], X_m, split_point(v.z["P_r"]))
@@ -234,6 +235,7 @@ class StepStages:
         sdot = ca.fmax(ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300), 0.0)
         q_tab, dq_tab = self._path_reference(v.s_r, v.c)
         v.X_d, v.dX_d, v.q_d, v.dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
+        v.joint_tangent = dq_tab  # the forward direction, also where sdot = 0 (Eq. S14)
 
     def _control(self, v: SimpleNamespace) -> None:
         """4. The controller's law: the command ``w_s_cmd`` and its next memory."""
@@ -247,6 +249,7 @@ class StepStages:
             dX_d=v.dX_d,
             t=v.t,
             p=v.p,
+            tangent=v.joint_tangent,
         )
         v.w_cmd, v.mem_next = self.controller.law_outputs(self.model, io, v.c["gains"], v.z["mem"])
 

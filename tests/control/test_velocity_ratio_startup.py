@@ -9,6 +9,7 @@ from cobot_design.control import VelocityRatioController
 from cobot_design.control.registry import get_controller
 from cobot_design.params import example_chain
 from cobot_design.paths.curves import waypoint_spline
+from cobot_design.simulation.human import Human
 from cobot_design.simulation.sensors import Sensors
 
 from .conftest import evaluate, random_states
@@ -142,3 +143,105 @@ def test_n3_simulation_runs_with_the_start_up_option():
     )
     assert r.status == "ok"
     assert r.metrics["progress"] > 0.03 and r.metrics["max_path_error_mm"] < 5.0
+
+
+def _stretch_start():
+    """Start pose, unit tangent T, joint tangent t = J^-1 T and null direction n of the
+    seed-11 pusher that stalled (generated:stretch:149671, Table 1 robot): kappa = 0.009,
+    and the joint-metric projection of a forward creep onto t points backward."""
+    from cobot_design.paths.generate import generated_path
+    from cobot_design.paths.ik import inverse_kinematics
+
+    robot = cd.CobotParams()
+    gp = generated_path("generated:stretch:149671")
+    q0, ok = inverse_kinematics(gp.points[0], robot)
+    assert bool(ok)
+    L1, L2 = robot.to_chain().links[0].length, robot.to_chain().links[1].length
+    a, b = q0[0], q0[0] + q0[1]
+    J = np.array(
+        [
+            [-L1 * np.sin(a) - L2 * np.sin(b), -L2 * np.sin(b)],
+            [L1 * np.cos(a) + L2 * np.cos(b), L2 * np.cos(b)],
+        ]
+    )
+    T = gp.points[1] - gp.points[0]
+    T = T / np.linalg.norm(T)
+    gear = robot.to_chain().gears[0]
+    n = np.array([gear.ring_radius, gear.ring_radius + gear.sun_radius])
+    return np.asarray(q0, float), J, T, np.linalg.solve(J, T), n / np.linalg.norm(n)
+
+
+def _command(ctrl, model, q, dq, dq_d, tangent):
+    import casadi as ca
+
+    from cobot_design.control.base import ControllerIO
+
+    sx = lambda x: ca.SX(ca.DM(np.asarray(x, dtype=float)))  # noqa: E731
+    io = ControllerIO(
+        q=sx(q),
+        dq=sx(dq),
+        w_s=sx([0.0]),
+        q_d=sx(q),
+        dq_d=sx(dq_d),
+        X_d=sx([0.0, 0.0]),
+        dX_d=sx([0.0, 0.0]),
+        t=sx(0.0),
+        tangent=None if tangent is None else sx(tangent),
+    )
+    w, _ = ctrl.law(model, io, sx(ctrl.gains), ca.SX(0, 1))
+    return float(ca.evalf(w))
+
+
+def test_forward_start_turns_a_forward_creep_forward(model):
+    """Section 7 of the derivation (Eq. S14): at a stretch start with kappa = 0.009 the
+    motor-stopped creep that the push causes is forward in the Cartesian metric, its
+    joint-metric projection onto the tangent (Eq. S8) backward; the recommended law turns
+    it forward, at its Cartesian speed."""
+    q0, J, T, t, n = _stretch_start()
+    kappa = (J @ n) @ T / np.linalg.norm(J @ n)
+    assert abs(kappa) < 0.01
+    dq = 1e-3 * np.sign(kappa) * n  # the creep the push along T causes (Eq. S4)
+    assert (J @ dq) @ T > 0 and t @ dq < 0  # forward, but backward in the joint metric
+    sdot = max((J @ dq) @ T, 0.0)  # Eq. (S13), |dP/ds| = 1
+    A, S = model.gear_matrix()
+    alpha = (A / S[0, 0]).ravel()
+    ctrl = get_controller("velocity-ratio-no-omega-startup")
+    assert ctrl.forward_start
+    w = _command(ctrl, model, q0, dq, t * sdot, t)
+    # the motor moves the arm along sigma t with alpha (sigma t) = w: sigma > 0 is forward
+    sigma = w / (alpha @ t)
+    h = (1 - np.sum(dq**2) / ctrl.v_start**2) ** 2
+    assert sigma > 0
+    assert sigma * np.linalg.norm(J @ t) == pytest.approx(
+        h * np.linalg.norm(J @ dq), rel=0.05
+    )  # the creep's Cartesian speed, turned forward (the gated terms are ~1e-3 of it)
+    # the projection of Eq. (S8) (no tangent given: time-indexed reference, C export)
+    w_proj = _command(ctrl, model, q0, dq, t * sdot, None)
+    assert w_proj / (alpha @ t) < 0
+
+
+def test_forward_start_needs_the_start_up_term():
+    with pytest.raises(ValueError, match="forward_start"):
+        VelocityRatioController(forward_start=True)
+    assert VelocityRatioController(startup=True, forward_start=True).name == (
+        "velocity-ratio-startup-forward"
+    )
+
+
+def test_pusher_starts_on_a_stretch_start_with_kappa_0_009():
+    """The seed-11 pusher of the derivation's section 7, without force noise and with a
+    fine encoder: with the projection (Eq. S8) the motor turns backward and the arm
+    creeps off the path at its start; with the forward start (Eq. S14) it is under way."""
+    ctrl = get_controller("velocity-ratio-no-omega-startup")
+    proj = VelocityRatioController(ctrl.gains, use_omega=False, startup=True, name="projection")
+    kw = dict(
+        human=Human("pusher", stiffness=0.0, damping=0.0, hand_damping=30.0, push_force=1.36),
+        sensors=Sensors.encoder(2**20),
+        t_f=3.0,
+        reference="path",
+    )
+    old = cd.simulate("generated:stretch:149671", proj, **kw)
+    new = cd.simulate("generated:stretch:149671", ctrl, **kw)
+    assert old.metrics["progress"] < 0.002
+    assert new.metrics["progress"] > 0.02
+    assert new.metrics["max_path_error_mm"] < 5.0
