@@ -235,7 +235,13 @@ class StepStages:
         sdot = ca.fmax(ca.dot(dP_r, V_m) / ca.fmax(ca.dot(dP_r, dP_r), 1e-300), 0.0)
         q_tab, dq_tab = self._path_reference(v.s_r, v.c)
         v.X_d, v.dX_d, v.q_d, v.dq_d = P_r, dP_r * sdot, q_tab, dq_tab * sdot
-        v.joint_tangent = dq_tab  # the forward direction, also where sdot = 0 (Eq. S14)
+        # the forward direction, also where sdot = 0 (Eq. S14); at an open path's end
+        # (s_r clamped to s1) there is none: nothing lies ahead, and a human who pulls
+        # the arm back to the end is not sent on past it (derivations/
+        # velocity_ratio_startup.md, section 7)
+        v.joint_tangent = dq_tab
+        if not self.curve.closed:
+            v.joint_tangent = ca.if_else(v.s_r < self._scalars[1], dq_tab, 0.0 * dq_tab)
 
     def _control(self, v: SimpleNamespace) -> None:
         """4. The controller's law: the command ``w_s_cmd`` and its next memory."""

@@ -136,12 +136,13 @@ def test_a_pusher_holds_the_end_of_an_open_path():
 
 def test_a_lightly_damped_pusher_that_overshoots_is_pulled_back_to_the_end():
     # with 5 N s/m of hand damping the 0.5 N pusher arrives at 0.1 m/s and overshoots;
-    # past the end the push turns back (Eq. (1), d < 0): 3.7 mm past, then at rest 1.3 mm
+    # past the end the push turns back (Eq. (1), d < 0): 3.7 mm past, then at rest 1.7 mm
     # from the end (a push that only faded let it coast on, 5.8 mm; the unstopped push:
     # 66 mm). The forward-only path-indexed reference (Eq. S13 of
     # derivations/velocity_ratio_startup.md) does not follow the arm back, so the arm
-    # stops where the motor-stopped gear blocks the pull back: 1.29 mm, still at 6 s
-    # (0.34 mm with the signed reference, which followed it back)
+    # stops where the motor-stopped gear blocks the pull back: 1.66 mm at 4 s (1.29 mm
+    # before the forward start, Eq. S14; 0.34 mm with the signed reference, which followed
+    # it back; 2.05 mm when the forward start still acted at the end and sent it on)
     path = "generated:segment:12"
     h = get_human("pusher", hand_damping=5.0)
     past, rest = _past_the_end(simulate(path, human=h, reference="path", t_f=1.5), path)
