@@ -51,13 +51,16 @@ than the budget can complete, and the method stops when it cannot complete one m
 candidate. ``nfev`` counts the candidates simulated on at least one scenario.
 
 Options: ``popsize`` (CMA-ES population, default ``4 + floor(3 ln d)``), ``sigma0``
-(initial step, fraction of the unit range, default 0.1: the first CMA-ES run refines
-the best of the start and the space-filling candidates, which a quarter of the range
-overshot on the shipped example), ``n_init`` (space-filling candidates, default
-``min(10 d, budget // (2 n))``: at most half the budget in full evaluations; a floor of
-``2 popsize`` spent all of 300 runs on 36 scenarios before CMA-ES began), ``race``
-(default ``True``; ``False`` simulates every candidate on the full set, for comparison),
-``paired`` (default ``True``; ``False`` races on the lower bound alone).
+(initial step, fraction of the unit range, default 0.25, the step the benchmark's
+libraries start with: with the recommended law's forward start the path-diverse
+stand-in's optimum lies far from the start and from the space-filling candidates, and
+a step of 0.1 left CMA-ES in local optima, training objective 3.60 at 1000 runs and
+3.37 at 3000 against 2.76 and 2.57 with 0.25, 5 seeds, ``docs/tuning.md``),
+``n_init`` (space-filling candidates, default ``min(10 d, budget // (2 n))``: at most
+half the budget in full evaluations; a floor of ``2 popsize`` spent all of 300 runs on
+36 scenarios before CMA-ES began), ``race`` (default ``True``; ``False`` simulates
+every candidate on the full set, for comparison), ``paired`` (default ``True``;
+``False`` races on the lower bound alone).
 
 Resume: the resume state records every simulated batch (design vectors, scenario
 indices, penalised costs) per generation; a resumed run replays them without simulating
@@ -177,7 +180,7 @@ def _options(options: Mapping[str, Any], d: int, n: int, budget: int) -> dict[st
             f"unknown option(s) {unknown} for method 'racing'; allowed: {sorted(RACING_OPTIONS)}"
         )
     popsize = _count("popsize", options.get("popsize", 4 + int(3 * math.log(d))), 2)
-    sigma0 = options.get("sigma0", 0.1)
+    sigma0 = options.get("sigma0", 0.25)
     ok = isinstance(sigma0, (int, float, np.integer, np.floating)) and not isinstance(
         sigma0, (bool, np.bool_)
     )

@@ -16,6 +16,7 @@ from cobot_design.tuning import (
     tune,
 )
 from cobot_design.tuning.racing import deciding, lower_bound
+from cobot_design.tuning.variables import to_unit
 
 NAMES = ("K11", "K12", "K21", "K22")
 BOUNDS = [(1e-3, 20.0)] * 2 + [(1e-4, 2.0)] * 2
@@ -183,3 +184,18 @@ def test_the_paired_test_keeps_the_budget_and_the_floor(problem, paired):
     # the result is a candidate simulated on the whole set: its objective is the true one
     again = problem.evaluate(res.x).objective[0]
     assert again == pytest.approx(res.fun, rel=1e-12)
+
+
+def test_the_first_cma_step_is_a_quarter_of_the_range(problem):
+    # the default step (module notes: 0.1 left CMA-ES in local optima on the path-diverse
+    # stand-in): the first CMA-ES generation is the one of sigma0 = 0.25, wider than 0.1's
+    def first_cma_generation(options):
+        state: dict = {}
+        tune(problem, "racing", budget=60, seed=2, state=state, options=options)
+        # iterations: the start, the space-filling candidates, then CMA-ES
+        return to_unit(problem.variables, np.array(state["iterations"][2]["calls"][0]["X"]))
+
+    default = first_cma_generation(None)
+    assert np.allclose(default, first_cma_generation({"sigma0": 0.25}), rtol=0, atol=1e-12)
+    narrow = first_cma_generation({"sigma0": 0.1})
+    assert default.std(axis=0).mean() > 1.5 * narrow.std(axis=0).mean()
