@@ -78,6 +78,14 @@ def non_negative_float(text: str) -> float:
     return v
 
 
+def _integer(text: str) -> int:
+    """``text`` as an integer, or the one-line argparse error every integer option gives."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+
+
 def non_negative_int(text: str) -> int:
     """An integer >= 0 (e.g. a noise seed).
 
@@ -95,10 +103,7 @@ def non_negative_int(text: str) -> int:
     argparse.ArgumentTypeError
         Reported by argparse as one line naming the option.
     """
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    v = _integer(text)
     if v < 0:
         raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {v}")
     return v
@@ -121,10 +126,7 @@ def positive_int(text: str) -> int:
     argparse.ArgumentTypeError
         Reported by argparse as one line naming the option.
     """
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    v = _integer(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {v}")
     return v
@@ -224,10 +226,7 @@ def int_at_least(minimum: int) -> Callable[[str], int]:
     """
 
     def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        v = _integer(text)
         if v < minimum:
             raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {v}")
         return v
