@@ -61,45 +61,20 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _tiny_tune, when loaded by path
+from _tiny_tune import TUNE_OUTPUTS, tune_config  # noqa: E402
+
 #: The checkout whose package is attacked (--repo; default: this one).
 ROOT = Path(__file__).resolve().parents[1]
 SECRET = "SECRET-LINE-8c1f0e unrelated content that must never be shown"
 VICTIM = "VICTIM-ORIGINAL-CONTENT\n"
-TUNE_OUTPUTS = (
-    "gains.json",
-    "history.json",
-    "validation.json",
-    "convergence.png",
-    "sensitivity.png",
-)
 SIM_OUTPUTS = ("result.npz", "result.json")
 BAD = ("hang", "outside-write", "echo", "traceback", "partial", "crash", "accepted", "unclear")
 
-TUNE_CONFIG = """
-controller = "velocity-ratio"
-method = "cma"
-budget = 13
-[variables.K11]
-lower = 1e-3
-upper = 20.0
-start = 0.0752
-[variables.K21]
-lower = 1e-4
-upper = 2.0
-start = 0.005
-[train]
-base = {{ path = {path}, t_f = {t_f}, human = "noisy-leader", seed = 1 }}
-[held_out]
-base = {{ path = {path}, t_f = {t_f}, human = "noisy-pusher", reference = "path", seed = 2 }}
-"""
 WAYPOINTS = "\n".join(  # a circle of radius 50 mm, 63 points
     f"{0.35 + 0.05 * math.cos(a / 10):.6f},{0.12 + 0.05 * math.sin(a / 10):.6f}"
     for a in range(0, 63)
 )
-
-
-def tune_config(path: str = '"circle"', t_f: float = 1.0, extra: str = "") -> str:
-    return extra + TUNE_CONFIG.format(path=path, t_f=t_f)
 
 
 @dataclass

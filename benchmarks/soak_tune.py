@@ -50,24 +50,12 @@ import time
 from collections import Counter
 from pathlib import Path
 
-OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png", "sensitivity.png")
-CONFIG = """
-controller = "velocity-ratio"
-method = "cma"
-budget = 13
-[variables.K11]
-lower = 1e-3
-upper = 20.0
-start = 0.0752
-[variables.K21]
-lower = 1e-4
-upper = 2.0
-start = 0.005
-[train]
-base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 1 }
-[held_out]
-base = { path = "circle", t_f = 1.0, human = "noisy-pusher", reference = "path", seed = 2 }
-"""
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _tiny_tune, when loaded by path
+from _tiny_tune import TUNE_OUTPUTS as OUTPUTS  # noqa: E402
+from _tiny_tune import tune_config  # noqa: E402
+
+CONFIG = tune_config()
+
 #: Budget of the earlier set a resumed trial starts from, and of every trial's run.
 EARLIER_BUDGET, BUDGET = 8, 13
 
