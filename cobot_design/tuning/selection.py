@@ -11,12 +11,20 @@ its start design and the last incumbents along the search's history (the best de
 after an iteration, where it changed). :func:`select` scores every candidate of every
 structure on the validation set (one batched evaluation per structure; the same
 scenarios and noise seeds for all) by the objective the search minimises there (the
-aggregate of the penalised run costs, :attr:`Evaluation.objective`) and picks the
-lowest; ties go to the start design of the first structure, then to the earlier
-candidate. The start design of the first structure is always a candidate, so the choice
-is never worse on validation than the start; when no other candidate beats it, the start
-is the choice and :attr:`Selection.message` says so. Without validation scenarios the
-candidates are scored on the training set (:attr:`Selection.set_name` ``"train"``).
+aggregate of the penalised run costs, :attr:`Evaluation.objective`).
+
+A candidate replaces the start design of the first structure only if its lower objective
+is *significant*: a paired bootstrap over the validation scenarios
+(:func:`~cobot_design.tuning.significance.improvement_p_value`) gives ``p``, the chance
+of its advantage when it has none, and ``p`` must be at most ``alpha / m``, ``m`` the
+number of candidates compared with the start (a Bonferroni correction: the more
+candidates are tried, the likelier one of them wins by luck; derivations/
+selection_significance.md). Among the candidates that pass, the lowest objective is
+chosen; ties go to the earlier candidate. When none passes, the start is the choice and
+:attr:`Selection.message` says so, naming the best other candidate and its ``p``. So the
+choice is never worse on validation than the start. ``alpha = 1`` turns the test off
+(the lowest objective wins). Without validation scenarios the candidates are scored on
+the training set (:attr:`Selection.set_name` ``"train"``), with the same test.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from .._validate import unknown_keys
 from .engines import Engine, get_engine
 from .methods import TuningResult
 from .problem import TuningProblem
+from .significance import DEFAULT_ALPHA, DEFAULT_N_BOOT, improvement_p_value
 
 __all__ = ["Selection", "search_candidates", "select"]
 
@@ -88,7 +97,9 @@ class Selection:
     scores : list of dict
         Per candidate, in evaluation order: ``structure``, ``label``, ``x``,
         ``objective``, ``aggregate``, ``max_constraint``, ``task_completed_rate`` on
-        ``set_name``.
+        ``set_name``, and ``p_not_better`` (:func:`improvement_p_value` against the
+        start; ``None`` for the start itself) and ``significant`` (whether ``p`` passes
+        the corrected level).
     start_structure : str
         The structure of the start design the choice is compared with.
     start_beaten : bool
@@ -101,6 +112,12 @@ class Selection:
     structure_message : str
         With several structures, one line naming the chosen one and each one's best
         objective and task-completed rate; ``""`` otherwise.
+    alpha : float
+        Significance level of the test before the correction.
+    level : float
+        The corrected level ``alpha / m`` each candidate's ``p`` is compared with.
+    n_boot : int
+        Bootstrap resamples of the test.
     """
 
     structure: str
@@ -113,6 +130,9 @@ class Selection:
     message: str
     structures: dict[str, dict[str, Any]] = field(default_factory=dict)
     structure_message: str = ""
+    alpha: float = DEFAULT_ALPHA
+    level: float = DEFAULT_ALPHA
+    n_boot: int = DEFAULT_N_BOOT
 
     @property
     def start_score(self) -> dict[str, Any]:
@@ -145,6 +165,12 @@ class Selection:
             "message": self.message,
             "structures": self.structures,
             "structure_message": self.structure_message,
+            "significance": {
+                "test": "paired bootstrap over the scenarios, one-sided, Bonferroni",
+                "alpha": self.alpha,
+                "level": self.level,
+                "n_boot": self.n_boot,
+            },
             "candidates": self.scores,
         }
 
@@ -155,8 +181,13 @@ def select(
     *,
     start_structure: str | None = None,
     engine: Engine | str | None = None,
+    alpha: float = DEFAULT_ALPHA,
+    n_boot: int = DEFAULT_N_BOOT,
 ) -> Selection:
-    """Choose the design and structure with the lowest validation objective (module notes).
+    """Choose the design and structure with the lowest significant validation objective.
+
+    The module notes say how: a candidate replaces the start only if a paired bootstrap
+    over the scenarios finds its advantage significant at ``alpha / m``.
 
     Parameters
     ----------
@@ -170,6 +201,11 @@ def select(
         the first of ``problems``); its ``"start"`` candidate is required.
     engine : Engine or str, optional
         Where the runs go.
+    alpha : float
+        Significance level in (0, 1], before the correction for the number of candidates;
+        1 turns the test off.
+    n_boot : int
+        Bootstrap resamples, >= 1.
 
     Returns
     -------
@@ -179,21 +215,32 @@ def select(
     ------
     ValueError
         No problems, candidates of a structure without a problem, no start candidate of
-        ``start_structure``, or problems whose training or validation sets differ.
-        (A structure without candidates is not scored.)
+        ``start_structure``, problems whose training or validation sets differ, or
+        ``alpha``/``n_boot`` out of range. (A structure without candidates is not scored.)
     """
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0 < alpha <= 1:
+        raise ValueError(f"alpha must be a number in (0, 1], got {alpha!r}")
+    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 1:
+        raise ValueError(f"n_boot must be an integer >= 1, got {n_boot!r}")
     start_structure = _check_problems(problems, candidates, start_structure)
     names = list(problems)
     use_validation = len(problems[names[0]].validation) > 0
     set_name = "validation" if use_validation else "train"
     # the start structure first, its start first: ties keep the start
     order = [start_structure] + [s for s in names if s != start_structure]
-    scores = _scores(problems, candidates, order, use_validation, engine)
-    best = scores[0]
-    for sc in scores[1:]:
-        if sc["objective"] < best["objective"]:
-            best = sc
+    scores, penalised = _scores(problems, candidates, order, use_validation, engine)
     start = scores[0]
+    aggregate = problems[start_structure].requirements.aggregate_costs
+    m = max(1, len(scores) - 1)
+    level = float(alpha) / m
+    best = start
+    for sc, pen in zip(scores[1:], penalised[1:], strict=True):
+        p = improvement_p_value(pen, penalised[0], aggregate, n_boot=n_boot)
+        sc["p_not_better"] = p
+        sc["significant"] = bool(sc["objective"] < start["objective"] and p <= level)
+        if sc["significant"] and sc["objective"] < best["objective"]:
+            best = sc
+    start["p_not_better"], start["significant"] = None, False
     per_structure: dict[str, dict[str, Any]] = {}
     for sc in scores:
         cur = per_structure.get(sc["structure"])
@@ -203,9 +250,9 @@ def select(
                 "objective": sc["objective"],
                 "task_completed_rate": sc["task_completed_rate"],
             }
-    beaten = best["objective"] < start["objective"]
+    beaten = best is not start
     where = set_name if use_validation else "training (no validation set)"
-    message, structure_message = _messages(scores, per_structure, best, beaten, where)
+    message, structure_message = _messages(scores, per_structure, best, beaten, where, level)
     return Selection(
         structure=best["structure"],
         label=best["label"],
@@ -217,6 +264,9 @@ def select(
         message=message,
         structures=per_structure,
         structure_message=structure_message,
+        alpha=float(alpha),
+        level=level,
+        n_boot=n_boot,
     )
 
 
@@ -252,11 +302,12 @@ def _scores(
     order: list[str],
     use_validation: bool,
     engine: Engine | str | None,
-) -> list[dict[str, Any]]:
-    """The score of every candidate, structure by structure in ``order``, start first."""
+) -> tuple[list[dict[str, Any]], list[np.ndarray]]:
+    """Every candidate's score and penalised run costs, by structure in ``order``, start first."""
     own = engine is None or isinstance(engine, str)
     eng = get_engine(engine)
     scores: list[dict[str, Any]] = []
+    penalised: list[np.ndarray] = []
     try:
         for s in order:
             cands = dict(candidates.get(s, {}))
@@ -266,7 +317,9 @@ def _scores(
             p = problems[s]
             X = p.check_X(np.array([np.asarray(cands[k], dtype=float).ravel() for k in labels]))
             ev = p.evaluate(X, p.validation if use_validation else p.train, engine=eng)
+            pen = p.requirements.penalised(ev.costs, ev.constraints)
             for i, k in enumerate(labels):
+                penalised.append(np.asarray(pen[i], dtype=float))
                 scores.append(
                     {
                         "structure": s,
@@ -282,7 +335,7 @@ def _scores(
     finally:
         if own:
             eng.close()
-    return scores
+    return scores, penalised
 
 
 def _messages(
@@ -291,10 +344,21 @@ def _messages(
     best: dict[str, Any],
     beaten: bool,
     where: str,
+    level: float,
 ) -> tuple[str, str]:
     """:attr:`Selection.message` and :attr:`Selection.structure_message`."""
     start = scores[0]
-    if not beaten:
+    lowest = min(scores, key=lambda sc: sc["objective"])
+    if not beaten and lowest is not start and lowest["objective"] < start["objective"]:
+        message = (
+            f"the search did not beat the start design significantly on {where}: "
+            f"{lowest['structure']} {lowest['label']} {lowest['objective']:.4g} "
+            f"({lowest['task_completed_rate']:.0%} completed) vs the start "
+            f"{start['objective']:.4g} ({start['task_completed_rate']:.0%}), paired bootstrap "
+            f"p = {lowest['p_not_better']:.3g} > {level:.3g} over {len(scores) - 1} "
+            f"candidate(s); the start design is recommended"
+        )
+    elif not beaten:
         others = [sc["objective"] for sc in scores[1:]]
         runner = f"{min(others):.4g}" if others else "none"
         message = (
@@ -306,7 +370,8 @@ def _messages(
         message = (
             f"chosen on {where}: {best['structure']} {best['label']}, objective "
             f"{best['objective']:.4g} ({best['task_completed_rate']:.0%} completed) vs the start "
-            f"{start['objective']:.4g} ({start['task_completed_rate']:.0%})"
+            f"{start['objective']:.4g} ({start['task_completed_rate']:.0%}), paired bootstrap "
+            f"p = {best['p_not_better']:.3g} <= {level:.3g}"
         )
     structure_message = ""
     if len(per_structure) > 1:

@@ -183,3 +183,82 @@ def test_candidates_are_compared_on_common_random_numbers():
     alone = p.evaluate([b], va)
     np.testing.assert_array_equal(together.costs[1], alone.costs[0])
     assert together.costs[0, 0] != together.costs[1, 0]  # the gains do reach the runs
+
+
+def _lucky_problem(monkeypatch, n=10):
+    """A problem whose fake validation costs are set per design (``COSTS``), per scenario."""
+    costs = {}
+
+    def fake(self, X, scenarios=None, engine=None):
+        X = self.check_X(X)
+        scenarios = self.train if scenarios is None else scenarios
+        per = [
+            [
+                {
+                    "status": "ok",
+                    "rms_path_error_mm": float(costs[float(x[0])][j]),
+                    "max_path_error_mm": float(costs[float(x[0])][j]),
+                    "progress": 1.0,
+                    "end_reached": True,
+                    "peak_motor_speed_rad_s": 10.0,
+                    "rms_motor_speed_rad_s": 0.0,
+                }
+                for x in X
+            ]
+            for j in range(len(scenarios))
+        ]
+        return self.score(X, scenarios, per)
+
+    monkeypatch.setattr(TuningProblem, "evaluate", fake)
+    tr, va, te = _sets()
+    va = ScenarioSet(
+        [
+            Scenario(f"va{j}", "circle", human="noisy-leader", seed=100 + j, t_f=1.0)
+            for j in range(n)
+        ]
+    )
+    p = TuningProblem("velocity-ratio", VARS, tr, te, validation=va)
+    return {"velocity-ratio": p}, costs
+
+
+def test_a_lower_objective_won_on_a_few_scenarios_does_not_replace_the_start(monkeypatch):
+    problems, costs = _lucky_problem(monkeypatch)
+    # "lucky" is far better on 2 of 10 scenarios and a little worse on the other 8: its
+    # objective (CVaR of the worst quarter, here the mean of the worst 3) is lower, but
+    # only because of which scenarios were drawn
+    costs[0.0752] = np.array([10.0, 10.0, 1, 1, 1, 1, 1, 1, 1, 1])
+    costs[0.5] = np.array([1.0, 1.0, 1.5, 1.5, 1.5, 1.5, 1.5, 1.5, 1.5, 1.5])
+    cands = {"velocity-ratio": {"start": START, "lucky": [0.5, 0.005]}}
+    sel = select(problems, cands)
+    lucky = next(s for s in sel.scores if s["label"] == "lucky")
+    assert lucky["objective"] < sel.start_score["objective"]
+    assert lucky["p_not_better"] > 0.05 and not lucky["significant"]
+    assert sel.label == "start" and not sel.start_beaten
+    assert "not beat the start design significantly" in sel.message and "p = " in sel.message
+    assert sel.to_dict()["significance"]["level"] == 0.05
+    # the test off (alpha = 1): the lowest objective wins, as before the test
+    assert select(problems, cands, alpha=1.0).label == "lucky"
+
+
+def test_a_design_better_on_every_scenario_replaces_the_start(monkeypatch):
+    problems, costs = _lucky_problem(monkeypatch)
+    rng = np.random.default_rng(1)
+    base = rng.uniform(2.0, 8.0, 10)
+    costs[0.0752] = base
+    costs[0.5] = base - 0.5
+    costs[0.7] = base + 0.1
+    cands = {"velocity-ratio": {"start": START, "better": [0.5, 0.005], "worse": [0.7, 0.005]}}
+    sel = select(problems, cands)
+    assert (sel.label, sel.start_beaten) == ("better", True)
+    assert sel.chosen_score["p_not_better"] == 0.0 and sel.level == 0.05 / 2
+    assert "paired bootstrap p = 0 <= 0.025" in sel.message
+
+
+def test_selection_options_are_checked(calls):
+    problems = _problems()
+    cands = {"velocity-ratio": {"start": START}}
+    for bad in (0.0, 1.5, float("nan"), True):
+        with pytest.raises(ValueError, match="alpha must be a number in"):
+            select(problems, cands, alpha=bad)
+    with pytest.raises(ValueError, match="n_boot must be an integer"):
+        select(problems, cands, n_boot=0)
