@@ -57,9 +57,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="PATH",
         help="gains.json of one compared controller (repeatable, one per controller): its "
         "gains replace the retuned ones in both experiments, or per experiment where the "
-        "file has an 'experiments' table; refused if tuned with robot parameters or for "
-        "another number of links, a warning if tuned for another robot (reproduce runs "
-        "Table 1)",
+        "file has an 'experiments' table, and in --beyond (its circle gains); the start-up "
+        "laws (velocity-ratio-no-omega-startup, the recommended one, and "
+        "velocity-ratio-startup) are compared in --beyond only, so their files need "
+        "--beyond; refused if tuned with robot parameters or for another number of links, "
+        "a warning if tuned for another robot (reproduce runs Table 1)",
     )
     p.set_defaults(func=run)
 
@@ -71,7 +73,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         check_output_file(args.json, "--json")
     which = ("circle", "ellipse") if args.which == "all" else (args.which,)
-    gains = _gains_files(args.gains_file, which)  # read and checked before the work
+    # read and checked before the work
+    gains = _gains_files(args.gains_file, which)
+    beyond_gains = _beyond_gains(args.gains_file, args.beyond)
     with OutputDir(args.out, "reproduce") as out:
         say = stderr_progress()
         rep = reproduce(
@@ -89,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
         if args.beyond:
             from ..experiments.beyond import study_beyond, write_beyond
 
-            beyond = write_beyond(study_beyond(fast=args.fast, progress=say), out.stage)
+            study = study_beyond(fast=args.fast, progress=say, gains=beyond_gains)
+            beyond = write_beyond(study, out.stage)
     for key in ("report", "json", "robustness"):
         if key in files:
             print(f"wrote {out.final(files[key])}")
@@ -103,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _gains_files(paths: list[str], which: tuple[str, ...]) -> dict:
     """``{experiment: {controller: gains}}`` from the ``--gains-file`` options."""
+    from ..experiments.beyond import BEYOND_CONTROLLERS
     from ..experiments.setup import CONTROLLER_NAMES
     from ..tuning.gains_file import read_gains_file
 
@@ -114,14 +120,42 @@ def _gains_files(paths: list[str], which: tuple[str, ...]) -> dict:
             if k == 0:  # the robot: one refusal or warning per file
                 check_paper_robot(gf, "reproduce")
             ctrl, gains = gf.controller, gf.gains
-            if ctrl not in CONTROLLER_NAMES:
-                raise ValueError(
-                    f"--gains-file {path}: controller {ctrl!r} is not compared "
-                    f"in reproduce; those are {list(CONTROLLER_NAMES)}"
-                )
             if seen.setdefault(ctrl, path) != path:
                 raise ValueError(
                     f"--gains-file {path} and {seen[ctrl]} both hold gains of {ctrl!r}"
                 )
+            if ctrl in BEYOND_CONTROLLERS and ctrl not in CONTROLLER_NAMES:
+                break  # compared in --beyond only (_beyond_gains)
+            if ctrl not in CONTROLLER_NAMES:
+                raise ValueError(
+                    f"--gains-file {path}: controller {ctrl!r} is not compared "
+                    f"in reproduce; those are {list(CONTROLLER_NAMES)}, and with "
+                    f"--beyond {list(BEYOND_CONTROLLERS)}"
+                )
             out[exp][ctrl] = gains
+    return out
+
+
+def _beyond_gains(paths: list[str], beyond: bool) -> dict[str, dict[str, float]]:
+    """``{controller: gains}`` of the ``--gains-file`` options for ``--beyond``.
+
+    The study beyond the paper's paths runs the circle's gains (it compares the circle
+    retunes); a file of a law it alone compares (the start-up laws) without ``--beyond``
+    is refused rather than ignored.
+    """
+    from ..experiments.beyond import BEYOND_CONTROLLERS
+    from ..experiments.setup import CONTROLLER_NAMES
+    from ..tuning.gains_file import read_gains_file
+
+    out: dict[str, dict[str, float]] = {}
+    for path in paths:
+        gf = read_gains_file(path, "circle")
+        if not beyond:
+            if gf.controller not in CONTROLLER_NAMES:
+                raise ValueError(
+                    f"--gains-file {path}: controller {gf.controller!r} is compared only "
+                    "beyond the paper's paths; add --beyond"
+                )
+        elif gf.controller in BEYOND_CONTROLLERS:
+            out[gf.controller] = gf.gains
     return out

@@ -44,6 +44,7 @@ from ..tuning import DesignVariable, Scenario, ScenarioSet, TuningProblem, get_e
 from .gains import RETUNED_GAINS
 
 __all__ = [
+    "BEYOND_CONTROLLERS",
     "BeyondStudy",
     "ENCODERS",
     "STALL_PROGRESS",
@@ -63,6 +64,16 @@ STALL_PROGRESS = 0.05
 TASK_SEED = 20261224
 #: ``|sin q2|`` below which a run is near the singular pose (1 degree).
 NEAR_SINGULAR_SIN_Q2 = math.sin(math.radians(1.0))
+#: The compared controllers, in the table's order (:func:`beyond_laws`).
+BEYOND_CONTROLLERS = (
+    "velocity-ratio",
+    "velocity-ratio-no-omega",
+    "velocity-ratio-startup",
+    "velocity-ratio-no-omega-startup",
+    "cartesian",
+    "cartesian-dls",
+    "classical",
+)
 
 
 def _table1() -> dict[str, float]:
@@ -184,7 +195,9 @@ def score(controller: str, gains: Mapping[str, float], tasks: ScenarioSet, engin
     }
 
 
-def beyond_laws() -> dict[str, tuple[str, dict[str, float]]]:
+def beyond_laws(
+    gains: Mapping[str, Mapping[str, float]] | None = None,
+) -> dict[str, tuple[str, dict[str, float]]]:
     """The compared laws: label -> (controller, gains by name).
 
     The velocity-ratio law (Eq. 10) with and without Omega, the Cartesian ``J^-1``
@@ -192,22 +205,47 @@ def beyond_laws() -> dict[str, tuple[str, dict[str, float]]]:
     retunes (:data:`~.gains.RETUNED_GAINS`); the start-up variants with their default
     gains (``velocity-ratio-no-omega-startup`` is the recommended configuration).
 
+    Parameters
+    ----------
+    gains : mapping, optional
+        ``gains[controller] = {gain name: value}`` replace the shipped gains of those
+        controllers (one of :data:`BEYOND_CONTROLLERS`; the gains not named keep their
+        shipped values); their label ends in ``", gains file"``.
+
     Returns
     -------
     dict
+
+    Raises
+    ------
+    ValueError
+        For a controller of ``gains`` the study does not compare, or an unknown gain name.
     """
+    gains = dict(gains or {})
+    for ctrl in gains:
+        if ctrl not in BEYOND_CONTROLLERS:
+            raise ValueError(
+                f"controller {ctrl!r} is not compared beyond the paper's paths; "
+                f"those are {list(BEYOND_CONTROLLERS)}"
+            )
 
     def named(ctrl: str, values: Any) -> dict[str, float]:
         c = get_controller(ctrl)
         return dict(zip(c.gain_names, map(float, values), strict=True))
 
     out: dict[str, tuple[str, dict[str, float]]] = {}
-    for ctrl in ("velocity-ratio", "velocity-ratio-no-omega"):
-        out[f"{ctrl}, circle retune"] = (ctrl, named(ctrl, RETUNED_GAINS["circle"][ctrl]))
-    for ctrl in ("velocity-ratio-startup", "velocity-ratio-no-omega-startup"):
-        out[f"{ctrl}, default gains"] = (ctrl, named(ctrl, get_controller(ctrl).gains))
-    for ctrl in ("cartesian", "cartesian-dls", "classical"):
-        out[f"{ctrl}, circle retune"] = (ctrl, named(ctrl, RETUNED_GAINS["circle"][ctrl]))
+    for ctrl in BEYOND_CONTROLLERS:
+        if ctrl.endswith("-startup"):
+            shipped, source = named(ctrl, get_controller(ctrl).gains), "default gains"
+        else:
+            shipped, source = named(ctrl, RETUNED_GAINS["circle"][ctrl]), "circle retune"
+        if ctrl in gains:
+            unknown = sorted(set(gains[ctrl]) - set(shipped))
+            if unknown:
+                raise ValueError(f"gains of {ctrl!r}: unknown gain names {unknown}")
+            shipped = {**shipped, **{k: float(v) for k, v in gains[ctrl].items()}}
+            source = "gains file"
+        out[f"{ctrl}, {source}"] = (ctrl, shipped)
     return out
 
 
@@ -268,8 +306,8 @@ class BeyondStudy:
         list of str
         """
         rows = self.rows
-        rec = rows["velocity-ratio-no-omega-startup, default gains"]["unseen"]
-        jinv = rows["cartesian, circle retune"]["unseen"]
+        by_ctrl = {r["controller"]: r["unseen"] for r in rows.values()}
+        rec, jinv = by_ctrl["velocity-ratio-no-omega-startup"], by_ctrl["cartesian"]
         vr = [r["unseen"] for k, r in rows.items() if k.startswith("velocity-ratio-no-omega")]
         vr_omega = [
             r["unseen"]
@@ -305,6 +343,7 @@ def study_beyond(
     *,
     fast: bool = False,
     progress: Callable[[str], None] | None = None,
+    gains: Mapping[str, Mapping[str, float]] | None = None,
 ) -> BeyondStudy:
     """Score every law of :func:`beyond_laws` on unseen tasks and pushed segments.
 
@@ -318,11 +357,14 @@ def study_beyond(
         12 tasks and 6 segments, for tests and quick looks.
     progress : callable, optional
         Called with a line per law.
+    gains : mapping, optional
+        Gains replacing the shipped ones of some laws (:func:`beyond_laws`).
 
     Returns
     -------
     BeyondStudy
     """
+    laws = beyond_laws(gains)  # checked before the work
     if fast:
         n, segments = 12, 6
     tasks = unseen_tasks(n, seed)
@@ -331,12 +373,12 @@ def study_beyond(
     rows: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
     try:
-        for label, (ctrl, gains) in beyond_laws().items():
+        for label, (ctrl, law_gains) in laws.items():
             rows[label] = {
                 "controller": ctrl,
-                "gains": gains,
-                "unseen": score(ctrl, gains, tasks, engine),
-                "pushed_segments": score(ctrl, gains, pushed, engine),
+                "gains": law_gains,
+                "unseen": score(ctrl, law_gains, tasks, engine),
+                "pushed_segments": score(ctrl, law_gains, pushed, engine),
             }
             if progress is not None:
                 u = rows[label]["unseen"]

@@ -108,6 +108,9 @@ def test_export_c_out_is_a_file(tmp_path, capsys):
 
 def test_reproduce_cli_fast(tmp_path, capsys):
     out = tmp_path / "rep"
+    rec = tmp_path / "rec.json"  # the recommended law's gains file goes to --beyond
+    gains = {"K11": 1.0, "K12": 1.0, "K21": 0.2, "K22": 0.2}
+    rec.write_text(json.dumps({"controller": "velocity-ratio-no-omega-startup", "gains": gains}))
     assert (
         main(
             [
@@ -120,6 +123,8 @@ def test_reproduce_cli_fast(tmp_path, capsys):
                 "--json",
                 str(tmp_path / "r.json"),
                 "--beyond",
+                "--gains-file",
+                str(rec),
             ]
         )
         == 0
@@ -133,7 +138,8 @@ def test_reproduce_cli_fast(tmp_path, capsys):
     assert (beyond["n_tasks"], beyond["n_segments"]) == (12, 6)
     assert len(beyond["rows"]) == 7 and (out / "beyond.png").stat().st_size > 10_000
     report = (out / "beyond.md").read_text()
-    assert "| velocity-ratio-no-omega-startup, default gains |" in report
+    assert "| velocity-ratio-no-omega-startup, gains file |" in report
+    assert beyond["rows"]["velocity-ratio-no-omega-startup, gains file"]["gains"] == gains
     assert "Motor near the singular pose" in report
     assert f"wrote {out / 'beyond.md'}" in captured.out
 

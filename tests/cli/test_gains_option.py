@@ -219,3 +219,26 @@ def test_a_robust_file_whose_ranges_hold_table_1_runs_table_1_without_a_note(tmp
     assert main([*SIM, "--gains-file", str(off), "--out", str(tmp_path / "off")]) == 0
     assert _robot_of(tmp_path / "off")["m1"] == 0.66176
     assert "note: running the robot of --gains-file" in capsys.readouterr().err
+
+
+def test_reproduce_takes_the_recommended_laws_gains_for_beyond_only(tmp_path, capsys):
+    """Before, a gains file of the recommended law was refused and --beyond took none."""
+    from cobot_design.cli._reproduce import _beyond_gains, _gains_files
+
+    rec = tmp_path / "rec.json"
+    gains = {"K11": 2.0, "K12": 1.5, "K21": 0.3, "K22": 0.1}
+    rec.write_text(json.dumps({"controller": "velocity-ratio-no-omega-startup", "gains": gains}))
+    vr = _file(tmp_path)
+    files = [str(rec), str(vr)]
+    assert _gains_files(files, ("circle",)) == {"circle": {"velocity-ratio": VR}}
+    both = {"velocity-ratio-no-omega-startup": gains, "velocity-ratio": VR}
+    assert _beyond_gains(files, True) == both
+    rc = main(["reproduce", "--gains-file", str(rec), "--out", str(tmp_path / "r")])
+    assert rc == 2 and not (tmp_path / "r").exists()
+    assert (
+        f"--gains-file {rec}: controller 'velocity-ratio-no-omega-startup' is compared "
+        "only beyond the paper's paths; add --beyond"
+    ) in capsys.readouterr().err
+    printed = tmp_path / "p.json"
+    printed.write_text(json.dumps({"controller": "velocity-ratio-startup", "gains": gains}))
+    assert _beyond_gains([str(printed)], True) == {"velocity-ratio-startup": gains}

@@ -73,3 +73,20 @@ def test_verdicts_state_the_measured_numbers_and_name_a_missed_target(tmp_path):
     table = files["report"].read_text()
     assert table.count("\n| ") == len(rows) + 1  # header, separator's line is "|---"
     assert files["figure"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_gains_replace_the_shipped_ones_of_the_named_law_only():
+    """Before, the study took no gains: a tuned recommended law could not be scored."""
+    shipped = beyond_laws()
+    laws = beyond_laws({"velocity-ratio-no-omega-startup": {"K11": 2.5}})
+    assert list(laws) == [
+        k.replace("no-omega-startup, default gains", "no-omega-startup, gains file")
+        for k in shipped
+    ]
+    ctrl, gains = laws["velocity-ratio-no-omega-startup, gains file"]
+    assert ctrl == "velocity-ratio-no-omega-startup"
+    assert gains == {**shipped["velocity-ratio-no-omega-startup, default gains"][1], "K11": 2.5}
+    with pytest.raises(ValueError, match="'velocity-ratio-as-printed' is not compared beyond"):
+        beyond_laws({"velocity-ratio-as-printed": {"K11": 1.0}})
+    with pytest.raises(ValueError, match=r"unknown gain names \['Kx'\]"):
+        beyond_laws({"cartesian": {"Kx": 1.0}})
