@@ -9,6 +9,8 @@ Failures end with one line on stderr and an exit code:
   (a bad option, a missing, unreadable or malformed input file, an output that cannot be
   written, a run too large for the memory limit, any ``ValueError`` of the library);
 - 130, ``cobot-design <command>: interrupted``: Ctrl-C (``SIGINT``); 143 for ``SIGTERM``;
+- 141, nothing printed: stdout was a pipe whose reader closed (``... | head``), as for
+  a command killed by ``SIGPIPE``;
 - 1, ``cobot-design <command>: internal error: ...``: an unexpected exception, which is a
   bug: rerun with ``--debug`` (or ``COBOT_DESIGN_DEBUG=1``) to see its traceback.
 
@@ -130,6 +132,28 @@ def _sigterm_raises() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
+def _stdout_closed() -> bool:
+    """Whether stdout is a pipe whose reader has gone (``cobot-design ... | head``)."""
+    import select
+
+    try:
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poll.poll(0))
+    except (AttributeError, OSError, ValueError):  # no poll (Windows), no real stdout
+        return True
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at the null device, so the interpreter's flush at exit cannot fail."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (AttributeError, OSError, ValueError):  # stdout replaced (tests): nothing to do
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code.
 
@@ -141,8 +165,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 on bad input, 130 on Ctrl-C, 143 on ``SIGTERM``, 1 on an
-        unexpected error (a bug); every failure prints one line on stderr.
+        0 on success, 2 on bad input (no command: the help on stderr), 130 on Ctrl-C,
+        143 on ``SIGTERM``, 141 when stdout's pipe closed (nothing printed), 1 on an
+        unexpected error (a bug); every other failure prints one line on stderr.
 
     Notes
     -----
@@ -169,9 +194,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         ctrl_c = isinstance(exc, KeyboardInterrupt)
         print(f"cobot-design: {'interrupted' if ctrl_c else 'terminated'}", file=sys.stderr)
         return 130 if ctrl_c else 143
-    if args.command is None:
-        parser.print_help()
-        return 0
+    if args.command is None:  # a usage error, as argparse treats one: help on stderr, 2
+        parser.print_help(sys.stderr)
+        return 2
     debug = args.debug or os.environ.get(DEBUG_ENV, "") not in ("", "0")
     head = f"cobot-design {args.command}"
 
@@ -181,7 +206,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         with _sigterm_raises(), contextlib.nullcontext() if debug else _one_line_warnings(head):
-            return int(args.func(args) or 0)
+            code = int(args.func(args) or 0)
+            sys.stdout.flush()  # a closed pipe fails here, not at exit after main
+            return code
+    except BrokenPipeError:
+        if not _stdout_closed():
+            return fail(2, "error: Broken pipe")
+        _quiet_stdout()
+        return 141  # 128 + SIGPIPE, as for a command killed by SIGPIPE
     except KeyboardInterrupt:
         return fail(130, "interrupted")
     except _Terminated:

@@ -225,3 +225,36 @@ def test_every_option_of_every_command_has_a_help():
         if not action.help
     ]
     assert bare == []
+
+
+def test_a_closed_stdout_pipe_ends_quietly_with_141(tmp_path):
+    """`simulate ... | head` ended with 'error: Broken pipe' and exit 2."""
+    import os
+    from pathlib import Path
+
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": root}
+    read, write = os.pipe()
+    os.close(read)  # the reader has gone before the first line is written
+    try:
+        argv = ["simulate", "--t-f", "0.05", "--no-plots", "--out", str(tmp_path / "o")]
+        proc = subprocess.run(
+            [sys.executable, "-m", "cobot_design", *argv],
+            stdout=write,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+        )
+    finally:
+        os.close(write)
+    assert (proc.returncode, proc.stderr) == (141, "")
+    assert (tmp_path / "o" / "result.json").is_file()  # the work was done and kept
+
+
+def test_no_command_is_a_usage_error_with_the_help_on_stderr(capsys):
+    """`cobot-design` alone printed the help on stdout and exited 0."""
+    assert main([]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("usage: cobot-design")
+    assert "simulate" in captured.err
