@@ -6,7 +6,8 @@ import argparse
 import time
 
 from ._inputs import read_params
-from ._output import CLIError, OutputDir
+from ._output import OutputDir
+from ._types import link_count
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--links",
-        type=int,
+        type=link_count,
         nargs="*",
         default=None,
         metavar="N",
@@ -41,10 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from ..symbolic.report import write_derivation
 
     robots: list = [read_params(args.params)]
-    for n in args.links or []:
-        if n < 1:
-            raise CLIError(f"--links must be positive integers, got {n}")
-        robots.append(n)
+    robots.extend(args.links or [])  # each 2 to MAX_LINKS (link_count)
     done = []
     with OutputDir(args.out, "derive") as out:
         for robot in robots:

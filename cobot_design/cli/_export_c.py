@@ -7,8 +7,14 @@ import shlex
 import sys
 from typing import TYPE_CHECKING, Any
 
-from ._gains_option import HELP, add_gains_file_argument, read_gains, robot_for_gains
-from ._inputs import path_choices, read_params, read_path
+from ._gains_option import (
+    HELP,
+    add_gains_file_argument,
+    read_gains,
+    robot_for_gains,
+    robot_source,
+)
+from ._inputs import path_choices, read_path, read_robot
 from ._names import (
     CONTROLLER_NAMES,
     DEFAULT_CONTROLLER_T_S,
@@ -26,6 +32,7 @@ from ._types import (
     c_identifier,
     c_prefix,
     c_type,
+    link_count,
     non_negative_float,
     positive_float,
     positive_int,
@@ -74,11 +81,20 @@ def _add_model_options(p: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="model functions to export (default: all; see --list)",
     )
-    p.add_argument(
+    robot = p.add_mutually_exclusive_group()
+    robot.add_argument(
         "--params",
         default=None,
         help="TOML parameter file ([cobot] or [chain]), compiled into the model or the "
         "controller; default: the paper's robot (with --gains-file: the file's robot)",
+    )
+    robot.add_argument(
+        "--links",
+        type=link_count,
+        default=None,
+        metavar="N",
+        help="the example N-link cobot instead (cobot_design.params.example_chain: the "
+        "paper's reach and build); 2 means Table 1",
     )
     p.add_argument(
         "--name",
@@ -204,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
     """Execute ``export-c``."""
     from ..codegen.c_export import export_c, model_function_names
 
-    params = read_params(args.params)
+    params = read_robot(args)  # --params or --links; None: Table 1
     if args.list:
         for name in model_function_names(params):
             print(name)
@@ -227,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
         assert gf is not None
         args.controller, args.gains = gf.controller, dict(gf.gains)
     if args.controller is not None:
-        robot = robot_for_gains(gf, params, f"--params {args.params}", args.force_robot)
+        robot = robot_for_gains(gf, params, robot_source(args), args.force_robot)
         return _run_controller(args, robot, command)
     for option, dest, default in _CONTROLLER_ONLY:
         if getattr(args, dest, default) != default:
@@ -382,6 +398,11 @@ def _run_onboard(args: argparse.Namespace, robot: Any, command: str) -> int:
     if args.gains_as_input or args.avoid_stack:
         raise CLIError("--gains-as-input and --avoid-stack do not apply to --onboard")
     n_links = 2 if robot is None else robot.n_links
+    if args.chain_ik != "exact" and (n_links == 2 or args.reference != "time"):
+        raise CLIError(  # the 2-link inverse kinematics is closed-form: no table to use
+            f"--chain-ik {args.chain_ik} applies to the time-indexed reference of a chain "
+            f"of N > 2 links; this is a {n_links}-link robot with --reference {args.reference}"
+        )
     if args.no_estimator:  # velocities measured on the board: the step takes them
         sensors = Sensors.ideal()
     else:

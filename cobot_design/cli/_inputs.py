@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from ._names import DEFAULT_SETTINGS_PRESET, PATH_NAMES, SETTINGS_PRESETS
 from ._output import CLIError
-from ._types import positive_int
+from ._types import link_count
 
 if TYPE_CHECKING:
     from ..simulation.settings import RunSettings
@@ -255,7 +255,7 @@ def add_robot_arguments(p: argparse.ArgumentParser, links_note: str = "") -> Non
     )
     robot.add_argument(
         "--links",
-        type=positive_int,
+        type=link_count,
         default=None,
         metavar="N",
         help="the example N-link cobot (cobot_design.params.example_chain: the paper's reach "

@@ -67,3 +67,7 @@ REPRODUCTION_CONTROLLERS = (
 
 #: ``cobot_design.experiments.setup.EXPERIMENTS``: the paper's two experiments.
 EXPERIMENTS = ("circle", "ellipse")
+
+#: ``cobot_design.symbolic.derive.MAX_DERIVE_LINKS``: the most links a robot of
+#: ``--links`` may have (each model is derived symbolically, about 2.3x slower per link).
+MAX_LINKS = 8

@@ -17,6 +17,7 @@ __all__ = [
     "non_negative_int",
     "positive_int",
     "int_at_least",
+    "link_count",
     "c_identifier",
     "c_prefix",
     "c_type",
@@ -232,3 +233,34 @@ def int_at_least(minimum: int) -> Callable[[str], int]:
         return v
 
     return parse
+
+
+def link_count(text: str) -> int:
+    """An argparse type: a number of links, 2 to :data:`~._names.MAX_LINKS`.
+
+    One link is no cobot (the gear couples two joints at least), and the symbolic
+    derivation of each model grows about 2.3x per link (N = 6 takes about 9 s).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Reported by argparse as one line naming the option.
+    """
+    from ._names import MAX_LINKS
+
+    v = _integer(text)
+    if not 2 <= v <= MAX_LINKS:
+        raise argparse.ArgumentTypeError(
+            f"must be 2 to {MAX_LINKS} links (the gear couples two joints at least; the "
+            f"symbolic derivation grows about 2.3x per link), got {v}"
+        )
+    return v

@@ -195,8 +195,8 @@ def derive(chain: CobotParams | ChainParams | int | None = None) -> SymbolicMode
     if n > MAX_DERIVE_LINKS:
         raise ValueError(
             f"N = {n} links exceeds the limit of {MAX_DERIVE_LINKS} for symbolic derivation "
-            f"(its time grows about 2.3x per link: N = 6 takes about 9 s, N = {n} about "
-            f"{9 * 2.3 ** min(n - 6, 800):.3g} s)"  # 2.3 ** 994 overflowed (N = 1000)
+            f"(its time grows about 2.3x per link: N = 6 takes about 9 s, N = "
+            f"{MAX_DERIVE_LINKS} about {9 * 2.3 ** (MAX_DERIVE_LINKS - 6):.0f} s)"
         )
     model = _derive(n)
     if name != model.name:

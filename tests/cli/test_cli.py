@@ -41,7 +41,12 @@ def test_derive_bad_params_file(tmp_path, capsys):
 
 def test_derive_bad_links(tmp_path, capsys):
     assert main(["derive", "--links", "0", "--out", str(tmp_path)]) == 2
-    assert "--links must be positive" in capsys.readouterr().err
+    assert "argument --links: must be 2 to 8 links" in capsys.readouterr().err
+    # one link wrote chain1.md; 99 failed after the paper robot's derivation
+    for n in ("1", "99"):
+        assert main(["derive", "--links", n, "--out", str(tmp_path / "d")]) == 2
+        assert "--links: must be 2 to 8 links" in capsys.readouterr().err
+        assert not (tmp_path / "d").exists()
 
 
 def test_export_c_defaults(tmp_path, capsys):

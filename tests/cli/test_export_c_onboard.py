@@ -133,3 +133,37 @@ def test_a_missing_path_file_is_named_as_the_option_as_simulate_does(tmp_path, c
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith("cobot-design export-c: error: --path must be one of circle, ellipse")
     assert "'nofile.csv' is neither (no such file)" in err and "Curve" not in err
+
+
+@pytest.mark.parametrize(
+    ("robot", "reference", "what"),
+    [
+        ([], "time", "a 2-link robot with --reference time"),
+        (["--links", "3"], "path", "a 3-link robot with --reference path"),
+    ],
+)
+def test_a_chain_ik_table_that_cannot_apply_is_refused(tmp_path, capsys, robot, reference, what):
+    """`--chain-ik table` on 2 links (closed-form inverse kinematics) was accepted, ignored."""
+    out = tmp_path / "o"
+    args = ["export-c", "--controller", "velocity-ratio", "--onboard", *robot]
+    args += ["--reference", reference, "--chain-ik", "table", "--out", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        "cobot-design export-c: error: --chain-ik table applies to the time-indexed "
+        f"reference of a chain of N > 2 links; this is {what}"
+    )
+    assert not out.exists()
+
+
+def test_export_c_takes_links_as_the_other_commands_do(tmp_path, capsys):
+    """export-c had no --links: an N-link robot needed a parameter file."""
+    out = tmp_path / "c"
+    args = ["export-c", "--links", "3", "--controller", "velocity-ratio", "--no-example"]
+    assert main([*args, "--out", str(out)]) == 0
+    header = (out / "velocity_ratio.h").read_text()
+    assert "Model of the 3-link chain 'example_chain3'" in header
+    assert "--links 3" in header  # the regenerating command names it
+    capsys.readouterr()
+    assert main(["export-c", "--links", "3", "--params", "x.toml"]) == 2
+    assert "--params: not allowed with argument --links" in capsys.readouterr().err

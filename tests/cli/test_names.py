@@ -12,6 +12,7 @@ from cobot_design.experiments.setup import CONTROLLER_NAMES, EXPERIMENTS
 from cobot_design.paths import path_names
 from cobot_design.simulation.human import HUMANS
 from cobot_design.simulation.settings import DEFAULT_PRESET, PRESETS
+from cobot_design.symbolic.derive import MAX_DERIVE_LINKS
 from cobot_design.tuning.method_registry import method_names
 
 
@@ -28,6 +29,7 @@ def test_names_equal_the_registries():
     assert _names.EXPERIMENTS == tuple(EXPERIMENTS)
     assert _names.SETTINGS_PRESETS == tuple(PRESETS)
     assert _names.DEFAULT_SETTINGS_PRESET == DEFAULT_PRESET
+    assert _names.MAX_LINKS == MAX_DERIVE_LINKS
     proto = PRESETS["prototype"].sensing
     assert _names.PROTOTYPE_COUNTS_PER_REV == proto.counts_per_rev
     assert _names.PROTOTYPE_CUTOFF_HZ == proto.cutoff_hz

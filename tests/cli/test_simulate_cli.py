@@ -200,7 +200,10 @@ def test_simulate_chain_from_a_parameter_file(tmp_path, capsys):
 
 def test_simulate_chain_bad_input(tmp_path, capsys):
     assert main(["simulate", "--links", "1", "--out", str(tmp_path / "a")]) == 2
-    assert "--links must be at least 2, got 1" in capsys.readouterr().err
+    assert "argument --links: must be 2 to 8 links" in capsys.readouterr().err
+    # 99 links was refused only when derived, with an estimate of 3.9e34 s
+    assert main(["simulate", "--links", "99", "--out", str(tmp_path / "a")]) == 2
+    assert "--links: must be 2 to 8 links" in capsys.readouterr().err
     assert (
         main(["simulate", "--redundancy", "nominal", "--t-f", "0.1", "--out", str(tmp_path / "b")])
         == 2

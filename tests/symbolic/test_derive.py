@@ -208,3 +208,6 @@ def test_derive_caps_the_number_of_links():
     # the time estimate of the message overflowed (simulate --links 1000: OverflowError)
     with pytest.raises(ValueError, match="N = 1000 links exceeds the limit of 8"):
         derive(1000)
+    # it extrapolated the time to the N asked for: "N = 99 about 3.93e+34 s"
+    with pytest.raises(ValueError, match=r"N = 6 takes about 9 s, N = 8 about 48 s\)$"):
+        derive(99)
