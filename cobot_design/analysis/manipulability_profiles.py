@@ -17,7 +17,7 @@ from ..model.numeric import numeric_model
 from ..params import ChainParams, CobotParams
 from ..paths.curves import Curve, from_experiment
 from ..paths.ik import inverse_kinematics, unwrap_to
-from ..paths.ik_chain import Redundancy, chain_joint_path
+from ..paths.ik_chain import REDUNDANCY, Redundancy, chain_joint_path
 from ..paths.presets import PaperExperiment
 from ._measures import (
     MEASURES,
@@ -312,8 +312,8 @@ def path_profile(
         )
     if redundancy is not None:
         raise ValueError(
-            f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
-            f"got redundancy={redundancy!r}"
+            f"redundancy applies to chains of N > 2 links (one of {list(REDUNDANCY)}); "
+            f"leave it None for this robot of N = 2, got redundancy={redundancy!r}"
         )
     L1, L2 = link_lengths(params)
     if isinstance(path, Curve):  # its default traversal: X_d(t) = P(s0 + rate t)

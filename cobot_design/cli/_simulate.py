@@ -171,6 +171,11 @@ def run(args: argparse.Namespace) -> int:
     from ..simulation.run import simulate
 
     args.controller, gains, params = gains_and_robot(args, RECOMMENDED_CONTROLLER, args.path)
+    if args.redundancy is not None and (params is None or params.n_links == 2):
+        raise CLIError(
+            f"--redundancy {args.redundancy} applies to chains of N > 2 links (--links N or "
+            "a [chain] --params file); this robot has N = 2"
+        )
     apply_gain_options(args.gain, gains)
     settings, sensors = _sensing(args, read_settings(args.settings))
     human: Any = args.human

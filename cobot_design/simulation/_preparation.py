@@ -23,7 +23,7 @@ from ..paths.curves import Curve
 from ..paths.durations import DURATION_SLACK, traversal_duration
 from ..paths.generate import is_generated
 from ..paths.ik import inverse_kinematics, unwrap_to
-from ..paths.ik_chain import Redundancy, chain_joint_path
+from ..paths.ik_chain import REDUNDANCY, Redundancy, chain_joint_path
 from ..paths.reference import Boundary, JointPath, joint_path
 from . import budget
 from ._loop_layout import step_layouts
@@ -330,8 +330,8 @@ def redundancy_of(n_links: int, redundancy: Redundancy | None) -> Redundancy | N
     """The redundancy resolution of a chain: ``None`` for N = 2, ``"nominal"`` by default."""
     if n_links == 2 and redundancy is not None:
         raise ValueError(
-            f"redundancy applies to chains of N > 2 links, this robot has N = 2; "
-            f"got redundancy={redundancy!r}"
+            f"redundancy applies to chains of N > 2 links (one of {list(REDUNDANCY)}); "
+            f"leave it None for this robot of N = 2, got redundancy={redundancy!r}"
         )
     # the choice itself is checked by ReferenceSettings
     return "nominal" if n_links > 2 and redundancy is None else redundancy

@@ -208,7 +208,10 @@ def test_simulate_chain_bad_input(tmp_path, capsys):
         main(["simulate", "--redundancy", "nominal", "--t-f", "0.1", "--out", str(tmp_path / "b")])
         == 2
     )
-    assert "redundancy applies to chains of N > 2" in capsys.readouterr().err
+    assert capsys.readouterr().err == (  # it named the library's field, not the option
+        "cobot-design simulate: error: --redundancy nominal applies to chains of N > 2 links "
+        "(--links N or a [chain] --params file); this robot has N = 2\n"
+    )
     assert (
         main(["simulate", "--links", "3", "--params", "x.toml", "--out", str(tmp_path / "c")]) == 2
     )

@@ -86,7 +86,12 @@ def test_three_link_run_starts_on_the_path_and_records_the_resolution():
 
 
 def test_chain_settings_are_checked():
-    with pytest.raises(ValueError, match="redundancy applies to chains of N > 2"):
+    # it read "...; got redundancy='nominal'", naming no value it would accept
+    msg = (
+        r"redundancy applies to chains of N > 2 links \(one of \['nominal', "
+        r"'manipulability'\]\); leave it None for this robot of N = 2, got redundancy='nominal'"
+    )
+    with pytest.raises(ValueError, match=msg):
         simulate("ellipse", params=CobotParams(), redundancy="nominal", t_f=0.1)
     bad = "redundancy must be 'nominal' or 'manipulability', got 'best'"
     with pytest.raises(ValueError, match=bad):
