@@ -205,28 +205,39 @@ def plot_motor(result: SimulationResult, ax: Any = None) -> Figure:
     fig, ax = _axes(ax)
     g = result.w_s.shape[1]
     for k in range(g):  # one motor per gear (N - 1 of them)
-        tag = "" if g == 1 else f" {k + 1}"
-        sub = "s" if g == 1 else f"s,{k + 1}"
+        sub, tag = ("s", "") if g == 1 else (f"s,{k + 1}", f" {k + 1}")
         # the speed broad and pale underneath; over it the command, every sample faint
         # and its running mean dark: drawn under the speed the command was hidden, drawn
         # sample by sample on top a chattering command (encoders) hid the speed
-        (line,) = ax.plot(
-            result.t, result.w_s[:, k], lw=3.0, alpha=0.45, label=f"$\\omega_{{{sub}}}$ (motor)"
-        )
+        speed = f"$\\omega_{{{sub}}}$ (motor{tag})"
+        (line,) = ax.plot(result.t, result.w_s[:, k], lw=3.0, alpha=0.45, label=speed)
         dark = "black" if g == 1 else line.get_color()
         cmd = result.w_s_cmd[:, k]
-        ax.plot(result.t, cmd, lw=0.5, alpha=0.3, color=dark, label="command, every sample" + tag)
+        ax.plot(result.t, cmd, lw=0.5, alpha=0.3, color=dark, label="command, every sample")
         ax.plot(
             result.t,
             running_mean(result.t, cmd),
             lw=0.9,
             color=dark,
             ls="--" if g > 1 else "-",
-            label=f"command, {COMMAND_MEAN_WINDOW_S:g} s running mean" + tag,
+            label=f"command, {COMMAND_MEAN_WINDOW_S:g} s running mean",
         )
     ax.set_xlabel("t (s)")
     ax.set_ylabel("motor speed (rad/s)")
-    ax.legend(fontsize=8)
+    # above the axes, one row per motor (its colour): inside, the legend of 3 links (6
+    # entries) covered the speeds and commands of the first second
+    handles, labels = ax.get_legend_handles_labels()
+    order = [3 * k + j for j in range(3) for k in range(g)]  # columns filled first
+    ax.legend(
+        [handles[i] for i in order],
+        [labels[i] for i in order],
+        fontsize=8,
+        ncol=3,
+        loc="lower center",
+        bbox_to_anchor=(0.5, 1.01),
+        borderaxespad=0.0,
+        frameon=False,
+    )
     return fig
 
 

@@ -137,3 +137,22 @@ def test_the_figures_draw_at_most_a_few_thousand_points_per_line(result, monkeyp
 def test_bad_max_points_is_refused(result):
     with pytest.raises(ValueError, match="max_points must be a positive integer"):
         plot_samples(result, "w_s", max_points=0)
+
+
+def test_the_motor_legend_of_a_chain_sits_above_the_data_one_row_per_motor():
+    """With 3 links the 6 entries of the legend sat inside the axes, on the speeds."""
+    from cobot_design.params import example_chain
+
+    r = simulate("circle", "velocity-ratio", "leader", t_f=0.3, params=example_chain(3))
+    fig = plot_motor(r)
+    ax = fig.axes[0]
+    fig.canvas.draw()
+    legend = ax.get_legend()
+    box, frame = legend.get_window_extent(), ax.get_window_extent()
+    assert box.y0 >= frame.y1  # wholly above the axes
+    assert box.x0 >= fig.bbox.x0 and box.x1 <= fig.bbox.x1  # and inside the figure
+    labels = [t.get_text() for t in legend.get_texts()]
+    # filled by columns (speed, every sample, running mean): a row per motor
+    assert labels[:2] == ["$\\omega_{s,1}$ (motor 1)", "$\\omega_{s,2}$ (motor 2)"]
+    assert labels[2:] == ["command, every sample"] * 2 + ["command, 0.1 s running mean"] * 2
+    plt.close(fig)
