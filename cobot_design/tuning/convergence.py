@@ -62,7 +62,9 @@ def plot_convergence(
         if lo > 0 and hi / lo > 10:  # log scale only where the costs span decades
             ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
+    # one legend for both panels, below them: inside ("best"), it sat on the steps
+    handles, labels = axs[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4))
     if title:
         axs[0][0].set_title(title)
     return fig

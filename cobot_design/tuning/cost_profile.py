@@ -375,6 +375,8 @@ def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
             from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
             ax.set_xscale("log")
+            # every label a plain number: the powers of ten read "10^0" beside "0.5"
+            ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
             lo_v, hi_v = float(np.min(vals)), float(np.max(vals))
             if np.floor(np.log10(hi_v)) > np.ceil(np.log10(lo_v)):  # two labelled decades
                 ax.xaxis.set_minor_formatter(NullFormatter())

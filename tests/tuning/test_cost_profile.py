@@ -87,6 +87,36 @@ def test_every_axis_is_readable_a_log_axis_within_a_decade_and_a_flat_objective(
     plt.close(fig)
 
 
+@pytest.mark.parametrize("span", [(0.15, 2.0), (0.005, 0.12), (0.5, 20.0)])
+def test_log_axis_labels_are_plain_numbers_not_powers_beside_them(span):
+    """K22 over 0.15-2 read "0.2", "0.5", "$10^0$", "2": two notations on one axis."""
+    k = np.geomspace(*span, 7)
+    p = CostProfiles(
+        names=("K22",),
+        scales=("log",),
+        x=np.array([k[3]]),
+        fun=3.0,
+        values=[k],
+        costs=[3.0 + np.log(k / k[3]) ** 2],
+        slopes=np.array([0.0]),
+        gradient_kind="ad",
+        n_simulations=7,
+    )
+    fig = plot_cost_profiles(p)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    lo, hi = ax.get_xlim()
+    shown = {
+        t.get_text(): t.get_position()[0]
+        for t in [*ax.get_xticklabels(), *ax.get_xticklabels(minor=True)]
+        if t.get_text() and lo <= t.get_position()[0] <= hi
+    }
+    assert len(shown) >= 2, shown
+    for text, value in shown.items():  # each label is the number at its tick
+        assert float(text) == pytest.approx(value), (text, value)
+    plt.close(fig)
+
+
 class _NanAD:
     """A thread engine whose AD results (gradient tasks) carry a NaN derivative."""
 
