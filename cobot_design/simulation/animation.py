@@ -143,6 +143,7 @@ def _arm_axes(
     X: np.ndarray,
     reach: float,
     f_max: float,
+    arrows: np.ndarray,
 ) -> tuple[Any, Any, Any, Any]:
     """The workspace axes: path and reach, and the artists a frame moves (arm, trail, ...)."""
     import matplotlib.pyplot as plt
@@ -151,7 +152,8 @@ def _arm_axes(
         _, path_xy = curve.dense(801)
         ax.plot(path_xy[:, 0], path_xy[:, 1], "k--", lw=1, label="path")
     else:
-        ax.plot(result.X_d[:, 0], result.X_d[:, 1], "k--", lw=1, label="reference $X_d$")
+        path_xy = np.asarray(result.X_d, dtype=float)
+        ax.plot(path_xy[:, 0], path_xy[:, 1], "k--", lw=1, label="reference $X_d$")
     ax.add_patch(plt.Circle((0, 0), reach, fill=False, color="0.8", lw=0.8))
     ax.plot([], [], color="0.8", lw=0.8, label="reach")
     (arm,) = ax.plot([], [], "-o", color="#0072B2", lw=3, ms=5, label="links")
@@ -161,7 +163,9 @@ def _arm_axes(
     )
     force.set_UVC([0.0], [0.0])
     ax.plot([], [], color="#D55E00", lw=2, label=f"human force F (max {f_max:.2g} N)")
-    pts = np.concatenate([P.reshape(-1, 2), X, np.asarray(result.X_d)])
+    # framed: the whole path drawn, every pose of the arm and the force arrows' tips (the
+    # logged reference framed only the part of the path a run that stopped had reached)
+    pts = np.concatenate([P.reshape(-1, 2), X + arrows, np.asarray(result.X_d), path_xy])
     lo, hi = np.nanmin(pts, axis=0), np.nanmax(pts, axis=0)
     pad = 0.08 * float(np.max(hi - lo)) + 0.01
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
@@ -216,7 +220,7 @@ def _build(result: SimulationResult, fps: float, speed: float) -> tuple[Any, Any
     fig, (ax, am) = plt.subplots(
         1, 2, figsize=(10.5, 4.6), layout="constrained", gridspec_kw={"width_ratios": [1.1, 1]}
     )
-    arm, trail, force, title = _arm_axes(ax, result, curve, P, X, reach, f_max)
+    arm, trail, force, title = _arm_axes(ax, result, curve, P, X, reach, f_max, arrows)
     k = max(1, t.size // 2000)  # lines of at most ~2000 points: redrawn every frame
     cursor = _motor_axes(am, result, t, k)
     meta = result.metadata

@@ -106,3 +106,23 @@ def test_the_frame_text_stays_inside_the_figure(run):
                 assert fig.bbox.x0 <= box.x0 and box.x1 <= fig.bbox.x1, ax.get_title()
     finally:
         plt.close(fig)
+
+
+def test_the_arm_panel_frames_the_whole_path_and_the_arm(run):
+    """A run that stopped early was framed on the part of the path it reached (6 %)."""
+    import matplotlib.pyplot as plt
+
+    import cobot_design.simulation.animation as mod
+    from cobot_design.simulation.run import resolve_path
+
+    _, path_xy = resolve_path("circle").dense(801)
+    P = joint_positions(run.q, link_lengths(run))
+    fig, _, _ = mod._build(run, 5.0, 1.0)
+    try:
+        ax = fig.axes[0]
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        for pts in (path_xy, P.reshape(-1, 2)):
+            assert x0 <= pts[:, 0].min() and pts[:, 0].max() <= x1
+            assert y0 <= pts[:, 1].min() and pts[:, 1].max() <= y1
+    finally:
+        plt.close(fig)
