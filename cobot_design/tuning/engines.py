@@ -11,7 +11,9 @@ depends only on the task, never on the engine or the number of workers.
   single-threaded worker processes (``"local:N"``) or of a running scheduler
   (``"tcp://host:port"``, or ``"tls://host:port"`` with a ``security``). Workers import
   this package and build or load the compiled loop from their own cache
-  (``COBOT_DESIGN_CACHE``, inherited by local workers).
+  (``COBOT_DESIGN_CACHE``, inherited by local workers); the paths, controllers, humans
+  and sensing presets registered in this process that the tasks name travel with them
+  (:mod:`~cobot_design.tuning.registrations`).
 
 A scheduler is a trusted party: connecting to one runs the code it sends (the client
 unpickles what the workers return), so only the command line or the Python API may name
@@ -215,6 +217,9 @@ class DaskEngine:
             return []
         if self.client is None:
             raise RuntimeError("this engine was closed")
+        from .registrations import with_registrations
+
+        fn = with_registrations(fn, items)  # what this process registered, to the workers
         futures = self.client.map(fn, items, pure=False)
         results = self.client.gather(futures)
         try:  # who computed what, for the checks' messages (worker_results)
