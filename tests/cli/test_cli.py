@@ -41,7 +41,12 @@ def test_derive_bad_params_file(tmp_path, capsys):
 
 def test_derive_bad_links(tmp_path, capsys):
     assert main(["derive", "--links", "0", "--out", str(tmp_path)]) == 2
-    assert "--links must be positive" in capsys.readouterr().err
+    assert "argument --links: must be 2 to 8 links" in capsys.readouterr().err
+    # one link wrote chain1.md; 99 failed after the paper robot's derivation
+    for n in ("1", "99"):
+        assert main(["derive", "--links", n, "--out", str(tmp_path / "d")]) == 2
+        assert "--links: must be 2 to 8 links" in capsys.readouterr().err
+        assert not (tmp_path / "d").exists()
 
 
 def test_export_c_defaults(tmp_path, capsys):
@@ -108,6 +113,9 @@ def test_export_c_out_is_a_file(tmp_path, capsys):
 
 def test_reproduce_cli_fast(tmp_path, capsys):
     out = tmp_path / "rep"
+    rec = tmp_path / "rec.json"  # the recommended law's gains file goes to --beyond
+    gains = {"K11": 1.0, "K12": 1.0, "K21": 0.2, "K22": 0.2}
+    rec.write_text(json.dumps({"controller": "velocity-ratio-no-omega-startup", "gains": gains}))
     assert (
         main(
             [
@@ -120,6 +128,8 @@ def test_reproduce_cli_fast(tmp_path, capsys):
                 "--json",
                 str(tmp_path / "r.json"),
                 "--beyond",
+                "--gains-file",
+                str(rec),
             ]
         )
         == 0
@@ -133,7 +143,8 @@ def test_reproduce_cli_fast(tmp_path, capsys):
     assert (beyond["n_tasks"], beyond["n_segments"]) == (12, 6)
     assert len(beyond["rows"]) == 7 and (out / "beyond.png").stat().st_size > 10_000
     report = (out / "beyond.md").read_text()
-    assert "| velocity-ratio-no-omega-startup, default gains |" in report
+    assert "| velocity-ratio-no-omega-startup, gains file |" in report
+    assert beyond["rows"]["velocity-ratio-no-omega-startup, gains file"]["gains"] == gains
     assert "Motor near the singular pose" in report
     assert f"wrote {out / 'beyond.md'}" in captured.out
 
@@ -219,3 +230,36 @@ def test_every_option_of_every_command_has_a_help():
         if not action.help
     ]
     assert bare == []
+
+
+def test_a_closed_stdout_pipe_ends_quietly_with_141(tmp_path):
+    """`simulate ... | head` ended with 'error: Broken pipe' and exit 2."""
+    import os
+    from pathlib import Path
+
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": root}
+    read, write = os.pipe()
+    os.close(read)  # the reader has gone before the first line is written
+    try:
+        argv = ["simulate", "--t-f", "0.05", "--no-plots", "--out", str(tmp_path / "o")]
+        proc = subprocess.run(
+            [sys.executable, "-m", "cobot_design", *argv],
+            stdout=write,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+        )
+    finally:
+        os.close(write)
+    assert (proc.returncode, proc.stderr) == (141, "")
+    assert (tmp_path / "o" / "result.json").is_file()  # the work was done and kept
+
+
+def test_no_command_is_a_usage_error_with_the_help_on_stderr(capsys):
+    """`cobot-design` alone printed the help on stdout and exited 0."""
+    assert main([]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("usage: cobot-design")
+    assert "simulate" in captured.err

@@ -200,12 +200,18 @@ def test_simulate_chain_from_a_parameter_file(tmp_path, capsys):
 
 def test_simulate_chain_bad_input(tmp_path, capsys):
     assert main(["simulate", "--links", "1", "--out", str(tmp_path / "a")]) == 2
-    assert "--links must be at least 2, got 1" in capsys.readouterr().err
+    assert "argument --links: must be 2 to 8 links" in capsys.readouterr().err
+    # 99 links was refused only when derived, with an estimate of 3.9e34 s
+    assert main(["simulate", "--links", "99", "--out", str(tmp_path / "a")]) == 2
+    assert "--links: must be 2 to 8 links" in capsys.readouterr().err
     assert (
         main(["simulate", "--redundancy", "nominal", "--t-f", "0.1", "--out", str(tmp_path / "b")])
         == 2
     )
-    assert "redundancy applies to chains of N > 2" in capsys.readouterr().err
+    assert capsys.readouterr().err == (  # it named the library's field, not the option
+        "cobot-design simulate: error: --redundancy nominal applies to chains of N > 2 links "
+        "(--links N or a [chain] --params file); this robot has N = 2\n"
+    )
     assert (
         main(["simulate", "--links", "3", "--params", "x.toml", "--out", str(tmp_path / "c")]) == 2
     )
