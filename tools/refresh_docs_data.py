@@ -45,8 +45,8 @@ JOBS = (
 #: The front page's figures besides the animation and Fig. 11: the singularity map and
 #: a tuning run's convergence and sensitivity.
 FRONT_PAGE_FIGURES = ("workspace_maps.png", "convergence.png", "sensitivity.png")
-#: The tuning run of the front page: the circle-only example (960 runs).
-FRONT_PAGE_TUNE = ["--config", "benchmarks/circle_tune.toml"]
+#: The tuning run of the front page: the shipped example (``cobot-design tune --print-example``).
+FRONT_PAGE_TUNE = ["--config", "cobot_design/tuning/example_tune.toml"]
 
 
 def _machine() -> str:
