@@ -81,7 +81,9 @@ def _fsync(path: Path) -> None:
 
 
 def _write_npz(path: Path, arrays: dict[str, np.ndarray], run_id: str) -> None:
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+    # deflate level 1: float logs barely compress (8.2 MB to 6.12 MB for a 30 s run,
+    # level 6's 6.10 MB) and level 6 cost 0.25 s of CPU per save against 0.17 s
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
         for name, arr in arrays.items():
             with zf.open(name + ".npy", "w", force_zip64=True) as fh:
                 np.lib.format.write_array(fh, arr, allow_pickle=False)

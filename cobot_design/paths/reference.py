@@ -133,7 +133,7 @@ def radius_extremes(
     hi = np.maximum(f[:-1], f[1:]) + slope
     lo = np.minimum(f[:-1], f[1:]) - slope
     k = min(top, hi.size)
-    cells = np.unique(
+    cells = np.sort(
         np.concatenate(
             [
                 np.flatnonzero(hi >= r2_out),
@@ -143,6 +143,10 @@ def radius_extremes(
             ]
         )
     )
+    # np.unique's indices, without the import of numpy.ma it makes (~15 ms a process)
+    first = np.ones(cells.size, dtype=bool)
+    first[1:] = cells[1:] != cells[:-1]
+    cells = cells[first]
     u = s[cells][:, None] + h * np.linspace(0.0, 1.0, sub + 1)[None, :]
     U = u.ravel()
     P = curve.P(U)

@@ -39,6 +39,7 @@ import numpy as np
 
 from .._validate import positive
 from ._lti import is_lti, python_control
+from ._zoh_cache import first_order_zoh
 
 #: Lowest first-order filter cut-off, Hz: below it ``1 - exp(-w T_s)`` rounds to 0 at
 #: any sample period in use and the filter's rest state cannot be solved for.
@@ -195,17 +196,10 @@ class Sensors:
             # the first-order filter (the prototype's) without python-control: the
             # realisation ss(tf([w], [1, w])) gives (A = -w, B = 1, C = w), discretised as
             # scipy.signal.cont2discrete's zoh does, expm of [[A, B], [0, 0]] T_s: the
-            # same bits (tests/simulation/test_sensors.py compares them)
-            from scipy.linalg import expm
-
-            with np.errstate(over="ignore", invalid="ignore"):
-                ms = expm(key * np.array([[-w, 1.0], [0.0, 0.0]]))
-            if not np.all(np.isfinite(ms)):
-                # scipy < 1.12's expm overflows (cosh) for w T_s above ~700, where the
-                # filter has settled within the sample: the closed form of the same ZOH,
-                # A_d = exp(-w T_s), B_d = (1 - exp(-w T_s)) / w
-                ms = np.array([[math.exp(-w * key), -math.expm1(-w * key) / w], [0.0, 1.0]])
-            self._zoh[key] = (ms[:1, :1].copy(), ms[:1, 1:].copy(), np.array([[w]]))
+            # same bits (tests/simulation/test_sensors.py compares them), kept in the
+            # cache folder so that a warm process does not import scipy (_zoh_cache)
+            ad, bd = first_order_zoh(w, key)
+            self._zoh[key] = (np.array([[ad]]), np.array([[bd]]), np.array([[w]]))
         if key in self._zoh:
             return tuple(m.copy() for m in self._zoh[key])
         sys = self.filter_system()
