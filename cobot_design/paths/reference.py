@@ -412,6 +412,72 @@ class JointPath:
             "dq_d": dq * sdot,
         }
 
+    def time_indexed_rows(
+        self, t: np.ndarray, out: np.ndarray, columns: dict[str, int], pace: float = 1.0
+    ) -> None:
+        """:meth:`time_indexed` written into columns of ``out``: the same bits, fewer passes.
+
+        For a closed curve whose every point lies at least :data:`RATE_MARGIN` inside
+        the workspace the same operations as :meth:`time_indexed` (and
+        :func:`~cobot_design.paths.ik.inverse_kinematics_rate`, which it replays) are
+        applied in the same order, each result written straight into its column: no
+        stacked temporaries, no validation of points the curve itself produced, no
+        column-by-column copy afterwards (about 30 ns per sample less than copying the
+        dictionary's arrays). Anything else (an open curve, a point near a boundary
+        touch, a non-finite point) is :meth:`time_indexed` copied into the columns.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Times, s.
+        out : numpy.ndarray, shape (n, m)
+            Written in place: the columns named by ``columns``.
+        columns : dict of str to int
+            The first column of each of ``X_d``, ``dX_d``, ``q_d``, ``dq_d`` (their
+            entries in consecutive columns: x then y, joint 1, 2, ...).
+        pace : float
+            As in :meth:`time_indexed`.
+        """
+        t = np.asarray(t, dtype=float)
+        rate = self.curve.rate * pace
+        s = self.curve.s0 + rate * t
+        cX, cdX, cq, cdq = (columns[k] for k in ("X_d", "dX_d", "q_d", "dq_d"))
+        if self.curve.closed and type(self) is JointPath:  # not a chain's subclass
+            u, loops = self._fold(s)
+            x, y, dx, dy = self._points(u).T
+            L1, L2 = link_lengths(self.params)
+            r2 = x * x + y * y
+            c2 = (r2 - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)  # ik.inverse_kinematics_rate
+            # all(1 - |c2| >= RATE_MARGIN), as 1 - x rounds monotonically (NaN: False)
+            if 1.0 - np.abs(c2).max() >= RATE_MARGIN:
+                sign = self._elbows(u)  # c2 is inside [-1, 1]: its clip is itself
+                out[:, cX], out[:, cX + 1] = x, y
+                np.multiply(dx, rate, out=out[:, cdX])
+                np.multiply(dy, rate, out=out[:, cdX + 1])
+                q2 = np.arccos(c2)  # ik._angles (times a sign of 1: the same bits)
+                s2 = np.sqrt((1.0 - c2) * (1.0 + c2))
+                if not (isinstance(sign, int) and sign == 1):
+                    q2, s2 = sign * q2, sign * s2
+                q1 = np.arctan2(y, x) - np.arctan2(L2 * s2, L1 + L2 * c2)
+                q1 = q1 - 2.0 * np.pi * (q1 > np.pi) + 2.0 * np.pi * (q1 <= -np.pi)
+                dq2 = -(x * dx + y * dy) / (L1 * L2 * s2)
+                dq1 = (x * dy - y * dx - L2 * (L2 + L1 * c2) * dq2) / r2
+                lap = self.q_grid[-1] - self.q_grid[0]
+                two_pi = 2 * np.pi
+                for j, (raw, rate_j) in enumerate(((q1, dq1), (q2, dq2))):
+                    k = raw - np.interp(u, self.s_grid, self.q_grid[:, j])  # _continued
+                    k /= two_pi
+                    np.round(k, out=k)
+                    k *= two_pi
+                    col = np.subtract(raw, k, out=k)
+                    col += loops * lap[j]
+                    out[:, cq + j] = col
+                    np.multiply(rate_j, rate, out=out[:, cdq + j])
+                return
+        r = self.time_indexed(t, pace)
+        for key, c in (("X_d", cX), ("dX_d", cdX), ("q_d", cq), ("dq_d", cdq)):
+            out[:, c : c + r[key].shape[1]] = r[key]
+
 
 def _boundary_touches(curve: Curve, params, s: np.ndarray, c2: np.ndarray) -> np.ndarray:
     """Parameters where ``|c2(s)|`` reaches 1 (the curve touches the boundary), one per contact.

@@ -54,18 +54,22 @@ def reference_inputs(
     n_samples: int,
 ) -> tuple[Callable[..., np.ndarray], tuple]:
     """``seq_rows`` and ``ref_key`` of :class:`PreparedRun`: the shared per-sample inputs."""
+    names = ("q_d", "dq_d", "X_d", "dX_d") if ref.mode == "time" else ()
+    columns = {k: sim.seq[k].start for k in names}
 
-    def seq_rows(lo: int, hi: int, step: int = 1) -> np.ndarray:
-        # rows beyond n_samples pad the last chunk (their outputs are discarded)
+    def seq_rows(lo: int, hi: int, step: int = 1, out: np.ndarray | None = None) -> np.ndarray:
+        # rows beyond n_samples pad the last chunk (their outputs are discarded); ``out``
+        # (at least the rows asked for, C-ordered) is filled whole and its head returned
         t = np.arange(lo, hi, step) * T_s
-        seq = np.zeros((t.size, sim.seq.size))
+        if out is None:
+            seq = np.zeros((t.size, sim.seq.size))
+        else:
+            seq = out[: t.size]
+            seq[:, sim.seq["noise"]] = 0.0
         seq[:, sim.seq["t"]] = t[:, None]
         if ref.mode == "time":  # in blocks that stay in cache (the columns are strided)
             for a in range(0, t.size, REF_BLOCK):
-                r = jp.time_indexed(t[a : a + REF_BLOCK])
-                rows = seq[a : a + REF_BLOCK]
-                for k in ("q_d", "dq_d", "X_d", "dX_d"):
-                    rows[:, sim.seq[k]] = r[k]
+                jp.time_indexed_rows(t[a : a + REF_BLOCK], seq[a : a + REF_BLOCK], columns)
         return seq
 
     key = (
@@ -197,6 +201,7 @@ def streamed_inputs(
     noise = human.noise_blocks() if human.noise_std > 0 else None
     col = prep.sim.seq["noise"]
     at = [0]
+    buf: list[np.ndarray | None] = [None]
     logged = (
         np.empty((-(-prep.n_samples // keep_every), prep.sim.seq.size)) if keep_every else None
     )
@@ -205,7 +210,9 @@ def streamed_inputs(
         if lo != at[0]:
             raise ValueError(f"streamed inputs are read in order: block at {lo}, not {at[0]}")
         at[0] = hi
-        block = prep.seq_rows(lo, hi)
+        if buf[0] is None or buf[0].shape[0] < hi - lo:  # one block's pages, reused
+            buf[0] = np.empty((hi - lo, prep.sim.seq.size))
+        block = prep.seq_rows(lo, hi, out=buf[0])
         if noise is not None:
             block[:, col] = noise(hi - lo)
         if logged is not None:

@@ -84,11 +84,15 @@ def end_targets(prep: PreparedRun) -> np.ndarray:
 
 
 def make_result(
-    prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1, ref_rows=None
+    prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every=1, ref_rows=None, reused=True
 ) -> SimulationResult:
-    """The result of one run: its logged arrays, figures of merit, status and metadata."""
+    """The result of one run: its logged arrays, figures of merit, status and metadata.
+
+    ``reused``: whether a decimated log is a reused buffer (copied then) or the run's own.
+    """
     vm = run.accumulator is None  # the VM logged every sample: metrics from the full log
-    arrays = logged_arrays(prep, run, copy=run.every > 1 and not vm, ref_rows=ref_rows)
+    copy = reused and run.every > 1 and not vm
+    arrays = logged_arrays(prep, run, copy=copy, ref_rows=ref_rows)
     if vm:
         arrays = {k: v() if callable(v) else v for k, v in arrays.items()}
     metrics, first_sat = run_metrics(prep, run, arrays)

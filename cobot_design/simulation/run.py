@@ -33,6 +33,7 @@ References
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 from collections import OrderedDict
@@ -98,9 +99,23 @@ def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) 
 _BUFFERS = threading.local()
 
 
-def _buffer(sim: Simulator, rows: int, log_every: int, width: int) -> np.ndarray:
-    """A per-thread log buffer, reused by runs that keep decimated logs only."""
+#: Largest reused log buffer, bytes. A larger decimated log (a long run's) is the
+#: result's own array, written by the loop: reusing it would cost a copy into fresh
+#: pages anyway, and a buffer of another run's shape (a 30 s run between two long
+#: ones) was replaced, paying its pages again (3000 s runs, log every 10th sample:
+#: 34 MB, 35-90 ns per sample of system time before, 0-14 now).
+REUSE_MAX_BYTES = 4 << 20
+
+
+def _buffer(sim: Simulator, rows: int, log_every: int, width: int) -> np.ndarray | None:
+    """A per-thread log buffer, reused by runs that keep decimated logs only.
+
+    ``None`` when it would exceed :data:`REUSE_MAX_BYTES` (the loop then logs into a
+    fresh array, which the result keeps).
+    """
     shape = sim.log_shape(rows, log_every, width)
+    if 8 * math.prod(shape) > REUSE_MAX_BYTES:
+        return None
     key = (id(sim), shape)
     if getattr(_BUFFERS, "key", None) != key:
         _BUFFERS.key, _BUFFERS.buf = key, np.empty(shape)
@@ -143,7 +158,17 @@ def _run_one(
         flags=True,
     )
     result = make_result(
-        prep, run, human, g_vec, q_init, dq_init, s_h0, X0, log_every, getattr(seq, "logged", None)
+        prep,
+        run,
+        human,
+        g_vec,
+        q_init,
+        dq_init,
+        s_h0,
+        X0,
+        log_every,
+        getattr(seq, "logged", None),
+        reused=out is not None,
     )
     # the settings object of this run (its human, its logging), for settings_of(result)
     result.metadata["run_settings"] = prep.run_settings.with_(

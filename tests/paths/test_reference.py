@@ -386,3 +386,39 @@ def test_velocity_through_the_touch_is_finite_and_the_difference_only_next_to_it
     assert np.array_equal(dq[near], cd)
     L1, L2 = link_lengths(jp.params)
     assert L1 + L2 == pytest.approx(np.hypot(*jp.curve.P(10.0)), abs=1e-15)
+
+
+def _touching_ring():
+    # closed, |P| = 0.55 m (the outer boundary) at s = pi only: the branch flips there
+    return parametric_curve(
+        lambda s: _polar(0.5 - 0.05 * ca.cos(s), s), 0.0, 2 * np.pi, closed=True, name="ring"
+    )
+
+
+ROWS_REFERENCES = {
+    **REFERENCES,
+    "circle-elbow-down": joint_path(from_experiment("circle"), elbow=-1),
+    "ring-flip": joint_path(_touching_ring()),
+    "ring-keep": joint_path(_touching_ring(), through_boundary="keep"),
+}
+
+
+@pytest.mark.parametrize("name", list(ROWS_REFERENCES))
+@pytest.mark.parametrize("pace", [1.0, 0.37])
+def test_time_indexed_rows_are_time_indexeds_bits(name, pace):
+    """``time_indexed_rows`` (the fused pass a streamed run uses) writes exactly the bits
+    of ``time_indexed``, signed zeros included, in blocks with and without points next
+    to a boundary touch, and late in a long run."""
+    jp = ROWS_REFERENCES[name]
+    if name == "ring-flip":
+        assert jp.boundary_s.size == 1
+    cols = {"X_d": 1, "dX_d": 3, "q_d": 5, "dq_d": 5 + jp.q_grid.shape[1]}
+    width = 5 + 2 * jp.q_grid.shape[1] + 1
+    for t in (np.arange(0.0, 3 * jp.curve.t_f, 1e-3), 2999.0 + np.arange(8192) * 1e-3):
+        want = jp.time_indexed(t, pace)
+        out = np.full((t.size, width), np.nan)
+        jp.time_indexed_rows(t, out, cols, pace)
+        for key, c in cols.items():
+            got = out[:, c : c + want[key].shape[1]]
+            assert np.array_equal(got.view(np.int64), want[key].view(np.int64)), key
+        assert np.isnan(out[:, 0]).all() and np.isnan(out[:, -1]).all()  # others untouched

@@ -426,3 +426,21 @@ def test_a_missing_waypoint_file_is_named_as_missing(tmp_path):
         resolve_path("nosuch.csv")
     with pytest.raises(ValueError, match=r"\(not a regular file\)$"):
         resolve_path(tmp_path)
+
+
+def test_a_large_decimated_log_is_the_results_own_array_not_a_reused_buffer(monkeypatch):
+    """Above ``REUSE_MAX_BYTES`` the loop logs into the result's own array (no buffer of
+    another shape replaced, no copy into fresh pages): the same bits, and a later run
+    does not write into an earlier result."""
+    from cobot_design.simulation import run as run_module
+
+    small = simulate("circle", t_f=2.0, log_every=10)  # through the reused buffer
+    monkeypatch.setattr(run_module, "REUSE_MAX_BYTES", 0)
+    first = simulate("circle", t_f=2.0, log_every=10)
+    q = first.q.copy()
+    second = simulate("circle", t_f=2.0, log_every=10, human="noisy-leader")
+    assert np.array_equal(first.q, q) and not np.array_equal(second.q, q)
+    assert not np.shares_memory(first.q, second.q)
+    for name in ("q", "dq", "w_s", "q_d", "path_error", "energy"):
+        assert np.array_equal(getattr(first, name), getattr(small, name)), name
+    assert first.metrics == small.metrics
