@@ -11,6 +11,13 @@ difference to a baseline measured in the same run:
   warm caches (a private cache folder filled by a first run) against
   ``python -c "import numpy, casadi"`` (target: within 0.5 s of CPU time), with their
   ratio.
+
+With ``--bytecode`` the children keep Python's bytecode cache in a private folder
+(``PYTHONPYCACHEPREFIX``, filled by the first run), as an installed package has its
+``.pyc`` files; without it they inherit the environment, and where that sets
+``PYTHONDONTWRITEBYTECODE`` (the development machine does) every child compiles the
+package's ~80 imported modules from source again (about 0.25 s), while numpy and
+casadi have theirs from installation. The header says which.
 """
 
 from __future__ import annotations
@@ -57,12 +64,19 @@ def timed(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--bytecode", action="store_true", help="a private bytecode cache")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "COBOT_DESIGN_CACHE": str(Path(tmp) / "cache")}
         env["PYTHONPATH"] = str(REPO)
+        if args.bytecode:
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+            env["PYTHONPYCACHEPREFIX"] = str(Path(tmp) / "pycache")
+        compiled = "PYTHONDONTWRITEBYTECODE" not in env
+        print(f"bytecode cache: {'yes' if compiled else 'no (PYTHONDONTWRITEBYTECODE)'}")
         cmds = commands(str(Path(tmp) / "out"))
-        timed(cmds["cobot-design simulate --no-plots"], env)  # fills the caches
+        for cmd in cmds.values():  # fills the caches (and the bytecode cache)
+            timed(cmd, env)
         runs: dict[str, list[tuple[float, float]]] = {name: [] for name in cmds}
         for _ in range(args.repeat):
             for name, cmd in cmds.items():
@@ -85,6 +99,7 @@ def main() -> None:
         )
     print("targets: cobot-design --help within 0.3 s (wall) of import numpy; a warm")
     print("simulate --no-plots within 0.5 s of CPU of import numpy, casadi")
+    print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ serialized CasADi Function becomes the model the process computes with, so the c
 trusts nothing it did not build itself, in a folder only this user can write. The
 compiled loop (:mod:`cobot_design.simulation._compile`, through
 :mod:`cobot_design.simulation._cache`) and the model's Functions
-(:mod:`cobot_design.codegen._function_cache`) share the folder and these rules; below,
+(:mod:`cobot_design.codegen._function_cache`) share the folder and these rules, as does
+the velocity filter's discretisation (:mod:`cobot_design.simulation._zoh_cache`); below,
 "library" is any cached file:
 
 Folder

@@ -9,9 +9,10 @@ constants, bit for bit).
 
 Key
     The file name carries N and a SHA-256 of what determines the Functions: the
-    package version, the CasADi and SymPy versions, and the bytes of the source files
-    that derive and translate the model (:data:`KEY_SOURCES`), so an edit of the
-    derivation or the translation makes a new file.
+    package version, the CasADi version, SymPy's (its ``release.py``, read without
+    importing SymPy), and the bytes of the source files that derive and translate the
+    model (:data:`KEY_SOURCES`), so an edit of the derivation or the translation makes
+    a new file.
 Rules
     Those of :mod:`cobot_design._cache` (private folder, digest record written when
     the file is built, verification before use, atomic publication, builders' lock).
@@ -25,7 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import importlib.metadata
+import importlib.util
 import json
 import os
 import warnings
@@ -56,10 +57,18 @@ MAX_FILE_BYTES = 1 << 28
 _WHAT = "model-function file"
 
 
-def _version(dist: str) -> str:
+def _sympy_version() -> str:
+    """SymPy's ``release.py`` (its ``__version__``) as text; ``"unknown"`` if absent.
+
+    Found without importing SymPy or ``importlib.metadata`` (30-50 ms of a warm process).
+    """
+    spec = importlib.util.find_spec("sympy")
+    if spec is None or not spec.submodule_search_locations:
+        return "unknown"
     try:
-        return importlib.metadata.version(dist)
-    except importlib.metadata.PackageNotFoundError:
+        path = Path(next(iter(spec.submodule_search_locations))) / "release.py"
+        return path.read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError):
         return "unknown"
 
 
@@ -83,7 +92,7 @@ def cache_key(n_links: int) -> str:
         "format": _FORMAT,
         "cobot_design": __version__,
         "casadi": casadi_version(),
-        "sympy": _version("sympy"),
+        "sympy": _sympy_version(),
     }
     h.update(json.dumps(head, sort_keys=True).encode())
     for rel in KEY_SOURCES:
