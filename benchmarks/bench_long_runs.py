@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 
@@ -65,6 +66,7 @@ def main() -> None:
         for base in ("30 s first", "30 s again"):
             print(f"  {args.long:g} s / {base}: {med['long'] / med[base]:.2f}")
         record["modes"][mode] = {"ns_per_sample": med, "samples": rows}
+    print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if args.json:
         atomic_write_text(args.json, json.dumps(record, indent=2))
 

@@ -1,11 +1,13 @@
 """Memory of batches and long runs: metrics accumulated in the loop vs full logs.
 
-Usage: ``python benchmarks/bench_memory.py [--runs 256] [--t-f 30] [--long 3600] [--repeat 3]``
+Usage: ``python benchmarks/bench_memory.py [--runs 256] [--t-f 30] [--long 3600] [--repeat 3]
+[--ideal-sensing]``
 
 Measures, in one process, the peak memory that numpy allocates (``tracemalloc``, which
 numpy reports to; deterministic, unlike RSS on a busy machine) during:
 
-1. a batch of ``--runs`` runs of ``--t-f`` s (circle, velocity-ratio, leader, 1 kHz),
+1. a batch of ``--runs`` runs of ``--t-f`` s (circle, velocity-ratio, leader, 1 kHz;
+   the default sensing, the prototype's encoder, or with ``--ideal-sensing`` ideal),
    keeping full logs (``log_every=1``: the baseline, as every run kept before the
    figures of merit were accumulated in the compiled loop) and metrics only
    (``log_every`` = the run's length: one logged sample per run);
@@ -41,7 +43,7 @@ import tracemalloc
 
 import numpy as np
 
-from cobot_design.simulation import prepare, simulate, simulate_batch
+from cobot_design.simulation import Sensors, prepare, simulate, simulate_batch
 from cobot_design.simulation._run_cache import REFS as _REFS
 
 
@@ -76,11 +78,20 @@ def main() -> None:
     ap.add_argument("--t-f", type=float, default=30.0)
     ap.add_argument("--long", type=float, default=3600.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--ideal-sensing",
+        action="store_true",
+        help="ideal sensing (14 stored values per sample) instead of the default "
+        "prototype encoder and filter (18)",
+    )
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     base = np.array([0.0752, 0.0862, 0.0050, 0.0050])
     gains = [base * rng.uniform(0.8, 1.25, 4) for _ in range(args.runs)]
-    kw = {"t_f": args.t_f}
+    kw: dict = {"t_f": args.t_f}
+    if args.ideal_sensing:
+        kw["sensors"] = Sensors.ideal()
+    print(f"sensing: {'ideal' if args.ideal_sensing else 'default (the prototype encoder)'}")
     prep = prepare("circle", "velocity-ratio", **kw)  # build and compile outside the timing
     simulate("circle", "velocity-ratio", "leader", **kw)
     every = prep.n_samples

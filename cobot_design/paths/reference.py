@@ -442,7 +442,7 @@ class JointPath:
         rate = self.curve.rate * pace
         s = self.curve.s0 + rate * t
         cX, cdX, cq, cdq = (columns[k] for k in ("X_d", "dX_d", "q_d", "dq_d"))
-        if self.curve.closed and type(self) is JointPath:  # not a chain's subclass
+        if self.curve.closed and type(self) is JointPath and t.size:  # not a chain's
             u, loops = self._fold(s)
             x, y, dx, dy = self._points(u).T
             L1, L2 = link_lengths(self.params)

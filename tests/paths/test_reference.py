@@ -422,3 +422,4 @@ def test_time_indexed_rows_are_time_indexeds_bits(name, pace):
             got = out[:, c : c + want[key].shape[1]]
             assert np.array_equal(got.view(np.int64), want[key].view(np.int64)), key
         assert np.isnan(out[:, 0]).all() and np.isnan(out[:, -1]).all()  # others untouched
+    jp.time_indexed_rows(np.zeros(0), np.zeros((0, width)), cols, pace)  # no rows: none
