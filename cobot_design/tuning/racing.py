@@ -23,7 +23,14 @@ The method (``tune(problem, "racing", ...)``):
    design variables, :func:`~cobot_design.tuning.variables.to_unit`) raced;
 3. CMA-ES (the ``cma`` package, ask-tell, bounds ``[0, 1]``) from the incumbent, every
    generation raced; a raced-out candidate is told its lower bound (it is worse than
-   the incumbent, which is what the ranking needs). A restart follows when the step
+   the incumbent, which is what the ranking needs). The first step is ``sigma0``, or
+   ``sigma0 / 4`` (the local restarts' step) when no space-filling candidate beat the
+   start: the sample of the whole cube found nothing better, so the search begins in
+   the start's neighbourhood (on the shipped example, whose start is within 1 % of the
+   best design any method finds, the quarter-range step gave 18.88 at 1000 runs, its
+   quarter 18.73, NGOpt's COBYLA steps from the start 18.76, 5 seeds; on the
+   path-diverse stand-in, whose start every space-filling sample beats, nothing
+   changes; ``docs/tuning.md``). A restart follows when the step
    size falls below ``1e-3`` of the unit range or the incumbent did not improve for
    ``10 + 30 d / lambda`` generations: a uniformly drawn mean with the population
    doubled (IPOP) while the budget left is at least twice what the first CMA-ES run
@@ -55,7 +62,8 @@ Options: ``popsize`` (CMA-ES population, default ``4 + floor(3 ln d)``), ``sigma
 libraries start with: with the recommended law's forward start the path-diverse
 stand-in's optimum lies far from the start and from the space-filling candidates, and
 a step of 0.1 left CMA-ES in local optima, training objective 3.60 at 1000 runs and
-3.37 at 3000 against 2.76 and 2.57 with 0.25, 5 seeds, ``docs/tuning.md``),
+3.37 at 3000 against 2.76 and 2.57 with 0.25, 5 seeds, ``docs/tuning.md``; a quarter
+of it when the start beat the space-filling candidates, above),
 ``n_init`` (space-filling candidates, default ``min(10 d, budget // (2 n))``: at most
 half the budget in full evaluations; a floor of ``2 popsize`` spent all of 300 runs on
 36 scenarios before CMA-ES began), ``race`` (default ``True``; ``False`` simulates
@@ -501,10 +509,15 @@ def racing_method(
         rng = np.random.default_rng([seed, 1])
         variables = problem.variables
         run.generation(problem.x0[None, :])
+        fun_start = run.best_fun
         if opts["n_init"] and run.left >= n:
             run.generation(from_unit(variables, _latin(rng, opts["n_init"], d)))
         lam, n_es, n_local, local = opts["popsize"], 0, 0, False
         u_start, sigma = np.clip(to_unit(variables, run.best_x), 0.0, 1.0), opts["sigma0"]
+        if opts["n_init"] and not run.best_fun < fun_start:
+            # the start beat every space-filling candidate: search its neighbourhood
+            # first, with the local restarts' step (module notes)
+            sigma = opts["sigma0"] / 4
         spent = 0  # simulations of the first CMA-ES run
         while run.left >= n:
             es = cma_in_unit_cube(u_start.tolist(), sigma, rng, lam)

@@ -199,3 +199,29 @@ def test_the_first_cma_step_is_a_quarter_of_the_range(problem):
     assert np.allclose(default, first_cma_generation({"sigma0": 0.25}), rtol=0, atol=1e-12)
     narrow = first_cma_generation({"sigma0": 0.1})
     assert default.std(axis=0).mean() > 1.5 * narrow.std(axis=0).mean()
+
+
+def test_a_start_better_than_the_space_filling_candidates_gets_the_local_step(problem):
+    # when no space-filling candidate beats the start, CMA-ES begins around it with the
+    # local restarts' step, sigma0 / 4 (module notes); otherwise with sigma0
+    def first_cma(prob):
+        state: dict = {}
+        hist: list = []
+        tune(prob, "racing", budget=60, seed=2, state=state, callback=hist.append)
+        X = to_unit(prob.variables, np.array(state["iterations"][2]["calls"][0]["X"]))
+        return [h["best_fun"] for h in hist[:2]], X
+
+    best, X_wide = first_cma(problem)
+    assert best[1] < best[0]  # a space-filling candidate beats the paper's gains
+    good = tune(problem, "racing", budget=120, seed=4).x  # a start none of them beats
+    better = TuningProblem(
+        "velocity-ratio",
+        gain_variables(NAMES, good.tolist(), BOUNDS),
+        problem.train,
+        requirements=problem.requirements,
+    )
+    best, X_local = first_cma(better)
+    assert best[1] == best[0]
+    # the same seed draws the same normal samples, so the spread follows the step
+    ratio = X_local.std(axis=0).mean() / X_wide.std(axis=0).mean()
+    assert ratio < 0.4, ratio
