@@ -348,8 +348,8 @@ def print_table(rows: list[dict[str, Any]]) -> None:
             best = min(libs, key=lambda r: r["train_mean"])
             ratio = at["racing"]["train_mean"] / best["train_mean"]
             print(
-                f"{prob}, {budget} runs: racing {at['racing']['train_mean']:.3g}, best library "
-                f"{best['method']} {best['train_mean']:.3g} (racing / best = {ratio:.2f})"
+                f"{prob}, {budget} runs: racing {at['racing']['train_mean']:.4g}, best library "
+                f"{best['method']} {best['train_mean']:.4g} (racing / best = {ratio:.4f})"
             )
 
 
