@@ -26,9 +26,9 @@ The method (``tune(problem, "racing", ...)``):
    the incumbent, which is what the ranking needs). The first step is ``sigma0``, or
    ``sigma0 / 4`` (the local restarts' step) when no space-filling candidate beat the
    start: the sample of the whole cube found nothing better, so the search begins in
-   the start's neighbourhood (on the shipped example, whose start is within 1 % of the
-   best design any method finds, the quarter-range step gave 18.88 at 1000 runs, its
-   quarter 18.73, NGOpt's COBYLA steps from the start 18.76, 5 seeds; on the
+   the start's neighbourhood (on the shipped example, whose start is within 2 % of
+   nearly every design any method finds, the quarter-range step gave 18.88 at 1000
+   runs, its quarter 18.73, NGOpt's COBYLA steps from the start 18.76, 5 seeds; on the
    path-diverse stand-in, whose start every space-filling sample beats, nothing
    changes; ``docs/tuning.md``). A restart follows when the step
    size falls below ``1e-3`` of the unit range or the incumbent did not improve for
