@@ -118,7 +118,7 @@ def test_stability_of_a_three_link_chain(tmp_path, capsys):
     assert lin.t.size == 3 and np.all(np.isfinite(lin.growth_rate))
     assert "wrote" in capsys.readouterr().out
     assert main([*args[:1], "--links", "1", *args[3:]]) == 2  # (--links 1)
-    assert "--links must be at least 2, got 1" in capsys.readouterr().err
+    assert "argument --links: must be 2 to 8 links" in capsys.readouterr().err
 
 
 def test_stability_from_a_settings_file_equals_its_preset(tmp_path, capsys):
