@@ -114,21 +114,10 @@ def run_inputs(
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else checked_vector("q0", q0, model.n_links, "rad")
     dq_init = prep.dq0 if dq0 is None else checked_vector("dq0", dq0, model.n_links, "rad/s")
-    res = prep.sensors.resolution
-    Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
-    c = sim.c.pack(
-        p=model.p,
-        gains=g_vec,
-        human=human.vector(),
-        T_s=prep.T_s,
-        resolution=res,
-        Ad=Ad.ravel(order="F"),
-        Bd=Bd,
-        Cd=Cd,
-        w_max=prep.motor.speed_limit,
-        a_max=prep.motor.accel_limit,
-        **sim.path_constants(prep.curve, prep.jp),
-    )
+    # the constants but the gains and the human's are those of prep: packed once
+    c = prep.shared("constants", lambda: fixed_constants(prep)).copy()
+    c[sim.c.slices["gains"]] = g_vec
+    c[sim.c.slices["human"]] = human.vector()
     if q0 is None and dq0 is None:  # the default start: the same for every run of prep
         start = prep.shared("start", lambda: start_state(prep, q_init, dq_init, c))
     else:
@@ -142,6 +131,29 @@ def run_inputs(
             seq = seq.copy()
             seq[:, sim.seq["noise"]] = human.noise(seq.shape[0])
     return z0.copy(), c, seq, g_vec, human, q_init, dq_init, s_h0, X0
+
+
+def fixed_constants(prep: PreparedRun) -> np.ndarray:
+    """The loop's constants of ``prep`` with zero gains and human parameters (read-only).
+
+    The robot, timing, sensing, motor and path constants are the same for every run
+    of ``prep``; :func:`run_inputs` fills in each run's gains and human.
+    """
+    sim = prep.sim
+    Ad, Bd, Cd = prep.sensors.discrete_filter(prep.T_s)
+    c = sim.c.pack(
+        p=prep.model.p,
+        T_s=prep.T_s,
+        resolution=prep.sensors.resolution,
+        Ad=Ad.ravel(order="F"),
+        Bd=Bd,
+        Cd=Cd,
+        w_max=prep.motor.speed_limit,
+        a_max=prep.motor.accel_limit,
+        **sim.path_constants(prep.curve, prep.jp),
+    )
+    c.setflags(write=False)
+    return c
 
 
 def start_state(

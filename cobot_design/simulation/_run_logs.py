@@ -289,3 +289,39 @@ def result_metadata(
         "build_time_s": prep.sim.build_time,
         **prep.settings,
     }
+
+
+def run_settings_dict(
+    prep: PreparedRun, human: HumanModel, log_every: int, progress: bool
+) -> dict[str, Any]:
+    """``metadata["run_settings"]``: ``prep``'s settings with this run's human and logging.
+
+    The same for every run of ``prep`` with the same human and logging (a
+    ``RunSettings.with_(...).to_dict()`` costs ~20 us, a tenth of the overhead around
+    a 30 s run's loop), so the last one is kept per ``prep`` and each result gets a
+    fresh copy of it. Kept only for a hashable human (a value: a frozen model whose
+    fields are values); the key and its dictionary are swapped in as one tuple, so
+    threads of a batch never see one's key with another's dictionary.
+    """
+    key = (human, log_every, progress)
+    try:
+        hash(key)
+    except TypeError:  # a human that is not a value: describe it anew
+        key = None
+    memo = prep.shared("run_settings", lambda: [None])
+    got = memo[0]
+    if key is not None and got is not None and got[0] == key:
+        return plain_copy(got[1])
+    out = prep.run_settings.with_(human=human, log_every=log_every, progress=progress).to_dict()
+    if key is not None:
+        memo[0] = (key, plain_copy(out))
+    return out
+
+
+def plain_copy(data: Any) -> Any:
+    """A copy of plain data (dicts and lists copied, other values shared as they are)."""
+    if type(data) is dict:
+        return {k: plain_copy(v) for k, v in data.items()}
+    if type(data) is list:
+        return [plain_copy(v) for v in data]
+    return data

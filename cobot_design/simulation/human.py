@@ -297,9 +297,16 @@ class HumanModel(ABC):
             The law's parameters (:meth:`law_params`, in declaration order, vectors
             flattened), then ``pace`` (-) and ``noise_std`` (N).
         """
-        parts = [np.atleast_1d(getattr(self, f.name)) for f in self.law_params()]
-        parts += [np.atleast_1d(getattr(self, name)) for name in _COMMON]
-        return np.concatenate(parts).astype(float)
+        # the fields are frozen and validated to floats and tuples of them in
+        # __post_init__, so the vector is made once per instance (a copy is returned)
+        vec = self.__dict__.get("_vector")
+        if vec is None:
+            parts = [np.atleast_1d(getattr(self, f.name)) for f in self.law_params()]
+            parts += [np.atleast_1d(getattr(self, name)) for name in _COMMON]
+            vec = np.concatenate(parts).astype(float)
+            vec.setflags(write=False)
+            object.__setattr__(self, "_vector", vec)
+        return vec.copy()
 
     def noise(self, n_steps: int) -> np.ndarray:
         """Per-sample force noise, held over each sample.
@@ -364,10 +371,27 @@ class HumanModel(ABC):
             parameters as tuples), JSON-serialisable; :func:`human_from_description`
             reads it back.
         """
-        return {"law": self.law, **asdict(self)}
+        # made once per instance (every result's metadata describes its human) when every
+        # value is immutable, so a shallow copy is a fresh, independent description; a
+        # subclass field holding a mutable value is described anew at every call
+        got = self.__dict__.get("_description")
+        if got is not None:
+            return dict(got)
+        out = {"law": self.law, **asdict(self)}
+        if all(_immutable(v) for v in out.values()):
+            object.__setattr__(self, "_description", dict(out))
+        return out
 
 
 _COMMON = ("pace", "noise_std")  # parameters every law has, packed last
+
+
+def _immutable(value: Any) -> bool:
+    """Whether a described value is a scalar or a (nested) tuple of scalars."""
+    if isinstance(value, tuple):
+        return all(_immutable(v) for v in value)
+    return value is None or isinstance(value, (str, bool, int, float, np.number))
+
 
 #: The force laws by name (filled as :class:`HumanModel` subclasses are defined).
 HUMAN_LAWS: dict[str, type[HumanModel]] = {}

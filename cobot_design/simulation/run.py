@@ -58,7 +58,7 @@ from ._preparation import Start, prepare, resolve_settings, task_duration
 from ._prepared import PreparedRun
 from ._run_cache import LOCK, resolve_path
 from ._run_inputs import run_inputs, streamed
-from ._run_logs import end_targets, make_result, stored_of
+from ._run_logs import end_targets, make_result, run_settings_dict, stored_of
 from .human import HumanModel, get_human
 from .loop import Backend, ReferenceMode, Simulator, cache_generation
 from .motor import Motor
@@ -79,8 +79,22 @@ __all__ = [
 
 
 def _check_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) -> None:
-    """Refuse a run or batch of ``prep`` beyond the memory limit (:mod:`.budget`)."""
-    budget.check_run(
+    """Refuse a run or batch of ``prep`` beyond the memory limit (:mod:`.budget`).
+
+    A single full-log run's estimate is the same at every call with ``prep``: it is
+    kept, and only the limit (an environment variable) is read again, the full check
+    (its message) run when the estimate exceeds it.
+    """
+    if (n_runs, workers, log_every) == (1, 1, 1):
+        need = prep.shared("memory_one_run", lambda: _checked_budget(prep, 1, 1, 1))
+        if need <= budget.max_memory():
+            return
+    _checked_budget(prep, n_runs, workers, log_every)
+
+
+def _checked_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int) -> int:
+    """:func:`.budget.check_run` of ``prep``: the estimate, bytes, if within the limit."""
+    return budget.check_run(
         prep.n_samples,
         prep.log_width,
         prep.sim.seq.size,
@@ -171,9 +185,7 @@ def _run_one(
         reused=out is not None,
     )
     # the settings object of this run (its human, its logging), for settings_of(result)
-    result.metadata["run_settings"] = prep.run_settings.with_(
-        human=human, log_every=log_every, progress=bool(progress)
-    ).to_dict()
+    result.metadata["run_settings"] = run_settings_dict(prep, human, log_every, bool(progress))
     return result
 
 

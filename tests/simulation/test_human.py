@@ -173,6 +173,19 @@ def test_description_round_trips_and_bad_overrides_are_named():
         Human(bias=(1.0,))
 
 
+def test_a_description_and_a_vector_are_fresh_copies_each_call():
+    # both are made once per (frozen) instance: a caller changing one never changes the next
+    h = get_human("leader")
+    h.describe(), h.vector()  # the first call makes what the next ones copy
+    d = h.describe()
+    d["pace"], d["bias"] = 99.0, None
+    assert h.describe() == {"law": h.law, **{k: getattr(h, k) for k in h.__dataclass_fields__}}
+    v = h.vector()
+    v[:] = -1.0
+    assert h.vector().tolist() == Human().vector().tolist() != v.tolist()
+    assert h.with_(pace=1.5).describe()["pace"] == 1.5 and h.describe()["pace"] == h.pace
+
+
 def test_registered_model_of_a_new_law_runs_and_refuses_a_mismatched_loop(monkeypatch):
     from dataclasses import dataclass
     from typing import ClassVar

@@ -8,7 +8,7 @@ import pytest
 
 import cobot_design as cd
 from cobot_design.paths.curves import parametric_curve
-from cobot_design.simulation import SimulationResult, simulate, simulate_batch
+from cobot_design.simulation import SimulationResult, get_human, simulate, simulate_batch
 
 
 def test_defaults_run_the_circle_with_the_paper_pose():
@@ -416,6 +416,24 @@ def test_simulate_reuses_its_preparation_and_keeps_every_check(monkeypatch):
     finally:
         CONTROLLERS.pop("test-cached-name", None)
     assert calls == [0.25, 0.3, 0.25, 0.25, 0.25]
+
+
+def test_repeated_runs_record_their_own_metadata_not_a_shared_one():
+    # the run settings' and the human's descriptions are kept per preparation: each
+    # result gets its own copy, and a change of human or logging is recorded
+    simulate("circle", "hold-ratio", "leader", t_f=0.5)  # the first run makes them
+    a = simulate("circle", "hold-ratio", "leader", t_f=0.5)
+    a.metadata["run_settings"]["timing"]["t_f"] = 99.0
+    a.metadata["run_settings"]["human"]["bias"].append(7.0)
+    a.metadata["human"]["pace"] = 99.0
+    b = simulate("circle", "hold-ratio", "leader", t_f=0.5)
+    assert b.metadata["run_settings"]["timing"]["t_f"] == 0.5
+    assert b.metadata["run_settings"]["human"]["bias"] == [0.0, 0.0]
+    assert b.metadata["human"]["pace"] == 1.0
+    c = simulate("circle", "hold-ratio", "leader", t_f=0.5, log_every=5)
+    d = simulate("circle", "hold-ratio", get_human("leader", pace=1.2), t_f=0.5)
+    assert c.metadata["run_settings"]["logging"]["log_every"] == 5
+    assert d.metadata["run_settings"]["human"]["pace"] == 1.2 == d.metadata["human"]["pace"]
 
 
 def test_a_missing_waypoint_file_is_named_as_missing(tmp_path):
