@@ -49,14 +49,16 @@ def stored_columns(
     or velocities where they are the true ones (``q_meas`` is ``q`` without
     quantisation, ``dq_meas`` is ``dq`` with ``velocity="ideal"``: the same SX
     expressions in :meth:`Sensors.measure`, so the same numbers); ``aliases`` maps
-    each of those to the signal it equals.
+    each of those to the signal it equals. An encoder's angles are not stored either:
+    they are ``q`` quantised (:func:`quantised`, made on first read).
     """
     aliases = {}
     if sensors.resolution == 0:
         aliases["q_meas"] = "q"
     if sensors.velocity == "ideal":
         aliases["dq_meas"] = "dq"
-    names = [k for k in y.slices if k not in NOT_STORED and k not in aliases]
+    derived = {"q_meas"} if sensors.resolution > 0 else set()
+    names = [k for k in y.slices if k not in NOT_STORED and k not in aliases and k not in derived]
     cols = np.concatenate([np.arange(y[k].start, y[k].stop) for k in names]).astype(np.int64)
     layout, at = {}, 0
     for k in names:
@@ -155,6 +157,7 @@ def logged_arrays(
     p, (A, S) = prep.model.p, prep.gear
     w_max = prep.motor.speed_limit
     fns = prep.model.functions
+    res = prep.sensors.resolution
 
     def det_J() -> np.ndarray:  # as the loop's log (Simulator._log)
         if "jacobian_det" in fns:
@@ -165,7 +168,7 @@ def logged_arrays(
         "t": t,
         "q": q,
         "dq": dq,
-        "q_meas": col["q_meas"],
+        "q_meas": col["q_meas"] if "q_meas" in col else (lambda: quantised(q, res)),
         "dq_meas": col["dq_meas"],
         "w_s": w_s,
         "w_s_cmd": w_cmd,
@@ -183,13 +186,24 @@ def logged_arrays(
         "path_error": col["path_error"][:, 0],
         "progress": col["s_h"][:, 0],
         "s_ref": s_r,
-        "speed_saturated": (flags & 1).astype(bool),
-        "accel_limited": (flags & 2).astype(bool),
+        # the loop's flag bytes (bit 0 speed, bit 1 acceleration), made on first read
+        "speed_saturated": lambda: (flags & 1).astype(bool),
+        "accel_limited": lambda: (flags & 2).astype(bool),
         "energy": col["E"],
         "kinetic_energy": lambda: sim.kinetic_energy(q, dq, p),
     }
     assert set(arrays) == set(ARRAY_FIELDS)
     return arrays
+
+
+def quantised(q: np.ndarray, resolution: float) -> np.ndarray:
+    """The encoder's angles, rad: ``q`` rounded to ``resolution`` (rad, > 0), bit for bit.
+
+    :meth:`Sensors.quantise <.sensors.Sensors.quantise>`, ``r floor(q / r + 1/2)``, in
+    the loop's order of operations (a division, an addition, the floor, a product: each
+    correctly rounded in IEEE arithmetic, so the loop's logged values exactly).
+    """
+    return resolution * np.floor(q / resolution + 0.5)
 
 
 def gear_residual(A: np.ndarray, S: np.ndarray, dq: np.ndarray, w_s: np.ndarray) -> np.ndarray:

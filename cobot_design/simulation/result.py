@@ -73,10 +73,23 @@ _OWNED = threading.local()
 
 #: Arrays that follow from the others (the end-effector position and ``det J`` from
 #: ``q``, the gear residual from ``dq`` and ``w_s``, the kinetic energy from ``q`` and
-#: ``dq``, the applied command from ``w_s_cmd``): a result may be given each as a
-#: zero-argument function, called on first read, so a run whose caller never reads
-#: them pays neither their memory nor their time.
-_DERIVED_FIELDS = ("w_s_applied", "X", "gear_residual", "det_J", "kinetic_energy")
+#: ``dq``, the applied command from ``w_s_cmd``, an encoder's angles from ``q``, the
+#: motor-limit flags from the loop's flag bytes): a result may be given each as a
+#: zero-argument function, called on first read, so a run whose caller never reads them
+#: pays neither their memory nor their time.
+_DERIVED_FIELDS = (
+    "q_meas",
+    "w_s_applied",
+    "X",
+    "gear_residual",
+    "det_J",
+    "speed_saturated",
+    "accel_limited",
+    "kinetic_energy",
+)
+
+#: The derived arrays of booleans (the others are float).
+_BOOL_FIELDS = frozenset({"speed_saturated", "accel_limited"})
 
 
 class _Pending:
@@ -106,7 +119,8 @@ class _Derived:
         value = obj.__dict__[self.name]
         if isinstance(value, _Pending):
             made = value.make()  # numpy 1.26 has no copy=None: asarray copies only if needed
-            arr = np.array(made, dtype=float) if value.copy else np.asarray(made, dtype=float)
+            dtype = bool if self.name in _BOOL_FIELDS else float
+            arr = np.array(made, dtype=dtype) if value.copy else np.asarray(made, dtype=dtype)
             arr.setflags(write=False)
             obj.__dict__[self.name] = value = arr
         return value
@@ -186,7 +200,10 @@ class SimulationResult:
     t: np.ndarray
     q: np.ndarray
     dq: np.ndarray
-    q_meas: np.ndarray
+    if TYPE_CHECKING:  # made on first read (_Derived): required for the type checker
+        q_meas: np.ndarray
+    else:
+        q_meas: np.ndarray = _Derived()
     dq_meas: np.ndarray
     w_s: np.ndarray
     w_s_cmd: np.ndarray
@@ -215,8 +232,12 @@ class SimulationResult:
     path_error: np.ndarray
     progress: np.ndarray
     s_ref: np.ndarray
-    speed_saturated: np.ndarray
-    accel_limited: np.ndarray
+    if TYPE_CHECKING:  # made on first read (_Derived): required for the type checker
+        speed_saturated: np.ndarray
+        accel_limited: np.ndarray
+    else:
+        speed_saturated: np.ndarray = _Derived()
+        accel_limited: np.ndarray = _Derived()
     energy: np.ndarray
     if TYPE_CHECKING:  # made on first read (_Derived): required for the type checker
         kinetic_energy: np.ndarray

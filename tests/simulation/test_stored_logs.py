@@ -79,6 +79,19 @@ def test_a_full_log_stores_fewer_values_than_the_loop_logs():
     assert prep.sim.y.size == 25
 
 
+def test_an_encoders_angles_are_made_from_q_on_first_read():
+    # the prototype's encoder: q_meas is q quantised, not a stored column (16 of 18
+    # before); its values are the loop's (test_every_array_equals_the_loops_full_log)
+    r = simulate("circle", "velocity-ratio", "leader", t_f=1.0, settings="prototype")
+    assert r.q.base.shape == (r.t.size, 16)
+    assert "q_meas" in r.__dict__ and not isinstance(r.__dict__["q_meas"], np.ndarray)
+    res = r.metadata["sensors"]["counts_per_rev"]
+    step = 2 * np.pi / res
+    assert not r.q_meas.flags.writeable and not np.shares_memory(r.q_meas, r.q)
+    np.testing.assert_array_equal(r.q_meas, step * np.floor(r.q / step + 0.5))
+    assert 0 < np.abs(r.q_meas - r.q).max() <= step / 2
+
+
 def test_derived_arrays_are_read_only_and_survive_pickling():
     r = simulate("circle", "velocity-ratio", "leader", t_f=0.5)
     back = pickle.loads(pickle.dumps(r))
