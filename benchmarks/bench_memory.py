@@ -82,7 +82,7 @@ def main() -> None:
         "--ideal-sensing",
         action="store_true",
         help="ideal sensing (14 stored values per sample) instead of the default "
-        "prototype encoder and filter (18)",
+        "prototype encoder and filter (16: its quantised angles are made on first read)",
     )
     args = ap.parse_args()
     rng = np.random.default_rng(0)

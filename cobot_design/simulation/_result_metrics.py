@@ -136,13 +136,13 @@ def metrics_from_accumulator(
         return {"end_reached": False, "progress": 0.0}
     done = bool(acc["done"])
     return {
-        "rms_path_error_mm": float(1e3 * np.sqrt(acc["sum_e2"] / n)),
+        "rms_path_error_mm": float(1e3 * math.sqrt(acc["sum_e2"] / n)),
         "max_path_error_mm": float(1e3 * acc["max_e"]),
         "progress": float((acc["max_prog"] - s_start) / s_span),
         "end_reached": done,
         "end_reached_time_s": float(int(acc["k_done"]) * T_s) if done else None,
         "peak_motor_speed_rad_s": float(acc["max_w"]),
-        "rms_motor_speed_rad_s": float(np.sqrt(acc["sum_w2"] / (n * n_gears))),
+        "rms_motor_speed_rad_s": float(math.sqrt(acc["sum_w2"] / (n * n_gears))),
         "peak_motor_command_rad_s": float(acc["max_wcmd"]),
         "max_gear_residual": float(acc["max_res"]),
         "min_abs_det_J": float(acc["min_det"]),

@@ -279,29 +279,57 @@ def result_metadata(
     X0: np.ndarray,
     log_every: int,
 ) -> dict[str, Any]:
-    """What the run was: path, controller and gains, robot, models, start, settings."""
+    """What the run was: path, controller and gains, robot, models, start, settings.
+
+    What is the same for every run of ``prep`` (:func:`fixed_metadata`) is described
+    once and copied into each result (:func:`plain_copy`), as is the start's distance
+    from the path for the default start (the one ``X0`` of ``prep``'s runs).
+    """
+    fixed = plain_copy(prep.shared("metadata", lambda: fixed_metadata(prep)))
+    memo = prep.shared("start_mismatch", lambda: [None])
+    got = memo[0]
+    if got is not None and got[0] is X0:
+        mismatch = got[1]
+    else:
+        mismatch = float(np.linalg.norm(X0 - curve_ends(prep.curve)[0]))
+        memo[0] = (X0, mismatch)  # holds X0, so its id is not reused while kept
+    return {
+        "path": fixed["path"],
+        "controller": fixed["controller"],
+        "gain_names": fixed["gain_names"],
+        "gains": g_vec.tolist(),
+        "human": human.describe(),
+        "params": fixed["params"],
+        "sensors": fixed["sensors"],
+        "motor": fixed["motor"],
+        "q0": np.asarray(q_init).tolist(),
+        "dq0": np.asarray(dq_init).tolist(),
+        "start_used": fixed["start_used"],
+        "start_mismatch_m": mismatch,
+        "progress_start": s_h0,
+        "backend": run.backend,
+        "log_every": log_every,
+        "wall_time_s": run.wall_time,
+        "build_time_s": fixed["build_time_s"],
+        **fixed["settings"],
+    }
+
+
+def fixed_metadata(prep: PreparedRun) -> dict[str, Any]:
+    """The entries of :func:`result_metadata` that every run of ``prep`` shares."""
     return {
         "path": prep.curve.name,
         "controller": prep.controller.name,
         "gain_names": list(prep.controller.gain_names),
-        "gains": g_vec.tolist(),
-        "human": human.describe(),
         "params": {
             "type": type(prep.model.params).__name__,
             "values": prep.model.params.symbol_values(),
         },
         "sensors": prep.sensors.describe(),
         "motor": prep.motor.describe(),
-        "q0": np.asarray(q_init).tolist(),
-        "dq0": np.asarray(dq_init).tolist(),
         "start_used": prep.start_used,
-        "start_mismatch_m": float(np.linalg.norm(X0 - curve_ends(prep.curve)[0])),
-        "progress_start": s_h0,
-        "backend": run.backend,
-        "log_every": log_every,
-        "wall_time_s": run.wall_time,
         "build_time_s": prep.sim.build_time,
-        **prep.settings,
+        "settings": dict(prep.settings),
     }
 
 

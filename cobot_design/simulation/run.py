@@ -59,12 +59,12 @@ from ._prepared import PreparedRun
 from ._run_cache import LOCK, resolve_path
 from ._run_inputs import run_inputs, streamed
 from ._run_logs import end_targets, make_result, run_settings_dict, stored_of
-from .human import HumanModel, get_human
+from .human import HUMANS, HumanModel, get_human
 from .loop import Backend, ReferenceMode, Simulator, cache_generation
 from .motor import Motor
 from .result import SimulationResult
 from .sensors import Sensors
-from .settings import FLAT_NAMES, RunSettings
+from .settings import DEFAULT_PRESET, FLAT_NAMES, PRESETS, RunSettings
 
 __all__ = [
     "simulate",
@@ -356,26 +356,24 @@ def simulate(
     >>> r.status, float(r.t[-1])
     ('ok', 1.0)
     """
-    run = resolve_settings(
-        settings,
-        start=start,
-        t_f=t_f,
-        T_s=T_s,
-        substeps=substeps,
-        motor=motor,
-        sensors=sensors,
-        reference=reference,
-        elbow=elbow,
-        through_boundary=through_boundary,
-        max_joint_speed=max_joint_speed,
-        end_tol=end_tol,
-        backend=backend,
-        progress=progress,
-        redundancy=redundancy,
-        log_every=log_every,
-        human=human,  # its law is part of the loop's structure
-    )
-    run = task_duration(path, run, [run.human if human is None else human])
+    overrides = {
+        "start": start,
+        "t_f": t_f,
+        "T_s": T_s,
+        "substeps": substeps,
+        "motor": motor,
+        "sensors": sensors,
+        "reference": reference,
+        "elbow": elbow,
+        "through_boundary": through_boundary,
+        "max_joint_speed": max_joint_speed,
+        "end_tol": end_tol,
+        "backend": backend,
+        "progress": progress,
+        "redundancy": redundancy,
+        "log_every": log_every,
+    }
+    run = _resolved(path, human, settings, overrides)
     prep = _prepared(path, controller, run, params, q0, dq0, motor, sensors)
     log_every = run.logging.log_every
     if log_every > 1:
@@ -385,6 +383,62 @@ def simulate(
 
 _PREPARED: OrderedDict[tuple, PreparedRun] = OrderedDict()
 _PREPARED_SIZE = 8
+
+# the last call's (key, value) of _resolved and _prepared: a repeated call finds its
+# settings and preparation by comparing a tuple (element identity first) instead of
+# resolving them again and hashing the settings for _PREPARED; swapped as one tuple
+_LAST_RESOLVED: list[Any] = [None]
+_LAST_PREPARED: list[Any] = [None]
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    """Whether two keys are equal (``False`` where comparing them fails)."""
+    try:
+        return bool(a == b)
+    except (TypeError, ValueError):  # e.g. an array compared element-wise
+        return False
+
+
+def _resolved(path: Any, human: Any, settings: Any, overrides: dict[str, Any]) -> RunSettings:
+    """:func:`resolve_settings` and :func:`task_duration` of a :func:`simulate` call.
+
+    The last call's settings are reused when the same values come again (each with its
+    type, so ``1`` is not ``1.0``), for a registered path's name, no sensors or motor
+    object or name (their registries are not keyed), and the registry entries the
+    names resolve to (the preset, the human, the path) unchanged; anything unhashable
+    resolves anew. The result is a frozen value either way.
+    """
+    key = None
+    if (
+        isinstance(path, str)
+        and is_path_name(path)
+        and overrides["sensors"] is None
+        and overrides["motor"] is None
+    ):
+        name = DEFAULT_PRESET if settings is None else settings
+        key = (
+            path,
+            NAMED_PATHS.get(path),
+            type(settings),
+            settings,
+            PRESETS.get(name) if isinstance(name, str) else None,
+            type(human),
+            human,
+            HUMANS.get(human) if isinstance(human, str) else None,
+            tuple((type(v), v) for v in overrides.values()),
+        )
+        try:
+            hash(key)
+        except TypeError:
+            key = None
+    got = _LAST_RESOLVED[0]
+    if key is not None and got is not None and _same(got[0], key):
+        return got[1]
+    run = resolve_settings(settings, **overrides, human=human)  # its law: the loop's structure
+    run = task_duration(path, run, [run.human if human is None else human])
+    if key is not None:
+        _LAST_RESOLVED[0] = (key, run)
+    return run
 
 
 def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> PreparedRun:
@@ -415,6 +469,10 @@ def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> Prepare
         factories = CONTROLLERS.get(controller)
         entry = NAMED_PATHS.get(path)  # a re-registered path is a new key
         key = (path, entry, controller, factories, run, params, sensors, cache_generation())
+        got = _LAST_PREPARED[0]
+        if got is not None and _same(got[0], key):  # the last call's (a hashable key)
+            _check_budget(got[1], 1, 1, 1)  # the limit may have changed since
+            return got[1]
         try:
             hash(key)
         except TypeError:  # a setting that is not a value (e.g. an LTI filter object)
@@ -425,12 +483,14 @@ def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> Prepare
             if prep is not None:
                 _PREPARED.move_to_end(key)
         if prep is not None:
+            _LAST_PREPARED[0] = (key, prep)
             _check_budget(prep, 1, 1, 1)  # the limit may have changed since
             return prep
     prep = prepare(
         path, controller, settings=run, params=params, q0=q0, dq0=dq0, motor=motor, sensors=sensors
     )
     if key is not None:
+        _LAST_PREPARED[0] = (key, prep)
         with LOCK:
             _PREPARED[key] = prep
             if len(_PREPARED) > _PREPARED_SIZE:

@@ -436,6 +436,22 @@ def test_repeated_runs_record_their_own_metadata_not_a_shared_one():
     assert d.metadata["run_settings"]["human"]["pace"] == 1.2 == d.metadata["human"]["pace"]
 
 
+def test_a_repeated_call_sees_a_re_registered_human_and_changed_values(monkeypatch):
+    # simulate() reuses the last call's resolved settings only for the same values
+    # and the same registry entries
+    from cobot_design.simulation import HUMANS, Human, register_human
+
+    monkeypatch.setitem(HUMANS, "test-op", Human(name="test-op"))
+    a = simulate("circle", "hold-ratio", "test-op", t_f=0.5)
+    register_human(Human(name="test-op", pace=1.3), overwrite=True)
+    b = simulate("circle", "hold-ratio", "test-op", t_f=0.5)
+    assert a.metadata["human"]["pace"] == 1.0 and b.metadata["human"]["pace"] == 1.3
+    c = simulate("circle", "hold-ratio", "test-op", t_f=0.5, log_every=1)
+    d = simulate("circle", "hold-ratio", "test-op", t_f=0.5, log_every=2)
+    assert (c.t.size, d.t.size) == (501, 251)
+    assert d.metadata["run_settings"]["human"]["pace"] == 1.3
+
+
 def test_a_missing_waypoint_file_is_named_as_missing(tmp_path):
     # the refusal listed what a path may be but not that the file given does not exist
     from cobot_design.simulation.run import resolve_path
