@@ -18,7 +18,6 @@ from ._run_inputs import logged_inputs
 from .human import HumanModel
 from .loop import SimulatorRun
 from .result import (
-    ARRAY_FIELDS,
     SimulationResult,
     compute_metrics,
     metrics_from_accumulator,
@@ -192,8 +191,7 @@ def logged_arrays(
         "energy": col["E"],
         "kinetic_energy": lambda: sim.kinetic_energy(q, dq, p),
     }
-    assert set(arrays) == set(ARRAY_FIELDS)
-    return arrays
+    return arrays  # every field of ARRAY_FIELDS (SimulationResult refuses a missing one)
 
 
 def quantised(q: np.ndarray, resolution: float) -> np.ndarray:

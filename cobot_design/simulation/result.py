@@ -88,6 +88,8 @@ _DERIVED_FIELDS = (
     "kinetic_energy",
 )
 
+_DERIVED_SET = frozenset(_DERIVED_FIELDS)
+
 #: The derived arrays of booleans (the others are float).
 _BOOL_FIELDS = frozenset({"speed_saturated", "accel_limited"})
 
@@ -253,10 +255,11 @@ class SimulationResult:
         copy = not getattr(_OWNED, "active", False)
         for name in ARRAY_FIELDS:
             value = self.__dict__[name]
-            if name in _DERIVED_FIELDS and callable(value):
+            if name in _DERIVED_SET and callable(value):
                 self.__dict__[name] = _Pending(value, copy)
                 continue
-            arr = np.array(value, copy=copy)  # private and read-only
+            # private and read-only (an owned array as it is: np.array(copy=False) is it)
+            arr = value if not copy and type(value) is np.ndarray else np.array(value, copy=copy)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
