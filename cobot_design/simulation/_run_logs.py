@@ -18,7 +18,6 @@ from ._run_inputs import logged_inputs
 from .human import HumanModel
 from .loop import SimulatorRun
 from .result import (
-    ARRAY_FIELDS,
     SimulationResult,
     compute_metrics,
     metrics_from_accumulator,
@@ -49,14 +48,16 @@ def stored_columns(
     or velocities where they are the true ones (``q_meas`` is ``q`` without
     quantisation, ``dq_meas`` is ``dq`` with ``velocity="ideal"``: the same SX
     expressions in :meth:`Sensors.measure`, so the same numbers); ``aliases`` maps
-    each of those to the signal it equals.
+    each of those to the signal it equals. An encoder's angles are not stored either:
+    they are ``q`` quantised (:func:`quantised`, made on first read).
     """
     aliases = {}
     if sensors.resolution == 0:
         aliases["q_meas"] = "q"
     if sensors.velocity == "ideal":
         aliases["dq_meas"] = "dq"
-    names = [k for k in y.slices if k not in NOT_STORED and k not in aliases]
+    derived = {"q_meas"} if sensors.resolution > 0 else set()
+    names = [k for k in y.slices if k not in NOT_STORED and k not in aliases and k not in derived]
     cols = np.concatenate([np.arange(y[k].start, y[k].stop) for k in names]).astype(np.int64)
     layout, at = {}, 0
     for k in names:
@@ -155,6 +156,7 @@ def logged_arrays(
     p, (A, S) = prep.model.p, prep.gear
     w_max = prep.motor.speed_limit
     fns = prep.model.functions
+    res = prep.sensors.resolution
 
     def det_J() -> np.ndarray:  # as the loop's log (Simulator._log)
         if "jacobian_det" in fns:
@@ -165,7 +167,7 @@ def logged_arrays(
         "t": t,
         "q": q,
         "dq": dq,
-        "q_meas": col["q_meas"],
+        "q_meas": col["q_meas"] if "q_meas" in col else (lambda: quantised(q, res)),
         "dq_meas": col["dq_meas"],
         "w_s": w_s,
         "w_s_cmd": w_cmd,
@@ -183,13 +185,23 @@ def logged_arrays(
         "path_error": col["path_error"][:, 0],
         "progress": col["s_h"][:, 0],
         "s_ref": s_r,
-        "speed_saturated": (flags & 1).astype(bool),
-        "accel_limited": (flags & 2).astype(bool),
+        # the loop's flag bytes (bit 0 speed, bit 1 acceleration), made on first read
+        "speed_saturated": lambda: (flags & 1).astype(bool),
+        "accel_limited": lambda: (flags & 2).astype(bool),
         "energy": col["E"],
         "kinetic_energy": lambda: sim.kinetic_energy(q, dq, p),
     }
-    assert set(arrays) == set(ARRAY_FIELDS)
-    return arrays
+    return arrays  # every field of ARRAY_FIELDS (SimulationResult refuses a missing one)
+
+
+def quantised(q: np.ndarray, resolution: float) -> np.ndarray:
+    """The encoder's angles, rad: ``q`` rounded to ``resolution`` (rad, > 0), bit for bit.
+
+    :meth:`Sensors.quantise <.sensors.Sensors.quantise>`, ``r floor(q / r + 1/2)``, in
+    the loop's order of operations (a division, an addition, the floor, a product: each
+    correctly rounded in IEEE arithmetic, so the loop's logged values exactly).
+    """
+    return resolution * np.floor(q / resolution + 0.5)
 
 
 def gear_residual(A: np.ndarray, S: np.ndarray, dq: np.ndarray, w_s: np.ndarray) -> np.ndarray:
@@ -265,27 +277,91 @@ def result_metadata(
     X0: np.ndarray,
     log_every: int,
 ) -> dict[str, Any]:
-    """What the run was: path, controller and gains, robot, models, start, settings."""
+    """What the run was: path, controller and gains, robot, models, start, settings.
+
+    What is the same for every run of ``prep`` (:func:`fixed_metadata`) is described
+    once and copied into each result (:func:`plain_copy`), as is the start's distance
+    from the path for the default start (the one ``X0`` of ``prep``'s runs).
+    """
+    fixed = plain_copy(prep.shared("metadata", lambda: fixed_metadata(prep)))
+    memo = prep.shared("start_mismatch", lambda: [None])
+    got = memo[0]
+    if got is not None and got[0] is X0:
+        mismatch = got[1]
+    else:
+        mismatch = float(np.linalg.norm(X0 - curve_ends(prep.curve)[0]))
+        memo[0] = (X0, mismatch)  # holds X0, so its id is not reused while kept
+    return {
+        "path": fixed["path"],
+        "controller": fixed["controller"],
+        "gain_names": fixed["gain_names"],
+        "gains": g_vec.tolist(),
+        "human": human.describe(),
+        "params": fixed["params"],
+        "sensors": fixed["sensors"],
+        "motor": fixed["motor"],
+        "q0": np.asarray(q_init).tolist(),
+        "dq0": np.asarray(dq_init).tolist(),
+        "start_used": fixed["start_used"],
+        "start_mismatch_m": mismatch,
+        "progress_start": s_h0,
+        "backend": run.backend,
+        "log_every": log_every,
+        "wall_time_s": run.wall_time,
+        "build_time_s": fixed["build_time_s"],
+        **fixed["settings"],
+    }
+
+
+def fixed_metadata(prep: PreparedRun) -> dict[str, Any]:
+    """The entries of :func:`result_metadata` that every run of ``prep`` shares."""
     return {
         "path": prep.curve.name,
         "controller": prep.controller.name,
         "gain_names": list(prep.controller.gain_names),
-        "gains": g_vec.tolist(),
-        "human": human.describe(),
         "params": {
             "type": type(prep.model.params).__name__,
             "values": prep.model.params.symbol_values(),
         },
         "sensors": prep.sensors.describe(),
         "motor": prep.motor.describe(),
-        "q0": np.asarray(q_init).tolist(),
-        "dq0": np.asarray(dq_init).tolist(),
         "start_used": prep.start_used,
-        "start_mismatch_m": float(np.linalg.norm(X0 - curve_ends(prep.curve)[0])),
-        "progress_start": s_h0,
-        "backend": run.backend,
-        "log_every": log_every,
-        "wall_time_s": run.wall_time,
         "build_time_s": prep.sim.build_time,
-        **prep.settings,
+        "settings": dict(prep.settings),
     }
+
+
+def run_settings_dict(
+    prep: PreparedRun, human: HumanModel, log_every: int, progress: bool
+) -> dict[str, Any]:
+    """``metadata["run_settings"]``: ``prep``'s settings with this run's human and logging.
+
+    The same for every run of ``prep`` with the same human and logging (a
+    ``RunSettings.with_(...).to_dict()`` costs ~20 us, a tenth of the overhead around
+    a 30 s run's loop), so the last one is kept per ``prep`` and each result gets a
+    fresh copy of it. Kept only for a hashable human (a value: a frozen model whose
+    fields are values); the key and its dictionary are swapped in as one tuple, so
+    threads of a batch never see one's key with another's dictionary.
+    """
+    key = (human, log_every, progress)
+    try:
+        hash(key)
+    except TypeError:  # a human that is not a value: describe it anew
+        key = None
+    memo = prep.shared("run_settings", lambda: [None])
+    got = memo[0]
+    if key is not None and got is not None and got[0] == key:
+        return plain_copy(got[1])
+    out = prep.run_settings.with_(human=human, log_every=log_every, progress=progress).to_dict()
+    if key is not None:
+        memo[0] = (key, plain_copy(out))
+    return out
+
+
+def plain_copy(data: Any) -> Any:
+    """A copy of plain data (dicts and lists copied, other values shared as they are)."""
+    if type(data) is dict:
+        return {k: plain_copy(v) for k, v in data.items()}
+    if type(data) is list:
+        return [plain_copy(v) for v in data]
+    return data
