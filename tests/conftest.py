@@ -3,8 +3,9 @@
 The suite leaves the user's world alone: compiled loops and generated functions go to
 a cache folder of the session's own (``$COBOT_DESIGN_CACHE`` is set for the whole run,
 subprocesses and doctests included, and the folder is removed at the end), never to
-``~/.cache/cobot_design``. To keep a warm cache between runs on purpose, point
-``COBOT_DESIGN_TEST_CACHE`` at an absolute folder; it is used instead and kept.
+``~/.cache/cobot_design``; the tune checkpoints' signing key is kept there too. To keep
+a warm cache between runs on purpose, point ``COBOT_DESIGN_TEST_CACHE`` at an absolute
+folder; it is used instead and kept.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ if _KEPT:
 else:
     _SESSION_CACHE = tempfile.mkdtemp(prefix="cobot_design_test_cache_")
 os.environ["COBOT_DESIGN_CACHE"] = _SESSION_CACHE
+# the tune checkpoints' signing key too (never ~/.local/state/cobot_design)
+os.environ["COBOT_DESIGN_CHECKPOINT_KEY"] = os.path.join(_SESSION_CACHE, "checkpoint.key")
 
 
 def pytest_sessionfinish(session, exitstatus):

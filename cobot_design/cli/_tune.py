@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._io import atomic_write, atomic_write_text, read_json_file
+from ._checkpoint import load_key, sign, verify
 from ._names import TUNING_METHODS
 from ._output import OutputDir, output_lock
 from ._tune_rows import reference_candidates, row_sources
@@ -52,8 +53,9 @@ OUTPUTS = ("gains.json", "history.json", "validation.json", "convergence.png", "
 CHECKPOINT = "checkpoint.json"
 #: Largest checkpoint read by --resume, bytes (a long CMA-ES run writes a few MB).
 MAX_CHECKPOINT_BYTES = 256 << 20
-#: The checkpoint layout this version writes and reads (3: with its ``checksum``).
-CHECKPOINT_VERSION = 3
+#: The checkpoint layout this version writes and reads (3: with its ``checksum``; 4: and
+#: signed under a key outside ``--out``, :mod:`._checkpoint`).
+CHECKPOINT_VERSION = 4
 
 
 def _checksum(ck: dict[str, Any]) -> str:
@@ -61,8 +63,8 @@ def _checksum(ck: dict[str, Any]) -> str:
 
     Computed over the content as read back (sorted keys, the float text JSON round-trips
     exactly), so an edit or a damaged copy that still parses is detected on --resume. It
-    is not a signature: whoever can write the file can write a matching sum; what a
-    resumed run reports is re-simulated (:mod:`cobot_design.tuning._resume`).
+    is not a signature: whoever can write the file can write a matching sum; the
+    signature of :mod:`._checkpoint` is (its key is not in ``--out``).
     """
     body = {k: v for k, v in ck.items() if k != "checksum"}
     text = json.dumps(body, sort_keys=True, allow_nan=False, separators=(",", ":"))
@@ -162,6 +164,10 @@ def _check_out(out: Path, resume: bool) -> dict[str, Any] | None:
                 f"--resume: {ck} does not match its checksum: it was edited or damaged "
                 f"after it was written; start afresh in another folder"
             )
+        try:  # the fields as they were written (a key outside --out: _checkpoint)
+            verify(data, load_key(create=False), ck)
+        except ValueError as exc:
+            raise ValueError(f"--resume: {exc}") from None
         for s, state in data["states"].items():
             if not isinstance(state, dict):
                 raise ValueError(
@@ -337,6 +343,7 @@ def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[
         )
     out = Path(args.out)
     checkpoint = _check_out(out, args.resume)
+    load_key()  # the checkpoint's key exists (or is created) before any work
     digest = cfg.digest()
     states: dict[str, Any] = {}
     if checkpoint is not None:
@@ -488,6 +495,7 @@ def _checkpointer(
         }
         text = _json(ck)
         body = json.loads(text)  # the content as --resume reads it back
+        body = sign(body, load_key())
         body["checksum"] = _checksum(body)
         atomic_write_text(job.checkpoint, _json(body))
 

@@ -693,11 +693,14 @@ def test_a_second_tune_into_a_folder_in_use_is_refused(tiny_run, tmp_path, capsy
 
 
 def _rewrite_checkpoint(path, edit):
-    """Edit a checkpoint as a deliberate forger would: the checksum recomputed."""
+    """Edit a checkpoint as a forger who can read the key (the same user) would: signed
+    again, the checksum recomputed; what is left to catch it is the replay's checks."""
+    from cobot_design.cli._checkpoint import load_key, sign
     from cobot_design.cli._tune import _checksum
 
     ck = json.loads(path.read_text())
     edit(ck)
+    ck = sign(ck, load_key())
     ck["checksum"] = _checksum(ck)
     path.write_text(json.dumps(ck))
 
@@ -934,17 +937,16 @@ def test_a_checkpoint_state_of_another_problem_is_refused_naming_the_file(
     # fingerprint = 2.5 with a recomputed checksum)
     import shutil
 
-    from cobot_design.cli._tune import _checksum
-
     config, out = tiny_run
     mine = tmp_path / "out"
     shutil.copytree(out, mine)
     for name in ("gains.json", "history.json", "validation.json"):
         (mine / name).unlink()
-    ck = json.loads((mine / "checkpoint.json").read_text())
-    next(iter(ck["states"].values()))["fingerprint"] = "0" * 64
-    ck["checksum"] = _checksum(ck)
-    (mine / "checkpoint.json").write_text(json.dumps(ck))
+
+    def edit(ck):
+        next(iter(ck["states"].values()))["fingerprint"] = "0" * 64
+
+    _rewrite_checkpoint(mine / "checkpoint.json", edit)
     args = ["tune", "--config", str(config), "--out", str(mine), "--resume", "--no-progress"]
     assert main(args) == 2
     err = capsys.readouterr().err
