@@ -23,13 +23,16 @@ if TYPE_CHECKING:
 
 
 #: Samples per block of a run driven block by block (callable inputs, no progress bar):
-#: 65536 rows of inputs (1.5 MB for a path-indexed reference) at a time.
-STREAM_BLOCK = 1 << 16
+#: 16384 rows of inputs (0.4 MB for a path-indexed reference) at a time.
+STREAM_BLOCK = 1 << 14
 
 
-# Longer runs go in blocks of STREAM_BLOCK samples (tens of ms each): between blocks the
-# main thread takes Ctrl-C and worker threads check STOP_RUNS (cobot_design._threads).
-ONE_CALL_SAMPLES = 1 << 18
+# Longer runs go in blocks of STREAM_BLOCK samples: between blocks the main thread takes
+# Ctrl-C and worker threads check STOP_RUNS (cobot_design._threads). So no stretch of a
+# run goes unchecked for more than 16384 samples whatever t_f (runs up to 2^18 samples,
+# 0.15-0.3 s for a 200 s circle here, went in one unchecked call); the blocks give the
+# same results bit for bit (tests/simulation/test_interrupts.py) in the same time.
+ONE_CALL_SAMPLES = STREAM_BLOCK
 
 
 @dataclass

@@ -35,3 +35,15 @@ def test_a_long_run_stops_when_its_engine_is_interrupted(monkeypatch):
     finally:
         STOP_RUNS.clear()
     assert _run().status == "ok"  # cleared: runs go on
+
+
+def test_no_stretch_of_a_run_goes_unchecked_beyond_one_block():
+    """A run of 20 000 samples (under the old one-call limit of 2^18) went in one call
+    that never looked at STOP_RUNS; it now stops at its first block whatever t_f."""
+    assert driver.ONE_CALL_SAMPLES <= driver.STREAM_BLOCK <= 1 << 14
+    STOP_RUNS.set()
+    try:
+        with pytest.raises(RunCancelled, match=r"run stopped at sample 0 of 2000\d: interrupted"):
+            simulate("circle", "velocity-ratio", "pusher", t_f=20.0, reference="path")
+    finally:
+        STOP_RUNS.clear()

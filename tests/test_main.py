@@ -1,0 +1,73 @@
+"""``python -m cobot_design`` (cobot_design/__main__.py): signals at any time of a ``tune``."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = """
+controller = "velocity-ratio"
+method = "cma"
+budget = 4
+[variables.K11]
+lower = 1e-3
+upper = 20.0
+start = 0.0752
+[variables.K21]
+lower = 1e-4
+upper = 2.0
+start = 0.005
+[train]
+base = {{ path = "circle", t_f = {t_f}, human = "noisy-leader", seed = 1 }}
+[held_out]
+base = {{ path = "circle", t_f = {t_f}, human = "noisy-pusher", reference = "path", seed = 2 }}
+"""
+
+
+def _interrupted_tune(tmp_path: Path, t_f: float, sig: int, after: float) -> tuple[int, float]:
+    """(exit code, s from the signal to the exit) of a tune signalled ``after`` s in."""
+    (tmp_path / "t.toml").write_text(CONFIG.format(t_f=t_f))
+    argv = [sys.executable, "-m", "cobot_design", "tune", "--config", "t.toml", "--out", "out"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+
+    def default_signals() -> None:  # as a terminal's Ctrl-C finds them (not inherited)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+    proc = subprocess.Popen(
+        [*argv, "--no-progress"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=default_signals,
+    )
+    time.sleep(after)
+    assert proc.poll() is None, "the run ended before the signal"
+    t0 = time.perf_counter()
+    proc.send_signal(sig)
+    rc = proc.wait(timeout=60)
+    return rc, time.perf_counter() - t0
+
+
+@pytest.mark.parametrize("after", [0.3, 1.0, 2.0, 3.5])
+def test_an_early_ctrl_c_ends_tune_with_130(tmp_path, after):
+    """From the imports to the first runs (engine, threads, first blocks): 130 within 2 s,
+    the folder without outputs."""
+    rc, latency = _interrupted_tune(tmp_path, 300.0, signal.SIGINT, after)
+    assert rc == 130 and latency < 2.0
+    assert not (tmp_path / "out" / "gains.json").exists()
+
+
+def test_sigterm_ends_a_tune_of_long_runs_within_2_s(tmp_path):
+    """1500 s scenarios: 1.1-3.0 s from SIGTERM to exit, 0.1 s of it in the command and
+    the rest in the interpreter's finalization, which an interrupted command skips now."""
+    rc, latency = _interrupted_tune(tmp_path, 1500.0, signal.SIGTERM, 5.0)
+    assert rc == 143 and latency < 2.0
