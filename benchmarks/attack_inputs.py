@@ -155,6 +155,12 @@ def _run_child(case: Case, sb: Path, argv: list[str]) -> tuple[int, str, str, fl
     env.pop("COBOT_DESIGN_DEBUG")
 
     def pre() -> None:
+        # a user's Ctrl-C reaches a process whose SIGINT has its default action; a harness
+        # started in the background of a script inherits SIGINT ignored (POSIX), Python
+        # then installs no handler, and the child ran to its end with exit 0 ("a SIGINT
+        # 3 s into tune not acted on"): reset both signals this script sends
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         os.nice(10)
         if case.fsize is not None:
             resource.setrlimit(resource.RLIMIT_FSIZE, (case.fsize, case.fsize))

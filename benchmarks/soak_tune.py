@@ -77,6 +77,10 @@ def _tune(
         cmd.append("--resume")
 
     def limit() -> None:
+        # as a user's Ctrl-C finds it: a soak started in a script's background inherits
+        # SIGINT ignored, and its SIGINT trials then ran to the end (exit 0)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         if fsize is not None:
             resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
 
