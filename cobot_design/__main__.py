@@ -19,10 +19,11 @@ import sys
 if __name__ == "__main__":
     try:
         from .cli import main
-    except KeyboardInterrupt:  # Ctrl-C while the command line imports: nothing done yet
+
+        code = main()
+    except KeyboardInterrupt:  # in the command line's import (nothing done yet) or after
         print("cobot-design: interrupted", file=sys.stderr)
-        sys.exit(130)
-    code = main()
+        code = 130
     if code in (130, 143):  # interrupted: end now (module notes)
         sys.stdout.flush()
         sys.stderr.flush()

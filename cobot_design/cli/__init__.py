@@ -149,19 +149,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     The commands render figures to files: Matplotlib's backend is Agg for this process
     (set before Matplotlib is imported, unless it already was); the library itself
     never selects a backend.
+
+    ``SIGTERM`` raises (as Ctrl-C does) from the first line to the last: between the
+    parse and the command it had its default action (exit -15), and a Ctrl-C there, or
+    while the help is printed, was a traceback.
     """
+    try:
+        with _sigterm_raises():
+            return _main(argv)
+    except (KeyboardInterrupt, _Terminated) as exc:  # outside the command's own handling
+        eval("0")  # noqa: S307 - clears the "unhandled KeyboardInterrupt" flag (_main)
+        ctrl_c = isinstance(exc, KeyboardInterrupt)
+        print(f"cobot-design: {'interrupted' if ctrl_c else 'terminated'}", file=sys.stderr)
+        return 130 if ctrl_c else 143
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    """:func:`main` with ``SIGTERM`` raising :class:`_Terminated`."""
     if "matplotlib" not in sys.modules:
         os.environ["MPLBACKEND"] = "Agg"
     try:  # the commands' modules import numpy: a signal there was a traceback (exit -2)
-        with _sigterm_raises():
-            parser = build_parser()
-            args, extra = parser.parse_known_args(argv)
-            if extra:  # reported by the command's parser, so the line names the command
-                commands = next(
-                    a for a in parser._actions if isinstance(a, argparse._SubParsersAction)
-                )
-                owner = commands.choices.get(args.command, parser) if args.command else parser
-                owner.error(f"unrecognized arguments: {' '.join(extra)}")
+        parser = build_parser()
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # reported by the command's parser, so the line names the command
+            commands = next(
+                a for a in parser._actions if isinstance(a, argparse._SubParsersAction)
+            )
+            owner = commands.choices.get(args.command, parser) if args.command else parser
+            owner.error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help, --version, or a bad option (one line, code 2)
         return exc.code if isinstance(exc.code, int) else 2
     except (KeyboardInterrupt, _Terminated) as exc:  # before any input is read
@@ -180,7 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
 
     try:
-        with _sigterm_raises(), contextlib.nullcontext() if debug else _one_line_warnings(head):
+        with contextlib.nullcontext() if debug else _one_line_warnings(head):
             return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return fail(130, "interrupted")

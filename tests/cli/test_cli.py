@@ -219,3 +219,25 @@ def test_every_option_of_every_command_has_a_help():
         if not action.help
     ]
     assert bare == []
+
+
+def test_signals_between_the_parse_and_the_command_are_one_line(monkeypatch, capsys):
+    """SIGTERM had its default action (-15) between the parse and the command, and a
+    Ctrl-C there (here: while the help prints) was a KeyboardInterrupt traceback."""
+    import signal
+
+    import cobot_design.cli as cli
+
+    handlers = []
+    monkeypatch.setattr(
+        cli._Parser, "print_help", lambda self, *a: handlers.append(signal.getsignal(15))
+    )
+    assert cli.main([]) == 0
+    assert handlers[0] not in (signal.SIG_DFL, signal.SIG_IGN, None)
+
+    def interrupted(self, *a):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli._Parser, "print_help", interrupted)
+    assert cli.main([]) == 130
+    assert capsys.readouterr().err == "cobot-design: interrupted\n"
