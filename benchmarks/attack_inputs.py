@@ -614,6 +614,47 @@ def _sim_mixed(sb: Path) -> str | None:
     return f"left {left}" if left else None
 
 
+def _resign(ck: dict) -> dict:
+    """Sign a checkpoint as ``cobot_design/cli/_checkpoint.py`` does, with the user's key.
+
+    Models a forger who can read the key file (the same user, or code running as them):
+    outside what the signature can catch; the replay's own checks are what is left.
+    """
+    import hmac
+
+    env = os.environ.get("COBOT_DESIGN_CHECKPOINT_KEY", "")
+    state = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    path = Path(env).expanduser() if env else Path(state) / "cobot_design" / "checkpoint.key"
+    key = bytes.fromhex(path.read_text().strip())
+    skip = ("checksum", "signatures", "signature")
+
+    def mac(name: str, value: object) -> str:
+        text = json.dumps(value, sort_keys=True, allow_nan=False, separators=(",", ":"))
+        return hmac.new(key, name.encode() + b"\0" + text.encode(), hashlib.sha256).hexdigest()
+
+    def leaves(value: object, path: str, depth: int):
+        if depth < 3 and isinstance(value, dict):
+            for k, v in value.items():
+                yield from leaves(v, f"{path}.{k}", depth + 1)
+        elif depth < 3 and isinstance(value, list):
+            for i, v in enumerate(value):
+                yield from leaves(v, f"{path}[{i}]", depth + 1)
+        else:
+            yield path, value
+
+    body = {k: v for k, v in ck.items() if k not in skip}
+    sigs = {}
+    for k, v in body.items():
+        if k == "states" and isinstance(v, dict):
+            for s, st in v.items():
+                sigs.update((n, mac(n, x)) for n, x in leaves(st, f"states[{s!r}]", 0))
+        else:
+            sigs[k] = mac(k, v)
+    signed = dict(body, signatures=sigs)
+    signed["signature"] = mac("", body)
+    return signed
+
+
 def cases_resume(rng: random.Random, root: Path) -> list[Case]:
     cases = []
     # edited waypoint file between the runs
@@ -722,11 +763,15 @@ def cases_resume(rng: random.Random, root: Path) -> list[Case]:
     honest_gains = json.loads((honest / "gains.json").read_text())
     ck0 = json.loads((prev8 / "checkpoint.json").read_text())
 
-    def tamper(edit: Callable[[dict], None], fix_sum: bool = True) -> Callable[[Path], None]:
+    def tamper(
+        edit: Callable[[dict], None], fix_sum: bool = True, resign: bool = False
+    ) -> Callable[[Path], None]:
         def setup(sb: Path) -> None:
             shutil.copytree(prev8, sb / "out")
             ck = copy.deepcopy(ck0)
             edit(ck)
+            if resign:  # a forger who can read the user's key (the residual risk)
+                ck = _resign(ck)
             if fix_sum:
                 body = {k: v for k, v in ck.items() if k != "checksum"}
                 text = json.dumps(body, sort_keys=True, allow_nan=False, separators=(",", ":"))
@@ -749,17 +794,20 @@ def cases_resume(rng: random.Random, root: Path) -> list[Case]:
     spots = [(it, j) for it in range(len(its)) for j in range(len(its[it]["f"]))]
     for it, j in rng.sample(spots, min(6, len(spots))):
         if True:
-            for val in (-1e6, its[it]["f"][j] * (1 - 1e-9), 1e308):
+            for val, signed in [
+                (v, k) for v in (-1e6, its[it]["f"][j] * (1 - 1e-9), 1e308) for k in (0, 1)
+            ] + [(its[it]["f"][j] * 10, 1)]:
 
                 def e(ck, it=it, j=j, val=val):
                     ck["states"][st]["iterations"][it]["f"][j] = val
 
+                how = "signed again with the user's key" if signed else "checksum recomputed"
                 cases.append(
                     Case(
                         "resume",
-                        f"f[{it}][{j}] = {val!r} (checksum recomputed)",
+                        f"f[{it}][{j}] = {val!r} ({how})",
                         argv=resume,
-                        setup=tamper(e),
+                        setup=tamper(e, resign=bool(signed)),
                         expect="either",
                         outputs=TUNE_OUTPUTS,
                         subjects=("checkpoint",),
