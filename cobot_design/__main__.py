@@ -10,9 +10,11 @@ returns, its streams flushed, without the interpreter's finalization: that took 
 after a ``tune`` of 1500 s scenarios (its objects freed one by one), 2-3 s under load,
 beyond the 2 s an interrupt may take. Nothing is left to do then: the outputs are in
 place or left as they were, the staging folder and the lock are removed, the engine is
-closed (context managers and ``finally`` blocks, all run before ``main`` returns).
+closed (context managers and ``finally`` blocks, all run before ``main`` returns), and
+the ``atexit`` functions are run first (the private cache folder's removal).
 """
 
+import atexit
 import os
 import sys
 
@@ -25,6 +27,7 @@ if __name__ == "__main__":
         print("cobot-design: interrupted", file=sys.stderr)
         code = 130
     if code in (130, 143):  # interrupted: end now (module notes)
+        atexit._run_exitfuncs()  # what was registered still runs (the private cache folder)
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
