@@ -69,6 +69,7 @@ def _tune(
     fsize: int | None = None,
     signal_after: float | None = None,
     sig: int | None = None,
+    sent: list[float] | None = None,
 ) -> tuple[int, str, float]:
     """Run ``tune`` in a child process, disturbed as asked; (exit code, stderr, wall s)."""
     cmd = [sys.executable, "-m", "cobot_design", "tune", "--config", str(config)]
@@ -95,6 +96,8 @@ def _tune(
                 proc.wait(timeout=signal_after)
             except subprocess.TimeoutExpired:
                 proc.send_signal(sig)
+                if sent is not None:  # when it went (a run may end before its signal)
+                    sent.append(time.perf_counter())
         try:
             proc.wait(timeout=120)
             hung = ""
@@ -190,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
 
     counts: Counter[str] = Counter()
     failures: list[str] = []
+    latencies: list[float] = []  # s from a SIGINT/SIGTERM to the exit
     t_start = time.perf_counter()
     for i in range(args.n):
         kind = "over" if i % 2 else "fresh"
@@ -209,10 +213,24 @@ def main(argv: list[str] | None = None) -> int:
             label = f"disk<{fsize // 1024}KB"
         else:
             sig = getattr(signal, disturbance)
+            sent: list[float] = []
             rc, err, _ = _tune(
-                config, out, budget=BUDGET, resume=kind == "over", signal_after=after, sig=sig
+                config,
+                out,
+                budget=BUDGET,
+                resume=kind == "over",
+                signal_after=after,
+                sig=sig,
+                sent=sent,
             )
+            t_exit = time.perf_counter()
             label = f"{disturbance}@{after:.2f}s"
+            if sent and rc == 0:  # a sent SIGINT/SIGTERM must end the run (held: after the moves)
+                failures.append(f"trial {i} ({kind}, {label}): the signal was not acted on")
+            elif sent and disturbance != "SIGKILL":
+                latencies.append(t_exit - sent[0])
+            elif not sent:
+                counts[f"{kind} {disturbance}: the run ended before the signal"] += 1
         counts[f"{kind} {disturbance} exit {rc}"] += 1
         where = f"trial {i} ({kind}, {label}, exit {rc})"
         n_failed = len(failures)
@@ -289,12 +307,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{args.n} trials ({time.perf_counter() - t_start:.0f} s):")
     for k, v in sorted(counts.items()):
         print(f"  {v:5d}  {k}")
+    if latencies:
+        lat = sorted(latencies)
+        print(
+            f"SIGINT/SIGTERM to exit: {len(lat)} signals, median {lat[len(lat) // 2]:.2f} s, "
+            f"max {lat[-1]:.2f} s"
+        )
     print(f"failures: {len(failures)}")
     for f in failures:
         print("  " + f)
     if args.json:
         Path(args.json).write_text(
-            json.dumps({"n": args.n, "counts": counts, "failures": failures}, indent=2)
+            json.dumps(
+                {"n": args.n, "counts": counts, "failures": failures, "latencies": latencies},
+                indent=2,
+            )
         )
     if not args.keep:
         shutil.rmtree(root, ignore_errors=True)
