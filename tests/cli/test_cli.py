@@ -204,6 +204,9 @@ def test_a_signal_while_the_commands_import_is_one_line_not_a_traceback(
 
     import cobot_design.cli as cli
 
+    # a process started in the background inherits SIGINT ignored, and Python then
+    # installs no Ctrl-C handler: the test needs the one an interactive process has
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
     real = cli.build_parser
 
     def slow_import():
@@ -211,7 +214,10 @@ def test_a_signal_while_the_commands_import_is_one_line_not_a_traceback(
         return real()
 
     monkeypatch.setattr(cli, "build_parser", slow_import)
-    assert main(["tune", "--print-example"]) == code
+    try:
+        assert main(["tune", "--print-example"]) == code
+    finally:
+        signal.signal(signal.SIGINT, old)
     assert capsys.readouterr().err == f"cobot-design: {word}\n"
 
 
@@ -263,3 +269,25 @@ def test_no_command_is_a_usage_error_with_the_help_on_stderr(capsys):
     captured = capsys.readouterr()
     assert captured.out == "" and captured.err.startswith("usage: cobot-design")
     assert "simulate" in captured.err
+
+
+def test_signals_between_the_parse_and_the_command_are_one_line(monkeypatch, capsys):
+    """SIGTERM had its default action (-15) between the parse and the command, and a
+    Ctrl-C there (here: while the help prints) was a KeyboardInterrupt traceback."""
+    import signal
+
+    import cobot_design.cli as cli
+
+    handlers = []
+    monkeypatch.setattr(
+        cli._Parser, "print_help", lambda self, *a: handlers.append(signal.getsignal(15))
+    )
+    assert cli.main([]) == 2  # no command: the help, a usage error
+    assert handlers[0] not in (signal.SIG_DFL, signal.SIG_IGN, None)
+
+    def interrupted(self, *a):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli._Parser, "print_help", interrupted)
+    assert cli.main([]) == 130
+    assert capsys.readouterr().err == "cobot-design: interrupted\n"
