@@ -13,8 +13,13 @@ derivative of a run is not finite gets the sweep's own central differences,
 gradient method minimises (log-sum-exp for the maximum, its own smooth completion term,
 derivations/smooth_run_cost.md section 4), not of the objective itself, whose
 completion ramps (section 9) have kinks and whose runs can change abruptly with a gain
-(coarse encoders, a pusher leaving the path); there the two slopes differ. All runs of a
-profile are one batched evaluation per variable.
+(coarse encoders, a pusher leaving the path); there the two slopes differ. A scenario
+whose AD gradient fails
+:func:`~cobot_design.tuning.scenario_gradient.gradient_check` (ten times every central
+difference of its surrogate along it: a blown-up straight-through derivative,
+derivations/smooth_run_cost.md section 10) is left out of the AD slopes, and the figure
+says how many (:attr:`CostProfiles.ad_excluded`). All runs of a profile are one batched
+evaluation per variable.
 
 Slopes are reported per unit of the variable's *plot coordinate*: ``d f / d ln x`` for a
 log-scaled variable, ``d f / d x`` for a linear one, so that a tangent drawn on the
@@ -33,6 +38,7 @@ import numpy as np
 
 from .engines import Engine, get_engine
 from .problem import TuningProblem
+from .scenario_gradient import CHECK_RATIO, CHECK_STEPS
 from .variables import from_unit, to_unit
 from .worker_results import check_gradient_result
 
@@ -65,6 +71,13 @@ class CostProfiles:
         (central finite differences of the objective).
     n_simulations : int
         Runs simulated for the profiles and the slopes.
+    ad_excluded : int
+        Training scenarios whose AD gradient failed
+        :func:`~cobot_design.tuning.scenario_gradient.gradient_check` (its slope more
+        than ``CHECK_RATIO`` times every central difference of the surrogate's) and was left out of
+        the AD slopes (0 for finite differences).
+    ad_scenarios : int
+        Training scenarios whose AD gradient was computed (0 for finite differences).
     """
 
     names: tuple[str, ...]
@@ -76,6 +89,8 @@ class CostProfiles:
     slopes: np.ndarray
     gradient_kind: str
     n_simulations: int
+    ad_excluded: int = 0
+    ad_scenarios: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict.
@@ -94,6 +109,8 @@ class CostProfiles:
             "slopes": [None if not np.isfinite(s) else float(s) for s in self.slopes],
             "gradient_kind": self.gradient_kind,
             "n_simulations": self.n_simulations,
+            "ad_excluded": self.ad_excluded,
+            "ad_scenarios": self.ad_scenarios,
         }
 
 
@@ -105,7 +122,11 @@ def _ad_gradient() -> Callable[..., Any] | None:
     derivatives per training scenario): the per-run surrogate cost plus the constraint
     penalty where the surrogate constraint is positive, aggregated as the requirements
     say (the mean; the worst run's; the mean of the ``ceil(alpha n)`` worst runs'),
-    differentiated with respect to the design values ``x``.
+    differentiated with respect to the design values ``x``. Each scenario's gradient is
+    checked against central differences of its surrogate
+    (:func:`~cobot_design.tuning.scenario_gradient.gradient_check`, four more runs each); one
+    that fails is left out of the aggregate's gradient (its cost still ranks it among the
+    worst runs), and the function returns ``(gradient, n_excluded, n_scenarios)``.
     """
     try:
         from . import gradient
@@ -133,6 +154,7 @@ def _ad_gradient() -> Callable[..., Any] | None:
                 "requirements": req.to_dict(),
                 "surrogate": {},
                 "mode": "forward",
+                "check": True,
             }
             for s in problem.train
         ]
@@ -149,6 +171,7 @@ def _ad_gradient() -> Callable[..., Any] | None:
             raise ValueError(f"engine {eng!r} returned {got} results for {n} tasks")
         c = np.zeros(n)
         dc = np.zeros((n, x.size))
+        useful = np.ones(n, dtype=bool)
         for i, r in enumerate(res):
             where = f"scenario {tasks[i]['scenario'].get('name', '?')!r} from {eng!r}"
             check_gradient_result(r, x.size, where)
@@ -160,11 +183,14 @@ def _ad_gradient() -> Callable[..., Any] | None:
             dc[i] = np.asarray(r["dcost"], dtype=float)
             if pen > 0:
                 dc[i] += req.constraint_penalty * np.asarray(r["dconstraint"], dtype=float)
-        if req.aggregate == "mean":
-            return dc.mean(axis=0)
-        k = 1 if req.aggregate == "worst" else max(1, math.ceil(req.cvar_alpha * n - 1e-9))
-        worst = np.argsort(c)[::-1][:k]
-        return dc[worst].mean(axis=0)
+            useful[i] = r.get("informative", True) is not False
+        rows = np.arange(n)
+        if req.aggregate != "mean":
+            k = 1 if req.aggregate == "worst" else max(1, math.ceil(req.cvar_alpha * n - 1e-9))
+            rows = np.argsort(c)[::-1][:k]
+        kept = rows[useful[rows]]
+        g = dc[kept].mean(axis=0) if kept.size else np.full(x.size, np.nan)
+        return g, int(n - useful.sum()), n
 
     return objective_gradient
 
@@ -255,20 +281,14 @@ def cost_profiles(
                 da = np.log(b) - np.log(a) if v.scale == "log" else b - a
                 slopes[i] = (f[grid.size + 1] - f[grid.size]) / da if da > 0 else np.nan
         sweep = False  # the sweep's own central differences stand in for the slopes
+        ad_excluded = ad_scenarios = 0
         if ad is not None:
-            n_sim += len(problem.train)
-            try:
-                g = np.asarray(ad(problem, x, engine=eng), dtype=float).ravel()  # df/dx
-            except ValueError as exc:
-                # "auto" only: a design where the surrogate's AD derivative is not finite
-                # (the shipped example's racing result hit one) keeps its profiles
-                if gradient == "ad" or not re.search(r"dcost|dconstraint", str(exc)):
-                    raise
+            got = _ad_slopes(ad, problem, x, eng, strict=gradient == "ad")
+            n_sim += got[3]
+            if got[0] is None:
                 sweep = True
             else:
-                slopes = np.array(
-                    [g[i] * (x[i] if v.scale == "log" else 1.0) for i, v in enumerate(variables)]
-                )
+                slopes, ad_excluded, ad_scenarios = got[:3]
     finally:
         if own:
             eng.close()
@@ -282,10 +302,38 @@ def cost_profiles(
         slopes=slopes,
         gradient_kind="ad" if ad is not None and not sweep else "fd",
         n_simulations=n_sim,
+        ad_excluded=ad_excluded,
+        ad_scenarios=ad_scenarios,
     )
     if sweep:
         return replace(out, slopes=np.array([profile_slope(out, i) for i in range(len(values))]))
     return out
+
+
+def _ad_slopes(
+    ad: Callable[..., Any], problem: TuningProblem, x: np.ndarray, eng: Any, strict: bool
+) -> tuple[np.ndarray | None, int, int, int]:
+    """AD slopes per plot coordinate, scenarios left out, checked, and runs simulated.
+
+    The slopes are None where the AD derivative is not finite and ``strict`` is false
+    (``gradient="auto"``: the sweep's own differences stand in).
+    """
+    n_sim = len(problem.train)
+    excluded = checked = 0
+    try:
+        g = ad(problem, x, engine=eng)  # df/dx, or (df/dx, left out, scenarios)
+        if isinstance(g, tuple):
+            g, excluded, checked = g
+            n_sim += 2 * len(CHECK_STEPS) * len(problem.train)  # the checks' runs
+        g = np.asarray(g, dtype=float).ravel()
+    except ValueError as exc:
+        # "auto" only: a design where the surrogate's AD derivative is not finite
+        # (the shipped example's racing result hit one) keeps its profiles
+        if strict or not re.search(r"dcost|dconstraint", str(exc)):
+            raise
+        return None, 0, 0, n_sim
+    scale = [xi if v.scale == "log" else 1.0 for v, xi in zip(problem.variables, x, strict=True)]
+    return g * np.asarray(scale), int(excluded), int(checked), n_sim
 
 
 def profile_slope(profiles: CostProfiles, i: int) -> float:
@@ -368,8 +416,14 @@ def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
                 label="finite-difference slope",
             )
             notes.append(f"finite differences {s:.3g}")
-        elif np.isfinite(s):
-            notes.append(f"AD of the smooth surrogate {s:.3g}")
+        elif np.isfinite(s) or profiles.ad_excluded:
+            note = f"AD of the smooth surrogate {s:.3g}"
+            if profiles.ad_excluded:  # scenarios whose AD gradient is not informative
+                note += (
+                    f" ({profiles.ad_excluded} of {profiles.ad_scenarios} scenarios left "
+                    f"out: AD slope > {CHECK_RATIO:g}x the surrogate's central differences)"
+                )
+            notes.append(note)
         ax.set_title(f"slope at the design, {per}:\n" + "; ".join(notes), fontsize=7, loc="left")
         if log:
             from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter

@@ -22,6 +22,12 @@ unrelated to the cost's trend). The derivatives are therefore those of the
 *straight-through* quantiser: the tangents (or adjoints) of the step with exact angles
 (``resolution = 0``), taken along the quantised run, whose values are untouched
 (derivations/smooth_run_cost.md, section 6).
+Along some quantised runs that linearisation is unstable (the step with exact angles
+differentiated against the previous *rounded* angle sees a phantom velocity; measured:
+one scenario of the shipped example's 36 reached 5e9 at a surrogate cost of 5):
+:func:`gradient_check` compares a gradient with central differences of the surrogate
+along it and calls it uninformative when it is ten times larger than every one
+(derivations/smooth_run_cost.md, section 10); ``gradient_task`` runs it on request.
 
 Speed, measured for a 30 s run (benchmarks/bench_gradient.py, two runs, in units of one
 compiled simulation measured in the same run; this shared 2-core machine at a load
@@ -63,7 +69,7 @@ from ._sensitivity import BUILD_LOCK, initial_accumulators, sensitivity
 from .requirements import Requirements
 from .scenarios import Scenario
 from .smooth_cost import SmoothCost, components
-from .variables import DesignVariable
+from .variables import DesignVariable, from_unit, to_unit
 
 __all__ = [
     "gradient_task",
@@ -74,6 +80,9 @@ __all__ = [
     "FORWARD_MAX_VARIABLES",
     "auto_mode",
     "KINEMATIC_PARAMS",
+    "CHECK_STEPS",
+    "CHECK_RATIO",
+    "gradient_check",
 ]
 
 #: ``mode="auto"`` uses forward mode up to this many design variables, reverse beyond
@@ -301,7 +310,8 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
         ``scenario`` (:meth:`Scenario.to_dict`), ``controller``, ``gains`` (every gain),
         ``variables`` (:meth:`DesignVariable.to_dict` each), ``x`` (design values),
         ``requirements`` (:meth:`Requirements.to_dict`), ``surrogate`` (the
-        :class:`SmoothCost` settings), ``mode``.
+        :class:`SmoothCost` settings), ``mode``; optional ``check`` (true: add the keys
+        of :func:`gradient_check` for a run that did not diverge).
 
     Returns
     -------
@@ -320,4 +330,95 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
         cost,
         task["mode"],
     )
+    if task.get("check") and r["n_done"] == r["n"]:
+        r.update(
+            gradient_check(
+                Scenario.from_dict(task["scenario"]),
+                task["controller"],
+                task["gains"],
+                variables,
+                task["x"],
+                cost,
+                r["dcost"],
+            )
+        )
     return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
+
+
+#: Steps, in unit-cube coordinates, of the central differences of :func:`gradient_check`
+#: (0.008-0.04 in ``ln K`` for the shipped example's gains).
+CHECK_STEPS = (0.001, 0.004)
+
+#: :func:`gradient_check` calls a scenario's gradient uninformative when its slope along
+#: its own direction exceeds this many times every central difference's.
+CHECK_RATIO = 10.0
+
+
+def gradient_check(
+    scenario: Scenario,
+    controller: str,
+    gains: Sequence[float],
+    variables: Sequence[DesignVariable],
+    x: Sequence[float],
+    cost: SmoothCost,
+    dcost: Sequence[float],
+    steps: Sequence[float] = CHECK_STEPS,
+    ratio: float = CHECK_RATIO,
+) -> dict[str, Any]:
+    r"""Whether one scenario's AD gradient of the surrogate is informative (derivation s. 10).
+
+    The straight-through derivative of a run with encoders is not the derivative of the
+    quantised run, and along some runs its linearised loop is unstable: the tangents
+    grow exponentially while the run's cost does not move
+    (derivations/smooth_run_cost.md, section 10). This compares the AD slope along the
+    gradient's own direction ``d = g_u / |g_u|`` in the unit cube (``g_u`` the gradient
+    with respect to the unit coordinates), ``|g_u|``, with central differences of the
+    surrogate cost along ``d``, ``(c(u + h d) - c(u - h d)) / (2 h)`` for each step
+    ``h`` (clipped into the cube, the difference divided by the distance covered), and
+    calls the gradient uninformative when ``|g_u| > ratio * max_h |difference_h|``.
+    Two runs per step. A step whose run diverges, or that the bounds leave no room
+    for, is not counted; with none counted, or ``g_u = 0``, the gradient is informative.
+
+    Parameters
+    ----------
+    scenario, controller, gains, variables, x, cost
+        As :func:`scenario_gradient`.
+    dcost : sequence of float
+        The surrogate cost's gradient with respect to the design values ``x``.
+    steps : sequence of float
+        Steps ``h`` in unit coordinates, each in ``(0, 0.5)``.
+    ratio : float
+        Threshold (> 1).
+
+    Returns
+    -------
+    dict
+        ``check_ad_slope`` (``|g_u|``, cost per unit of the unit cube),
+        ``check_fd_slopes`` (per step; NaN where not counted), ``informative`` (bool).
+    """
+    if not all(0 < h < 0.5 for h in steps) or not steps:
+        raise ValueError(f"steps must lie in (0, 0.5), got {list(steps)!r}")
+    if not ratio > 1:
+        raise ValueError(f"ratio must be > 1, got {ratio!r}")
+    x = np.asarray(x, dtype=float)
+    g_u = np.asarray(dcost, dtype=float) * unit_jacobian(variables, x)
+    ad = float(np.linalg.norm(g_u))
+    fd = np.full(len(steps), np.nan)
+    if ad > 0 and np.isfinite(ad):
+        u, d = to_unit(variables, x), g_u / ad
+        for j, h in enumerate(steps):
+            up, um = np.clip(u + h * d, 0, 1), np.clip(u - h * d, 0, 1)
+            t = float((up - um) @ d)
+            if t <= 0:
+                continue
+            c = [
+                scenario_gradient(
+                    scenario, controller, gains, variables, from_unit(variables, v), cost
+                )
+                for v in (up, um)
+            ]
+            if all(r["n_done"] == r["n"] for r in c):
+                fd[j] = (c[0]["cost"] - c[1]["cost"]) / t
+    counted = fd[np.isfinite(fd)]
+    informative = counted.size == 0 or not ad > ratio * float(np.abs(counted).max())
+    return {"check_ad_slope": ad, "check_fd_slopes": fd.tolist(), "informative": bool(informative)}

@@ -165,3 +165,64 @@ def test_a_nan_ad_derivative_gives_the_sweeps_slopes_under_auto_and_an_error_und
             cost_profiles(problem, problem.x0, n_points=3, engine=eng, gradient="ad")
     finally:
         eng.close()
+
+
+class _OneBlownUp:
+    """A thread engine whose first gradient task's derivative blew up (uninformative)."""
+
+    def __init__(self):
+        from cobot_design.tuning import ThreadEngine
+
+        self.inner = ThreadEngine(1)
+        self.workers = 1
+
+    def map(self, fn, items):
+        if items and "mode" in items[0]:
+            assert all(t.get("check") is True for t in items)  # the check is asked for
+            base = {"n": 10, "n_done": 10, "progress": 1.0, "cost": 1.0, "constraint": 0.0}
+            return [
+                {**base, "dcost": [5e9, -5e9], "dconstraint": [0.0, 0.0], "informative": False},
+                {**base, "dcost": [2.0, -3.0], "dconstraint": [0.0, 0.0], "informative": True},
+            ]
+        return self.inner.map(fn, items)
+
+    def close(self):
+        self.inner.close()
+
+
+def test_an_uninformative_ad_gradient_is_left_out_and_counted():
+    # derivations/smooth_run_cost.md section 10: one scenario's 1e9 swamped the figure
+    from cobot_design.tuning import (
+        Requirements,
+        Scenario,
+        ScenarioSet,
+        TuningProblem,
+        gain_variables,
+    )
+    from cobot_design.tuning.cost_profile import cost_profiles
+
+    train = ScenarioSet(
+        [
+            Scenario(n, "circle", human="noisy-leader", t_f=0.5, seed=s)
+            for n, s in (("a", 1), ("b", 2))
+        ]
+    )
+    req = Requirements(w_uncovered=0.0, w_incomplete=0.0, aggregate="mean")
+    problem = TuningProblem(
+        "velocity-ratio",
+        gain_variables(("K11", "K21"), [0.0752, 0.005], [(1e-3, 20.0), (1e-4, 2.0)]),
+        train,
+        requirements=req,
+    )
+    eng = _OneBlownUp()
+    try:
+        prof = cost_profiles(problem, problem.x0, n_points=3, engine=eng, gradient="ad")
+    finally:
+        eng.close()
+    assert prof.gradient_kind == "ad"
+    assert (prof.ad_excluded, prof.ad_scenarios) == (1, 2)
+    np.testing.assert_allclose(prof.slopes, np.array([2.0, -3.0]) * problem.x0)  # per ln K
+    assert prof.to_dict()["ad_excluded"] == 1
+    fig = plot_cost_profiles(prof)
+    assert "1 of 2 scenarios left out" in fig.axes[0].get_title(loc="left")
+    plt.close(fig)
