@@ -74,6 +74,13 @@ evaluation of the 64 scenarios (one or more per iteration; 12.6 s for the first,
 prepares the scenarios) and 2.8-3.2 s to score the iterate (measured at a load average
 of 8.6 on the 2 cores).
 
+Check (option ``check``). On runs with encoders a scenario's straight-through gradient
+can grow exponentially while its cost does not move (derivations/smooth_run_cost.md
+section 10: 3 of the example's 36 scenarios at its start design, one at 5e9 per unit of
+a gain); with ``check=True`` each scenario's gradient is compared with central
+differences of its surrogate and a refused one is taken as flat (zero), as a diverged
+run's, and counted in each iteration's record (``uninformative``).
+
 Refused, with a ValueError: robot parameters that move the kinematics (``L1``, ``L2``:
 the joint reference and the initial pose are computed numerically outside the
 rollout, so their derivative would be incomplete), unknown options; without a C
@@ -99,6 +106,7 @@ from .methods import TuningResult, fingerprint
 from .problem import TuningProblem
 from .requirements import Requirements
 from .scenario_gradient import (
+    CHECK_STEPS,
     FORWARD_MAX_VARIABLES,
     KINEMATIC_PARAMS,
     ScenarioGradient,
@@ -134,6 +142,7 @@ _OPTIONS = {
     "maxiter",
     "ftol",
     "step",
+    "check",
 }
 
 
@@ -148,6 +157,7 @@ class _Options:
     step: float  # first step of "descent"
     maxiter: int
     ftol: float
+    check: bool = False  # check each scenario's gradient (scenario_gradient.gradient_check)
 
 
 def _parse_options(problem: TuningProblem, options: Mapping[str, Any]) -> _Options:
@@ -179,7 +189,10 @@ def _parse_options(problem: TuningProblem, options: Mapping[str, Any]) -> _Optio
     ftol = float(options.get("ftol", 1e-6))
     if maxiter < 1:
         raise ValueError(f"option maxiter must be >= 1, got {maxiter}")
-    return _Options(mode, solver, surrogate, step0, maxiter, ftol)
+    check = options.get("check", False)
+    if not isinstance(check, bool):
+        raise ValueError(f"option check must be true or false, got {check!r}")
+    return _Options(mode, solver, surrogate, step0, maxiter, ftol, check)
 
 
 def _check_state(state: Mapping[str, Any], fp: str) -> None:
@@ -276,7 +289,13 @@ class _GradientRun:
         self.req = problem.requirements
         self.nv = len(self.variables)
         self.n_train = len(problem.train)
-        self.per_grad = self.n_train * (1 + self.nv)
+        # a gradient counts 1 + n per scenario, and its check 2 runs per step
+        self.per_grad = self.n_train * (1 + self.nv + 2 * len(CHECK_STEPS) * opts.check)
+        # per surrogate point, the scenarios whose gradient the check refused there; the
+        # count at the last iterate scored (None before one)
+        self.uninformative: dict[bytes, int] = {}
+        self.last_uninformative: int | None = None
+        self.refused = 0  # set by _assemble
         self.budget = budget
         self.opts = opts
         self.callback = callback
@@ -332,6 +351,8 @@ class _GradientRun:
         out = self._assemble(res, x)
         if len(self.cache) > 64:
             self.cache.clear()
+            self.uninformative.clear()
+        self.uninformative[key] = self.refused
         self.cache[key] = out
         return out
 
@@ -348,6 +369,7 @@ class _GradientRun:
                 "requirements": self.req.to_dict(),
                 "surrogate": self.opts.surrogate,
                 "mode": self.opts.mode,
+                "check": self.opts.check,
             }
             for s in self.scen_dicts
         ]
@@ -363,6 +385,7 @@ class _GradientRun:
         if type(res) is not list or len(res) != n_train:
             got = len(res) if type(res) is list else type(res).__name__
             raise ValueError(f"engine {self.eng!r} returned {got} results for {n_train} tasks")
+        refused = 0
         for i, r in enumerate(res):
             name = self.scen_dicts[i].get("name", "?")
             check_gradient_result(r, nv, f"scenario {name!r} from {self.eng!r}")
@@ -372,7 +395,11 @@ class _GradientRun:
                 g[i] = 1.0
                 continue
             c[i], g[i] = r["cost"], r["constraint"]
+            if r.get("informative", True) is False:  # flat, as a diverged run's
+                refused += 1
+                continue
             dc[i], dg[i] = np.asarray(r["dcost"]) * dxdu, np.asarray(r["dconstraint"]) * dxdu
+        self.refused = refused
         return (c, dc, g, dg)
 
     def record(self, x: np.ndarray, f: float) -> None:
@@ -389,6 +416,8 @@ class _GradientRun:
             "surrogate": self.last_surrogate,
             "elapsed_s": self.elapsed(),
         }
+        if self.opts.check:
+            info["uninformative"] = self.last_uninformative
         self.history.append(info)
         self.state.update(
             fingerprint=self.fp,
@@ -412,6 +441,7 @@ class _GradientRun:
         self.scored.append(u.tobytes())
         c, _, _, _ = self.surrogate(u)
         self.last_surrogate = float(self.req.aggregate_costs(c))
+        self.last_uninformative = self.uninformative.get(u.tobytes())
         x = from_unit(self.variables, u)
         self.record(x, self.true_objective(x))
 
@@ -564,7 +594,12 @@ def gradient_method(
         ``delta_p``, ``delta_e_mm`` (:class:`SmoothCost`), ``solver`` (``"slsqp"``,
         the default, or ``"descent"``, module notes), ``maxiter`` (iterations, default
         100), ``ftol`` (SLSQP, default 1e-6), ``step`` (first step of ``"descent"`` in
-        the unit cube's max-norm, default 0.02).
+        the unit cube's max-norm, default 0.02), ``check`` (default false: check each
+        scenario's gradient against central differences of its surrogate,
+        :func:`~cobot_design.tuning.scenario_gradient.gradient_check`, and take a refused
+        one as flat; ``2 * len(CHECK_STEPS)`` more runs per scenario and gradient, counted
+        in the budget; each iteration's record then gives ``uninformative``, the count at
+        its iterate).
 
     Returns
     -------

@@ -322,3 +322,39 @@ def test_a_run_that_starts_exactly_on_the_path_has_a_finite_gradient():
     r = scenario_gradient(scen, ctrl, g0, variables, g0, COST, "forward")
     assert r["n_done"] == r["n"]
     assert np.all(np.isfinite(r["dcost"])) and np.any(r["dcost"] != 0)
+
+
+def test_option_check_takes_a_refused_scenario_gradient_as_flat_and_counts_it():
+    # derivations/smooth_run_cost.md section 10: a blown-up straight-through gradient
+    from cobot_design.tuning.gradient import _GradientRun, _parse_options
+
+    problem = TuningProblem(
+        "velocity-ratio",
+        VARS[:2],
+        ScenarioSet([SCEN, Scenario("d", "circle", human="leader", sensing="ideal", t_f=0.5)]),
+    )
+    with pytest.raises(ValueError, match="option check must be true or false"):
+        _parse_options(problem, {"check": "yes"})
+    opts = _parse_options(problem, {"check": True})
+    run = _GradientRun(problem, 10**6, opts, "threads", None, {}, "fp")
+    try:
+        assert run.per_grad == 2 * (1 + 2 + 4)  # the gradient and its check's 4 runs
+        assert all(t["check"] is True for t in run._tasks(X0[:2]))
+        base = {"n": 10, "n_done": 10, "progress": 1.0, "cost": 1.0, "constraint": -0.5}
+        res = [
+            {**base, "dcost": [5e9, 5e9], "dconstraint": [1e9, 1e9], "informative": False},
+            {**base, "dcost": [2.0, -3.0], "dconstraint": [1.0, 0.0], "informative": True},
+        ]
+        c, dc, g, dg = run._assemble(res, X0[:2])
+        assert run.refused == 1
+        np.testing.assert_array_equal(c, [1.0, 1.0])  # its cost stays
+        assert not dc[0].any() and not dg[0].any()  # its gradient is flat
+        np.testing.assert_allclose(dc[1], np.array([2.0, -3.0]) * unit_jacobian(VARS[:2], X0[:2]))
+    finally:
+        run.close()
+    state = {}
+    res = gradient_method(problem, 60, check=True, maxiter=2, state=state)
+    assert res.history[0]["uninformative"] is None  # the start: no surrogate yet
+    assert [h["uninformative"] for h in res.history[1:]] == [0] * (len(res.history) - 1)
+    assert len(res.history) >= 2
+    json.dumps(state)  # the count is in the JSON resume state
