@@ -417,14 +417,14 @@ def plot_cost_profiles(profiles: CostProfiles, title: str = "") -> Any:
             )
             notes.append(f"finite differences {s:.3g}")
         elif np.isfinite(s) or profiles.ad_excluded:
-            note = f"AD of the smooth surrogate {s:.3g}"
-            if profiles.ad_excluded:  # scenarios whose AD gradient is not informative
-                note += (
-                    f" ({profiles.ad_excluded} of {profiles.ad_scenarios} scenarios left "
-                    f"out: AD slope > {CHECK_RATIO:g}x the surrogate's central differences)"
-                )
-            notes.append(note)
-        ax.set_title(f"slope at the design, {per}:\n" + "; ".join(notes), fontsize=7, loc="left")
+            notes.append(f"AD of the smooth surrogate {s:.3g}")
+        text = f"slope at the design, {per}:\n" + "; ".join(notes)
+        if profiles.ad_excluded and profiles.gradient_kind == "ad":  # uninformative ones
+            text += (
+                f"\nAD leaves out {profiles.ad_excluded} of {profiles.ad_scenarios} scenarios "
+                f"(slope > {CHECK_RATIO:g}x their central differences)"
+            )
+        ax.set_title(text, fontsize=7, loc="left")
         if log:
             from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 

@@ -224,5 +224,5 @@ def test_an_uninformative_ad_gradient_is_left_out_and_counted():
     np.testing.assert_allclose(prof.slopes, np.array([2.0, -3.0]) * problem.x0)  # per ln K
     assert prof.to_dict()["ad_excluded"] == 1
     fig = plot_cost_profiles(prof)
-    assert "1 of 2 scenarios left out" in fig.axes[0].get_title(loc="left")
+    assert "AD leaves out 1 of 2 scenarios" in fig.axes[0].get_title(loc="left")
     plt.close(fig)
