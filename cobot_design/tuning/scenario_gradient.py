@@ -340,6 +340,7 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
                 task["x"],
                 cost,
                 r["dcost"],
+                mode=task["mode"],
             )
         )
     return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
@@ -364,6 +365,7 @@ def gradient_check(
     dcost: Sequence[float],
     steps: Sequence[float] = CHECK_STEPS,
     ratio: float = CHECK_RATIO,
+    mode: str = "forward",
 ) -> dict[str, Any]:
     r"""Whether one scenario's AD gradient of the surrogate is informative (derivation s. 10).
 
@@ -389,6 +391,9 @@ def gradient_check(
         Steps ``h`` in unit coordinates, each in ``(0, 0.5)``.
     ratio : float
         Threshold (> 1).
+    mode : {"forward", "reverse"}
+        The derivative library whose runs give the surrogate's values (the one the
+        gradient used: no other is built).
 
     Returns
     -------
@@ -413,7 +418,7 @@ def gradient_check(
                 continue
             c = [
                 scenario_gradient(
-                    scenario, controller, gains, variables, from_unit(variables, v), cost
+                    scenario, controller, gains, variables, from_unit(variables, v), cost, mode
                 )
                 for v in (up, um)
             ]

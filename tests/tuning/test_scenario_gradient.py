@@ -87,6 +87,8 @@ def test_a_smooth_runs_gradient_passes_and_matches_its_differences():
     # a smooth run: the differences along the gradient are its slope (truncation only)
     np.testing.assert_allclose(r["check_fd_slopes"], r["check_ad_slope"], rtol=1e-3)
     assert "informative" not in gradient_task({**task, "check": False})
+    rev = gradient_task({**task, "mode": "reverse"})  # the values from the reverse runs
+    np.testing.assert_allclose(rev["check_fd_slopes"], r["check_fd_slopes"], rtol=1e-9)
     args = (scen, "velocity-ratio", g0, variables, g0, cost, r["dcost"])
     # a ratio below 1 would flag every gradient; steps must fit the unit cube
     with pytest.raises(ValueError, match="ratio must be > 1"):
