@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import tempfile
 
 from hypothesis import settings
@@ -21,6 +22,12 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+# A process started in the background of a shell script (`nohup pytest &`) inherits
+# SIGINT ignored, and Python then installs no Ctrl-C handler; the tests of the CLI's
+# Ctrl-C handling need the one every interactive process has.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # Set at import: this conftest is loaded before any test or doctest module is collected.
 _KEPT = os.environ.get("COBOT_DESIGN_TEST_CACHE")

@@ -204,9 +204,6 @@ def test_a_signal_while_the_commands_import_is_one_line_not_a_traceback(
 
     import cobot_design.cli as cli
 
-    # a process started in the background inherits SIGINT ignored, and Python then
-    # installs no Ctrl-C handler: the test needs the one an interactive process has
-    old = signal.signal(signal.SIGINT, signal.default_int_handler)
     real = cli.build_parser
 
     def slow_import():
@@ -214,10 +211,7 @@ def test_a_signal_while_the_commands_import_is_one_line_not_a_traceback(
         return real()
 
     monkeypatch.setattr(cli, "build_parser", slow_import)
-    try:
-        assert main(["tune", "--print-example"]) == code
-    finally:
-        signal.signal(signal.SIGINT, old)
+    assert main(["tune", "--print-example"]) == code
     assert capsys.readouterr().err == f"cobot-design: {word}\n"
 
 
