@@ -39,3 +39,16 @@ def test_subpackages_are_attributes_on_first_use():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout.strip()
     assert out == "rollout_function"
+
+
+def test_the_analysis_package_loads_python_control_on_first_model():
+    # every `manipulability` run imported python-control and scipy.signal (3.5 s of its
+    # 9.4 s alone) through analysis.linear, which needs them only to build a StateSpace
+    code = (
+        "import sys, cobot_design.analysis; "
+        "print(sorted(m for m in ('control', 'scipy.signal') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert out == "[]"

@@ -99,9 +99,8 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 
 from .._pairs import check_arrays
@@ -127,6 +126,9 @@ from ._linearise import (
 )
 from ._measures import frozen
 from ._results_io import SavedResult
+
+if TYPE_CHECKING:  # python-control (and scipy.signal) load when a model is built:
+    import control  # about 3.5 s of import that every manipulability run paid
 
 __all__ = [
     "INPUTS",
@@ -307,6 +309,8 @@ class LinearisedLoop(SavedResult):
         else:
             m = (self.A[i], self.B[i], self.C[i], self.D[i])
             states = list(self.state_names)
+        import control
+
         return control.ss(
             *m,
             self.T_s,
