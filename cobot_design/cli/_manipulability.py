@@ -98,10 +98,15 @@ def read_points(path: str | Path) -> np.ndarray:
     or a comment counts as a header only if none of its cells is a number, so a
     malformed first data row (``0.3,O.1``) is an error, not a dropped header.
 
+    The file's limits are ``simulate --path``'s: at most 16 MiB and
+    :data:`~cobot_design.paths.curves.MAX_WAYPOINTS` lines of points, counted before
+    any is parsed; and a path has at least 2 distinct points.
+
     Raises
     ------
     ValueError
-        A missing file, a row without two numbers, or no point at all (naming the line).
+        A missing file, too many lines, a row without two numbers (naming the line), or
+        fewer than 2 distinct points (naming the count).
     """
     path = Path(path)
     if not path.exists():
@@ -110,11 +115,14 @@ def read_points(path: str | Path) -> np.ndarray:
             f"{str(path)!r} is neither"
         )
     check_file("--path", path, "CSV file of x,y points")
-    from ..paths.curves import MAX_PATH_FILE_BYTES  # here, not at import: --help stays light
+    # here, not at import: --help stays light
+    from ..paths.curves import MAX_PATH_FILE_BYTES, check_waypoint_count
 
     rows: list[list[float]] = []
     with reading("--path", path):  # a regular file of bounded size (a FIFO blocked forever)
-        text_lines = read_text_file(path, "--path file", MAX_PATH_FILE_BYTES).splitlines()
+        text = read_text_file(path, "--path file", MAX_PATH_FILE_BYTES)
+    check_waypoint_count(path, text)  # 10^6 rows took 13 s and 547 MB
+    text_lines = text.splitlines()
     seen = False  # a line that is not blank or a comment
     for lineno, line in enumerate(text_lines, start=1):
         text = line.split("#", 1)[0].strip()
@@ -137,7 +145,14 @@ def read_points(path: str | Path) -> np.ndarray:
         rows.append(values)
     if not rows:
         raise ValueError(f"{path}: no points (expected lines of x,y in m)")
-    return np.array(rows, dtype=float)
+    points = np.array(rows, dtype=float)
+    if len(rows) < 2 or np.all(points == points[0]):  # one point was profiled as a path
+        raise ValueError(
+            f"{path}: a path needs at least 2 distinct points x,y, got {len(rows)} "
+            f"point{'s' if len(rows) > 1 else ''}"
+            + (f", all at ({points[0, 0]:g}, {points[0, 1]:g}) m" if len(rows) > 1 else "")
+        )
+    return points
 
 
 def _is_number(text: str) -> bool:

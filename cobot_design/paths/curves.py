@@ -40,7 +40,7 @@ from .._threads import CASADI_LOCK
 from .._validate import positive, real, real_array
 from ._derivatives import derivative_functions
 from .presets import PaperExperiment, get_experiment
-from .spline_table import SplineTable
+from .spline_table import CAPACITIES, SplineTable
 
 __all__ = [
     "Curve",
@@ -48,6 +48,9 @@ __all__ = [
     "waypoint_spline",
     "from_experiment",
     "load_curve",
+    "check_waypoint_count",
+    "MAX_PATH_FILE_BYTES",
+    "MAX_WAYPOINTS",
 ]
 
 
@@ -450,6 +453,40 @@ _LABEL = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\[[A-Za-z0-9_/^.]*\]|\([A-Za-z0-9
 _TYPO = str.maketrans("OoIl", "0011")
 #: Largest waypoint file read, bytes.
 MAX_PATH_FILE_BYTES = 16 << 20
+#: Most waypoints a file may hold: an open spline through them has one segment fewer,
+#: and the largest spline table holds ``CAPACITIES[-1]`` = 4096 segments (a closed one
+#: repeats its first point last). Checked on the text before any line is parsed: a
+#: file of 10^6 rows took 13 s and 547 MB in ``manipulability`` before this cap.
+MAX_WAYPOINTS = CAPACITIES[-1] + 1
+
+
+def check_waypoint_count(path: str | os.PathLike[str], text: str) -> None:
+    """Refuse a waypoint file's text of more than :data:`MAX_WAYPOINTS` data lines.
+
+    Data lines are those that are not blank once a ``#`` comment is removed; one more is
+    allowed for a header line. The check reads no number, so it costs a scan of the
+    text, not the parse of a million rows.
+
+    Parameters
+    ----------
+    path : path-like
+        The file, for the message.
+    text : str
+        Its content.
+
+    Raises
+    ------
+    ValueError
+        One line naming the file, its count of data lines and the limit.
+    """
+    if text.count("\n") <= MAX_WAYPOINTS:  # at most MAX_WAYPOINTS + 1 lines
+        return
+    n = sum(1 for line in text.splitlines() if line.split("#", 1)[0].strip())
+    if n > MAX_WAYPOINTS + 1:  # + 1: a header line
+        raise ValueError(
+            f"{path}: {n} lines of x,y points, more than {MAX_WAYPOINTS}, the most a "
+            f"path file may hold (a spline of at most {CAPACITIES[-1]} segments)"
+        )
 
 
 def _is_label(field: str) -> bool:
@@ -475,7 +512,8 @@ def load_curve(
 
     The file format, exactly:
 
-    - UTF-8 text, a regular file of at most 16 MiB;
+    - UTF-8 text, a regular file of at most 16 MiB and :data:`MAX_WAYPOINTS` (4097)
+      lines of data (one more for the header);
     - ``#`` starts a comment to the end of the line; blank lines are skipped;
     - fields are separated by commas and/or whitespace; every data line has exactly two
       numbers ``x y`` (m), written as ``[+-]digits[.digits][e[+-]digits]`` (no
@@ -505,8 +543,8 @@ def load_curve(
     Raises
     ------
     ValueError
-        Missing or not a regular file, too large, not UTF-8, a malformed line (see
-        above), fewer than two waypoints, or coinciding waypoints.
+        Missing or not a regular file, too large or too many lines, not UTF-8, a
+        malformed line (see above), fewer than two waypoints, or coinciding waypoints.
 
     Examples
     --------
@@ -520,6 +558,7 @@ def load_curve(
     """
     path = Path(path)
     text = read_text_file(path, "path file", MAX_PATH_FILE_BYTES)
+    check_waypoint_count(path, text)
     rows = []
     seen_data = False
     for n, line in enumerate(text.splitlines(), start=1):

@@ -268,3 +268,39 @@ def test_the_command_list_names_every_path_it_takes(capsys):
     text = " ".join(capsys.readouterr().out.split())
     line = text.split("manipulability manipulability maps")[1].split(" simulate ")[0]
     assert "generated" in line
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("0.35,0.12\n", "one.csv: a path needs at least 2 distinct points x,y, got 1 point"),
+        (
+            "x,y\n0.35,0.12\n0.35,0.12\n",
+            "one.csv: a path needs at least 2 distinct points x,y, got 2 points, all at "
+            "(0.35, 0.12) m",
+        ),
+    ],
+)
+def test_a_path_file_of_one_point_is_refused(tmp_path, capsys, text, message):
+    # one point was accepted and gave a "profile" at that point; simulate refuses a
+    # waypoint file of fewer than 2 waypoints
+    one = tmp_path / "one.csv"
+    one.write_text(text)
+    args = ["manipulability", "--path", str(one), "--out", str(tmp_path / "o")]
+    assert main([*args, "--resolution", "8"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_path_file_of_a_million_rows_is_refused_up_front(tmp_path, capsys):
+    # 10^6 rows were parsed and profiled (13 s, 547 MB; killed at 60 s under load); the
+    # cap is simulate --path's, counted before any row is parsed
+    big = tmp_path / "big.csv"
+    big.write_text("0.35,0.12\n" * 1_000_000)
+    args = ["manipulability", "--path", str(big), "--out", str(tmp_path / "o")]
+    assert main([*args, "--resolution", "8"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "big.csv: 1000000 lines of x,y points, more than 4097, the most a path" in err[0]
+    assert not (tmp_path / "o").exists()

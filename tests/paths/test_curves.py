@@ -207,3 +207,19 @@ def test_an_unrelated_file_named_as_a_path_is_not_quoted(tmp_path):
     typo.write_text("0.3,O.1\n0.4,0.2\n")
     with pytest.raises(ValueError, match=r"field 2 'O\.1' is not a number \(a mistyped 0\?\)"):
         load_curve(typo)  # a waypoint typo is still shown
+
+
+def test_a_waypoint_file_of_too_many_rows_is_refused_before_it_is_parsed(tmp_path):
+    # 10^6 rows were all parsed (manipulability: 13 s, 547 MB) before any refusal; the
+    # largest spline table holds 4096 segments, so 4097 waypoints, checked up front
+    from cobot_design.paths.curves import MAX_WAYPOINTS, check_waypoint_count
+
+    assert MAX_WAYPOINTS == 4097
+    rows = "".join(f"{0.3 + 1e-5 * i:.6f},0.1\n" for i in range(MAX_WAYPOINTS))
+    check_waypoint_count("ok.csv", "x,y\n# a comment\n\n" + rows)  # the limit, a header
+    with pytest.raises(ValueError, match=r"big\.csv: 4099 lines of x,y points, more than 4097"):
+        check_waypoint_count("big.csv", "x,y\n" + rows + "0.5,0.1\n")
+    big = tmp_path / "big.csv"
+    big.write_text("0.35,0.12\n" * 1_000_000)  # every row alike: refused on its count
+    with pytest.raises(ValueError, match=r"big\.csv: 1000000 lines of x,y points"):
+        load_curve(big)
