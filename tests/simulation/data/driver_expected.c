@@ -40,11 +40,17 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
                                      casadi_int every, const casadi_real* mp,
                                      casadi_real* acc, const casadi_int* cols,
                                      casadi_int ncol, unsigned char* flags) {
-  casadi_real w[11 + 1], z[17], zn[17], yk[23];
+  casadi_real w[11 + 1], za[17], zb[17], yk[23];
+  casadi_real *z = za, *zn = zb, *zt; /* swapped after each sample, not copied */
   casadi_int iw[3 + 1];
   const casadi_real* arg[5 + 1];
   casadi_real* res[4 + 1];
   casadi_int k, i;
+  /* the accumulator in a local copy during the run, written back on return: acc may
+     alias the log as far as the compiler knows, so its entries were reloaded and
+     stored at every sample; the same operations in the same order, so the same values */
+  casadi_real a[ACC_BAD + 1];
+  for (i = 0; i <= ACC_BAD; ++i) a[i] = acc[i];
   for (i = 0; i < 17; ++i) z[i] = z0[i];
   for (k = 0; k < n; ++k) {
     casadi_int g = start + k;
@@ -74,49 +80,51 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
 #endif
     }
     if (bad) {
-      acc[ACC_BAD] = bad;
+      a[ACC_BAD] = bad;
+      for (i = 0; i <= ACC_BAD; ++i) acc[i] = a[i];
       for (i = 0; i < 17; ++i) z_out[i] = z[i];
       return k;
     }
 #if COBOT_METRICS
-    if (acc[ACC_DONE] == 0) {
+    if (a[ACC_DONE] == 0) {
       casadi_real e = yk[Y_PE], dx = yk[Y_X] - mp[0], dy = yk[Y_X + 1] - mp[1], v;
-      acc[ACC_N] += 1;
-      acc[ACC_SUM_E2] += e * e;
-      if (e > acc[ACC_MAX_E]) acc[ACC_MAX_E] = e;
-      if (yk[Y_SH] > acc[ACC_MAX_PROG]) acc[ACC_MAX_PROG] = yk[Y_SH];
+      a[ACC_N] += 1;
+      a[ACC_SUM_E2] += e * e;
+      if (e > a[ACC_MAX_E]) a[ACC_MAX_E] = e;
+      if (yk[Y_SH] > a[ACC_MAX_PROG]) a[ACC_MAX_PROG] = yk[Y_SH];
       for (i = Y_W0; i < Y_W1; ++i) {
         v = cobot_fabs(yk[i]);
-        if (v > acc[ACC_MAX_W]) acc[ACC_MAX_W] = v;
-        acc[ACC_SUM_W2] += yk[i] * yk[i];
+        if (v > a[ACC_MAX_W]) a[ACC_MAX_W] = v;
+        a[ACC_SUM_W2] += yk[i] * yk[i];
       }
       for (i = Y_WC0; i < Y_WC1; ++i) {
         v = cobot_fabs(yk[i]);
-        if (v > acc[ACC_MAX_WCMD]) acc[ACC_MAX_WCMD] = v;
+        if (v > a[ACC_MAX_WCMD]) a[ACC_MAX_WCMD] = v;
       }
       for (i = Y_R0; i < Y_R1; ++i) {
         v = cobot_fabs(yk[i]);
-        if (v > acc[ACC_MAX_RES]) acc[ACC_MAX_RES] = v;
+        if (v > a[ACC_MAX_RES]) a[ACC_MAX_RES] = v;
       }
       v = cobot_fabs(yk[Y_DET]);
-      if (v < acc[ACC_MIN_DET]) acc[ACC_MIN_DET] = v;
-      for (i = 0; i < 3; ++i) acc[ACC_E + i] = yk[Y_E + i];
+      if (v < a[ACC_MIN_DET]) a[ACC_MIN_DET] = v;
+      for (i = 0; i < 3; ++i) a[ACC_E + i] = yk[Y_E + i];
       if (yk[Y_SATS] > 0.5) {
-        acc[ACC_N_SAT_S] += 1;
-        if (acc[ACC_FIRST_SAT_S] < 0) acc[ACC_FIRST_SAT_S] = g;
+        a[ACC_N_SAT_S] += 1;
+        if (a[ACC_FIRST_SAT_S] < 0) a[ACC_FIRST_SAT_S] = g;
       }
       if (yk[Y_SATA] > 0.5) {
-        acc[ACC_N_SAT_A] += 1;
-        if (acc[ACC_FIRST_SAT_A] < 0) acc[ACC_FIRST_SAT_A] = g;
+        a[ACC_N_SAT_A] += 1;
+        if (a[ACC_FIRST_SAT_A] < 0) a[ACC_FIRST_SAT_A] = g;
       }
       if (dx * dx + dy * dy <= mp[2] && yk[Y_SH] >= mp[3]) {
-        acc[ACC_DONE] = 1;
-        acc[ACC_K_DONE] = g;
+        a[ACC_DONE] = 1;
+        a[ACC_K_DONE] = g;
       }
     }
 #endif
-    for (i = 0; i < 17; ++i) z[i] = zn[i];
+    zt = z; z = zn; zn = zt;
   }
+  for (i = 0; i <= ACC_BAD; ++i) acc[i] = a[i];
   for (i = 0; i < 17; ++i) z_out[i] = z[i];
   return n;
 }
