@@ -285,7 +285,10 @@ def main() -> None:
                 f"{label:32s}{ni:9d}{ni / fi:7.2f}{r['sin_cos']:8d}"
                 f"{r['ns_per_sample'] / 1e3:11.3f}{r['ratio']:7.2f}"
             )
-    print(f"target: loop within {TARGET_RATIO}x of the floor (issue 24; issue 13 asked 1.25x)")
+    for ctrl, res in results.items():
+        r = res["rows"]["loop (helpers inlined)"]["ratio"]
+        verdict = "met" if r <= TARGET_RATIO else "NOT met"
+        print(f"target: loop within {TARGET_RATIO}x of the floor ({ctrl}): {r:.2f}, {verdict}")
     if args.json:
         doc = {
             **machine_record("bench_loop_floor"),

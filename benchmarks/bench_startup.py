@@ -97,8 +97,19 @@ def main() -> None:
             f"{name:34s} {wall:7.3f} {cpu:7.3f}  (+{wall - bw:.3f} s wall, +{cpu - bc:.3f} s "
             f"CPU, CPU x{cpu / bc:.2f} over {base[10:]!r})"
         )
-    print("targets: cobot-design --help within 0.3 s (wall) of import numpy; a warm")
-    print("simulate --no-plots within 0.5 s of CPU of import numpy, casadi")
+    # the targets' verdicts from this run's medians, not a restatement of the targets
+    help_over = med["cobot-design --help"][0] - med["baseline: import numpy"][0]
+    sim_cpu = med["cobot-design simulate --no-plots"][1]
+    base_cpu = med["baseline: import numpy, casadi"][1]
+    sim_over = sim_cpu - base_cpu
+    print(
+        f"target: cobot-design --help within 0.3 s (wall) of import numpy: +{help_over:.3f} s, "
+        f"{'met' if help_over <= 0.3 else 'NOT met'}"
+    )
+    print(
+        f"target: a warm simulate --no-plots within 0.5 s of CPU of import numpy, casadi: "
+        f"+{sim_over:.3f} s, {'met' if sim_over <= 0.5 else 'NOT met'}"
+    )
     print(f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
