@@ -37,6 +37,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._io import atomic_write, atomic_write_text
+from .._validate import unknown_keys
 from ..control.registry import get_controller
 from ..params import CobotParams
 from ..paths.generate import FAMILIES
@@ -240,7 +241,7 @@ def beyond_laws(
         else:
             shipped, source = named(ctrl, RETUNED_GAINS["circle"][ctrl]), "circle retune"
         if ctrl in gains:
-            unknown = sorted(set(gains[ctrl]) - set(shipped))
+            unknown = unknown_keys(gains[ctrl], shipped)
             if unknown:
                 raise ValueError(f"gains of {ctrl!r}: unknown gain names {unknown}")
             shipped = {**shipped, **{k: float(v) for k, v in gains[ctrl].items()}}
