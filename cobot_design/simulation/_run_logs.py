@@ -343,7 +343,7 @@ def run_settings_dict(
     fields are values); the key and its dictionary are swapped in as one tuple, so
     threads of a batch never see one's key with another's dictionary.
     """
-    key = (human, log_every, progress)
+    key: tuple[HumanModel, int, bool] | None = (human, log_every, progress)
     try:
         hash(key)
     except TypeError:  # a human that is not a value: describe it anew

@@ -38,7 +38,7 @@ import os
 import threading
 from collections import OrderedDict
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -185,7 +185,8 @@ def _run_one(
         reused=out is not None,
     )
     # the settings object of this run (its human, its logging), for settings_of(result)
-    result.metadata["run_settings"] = run_settings_dict(prep, human, log_every, bool(progress))
+    model = cast(HumanModel, human)  # run_inputs resolved it
+    result.metadata["run_settings"] = run_settings_dict(prep, model, log_every, bool(progress))
     return result
 
 

@@ -139,7 +139,9 @@ def _ad_gradient() -> Callable[..., Any] | None:
     if task_fn is None:
         return None
 
-    def objective_gradient(problem: TuningProblem, x: Any, engine: Any = None) -> np.ndarray:
+    def objective_gradient(
+        problem: TuningProblem, x: Any, engine: Any = None
+    ) -> tuple[np.ndarray, int, int]:
         req = problem.requirements
         x = problem.check_X(x)[0]
         G, _ = problem.expand(x[None, :])
@@ -288,7 +290,7 @@ def cost_profiles(
             if got[0] is None:
                 sweep = True
             else:
-                slopes, ad_excluded, ad_scenarios = got[:3]
+                slopes, ad_excluded, ad_scenarios = got[0], got[1], got[2]
     finally:
         if own:
             eng.close()

@@ -82,7 +82,7 @@ def registrations_of(items: Iterable[Any]) -> tuple[tuple[str, str, bytes], ...]
     ValueError
         An entry that cannot be pickled, naming it.
     """
-    import cloudpickle
+    import cloudpickle  # type: ignore[import-untyped]
 
     regs = _registries()
     out = []

@@ -208,7 +208,7 @@ def scenario_gradient(
     controller: str,
     gains: Sequence[float],
     variables: Sequence[DesignVariable],
-    x: Sequence[float],
+    x: Sequence[float] | np.ndarray,
     cost: SmoothCost,
     mode: str = "forward",
 ) -> ScenarioGradient:
@@ -405,12 +405,12 @@ def gradient_check(
         raise ValueError(f"steps must lie in (0, 0.5), got {list(steps)!r}")
     if not ratio > 1:
         raise ValueError(f"ratio must be > 1, got {ratio!r}")
-    x = np.asarray(x, dtype=float)
-    g_u = np.asarray(dcost, dtype=float) * unit_jacobian(variables, x)
+    xv = np.asarray(x, dtype=float)
+    g_u = np.asarray(dcost, dtype=float) * unit_jacobian(variables, xv)
     ad = float(np.linalg.norm(g_u))
     fd = np.full(len(steps), np.nan)
     if ad > 0 and np.isfinite(ad):
-        u, d = to_unit(variables, x), g_u / ad
+        u, d = to_unit(variables, xv), g_u / ad
         for j, h in enumerate(steps):
             up, um = np.clip(u + h * d, 0, 1), np.clip(u - h * d, 0, 1)
             t = float((up - um) @ d)
