@@ -11,29 +11,14 @@ from pathlib import Path
 
 import pytest
 
+from tests._tiny_tune import tiny_tune
+
 ROOT = Path(__file__).resolve().parents[1]
-CONFIG = """
-controller = "velocity-ratio"
-method = "cma"
-budget = 4
-[variables.K11]
-lower = 1e-3
-upper = 20.0
-start = 0.0752
-[variables.K21]
-lower = 1e-4
-upper = 2.0
-start = 0.005
-[train]
-base = {{ path = "circle", t_f = {t_f}, human = "noisy-leader", seed = 1 }}
-[held_out]
-base = {{ path = "circle", t_f = {t_f}, human = "noisy-pusher", reference = "path", seed = 2 }}
-"""
 
 
 def _interrupted_tune(tmp_path: Path, t_f: float, sig: int, after: float) -> tuple[int, float]:
     """(exit code, s from the signal to the exit) of a tune signalled ``after`` s in."""
-    (tmp_path / "t.toml").write_text(CONFIG.format(t_f=t_f))
+    (tmp_path / "t.toml").write_text(tiny_tune(budget=4, t_f=t_f))
     argv = [sys.executable, "-m", "cobot_design", "tune", "--config", "t.toml", "--out", "out"]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
 

@@ -13,24 +13,7 @@ import pytest
 from cobot_design.cli import main
 from cobot_design.cli._checkpoint import KEY_ENV, load_key, sign, verify
 from cobot_design.cli._tune import _checksum
-
-TINY = """
-controller = "velocity-ratio"
-method = "cma"
-budget = 13
-[variables.K11]
-lower = 1e-3
-upper = 20.0
-start = 0.0752
-[variables.K21]
-lower = 1e-4
-upper = 2.0
-start = 0.005
-[train]
-base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 1 }
-[held_out]
-base = { path = "circle", t_f = 1.0, human = "noisy-pusher", reference = "path", seed = 2 }
-"""
+from tests._tiny_tune import TINY
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,7 @@ import math
 import pytest
 
 from cobot_design.cli import main
+from tests._tiny_tune import TINY
 
 VR = {"K11": 1.25, "K12": 1.43, "K21": 0.003, "K22": 0.054}
 
@@ -108,24 +109,6 @@ def test_reproduce_refuses_a_controller_it_does_not_compare(tmp_path, capsys):
 
 
 # -- cobot-design tune ----------------------------------------------------------------
-
-TINY = """
-controller = "velocity-ratio"
-method = "cma"
-budget = 13
-[variables.K11]
-lower = 1e-3
-upper = 20.0
-start = 0.0752
-[variables.K21]
-lower = 1e-4
-upper = 2.0
-start = 0.005
-[train]
-base = { path = "circle", t_f = 1.0, human = "noisy-leader", seed = 1 }
-[held_out]
-base = { path = "circle", t_f = 1.0, human = "noisy-pusher", reference = "path", seed = 2 }
-"""
 
 
 @pytest.fixture(scope="module")
