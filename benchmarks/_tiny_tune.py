@@ -13,12 +13,13 @@ TUNE_OUTPUTS = (
     "sensitivity.png",
 )
 
-#: A 13-run CMA-ES tuning of two gains on one short training and one held-out scenario;
-#: ``{path}`` is a TOML value (a quoted name or file), ``{t_f}`` the runs' duration, s.
+#: A CMA-ES tuning of two gains on one short training and one held-out scenario;
+#: ``{path}`` is a TOML value (a quoted name or file), ``{t_f}`` the runs' duration, s,
+#: ``{budget}`` the runs of the search.
 TUNE_CONFIG = """
 controller = "velocity-ratio"
 method = "cma"
-budget = 13
+budget = {budget}
 [variables.K11]
 lower = 1e-3
 upper = 20.0
@@ -34,6 +35,8 @@ base = {{ path = {path}, t_f = {t_f}, human = "noisy-pusher", reference = "path"
 """
 
 
-def tune_config(path: str = '"circle"', t_f: float = 1.0, extra: str = "") -> str:
+def tune_config(
+    path: str = '"circle"', t_f: float = 1.0, extra: str = "", budget: int = 13
+) -> str:
     """The tiny configuration's text, with ``extra`` TOML lines before it."""
-    return extra + TUNE_CONFIG.format(path=path, t_f=t_f)
+    return extra + TUNE_CONFIG.format(path=path, t_f=t_f, budget=budget)

@@ -1,26 +1,13 @@
-"""The tiny `tune` configuration the CLI tests run: CMA-ES on two gains, one short
-training and one held-out scenario of the circle (units: SI, gains 1/s)."""
+"""The tiny `tune` configuration the CLI tests run: the one the soak and the attack
+script use (``benchmarks/_tiny_tune.py``), CMA-ES on two gains, one short training and
+one held-out scenario of the circle (units: SI, gains 1/s)."""
+
+from benchmarks._tiny_tune import tune_config
 
 
 def tiny_tune(budget: int = 13, t_f: float = 1.0) -> str:
     """The configuration's text with ``budget`` runs of ``t_f`` s each."""
-    return f"""
-controller = "velocity-ratio"
-method = "cma"
-budget = {budget}
-[variables.K11]
-lower = 1e-3
-upper = 20.0
-start = 0.0752
-[variables.K21]
-lower = 1e-4
-upper = 2.0
-start = 0.005
-[train]
-base = {{ path = "circle", t_f = {t_f}, human = "noisy-leader", seed = 1 }}
-[held_out]
-base = {{ path = "circle", t_f = {t_f}, human = "noisy-pusher", reference = "path", seed = 2 }}
-"""
+    return tune_config(t_f=t_f, budget=budget)
 
 
 #: The default: 13 runs of 1 s.
