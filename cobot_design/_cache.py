@@ -53,8 +53,10 @@ import stat
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+import warnings
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 try:  # POSIX; elsewhere builders are not serialised (the verification still holds)
     import fcntl
@@ -69,11 +71,13 @@ __all__ = [
     "build_folder",
     "build_lock",
     "cache_dir",
+    "cached_value",
     "open_cache_dir",
     "private_dir",
     "publish",
     "record_path",
     "remove_stale_builds",
+    "store_file",
     "verify",
 ]
 
@@ -412,3 +416,105 @@ def remove_stale_builds(folder: Path, age: float = STALE_BUILD_S) -> list[Path]:
             shutil.rmtree(entry, ignore_errors=True)
             gone.append(entry)
     return gone
+
+
+def store_file(folder: Path, path: Path, data: bytes) -> None:
+    """Write ``data`` as the verified file ``path`` (mode 0600): built, then published.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The cache folder.
+    path : pathlib.Path
+        The file, in ``folder``.
+    data : bytes
+    """
+    remove_stale_builds(folder)
+    with build_folder(folder) as tmp:
+        built = tmp / path.name
+        fd = os.open(built, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        publish(built, path, mode=0o600)
+
+
+_T = TypeVar("_T")
+
+
+def cached_value(
+    name: str,
+    build: Callable[[], _T],
+    encode: Callable[[_T], bytes],
+    decode: Callable[[bytes], _T],
+    *,
+    limit: int,
+    what: str,
+    label: str,
+    again: str,
+    stacklevel: int = 2,
+) -> _T:
+    """A value kept in the cache folder as the verified file ``name`` (module notes).
+
+    Under the file's builders' lock: the file read, verified and decoded if it is there,
+    else ``build()``, stored (a full disk or a read-only folder only skips the store)
+    and returned. Without a usable folder, ``build()`` for this process only.
+
+    Parameters
+    ----------
+    name : str
+        The file's name in the cache folder (its key).
+    build : callable
+        Computes the value; called only when no verified, decodable file exists.
+    encode, decode : callable
+        The value to the file's bytes and back; ``decode`` raises ValueError for bytes
+        that are not this key's value.
+    limit : int
+        Largest file read, bytes.
+    what : str
+        The file's kind, in :func:`read_verified`'s reasons (``"model-function file"``).
+    label : str
+        The value's kind, in the warning (``"model functions"``).
+    again : str
+        What a refusal leads to, in the warning (``"deriving them again"``).
+    stacklevel : int
+        Of the warning, counted from the caller of this function.
+
+    Returns
+    -------
+    object
+        The value.
+
+    Warns
+    -----
+    RuntimeWarning
+        A file there was refused (planted, corrupt, not ours, or not decodable), naming
+        it and the reason; the value is computed again.
+    """
+    try:
+        folder = open_cache_dir()
+        path = folder / name
+        lock = contextlib.ExitStack()
+        lock.enter_context(build_lock(path))
+    except (CacheRefused, OSError):
+        return build()  # no usable folder: for this process only
+    with lock:  # one builder per key; the others wait and read its file
+        why: Exception | None = None
+        try:
+            return decode(read_verified(path, limit, what))
+        except CacheRefused as exc:
+            if os.path.lexists(path) or os.path.lexists(record_path(path)):
+                why = exc
+        except ValueError as exc:
+            why = exc
+        if why is not None:
+            warnings.warn(
+                f"refused cached {label} {path}: {why}; {again}",
+                RuntimeWarning,
+                stacklevel=stacklevel + 1,
+            )
+        value = build()
+        with contextlib.suppress(OSError):  # full disk, read-only folder: keep going
+            store_file(folder, path, encode(value))
+        return value

@@ -24,19 +24,15 @@ Rules
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import importlib.util
 import json
-import os
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
 
 from .. import _cache
-from .._cache import CacheRefused
 from .._version import __version__
 from .._versions import casadi_version
 from .model_functions import ModelFunctions
@@ -158,18 +154,6 @@ def _decode(data: bytes, n_links: int) -> ModelFunctions:
     )
 
 
-def _store(folder: Path, path: Path, mf: ModelFunctions) -> None:
-    _cache.remove_stale_builds(folder)
-    with _cache.build_folder(folder) as tmp:
-        built = tmp / path.name
-        fd = os.open(built, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(_encode(mf))
-            fh.flush()
-            os.fsync(fh.fileno())
-        _cache.publish(built, path, mode=0o600)
-
-
 def cached_model_functions(n_links: int, build: Callable[[], ModelFunctions]) -> ModelFunctions:
     """The N-link model's Functions from the cache, or ``build()`` and store them.
 
@@ -191,30 +175,14 @@ def cached_model_functions(n_links: int, build: Callable[[], ModelFunctions]) ->
         A cached file was refused (planted, corrupt, not ours, or not decodable) and
         is rebuilt.
     """
-    try:
-        folder = _cache.open_cache_dir()
-        path = folder / file_name(n_links)
-        lock = contextlib.ExitStack()
-        lock.enter_context(_cache.build_lock(path))
-    except (CacheRefused, OSError):
-        return build()  # no usable folder: derive for this process only
-    with lock:  # one builder per key; the others wait and read its file
-        try:
-            return _decode(_cache.read_verified(path, MAX_FILE_BYTES, _WHAT), n_links)
-        except CacheRefused as why:
-            if os.path.lexists(path) or os.path.lexists(_cache.record_path(path)):
-                warnings.warn(
-                    f"refused cached model functions {path}: {why}; deriving them again",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
-        except ValueError as why:
-            warnings.warn(
-                f"refused cached model functions {path}: {why}; deriving them again",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-        mf = build()
-        with contextlib.suppress(OSError):  # full disk, read-only folder: keep going
-            _store(folder, path, mf)
-        return mf
+    return _cache.cached_value(
+        file_name(n_links),
+        build,
+        _encode,
+        lambda data: _decode(data, n_links),
+        limit=MAX_FILE_BYTES,
+        what=_WHAT,
+        label="model functions",
+        again="deriving them again",
+        stacklevel=3,
+    )

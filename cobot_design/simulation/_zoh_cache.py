@@ -23,20 +23,16 @@ Rules
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import importlib.util
 import json
 import math
-import os
 import threading
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .. import _cache
-from .._cache import CacheRefused
 
 __all__ = ["first_order_zoh", "zoh_by_expm", "file_name"]
 
@@ -130,46 +126,18 @@ def _decode(data: bytes, w: float, T_s: float) -> tuple[float, float]:
     return ad, bd
 
 
-def _store(folder: Path, path: Path, data: bytes) -> None:
-    _cache.remove_stale_builds(folder)
-    with _cache.build_folder(folder) as tmp:
-        built = tmp / path.name
-        fd = os.open(built, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        _cache.publish(built, path, mode=0o600)
-
-
 def _from_disk(w: float, T_s: float) -> tuple[float, float]:
-    try:
-        folder = _cache.open_cache_dir()
-        path = folder / file_name(w, T_s)
-        lock = contextlib.ExitStack()
-        lock.enter_context(_cache.build_lock(path))
-    except (CacheRefused, OSError):
-        return zoh_by_expm(w, T_s)  # no usable folder: for this process only
-    with lock:  # one builder per key; the others wait and read its file
-        try:
-            return _decode(_cache.read_verified(path, _MAX_FILE_BYTES, _WHAT), w, T_s)
-        except CacheRefused as why:
-            if os.path.lexists(path) or os.path.lexists(_cache.record_path(path)):
-                warnings.warn(
-                    f"refused cached filter discretisation {path}: {why}; computing it again",
-                    RuntimeWarning,
-                    stacklevel=4,
-                )
-        except ValueError as why:
-            warnings.warn(
-                f"refused cached filter discretisation {path}: {why}; computing it again",
-                RuntimeWarning,
-                stacklevel=4,
-            )
-        ad_bd = zoh_by_expm(w, T_s)
-        with contextlib.suppress(OSError):  # full disk, read-only folder: keep going
-            _store(folder, path, _encode(w, T_s, ad_bd))
-        return ad_bd
+    return _cache.cached_value(
+        file_name(w, T_s),
+        lambda: zoh_by_expm(w, T_s),
+        lambda ad_bd: _encode(w, T_s, ad_bd),
+        lambda data: _decode(data, w, T_s),
+        limit=_MAX_FILE_BYTES,
+        what=_WHAT,
+        label="filter discretisation",
+        again="computing it again",
+        stacklevel=4,
+    )
 
 
 def first_order_zoh(w: float, T_s: float) -> tuple[float, float]:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from cobot_design import _cache
 from cobot_design.simulation import _zoh_cache as zc
 
 REPO = Path(__file__).resolve().parents[2]
@@ -77,7 +78,7 @@ def test_a_verified_file_of_another_filter_is_computed_again(cache):
     path = _stored(cache)
     other = zc._encode(W * 2, T_S, (0.25, 0.5))
     path.unlink()
-    zc._store(cache, path, other)  # verified, but not the file of (W, T_S)
+    _cache.store_file(cache, path, other)  # verified, but not the file of (W, T_S)
     with pytest.warns(RuntimeWarning, match="does not decode"):
         assert zc.first_order_zoh(W, T_S) == want
 
