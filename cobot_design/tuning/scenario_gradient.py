@@ -321,8 +321,9 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """
     variables = [DesignVariable.from_dict(v) for v in task["variables"]]
     cost = SmoothCost(Requirements.from_dict(task["requirements"]), **task["surrogate"])
+    scenario = Scenario.from_dict(task["scenario"])
     r = scenario_gradient(
-        Scenario.from_dict(task["scenario"]),
+        scenario,
         task["controller"],
         task["gains"],
         variables,
@@ -333,7 +334,7 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
     if task.get("check") and r["n_done"] == r["n"]:
         r.update(
             gradient_check(
-                Scenario.from_dict(task["scenario"]),
+                scenario,
                 task["controller"],
                 task["gains"],
                 variables,
