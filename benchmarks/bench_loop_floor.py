@@ -217,6 +217,14 @@ def measure(controller: str, t_f: float, repeat: int) -> dict:
         plt_loop = compile_loop(sim.step, sim.y.slices)
     finally:
         _compile._INLINE_HELPERS = saved
+    # the floor and the loop with their instructions in CasADi's order (the same values)
+    saved = _compile._CRITICAL_PATH_FIRST
+    _compile._CRITICAL_PATH_FIRST = False
+    try:
+        floor_cas = compile_loop(fstep, slice(0, prep.model.n_links))
+        loop_cas = compile_loop(sim.step, sim.y.slices)
+    finally:
+        _compile._CRITICAL_PATH_FIRST = saved
     mstep, mslices = metrics_only_step(sim)
     ablations = {
         "  without path tracking": without(sim, "tracking"),
@@ -225,6 +233,8 @@ def measure(controller: str, t_f: float, repeat: int) -> dict:
     }
     loops = {
         "floor": (floor, fz0, fc, fseq, None),
+        "floor (CasADi's order)": (floor_cas, fz0, fc, fseq, None),
+        "loop (CasADi's order)": (loop_cas, z0, c, seq, targets),
         "loop (helpers via PLT)": (plt_loop, z0, c, seq, targets),
         "loop (helpers inlined)": (sim.compiled, z0, c, seq, targets),
         "  logging the metrics' signals": (compile_loop(mstep, mslices), z0, c, seq, targets),
@@ -237,6 +247,8 @@ def measure(controller: str, t_f: float, repeat: int) -> dict:
     med = {k: statistics.median(v) for k, v in times.items()}
     counts = {
         "floor": op_counts(fstep),
+        "floor (CasADi's order)": op_counts(fstep),
+        "loop (CasADi's order)": op_counts(sim.step),
         "loop (helpers via PLT)": op_counts(sim.step),
         "loop (helpers inlined)": op_counts(sim.step),
         "  logging the metrics' signals": op_counts(mstep),
@@ -244,6 +256,7 @@ def measure(controller: str, t_f: float, repeat: int) -> dict:
     }
     return {
         "samples": n,
+        "ratio_casadi_order": med["loop (CasADi's order)"] / med["floor (CasADi's order)"],
         "rows": {
             k.strip(): {
                 "sx_instructions": counts[k][0],
@@ -279,7 +292,7 @@ def main() -> None:
         )
         fi = rows["floor"]["sx_instructions"]
         for name, r in rows.items():
-            label = name if name in ("floor",) or name.startswith("loop") else "  " + name
+            label = name if name.startswith(("floor", "loop")) else "  " + name
             ni = r["sx_instructions"]
             print(
                 f"{label:32s}{ni:9d}{ni / fi:7.2f}{r['sin_cos']:8d}"
@@ -289,6 +302,7 @@ def main() -> None:
         r = res["rows"]["loop (helpers inlined)"]["ratio"]
         verdict = "met" if r <= TARGET_RATIO else "NOT met"
         print(f"target: loop within {TARGET_RATIO}x of the floor ({ctrl}): {r:.2f}, {verdict}")
+        print(f"  both in CasADi's order (before the reordering): {res['ratio_casadi_order']:.2f}")
     if args.json:
         doc = {
             **machine_record("bench_loop_floor"),

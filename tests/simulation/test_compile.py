@@ -190,6 +190,7 @@ def test_the_driver_template_fills_as_the_string_it_replaced():
         NSEQ=6,
         DQ0=2,
         DQ1=4,
+        RES="res[0] = zn; res[1] = yk;",  # the step in CasADi's order (no order output)
     )
     assert text == expected
 
