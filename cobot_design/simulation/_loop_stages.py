@@ -187,8 +187,20 @@ class StepStages:
 
     def _sense(self, v: SimpleNamespace) -> None:
         """1. Quantised angles (the encoders) and filtered velocities (:mod:`.sensors`)."""
-        v.q_meas = self.sensors.quantise(v.q, v.c["resolution"])
+        v.q_meas = self._quantise(v.q, v.c["resolution"])
         self._estimate_velocity(v)
+
+    def _quantise(self, q: ca.SX, resolution: ca.SX) -> ca.SX:
+        """The encoders' angles; ``q`` itself for ideal angles, no quantiser compiled in.
+
+        The quantiser passes ``q`` at a resolution ``<= 0`` (``0 + q``: the same number,
+        a zero's sign aside), so a loop for ideal angles need not run it (two divisions
+        and two ``floor`` calls per sample): whether the angles are quantised is
+        structure (:func:`~.loop.get_simulator`'s key), the resolution an input.
+        """
+        if self.sensors.counts_per_rev is None:
+            return q
+        return self.sensors.quantise(q, resolution)
 
     def _estimate_velocity(self, v: SimpleNamespace) -> None:
         """1b. The velocity estimate from ``v.q_meas``: the controller's half of sensing."""
@@ -439,7 +451,7 @@ class StepStages:
         xp, cs = ca.SX.sym("xp", self.xp.size), ca.SX.sym("c", self.c.size)
         blocks, c = self.xp.split(xp), self.c.split(cs)
         q, dq = blocks["q"], blocks["dq"]
-        q_meas = self.sensors.quantise(q, c["resolution"])
+        q_meas = self._quantise(q, c["resolution"])
         X = self.model.functions["forward_kinematics"](q, c["p"])
         return ca.Function(
             "cobot_measure",

@@ -119,9 +119,9 @@ class Simulator(StepStages):
     Build through :func:`get_simulator` (cached); run through
     :func:`cobot_design.simulate`. The structure is everything that changes the graph:
     number of links, controller, curve (a closed-form curve's expression, or a spline
-    table's capacity and closedness), motor servo, sensor structure (ideal or
-    difference velocities, filter order), reference mode (and for ``"path"`` the size of
-    the joint path's tables), RK4 substeps and chunk length.
+    table's capacity and closedness), motor servo, sensor structure (quantised or ideal
+    angles, ideal or difference velocities, filter order), reference mode (and for
+    ``"path"`` the size of the joint path's tables), RK4 substeps and chunk length.
 
     Parameters
     ----------
@@ -714,6 +714,7 @@ def get_simulator(
         motor.A.tobytes(),
         motor.B.tobytes(),
         motor.C.tobytes(),
+        sensors.counts_per_rev is None,  # ideal angles: no quantiser in the step
         sensors.velocity,
         sensors.n_filter_states,
         reference,
