@@ -210,13 +210,14 @@ def measure(controller: str, t_f: float, repeat: int) -> dict:
     fz0 = np.concatenate([z0[sim.z["q"]], z0[sim.z["dq"]], z0[sim.z["xm"]]])
     fseq = np.ascontiguousarray(seq[:, sim.seq["t"]])
 
-    # the same step built as before this change: exported helpers, called through the PLT
-    saved = _compile._INLINE_HELPERS
-    _compile._INLINE_HELPERS = False
+    # the same step built as before the helpers were inlined: exported helpers, called
+    # through the PLT, in CasADi's order
+    saved = _compile._INLINE_HELPERS, _compile._CRITICAL_PATH_FIRST
+    _compile._INLINE_HELPERS = _compile._CRITICAL_PATH_FIRST = False
     try:
         plt_loop = compile_loop(sim.step, sim.y.slices)
     finally:
-        _compile._INLINE_HELPERS = saved
+        _compile._INLINE_HELPERS, _compile._CRITICAL_PATH_FIRST = saved
     # the floor and the loop with their instructions in CasADi's order (the same values)
     saved = _compile._CRITICAL_PATH_FIRST
     _compile._CRITICAL_PATH_FIRST = False

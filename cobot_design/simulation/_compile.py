@@ -31,6 +31,7 @@ import ctypes
 import functools
 import hashlib
 import os
+import re
 import shutil
 import signal
 import string
@@ -54,6 +55,7 @@ __all__ = [
     "find_compiler",
     "ACC_FIELDS",
     "new_accumulator",
+    "finiteness_entries",
 ]
 
 _CFLAGS = ["-O2", "-shared", "-fPIC"]
@@ -349,6 +351,88 @@ class CompiledLoop:
         return z_f.reshape(1, -1), y
 
 
+#: Operations whose value is 0 or 1 whatever their operands (NaN included).
+_BOOLEAN = {ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND, ca.OP_OR}
+
+
+def finiteness_entries(step: ca.Function, out: int = 1) -> list[int]:
+    """The entries of output ``out`` whose finiteness the others' does not imply.
+
+    An entry that holds the same value as an earlier one (the same instruction's result,
+    or the same input entry: ``dq_meas`` is ``dq`` with ideal velocities) and an entry
+    that is finite whatever the inputs (a comparison's 0 or 1, a constant, an ``fmax``,
+    ``fmin`` or ``if_else`` of such) are left out. The driver's finiteness test adds the
+    rest (module driver template).
+
+    Parameters
+    ----------
+    step : casadi.Function
+        An SX Function.
+    out : int
+        The output (the log: 1).
+
+    Returns
+    -------
+    list of int
+        Entries of output ``out``, ascending; all of them if ``step`` is not an SX Function.
+    """
+    if not step.is_a("SXFunction"):
+        return list(range(step.nnz_out(out)))
+    holds: dict[int, tuple] = {}  # work slot -> the value it holds (its source)
+    finite: set[tuple] = set()
+    seen: set[tuple] = set()
+    entries = []
+    for k in range(step.n_instructions()):
+        op = step.instruction_id(k)
+        ins = [int(i) for i in step.instruction_input(k)]
+        outs = [int(i) for i in step.instruction_output(k)]
+        if op == ca.OP_OUTPUT:
+            src = holds[ins[0]]
+            if outs[0] == out and src not in seen and src not in finite:
+                seen.add(src)
+                entries.append(outs[1])
+            continue
+        if op == ca.OP_INPUT:
+            holds[outs[0]] = ("input", *ins)
+            continue
+        if op == ca.OP_CALL:
+            for i, o in enumerate(outs):
+                holds[o] = (k, i)
+            continue
+        src = (k, 0)
+        operands = [holds[i] for i in ins] if op != ca.OP_CONST else []
+        if (
+            op in _BOOLEAN
+            or op == ca.OP_CONST
+            and np.isfinite(step.instruction_constant(k))
+            or op in (ca.OP_FMAX, ca.OP_FMIN)
+            and all(x in finite for x in operands)
+            or op == ca.OP_IF_ELSE_ZERO
+            and operands[-1] in finite
+        ):
+            finite.add(src)
+        holds[outs[0]] = src
+    return sorted(entries)
+
+
+def _fin_sum(step: ca.Function) -> str:
+    """C of the sum of the log's :func:`finiteness_entries` in ``yk``, in four partial sums."""
+    parts: list[list[str]] = [[], [], [], []]
+    for j, e in enumerate(finiteness_entries(step)):
+        parts[j % 4].append(f"yk[{e}]")
+    terms = [f"({' + '.join(p)})" for p in parts if p] or ["0.0"]
+    return " + ".join(terms)
+
+
+def _body(code: str, name: str) -> str:
+    """The C name of ``name``'s body in CasADi's ``code`` (its exported wrapper if unseen).
+
+    The driver calls the static body: the exported ``name`` is called through the PLT.
+    """
+    m = re.search(rf"/\* {re.escape(name)}:\(.*\*/\nstatic int (casadi_f\d+)\(", code)
+    return m.group(1) if m else name
+
+
 def _generated(f: ca.Function) -> str:
     """CasADi's C for ``f`` (what ``gen.generate()`` writes, without banner and guard)."""
     gen = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
@@ -383,6 +467,7 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
         DQ0=dq.start,
         DQ1=dq.stop,
         RES=res,
+        BODY=_body(code, f.name()),
     )
     # where the figures of merit read the log (see the driver's comment)
     index = {
@@ -398,7 +483,7 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
     def at(v: str, end: str = "start") -> int:
         return getattr(y_slices[v], end) if isinstance(y_slices, dict) else 0
 
-    defines = [f"#define COBOT_METRICS {int(metrics)}"]
+    defines = [f"#define COBOT_METRICS {int(metrics)}", f"#define COBOT_FIN_SUM {_fin_sum(step)}"]
     defines += [f"#define {k} {at(v)}" for k, v in index.items()]
     for k, v in (("W", "w_s"), ("WC", "w_s_cmd"), ("R", "residual")):
         defines += [f"#define Y_{k}0 {at(v)}", f"#define Y_{k}1 {at(v, 'stop')}"]

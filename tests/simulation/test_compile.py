@@ -191,6 +191,7 @@ def test_the_driver_template_fills_as_the_string_it_replaced():
         DQ0=2,
         DQ1=4,
         RES="res[0] = zn; res[1] = yk;",  # the step in CasADi's order (no order output)
+        BODY="casadi_f0",
     )
     assert text == expected
 

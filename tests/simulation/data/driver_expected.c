@@ -46,6 +46,7 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
   const casadi_real* arg[5 + 1];
   casadi_real* res[4 + 1];
   casadi_int k, i;
+  casadi_real fin;
   /* the accumulator in a local copy during the run, written back on return: acc may
      alias the log as far as the compiler knows, so its entries were reloaded and
      stored at every sample; the same operations in the same order, so the same values */
@@ -57,10 +58,15 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
     int bad = 0;
     arg[0] = z; arg[1] = c; arg[2] = seq + k * 6;
     res[0] = zn; res[1] = yk;
-    loop_ab12(arg, res, iw, w, 0);
-    {
-      /* non-finite log: x - x is 0 for a finite x and NaN otherwise; four partial sums
-         and one branch (a branch per entry cost more than a third of the step) */
+    casadi_f0(arg, res, iw, w, 0); /* the step's body: a direct call, not through the PLT */
+    /* non-finite log: the sum of the entries COBOT_FIN_SUM adds (the log without the
+       entries that repeat another or are a comparison's 0 or 1) is finite only if every
+       entry is: a NaN or an infinity makes it NaN or infinite. Only when it is not (or
+       overflows) are the entries tested one by one, x - x being 0 for a finite x and NaN
+       otherwise: four partial sums and one branch (a branch per entry cost more than a
+       third of the step) */
+    fin = COBOT_FIN_SUM;
+    if (!(fin - fin == 0)) {
       casadi_real f0 = 0, f1 = 0, f2 = 0, f3 = 0;
       for (i = 0; i + 3 < 23; i += 4) {
         f0 += yk[i] - yk[i];
