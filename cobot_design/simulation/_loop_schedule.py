@@ -41,7 +41,7 @@ LATENCY: dict[int, int] = {
     ca.OP_SQRT: 20,
     ca.OP_FLOOR: 10,
     ca.OP_CEIL: 10,
-    ca.OP_CALL: 40,  # a table lookup (interpolant), a spline cell
+    ca.OP_CALL: 100,  # a table lookup, a spline's cell (at 40 a path-indexed loop: 2% slower)
     **{op: 40 for op in (ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_EXP, ca.OP_LOG)},
     **{op: 60 for op in (ca.OP_ASIN, ca.OP_ACOS, ca.OP_ATAN, ca.OP_ATAN2, ca.OP_POW)},
 }
