@@ -16,11 +16,13 @@ Builds, in one process:
 
 For each it prints the SX instruction count of one step, the number of ``sin``/``cos``,
 and the measured time per sample (median of ``--repeat`` alternated runs of ``--t-f``
-seconds), and the ratios loop / floor. The loop is timed twice: compiled with the
-historical flags (``-O2 -shared -fPIC``, where CasADi's helpers ``casadi_sq``,
-``casadi_fmax``, ``casadi_fabs`` are exported and called through the PLT) and with the
-current build (helpers local to the library, so the compiler inlines them). Both
-libraries hold the same step, so the two loop rows differ only by the build. The last
+seconds), and the ratios loop / floor. The floor and the loop are also timed with
+their instructions in CasADi's order (the build before the critical-path-first order of
+``simulation/_loop_schedule.py``; the same values), and the loop with the historical
+flags (``-O2 -shared -fPIC``, where CasADi's helpers ``casadi_sq``, ``casadi_fmax``,
+``casadi_fabs`` are exported and called through the PLT, in CasADi's order) against the
+current build (helpers local to the library, so the compiler inlines them). All these
+libraries hold the same step, so those rows differ only by the build. The last
 rows are measurements, not modes of the simulator: the same step logging only the
 signals the in-loop figures of merit read, and the loop built without one of its
 features (the path tracking of ``s_h``, with the progress frozen at its initial value;
