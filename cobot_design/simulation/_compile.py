@@ -46,7 +46,12 @@ import numpy as np
 from .._versions import casadi_version
 from . import _cache
 from ._cache import CacheRefused, cache_dir
-from ._loop_schedule import critical_path_first, strip_order_output
+from ._loop_schedule import (
+    Instruction,
+    critical_path_first,
+    instruction_table,
+    strip_order_output,
+)
 
 __all__ = [
     "CompiledLoop",
@@ -355,7 +360,9 @@ class CompiledLoop:
 _BOOLEAN = {ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND, ca.OP_OR}
 
 
-def finiteness_entries(step: ca.Function, out: int = 1) -> list[int]:
+def finiteness_entries(
+    step: ca.Function, out: int = 1, table: list[Instruction] | None = None
+) -> list[int]:
     """The entries of output ``out`` whose finiteness the others' does not imply.
 
     An entry that holds the same value as an earlier one (the same instruction's result,
@@ -370,6 +377,8 @@ def finiteness_entries(step: ca.Function, out: int = 1) -> list[int]:
         An SX Function.
     out : int
         The output (the log: 1).
+    table : list of tuple, optional
+        Its :func:`~._loop_schedule.instruction_table`, if read already.
 
     Returns
     -------
@@ -382,10 +391,8 @@ def finiteness_entries(step: ca.Function, out: int = 1) -> list[int]:
     finite: set[tuple] = set()
     seen: set[tuple] = set()
     entries = []
-    for k in range(step.n_instructions()):
-        op = step.instruction_id(k)
-        ins = [int(i) for i in step.instruction_input(k)]
-        outs = [int(i) for i in step.instruction_output(k)]
+    table = instruction_table(step) if table is None else table
+    for k, (op, ins, outs) in enumerate(table):
         if op == ca.OP_OUTPUT:
             src = holds[ins[0]]
             if outs[0] == out and src not in seen and src not in finite:
@@ -415,10 +422,10 @@ def finiteness_entries(step: ca.Function, out: int = 1) -> list[int]:
     return sorted(entries)
 
 
-def _fin_sum(step: ca.Function) -> str:
+def _fin_sum(step: ca.Function, table: list[Instruction] | None) -> str:
     """C of the sum of the log's :func:`finiteness_entries` in ``yk``, in four partial sums."""
     parts: list[list[str]] = [[], [], [], []]
-    for j, e in enumerate(finiteness_entries(step)):
+    for j, e in enumerate(finiteness_entries(step, 1, table)):
         parts[j % 4].append(f"yk[{e}]")
     terms = [f"({' + '.join(p)})" for p in parts if p] or ["0.0"]
     return " + ".join(terms)
@@ -444,7 +451,8 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
     """The generated C of ``step`` with the driver, built in memory (no file, no chdir)."""
     name = step.name()
     code, f = None, step
-    ordered = critical_path_first(step) if _CRITICAL_PATH_FIRST else None
+    table = instruction_table(step) if step.is_a("SXFunction") else None
+    ordered = critical_path_first(step, table) if _CRITICAL_PATH_FIRST and table else None
     if ordered is not None:  # the same values in another order (module _loop_schedule)
         code, f = strip_order_output(_generated(ordered), ordered), ordered
     if code is None:
@@ -483,7 +491,10 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
     def at(v: str, end: str = "start") -> int:
         return getattr(y_slices[v], end) if isinstance(y_slices, dict) else 0
 
-    defines = [f"#define COBOT_METRICS {int(metrics)}", f"#define COBOT_FIN_SUM {_fin_sum(step)}"]
+    defines = [
+        f"#define COBOT_METRICS {int(metrics)}",
+        f"#define COBOT_FIN_SUM {_fin_sum(step, table)}",
+    ]
     defines += [f"#define {k} {at(v)}" for k, v in index.items()]
     for k, v in (("W", "w_s"), ("WC", "w_s_cmd"), ("R", "residual")):
         defines += [f"#define Y_{k}0 {at(v)}", f"#define Y_{k}1 {at(v, 'stop')}"]

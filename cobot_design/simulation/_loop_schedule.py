@@ -22,12 +22,18 @@ every value is the same bit for bit: only the order of independent instructions 
 from __future__ import annotations
 
 import re
-from collections import Counter
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-__all__ = ["LATENCY", "critical_path_first", "strip_order_output"]
+__all__ = [
+    "LATENCY",
+    "Instruction",
+    "critical_path_first",
+    "instruction_table",
+    "strip_order_output",
+]
 
 #: Rough latency (cycles) of an SX operation in the compiled step, for ordering only;
 #: any other operation counts 3 (an addition or a product), constants and inputs 0.
@@ -49,61 +55,85 @@ LATENCY: dict[int, int] = {
 _STORE = re.compile(r"^  if \(res\[0\]!=0\) res\[0\]\[\d+\]=a\d+;\n", re.MULTILINE)
 
 
+#: One instruction of an SX Function: ``(operation, operands, results)``, the
+#: ``instruction_id``, ``instruction_input`` and ``instruction_output`` of CasADi.
+Instruction = tuple[int, list[int], list[int]]
+
+
+def instruction_table(f: ca.Function) -> list[Instruction]:
+    """Every instruction of the SX Function ``f``, read once (3 calls into CasADi each).
+
+    Parameters
+    ----------
+    f : casadi.Function
+        An SX Function.
+
+    Returns
+    -------
+    list of tuple
+        ``(operation, operands, results)`` per instruction: for an input the operands are
+        ``(input, entry)``, for an output the results ``(output, entry)``, otherwise work
+        slots.
+    """
+    return [
+        (f.instruction_id(k), f.instruction_input(k), f.instruction_output(k))
+        for k in range(f.n_instructions())
+    ]
+
+
 def _program(
-    f: ca.Function,
+    f: ca.Function, table: list[Instruction]
 ) -> tuple[list[ca.SX | None], list[list[int]], list[list[ca.SX]]] | None:
     """The value of each instruction, what it reads and the outputs; None if not plain SX.
 
     A call (of another Function: a spline's cells, a table lookup) writes several work
     slots, each one of its outputs (the call node's ``get_output``); the call itself gets
-    no value (``None``): CasADi's walk places it before its first reader.
+    no value (``None``): CasADi's walk places it before its first reader. An input gets
+    none either (it is not ordered), unless an output is that input.
     """
-    nodes = f.instructions_sx()
-    ins_sx = f.sx_in()
+    nodes = f.instructions_sx().elements()
     outs: list[list[ca.SX]] = [[ca.SX(0)] * f.nnz_out(i) for i in range(f.n_out())]
     value: list[ca.SX | None] = []
     reads: list[list[int]] = []
-    holds: dict[int, tuple[int, ca.SX]] = {}  # work slot -> (instruction, value) it holds
-    for k in range(f.n_instructions()):
-        op = f.instruction_id(k)
-        ins = [int(i) for i in f.instruction_input(k)]
-        out = [int(i) for i in f.instruction_output(k)]
+    holds: dict[int, tuple[int, Any]] = {}  # work slot -> (instruction, value) it holds
+    for k, (op, ins, out) in enumerate(table):
         if op == ca.OP_OUTPUT:
-            outs[out[0]][out[1]] = holds[ins[0]][1]
+            src, held = holds[ins[0]]
+            if isinstance(held, tuple):  # an input entry as it is
+                held = f.sx_in(held[0]).nz[held[1]]
+            outs[out[0]][out[1]] = held
             value.append(None)
-            reads.append([holds[ins[0]][0]])
+            reads.append([src])
             continue
-        # an input's operands are (input, entry), a constant has none, others are slots
-        plain = op not in (ca.OP_INPUT, ca.OP_CONST)
-        reads.append([holds[i][0] for i in ins] if plain else [])
-        if op == ca.OP_INPUT:
-            value.append(ins_sx[ins[0]].nz[ins[1]])
-        elif op == ca.OP_CALL:
+        if op == ca.OP_INPUT:  # operands (input, entry)
+            value.append(None)
+            reads.append([])
+            holds[out[0]] = (k, (ins[0], ins[1]))
+            continue
+        reads.append([holds[i][0] for i in ins])  # a constant has none
+        if op == ca.OP_CALL:
             value.append(None)
             for i, o in enumerate(out):
                 holds[o] = (k, nodes[k].get_output(i))
             continue
-        elif op == ca.OP_CONST or len(ins) in (1, 2):
-            value.append(nodes[k])
-        else:  # an operation of more operands: leave the order to CasADi
+        if len(ins) > 2:  # an operation of more operands: leave the order to CasADi
             return None
-        holds[out[0]] = (k, value[k])
+        value.append(nodes[k])
+        holds[out[0]] = (k, nodes[k])
     return value, reads, outs
 
 
-def _operations(f: ca.Function) -> Counter[int]:
-    """How many instructions of each operation ``f`` runs, its outputs' stores aside."""
-    ids = (f.instruction_id(k) for k in range(f.n_instructions()))
-    return Counter(op for op in ids if op != ca.OP_OUTPUT)
-
-
-def critical_path_first(step: ca.Function) -> ca.Function | None:
+def critical_path_first(
+    step: ca.Function, table: list[Instruction] | None = None
+) -> ca.Function | None:
     """``step`` with an extra first output that puts its instructions critical path first.
 
     Parameters
     ----------
     step : casadi.Function
         An SX Function of dense inputs and outputs.
+    table : list of tuple, optional
+        Its :func:`instruction_table`, if read already.
 
     Returns
     -------
@@ -115,12 +145,13 @@ def critical_path_first(step: ca.Function) -> ca.Function | None:
     """
     if not step.is_a("SXFunction"):
         return None
-    prog = _program(step)
+    table = instruction_table(step) if table is None else table
+    prog = _program(step, table)
     if prog is None:
         return None
     value, reads, outs = prog
     n = len(value)
-    ops = [step.instruction_id(k) for k in range(n)]
+    ops = [op for op, _, _ in table]
     height = [0] * n
     for k in range(n - 1, -1, -1):  # readers come after what they read
         lat = 0 if ops[k] in (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST) else LATENCY.get(ops[k], 3)
@@ -128,7 +159,7 @@ def critical_path_first(step: ca.Function) -> ca.Function | None:
         for r in reads[k]:
             height[r] = max(height[r], height[k])
     ranked = sorted(
-        (k for k in range(n) if value[k] is not None and ops[k] not in (ca.OP_INPUT, ca.OP_CONST)),
+        (k for k in range(n) if value[k] is not None and ops[k] != ca.OP_CONST),
         key=lambda k: (-height[k], k),
     )
     order = ca.vertcat(*[value[k] for k in ranked]) if ranked else ca.SX(0, 1)
@@ -141,7 +172,9 @@ def critical_path_first(step: ca.Function) -> ca.Function | None:
         names_in,
         names_out,
     )
-    if _operations(ordered) != _operations(step):  # the same work, nothing computed twice
+    # the same work, nothing computed twice: one more instruction per entry of the order
+    # (its store), and no other
+    if ordered.n_instructions() != step.n_instructions() + ordered.nnz_out(0):
         return None
     rng = np.random.default_rng(0)
     point = [rng.uniform(0.1, 1.0, step.nnz_in(i)) for i in range(step.n_in())]
