@@ -30,19 +30,32 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # Set at import: this conftest is loaded before any test or doctest module is collected.
+# Under pytest-xdist (`-n 2`) the controller loads it first and its workers, started
+# after, inherit its environment: they share the controller's folder (the caches are
+# safe for concurrent processes: a lock per entry, every read verified) instead of each
+# compiling the same loops again, and only the controller removes it.
 _KEPT = os.environ.get("COBOT_DESIGN_TEST_CACHE")
+_SHARED = (
+    os.environ.get("_COBOT_DESIGN_SESSION_CACHE")
+    if os.environ.get("PYTEST_XDIST_WORKER")
+    else None
+)
 if _KEPT:
     if not os.path.isabs(_KEPT):
         raise RuntimeError(f"COBOT_DESIGN_TEST_CACHE must be an absolute path, got {_KEPT!r}")
     os.makedirs(_KEPT, mode=0o700, exist_ok=True)
     _SESSION_CACHE = _KEPT
+elif _SHARED and os.path.isdir(_SHARED):
+    _SESSION_CACHE = _SHARED
 else:
     _SESSION_CACHE = tempfile.mkdtemp(prefix="cobot_design_test_cache_")
+    _SHARED = None
+    os.environ["_COBOT_DESIGN_SESSION_CACHE"] = _SESSION_CACHE
 os.environ["COBOT_DESIGN_CACHE"] = _SESSION_CACHE
 # the tune checkpoints' signing key too (never ~/.local/state/cobot_design)
 os.environ["COBOT_DESIGN_CHECKPOINT_KEY"] = os.path.join(_SESSION_CACHE, "checkpoint.key")
 
 
 def pytest_sessionfinish(session, exitstatus):
-    if not _KEPT:
+    if not _KEPT and not _SHARED:
         shutil.rmtree(_SESSION_CACHE, ignore_errors=True)

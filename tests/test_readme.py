@@ -27,6 +27,16 @@ def test_the_readme_is_a_front_page():
     assert "python -m pytest" in text  # the test command CI runs (.ci/run)
 
 
+def test_ci_runs_the_readmes_test_command():
+    text = README.read_text(encoding="utf-8")
+    section = text.split("## Test", 1)[1]
+    command = re.search(r"```bash\n(.*?)\n```", section, re.S).group(1)
+    test_command = command.split("&&")[-1].strip()
+    assert test_command.startswith("python -m pytest"), command
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert test_command in ci, f"{test_command!r} is not a line of .ci/run"
+
+
 @pytest.mark.parametrize("code", BLOCKS, ids=[f"block{i}" for i in range(len(BLOCKS))])
 def test_readme_example_runs(code, tmp_path):
     path = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
