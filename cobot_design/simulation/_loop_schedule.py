@@ -83,7 +83,7 @@ def instruction_table(f: ca.Function) -> list[Instruction]:
 
 def _program(
     f: ca.Function, table: list[Instruction]
-) -> tuple[list[ca.SX | None], list[list[int]], list[list[ca.SX]]] | None:
+) -> tuple[list[Any], list[list[int]], list[list[ca.SX]]] | None:
     """The value of each instruction, what it reads and the outputs; None if not plain SX.
 
     A call (of another Function: a spline's cells, a table lookup) writes several work
@@ -91,9 +91,9 @@ def _program(
     no value (``None``): CasADi's walk places it before its first reader. An input gets
     none either (it is not ordered), unless an output is that input.
     """
-    nodes = f.instructions_sx().elements()
+    nodes: list[Any] = f.instructions_sx().elements()  # SXElem, untyped in the stubs
     outs: list[list[ca.SX]] = [[ca.SX(0)] * f.nnz_out(i) for i in range(f.n_out())]
-    value: list[ca.SX | None] = []
+    value: list[Any] = []  # SXElem or None
     reads: list[list[int]] = []
     holds: dict[int, tuple[int, Any]] = {}  # work slot -> (instruction, value) it holds
     for k, (op, ins, out) in enumerate(table):
