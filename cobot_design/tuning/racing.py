@@ -23,7 +23,20 @@ The method (``tune(problem, "racing", ...)``):
    design variables, :func:`~cobot_design.tuning.variables.to_unit`) raced;
 3. CMA-ES (the ``cma`` package, ask-tell, bounds ``[0, 1]``) from the incumbent, every
    generation raced; a raced-out candidate is told its lower bound (it is worse than
-   the incumbent, which is what the ranking needs). The first step is ``sigma0``, or
+   the incumbent, which is what the ranking needs). In a local run (the first one when
+   no space-filling candidate beat the start, below, and the local restarts) the
+   incumbent is in every generation (elitism): injected (``cma``'s ``inject``, forced)
+   and told its full-set objective, which is known, so it costs no simulation and a
+   generation simulates ``popsize - 1`` new candidates. A raced-out candidate leaves the
+   race as soon as its bound or paired value reaches the incumbent's objective, so near
+   a good incumbent nearly every candidate is told a value just above it: the ranking
+   is nearly flat and CMA-ES's mean wandered off the incumbent (the shipped example at
+   3000 runs, seed 2: no improvement in the last 1130 runs, the mean's K12 between 1.6
+   and 8.2); with the incumbent ranked, the mean stays by the best design (training
+   objective 18.55 against 18.65 at 3000 runs, 5 seeds). Runs with the step ``sigma0``
+   sample all ``popsize``: elitism in them too cost the path-diverse stand-in 3.23
+   against 2.76 at 1000 runs (``docs/tuning.md``, ``derivations/racing_bound.md``
+   section 6). The first step is ``sigma0``, or
    ``sigma0 / 4`` (the local restarts' step) when no space-filling candidate beat the
    start: the sample of the whole cube found nothing better, so the search begins in
    the start's neighbourhood (on the shipped example, whose start is within 2 % of
@@ -68,7 +81,8 @@ of it when the start beat the space-filling candidates, above),
 half the budget in full evaluations; a floor of ``2 popsize`` spent all of 300 runs on
 36 scenarios before CMA-ES began), ``race`` (default ``True``; ``False`` simulates
 every candidate on the full set, for comparison), ``paired`` (default ``True``;
-``False`` races on the lower bound alone).
+``False`` races on the lower bound alone), ``elitist`` (default ``True``; ``False``
+samples every candidate of a local run's generations too, the method before elitism).
 
 Resume: the resume state records every simulated batch (design vectors, scenario
 indices, penalised costs) per generation; a resumed run replays them without simulating
@@ -107,7 +121,7 @@ from .variables import from_unit, to_unit
 __all__ = ["racing_method", "lower_bound", "deciding", "RACING_OPTIONS"]
 
 #: Options of :func:`racing_method` (module notes).
-RACING_OPTIONS = ("popsize", "sigma0", "n_init", "race", "paired")
+RACING_OPTIONS = ("popsize", "sigma0", "n_init", "race", "paired", "elitist")
 
 
 def lower_bound(requirements: Any, seen: np.ndarray, n: int) -> np.ndarray:
@@ -197,7 +211,7 @@ def _options(options: Mapping[str, Any], d: int, n: int, budget: int) -> dict[st
     default_init = min(10 * d, budget // (2 * n))
     n_init = _count("n_init", options.get("n_init", default_init), 0)
     flags = {}
-    for name in ("race", "paired"):
+    for name in ("race", "paired", "elitist"):
         flags[name] = options.get(name, True)
         if not isinstance(flags[name], bool):
             raise ValueError(f"racing option {name} must be true or false, got {flags[name]!r}")
@@ -452,6 +466,26 @@ def _latin(rng: np.random.Generator, k: int, d: int) -> np.ndarray:
     return (np.argsort(rng.random((k, d)), axis=0) + rng.random((k, d))) / k
 
 
+def _cma_generation(es: Any, run: _Race, elitist: bool) -> None:
+    """Ask, race and tell one CMA-ES generation; with ``elitist`` the incumbent is in it.
+
+    ``elitist`` holds in the local runs only. The incumbent is injected (``cma``'s
+    ``inject``, ``force``: its genotype, the inverse of the bound transform) and told its
+    full-set objective, which is known: it is not simulated again (module notes).
+    """
+    variables = run.problem.variables
+    u_best = None
+    if elitist and run.best_x is not None:
+        u_best = np.clip(to_unit(variables, run.best_x), 0.0, 1.0)
+        es.inject([es.boundary_handler.inverse(u_best)], force=True)
+    U = np.array(es.ask())
+    if u_best is not None and np.allclose(U[0], u_best, rtol=0.0, atol=1e-9):
+        f = np.concatenate([[run.best_fun], run.generation(from_unit(variables, U[1:]))])
+    else:
+        f = run.generation(from_unit(variables, U))
+    es.tell(list(U), [v if math.isfinite(v) else 1e300 for v in f])
+
+
 def racing_method(
     problem: TuningProblem,
     budget: int,
@@ -478,7 +512,8 @@ def racing_method(
     state : dict, optional
         Resume state, filled in place after every generation (module notes).
     **options
-        ``popsize``, ``sigma0``, ``n_init``, ``race``, ``paired`` (module notes).
+        ``popsize``, ``sigma0``, ``n_init``, ``race``, ``paired``, ``elitist`` (module
+        notes).
 
     Returns
     -------
@@ -517,17 +552,16 @@ def racing_method(
         if opts["n_init"] and not run.best_fun < fun_start:
             # the start beat every space-filling candidate: search its neighbourhood
             # first, with the local restarts' step (module notes)
-            sigma = opts["sigma0"] / 4
+            sigma, local = opts["sigma0"] / 4, True
         spent = 0  # simulations of the first CMA-ES run
         while run.left >= n:
             es = cma_in_unit_cube(u_start.tolist(), sigma, rng, lam)
-            n_es, n_local = n_es + 1, n_local + local
+            n_es, n_local = n_es + 1, n_local + (local and n_es > 0)
+            elitist = opts["elitist"] and local  # a local run keeps the incumbent in
             patience = 10 + math.ceil(30 * d / lam)
             best, stale, sims0 = run.best_fun, 0, run.n_sims
             while run.left >= n:
-                U = np.array(es.ask())
-                f = run.generation(from_unit(variables, U))
-                es.tell(list(U), [v if math.isfinite(v) else 1e300 for v in f])
+                _cma_generation(es, run, elitist)
                 stale = 0 if run.best_fun < best else stale + 1
                 best = min(best, run.best_fun)
                 if es.sigma * float(np.max(np.sqrt(np.diag(es.C)))) < 1e-3 or stale >= patience:

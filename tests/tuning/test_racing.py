@@ -141,6 +141,7 @@ def test_resume_equals_an_uninterrupted_run(problem):
         ({"sigma0": 0.0}, r"sigma0 must lie in \(0, 1\], got 0.0"),
         ({"race": "yes"}, "race must be true or false, got 'yes'"),
         ({"paired": 1}, "paired must be true or false, got 1"),
+        ({"elitist": "no"}, "elitist must be true or false, got 'no'"),
         ({"pop": 3}, r"unknown option\(s\) \['pop'\] for method 'racing'"),
     ],
 )
@@ -201,7 +202,9 @@ def test_the_first_cma_step_is_a_quarter_of_the_range(problem):
     assert default.std(axis=0).mean() > 1.5 * narrow.std(axis=0).mean()
 
 
-def test_a_start_better_than_the_space_filling_candidates_gets_the_local_step(problem):
+def test_a_start_better_than_the_space_filling_candidates_gets_the_local_step(
+    problem, near_optimal
+):
     # when no space-filling candidate beats the start, CMA-ES begins around it with the
     # local restarts' step, sigma0 / 4 (module notes); otherwise with sigma0
     def first_cma(prob):
@@ -213,15 +216,57 @@ def test_a_start_better_than_the_space_filling_candidates_gets_the_local_step(pr
 
     best, X_wide = first_cma(problem)
     assert best[1] < best[0]  # a space-filling candidate beats the paper's gains
-    good = tune(problem, "racing", budget=120, seed=4).x  # a start none of them beats
-    better = TuningProblem(
+    best, X_local = first_cma(near_optimal)  # a start none of them beats
+    assert best[1] == best[0]
+    # the same seed draws the same normal samples, so the spread follows the step
+    ratio = X_local.std(axis=0).mean() / X_wide.std(axis=0).mean()
+    assert ratio < 0.4, ratio
+
+
+@pytest.fixture(scope="module")
+def near_optimal(problem):
+    """The test problem started at a design none of the space-filling candidates beats."""
+    good = tune(problem, "racing", budget=120, seed=4).x
+    return TuningProblem(
         "velocity-ratio",
         gain_variables(NAMES, good.tolist(), BOUNDS),
         problem.train,
         requirements=problem.requirements,
     )
-    best, X_local = first_cma(better)
-    assert best[1] == best[0]
-    # the same seed draws the same normal samples, so the spread follows the step
-    ratio = X_local.std(axis=0).mean() / X_wide.std(axis=0).mean()
-    assert ratio < 0.4, ratio
+
+
+@pytest.mark.parametrize(
+    ("start", "elitist", "rows"),
+    [
+        ("near_optimal", True, 5),  # a local run: the incumbent is in every generation
+        ("near_optimal", False, 6),
+        ("problem", True, 6),  # a sample beat the start: the global run samples them all
+    ],
+)
+def test_a_local_run_holds_the_incumbent_without_simulating_it(request, start, elitist, rows):
+    # elitism (module notes): in a local run the incumbent is injected into every CMA-ES
+    # generation and told its known full-set objective, so a generation simulates
+    # popsize - 1 new design vectors, none of them the incumbent
+    prob = request.getfixturevalue(start)
+    state: dict = {}
+    hist: list = []
+    eng = Counting()
+    res = tune(
+        prob,
+        "racing",
+        budget=120,
+        seed=3,
+        engine=eng,
+        state=state,
+        options={"popsize": 6, "elitist": elitist},
+        callback=hist.append,
+    )
+    assert eng.runs == res.n_simulations <= 120 and res.fun <= res.fun0
+    assert (hist[1]["best_fun"] == hist[0]["best_fun"]) == (start == "near_optimal")
+    cma_generations = state["iterations"][2:]  # after the start and the space-filling ones
+    assert len(cma_generations) >= 3
+    for g, before in zip(cma_generations[:3], hist[1:4], strict=True):
+        X = np.array(g["calls"][0]["X"])
+        assert X.shape[0] == rows
+        incumbent = np.array(before["best_x"])
+        assert not np.any(np.all(np.isclose(X, incumbent, rtol=1e-12, atol=0), axis=1))
