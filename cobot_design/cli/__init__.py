@@ -115,21 +115,49 @@ def _one_line_warnings(head: str) -> Iterator[None]:
         yield
 
 
+#: The signals received while :func:`main` runs (``SIGINT``, ``SIGTERM``), in order.
+_RECEIVED: list[int] = []
+
+
 @contextlib.contextmanager
 def _sigterm_raises() -> Iterator[None]:
-    """While the command runs, ``SIGTERM`` raises :class:`_Terminated` (main thread only)."""
+    """While the command runs, ``SIGTERM`` raises :class:`_Terminated` (main thread only).
+
+    ``SIGINT`` raises ``KeyboardInterrupt`` as before (unless it is ignored), and both
+    are recorded in :data:`_RECEIVED`: a library may turn the exception into another
+    (numpy's import makes a Ctrl-C in its C extension's import an ``ImportError``, "the
+    numpy C-extensions failed"), and the command then still ends as interrupted.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    _RECEIVED.clear()
 
-    def handler(signum, frame):
+    def on_term(signum, frame):
+        _RECEIVED.append(signum)
         raise _Terminated()
 
-    old = signal.signal(signal.SIGTERM, handler)
+    def on_int(signum, frame):
+        _RECEIVED.append(signum)
+        raise KeyboardInterrupt
+
+    old_term = signal.signal(signal.SIGTERM, on_term)
+    old_int = signal.getsignal(signal.SIGINT)
+    if old_int is signal.default_int_handler:
+        signal.signal(signal.SIGINT, on_int)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        signal.signal(signal.SIGTERM, old_term)
+        if old_int is signal.default_int_handler:
+            signal.signal(signal.SIGINT, old_int)
+
+
+def _interrupted_code() -> int | None:
+    """130 or 143 if a ``SIGINT`` or ``SIGTERM`` came while :func:`main` ran, else None."""
+    if not _RECEIVED:
+        return None
+    return 130 if _RECEIVED[0] == signal.SIGINT else 143
 
 
 def _stdout_closed() -> bool:
@@ -209,6 +237,13 @@ def _main(argv: Sequence[str] | None) -> int:
         ctrl_c = isinstance(exc, KeyboardInterrupt)
         print(f"cobot-design: {'interrupted' if ctrl_c else 'terminated'}", file=sys.stderr)
         return 130 if ctrl_c else 143
+    except Exception:  # a signal that an import turned into its own error (numpy's)
+        code = _interrupted_code()
+        if code is None:
+            raise
+        eval("0")  # noqa: S307 - as above
+        print(f"cobot-design: {'interrupted' if code == 130 else 'terminated'}", file=sys.stderr)
+        return code
     if args.command is None:  # a usage error, as argparse treats one: help on stderr, 2
         parser.print_help(sys.stderr)
         return 2
@@ -245,6 +280,9 @@ def _main(argv: Sequence[str] | None) -> int:
             "simulator refuses such runs up front)",
         )
     except Exception as exc:
+        code = _interrupted_code()
+        if code is not None:  # a library turned the signal into its own error
+            return fail(code, "interrupted" if code == 130 else "terminated")
         if debug:
             raise
         return fail(

@@ -467,3 +467,45 @@ def test_sigint_during_reproduce_keeps_the_previous_output(previous):
     assert not any("Traceback" in ln for ln in lines)
     assert _snapshot(previous) == before  # the previous output, complete and untouched
     assert sorted(p.name for p in previous.iterdir()) == ["notes.txt", "result.json"]
+
+
+def _import_swallowing_the_signal(sig: int):
+    """An import that turns the signal's exception into an ImportError, as numpy's does."""
+
+    def build_parser():
+        try:
+            signal.raise_signal(sig)
+            time.sleep(5)
+        except BaseException:  # KeyboardInterrupt or the CLI's SIGTERM exception
+            raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+        raise AssertionError("the signal did not interrupt")
+
+    return build_parser
+
+
+@pytest.mark.parametrize(
+    ("sig", "code", "word"),
+    [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")],
+)
+def test_a_signal_an_import_turns_into_an_import_error_still_ends_as_interrupted(
+    monkeypatch, capsys, sig, code, word
+):
+    """A Ctrl-C in numpy's C-extension import was a 60-line ImportError, exit 1."""
+    import cobot_design.cli as cli
+
+    monkeypatch.setattr(cli, "build_parser", _import_swallowing_the_signal(sig))
+    got, err, _ = _run(["simulate", "--help"], capsys)
+    assert got == code and err == [f"cobot-design: {word}"], (got, err)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_an_import_error_without_a_signal_is_not_called_an_interrupt(monkeypatch, capsys):
+    import cobot_design.cli as cli
+
+    def build_parser():
+        raise ImportError("no module named nowhere")
+
+    monkeypatch.setattr(cli, "build_parser", build_parser)
+    with pytest.raises(ImportError, match="nowhere"):
+        cli.main(["simulate", "--help"])
