@@ -35,21 +35,17 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 # safe for concurrent processes: a lock per entry, every read verified) instead of each
 # compiling the same loops again, and only the controller removes it.
 _KEPT = os.environ.get("COBOT_DESIGN_TEST_CACHE")
-_SHARED = (
-    os.environ.get("_COBOT_DESIGN_SESSION_CACHE")
-    if os.environ.get("PYTEST_XDIST_WORKER")
-    else None
-)
+_CONTROLLERS = os.environ.get("_COBOT_DESIGN_SESSION_CACHE", "")
+_SHARED = bool(os.environ.get("PYTEST_XDIST_WORKER")) and os.path.isdir(_CONTROLLERS)
 if _KEPT:
     if not os.path.isabs(_KEPT):
         raise RuntimeError(f"COBOT_DESIGN_TEST_CACHE must be an absolute path, got {_KEPT!r}")
     os.makedirs(_KEPT, mode=0o700, exist_ok=True)
     _SESSION_CACHE = _KEPT
-elif _SHARED and os.path.isdir(_SHARED):
-    _SESSION_CACHE = _SHARED
+elif _SHARED:
+    _SESSION_CACHE = _CONTROLLERS
 else:
     _SESSION_CACHE = tempfile.mkdtemp(prefix="cobot_design_test_cache_")
-    _SHARED = None
     os.environ["_COBOT_DESIGN_SESSION_CACHE"] = _SESSION_CACHE
 os.environ["COBOT_DESIGN_CACHE"] = _SESSION_CACHE
 # the tune checkpoints' signing key too (never ~/.local/state/cobot_design)

@@ -153,8 +153,20 @@ def _sigterm_raises() -> Iterator[None]:
             signal.signal(signal.SIGINT, old_int)
 
 
-def _interrupted_code() -> int | None:
-    """130 or 143 if a ``SIGINT`` or ``SIGTERM`` came while :func:`main` ran, else None."""
+#: What an interrupted command prints, by exit code (128 + the signal's number).
+_INTERRUPTED = {130: "interrupted", 143: "terminated"}
+
+
+def _interrupted_code(exc: BaseException) -> int | None:
+    """The exit code of an interrupted command, or None if ``exc`` is no signal's.
+
+    130 (Ctrl-C) or 143 (``SIGTERM``): ``exc`` is the signal's exception, or a signal
+    came while :func:`main` ran and a library turned it into ``exc``.
+    """
+    if isinstance(exc, KeyboardInterrupt):
+        return 130
+    if isinstance(exc, _Terminated):
+        return 143
     if not _RECEIVED:
         return None
     return 130 if _RECEIVED[0] == signal.SIGINT else 143
@@ -212,9 +224,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _main(argv)
     except (KeyboardInterrupt, _Terminated) as exc:  # outside the command's own handling
         eval("0")  # noqa: S307 - clears the "unhandled KeyboardInterrupt" flag (_main)
-        ctrl_c = isinstance(exc, KeyboardInterrupt)
-        print(f"cobot-design: {'interrupted' if ctrl_c else 'terminated'}", file=sys.stderr)
-        return 130 if ctrl_c else 143
+        code = _interrupted_code(exc)
+        print(f"cobot-design: {_INTERRUPTED[code]}", file=sys.stderr)
+        return code
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -232,17 +244,12 @@ def _main(argv: Sequence[str] | None) -> int:
             owner.error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help, --version, or a bad option (one line, code 2)
         return exc.code if isinstance(exc.code, int) else 2
-    except (KeyboardInterrupt, _Terminated) as exc:  # before any input is read
-        eval("0")  # noqa: S307 - clears the "unhandled KeyboardInterrupt" flag (below)
-        ctrl_c = isinstance(exc, KeyboardInterrupt)
-        print(f"cobot-design: {'interrupted' if ctrl_c else 'terminated'}", file=sys.stderr)
-        return 130 if ctrl_c else 143
-    except Exception:  # a signal that an import turned into its own error (numpy's)
-        code = _interrupted_code()
+    except (KeyboardInterrupt, _Terminated, Exception) as exc:  # before any input is read
+        code = _interrupted_code(exc)  # or a signal an import turned into its error (numpy)
         if code is None:
             raise
-        eval("0")  # noqa: S307 - as above
-        print(f"cobot-design: {'interrupted' if code == 130 else 'terminated'}", file=sys.stderr)
+        eval("0")  # noqa: S307 - clears the "unhandled KeyboardInterrupt" flag (below)
+        print(f"cobot-design: {_INTERRUPTED[code]}", file=sys.stderr)
         return code
     if args.command is None:  # a usage error, as argparse treats one: help on stderr, 2
         parser.print_help(sys.stderr)
@@ -264,10 +271,9 @@ def _main(argv: Sequence[str] | None) -> int:
             return fail(2, "error: Broken pipe")
         _quiet_stdout()
         return 141  # 128 + SIGPIPE, as for a command killed by SIGPIPE
-    except KeyboardInterrupt:
-        return fail(130, "interrupted")
-    except _Terminated:
-        return fail(143, "terminated")
+    except (KeyboardInterrupt, _Terminated) as exc:
+        code = _interrupted_code(exc)
+        return fail(code, _INTERRUPTED[code])
     except ValueError as exc:
         return fail(2, f"error: {exc}")
     except OSError as exc:  # an input or output the checks could not foresee (disk full)
@@ -280,9 +286,9 @@ def _main(argv: Sequence[str] | None) -> int:
             "simulator refuses such runs up front)",
         )
     except Exception as exc:
-        code = _interrupted_code()
+        code = _interrupted_code(exc)
         if code is not None:  # a library turned the signal into its own error
-            return fail(code, "interrupted" if code == 130 else "terminated")
+            return fail(code, _INTERRUPTED[code])
         if debug:
             raise
         return fail(
