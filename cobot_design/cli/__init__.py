@@ -157,16 +157,19 @@ def _sigterm_raises() -> Iterator[None]:
 _INTERRUPTED = {130: "interrupted", 143: "terminated"}
 
 
+def _signal_code(exc: KeyboardInterrupt | _Terminated) -> int:
+    """130 for Ctrl-C's exception, 143 for ``SIGTERM``'s."""
+    return 130 if isinstance(exc, KeyboardInterrupt) else 143
+
+
 def _interrupted_code(exc: BaseException) -> int | None:
     """The exit code of an interrupted command, or None if ``exc`` is no signal's.
 
     130 (Ctrl-C) or 143 (``SIGTERM``): ``exc`` is the signal's exception, or a signal
     came while :func:`main` ran and a library turned it into ``exc``.
     """
-    if isinstance(exc, KeyboardInterrupt):
-        return 130
-    if isinstance(exc, _Terminated):
-        return 143
+    if isinstance(exc, (KeyboardInterrupt, _Terminated)):
+        return _signal_code(exc)
     if not _RECEIVED:
         return None
     return 130 if _RECEIVED[0] == signal.SIGINT else 143
@@ -224,7 +227,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _main(argv)
     except (KeyboardInterrupt, _Terminated) as exc:  # outside the command's own handling
         eval("0")  # noqa: S307 - clears the "unhandled KeyboardInterrupt" flag (_main)
-        code = _interrupted_code(exc)
+        code = _signal_code(exc)
         print(f"cobot-design: {_INTERRUPTED[code]}", file=sys.stderr)
         return code
 
@@ -272,7 +275,7 @@ def _main(argv: Sequence[str] | None) -> int:
         _quiet_stdout()
         return 141  # 128 + SIGPIPE, as for a command killed by SIGPIPE
     except (KeyboardInterrupt, _Terminated) as exc:
-        code = _interrupted_code(exc)
+        code = _signal_code(exc)
         return fail(code, _INTERRUPTED[code])
     except ValueError as exc:
         return fail(2, f"error: {exc}")
