@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
 
@@ -10,16 +11,17 @@ import pytest
 import cobot_design as cd
 
 
-def test_import_loads_no_heavy_dependency():
-    code = (
-        "import sys, cobot_design; "
-        "print(sorted(m for m in ('sympy', 'casadi', 'control', 'matplotlib', 'scipy') "
-        "if m in sys.modules))"
-    )
+def _loaded(module: str, names: tuple[str, ...]) -> list[str]:
+    """Which of ``names`` a fresh interpreter has imported after ``import module``."""
+    code = f"import sys, {module}; print(sorted(m for m in {names!r} if m in sys.modules))"
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout.strip()
-    assert out == "[]"
+    return ast.literal_eval(out)
+
+
+def test_import_loads_no_heavy_dependency():
+    assert _loaded("cobot_design", ("sympy", "casadi", "control", "matplotlib", "scipy")) == []
 
 
 def test_every_public_name_resolves():
@@ -44,11 +46,4 @@ def test_subpackages_are_attributes_on_first_use():
 def test_the_analysis_package_loads_python_control_on_first_model():
     # every `manipulability` run imported python-control and scipy.signal (3.5 s of its
     # 9.4 s alone) through analysis.linear, which needs them only to build a StateSpace
-    code = (
-        "import sys, cobot_design.analysis; "
-        "print(sorted(m for m in ('control', 'scipy.signal') if m in sys.modules))"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    ).stdout.strip()
-    assert out == "[]"
+    assert _loaded("cobot_design.analysis", ("control", "scipy.signal")) == []

@@ -322,28 +322,10 @@ def gradient_task(task: Mapping[str, Any]) -> dict[str, Any]:
     variables = [DesignVariable.from_dict(v) for v in task["variables"]]
     cost = SmoothCost(Requirements.from_dict(task["requirements"]), **task["surrogate"])
     scenario = Scenario.from_dict(task["scenario"])
-    r = scenario_gradient(
-        scenario,
-        task["controller"],
-        task["gains"],
-        variables,
-        task["x"],
-        cost,
-        task["mode"],
-    )
+    at = (scenario, task["controller"], task["gains"], variables, task["x"], cost)
+    r = scenario_gradient(*at, task["mode"])
     if task.get("check") and r["n_done"] == r["n"]:
-        r.update(
-            gradient_check(
-                scenario,
-                task["controller"],
-                task["gains"],
-                variables,
-                task["x"],
-                cost,
-                r["dcost"],
-                mode=task["mode"],
-            )
-        )
+        r.update(gradient_check(*at, r["dcost"], mode=task["mode"]))
     return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()}
 
 

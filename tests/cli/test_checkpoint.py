@@ -13,18 +13,13 @@ import pytest
 from cobot_design.cli import main
 from cobot_design.cli._checkpoint import KEY_ENV, load_key, sign, verify
 from cobot_design.cli._tune import _checksum
-from tests._tiny_tune import TINY
+from tests._tiny_tune import finished_tiny_run
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """A finished tiny run (its checkpoint signed under the session's key)."""
-    root = tmp_path_factory.mktemp("ck")
-    config = root / "tune.toml"
-    config.write_text(TINY)
-    out = root / "out"
-    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
-    return config, out
+    return finished_tiny_run(tmp_path_factory.mktemp("ck"))
 
 
 def _forge(path, edit):

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from cobot_design.cli import main
-from tests._tiny_tune import TINY
+from tests._tiny_tune import TINY, finished_tiny_run
 
 VR = {"K11": 1.25, "K12": 1.43, "K21": 0.003, "K22": 0.054}
 
@@ -113,12 +113,7 @@ def test_reproduce_refuses_a_controller_it_does_not_compare(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
-    root = tmp_path_factory.mktemp("tune")
-    config = root / "tune.toml"
-    config.write_text(TINY)
-    out = root / "out"
-    assert main(["tune", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
-    return config, out
+    return finished_tiny_run(tmp_path_factory.mktemp("tune"))
 
 
 def test_tune_writes_every_output(tiny_run, tmp_path, capsys):
