@@ -13,6 +13,12 @@ Only scalar elementwise operations are supported (those of :data:`_UNARY` and
 :data:`_BINARY`); a Function with anything else (calls to other Functions, ``if_else``
 of matrices, ...) is refused at construction with a ``NotImplementedError`` naming the
 operation, so callers can fall back to ``Function.map``.
+
+The sine and cosine of one argument (a curve's ``cos(s)`` and ``sin(s)``, say) are one
+call of the C library's ``sincos`` over the column when a caller has registered an
+array version of it (:func:`set_sincos`, which the simulation layer does after checking
+that it gives numpy's bits on that machine): the same values at half the cost of
+numpy's two scalar loops (numpy's float64 ``sin`` and ``cos`` are the C library's).
 """
 
 from __future__ import annotations
@@ -87,8 +93,57 @@ _BINARY: dict[int, _Binary] = {
     ca.OP_IF_ELSE_ZERO: _if_else_zero,
 }
 
+_PARTNER_OP = {ca.OP_SIN: ca.OP_COS, ca.OP_COS: ca.OP_SIN}
 _Step = tuple[int, int, tuple[int, ...], float]  # (kind, output slot, operand slots, const)
-_INPUT, _OUTPUT, _CONST, _UN, _BIN = range(5)
+_INPUT, _OUTPUT, _CONST, _UN, _BIN, _SINCOS, _PARTNER = range(7)
+
+#: ``sincos(x, s, c)``: ``s[:] = sin(x)``, ``c[:] = cos(x)`` for float64 columns, with
+#: numpy's bits (:func:`set_sincos`); ``None``: numpy's ``sin`` and ``cos``.
+_SINCOS_FN: list[Callable[[np.ndarray, np.ndarray, np.ndarray], None] | None] = [None]
+
+
+def set_sincos(fn: Callable[[np.ndarray, np.ndarray, np.ndarray], None] | None) -> None:
+    """Register (or with ``None`` remove) the array ``sincos`` evaluators fuse pairs with.
+
+    Parameters
+    ----------
+    fn : callable or None
+        ``fn(x, s, c)`` writes ``sin(x)`` into ``s`` and ``cos(x)`` into ``c`` (float64,
+        C-contiguous, one length): bit for bit numpy's ``sin`` and ``cos``, which the
+        caller has checked.
+    """
+    _SINCOS_FN[0] = fn
+
+
+def _fused(steps: list[_Step]) -> tuple[list[_Step], int]:
+    """``steps`` with each sine and cosine of one unchanged slot as one ``sincos``.
+
+    The first of the pair becomes ``(_SINCOS, out, (op, x, pair), 0)``, computing both
+    (its own value in its slot, the partner's in extra buffer ``pair``); the second
+    becomes ``(_PARTNER, out, (pair,), 0)``, which reads that buffer. Returns the
+    steps and the number of pairs.
+    """
+    out = list(steps)
+    pairs = 0
+    partner = _PARTNER_OP
+    taken: set[int] = set()
+    for i, (kind, o, ins, _) in enumerate(steps):
+        if kind != _UN or ins[0] not in partner or i in taken:
+            continue
+        x = ins[1]
+        if o == x:
+            continue  # the argument is overwritten by its own sine: nothing to share
+        for j in range(i + 1, len(steps)):
+            kj, oj, insj, _ = steps[j]
+            if kj == _UN and insj == (partner[ins[0]], x) and j not in taken:
+                out[i] = (_SINCOS, o, (ins[0], x, pairs), 0.0)
+                out[j] = (_PARTNER, oj, (pairs,), 0.0)
+                taken.update((i, j))
+                pairs += 1
+                break
+            if kj not in (_OUTPUT,) and oj == x:
+                break  # the argument's slot is rewritten before a partner
+    return out, pairs
 
 
 class NumpyEvaluator:
@@ -142,6 +197,7 @@ class NumpyEvaluator:
                     f"{self.name}: operation {names.get(op, op)} has no numpy equivalent here"
                 )
         self._steps = steps
+        self._fused_steps, self._pairs = _fused(steps)
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         """Evaluate at ``n`` points.
@@ -179,8 +235,25 @@ class NumpyEvaluator:
         # one buffer per work slot, written in place: no allocation per instruction
         buf = np.empty((self._n_work, n))
         w: list[np.ndarray | float] = [0.0] * self._n_work
-        for kind, o, ins, const in self._steps:
-            if kind == _UN:
+        sincos = _SINCOS_FN[0] if self._pairs and n > 1 else None
+        steps = self._steps if sincos is None else self._fused_steps
+        extra = np.empty((self._pairs, n)) if sincos is not None else buf[:0]
+        partner: list[np.ndarray | float] = [0.0] * self._pairs  # the second of each pair
+        for kind, o, ins, const in steps:
+            if kind == _SINCOS:
+                x = w[ins[1]]
+                if isinstance(x, np.ndarray):
+                    assert sincos is not None
+                    first, second = (buf[o], extra[ins[2]])
+                    s_out, c_out = (first, second) if ins[0] == ca.OP_SIN else (second, first)
+                    sincos(np.ascontiguousarray(x), s_out, c_out)
+                    w[o], partner[ins[2]] = first, second
+                else:  # a shared value: both as numpy computes them
+                    w[o] = float(_UNARY[ins[0]](x))
+                    partner[ins[2]] = float(_UNARY[_PARTNER_OP[ins[0]]](x))
+            elif kind == _PARTNER:
+                w[o] = partner[ins[0]]
+            elif kind == _UN:
                 x = w[ins[1]]
                 if isinstance(x, np.ndarray):
                     w[o] = _UNARY[ins[0]](x, out=buf[o])
