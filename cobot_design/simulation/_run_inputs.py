@@ -22,6 +22,7 @@ from .._validate import finite_array, real_array
 from ..model.numeric import NumericModel
 from ..paths.curves import Curve
 from ..paths.reference import JointPath
+from ._reference_rows import time_indexed_rows
 from ._run_cache import kinematic_key, nearest_s
 from .human import HumanModel, get_human
 from .loop import Simulator
@@ -39,8 +40,9 @@ def checked_vector(name: str, value: Any, n: int, unit: str) -> np.ndarray:
     return finite_array(name, arr, unit=unit)
 
 
-#: Samples of the time-indexed reference computed at once by ``seq_rows`` (its numpy
-#: temporaries and the rows they fill stay in the cache: 20 % less CPU than 65536).
+#: Samples of the time-indexed reference computed at once by ``seq_rows``
+#: (:func:`._reference_rows.time_indexed_rows`: its temporaries and the rows they fill
+#: stay in the cache; 20 % less CPU than 65536 when it was all numpy).
 REF_BLOCK = 8192
 
 
@@ -69,7 +71,7 @@ def reference_inputs(
         seq[:, sim.seq["t"]] = t[:, None]
         if ref.mode == "time":  # in blocks that stay in cache (the columns are strided)
             for a in range(0, t.size, REF_BLOCK):
-                jp.time_indexed_rows(t[a : a + REF_BLOCK], seq[a : a + REF_BLOCK], columns)
+                time_indexed_rows(jp, t[a : a + REF_BLOCK], seq[a : a + REF_BLOCK], columns)
         return seq
 
     key = (
