@@ -75,6 +75,9 @@ _INLINE_HELPERS = True
 #: same operations on the same operands, so the same values, in an order the processor
 #: overlaps better (the loop 6% and its floor 3% faster on the bench machine).
 _CRITICAL_PATH_FIRST = True
+#: Flush subnormal numbers to zero while a compiled loop runs (``templates/driver.c.in``):
+#: a run coming to rest otherwise spends ~100 cycles on each operation on one.
+_FLUSH_SUBNORMALS = True
 _VISIBILITY = (
     "#include <math.h>\n"  # libm's declarations stay default (external)
     "#if defined(__GNUC__)\n#define GCC_HASCLASSVISIBILITY\n"
@@ -493,6 +496,7 @@ def _source(step: ca.Function, y_slices: dict[str, slice] | slice) -> str:
 
     defines = [
         f"#define COBOT_METRICS {int(metrics)}",
+        f"#define COBOT_FLUSH_SUBNORMALS {int(_FLUSH_SUBNORMALS)}",
         f"#define COBOT_FIN_SUM {_fin_sum(step, table)}",
     ]
     defines += [f"#define {k} {at(v)}" for k, v in index.items()]

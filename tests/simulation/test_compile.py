@@ -210,3 +210,35 @@ def test_a_non_finite_log_stops_the_run_at_its_sample(backend, bad):
     assert (run.n_valid, run.diverged) == (123, "non-finite state")
     clean = prep.sim.run(z0, c, prep.seq_ref, prep.n_samples, max_joint_speed=1e3)
     assert clean.n_valid == prep.n_samples and clean.diverged is None
+
+
+def _decaying_step() -> ca.Function:
+    """(z, c, seq) -> (z / 2, z): a state halving at every sample, into the subnormals."""
+    z, c, s = ca.SX.sym("z", 1), ca.SX.sym("c", 1), ca.SX.sym("s", 1)
+    return ca.Function("decaying_step", [z, c, s], [z / 2 + 0 * c * s, z])
+
+
+@pytest.mark.skipif(
+    __import__("platform").machine().lower() not in ("x86_64", "amd64", "aarch64", "arm64"),
+    reason="subnormals are flushed on x86-64 and AArch64 only",
+)
+def test_subnormals_are_flushed_inside_the_loop_only(monkeypatch):
+    """A state decaying through the subnormal range reads 0 there in the compiled loop
+    (each operation on a subnormal costs ~100 cycles on x86), the values above it are
+    the same bits, and the caller's floating-point control is restored: numpy still
+    makes subnormals after the call."""
+    tiny = np.finfo(float).tiny
+    step = _decaying_step()
+    monkeypatch.setattr(_compile, "_FLUSH_SUBNORMALS", False)
+    plain = compile_loop(step, slice(0, 0))
+    monkeypatch.setattr(_compile, "_FLUSH_SUBNORMALS", True)
+    flushed = compile_loop(step, slice(0, 0))
+    assert plain.library != flushed.library
+    z0, c, seq = np.array([1e-300]), np.array([0.0]), np.zeros((80, 1))
+    _, y_plain = plain(z0, c, seq)
+    _, y_flush = flushed(z0, c, seq)
+    normal = np.abs(y_plain[:, 0]) >= tiny
+    assert 0 < normal.sum() < 80 and (y_plain[~normal, 0] > 0).any()  # it went subnormal
+    assert np.array_equal(y_flush[normal], y_plain[normal])
+    assert (y_flush[~normal] == 0).all()
+    assert (np.array([1e-300]) * 1e-10)[0] > 0  # FTZ is off again for the caller

@@ -15,6 +15,27 @@
    completes the task (end effector within tol of the path's end, progress within
    tol_s of it: mp = {end_x, end_y, tol_m^2, s_end - tol_s}), as compute_metrics does
    from a full log. */
+/* Subnormal numbers (below 2.2e-308) flushed to zero while the loop runs, the caller's
+   floating-point control restored on return: a state decaying to rest (the motor speed,
+   the reference rate after the end of an open path) passes through them, and on x86 each
+   operation on one costs about a hundred cycles (an ellipse run to its end and beyond:
+   455 against 245 ns a sample). x86: MXCSR's flush-to-zero and denormals-are-zero bits;
+   AArch64: FPCR.FZ; elsewhere nothing. Only those traces of a decay change: in a 100 s
+   run of the 20 s ellipse the motor speed, its command, the measured and reference
+   joint rates by at most 2.2e-305, every other signal bit for bit. */
+#if COBOT_FLUSH_SUBNORMALS && (defined(__x86_64__) || defined(_M_X64) || defined(__SSE2__))
+#include <xmmintrin.h>
+#define COBOT_FTZ_SAVE unsigned int cobot_csr = _mm_getcsr(); _mm_setcsr(cobot_csr | 0x8040u);
+#define COBOT_FTZ_RESTORE _mm_setcsr(cobot_csr);
+#elif COBOT_FLUSH_SUBNORMALS && defined(__aarch64__)
+#define COBOT_FTZ_SAVE unsigned long cobot_fpcr; \
+  __asm__ __volatile__("mrs %0, fpcr" : "=r"(cobot_fpcr)); \
+  __asm__ __volatile__("msr fpcr, %0" : : "r"(cobot_fpcr | (1ul << 24)));
+#define COBOT_FTZ_RESTORE __asm__ __volatile__("msr fpcr, %0" : : "r"(cobot_fpcr));
+#else
+#define COBOT_FTZ_SAVE
+#define COBOT_FTZ_RESTORE
+#endif
 #define ACC_N 0
 #define ACC_DONE 1
 #define ACC_K_DONE 2
@@ -51,6 +72,7 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
      alias the log as far as the compiler knows, so its entries were reloaded and
      stored at every sample; the same operations in the same order, so the same values */
   casadi_real a[ACC_BAD + 1];
+  COBOT_FTZ_SAVE
   for (i = 0; i <= ACC_BAD; ++i) a[i] = acc[i];
   for (i = 0; i < 17; ++i) z[i] = z0[i];
   for (k = 0; k < n; ++k) {
@@ -89,6 +111,7 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
       a[ACC_BAD] = bad;
       for (i = 0; i <= ACC_BAD; ++i) acc[i] = a[i];
       for (i = 0; i < 17; ++i) z_out[i] = z[i];
+      COBOT_FTZ_RESTORE
       return k;
     }
 #if COBOT_METRICS
@@ -132,5 +155,6 @@ CASADI_SYMBOL_EXPORT casadi_int loop_ab12_run(const casadi_real* z0, const casad
   }
   for (i = 0; i <= ACC_BAD; ++i) acc[i] = a[i];
   for (i = 0; i < 17; ++i) z_out[i] = z[i];
+  COBOT_FTZ_RESTORE
   return n;
 }
