@@ -261,6 +261,9 @@ def time_indexed_rows(
     """
     t = np.ascontiguousarray(t, dtype=float)
     cols = tuple(int(columns[key]) for key in ("X_d", "dX_d", "q_d", "dq_d"))
+    if not jp.curve.closed:
+        _open_rows(jp, t, out, cols, pace)
+        return
     k = _kernel()
     if k is not None and _applies(jp, t, out):
         with np.errstate(all="ignore"):
@@ -272,13 +275,45 @@ def time_indexed_rows(
     _copy_time_indexed(jp, t, out, cols, pace)
 
 
+def _used(jp: JointPath, cols: tuple[int, ...]) -> list[int]:
+    """The columns the rows of ``jp`` fill: ``X_d``, ``dX_d`` (2 each), ``q_d``, ``dq_d``."""
+    widths = (2, 2, jp.q_grid.shape[1], jp.q_grid.shape[1])
+    return [c + i for c, w in zip(cols, widths, strict=True) for i in range(w)]
+
+
+def _open_rows(
+    jp: JointPath, t: np.ndarray, out: np.ndarray, cols: tuple[int, ...], pace: float
+) -> None:
+    """An open curve's rows: ``time_indexed`` up to the end, one row repeated after it.
+
+    Past the end (``s > s1``) the reference stands at the end with zero velocity, the
+    same row for every time (``X_d = P(s1)``, ``dX_d = dP/ds(s1) 0``, ``q_d(s1)``,
+    ``dq_d = 0``): computed once and repeated. A long run of an open path is nearly all
+    such rows (a 3000 s run of the 20 s ellipse: 99.3 %).
+    """
+    beyond = jp.curve.s0 + jp.curve.rate * pace * t > jp.curve.s1  # as time_indexed's s
+    if not beyond.any():
+        _copy_time_indexed(jp, t, out, cols, pace)
+        return
+    at = np.flatnonzero(beyond)
+    moving = np.flatnonzero(~beyond)
+    if moving.size:
+        part = np.empty((moving.size, out.shape[1]))
+        _copy_time_indexed(jp, t[moving], part, cols, pace)
+        used = _used(jp, cols)
+        out[np.ix_(moving, np.array(used))] = part[:, used]
+    one = jp.time_indexed(t[at[:1]], pace)
+    for key, c in zip(("X_d", "dX_d", "q_d", "dq_d"), cols, strict=True):
+        out[at, c : c + one[key].shape[1]] = one[key]
+
+
 def _check(
     jp: JointPath, t: np.ndarray, out: np.ndarray, cols: tuple[int, ...], pace: float
 ) -> None:
     """Compare the kernel's first rows of the process with ``time_indexed``, bit for bit."""
     ref = np.array(out, copy=True)
     _copy_time_indexed(jp, t, ref, cols, pace)
-    used = [c + i for c in cols for i in range(2)]
+    used = _used(jp, cols)
     same = np.array_equal(out[:, used].view(np.int64), ref[:, used].view(np.int64))
     with _LOCK:
         _STATE["checked"] = True
