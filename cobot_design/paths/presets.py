@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .._threads import builds_graphs
+from .._threads import CASADI_LOCK, builds_graphs
 from .._validate import real_array
 from ._derivatives import derivative_functions
 
@@ -128,7 +128,8 @@ class PaperExperiment:
         f = self.functions[key]
         if arr.ndim == 0:
             return np.array(f(float(arr))).ravel()
-        return np.array(f.map(arr.size)(arr.reshape(1, -1))).T
+        with CASADI_LOCK:  # map builds a Function, and dropping it frees graph nodes
+            return np.array(f.map(arr.size)(arr.reshape(1, -1))).T
 
     def start_mismatch(self, forward_kinematics: Callable[[np.ndarray], np.ndarray]) -> float:
         """Distance, m, between FK of the initial pose and the path's start ``X_d(0)``.
@@ -146,6 +147,26 @@ class PaperExperiment:
         return float(np.linalg.norm(forward_kinematics(self.q0) - self.X_d(0.0)))
 
 
+#: The presets' Functions, built once per process and kept (:func:`_functions`).
+_FUNCTIONS: dict[str, dict[str, ca.Function]] = {}
+
+
+def _functions(name: str, build: Callable[[ca.SX], ca.SX]) -> dict[str, ca.Function]:
+    """``P``, ``dP``, ``ddP`` of the preset ``name`` (``build(t) -> X``), built once.
+
+    Built holding :data:`~cobot_design._threads.CASADI_LOCK` and never freed: with
+    each call building its own, four threads calling :func:`get_experiment` crashed in
+    2 of 30 runs on a loaded machine (0 of 40 since), one thread building under the
+    lock while another, outside it, dropped the experiment it had just made (freeing
+    its Functions and their expression graphs).
+    """
+    with CASADI_LOCK:
+        if name not in _FUNCTIONS:
+            t = ca.SX.sym("t")
+            _FUNCTIONS[name] = derivative_functions(name, build(t), t)
+        return dict(_FUNCTIONS[name])
+
+
 @builds_graphs  # SX graphs and Jacobians: not thread-safe (four threads crashed)
 def circle() -> PaperExperiment:
     """The paper's circle, Eq. (11), with Table 2's initial conditions.
@@ -155,17 +176,19 @@ def circle() -> PaperExperiment:
     PaperExperiment
         The 30 s circle of radius 0.08 m about (0.38, -0.20) m.
     """
-    t = ca.SX.sym("t")
     t_f = PAPER_DURATIONS["circle"]
-    tn = 2 * np.pi * t / t_f - np.pi
-    X = ca.vertcat(0.38 + 0.08 * ca.cos(tn), -0.20 - 0.08 * ca.sin(tn))
+
+    def build(t: ca.SX) -> ca.SX:
+        tn = 2 * np.pi * t / t_f - np.pi
+        return ca.vertcat(0.38 + 0.08 * ca.cos(tn), -0.20 - 0.08 * ca.sin(tn))
+
     return PaperExperiment(
         name="circle",
         t_f=t_f,
         q0=np.array([-1.2675, -4.5396]),
         dq0=np.zeros(2),
         equation="Eq. (11), Table 2",
-        functions=derivative_functions("circle", X, t),
+        functions=_functions("circle", build),
         closed=True,
     )
 
@@ -179,17 +202,19 @@ def ellipse() -> PaperExperiment:
     PaperExperiment
         The 20 s half ellipse with semi-axes 0.10 m and 0.04 m about (0.45, 0) m.
     """
-    t = ca.SX.sym("t")
     t_f = PAPER_DURATIONS["ellipse"]
-    tn = np.pi * t / t_f - np.pi / 2
-    X = ca.vertcat(0.45 + 0.10 * ca.cos(tn), -0.04 * ca.sin(tn))
+
+    def build(t: ca.SX) -> ca.SX:
+        tn = np.pi * t / t_f - np.pi / 2
+        return ca.vertcat(0.45 + 0.10 * ca.cos(tn), -0.04 * ca.sin(tn))
+
     return PaperExperiment(
         name="ellipse",
         t_f=t_f,
         q0=np.array([-0.5896, -5.0503]),
         dq0=np.zeros(2),
         equation="Eq. (12), Table 3",
-        functions=derivative_functions("ellipse", X, t),
+        functions=_functions("ellipse", build),
         closed=False,
     )
 

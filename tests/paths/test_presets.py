@@ -51,6 +51,18 @@ def test_preset_builders_in_four_threads_do_not_crash():
     assert "errors []" in out.stdout, out.stdout + out.stderr[-2000:]
 
 
+def test_presets_share_their_functions_so_no_thread_frees_them():
+    # the crash above came back on a loaded machine (2 of 30 runs) while the lock was
+    # held: a thread dropping its experiment freed graph nodes another was building on.
+    # The Functions are built once and kept; each call still gets its own experiment.
+    from cobot_design.paths.presets import get_experiment
+
+    for name in ("circle", "ellipse"):
+        a, b = get_experiment(name), get_experiment(name)
+        assert a is not b and a.functions is not b.functions
+        assert all(a.functions[k] is b.functions[k] for k in ("P", "dP", "ddP"))
+
+
 def test_closedness_is_the_presets_attribute_and_keys_are_the_curves():
     from dataclasses import replace
 
