@@ -173,7 +173,11 @@ class PreparedRun:
             Constants of the run (model parameters, gains, human, sensing, limits).
         seq : numpy.ndarray, (n_rows, sim.seq.size)
             Per-sample inputs: :attr:`seq_ref` itself (shared: do not modify) unless the
-            human's force noise is on, then a copy holding it.
+            human's force noise is on, then a copy holding it. ``n_rows`` is
+            :attr:`n_samples` rounded up to whole chunks of ``sim.chunk`` rows (the
+            virtual machine runs whole chunks): a run reads the first ``n_samples``
+            rows; pass ``seq[:n_samples]`` to :meth:`advance`, which runs every row it
+            is given.
 
         References
         ----------

@@ -212,14 +212,20 @@ def rollout_function(
     -------
     f : casadi.Function
         ``f(gains) -> (y, z_final)``; ``y`` is ``(n_y, n_samples)`` with one row per
-        logged signal, at the rows given by ``rows``. Derivatives by CasADi's
+        logged signal, at the rows given by ``rows``, column ``k`` the log of sample
+        ``k`` (:func:`simulate`'s, bit for bit); ``z_final`` is the state after the
+        last sample's step, at ``t_f + T_s`` (where a continuation of the run would
+        start), not the last logged state. Derivatives by CasADi's
         algorithmic differentiation (``casadi.jacobian``, ``gradient``, ``forward``,
         ``reverse``), evaluated in CasADi's virtual machine. The motor limits, the
         encoder rounding and ``fmin``/``fmax`` make the rollout piecewise smooth.
     rows : dict of str to slice
-        Rows of ``y``: ``q, dq, q_meas, dq_meas, w_s, w_s_cmd, u, X, X_d, dX_d, q_d,
-        dq_d, F, lam, residual, det_J, path_error, s_h, s_r, sat_speed, sat_accel, E``
-        (the kinetic energy is not logged: ``Simulator.kinetic_energy`` evaluates it).
+        Rows of ``y``, the loop's logged signals: ``q, dq, q_meas, dq_meas, w_s,
+        w_s_cmd, u, X, F, lam, residual, det_J, path_error, s_h, sat_speed, sat_accel,
+        E`` and, with ``reference="path"``, ``X_d, dX_d, q_d, dq_d, s_r`` (a
+        time-indexed reference is an input of the run, not logged: the rows of its
+        :meth:`~cobot_design.paths.reference.JointPath.time_indexed`). The kinetic
+        energy is not logged: ``Simulator.kinetic_energy`` evaluates it.
     """
     import casadi as ca
 

@@ -6,6 +6,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from cobot_design import CobotParams, numeric_model
+from cobot_design.control.registry import get_controller
 from cobot_design.paths.curves import from_experiment
 from cobot_design.simulation import Sensors, get_human, rollout_function, simulate
 
@@ -161,6 +162,22 @@ def test_rollout_is_differentiable_with_respect_to_gains():
     assert np.allclose(
         np.array(f(2.0)[0])[rows["path_error"], :].ravel(), r.path_error, atol=1e-14
     )
+
+
+@pytest.mark.parametrize("mode", ["time", "path"])
+def test_rollout_rows_and_final_state_are_as_documented(mode):
+    """The rows are the logged signals (a time-indexed reference is an input, not a
+    row), each column the log of a sample, and ``z_final`` the state one step past the
+    last logged sample: the ``q`` of a run one sample longer."""
+    f, rows = rollout_function("ellipse", "velocity-ratio", t_f=0.05, reference=mode)
+    reference_rows = {"X_d", "dX_d", "q_d", "dq_d", "s_r"}
+    assert reference_rows <= set(rows) if mode == "path" else not reference_rows & set(rows)
+    g = get_controller("velocity-ratio").gain_vector(None)
+    y, z_f = (np.array(v) for v in f(g))
+    r = simulate("ellipse", "velocity-ratio", t_f=0.05, reference=mode)
+    assert np.array_equal(y[rows["q"], :].T, r.q)
+    longer = simulate("ellipse", "velocity-ratio", t_f=0.051, reference=mode)
+    assert np.array_equal(z_f.ravel()[:2], longer.q[-1])
 
 
 @pytest.mark.parametrize(
