@@ -34,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--path",
         default="circle",
-        help=f"{path_choices()} (a chain follows the file's, spec's or registered path's "
-        "curve, as simulate --path does; default: circle)",
+        help=f"{path_choices()} (profiled along the curve simulate --path follows: a "
+        "file's spline, a spec's or registered path's curve; default: circle)",
     )
     p.add_argument(
         "--out", default="manipulability", help="output folder (default: manipulability)"
@@ -69,7 +69,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--points",
         type=int_at_least(2),
         default=1001,
-        help="samples along a preset, generated or (for a chain) waypoint path, >= 2",
+        help="samples along the path, >= 2",
     )
     p.add_argument("--elbow", type=int, choices=(1, -1), default=1, help="IK branch (+1: paper)")
     p.add_argument(
@@ -187,17 +187,17 @@ def run(args: argparse.Namespace) -> int:
     points: Any
     if args.path in _PRESETS:
         points = None
-    elif n > 2 or is_path_name(args.path):
-        # a chain resolves its redundancy along a curve: the one simulate --path builds
-        # from the same file, spec or registered name (it was refused: "profiled along a
-        # preset")
+    else:
+        # the curve simulate --path builds from the same file, spec or registered name:
+        # a chain resolves its redundancy along it, and the spline through a file's
+        # points is what a run follows (its corners can leave the workspace where the
+        # points do not: the points alone were profiled as "regular" while simulate
+        # refused the path)
         from ..simulation.run import resolve_path
 
         if not is_path_name(args.path):
-            read_points(args.path)  # the file's checks and messages, as for 2 links
+            read_points(args.path)  # the file's checks and messages
         points = resolve_path(args.path)
-    else:
-        points = read_points(args.path)
     with OutputDir(args.out, "manipulability") as stage:
         files = _work(args, params, points, stage.stage)
     print(files.pop())

@@ -59,8 +59,21 @@ def test_csv_path_and_circle_regular(tmp_path, capsys):
     )
     summary = json.loads((out / "summary.json").read_text())
     assert summary["singular"] is False and summary["profile"]["source"] == "my_path"
-    assert summary["profile"]["minima"]["yoshikawa"]["t_s"] is None
+    # profiled along the spline simulate --path follows (timed by the file's speed)
+    assert 0 <= summary["profile"]["minima"]["yoshikawa"]["t_s"]
     assert "regular" in capsys.readouterr().out
+
+
+def test_a_file_is_profiled_along_the_spline_simulate_follows(tmp_path, capsys):
+    # the corners of this file's spline bulge 7.7 mm beyond the reach (|X| = 0.5577 m)
+    # while every point is inside: the points alone were profiled as "regular"
+    corner = tmp_path / "corner.csv"
+    corner.write_text("0.30,-0.06\n0.545,-0.06\n0.545,0.06\n0.30,0.06\n")
+    out = tmp_path / "o"
+    assert main(["manipulability", "--path", str(corner), "--out", str(out)]) == 2
+    assert "is outside the workspace" in capsys.readouterr().err
+    assert main(["simulate", "--path", str(corner), "--out", str(tmp_path / "s")]) == 2
+    assert "leaves the reachable workspace" in capsys.readouterr().err
 
 
 def test_bad_input_errors(tmp_path, capsys):
@@ -68,7 +81,9 @@ def test_bad_input_errors(tmp_path, capsys):
     bad.write_text("0.3,0.0\n0.4,0.1\n0.6,0.0\n")
     base = ["manipulability", "--out", str(tmp_path / "o"), "--resolution", "10"]
     assert main([*base, "--path", str(bad)]) == 2
-    assert "path point 2 (X = (0.6, 0) m, |X| = 0.6 m) is outside" in capsys.readouterr().err
+    # the spline through the points (what simulate follows) leaves first at t = 17.02 s
+    err = capsys.readouterr().err
+    assert "(t = 17.02 s, X = (0.548417, 0.0424154) m, |X| = 0.550055 m) is outside" in err
     bad.write_text("0.3,0.0\n0.4,abc\n")
     assert main([*base, "--path", str(bad)]) == 2
     assert "bad.csv:2: expected two numbers" in capsys.readouterr().err
