@@ -408,7 +408,12 @@ def _run(
             f"{s}: {res.message}; best training objective {res.fun0:.4g} -> {res.fun:.4g} in "
             f"{res.n_simulations} runs ({res.wall_time_s:.1f} s)"
         )
-    say("choosing on the validation set")
+    first = next(iter(problems.values()))
+    say(
+        "choosing on the validation set"
+        if len(first.validation)
+        else "choosing on the training set (no validation set)"
+    )
     checked = _check(job, results, validate, say)
     if checked is None:
         return 130

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from cobot_design.cli import main
-from tests._tiny_tune import TINY, finished_tiny_run
+from tests._tiny_tune import TINY, finished_tiny_run, tiny_tune
 
 VR = {"K11": 1.25, "K12": 1.43, "K21": 0.003, "K22": 0.054}
 
@@ -114,6 +114,17 @@ def test_reproduce_refuses_a_controller_it_does_not_compare(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     return finished_tiny_run(tmp_path_factory.mktemp("tune"))
+
+
+def test_the_progress_lines_name_the_set_the_choice_is_made_on(tmp_path, capsys):
+    # TINY has no [validation]: the log said "choosing on the validation set", then
+    # the selection "chosen on training (no validation set)"
+    config, out = tmp_path / "tune.toml", tmp_path / "out"
+    config.write_text(tiny_tune(budget=7, t_f=0.3))
+    assert main(["tune", "--config", str(config), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "choosing on the training set (no validation set)" in err
+    assert "choosing on the validation set" not in err
 
 
 def test_tune_writes_every_output(tiny_run, tmp_path, capsys):
