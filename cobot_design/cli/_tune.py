@@ -327,6 +327,7 @@ def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[
     this configuration (its three scenario sets and structures included).
     """
     from ..tuning.config import load_config
+    from ..tuning.method_registry import get_method
 
     if args.config is None or args.out is None:
         raise ValueError("--config TOML and --out DIR are required (or --print-example)")
@@ -352,6 +353,14 @@ def _read_inputs(args: argparse.Namespace) -> tuple[TuneConfig, Path, str, dict[
                 f"--resume: the configuration (or --method) differs from the one of "
                 f"{out / CHECKPOINT} (method {checkpoint.get('method')!r}); start afresh "
                 f"in another folder"
+            )
+        recorded = checkpoint.get("budget")
+        if recorded != cfg.budget and get_method(cfg.method).plans_by_budget:
+            raise ValueError(
+                f"--resume: method {cfg.method!r} plans its search from its budget, and "
+                f"{out / CHECKPOINT} was recorded with budget {recorded}, not "
+                f"{cfg.budget}: resume with --budget {recorded}, or start afresh in "
+                f"another folder"
             )
         states = checkpoint["states"]
     return cfg, out, digest, states
@@ -468,18 +477,23 @@ def _fragility_line(frag: dict[str, Any] | None) -> str:
 
 
 def _checkpointer(
-    job: _Job, bar: Any, structure: str, states: dict[str, Any]
+    job: _Job, bar: Any, structure: str, states: dict[str, Any], replayed: int = 0
 ) -> Callable[[dict[str, Any]], None]:
     """The tuner's callback: advance the progress bar, write the checkpoint atomically.
 
     The checkpoint holds the resume state of every structure (``states``, filled in place
-    by the tuner); its other fields describe the structure being searched.
+    by the tuner); its other fields describe the structure being searched. The first
+    ``replayed`` iterations of a resumed search are the checkpoint's own: it is not
+    rewritten until the search goes past them (a replay that stopped on a mismatch had
+    cut the checkpoint down to the iterations replayed before it).
     """
     cfg = job.cfg
 
     def callback(info: dict[str, Any]) -> None:
         bar.update(info["n_simulations"] - bar.n)
         bar.set_postfix(evals=info["nfev"], best=f"{info['best_fun']:.4g}", refresh=False)
+        if info["iteration"] <= replayed:
+            return
         ck = {
             "version": CHECKPOINT_VERSION,
             "config": str(job.args.config),
@@ -556,7 +570,7 @@ def _search(
                     budget=budgets[s],
                     engine=job.engine,
                     seed=cfg.seed,
-                    callback=_checkpointer(job, bar, s, states),
+                    callback=_checkpointer(job, bar, s, states, replayed),
                     state=state,
                 )
         except RuntimeError as exc:  # e.g. the gradient method without a C compiler

@@ -39,12 +39,17 @@ class TuningMethod:
         ``None``: it checks its own.
     summary : str
         One line for listings (``--help``, docs).
+    plans_by_budget : bool
+        Whether the points it asks depend on its budget from the first iteration on (a
+        sweep's grid, racing's start design and restarts): a resumed run then replays
+        only with the budget it was recorded with.
     """
 
     name: str
     run: Callable[..., Any]
     options: frozenset[str] | None = None
     summary: str = ""
+    plans_by_budget: bool = False
 
     def check_options(self, options: Collection[str]) -> None:
         """Refuse option names this method does not take.
@@ -80,6 +85,7 @@ def register_method(
     options: Collection[str] | None = None,
     summary: str = "",
     overwrite: bool = False,
+    plans_by_budget: bool = False,
 ) -> TuningMethod:
     """Register a tuning method under ``name`` (the one list of methods).
 
@@ -97,6 +103,9 @@ def register_method(
         One line for listings.
     overwrite : bool
         Replace a method already registered under ``name``.
+    plans_by_budget : bool
+        The points it asks depend on its budget (:class:`TuningMethod`): ``tune
+        --resume`` then refuses another budget before replaying.
 
     Returns
     -------
@@ -114,7 +123,9 @@ def register_method(
         raise ValueError(f"method {name!r}: run must be callable, got {run!r}")
     if name in METHODS and not overwrite:
         raise ValueError(f"tuning method {name!r} is already registered")
-    entry = TuningMethod(name, run, None if options is None else frozenset(options), summary)
+    entry = TuningMethod(
+        name, run, None if options is None else frozenset(options), summary, plans_by_budget
+    )
     METHODS[name] = entry
     return entry
 

@@ -506,6 +506,7 @@ register_method(
     _on_own_run("coordinate", lambda run, seed, options: _coordinate(run, options)),
     options=("n_grid", "width", "shrink"),
     summary="deterministic batched coordinate sweeps (baseline)",
+    plans_by_budget=True,
 )
 register_method(
     "cma",

@@ -589,4 +589,5 @@ register_method(
     "racing",
     racing_method,
     summary="CMA-ES with restarts, candidates raced over the training scenarios (default)",
+    plans_by_budget=True,
 )

@@ -127,6 +127,39 @@ def test_the_progress_lines_name_the_set_the_choice_is_made_on(tmp_path, capsys)
     assert "choosing on the validation set" not in err
 
 
+def test_a_replay_stopped_by_a_mismatch_leaves_the_checkpoint_whole(tmp_path, capsys, monkeypatch):
+    # the replay's checkpoints rewrote the file with the iterations replayed so far,
+    # so the mismatch at iteration 3 had cut a finished run's record down to 2
+    import cobot_design.tuning.methods as methods
+
+    config, out = finished_tiny_run(tmp_path)
+    before = (out / "checkpoint.json").read_bytes()
+    real, calls = methods.same_points, []
+
+    def diverging(a, b, bounds):
+        calls.append(1)
+        return len(calls) < 3 and real(a, b, bounds)
+
+    monkeypatch.setattr(methods, "same_points", diverging)
+    args = ["tune", "--config", str(config), "--out", str(out), "--no-progress", "--resume"]
+    assert main(args) == 2
+    assert "does not match iteration 3" in capsys.readouterr().err
+    assert (out / "checkpoint.json").read_bytes() == before
+
+
+def test_resume_refuses_another_budget_for_a_method_that_plans_by_it(tmp_path, capsys):
+    config, out = tmp_path / "tune.toml", tmp_path / "out"
+    config.write_text(tiny_tune(budget=13, t_f=0.3))
+    args = ["tune", "--config", str(config), "--out", str(out), "--no-progress"]
+    assert main([*args, "--method", "coordinate", "--budget", "24"]) == 0
+    capsys.readouterr()
+    before = (out / "checkpoint.json").read_bytes()
+    assert main([*args, "--method", "coordinate", "--budget", "36", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "'coordinate' plans its search from its budget" in err and "--budget 24" in err
+    assert (out / "checkpoint.json").read_bytes() == before
+
+
 def test_tune_writes_every_output(tiny_run, tmp_path, capsys):
     from cobot_design.cli._tune import OUTPUTS
     from cobot_design.tuning.gains_file import load_gains_file
