@@ -221,6 +221,11 @@ def test_a_scenario_names_a_generated_path():
     with pytest.raises(ValueError, match="links=2"):
         Scenario("g", "generated:inner:1:links=3")
     Scenario("g", "generated:inner:1", links=3)
+    # a 2-link robot of shorter links: the spec's links are right, the robot is not
+    # the one paths are drawn for (the message said "give the spec links=2")
+    with pytest.raises(ValueError, match="drawn for that robot only") as info:
+        Scenario("g", "generated:loop:3", params={"L2": 0.2})
+    assert "Table 1's 2-link robot" in str(info.value) and "links=" not in str(info.value)
 
 
 def test_sample_draws_generated_paths_and_every_human():
