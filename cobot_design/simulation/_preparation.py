@@ -393,12 +393,21 @@ def initial_pose(
     n_links = model.n_links
     X_start = curve_ends(curve)[0]
     has_pose = curve.q0 is not None and np.size(curve.q0) == n_links
-    paper_ok = has_pose and np.linalg.norm(model.forward_kinematics(curve.q0) - X_start) <= 1e-3
+    # the branch of a pose is the sign of sin q2 (joint_path's rule); a stretched pose
+    # (sin q2 = 0) lies on both
+    on_branch = has_pose and float(np.sin(curve.q0[1])) * jp.elbow >= 0.0
+    paper_ok = on_branch and np.linalg.norm(model.forward_kinematics(curve.q0) - X_start) <= 1e-3
     if start == "paper" or (start == "auto" and paper_ok):
         if not has_pose:
             raise ValueError(
                 f"start='paper' needs a path with a suggested pose of "
                 f"{n_links} joints; {curve.name!r} has none"
+            )
+        if not on_branch:
+            raise ValueError(
+                f"start='paper' contradicts elbow={jp.elbow}: the suggested pose of "
+                f"{curve.name!r} lies on the elbow {-jp.elbow:+d} branch; "
+                f"use start='auto' or 'path', or leave elbow unset"
             )
         return np.asarray(curve.q0, dtype=float), "paper"
     if n_links > 2:  # the redundancy-resolved reference's own start pose

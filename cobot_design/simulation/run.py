@@ -9,12 +9,15 @@ raises ``ValueError`` naming the field and value.
 Initial state. ``q0`` is explicit, or chosen by ``start``:
 
 - ``"paper"``: the path's suggested pose (the paper's Tables 2 and 3 for the presets);
+  refused (ValueError) when an explicit ``elbow`` names the other branch (the branch
+  of a pose is the sign of ``sin q2``);
 - ``"path"``: the inverse kinematics of the path's start ``P(s0)`` on the reference's
   elbow branch, unwrapped next to the paper's pose;
 - ``"auto"`` (default): ``"paper"`` when that pose lies within 1 mm of the path's start
-  (the circle: 0.02 mm), else ``"path"``. The ellipse's Table 3 pose maps to
-  (0.45, -0.04) m while Eq. (12) starts at (0.45, +0.04) m (docs/design-notes.md 4.5), so
-  ``"auto"`` starts the ellipse at the IK of (0.45, +0.04) m,
+  (the circle: 0.02 mm) and on the reference's elbow branch, else ``"path"`` (so the
+  circle with ``elbow=-1`` starts on the path's IK on that branch). The ellipse's
+  Table 3 pose maps to (0.45, -0.04) m while Eq. (12) starts at (0.45, +0.04) m
+  (docs/design-notes.md 4.5), so ``"auto"`` starts the ellipse at the IK of (0.45, +0.04) m,
   ``q0 = (-0.4124, -5.0503)`` rad: same ``q2`` as Table 3, ``q1`` differs by 0.177 rad.
 
 For a chain of N > 2 links (:class:`~cobot_design.params.ChainParams`) the joint
