@@ -49,6 +49,7 @@ __all__ = [
     "from_experiment",
     "load_curve",
     "check_waypoint_count",
+    "check_extent",
     "MAX_PATH_FILE_BYTES",
     "MAX_WAYPOINTS",
 ]
@@ -262,9 +263,11 @@ class Curve:
         -------
         float
             Parameter ``s`` in ``[s0, s1]`` after four Newton steps on
-            ``|X - P(s)|^2 / 2``. On a closed curve the seam ``P(s1) = P(s0)`` is the
-            start of the lap: a point there (within half a dense step before it) maps
-            to ``s0``, not to ``s1`` (where a run's progress would already be 100 %).
+            ``|X - P(s)|^2 / 2`` (stopped where ``dP/ds = 0`` and the step is undefined,
+            e.g. at an ease-in end ``P = P(s0) + a (s - s0)^2``). On a closed curve the
+            seam ``P(s1) = P(s0)`` is the start of the lap: a point there (within half a
+            dense step before it) maps to ``s0``, not to ``s1`` (where a run's progress
+            would already be 100 %).
         """
         X = np.asarray(X, dtype=float).reshape(2)
         s, P = self.dense(n)
@@ -277,6 +280,8 @@ class Curve:
             dP, ddP = self.dP(si), self.ddP(si)
             g1 = -d @ dP
             g2 = max(dP @ dP - d @ ddP, 0.5 * (dP @ dP))
+            if not g2 > 0.0:  # dP = 0 (an ease-in end): no step defined, keep the estimate
+                break
             si = float(np.clip(si - g1 / g2, self.s0, self.s1))
         return si
 
@@ -319,6 +324,11 @@ def parametric_curve(
     -------
     Curve
 
+    Raises
+    ------
+    ValueError
+        A curve of zero length (:func:`check_extent`).
+
     Examples
     --------
     >>> import casadi as ca
@@ -335,7 +345,7 @@ def parametric_curve(
     if P.shape != (2, 1):
         raise ValueError(f"curve expression must give a 2-vector (x, y), got shape {P.shape}")
     s0, s1 = float(s0), float(s1)
-    return Curve(
+    curve = Curve(
         name=name,
         s0=s0,
         s1=s1,
@@ -344,6 +354,33 @@ def parametric_curve(
         functions=derivative_functions(_safe_name(name), P, s),
         q0=None if q0 is None else np.asarray(q0, dtype=float),
     )
+    check_extent(curve)
+    return curve
+
+
+def check_extent(curve: Curve) -> None:
+    """Refuse a curve of zero length.
+
+    Read from the samples of :meth:`Curve.dense` (cached; the nearest-point search
+    reuses them).
+
+    Parameters
+    ----------
+    curve : Curve
+        The curve to check.
+
+    Raises
+    ------
+    ValueError
+        Naming the curve: ``P(s)`` constant over the dense samples (zero length).
+    """
+    _, pts = curve.dense()
+    size = float(np.max(np.linalg.norm(pts - pts[0], axis=1)))
+    if not size > 0.0:
+        raise ValueError(
+            f"curve {curve.name!r} has zero length: P(s) = {pts[0].tolist()} m over "
+            f"s in [{curve.s0!r}, {curve.s1!r}]"
+        )
 
 
 def from_experiment(experiment: PaperExperiment | str) -> Curve:

@@ -97,7 +97,21 @@ class StepStages:
             g1 = -ca.dot(d, dP)
             n2 = ca.dot(dP, dP)
             g2 = ca.fmax(n2 - ca.dot(d, ddP), 0.5 * n2)
-            step = ca.fmin(ca.fmax(g1 / ca.fmax(g2, 1e-300), -0.05 * span), 0.05 * span)
+            newton = g1 / ca.fmax(g2, 1e-300)
+            # dP = 0 (an ease-in end, a cusp) with X ahead: s is a stationary point the
+            # Newton step cannot leave (g1 = g2 = 0); step to the nearest point of the
+            # second-order model P + ddP h^2 / 2, h = sqrt(2 d.ddP / |ddP|^2), forward
+            # (backward from an open path's end). Its inputs are 1 unless it is taken,
+            # so an ordinary step's derivatives keep no 0 * inf of it (a NaN); taken,
+            # sqrt(. + 1e-300) keeps them finite at d = 0 (as the path error's)
+            undefined = g2 <= 0
+            a = ca.if_else(undefined, ca.fmax(ca.dot(d, ddP), 0.0), 1.0)
+            b = ca.if_else(undefined, ca.fmax(ca.dot(ddP, ddP), 1e-300), 1.0)
+            h = ca.sqrt(2.0 * a / b + 1e-300)
+            if not self.curve.closed:
+                h = ca.if_else(s >= s1, -h, h)
+            step = ca.if_else(undefined, -h, newton)
+            step = ca.fmin(ca.fmax(step, -0.05 * span), 0.05 * span)
             s = s - step
             if not self.curve.closed:
                 s = ca.fmin(ca.fmax(s, s0), s1)

@@ -223,3 +223,20 @@ def test_a_waypoint_file_of_too_many_rows_is_refused_before_it_is_parsed(tmp_pat
     big.write_text("0.35,0.12\n" * 1_000_000)  # every row alike: refused on its count
     with pytest.raises(ValueError, match=r"big\.csv: 1000000 lines of x,y points"):
         load_curve(big)
+
+
+def test_nearest_on_an_ease_in_curve_stays_finite_where_the_speed_is_zero():
+    # P = (0.4 + 0.1 s^2, 0): dP/ds = 0 at s0 made the Newton step 0/0 and the run's
+    # start failed with "s must be finite, got nan"
+    c = parametric_curve(lambda s: ca.vertcat(0.4 + 0.1 * s**2, 0 * s), 0, 1, t_f=10)
+    assert c.nearest(c.P(0.0)) == 0.0
+    assert c.nearest([0.4, 0.01]) == 0.0
+    assert c.nearest([0.45, 0.02]) == pytest.approx(np.sqrt(0.5), abs=1e-9)
+    smooth = parametric_curve(lambda s: ca.vertcat(0.4 + 0.1 * (3 * s**2 - 2 * s**3), 0 * s), 0, 1)
+    assert smooth.nearest(smooth.P(1.0)) == 1.0  # zero speed at the end too
+    assert smooth.nearest(smooth.P(0.3)) == pytest.approx(0.3, abs=1e-9)
+
+
+def test_a_curve_of_zero_length_is_refused_naming_it():
+    with pytest.raises(ValueError, match=r"curve 'dot' has zero length: P\(s\) = \[0.4, 0.1\]"):
+        parametric_curve(lambda s: ca.vertcat(0.4 + 0 * s, 0.1 + 0 * s), 0, 1, name="dot")
