@@ -50,6 +50,7 @@ __all__ = [
     "load_curve",
     "check_waypoint_count",
     "check_extent",
+    "CLOSURE_TOL",
     "MAX_PATH_FILE_BYTES",
     "MAX_WAYPOINTS",
 ]
@@ -314,7 +315,8 @@ def parametric_curve(
         Duration of the default time-indexed traversal, s; ``s1 - s0`` by default (the
         parameter is then time).
     closed : bool
-        Whether the curve is a loop of period ``s1 - s0``.
+        Whether the curve is a loop of period ``s1 - s0``; its ends must then meet
+        (:func:`check_extent`).
     name : str
         Label.
     q0 : array_like, optional
@@ -327,7 +329,7 @@ def parametric_curve(
     Raises
     ------
     ValueError
-        A curve of zero length (:func:`check_extent`).
+        A curve of zero length, or ``closed`` with ends apart (:func:`check_extent`).
 
     Examples
     --------
@@ -359,10 +361,14 @@ def parametric_curve(
 
 
 def check_extent(curve: Curve) -> None:
-    """Refuse a curve of zero length.
+    """Refuse a curve of zero length, and a ``closed`` one whose ends do not meet.
 
-    Read from the samples of :meth:`Curve.dense` (cached; the nearest-point search
-    reuses them).
+    Both are read from the samples of :meth:`Curve.dense` (cached; the nearest-point
+    search reuses them). The ends of a closed curve must meet within
+    ``CLOSURE_TOL = 1e-9`` times the curve's size (the largest distance of a sample
+    from ``P(s0)``), far above the rounding of a closed-form loop (the paper's circle:
+    8.3e-17 m of 0.16 m). A waypoint spline needs no check: it closes itself through
+    its first point.
 
     Parameters
     ----------
@@ -372,7 +378,8 @@ def check_extent(curve: Curve) -> None:
     Raises
     ------
     ValueError
-        Naming the curve: ``P(s)`` constant over the dense samples (zero length).
+        Naming the curve: ``P(s)`` constant over the dense samples (zero length), or
+        ``closed`` with ``|P(s1) - P(s0)|`` (given in mm) beyond the tolerance.
     """
     _, pts = curve.dense()
     size = float(np.max(np.linalg.norm(pts - pts[0], axis=1)))
@@ -381,6 +388,17 @@ def check_extent(curve: Curve) -> None:
             f"curve {curve.name!r} has zero length: P(s) = {pts[0].tolist()} m over "
             f"s in [{curve.s0!r}, {curve.s1!r}]"
         )
+    gap = float(np.linalg.norm(pts[-1] - pts[0]))
+    if curve.closed and gap > CLOSURE_TOL * size:
+        raise ValueError(
+            f"curve {curve.name!r} is closed=True but its ends do not meet: "
+            f"|P(s1) - P(s0)| = {1e3 * gap:.6g} mm (tolerance {CLOSURE_TOL:g} of its "
+            f"size, {1e3 * size:.6g} mm); pass closed=False for an open path"
+        )
+
+
+#: Largest gap between the ends of a ``closed`` curve, relative to its size.
+CLOSURE_TOL = 1e-9
 
 
 def from_experiment(experiment: PaperExperiment | str) -> Curve:

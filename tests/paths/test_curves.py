@@ -240,3 +240,16 @@ def test_nearest_on_an_ease_in_curve_stays_finite_where_the_speed_is_zero():
 def test_a_curve_of_zero_length_is_refused_naming_it():
     with pytest.raises(ValueError, match=r"curve 'dot' has zero length: P\(s\) = \[0.4, 0.1\]"):
         parametric_curve(lambda s: ca.vertcat(0.4 + 0 * s, 0.1 + 0 * s), 0, 1, name="dot")
+
+
+def test_a_closed_curve_whose_ends_do_not_meet_is_refused():
+    # closed=True on a 0.1 m segment was taken: the reference jumped 0.1 m in one sample
+    # at the end of each lap and the run still reported "ok"
+    segment = lambda s: ca.vertcat(0.3 + 0.1 * s, 0.05 + 0 * s)  # noqa: E731
+    with pytest.raises(ValueError, match=r"curve 'seg' is closed=True .* = 100 mm"):
+        parametric_curve(segment, 0, 1, t_f=10, closed=True, name="seg")
+    assert not parametric_curve(segment, 0, 1, t_f=10).closed  # open: as before
+    loop = lambda s: ca.vertcat(0.4 + 0.05 * ca.cos(s), 0.05 * ca.sin(s))  # noqa: E731
+    assert parametric_curve(loop, 0, 2 * np.pi, closed=True).closed  # rounding only
+    with pytest.raises(ValueError, match=r"ends do not meet: \|P\(s1\) - P\(s0\)\| = 0.159265 mm"):
+        parametric_curve(loop, 0, 6.28, closed=True)  # 2 pi rounded: 0.16 mm apart
