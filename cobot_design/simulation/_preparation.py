@@ -116,6 +116,7 @@ def prepare(
     chunk = check_chunk(chunk)
     T_s, ref = run.timing.T_s, run.reference
     curve = resolve_path(path, run.timing.t_f)
+    check_longer_than_end_tol(curve, run.limits.end_tol)
     t_f = curve.t_f if run.timing.t_f is None else run.timing.t_f
     n_samples = int(round(t_f / T_s)) + 1
     budget.check_samples(n_samples, t_f, T_s)  # before anything is built or allocated
@@ -150,6 +151,24 @@ def prepare(
         ref_key,
         run,
     )
+
+
+def check_longer_than_end_tol(curve: Curve, end_tol: float) -> None:
+    """Refuse an open path not longer than ``end_tol`` (m): its end is reached at its start.
+
+    The length is that of the polyline through :meth:`~cobot_design.paths.curves.Curve.dense`
+    (cached; a lower bound of the arc length). Such a run reported "task completed" at
+    t = 0 with nothing moving (a 4 mm spline, ``end_tol`` 5 mm).
+    """
+    if curve.closed:
+        return
+    _, pts = curve.dense()
+    length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    if length <= end_tol:
+        raise ValueError(
+            f"path {curve.name!r} is {1e3 * length:.6g} mm long, not longer than "
+            f"end_tol = {1e3 * end_tol:g} mm: its end would be reached at its start"
+        )
 
 
 def robot_and_law(

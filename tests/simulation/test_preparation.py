@@ -28,3 +28,14 @@ def test_auto_start_uses_the_paper_pose_on_its_own_branch():
 def test_paper_start_refuses_a_contradicting_elbow():
     with pytest.raises(ValueError, match=r"start='paper' contradicts elbow=-1.*'circle'"):
         cd.simulate("circle", elbow=-1, start="paper", t_f=0.1)
+
+
+def test_an_open_path_not_longer_than_end_tol_is_refused():
+    # a 4 mm spline with end_tol 5 mm reported "task completed" at t = 0, nothing moving
+    from cobot_design.paths.curves import waypoint_spline
+
+    short = waypoint_spline(np.array([[0.4, 0.1], [0.404, 0.1]]), t_f=5, name="short")
+    with pytest.raises(ValueError, match=r"path 'short' is 4 mm long, .* end_tol = 5 mm"):
+        cd.simulate(short, "hold-ratio", "none", t_f=0.1)
+    r = cd.simulate(short, "hold-ratio", "none", t_f=0.1, end_tol=0.001)  # shorter tol: runs
+    assert not r.task_completed()
