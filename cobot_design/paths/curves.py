@@ -282,7 +282,7 @@ class Curve:
             g1 = -d @ dP
             g2 = max(dP @ dP - d @ ddP, 0.5 * (dP @ dP))
             if not g2 > 0.0:  # dP = 0 (an ease-in end): no step defined, keep the estimate
-                break
+                break  # (derivations/nearest_point_zero_speed.md, section 1)
             si = float(np.clip(si - g1 / g2, self.s0, self.s1))
         return si
 

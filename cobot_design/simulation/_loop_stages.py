@@ -101,9 +101,10 @@ class StepStages:
             # dP = 0 (an ease-in end, a cusp) with X ahead: s is a stationary point the
             # Newton step cannot leave (g1 = g2 = 0); step to the nearest point of the
             # second-order model P + ddP h^2 / 2, h = sqrt(2 d.ddP / |ddP|^2), forward
-            # (backward from an open path's end). Its inputs are 1 unless it is taken,
-            # so an ordinary step's derivatives keep no 0 * inf of it (a NaN); taken,
-            # sqrt(. + 1e-300) keeps them finite at d = 0 (as the path error's)
+            # (backward from an open path's end): derivations/nearest_point_zero_speed.md,
+            # Eq. (1). Its inputs are 1 unless it is taken, so an ordinary step's
+            # derivatives keep no 0 * inf of it (a NaN); taken, sqrt(. + 1e-300) keeps
+            # them finite at d = 0 (as the path error's)
             undefined = g2 <= 0
             a = ca.if_else(undefined, ca.fmax(ca.dot(d, ddP), 0.0), 1.0)
             b = ca.if_else(undefined, ca.fmax(ca.dot(ddP, ddP), 1e-300), 1.0)
