@@ -49,6 +49,8 @@ __all__ = [
     "from_experiment",
     "load_curve",
     "check_waypoint_count",
+    "check_extent",
+    "CLOSURE_TOL",
     "MAX_PATH_FILE_BYTES",
     "MAX_WAYPOINTS",
 ]
@@ -262,9 +264,11 @@ class Curve:
         -------
         float
             Parameter ``s`` in ``[s0, s1]`` after four Newton steps on
-            ``|X - P(s)|^2 / 2``. On a closed curve the seam ``P(s1) = P(s0)`` is the
-            start of the lap: a point there (within half a dense step before it) maps
-            to ``s0``, not to ``s1`` (where a run's progress would already be 100 %).
+            ``|X - P(s)|^2 / 2`` (stopped where ``dP/ds = 0`` and the step is undefined,
+            e.g. at an ease-in end ``P = P(s0) + a (s - s0)^2``). On a closed curve the
+            seam ``P(s1) = P(s0)`` is the start of the lap: a point there (within half a
+            dense step before it) maps to ``s0``, not to ``s1`` (where a run's progress
+            would already be 100 %).
         """
         X = np.asarray(X, dtype=float).reshape(2)
         s, P = self.dense(n)
@@ -277,6 +281,8 @@ class Curve:
             dP, ddP = self.dP(si), self.ddP(si)
             g1 = -d @ dP
             g2 = max(dP @ dP - d @ ddP, 0.5 * (dP @ dP))
+            if not g2 > 0.0:  # dP = 0 (an ease-in end): no step defined, keep the estimate
+                break  # (derivations/nearest_point_zero_speed.md, section 1)
             si = float(np.clip(si - g1 / g2, self.s0, self.s1))
         return si
 
@@ -309,7 +315,8 @@ def parametric_curve(
         Duration of the default time-indexed traversal, s; ``s1 - s0`` by default (the
         parameter is then time).
     closed : bool
-        Whether the curve is a loop of period ``s1 - s0``.
+        Whether the curve is a loop of period ``s1 - s0``; its ends must then meet
+        (:func:`check_extent`).
     name : str
         Label.
     q0 : array_like, optional
@@ -318,6 +325,11 @@ def parametric_curve(
     Returns
     -------
     Curve
+
+    Raises
+    ------
+    ValueError
+        A curve of zero length, or ``closed`` with ends apart (:func:`check_extent`).
 
     Examples
     --------
@@ -335,7 +347,7 @@ def parametric_curve(
     if P.shape != (2, 1):
         raise ValueError(f"curve expression must give a 2-vector (x, y), got shape {P.shape}")
     s0, s1 = float(s0), float(s1)
-    return Curve(
+    curve = Curve(
         name=name,
         s0=s0,
         s1=s1,
@@ -344,6 +356,49 @@ def parametric_curve(
         functions=derivative_functions(_safe_name(name), P, s),
         q0=None if q0 is None else np.asarray(q0, dtype=float),
     )
+    check_extent(curve)
+    return curve
+
+
+def check_extent(curve: Curve) -> None:
+    """Refuse a curve of zero length, and a ``closed`` one whose ends do not meet.
+
+    Both are read from the samples of :meth:`Curve.dense` (cached; the nearest-point
+    search reuses them). The ends of a closed curve must meet within
+    ``CLOSURE_TOL = 1e-9`` times the curve's size (the largest distance of a sample
+    from ``P(s0)``), far above the rounding of a closed-form loop (the paper's circle:
+    8.3e-17 m of 0.16 m). A waypoint spline needs no check: it closes itself through
+    its first point.
+
+    Parameters
+    ----------
+    curve : Curve
+        The curve to check.
+
+    Raises
+    ------
+    ValueError
+        Naming the curve: ``P(s)`` constant over the dense samples (zero length), or
+        ``closed`` with ``|P(s1) - P(s0)|`` (given in mm) beyond the tolerance.
+    """
+    _, pts = curve.dense()
+    size = float(np.max(np.linalg.norm(pts - pts[0], axis=1)))
+    if not size > 0.0:
+        raise ValueError(
+            f"curve {curve.name!r} has zero length: P(s) = {pts[0].tolist()} m over "
+            f"s in [{curve.s0!r}, {curve.s1!r}]"
+        )
+    gap = float(np.linalg.norm(pts[-1] - pts[0]))
+    if curve.closed and gap > CLOSURE_TOL * size:
+        raise ValueError(
+            f"curve {curve.name!r} is closed=True but its ends do not meet: "
+            f"|P(s1) - P(s0)| = {1e3 * gap:.6g} mm (tolerance {CLOSURE_TOL:g} of its "
+            f"size, {1e3 * size:.6g} mm); pass closed=False for an open path"
+        )
+
+
+#: Largest gap between the ends of a ``closed`` curve, relative to its size.
+CLOSURE_TOL = 1e-9
 
 
 def from_experiment(experiment: PaperExperiment | str) -> Curve:
