@@ -38,7 +38,7 @@ import casadi as ca
 import numpy as np
 
 from .._validate import positive
-from ._lti import is_lti, python_control
+from ._lti import is_lti, python_control, stable_strictly_proper
 
 if TYPE_CHECKING:
     import control
@@ -118,33 +118,18 @@ class Motor:
         servo = 0.01 if self.servo is None else self.servo
         if isinstance(servo, (int, float, np.number)) and not isinstance(servo, bool):
             servo = positive("servo time constant", servo)
-            A, B, C, D, num, den = _first_order_realisation(servo)
+            A, B, C, _, num, den = _first_order_realisation(servo)
         elif not is_lti(servo):
             raise ValueError(
                 f"servo must be a python-control LTI object or a time constant (s), got {servo!r}"
             )
-        else:
-            if not servo.isctime():
-                raise ValueError(f"servo must be continuous-time, got dt={servo.dt!r}")
-            if servo.ninputs != 1 or servo.noutputs != 1:
-                raise ValueError(
-                    f"servo must be SISO, got {servo.ninputs} inputs, {servo.noutputs} outputs"
-                )
-            ct = python_control()
-            ss = ct.ss(servo)
-            A, B, C, D = (
-                np.atleast_2d(np.asarray(m, dtype=float)) for m in (ss.A, ss.B, ss.C, ss.D)
-            )
-            tf = ct.ss2tf(ss)
+        else:  # continuous, SISO, strictly proper, stable: the realisation below
+            ss = stable_strictly_proper("servo", servo, " (D = 0: the speed cannot jump)")
+            A, B, C = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (ss.A, ss.B, ss.C))
+            tf = python_control().ss2tf(ss)
             num, den = (np.asarray(c[0][0], dtype=float) for c in (tf.num, tf.den))
-        if A.size == 0:
-            raise ValueError("servo must have dynamics (a static gain would make w_s jump)")
-        if np.any(np.abs(D) > 0):
-            raise ValueError(
-                f"servo must be strictly proper (D = 0: the speed cannot jump), got D = {D}"
-            )
-        if np.any(np.linalg.eigvals(A).real >= 0):
-            raise ValueError(f"servo must be stable, poles {np.linalg.eigvals(A)}")
+        if not np.all(np.isfinite(A)):  # a time constant of 1e-320 s: A = -inf
+            raise ValueError(f"servo must have finite dynamics, got A = {A}")
         dc = float((-C @ np.linalg.solve(A, B)).item())
         if abs(dc) < 1e-12:
             raise ValueError("servo must have a non-zero static gain")

@@ -38,7 +38,7 @@ import casadi as ca
 import numpy as np
 
 from .._validate import positive
-from ._lti import is_lti, python_control
+from ._lti import is_lti, python_control, stable_strictly_proper
 from ._zoh_cache import first_order_zoh
 
 #: Lowest first-order filter cut-off, Hz: below it ``1 - exp(-w T_s)`` rounds to 0 at
@@ -63,7 +63,8 @@ class Sensors:
         True joint velocities, or backward differences of the measured angles.
     filter : float or control.LTI or None
         Low-pass filter of the difference: a cut-off frequency in Hz (first order), a
-        continuous SISO LTI object with unit static gain, or ``None`` (raw difference).
+        continuous-time, SISO, strictly proper, stable LTI object with unit static gain,
+        or ``None`` (raw difference).
 
     Examples
     --------
@@ -95,11 +96,13 @@ class Sensors:
                 )
             object.__setattr__(self, "filter", f)
         elif is_lti(f):
-            if not f.isctime() or f.ninputs != 1 or f.noutputs != 1:
-                raise ValueError("filter must be a continuous-time SISO LTI object")
-            gain = python_control().dcgain(f)
+            # the estimate reads C_d x_k of the state updated by the newest difference
+            # (module docstring): no feed-through D, and a state that settles
+            why = " (D = 0: the estimate is the output C x of its state)"
+            ss = stable_strictly_proper("velocity filter", f, why)
+            gain = python_control().dcgain(ss)
             if abs(float(np.real(gain)) - 1.0) > 1e-9:
-                raise ValueError(f"filter must have unit static gain, got {gain}")
+                raise ValueError(f"velocity filter must have unit static gain, got {gain}")
 
     @classmethod
     def ideal(cls) -> Sensors:
@@ -153,7 +156,7 @@ class Sensors:
         if self.velocity == "ideal" or self.filter is None:
             return None
         ct = python_control()  # a filter is a python-control object
-        if is_lti(self.filter):
+        if is_lti(self.filter):  # checked by __post_init__
             return ct.ss(self.filter)
         w = 2 * np.pi * self.filter
         return ct.ss(ct.tf([w], [1.0, w]))
@@ -205,9 +208,7 @@ class Sensors:
         sys = self.filter_system()
         if sys is None:
             return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))
-        if key not in self._zoh:
-            if np.any(np.abs(np.asarray(sys.D)) > 0):
-                raise ValueError("velocity filter must be strictly proper")
+        if key not in self._zoh:  # a strictly proper filter (__post_init__)
             with np.errstate(over="ignore", invalid="ignore"):  # checked just below
                 d = python_control().c2d(sys, key, method="zoh")
             if not all(np.all(np.isfinite(np.asarray(m, dtype=float))) for m in (d.A, d.B)):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cobot_design.simulation import Motor, Sensors, first_order_servo
+from cobot_design.simulation._lti import stable_strictly_proper
 from cobot_design.simulation.settings import MotorSettings, SensingSettings
 
 
@@ -76,3 +77,13 @@ def test_filter_built_on_first_use_is_python_controls():
     assert np.array_equal(fs.A, ref.A) and np.array_equal(fs.C, ref.C)
     lti = control.tf([w], [1.0, w])
     assert SensingSettings.from_sensors(Sensors(velocity="difference", filter=lti)).filter_num
+
+
+def test_stable_strictly_proper_realises_and_names_the_system():
+    ss = stable_strictly_proper("probe", control.tf([6.0], [1.0, 5.0, 6.0]))
+    assert ss.nstates == 2 and np.all(np.asarray(ss.D) == 0)
+    assert np.allclose(sorted(np.linalg.eigvals(ss.A).real), [-3.0, -2.0])
+    with pytest.raises(ValueError, match="probe must be a transfer function or state space"):
+        stable_strictly_proper("probe", control.frd([1.0, 1.0], [1.0, 2.0]))
+    with pytest.raises(ValueError, match=r"probe must be strictly proper \(why\)"):
+        stable_strictly_proper("probe", control.tf([1.0, 0.0], [1.0, 1.0]), " (why)")

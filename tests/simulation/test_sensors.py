@@ -88,6 +88,24 @@ def test_bad_sensor_settings():
         Sensors(velocity="difference", filter=control.tf([2.0], [1.0, 1.0]))
 
 
+@pytest.mark.parametrize(
+    "lti, match",
+    [
+        (control.tf([1.0, 1.0], [1.0]), r"velocity filter must be proper .*\[1.0, 1.0\]"),
+        (control.tf([-1.0], [1.0, -1.0]), r"velocity filter must be stable, poles \[1.\]"),
+        (control.tf([1.0, 1.0], [1.0, 2.0]), r"velocity filter must be strictly proper"),
+        (control.tf([1.0], [1.0]), r"velocity filter must be strictly proper.*static gain 1.0"),
+        (control.tf([1.0], [1.0, 1.0], 1e-3), r"velocity filter must be continuous-time"),
+        (control.tf([[[1.0]], [[1.0]]], [[[1.0, 1.0]], [[1.0, 1.0]]]), r"filter must be SISO"),
+    ],
+)
+def test_bad_lti_filter_refused_when_built(lti, match):
+    # improper, unstable, feed-through: accepted before, failing deep in python-control
+    # at the first run (or running with an unstable estimate)
+    with pytest.raises(ValueError, match=match):
+        Sensors.encoder(16384, lti)
+
+
 def test_encoder_in_the_loop():
     r = simulate("circle", "hold-ratio", "leader", sensors=Sensors.encoder(2000, 30.0), t_f=2.0)
     res = 2 * np.pi / 2000
