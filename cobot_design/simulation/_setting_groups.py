@@ -100,7 +100,7 @@ class SensingSettings:
         True joint velocities, or backward differences of the measured angles.
     cutoff_hz : float, optional
         Cut-off of the first-order velocity filter, Hz; ``None`` for none (or for the
-        transfer function below).
+        transfer function below). A filter needs ``velocity = "difference"``.
     filter_num, filter_den : tuple of float, optional
         A general velocity filter as transfer-function coefficients (highest power of
         ``s`` first, unit static gain); not together with ``cutoff_hz``.
@@ -123,6 +123,12 @@ class SensingSettings:
             raise ValueError(
                 f"give cutoff_hz or filter_num/filter_den, not both "
                 f"(cutoff_hz = {self.cutoff_hz!r})"
+            )
+        given = "cutoff_hz" if self.filter_num is None else "filter_num"
+        if getattr(self, given) is not None and self.velocity == "ideal":
+            raise ValueError(
+                f"{given} = {getattr(self, given)!r} has no effect with velocity = 'ideal' "
+                f"(the filter acts on the backward difference): add velocity = 'difference'"
             )
         self.sensors()  # the Sensors model checks the rest (e.g. the filter's static gain)
 

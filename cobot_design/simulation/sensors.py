@@ -64,7 +64,7 @@ class Sensors:
     filter : float or control.LTI or None
         Low-pass filter of the difference: a cut-off frequency in Hz (first order), a
         continuous-time, SISO, strictly proper, stable LTI object with unit static gain,
-        or ``None`` (raw difference).
+        or ``None`` (raw difference); only with ``velocity="difference"``.
 
     Examples
     --------
@@ -87,6 +87,12 @@ class Sensors:
         if self.velocity not in ("ideal", "difference"):
             raise ValueError(f"velocity must be 'ideal' or 'difference', got {self.velocity!r}")
         f = self.filter
+        if f is not None and self.velocity == "ideal":  # it would be silently unused
+            shown = f"a {type(f).__name__}" if is_lti(f) else repr(f)  # an LTI's is lines
+            raise ValueError(
+                f"filter = {shown} has no effect with velocity='ideal' (it filters the "
+                f"backward difference): give velocity='difference' or filter=None"
+            )
         if f is not None and not is_lti(f):
             f = positive("filter cut-off frequency (Hz)", f)
             if f < MIN_FILTER_HZ:  # 1e-300: "Singular matrix" from the filter's rest state

@@ -106,6 +106,15 @@ def test_bad_lti_filter_refused_when_built(lti, match):
         Sensors.encoder(16384, lti)
 
 
+@pytest.mark.parametrize("filt", [5.0, control.tf([10.0], [1.0, 10.0])])
+def test_a_filter_of_ideal_velocities_is_refused(filt):
+    # was accepted, and the run bit-identical to filter=None: the filter never ran
+    one_line = r"^filter = (5.0|a TransferFunction) has no effect with velocity='ideal'[^\n]*$"
+    with pytest.raises(ValueError, match=one_line):
+        Sensors(counts_per_rev=4096, velocity="ideal", filter=filt)
+    assert Sensors(counts_per_rev=4096, velocity="difference", filter=filt).n_filter_states == 1
+
+
 def test_encoder_in_the_loop():
     r = simulate("circle", "hold-ratio", "leader", sensors=Sensors.encoder(2000, 30.0), t_f=2.0)
     res = 2 * np.pi / 2000

@@ -267,6 +267,14 @@ def test_a_toml_file_may_start_from_a_preset(tmp_path):
         ('[human]\nstiffness = "soft"\n', r"\[human\] human stiffness must be a real number"),
         ("[human]\nmood = 1\n", r"unknown key 'mood' in \[human\]"),
         ("[motor]\nservo_num = [1.0]\n", r"\[motor\] servo_num and servo_den must be given"),
+        (  # was accepted and ran with exact velocities, the cut-off silently unused
+            "[sensing]\ncounts_per_rev = 2000\ncutoff_hz = 5.0\n",
+            r"\[sensing\] cutoff_hz = 5.0 has no effect with velocity = 'ideal'",
+        ),
+        (
+            "[sensing]\nfilter_num = [1.0]\nfilter_den = [1.0, 1.0]\n",
+            r"\[sensing\] filter_num = \(1.0,\) has no effect with velocity = 'ideal'",
+        ),
         ('backend = "gpu"\n', r"s.toml: backend must be 'auto', 'compiled' or 'vm', got 'gpu'"),
         ('preset = "lab"\n', r"preset must be one of \['prototype', 'ideal'\], got 'lab'"),
         ("[timing\n", r"s.toml: not valid TOML"),
