@@ -33,6 +33,8 @@ References
 
 from __future__ import annotations
 
+import difflib
+import inspect
 import math
 import os
 import threading
@@ -108,6 +110,40 @@ def _checked_budget(prep: PreparedRun, n_runs: int, workers: int, log_every: int
         decimating=prep.sim.compiled is not None,
         n_logged=prep.sim.y.size,
     )
+
+
+#: Keyword arguments :func:`prepare` takes besides ``path``, ``controller`` and ``settings``:
+#: the shared overrides :func:`simulate_batch` and :func:`rollout_function` pass on.
+_PREPARE_KEYWORDS = frozenset(inspect.signature(prepare).parameters) - {
+    "path",
+    "controller",
+    "settings",
+}
+
+
+def _check_keywords(
+    function: str, given: Any, accepted: frozenset[str], own: Sequence[str]
+) -> None:
+    """Refuse a keyword argument of ``function`` it would pass on but nothing takes.
+
+    ``accepted`` are the ``**overrides`` it passes on, ``own`` its named parameters (the
+    spellings offered for a near miss: ``human=`` for ``simulate_batch``'s ``humans=``).
+
+    Raises
+    ------
+    TypeError
+        Naming the keyword and, for a near miss, the right spelling.
+    """
+    for name in given:
+        if name in accepted:
+            continue
+        close = difflib.get_close_matches(name, [*own, *sorted(accepted)], n=1)
+        if close:
+            raise TypeError(f"{function} takes {close[0]}=, not {name}=")
+        raise TypeError(
+            f"{function} got an unexpected keyword argument {name!r}; "
+            f"it takes {sorted({*own, *accepted})}"
+        )
 
 
 _BUFFERS = threading.local()
@@ -225,6 +261,8 @@ def rollout_function(
 
     overrides.pop("progress", None)
     overrides.pop("backend", None)
+    accepted = _PREPARE_KEYWORDS - {"q0", "dq0", "backend"}
+    _check_keywords("rollout_function", overrides, accepted, _ROLLOUT_OWN)
     prep = prepare(path, controller, settings=settings, backend="vm", **overrides)
     sim = prep.sim
     z0, c, seq, *_ = run_inputs(prep, None, human, q0, dq0)
@@ -499,6 +537,15 @@ def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> Prepare
     return prep
 
 
+#: The named parameters of :func:`rollout_function` and :func:`simulate_batch` (the
+#: spellings :func:`_check_keywords` offers).
+_ROLLOUT_OWN = ("path", "controller", "human", "q0", "dq0", "settings")
+_BATCH_OWN = (
+    *("path", "controller", "humans", "gains", "q0s", "n_runs", "workers", "log_every"),
+    "settings",
+)
+
+
 def simulate_batch(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
@@ -540,13 +587,15 @@ def simulate_batch(
         As in :func:`simulate`.
     **overrides
         Shared keyword arguments of :func:`simulate` (``T_s``, ``sensors``, ...); a
-        progress bar is never shown.
+        progress bar is never shown. Any other is a ``TypeError`` naming it (and the
+        right spelling of a near miss: ``humans=``, not ``human=``).
 
     Returns
     -------
     list of SimulationResult
     """
     overrides.pop("progress", None)
+    _check_keywords("simulate_batch", overrides, _PREPARE_KEYWORDS, _BATCH_OWN)
     if n_runs is not None:  # -1 returned [], 2.5 ran 2, 10**9 ran out of memory first
         n_runs = positive_int("n_runs", n_runs)
     # the first human's law is the loop's (a batch of several laws is refused per run)

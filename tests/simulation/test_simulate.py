@@ -313,6 +313,27 @@ def test_simulate_batch_refuses_a_bad_run_count(bad):
         simulate_batch("circle", "velocity-ratio", n_runs=bad, t_f=0.1)
 
 
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [  # were "resolve_settings() got multiple values for keyword argument 'human'" and
+        # "prepare() got an unexpected keyword argument 'gain'"
+        (dict(human=["leader", "pusher"]), r"^simulate_batch takes humans=, not human=$"),
+        (dict(gain=[None]), r"^simulate_batch takes gains=, not gain=$"),
+        (dict(zzz=1), r"^simulate_batch got an unexpected keyword argument 'zzz'; it takes"),
+    ],
+)
+def test_simulate_batch_names_a_wrong_keyword(kwargs, match):
+    with pytest.raises(TypeError, match=match):
+        simulate_batch("circle", t_f=1.0, **kwargs)
+
+
+def test_rollout_function_names_a_wrong_keyword():
+    from cobot_design.simulation import rollout_function
+
+    with pytest.raises(TypeError, match=r"^rollout_function takes T_s=, not Ts=$"):
+        rollout_function("circle", Ts=1e-3)
+
+
 def test_simulate_batch_refuses_a_huge_batch_before_building_it():
     """n_runs=10**9 raised MemoryError building per-run lists before the budget check."""
     import tracemalloc
