@@ -285,7 +285,7 @@ class Controller(ABC):
         ----------
         gains : dict of str to float or array_like, optional
             Gains by name (the others keep their defaults), or every gain in the order of
-            :attr:`gain_names`; the defaults :attr:`gains` if None.
+            :attr:`gain_names` (a flat sequence); the defaults :attr:`gains` if None.
 
         Returns
         -------
@@ -295,7 +295,8 @@ class Controller(ABC):
         Raises
         ------
         ValueError
-            Unknown gain name, wrong length or a non-finite value, naming it.
+            Unknown gain name, wrong length or shape (an array of more than one
+            dimension) or a non-finite value, naming it.
         """
         if gains is None:
             vec = np.asarray(self.gains, dtype=float).copy()
@@ -310,7 +311,13 @@ class Controller(ABC):
             for k, v in gains.items():  # checked first: numpy would turn "1" into 1.0
                 vec[self.gain_names.index(k)] = real(f"gain {k} of {self.name!r}", v)
         else:
-            vec = real_array(f"gains of {self.name!r}", gains, finite=False).ravel()
+            vec = real_array(f"gains of {self.name!r}", gains, finite=False)
+            if vec.ndim > 1:  # a (2, 2) array was flattened into 4 gains, silently
+                raise ValueError(
+                    f"gains of {self.name!r} must be one-dimensional (a vector in the order "
+                    f"{list(self.gain_names)} or a mapping), got an array of shape {vec.shape}"
+                )
+            vec = vec.ravel()
             if vec.size != len(self.gain_names):
                 raise ValueError(
                     f"gains for {self.name!r} must have {len(self.gain_names)} entries "

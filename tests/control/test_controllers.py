@@ -179,6 +179,10 @@ def test_omega_is_paper_normalisation(model):
         (lambda: VelocityRatioController().gain_vector({"K12": True}), "gain K12 .* got True"),
         (lambda: VelocityRatioController().gain_vector(["1", "2", "3", "4"]), "must be numeric"),
         (lambda: VelocityRatioController(gains={"K21": None}), "gain K21 .* got None"),
+        (  # was flattened into 4 gains, silently
+            lambda: VelocityRatioController().gain_vector(np.ones((2, 2))),
+            r"gains of 'velocity-ratio' must be one-dimensional .* got an array of shape \(2, 2\)",
+        ),
     ],
 )
 def test_bad_settings_raise(make, match):
