@@ -237,11 +237,17 @@ def positive_int(name: str, value: Any) -> int:
     Raises
     ------
     ValueError
-        ``value`` is not a whole number >= 1 (a bool, NaN, 2.5, 0, a string...).
+        ``value`` is not a whole number >= 1 (a bool, NaN, 2.5, 0, a string...), or is
+        an integer too large for a float (10**309: an ``OverflowError`` before).
     """
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
         value, (bool, np.bool_)
     )
+    if isinstance(value, int) and abs(value).bit_length() > 1023:  # float() overflows
+        digits = int(abs(value).bit_length() * math.log10(2)) + 1  # its repr may not print
+        raise ValueError(
+            f"{name} must be a positive integer below 2**1023, got one of about {digits} digits"
+        )
     if not ok or not math.isfinite(float(value)) or not float(value).is_integer() or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
     return int(value)

@@ -6,7 +6,14 @@ from decimal import Decimal
 import numpy as np
 import pytest
 
-from cobot_design._validate import finite_array, nonnegative, positive, real, real_array
+from cobot_design._validate import (
+    finite_array,
+    nonnegative,
+    positive,
+    positive_int,
+    real,
+    real_array,
+)
 
 
 @pytest.mark.parametrize(
@@ -131,3 +138,11 @@ def test_unknown_keys_is_the_one_check_behind_unknown_key_errors():
                 assert isinstance(call, ast.Call) and getattr(call.func, "id", "") == (
                     "unknown_keys"
                 ), f"{path.name}:{node.lineno}: use _validate.unknown_keys"
+
+
+@pytest.mark.parametrize("value", [10**309, -(10**5000)], ids=["1e309", "-1e5000"])
+def test_positive_int_refuses_an_integer_too_large_for_a_float(value):
+    # were an OverflowError (float(10**309)) and an unprintable repr
+    with pytest.raises(ValueError, match=r"^n_runs must be a positive integer below 2\*\*1023"):
+        positive_int("n_runs", value)
+    assert positive_int("n_runs", 2**1023 - 1) == 2**1023 - 1

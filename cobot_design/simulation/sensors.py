@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import casadi as ca
 import numpy as np
 
-from .._validate import positive
+from .._validate import positive, positive_int
 from ._lti import is_lti, python_control, stable_strictly_proper
 from ._zoh_cache import first_order_zoh
 
@@ -45,10 +45,15 @@ from ._zoh_cache import first_order_zoh
 #: any sample period in use and the filter's rest state cannot be solved for.
 MIN_FILTER_HZ = 1e-6
 
+#: Finest encoder, counts per revolution: beyond it the quantum ``2 pi / counts_per_rev``
+#: (7e-16 rad) is below the float spacing of an angle of a few radians (9e-16 at 2 pi),
+#: and the rounding of the module docstring returns the angle unchanged.
+MAX_COUNTS_PER_REV = 2**53
+
 if TYPE_CHECKING:
     import control
 
-__all__ = ["Sensors", "MIN_FILTER_HZ"]
+__all__ = ["Sensors", "MIN_FILTER_HZ", "MAX_COUNTS_PER_REV"]
 
 
 @dataclass(frozen=True)
@@ -80,10 +85,14 @@ class Sensors:
 
     def __post_init__(self) -> None:
         if self.counts_per_rev is not None:
-            cpr = self.counts_per_rev
-            if isinstance(cpr, bool) or not float(cpr).is_integer() or cpr < 1:
-                raise ValueError(f"counts_per_rev must be a positive integer, got {cpr!r}")
-            object.__setattr__(self, "counts_per_rev", int(cpr))
+            cpr = positive_int("counts_per_rev", self.counts_per_rev)
+            if cpr > MAX_COUNTS_PER_REV:  # 1e300: a quantum of 6e-300 rad, rounding nothing
+                shown = repr(cpr) if cpr < 10**20 else f"{cpr:.6g}"
+                raise ValueError(
+                    f"counts_per_rev must be at most 2**53 (a finer quantum 2 pi / "
+                    f"counts_per_rev is below the float spacing of an angle), got {shown}"
+                )
+            object.__setattr__(self, "counts_per_rev", cpr)
         if self.velocity not in ("ideal", "difference"):
             raise ValueError(f"velocity must be 'ideal' or 'difference', got {self.velocity!r}")
         f = self.filter

@@ -115,6 +115,24 @@ def test_a_filter_of_ideal_velocities_is_refused(filt):
     assert Sensors(counts_per_rev=4096, velocity="difference", filter=filt).n_filter_states == 1
 
 
+@pytest.mark.parametrize(
+    "counts, match",
+    [  # 10**309 was "OverflowError: int too large to convert to float"
+        (
+            10**309,
+            r"^counts_per_rev must be a positive integer below 2\*\*1023, got one of about 310",
+        ),
+        (2**53 + 1, r"^counts_per_rev must be at most 2\*\*53 .*, got 9007199254740993$"),
+        (10**300, r"^counts_per_rev must be at most 2\*\*53 .*, got 1e\+300$"),
+    ],
+    ids=["1e309", "2**53+1", "1e300"],
+)
+def test_an_encoder_too_fine_for_a_float_is_refused(counts, match):
+    with pytest.raises(ValueError, match=match):
+        Sensors.encoder(counts, 30.0)
+    assert Sensors.encoder(2**53, 30.0).counts_per_rev == 2**53  # the finest accepted
+
+
 def test_encoder_in_the_loop():
     r = simulate("circle", "hold-ratio", "leader", sensors=Sensors.encoder(2000, 30.0), t_f=2.0)
     res = 2 * np.pi / 2000
