@@ -29,7 +29,7 @@ from . import budget
 from ._loop_layout import step_layouts
 from ._prepared import PreparedRun
 from ._run_cache import PATHS, cached, curve_ends, kinematic_key, numeric_model_of, resolve_path
-from ._run_inputs import checked_vector, reference_inputs
+from ._run_inputs import checked_vector, reference_inputs, within_joint_speed
 from ._run_logs import stored_columns
 from .human import Human, get_human
 from .loop import Backend, ReferenceMode, Simulator, get_simulator
@@ -121,6 +121,7 @@ def prepare(
     budget.check_samples(n_samples, t_f, T_s)  # before anything is built or allocated
     model, redundancy, law, motor, sensors = robot_and_law(params, controller, run, motor, sensors)
     jp, q_init, dq_init, start_used = reference_and_start(curve, model, ref, redundancy, q0, dq0)
+    within_joint_speed(dq_init, run.limits.max_joint_speed)  # before the loop is built
 
     if n_samples < 2:
         raise ValueError(f"t_f = {t_f!r} s is shorter than one sample T_s = {T_s!r} s")

@@ -40,6 +40,21 @@ def checked_vector(name: str, value: Any, n: int, unit: str) -> np.ndarray:
     return finite_array(name, arr, unit=unit)
 
 
+def within_joint_speed(dq0: np.ndarray, max_joint_speed: float) -> np.ndarray:
+    """``dq0`` (rad/s) if no joint is faster than ``max_joint_speed`` (rad/s).
+
+    The loop counts a sample with a joint faster than the limit as diverged
+    (:mod:`._loop_driver`): a faster start was a run "diverged at t = 0" of 0 samples.
+    """
+    fastest = float(np.max(np.abs(dq0), initial=0.0))
+    if fastest > max_joint_speed:
+        raise ValueError(
+            f"dq0 = {dq0.tolist()!r} rad/s has a joint speed {fastest:g} rad/s above "
+            f"max_joint_speed = {max_joint_speed:g} rad/s: the run would diverge at t = 0"
+        )
+    return dq0
+
+
 #: Samples of the time-indexed reference computed at once by ``seq_rows``
 #: (:func:`._reference_rows.time_indexed_rows`: its temporaries and the rows they fill
 #: stay in the cache; 20 % less CPU than 65536 when it was all numpy).
@@ -115,7 +130,13 @@ def run_inputs(
         )
     g_vec = prep.controller.gain_vector(gains)
     q_init = prep.q0 if q0 is None else checked_vector("q0", q0, model.n_links, "rad")
-    dq_init = prep.dq0 if dq0 is None else checked_vector("dq0", dq0, model.n_links, "rad/s")
+    dq_init = (
+        prep.dq0
+        if dq0 is None
+        else within_joint_speed(
+            checked_vector("dq0", dq0, model.n_links, "rad/s"), prep.settings["max_joint_speed"]
+        )
+    )
     # the constants but the gains and the human's are those of prep: packed once
     c = prep.shared("constants", lambda: fixed_constants(prep)).copy()
     c[sim.c.slices["gains"]] = g_vec

@@ -24,7 +24,9 @@ run's ``redundancy`` (``"nominal"`` or ``"manipulability"``), its branch chosen 
 joints) starts at that reference's pose at ``P(s0)``.
 
 The initial velocity ``dq0`` (default zero) fixes the initial motor speed through the
-gear, ``w_s0 = S^-1 A dq0`` (Eq. (4) of [1]_), with the servo at its steady state.
+gear, ``w_s0 = S^-1 A dq0`` (Eq. (4) of [1]_), with the servo at its steady state; a
+joint faster than ``max_joint_speed`` is refused (the run would count as diverged at
+``t = 0``).
 
 References
 ----------
@@ -385,8 +387,9 @@ def simulate(
     Raises
     ------
     ValueError
-        Bad input: non-finite initial state, ``T_s <= 0``, a path outside the workspace
-        (naming the first unreachable point), unknown controller or human, bad gains.
+        Bad input: non-finite initial state, ``dq0`` above ``max_joint_speed``,
+        ``T_s <= 0``, a path outside the workspace (naming the first unreachable point),
+        unknown controller or human, bad gains.
 
     Examples
     --------

@@ -74,6 +74,11 @@ def test_completion_with_a_good_controller_and_not_with_hold_ratio():
     [
         (dict(q0=[np.nan, 0.0]), r"q0 must be finite, got \[nan, 0.0\]"),
         (dict(dq0=[0.0]), "dq0 must have 2 entries"),
+        (  # was a run "diverged at t = 0.0000 s" of 0 samples, its summary "RMS nan mm"
+            dict(dq0=[100.0, 100.0]),
+            r"^dq0 = \[100.0, 100.0\] rad/s has a joint speed 100 rad/s above "
+            r"max_joint_speed = 50 rad/s: the run would diverge at t = 0$",
+        ),
         (dict(T_s=0.0), "T_s must be positive and finite, got 0.0"),
         (dict(T_s=-1e-3), "T_s must be positive"),
         (dict(human="robot"), "unknown human model 'robot'"),
@@ -88,6 +93,17 @@ def test_completion_with_a_good_controller_and_not_with_hold_ratio():
 def test_bad_input_is_a_value_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
         simulate(**{"t_f": 0.1, **kwargs})
+
+
+def test_a_per_run_initial_speed_above_the_limit_is_refused():
+    from cobot_design.simulation import prepare
+
+    prep = prepare("circle", "hold-ratio", t_f=0.1, max_joint_speed=70.0)
+    with pytest.raises(ValueError, match=r"^dq0 = \[0.0, -71.0\] rad/s .* max_joint_speed = 70"):
+        prep.initial_vectors(dq0=[0.0, -71.0])
+    assert prep.initial_vectors(dq0=[0.0, -70.0])[0].size  # at the limit: accepted
+    r = simulate("circle", "hold-ratio", dq0=[60.0, 0.0], max_joint_speed=70.0, t_f=0.1)
+    assert r.t.size == 101 and np.array_equal(r.dq[0], [60.0, 0.0])
 
 
 def test_path_outside_the_workspace_is_rejected():
