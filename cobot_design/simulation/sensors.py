@@ -37,18 +37,23 @@ from typing import TYPE_CHECKING, Any, Literal
 import casadi as ca
 import numpy as np
 
-from .._validate import positive
-from ._lti import is_lti, python_control
+from .._validate import positive, positive_int
+from ._lti import is_lti, python_control, stable_strictly_proper
 from ._zoh_cache import first_order_zoh
 
 #: Lowest first-order filter cut-off, Hz: below it ``1 - exp(-w T_s)`` rounds to 0 at
 #: any sample period in use and the filter's rest state cannot be solved for.
 MIN_FILTER_HZ = 1e-6
 
+#: Finest encoder, counts per revolution: beyond it the quantum ``2 pi / counts_per_rev``
+#: (7e-16 rad) is below the float spacing of an angle of a few radians (9e-16 at 2 pi),
+#: and the rounding of the module docstring returns the angle unchanged.
+MAX_COUNTS_PER_REV = 2**53
+
 if TYPE_CHECKING:
     import control
 
-__all__ = ["Sensors", "MIN_FILTER_HZ"]
+__all__ = ["Sensors", "MIN_FILTER_HZ", "MAX_COUNTS_PER_REV"]
 
 
 @dataclass(frozen=True)
@@ -63,7 +68,8 @@ class Sensors:
         True joint velocities, or backward differences of the measured angles.
     filter : float or control.LTI or None
         Low-pass filter of the difference: a cut-off frequency in Hz (first order), a
-        continuous SISO LTI object with unit static gain, or ``None`` (raw difference).
+        continuous-time, SISO, strictly proper, stable LTI object with unit static gain,
+        or ``None`` (raw difference); only with ``velocity="difference"``.
 
     Examples
     --------
@@ -79,13 +85,23 @@ class Sensors:
 
     def __post_init__(self) -> None:
         if self.counts_per_rev is not None:
-            cpr = self.counts_per_rev
-            if isinstance(cpr, bool) or not float(cpr).is_integer() or cpr < 1:
-                raise ValueError(f"counts_per_rev must be a positive integer, got {cpr!r}")
-            object.__setattr__(self, "counts_per_rev", int(cpr))
+            cpr = positive_int("counts_per_rev", self.counts_per_rev)
+            if cpr > MAX_COUNTS_PER_REV:  # 1e300: a quantum of 6e-300 rad, rounding nothing
+                shown = repr(cpr) if cpr < 10**20 else f"{cpr:.6g}"
+                raise ValueError(
+                    f"counts_per_rev must be at most 2**53 (a finer quantum 2 pi / "
+                    f"counts_per_rev is below the float spacing of an angle), got {shown}"
+                )
+            object.__setattr__(self, "counts_per_rev", cpr)
         if self.velocity not in ("ideal", "difference"):
             raise ValueError(f"velocity must be 'ideal' or 'difference', got {self.velocity!r}")
         f = self.filter
+        if f is not None and self.velocity == "ideal":  # it would be silently unused
+            shown = f"a {type(f).__name__}" if is_lti(f) else repr(f)  # an LTI's is lines
+            raise ValueError(
+                f"filter = {shown} has no effect with velocity='ideal' (it filters the "
+                f"backward difference): give velocity='difference' or filter=None"
+            )
         if f is not None and not is_lti(f):
             f = positive("filter cut-off frequency (Hz)", f)
             if f < MIN_FILTER_HZ:  # 1e-300: "Singular matrix" from the filter's rest state
@@ -95,11 +111,13 @@ class Sensors:
                 )
             object.__setattr__(self, "filter", f)
         elif is_lti(f):
-            if not f.isctime() or f.ninputs != 1 or f.noutputs != 1:
-                raise ValueError("filter must be a continuous-time SISO LTI object")
-            gain = python_control().dcgain(f)
+            # the estimate reads C_d x_k of the state updated by the newest difference
+            # (module docstring): no feed-through D, and a state that settles
+            why = " (D = 0: the estimate is the output C x of its state)"
+            ss = stable_strictly_proper("velocity filter", f, why)
+            gain = python_control().dcgain(ss)
             if abs(float(np.real(gain)) - 1.0) > 1e-9:
-                raise ValueError(f"filter must have unit static gain, got {gain}")
+                raise ValueError(f"velocity filter must have unit static gain, got {gain}")
 
     @classmethod
     def ideal(cls) -> Sensors:
@@ -153,7 +171,7 @@ class Sensors:
         if self.velocity == "ideal" or self.filter is None:
             return None
         ct = python_control()  # a filter is a python-control object
-        if is_lti(self.filter):
+        if is_lti(self.filter):  # checked by __post_init__
             return ct.ss(self.filter)
         w = 2 * np.pi * self.filter
         return ct.ss(ct.tf([w], [1.0, w]))
@@ -205,9 +223,7 @@ class Sensors:
         sys = self.filter_system()
         if sys is None:
             return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))
-        if key not in self._zoh:
-            if np.any(np.abs(np.asarray(sys.D)) > 0):
-                raise ValueError("velocity filter must be strictly proper")
+        if key not in self._zoh:  # a strictly proper filter (__post_init__)
             with np.errstate(over="ignore", invalid="ignore"):  # checked just below
                 d = python_control().c2d(sys, key, method="zoh")
             if not all(np.all(np.isfinite(np.asarray(m, dtype=float))) for m in (d.A, d.B)):

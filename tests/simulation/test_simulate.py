@@ -74,6 +74,11 @@ def test_completion_with_a_good_controller_and_not_with_hold_ratio():
     [
         (dict(q0=[np.nan, 0.0]), r"q0 must be finite, got \[nan, 0.0\]"),
         (dict(dq0=[0.0]), "dq0 must have 2 entries"),
+        (  # was a run "diverged at t = 0.0000 s" of 0 samples, its summary "RMS nan mm"
+            dict(dq0=[100.0, 100.0]),
+            r"^dq0 = \[100.0, 100.0\] rad/s has a joint speed 100 rad/s above "
+            r"max_joint_speed = 50 rad/s: the run would diverge at t = 0$",
+        ),
         (dict(T_s=0.0), "T_s must be positive and finite, got 0.0"),
         (dict(T_s=-1e-3), "T_s must be positive"),
         (dict(human="robot"), "unknown human model 'robot'"),
@@ -88,6 +93,17 @@ def test_completion_with_a_good_controller_and_not_with_hold_ratio():
 def test_bad_input_is_a_value_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
         simulate(**{"t_f": 0.1, **kwargs})
+
+
+def test_a_per_run_initial_speed_above_the_limit_is_refused():
+    from cobot_design.simulation import prepare
+
+    prep = prepare("circle", "hold-ratio", t_f=0.1, max_joint_speed=70.0)
+    with pytest.raises(ValueError, match=r"^dq0 = \[0.0, -71.0\] rad/s .* max_joint_speed = 70"):
+        prep.initial_vectors(dq0=[0.0, -71.0])
+    assert prep.initial_vectors(dq0=[0.0, -70.0])[0].size  # at the limit: accepted
+    r = simulate("circle", "hold-ratio", dq0=[60.0, 0.0], max_joint_speed=70.0, t_f=0.1)
+    assert r.t.size == 101 and np.array_equal(r.dq[0], [60.0, 0.0])
 
 
 def test_path_outside_the_workspace_is_rejected():
@@ -311,6 +327,27 @@ def test_simulate_batch_refuses_a_bad_run_count(bad):
 
     with pytest.raises(ValueError, match=r"n_runs must be a positive integer, got"):
         simulate_batch("circle", "velocity-ratio", n_runs=bad, t_f=0.1)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [  # were "resolve_settings() got multiple values for keyword argument 'human'" and
+        # "prepare() got an unexpected keyword argument 'gain'"
+        (dict(human=["leader", "pusher"]), r"^simulate_batch takes humans=, not human=$"),
+        (dict(gain=[None]), r"^simulate_batch takes gains=, not gain=$"),
+        (dict(zzz=1), r"^simulate_batch got an unexpected keyword argument 'zzz'; it takes"),
+    ],
+)
+def test_simulate_batch_names_a_wrong_keyword(kwargs, match):
+    with pytest.raises(TypeError, match=match):
+        simulate_batch("circle", t_f=1.0, **kwargs)
+
+
+def test_rollout_function_names_a_wrong_keyword():
+    from cobot_design.simulation import rollout_function
+
+    with pytest.raises(TypeError, match=r"^rollout_function takes T_s=, not Ts=$"):
+        rollout_function("circle", Ts=1e-3)
 
 
 def test_simulate_batch_refuses_a_huge_batch_before_building_it():
