@@ -412,11 +412,16 @@ def initial_pose(
         return q_hint, "given"
     n_links = model.n_links
     X_start = curve_ends(curve)[0]
-    has_pose = curve.q0 is not None and np.size(curve.q0) == n_links
+    pose = curve.q0
+    has_pose = pose is not None and np.size(pose) == n_links
     # the branch of a pose is the sign of sin q2 (joint_path's rule); a stretched pose
     # (sin q2 = 0) lies on both
-    on_branch = has_pose and float(np.sin(curve.q0[1])) * jp.elbow >= 0.0
-    paper_ok = on_branch and np.linalg.norm(model.forward_kinematics(curve.q0) - X_start) <= 1e-3
+    on_branch = pose is not None and has_pose and float(np.sin(pose[1])) * jp.elbow >= 0.0
+    paper_ok = (
+        pose is not None
+        and on_branch
+        and np.linalg.norm(model.forward_kinematics(pose) - X_start) <= 1e-3
+    )
     if start == "paper" or (start == "auto" and paper_ok):
         if not has_pose:
             raise ValueError(

@@ -168,21 +168,25 @@ class Scenario:
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from None
         if is_generated(self.path):  # drawn for a workspace inside this robot's
-            spec = parse_spec(self.path)
-            (a_in, a_out), (b_in, b_out) = chain_workspace(spec.robot()), chain_workspace(robot)
-            if a_in < b_in - 1e-12 or a_out > b_out + 1e-12:
-                fix = (
-                    f"give the spec links={self.links}"
-                    if spec.links != self.links
-                    else "generated paths are drawn for that robot only: give this robot "
-                    "paths of its own (waypoint files or curves)"
-                )
-                drawn_for = "Table 1's" if spec.links == 2 else "example_chain's"
-                raise ValueError(
-                    f"{where}: path {self.path!r} is drawn in the workspace {a_in:.4g} .. "
-                    f"{a_out:.4g} m of {drawn_for} {spec.links}-link robot, not inside this "
-                    f"robot's {b_in:.4g} .. {b_out:.4g} m ({fix})"
-                )
+            self._check_drawn_for(robot, where)
+
+    def _check_drawn_for(self, robot: Any, where: str) -> None:
+        """Refuse a generated path drawn for a workspace not inside ``robot``'s."""
+        spec = parse_spec(self.path)
+        (a_in, a_out), (b_in, b_out) = chain_workspace(spec.robot()), chain_workspace(robot)
+        if a_in < b_in - 1e-12 or a_out > b_out + 1e-12:
+            fix = (
+                f"give the spec links={self.links}"
+                if spec.links != self.links
+                else "generated paths are drawn for that robot only: give this robot "
+                "paths of its own (waypoint files or curves)"
+            )
+            drawn_for = "Table 1's" if spec.links == 2 else "example_chain's"
+            raise ValueError(
+                f"{where}: path {self.path!r} is drawn in the workspace {a_in:.4g} .. "
+                f"{a_out:.4g} m of {drawn_for} {spec.links}-link robot, not inside this "
+                f"robot's {b_in:.4g} .. {b_out:.4g} m ({fix})"
+            )
 
     # -- what a run takes -------------------------------------------------------------
     @property
