@@ -125,23 +125,22 @@ def _fused(steps: list[_Step]) -> tuple[list[_Step], int]:
     """
     out = list(steps)
     pairs = 0
-    partner = _PARTNER_OP
     taken: set[int] = set()
     for i, (kind, o, ins, _) in enumerate(steps):
-        if kind != _UN or ins[0] not in partner or i in taken:
+        if kind != _UN or ins[0] not in _PARTNER_OP or i in taken:
             continue
         x = ins[1]
         if o == x:
             continue  # the argument is overwritten by its own sine: nothing to share
         for j in range(i + 1, len(steps)):
             kj, oj, insj, _ = steps[j]
-            if kj == _UN and insj == (partner[ins[0]], x) and j not in taken:
+            if kj == _UN and insj == (_PARTNER_OP[ins[0]], x) and j not in taken:
                 out[i] = (_SINCOS, o, (ins[0], x, pairs), 0.0)
                 out[j] = (_PARTNER, oj, (pairs,), 0.0)
                 taken.update((i, j))
                 pairs += 1
                 break
-            if kj not in (_OUTPUT,) and oj == x:
+            if kj != _OUTPUT and oj == x:
                 break  # the argument's slot is rewritten before a partner
     return out, pairs
 

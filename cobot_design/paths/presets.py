@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .._threads import CASADI_LOCK, builds_graphs
+from .._threads import CASADI_LOCK
 from .._validate import real_array
 from ._derivatives import derivative_functions
 
@@ -167,7 +167,6 @@ def _functions(name: str, build: Callable[[ca.SX], ca.SX]) -> dict[str, ca.Funct
         return dict(_FUNCTIONS[name])
 
 
-@builds_graphs  # SX graphs and Jacobians: not thread-safe (four threads crashed)
 def circle() -> PaperExperiment:
     """The paper's circle, Eq. (11), with Table 2's initial conditions.
 
@@ -193,7 +192,6 @@ def circle() -> PaperExperiment:
     )
 
 
-@builds_graphs  # SX graphs and Jacobians: not thread-safe (four threads crashed)
 def ellipse() -> PaperExperiment:
     """The paper's ellipse, Eq. (12), with Table 3's initial conditions.
 

@@ -412,18 +412,17 @@ def initial_pose(
         return q_hint, "given"
     n_links = model.n_links
     X_start = curve_ends(curve)[0]
-    pose = curve.q0
-    has_pose = pose is not None and np.size(pose) == n_links
+    pose = curve.q0 if curve.q0 is not None and np.size(curve.q0) == n_links else None
     # the branch of a pose is the sign of sin q2 (joint_path's rule); a stretched pose
     # (sin q2 = 0) lies on both
-    on_branch = pose is not None and has_pose and float(np.sin(pose[1])) * jp.elbow >= 0.0
+    on_branch = pose is not None and float(np.sin(pose[1])) * jp.elbow >= 0.0
     paper_ok = (
         pose is not None
         and on_branch
         and np.linalg.norm(model.forward_kinematics(pose) - X_start) <= 1e-3
     )
     if start == "paper" or (start == "auto" and paper_ok):
-        if not has_pose:
+        if pose is None:
             raise ValueError(
                 f"start='paper' needs a path with a suggested pose of "
                 f"{n_links} joints; {curve.name!r} has none"
@@ -434,7 +433,7 @@ def initial_pose(
                 f"{curve.name!r} lies on the elbow {-jp.elbow:+d} branch; "
                 f"use start='auto' or 'path', or leave elbow unset"
             )
-        return np.asarray(curve.q0, dtype=float), "paper"
+        return np.asarray(pose, dtype=float), "paper"
     if n_links > 2:  # the redundancy-resolved reference's own start pose
         return jp.q(curve.s0), "path"
     q_ik, _ = inverse_kinematics(X_start, model.params, jp.elbow)

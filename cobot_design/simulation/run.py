@@ -549,15 +549,6 @@ def _prepared(path, controller, run, params, q0, dq0, motor, sensors) -> Prepare
     return prep
 
 
-#: The named parameters of :func:`rollout_function` and :func:`simulate_batch` (the
-#: spellings :func:`_check_keywords` offers).
-_ROLLOUT_OWN = ("path", "controller", "human", "q0", "dq0", "settings")
-_BATCH_OWN = (
-    *("path", "controller", "humans", "gains", "q0s", "n_runs", "workers", "log_every"),
-    "settings",
-)
-
-
 def simulate_batch(
     path: str | os.PathLike[str] | Curve = "circle",
     controller: str | Controller = RECOMMENDED_CONTROLLER,
@@ -662,3 +653,13 @@ def simulate_batch(
     return map_in_threads(
         lambda r: _run_one(prep, r[0], r[1], r[2], None, False, log_every), runs, workers
     )
+
+
+def _named(function: Any) -> tuple[str, ...]:
+    """The named parameters of ``function`` (not its ``**``), the spellings offered."""
+    params = inspect.signature(function).parameters.values()
+    return tuple(p.name for p in params if p.kind is not inspect.Parameter.VAR_KEYWORD)
+
+
+_ROLLOUT_OWN = _named(rollout_function)
+_BATCH_OWN = _named(simulate_batch)
