@@ -139,11 +139,17 @@ def _kernel() -> _Kernel | None:
 
 
 def _copy_time_indexed(
-    jp: JointPath, t: np.ndarray, out: np.ndarray, cols: tuple[int, ...], pace: float
+    jp: JointPath,
+    t: np.ndarray,
+    out: np.ndarray,
+    cols: tuple[int, ...],
+    pace: float,
+    rows: slice | np.ndarray = slice(None),
 ) -> None:
+    """``time_indexed(t)`` into the columns of ``out[rows]`` (one time: every row)."""
     r = jp.time_indexed(t, pace)
     for key, c in zip(("X_d", "dX_d", "q_d", "dq_d"), cols, strict=True):
-        out[:, c : c + r[key].shape[1]] = r[key]
+        out[rows, c : c + r[key].shape[1]] = r[key]
 
 
 def _kernel_rows(
@@ -170,7 +176,9 @@ def _kernel_rows(
     q2raw = np.arccos(c2)  # numpy's (ik._angles), then the sign in the kernel
     a1 = np.arctan2(P[1], P[0])
     a2 = np.arctan2(ay, ax)
-    xp, fp, slope, lap = _grid(jp)
+    grid = _grid(jp)
+    assert grid is not None  # _applies
+    xp, fp, slope, lap = grid
     loops = np.ascontiguousarray(loops, dtype=float)
     k.post(
         n,
@@ -199,44 +207,50 @@ def _kernel_rows(
     return True
 
 
-_GRIDS: dict[int, tuple[JointPath, tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]]] = {}
+_Grid = tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]
+_GRIDS: dict[int, tuple[JointPath, _Grid | None]] = {}
 
 
-def _grid(jp: JointPath) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]:
+def _grid(jp: JointPath) -> _Grid | None:
     """The continuation's guide of ``jp``: ``s_grid``, ``q_grid`` (2, m) and slopes, laps.
 
-    The slopes are numpy.interp's, ``(fp[i+1] - fp[i]) / (xp[i+1] - xp[i])``; kept for
-    the last few references (a run reads its reference's block after block).
+    The slopes are numpy.interp's, ``(fp[i+1] - fp[i]) / (xp[i+1] - xp[i])``. ``None``
+    where the kernel's interpolation does not apply (not two joints, ``s_grid`` not a
+    strictly increasing float64 array). Kept for the last few references (a run reads
+    its reference block after block).
     """
     hit = _GRIDS.get(id(jp))
     if hit is not None and hit[0] is jp:
         return hit[1]
     xp = jp.s_grid
-    fp = np.ascontiguousarray(jp.q_grid.T)  # (2, m)
-    slope = np.ascontiguousarray(np.diff(fp, axis=1) / np.diff(xp))
-    lap = [float(v) for v in jp.q_grid[-1] - jp.q_grid[0]]
-    with _LOCK:
-        if len(_GRIDS) >= 8:
-            _GRIDS.pop(next(iter(_GRIDS)))
-        _GRIDS[id(jp)] = (jp, (xp, fp, slope, lap))
-    return xp, fp, slope, lap
-
-
-def _applies(jp: JointPath, t: np.ndarray, out: np.ndarray) -> bool:
-    xp = jp.s_grid
-    return (
-        type(jp) is JointPath  # two links, not a chain's
-        and jp.curve.closed
-        and t.size > 0
-        and jp.q_grid.shape[1] == 2
-        and out.dtype == np.float64
-        and out.strides[1] == 8
-        and out.strides[0] % 8 == 0
-        and out.flags.writeable
+    grid: _Grid | None = None
+    if (
+        jp.q_grid.shape[1] == 2
         and xp.dtype == np.float64
         and xp.flags.c_contiguous
         and xp.size >= 2
         and bool(np.all(xp[1:] > xp[:-1]))
+    ):
+        fp = np.ascontiguousarray(jp.q_grid.T)  # (2, m)
+        slope = np.ascontiguousarray(np.diff(fp, axis=1) / np.diff(xp))
+        grid = (xp, fp, slope, [float(v) for v in jp.q_grid[-1] - jp.q_grid[0]])
+    with _LOCK:
+        if len(_GRIDS) >= 8:
+            _GRIDS.pop(next(iter(_GRIDS)))
+        _GRIDS[id(jp)] = (jp, grid)
+    return grid
+
+
+def _applies(jp: JointPath, t: np.ndarray, out: np.ndarray) -> bool:
+    return (
+        type(jp) is JointPath  # two links, not a chain's
+        and jp.curve.closed
+        and t.size > 0
+        and out.dtype == np.float64
+        and out.strides[1] == 8
+        and out.strides[0] % 8 == 0
+        and out.flags.writeable
+        and _grid(jp) is not None
     )
 
 
@@ -295,16 +309,47 @@ def _open_rows(
     if not beyond.any():
         _copy_time_indexed(jp, t, out, cols, pace)
         return
-    at = np.flatnonzero(beyond)
     moving = np.flatnonzero(~beyond)
     if moving.size:
-        part = np.empty((moving.size, out.shape[1]))
-        _copy_time_indexed(jp, t[moving], part, cols, pace)
-        used = _used(jp, cols)
-        out[np.ix_(moving, np.array(used))] = part[:, used]
-    one = jp.time_indexed(t[at[:1]], pace)
+        _copy_time_indexed(jp, t[moving], out, cols, pace, rows=_as_rows(moving))
+    at = np.flatnonzero(beyond)
+    end = _end_row(jp, pace, t[at[0]])
+    rows = _as_rows(at)
     for key, c in zip(("X_d", "dX_d", "q_d", "dq_d"), cols, strict=True):
-        out[at, c : c + one[key].shape[1]] = one[key]
+        out[rows, c : c + end[key].shape[1]] = end[key]
+
+
+def _as_rows(idx: np.ndarray) -> slice | np.ndarray:
+    """Ascending row indices as a slice where they are consecutive, else themselves.
+
+    A block's rows before and after the end are consecutive; numpy writes a slice
+    without gathering (the ellipse's rows past its end: 50 to 18 ns a sample).
+    """
+    if idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+_ENDS: dict[tuple[int, float], tuple[JointPath, dict[str, np.ndarray]]] = {}
+
+
+def _end_row(jp: JointPath, pace: float, t_beyond: float) -> dict[str, np.ndarray]:
+    """``time_indexed`` at one time past the end of ``jp``'s open curve, kept per pace.
+
+    The same row for every such time, so a run's blocks after the end share one
+    evaluation (``time_indexed`` of one time costs about 0.4 ms, 50 ns a sample of an
+    8192-sample block). Kept for the last few references.
+    """
+    key = (id(jp), float(pace))
+    hit = _ENDS.get(key)
+    if hit is not None and hit[0] is jp:
+        return hit[1]
+    row = jp.time_indexed(np.array([t_beyond]), pace)
+    with _LOCK:
+        if len(_ENDS) >= 8:
+            _ENDS.pop(next(iter(_ENDS)))
+        _ENDS[key] = (jp, row)
+    return row
 
 
 def _check(

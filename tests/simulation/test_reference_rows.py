@@ -42,9 +42,9 @@ def fresh_kernel(monkeypatch):
     copies = []
     original = rr._copy_time_indexed
 
-    def counted(jp, *args):
+    def counted(jp, *args, **kwargs):
         copies.append(jp)
-        return original(jp, *args)
+        return original(jp, *args, **kwargs)
 
     monkeypatch.setattr(rr, "_copy_time_indexed", counted)
     return copies
